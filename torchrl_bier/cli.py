@@ -1,0 +1,177 @@
+"""The ``torchrl-bier`` console script: ``train``, ``evaluate``, ``plot`` and ``demo``.
+
+It parses the command line and calls :mod:`torchrl_bier.training`; nothing else lives here.
+
+Examples (shell)::
+
+    torchrl-bier train --preset uuv-quick buffer.kind=cer seed=1
+    torchrl-bier train --preset hopper --resume run_name=hopper-bier-seed0
+    torchrl-bier evaluate --checkpoint runs/uuv-bier-seed0/checkpoint.pt --fixed-pid --episodes 500
+    torchrl-bier plot --run BIER=runs/uuv-bier-seed0 --run CER=runs/uuv-cer-seed0 --out curves.png
+    torchrl-bier demo
+"""
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import time
+
+import torch
+
+
+def _threads(n: int) -> None:
+    torch.set_num_threads(n)
+
+
+def _cmd_train(args) -> int:
+    from torchrl_bier.training import Trainer, apply_overrides, get_preset
+
+    cfg = apply_overrides(get_preset(args.preset), args.overrides)
+    Trainer(cfg, resume=args.resume).train()
+    return 0
+
+
+def _controllers(args) -> dict:
+    from torchrl_bier.training.evaluation import load_policy
+
+    controllers = {}
+    for path in args.checkpoint or []:
+        actor, cfg = load_policy(path)
+        if not cfg.is_uuv:
+            raise SystemExit(f"evaluate: {path} is a {cfg.task} run; Table 1 is for the UUV task.")
+        controllers[args.label or f"SAC+{cfg.buffer.kind.upper()}"] = actor
+    if args.fixed_pid:
+        from torchrl_bier.envs.baseline import fixed_pid_poles
+
+        controllers["PID"] = fixed_pid_poles()
+    if not controllers:
+        raise SystemExit("evaluate: give at least one --checkpoint or --fixed-pid.")
+    return controllers
+
+
+def _cmd_evaluate(args) -> int:
+    from torchrl_bier.training.evaluation import evaluate_table, table_markdown, write_table
+
+    rows = evaluate_table(_controllers(args), scenarios=args.scenarios.split(","),
+                          num_episodes=args.episodes, seed=args.seed, progress=True)
+    csv_path, md_path = write_table(rows, args.out)
+    print(table_markdown(rows))
+    print(f"written: {csv_path}, {md_path}")
+    return 0
+
+
+def _parse_runs(items: list[str]) -> dict[str, list[str]]:
+    runs: dict[str, list[str]] = {}
+    for item in items:
+        label, _, dirs = item.partition("=")
+        if not dirs:
+            label, dirs = os.path.basename(item.rstrip("/")), item
+        runs.setdefault(label, []).extend(d for d in dirs.split(",") if d)
+    return runs
+
+
+def _cmd_plot(args) -> int:
+    from torchrl_bier.training.plots import plot_runs
+
+    ref = {}
+    for item in args.reference or []:
+        label, _, value = item.partition("=")
+        ref[label] = float(value)
+    path = plot_runs(_parse_runs(args.run), args.out, metric=args.metric, window=args.window,
+                     reference=ref)
+    print(f"plot written to {path}")
+    return 0
+
+
+def _cmd_demo(args) -> int:
+    """The README's main job: a short real BIER training run, evaluated next to the fixed PID."""
+    from torchrl_bier.envs.baseline import fixed_pid_poles
+    from torchrl_bier.training import Trainer, apply_overrides, get_preset
+    from torchrl_bier.training.evaluation import evaluate_table, table_markdown, write_table
+    from torchrl_bier.training.plots import plot_runs
+
+    t0 = time.perf_counter()
+    cfg = apply_overrides(get_preset("uuv-quick"), [f"log_dir={args.log_dir}", *args.overrides])
+    print(f"[1/3] training SAC + BIER on the UUV task ({cfg.total_frames} steps, "
+          f"{cfg.num_envs} vehicles in one batched env)")
+    trainer = Trainer(cfg)
+    summary = trainer.train()
+    scenarios = args.scenarios.split(",")
+    print(f"[2/3] evaluating the learned controller and the fixed PID on {', '.join(scenarios)} "
+          f"({args.episodes} episodes each, same episodes for both)")
+    from torchrl_bier.training.evaluation import deterministic
+
+    rows = evaluate_table({"SAC+BIER": deterministic(trainer.agent.actor), "PID": fixed_pid_poles()},
+                          scenarios=scenarios, num_episodes=args.episodes, seed=12345)
+    csv_path, md_path = write_table(rows, summary["run_dir"], name="evaluation")
+    print("[3/3] learning curve")
+    png = plot_runs({"SAC+BIER": [summary["run_dir"]]},
+                    os.path.join(summary["run_dir"], "learning_curve.png"),
+                    metric="episode/norm_return", window=16,
+                    reference={f"fixed PID ({scenarios[0]})": next(
+                        r["norm_return_mean"] for r in rows
+                        if r["controller"] == "PID" and r["scenario"] == scenarios[0])})
+    print()
+    print(table_markdown(rows))
+    print()
+    print(f"table: {md_path} (CSV: {csv_path}); learning curve: {png}")
+    print(f"demo finished in {time.perf_counter() - t0:.0f} s")
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    from torchrl_bier.training.config import PRESETS
+    from torchrl_bier.training.evaluation import TABLE_SCENARIOS
+
+    p = argparse.ArgumentParser(prog="torchrl-bier", description=__doc__.split("\n")[0])
+    p.add_argument("--threads", type=int, default=1, help="torch threads (default 1)")
+    sub = p.add_subparsers(dest="command", required=True)
+
+    t = sub.add_parser("train", help="train an agent from a preset (+ key=value overrides)")
+    t.add_argument("--preset", default="uuv-quick", choices=sorted(PRESETS))
+    t.add_argument("--resume", action="store_true", help="continue from the run's checkpoint")
+    t.add_argument("overrides", nargs="*", help="key=value, e.g. buffer.kind=cer agent.lr=1e-3")
+    t.set_defaults(func=_cmd_train)
+
+    e = sub.add_parser("evaluate", help="Table 1: checkpoints and/or the fixed PID on scenarios")
+    e.add_argument("--checkpoint", action="append", help="a training checkpoint (repeatable)")
+    e.add_argument("--label", default=None, help="name of the checkpoint's controller")
+    e.add_argument("--fixed-pid", action="store_true", help="also evaluate the fixed-pole PID")
+    e.add_argument("--scenarios", default=",".join(TABLE_SCENARIOS))
+    e.add_argument("--episodes", type=int, default=500)
+    e.add_argument("--seed", type=int, default=0)
+    e.add_argument("--out", default="results")
+    e.set_defaults(func=_cmd_evaluate)
+
+    pl = sub.add_parser("plot", help="learning curves (moving mean, std shaded) as PNG")
+    pl.add_argument("--run", action="append", required=True,
+                    help="LABEL=DIR[,DIR...] (seeds pooled) or a run folder")
+    pl.add_argument("--metric", default="episode/norm_return")
+    pl.add_argument("--window", type=int, default=100)
+    pl.add_argument("--reference", action="append", help="LABEL=VALUE dashed line")
+    pl.add_argument("--out", default="learning_curves.png")
+    pl.set_defaults(func=_cmd_plot)
+
+    d = sub.add_parser("demo", help="the README's main job: quick UUV training + evaluation")
+    d.add_argument("--log-dir", default="runs/demo")
+    d.add_argument("--scenarios", default="baseline,s3")
+    d.add_argument("--episodes", type=int, default=100)
+    d.add_argument("overrides", nargs="*", help="key=value overrides of the uuv-quick preset")
+    d.set_defaults(func=_cmd_demo)
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    _threads(args.threads)
+    try:
+        return args.func(args)
+    except ValueError as err:
+        print(f"torchrl-bier: error: {err}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

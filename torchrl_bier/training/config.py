@@ -1,0 +1,370 @@
+"""Typed training configuration, named presets and command-line overrides.
+
+Every default of a training run lives here (the agent's hyper-parameters live in
+:class:`torchrl_bier.agents.sac.SACAgentConfig`, which this module nests). A preset is a
+function returning a fresh :class:`TrainConfig`; any field of it can be overridden from the
+command line with ``key=value`` pairs using dotted paths (``buffer.kind=cer``,
+``agent.lr=1e-3``, ``total_frames=20000``).
+
+Examples:
+    >>> from torchrl_bier.training.config import get_preset, apply_overrides
+    >>> cfg = get_preset("uuv-quick")
+    >>> cfg = apply_overrides(cfg, ["buffer.kind=cer", "seed=3"])
+    >>> cfg.buffer.kind, cfg.seed
+    ('cer', 3)
+"""
+from __future__ import annotations
+
+import dataclasses
+import typing
+from dataclasses import dataclass, field
+from typing import Any, Callable
+
+from torchrl_bier.agents.sac import SACAgentConfig
+
+#: The tasks the trainer knows. ``"uuv"`` is the RexROV2 pole-placement task of the paper;
+#: the others are the gymnasium MuJoCo tasks of the paper's ablation (section VI, today ``-v5``).
+MUJOCO_TASKS = (
+    "InvertedPendulum-v5",
+    "InvertedDoublePendulum-v5",
+    "Hopper-v5",
+    "Walker2d-v5",
+    "HalfCheetah-v5",
+)
+TASKS = ("uuv",) + MUJOCO_TASKS
+
+#: Replay buffers selectable with ``buffer.kind`` (see :func:`torchrl_bier.make_replay_buffer`).
+BUFFER_KINDS = ("bier", "b1", "b2", "cer", "uniform", "per")
+EXPLORATION_KINDS = ("param_noise", "none")
+UUV_SCENARIOS = ("train", "baseline", "s1", "s2", "s3", "s4", "s5", "s6")
+
+
+@dataclass
+class BufferConfig:
+    """Replay-buffer settings (paper section IV; defaults are the paper's).
+
+    Attributes:
+        kind: one of :data:`BUFFER_KINDS`.
+        capacity: capacity of the main memory (B1 for BIER, the single memory otherwise).
+        batch_size: mini-batch size of the agent (the paper's 256).
+        stride: B1 keeps one transition out of every ``stride`` of each trajectory.
+        optimistic_capacity: capacity of B2 (FIFO).
+        reward_window: number of previous rewards in B2's running mean.
+        optimistic_fraction: share of the batch drawn from B2 (the paper's n + n is 0.5).
+        recency: B1's recency rule (see :class:`torchrl_bier.samplers.BIERSampler`).
+    """
+
+    kind: str = "bier"
+    capacity: int = 1_000_000
+    batch_size: int = 256
+    stride: int = 2
+    optimistic_capacity: int = 10_000
+    reward_window: int = 50_000
+    optimistic_fraction: float = 0.5
+    recency: str = "ere"
+
+    def validate(self) -> None:
+        if self.kind not in BUFFER_KINDS:
+            raise ValueError(f"buffer.kind must be one of {BUFFER_KINDS}, got {self.kind!r}.")
+        _positive_int("buffer.capacity", self.capacity)
+        _positive_int("buffer.batch_size", self.batch_size)
+        _positive_int("buffer.stride", self.stride)
+        _positive_int("buffer.optimistic_capacity", self.optimistic_capacity)
+        _positive_int("buffer.reward_window", self.reward_window)
+        if not 0.0 <= self.optimistic_fraction <= 1.0:
+            raise ValueError(
+                f"buffer.optimistic_fraction must lie in [0, 1], got {self.optimistic_fraction}."
+            )
+
+
+@dataclass
+class ExplorationConfig:
+    """Exploration settings: the paper's adaptive parameter-space noise (section V-B) or none.
+
+    With ``"none"`` the SAC policy explores by its own stochasticity only.
+    """
+
+    kind: str = "param_noise"
+    sigma_init: float = 0.6
+    delta: float = 0.1
+    alpha: float = 1.01
+
+    def validate(self) -> None:
+        if self.kind not in EXPLORATION_KINDS:
+            raise ValueError(
+                f"exploration.kind must be one of {EXPLORATION_KINDS}, got {self.kind!r}."
+            )
+        if self.sigma_init <= 0:
+            raise ValueError(f"exploration.sigma_init must be > 0, got {self.sigma_init}.")
+        if self.delta <= 0:
+            raise ValueError(f"exploration.delta must be > 0, got {self.delta}.")
+        if self.alpha <= 1.0:
+            raise ValueError(f"exploration.alpha must be > 1, got {self.alpha}.")
+
+
+@dataclass
+class TrainConfig:
+    """One training run: task, agent, buffer, schedule, evaluation, logging and checkpoints.
+
+    Attributes:
+        task: ``"uuv"`` or a gymnasium MuJoCo id from :data:`MUJOCO_TASKS`.
+        scenario: UUV scenario used for training (``"train"`` is the paper's distribution).
+        num_envs: vehicles simulated together in one batched env (UUV), or gymnasium copies in a
+            ``SerialEnv`` (MuJoCo; 1 is the usual setting).
+        total_frames: environment steps collected in total (all envs counted).
+        frames_per_batch: environment steps per collector batch (all envs counted).
+        init_random_frames: warm-up steps with uniformly random actions before learning starts.
+        utd_ratio: gradient updates per collected environment step (update-to-data ratio).
+        eval_every_frames: deterministic evaluation period (0 disables periodic evaluation).
+        eval_episodes: episodes per periodic evaluation.
+        checkpoint_every_updates: checkpoint period in gradient updates (0: only at the end).
+        log_dir: root of the run folders; the run is written to ``log_dir/run_name``.
+        tensorboard: also log through TorchRL's TensorboardLogger (needs ``tensorboard``).
+        progress: show a tqdm progress bar.
+    """
+
+    task: str = "uuv"
+    scenario: str = "train"
+    seed: int = 0
+    device: str = "cpu"
+    num_envs: int = 1
+    total_frames: int = 1_500_000
+    frames_per_batch: int = 500
+    init_random_frames: int = 5_000
+    utd_ratio: float = 1.0
+    eval_every_frames: int = 50_000
+    eval_episodes: int = 20
+    checkpoint_every_updates: int = 50_000
+    log_dir: str = "runs"
+    run_name: str = ""
+    tensorboard: bool = False
+    progress: bool = True
+    agent: SACAgentConfig = field(default_factory=SACAgentConfig)
+    buffer: BufferConfig = field(default_factory=BufferConfig)
+    exploration: ExplorationConfig = field(default_factory=ExplorationConfig)
+
+    @property
+    def is_uuv(self) -> bool:
+        return self.task == "uuv"
+
+    def resolved_run_name(self) -> str:
+        if self.run_name:
+            return self.run_name
+        task = "uuv" if self.is_uuv else self.task.split("-")[0].lower()
+        return f"{task}-{self.buffer.kind}-seed{self.seed}"
+
+    def validate(self) -> "TrainConfig":
+        """Checks every field; raises ``ValueError`` naming the field and its allowed range."""
+        if self.task not in TASKS:
+            raise ValueError(f"task must be one of {TASKS}, got {self.task!r}.")
+        if self.scenario not in UUV_SCENARIOS:
+            raise ValueError(f"scenario must be one of {UUV_SCENARIOS}, got {self.scenario!r}.")
+        _positive_int("num_envs", self.num_envs)
+        _positive_int("total_frames", self.total_frames)
+        _positive_int("frames_per_batch", self.frames_per_batch)
+        if self.frames_per_batch % self.num_envs:
+            raise ValueError(
+                f"frames_per_batch ({self.frames_per_batch}) must be a multiple of num_envs "
+                f"({self.num_envs})."
+            )
+        if self.init_random_frames < 0:
+            raise ValueError(f"init_random_frames must be >= 0, got {self.init_random_frames}.")
+        if not self.utd_ratio > 0:
+            raise ValueError(f"utd_ratio must be > 0, got {self.utd_ratio}.")
+        if self.eval_every_frames < 0:
+            raise ValueError(f"eval_every_frames must be >= 0, got {self.eval_every_frames}.")
+        _positive_int("eval_episodes", self.eval_episodes)
+        if self.checkpoint_every_updates < 0:
+            raise ValueError(
+                f"checkpoint_every_updates must be >= 0, got {self.checkpoint_every_updates}."
+            )
+        if self.buffer.batch_size > self.buffer.capacity:
+            raise ValueError(
+                f"buffer.batch_size ({self.buffer.batch_size}) must not exceed buffer.capacity "
+                f"({self.buffer.capacity})."
+            )
+        self.buffer.validate()
+        self.exploration.validate()
+        self.agent.validate()
+        return self
+
+    def to_dict(self) -> dict[str, Any]:
+        return dataclasses.asdict(self)
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> "TrainConfig":
+        return _from_dict(cls, data)
+
+
+def _positive_int(name: str, value: int) -> None:
+    if not isinstance(value, int) or isinstance(value, bool) or value <= 0:
+        raise ValueError(f"{name} must be a positive integer, got {value!r}.")
+
+
+def _from_dict(cls, data: dict[str, Any]):
+    hints = typing.get_type_hints(cls)
+    kwargs = {}
+    for f in dataclasses.fields(cls):
+        if f.name not in data:
+            continue
+        value = data[f.name]
+        ftype = hints[f.name]
+        if dataclasses.is_dataclass(ftype) and isinstance(value, dict):
+            value = _from_dict(ftype, value)
+        elif isinstance(value, list):
+            value = tuple(value)
+        kwargs[f.name] = value
+    return cls(**kwargs)
+
+
+# --------------------------------------------------------------------------------------------
+# Presets
+# --------------------------------------------------------------------------------------------
+def _uuv_paper() -> TrainConfig:
+    """The paper's UUV run: 3000 episodes of 500 steps, one vehicle, SAC v1, BIER, param noise.
+
+    The paper gives no warm-up length nor update-to-data ratio: we read one update per step and
+    5,000 random warm-up steps (10 episodes).
+    """
+    return TrainConfig(
+        task="uuv",
+        num_envs=1,
+        total_frames=3000 * 500,
+        frames_per_batch=500,
+        init_random_frames=5_000,
+        utd_ratio=1.0,
+        eval_every_frames=50_000,
+        eval_episodes=100,
+        checkpoint_every_updates=50_000,
+        agent=SACAgentConfig(),
+        buffer=BufferConfig(kind="bier"),
+        exploration=ExplorationConfig(kind="param_noise"),
+    )
+
+
+def _uuv_quick() -> TrainConfig:
+    """A real but short UUV run for a laptop CPU (the README's main job, < 10 min on 2 cores).
+
+    16 vehicles are simulated together; 60 episodes in total (30,000 steps), one update every
+    four steps. Buffer, agent and exploration are the paper's; only the schedule is shorter.
+    """
+    return TrainConfig(
+        task="uuv",
+        num_envs=16,
+        total_frames=30_000,
+        frames_per_batch=800,
+        init_random_frames=4_000,
+        utd_ratio=0.25,
+        eval_every_frames=0,
+        eval_episodes=32,
+        checkpoint_every_updates=2_000,
+        agent=SACAgentConfig(),
+        buffer=BufferConfig(kind="bier", capacity=100_000, reward_window=8_000,
+                            optimistic_capacity=2_000),
+        exploration=ExplorationConfig(kind="param_noise"),
+    )
+
+
+def _mujoco(task: str, total_frames: int) -> Callable[[], TrainConfig]:
+    def preset() -> TrainConfig:
+        return TrainConfig(
+            task=task,
+            num_envs=1,
+            total_frames=total_frames,
+            frames_per_batch=1_000,
+            init_random_frames=10_000,
+            utd_ratio=1.0,
+            eval_every_frames=10_000,
+            eval_episodes=10,
+            checkpoint_every_updates=50_000,
+            agent=SACAgentConfig.original_sac_v2(),
+            buffer=BufferConfig(kind="bier"),
+            exploration=ExplorationConfig(kind="none"),
+        )
+
+    preset.__doc__ = (
+        f"{task}: the original SAC paper's architecture and hyper-parameters (v2, auto "
+        f"temperature), {total_frames:,} steps, 10k random warm-up steps, BIER."
+    )
+    return preset
+
+
+PRESETS: dict[str, Callable[[], TrainConfig]] = {
+    "uuv-paper": _uuv_paper,
+    "uuv-quick": _uuv_quick,
+    "inverted-pendulum": _mujoco("InvertedPendulum-v5", 100_000),
+    "inverted-double-pendulum": _mujoco("InvertedDoublePendulum-v5", 200_000),
+    "hopper": _mujoco("Hopper-v5", 1_000_000),
+    "walker2d": _mujoco("Walker2d-v5", 1_000_000),
+    "halfcheetah": _mujoco("HalfCheetah-v5", 1_000_000),
+}
+
+
+def get_preset(name: str) -> TrainConfig:
+    """Returns a fresh copy of the named preset (see :data:`PRESETS`)."""
+    if name not in PRESETS:
+        raise ValueError(f"preset must be one of {tuple(PRESETS)}, got {name!r}.")
+    return PRESETS[name]()
+
+
+def _convert(text: str, ftype, name: str):
+    origin = typing.get_origin(ftype)
+    if ftype is bool:
+        low = text.lower()
+        if low in ("1", "true", "yes", "on"):
+            return True
+        if low in ("0", "false", "no", "off"):
+            return False
+        raise ValueError(f"{name} expects a boolean, got {text!r}.")
+    if ftype is int:
+        try:
+            return int(text.replace("_", ""))
+        except ValueError:
+            pass
+        try:
+            number = float(text)
+        except ValueError:
+            raise ValueError(f"{name} expects an integer, got {text!r}.") from None
+        if not number.is_integer():
+            raise ValueError(f"{name} expects an integer, got {text!r}.")
+        return int(number)
+    if ftype is float:
+        try:
+            return float(text)
+        except ValueError:
+            raise ValueError(f"{name} expects a number, got {text!r}.") from None
+    if ftype is str:
+        return text
+    if origin is tuple:
+        args = typing.get_args(ftype)
+        item = args[0] if args else str
+        return tuple(_convert(t.strip(), item, name) for t in text.split(",") if t.strip())
+    if origin is typing.Union or str(origin) == "types.UnionType":
+        args = [a for a in typing.get_args(ftype) if a is not type(None)]
+        if text.lower() == "none":
+            return None
+        return _convert(text, args[0], name)
+    raise ValueError(f"{name}: cannot parse a value of type {ftype} from the command line.")
+
+
+def apply_overrides(config: TrainConfig, overrides: list[str]) -> TrainConfig:
+    """Applies ``key=value`` overrides (dotted paths into nested dataclasses) in place.
+
+    Raises ``ValueError`` for an unknown key or a value of the wrong type.
+    """
+    for item in overrides:
+        if "=" not in item:
+            raise ValueError(f"override {item!r} must look like key=value (e.g. buffer.kind=cer).")
+        key, text = item.split("=", 1)
+        parts = key.strip().split(".")
+        target = config
+        for part in parts[:-1]:
+            if not dataclasses.is_dataclass(target) or not hasattr(target, part):
+                raise ValueError(f"unknown configuration key {key!r}.")
+            target = getattr(target, part)
+        leaf = parts[-1]
+        if not dataclasses.is_dataclass(target) or leaf not in {f.name for f in dataclasses.fields(target)}:
+            raise ValueError(f"unknown configuration key {key!r}.")
+        hints = typing.get_type_hints(type(target))
+        setattr(target, leaf, _convert(text.strip(), hints[leaf], key))
+    return config

@@ -1,0 +1,51 @@
+"""Environment construction for the trainer: the UUV stack or a gymnasium MuJoCo task.
+
+Examples:
+    >>> from torchrl_bier.training.config import get_preset
+    >>> cfg = get_preset("uuv-quick")
+    >>> env = make_task_env(cfg, num_envs=2, seed=0)
+    >>> env.observation_spec["observation"].shape
+    torch.Size([2, 126])
+"""
+from __future__ import annotations
+
+from torchrl.envs import DoubleToFloat, EnvBase, GymEnv, SerialEnv, TransformedEnv
+
+from torchrl_bier.training.config import TrainConfig
+
+
+def _make_gym(task: str, device: str) -> EnvBase:
+    return TransformedEnv(GymEnv(task, device=device), DoubleToFloat())
+
+
+def make_task_env(
+    config: TrainConfig, *, num_envs: int | None = None, seed: int | None = None,
+    scenario: str | None = None,
+) -> EnvBase:
+    """Builds the (batched) environment of ``config.task``.
+
+    Args:
+        config: the run's configuration.
+        num_envs: overrides ``config.num_envs`` (evaluation uses other sizes).
+        seed: seeds the environment (``config.seed`` when ``None``).
+        scenario: UUV scenario (``config.scenario`` when ``None``); ignored for MuJoCo.
+    """
+    num_envs = config.num_envs if num_envs is None else num_envs
+    seed = config.seed if seed is None else seed
+    if config.is_uuv:
+        from torchrl_bier.envs import make_uuv_env
+
+        return make_uuv_env(
+            scenario or config.scenario, num_envs=num_envs, device=config.device, seed=seed
+        )
+    if num_envs == 1:
+        env = _make_gym(config.task, config.device)
+    else:
+        task, device = config.task, config.device
+        env = SerialEnv(num_envs, lambda: _make_gym(task, device))
+    env.set_seed(seed)
+    return env
+
+
+def observation_dim(env: EnvBase) -> int:
+    return env.observation_spec["observation"].shape[-1]

@@ -1,0 +1,400 @@
+"""The training loop shared by every task and every buffer.
+
+``Collector`` -> ``buffer.extend`` -> gradient updates at an update-to-data ratio ->
+``SoftUpdate`` (inside :meth:`SACAgent.update`) -> periodic deterministic evaluation ->
+atomic checkpoints. Logging goes through TorchRL's loggers (CSV always, TensorBoard on request).
+
+Examples:
+    >>> from torchrl_bier.training import Trainer, get_preset, apply_overrides
+    >>> cfg = apply_overrides(get_preset("uuv-quick"), [
+    ...     "num_envs=2", "total_frames=200", "frames_per_batch=100",
+    ...     "init_random_frames=100", "progress=false", "log_dir=/tmp/torchrl_bier_doctest"])
+    >>> summary = Trainer(cfg).train()
+    >>> summary["frames"]
+    200
+"""
+from __future__ import annotations
+
+import json
+import math
+import os
+import time
+from typing import Any, Callable
+
+import torch
+from tensordict import TensorDictBase
+from torchrl.collectors import Collector
+from torchrl.envs.utils import ExplorationType, set_exploration_type
+from torchrl.record.loggers import CSVLogger
+
+from torchrl_bier.agents.parameter_noise import AdaptiveParameterNoise
+from torchrl_bier.agents.sac import make_sac_agent
+from torchrl_bier.replay_buffers import make_replay_buffer
+from torchrl_bier.training.checkpoint import (
+    global_rng_state,
+    load_checkpoint,
+    save_checkpoint,
+    seed_everything,
+    set_global_rng_state,
+)
+from torchrl_bier.training.config import TrainConfig
+from torchrl_bier.training.episodes import EpisodeTracker
+from torchrl_bier.training.tasks import make_task_env, observation_dim
+
+CHECKPOINT_NAME = "checkpoint.pt"
+
+
+def time_major(data: TensorDictBase) -> TensorDictBase:
+    """Flattens a ``[num_envs, T]`` collector batch in time order (all envs at t, then t + 1).
+
+    Buffers receive one flat stream; BIER's B2 running mean then sees rewards in time order and
+    its B1 stride is counted per trajectory through ``("collector", "traj_ids")``.
+    """
+    if data.ndim == 1:
+        return data
+    return data.transpose(0, 1).reshape(-1)
+
+
+class Trainer:
+    """Runs one training job described by a :class:`TrainConfig`.
+
+    Args:
+        config: the run's configuration (validated here).
+        resume: continue from ``<run dir>/checkpoint.pt`` when it exists.
+        stop_after_iterations: stop (as if killed) after this many collector batches of this
+            call, without the final checkpoint; used by tests to simulate an interrupted run.
+        on_iteration: optional callback ``f(trainer, batch_index)`` after every batch.
+    """
+
+    def __init__(
+        self,
+        config: TrainConfig,
+        *,
+        resume: bool = False,
+        stop_after_iterations: int | None = None,
+        on_iteration: Callable[["Trainer", int], None] | None = None,
+    ) -> None:
+        self.config = config.validate()
+        self.resume = resume
+        self.stop_after_iterations = stop_after_iterations
+        self.on_iteration = on_iteration
+        self.run_dir = os.path.join(config.log_dir, config.resolved_run_name())
+        self.checkpoint_path = os.path.join(self.run_dir, CHECKPOINT_NAME)
+
+        cfg = self.config
+        seed_everything(cfg.seed)
+        self.env = make_task_env(cfg, seed=cfg.seed)
+        self.agent = make_sac_agent(
+            observation_spec_or_dim=observation_dim(self.env),
+            action_spec=self.env.action_spec,
+            config=cfg.agent,
+            device=cfg.device,
+        )
+        self.buffer = make_replay_buffer(
+            cfg.buffer.kind,
+            capacity=cfg.buffer.capacity,
+            batch_size=cfg.buffer.batch_size,
+            stride=cfg.buffer.stride,
+            optimistic_capacity=cfg.buffer.optimistic_capacity,
+            reward_window=cfg.buffer.reward_window,
+            optimistic_fraction=cfg.buffer.optimistic_fraction,
+            recency=cfg.buffer.recency,
+        )
+        self.buffer_rng = torch.Generator().manual_seed(cfg.seed + 1)
+        self.buffer.set_rng(self.buffer_rng)
+        self.noise = None
+        if cfg.exploration.kind == "param_noise":
+            self.noise = AdaptiveParameterNoise(
+                self.agent.actor,
+                sigma_init=cfg.exploration.sigma_init,
+                delta=cfg.exploration.delta,
+                alpha=cfg.exploration.alpha,
+                seed=cfg.seed + 2,
+            )
+        self.tracker = EpisodeTracker(
+            num_envs=cfg.num_envs,
+            error_key="e_l2" if cfg.is_uuv else None,
+            success_key="success" if cfg.is_uuv else None,
+            **({"error_scale": _uuv_error_scale()} if cfg.is_uuv else {}),
+        )
+        self.frames = 0
+        self.updates = 0
+        self.iterations = 0
+        self.update_credit = 0.0
+        self.episodes_since_resample = 0
+        self.next_eval = cfg.eval_every_frames if cfg.eval_every_frames else math.inf
+        self.next_checkpoint = (
+            cfg.checkpoint_every_updates if cfg.checkpoint_every_updates else math.inf
+        )
+        self.last_episodes: list[dict[str, float]] = []
+        self.last_eval: dict[str, float] = {}
+        if resume and os.path.isfile(self.checkpoint_path):
+            self._load(load_checkpoint(self.checkpoint_path))
+        self.logger = self._make_loggers()
+
+    # ------------------------------------------------------------------ state
+    def state_dict(self) -> dict[str, Any]:
+        return {
+            "config": self.config.to_dict(),
+            "counters": {
+                "frames": self.frames,
+                "updates": self.updates,
+                "iterations": self.iterations,
+                "update_credit": self.update_credit,
+                "episodes_since_resample": self.episodes_since_resample,
+                "next_eval": self.next_eval,
+                "next_checkpoint": self.next_checkpoint,
+            },
+            "agent": self.agent.state_dict(),
+            "buffer": self.buffer.state_dict(),
+            "buffer_rng": self.buffer_rng.get_state(),
+            "noise": self.noise.state_dict() if self.noise is not None else None,
+            "tracker": self.tracker.state_dict(),
+            "rng": global_rng_state(),
+        }
+
+    def _load(self, state: dict[str, Any]) -> None:
+        counters = state["counters"]
+        self.frames = int(counters["frames"])
+        self.updates = int(counters["updates"])
+        self.iterations = int(counters["iterations"])
+        self.update_credit = float(counters["update_credit"])
+        self.episodes_since_resample = int(counters["episodes_since_resample"])
+        self.next_eval = counters["next_eval"]
+        self.next_checkpoint = counters["next_checkpoint"]
+        self.agent.load_state_dict(state["agent"])
+        self.buffer.load_state_dict(state["buffer"])
+        self.buffer_rng.set_state(state["buffer_rng"])
+        self.buffer.set_rng(self.buffer_rng)
+        if self.noise is not None and state["noise"] is not None:
+            self.noise.load_state_dict(state["noise"])
+        self.tracker.load_state_dict(state["tracker"])
+        # Environments restart fresh episodes on resume: the episodes in flight are dropped.
+        self.tracker.reset()
+        set_global_rng_state(state["rng"])
+
+    def save(self) -> None:
+        save_checkpoint(self.checkpoint_path, self.state_dict())
+
+    # ---------------------------------------------------------------- logging
+    def _make_loggers(self):
+        os.makedirs(self.run_dir, exist_ok=True)
+        with open(os.path.join(self.run_dir, "config.json"), "w") as f:
+            json.dump(self.config.to_dict(), f, indent=2)
+        loggers = [CSVLogger(exp_name="logs", log_dir=self.run_dir)]
+        if self.resume:
+            _truncate_csv_logs(os.path.join(self.run_dir, "logs", "scalars"), self.frames,
+                               self.tracker.episodes)
+        if self.config.tensorboard:
+            from torchrl.record.loggers import TensorboardLogger
+
+            loggers.append(TensorboardLogger(exp_name="tensorboard", log_dir=self.run_dir))
+        return loggers
+
+    def _log(self, name: str, value: float, step: int) -> None:
+        for logger in self.logger:
+            logger.log_scalar(name, float(value), step=step)
+
+    # ------------------------------------------------------------ evaluation
+    def evaluate(self, num_episodes: int | None = None) -> dict[str, float]:
+        """Deterministic evaluation of the current policy (no parameter noise)."""
+        from torchrl_bier.training.evaluation import evaluate_policy
+
+        return evaluate_policy(
+            self.agent.actor, self.config, num_episodes=num_episodes or self.config.eval_episodes,
+            seed=self.config.seed + 10_000,
+        )
+
+    # ------------------------------------------------------------------- loop
+    def _make_collector(self) -> Collector:
+        cfg = self.config
+        remaining = cfg.total_frames - self.frames
+        policy = self.noise.policy if self.noise is not None else self.agent.actor
+        # On resume the collector is new: seed its environments anew, deterministically.
+        self.env.set_seed(cfg.seed + 7919 * self.iterations)
+        return Collector(
+            self.env,
+            policy,
+            frames_per_batch=cfg.frames_per_batch,
+            total_frames=remaining,
+            init_random_frames=max(0, cfg.init_random_frames - self.frames),
+            device=cfg.device,
+            exploration_type=ExplorationType.RANDOM,
+        )
+
+    def train(self) -> dict[str, Any]:
+        """Runs (or resumes) the job; returns a summary dict and prints a one-line summary."""
+        cfg = self.config
+        if self.frames >= cfg.total_frames:
+            return self.summary()
+        collector = self._make_collector()
+        bar = None
+        if cfg.progress:
+            from tqdm.auto import tqdm
+
+            bar = tqdm(total=cfg.total_frames, initial=self.frames, unit="step",
+                       desc=cfg.resolved_run_name(), dynamic_ncols=True)
+        t_start = time.perf_counter()
+        frames_at_start = self.frames
+        this_call = 0
+        try:
+            for data in collector:
+                t_iter = time.perf_counter()
+                n = data.numel()
+                self.buffer.extend(time_major(data))
+                self.frames += n
+                self.iterations += 1
+                episodes = self.tracker.update(data)
+                self._log_episodes(episodes)
+                self._explore(data, len(episodes))
+                t_collect = time.perf_counter()
+                losses = self._do_updates(n)
+                t_update = time.perf_counter()
+                self._log_iteration(losses, n, t_iter, t_collect, t_update)
+                if self.frames >= self.next_eval:
+                    self.last_eval = self.evaluate()
+                    for k, v in self.last_eval.items():
+                        self._log(f"eval/{k}", v, self.frames)
+                    while self.next_eval <= self.frames:
+                        self.next_eval += cfg.eval_every_frames
+                if self.updates >= self.next_checkpoint:
+                    self.save()
+                    while self.next_checkpoint <= self.updates:
+                        self.next_checkpoint += cfg.checkpoint_every_updates
+                if bar is not None:
+                    bar.update(n)
+                    bar.set_postfix(self._postfix(losses), refresh=False)
+                if self.on_iteration is not None:
+                    self.on_iteration(self, this_call)
+                this_call += 1
+                if self.stop_after_iterations is not None and this_call >= self.stop_after_iterations:
+                    return self.summary(interrupted=True)
+        finally:
+            collector.shutdown()
+            if bar is not None:
+                bar.close()
+        self.save()
+        elapsed = time.perf_counter() - t_start
+        summary = self.summary(env_steps_per_s=(self.frames - frames_at_start) / max(elapsed, 1e-9))
+        with open(os.path.join(self.run_dir, "summary.json"), "w") as f:
+            json.dump(summary, f, indent=2)
+        print(self.summary_line(summary))
+        return summary
+
+    def _explore(self, data: TensorDictBase, finished: int) -> None:
+        """Adapts and resamples the parameter noise once per episode.
+
+        Reading for batched envs: "once per episode" is once every ``num_envs`` finished episodes
+        (the vehicles of the UUV task run in lockstep, so this is every 500 steps), checked at
+        collector-batch boundaries. The distance d(pi, pi~) is measured on the observations of
+        the batch just collected.
+        """
+        if self.noise is None or self.frames < self.config.init_random_frames:
+            return
+        self.episodes_since_resample += finished
+        if self.episodes_since_resample >= self.config.num_envs:
+            obs = data["observation"]
+            self.noise.adapt(obs.reshape(-1, obs.shape[-1]))
+            self.noise.resample()
+            self.episodes_since_resample = 0
+
+    def _do_updates(self, new_frames: int) -> dict[str, float]:
+        cfg = self.config
+        if self.frames < cfg.init_random_frames or len(self.buffer) < cfg.buffer.batch_size:
+            return {}
+        self.update_credit += cfg.utd_ratio * new_frames
+        num = int(self.update_credit)
+        self.update_credit -= num
+        sums: dict[str, float] = {}
+        for _ in range(num):
+            batch = self.buffer.sample()
+            info = self.agent.update(batch)
+            if cfg.buffer.kind == "per":
+                self.buffer.update_tensordict_priority(batch)
+            for k, v in info.items():
+                sums[k] = sums.get(k, 0.0) + float(v)
+        self.updates += num
+        return {k: v / num for k, v in sums.items()} if num else {}
+
+    # -------------------------------------------------------------- reporting
+    def _log_episodes(self, episodes: list[dict[str, float]]) -> None:
+        for ep in episodes:
+            step = int(ep["episode"])
+            for k, v in ep.items():
+                if k != "episode":
+                    self._log(f"episode/{k}", v, step)
+        if episodes:
+            self.last_episodes = (self.last_episodes + episodes)[-100:]
+
+    def _log_iteration(self, losses, n, t_iter, t_collect, t_update) -> None:
+        for k, v in losses.items():
+            self._log(f"train/{k}", v, self.frames)
+        update_time = t_update - t_collect
+        if losses and update_time > 0:
+            num = self.config.utd_ratio * n
+            self._log("train/updates_per_s", num / update_time, self.frames)
+        self._log("train/buffer_size", len(self.buffer), self.frames)
+        if self.noise is not None:
+            self._log("train/param_noise_sigma", self.noise.sigma, self.frames)
+
+    def _recent(self, key: str) -> float | None:
+        vals = [ep[key] for ep in self.last_episodes[-20:] if key in ep]
+        return sum(vals) / len(vals) if vals else None
+
+    def _postfix(self, losses: dict[str, float]) -> dict[str, str]:
+        post = {"upd": str(self.updates)}
+        for key in ("return", "norm_return", "rmse"):
+            v = self._recent(key)
+            if v is not None:
+                post[key] = f"{v:.3g}"
+        return post
+
+    def summary(self, **extra) -> dict[str, Any]:
+        out = {
+            "run_dir": self.run_dir,
+            "frames": self.frames,
+            "updates": self.updates,
+            "iterations": self.iterations,
+            "episodes": self.tracker.episodes,
+        }
+        for key in ("return", "norm_return", "rmse", "success"):
+            v = self._recent(key)
+            if v is not None:
+                out[f"recent_{key}"] = v
+        for k, v in self.last_eval.items():
+            out[f"eval_{k}"] = v
+        out.update(extra)
+        return out
+
+    @staticmethod
+    def summary_line(s: dict[str, Any]) -> str:
+        parts = [f"{s['frames']} steps", f"{s['updates']} updates", f"{s['episodes']} episodes"]
+        for key, label in (("recent_return", "return"), ("recent_norm_return", "norm. return"),
+                           ("recent_rmse", "RMSE")):
+            if key in s:
+                parts.append(f"{label} {s[key]:.3f}")
+        if "env_steps_per_s" in s:
+            parts.append(f"{s['env_steps_per_s']:.0f} steps/s")
+        return "done: " + ", ".join(parts) + f" -> {s['run_dir']}"
+
+
+def _uuv_error_scale() -> float:
+    from torchrl_bier.envs.scenarios import UUVTaskConfig
+
+    return float(UUVTaskConfig().error_scale)
+
+
+def _truncate_csv_logs(folder: str, frames: int, episodes: int) -> None:
+    """Drops the CSV rows written after the checkpoint a run resumes from."""
+    if not os.path.isdir(folder):
+        return
+    for root, _, files in os.walk(folder):
+        for name in files:
+            if not name.endswith(".csv"):
+                continue
+            path = os.path.join(root, name)
+            limit = episodes if os.path.relpath(path, folder).startswith("episode") else frames
+            with open(path) as f:
+                rows = [r for r in f if r.strip() and float(r.split(",")[0]) <= limit]
+            with open(path, "w") as f:
+                f.writelines(rows)
