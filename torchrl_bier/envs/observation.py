@@ -1,0 +1,257 @@
+"""The paper's observation ``o_t`` (42) and state ``s_t = [o_t; o_{t-1}; o_{t-1} - o_t]`` (126).
+
+``o_t`` (paper eq. 20), in this order (see :data:`OBSERVATION_LAYOUT`):
+
+=========  =====  ===========================================================================
+slice      size   content
+=========  =====  ===========================================================================
+0:18       18     ``a_{t-1}``: the 18 poles applied at the previous step (s)
+18:21      3      Euler angles ``phi, theta, psi`` (rad, wrapped)
+21:24      3      linear body velocity ``u, v, w`` (m/s)
+24:27      3      angular body velocity ``p, q, r`` (rad/s)
+27:33      6      ``u_t``: the wrench the thrusters delivered over the last step (N, N m)
+33:39      6      errors ``[u - v_x, v, w, phi, theta, psi]``
+39         1      ``e_L2`` = norm of the errors
+40         1      ``d_rate = (e_L2(t) - e_L2(t-1)) / dt`` (1/s; 0 at a reset)
+41         1      ``delta_chi`` = consecutive in-threshold steps / ``success_steps``, clipped to [0, 1]
+=========  =====  ===========================================================================
+
+Values are raw (as the paper lists them) by default. ``normalize=True`` maps the poles affinely
+to [-1, 1] and divides the wrench by the per-axis limits, so that every entry is O(1); it is off
+by default. At a reset ``a_{t-1}`` is ``default_action`` (the mid-range of the pole bounds unless
+given) and ``o_{t-1} = o_t`` (so the difference block is zero).
+"""
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import torch
+from tensordict import TensorDictBase
+from torchrl.data import Composite, Unbounded
+from torchrl.envs.transforms import Transform
+
+from torchrl_bier.envs.pid import NUM_POLES, POLES_KEY, PIDConfig
+
+__all__ = [
+    "OBSERVATION_LAYOUT",
+    "OBSERVATION_SIZE",
+    "STATE_SIZE",
+    "UUVObservation",
+    "observation_vector",
+    "state_vector",
+]
+
+#: Slices of ``o_t`` by name.
+OBSERVATION_LAYOUT: dict[str, slice] = {
+    "prev_action": slice(0, 18),
+    "euler": slice(18, 21),
+    "linear_velocity": slice(21, 24),
+    "angular_velocity": slice(24, 27),
+    "applied_wrench": slice(27, 33),
+    "errors": slice(33, 39),
+    "e_l2": slice(39, 40),
+    "d_rate": slice(40, 41),
+    "delta_chi": slice(41, 42),
+}
+OBSERVATION_SIZE = 42
+STATE_SIZE = 3 * OBSERVATION_SIZE
+
+
+def observation_vector(
+    *,
+    prev_action: torch.Tensor,
+    eta: torch.Tensor,
+    nu: torch.Tensor,
+    applied_wrench: torch.Tensor,
+    errors: torch.Tensor,
+    e_l2: torch.Tensor,
+    prev_e_l2: torch.Tensor,
+    in_threshold_steps: torch.Tensor,
+    dt: float,
+    success_steps: int,
+) -> torch.Tensor:
+    """Assemble ``o_t`` ``[..., 42]`` (pure; layout in :data:`OBSERVATION_LAYOUT`).
+
+    Args:
+        prev_action: ``[..., 18]`` poles of the previous step (possibly normalised by the caller).
+        eta: ``[..., 6]`` NED position and Euler angles.
+        nu: ``[..., 6]`` body velocities ``u, v, w, p, q, r``.
+        applied_wrench: ``[..., 6]`` delivered wrench (possibly normalised by the caller).
+        errors: ``[..., 6]``.
+        e_l2: ``[..., 1]``.
+        prev_e_l2: ``[..., 1]`` the previous step's ``e_L2`` (equal to ``e_l2`` at a reset).
+        in_threshold_steps: ``[..., 1]`` consecutive in-threshold steps.
+        dt: control step (s), for ``d_rate``.
+        success_steps: steps that make ``delta_chi = 1``.
+
+    Examples:
+        >>> import torch
+        >>> o = observation_vector(prev_action=torch.ones(18), eta=torch.zeros(6), nu=torch.zeros(6),
+        ...     applied_wrench=torch.zeros(6), errors=torch.zeros(6), e_l2=torch.ones(1),
+        ...     prev_e_l2=torch.full((1,), 0.5), in_threshold_steps=torch.full((1,), 50.0),
+        ...     dt=0.05, success_steps=100)
+        >>> o.shape, float(o[40]), float(o[41])
+        (torch.Size([42]), 10.0, 0.5)
+    """
+    dtype = errors.dtype
+    d_rate = (e_l2 - prev_e_l2) / dt
+    delta_chi = (in_threshold_steps.to(dtype) / success_steps).clamp(0.0, 1.0)
+    return torch.cat(
+        [prev_action, eta[..., 3:6], nu, applied_wrench, errors, e_l2, d_rate, delta_chi], dim=-1
+    )
+
+
+def state_vector(o_t: torch.Tensor, o_prev: torch.Tensor) -> torch.Tensor:
+    """``s_t = [o_t; o_{t-1}; o_{t-1} - o_t]`` ``[..., 126]`` (pure).
+
+    Examples:
+        >>> import torch
+        >>> state_vector(torch.ones(2), torch.zeros(2)).tolist()
+        [1.0, 1.0, 0.0, 0.0, -1.0, -1.0]
+    """
+    return torch.cat([o_t, o_prev, o_prev - o_t], dim=-1)
+
+
+class UUVObservation(Transform):
+    """TorchRL transform writing the paper's state ``s_t`` (126) under ``"observation"``.
+
+    Reads from the base environment's output (``"eta"``, ``"nu"``, ``"applied_wrench"``,
+    ``"errors"``, ``"e_l2"``, ``"in_threshold_steps"``), the poles applied at the step from
+    ``poles_key`` (left by :class:`~torchrl_bier.envs.PolePlacementPID`), and ``o_{t-1}`` from the
+    first 42 entries of the previous ``"observation"``. The base environment's keys pass through.
+
+    Args:
+        dt: control step (s), for ``d_rate``.
+        success_steps: consecutive in-threshold steps that make ``delta_chi = 1``.
+        pole_low, pole_high: pole bounds (for ``normalize`` and the default ``default_action``).
+        default_action: ``a_{t-1}`` at a reset, 18 values; the mid-range if None.
+        normalize: map poles to [-1, 1] and divide the wrench by ``wrench_limit`` (off by default:
+            raw values as in the paper).
+        wrench_limit: 6 per-axis limits, required when ``normalize=True``.
+        poles_key: where the applied poles are read.
+        out_key: the output key.
+
+    Examples:
+        >>> from torchrl_bier.envs import make_uuv_env
+        >>> env = make_uuv_env("train", num_envs=3, seed=0)
+        >>> env.reset()["observation"].shape
+        torch.Size([3, 126])
+    """
+
+    def __init__(
+        self,
+        *,
+        dt: float = 0.05,
+        success_steps: int = 100,
+        pole_low: float = PIDConfig.tau_min,
+        pole_high: float = PIDConfig.tau_max,
+        default_action: Sequence[float] | torch.Tensor | None = None,
+        normalize: bool = False,
+        wrench_limit: Sequence[float] | torch.Tensor | None = None,
+        poles_key: str = POLES_KEY,
+        out_key: str = "observation",
+    ):
+        super().__init__(in_keys=[], out_keys=[out_key])
+        if not dt > 0:
+            raise ValueError(f"dt must be > 0, got {dt}")
+        if not (isinstance(success_steps, int) and success_steps >= 1):
+            raise ValueError(f"success_steps must be an int >= 1, got {success_steps}")
+        if not 0 < pole_low < pole_high:
+            raise ValueError(
+                f"pole bounds must satisfy 0 < pole_low < pole_high, got {pole_low}, {pole_high}"
+            )
+        if default_action is None:
+            default_action = torch.full((NUM_POLES,), 0.5 * (pole_low + pole_high))
+        default_action = torch.as_tensor(default_action, dtype=torch.float64).flatten()
+        if default_action.numel() != NUM_POLES or not bool(
+            ((default_action >= pole_low) & (default_action <= pole_high)).all()
+        ):
+            raise ValueError(
+                f"default_action must be 18 values in [{pole_low}, {pole_high}], "
+                f"got {default_action.tolist()}"
+            )
+        if normalize:
+            if wrench_limit is None:
+                raise ValueError("wrench_limit (6 positive values) is required when normalize=True")
+            wrench_scale = torch.as_tensor(wrench_limit, dtype=torch.float64).flatten()
+            if wrench_scale.numel() != 6 or not bool((wrench_scale > 0).all()):
+                raise ValueError(f"wrench_limit must be 6 positive values, got {wrench_scale.tolist()}")
+        else:
+            wrench_scale = torch.ones(6, dtype=torch.float64)
+        self.dt = float(dt)
+        self.success_steps = success_steps
+        self.pole_low = float(pole_low)
+        self.pole_high = float(pole_high)
+        self.normalize = bool(normalize)
+        self.poles_key = poles_key
+        self.out_key = out_key
+        self.register_buffer("default_action", default_action)
+        self.register_buffer("inv_wrench_scale", wrench_scale.reciprocal())
+
+    # ----------------------------------------------------------------- specs
+    def transform_observation_spec(self, observation_spec: Composite) -> Composite:
+        error_spec = observation_spec.get("errors", None)
+        dtype = error_spec.dtype if error_spec is not None else torch.get_default_dtype()
+        observation_spec[self.out_key] = Unbounded(
+            shape=(*observation_spec.shape, STATE_SIZE), dtype=dtype, device=observation_spec.device
+        )
+        return observation_spec
+
+    # ------------------------------------------------------------ transforms
+    def _buffer(self, name: str, like: torch.Tensor) -> torch.Tensor:
+        buf = getattr(self, name)
+        if buf.dtype != like.dtype or buf.device != like.device:
+            buf = buf.to(device=like.device, dtype=like.dtype)
+            setattr(self, name, buf)
+        return buf
+
+    def _scale_poles(self, poles: torch.Tensor) -> torch.Tensor:
+        if not self.normalize:
+            return poles
+        half = 0.5 * (self.pole_high - self.pole_low)
+        return (poles - (self.pole_low + half)) / half
+
+    def _o_t(self, data: TensorDictBase, poles: torch.Tensor, prev_e_l2: torch.Tensor | None):
+        errors = data.get("errors")
+        e_l2 = data.get("e_l2")
+        wrench = data.get("applied_wrench")
+        if self.normalize:
+            wrench = wrench * self._buffer("inv_wrench_scale", wrench)
+        return observation_vector(
+            prev_action=self._scale_poles(poles.to(errors.dtype)),
+            eta=data.get("eta"),
+            nu=data.get("nu"),
+            applied_wrench=wrench,
+            errors=errors,
+            e_l2=e_l2,
+            prev_e_l2=e_l2 if prev_e_l2 is None else prev_e_l2,
+            in_threshold_steps=data.get("in_threshold_steps"),
+            dt=self.dt,
+            success_steps=self.success_steps,
+        )
+
+    def _step(self, tensordict: TensorDictBase, next_tensordict: TensorDictBase) -> TensorDictBase:
+        poles = tensordict.get(self.poles_key, None)
+        if poles is None:
+            poles = tensordict.get("action")
+        prev_state = tensordict.get(self.out_key, None)
+        if prev_state is None:
+            o_t = self._o_t(next_tensordict, poles, None)
+            o_prev = o_t
+        else:
+            o_prev = prev_state[..., :OBSERVATION_SIZE]
+            o_t = self._o_t(next_tensordict, poles, o_prev[..., 39:40])
+        next_tensordict.set(self.out_key, state_vector(o_t, o_prev))
+        return next_tensordict
+
+    def _reset(self, tensordict: TensorDictBase, tensordict_reset: TensorDictBase) -> TensorDictBase:
+        errors = tensordict_reset.get("errors")
+        default = self._buffer("default_action", errors)
+        poles = default.expand(*errors.shape[:-1], NUM_POLES)
+        o_t = self._o_t(tensordict_reset, poles, None)
+        tensordict_reset.set(self.out_key, state_vector(o_t, o_t))
+        return tensordict_reset
+
+    def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
+        """Writes ``s_t`` for a tensordict holding the base env's keys (``o_{t-1} = o_t``)."""
+        return self._reset(tensordict, tensordict)

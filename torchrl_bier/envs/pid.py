@@ -1,0 +1,383 @@
+"""PID pole placement: 18 poles -> PID gains per DoF -> body wrench.
+
+The paper (Chaffre et al. 2023, section III-B) drives one PID per degree of freedom. The policy
+chooses three real poles ``lambda_i = -1/tau_i`` per DoF; the gains are the coefficients of the
+monic characteristic polynomial ``(lambda + 1/tau_1)(lambda + 1/tau_2)(lambda + 1/tau_3)
+= lambda^3 + k_d lambda^2 + k_p lambda + k_i``:
+
+    k_d = sum 1/tau_i,   k_p = sum_{i<j} 1/(tau_i tau_j),   k_i = prod 1/tau_i,
+
+each multiplied by the DoF's effective inertia ``diag(M_RB + M_A)`` (reading of the spec) so that
+the gains are in N and N m.
+
+Control law (sign convention of this module), on the error ``e = x - x_ref`` of
+``[u, v, w, phi, theta, psi]`` against ``[v_x, 0, 0, 0, 0, 0]`` (angle errors wrapped):
+
+    tau_cmd = -(k_p e + k_i z + k_d d),   z = integral of e,   d = low-pass filtered de/dt.
+
+For an attitude DoF with inertia I (a double integrator) the closed loop is exactly
+``I (s^3 + k_d s^2 + k_p s + k_i) = 0`` before damping, filter and sampling, i.e. the chosen poles.
+For a velocity DoF (a single integrator) the same law gives ``(I + k_d) s^2 + k_p s + k_i``, which
+is stable for any positive poles.
+
+Discretisation (control step ``dt``, the wrench is held over the step):
+
+- integral: ``z_k = z_{k-1} + dt e_k`` (backward Euler);
+- derivative: ``d_k = a d_{k-1} + (1 - a) (e_k - e_{k-1}) / dt`` with ``a = exp(-dt / T_f)``
+  (exact discretisation of a first-order low-pass of time constant ``T_f``; ``T_f = 0`` disables
+  the filter); angle differences are wrapped to (-pi, pi];
+- anti-windup: conditional integration (the integrator does not move when the unclamped output is
+  saturated and integrating would push it further), plus a clamp ``|k_i z| <= limit``;
+- output: clamped per axis to the largest pure wrench the thrusters can deliver
+  (:attr:`~torchrl_bier.envs.RexROV2Params.max_axis_wrench`, derived from the thruster
+  allocation matrix).
+
+At a reset the integrator and the filter are zero and the previous error is the reset's error,
+so the first derivative is zero (no derivative kick).
+"""
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import torch
+from tensordict import TensorDictBase
+from torchrl.data import Bounded, Composite, Unbounded
+from torchrl.envs.transforms import Transform
+
+__all__ = [
+    "PIDConfig",
+    "PolePlacementPID",
+    "monic_coefficients",
+    "pid_control",
+    "pole_placement_gains",
+    "POLES_KEY",
+    "PID_STATE_KEYS",
+]
+
+#: Key under which :class:`PolePlacementPID` leaves the poles it applied (for the observation).
+POLES_KEY = "pid_poles"
+#: TensorDict keys of the PID state (integrator, filtered derivative, previous error), each [N, 6].
+PID_STATE_KEYS = ("pid_integral", "pid_derivative", "pid_prev_error")
+
+NUM_DOF = 6
+POLES_PER_DOF = 3
+NUM_POLES = NUM_DOF * POLES_PER_DOF
+
+
+@dataclass(frozen=True)
+class PIDConfig:
+    """Defaults of the pole-placement PID (the one place they live).
+
+    Attributes:
+        tau_min: smallest pole time constant, s (paper eq. 7).
+        tau_max: largest pole time constant, s; ``10 / ln 20`` (10 s settling at 5 %, paper eq. 7).
+        derivative_filter_time: time constant ``T_f`` of the derivative low-pass filter, s
+            (0 disables the filter).
+        anti_windup: conditional integration and integrator clamp (see the module docstring).
+        angle_dofs: indices of the DoFs whose error is an angle (wrapped differences).
+    """
+
+    tau_min: float = 0.025
+    tau_max: float = 10.0 / math.log(20.0)
+    derivative_filter_time: float = 0.1
+    anti_windup: bool = True
+    angle_dofs: tuple[int, ...] = (3, 4, 5)
+
+    def __post_init__(self):
+        if not (0.0 < self.tau_min < self.tau_max):
+            raise ValueError(
+                f"tau_min and tau_max must satisfy 0 < tau_min < tau_max, got "
+                f"tau_min={self.tau_min}, tau_max={self.tau_max}"
+            )
+        if self.derivative_filter_time < 0:
+            raise ValueError(
+                f"derivative_filter_time must be >= 0, got {self.derivative_filter_time}"
+            )
+        if any(not 0 <= i < NUM_DOF for i in self.angle_dofs):
+            raise ValueError(f"angle_dofs must lie in [0, 5], got {self.angle_dofs}")
+
+
+def monic_coefficients(tau: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    """Coefficients of ``prod_i (lambda + 1/tau_i)`` for three poles per row.
+
+    Args:
+        tau: time constants ``[..., 3]`` (s), all > 0.
+
+    Returns:
+        ``(k_d, k_p, k_i)``, each ``[...]``: ``sum 1/tau_i``, ``sum_{i<j} 1/(tau_i tau_j)``,
+        ``prod 1/tau_i``.
+
+    Examples:
+        >>> import torch
+        >>> kd, kp, ki = monic_coefficients(torch.tensor([1.0, 0.5, 0.25]))
+        >>> [round(float(x), 6) for x in (kd, kp, ki)]
+        [7.0, 14.0, 8.0]
+    """
+    if tau.shape[-1] != POLES_PER_DOF:
+        raise ValueError(f"tau must have a last dimension of 3, got shape {tuple(tau.shape)}")
+    s = tau.reciprocal()
+    s1, s2, s3 = s.unbind(-1)
+    s12 = s1 * s2
+    k_d = s1 + s2 + s3
+    k_p = s12 + (s1 + s2) * s3
+    k_i = s12 * s3
+    return k_d, k_p, k_i
+
+
+def pole_placement_gains(
+    poles: torch.Tensor, inertia: torch.Tensor
+) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    """PID gains from 18 pole time constants, scaled by the effective inertia.
+
+    Args:
+        poles: ``[..., 18]`` time constants, DoF-major: entries ``3 d, 3 d + 1, 3 d + 2`` belong to
+            DoF ``d`` in the order ``[u, v, w, phi, theta, psi]``.
+        inertia: ``[6]`` effective inertia per DoF (kg, kg m^2), ``diag(M_RB + M_A)``.
+
+    Returns:
+        ``(k_p, k_i, k_d)``, each ``[..., 6]``.
+
+    Examples:
+        >>> import torch
+        >>> kp, ki, kd = pole_placement_gains(torch.ones(18), torch.full((6,), 2.0))
+        >>> kp.tolist(), ki.tolist(), kd.tolist()
+        ([6.0, 6.0, 6.0, 6.0, 6.0, 6.0], [2.0, 2.0, 2.0, 2.0, 2.0, 2.0], [6.0, 6.0, 6.0, 6.0, 6.0, 6.0])
+    """
+    if poles.shape[-1] != NUM_POLES:
+        raise ValueError(f"poles must have a last dimension of 18, got shape {tuple(poles.shape)}")
+    k_d, k_p, k_i = monic_coefficients(poles.unflatten(-1, (NUM_DOF, POLES_PER_DOF)))
+    return k_p * inertia, k_i * inertia, k_d * inertia
+
+
+def pid_control(
+    errors: torch.Tensor,
+    integral: torch.Tensor,
+    derivative: torch.Tensor,
+    prev_error: torch.Tensor,
+    k_p: torch.Tensor,
+    k_i: torch.Tensor,
+    k_d: torch.Tensor,
+    *,
+    dt: float,
+    filter_alpha: float,
+    wrench_limit: torch.Tensor,
+    angle_mask: torch.Tensor,
+    anti_windup: bool = True,
+) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    """One step of the per-DoF PID (pure; see the module docstring for the law).
+
+    Args:
+        errors: ``e_k = x - x_ref``, ``[..., 6]`` (angle errors already wrapped).
+        integral: integrator state ``z_{k-1}``, ``[..., 6]``.
+        derivative: filtered derivative ``d_{k-1}``, ``[..., 6]``.
+        prev_error: ``e_{k-1}``, ``[..., 6]``.
+        k_p, k_i, k_d: gains ``[..., 6]``.
+        dt: control step (s).
+        filter_alpha: ``exp(-dt / T_f)`` (0 = no filter).
+        wrench_limit: ``[6]`` per-axis output limit.
+        angle_mask: ``[6]`` 1.0 for angle DoFs (differences wrapped), 0.0 otherwise.
+        anti_windup: conditional integration + integrator clamp.
+
+    Returns:
+        ``(wrench, integral, derivative)`` at step k; the caller keeps ``errors`` as the next
+        ``prev_error``.
+
+    Examples:
+        >>> import torch
+        >>> e = torch.tensor([[0.1, 0.0, 0.0, 0.0, 0.0, 0.0]])
+        >>> z = torch.zeros(1, 6)
+        >>> w, z1, d1 = pid_control(e, z, z, e, torch.ones(1, 6), torch.ones(1, 6),
+        ...     torch.ones(1, 6), dt=0.05, filter_alpha=0.0, wrench_limit=torch.full((6,), 1e3),
+        ...     angle_mask=torch.zeros(6))
+        >>> round(float(w[0, 0]), 6)  # -(k_p e + k_i z) with z = 0.05 * 0.1
+        -0.105
+    """
+    diff = errors - prev_error
+    two_pi = 2.0 * math.pi
+    diff = diff - two_pi * torch.round(diff / two_pi) * angle_mask
+    derivative = filter_alpha * derivative + (1.0 - filter_alpha) / dt * diff
+    step = dt * errors
+    new_integral = integral + step
+    raw = -(k_p * errors + k_i * new_integral + k_d * derivative)
+    if anti_windup:
+        # conditional integration: freeze the integrator where the output is saturated and
+        # integrating pushes it further (raw and errors of opposite signs).
+        freeze = (raw.abs() > wrench_limit) & (raw * errors < 0)
+        new_integral = torch.where(freeze, integral, new_integral)
+        raw = torch.where(freeze, raw + k_i * step, raw)
+        z_max = wrench_limit / k_i
+        clamped = torch.maximum(torch.minimum(new_integral, z_max), -z_max)
+        raw = raw + k_i * (new_integral - clamped)
+        new_integral = clamped
+    wrench = torch.maximum(torch.minimum(raw, wrench_limit), -wrench_limit)
+    return wrench, new_integral, derivative
+
+
+class PolePlacementPID(Transform):
+    """TorchRL transform: the policy's 18 poles in, the PID's body wrench out.
+
+    The transformed environment's action is ``"action"`` ``[N, 18]`` (``Bounded`` in
+    ``[tau_min, tau_max]``); the base environment receives ``"action"`` ``[N, 6]``, the commanded
+    body wrench (FRD, N and N m). The PID reads the current errors from ``error_key`` (written by
+    the base environment at reset and step), keeps its state in the TensorDict under
+    :data:`PID_STATE_KEYS` (registered in the observation and state specs, so it survives
+    ``step_mdp``, batching and ``ParallelEnv``), and honours ``"_reset"`` for partial resets. The
+    poles applied at a step are left under :data:`POLES_KEY` in the data handed to the other
+    transforms (for :class:`~torchrl_bier.envs.UUVObservation`'s ``a_{t-1}``).
+
+    Args:
+        inertia: effective inertia per DoF ``diag(M_RB + M_A)``, 6 values (kg, kg m^2).
+        wrench_limit: per-axis output limits, 6 values (N, N m), e.g.
+            :attr:`~torchrl_bier.envs.RexROV2Params.max_axis_wrench`.
+        dt: control step (s).
+        config: :class:`PIDConfig` (pole bounds, derivative filter, anti-windup).
+        error_key: key of the errors ``[N, 6]``.
+        action_key: key of the action.
+
+    Examples:
+        >>> import torch
+        >>> from torchrl_bier.envs import make_uuv_env
+        >>> env = make_uuv_env("train", num_envs=2, seed=0)
+        >>> pid = env.transform[0]
+        >>> td = env.reset()
+        >>> td["action"] = torch.full((2, 18), 1.0)
+        >>> td = env.step(td)
+        >>> td["next", "applied_wrench"].shape
+        torch.Size([2, 6])
+    """
+
+    def __init__(
+        self,
+        *,
+        inertia: Sequence[float] | torch.Tensor,
+        wrench_limit: Sequence[float] | torch.Tensor,
+        dt: float = 0.05,
+        config: PIDConfig = PIDConfig(),
+        error_key: str = "errors",
+        action_key: str = "action",
+    ):
+        super().__init__(in_keys=[], out_keys=[], in_keys_inv=[action_key], out_keys_inv=[action_key])
+        inertia = torch.as_tensor(inertia, dtype=torch.float64).flatten()
+        wrench_limit = torch.as_tensor(wrench_limit, dtype=torch.float64).flatten()
+        if inertia.numel() != NUM_DOF or not bool((inertia > 0).all()):
+            raise ValueError(f"inertia must be 6 positive values, got {inertia.tolist()}")
+        if wrench_limit.numel() != NUM_DOF or not bool((wrench_limit > 0).all()):
+            raise ValueError(f"wrench_limit must be 6 positive values, got {wrench_limit.tolist()}")
+        if not dt > 0:
+            raise ValueError(f"dt must be > 0, got {dt}")
+        if not isinstance(config, PIDConfig):
+            raise ValueError(f"config must be a PIDConfig, got {type(config).__name__}")
+        self.config = config
+        self.dt = float(dt)
+        self.error_key = error_key
+        self.action_key = action_key
+        tf = config.derivative_filter_time
+        self.filter_alpha = math.exp(-self.dt / tf) if tf > 0 else 0.0
+        angle_mask = torch.zeros(NUM_DOF, dtype=torch.float64)
+        angle_mask[list(config.angle_dofs)] = 1.0
+        self.register_buffer("inertia", inertia)
+        self.register_buffer("wrench_limit", wrench_limit)
+        self.register_buffer("angle_mask", angle_mask)
+
+    # ----------------------------------------------------------------- specs
+    def _state_specs(self, like: Composite, dtype: torch.dtype) -> dict:
+        shape = (*like.shape, NUM_DOF)
+        return {
+            key: Unbounded(shape=shape, dtype=dtype, device=like.device) for key in PID_STATE_KEYS
+        }
+
+    def transform_observation_spec(self, observation_spec: Composite) -> Composite:
+        error_spec = observation_spec.get(self.error_key, None)
+        dtype = error_spec.dtype if error_spec is not None else torch.get_default_dtype()
+        observation_spec.update(self._state_specs(observation_spec, dtype))
+        return observation_spec
+
+    def transform_input_spec(self, input_spec: Composite) -> Composite:
+        input_spec = input_spec.clone()
+        action_spec = input_spec["full_action_spec"]
+        leaf = action_spec[self.action_key]
+        action_spec[self.action_key] = Bounded(
+            low=self.config.tau_min,
+            high=self.config.tau_max,
+            shape=(*action_spec.shape, NUM_POLES),
+            dtype=leaf.dtype,
+            device=leaf.device,
+        )
+        state_spec = input_spec.get("full_state_spec", None)
+        if state_spec is None:
+            state_spec = Composite(shape=input_spec.shape, device=input_spec.device)
+        state_spec.update(self._state_specs(state_spec, leaf.dtype))
+        input_spec["full_state_spec"] = state_spec
+        return input_spec
+
+    # ------------------------------------------------------------ transforms
+    def _cast(self, name: str, like: torch.Tensor) -> torch.Tensor:
+        buf = getattr(self, name)
+        if buf.dtype != like.dtype or buf.device != like.device:
+            buf = buf.to(device=like.device, dtype=like.dtype)
+            setattr(self, name, buf)
+        return buf
+
+    def _inv_call(self, tensordict: TensorDictBase) -> TensorDictBase:
+        poles = tensordict.get(self.action_key, None)
+        if poles is None:
+            if self.missing_tolerance:
+                return tensordict
+            raise KeyError(f"'{self.action_key}' not found in {tensordict}")
+        if poles.shape[-1] != NUM_POLES:
+            raise ValueError(
+                f"PolePlacementPID expects {self.action_key!r} with 18 poles in the last "
+                f"dimension, got shape {tuple(poles.shape)}"
+            )
+        errors = tensordict.get(self.error_key)
+        integral = tensordict.get(PID_STATE_KEYS[0])
+        derivative = tensordict.get(PID_STATE_KEYS[1])
+        prev_error = tensordict.get(PID_STATE_KEYS[2])
+        inertia = self._cast("inertia", errors)
+        limit = self._cast("wrench_limit", errors)
+        angle_mask = self._cast("angle_mask", errors)
+        poles = poles.clamp(self.config.tau_min, self.config.tau_max)
+        k_p, k_i, k_d = pole_placement_gains(poles, inertia)
+        wrench, integral, derivative = pid_control(
+            errors,
+            integral,
+            derivative,
+            prev_error,
+            k_p,
+            k_i,
+            k_d,
+            dt=self.dt,
+            filter_alpha=self.filter_alpha,
+            wrench_limit=limit,
+            angle_mask=angle_mask,
+            anti_windup=self.config.anti_windup,
+        )
+        tensordict.set(POLES_KEY, poles)
+        tensordict.set(self.action_key, wrench)
+        tensordict.set(PID_STATE_KEYS[0], integral)
+        tensordict.set(PID_STATE_KEYS[1], derivative)
+        tensordict.set(PID_STATE_KEYS[2], errors)
+        return tensordict
+
+    def _step(self, tensordict: TensorDictBase, next_tensordict: TensorDictBase) -> TensorDictBase:
+        for key in PID_STATE_KEYS:
+            next_tensordict.set(key, tensordict.get(key))
+        return next_tensordict
+
+    def _reset(self, tensordict: TensorDictBase, tensordict_reset: TensorDictBase) -> TensorDictBase:
+        errors = tensordict_reset.get(self.error_key)
+        zeros = torch.zeros_like(errors)
+        fresh = (zeros, zeros, errors)
+        reset = tensordict.get("_reset", None) if tensordict is not None else None
+        for key, value in zip(PID_STATE_KEYS, fresh, strict=True):
+            old = tensordict.get(key, None) if tensordict is not None else None
+            if reset is not None and old is not None and not bool(reset.all()):
+                value = torch.where(reset.reshape(*reset.shape[: errors.ndim - 1], 1), value, old)
+            tensordict_reset.set(key, value)
+        return tensordict_reset
+
+    def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
+        """Maps poles to the wrench on a TensorDict holding the errors and the PID state."""
+        return self._inv_call(tensordict)
