@@ -1,0 +1,323 @@
+"""Fossen's 6-DOF model of the RexROV2 as pure functions (NED world, FRD body, Euler angles).
+
+State: ``eta = [x, y, z, phi, theta, psi]`` (NED position, ZYX Euler angles) and
+``nu = [u, v, w, p, q, r]`` (body velocity over ground, FRD). With a constant, uniform,
+irrotational current ``v_c`` (NED) the body current is ``nu_c = [R^T v_c ; 0]`` and the
+relative velocity ``nu_r = nu - nu_c`` obeys (Fossen 2011, eq. 10.1 with Property 8.1)::
+
+    M nu_r_dot + C(nu_r) nu_r + D(nu_r) nu_r + g(eta) = tau
+    eta_dot = J(eta) nu,   nu_dot = nu_r_dot + [-omega x R^T v_c ; 0]
+
+with ``M = M_RB + M_A``, ``C = C_RB + C_A`` built from M by Fossen's ``m2c`` and
+``D(nu_r) = D_L + diag(D_Q |nu_r|)``. A current that changes (Gauss-Markov or a jump) is handled
+by the caller, which holds it constant over a control step.
+
+Every function is batched over leading dimensions and works in float32 and float64. The
+matrix helpers (:func:`rotation_matrix`, :func:`jacobian`, :func:`coriolis_matrix`,
+:func:`damping_matrix`) are the textbook forms; :func:`state_derivative` uses the equivalent
+vector forms (cross products), which are cheaper.
+"""
+from __future__ import annotations
+
+import math
+from typing import Callable, Union
+
+import torch
+
+from torchrl_bier.envs.params import RexROV2Params, RexROV2Tensors
+
+__all__ = [
+    "skew",
+    "wrap_angle",
+    "rotation_matrix",
+    "euler_rate_matrix",
+    "jacobian",
+    "coriolis_matrix",
+    "coriolis_forces",
+    "damping_matrix",
+    "damping_forces",
+    "restoring_forces",
+    "kinetic_energy",
+    "state_derivative",
+    "rk4_step",
+]
+
+ParamsLike = Union[RexROV2Params, RexROV2Tensors]
+
+
+def _as_tensors(params: ParamsLike, like: torch.Tensor) -> RexROV2Tensors:
+    if isinstance(params, RexROV2Params):
+        return params.tensors(dtype=like.dtype, device=like.device)
+    if isinstance(params, RexROV2Tensors):
+        return params
+    raise ValueError(f"params must be a RexROV2Params or RexROV2Tensors, got {type(params).__name__}")
+
+
+def skew(a: torch.Tensor) -> torch.Tensor:
+    """Skew-symmetric cross-product matrix: ``S(a) b = a x b``; [..., 3] -> [..., 3, 3].
+
+    Examples:
+        >>> skew(torch.tensor([1.0, 2.0, 3.0])) @ torch.tensor([4.0, 5.0, 6.0])
+        tensor([-3.,  6., -3.])
+    """
+    a1, a2, a3 = a.unbind(-1)
+    z = torch.zeros_like(a1)
+    return torch.stack(
+        [torch.stack([z, -a3, a2], -1), torch.stack([a3, z, -a1], -1), torch.stack([-a2, a1, z], -1)], -2
+    )
+
+
+def wrap_angle(angle: torch.Tensor) -> torch.Tensor:
+    """Wrap angles to (-pi, pi].
+
+    Examples:
+        >>> wrap_angle(torch.tensor([3 * math.pi / 2, -math.pi, math.pi]))
+        tensor([-1.5708,  3.1416,  3.1416])
+    """
+    return math.pi - torch.remainder(math.pi - angle, 2 * math.pi)
+
+
+def rotation_matrix(euler: torch.Tensor) -> torch.Tensor:
+    """Body (FRD) to NED rotation ``R = Rz(psi) Ry(theta) Rx(phi)``; euler [..., 3] -> [..., 3, 3].
+
+    Examples:
+        >>> r = rotation_matrix(torch.tensor([0.0, 0.0, math.pi / 2]))
+        >>> torch.allclose(r @ torch.tensor([1.0, 0.0, 0.0]), torch.tensor([0.0, 1.0, 0.0]), atol=1e-6)
+        True
+    """
+    s, c = euler.sin(), euler.cos()
+    sphi, sth, spsi = s.unbind(-1)
+    cphi, cth, cpsi = c.unbind(-1)
+    return torch.stack(
+        [
+            torch.stack([cpsi * cth, -spsi * cphi + cpsi * sth * sphi, spsi * sphi + cpsi * cphi * sth], -1),
+            torch.stack([spsi * cth, cpsi * cphi + sphi * sth * spsi, -cpsi * sphi + sth * spsi * cphi], -1),
+            torch.stack([-sth, cth * sphi, cth * cphi], -1),
+        ],
+        -2,
+    )
+
+
+def euler_rate_matrix(euler: torch.Tensor) -> torch.Tensor:
+    """``T(phi, theta)`` with ``[phi, theta, psi]_dot = T [p, q, r]``; [..., 3] -> [..., 3, 3].
+
+    Singular at theta = +-pi/2 (the Euler-angle gimbal lock).
+
+    Examples:
+        >>> euler_rate_matrix(torch.zeros(3))
+        tensor([[1., 0., 0.],
+                [0., 1., 0.],
+                [0., 0., 1.]])
+    """
+    phi, theta, _ = euler.unbind(-1)
+    sphi, cphi, cth, tth = phi.sin(), phi.cos(), theta.cos(), theta.tan()
+    one, zero = torch.ones_like(phi), torch.zeros_like(phi)
+    return torch.stack(
+        [
+            torch.stack([one, sphi * tth, cphi * tth], -1),
+            torch.stack([zero, cphi, -sphi], -1),
+            torch.stack([zero, sphi / cth, cphi / cth], -1),
+        ],
+        -2,
+    )
+
+
+def jacobian(eta: torch.Tensor) -> torch.Tensor:
+    """``J(eta) = blockdiag(R, T)`` so that ``eta_dot = J(eta) nu``; [..., 6] -> [..., 6, 6].
+
+    Examples:
+        >>> jacobian(torch.zeros(6)).equal(torch.eye(6))
+        True
+    """
+    euler = eta[..., 3:6]
+    j = torch.zeros(eta.shape + (6,), dtype=eta.dtype, device=eta.device)
+    j[..., :3, :3] = rotation_matrix(euler)
+    j[..., 3:, 3:] = euler_rate_matrix(euler)
+    return j
+
+
+def coriolis_matrix(mass_matrix: torch.Tensor, nu: torch.Tensor) -> torch.Tensor:
+    """Coriolis-centripetal matrix of a symmetric mass matrix (Fossen's ``m2c``) [..., 6, 6].
+
+    With ``a = M11 v + M12 w`` and ``b = M21 v + M22 w``:
+    ``C(nu) = [[0, -S(a)], [-S(a), -S(b)]]``, skew-symmetric. Applied to M_RB it gives C_RB,
+    to M_A it gives C_A, to M = M_RB + M_A it gives C = C_RB + C_A.
+
+    Examples:
+        >>> m = torch.diag(torch.tensor([2.0, 3.0, 4.0, 1.0, 1.0, 1.0]))
+        >>> c = coriolis_matrix(m, torch.tensor([1.0, 2.0, 3.0, 0.1, 0.2, 0.3]))
+        >>> torch.allclose(c, -c.transpose(-1, -2))
+        True
+    """
+    h = nu @ mass_matrix.transpose(-1, -2)
+    sa, sb = skew(h[..., :3]), skew(h[..., 3:])
+    z = torch.zeros_like(sa)
+    return torch.cat([torch.cat([z, -sa], -1), torch.cat([-sa, -sb], -1)], -2)
+
+
+def coriolis_forces(mass_matrix: torch.Tensor, nu: torch.Tensor) -> torch.Tensor:
+    """``C(nu) nu`` without forming C: ``[w x a ; v x a + w x b]`` with ``[a; b] = M nu``.
+
+    Examples:
+        >>> m = torch.diag(torch.tensor([2.0, 3.0, 4.0, 1.0, 1.0, 1.0]))
+        >>> nu = torch.tensor([1.0, 2.0, 3.0, 0.1, 0.2, 0.3])
+        >>> torch.allclose(coriolis_forces(m, nu), coriolis_matrix(m, nu) @ nu)
+        True
+    """
+    h = nu @ mass_matrix.transpose(-1, -2)
+    v, w = nu[..., :3], nu[..., 3:]
+    a, b = h[..., :3], h[..., 3:]
+    return torch.cat([torch.linalg.cross(w, a, dim=-1),
+                      torch.linalg.cross(v, a, dim=-1) + torch.linalg.cross(w, b, dim=-1)], -1)
+
+
+def damping_matrix(nu_r: torch.Tensor, linear: torch.Tensor, quadratic: torch.Tensor) -> torch.Tensor:
+    """``D(nu_r) = D_L + diag(D_Q |nu_r|)`` (diagonal model of the RexROV2) [..., 6, 6].
+
+    Examples:
+        >>> damping_matrix(torch.tensor([1.0, -2, 0, 0, 0, 0]), torch.ones(6), torch.ones(6)).diagonal()
+        tensor([2., 3., 1., 1., 1., 1.])
+    """
+    return torch.diag_embed(linear + quadratic * nu_r.abs())
+
+
+def damping_forces(nu_r: torch.Tensor, linear: torch.Tensor, quadratic: torch.Tensor) -> torch.Tensor:
+    """``D(nu_r) nu_r`` [..., 6].
+
+    Examples:
+        >>> damping_forces(torch.tensor([1.0, -2, 0, 0, 0, 0]), torch.ones(6), torch.ones(6))
+        tensor([ 2., -6.,  0.,  0.,  0.,  0.])
+    """
+    return nu_r * (linear + quadratic * nu_r.abs())
+
+
+def restoring_forces(eta: torch.Tensor, weight: float | torch.Tensor, buoyancy: float | torch.Tensor,
+                     r_g: torch.Tensor, r_b: torch.Tensor) -> torch.Tensor:
+    """Gravity and buoyancy ``g(eta)`` in FRD (Fossen eq. 4.6), submerged vehicle [..., 6].
+
+    ``g = -[f_g + f_b ; r_g x f_g + r_b x f_b]`` with ``f_g = R^T [0, 0, W]``,
+    ``f_b = -R^T [0, 0, B]``; only the roll and pitch angles of ``eta`` matter.
+
+    Examples:
+        >>> g = restoring_forces(torch.zeros(6), 10.0, 12.0, torch.zeros(3), torch.tensor([0.0, 0.0, -0.5]))
+        >>> g.tolist()
+        [0.0, 0.0, 2.0, 0.0, 0.0, 0.0]
+    """
+    k = rotation_matrix(eta[..., 3:6])[..., 2, :]  # R^T e3
+    arm = weight * r_g - buoyancy * r_b
+    return -torch.cat([(weight - buoyancy) * k, torch.linalg.cross(arm.expand_as(k), k, dim=-1)], -1)
+
+
+def kinetic_energy(nu: torch.Tensor, mass_matrix: torch.Tensor) -> torch.Tensor:
+    """``1/2 nu^T M nu`` [...].
+
+    Examples:
+        >>> kinetic_energy(torch.tensor([1.0, 0, 0, 0, 0, 0]), 2 * torch.eye(6))
+        tensor(1.)
+    """
+    return 0.5 * (nu * (nu @ mass_matrix.transpose(-1, -2))).sum(-1)
+
+
+def state_derivative(eta: torch.Tensor, nu: torch.Tensor, wrench: torch.Tensor, current_ned: torch.Tensor,
+                     params: ParamsLike) -> tuple[torch.Tensor, torch.Tensor]:
+    """Right-hand side of Fossen's model with a constant irrotational current.
+
+    Args:
+        eta: [..., 6] NED position and Euler angles.
+        nu: [..., 6] body velocity over ground (FRD).
+        wrench: [..., 6] body wrench tau (FRD, N and N m) delivered by the thrusters.
+        current_ned: [..., 3] current velocity in NED (m/s), constant in time and space.
+        params: :class:`RexROV2Params` or a :class:`RexROV2Tensors` bundle of the same dtype.
+
+    Returns:
+        ``(eta_dot, nu_dot)``, both [..., 6].
+
+    Examples:
+        >>> p = RexROV2Params()
+        >>> eta_dot, nu_dot = state_derivative(torch.zeros(1, 6), torch.zeros(1, 6),
+        ...                                    torch.zeros(1, 6), torch.zeros(1, 3), p)
+        >>> nu_dot[0, 2].item() < 0  # positively buoyant: it rises (NED z decreases)
+        True
+    """
+    p = _as_tensors(params, eta)
+    euler = eta[..., 3:6]
+    s, c = euler.sin(), euler.cos()
+    sphi, sth, spsi = s.unbind(-1)
+    cphi, cth, cpsi = c.unbind(-1)
+    r = torch.stack(
+        [
+            torch.stack([cpsi * cth, -spsi * cphi + cpsi * sth * sphi, spsi * sphi + cpsi * cphi * sth], -1),
+            torch.stack([spsi * cth, cpsi * cphi + sphi * sth * spsi, -cpsi * sphi + sth * spsi * cphi], -1),
+            torch.stack([-sth, cth * sphi, cth * cphi], -1),
+        ],
+        -2,
+    )
+    v, w = nu[..., :3], nu[..., 3:]
+    vc_b = (current_ned.unsqueeze(-1) * r).sum(-2)  # R^T v_c
+    v_r = v - vc_b
+    nu_r = torch.cat([v_r, w], -1)
+    h = nu_r @ p.mass_matrix  # M symmetric
+    a, b = h[..., :3], h[..., 3:]
+    k = r[..., 2, :]
+    forces = torch.cat(
+        [
+            torch.linalg.cross(w, a, dim=-1) + p.weight_minus_buoyancy * k,
+            torch.linalg.cross(v_r, a, dim=-1) + torch.linalg.cross(w, b, dim=-1)
+            + torch.linalg.cross(p.restoring_moment_arm.expand_as(k), k, dim=-1),
+        ],
+        -1,
+    )  # C(nu_r) nu_r + g(eta)
+    forces = forces + nu_r * (p.linear_damping + p.quadratic_damping * nu_r.abs())
+    nu_r_dot = (wrench - forces) @ p.mass_matrix_inv  # M^-1 symmetric
+    nu_dot = nu_r_dot + torch.cat([torch.linalg.cross(vc_b, w, dim=-1), torch.zeros_like(w)], -1)
+    pos_dot = (r * v.unsqueeze(-2)).sum(-1)
+    pp, q, rr = w.unbind(-1)
+    t1 = q * sphi + rr * cphi
+    inv_cth = 1.0 / cth
+    euler_dot = torch.stack([pp + t1 * sth * inv_cth, q * cphi - rr * sphi, t1 * inv_cth], -1)
+    return torch.cat([pos_dot, euler_dot], -1), nu_dot
+
+
+WrenchLike = Union[torch.Tensor, Callable[[float], torch.Tensor]]
+
+
+def rk4_step(eta: torch.Tensor, nu: torch.Tensor, wrench: WrenchLike, current_ned: torch.Tensor,
+             params: ParamsLike, dt: float, substeps: int = 1) -> tuple[torch.Tensor, torch.Tensor]:
+    """Advance ``(eta, nu)`` by ``dt`` with ``substeps`` classical RK4 steps.
+
+    Args:
+        eta, nu: state [..., 6].
+        wrench: the body wrench [..., 6] held over ``dt``, or a callable ``wrench(t)`` giving the
+            wrench at time ``t`` in ``[0, dt]`` (e.g. a thruster rotor-lag transient).
+        current_ned: [..., 3] current (NED), held over ``dt``.
+        params: :class:`RexROV2Params` or :class:`RexROV2Tensors`.
+        dt: step (s), > 0.
+        substeps: number of RK4 steps in ``dt``, >= 1.
+
+    Returns:
+        ``(eta, nu)`` after ``dt`` (angles not wrapped).
+
+    Examples:
+        >>> p = RexROV2Params()
+        >>> eta, nu = rk4_step(torch.zeros(6), torch.zeros(6), torch.tensor([1000.0, 0, 0, 0, 0, 0]),
+        ...                    torch.zeros(3), p, 0.05)
+        >>> nu[0].item() > 0
+        True
+    """
+    if not dt > 0:
+        raise ValueError(f"dt must be > 0, got {dt}")
+    if int(substeps) != substeps or substeps < 1:
+        raise ValueError(f"substeps must be an integer >= 1, got {substeps}")
+    p = _as_tensors(params, eta)
+    h = dt / substeps
+    f = wrench if callable(wrench) else (lambda t, _w=wrench: _w)
+    for i in range(int(substeps)):
+        t0 = i * h
+        w0, wm, w1 = f(t0), f(t0 + 0.5 * h), f(t0 + h)
+        k1e, k1n = state_derivative(eta, nu, w0, current_ned, p)
+        k2e, k2n = state_derivative(eta + (0.5 * h) * k1e, nu + (0.5 * h) * k1n, wm, current_ned, p)
+        k3e, k3n = state_derivative(eta + (0.5 * h) * k2e, nu + (0.5 * h) * k2n, wm, current_ned, p)
+        k4e, k4n = state_derivative(eta + h * k3e, nu + h * k3n, w1, current_ned, p)
+        eta = eta + (h / 6.0) * (k1e + 2.0 * (k2e + k3e) + k4e)
+        nu = nu + (h / 6.0) * (k1n + 2.0 * (k2n + k3n) + k4n)
+    return eta, nu

@@ -1,0 +1,360 @@
+"""RexROV2Env: thousands of RexROV2 vehicles in one batched TorchRL environment.
+
+The environment is a thin TorchRL shell around pure functions: :func:`plant_step` (thrusters +
+RK4 of :mod:`torchrl_bier.envs.dynamics`) and :func:`task_step` (current jump, tracking errors,
+reward, success and truncation of :mod:`torchrl_bier.envs.task`). The vehicle state lives in the
+environment's tensors; every step writes it out under ``"next"`` (see :class:`RexROV2Env`).
+"""
+from __future__ import annotations
+
+import math
+from typing import NamedTuple, Optional
+
+import torch
+from tensordict import TensorDict, TensorDictBase
+from torchrl.data import Bounded, Composite, Unbounded
+from torchrl.envs import EnvBase
+
+from torchrl_bier.envs.current import current_velocity_ned, gauss_markov_step
+from torchrl_bier.envs.dynamics import rk4_step, wrap_angle
+from torchrl_bier.envs.params import RexROV2Params, RexROV2Tensors
+from torchrl_bier.envs.scenarios import Scenario, get_scenario, sample_scenario
+from torchrl_bier.envs.task import UUVTaskConfig, tracking_errors, tracking_reward, update_in_threshold_steps
+from torchrl_bier.envs.thrusters import allocate, delivered_wrench, thrust_to_rotor_speed
+
+__all__ = ["RexROV2Env", "plant_step", "task_step", "TaskStepOutput", "DEFAULT_SUBSTEPS"]
+
+#: RK4 sub-steps per 0.05 s control step. Chosen by ``tests/envs/test_rexrov2_env.py::
+#: test_default_substeps_converge`` (whole 500-step episode within 1e-6 relative of a 100x finer
+#: integration, float64); see the docstring of :class:`RexROV2Env`.
+DEFAULT_SUBSTEPS = 1
+
+
+def plant_step(eta: torch.Tensor, nu: torch.Tensor, omega: torch.Tensor, wrench_cmd: torch.Tensor,
+               current_ned: torch.Tensor, params: RexROV2Tensors, *, dt: float, substeps: int,
+               time_constant: float) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:
+    """One control step of the vehicle with its thrusters (pure function).
+
+    The commanded wrench is held over ``dt``; it is allocated by ``pinv(TAM)``, clipped per
+    thruster, converted to rotor-speed commands; the rotors follow the exact exponential of their
+    first-order lag, ``omega(t) = omega_cmd + (omega_0 - omega_cmd) exp(-t / T)``, and the RK4
+    stages see the wrench these rotors deliver at the stage times.
+
+    Args:
+        eta, nu: vehicle state [..., 6]. omega: rotor speeds [..., n_thrusters].
+        wrench_cmd: commanded body wrench [..., 6] (FRD).
+        current_ned: [..., 3] current (NED), held over the step.
+        params: :class:`RexROV2Tensors`.
+        dt: control step (s). substeps: RK4 steps per control step. time_constant: rotor lag T (s).
+
+    Returns:
+        ``(eta, nu, omega, applied_wrench)``: state after ``dt`` (angles not wrapped), rotor speeds
+        after ``dt``, and the wrench delivered over the step (its time average under the RK4
+        quadrature, i.e. Simpson's rule per sub-step).
+
+    Examples:
+        >>> p = RexROV2Params().tensors(dtype=torch.float64)
+        >>> out = plant_step(torch.zeros(1, 6, dtype=torch.float64), torch.zeros(1, 6, dtype=torch.float64),
+        ...                  torch.zeros(1, 6, dtype=torch.float64),
+        ...                  torch.tensor([[500.0, 0, 0, 0, 0, 0]], dtype=torch.float64),
+        ...                  torch.zeros(1, 3, dtype=torch.float64), p, dt=0.05, substeps=1, time_constant=0.05)
+        >>> 0 < out[3][0, 0].item() < 500  # the rotors are still spinning up
+        True
+    """
+    f_cmd = allocate(wrench_cmd, params.tam_pinv, params.max_thrust)
+    omega_cmd = thrust_to_rotor_speed(f_cmd, params.rotor_constant)
+    d_omega = omega - omega_cmd
+    h = dt / substeps
+    wrenches = [
+        delivered_wrench(omega_cmd + d_omega * math.exp(-(i * 0.5 * h) / time_constant), params.tam,
+                         params.rotor_constant)
+        for i in range(2 * substeps + 1)
+    ]
+
+    def wrench_at(t: float) -> torch.Tensor:
+        return wrenches[int(round(2.0 * t / h))]
+
+    eta, nu = rk4_step(eta, nu, wrench_at, current_ned, params, dt, substeps)
+    inner = wrenches[1:-1]
+    total = wrenches[0] + wrenches[-1] + 4.0 * sum(inner[0::2]) + 2.0 * sum(inner[1::2]) if substeps > 1 else \
+        wrenches[0] + wrenches[-1] + 4.0 * wrenches[1]
+    applied = total * (1.0 / (6.0 * substeps))
+    omega = omega_cmd + d_omega * math.exp(-dt / time_constant)
+    return eta, nu, omega, applied
+
+
+class TaskStepOutput(NamedTuple):
+    """Everything one environment step produces (all [N, k])."""
+
+    eta: torch.Tensor
+    nu: torch.Tensor
+    omega: torch.Tensor
+    current_ned: torch.Tensor
+    applied_wrench: torch.Tensor
+    step_count: torch.Tensor
+    in_threshold_steps: torch.Tensor
+    errors: torch.Tensor
+    e_l2: torch.Tensor
+    success: torch.Tensor
+    reward: torch.Tensor
+    terminated: torch.Tensor
+    truncated: torch.Tensor
+    done: torch.Tensor
+
+
+def task_step(eta: torch.Tensor, nu: torch.Tensor, omega: torch.Tensor, current_ned: torch.Tensor,
+              jump_current_ned: torch.Tensor, jump_step: torch.Tensor, setpoint: torch.Tensor,
+              step_count: torch.Tensor, in_threshold_steps: torch.Tensor, action: torch.Tensor,
+              params: RexROV2Tensors, *, dt: float, substeps: int, time_constant: float,
+              task: UUVTaskConfig, max_episode_steps: int, success_steps: int,
+              success_threshold: float) -> TaskStepOutput:
+    """One step of the tracking task for a batch of vehicles (pure function).
+
+    The current switches to ``jump_current_ned`` on the step whose index (steps already taken)
+    equals ``jump_step``; then :func:`plant_step`; then errors, reward, success, truncation.
+
+    Examples:
+        >>> p = RexROV2Params().tensors()
+        >>> z6, z3, z1 = torch.zeros(2, 6), torch.zeros(2, 3), torch.zeros(2, 1, dtype=torch.int64)
+        >>> out = task_step(z6, z6, z6, z3, z3, z1 - 1, torch.full((2, 1), 0.3), z1, z1, z6, p,
+        ...                 dt=0.05, substeps=1, time_constant=0.05, task=UUVTaskConfig(),
+        ...                 max_episode_steps=500, success_steps=100, success_threshold=0.05)
+        >>> out.step_count.tolist(), out.errors.shape
+        ([[1], [1]], torch.Size([2, 6]))
+    """
+    current_ned = torch.where(step_count == jump_step, jump_current_ned, current_ned)
+    eta, nu, omega, applied = plant_step(eta, nu, omega, action, current_ned, params, dt=dt, substeps=substeps,
+                                         time_constant=time_constant)
+    eta = torch.cat([eta[..., :3], wrap_angle(eta[..., 3:])], -1)
+    step_count = step_count + 1
+    errors = tracking_errors(eta, nu, setpoint)
+    e_l2 = torch.linalg.vector_norm(errors, dim=-1, keepdim=True)
+    in_threshold_steps = update_in_threshold_steps(errors, in_threshold_steps, success_threshold)
+    success = in_threshold_steps >= success_steps
+    reward = tracking_reward(e_l2, success, task)
+    truncated = (step_count >= max_episode_steps) & ~success
+    return TaskStepOutput(eta, nu, omega, current_ned, applied, step_count, in_threshold_steps, errors, e_l2,
+                          success, reward, success, truncated, success | truncated)
+
+
+class RexROV2Env(EnvBase):
+    """Batched RexROV2 velocity-tracking environment (Chaffre et al. 2023), action = body wrench.
+
+    ``batch_size = [num_envs]``. Each step holds the commanded body wrench (FRD) over ``dt``,
+    allocates it to the 6 thrusters (pinv of the TAM, +-1540 N per thruster), lets the rotors
+    follow their exact first-order lag and integrates Fossen's model with ``substeps`` RK4 steps
+    (:func:`plant_step`). At reset every vehicle in ``"_reset"`` draws from the scenario its
+    orientation, set point and current (and the current jump of s6), and starts at 40 m depth,
+    zero velocity, rotors at rest.
+
+    Keys (root after reset, under ``"next"`` after a step), all ``[N, k]``:
+
+    * ``"eta"`` [6]: NED x, y, z and phi, theta, psi wrapped to (-pi, pi].
+    * ``"nu"`` [6]: body velocity over ground u, v, w, p, q, r.
+    * ``"setpoint"`` [1]: surge set point v_x.
+    * ``"errors"`` [6]: ``[u - v_x, v, w, phi, theta, psi]``; ``"e_l2"`` [1]: its Euclidean norm.
+    * ``"applied_wrench"`` [6]: wrench the thrusters delivered over the last step (zeros at reset).
+    * ``"in_threshold_steps"`` [1] int64: consecutive steps with every ``|e_i| <= threshold``.
+    * ``"step_count"`` [1] int64; ``"success"`` [1] bool.
+    * ``"current_ned"`` [3]: the current (diagnostic only, not an observation of the paper).
+    * ``"reward"`` [1] (``C1 exp(-(C2 e_L2)^2)`` + bonus on the success step), ``"done"``,
+      ``"terminated"`` (success), ``"truncated"`` (``max_episode_steps``) [1] bool.
+
+    Sub-steps: ``DEFAULT_SUBSTEPS`` RK4 steps per control step keep a whole episode within 1e-6
+    (relative) of an integration 100x finer (test ``test_default_substeps_converge``).
+
+    Keyword Args:
+        num_envs: number of vehicles N (>= 1).
+        scenario: a name of :data:`~torchrl_bier.envs.scenarios.SCENARIOS` or a ``Scenario``.
+        params: :class:`RexROV2Params`.
+        task: :class:`UUVTaskConfig` (reward constants and defaults of the next three arguments).
+        dt: control step (s), > 0.
+        substeps: RK4 steps per control step, >= 1.
+        max_episode_steps, success_steps, success_threshold: override ``task``'s values.
+        device: torch device. dtype: ``torch.float32`` (default) or ``torch.float64``.
+        seed: seed of the environment's own ``torch.Generator`` (random if ``None``).
+        compile_step: wrap :func:`task_step` in ``torch.compile`` (fast at small N after a
+            compilation of tens of seconds per batch size; off by default).
+
+    Examples:
+        >>> from torchrl.envs.utils import check_env_specs
+        >>> env = RexROV2Env(num_envs=4, scenario="s2", seed=0)
+        >>> check_env_specs(env)
+        >>> td = env.rollout(3)
+        >>> td["next", "errors"].shape
+        torch.Size([4, 3, 6])
+    """
+
+    _TASK = UUVTaskConfig()
+
+    def __init__(self, *, num_envs: int = 1, scenario: str | Scenario = "train",
+                 params: Optional[RexROV2Params] = None, task: Optional[UUVTaskConfig] = None,
+                 dt: Optional[float] = None, substeps: int = DEFAULT_SUBSTEPS,
+                 max_episode_steps: Optional[int] = None, success_steps: Optional[int] = None,
+                 success_threshold: Optional[float] = None, device: torch.device | str = "cpu",
+                 dtype: torch.dtype = torch.float32, seed: Optional[int] = None,
+                 compile_step: bool = False) -> None:
+        task = task if task is not None else UUVTaskConfig()
+        if not isinstance(task, UUVTaskConfig):
+            raise ValueError(f"task must be a UUVTaskConfig, got {type(task).__name__}")
+        params = params if params is not None else RexROV2Params()
+        if not isinstance(params, RexROV2Params):
+            raise ValueError(f"params must be a RexROV2Params, got {type(params).__name__}")
+        if isinstance(num_envs, bool) or int(num_envs) != num_envs or num_envs < 1:
+            raise ValueError(f"num_envs must be an integer >= 1, got {num_envs!r}")
+        if isinstance(substeps, bool) or int(substeps) != substeps or substeps < 1:
+            raise ValueError(f"substeps must be an integer >= 1, got {substeps!r}")
+        dt = task.control_dt if dt is None else dt
+        if not (isinstance(dt, (int, float)) and dt > 0 and math.isfinite(dt)):
+            raise ValueError(f"dt must be a finite float > 0, got {dt!r}")
+        max_episode_steps = task.max_episode_steps if max_episode_steps is None else max_episode_steps
+        if isinstance(max_episode_steps, bool) or int(max_episode_steps) != max_episode_steps or max_episode_steps < 1:
+            raise ValueError(f"max_episode_steps must be an integer >= 1, got {max_episode_steps!r}")
+        success_steps = task.success_steps if success_steps is None else success_steps
+        if isinstance(success_steps, bool) or int(success_steps) != success_steps or success_steps < 1:
+            raise ValueError(f"success_steps must be an integer >= 1, got {success_steps!r}")
+        success_threshold = task.success_threshold if success_threshold is None else success_threshold
+        if not success_threshold > 0:
+            raise ValueError(f"success_threshold must be > 0, got {success_threshold!r}")
+        if dtype not in (torch.float32, torch.float64):
+            raise ValueError(f"dtype must be torch.float32 or torch.float64, got {dtype!r}")
+        super().__init__(device=device, batch_size=torch.Size([int(num_envs)]))
+        self.scenario = get_scenario(scenario)
+        self.params = params
+        self.task = task
+        self.dt = float(dt)
+        self.substeps = int(substeps)
+        self.max_episode_steps = int(max_episode_steps)
+        self.success_steps = int(success_steps)
+        self.success_threshold = float(success_threshold)
+        self.num_envs = int(num_envs)
+        self.dtype = dtype
+        self._tensors = params.tensors(dtype=dtype, device=self.device)
+        self._time_constant = float(params.thruster_time_constant)
+        self._n_thrusters = len(params.thruster_positions_flu)
+        self._kernel = torch.compile(task_step, dynamic=False) if compile_step else task_step
+        self._make_specs()
+        self._init_state()
+        self._generator = torch.Generator(device=self.device)
+        self._set_seed(seed)
+
+    # ------------------------------------------------------------------ specs and state
+    def _make_specs(self) -> None:
+        n, dev, dt = self.batch_size, self.device, self.dtype
+
+        def u(k, dtype=dt):
+            return Unbounded(shape=(*n, k), dtype=dtype, device=dev)
+
+        self.observation_spec = Composite(
+            eta=u(6), nu=u(6), setpoint=u(1), errors=u(6), e_l2=u(1), applied_wrench=u(6),
+            in_threshold_steps=Bounded(low=0, high=self.max_episode_steps, shape=(*n, 1), dtype=torch.int64,
+                                       device=dev),
+            step_count=Bounded(low=0, high=self.max_episode_steps, shape=(*n, 1), dtype=torch.int64, device=dev),
+            success=Bounded(low=0, high=1, shape=(*n, 1), dtype=torch.bool, device=dev),
+            current_ned=u(3), shape=n, device=dev,
+        )
+        self.action_spec = u(6)
+        self.reward_spec = u(1)
+        self.full_done_spec = Composite(
+            done=Bounded(low=0, high=1, shape=(*n, 1), dtype=torch.bool, device=dev),
+            terminated=Bounded(low=0, high=1, shape=(*n, 1), dtype=torch.bool, device=dev),
+            truncated=Bounded(low=0, high=1, shape=(*n, 1), dtype=torch.bool, device=dev),
+            shape=n, device=dev,
+        )
+
+    def _init_state(self) -> None:
+        n, dev, dt = self.num_envs, self.device, self.dtype
+        z = lambda k: torch.zeros(n, k, dtype=dt, device=dev)  # noqa: E731
+        zi = lambda: torch.zeros(n, 1, dtype=torch.int64, device=dev)  # noqa: E731
+        self._eta, self._nu, self._omega, self._applied = z(6), z(6), z(self._n_thrusters), z(6)
+        self._current_ned, self._jump_current_ned = z(3), z(3)
+        self._current_params, self._jump_params = z(3), z(3)  # (v_c, h_c, j_c)
+        self._setpoint = z(1)
+        self._step_count, self._in_thr, self._jump_step = zi(), zi(), zi() - 1
+        self._errors, self._e_l2 = z(6), z(1)
+        self._success = torch.zeros(n, 1, dtype=torch.bool, device=dev)
+
+    def _set_seed(self, seed: Optional[int]) -> None:
+        if seed is None:
+            seed = int(torch.empty((), dtype=torch.int64).random_().item())
+        self._generator.manual_seed(int(seed))
+
+    def _observation(self, reward: Optional[torch.Tensor] = None, terminated=None, truncated=None,
+                     done=None) -> TensorDict:
+        n = self.batch_size
+        if done is None:
+            terminated = torch.zeros(*n, 1, dtype=torch.bool, device=self.device)
+            truncated = done = terminated
+        out = {
+            "eta": self._eta, "nu": self._nu, "setpoint": self._setpoint, "errors": self._errors,
+            "e_l2": self._e_l2, "applied_wrench": self._applied, "in_threshold_steps": self._in_thr,
+            "step_count": self._step_count, "success": self._success, "current_ned": self._current_ned,
+            "done": done, "terminated": terminated, "truncated": truncated,
+        }
+        if reward is not None:
+            out["reward"] = reward
+        return TensorDict(out, batch_size=n, device=self.device)
+
+    # ------------------------------------------------------------------ reset / step
+    def _reset(self, tensordict: Optional[TensorDictBase] = None, **kwargs) -> TensorDictBase:
+        mask = None
+        if tensordict is not None:
+            mask = tensordict.get("_reset", None)
+        n, dev, dt = self.num_envs, self.device, self.dtype
+        s = sample_scenario(self.scenario, n, generator=self._generator, dtype=dt, device=dev)
+        eta = torch.zeros(n, 6, dtype=dt, device=dev)
+        eta[:, 2] = self.task.initial_depth
+        eta[:, 3:] = s.orientation
+        cur = current_velocity_ned(*s.current.unbind(-1))
+        jcur = current_velocity_ned(*s.jump_current.unbind(-1))
+        zero6 = torch.zeros(n, 6, dtype=dt, device=dev)
+        new = {
+            "_eta": eta, "_nu": zero6, "_omega": torch.zeros(n, self._n_thrusters, dtype=dt, device=dev),
+            "_applied": zero6, "_current_ned": cur, "_jump_current_ned": jcur, "_current_params": s.current,
+            "_jump_params": s.jump_current, "_setpoint": s.setpoint, "_jump_step": s.jump_step,
+            "_step_count": torch.zeros(n, 1, dtype=torch.int64, device=dev),
+            "_in_thr": torch.zeros(n, 1, dtype=torch.int64, device=dev),
+            "_success": torch.zeros(n, 1, dtype=torch.bool, device=dev),
+        }
+        new["_errors"] = tracking_errors(eta, zero6, s.setpoint)
+        new["_e_l2"] = torch.linalg.vector_norm(new["_errors"], dim=-1, keepdim=True)
+        if mask is None or bool(mask.all()):
+            for k, v in new.items():
+                setattr(self, k, v)
+        else:
+            m = mask.reshape(n, 1).to(dev)
+            for k, v in new.items():
+                setattr(self, k, torch.where(m, v, getattr(self, k)))
+        return self._observation()
+
+    def _step(self, tensordict: TensorDictBase) -> TensorDictBase:
+        action = tensordict.get("action")
+        if action.dtype != self.dtype:
+            action = action.to(self.dtype)
+        if self.scenario.has_gauss_markov:
+            self._gauss_markov_update()
+        out = self._kernel(
+            self._eta, self._nu, self._omega, self._current_ned, self._jump_current_ned, self._jump_step,
+            self._setpoint, self._step_count, self._in_thr, action, self._tensors, dt=self.dt,
+            substeps=self.substeps, time_constant=self._time_constant, task=self.task,
+            max_episode_steps=self.max_episode_steps, success_steps=self.success_steps,
+            success_threshold=self.success_threshold)
+        (self._eta, self._nu, self._omega, self._current_ned, self._applied, self._step_count, self._in_thr,
+         self._errors, self._e_l2, self._success) = out[:10]
+        return self._observation(out.reward, out.terminated, out.truncated, out.done)
+
+    def _gauss_markov_update(self) -> None:
+        sc = self.scenario
+        jumped = self._step_count == self._jump_step
+        params = torch.where(jumped, self._jump_params, self._current_params)
+        uni = torch.rand(params.shape, generator=self._generator, dtype=self.dtype, device=self.device)
+        speeds = [iv for ivs in (sc.current_speed, sc.jump_speed or sc.current_speed) for iv in ivs]
+        lo = torch.tensor([min(a for a, _ in speeds), -math.inf, -math.inf], dtype=self.dtype, device=self.device)
+        hi = torch.tensor([max(b for _, b in speeds), math.inf, math.inf], dtype=self.dtype, device=self.device)
+        noise = torch.tensor(sc.gauss_markov_noise, dtype=self.dtype, device=self.device)
+        params = gauss_markov_step(params, uni, mu=sc.gauss_markov_mu, noise=noise, dt=self.dt, lower=lo, upper=hi)
+        self._current_params = params
+        cur = current_velocity_ned(*params.unbind(-1))
+        # the kernel switches to the jump current on the jump step: give it the varied value too
+        self._jump_current_ned = torch.where(jumped, cur, self._jump_current_ned)
+        self._current_ned = cur

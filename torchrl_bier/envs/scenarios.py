@@ -1,0 +1,223 @@
+"""Training distribution and evaluation scenarios of the paper (Table 1) as data, and their sampler.
+
+Every range is a union of closed intervals ``((lo, hi), ...)``; a sample first picks an interval
+with probability proportional to its length (uniformly among them if all have length 0), then a
+uniform value inside it. Orientation ranges apply to each of (phi, theta, psi) independently.
+
+=========  =====================  ================================================================
+scenario   set point v_x (m/s)    current (v_c m/s; h_c, j_c rad)
+=========  =====================  ================================================================
+train      [0.1, 0.5]             v_c [0.1, 0.5]; h_c, j_c [-pi/4, pi/4]
+baseline   as train               as train
+s1         [0.1, 0.5]             none
+s2         [0.1, 0.5] (new draws) as train (new draws)
+s3         [0.5, 1.0]             as train
+s4         [0.1, 0.5]             v_c [0.5, 1.0]; h_c, j_c [-pi, -pi/2] U [pi/2, pi]
+s5         [0.5, 1.0]             as s4
+s6         [0.5, 1.0]             as s4, then at a step in [100, 400] a jump to new s4 values
+=========  =====================  ================================================================
+
+The initial orientation is drawn in [-pi/4, pi/4] per angle for every scenario (the paper states it
+for training and does not change it for evaluation).
+"""
+from __future__ import annotations
+
+import dataclasses
+import math
+from typing import NamedTuple, Optional
+
+import torch
+
+from torchrl_bier.envs.task import UUVTaskConfig
+
+__all__ = ["Scenario", "ScenarioSample", "SCENARIOS", "get_scenario", "sample_intervals", "sample_scenario",
+           "UUVTaskConfig"]
+
+Intervals = tuple[tuple[float, float], ...]
+
+_QUARTER = ((-math.pi / 4, math.pi / 4),)
+_BACKWARD = ((-math.pi, -math.pi / 2), (math.pi / 2, math.pi))
+
+
+def _check_intervals(owner: str, name: str, value, allow_none: bool = False) -> None:
+    if value is None and allow_none:
+        return
+    ok = isinstance(value, tuple) and len(value) >= 1 and all(
+        isinstance(iv, tuple) and len(iv) == 2 and float(iv[0]) <= float(iv[1]) for iv in value)
+    if not ok:
+        raise ValueError(f"{owner}.{name}={value!r} is invalid: expected a non-empty tuple of (lo, hi) with lo <= hi.")
+
+
+@dataclasses.dataclass(frozen=True)
+class Scenario:
+    """One episode distribution: set point, initial orientation, ocean current, optional jump.
+
+    Keyword Args:
+        name: label.
+        setpoint: intervals of the surge set point v_x (m/s).
+        orientation: intervals of each initial Euler angle (rad).
+        current_speed, current_horizontal_angle, current_vertical_angle: intervals of
+            (v_c, h_c, j_c) (m/s, rad, rad).
+        jump_step: ``None`` or inclusive (first, last) control step at which the current jumps
+            (the jump acts from that step on).
+        jump_speed, jump_horizontal_angle, jump_vertical_angle: intervals of the new current
+            (required when ``jump_step`` is set).
+        gauss_markov_mu: decay rate of the optional Gauss-Markov variation of (v_c, h_c, j_c) (1/s).
+        gauss_markov_noise: its noise amplitudes for (v_c, h_c, j_c); zeros = constant current.
+
+    Examples:
+        >>> SCENARIOS["s6"].jump_step
+        (100, 400)
+        >>> Scenario(name="x", setpoint=((0.2, 0.2),)).current_speed
+        ((0.1, 0.5),)
+    """
+
+    name: str = "train"
+    setpoint: Intervals = ((0.1, 0.5),)
+    orientation: Intervals = _QUARTER
+    current_speed: Intervals = ((0.1, 0.5),)
+    current_horizontal_angle: Intervals = _QUARTER
+    current_vertical_angle: Intervals = _QUARTER
+    jump_step: Optional[tuple[int, int]] = None
+    jump_speed: Optional[Intervals] = None
+    jump_horizontal_angle: Optional[Intervals] = None
+    jump_vertical_angle: Optional[Intervals] = None
+    gauss_markov_mu: float = 0.0
+    gauss_markov_noise: tuple[float, float, float] = (0.0, 0.0, 0.0)
+
+    def __post_init__(self) -> None:
+        for name in ("setpoint", "orientation", "current_speed", "current_horizontal_angle",
+                     "current_vertical_angle"):
+            _check_intervals("Scenario", name, getattr(self, name))
+        if min(lo for lo, _ in self.current_speed) < 0:
+            raise ValueError(f"Scenario.current_speed={self.current_speed!r} is invalid: speeds must be >= 0.")
+        if self.jump_step is not None:
+            js = self.jump_step
+            if not (isinstance(js, tuple) and len(js) == 2 and int(js[0]) == js[0] and int(js[1]) == js[1]
+                    and 1 <= js[0] <= js[1]):
+                raise ValueError(f"Scenario.jump_step={js!r} is invalid: expected (first, last) integers, 1 <= first <= last.")
+            for name in ("jump_speed", "jump_horizontal_angle", "jump_vertical_angle"):
+                _check_intervals("Scenario", name, getattr(self, name))
+        if self.gauss_markov_mu < 0:
+            raise ValueError(f"Scenario.gauss_markov_mu={self.gauss_markov_mu!r} is invalid: expected >= 0.")
+        if len(self.gauss_markov_noise) != 3 or min(self.gauss_markov_noise) < 0:
+            raise ValueError(f"Scenario.gauss_markov_noise={self.gauss_markov_noise!r} is invalid: expected 3 values >= 0.")
+
+    @property
+    def has_jump(self) -> bool:
+        """Whether the current jumps during the episode."""
+        return self.jump_step is not None
+
+    @property
+    def has_gauss_markov(self) -> bool:
+        """Whether the current varies as a Gauss-Markov process."""
+        return any(n > 0 for n in self.gauss_markov_noise) or self.gauss_markov_mu > 0
+
+
+_TRAIN = Scenario(name="train")
+_S4_CURRENT = dict(current_speed=((0.5, 1.0),), current_horizontal_angle=_BACKWARD,
+                   current_vertical_angle=_BACKWARD)
+
+#: The paper's training distribution and evaluation scenarios (Table 1), by name.
+SCENARIOS: dict[str, Scenario] = {
+    "train": _TRAIN,
+    "baseline": dataclasses.replace(_TRAIN, name="baseline"),
+    "s1": dataclasses.replace(_TRAIN, name="s1", current_speed=((0.0, 0.0),)),
+    "s2": dataclasses.replace(_TRAIN, name="s2"),
+    "s3": dataclasses.replace(_TRAIN, name="s3", setpoint=((0.5, 1.0),)),
+    "s4": dataclasses.replace(_TRAIN, name="s4", **_S4_CURRENT),
+    "s5": dataclasses.replace(_TRAIN, name="s5", setpoint=((0.5, 1.0),), **_S4_CURRENT),
+    "s6": dataclasses.replace(
+        _TRAIN, name="s6", setpoint=((0.5, 1.0),), **_S4_CURRENT, jump_step=(100, 400),
+        jump_speed=((0.5, 1.0),), jump_horizontal_angle=_BACKWARD, jump_vertical_angle=_BACKWARD),
+}
+
+
+def get_scenario(scenario: str | Scenario) -> Scenario:
+    """A :class:`Scenario` by name (``"train"``, ``"baseline"``, ``"s1"``..``"s6"``) or as given.
+
+    Examples:
+        >>> get_scenario("s3").setpoint
+        ((0.5, 1.0),)
+    """
+    if isinstance(scenario, Scenario):
+        return scenario
+    if isinstance(scenario, str) and scenario in SCENARIOS:
+        return SCENARIOS[scenario]
+    raise ValueError(f"scenario={scenario!r} is invalid: expected a Scenario or one of {sorted(SCENARIOS)}.")
+
+
+def sample_intervals(intervals: Intervals, shape: tuple[int, ...], *, generator: torch.Generator | None = None,
+                     dtype: torch.dtype = torch.float32, device: torch.device | str = "cpu") -> torch.Tensor:
+    """Uniform samples from a union of intervals (length-weighted choice of the interval).
+
+    Examples:
+        >>> g = torch.Generator().manual_seed(0)
+        >>> x = sample_intervals(((-2.0, -1.0), (1.0, 2.0)), (1000,), generator=g)
+        >>> bool(((x.abs() >= 1) & (x.abs() <= 2)).all())
+        True
+    """
+    lo = torch.tensor([float(a) for a, _ in intervals], dtype=torch.float64, device=device)
+    hi = torch.tensor([float(b) for _, b in intervals], dtype=torch.float64, device=device)
+    u = torch.rand(shape, generator=generator, dtype=torch.float64, device=device)
+    if len(intervals) == 1:
+        return (lo[0] + (hi[0] - lo[0]) * u).to(dtype)
+    length = hi - lo
+    total = float(length.sum())
+    if total <= 0:  # all points: choose one uniformly
+        idx = torch.randint(len(intervals), shape, generator=generator, device=device)
+        return lo[idx].to(dtype)
+    # map u in [0, 1) onto the concatenated intervals (keeps one draw per sample)
+    cum = torch.cumsum(length, 0)
+    s = u * total
+    idx = torch.searchsorted(cum, s.reshape(-1), right=True).clamp_max(len(intervals) - 1).reshape(shape)
+    start = cum[idx] - length[idx]
+    return (lo[idx] + (s - start)).clamp(min=lo[idx], max=hi[idx]).to(dtype)
+
+
+class ScenarioSample(NamedTuple):
+    """Per-episode draws of a scenario (all [n, k]).
+
+    Fields: ``setpoint`` [n, 1]; ``orientation`` [n, 3]; ``current`` [n, 3] as (v_c, h_c, j_c);
+    ``jump_step`` [n, 1] int64 (``-1`` when no jump); ``jump_current`` [n, 3] (v_c, h_c, j_c) after
+    the jump (equal to ``current`` when no jump).
+    """
+
+    setpoint: torch.Tensor
+    orientation: torch.Tensor
+    current: torch.Tensor
+    jump_step: torch.Tensor
+    jump_current: torch.Tensor
+
+
+def sample_scenario(scenario: Scenario, num: int, *, generator: torch.Generator | None = None,
+                    dtype: torch.dtype = torch.float32, device: torch.device | str = "cpu") -> ScenarioSample:
+    """Draw ``num`` episodes' initial conditions from ``scenario``.
+
+    Examples:
+        >>> s = sample_scenario(SCENARIOS["s6"], 4, generator=torch.Generator().manual_seed(0))
+        >>> s.setpoint.shape, s.jump_step.shape
+        (torch.Size([4, 1]), torch.Size([4, 1]))
+        >>> bool(((s.jump_step >= 100) & (s.jump_step <= 400)).all())
+        True
+    """
+    kw = dict(generator=generator, dtype=dtype, device=device)
+    setpoint = sample_intervals(scenario.setpoint, (num, 1), **kw)
+    orientation = sample_intervals(scenario.orientation, (num, 3), **kw)
+    current = torch.stack([
+        sample_intervals(scenario.current_speed, (num,), **kw),
+        sample_intervals(scenario.current_horizontal_angle, (num,), **kw),
+        sample_intervals(scenario.current_vertical_angle, (num,), **kw),
+    ], -1)
+    if scenario.has_jump:
+        first, last = scenario.jump_step
+        jump_step = torch.randint(int(first), int(last) + 1, (num, 1), generator=generator, device=device)
+        jump_current = torch.stack([
+            sample_intervals(scenario.jump_speed, (num,), **kw),
+            sample_intervals(scenario.jump_horizontal_angle, (num,), **kw),
+            sample_intervals(scenario.jump_vertical_angle, (num,), **kw),
+        ], -1)
+    else:
+        jump_step = torch.full((num, 1), -1, dtype=torch.int64, device=device)
+        jump_current = current.clone()
+    return ScenarioSample(setpoint, orientation, current, jump_step, jump_current)

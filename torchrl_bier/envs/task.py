@@ -1,0 +1,99 @@
+"""The paper's velocity-tracking task: its constants in one place and its pure functions.
+
+Chaffre et al. (2023), section V: set point ``x_ref = [v_x, 0, 0, 0, 0, 0]`` on
+``[u, v, w, phi, theta, psi]``; reward ``C1 exp(-(C2 e_L2)^2)``; when every ``|e_i| <= chi``
+for ``success_steps`` consecutive steps the step pays ``success_bonus`` and the episode ends;
+episodes are truncated after ``max_episode_steps`` control steps of ``control_dt`` seconds.
+"""
+from __future__ import annotations
+
+import dataclasses
+
+import torch
+
+__all__ = ["UUVTaskConfig", "tracking_errors", "tracking_reward", "update_in_threshold_steps"]
+
+
+@dataclasses.dataclass(frozen=True)
+class UUVTaskConfig:
+    """Constants of the UUV tracking task (section V of the paper).
+
+    Keyword Args:
+        reward_scale: C1 (40).
+        error_scale: C2 (10).
+        success_bonus: reward of the success step (1000).
+        success_threshold: chi, bound on every |e_i| (0.05; absolute, in m/s and rad).
+        success_steps: consecutive in-threshold steps for success (100).
+        max_episode_steps: truncation horizon (500 steps = 25 s).
+        control_dt: control step (0.05 s).
+        initial_depth: start depth, NED z (40 m).
+
+    Examples:
+        >>> cfg = UUVTaskConfig()
+        >>> cfg.reward_scale, cfg.error_scale, cfg.max_episode_steps
+        (40.0, 10.0, 500)
+    """
+
+    reward_scale: float = 40.0
+    error_scale: float = 10.0
+    success_bonus: float = 1000.0
+    success_threshold: float = 0.05
+    success_steps: int = 100
+    max_episode_steps: int = 500
+    control_dt: float = 0.05
+    initial_depth: float = 40.0
+
+    def __post_init__(self) -> None:
+        checks = {
+            "reward_scale": (self.reward_scale > 0, "> 0"),
+            "error_scale": (self.error_scale > 0, "> 0"),
+            "success_bonus": (self.success_bonus >= 0, ">= 0"),
+            "success_threshold": (self.success_threshold > 0, "> 0"),
+            "success_steps": (int(self.success_steps) == self.success_steps and self.success_steps >= 1,
+                              "an integer >= 1"),
+            "max_episode_steps": (int(self.max_episode_steps) == self.max_episode_steps
+                                  and self.max_episode_steps >= 1, "an integer >= 1"),
+            "control_dt": (self.control_dt > 0, "> 0"),
+        }
+        for name, (ok, allowed) in checks.items():
+            if not ok:
+                raise ValueError(f"UUVTaskConfig.{name}={getattr(self, name)!r} is invalid: expected {allowed}.")
+
+
+def tracking_errors(eta: torch.Tensor, nu: torch.Tensor, setpoint: torch.Tensor) -> torch.Tensor:
+    """``e = [u - v_x, v, w, phi, theta, psi]`` with angles wrapped to (-pi, pi] -> [..., 6].
+
+    Args:
+        eta: [..., 6] (NED position, Euler angles). nu: [..., 6] body velocity. setpoint: [..., 1].
+
+    Examples:
+        >>> tracking_errors(torch.zeros(6), torch.tensor([0.5, 0, 0, 0, 0, 0]), torch.tensor([0.3]))
+        tensor([0.2000, 0.0000, 0.0000, 0.0000, 0.0000, 0.0000])
+    """
+    from torchrl_bier.envs.dynamics import wrap_angle
+
+    return torch.cat([nu[..., :1] - setpoint, nu[..., 1:3], wrap_angle(eta[..., 3:6])], -1)
+
+
+def update_in_threshold_steps(errors: torch.Tensor, in_threshold_steps: torch.Tensor,
+                              threshold: float) -> torch.Tensor:
+    """Consecutive in-threshold counter: ``+1`` if every ``|e_i| <= threshold`` else ``0``.
+
+    Examples:
+        >>> update_in_threshold_steps(torch.tensor([[0.01, 0.0], [0.1, 0.0]]), torch.tensor([[3], [3]]), 0.05)
+        tensor([[4],
+                [0]])
+    """
+    inside = (errors.abs() <= threshold).all(-1, keepdim=True)
+    return torch.where(inside, in_threshold_steps + 1, torch.zeros_like(in_threshold_steps))
+
+
+def tracking_reward(e_l2: torch.Tensor, success: torch.Tensor, config: UUVTaskConfig) -> torch.Tensor:
+    """``C1 exp(-(C2 e_L2)^2) + success_bonus * success``.
+
+    Examples:
+        >>> tracking_reward(torch.tensor([0.0, 0.1]), torch.tensor([False, True]), UUVTaskConfig())
+        tensor([  40.0000, 1014.7152])
+    """
+    r = config.reward_scale * torch.exp(-(config.error_scale * e_l2) ** 2)
+    return r + config.success_bonus * success.to(r.dtype)

@@ -1,0 +1,130 @@
+"""Thrusters as pure functions: allocation matrix from poses, pinv allocation, saturation, rotor lag.
+
+The UUV Simulator chain (``thruster_manager`` + ``uuv_gazebo_plugins``):
+commanded wrench -> ``f = pinv(TAM) tau`` -> clip each thruster to +-f_max ->
+rotor speed command ``omega_cmd = sign(f) sqrt(|f| / k)`` -> first-order rotor lag
+(time constant T) -> delivered thrust ``k |omega| omega`` -> delivered wrench ``TAM f``.
+
+All functions are batched over leading dimensions and dtype-agnostic.
+"""
+from __future__ import annotations
+
+import torch
+
+__all__ = [
+    "thruster_allocation_matrix",
+    "allocate",
+    "thrust_to_rotor_speed",
+    "rotor_speed_to_thrust",
+    "rotor_lag",
+    "delivered_wrench",
+]
+
+
+def _rpy_to_matrix(rpy: torch.Tensor) -> torch.Tensor:
+    """R = Rz(yaw) Ry(pitch) Rx(roll) for rpy [..., 3] in radians -> [..., 3, 3]."""
+    s, c = rpy.sin(), rpy.cos()
+    sr, sp, sy = s.unbind(-1)
+    cr, cp, cy = c.unbind(-1)
+    return torch.stack(
+        [
+            torch.stack([cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr], -1),
+            torch.stack([sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr], -1),
+            torch.stack([-sp, cp * sr, cp * cr], -1),
+        ],
+        -2,
+    )
+
+
+def thruster_allocation_matrix(positions: torch.Tensor, rpy: torch.Tensor) -> torch.Tensor:
+    """Thruster allocation matrix from thruster poses.
+
+    Column j is ``[d_j ; r_j x d_j]`` with ``d_j = R(rpy_j) e_x`` (thrust along the thruster's
+    local +x), expressed in the frame the poses are given in.
+
+    Args:
+        positions: thruster positions [n, 3] (m).
+        rpy: thruster orientations [n, 3] (roll, pitch, yaw in radians; R = Rz Ry Rx).
+
+    Returns:
+        TAM [6, n]: rows Fx, Fy, Fz, Mx, My, Mz per unit thrust.
+
+    Examples:
+        >>> import math
+        >>> tam = thruster_allocation_matrix(torch.tensor([[1.0, 0.0, 0.0]]),
+        ...                                  torch.tensor([[0.0, 0.0, math.pi / 2]]))
+        >>> torch.allclose(tam[:, 0], torch.tensor([0.0, 1.0, 0.0, 0.0, 0.0, 1.0]), atol=1e-6)
+        True
+    """
+    if positions.shape[-1] != 3 or rpy.shape != positions.shape:
+        raise ValueError(
+            f"positions and rpy must both have shape [n, 3]; got {tuple(positions.shape)} and {tuple(rpy.shape)}"
+        )
+    d = _rpy_to_matrix(rpy)[..., :, 0]  # [n, 3]
+    moment = torch.linalg.cross(positions, d, dim=-1)
+    return torch.cat([d, moment], dim=-1).transpose(-1, -2)
+
+
+def allocate(wrench: torch.Tensor, tam_pinv: torch.Tensor, max_thrust: float | torch.Tensor) -> torch.Tensor:
+    """Per-thruster thrust for a commanded wrench: ``clip(pinv(TAM) tau, -f_max, f_max)``.
+
+    Args:
+        wrench: commanded body wrench [..., 6].
+        tam_pinv: pseudo-inverse of the TAM [n, 6].
+        max_thrust: per-thruster limit (N).
+
+    Returns:
+        thrust command [..., n].
+
+    Examples:
+        >>> allocate(torch.tensor([1e6, 0, 0, 0, 0, 0.0]), torch.eye(6), 1540.0)[0].item()
+        1540.0
+    """
+    f = wrench @ tam_pinv.transpose(-1, -2)
+    if isinstance(max_thrust, torch.Tensor):
+        return torch.maximum(torch.minimum(f, max_thrust), -max_thrust)
+    return f.clamp(-max_thrust, max_thrust)
+
+
+def thrust_to_rotor_speed(thrust: torch.Tensor, rotor_constant: float | torch.Tensor) -> torch.Tensor:
+    """Inverse of the thrust curve: ``omega = sign(f) sqrt(|f| / k)``.
+
+    Examples:
+        >>> thrust_to_rotor_speed(torch.tensor([-4.0, 9.0]), 1.0)
+        tensor([-2.,  3.])
+    """
+    return thrust.sign() * (thrust.abs() / rotor_constant).sqrt()
+
+
+def rotor_speed_to_thrust(omega: torch.Tensor, rotor_constant: float | torch.Tensor) -> torch.Tensor:
+    """Thrust curve of the UUV Simulator's ``ConversionFunctionBasic``: ``f = k |omega| omega``.
+
+    Examples:
+        >>> rotor_speed_to_thrust(torch.tensor([-2.0, 3.0]), 1.0)
+        tensor([-4.,  9.])
+    """
+    return rotor_constant * omega.abs() * omega
+
+
+def rotor_lag(omega: torch.Tensor, omega_cmd: torch.Tensor, dt: float | torch.Tensor,
+              time_constant: float | torch.Tensor) -> torch.Tensor:
+    """Exact solution of the first-order lag ``T d(omega)/dt = omega_cmd - omega`` over ``dt``.
+
+    ``omega(dt) = omega_cmd + (omega - omega_cmd) exp(-dt / T)`` for a command held over ``dt``.
+
+    Examples:
+        >>> rotor_lag(torch.tensor([0.0]), torch.tensor([1.0]), 0.05, 0.05)
+        tensor([0.6321])
+    """
+    decay = torch.exp(torch.as_tensor(-dt / time_constant, dtype=omega.dtype, device=omega.device))
+    return omega_cmd + (omega - omega_cmd) * decay
+
+
+def delivered_wrench(omega: torch.Tensor, tam: torch.Tensor, rotor_constant: float | torch.Tensor) -> torch.Tensor:
+    """Body wrench delivered by rotor speeds ``omega`` [..., n]: ``TAM (k |omega| omega)`` -> [..., 6].
+
+    Examples:
+        >>> delivered_wrench(torch.tensor([1.0]), torch.ones(6, 1), 2.0)
+        tensor([2., 2., 2., 2., 2., 2.])
+    """
+    return rotor_speed_to_thrust(omega, rotor_constant) @ tam.transpose(-1, -2)
