@@ -1,0 +1,224 @@
+"""Ready-made replay buffers: BIER (and its ablations), CER, uniform and PER.
+
+Every constructor returns a plain :class:`~torchrl.data.TensorDictReplayBuffer`
+that accepts ``rb.extend(collector_output)`` (flat ``[N]`` or ``[num_envs, T]``)
+and whose ``rb.sample()`` is a flat ``[batch_size]`` TensorDict usable by
+TorchRL's SAC and TD3 losses. Only BIER's batches carry ``"memory"``.
+
+Examples:
+    >>> import torch
+    >>> from tensordict import TensorDict
+    >>> from torchrl_bier.replay_buffers import make_replay_buffer
+    >>> data = TensorDict({"observation": torch.randn(2, 100, 3), ("next", "reward"): torch.randn(2, 100, 1)}, [2, 100])
+    >>> for kind in ("bier", "b1", "b2", "cer", "uniform", "per"):
+    ...     rb = make_replay_buffer(kind, capacity=1000, batch_size=16)
+    ...     _ = rb.extend(data)
+    ...     print(kind, rb.sample()["observation"].shape, "memory" in rb.sample().keys())
+    bier torch.Size([16, 3]) True
+    b1 torch.Size([16, 3]) True
+    b2 torch.Size([16, 3]) True
+    cer torch.Size([16, 3]) False
+    uniform torch.Size([16, 3]) False
+    per torch.Size([16, 3]) False
+"""
+from __future__ import annotations
+
+from typing import Any
+
+import torch
+from torchrl.data import LazyTensorStorage, PrioritizedSampler, RandomSampler, TensorDictReplayBuffer
+
+from torchrl_bier.samplers import BIERSampler, CombinedSampler
+from torchrl_bier.storages import BIERStorage
+from torchrl_bier.storages.defaults import BIER_DEFAULTS, REWARD_KEY
+from torchrl_bier.writers import BIERWriter, FlatteningWriter
+
+__all__ = ["BIERReplayBuffer", "CERReplayBuffer", "make_replay_buffer", "REPLAY_BUFFER_KINDS"]
+
+#: The kinds :func:`make_replay_buffer` builds.
+REPLAY_BUFFER_KINDS = ("bier", "b1", "b2", "cer", "uniform", "per")
+
+
+def _check_batch_size(batch_size: Any) -> int:
+    if isinstance(batch_size, bool) or not isinstance(batch_size, int) or batch_size < 1:
+        raise ValueError(f"batch_size must be an integer >= 1, got {batch_size!r}.")
+    return batch_size
+
+
+def _check_capacity(capacity: Any) -> int:
+    if isinstance(capacity, bool) or not isinstance(capacity, int) or capacity < 1:
+        raise ValueError(f"capacity must be an integer >= 1, got {capacity!r}.")
+    return capacity
+
+
+def BIERReplayBuffer(
+    *,
+    sequential_capacity: int = BIER_DEFAULTS.sequential_capacity,
+    optimistic_capacity: int = BIER_DEFAULTS.optimistic_capacity,
+    stride: int = BIER_DEFAULTS.stride,
+    reward_window: int = BIER_DEFAULTS.reward_window,
+    reward_key=REWARD_KEY,
+    memories: str = "both",
+    optimistic_fraction: float = BIER_DEFAULTS.optimistic_fraction,
+    recency: str = BIER_DEFAULTS.recency,
+    batch_size: int = BIER_DEFAULTS.batch_size,
+    shuffle: bool = True,
+    generator: torch.Generator | None = None,
+    device: torch.device | str = "cpu",
+    **sampler_kwargs: Any,
+) -> TensorDictReplayBuffer:
+    """A BIER replay buffer with the paper's defaults.
+
+    Keyword Args:
+        sequential_capacity, optimistic_capacity, stride, reward_window, reward_key, memories:
+            see :class:`~torchrl_bier.storages.BIERStorage` (``memories="sequential"`` is the
+            paper's "B1 only" ablation, ``"optimistic"`` "B2 only").
+        optimistic_fraction, recency, shuffle: see :class:`~torchrl_bier.samplers.BIERSampler`;
+            further sampler arguments (``ere_eta``, ``exponential_half_life``, ...) go in
+            ``sampler_kwargs``.
+        batch_size (int): default ``rb.sample()`` size. Defaults to 256.
+        generator (torch.Generator, optional): the buffer's random generator.
+        device: storage device. Defaults to ``"cpu"``.
+
+    Returns:
+        A :class:`~torchrl.data.TensorDictReplayBuffer` with a
+        :class:`~torchrl_bier.storages.BIERStorage`, a
+        :class:`~torchrl_bier.samplers.BIERSampler` and a
+        :class:`~torchrl_bier.writers.BIERWriter`.
+
+    Examples:
+        >>> import torch
+        >>> from tensordict import TensorDict
+        >>> from torchrl_bier.replay_buffers import BIERReplayBuffer
+        >>> rb = BIERReplayBuffer(sequential_capacity=10_000, batch_size=64)
+        >>> _ = rb.extend(TensorDict({("next", "reward"): torch.randn(500, 1)}, [500]))
+        >>> rb.sample()["memory"].bincount().tolist()
+        [32, 32]
+    """
+    batch_size = _check_batch_size(batch_size)
+    storage = BIERStorage(
+        sequential_capacity=sequential_capacity,
+        optimistic_capacity=optimistic_capacity,
+        stride=stride,
+        reward_window=reward_window,
+        reward_key=reward_key,
+        memories=memories,
+        device=device,
+    )
+    sampler = BIERSampler(
+        optimistic_fraction=optimistic_fraction, recency=recency, shuffle=shuffle, **sampler_kwargs
+    )
+    return TensorDictReplayBuffer(
+        storage=storage, sampler=sampler, writer=BIERWriter(), batch_size=batch_size, generator=generator
+    )
+
+
+def CERReplayBuffer(
+    *,
+    capacity: int = BIER_DEFAULTS.cer_capacity,
+    batch_size: int = BIER_DEFAULTS.batch_size,
+    generator: torch.Generator | None = None,
+    device: torch.device | str = "cpu",
+) -> TensorDictReplayBuffer:
+    """A Combined Experience Replay buffer (Zhang & Sutton 2017), the paper's baseline.
+
+    Keyword Args:
+        capacity (int): rows kept (FIFO). Defaults to 1,000,000.
+        batch_size (int): default ``rb.sample()`` size. Defaults to 256.
+        generator (torch.Generator, optional): the buffer's random generator.
+        device: storage device. Defaults to ``"cpu"``.
+
+    Examples:
+        >>> import torch
+        >>> from tensordict import TensorDict
+        >>> from torchrl_bier.replay_buffers import CERReplayBuffer
+        >>> rb = CERReplayBuffer(capacity=1000, batch_size=8)
+        >>> _ = rb.extend(TensorDict({"x": torch.arange(300)}, [300]))
+        >>> bool((rb.sample()["x"] == 299).any())
+        True
+    """
+    capacity = _check_capacity(capacity)
+    batch_size = _check_batch_size(batch_size)
+    return TensorDictReplayBuffer(
+        storage=LazyTensorStorage(capacity, device=device),
+        sampler=CombinedSampler(),
+        writer=FlatteningWriter(),
+        batch_size=batch_size,
+        generator=generator,
+    )
+
+
+def make_replay_buffer(
+    kind: str,
+    *,
+    capacity: int = BIER_DEFAULTS.sequential_capacity,
+    batch_size: int = BIER_DEFAULTS.batch_size,
+    generator: torch.Generator | None = None,
+    device: torch.device | str = "cpu",
+    **kwargs: Any,
+) -> TensorDictReplayBuffer:
+    """The replay buffer of an experiment, by name.
+
+    Args:
+        kind (str): ``"bier"`` (B1 + B2), ``"b1"`` (B1 only), ``"b2"`` (B2 only),
+            ``"cer"``, ``"uniform"`` (TorchRL's ``LazyTensorStorage`` + ``RandomSampler``)
+            or ``"per"`` (TorchRL's ``PrioritizedSampler``, alpha 0.6, beta 0.4,
+            priority key ``"td_error"``).
+
+    Keyword Args:
+        capacity (int): B1's capacity for the BIER kinds, the buffer's otherwise
+            (B2's is ``optimistic_capacity``, default 10,000). Defaults to 1,000,000.
+        batch_size (int): default ``rb.sample()`` size. Defaults to 256.
+        generator (torch.Generator, optional): the buffer's random generator.
+        device: storage device. Defaults to ``"cpu"``.
+        **kwargs: passed to :func:`BIERReplayBuffer` for the BIER kinds; ``alpha``,
+            ``beta`` for ``"per"``.
+
+    Examples:
+        >>> from torchrl_bier.replay_buffers import make_replay_buffer
+        >>> rb = make_replay_buffer("per", capacity=100, batch_size=4)
+        >>> type(rb.sampler).__name__, rb.priority_key
+        ('PrioritizedSampler', 'td_error')
+    """
+    if kind not in REPLAY_BUFFER_KINDS:
+        raise ValueError(f"kind must be one of {REPLAY_BUFFER_KINDS}, got {kind!r}.")
+    capacity = _check_capacity(capacity)
+    batch_size = _check_batch_size(batch_size)
+    if kind in ("bier", "b1", "b2"):
+        memories = {"bier": "both", "b1": "sequential", "b2": "optimistic"}[kind]
+        return BIERReplayBuffer(
+            sequential_capacity=capacity,
+            memories=memories,
+            batch_size=batch_size,
+            generator=generator,
+            device=device,
+            **kwargs,
+        )
+    if kind == "cer":
+        if kwargs:
+            raise ValueError(f"make_replay_buffer('cer') takes no extra arguments, got {sorted(kwargs)}.")
+        return CERReplayBuffer(capacity=capacity, batch_size=batch_size, generator=generator, device=device)
+    if kind == "uniform":
+        if kwargs:
+            raise ValueError(f"make_replay_buffer('uniform') takes no extra arguments, got {sorted(kwargs)}.")
+        sampler = RandomSampler()
+        priority_key = BIER_DEFAULTS.per_priority_key
+    else:
+        alpha = kwargs.pop("alpha", BIER_DEFAULTS.per_alpha)
+        beta = kwargs.pop("beta", BIER_DEFAULTS.per_beta)
+        if kwargs:
+            raise ValueError(f"make_replay_buffer('per') takes alpha and beta, got {sorted(kwargs)}.")
+        if isinstance(alpha, bool) or not isinstance(alpha, (int, float)) or alpha < 0:
+            raise ValueError(f"alpha must be a number >= 0, got {alpha!r}.")
+        if isinstance(beta, bool) or not isinstance(beta, (int, float)) or beta < 0:
+            raise ValueError(f"beta must be a number >= 0, got {beta!r}.")
+        sampler = PrioritizedSampler(capacity, alpha=alpha, beta=beta)
+        priority_key = BIER_DEFAULTS.per_priority_key
+    return TensorDictReplayBuffer(
+        storage=LazyTensorStorage(capacity, device=device),
+        sampler=sampler,
+        writer=FlatteningWriter(),
+        batch_size=batch_size,
+        generator=generator,
+        priority_key=priority_key,
+    )

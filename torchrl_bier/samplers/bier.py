@@ -1,0 +1,247 @@
+"""BIER's mini-batch: n transitions from each memory.
+
+:class:`BIERSampler` draws ``round(optimistic_fraction * batch_size)`` rows from
+the optimistic memory B2 (uniformly, single transitions) and the rest from the
+sequential memory B1 with a recency rule (:mod:`torchrl_bier.samplers.recency`).
+While B2 holds fewer rows than its share, B1 fills the gap; with one memory
+empty or disabled, the other gives the whole batch. Each sampled row carries the
+memory it came from in ``"memory"`` (0 = B1, 1 = B2) and the rows are shuffled,
+since SAC v1 splits a batch across its Q networks.
+
+Recency rules (``recency=``):
+
+* ``"ere"`` (default): uniform over the ``c_k`` most recent B1 rows,
+  ``c_k = max(N eta^(k * 1000 / K), c_min)`` (Wang & Ross 2019). ``k / K`` is
+  the progress through the current period of updates: by default the sampler
+  counts the ``sample`` calls since the last ``extend`` (``k``) and uses the
+  count of the previous period as ``K`` (with one update per collected batch:
+  ``c = max(0.018 N, 5000)``); :meth:`BIERSampler.set_progress` fixes it instead.
+* ``"exponential"``: ``P(age a) ∝ 2^(-a / half_life)``.
+* ``"slices"``: contiguous runs of ``slice_len`` successive B1 rows from the most
+  recent ``slice_window`` rows (with ``shuffle=False`` each run stays contiguous
+  in the batch).
+* ``"uniform"``: uniform over B1 (ablation).
+
+Examples:
+    >>> import torch
+    >>> from tensordict import TensorDict
+    >>> from torchrl.data import TensorDictReplayBuffer
+    >>> from torchrl_bier.samplers import BIERSampler
+    >>> from torchrl_bier.storages import BIERStorage
+    >>> from torchrl_bier.writers import BIERWriter
+    >>> rb = TensorDictReplayBuffer(
+    ...     storage=BIERStorage(sequential_capacity=10_000, optimistic_capacity=1000),
+    ...     sampler=BIERSampler(recency="exponential", exponential_half_life=100.0),
+    ...     writer=BIERWriter(),
+    ...     batch_size=256,
+    ... )
+    >>> rb.set_rng(torch.Generator().manual_seed(0))
+    >>> _ = rb.extend(TensorDict({("next", "reward"): torch.randn(4000, 1)}, [4000]))
+    >>> batch = rb.sample()
+    >>> int((batch["memory"] == 1).sum()), int((batch["memory"] == 0).sum())
+    (128, 128)
+"""
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+import torch
+from torchrl.data.replay_buffers.samplers import Sampler
+
+from torchrl_bier.samplers.recency import (
+    ere_window,
+    sample_ages_exponential,
+    sample_ages_slices,
+    sample_ages_uniform,
+    sample_ages_window,
+)
+from torchrl_bier.storages.bier import OPTIMISTIC, SEQUENTIAL, BIERStorage
+from torchrl_bier.storages.defaults import BIER_DEFAULTS
+
+__all__ = ["BIERSampler", "RECENCY_RULES"]
+
+#: The recency rules of B1.
+RECENCY_RULES = ("ere", "exponential", "slices", "uniform")
+
+
+def _check_number(name: str, value: Any, low: float, high: float, *, low_open=False, high_open=False):
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ValueError(f"{name} must be a number, got {value!r}.")
+    bad_low = value <= low if low_open else value < low
+    bad_high = value >= high if high_open else value > high
+    if bad_low or bad_high:
+        lo, hi = ("(" if low_open else "["), (")" if high_open else "]")
+        raise ValueError(f"{name} must be in {lo}{low}, {high}{hi}, got {value!r}.")
+    return value
+
+
+def _check_int(name: str, value: Any, minimum: int) -> int:
+    if isinstance(value, bool) or not isinstance(value, int) or value < minimum:
+        raise ValueError(f"{name} must be an integer >= {minimum}, got {value!r}.")
+    return int(value)
+
+
+class BIERSampler(Sampler):
+    """Samples n transitions from each BIER memory.
+
+    Keyword Args:
+        optimistic_fraction (float): share of the batch drawn from B2, in ``[0, 1]``.
+            Defaults to 0.5 (128 + 128 of 256).
+        recency (str): B1's rule, one of ``"ere"``, ``"exponential"``, ``"slices"``,
+            ``"uniform"``. Defaults to ``"ere"``.
+        ere_eta (float): ERE's eta in ``(0, 1]``. Defaults to 0.996.
+        ere_c_min (int): ERE's smallest window. Defaults to 5000.
+        ere_horizon (float): ERE's exponent scale (1000 in ERE). Defaults to 1000.
+        exponential_half_life (float): age in rows at which the exponential weight
+            halves. Defaults to 50,000.
+        slice_len (int): length of the ``"slices"`` runs. Defaults to 8.
+        slice_window (int): the ``"slices"`` runs start within this many most recent
+            rows. Defaults to 100,000.
+        shuffle (bool): return the rows in a random order. Defaults to ``True``.
+
+    Sampling uses the generator set by ``rb.set_rng`` when there is one.
+
+    Examples:
+        >>> from torchrl_bier.samplers import BIERSampler
+        >>> sampler = BIERSampler(recency="slices", slice_len=4)
+        >>> sampler.set_progress(0.5)
+        >>> sampler.state_dict()["progress"]
+        0.5
+    """
+
+    requires_shared_state = True
+
+    def __init__(
+        self,
+        *,
+        optimistic_fraction: float = BIER_DEFAULTS.optimistic_fraction,
+        recency: str = BIER_DEFAULTS.recency,
+        ere_eta: float = BIER_DEFAULTS.ere_eta,
+        ere_c_min: int = BIER_DEFAULTS.ere_c_min,
+        ere_horizon: float = BIER_DEFAULTS.ere_horizon,
+        exponential_half_life: float = BIER_DEFAULTS.exponential_half_life,
+        slice_len: int = BIER_DEFAULTS.slice_len,
+        slice_window: int = BIER_DEFAULTS.slice_window,
+        shuffle: bool = True,
+    ) -> None:
+        if recency not in RECENCY_RULES:
+            raise ValueError(f"recency must be one of {RECENCY_RULES}, got {recency!r}.")
+        self.optimistic_fraction = float(_check_number("optimistic_fraction", optimistic_fraction, 0.0, 1.0))
+        self.recency = recency
+        self.ere_eta = float(_check_number("ere_eta", ere_eta, 0.0, 1.0, low_open=True))
+        self.ere_c_min = _check_int("ere_c_min", ere_c_min, 1)
+        self.ere_horizon = float(_check_number("ere_horizon", ere_horizon, 0.0, float("inf"), high_open=True))
+        self.exponential_half_life = float(
+            _check_number("exponential_half_life", exponential_half_life, 0.0, float("inf"), low_open=True, high_open=True)
+        )
+        self.slice_len = _check_int("slice_len", slice_len, 1)
+        self.slice_window = _check_int("slice_window", slice_window, 1)
+        if not isinstance(shuffle, bool):
+            raise ValueError(f"shuffle must be a bool, got {shuffle!r}.")
+        self.shuffle = shuffle
+        self._samples_since_extend = 0
+        self._period = 1
+        self._progress: float | None = None
+
+    # ---------------------------------------------------------------- progress
+    def set_progress(self, fraction: float | None) -> None:
+        """Fixes ERE's ``k / K`` to ``fraction`` in ``[0, 1]``; ``None`` returns to counting."""
+        if fraction is not None:
+            fraction = float(_check_number("fraction", fraction, 0.0, 1.0))
+        self._progress = fraction
+
+    @property
+    def progress(self) -> float:
+        """ERE's current ``k / K``."""
+        if self._progress is not None:
+            return self._progress
+        return min(max(self._samples_since_extend, 1) / self._period, 1.0)
+
+    def ere_window(self, n: int) -> int:
+        """The number of most recent B1 rows ERE draws from, for ``n`` stored rows."""
+        return ere_window(n, progress=self.progress, eta=self.ere_eta, c_min=self.ere_c_min, horizon=self.ere_horizon)
+
+    def extend(self, index) -> None:
+        if self._samples_since_extend:
+            self._period = self._samples_since_extend
+        self._samples_since_extend = 0
+
+    def add(self, index) -> None:
+        self.extend(index)
+
+    # ---------------------------------------------------------------- sampling
+    def split(self, batch_size: int, n_sequential: int, n_optimistic: int) -> tuple[int, int]:
+        """Rows drawn from (B1, B2) for a batch, given the rows each memory holds."""
+        if n_sequential == 0:
+            return 0, batch_size
+        want = int(round(batch_size * self.optimistic_fraction))
+        m2 = min(want, n_optimistic)
+        return batch_size - m2, m2
+
+    def _sequential_ages(self, num: int, n: int) -> torch.Tensor:
+        g = self._rng
+        if self.recency == "ere":
+            return sample_ages_window(num, self.ere_window(n), generator=g)
+        if self.recency == "exponential":
+            return sample_ages_exponential(num, n, half_life=self.exponential_half_life, generator=g)
+        if self.recency == "slices":
+            return sample_ages_slices(num, n, slice_len=self.slice_len, window=self.slice_window, generator=g)
+        return sample_ages_uniform(num, n, generator=g)
+
+    def sample(self, storage: BIERStorage, batch_size: int) -> tuple[torch.Tensor, dict]:
+        if not isinstance(storage, BIERStorage):
+            raise ValueError(f"BIERSampler samples a BIERStorage, got {type(storage).__name__}.")
+        if isinstance(batch_size, bool) or not isinstance(batch_size, int) or batch_size < 1:
+            raise ValueError(f"batch_size must be an integer >= 1, got {batch_size!r}.")
+        n1, n2 = len(storage.sequential), len(storage.optimistic)
+        if n1 + n2 == 0:
+            raise RuntimeError("Cannot sample from an empty BIER buffer: extend it first.")
+        self._samples_since_extend += 1
+        m1, m2 = self.split(batch_size, n1, n2)
+        parts, memory = [], []
+        if m1:
+            ages = self._sequential_ages(m1, n1)
+            cap1 = storage.sequential.capacity
+            parts.append((storage.sequential.cursor - 1 - ages) % cap1)
+            memory.append(torch.full((m1,), SEQUENTIAL, dtype=torch.long))
+        if m2:
+            parts.append(torch.randint(n2, (m2,), generator=self._rng) + storage.optimistic.offset)
+            memory.append(torch.full((m2,), OPTIMISTIC, dtype=torch.long))
+        index = torch.cat(parts) if len(parts) > 1 else parts[0]
+        memory = torch.cat(memory) if len(memory) > 1 else memory[0]
+        if self.shuffle:
+            perm = torch.randperm(batch_size, generator=self._rng)
+            index, memory = index[perm], memory[perm]
+        return index, {"memory": memory}
+
+    # ------------------------------------------------------------------ state
+    def state_dict(self) -> dict[str, Any]:
+        return {
+            "samples_since_extend": self._samples_since_extend,
+            "period": self._period,
+            "progress": self._progress,
+        }
+
+    def load_state_dict(self, state_dict: dict[str, Any]) -> None:
+        self._samples_since_extend = int(state_dict["samples_since_extend"])
+        self._period = int(state_dict["period"])
+        self._progress = state_dict["progress"]
+
+    def _empty(self) -> None:
+        self._samples_since_extend = 0
+        self._period = 1
+
+    def dumps(self, path) -> None:
+        path = Path(path)
+        path.mkdir(exist_ok=True)
+        with open(path / "bier_sampler.json", "w") as file:
+            json.dump(self.state_dict(), file)
+
+    def loads(self, path) -> None:
+        with open(Path(path) / "bier_sampler.json") as file:
+            self.load_state_dict(json.load(file))
+
+    def __repr__(self) -> str:
+        return f"BIERSampler(recency={self.recency!r}, optimistic_fraction={self.optimistic_fraction})"

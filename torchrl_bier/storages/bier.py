@@ -1,0 +1,504 @@
+"""BIER's two memories in one TorchRL storage.
+
+:class:`BIERStorage` is a :class:`~torchrl.data.LazyTensorStorage` of capacity
+``sequential_capacity + optimistic_capacity``: the sequential-partial memory B1
+lives in physical rows ``[0, cap1)`` (a ring) and the optimistic memory B2 in
+``[cap1, cap1 + cap2)`` (a FIFO ring), so a mixed mini-batch is read with one
+gather. Each memory is reachable as a read-only TorchRL storage view,
+``storage.sequential`` and ``storage.optimistic`` (:class:`BIERMemory`).
+
+Rows are written by :class:`~torchrl_bier.writers.BIERWriter`, which calls
+:meth:`BIERStorage.write_transitions`: the stride rule of B1 and the running-mean
+rule of B2 (:mod:`torchrl_bier.storages.admission`) decide which rows go where,
+and the index of every input row is returned (``-1`` for a row stored nowhere).
+
+Time order of a batch (the order B2 sees rewards and both memories store rows):
+
+* flat ``[N]`` input: row order;
+* ``[num_envs, T]`` input (a TorchRL collector's native layout): step ``t`` of all
+  environments before step ``t + 1``.
+
+Trajectories (for B1's stride phase) are identified by ``("collector", "traj_ids")``
+when the data carries it; otherwise each environment of a ``[num_envs, T]`` batch
+(a flat batch: one environment) is a stream whose trajectories start after a row
+with ``("next", "done")`` and at a row with ``"is_init"``.
+
+Examples:
+    >>> import torch
+    >>> from tensordict import TensorDict
+    >>> from torchrl.data import TensorDictReplayBuffer
+    >>> from torchrl_bier.storages import BIERStorage
+    >>> from torchrl_bier.writers import BIERWriter
+    >>> storage = BIERStorage(sequential_capacity=100, optimistic_capacity=10, reward_window=5)
+    >>> rb = TensorDictReplayBuffer(storage=storage, writer=BIERWriter())
+    >>> data = TensorDict(
+    ...     {"obs": torch.arange(6.0).unsqueeze(-1),
+    ...      ("next", "reward"): torch.tensor([[1.0], [0.0], [2.0], [0.0], [5.0], [0.0]])},
+    ...     batch_size=[6],
+    ... )
+    >>> rb.extend(data)
+    tensor([ 0, -1,  1, -1,  2, -1])
+    >>> len(storage.sequential), len(storage.optimistic)
+    (3, 3)
+    >>> storage.sequential[:]["obs"].squeeze(-1)
+    tensor([0., 2., 4.])
+    >>> storage.optimistic[:]["obs"].squeeze(-1)
+    tensor([0., 2., 4.])
+"""
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import torch
+from tensordict import TensorDictBase
+from torchrl.data.replay_buffers.storages import LazyTensorStorage, Storage
+
+from torchrl_bier.storages.admission import (
+    outgoing_rewards,
+    running_mean_admission,
+    stride_keep_by_stream,
+    stride_keep_by_trajectory,
+)
+from torchrl_bier.storages.defaults import (
+    BIER_DEFAULTS,
+    DONE_KEY,
+    IS_INIT_KEY,
+    REWARD_KEY,
+    TRAJ_ID_KEY,
+)
+
+__all__ = ["BIERStorage", "BIERMemory", "SEQUENTIAL", "OPTIMISTIC"]
+
+#: Memory id of B1 (the value of the sampled ``"memory"`` key).
+SEQUENTIAL = 0
+#: Memory id of B2.
+OPTIMISTIC = 1
+_MEMORIES = ("both", "sequential", "optimistic")
+_STATE_FILE = "bier_state.pt"
+
+
+def _check_int(name: str, value: Any, minimum: int) -> int:
+    if isinstance(value, bool) or not isinstance(value, int) or value < minimum:
+        raise ValueError(f"{name} must be an integer >= {minimum}, got {value!r}.")
+    return int(value)
+
+
+def _row_flags(data: TensorDictBase, key, shape: torch.Size) -> torch.Tensor:
+    """A per-row bool flag (``done``, ``is_init``) reshaped to ``shape``; zeros when absent."""
+    value = data.get(key, None)
+    if value is None:
+        return torch.zeros(shape, dtype=torch.bool, device=data.device)
+    if value.numel() != shape.numel():
+        raise ValueError(
+            f"BIERStorage expects one {key!r} flag per row ({shape.numel()}), got shape {tuple(value.shape)}."
+        )
+    return value.reshape(shape).to(torch.bool)
+
+
+class BIERMemory(Storage):
+    """A read-only view of one BIER memory (B1 or B2) as a TorchRL storage.
+
+    Indices are relative to the memory (``0 <= i < len(memory)``), in physical
+    slot order; ``memory[:]`` reads all stored rows as a TensorDict and
+    :meth:`read_in_order` reads them oldest first. Writing goes through the
+    replay buffer.
+
+    Examples:
+        >>> import torch
+        >>> from tensordict import TensorDict
+        >>> from torchrl.data import TensorDictReplayBuffer
+        >>> from torchrl_bier.storages import BIERStorage
+        >>> from torchrl_bier.writers import BIERWriter
+        >>> storage = BIERStorage(sequential_capacity=3, optimistic_capacity=2, stride=1)
+        >>> rb = TensorDictReplayBuffer(storage=storage, writer=BIERWriter())
+        >>> _ = rb.extend(TensorDict({"x": torch.arange(5), ("next", "reward"): torch.zeros(5, 1)}, [5]))
+        >>> storage.sequential[:]["x"], storage.sequential.read_in_order()["x"]
+        (tensor([3, 4, 2]), tensor([2, 3, 4]))
+        >>> len(storage.optimistic), storage.optimistic.capacity
+        (2, 2)
+    """
+
+    def __init__(self, parent: BIERStorage, memory: int) -> None:
+        super().__init__(max_size=max(parent._capacities[memory], 1))
+        self._parent = parent
+        self._memory = memory
+
+    @property
+    def capacity(self) -> int:
+        """Rows this memory can hold (0 when the memory is disabled)."""
+        return self._parent._capacities[self._memory]
+
+    @property
+    def offset(self) -> int:
+        """First physical row of this memory in the parent storage."""
+        return 0 if self._memory == SEQUENTIAL else self._parent._capacities[SEQUENTIAL]
+
+    @property
+    def cursor(self) -> int:
+        """Slot (relative) that the next stored row will take."""
+        return self._parent._cursors[self._memory]
+
+    def __len__(self) -> int:
+        return self._parent._lens[self._memory]
+
+    def physical_index(self, index) -> Any:
+        """Maps relative indices (int, slice, tensor) to rows of the parent storage."""
+        n = len(self)
+        if isinstance(index, slice):
+            return torch.arange(n)[index] + self.offset
+        index = torch.as_tensor(index, dtype=torch.long)
+        if index.numel() and (index.min() < -n or index.max() >= n):
+            raise IndexError(f"index out of range for a memory holding {n} rows.")
+        return torch.where(index < 0, index + n, index) + self.offset
+
+    def get(self, index) -> Any:
+        if not self._parent.initialized:
+            raise RuntimeError("Cannot read rows of an empty BIER memory.")
+        return self._parent._storage[self.physical_index(index)]
+
+    def read_in_order(self) -> TensorDictBase:
+        """All stored rows, oldest first."""
+        n, cap = len(self), self.capacity
+        start = (self.cursor - n) % cap if cap else 0
+        return self.get((torch.arange(n) + start) % max(cap, 1))
+
+    def set(self, cursor, data, *, set_cursor: bool = True):
+        raise RuntimeError(
+            "BIER memories are read-only views: write through the replay buffer (rb.extend)."
+        )
+
+    def state_dict(self) -> dict[str, Any]:
+        return {}
+
+    def load_state_dict(self, state_dict: dict[str, Any]) -> None:
+        return
+
+    def _empty(self):
+        raise RuntimeError("Empty the BIER memories through the replay buffer (rb.empty()).")
+
+    def dumps(self, path):
+        raise RuntimeError("Save the BIER memories through the replay buffer (rb.dumps(path)).")
+
+    def loads(self, path):
+        raise RuntimeError("Load the BIER memories through the replay buffer (rb.loads(path)).")
+
+    def __repr__(self) -> str:
+        name = "sequential" if self._memory == SEQUENTIAL else "optimistic"
+        return f"BIERMemory({name}, len={len(self)}, capacity={self.capacity})"
+
+
+class BIERStorage(LazyTensorStorage):
+    """The two memories of Bio-Inspired Experience Replay (Chaffre et al. 2023).
+
+    Keyword Args:
+        sequential_capacity (int): capacity of B1, the sequential-partial memory.
+            Defaults to 1,000,000.
+        optimistic_capacity (int): capacity of B2, the optimistic FIFO memory.
+            Defaults to 10,000.
+        stride (int): B1 keeps one transition out of ``stride`` of each trajectory,
+            counted per trajectory from its first row (kept). Defaults to 2.
+        reward_window (int): B2 admits a transition when its reward is ``>=`` the
+            mean of the previous ``reward_window`` rewards of the stream. Defaults to 50,000.
+        reward_key (NestedKey): the reward B2 reads. Defaults to ``("next", "reward")``.
+        memories (str): ``"both"`` (BIER), ``"sequential"`` (B1 only) or
+            ``"optimistic"`` (B2 only), the paper's ablations. Defaults to ``"both"``.
+        reward_tie_rtol (float): relative tolerance under which a reward equal to
+            the running mean up to rounding is admitted. Defaults to 1e-9.
+        device (torch.device): storage device. Defaults to ``"cpu"``.
+
+    Rows are written by :class:`~torchrl_bier.writers.BIERWriter` (pass
+    ``writer=BIERWriter()`` to the buffer, or use
+    :func:`~torchrl_bier.replay_buffers.BIERReplayBuffer`). A row kept by both
+    memories is stored twice. ``len(storage)`` is ``len(B1) + len(B2)``.
+
+    Examples:
+        >>> import torch
+        >>> from tensordict import TensorDict
+        >>> from torchrl.data import TensorDictReplayBuffer
+        >>> from torchrl_bier.samplers import BIERSampler
+        >>> from torchrl_bier.storages import BIERStorage
+        >>> from torchrl_bier.writers import BIERWriter
+        >>> rb = TensorDictReplayBuffer(
+        ...     storage=BIERStorage(sequential_capacity=1000, optimistic_capacity=100),
+        ...     sampler=BIERSampler(),
+        ...     writer=BIERWriter(),
+        ...     batch_size=8,
+        ... )
+        >>> data = TensorDict({"obs": torch.randn(2, 50, 3), ("next", "reward"): torch.randn(2, 50, 1)}, [2, 50])
+        >>> index = rb.extend(data)
+        >>> index.shape, len(rb.storage.sequential)
+        (torch.Size([2, 50]), 50)
+        >>> rb.sample()["memory"].shape
+        torch.Size([8])
+    """
+
+    def __init__(
+        self,
+        *,
+        sequential_capacity: int = BIER_DEFAULTS.sequential_capacity,
+        optimistic_capacity: int = BIER_DEFAULTS.optimistic_capacity,
+        stride: int = BIER_DEFAULTS.stride,
+        reward_window: int = BIER_DEFAULTS.reward_window,
+        reward_key=REWARD_KEY,
+        memories: str = "both",
+        reward_tie_rtol: float = BIER_DEFAULTS.reward_tie_rtol,
+        device: torch.device | str = "cpu",
+    ) -> None:
+        if memories not in _MEMORIES:
+            raise ValueError(f"memories must be one of {_MEMORIES}, got {memories!r}.")
+        cap1 = _check_int("sequential_capacity", sequential_capacity, 1)
+        cap2 = _check_int("optimistic_capacity", optimistic_capacity, 1)
+        self.stride = _check_int("stride", stride, 1)
+        self.reward_window = _check_int("reward_window", reward_window, 1)
+        if not isinstance(reward_key, (str, tuple)) or (
+            isinstance(reward_key, tuple)
+            and (not reward_key or not all(isinstance(k, str) for k in reward_key))
+        ):
+            raise ValueError(f"reward_key must be a str or a tuple of str, got {reward_key!r}.")
+        if not isinstance(reward_tie_rtol, (int, float)) or not 0 <= reward_tie_rtol < 1e-3:
+            raise ValueError(f"reward_tie_rtol must be in [0, 1e-3), got {reward_tie_rtol!r}.")
+        self.reward_key = reward_key
+        self.memories = memories
+        self.reward_tie_rtol = float(reward_tie_rtol)
+        if memories == "sequential":
+            cap2 = 0
+        elif memories == "optimistic":
+            cap1 = 0
+        self._capacities = (cap1, cap2)
+        super().__init__(max_size=cap1 + cap2, device=device)
+        self._reset_state()
+        self.sequential = BIERMemory(self, SEQUENTIAL)
+        self.optimistic = BIERMemory(self, OPTIMISTIC)
+
+    # ------------------------------------------------------------------ state
+    def _reset_state(self) -> None:
+        self._cursors = [0, 0]
+        self._lens = [0, 0]
+        self._reward_seen = 0
+        self._reward_sum = 0.0
+        self._reward_history = None
+        self._env_carry = None
+        self._env_prev_done = None
+        self._traj_ids = torch.zeros(0, dtype=torch.long)
+        self._traj_counts = torch.zeros(0, dtype=torch.long)
+        self._len = 0
+
+    def _admission_state(self) -> dict[str, Any]:
+        def clone(x):
+            return None if x is None else x.clone()
+
+        return {
+            "cursors": list(self._cursors),
+            "lens": list(self._lens),
+            "reward_seen": self._reward_seen,
+            "reward_sum": self._reward_sum,
+            "reward_history": clone(self._reward_history),
+            "env_carry": clone(self._env_carry),
+            "env_prev_done": clone(self._env_prev_done),
+            "traj_ids": self._traj_ids.clone(),
+            "traj_counts": self._traj_counts.clone(),
+            "capacities": list(self._capacities),
+            "stride": self.stride,
+            "reward_window": self.reward_window,
+        }
+
+    def _load_admission_state(self, state: dict[str, Any]) -> None:
+        for name in ("capacities", "stride", "reward_window"):
+            mine = list(self._capacities) if name == "capacities" else getattr(self, name)
+            if state[name] != mine:
+                raise ValueError(
+                    f"Cannot load a BIERStorage state with {name}={state[name]} into one with {name}={mine}."
+                )
+
+        def clone(x):
+            return None if x is None else x.clone()
+
+        self._cursors = list(state["cursors"])
+        self._lens = list(state["lens"])
+        self._reward_seen = int(state["reward_seen"])
+        self._reward_sum = float(state["reward_sum"])
+        self._reward_history = clone(state["reward_history"])
+        self._env_carry = clone(state["env_carry"])
+        self._env_prev_done = clone(state["env_prev_done"])
+        self._traj_ids = state["traj_ids"].clone()
+        self._traj_counts = state["traj_counts"].clone()
+        self._len = sum(self._lens)
+
+    def state_dict(self) -> dict[str, Any]:
+        state = super().state_dict()
+        state["bier"] = self._admission_state()
+        return state
+
+    def load_state_dict(self, state_dict: dict[str, Any]) -> None:
+        super().load_state_dict(state_dict)
+        self._load_admission_state(state_dict["bier"])
+
+    def dumps(self, path) -> None:
+        path = Path(path)
+        super().dumps(path)
+        torch.save(self._admission_state(), path / _STATE_FILE)
+
+    def loads(self, path) -> None:
+        path = Path(path)
+        super().loads(path)
+        self._load_admission_state(torch.load(path / _STATE_FILE, weights_only=False))
+
+    def _empty(self) -> None:
+        super()._empty()
+        self._reset_state()
+
+    def __len__(self) -> int:
+        return self._lens[0] + self._lens[1]
+
+    @property
+    def _is_full(self) -> bool:
+        return self._lens[0] == self._capacities[0] and self._lens[1] == self._capacities[1]
+
+    # ------------------------------------------------------------------ reads
+    def get(self, index) -> Any:
+        """Reads physical rows (B1 in ``[0, cap1)``, B2 in ``[cap1, cap1 + cap2)``)."""
+        if not self.initialized:
+            raise RuntimeError("Cannot get elements out of an empty BIERStorage.")
+        return self._storage[index]
+
+    def _rand_given_ndim(self, batch_size: int) -> torch.Tensor:
+        # uniform over every stored row of both memories (used by TorchRL's RandomSampler)
+        n1, n2 = self._lens
+        if n1 + n2 == 0:
+            raise RuntimeError("Cannot sample from an empty BIERStorage.")
+        r = torch.randint(n1 + n2, (batch_size,), generator=self._rng)
+        return torch.where(r < n1, r, r - n1 + self._capacities[0])
+
+    def set(self, cursor, data, *, set_cursor: bool = True):
+        """In-place update of existing rows (``set_cursor=False``); new rows come through BIERWriter."""
+        if set_cursor:
+            raise RuntimeError(
+                "BIERStorage decides which rows each memory keeps: write it with "
+                "torchrl_bier.writers.BIERWriter (TensorDictReplayBuffer(storage=BIERStorage(...), "
+                "writer=BIERWriter(), ...)) or build the buffer with torchrl_bier.BIERReplayBuffer(...)."
+            )
+        return super().set(cursor, data, set_cursor=False)
+
+    # ----------------------------------------------------------------- writes
+    def _sequential_keep(self, data: TensorDictBase, num_envs: int, steps: int) -> torch.Tensor:
+        """B1's stride rule; returns the keep mask in time-major order ``[T * E]``."""
+        shape = torch.Size([num_envs, steps])
+        done = _row_flags(data, DONE_KEY, shape)
+        traj_ids = data.get(TRAJ_ID_KEY, None)
+        if traj_ids is not None:
+            if traj_ids.numel() != shape.numel():
+                raise ValueError(
+                    f"BIERStorage expects one {TRAJ_ID_KEY!r} per row, got shape {tuple(traj_ids.shape)}."
+                )
+            traj_tm = traj_ids.reshape(shape).t().reshape(-1).to(torch.long)
+            keep, self._traj_ids, self._traj_counts = stride_keep_by_trajectory(
+                traj_tm, done.t().reshape(-1), self._traj_ids, self._traj_counts, self.stride
+            )
+            return keep
+        starts = _row_flags(data, IS_INIT_KEY, shape).clone()
+        if self._env_carry is None:
+            self._env_carry = torch.zeros(num_envs, dtype=torch.long)
+            self._env_prev_done = torch.zeros(num_envs, dtype=torch.bool)
+        elif self._env_carry.numel() != num_envs:
+            raise ValueError(
+                f"BIERStorage counts the stride per environment: got {num_envs} environments "
+                f"after {self._env_carry.numel()} in earlier batches. Keep the [num_envs, T] "
+                f"layout or provide {TRAJ_ID_KEY!r} (TorchRL collectors do)."
+            )
+        starts[:, 0] |= self._env_prev_done
+        starts[:, 1:] |= done[:, :-1]
+        keep, self._env_carry = stride_keep_by_stream(starts, self._env_carry, self.stride)
+        self._env_prev_done = done[:, -1].clone()
+        return keep.t().reshape(-1)
+
+    def _optimistic_admit(self, data: TensorDictBase, num_envs: int, steps: int) -> torch.Tensor:
+        """B2's running-mean rule; returns the admit mask in time-major order ``[T * E]``."""
+        reward = data.get(self.reward_key, None)
+        if reward is None:
+            raise ValueError(
+                f"BIERStorage's optimistic memory needs the reward at key {self.reward_key!r} "
+                f"(argument reward_key), which the data does not hold."
+            )
+        n = num_envs * steps
+        if reward.numel() != n:
+            raise ValueError(
+                f"BIERStorage expects one scalar reward per row at {self.reward_key!r} ({n}), "
+                f"got shape {tuple(reward.shape)}."
+            )
+        rewards = reward.reshape(num_envs, steps).t().reshape(-1).to(torch.float64)
+        window = self.reward_window
+        if self._reward_history is None:
+            self._reward_history = torch.zeros(window, dtype=torch.float64)
+        seen = self._reward_seen
+        out = outgoing_rewards(rewards, self._reward_history, seen, window)
+        admit, self._reward_sum = running_mean_admission(
+            rewards, out, self._reward_sum, seen, window, self.reward_tie_rtol
+        )
+        tail = min(n, window)
+        slots = (torch.arange(n - tail, n) + seen) % window
+        self._reward_history[slots] = rewards[n - tail :]
+        self._reward_seen = seen + n
+        return admit
+
+    def _assign(self, memory: int, mask_tm: torch.Tensor, tm_to_flat: torch.Tensor):
+        """Slots for the rows of ``mask_tm`` in one memory: (flat source rows, slots)."""
+        cap = self._capacities[memory]
+        pos = mask_tm.nonzero().squeeze(-1)
+        k = pos.numel()
+        if k > cap:  # only the newest ``cap`` rows survive this batch
+            pos = pos[k - cap :]
+        slots = (torch.arange(pos.numel()) + (self._cursors[memory] + k - pos.numel())) % cap
+        self._cursors[memory] = (self._cursors[memory] + k) % cap
+        self._lens[memory] = min(self._lens[memory] + k, cap)
+        offset = 0 if memory == SEQUENTIAL else self._capacities[SEQUENTIAL]
+        return tm_to_flat[pos], slots + offset
+
+    def write_transitions(self, data: TensorDictBase) -> torch.Tensor:
+        """Applies both admission rules to a batch and writes the kept rows.
+
+        Args:
+            data: transitions with batch shape ``[]``, ``[N]`` or ``[*envs, T]``.
+
+        Returns:
+            The physical row of each input row, shaped like ``data.batch_size``:
+            its B1 row when B1 keeps it, else its B2 row when B2 admits it, else ``-1``.
+        """
+        batch_shape = data.batch_size
+        if len(batch_shape) == 0:
+            data = data.unsqueeze(0)
+        steps = data.batch_size[-1]
+        n = data.batch_size.numel()
+        if n == 0:
+            raise RuntimeError("Expected at least one transition in extend.")
+        num_envs = n // steps
+        flat = data.reshape(-1)
+        tm_to_flat = torch.arange(n).view(num_envs, steps).t().reshape(-1)
+        sources, slots = [], []
+        if self._capacities[OPTIMISTIC]:
+            admit = self._optimistic_admit(data, num_envs, steps)
+            src, slot = self._assign(OPTIMISTIC, admit, tm_to_flat)
+            sources.append(src)
+            slots.append(slot)
+        if self._capacities[SEQUENTIAL]:
+            keep = self._sequential_keep(data, num_envs, steps)
+            src, slot = self._assign(SEQUENTIAL, keep, tm_to_flat)
+            sources.append(src)
+            slots.append(slot)
+        src = torch.cat(sources) if len(sources) > 1 else sources[0]
+        slot = torch.cat(slots) if len(slots) > 1 else slots[0]
+        index = torch.full((n,), -1, dtype=torch.long)
+        index[src] = slot  # B1 written last: a row in both memories reports its B1 row
+        if src.numel():
+            rows = flat[src]
+            rows.set("index", slot)
+            super().set(slot, rows, set_cursor=False)
+        self._len = len(self)
+        return index.reshape(batch_shape)
+
+    def __repr__(self) -> str:
+        return (
+            f"BIERStorage(sequential={len(self.sequential)}/{self._capacities[0]}, "
+            f"optimistic={len(self.optimistic)}/{self._capacities[1]}, stride={self.stride}, "
+            f"reward_window={self.reward_window})"
+        )

@@ -1,0 +1,82 @@
+"""The numbers behind BIER and CER, in one place.
+
+Every default used by :mod:`torchrl_bier.storages`, :mod:`torchrl_bier.samplers`,
+:mod:`torchrl_bier.writers` and :mod:`torchrl_bier.replay_buffers` is read from
+:data:`BIER_DEFAULTS`. The source of each number is given beside it
+(Chaffre et al., IEEE Access 2023, section IV, "paper"; Wang & Ross 2019, "ERE";
+``shared/reference/paper-spec.md``, "reading").
+
+Examples:
+    >>> from torchrl_bier.storages.defaults import BIER_DEFAULTS
+    >>> BIER_DEFAULTS.sequential_capacity, BIER_DEFAULTS.optimistic_capacity
+    (1000000, 10000)
+    >>> BIER_DEFAULTS.stride, BIER_DEFAULTS.reward_window
+    (2, 50000)
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+__all__ = ["BIERDefaults", "BIER_DEFAULTS", "REWARD_KEY", "TRAJ_ID_KEY", "DONE_KEY", "IS_INIT_KEY"]
+
+#: The reward the optimistic memory compares against its running mean (TorchRL's name).
+REWARD_KEY = ("next", "reward")
+#: The collector's trajectory ids, used to count the stride phase per trajectory.
+TRAJ_ID_KEY = ("collector", "traj_ids")
+#: End of a trajectory: the next row of the same environment starts a new one.
+DONE_KEY = ("next", "done")
+#: Start of a trajectory (written by ``InitTracker``), when present.
+IS_INIT_KEY = "is_init"
+
+
+@dataclass(frozen=True)
+class BIERDefaults:
+    """Defaults of the BIER and CER replay buffers.
+
+    Attributes:
+        sequential_capacity: B1 capacity (paper: 1,000,000).
+        optimistic_capacity: B2 capacity, FIFO (paper: 10,000).
+        stride: B1 keeps one transition out of ``stride`` of each trajectory (paper: 2).
+        reward_window: B2 compares a reward with the mean of the previous
+            ``reward_window`` rewards (paper: 50,000).
+        reward_tie_rtol: a reward within this relative distance of the running mean
+            counts as equal to it (floating-point rounding of the running sum; reading).
+        optimistic_fraction: share of a mini-batch drawn from B2 (reading: half).
+        batch_size: the agent's mini-batch (paper: 256).
+        recency: default recency rule of B1 (``"ere"``; see :class:`~torchrl_bier.samplers.BIERSampler`).
+        ere_eta: ERE's decay per 1000 updates (ERE: 0.996).
+        ere_c_min: ERE's smallest window (ERE: 5000).
+        ere_horizon: exponent scale of ERE, c_k = N eta^(k horizon / K) (ERE: 1000).
+        exponential_half_life: age (in B1 rows) at which the exponential rule's
+            weight halves (reading: one reward window, 50,000).
+        slice_len: length of the contiguous runs of the ``"slices"`` rule.
+        slice_window: the ``"slices"`` rule draws its runs from the most recent rows
+            (reading: 100,000, ten times B2's capacity).
+        cer_capacity: capacity of the CER and uniform baselines (paper: 1,000,000).
+        per_alpha: PrioritizedSampler alpha of the PER baseline (Schaul et al.: 0.6).
+        per_beta: PrioritizedSampler beta of the PER baseline (Schaul et al.: 0.4).
+        per_priority_key: TensorDict key holding the PER priority (TorchRL: ``"td_error"``).
+    """
+
+    sequential_capacity: int = 1_000_000
+    optimistic_capacity: int = 10_000
+    stride: int = 2
+    reward_window: int = 50_000
+    reward_tie_rtol: float = 1e-9
+    optimistic_fraction: float = 0.5
+    batch_size: int = 256
+    recency: str = "ere"
+    ere_eta: float = 0.996
+    ere_c_min: int = 5_000
+    ere_horizon: float = 1_000.0
+    exponential_half_life: float = 50_000.0
+    slice_len: int = 8
+    slice_window: int = 100_000
+    cer_capacity: int = 1_000_000
+    per_alpha: float = 0.6
+    per_beta: float = 0.4
+    per_priority_key: str = "td_error"
+
+
+#: The single instance every module reads its defaults from.
+BIER_DEFAULTS = BIERDefaults()

@@ -1,0 +1,67 @@
+"""A round-robin writer that stores a ``[*envs, T]`` batch as single transitions.
+
+TorchRL collectors hand a batched environment's data to ``rb.extend`` as
+``[num_envs, T]``; a one-dimensional :class:`~torchrl.data.LazyTensorStorage`
+would then store ``num_envs`` rows of ``T`` steps each. :class:`FlatteningWriter`
+stores ``num_envs * T`` single transitions instead, in time order (step ``t`` of
+all environments before step ``t + 1``), and returns the index shaped like the
+input, so ``index[..., -1]`` is the newest row of each environment (what
+:class:`~torchrl_bier.samplers.CombinedSampler` keeps). Flat ``[N]`` input is
+written exactly as :class:`~torchrl.data.TensorDictRoundRobinWriter` writes it.
+
+Examples:
+    >>> import torch
+    >>> from tensordict import TensorDict
+    >>> from torchrl.data import LazyTensorStorage, TensorDictReplayBuffer
+    >>> from torchrl_bier.writers import FlatteningWriter
+    >>> rb = TensorDictReplayBuffer(storage=LazyTensorStorage(10), writer=FlatteningWriter())
+    >>> rb.extend(TensorDict({"x": torch.arange(6).view(2, 3)}, [2, 3]))
+    tensor([[0, 2, 4],
+            [1, 3, 5]])
+    >>> rb.storage[:]["x"]
+    tensor([0, 3, 1, 4, 2, 5])
+"""
+from __future__ import annotations
+
+import torch
+from tensordict import TensorDictBase
+from torchrl.data.replay_buffers.writers import TensorDictRoundRobinWriter
+
+__all__ = ["FlatteningWriter"]
+
+
+class FlatteningWriter(TensorDictRoundRobinWriter):
+    """Round-robin writer storing ``[*envs, T]`` input as time-ordered single transitions.
+
+    Examples:
+        >>> import torch
+        >>> from tensordict import TensorDict
+        >>> from torchrl.data import LazyTensorStorage, TensorDictReplayBuffer
+        >>> from torchrl_bier.writers import FlatteningWriter
+        >>> rb = TensorDictReplayBuffer(storage=LazyTensorStorage(100), writer=FlatteningWriter(), batch_size=4)
+        >>> _ = rb.extend(TensorDict({"obs": torch.randn(3, 5, 2)}, [3, 5]))
+        >>> len(rb), rb.sample()["obs"].shape
+        (15, torch.Size([4, 2]))
+    """
+
+    def extend(self, data: TensorDictBase) -> torch.Tensor:
+        if data.ndim <= 1:
+            return super().extend(data)
+        shape = data.batch_size
+        n = shape.numel()
+        if n == 0:
+            raise RuntimeError("Expected at least one element in extend.")
+        steps = shape[-1]
+        flat = data.reshape(-1)
+        cursor = self._cursor
+        max_size = self._storage._max_size_along_dim0(batched_data=flat)
+        # row (e, t) of the input goes to time-major position t * E + e
+        order = torch.arange(n).view(steps, n // steps).t().reshape(-1)
+        index = (order + cursor) % max_size
+        self._cursor = (cursor + n) % max_size
+        self._write_count += n
+        flat.set("index", index)
+        self._storage.set(index, flat)
+        self._bump_generation(index, flat)
+        self._mark_update_entities(index)
+        return index.reshape(shape)
