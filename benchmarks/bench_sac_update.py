@@ -1,0 +1,170 @@
+"""Updates per second of one SAC update at the UUV sizes, against a plain-PyTorch update, one thread.
+
+Rows (same batch, same sizes: obs 126, action 18, batch 256, 2 x 256 LayerNorm + LeakyReLU):
+
+* ``stock``  - TorchRL's ``SACLoss`` (v1: V + target V + 2 Q + actor) driven by ``SACAgent`` with
+  ``fast_loss=False`` and no shuffling: the stock loss, the same optimisers and target update.
+* ``ours``   - ``make_sac_agent(...).update`` as the trainer calls it (``FastSACLoss``, batch shuffling on).
+* ``ours-noshuffle`` - the same without the row permutation.
+* ``plain``  - ``benchmarks/plain_sac.py``: the same mathematics in plain PyTorch (CleanRL style).
+* ``plain-fullQ`` (v1 only) - plain with both Q networks trained on the whole batch (more work).
+
+Every variant is timed ``--iters`` updates per repeat; repeats are interleaved (variant order
+rotates) so that the load of other processes on the machine hits all variants alike; figures are
+medians over repeats and ratios are taken against ``plain`` of the same run. The compute floor is
+the matmul FLOPs of one plain update (``torch.utils.flop_counter``) divided by the measured
+throughput of a 256 x 256 x 256 fp32 matmul in the same run.
+
+Run: ``OMP_NUM_THREADS=1 .venv/bin/python benchmarks/bench_sac_update.py [--repeats 15 --iters 20]``
+(``--markdown PATH`` also writes the table).
+"""
+from __future__ import annotations
+
+import argparse
+import datetime
+import os
+import platform
+import statistics
+import sys
+import time
+import warnings
+
+import torch
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from plain_sac import PlainSAC  # noqa: E402
+
+from tensordict import TensorDict  # noqa: E402
+from torchrl.data import Bounded  # noqa: E402
+
+from torchrl_bier.agents.sac import SACAgentConfig, make_sac_agent  # noqa: E402
+
+OBS, ACT, BATCH = 126, 18, 256
+LOW, HIGH = 0.025, 3.338
+
+
+def make_batch(n: int = BATCH, seed: int = 0) -> TensorDict:
+    g = torch.Generator().manual_seed(seed)
+    return TensorDict(
+        {
+            "observation": torch.randn(n, OBS, generator=g),
+            "action": LOW + (HIGH - LOW) * torch.rand(n, ACT, generator=g),
+            "next": {
+                "observation": torch.randn(n, OBS, generator=g),
+                "reward": 40 * torch.rand(n, 1, generator=g),
+                "done": torch.rand(n, 1, generator=g) < 0.02,
+                "terminated": torch.rand(n, 1, generator=g) < 0.02,
+            },
+        },
+        [n],
+    )
+
+
+def variants(version: str):
+    spec = Bounded(low=LOW, high=HIGH, shape=(ACT,))
+    if version == "v1":
+        cfg = SACAgentConfig.paper_v1()
+        plain_kw = {}
+    else:
+        cfg = SACAgentConfig.original_sac_v2()
+        plain_kw = dict(layer_norm=False, activation=torch.nn.ReLU, critic_weight_decay=0.0)
+    td = make_batch()
+    obs, act = td["observation"], td["action"]
+    rew, nobs, term = td["next", "reward"], td["next", "observation"], td["next", "terminated"]
+    out = {}
+    stock = make_sac_agent(observation_spec_or_dim=OBS, action_spec=spec, config=cfg.replace(fast_loss=False, shuffle_batch=False), seed=0)
+    out["stock"] = lambda: stock.update(td)
+    ours = make_sac_agent(observation_spec_or_dim=OBS, action_spec=spec, config=cfg, seed=0)
+    out["ours"] = lambda: ours.update(td)
+    ours_ns = make_sac_agent(observation_spec_or_dim=OBS, action_spec=spec, config=cfg.replace(shuffle_batch=False), seed=0)
+    out["ours-noshuffle"] = lambda: ours_ns.update(td)
+    low, high = torch.full((ACT,), LOW), torch.full((ACT,), HIGH)
+    plain = PlainSAC(obs_dim=OBS, action_dim=ACT, low=low, high=high, version=version, **plain_kw)
+    out["plain"] = lambda: plain.update(obs, act, rew, nobs, term)
+    if version == "v1":
+        plain_full = PlainSAC(obs_dim=OBS, action_dim=ACT, low=low, high=high, version=version, q_full_batch=True)
+        out["plain-fullQ"] = lambda: plain_full.update(obs, act, rew, nobs, term)
+    flops = {}
+    from torch.utils.flop_counter import FlopCounterMode
+
+    counter = FlopCounterMode(display=False)  # its module tracker cannot walk TensorDict modules: plain only
+    with counter:
+        out["plain"]()
+    flops["plain"] = counter.get_total_flops()
+    return out, flops
+
+
+def matmul_gflops(reps: int = 200) -> float:
+    a, b = torch.randn(256, 256), torch.randn(256, 256)
+    for _ in range(20):
+        a @ b
+    t = time.perf_counter()
+    for _ in range(reps):
+        a @ b
+    return 2 * 256**3 * reps / (time.perf_counter() - t) / 1e9
+
+
+def run(version: str, repeats: int, iters: int, warmup: int):
+    fns, flops = variants(version)
+    names = list(fns)
+    for name in names:
+        for _ in range(warmup):
+            fns[name]()
+    times = {name: [] for name in names}
+    gflops = []
+    for r in range(repeats):
+        order = names[r % len(names):] + names[: r % len(names)]
+        gflops.append(matmul_gflops())
+        for name in order:
+            t = time.perf_counter()
+            for _ in range(iters):
+                fns[name]()
+            times[name].append((time.perf_counter() - t) / iters * 1e3)
+    med = {name: statistics.median(v) for name, v in times.items()}
+    gf = statistics.median(gflops)
+    floor_ms = flops["plain"] / (gf * 1e9) * 1e3
+    rows = []
+    for name in names:
+        rows.append((version, name, med[name], 1e3 / med[name], med["plain"] / med[name],
+                     min(times[name]), max(times[name])))
+    return rows, gf, flops, floor_ms
+
+
+def main(argv=None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--repeats", type=int, default=15)
+    parser.add_argument("--iters", type=int, default=20)
+    parser.add_argument("--warmup", type=int, default=10)
+    parser.add_argument("--versions", default="v1,v2")
+    parser.add_argument("--markdown", default=None, help="also write the table to this file")
+    args = parser.parse_args(argv)
+    torch.set_num_threads(1)
+    torch.manual_seed(0)
+    warnings.filterwarnings("ignore")
+    lines = [
+        f"date: {datetime.datetime.now(datetime.timezone.utc):%Y-%m-%d %H:%M UTC}; machine: {platform.processor() or platform.machine()}, "
+        f"{os.cpu_count()} cores (shared), torch {torch.__version__}, threads {torch.get_num_threads()}",
+        f"command: OMP_NUM_THREADS=1 python benchmarks/bench_sac_update.py --repeats {args.repeats} --iters {args.iters} --versions {args.versions}",
+        "",
+        "| version | variant | ms/update (median) | updates/s | x plain (higher is better) | min ms | max ms |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    footer = []
+    for version in args.versions.split(","):
+        rows, gf, flops, floor_ms = run(version, args.repeats, args.iters, args.warmup)
+        for v, name, ms, ups, ratio, lo, hi in rows:
+            lines.append(f"| {v} | {name} | {ms:.2f} | {ups:.1f} | {ratio:.2f} | {lo:.2f} | {hi:.2f} |")
+        footer.append(
+            f"{version}: matmul FLOPs per update: {flops['plain'] / 1e6:.0f} MFLOP (plain; ours computes the same products); "
+            f"256x256x256 matmul {gf:.1f} GFLOP/s -> compute floor {floor_ms:.2f} ms/update "
+            f"({1e3 / floor_ms:.0f} updates/s)"
+        )
+    text = "\n".join(lines + [""] + footer)
+    print(text)
+    if args.markdown:
+        with open(args.markdown, "w") as f:
+            f.write(text + "\n")
+
+
+if __name__ == "__main__":
+    main()

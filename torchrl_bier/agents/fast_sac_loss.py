@@ -1,0 +1,281 @@
+"""``FastSACLoss``: TorchRL's ``SACLoss`` with the same losses and gradients, computed with shared work.
+
+TorchRL's ``SACLoss`` evaluates each loss term on its own: v1 runs the actor on the next
+observation only to feed the ``ActorCriticWrapper`` of the target value (whose output does not
+depend on the action), runs the actor twice on the same observation (value term and actor term),
+evaluates the Q ensemble through ``torch.vmap`` three times, and moves every intermediate through
+TensorDicts. This subclass computes, for ``reduction="mean"`` and a TD(0) value estimator:
+
+* **v1**: one actor forward on ``s`` (the value and actor terms draw their two independent
+  reparameterised samples from that one distribution, in the stock order, so with the same RNG
+  state the draws are identical); the target V on ``s'`` without the actor; the value term's Q
+  evaluation without an autograd graph; the Q ensemble evaluated net by net with ``F.linear`` on
+  views of the stacked parameters instead of ``torch.vmap``; plain tensors instead of TensorDicts.
+* **v2**: one actor forward on ``[s; s']``; target Q, online Q and detached Q as above.
+
+Anything else (prioritised weights, loss masks, ``delay_actor``, n-step ``steps_to_next_obs``,
+another value estimator, a Q network that is not a ``Linear/LayerNorm/activation`` MLP, a reduction
+other than ``"mean"``) falls back to the stock ``SACLoss.forward``, so the class is always safe to use.
+
+The tests in ``tests/agents/test_fast_sac_loss.py`` check that losses, ``td_error`` and the
+gradients of every parameter equal the stock loss's for the same seed (atol 1e-5).
+"""
+from __future__ import annotations
+
+import torch
+from tensordict import TensorDict, TensorDictBase
+from tensordict.nn import ProbabilisticTensorDictModule, TensorDictModule
+from tensordict.nn import dispatch
+from torch import Tensor
+from torchrl.modules import TanhNormal
+from torchrl.objectives import SACLoss
+from torchrl.objectives.utils import distance_loss
+from torchrl.objectives.value import TD0Estimator
+from torchrl.objectives.value.functional import td0_return_estimate
+
+from torchrl_bier.agents.networks import mlp_forward, stacked_mlp_forward, stacked_mlp_plan, unbind_params
+from torchrl_bier.agents.tanh_normal import tanh_normal_rsample_and_log_prob
+
+
+def _mlp_of(module) -> tuple[object, tuple[str, ...]] | None:
+    """The plan of a ``TensorDictModule(MLP)`` and the parameter prefix of the MLP, or ``None``."""
+    if not isinstance(module, TensorDictModule):
+        return None
+    plan = stacked_mlp_plan(module.module)
+    if plan is None:
+        return None
+    return plan, ("module",)
+
+
+class FastSACLoss(SACLoss):
+    """Drop-in ``SACLoss`` subclass that shares work between the loss terms (same constructor).
+
+    Examples:
+        >>> import torch
+        >>> from torchrl.data import Bounded
+        >>> from torchrl_bier.agents.sac import SACAgentConfig, make_actor, make_qvalue, make_value
+        >>> cfg = SACAgentConfig(num_cells=(8, 8))
+        >>> actor = make_actor(observation_dim=3, action_spec=Bounded(low=-1.0, high=1.0, shape=(2,)), config=cfg)
+        >>> qs = [make_qvalue(observation_dim=3, action_dim=2, config=cfg) for _ in range(2)]
+        >>> loss = FastSACLoss(actor, qs, make_value(observation_dim=3, config=cfg), loss_function="l2",
+        ...                    fixed_alpha=True, delay_qvalue=False)
+        >>> loss.make_value_estimator(gamma=0.99)
+        >>> td = TensorDict({"observation": torch.randn(4, 3), "action": torch.rand(4, 2) * 2 - 1,
+        ...     "next": {"observation": torch.randn(4, 3), "reward": torch.randn(4, 1),
+        ...              "done": torch.zeros(4, 1, dtype=torch.bool), "terminated": torch.zeros(4, 1, dtype=torch.bool)}}, [4])
+        >>> sorted(loss(td).keys())
+        ['alpha', 'entropy', 'loss_actor', 'loss_alpha', 'loss_qvalue', 'loss_value']
+    """
+
+    def __init__(self, *args, **kwargs) -> None:
+        super().__init__(*args, **kwargs)
+        self._fast_reason = self._fast_path_unavailable()
+
+    # ------------------------------------------------------------------ structure checks
+    def _fast_path_unavailable(self) -> str | None:
+        """Why the fast path cannot run for this configuration (``None`` when it can)."""
+        if self.delay_actor:
+            return "delay_actor=True"
+        if self.reduction != "mean":
+            return f"reduction={self.reduction!r}"
+        if isinstance(self.tensor_keys.action, tuple) and len(self.tensor_keys.action) > 1:
+            return "nested action key"
+        actor = self.actor_network
+        mods = list(getattr(actor, "module", []))
+        if len(mods) != 2 or not isinstance(mods[0], TensorDictModule) or not isinstance(
+            mods[1], ProbabilisticTensorDictModule
+        ):
+            return "actor is not TensorDictModule + ProbabilisticTensorDictModule"
+        if len(mods[0].in_keys) != 1 or set(mods[0].out_keys) != set(mods[1].in_keys):
+            return "actor module keys"
+        own = {id(p) for p in mods[0].module.parameters()}
+        if {id(p) for p in self.actor_network_params.values(True, True)} != own:
+            return "actor parameters are not the module's own"
+        q = _mlp_of(self.qvalue_network)
+        if q is None or list(self.qvalue_network.out_keys) != [self.tensor_keys.state_action_value]:
+            return "qvalue network is not a TensorDictModule(MLP)"
+        self._q_plan = q[0]
+        self._q_in_keys = list(self.qvalue_network.in_keys)
+        if self._version == 1:
+            v = _mlp_of(self.value_network)
+            if v is None or len(self.value_network.in_keys) != 1:
+                return "value network is not a TensorDictModule(MLP) of one input"
+            self._v_plan = v[0]
+            own_v = {id(p) for p in self.value_network.module.parameters()}
+            if {id(p) for p in self.value_network_params.values(True, True)} != own_v:
+                return "value parameters are not the module's own"
+            if list(self.value_network.out_keys) != [self.tensor_keys.value]:
+                return "value network out_keys"
+        self._actor_in_key = mods[0].in_keys[0]
+        # stored outside _modules so that state_dict / parameters() are exactly the stock loss's
+        self.__dict__["_actor_net"] = mods[0].module
+        self._actor_out_keys = list(mods[0].out_keys)
+        self.__dict__["_dist_module"] = mods[1]
+        self._tanh_bounds = self._tanh_normal_bounds(mods[1])
+        if self._actor_in_key not in self._q_in_keys or self._q_in_keys[-1] != self.tensor_keys.action:
+            return "Q in_keys must be (observation..., action) with the actor's observation"
+        if len(self._q_in_keys) != 2:
+            return "Q network must read exactly (observation, action)"
+        if self._version == 1 and self.value_network.in_keys[0] != self._actor_in_key:
+            return "value network must read the actor's observation"
+        return None
+
+    @staticmethod
+    def _tanh_normal_bounds(dist_module) -> tuple[Tensor, Tensor] | None:
+        """``(low, high)`` when the actor's distribution is a plain TanhNormal (then it is sampled without
+        building the distribution object), else ``None`` (the distribution module is used)."""
+        if dist_module.distribution_class is not TanhNormal:
+            return None
+        kwargs = dict(dist_module.distribution_kwargs or {})
+        if not kwargs.pop("safe_tanh", True) or kwargs.pop("tanh_loc", False):
+            return None
+        if kwargs.pop("event_dims", 1) != 1:
+            return None
+        low = torch.as_tensor(kwargs.pop("low", -1.0), dtype=torch.get_default_dtype())
+        high = torch.as_tensor(kwargs.pop("high", 1.0), dtype=torch.get_default_dtype())
+        kwargs.pop("upscale", None)  # only used with tanh_loc=True
+        if kwargs or not bool((high > low).all()):
+            return None
+        return low, high
+
+    def _fast_path_ok(self, tensordict: TensorDictBase) -> bool:
+        if self._fast_reason is not None:
+            return False
+        if not isinstance(self._value_estimator, TD0Estimator) or self._value_estimator.average_rewards:
+            return False
+        if self._maybe_get_priority_weight(tensordict) is not None:
+            return False
+        if tensordict.ndim != 1:
+            return False
+        for key in self._loss_mask_keys():
+            if tensordict.get(key, default=None) is not None:
+                return False
+        if tensordict.get(self._value_estimator.tensor_keys.steps_to_next_obs, default=None) is not None:
+            return False
+        if self._version == 1 and tensordict.shape[0] % self.num_qvalue_nets:
+            return False
+        return True
+
+    # ------------------------------------------------------------------ pieces
+    def _dist(self, loc: Tensor, scale: Tensor):
+        keys = self._actor_out_keys
+        td = TensorDict._new_unsafe({keys[0]: loc, keys[1]: scale}, loc.shape[:-1])
+        return self._dist_module.get_dist(td)
+
+    def _rsample(self, loc: Tensor, scale: Tensor) -> tuple[Tensor, Tensor]:
+        """``TanhNormal(loc, scale, ...).rsample_and_log_prob()`` (same draws for the same RNG state)."""
+        if self._tanh_bounds is not None:
+            low, high = self._tanh_bounds
+            if low.device != loc.device:
+                low, high = low.to(loc.device), high.to(loc.device)
+                self._tanh_bounds = (low, high)
+            return tanh_normal_rsample_and_log_prob(loc, scale, low, high)
+        return self._dist(loc, scale).rsample_and_log_prob()
+
+    def _q(self, params, obs: Tensor, action: Tensor) -> Tensor:
+        """Q ensemble with stacked ``params`` (a TensorDict) on ``(obs, action)`` -> ``[K, B]``."""
+        return stacked_mlp_forward(self._q_plan, params.get("module"), torch.cat([obs, action], -1)).squeeze(-1)
+
+    def _q_ensemble(self, per_net_params, obs: Tensor, action: Tensor) -> Tensor:
+        """Q ensemble with per-network flat parameter dicts on ``(obs, action)`` -> ``[K, B]``."""
+        x = torch.cat([obs, action], -1)
+        return torch.stack([mlp_forward(self._q_plan, p, x) for p in per_net_params]).squeeze(-1)
+
+    # ------------------------------------------------------------------ forward
+    @dispatch
+    def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
+        if not self._fast_path_ok(tensordict):
+            return super().forward(tensordict)
+        if self._version == 1:
+            return self._forward_v1(tensordict)
+        return self._forward_v2(tensordict)
+
+    def _common_inputs(self, tensordict):
+        keys = self.tensor_keys
+        obs = tensordict.get(self._actor_in_key)
+        action = tensordict.get(keys.action)
+        nxt = tensordict.get("next")
+        next_obs = nxt.get(self._actor_in_key)
+        reward = nxt.get(keys.reward)
+        done = nxt.get(keys.done)
+        terminated = nxt.get(keys.terminated, default=done)
+        return obs, action, next_obs, reward, terminated
+
+    def _finish(self, tensordict, loss_actor, loss_qvalue, loss_value, log_prob, td_error) -> TensorDictBase:
+        loss_alpha = self._alpha_loss(log_prob=log_prob).mean()
+        tensordict.set(self.tensor_keys.priority, td_error)
+        out = {
+            "loss_actor": loss_actor,
+            "loss_qvalue": loss_qvalue,
+            "loss_alpha": loss_alpha,
+        }
+        if loss_value is not None:
+            out["loss_value"] = loss_value
+        out["alpha"] = self._alpha
+        out["entropy"] = -log_prob.mean()
+        return TensorDict._new_unsafe(out, torch.Size([]))
+
+    def _forward_v1(self, tensordict: TensorDictBase) -> TensorDictBase:
+        obs, action, next_obs, reward, terminated = self._common_inputs(tensordict)
+        n = obs.shape[0]
+        k = self.num_qvalue_nets
+        gamma = self._value_estimator.gamma
+        # target: r + gamma (1 - terminated) V_target(s')  (stock: TD0 through ActorCriticWrapper)
+        with torch.no_grad():
+            next_value = mlp_forward(self._v_plan, self.target_value_network_params.get("module"), next_obs)
+            target_value = td0_return_estimate(
+                gamma=gamma, next_state_value=next_value, reward=reward, terminated=terminated
+            ).squeeze(-1)
+        # Q loss: Q_i on the i-th chunk of the batch
+        q_online = unbind_params(self._q_plan, self.qvalue_network_params.get("module"))
+        x = torch.cat([obs, action], -1).reshape(k, n // k, -1)
+        pred = torch.stack([mlp_forward(self._q_plan, p, xi) for p, xi in zip(q_online, x.unbind(0))]).squeeze(-1)
+        target_chunks = target_value.reshape(k, n // k)
+        loss_qvalue = distance_loss(pred, target_chunks, loss_function=self.loss_function).view(n).mean()
+        td_error = (pred - target_chunks).pow(2).flatten(0, 1)
+        # value loss and actor loss share one actor forward
+        pred_v = self.value_network.module(obs.detach()).squeeze(-1)
+        loc, scale = self._actor_net(obs)
+        a_value, logp_value = self._rsample(loc.detach(), scale.detach())
+        a_pi, logp_pi = self._rsample(loc, scale)
+        alpha = self._alpha
+        with torch.no_grad():  # stock: target (= detached) Q params and a detached sample: no graph either
+            q_value_params = (
+                unbind_params(self._q_plan, self.target_qvalue_network_params.get("module"))
+                if self.delay_qvalue
+                else q_online
+            )
+            q_value_term = self._q_ensemble(q_value_params, obs, a_value)
+        q_detached = [{name: t.detach() for name, t in p.items()} for p in q_online]
+        q_actor_term = self._q_ensemble(q_detached, obs, a_pi)
+        target_v = q_value_term.min(0)[0] - alpha * logp_value
+        loss_value = distance_loss(pred_v, target_v, loss_function=self.loss_function).mean()
+        loss_actor = (alpha * logp_pi - q_actor_term.min(0)[0]).mean()
+        return self._finish(tensordict, loss_actor, loss_qvalue, loss_value, logp_pi.detach(), td_error)
+
+    def _forward_v2(self, tensordict: TensorDictBase) -> TensorDictBase:
+        obs, action, next_obs, reward, terminated = self._common_inputs(tensordict)
+        n = obs.shape[0]
+        alpha = self._alpha
+        loc_all, scale_all = self._actor_net(torch.cat([next_obs, obs], 0))
+        # target (stock: _compute_target_v2, sampled first, no gradient)
+        with torch.no_grad():
+            next_action, next_logp = self._rsample(loc_all[:n], scale_all[:n])
+            q_next = self._q(self.target_qvalue_network_params, next_obs, next_action)
+            next_state_value = (q_next - alpha * next_logp).min(0)[0].unsqueeze(-1)
+            target_value = td0_return_estimate(
+                gamma=self._value_estimator.gamma,
+                next_state_value=next_state_value,
+                reward=reward,
+                terminated=terminated,
+            ).squeeze(-1)
+        # Q loss: every Q network on the whole batch
+        k = self.num_qvalue_nets
+        pred = self._q(self.qvalue_network_params, obs, action)
+        td_error = (pred - target_value).abs()
+        loss_qvalue = distance_loss(pred, target_value.expand_as(pred), loss_function=self.loss_function).sum(0).mean()
+        # actor loss
+        a_pi, logp_pi = self._rsample(loc_all[n:], scale_all[n:])
+        q_pi = self._q(self._cached_detached_qvalue_params, obs, a_pi)
+        loss_actor = (alpha * logp_pi - q_pi.min(0)[0]).mean()
+        return self._finish(tensordict, loss_actor, loss_qvalue, None, logp_pi.detach(), td_error.detach().max(0)[0])

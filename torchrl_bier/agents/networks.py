@@ -1,0 +1,274 @@
+"""Multi-layer perceptrons as the paper configures them, and a batched evaluation of stacked copies.
+
+Chaffre et al. (2023, section III-B): every network has two hidden layers of 256 units,
+LayerNorm *before* the activation, LeakyReLU, and weights and biases drawn from
+``N(0, sqrt(2 / fan_in))`` (``sqrt(2 / fan_in)`` is the standard deviation).
+
+:func:`stacked_mlp_forward` evaluates ``K`` copies of a :class:`PaperMLP` whose parameters are
+stacked along a leading dimension (the layout TorchRL's losses use for Q ensembles) with one
+batched matmul per layer instead of ``torch.vmap``.
+"""
+from __future__ import annotations
+
+import math
+from typing import Callable, Sequence
+
+import torch
+from torch import nn
+
+INITS = ("he_normal", "xavier_uniform", "torch")
+"""Weight initialisations: ``he_normal`` is the paper's N(0, sqrt(2/fan_in)) on weights *and*
+biases; ``xavier_uniform`` is Glorot-uniform weights with zero biases (the original SAC code's
+TensorFlow default); ``torch`` keeps PyTorch's default ``nn.Linear`` initialisation."""
+
+_ACTIVATIONS: dict[str, type[nn.Module]] = {
+    "leaky_relu": nn.LeakyReLU,
+    "relu": nn.ReLU,
+    "tanh": nn.Tanh,
+    "elu": nn.ELU,
+}
+
+
+def activation_class(activation: str | type[nn.Module]) -> type[nn.Module]:
+    """Return the activation class for a name (``leaky_relu``, ``relu``, ``tanh``, ``elu``) or a class.
+
+    Examples:
+        >>> activation_class("leaky_relu")
+        <class 'torch.nn.modules.activation.LeakyReLU'>
+    """
+    if isinstance(activation, str):
+        if activation not in _ACTIVATIONS:
+            raise ValueError(
+                f"activation must be one of {sorted(_ACTIVATIONS)} or an nn.Module class, got {activation!r}"
+            )
+        return _ACTIVATIONS[activation]
+    if isinstance(activation, type) and issubclass(activation, nn.Module):
+        return activation
+    raise ValueError(f"activation must be a string or an nn.Module class, got {activation!r}")
+
+
+def init_linear_(layer: nn.Linear, init: str) -> nn.Linear:
+    """Initialise one ``nn.Linear`` in place with the named scheme (see :data:`INITS`).
+
+    Examples:
+        >>> layer = init_linear_(nn.Linear(100, 10), "he_normal")
+        >>> round(float(layer.weight.std()), 1)
+        0.1
+    """
+    if init not in INITS:
+        raise ValueError(f"init must be one of {INITS}, got {init!r}")
+    if init == "torch":
+        return layer
+    with torch.no_grad():
+        if init == "he_normal":
+            std = math.sqrt(2.0 / layer.in_features)
+            layer.weight.normal_(0.0, std)
+            if layer.bias is not None:
+                layer.bias.normal_(0.0, std)
+        else:
+            nn.init.xavier_uniform_(layer.weight)
+            if layer.bias is not None:
+                layer.bias.zero_()
+    return layer
+
+
+class PaperMLP(nn.Sequential):
+    """An MLP ``[Linear -> (LayerNorm) -> activation] * len(num_cells) -> Linear``.
+
+    With the defaults it is the paper's network: 2 x 256 hidden units, LayerNorm before
+    LeakyReLU, weights and biases ~ ``N(0, sqrt(2 / fan_in))``. LayerNorm layers keep their
+    ``(1, 0)`` affine initialisation.
+
+    Args:
+        in_features (int): input width.
+        out_features (int): output width.
+
+    Keyword Args:
+        num_cells (sequence of int): hidden widths. Defaults to ``(256, 256)``.
+        layer_norm (bool): LayerNorm before each hidden activation. Defaults to ``True``.
+        activation (str or nn.Module class): hidden activation. Defaults to ``"leaky_relu"``
+            (``negative_slope`` 0.01, PyTorch's default).
+        init (str): one of :data:`INITS`. Defaults to ``"he_normal"``.
+
+    Examples:
+        >>> net = PaperMLP(126, 18)
+        >>> net(torch.zeros(4, 126)).shape
+        torch.Size([4, 18])
+        >>> [type(m).__name__ for m in net][:3]
+        ['Linear', 'LayerNorm', 'LeakyReLU']
+    """
+
+    def __init__(
+        self,
+        in_features: int,
+        out_features: int,
+        *,
+        num_cells: Sequence[int] = (256, 256),
+        layer_norm: bool = True,
+        activation: str | type[nn.Module] = "leaky_relu",
+        init: str = "he_normal",
+    ) -> None:
+        _check_positive_int("in_features", in_features)
+        _check_positive_int("out_features", out_features)
+        num_cells = tuple(num_cells)
+        if len(num_cells) == 0:
+            raise ValueError("num_cells must hold at least one hidden width, got ()")
+        for width in num_cells:
+            _check_positive_int("num_cells", width)
+        if init not in INITS:
+            raise ValueError(f"init must be one of {INITS}, got {init!r}")
+        act_cls = activation_class(activation)
+        layers: list[nn.Module] = []
+        fan_in = in_features
+        for width in num_cells:
+            layers.append(init_linear_(nn.Linear(fan_in, width), init))
+            if layer_norm:
+                layers.append(nn.LayerNorm(width))
+            layers.append(act_cls())
+            fan_in = width
+        layers.append(init_linear_(nn.Linear(fan_in, out_features), init))
+        super().__init__(*layers)
+        self.in_features = int(in_features)
+        self.out_features = int(out_features)
+        self.num_cells = num_cells
+        self.layer_norm = bool(layer_norm)
+        self.activation = act_cls
+
+    def forward(self, *inputs: torch.Tensor) -> torch.Tensor:
+        """Evaluate the MLP; several inputs are concatenated along the last dimension first."""
+        x = inputs[0] if len(inputs) == 1 else torch.cat(inputs, dim=-1)
+        for layer in self:
+            x = layer(x)
+        return x
+
+
+def make_mlp(
+    in_features: int,
+    out_features: int,
+    *,
+    num_cells: Sequence[int] = (256, 256),
+    layer_norm: bool = True,
+    activation: str | type[nn.Module] = "leaky_relu",
+    init: str = "he_normal",
+) -> PaperMLP:
+    """Build a :class:`PaperMLP` (functional spelling of the constructor).
+
+    Examples:
+        >>> make_mlp(144, 1, num_cells=(64, 64))(torch.zeros(2, 144)).shape
+        torch.Size([2, 1])
+    """
+    return PaperMLP(
+        in_features,
+        out_features,
+        num_cells=num_cells,
+        layer_norm=layer_norm,
+        activation=activation,
+        init=init,
+    )
+
+
+def _check_positive_int(name: str, value) -> None:
+    if not isinstance(value, int) or isinstance(value, bool) or value < 1:
+        raise ValueError(f"{name} must be a positive integer (>= 1), got {value!r}")
+
+
+def stacked_mlp_plan(mlp: nn.Sequential) -> list[tuple[str, str, Callable | None]] | None:
+    """Describe a ``Linear/LayerNorm/activation`` sequential as a list of ``(kind, name, fn)`` steps.
+
+    Returns ``None`` when the module holds anything else (then callers fall back to ``vmap``).
+
+    Examples:
+        >>> [kind for kind, _, _ in stacked_mlp_plan(PaperMLP(3, 1, num_cells=(4,)))]
+        ['linear', 'layer_norm', 'activation', 'linear']
+    """
+    if not isinstance(mlp, nn.Sequential):
+        return None
+    plan: list[tuple[str, str, Callable | None]] = []
+    for name, layer in mlp.named_children():
+        if isinstance(layer, nn.Linear):
+            if layer.bias is None:
+                return None
+            plan.append(("linear", name, None))
+        elif isinstance(layer, nn.LayerNorm):
+            if len(layer.normalized_shape) != 1 or not layer.elementwise_affine or layer.bias is None:
+                return None
+            plan.append(("layer_norm", name, layer.eps))
+        elif isinstance(layer, (nn.LeakyReLU, nn.ReLU, nn.Tanh, nn.ELU, nn.Identity)):
+            plan.append(("activation", name, layer))
+        else:
+            return None
+    return plan
+
+
+def stacked_mlp_forward(plan, params, x: torch.Tensor) -> torch.Tensor:
+    """Evaluate ``K`` stacked copies of an MLP: ``x`` of shape ``[K, B, in]`` (or ``[B, in]``, shared) -> ``[K, B, out]``.
+
+    ``params`` maps ``"<layer>.weight"`` / ``"<layer>.bias"`` (or a nested ``params[layer]["weight"]``
+    TensorDict) to tensors with a leading dimension ``K``. The copies are evaluated one after the
+    other with ``F.linear`` / fused ``F.layer_norm`` on ``unbind`` views of the stacked parameters
+    (on one CPU thread this is faster than ``torch.vmap`` or ``bmm``, and the gradients land in the
+    stacked parameters).
+
+    Examples:
+        >>> nets = [PaperMLP(5, 1, num_cells=(8,)) for _ in range(2)]
+        >>> plan = stacked_mlp_plan(nets[0])
+        >>> params = {k: torch.stack([dict(n.named_parameters())[k] for n in nets]) for k, _ in nets[0].named_parameters()}
+        >>> x = torch.randn(2, 3, 5)
+        >>> out = stacked_mlp_forward(plan, params, x)
+        >>> torch.allclose(out[1], nets[1](x[1]), atol=1e-6)
+        True
+    """
+    per_net = unbind_params(plan, params)
+    xs = [x] * len(per_net) if x.dim() == 2 else x.unbind(0)
+    return torch.stack([mlp_forward(plan, p, xi) for p, xi in zip(per_net, xs)], 0)
+
+
+def unbind_params(plan, params) -> list[dict[str, torch.Tensor]]:
+    """Split stacked MLP parameters (leading dim ``K``) into ``K`` flat ``{"<layer>.<leaf>": tensor}`` dicts.
+
+    Examples:
+        >>> net = PaperMLP(2, 1, num_cells=(3,))
+        >>> stacked = {k: torch.stack([v, v]) for k, v in net.named_parameters()}
+        >>> len(unbind_params(stacked_mlp_plan(net), stacked))
+        2
+    """
+    flat = _flat_getter(params)
+    out: list[dict[str, torch.Tensor]] | None = None
+    for kind, name, _ in plan:
+        if kind == "activation":
+            continue
+        for leaf in ("weight", "bias"):
+            parts = flat(name, leaf).unbind(0)
+            if out is None:
+                out = [{} for _ in parts]
+            for d, t in zip(out, parts):
+                d[f"{name}.{leaf}"] = t
+    return out
+
+
+def mlp_forward(plan, params, x: torch.Tensor) -> torch.Tensor:
+    """Evaluate one MLP described by ``plan`` with the (unstacked) ``params`` on ``x`` of shape ``[..., in]``.
+
+    Used to run a network with parameters that are not its own (e.g. target parameters).
+
+    Examples:
+        >>> net = PaperMLP(5, 2, num_cells=(8,))
+        >>> x = torch.randn(3, 5)
+        >>> torch.allclose(mlp_forward(stacked_mlp_plan(net), dict(net.named_parameters()), x), net(x))
+        True
+    """
+    flat = _flat_getter(params)
+    for kind, name, fn in plan:
+        if kind == "linear":
+            x = torch.nn.functional.linear(x, flat(name, "weight"), flat(name, "bias"))
+        elif kind == "layer_norm":
+            x = torch.nn.functional.layer_norm(x, x.shape[-1:], flat(name, "weight"), flat(name, "bias"), fn)
+        else:
+            x = fn(x)
+    return x
+
+
+def _flat_getter(params):
+    if isinstance(params, dict):
+        return lambda name, leaf: params[f"{name}.{leaf}"]
+    return lambda name, leaf: params.get((name, leaf))

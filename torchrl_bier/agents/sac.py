@@ -1,0 +1,547 @@
+"""SAC agent as the paper configures it: networks, loss, optimisers, target updates, one update step.
+
+The paper (Chaffre et al. 2023, section III-B) runs SAC v1 (Haarnoja et al. 2018a): a state-value
+network V and its Polyak target, two Q networks (clipped double Q, no Q targets), a tanh-squashed
+Gaussian policy, a *fixed* temperature (the reward scale C1 = 40 plays its role), Adam with
+lr 3e-4 for every network, weight decay 0.001 on the critics only, batch 256, gamma 0.99,
+Polyak 0.005. :meth:`SACAgentConfig.original_sac_v2` is the MuJoCo preset: "the architecture and
+hyper-parameters of the original SAC paper" read as SAC v2 (Haarnoja et al. 2018b): 2 x 256 ReLU,
+no LayerNorm, automatic temperature, Q targets, no V.
+
+Readings (documented choices):
+
+* Weight decay is Adam's L2 term (``torch.optim.Adam(weight_decay=...)``), which is what a
+  PyTorch implementation of "Adam with a weight degradation of 0.001" gives.
+* TorchRL's SAC v1 loss splits the batch between the Q networks (Q1 learns from the first half,
+  Q2 from the second). A batch built as ``[n from memory 1 ; n from memory 2]`` would feed each Q
+  network from one memory only, so :meth:`SACAgent.update` shuffles the rows first
+  (``SACAgentConfig.shuffle_batch``, on by default, with the agent's own generator).
+"""
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass, field
+from typing import Sequence
+
+import torch
+from tensordict import TensorDict, TensorDictBase
+from tensordict.nn import InteractionType, NormalParamExtractor, TensorDictModule
+from torch import nn
+from torchrl.data import Bounded, Composite, TensorSpec
+from torchrl.modules import ProbabilisticActor, TanhNormal, ValueOperator
+from torchrl.objectives import SACLoss, SoftUpdate
+
+from torchrl_bier.agents.soft_update import FastSoftUpdate
+
+from torchrl_bier.agents.fast_sac_loss import FastSACLoss
+from torchrl_bier.agents.networks import INITS, PaperMLP, activation_class
+
+VERSIONS = ("v1", "v2")
+LOSS_FUNCTIONS = ("l2", "l1", "smooth_l1")
+SCALE_MAPPINGS = ("biased_softplus_1.0", "exp", "softplus", "relu")
+
+
+@dataclass
+class SACAgentConfig:
+    """Every SAC hyper-parameter in one place. The defaults are the paper's SAC v1.
+
+    Attributes:
+        version: ``"v1"`` (V network + target V, fixed temperature; the paper) or ``"v2"``
+            (Q targets, no V; usually with automatic temperature).
+        num_cells: hidden widths of every network.
+        layer_norm: LayerNorm before each hidden activation.
+        activation: hidden activation name (``leaky_relu``, ``relu``, ``tanh``, ``elu``).
+        init: weight initialisation (``he_normal`` = N(0, sqrt(2/fan_in)) on weights and biases).
+        lr: Adam learning rate of the actor and critics.
+        alpha_lr: Adam learning rate of the temperature (automatic temperature only).
+        critic_weight_decay: Adam L2 weight decay on Q and V only.
+        actor_weight_decay: Adam L2 weight decay on the actor.
+        batch_size: the mini-batch size the trainer should draw (the agent checks nothing else).
+        gamma: discount.
+        tau: Polyak coefficient of the target networks (``target <- (1-tau) target + tau online``).
+        alpha_init: initial (or fixed) temperature.
+        fixed_alpha: keep the temperature fixed (paper) or learn it towards ``target_entropy``.
+        target_entropy: ``"auto"`` (``-action_dim``) or a float.
+        loss_function: critic regression loss.
+        num_qvalue_nets: size of the Q ensemble (clipped double Q: 2).
+        scale_mapping: how the actor's raw scale output becomes a positive std.
+        scale_lb: lower bound of the std.
+        fast_loss: use :class:`~torchrl_bier.agents.fast_sac_loss.FastSACLoss` (same losses and
+            gradients as TorchRL's ``SACLoss``, shared work) instead of the stock loss.
+        shuffle_batch: permute the batch rows before each update (see module docstring).
+        fused_adam: ``torch.optim.Adam(fused=...)``; ``None`` picks fused on CPU/CUDA.
+        parameter_noise: use adaptive parameter-space noise for exploration (read by the trainer).
+    """
+
+    version: str = "v1"
+    num_cells: tuple[int, ...] = (256, 256)
+    layer_norm: bool = True
+    activation: str = "leaky_relu"
+    init: str = "he_normal"
+    lr: float = 3e-4
+    alpha_lr: float = 3e-4
+    critic_weight_decay: float = 1e-3
+    actor_weight_decay: float = 0.0
+    batch_size: int = 256
+    gamma: float = 0.99
+    tau: float = 0.005
+    alpha_init: float = 1.0
+    fixed_alpha: bool = True
+    target_entropy: str | float = "auto"
+    loss_function: str = "l2"
+    num_qvalue_nets: int = 2
+    scale_mapping: str = "biased_softplus_1.0"
+    scale_lb: float = 1e-4
+    fast_loss: bool = True
+    shuffle_batch: bool = True
+    fused_adam: bool | None = None
+    parameter_noise: bool = True
+
+    def __post_init__(self) -> None:
+        self.num_cells = tuple(self.num_cells)
+        self.validate()
+
+    @classmethod
+    def paper_v1(cls, **overrides) -> "SACAgentConfig":
+        """The paper's SAC v1 (the defaults), for the UUV task.
+
+        Examples:
+            >>> SACAgentConfig.paper_v1().version
+            'v1'
+        """
+        return cls(**overrides)
+
+    @classmethod
+    def original_sac_v2(cls, **overrides) -> "SACAgentConfig":
+        """The original SAC paper's architecture and hyper-parameters (Haarnoja et al. 2018b), for MuJoCo.
+
+        2 x 256 ReLU, no LayerNorm, Glorot-uniform init, Adam lr 3e-4 everywhere, batch 256,
+        gamma 0.99, tau 0.005, automatic temperature (target entropy ``-action_dim``), Q targets,
+        no weight decay, Gaussian action noise from the policy itself (parameter noise off).
+
+        Examples:
+            >>> cfg = SACAgentConfig.original_sac_v2()
+            >>> cfg.version, cfg.fixed_alpha, cfg.layer_norm, cfg.activation
+            ('v2', False, False, 'relu')
+        """
+        values = dict(
+            version="v2",
+            num_cells=(256, 256),
+            layer_norm=False,
+            activation="relu",
+            init="xavier_uniform",
+            lr=3e-4,
+            alpha_lr=3e-4,
+            critic_weight_decay=0.0,
+            batch_size=256,
+            gamma=0.99,
+            tau=0.005,
+            alpha_init=1.0,
+            fixed_alpha=False,
+            target_entropy="auto",
+            loss_function="l2",
+            parameter_noise=False,
+        )
+        values.update(overrides)
+        return cls(**values)
+
+    def validate(self) -> None:
+        """Raise ``ValueError`` naming the first bad field and its allowed range."""
+        _choice("version", self.version, VERSIONS)
+        if len(self.num_cells) == 0 or any(
+            not isinstance(w, int) or isinstance(w, bool) or w < 1 for w in self.num_cells
+        ):
+            raise ValueError(f"num_cells must be a non-empty sequence of positive ints, got {self.num_cells!r}")
+        activation_class(self.activation)
+        _choice("init", self.init, INITS)
+        _choice("loss_function", self.loss_function, LOSS_FUNCTIONS)
+        _choice("scale_mapping", self.scale_mapping, SCALE_MAPPINGS)
+        for name in ("lr", "alpha_lr", "alpha_init", "scale_lb"):
+            _positive(name, getattr(self, name))
+        for name in ("critic_weight_decay", "actor_weight_decay"):
+            value = getattr(self, name)
+            if not (isinstance(value, (int, float)) and math.isfinite(value) and value >= 0):
+                raise ValueError(f"{name} must be a finite float >= 0, got {value!r}")
+        if not (isinstance(self.gamma, (int, float)) and 0.0 <= self.gamma <= 1.0):
+            raise ValueError(f"gamma must lie in [0, 1], got {self.gamma!r}")
+        if not (isinstance(self.tau, (int, float)) and 0.0 < self.tau <= 1.0):
+            raise ValueError(f"tau must lie in (0, 1], got {self.tau!r}")
+        if not isinstance(self.num_qvalue_nets, int) or self.num_qvalue_nets < 1:
+            raise ValueError(f"num_qvalue_nets must be an int >= 1, got {self.num_qvalue_nets!r}")
+        if not isinstance(self.batch_size, int) or self.batch_size < 1:
+            raise ValueError(f"batch_size must be an int >= 1, got {self.batch_size!r}")
+        if self.version == "v1" and self.batch_size % self.num_qvalue_nets:
+            raise ValueError(
+                f"batch_size must be a multiple of num_qvalue_nets={self.num_qvalue_nets} for SAC v1 "
+                f"(the v1 loss splits the batch between the Q networks), got {self.batch_size}"
+            )
+        if not (self.target_entropy == "auto" or (
+            isinstance(self.target_entropy, (int, float)) and math.isfinite(self.target_entropy)
+        )):
+            raise ValueError(f"target_entropy must be 'auto' or a finite float, got {self.target_entropy!r}")
+        if self.version == "v1" and self.fast_loss and self.num_qvalue_nets < 1:
+            raise ValueError("num_qvalue_nets must be >= 1")
+
+    def replace(self, **changes) -> "SACAgentConfig":
+        """A copy with some fields changed (validated).
+
+        Examples:
+            >>> SACAgentConfig().replace(lr=1e-3).lr
+            0.001
+        """
+        return dataclasses.replace(self, **changes)
+
+
+def _choice(name: str, value, allowed) -> None:
+    if value not in allowed:
+        raise ValueError(f"{name} must be one of {tuple(allowed)}, got {value!r}")
+
+
+def _positive(name: str, value) -> None:
+    if not (isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value) and value > 0):
+        raise ValueError(f"{name} must be a finite float > 0, got {value!r}")
+
+
+def action_bounds(action_spec: TensorSpec) -> tuple[torch.Tensor, torch.Tensor]:
+    """The per-dimension ``(low, high)`` of a (possibly batched) ``Bounded`` spec, shape ``[action_dim]``.
+
+    A batched env gives a spec of shape ``[N, d]``: every row must carry the same bounds.
+
+    Examples:
+        >>> low, high = action_bounds(Bounded(low=0.025, high=3.338, shape=(4, 18)))
+        >>> low.shape, float(high[0])
+        (torch.Size([18]), 3.338...)
+    """
+    if isinstance(action_spec, Composite):
+        if "action" not in action_spec.keys():
+            raise ValueError("action_spec: a Composite spec must hold an 'action' entry")
+        action_spec = action_spec["action"]
+    if not isinstance(action_spec, Bounded):
+        raise ValueError(
+            f"action_spec must be a torchrl Bounded spec (a tanh-squashed policy needs finite bounds), got {type(action_spec).__name__}"
+        )
+    if len(action_spec.shape) == 0:
+        raise ValueError("action_spec must have at least one dimension (the action dimension)")
+    dim = action_spec.shape[-1]
+    low = action_spec.space.low.reshape(-1, dim).to(torch.get_default_dtype())
+    high = action_spec.space.high.reshape(-1, dim).to(torch.get_default_dtype())
+    if not (torch.equal(low, low[:1].expand_as(low)) and torch.equal(high, high[:1].expand_as(high))):
+        raise ValueError("action_spec: every batch row of a batched spec must share the same bounds")
+    low, high = low[0].clone(), high[0].clone()
+    if not bool((high > low).all()) or not bool(torch.isfinite(low).all() & torch.isfinite(high).all()):
+        raise ValueError("action_spec: bounds must be finite with high > low in every dimension")
+    return low, high
+
+
+def _observation_dim(observation_spec_or_dim, observation_key) -> int:
+    if isinstance(observation_spec_or_dim, bool):
+        raise ValueError(f"observation_spec_or_dim must be an int >= 1 or a spec, got {observation_spec_or_dim!r}")
+    if isinstance(observation_spec_or_dim, int):
+        if observation_spec_or_dim < 1:
+            raise ValueError(f"observation_spec_or_dim must be >= 1, got {observation_spec_or_dim}")
+        return observation_spec_or_dim
+    spec = observation_spec_or_dim
+    if isinstance(spec, Composite):
+        if observation_key not in spec.keys(True):
+            raise ValueError(f"observation_spec_or_dim: Composite spec has no {observation_key!r} entry")
+        spec = spec[observation_key]
+    if isinstance(spec, TensorSpec) and len(spec.shape) >= 1:
+        return int(spec.shape[-1])
+    raise ValueError(f"observation_spec_or_dim must be an int or a spec with a feature dimension, got {spec!r}")
+
+
+def make_actor(
+    *,
+    observation_dim: int,
+    action_spec: TensorSpec,
+    config: SACAgentConfig,
+    observation_key="observation",
+) -> ProbabilisticActor:
+    """The SAC policy: MLP -> (loc, scale) -> TanhNormal mapped to the action bounds.
+
+    ``return_log_prob=True``; the default interaction is random sampling, and under
+    ``set_exploration_type(ExplorationType.DETERMINISTIC)`` it returns the squashed mean
+    ``low + (high - low) (tanh(loc) + 1) / 2``.
+
+    Examples:
+        >>> actor = make_actor(observation_dim=3, action_spec=Bounded(low=-1.0, high=1.0, shape=(2,)), config=SACAgentConfig())
+        >>> actor(TensorDict({"observation": torch.zeros(5, 3)}, [5]))["action"].shape
+        torch.Size([5, 2])
+    """
+    low, high = action_bounds(action_spec)
+    action_dim = low.numel()
+    mlp = PaperMLP(
+        observation_dim,
+        2 * action_dim,
+        num_cells=config.num_cells,
+        layer_norm=config.layer_norm,
+        activation=config.activation,
+        init=config.init,
+    )
+    net = nn.Sequential(
+        mlp, NormalParamExtractor(scale_mapping=config.scale_mapping, scale_lb=config.scale_lb)
+    )
+    module = TensorDictModule(net, in_keys=[observation_key], out_keys=["loc", "scale"])
+    spec = Bounded(low=low, high=high, shape=(action_dim,), dtype=low.dtype)
+    return ProbabilisticActor(
+        module,
+        in_keys=["loc", "scale"],
+        spec=spec,
+        distribution_class=TanhNormal,
+        distribution_kwargs={"low": low, "high": high},
+        return_log_prob=True,
+        default_interaction_type=InteractionType.RANDOM,
+    )
+
+
+def make_qvalue(*, observation_dim: int, action_dim: int, config: SACAgentConfig, observation_key="observation") -> ValueOperator:
+    """One Q network ``Q(s, a)`` writing ``"state_action_value"``.
+
+    Examples:
+        >>> q = make_qvalue(observation_dim=3, action_dim=2, config=SACAgentConfig())
+        >>> q(TensorDict({"observation": torch.zeros(4, 3), "action": torch.zeros(4, 2)}, [4]))["state_action_value"].shape
+        torch.Size([4, 1])
+    """
+    mlp = PaperMLP(
+        observation_dim + action_dim,
+        1,
+        num_cells=config.num_cells,
+        layer_norm=config.layer_norm,
+        activation=config.activation,
+        init=config.init,
+    )
+    return ValueOperator(mlp, in_keys=[observation_key, "action"])
+
+
+def make_value(*, observation_dim: int, config: SACAgentConfig, observation_key="observation") -> ValueOperator:
+    """The state-value network ``V(s)`` of SAC v1, writing ``"state_value"``.
+
+    Examples:
+        >>> v = make_value(observation_dim=3, config=SACAgentConfig())
+        >>> v(TensorDict({"observation": torch.zeros(4, 3)}, [4]))["state_value"].shape
+        torch.Size([4, 1])
+    """
+    mlp = PaperMLP(
+        observation_dim,
+        1,
+        num_cells=config.num_cells,
+        layer_norm=config.layer_norm,
+        activation=config.activation,
+        init=config.init,
+    )
+    return ValueOperator(mlp, in_keys=[observation_key])
+
+
+def make_sac_loss(
+    *,
+    actor: ProbabilisticActor,
+    qvalue_networks: Sequence[TensorDictModule],
+    value_network: TensorDictModule | None,
+    config: SACAgentConfig,
+    action_spec: TensorSpec | None = None,
+) -> SACLoss:
+    """The SAC loss module (TorchRL ``SACLoss``, or :class:`FastSACLoss` when ``config.fast_loss``).
+
+    The Q networks are passed as a list so that each keeps its own initialisation (with a single
+    module TorchRL would re-draw the copies uniformly between the parameters' min and max).
+
+    Examples:
+        >>> cfg = SACAgentConfig()
+        >>> spec = Bounded(low=-1.0, high=1.0, shape=(2,))
+        >>> actor = make_actor(observation_dim=3, action_spec=spec, config=cfg)
+        >>> qs = [make_qvalue(observation_dim=3, action_dim=2, config=cfg) for _ in range(2)]
+        >>> loss = make_sac_loss(actor=actor, qvalue_networks=qs, value_network=make_value(observation_dim=3, config=cfg), config=cfg)
+        >>> type(loss).__name__
+        'FastSACLoss'
+    """
+    config.validate()
+    if config.version == "v1" and value_network is None:
+        raise ValueError("value_network is required for version='v1'")
+    if len(qvalue_networks) != config.num_qvalue_nets:
+        raise ValueError(
+            f"qvalue_networks must hold num_qvalue_nets={config.num_qvalue_nets} modules, got {len(qvalue_networks)}"
+        )
+    cls = FastSACLoss if config.fast_loss else SACLoss
+    kwargs = dict(
+        num_qvalue_nets=config.num_qvalue_nets,
+        loss_function=config.loss_function,
+        alpha_init=config.alpha_init,
+        fixed_alpha=config.fixed_alpha,
+        target_entropy=config.target_entropy,
+        action_spec=action_spec,
+        delay_actor=False,
+    )
+    if config.version == "v1":
+        loss = cls(actor, list(qvalue_networks), value_network, delay_qvalue=False, delay_value=True, **kwargs)
+    else:
+        loss = cls(actor, list(qvalue_networks), None, delay_qvalue=True, **kwargs)
+    loss.make_value_estimator(gamma=config.gamma)
+    return loss
+
+
+class SACAgent(nn.Module):
+    """Actor, loss, optimisers and target updater of one SAC learner, with a one-call update step.
+
+    Build it with :func:`make_sac_agent`. ``actor`` is the policy to hand to a collector (or to
+    :class:`~torchrl_bier.agents.parameter_noise.AdaptiveParameterNoise`); ``update(batch)`` does one
+    gradient step on every loss and one Polyak step of the targets.
+
+    Examples:
+        >>> agent = make_sac_agent(observation_spec_or_dim=3, action_spec=Bounded(low=-1.0, high=1.0, shape=(2,)),
+        ...                        config=SACAgentConfig(num_cells=(16, 16)))
+        >>> batch = TensorDict({"observation": torch.randn(8, 3), "action": torch.rand(8, 2) * 2 - 1,
+        ...     "next": {"observation": torch.randn(8, 3), "reward": torch.randn(8, 1),
+        ...              "done": torch.zeros(8, 1, dtype=torch.bool), "terminated": torch.zeros(8, 1, dtype=torch.bool)}}, [8])
+        >>> sorted(agent.update(batch))
+        ['alpha', 'entropy', 'loss_actor', 'loss_alpha', 'loss_qvalue', 'loss_value']
+    """
+
+    def __init__(
+        self,
+        *,
+        actor: ProbabilisticActor,
+        loss_module: SACLoss,
+        config: SACAgentConfig,
+        seed: int | None = None,
+    ) -> None:
+        super().__init__()
+        self.config = config
+        self.actor = actor
+        self.loss_module = loss_module
+        self.target_updater = (FastSoftUpdate if config.fast_loss else SoftUpdate)(loss_module, tau=config.tau)
+        self.optimizers = self._make_optimizers()
+        self.generator = torch.Generator(device="cpu")
+        self.generator.manual_seed(int(torch.randint(0, 2**62, (1,)).item()) if seed is None else int(seed))
+        self.num_updates = 0
+
+    def _make_optimizers(self) -> dict[str, torch.optim.Optimizer]:
+        cfg, loss = self.config, self.loss_module
+        fused = cfg.fused_adam
+        if fused is None:
+            fused = next(loss.parameters()).device.type in ("cpu", "cuda")
+
+        def adam(params, lr, weight_decay):
+            return torch.optim.Adam(params, lr=lr, weight_decay=weight_decay, fused=fused)
+
+        optimizers = {
+            "actor": adam(list(loss.actor_network_params.values(True, True)), cfg.lr, cfg.actor_weight_decay),
+            "qvalue": adam(list(loss.qvalue_network_params.values(True, True)), cfg.lr, cfg.critic_weight_decay),
+        }
+        if cfg.version == "v1":
+            optimizers["value"] = adam(
+                list(loss.value_network_params.values(True, True)), cfg.lr, cfg.critic_weight_decay
+            )
+        if not cfg.fixed_alpha:
+            optimizers["alpha"] = adam([loss.log_alpha], cfg.alpha_lr, 0.0)
+        return optimizers
+
+    def update(self, batch: TensorDictBase, *, shuffle: bool | None = None) -> dict[str, float]:
+        """One gradient step on every loss, then one Polyak step. Returns losses, alpha and entropy.
+
+        Args:
+            batch: a ``[B]`` TensorDict with the observation, ``"action"`` and ``("next", ...)``
+                entries (``observation``, ``reward``, ``done``, ``terminated``).
+
+        Keyword Args:
+            shuffle: permute the rows first (default ``config.shuffle_batch``).
+        """
+        if batch.ndim != 1:
+            batch = batch.reshape(-1)
+        n = batch.shape[0]
+        if self.config.version == "v1" and n % self.config.num_qvalue_nets:
+            raise ValueError(
+                f"batch: SAC v1 needs a batch size that is a multiple of num_qvalue_nets={self.config.num_qvalue_nets}, got {n}"
+            )
+        if self.config.shuffle_batch if shuffle is None else shuffle:
+            batch = batch[torch.randperm(n, generator=self.generator)]
+        losses = self.loss_module(batch)
+        names = [key for key in ("loss_actor", "loss_qvalue", "loss_value", "loss_alpha") if key in losses.keys()]
+        total = sum(losses.get(key) for key in names)
+        for opt in self.optimizers.values():
+            opt.zero_grad(set_to_none=True)
+        total.backward()
+        for opt in self.optimizers.values():
+            opt.step()
+        self.target_updater.step()
+        self.num_updates += 1
+        names = names + ["alpha", "entropy"]
+        values = torch.stack([losses.get(key).detach().reshape(()) for key in names]).tolist()
+        return dict(zip(names, values))
+
+    def state_dict(self, *args, **kwargs) -> dict:
+        """Networks, target networks, temperature, optimisers, the shuffling generator and the counter."""
+        return {
+            "loss_module": self.loss_module.state_dict(),
+            "optimizers": {name: opt.state_dict() for name, opt in self.optimizers.items()},
+            "generator": self.generator.get_state(),
+            "num_updates": self.num_updates,
+            "config": dataclasses.asdict(self.config),
+        }
+
+    def load_state_dict(self, state_dict: dict, strict: bool = True, assign: bool = False):
+        """Restore what :meth:`state_dict` saved (the configuration must match)."""
+        saved = state_dict.get("config")
+        if saved is not None and strict:
+            current = dataclasses.asdict(self.config)
+            diff = [k for k in current if k in saved and tuple(saved[k]) != tuple(current[k]) if isinstance(current[k], tuple)]
+            diff += [k for k in current if k in saved and not isinstance(current[k], tuple) and saved[k] != current[k]]
+            structural = {"version", "num_cells", "layer_norm", "activation", "num_qvalue_nets", "fixed_alpha"}
+            if structural.intersection(diff):
+                raise ValueError(f"state_dict: saved config differs in {sorted(structural.intersection(diff))}")
+        self.loss_module.load_state_dict(state_dict["loss_module"], strict=strict)
+        if set(state_dict["optimizers"]) != set(self.optimizers):
+            raise ValueError(
+                f"state_dict: optimizers {sorted(state_dict['optimizers'])} do not match {sorted(self.optimizers)}"
+            )
+        for name, opt in self.optimizers.items():
+            opt.load_state_dict(state_dict["optimizers"][name])
+        self.generator.set_state(state_dict["generator"])
+        self.num_updates = int(state_dict["num_updates"])
+        return None
+
+
+def make_sac_agent(
+    *,
+    observation_spec_or_dim,
+    action_spec: TensorSpec,
+    config: SACAgentConfig | None = None,
+    device: torch.device | str = "cpu",
+    observation_key="observation",
+    seed: int | None = None,
+) -> SACAgent:
+    """Build a :class:`SACAgent` (actor, Q ensemble, V for v1, loss, Adam optimisers, SoftUpdate).
+
+    Keyword Args:
+        observation_spec_or_dim: the observation width, or a spec (``Composite`` holding
+            ``observation_key``, or the observation leaf); the last dimension is the width.
+        action_spec: a TorchRL ``Bounded`` spec (``[d]`` or batched ``[N, d]``).
+        config: hyper-parameters (default: the paper's SAC v1).
+        device: where the networks live.
+        observation_key: the observation entry the networks read.
+        seed: seeds the agent's batch-shuffling generator (network init uses torch's global RNG).
+
+    Examples:
+        >>> agent = make_sac_agent(observation_spec_or_dim=126, action_spec=Bounded(low=0.025, high=3.338, shape=(18,)),
+        ...                        config=SACAgentConfig())
+        >>> sorted(agent.optimizers)
+        ['actor', 'qvalue', 'value']
+    """
+    config = SACAgentConfig() if config is None else config
+    if not isinstance(config, SACAgentConfig):
+        raise ValueError(f"config must be a SACAgentConfig, got {type(config).__name__}")
+    config.validate()
+    obs_dim = _observation_dim(observation_spec_or_dim, observation_key)
+    low, _ = action_bounds(action_spec)
+    action_dim = low.numel()
+    actor = make_actor(observation_dim=obs_dim, action_spec=action_spec, config=config, observation_key=observation_key)
+    qvalues = [
+        make_qvalue(observation_dim=obs_dim, action_dim=action_dim, config=config, observation_key=observation_key)
+        for _ in range(config.num_qvalue_nets)
+    ]
+    value = make_value(observation_dim=obs_dim, config=config, observation_key=observation_key) if config.version == "v1" else None
+    actor = actor.to(device)
+    qvalues = [q.to(device) for q in qvalues]
+    value = value.to(device) if value is not None else None
+    loss = make_sac_loss(actor=actor, qvalue_networks=qvalues, value_network=value, config=config, action_spec=actor.spec)
+    return SACAgent(actor=actor, loss_module=loss, config=config, seed=seed)

@@ -1,0 +1,68 @@
+"""The tanh-squashed Gaussian of SAC as pure functions, numerically equal to TorchRL's ``TanhNormal``.
+
+TorchRL's :class:`~torchrl.modules.TanhNormal` (``safe_tanh=True``, ``tanh_loc=False``,
+``event_dims=1``) maps ``x ~ N(loc, scale)`` to ``a = c + h * safe_tanh(x)`` with
+``c = (high + low) / 2``, ``h = (high - low) / 2``, and scores it as
+
+    log p(a) = sum_i [ log N(x_i; loc_i, scale_i) ] - sum_i [ 2 (log 2 - x_i - softplus(-2 x_i)) + log |h_i| ].
+
+Building that distribution object costs a few hundred microseconds per call on a CPU (argument
+validation, transform objects); these functions do the same arithmetic in the same order
+without it, and draw the noise exactly as ``torch.distributions.Normal.rsample`` does
+(``torch.empty(shape).normal_()``), so that for the same RNG state the sample, its log-density
+and their gradients are the same (tested against ``TanhNormal`` in ``tests/agents``).
+"""
+from __future__ import annotations
+
+import math
+
+import torch
+import torch.nn.functional as F
+from torch import Tensor
+from torchrl.modules.distributions.utils import safetanh_noeps
+
+_LOG_SQRT_2PI = math.log(math.sqrt(2 * math.pi))
+_LOG2 = math.log(2.0)
+
+
+def tanh_normal_log_prob_from_preimage(x: Tensor, loc: Tensor, scale: Tensor, low: Tensor, high: Tensor) -> Tensor:
+    """Log-density of ``a = squash(x)`` given the pre-tanh value ``x`` (summed over the last dim).
+
+    Examples:
+        >>> loc, scale = torch.zeros(2, 3), torch.ones(2, 3)
+        >>> lp = tanh_normal_log_prob_from_preimage(torch.zeros(2, 3), loc, scale, -torch.ones(3), torch.ones(3))
+        >>> torch.allclose(lp, torch.full((2,), 3 * -math.log(math.sqrt(2 * math.pi))))
+        True
+    """
+    var = scale**2
+    log_normal = -((x - loc) ** 2) / (2 * var) - scale.log() - _LOG_SQRT_2PI
+    ladj = 2.0 * (_LOG2 - x - F.softplus(-2.0 * x)) + ((high - low) / 2).abs().log()
+    return log_normal.sum(-1) - ladj.sum(-1)
+
+
+def squash(x: Tensor, low: Tensor, high: Tensor) -> Tensor:
+    """``(high + low)/2 + (high - low)/2 * safe_tanh(x)``: a pre-tanh value to the action box.
+
+    Examples:
+        >>> squash(torch.tensor([0.0, 100.0]), torch.tensor(0.0), torch.tensor(2.0))
+        tensor([1., 2.])
+    """
+    return (high + low) / 2 + (high - low) / 2 * safetanh_noeps(x)
+
+
+def tanh_normal_rsample_and_log_prob(
+    loc: Tensor, scale: Tensor, low: Tensor, high: Tensor, generator: torch.Generator | None = None
+) -> tuple[Tensor, Tensor]:
+    """Reparameterised sample in ``[low, high]`` and its log-density (``TanhNormal.rsample_and_log_prob``).
+
+    Examples:
+        >>> from torchrl.modules import TanhNormal
+        >>> loc, scale, low, high = torch.randn(4, 2), torch.rand(4, 2) + 0.1, torch.zeros(2), torch.full((2,), 3.0)
+        >>> torch.manual_seed(0); a, lp = tanh_normal_rsample_and_log_prob(loc, scale, low, high)
+        >>> torch.manual_seed(0); a2, lp2 = TanhNormal(loc, scale, low=low, high=high).rsample_and_log_prob()
+        >>> torch.allclose(a, a2) and torch.allclose(lp, lp2)
+        True
+    """
+    eps = torch.empty(loc.shape, dtype=loc.dtype, device=loc.device).normal_(generator=generator)
+    x = loc + eps * scale
+    return squash(x, low, high), tanh_normal_log_prob_from_preimage(x, loc, scale, low, high)
