@@ -493,6 +493,7 @@ class BIERStorage(LazyTensorStorage):
             rows = flat[src]
             rows.set("index", slot)
             super().set(slot, rows, set_cursor=False)
+            self._set_last_cursor(slot)
         self._len = len(self)
         return index.reshape(batch_shape)
 
