@@ -30,7 +30,7 @@ from tensordict import TensorDictBase
 from torchrl.data import Composite, Unbounded
 from torchrl.envs.transforms import Transform
 
-from torchrl_bier.envs.pid import NUM_POLES, POLES_KEY, PIDConfig
+from torchrl_bier.envs.pid import NUM_POLES, POLES_KEY, PIDConfig, _as_float64
 
 __all__ = [
     "OBSERVATION_LAYOUT",
@@ -162,7 +162,7 @@ class UUVObservation(Transform):
             )
         if default_action is None:
             default_action = torch.full((NUM_POLES,), 0.5 * (pole_low + pole_high))
-        default_action = torch.as_tensor(default_action, dtype=torch.float64).flatten()
+        default_action = _as_float64(default_action).flatten()
         if default_action.numel() != NUM_POLES or not bool(
             ((default_action >= pole_low) & (default_action <= pole_high)).all()
         ):
@@ -173,7 +173,7 @@ class UUVObservation(Transform):
         if normalize:
             if wrench_limit is None:
                 raise ValueError("wrench_limit (6 positive values) is required when normalize=True")
-            wrench_scale = torch.as_tensor(wrench_limit, dtype=torch.float64).flatten()
+            wrench_scale = _as_float64(wrench_limit).flatten()
             if wrench_scale.numel() != 6 or not bool((wrench_scale > 0).all()):
                 raise ValueError(f"wrench_limit must be 6 positive values, got {wrench_scale.tolist()}")
         else:

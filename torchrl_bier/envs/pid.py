@@ -41,6 +41,7 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
+import numpy as np
 import torch
 from tensordict import TensorDictBase
 from torchrl.data import Bounded, Composite, Unbounded
@@ -97,6 +98,13 @@ class PIDConfig:
             )
         if any(not 0 <= i < NUM_DOF for i in self.angle_dofs):
             raise ValueError(f"angle_dofs must lie in [0, 5], got {self.angle_dofs}")
+
+
+def _as_float64(x) -> torch.Tensor:
+    """A float64 CPU copy of a sequence, numpy array or tensor (safe for read-only arrays)."""
+    if isinstance(x, torch.Tensor):
+        return x.detach().to(device="cpu", dtype=torch.float64).clone()
+    return torch.tensor(np.array(x, dtype=np.float64))
 
 
 def monic_coefficients(tau: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
@@ -259,8 +267,8 @@ class PolePlacementPID(Transform):
         action_key: str = "action",
     ):
         super().__init__(in_keys=[], out_keys=[], in_keys_inv=[action_key], out_keys_inv=[action_key])
-        inertia = torch.as_tensor(inertia, dtype=torch.float64).flatten()
-        wrench_limit = torch.as_tensor(wrench_limit, dtype=torch.float64).flatten()
+        inertia = _as_float64(inertia).flatten()
+        wrench_limit = _as_float64(wrench_limit).flatten()
         if inertia.numel() != NUM_DOF or not bool((inertia > 0).all()):
             raise ValueError(f"inertia must be 6 positive values, got {inertia.tolist()}")
         if wrench_limit.numel() != NUM_DOF or not bool((wrench_limit > 0).all()):

@@ -1,0 +1,157 @@
+"""Tune the fixed-pole PID baseline offline on the training distribution (writes the shipped JSON).
+
+Optimiser: scipy's differential evolution (``vectorized=True``), maximising the mean normalised
+return (spec section 6) over ``--episodes`` training episodes per candidate.
+
+- Search space: log time constants. ``--structure triple`` (default) searches one time constant per
+  DoF, used as a triple real pole (6 dimensions; the three poles of a DoF are interchangeable, so
+  the 18-dimensional space has a 3! symmetry per DoF and its diagonal is the natural first cut);
+  ``--structure full`` searches all 18 poles.
+- Batched: the whole population is simulated in ONE batched environment of
+  ``popsize * episodes`` vehicles; population member i always occupies the same slot of the batch.
+- Common random numbers: every generation resets with the same seed, so slot i always sees the same
+  episodes, and DE's selection (trial i against member i) compares the two on identical episodes.
+- Final choice: the best ``--finalists`` distinct members are re-scored on ``--final-episodes``
+  fresh training episodes (a different seed, the same for all finalists); the best is written.
+
+Run (one core, low priority; about 10 CPU-minutes with the defaults)::
+
+    OMP_NUM_THREADS=1 nice -n 10 .venv/bin/python experiments/tune_fixed_pid.py
+
+The output JSON (``torchrl_bier/data/fixed_pid_poles.json``) holds the poles and the metadata of the
+run (optimiser, budget, seeds, scores, date, command, wall time).
+"""
+from __future__ import annotations
+
+import argparse
+import datetime
+import json
+import math
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+from scipy.optimize import differential_evolution
+
+from torchrl_bier.envs import PIDConfig, make_uuv_env, run_episodes
+
+DEFAULT_OUT = Path(__file__).resolve().parents[1] / "torchrl_bier" / "data" / "fixed_pid_poles.json"
+
+
+def expand(x: np.ndarray, structure: str) -> np.ndarray:
+    """Search vector(s) of log time constants ``[..., d]`` -> poles ``[..., 18]`` (DoF-major)."""
+    tau = np.exp(x)
+    if structure == "triple":
+        return np.repeat(tau, 3, axis=-1)
+    return tau
+
+
+def main(argv=None) -> dict:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--structure", choices=("triple", "full"), default="triple")
+    parser.add_argument("--episodes", type=int, default=64, help="training episodes per candidate")
+    parser.add_argument("--popsize", type=int, default=5, help="scipy popsize multiplier")
+    parser.add_argument("--maxiter", type=int, default=40)
+    parser.add_argument("--seed", type=int, default=0, help="optimiser seed and episode seed")
+    parser.add_argument("--final-episodes", type=int, default=500)
+    parser.add_argument("--finalists", type=int, default=5)
+    parser.add_argument("--time-budget", type=float, default=480.0, help="seconds for the DE stage")
+    parser.add_argument("--out", type=Path, default=DEFAULT_OUT)
+    args = parser.parse_args(argv)
+    torch.set_num_threads(1)
+    start = time.time()
+
+    dim = 6 if args.structure == "triple" else 18
+    lo, hi = math.log(PIDConfig.tau_min), math.log(PIDConfig.tau_max)
+    members = args.popsize * dim
+    env = make_uuv_env("train", num_envs=members * args.episodes, seed=args.seed)
+    history: list[dict] = []
+
+    def objective(xs: np.ndarray) -> np.ndarray:
+        # xs: [dim, S] (scipy's vectorized layout); S <= members
+        poles = expand(xs.T, args.structure)
+        s = poles.shape[0]
+        full = np.concatenate([poles, np.repeat(poles[-1:], members - s, axis=0)]) if s < members else poles
+        action = torch.as_tensor(full, dtype=torch.float32).repeat_interleave(args.episodes, dim=0)
+        env.set_seed(args.seed)  # common random numbers: slot i sees the same episodes every time
+        out = run_episodes(env, action)
+        score = out["norm_return"].reshape(members, args.episodes).mean(-1)[:s].double().numpy()
+        history.append({"t": round(time.time() - start, 1), "best": float(score.max()), "mean": float(score.mean())})
+        print(f"[{history[-1]['t']:7.1f}s] batch {len(history):3d}: best {score.max():.4f} "
+              f"mean {score.mean():.4f}", flush=True)
+        return -score
+
+    def stop(intermediate_result=None):
+        return time.time() - start > args.time_budget
+
+    result = differential_evolution(
+        objective,
+        bounds=[(lo, hi)] * dim,
+        popsize=args.popsize,
+        maxiter=args.maxiter,
+        seed=args.seed,
+        vectorized=True,
+        updating="deferred",
+        polish=False,
+        tol=1e-4,
+        init="latinhypercube",
+        callback=stop,
+    )
+    de_time = time.time() - start
+
+    # re-score the best distinct members on fresh common episodes
+    order = np.argsort(result.population_energies)
+    finalists: list[np.ndarray] = []
+    for i in order:
+        cand = result.population[i]
+        if all(np.abs(cand - f).max() > 1e-6 for f in finalists):
+            finalists.append(cand)
+        if len(finalists) == args.finalists:
+            break
+    final_seed = args.seed + 1
+    final_env = make_uuv_env("train", num_envs=len(finalists) * args.final_episodes, seed=final_seed)
+    poles = torch.as_tensor(expand(np.stack(finalists), args.structure), dtype=torch.float32)
+    out = run_episodes(final_env, poles.repeat_interleave(args.final_episodes, dim=0))
+    ret = out["norm_return"].reshape(len(finalists), args.final_episodes)
+    rmse = out["rmse"].reshape(len(finalists), args.final_episodes)
+    best = int(ret.mean(-1).argmax())
+    best_poles = [round(float(x), 6) for x in poles[best]]
+    record = {
+        "poles": best_poles,
+        "layout": "DoF-major: [u, v, w, phi, theta, psi] x 3 pole time constants (s)",
+        "optimiser": "scipy.optimize.differential_evolution (vectorized, deferred updating, latinhypercube init)",
+        "structure": args.structure,
+        "objective": "mean normalised return (mean_t exp(-(C2 e_L2)^2)) over training episodes, "
+                     "common random numbers per population slot",
+        "budget": {
+            "dimensions": dim, "popsize_multiplier": args.popsize, "population": members,
+            "maxiter": args.maxiter, "generations_run": int(result.nit), "function_evaluations": int(result.nfev),
+            "episodes_per_candidate": args.episodes, "time_budget_s": args.time_budget,
+        },
+        "seed": args.seed,
+        "score": {
+            "de_best_norm_return": float(-result.fun),
+            "final_seed": final_seed,
+            "final_episodes": args.final_episodes,
+            "norm_return_mean": float(ret[best].mean()),
+            "norm_return_std": float(ret[best].std(unbiased=False)),
+            "rmse_mean": float(rmse[best].mean()),
+            "finalists_norm_return": [round(float(x), 5) for x in ret.mean(-1)],
+        },
+        "date": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
+        "command": "OMP_NUM_THREADS=1 nice -n 10 .venv/bin/python experiments/tune_fixed_pid.py "
+                   + " ".join(sys.argv[1:] if argv is None else argv),
+        "wall_time_s": {"de": round(de_time, 1), "total": round(time.time() - start, 1)},
+        "torch": torch.__version__,
+        "history": history,
+    }
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    args.out.write_text(json.dumps(record, indent=1) + "\n")
+    print(json.dumps({k: record[k] for k in ("poles", "score", "wall_time_s")}, indent=1))
+    return record
+
+
+if __name__ == "__main__":
+    main()
