@@ -19,6 +19,7 @@ Readings (documented choices):
 """
 from __future__ import annotations
 
+import copy
 import dataclasses
 import math
 from dataclasses import dataclass, field
@@ -444,7 +445,9 @@ class SACAgent(nn.Module):
                 entries (``observation``, ``reward``, ``done``, ``terminated``).
 
         Keyword Args:
-            shuffle: permute the rows first (default ``config.shuffle_batch``).
+            shuffle: permute the rows first (default ``config.shuffle_batch``). Only the entries the
+                loss reads are permuted (a copy); the ``"td_error"`` the loss computes is written
+                back into ``batch`` in its own row order.
         """
         if batch.ndim != 1:
             batch = batch.reshape(-1)
@@ -453,9 +456,21 @@ class SACAgent(nn.Module):
             raise ValueError(
                 f"batch: SAC v1 needs a batch size that is a multiple of num_qvalue_nets={self.config.num_qvalue_nets}, got {n}"
             )
+        perm = None
         if self.config.shuffle_batch if shuffle is None else shuffle:
-            batch = batch[torch.randperm(n, generator=self.generator)]
-        losses = self.loss_module(batch)
+            perm = torch.randperm(n, generator=self.generator).to(batch.device)
+            keys = self.loss_module.tensor_keys
+            work = batch.select(*self.loss_module.in_keys, keys.priority_weight, strict=False)[perm]
+        else:
+            work = batch
+        losses = self.loss_module(work)
+        if perm is not None:
+            # write the TD errors back in the caller's row order (prioritised replay reads them there)
+            td_error = work.get(self.loss_module.tensor_keys.priority, default=None)
+            if td_error is not None:
+                restored = torch.empty_like(td_error)
+                restored[perm] = td_error.detach()
+                batch.set(self.loss_module.tensor_keys.priority, restored)
         names = [key for key in ("loss_actor", "loss_qvalue", "loss_value", "loss_alpha") if key in losses.keys()]
         total = sum(losses.get(key) for key in names)
         for opt in self.optimizers.values():
@@ -484,8 +499,10 @@ class SACAgent(nn.Module):
         saved = state_dict.get("config")
         if saved is not None and strict:
             current = dataclasses.asdict(self.config)
-            diff = [k for k in current if k in saved and tuple(saved[k]) != tuple(current[k]) if isinstance(current[k], tuple)]
-            diff += [k for k in current if k in saved and not isinstance(current[k], tuple) and saved[k] != current[k]]
+            def norm(v):
+                return tuple(v) if isinstance(v, (list, tuple)) else v
+
+            diff = [k for k in current if k in saved and norm(saved[k]) != norm(current[k])]
             structural = {"version", "num_cells", "layer_norm", "activation", "num_qvalue_nets", "fixed_alpha"}
             if structural.intersection(diff):
                 raise ValueError(f"state_dict: saved config differs in {sorted(structural.intersection(diff))}")
@@ -495,7 +512,9 @@ class SACAgent(nn.Module):
                 f"state_dict: optimizers {sorted(state_dict['optimizers'])} do not match {sorted(self.optimizers)}"
             )
         for name, opt in self.optimizers.items():
-            opt.load_state_dict(state_dict["optimizers"][name])
+            # deep copy: Optimizer.load_state_dict keeps same-device tensors by reference, so an
+            # in-memory round trip would otherwise share Adam moments with the source agent
+            opt.load_state_dict(copy.deepcopy(state_dict["optimizers"][name]))
         self.generator.set_state(state_dict["generator"])
         self.num_updates = int(state_dict["num_updates"])
         return None

@@ -1,0 +1,246 @@
+"""Adaptive parameter-space noise (Plappert et al. 2018), as the paper uses it for exploration.
+
+Chaffre et al. (2023, section V-B, Eq. 19): Gaussian noise is added to the policy network's
+parameters for each episode, and its standard deviation adapts so that the perturbed policy
+stays at a target distance from the unperturbed one:
+
+    sigma <- alpha * sigma   if d(pi, pi~) < delta   else   sigma / alpha,
+    d(pi, pi~) = sqrt( (1/N) sum_i E_s[(pi~(s)_i - pi(s)_i)^2] ),
+
+with sigma_0 = 0.6, delta = 0.1, alpha = 1.01 (:class:`ParameterNoiseConfig`).
+
+Readings (documented choices, all configurable):
+
+* **What is perturbed.** Every ``nn.Linear`` weight and bias of the policy network, including
+  the output layer (loc and scale heads), by ``sigma * N(0, 1)``; LayerNorm gains and biases are
+  *not* perturbed, as in Plappert et al.'s reference implementation (OpenAI baselines excludes
+  LayerNorm variables: normalising the pre-activations is what keeps a perturbation of a given
+  sigma meaningful across layers). ``perturb_layer_norm=True`` perturbs them too.
+* **Where d is measured.** On deterministic actions (the squashed mean), in the policy's
+  pre-scaling ``[-1, 1]`` tanh space: ``u = 2 (a - low) / (high - low) - 1``. So ``delta = 0.1``
+  is 5 % of each action's range whatever the bounds (for the UUV poles [0.025, 3.338] s that is
+  0.166 s). ``distance_space="action"`` measures in action units instead.
+* **How d is measured.** As in OpenAI baselines: :meth:`adapt` perturbs a scratch copy of the
+  *current* policy with the *current* sigma (a fresh draw from the noise generator) and compares it
+  with the current policy on the given observations, so that d reflects sigma alone and not the
+  learning that happened since the episode's perturbation was drawn.
+* **When.** :meth:`resample` draws the perturbation of :attr:`policy` from the current policy
+  parameters; call it once per episode (first :meth:`adapt`, then :meth:`resample`). With a batched
+  env there is one policy module, so all vehicles share one perturbation; the trainer's reading is
+  to resample when the lockstep batch of episodes ends (every ``num_envs`` finished episodes).
+  A perturbation is drawn at construction, so :attr:`policy` is perturbed from the first step.
+* The perturbed policy is still SAC's stochastic policy: it samples from its (perturbed)
+  TanhNormal under ``ExplorationType.RANDOM``.
+"""
+from __future__ import annotations
+
+import copy
+import math
+from dataclasses import dataclass
+
+import torch
+from tensordict import TensorDict, TensorDictBase
+from torch import nn
+from torchrl.envs.utils import ExplorationType, set_exploration_type
+
+DISTANCE_SPACES = ("tanh", "action")
+
+
+@dataclass
+class ParameterNoiseConfig:
+    """The paper's adaptive parameter-noise constants (section V-B)."""
+
+    sigma_init: float = 0.6
+    delta: float = 0.1
+    alpha: float = 1.01
+
+
+_DEFAULTS = ParameterNoiseConfig()
+
+
+class AdaptiveParameterNoise(nn.Module):
+    """Wraps a policy; :attr:`policy` is its parameter-perturbed copy, to hand to a collector.
+
+    Args:
+        actor: the (trained) policy, a TorchRL actor with a bounded ``spec`` (e.g. the
+            ``ProbabilisticActor`` of :func:`~torchrl_bier.agents.sac.make_sac_agent`). It is not
+            modified; the perturbed copy is refreshed from it at each :meth:`resample`.
+
+    Keyword Args:
+        sigma_init (float): initial noise std sigma_0. Defaults to 0.6.
+        delta (float): target distance. Defaults to 0.1.
+        alpha (float): adaptation factor (> 1). Defaults to 1.01.
+        seed (int, optional): seed of the noise generator (``torch.Generator``).
+        distance_space (str): ``"tanh"`` (default, ``[-1, 1]`` pre-scaling space) or ``"action"``.
+        perturb_layer_norm (bool): also perturb LayerNorm parameters. Defaults to ``False``.
+        observation_key: the key the actor reads (default: its first in_key).
+
+    Examples:
+        >>> from torchrl.data import Bounded
+        >>> from torchrl_bier.agents.sac import SACAgentConfig, make_actor
+        >>> actor = make_actor(observation_dim=3, action_spec=Bounded(low=0.0, high=2.0, shape=(2,)),
+        ...                    config=SACAgentConfig(num_cells=(16, 16)))
+        >>> noise = AdaptiveParameterNoise(actor, seed=0)
+        >>> td = noise.policy(TensorDict({"observation": torch.randn(5, 3)}, [5]))
+        >>> td["action"].shape
+        torch.Size([5, 2])
+        >>> d = noise.adapt(torch.randn(64, 3))   # sigma grows if d < delta, else shrinks
+        >>> noise.resample()                      # new perturbation for the next episode
+        >>> noise.sigma in (0.6 * 1.01, 0.6 / 1.01)
+        True
+    """
+
+    def __init__(
+        self,
+        actor: nn.Module,
+        *,
+        sigma_init: float = _DEFAULTS.sigma_init,
+        delta: float = _DEFAULTS.delta,
+        alpha: float = _DEFAULTS.alpha,
+        seed: int | None = None,
+        distance_space: str = "tanh",
+        perturb_layer_norm: bool = False,
+        observation_key=None,
+    ) -> None:
+        super().__init__()
+        _check_positive("sigma_init", sigma_init)
+        _check_positive("delta", delta)
+        if not (isinstance(alpha, (int, float)) and math.isfinite(alpha) and alpha > 1.0):
+            raise ValueError(f"alpha must be a finite float > 1, got {alpha!r}")
+        if distance_space not in DISTANCE_SPACES:
+            raise ValueError(f"distance_space must be one of {DISTANCE_SPACES}, got {distance_space!r}")
+        spec = getattr(actor, "spec", None)
+        if spec is not None and hasattr(spec, "keys") and "action" in spec.keys():
+            spec = spec["action"]
+        space = getattr(spec, "space", None)
+        if space is None or not hasattr(space, "low"):
+            raise ValueError("actor must carry a bounded action spec (actor.spec with low/high)")
+        self.register_buffer("low", space.low.detach().clone().to(torch.get_default_dtype()))
+        self.register_buffer("high", space.high.detach().clone().to(torch.get_default_dtype()))
+        if observation_key is None:
+            in_keys = list(getattr(actor, "in_keys", []))
+            if not in_keys:
+                raise ValueError("observation_key: the actor has no in_keys; pass observation_key")
+            observation_key = in_keys[0]
+        self.observation_key = observation_key
+        self.delta = float(delta)
+        self.alpha = float(alpha)
+        self.sigma_init = float(sigma_init)
+        self.distance_space = distance_space
+        self.perturb_layer_norm = bool(perturb_layer_norm)
+        # the unperturbed actor is referenced, not owned: it is trained (and saved) by the agent
+        self.__dict__["actor"] = actor
+        self.policy = copy.deepcopy(actor)
+        self._scratch = copy.deepcopy(actor)
+        for module in (self.policy, self._scratch):
+            for p in module.parameters():
+                p.requires_grad_(False)
+        self._names = self._perturbed_names(actor)
+        if not self._names:
+            raise ValueError("actor has no nn.Linear parameters to perturb")
+        self.generator = torch.Generator(device="cpu")
+        self.generator.manual_seed(int(torch.randint(0, 2**62, (1,)).item()) if seed is None else int(seed))
+        self.sigma = float(sigma_init)
+        self.num_resamples = 0
+        self.num_adapts = 0
+        self.last_distance = float("nan")
+        self.resample()
+
+    # ------------------------------------------------------------------ helpers
+    def _perturbed_names(self, actor: nn.Module) -> list[str]:
+        names = []
+        for mod_name, module in actor.named_modules():
+            if isinstance(module, nn.Linear) or (self.perturb_layer_norm and isinstance(module, nn.LayerNorm)):
+                for p_name, _ in module.named_parameters(recurse=False):
+                    names.append(f"{mod_name}.{p_name}" if mod_name else p_name)
+        return names
+
+    def _perturb_into(self, target: nn.Module, sigma: float) -> None:
+        source = dict(self.actor.named_parameters())
+        dest = dict(target.named_parameters())
+        with torch.no_grad():
+            for name, p in source.items():
+                dest[name].copy_(p)
+            for name in self._names:
+                p = dest[name]
+                noise = torch.randn(p.shape, generator=self.generator, dtype=p.dtype)
+                p.add_(noise.to(p.device), alpha=sigma)
+            for (name, buf), (_, dest_buf) in zip(self.actor.named_buffers(), target.named_buffers()):
+                dest_buf.copy_(buf)
+
+    def _deterministic_actions(self, module: nn.Module, observations: torch.Tensor) -> torch.Tensor:
+        td = TensorDict({self.observation_key: observations}, observations.shape[:-1])
+        with torch.no_grad(), set_exploration_type(ExplorationType.DETERMINISTIC):
+            action = module(td).get("action")
+        if self.distance_space == "tanh":
+            low, high = self.low.to(action.device), self.high.to(action.device)
+            action = 2 * (action - low) / (high - low) - 1
+        return action
+
+    # ------------------------------------------------------------------ API
+    def resample(self) -> None:
+        """Draw a new perturbation of the current policy parameters into :attr:`policy` (once per episode)."""
+        self._perturb_into(self.policy, self.sigma)
+        self.num_resamples += 1
+
+    def distance(self, observations: torch.Tensor, perturbed: nn.Module | None = None) -> float:
+        """``d(pi, pi~)`` on ``observations`` ``[..., obs_dim]`` (deterministic actions, see :attr:`distance_space`)."""
+        perturbed = self.policy if perturbed is None else perturbed
+        a = self._deterministic_actions(self.actor, observations)
+        b = self._deterministic_actions(perturbed, observations)
+        return float(((b - a) ** 2).mean().sqrt())
+
+    def adapt(self, observations: torch.Tensor) -> float:
+        """Measure d for a fresh perturbation of the current policy with the current sigma, then adapt sigma.
+
+        ``sigma <- alpha sigma`` if ``d < delta`` else ``sigma / alpha``. Returns d.
+        """
+        if not isinstance(observations, torch.Tensor) or observations.ndim < 2 or observations.shape[0] == 0:
+            raise ValueError("observations must be a non-empty tensor of shape [batch, obs_dim]")
+        self._perturb_into(self._scratch, self.sigma)
+        d = self.distance(observations, self._scratch)
+        self.update_sigma(d)
+        return d
+
+    def update_sigma(self, distance: float) -> float:
+        """Apply the adaptation rule for a measured ``distance``; returns the new sigma."""
+        if not math.isfinite(distance) or distance < 0:
+            raise ValueError(f"distance must be a finite float >= 0, got {distance!r}")
+        self.sigma = self.sigma * self.alpha if distance < self.delta else self.sigma / self.alpha
+        self.last_distance = float(distance)
+        self.num_adapts += 1
+        return self.sigma
+
+    def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
+        """Run the perturbed policy (same as ``self.policy(tensordict)``)."""
+        return self.policy(tensordict)
+
+    def state_dict(self, *args, **kwargs) -> dict:
+        """sigma, generator state, counters and the current perturbed parameters."""
+        return {
+            "sigma": self.sigma,
+            "generator": self.generator.get_state(),
+            "num_resamples": self.num_resamples,
+            "num_adapts": self.num_adapts,
+            "last_distance": self.last_distance,
+            "policy": {k: v.detach().clone() for k, v in self.policy.state_dict().items()},
+            "hyper": {"delta": self.delta, "alpha": self.alpha, "sigma_init": self.sigma_init},
+        }
+
+    def load_state_dict(self, state_dict: dict, strict: bool = True, assign: bool = False):
+        """Restore what :meth:`state_dict` saved (the perturbation in use and the generator)."""
+        missing = {"sigma", "generator", "num_resamples", "num_adapts", "policy"} - set(state_dict)
+        if missing:
+            raise ValueError(f"state_dict is missing {sorted(missing)}")
+        self.sigma = float(state_dict["sigma"])
+        self.generator.set_state(state_dict["generator"])
+        self.num_resamples = int(state_dict["num_resamples"])
+        self.num_adapts = int(state_dict["num_adapts"])
+        self.last_distance = float(state_dict.get("last_distance", float("nan")))
+        self.policy.load_state_dict(state_dict["policy"], strict=strict)
+        return None
+
+
+def _check_positive(name: str, value) -> None:
+    if not (isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value) and value > 0):
+        raise ValueError(f"{name} must be a finite float > 0, got {value!r}")
