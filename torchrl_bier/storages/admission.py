@@ -13,8 +13,11 @@
   batch in time order with one cumulative sum, so the result does not depend on
   how the stream is cut into batches.
 
-Nothing here knows about TorchRL storages: the functions take and return
+Nothing here knows about TorchRL storages: the functions take and return CPU
 tensors and plain numbers, and the state they need is passed in and returned.
+They compute on NumPy views of the tensors (no copies): on batches of about a
+thousand rows NumPy's per-call cost is a few times lower than torch's, and
+``extend`` runs these functions on every collected batch.
 
 Examples:
     >>> import torch
@@ -34,6 +37,7 @@ Examples:
 """
 from __future__ import annotations
 
+import numpy as np
 import torch
 
 __all__ = [
@@ -60,14 +64,14 @@ def stride_keep_by_stream(
         its trajectory is a multiple of ``stride``; ``new_carry`` is the carry after
         the batch.
     """
-    num_envs, steps = starts.shape
-    t = torch.arange(steps, device=starts.device).expand(num_envs, steps)
-    minus_one = torch.full_like(t, -1)
-    seg_start = torch.where(starts, t, minus_one).cummax(dim=1).values
-    count = torch.where(seg_start >= 0, t - seg_start, carry.unsqueeze(1) + t)
+    st = starts.numpy()
+    num_envs, steps = st.shape
+    t = np.broadcast_to(np.arange(steps), (num_envs, steps))
+    seg_start = np.maximum.accumulate(np.where(st, t, -1), axis=1)
+    count = np.where(seg_start >= 0, t - seg_start, carry.numpy()[:, None] + t)
     keep = count % stride == 0
     new_carry = (count[:, -1] + 1) % stride
-    return keep, new_carry
+    return torch.from_numpy(keep), torch.from_numpy(new_carry.astype(np.int64))
 
 
 def stride_keep_by_trajectory(
@@ -91,43 +95,57 @@ def stride_keep_by_trajectory(
         open trajectories. A trajectory whose count is a multiple of ``stride`` or
         that ended is dropped from the table (an unknown id counts from zero).
     """
-    n = traj_ids.numel()
-    device = traj_ids.device
-    sorted_ids, perm = torch.sort(traj_ids, stable=True)
-    first = torch.ones(n, dtype=torch.bool, device=device)
-    first[1:] = sorted_ids[1:] != sorted_ids[:-1]
-    last = torch.ones(n, dtype=torch.bool, device=device)
-    last[:-1] = first[1:]
-    arange = torch.arange(n, device=device)
-    group_start = torch.where(first, arange, torch.zeros_like(arange)).cummax(0).values
-    pos = arange - group_start
-    group = first.cumsum(0) - 1
-    uniq = sorted_ids[first]
-    m = known_ids.numel()
-    if m:
-        loc = torch.searchsorted(known_ids, uniq).clamp(max=m - 1)
-        found = known_ids[loc] == uniq
-        prior = torch.where(found, known_counts[loc], torch.zeros_like(uniq))
+    tid = traj_ids.numpy()
+    n = tid.shape[0]
+    presorted = n < 2 or bool((tid[1:] >= tid[:-1]).all())
+    if presorted:  # a single collector stream: rows already grouped by trajectory
+        perm = None
+        sorted_ids = tid
     else:
-        found = torch.zeros_like(uniq, dtype=torch.bool)
-        prior = torch.zeros_like(uniq)
+        perm = np.argsort(tid, kind="stable")
+        sorted_ids = tid[perm]
+    first = np.ones(n, dtype=bool)
+    first[1:] = sorted_ids[1:] != sorted_ids[:-1]
+    last = np.ones(n, dtype=bool)
+    last[:-1] = first[1:]
+    arange = np.arange(n)
+    group_start = np.maximum.accumulate(np.where(first, arange, 0))
+    pos = arange - group_start
+    group = np.cumsum(first) - 1
+    uniq = sorted_ids[first]
+    kid, kcount = known_ids.numpy(), known_counts.numpy()
+    m = kid.shape[0]
+    if m:
+        loc = np.minimum(np.searchsorted(kid, uniq), m - 1)
+        found = kid[loc] == uniq
+        prior = np.where(found, kcount[loc], 0)
+    else:
+        prior = np.zeros(uniq.shape[0], dtype=np.int64)
     keep_sorted = (prior[group] + pos) % stride == 0
-    keep = torch.empty_like(keep_sorted)
-    keep[perm] = keep_sorted
+    if perm is None:
+        keep = keep_sorted
+    else:
+        keep = np.empty_like(keep_sorted)
+        keep[perm] = keep_sorted
     sizes = pos[last] + 1
     new_counts = (prior + sizes) % stride
-    ended = ends[perm][last]
+    end = ends.numpy()
+    ended = (end if perm is None else end[perm])[last]
     stay = (new_counts != 0) & ~ended
     if m:
-        old = torch.ones(m, dtype=torch.bool, device=device)
+        old = np.ones(m, dtype=bool)
         old[loc[found]] = False
-        ids = torch.cat([known_ids[old], uniq[stay]])
-        counts = torch.cat([known_counts[old], new_counts[stay]])
-        ids, order = torch.sort(ids)
-        counts = counts[order]
+        ids = np.concatenate([kid[old], uniq[stay]])
+        counts = np.concatenate([kcount[old], new_counts[stay]])
+        order = np.argsort(ids, kind="stable")
+        ids, counts = ids[order], counts[order]
     else:
         ids, counts = uniq[stay], new_counts[stay]
-    return keep, ids, counts
+    return (
+        torch.from_numpy(keep),
+        torch.from_numpy(np.ascontiguousarray(ids, dtype=np.int64)),
+        torch.from_numpy(np.ascontiguousarray(counts, dtype=np.int64)),
+    )
 
 
 def outgoing_rewards(
@@ -146,14 +164,14 @@ def outgoing_rewards(
         ``[n]`` float64: the reward at stream position ``seen + i - window``, or 0
         when the window is not yet full.
     """
-    n = rewards.numel()
-    pos = torch.arange(n, device=rewards.device) + (seen - window)
-    out = torch.zeros_like(rewards)
-    in_history = (pos >= 0) & (pos < seen)
-    out[in_history] = history[pos[in_history] % window]
-    in_batch = pos >= seen
-    out[in_batch] = rewards[pos[in_batch] - seen]
-    return out
+    r, h = rewards.numpy(), history.numpy()
+    n = r.shape[0]
+    pos = np.arange(seen - window, seen - window + n)
+    from_history = h[np.maximum(pos, 0) % window]
+    from_batch = r[np.clip(pos - seen, 0, n - 1)]
+    out = np.where(pos >= seen, from_batch, from_history)
+    out[pos < 0] = 0.0
+    return torch.from_numpy(out)
 
 
 def running_mean_admission(
@@ -183,10 +201,13 @@ def running_mean_admission(
         ``(admit, window_sum)``: ``[n]`` bool admission mask and the window sum
         after the batch.
     """
-    n = rewards.numel()
-    deltas = rewards - outgoing
-    sums = torch.cumsum(torch.cat([deltas.new_tensor([window_sum]), deltas]), 0)
+    r, out = rewards.numpy(), outgoing.numpy()
+    n = r.shape[0]
+    sums = np.empty(n + 1, dtype=np.float64)
+    sums[0] = window_sum
+    np.subtract(r, out, out=sums[1:])
+    np.cumsum(sums, out=sums)  # sequential: the same additions however the stream is cut
     before = sums[:-1]
-    counts = (torch.arange(n, device=rewards.device, dtype=torch.float64) + seen).clamp(max=window)
-    admit = (counts == 0) | (rewards * counts >= before - rtol * before.abs())
-    return admit, float(sums[-1])
+    counts = np.minimum(np.arange(seen, seen + n), window).astype(np.float64)
+    admit = (counts == 0) | (r * counts >= before - rtol * np.abs(before))
+    return torch.from_numpy(admit), float(sums[-1])

@@ -391,9 +391,12 @@ class BIERStorage(LazyTensorStorage):
                 raise ValueError(
                     f"BIERStorage expects one {TRAJ_ID_KEY!r} per row, got shape {tuple(traj_ids.shape)}."
                 )
-            traj_tm = traj_ids.reshape(shape).t().reshape(-1).to(torch.long)
+            if num_envs == 1:
+                traj_tm, done_tm = traj_ids.reshape(-1), done.reshape(-1)
+            else:
+                traj_tm, done_tm = traj_ids.reshape(shape).t().reshape(-1), done.t().reshape(-1)
             keep, self._traj_ids, self._traj_counts = stride_keep_by_trajectory(
-                traj_tm, done.t().reshape(-1), self._traj_ids, self._traj_counts, self.stride
+                traj_tm.to(torch.long).contiguous(), done_tm.contiguous(), self._traj_ids, self._traj_counts, self.stride
             )
             return keep
         starts = _row_flags(data, IS_INIT_KEY, shape).clone()
@@ -410,7 +413,7 @@ class BIERStorage(LazyTensorStorage):
         starts[:, 1:] |= done[:, :-1]
         keep, self._env_carry = stride_keep_by_stream(starts, self._env_carry, self.stride)
         self._env_prev_done = done[:, -1].clone()
-        return keep.t().reshape(-1)
+        return keep.reshape(-1) if num_envs == 1 else keep.t().reshape(-1)
 
     def _optimistic_admit(self, data: TensorDictBase, num_envs: int, steps: int) -> torch.Tensor:
         """B2's running-mean rule; returns the admit mask in time-major order ``[T * E]``."""
@@ -426,7 +429,8 @@ class BIERStorage(LazyTensorStorage):
                 f"BIERStorage expects one scalar reward per row at {self.reward_key!r} ({n}), "
                 f"got shape {tuple(reward.shape)}."
             )
-        rewards = reward.reshape(num_envs, steps).t().reshape(-1).to(torch.float64)
+        rewards = reward.reshape(num_envs, steps)
+        rewards = (rewards.reshape(-1) if num_envs == 1 else rewards.t().reshape(-1)).to(torch.float64)
         window = self.reward_window
         if self._reward_history is None:
             self._reward_history = torch.zeros(window, dtype=torch.float64)
@@ -436,23 +440,87 @@ class BIERStorage(LazyTensorStorage):
             rewards, out, self._reward_sum, seen, window, self.reward_tie_rtol
         )
         tail = min(n, window)
-        slots = (torch.arange(n - tail, n) + seen) % window
-        self._reward_history[slots] = rewards[n - tail :]
+        start = (seen + n - tail) % window
+        head = min(tail, window - start)
+        hist = self._reward_history
+        hist[start : start + head] = rewards[n - tail : n - tail + head]
+        hist[: tail - head] = rewards[n - tail + head :]
         self._reward_seen = seen + n
         return admit
 
-    def _assign(self, memory: int, mask_tm: torch.Tensor, tm_to_flat: torch.Tensor):
-        """Slots for the rows of ``mask_tm`` in one memory: (flat source rows, slots)."""
+    def _assign(self, memory: int, mask_tm: torch.Tensor, tm_to_flat: torch.Tensor | None):
+        """Slots for the rows of ``mask_tm`` in one memory.
+
+        Returns ``(sources, slots, segments)``: the flat input row and the physical
+        row of each stored row, and the contiguous runs ``(first_row, begin, end)``
+        of physical rows that ``sources[begin:end]`` fill (two runs when the ring wraps).
+        """
         cap = self._capacities[memory]
         pos = mask_tm.nonzero().squeeze(-1)
         k = pos.numel()
         if k > cap:  # only the newest ``cap`` rows survive this batch
             pos = pos[k - cap :]
-        slots = (torch.arange(pos.numel()) + (self._cursors[memory] + k - pos.numel())) % cap
+        kept = pos.numel()
+        first = (self._cursors[memory] + k - kept) % cap
+        offset = 0 if memory == SEQUENTIAL else self._capacities[SEQUENTIAL]
+        slots = (torch.arange(kept) + first) % cap + offset
+        head = min(kept, cap - first)
+        segments = [(offset + first, 0, head)]
+        if head < kept:
+            segments.append((offset, head, kept))
         self._cursors[memory] = (self._cursors[memory] + k) % cap
         self._lens[memory] = min(self._lens[memory] + k, cap)
-        offset = 0 if memory == SEQUENTIAL else self._capacities[SEQUENTIAL]
-        return tm_to_flat[pos], slots + offset
+        sources = pos if tm_to_flat is None else tm_to_flat[pos]
+        return sources, slots, segments
+
+    def _leaf_pairs(self, flat: TensorDictBase):
+        """(storage leaf, input leaf) per key when the input matches the storage's schema, else None."""
+        dest = self.__dict__.get("_dest_leaves")
+        if dest is None:
+            dest = {
+                key: value
+                for key, value in self._storage.items(include_nested=True, leaves_only=True)
+                if key != "index"
+            }
+            if not all(isinstance(v, torch.Tensor) for v in dest.values()):
+                return None
+            self.__dict__["_dest_leaves"] = dest
+        keys = [key for key in flat.keys(include_nested=True, leaves_only=True) if key != "index"]
+        if len(keys) != len(dest):
+            return None
+        pairs = []
+        for key in keys:
+            target = dest.get(key)
+            value = flat.get(key)
+            if (
+                target is None
+                or not isinstance(value, torch.Tensor)
+                or value.dtype != target.dtype
+                or value.shape[1:] != target.shape[1:]
+                or value.device != target.device
+            ):
+                return None
+            pairs.append((target, value))
+        return pairs
+
+    def _write(self, flat: TensorDictBase, writes, sources, slots) -> None:
+        """Copies the kept input rows into their physical rows (one pass per leaf and run)."""
+        pairs = self._leaf_pairs(flat) if self.initialized else None
+        if pairs is None:
+            rows = flat[sources]
+            rows.set("index", slots)
+            super().set(slots, rows, set_cursor=False)
+            self.__dict__.pop("_dest_leaves", None)
+        else:
+            index_leaf = self._storage.get("index")
+            for src, seg_slots, segments in writes:
+                for first, begin, end in segments:
+                    rows = src[begin:end]
+                    for target, value in pairs:
+                        torch.index_select(value, 0, rows, out=target[first : first + end - begin])
+                    index_leaf[first : first + end - begin] = seg_slots[begin:end]
+            self._bump_mutation_revision()
+        self._set_last_cursor(slots)
 
     def write_transitions(self, data: TensorDictBase) -> torch.Tensor:
         """Applies both admission rules to a batch and writes the kept rows.
@@ -472,28 +540,21 @@ class BIERStorage(LazyTensorStorage):
         if n == 0:
             raise RuntimeError("Expected at least one transition in extend.")
         num_envs = n // steps
-        flat = data.reshape(-1)
-        tm_to_flat = torch.arange(n).view(num_envs, steps).t().reshape(-1)
-        sources, slots = [], []
+        flat = data.reshape(-1) if data.ndim > 1 else data
+        tm_to_flat = None if num_envs == 1 else torch.arange(n).view(num_envs, steps).t().reshape(-1)
+        writes = []
         if self._capacities[OPTIMISTIC]:
             admit = self._optimistic_admit(data, num_envs, steps)
-            src, slot = self._assign(OPTIMISTIC, admit, tm_to_flat)
-            sources.append(src)
-            slots.append(slot)
+            writes.append(self._assign(OPTIMISTIC, admit, tm_to_flat))
         if self._capacities[SEQUENTIAL]:
             keep = self._sequential_keep(data, num_envs, steps)
-            src, slot = self._assign(SEQUENTIAL, keep, tm_to_flat)
-            sources.append(src)
-            slots.append(slot)
-        src = torch.cat(sources) if len(sources) > 1 else sources[0]
-        slot = torch.cat(slots) if len(slots) > 1 else slots[0]
+            writes.append(self._assign(SEQUENTIAL, keep, tm_to_flat))
+        sources = torch.cat([w[0] for w in writes]) if len(writes) > 1 else writes[0][0]
+        slots = torch.cat([w[1] for w in writes]) if len(writes) > 1 else writes[0][1]
         index = torch.full((n,), -1, dtype=torch.long)
-        index[src] = slot  # B1 written last: a row in both memories reports its B1 row
-        if src.numel():
-            rows = flat[src]
-            rows.set("index", slot)
-            super().set(slot, rows, set_cursor=False)
-            self._set_last_cursor(slot)
+        index[sources] = slots  # B1 written last: a row in both memories reports its B1 row
+        if sources.numel():
+            self._write(flat, writes, sources, slots)
         self._len = len(self)
         return index.reshape(batch_shape)
 
