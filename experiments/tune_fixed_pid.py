@@ -3,10 +3,11 @@
 Optimiser: scipy's differential evolution (``vectorized=True``), maximising the mean normalised
 return (spec section 6) over ``--episodes`` training episodes per candidate.
 
-- Search space: log time constants. ``--structure triple`` (default) searches one time constant per
-  DoF, used as a triple real pole (6 dimensions; the three poles of a DoF are interchangeable, so
-  the 18-dimensional space has a 3! symmetry per DoF and its diagonal is the natural first cut);
-  ``--structure full`` searches all 18 poles.
+- Search space: log time constants, in two stages. Stage 1 searches one time constant per DoF,
+  used as a triple real pole (6 dimensions: the three poles of a DoF are interchangeable, so the
+  18-dimensional space has a 3! symmetry per DoF and its diagonal is the natural first cut).
+  Stage 2 (``--refine-maxiter > 0``) searches all 18 poles with a population drawn around the
+  stage-1 optimum (log-normal spread ``--init-spread``, the optimum itself as one member).
 - Batched: the whole population is simulated in ONE batched environment of
   ``popsize * episodes`` vehicles; population member i always occupies the same slot of the batch.
 - Common random numbers: every generation resets with the same seed, so slot i always sees the same
@@ -50,69 +51,84 @@ def expand(x: np.ndarray, structure: str) -> np.ndarray:
 
 def main(argv=None) -> dict:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    parser.add_argument("--structure", choices=("triple", "full"), default="triple")
     parser.add_argument("--episodes", type=int, default=64, help="training episodes per candidate")
     parser.add_argument("--popsize", type=int, default=5, help="scipy popsize multiplier")
     parser.add_argument("--maxiter", type=int, default=40)
     parser.add_argument("--seed", type=int, default=0, help="optimiser seed and episode seed")
     parser.add_argument("--final-episodes", type=int, default=500)
     parser.add_argument("--finalists", type=int, default=5)
-    parser.add_argument("--time-budget", type=float, default=480.0, help="seconds for the DE stage")
+    parser.add_argument("--time-budget", type=float, default=300.0, help="seconds for stage 1")
+    parser.add_argument("--refine-popsize", type=int, default=2, help="stage 2 popsize multiplier")
+    parser.add_argument("--refine-maxiter", type=int, default=30, help="stage 2 generations (0: no stage 2)")
+    parser.add_argument("--refine-time-budget", type=float, default=240.0, help="seconds for stage 2")
+    parser.add_argument("--init-spread", type=float, default=0.3, help="stage 2 initial spread (log tau)")
     parser.add_argument("--out", type=Path, default=DEFAULT_OUT)
     args = parser.parse_args(argv)
     torch.set_num_threads(1)
     start = time.time()
 
-    dim = 6 if args.structure == "triple" else 18
     lo, hi = math.log(PIDConfig.tau_min), math.log(PIDConfig.tau_max)
-    members = args.popsize * dim
-    env = make_uuv_env("train", num_envs=members * args.episodes, seed=args.seed)
     history: list[dict] = []
+    stages = []
 
-    def objective(xs: np.ndarray) -> np.ndarray:
-        # xs: [dim, S] (scipy's vectorized layout); S <= members
-        poles = expand(xs.T, args.structure)
-        s = poles.shape[0]
-        full = np.concatenate([poles, np.repeat(poles[-1:], members - s, axis=0)]) if s < members else poles
-        action = torch.as_tensor(full, dtype=torch.float32).repeat_interleave(args.episodes, dim=0)
-        env.set_seed(args.seed)  # common random numbers: slot i sees the same episodes every time
-        out = run_episodes(env, action)
-        score = out["norm_return"].reshape(members, args.episodes).mean(-1)[:s].double().numpy()
-        history.append({"t": round(time.time() - start, 1), "best": float(score.max()), "mean": float(score.mean())})
-        print(f"[{history[-1]['t']:7.1f}s] batch {len(history):3d}: best {score.max():.4f} "
-              f"mean {score.mean():.4f}", flush=True)
-        return -score
+    def run_stage(structure: str, popsize: int, maxiter: int, budget_s: float, init_best: np.ndarray | None):
+        dim = 6 if structure == "triple" else 18
+        members = popsize * dim
+        env = make_uuv_env("train", num_envs=members * args.episodes, seed=args.seed)
+        stage_start = time.time()
 
-    def stop(intermediate_result=None):
-        return time.time() - start > args.time_budget
+        def objective(xs: np.ndarray) -> np.ndarray:
+            # xs: [dim, S] (scipy's vectorized layout); S <= members
+            poles = expand(xs.T, structure)
+            s = poles.shape[0]
+            full = np.concatenate([poles, np.repeat(poles[-1:], members - s, axis=0)]) if s < members else poles
+            action = torch.as_tensor(full, dtype=torch.float32).repeat_interleave(args.episodes, dim=0)
+            env.set_seed(args.seed)  # common random numbers: slot i sees the same episodes every time
+            out = run_episodes(env, action)
+            score = out["norm_return"].reshape(members, args.episodes).mean(-1)[:s].double().numpy()
+            history.append({"stage": structure, "t": round(time.time() - start, 1), "best": float(score.max()),
+                            "mean": float(score.mean())})
+            print(f"[{history[-1]['t']:7.1f}s] {structure} batch {len(history):3d}: best {score.max():.4f} "
+                  f"mean {score.mean():.4f}", flush=True)
+            return -score
 
-    result = differential_evolution(
-        objective,
-        bounds=[(lo, hi)] * dim,
-        popsize=args.popsize,
-        maxiter=args.maxiter,
-        seed=args.seed,
-        vectorized=True,
-        updating="deferred",
-        polish=False,
-        tol=1e-4,
-        init="latinhypercube",
-        callback=stop,
-    )
+        if init_best is None:
+            init = "latinhypercube"
+        else:  # around the previous stage's best (first member exactly it), log-normal spread
+            rng = np.random.default_rng(args.seed)
+            init = np.clip(init_best[None, :] + args.init_spread * rng.standard_normal((members, dim)), lo, hi)
+            init[0] = init_best
+        result = differential_evolution(
+            objective, bounds=[(lo, hi)] * dim, popsize=popsize, maxiter=maxiter, seed=args.seed,
+            vectorized=True, updating="deferred", polish=False, tol=1e-4, init=init,
+            callback=lambda intermediate_result=None: time.time() - stage_start > budget_s,
+        )
+        stages.append({"structure": structure, "dimensions": dim, "popsize_multiplier": popsize,
+                       "population": members, "maxiter": maxiter, "generations_run": int(result.nit),
+                       "objective_calls": int(result.nfev), "best_norm_return": float(-result.fun),
+                       "wall_time_s": round(time.time() - stage_start, 1)})
+        pop18 = expand(result.population, structure)
+        return result, pop18
+
+    r1, pop1 = run_stage("triple", args.popsize, args.maxiter, args.time_budget, None)
+    candidates = [(e, p) for e, p in zip(r1.population_energies, pop1)]
+    if args.refine_maxiter > 0:
+        best18 = np.log(expand(r1.x, "triple"))
+        r2, pop2 = run_stage("full", args.refine_popsize, args.refine_maxiter, args.refine_time_budget, best18)
+        candidates += [(e, p) for e, p in zip(r2.population_energies, pop2)]
     de_time = time.time() - start
 
     # re-score the best distinct members on fresh common episodes
-    order = np.argsort(result.population_energies)
+    candidates.sort(key=lambda c: c[0])
     finalists: list[np.ndarray] = []
-    for i in order:
-        cand = result.population[i]
+    for _, cand in candidates:
         if all(np.abs(cand - f).max() > 1e-6 for f in finalists):
             finalists.append(cand)
         if len(finalists) == args.finalists:
             break
     final_seed = args.seed + 1
     final_env = make_uuv_env("train", num_envs=len(finalists) * args.final_episodes, seed=final_seed)
-    poles = torch.as_tensor(expand(np.stack(finalists), args.structure), dtype=torch.float32)
+    poles = torch.as_tensor(np.stack(finalists), dtype=torch.float32)
     out = run_episodes(final_env, poles.repeat_interleave(args.final_episodes, dim=0))
     ret = out["norm_return"].reshape(len(finalists), args.final_episodes)
     rmse = out["rmse"].reshape(len(finalists), args.final_episodes)
@@ -122,17 +138,13 @@ def main(argv=None) -> dict:
         "poles": best_poles,
         "layout": "DoF-major: [u, v, w, phi, theta, psi] x 3 pole time constants (s)",
         "optimiser": "scipy.optimize.differential_evolution (vectorized, deferred updating, latinhypercube init)",
-        "structure": args.structure,
+        "structure": "stage 1: one triple pole per DoF (6 dims); stage 2: all 18 poles, initialised around stage 1",
         "objective": "mean normalised return (mean_t exp(-(C2 e_L2)^2)) over training episodes, "
                      "common random numbers per population slot",
-        "budget": {
-            "dimensions": dim, "popsize_multiplier": args.popsize, "population": members,
-            "maxiter": args.maxiter, "generations_run": int(result.nit), "function_evaluations": int(result.nfev),
-            "episodes_per_candidate": args.episodes, "time_budget_s": args.time_budget,
-        },
+        "budget": {"episodes_per_candidate": args.episodes, "stages": stages},
         "seed": args.seed,
         "score": {
-            "de_best_norm_return": float(-result.fun),
+            "success_rate": float(out["success"].reshape(len(finalists), -1)[best].float().mean()),
             "final_seed": final_seed,
             "final_episodes": args.final_episodes,
             "norm_return_mean": float(ret[best].mean()),

@@ -32,6 +32,7 @@ def make_uuv_env(
     pid_config: PIDConfig = PIDConfig(),
     normalize_observation: bool = False,
     default_action: Sequence[float] | torch.Tensor | None = None,
+    compile: bool = False,
     **env_kwargs,
 ) -> TransformedEnv:
     """Build the batched RexROV2 environment with the pole-placement PID and the paper's state.
@@ -45,6 +46,8 @@ def make_uuv_env(
         pid_config: pole bounds, derivative filter and anti-windup of the PID.
         normalize_observation: see :class:`~torchrl_bier.envs.UUVObservation` (off: raw values).
         default_action: ``a_{t-1}`` in the observation at a reset (default: mid-range poles).
+        compile: ``torch.compile`` the base env's step kernel and the two transforms' kernels
+            (faster at small N after a compilation of tens of seconds per batch size).
         **env_kwargs: forwarded to :class:`~torchrl_bier.envs.RexROV2Env` (``params``,
             ``substeps``, ``task``...).
 
@@ -64,13 +67,17 @@ def make_uuv_env(
         raise ValueError(f"dtype must be torch.float32 or torch.float64, got {dtype}")
     if not isinstance(pid_config, PIDConfig):
         raise ValueError(f"pid_config must be a PIDConfig, got {type(pid_config).__name__}")
-    base = RexROV2Env(num_envs=num_envs, scenario=scenario, device=device, dtype=dtype, seed=seed, **env_kwargs)
+    base = RexROV2Env(
+        num_envs=num_envs, scenario=scenario, device=device, dtype=dtype, seed=seed, compile_step=compile,
+        **env_kwargs,
+    )
     params = base.params
     pid = PolePlacementPID(
         inertia=params.effective_inertia,
         wrench_limit=params.max_axis_wrench,
         dt=base.dt,
         config=pid_config,
+        compile=compile,
     )
     obs = UUVObservation(
         dt=base.dt,
@@ -80,5 +87,6 @@ def make_uuv_env(
         default_action=default_action,
         normalize=normalize_observation,
         wrench_limit=params.max_axis_wrench,
+        compile=compile,
     )
     return TransformedEnv(base, Compose(pid, obs))

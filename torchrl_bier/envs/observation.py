@@ -39,6 +39,7 @@ __all__ = [
     "UUVObservation",
     "observation_vector",
     "state_vector",
+    "uuv_state_step",
 ]
 
 #: Slices of ``o_t`` by name.
@@ -112,6 +113,40 @@ def state_vector(o_t: torch.Tensor, o_prev: torch.Tensor) -> torch.Tensor:
     return torch.cat([o_t, o_prev, o_prev - o_t], dim=-1)
 
 
+def uuv_state_step(
+    prev_state: torch.Tensor,
+    poles: torch.Tensor,
+    eta: torch.Tensor,
+    nu: torch.Tensor,
+    applied_wrench: torch.Tensor,
+    errors: torch.Tensor,
+    e_l2: torch.Tensor,
+    in_threshold_steps: torch.Tensor,
+    *,
+    dt: float,
+    success_steps: int,
+) -> torch.Tensor:
+    """``s_{t+1}`` from ``s_t`` and the step's outputs (pure; the kernel of :class:`UUVObservation`).
+
+    ``o_t`` is the first 42 entries of ``prev_state``; ``d_rate`` uses its ``e_L2`` entry.
+
+    Examples:
+        >>> import torch
+        >>> s = uuv_state_step(torch.zeros(126), torch.ones(18), torch.zeros(6), torch.zeros(6),
+        ...     torch.zeros(6), torch.zeros(6), torch.full((1,), 0.1), torch.zeros(1), dt=0.05,
+        ...     success_steps=100)
+        >>> s.shape, round(float(s[40]), 4)
+        (torch.Size([126]), 2.0)
+    """
+    o_prev = prev_state[..., :OBSERVATION_SIZE]
+    o_t = observation_vector(
+        prev_action=poles, eta=eta, nu=nu, applied_wrench=applied_wrench, errors=errors, e_l2=e_l2,
+        prev_e_l2=o_prev[..., 39:40], in_threshold_steps=in_threshold_steps, dt=dt,
+        success_steps=success_steps,
+    )
+    return state_vector(o_t, o_prev)
+
+
 class UUVObservation(Transform):
     """TorchRL transform writing the paper's state ``s_t`` (126) under ``"observation"``.
 
@@ -130,6 +165,7 @@ class UUVObservation(Transform):
         wrench_limit: 6 per-axis limits, required when ``normalize=True``.
         poles_key: where the applied poles are read.
         out_key: the output key.
+        compile: run the step kernel (:func:`uuv_state_step`) through ``torch.compile``.
 
     Examples:
         >>> from torchrl_bier.envs import make_uuv_env
@@ -150,6 +186,7 @@ class UUVObservation(Transform):
         wrench_limit: Sequence[float] | torch.Tensor | None = None,
         poles_key: str = POLES_KEY,
         out_key: str = "observation",
+        compile: bool = False,
     ):
         super().__init__(in_keys=[], out_keys=[out_key])
         if not dt > 0:
@@ -185,6 +222,8 @@ class UUVObservation(Transform):
         self.normalize = bool(normalize)
         self.poles_key = poles_key
         self.out_key = out_key
+        self.compile = bool(compile)
+        self._kernel = torch.compile(uuv_state_step, dynamic=False) if compile else uuv_state_step
         self.register_buffer("default_action", default_action)
         self.register_buffer("inv_wrench_scale", wrench_scale.reciprocal())
 
@@ -237,11 +276,25 @@ class UUVObservation(Transform):
         prev_state = tensordict.get(self.out_key, None)
         if prev_state is None:
             o_t = self._o_t(next_tensordict, poles, None)
-            o_prev = o_t
-        else:
-            o_prev = prev_state[..., :OBSERVATION_SIZE]
-            o_t = self._o_t(next_tensordict, poles, o_prev[..., 39:40])
-        next_tensordict.set(self.out_key, state_vector(o_t, o_prev))
+            next_tensordict.set(self.out_key, state_vector(o_t, o_t))
+            return next_tensordict
+        errors = next_tensordict.get("errors")
+        wrench = next_tensordict.get("applied_wrench")
+        if self.normalize:
+            wrench = wrench * self._buffer("inv_wrench_scale", wrench)
+        state = self._kernel(
+            prev_state,
+            self._scale_poles(poles.to(errors.dtype)),
+            next_tensordict.get("eta"),
+            next_tensordict.get("nu"),
+            wrench,
+            errors,
+            next_tensordict.get("e_l2"),
+            next_tensordict.get("in_threshold_steps"),
+            dt=self.dt,
+            success_steps=self.success_steps,
+        )
+        next_tensordict.set(self.out_key, state)
         return next_tensordict
 
     def _reset(self, tensordict: TensorDictBase, tensordict_reset: TensorDictBase) -> TensorDictBase:

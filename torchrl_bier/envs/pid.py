@@ -53,6 +53,7 @@ __all__ = [
     "monic_coefficients",
     "pid_control",
     "pole_placement_gains",
+    "pole_placement_pid_step",
     "POLES_KEY",
     "PID_STATE_KEYS",
 ]
@@ -223,6 +224,46 @@ def pid_control(
     return wrench, new_integral, derivative
 
 
+def pole_placement_pid_step(
+    poles: torch.Tensor,
+    errors: torch.Tensor,
+    integral: torch.Tensor,
+    derivative: torch.Tensor,
+    prev_error: torch.Tensor,
+    inertia: torch.Tensor,
+    wrench_limit: torch.Tensor,
+    angle_mask: torch.Tensor,
+    *,
+    dt: float,
+    filter_alpha: float,
+    tau_min: float,
+    tau_max: float,
+    anti_windup: bool = True,
+) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:
+    """Poles -> gains -> one PID step (pure; the kernel of :class:`PolePlacementPID`).
+
+    Poles are clamped to ``[tau_min, tau_max]`` first.
+
+    Returns:
+        ``(wrench, integral, derivative, poles)`` (the clamped poles).
+
+    Examples:
+        >>> import torch
+        >>> z = torch.zeros(1, 6)
+        >>> w, *_ = pole_placement_pid_step(torch.ones(1, 18), z, z, z, z, torch.ones(6),
+        ...     torch.ones(6), torch.zeros(6), dt=0.05, filter_alpha=0.0, tau_min=0.025, tau_max=3.338)
+        >>> w.tolist()
+        [[0.0, 0.0, 0.0, 0.0, 0.0, 0.0]]
+    """
+    poles = poles.clamp(tau_min, tau_max)
+    k_p, k_i, k_d = pole_placement_gains(poles, inertia)
+    wrench, integral, derivative = pid_control(
+        errors, integral, derivative, prev_error, k_p, k_i, k_d, dt=dt, filter_alpha=filter_alpha,
+        wrench_limit=wrench_limit, angle_mask=angle_mask, anti_windup=anti_windup,
+    )
+    return wrench, integral, derivative, poles
+
+
 class PolePlacementPID(Transform):
     """TorchRL transform: the policy's 18 poles in, the PID's body wrench out.
 
@@ -243,6 +284,8 @@ class PolePlacementPID(Transform):
         config: :class:`PIDConfig` (pole bounds, derivative filter, anti-windup).
         error_key: key of the errors ``[N, 6]``.
         action_key: key of the action.
+        compile: run the kernel (:func:`pole_placement_pid_step`) through ``torch.compile``
+            (faster at small N after a compilation of several seconds per batch size).
 
     Examples:
         >>> import torch
@@ -265,6 +308,7 @@ class PolePlacementPID(Transform):
         config: PIDConfig = PIDConfig(),
         error_key: str = "errors",
         action_key: str = "action",
+        compile: bool = False,
     ):
         super().__init__(in_keys=[], out_keys=[], in_keys_inv=[action_key], out_keys_inv=[action_key])
         inertia = _as_float64(inertia).flatten()
@@ -285,6 +329,10 @@ class PolePlacementPID(Transform):
         self.filter_alpha = math.exp(-self.dt / tf) if tf > 0 else 0.0
         angle_mask = torch.zeros(NUM_DOF, dtype=torch.float64)
         angle_mask[list(config.angle_dofs)] = 1.0
+        self.compile = bool(compile)
+        self._kernel = (
+            torch.compile(pole_placement_pid_step, dynamic=False) if compile else pole_placement_pid_step
+        )
         self.register_buffer("inertia", inertia)
         self.register_buffer("wrench_limit", wrench_limit)
         self.register_buffer("angle_mask", angle_mask)
@@ -346,20 +394,19 @@ class PolePlacementPID(Transform):
         inertia = self._cast("inertia", errors)
         limit = self._cast("wrench_limit", errors)
         angle_mask = self._cast("angle_mask", errors)
-        poles = poles.clamp(self.config.tau_min, self.config.tau_max)
-        k_p, k_i, k_d = pole_placement_gains(poles, inertia)
-        wrench, integral, derivative = pid_control(
+        wrench, integral, derivative, poles = self._kernel(
+            poles,
             errors,
             integral,
             derivative,
             prev_error,
-            k_p,
-            k_i,
-            k_d,
+            inertia,
+            limit,
+            angle_mask,
             dt=self.dt,
             filter_alpha=self.filter_alpha,
-            wrench_limit=limit,
-            angle_mask=angle_mask,
+            tau_min=self.config.tau_min,
+            tau_max=self.config.tau_max,
             anti_windup=self.config.anti_windup,
         )
         tensordict.set(POLES_KEY, poles)
