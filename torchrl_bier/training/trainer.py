@@ -90,18 +90,23 @@ class Trainer:
             config=cfg.agent,
             device=cfg.device,
         )
+        self.buffer_rng = torch.Generator().manual_seed(cfg.seed + 1)
+        bier_kwargs = {}
+        if cfg.buffer.kind in ("bier", "b1", "b2"):
+            bier_kwargs = dict(
+                stride=cfg.buffer.stride,
+                optimistic_capacity=cfg.buffer.optimistic_capacity,
+                reward_window=cfg.buffer.reward_window,
+                optimistic_fraction=cfg.buffer.optimistic_fraction,
+                recency=cfg.buffer.recency,
+            )
         self.buffer = make_replay_buffer(
             cfg.buffer.kind,
             capacity=cfg.buffer.capacity,
             batch_size=cfg.buffer.batch_size,
-            stride=cfg.buffer.stride,
-            optimistic_capacity=cfg.buffer.optimistic_capacity,
-            reward_window=cfg.buffer.reward_window,
-            optimistic_fraction=cfg.buffer.optimistic_fraction,
-            recency=cfg.buffer.recency,
+            generator=self.buffer_rng,
+            **bier_kwargs,
         )
-        self.buffer_rng = torch.Generator().manual_seed(cfg.seed + 1)
-        self.buffer.set_rng(self.buffer_rng)
         self.noise = None
         if cfg.exploration.kind == "param_noise":
             self.noise = AdaptiveParameterNoise(
@@ -220,6 +225,7 @@ class Trainer:
             init_random_frames=max(0, cfg.init_random_frames - self.frames),
             device=cfg.device,
             exploration_type=ExplorationType.RANDOM,
+            auto_register_policy_transforms=False,
         )
 
     def train(self) -> dict[str, Any]:
@@ -238,8 +244,10 @@ class Trainer:
         frames_at_start = self.frames
         this_call = 0
         try:
+            t_prev = time.perf_counter()
             for data in collector:
                 t_iter = time.perf_counter()
+                self._collect_wait = t_iter - t_prev  # time spent in the collector (env + policy)
                 n = data.numel()
                 self.buffer.extend(time_major(data))
                 self.frames += n
@@ -267,6 +275,7 @@ class Trainer:
                 if self.on_iteration is not None:
                     self.on_iteration(self, this_call)
                 this_call += 1
+                t_prev = time.perf_counter()
                 if self.stop_after_iterations is not None and this_call >= self.stop_after_iterations:
                     return self.summary(interrupted=True)
         finally:
@@ -275,7 +284,7 @@ class Trainer:
                 bar.close()
         self.save()
         elapsed = time.perf_counter() - t_start
-        summary = self.summary(env_steps_per_s=(self.frames - frames_at_start) / max(elapsed, 1e-9))
+        summary = self.summary(throughput_steps_per_s=(self.frames - frames_at_start) / max(elapsed, 1e-9))
         with open(os.path.join(self.run_dir, "summary.json"), "w") as f:
             json.dump(summary, f, indent=2)
         print(self.summary_line(summary))
@@ -300,9 +309,12 @@ class Trainer:
 
     def _do_updates(self, new_frames: int) -> dict[str, float]:
         cfg = self.config
-        if self.frames < cfg.init_random_frames or len(self.buffer) < cfg.buffer.batch_size:
+        # Only the frames collected after the random warm-up earn updates.
+        learning_frames = min(new_frames, self.frames - cfg.init_random_frames)
+        self._last_update_count = 0
+        if learning_frames <= 0 or len(self.buffer) < cfg.buffer.batch_size:
             return {}
-        self.update_credit += cfg.utd_ratio * new_frames
+        self.update_credit += cfg.utd_ratio * learning_frames
         num = int(self.update_credit)
         self.update_credit -= num
         sums: dict[str, float] = {}
@@ -314,6 +326,7 @@ class Trainer:
             for k, v in info.items():
                 sums[k] = sums.get(k, 0.0) + float(v)
         self.updates += num
+        self._last_update_count = num
         return {k: v / num for k, v in sums.items()} if num else {}
 
     # -------------------------------------------------------------- reporting
@@ -330,9 +343,10 @@ class Trainer:
         for k, v in losses.items():
             self._log(f"train/{k}", v, self.frames)
         update_time = t_update - t_collect
-        if losses and update_time > 0:
-            num = self.config.utd_ratio * n
-            self._log("train/updates_per_s", num / update_time, self.frames)
+        if self._last_update_count and update_time > 0:
+            self._log("train/updates_per_s", self._last_update_count / update_time, self.frames)
+        if self._collect_wait > 0:
+            self._log("train/env_steps_per_s", n / self._collect_wait, self.frames)
         self._log("train/buffer_size", len(self.buffer), self.frames)
         if self.noise is not None:
             self._log("train/param_noise_sigma", self.noise.sigma, self.frames)
@@ -373,8 +387,8 @@ class Trainer:
                            ("recent_rmse", "RMSE")):
             if key in s:
                 parts.append(f"{label} {s[key]:.3f}")
-        if "env_steps_per_s" in s:
-            parts.append(f"{s['env_steps_per_s']:.0f} steps/s")
+        if "throughput_steps_per_s" in s:
+            parts.append(f"{s['throughput_steps_per_s']:.0f} steps/s overall")
         return "done: " + ", ".join(parts) + f" -> {s['run_dir']}"
 
 

@@ -1,0 +1,119 @@
+"""Short real training runs: every buffer on the UUV, one MuJoCo task, resume equivalence, CLI."""
+import json
+import os
+
+import pytest
+import torch
+
+from torchrl_bier.training import Trainer, apply_overrides, get_preset
+from torchrl_bier.training.config import BUFFER_KINDS
+
+SMALL = ["agent.num_cells=32,32", "progress=false", "buffer.batch_size=32",
+         "buffer.capacity=4000", "buffer.optimistic_capacity=500", "buffer.reward_window=400"]
+
+
+def _uuv(tmp_path, *extra):
+    return apply_overrides(get_preset("uuv-quick"), [
+        f"log_dir={tmp_path}", "num_envs=4", "total_frames=400", "frames_per_batch=80",
+        "init_random_frames=80", "utd_ratio=0.25", "checkpoint_every_updates=10", *SMALL, *extra])
+
+
+@pytest.mark.parametrize("kind", BUFFER_KINDS)
+def test_short_uuv_run_with_every_buffer(tmp_path, kind):
+    summary = Trainer(_uuv(tmp_path, f"buffer.kind={kind}")).train()
+    assert summary["frames"] == 400
+    assert summary["updates"] == int(0.25 * (400 - 80))
+    run = summary["run_dir"]
+    assert os.path.isfile(os.path.join(run, "checkpoint.pt"))
+    rows = open(os.path.join(run, "logs", "scalars", "train", "buffer_size.csv")).read().split()
+    assert len(rows) == 5
+    for name in ("loss_qvalue", "loss_actor"):
+        vals = [float(r.split(",")[1]) for r in
+                open(os.path.join(run, "logs", "scalars", "train", f"{name}.csv")).read().split()]
+        assert all(torch.isfinite(torch.tensor(vals)))
+
+
+def test_short_mujoco_run(tmp_path):
+    cfg = apply_overrides(get_preset("hopper"), [
+        f"log_dir={tmp_path}", "total_frames=300", "frames_per_batch=100", "init_random_frames=100",
+        "eval_every_frames=300", "eval_episodes=1", *SMALL])
+    summary = Trainer(cfg).train()
+    assert summary["frames"] == 300 and summary["updates"] == 200
+    assert summary["episodes"] >= 1  # Hopper falls quickly under random actions
+    assert "eval_return_mean" in summary
+
+
+def test_v1_loss_receives_shuffled_batches(tmp_path):
+    """The v1 Q loss splits the batch across Q networks: each half must mix both memories."""
+    trainer = Trainer(_uuv(tmp_path, "buffer.kind=bier", "total_frames=320"))
+    trainer.train()
+    seen = []
+    update = trainer.agent.update
+
+    def spy(batch):
+        seen.append(batch["memory"].clone())
+        return update(batch)
+
+    trainer.agent.update = spy
+    trainer._do_updates(8)
+    assert seen
+    for mem in seen:
+        halves = mem.reshape(2, -1)
+        # both memories hold rows by now; a [B1 block ; B2 block] batch would give 0 / 1 halves
+        assert 0 < halves[0].float().mean() < 1 and 0 < halves[1].float().mean() < 1
+
+
+def _next_samples(trainer, n=3):
+    state = trainer.buffer_rng.get_state()
+    out = [trainer.buffer.sample()["observation"].clone() for _ in range(n)]
+    trainer.buffer_rng.set_state(state)
+    return out
+
+
+def test_killed_run_resumes_to_the_same_counters_and_samples(tmp_path):
+    base = ["total_frames=800", "checkpoint_every_updates=30", "buffer.kind=bier"]
+    # Uninterrupted run: record counters and the buffer's next samples after every batch.
+    record = {}
+
+    def spy(trainer, _):
+        record[trainer.updates] = (trainer.frames, trainer.iterations, _next_samples(trainer))
+
+    full = Trainer(_uuv(tmp_path / "full", *base, "run_name=r"), on_iteration=spy)
+    full_summary = full.train()
+
+    # Killed run: 20 updates per batch after the warm-up batch; checkpoints at 40 and 60 updates
+    # (batches 3 and 4); killed after batch 5, so the work of batch 5 is lost.
+    cfg = _uuv(tmp_path / "killed", *base, "run_name=r")
+    Trainer(cfg, stop_after_iterations=5).train()
+    resumed = Trainer(cfg, resume=True)
+    assert (resumed.updates, resumed.iterations) == (60, 4)
+    frames, iterations, samples = record[resumed.updates]
+    assert (resumed.frames, resumed.iterations) == (frames, iterations)
+    for a, b in zip(_next_samples(resumed), samples):
+        torch.testing.assert_close(a, b, rtol=0, atol=0)
+    summary = resumed.train()
+    assert (summary["frames"], summary["updates"], summary["iterations"]) == (
+        full_summary["frames"], full_summary["updates"], full_summary["iterations"])
+    # CSV logs hold no duplicated steps after the resume.
+    steps = [int(float(r.split(",")[0])) for r in open(
+        os.path.join(summary["run_dir"], "logs", "scalars", "train", "buffer_size.csv")).read().split()]
+    assert steps == sorted(set(steps))
+
+
+def test_cli_train_evaluate_plot_smoke(tmp_path, capsys):
+    from torchrl_bier.cli import main
+
+    args = [f"log_dir={tmp_path}", "num_envs=2", "total_frames=160", "frames_per_batch=80",
+            "init_random_frames=80", "run_name=cli", *SMALL]
+    assert main(["train", "--preset", "uuv-quick", *args]) == 0
+    ckpt = tmp_path / "cli" / "checkpoint.pt"
+    assert ckpt.is_file()
+    assert main(["evaluate", "--checkpoint", str(ckpt), "--fixed-pid", "--scenarios", "s1",
+                 "--episodes", "2", "--out", str(tmp_path / "res")]) == 0
+    table = (tmp_path / "res" / "table1.md").read_text()
+    assert "PID" in table and "SAC+BIER" in table and "| s1 |" in table
+    assert main(["plot", "--run", f"BIER={tmp_path / 'cli'}", "--window", "2",
+                 "--out", str(tmp_path / "c.png")]) == 0
+    assert (tmp_path / "c.png").read_bytes()[:4] == b"\x89PNG"
+    assert main(["train", "--preset", "uuv-quick", "buffer.kind=nope"]) == 2
+    assert "buffer.kind must be one of" in capsys.readouterr().err
