@@ -200,21 +200,18 @@ class BIERSampler(Sampler):
             raise RuntimeError("Cannot sample from an empty BIER buffer: extend it first.")
         self._samples_since_extend += 1
         m1, m2 = self.split(batch_size, n1, n2)
-        parts, memory = [], []
+        cap1 = storage.sequential.capacity
         if m1:
             ages = self._sequential_ages(m1, n1)
-            cap1 = storage.sequential.capacity
-            parts.append((storage.sequential.cursor - 1 - ages) % cap1)
-            memory.append(torch.full((m1,), SEQUENTIAL, dtype=torch.long))
+            index = (storage.sequential.cursor - 1 - ages).remainder_(cap1)
         if m2:
-            parts.append(torch.randint(n2, (m2,), generator=self._rng) + storage.optimistic.offset)
-            memory.append(torch.full((m2,), OPTIMISTIC, dtype=torch.long))
-        index = torch.cat(parts) if len(parts) > 1 else parts[0]
-        memory = torch.cat(memory) if len(memory) > 1 else memory[0]
-        if self.shuffle:
-            perm = torch.randperm(batch_size, generator=self._rng)
-            index, memory = index[perm], memory[perm]
-        return index, {"memory": memory}
+            b2 = torch.randint(cap1, cap1 + n2, (m2,), generator=self._rng)
+            index = torch.cat([index, b2]) if m1 else b2
+        if self.shuffle and m1 and m2:
+            index = index[torch.randperm(batch_size, generator=self._rng)]
+        # B1 rows live below cap1, B2 rows from cap1 on
+        memory = index >= cap1 if m1 else torch.ones(batch_size, dtype=torch.bool)
+        return index, {"memory": memory.long()}
 
     # ------------------------------------------------------------------ state
     def state_dict(self) -> dict[str, Any]:

@@ -68,8 +68,8 @@ def sample_ages_exponential(
     scale = half_life / math.log(2.0)
     u = torch.rand(num, generator=generator, dtype=torch.float64)
     mass = -math.expm1(-n / scale)  # P(continuous age < n)
-    ages = torch.floor(-scale * torch.log1p(-u * mass)).to(torch.long)
-    return ages.clamp_(0, n - 1)
+    ages = u.mul_(-mass).log1p_().mul_(-scale).to(torch.long)  # floor: the values are >= 0
+    return ages.clamp_(max=n - 1)
 
 
 def exponential_age_pmf(n: int, *, half_life: float) -> torch.Tensor:

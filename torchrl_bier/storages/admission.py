@@ -166,6 +166,10 @@ def outgoing_rewards(
     """
     r, h = rewards.numpy(), history.numpy()
     n = r.shape[0]
+    if seen >= window and n <= window:  # steady state: a contiguous run of the ring
+        start = seen % window
+        wrap = max(0, start + n - window)
+        return torch.from_numpy(np.concatenate((h[start : start + n], h[:wrap])))
     pos = np.arange(seen - window, seen - window + n)
     from_history = h[np.maximum(pos, 0) % window]
     from_batch = r[np.clip(pos - seen, 0, n - 1)]
@@ -208,6 +212,9 @@ def running_mean_admission(
     np.subtract(r, out, out=sums[1:])
     np.cumsum(sums, out=sums)  # sequential: the same additions however the stream is cut
     before = sums[:-1]
-    counts = np.minimum(np.arange(seen, seen + n), window).astype(np.float64)
-    admit = (counts == 0) | (r * counts >= before - rtol * np.abs(before))
+    if seen >= window:  # steady state: every mean is over a full window
+        admit = r * float(window) >= before - rtol * np.abs(before)
+    else:
+        counts = np.minimum(np.arange(seen, seen + n), window).astype(np.float64)
+        admit = (counts == 0) | (r * counts >= before - rtol * np.abs(before))
     return torch.from_numpy(admit), float(sums[-1])

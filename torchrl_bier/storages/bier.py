@@ -50,6 +50,7 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import torch
 from tensordict import TensorDictBase
 from torchrl.data.replay_buffers.storages import LazyTensorStorage, Storage
@@ -456,22 +457,24 @@ class BIERStorage(LazyTensorStorage):
         of physical rows that ``sources[begin:end]`` fill (two runs when the ring wraps).
         """
         cap = self._capacities[memory]
-        pos = mask_tm.nonzero().squeeze(-1)
-        k = pos.numel()
+        pos = np.flatnonzero(mask_tm.numpy())
+        k = pos.shape[0]
         if k > cap:  # only the newest ``cap`` rows survive this batch
             pos = pos[k - cap :]
-        kept = pos.numel()
+        kept = pos.shape[0]
         first = (self._cursors[memory] + k - kept) % cap
         offset = 0 if memory == SEQUENTIAL else self._capacities[SEQUENTIAL]
-        slots = (torch.arange(kept) + first) % cap + offset
         head = min(kept, cap - first)
+        slots = np.arange(offset + first, offset + first + kept)
+        if head < kept:
+            slots[head:] -= cap
         segments = [(offset + first, 0, head)]
         if head < kept:
             segments.append((offset, head, kept))
         self._cursors[memory] = (self._cursors[memory] + k) % cap
         self._lens[memory] = min(self._lens[memory] + k, cap)
         sources = pos if tm_to_flat is None else tm_to_flat[pos]
-        return sources, slots, segments
+        return torch.from_numpy(sources), torch.from_numpy(slots), segments
 
     def _leaf_pairs(self, flat: TensorDictBase):
         """(storage leaf, input leaf) per key when the input matches the storage's schema, else None."""
@@ -541,7 +544,7 @@ class BIERStorage(LazyTensorStorage):
             raise RuntimeError("Expected at least one transition in extend.")
         num_envs = n // steps
         flat = data.reshape(-1) if data.ndim > 1 else data
-        tm_to_flat = None if num_envs == 1 else torch.arange(n).view(num_envs, steps).t().reshape(-1)
+        tm_to_flat = None if num_envs == 1 else np.arange(n).reshape(num_envs, steps).T.reshape(-1)
         writes = []
         if self._capacities[OPTIMISTIC]:
             admit = self._optimistic_admit(data, num_envs, steps)
