@@ -15,7 +15,8 @@ return (spec section 6) over ``--episodes`` training episodes per candidate.
 - Final choice: the best ``--finalists`` distinct members are re-scored on ``--final-episodes``
   fresh training episodes (a different seed, the same for all finalists); the best is written.
 
-Run (one core, low priority; about 10 CPU-minutes with the defaults)::
+Run (one core, low priority; at most about 10 CPU-minutes with the defaults: the stage budgets
+are CPU seconds of this process, so the result does not depend on the machine's load)::
 
     OMP_NUM_THREADS=1 nice -n 10 .venv/bin/python experiments/tune_fixed_pid.py
 
@@ -57,15 +58,16 @@ def main(argv=None) -> dict:
     parser.add_argument("--seed", type=int, default=0, help="optimiser seed and episode seed")
     parser.add_argument("--final-episodes", type=int, default=500)
     parser.add_argument("--finalists", type=int, default=5)
-    parser.add_argument("--time-budget", type=float, default=300.0, help="seconds for stage 1")
+    parser.add_argument("--time-budget", type=float, default=300.0, help="CPU seconds for stage 1")
     parser.add_argument("--refine-popsize", type=int, default=2, help="stage 2 popsize multiplier")
     parser.add_argument("--refine-maxiter", type=int, default=30, help="stage 2 generations (0: no stage 2)")
-    parser.add_argument("--refine-time-budget", type=float, default=240.0, help="seconds for stage 2")
+    parser.add_argument("--refine-time-budget", type=float, default=240.0, help="CPU seconds for stage 2")
     parser.add_argument("--init-spread", type=float, default=0.3, help="stage 2 initial spread (log tau)")
     parser.add_argument("--out", type=Path, default=DEFAULT_OUT)
     args = parser.parse_args(argv)
     torch.set_num_threads(1)
     start = time.time()
+    cpu_start = time.process_time()
 
     lo, hi = math.log(PIDConfig.tau_min), math.log(PIDConfig.tau_max)
     history: list[dict] = []
@@ -75,7 +77,7 @@ def main(argv=None) -> dict:
         dim = 6 if structure == "triple" else 18
         members = popsize * dim
         env = make_uuv_env("train", num_envs=members * args.episodes, seed=args.seed)
-        stage_start = time.time()
+        stage_start = time.process_time()
 
         def objective(xs: np.ndarray) -> np.ndarray:
             # xs: [dim, S] (scipy's vectorized layout); S <= members
@@ -101,12 +103,12 @@ def main(argv=None) -> dict:
         result = differential_evolution(
             objective, bounds=[(lo, hi)] * dim, popsize=popsize, maxiter=maxiter, seed=args.seed,
             vectorized=True, updating="deferred", polish=False, tol=1e-4, init=init,
-            callback=lambda intermediate_result=None: time.time() - stage_start > budget_s,
+            callback=lambda intermediate_result=None: time.process_time() - stage_start > budget_s,
         )
         stages.append({"structure": structure, "dimensions": dim, "popsize_multiplier": popsize,
                        "population": members, "maxiter": maxiter, "generations_run": int(result.nit),
                        "objective_calls": int(result.nfev), "best_norm_return": float(-result.fun),
-                       "wall_time_s": round(time.time() - stage_start, 1)})
+                       "cpu_time_s": round(time.process_time() - stage_start, 1)})
         pop18 = expand(result.population, structure)
         return result, pop18
 
@@ -156,12 +158,13 @@ def main(argv=None) -> dict:
         "command": "OMP_NUM_THREADS=1 nice -n 10 .venv/bin/python experiments/tune_fixed_pid.py "
                    + " ".join(sys.argv[1:] if argv is None else argv),
         "wall_time_s": {"de": round(de_time, 1), "total": round(time.time() - start, 1)},
+        "cpu_time_s": round(time.process_time() - cpu_start, 1),
         "torch": torch.__version__,
         "history": history,
     }
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps(record, indent=1) + "\n")
-    print(json.dumps({k: record[k] for k in ("poles", "score", "wall_time_s")}, indent=1))
+    print(json.dumps({k: record[k] for k in ("poles", "score", "wall_time_s", "cpu_time_s")}, indent=1))
     return record
 
 

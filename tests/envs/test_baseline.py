@@ -3,7 +3,7 @@ than an untuned pole set on the training distribution."""
 import pytest
 import torch
 
-from torchrl_bier.envs import PIDConfig, evaluate_controller, fixed_pid_metadata, fixed_pid_poles
+from torchrl_bier.envs import PIDConfig, fixed_pid_metadata, fixed_pid_poles, make_uuv_env, run_episodes
 
 
 def test_poles_and_metadata():
@@ -19,11 +19,13 @@ def test_poles_and_metadata():
 
 
 def test_tuned_poles_beat_untuned_ones_on_fresh_training_episodes():
-    kw = dict(scenario="train", num_episodes=32, seed=123)
-    tuned = evaluate_controller(fixed_pid_poles(), **kw)
-    slow = evaluate_controller(torch.full((18,), PIDConfig.tau_max), **kw)
-    fast = evaluate_controller(torch.full((18,), PIDConfig.tau_min), **kw)
-    assert tuned["norm_return_mean"] > slow["norm_return_mean"] + 0.1
-    assert tuned["norm_return_mean"] > fast["norm_return_mean"] + 0.1
-    # consistent with the score recorded at tuning time (different episodes: loose tolerance)
-    assert tuned["norm_return_mean"] == pytest.approx(fixed_pid_metadata()["score"]["norm_return_mean"], abs=0.08)
+    k = 24  # episodes per controller, all three controllers in one batched run
+    env = make_uuv_env("train", num_envs=3 * k, seed=123)
+    candidates = torch.stack([fixed_pid_poles(), torch.full((18,), PIDConfig.tau_max),
+                              torch.full((18,), PIDConfig.tau_min)])
+    out = run_episodes(env, candidates.repeat_interleave(k, dim=0))
+    tuned, slow, fast = out["norm_return"].reshape(3, k).mean(-1).tolist()
+    assert tuned > slow + 0.1
+    assert tuned > fast + 0.1
+    # consistent with the score recorded at tuning time (other episodes: loose tolerance)
+    assert tuned == pytest.approx(fixed_pid_metadata()["score"]["norm_return_mean"], abs=0.06)

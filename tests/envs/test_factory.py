@@ -74,3 +74,25 @@ def test_validation():
         make_uuv_env("train", dtype=torch.float16)
     with pytest.raises(ValueError, match="pid_config"):
         make_uuv_env("train", pid_config={"tau_min": 0.1})
+
+
+def test_stack_survives_torchrl_batching():
+    """The PID state lives in the TensorDict, so a SerialEnv of stacks passes the spec check and
+    each worker's PID state follows its own vehicles."""
+    from torchrl.envs import SerialEnv
+
+    env = SerialEnv(2, lambda: make_uuv_env("train", num_envs=2))
+    env.set_seed(0)
+    check_env_specs(env)
+    td = env.rollout(3, break_when_any_done=False)
+    assert td["next", "pid_integral"].shape == (2, 2, 3, 6)
+    # integrator = dt * sum of errors seen (no saturation at these slow poles)
+    slow = env.full_action_spec["action"].space.high
+    td = env.reset()
+    errs = []
+    for _ in range(3):
+        errs.append(td["errors"])
+        td["action"] = slow.clone()
+        td = env.step_mdp(env.step(td))
+    torch.testing.assert_close(td["pid_integral"], 0.05 * sum(errs), rtol=1e-5, atol=1e-7)
+    env.close()
