@@ -271,3 +271,24 @@ def test_bad_input():
     for kind in REPLAY_BUFFER_KINDS:
         with pytest.raises(RuntimeError):
             small(kind).sample()
+
+
+def test_used_buffer_loads_a_checkpoint_and_add(tmp_path):
+    gen = torch.Generator().manual_seed(9)
+    source = small("bier")
+    for i in range(3):
+        source.extend(random_batch(60, start=60 * i, gen=gen))
+    target = small("bier")
+    target.extend(random_batch(60, start=5000, gen=gen))  # used before loading
+    source.dumps(tmp_path / "src")
+    target.loads(tmp_path / "src")
+    more = random_batch(30, start=9000, gen=gen)
+    source.extend(more.clone())
+    target.extend(more.clone())
+    assert torch.equal(source.storage.get(slice(None))["id"], target.storage.get(slice(None))["id"])
+    # a single transition through rb.add
+    rb = small("bier", stride=1)
+    for i in range(3):
+        index = rb.add(random_batch(1, start=20_000 + i, gen=gen)[0])
+        assert index.shape == () and int(rb.storage.get(int(index))["id"]) == 20_000 + i
+    assert rb.storage.sequential.read_in_order()["id"].tolist() == [20_000, 20_001, 20_002]

@@ -325,6 +325,7 @@ class BIERStorage(LazyTensorStorage):
         self._traj_ids = state["traj_ids"].clone()
         self._traj_counts = state["traj_counts"].clone()
         self._len = sum(self._lens)
+        self.__dict__.pop("_dest_leaves", None)  # the rows may live in new tensors now
 
     def state_dict(self) -> dict[str, Any]:
         state = super().state_dict()
@@ -478,7 +479,8 @@ class BIERStorage(LazyTensorStorage):
 
     def _leaf_pairs(self, flat: TensorDictBase):
         """(storage leaf, input leaf) per key when the input matches the storage's schema, else None."""
-        dest = self.__dict__.get("_dest_leaves")
+        cached = self.__dict__.get("_dest_leaves")
+        dest = cached[1] if cached is not None and cached[0] is self._storage else None
         if dest is None:
             dest = {
                 key: value
@@ -487,7 +489,7 @@ class BIERStorage(LazyTensorStorage):
             }
             if not all(isinstance(v, torch.Tensor) for v in dest.values()):
                 return None
-            self.__dict__["_dest_leaves"] = dest
+            self.__dict__["_dest_leaves"] = (self._storage, dest)
         keys = [key for key in flat.keys(include_nested=True, leaves_only=True) if key != "index"]
         if len(keys) != len(dest):
             return None
