@@ -218,6 +218,62 @@ def kinetic_energy(nu: torch.Tensor, mass_matrix: torch.Tensor) -> torch.Tensor:
     return 0.5 * (nu * (nu @ mass_matrix.transpose(-1, -2))).sum(-1)
 
 
+def _rotation_coefficients(dtype: torch.dtype, device: torch.device) -> torch.Tensor:
+    """Constant [27, 9] matrix C with ``vec(R) = m C``, m the 27 monomials of (1, c, s)^3 of (phi, theta, psi)."""
+    key = (dtype, device)
+    if key not in _ROT_COEF_CACHE:
+        c = torch.zeros(3, 3, 3, 9, dtype=torch.float64)
+        # index [phi basis, theta basis, psi basis] with basis (1, cos, sin)
+        one, cos, sin = 0, 1, 2
+        entries = {
+            0: [(1, one, cos, cos)],
+            1: [(-1, cos, one, sin), (1, sin, sin, cos)],
+            2: [(1, sin, one, sin), (1, cos, sin, cos)],
+            3: [(1, one, cos, sin)],
+            4: [(1, cos, one, cos), (1, sin, sin, sin)],
+            5: [(-1, sin, one, cos), (1, cos, sin, sin)],
+            6: [(-1, one, sin, one)],
+            7: [(1, sin, cos, one)],
+            8: [(1, cos, cos, one)],
+        }
+        for j, terms in entries.items():
+            for sign, a, b, g in terms:
+                c[a, b, g, j] = sign
+        _ROT_COEF_CACHE[key] = c.reshape(27, 9).to(device=device, dtype=dtype)
+    return _ROT_COEF_CACHE[key]
+
+
+_ROT_COEF_CACHE: dict = {}
+
+
+def _xdot(x: torch.Tensor, wrench: torch.Tensor, current_ned: torch.Tensor, p: RexROV2Tensors,
+          coef: torch.Tensor) -> torch.Tensor:
+    """Fused right-hand side on the stacked state ``x = [eta, nu]`` [..., 12] (few tensor ops)."""
+    euler = x[..., 3:6]
+    s, c = euler.sin(), euler.cos()
+    basis = torch.stack([torch.ones_like(s), c, s], -1)  # [..., 3 angles, 3]
+    mono = basis[..., 0, :, None, None] * basis[..., 1, None, :, None] * basis[..., 2, None, None, :]
+    r = (mono.flatten(-3) @ coef).unflatten(-1, (3, 3))  # R = Rz Ry Rx
+    v, w = x[..., 6:9], x[..., 9:12]
+    vc_b = (current_ned.unsqueeze(-2) @ r).squeeze(-2)  # R^T v_c
+    v_r = v - vc_b
+    nu_r = torch.cat([v_r, w], -1)
+    h = nu_r @ p.mass_matrix  # M symmetric
+    k = r[..., 2, :]  # R^T e3
+    cr = torch.linalg.cross(torch.stack([w, v_r, w, p.restoring_moment_arm.expand_as(k), vc_b]),
+                            torch.stack([h[..., :3], h[..., :3], h[..., 3:], k, w]), dim=-1)
+    # C(nu_r) nu_r + g(eta) + D(nu_r) nu_r
+    forces = torch.cat([cr[0] - p.weight_minus_buoyancy * k, cr[1] + cr[2] - cr[3]], -1) + nu_r * (
+        p.linear_damping + p.quadratic_damping * nu_r.abs())
+    nu_dot = (wrench - forces) @ p.mass_matrix_inv  # M^-1 symmetric
+    pos_dot = (r @ v.unsqueeze(-1)).squeeze(-1)
+    sphi, cphi, tth, sec = s[..., 0], c[..., 0], s[..., 1] / c[..., 1], 1.0 / c[..., 1]
+    pp, q, rr = w.unbind(-1)
+    t1 = q * sphi + rr * cphi
+    euler_dot = torch.stack([pp + t1 * tth, q * cphi - rr * sphi, t1 * sec], -1)
+    return torch.cat([pos_dot, euler_dot, nu_dot[..., :3] + cr[4], nu_dot[..., 3:]], -1)
+
+
 def state_derivative(eta: torch.Tensor, nu: torch.Tensor, wrench: torch.Tensor, current_ned: torch.Tensor,
                      params: ParamsLike) -> tuple[torch.Tensor, torch.Tensor]:
     """Right-hand side of Fossen's model with a constant irrotational current.
@@ -240,42 +296,11 @@ def state_derivative(eta: torch.Tensor, nu: torch.Tensor, wrench: torch.Tensor, 
         True
     """
     p = _as_tensors(params, eta)
-    euler = eta[..., 3:6]
-    s, c = euler.sin(), euler.cos()
-    sphi, sth, spsi = s.unbind(-1)
-    cphi, cth, cpsi = c.unbind(-1)
-    r = torch.stack(
-        [
-            torch.stack([cpsi * cth, -spsi * cphi + cpsi * sth * sphi, spsi * sphi + cpsi * cphi * sth], -1),
-            torch.stack([spsi * cth, cpsi * cphi + sphi * sth * spsi, -cpsi * sphi + sth * spsi * cphi], -1),
-            torch.stack([-sth, cth * sphi, cth * cphi], -1),
-        ],
-        -2,
-    )
-    v, w = nu[..., :3], nu[..., 3:]
-    vc_b = (current_ned.unsqueeze(-1) * r).sum(-2)  # R^T v_c
-    v_r = v - vc_b
-    nu_r = torch.cat([v_r, w], -1)
-    h = nu_r @ p.mass_matrix  # M symmetric
-    a, b = h[..., :3], h[..., 3:]
-    k = r[..., 2, :]
-    forces = torch.cat(
-        [
-            torch.linalg.cross(w, a, dim=-1) + p.weight_minus_buoyancy * k,
-            torch.linalg.cross(v_r, a, dim=-1) + torch.linalg.cross(w, b, dim=-1)
-            + torch.linalg.cross(p.restoring_moment_arm.expand_as(k), k, dim=-1),
-        ],
-        -1,
-    )  # C(nu_r) nu_r + g(eta)
-    forces = forces + nu_r * (p.linear_damping + p.quadratic_damping * nu_r.abs())
-    nu_r_dot = (wrench - forces) @ p.mass_matrix_inv  # M^-1 symmetric
-    nu_dot = nu_r_dot + torch.cat([torch.linalg.cross(vc_b, w, dim=-1), torch.zeros_like(w)], -1)
-    pos_dot = (r * v.unsqueeze(-2)).sum(-1)
-    pp, q, rr = w.unbind(-1)
-    t1 = q * sphi + rr * cphi
-    inv_cth = 1.0 / cth
-    euler_dot = torch.stack([pp + t1 * sth * inv_cth, q * cphi - rr * sphi, t1 * inv_cth], -1)
-    return torch.cat([pos_dot, euler_dot], -1), nu_dot
+    shape = torch.broadcast_shapes(eta.shape[:-1], nu.shape[:-1], wrench.shape[:-1], current_ned.shape[:-1])
+    x = torch.cat([eta.expand(*shape, 6), nu.expand(*shape, 6)], -1)
+    xd = _xdot(x, wrench.expand(*shape, 6), current_ned.expand(*shape, 3), p,
+               _rotation_coefficients(eta.dtype, eta.device))
+    return xd[..., :6], xd[..., 6:]
 
 
 WrenchLike = Union[torch.Tensor, Callable[[float], torch.Tensor]]
@@ -309,15 +334,21 @@ def rk4_step(eta: torch.Tensor, nu: torch.Tensor, wrench: WrenchLike, current_ne
     if int(substeps) != substeps or substeps < 1:
         raise ValueError(f"substeps must be an integer >= 1, got {substeps}")
     p = _as_tensors(params, eta)
+    coef = _rotation_coefficients(eta.dtype, eta.device)
     h = dt / substeps
-    f = wrench if callable(wrench) else (lambda t, _w=wrench: _w)
+    x = torch.cat([eta, nu], -1)
+    if callable(wrench):
+        f = wrench
+    else:
+        def f(t: float, _w: torch.Tensor = wrench) -> torch.Tensor:
+            return _w
     for i in range(int(substeps)):
         t0 = i * h
         w0, wm, w1 = f(t0), f(t0 + 0.5 * h), f(t0 + h)
-        k1e, k1n = state_derivative(eta, nu, w0, current_ned, p)
-        k2e, k2n = state_derivative(eta + (0.5 * h) * k1e, nu + (0.5 * h) * k1n, wm, current_ned, p)
-        k3e, k3n = state_derivative(eta + (0.5 * h) * k2e, nu + (0.5 * h) * k2n, wm, current_ned, p)
-        k4e, k4n = state_derivative(eta + h * k3e, nu + h * k3n, w1, current_ned, p)
-        eta = eta + (h / 6.0) * (k1e + 2.0 * (k2e + k3e) + k4e)
-        nu = nu + (h / 6.0) * (k1n + 2.0 * (k2n + k3n) + k4n)
+        k1 = _xdot(x, w0, current_ned, p, coef)
+        k2 = _xdot(x + (0.5 * h) * k1, wm, current_ned, p, coef)
+        k3 = _xdot(x + (0.5 * h) * k2, wm, current_ned, p, coef)
+        k4 = _xdot(x + h * k3, w1, current_ned, p, coef)
+        x = x + (h / 6.0) * (k1 + 2.0 * (k2 + k3) + k4)
+    eta, nu = x[..., :6], x[..., 6:]
     return eta, nu

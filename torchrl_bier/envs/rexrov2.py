@@ -20,7 +20,7 @@ from torchrl_bier.envs.dynamics import rk4_step, wrap_angle
 from torchrl_bier.envs.params import RexROV2Params, RexROV2Tensors
 from torchrl_bier.envs.scenarios import Scenario, get_scenario, sample_scenario
 from torchrl_bier.envs.task import UUVTaskConfig, tracking_errors, tracking_reward, update_in_threshold_steps
-from torchrl_bier.envs.thrusters import allocate, delivered_wrench, thrust_to_rotor_speed
+from torchrl_bier.envs.thrusters import allocate, mean_thrust, thrust_to_rotor_speed
 
 __all__ = ["RexROV2Env", "plant_step", "task_step", "TaskStepOutput", "DEFAULT_SUBSTEPS"]
 
@@ -37,8 +37,10 @@ def plant_step(eta: torch.Tensor, nu: torch.Tensor, omega: torch.Tensor, wrench_
 
     The commanded wrench is held over ``dt``; it is allocated by ``pinv(TAM)``, clipped per
     thruster, converted to rotor-speed commands; the rotors follow the exact exponential of their
-    first-order lag, ``omega(t) = omega_cmd + (omega_0 - omega_cmd) exp(-t / T)``, and the RK4
-    stages see the wrench these rotors deliver at the stage times.
+    first-order lag, ``omega(t) = omega_cmd + (omega_0 - omega_cmd) exp(-t / T)`` (exact update),
+    and the wrench they deliver, ``TAM k |omega| omega``, is averaged exactly over the step
+    (:func:`~torchrl_bier.envs.thrusters.mean_thrust`) and held over it for the RK4 integration:
+    the vehicle receives the exact impulse of the thrusters in every control step.
 
     Args:
         eta, nu: vehicle state [..., 6]. omega: rotor speeds [..., n_thrusters].
@@ -49,8 +51,7 @@ def plant_step(eta: torch.Tensor, nu: torch.Tensor, omega: torch.Tensor, wrench_
 
     Returns:
         ``(eta, nu, omega, applied_wrench)``: state after ``dt`` (angles not wrapped), rotor speeds
-        after ``dt``, and the wrench delivered over the step (its time average under the RK4
-        quadrature, i.e. Simpson's rule per sub-step).
+        after ``dt``, and the wrench delivered over the step (its exact time average).
 
     Examples:
         >>> p = RexROV2Params().tensors(dtype=torch.float64)
@@ -63,23 +64,10 @@ def plant_step(eta: torch.Tensor, nu: torch.Tensor, omega: torch.Tensor, wrench_
     """
     f_cmd = allocate(wrench_cmd, params.tam_pinv, params.max_thrust)
     omega_cmd = thrust_to_rotor_speed(f_cmd, params.rotor_constant)
-    d_omega = omega - omega_cmd
-    h = dt / substeps
-    wrenches = [
-        delivered_wrench(omega_cmd + d_omega * math.exp(-(i * 0.5 * h) / time_constant), params.tam,
-                         params.rotor_constant)
-        for i in range(2 * substeps + 1)
-    ]
-
-    def wrench_at(t: float) -> torch.Tensor:
-        return wrenches[int(round(2.0 * t / h))]
-
-    eta, nu = rk4_step(eta, nu, wrench_at, current_ned, params, dt, substeps)
-    inner = wrenches[1:-1]
-    total = wrenches[0] + wrenches[-1] + 4.0 * sum(inner[0::2]) + 2.0 * sum(inner[1::2]) if substeps > 1 else \
-        wrenches[0] + wrenches[-1] + 4.0 * wrenches[1]
-    applied = total * (1.0 / (6.0 * substeps))
-    omega = omega_cmd + d_omega * math.exp(-dt / time_constant)
+    thrust = mean_thrust(omega, omega_cmd, dt, time_constant, params.rotor_constant)
+    applied = thrust @ params.tam.transpose(-1, -2)
+    eta, nu = rk4_step(eta, nu, applied, current_ned, params, dt, substeps)
+    omega = omega_cmd + (omega - omega_cmd) * math.exp(-dt / time_constant)
     return eta, nu, omega, applied
 
 

@@ -9,6 +9,8 @@ All functions are batched over leading dimensions and dtype-agnostic.
 """
 from __future__ import annotations
 
+import math
+
 import torch
 
 __all__ = [
@@ -18,6 +20,7 @@ __all__ = [
     "rotor_speed_to_thrust",
     "rotor_lag",
     "delivered_wrench",
+    "mean_thrust",
 ]
 
 
@@ -128,3 +131,44 @@ def delivered_wrench(omega: torch.Tensor, tam: torch.Tensor, rotor_constant: flo
         tensor([2., 2., 2., 2., 2., 2.])
     """
     return rotor_speed_to_thrust(omega, rotor_constant) @ tam.transpose(-1, -2)
+
+
+def mean_thrust(omega: torch.Tensor, omega_cmd: torch.Tensor, dt: float | torch.Tensor,
+                time_constant: float | torch.Tensor, rotor_constant: float | torch.Tensor) -> torch.Tensor:
+    """Exact time average over ``[0, dt]`` of ``k |omega(t)| omega(t)`` along the rotor lag.
+
+    ``omega(t) = c + D exp(-t / T)`` with ``c = omega_cmd`` and ``D = omega - omega_cmd``. With
+    ``x = exp(-t / T)`` the integral of ``omega^2`` between ``x0`` and ``x1`` is
+    ``T [c^2 ln(x0 / x1) + 2 c D (x0 - x1) + D^2 (x0^2 - x1^2) / 2]``; when omega changes sign
+    inside the step (at ``x* = -c / D``) the two pieces are signed separately.
+
+    Args:
+        omega: rotor speeds at the start of the step [..., n].
+        omega_cmd: rotor-speed command held over the step [..., n].
+        dt: step (s). time_constant: lag T (s). rotor_constant: k.
+
+    Returns:
+        mean thrust per thruster over the step [..., n].
+
+    Examples:
+        >>> mean_thrust(torch.tensor([2.0]), torch.tensor([2.0]), 0.05, 0.05, 1.0)  # steady: k omega^2
+        tensor([4.])
+    """
+    if isinstance(time_constant, torch.Tensor) or isinstance(dt, torch.Tensor):
+        a = torch.exp(-torch.as_tensor(dt, dtype=omega.dtype, device=omega.device) / time_constant)
+    else:
+        a = math.exp(-dt / time_constant)
+    tau = time_constant
+    c, d = omega_cmd, omega - omega_cmd
+    w1 = c + d * a
+    crosses = (omega * w1) < 0
+    a_full = torch.zeros_like(d) + a
+    xs = torch.where(crosses, torch.minimum(torch.maximum(-c / torch.where(crosses, d, torch.ones_like(d)), a_full),
+                                            torch.ones_like(d)), a_full)
+
+    def piece(x0, x1):  # integral of omega^2 dt between x0 and x1 (x0 >= x1)
+        return tau * (c * c * torch.log(x0 / x1) + 2.0 * c * d * (x0 - x1) + 0.5 * d * d * (x0 * x0 - x1 * x1))
+
+    s1 = torch.where(crosses, omega.sign(), (omega + w1).sign())
+    total = s1 * piece(torch.ones_like(xs), xs) + w1.sign() * piece(xs, a_full)
+    return rotor_constant * total / dt
