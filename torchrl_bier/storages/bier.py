@@ -94,7 +94,7 @@ def _row_flags(data: TensorDictBase, key, shape: torch.Size) -> torch.Tensor:
         raise ValueError(
             f"BIERStorage expects one {key!r} flag per row ({shape.numel()}), got shape {tuple(value.shape)}."
         )
-    return value.reshape(shape).to(torch.bool)
+    return value.reshape(shape).to(device="cpu", dtype=torch.bool)
 
 
 class BIERMemory(Storage):
@@ -398,7 +398,7 @@ class BIERStorage(LazyTensorStorage):
             else:
                 traj_tm, done_tm = traj_ids.reshape(shape).t().reshape(-1), done.t().reshape(-1)
             keep, self._traj_ids, self._traj_counts = stride_keep_by_trajectory(
-                traj_tm.to(torch.long).contiguous(), done_tm.contiguous(), self._traj_ids, self._traj_counts, self.stride
+                traj_tm.to("cpu", torch.long).contiguous(), done_tm.contiguous(), self._traj_ids, self._traj_counts, self.stride
             )
             return keep
         starts = _row_flags(data, IS_INIT_KEY, shape).clone()
@@ -432,7 +432,7 @@ class BIERStorage(LazyTensorStorage):
                 f"got shape {tuple(reward.shape)}."
             )
         rewards = reward.reshape(num_envs, steps)
-        rewards = (rewards.reshape(-1) if num_envs == 1 else rewards.t().reshape(-1)).to(torch.float64)
+        rewards = (rewards.reshape(-1) if num_envs == 1 else rewards.t().reshape(-1)).to("cpu", torch.float64)
         window = self.reward_window
         if self._reward_history is None:
             self._reward_history = torch.zeros(window, dtype=torch.float64)
@@ -509,21 +509,24 @@ class BIERStorage(LazyTensorStorage):
         return pairs
 
     def _write(self, flat: TensorDictBase, writes, sources, slots) -> None:
-        """Copies the kept input rows into their physical rows (one pass per leaf and run)."""
+        """Copies the kept input rows into their physical rows (one pass per leaf and run).
+
+        The rows' ``"index"`` is not stored (a sample gets it from the sampler, as
+        TorchRL's buffers do), which keeps a stored row no larger than the stock buffer's.
+        """
         pairs = self._leaf_pairs(flat) if self.initialized else None
         if pairs is None:
-            rows = flat[sources]
-            rows.set("index", slots)
+            rows = flat[sources.to(flat.device)] if flat.device is not None else flat[sources]
+            if "index" in rows.keys():
+                rows = rows.exclude("index")
             super().set(slots, rows, set_cursor=False)
             self.__dict__.pop("_dest_leaves", None)
         else:
-            index_leaf = self._storage.get("index")
-            for src, seg_slots, segments in writes:
+            for src, _, segments in writes:
                 for first, begin, end in segments:
-                    rows = src[begin:end]
+                    rows = src[begin:end].to(pairs[0][0].device)
                     for target, value in pairs:
                         torch.index_select(value, 0, rows, out=target[first : first + end - begin])
-                    index_leaf[first : first + end - begin] = seg_slots[begin:end]
             self._bump_mutation_revision()
         self._set_last_cursor(slots)
 
