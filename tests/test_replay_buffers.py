@@ -9,7 +9,7 @@ from torchrl.data import Bounded, Composite, Unbounded
 from torchrl.envs import EnvBase
 from torchrl.envs.utils import check_env_specs
 from torchrl.modules import Actor, ProbabilisticActor, TanhNormal, ValueOperator
-from torchrl.objectives import SACLoss, TD3Loss
+from torchrl.objectives import SACLoss, SoftUpdate, TD3Loss
 
 import torchrl_bier
 from tests.storages.naive_bier import NaiveBIER
@@ -204,7 +204,8 @@ def _sac_loss():
 
     qvalue = ValueOperator(Q(), in_keys=["observation", "action"])
     value = ValueOperator(nn.Sequential(nn.Linear(OBS, 16), nn.Tanh(), nn.Linear(16, 1)), in_keys=["observation"])
-    loss = SACLoss(actor, qvalue, value_network=value, fixed_alpha=True, loss_function="l2")
+    loss = SACLoss(actor, qvalue, value_network=value, fixed_alpha=True, loss_function="l2",
+                   delay_value=True, delay_qvalue=False)
     loss.make_value_estimator(gamma=0.99)
     return loss
 
@@ -235,6 +236,7 @@ def test_loss_updates(kind, make_loss):
     rb.extend(random_batch(200))
     loss = make_loss()
     opt = torch.optim.Adam(loss.parameters(), lr=1e-3)
+    target_update = SoftUpdate(loss, tau=0.005)
     before = [p.detach().clone() for p in loss.parameters()]
     for _ in range(3):
         batch = rb.sample()
@@ -244,6 +246,7 @@ def test_loss_updates(kind, make_loss):
         opt.zero_grad()
         total.backward()
         opt.step()
+        target_update.step()
         if kind == "per":
             batch["td_error"] = torch.rand(batch.shape[0])
             rb.update_tensordict_priority(batch)

@@ -175,3 +175,10 @@ def test_rng_reproducibility_and_bad_input():
         empty.sample(4)
     with pytest.raises(ValueError, match="batch_size"):
         a.sample(0)
+
+
+def test_slices_are_shuffled_by_default():
+    rb = filled(5000, 0, sampler=BIERSampler(recency="slices", slice_len=8, slice_window=1000))
+    ids = rb.sample(256)["id"]
+    # in a shuffled batch few neighbours are successive transitions (runs would give 7 of 8)
+    assert int((ids.diff() == 1).sum()) < 32

@@ -185,3 +185,22 @@ def test_bad_input():
     rb.extend(TensorDict({("next", "reward"): torch.zeros(2, 4, 1)}, [2, 4]))
     with pytest.raises(ValueError, match="environments"):
         rb.extend(TensorDict({("next", "reward"): torch.zeros(3, 4, 1)}, [3, 4]))
+
+
+@pytest.mark.parametrize("with_traj", [False, True])
+def test_memories_do_not_depend_on_how_the_stream_is_cut(with_traj):
+    stream = Stream(4, seed=11, tie_rewards=True)
+    chunk = stream.chunk(120)
+    rows_et = [[chunk[t][e] for t in range(120)] for e in range(4)]
+    whole = to_td(rows_et, with_traj=with_traj, with_init=False)
+    contents = []
+    for cuts in ([120], [1] * 120, [7, 50, 3, 1, 59]):
+        rb = make_rb(2)
+        t = 0
+        for size in cuts:
+            rb.extend(whole[:, t : t + size].clone())
+            t += size
+        contents.append(
+            (rb.storage.sequential.read_in_order()["id"].tolist(), rb.storage.optimistic.read_in_order()["id"].tolist())
+        )
+    assert contents[0] == contents[1] == contents[2]

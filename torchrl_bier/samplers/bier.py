@@ -207,7 +207,8 @@ class BIERSampler(Sampler):
         if m2:
             b2 = torch.randint(cap1, cap1 + n2, (m2,), generator=self._rng)
             index = torch.cat([index, b2]) if m1 else b2
-        if self.shuffle and m1 and m2:
+        # i.i.d. draws from one memory are already in random order; mixed batches and runs are not
+        if self.shuffle and ((m1 and m2) or (m1 and self.recency == "slices")):
             index = index[torch.randperm(batch_size, generator=self._rng)]
         # B1 rows live below cap1, B2 rows from cap1 on
         memory = index >= cap1 if m1 else torch.ones(batch_size, dtype=torch.bool)
