@@ -295,3 +295,18 @@ def test_used_buffer_loads_a_checkpoint_and_add(tmp_path):
         index = rb.add(random_batch(1, start=20_000 + i, gen=gen)[0])
         assert index.shape == () and int(rb.storage.get(int(index))["id"]) == 20_000 + i
     assert rb.storage.sequential.read_in_order()["id"].tolist() == [20_000, 20_001, 20_002]
+
+
+def test_collector_with_a_gym_env_flat_output():
+    from torchrl.envs import GymEnv
+
+    env = GymEnv("Pendulum-v1")  # unbatched: flat [T] batches, episodes truncated at 200 steps
+    env.set_seed(0)
+    rb = BIERReplayBuffer(sequential_capacity=1000, optimistic_capacity=100, reward_window=100, batch_size=16)
+    collector = Collector(env, None, frames_per_batch=150, total_frames=450, replay_buffer=rb)
+    for _ in collector:
+        assert rb.sample()["observation"].shape == (16, 3)
+    collector.shutdown()
+    # trajectories of 200, 200 and 50 steps, one step out of two kept, first step included
+    assert len(rb.storage.sequential) == 100 + 100 + 25
+    assert 0 < len(rb.storage.optimistic) <= 100
