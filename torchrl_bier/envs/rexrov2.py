@@ -27,7 +27,7 @@ __all__ = ["RexROV2Env", "plant_step", "task_step", "TaskStepOutput", "DEFAULT_S
 #: RK4 sub-steps per 0.05 s control step. Chosen by ``tests/envs/test_rexrov2_env.py::
 #: test_default_substeps_converge`` (whole 500-step episode within 1e-6 relative of a 100x finer
 #: integration, float64); see the docstring of :class:`RexROV2Env`.
-DEFAULT_SUBSTEPS = 1
+DEFAULT_SUBSTEPS = 2
 
 
 def plant_step(eta: torch.Tensor, nu: torch.Tensor, omega: torch.Tensor, wrench_cmd: torch.Tensor,

@@ -1,0 +1,160 @@
+"""Scenarios: the paper's Table 1 as data, the sampler, validation, and the s6 current jump in the env."""
+import dataclasses
+import math
+
+import pytest
+import torch
+
+from torchrl_bier.envs.rexrov2 import RexROV2Env
+from torchrl_bier.envs.scenarios import SCENARIOS, Scenario, get_scenario, sample_intervals, sample_scenario
+
+Q = math.pi / 4
+TRAIN_CURRENT = (((0.1, 0.5),), ((-Q, Q),), ((-Q, Q),))
+S4_CURRENT = (((0.5, 1.0),), ((-math.pi, -math.pi / 2), (math.pi / 2, math.pi)),
+              ((-math.pi, -math.pi / 2), (math.pi / 2, math.pi)))
+EXPECTED = {  # name: (set point, (speed, horizontal, vertical))
+    "train": (((0.1, 0.5),), TRAIN_CURRENT),
+    "baseline": (((0.1, 0.5),), TRAIN_CURRENT),
+    "s1": (((0.1, 0.5),), (((0.0, 0.0),), ((-Q, Q),), ((-Q, Q),))),
+    "s2": (((0.1, 0.5),), TRAIN_CURRENT),
+    "s3": (((0.5, 1.0),), TRAIN_CURRENT),
+    "s4": (((0.1, 0.5),), S4_CURRENT),
+    "s5": (((0.5, 1.0),), S4_CURRENT),
+    "s6": (((0.5, 1.0),), S4_CURRENT),
+}
+
+
+def _flat(ivs):
+    if isinstance(ivs, (tuple, list)):
+        return [x for iv in ivs for x in _flat(iv)]
+    return [float(ivs)]
+
+
+def _same(a, b):
+    return _flat(a) == pytest.approx(_flat(b)) and len(_flat(a)) == len(_flat(b))
+
+
+def test_table_of_the_paper():
+    assert set(SCENARIOS) == set(EXPECTED)
+    for name, (setpoint, current) in EXPECTED.items():
+        s = SCENARIOS[name]
+        assert _same(s.setpoint, setpoint)
+        assert _same((s.current_speed, s.current_horizontal_angle, s.current_vertical_angle), current)
+        assert _same(s.orientation, ((-Q, Q),))
+        assert s.has_jump == (name == "s6")
+        assert not s.has_gauss_markov
+    s6 = SCENARIOS["s6"]
+    assert s6.jump_step == (100, 400)
+    assert _same((s6.jump_speed, s6.jump_horizontal_angle, s6.jump_vertical_angle), S4_CURRENT)
+
+
+@pytest.mark.parametrize("name", sorted(EXPECTED))
+def test_samples_lie_in_the_ranges(name):
+    sc = SCENARIOS[name]
+    s = sample_scenario(sc, 20000, generator=torch.Generator().manual_seed(0), dtype=torch.float64)
+
+    def inside(x, ivs):
+        return torch.stack([(x >= lo) & (x <= hi) for lo, hi in ivs]).any(0).all()
+
+    assert inside(s.setpoint, sc.setpoint)
+    assert inside(s.orientation, sc.orientation)
+    for k, ivs in enumerate((sc.current_speed, sc.current_horizontal_angle, sc.current_vertical_angle)):
+        assert inside(s.current[:, k], ivs)
+    if sc.has_jump:
+        assert ((s.jump_step >= 100) & (s.jump_step <= 400)).all()
+        assert s.jump_step.min() < 110 and s.jump_step.max() > 390
+        for k, ivs in enumerate((sc.jump_speed, sc.jump_horizontal_angle, sc.jump_vertical_angle)):
+            assert inside(s.jump_current[:, k], ivs)
+    else:
+        assert (s.jump_step == -1).all()
+        torch.testing.assert_close(s.jump_current, s.current)
+
+
+def test_union_of_intervals_is_sampled_uniformly():
+    g = torch.Generator().manual_seed(1)
+    ivs = ((-3.0, -2.0), (0.0, 3.0))
+    x = sample_intervals(ivs, (200000,), generator=g, dtype=torch.float64)
+    frac_left = (x < -1).double().mean().item()
+    assert frac_left == pytest.approx(0.25, abs=0.005)  # length-weighted
+    hist = torch.histc(x[x > -1], bins=6, min=0.0, max=3.0)
+    assert ((hist / hist.mean()) - 1).abs().max() < 0.03
+    assert x.min() >= -3 and x.max() <= 3
+
+
+def test_point_intervals_and_reproducibility():
+    x = sample_intervals(((0.2, 0.2),), (10,), generator=torch.Generator().manual_seed(0))
+    assert (x == torch.tensor(0.2)).all()
+    y = sample_intervals(((1.0, 1.0), (2.0, 2.0)), (4000,), generator=torch.Generator().manual_seed(0))
+    assert set(y.tolist()) == {1.0, 2.0} and abs((y == 1).float().mean().item() - 0.5) < 0.03
+    a = sample_scenario(SCENARIOS["s6"], 50, generator=torch.Generator().manual_seed(5))
+    b = sample_scenario(SCENARIOS["s6"], 50, generator=torch.Generator().manual_seed(5))
+    for u, v in zip(a, b):
+        torch.testing.assert_close(u, v)
+
+
+@pytest.mark.parametrize("kwargs,field", [
+    (dict(setpoint=((0.5, 0.1),)), "setpoint"),
+    (dict(setpoint=()), "setpoint"),
+    (dict(current_speed=((-1.0, 0.5),)), "current_speed"),
+    (dict(jump_step=(0, 10), jump_speed=((0.5, 1.0),), jump_horizontal_angle=((0.0, 1.0),),
+          jump_vertical_angle=((0.0, 1.0),)), "jump_step"),
+    (dict(jump_step=(10, 20)), "jump_speed"),
+    (dict(gauss_markov_mu=-1.0), "gauss_markov_mu"),
+])
+def test_bad_scenarios_raise(kwargs, field):
+    with pytest.raises(ValueError, match=field):
+        Scenario(**kwargs)
+
+
+def test_get_scenario():
+    assert get_scenario("s4") is SCENARIOS["s4"]
+    custom = dataclasses.replace(SCENARIOS["train"], name="custom")
+    assert get_scenario(custom) is custom
+    with pytest.raises(ValueError, match="scenario"):
+        get_scenario("s7")
+
+
+def test_s6_current_jumps_exactly_at_the_drawn_step():
+    env = RexROV2Env(num_envs=6, scenario="s6", seed=3)
+    env.reset()
+    jump = env._jump_step.clone()
+    before = env._current_ned.clone()
+    after = env._jump_current_ned.clone()
+    assert not torch.allclose(before, after)
+    td = env.reset()
+    jump, before, after = env._jump_step.clone(), env._current_ned.clone(), env._jump_current_ned.clone()
+    action = torch.zeros(6, 6)
+    currents = []
+    for _ in range(int(jump.max()) + 1):
+        td = env.step(td.set("action", action))["next"]
+        currents.append(td["current_ned"])
+    currents = torch.stack(currents, 1)  # [N, T, 3]; step index k uses the current of step k
+    for i in range(6):
+        k = int(jump[i])
+        torch.testing.assert_close(currents[i, :k], before[i].expand(k, 3))
+        torch.testing.assert_close(currents[i, k:], after[i].expand(currents.shape[1] - k, 3))
+
+
+def test_s1_has_no_current_and_train_has_one():
+    env = RexROV2Env(num_envs=64, scenario="s1", seed=0)
+    assert env.reset()["current_ned"].abs().max() == 0
+    env = RexROV2Env(num_envs=64, scenario="train", seed=0)
+    speed = env.reset()["current_ned"].norm(dim=-1)
+    assert (speed >= 0.1 - 1e-6).all() and (speed <= 0.5 + 1e-6).all()
+
+
+def test_gauss_markov_scenario_varies_the_current_within_bounds():
+    sc = dataclasses.replace(SCENARIOS["train"], name="gm", gauss_markov_mu=0.0, gauss_markov_noise=(0.05, 0.0, 0.0))
+    env = RexROV2Env(num_envs=16, scenario=sc, seed=0)
+    td = env.reset()
+    c0 = td["current_ned"].norm(dim=-1)
+    dir0 = td["current_ned"] / c0.unsqueeze(-1)
+    speeds = []
+    for _ in range(40):
+        td = env.step(td.set("action", torch.zeros(16, 6)))["next"]
+        speeds.append(td["current_ned"].norm(dim=-1))
+    s = torch.stack(speeds)
+    assert (s >= 0.1 - 1e-6).all() and (s <= 0.5 + 1e-6).all()
+    assert (s[-1] - c0).abs().max() > 1e-3
+    # direction unchanged (no noise on the angles)
+    torch.testing.assert_close(td["current_ned"] / s[-1].unsqueeze(-1), dir0)
