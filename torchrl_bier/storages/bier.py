@@ -18,6 +18,11 @@ Time order of a batch (the order B2 sees rewards and both memories store rows):
 * ``[num_envs, T]`` input (a TorchRL collector's native layout): step ``t`` of all
   environments before step ``t + 1``.
 
+The admission state (cursors, stride phases, B2's reward window) lives in the
+process that extends the buffer: use a single-process writer (TorchRL's
+``Collector``, or ``rb.extend`` in the main process), not a multi-process collector
+that writes the buffer from its workers.
+
 Trajectories (for B1's stride phase) are identified by ``("collector", "traj_ids")``
 when the data carries it; otherwise each environment of a ``[num_envs, T]`` batch
 (a flat batch: one environment) is a stream whose trajectories start after a row
