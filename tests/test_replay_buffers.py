@@ -310,3 +310,25 @@ def test_collector_with_a_gym_env_flat_output():
     # trajectories of 200, 200 and 50 steps, one step out of two kept, first step included
     assert len(rb.storage.sequential) == 100 + 100 + 25
     assert 0 < len(rb.storage.optimistic) <= 100
+
+
+@pytest.mark.parametrize(
+    "module",
+    [
+        "torchrl_bier.replay_buffers",
+        "torchrl_bier.storages.admission",
+        "torchrl_bier.storages.bier",
+        "torchrl_bier.storages.defaults",
+        "torchrl_bier.samplers.bier",
+        "torchrl_bier.samplers.combined",
+        "torchrl_bier.samplers.recency",
+        "torchrl_bier.writers.bier",
+        "torchrl_bier.writers.flat",
+    ],
+)
+def test_docstring_examples_run(module):
+    import doctest
+    import importlib
+
+    result = doctest.testmod(importlib.import_module(module), optionflags=doctest.NORMALIZE_WHITESPACE)
+    assert result.attempted > 0 and result.failed == 0
