@@ -142,3 +142,27 @@ def test_q_ensemble_keeps_each_network_initialisation():
     w = fast.qvalue_network_params["module", "0", "weight"]
     assert w.shape[0] == 2 and not torch.equal(w[0], w[1])
     assert w.std().item() == pytest.approx((2.0 / (OBS + 18)) ** 0.5, rel=0.02)
+
+
+@pytest.mark.parametrize("version", ["v1", "v2"])
+def test_agents_with_fast_and_stock_loss_stay_equal_over_updates(version):
+    # ten full updates (Adam, target updates, learned alpha, cached parameter views) on both paths
+    from torchrl_bier.agents.sac import make_sac_agent
+
+    base = SACAgentConfig(num_cells=(64, 64), fixed_alpha=False)
+    if version == "v2":
+        base = base.replace(version="v2")
+    states, infos = {}, {}
+    for fast in (True, False):
+        torch.manual_seed(0)
+        agent = make_sac_agent(observation_spec_or_dim=OBS, action_spec=uuv_spec(), config=base.replace(fast_loss=fast), seed=0)
+        torch.manual_seed(1)
+        infos[fast] = [agent.update(make_batch(64, OBS, uuv_spec(), seed=i)) for i in range(10)]
+        states[fast] = agent.loss_module.state_dict()
+    assert set(states[True]) == set(states[False])
+    for key, value in states[False].items():
+        torch.testing.assert_close(states[True][key], value, rtol=1e-5, atol=1e-5, msg=key)
+    for a, b in zip(infos[True], infos[False]):
+        assert a.keys() == b.keys()
+        for key in a:
+            assert a[key] == pytest.approx(b[key], rel=1e-5, abs=1e-5), key

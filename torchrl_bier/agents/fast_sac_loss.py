@@ -23,6 +23,7 @@ gradients of every parameter equal the stock loss's for the same seed (atol 1e-5
 from __future__ import annotations
 
 import torch
+import torch.nn.functional as F
 from tensordict import TensorDict, TensorDictBase
 from tensordict.nn import ProbabilisticTensorDictModule, TensorDictModule
 from tensordict.nn import dispatch
@@ -34,7 +35,7 @@ from torchrl.objectives.value import TD0Estimator
 from torchrl.objectives.value.functional import td0_return_estimate
 
 from torchrl_bier.agents.networks import mlp_forward, stacked_mlp_forward, stacked_mlp_plan, unbind_params
-from torchrl_bier.agents.tanh_normal import tanh_normal_rsample_and_log_prob
+from torchrl_bier.agents.tanh_normal import squash_constants, tanh_normal_rsample_and_log_prob
 
 
 def _mlp_of(module) -> tuple[object, tuple[str, ...]] | None:
@@ -165,16 +166,46 @@ class FastSACLoss(SACLoss):
     def _rsample(self, loc: Tensor, scale: Tensor) -> tuple[Tensor, Tensor]:
         """``TanhNormal(loc, scale, ...).rsample_and_log_prob()`` (same draws for the same RNG state)."""
         if self._tanh_bounds is not None:
-            low, high = self._tanh_bounds
-            if low.device != loc.device:
-                low, high = low.to(loc.device), high.to(loc.device)
-                self._tanh_bounds = (low, high)
-            return tanh_normal_rsample_and_log_prob(loc, scale, low, high)
+            constants = self.__dict__.get("_squash_constants")
+            if constants is None or constants[0].device != loc.device:
+                low, high = (t.to(loc.device) for t in self._tanh_bounds)
+                constants = self.__dict__["_squash_constants"] = squash_constants(low, high)
+            return tanh_normal_rsample_and_log_prob(loc, scale, constants=constants)
         return self._dist(loc, scale).rsample_and_log_prob()
 
     def _q(self, params, obs: Tensor, action: Tensor) -> Tensor:
         """Q ensemble with stacked ``params`` (a TensorDict) on ``(obs, action)`` -> ``[K, B]``."""
         return stacked_mlp_forward(self._q_plan, params.get("module"), torch.cat([obs, action], -1)).squeeze(-1)
+
+    def _q_views(self) -> tuple[list[dict[str, Tensor]], list[dict[str, Tensor]]]:
+        """Per-network views of the stacked Q parameters, with and without autograd (fresh each call:
+        views of a multi-output ``unbind`` cannot survive the optimiser's in-place updates)."""
+        online = unbind_params(self._q_plan, self.qvalue_network_params.get("module"))
+        return online, [{name: t.detach() for name, t in p.items()} for p in online]
+
+    def _obs_projection(self, per_net_params, obs: Tensor) -> list[Tensor]:
+        """The observation half of each Q network's first layer, ``obs @ W_obs^T`` (no bias)."""
+        name = self._q_plan[0][1]
+        d = obs.shape[-1]
+        return [F.linear(obs, p[f"{name}.weight"][:, :d]) for p in per_net_params]
+
+    def _q_from_projection(self, per_net_params, projections, action: Tensor, *, with_bias: bool = False) -> Tensor:
+        """Q ensemble from precomputed observation projections ``P = obs @ W_obs^T`` -> ``[K, B]``.
+
+        ``h = (P + b) + a @ W_act^T`` as one ``addmm`` when ``with_bias`` (``P`` already holds ``b``),
+        else ``h = P + (a @ W_act^T + b)``.
+        """
+        name = self._q_plan[0][1]
+        out = []
+        for p, proj in zip(per_net_params, projections):
+            weight = p[f"{name}.weight"]
+            w_act = weight[:, weight.shape[-1] - action.shape[-1]:]
+            if with_bias:
+                h = torch.addmm(proj, action, w_act.t())
+            else:
+                h = proj + F.linear(action, w_act, p[f"{name}.bias"])
+            out.append(mlp_forward(self._q_plan[1:], p, h))
+        return torch.stack(out).squeeze(-1)
 
     def _q_ensemble(self, per_net_params, obs: Tensor, action: Tensor) -> Tensor:
         """Q ensemble with per-network flat parameter dicts on ``(obs, action)`` -> ``[K, B]``."""
@@ -201,7 +232,7 @@ class FastSACLoss(SACLoss):
         terminated = nxt.get(keys.terminated, default=done)
         return obs, action, next_obs, reward, terminated
 
-    def _finish(self, tensordict, loss_actor, loss_qvalue, loss_value, log_prob, td_error) -> TensorDictBase:
+    def _finish(self, tensordict, loss_actor, loss_qvalue, loss_value, log_prob, td_error, alpha) -> TensorDictBase:
         loss_alpha = self._alpha_loss(log_prob=log_prob).mean()
         tensordict.set(self.tensor_keys.priority, td_error)
         out = {
@@ -211,7 +242,7 @@ class FastSACLoss(SACLoss):
         }
         if loss_value is not None:
             out["loss_value"] = loss_value
-        out["alpha"] = self._alpha
+        out["alpha"] = alpha
         out["entropy"] = -log_prob.mean()
         return TensorDict._new_unsafe(out, torch.Size([]))
 
@@ -226,10 +257,19 @@ class FastSACLoss(SACLoss):
             target_value = td0_return_estimate(
                 gamma=gamma, next_state_value=next_value, reward=reward, terminated=terminated
             ).squeeze(-1)
-        # Q loss: Q_i on the i-th chunk of the batch
-        q_online = unbind_params(self._q_plan, self.qvalue_network_params.get("module"))
-        x = torch.cat([obs, action], -1).reshape(k, n // k, -1)
-        pred = torch.stack([mlp_forward(self._q_plan, p, xi) for p, xi in zip(q_online, x.unbind(0))]).squeeze(-1)
+        # Q loss: Q_i on the i-th chunk of the batch. The observation half of each Q network's
+        # first layer is computed once per row and reused (detached) by the value and actor terms.
+        q_online, q_detached = self._q_views()
+        obs_chunks = obs.reshape(k, n // k, -1).unbind(0)
+        act_chunks = action.reshape(k, n // k, -1).unbind(0)
+        preds, projections = [], []
+        for i, (p, p_det) in enumerate(zip(q_online, q_detached)):
+            own = self._obs_projection([p], obs_chunks[i])[0]
+            preds.append(self._q_from_projection([p], [own], act_chunks[i]))
+            with torch.no_grad():
+                parts = [own if j == i else self._obs_projection([p_det], obs_chunks[j])[0] for j in range(k)]
+                projections.append(torch.cat(parts, 0) + p_det[f"{self._q_plan[0][1]}.bias"])
+        pred = torch.cat(preds, 0)
         target_chunks = target_value.reshape(k, n // k)
         loss_qvalue = distance_loss(pred, target_chunks, loss_function=self.loss_function).view(n).mean()
         td_error = (pred - target_chunks).pow(2).flatten(0, 1)
@@ -240,18 +280,17 @@ class FastSACLoss(SACLoss):
         a_pi, logp_pi = self._rsample(loc, scale)
         alpha = self._alpha
         with torch.no_grad():  # stock: target (= detached) Q params and a detached sample: no graph either
-            q_value_params = (
-                unbind_params(self._q_plan, self.target_qvalue_network_params.get("module"))
-                if self.delay_qvalue
-                else q_online
-            )
-            q_value_term = self._q_ensemble(q_value_params, obs, a_value)
-        q_detached = [{name: t.detach() for name, t in p.items()} for p in q_online]
-        q_actor_term = self._q_ensemble(q_detached, obs, a_pi)
+            if self.delay_qvalue:
+                q_value_term = self._q_ensemble(
+                    unbind_params(self._q_plan, self.target_qvalue_network_params.get("module")), obs, a_value
+                )
+            else:
+                q_value_term = self._q_from_projection(q_detached, projections, a_value, with_bias=True)
+        q_actor_term = self._q_from_projection(q_detached, projections, a_pi, with_bias=True)
         target_v = q_value_term.min(0)[0] - alpha * logp_value
         loss_value = distance_loss(pred_v, target_v, loss_function=self.loss_function).mean()
         loss_actor = (alpha * logp_pi - q_actor_term.min(0)[0]).mean()
-        return self._finish(tensordict, loss_actor, loss_qvalue, loss_value, logp_pi.detach(), td_error)
+        return self._finish(tensordict, loss_actor, loss_qvalue, loss_value, logp_pi.detach(), td_error, alpha)
 
     def _forward_v2(self, tensordict: TensorDictBase) -> TensorDictBase:
         obs, action, next_obs, reward, terminated = self._common_inputs(tensordict)
@@ -269,13 +308,16 @@ class FastSACLoss(SACLoss):
                 reward=reward,
                 terminated=terminated,
             ).squeeze(-1)
-        # Q loss: every Q network on the whole batch
-        k = self.num_qvalue_nets
-        pred = self._q(self.qvalue_network_params, obs, action)
+        # Q loss: every Q network on the whole batch; the observation projections are reused (detached)
+        q_online, q_detached = self._q_views()
+        projections = self._obs_projection(q_online, obs)
+        pred = self._q_from_projection(q_online, projections, action)
         td_error = (pred - target_value).abs()
         loss_qvalue = distance_loss(pred, target_value.expand_as(pred), loss_function=self.loss_function).sum(0).mean()
         # actor loss
         a_pi, logp_pi = self._rsample(loc_all[n:], scale_all[n:])
-        q_pi = self._q(self._cached_detached_qvalue_params, obs, a_pi)
+        with torch.no_grad():
+            biased = [proj + p[f"{self._q_plan[0][1]}.bias"] for proj, p in zip(projections, q_detached)]
+        q_pi = self._q_from_projection(q_detached, biased, a_pi, with_bias=True)
         loss_actor = (alpha * logp_pi - q_pi.min(0)[0]).mean()
-        return self._finish(tensordict, loss_actor, loss_qvalue, None, logp_pi.detach(), td_error.detach().max(0)[0])
+        return self._finish(tensordict, loss_actor, loss_qvalue, None, logp_pi.detach(), td_error.detach().max(0)[0], alpha)

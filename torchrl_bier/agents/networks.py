@@ -52,7 +52,7 @@ def init_linear_(layer: nn.Linear, init: str) -> nn.Linear:
 
     Examples:
         >>> layer = init_linear_(nn.Linear(100, 10), "he_normal")
-        >>> round(float(layer.weight.std()), 1)
+        >>> round(float(layer.weight.detach().std()), 1)
         0.1
     """
     if init not in INITS:
@@ -124,7 +124,8 @@ class PaperMLP(nn.Sequential):
             layers.append(init_linear_(nn.Linear(fan_in, width), init))
             if layer_norm:
                 layers.append(nn.LayerNorm(width))
-            layers.append(act_cls())
+            # in place: the preceding LayerNorm / Linear does not keep its output for backward
+            layers.append(act_cls(inplace=True) if act_cls in (nn.LeakyReLU, nn.ReLU, nn.ELU) else act_cls())
             fan_in = width
         layers.append(init_linear_(nn.Linear(fan_in, out_features), init))
         super().__init__(*layers)
@@ -263,6 +264,9 @@ def mlp_forward(plan, params, x: torch.Tensor) -> torch.Tensor:
             x = torch.nn.functional.linear(x, flat(name, "weight"), flat(name, "bias"))
         elif kind == "layer_norm":
             x = torch.nn.functional.layer_norm(x, x.shape[-1:], flat(name, "weight"), flat(name, "bias"), fn)
+        elif isinstance(fn, nn.LeakyReLU):
+            # in place on a fresh temporary (LayerNorm / addmm backward do not need their output)
+            x = torch.nn.functional.leaky_relu(x, fn.negative_slope, inplace=True)
         else:
             x = fn(x)
     return x
