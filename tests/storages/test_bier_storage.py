@@ -3,6 +3,8 @@ import random
 
 import pytest
 import torch
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from tensordict import TensorDict
 from torchrl.data import TensorDictReplayBuffer
 
@@ -204,3 +206,35 @@ def test_memories_do_not_depend_on_how_the_stream_is_cut(with_traj):
             (rb.storage.sequential.read_in_order()["id"].tolist(), rb.storage.optimistic.read_in_order()["id"].tolist())
         )
     assert contents[0] == contents[1] == contents[2]
+
+
+@settings(max_examples=40, deadline=None)
+@given(
+    rewards=st.lists(
+        st.one_of(st.sampled_from([0.0, 1.0, 0.5, -2.0]), st.floats(-50, 50, allow_nan=False, width=32)),
+        min_size=1, max_size=120,
+    ),
+    cuts=st.lists(st.integers(1, 40), min_size=1, max_size=20),
+    dones=st.lists(st.booleans(), min_size=120, max_size=120),
+    stride=st.integers(1, 4),
+    window=st.integers(1, 30),
+)
+def test_flat_stream_matches_naive_reference_property(rewards, cuts, dones, stride, window):
+    n = len(rewards)
+    storage = BIERStorage(sequential_capacity=25, optimistic_capacity=6, stride=stride, reward_window=window)
+    rb = TensorDictReplayBuffer(storage=storage, writer=BIERWriter())
+    naive = NaiveBIER(cap1=25, cap2=6, stride=stride, window=window)
+    episode = 0
+    for i in range(n):
+        naive.feed(dict(id=i, reward=float(torch.tensor(rewards[i], dtype=torch.float32)), key=episode))
+        episode += dones[i]
+    td = TensorDict({"id": torch.arange(n), ("next", "reward"): torch.tensor(rewards).unsqueeze(-1),
+                     ("next", "done"): torch.tensor(dones[:n]).unsqueeze(-1)}, [n])
+    start, k = 0, 0
+    while start < n:
+        size = cuts[k % len(cuts)]
+        rb.extend(td[start : start + size].clone())
+        start += size
+        k += 1
+    assert storage.sequential.read_in_order()["id"].tolist() == list(naive.b1)
+    assert storage.optimistic.read_in_order()["id"].tolist() == list(naive.b2)
