@@ -70,3 +70,10 @@ def test_truncates_after_the_episode_length_and_validates():
         env.step(np.ones(5))
     with pytest.raises(ValueError, match="render_mode"):
         RexROV2GymEnv(render_mode="human")
+
+
+def test_module_prefixed_id_imports_and_registers():
+    env = gymnasium.make("torchrl_bier.envs:torchrl_bier/RexROV2-v0", scenario="s4")
+    obs, _ = env.reset(seed=0)
+    assert obs.shape == (126,) and env.spec.id == GYM_ENV_ID
+    env.close()

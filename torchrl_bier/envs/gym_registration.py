@@ -1,8 +1,13 @@
 """Gymnasium registration of ``"torchrl_bier/RexROV2-v0"``.
 
 Gymnasium 1.x no longer loads ``gymnasium.envs`` entry points, so the registration runs when this
-module is imported (``import torchrl_bier.envs`` imports it). :func:`register_envs` is idempotent
-and stays the entry point declared in ``pyproject.toml`` for older Gymnasium versions.
+module is imported (``import torchrl_bier.envs`` imports it). Without that import, Gymnasium's
+``"module:id"`` form imports it for you::
+
+    gymnasium.make("torchrl_bier.envs:torchrl_bier/RexROV2-v0", scenario="s4")
+
+:func:`register_envs` is idempotent and stays the entry point declared in ``pyproject.toml`` for
+older Gymnasium versions.
 """
 from __future__ import annotations
 
