@@ -169,3 +169,22 @@ def test_adapt_rejects_bad_observations():
     noise = AdaptiveParameterNoise(_actor(), seed=0)
     with pytest.raises(ValueError, match="observations"):
         noise.adapt(torch.zeros(0, 6))
+
+
+def test_collector_sees_each_new_perturbation():
+    from torchrl.collectors import Collector
+    from torchrl.envs import GymEnv
+
+    env = GymEnv("Pendulum-v1")
+    actor = make_actor(observation_dim=3, action_spec=env.action_spec, config=SACAgentConfig(num_cells=(16, 16)))
+    noise = AdaptiveParameterNoise(actor, seed=0)
+    collector = Collector(env, noise.policy, frames_per_batch=10, total_frames=30)
+    seen = []
+    for data in collector:
+        assert bool((data["action"].abs() <= 2.0).all())
+        seen.append([p.clone() for p in collector.policy.parameters()])
+        noise.resample()  # in place: the collector's policy is the same module
+        for p_c, p_n in zip(collector.policy.parameters(), noise.policy.parameters()):
+            assert torch.equal(p_c, p_n)
+    collector.shutdown()
+    assert not torch.equal(seen[0][0], seen[1][0])

@@ -61,7 +61,7 @@ def squash(x: Tensor, low: Tensor | None = None, high: Tensor | None = None, *, 
     """``(high + low)/2 + (high - low)/2 * safe_tanh(x)``: a pre-tanh value to the action box.
 
     Examples:
-        >>> squash(torch.tensor([0.0, 100.0]), torch.tensor(0.0), torch.tensor(2.0)).tolist()
+        >>> [round(v, 4) for v in squash(torch.tensor([0.0, 100.0]), torch.tensor(0.0), torch.tensor(2.0)).tolist()]
         [1.0, 2.0]
     """
     center, half_range, _ = squash_constants(low, high) if constants is None else constants
