@@ -238,3 +238,14 @@ def test_flat_stream_matches_naive_reference_property(rewards, cuts, dones, stri
         k += 1
     assert storage.sequential.read_in_order()["id"].tolist() == list(naive.b1)
     assert storage.optimistic.read_in_order()["id"].tolist() == list(naive.b2)
+
+
+def test_slices_read_stored_rows_only():
+    storage = BIERStorage(sequential_capacity=50, optimistic_capacity=10, stride=2, reward_window=5)
+    rb = TensorDictReplayBuffer(storage=storage, writer=BIERWriter())
+    rb.extend(TensorDict({"id": torch.arange(8), ("next", "reward"): torch.arange(8.0).unsqueeze(-1)}, [8]))
+    # B1 keeps 0, 2, 4, 6; B2 admits all eight (increasing rewards)
+    assert storage[:]["id"].tolist() == [0, 2, 4, 6] + list(range(8))
+    assert len(storage[:]) == len(storage) == len(rb) == 12
+    assert storage[1:3]["id"].tolist() == [2, 4]
+    assert storage.get(torch.tensor([50, 1]))["id"].tolist() == [0, 2]

@@ -363,10 +363,20 @@ class BIERStorage(LazyTensorStorage):
         return self._lens[0] == self._capacities[0] and self._lens[1] == self._capacities[1]
 
     # ------------------------------------------------------------------ reads
+    def stored_rows(self) -> torch.Tensor:
+        """Physical rows holding data: B1's then B2's, each in slot order."""
+        n1, n2 = self._lens
+        cap1 = self._capacities[SEQUENTIAL]
+        return torch.cat([torch.arange(n1), torch.arange(cap1, cap1 + n2)])
+
     def get(self, index) -> Any:
-        """Reads physical rows (B1 in ``[0, cap1)``, B2 in ``[cap1, cap1 + cap2)``)."""
+        """Reads rows: an int or tensor index is a physical row (B1 in ``[0, cap1)``, B2 in
+        ``[cap1, cap1 + cap2)``, what ``rb.extend`` and the sampler return); a slice runs over
+        :meth:`stored_rows`, so ``storage[:]`` reads every stored row."""
         if not self.initialized:
             raise RuntimeError("Cannot get elements out of an empty BIERStorage.")
+        if isinstance(index, slice):
+            index = self.stored_rows()[index]
         return self._storage[index]
 
     def _rand_given_ndim(self, batch_size: int) -> torch.Tensor:
