@@ -19,7 +19,9 @@ Recency rules (``recency=``):
 * ``"exponential"``: ``P(age a) ∝ 2^(-a / half_life)``.
 * ``"slices"``: contiguous runs of ``slice_len`` successive B1 rows from the most
   recent ``slice_window`` rows (with ``shuffle=False`` each run stays contiguous
-  in the batch).
+  in the batch). B1 stores rows in time order, so with one environment a run is a
+  piece of a trajectory (every ``stride``-th step); with several environments
+  collected together, successive rows are the environments' steps side by side.
 * ``"uniform"``: uniform over B1 (ablation).
 
 Examples:
@@ -57,7 +59,7 @@ from torchrl_bier.samplers.recency import (
     sample_ages_uniform,
     sample_ages_window,
 )
-from torchrl_bier.storages.bier import OPTIMISTIC, SEQUENTIAL, BIERStorage
+from torchrl_bier.storages.bier import BIERStorage
 from torchrl_bier.storages.defaults import BIER_DEFAULTS
 
 __all__ = ["BIERSampler", "RECENCY_RULES"]
