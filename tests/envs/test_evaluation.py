@@ -82,6 +82,13 @@ def test_evaluate_controller_poles_and_callable_agree_and_seed_reproduces():
     assert 0.0 <= a["success_rate"] <= 1.0
 
 
+def test_scenarios_with_the_same_distribution_get_new_draws():
+    poles = torch.full((18,), 1.0)
+    base = evaluate_controller(poles, scenario="baseline", num_episodes=4, seed=0)
+    s2 = evaluate_controller(poles, scenario="s2", num_episodes=4, seed=0)
+    assert not torch.allclose(base["rmse"], s2["rmse"])
+
+
 def test_evaluate_controller_in_chunks():
     out = evaluate_controller(torch.full((18,), 1.0), scenario="s1", num_episodes=5, num_envs=2, seed=0)
     assert out["rmse"].shape == (5,) and torch.isfinite(out["rmse"]).all()

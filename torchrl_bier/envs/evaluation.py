@@ -13,6 +13,7 @@ each environment runs exactly one episode, and the steps after its end are maske
 from __future__ import annotations
 
 import math
+import zlib
 from collections.abc import Callable
 
 import torch
@@ -21,6 +22,7 @@ from torchrl.envs import EnvBase
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 
 from torchrl_bier.envs.pid import NUM_POLES, PIDConfig
+from torchrl_bier.envs.scenarios import get_scenario
 from torchrl_bier.envs.task import UUVTaskConfig
 
 __all__ = ["episode_rmse", "normalised_return", "evaluate_controller", "run_episodes"]
@@ -171,22 +173,24 @@ def evaluate_controller(
             ``"action"`` (e.g. a deterministic TorchRL actor reading ``"observation"``).
         scenario: ``"train"``, ``"baseline"`` or ``"s1"`` .. ``"s6"``.
         num_episodes: K.
-        seed: seed of the environment (same seed -> same episodes).
+        seed: seed of the evaluation (same seed and scenario -> same episodes). The environment's
+            seed is derived from ``seed`` and the scenario's name, so that scenarios with the same
+            distribution (``"baseline"`` and ``"s2"``, "new draws") get different episodes.
         device, dtype: of the environment.
         num_envs: environments run together (default: all K in one batch); the episodes are run
             in ``ceil(K / num_envs)`` consecutive batches.
 
     Returns:
         dict with floats ``rmse_mean, rmse_std, norm_return_mean, norm_return_std,
-        success_rate`` and ``num_episodes`` (int), plus per-episode tensors ``rmse``,
-        ``norm_return`` (``[K]``).
+        success_rate``, ints ``num_episodes`` and ``seed``, plus per-episode tensors ``rmse``,
+        ``norm_return`` (``[K]``). Standard deviations are over episodes (population, ddof 0).
 
     Examples:
         >>> import torch
         >>> from torchrl_bier.envs import fixed_pid_poles
         >>> out = evaluate_controller(fixed_pid_poles(), scenario="s1", num_episodes=4)
         >>> sorted(k for k in out if not isinstance(out[k], torch.Tensor))
-        ['norm_return_mean', 'norm_return_std', 'num_episodes', 'rmse_mean', 'rmse_std', 'success_rate']
+        ['norm_return_mean', 'norm_return_std', 'num_episodes', 'rmse_mean', 'rmse_std', 'seed', 'success_rate']
     """
     from torchrl_bier.envs.factory import make_uuv_env
 
@@ -195,7 +199,9 @@ def evaluate_controller(
     if num_envs is not None and not (isinstance(num_envs, int) and num_envs >= 1):
         raise ValueError(f"num_envs must be None or an int >= 1, got {num_envs}")
     batch = num_episodes if num_envs is None else min(num_envs, num_episodes)
-    env = make_uuv_env(scenario, num_envs=batch, device=device, seed=seed, dtype=dtype)
+    name = get_scenario(scenario).name
+    env_seed = (int(seed) * 1_000_003 + zlib.crc32(name.encode())) % (2**63 - 1)
+    env = make_uuv_env(scenario, num_envs=batch, device=device, seed=env_seed, dtype=dtype)
     chunks = []
     for _ in range(math.ceil(num_episodes / batch)):
         chunks.append(run_episodes(env, controller))
@@ -211,6 +217,7 @@ def evaluate_controller(
         "norm_return_std": std(ret),
         "success_rate": float(success.float().mean()),
         "num_episodes": num_episodes,
+        "seed": seed,
         "rmse": rmse,
         "norm_return": ret,
     }
