@@ -332,3 +332,16 @@ def test_docstring_examples_run(module):
 
     result = doctest.testmod(importlib.import_module(module), optionflags=doctest.NORMALIZE_WHITESPACE)
     assert result.attempted > 0 and result.failed == 0
+
+
+def test_empty_resets_bier_like_a_fresh_buffer():
+    gen = torch.Generator().manual_seed(3)
+    first, second = random_batch(150, gen=gen), random_batch(150, start=150, gen=gen)
+    used = small("bier")
+    used.extend(first.clone())
+    used.sample()
+    used.empty()
+    assert len(used) == 0 and len(used.storage.sequential) == 0 and used.write_count == 0
+    fresh = small("bier")
+    assert torch.equal(used.extend(second.clone()), fresh.extend(second.clone()))
+    assert used.storage.optimistic.read_in_order()["id"].tolist() == fresh.storage.optimistic.read_in_order()["id"].tolist()
