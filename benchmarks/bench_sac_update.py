@@ -12,8 +12,10 @@ Rows (same batch, same sizes: obs 126, action 18, batch 256, 2 x 256 LayerNorm +
 Every variant is timed ``--iters`` updates per repeat; repeats are interleaved (variant order
 rotates) so that the load of other processes on the machine hits all variants alike; figures are
 medians over repeats and ratios are taken against ``plain`` of the same run. The compute floor is
-the matmul FLOPs of one plain update (``torch.utils.flop_counter``) divided by the measured
-throughput of a 256 x 256 x 256 fp32 matmul in the same run.
+the matmul FLOPs of one plain update (counted at the ATen level, forward and backward) divided by the best measured
+throughput of a 256 x 256 x 256 fp32 matmul in the same run. Besides wall-clock medians, the table
+gives the thread's CPU time (``time.thread_time``) per update, median and best: on a machine
+shared with other busy processes, CPU time is less disturbed by descheduling than wall time.
 
 Run: ``OMP_NUM_THREADS=1 .venv/bin/python benchmarks/bench_sac_update.py [--repeats 15 --iters 20]``
 (``--markdown PATH`` also writes the table).
@@ -84,14 +86,35 @@ def variants(version: str):
     if version == "v1":
         plain_full = PlainSAC(obs_dim=OBS, action_dim=ACT, low=low, high=high, version=version, q_full_batch=True)
         out["plain-fullQ"] = lambda: plain_full.update(obs, act, rew, nobs, term)
-    flops = {}
-    from torch.utils.flop_counter import FlopCounterMode
-
-    counter = FlopCounterMode(display=False)  # its module tracker cannot walk TensorDict modules: plain only
-    with counter:
-        out["plain"]()
-    flops["plain"] = counter.get_total_flops()
+    flops = {name: matmul_flops(out[name]) for name in ("plain", "ours", "stock")}
     return out, flops
+
+
+def matmul_flops(fn) -> int:
+    """Matmul FLOPs (forward and backward) of one call of ``fn``, counted at the ATen level.
+
+    (``torch.utils.flop_counter.FlopCounterMode`` counts the same products, but its module tracker
+    cannot walk TensorDict modules.)
+    """
+    from torch.utils._python_dispatch import TorchDispatchMode
+
+    aten = torch.ops.aten
+    total = [0]
+
+    class _Count(TorchDispatchMode):
+        def __torch_dispatch__(self, func, types, args=(), kwargs=None):
+            packet = func.overloadpacket
+            if packet in (aten.mm, aten.bmm):
+                a, b = args[0], args[1]
+                total[0] += 2 * a.numel() * b.shape[-1]
+            elif packet in (aten.addmm, aten.baddbmm):
+                a, b = args[1], args[2]
+                total[0] += 2 * a.numel() * b.shape[-1]
+            return func(*args, **(kwargs or {}))
+
+    with _Count():
+        fn()
+    return total[0]
 
 
 def matmul_gflops(reps: int = 200) -> float:
@@ -111,22 +134,26 @@ def run(version: str, repeats: int, iters: int, warmup: int):
         for _ in range(warmup):
             fns[name]()
     times = {name: [] for name in names}
+    cpu = {name: [] for name in names}
     gflops = []
     for r in range(repeats):
         order = names[r % len(names):] + names[: r % len(names)]
         gflops.append(matmul_gflops())
         for name in order:
-            t = time.perf_counter()
+            t, c = time.perf_counter(), time.thread_time()
             for _ in range(iters):
                 fns[name]()
             times[name].append((time.perf_counter() - t) / iters * 1e3)
+            cpu[name].append((time.thread_time() - c) / iters * 1e3)
     med = {name: statistics.median(v) for name, v in times.items()}
-    gf = statistics.median(gflops)
+    cpu_med = {name: statistics.median(v) for name, v in cpu.items()}
+    cpu_min = {name: min(v) for name, v in cpu.items()}
+    gf = max(gflops)  # the least disturbed measurement of the machine's matmul throughput
     floor_ms = flops["plain"] / (gf * 1e9) * 1e3
     rows = []
     for name in names:
         rows.append((version, name, med[name], 1e3 / med[name], med["plain"] / med[name],
-                     min(times[name]), max(times[name])))
+                     cpu_med[name], cpu_med["plain"] / cpu_med[name], cpu_min["plain"] / cpu_min[name]))
     return rows, gf, flops, floor_ms
 
 
@@ -146,17 +173,17 @@ def main(argv=None) -> None:
         f"{os.cpu_count()} cores (shared), torch {torch.__version__}, threads {torch.get_num_threads()}",
         f"command: OMP_NUM_THREADS=1 python benchmarks/bench_sac_update.py --repeats {args.repeats} --iters {args.iters} --versions {args.versions}",
         "",
-        "| version | variant | ms/update (median) | updates/s | x plain (higher is better) | min ms | max ms |",
-        "|---|---|---|---|---|---|---|",
+        "| version | variant | wall ms/update (median) | updates/s | x plain (wall, median) | CPU ms/update (median) | x plain (CPU, median) | x plain (CPU, best) |",
+        "|---|---|---|---|---|---|---|---|",
     ]
     footer = []
     for version in args.versions.split(","):
         rows, gf, flops, floor_ms = run(version, args.repeats, args.iters, args.warmup)
-        for v, name, ms, ups, ratio, lo, hi in rows:
-            lines.append(f"| {v} | {name} | {ms:.2f} | {ups:.1f} | {ratio:.2f} | {lo:.2f} | {hi:.2f} |")
+        for v, name, ms, ups, ratio, cms, cratio, bratio in rows:
+            lines.append(f"| {v} | {name} | {ms:.2f} | {ups:.1f} | {ratio:.2f} | {cms:.2f} | {cratio:.2f} | {bratio:.2f} |")
         footer.append(
-            f"{version}: matmul FLOPs per update: {flops['plain'] / 1e6:.0f} MFLOP (plain; ours computes the same products); "
-            f"256x256x256 matmul {gf:.1f} GFLOP/s -> compute floor {floor_ms:.2f} ms/update "
+            f"{version}: matmul FLOPs per update: plain {flops['plain'] / 1e6:.0f} MFLOP, ours {flops['ours'] / 1e6:.0f}, stock {flops['stock'] / 1e6:.0f}; "
+            f"256x256x256 matmul {gf:.1f} GFLOP/s (best of the run) -> compute floor {floor_ms:.2f} ms/update "
             f"({1e3 / floor_ms:.0f} updates/s)"
         )
     text = "\n".join(lines + [""] + footer)

@@ -11,7 +11,8 @@ TensorDicts. This subclass computes, for ``reduction="mean"`` and a TD(0) value 
   state the draws are identical); the target V on ``s'`` without the actor; the value term's Q
   evaluation without an autograd graph; the Q ensemble evaluated net by net with ``F.linear`` on
   views of the stacked parameters instead of ``torch.vmap``; plain tensors instead of TensorDicts.
-* **v2**: one actor forward on ``[s; s']``; target Q, online Q and detached Q as above.
+* **v2**: the target's actor forward on ``s'`` without an autograd graph; the observation half of
+  each Q network's first layer computed once for the Q loss and reused (detached) by the actor term.
 
 Anything else (prioritised weights, loss masks, ``delay_actor``, n-step ``steps_to_next_obs``,
 another value estimator, a Q network that is not a ``Linear/LayerNorm/activation`` MLP, a reduction
@@ -296,10 +297,10 @@ class FastSACLoss(SACLoss):
         obs, action, next_obs, reward, terminated = self._common_inputs(tensordict)
         n = obs.shape[0]
         alpha = self._alpha
-        loc_all, scale_all = self._actor_net(torch.cat([next_obs, obs], 0))
         # target (stock: _compute_target_v2, sampled first, no gradient)
         with torch.no_grad():
-            next_action, next_logp = self._rsample(loc_all[:n], scale_all[:n])
+            next_loc, next_scale = self._actor_net(next_obs)  # no graph: the target needs no gradient
+            next_action, next_logp = self._rsample(next_loc, next_scale)
             q_next = self._q(self.target_qvalue_network_params, next_obs, next_action)
             next_state_value = (q_next - alpha * next_logp).min(0)[0].unsqueeze(-1)
             target_value = td0_return_estimate(
@@ -315,7 +316,8 @@ class FastSACLoss(SACLoss):
         td_error = (pred - target_value).abs()
         loss_qvalue = distance_loss(pred, target_value.expand_as(pred), loss_function=self.loss_function).sum(0).mean()
         # actor loss
-        a_pi, logp_pi = self._rsample(loc_all[n:], scale_all[n:])
+        loc, scale = self._actor_net(obs)
+        a_pi, logp_pi = self._rsample(loc, scale)
         with torch.no_grad():
             biased = [proj + p[f"{self._q_plan[0][1]}.bias"] for proj, p in zip(projections, q_detached)]
         q_pi = self._q_from_projection(q_detached, biased, a_pi, with_bias=True)
