@@ -255,3 +255,28 @@ def test_no_nan_for_any_action_and_current(wrench, flip, speed, h, j, setpoint):
         for k in ("eta", "nu", "errors", "applied_wrench", "reward", "e_l2"):
             assert torch.isfinite(td[k]).all(), (k, t)
     assert (td["applied_wrench"].abs() <= torch.tensor(P.max_axis_wrench).sum() * 3).all()
+
+
+def test_state_dict_round_trip_continues_the_same_trajectories():
+    env = RexROV2Env(num_envs=3, scenario="s6", seed=11)
+    td = env.reset()
+    a = torch.full((3, 6), 400.0)
+    for _ in range(5):
+        td = env.step(td.set("action", a))["next"]
+    sd = env.state_dict()
+    cont = [env.step(td.set("action", a))["next"]["nu"].clone()]
+    cont.append(env.reset()["setpoint"].clone())  # uses the generator
+    other = RexROV2Env(num_envs=3, scenario="s6", seed=999)
+    other.reset()
+    other.load_state_dict(sd)
+    td2 = TensorDict({"action": a}, [3])
+    torch.testing.assert_close(other.step(td2)["next", "nu"], cont[0], rtol=0, atol=0)
+    torch.testing.assert_close(other.reset()["setpoint"], cont[1], rtol=0, atol=0)
+    with pytest.raises(RuntimeError, match="num_envs"):
+        RexROV2Env(num_envs=2, seed=0).load_state_dict(sd)
+
+
+def test_task_reflects_overrides():
+    env = RexROV2Env(num_envs=1, max_episode_steps=7, success_steps=3, success_threshold=0.1, seed=0)
+    assert (env.task.max_episode_steps, env.task.success_steps, env.task.success_threshold) == (7, 3, 0.1)
+    assert env.task.reward_scale == UUVTaskConfig().reward_scale

@@ -7,6 +7,7 @@ environment's tensors; every step writes it out under ``"next"`` (see :class:`Re
 """
 from __future__ import annotations
 
+import dataclasses
 import math
 from typing import NamedTuple, Optional
 
@@ -125,6 +126,14 @@ def task_step(eta: torch.Tensor, nu: torch.Tensor, omega: torch.Tensor, current_
                           success, reward, success, truncated, success | truncated)
 
 
+def _new_tensordict(source: dict, batch_size: torch.Size, device: torch.device) -> TensorDict:
+    """A TensorDict of already-valid tensors, skipping the constructor's checks when tensordict allows it."""
+    new_unsafe = getattr(TensorDict, "_new_unsafe", None)
+    if new_unsafe is not None:
+        return new_unsafe(source, batch_size=batch_size, device=device)
+    return TensorDict(source, batch_size=batch_size, device=device)
+
+
 class RexROV2Env(EnvBase):
     """Batched RexROV2 velocity-tracking environment (Chaffre et al. 2023), action = body wrench.
 
@@ -147,6 +156,12 @@ class RexROV2Env(EnvBase):
     * ``"current_ned"`` [3]: the current (diagnostic only, not an observation of the paper).
     * ``"reward"`` [1] (``C1 exp(-(C2 e_L2)^2)`` + bonus on the success step), ``"done"``,
       ``"terminated"`` (success), ``"truncated"`` (``max_episode_steps``) [1] bool.
+
+    The environment is stateful: it steps its own tensors and ignores the state entries of the
+    input TensorDict (only ``"action"`` and ``"_reset"`` are read). The output tensors are the
+    environment's state tensors themselves (no copies, for speed): treat them as read-only.
+    ``state_dict()`` / ``load_state_dict()`` save and restore the whole vehicle batch and the
+    generator, so a restored environment continues the same trajectories.
 
     Sub-steps: ``DEFAULT_SUBSTEPS`` RK4 steps per control step keep a whole episode within 1e-6
     (relative) of an integration 100x finer (test ``test_default_substeps_converge``).
@@ -209,7 +224,9 @@ class RexROV2Env(EnvBase):
         super().__init__(device=device, batch_size=torch.Size([int(num_envs)]))
         self.scenario = get_scenario(scenario)
         self.params = params
-        self.task = task
+        self.task = dataclasses.replace(task, control_dt=float(dt), max_episode_steps=int(max_episode_steps),
+                                        success_steps=int(success_steps),
+                                        success_threshold=float(success_threshold))
         self.dt = float(dt)
         self.substeps = int(substeps)
         self.max_episode_steps = int(max_episode_steps)
@@ -220,7 +237,7 @@ class RexROV2Env(EnvBase):
         self._tensors = params.tensors(dtype=dtype, device=self.device)
         self._time_constant = float(params.thruster_time_constant)
         self._n_thrusters = len(params.thruster_positions_flu)
-        self._kernel = torch.compile(task_step, dynamic=False) if compile_step else task_step
+        self._kernel = torch.compile(task_step) if compile_step else task_step
         self._make_specs()
         self._init_state()
         self._generator = torch.Generator(device=self.device)
@@ -281,7 +298,37 @@ class RexROV2Env(EnvBase):
         }
         if reward is not None:
             out["reward"] = reward
-        return TensorDict(out, batch_size=n, device=self.device)
+        return _new_tensordict(out, n, self.device)
+
+    # ------------------------------------------------------------------ checkpointing
+    _STATE = ("_eta", "_nu", "_omega", "_applied", "_current_ned", "_jump_current_ned", "_current_params",
+              "_jump_params", "_setpoint", "_step_count", "_in_thr", "_jump_step", "_errors", "_e_l2", "_success")
+
+    def _save_to_state_dict(self, destination, prefix, keep_vars):
+        super()._save_to_state_dict(destination, prefix, keep_vars)
+        for name in self._STATE:
+            destination[prefix + "state" + name] = getattr(self, name).clone()
+        destination[prefix + "generator_state"] = self._generator.get_state()
+
+    def _load_from_state_dict(self, state_dict, prefix, local_metadata, strict, missing_keys, unexpected_keys,
+                              error_msgs):
+        own = [prefix + "state" + name for name in self._STATE] + [prefix + "generator_state"]
+        for key in own:
+            if key not in state_dict:
+                missing_keys.append(key)
+        if all(key in state_dict for key in own):
+            for name in self._STATE:
+                value = state_dict[prefix + "state" + name]
+                current = getattr(self, name)
+                if value.shape != current.shape:
+                    error_msgs.append(f"{prefix}state{name}: shape {tuple(value.shape)} does not match "
+                                      f"the environment's {tuple(current.shape)} (num_envs={self.num_envs})")
+                    continue
+                setattr(self, name, value.to(device=current.device, dtype=current.dtype).clone())
+            self._generator.set_state(state_dict[prefix + "generator_state"].cpu())
+        rest = {k: v for k, v in state_dict.items() if k not in own}
+        super()._load_from_state_dict(rest, prefix, local_metadata, strict, missing_keys, unexpected_keys,
+                                      error_msgs)
 
     # ------------------------------------------------------------------ reset / step
     def _reset(self, tensordict: Optional[TensorDictBase] = None, **kwargs) -> TensorDictBase:

@@ -11,6 +11,8 @@ import dataclasses
 
 import torch
 
+from torchrl_bier.envs.dynamics import wrap_angle
+
 __all__ = ["UUVTaskConfig", "tracking_errors", "tracking_reward", "update_in_threshold_steps"]
 
 
@@ -70,8 +72,6 @@ def tracking_errors(eta: torch.Tensor, nu: torch.Tensor, setpoint: torch.Tensor)
         >>> tracking_errors(torch.zeros(6), torch.tensor([0.5, 0, 0, 0, 0, 0]), torch.tensor([0.3]))
         tensor([0.2000, 0.0000, 0.0000, 0.0000, 0.0000, 0.0000])
     """
-    from torchrl_bier.envs.dynamics import wrap_angle
-
     return torch.cat([nu[..., :1] - setpoint, nu[..., 1:3], wrap_angle(eta[..., 3:6])], -1)
 
 

@@ -162,13 +162,11 @@ def mean_thrust(omega: torch.Tensor, omega_cmd: torch.Tensor, dt: float | torch.
     c, d = omega_cmd, omega - omega_cmd
     w1 = c + d * a
     crosses = (omega * w1) < 0
-    a_full = torch.zeros_like(d) + a
-    xs = torch.where(crosses, torch.minimum(torch.maximum(-c / torch.where(crosses, d, torch.ones_like(d)), a_full),
-                                            torch.ones_like(d)), a_full)
-
-    def piece(x0, x1):  # integral of omega^2 dt between x0 and x1 (x0 >= x1)
-        return tau * (c * c * torch.log(x0 / x1) + 2.0 * c * d * (x0 - x1) + 0.5 * d * d * (x0 * x0 - x1 * x1))
-
-    s1 = torch.where(crosses, omega.sign(), (omega + w1).sign())
-    total = s1 * piece(torch.ones_like(xs), xs) + w1.sign() * piece(xs, a_full)
+    cd2, d2h, c2 = 2.0 * c * d, 0.5 * d * d, c * c
+    # Phi(x) = -T [c^2 ln x + 2 c D x + D^2 x^2 / 2], the integral from x0 to x1 is Phi(x1) - Phi(x0)
+    phi_1 = -tau * (cd2 + d2h)
+    phi_a = c2 * dt - (tau * a) * (cd2 + d2h * a)
+    xs = (-c / d).clamp(min=a, max=1.0)  # only used where the sign changes (then d != 0)
+    phi_s = -tau * (c2 * torch.log(xs) + xs * (cd2 + d2h * xs))
+    total = torch.where(crosses, omega.sign() * (2.0 * phi_s - phi_1 - phi_a), (omega + w1).sign() * (phi_a - phi_1))
     return rotor_constant * total / dt

@@ -1,0 +1,133 @@
+"""Micro-benchmark of the base RexROV2Env step (eager and torch.compile), and the RK4 sub-step study.
+
+Usage::
+
+    OMP_NUM_THREADS=1 python benchmarks/bench_dynamics.py                     # eager, N = 1, 64, 1024, 4096
+    OMP_NUM_THREADS=1 python benchmarks/bench_dynamics.py --compile           # + compiled step (tens of s per N)
+    OMP_NUM_THREADS=1 python benchmarks/bench_dynamics.py --convergence-only  # sub-step study only
+
+Timing: one thread, median over ``--repeats`` blocks of ``--steps`` steps. Every row reports a ratio
+against the eager ``env.step`` of the same N measured in the same run (the machine is shared: compare
+ratios, not absolute figures). ``plant`` is the pure physics (:func:`plant_step`: thrusters + RK4),
+``_step`` adds the task logic and the output TensorDict, ``step`` is TorchRL's ``EnvBase.step``.
+
+Convergence: a whole 500-step closed-loop episode (PD controller on the task errors, float64) with
+S RK4 sub-steps against the same episode integrated with 100 x DEFAULT_SUBSTEPS sub-steps; the
+error is the max over time of |x - x_ref| per state component divided by that component's max
+magnitude over the episode, then the max over components.
+"""
+from __future__ import annotations
+
+import argparse
+import statistics
+import time
+
+import torch
+from tensordict import TensorDict
+
+from torchrl_bier.envs.current import current_velocity_ned
+from torchrl_bier.envs.dynamics import wrap_angle
+from torchrl_bier.envs.params import RexROV2Params
+from torchrl_bier.envs.rexrov2 import DEFAULT_SUBSTEPS, RexROV2Env, plant_step
+from torchrl_bier.envs.scenarios import SCENARIOS, sample_scenario
+
+
+def _median_time(fn, steps: int, repeats: int) -> float:
+    for _ in range(3):
+        fn()
+    times = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        for _ in range(steps):
+            fn()
+        times.append((time.perf_counter() - t0) / steps)
+    return statistics.median(times)
+
+
+def bench_step(sizes, steps, repeats, compile_step):
+    print(f"{'N':>6} {'variant':>16} {'us/step':>10} {'env-steps/s':>12} {'ratio vs eager step':>20}")
+    for n in sizes:
+        g = torch.Generator().manual_seed(0)
+        action = torch.randn(n, 6, generator=g) * 500
+        rows = []
+        env = RexROV2Env(num_envs=n, seed=0)
+        env.reset()
+        td = TensorDict({"action": action}, [n])
+        p = env._tensors
+        rows.append(("plant (eager)", _median_time(
+            lambda: plant_step(env._eta, env._nu, env._omega, action, env._current_ned, p, dt=env.dt,
+                               substeps=env.substeps, time_constant=env._time_constant), steps, repeats)))
+        rows.append(("_step (eager)", _median_time(lambda: env._step(td), steps, repeats)))
+        rows.append(("step (eager)", _median_time(lambda: env.step(td.clone(False)), steps, repeats)))
+        if compile_step:
+            envc = RexROV2Env(num_envs=n, seed=0, compile_step=True)
+            envc.reset()
+            t0 = time.perf_counter()
+            envc._step(td)
+            compile_s = time.perf_counter() - t0
+            # the compiled kernel computes the same step as the eager one
+            ref_env = RexROV2Env(num_envs=n, seed=0)
+            ref_env.reset()
+            envc.reset()
+            a, b = ref_env._step(td), envc._step(td)
+            for k in ("eta", "nu", "errors", "applied_wrench", "reward"):
+                torch.testing.assert_close(a[k], b[k], rtol=1e-5, atol=1e-5)
+            rows.append((f"_step (compiled)", _median_time(lambda: envc._step(td), steps, repeats)))
+            rows.append((f"step (compiled)", _median_time(lambda: envc.step(td.clone(False)), steps, repeats)))
+            print(f"{n:>6} {'compile time':>16} {compile_s:>10.1f} s")
+        base = dict(rows)["step (eager)"]
+        for name, t in rows:
+            print(f"{n:>6} {name:>16} {t * 1e6:>10.1f} {n / t:>12.0f} {base / t:>20.2f}")
+
+
+def closed_loop_episode(substeps, scenario, n=4, steps=500):
+    dt64 = torch.float64
+    params = RexROV2Params()
+    g = torch.Generator().manual_seed(0)
+    s = sample_scenario(SCENARIOS[scenario], n, generator=g, dtype=dt64)
+    eta = torch.zeros(n, 6, dtype=dt64)
+    eta[:, 2], eta[:, 3:] = 40.0, s.orientation
+    nu, om = torch.zeros(n, 6, dtype=dt64), torch.zeros(n, 6, dtype=dt64)
+    cur = current_velocity_ned(*s.current.unbind(-1))
+    m = torch.tensor(params.effective_inertia, dtype=dt64)
+    pt = params.tensors(dtype=dt64)
+    traj = []
+    for _ in range(steps):
+        err = torch.cat([nu[:, :1] - s.setpoint, nu[:, 1:3]], -1)
+        a = -m * torch.cat([err, wrap_angle(eta[:, 3:]) + 2.0 * nu[:, 3:]], -1)
+        eta, nu, om, _ = plant_step(eta, nu, om, a, cur, pt, dt=0.05, substeps=substeps, time_constant=0.05)
+        traj.append(torch.cat([eta, nu], -1))
+    return torch.stack(traj)
+
+
+def convergence(scenarios, candidates):
+    fine = 100 * DEFAULT_SUBSTEPS
+    print(f"reference: {fine} RK4 sub-steps per 0.05 s step (100 x DEFAULT_SUBSTEPS = {DEFAULT_SUBSTEPS})")
+    print(f"{'scenario':>9} {'substeps':>9} {'max rel error':>14} {'<= 1e-6':>8}")
+    for sc in scenarios:
+        ref = closed_loop_episode(fine, sc)
+        scale = ref.abs().amax(dim=(0, 1))
+        for s in candidates:
+            x = closed_loop_episode(s, sc)
+            err = float(((x - ref).abs().amax(dim=(0, 1)) / scale).max())
+            print(f"{sc:>9} {s:>9} {err:>14.3e} {str(err <= 1e-6):>8}", flush=True)
+
+
+def main():
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--sizes", type=int, nargs="+", default=[1, 64, 1024, 4096])
+    parser.add_argument("--steps", type=int, default=50)
+    parser.add_argument("--repeats", type=int, default=7)
+    parser.add_argument("--compile", action="store_true", help="also time compile_step=True")
+    parser.add_argument("--convergence", action="store_true", help="also run the sub-step study")
+    parser.add_argument("--convergence-only", action="store_true")
+    args = parser.parse_args()
+    torch.set_num_threads(1)
+    if not args.convergence_only:
+        bench_step(args.sizes, args.steps, args.repeats, args.compile)
+    if args.convergence or args.convergence_only:
+        convergence(["train", "s5"], [1, 2, 3])
+
+
+if __name__ == "__main__":
+    main()
