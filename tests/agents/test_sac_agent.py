@@ -26,7 +26,7 @@ def test_paper_v1_defaults():
     cfg = SACAgentConfig()
     assert (cfg.version, cfg.num_cells, cfg.layer_norm, cfg.activation, cfg.init) == ("v1", (256, 256), True, "leaky_relu", "he_normal")
     assert (cfg.lr, cfg.critic_weight_decay, cfg.batch_size, cfg.gamma, cfg.tau) == (3e-4, 1e-3, 256, 0.99, 0.005)
-    assert cfg.fixed_alpha and cfg.loss_function == "l2" and cfg.parameter_noise
+    assert cfg.fixed_alpha and cfg.loss_function == "l2" and cfg.fast_loss and cfg.shuffle_batch
     v2 = SACAgentConfig.original_sac_v2()
     assert (v2.version, v2.fixed_alpha, v2.layer_norm, v2.activation, v2.critic_weight_decay) == ("v2", False, False, "relu", 0.0)
 

@@ -72,7 +72,9 @@ class SACAgentConfig:
             gradients as TorchRL's ``SACLoss``, shared work) instead of the stock loss.
         shuffle_batch: permute the batch rows before each update (see module docstring).
         fused_adam: ``torch.optim.Adam(fused=...)``; ``None`` picks fused on CPU/CUDA.
-        parameter_noise: use adaptive parameter-space noise for exploration (read by the trainer).
+
+    Exploration (adaptive parameter noise, on for the UUV task) is configured where the trainer
+    builds it (``torchrl_bier.training.config.ExplorationConfig``), not here.
     """
 
     version: str = "v1"
@@ -97,7 +99,6 @@ class SACAgentConfig:
     fast_loss: bool = True
     shuffle_batch: bool = True
     fused_adam: bool | None = None
-    parameter_noise: bool = True
 
     def __post_init__(self) -> None:
         self.num_cells = tuple(self.num_cells)
@@ -119,7 +120,7 @@ class SACAgentConfig:
 
         2 x 256 ReLU, no LayerNorm, Glorot-uniform init, Adam lr 3e-4 everywhere, batch 256,
         gamma 0.99, tau 0.005, automatic temperature (target entropy ``-action_dim``), Q targets,
-        no weight decay, Gaussian action noise from the policy itself (parameter noise off).
+        no weight decay (exploration by the policy's own stochasticity).
 
         Examples:
             >>> cfg = SACAgentConfig.original_sac_v2()
@@ -142,7 +143,6 @@ class SACAgentConfig:
             fixed_alpha=False,
             target_entropy="auto",
             loss_function="l2",
-            parameter_noise=False,
         )
         values.update(overrides)
         return cls(**values)
@@ -181,8 +181,6 @@ class SACAgentConfig:
             isinstance(self.target_entropy, (int, float)) and math.isfinite(self.target_entropy)
         )):
             raise ValueError(f"target_entropy must be 'auto' or a finite float, got {self.target_entropy!r}")
-        if self.version == "v1" and self.fast_loss and self.num_qvalue_nets < 1:
-            raise ValueError("num_qvalue_nets must be >= 1")
 
     def replace(self, **changes) -> "SACAgentConfig":
         """A copy with some fields changed (validated).
