@@ -2,7 +2,9 @@
 
 Steps per second = N / (seconds per batched control step), one thread, a step being
 ``env.step`` + ``env.step_mdp`` (what a collector does), fixed poles as the policy. Each figure is
-the median over ``--repeats`` timed blocks (after a warm-up). Targets (issue 3): >= 1,000 steps/s
+the median over ``--repeats`` timed blocks (after a warm-up); the full stack and the base env are
+timed in alternating blocks so that both see the same machine load, and ``full/base`` is the
+median of the per-block ratios. Targets (issue 3): >= 1,000 steps/s
 at N = 1 and >= 200,000 steps/s at N = 4096; for scale the ROS/Gazebo UUV Simulator used by the
 paper runs at about real time, 20 control steps/s. At N = 1 the per-step time is broken down into
 base env ``_step``, PID transform (inverse), observation transform and the rest (TorchRL plumbing:
@@ -27,16 +29,26 @@ TARGETS = {1: 1_000.0, 4096: 200_000.0}
 GAZEBO_STEPS_PER_S = 20.0
 
 
-def _median_time(fn, *, steps: int, repeats: int, warmup: int) -> float:
-    for _ in range(warmup):
+def _block(fn, steps: int) -> float:
+    t0 = time.perf_counter()
+    for _ in range(steps):
         fn()
-    times = []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        for _ in range(steps):
+    return (time.perf_counter() - t0) / steps
+
+
+def _interleaved(fns: dict, *, steps: int, repeats: int, warmup: int) -> dict:
+    """Median seconds per call of each fn, timed in alternating blocks (so they share the load)."""
+    for fn in fns.values():
+        for _ in range(warmup):
             fn()
-        times.append((time.perf_counter() - t0) / steps)
-    return statistics.median(times)
+    times = {k: [] for k in fns}
+    for _ in range(repeats):
+        for k, fn in fns.items():
+            times[k].append(_block(fn, steps))
+    out = {k: statistics.median(v) for k, v in times.items()}
+    if "full" in times and "base" in times:
+        out["ratio"] = statistics.median(f / b for f, b in zip(times["full"], times["base"]))
+    return out
 
 
 def _stepper(env, action_key_value):
@@ -60,21 +72,21 @@ def bench_stack(n: int, *, steps: int, repeats: int, compile: bool) -> dict:
     base_step = _stepper(base, torch.zeros(n, 6))
     base_step()
     setup = time.perf_counter() - t0
-    warm = max(3, steps // 10)
-    full = _median_time(full_step, steps=steps, repeats=repeats, warmup=warm)
-    base_t = _median_time(base_step, steps=steps, repeats=repeats, warmup=warm)
-    out = {"n": n, "full_s": full, "base_s": base_t, "setup_s": setup}
+    fns = {"full": full_step, "base": base_step}
     if n == 1:
         td = env.reset()
         td.set("action", poles)
         pid, obs = env.transform[0], env.transform[1]
         td_in = pid._inv_call(td.clone(False))
         nxt = env.base_env._step(td_in)
-        out["pid_s"] = _median_time(lambda: pid._inv_call(td.clone(False)), steps=steps, repeats=repeats, warmup=warm)
-        out["obs_s"] = _median_time(lambda: obs._step(td_in, nxt.clone(False)), steps=steps, repeats=repeats,
-                                    warmup=warm)
-        out["base_inner_s"] = _median_time(lambda: env.base_env._step(td_in), steps=steps, repeats=repeats,
-                                           warmup=warm)
+        fns["pid"] = lambda: pid._inv_call(td.clone(False))
+        fns["obs"] = lambda: obs._step(td_in, nxt.clone(False))
+        fns["base_inner"] = lambda: env.base_env._step(td_in)
+    r = _interleaved(fns, steps=steps, repeats=repeats, warmup=max(3, steps // 10))
+    out = {"n": n, "full_s": r["full"], "base_s": r["base"], "ratio": r["ratio"], "setup_s": setup}
+    for k in ("pid", "obs", "base_inner"):
+        if k in r:
+            out[f"{k}_s"] = r[k]
     return out
 
 
@@ -97,16 +109,19 @@ def main(argv=None) -> list[dict]:
         vs = f"{rate / target:9.2f}" if target else f"{'-':>9}"
         tgt = f"{target:8.0f}" if target else f"{'-':>8}"
         print(f"{n:5d} | {r['full_s'] * 1e3:12.3f} | {rate:12.0f} | {tgt} | {vs} | {rate / GAZEBO_STEPS_PER_S:9.0f} | "
-              f"{r['base_s'] * 1e3:12.3f} | {base_rate:12.0f} | {r['full_s'] / r['base_s']:9.2f}", flush=True)
+              f"{r['base_s'] * 1e3:12.3f} | {base_rate:12.0f} | {r['ratio']:9.2f}", flush=True)
         rows.append(r)
     one = next((r for r in rows if r["n"] == 1), None)
     if one is not None:
+        base_plumbing = one["base_s"] - one["base_inner_s"]
         rest = one["full_s"] - one["base_inner_s"] - one["pid_s"] - one["obs_s"]
-        print("\nN = 1 breakdown (median us per step):")
+        print("\nN = 1 breakdown of the full stack (median us per step):")
         for name, v in [("base env _step (physics + task)", one["base_inner_s"]),
                         ("PolePlacementPID (inverse)", one["pid_s"]), ("UUVObservation (_step)", one["obs_s"]),
                         ("TorchRL plumbing (rest)", rest), ("total", one["full_s"])]:
             print(f"  {name:34s} {v * 1e6:9.1f}  ({v / one['full_s'] * 100:5.1f} %)")
+        print(f"  (base env alone: TorchRL EnvBase.step + step_mdp plumbing {base_plumbing * 1e6:.1f} us "
+              f"of {one['base_s'] * 1e6:.1f} us)")
     return rows
 
 

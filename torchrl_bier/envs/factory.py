@@ -46,8 +46,10 @@ def make_uuv_env(
         pid_config: pole bounds, derivative filter and anti-windup of the PID.
         normalize_observation: see :class:`~torchrl_bier.envs.UUVObservation` (off: raw values).
         default_action: ``a_{t-1}`` in the observation at a reset (default: mid-range poles).
-        compile: ``torch.compile`` the base env's step kernel and the two transforms' kernels
-            (faster at small N after a compilation of tens of seconds per batch size).
+        compile: ``torch.compile`` the base env's step kernel (``RexROV2Env(compile_step=True)``):
+            faster at small N after a compilation of tens of seconds per batch size. The two
+            transforms stay eager (their compiled kernels measured no faster at N = 1, see
+            ``docs/benchmarks/env.md``; they have their own ``compile`` argument).
         **env_kwargs: forwarded to :class:`~torchrl_bier.envs.RexROV2Env` (``params``,
             ``substeps``, ``task``...).
 
@@ -77,7 +79,6 @@ def make_uuv_env(
         wrench_limit=params.max_axis_wrench,
         dt=base.dt,
         config=pid_config,
-        compile=compile,
     )
     obs = UUVObservation(
         dt=base.dt,
@@ -87,6 +88,5 @@ def make_uuv_env(
         default_action=default_action,
         normalize=normalize_observation,
         wrench_limit=params.max_axis_wrench,
-        compile=compile,
     )
     return TransformedEnv(base, Compose(pid, obs))

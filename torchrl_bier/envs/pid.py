@@ -156,8 +156,12 @@ def pole_placement_gains(
     """
     if poles.shape[-1] != NUM_POLES:
         raise ValueError(f"poles must have a last dimension of 18, got shape {tuple(poles.shape)}")
-    k_d, k_p, k_i = monic_coefficients(poles.unflatten(-1, (NUM_DOF, POLES_PER_DOF)))
-    return k_p * inertia, k_i * inertia, k_d * inertia
+    # sum_{i<j} s_i s_j = (prod_k s_k) (sum_k tau_k) with s = 1/tau: no cancellation, few ops
+    tau = poles.unflatten(-1, (NUM_DOF, POLES_PER_DOF))
+    k_i = inertia / tau.prod(-1)
+    k_p = k_i * tau.sum(-1)
+    k_d = tau.reciprocal().sum(-1) * inertia
+    return k_p, k_i, k_d
 
 
 def pid_control(
@@ -217,10 +221,10 @@ def pid_control(
         new_integral = torch.where(freeze, integral, new_integral)
         raw = torch.where(freeze, raw + k_i * step, raw)
         z_max = wrench_limit / k_i
-        clamped = torch.maximum(torch.minimum(new_integral, z_max), -z_max)
+        clamped = new_integral.clamp(-z_max, z_max)
         raw = raw + k_i * (new_integral - clamped)
         new_integral = clamped
-    wrench = torch.maximum(torch.minimum(raw, wrench_limit), -wrench_limit)
+    wrench = raw.clamp(-wrench_limit, wrench_limit)
     return wrench, new_integral, derivative
 
 
