@@ -101,3 +101,22 @@ def test_evaluate_controller_validation():
         evaluate_controller(torch.full((18,), 10.0), scenario="s1", num_episodes=1)
     with pytest.raises(ValueError, match="scenario"):
         evaluate_controller(torch.ones(18), scenario="s9", num_episodes=1)
+
+
+def test_evaluate_a_torchrl_actor_reading_the_observation():
+    from tensordict.nn import TensorDictModule
+
+    from torchrl_bier.envs import PIDConfig
+
+    torch.manual_seed(0)
+    net = torch.nn.Sequential(torch.nn.Linear(126, 18), torch.nn.Sigmoid())
+    lo, hi = PIDConfig.tau_min, PIDConfig.tau_max
+
+    class Scale(torch.nn.Module):
+        def forward(self, obs):
+            return lo + (hi - lo) * net(obs * 1e-3)
+
+    actor = TensorDictModule(Scale(), in_keys=["observation"], out_keys=["action"])
+    out = evaluate_controller(actor, scenario="s1", num_episodes=3, seed=0)
+    assert torch.isfinite(out["rmse"]).all() and out["rmse"].shape == (3,)
+    assert not out["rmse"].requires_grad and not out["norm_return"].requires_grad  # run under no_grad
