@@ -40,6 +40,7 @@ __all__ = [
     "kinetic_energy",
     "state_derivative",
     "rk4_step",
+    "vecmat",
 ]
 
 ParamsLike = Union[RexROV2Params, RexROV2Tensors]
@@ -218,6 +219,21 @@ def kinetic_energy(nu: torch.Tensor, mass_matrix: torch.Tensor) -> torch.Tensor:
     return 0.5 * (nu * (nu @ mass_matrix.transpose(-1, -2))).sum(-1)
 
 
+def vecmat(x: torch.Tensor, m: torch.Tensor) -> torch.Tensor:
+    """``x @ m`` for a batch of row vectors x [..., k] and a small matrix m [k, j].
+
+    Eager: one matmul. Under ``torch.compile``: a broadcast product and sum, which the compiler fuses
+    with the surrounding element-wise code instead of calling a separate matmul kernel.
+
+    Examples:
+        >>> vecmat(torch.ones(2, 3), torch.eye(3)).tolist()
+        [[1.0, 1.0, 1.0], [1.0, 1.0, 1.0]]
+    """
+    if torch.compiler.is_compiling():
+        return (x.unsqueeze(-1) * m).sum(-2)
+    return x @ m
+
+
 def _rotation_coefficients(dtype: torch.dtype, device: torch.device) -> torch.Tensor:
     """Constant [27, 9] matrix C with ``vec(R) = m C``, m the 27 monomials of (1, c, s)^3 of (phi, theta, psi)."""
     key = (dtype, device)
@@ -253,20 +269,20 @@ def _xdot(x: torch.Tensor, wrench: torch.Tensor, current_ned: torch.Tensor, p: R
     s, c = euler.sin(), euler.cos()
     basis = torch.stack([torch.ones_like(s), c, s], -1)  # [..., 3 angles, 3]
     mono = basis[..., 0, :, None, None] * basis[..., 1, None, :, None] * basis[..., 2, None, None, :]
-    r = (mono.flatten(-3) @ coef).unflatten(-1, (3, 3))  # R = Rz Ry Rx
+    r = vecmat(mono.flatten(-3), coef).unflatten(-1, (3, 3))  # R = Rz Ry Rx
     v, w = x[..., 6:9], x[..., 9:12]
-    vc_b = (current_ned.unsqueeze(-2) @ r).squeeze(-2)  # R^T v_c
+    vc_b = (current_ned.unsqueeze(-1) * r).sum(-2)  # R^T v_c
     v_r = v - vc_b
     nu_r = torch.cat([v_r, w], -1)
-    h = nu_r @ p.mass_matrix  # M symmetric
+    h = vecmat(nu_r, p.mass_matrix)  # M symmetric
     k = r[..., 2, :]  # R^T e3
     cr = torch.linalg.cross(torch.stack([w, v_r, w, p.restoring_moment_arm.expand_as(k), vc_b]),
                             torch.stack([h[..., :3], h[..., :3], h[..., 3:], k, w]), dim=-1)
     # C(nu_r) nu_r + g(eta) + D(nu_r) nu_r
     forces = torch.cat([cr[0] - p.weight_minus_buoyancy * k, cr[1] + cr[2] - cr[3]], -1) + nu_r * (
         p.linear_damping + p.quadratic_damping * nu_r.abs())
-    nu_dot = (wrench - forces) @ p.mass_matrix_inv  # M^-1 symmetric
-    pos_dot = (r @ v.unsqueeze(-1)).squeeze(-1)
+    nu_dot = vecmat(wrench - forces, p.mass_matrix_inv)  # M^-1 symmetric
+    pos_dot = (r * v.unsqueeze(-2)).sum(-1)
     sphi, cphi, tth, sec = s[..., 0], c[..., 0], s[..., 1] / c[..., 1], 1.0 / c[..., 1]
     pp, q, rr = w.unbind(-1)
     t1 = q * sphi + rr * cphi

@@ -17,7 +17,7 @@ from torchrl.data import Bounded, Composite, Unbounded
 from torchrl.envs import EnvBase
 
 from torchrl_bier.envs.current import current_velocity_ned, gauss_markov_step
-from torchrl_bier.envs.dynamics import rk4_step, wrap_angle
+from torchrl_bier.envs.dynamics import rk4_step, vecmat, wrap_angle
 from torchrl_bier.envs.params import RexROV2Params, RexROV2Tensors
 from torchrl_bier.envs.scenarios import Scenario, get_scenario, sample_scenario
 from torchrl_bier.envs.task import UUVTaskConfig, tracking_errors, tracking_reward, update_in_threshold_steps
@@ -25,9 +25,12 @@ from torchrl_bier.envs.thrusters import allocate, mean_thrust, thrust_to_rotor_s
 
 __all__ = ["RexROV2Env", "plant_step", "task_step", "TaskStepOutput", "DEFAULT_SUBSTEPS"]
 
-#: RK4 sub-steps per 0.05 s control step. Chosen by ``tests/envs/test_rexrov2_env.py::
-#: test_default_substeps_converge`` (whole 500-step episode within 1e-6 relative of a 100x finer
-#: integration, float64); see the docstring of :class:`RexROV2Env`.
+#: RK4 sub-steps per 0.05 s control step, chosen by a convergence study (``benchmarks/bench_dynamics.py
+#: --convergence-only``; guarded by ``tests/envs/test_rexrov2_env.py::test_default_substeps_converge``):
+#: over a whole 500-step closed-loop episode (float64) the largest error per state component relative
+#: to its range, against 100x finer integration, is ~2e-6 (train) / ~4e-6 (s5) with 1 sub-step and
+#: ~1e-7 / ~2e-7 with 2. Open-loop replays of saturating random wrenches need 3 (yaw is directionally
+#: unstable, the Munk moment, so open-loop errors grow), but the env always runs under a controller.
 DEFAULT_SUBSTEPS = 2
 
 
@@ -66,7 +69,7 @@ def plant_step(eta: torch.Tensor, nu: torch.Tensor, omega: torch.Tensor, wrench_
     f_cmd = allocate(wrench_cmd, params.tam_pinv, params.max_thrust)
     omega_cmd = thrust_to_rotor_speed(f_cmd, params.rotor_constant)
     thrust = mean_thrust(omega, omega_cmd, dt, time_constant, params.rotor_constant)
-    applied = thrust @ params.tam.transpose(-1, -2)
+    applied = vecmat(thrust, params.tam.transpose(-1, -2))
     eta, nu = rk4_step(eta, nu, applied, current_ned, params, dt, substeps)
     omega = omega_cmd + (omega - omega_cmd) * math.exp(-dt / time_constant)
     return eta, nu, omega, applied
@@ -139,8 +142,8 @@ class RexROV2Env(EnvBase):
 
     ``batch_size = [num_envs]``. Each step holds the commanded body wrench (FRD) over ``dt``,
     allocates it to the 6 thrusters (pinv of the TAM, +-1540 N per thruster), lets the rotors
-    follow their exact first-order lag and integrates Fossen's model with ``substeps`` RK4 steps
-    (:func:`plant_step`). At reset every vehicle in ``"_reset"`` draws from the scenario its
+    follow their exact first-order lag, and integrates Fossen's model with ``substeps`` RK4 steps
+    under the wrench the thrusters deliver, averaged exactly over the step (:func:`plant_step`). At reset every vehicle in ``"_reset"`` draws from the scenario its
     orientation, set point and current (and the current jump of s6), and starts at 40 m depth,
     zero velocity, rotors at rest.
 

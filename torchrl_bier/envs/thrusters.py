@@ -13,6 +13,8 @@ import math
 
 import torch
 
+from torchrl_bier.envs.dynamics import vecmat
+
 __all__ = [
     "thruster_allocation_matrix",
     "allocate",
@@ -83,7 +85,7 @@ def allocate(wrench: torch.Tensor, tam_pinv: torch.Tensor, max_thrust: float | t
         >>> allocate(torch.tensor([1e6, 0, 0, 0, 0, 0.0]), torch.eye(6), 1540.0)[0].item()
         1540.0
     """
-    f = wrench @ tam_pinv.transpose(-1, -2)
+    f = vecmat(wrench, tam_pinv.transpose(-1, -2))
     if isinstance(max_thrust, torch.Tensor):
         return torch.maximum(torch.minimum(f, max_thrust), -max_thrust)
     return f.clamp(-max_thrust, max_thrust)
@@ -130,7 +132,7 @@ def delivered_wrench(omega: torch.Tensor, tam: torch.Tensor, rotor_constant: flo
         >>> delivered_wrench(torch.tensor([1.0]), torch.ones(6, 1), 2.0)
         tensor([2., 2., 2., 2., 2., 2.])
     """
-    return rotor_speed_to_thrust(omega, rotor_constant) @ tam.transpose(-1, -2)
+    return vecmat(rotor_speed_to_thrust(omega, rotor_constant), tam.transpose(-1, -2))
 
 
 def mean_thrust(omega: torch.Tensor, omega_cmd: torch.Tensor, dt: float | torch.Tensor,
