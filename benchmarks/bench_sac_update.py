@@ -4,12 +4,14 @@ Rows (same batch, same sizes: obs 126, action 18, batch 256, 2 x 256 LayerNorm +
 
 * ``stock``  - TorchRL's ``SACLoss`` (v1: V + target V + 2 Q + actor) driven by ``SACAgent`` with
   ``fast_loss=False`` and no shuffling: the stock loss, the same optimisers and target update.
-* ``ours``   - ``make_sac_agent(...).update`` as the trainer calls it (``FastSACLoss``, batch shuffling on).
+* ``ours``   - ``make_sac_agent(...).update`` as the trainer calls it (``FastSACLoss``, batch shuffling on:
+  a permuted copy of the rows the loss reads).
 * ``ours-noshuffle`` - the same without the row permutation.
 * ``plain``  - ``benchmarks/plain_sac.py``: the same mathematics in plain PyTorch (CleanRL style).
 * ``plain-fullQ`` (v1 only) - plain with both Q networks trained on the whole batch (more work).
 
-Every variant is timed ``--iters`` updates per repeat; repeats are interleaved (variant order
+Every variant cycles through a pool of 8 distinct batches (as in training, no batch stays
+cache-resident). Every variant is timed ``--iters`` updates per repeat; repeats are interleaved (variant order
 rotates) so that the load of other processes on the machine hits all variants alike; figures are
 medians over repeats and ratios are taken against ``plain`` of the same run. The compute floor is
 the matmul FLOPs of one plain update (counted at the ATen level, forward and backward) divided by the best measured
@@ -42,6 +44,7 @@ from torchrl.data import Bounded  # noqa: E402
 from torchrl_bier.agents.sac import SACAgentConfig, make_sac_agent  # noqa: E402
 
 OBS, ACT, BATCH = 126, 18, 256
+POOL = 8  # distinct batches cycled through (8 x 276 kB: larger than a core's L2 cache)
 LOW, HIGH = 0.025, 3.338
 
 
@@ -70,22 +73,36 @@ def variants(version: str):
     else:
         cfg = SACAgentConfig.original_sac_v2()
         plain_kw = dict(layer_norm=False, activation=torch.nn.ReLU, critic_weight_decay=0.0)
-    td = make_batch()
-    obs, act = td["observation"], td["action"]
-    rew, nobs, term = td["next", "reward"], td["next", "observation"], td["next", "terminated"]
+    # a pool of distinct batches, cycled, so that no variant runs on a cache-resident batch
+    # (in training every batch is freshly sampled)
+    pool = [make_batch(seed=i) for i in range(POOL)]
+    tensors = [
+        (td["observation"], td["action"], td["next", "reward"], td["next", "observation"], td["next", "terminated"])
+        for td in pool
+    ]
+
+    def cycling(fn, items):
+        state = {"i": 0}
+
+        def call():
+            state["i"] = (state["i"] + 1) % len(items)
+            return fn(items[state["i"]])
+
+        return call
+
     out = {}
     stock = make_sac_agent(observation_spec_or_dim=OBS, action_spec=spec, config=cfg.replace(fast_loss=False, shuffle_batch=False), seed=0)
-    out["stock"] = lambda: stock.update(td)
+    out["stock"] = cycling(stock.update, pool)
     ours = make_sac_agent(observation_spec_or_dim=OBS, action_spec=spec, config=cfg, seed=0)
-    out["ours"] = lambda: ours.update(td)
+    out["ours"] = cycling(ours.update, pool)
     ours_ns = make_sac_agent(observation_spec_or_dim=OBS, action_spec=spec, config=cfg.replace(shuffle_batch=False), seed=0)
-    out["ours-noshuffle"] = lambda: ours_ns.update(td)
+    out["ours-noshuffle"] = cycling(ours_ns.update, pool)
     low, high = torch.full((ACT,), LOW), torch.full((ACT,), HIGH)
     plain = PlainSAC(obs_dim=OBS, action_dim=ACT, low=low, high=high, version=version, **plain_kw)
-    out["plain"] = lambda: plain.update(obs, act, rew, nobs, term)
+    out["plain"] = cycling(lambda t: plain.update(*t), tensors)
     if version == "v1":
         plain_full = PlainSAC(obs_dim=OBS, action_dim=ACT, low=low, high=high, version=version, q_full_batch=True)
-        out["plain-fullQ"] = lambda: plain_full.update(obs, act, rew, nobs, term)
+        out["plain-fullQ"] = cycling(lambda t: plain_full.update(*t), tensors)
     flops = {name: matmul_flops(out[name]) for name in ("plain", "ours", "stock")}
     return out, flops
 
