@@ -1,0 +1,38 @@
+"""The SAC update benchmark runs end to end and its FLOP count agrees with PyTorch's counter."""
+import importlib.util
+import os
+import sys
+
+import pytest
+import torch
+
+ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+
+
+def _bench():
+    sys.path.insert(0, os.path.join(ROOT, "benchmarks"))
+    spec = importlib.util.spec_from_file_location("bench_sac_update", os.path.join(ROOT, "benchmarks", "bench_sac_update.py"))
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+@pytest.mark.filterwarnings("ignore")
+def test_benchmark_runs_and_counts_flops_like_pytorch(tmp_path, capsys):
+    from torch.utils.flop_counter import FlopCounterMode
+
+    bench = _bench()
+    fns, flops = bench.variants("v1")
+    counter = FlopCounterMode(display=False)
+    with counter:
+        fns["plain"]()
+    assert flops["plain"] == counter.get_total_flops()
+    # the fast loss shares the Q networks' observation projections: fewer products than plain,
+    # the stock loss runs the actor on s' for nothing: more
+    assert flops["ours"] < flops["plain"] < flops["stock"]
+    out = tmp_path / "table.md"
+    bench.main(["--repeats", "1", "--iters", "1", "--warmup", "0", "--versions", "v1", "--markdown", str(out)])
+    text = out.read_text()
+    for name in ("stock", "ours", "ours-noshuffle", "plain", "plain-fullQ"):
+        assert f"| v1 | {name} |" in text
+    assert "compute floor" in text and torch.get_num_threads() == 1
