@@ -166,3 +166,20 @@ def test_agents_with_fast_and_stock_loss_stay_equal_over_updates(version):
         assert a.keys() == b.keys()
         for key in a:
             assert a[key] == pytest.approx(b[key], rel=1e-5, abs=1e-5), key
+
+
+@pytest.mark.parametrize("version", ["v1", "v2"])
+def test_three_q_networks_and_small_sizes(version):
+    cfg = SACAgentConfig(num_cells=(32,), num_qvalue_nets=3, batch_size=12)
+    if version == "v2":
+        cfg = cfg.replace(version="v2", fixed_alpha=False)
+    torch.manual_seed(0)
+    spec = uuv_spec((5,))
+    actor = make_actor(observation_dim=7, action_spec=spec, config=cfg)
+    qs = [make_qvalue(observation_dim=7, action_dim=5, config=cfg) for _ in range(3)]
+    value = make_value(observation_dim=7, config=cfg) if version == "v1" else None
+    fast = make_sac_loss(actor=actor, qvalue_networks=qs, value_network=value, config=cfg, action_spec=actor.spec)
+    stock = make_sac_loss(actor=actor, qvalue_networks=qs, value_network=value, config=cfg.replace(fast_loss=False), action_spec=actor.spec)
+    stock.load_state_dict(fast.state_dict())
+    assert fast._fast_reason is None
+    _assert_same(fast, stock, make_batch(12, 7, spec, seed=3))

@@ -235,6 +235,15 @@ def test_state_dict_round_trip_reproduces_updates_and_actions():
     assert all(torch.equal(sa[k], sb[k]) for k in sa)  # nets, targets, log_alpha
 
 
+def test_checkpoint_of_fast_agent_loads_into_stock_agent():
+    fast = _agent(SACAgentConfig(**SMALL), seed=1)
+    fast.update(make_batch(32, 6, uuv_spec(), seed=1))
+    stock = _agent(SACAgentConfig(**SMALL, fast_loss=False), seed=2)
+    stock.load_state_dict(fast.state_dict())
+    sa, sb = fast.loss_module.state_dict(), stock.loss_module.state_dict()
+    assert sa.keys() == sb.keys() and all(torch.equal(sa[k], sb[k]) for k in sa)
+
+
 def test_load_state_dict_rejects_structural_mismatch():
     state = _agent().state_dict()
     other = _agent(SACAgentConfig(num_cells=(16, 16)))
