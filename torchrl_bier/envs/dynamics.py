@@ -235,7 +235,7 @@ def vecmat(x: torch.Tensor, m: torch.Tensor) -> torch.Tensor:
 
 
 def _rotation_coefficients(dtype: torch.dtype, device: torch.device) -> torch.Tensor:
-    """Constant [27, 9] matrix C with ``vec(R) = m C``, m the 27 monomials of (1, c, s)^3 of (phi, theta, psi)."""
+    """Constant [9, 27] matrix C with ``vec(R) = C m``, m the 27 monomials of (1, c, s)^3 of (phi, theta, psi)."""
     key = (dtype, device)
     if key not in _ROT_COEF_CACHE:
         c = torch.zeros(3, 3, 3, 9, dtype=torch.float64)
@@ -255,39 +255,63 @@ def _rotation_coefficients(dtype: torch.dtype, device: torch.device) -> torch.Te
         for j, terms in entries.items():
             for sign, a, b, g in terms:
                 c[a, b, g, j] = sign
-        _ROT_COEF_CACHE[key] = c.reshape(27, 9).to(device=device, dtype=dtype)
+        _ROT_COEF_CACHE[key] = c.reshape(27, 9).T.contiguous().to(device=device, dtype=dtype)
     return _ROT_COEF_CACHE[key]
 
 
 _ROT_COEF_CACHE: dict = {}
 
 
+def _mm(m: torch.Tensor, x: torch.Tensor) -> torch.Tensor:
+    """``m @ x`` for a small matrix m [j, k] and component-major columns x [k, B] (fusable when compiled)."""
+    if torch.compiler.is_compiling():
+        return (m.unsqueeze(-1) * x.unsqueeze(0)).sum(1)
+    return m @ x
+
+
+def _cross(a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
+    """Cross products along dim -2 of component-major [..., 3, B] tensors."""
+    if a.shape[-1] <= 64 and not torch.compiler.is_compiling():
+        return torch.linalg.cross(a, b, dim=-2)
+    a0, a1, a2 = a.unbind(-2)
+    b0, b1, b2 = b.unbind(-2)
+    return torch.stack([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0], -2)
+
+
 def _xdot(x: torch.Tensor, wrench: torch.Tensor, current_ned: torch.Tensor, p: RexROV2Tensors,
-          coef: torch.Tensor) -> torch.Tensor:
-    """Fused right-hand side on the stacked state ``x = [eta, nu]`` [..., 12] (few tensor ops)."""
-    euler = x[..., 3:6]
-    s, c = euler.sin(), euler.cos()
-    basis = torch.stack([torch.ones_like(s), c, s], -1)  # [..., 3 angles, 3]
-    mono = basis[..., 0, :, None, None] * basis[..., 1, None, :, None] * basis[..., 2, None, None, :]
-    r = vecmat(mono.flatten(-3), coef).unflatten(-1, (3, 3))  # R = Rz Ry Rx
-    v, w = x[..., 6:9], x[..., 9:12]
-    vc_b = (current_ned.unsqueeze(-1) * r).sum(-2)  # R^T v_c
+          coef_t: torch.Tensor) -> torch.Tensor:
+    """Fused right-hand side, component-major: ``x = [eta; nu]`` [12, B], wrench [6, B], current [3, B].
+
+    Component-major (structure of arrays) keeps every element-wise operation on contiguous rows of
+    B values, the fast path of the CPU kernels; matrices act from the left.
+    """
+    s, c = x[3:6].sin(), x[3:6].cos()  # [3, B]
+    basis = torch.stack([torch.ones_like(s), c, s], 1)  # [3 angles, (1, cos, sin), B]
+    mono = basis[0][:, None, None] * basis[1][None, :, None] * basis[2][None, None, :]  # [3, 3, 3, B]
+    r = _mm(coef_t, mono.reshape(27, -1)).reshape(3, 3, -1)  # r[i, j] = R_ij, R = Rz Ry Rx
+    v, w = x[6:9], x[9:12]
+    vc_b = (r * current_ned.unsqueeze(1)).sum(0)  # R^T v_c
     v_r = v - vc_b
-    nu_r = torch.cat([v_r, w], -1)
-    h = vecmat(nu_r, p.mass_matrix)  # M symmetric
-    k = r[..., 2, :]  # R^T e3
-    cr = torch.linalg.cross(torch.stack([w, v_r, w, p.restoring_moment_arm.expand_as(k), vc_b]),
-                            torch.stack([h[..., :3], h[..., :3], h[..., 3:], k, w]), dim=-1)
+    nu_r = torch.cat([v_r, w], 0)
+    h = _mm(p.mass_matrix, nu_r)
+    k = r[2]  # R^T e3
+    cr = _cross(torch.stack([w, v_r, w, p.restoring_moment_arm.unsqueeze(-1).expand_as(k), vc_b]),
+                torch.stack([h[:3], h[:3], h[3:], k, w]))
     # C(nu_r) nu_r + g(eta) + D(nu_r) nu_r
-    forces = torch.cat([cr[0] - p.weight_minus_buoyancy * k, cr[1] + cr[2] - cr[3]], -1) + nu_r * (
-        p.linear_damping + p.quadratic_damping * nu_r.abs())
-    nu_dot = vecmat(wrench - forces, p.mass_matrix_inv)  # M^-1 symmetric
-    pos_dot = (r * v.unsqueeze(-2)).sum(-1)
-    sphi, cphi, tth, sec = s[..., 0], c[..., 0], s[..., 1] / c[..., 1], 1.0 / c[..., 1]
-    pp, q, rr = w.unbind(-1)
+    forces = torch.cat([cr[0] - p.weight_minus_buoyancy * k, cr[1] + cr[2] - cr[3]], 0) + nu_r * (
+        p.linear_damping.unsqueeze(-1) + p.quadratic_damping.unsqueeze(-1) * nu_r.abs())
+    nu_dot = _mm(p.mass_matrix_inv, wrench - forces)
+    pos_dot = (r * v.unsqueeze(0)).sum(1)  # R v
+    sphi, cphi, tth, sec = s[0], c[0], s[1] / c[1], 1.0 / c[1]
+    pp, q, rr = w.unbind(0)
     t1 = q * sphi + rr * cphi
-    euler_dot = torch.stack([pp + t1 * tth, q * cphi - rr * sphi, t1 * sec], -1)
-    return torch.cat([pos_dot, euler_dot, nu_dot[..., :3] + cr[4], nu_dot[..., 3:]], -1)
+    euler_dot = torch.stack([pp + t1 * tth, q * cphi - rr * sphi, t1 * sec], 0)
+    return torch.cat([pos_dot, euler_dot, nu_dot[:3] + cr[4], nu_dot[3:]], 0)
+
+
+def _columns(t: torch.Tensor, k: int) -> torch.Tensor:
+    """[..., k] -> component-major [k, B] (contiguous)."""
+    return t.reshape(-1, k).transpose(0, 1).contiguous()
 
 
 def state_derivative(eta: torch.Tensor, nu: torch.Tensor, wrench: torch.Tensor, current_ned: torch.Tensor,
@@ -313,10 +337,11 @@ def state_derivative(eta: torch.Tensor, nu: torch.Tensor, wrench: torch.Tensor, 
     """
     p = _as_tensors(params, eta)
     shape = torch.broadcast_shapes(eta.shape[:-1], nu.shape[:-1], wrench.shape[:-1], current_ned.shape[:-1])
-    x = torch.cat([eta.expand(*shape, 6), nu.expand(*shape, 6)], -1)
-    xd = _xdot(x, wrench.expand(*shape, 6), current_ned.expand(*shape, 3), p,
+    x = torch.cat([_columns(eta.expand(*shape, 6), 6), _columns(nu.expand(*shape, 6), 6)], 0)
+    xd = _xdot(x, _columns(wrench.expand(*shape, 6), 6), _columns(current_ned.expand(*shape, 3), 3), p,
                _rotation_coefficients(eta.dtype, eta.device))
-    return xd[..., :6], xd[..., 6:]
+    xd = xd.transpose(0, 1).reshape(*shape, 12)
+    return xd[..., :6].contiguous(), xd[..., 6:].contiguous()
 
 
 WrenchLike = Union[torch.Tensor, Callable[[float], torch.Tensor]]
@@ -352,19 +377,25 @@ def rk4_step(eta: torch.Tensor, nu: torch.Tensor, wrench: WrenchLike, current_ne
     p = _as_tensors(params, eta)
     coef = _rotation_coefficients(eta.dtype, eta.device)
     h = dt / substeps
-    x = torch.cat([eta, nu], -1)
+    shape = torch.broadcast_shapes(eta.shape[:-1], nu.shape[:-1], current_ned.shape[:-1])
+    x = torch.cat([_columns(eta.expand(*shape, 6), 6), _columns(nu.expand(*shape, 6), 6)], 0)
+    cur = _columns(current_ned.expand(*shape, 3), 3)
     if callable(wrench):
-        f = wrench
+        def f(t: float) -> torch.Tensor:
+            return _columns(wrench(t).expand(*shape, 6), 6)
     else:
-        def f(t: float, _w: torch.Tensor = wrench) -> torch.Tensor:
-            return _w
+        held = _columns(wrench.expand(*shape, 6), 6)
+
+        def f(t: float) -> torch.Tensor:
+            return held
     for i in range(int(substeps)):
         t0 = i * h
         w0, wm, w1 = f(t0), f(t0 + 0.5 * h), f(t0 + h)
-        k1 = _xdot(x, w0, current_ned, p, coef)
-        k2 = _xdot(x + (0.5 * h) * k1, wm, current_ned, p, coef)
-        k3 = _xdot(x + (0.5 * h) * k2, wm, current_ned, p, coef)
-        k4 = _xdot(x + h * k3, w1, current_ned, p, coef)
+        k1 = _xdot(x, w0, cur, p, coef)
+        k2 = _xdot(x + (0.5 * h) * k1, wm, cur, p, coef)
+        k3 = _xdot(x + (0.5 * h) * k2, wm, cur, p, coef)
+        k4 = _xdot(x + h * k3, w1, cur, p, coef)
         x = x + (h / 6.0) * (k1 + 2.0 * (k2 + k3) + k4)
-    eta, nu = x[..., :6], x[..., 6:]
+    x = x.transpose(0, 1)
+    eta, nu = x[:, :6].reshape(*shape, 6).contiguous(), x[:, 6:].reshape(*shape, 6).contiguous()
     return eta, nu
