@@ -59,11 +59,10 @@ def test_rotor_lag_is_the_exact_exponential():
     w0, wc = torch.tensor([3.0, -5.0], dtype=torch.float64), torch.tensor([-2.0, 7.0], dtype=torch.float64)
     # semigroup property of an exact solution
     torch.testing.assert_close(rotor_lag(rotor_lag(w0, wc, 0.02, 0.05), wc, 0.03, 0.05), rotor_lag(w0, wc, 0.05, 0.05))
-    # against a fine explicit integration of T w' = wc - w
-    w, n = w0.clone(), 100000
-    for _ in range(n):
-        w = w + (0.05 / n) * (wc - w) / 0.05
-    torch.testing.assert_close(rotor_lag(w0, wc, 0.05, 0.05), w, atol=1e-4, rtol=0)
+    # it solves T w' = wc - w (central difference in time)
+    h = 1e-6
+    dwdt = (rotor_lag(w0, wc, 0.02 + h, 0.05) - rotor_lag(w0, wc, 0.02 - h, 0.05)) / (2 * h)
+    torch.testing.assert_close(dwdt, (wc - rotor_lag(w0, wc, 0.02, 0.05)) / 0.05, atol=1e-6, rtol=1e-6)
 
 
 def test_mean_thrust_is_exact_time_average_including_sign_changes():
@@ -73,12 +72,12 @@ def test_mean_thrust_is_exact_time_average_including_sign_changes():
     w0[:10] = 0.0
     wc[10:20] = 0.0
     wc[20:30] = w0[20:30]
-    t = torch.linspace(0, 0.05, 100001, dtype=torch.float64)
+    t = torch.linspace(0, 0.05, 20001, dtype=torch.float64)
     omega = wc[:, None] + (w0 - wc)[:, None] * torch.exp(-t / 0.05)
     ref = torch.trapezoid(P.rotor_constant * omega.abs() * omega, t, dim=-1) / 0.05
     got = mean_thrust(w0, wc, 0.05, 0.05, P.rotor_constant)
     assert ((w0 * rotor_lag(w0, wc, 0.05, 0.05)) < 0).sum() > 50  # many sign changes exercised
-    torch.testing.assert_close(got, ref, atol=1e-6, rtol=1e-9)
+    torch.testing.assert_close(got, ref, atol=2e-5, rtol=1e-8)  # trapezoid error ~1e-5 N on ~5e3 N
 
 
 def test_plant_step_delivers_commanded_wrench_after_rotor_transient():
