@@ -275,3 +275,14 @@ def test_float64_stack_keeps_dtype():
     out = env.step(td)
     for k in PID_STATE_KEYS:
         assert out["next", k].dtype == torch.float64
+
+
+def test_state_dict_round_trip_of_the_transforms():
+    env = make_uuv_env("train", num_envs=2, seed=0)
+    sd = env.transform.state_dict()
+    assert {"transforms.0.inertia", "transforms.0.wrench_limit", "transforms.0.angle_mask",
+            "transforms.1.default_action"} <= set(sd)
+    other = make_uuv_env("train", num_envs=2, seed=0, default_action=torch.full((18,), 2.0))
+    other.transform.load_state_dict(sd)
+    td_a, td_b = env.reset(), other.reset()
+    torch.testing.assert_close(td_a["observation"], td_b["observation"])  # default action restored
