@@ -183,3 +183,31 @@ def test_three_q_networks_and_small_sizes(version):
     stock.load_state_dict(fast.state_dict())
     assert fast._fast_reason is None
     _assert_same(fast, stock, make_batch(12, 7, spec, seed=3))
+
+
+def test_unsupported_structures_fall_back_to_the_stock_forward():
+    import torch.nn as nn
+    from torchrl.modules import ValueOperator
+
+    cfg = SACAgentConfig(num_cells=(16,))
+    torch.manual_seed(0)
+    spec = uuv_spec((3,))
+    actor = make_actor(observation_dim=4, action_spec=spec, config=cfg)
+
+    class Concat(nn.Module):
+        def __init__(self):
+            super().__init__()
+            self.net = nn.Sequential(nn.Linear(7, 16), nn.Dropout(0.0), nn.Linear(16, 1))
+
+        def forward(self, obs, act):
+            return self.net(torch.cat([obs, act], -1))
+
+    qs = [ValueOperator(Concat(), in_keys=["observation", "action"]) for _ in range(2)]
+    value = make_value(observation_dim=4, config=cfg)
+    fast = FastSACLoss(actor, qs, value, loss_function="l2", fixed_alpha=True, delay_qvalue=False)
+    fast.make_value_estimator(gamma=0.99)
+    stock = SACLoss(actor, qs, value, loss_function="l2", fixed_alpha=True, delay_qvalue=False)
+    stock.make_value_estimator(gamma=0.99)
+    stock.load_state_dict(fast.state_dict())
+    assert fast._fast_reason is not None and "qvalue" in fast._fast_reason
+    _assert_same(fast, stock, make_batch(8, 4, spec, seed=0))

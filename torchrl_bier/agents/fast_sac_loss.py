@@ -97,6 +97,9 @@ class FastSACLoss(SACLoss):
         if q is None or list(self.qvalue_network.out_keys) != [self.tensor_keys.state_action_value]:
             return "qvalue network is not a TensorDictModule(MLP)"
         self._q_plan = q[0]
+        linears = [m for m in self.qvalue_network.module.modules() if isinstance(m, torch.nn.Linear)]
+        if self._q_plan[0][0] != "linear" or linears[-1].out_features != 1:
+            return "qvalue MLP must start with a Linear and end with one output"
         self._q_in_keys = list(self.qvalue_network.in_keys)
         if self._version == 1:
             v = _mlp_of(self.value_network)
