@@ -89,6 +89,20 @@ def test_scenarios_with_the_same_distribution_get_new_draws():
     assert not torch.allclose(base["rmse"], s2["rmse"])
 
 
+def test_env_kwargs_reach_the_environment():
+    seen = []
+
+    def actor(td):
+        seen.append(td["observation"][:, :18].clone())
+        td["action"] = torch.full((td.batch_size[0], 18), 1.0)
+        return td
+
+    evaluate_controller(actor, scenario="s1", num_episodes=2, seed=0, normalize_observation=True,
+                        max_episode_steps=3)
+    assert len(seen) == 3  # max_episode_steps reached the base env
+    assert bool((seen[0] == 0).all())  # normalised mid-range default poles
+
+
 def test_evaluate_controller_in_chunks():
     out = evaluate_controller(torch.full((18,), 1.0), scenario="s1", num_episodes=5, num_envs=2, seed=0)
     assert out["rmse"].shape == (5,) and torch.isfinite(out["rmse"]).all()

@@ -165,6 +165,7 @@ def evaluate_controller(
     device: str | torch.device = "cpu",
     num_envs: int | None = None,
     dtype: torch.dtype = torch.float32,
+    **env_kwargs,
 ) -> dict:
     """Score a controller on a scenario: mean RMSE and normalised return +- std over K episodes.
 
@@ -179,6 +180,10 @@ def evaluate_controller(
         device, dtype: of the environment.
         num_envs: environments run together (default: all K in one batch); the episodes are run
             in ``ceil(K / num_envs)`` consecutive batches.
+        **env_kwargs: forwarded to :func:`~torchrl_bier.envs.make_uuv_env`, e.g.
+            ``normalize_observation=True`` for a policy trained on normalised observations.
+        **env_kwargs: forwarded to :func:`~torchrl_bier.envs.make_uuv_env` (e.g.
+            ``normalize_observation=True`` for a policy trained on normalised observations).
 
     Returns:
         dict with floats ``rmse_mean, rmse_std, norm_return_mean, norm_return_std,
@@ -201,7 +206,7 @@ def evaluate_controller(
     batch = num_episodes if num_envs is None else min(num_envs, num_episodes)
     name = get_scenario(scenario).name
     env_seed = (int(seed) * 1_000_003 + zlib.crc32(name.encode())) % (2**63 - 1)
-    env = make_uuv_env(scenario, num_envs=batch, device=device, seed=env_seed, dtype=dtype)
+    env = make_uuv_env(scenario, num_envs=batch, device=device, seed=env_seed, dtype=dtype, **env_kwargs)
     chunks = []
     for _ in range(math.ceil(num_episodes / batch)):
         chunks.append(run_episodes(env, controller))
