@@ -96,3 +96,19 @@ def test_stack_survives_torchrl_batching():
         td = env.step_mdp(env.step(td))
     torch.testing.assert_close(td["pid_integral"], 0.05 * sum(errs), rtol=1e-5, atol=1e-7)
     env.close()
+
+
+def test_collector_auto_resets_reset_the_transform_state():
+    from torchrl.collectors import Collector
+
+    env = make_uuv_env("train", num_envs=3, seed=0, max_episode_steps=4, normalize_observation=True)
+    collector = Collector(env, policy=None, frames_per_batch=30, total_frames=30)
+    data = next(iter(collector))
+    collector.shutdown()
+    done = data["next", "done"].squeeze(-1)
+    restarts = done[:, :-1].nonzero().tolist()
+    assert len(restarts) >= 3
+    for i, t in restarts:  # the step after an episode end starts a fresh episode
+        assert data["step_count"][i, t + 1].item() == 0
+        assert bool((data["pid_integral"][i, t + 1] == 0).all())
+        assert bool((data["observation"][i, t + 1, 84:] == 0).all())
