@@ -12,6 +12,10 @@ Readings (documented choices):
 
 * Weight decay is Adam's L2 term (``torch.optim.Adam(weight_decay=...)``), which is what a
   PyTorch implementation of "Adam with a weight degradation of 0.001" gives.
+* ``fast_loss=True`` (default) uses :class:`~torchrl_bier.agents.fast_sac_loss.FastSACLoss` and
+  :class:`~torchrl_bier.agents.soft_update.FastSoftUpdate`: the same losses, gradients and target
+  updates as TorchRL's ``SACLoss`` / ``SoftUpdate``, computed with less work (see
+  ``docs/benchmarks/sac_update.md``); ``fast_loss=False`` uses the stock classes.
 * TorchRL's SAC v1 loss splits the batch between the Q networks (Q1 learns from the first half,
   Q2 from the second). A batch built as ``[n from memory 1 ; n from memory 2]`` would feed each Q
   network from one memory only, so :meth:`SACAgent.update` shuffles the rows first
@@ -440,7 +444,9 @@ class SACAgent(nn.Module):
 
         Args:
             batch: a ``[B]`` TensorDict with the observation, ``"action"`` and ``("next", ...)``
-                entries (``observation``, ``reward``, ``done``, ``terminated``).
+                entries (``observation``, ``reward``, ``done``, ``terminated``). A batch with more
+                dimensions (e.g. ``[2, n]`` from a ``ReplayBufferEnsemble``) is flattened first, and
+                then the ``"td_error"`` goes into the flattened copy.
 
         Keyword Args:
             shuffle: permute the rows first (default ``config.shuffle_batch``). Only the entries the
