@@ -79,6 +79,13 @@ class PIDConfig:
             (0 disables the filter).
         anti_windup: conditional integration and integrator clamp (see the module docstring).
         angle_dofs: indices of the DoFs whose error is an angle (wrapped differences).
+
+    Examples:
+        >>> cfg = PIDConfig()
+        >>> cfg.tau_min, round(cfg.tau_max, 3), cfg.derivative_filter_time
+        (0.025, 3.338, 0.1)
+        >>> PIDConfig(derivative_filter_time=0.0).anti_windup  # no derivative filter
+        True
     """
 
     tau_min: float = 0.025
