@@ -11,6 +11,7 @@ from torchrl_bier.agents.soft_update import FastSoftUpdate
 from torchrl_bier.agents.tanh_normal import tanh_normal_rsample_and_log_prob
 
 OBS = 126
+pytestmark = pytest.mark.filterwarnings("ignore:No target network updater")
 
 
 def _pair(config: SACAgentConfig, seed: int = 0):

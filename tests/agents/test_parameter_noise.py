@@ -178,7 +178,7 @@ def test_collector_sees_each_new_perturbation():
     env = GymEnv("Pendulum-v1")
     actor = make_actor(observation_dim=3, action_spec=env.action_spec, config=SACAgentConfig(num_cells=(16, 16)))
     noise = AdaptiveParameterNoise(actor, seed=0)
-    collector = Collector(env, noise.policy, frames_per_batch=10, total_frames=30)
+    collector = Collector(env, noise.policy, frames_per_batch=10, total_frames=30, auto_register_policy_transforms=False)
     seen = []
     for data in collector:
         assert bool((data["action"].abs() <= 2.0).all())

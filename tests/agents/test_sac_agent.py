@@ -258,7 +258,7 @@ def test_actor_works_with_a_torchrl_collector():
     env = GymEnv("Pendulum-v1")
     agent = make_sac_agent(observation_spec_or_dim=env.observation_spec, action_spec=env.action_spec,
                            config=SACAgentConfig(**SMALL))
-    collector = Collector(env, agent.actor, frames_per_batch=20, total_frames=40)
+    collector = Collector(env, agent.actor, frames_per_batch=20, total_frames=40, auto_register_policy_transforms=False)
     for data in collector:
         assert data["action"].shape == (20, 1)
         assert bool((data["action"].abs() <= 2.0).all())
