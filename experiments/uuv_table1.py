@@ -23,7 +23,7 @@ import torch
 from torchrl_bier.envs.baseline import fixed_pid_poles
 from torchrl_bier.training import Trainer, apply_overrides, get_preset
 from torchrl_bier.training.evaluation import (
-    TABLE_SCENARIOS, deterministic, evaluate_table, load_policy, write_table,
+    TABLE_SCENARIOS, evaluate_table, load_policy, policy_controller, write_table,
 )
 from torchrl_bier.training.plots import plot_runs
 
@@ -50,9 +50,9 @@ def main() -> None:
     controllers = {}
     for label, dirs in runs.items():
         for d in dirs:  # one column per seed; label the first seed plainly
-            actor, _ = load_policy(os.path.join(d, "checkpoint.pt"))
+            actor, cfg = load_policy(os.path.join(d, "checkpoint.pt"))
             name = label if len(dirs) == 1 else f"{label} ({os.path.basename(d)})"
-            controllers[name] = deterministic(actor)
+            controllers[name] = policy_controller(actor, cfg)
     controllers["PID"] = fixed_pid_poles()
     rows = evaluate_table(controllers, scenarios=TABLE_SCENARIOS, num_episodes=args.episodes,
                           seed=2023, progress=True)

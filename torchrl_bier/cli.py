@@ -33,14 +33,14 @@ def _cmd_train(args) -> int:
 
 
 def _controllers(args) -> dict:
-    from torchrl_bier.training.evaluation import load_policy
+    from torchrl_bier.training.evaluation import load_policy, policy_controller
 
     controllers = {}
     for path in args.checkpoint or []:
         actor, cfg = load_policy(path)
         if not cfg.is_uuv:
             raise SystemExit(f"evaluate: {path} is a {cfg.task} run; Table 1 is for the UUV task.")
-        controllers[args.label or f"SAC+{cfg.buffer.kind.upper()}"] = actor
+        controllers[args.label or f"SAC+{cfg.buffer.kind.upper()}"] = policy_controller(actor, cfg)
     if args.fixed_pid:
         from torchrl_bier.envs.baseline import fixed_pid_poles
 
@@ -100,9 +100,10 @@ def _cmd_demo(args) -> int:
     scenarios = args.scenarios.split(",")
     print(f"[2/3] evaluating the learned controller and the fixed PID on {', '.join(scenarios)} "
           f"({args.episodes} episodes each, same episodes for both)")
-    from torchrl_bier.training.evaluation import deterministic
+    from torchrl_bier.training.evaluation import policy_controller
 
-    rows = evaluate_table({"SAC+BIER": deterministic(trainer.agent.actor), "PID": fixed_pid_poles()},
+    rows = evaluate_table({"SAC+BIER": policy_controller(trainer.agent.actor, cfg),
+                           "PID": fixed_pid_poles()},
                           scenarios=scenarios, num_episodes=args.episodes, seed=12345)
     csv_path, md_path = write_table(rows, summary["run_dir"], name="evaluation")
     print("[3/3] learning curve")
@@ -168,7 +169,7 @@ def main(argv: list[str] | None = None) -> int:
     _threads(args.threads)
     try:
         return args.func(args)
-    except ValueError as err:
+    except (ValueError, FileNotFoundError) as err:
         print(f"torchrl-bier: error: {err}", file=sys.stderr)
         return 2
 

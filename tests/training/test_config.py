@@ -22,7 +22,7 @@ def test_paper_preset_matches_the_paper():
     assert cfg.total_frames == 3000 * 500
     assert cfg.buffer.capacity == 1_000_000 and cfg.buffer.optimistic_capacity == 10_000
     assert cfg.buffer.reward_window == 50_000 and cfg.buffer.stride == 2
-    assert cfg.buffer.batch_size == 256
+    assert cfg.agent.batch_size == 256
     assert cfg.exploration.kind == "param_noise"
     assert (cfg.exploration.sigma_init, cfg.exploration.delta, cfg.exploration.alpha) == (0.6, 0.1, 1.01)
     assert cfg.agent.version == "v1" and cfg.agent.fixed_alpha

@@ -8,7 +8,7 @@ import torch
 from torchrl_bier.training import Trainer, apply_overrides, get_preset
 from torchrl_bier.training.config import BUFFER_KINDS
 
-SMALL = ["agent.num_cells=32,32", "progress=false", "buffer.batch_size=32",
+SMALL = ["agent.num_cells=32,32", "progress=false", "agent.batch_size=32",
          "buffer.capacity=4000", "buffer.optimistic_capacity=500", "buffer.reward_window=400"]
 
 
@@ -112,7 +112,8 @@ def test_cli_train_evaluate_plot_smoke(tmp_path, capsys):
                  "--episodes", "2", "--out", str(tmp_path / "res")]) == 0
     table = (tmp_path / "res" / "table1.md").read_text()
     assert "PID" in table and "SAC+BIER" in table and "| s1 |" in table
-    assert main(["plot", "--run", f"BIER={tmp_path / 'cli'}", "--window", "2",
+    # no episode ends in 80 steps per vehicle: plot a per-batch scalar instead
+    assert main(["plot", "--run", f"BIER={tmp_path / 'cli'}", "--window", "2", "--metric", "train/buffer_size",
                  "--out", str(tmp_path / "c.png")]) == 0
     assert (tmp_path / "c.png").read_bytes()[:4] == b"\x89PNG"
     assert main(["train", "--preset", "uuv-quick", "buffer.kind=nope"]) == 2

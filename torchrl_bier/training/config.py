@@ -21,6 +21,8 @@ from dataclasses import dataclass, field
 from typing import Any, Callable
 
 from torchrl_bier.agents.sac import SACAgentConfig
+from torchrl_bier.replay_buffers import REPLAY_BUFFER_KINDS
+from torchrl_bier.storages.defaults import BIER_DEFAULTS
 
 #: The tasks the trainer knows. ``"uuv"`` is the RexROV2 pole-placement task of the paper;
 #: the others are the gymnasium MuJoCo tasks of the paper's ablation (section VI, today ``-v5``).
@@ -34,19 +36,18 @@ MUJOCO_TASKS = (
 TASKS = ("uuv",) + MUJOCO_TASKS
 
 #: Replay buffers selectable with ``buffer.kind`` (see :func:`torchrl_bier.make_replay_buffer`).
-BUFFER_KINDS = ("bier", "b1", "b2", "cer", "uniform", "per")
+BUFFER_KINDS = REPLAY_BUFFER_KINDS
 EXPLORATION_KINDS = ("param_noise", "none")
 UUV_SCENARIOS = ("train", "baseline", "s1", "s2", "s3", "s4", "s5", "s6")
 
 
 @dataclass
 class BufferConfig:
-    """Replay-buffer settings (paper section IV; defaults are the paper's).
+    """Replay-buffer settings (paper section IV; defaults are :data:`BIER_DEFAULTS`, the paper's).
 
     Attributes:
         kind: one of :data:`BUFFER_KINDS`.
         capacity: capacity of the main memory (B1 for BIER, the single memory otherwise).
-        batch_size: mini-batch size of the agent (the paper's 256).
         stride: B1 keeps one transition out of every ``stride`` of each trajectory.
         optimistic_capacity: capacity of B2 (FIFO).
         reward_window: number of previous rewards in B2's running mean.
@@ -55,19 +56,17 @@ class BufferConfig:
     """
 
     kind: str = "bier"
-    capacity: int = 1_000_000
-    batch_size: int = 256
-    stride: int = 2
-    optimistic_capacity: int = 10_000
-    reward_window: int = 50_000
-    optimistic_fraction: float = 0.5
-    recency: str = "ere"
+    capacity: int = BIER_DEFAULTS.sequential_capacity
+    stride: int = BIER_DEFAULTS.stride
+    optimistic_capacity: int = BIER_DEFAULTS.optimistic_capacity
+    reward_window: int = BIER_DEFAULTS.reward_window
+    optimistic_fraction: float = BIER_DEFAULTS.optimistic_fraction
+    recency: str = BIER_DEFAULTS.recency
 
     def validate(self) -> None:
         if self.kind not in BUFFER_KINDS:
             raise ValueError(f"buffer.kind must be one of {BUFFER_KINDS}, got {self.kind!r}.")
         _positive_int("buffer.capacity", self.capacity)
-        _positive_int("buffer.batch_size", self.batch_size)
         _positive_int("buffer.stride", self.stride)
         _positive_int("buffer.optimistic_capacity", self.optimistic_capacity)
         _positive_int("buffer.reward_window", self.reward_window)
@@ -121,6 +120,11 @@ class TrainConfig:
         log_dir: root of the run folders; the run is written to ``log_dir/run_name``.
         tensorboard: also log through TorchRL's TensorboardLogger (needs ``tensorboard``).
         progress: show a tqdm progress bar.
+        normalize_observation: UUV only: scale the poles to [-1, 1] and the wrench by its
+            per-axis limits in the observation (see :class:`torchrl_bier.envs.UUVObservation`).
+            The paper lists the observation's contents but not their scaling; raw wrench
+            entries are O(1000) N next to O(0.1) errors, which slows learning badly, so the
+            presets normalise. ``False`` gives the raw values.
     """
 
     task: str = "uuv"
@@ -139,6 +143,7 @@ class TrainConfig:
     run_name: str = ""
     tensorboard: bool = False
     progress: bool = True
+    normalize_observation: bool = True
     agent: SACAgentConfig = field(default_factory=SACAgentConfig)
     buffer: BufferConfig = field(default_factory=BufferConfig)
     exploration: ExplorationConfig = field(default_factory=ExplorationConfig)
@@ -167,6 +172,11 @@ class TrainConfig:
                 f"frames_per_batch ({self.frames_per_batch}) must be a multiple of num_envs "
                 f"({self.num_envs})."
             )
+        if self.total_frames % self.frames_per_batch:
+            raise ValueError(
+                f"total_frames ({self.total_frames}) must be a multiple of frames_per_batch "
+                f"({self.frames_per_batch})."
+            )
         if self.init_random_frames < 0:
             raise ValueError(f"init_random_frames must be >= 0, got {self.init_random_frames}.")
         if not self.utd_ratio > 0:
@@ -178,9 +188,9 @@ class TrainConfig:
             raise ValueError(
                 f"checkpoint_every_updates must be >= 0, got {self.checkpoint_every_updates}."
             )
-        if self.buffer.batch_size > self.buffer.capacity:
+        if self.agent.batch_size > self.buffer.capacity:
             raise ValueError(
-                f"buffer.batch_size ({self.buffer.batch_size}) must not exceed buffer.capacity "
+                f"agent.batch_size ({self.agent.batch_size}) must not exceed buffer.capacity "
                 f"({self.buffer.capacity})."
             )
         self.buffer.validate()
@@ -245,13 +255,13 @@ def _uuv_paper() -> TrainConfig:
 def _uuv_quick() -> TrainConfig:
     """A real but short UUV run for a laptop CPU (the README's main job, < 10 min on 2 cores).
 
-    16 vehicles are simulated together; 60 episodes in total (30,000 steps), one update every
+    16 vehicles are simulated together; 64 episodes in total (32,000 steps), one update every
     four steps. Buffer, agent and exploration are the paper's; only the schedule is shorter.
     """
     return TrainConfig(
         task="uuv",
         num_envs=16,
-        total_frames=30_000,
+        total_frames=32_000,
         frames_per_batch=800,
         init_random_frames=4_000,
         utd_ratio=0.25,

@@ -42,7 +42,8 @@ def evaluate_policy(actor, config: TrainConfig, *, num_episodes: int, seed: int,
         from torchrl_bier.envs.evaluation import evaluate_controller
 
         res = evaluate_controller(deterministic(actor), scenario=scenario,
-                                  num_episodes=num_episodes, seed=seed, device=config.device)
+                                  num_episodes=num_episodes, seed=seed, device=config.device,
+                                  normalize_observation=config.normalize_observation)
         return {k: float(res[k]) for k in ("rmse_mean", "rmse_std", "norm_return_mean",
                                            "norm_return_std", "success_rate")}
     return _evaluate_gym(actor, config, num_episodes=num_episodes, seed=seed)
@@ -74,7 +75,9 @@ def evaluate_table(
 ) -> list[dict[str, Any]]:
     """Evaluates each controller (18 fixed poles or a callable policy) on each scenario.
 
-    The same ``seed`` is used for every controller, so they face the same episodes (common
+    A value of ``controllers`` is a controller, or a ``(controller, env_kwargs)`` pair whose
+    ``env_kwargs`` (e.g. ``{"normalize_observation": True}``, as the policy was trained) are
+    forwarded to the evaluation environment. The same ``seed`` is used for every controller, so they face the same episodes (common
     random numbers). Returns one row per (controller, scenario).
     """
     from torchrl_bier.envs.evaluation import evaluate_controller
@@ -87,8 +90,11 @@ def evaluate_table(
 
         iterator = tqdm(pairs, desc="evaluate", unit="scenario")
     for name, sc in iterator:
-        res = evaluate_controller(controllers[name], scenario=sc, num_episodes=num_episodes,
-                                  seed=seed, device=device)
+        controller, env_kwargs = controllers[name], {}
+        if isinstance(controller, tuple):
+            controller, env_kwargs = controller
+        res = evaluate_controller(controller, scenario=sc, num_episodes=num_episodes,
+                                  seed=seed, device=device, **env_kwargs)
         rows.append({
             "controller": name,
             "scenario": sc,
@@ -135,6 +141,11 @@ def write_table(rows: list[dict[str, Any]], out_dir: str, name: str = "table1") 
     with open(md_path, "w") as f:
         f.write(table_markdown(rows) + "\n")
     return csv_path, md_path
+
+
+def policy_controller(actor, config: TrainConfig):
+    """The ``(controller, env_kwargs)`` pair of :func:`evaluate_table` for a trained actor."""
+    return deterministic(actor), {"normalize_observation": config.normalize_observation}
 
 
 def load_policy(checkpoint_path: str):

@@ -36,7 +36,8 @@ def make_task_env(
         from torchrl_bier.envs import make_uuv_env
 
         return make_uuv_env(
-            scenario or config.scenario, num_envs=num_envs, device=config.device, seed=seed
+            scenario or config.scenario, num_envs=num_envs, device=config.device, seed=seed,
+            normalize_observation=config.normalize_observation,
         )
     if num_envs == 1:
         env = _make_gym(config.task, config.device)

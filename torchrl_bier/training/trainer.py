@@ -103,7 +103,7 @@ class Trainer:
         self.buffer = make_replay_buffer(
             cfg.buffer.kind,
             capacity=cfg.buffer.capacity,
-            batch_size=cfg.buffer.batch_size,
+            batch_size=cfg.agent.batch_size,
             generator=self.buffer_rng,
             **bier_kwargs,
         )
@@ -312,7 +312,7 @@ class Trainer:
         # Only the frames collected after the random warm-up earn updates.
         learning_frames = min(new_frames, self.frames - cfg.init_random_frames)
         self._last_update_count = 0
-        if learning_frames <= 0 or len(self.buffer) < cfg.buffer.batch_size:
+        if learning_frames <= 0 or len(self.buffer) < cfg.agent.batch_size:
             return {}
         self.update_credit += cfg.utd_ratio * learning_frames
         num = int(self.update_credit)
