@@ -264,9 +264,23 @@ _ROT_COEF_CACHE: dict = {}
 
 def _mm(m: torch.Tensor, x: torch.Tensor) -> torch.Tensor:
     """``m @ x`` for a small matrix m [j, k] and component-major columns x [k, B] (fusable when compiled)."""
-    if torch.compiler.is_compiling():
-        return (m.unsqueeze(-1) * x.unsqueeze(0)).sum(1)
+    if torch.compiler.is_compiling():  # unrolled: pure element-wise code that fuses into one loop
+        out = m[:, :1] * x[0]
+        for j in range(1, x.shape[0]):
+            out = out + m[:, j:j + 1] * x[j]
+        return out
     return m @ x
+
+
+def _rot_apply(r: torch.Tensor, v: torch.Tensor, transpose: bool) -> torch.Tensor:
+    """Per-column rotation ``R v`` (or ``R^T v``) with r [3, 3, B] and v [3, B]."""
+    if torch.compiler.is_compiling():
+        if transpose:
+            return r[0] * v[0] + r[1] * v[1] + r[2] * v[2]
+        return r[:, 0] * v[0] + r[:, 1] * v[1] + r[:, 2] * v[2]
+    if transpose:
+        return (r * v.unsqueeze(1)).sum(0)
+    return (r * v.unsqueeze(0)).sum(1)
 
 
 def _cross(a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
@@ -290,7 +304,7 @@ def _xdot(x: torch.Tensor, wrench: torch.Tensor, current_ned: torch.Tensor, p: R
     mono = basis[0][:, None, None] * basis[1][None, :, None] * basis[2][None, None, :]  # [3, 3, 3, B]
     r = _mm(coef_t, mono.reshape(27, -1)).reshape(3, 3, -1)  # r[i, j] = R_ij, R = Rz Ry Rx
     v, w = x[6:9], x[9:12]
-    vc_b = (r * current_ned.unsqueeze(1)).sum(0)  # R^T v_c
+    vc_b = _rot_apply(r, current_ned, transpose=True)  # R^T v_c
     v_r = v - vc_b
     nu_r = torch.cat([v_r, w], 0)
     h = _mm(p.mass_matrix, nu_r)
@@ -301,7 +315,7 @@ def _xdot(x: torch.Tensor, wrench: torch.Tensor, current_ned: torch.Tensor, p: R
     forces = torch.cat([cr[0] - p.weight_minus_buoyancy * k, cr[1] + cr[2] - cr[3]], 0) + nu_r * (
         p.linear_damping.unsqueeze(-1) + p.quadratic_damping.unsqueeze(-1) * nu_r.abs())
     nu_dot = _mm(p.mass_matrix_inv, wrench - forces)
-    pos_dot = (r * v.unsqueeze(0)).sum(1)  # R v
+    pos_dot = _rot_apply(r, v, transpose=False)  # R v
     sphi, cphi, tth, sec = s[0], c[0], s[1] / c[1], 1.0 / c[1]
     pp, q, rr = w.unbind(0)
     t1 = q * sphi + rr * cphi

@@ -240,7 +240,7 @@ class RexROV2Env(EnvBase):
         self._tensors = params.tensors(dtype=dtype, device=self.device)
         self._time_constant = float(params.thruster_time_constant)
         self._n_thrusters = len(params.thruster_positions_flu)
-        self._kernel = torch.compile(task_step) if compile_step else task_step
+        self._kernel = torch.compile(task_step, options={"cpp_wrapper": True}) if compile_step else task_step
         self._make_specs()
         self._init_state()
         self._generator = torch.Generator(device=self.device)
