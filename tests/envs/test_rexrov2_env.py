@@ -280,3 +280,13 @@ def test_task_reflects_overrides():
     env = RexROV2Env(num_envs=1, max_episode_steps=7, success_steps=3, success_threshold=0.1, seed=0)
     assert (env.task.max_episode_steps, env.task.success_steps, env.task.success_threshold) == (7, 3, 0.1)
     assert env.task.reward_scale == UUVTaskConfig().reward_scale
+
+
+@pytest.mark.parametrize("module", ["params", "dynamics", "thrusters", "current", "scenarios", "task", "rexrov2"])
+def test_docstring_examples_run(module):
+    import doctest
+    import importlib
+
+    mod = importlib.import_module(f"torchrl_bier.envs.{module}")
+    result = doctest.testmod(mod, optionflags=doctest.ELLIPSIS | doctest.NORMALIZE_WHITESPACE)
+    assert result.attempted > 0 and result.failed == 0, result

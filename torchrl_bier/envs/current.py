@@ -28,10 +28,11 @@ def current_velocity_ned(speed: torch.Tensor, horizontal_angle: torch.Tensor,
 
     Examples:
         >>> import math
-        >>> current_velocity_ned(torch.tensor(1.0), torch.tensor(0.0), torch.tensor(0.0))  # ENU east
-        tensor([0., 1., 0.])
-        >>> current_velocity_ned(torch.tensor(2.0), torch.tensor(0.0), torch.tensor(math.pi / 2)).round()
-        tensor([ 0.,  0., -2.])
+        >>> [x + 0.0 for x in current_velocity_ned(torch.tensor(1.0), torch.tensor(0.0), torch.tensor(0.0)).tolist()]
+        [0.0, 1.0, 0.0]
+        >>> [round(x, 6) + 0.0 for x in current_velocity_ned(torch.tensor(2.0), torch.tensor(0.0),
+        ...                                                  torch.tensor(math.pi / 2)).tolist()]  # up
+        [0.0, 0.0, -2.0]
     """
     cj = vertical_angle.cos()
     return torch.stack(

@@ -105,10 +105,8 @@ def euler_rate_matrix(euler: torch.Tensor) -> torch.Tensor:
     Singular at theta = +-pi/2 (the Euler-angle gimbal lock).
 
     Examples:
-        >>> euler_rate_matrix(torch.zeros(3))
-        tensor([[1., 0., 0.],
-                [0., 1., 0.],
-                [0., 0., 1.]])
+        >>> torch.equal(euler_rate_matrix(torch.zeros(3)), torch.eye(3))
+        True
     """
     phi, theta, _ = euler.unbind(-1)
     sphi, cphi, cth, tth = phi.sin(), phi.cos(), theta.cos(), theta.tan()
@@ -201,7 +199,7 @@ def restoring_forces(eta: torch.Tensor, weight: float | torch.Tensor, buoyancy: 
 
     Examples:
         >>> g = restoring_forces(torch.zeros(6), 10.0, 12.0, torch.zeros(3), torch.tensor([0.0, 0.0, -0.5]))
-        >>> g.tolist()
+        >>> [round(x, 6) + 0.0 for x in g.tolist()]
         [0.0, 0.0, 2.0, 0.0, 0.0, 0.0]
     """
     k = rotation_matrix(eta[..., 3:6])[..., 2, :]  # R^T e3

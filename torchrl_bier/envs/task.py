@@ -92,8 +92,9 @@ def tracking_reward(e_l2: torch.Tensor, success: torch.Tensor, config: UUVTaskCo
     """``C1 exp(-(C2 e_L2)^2) + success_bonus * success``.
 
     Examples:
-        >>> tracking_reward(torch.tensor([0.0, 0.1]), torch.tensor([False, True]), UUVTaskConfig())
-        tensor([  40.0000, 1014.7152])
+        >>> [round(x, 3) for x in tracking_reward(torch.tensor([0.0, 0.1]), torch.tensor([False, True]),
+        ...                                       UUVTaskConfig()).tolist()]
+        [40.0, 1014.715]
     """
     r = config.reward_scale * torch.exp(-(config.error_scale * e_l2) ** 2)
     return r + config.success_bonus * success.to(r.dtype)
