@@ -20,6 +20,7 @@ import typing
 from dataclasses import dataclass, field
 from typing import Any, Callable
 
+from torchrl_bier.agents.parameter_noise import ParameterNoiseConfig
 from torchrl_bier.agents.sac import SACAgentConfig
 from torchrl_bier.replay_buffers import REPLAY_BUFFER_KINDS
 from torchrl_bier.storages.defaults import BIER_DEFAULTS
@@ -38,6 +39,7 @@ TASKS = ("uuv",) + MUJOCO_TASKS
 #: Replay buffers selectable with ``buffer.kind`` (see :func:`torchrl_bier.make_replay_buffer`).
 BUFFER_KINDS = REPLAY_BUFFER_KINDS
 EXPLORATION_KINDS = ("param_noise", "none")
+_NOISE = ParameterNoiseConfig()  # the paper's sigma_0, delta, alpha (section V-B)
 UUV_SCENARIOS = ("train", "baseline", "s1", "s2", "s3", "s4", "s5", "s6")
 
 
@@ -84,9 +86,9 @@ class ExplorationConfig:
     """
 
     kind: str = "param_noise"
-    sigma_init: float = 0.6
-    delta: float = 0.1
-    alpha: float = 1.01
+    sigma_init: float = _NOISE.sigma_init
+    delta: float = _NOISE.delta
+    alpha: float = _NOISE.alpha
 
     def validate(self) -> None:
         if self.kind not in EXPLORATION_KINDS:
