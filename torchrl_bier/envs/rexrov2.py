@@ -20,7 +20,7 @@ from torchrl_bier.envs.current import current_velocity_ned, gauss_markov_step
 from torchrl_bier.envs.dynamics import rk4_step, vecmat, wrap_angle
 from torchrl_bier.envs.params import RexROV2Params, RexROV2Tensors
 from torchrl_bier.envs.scenarios import Scenario, get_scenario, sample_scenario
-from torchrl_bier.envs.task import UUVTaskConfig, tracking_errors, tracking_reward, update_in_threshold_steps
+from torchrl_bier.envs.task import UUVTaskConfig, reward_from_error, tracking_errors, update_in_threshold_steps
 from torchrl_bier.envs.thrusters import allocate, mean_thrust, thrust_to_rotor_speed
 
 __all__ = ["RexROV2Env", "plant_step", "task_step", "TaskStepOutput", "DEFAULT_SUBSTEPS"]
@@ -98,19 +98,21 @@ def task_step(eta: torch.Tensor, nu: torch.Tensor, omega: torch.Tensor, current_
               jump_current_ned: torch.Tensor, jump_step: torch.Tensor, setpoint: torch.Tensor,
               step_count: torch.Tensor, in_threshold_steps: torch.Tensor, action: torch.Tensor,
               params: RexROV2Tensors, *, dt: float, substeps: int, time_constant: float,
-              task: UUVTaskConfig, max_episode_steps: int, success_steps: int,
-              success_threshold: float) -> TaskStepOutput:
+              reward_scale: float, error_scale: float, success_bonus: float, max_episode_steps: int,
+              success_steps: int, success_threshold: float) -> TaskStepOutput:
     """One step of the tracking task for a batch of vehicles (pure function).
 
     The current switches to ``jump_current_ned`` on the step whose index (steps already taken)
     equals ``jump_step``; then :func:`plant_step`; then errors, reward, success, truncation.
+    Every constant is a plain number (the fields of :class:`UUVTaskConfig`), so a compiled kernel
+    is reused by every environment with the same values.
 
     Examples:
         >>> p = RexROV2Params().tensors()
         >>> z6, z3, z1 = torch.zeros(2, 6), torch.zeros(2, 3), torch.zeros(2, 1, dtype=torch.int64)
         >>> out = task_step(z6, z6, z6, z3, z3, z1 - 1, torch.full((2, 1), 0.3), z1, z1, z6, p,
-        ...                 dt=0.05, substeps=1, time_constant=0.05, task=UUVTaskConfig(),
-        ...                 max_episode_steps=500, success_steps=100, success_threshold=0.05)
+        ...                 dt=0.05, substeps=1, time_constant=0.05, reward_scale=40.0, error_scale=10.0,
+        ...                 success_bonus=1000.0, max_episode_steps=500, success_steps=100, success_threshold=0.05)
         >>> out.step_count.tolist(), out.errors.shape
         ([[1], [1]], torch.Size([2, 6]))
     """
@@ -123,7 +125,8 @@ def task_step(eta: torch.Tensor, nu: torch.Tensor, omega: torch.Tensor, current_
     e_l2 = torch.linalg.vector_norm(errors, dim=-1, keepdim=True)
     in_threshold_steps = update_in_threshold_steps(errors, in_threshold_steps, success_threshold)
     success = in_threshold_steps >= success_steps
-    reward = tracking_reward(e_l2, success, task)
+    reward = reward_from_error(e_l2, success, reward_scale=reward_scale, error_scale=error_scale,
+                               success_bonus=success_bonus)
     truncated = (step_count >= max_episode_steps) & ~success
     return TaskStepOutput(eta, nu, omega, current_ned, applied, step_count, in_threshold_steps, errors, e_l2,
                           success, reward, success, truncated, success | truncated)
@@ -374,7 +377,8 @@ class RexROV2Env(EnvBase):
         out = self._kernel(
             self._eta, self._nu, self._omega, self._current_ned, self._jump_current_ned, self._jump_step,
             self._setpoint, self._step_count, self._in_thr, action, self._tensors, dt=self.dt,
-            substeps=self.substeps, time_constant=self._time_constant, task=self.task,
+            substeps=self.substeps, time_constant=self._time_constant, reward_scale=float(self.task.reward_scale),
+            error_scale=float(self.task.error_scale), success_bonus=float(self.task.success_bonus),
             max_episode_steps=self.max_episode_steps, success_steps=self.success_steps,
             success_threshold=self.success_threshold)
         (self._eta, self._nu, self._omega, self._current_ned, self._applied, self._step_count, self._in_thr,

@@ -13,7 +13,7 @@ import torch
 
 from torchrl_bier.envs.dynamics import wrap_angle
 
-__all__ = ["UUVTaskConfig", "tracking_errors", "tracking_reward", "update_in_threshold_steps"]
+__all__ = ["UUVTaskConfig", "tracking_errors", "tracking_reward", "reward_from_error", "update_in_threshold_steps"]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -96,5 +96,18 @@ def tracking_reward(e_l2: torch.Tensor, success: torch.Tensor, config: UUVTaskCo
         ...                                       UUVTaskConfig()).tolist()]
         [40.0, 1014.715]
     """
-    r = config.reward_scale * torch.exp(-(config.error_scale * e_l2) ** 2)
-    return r + config.success_bonus * success.to(r.dtype)
+    return reward_from_error(e_l2, success, reward_scale=config.reward_scale, error_scale=config.error_scale,
+                             success_bonus=config.success_bonus)
+
+
+def reward_from_error(e_l2: torch.Tensor, success: torch.Tensor, *, reward_scale: float, error_scale: float,
+                      success_bonus: float) -> torch.Tensor:
+    """:func:`tracking_reward` with the constants given as numbers (what compiled kernels take).
+
+    Examples:
+        >>> reward_from_error(torch.tensor([0.0]), torch.tensor([True]), reward_scale=40.0, error_scale=10.0,
+        ...                   success_bonus=1000.0)
+        tensor([1040.])
+    """
+    r = reward_scale * torch.exp(-(error_scale * e_l2) ** 2)
+    return r + success_bonus * success.to(r.dtype)
