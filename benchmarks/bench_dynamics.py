@@ -6,7 +6,8 @@ Usage::
     OMP_NUM_THREADS=1 python benchmarks/bench_dynamics.py --compile           # + compiled step (tens of s per N)
     OMP_NUM_THREADS=1 python benchmarks/bench_dynamics.py --convergence-only  # sub-step study only
 
-Timing: one thread, median over ``--repeats`` blocks of ``--steps`` steps. Every row reports a ratio
+Timing: one thread; the variants are timed in interleaved rounds of ``--steps`` steps, median over
+``--repeats`` rounds. Every row reports a ratio
 against the eager ``env.step`` of the same N measured in the same run (the machine is shared: compare
 ratios, not absolute figures). ``plant`` is the pure physics (:func:`plant_step`: thrusters + RK4),
 ``_step`` adds the task logic and the output TensorDict, ``step`` is TorchRL's ``EnvBase.step``.
@@ -32,16 +33,19 @@ from torchrl_bier.envs.rexrov2 import DEFAULT_SUBSTEPS, RexROV2Env, plant_step
 from torchrl_bier.envs.scenarios import SCENARIOS, sample_scenario
 
 
-def _median_time(fn, steps: int, repeats: int) -> float:
-    for _ in range(3):
-        fn()
-    times = []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        for _ in range(steps):
+def _interleaved_medians(fns: dict, steps: int, repeats: int) -> dict:
+    """Median seconds per call of each function, timed in interleaved rounds (robust to load drift)."""
+    for fn in fns.values():
+        for _ in range(3):
             fn()
-        times.append((time.perf_counter() - t0) / steps)
-    return statistics.median(times)
+    samples = {name: [] for name in fns}
+    for _ in range(repeats):
+        for name, fn in fns.items():
+            t0 = time.perf_counter()
+            for _ in range(steps):
+                fn()
+            samples[name].append((time.perf_counter() - t0) / steps)
+    return {name: statistics.median(v) for name, v in samples.items()}
 
 
 def bench_step(sizes, steps, repeats, compile_step):
@@ -49,22 +53,23 @@ def bench_step(sizes, steps, repeats, compile_step):
     for n in sizes:
         g = torch.Generator().manual_seed(0)
         action = torch.randn(n, 6, generator=g) * 500
-        rows = []
         env = RexROV2Env(num_envs=n, seed=0)
         env.reset()
         td = TensorDict({"action": action}, [n])
         p = env._tensors
-        rows.append(("plant (eager)", _median_time(
-            lambda: plant_step(env._eta, env._nu, env._omega, action, env._current_ned, p, dt=env.dt,
-                               substeps=env.substeps, time_constant=env._time_constant), steps, repeats)))
-        rows.append(("_step (eager)", _median_time(lambda: env._step(td), steps, repeats)))
-        rows.append(("step (eager)", _median_time(lambda: env.step(td.clone(False)), steps, repeats)))
+        fns = {
+            "plant (eager)": lambda: plant_step(env._eta, env._nu, env._omega, action, env._current_ned, p,
+                                                dt=env.dt, substeps=env.substeps,
+                                                time_constant=env._time_constant),
+            "_step (eager)": lambda: env._step(td),
+            "step (eager)": lambda: env.step(td.clone(False)),
+        }
         if compile_step:
             envc = RexROV2Env(num_envs=n, seed=0, compile_step=True)
             envc.reset()
             t0 = time.perf_counter()
             envc._step(td)
-            compile_s = time.perf_counter() - t0
+            print(f"{n:>6} {'compile time':>16} {time.perf_counter() - t0:>10.1f} s")
             # the compiled kernel computes the same step as the eager one
             ref_env = RexROV2Env(num_envs=n, seed=0)
             ref_env.reset()
@@ -73,12 +78,12 @@ def bench_step(sizes, steps, repeats, compile_step):
             a, b = ref_env._step(td), envc._step(td)
             for k in ("eta", "nu", "errors", "applied_wrench", "reward"):
                 torch.testing.assert_close(a[k], b[k], rtol=1e-4, atol=1e-3)  # float32 reassociation
-            rows.append(("_step (compiled)", _median_time(lambda: envc._step(td), steps, repeats)))
-            rows.append(("step (compiled)", _median_time(lambda: envc.step(td.clone(False)), steps, repeats)))
-            print(f"{n:>6} {'compile time':>16} {compile_s:>10.1f} s")
-        base = dict(rows)["step (eager)"]
-        for name, t in rows:
-            print(f"{n:>6} {name:>16} {t * 1e6:>10.1f} {n / t:>12.0f} {base / t:>20.2f}")
+            fns["_step (compiled)"] = lambda: envc._step(td)
+            fns["step (compiled)"] = lambda: envc.step(td.clone(False))
+        rows = _interleaved_medians(fns, steps, repeats)
+        base = rows["step (eager)"]
+        for name, t in rows.items():
+            print(f"{n:>6} {name:>16} {t * 1e6:>10.1f} {n / t:>12.0f} {base / t:>20.2f}", flush=True)
 
 
 def closed_loop_episode(substeps, scenario, n=4, steps=500):
@@ -117,8 +122,8 @@ def convergence(scenarios, candidates):
 def main():
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--sizes", type=int, nargs="+", default=[1, 64, 1024, 4096])
-    parser.add_argument("--steps", type=int, default=50)
-    parser.add_argument("--repeats", type=int, default=7)
+    parser.add_argument("--steps", type=int, default=20)
+    parser.add_argument("--repeats", type=int, default=15)
     parser.add_argument("--compile", action="store_true", help="also time compile_step=True")
     parser.add_argument("--convergence", action="store_true", help="also run the sub-step study")
     parser.add_argument("--convergence-only", action="store_true")
