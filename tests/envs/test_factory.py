@@ -2,6 +2,8 @@
 scenarios are selected, bad arguments are refused."""
 import pytest
 import torch
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from torchrl.envs.utils import check_env_specs
 
 from torchrl_bier.envs import SCENARIOS, PolePlacementPID, RexROV2Env, UUVObservation, make_uuv_env
@@ -112,3 +114,26 @@ def test_collector_auto_resets_reset_the_transform_state():
         assert data["step_count"][i, t + 1].item() == 0
         assert bool((data["pid_integral"][i, t + 1] == 0).all())
         assert bool((data["observation"][i, t + 1, 84:] == 0).all())
+
+
+_S6 = {}
+
+
+@settings(max_examples=12, deadline=None)
+@given(st.lists(st.floats(0.025, 3.338), min_size=18, max_size=18), st.integers(0, 2**31 - 1))
+def test_any_poles_in_bounds_keep_the_stack_finite(poles, seed):
+    """Extreme scenario (s6: strong backward current, jump), constant poles anywhere in the bounds."""
+    env = _S6.setdefault("env", make_uuv_env("s6", num_envs=4))
+    env.set_seed(seed)
+    td = env.reset()
+    action = torch.tensor(poles).expand(4, 18)
+    p = env.base_env.params
+    # the thrusters cannot deliver more than sum_j |TAM_ij| * max_thrust on axis i
+    bound = torch.tensor(abs(p.thruster_allocation_matrix).sum(1) * p.max_thrust, dtype=torch.float32)
+    for _ in range(25):
+        td["action"] = action
+        td = env.step(td)
+        nxt = td["next"]
+        assert torch.isfinite(nxt["observation"]).all() and torch.isfinite(nxt["reward"]).all()
+        assert bool((nxt["applied_wrench"].abs() <= 1.001 * bound).all())
+        td = env.step_mdp(td)
