@@ -28,8 +28,8 @@ __all__ = ["RexROV2Env", "plant_step", "task_step", "TaskStepOutput", "DEFAULT_S
 #: RK4 sub-steps per 0.05 s control step, chosen by a convergence study (``benchmarks/bench_dynamics.py
 #: --convergence-only``; guarded by ``tests/envs/test_rexrov2_env.py::test_default_substeps_converge``):
 #: over a whole 500-step closed-loop episode (float64) the largest error per state component relative
-#: to its range, against 100x finer integration, is ~2e-6 (train) / ~4e-6 (s5) with 1 sub-step and
-#: ~1e-7 / ~2e-7 with 2. Open-loop replays of saturating random wrenches need 3 (yaw is directionally
+#: to its range, against 100x finer integration (200 sub-steps), is 2.2e-6 (train) / 3.0e-6 (s5)
+#: with 1 sub-step, 1.4e-7 / 1.8e-7 with 2 and 2.7e-8 / 3.7e-8 with 3. Open-loop replays of saturating random wrenches need 3 (yaw is directionally
 #: unstable, the Munk moment, so open-loop errors grow), but the env always runs under a controller.
 DEFAULT_SUBSTEPS = 2
 
