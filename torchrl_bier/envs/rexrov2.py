@@ -29,8 +29,9 @@ __all__ = ["RexROV2Env", "plant_step", "task_step", "TaskStepOutput", "DEFAULT_S
 #: --convergence-only``; guarded by ``tests/envs/test_rexrov2_env.py::test_default_substeps_converge``):
 #: over a whole 500-step closed-loop episode (float64) the largest error per state component relative
 #: to its range, against 100x finer integration (200 sub-steps), is 2.2e-6 (train) / 3.0e-6 (s5)
-#: with 1 sub-step, 1.4e-7 / 1.8e-7 with 2 and 2.7e-8 / 3.7e-8 with 3. Open-loop replays of saturating random wrenches need 3 (yaw is directionally
-#: unstable, the Munk moment, so open-loop errors grow), but the env always runs under a controller.
+#: with 1 sub-step, 1.4e-7 / 1.8e-7 with 2 and 2.7e-8 / 3.7e-8 with 3. The study runs closed loop,
+#: as the environment always does: open loop, the yaw motion is directionally unstable (the Munk
+#: moment), so any integration error grows exponentially and no sub-step count converges uniformly.
 DEFAULT_SUBSTEPS = 2
 
 
