@@ -20,7 +20,7 @@ vector forms (cross products), which are cheaper.
 from __future__ import annotations
 
 import math
-from typing import Callable, Union
+from typing import Callable, NamedTuple, Union
 
 import torch
 
@@ -290,35 +290,59 @@ def _cross(a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
     return torch.stack([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0], -2)
 
 
-def _xdot(x: torch.Tensor, wrench: torch.Tensor, current_ned: torch.Tensor, p: RexROV2Tensors,
-          coef_t: torch.Tensor) -> torch.Tensor:
+class _Consts(NamedTuple):
+    """Per-call constants of :func:`_xdot`, shaped for component-major columns of width B."""
+
+    mass_matrix: torch.Tensor  # [6, 6]
+    mass_matrix_inv: torch.Tensor  # [6, 6]
+    linear_damping: torch.Tensor  # [6, 1]
+    quadratic_damping: torch.Tensor  # [6, 1]
+    weight_minus_buoyancy: torch.Tensor  # []
+    restoring_moment_arm: torch.Tensor  # [3, B]
+    ones: torch.Tensor  # [3, B]
+    coef_t: torch.Tensor  # [9, 27]
+
+
+def _consts(p: RexROV2Tensors, width: int, dtype: torch.dtype, device: torch.device) -> _Consts:
+    return _Consts(p.mass_matrix, p.mass_matrix_inv, p.linear_damping.unsqueeze(-1),
+                   p.quadratic_damping.unsqueeze(-1), p.weight_minus_buoyancy,
+                   p.restoring_moment_arm.unsqueeze(-1).expand(3, width),
+                   torch.ones(3, width, dtype=dtype, device=device), _rotation_coefficients(dtype, device))
+
+
+def _xdot(x: torch.Tensor, wrench: torch.Tensor, current_ned: torch.Tensor, k: _Consts) -> torch.Tensor:
     """Fused right-hand side, component-major: ``x = [eta; nu]`` [12, B], wrench [6, B], current [3, B].
 
     Component-major (structure of arrays) keeps every element-wise operation on contiguous rows of
-    B values, the fast path of the CPU kernels; matrices act from the left.
+    B values, the fast path of the CPU kernels; matrices act from the left. Written for few tensor
+    operations (the cost at small B).
     """
-    s, c = x[3:6].sin(), x[3:6].cos()  # [3, B]
-    basis = torch.stack([torch.ones_like(s), c, s], 1)  # [3 angles, (1, cos, sin), B]
-    mono = basis[0][:, None, None] * basis[1][None, :, None] * basis[2][None, None, :]  # [3, 3, 3, B]
-    r = _mm(coef_t, mono.reshape(27, -1)).reshape(3, 3, -1)  # r[i, j] = R_ij, R = Rz Ry Rx
+    euler = x[3:6]
+    s, c = euler.sin(), euler.cos()  # [3, B]
+    b_phi, b_theta, b_psi = torch.stack([k.ones, c, s], 1).unbind(0)  # each [(1, cos, sin), B]
+    mono = b_phi.view(3, 1, 1, -1) * b_theta.view(1, 3, 1, -1) * b_psi.view(1, 1, 3, -1)  # [3, 3, 3, B]
+    r = _mm(k.coef_t, mono.view(27, -1)).view(3, 3, -1)  # r[i, j] = R_ij, R = Rz Ry Rx
     v, w = x[6:9], x[9:12]
     vc_b = _rot_apply(r, current_ned, transpose=True)  # R^T v_c
     v_r = v - vc_b
     nu_r = torch.cat([v_r, w], 0)
-    h = _mm(p.mass_matrix, nu_r)
-    k = r[2]  # R^T e3
-    cr = _cross(torch.stack([w, v_r, w, p.restoring_moment_arm.unsqueeze(-1).expand_as(k), vc_b]),
-                torch.stack([h[:3], h[:3], h[3:], k, w]))
+    h = _mm(k.mass_matrix, nu_r)
+    a = h[:3]
+    up = r[2]  # R^T e3
+    cr0, cr1, cr2, cr3, cr4 = _cross(torch.stack([w, v_r, w, k.restoring_moment_arm, vc_b]),
+                                     torch.stack([a, a, h[3:], up, w])).unbind(0)
     # C(nu_r) nu_r + g(eta) + D(nu_r) nu_r
-    forces = torch.cat([cr[0] - p.weight_minus_buoyancy * k, cr[1] + cr[2] - cr[3]], 0) + nu_r * (
-        p.linear_damping.unsqueeze(-1) + p.quadratic_damping.unsqueeze(-1) * nu_r.abs())
-    nu_dot = _mm(p.mass_matrix_inv, wrench - forces)
+    forces = torch.cat([cr0 - k.weight_minus_buoyancy * up, cr1 + cr2 - cr3], 0) + nu_r * (
+        k.linear_damping + k.quadratic_damping * nu_r.abs())
+    nu_dot = _mm(k.mass_matrix_inv, wrench - forces)
+    nu_dot[:3] += cr4  # d/dt (R^T v_c) = v_c^b x w
     pos_dot = _rot_apply(r, v, transpose=False)  # R v
-    sphi, cphi, tth, sec = s[0], c[0], s[1] / c[1], 1.0 / c[1]
+    sphi, sth, _ = s.unbind(0)
+    cphi, cth, _ = c.unbind(0)
     pp, q, rr = w.unbind(0)
-    t1 = q * sphi + rr * cphi
-    euler_dot = torch.stack([pp + t1 * tth, q * cphi - rr * sphi, t1 * sec], 0)
-    return torch.cat([pos_dot, euler_dot, nu_dot[:3] + cr[4], nu_dot[3:]], 0)
+    t1 = (q * sphi + rr * cphi) / cth
+    euler_dot = torch.stack([pp + t1 * sth, q * cphi - rr * sphi, t1], 0)
+    return torch.cat([pos_dot, euler_dot, nu_dot], 0)
 
 
 def _columns(t: torch.Tensor, k: int) -> torch.Tensor:
@@ -350,8 +374,8 @@ def state_derivative(eta: torch.Tensor, nu: torch.Tensor, wrench: torch.Tensor, 
     p = _as_tensors(params, eta)
     shape = torch.broadcast_shapes(eta.shape[:-1], nu.shape[:-1], wrench.shape[:-1], current_ned.shape[:-1])
     x = torch.cat([_columns(eta.expand(*shape, 6), 6), _columns(nu.expand(*shape, 6), 6)], 0)
-    xd = _xdot(x, _columns(wrench.expand(*shape, 6), 6), _columns(current_ned.expand(*shape, 3), 3), p,
-               _rotation_coefficients(eta.dtype, eta.device))
+    xd = _xdot(x, _columns(wrench.expand(*shape, 6), 6), _columns(current_ned.expand(*shape, 3), 3),
+               _consts(p, x.shape[-1], eta.dtype, eta.device))
     xd = xd.transpose(0, 1).reshape(*shape, 12)
     return xd[..., :6].contiguous(), xd[..., 6:].contiguous()
 
@@ -387,11 +411,11 @@ def rk4_step(eta: torch.Tensor, nu: torch.Tensor, wrench: WrenchLike, current_ne
     if int(substeps) != substeps or substeps < 1:
         raise ValueError(f"substeps must be an integer >= 1, got {substeps}")
     p = _as_tensors(params, eta)
-    coef = _rotation_coefficients(eta.dtype, eta.device)
     h = dt / substeps
     shape = torch.broadcast_shapes(eta.shape[:-1], nu.shape[:-1], current_ned.shape[:-1])
     x = torch.cat([_columns(eta.expand(*shape, 6), 6), _columns(nu.expand(*shape, 6), 6)], 0)
     cur = _columns(current_ned.expand(*shape, 3), 3)
+    coef = _consts(p, x.shape[-1], eta.dtype, eta.device)
     if callable(wrench):
         def f(t: float) -> torch.Tensor:
             return _columns(wrench(t).expand(*shape, 6), 6)
@@ -403,10 +427,10 @@ def rk4_step(eta: torch.Tensor, nu: torch.Tensor, wrench: WrenchLike, current_ne
     for i in range(int(substeps)):
         t0 = i * h
         w0, wm, w1 = f(t0), f(t0 + 0.5 * h), f(t0 + h)
-        k1 = _xdot(x, w0, cur, p, coef)
-        k2 = _xdot(x + (0.5 * h) * k1, wm, cur, p, coef)
-        k3 = _xdot(x + (0.5 * h) * k2, wm, cur, p, coef)
-        k4 = _xdot(x + h * k3, w1, cur, p, coef)
+        k1 = _xdot(x, w0, cur, coef)
+        k2 = _xdot(x + (0.5 * h) * k1, wm, cur, coef)
+        k3 = _xdot(x + (0.5 * h) * k2, wm, cur, coef)
+        k4 = _xdot(x + h * k3, w1, cur, coef)
         x = x + (h / 6.0) * (k1 + 2.0 * (k2 + k3) + k4)
     x = x.transpose(0, 1)
     eta, nu = x[:, :6].reshape(*shape, 6).contiguous(), x[:, 6:].reshape(*shape, 6).contiguous()
