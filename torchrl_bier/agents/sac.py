@@ -147,6 +147,8 @@ class SACAgentConfig:
             fixed_alpha=False,
             target_entropy="auto",
             loss_function="l2",
+            # v2 trains both Q networks on the whole batch (no v1 split), so no shuffle is needed.
+            shuffle_batch=False,
         )
         values.update(overrides)
         return cls(**values)

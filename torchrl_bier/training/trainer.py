@@ -27,6 +27,7 @@ from torchrl.collectors import Collector
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 from torchrl.record.loggers import CSVLogger
 
+from torchrl_bier.agents.collection_policy import TanhNormalCollectionPolicy
 from torchrl_bier.agents.parameter_noise import AdaptiveParameterNoise
 from torchrl_bier.agents.sac import make_sac_agent
 from torchrl_bier.replay_buffers import make_replay_buffer
@@ -214,7 +215,11 @@ class Trainer:
     def _make_collector(self) -> Collector:
         cfg = self.config
         remaining = cfg.total_frames - self.frames
-        policy = self.noise.policy if self.noise is not None else self.agent.actor
+        # The collector acts with a light copy-free view of the actor (same actions, less
+        # overhead per step); with parameter noise, of the noise's perturbed copy.
+        policy = TanhNormalCollectionPolicy(
+            self.noise.policy if self.noise is not None else self.agent.actor
+        )
         # On resume the collector is new: seed its environments anew, deterministically.
         self.env.set_seed(cfg.seed + 7919 * self.iterations)
         return Collector(
