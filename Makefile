@@ -23,7 +23,9 @@ test: $(STAMP)
 bench: $(STAMP)
 	OMP_NUM_THREADS=1 $(PY) benchmarks/bench_buffers.py
 	OMP_NUM_THREADS=1 $(PY) benchmarks/bench_env.py
+	OMP_NUM_THREADS=1 $(PY) benchmarks/bench_dynamics.py
 	OMP_NUM_THREADS=1 $(PY) benchmarks/bench_sac_update.py
+	OMP_NUM_THREADS=1 $(PY) benchmarks/bench_train_hopper.py
 
 clean:
 	rm -rf $(VENV) build *.egg-info .pytest_cache

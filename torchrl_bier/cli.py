@@ -13,6 +13,7 @@ Examples (shell)::
 from __future__ import annotations
 
 import argparse
+import copy
 import os
 import sys
 import time
@@ -88,7 +89,9 @@ def _cmd_demo(args) -> int:
     """The README's main job: a short real BIER training run, evaluated next to the fixed PID."""
     from torchrl_bier.envs.baseline import fixed_pid_poles
     from torchrl_bier.training import Trainer, apply_overrides, get_preset
-    from torchrl_bier.training.evaluation import evaluate_table, table_markdown, write_table
+    from torchrl_bier.training.evaluation import (
+        evaluate_table, policy_controller, table_markdown, write_table,
+    )
     from torchrl_bier.training.plots import plot_runs
 
     t0 = time.perf_counter()
@@ -96,23 +99,27 @@ def _cmd_demo(args) -> int:
     print(f"[1/3] training SAC + BIER on the UUV task ({cfg.total_frames} steps, "
           f"{cfg.num_envs} vehicles in one batched env)")
     trainer = Trainer(cfg)
+    untrained = copy.deepcopy(trainer.agent.actor)  # the same policy before any update
     summary = trainer.train()
     scenarios = args.scenarios.split(",")
-    print(f"[2/3] evaluating the learned controller and the fixed PID on {', '.join(scenarios)} "
-          f"({args.episodes} episodes each, same episodes for both)")
-    from torchrl_bier.training.evaluation import policy_controller
-
+    print(f"[2/3] evaluating the learned controller, the same policy before training and the "
+          f"fixed PID on {', '.join(scenarios)} ({args.episodes} episodes each, the same episodes "
+          f"for every controller)")
     rows = evaluate_table({"SAC+BIER": policy_controller(trainer.agent.actor, cfg),
+                           "untrained": policy_controller(untrained, cfg),
                            "PID": fixed_pid_poles()},
                           scenarios=scenarios, num_episodes=args.episodes, seed=12345)
     csv_path, md_path = write_table(rows, summary["run_dir"], name="evaluation")
     print("[3/3] learning curve")
-    png = plot_runs({"SAC+BIER": [summary["run_dir"]]},
-                    os.path.join(summary["run_dir"], "learning_curve.png"),
-                    metric="episode/norm_return", window=16,
-                    reference={f"fixed PID ({scenarios[0]})": next(
-                        r["norm_return_mean"] for r in rows
-                        if r["controller"] == "PID" and r["scenario"] == scenarios[0])})
+    pid_ref = next(r["norm_return_mean"] for r in rows
+                   if r["controller"] == "PID" and r["scenario"] == scenarios[0])
+    try:
+        png = plot_runs({"SAC+BIER": [summary["run_dir"]]},
+                        os.path.join(summary["run_dir"], "learning_curve.png"),
+                        metric="episode/norm_return", window=16,
+                        reference={f"fixed PID ({scenarios[0]})": pid_ref})
+    except FileNotFoundError:
+        png = "(none: no training episode finished)"
     print()
     print(table_markdown(rows))
     print()

@@ -118,3 +118,15 @@ def test_cli_train_evaluate_plot_smoke(tmp_path, capsys):
     assert (tmp_path / "c.png").read_bytes()[:4] == b"\x89PNG"
     assert main(["train", "--preset", "uuv-quick", "buffer.kind=nope"]) == 2
     assert "buffer.kind must be one of" in capsys.readouterr().err
+
+
+def test_cli_demo_smoke(tmp_path, capsys):
+    from torchrl_bier.cli import main
+
+    assert main(["demo", "--log-dir", str(tmp_path), "--scenarios", "s1,s3", "--episodes", "2",
+                 "num_envs=2", "total_frames=1000", "frames_per_batch=100", "init_random_frames=100",
+                 *SMALL]) == 0  # 500 steps per vehicle: every episode ends (at the latest) by truncation
+    out = capsys.readouterr().out
+    assert "| s1 |" in out and "| s3 |" in out and "untrained" in out and "PID" in out
+    run = tmp_path / "uuv-bier-seed0"
+    assert (run / "evaluation.csv").is_file() and (run / "learning_curve.png").is_file()
