@@ -127,6 +127,9 @@ class TrainConfig:
             The paper lists the observation's contents but not their scaling; raw wrench
             entries are O(1000) N next to O(0.1) errors, which slows learning badly, so the
             presets normalise. ``False`` gives the raw values.
+        compile_env: UUV only: ``torch.compile`` the training env's physics step
+            (``make_uuv_env(compile=True)``): about 3x faster at one vehicle after tens of
+            seconds of compilation (``docs/benchmarks.md``); worth it for long runs.
     """
 
     task: str = "uuv"
@@ -146,6 +149,7 @@ class TrainConfig:
     tensorboard: bool = False
     progress: bool = True
     normalize_observation: bool = True
+    compile_env: bool = False
     agent: SACAgentConfig = field(default_factory=SACAgentConfig)
     buffer: BufferConfig = field(default_factory=BufferConfig)
     exploration: ExplorationConfig = field(default_factory=ExplorationConfig)
@@ -248,6 +252,7 @@ def _uuv_paper() -> TrainConfig:
         eval_every_frames=50_000,
         eval_episodes=100,
         checkpoint_every_updates=50_000,
+        compile_env=True,
         agent=SACAgentConfig(),
         buffer=BufferConfig(kind="bier"),
         exploration=ExplorationConfig(kind="param_noise"),
