@@ -26,11 +26,8 @@ import time
 import torch
 from tensordict import TensorDict
 
-from torchrl_bier.envs.current import current_velocity_ned
-from torchrl_bier.envs.dynamics import wrap_angle
-from torchrl_bier.envs.params import RexROV2Params
+from torchrl_bier.envs.convergence import closed_loop_episode
 from torchrl_bier.envs.rexrov2 import DEFAULT_SUBSTEPS, RexROV2Env, plant_step
-from torchrl_bier.envs.scenarios import SCENARIOS, sample_scenario
 
 
 def _interleaved_medians(fns: dict, steps: int, repeats: int) -> dict:
@@ -84,26 +81,6 @@ def bench_step(sizes, steps, repeats, compile_step):
         base = rows["step (eager)"]
         for name, t in rows.items():
             print(f"{n:>6} {name:>16} {t * 1e6:>10.1f} {n / t:>12.0f} {base / t:>20.2f}", flush=True)
-
-
-def closed_loop_episode(substeps, scenario, n=4, steps=500):
-    dt64 = torch.float64
-    params = RexROV2Params()
-    g = torch.Generator().manual_seed(0)
-    s = sample_scenario(SCENARIOS[scenario], n, generator=g, dtype=dt64)
-    eta = torch.zeros(n, 6, dtype=dt64)
-    eta[:, 2], eta[:, 3:] = 40.0, s.orientation
-    nu, om = torch.zeros(n, 6, dtype=dt64), torch.zeros(n, 6, dtype=dt64)
-    cur = current_velocity_ned(*s.current.unbind(-1))
-    m = torch.tensor(params.effective_inertia, dtype=dt64)
-    pt = params.tensors(dtype=dt64)
-    traj = []
-    for _ in range(steps):
-        err = torch.cat([nu[:, :1] - s.setpoint, nu[:, 1:3]], -1)
-        a = -m * torch.cat([err, wrap_angle(eta[:, 3:]) + 2.0 * nu[:, 3:]], -1)
-        eta, nu, om, _ = plant_step(eta, nu, om, a, cur, pt, dt=0.05, substeps=substeps, time_constant=0.05)
-        traj.append(torch.cat([eta, nu], -1))
-    return torch.stack(traj)
 
 
 def convergence(scenarios, candidates):

@@ -312,28 +312,6 @@ def test_collector_with_a_gym_env_flat_output():
     assert 0 < len(rb.storage.optimistic) <= 100
 
 
-@pytest.mark.parametrize(
-    "module",
-    [
-        "torchrl_bier.replay_buffers",
-        "torchrl_bier.storages.admission",
-        "torchrl_bier.storages.bier",
-        "torchrl_bier.storages.defaults",
-        "torchrl_bier.samplers.bier",
-        "torchrl_bier.samplers.combined",
-        "torchrl_bier.samplers.recency",
-        "torchrl_bier.writers.bier",
-        "torchrl_bier.writers.flat",
-    ],
-)
-def test_docstring_examples_run(module):
-    import doctest
-    import importlib
-
-    result = doctest.testmod(importlib.import_module(module), optionflags=doctest.NORMALIZE_WHITESPACE)
-    assert result.attempted > 0 and result.failed == 0
-
-
 def test_empty_resets_bier_like_a_fresh_buffer():
     gen = torch.Generator().manual_seed(3)
     first, second = random_batch(150, gen=gen), random_batch(150, start=150, gen=gen)

@@ -9,7 +9,7 @@ from hypothesis import strategies as st
 from tensordict import TensorDict
 from torchrl.envs.utils import check_env_specs
 
-from torchrl_bier.envs.current import current_velocity_ned
+from torchrl_bier.envs.convergence import closed_loop_episode
 from torchrl_bier.envs.dynamics import wrap_angle
 from torchrl_bier.envs.params import RexROV2Params
 from torchrl_bier.envs.rexrov2 import DEFAULT_SUBSTEPS, RexROV2Env, plant_step
@@ -197,26 +197,6 @@ def test_bad_arguments_raise_value_error(kwargs, name):
         RexROV2Env(**kwargs)
 
 
-def _closed_loop_episode(substeps, scenario="train", n=4, steps=500):
-    """A whole episode under a PD controller on the task errors, float64."""
-    dt64 = torch.float64
-    g = torch.Generator().manual_seed(0)
-    s = sample_scenario(SCENARIOS[scenario], n, generator=g, dtype=dt64)
-    eta = torch.zeros(n, 6, dtype=dt64)
-    eta[:, 2], eta[:, 3:] = 40.0, s.orientation
-    nu, om = torch.zeros(n, 6, dtype=dt64), torch.zeros(n, 6, dtype=dt64)
-    cur = current_velocity_ned(*s.current.unbind(-1))
-    m = torch.tensor(P.effective_inertia, dtype=dt64)
-    pt = P.tensors(dtype=dt64)
-    traj = []
-    for _ in range(steps):
-        err = torch.cat([nu[:, :1] - s.setpoint, nu[:, 1:3]], -1)
-        a = -m * torch.cat([err, wrap_angle(eta[:, 3:]) + 2.0 * nu[:, 3:]], -1)
-        eta, nu, om, _ = plant_step(eta, nu, om, a, cur, pt, dt=0.05, substeps=substeps, time_constant=0.05)
-        traj.append(torch.cat([eta, nu], -1))
-    return torch.stack(traj)
-
-
 def test_default_substeps_converge():
     """DEFAULT_SUBSTEPS keeps a whole closed-loop episode within 1e-6 (relative, per state component,
     scaled by its largest magnitude over the episode) of the converged integration; one fewer does not.
@@ -224,7 +204,7 @@ def test_default_substeps_converge():
     The converged error is estimated by Richardson extrapolation (RK4: err(S) ~ 16/15 |x_S - x_2S|);
     ``benchmarks/bench_dynamics.py`` checks the same against a 100x finer integration directly.
     """
-    runs = {s: _closed_loop_episode(s) for s in (DEFAULT_SUBSTEPS - 1, DEFAULT_SUBSTEPS, 2 * DEFAULT_SUBSTEPS)}
+    runs = {s: closed_loop_episode(s) for s in (DEFAULT_SUBSTEPS - 1, DEFAULT_SUBSTEPS, 2 * DEFAULT_SUBSTEPS)}
     scale = runs[2 * DEFAULT_SUBSTEPS].abs().amax(dim=(0, 1))
 
     def rel_err(a, b):
@@ -280,13 +260,3 @@ def test_task_reflects_overrides():
     env = RexROV2Env(num_envs=1, max_episode_steps=7, success_steps=3, success_threshold=0.1, seed=0)
     assert (env.task.max_episode_steps, env.task.success_steps, env.task.success_threshold) == (7, 3, 0.1)
     assert env.task.reward_scale == UUVTaskConfig().reward_scale
-
-
-@pytest.mark.parametrize("module", ["params", "dynamics", "thrusters", "current", "scenarios", "task", "rexrov2"])
-def test_docstring_examples_run(module):
-    import doctest
-    import importlib
-
-    mod = importlib.import_module(f"torchrl_bier.envs.{module}")
-    result = doctest.testmod(mod, optionflags=doctest.ELLIPSIS | doctest.NORMALIZE_WHITESPACE)
-    assert result.attempted > 0 and result.failed == 0, result

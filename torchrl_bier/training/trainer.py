@@ -8,10 +8,11 @@ Examples:
     >>> from torchrl_bier.training import Trainer, get_preset, apply_overrides
     >>> cfg = apply_overrides(get_preset("uuv-quick"), [
     ...     "num_envs=2", "total_frames=200", "frames_per_batch=100",
-    ...     "init_random_frames=100", "progress=false", "log_dir=/tmp/torchrl_bier_doctest"])
+    ...     "init_random_frames=100", "progress=false", "log_dir=runs_doctest"])
     >>> summary = Trainer(cfg).train()
-    >>> summary["frames"]
-    200
+    done: 200 steps, 50 updates, 0 episodes, ... steps/s overall -> runs_doctest/uuv-bier-seed0
+    >>> summary["frames"], summary["updates"]
+    (200, 50)
 """
 from __future__ import annotations
 
