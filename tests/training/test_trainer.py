@@ -33,34 +33,53 @@ def test_short_uuv_run_with_every_buffer(tmp_path, kind):
         assert all(torch.isfinite(torch.tensor(vals)))
 
 
-def test_short_mujoco_run(tmp_path):
+@pytest.mark.parametrize("kind", BUFFER_KINDS)
+def test_short_mujoco_run(tmp_path, kind):
     cfg = apply_overrides(get_preset("hopper"), [
         f"log_dir={tmp_path}", "total_frames=300", "frames_per_batch=100", "init_random_frames=100",
-        "eval_every_frames=300", "eval_episodes=1", *SMALL])
+        "eval_every_frames=300", "eval_episodes=1", f"buffer.kind={kind}", *SMALL])
     summary = Trainer(cfg).train()
     assert summary["frames"] == 300 and summary["updates"] == 200
     assert summary["episodes"] >= 1  # Hopper falls quickly under random actions
     assert "eval_return_mean" in summary
 
 
-def test_v1_loss_receives_shuffled_batches(tmp_path):
-    """The v1 Q loss splits the batch across Q networks: each half must mix both memories."""
-    trainer = Trainer(_uuv(tmp_path, "buffer.kind=bier", "total_frames=320"))
+@pytest.mark.parametrize("sampler_shuffle", [True, False])
+def test_v1_loss_receives_shuffled_batches(tmp_path, sampler_shuffle):
+    """The v1 Q loss splits the batch across the Q networks: each half must mix both memories,
+    even when the sampler returns the batch as [B1 block ; B2 block] (shuffle=False)."""
+    cfg = apply_overrides(get_preset("uuv-paper"), [
+        f"log_dir={tmp_path}", "num_envs=4", "total_frames=320", "frames_per_batch=80",
+        "init_random_frames=80", "utd_ratio=0.25", "compile_env=false", "eval_every_frames=0",
+        "buffer.kind=bier", *SMALL])
+    trainer = Trainer(cfg)
     trainer.train()
-    seen = []
-    update = trainer.agent.update
+    assert trainer.config.agent.version == "v1"
+    trainer.buffer.sampler.shuffle = sampler_shuffle
+    sampled, seen = [], []
+    sample, forward = trainer.buffer.sample, trainer.agent.loss_module.forward
 
-    def spy(batch):
-        seen.append(batch["memory"].clone())
-        return update(batch)
+    def sample_spy(*args, **kwargs):
+        batch = sample(*args, **kwargs)
+        sampled.append(batch)
+        return batch
 
-    trainer.agent.update = spy
-    trainer._do_updates(8)
-    assert seen
-    for mem in seen:
-        halves = mem.reshape(2, -1)
-        # both memories hold rows by now; a [B1 block ; B2 block] batch would give 0 / 1 halves
-        assert 0 < halves[0].float().mean() < 1 and 0 < halves[1].float().mean() < 1
+    def loss_spy(td):
+        seen.append(td["observation"].clone())
+        return forward(td)
+
+    trainer.buffer.sample = sample_spy
+    trainer.agent.loss_module.forward = loss_spy
+    trainer._do_updates(16)
+    assert len(seen) == len(sampled) == 4
+    for batch, obs in zip(sampled, seen):
+        # memory of each row the loss saw, found by matching the row in the sampled batch
+        match = (obs[:, None, :] == batch["observation"][None, :, :]).all(-1)
+        memory = batch["memory"][match.float().argmax(1)]
+        halves = memory.reshape(2, -1).float().mean(1)
+        assert (0 < halves).all() and (halves < 1).all(), halves
+    if not sampler_shuffle:  # the sampler's own order is blocked: the agent's shuffle did the mixing
+        assert torch.equal(sampled[0]["memory"].reshape(2, -1).float().mean(1), torch.tensor([0.0, 1.0]))
 
 
 def _next_samples(trainer, n=3):
@@ -130,3 +149,31 @@ def test_cli_demo_smoke(tmp_path, capsys):
     assert "| s1 |" in out and "| s3 |" in out and "untrained" in out and "PID" in out
     run = tmp_path / "uuv-bier-seed0"
     assert (run / "evaluation.csv").is_file() and (run / "learning_curve.png").is_file()
+
+
+def test_paper_configuration_adapts_the_parameter_noise(tmp_path):
+    """uuv-paper's agent (SAC v1, fixed temperature) with the paper's parameter noise."""
+    cfg = apply_overrides(get_preset("uuv-paper"), [
+        f"log_dir={tmp_path}", "num_envs=2", "total_frames=1200", "frames_per_batch=100",
+        "init_random_frames=100", "utd_ratio=0.1", "compile_env=false", "eval_every_frames=0",
+        *SMALL])
+    trainer = Trainer(cfg)
+    assert trainer.config.agent.version == "v1" and trainer.noise is not None
+    before = [p.clone() for p in trainer.noise.policy.parameters()]
+    summary = trainer.train()
+    assert summary["episodes"] == 2  # one 500-step episode per vehicle, both truncated
+    # one adaptation when the lockstep pair of episodes ended: sigma moved by exactly one factor
+    sigma0, alpha = cfg.exploration.sigma_init, cfg.exploration.alpha
+    assert trainer.noise.sigma in (pytest.approx(sigma0 * alpha), pytest.approx(sigma0 / alpha))
+    after = list(trainer.noise.policy.parameters())
+    assert any(not torch.equal(a, b) for a, b in zip(before, after))  # a new perturbation was drawn
+    sigma_log = open(os.path.join(summary["run_dir"], "logs", "scalars", "train",
+                                  "param_noise_sigma.csv")).read().split()
+    assert len(sigma_log) == 12
+
+
+def test_tensorboard_logging(tmp_path):
+    cfg = _uuv(tmp_path, "tensorboard=true", "total_frames=160", "run_name=tb")
+    Trainer(cfg).train()
+    events = [f for _, _, files in os.walk(tmp_path / "tb" / "tensorboard") for f in files]
+    assert any(f.startswith("events.out.tfevents") for f in events)
