@@ -348,17 +348,14 @@ def _convert(text: str, ftype, name: str):
             return False
         raise ValueError(f"{name} expects a boolean, got {text!r}.")
     if ftype is int:
+        # "20000", "20_000" and "2e4" are accepted; "1.5" and "abc" are not.
         try:
-            return int(text.replace("_", ""))
-        except ValueError:
-            pass
-        try:
-            number = float(text)
+            number = float(text.replace("_", ""))
         except ValueError:
             raise ValueError(f"{name} expects an integer, got {text!r}.") from None
         if not number.is_integer():
             raise ValueError(f"{name} expects an integer, got {text!r}.")
-        return int(number)
+        return int(text.replace("_", "")) if text.replace("_", "").lstrip("-").isdigit() else int(number)
     if ftype is float:
         try:
             return float(text)
