@@ -17,7 +17,6 @@ Examples:
 from __future__ import annotations
 
 import json
-import math
 import os
 import time
 from typing import Any, Callable
@@ -129,10 +128,6 @@ class Trainer:
         self.iterations = 0
         self.update_credit = 0.0
         self.episodes_since_resample = 0
-        self.next_eval = cfg.eval_every_frames if cfg.eval_every_frames else math.inf
-        self.next_checkpoint = (
-            cfg.checkpoint_every_updates if cfg.checkpoint_every_updates else math.inf
-        )
         self.last_episodes: list[dict[str, float]] = []
         self.last_eval: dict[str, float] = {}
         if resume and os.path.isfile(self.checkpoint_path):
@@ -149,8 +144,6 @@ class Trainer:
                 "iterations": self.iterations,
                 "update_credit": self.update_credit,
                 "episodes_since_resample": self.episodes_since_resample,
-                "next_eval": self.next_eval,
-                "next_checkpoint": self.next_checkpoint,
             },
             "agent": self.agent.state_dict(),
             "buffer": self.buffer.state_dict(),
@@ -167,8 +160,6 @@ class Trainer:
         self.iterations = int(counters["iterations"])
         self.update_credit = float(counters["update_credit"])
         self.episodes_since_resample = int(counters["episodes_since_resample"])
-        self.next_eval = counters["next_eval"]
-        self.next_checkpoint = counters["next_checkpoint"]
         self.agent.load_state_dict(state["agent"])
         self.buffer.load_state_dict(state["buffer"])
         self.buffer_rng.set_state(state["buffer_rng"])
@@ -262,19 +253,16 @@ class Trainer:
                 self._log_episodes(episodes)
                 self._explore(data, len(episodes))
                 t_collect = time.perf_counter()
+                updates_before = self.updates
                 losses = self._do_updates(n)
                 t_update = time.perf_counter()
                 self._log_iteration(losses, n, t_iter, t_collect, t_update)
-                if self.frames >= self.next_eval:
+                if _crossed(self.frames - n, self.frames, cfg.eval_every_frames):
                     self.last_eval = self.evaluate()
                     for k, v in self.last_eval.items():
                         self._log(f"eval/{k}", v, self.frames)
-                    while self.next_eval <= self.frames:
-                        self.next_eval += cfg.eval_every_frames
-                if self.updates >= self.next_checkpoint:
+                if _crossed(updates_before, self.updates, cfg.checkpoint_every_updates):
                     self.save()
-                    while self.next_checkpoint <= self.updates:
-                        self.next_checkpoint += cfg.checkpoint_every_updates
                 if bar is not None:
                     bar.update(n)
                     bar.set_postfix(self._postfix(losses), refresh=False)
@@ -396,6 +384,11 @@ class Trainer:
         if "throughput_steps_per_s" in s:
             parts.append(f"{s['throughput_steps_per_s']:.0f} steps/s overall")
         return "done: " + ", ".join(parts) + f" -> {s['run_dir']}"
+
+
+def _crossed(before: int, after: int, period: int) -> bool:
+    """True when a multiple of ``period`` lies in ``(before, after]`` (``period`` 0: never)."""
+    return period > 0 and after // period > before // period
 
 
 def _uuv_error_scale() -> float:
