@@ -243,8 +243,7 @@ class Trainer:
         try:
             t_prev = time.perf_counter()
             for data in collector:
-                t_iter = time.perf_counter()
-                self._collect_wait = t_iter - t_prev  # time spent in the collector (env + policy)
+                collect_time = time.perf_counter() - t_prev  # in the collector (env + policy)
                 n = data.numel()
                 self.buffer.extend(time_major(data))
                 self.frames += n
@@ -256,7 +255,7 @@ class Trainer:
                 updates_before = self.updates
                 losses = self._do_updates(n)
                 t_update = time.perf_counter()
-                self._log_iteration(losses, n, t_iter, t_collect, t_update)
+                self._log_iteration(losses, n, collect_time, t_update - t_collect)
                 if _crossed(self.frames - n, self.frames, cfg.eval_every_frames):
                     self.last_eval = self.evaluate()
                     for k, v in self.last_eval.items():
@@ -333,14 +332,14 @@ class Trainer:
         if episodes:
             self.last_episodes = (self.last_episodes + episodes)[-100:]
 
-    def _log_iteration(self, losses, n, t_iter, t_collect, t_update) -> None:
+    def _log_iteration(self, losses: dict[str, float], n: int, collect_time: float,
+                       update_time: float) -> None:
         for k, v in losses.items():
             self._log(f"train/{k}", v, self.frames)
-        update_time = t_update - t_collect
         if self._last_update_count and update_time > 0:
             self._log("train/updates_per_s", self._last_update_count / update_time, self.frames)
-        if self._collect_wait > 0:
-            self._log("train/env_steps_per_s", n / self._collect_wait, self.frames)
+        if collect_time > 0:
+            self._log("train/env_steps_per_s", n / collect_time, self.frames)
         self._log("train/buffer_size", len(self.buffer), self.frames)
         if self.noise is not None:
             self._log("train/param_noise_sigma", self.noise.sigma, self.frames)
