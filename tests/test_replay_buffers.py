@@ -187,6 +187,21 @@ def test_collector_integration():
     assert len(by_hand.storage.sequential) == len(rb.storage.sequential)
 
 
+class _Q(nn.Module):
+    """A tiny Q(s, a) network for the loss smoke tests."""
+
+    def __init__(self):
+        super().__init__()
+        self.net = nn.Sequential(nn.Linear(OBS + ACT, 16), nn.Tanh(), nn.Linear(16, 1))
+
+    def forward(self, obs, act):
+        return self.net(torch.cat([obs, act], -1))
+
+
+def _qvalue():
+    return ValueOperator(_Q(), in_keys=["observation", "action"])
+
+
 def _sac_loss():
     actor_net = nn.Sequential(nn.Linear(OBS, 16), nn.Tanh(), nn.Linear(16, 2 * ACT), NormalParamExtractor())
     actor = ProbabilisticActor(
@@ -194,15 +209,7 @@ def _sac_loss():
         in_keys=["loc", "scale"], distribution_class=TanhNormal, spec=Bounded(-1.0, 1.0, (ACT,)),
     )
 
-    class Q(nn.Module):
-        def __init__(self):
-            super().__init__()
-            self.net = nn.Sequential(nn.Linear(OBS + ACT, 16), nn.Tanh(), nn.Linear(16, 1))
-
-        def forward(self, obs, act):
-            return self.net(torch.cat([obs, act], -1))
-
-    qvalue = ValueOperator(Q(), in_keys=["observation", "action"])
+    qvalue = _qvalue()
     value = ValueOperator(nn.Sequential(nn.Linear(OBS, 16), nn.Tanh(), nn.Linear(16, 1)), in_keys=["observation"])
     loss = SACLoss(actor, qvalue, value_network=value, fixed_alpha=True, loss_function="l2",
                    delay_value=True, delay_qvalue=False)
@@ -214,15 +221,7 @@ def _td3_loss():
     actor = Actor(nn.Sequential(nn.Linear(OBS, 16), nn.Tanh(), nn.Linear(16, ACT), nn.Tanh()),
                   in_keys=["observation"], spec=Bounded(-1.0, 1.0, (ACT,)))
 
-    class Q(nn.Module):
-        def __init__(self):
-            super().__init__()
-            self.net = nn.Sequential(nn.Linear(OBS + ACT, 16), nn.Tanh(), nn.Linear(16, 1))
-
-        def forward(self, obs, act):
-            return self.net(torch.cat([obs, act], -1))
-
-    qvalue = ValueOperator(Q(), in_keys=["observation", "action"])
+    qvalue = _qvalue()
     loss = TD3Loss(actor, qvalue, action_spec=Bounded(-1.0, 1.0, (ACT,)))
     loss.make_value_estimator(gamma=0.99)
     return loss
