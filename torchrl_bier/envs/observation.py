@@ -30,7 +30,7 @@ from tensordict import TensorDictBase
 from torchrl.data import Composite, Unbounded
 from torchrl.envs.transforms import Transform
 
-from torchrl_bier.envs.pid import NUM_POLES, POLES_KEY, PIDConfig, _as_float64
+from torchrl_bier.envs.pid import NUM_POLES, POLES_KEY, PIDConfig, _as_float64, buffer_like
 
 __all__ = [
     "OBSERVATION_LAYOUT",
@@ -237,13 +237,6 @@ class UUVObservation(Transform):
         return observation_spec
 
     # ------------------------------------------------------------ transforms
-    def _buffer(self, name: str, like: torch.Tensor) -> torch.Tensor:
-        buf = getattr(self, name)
-        if buf.dtype != like.dtype or buf.device != like.device:
-            buf = buf.to(device=like.device, dtype=like.dtype)
-            setattr(self, name, buf)
-        return buf
-
     def _scale_poles(self, poles: torch.Tensor) -> torch.Tensor:
         if not self.normalize:
             return poles
@@ -255,7 +248,7 @@ class UUVObservation(Transform):
         e_l2 = data.get("e_l2")
         wrench = data.get("applied_wrench")
         if self.normalize:
-            wrench = wrench * self._buffer("inv_wrench_scale", wrench)
+            wrench = wrench * buffer_like(self, "inv_wrench_scale", wrench)
         return observation_vector(
             prev_action=self._scale_poles(poles.to(errors.dtype)),
             eta=data.get("eta"),
@@ -281,7 +274,7 @@ class UUVObservation(Transform):
         errors = next_tensordict.get("errors")
         wrench = next_tensordict.get("applied_wrench")
         if self.normalize:
-            wrench = wrench * self._buffer("inv_wrench_scale", wrench)
+            wrench = wrench * buffer_like(self, "inv_wrench_scale", wrench)
         state = self._kernel(
             prev_state,
             self._scale_poles(poles.to(errors.dtype)),
@@ -299,7 +292,7 @@ class UUVObservation(Transform):
 
     def _reset(self, tensordict: TensorDictBase, tensordict_reset: TensorDictBase) -> TensorDictBase:
         errors = tensordict_reset.get("errors")
-        default = self._buffer("default_action", errors)
+        default = buffer_like(self, "default_action", errors)
         poles = default.expand(*errors.shape[:-1], NUM_POLES)
         o_t = self._o_t(tensordict_reset, poles, None)
         tensordict_reset.set(self.out_key, state_vector(o_t, o_t))

@@ -275,6 +275,15 @@ def pole_placement_pid_step(
     return wrench, integral, derivative, poles
 
 
+def buffer_like(module: torch.nn.Module, name: str, like: torch.Tensor) -> torch.Tensor:
+    """The module's buffer ``name`` in ``like``'s dtype and device, converted (and kept) on first use."""
+    buf = getattr(module, name)
+    if buf.dtype != like.dtype or buf.device != like.device:
+        buf = buf.to(device=like.device, dtype=like.dtype)
+        setattr(module, name, buf)
+    return buf
+
+
 class PolePlacementPID(Transform):
     """TorchRL transform: the policy's 18 poles in, the PID's body wrench out.
 
@@ -380,12 +389,6 @@ class PolePlacementPID(Transform):
         return input_spec
 
     # ------------------------------------------------------------ transforms
-    def _cast(self, name: str, like: torch.Tensor) -> torch.Tensor:
-        buf = getattr(self, name)
-        if buf.dtype != like.dtype or buf.device != like.device:
-            buf = buf.to(device=like.device, dtype=like.dtype)
-            setattr(self, name, buf)
-        return buf
 
     def _inv_call(self, tensordict: TensorDictBase) -> TensorDictBase:
         poles = tensordict.get(self.action_key, None)
@@ -402,9 +405,9 @@ class PolePlacementPID(Transform):
         integral = tensordict.get(PID_STATE_KEYS[0])
         derivative = tensordict.get(PID_STATE_KEYS[1])
         prev_error = tensordict.get(PID_STATE_KEYS[2])
-        inertia = self._cast("inertia", errors)
-        limit = self._cast("wrench_limit", errors)
-        angle_mask = self._cast("angle_mask", errors)
+        inertia = buffer_like(self, "inertia", errors)
+        limit = buffer_like(self, "wrench_limit", errors)
+        angle_mask = buffer_like(self, "angle_mask", errors)
         wrench, integral, derivative, poles = self._kernel(
             poles,
             errors,
