@@ -95,13 +95,37 @@ def test_scripted_error_sequences_counter_and_reward():
         counts.append(int(counter))
     assert counts == [1, 2, 0, 1, 2, 3, 0, 1]
     e = torch.tensor([0.0, 0.05, 0.1, 1.0])
-    r = tracking_reward(e, torch.tensor([False, False, True, False]), cfg)
-    ref = [40.0, 40 * math.exp(-0.25), 40 * math.exp(-1.0) + 1000, 40 * math.exp(-100)]
-    torch.testing.assert_close(r, torch.tensor(ref))
+    success = torch.tensor([False, False, True, False])
+    tracking = [40.0, 40 * math.exp(-0.25), 40 * math.exp(-1.0), 40 * math.exp(-100)]
+    # the paper (default): the success step pays the bonus instead of the tracking reward
+    replace = [x if not s else 1000.0 for x, s in zip(tracking, success.tolist())]
+    torch.testing.assert_close(tracking_reward(e, success, cfg), torch.tensor(replace))
+    # the additive reading, on request
+    add = [x + 1000.0 * s for x, s in zip(tracking, success.tolist())]
+    torch.testing.assert_close(tracking_reward(e, success, UUVTaskConfig(success_reward="add")), torch.tensor(add))
+    # a scripted error sequence through the counter into the reward: success on the 3rd in-threshold step
+    cfg3 = UUVTaskConfig(success_steps=3, success_bonus=7.0)
+    seq = torch.tensor([0.01, 0.2, 0.01, 0.02, 0.03, 0.04])
+    counter, paid = torch.zeros(1, 1, dtype=torch.int64), []
+    for x in seq:
+        errors = torch.zeros(1, 6)
+        errors[0, 0] = x
+        counter = update_in_threshold_steps(errors, counter, cfg3.success_threshold)
+        paid.append(float(tracking_reward(errors.norm(dim=-1, keepdim=True), counter >= 3, cfg3)))
+    ref = [40 * math.exp(-(10 * float(x)) ** 2) for x in seq]
+    ref[4] = ref[5] = 7.0  # the counter reaches 3 at step 5 and stays >= 3
+    assert paid == pytest.approx(ref, rel=1e-6)
 
 
-def test_success_after_100_in_threshold_steps_pays_bonus_and_terminates():
-    env = RexROV2Env(num_envs=2, scenario=STILL, seed=0)
+def test_success_reward_is_validated():
+    with pytest.raises(ValueError, match="success_reward"):
+        UUVTaskConfig(success_reward="sum")
+    assert UUVTaskConfig(success_reward="add").success_reward == "add"
+
+
+@pytest.mark.parametrize("success_reward", ["replace", "add"])
+def test_success_after_100_in_threshold_steps_pays_bonus_and_terminates(success_reward):
+    env = RexROV2Env(num_envs=2, scenario=STILL, seed=0, task=UUVTaskConfig(success_reward=success_reward))
     td = env.reset()
     action = torch.stack([HOLD, HOLD + torch.tensor([0.0, 0.0, 0.0, 600.0, 0.0, 0.0])])  # env 1 rolls away
     rewards, dones = [], []
@@ -111,8 +135,10 @@ def test_success_after_100_in_threshold_steps_pays_bonus_and_terminates():
         dones.append(td["terminated"])
     r, d = torch.stack(rewards, 1)[..., 0], torch.stack(dones, 1)[..., 0]
     assert td["in_threshold_steps"][0].item() == 100 and td["success"][0].item()
-    # near-zero error (the rotors spin up from rest: a few mm/s of heave at first): about C1 + bonus
-    assert 1039.9 < r[0, -1].item() <= 1040.0
+    if success_reward == "replace":  # the paper: r_success = 1000 on the success step, nothing else
+        assert r[0, -1].item() == 1000.0
+    else:  # near-zero error (the rotors spin up from rest: a few mm/s of heave at first): about C1 + bonus
+        assert 1039.9 < r[0, -1].item() <= 1040.0
     assert (r[0, :-1] <= 40.0).all() and (r[0, :-1] > 39.9).all()
     assert d[0, -1] and not d[0, :-1].any() and td["done"][0].item() and not td["truncated"][0].item()
     assert not d[1].any() and td["in_threshold_steps"][1].item() < 100 and not td["success"][1].item()

@@ -100,13 +100,15 @@ def task_step(eta: torch.Tensor, nu: torch.Tensor, omega: torch.Tensor, current_
               step_count: torch.Tensor, in_threshold_steps: torch.Tensor, action: torch.Tensor,
               params: RexROV2Tensors, *, dt: float, substeps: int, time_constant: float,
               reward_scale: float, error_scale: float, success_bonus: float, max_episode_steps: int,
-              success_steps: int, success_threshold: float) -> TaskStepOutput:
+              success_steps: int, success_threshold: float, add_success_bonus: bool = False) -> TaskStepOutput:
     """One step of the tracking task for a batch of vehicles (pure function).
 
     The current switches to ``jump_current_ned`` on the step whose index (steps already taken)
     equals ``jump_step``; then :func:`plant_step`; then errors, reward, success, truncation.
     Every constant is a plain number (the fields of :class:`UUVTaskConfig`), so a compiled kernel
-    is reused by every environment with the same values.
+    is reused by every environment with the same values. The success step pays ``success_bonus``
+    alone, or the tracking reward plus ``success_bonus`` with ``add_success_bonus=True``
+    (:attr:`UUVTaskConfig.success_reward`).
 
     Examples:
         >>> p = RexROV2Params().tensors()
@@ -127,7 +129,7 @@ def task_step(eta: torch.Tensor, nu: torch.Tensor, omega: torch.Tensor, current_
     in_threshold_steps = update_in_threshold_steps(errors, in_threshold_steps, success_threshold)
     success = in_threshold_steps >= success_steps
     reward = reward_from_error(e_l2, success, reward_scale=reward_scale, error_scale=error_scale,
-                               success_bonus=success_bonus)
+                               success_bonus=success_bonus, add_success_bonus=add_success_bonus)
     truncated = (step_count >= max_episode_steps) & ~success
     return TaskStepOutput(eta, nu, omega, current_ned, applied, step_count, in_threshold_steps, errors, e_l2,
                           success, reward, success, truncated, success | truncated)
@@ -161,7 +163,8 @@ class RexROV2Env(EnvBase):
     * ``"in_threshold_steps"`` [1] int64: consecutive steps with every ``|e_i| <= threshold``.
     * ``"step_count"`` [1] int64; ``"success"`` [1] bool.
     * ``"current_ned"`` [3]: the current (diagnostic only, not an observation of the paper).
-    * ``"reward"`` [1] (``C1 exp(-(C2 e_L2)^2)`` + bonus on the success step), ``"done"``,
+    * ``"reward"`` [1] (``C1 exp(-(C2 e_L2)^2)``; ``success_bonus`` on the success step, or the
+      two added with ``UUVTaskConfig(success_reward="add")``), ``"done"``,
       ``"terminated"`` (success), ``"truncated"`` (``max_episode_steps``) [1] bool.
 
     The environment is stateful: it steps its own tensors and ignores the state entries of the
@@ -381,7 +384,7 @@ class RexROV2Env(EnvBase):
             substeps=self.substeps, time_constant=self._time_constant, reward_scale=float(self.task.reward_scale),
             error_scale=float(self.task.error_scale), success_bonus=float(self.task.success_bonus),
             max_episode_steps=self.max_episode_steps, success_steps=self.success_steps,
-            success_threshold=self.success_threshold)
+            success_threshold=self.success_threshold, add_success_bonus=self.task.success_reward == "add")
         (self._eta, self._nu, self._omega, self._current_ned, self._applied, self._step_count, self._in_thr,
          self._errors, self._e_l2, self._success) = out[:10]
         return self._observation(out.reward, out.terminated, out.truncated, out.done)

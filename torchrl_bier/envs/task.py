@@ -2,8 +2,10 @@
 
 Chaffre et al. (2023), section V: set point ``x_ref = [v_x, 0, 0, 0, 0, 0]`` on
 ``[u, v, w, phi, theta, psi]``; reward ``C1 exp(-(C2 e_L2)^2)``; when every ``|e_i| <= chi``
-for ``success_steps`` consecutive steps the step pays ``success_bonus`` and the episode ends;
-episodes are truncated after ``max_episode_steps`` control steps of ``control_dt`` seconds.
+for ``success_steps`` consecutive steps the step pays ``success_bonus`` (instead of the tracking
+reward: "otherwise the reward r(s_t) is generated"; ``success_reward="add"`` pays both) and the
+episode ends; episodes are truncated after ``max_episode_steps`` control steps of ``control_dt``
+seconds.
 """
 from __future__ import annotations
 
@@ -13,7 +15,10 @@ import torch
 
 from torchrl_bier.envs.dynamics import wrap_angle
 
-__all__ = ["UUVTaskConfig", "tracking_errors", "tracking_reward", "reward_from_error", "update_in_threshold_steps"]
+__all__ = ["SUCCESS_REWARDS", "UUVTaskConfig", "tracking_errors", "tracking_reward", "reward_from_error", "update_in_threshold_steps"]
+
+#: Allowed values of :attr:`UUVTaskConfig.success_reward`.
+SUCCESS_REWARDS = ("replace", "add")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -24,6 +29,10 @@ class UUVTaskConfig:
         reward_scale: C1 (40).
         error_scale: C2 (10).
         success_bonus: reward of the success step (1000).
+        success_reward: what the success step pays. ``"replace"`` (default, the paper: "a reward
+            r_success is granted; otherwise the reward r(s_t) is generated"): ``success_bonus``
+            alone. ``"add"`` (the earlier reading of this package): the step's tracking reward
+            plus ``success_bonus``, i.e. ``C1 exp(-(C2 e_L2)^2) + success_bonus``.
         success_threshold: chi, bound on every |e_i| (0.05; absolute, in m/s and rad).
         success_steps: consecutive in-threshold steps for success (100).
         max_episode_steps: truncation horizon (500 steps = 25 s).
@@ -32,13 +41,14 @@ class UUVTaskConfig:
 
     Examples:
         >>> cfg = UUVTaskConfig()
-        >>> cfg.reward_scale, cfg.error_scale, cfg.max_episode_steps
-        (40.0, 10.0, 500)
+        >>> cfg.reward_scale, cfg.error_scale, cfg.max_episode_steps, cfg.success_reward
+        (40.0, 10.0, 500, 'replace')
     """
 
     reward_scale: float = 40.0
     error_scale: float = 10.0
     success_bonus: float = 1000.0
+    success_reward: str = "replace"
     success_threshold: float = 0.05
     success_steps: int = 100
     max_episode_steps: int = 500
@@ -50,6 +60,7 @@ class UUVTaskConfig:
             "reward_scale": (self.reward_scale > 0, "> 0"),
             "error_scale": (self.error_scale > 0, "> 0"),
             "success_bonus": (self.success_bonus >= 0, ">= 0"),
+            "success_reward": (self.success_reward in SUCCESS_REWARDS, f"one of {SUCCESS_REWARDS}"),
             "success_threshold": (self.success_threshold > 0, "> 0"),
             "success_steps": (int(self.success_steps) == self.success_steps and self.success_steps >= 1,
                               "an integer >= 1"),
@@ -89,25 +100,37 @@ def update_in_threshold_steps(errors: torch.Tensor, in_threshold_steps: torch.Te
 
 
 def tracking_reward(e_l2: torch.Tensor, success: torch.Tensor, config: UUVTaskConfig) -> torch.Tensor:
-    """``C1 exp(-(C2 e_L2)^2) + success_bonus * success``.
+    """The reward of a step: ``success_bonus`` on a success step, ``C1 exp(-(C2 e_L2)^2)`` otherwise.
+
+    With ``config.success_reward == "add"`` a success step pays ``C1 exp(-(C2 e_L2)^2) + success_bonus``.
 
     Examples:
-        >>> [round(x, 3) for x in tracking_reward(torch.tensor([0.0, 0.1]), torch.tensor([False, True]),
-        ...                                       UUVTaskConfig()).tolist()]
+        >>> e, success = torch.tensor([0.0, 0.1]), torch.tensor([False, True])
+        >>> [round(x, 3) for x in tracking_reward(e, success, UUVTaskConfig()).tolist()]
+        [40.0, 1000.0]
+        >>> [round(x, 3) for x in tracking_reward(e, success, UUVTaskConfig(success_reward="add")).tolist()]
         [40.0, 1014.715]
     """
     return reward_from_error(e_l2, success, reward_scale=config.reward_scale, error_scale=config.error_scale,
-                             success_bonus=config.success_bonus)
+                             success_bonus=config.success_bonus,
+                             add_success_bonus=config.success_reward == "add")
 
 
 def reward_from_error(e_l2: torch.Tensor, success: torch.Tensor, *, reward_scale: float, error_scale: float,
-                      success_bonus: float) -> torch.Tensor:
+                      success_bonus: float, add_success_bonus: bool = False) -> torch.Tensor:
     """:func:`tracking_reward` with the constants given as numbers (what compiled kernels take).
 
+    ``add_success_bonus=False`` is ``success_reward="replace"`` (the success step pays
+    ``success_bonus`` alone), ``True`` is ``"add"``.
+
     Examples:
-        >>> reward_from_error(torch.tensor([0.0]), torch.tensor([True]), reward_scale=40.0, error_scale=10.0,
-        ...                   success_bonus=1000.0)
+        >>> kw = dict(reward_scale=40.0, error_scale=10.0, success_bonus=1000.0)
+        >>> reward_from_error(torch.tensor([0.0, 0.0]), torch.tensor([True, False]), **kw)
+        tensor([1000.,   40.])
+        >>> reward_from_error(torch.tensor([0.0]), torch.tensor([True]), add_success_bonus=True, **kw)
         tensor([1040.])
     """
     r = reward_scale * torch.exp(-(error_scale * e_l2) ** 2)
-    return r + success_bonus * success.to(r.dtype)
+    if add_success_bonus:
+        return r + success_bonus * success.to(r.dtype)
+    return torch.where(success, torch.full_like(r, success_bonus), r)
