@@ -16,7 +16,7 @@ from gymnasium import spaces
 
 from torchrl_bier.envs.factory import make_uuv_env
 from torchrl_bier.envs.observation import STATE_SIZE
-from torchrl_bier.envs.pid import NUM_POLES
+from torchrl_bier.envs.pid import NUM_POLES, check_finite
 
 __all__ = ["RexROV2GymEnv"]
 
@@ -32,7 +32,10 @@ class RexROV2GymEnv(gymnasium.Env):
         **env_kwargs: forwarded to :func:`~torchrl_bier.envs.make_uuv_env`.
 
     ``step`` returns ``info`` with ``errors`` (6), ``e_l2``, ``applied_wrench`` (6) and
-    ``success``. Actions outside ``action_space`` are clipped to it.
+    ``success``. Finite actions outside ``action_space`` are clipped to it (the observation's
+    ``a_{t-1}`` records the clipped poles); a NaN or inf entry raises a ``ValueError`` naming the
+    entries, and the vehicle is left as it was (the next valid step continues as if the bad call
+    had not been made).
 
     Examples:
         >>> import gymnasium, torchrl_bier.envs
@@ -66,8 +69,10 @@ class RexROV2GymEnv(gymnasium.Env):
         self.action_space = spaces.Box(low=low, high=high, dtype=np.float32)
         self.observation_space = spaces.Box(-np.inf, np.inf, shape=(STATE_SIZE,), dtype=np.float32)
         self.render_mode = None
-        self._low = torch.as_tensor(low, dtype=self._dtype)
-        self._high = torch.as_tensor(high, dtype=self._dtype)
+        self._low64 = torch.as_tensor(low, dtype=torch.float64)
+        self._high64 = torch.as_tensor(high, dtype=torch.float64)
+        self._allowed = (f"18 pole time constants in [{float(low.min()):g}, {float(high.max()):g}] s "
+                         f"(finite values outside are clipped to the action space)")
         self._td = None
 
     def _obs(self, td) -> np.ndarray:
@@ -83,10 +88,13 @@ class RexROV2GymEnv(gymnasium.Env):
     def step(self, action):
         if self._td is None:
             raise RuntimeError("call reset() before step()")
-        a = torch.as_tensor(np.asarray(action), dtype=self._dtype)
+        # float64 first: a finite float64 pole too large for float32 is clipped, not made inf
+        a = torch.as_tensor(np.asarray(action, dtype=np.float64))
         if a.numel() != NUM_POLES:
             raise ValueError(f"action must hold 18 poles, got shape {tuple(a.shape)}")
-        a = torch.minimum(torch.maximum(a.reshape(NUM_POLES), self._low), self._high)
+        a = a.reshape(NUM_POLES)
+        check_finite(a, name="action", allowed=self._allowed)
+        a = a.clamp(self._low64, self._high64).to(self._dtype)
         td = self._td
         td.set("action", a.reshape(1, NUM_POLES).to(td.device))
         td = self._env.step(td)

@@ -50,6 +50,7 @@ from torchrl.envs.transforms import Transform
 __all__ = [
     "PIDConfig",
     "PolePlacementPID",
+    "check_finite",
     "monic_coefficients",
     "pid_control",
     "pole_placement_gains",
@@ -275,6 +276,43 @@ def pole_placement_pid_step(
     return wrench, integral, derivative, poles
 
 
+def check_finite(value: torch.Tensor, *, name: str, allowed: str) -> None:
+    """Raises a ``ValueError`` if ``value`` holds NaN or inf, naming where and what is allowed.
+
+    For a batch ``[..., k]`` (``ndim >= 2``) the error lists the env rows (flattened batch
+    indices) with a non-finite entry; for a single vector ``[k]``, the entries. Costs one
+    reduction and one host read per call; nothing is computed when every entry is finite.
+
+    Args:
+        value: the tensor to check.
+        name: the argument's name, for the message.
+        allowed: the allowed values, for the message.
+
+    Examples:
+        >>> import torch
+        >>> check_finite(torch.ones(2, 3), name="action", allowed="any finite value")
+        >>> check_finite(torch.tensor([[1.0, 2.0], [float("nan"), 0.0]]), name="action",
+        ...              allowed="finite values")
+        Traceback (most recent call last):
+        ...
+        ValueError: action must be finite: env rows [1] (1 of 2) hold NaN or inf; allowed: finite values.
+    """
+    if bool(torch.isfinite(value).all()):
+        return
+    if value.ndim >= 2:
+        bad = ~torch.isfinite(value.detach().reshape(-1, value.shape[-1])).all(-1)
+        where = "env rows"
+    else:
+        bad = ~torch.isfinite(value.detach().reshape(-1))
+        where = "entries"
+    idx = bad.nonzero().flatten().tolist()
+    shown = str(idx[:10])[:-1] + (", ...]" if len(idx) > 10 else "]")
+    raise ValueError(
+        f"{name} must be finite: {where} {shown} ({len(idx)} of {bad.numel()}) hold NaN or inf; "
+        f"allowed: {allowed}."
+    )
+
+
 def buffer_like(module: torch.nn.Module, name: str, like: torch.Tensor) -> torch.Tensor:
     """The module's buffer ``name`` in ``like``'s dtype and device, converted (and kept) on first use."""
     buf = getattr(module, name)
@@ -294,7 +332,13 @@ class PolePlacementPID(Transform):
     :data:`PID_STATE_KEYS` (registered in the observation and state specs, so it survives
     ``step_mdp``, batching and ``ParallelEnv``), and honours ``"_reset"`` for partial resets. The
     poles applied at a step are left under :data:`POLES_KEY` in the data handed to the other
-    transforms (for :class:`~torchrl_bier.envs.UUVObservation`'s ``a_{t-1}``).
+    transforms (for :class:`~torchrl_bier.envs.UUVObservation`'s ``a_{t-1}``): the clamped ones.
+
+    Poles outside ``[tau_min, tau_max]`` are clamped to it; a NaN or inf pole raises a
+    ``ValueError`` naming the env rows (:func:`check_finite`) before anything is computed or
+    stored, so the env can be stepped again with a valid action. The check runs outside the
+    (optionally compiled) kernel; setting the attribute ``validate_action = False`` skips it (its
+    cost per step is measured in ``docs/benchmarks/env.md``).
 
     Args:
         inertia: effective inertia per DoF ``diag(M_RB + M_A)``, 6 values (kg, kg m^2).
@@ -350,6 +394,11 @@ class PolePlacementPID(Transform):
         angle_mask = torch.zeros(NUM_DOF, dtype=torch.float64)
         angle_mask[list(config.angle_dofs)] = 1.0
         self.compile = bool(compile)
+        self.validate_action = True
+        self._allowed_poles = (
+            f"pole time constants in [{config.tau_min:g}, {config.tau_max:g}] s "
+            f"(finite values outside are clamped to it)"
+        )
         self._kernel = (
             torch.compile(pole_placement_pid_step, dynamic=False) if compile else pole_placement_pid_step
         )
@@ -401,6 +450,8 @@ class PolePlacementPID(Transform):
                 f"PolePlacementPID expects {self.action_key!r} with 18 poles in the last "
                 f"dimension, got shape {tuple(poles.shape)}"
             )
+        if self.validate_action:
+            check_finite(poles, name=repr(self.action_key), allowed=self._allowed_poles)
         errors = tensordict.get(self.error_key)
         integral = tensordict.get(PID_STATE_KEYS[0])
         derivative = tensordict.get(PID_STATE_KEYS[1])
