@@ -372,10 +372,21 @@ class RexROV2Env(EnvBase):
                 setattr(self, k, torch.where(m, v, getattr(self, k)))
         return self._observation()
 
+    #: Check every action before the step: a NaN or inf wrench raises a ``ValueError`` naming the
+    #: env rows, before any state changes. ``False`` on an instance skips the check (its cost per
+    #: step is measured in ``docs/benchmarks/env.md``).
+    validate_action: bool = True
+
     def _step(self, tensordict: TensorDictBase) -> TensorDictBase:
         action = tensordict.get("action")
         if action.dtype != self.dtype:
             action = action.to(self.dtype)
+        if self.validate_action and not bool(torch.isfinite(action).all()):
+            from torchrl_bier.envs.pid import check_finite  # builds the message (shared with the PID)
+
+            check_finite(action, name="'action' (body wrench, N and N m)",
+                         allowed=f"finite wrenches (each thruster's command is clipped to "
+                                 f"+-{self.params.max_thrust:g} N)")
         if self.scenario.has_gauss_markov:
             self._gauss_markov_update()
         out = self._kernel(
