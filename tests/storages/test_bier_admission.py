@@ -5,65 +5,86 @@ import random
 import torch
 
 from torchrl_bier.storages.admission import (
+    empty_trajectory_table,
     outgoing_rewards,
     running_mean_admission,
-    stride_keep_by_stream,
-    stride_keep_by_trajectory,
+    stream_trajectory_keys,
+    stride_keep_with_links,
 )
 
 
-def test_stride_by_stream_matches_loop():
+def test_stream_keys_match_loop():
     rng = random.Random(0)
-    for stride in (1, 2, 3):
-        E, T = 3, 40
+    E, T = 3, 40
+    env_keys = [-1, -2, -3]
+    next_key = -4
+    for _ in range(5):
         starts = [[rng.random() < 0.15 for _ in range(T)] for _ in range(E)]
-        carry = [rng.randrange(stride) for _ in range(E)]
-        keep, new_carry = stride_keep_by_stream(
-            torch.tensor(starts), torch.tensor(carry), stride
-        )
-        for e in range(E):
-            c = carry[e]
-            for t in range(T):
+        keys, last, new_next = stream_trajectory_keys(torch.tensor(starts), torch.tensor(env_keys), next_key)
+        # loop reference: starts are numbered in time-major order
+        expect = [[0] * T for _ in range(E)]
+        current = list(env_keys)
+        for t in range(T):
+            for e in range(E):
                 if starts[e][t]:
-                    c = 0
-                assert bool(keep[e, t]) == (c % stride == 0)
-                c += 1
-            assert int(new_carry[e]) == c % stride
+                    current[e] = next_key
+                    next_key -= 1
+                expect[e][t] = current[e]
+        assert keys.tolist() == expect
+        assert last.tolist() == current and new_next == next_key
+        env_keys = current
 
 
-def test_stride_by_trajectory_matches_loop_across_batches():
+def test_stride_with_links_matches_loop_across_batches():
     rng = random.Random(1)
-    stride = 3
-    ids_table = torch.zeros(0, dtype=torch.long)
-    counts_table = torch.zeros(0, dtype=torch.long)
-    counts = {}
-    ended = set()
-    open_ids = [0, 1, 2]
-    next_id = 3
-    for _ in range(30):
-        n = rng.randint(1, 25)
-        tids, ends = [], []
-        for _ in range(n):
-            tid = rng.choice(open_ids)
-            end = rng.random() < 0.1
-            tids.append(tid)
-            ends.append(end)
-            if end:
-                open_ids.remove(tid)
-                ended.add(tid)
-                open_ids.append(next_id)
-                next_id += 1
-        keep, ids_table, counts_table = stride_keep_by_trajectory(
-            torch.tensor(tids), torch.tensor(ends), ids_table, counts_table, stride
-        )
-        for i, tid in enumerate(tids):
-            c = counts.get(tid, 0)
-            assert bool(keep[i]) == (c % stride == 0)
-            counts[tid] = c + 1
-        # the table holds exactly the open trajectories whose count is not a multiple of stride
-        expected = sorted(t for t, c in counts.items() if c % stride and t not in ended)
-        assert ids_table.tolist() == expected
-        assert counts_table.tolist() == [counts[t] % stride for t in expected]
+    for stride, cap in ((1, 50), (2, 37), (3, 1000)):
+        table, next_number, cursor = empty_trajectory_table(), 0, 0
+        count, number, last_slot = {}, {}, {}
+        ring = [None] * cap  # slot -> (number, position in its trajectory's stored rows)
+        open_ids, next_id = [0, 1, 2], 3
+        for _ in range(40):
+            n = rng.randint(1, 30)
+            tids, ends, store = [], [], []
+            for _ in range(n):
+                tid = rng.choice(open_ids)
+                end = rng.random() < 0.1
+                tids.append(tid)
+                ends.append(end)
+                store.append(rng.random() < 0.9)
+                if end:
+                    open_ids.remove(tid)
+                    open_ids.append(next_id)
+                    next_id += 1
+            keep, numbers, links, table, next_number = stride_keep_with_links(
+                torch.tensor(tids), torch.tensor(ends), table, stride=stride, next_number=next_number,
+                cursor=cursor, capacity=cap, store=torch.tensor(store))
+            # loop reference
+            exp_keep, exp_numbers, exp_links, j = [], [], [], 0
+            kept_total = sum(1 for i, tid in enumerate(tids) if count.get(tid, 0) % stride == 0 and store[i])
+            for i, tid in enumerate(tids):
+                if tid not in number:
+                    number[tid] = len(number)
+                c = count.get(tid, 0)
+                kept = c % stride == 0 and store[i]
+                exp_keep.append(kept)
+                count[tid] = c + 1
+                if kept:
+                    slot = (cursor + j) % cap if j >= kept_total - cap else -1
+                    exp_numbers.append(number[tid])
+                    exp_links.append(last_slot.get(tid, -1))
+                    last_slot[tid] = slot
+                    j += 1
+            assert keep.tolist() == exp_keep
+            assert numbers.tolist() == exp_numbers
+            assert links.tolist() == exp_links
+            cursor = (cursor + kept_total) % cap
+            for i, tid in enumerate(tids):
+                if ends[i]:
+                    last_slot.pop(tid, None)
+            # the table holds exactly the open trajectories
+            assert sorted(table["key"].tolist()) == sorted(t for t in open_ids if t in count)
+            for key, num, cnt, ls in zip(*(table[k].tolist() for k in ("key", "number", "count", "last_slot"))):
+                assert num == number[key] and cnt == count[key] % stride and ls == last_slot.get(key, -1)
 
 
 def test_running_mean_matches_fsum_and_is_cut_invariant():

@@ -1,11 +1,12 @@
 """BIER's two admission rules as pure functions of tensors.
 
 * The **stride rule** of the sequential memory B1: keep one transition out of
-  every ``stride`` of each trajectory, the first one of each trajectory included.
-  Two ways to say which rows belong to a trajectory are supported:
-  :func:`stride_keep_by_stream` (one stream per environment, a flag marks the
-  first row of each trajectory) and :func:`stride_keep_by_trajectory`
-  (TorchRL collectors' ``("collector", "traj_ids")``).
+  every ``stride`` of each trajectory, the first one of each trajectory included,
+  and link every kept row to the previous kept row of its trajectory (B1 replays
+  runs of successive kept rows of one trajectory). A trajectory is identified by a
+  key: TorchRL collectors' ``("collector", "traj_ids")``, or, for per-environment
+  streams split at done / ``is_init``, the keys of :func:`stream_trajectory_keys`.
+  :func:`stride_keep_with_links` applies the rule and numbers the trajectories.
 * The **optimistic rule** of B2: admit a transition when its reward is
   ``>=`` the mean of the previous ``window`` rewards of the stream (all rewards
   counted, admitted or not); with no history the transition is admitted.
@@ -22,11 +23,14 @@ thousand rows NumPy's per-call cost is a few times lower than torch's, and
 Examples:
     >>> import torch
     >>> starts = torch.tensor([[True, False, False, True, False]])
-    >>> keep, carry = stride_keep_by_stream(starts, torch.zeros(1, dtype=torch.long), stride=2)
-    >>> keep
-    tensor([[ True, False,  True,  True, False]])
-    >>> carry
-    tensor([0])
+    >>> keys, env_keys, next_key = stream_trajectory_keys(starts, torch.tensor([-1]), next_key=-1)
+    >>> keys, next_key
+    (tensor([[-1, -1, -1, -2, -2]]), -3)
+    >>> keep, numbers, links, table, _ = stride_keep_with_links(
+    ...     keys.reshape(-1), torch.zeros(5, dtype=torch.bool), empty_trajectory_table(),
+    ...     stride=2, next_number=0, cursor=0, capacity=10)
+    >>> keep.tolist(), numbers.tolist(), links.tolist()
+    ([True, False, True, True, False], [0, 0, 1], [-1, 0, -1])
     >>> r = torch.tensor([1.0, 0.0, 2.0, 1.0], dtype=torch.float64)
     >>> out = outgoing_rewards(r, torch.zeros(3, dtype=torch.float64), seen=0, window=3)
     >>> admit, window_sum = running_mean_admission(r, out, window_sum=0.0, seen=0, window=3)
@@ -41,69 +45,112 @@ import numpy as np
 import torch
 
 __all__ = [
-    "stride_keep_by_stream",
-    "stride_keep_by_trajectory",
+    "stream_trajectory_keys",
+    "stride_keep_with_links",
+    "empty_trajectory_table",
     "outgoing_rewards",
     "running_mean_admission",
 ]
 
 
-def stride_keep_by_stream(
-    starts: torch.Tensor, carry: torch.Tensor, stride: int
-) -> tuple[torch.Tensor, torch.Tensor]:
-    """Stride rule for ``[num_envs, T]`` streams.
+def empty_trajectory_table() -> dict[str, torch.Tensor]:
+    """The table of open trajectories of :func:`stride_keep_with_links` before any row."""
+    return {name: torch.zeros(0, dtype=torch.long) for name in ("key", "number", "count", "last_slot")}
+
+
+def stream_trajectory_keys(
+    starts: torch.Tensor, env_keys: torch.Tensor, next_key: int
+) -> tuple[torch.Tensor, torch.Tensor, int]:
+    """Trajectory keys of ``[num_envs, T]`` streams split at trajectory starts.
+
+    Each environment is a stream; a row flagged in ``starts`` opens a new trajectory, and the
+    rows before the first start of the batch continue the environment's open trajectory
+    ``env_keys[e]``. New trajectories get the keys ``next_key, next_key - 1, ...`` (negative
+    numbers, so they never collide with a collector's ``traj_ids``), in time-major order.
 
     Args:
         starts: ``[E, T]`` bool, ``True`` where a row is the first of a trajectory.
-        carry: ``[E]`` int64, rows of each environment's current trajectory
-            already seen before this batch, modulo ``stride``.
-        stride: keep one row out of ``stride``.
+        env_keys: ``[E]`` int64, the key of each environment's open trajectory.
+        next_key: the next unused key (<= -1).
 
     Returns:
-        ``(keep, new_carry)``: ``keep[e, t]`` is ``True`` when the row's position in
-        its trajectory is a multiple of ``stride``; ``new_carry`` is the carry after
-        the batch.
+        ``(keys, env_keys, next_key)``: the ``[E, T]`` int64 key of every row, the key of each
+        environment's last trajectory and the next unused key.
     """
     st = starts.numpy()
     num_envs, steps = st.shape
+    # enumerate the starts in time-major order
+    order = st.T.reshape(-1)
+    new_keys = next_key - np.cumsum(order) + 1  # valid where order is True
+    key_of_start = np.where(order, new_keys, 0).reshape(steps, num_envs).T
     t = np.broadcast_to(np.arange(steps), (num_envs, steps))
-    seg_start = np.maximum.accumulate(np.where(st, t, -1), axis=1)
-    count = np.where(seg_start >= 0, t - seg_start, carry.numpy()[:, None] + t)
-    keep = count % stride == 0
-    new_carry = (count[:, -1] + 1) % stride
-    return torch.from_numpy(keep), torch.from_numpy(new_carry.astype(np.int64))
+    last_start = np.maximum.accumulate(np.where(st, t, -1), axis=1)
+    rows = np.arange(num_envs)[:, None]
+    keys = np.where(
+        last_start >= 0, key_of_start[rows, np.maximum(last_start, 0)], env_keys.numpy()[:, None]
+    ).astype(np.int64)
+    return torch.from_numpy(keys), torch.from_numpy(keys[:, -1].copy()), int(next_key - order.sum())
 
 
-def stride_keep_by_trajectory(
-    traj_ids: torch.Tensor,
+def stride_keep_with_links(
+    keys: torch.Tensor,
     ends: torch.Tensor,
-    known_ids: torch.Tensor,
-    known_counts: torch.Tensor,
+    table: dict[str, torch.Tensor],
+    *,
     stride: int,
-) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
-    """Stride rule keyed by trajectory id.
+    next_number: int,
+    cursor: int,
+    capacity: int,
+    store: torch.Tensor | None = None,
+) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, dict[str, torch.Tensor], int]:
+    """B1's stride rule, with the trajectory number and the predecessor of every kept row.
+
+    A trajectory is identified by a key (a collector's ``traj_ids``, or
+    :func:`stream_trajectory_keys`); B1 keeps its rows at positions ``0, stride, 2 stride, ...``
+    counted from its first row. Each trajectory gets a *number* from the storage (increasing in
+    order of first appearance, never reused), so the rows of a trajectory stay identifiable
+    however the keys are reused later (a new collector restarts its ids at 0). The kept rows
+    take the ring slots ``(cursor + j) % capacity`` in time order (``j``-th kept row; when more
+    than ``capacity`` rows are kept, only the newest ``capacity`` are stored), and each stored
+    row links to the slot of the previous stored row of its trajectory (``-1`` for none).
 
     Args:
-        traj_ids: ``[n]`` int64 trajectory id of each row, rows in time order.
-        ends: ``[n]`` bool, ``True`` when the row ends its trajectory (``("next", "done")``).
-        known_ids: sorted ``[m]`` int64 ids of open trajectories seen before.
-        known_counts: ``[m]`` int64, rows seen so far of each, modulo ``stride``.
+        keys: ``[n]`` int64 trajectory key of each row, rows in time order.
+        ends: ``[n]`` bool, ``True`` when the row is the last of its trajectory.
+        table: the open trajectories before the batch, sorted by ``"key"``: tensors ``"key"``,
+            ``"number"``, ``"count"`` (rows seen, modulo ``stride``) and ``"last_slot"`` (slot
+            of its newest stored row, ``-1`` for none), all ``[m]`` int64.
         stride: keep one row out of ``stride``.
+        next_number: the next unused trajectory number.
+        cursor: the ring slot the first kept row of the batch takes.
+        capacity: the ring's size.
+        store: optional ``[n]`` bool; a row with ``False`` counts for the stride phase of its
+            trajectory but is not stored (e.g. a row with a non-finite reward that is dropped).
 
     Returns:
-        ``(keep, ids, counts)``: the ``[n]`` bool keep mask and the updated table of
-        open trajectories. A trajectory whose count is a multiple of ``stride`` or
-        that ended is dropped from the table (an unknown id counts from zero).
+        ``(keep, numbers, links, table, next_number)``: the ``[n]`` keep mask; for the kept rows
+        in time order (``[k]``), their trajectory numbers and the slots of their predecessors
+        (``-1``: first stored row of the trajectory, or a predecessor that was not stored); the
+        updated table (a trajectory that ended leaves it) and the next unused number.
+
+    Examples:
+        >>> import torch
+        >>> empty = {name: torch.zeros(0, dtype=torch.long) for name in ("key", "number", "count", "last_slot")}
+        >>> keys = torch.tensor([7, 8, 7, 8, 7])
+        >>> keep, numbers, links, table, nxt = stride_keep_with_links(
+        ...     keys, torch.zeros(5, dtype=torch.bool), empty, stride=2, next_number=0, cursor=0, capacity=10)
+        >>> keep.tolist(), numbers.tolist(), links.tolist()
+        ([True, True, False, False, True], [0, 1, 0], [-1, -1, 0])
+        >>> table["key"].tolist(), table["count"].tolist(), table["last_slot"].tolist(), nxt
+        ([7, 8], [1, 0], [2, 1], 2)
     """
-    tid = traj_ids.numpy()
+    tid = keys.numpy()
     n = tid.shape[0]
-    presorted = n < 2 or bool((tid[1:] >= tid[:-1]).all())
-    if presorted:  # a single collector stream: rows already grouped by trajectory
-        perm = None
-        sorted_ids = tid
+    if n < 2 or bool((tid[1:] >= tid[:-1]).all()):
+        perm = np.arange(n)  # a single stream: rows already grouped by trajectory
     else:
         perm = np.argsort(tid, kind="stable")
-        sorted_ids = tid[perm]
+    sorted_ids = tid[perm]
     first = np.ones(n, dtype=bool)
     first[1:] = sorted_ids[1:] != sorted_ids[:-1]
     last = np.ones(n, dtype=bool)
@@ -113,38 +160,87 @@ def stride_keep_by_trajectory(
     pos = arange - group_start
     group = np.cumsum(first) - 1
     uniq = sorted_ids[first]
-    kid, kcount = known_ids.numpy(), known_counts.numpy()
+    g = uniq.shape[0]
+    kid = table["key"].numpy()
     m = kid.shape[0]
     if m:
         loc = np.minimum(np.searchsorted(kid, uniq), m - 1)
         found = kid[loc] == uniq
-        prior = np.where(found, kcount[loc], 0)
+        prior_count = np.where(found, table["count"].numpy()[loc], 0)
+        prior_number = np.where(found, table["number"].numpy()[loc], -1)
+        prior_slot = np.where(found, table["last_slot"].numpy()[loc], -1)
     else:
-        prior = np.zeros(uniq.shape[0], dtype=np.int64)
-    keep_sorted = (prior[group] + pos) % stride == 0
-    if perm is None:
-        keep = keep_sorted
-    else:
-        keep = np.empty_like(keep_sorted)
-        keep[perm] = keep_sorted
+        loc = np.zeros(g, dtype=np.int64)
+        found = np.zeros(g, dtype=bool)
+        prior_count = np.zeros(g, dtype=np.int64)
+        prior_number = np.full(g, -1, dtype=np.int64)
+        prior_slot = np.full(g, -1, dtype=np.int64)
+    # new trajectories are numbered in the order of their first row
+    new = ~found
+    first_time = perm[first]
+    new_order = np.argsort(first_time[new], kind="stable")
+    numbers_g = prior_number.copy()
+    new_idx = np.flatnonzero(new)[new_order]
+    numbers_g[new_idx] = next_number + np.arange(new_idx.shape[0])
+    next_number += int(new_idx.shape[0])
+
+    keep_sorted = (prior_count[group] + pos) % stride == 0
+    if store is not None:
+        keep_sorted &= store.numpy()[perm]
+    keep = np.empty(n, dtype=bool)
+    keep[perm] = keep_sorted
+    # slots of the kept rows (time order); the oldest ones do not survive when k > capacity
+    k = int(keep.sum())
+    slot_of_kept = (cursor + np.arange(k)) % capacity
+    slot_of_kept[: max(0, k - capacity)] = -1
+    row_slot = np.full(n, -1, dtype=np.int64)
+    row_slot[keep] = slot_of_kept
+    # predecessor: the previous kept row of the same trajectory, in the batch or in the table
+    kept_pos = np.where(keep_sorted, arange, -1)
+    last_kept = np.maximum.accumulate(kept_pos)  # newest kept sorted position <= i
+    before = np.concatenate(([-1], last_kept[:-1]))
+    in_batch = before >= group_start
+    prev_slot_sorted = np.where(
+        in_batch, row_slot[perm[np.maximum(before, 0)]], prior_slot[group]
+    )
+    links = np.empty(n, dtype=np.int64)
+    links[perm] = prev_slot_sorted
+    links = links[keep]
+    numbers_row = np.empty(n, dtype=np.int64)
+    numbers_row[perm] = numbers_g[group]
+    numbers = numbers_row[keep]
+    # the table after the batch
     sizes = pos[last] + 1
-    new_counts = (prior + sizes) % stride
-    end = ends.numpy()
-    ended = (end if perm is None else end[perm])[last]
-    stay = (new_counts != 0) & ~ended
+    new_counts = (prior_count + sizes) % stride
+    newest_kept = last_kept[last]  # per group: newest kept sorted position (may be another group's)
+    has_kept = newest_kept >= group_start[last]
+    new_slots = np.where(has_kept, row_slot[perm[np.maximum(newest_kept, 0)]], prior_slot)
+    end = ends.numpy()[perm][last]
+    stay = ~end
     if m:
         old = np.ones(m, dtype=bool)
         old[loc[found]] = False
-        ids = np.concatenate([kid[old], uniq[stay]])
-        counts = np.concatenate([kcount[old], new_counts[stay]])
-        order = np.argsort(ids, kind="stable")
-        ids, counts = ids[order], counts[order]
+        parts = {
+            "key": (kid[old], uniq[stay]),
+            "number": (table["number"].numpy()[old], numbers_g[stay]),
+            "count": (table["count"].numpy()[old], new_counts[stay]),
+            "last_slot": (table["last_slot"].numpy()[old], new_slots[stay]),
+        }
+        merged = {name: np.concatenate(pair) for name, pair in parts.items()}
+        order = np.argsort(merged["key"], kind="stable")
+        merged = {name: value[order] for name, value in merged.items()}
     else:
-        ids, counts = uniq[stay], new_counts[stay]
+        merged = {"key": uniq[stay], "number": numbers_g[stay], "count": new_counts[stay],
+                  "last_slot": new_slots[stay]}
+    new_table = {
+        name: torch.from_numpy(np.ascontiguousarray(value, dtype=np.int64)) for name, value in merged.items()
+    }
     return (
         torch.from_numpy(keep),
-        torch.from_numpy(np.ascontiguousarray(ids, dtype=np.int64)),
-        torch.from_numpy(np.ascontiguousarray(counts, dtype=np.int64)),
+        torch.from_numpy(np.ascontiguousarray(numbers)),
+        torch.from_numpy(np.ascontiguousarray(links)),
+        new_table,
+        next_number,
     )
 
 

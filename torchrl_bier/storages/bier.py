@@ -61,10 +61,11 @@ from tensordict import TensorDictBase
 from torchrl.data.replay_buffers.storages import LazyTensorStorage, Storage
 
 from torchrl_bier.storages.admission import (
+    empty_trajectory_table,
     outgoing_rewards,
     running_mean_admission,
-    stride_keep_by_stream,
-    stride_keep_by_trajectory,
+    stream_trajectory_keys,
+    stride_keep_with_links,
 )
 from torchrl_bier.storages.defaults import (
     BIER_DEFAULTS,
@@ -81,6 +82,7 @@ SEQUENTIAL = 0
 #: Memory id of B2.
 OPTIMISTIC = 1
 _MEMORIES = ("both", "sequential", "optimistic")
+_NONFINITE = ("raise", "drop")
 _STATE_FILE = "bier_state.pt"
 
 
@@ -211,6 +213,10 @@ class BIERStorage(LazyTensorStorage):
             ``"optimistic"`` (B2 only), the paper's ablations. Defaults to ``"both"``.
         reward_tie_rtol (float): relative tolerance under which a reward equal to
             the running mean up to rounding is admitted. Defaults to 1e-9.
+        nonfinite_rewards (str): what an ``extend`` with a NaN or infinite reward does:
+            ``"raise"`` (a ``ValueError`` naming the rows; nothing of the batch is stored) or
+            ``"drop"`` (those rows go to neither memory nor into B2's running mean; they still
+            count for B1's stride phase, so the other rows keep their phase). Defaults to ``"raise"``.
         device (torch.device): storage device. Defaults to ``"cpu"``.
 
     Rows are written by :class:`~torchrl_bier.writers.BIERWriter` (pass
@@ -249,8 +255,12 @@ class BIERStorage(LazyTensorStorage):
         reward_key=REWARD_KEY,
         memories: str = "both",
         reward_tie_rtol: float = BIER_DEFAULTS.reward_tie_rtol,
+        nonfinite_rewards: str = "raise",
         device: torch.device | str = "cpu",
     ) -> None:
+        if nonfinite_rewards not in _NONFINITE:
+            raise ValueError(f"nonfinite_rewards must be one of {_NONFINITE}, got {nonfinite_rewards!r}.")
+        self.nonfinite_rewards = nonfinite_rewards
         if memories not in _MEMORIES:
             raise ValueError(f"memories must be one of {_MEMORIES}, got {memories!r}.")
         cap1 = _check_int("sequential_capacity", sequential_capacity, 1)
@@ -284,10 +294,14 @@ class BIERStorage(LazyTensorStorage):
         self._reward_seen = 0
         self._reward_sum = 0.0
         self._reward_history = None
-        self._env_carry = None
+        # B1's trajectories: the open ones (by key), the number and predecessor of every B1 slot
+        self._traj_table = empty_trajectory_table()
+        self._next_number = 0
+        self._env_keys = None
         self._env_prev_done = None
-        self._traj_ids = torch.zeros(0, dtype=torch.long)
-        self._traj_counts = torch.zeros(0, dtype=torch.long)
+        self._next_key = -1
+        self._b1_number = None
+        self._b1_prev = None
         self._len = 0
 
     def _admission_state(self) -> dict[str, Any]:
@@ -300,37 +314,74 @@ class BIERStorage(LazyTensorStorage):
             "reward_seen": self._reward_seen,
             "reward_sum": self._reward_sum,
             "reward_history": clone(self._reward_history),
-            "env_carry": clone(self._env_carry),
+            "traj_table": {k: v.clone() for k, v in self._traj_table.items()},
+            "next_number": self._next_number,
+            "env_keys": clone(self._env_keys),
             "env_prev_done": clone(self._env_prev_done),
-            "traj_ids": self._traj_ids.clone(),
-            "traj_counts": self._traj_counts.clone(),
+            "next_key": self._next_key,
+            "b1_number": clone(self._b1_number),
+            "b1_prev": clone(self._b1_prev),
             "capacities": list(self._capacities),
             "stride": self.stride,
             "reward_window": self.reward_window,
         }
 
     def _load_admission_state(self, state: dict[str, Any]) -> None:
+        if "traj_table" not in state:
+            raise ValueError(
+                "This BIERStorage state was written by an older torchrl-bier (before B1 kept its "
+                "trajectory links) and cannot be loaded: B1's sequence replay needs them."
+            )
         for name in ("capacities", "stride", "reward_window"):
             mine = list(self._capacities) if name == "capacities" else getattr(self, name)
-            if state[name] != mine:
+            theirs = list(state[name]) if name == "capacities" else state[name]
+            if theirs != mine:
                 raise ValueError(
-                    f"Cannot load a BIERStorage state with {name}={state[name]} into one with {name}={mine}."
+                    f"Cannot load a BIERStorage state with {name}={theirs} into one with {name}={mine}."
                 )
 
         def clone(x):
             return None if x is None else x.clone()
 
-        self._cursors = list(state["cursors"])
-        self._lens = list(state["lens"])
+        self._cursors = [int(c) for c in state["cursors"]]
+        self._lens = [int(c) for c in state["lens"]]
         self._reward_seen = int(state["reward_seen"])
         self._reward_sum = float(state["reward_sum"])
         self._reward_history = clone(state["reward_history"])
-        self._env_carry = clone(state["env_carry"])
+        self._traj_table = {k: v.clone() for k, v in state["traj_table"].items()}
+        self._next_number = int(state["next_number"])
+        self._env_keys = clone(state["env_keys"])
         self._env_prev_done = clone(state["env_prev_done"])
-        self._traj_ids = state["traj_ids"].clone()
-        self._traj_counts = state["traj_counts"].clone()
+        self._next_key = int(state["next_key"])
+        self._b1_number = clone(state["b1_number"])
+        self._b1_prev = clone(state["b1_prev"])
         self._len = sum(self._lens)
         self.__dict__.pop("_dest_leaves", None)  # the rows may live in new tensors now
+
+    def end_trajectories(self) -> None:
+        """Ends every open trajectory: the next rows of every environment start new ones.
+
+        Call it when the environments restart their episodes without the data saying so, e.g.
+        after a resume, whose new collector restarts its ``("collector", "traj_ids")`` at 0:
+        without the call, a new trajectory whose id equals an old open one would continue the
+        old one's stride phase and B1 sequences. The stored rows are unchanged (their
+        trajectory numbers are the storage's own and are never reused).
+
+        Examples:
+            >>> import torch
+            >>> from tensordict import TensorDict
+            >>> from torchrl.data import TensorDictReplayBuffer
+            >>> from torchrl_bier.storages import BIERStorage
+            >>> from torchrl_bier.writers import BIERWriter
+            >>> rb = TensorDictReplayBuffer(storage=BIERStorage(sequential_capacity=10, stride=2), writer=BIERWriter())
+            >>> _ = rb.extend(TensorDict({("next", "reward"): torch.zeros(3, 1)}, [3]))  # positions 0, 1, 2
+            >>> rb.storage.end_trajectories()
+            >>> rb.extend(TensorDict({("next", "reward"): torch.zeros(2, 1)}, [2]))[0]  # position 0 again: kept
+            tensor(2)
+        """
+        self._traj_table = empty_trajectory_table()
+        if self._env_prev_done is not None:
+            self._env_prev_done = torch.ones_like(self._env_prev_done)
 
     def state_dict(self) -> dict[str, Any]:
         state = super().state_dict()
@@ -349,7 +400,7 @@ class BIERStorage(LazyTensorStorage):
     def loads(self, path) -> None:
         path = Path(path)
         super().loads(path)
-        self._load_admission_state(torch.load(path / _STATE_FILE, weights_only=False))
+        self._load_admission_state(torch.load(path / _STATE_FILE, weights_only=True))
 
     def _empty(self) -> None:
         super()._empty()
@@ -398,48 +449,68 @@ class BIERStorage(LazyTensorStorage):
         return super().set(cursor, data, set_cursor=False)
 
     # ----------------------------------------------------------------- writes
-    def _sequential_keep(self, data: TensorDictBase, num_envs: int, steps: int) -> torch.Tensor:
-        """B1's stride rule; returns the keep mask in time-major order ``[T * E]``."""
+    def _sequential_plan(self, data: TensorDictBase, num_envs: int, steps: int,
+                         store: torch.Tensor | None) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, dict]:
+        """B1's stride rule and trajectory links, without changing any state.
+
+        Returns ``(keep, numbers, links, state)``: the keep mask in time-major order
+        ``[T * E]``, the trajectory number and predecessor slot of each kept row, and the
+        admission state to commit once the whole batch is accepted.
+        """
         shape = torch.Size([num_envs, steps])
         done = _row_flags(data, DONE_KEY, shape)
         traj_ids = data.get(TRAJ_ID_KEY, None)
+        state = {}
         if traj_ids is not None:
             if traj_ids.numel() != shape.numel():
                 raise ValueError(
                     f"BIERStorage expects one {TRAJ_ID_KEY!r} per row, got shape {tuple(traj_ids.shape)}."
                 )
-            if num_envs == 1:
-                traj_tm, done_tm = traj_ids.reshape(-1), done.reshape(-1)
-            else:
-                traj_tm, done_tm = traj_ids.reshape(shape).t().reshape(-1), done.t().reshape(-1)
-            keep, self._traj_ids, self._traj_counts = stride_keep_by_trajectory(
-                traj_tm.to("cpu", torch.long).contiguous(), done_tm.contiguous(), self._traj_ids, self._traj_counts, self.stride
-            )
-            return keep
-        starts = _row_flags(data, IS_INIT_KEY, shape).clone()
-        if self._env_carry is None:
-            self._env_carry = torch.zeros(num_envs, dtype=torch.long)
-            self._env_prev_done = torch.zeros(num_envs, dtype=torch.bool)
-        elif self._env_carry.numel() != num_envs:
-            raise ValueError(
-                f"BIERStorage counts the stride per environment: got {num_envs} environments "
-                f"after {self._env_carry.numel()} in earlier batches. Keep the [num_envs, T] "
-                f"layout or provide {TRAJ_ID_KEY!r} (TorchRL collectors do)."
-            )
-        starts[:, 0] |= self._env_prev_done
-        starts[:, 1:] |= done[:, :-1]
-        keep, self._env_carry = stride_keep_by_stream(starts, self._env_carry, self.stride)
-        self._env_prev_done = done[:, -1].clone()
-        return keep.reshape(-1) if num_envs == 1 else keep.t().reshape(-1)
+            keys = traj_ids.reshape(shape).to("cpu", torch.long)
+            if bool((keys < 0).any()):
+                raise ValueError(f"BIERStorage expects {TRAJ_ID_KEY!r} >= 0 (TorchRL collectors' ids).")
+            ends = done
+        else:
+            starts = _row_flags(data, IS_INIT_KEY, shape).clone()
+            env_keys, prev_done = self._env_keys, self._env_prev_done
+            if env_keys is None:
+                env_keys = torch.full((num_envs,), -1, dtype=torch.long)
+                prev_done = torch.ones(num_envs, dtype=torch.bool)
+            elif env_keys.numel() != num_envs:
+                raise ValueError(
+                    f"BIERStorage counts the stride per environment: got {num_envs} environments "
+                    f"after {env_keys.numel()} in earlier batches. Keep the [num_envs, T] "
+                    f"layout or provide {TRAJ_ID_KEY!r} (TorchRL collectors do)."
+                )
+            starts[:, 0] |= prev_done
+            starts[:, 1:] |= done[:, :-1]
+            keys, last_keys, next_key = stream_trajectory_keys(starts, env_keys, self._next_key)
+            ends = done.clone()
+            ends[:, :-1] |= starts[:, 1:]  # a trajectory also ends where the next one starts
+            state.update(env_keys=last_keys, env_prev_done=done[:, -1].clone(), next_key=next_key)
 
-    def _optimistic_admit(self, data: TensorDictBase, num_envs: int, steps: int) -> torch.Tensor:
-        """B2's running-mean rule; returns the admit mask in time-major order ``[T * E]``."""
+        def time_major(x):
+            return x.reshape(-1) if num_envs == 1 else x.t().reshape(-1)
+
+        keep, numbers, links, table, next_number = stride_keep_with_links(
+            time_major(keys).contiguous(), time_major(ends).contiguous(), self._traj_table,
+            stride=self.stride, next_number=self._next_number, cursor=self._cursors[SEQUENTIAL],
+            capacity=self._capacities[SEQUENTIAL], store=store,
+        )
+        state.update(traj_table=table, next_number=next_number)
+        return keep, numbers, links, state
+
+    def _rewards_time_major(self, data: TensorDictBase, num_envs: int, steps: int,
+                            required: bool) -> torch.Tensor | None:
+        """The batch's rewards as float64 in time-major order ``[T * E]`` (``None`` when absent)."""
         reward = data.get(self.reward_key, None)
         if reward is None:
-            raise ValueError(
-                f"BIERStorage's optimistic memory needs the reward at key {self.reward_key!r} "
-                f"(argument reward_key), which the data does not hold."
-            )
+            if required:
+                raise ValueError(
+                    f"BIERStorage's optimistic memory needs the reward at key {self.reward_key!r} "
+                    f"(argument reward_key), which the data does not hold."
+                )
+            return None
         n = num_envs * steps
         if reward.numel() != n:
             raise ValueError(
@@ -447,23 +518,63 @@ class BIERStorage(LazyTensorStorage):
                 f"got shape {tuple(reward.shape)}."
             )
         rewards = reward.reshape(num_envs, steps)
-        rewards = (rewards.reshape(-1) if num_envs == 1 else rewards.t().reshape(-1)).to("cpu", torch.float64)
+        return (rewards.reshape(-1) if num_envs == 1 else rewards.t().reshape(-1)).to("cpu", torch.float64)
+
+    def _optimistic_plan(self, rewards: torch.Tensor) -> tuple[torch.Tensor, dict]:
+        """B2's running-mean rule over ``rewards`` (time order), without changing any state."""
+        n = rewards.shape[0]
         window = self.reward_window
-        if self._reward_history is None:
-            self._reward_history = torch.zeros(window, dtype=torch.float64)
+        history = self._reward_history
+        history = torch.zeros(window, dtype=torch.float64) if history is None else history.clone()
         seen = self._reward_seen
-        out = outgoing_rewards(rewards, self._reward_history, seen, window)
-        admit, self._reward_sum = running_mean_admission(
+        out = outgoing_rewards(rewards, history, seen, window)
+        admit, reward_sum = running_mean_admission(
             rewards, out, self._reward_sum, seen, window, self.reward_tie_rtol
         )
         tail = min(n, window)
         start = (seen + n - tail) % window
         head = min(tail, window - start)
-        hist = self._reward_history
-        hist[start : start + head] = rewards[n - tail : n - tail + head]
-        hist[: tail - head] = rewards[n - tail + head :]
-        self._reward_seen = seen + n
-        return admit
+        history[start : start + head] = rewards[n - tail : n - tail + head]
+        history[: tail - head] = rewards[n - tail + head :]
+        return admit, {"reward_history": history, "reward_sum": reward_sum, "reward_seen": seen + n}
+
+    def _set_links(self, slots: torch.Tensor, numbers: torch.Tensor, links: torch.Tensor) -> None:
+        """Records the trajectory number and predecessor slot of the B1 rows just stored."""
+        if self._b1_number is None:
+            cap1 = self._capacities[SEQUENTIAL]
+            self._b1_number = torch.full((cap1,), -1, dtype=torch.long)
+            self._b1_prev = torch.full((cap1,), -1, dtype=torch.long)
+        kept = slots.numel()
+        if kept:
+            self._b1_number[slots] = numbers[numbers.numel() - kept :]
+            self._b1_prev[slots] = links[links.numel() - kept :]
+
+    def trajectory_links(self) -> tuple[torch.Tensor, torch.Tensor]:
+        """``(numbers, previous)`` of B1's slots: each stored row's trajectory number (assigned by
+        the storage, never reused) and the slot of the previous stored row of the same trajectory
+        (``-1``: the trajectory's first stored row). Slots not yet written hold ``-1``. A link
+        whose target slot has since been overwritten is stale: the target then holds a younger
+        row (see :func:`~torchrl_bier.samplers.recency.sample_trajectory_runs`).
+
+        Examples:
+            >>> import torch
+            >>> from tensordict import TensorDict
+            >>> from torchrl.data import TensorDictReplayBuffer
+            >>> from torchrl_bier.storages import BIERStorage
+            >>> from torchrl_bier.writers import BIERWriter
+            >>> storage = BIERStorage(sequential_capacity=6, optimistic_capacity=1, stride=1)
+            >>> rb = TensorDictReplayBuffer(storage=storage, writer=BIERWriter())
+            >>> td = TensorDict({("next", "reward"): torch.zeros(2, 3, 1)}, [2, 3])  # two vehicles
+            >>> _ = rb.extend(td)
+            >>> numbers, previous = storage.trajectory_links()
+            >>> numbers.tolist(), previous.tolist()  # stored time-major: vehicle 0, 1 at t = 0, then t = 1...
+            ([0, 1, 0, 1, 0, 1], [-1, -1, 0, 1, 2, 3])
+        """
+        cap1 = self._capacities[SEQUENTIAL]
+        if self._b1_number is None:
+            empty = torch.full((cap1,), -1, dtype=torch.long)
+            return empty, empty.clone()
+        return self._b1_number, self._b1_prev
 
     def _assign(self, memory: int, mask_tm: torch.Tensor, tm_to_flat: torch.Tensor | None):
         """Slots for the rows of ``mask_tm`` in one memory.
@@ -565,13 +676,48 @@ class BIERStorage(LazyTensorStorage):
         num_envs = n // steps
         flat = data.reshape(-1) if data.ndim > 1 else data
         tm_to_flat = None if num_envs == 1 else np.arange(n).reshape(num_envs, steps).T.reshape(-1)
-        writes = []
+        # every check and decision first: a rejected batch leaves the storage unchanged
+        rewards = self._rewards_time_major(data, num_envs, steps, required=bool(self._capacities[OPTIMISTIC]))
+        finite = None
+        if rewards is not None:
+            finite_tm = torch.isfinite(rewards)
+            if not bool(finite_tm.all()):
+                finite = finite_tm
+                if self.nonfinite_rewards == "raise":
+                    bad = np.flatnonzero(~finite_tm.numpy())
+                    rows = bad if tm_to_flat is None else tm_to_flat[bad]
+                    where = [tuple(int(i) for i in np.unravel_index(r, tuple(batch_shape) or (1,))) for r in rows[:5]]
+                    raise ValueError(
+                        f"BIERStorage: non-finite reward at {self.reward_key!r} in {len(rows)} row(s) of the "
+                        f"batch (first: {where}); nothing was stored. Pass nonfinite_rewards='drop' to drop "
+                        f"such rows from both memories and from B2's running mean."
+                    )
+        plans = {}
         if self._capacities[OPTIMISTIC]:
-            admit = self._optimistic_admit(data, num_envs, steps)
-            writes.append(self._assign(OPTIMISTIC, admit, tm_to_flat))
+            if finite is None:
+                admit, b2_state = self._optimistic_plan(rewards)
+            else:  # dropped rows: not admitted, and not part of the running mean
+                admit_finite, b2_state = self._optimistic_plan(rewards[finite].contiguous())
+                admit = torch.zeros(n, dtype=torch.bool)
+                admit[finite] = admit_finite
+            plans[OPTIMISTIC] = (admit, b2_state)
         if self._capacities[SEQUENTIAL]:
-            keep = self._sequential_keep(data, num_envs, steps)
-            writes.append(self._assign(SEQUENTIAL, keep, tm_to_flat))
+            plans[SEQUENTIAL] = self._sequential_plan(data, num_envs, steps, finite)
+        # commit
+        writes = []
+        if OPTIMISTIC in plans:
+            admit, b2_state = plans[OPTIMISTIC]
+            self._reward_history = b2_state["reward_history"]
+            self._reward_sum = b2_state["reward_sum"]
+            self._reward_seen = b2_state["reward_seen"]
+            writes.append(self._assign(OPTIMISTIC, admit, tm_to_flat))
+        if SEQUENTIAL in plans:
+            keep, numbers, links, b1_state = plans[SEQUENTIAL]
+            for name, value in b1_state.items():
+                setattr(self, f"_{name}", value)
+            write = self._assign(SEQUENTIAL, keep, tm_to_flat)
+            self._set_links(write[1], numbers, links)
+            writes.append(write)
         sources = torch.cat([w[0] for w in writes]) if len(writes) > 1 else writes[0][0]
         slots = torch.cat([w[1] for w in writes]) if len(writes) > 1 else writes[0][1]
         index = torch.full((n,), -1, dtype=torch.long)
