@@ -7,8 +7,15 @@ Rows (same batch, same sizes: obs 126, action 18, batch 256, 2 x 256 LayerNorm +
 * ``ours``   - ``make_sac_agent(...).update`` as the trainer calls it (``FastSACLoss``, batch shuffling on:
   a permuted copy of the rows the loss reads).
 * ``ours-noshuffle`` - the same without the row permutation.
+* ``ours-fullQ`` (v1 only) - ``full_batch_critics=True`` (every Q network on the whole batch, the
+  paper's Eq. (13)), no shuffle: what a paper-configured run calls.
 * ``plain``  - ``benchmarks/plain_sac.py``: the same mathematics in plain PyTorch (CleanRL style).
-* ``plain-fullQ`` (v1 only) - plain with both Q networks trained on the whole batch (more work).
+* ``plain-fullQ`` (v1 only) - plain with both Q networks trained on the whole batch (more work);
+  the plain reference of ``ours-fullQ``.
+
+Ratios: ``x plain`` columns divide ``plain``'s time by the variant's; ``x ref`` divides the time of
+the variant's own plain reference (same mathematics: ``plain-fullQ`` for ``ours-fullQ``, ``plain``
+for the others) by the variant's.
 
 Every variant cycles through a pool of 8 distinct batches (as in training, no batch stays
 cache-resident). Every variant is timed ``--iters`` updates per repeat; repeats are interleaved (variant order
@@ -97,6 +104,10 @@ def variants(version: str):
     out["ours"] = cycling(ours.update, pool)
     ours_ns = make_sac_agent(observation_spec_or_dim=OBS, action_spec=spec, config=cfg.replace(shuffle_batch=False), seed=0)
     out["ours-noshuffle"] = cycling(ours_ns.update, pool)
+    if version == "v1":
+        ours_full = make_sac_agent(observation_spec_or_dim=OBS, action_spec=spec,
+                                   config=cfg.replace(full_batch_critics=True, shuffle_batch=False), seed=0)
+        out["ours-fullQ"] = cycling(ours_full.update, pool)
     low, high = torch.full((ACT,), LOW), torch.full((ACT,), HIGH)
     plain = PlainSAC(obs_dim=OBS, action_dim=ACT, low=low, high=high, version=version, **plain_kw)
     out["plain"] = cycling(lambda t: plain.update(*t), tensors)
@@ -104,6 +115,8 @@ def variants(version: str):
         plain_full = PlainSAC(obs_dim=OBS, action_dim=ACT, low=low, high=high, version=version, q_full_batch=True)
         out["plain-fullQ"] = cycling(lambda t: plain_full.update(*t), tensors)
     flops = {name: matmul_flops(out[name]) for name in ("plain", "ours", "stock")}
+    if version == "v1":
+        flops.update({name: matmul_flops(out[name]) for name in ("plain-fullQ", "ours-fullQ")})
     return out, flops
 
 
@@ -144,6 +157,10 @@ def matmul_gflops(reps: int = 200) -> float:
     return 2 * 256**3 * reps / (time.perf_counter() - t) / 1e9
 
 
+REFERENCE = {"ours-fullQ": "plain-fullQ", "plain-fullQ": "plain-fullQ"}
+"""The plain variant computing the same mathematics as each variant (``plain`` when not listed)."""
+
+
 def run(version: str, repeats: int, iters: int, warmup: int):
     fns, flops = variants(version)
     names = list(fns)
@@ -169,8 +186,10 @@ def run(version: str, repeats: int, iters: int, warmup: int):
     floor_ms = flops["plain"] / (gf * 1e9) * 1e3
     rows = []
     for name in names:
+        ref = REFERENCE.get(name, "plain")
         rows.append((version, name, med[name], 1e3 / med[name], med["plain"] / med[name],
-                     cpu_med[name], cpu_med["plain"] / cpu_med[name], cpu_min["plain"] / cpu_min[name]))
+                     cpu_med[name], cpu_med["plain"] / cpu_med[name], cpu_min["plain"] / cpu_min[name],
+                     ref, cpu_med[ref] / cpu_med[name]))
     return rows, gf, flops, floor_ms
 
 
@@ -190,16 +209,17 @@ def main(argv=None) -> None:
         f"{os.cpu_count()} cores (shared), torch {torch.__version__}, threads {torch.get_num_threads()}",
         f"command: OMP_NUM_THREADS=1 python benchmarks/bench_sac_update.py --repeats {args.repeats} --iters {args.iters} --versions {args.versions}",
         "",
-        "| version | variant | wall ms/update (median) | updates/s | x plain (wall, median) | CPU ms/update (median) | x plain (CPU, median) | x plain (CPU, best) |",
-        "|---|---|---|---|---|---|---|---|",
+        "| version | variant | wall ms/update (median) | updates/s | x plain (wall, median) | CPU ms/update (median) | x plain (CPU, median) | x plain (CPU, best) | x ref (CPU, median) |",
+        "|---|---|---|---|---|---|---|---|---|",
     ]
     footer = []
     for version in args.versions.split(","):
         rows, gf, flops, floor_ms = run(version, args.repeats, args.iters, args.warmup)
-        for v, name, ms, ups, ratio, cms, cratio, bratio in rows:
-            lines.append(f"| {v} | {name} | {ms:.2f} | {ups:.1f} | {ratio:.2f} | {cms:.2f} | {cratio:.2f} | {bratio:.2f} |")
+        for v, name, ms, ups, ratio, cms, cratio, bratio, ref, rratio in rows:
+            lines.append(f"| {v} | {name} | {ms:.2f} | {ups:.1f} | {ratio:.2f} | {cms:.2f} | {cratio:.2f} | {bratio:.2f} | "
+                         f"{rratio:.2f} ({ref}) |")
         footer.append(
-            f"{version}: matmul FLOPs per update: plain {flops['plain'] / 1e6:.0f} MFLOP, ours {flops['ours'] / 1e6:.0f}, stock {flops['stock'] / 1e6:.0f}; "
+            f"{version}: matmul FLOPs per update: " + ", ".join(f"{k} {v / 1e6:.0f}" for k, v in flops.items()) + " MFLOP; "
             f"256x256x256 matmul {gf:.1f} GFLOP/s (best of the run) -> compute floor {floor_ms:.2f} ms/update "
             f"({1e3 / floor_ms:.0f} updates/s)"
         )

@@ -10,7 +10,9 @@ the same mathematics:
   ``min_i Q_i(s, a') - alpha log pi(a'|s)`` with ``a' ~ pi(.|s)`` (no gradient into pi or Q);
   the actor minimises ``alpha log pi(a|s) - min_i Q_i(s, a)`` with a second, independent
   reparameterised sample ``a`` and Q parameters held fixed. ``q_full_batch=True`` trains both
-  Q networks on the whole batch instead (Haarnoja et al.'s formulation, more work).
+  Q networks on the whole batch instead (Haarnoja et al.'s formulation and the paper's Eq. (13),
+  more work): ``loss_q = (mse(Q1, y) + mse(Q2, y)) / 2``, the mean over networks and rows, which
+  is what ``SACAgentConfig(full_batch_critics=True)`` computes.
 * **v2**: clipped double-Q target with Q targets and the entropy term, both Q on the whole batch,
   automatic temperature.
 

@@ -30,9 +30,11 @@ def test_benchmark_runs_and_counts_flops_like_pytorch(tmp_path, capsys):
     # the fast loss shares the Q networks' observation projections: fewer products than plain,
     # the stock loss runs the actor on s' for nothing: more
     assert flops["ours"] < flops["plain"] < flops["stock"]
+    # full-batch critics: both Q networks on every row, still fewer products than plain's full-batch variant
+    assert flops["plain"] < flops["ours-fullQ"] < flops["plain-fullQ"]
     out = tmp_path / "table.md"
     bench.main(["--repeats", "1", "--iters", "1", "--warmup", "0", "--versions", "v1", "--markdown", str(out)])
     text = out.read_text()
-    for name in ("stock", "ours", "ours-noshuffle", "plain", "plain-fullQ"):
+    for name in ("stock", "ours", "ours-noshuffle", "ours-fullQ", "plain", "plain-fullQ"):
         assert f"| v1 | {name} |" in text
     assert "compute floor" in text and torch.get_num_threads() == 1

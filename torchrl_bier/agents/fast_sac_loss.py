@@ -1,5 +1,11 @@
 """``FastSACLoss``: TorchRL's ``SACLoss`` with the same losses and gradients, computed with shared work.
 
+Also :class:`FullBatchSACLoss`: the stock ``SACLoss`` with an option (``full_batch_critics``) that
+regresses every SAC v1 Q network on the whole mini-batch, as in the paper (Chaffre et al. 2023,
+Eq. (13), "a mini-batch of size 256") and Haarnoja et al. (2018a), instead of TorchRL's split of
+the batch between the Q networks. ``FastSACLoss`` derives from it and implements the option in
+its fast path too.
+
 TorchRL's ``SACLoss`` evaluates each loss term on its own: v1 runs the actor on the next
 observation only to feed the ``ActorCriticWrapper`` of the target value (whose output does not
 depend on the action), runs the actor twice on the same observation (value term and actor term),
@@ -29,6 +35,7 @@ from tensordict import TensorDict, TensorDictBase
 from tensordict.nn import ProbabilisticTensorDictModule, TensorDictModule
 from tensordict.nn import dispatch
 from torch import Tensor
+from torchrl.envs.utils import set_exploration_type
 from torchrl.modules import TanhNormal
 from torchrl.objectives import SACLoss
 from torchrl.objectives.utils import distance_loss
@@ -49,8 +56,82 @@ def _mlp_of(module) -> tuple[object, tuple[str, ...]] | None:
     return plan, ("module",)
 
 
-class FastSACLoss(SACLoss):
+class FullBatchSACLoss(SACLoss):
+    """TorchRL's ``SACLoss`` with an optional full-batch Q regression for SAC v1 (same constructor, plus one keyword).
+
+    Keyword Args:
+        full_batch_critics (bool): SAC v1 only. ``False`` (default) keeps TorchRL's v1 Q loss exactly:
+            Q_i regresses the target on the i-th of ``num_qvalue_nets`` equal chunks of the batch,
+            ``loss_qvalue = mean over the B rows of (Q_{chunk(j)}(s_j, a_j) - y_j)^2`` and
+            ``td_error_j = (Q_{chunk(j)}(s_j, a_j) - y_j)^2`` (squared, as TorchRL reports it).
+            ``True`` regresses *every* Q network on *all* B rows (the paper's Eq. (13)):
+
+            * ``loss_qvalue = 1/(K B) sum_k sum_j d(Q_k(s_j, a_j), y_j)``, the **mean over the K
+              networks and the B rows** of the distance ``d`` (``loss_function``; ``l2`` is
+              ``(x - y)^2``). The mean over networks (rather than TorchRL v2's sum) keeps the
+              gradient each Q network receives at the scale of the half-batch mode (there each
+              network's rows carry weight 1/B, i.e. 1/K of a per-network mean), which matters
+              because the critics' weight decay is Adam's L2 term added to that gradient; with
+              K = 2 and ``l2`` it is also Eq. (13)'s ``1/2 (Q - y)^2`` per network.
+            * ``td_error_j = max_k |Q_k(s_j, a_j) - y_j|``, TorchRL's convention for losses that
+              evaluate every Q network on every row (its SAC v2 and discrete SAC).
+            * The value and actor terms are unchanged; the batch size need not be a multiple of
+              ``num_qvalue_nets`` and no batch shuffle is needed.
+
+            For v2 the flag changes nothing: TorchRL's v2 loss already regresses every Q network on
+            the whole batch (sum over networks, mean over rows).
+
+    Examples:
+        >>> import torch
+        >>> from torchrl.data import Bounded
+        >>> from torchrl_bier.agents.sac import SACAgentConfig, make_actor, make_qvalue, make_value
+        >>> cfg = SACAgentConfig(num_cells=(8, 8))
+        >>> actor = make_actor(observation_dim=3, action_spec=Bounded(low=-1.0, high=1.0, shape=(2,)), config=cfg)
+        >>> qs = [make_qvalue(observation_dim=3, action_dim=2, config=cfg) for _ in range(2)]
+        >>> loss = FullBatchSACLoss(actor, qs, make_value(observation_dim=3, config=cfg), loss_function="l2",
+        ...                         fixed_alpha=True, delay_qvalue=False, full_batch_critics=True)
+        >>> loss.make_value_estimator(gamma=0.99)
+        >>> td = TensorDict({"observation": torch.randn(5, 3), "action": torch.rand(5, 2) * 2 - 1,
+        ...     "next": {"observation": torch.randn(5, 3), "reward": torch.randn(5, 1),
+        ...              "done": torch.zeros(5, 1, dtype=torch.bool), "terminated": torch.zeros(5, 1, dtype=torch.bool)}}, [5])
+        >>> out = loss(td)  # 5 rows: no split between the two Q networks
+        >>> td["td_error"].shape
+        torch.Size([5])
+    """
+
+    def __init__(self, *args, full_batch_critics: bool = False, **kwargs) -> None:
+        if not isinstance(full_batch_critics, bool):
+            raise ValueError(f"full_batch_critics must be a bool (True or False), got {full_batch_critics!r}")
+        super().__init__(*args, **kwargs)
+        self.full_batch_critics = full_batch_critics
+
+    def qvalue_v1_loss(self, tensordict: TensorDictBase) -> tuple[Tensor, dict[str, Tensor]]:
+        """The v1 Q loss: TorchRL's split (``full_batch_critics=False``) or every Q network on every row."""
+        if not self.full_batch_critics:
+            return super().qvalue_v1_loss(tensordict)
+        weights = self._maybe_get_priority_weight(tensordict)
+        with set_exploration_type(self.deterministic_sampling_mode):
+            target_value = self.value_estimator.value_estimate(
+                tensordict, target_params=self._cached_target_params_actor_value
+            ).squeeze(-1)
+        td_q = self._vmap_qnetworkN0(
+            tensordict.select(*self.qvalue_network.in_keys, strict=False), self.qvalue_network_params
+        )
+        pred_val = td_q.get(self.tensor_keys.state_action_value).squeeze(-1)  # [K, *B]
+        loss_value = distance_loss(
+            pred_val, target_value.expand_as(pred_val), loss_function=self.loss_function
+        ).mean(0)
+        loss_value = self._reduce_loss(loss_value, tensordict=tensordict, weights=weights)
+        td_error = (pred_val - target_value).detach().abs().max(0)[0]
+        return loss_value, {"td_error": td_error}
+
+
+class FastSACLoss(FullBatchSACLoss):
     """Drop-in ``SACLoss`` subclass that shares work between the loss terms (same constructor).
+
+    Accepts ``full_batch_critics`` as :class:`FullBatchSACLoss` does (default ``False``: TorchRL's
+    v1 split); with it the fast v1 path computes each Q network's observation projection once for
+    all B rows, with gradient for the Q loss, and reuses it detached for the value and actor terms.
 
     Examples:
         >>> import torch
@@ -157,7 +238,7 @@ class FastSACLoss(SACLoss):
                 return False
         if tensordict.get(self._value_estimator.tensor_keys.steps_to_next_obs, default=None) is not None:
             return False
-        if self._version == 1 and tensordict.shape[0] % self.num_qvalue_nets:
+        if self._version == 1 and not self.full_batch_critics and tensordict.shape[0] % self.num_qvalue_nets:
             return False
         return True
 
@@ -261,22 +342,33 @@ class FastSACLoss(SACLoss):
             target_value = td0_return_estimate(
                 gamma=gamma, next_state_value=next_value, reward=reward, terminated=terminated
             ).squeeze(-1)
-        # Q loss: Q_i on the i-th chunk of the batch. The observation half of each Q network's
-        # first layer is computed once per row and reused (detached) by the value and actor terms.
         q_online, q_detached = self._q_views()
-        obs_chunks = obs.reshape(k, n // k, -1).unbind(0)
-        act_chunks = action.reshape(k, n // k, -1).unbind(0)
-        preds, projections = [], []
-        for i, (p, p_det) in enumerate(zip(q_online, q_detached)):
-            own = self._obs_projection([p], obs_chunks[i])[0]
-            preds.append(self._q_from_projection([p], [own], act_chunks[i]))
+        bias_name = f"{self._q_plan[0][1]}.bias"
+        if self.full_batch_critics:
+            # Q loss: every Q network on all n rows (mean over networks and rows); the observation
+            # projections computed with gradient here are reused (detached) by the value and actor terms.
+            own = self._obs_projection(q_online, obs)
+            pred = self._q_from_projection(q_online, own, action)
+            loss_qvalue = distance_loss(pred, target_value.expand_as(pred), loss_function=self.loss_function).mean()
+            td_error = (pred.detach() - target_value).abs().max(0)[0]
             with torch.no_grad():
-                parts = [own if j == i else self._obs_projection([p_det], obs_chunks[j])[0] for j in range(k)]
-                projections.append(torch.cat(parts, 0) + p_det[f"{self._q_plan[0][1]}.bias"])
-        pred = torch.cat(preds, 0)
-        target_chunks = target_value.reshape(k, n // k)
-        loss_qvalue = distance_loss(pred, target_chunks, loss_function=self.loss_function).view(n).mean()
-        td_error = (pred - target_chunks).pow(2).flatten(0, 1)
+                projections = [proj + p[bias_name] for proj, p in zip(own, q_detached)]
+        else:
+            # Q loss: Q_i on the i-th chunk of the batch. The observation half of each Q network's
+            # first layer is computed once per row and reused (detached) by the value and actor terms.
+            obs_chunks = obs.reshape(k, n // k, -1).unbind(0)
+            act_chunks = action.reshape(k, n // k, -1).unbind(0)
+            preds, projections = [], []
+            for i, (p, p_det) in enumerate(zip(q_online, q_detached)):
+                own = self._obs_projection([p], obs_chunks[i])[0]
+                preds.append(self._q_from_projection([p], [own], act_chunks[i]))
+                with torch.no_grad():
+                    parts = [own if j == i else self._obs_projection([p_det], obs_chunks[j])[0] for j in range(k)]
+                    projections.append(torch.cat(parts, 0) + p_det[bias_name])
+            pred = torch.cat(preds, 0)
+            target_chunks = target_value.reshape(k, n // k)
+            loss_qvalue = distance_loss(pred, target_chunks, loss_function=self.loss_function).view(n).mean()
+            td_error = (pred - target_chunks).pow(2).flatten(0, 1)
         # value loss and actor loss share one actor forward
         pred_v = self.value_network.module(obs.detach()).squeeze(-1)
         loc, scale = self._actor_net(obs)

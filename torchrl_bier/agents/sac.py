@@ -20,6 +20,12 @@ Readings (documented choices):
   Q2 from the second). A batch built as ``[n from memory 1 ; n from memory 2]`` would feed each Q
   network from one memory only, so :meth:`SACAgent.update` shuffles the rows first
   (``SACAgentConfig.shuffle_batch``, on by default, with the agent's own generator).
+* ``full_batch_critics=True`` regresses every v1 Q network on the whole batch instead, as the
+  paper's Eq. (13) and Haarnoja et al. (2018a) do (``loss_qvalue`` = mean over networks and rows;
+  see :class:`~torchrl_bier.agents.fast_sac_loss.FullBatchSACLoss`). The shuffle is then not
+  needed (the losses are means over rows; only which noise draw meets which row changes), so
+  configurations that turn it on should also set ``shuffle_batch=False``. The default (``False``)
+  keeps TorchRL's split for backward compatibility.
 """
 from __future__ import annotations
 
@@ -39,7 +45,7 @@ from torchrl.objectives import SACLoss, SoftUpdate
 
 from torchrl_bier.agents.soft_update import FastSoftUpdate
 
-from torchrl_bier.agents.fast_sac_loss import FastSACLoss
+from torchrl_bier.agents.fast_sac_loss import FastSACLoss, FullBatchSACLoss
 from torchrl_bier.agents.networks import INITS, PaperMLP, activation_class
 
 VERSIONS = ("v1", "v2")
@@ -74,7 +80,13 @@ class SACAgentConfig:
         scale_lb: lower bound of the std.
         fast_loss: use :class:`~torchrl_bier.agents.fast_sac_loss.FastSACLoss` (same losses and
             gradients as TorchRL's ``SACLoss``, shared work) instead of the stock loss.
-        shuffle_batch: permute the batch rows before each update (see module docstring).
+        full_batch_critics: SAC v1: every Q network regresses its target on all rows of the batch
+            (the paper's Eq. (13); ``loss_qvalue`` is the mean over networks and rows,
+            ``td_error`` the max over networks of ``|Q_k - y|``) instead of TorchRL's split of the
+            batch between the Q networks (default ``False``, TorchRL's behaviour). Works with
+            ``fast_loss`` on or off; no effect on v2, which always uses the whole batch.
+        shuffle_batch: permute the batch rows before each update (see module docstring; not
+            needed with ``full_batch_critics``).
         fused_adam: ``torch.optim.Adam(fused=...)``; ``None`` picks fused on CPU/CUDA.
 
     Exploration (adaptive parameter noise, on for the UUV task) is configured where the trainer
@@ -101,6 +113,7 @@ class SACAgentConfig:
     scale_mapping: str = "biased_softplus_1.0"
     scale_lb: float = 1e-4
     fast_loss: bool = True
+    full_batch_critics: bool = False
     shuffle_batch: bool = True
     fused_adam: bool | None = None
 
@@ -178,10 +191,14 @@ class SACAgentConfig:
             raise ValueError(f"num_qvalue_nets must be an int >= 1, got {self.num_qvalue_nets!r}")
         if not isinstance(self.batch_size, int) or self.batch_size < 1:
             raise ValueError(f"batch_size must be an int >= 1, got {self.batch_size!r}")
-        if self.version == "v1" and self.batch_size % self.num_qvalue_nets:
+        for name in ("fast_loss", "full_batch_critics", "shuffle_batch"):
+            if not isinstance(getattr(self, name), bool):
+                raise ValueError(f"{name} must be a bool (True or False), got {getattr(self, name)!r}")
+        if self.version == "v1" and not self.full_batch_critics and self.batch_size % self.num_qvalue_nets:
             raise ValueError(
                 f"batch_size must be a multiple of num_qvalue_nets={self.num_qvalue_nets} for SAC v1 "
-                f"(the v1 loss splits the batch between the Q networks), got {self.batch_size}"
+                f"(the v1 loss splits the batch between the Q networks; full_batch_critics=True lifts "
+                f"this), got {self.batch_size}"
             )
         if not (self.target_entropy == "auto" or (
             isinstance(self.target_entropy, (int, float)) and math.isfinite(self.target_entropy)
@@ -348,6 +365,10 @@ def make_sac_loss(
 ) -> SACLoss:
     """The SAC loss module (TorchRL ``SACLoss``, or :class:`FastSACLoss` when ``config.fast_loss``).
 
+    With ``config.full_batch_critics`` and ``fast_loss=False`` it is
+    :class:`~torchrl_bier.agents.fast_sac_loss.FullBatchSACLoss` (the stock computation with the
+    full-batch v1 Q loss); without it the stock ``SACLoss`` itself.
+
     The Q networks are passed as a list so that each keeps its own initialisation (with a single
     module TorchRL would re-draw the copies uniformly between the parameters' min and max).
 
@@ -367,8 +388,14 @@ def make_sac_loss(
         raise ValueError(
             f"qvalue_networks must hold num_qvalue_nets={config.num_qvalue_nets} modules, got {len(qvalue_networks)}"
         )
-    cls = FastSACLoss if config.fast_loss else SACLoss
+    if config.fast_loss:
+        cls, extra = FastSACLoss, {"full_batch_critics": config.full_batch_critics}
+    elif config.full_batch_critics:
+        cls, extra = FullBatchSACLoss, {"full_batch_critics": True}
+    else:
+        cls, extra = SACLoss, {}
     kwargs = dict(
+        **extra,
         num_qvalue_nets=config.num_qvalue_nets,
         loss_function=config.loss_function,
         alpha_init=config.alpha_init,
@@ -453,12 +480,14 @@ class SACAgent(nn.Module):
         Keyword Args:
             shuffle: permute the rows first (default ``config.shuffle_batch``). Only the entries the
                 loss reads are permuted (a copy); the ``"td_error"`` the loss computes is written
-                back into ``batch`` in its own row order.
+                back into ``batch`` in its own row order. The shuffle exists for TorchRL's v1 split
+                of the batch between the Q networks; with ``config.full_batch_critics`` (or v2) it
+                is not needed and only costs a copy of the batch.
         """
         if batch.ndim != 1:
             batch = batch.reshape(-1)
         n = batch.shape[0]
-        if self.config.version == "v1" and n % self.config.num_qvalue_nets:
+        if self.config.version == "v1" and not self.config.full_batch_critics and n % self.config.num_qvalue_nets:
             raise ValueError(
                 f"batch: SAC v1 needs a batch size that is a multiple of num_qvalue_nets={self.config.num_qvalue_nets}, got {n}"
             )
