@@ -55,7 +55,8 @@ def _cmd_evaluate(args) -> int:
     from torchrl_bier.training.evaluation import evaluate_table, table_markdown, write_table
 
     rows = evaluate_table(_controllers(args), scenarios=args.scenarios.split(","),
-                          num_episodes=args.episodes, seed=args.seed, progress=True)
+                          num_episodes=args.episodes, seed=args.seed, progress=True,
+                          terminate_on_success=args.terminate_on_success)
     csv_path, md_path = write_table(rows, args.out)
     print(table_markdown(rows))
     print(f"written: {csv_path}, {md_path}")
@@ -149,6 +150,8 @@ def build_parser() -> argparse.ArgumentParser:
     e.add_argument("--scenarios", default=",".join(TABLE_SCENARIOS))
     e.add_argument("--episodes", type=int, default=500)
     e.add_argument("--seed", type=int, default=0)
+    e.add_argument("--terminate-on-success", action="store_true",
+                   help="end episodes at success as in training (default: the full 500 steps, Table 1)")
     e.add_argument("--out", default="results")
     e.set_defaults(func=_cmd_evaluate)
 

@@ -10,7 +10,9 @@ from torchrl_bier.envs.rexrov2 import RexROV2Env
 from torchrl_bier.envs.pid import PIDConfig, PolePlacementPID
 from torchrl_bier.envs.observation import OBSERVATION_LAYOUT, UUVObservation
 from torchrl_bier.envs.factory import make_uuv_env
-from torchrl_bier.envs.evaluation import episode_rmse, evaluate_controller, normalised_return, run_episodes
+from torchrl_bier.envs.evaluation import (
+    episode_rmse, evaluate_controller, mean_step_rmse, normalised_return, run_episodes, time_to_success,
+)
 from torchrl_bier.envs.baseline import fixed_pid_metadata, fixed_pid_poles
 from torchrl_bier.envs.gym_registration import GYM_ENV_ID, register_envs
 
@@ -32,8 +34,10 @@ __all__ = [
     "fixed_pid_poles",
     "get_scenario",
     "make_uuv_env",
+    "mean_step_rmse",
     "normalised_return",
     "register_envs",
     "run_episodes",
     "sample_scenario",
+    "time_to_success",
 ]

@@ -1,14 +1,31 @@
 """Evaluation of a controller on a scenario: the paper's section-VII metrics, batched.
 
 Definitions (reading of the spec, section 6), per episode, over the steps ``t = 1..T`` of that
-episode (the states after each action; an episode ends at termination or truncation):
+episode (the states after each action):
 
-- ``rmse = sqrt(mean_t e_L2(t)^2)``;
-- ``norm_return = mean_t r_t / C1 = mean_t exp(-(C2 e_L2(t))^2)`` (success bonus excluded), in [0, 1].
+- ``rmse = sqrt(mean_t e_L2(t)^2)`` (reading (a) of "mean RMSE per step", :func:`episode_rmse`);
+- ``rmse_step = mean_t e_L2(t) / sqrt(6)``, the mean over steps of the per-step RMSE over the six
+  error components (reading (b), :func:`mean_step_rmse`);
+- ``norm_return = mean_t r_t / C1 = mean_t exp(-(C2 e_L2(t))^2)`` (success bonus excluded), in [0, 1];
+- ``success``: the success condition (every ``|e_i| <= chi`` for ``success_steps`` consecutive
+  steps) was met at some step of the episode; ``time_to_success``: the first such step (the
+  ``success_steps``-th in-threshold step, counted from 1; ``-1`` if never; steps of 0.05 s).
 
-The scenario table reports the mean RMSE over episodes and the mean +- std of the normalised
-return. :func:`evaluate_controller` runs every episode in one batched environment by default;
-each environment runs exactly one episode, and the steps after its end are masked out.
+**Full horizon** (default, ``terminate_on_success=False``): every evaluation episode runs its
+500 steps (``T = 500``), success or not, so a controller that settles early is scored on its
+settled steps too. Training episodes end at success; with ``terminate_on_success=True`` the
+evaluation does so too (the earlier reading: ``T`` = the success step), and the normalised return
+is then averaged over a shorter, transient-dominated episode.
+
+Which RMSE reading the paper's magnitudes suggest: (b). Every episode starts with ``e_L2 ~ 0.85``
+(the random initial attitude); under (a) that transient alone keeps the RMSE above ~0.1 (the
+tuned PID: (a) 0.116 and (b) 0.023 on ``baseline``), while the paper reports 0.033 for BIER on
+``baseline``, of the magnitude of (b). Both are reported.
+
+The scenario table reports the mean over episodes (and std) of both RMSEs, the mean +- std of the
+normalised return, the success rate and the mean time to success. :func:`evaluate_controller`
+runs every episode in one batched environment by default; each environment runs exactly one
+episode, and the steps after its end are masked out.
 """
 from __future__ import annotations
 
@@ -25,9 +42,13 @@ from torchrl_bier.envs.pid import NUM_POLES, PIDConfig
 from torchrl_bier.envs.scenarios import get_scenario
 from torchrl_bier.envs.task import UUVTaskConfig
 
-__all__ = ["episode_rmse", "normalised_return", "evaluate_controller", "run_episodes"]
+__all__ = ["episode_rmse", "mean_step_rmse", "normalised_return", "time_to_success", "evaluate_controller",
+           "run_episodes", "NUM_ERRORS"]
 
 Controller = torch.Tensor | Callable[[TensorDictBase], TensorDictBase]
+
+#: Number of tracking-error components (``[u - v_x, v, w, phi, theta, psi]``).
+NUM_ERRORS = 6
 
 
 def _masked_mean(values: torch.Tensor, mask: torch.Tensor, dim: int) -> torch.Tensor:
@@ -39,7 +60,7 @@ def _masked_mean(values: torch.Tensor, mask: torch.Tensor, dim: int) -> torch.Te
 
 
 def episode_rmse(e_l2: torch.Tensor, mask: torch.Tensor | None = None, *, dim: int = -1) -> torch.Tensor:
-    """Episode RMSE ``sqrt(mean over the episode's steps of e_L2^2)`` (pure).
+    """Episode RMSE, reading (a): ``sqrt(mean over the episode's steps of e_L2^2)`` (pure).
 
     Args:
         e_l2: per-step ``e_L2``, time along ``dim`` (e.g. ``[num_episodes, T]``; squeeze a trailing
@@ -57,6 +78,33 @@ def episode_rmse(e_l2: torch.Tensor, mask: torch.Tensor | None = None, *, dim: i
     if mask is None:
         mask = torch.ones_like(e_l2, dtype=torch.bool)
     return _masked_mean(e_l2.square(), mask, dim).sqrt()
+
+
+def mean_step_rmse(e_l2: torch.Tensor, mask: torch.Tensor | None = None, *, num_components: int = NUM_ERRORS,
+                   dim: int = -1) -> torch.Tensor:
+    """Episode RMSE, reading (b): mean over steps of the per-step RMSE over the error components (pure).
+
+    The RMSE of step t over the ``num_components`` errors is ``sqrt(sum_i e_i(t)^2 / 6) =
+    e_L2(t) / sqrt(6)``; this returns its mean over the episode's steps, ``mean_t e_L2(t) / sqrt(6)``.
+
+    Args:
+        e_l2: per-step ``e_L2``, time along ``dim``.
+        mask: same shape, True on the steps that belong to the episode (None: all).
+        num_components: the number of error components behind ``e_L2`` (6).
+        dim: the time dimension.
+
+    Examples:
+        >>> import torch
+        >>> e = torch.tensor([[6.0**0.5, 3 * 6.0**0.5, 100.0]])
+        >>> m = torch.tensor([[True, True, False]])
+        >>> round(float(mean_step_rmse(e, m)), 4)  # (1 + 3) / 2
+        2.0
+    """
+    if not (isinstance(num_components, int) and num_components >= 1):
+        raise ValueError(f"num_components must be an int >= 1, got {num_components!r}")
+    if mask is None:
+        mask = torch.ones_like(e_l2, dtype=torch.bool)
+    return _masked_mean(e_l2, mask, dim) / math.sqrt(num_components)
 
 
 def normalised_return(
@@ -84,6 +132,29 @@ def normalised_return(
     return _masked_mean(torch.exp(-(c2 * e_l2).square()), mask, dim)
 
 
+def time_to_success(success: torch.Tensor, mask: torch.Tensor | None = None, *, dim: int = -1) -> torch.Tensor:
+    """First step (counted from 1) at which ``success`` holds within the episode, ``-1`` if never (pure).
+
+    Args:
+        success: per-step success condition (bool), time along ``dim``.
+        mask: same shape, True on the episode's steps (None: all).
+        dim: the time dimension.
+
+    Examples:
+        >>> import torch
+        >>> s = torch.tensor([[False, False, True, True], [False] * 4, [False, False, False, True]])
+        >>> m = torch.tensor([[True] * 4, [True] * 4, [True, True, True, False]])
+        >>> time_to_success(s, m).tolist()
+        [3, -1, -1]
+    """
+    if mask is not None:
+        success = success & mask
+    success = success.movedim(dim, -1)
+    steps = torch.arange(1, success.shape[-1] + 1, device=success.device).expand(success.shape)
+    first = torch.where(success, steps, torch.full_like(steps, success.shape[-1] + 1)).amin(-1)
+    return torch.where(success.any(-1), first, torch.full_like(first, -1))
+
+
 def _pole_policy(poles: torch.Tensor, env: EnvBase) -> Callable[[TensorDictBase], TensorDictBase]:
     spec = env.full_action_spec["action"]
     poles = torch.as_tensor(poles)
@@ -101,7 +172,8 @@ def _pole_policy(poles: torch.Tensor, env: EnvBase) -> Callable[[TensorDictBase]
     return policy
 
 
-def run_episodes(env: EnvBase, controller: Controller, *, max_steps: int | None = None) -> dict:
+def run_episodes(env: EnvBase, controller: Controller, *, max_steps: int | None = None,
+                 terminate_on_success: bool = False) -> dict:
     """Run one episode in every environment of a batched env (pure w.r.t. the env's RNG state).
 
     Args:
@@ -110,9 +182,18 @@ def run_episodes(env: EnvBase, controller: Controller, *, max_steps: int | None 
             ``"action"`` into a TensorDict (run under ``torch.no_grad`` and deterministic
             exploration).
         max_steps: horizon (default: the base env's ``max_episode_steps``).
+        terminate_on_success: False (default, full horizon): an episode ends only at the horizon
+            (truncation), whether the env terminates on success or not (the env is stateful: after
+            its success step it keeps simulating the same vehicle, so the result is the same as
+            with ``RexROV2Env(terminate_on_success=False)``). True: an episode also ends at its
+            success step (the training reading), whether the env terminates there or not.
 
     Returns:
-        dict of per-episode tensors ``[N]``: ``rmse``, ``norm_return``, ``success`` (bool),
+        dict of per-episode tensors ``[N]``: ``rmse`` (reading (a)), ``rmse_step`` (reading (b)),
+        ``norm_return``, ``return`` (sum of the env's rewards over the episode's steps, bonus
+        included: with a terminating env and ``terminate_on_success=True``, the undiscounted
+        training return), ``success`` (bool: the success condition met at some step),
+        ``time_to_success`` (int64: the first step it is met, counted from 1; -1 if never),
         ``length`` (steps).
 
     Examples:
@@ -120,38 +201,50 @@ def run_episodes(env: EnvBase, controller: Controller, *, max_steps: int | None 
         >>> from torchrl_bier.envs import make_uuv_env
         >>> env = make_uuv_env("train", num_envs=2, seed=0)
         >>> out = run_episodes(env, torch.full((18,), 1.0), max_steps=5)
-        >>> out["length"].tolist()
-        [5, 5]
+        >>> out["length"].tolist(), out["time_to_success"].tolist()
+        ([5, 5], [-1, -1])
     """
     if max_steps is None:
         max_steps = int(env.base_env.max_episode_steps)
     if max_steps < 1:
         raise ValueError(f"max_steps must be >= 1, got {max_steps}")
+    if not isinstance(terminate_on_success, bool):
+        raise ValueError(f"terminate_on_success must be a bool, got {terminate_on_success!r}")
     policy = _pole_policy(controller, env) if isinstance(controller, torch.Tensor) else controller
     (n,) = env.batch_size
     device = env.device
+    horizon = int(env.base_env.max_episode_steps)
     with torch.no_grad(), set_exploration_type(ExplorationType.DETERMINISTIC):
         td = env.reset()
         dtype = td.get("e_l2").dtype
         e_hist = torch.zeros(n, max_steps, dtype=dtype, device=device)
+        r_hist = torch.zeros(n, max_steps, dtype=dtype, device=device)
+        s_hist = torch.zeros(n, max_steps, dtype=torch.bool, device=device)
         m_hist = torch.zeros(n, max_steps, dtype=torch.bool, device=device)
         active = torch.ones(n, dtype=torch.bool, device=device)
-        success = torch.zeros(n, dtype=torch.bool, device=device)
         for t in range(max_steps):
             td = policy(td)
             td = env.step(td)
             nxt = td.get("next")
             e_hist[:, t] = nxt.get("e_l2").reshape(n)
+            r_hist[:, t] = nxt.get("reward").reshape(n)
+            s_hist[:, t] = nxt.get("success").reshape(n)
             m_hist[:, t] = active
-            success |= active & nxt.get("success").reshape(n)
-            active = active & ~nxt.get("done").reshape(n)
+            # the horizon ends an episode, whatever the env's own termination; success too on request
+            ended = nxt.get("truncated").reshape(n) | (nxt.get("step_count").reshape(n) >= horizon)
+            if terminate_on_success:
+                ended = ended | nxt.get("done").reshape(n) | s_hist[:, t]
+            active = active & ~ended
             if not bool(active.any()):
                 break
             td = env.step_mdp(td)
     return {
         "rmse": episode_rmse(e_hist, m_hist),
+        "rmse_step": mean_step_rmse(e_hist, m_hist),
         "norm_return": normalised_return(e_hist, m_hist),
-        "success": success,
+        "return": (r_hist * m_hist).sum(-1),
+        "success": (s_hist & m_hist).any(-1),
+        "time_to_success": time_to_success(s_hist, m_hist),
         "length": m_hist.sum(-1),
     }
 
@@ -165,9 +258,10 @@ def evaluate_controller(
     device: str | torch.device = "cpu",
     num_envs: int | None = None,
     dtype: torch.dtype = torch.float32,
+    terminate_on_success: bool = False,
     **env_kwargs,
 ) -> dict:
-    """Score a controller on a scenario: mean RMSE and normalised return +- std over K episodes.
+    """Score a controller on a scenario: both RMSEs, normalised return +- std, success, over K episodes.
 
     Args:
         controller: 18 fixed poles (tensor), or a callable TensorDict -> TensorDict writing
@@ -180,22 +274,31 @@ def evaluate_controller(
         device, dtype: of the environment.
         num_envs: environments run together (default: all K in one batch); the episodes are run
             in ``ceil(K / num_envs)`` consecutive batches.
-        **env_kwargs: forwarded to :func:`~torchrl_bier.envs.make_uuv_env`, e.g.
-            ``normalize_observation=True`` for a policy trained on normalised observations.
+        terminate_on_success: False (default, the Table-1 metric): every episode runs the full
+            horizon (500 steps) in an environment that does not terminate on success
+            (``RexROV2Env(terminate_on_success=False)``). True: episodes end at success, as in
+            training (the earlier reading; the same episodes).
         **env_kwargs: forwarded to :func:`~torchrl_bier.envs.make_uuv_env` (e.g.
             ``normalize_observation=True`` for a policy trained on normalised observations).
 
     Returns:
-        dict with floats ``rmse_mean, rmse_std, norm_return_mean, norm_return_std,
-        success_rate``, ints ``num_episodes`` and ``seed``, plus per-episode tensors ``rmse``,
-        ``norm_return`` (``[K]``). Standard deviations are over episodes (population, ddof 0).
+        dict with floats ``rmse_mean, rmse_std`` (reading (a)), ``rmse_step_mean, rmse_step_std``
+        (reading (b)), ``norm_return_mean, norm_return_std``, ``return_mean, return_std`` (sum of
+        the rewards, bonus included), ``success_rate``, ``time_to_success_mean,
+        time_to_success_std`` (in steps, over the episodes that succeed; NaN if none does), the
+        bool ``terminate_on_success``, ints ``num_episodes`` and ``seed``, plus the per-episode
+        tensors of :func:`run_episodes` (``[K]``). Standard deviations are over episodes
+        (population, ddof 0).
 
     Examples:
         >>> import torch
         >>> from torchrl_bier.envs import fixed_pid_poles
         >>> out = evaluate_controller(fixed_pid_poles(), scenario="s1", num_episodes=4)
-        >>> sorted(k for k in out if not isinstance(out[k], torch.Tensor))
-        ['norm_return_mean', 'norm_return_std', 'num_episodes', 'rmse_mean', 'rmse_std', 'seed', 'success_rate']
+        >>> sorted(k for k in out if isinstance(out[k], float))  # doctest: +NORMALIZE_WHITESPACE
+        ['norm_return_mean', 'norm_return_std', 'return_mean', 'return_std', 'rmse_mean', 'rmse_std',
+         'rmse_step_mean', 'rmse_step_std', 'success_rate', 'time_to_success_mean', 'time_to_success_std']
+        >>> out["length"].tolist()  # the full horizon
+        [500, 500, 500, 500]
     """
     from torchrl_bier.envs.factory import make_uuv_env
 
@@ -203,26 +306,28 @@ def evaluate_controller(
         raise ValueError(f"num_episodes must be an int >= 1, got {num_episodes}")
     if num_envs is not None and not (isinstance(num_envs, int) and num_envs >= 1):
         raise ValueError(f"num_envs must be None or an int >= 1, got {num_envs}")
+    if not isinstance(terminate_on_success, bool):
+        raise ValueError(f"terminate_on_success must be a bool, got {terminate_on_success!r}")
     batch = num_episodes if num_envs is None else min(num_envs, num_episodes)
     name = get_scenario(scenario).name
     env_seed = (int(seed) * 1_000_003 + zlib.crc32(name.encode())) % (2**63 - 1)
-    env = make_uuv_env(scenario, num_envs=batch, device=device, seed=env_seed, dtype=dtype, **env_kwargs)
+    env = make_uuv_env(scenario, num_envs=batch, device=device, seed=env_seed, dtype=dtype,
+                       terminate_on_success=terminate_on_success, **env_kwargs)
     chunks = []
     for _ in range(math.ceil(num_episodes / batch)):
-        chunks.append(run_episodes(env, controller))
+        chunks.append(run_episodes(env, controller, terminate_on_success=terminate_on_success))
     env.close()
-    rmse = torch.cat([c["rmse"] for c in chunks])[:num_episodes]
-    ret = torch.cat([c["norm_return"] for c in chunks])[:num_episodes]
-    success = torch.cat([c["success"] for c in chunks])[:num_episodes]
-    std = (lambda x: float(x.std(unbiased=False))) if num_episodes > 1 else (lambda x: 0.0)
-    return {
-        "rmse_mean": float(rmse.mean()),
-        "rmse_std": std(rmse),
-        "norm_return_mean": float(ret.mean()),
-        "norm_return_std": std(ret),
-        "success_rate": float(success.float().mean()),
-        "num_episodes": num_episodes,
-        "seed": seed,
-        "rmse": rmse,
-        "norm_return": ret,
-    }
+    per_episode = {k: torch.cat([c[k] for c in chunks])[:num_episodes] for k in chunks[0]}
+    std = (lambda x: float(x.double().std(unbiased=False))) if num_episodes > 1 else (lambda x: 0.0)
+    tts = per_episode["time_to_success"]
+    tts = tts[tts >= 0].double()
+    out = {}
+    for key in ("rmse", "rmse_step", "norm_return", "return"):
+        out[f"{key}_mean"] = float(per_episode[key].double().mean())
+        out[f"{key}_std"] = std(per_episode[key])
+    out["success_rate"] = float(per_episode["success"].double().mean())
+    out["time_to_success_mean"] = float(tts.mean()) if len(tts) else math.nan
+    out["time_to_success_std"] = float(tts.std(unbiased=False)) if len(tts) else math.nan
+    out.update(terminate_on_success=terminate_on_success, num_episodes=num_episodes, seed=seed)
+    out.update(per_episode)
+    return out

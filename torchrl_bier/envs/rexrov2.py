@@ -100,7 +100,8 @@ def task_step(eta: torch.Tensor, nu: torch.Tensor, omega: torch.Tensor, current_
               step_count: torch.Tensor, in_threshold_steps: torch.Tensor, action: torch.Tensor,
               params: RexROV2Tensors, *, dt: float, substeps: int, time_constant: float,
               reward_scale: float, error_scale: float, success_bonus: float, max_episode_steps: int,
-              success_steps: int, success_threshold: float, add_success_bonus: bool = False) -> TaskStepOutput:
+              success_steps: int, success_threshold: float, add_success_bonus: bool = False,
+              terminate_on_success: bool = True) -> TaskStepOutput:
     """One step of the tracking task for a batch of vehicles (pure function).
 
     The current switches to ``jump_current_ned`` on the step whose index (steps already taken)
@@ -108,7 +109,11 @@ def task_step(eta: torch.Tensor, nu: torch.Tensor, omega: torch.Tensor, current_
     Every constant is a plain number (the fields of :class:`UUVTaskConfig`), so a compiled kernel
     is reused by every environment with the same values. The success step pays ``success_bonus``
     alone, or the tracking reward plus ``success_bonus`` with ``add_success_bonus=True``
-    (:attr:`UUVTaskConfig.success_reward`).
+    (:attr:`UUVTaskConfig.success_reward`). ``success`` is the condition (``success_steps``
+    consecutive in-threshold steps) holding at this step. With ``terminate_on_success`` (training)
+    the success step terminates the episode; without (full-horizon evaluation) nothing terminates,
+    the episode is truncated at ``max_episode_steps``, and the bonus is paid on the step where a
+    run of in-threshold steps reaches ``success_steps`` (once per run).
 
     Examples:
         >>> p = RexROV2Params().tensors()
@@ -128,11 +133,16 @@ def task_step(eta: torch.Tensor, nu: torch.Tensor, omega: torch.Tensor, current_
     e_l2 = torch.linalg.vector_norm(errors, dim=-1, keepdim=True)
     in_threshold_steps = update_in_threshold_steps(errors, in_threshold_steps, success_threshold)
     success = in_threshold_steps >= success_steps
-    reward = reward_from_error(e_l2, success, reward_scale=reward_scale, error_scale=error_scale,
+    if terminate_on_success:
+        paid, terminated = success, success
+        truncated = (step_count >= max_episode_steps) & ~success
+    else:
+        paid, terminated = in_threshold_steps == success_steps, torch.zeros_like(success)
+        truncated = step_count >= max_episode_steps
+    reward = reward_from_error(e_l2, paid, reward_scale=reward_scale, error_scale=error_scale,
                                success_bonus=success_bonus, add_success_bonus=add_success_bonus)
-    truncated = (step_count >= max_episode_steps) & ~success
     return TaskStepOutput(eta, nu, omega, current_ned, applied, step_count, in_threshold_steps, errors, e_l2,
-                          success, reward, success, truncated, success | truncated)
+                          success, reward, terminated, truncated, terminated | truncated)
 
 
 def _new_tensordict(source: dict, batch_size: torch.Size, device: torch.device) -> TensorDict:
@@ -165,7 +175,11 @@ class RexROV2Env(EnvBase):
     * ``"current_ned"`` [3]: the current (diagnostic only, not an observation of the paper).
     * ``"reward"`` [1] (``C1 exp(-(C2 e_L2)^2)``; ``success_bonus`` on the success step, or the
       two added with ``UUVTaskConfig(success_reward="add")``), ``"done"``,
-      ``"terminated"`` (success), ``"truncated"`` (``max_episode_steps``) [1] bool.
+      ``"terminated"`` (success), ``"truncated"`` (``max_episode_steps``) [1] bool. With
+      ``terminate_on_success=False`` nothing terminates: the vehicle keeps going after success
+      until ``max_episode_steps`` (the full-horizon evaluation of Table 1), ``"success"`` tells
+      whether the condition holds at the step, and the bonus is paid once per run of in-threshold
+      steps, on its ``success_steps``-th step.
 
     The environment is stateful: it steps its own tensors and ignores the state entries of the
     input TensorDict (only ``"action"`` and ``"_reset"`` are read). The output tensors are the
@@ -186,6 +200,8 @@ class RexROV2Env(EnvBase):
         max_episode_steps, success_steps, success_threshold: override ``task``'s values.
         device: torch device. dtype: ``torch.float32`` (default) or ``torch.float64``.
         seed: seed of the environment's own ``torch.Generator`` (random if ``None``).
+        terminate_on_success: end the episode on the success step (default, training); False:
+            run every episode to ``max_episode_steps`` (evaluation).
         compile_step: wrap :func:`task_step` in ``torch.compile`` (fast at small N after a
             compilation of tens of seconds per batch size; off by default).
 
@@ -206,7 +222,7 @@ class RexROV2Env(EnvBase):
                  max_episode_steps: Optional[int] = None, success_steps: Optional[int] = None,
                  success_threshold: Optional[float] = None, device: torch.device | str = "cpu",
                  dtype: torch.dtype = torch.float32, seed: Optional[int] = None,
-                 compile_step: bool = False) -> None:
+                 terminate_on_success: bool = True, compile_step: bool = False) -> None:
         task = task if task is not None else UUVTaskConfig()
         if not isinstance(task, UUVTaskConfig):
             raise ValueError(f"task must be a UUVTaskConfig, got {type(task).__name__}")
@@ -231,7 +247,10 @@ class RexROV2Env(EnvBase):
             raise ValueError(f"success_threshold must be > 0, got {success_threshold!r}")
         if dtype not in (torch.float32, torch.float64):
             raise ValueError(f"dtype must be torch.float32 or torch.float64, got {dtype!r}")
+        if not isinstance(terminate_on_success, bool):
+            raise ValueError(f"terminate_on_success must be a bool, got {terminate_on_success!r}")
         super().__init__(device=device, batch_size=torch.Size([int(num_envs)]))
+        self.terminate_on_success = terminate_on_success
         self.scenario = get_scenario(scenario)
         self.params = params
         self.task = dataclasses.replace(task, control_dt=float(dt), max_episode_steps=int(max_episode_steps),
@@ -395,7 +414,8 @@ class RexROV2Env(EnvBase):
             substeps=self.substeps, time_constant=self._time_constant, reward_scale=float(self.task.reward_scale),
             error_scale=float(self.task.error_scale), success_bonus=float(self.task.success_bonus),
             max_episode_steps=self.max_episode_steps, success_steps=self.success_steps,
-            success_threshold=self.success_threshold, add_success_bonus=self.task.success_reward == "add")
+            success_threshold=self.success_threshold, add_success_bonus=self.task.success_reward == "add",
+            terminate_on_success=self.terminate_on_success)
         (self._eta, self._nu, self._omega, self._current_ned, self._applied, self._step_count, self._in_thr,
          self._errors, self._e_l2, self._success) = out[:10]
         return self._observation(out.reward, out.terminated, out.truncated, out.done)

@@ -1,14 +1,20 @@
 """Deterministic evaluation of trained policies and of the fixed-PID baseline (paper Table 1).
 
 The UUV metrics are those of :func:`torchrl_bier.envs.evaluation.evaluate_controller`
-(spec section 6): mean RMSE per step and normalised mean return +- std over K episodes, all
-episodes of a scenario simulated together as one batched environment.
+(spec section 6): mean RMSE per step under both readings ((a) ``sqrt(mean_t e_L2^2)``, (b)
+``mean_t e_L2 / sqrt(6)``; the paper's magnitudes suggest (b)), normalised mean return +- std,
+success rate and mean time to success over K episodes, all episodes of a scenario simulated
+together as one batched environment. Episodes run the full 500 steps by default (the Table-1
+metric); ``terminate_on_success=True`` gives the earlier reading (episodes end at success),
+labelled as such in the tables.
 
 Examples:
     >>> from torchrl_bier.envs.baseline import fixed_pid_poles
     >>> rows = evaluate_table({"PID": fixed_pid_poles()}, scenarios=("s1",), num_episodes=4)
-    >>> rows[0]["controller"], rows[0]["scenario"]
-    ('PID', 's1')
+    >>> rows[0]["controller"], rows[0]["scenario"], rows[0]["horizon"]
+    ('PID', 's1', 'full')
+    >>> print(table_markdown(rows).splitlines()[0])  # doctest: +ELLIPSIS
+    | scenario | PID RMSE (a) | PID RMSE (b) | PID norm. return | PID success | PID time to success (steps) |
 """
 from __future__ import annotations
 
@@ -24,6 +30,13 @@ from torchrl_bier.training.config import TrainConfig
 
 TABLE_SCENARIOS = ("baseline", "s1", "s2", "s3", "s4", "s5", "s6")
 
+#: The scalar metrics of a UUV evaluation (:func:`evaluate_policy`'s keys, the table's columns).
+UUV_METRICS = ("rmse_mean", "rmse_std", "rmse_step_mean", "rmse_step_std", "norm_return_mean",
+               "norm_return_std", "success_rate", "time_to_success_mean")
+
+#: ``"horizon"`` of a row: the Table-1 metric, or the terminating reading.
+HORIZON_LABELS = {False: "full", True: "ends at success"}
+
 
 def deterministic(actor: Callable[[TensorDictBase], TensorDictBase]):
     """Wraps a TorchRL actor so that it acts with its deterministic (mode) action."""
@@ -37,15 +50,20 @@ def deterministic(actor: Callable[[TensorDictBase], TensorDictBase]):
 
 def evaluate_policy(actor, config: TrainConfig, *, num_episodes: int, seed: int,
                     scenario: str = "baseline") -> dict[str, float]:
-    """Scores ``actor`` deterministically on the run's task; returns scalar metrics."""
+    """Scores ``actor`` deterministically on the run's task; returns scalar metrics.
+
+    UUV: the Table-1 metric of :func:`evaluate_table` (full 500-step episodes), keys
+    :data:`UUV_METRICS` (``time_to_success_mean`` in steps, NaN when no episode succeeds), so
+    the trainer's learning curves and the tables agree. Other tasks: ``return_mean``,
+    ``return_std`` of deterministic episodes.
+    """
     if config.is_uuv:
         from torchrl_bier.envs.evaluation import evaluate_controller
 
         res = evaluate_controller(deterministic(actor), scenario=scenario,
                                   num_episodes=num_episodes, seed=seed, device=config.device,
                                   normalize_observation=config.normalize_observation)
-        return {k: float(res[k]) for k in ("rmse_mean", "rmse_std", "norm_return_mean",
-                                           "norm_return_std", "success_rate")}
+        return {k: float(res[k]) for k in UUV_METRICS}
     return _evaluate_gym(actor, config, num_episodes=num_episodes, seed=seed)
 
 
@@ -72,13 +90,21 @@ def evaluate_table(
     seed: int = 0,
     device: str = "cpu",
     progress: bool = False,
+    terminate_on_success: bool = False,
 ) -> list[dict[str, Any]]:
     """Evaluates each controller (18 fixed poles or a callable policy) on each scenario.
 
     A value of ``controllers`` is a controller, or a ``(controller, env_kwargs)`` pair whose
     ``env_kwargs`` (e.g. ``{"normalize_observation": True}``, as the policy was trained) are
-    forwarded to the evaluation environment. The same ``seed`` is used for every controller, so they face the same episodes (common
-    random numbers). Returns one row per (controller, scenario).
+    forwarded to the evaluation environment. The same ``seed`` is used for every controller, so
+    they face the same episodes (common random numbers). ``terminate_on_success=False`` (default)
+    runs every episode for its 500 steps (the Table-1 metric); True ends episodes at success (the
+    training reading; rows get ``horizon="ends at success"``).
+
+    Returns one row per (controller, scenario): ``controller, scenario, horizon, episodes``, then
+    ``rmse_mean, rmse_std`` (reading (a)), ``rmse_step_mean, rmse_step_std`` (reading (b)),
+    ``norm_return_mean, norm_return_std, success_rate, time_to_success_mean`` (steps of 0.05 s,
+    over the successful episodes; NaN if none).
     """
     from torchrl_bier.envs.evaluation import evaluate_controller
 
@@ -94,37 +120,49 @@ def evaluate_table(
         if isinstance(controller, tuple):
             controller, env_kwargs = controller
         res = evaluate_controller(controller, scenario=sc, num_episodes=num_episodes,
-                                  seed=seed, device=device, **env_kwargs)
+                                  seed=seed, device=device, terminate_on_success=terminate_on_success,
+                                  **env_kwargs)
         rows.append({
             "controller": name,
             "scenario": sc,
+            "horizon": HORIZON_LABELS[bool(res["terminate_on_success"])],
             "episodes": int(res["num_episodes"]),
-            "rmse_mean": float(res["rmse_mean"]),
-            "rmse_std": float(res["rmse_std"]),
-            "norm_return_mean": float(res["norm_return_mean"]),
-            "norm_return_std": float(res["norm_return_std"]),
-            "success_rate": float(res["success_rate"]),
+            **{k: float(res[k]) for k in UUV_METRICS},
         })
     return rows
 
 
+def _label(row: dict[str, Any]) -> str:
+    horizon = row.get("horizon", HORIZON_LABELS[False])
+    return row["controller"] if horizon == HORIZON_LABELS[False] else f"{row['controller']} [{horizon}]"
+
+
 def table_markdown(rows: list[dict[str, Any]]) -> str:
-    """The paper's Table 1 layout: one row per scenario, RMSE / normalised return per controller."""
-    names = list(dict.fromkeys(r["controller"] for r in rows))
+    """The paper's Table 1 layout: one row per scenario; per controller both RMSE readings,
+    normalised return +- std, success rate and mean time to success (steps).
+
+    RMSE (a) = ``sqrt(mean_t e_L2^2)``, RMSE (b) = ``mean_t e_L2 / sqrt(6)`` (the paper's magnitudes
+    suggest (b)). A controller evaluated with episodes ending at success is labelled
+    ``"<name> [ends at success]"``; a time to success with no successful episode prints as ``-``.
+    """
+    names = list(dict.fromkeys(_label(r) for r in rows))
     scenarios = list(dict.fromkeys(r["scenario"] for r in rows))
-    cell = {(r["controller"], r["scenario"]): r for r in rows}
-    head = "| scenario | " + " | ".join(f"{n} RMSE | {n} norm. return" for n in names) + " |"
-    sep = "|---|" + "---|---|" * len(names)
+    cell = {(_label(r), r["scenario"]): r for r in rows}
+    columns = ("RMSE (a)", "RMSE (b)", "norm. return", "success", "time to success (steps)")
+    head = "| scenario | " + " | ".join(f"{n} {c}" for n in names for c in columns) + " |"
+    sep = "|---|" + "---:|" * (len(columns) * len(names))
     lines = [head, sep]
     for sc in scenarios:
         cells = []
         for n in names:
             r = cell.get((n, sc))
             if r is None:
-                cells += ["", ""]
+                cells += [""] * len(columns)
             else:
-                cells += [f"{r['rmse_mean']:.3f}",
-                          f"{r['norm_return_mean']:.3f} +- {r['norm_return_std']:.3f}"]
+                tts = r["time_to_success_mean"]
+                cells += [f"{r['rmse_mean']:.3f}", f"{r['rmse_step_mean']:.3f}",
+                          f"{r['norm_return_mean']:.3f} +- {r['norm_return_std']:.3f}",
+                          f"{r['success_rate']:.3f}", "-" if tts != tts else f"{tts:.0f}"]
         lines.append(f"| {sc} | " + " | ".join(cells) + " |")
     return "\n".join(lines)
 
