@@ -10,12 +10,22 @@ since SAC v1 splits a batch across its Q networks.
 
 Recency rules (``recency=``):
 
-* ``"ere"`` (default): uniform over the ``c_k`` most recent B1 rows,
+* ``"sequences"`` (default; the paper's B1, which "uses incomplete sequences of state-action
+  pairs (trajectories) to train"): runs of ``sequence_length`` successive stored rows of ONE
+  trajectory (steps ``t, t - stride, t - 2 stride, ...``; a run never crosses a trajectory
+  boundary and is shorter at a trajectory's start, further runs then fill the batch). Each
+  run's newest row is drawn by its age in B1 rows: ``sequence_weighting="exponential"``
+  (``P(age a) ∝ 2^(-a / exponential_half_life)``) or ``"window"`` (uniform over the
+  ``sequence_window`` newest rows). The trajectories are the storage's
+  (:meth:`~torchrl_bier.storages.BIERStorage.trajectory_links`), so runs follow one vehicle
+  when several are collected together.
+* ``"ere"`` (single rows, an ablation): uniform over the ``c_k`` most recent B1 rows,
   ``c_k = max(N eta^(k * 1000 / K), c_min)`` (Wang & Ross 2019). ``k / K`` is
   the progress through the current period of updates: by default the sampler
   counts the ``sample`` calls since the last ``extend`` (``k``) and uses the
-  count of the previous period as ``K`` (with one update per collected batch:
-  ``c = max(0.018 N, 5000)``); :meth:`BIERSampler.set_progress` fixes it instead.
+  count of the previous period as ``K`` (the number of new time steps in the first period);
+  :meth:`BIERSampler.set_period` gives ``K`` exactly (the trainer calls it after each
+  ``extend``) and :meth:`BIERSampler.set_progress` fixes ``k / K`` instead.
 * ``"exponential"``: ``P(age a) ∝ 2^(-a / half_life)``.
 * ``"slices"``: contiguous runs of ``slice_len`` successive B1 rows from the most
   recent ``slice_window`` rows (with ``shuffle=False`` each run stays contiguous
@@ -57,7 +67,7 @@ from torchrl_bier.samplers.recency import (
     sample_ages_exponential,
     sample_ages_slices,
     sample_ages_uniform,
-    sample_ages_window,
+    sample_trajectory_runs,
 )
 from torchrl_bier.storages.bier import BIERStorage
 from torchrl_bier.storages.defaults import BIER_DEFAULTS
@@ -65,7 +75,9 @@ from torchrl_bier.storages.defaults import BIER_DEFAULTS
 __all__ = ["BIERSampler", "RECENCY_RULES"]
 
 #: The recency rules of B1.
-RECENCY_RULES = ("ere", "exponential", "slices", "uniform")
+RECENCY_RULES = ("sequences", "ere", "exponential", "slices", "uniform")
+#: How the ``"sequences"`` rule weights the age of each run's newest row.
+SEQUENCE_WEIGHTINGS = ("exponential", "window")
 
 
 def _check_number(name: str, value: Any, low: float, high: float, *, low_open=False, high_open=False):
@@ -91,13 +103,20 @@ class BIERSampler(Sampler):
     Keyword Args:
         optimistic_fraction (float): share of the batch drawn from B2, in ``[0, 1]``.
             Defaults to 0.5 (128 + 128 of 256).
-        recency (str): B1's rule, one of ``"ere"``, ``"exponential"``, ``"slices"``,
-            ``"uniform"``. Defaults to ``"ere"``.
+        recency (str): B1's rule, one of ``"sequences"``, ``"ere"``, ``"exponential"``,
+            ``"slices"``, ``"uniform"``. Defaults to ``"sequences"``.
+        sequence_length (int): the longest run of the ``"sequences"`` rule. Defaults to 8
+            (provisional, see :data:`~torchrl_bier.storages.defaults.BIER_DEFAULTS`).
+        sequence_weighting (str): ``"exponential"`` (by ``exponential_half_life``) or
+            ``"window"`` (by ``sequence_window``). Defaults to ``"exponential"``.
+        sequence_window (int): the ``"window"`` weighting draws the runs' newest rows
+            uniformly among this many newest B1 rows. Defaults to 100,000.
         ere_eta (float): ERE's eta in ``(0, 1]``. Defaults to 0.996.
         ere_c_min (int): ERE's smallest window. Defaults to 5000.
         ere_horizon (float): ERE's exponent scale (1000 in ERE). Defaults to 1000.
         exponential_half_life (float): age in rows at which the exponential weight
-            halves. Defaults to 50,000.
+            halves (``"exponential"`` rule and the ``"sequences"`` rule's exponential
+            weighting). Defaults to 50,000.
         slice_len (int): length of the ``"slices"`` runs. Defaults to 8.
         slice_window (int): the ``"slices"`` runs start within this many most recent
             rows. Defaults to 100,000.
@@ -107,10 +126,10 @@ class BIERSampler(Sampler):
 
     Examples:
         >>> from torchrl_bier.samplers import BIERSampler
-        >>> sampler = BIERSampler(recency="slices", slice_len=4)
-        >>> sampler.set_progress(0.5)
-        >>> sampler.state_dict()["progress"]
-        0.5
+        >>> sampler = BIERSampler(recency="ere")
+        >>> sampler.set_period(400)  # 400 updates follow this extend
+        >>> sampler.state_dict()["period"]
+        400
     """
 
     requires_shared_state = True
@@ -120,6 +139,9 @@ class BIERSampler(Sampler):
         *,
         optimistic_fraction: float = BIER_DEFAULTS.optimistic_fraction,
         recency: str = BIER_DEFAULTS.recency,
+        sequence_length: int = BIER_DEFAULTS.sequence_length,
+        sequence_weighting: str = BIER_DEFAULTS.sequence_weighting,
+        sequence_window: int = BIER_DEFAULTS.sequence_window,
         ere_eta: float = BIER_DEFAULTS.ere_eta,
         ere_c_min: int = BIER_DEFAULTS.ere_c_min,
         ere_horizon: float = BIER_DEFAULTS.ere_horizon,
@@ -132,6 +154,13 @@ class BIERSampler(Sampler):
             raise ValueError(f"recency must be one of {RECENCY_RULES}, got {recency!r}.")
         self.optimistic_fraction = float(_check_number("optimistic_fraction", optimistic_fraction, 0.0, 1.0))
         self.recency = recency
+        self.sequence_length = _check_int("sequence_length", sequence_length, 1)
+        if sequence_weighting not in SEQUENCE_WEIGHTINGS:
+            raise ValueError(
+                f"sequence_weighting must be one of {SEQUENCE_WEIGHTINGS}, got {sequence_weighting!r}."
+            )
+        self.sequence_weighting = sequence_weighting
+        self.sequence_window = _check_int("sequence_window", sequence_window, 1)
         self.ere_eta = float(_check_number("ere_eta", ere_eta, 0.0, 1.0, low_open=True))
         self.ere_c_min = _check_int("ere_c_min", ere_c_min, 1)
         self.ere_horizon = float(_check_number("ere_horizon", ere_horizon, 0.0, float("inf"), high_open=True))
@@ -145,9 +174,19 @@ class BIERSampler(Sampler):
         self.shuffle = shuffle
         self._samples_since_extend = 0
         self._period = 1
+        self._period_set = False
         self._progress: float | None = None
 
     # ---------------------------------------------------------------- progress
+    def set_period(self, num_samples: int) -> None:
+        """Announces that ``num_samples`` samples follow the last ``extend`` (ERE's ``K``).
+
+        Without the call, ``K`` is the count of samples between the two previous extends (the
+        number of new time steps in the first period).
+        """
+        self._period = _check_int("num_samples", num_samples, 1)
+        self._period_set = True
+
     def set_progress(self, fraction: float | None) -> None:
         """Fixes ERE's ``k / K`` to ``fraction`` in ``[0, 1]``; ``None`` returns to counting."""
         if fraction is not None:
@@ -168,10 +207,14 @@ class BIERSampler(Sampler):
     def extend(self, index) -> None:
         if self._samples_since_extend:
             self._period = self._samples_since_extend
+        elif not self._period_set:  # first period: one sample per new time step
+            shape = getattr(index, "shape", ())
+            self._period = max(int(shape[-1]) if len(shape) else 1, 1)
+        self._period_set = False
         self._samples_since_extend = 0
 
     def add(self, index) -> None:
-        self.extend(index)
+        self.extend(torch.zeros(1))
 
     # ---------------------------------------------------------------- sampling
     def split(self, batch_size: int, n_sequential: int, n_optimistic: int) -> tuple[int, int]:
@@ -185,12 +228,32 @@ class BIERSampler(Sampler):
     def _sequential_ages(self, num: int, n: int) -> torch.Tensor:
         g = self._rng
         if self.recency == "ere":
-            return sample_ages_window(num, self.ere_window(n), generator=g)
+            return sample_ages_uniform(num, self.ere_window(n), generator=g)
         if self.recency == "exponential":
             return sample_ages_exponential(num, n, half_life=self.exponential_half_life, generator=g)
         if self.recency == "slices":
             return sample_ages_slices(num, n, slice_len=self.slice_len, window=self.slice_window, generator=g)
         return sample_ages_uniform(num, n, generator=g)
+
+    def _sequence_slots(self, storage: BIERStorage, num: int, n: int) -> torch.Tensor:
+        g = self._rng
+        if self.sequence_weighting == "exponential":
+            half_life = self.exponential_half_life
+
+            def ages(count):
+                return sample_ages_exponential(count, n, half_life=half_life, generator=g)
+        else:
+            window = min(self.sequence_window, n)
+
+            def ages(count):
+                return sample_ages_uniform(count, window, generator=g)
+
+        numbers, previous = storage.trajectory_links()
+        slots, _ = sample_trajectory_runs(
+            num, n=n, cursor=storage.sequential.cursor, capacity=storage.sequential.capacity,
+            numbers=numbers, previous=previous, length=self.sequence_length, sample_ages=ages,
+        )
+        return slots
 
     def sample(self, storage: BIERStorage, batch_size: int) -> tuple[torch.Tensor, dict]:
         if not isinstance(storage, BIERStorage):
@@ -204,13 +267,16 @@ class BIERSampler(Sampler):
         m1, m2 = self.split(batch_size, n1, n2)
         cap1 = storage.sequential.capacity
         if m1:
-            ages = self._sequential_ages(m1, n1)
-            index = (storage.sequential.cursor - 1 - ages).remainder_(cap1)
+            if self.recency == "sequences":
+                index = self._sequence_slots(storage, m1, n1)
+            else:
+                ages = self._sequential_ages(m1, n1)
+                index = (storage.sequential.cursor - 1 - ages).remainder_(cap1)
         if m2:
             b2 = torch.randint(cap1, cap1 + n2, (m2,), generator=self._rng)
             index = torch.cat([index, b2]) if m1 else b2
         # i.i.d. draws from one memory are already in random order; mixed batches and runs are not
-        if self.shuffle and ((m1 and m2) or (m1 and self.recency == "slices")):
+        if self.shuffle and ((m1 and m2) or (m1 and self.recency in ("slices", "sequences"))):
             index = index[torch.randperm(batch_size, generator=self._rng)]
         # B1 rows live below cap1, B2 rows from cap1 on
         memory = index >= cap1 if m1 else torch.ones(batch_size, dtype=torch.bool)
@@ -221,17 +287,20 @@ class BIERSampler(Sampler):
         return {
             "samples_since_extend": self._samples_since_extend,
             "period": self._period,
+            "period_set": self._period_set,
             "progress": self._progress,
         }
 
     def load_state_dict(self, state_dict: dict[str, Any]) -> None:
         self._samples_since_extend = int(state_dict["samples_since_extend"])
         self._period = int(state_dict["period"])
+        self._period_set = bool(state_dict.get("period_set", False))
         self._progress = state_dict["progress"]
 
     def _empty(self) -> None:
         self._samples_since_extend = 0
         self._period = 1
+        self._period_set = False
 
     def dumps(self, path) -> None:
         path = Path(path)

@@ -3,8 +3,8 @@
 Every rule draws *ages*: age 0 is the newest row of the memory, age ``n - 1``
 the oldest. Each draw costs O(number of samples), never O(n).
 
-* :func:`ere_window` / :func:`sample_ages_window`: Emphasizing Recent Experience
-  (Wang & Ross 2019): uniform over the ``c_k`` most recent rows,
+* :func:`ere_window`: Emphasizing Recent Experience (Wang & Ross 2019): uniform
+  (:func:`sample_ages_uniform`) over the ``c_k`` most recent rows,
   ``c_k = max(n * eta ** (progress * horizon), c_min)`` where ``progress = k / K``
   is the position of the update among the ``K`` updates of the current period.
 * :func:`sample_ages_exponential`: ``P(age = a)`` proportional to
@@ -12,6 +12,8 @@ the oldest. Each draw costs O(number of samples), never O(n).
 * :func:`sample_ages_slices`: contiguous runs of ``slice_len`` successive rows whose
   start is uniform over the most recent ``window`` rows.
 * :func:`sample_ages_uniform`: uniform over ``[0, n)`` (ablation).
+* :func:`sample_trajectory_runs`: runs of successive stored rows of ONE trajectory, each
+  ending at a row drawn by one of the age laws above (the paper's B1 sequences).
 
 Examples:
     >>> import torch
@@ -33,11 +35,11 @@ import torch
 
 __all__ = [
     "ere_window",
-    "sample_ages_window",
     "sample_ages_uniform",
     "sample_ages_exponential",
     "exponential_age_pmf",
     "sample_ages_slices",
+    "sample_trajectory_runs",
 ]
 
 
@@ -45,11 +47,6 @@ def ere_window(n: int, *, progress: float, eta: float, c_min: int, horizon: floa
     """ERE's window ``min(n, max(n * eta ** (progress * horizon), c_min))``."""
     c = max(int(n * eta ** (progress * horizon)), c_min)
     return max(min(c, n), 1)
-
-
-def sample_ages_window(num: int, window: int, generator: torch.Generator | None = None) -> torch.Tensor:
-    """``num`` ages uniform on ``[0, window)``."""
-    return torch.randint(window, (num,), generator=generator)
 
 
 def sample_ages_uniform(num: int, n: int, generator: torch.Generator | None = None) -> torch.Tensor:
@@ -93,3 +90,83 @@ def sample_ages_slices(
     starts = torch.randint(length - 1, span, (runs, 1), generator=generator)
     ages = starts - torch.arange(length).unsqueeze(0)
     return ages.reshape(-1)[:num]
+
+
+def sample_trajectory_runs(
+    num: int,
+    *,
+    n: int,
+    cursor: int,
+    capacity: int,
+    numbers: torch.Tensor,
+    previous: torch.Tensor,
+    length: int,
+    sample_ages,
+    generator: torch.Generator | None = None,
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """``num`` slots made of runs of successive stored rows of one trajectory each.
+
+    A run is drawn from its newest row: ``sample_ages(count)`` gives the ages of the newest rows
+    (age 0 is the newest row of the ring), and the run is that row and up to ``length - 1``
+    stored rows before it in the same trajectory, followed through the ``previous`` links. A run
+    stops early at its trajectory's first stored row, at an unwritten row, or at a row since
+    overwritten (its slot then holds a younger row, or one of another trajectory); further runs
+    then fill the batch, and the last run is cut, so exactly ``num`` slots come back. Within a
+    run the slots go from the oldest row to the newest.
+
+    Args:
+        num: slots to draw.
+        n: rows stored in the ring (the slots of ages ``[0, n)`` are written).
+        cursor: the slot the next stored row will take (the newest row is ``cursor - 1``).
+        capacity: the ring's size.
+        numbers: ``[capacity]`` int64 trajectory number of each slot.
+        previous: ``[capacity]`` int64 slot of the previous stored row of the same trajectory
+            (``-1``: none).
+        length: the longest run.
+        sample_ages: ``sample_ages(count) -> [count]`` int64 ages in ``[0, n)``.
+        generator: unused here (the ages carry the randomness); kept for symmetry.
+
+    Returns:
+        ``(slots, runs)``: ``[num]`` slots and ``[num]`` run ids (0, 1, ... in drawing order).
+
+    Examples:
+        >>> import torch
+        >>> numbers = torch.tensor([0, 1, 0, 1, 0, 1])   # two vehicles stored side by side
+        >>> previous = torch.tensor([-1, -1, 0, 1, 2, 3])
+        >>> slots, runs = sample_trajectory_runs(
+        ...     5, n=6, cursor=0, capacity=6, numbers=numbers, previous=previous, length=3,
+        ...     sample_ages=lambda k: torch.tensor([0, 1])[:k])
+        >>> slots.tolist(), runs.tolist()  # a run of vehicle 1 (newest row: age 0), one of vehicle 0, cut
+        ([1, 3, 5, 0, 2], [0, 0, 0, 1, 1])
+    """
+    del generator
+    if length < 1:
+        raise ValueError(f"length must be an integer >= 1, got {length!r}.")
+    slots_out, runs_out = [], []
+    got, run_base = 0, 0
+    while got < num:
+        count = -(-(num - got) // length)
+        ages = sample_ages(count)
+        cur = (cursor - 1 - ages).remainder_(capacity)
+        chain = [cur]
+        ok = [torch.ones(count, dtype=torch.bool)]
+        cur_age = ages
+        for _ in range(length - 1):
+            p = previous[cur]
+            valid = ok[-1] & (p >= 0)
+            p = torch.where(valid, p, cur)
+            p_age = (cursor - 1 - p).remainder_(capacity)
+            valid &= (numbers[p] == numbers[cur]) & (p_age > cur_age) & (p_age < n)
+            chain.append(p)
+            ok.append(valid)
+            cur, cur_age = p, p_age
+        slots = torch.stack(chain[::-1], 1)  # [count, length], oldest first
+        valid = torch.stack(ok[::-1], 1)
+        run_ids = (torch.arange(count) + run_base).unsqueeze(1).expand_as(slots)
+        slots, run_ids = slots[valid], run_ids[valid]
+        take = min(num - got, slots.numel())
+        slots_out.append(slots[:take])
+        runs_out.append(run_ids[:take])
+        got += take
+        run_base += count
+    return torch.cat(slots_out), torch.cat(runs_out)

@@ -43,7 +43,16 @@ class BIERDefaults:
             counts as equal to it (floating-point rounding of the running sum; reading).
         optimistic_fraction: share of a mini-batch drawn from B2 (reading: half).
         batch_size: the agent's mini-batch (paper: 256).
-        recency: default recency rule of B1 (``"ere"``; see :class:`~torchrl_bier.samplers.BIERSampler`).
+        recency: default rule of B1 (``"sequences"``, runs of successive stored rows of one
+            trajectory: the paper's "incomplete sequences"; see :class:`~torchrl_bier.samplers.BIERSampler`).
+        sequence_length: longest run of the ``"sequences"`` rule (provisional reading: 8, the
+            length of the earlier ``"slices"`` rule; with the stride of 2 a run spans 16 steps,
+            0.8 s of the UUV task, and a half-batch of 128 rows holds 16 runs, so no few
+            trajectories dominate a batch; to be confirmed or replaced by the study's ablation).
+        sequence_weighting: how the ``"sequences"`` rule weights the age of a run's newest row:
+            ``"exponential"`` (by ``exponential_half_life``; reading: "recent ... sampled with
+            the highest priority") or ``"window"`` (uniform over ``sequence_window`` rows).
+        sequence_window: the ``"window"`` weighting's number of newest rows (reading: 100,000).
         ere_eta: ERE's decay per 1000 updates (ERE: 0.996).
         ere_c_min: ERE's smallest window (ERE: 5000).
         ere_horizon: exponent scale of ERE, c_k = N eta^(k horizon / K) (ERE: 1000).
@@ -65,7 +74,10 @@ class BIERDefaults:
     reward_tie_rtol: float = 1e-9
     optimistic_fraction: float = 0.5
     batch_size: int = 256
-    recency: str = "ere"
+    recency: str = "sequences"
+    sequence_length: int = 8
+    sequence_weighting: str = "exponential"
+    sequence_window: int = 100_000
     ere_eta: float = 0.996
     ere_c_min: int = 5_000
     ere_horizon: float = 1_000.0
