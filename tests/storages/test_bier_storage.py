@@ -1,5 +1,6 @@
 """BIERStorage against the naive reference, row for row, plus its views and errors."""
 import random
+import zlib
 
 import pytest
 import torch
@@ -97,7 +98,7 @@ def check_against(rb, naive, td, index, in_b1, in_b2):
 @pytest.mark.parametrize("stride", [2, 3])
 def test_admission_matches_naive_reference(layout, stride):
     num_envs = 1 if layout == "flat_single" else 3
-    seed = hash((layout, stride)) % 1000
+    seed = zlib.crc32(f"{layout}-{stride}".encode()) % 1000  # stable across processes (hash() is salted)
     stream = Stream(num_envs, seed=seed, tie_rewards=stride == 2)
     rng = random.Random(seed + 1)
     rb = make_rb(stride)
