@@ -179,10 +179,12 @@ def test_collector_integration():
     for data in collector:
         by_hand.extend(data.clone())
         cer.extend(data.clone())
-        newest = data["next", "observation"][:, -1]
-        batch = cer.sample()
-        for e in range(2):
-            assert bool((batch["next", "observation"] == newest[e]).all(-1).any())
+        steps = data.shape[-1]
+        cer.sampler.set_period(steps)  # one update per new step: update t holds step t of each env
+        for t in range(steps):
+            batch = cer.sample()
+            for e in range(2):
+                assert bool((batch["next", "observation"] == data["next", "observation"][e, t]).all(-1).any())
     collector.shutdown()
     assert len(by_hand.storage.sequential) == len(rb.storage.sequential)
 

@@ -1,11 +1,24 @@
 """Combined Experience Replay (Zhang & Sutton 2017), the paper's baseline.
 
-:class:`CombinedSampler` draws a uniform batch and puts the newest transition
-in it, replacing a uniformly chosen slot so the batch size is unchanged. With
-several environments collected together (``[num_envs, T]`` input, written by
-:class:`~torchrl_bier.writers.FlatteningWriter`), the newest transition of each
-environment is in every batch. A flat ``[N]`` batch is one stream: its last row
-is the newest.
+CER's rule is that "the most recent transition is always sampled, which immediately affects
+the policy": with one environment step per update, the update after step ``t`` contains
+transition ``t``. A TorchRL trainer instead collects ``T`` time steps (of ``E`` environments),
+extends the buffer once, then runs ``K`` updates. :class:`CombinedSampler` keeps CER's promise
+for that schedule: the ``K`` samples after an ``extend`` take the new time steps *in time
+order*, sample ``k`` (counted from 0) forcing the rows of the steps
+``[floor(k T / K), floor((k + 1) T / K))`` (at least one step; all ``E`` environments of a step
+together; capped at the batch size). Every new transition then enters at least one mini-batch,
+as in step-by-step CER. The forced rows replace uniformly chosen slots of a uniform batch, so
+the batch size is unchanged.
+
+``K`` comes from :meth:`CombinedSampler.set_period`, which a trainer calls after each
+``extend`` (exact). Without the call (a plain TorchRL loop), ``K`` is the count of samples
+between the two previous extends, ``K = T`` in the first period, and samples beyond ``K``
+wrap around to the first steps (never clamped to the last one).
+
+A ``[num_envs, T]`` batch (a TorchRL collector's layout, stored time-major by
+:class:`~torchrl_bier.writers.FlatteningWriter`) has ``T`` steps of ``num_envs`` rows; a flat
+``[N]`` batch is one stream of ``N`` steps.
 
 Examples:
     >>> import torch
@@ -16,10 +29,11 @@ Examples:
     >>> rb = TensorDictReplayBuffer(
     ...     storage=LazyTensorStorage(1000), sampler=CombinedSampler(), writer=FlatteningWriter(), batch_size=32
     ... )
-    >>> _ = rb.extend(TensorDict({"x": torch.arange(200).view(2, 100)}, [2, 100]))
+    >>> _ = rb.extend(TensorDict({"x": torch.arange(200).view(2, 100)}, [2, 100]))  # 2 envs, 100 steps
+    >>> rb.sampler.set_period(50)  # 50 updates follow: two steps (four rows) forced into each
     >>> x = rb.sample()["x"]
-    >>> bool((x == 99).any()) and bool((x == 199).any()), x.shape
-    (True, torch.Size([32]))
+    >>> sorted(set(x.tolist()) & {0, 1, 100, 101}), x.shape
+    ([0, 1, 100, 101], torch.Size([32]))
 """
 from __future__ import annotations
 
@@ -32,8 +46,34 @@ from torchrl.data.replay_buffers.samplers import Sampler
 __all__ = ["CombinedSampler"]
 
 
+def _check_positive_int(name: str, value: Any) -> int:
+    if isinstance(value, bool) or not isinstance(value, int):
+        raise TypeError(f"{name} must be an int, got {type(value).__name__}.")
+    if value < 1:
+        raise ValueError(f"{name} must be an integer >= 1, got {value!r}.")
+    return value
+
+
+def forced_steps(k: int, steps: int, period: int) -> tuple[int, int]:
+    """The new time steps ``[lo, hi)`` that sample ``k`` of a period of ``period`` samples forces.
+
+    ``lo = floor(k T / K)``, ``hi = max(floor((k + 1) T / K), lo + 1)``; ``k`` wraps around
+    modulo ``K``.
+
+    Examples:
+        >>> [forced_steps(k, 4, 2) for k in range(3)]  # K < T: two steps per sample, then wrap
+        [(0, 2), (2, 4), (0, 2)]
+        >>> [forced_steps(k, 2, 4) for k in range(4)]  # K > T: each step in two samples
+        [(0, 1), (0, 1), (1, 2), (1, 2)]
+    """
+    k = k % period
+    lo = k * steps // period
+    hi = max((k + 1) * steps // period, lo + 1)
+    return lo, min(hi, steps)
+
+
 class CombinedSampler(Sampler):
-    """Uniform sampling with the newest transition(s) always in the batch (CER).
+    """Uniform sampling with the newest transitions forced into the batches, in time order (CER).
 
     Examples:
         >>> import torch
@@ -42,29 +82,65 @@ class CombinedSampler(Sampler):
         >>> from torchrl_bier.samplers import CombinedSampler
         >>> rb = TensorDictReplayBuffer(storage=LazyTensorStorage(100), sampler=CombinedSampler(), batch_size=4)
         >>> _ = rb.extend(TensorDict({"x": torch.arange(50)}, [50]))
-        >>> rb.sampler.newest
-        tensor([49])
+        >>> rb.sampler.set_period(50)  # one update per new step
+        >>> rb.sampler.forced_rows()  # the first sample forces step 0
+        tensor([0])
+        >>> _ = rb.sample()
+        >>> rb.sampler.forced_rows(), rb.sampler.samples_since_extend
+        (tensor([1]), 1)
     """
 
     requires_shared_state = True
 
     def __init__(self) -> None:
-        self._newest = torch.zeros(0, dtype=torch.long)
+        self._reset()
+
+    def _reset(self) -> None:
+        self._steps = torch.zeros(0, 0, dtype=torch.long)  # [T, E] rows of the new steps
+        self._k = 0
+        self._period = 1
+        self._extended = False
 
     @property
-    def newest(self) -> torch.Tensor:
-        """Storage rows that every batch contains (one per environment)."""
-        return self._newest
+    def samples_since_extend(self) -> int:
+        """Samples drawn since the last ``extend`` (``k``)."""
+        return self._k
+
+    @property
+    def period(self) -> int:
+        """``K``: the samples the new steps are spread over."""
+        return self._period
+
+    def set_period(self, num_samples: int) -> None:
+        """Announces that ``num_samples`` samples follow the last ``extend`` (call it after the extend)."""
+        self._period = _check_positive_int("num_samples", num_samples)
 
     def extend(self, index) -> None:
         if isinstance(index, tuple):
             raise ValueError("CombinedSampler works on one-dimensional storages (ndim=1).")
         index = torch.as_tensor(index, dtype=torch.long)
-        newest = index[..., -1].reshape(-1) if index.ndim >= 2 else index.reshape(-1)[-1:]
-        self._newest = newest[newest >= 0].clone()
+        if index.ndim >= 2:
+            steps = index.shape[-1]
+            rows = index.reshape(-1, steps).t()  # [T, E]
+        else:
+            rows = index.reshape(-1, 1)  # one stream: [N, 1]
+        # K by default: the samples between the two previous extends; T in the first period
+        self._period = self._k if (self._extended and self._k > 0) else max(rows.shape[0], 1)
+        self._steps = rows.clone()
+        self._k = 0
+        self._extended = True
 
     def add(self, index) -> None:
-        self._newest = torch.as_tensor(index, dtype=torch.long).reshape(-1)[-1:].clone()
+        self.extend(torch.as_tensor(index, dtype=torch.long).reshape(1))
+
+    def forced_rows(self) -> torch.Tensor:
+        """The storage rows the next sample forces (``[0]`` before any extend)."""
+        steps = self._steps.shape[0]
+        if steps == 0:
+            return torch.zeros(0, dtype=torch.long)
+        lo, hi = forced_steps(self._k, steps, self._period)
+        rows = self._steps[lo:hi].reshape(-1)
+        return rows[rows >= 0]
 
     def sample(self, storage, batch_size: int) -> tuple[torch.Tensor, dict]:
         if isinstance(batch_size, bool) or not isinstance(batch_size, int) or batch_size < 1:
@@ -75,21 +151,35 @@ class CombinedSampler(Sampler):
         if n == 0:
             raise RuntimeError("Cannot sample from an empty storage: extend it first.")
         index = torch.randint(n, (batch_size,), generator=self._rng)
-        newest = self._newest[self._newest < n]
-        k = min(newest.numel(), batch_size)
-        if k:
-            slots = torch.randperm(batch_size, generator=self._rng)[:k]
-            index[slots] = newest[newest.numel() - k :]
+        forced = self.forced_rows()
+        forced = forced[forced < n][:batch_size]
+        if forced.numel():
+            slots = torch.randperm(batch_size, generator=self._rng)[: forced.numel()]
+            index[slots] = forced
+        self._k += 1
         return index, {}
 
     def state_dict(self) -> dict[str, Any]:
-        return {"newest": self._newest.clone()}
+        return {
+            "steps": self._steps.clone(),
+            "k": self._k,
+            "period": self._period,
+            "extended": self._extended,
+        }
 
     def load_state_dict(self, state_dict: dict[str, Any]) -> None:
-        self._newest = torch.as_tensor(state_dict["newest"], dtype=torch.long).clone()
+        if "steps" not in state_dict:
+            raise ValueError(
+                "This CombinedSampler state was written by an older torchrl-bier (newest-row CER) "
+                "and cannot be loaded."
+            )
+        self._steps = torch.as_tensor(state_dict["steps"], dtype=torch.long).clone()
+        self._k = int(state_dict["k"])
+        self._period = int(state_dict["period"])
+        self._extended = bool(state_dict["extended"])
 
     def _empty(self) -> None:
-        self._newest = torch.zeros(0, dtype=torch.long)
+        self._reset()
 
     def dumps(self, path) -> None:
         path = Path(path)
@@ -97,7 +187,8 @@ class CombinedSampler(Sampler):
         torch.save(self.state_dict(), path / "combined_sampler.pt")
 
     def loads(self, path) -> None:
-        self.load_state_dict(torch.load(Path(path) / "combined_sampler.pt", weights_only=False))
+        self.load_state_dict(torch.load(Path(path) / "combined_sampler.pt", weights_only=True))
 
     def __repr__(self) -> str:
-        return f"CombinedSampler(newest={self._newest.tolist()})"
+        return (f"CombinedSampler(new_steps={self._steps.shape[0]}, envs={self._steps.shape[1]}, "
+                f"k={self._k}, period={self._period})")
