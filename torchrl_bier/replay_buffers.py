@@ -33,7 +33,13 @@ from torchrl_bier.storages import BIERStorage
 from torchrl_bier.storages.defaults import BIER_DEFAULTS, REWARD_KEY
 from torchrl_bier.writers import BIERWriter, FlatteningWriter
 
-__all__ = ["BIERReplayBuffer", "CERReplayBuffer", "make_replay_buffer", "REPLAY_BUFFER_KINDS"]
+__all__ = [
+    "BIERReplayBuffer",
+    "CERReplayBuffer",
+    "TensorStatePrioritizedSampler",
+    "make_replay_buffer",
+    "REPLAY_BUFFER_KINDS",
+]
 
 #: The kinds :func:`make_replay_buffer` builds.
 REPLAY_BUFFER_KINDS = ("bier", "b1", "b2", "cer", "uniform", "per")
@@ -51,6 +57,80 @@ def _check_capacity(capacity: Any) -> int:
     return capacity
 
 
+class TensorStatePrioritizedSampler(PrioritizedSampler):
+    """TorchRL's :class:`~torchrl.data.PrioritizedSampler` whose ``state_dict`` is tensors and numbers.
+
+    The stock ``state_dict`` holds the C++ segment trees themselves, which
+    ``torch.load(weights_only=True)`` (how :func:`~torchrl_bier.training.checkpoint.load_checkpoint`
+    reads checkpoints) refuses. This one stores the trees' leaves as two tensors (the sum and min
+    trees, in the trees' dtype) and rebuilds the trees from them on load, so the sampler draws the
+    same indices and weights after a round trip. Sampling and priority updates are TorchRL's.
+    A stock state dict (with the tree objects) is still accepted by ``load_state_dict``.
+
+    Examples:
+        >>> import torch
+        >>> s = TensorStatePrioritizedSampler(4, alpha=0.6, beta=0.4)
+        >>> s.update_priority(torch.tensor([0, 1]), torch.tensor([1.0, 3.0]))
+        >>> sd = s.state_dict()
+        >>> sorted(k for k, v in sd.items() if isinstance(v, torch.Tensor))
+        ['max_priority', 'max_priority_index', 'min_tree_leaves', 'sum_tree_leaves']
+        >>> t = TensorStatePrioritizedSampler(4, alpha=0.6, beta=0.4)
+        >>> t.load_state_dict(sd)
+        >>> torch.equal(t.state_dict()["sum_tree_leaves"], sd["sum_tree_leaves"])
+        True
+    """
+
+    def _leaves(self, tree) -> torch.Tensor:
+        return torch.as_tensor(tree[torch.arange(self._max_capacity, device=self.device)]).clone()
+
+    def state_dict(self) -> dict[str, Any]:
+        max_p, max_i = self._max_priority
+        return {
+            "_schema_version": self._STATE_SCHEMA_VERSION,
+            "_alpha": float(self._alpha),
+            "_beta": float(self._beta),
+            "_eps": float(self._eps),
+            "max_capacity": int(self._max_capacity),
+            "max_priority": None if max_p is None else torch.as_tensor(max_p).detach().clone(),
+            "max_priority_index": None if max_i is None else torch.as_tensor(max_i).detach().clone(),
+            "sum_tree_leaves": self._leaves(self._sum_tree),
+            "min_tree_leaves": self._leaves(self._min_tree),
+        }
+
+    def load_state_dict(self, state_dict: dict[str, Any]) -> None:
+        if "_sum_tree" in state_dict:  # TorchRL's own layout
+            super().load_state_dict(state_dict)
+            return
+        capacity = int(state_dict["max_capacity"])
+        if capacity != self._max_capacity:
+            raise ValueError(
+                f"the PER state holds {capacity} priorities, this sampler's max_capacity is "
+                f"{self._max_capacity}: build the buffer with capacity={capacity}."
+            )
+        sum_leaves, min_leaves = state_dict["sum_tree_leaves"], state_dict["min_tree_leaves"]
+        for name, leaves in (("sum_tree_leaves", sum_leaves), ("min_tree_leaves", min_leaves)):
+            if not isinstance(leaves, torch.Tensor) or leaves.shape != (capacity,):
+                raise ValueError(f"{name} must be a tensor of shape ({capacity},), got {leaves!r:.80}")
+        self._alpha = state_dict["_alpha"]
+        self._beta = state_dict["_beta"]
+        self._eps = state_dict["_eps"]
+        self._init()  # fresh trees (identity leaves), then the stored leaves where they differ
+        device = self.device
+        for tree, leaves in ((self._sum_tree, sum_leaves), (self._min_tree, min_leaves)):
+            leaves = leaves.to(device)
+            index = (leaves != tree.identity_element).nonzero().flatten()
+            if index.numel():
+                tree[index] = leaves[index]
+        max_p, max_i = state_dict["max_priority"], state_dict["max_priority_index"]
+        self._max_priority = (
+            None if max_p is None else max_p.clone(),
+            None if max_i is None else max_i.clone(),
+        )
+        if (state_dict.get("_schema_version", 0) < 1 and self._max_priority_within_buffer
+                and self._max_priority[0] is not None):
+            self._recompute_max_priority_from_tree()
+
+
 def BIERReplayBuffer(
     *,
     sequential_capacity: int = BIER_DEFAULTS.sequential_capacity,
@@ -59,6 +139,7 @@ def BIERReplayBuffer(
     reward_window: int = BIER_DEFAULTS.reward_window,
     reward_key=REWARD_KEY,
     memories: str = "both",
+    nonfinite_rewards: str = "raise",
     optimistic_fraction: float = BIER_DEFAULTS.optimistic_fraction,
     recency: str = BIER_DEFAULTS.recency,
     batch_size: int = BIER_DEFAULTS.batch_size,
@@ -70,12 +151,12 @@ def BIERReplayBuffer(
     """A BIER replay buffer with the paper's defaults.
 
     Keyword Args:
-        sequential_capacity, optimistic_capacity, stride, reward_window, reward_key, memories:
-            see :class:`~torchrl_bier.storages.BIERStorage` (``memories="sequential"`` is the
+        sequential_capacity, optimistic_capacity, stride, reward_window, reward_key, memories,
+        nonfinite_rewards: see :class:`~torchrl_bier.storages.BIERStorage` (``memories="sequential"`` is the
             paper's "B1 only" ablation, ``"optimistic"`` "B2 only").
         optimistic_fraction, recency, shuffle: see :class:`~torchrl_bier.samplers.BIERSampler`;
-            further sampler arguments (``ere_eta``, ``exponential_half_life``, ...) go in
-            ``sampler_kwargs``.
+            further sampler arguments (``sequence_length``, ``sequence_weighting``,
+            ``exponential_half_life``, ``ere_eta``, ...) go in ``sampler_kwargs``.
         batch_size (int): default ``rb.sample()`` size. Defaults to 256.
         generator (torch.Generator, optional): the buffer's random generator.
         device: storage device. Defaults to ``"cpu"``.
@@ -103,6 +184,7 @@ def BIERReplayBuffer(
         reward_window=reward_window,
         reward_key=reward_key,
         memories=memories,
+        nonfinite_rewards=nonfinite_rewards,
         device=device,
     )
     sampler = BIERSampler(
@@ -163,7 +245,8 @@ def make_replay_buffer(
         kind (str): ``"bier"`` (B1 + B2), ``"b1"`` (B1 only), ``"b2"`` (B2 only),
             ``"cer"``, ``"uniform"`` (TorchRL's ``LazyTensorStorage`` + ``RandomSampler``)
             or ``"per"`` (TorchRL's ``PrioritizedSampler``, alpha 0.6, beta 0.4,
-            priority key ``"td_error"``).
+            priority key ``"td_error"``, as :class:`TensorStatePrioritizedSampler` so that its
+            state dict holds tensors only).
 
     Keyword Args:
         capacity (int): B1's capacity for the BIER kinds, the buffer's otherwise
@@ -178,7 +261,7 @@ def make_replay_buffer(
         >>> from torchrl_bier.replay_buffers import make_replay_buffer
         >>> rb = make_replay_buffer("per", capacity=100, batch_size=4)
         >>> type(rb.sampler).__name__, rb.priority_key
-        ('PrioritizedSampler', 'td_error')
+        ('TensorStatePrioritizedSampler', 'td_error')
     """
     if kind not in REPLAY_BUFFER_KINDS:
         raise ValueError(f"kind must be one of {REPLAY_BUFFER_KINDS}, got {kind!r}.")
@@ -212,7 +295,7 @@ def make_replay_buffer(
             raise ValueError(f"alpha must be a number >= 0, got {alpha!r}.")
         if isinstance(beta, bool) or not isinstance(beta, (int, float)) or beta < 0:
             raise ValueError(f"beta must be a number >= 0, got {beta!r}.")
-        sampler = PrioritizedSampler(capacity, alpha=alpha, beta=beta)
+        sampler = TensorStatePrioritizedSampler(capacity, alpha=alpha, beta=beta)
         priority_key = BIER_DEFAULTS.per_priority_key
     return TensorDictReplayBuffer(
         storage=LazyTensorStorage(capacity, device=device),

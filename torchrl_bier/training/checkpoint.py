@@ -1,8 +1,16 @@
-"""Atomic checkpoints and the random-number-generator states they carry.
+"""Atomic, safe-to-open checkpoints and the random-number-generator states they carry.
 
-A checkpoint is one ``torch.save`` file. It is written to a temporary file in the same folder,
-flushed to disk, then renamed over the previous one (``os.replace`` is atomic on POSIX), so a
-run killed at any moment leaves either the old or the new checkpoint, never a torn one.
+A checkpoint is one ``torch.save`` file holding ``{"format": "torchrl-bier-checkpoint",
+"version": 1, "state": state}``. It is written to a temporary file in the same folder, flushed to
+disk, then renamed over the previous one (``os.replace`` is atomic on POSIX), so a run killed at
+any moment, or a write that fails (disk full, read-only folder), leaves either the old or the new
+checkpoint, never a torn one, and no temporary file.
+
+Loading never runs code: :func:`load_checkpoint` reads with ``torch.load(weights_only=True)``,
+which only rebuilds tensors and plain containers (dict, list, tuple, str, numbers, None), and
+checks the format marker. Everything a checkpoint holds must therefore be of those types (the
+generator states of :func:`global_rng_state` are; :func:`save_checkpoint` refuses a state that
+the loader would refuse, before it replaces anything).
 
 Examples:
     >>> import tempfile, os
@@ -10,10 +18,18 @@ Examples:
     >>> save_checkpoint(path, {"updates": 3})
     >>> load_checkpoint(path)["updates"]
     3
+    >>> with open(path, "w") as f:
+    ...     _ = f.write("not a checkpoint")
+    >>> load_checkpoint(path)
+    Traceback (most recent call last):
+    ...
+    torchrl_bier.training.checkpoint.CheckpointError: ... is not a torchrl-bier checkpoint: not a file written by torch.save (...)
 """
 from __future__ import annotations
 
+import contextlib
 import os
+import pickle
 import random
 import tempfile
 from typing import Any
@@ -21,44 +37,211 @@ from typing import Any
 import numpy as np
 import torch
 
+__all__ = [
+    "CHECKPOINT_FORMAT",
+    "CHECKPOINT_VERSION",
+    "CheckpointError",
+    "global_rng_state",
+    "load_checkpoint",
+    "save_checkpoint",
+    "seed_everything",
+    "set_global_rng_state",
+]
+
+#: The format marker of every checkpoint file written by :func:`save_checkpoint`.
+CHECKPOINT_FORMAT = "torchrl-bier-checkpoint"
+#: The version of the layout ``{"format", "version", "state"}`` (bumped when it changes).
+CHECKPOINT_VERSION = 1
+
+_PLAIN = (str, int, float, bool, complex, type(None), torch.Size, torch.dtype, torch.device)
+
+
+class CheckpointError(ValueError):
+    """A file that is not a torchrl-bier checkpoint, or holds what the safe loader refuses."""
+
+
+def _write_error(path: str, err: OSError) -> OSError:
+    """The ``OSError`` of a failed write, naming the checkpoint (same errno, so same subclass)."""
+    reason = err.strerror or str(err)
+    where = f" ({err.filename})" if getattr(err, "filename", None) else ""
+    message = (f"could not write the checkpoint {path!r}: {reason}{where}; the previous checkpoint at "
+               f"that path, if any, is unchanged")
+    return OSError(err.errno, message) if err.errno is not None else OSError(message)
+
+
+def _refused_objects(obj: Any, prefix: str = "state", out: list | None = None, limit: int = 5) -> list[str]:
+    """``"key path: type"`` of the first leaves that are neither tensors nor plain values."""
+    out = [] if out is None else out
+    if len(out) >= limit:
+        return out
+    if isinstance(obj, torch.Tensor) or type(obj) in _PLAIN:
+        return out
+    if type(obj) in (dict, list, tuple, set) or type(obj).__name__ == "OrderedDict":
+        items = obj.items() if isinstance(obj, dict) else enumerate(obj)
+        for k, v in items:
+            _refused_objects(v, f"{prefix}[{k!r}]", out, limit)
+        return out
+    out.append(f"{prefix}: {type(obj).__module__}.{type(obj).__qualname__}")
+    return out
+
+
+def _loader_reason(err: Exception) -> str:
+    """The line of a ``torch.load`` error that says what was wrong (not its generic advice)."""
+    lines = [line.strip() for line in str(err).splitlines() if line.strip()]
+    for line in lines:
+        if line.startswith("Unsupported"):
+            return line[:300]
+    return f"{type(err).__name__}: {lines[0][:200]}" if lines else type(err).__name__
+
 
 def save_checkpoint(path: str, state: dict[str, Any]) -> None:
-    """Writes ``state`` to ``path`` atomically (temporary file + fsync + rename)."""
+    """Writes ``state`` to ``path`` atomically (temporary file + fsync + rename).
+
+    Args:
+        path: the checkpoint file; its folder is created if missing.
+        state: a dict of tensors and plain containers and values (what ``weights_only`` loads).
+
+    Raises:
+        OSError: the write failed (disk full, read-only folder, ...): the message names ``path``,
+            the original error is the ``__cause__``; the previous checkpoint is left byte-identical
+            and no temporary file remains.
+        TypeError: ``state`` holds objects that :func:`load_checkpoint` would refuse (named, with
+            their key paths); nothing is replaced.
+    """
+    if not isinstance(state, dict):
+        raise TypeError(f"state must be a dict, got {type(state).__name__}")
+    payload = {"format": CHECKPOINT_FORMAT, "version": CHECKPOINT_VERSION, "state": state}
     folder = os.path.dirname(os.path.abspath(path))
-    os.makedirs(folder, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=".ckpt-", suffix=".tmp", dir=folder)
+    try:
+        os.makedirs(folder, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(prefix=".ckpt-", suffix=".tmp", dir=folder)
+    except OSError as err:
+        raise _write_error(path, err) from err
     try:
         with os.fdopen(fd, "wb") as f:
-            torch.save(state, f)
+            torch.save(payload, f)
             f.flush()
             os.fsync(f.fileno())
+        unsafe = torch.serialization.get_unsafe_globals_in_checkpoint(tmp)
+        if unsafe:
+            raise TypeError(
+                f"cannot save the checkpoint {path!r}: the state holds objects that load_checkpoint "
+                f"(torch.load with weights_only=True) refuses: {', '.join(sorted(unsafe))}; at "
+                f"{'; '.join(_refused_objects(state)) or 'unknown keys'}. Store them as tensors, "
+                f"numbers, strings and plain containers."
+            )
         os.replace(tmp, path)
+    except OSError as err:
+        with contextlib.suppress(OSError):
+            os.unlink(tmp)
+        raise _write_error(path, err) from err
     except BaseException:
-        if os.path.exists(tmp):
+        with contextlib.suppress(OSError):
             os.unlink(tmp)
         raise
+    # make the rename itself durable; the file's content already is (fsync above), and a rename
+    # lost in a crash leaves the previous checkpoint, so a failure here is not an error
+    with contextlib.suppress(OSError, AttributeError):
+        dir_fd = os.open(folder, os.O_RDONLY)
+        try:
+            os.fsync(dir_fd)
+        finally:
+            os.close(dir_fd)
 
 
 def load_checkpoint(path: str) -> dict[str, Any]:
-    """Loads a checkpoint written by :func:`save_checkpoint`."""
+    """Loads a checkpoint written by :func:`save_checkpoint`, without running any code.
+
+    Returns:
+        The ``state`` dict given to :func:`save_checkpoint` (tensors on the CPU).
+
+    Raises:
+        FileNotFoundError: no file at ``path``.
+        CheckpointError: the file is not a torchrl-bier checkpoint (not a ``torch.save`` file, no
+            or another format marker, a newer version), or it holds objects other than tensors and
+            plain containers (a pickle that would run code, say): they are refused, not run.
+    """
     if not os.path.isfile(path):
         raise FileNotFoundError(f"no checkpoint at {path!r}.")
-    return torch.load(path, map_location="cpu", weights_only=False)
+    try:
+        payload = torch.load(path, map_location="cpu", weights_only=True)
+    except Exception as err:
+        reason = _loader_reason(err)
+        try:
+            unsafe = sorted(torch.serialization.get_unsafe_globals_in_checkpoint(path))
+        except Exception:  # not a torch.save zip archive
+            raise CheckpointError(
+                f"{path!r} is not a torchrl-bier checkpoint: not a file written by torch.save ({reason})"
+            ) from err
+        if unsafe or isinstance(err, pickle.UnpicklingError):
+            detail = f"objects of {', '.join(unsafe)}" if unsafe else reason
+            raise CheckpointError(
+                f"refused to load {path!r}: it holds objects other than tensors and plain containers "
+                f"({detail}). Checkpoints are read with torch.load(weights_only=True) so that opening "
+                f"a file never runs code; only files written by torchrl-bier's save_checkpoint load."
+            ) from err
+        raise CheckpointError(f"{path!r} is not a readable torchrl-bier checkpoint ({reason})") from err
+    if not isinstance(payload, dict) or payload.get("format") != CHECKPOINT_FORMAT:
+        found = payload.get("format") if isinstance(payload, dict) else type(payload).__name__
+        raise CheckpointError(
+            f"{path!r} is not a torchrl-bier checkpoint: it lacks the marker "
+            f"'format': {CHECKPOINT_FORMAT!r} (found {found!r}); it was not written by save_checkpoint "
+            f"(or by a torchrl-bier older than the marker)."
+        )
+    version = payload.get("version")
+    if isinstance(version, bool) or not isinstance(version, int) or not 1 <= version <= CHECKPOINT_VERSION:
+        raise CheckpointError(
+            f"{path!r}: checkpoint format version {version!r} is not supported by this torchrl-bier "
+            f"(it reads version{'s 1 to' if CHECKPOINT_VERSION > 1 else ''} {CHECKPOINT_VERSION})."
+        )
+    state = payload.get("state")
+    if not isinstance(state, dict):
+        raise CheckpointError(f"{path!r}: the checkpoint's 'state' is not a dict ({type(state).__name__}).")
+    return state
 
 
 def global_rng_state() -> dict[str, Any]:
-    """The states of torch's, numpy's and Python's global generators."""
+    """The states of torch's, numpy's and Python's global generators, as tensors and ints.
+
+    numpy's legacy ``MT19937`` state (an array, normally refused by the safe loader) is stored as
+    an int64 tensor of its 624 words plus ints and a float; Python's is its tuple of ints.
+    :func:`set_global_rng_state` restores all three exactly.
+
+    Examples:
+        >>> import numpy as np
+        >>> s = global_rng_state()
+        >>> a = np.random.rand(3)
+        >>> set_global_rng_state(s)
+        >>> bool((np.random.rand(3) == a).all()), s["numpy"]["key"].dtype
+        (True, torch.int64)
+    """
+    name, key, pos, has_gauss, cached_gaussian = np.random.get_state(legacy=True)
     return {
         "torch": torch.get_rng_state(),
-        "numpy": np.random.get_state(),
+        "numpy": {
+            "bit_generator": str(name),
+            "key": torch.from_numpy(np.asarray(key, dtype=np.int64).copy()),
+            "pos": int(pos),
+            "has_gauss": int(has_gauss),
+            "cached_gaussian": float(cached_gaussian),
+        },
         "python": random.getstate(),
     }
 
 
 def set_global_rng_state(state: dict[str, Any]) -> None:
+    """Restores the states saved by :func:`global_rng_state`."""
     torch.set_rng_state(state["torch"])
-    np.random.set_state(state["numpy"])
-    random.setstate(state["python"])
+    npy = state["numpy"]
+    if isinstance(npy, dict):
+        key = np.asarray(npy["key"].cpu().numpy(), dtype=np.int64)
+        if key.shape != (624,) or key.min() < 0 or key.max() >= 2**32:
+            raise ValueError(f"numpy RNG state 'key' must be 624 values in [0, 2**32), got shape {key.shape}")
+        npy = (npy["bit_generator"], key.astype(np.uint32), int(npy["pos"]), int(npy["has_gauss"]),
+               float(npy["cached_gaussian"]))
+    np.random.set_state(npy)
+    version, internal, gauss = state["python"]
+    random.setstate((int(version), tuple(int(x) for x in internal), gauss))
 
 
 def seed_everything(seed: int) -> None:
