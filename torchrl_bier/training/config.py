@@ -22,7 +22,9 @@ from typing import Any, Callable
 
 from torchrl_bier.agents.parameter_noise import ParameterNoiseConfig
 from torchrl_bier.agents.sac import SACAgentConfig
+from torchrl_bier.envs.task import UUVTaskConfig
 from torchrl_bier.replay_buffers import REPLAY_BUFFER_KINDS
+from torchrl_bier.samplers.bier import RECENCY_RULES, SEQUENCE_WEIGHTINGS
 from torchrl_bier.storages.defaults import BIER_DEFAULTS
 
 #: The tasks the trainer knows. ``"uuv"`` is the RexROV2 pole-placement task of the paper;
@@ -54,7 +56,12 @@ class BufferConfig:
         optimistic_capacity: capacity of B2 (FIFO).
         reward_window: number of previous rewards in B2's running mean.
         optimistic_fraction: share of the batch drawn from B2 (the paper's n + n is 0.5).
-        recency: B1's recency rule (see :class:`torchrl_bier.samplers.BIERSampler`).
+        recency: B1's rule (see :class:`torchrl_bier.samplers.BIERSampler`); ``"sequences"``
+            replays runs of successive stored transitions of one trajectory (the paper's B1).
+        sequence_length, sequence_weighting, sequence_window: the ``"sequences"`` rule's
+            longest run, age weighting of a run's newest row and window (``"window"`` weighting).
+        exponential_half_life: age (B1 rows) at which the exponential weighting halves.
+        nonfinite_rewards: ``"raise"`` or ``"drop"`` (see :class:`torchrl_bier.storages.BIERStorage`).
     """
 
     kind: str = "bier"
@@ -64,10 +71,42 @@ class BufferConfig:
     reward_window: int = BIER_DEFAULTS.reward_window
     optimistic_fraction: float = BIER_DEFAULTS.optimistic_fraction
     recency: str = BIER_DEFAULTS.recency
+    sequence_length: int = BIER_DEFAULTS.sequence_length
+    sequence_weighting: str = BIER_DEFAULTS.sequence_weighting
+    sequence_window: int = BIER_DEFAULTS.sequence_window
+    exponential_half_life: float = BIER_DEFAULTS.exponential_half_life
+    nonfinite_rewards: str = "raise"
+
+    def bier_kwargs(self) -> dict[str, Any]:
+        """The arguments of :func:`torchrl_bier.BIERReplayBuffer` these settings give."""
+        return dict(
+            stride=self.stride,
+            optimistic_capacity=self.optimistic_capacity,
+            reward_window=self.reward_window,
+            optimistic_fraction=self.optimistic_fraction,
+            recency=self.recency,
+            sequence_length=self.sequence_length,
+            sequence_weighting=self.sequence_weighting,
+            sequence_window=self.sequence_window,
+            exponential_half_life=self.exponential_half_life,
+            nonfinite_rewards=self.nonfinite_rewards,
+        )
 
     def validate(self) -> None:
         if self.kind not in BUFFER_KINDS:
             raise ValueError(f"buffer.kind must be one of {BUFFER_KINDS}, got {self.kind!r}.")
+        if self.recency not in RECENCY_RULES:
+            raise ValueError(f"buffer.recency must be one of {RECENCY_RULES}, got {self.recency!r}.")
+        if self.sequence_weighting not in SEQUENCE_WEIGHTINGS:
+            raise ValueError(
+                f"buffer.sequence_weighting must be one of {SEQUENCE_WEIGHTINGS}, got {self.sequence_weighting!r}."
+            )
+        _positive_int("buffer.sequence_length", self.sequence_length)
+        _positive_int("buffer.sequence_window", self.sequence_window)
+        if not self.exponential_half_life > 0:
+            raise ValueError(f"buffer.exponential_half_life must be > 0, got {self.exponential_half_life}.")
+        if self.nonfinite_rewards not in ("raise", "drop"):
+            raise ValueError(f"buffer.nonfinite_rewards must be 'raise' or 'drop', got {self.nonfinite_rewards!r}.")
         _positive_int("buffer.capacity", self.capacity)
         _positive_int("buffer.stride", self.stride)
         _positive_int("buffer.optimistic_capacity", self.optimistic_capacity)
@@ -112,7 +151,10 @@ class TrainConfig:
         scenario: UUV scenario used for training (``"train"`` is the paper's distribution).
         num_envs: vehicles simulated together in one batched env (UUV), or gymnasium copies in a
             ``SerialEnv`` (MuJoCo; 1 is the usual setting).
-        total_frames: environment steps collected in total (all envs counted).
+        total_frames: environment steps collected in total (all envs counted); an upper bound
+            when ``total_episodes`` is set.
+        total_episodes: stop at the first collector-batch boundary at which at least this many
+            training episodes have finished (0: off, ``total_frames`` alone decides).
         frames_per_batch: environment steps per collector batch (all envs counted).
         init_random_frames: warm-up steps with uniformly random actions before learning starts.
         utd_ratio: gradient updates per collected environment step (update-to-data ratio).
@@ -127,6 +169,9 @@ class TrainConfig:
             The paper lists the observation's contents but not their scaling; raw wrench
             entries are O(1000) N next to O(0.1) errors, which slows learning badly, so the
             presets normalise. ``False`` gives the raw values.
+        uuv_task: UUV only: the task's reward and success rule (:class:`~torchrl_bier.envs.task.UUVTaskConfig`;
+            the paper's by default). From the command line: ``task.<field>=...`` (e.g.
+            ``task.success_bonus=500``; ``task=...`` alone names the task).
         compile_env: UUV only: ``torch.compile`` the training env's physics step
             (``make_uuv_env(compile=True)``): about 3x faster at one vehicle after tens of
             seconds of compilation (``docs/benchmarks.md``); worth it for long runs.
@@ -138,6 +183,7 @@ class TrainConfig:
     device: str = "cpu"
     num_envs: int = 1
     total_frames: int = 1_500_000
+    total_episodes: int = 0
     frames_per_batch: int = 500
     init_random_frames: int = 5_000
     utd_ratio: float = 1.0
@@ -150,6 +196,7 @@ class TrainConfig:
     progress: bool = True
     normalize_observation: bool = True
     compile_env: bool = False
+    uuv_task: UUVTaskConfig = field(default_factory=UUVTaskConfig)
     agent: SACAgentConfig = field(default_factory=SACAgentConfig)
     buffer: BufferConfig = field(default_factory=BufferConfig)
     exploration: ExplorationConfig = field(default_factory=ExplorationConfig)
@@ -183,6 +230,10 @@ class TrainConfig:
                 f"total_frames ({self.total_frames}) must be a multiple of frames_per_batch "
                 f"({self.frames_per_batch})."
             )
+        if isinstance(self.total_episodes, bool) or not isinstance(self.total_episodes, int) or self.total_episodes < 0:
+            raise ValueError(f"total_episodes must be an integer >= 0, got {self.total_episodes!r}.")
+        if not isinstance(self.uuv_task, UUVTaskConfig):
+            raise ValueError(f"uuv_task must be a UUVTaskConfig, got {type(self.uuv_task).__name__}.")
         if self.init_random_frames < 0:
             raise ValueError(f"init_random_frames must be >= 0, got {self.init_random_frames}.")
         if not self.utd_ratio > 0:
@@ -237,7 +288,9 @@ def _from_dict(cls, data: dict[str, Any]):
 # Presets
 # --------------------------------------------------------------------------------------------
 def _uuv_paper() -> TrainConfig:
-    """The paper's UUV run: 3000 episodes of 500 steps, one vehicle, SAC v1, BIER, param noise.
+    """The paper's UUV run: 3000 episodes (at most 500 steps each), one vehicle, SAC v1 with each Q
+    network regressed on the whole mini-batch (Eq. 13), BIER with B1's trajectory sequences,
+    parameter noise.
 
     The paper gives no warm-up length nor update-to-data ratio: we read one update per step and
     5,000 random warm-up steps (10 episodes).
@@ -245,7 +298,8 @@ def _uuv_paper() -> TrainConfig:
     return TrainConfig(
         task="uuv",
         num_envs=1,
-        total_frames=3000 * 500,
+        total_frames=3000 * 500,  # an upper bound: episodes end early at success
+        total_episodes=3000,
         frames_per_batch=500,
         init_random_frames=5_000,
         utd_ratio=1.0,
@@ -253,7 +307,7 @@ def _uuv_paper() -> TrainConfig:
         eval_episodes=100,
         checkpoint_every_updates=50_000,
         compile_env=True,
-        agent=SACAgentConfig(),
+        agent=SACAgentConfig(full_batch_critics=True),
         buffer=BufferConfig(kind="bier"),
         exploration=ExplorationConfig(kind="param_noise"),
     )
@@ -286,7 +340,7 @@ def _uuv_quick() -> TrainConfig:
         frames_per_batch=800,
         init_random_frames=4_000,
         utd_ratio=0.5,
-        eval_every_frames=0,
+        eval_every_frames=4_000,  # the deterministic full-horizon Table-1 metric along the curve
         eval_episodes=32,
         checkpoint_every_updates=4_000,
         agent=SACAgentConfig(version="v2", fixed_alpha=False),
@@ -375,24 +429,53 @@ def _convert(text: str, ftype, name: str):
     raise ValueError(f"{name}: cannot parse a value of type {ftype} from the command line.")
 
 
+#: ``task.<field>`` on the command line sets a field of the UUV task (``task`` alone names the task).
+_ALIASES = {"task": "uuv_task"}
+
+
+def _with_field(obj, name: str, value):
+    """``obj`` with ``name`` set to ``value``: in place, or a copy for a frozen dataclass."""
+    if obj.__dataclass_params__.frozen:
+        return dataclasses.replace(obj, **{name: value})
+    setattr(obj, name, value)
+    return obj
+
+
+def _set_path(obj, parts: list[str], text: str, key: str):
+    if not dataclasses.is_dataclass(obj):
+        raise ValueError(f"unknown configuration key {key!r}.")
+    names = {f.name for f in dataclasses.fields(obj)}
+    head = parts[0]
+    if len(parts) == 1:
+        if head not in names:
+            raise ValueError(f"unknown configuration key {key!r}.")
+        hints = typing.get_type_hints(type(obj))
+        return _with_field(obj, head, _convert(text, hints[head], key))
+    if head not in names:
+        raise ValueError(f"unknown configuration key {key!r}.")
+    child = getattr(obj, head)
+    new_child = _set_path(child, parts[1:], text, key)
+    return obj if new_child is child else _with_field(obj, head, new_child)
+
+
 def apply_overrides(config: TrainConfig, overrides: list[str]) -> TrainConfig:
     """Applies ``key=value`` overrides (dotted paths into nested dataclasses) in place.
 
-    Raises ``ValueError`` for an unknown key or a value of the wrong type.
+    A field of a frozen dataclass (e.g. the UUV task, ``task.success_bonus=500``) is set by
+    replacing that dataclass with a modified copy. Raises ``ValueError`` for an unknown key or
+    a value of the wrong type.
+
+    Examples:
+        >>> cfg = apply_overrides(get_preset("uuv-quick"), ["task.success_bonus=500", "total_episodes=10"])
+        >>> cfg.uuv_task.success_bonus, cfg.task, cfg.total_episodes
+        (500.0, 'uuv', 10)
     """
     for item in overrides:
         if "=" not in item:
             raise ValueError(f"override {item!r} must look like key=value (e.g. buffer.kind=cer).")
         key, text = item.split("=", 1)
         parts = key.strip().split(".")
-        target = config
-        for part in parts[:-1]:
-            if not dataclasses.is_dataclass(target) or not hasattr(target, part):
-                raise ValueError(f"unknown configuration key {key!r}.")
-            target = getattr(target, part)
-        leaf = parts[-1]
-        if not dataclasses.is_dataclass(target) or leaf not in {f.name for f in dataclasses.fields(target)}:
-            raise ValueError(f"unknown configuration key {key!r}.")
-        hints = typing.get_type_hints(type(target))
-        setattr(target, leaf, _convert(text.strip(), hints[leaf], key))
+        if len(parts) > 1 and parts[0] in _ALIASES:
+            parts[0] = _ALIASES[parts[0]]
+        config = _set_path(config, parts, text.strip(), key.strip())
     return config

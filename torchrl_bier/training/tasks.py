@@ -39,6 +39,7 @@ def make_task_env(
             scenario or config.scenario, num_envs=num_envs, device=config.device, seed=seed,
             normalize_observation=config.normalize_observation,
             compile=config.compile_env and num_envs == config.num_envs,
+            task=config.uuv_task,
         )
     if num_envs == 1:
         env = _make_gym(config.task, config.device)

@@ -40,20 +40,10 @@ from torchrl_bier.training.checkpoint import (
 )
 from torchrl_bier.training.config import TrainConfig
 from torchrl_bier.training.episodes import EpisodeTracker
+from torchrl_bier.training.resume import check_resumable, code_version, record_resume
 from torchrl_bier.training.tasks import make_task_env, observation_dim
 
 CHECKPOINT_NAME = "checkpoint.pt"
-
-
-def time_major(data: TensorDictBase) -> TensorDictBase:
-    """Flattens a ``[num_envs, T]`` collector batch in time order (all envs at t, then t + 1).
-
-    Buffers receive one flat stream; BIER's B2 running mean then sees rewards in time order and
-    its B1 stride is counted per trajectory through ``("collector", "traj_ids")``.
-    """
-    if data.ndim == 1:
-        return data
-    return data.transpose(0, 1).reshape(-1)
 
 
 class Trainer:
@@ -92,15 +82,7 @@ class Trainer:
             device=cfg.device,
         )
         self.buffer_rng = torch.Generator().manual_seed(cfg.seed + 1)
-        bier_kwargs = {}
-        if cfg.buffer.kind in ("bier", "b1", "b2"):
-            bier_kwargs = dict(
-                stride=cfg.buffer.stride,
-                optimistic_capacity=cfg.buffer.optimistic_capacity,
-                reward_window=cfg.buffer.reward_window,
-                optimistic_fraction=cfg.buffer.optimistic_fraction,
-                recency=cfg.buffer.recency,
-            )
+        bier_kwargs = cfg.buffer.bier_kwargs() if cfg.buffer.kind in ("bier", "b1", "b2") else {}
         self.buffer = make_replay_buffer(
             cfg.buffer.kind,
             capacity=cfg.buffer.capacity,
@@ -130,14 +112,21 @@ class Trainer:
         self.episodes_since_resample = 0
         self.last_episodes: list[dict[str, float]] = []
         self.last_eval: dict[str, float] = {}
+        self.commit = code_version()
+        self.commit_at_start = self.commit
         if resume and os.path.isfile(self.checkpoint_path):
-            self._load(load_checkpoint(self.checkpoint_path))
+            state = load_checkpoint(self.checkpoint_path)
+            changed = check_resumable(state["config"], self.config)  # refuses learner changes
+            self._load(state)
+            self.commit_at_start = state.get("commit_at_start")
+            record_resume(self.run_dir, changed=changed, frames=self.frames, saved_commit=self.commit_at_start)
         self.logger = self._make_loggers()
 
     # ------------------------------------------------------------------ state
     def state_dict(self) -> dict[str, Any]:
         return {
             "config": self.config.to_dict(),
+            "commit_at_start": self.commit_at_start,
             "counters": {
                 "frames": self.frames,
                 "updates": self.updates,
@@ -167,8 +156,12 @@ class Trainer:
         if self.noise is not None and state["noise"] is not None:
             self.noise.load_state_dict(state["noise"])
         self.tracker.load_state_dict(state["tracker"])
-        # Environments restart fresh episodes on resume: the episodes in flight are dropped.
+        # Environments restart fresh episodes on resume: the episodes in flight are dropped, and
+        # the new collector's trajectory ids start again at 0, so B1's open trajectories end.
         self.tracker.reset()
+        end_trajectories = getattr(self.buffer.storage, "end_trajectories", None)
+        if end_trajectories is not None:
+            end_trajectories()
         set_global_rng_state(state["rng"])
 
     def save(self) -> None:
@@ -225,10 +218,14 @@ class Trainer:
             auto_register_policy_transforms=False,
         )
 
+    def _episodes_done(self) -> bool:
+        """``total_episodes`` reached (checked at collector-batch boundaries)."""
+        return 0 < self.config.total_episodes <= self.tracker.episodes
+
     def train(self) -> dict[str, Any]:
         """Runs (or resumes) the job; returns a summary dict and prints a one-line summary."""
         cfg = self.config
-        if self.frames >= cfg.total_frames:
+        if self.frames >= cfg.total_frames or self._episodes_done():
             return self.summary()
         collector = self._make_collector()
         bar = None
@@ -245,7 +242,8 @@ class Trainer:
             for data in collector:
                 collect_time = time.perf_counter() - t_prev  # in the collector (env + policy)
                 n = data.numel()
-                self.buffer.extend(time_major(data))
+                # as collected ([num_envs, T] or [T]): the buffers see which rows are which step
+                self.buffer.extend(data)
                 self.frames += n
                 self.iterations += 1
                 episodes = self.tracker.update(data)
@@ -269,6 +267,8 @@ class Trainer:
                     self.on_iteration(self, this_call)
                 this_call += 1
                 t_prev = time.perf_counter()
+                if self._episodes_done():
+                    break
                 if self.stop_after_iterations is not None and this_call >= self.stop_after_iterations:
                     return self.summary(interrupted=True)
         finally:
@@ -310,6 +310,9 @@ class Trainer:
         self.update_credit += cfg.utd_ratio * learning_frames
         num = int(self.update_credit)
         self.update_credit -= num
+        set_period = getattr(self.buffer.sampler, "set_period", None)
+        if num and set_period is not None:
+            set_period(num)  # CER forces the new steps in time order across these num samples
         sums: dict[str, float] = {}
         for _ in range(num):
             batch = self.buffer.sample()
@@ -359,6 +362,8 @@ class Trainer:
     def summary(self, **extra) -> dict[str, Any]:
         out = {
             "run_dir": self.run_dir,
+            "commit": self.commit,
+            "commit_at_start": self.commit_at_start,
             "frames": self.frames,
             "updates": self.updates,
             "iterations": self.iterations,
