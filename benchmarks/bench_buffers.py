@@ -112,7 +112,7 @@ def main() -> None:
     parser.add_argument("--calls", type=int, default=40, help="calls per block")
     parser.add_argument(
         "--buffers", nargs="+",
-        default=["cer", "bier-ere", "bier-exponential", "bier-slices", "bier-uniform", "per"],
+        default=["cer", "bier-sequences", "bier-ere", "bier-exponential", "bier-slices", "bier-uniform", "per"],
     )
     args = parser.parse_args()
     torch.set_num_threads(1)

@@ -31,6 +31,7 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
 import torch
 
 __all__ = [
@@ -142,31 +143,39 @@ def sample_trajectory_runs(
     del generator
     if length < 1:
         raise ValueError(f"length must be an integer >= 1, got {length!r}.")
+    # the walk is a few small gathers per step: NumPy's per-call cost is lower than torch's
+    nums, prev = numbers.numpy(), previous.numpy()
+    newest = cursor - 1
     slots_out, runs_out = [], []
     got, run_base = 0, 0
     while got < num:
         count = -(-(num - got) // length)
-        ages = sample_ages(count)
-        cur = (cursor - 1 - ages).remainder_(capacity)
-        chain = [cur]
-        ok = [torch.ones(count, dtype=torch.bool)]
-        cur_age = ages
+        ages = sample_ages(count).numpy()
+        cur = (newest - ages) % capacity
+        cur_num = nums[cur]
+        chain, ok = [cur], [np.ones(count, dtype=bool)]
+        cur_age, valid = ages, ok[0]
         for _ in range(length - 1):
-            p = previous[cur]
-            valid = ok[-1] & (p >= 0)
-            p = torch.where(valid, p, cur)
-            p_age = (cursor - 1 - p).remainder_(capacity)
-            valid &= (numbers[p] == numbers[cur]) & (p_age > cur_age) & (p_age < n)
+            p = prev[cur]
+            p_age = (newest - p) % capacity  # p = -1 gives an age >= n or <= cur_age: invalid below
+            valid = valid & (p >= 0) & (p_age > cur_age) & (p_age < n)
+            p = np.where(valid, p, cur)
+            valid &= nums[p] == cur_num
             chain.append(p)
             ok.append(valid)
             cur, cur_age = p, p_age
-        slots = torch.stack(chain[::-1], 1)  # [count, length], oldest first
-        valid = torch.stack(ok[::-1], 1)
-        run_ids = (torch.arange(count) + run_base).unsqueeze(1).expand_as(slots)
-        slots, run_ids = slots[valid], run_ids[valid]
-        take = min(num - got, slots.numel())
+            if not valid.any():
+                break
+        slots = np.stack(chain[::-1], 1)  # [count, steps walked], oldest first
+        mask = np.stack(ok[::-1], 1)
+        run_ids = np.broadcast_to((np.arange(count) + run_base)[:, None], slots.shape)
+        slots, run_ids = slots[mask], run_ids[mask]
+        take = min(num - got, slots.shape[0])
         slots_out.append(slots[:take])
         runs_out.append(run_ids[:take])
         got += take
         run_base += count
-    return torch.cat(slots_out), torch.cat(runs_out)
+    slots = slots_out[0] if len(slots_out) == 1 else np.concatenate(slots_out)
+    runs = runs_out[0] if len(runs_out) == 1 else np.concatenate(runs_out)
+    return torch.from_numpy(np.ascontiguousarray(slots, dtype=np.int64)), torch.from_numpy(
+        np.ascontiguousarray(runs, dtype=np.int64))

@@ -522,21 +522,29 @@ class BIERStorage(LazyTensorStorage):
 
     def _optimistic_plan(self, rewards: torch.Tensor) -> tuple[torch.Tensor, dict]:
         """B2's running-mean rule over ``rewards`` (time order), without changing any state."""
-        n = rewards.shape[0]
         window = self.reward_window
         history = self._reward_history
-        history = torch.zeros(window, dtype=torch.float64) if history is None else history.clone()
+        if history is None:
+            history = torch.zeros(window, dtype=torch.float64)
         seen = self._reward_seen
         out = outgoing_rewards(rewards, history, seen, window)
         admit, reward_sum = running_mean_admission(
             rewards, out, self._reward_sum, seen, window, self.reward_tie_rtol
         )
+        return admit, {"rewards": rewards, "reward_sum": reward_sum, "history": history}
+
+    def _commit_optimistic(self, plan: dict) -> None:
+        """Writes the batch's rewards into B2's reward ring and moves the running sum on."""
+        rewards, history = plan["rewards"], plan["history"]
+        n, window, seen = rewards.shape[0], self.reward_window, self._reward_seen
         tail = min(n, window)
         start = (seen + n - tail) % window
         head = min(tail, window - start)
         history[start : start + head] = rewards[n - tail : n - tail + head]
         history[: tail - head] = rewards[n - tail + head :]
-        return admit, {"reward_history": history, "reward_sum": reward_sum, "reward_seen": seen + n}
+        self._reward_history = history
+        self._reward_sum = plan["reward_sum"]
+        self._reward_seen = seen + n
 
     def _set_links(self, slots: torch.Tensor, numbers: torch.Tensor, links: torch.Tensor) -> None:
         """Records the trajectory number and predecessor slot of the B1 rows just stored."""
@@ -707,9 +715,7 @@ class BIERStorage(LazyTensorStorage):
         writes = []
         if OPTIMISTIC in plans:
             admit, b2_state = plans[OPTIMISTIC]
-            self._reward_history = b2_state["reward_history"]
-            self._reward_sum = b2_state["reward_sum"]
-            self._reward_seen = b2_state["reward_seen"]
+            self._commit_optimistic(b2_state)
             writes.append(self._assign(OPTIMISTIC, admit, tm_to_flat))
         if SEQUENTIAL in plans:
             keep, numbers, links, b1_state = plans[SEQUENTIAL]
