@@ -10,20 +10,30 @@ paper runs at about real time, 20 control steps/s. At N = 1 the per-step time is
 base env ``_step``, PID transform (inverse), observation transform and the rest (TorchRL plumbing:
 clones, spec-driven ``step_mdp``, done handling).
 
+``--check-cost`` measures instead what the non-finite action check costs (the ``ValueError`` on a
+NaN or inf action, in ``PolePlacementPID`` and ``RexROV2Env``, outside the compiled kernels): the
+same full-stack env is stepped with the check on and off (``validate_action``) in alternating
+blocks, ``with/without`` is the median of the per-block ratios, and the two checks alone are timed
+too (their sum is the cost per step; the difference of two step times is within the noise at
+large N).
+
 Run::
 
     OMP_NUM_THREADS=1 .venv/bin/python benchmarks/bench_env.py            # eager
     OMP_NUM_THREADS=1 .venv/bin/python benchmarks/bench_env.py --compile  # + torch.compile kernels
+    OMP_NUM_THREADS=1 .venv/bin/python benchmarks/bench_env.py --check-cost --sizes 1 4096 --repeats 15
 """
 from __future__ import annotations
 
 import argparse
+import math
 import statistics
 import time
 
 import torch
 
 from torchrl_bier.envs import RexROV2Env, make_uuv_env
+from torchrl_bier.envs.pid import check_finite
 
 TARGETS = {1: 1_000.0, 4096: 200_000.0}
 GAZEBO_STEPS_PER_S = 20.0
@@ -36,8 +46,9 @@ def _block(fn, steps: int) -> float:
     return (time.perf_counter() - t0) / steps
 
 
-def _interleaved(fns: dict, *, steps: int, repeats: int, warmup: int) -> dict:
-    """Median seconds per call of each fn, timed in alternating blocks (so they share the load)."""
+def _interleaved(fns: dict, *, steps: int, repeats: int, warmup: int, ratio=("full", "base")) -> dict:
+    """Median seconds per call of each fn, timed in alternating blocks (so they share the load);
+    ``"ratio"``: the median over blocks of ``ratio[0] / ratio[1]``."""
     for fn in fns.values():
         for _ in range(warmup):
             fn()
@@ -46,8 +57,9 @@ def _interleaved(fns: dict, *, steps: int, repeats: int, warmup: int) -> dict:
         for k, fn in fns.items():
             times[k].append(_block(fn, steps))
     out = {k: statistics.median(v) for k, v in times.items()}
-    if "full" in times and "base" in times:
-        out["ratio"] = statistics.median(f / b for f, b in zip(times["full"], times["base"]))
+    num, den = ratio
+    if num in times and den in times:
+        out["ratio"] = statistics.median(f / b for f, b in zip(times[num], times[den]))
     return out
 
 
@@ -90,15 +102,62 @@ def bench_stack(n: int, *, steps: int, repeats: int, compile: bool) -> dict:
     return out
 
 
+def bench_check(n: int, *, steps: int, repeats: int, compile: bool) -> dict:
+    """Full-stack step with and without the non-finite action check, same env, alternating blocks."""
+    env = make_uuv_env("train", num_envs=n, seed=0, compile=compile)
+    pid, base = env.transform[0], env.base_env
+    poles = torch.full((n, 18), 1.0)
+    step = _stepper(env, poles)
+
+    def with_check():
+        pid.validate_action = base.validate_action = True
+        step()
+
+    def without_check():
+        pid.validate_action = base.validate_action = False
+        step()
+
+    with_check()
+    r = _interleaved({"with": with_check, "without": without_check}, steps=steps, repeats=repeats,
+                     warmup=max(3, steps // 10), ratio=("with", "without"))
+    wrench = torch.zeros(n, 6)
+    alone = _interleaved(
+        {"pid_check": lambda: check_finite(poles, name="'action'", allowed=pid._allowed_poles),
+         "env_check": lambda: math.isfinite(wrench.sum().item())},
+        steps=steps * 20, repeats=repeats, warmup=50)
+    pid.validate_action = base.validate_action = True
+    return {"n": n, "with_s": r["with"], "without_s": r["without"], "ratio": r["ratio"],
+            "pid_check_s": alone["pid_check"], "env_check_s": alone["env_check"]}
+
+
+def main_check(sizes, *, repeats: int, compile: bool) -> list[dict]:
+    print(f"{'N':>5} | {'with: steps/s':>13} | {'without: steps/s':>16} | {'with/without (time)':>19} | "
+          f"{'PID check us':>12} | {'env check us':>12} | {'checks / step':>13}")
+    rows = []
+    for n in sizes:
+        steps = 200 if n <= 64 else (60 if n <= 1024 else 25)
+        r = bench_check(n, steps=steps, repeats=repeats, compile=compile)
+        checks = r["pid_check_s"] + r["env_check_s"]
+        print(f"{n:5d} | {n / r['with_s']:13.0f} | {n / r['without_s']:16.0f} | {r['ratio']:19.4f} | "
+              f"{r['pid_check_s'] * 1e6:12.1f} | {r['env_check_s'] * 1e6:12.1f} | "
+              f"{checks / r['with_s'] * 100:12.2f}%", flush=True)
+        rows.append(r)
+    return rows
+
+
 def main(argv=None) -> list[dict]:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--sizes", type=int, nargs="+", default=[1, 64, 1024, 4096])
     parser.add_argument("--repeats", type=int, default=5)
     parser.add_argument("--compile", action="store_true")
+    parser.add_argument("--check-cost", action="store_true",
+                        help="time the non-finite action check (with vs without, same env)")
     args = parser.parse_args(argv)
     torch.set_num_threads(1)
     rows = []
     print(f"torch {torch.__version__}, threads {torch.get_num_threads()}, compile={args.compile}")
+    if args.check_cost:
+        return main_check(args.sizes, repeats=args.repeats, compile=args.compile)
     print(f"{'N':>5} | {'full ms/step':>12} | {'full steps/s':>12} | {'target':>8} | {'vs target':>9} | "
           f"{'vs Gazebo':>9} | {'base ms/step':>12} | {'base steps/s':>12} | {'full/base':>9}")
     for n in args.sizes:

@@ -92,6 +92,7 @@ def test_out_of_range_poles_are_clamped_and_recorded_clamped():
     poles = _poles(n, 0)
     poles[0, :6] = torch.tensor([-5.0, 0.0, 1e-9, TAU_MIN / 2, -1e30, 0.02])
     poles[1, 6:12] = torch.tensor([4.0, 1e3, 1e30, TAU_MAX * 1.5, 3.34, 100.0])
+    poles[2] = 3e38  # finite, though their sum overflows float32
     clamped = poles.clamp(TAU_MIN, TAU_MAX)
     assert not torch.equal(clamped, poles)
     for k in range(2):  # twice: o_t holds a_{t-1}, so the second step checks the first's poles
@@ -169,6 +170,7 @@ def test_gym_clips_out_of_range_actions_and_the_observation_records_the_clipped_
 
 def test_check_finite_names_rows_or_entries():
     check_finite(torch.zeros(3, 2), name="x", allowed="anything finite")
+    check_finite(torch.full((4, 18), 3e38), name="x", allowed="finite")  # the sum overflows: still finite
     x = torch.zeros(15, 2)
     x[3:15, 1] = math.nan
     with pytest.raises(ValueError, match=r"x must be finite: env rows \[3, 4, 5, 6, 7, 8, 9, 10, 11, 12, \.\.\.\] "
