@@ -400,7 +400,7 @@ class RexROV2Env(EnvBase):
         action = tensordict.get("action")
         if action.dtype != self.dtype:
             action = action.to(self.dtype)
-        if self.validate_action and not bool(torch.isfinite(action).all()):
+        if self.validate_action and not math.isfinite(action.sum().item()):
             from torchrl_bier.envs.pid import check_finite  # builds the message (shared with the PID)
 
             check_finite(action, name="'action' (body wrench, N and N m)",
