@@ -350,6 +350,34 @@ def _uuv_quick() -> TrainConfig:
     )
 
 
+def _uuv_study() -> TrainConfig:
+    """The UUV study's runs (issue "The paper's comparison, measured"): as long as one run may be
+    on one core of the 2-core development machine (about 45 minutes), the paper's buffers.
+
+    240,000 steps of 16 vehicles (480 episodes' worth, 118,000 updates at one update every two
+    steps; measured pilot: ~25 updates/s on a loaded core, ~45 on a free one). The paper's B1
+    (1,000,000, stride 2, trajectory sequences), B2 (10,000, window 50,000) and CER capacity
+    (1,000,000). The agent and exploration are ``uuv-quick``'s (SAC v2 with automatic
+    temperature, no parameter noise; see its docstring for the measurements behind them) because
+    a run this short is ~16 % of the paper's 3000 episodes. Deterministic full-horizon evaluation
+    (the Table-1 metric) every 16,000 steps on 32 ``baseline`` episodes.
+    """
+    return TrainConfig(
+        task="uuv",
+        num_envs=16,
+        total_frames=240_000,
+        frames_per_batch=800,
+        init_random_frames=4_000,
+        utd_ratio=0.5,
+        eval_every_frames=16_000,
+        eval_episodes=32,
+        checkpoint_every_updates=10_000,
+        agent=SACAgentConfig(version="v2", fixed_alpha=False),
+        buffer=BufferConfig(kind="bier"),
+        exploration=ExplorationConfig(kind="none"),
+    )
+
+
 def _mujoco(task: str, total_frames: int) -> Callable[[], TrainConfig]:
     def preset() -> TrainConfig:
         return TrainConfig(
@@ -377,6 +405,7 @@ def _mujoco(task: str, total_frames: int) -> Callable[[], TrainConfig]:
 PRESETS: dict[str, Callable[[], TrainConfig]] = {
     "uuv-paper": _uuv_paper,
     "uuv-quick": _uuv_quick,
+    "uuv-study": _uuv_study,
     "inverted-pendulum": _mujoco("InvertedPendulum-v5", 100_000),
     "inverted-double-pendulum": _mujoco("InvertedDoublePendulum-v5", 200_000),
     "hopper": _mujoco("Hopper-v5", 1_000_000),
