@@ -178,7 +178,8 @@ def load_checkpoint(path: str) -> dict[str, Any]:
             raise CheckpointError(
                 f"refused to load {path!r}: it holds objects other than tensors and plain containers "
                 f"({detail}). Checkpoints are read with torch.load(weights_only=True) so that opening "
-                f"a file never runs code; only files written by torchrl-bier's save_checkpoint load."
+                f"a file never runs code; only files written by torchrl-bier's save_checkpoint load "
+                f"(checkpoints from before its format version 1 hold numpy arrays and are refused too)."
             ) from err
         raise CheckpointError(f"{path!r} is not a readable torchrl-bier checkpoint ({reason})") from err
     if not isinstance(payload, dict) or payload.get("format") != CHECKPOINT_FORMAT:
