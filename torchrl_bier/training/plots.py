@@ -55,17 +55,28 @@ def plot_runs(
     window: int = 100,
     reference: Mapping[str, float] | None = None,
     title: str | None = None,
+    eval_metric: str | None = None,
 ) -> str:
     """Plots one curve per label; ``runs`` maps a label to its run folders (seeds).
 
-    ``reference`` draws dashed horizontal lines (e.g. the fixed PID's score). Returns the path.
+    ``reference`` draws dashed horizontal lines (e.g. the fixed PID's score). With
+    ``eval_metric`` (e.g. ``"eval/norm_return_mean"``, the trainer's periodic deterministic
+    full-horizon evaluation, the Table-1 metric) a second panel shows it against environment
+    steps (mean over the label's runs, min-max shaded), next to the training episodes' own
+    figures; runs that did not log it are left out of that panel. Returns the path.
     """
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, ax = plt.subplots(figsize=(7, 4))
+    with_eval = eval_metric is not None and any(
+        os.path.isfile(os.path.join(d, "logs", "scalars", eval_metric + ".csv")) for ds in runs.values() for d in ds
+    )
+    if with_eval:
+        fig, (ax, ax_eval) = plt.subplots(1, 2, figsize=(12, 4))
+    else:
+        fig, ax = plt.subplots(figsize=(7, 4))
     for label, dirs in runs.items():
         series = [read_scalar(d, metric)[1] for d in dirs]
         length = min(len(s) for s in series)
@@ -86,9 +97,29 @@ def plot_runs(
         ax.axhline(value, linestyle="--", color="goldenrod", label=label)
     ax.set_xlabel("episode")
     ax.set_ylabel(metric.split("/")[-1].replace("_", " "))
-    ax.set_title(title or f"{metric} (moving window {window})")
+    ax.set_title(title or f"training episodes: {metric} (moving window {window})")
     ax.grid(alpha=0.3)
     ax.legend()
+    if with_eval:
+        for label, dirs in runs.items():
+            series = [read_scalar(d, eval_metric) for d in dirs
+                      if os.path.isfile(os.path.join(d, "logs", "scalars", eval_metric + ".csv"))]
+            if not series:
+                continue
+            length = min(len(v) for _, v in series)
+            if length == 0:
+                continue
+            steps = series[0][0][:length]
+            values = np.stack([v[:length] for _, v in series])
+            ax_eval.plot(steps, values.mean(0), marker="o", label=label)
+            ax_eval.fill_between(steps, values.min(0), values.max(0), alpha=0.25)
+        for label, value in (reference or {}).items():
+            ax_eval.axhline(value, linestyle="--", color="goldenrod", label=label)
+        ax_eval.set_xlabel("environment steps")
+        ax_eval.set_ylabel(eval_metric.split("/")[-1].replace("_", " "))
+        ax_eval.set_title(f"deterministic evaluation: {eval_metric}")
+        ax_eval.grid(alpha=0.3)
+        ax_eval.legend()
     fig.tight_layout()
     os.makedirs(os.path.dirname(os.path.abspath(out_path)), exist_ok=True)
     fig.savefig(out_path, dpi=120)
