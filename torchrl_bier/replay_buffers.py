@@ -216,8 +216,9 @@ def CERReplayBuffer(
         >>> from torchrl_bier.replay_buffers import CERReplayBuffer
         >>> rb = CERReplayBuffer(capacity=1000, batch_size=8)
         >>> _ = rb.extend(TensorDict({"x": torch.arange(300)}, [300]))
-        >>> bool((rb.sample()["x"] == 299).any())
-        True
+        >>> rb.sampler.set_period(300)  # 300 updates follow: update t holds transition t
+        >>> [bool((rb.sample()["x"] == t).any()) for t in range(3)]
+        [True, True, True]
     """
     capacity = _check_capacity(capacity)
     batch_size = _check_batch_size(batch_size)
