@@ -5,7 +5,7 @@ from tensordict import TensorDict
 from tensordict.nn import NormalParamExtractor, TensorDictModule
 from torch import nn
 from torchrl.collectors import Collector
-from torchrl.data import Bounded, Composite, Unbounded
+from torchrl.data import Bounded, Composite, TensorDictReplayBuffer, Unbounded
 from torchrl.envs import EnvBase
 from torchrl.envs.utils import check_env_specs
 from torchrl.modules import Actor, ProbabilisticActor, TanhNormal, ValueOperator
@@ -97,7 +97,25 @@ def test_paper_defaults():
     assert rb.storage.sequential.capacity == 1_000_000 and rb.storage.optimistic.capacity == 10_000
     assert rb.storage.stride == 2 and rb.storage.reward_window == 50_000
     assert rb.sampler.optimistic_fraction == 0.5 and rb.batch_size == 256
-    assert type(rb).__name__ == "TensorDictReplayBuffer"
+    assert isinstance(rb, BIERReplayBuffer) and isinstance(rb, TensorDictReplayBuffer)
+    assert rb.sampler.recency == "sequences" and rb.sampler.sequence_length == 8
+
+
+@pytest.mark.parametrize("kind", ["bier", "cer"])
+def test_buffers_are_classes_and_pickle(kind):
+    import pickle
+
+    rb = BIERReplayBuffer(sequential_capacity=500, optimistic_capacity=50, batch_size=8) if kind == "bier" \
+        else CERReplayBuffer(capacity=500, batch_size=8)
+    rb.set_rng(torch.Generator().manual_seed(0))
+    rb.extend(random_batch(120, start=0, gen=torch.Generator().manual_seed(1)))
+    copy = pickle.loads(pickle.dumps(rb))
+    assert type(copy) is type(rb)
+    assert torch.equal(copy.sample()["id"], rb.sample()["id"])
+    if kind == "bier":
+        assert copy.settings == rb.settings
+        with pytest.raises(TypeError, match="unexpected keyword"):
+            BIERReplayBuffer(sequence_lenght=3)
 
 
 def _reference_pair(kind, tmp_path, how):

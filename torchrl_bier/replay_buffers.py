@@ -1,6 +1,7 @@
 """Ready-made replay buffers: BIER (and its ablations), CER, uniform and PER.
 
-Every constructor returns a plain :class:`~torchrl.data.TensorDictReplayBuffer`
+Every constructor returns a :class:`~torchrl.data.TensorDictReplayBuffer` (BIER's and CER's
+are subclasses of it)
 that accepts ``rb.extend(collector_output)`` (flat ``[N]`` or ``[num_envs, T]``)
 and whose ``rb.sample()`` is a flat ``[batch_size]`` TensorDict usable by
 TorchRL's SAC and TD3 losses. Only BIER's batches carry ``"memory"``.
@@ -23,6 +24,7 @@ Examples:
 """
 from __future__ import annotations
 
+import dataclasses
 from typing import Any
 
 import torch
@@ -30,7 +32,7 @@ from torchrl.data import LazyTensorStorage, PrioritizedSampler, RandomSampler, T
 
 from torchrl_bier.samplers import BIERSampler, CombinedSampler
 from torchrl_bier.storages import BIERStorage
-from torchrl_bier.storages.defaults import BIER_DEFAULTS, REWARD_KEY
+from torchrl_bier.storages.defaults import BIER_DEFAULTS, BIER_SETTINGS, REWARD_KEY, BIERSettings
 from torchrl_bier.writers import BIERWriter, FlatteningWriter
 
 __all__ = [
@@ -131,41 +133,42 @@ class TensorStatePrioritizedSampler(PrioritizedSampler):
             self._recompute_max_priority_from_tree()
 
 
-def BIERReplayBuffer(
-    *,
-    sequential_capacity: int = BIER_DEFAULTS.sequential_capacity,
-    optimistic_capacity: int = BIER_DEFAULTS.optimistic_capacity,
-    stride: int = BIER_DEFAULTS.stride,
-    reward_window: int = BIER_DEFAULTS.reward_window,
-    reward_key=REWARD_KEY,
-    memories: str = "both",
-    nonfinite_rewards: str = "raise",
-    optimistic_fraction: float = BIER_DEFAULTS.optimistic_fraction,
-    recency: str = BIER_DEFAULTS.recency,
-    batch_size: int = BIER_DEFAULTS.batch_size,
-    shuffle: bool = True,
-    generator: torch.Generator | None = None,
-    device: torch.device | str = "cpu",
-    **sampler_kwargs: Any,
-) -> TensorDictReplayBuffer:
-    """A BIER replay buffer with the paper's defaults.
+def _bier_settings(settings: BIERSettings | None, overrides: dict[str, Any]) -> BIERSettings:
+    if settings is None:
+        settings = BIER_SETTINGS
+    elif not isinstance(settings, BIERSettings):
+        raise TypeError(f"settings must be a BIERSettings, got {type(settings).__name__}.")
+    unknown = sorted(set(overrides) - set(BIERSettings.__dataclass_fields__))
+    if unknown:
+        raise TypeError(
+            f"BIERReplayBuffer got unexpected keyword argument(s) {unknown}; BIER's settings are "
+            f"{sorted(BIERSettings.__dataclass_fields__)}."
+        )
+    return dataclasses.replace(settings, **overrides) if overrides else settings
+
+
+class BIERReplayBuffer(TensorDictReplayBuffer):
+    """A BIER replay buffer with the paper's defaults (a :class:`~torchrl.data.TensorDictReplayBuffer`).
+
+    Its storage is a :class:`~torchrl_bier.storages.BIERStorage`, its sampler a
+    :class:`~torchrl_bier.samplers.BIERSampler` and its writer a
+    :class:`~torchrl_bier.writers.BIERWriter`; it accepts ``rb.extend(collector_output)``
+    (flat ``[N]`` or ``[num_envs, T]``) and ``rb.sample()`` gives a flat ``[batch_size]``
+    TensorDict with the ``"memory"`` each row came from.
 
     Keyword Args:
-        sequential_capacity, optimistic_capacity, stride, reward_window, reward_key, memories,
-        nonfinite_rewards: see :class:`~torchrl_bier.storages.BIERStorage` (``memories="sequential"`` is the
-            paper's "B1 only" ablation, ``"optimistic"`` "B2 only").
-        optimistic_fraction, recency, shuffle: see :class:`~torchrl_bier.samplers.BIERSampler`;
-            further sampler arguments (``sequence_length``, ``sequence_weighting``,
-            ``exponential_half_life``, ``ere_eta``, ...) go in ``sampler_kwargs``.
+        sequential_capacity (int): B1's capacity. Defaults to 1,000,000.
+        memories (str): ``"both"`` (BIER), ``"sequential"`` (the paper's "B1 only" ablation) or
+            ``"optimistic"`` ("B2 only"). Defaults to ``"both"``.
+        settings (BIERSettings, optional): every storage and sampler setting
+            (:class:`~torchrl_bier.storages.defaults.BIERSettings`; default: the paper's).
+        reward_key (NestedKey): the reward B2 reads. Defaults to ``("next", "reward")``.
         batch_size (int): default ``rb.sample()`` size. Defaults to 256.
         generator (torch.Generator, optional): the buffer's random generator.
         device: storage device. Defaults to ``"cpu"``.
-
-    Returns:
-        A :class:`~torchrl.data.TensorDictReplayBuffer` with a
-        :class:`~torchrl_bier.storages.BIERStorage`, a
-        :class:`~torchrl_bier.samplers.BIERSampler` and a
-        :class:`~torchrl_bier.writers.BIERWriter`.
+        **overrides: any :class:`~torchrl_bier.storages.defaults.BIERSettings` field
+            (``recency=``, ``sequence_length=``, ``optimistic_capacity=``, ...), applied on top of
+            ``settings``.
 
     Examples:
         >>> import torch
@@ -175,34 +178,44 @@ def BIERReplayBuffer(
         >>> _ = rb.extend(TensorDict({("next", "reward"): torch.randn(500, 1)}, [500]))
         >>> rb.sample()["memory"].bincount().tolist()
         [32, 32]
+        >>> isinstance(rb, BIERReplayBuffer), rb.settings.recency
+        (True, 'sequences')
     """
-    batch_size = _check_batch_size(batch_size)
-    storage = BIERStorage(
-        sequential_capacity=sequential_capacity,
-        optimistic_capacity=optimistic_capacity,
-        stride=stride,
-        reward_window=reward_window,
-        reward_key=reward_key,
-        memories=memories,
-        nonfinite_rewards=nonfinite_rewards,
-        device=device,
-    )
-    sampler = BIERSampler(
-        optimistic_fraction=optimistic_fraction, recency=recency, shuffle=shuffle, **sampler_kwargs
-    )
-    return TensorDictReplayBuffer(
-        storage=storage, sampler=sampler, writer=BIERWriter(), batch_size=batch_size, generator=generator
-    )
+
+    def __init__(
+        self,
+        *,
+        sequential_capacity: int = BIER_DEFAULTS.sequential_capacity,
+        memories: str = "both",
+        settings: BIERSettings | None = None,
+        reward_key=REWARD_KEY,
+        batch_size: int = BIER_DEFAULTS.batch_size,
+        generator: torch.Generator | None = None,
+        device: torch.device | str = "cpu",
+        **overrides: Any,
+    ) -> None:
+        batch_size = _check_batch_size(batch_size)
+        settings = _bier_settings(settings, overrides)
+        storage = BIERStorage(
+            sequential_capacity=sequential_capacity,
+            memories=memories,
+            reward_key=reward_key,
+            device=device,
+            **settings.storage_kwargs(),
+        )
+        sampler = BIERSampler(**settings.sampler_kwargs())
+        super().__init__(storage=storage, sampler=sampler, writer=BIERWriter(), batch_size=batch_size,
+                         generator=generator)
+        self.settings = settings
 
 
-def CERReplayBuffer(
-    *,
-    capacity: int = BIER_DEFAULTS.cer_capacity,
-    batch_size: int = BIER_DEFAULTS.batch_size,
-    generator: torch.Generator | None = None,
-    device: torch.device | str = "cpu",
-) -> TensorDictReplayBuffer:
+class CERReplayBuffer(TensorDictReplayBuffer):
     """A Combined Experience Replay buffer (Zhang & Sutton 2017), the paper's baseline.
+
+    A :class:`~torchrl.data.TensorDictReplayBuffer` over a
+    :class:`~torchrl.data.LazyTensorStorage` with a
+    :class:`~torchrl_bier.samplers.CombinedSampler` (the samples after an ``extend`` take the
+    new steps in time order) and a :class:`~torchrl_bier.writers.FlatteningWriter`.
 
     Keyword Args:
         capacity (int): rows kept (FIFO). Defaults to 1,000,000.
@@ -220,15 +233,24 @@ def CERReplayBuffer(
         >>> [bool((rb.sample()["x"] == t).any()) for t in range(3)]
         [True, True, True]
     """
-    capacity = _check_capacity(capacity)
-    batch_size = _check_batch_size(batch_size)
-    return TensorDictReplayBuffer(
-        storage=LazyTensorStorage(capacity, device=device),
-        sampler=CombinedSampler(),
-        writer=FlatteningWriter(),
-        batch_size=batch_size,
-        generator=generator,
-    )
+
+    def __init__(
+        self,
+        *,
+        capacity: int = BIER_DEFAULTS.cer_capacity,
+        batch_size: int = BIER_DEFAULTS.batch_size,
+        generator: torch.Generator | None = None,
+        device: torch.device | str = "cpu",
+    ) -> None:
+        capacity = _check_capacity(capacity)
+        batch_size = _check_batch_size(batch_size)
+        super().__init__(
+            storage=LazyTensorStorage(capacity, device=device),
+            sampler=CombinedSampler(),
+            writer=FlatteningWriter(),
+            batch_size=batch_size,
+            generator=generator,
+        )
 
 
 def make_replay_buffer(
@@ -282,27 +304,25 @@ def make_replay_buffer(
         if kwargs:
             raise ValueError(f"make_replay_buffer('cer') takes no extra arguments, got {sorted(kwargs)}.")
         return CERReplayBuffer(capacity=capacity, batch_size=batch_size, generator=generator, device=device)
+    storage = LazyTensorStorage(capacity, device=device)
     if kind == "uniform":
         if kwargs:
             raise ValueError(f"make_replay_buffer('uniform') takes no extra arguments, got {sorted(kwargs)}.")
-        sampler = RandomSampler()
-        priority_key = BIER_DEFAULTS.per_priority_key
-    else:
-        alpha = kwargs.pop("alpha", BIER_DEFAULTS.per_alpha)
-        beta = kwargs.pop("beta", BIER_DEFAULTS.per_beta)
-        if kwargs:
-            raise ValueError(f"make_replay_buffer('per') takes alpha and beta, got {sorted(kwargs)}.")
-        if isinstance(alpha, bool) or not isinstance(alpha, (int, float)) or alpha < 0:
-            raise ValueError(f"alpha must be a number >= 0, got {alpha!r}.")
-        if isinstance(beta, bool) or not isinstance(beta, (int, float)) or beta < 0:
-            raise ValueError(f"beta must be a number >= 0, got {beta!r}.")
-        sampler = TensorStatePrioritizedSampler(capacity, alpha=alpha, beta=beta)
-        priority_key = BIER_DEFAULTS.per_priority_key
+        return TensorDictReplayBuffer(storage=storage, sampler=RandomSampler(), writer=FlatteningWriter(),
+                                      batch_size=batch_size, generator=generator)
+    alpha = kwargs.pop("alpha", BIER_DEFAULTS.per_alpha)
+    beta = kwargs.pop("beta", BIER_DEFAULTS.per_beta)
+    if kwargs:
+        raise ValueError(f"make_replay_buffer('per') takes alpha and beta, got {sorted(kwargs)}.")
+    if isinstance(alpha, bool) or not isinstance(alpha, (int, float)) or alpha < 0:
+        raise ValueError(f"alpha must be a number >= 0, got {alpha!r}.")
+    if isinstance(beta, bool) or not isinstance(beta, (int, float)) or beta < 0:
+        raise ValueError(f"beta must be a number >= 0, got {beta!r}.")
     return TensorDictReplayBuffer(
-        storage=LazyTensorStorage(capacity, device=device),
-        sampler=sampler,
+        storage=storage,
+        sampler=TensorStatePrioritizedSampler(capacity, alpha=alpha, beta=beta),
         writer=FlatteningWriter(),
         batch_size=batch_size,
         generator=generator,
-        priority_key=priority_key,
+        priority_key=BIER_DEFAULTS.per_priority_key,
     )

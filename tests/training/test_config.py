@@ -13,8 +13,37 @@ def test_every_preset_validates_and_round_trips(name):
 
 def test_presets_are_fresh_copies():
     a = get_preset("uuv-quick")
-    a.buffer.kind = "cer"
-    assert get_preset("uuv-quick").buffer.kind == "bier"
+    a.agent.lr = 1.0
+    assert get_preset("uuv-quick").agent.lr != 1.0
+
+
+# a valid non-default value of every BIER setting, and where the built buffer holds it
+_NON_DEFAULT = {
+    "optimistic_capacity": "123", "stride": "3", "reward_window": "77", "reward_tie_rtol": "1e-6",
+    "nonfinite_rewards": "drop", "optimistic_fraction": "0.25", "recency": "ere", "sequence_length": "5",
+    "sequence_weighting": "window", "sequence_window": "999", "ere_eta": "0.99", "ere_c_min": "17",
+    "ere_horizon": "500", "exponential_half_life": "33", "slice_len": "3", "slice_window": "444",
+    "shuffle": "false",
+}
+
+
+def test_every_bier_setting_is_reachable_from_the_command_line(tmp_path):
+    import dataclasses
+
+    from torchrl_bier.storages.defaults import SAMPLER_FIELDS, STORAGE_FIELDS, BIERSettings
+    from torchrl_bier.training import Trainer
+
+    fields = [f.name for f in dataclasses.fields(BIERSettings)]
+    assert sorted(fields) == sorted(_NON_DEFAULT)  # a new setting must be added here too
+    assert sorted(STORAGE_FIELDS + SAMPLER_FIELDS) == sorted(fields)
+    cfg = apply_overrides(get_preset("uuv-quick"), [f"buffer.{k}={v}" for k, v in _NON_DEFAULT.items()]
+                          + ["num_envs=1", "buffer.capacity=1000", "agent.batch_size=16", "agent.num_cells=8,8",
+                             "progress=false", f"log_dir={tmp_path}"])
+    trainer = Trainer(cfg)
+    for name in fields:
+        holder = trainer.buffer.storage if name in STORAGE_FIELDS else trainer.buffer.sampler
+        default = getattr(BIERSettings(), name)
+        assert getattr(holder, name) == getattr(cfg.buffer, name) != default, name
 
 
 def test_paper_preset_matches_the_paper():
@@ -56,7 +85,7 @@ def test_bad_overrides_raise(override, match):
     ("num_envs=0", "num_envs must be a positive integer"),
     ("frames_per_batch=801", "multiple of num_envs"),
     ("utd_ratio=0", "utd_ratio must be > 0"),
-    ("buffer.optimistic_fraction=1.5", r"optimistic_fraction must lie in \[0, 1\]"),
+    ("buffer.optimistic_fraction=1.5", r"buffer.optimistic_fraction must be in \[0.0, 1.0\]"),
     ("exploration.alpha=0.9", "exploration.alpha must be > 1"),
     ("scenario=s9", "scenario must be one of"),
     ("buffer.capacity=100", "must not exceed buffer.capacity"),

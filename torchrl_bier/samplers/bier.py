@@ -70,7 +70,7 @@ from torchrl_bier.samplers.recency import (
     sample_trajectory_runs,
 )
 from torchrl_bier.storages.bier import BIERStorage
-from torchrl_bier.storages.defaults import BIER_DEFAULTS
+from torchrl_bier.storages.defaults import BIER_SETTINGS
 
 __all__ = ["BIERSampler", "RECENCY_RULES"]
 
@@ -106,7 +106,7 @@ class BIERSampler(Sampler):
         recency (str): B1's rule, one of ``"sequences"``, ``"ere"``, ``"exponential"``,
             ``"slices"``, ``"uniform"``. Defaults to ``"sequences"``.
         sequence_length (int): the longest run of the ``"sequences"`` rule. Defaults to 8
-            (provisional, see :data:`~torchrl_bier.storages.defaults.BIER_DEFAULTS`).
+            (provisional, see :class:`~torchrl_bier.storages.defaults.BIERSettings`).
         sequence_weighting (str): ``"exponential"`` (by ``exponential_half_life``) or
             ``"window"`` (by ``sequence_window``). Defaults to ``"exponential"``.
         sequence_window (int): the ``"window"`` weighting draws the runs' newest rows
@@ -137,18 +137,18 @@ class BIERSampler(Sampler):
     def __init__(
         self,
         *,
-        optimistic_fraction: float = BIER_DEFAULTS.optimistic_fraction,
-        recency: str = BIER_DEFAULTS.recency,
-        sequence_length: int = BIER_DEFAULTS.sequence_length,
-        sequence_weighting: str = BIER_DEFAULTS.sequence_weighting,
-        sequence_window: int = BIER_DEFAULTS.sequence_window,
-        ere_eta: float = BIER_DEFAULTS.ere_eta,
-        ere_c_min: int = BIER_DEFAULTS.ere_c_min,
-        ere_horizon: float = BIER_DEFAULTS.ere_horizon,
-        exponential_half_life: float = BIER_DEFAULTS.exponential_half_life,
-        slice_len: int = BIER_DEFAULTS.slice_len,
-        slice_window: int = BIER_DEFAULTS.slice_window,
-        shuffle: bool = True,
+        optimistic_fraction: float = BIER_SETTINGS.optimistic_fraction,
+        recency: str = BIER_SETTINGS.recency,
+        sequence_length: int = BIER_SETTINGS.sequence_length,
+        sequence_weighting: str = BIER_SETTINGS.sequence_weighting,
+        sequence_window: int = BIER_SETTINGS.sequence_window,
+        ere_eta: float = BIER_SETTINGS.ere_eta,
+        ere_c_min: int = BIER_SETTINGS.ere_c_min,
+        ere_horizon: float = BIER_SETTINGS.ere_horizon,
+        exponential_half_life: float = BIER_SETTINGS.exponential_half_life,
+        slice_len: int = BIER_SETTINGS.slice_len,
+        slice_window: int = BIER_SETTINGS.slice_window,
+        shuffle: bool = BIER_SETTINGS.shuffle,
     ) -> None:
         if recency not in RECENCY_RULES:
             raise ValueError(f"recency must be one of {RECENCY_RULES}, got {recency!r}.")

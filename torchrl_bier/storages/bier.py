@@ -69,6 +69,7 @@ from torchrl_bier.storages.admission import (
 )
 from torchrl_bier.storages.defaults import (
     BIER_DEFAULTS,
+    BIER_SETTINGS,
     DONE_KEY,
     IS_INIT_KEY,
     REWARD_KEY,
@@ -249,13 +250,13 @@ class BIERStorage(LazyTensorStorage):
         self,
         *,
         sequential_capacity: int = BIER_DEFAULTS.sequential_capacity,
-        optimistic_capacity: int = BIER_DEFAULTS.optimistic_capacity,
-        stride: int = BIER_DEFAULTS.stride,
-        reward_window: int = BIER_DEFAULTS.reward_window,
+        optimistic_capacity: int = BIER_SETTINGS.optimistic_capacity,
+        stride: int = BIER_SETTINGS.stride,
+        reward_window: int = BIER_SETTINGS.reward_window,
         reward_key=REWARD_KEY,
         memories: str = "both",
-        reward_tie_rtol: float = BIER_DEFAULTS.reward_tie_rtol,
-        nonfinite_rewards: str = "raise",
+        reward_tie_rtol: float = BIER_SETTINGS.reward_tie_rtol,
+        nonfinite_rewards: str = BIER_SETTINGS.nonfinite_rewards,
         device: torch.device | str = "cpu",
     ) -> None:
         if nonfinite_rewards not in _NONFINITE:
@@ -408,6 +409,16 @@ class BIERStorage(LazyTensorStorage):
 
     def __len__(self) -> int:
         return self._lens[0] + self._lens[1]
+
+    @property
+    def sequential_capacity(self) -> int:
+        """B1's capacity (0 when disabled)."""
+        return self._capacities[SEQUENTIAL]
+
+    @property
+    def optimistic_capacity(self) -> int:
+        """B2's capacity (0 when disabled)."""
+        return self._capacities[OPTIMISTIC]
 
     @property
     def _is_full(self) -> bool:

@@ -24,8 +24,9 @@ from torchrl_bier.agents.parameter_noise import ParameterNoiseConfig
 from torchrl_bier.agents.sac import SACAgentConfig
 from torchrl_bier.envs.task import UUVTaskConfig
 from torchrl_bier.replay_buffers import REPLAY_BUFFER_KINDS
-from torchrl_bier.samplers.bier import RECENCY_RULES, SEQUENCE_WEIGHTINGS
-from torchrl_bier.storages.defaults import BIER_DEFAULTS
+from torchrl_bier.samplers import BIERSampler
+from torchrl_bier.storages import BIERStorage
+from torchrl_bier.storages.defaults import BIER_DEFAULTS, BIERSettings
 
 #: The tasks the trainer knows. ``"uuv"`` is the RexROV2 pole-placement task of the paper;
 #: the others are the gymnasium MuJoCo tasks of the paper's ablation (section VI, today ``-v5``).
@@ -45,76 +46,37 @@ _NOISE = ParameterNoiseConfig()  # the paper's sigma_0, delta, alpha (section V-
 UUV_SCENARIOS = ("train", "baseline", "s1", "s2", "s3", "s4", "s5", "s6")
 
 
-@dataclass
-class BufferConfig:
-    """Replay-buffer settings (paper section IV; defaults are :data:`BIER_DEFAULTS`, the paper's).
+@dataclass(frozen=True)
+class BufferConfig(BIERSettings):
+    """Replay-buffer settings: the buffer kind, its capacity, and every BIER setting.
+
+    Every field of :class:`~torchrl_bier.storages.defaults.BIERSettings` (declared once there,
+    with its default and source: the paper's, or a documented reading) is a field of this
+    section, so ``torchrl-bier train buffer.<field>=...`` reaches every storage and sampler
+    setting of BIER. Frozen: the command line replaces the section with a modified copy.
 
     Attributes:
         kind: one of :data:`BUFFER_KINDS`.
         capacity: capacity of the main memory (B1 for BIER, the single memory otherwise).
-        stride: B1 keeps one transition out of every ``stride`` of each trajectory.
-        optimistic_capacity: capacity of B2 (FIFO).
-        reward_window: number of previous rewards in B2's running mean.
-        optimistic_fraction: share of the batch drawn from B2 (the paper's n + n is 0.5).
-        recency: B1's rule (see :class:`torchrl_bier.samplers.BIERSampler`); ``"sequences"``
-            replays runs of successive stored transitions of one trajectory (the paper's B1).
-        sequence_length, sequence_weighting, sequence_window: the ``"sequences"`` rule's
-            longest run, age weighting of a run's newest row and window (``"window"`` weighting).
-        exponential_half_life: age (B1 rows) at which the exponential weighting halves.
-        nonfinite_rewards: ``"raise"`` or ``"drop"`` (see :class:`torchrl_bier.storages.BIERStorage`).
     """
 
     kind: str = "bier"
     capacity: int = BIER_DEFAULTS.sequential_capacity
-    stride: int = BIER_DEFAULTS.stride
-    optimistic_capacity: int = BIER_DEFAULTS.optimistic_capacity
-    reward_window: int = BIER_DEFAULTS.reward_window
-    optimistic_fraction: float = BIER_DEFAULTS.optimistic_fraction
-    recency: str = BIER_DEFAULTS.recency
-    sequence_length: int = BIER_DEFAULTS.sequence_length
-    sequence_weighting: str = BIER_DEFAULTS.sequence_weighting
-    sequence_window: int = BIER_DEFAULTS.sequence_window
-    exponential_half_life: float = BIER_DEFAULTS.exponential_half_life
-    nonfinite_rewards: str = "raise"
 
-    def bier_kwargs(self) -> dict[str, Any]:
-        """The arguments of :func:`torchrl_bier.BIERReplayBuffer` these settings give."""
-        return dict(
-            stride=self.stride,
-            optimistic_capacity=self.optimistic_capacity,
-            reward_window=self.reward_window,
-            optimistic_fraction=self.optimistic_fraction,
-            recency=self.recency,
-            sequence_length=self.sequence_length,
-            sequence_weighting=self.sequence_weighting,
-            sequence_window=self.sequence_window,
-            exponential_half_life=self.exponential_half_life,
-            nonfinite_rewards=self.nonfinite_rewards,
-        )
+    def settings(self) -> BIERSettings:
+        """The BIER settings of this section."""
+        return BIERSettings(**{name: getattr(self, name) for name in BIERSettings.__dataclass_fields__})
 
     def validate(self) -> None:
         if self.kind not in BUFFER_KINDS:
             raise ValueError(f"buffer.kind must be one of {BUFFER_KINDS}, got {self.kind!r}.")
-        if self.recency not in RECENCY_RULES:
-            raise ValueError(f"buffer.recency must be one of {RECENCY_RULES}, got {self.recency!r}.")
-        if self.sequence_weighting not in SEQUENCE_WEIGHTINGS:
-            raise ValueError(
-                f"buffer.sequence_weighting must be one of {SEQUENCE_WEIGHTINGS}, got {self.sequence_weighting!r}."
-            )
-        _positive_int("buffer.sequence_length", self.sequence_length)
-        _positive_int("buffer.sequence_window", self.sequence_window)
-        if not self.exponential_half_life > 0:
-            raise ValueError(f"buffer.exponential_half_life must be > 0, got {self.exponential_half_life}.")
-        if self.nonfinite_rewards not in ("raise", "drop"):
-            raise ValueError(f"buffer.nonfinite_rewards must be 'raise' or 'drop', got {self.nonfinite_rewards!r}.")
         _positive_int("buffer.capacity", self.capacity)
-        _positive_int("buffer.stride", self.stride)
-        _positive_int("buffer.optimistic_capacity", self.optimistic_capacity)
-        _positive_int("buffer.reward_window", self.reward_window)
-        if not 0.0 <= self.optimistic_fraction <= 1.0:
-            raise ValueError(
-                f"buffer.optimistic_fraction must lie in [0, 1], got {self.optimistic_fraction}."
-            )
+        # BIER's own checks (names and ranges) by building its pieces on nothing
+        try:
+            BIERStorage(sequential_capacity=1, **self.settings().storage_kwargs())
+            BIERSampler(**self.settings().sampler_kwargs())
+        except (TypeError, ValueError) as err:
+            raise type(err)(f"buffer.{err}") from None
 
 
 @dataclass

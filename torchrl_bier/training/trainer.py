@@ -82,7 +82,7 @@ class Trainer:
             device=cfg.device,
         )
         self.buffer_rng = torch.Generator().manual_seed(cfg.seed + 1)
-        bier_kwargs = cfg.buffer.bier_kwargs() if cfg.buffer.kind in ("bier", "b1", "b2") else {}
+        bier_kwargs = {"settings": cfg.buffer.settings()} if cfg.buffer.kind in ("bier", "b1", "b2") else {}
         self.buffer = make_replay_buffer(
             cfg.buffer.kind,
             capacity=cfg.buffer.capacity,
