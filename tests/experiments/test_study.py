@@ -1,0 +1,282 @@
+"""The study runner (experiments/study.py): its grids, its commands against the real CLI, the
+resumption of a half-finished grid, the records it keeps, its git commits, and one tiny real run.
+
+The runner's subprocesses are a stand-in (``fake_torchrl_bier.py``, same command line, no torch)
+except in the last test, which trains and evaluates a 200-step UUV run with the real CLI.
+"""
+import doctest
+import importlib.util
+import json
+import os
+import subprocess
+import sys
+
+import pytest
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+REPO = os.path.dirname(os.path.dirname(HERE))
+FAKE = [sys.executable, os.path.join(HERE, "fake_torchrl_bier.py")]
+
+
+def _load(name):
+    spec = importlib.util.spec_from_file_location(name, os.path.join(REPO, "experiments", f"{name}.py"))
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[name] = module
+    spec.loader.exec_module(module)
+    return module
+
+
+study = _load("study")
+
+
+def test_docstring_examples():
+    result = doctest.testmod(study, optionflags=doctest.ELLIPSIS | doctest.NORMALIZE_WHITESPACE)
+    assert result.attempted > 0 and result.failed == 0
+
+
+# ------------------------------------------------------------------------------------ the grids
+def _cells(s):
+    return {(r.preset, r.variant): sorted(x.seed for x in s.runs if (x.preset, x.variant) == (r.preset, r.variant))
+            for r in s.runs}
+
+
+def test_the_grids_are_the_issue_s():
+    S = study.STUDIES
+    b1 = _cells(S["uuv-b1-ablation"])
+    assert set(b1) == {("uuv-study", v) for v in ("b1-seq4", "b1-seq8", "b1-seq16", "b1-ere", "b1-exponential",
+                                                  "b1-uniform", "bier")}
+    assert all(seeds == [0, 1] for seeds in b1.values())
+    assert _cells(S["uuv-main"]) == {("uuv-study", "bier"): [0, 1, 2, 3, 4], ("uuv-study", "cer"): [0, 1, 2, 3, 4]}
+    assert _cells(S["uuv-uniform"]) == {("uuv-study", "uniform"): [0, 1, 2]}
+    assert _cells(S["hopper"]) == {("hopper", v): [0, 1, 2] for v in ("bier", "cer", "b1", "b2")}
+    assert _cells(S["pendulums"]) == {(p, v): [0, 1, 2] for p in ("inverted-pendulum", "inverted-double-pendulum")
+                                      for v in ("bier", "cer")}
+    assert _cells(S["walker-cheetah"]) == {(p, v): [0, 1, 2] for p in ("walker2d", "halfcheetah") for v in ("bier", "cer")}
+
+
+@pytest.mark.parametrize("name", sorted(study.STUDIES))
+def test_every_run_is_a_valid_command_of_the_real_cli(name):
+    """Each run's command parses with the real ``torchrl-bier`` parser and gives the intended config."""
+    from torchrl_bier.cli import build_parser
+    from torchrl_bier.training import apply_overrides, get_preset
+
+    s = study.STUDIES[name]
+    for run in s.runs:
+        cmd = study.train_command(run, log_dir=f"runs/studies/{name}", resume=False, base=[])
+        args = build_parser().parse_args(cmd)
+        cfg = apply_overrides(get_preset(args.preset), args.overrides).validate()
+        assert (cfg.seed, cfg.run_name, cfg.progress) == (run.seed, run.label, False)
+        assert cfg.buffer.kind == study.VARIANTS[run.variant][0].split("=")[1]
+        if name == "uuv-b1-ablation":
+            assert (cfg.total_frames, cfg.total_episodes) == (study.B1_ABLATION_TOTAL_FRAMES, 0)
+            if run.variant.startswith("b1-seq"):
+                assert (cfg.buffer.recency, cfg.buffer.sequence_length) == ("sequences", int(run.variant[6:]))
+            elif run.variant.startswith("b1-"):
+                assert cfg.buffer.recency == run.variant[3:]
+            else:
+                assert cfg.buffer == get_preset("uuv-study").buffer  # BIER with its defaults
+        elif name in ("uuv-main", "uuv-uniform"):
+            assert cfg.total_frames == get_preset("uuv-study").total_frames
+        elif name == "hopper":
+            assert cfg.total_frames == study.HOPPER_TOTAL_FRAMES
+        elif name == "pendulums":
+            assert cfg.total_frames == study.PENDULUM_TOTAL_FRAMES[run.preset]
+    pid = study.evaluate_command(out="x", base=[], terminate_on_success=True, scenarios=("train",))
+    args = build_parser().parse_args(pid)
+    assert args.fixed_pid and args.terminate_on_success and args.scenarios == "train"
+    one = study.evaluate_command(out="x", base=[], checkpoint="c.pt", label="SAC+BIER")
+    args = build_parser().parse_args(one)
+    assert (args.checkpoint, args.label, args.episodes, args.seed) == (["c.pt"], "SAC+BIER", 500, study.UUV_EVAL_SEED)
+    assert args.scenarios == "baseline,s1,s2,s3,s4,s5,s6"
+
+
+def test_labels_must_be_unique_and_only_must_match():
+    run = study.Run(label="a", preset="hopper", seed=0, variant="bier")
+    with pytest.raises(ValueError, match="unique"):
+        study.Study(name="x", description="", runs=(run, run))
+    runner = study.StudyRunner(study.STUDIES["hopper"], jobs=1)
+    assert [r.label for r in runner.selected(["hopper-b2-*"])] == ["hopper-b2-seed0", "hopper-b2-seed1", "hopper-b2-seed2"]
+    with pytest.raises(ValueError, match="matches no run"):
+        runner.selected(["nope"])
+    with pytest.raises(ValueError, match="jobs"):
+        study.StudyRunner(study.STUDIES["hopper"], jobs=0)
+
+
+# ------------------------------------------------------------------ the runner, with the stand-in
+def _fake_study(n=3, preset="uuv-quick"):
+    runs = tuple(study.Run(label=f"r{i}", preset=preset, seed=i, variant="bier",
+                           overrides=("buffer.kind=bier", "total_frames=400")) for i in range(n))
+    return study.Study(name="fake", description="a fake grid", runs=runs)
+
+
+def _runner(tmp_path, s, **kw):
+    kw.setdefault("jobs", 2)
+    return study.StudyRunner(s, repo=str(tmp_path), results_root="docs/results", runs_root=str(tmp_path / "runs"),
+                             base=FAKE, nice=None, eval_episodes=3, eval_scenarios=("baseline", "s1"),
+                             heartbeat_s=0.2, echo=lambda line: None, **kw)
+
+
+def _calls(path):
+    if not os.path.isfile(path):
+        return []
+    with open(path) as f:
+        return [json.loads(line) for line in f]
+
+
+def _train_calls(path, label):
+    return [c for c in _calls(path) if "train" in c and f"run_name={label}" in c]
+
+
+@pytest.fixture
+def calls(tmp_path, monkeypatch):
+    path = str(tmp_path / "calls.jsonl")
+    monkeypatch.setenv("FAKE_TRAINER_CALLS", path)
+    monkeypatch.delenv("FAKE_TRAINER_KILL", raising=False)
+    return path
+
+
+def test_a_half_finished_grid_skips_resumes_and_starts(tmp_path, calls):
+    s = _fake_study()
+    runner = _runner(tmp_path, s)
+    # r0 finished in an earlier session (results present), r1 killed mid-way (checkpoint at 200
+    # of 400 frames, no summary), r2 never started.
+    done = tmp_path / "docs/results/fake/r0"
+    done.mkdir(parents=True)
+    (done / "summary.json").write_text('{"frames": 400}')
+    (done / "run_meta.json").write_text('{"complete": true}')
+    half = tmp_path / "runs/fake/r1"
+    half.mkdir(parents=True)
+    (half / "checkpoint.pt").write_text('{"frames": 200}')
+    assert [runner.state(r) for r in s.runs] == ["done", "resume", "new"]
+    assert "--resume" in runner.train_command(s.runs[1]) and "--resume" not in runner.train_command(s.runs[2])
+    described = runner.describe()
+    assert "[   done] r0" in described and "[ resume] r1" in described and "[    new] r2" in described
+
+    outcomes = {o.label: o.status for o in runner.run(progress=False)}
+    assert outcomes == {"r0": "skipped", "r1": "done", "r2": "done", study.PID_LABEL: "done"}
+    assert _train_calls(calls, "r0") == []
+    (c1,), (c2,) = _train_calls(calls, "r1"), _train_calls(calls, "r2")
+    assert "--resume" in c1 and "--resume" not in c2
+    assert c1[:4] == ["--threads", "1", "train", "--preset"]
+    # r1 continued from frame 200: one resume record, its log holds frames 100..400 once each
+    res = tmp_path / "docs/results/fake/r1"
+    assert json.loads((res / "resumes.jsonl").read_text()) == {"frames": 200}
+    assert json.loads((res / "summary.json").read_text())["frames"] == 400
+    for label in ("r1", "r2"):
+        res = tmp_path / "docs/results/fake" / label
+        assert sorted(p.name for p in res.iterdir()) == sorted(
+            ["config.json", "summary.json", "logs", "run_meta.json", "table1.csv", "table1.md"]
+            + (["resumes.jsonl"] if label == "r1" else []))
+        assert (res / "logs/scalars/episode/norm_return.csv").is_file()
+        assert not list(res.rglob("*.pt"))  # checkpoints stay under runs/
+        meta = json.loads((res / "run_meta.json").read_text())
+        assert meta["complete"] and meta["label"] == label and meta["seed"] == int(label[1])
+        assert meta["train_attempts"] == 1 and meta["train_wall_s"] >= 0 and meta["eval_wall_s"] >= 0
+        assert meta["hostname"] and meta["cpu_model"] and meta["frames"] == 400
+        assert meta["train_log_tail"][-1] == "done: 400 steps"
+        assert meta["evaluate_command"][meta["evaluate_command"].index("--episodes") + 1] == "3"
+        assert [a["kind"] for a in meta["attempts"]] == ["train", "evaluate"]
+        assert meta["attempts"][0]["rc"] == 0 and "start" in meta["attempts"][0] and "end" in meta["attempts"][0]
+    # every evaluation uses the same seed; the PID is evaluated once, on both readings
+    evals = [c for c in _calls(calls) if "evaluate" in c]
+    assert {c[c.index("--seed") + 1] for c in evals if "--terminate-on-success" not in c} == {str(study.UUV_EVAL_SEED)}
+    assert sum("--fixed-pid" in c for c in evals) == 2
+    pid = tmp_path / "docs/results/fake" / study.PID_LABEL
+    assert (pid / "table1.csv").is_file() and (pid / study.PID_TRAIN_SUBDIR / "table1.csv").is_file()
+    assert json.loads((pid / "run_meta.json").read_text())["complete"]
+
+    # a second invocation finds everything done and runs nothing
+    before = len(_calls(calls))
+    outcomes = runner.run(progress=False)
+    assert {o.status for o in outcomes} == {"skipped"} and len(_calls(calls)) == before
+
+
+def test_a_killed_run_is_recorded_and_resumed_and_a_failure_does_not_stop_the_others(tmp_path, calls, monkeypatch):
+    s = _fake_study(2, preset="hopper")  # MuJoCo: no evaluation step, no PID
+    monkeypatch.setenv("FAKE_TRAINER_KILL", "r0")
+    outcomes = {o.label: o for o in _runner(tmp_path, s).run(progress=False)}
+    assert outcomes["r0"].status == "failed" and "exit status -9" in outcomes["r0"].message
+    assert outcomes["r1"].status == "done"
+    assert not (tmp_path / "docs/results/fake/r0").exists()
+    # the runner itself was killed during a later attempt: its open record is closed with the last heartbeat
+    (tmp_path / "runs/fake/r0/study_attempt.json").write_text(json.dumps(
+        {"kind": "train", "start": "2026-01-01T00:00:00+00:00", "last_seen": "2026-01-01T00:00:12+00:00",
+         "last_seen_s": 12.0, "command": ["x"]}))
+    monkeypatch.delenv("FAKE_TRAINER_KILL")
+    outcomes = {o.label: o.status for o in _runner(tmp_path, s).run(progress=False)}
+    assert outcomes == {"r0": "done", "r1": "skipped"}
+    calls_r0 = _train_calls(calls, "r0")
+    assert len(calls_r0) == 2 and "--resume" not in calls_r0[0] and "--resume" in calls_r0[1]
+    meta = json.loads((tmp_path / "docs/results/fake/r0/run_meta.json").read_text())
+    attempts = meta["attempts"]
+    assert [(a["rc"], a["killed"]) for a in attempts] == [(-9, False), (None, True), (0, False)]
+    assert attempts[1]["wall_s"] == 12.0
+    assert meta["train_wall_s"] == pytest.approx(sum(a["wall_s"] for a in attempts), abs=0.2)
+    assert meta["eval_wall_s"] == 0 and meta["evaluate_command"] is None
+    assert json.loads((tmp_path / "docs/results/fake/r0/resumes.jsonl").read_text())["frames"] == 200
+
+
+def test_a_trained_run_whose_copy_was_interrupted_is_not_retrained(tmp_path, calls):
+    s = _fake_study(1, preset="hopper")
+    runner = _runner(tmp_path, s)
+    rd = tmp_path / "runs/fake/r0"
+    rd.mkdir(parents=True)
+    (rd / "checkpoint.pt").write_text('{"frames": 400}')
+    (rd / "summary.json").write_text('{"frames": 400}')  # written after the last checkpoint
+    partial = tmp_path / "docs/results/fake/r0"
+    partial.mkdir(parents=True)
+    (partial / "stale.txt").write_text("from an interrupted copy")
+    assert runner.state(s.runs[0]) == "trained"
+    assert [o.status for o in runner.run(progress=False)] == ["done"]
+    assert _train_calls(calls, "r0") == [] and not (partial / "stale.txt").exists()
+    assert (partial / "summary.json").is_file()
+
+
+def _git(repo, *args):
+    return subprocess.run(["git", *args], cwd=repo, capture_output=True, text=True, check=True).stdout
+
+
+def test_git_commit_commits_only_the_run_folder(tmp_path, calls):
+    repo = str(tmp_path)
+    _git(repo, "init", "-q")
+    _git(repo, "config", "user.email", "t@example.com")
+    _git(repo, "config", "user.name", "t")
+    (tmp_path / "other.txt").write_text("another agent's work")
+    (tmp_path / "staged.txt").write_text("staged by someone else")
+    _git(repo, "add", "staged.txt")
+    (tmp_path / ".gitignore").write_text("runs/\n")
+    s = _fake_study(2, preset="hopper")
+    outcomes = _runner(tmp_path, s, git_commit=True).run(progress=False)
+    assert {o.message for o in outcomes} == {"committed docs/results/fake/r0", "committed docs/results/fake/r1"}
+    log = _git(repo, "log", "--format=%s", "--name-only")
+    assert "study fake: results of r0" in log and "study fake: results of r1" in log
+    committed = {p for p in _git(repo, "log", "--format=", "--name-only").split() if p}
+    assert committed and all(p.startswith("docs/results/fake/r") for p in committed)
+    status = _git(repo, "status", "--porcelain")
+    assert "A  staged.txt" in status and "?? other.txt" in status  # untouched
+
+
+# ------------------------------------------------------------------------ one tiny real run
+TINY = ("buffer.kind=bier", "total_frames=200", "num_envs=2", "frames_per_batch=100", "init_random_frames=100",
+        "agent.num_cells=16,16", "agent.batch_size=16", "buffer.capacity=1000", "eval_every_frames=0")
+
+
+def test_a_tiny_real_run_trains_evaluates_and_lands_in_results(tmp_path):
+    s = study.Study(name="tiny", description="", runs=(
+        study.Run(label="uuv-bier-seed0", preset="uuv-quick", seed=0, variant="bier", overrides=TINY),))
+    runner = study.StudyRunner(s, repo=REPO, results_root=str(tmp_path / "results"), runs_root=str(tmp_path / "runs"),
+                               jobs=1, nice=None, eval_episodes=2, eval_scenarios=("baseline",), echo=lambda _: None)
+    pid = tmp_path / "results/tiny" / study.PID_LABEL
+    pid.mkdir(parents=True)
+    (pid / "run_meta.json").write_text('{"complete": true}')  # the PID's two evaluations: not this test's
+    (outcome,) = [o for o in runner.run(progress=False) if o.label != study.PID_LABEL]
+    assert outcome.status == "done", outcome.message
+    res = tmp_path / "results/tiny/uuv-bier-seed0"
+    summary = json.loads((res / "summary.json").read_text())
+    assert summary["frames"] == 200 and summary["commit"]
+    assert json.loads((res / "config.json").read_text())["agent"]["num_cells"] == [16, 16]
+    header = (res / "table1.csv").read_text().splitlines()[0].split(",")
+    assert {"controller", "scenario", "rmse_mean", "norm_return_mean"} <= set(header)
+    assert (res / "table1.csv").read_text().splitlines()[1].startswith("SAC+BIER,baseline,")
+    assert (res / "logs/scalars/train/buffer_size.csv").is_file()
+    assert not list(res.rglob("*.pt"))
