@@ -12,16 +12,13 @@ from torchrl_bier.envs.dynamics import (
     coriolis_matrix,
     damping_forces,
     damping_matrix,
-    euler_rate_matrix,
     jacobian,
     kinetic_energy,
     restoring_forces,
     rk4_step,
-    rotation_matrix,
-    skew,
     state_derivative,
-    wrap_angle,
 )
+from torchrl_bier.envs.geometry import euler_rate_matrix, rotation_matrix, skew, wrap_angle
 from torchrl_bier.envs.params import RexROV2Params
 
 F64 = torch.float64

@@ -10,7 +10,7 @@ from tensordict import TensorDict
 from torchrl.envs.utils import check_env_specs
 
 from torchrl_bier.envs.convergence import closed_loop_episode
-from torchrl_bier.envs.dynamics import wrap_angle
+from torchrl_bier.envs.geometry import wrap_angle
 from torchrl_bier.envs.params import RexROV2Params
 from torchrl_bier.envs.rexrov2 import DEFAULT_SUBSTEPS, RexROV2Env, plant_step
 from torchrl_bier.envs.scenarios import SCENARIOS, Scenario, sample_scenario

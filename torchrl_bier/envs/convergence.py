@@ -17,7 +17,7 @@ from __future__ import annotations
 import torch
 
 from torchrl_bier.envs.current import current_velocity_ned
-from torchrl_bier.envs.dynamics import wrap_angle
+from torchrl_bier.envs.geometry import wrap_angle
 from torchrl_bier.envs.params import RexROV2Params
 from torchrl_bier.envs.rexrov2 import plant_step
 from torchrl_bier.envs.scenarios import SCENARIOS, sample_scenario

@@ -25,6 +25,8 @@ from typing import NamedTuple
 import numpy as np
 import torch
 
+from torchrl_bier.envs.thrusters import thruster_allocation_matrix
+
 __all__ = ["RexROV2Params", "RexROV2Tensors", "FLU_TO_FRD_3", "FLU_TO_FRD_6"]
 
 #: diag(1, -1, -1): converts 3-vectors (and, as P X P, tensors) between FLU and FRD.
@@ -228,8 +230,6 @@ class RexROV2Params:
     @functools.cached_property
     def thruster_allocation_matrix_flu(self) -> np.ndarray:
         """TAM in FLU, column j = [d_j ; r_j x d_j], d_j = R(rpy_j) e_x [6, n]."""
-        from torchrl_bier.envs.thrusters import thruster_allocation_matrix
-
         tam = thruster_allocation_matrix(
             torch.tensor(self.thruster_positions_flu, dtype=torch.float64),
             torch.tensor(self.thruster_rpy_deg, dtype=torch.float64).deg2rad(),

@@ -17,7 +17,8 @@ from torchrl.data import Bounded, Composite, Unbounded
 from torchrl.envs import EnvBase
 
 from torchrl_bier.envs.current import current_velocity_ned, gauss_markov_step
-from torchrl_bier.envs.dynamics import rk4_step, vecmat, wrap_angle
+from torchrl_bier.envs.dynamics import rk4_step
+from torchrl_bier.envs.geometry import vecmat, wrap_angle
 from torchrl_bier.envs.params import RexROV2Params, RexROV2Tensors
 from torchrl_bier.envs.scenarios import Scenario, get_scenario, sample_scenario
 from torchrl_bier.envs.task import UUVTaskConfig, reward_from_error, tracking_errors, update_in_threshold_steps

@@ -13,7 +13,7 @@ import dataclasses
 
 import torch
 
-from torchrl_bier.envs.dynamics import wrap_angle
+from torchrl_bier.envs.geometry import wrap_angle
 
 __all__ = ["SUCCESS_REWARDS", "UUVTaskConfig", "tracking_errors", "tracking_reward", "reward_from_error", "update_in_threshold_steps"]
 

@@ -13,7 +13,7 @@ import math
 
 import torch
 
-from torchrl_bier.envs.dynamics import vecmat
+from torchrl_bier.envs.geometry import rotation_matrix, vecmat
 
 __all__ = [
     "thruster_allocation_matrix",
@@ -24,21 +24,6 @@ __all__ = [
     "delivered_wrench",
     "mean_thrust",
 ]
-
-
-def _rpy_to_matrix(rpy: torch.Tensor) -> torch.Tensor:
-    """R = Rz(yaw) Ry(pitch) Rx(roll) for rpy [..., 3] in radians -> [..., 3, 3]."""
-    s, c = rpy.sin(), rpy.cos()
-    sr, sp, sy = s.unbind(-1)
-    cr, cp, cy = c.unbind(-1)
-    return torch.stack(
-        [
-            torch.stack([cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr], -1),
-            torch.stack([sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr], -1),
-            torch.stack([-sp, cp * sr, cp * cr], -1),
-        ],
-        -2,
-    )
 
 
 def thruster_allocation_matrix(positions: torch.Tensor, rpy: torch.Tensor) -> torch.Tensor:
@@ -65,7 +50,7 @@ def thruster_allocation_matrix(positions: torch.Tensor, rpy: torch.Tensor) -> to
         raise ValueError(
             f"positions and rpy must both have shape [n, 3]; got {tuple(positions.shape)} and {tuple(rpy.shape)}"
         )
-    d = _rpy_to_matrix(rpy)[..., :, 0]  # [n, 3]
+    d = rotation_matrix(rpy)[..., :, 0]  # [n, 3]
     moment = torch.linalg.cross(positions, d, dim=-1)
     return torch.cat([d, moment], dim=-1).transpose(-1, -2)
 
