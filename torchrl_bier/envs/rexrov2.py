@@ -215,7 +215,6 @@ class RexROV2Env(EnvBase):
         torch.Size([4, 3, 6])
     """
 
-    _TASK = UUVTaskConfig()
 
     def __init__(self, *, num_envs: int = 1, scenario: str | Scenario = "train",
                  params: Optional[RexROV2Params] = None, task: Optional[UUVTaskConfig] = None,
@@ -275,9 +274,9 @@ class RexROV2Env(EnvBase):
 
     # ------------------------------------------------------------------ specs and state
     def _make_specs(self) -> None:
-        n, dev, dt = self.batch_size, self.device, self.dtype
+        n, dev, dtype = self.batch_size, self.device, self.dtype
 
-        def u(k, dtype=dt):
+        def u(k, dtype=dtype):
             return Unbounded(shape=(*n, k), dtype=dtype, device=dev)
 
         self.observation_spec = Composite(
@@ -298,8 +297,8 @@ class RexROV2Env(EnvBase):
         )
 
     def _init_state(self) -> None:
-        n, dev, dt = self.num_envs, self.device, self.dtype
-        z = lambda k: torch.zeros(n, k, dtype=dt, device=dev)  # noqa: E731
+        n, dev, dtype = self.num_envs, self.device, self.dtype
+        z = lambda k: torch.zeros(n, k, dtype=dtype, device=dev)  # noqa: E731
         zi = lambda: torch.zeros(n, 1, dtype=torch.int64, device=dev)  # noqa: E731
         self._eta, self._nu, self._omega, self._applied = z(6), z(6), z(self._n_thrusters), z(6)
         self._current_ned, self._jump_current_ned = z(3), z(3)
@@ -365,16 +364,16 @@ class RexROV2Env(EnvBase):
         mask = None
         if tensordict is not None:
             mask = tensordict.get("_reset", None)
-        n, dev, dt = self.num_envs, self.device, self.dtype
-        s = sample_scenario(self.scenario, n, generator=self._generator, dtype=dt, device=dev)
-        eta = torch.zeros(n, 6, dtype=dt, device=dev)
+        n, dev, dtype = self.num_envs, self.device, self.dtype
+        s = sample_scenario(self.scenario, n, generator=self._generator, dtype=dtype, device=dev)
+        eta = torch.zeros(n, 6, dtype=dtype, device=dev)
         eta[:, 2] = self.task.initial_depth
         eta[:, 3:] = s.orientation
         cur = current_velocity_ned(*s.current.unbind(-1))
         jcur = current_velocity_ned(*s.jump_current.unbind(-1))
-        zero6 = torch.zeros(n, 6, dtype=dt, device=dev)
+        zero6 = torch.zeros(n, 6, dtype=dtype, device=dev)
         new = {
-            "_eta": eta, "_nu": zero6, "_omega": torch.zeros(n, self._n_thrusters, dtype=dt, device=dev),
+            "_eta": eta, "_nu": zero6, "_omega": torch.zeros(n, self._n_thrusters, dtype=dtype, device=dev),
             "_applied": zero6, "_current_ned": cur, "_jump_current_ned": jcur, "_current_params": s.current,
             "_jump_params": s.jump_current, "_setpoint": s.setpoint, "_jump_step": s.jump_step,
             "_step_count": torch.zeros(n, 1, dtype=torch.int64, device=dev),
