@@ -215,7 +215,6 @@ class RexROV2Env(EnvBase):
         torch.Size([4, 3, 6])
     """
 
-
     def __init__(self, *, num_envs: int = 1, scenario: str | Scenario = "train",
                  params: Optional[RexROV2Params] = None, task: Optional[UUVTaskConfig] = None,
                  dt: Optional[float] = None, substeps: int = DEFAULT_SUBSTEPS,
