@@ -1,6 +1,9 @@
 """Updates per second of one SAC update at the UUV sizes, against a plain-PyTorch update, one thread.
 
-Rows (same batch, same sizes: obs 126, action 18, batch 256, 2 x 256 LayerNorm + LeakyReLU):
+Cases (``--versions``): ``v1`` (the paper's agent at the UUV sizes: obs 126, action 18, batch 256,
+2 x 256 LayerNorm + LeakyReLU), ``v2`` (``SACAgentConfig.original_sac_v2()``: 2 x 256 ReLU, Q targets,
+learned alpha, at the UUV sizes) and ``v2-hopper`` (the same v2 agent at Hopper-v5's sizes: obs 11,
+action 3). Rows (same batches for every row):
 
 * ``stock``  - TorchRL's ``SACLoss`` (v1: V + target V + 2 Q + actor) driven by ``SACAgent`` with
   ``fast_loss=False`` and no shuffling: the stock loss, the same optimisers and target update.
@@ -10,12 +13,17 @@ Rows (same batch, same sizes: obs 126, action 18, batch 256, 2 x 256 LayerNorm +
 * ``ours-fullQ`` (v1 only) - ``full_batch_critics=True`` (every Q network on the whole batch, the
   paper's Eq. (13)), no shuffle: what a paper-configured run calls.
 * ``plain``  - ``benchmarks/plain_sac.py``: the same mathematics in plain PyTorch (CleanRL style).
+* ``ours-bf16`` - ``precision="bf16"`` (bf16 matmuls, fp32 master weights; for v1 on top of
+  ``ours-fullQ``, for v2 on top of ``ours``).
 * ``plain-fullQ`` (v1 only) - plain with both Q networks trained on the whole batch (more work);
-  the plain reference of ``ours-fullQ``.
+  the plain reference of ``ours-fullQ`` and of v1's ``ours-bf16``.
+* ``plain-autocast`` - plain (``plain-fullQ`` for v1) with its losses under
+  ``torch.autocast("cpu", dtype=torch.bfloat16)``: what naive autocast gives (its Q values, LayerNorm
+  and output layers run in bf16 too, unlike ``ours-bf16``).
 
 Ratios: ``x plain`` columns divide ``plain``'s time by the variant's; ``x ref`` divides the time of
-the variant's own plain reference (same mathematics: ``plain-fullQ`` for ``ours-fullQ``, ``plain``
-for the others) by the variant's.
+the variant's own plain reference (same mathematics, in fp32: ``plain-fullQ`` for v1's ``ours-fullQ``
+and ``ours-bf16``, ``plain`` for the others) by the variant's.
 
 Every variant cycles through a pool of 8 distinct batches (as in training, no batch stays
 cache-resident). Every variant is timed ``--iters`` updates per repeat; repeats are interleaved (variant order
@@ -50,19 +58,27 @@ from torchrl.data import Bounded  # noqa: E402
 
 from torchrl_bier.agents.sac import SACAgentConfig, make_sac_agent  # noqa: E402
 
-OBS, ACT, BATCH = 126, 18, 256
+BATCH = 256
 POOL = 8  # distinct batches cycled through (8 x 276 kB: larger than a core's L2 cache)
-LOW, HIGH = 0.025, 3.338
+CASES = {
+    # case: (version, observation dim, action dim, action low, action high)
+    "v1": ("v1", 126, 18, 0.025, 3.338),  # the paper's UUV sizes
+    "v2": ("v2", 126, 18, 0.025, 3.338),  # the MuJoCo v2 agent at the UUV sizes
+    "v2-hopper": ("v2", 11, 3, -1.0, 1.0),  # the MuJoCo v2 agent at Hopper-v5's sizes
+}
+OBS, ACT = CASES["v1"][1:3]
+LOW, HIGH = CASES["v1"][3:]
 
 
-def make_batch(n: int = BATCH, seed: int = 0) -> TensorDict:
+def make_batch(n: int = BATCH, seed: int = 0, *, obs: int = OBS, act: int = ACT, low: float = LOW,
+               high: float = HIGH) -> TensorDict:
     g = torch.Generator().manual_seed(seed)
     return TensorDict(
         {
-            "observation": torch.randn(n, OBS, generator=g),
-            "action": LOW + (HIGH - LOW) * torch.rand(n, ACT, generator=g),
+            "observation": torch.randn(n, obs, generator=g),
+            "action": low + (high - low) * torch.rand(n, act, generator=g),
             "next": {
-                "observation": torch.randn(n, OBS, generator=g),
+                "observation": torch.randn(n, obs, generator=g),
                 "reward": 40 * torch.rand(n, 1, generator=g),
                 "done": torch.rand(n, 1, generator=g) < 0.02,
                 "terminated": torch.rand(n, 1, generator=g) < 0.02,
@@ -72,8 +88,10 @@ def make_batch(n: int = BATCH, seed: int = 0) -> TensorDict:
     )
 
 
-def variants(version: str):
-    spec = Bounded(low=LOW, high=HIGH, shape=(ACT,))
+def variants(case: str):
+    """``({name: one-update callable}, {name: matmul FLOPs}, {name: plain reference name})`` for a case."""
+    version, obs, act, low, high = CASES[case]
+    spec = Bounded(low=low, high=high, shape=(act,))
     if version == "v1":
         cfg = SACAgentConfig.paper_v1()
         plain_kw = {}
@@ -82,7 +100,7 @@ def variants(version: str):
         plain_kw = dict(layer_norm=False, activation=torch.nn.ReLU, critic_weight_decay=0.0)
     # a pool of distinct batches, cycled, so that no variant runs on a cache-resident batch
     # (in training every batch is freshly sampled)
-    pool = [make_batch(seed=i) for i in range(POOL)]
+    pool = [make_batch(seed=i, obs=obs, act=act, low=low, high=high) for i in range(POOL)]
     tensors = [
         (td["observation"], td["action"], td["next", "reward"], td["next", "observation"], td["next", "terminated"])
         for td in pool
@@ -97,27 +115,34 @@ def variants(version: str):
 
         return call
 
-    out = {}
-    stock = make_sac_agent(observation_spec_or_dim=OBS, action_spec=spec, config=cfg.replace(fast_loss=False, shuffle_batch=False), seed=0)
-    out["stock"] = cycling(stock.update, pool)
-    ours = make_sac_agent(observation_spec_or_dim=OBS, action_spec=spec, config=cfg, seed=0)
-    out["ours"] = cycling(ours.update, pool)
-    ours_ns = make_sac_agent(observation_spec_or_dim=OBS, action_spec=spec, config=cfg.replace(shuffle_batch=False), seed=0)
-    out["ours-noshuffle"] = cycling(ours_ns.update, pool)
+    def agent(config):
+        return make_sac_agent(observation_spec_or_dim=obs, action_spec=spec, config=config, seed=0)
+
+    out, refs = {}, {}
+    out["stock"] = cycling(agent(cfg.replace(fast_loss=False, shuffle_batch=False)).update, pool)
+    out["ours"] = cycling(agent(cfg).update, pool)
+    if case != "v2-hopper":
+        out["ours-noshuffle"] = cycling(agent(cfg.replace(shuffle_batch=False)).update, pool)
     if version == "v1":
-        ours_full = make_sac_agent(observation_spec_or_dim=OBS, action_spec=spec,
-                                   config=cfg.replace(full_batch_critics=True, shuffle_batch=False), seed=0)
-        out["ours-fullQ"] = cycling(ours_full.update, pool)
-    low, high = torch.full((ACT,), LOW), torch.full((ACT,), HIGH)
-    plain = PlainSAC(obs_dim=OBS, action_dim=ACT, low=low, high=high, version=version, **plain_kw)
+        full = cfg.replace(full_batch_critics=True, shuffle_batch=False)
+        out["ours-fullQ"] = cycling(agent(full).update, pool)
+        out["ours-bf16"] = cycling(agent(full.replace(precision="bf16")).update, pool)
+        refs.update({"ours-fullQ": "plain-fullQ", "ours-bf16": "plain-fullQ", "plain-fullQ": "plain-fullQ"})
+    else:
+        out["ours-bf16"] = cycling(agent(cfg.replace(precision="bf16")).update, pool)
+    lo, hi = torch.full((act,), low), torch.full((act,), high)
+    plain = PlainSAC(obs_dim=obs, action_dim=act, low=lo, high=hi, version=version, **plain_kw)
     out["plain"] = cycling(lambda t: plain.update(*t), tensors)
     if version == "v1":
-        plain_full = PlainSAC(obs_dim=OBS, action_dim=ACT, low=low, high=high, version=version, q_full_batch=True)
+        plain_full = PlainSAC(obs_dim=obs, action_dim=act, low=lo, high=hi, version=version, q_full_batch=True)
         out["plain-fullQ"] = cycling(lambda t: plain_full.update(*t), tensors)
-    flops = {name: matmul_flops(out[name]) for name in ("plain", "ours", "stock")}
-    if version == "v1":
-        flops.update({name: matmul_flops(out[name]) for name in ("plain-fullQ", "ours-fullQ")})
-    return out, flops
+    # plain (full-batch Q for v1) with its losses under torch.autocast(bf16): the naive bf16 reference point
+    plain_ac = PlainSAC(obs_dim=obs, action_dim=act, low=lo, high=hi, version=version, autocast=True,
+                        **(dict(q_full_batch=True) if version == "v1" else plain_kw))
+    out["plain-autocast"] = cycling(lambda t: plain_ac.update(*t), tensors)
+    refs["plain-autocast"] = "plain-fullQ" if version == "v1" else "plain"
+    flops = {name: matmul_flops(fn) for name, fn in out.items()}
+    return out, flops, {name: refs.get(name, "plain") for name in out}
 
 
 def matmul_flops(fn) -> int:
@@ -157,12 +182,8 @@ def matmul_gflops(reps: int = 200) -> float:
     return 2 * 256**3 * reps / (time.perf_counter() - t) / 1e9
 
 
-REFERENCE = {"ours-fullQ": "plain-fullQ", "plain-fullQ": "plain-fullQ"}
-"""The plain variant computing the same mathematics as each variant (``plain`` when not listed)."""
-
-
 def run(version: str, repeats: int, iters: int, warmup: int):
-    fns, flops = variants(version)
+    fns, flops, refs = variants(version)
     names = list(fns)
     for name in names:
         for _ in range(warmup):
@@ -186,7 +207,7 @@ def run(version: str, repeats: int, iters: int, warmup: int):
     floor_ms = flops["plain"] / (gf * 1e9) * 1e3
     rows = []
     for name in names:
-        ref = REFERENCE.get(name, "plain")
+        ref = refs[name]
         rows.append((version, name, med[name], 1e3 / med[name], med["plain"] / med[name],
                      cpu_med[name], cpu_med["plain"] / cpu_med[name], cpu_min["plain"] / cpu_min[name],
                      ref, cpu_med[ref] / cpu_med[name]))
@@ -198,7 +219,7 @@ def main(argv=None) -> None:
     parser.add_argument("--repeats", type=int, default=15)
     parser.add_argument("--iters", type=int, default=20)
     parser.add_argument("--warmup", type=int, default=10)
-    parser.add_argument("--versions", default="v1,v2")
+    parser.add_argument("--versions", default="v1,v2,v2-hopper", help=f"cases among {tuple(CASES)}")
     parser.add_argument("--markdown", default=None, help="also write the table to this file")
     args = parser.parse_args(argv)
     torch.set_num_threads(1)

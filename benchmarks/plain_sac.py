@@ -19,6 +19,10 @@ the same mathematics:
 The policy is a tanh-squashed Gaussian mapped to ``[low, high]``; its log-density uses the same
 formula as TorchRL's ``TanhNormal`` (``log N(x) - sum log|d tanh/dx| - sum log((high-low)/2)``).
 
+``autocast=True`` evaluates the losses under ``torch.autocast("cpu", dtype=torch.bfloat16)``
+(what wrapping a plain update in autocast gives; every output, Q values included, then comes out
+of bf16 layers), a reference point for the project's ``precision="bf16"``.
+
 ``tests/agents/test_plain_sac_reference.py`` checks that the losses equal TorchRL's ``SACLoss``.
 """
 from __future__ import annotations
@@ -70,10 +74,11 @@ class PlainSAC:
                  num_cells: Sequence[int] = (256, 256), version: str = "v1", lr: float = 3e-4,
                  critic_weight_decay: float = 1e-3, gamma: float = 0.99, tau: float = 0.005,
                  alpha: float = 1.0, q_full_batch: bool = False, fused: bool = True,
-                 layer_norm: bool = True, activation=nn.LeakyReLU) -> None:
+                 layer_norm: bool = True, activation=nn.LeakyReLU, autocast: bool = False) -> None:
         if version not in ("v1", "v2"):
             raise ValueError(f"version must be 'v1' or 'v2', got {version!r}")
         self.version, self.gamma, self.tau, self.q_full_batch = version, gamma, tau, q_full_batch
+        self.autocast = autocast
         self.action_dim = action_dim
         self.low, self.high = low.float(), high.float()
         self.center = (self.high + self.low) / 2
@@ -166,7 +171,12 @@ class PlainSAC:
 
     def update(self, obs, act, rew, next_obs, terminated) -> dict[str, float]:
         """One gradient step on every loss, then one Polyak step of the targets."""
-        losses = self.losses(obs, act, rew, next_obs, terminated)
+        if self.autocast:
+            with torch.autocast("cpu", dtype=torch.bfloat16):
+                losses = self.losses(obs, act, rew, next_obs, terminated)
+            losses = {k: v.float() for k, v in losses.items()}
+        else:
+            losses = self.losses(obs, act, rew, next_obs, terminated)
         opts = [self.actor_opt, self.q_opt] + ([self.v_opt] if self.version == "v1" else [self.alpha_opt])
         for opt in opts:
             opt.zero_grad(set_to_none=True)

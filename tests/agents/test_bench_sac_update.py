@@ -22,7 +22,8 @@ def test_benchmark_runs_and_counts_flops_like_pytorch(tmp_path, capsys):
     from torch.utils.flop_counter import FlopCounterMode
 
     bench = _bench()
-    fns, flops = bench.variants("v1")
+    fns, flops, refs = bench.variants("v1")
+    assert refs["ours-bf16"] == refs["ours-fullQ"] == "plain-fullQ" and refs["ours"] == "plain"
     counter = FlopCounterMode(display=False)
     with counter:
         fns["plain"]()
@@ -32,9 +33,19 @@ def test_benchmark_runs_and_counts_flops_like_pytorch(tmp_path, capsys):
     assert flops["ours"] < flops["plain"] < flops["stock"]
     # full-batch critics: both Q networks on every row, still fewer products than plain's full-batch variant
     assert flops["plain"] < flops["ours-fullQ"] < flops["plain-fullQ"]
+    assert flops["ours-bf16"] == flops["ours-fullQ"]  # the same products, in another precision
     out = tmp_path / "table.md"
     bench.main(["--repeats", "1", "--iters", "1", "--warmup", "0", "--versions", "v1", "--markdown", str(out)])
     text = out.read_text()
-    for name in ("stock", "ours", "ours-noshuffle", "ours-fullQ", "plain", "plain-fullQ"):
+    for name in ("stock", "ours", "ours-noshuffle", "ours-fullQ", "ours-bf16", "plain", "plain-fullQ"):
         assert f"| v1 | {name} |" in text
     assert "compute floor" in text and torch.get_num_threads() == 1
+
+
+@pytest.mark.filterwarnings("ignore")
+def test_benchmark_builds_the_hopper_case_with_the_bf16_row():
+    bench = _bench()
+    fns, flops, refs = bench.variants("v2-hopper")
+    assert set(fns) == {"stock", "ours", "ours-bf16", "plain", "plain-autocast"}
+    assert all(refs[name] == "plain" for name in fns)
+    assert flops["ours-bf16"] == flops["ours"] > 0

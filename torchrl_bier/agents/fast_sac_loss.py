@@ -1,11 +1,5 @@
 """``FastSACLoss``: TorchRL's ``SACLoss`` with the same losses and gradients, computed with shared work.
 
-Also :class:`FullBatchSACLoss`: the stock ``SACLoss`` with an option (``full_batch_critics``) that
-regresses every SAC v1 Q network on the whole mini-batch, as in the paper (Chaffre et al. 2023,
-Eq. (13), "a mini-batch of size 256") and Haarnoja et al. (2018a), instead of TorchRL's split of
-the batch between the Q networks. ``FastSACLoss`` derives from it and implements the option in
-its fast path too.
-
 TorchRL's ``SACLoss`` evaluates each loss term on its own: v1 runs the actor on the next
 observation only to feed the ``ActorCriticWrapper`` of the target value (whose output does not
 depend on the action), runs the actor twice on the same observation (value term and actor term),
@@ -20,19 +14,31 @@ TensorDicts. This subclass computes, for ``reduction="mean"`` and a TD(0) value 
 * **v2**: the target's actor forward on ``s'`` without an autograd graph; the observation half of
   each Q network's first layer computed once for the Q loss and reused (detached) by the actor term.
 
+``precision="bf16"`` runs the wide matmuls of the fast path in bfloat16 with fp32 master weights
+(see :class:`FastSACLoss`).
+
 Anything else (prioritised weights, loss masks, ``delay_actor``, n-step ``steps_to_next_obs``,
 another value estimator, a Q network that is not a ``Linear/LayerNorm/activation`` MLP, a reduction
 other than ``"mean"``) falls back to the stock ``SACLoss.forward``, so the class is always safe to use.
 
 The tests in ``tests/agents/test_fast_sac_loss.py`` check that losses, ``td_error`` and the
 gradients of every parameter equal the stock loss's for the same seed (atol 1e-5).
+
+Also :class:`FullBatchSACLoss`: the stock ``SACLoss`` with an option (``full_batch_critics``) that
+regresses every SAC v1 Q network on the whole mini-batch, as in the paper (Chaffre et al. 2023,
+Eq. (13), "a mini-batch of size 256") and Haarnoja et al. (2018a), instead of TorchRL's split of
+the batch between the Q networks. ``FastSACLoss`` derives from it and implements the option in
+its fast path too (``tests/agents/test_full_batch_critics.py`` checks both against a plain-PyTorch
+reference).
 """
 from __future__ import annotations
+
+import warnings
 
 import torch
 import torch.nn.functional as F
 from tensordict import TensorDict, TensorDictBase
-from tensordict.nn import ProbabilisticTensorDictModule, TensorDictModule
+from tensordict.nn import NormalParamExtractor, ProbabilisticTensorDictModule, TensorDictModule
 from tensordict.nn import dispatch
 from torch import Tensor
 from torchrl.envs.utils import set_exploration_type
@@ -42,8 +48,18 @@ from torchrl.objectives.utils import distance_loss
 from torchrl.objectives.value import TD0Estimator
 from torchrl.objectives.value.functional import td0_return_estimate
 
-from torchrl_bier.agents.networks import mlp_forward, stacked_mlp_forward, stacked_mlp_plan, unbind_params
+from torchrl_bier.agents.networks import (
+    LOW_PRECISION_MIN_FEATURES,
+    low_precision_params,
+    mlp_forward,
+    stacked_mlp_forward,
+    stacked_mlp_plan,
+    unbind_params,
+)
 from torchrl_bier.agents.tanh_normal import squash_constants, tanh_normal_rsample_and_log_prob
+
+PRECISIONS = {"fp32": None, "bf16": torch.bfloat16}
+"""``precision`` values of :class:`FastSACLoss` and the low-precision matmul dtype each selects."""
 
 
 def _mlp_of(module) -> tuple[object, tuple[str, ...]] | None:
@@ -133,6 +149,19 @@ class FastSACLoss(FullBatchSACLoss):
     v1 split); with it the fast v1 path computes each Q network's observation projection once for
     all B rows, with gradient for the Q loss, and reuses it detached for the value and actor terms.
 
+    Keyword Args:
+        precision (str): ``"fp32"`` (default) or ``"bf16"``: mixed precision in the fast path. The
+            wide matmuls (every Linear layer but the last whose input and output widths are both
+            >= 64, see :func:`~torchrl_bier.agents.networks.low_precision_params`) run in bfloat16
+            on bf16 casts of the fp32 parameters (fp32 master weights: the gradients flow back
+            through the casts into fp32 ``.grad``, so the optimiser and its state stay fp32);
+            LayerNorm runs on fp32 inputs, and the last layer of every network (Q, V, the
+            Gaussian's loc/scale), the tanh-normal log-density, the targets and every loss
+            reduction run in fp32. ``"bf16"`` needs the fast path (and an actor made of one MLP
+            followed by a ``NormalParamExtractor``): a configuration without it raises
+            ``ValueError``, and a batch that falls back to the stock forward (prioritised
+            weights, loss masks, n-step data) runs in fp32 with a one-time warning.
+
     Examples:
         >>> import torch
         >>> from torchrl.data import Bounded
@@ -150,9 +179,27 @@ class FastSACLoss(FullBatchSACLoss):
         ['alpha', 'entropy', 'loss_actor', 'loss_alpha', 'loss_qvalue', 'loss_value']
     """
 
-    def __init__(self, *args, **kwargs) -> None:
+    def __init__(self, *args, precision: str = "fp32", **kwargs) -> None:
+        if precision not in PRECISIONS:
+            raise ValueError(f"precision must be one of {tuple(PRECISIONS)}, got {precision!r}")
         super().__init__(*args, **kwargs)
+        self.precision = precision
+        self._lowp = PRECISIONS[precision]
         self._fast_reason = self._fast_path_unavailable()
+        if self._lowp is not None:
+            if self._fast_reason is not None:
+                raise ValueError(
+                    f"precision={precision!r} needs FastSACLoss's fast path, unavailable here: {self._fast_reason}"
+                )
+            net = self._actor_net
+            plan = stacked_mlp_plan(net[0]) if isinstance(net, torch.nn.Sequential) and len(net) == 2 else None
+            if plan is None or not isinstance(net[1], NormalParamExtractor):
+                raise ValueError(
+                    f"precision={precision!r} needs an actor network nn.Sequential(MLP, NormalParamExtractor)"
+                )
+            self._actor_plan = plan
+            self.__dict__["_actor_mlp"] = net[0]
+            self.__dict__["_actor_extractor"] = net[1]
 
     # ------------------------------------------------------------------ structure checks
     def _fast_path_unavailable(self) -> str | None:
@@ -258,35 +305,83 @@ class FastSACLoss(FullBatchSACLoss):
             return tanh_normal_rsample_and_log_prob(loc, scale, constants=constants)
         return self._dist(loc, scale).rsample_and_log_prob()
 
+    def _lp(self, plan, params):
+        """``params`` with the wide Linear layers cast to the low-precision dtype (unchanged in fp32)."""
+        return params if self._lowp is None else low_precision_params(plan, params, self._lowp)
+
+    def _actor_params(self):
+        """The actor MLP's parameters with the wide layers cast (``None`` in fp32: the module runs itself)."""
+        if self._lowp is None:
+            return None
+        return low_precision_params(self._actor_plan, dict(self._actor_mlp.named_parameters()), self._lowp)
+
+    def _actor_forward(self, obs: Tensor, params) -> tuple[Tensor, Tensor]:
+        """``(loc, scale)`` of the policy on ``obs`` (``params`` from :meth:`_actor_params`)."""
+        if params is None:
+            return self._actor_net(obs)
+        return self._actor_extractor(mlp_forward(self._actor_plan, params, obs))
+
+    def _value_forward(self, params, obs: Tensor) -> Tensor:
+        """V (online or target ``params``, a TensorDict holding ``"module"``) on ``obs`` -> ``[B, 1]``."""
+        return mlp_forward(self._v_plan, self._lp(self._v_plan, params.get("module")), obs)
+
     def _q(self, params, obs: Tensor, action: Tensor) -> Tensor:
         """Q ensemble with stacked ``params`` (a TensorDict) on ``(obs, action)`` -> ``[K, B]``."""
-        return stacked_mlp_forward(self._q_plan, params.get("module"), torch.cat([obs, action], -1)).squeeze(-1)
+        return stacked_mlp_forward(
+            self._q_plan, self._lp(self._q_plan, params.get("module")), torch.cat([obs, action], -1)
+        ).squeeze(-1)
 
-    def _q_views(self) -> tuple[list[dict[str, Tensor]], list[dict[str, Tensor]]]:
+    def _q_views(self, obs_dim: int) -> tuple[list[dict[str, Tensor]], list[dict[str, Tensor]]]:
         """Per-network views of the stacked Q parameters, with and without autograd (fresh each call:
-        views of a multi-output ``unbind`` cannot survive the optimiser's in-place updates)."""
-        online = unbind_params(self._q_plan, self.qvalue_network_params.get("module"))
+        views of a multi-output ``unbind`` cannot survive the optimiser's in-place updates).
+
+        In low precision the first layer stays fp32 except its observation columns, cast to a
+        separate ``"<first>.obs_weight"`` entry when ``obs_dim`` is wide enough: the observation
+        projection then runs in bf16 and ``P + a @ W_act^T`` (fp32 action columns) comes out in
+        fp32, ready for LayerNorm, without a cast of the hidden activations.
+        """
+        params = self.qvalue_network_params.get("module")
+        if self._lowp is None:
+            online = unbind_params(self._q_plan, params)
+        else:
+            first = self._q_plan[0][1]
+            flat = low_precision_params(self._q_plan, params, self._lowp, keep=(first,))
+            online = unbind_params(self._q_plan, flat)
+            weight = flat[f"{first}.weight"]
+            if min(obs_dim, weight.shape[-2]) >= LOW_PRECISION_MIN_FEATURES:
+                for p, w in zip(online, weight[..., :obs_dim].to(self._lowp).unbind(0)):
+                    p[f"{first}.obs_weight"] = w
         return online, [{name: t.detach() for name, t in p.items()} for p in online]
 
     def _obs_projection(self, per_net_params, obs: Tensor) -> list[Tensor]:
         """The observation half of each Q network's first layer, ``obs @ W_obs^T`` (no bias)."""
         name = self._q_plan[0][1]
         d = obs.shape[-1]
-        return [F.linear(obs, p[f"{name}.weight"][:, :d]) for p in per_net_params]
+        out = []
+        for p in per_net_params:
+            low = p.get(f"{name}.obs_weight")
+            if low is not None:
+                out.append(F.linear(obs.to(low.dtype), low))
+            else:
+                out.append(F.linear(obs, p[f"{name}.weight"][:, :d]))
+        return out
 
     def _q_from_projection(self, per_net_params, projections, action: Tensor, *, with_bias: bool = False) -> Tensor:
         """Q ensemble from precomputed observation projections ``P = obs @ W_obs^T`` -> ``[K, B]``.
 
         ``h = (P + b) + a @ W_act^T`` as one ``addmm`` when ``with_bias`` (``P`` already holds ``b``),
-        else ``h = P + (a @ W_act^T + b)``.
+        else ``h = P + (a @ W_act^T + b)``. The action columns are fp32 in every precision (a bf16
+        ``P`` is promoted by the addition).
         """
         name = self._q_plan[0][1]
         out = []
         for p, proj in zip(per_net_params, projections):
             weight = p[f"{name}.weight"]
             w_act = weight[:, weight.shape[-1] - action.shape[-1]:]
-            if with_bias:
+            if with_bias and proj.dtype == weight.dtype:
                 h = torch.addmm(proj, action, w_act.t())
+            elif with_bias:
+                h = F.linear(action, w_act).add_(proj)
             else:
                 h = proj + F.linear(action, w_act, p[f"{name}.bias"])
             out.append(mlp_forward(self._q_plan[1:], p, h))
@@ -301,6 +396,13 @@ class FastSACLoss(FullBatchSACLoss):
     @dispatch
     def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
         if not self._fast_path_ok(tensordict):
+            if self._lowp is not None and not self.__dict__.get("_warned_fallback"):
+                self.__dict__["_warned_fallback"] = True
+                warnings.warn(
+                    f"FastSACLoss(precision={self.precision!r}): this batch (prioritised weights, a loss mask, "
+                    "n-step data or another value estimator) takes TorchRL's stock forward, which runs in fp32",
+                    stacklevel=2,
+                )
             return super().forward(tensordict)
         if self._version == 1:
             return self._forward_v1(tensordict)
@@ -338,11 +440,11 @@ class FastSACLoss(FullBatchSACLoss):
         gamma = self._value_estimator.gamma
         # target: r + gamma (1 - terminated) V_target(s')  (stock: TD0 through ActorCriticWrapper)
         with torch.no_grad():
-            next_value = mlp_forward(self._v_plan, self.target_value_network_params.get("module"), next_obs)
+            next_value = self._value_forward(self.target_value_network_params, next_obs)
             target_value = td0_return_estimate(
                 gamma=gamma, next_state_value=next_value, reward=reward, terminated=terminated
             ).squeeze(-1)
-        q_online, q_detached = self._q_views()
+        q_online, q_detached = self._q_views(obs.shape[-1])
         bias_name = f"{self._q_plan[0][1]}.bias"
         if self.full_batch_critics:
             # Q loss: every Q network on all n rows (mean over networks and rows); the observation
@@ -370,15 +472,20 @@ class FastSACLoss(FullBatchSACLoss):
             loss_qvalue = distance_loss(pred, target_chunks, loss_function=self.loss_function).view(n).mean()
             td_error = (pred - target_chunks).pow(2).flatten(0, 1)
         # value loss and actor loss share one actor forward
-        pred_v = self.value_network.module(obs.detach()).squeeze(-1)
-        loc, scale = self._actor_net(obs)
+        if self._lowp is None:
+            pred_v = self.value_network.module(obs.detach()).squeeze(-1)
+        else:
+            pred_v = self._value_forward(self.value_network_params, obs.detach()).squeeze(-1)
+        loc, scale = self._actor_forward(obs, self._actor_params())
         a_value, logp_value = self._rsample(loc.detach(), scale.detach())
         a_pi, logp_pi = self._rsample(loc, scale)
         alpha = self._alpha
         with torch.no_grad():  # stock: target (= detached) Q params and a detached sample: no graph either
             if self.delay_qvalue:
                 q_value_term = self._q_ensemble(
-                    unbind_params(self._q_plan, self.target_qvalue_network_params.get("module")), obs, a_value
+                    unbind_params(self._q_plan, self._lp(self._q_plan, self.target_qvalue_network_params.get("module"))),
+                    obs,
+                    a_value,
                 )
             else:
                 q_value_term = self._q_from_projection(q_detached, projections, a_value, with_bias=True)
@@ -392,9 +499,11 @@ class FastSACLoss(FullBatchSACLoss):
         obs, action, next_obs, reward, terminated = self._common_inputs(tensordict)
         n = obs.shape[0]
         alpha = self._alpha
+        actor_params = self._actor_params()  # cast once: with gradient for the actor term, detached for the target
         # target (stock: _compute_target_v2, sampled first, no gradient)
         with torch.no_grad():
-            next_loc, next_scale = self._actor_net(next_obs)  # no graph: the target needs no gradient
+            detached = None if actor_params is None else {k: v.detach() for k, v in actor_params.items()}
+            next_loc, next_scale = self._actor_forward(next_obs, detached)  # no graph: the target needs no gradient
             next_action, next_logp = self._rsample(next_loc, next_scale)
             q_next = self._q(self.target_qvalue_network_params, next_obs, next_action)
             next_state_value = (q_next - alpha * next_logp).min(0)[0].unsqueeze(-1)
@@ -405,13 +514,13 @@ class FastSACLoss(FullBatchSACLoss):
                 terminated=terminated,
             ).squeeze(-1)
         # Q loss: every Q network on the whole batch; the observation projections are reused (detached)
-        q_online, q_detached = self._q_views()
+        q_online, q_detached = self._q_views(obs.shape[-1])
         projections = self._obs_projection(q_online, obs)
         pred = self._q_from_projection(q_online, projections, action)
         td_error = (pred - target_value).abs()
         loss_qvalue = distance_loss(pred, target_value.expand_as(pred), loss_function=self.loss_function).sum(0).mean()
         # actor loss
-        loc, scale = self._actor_net(obs)
+        loc, scale = self._actor_forward(obs, actor_params)
         a_pi, logp_pi = self._rsample(loc, scale)
         with torch.no_grad():
             biased = [proj + p[f"{self._q_plan[0][1]}.bias"] for proj, p in zip(projections, q_detached)]

@@ -7,6 +7,10 @@ LayerNorm *before* the activation, LeakyReLU, and weights and biases drawn from
 :func:`stacked_mlp_forward` evaluates ``K`` copies of a :class:`PaperMLP` whose parameters are
 stacked along a leading dimension (the layout TorchRL's losses use for Q ensembles) with one
 batched matmul per layer instead of ``torch.vmap``.
+
+Mixed precision: :func:`low_precision_params` casts (differentiably) the weights of the layers
+worth running in bfloat16, and :func:`mlp_forward` runs each layer in the dtype of its
+parameters, so the same plan evaluates an fp32 network with bf16 matmuls where they pay off.
 """
 from __future__ import annotations
 
@@ -247,10 +251,58 @@ def unbind_params(plan, params) -> list[dict[str, torch.Tensor]]:
     return out
 
 
+LOW_PRECISION_MIN_FEATURES = 64
+"""A Linear layer runs in low precision only when both its input and output widths reach this:
+on one CPU core a bf16 matmul has a fixed cost of about 25 us (oneDNN), so narrow layers
+(a 256 x 11 input layer, a 256 -> 1 output) are faster in fp32."""
+
+
+def low_precision_params(plan, params, dtype: torch.dtype | None, *,
+                         min_features: int = LOW_PRECISION_MIN_FEATURES, keep=()) -> dict[str, torch.Tensor]:
+    """Flat ``{"<layer>.<leaf>": tensor}`` parameters with the wide Linear layers cast to ``dtype``.
+
+    Every Linear layer except the last whose input and output widths are both ``>= min_features``
+    has its weight and bias cast with ``Tensor.to`` (differentiable: the gradient flows back, in
+    fp32, to the fp32 master parameters); LayerNorm parameters and the last Linear layer (it
+    produces the Q value, V value or Gaussian parameters) keep their dtype. Works for stacked
+    parameters (leading dimension ``K``) as for a single network. ``dtype=None`` casts nothing;
+    the layers named in ``keep`` are never cast.
+    With :func:`mlp_forward`, each layer then runs in the dtype of its parameters.
+
+    Examples:
+        >>> net = PaperMLP(126, 36)
+        >>> p = low_precision_params(stacked_mlp_plan(net), dict(net.named_parameters()), torch.bfloat16)
+        >>> [str(p[f"{i}.weight"].dtype) for i in (0, 1, 3, 6)]
+        ['torch.bfloat16', 'torch.float32', 'torch.bfloat16', 'torch.float32']
+        >>> mlp_forward(stacked_mlp_plan(net), p, torch.randn(4, 126)).dtype
+        torch.float32
+    """
+    flat = _flat_getter(params)
+    linears = [name for kind, name, _ in plan if kind == "linear"]
+    out: dict[str, torch.Tensor] = {}
+    for kind, name, _ in plan:
+        if kind == "activation":
+            continue
+        weight, bias = flat(name, "weight"), flat(name, "bias")
+        if (
+            dtype is not None
+            and kind == "linear"
+            and name != linears[-1]
+            and name not in keep
+            and min(weight.shape[-2:]) >= min_features
+        ):
+            weight, bias = weight.to(dtype), bias.to(dtype)
+        out[f"{name}.weight"], out[f"{name}.bias"] = weight, bias
+    return out
+
+
 def mlp_forward(plan, params, x: torch.Tensor) -> torch.Tensor:
     """Evaluate one MLP described by ``plan`` with the (unstacked) ``params`` on ``x`` of shape ``[..., in]``.
 
-    Used to run a network with parameters that are not its own (e.g. target parameters).
+    Used to run a network with parameters that are not its own (e.g. target parameters). Each
+    Linear / LayerNorm layer runs in the dtype of its parameters (``x`` is cast when it differs),
+    so with :func:`low_precision_params` the wide matmuls run in bf16 while LayerNorm and the last
+    layer run in fp32; activations run in the dtype of their input.
 
     Examples:
         >>> net = PaperMLP(5, 2, num_cells=(8,))
@@ -261,9 +313,15 @@ def mlp_forward(plan, params, x: torch.Tensor) -> torch.Tensor:
     flat = _flat_getter(params)
     for kind, name, fn in plan:
         if kind == "linear":
-            x = torch.nn.functional.linear(x, flat(name, "weight"), flat(name, "bias"))
+            weight = flat(name, "weight")
+            if x.dtype != weight.dtype:
+                x = x.to(weight.dtype)
+            x = torch.nn.functional.linear(x, weight, flat(name, "bias"))
         elif kind == "layer_norm":
-            x = torch.nn.functional.layer_norm(x, x.shape[-1:], flat(name, "weight"), flat(name, "bias"), fn)
+            weight = flat(name, "weight")
+            if x.dtype != weight.dtype:
+                x = x.to(weight.dtype)
+            x = torch.nn.functional.layer_norm(x, x.shape[-1:], weight, flat(name, "bias"), fn)
         elif isinstance(fn, nn.LeakyReLU):
             # in place on a fresh temporary (LayerNorm / addmm backward do not need their output)
             x = torch.nn.functional.leaky_relu(x, fn.negative_slope, inplace=True)

@@ -26,6 +26,10 @@ Readings (documented choices):
   needed (the losses are means over rows; only which noise draw meets which row changes), so
   configurations that turn it on should also set ``shuffle_batch=False``. The default (``False``)
   keeps TorchRL's split for backward compatibility.
+* ``precision="bf16"`` runs the fast loss's wide matmuls in bfloat16 (fp32 master weights, fp32
+  optimiser state, fp32 LayerNorm, output layers, log-densities and losses); see
+  :class:`~torchrl_bier.agents.fast_sac_loss.FastSACLoss` and ``docs/benchmarks/sac_update.md``
+  for what it gains and how far its losses stray from fp32. Default ``"fp32"``.
 """
 from __future__ import annotations
 
@@ -49,6 +53,7 @@ from torchrl_bier.agents.fast_sac_loss import FastSACLoss, FullBatchSACLoss
 from torchrl_bier.agents.networks import INITS, PaperMLP, activation_class
 
 VERSIONS = ("v1", "v2")
+PRECISIONS = ("fp32", "bf16")
 LOSS_FUNCTIONS = ("l2", "l1", "smooth_l1")
 SCALE_MAPPINGS = ("biased_softplus_1.0", "exp", "softplus", "relu")
 
@@ -87,6 +92,10 @@ class SACAgentConfig:
             ``fast_loss`` on or off; no effect on v2, which always uses the whole batch.
         shuffle_batch: permute the batch rows before each update (see module docstring; not
             needed with ``full_batch_critics``).
+        precision: ``"fp32"`` (default) or ``"bf16"``: bfloat16 matmuls for the wide layers with
+            fp32 master weights, optimiser state, LayerNorm, output layers and losses (needs
+            ``fast_loss=True``). Only worth it where bf16 matmuls are fast: a CPU with AMX or a
+            GPU; with AVX512-BF16 alone (no AMX) oneDNN's bf16 matmul is slower than fp32.
         fused_adam: ``torch.optim.Adam(fused=...)``; ``None`` picks fused on CPU/CUDA.
 
     Exploration (adaptive parameter noise, on for the UUV task) is configured where the trainer
@@ -115,6 +124,7 @@ class SACAgentConfig:
     fast_loss: bool = True
     full_batch_critics: bool = False
     shuffle_batch: bool = True
+    precision: str = "fp32"
     fused_adam: bool | None = None
 
     def __post_init__(self) -> None:
@@ -177,6 +187,7 @@ class SACAgentConfig:
         _choice("init", self.init, INITS)
         _choice("loss_function", self.loss_function, LOSS_FUNCTIONS)
         _choice("scale_mapping", self.scale_mapping, SCALE_MAPPINGS)
+        _choice("precision", self.precision, PRECISIONS)
         for name in ("lr", "alpha_lr", "alpha_init", "scale_lb"):
             _positive(name, getattr(self, name))
         for name in ("critic_weight_decay", "actor_weight_decay"):
@@ -194,6 +205,11 @@ class SACAgentConfig:
         for name in ("fast_loss", "full_batch_critics", "shuffle_batch"):
             if not isinstance(getattr(self, name), bool):
                 raise ValueError(f"{name} must be a bool (True or False), got {getattr(self, name)!r}")
+        if self.precision != "fp32" and not self.fast_loss:
+            raise ValueError(
+                f"precision={self.precision!r} needs fast_loss=True (the stock TorchRL loss has no "
+                f"mixed-precision path: under autocast its Q values and losses would be bf16), got fast_loss=False"
+            )
         if self.version == "v1" and not self.full_batch_critics and self.batch_size % self.num_qvalue_nets:
             raise ValueError(
                 f"batch_size must be a multiple of num_qvalue_nets={self.num_qvalue_nets} for SAC v1 "
@@ -389,7 +405,7 @@ def make_sac_loss(
             f"qvalue_networks must hold num_qvalue_nets={config.num_qvalue_nets} modules, got {len(qvalue_networks)}"
         )
     if config.fast_loss:
-        cls, extra = FastSACLoss, {"full_batch_critics": config.full_batch_critics}
+        cls, extra = FastSACLoss, {"full_batch_critics": config.full_batch_critics, "precision": config.precision}
     elif config.full_batch_critics:
         cls, extra = FullBatchSACLoss, {"full_batch_critics": True}
     else:
