@@ -1,0 +1,250 @@
+"""The study's statistics and report (experiments/study_report.py) on synthetic data with known answers."""
+import doctest
+import importlib.util
+import json
+import math
+import os
+import sys
+
+import numpy as np
+import pytest
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+REPO = os.path.dirname(os.path.dirname(HERE))
+
+
+def _load(name):
+    spec = importlib.util.spec_from_file_location(name, os.path.join(REPO, "experiments", f"{name}.py"))
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[name] = module
+    spec.loader.exec_module(module)
+    return module
+
+
+rep = _load("study_report")
+REPS = 1000
+
+
+def test_docstring_examples():
+    result = doctest.testmod(rep, optionflags=doctest.ELLIPSIS | doctest.NORMALIZE_WHITESPACE)
+    assert result.attempted > 0 and result.failed == 0
+
+
+# ------------------------------------------------------------------------------ pure statistics
+def test_moving_average_against_a_loop():
+    rng = np.random.default_rng(0)
+    v = rng.normal(size=57)
+    naive = [sum(v[i:i + 10]) / 10 for i in range(len(v) - 9)]
+    np.testing.assert_allclose(rep.moving_average(v, 10), naive)
+    assert len(rep.moving_average(v[:9], 10)) == 0
+    with pytest.raises(ValueError, match="window"):
+        rep.moving_average(v, 0)
+
+
+@pytest.mark.parametrize("k", [0, 37, 400])
+def test_first_crossing_at_a_known_episode(k):
+    # k episodes at 0.5 then 0.9: the mean of the last 100 exceeds 0.81 once 78 of them are at 0.9
+    values = [0.5] * k + [0.9] * 300
+    assert rep.first_crossing(values, threshold=0.81, window=100) == max(k + 78, 100)
+    naive = next(i for i in range(100, len(values) + 1) if np.mean(values[i - 100:i]) > 0.81)
+    assert rep.first_crossing(values, threshold=0.81, window=100) == naive
+    assert rep.first_crossing([0.5] * 500, threshold=0.81, window=100) is None
+    # a single early spike does not count: full windows only
+    assert rep.first_crossing([5.0] + [0.0] * 200, threshold=0.5, window=100) is None
+    assert rep.first_crossing_steps([10, 20, 30], [0.1, 0.9, 0.95], threshold=0.8) == 20
+    assert rep.first_crossing_steps([10, 20], [0.1, 0.2], threshold=0.8) is None
+
+
+def test_the_ci_of_a_known_difference_contains_it():
+    rng = np.random.default_rng(1)
+    base = rng.normal(100.0, 5.0, size=5)
+    x, y = base + 7.0, base  # the means differ by exactly 7
+    d, lo, hi = rep.difference_ci(x, y, reps=REPS)
+    assert d == pytest.approx(7.0) and lo < 7.0 < hi
+    est = rep.interval_estimates({"x": x, "y": y}, reps=REPS)
+    assert est["x"]["mean"] - est["y"]["mean"] == pytest.approx(7.0)
+    for k in ("x", "y"):
+        assert est[k]["mean_lo"] <= est[k]["mean"] <= est[k]["mean_hi"]
+        assert est[k]["iqm_lo"] <= est[k]["iqm"] <= est[k]["iqm_hi"]
+        assert est[k]["n"] == 5
+    # IQM of 5 seeds: the mean of the middle three (scipy's trim_mean, 25 % cut at each end)
+    assert est["x"]["iqm"] == pytest.approx(np.mean(np.sort(x)[1:4]))
+    r, rlo, rhi = rep.ratio_ci(3.0 * y, y, reps=REPS)
+    assert r == pytest.approx(3.0) and rlo <= 3.0 <= rhi
+    assert rep.verdict(lo, hi) == "holds" and rep.verdict(-hi, -lo) == "does not hold (CI below 0)"
+    assert rep.verdict(rlo, rhi, null=1.0) == "holds"
+
+
+def test_the_ci_of_a_mean_covers_it_in_about_95_percent_of_experiments():
+    rng = np.random.default_rng(2)
+    trials = {f"t{t}": rng.normal(0.0, 1.0, size=30) for t in range(200)}  # bootstrapped together, one per task
+    est = rep.interval_estimates(trials, reps=1000)
+    hits = sum(e["mean_lo"] <= 0.0 <= e["mean_hi"] for e in est.values())
+    assert 170 <= hits <= 200  # percentile bootstrap of 30 normal samples: ~93-95 %
+    # each key's interval is the one a bootstrap of that key alone gives (up to resampling noise)
+    alone = rep.interval_estimates({"t0": trials["t0"]}, reps=1000, seed=9)["t0"]
+    assert alone["mean_lo"] == pytest.approx(est["t0"]["mean_lo"], abs=0.08)
+    assert alone["mean_hi"] == pytest.approx(est["t0"]["mean_hi"], abs=0.08)
+
+
+def test_probability_of_improvement_known_cases():
+    REPS = 200
+    same = [1.0, 2.0, 3.0, 4.0]
+    p, lo, hi = rep.probability_of_improvement(same, same, reps=REPS)
+    assert p == 0.5 and lo <= 0.5 <= hi
+    assert rep.probability_of_improvement([10.0, 11.0, 12.0], [1.0, 2.0, 3.0], reps=REPS)[0] == 1.0
+    assert rep.probability_of_improvement([1.0, 2.0, 3.0], [10.0, 11.0, 12.0], reps=REPS)[0] == 0.0
+    # against a naive count of pairs (ties one half)
+    x, y = [1.0, 3.0, 5.0], [2.0, 3.0, 4.0]
+    naive = np.mean([(a > b) + 0.5 * (a == b) for a in x for b in y])
+    assert rep.probability_of_improvement(x, y, reps=REPS)[0] == pytest.approx(naive)
+    # two samples of one distribution: close to one half
+    rng = np.random.default_rng(3)
+    p = rep.probability_of_improvement(rng.normal(size=200), rng.normal(size=200), reps=200)[0]
+    assert abs(p - 0.5) < 0.07
+
+
+def test_intervals_are_reproducible_and_leave_numpy_s_generator_alone():
+    np.random.seed(123)
+    expected = np.random.rand()
+    np.random.seed(123)
+    a = rep.interval_estimates({"x": [1.0, 5.0, 2.0]}, reps=300, seed=4)
+    b = rep.interval_estimates({"x": [1.0, 5.0, 2.0]}, reps=300, seed=4)
+    assert a == b
+    assert np.random.rand() == expected
+
+
+def test_too_few_seeds_give_no_ci_instead_of_a_false_one():
+    d, lo, hi = rep.difference_ci([1.0], [0.0, 0.5])
+    assert d == pytest.approx(0.75) and math.isnan(lo) and math.isnan(hi)
+    assert rep.verdict(lo, hi).startswith("not determinable")
+    assert math.isnan(rep.ratio_ci([1.0, 2.0], [-1.0, -2.0])[0])
+
+
+def test_curve_band_contains_the_mean_and_is_zero_width_without_spread():
+    curves = np.array([[0.0, 1.0, 2.0], [2.0, 3.0, 4.0], [1.0, 2.0, 3.0]])
+    mean, lo, hi = rep.curve_band(curves, reps=500)
+    np.testing.assert_allclose(mean, [1.0, 2.0, 3.0])
+    assert np.all(lo <= mean) and np.all(mean <= hi) and np.all(hi - lo > 0)
+    # against a naive bootstrap of whole seeds
+    rng = np.random.default_rng(5)
+    curves = rng.normal(size=(6, 40)).cumsum(axis=1)
+    mean, lo, hi = rep.curve_band(curves, reps=4000)
+    draws = np.stack([curves[rng.integers(0, 6, size=6)].mean(axis=0) for _ in range(4000)])
+    scale = curves.std()
+    np.testing.assert_allclose(lo, np.percentile(draws, 2.5, axis=0), atol=0.1 * scale)
+    np.testing.assert_allclose(hi, np.percentile(draws, 97.5, axis=0), atol=0.1 * scale)
+    mean, lo, hi = rep.curve_band(np.ones((3, 4)), reps=100)
+    np.testing.assert_allclose(lo, hi)
+    with pytest.raises(ValueError, match="seeds, T"):
+        rep.curve_band(np.zeros((3, 0)))
+
+
+# ------------------------------------------------------------------------ a synthetic study tree
+def _csv(path, rows):
+    os.makedirs(os.path.dirname(path), exist_ok=True)
+    with open(path, "w") as f:
+        f.writelines(f"{s},{v}\n" for s, v in rows)
+
+
+def _run(root, study, label, *, preset, variant, seed, train, evals, table=None):
+    d = os.path.join(root, study, label)
+    metric = "norm_return" if preset.startswith("uuv") else "return"
+    _csv(os.path.join(d, "logs/scalars/episode", metric + ".csv"), enumerate(train, start=1))
+    _csv(os.path.join(d, "logs/scalars/eval", metric + "_mean.csv"), evals)
+    with open(os.path.join(d, "summary.json"), "w") as f:
+        json.dump({"commit": "abc123", "commit_at_start": "abc123", "frames": evals[-1][0], "episodes": len(train)}, f)
+    meta = {"study": study, "label": label, "preset": preset, "variant": variant, "seed": seed, "complete": True,
+            "task": "uuv" if preset.startswith("uuv") else preset, "train_wall_s": 60.0, "eval_wall_s": 6.0,
+            "train_attempts": 1, "cpu_model": "test CPU"}
+    with open(os.path.join(d, "run_meta.json"), "w") as f:
+        json.dump(meta, f)
+    if table:
+        with open(os.path.join(d, "table1.csv"), "w") as f:
+            f.write("controller,scenario,horizon,episodes,rmse_mean,norm_return_mean,norm_return_std,success_rate\n")
+            for sc, (rmse, nr) in table.items():
+                f.write(f"SAC+{variant.upper()},{sc},full,500,{rmse},{nr},0.05,0.5\n")
+
+
+SCEN = ("baseline", "s1", "s2", "s3", "s4", "s5", "s6")
+
+
+@pytest.fixture
+def tree(tmp_path):
+    root = str(tmp_path / "results")
+    # UUV: BIER crosses the PID's 0.81 at episode k + 78 (k = 100, 120, 140); CER never does.
+    for seed in range(3):
+        k = 100 + 20 * seed
+        _run(root, "uuv-main", f"uuv-bier-seed{seed}", preset="uuv-study", variant="bier", seed=seed,
+             train=[0.5] * k + [0.9] * 200, evals=[(16000, 0.7), (32000, 0.85 + 0.01 * seed)],
+             table={sc: (0.10, 0.90 + 0.01 * seed) for sc in SCEN})
+        _run(root, "uuv-main", f"uuv-cer-seed{seed}", preset="uuv-study", variant="cer", seed=seed,
+             train=[0.5, 0.6] * 150, evals=[(16000, 0.6), (32000, 0.7 + 0.01 * seed)],
+             table={sc: (0.12, 0.80 + 0.01 * seed) for sc in SCEN})
+    pid = os.path.join(root, "uuv-main", "fixed-pid")
+    os.makedirs(os.path.join(pid, "train-ends-at-success"))
+    with open(os.path.join(pid, "table1.csv"), "w") as f:
+        f.write("controller,scenario,horizon,episodes,rmse_mean,rmse_step_mean,norm_return_mean,norm_return_std,success_rate\n")
+        f.writelines(f"PID,{sc},full,500,0.11,0.02,{0.95 if sc in ('s4', 's5') else 0.81},0.02,0.1\n" for sc in SCEN)
+    with open(os.path.join(pid, "train-ends-at-success", "table1.csv"), "w") as f:
+        f.write("controller,scenario,horizon,episodes,rmse_mean,rmse_step_mean,norm_return_mean,norm_return_std,success_rate\n"
+                "PID,train,ends at success,500,0.2,0.03,0.81,0.05,0.1\n")
+    # Hopper: BIER = 3 x CER at the end; B2 best early, worst overall
+    finals = {"bier": 900.0, "cer": 300.0, "b1": 600.0, "b2": 100.0}
+    for v, final in finals.items():
+        for seed in range(3):
+            early = 500.0 if v == "b2" else 50.0
+            evals = [(10000 * (i + 1), early if i < 2 else final + 10 * seed) for i in range(9)]
+            _run(root, "hopper", f"hopper-{v}-seed{seed}", preset="hopper", variant=v, seed=seed,
+                 train=list(np.linspace(10, final, 150)), evals=evals)
+    return root
+
+
+def test_the_report_of_a_uuv_study_has_the_known_answers(tree):
+    written = rep.study_report(tree, "uuv-main", reps=300, poi_reps=100, curve_reps=100)
+    out = os.path.join(tree, "uuv-main", "report")
+    for name in ("curves_uuv-study", "cells", "comparisons", "crossings", "table1", "claims", "provenance", "summary"):
+        assert os.path.isfile(written[name]) and os.path.dirname(written[name]) == out
+    assert os.path.getsize(written["curves_uuv-study"]) > 10_000  # a real PNG
+    crossings = open(written["crossings"]).read()
+    for seed in range(3):
+        assert f"| BIER | {seed} | {100 + 20 * seed + 200} | episode {100 + 20 * seed + 78} |" in crossings
+        assert f"| CER | {seed} | 300 | not within 300 episodes |" in crossings
+    assert "0.810" in crossings  # the PID's training reading, from fixed-pid/train-ends-at-success
+    table = open(written["table1"]).read()
+    # BIER's normalised return per scenario: mean of 0.90, 0.91, 0.92 over the seeds
+    assert "| baseline | 0.910 [" in table and "0.922 +- 0.025" in table and "0.910 +- 0.046" in table
+    s4 = next(line for line in table.splitlines() if line.startswith("| s4 |") and "PID" in line)
+    assert s4.rstrip(" |").endswith("PID | PID")  # best here: the PID (0.95); in the paper: the PID
+    assert "RMSE (b)" in table  # the reading is named even when only the PID's CSV has the column
+    claims = open(written["claims"]).read()
+    assert "3 of 3 seeds crossed (episodes 178, 198, 218)" in claims
+    assert "0 of 3 seeds crossed" in claims
+    assert "BIER ends above CER (final evaluation) | BIER - CER 0.150 [" in claims
+
+
+def test_the_report_of_the_hopper_study_has_the_known_answers(tree):
+    written = rep.study_report(tree, "hopper", reps=300, poi_reps=100, curve_reps=100)
+    claims = open(written["claims"]).read()
+    assert "BIER / CER final evaluation 2.9" in claims  # (900 + 10) / (300 + 10)
+    assert "the paper's factor inside the CI" in claims or "the paper's factor outside the CI" in claims
+    assert "hopper: B2 alone is best early but worst overall" in claims and "| holds on the means" in claims
+    assert "B1 + B2 (BIER) beats B1 alone | BIER - B1 alone final 300.0 [" in claims
+    refs = open(written["references"]).read()
+    assert "3542 +- 52" in refs and "| hopper | BIER | 90,000 | 910.0 |" in refs
+    cells = open(written["cells"]).read()
+    assert "| hopper | CER | final evaluation | 3 | 310.0 [300.0, 320.0] |" in cells
+
+
+def test_reproduction_sections_and_assembly(tree, tmp_path):
+    docs = tmp_path / "docs"
+    path = rep.assemble_reproduction({"mujoco-hopper": "Our measured answer."}, results_root=tree,
+                                     out_path=str(docs / "REPRODUCTION.md"), reps=100, poi_reps=50)
+    text = open(path).read()
+    for claim in rep.CLAIMS:
+        assert f"## {claim.title}" in text
+    assert "Our measured answer." in text
+    assert "*Study `pendulums`: no finished run" in text
+    assert "](../results/hopper/report/curves_hopper.png)" in text
+    with pytest.raises(ValueError, match="no claim"):
+        rep.assemble_reproduction({"nope": "x"}, results_root=tree, out_path=str(docs / "R.md"))
