@@ -46,12 +46,13 @@ def test_short_mujoco_run(tmp_path, kind):
 
 @pytest.mark.parametrize("sampler_shuffle", [True, False])
 def test_v1_loss_receives_shuffled_batches(tmp_path, sampler_shuffle):
-    """The v1 Q loss splits the batch across the Q networks: each half must mix both memories,
-    even when the sampler returns the batch as [B1 block ; B2 block] (shuffle=False)."""
+    """TorchRL's v1 Q loss (``full_batch_critics=false``) splits the batch across the Q networks:
+    each half must mix both memories, even when the sampler returns the batch as
+    [B1 block ; B2 block] (shuffle=False)."""
     cfg = apply_overrides(get_preset("uuv-paper"), [
         f"log_dir={tmp_path}", "num_envs=4", "total_frames=320", "frames_per_batch=80",
         "init_random_frames=80", "utd_ratio=0.25", "compile_env=false", "eval_every_frames=0",
-        "buffer.kind=bier", *SMALL])
+        "buffer.kind=bier", "agent.full_batch_critics=false", "agent.shuffle_batch=true", *SMALL])
     trainer = Trainer(cfg)
     trainer.train()
     assert trainer.config.agent.version == "v1"

@@ -269,7 +269,7 @@ def _uuv_paper() -> TrainConfig:
         eval_episodes=100,
         checkpoint_every_updates=50_000,
         compile_env=True,
-        agent=SACAgentConfig(full_batch_critics=True),
+        agent=SACAgentConfig(full_batch_critics=True, shuffle_batch=False),
         buffer=BufferConfig(kind="bier"),
         exploration=ExplorationConfig(kind="param_noise"),
     )
