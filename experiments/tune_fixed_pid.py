@@ -1,27 +1,48 @@
 """Tune the fixed-pole PID baseline offline on the training distribution (writes the shipped JSON).
 
-Optimiser: scipy's differential evolution (``vectorized=True``), maximising the mean normalised
-return (spec section 6) over ``--episodes`` training episodes per candidate.
+Optimiser: scipy's differential evolution (``vectorized=True``), maximising an objective over
+``--episodes`` training episodes per candidate. ``--objective``:
+
+- ``full_horizon`` (default): the Table-1 metric, the mean normalised return (spec section 6)
+  over full 500-step episodes (``RexROV2Env(terminate_on_success=False)``; success does not end
+  the episode). Written to ``torchrl_bier/data/fixed_pid_poles.json``.
+- ``training_return``: the undiscounted training return, the sum of the rewards with the success
+  bonus (1000, paid instead of the tracking reward on the success step), episodes ending at
+  success as in training (``terminate_on_success=True``). Written to
+  ``torchrl_bier/data/fixed_pid_poles_training_return.json``.
+
+Search:
 
 - Search space: log time constants, in two stages. Stage 1 searches one time constant per DoF,
   used as a triple real pole (6 dimensions: the three poles of a DoF are interchangeable, so the
   18-dimensional space has a 3! symmetry per DoF and its diagonal is the natural first cut).
   Stage 2 (``--refine-maxiter > 0``) searches all 18 poles with a population drawn around the
   stage-1 optimum (log-normal spread ``--init-spread``, the optimum itself as one member).
+  ``--init-constants`` puts the constant-pole controllers of :data:`CONSTANTS` into stage 1's
+  initial population (the rest latin hypercube); ``--init-poles`` puts a known pole set into both
+  stages' initial populations (stage 1: its per-DoF geometric mean as a triple pole; stage 2:
+  itself), so that the search starts from the best controller known.
 - Batched: the whole population is simulated in ONE batched environment of
   ``popsize * episodes`` vehicles; population member i always occupies the same slot of the batch.
 - Common random numbers: every generation resets with the same seed, so slot i always sees the same
   episodes, and DE's selection (trial i against member i) compares the two on identical episodes.
-- Final choice: the best ``--finalists`` distinct members are re-scored on ``--final-episodes``
-  fresh training episodes (a different seed, the same for all finalists); the best is written.
+- Final choice: the best ``--finalists`` distinct members are re-scored on the same
+  ``--final-episodes`` fresh training episodes (seed ``--seed + 1``; the environment is re-seeded
+  before each controller: common random numbers); the best on the objective is written.
+- Check: the constant-pole controllers (all 18 poles = c for c in :data:`CONSTANTS`) are scored on
+  those same episodes; the script prints the comparison table (both objectives, both RMSE
+  readings, success rate, time to success) and records it, with ``beats_every_constant``.
 
 Run (one core, low priority; at most about 10 CPU-minutes with the defaults: the stage budgets
 are CPU seconds of this process, so the result does not depend on the machine's load)::
 
     OMP_NUM_THREADS=1 nice -n 10 .venv/bin/python experiments/tune_fixed_pid.py
+    OMP_NUM_THREADS=1 nice -n 10 .venv/bin/python experiments/tune_fixed_pid.py --objective training_return
+    # the comparison table of the shipped records against the constants, without tuning:
+    OMP_NUM_THREADS=1 .venv/bin/python experiments/tune_fixed_pid.py --compare-only
 
-The output JSON (``torchrl_bier/data/fixed_pid_poles.json``) holds the poles and the metadata of the
-run (optimiser, budget, seeds, scores, date, command, wall time).
+The output JSON holds the poles and the metadata of the run (objective, optimiser, budget, seeds,
+scores, the constant-pole comparison, date, command, wall time, and the poles it replaced).
 """
 from __future__ import annotations
 
@@ -36,10 +57,16 @@ from pathlib import Path
 import numpy as np
 import torch
 from scipy.optimize import differential_evolution
+from scipy.stats import qmc
 
 from torchrl_bier.envs import PIDConfig, make_uuv_env, run_episodes
 
-DEFAULT_OUT = Path(__file__).resolve().parents[1] / "torchrl_bier" / "data" / "fixed_pid_poles.json"
+DATA = Path(__file__).resolve().parents[1] / "torchrl_bier" / "data"
+DEFAULT_OUT = {"full_horizon": DATA / "fixed_pid_poles.json",
+               "training_return": DATA / "fixed_pid_poles_training_return.json"}
+OBJECTIVES = tuple(DEFAULT_OUT)
+#: Constant-pole controllers the tuned PID must beat (all 18 poles = c, seconds).
+CONSTANTS = (0.025, 0.05, 0.1, 0.2, 0.3, 0.5, 1.0, 2.0, 3.338)
 
 
 def expand(x: np.ndarray, structure: str) -> np.ndarray:
@@ -50,8 +77,105 @@ def expand(x: np.ndarray, structure: str) -> np.ndarray:
     return tau
 
 
-def main(argv=None) -> dict:
+def objective_value(out: dict, objective: str) -> torch.Tensor:
+    """Per-episode objective of :func:`run_episodes`' output."""
+    return out["norm_return"] if objective == "full_horizon" else out["return"]
+
+
+def score_controllers(poles: list[torch.Tensor], *, episodes: int, seed: int) -> list[dict]:
+    """Every controller on the same ``episodes`` training episodes (re-seeded: common random numbers).
+
+    Each is run twice: over the full horizon (the Table-1 metrics) and with episodes ending at
+    success (the training return, and the normalised return of that reading).
+    """
+    full_env = make_uuv_env("train", num_envs=episodes, seed=seed, terminate_on_success=False)
+    term_env = make_uuv_env("train", num_envs=episodes, seed=seed, terminate_on_success=True)
+    rows = []
+    for p in poles:
+        full_env.set_seed(seed)
+        f = run_episodes(full_env, p)
+        term_env.set_seed(seed)
+        t = run_episodes(term_env, p, terminate_on_success=True)
+        tts = f["time_to_success"][f["success"]].double()
+        rows.append({
+            "norm_return_mean": float(f["norm_return"].double().mean()),
+            "norm_return_std": float(f["norm_return"].double().std(unbiased=False)),
+            "rmse_mean": float(f["rmse"].double().mean()),
+            "rmse_step_mean": float(f["rmse_step"].double().mean()),
+            "success_rate": float(f["success"].double().mean()),
+            "time_to_success_mean": float(tts.mean()) if len(tts) else math.nan,
+            "training_return_mean": float(t["return"].double().mean()),
+            "training_return_std": float(t["return"].double().std(unbiased=False)),
+            "terminating_norm_return_mean": float(t["norm_return"].double().mean()),
+        })
+    return rows
+
+
+def comparison_markdown(names: list[str], rows: list[dict]) -> str:
+    """The constant-pole comparison as a markdown table."""
+    lines = ["| controller | norm. return (full 500 steps) | RMSE (a) | RMSE (b) | success | time to success "
+             "(steps) | training return (ends at success) | norm. return (ends at success) |",
+             "|---|---:|---:|---:|---:|---:|---:|---:|"]
+    for name, r in zip(names, rows):
+        tts = r["time_to_success_mean"]
+        lines.append(
+            f"| {name} | {r['norm_return_mean']:.4f} +- {r['norm_return_std']:.4f} | {r['rmse_mean']:.3f} | "
+            f"{r['rmse_step_mean']:.4f} | {r['success_rate']:.3f} | {'-' if tts != tts else f'{tts:.0f}'} | "
+            f"{r['training_return_mean']:.0f} +- {r['training_return_std']:.0f} | "
+            f"{r['terminating_norm_return_mean']:.4f} |")
+    return "\n".join(lines)
+
+
+def constant_comparison(poles: dict[str, torch.Tensor], *, episodes: int,
+                        seed: int) -> tuple[list[dict], str]:
+    """``poles`` (named) and the constants on the same episodes; the rows (named) and the markdown."""
+    names = list(poles) + [f"constant {c:g}" for c in CONSTANTS]
+    candidates = list(poles.values()) + [torch.full((18,), c) for c in CONSTANTS]
+    rows = score_controllers(candidates, episodes=episodes, seed=seed)
+    table = comparison_markdown(names, rows)
+    return [{"controller": n, **r} for n, r in zip(names, rows)], table
+
+
+def _objective_key(objective: str) -> str:
+    return "norm_return_mean" if objective == "full_horizon" else "training_return_mean"
+
+
+def compare_only(args) -> None:
+    """Prints the comparison table of the shipped records (and the poles they replaced) against the constants."""
+    poles = {}
+    for objective, path in DEFAULT_OUT.items():
+        if path.is_file():
+            rec = json.loads(path.read_text())
+            poles[f"tuned ({objective})"] = torch.tensor(rec["poles"])
+            if rec.get("previous") and objective == "full_horizon":
+                poles["previous tuned (ends at success)"] = torch.tensor(rec["previous"]["poles"])
+    rows, table = constant_comparison(poles, episodes=args.final_episodes, seed=args.seed + 1)
+    print(f"{args.final_episodes} training episodes, seed {args.seed + 1}, the same for every controller:")
+    print(table)
+    for objective in OBJECTIVES:
+        name = f"tuned ({objective})"
+        if name in poles:
+            key = _objective_key(objective)
+            best_const = max((r for r in rows if r["controller"].startswith("constant")), key=lambda r: r[key])
+            mine = next(r for r in rows if r["controller"] == name)
+            print(f"{name}: {key} {mine[key]:.4f} vs best constant ({best_const['controller']}) "
+                  f"{best_const[key]:.4f}: {'beats' if mine[key] > best_const[key] else 'does NOT beat'} every constant")
+
+
+def _previous_record(path: Path) -> dict | None:
+    """The record this run replaces, kept for reference (the original one across reruns)."""
+    if not path.is_file():
+        return None
+    rec = json.loads(path.read_text())
+    if "previous" in rec:
+        return rec["previous"]
+    keep = ("poles", "objective", "date", "command", "score")
+    return {k: rec[k] for k in keep if k in rec}
+
+
+def main(argv=None) -> dict | None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--objective", choices=OBJECTIVES, default="full_horizon")
     parser.add_argument("--episodes", type=int, default=64, help="training episodes per candidate")
     parser.add_argument("--popsize", type=int, default=5, help="scipy popsize multiplier")
     parser.add_argument("--maxiter", type=int, default=40)
@@ -63,11 +187,26 @@ def main(argv=None) -> dict:
     parser.add_argument("--refine-maxiter", type=int, default=30, help="stage 2 generations (0: no stage 2)")
     parser.add_argument("--refine-time-budget", type=float, default=240.0, help="CPU seconds for stage 2")
     parser.add_argument("--init-spread", type=float, default=0.3, help="stage 2 initial spread (log tau)")
-    parser.add_argument("--out", type=Path, default=DEFAULT_OUT)
+    parser.add_argument("--init-constants", action="store_true",
+                        help="put the constant-pole controllers into stage 1's initial population")
+    parser.add_argument("--init-poles", type=lambda t: [float(x) for x in t.split(",")], default=None,
+                        help="18 comma-separated poles (s) to put into both stages' initial populations")
+    parser.add_argument("--compare-only", action="store_true",
+                        help="print the shipped records against the constant-pole controllers, then exit")
+    parser.add_argument("--out", type=Path, default=None, help="output JSON (default: by objective)")
     args = parser.parse_args(argv)
     torch.set_num_threads(1)
+    if args.init_poles is not None and (len(args.init_poles) != 18 or not all(
+            PIDConfig.tau_min <= x <= PIDConfig.tau_max for x in args.init_poles)):
+        parser.error(f"--init-poles must be 18 poles in [{PIDConfig.tau_min}, {PIDConfig.tau_max}]")
+    if args.compare_only:
+        compare_only(args)
+        return None
+    out_path = args.out if args.out is not None else DEFAULT_OUT[args.objective]
+    previous = _previous_record(out_path)
     start = time.time()
     cpu_start = time.process_time()
+    terminating = args.objective == "training_return"
 
     lo, hi = math.log(PIDConfig.tau_min), math.log(PIDConfig.tau_max)
     history: list[dict] = []
@@ -76,7 +215,8 @@ def main(argv=None) -> dict:
     def run_stage(structure: str, popsize: int, maxiter: int, budget_s: float, init_best: np.ndarray | None):
         dim = 6 if structure == "triple" else 18
         members = popsize * dim
-        env = make_uuv_env("train", num_envs=members * args.episodes, seed=args.seed)
+        env = make_uuv_env("train", num_envs=members * args.episodes, seed=args.seed,
+                           terminate_on_success=terminating)
         stage_start = time.process_time()
 
         def objective(xs: np.ndarray) -> np.ndarray:
@@ -86,20 +226,31 @@ def main(argv=None) -> dict:
             full = np.concatenate([poles, np.repeat(poles[-1:], members - s, axis=0)]) if s < members else poles
             action = torch.as_tensor(full, dtype=torch.float32).repeat_interleave(args.episodes, dim=0)
             env.set_seed(args.seed)  # common random numbers: slot i sees the same episodes every time
-            out = run_episodes(env, action)
-            score = out["norm_return"].reshape(members, args.episodes).mean(-1)[:s].double().numpy()
+            out = run_episodes(env, action, terminate_on_success=terminating)
+            score = objective_value(out, args.objective).reshape(members, args.episodes).mean(-1)[:s]
+            score = score.double().numpy()
             history.append({"stage": structure, "t": round(time.time() - start, 1), "best": float(score.max()),
                             "mean": float(score.mean())})
             print(f"[{history[-1]['t']:7.1f}s] {structure} batch {len(history):3d}: best {score.max():.4f} "
                   f"mean {score.mean():.4f}", flush=True)
             return -score
 
+        known = None if args.init_poles is None else np.log(np.array(args.init_poles))
         if init_best is None:
             init = "latinhypercube"
+            if args.init_constants or known is not None:
+                init = lo + (hi - lo) * qmc.LatinHypercube(d=dim, seed=args.seed).random(members)
+            if args.init_constants:
+                consts = np.clip(np.log(np.array(CONSTANTS)), lo, hi)[:members]
+                init[: len(consts)] = consts[:, None]
+            if known is not None:  # its per-DoF geometric mean as a triple pole
+                init[-1] = known.reshape(6, 3).mean(-1) if structure == "triple" else known
         else:  # around the previous stage's best (first member exactly it), log-normal spread
             rng = np.random.default_rng(args.seed)
             init = np.clip(init_best[None, :] + args.init_spread * rng.standard_normal((members, dim)), lo, hi)
             init[0] = init_best
+            if known is not None:
+                init[1] = known
         result = differential_evolution(
             objective, bounds=[(lo, hi)] * dim, popsize=popsize, maxiter=maxiter, seed=args.seed,
             vectorized=True, updating="deferred", polish=False, tol=1e-4, init=init,
@@ -107,7 +258,7 @@ def main(argv=None) -> dict:
         )
         stages.append({"structure": structure, "dimensions": dim, "popsize_multiplier": popsize,
                        "population": members, "maxiter": maxiter, "generations_run": int(result.nit),
-                       "objective_calls": int(result.nfev), "best_norm_return": float(-result.fun),
+                       "objective_calls": int(result.nfev), "best_objective": float(-result.fun),
                        "cpu_time_s": round(time.process_time() - stage_start, 1)})
         pop18 = expand(result.population, structure)
         return result, pop18
@@ -119,8 +270,9 @@ def main(argv=None) -> dict:
         r2, pop2 = run_stage("full", args.refine_popsize, args.refine_maxiter, args.refine_time_budget, best18)
         candidates += [(e, p) for e, p in zip(r2.population_energies, pop2)]
     de_time = time.time() - start
+    de_cpu = time.process_time() - cpu_start
 
-    # re-score the best distinct members on fresh common episodes
+    # re-score the best distinct members on the same fresh episodes (common random numbers)
     candidates.sort(key=lambda c: c[0])
     finalists: list[np.ndarray] = []
     for _, cand in candidates:
@@ -129,41 +281,74 @@ def main(argv=None) -> dict:
         if len(finalists) == args.finalists:
             break
     final_seed = args.seed + 1
-    final_env = make_uuv_env("train", num_envs=len(finalists) * args.final_episodes, seed=final_seed)
-    poles = torch.as_tensor(np.stack(finalists), dtype=torch.float32)
-    out = run_episodes(final_env, poles.repeat_interleave(args.final_episodes, dim=0))
-    ret = out["norm_return"].reshape(len(finalists), args.final_episodes)
-    rmse = out["rmse"].reshape(len(finalists), args.final_episodes)
-    best = int(ret.mean(-1).argmax())
-    best_poles = [round(float(x), 6) for x in poles[best]]
+    key = _objective_key(args.objective)
+    final_rows = score_controllers([torch.as_tensor(f, dtype=torch.float32) for f in finalists],
+                                   episodes=args.final_episodes, seed=final_seed)
+    best = int(np.argmax([r[key] for r in final_rows]))
+    best_poles = [round(float(x), 6) for x in finalists[best]]
+
+    # the check: the constant-pole controllers on the same episodes
+    named = {"tuned": torch.tensor(best_poles)}
+    if previous is not None:
+        named["previous"] = torch.tensor(previous["poles"])
+    if args.init_poles is not None:
+        named["init poles"] = torch.tensor(args.init_poles)
+    comparison, table = constant_comparison(named, episodes=args.final_episodes, seed=final_seed)
+    consts = [r for r in comparison if r["controller"].startswith("constant")]
+    best_const = max(consts, key=lambda r: r[key])
+    tuned_row = comparison[0]
+    beats = all(tuned_row[key] > r[key] for r in consts)
+    print(f"\n{args.final_episodes} training episodes (seed {final_seed}), the same for every controller:")
+    print(table)
+    print(f"\nobjective {args.objective} ({key}): tuned {tuned_row[key]:.4f}, best constant "
+          f"({best_const['controller']}) {best_const[key]:.4f}: "
+          f"{'beats every constant' if beats else 'does NOT beat the best constant (try --init-constants)'}")
+
+    objective_text = {
+        "full_horizon": "mean normalised return (mean over 500 steps of exp(-(C2 e_L2)^2), bonus excluded) over "
+                        "full-horizon training episodes (success does not end them), common random numbers per "
+                        "population slot",
+        "training_return": "mean undiscounted training return (sum of the rewards, success bonus 1000 paid instead of "
+                           "the tracking reward on the success step) over training episodes ending at success, "
+                           "common random numbers per population slot",
+    }[args.objective]
     record = {
         "poles": best_poles,
         "layout": "DoF-major: [u, v, w, phi, theta, psi] x 3 pole time constants (s)",
-        "optimiser": "scipy.optimize.differential_evolution (vectorized, deferred updating, latinhypercube init)",
+        "objective": args.objective,
+        "objective_description": objective_text,
+        "optimiser": "scipy.optimize.differential_evolution (vectorized, deferred updating, latinhypercube init"
+                     + (", constant-pole controllers in stage 1's initial population" if args.init_constants else "")
+                     + (", the --init-poles pole set in both stages' initial populations" if args.init_poles
+                        else "") + ")",
+        "init_poles": args.init_poles,
         "structure": "stage 1: one triple pole per DoF (6 dims); stage 2: all 18 poles, initialised around stage 1",
-        "objective": "mean normalised return (mean_t exp(-(C2 e_L2)^2)) over training episodes, "
-                     "common random numbers per population slot",
-        "budget": {"episodes_per_candidate": args.episodes, "stages": stages},
+        "budget": {"episodes_per_candidate": args.episodes, "stage_cpu_budget_s": [args.time_budget,
+                                                                                  args.refine_time_budget],
+                   "stages": stages},
         "seed": args.seed,
         "score": {
-            "success_rate": float(out["success"].reshape(len(finalists), -1)[best].float().mean()),
             "final_seed": final_seed,
             "final_episodes": args.final_episodes,
-            "norm_return_mean": float(ret[best].mean()),
-            "norm_return_std": float(ret[best].std(unbiased=False)),
-            "rmse_mean": float(rmse[best].mean()),
-            "finalists_norm_return": [round(float(x), 5) for x in ret.mean(-1)],
+            **{k: v for k, v in tuned_row.items() if k != "controller"},
+            "finalists_objective": [round(r[key], 5) for r in final_rows],
         },
+        "constant_pole_comparison": {
+            "episodes": args.final_episodes, "seed": final_seed, "objective_key": key,
+            "beats_every_constant": beats, "best_constant": best_const["controller"],
+            "rows": comparison,
+        },
+        "previous": previous,
         "date": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
         "command": "OMP_NUM_THREADS=1 nice -n 10 .venv/bin/python experiments/tune_fixed_pid.py "
                    + " ".join(sys.argv[1:] if argv is None else argv),
         "wall_time_s": {"de": round(de_time, 1), "total": round(time.time() - start, 1)},
-        "cpu_time_s": round(time.process_time() - cpu_start, 1),
+        "cpu_time_s": {"de": round(de_cpu, 1), "total": round(time.process_time() - cpu_start, 1)},
         "torch": torch.__version__,
         "history": history,
     }
-    args.out.parent.mkdir(parents=True, exist_ok=True)
-    args.out.write_text(json.dumps(record, indent=1) + "\n")
+    out_path.parent.mkdir(parents=True, exist_ok=True)
+    out_path.write_text(json.dumps(record, indent=1) + "\n")
     print(json.dumps({k: record[k] for k in ("poles", "score", "wall_time_s", "cpu_time_s")}, indent=1))
     return record
 

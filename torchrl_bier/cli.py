@@ -45,7 +45,11 @@ def _controllers(args) -> dict:
     if args.fixed_pid:
         from torchrl_bier.envs.baseline import fixed_pid_poles
 
-        controllers["PID"] = fixed_pid_poles()
+        objectives = ("full_horizon", "training_return") if args.fixed_pid_objective == "both" \
+            else (args.fixed_pid_objective,)
+        for objective in objectives:
+            label = "PID" if objective == "full_horizon" else "PID (tuned on the training return)"
+            controllers[label] = fixed_pid_poles(objective=objective)
     if not controllers:
         raise SystemExit("evaluate: give at least one --checkpoint or --fixed-pid.")
     return controllers
@@ -81,6 +85,7 @@ def _cmd_plot(args) -> int:
         label, _, value = item.partition("=")
         ref[label] = float(value)
     path = plot_runs(_parse_runs(args.run), args.out, metric=args.metric, window=args.window,
+                     eval_metric=args.eval_metric or None,
                      reference=ref)
     print(f"plot written to {path}")
     return 0
@@ -117,7 +122,7 @@ def _cmd_demo(args) -> int:
     try:
         png = plot_runs({"SAC+BIER": [summary["run_dir"]]},
                         os.path.join(summary["run_dir"], "learning_curve.png"),
-                        metric="episode/norm_return", window=16,
+                        metric="episode/norm_return", window=16, eval_metric="eval/norm_return_mean",
                         reference={f"fixed PID ({scenarios[0]})": pid_ref})
     except FileNotFoundError:
         png = "(none: no training episode finished)"
@@ -147,6 +152,10 @@ def build_parser() -> argparse.ArgumentParser:
     e.add_argument("--checkpoint", action="append", help="a training checkpoint (repeatable)")
     e.add_argument("--label", default=None, help="name of the checkpoint's controller")
     e.add_argument("--fixed-pid", action="store_true", help="also evaluate the fixed-pole PID")
+    e.add_argument("--fixed-pid-objective", default="full_horizon",
+                   choices=("full_horizon", "training_return", "both"),
+                   help="which tuned fixed PID: tuned on the full-horizon normalised return (default, "
+                        "labelled PID), on the training return, or both")
     e.add_argument("--scenarios", default=",".join(TABLE_SCENARIOS))
     e.add_argument("--episodes", type=int, default=500)
     e.add_argument("--seed", type=int, default=0)
@@ -159,6 +168,8 @@ def build_parser() -> argparse.ArgumentParser:
     pl.add_argument("--run", action="append", required=True,
                     help="LABEL=DIR[,DIR...] (seeds pooled) or a run folder")
     pl.add_argument("--metric", default="episode/norm_return")
+    pl.add_argument("--eval-metric", default="eval/norm_return_mean",
+                    help="second panel: the periodic deterministic evaluation ('' for none)")
     pl.add_argument("--window", type=int, default=100)
     pl.add_argument("--reference", action="append", help="LABEL=VALUE dashed line")
     pl.add_argument("--out", default="learning_curves.png")

@@ -1,9 +1,17 @@
 """The fixed-pole PID baseline: one set of 18 poles tuned offline on the training distribution.
 
-The poles ship as data (``torchrl_bier/data/fixed_pid_poles.json``) together with the metadata of
-the run that produced them (optimiser, budget, seed, score, date, command); the run is
-``experiments/tune_fixed_pid.py``. Feed them to :func:`~torchrl_bier.envs.evaluate_controller` or
-as a constant action of :func:`~torchrl_bier.envs.make_uuv_env`.
+The poles ship as data together with the metadata of the run that produced them (objective,
+optimiser, budget, seeds, scores, the comparison with constant-pole controllers, date, command,
+and the poles they replaced); the run is ``experiments/tune_fixed_pid.py``. Two records, one per
+tuning objective (:data:`FIXED_PID_FILES`):
+
+- ``"full_horizon"`` (default): the Table-1 metric, the mean normalised return over full
+  500-step episodes (success does not end them);
+- ``"training_return"``: the undiscounted training return (rewards with the 1000 success bonus,
+  episodes ending at success, as in training).
+
+Feed them to :func:`~torchrl_bier.envs.evaluate_controller` or as a constant action of
+:func:`~torchrl_bier.envs.make_uuv_env`.
 """
 from __future__ import annotations
 
@@ -14,47 +22,63 @@ import torch
 
 from torchrl_bier.envs.pid import NUM_POLES, PIDConfig
 
-__all__ = ["FIXED_PID_POLES_FILE", "fixed_pid_metadata", "fixed_pid_poles"]
+__all__ = ["FIXED_PID_FILES", "FIXED_PID_POLES_FILE", "fixed_pid_metadata", "fixed_pid_poles"]
 
-#: File name of the tuned poles inside the ``torchrl_bier.data`` package directory.
-FIXED_PID_POLES_FILE = "fixed_pid_poles.json"
+#: File name of each tuning objective's record inside the ``torchrl_bier.data`` package directory.
+FIXED_PID_FILES = {
+    "full_horizon": "fixed_pid_poles.json",
+    "training_return": "fixed_pid_poles_training_return.json",
+}
+#: File name of the default (full-horizon) record.
+FIXED_PID_POLES_FILE = FIXED_PID_FILES["full_horizon"]
 
 
-def fixed_pid_metadata() -> dict:
-    """The whole JSON record: ``poles`` (18, DoF-major) and how they were obtained.
+def fixed_pid_metadata(objective: str = "full_horizon") -> dict:
+    """The whole JSON record of ``objective``: ``poles`` (18, DoF-major) and how they were obtained.
+
+    Args:
+        objective: ``"full_horizon"`` (default) or ``"training_return"`` (:data:`FIXED_PID_FILES`).
 
     Examples:
         >>> meta = fixed_pid_metadata()
-        >>> len(meta["poles"]), "optimiser" in meta
-        (18, True)
+        >>> len(meta["poles"]), meta["objective"], meta["constant_pole_comparison"]["beats_every_constant"]
+        (18, 'full_horizon', True)
+        >>> fixed_pid_metadata("training_return")["objective"]
+        'training_return'
     """
-    path = resources.files("torchrl_bier") / "data" / FIXED_PID_POLES_FILE
+    if objective not in FIXED_PID_FILES:
+        raise ValueError(f"objective must be one of {sorted(FIXED_PID_FILES)}, got {objective!r}")
+    name = FIXED_PID_FILES[objective]
+    path = resources.files("torchrl_bier") / "data" / name
     try:
         text = path.read_text()
     except FileNotFoundError as err:  # pragma: no cover - only when the package data is missing
         raise FileNotFoundError(
-            f"{FIXED_PID_POLES_FILE} is missing from torchrl_bier/data; run "
-            "experiments/tune_fixed_pid.py to produce it"
+            f"{name} is missing from torchrl_bier/data; run "
+            f"experiments/tune_fixed_pid.py --objective {objective} to produce it"
         ) from err
     return json.loads(text)
 
 
-def fixed_pid_poles(dtype: torch.dtype = torch.float32) -> torch.Tensor:
+def fixed_pid_poles(dtype: torch.dtype = torch.float32, *, objective: str = "full_horizon") -> torch.Tensor:
     """The 18 tuned pole time constants (s), DoF-major ``[u, v, w, phi, theta, psi] x 3``.
 
     Args:
         dtype: dtype of the returned tensor.
+        objective: which record, ``"full_horizon"`` (default, tuned on the Table-1 metric) or
+            ``"training_return"`` (tuned on the training return).
 
     Examples:
         >>> poles = fixed_pid_poles()
         >>> poles.shape, bool(((poles >= 0.025) & (poles <= 3.338)).all())
         (torch.Size([18]), True)
+        >>> fixed_pid_poles(objective="training_return").shape
+        torch.Size([18])
     """
-    poles = torch.tensor(fixed_pid_metadata()["poles"], dtype=torch.float64)
+    name = FIXED_PID_FILES.get(objective, objective)
+    poles = torch.tensor(fixed_pid_metadata(objective)["poles"], dtype=torch.float64)
     if poles.shape != (NUM_POLES,):
-        raise ValueError(f"{FIXED_PID_POLES_FILE} must hold 18 poles, got shape {tuple(poles.shape)}")
+        raise ValueError(f"{name} must hold 18 poles, got shape {tuple(poles.shape)}")
     if not bool(((poles >= PIDConfig.tau_min) & (poles <= PIDConfig.tau_max)).all()):
-        raise ValueError(
-            f"{FIXED_PID_POLES_FILE} poles must lie in [{PIDConfig.tau_min}, {PIDConfig.tau_max}]"
-        )
+        raise ValueError(f"{name} poles must lie in [{PIDConfig.tau_min}, {PIDConfig.tau_max}]")
     return poles.to(dtype)
