@@ -50,6 +50,7 @@ import json
 import os
 import platform
 import shutil
+import signal
 import socket
 import subprocess
 import sys
@@ -168,17 +169,19 @@ class Study:
 def grid(preset: str, variants: Iterable[str], seeds: Iterable[int], common: Sequence[str] = ()) -> tuple[Run, ...]:
     """The runs of ``variants x seeds`` on one preset, labelled ``<task>-<variant>-seed<S>``.
 
-    ``common`` overrides come before the variant's own (so a variant's setting wins).
+    Seed-major order (every variant of seed 0, then of seed 1, ...): a study stopped half-way
+    leaves complete seeds of every cell rather than all seeds of the first cells. ``common``
+    overrides come before the variant's own (so a variant's setting wins).
 
     Examples:
         >>> [r.label for r in grid("hopper", ["bier", "cer"], [0, 1])]
-        ['hopper-bier-seed0', 'hopper-bier-seed1', 'hopper-cer-seed0', 'hopper-cer-seed1']
+        ['hopper-bier-seed0', 'hopper-cer-seed0', 'hopper-bier-seed1', 'hopper-cer-seed1']
     """
     short = TASK_SHORT.get(preset, preset)
     return tuple(
         Run(label=f"{short}-{v}-seed{s}", preset=preset, seed=s, variant=v,
             overrides=(*common, *VARIANTS[v]))
-        for v in variants for s in seeds
+        for s in seeds for v in variants
     )
 
 
@@ -317,6 +320,25 @@ def _write_json(path: str, data) -> None:
 # --------------------------------------------------------------------------------------------
 # The runner
 # --------------------------------------------------------------------------------------------
+class RunBusy(RuntimeError):
+    """The run's previous attempt is still running."""
+
+
+def _alive(pid, command: Sequence[str]) -> bool:
+    """Whether process ``pid`` exists and runs ``command`` (its ``run_name=``/``--out`` argument)."""
+    if not isinstance(pid, int) or pid <= 0:
+        return False
+    try:
+        with open(f"/proc/{pid}/cmdline", "rb") as f:
+            argv = f.read().split(b"\0")
+    except OSError:
+        return False
+    marks = [a for a in command if a.startswith("run_name=")]
+    if not marks and "--out" in command[:-1]:
+        marks = [command[command.index("--out") + 1]]
+    return bool(marks) and all(m.encode() in argv for m in marks)
+
+
 @dataclasses.dataclass
 class Outcome:
     """What happened to one job: ``status`` is ``"done"``, ``"skipped"`` or ``"failed"``."""
@@ -373,6 +395,7 @@ class StudyRunner:
         self._git_lock = threading.Lock()
         self._procs: set[subprocess.Popen] = set()
         self._procs_lock = threading.Lock()
+        self._stopping = False
 
     # ------------------------------------------------------------------ paths and states
     def _abs(self, path: str) -> str:
@@ -435,23 +458,28 @@ class StudyRunner:
         env.update(OMP_NUM_THREADS="1", MKL_NUM_THREADS="1", OPENBLAS_NUM_THREADS="1")
         return env
 
-    def _call(self, cmd: list[str], log_path: str, on_tick: Callable[[], None] | None = None) -> int:
-        """Runs ``cmd`` in the repository with its output appended to ``log_path``; returns its status."""
+    def _call(self, cmd: list[str], log_path: str, on_tick: Callable[[int], None] | None = None) -> int:
+        """Runs ``cmd`` in the repository with its output appended to ``log_path``; returns its status.
+        ``on_tick(pid)`` is called at the start and every ``heartbeat_s`` while it runs."""
         os.makedirs(os.path.dirname(log_path), exist_ok=True)
         with open(log_path, "a") as log:
             log.write(f"\n# {_now()} $ {' '.join(cmd)}\n")
             log.flush()
-            proc = subprocess.Popen(cmd, cwd=self.repo, env=self._env(), stdout=log, stderr=subprocess.STDOUT,
-                                    stdin=subprocess.DEVNULL)
             with self._procs_lock:
+                if self._stopping:  # the study is being stopped: start nothing new
+                    return -signal.SIGTERM
+                proc = subprocess.Popen(cmd, cwd=self.repo, env=self._env(), stdout=log, stderr=subprocess.STDOUT,
+                                        stdin=subprocess.DEVNULL)
                 self._procs.add(proc)
+            if on_tick is not None:
+                on_tick(proc.pid)
             try:
                 while True:
                     try:
                         return proc.wait(timeout=self.heartbeat_s)
                     except subprocess.TimeoutExpired:
                         if on_tick is not None:
-                            on_tick()
+                            on_tick(proc.pid)
             finally:
                 with self._procs_lock:
                     self._procs.discard(proc)
@@ -459,6 +487,7 @@ class StudyRunner:
     def terminate_all(self) -> None:
         """Stops the subprocesses this runner started (their checkpoints let them resume)."""
         with self._procs_lock:
+            self._stopping = True
             procs = list(self._procs)
         for p in procs:
             if p.poll() is None:
@@ -472,11 +501,16 @@ class StudyRunner:
     # ------------------------------------------------------------------ attempts
     @staticmethod
     def _close_stale_attempt(run_dir: str) -> None:
-        """An attempt left open by a killed runner is recorded with its last heartbeat as its end."""
+        """An attempt left open by a killed runner is recorded with its last heartbeat as its end.
+
+        Raises :class:`RunBusy` when that attempt's process still runs (a runner of another
+        session, or one whose runner was killed alone): the run is not started twice."""
         current = os.path.join(run_dir, "study_attempt.json")
         stale = _read_json(current)
         if stale is None:
             return
+        if stale.get("hostname") == socket.gethostname() and _alive(stale.get("pid"), stale.get("command", [])):
+            raise RunBusy(f"already running in process {stale['pid']} (see {current})")
         stale.update(end=stale.get("last_seen", stale["start"]), rc=None, killed=True,
                      wall_s=stale.get("last_seen_s", 0.0))
         with open(os.path.join(run_dir, "study_attempts.jsonl"), "a") as f:
@@ -491,16 +525,18 @@ class StudyRunner:
         t0 = time.perf_counter()
         record = {"kind": kind, "start": _now(), "command": cmd, **machine_info(), **git_state(self.repo)}
 
-        def tick() -> None:
+        def tick(pid: int | None = None) -> None:
             record.update(last_seen=_now(), last_seen_s=round(time.perf_counter() - t0, 1))
+            if pid is not None:
+                record["pid"] = pid
             _write_json(current, record)
 
         tick()
         rc = self._call(cmd, os.path.join(run_dir, log_name), on_tick=tick)
         wall = time.perf_counter() - t0
         record.update(end=_now(), rc=rc, killed=False, wall_s=round(wall, 1))
-        record.pop("last_seen", None)
-        record.pop("last_seen_s", None)
+        for key in ("last_seen", "last_seen_s", "pid"):
+            record.pop(key, None)
         with open(os.path.join(run_dir, "study_attempts.jsonl"), "a") as f:
             f.write(json.dumps(record) + "\n")
         os.remove(current)
@@ -517,6 +553,12 @@ class StudyRunner:
     # ------------------------------------------------------------------ jobs
     def run_one(self, run: Run) -> Outcome:
         """Trains (or resumes), evaluates, copies and commits one run."""
+        try:
+            return self._run_one(run)
+        except RunBusy as busy:
+            return Outcome(run.label, "failed", message=str(busy))
+
+    def _run_one(self, run: Run) -> Outcome:
         if self.is_complete(run.label):
             return Outcome(run.label, "skipped", message="already done")
         t0 = time.perf_counter()
@@ -549,6 +591,12 @@ class StudyRunner:
 
     def run_pid(self) -> Outcome:
         """The fixed PID's Table 1 on the study's episodes, and on training episodes ending at success."""
+        try:
+            return self._run_pid()
+        except RunBusy as busy:
+            return Outcome(PID_LABEL, "failed", message=str(busy))
+
+    def _run_pid(self) -> Outcome:
         if self.is_complete(PID_LABEL):
             return Outcome(PID_LABEL, "skipped", message="already done")
         t0 = time.perf_counter()
@@ -728,7 +776,14 @@ def main(argv: Sequence[str] | None = None) -> int:
     if args.dry_run:
         print(runner.describe(args.only))
         return 0
-    outcomes = runner.run(args.only, progress=not args.no_progress)
+    def stop(signum, frame):  # `kill <runner>` stops its runs too (they resume from their checkpoints)
+        raise KeyboardInterrupt
+
+    signal.signal(signal.SIGTERM, stop)
+    try:
+        outcomes = runner.run(args.only, progress=not args.no_progress)
+    except KeyboardInterrupt:
+        return 130
     return 1 if any(o.status == "failed" for o in outcomes) else 0
 
 

@@ -12,13 +12,15 @@ It speaks the runner's two command lines and leaves the files the real commands 
 
 Every call appends its argv to the JSON-lines file named by ``$FAKE_TRAINER_CALLS``. When
 ``$FAKE_TRAINER_KILL`` names the run, the training stops half-way after its checkpoint and the
-process kills itself with SIGKILL (a run killed mid-way).
+process kills itself with SIGKILL (a run killed mid-way); ``$FAKE_TRAINER_SLEEP`` seconds: it
+sleeps half-way (a run still going).
 """
 import csv
 import json
 import os
 import signal
 import sys
+import time
 
 
 def _opt(argv, name, default=None):
@@ -49,6 +51,8 @@ def train(argv):
                 json.dump({"frames": frames}, f)
             if kill and frames >= total // 2:
                 os.kill(os.getpid(), signal.SIGKILL)
+            if os.environ.get("FAKE_TRAINER_SLEEP") and frames >= total // 2:
+                time.sleep(float(os.environ["FAKE_TRAINER_SLEEP"]))
     with open(os.path.join(run_dir, "summary.json"), "w") as f:
         json.dump({"commit": "fake", "frames": frames, "episodes": frames // 100}, f)
     print(f"done: {frames} steps")

@@ -8,6 +8,8 @@ import doctest
 import importlib.util
 import json
 import os
+import signal
+import socket
 import subprocess
 import sys
 
@@ -88,6 +90,16 @@ def test_every_run_is_a_valid_command_of_the_real_cli(name):
     args = build_parser().parse_args(one)
     assert (args.checkpoint, args.label, args.episodes, args.seed) == (["c.pt"], "SAC+BIER", 500, study.UUV_EVAL_SEED)
     assert args.scenarios == "baseline,s1,s2,s3,s4,s5,s6"
+
+
+def test_the_command_line_lists_and_dry_runs(capsys):
+    assert study.main(["--list"]) == 0
+    listed = capsys.readouterr().out
+    assert all(f"{name} (" in listed for name in study.STUDIES)
+    assert study.main(["--study", "pendulums", "--dry-run", "--only", "idp-cer-*"]) == 0
+    out = capsys.readouterr().out.splitlines()
+    runs = [line for line in out if "] idp-" in line]
+    assert len(runs) == 3 and all("--preset inverted-double-pendulum" in line and "buffer.kind=cer" in line for line in runs)
 
 
 def test_labels_must_be_unique_and_only_must_match():
@@ -214,6 +226,50 @@ def test_a_killed_run_is_recorded_and_resumed_and_a_failure_does_not_stop_the_ot
     assert meta["train_wall_s"] == pytest.approx(sum(a["wall_s"] for a in attempts), abs=0.2)
     assert meta["eval_wall_s"] == 0 and meta["evaluate_command"] is None
     assert json.loads((tmp_path / "docs/results/fake/r0/resumes.jsonl").read_text())["frames"] == 200
+
+
+def test_a_run_still_going_elsewhere_is_not_started_twice(tmp_path, calls):
+    s = _fake_study(2, preset="hopper")
+    rd = tmp_path / "runs/fake/r0"
+    rd.mkdir(parents=True)
+    other = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(60)", "run_name=r0"])
+    try:
+        (rd / "study_attempt.json").write_text(json.dumps(
+            {"kind": "train", "start": "2026-01-01T00:00:00+00:00", "pid": other.pid, "hostname": socket.gethostname(),
+             "command": ["torchrl-bier", "train", "run_name=r0"]}))
+        outcomes = {o.label: o for o in _runner(tmp_path, s).run(progress=False)}
+        assert outcomes["r0"].status == "failed" and f"already running in process {other.pid}" in outcomes["r0"].message
+        assert outcomes["r1"].status == "done" and _train_calls(calls, "r0") == []
+    finally:
+        other.kill()
+        other.wait()
+    outcomes = {o.label: o.status for o in _runner(tmp_path, s).run(progress=False)}
+    assert outcomes == {"r0": "done", "r1": "skipped"}  # its process gone, the run goes on
+
+
+def test_stopping_the_runner_stops_its_runs(tmp_path, calls, monkeypatch):
+    import threading
+    import time
+
+    monkeypatch.setenv("FAKE_TRAINER_SLEEP", "60")
+    s = _fake_study(1, preset="hopper")
+    runner = _runner(tmp_path, s, jobs=1)
+    result = {}
+    worker = threading.Thread(target=lambda: result.update(out=runner.run(progress=False)))
+    worker.start()
+    ckpt = tmp_path / "runs/fake/r0/checkpoint.pt"
+    for _ in range(200):
+        if ckpt.is_file() and json.loads(ckpt.read_text() or "{}").get("frames") == 200:
+            break
+        time.sleep(0.05)
+    t0 = time.perf_counter()
+    runner.terminate_all()
+    worker.join(timeout=20)
+    assert not worker.is_alive() and time.perf_counter() - t0 < 10
+    (out,) = result["out"]
+    assert out.status == "failed" and f"exit status {-signal.SIGTERM}" in out.message
+    attempts = [json.loads(x) for x in (tmp_path / "runs/fake/r0/study_attempts.jsonl").read_text().splitlines()]
+    assert [a["rc"] for a in attempts] == [-signal.SIGTERM] and not (tmp_path / "runs/fake/r0/study_attempt.json").exists()
 
 
 def test_a_trained_run_whose_copy_was_interrupted_is_not_retrained(tmp_path, calls):
