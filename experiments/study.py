@@ -651,6 +651,7 @@ class StudyRunner:
             "eval": ({"scenarios": list(self.eval_scenarios), "episodes": self.eval_episodes,
                       "seed": self.eval_seed} if run.is_uuv else None),
             "attempts": attempts,
+            "started_at": attempts[0]["start"] if attempts else None,
             "train_attempts": len(train),
             "train_wall_s": round(sum(a["wall_s"] for a in train), 1),
             "eval_wall_s": round(sum(a["wall_s"] for a in evals), 1),

@@ -189,6 +189,7 @@ def test_a_half_finished_grid_skips_resumes_and_starts(tmp_path, calls):
         assert meta["evaluate_command"][meta["evaluate_command"].index("--episodes") + 1] == "3"
         assert [a["kind"] for a in meta["attempts"]] == ["train", "evaluate"]
         assert meta["attempts"][0]["rc"] == 0 and "start" in meta["attempts"][0] and "end" in meta["attempts"][0]
+        assert meta["started_at"] == meta["attempts"][0]["start"] <= meta["finished_at"]
     # every evaluation uses the same seed; the PID is evaluated once, on both readings
     evals = [c for c in _calls(calls) if "evaluate" in c]
     assert {c[c.index("--seed") + 1] for c in evals if "--terminate-on-success" not in c} == {str(study.UUV_EVAL_SEED)}
