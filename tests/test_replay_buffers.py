@@ -275,12 +275,12 @@ def test_loss_updates(kind, make_loss):
 def test_bad_input():
     with pytest.raises(ValueError, match="kind"):
         make_replay_buffer("lifo")
-    for bad in (0, -3, 2.0, True):
-        with pytest.raises(ValueError, match="capacity"):
+    for bad, error in ((0, ValueError), (-3, ValueError), (2.0, TypeError), (True, TypeError)):
+        with pytest.raises(error, match="capacity"):
             make_replay_buffer("uniform", capacity=bad)
-        with pytest.raises(ValueError, match="batch_size"):
+        with pytest.raises(error, match="batch_size"):
             make_replay_buffer("bier", batch_size=bad)
-        with pytest.raises(ValueError, match="capacity"):
+        with pytest.raises(error, match="capacity"):
             CERReplayBuffer(capacity=bad)
     with pytest.raises(ValueError, match="optimistic_fraction"):
         BIERReplayBuffer(optimistic_fraction=-0.1)

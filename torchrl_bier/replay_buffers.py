@@ -30,6 +30,7 @@ from typing import Any
 import torch
 from torchrl.data import LazyTensorStorage, PrioritizedSampler, RandomSampler, TensorDictReplayBuffer
 
+from torchrl_bier.checks import check_int, check_number
 from torchrl_bier.samplers import BIERSampler, CombinedSampler
 from torchrl_bier.storages import BIERStorage
 from torchrl_bier.storages.defaults import BIER_DEFAULTS, BIER_SETTINGS, REWARD_KEY, BIERSettings
@@ -45,18 +46,6 @@ __all__ = [
 
 #: The kinds :func:`make_replay_buffer` builds.
 REPLAY_BUFFER_KINDS = ("bier", "b1", "b2", "cer", "uniform", "per")
-
-
-def _check_batch_size(batch_size: Any) -> int:
-    if isinstance(batch_size, bool) or not isinstance(batch_size, int) or batch_size < 1:
-        raise ValueError(f"batch_size must be an integer >= 1, got {batch_size!r}.")
-    return batch_size
-
-
-def _check_capacity(capacity: Any) -> int:
-    if isinstance(capacity, bool) or not isinstance(capacity, int) or capacity < 1:
-        raise ValueError(f"capacity must be an integer >= 1, got {capacity!r}.")
-    return capacity
 
 
 class TensorStatePrioritizedSampler(PrioritizedSampler):
@@ -194,7 +183,7 @@ class BIERReplayBuffer(TensorDictReplayBuffer):
         device: torch.device | str = "cpu",
         **overrides: Any,
     ) -> None:
-        batch_size = _check_batch_size(batch_size)
+        batch_size = check_int("batch_size", batch_size, minimum=1)
         settings = _bier_settings(settings, overrides)
         storage = BIERStorage(
             sequential_capacity=sequential_capacity,
@@ -242,8 +231,8 @@ class CERReplayBuffer(TensorDictReplayBuffer):
         generator: torch.Generator | None = None,
         device: torch.device | str = "cpu",
     ) -> None:
-        capacity = _check_capacity(capacity)
-        batch_size = _check_batch_size(batch_size)
+        capacity = check_int("capacity", capacity, minimum=1)
+        batch_size = check_int("batch_size", batch_size, minimum=1)
         super().__init__(
             storage=LazyTensorStorage(capacity, device=device),
             sampler=CombinedSampler(),
@@ -288,8 +277,8 @@ def make_replay_buffer(
     """
     if kind not in REPLAY_BUFFER_KINDS:
         raise ValueError(f"kind must be one of {REPLAY_BUFFER_KINDS}, got {kind!r}.")
-    capacity = _check_capacity(capacity)
-    batch_size = _check_batch_size(batch_size)
+    capacity = check_int("capacity", capacity, minimum=1)
+    batch_size = check_int("batch_size", batch_size, minimum=1)
     if kind in ("bier", "b1", "b2"):
         memories = {"bier": "both", "b1": "sequential", "b2": "optimistic"}[kind]
         return BIERReplayBuffer(
@@ -314,10 +303,8 @@ def make_replay_buffer(
     beta = kwargs.pop("beta", BIER_DEFAULTS.per_beta)
     if kwargs:
         raise ValueError(f"make_replay_buffer('per') takes alpha and beta, got {sorted(kwargs)}.")
-    if isinstance(alpha, bool) or not isinstance(alpha, (int, float)) or alpha < 0:
-        raise ValueError(f"alpha must be a number >= 0, got {alpha!r}.")
-    if isinstance(beta, bool) or not isinstance(beta, (int, float)) or beta < 0:
-        raise ValueError(f"beta must be a number >= 0, got {beta!r}.")
+    alpha = check_number("alpha", alpha, low=0.0)
+    beta = check_number("beta", beta, low=0.0)
     return TensorDictReplayBuffer(
         storage=storage,
         sampler=TensorStatePrioritizedSampler(capacity, alpha=alpha, beta=beta),

@@ -7,7 +7,6 @@ from torch import nn
 
 from torchrl_bier.agents.networks import (
     PaperMLP,
-    make_mlp,
     mlp_forward,
     stacked_mlp_forward,
     stacked_mlp_plan,
@@ -24,7 +23,7 @@ def test_structure_layernorm_before_leaky_relu():
 
 
 def test_structure_without_layernorm_and_relu():
-    net = make_mlp(10, 2, num_cells=(32, 16), layer_norm=False, activation="relu")
+    net = PaperMLP(10, 2, num_cells=(32, 16), layer_norm=False, activation="relu")
     assert [type(m) for m in net] == [nn.Linear, nn.ReLU, nn.Linear, nn.ReLU, nn.Linear]
 
 

@@ -169,13 +169,20 @@ def test_bad_input():
     for kwargs, name in [
         (dict(sequential_capacity=0), "sequential_capacity"),
         (dict(optimistic_capacity=-1), "optimistic_capacity"),
-        (dict(sequential_capacity=2.5), "sequential_capacity"),
         (dict(stride=0), "stride"),
         (dict(reward_window=0), "reward_window"),
         (dict(memories="b3"), "memories"),
-        (dict(reward_key=3), "reward_key"),
+        (dict(nonfinite_rewards="ignore"), "nonfinite_rewards"),
     ]:
         with pytest.raises(ValueError, match=name):
+            BIERStorage(**kwargs)
+    # a wrong type is a TypeError (TorchRL's convention), naming the argument
+    for kwargs, name in [
+        (dict(sequential_capacity=2.5), "sequential_capacity"),
+        (dict(stride=True), "stride"),
+        (dict(reward_key=3), "reward_key"),
+    ]:
+        with pytest.raises(TypeError, match=name):
             BIERStorage(**kwargs)
     rb = make_rb(2)
     with pytest.raises(ValueError, match="reward_key"):

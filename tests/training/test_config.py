@@ -82,7 +82,7 @@ def test_bad_overrides_raise(override, match):
 @pytest.mark.parametrize("override, match", [
     ("task=Pong-v5", "task must be one of"),
     ("buffer.kind=fancy", "buffer.kind must be one of"),
-    ("num_envs=0", "num_envs must be a positive integer"),
+    ("num_envs=0", "num_envs must be an integer >= 1"),
     ("frames_per_batch=801", "multiple of num_envs"),
     ("utd_ratio=0", "utd_ratio must be > 0"),
     ("buffer.optimistic_fraction=1.5", r"buffer.optimistic_fraction must be in \[0.0, 1.0\]"),

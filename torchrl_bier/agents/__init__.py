@@ -1,6 +1,6 @@
 """SAC agents as the paper configures them (networks, losses, parameter-space noise)."""
 from torchrl_bier.agents.fast_sac_loss import FastSACLoss
-from torchrl_bier.agents.networks import PaperMLP, make_mlp
+from torchrl_bier.agents.networks import PaperMLP
 from torchrl_bier.agents.parameter_noise import AdaptiveParameterNoise, ParameterNoiseConfig
 from torchrl_bier.agents.sac import SACAgent, SACAgentConfig, make_sac_agent
 from torchrl_bier.agents.soft_update import FastSoftUpdate
@@ -13,6 +13,5 @@ __all__ = [
     "ParameterNoiseConfig",
     "SACAgent",
     "SACAgentConfig",
-    "make_mlp",
     "make_sac_agent",
 ]

@@ -20,6 +20,8 @@ from typing import Callable, Sequence
 import torch
 from torch import nn
 
+from torchrl_bier.checks import check_int
+
 INITS = ("he_normal", "xavier_uniform", "torch")
 """Weight initialisations: ``he_normal`` is the paper's N(0, sqrt(2/fan_in)) on weights *and*
 biases; ``xavier_uniform`` is Glorot-uniform weights with zero biases (the original SAC code's
@@ -112,13 +114,13 @@ class PaperMLP(nn.Sequential):
         activation: str | type[nn.Module] = "leaky_relu",
         init: str = "he_normal",
     ) -> None:
-        _check_positive_int("in_features", in_features)
-        _check_positive_int("out_features", out_features)
+        check_int("in_features", in_features, minimum=1)
+        check_int("out_features", out_features, minimum=1)
         num_cells = tuple(num_cells)
         if len(num_cells) == 0:
             raise ValueError("num_cells must hold at least one hidden width, got ()")
         for width in num_cells:
-            _check_positive_int("num_cells", width)
+            check_int("num_cells", width, minimum=1)
         if init not in INITS:
             raise ValueError(f"init must be one of {INITS}, got {init!r}")
         act_cls = activation_class(activation)
@@ -145,36 +147,6 @@ class PaperMLP(nn.Sequential):
         for layer in self:
             x = layer(x)
         return x
-
-
-def make_mlp(
-    in_features: int,
-    out_features: int,
-    *,
-    num_cells: Sequence[int] = (256, 256),
-    layer_norm: bool = True,
-    activation: str | type[nn.Module] = "leaky_relu",
-    init: str = "he_normal",
-) -> PaperMLP:
-    """Build a :class:`PaperMLP` (functional spelling of the constructor).
-
-    Examples:
-        >>> make_mlp(144, 1, num_cells=(64, 64))(torch.zeros(2, 144)).shape
-        torch.Size([2, 1])
-    """
-    return PaperMLP(
-        in_features,
-        out_features,
-        num_cells=num_cells,
-        layer_norm=layer_norm,
-        activation=activation,
-        init=init,
-    )
-
-
-def _check_positive_int(name: str, value) -> None:
-    if not isinstance(value, int) or isinstance(value, bool) or value < 1:
-        raise ValueError(f"{name} must be a positive integer (>= 1), got {value!r}")
 
 
 def stacked_mlp_plan(mlp: nn.Sequential) -> list[tuple[str, str, Callable | None]] | None:

@@ -43,6 +43,8 @@ from tensordict import TensorDict, TensorDictBase
 from torch import nn
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 
+from torchrl_bier.checks import check_number
+
 DISTANCE_SPACES = ("tanh", "action")
 
 
@@ -103,8 +105,8 @@ class AdaptiveParameterNoise(nn.Module):
         observation_key=None,
     ) -> None:
         super().__init__()
-        _check_positive("sigma_init", sigma_init)
-        _check_positive("delta", delta)
+        check_number("sigma_init", sigma_init, low=0.0, low_open=True)
+        check_number("delta", delta, low=0.0, low_open=True)
         if not (isinstance(alpha, (int, float)) and math.isfinite(alpha) and alpha > 1.0):
             raise ValueError(f"alpha must be a finite float > 1, got {alpha!r}")
         if distance_space not in DISTANCE_SPACES:
@@ -239,8 +241,3 @@ class AdaptiveParameterNoise(nn.Module):
         self.last_distance = float(state_dict.get("last_distance", float("nan")))
         self.policy.load_state_dict(state_dict["policy"], strict=strict)
         return None
-
-
-def _check_positive(name: str, value) -> None:
-    if not (isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value) and value > 0):
-        raise ValueError(f"{name} must be a finite float > 0, got {value!r}")

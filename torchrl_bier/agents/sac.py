@@ -36,7 +36,7 @@ from __future__ import annotations
 import copy
 import dataclasses
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Sequence
 
 import torch
@@ -48,6 +48,7 @@ from torchrl.modules import ProbabilisticActor, TanhNormal, ValueOperator
 from torchrl.objectives import SACLoss, SoftUpdate
 
 from torchrl_bier.agents.soft_update import FastSoftUpdate
+from torchrl_bier.checks import check_choice, check_number
 
 from torchrl_bier.agents.fast_sac_loss import FastSACLoss, FullBatchSACLoss
 from torchrl_bier.agents.networks import INITS, PaperMLP, activation_class
@@ -178,18 +179,18 @@ class SACAgentConfig:
 
     def validate(self) -> None:
         """Raise ``ValueError`` naming the first bad field and its allowed range."""
-        _choice("version", self.version, VERSIONS)
+        check_choice("version", self.version, VERSIONS)
         if len(self.num_cells) == 0 or any(
             not isinstance(w, int) or isinstance(w, bool) or w < 1 for w in self.num_cells
         ):
             raise ValueError(f"num_cells must be a non-empty sequence of positive ints, got {self.num_cells!r}")
         activation_class(self.activation)
-        _choice("init", self.init, INITS)
-        _choice("loss_function", self.loss_function, LOSS_FUNCTIONS)
-        _choice("scale_mapping", self.scale_mapping, SCALE_MAPPINGS)
-        _choice("precision", self.precision, PRECISIONS)
+        check_choice("init", self.init, INITS)
+        check_choice("loss_function", self.loss_function, LOSS_FUNCTIONS)
+        check_choice("scale_mapping", self.scale_mapping, SCALE_MAPPINGS)
+        check_choice("precision", self.precision, PRECISIONS)
         for name in ("lr", "alpha_lr", "alpha_init", "scale_lb"):
-            _positive(name, getattr(self, name))
+            check_number(name, getattr(self, name), low=0.0, low_open=True)
         for name in ("critic_weight_decay", "actor_weight_decay"):
             value = getattr(self, name)
             if not (isinstance(value, (int, float)) and math.isfinite(value) and value >= 0):
@@ -229,16 +230,6 @@ class SACAgentConfig:
             0.001
         """
         return dataclasses.replace(self, **changes)
-
-
-def _choice(name: str, value, allowed) -> None:
-    if value not in allowed:
-        raise ValueError(f"{name} must be one of {tuple(allowed)}, got {value!r}")
-
-
-def _positive(name: str, value) -> None:
-    if not (isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value) and value > 0):
-        raise ValueError(f"{name} must be a finite float > 0, got {value!r}")
 
 
 def action_bounds(action_spec: TensorSpec) -> tuple[torch.Tensor, torch.Tensor]:

@@ -19,12 +19,11 @@ vector forms (cross products), which are cheaper.
 """
 from __future__ import annotations
 
-import math
 from typing import Callable, NamedTuple, Union
 
 import torch
 
-from torchrl_bier.envs.geometry import euler_rate_matrix, rotation_matrix, skew, vecmat, wrap_angle
+from torchrl_bier.envs.geometry import euler_rate_matrix, rotation_matrix, skew
 from torchrl_bier.envs.params import RexROV2Params, RexROV2Tensors
 
 __all__ = [

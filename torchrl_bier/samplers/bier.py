@@ -62,6 +62,7 @@ from typing import Any
 import torch
 from torchrl.data.replay_buffers.samplers import Sampler
 
+from torchrl_bier.checks import check_bool, check_int, check_number
 from torchrl_bier.samplers.recency import (
     ere_window,
     sample_ages_exponential,
@@ -78,23 +79,6 @@ __all__ = ["BIERSampler", "RECENCY_RULES"]
 RECENCY_RULES = ("sequences", "ere", "exponential", "slices", "uniform")
 #: How the ``"sequences"`` rule weights the age of each run's newest row.
 SEQUENCE_WEIGHTINGS = ("exponential", "window")
-
-
-def _check_number(name: str, value: Any, low: float, high: float, *, low_open=False, high_open=False):
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise ValueError(f"{name} must be a number, got {value!r}.")
-    bad_low = value <= low if low_open else value < low
-    bad_high = value >= high if high_open else value > high
-    if bad_low or bad_high:
-        lo, hi = ("(" if low_open else "["), (")" if high_open else "]")
-        raise ValueError(f"{name} must be in {lo}{low}, {high}{hi}, got {value!r}.")
-    return value
-
-
-def _check_int(name: str, value: Any, minimum: int) -> int:
-    if isinstance(value, bool) or not isinstance(value, int) or value < minimum:
-        raise ValueError(f"{name} must be an integer >= {minimum}, got {value!r}.")
-    return int(value)
 
 
 class BIERSampler(Sampler):
@@ -152,26 +136,22 @@ class BIERSampler(Sampler):
     ) -> None:
         if recency not in RECENCY_RULES:
             raise ValueError(f"recency must be one of {RECENCY_RULES}, got {recency!r}.")
-        self.optimistic_fraction = float(_check_number("optimistic_fraction", optimistic_fraction, 0.0, 1.0))
+        self.optimistic_fraction = check_number("optimistic_fraction", optimistic_fraction, low=0.0, high=1.0)
         self.recency = recency
-        self.sequence_length = _check_int("sequence_length", sequence_length, 1)
+        self.sequence_length = check_int("sequence_length", sequence_length, minimum=1)
         if sequence_weighting not in SEQUENCE_WEIGHTINGS:
             raise ValueError(
                 f"sequence_weighting must be one of {SEQUENCE_WEIGHTINGS}, got {sequence_weighting!r}."
             )
         self.sequence_weighting = sequence_weighting
-        self.sequence_window = _check_int("sequence_window", sequence_window, 1)
-        self.ere_eta = float(_check_number("ere_eta", ere_eta, 0.0, 1.0, low_open=True))
-        self.ere_c_min = _check_int("ere_c_min", ere_c_min, 1)
-        self.ere_horizon = float(_check_number("ere_horizon", ere_horizon, 0.0, float("inf"), high_open=True))
-        self.exponential_half_life = float(
-            _check_number("exponential_half_life", exponential_half_life, 0.0, float("inf"), low_open=True, high_open=True)
-        )
-        self.slice_len = _check_int("slice_len", slice_len, 1)
-        self.slice_window = _check_int("slice_window", slice_window, 1)
-        if not isinstance(shuffle, bool):
-            raise ValueError(f"shuffle must be a bool, got {shuffle!r}.")
-        self.shuffle = shuffle
+        self.sequence_window = check_int("sequence_window", sequence_window, minimum=1)
+        self.ere_eta = check_number("ere_eta", ere_eta, low=0.0, high=1.0, low_open=True)
+        self.ere_c_min = check_int("ere_c_min", ere_c_min, minimum=1)
+        self.ere_horizon = check_number("ere_horizon", ere_horizon, low=0.0)
+        self.exponential_half_life = check_number("exponential_half_life", exponential_half_life, low=0.0, low_open=True)
+        self.slice_len = check_int("slice_len", slice_len, minimum=1)
+        self.slice_window = check_int("slice_window", slice_window, minimum=1)
+        self.shuffle = check_bool("shuffle", shuffle)
         self._samples_since_extend = 0
         self._period = 1
         self._period_set = False
@@ -184,13 +164,13 @@ class BIERSampler(Sampler):
         Without the call, ``K`` is the count of samples between the two previous extends (the
         number of new time steps in the first period).
         """
-        self._period = _check_int("num_samples", num_samples, 1)
+        self._period = check_int("num_samples", num_samples, minimum=1)
         self._period_set = True
 
     def set_progress(self, fraction: float | None) -> None:
         """Fixes ERE's ``k / K`` to ``fraction`` in ``[0, 1]``; ``None`` returns to counting."""
         if fraction is not None:
-            fraction = float(_check_number("fraction", fraction, 0.0, 1.0))
+            fraction = check_number("fraction", fraction, low=0.0, high=1.0)
         self._progress = fraction
 
     @property
@@ -258,8 +238,7 @@ class BIERSampler(Sampler):
     def sample(self, storage: BIERStorage, batch_size: int) -> tuple[torch.Tensor, dict]:
         if not isinstance(storage, BIERStorage):
             raise ValueError(f"BIERSampler samples a BIERStorage, got {type(storage).__name__}.")
-        if isinstance(batch_size, bool) or not isinstance(batch_size, int) or batch_size < 1:
-            raise ValueError(f"batch_size must be an integer >= 1, got {batch_size!r}.")
+        check_int("batch_size", batch_size, minimum=1)
         n1, n2 = len(storage.sequential), len(storage.optimistic)
         if n1 + n2 == 0:
             raise RuntimeError("Cannot sample from an empty BIER buffer: extend it first.")

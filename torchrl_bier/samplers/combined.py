@@ -43,15 +43,9 @@ from typing import Any
 import torch
 from torchrl.data.replay_buffers.samplers import Sampler
 
+from torchrl_bier.checks import check_int
+
 __all__ = ["CombinedSampler"]
-
-
-def _check_positive_int(name: str, value: Any) -> int:
-    if isinstance(value, bool) or not isinstance(value, int):
-        raise TypeError(f"{name} must be an int, got {type(value).__name__}.")
-    if value < 1:
-        raise ValueError(f"{name} must be an integer >= 1, got {value!r}.")
-    return value
 
 
 def forced_steps(k: int, steps: int, period: int) -> tuple[int, int]:
@@ -113,7 +107,7 @@ class CombinedSampler(Sampler):
 
     def set_period(self, num_samples: int) -> None:
         """Announces that ``num_samples`` samples follow the last ``extend`` (call it after the extend)."""
-        self._period = _check_positive_int("num_samples", num_samples)
+        self._period = check_int("num_samples", num_samples, minimum=1)
 
     def extend(self, index) -> None:
         if isinstance(index, tuple):
@@ -143,8 +137,7 @@ class CombinedSampler(Sampler):
         return rows[rows >= 0]
 
     def sample(self, storage, batch_size: int) -> tuple[torch.Tensor, dict]:
-        if isinstance(batch_size, bool) or not isinstance(batch_size, int) or batch_size < 1:
-            raise ValueError(f"batch_size must be an integer >= 1, got {batch_size!r}.")
+        check_int("batch_size", batch_size, minimum=1)
         if storage.ndim != 1:
             raise ValueError("CombinedSampler works on one-dimensional storages (ndim=1).")
         n = len(storage)

@@ -60,6 +60,7 @@ import torch
 from tensordict import TensorDictBase
 from torchrl.data.replay_buffers.storages import LazyTensorStorage, Storage
 
+from torchrl_bier.checks import check_int, check_number
 from torchrl_bier.storages.admission import (
     empty_trajectory_table,
     outgoing_rewards,
@@ -85,12 +86,6 @@ OPTIMISTIC = 1
 _MEMORIES = ("both", "sequential", "optimistic")
 _NONFINITE = ("raise", "drop")
 _STATE_FILE = "bier_state.pt"
-
-
-def _check_int(name: str, value: Any, minimum: int) -> int:
-    if isinstance(value, bool) or not isinstance(value, int) or value < minimum:
-        raise ValueError(f"{name} must be an integer >= {minimum}, got {value!r}.")
-    return int(value)
 
 
 def _row_flags(data: TensorDictBase, key, shape: torch.Size) -> torch.Tensor:
@@ -264,20 +259,18 @@ class BIERStorage(LazyTensorStorage):
         self.nonfinite_rewards = nonfinite_rewards
         if memories not in _MEMORIES:
             raise ValueError(f"memories must be one of {_MEMORIES}, got {memories!r}.")
-        cap1 = _check_int("sequential_capacity", sequential_capacity, 1)
-        cap2 = _check_int("optimistic_capacity", optimistic_capacity, 1)
-        self.stride = _check_int("stride", stride, 1)
-        self.reward_window = _check_int("reward_window", reward_window, 1)
+        cap1 = check_int("sequential_capacity", sequential_capacity, minimum=1)
+        cap2 = check_int("optimistic_capacity", optimistic_capacity, minimum=1)
+        self.stride = check_int("stride", stride, minimum=1)
+        self.reward_window = check_int("reward_window", reward_window, minimum=1)
         if not isinstance(reward_key, (str, tuple)) or (
             isinstance(reward_key, tuple)
             and (not reward_key or not all(isinstance(k, str) for k in reward_key))
         ):
-            raise ValueError(f"reward_key must be a str or a tuple of str, got {reward_key!r}.")
-        if not isinstance(reward_tie_rtol, (int, float)) or not 0 <= reward_tie_rtol < 1e-3:
-            raise ValueError(f"reward_tie_rtol must be in [0, 1e-3), got {reward_tie_rtol!r}.")
+            raise TypeError(f"reward_key must be a str or a tuple of str, got {reward_key!r}.")
         self.reward_key = reward_key
         self.memories = memories
-        self.reward_tie_rtol = float(reward_tie_rtol)
+        self.reward_tie_rtol = check_number("reward_tie_rtol", reward_tie_rtol, low=0.0, high=1e-3, high_open=True)
         if memories == "sequential":
             cap2 = 0
         elif memories == "optimistic":

@@ -21,6 +21,7 @@ from dataclasses import dataclass, field
 from typing import Any, Callable
 
 from torchrl_bier.agents.parameter_noise import ParameterNoiseConfig
+from torchrl_bier.checks import check_int
 from torchrl_bier.agents.sac import SACAgentConfig
 from torchrl_bier.envs.task import UUVTaskConfig
 from torchrl_bier.replay_buffers import REPLAY_BUFFER_KINDS
@@ -70,7 +71,7 @@ class BufferConfig(BIERSettings):
     def validate(self) -> None:
         if self.kind not in BUFFER_KINDS:
             raise ValueError(f"buffer.kind must be one of {BUFFER_KINDS}, got {self.kind!r}.")
-        _positive_int("buffer.capacity", self.capacity)
+        check_int("buffer.capacity", self.capacity, minimum=1)
         # BIER's own checks (names and ranges) by building its pieces on nothing
         try:
             BIERStorage(sequential_capacity=1, **self.settings().storage_kwargs())
@@ -179,9 +180,9 @@ class TrainConfig:
             raise ValueError(f"task must be one of {TASKS}, got {self.task!r}.")
         if self.scenario not in UUV_SCENARIOS:
             raise ValueError(f"scenario must be one of {UUV_SCENARIOS}, got {self.scenario!r}.")
-        _positive_int("num_envs", self.num_envs)
-        _positive_int("total_frames", self.total_frames)
-        _positive_int("frames_per_batch", self.frames_per_batch)
+        check_int("num_envs", self.num_envs, minimum=1)
+        check_int("total_frames", self.total_frames, minimum=1)
+        check_int("frames_per_batch", self.frames_per_batch, minimum=1)
         if self.frames_per_batch % self.num_envs:
             raise ValueError(
                 f"frames_per_batch ({self.frames_per_batch}) must be a multiple of num_envs "
@@ -202,7 +203,7 @@ class TrainConfig:
             raise ValueError(f"utd_ratio must be > 0, got {self.utd_ratio}.")
         if self.eval_every_frames < 0:
             raise ValueError(f"eval_every_frames must be >= 0, got {self.eval_every_frames}.")
-        _positive_int("eval_episodes", self.eval_episodes)
+        check_int("eval_episodes", self.eval_episodes, minimum=1)
         if self.checkpoint_every_updates < 0:
             raise ValueError(
                 f"checkpoint_every_updates must be >= 0, got {self.checkpoint_every_updates}."
@@ -223,11 +224,6 @@ class TrainConfig:
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> "TrainConfig":
         return _from_dict(cls, data)
-
-
-def _positive_int(name: str, value: int) -> None:
-    if not isinstance(value, int) or isinstance(value, bool) or value <= 0:
-        raise ValueError(f"{name} must be a positive integer, got {value!r}.")
 
 
 def _from_dict(cls, data: dict[str, Any]):

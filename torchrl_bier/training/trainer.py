@@ -24,7 +24,7 @@ from typing import Any, Callable
 import torch
 from tensordict import TensorDictBase
 from torchrl.collectors import Collector
-from torchrl.envs.utils import ExplorationType, set_exploration_type
+from torchrl.envs.utils import ExplorationType
 from torchrl.record.loggers import CSVLogger
 
 from torchrl_bier.agents.collection_policy import TanhNormalCollectionPolicy

@@ -1,0 +1,71 @@
+"""Argument checks shared by every constructor of the package (one place, TorchRL's convention).
+
+A value of the wrong type raises :class:`TypeError`; a value of the right type outside its
+allowed range raises :class:`ValueError`. Both messages name the argument and what is allowed.
+``bool`` is not accepted where an integer or a number belongs (``True`` is an ``int`` in Python).
+
+Examples:
+    >>> check_int("batch_size", 256, minimum=1)
+    256
+    >>> check_int("batch_size", 2.0, minimum=1)
+    Traceback (most recent call last):
+    ...
+    TypeError: batch_size must be an int, got float (2.0).
+    >>> check_number("tau", 0.0, low=0.0, high=1.0, low_open=True)
+    Traceback (most recent call last):
+    ...
+    ValueError: tau must be in (0.0, 1.0], got 0.0.
+"""
+from __future__ import annotations
+
+import math
+from typing import Any, Iterable
+
+__all__ = ["check_int", "check_number", "check_choice", "check_bool"]
+
+
+def check_int(name: str, value: Any, *, minimum: int | None = None, maximum: int | None = None) -> int:
+    """``value`` as an int in ``[minimum, maximum]`` (either bound optional)."""
+    if isinstance(value, bool) or not isinstance(value, int):
+        raise TypeError(f"{name} must be an int, got {type(value).__name__} ({value!r}).")
+    if minimum is not None and value < minimum:
+        raise ValueError(f"{name} must be an integer >= {minimum}, got {value!r}.")
+    if maximum is not None and value > maximum:
+        raise ValueError(f"{name} must be an integer <= {maximum}, got {value!r}.")
+    return int(value)
+
+
+def check_number(
+    name: str,
+    value: Any,
+    *,
+    low: float = -math.inf,
+    high: float = math.inf,
+    low_open: bool = False,
+    high_open: bool = False,
+) -> float:
+    """``value`` as a finite float in the interval from ``low`` to ``high`` (ends open or closed)."""
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise TypeError(f"{name} must be a number, got {type(value).__name__} ({value!r}).")
+    value = float(value)
+    bad_low = value <= low if low_open else value < low
+    bad_high = value >= high if high_open else value > high
+    if math.isnan(value) or bad_low or bad_high or math.isinf(value):
+        lo, hi = ("(" if low_open or math.isinf(low) else "["), (")" if high_open or math.isinf(high) else "]")
+        raise ValueError(f"{name} must be in {lo}{low}, {high}{hi}, got {value!r}.")
+    return value
+
+
+def check_choice(name: str, value: Any, allowed: Iterable[Any]) -> Any:
+    """``value`` if it is one of ``allowed``."""
+    allowed = tuple(allowed)
+    if value not in allowed:
+        raise ValueError(f"{name} must be one of {allowed}, got {value!r}.")
+    return value
+
+
+def check_bool(name: str, value: Any) -> bool:
+    """``value`` if it is a bool."""
+    if not isinstance(value, bool):
+        raise TypeError(f"{name} must be a bool, got {type(value).__name__} ({value!r}).")
+    return value
