@@ -236,5 +236,5 @@ def test_evaluate_controller_full_horizon_and_terminating_reading():
     never = evaluate_controller(poles, scenario="s1", num_episodes=2, seed=4, max_episode_steps=50)
     assert never["success_rate"] == 0.0 and math.isnan(never["time_to_success_mean"])
     assert never["time_to_success"].tolist() == [-1, -1]
-    with pytest.raises(ValueError, match="terminate_on_success"):
+    with pytest.raises(TypeError, match="terminate_on_success"):
         evaluate_controller(poles, scenario="s1", num_episodes=1, terminate_on_success="yes")

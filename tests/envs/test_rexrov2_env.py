@@ -212,14 +212,22 @@ def test_float64_on_request_agrees_with_float32():
 
 
 @pytest.mark.parametrize("kwargs,name", [
-    (dict(num_envs=0), "num_envs"), (dict(num_envs=2.5), "num_envs"), (dict(substeps=0), "substeps"),
+    (dict(num_envs=0), "num_envs"), (dict(substeps=0), "substeps"),
     (dict(dt=0.0), "dt"), (dict(dt=-0.05), "dt"), (dict(max_episode_steps=0), "max_episode_steps"),
     (dict(success_steps=0), "success_steps"), (dict(success_threshold=0.0), "success_threshold"),
-    (dict(dtype=torch.float16), "dtype"), (dict(scenario="s9"), "scenario"), (dict(params="x"), "params"),
-    (dict(task=1), "task"),
+    (dict(dtype=torch.float16), "dtype"), (dict(scenario="s9"), "scenario"),
 ])
 def test_bad_arguments_raise_value_error(kwargs, name):
     with pytest.raises(ValueError, match=name):
+        RexROV2Env(**kwargs)
+
+
+@pytest.mark.parametrize("kwargs,name", [
+    (dict(num_envs=2.5), "num_envs"), (dict(substeps=True), "substeps"), (dict(params="x"), "params"),
+    (dict(task=1), "task"),
+])
+def test_arguments_of_the_wrong_type_raise_type_error(kwargs, name):
+    with pytest.raises(TypeError, match=name):
         RexROV2Env(**kwargs)
 
 

@@ -38,6 +38,8 @@ from tensordict import TensorDictBase
 from torchrl.envs import EnvBase
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 
+from torchrl_bier.checks import check_bool, check_int
+from torchrl_bier.envs.factory import make_uuv_env
 from torchrl_bier.envs.pid import NUM_POLES, PIDConfig
 from torchrl_bier.envs.scenarios import get_scenario
 from torchrl_bier.envs.task import UUVTaskConfig
@@ -100,8 +102,7 @@ def mean_step_rmse(e_l2: torch.Tensor, mask: torch.Tensor | None = None, *, num_
         >>> round(float(mean_step_rmse(e, m)), 4)  # (1 + 3) / 2
         2.0
     """
-    if not (isinstance(num_components, int) and num_components >= 1):
-        raise ValueError(f"num_components must be an int >= 1, got {num_components!r}")
+    check_int("num_components", num_components, minimum=1)
     if mask is None:
         mask = torch.ones_like(e_l2, dtype=torch.bool)
     return _masked_mean(e_l2, mask, dim) / math.sqrt(num_components)
@@ -300,14 +301,10 @@ def evaluate_controller(
         >>> out["length"].tolist()  # the full horizon
         [500, 500, 500, 500]
     """
-    from torchrl_bier.envs.factory import make_uuv_env
-
-    if not (isinstance(num_episodes, int) and num_episodes >= 1):
-        raise ValueError(f"num_episodes must be an int >= 1, got {num_episodes}")
-    if num_envs is not None and not (isinstance(num_envs, int) and num_envs >= 1):
-        raise ValueError(f"num_envs must be None or an int >= 1, got {num_envs}")
-    if not isinstance(terminate_on_success, bool):
-        raise ValueError(f"terminate_on_success must be a bool, got {terminate_on_success!r}")
+    check_int("num_episodes", num_episodes, minimum=1)
+    if num_envs is not None:
+        check_int("num_envs", num_envs, minimum=1)
+    check_bool("terminate_on_success", terminate_on_success)
     batch = num_episodes if num_envs is None else min(num_envs, num_episodes)
     name = get_scenario(scenario).name
     env_seed = (int(seed) * 1_000_003 + zlib.crc32(name.encode())) % (2**63 - 1)

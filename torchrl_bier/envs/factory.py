@@ -14,6 +14,7 @@ from collections.abc import Sequence
 import torch
 from torchrl.envs import Compose, TransformedEnv
 
+from torchrl_bier.checks import check_int
 from torchrl_bier.envs.observation import UUVObservation
 from torchrl_bier.envs.pid import PIDConfig, PolePlacementPID
 from torchrl_bier.envs.rexrov2 import RexROV2Env
@@ -63,8 +64,7 @@ def make_uuv_env(
         torch.Size([4, 3, 1])
     """
     get_scenario(scenario)  # validates the name early, with the allowed values
-    if not (isinstance(num_envs, int) and num_envs >= 1):
-        raise ValueError(f"num_envs must be an int >= 1, got {num_envs!r}")
+    check_int("num_envs", num_envs, minimum=1)
     if dtype not in (torch.float32, torch.float64):
         raise ValueError(f"dtype must be torch.float32 or torch.float64, got {dtype}")
     if not isinstance(pid_config, PIDConfig):

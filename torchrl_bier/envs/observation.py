@@ -30,6 +30,7 @@ from tensordict import TensorDictBase
 from torchrl.data import Composite, Unbounded
 from torchrl.envs.transforms import Transform
 
+from torchrl_bier.checks import check_int
 from torchrl_bier.envs.pid import NUM_POLES, POLES_KEY, PIDConfig, _as_float64, buffer_like
 
 __all__ = [
@@ -191,8 +192,7 @@ class UUVObservation(Transform):
         super().__init__(in_keys=[], out_keys=[out_key])
         if not dt > 0:
             raise ValueError(f"dt must be > 0, got {dt}")
-        if not (isinstance(success_steps, int) and success_steps >= 1):
-            raise ValueError(f"success_steps must be an int >= 1, got {success_steps}")
+        check_int("success_steps", success_steps, minimum=1)
         if not 0 < pole_low < pole_high:
             raise ValueError(
                 f"pole bounds must satisfy 0 < pole_low < pole_high, got {pole_low}, {pole_high}"

@@ -17,6 +17,7 @@ from torchrl.data import Bounded, Composite, Unbounded
 from torchrl.envs import EnvBase
 
 from torchrl_bier.envs.current import current_velocity_ned, gauss_markov_step
+from torchrl_bier.checks import check_int, check_number
 from torchrl_bier.envs.dynamics import rk4_step
 from torchrl_bier.envs.geometry import vecmat, wrap_angle
 from torchrl_bier.envs.params import RexROV2Params, RexROV2Tensors
@@ -224,23 +225,18 @@ class RexROV2Env(EnvBase):
                  terminate_on_success: bool = True, compile_step: bool = False) -> None:
         task = task if task is not None else UUVTaskConfig()
         if not isinstance(task, UUVTaskConfig):
-            raise ValueError(f"task must be a UUVTaskConfig, got {type(task).__name__}")
+            raise TypeError(f"task must be a UUVTaskConfig, got {type(task).__name__}")
         params = params if params is not None else RexROV2Params()
         if not isinstance(params, RexROV2Params):
-            raise ValueError(f"params must be a RexROV2Params, got {type(params).__name__}")
-        if isinstance(num_envs, bool) or int(num_envs) != num_envs or num_envs < 1:
-            raise ValueError(f"num_envs must be an integer >= 1, got {num_envs!r}")
-        if isinstance(substeps, bool) or int(substeps) != substeps or substeps < 1:
-            raise ValueError(f"substeps must be an integer >= 1, got {substeps!r}")
+            raise TypeError(f"params must be a RexROV2Params, got {type(params).__name__}")
+        num_envs = check_int("num_envs", num_envs, minimum=1)
+        substeps = check_int("substeps", substeps, minimum=1)
         dt = task.control_dt if dt is None else dt
-        if not (isinstance(dt, (int, float)) and dt > 0 and math.isfinite(dt)):
-            raise ValueError(f"dt must be a finite float > 0, got {dt!r}")
+        dt = check_number("dt", dt, low=0.0, low_open=True)
         max_episode_steps = task.max_episode_steps if max_episode_steps is None else max_episode_steps
-        if isinstance(max_episode_steps, bool) or int(max_episode_steps) != max_episode_steps or max_episode_steps < 1:
-            raise ValueError(f"max_episode_steps must be an integer >= 1, got {max_episode_steps!r}")
+        max_episode_steps = check_int("max_episode_steps", max_episode_steps, minimum=1)
         success_steps = task.success_steps if success_steps is None else success_steps
-        if isinstance(success_steps, bool) or int(success_steps) != success_steps or success_steps < 1:
-            raise ValueError(f"success_steps must be an integer >= 1, got {success_steps!r}")
+        success_steps = check_int("success_steps", success_steps, minimum=1)
         success_threshold = task.success_threshold if success_threshold is None else success_threshold
         if not success_threshold > 0:
             raise ValueError(f"success_threshold must be > 0, got {success_threshold!r}")
