@@ -1,4 +1,5 @@
 """BIERStorage against the naive reference, row for row, plus its views and errors."""
+import math
 import random
 import zlib
 
@@ -257,3 +258,60 @@ def test_slices_read_stored_rows_only():
     assert len(storage[:]) == len(storage) == len(rb) == 12
     assert storage[1:3]["id"].tolist() == [2, 4]
     assert storage.get(torch.tensor([50, 1]))["id"].tolist() == [0, 2]
+
+
+@pytest.mark.parametrize("bad", [float("nan"), float("inf"), -float("inf")])
+def test_a_non_finite_reward_is_refused_and_changes_nothing(bad):
+    rb = make_rb(2)
+    stream = Stream(3, seed=11, tie_rewards=False)
+    rb.extend(to_td([[r for r in col] for col in zip(*stream.chunk(20))], with_traj=True, with_init=False))
+    storage = rb.storage
+    before = storage._admission_state()
+    rows_before = storage.get(storage.stored_rows())["id"].clone()
+    td = to_td([[r for r in col] for col in zip(*stream.chunk(5))], with_traj=True, with_init=False)
+    td["next", "reward"][1, 3] = bad
+    with pytest.raises(ValueError, match=r"non-finite reward.*\(1, 3\)"):
+        rb.extend(td)
+    after = storage._admission_state()
+    for key, value in before.items():  # nothing moved: cursors, phases, B2's window, links
+        if isinstance(value, torch.Tensor):
+            assert torch.equal(value, after[key]), key
+        elif isinstance(value, dict):
+            assert all(torch.equal(v, after[key][k]) for k, v in value.items()), key
+        else:
+            assert value == after[key], key
+    assert torch.equal(storage.get(storage.stored_rows())["id"], rows_before)
+    assert rb.write_count == 60
+    # B2's running mean is still finite and still admits (one NaN would have disabled it for good)
+    assert math.isfinite(storage._reward_sum)
+    good = td.clone()
+    good["next", "reward"][1, 3] = 100.0
+    index = rb.extend(good)
+    assert bool((index.reshape(-1) >= 0).any())
+
+
+def test_dropped_non_finite_rewards_keep_the_phase_and_the_mean():
+    """nonfinite_rewards='drop' against the naive reference fed the stream without those rows
+    (B2's window) and with them for the stride phase."""
+    storage = BIERStorage(sequential_capacity=CAP1, optimistic_capacity=CAP2, stride=2, reward_window=WINDOW,
+                          nonfinite_rewards="drop")
+    rb = TensorDictReplayBuffer(storage=storage, writer=BIERWriter())
+    naive = NaiveBIER(cap1=CAP1, cap2=CAP2, stride=2, window=WINDOW)
+    stream = Stream(1, seed=12, tie_rewards=False)
+    rng = random.Random(13)
+    for _ in range(15):
+        chunk = stream.chunk(rng.randint(1, 10))
+        rows = [c[0] for c in chunk]
+        td = to_td([rows], with_traj=False, with_init=False).reshape(-1)
+        for i, r in enumerate(rows):
+            if rng.random() < 0.2:
+                td["next", "reward"][i] = float("nan")
+                # the naive reference: the row counts for the phase of its trajectory, nothing else
+                c = naive.count.get(r["episode"], 0)
+                naive.count[r["episode"]] = c + 1
+            else:
+                naive.feed(dict(id=r["id"], reward=r["reward"], key=r["episode"]))
+        rb.extend(td)
+        assert storage.sequential.read_in_order()["id"].tolist() == list(naive.b1)
+        assert storage.optimistic.read_in_order()["id"].tolist() == list(naive.b2)
+        assert math.isfinite(storage._reward_sum)
