@@ -34,7 +34,8 @@ def _cmd_train(args) -> int:
 
 
 def _controllers(args) -> dict:
-    from torchrl_bier.training.evaluation import load_policy, policy_controller
+    from torchrl_bier.training.checkpoint import load_policy
+    from torchrl_bier.training.evaluation import policy_controller
 
     controllers = {}
     for path in args.checkpoint or []:

@@ -10,7 +10,7 @@ from torchrl_bier.envs.rexrov2 import RexROV2Env
 from torchrl_bier.envs.pid import PIDConfig, PolePlacementPID
 from torchrl_bier.envs.observation import OBSERVATION_LAYOUT, UUVObservation
 from torchrl_bier.envs.factory import make_uuv_env
-from torchrl_bier.envs.evaluation import (
+from torchrl_bier.envs.metrics import (
     episode_rmse, evaluate_controller, mean_step_rmse, normalised_return, run_episodes, time_to_success,
 )
 from torchrl_bier.envs.baseline import fixed_pid_metadata, fixed_pid_poles

@@ -37,6 +37,10 @@ from typing import Any
 import numpy as np
 import torch
 
+from torchrl_bier.agents.sac import make_sac_agent
+from torchrl_bier.training.config import TrainConfig
+from torchrl_bier.training.tasks import make_task_env, observation_dim
+
 __all__ = [
     "CHECKPOINT_FORMAT",
     "CHECKPOINT_VERSION",
@@ -249,3 +253,20 @@ def seed_everything(seed: int) -> None:
     torch.manual_seed(seed)
     np.random.seed(seed % 2**32)
     random.seed(seed)
+
+
+def load_policy(checkpoint_path: str):
+    """Rebuilds the actor of a training checkpoint and the run's configuration.
+
+    Returns ``(actor, config)``: the trained SAC policy (a TorchRL ``ProbabilisticActor``) and the
+    :class:`~torchrl_bier.training.config.TrainConfig` of the run (what ``torchrl-bier evaluate``
+    needs to build the matching evaluation environment).
+    """
+    state = load_checkpoint(checkpoint_path)
+    config = TrainConfig.from_dict(state["config"])
+    env = make_task_env(config, num_envs=1, seed=0)
+    agent = make_sac_agent(observation_spec_or_dim=observation_dim(env),
+                           action_spec=env.action_spec, config=config.agent, device=config.device)
+    agent.load_state_dict(state["agent"])
+    env.close()
+    return agent.actor, config

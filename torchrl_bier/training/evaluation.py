@@ -1,6 +1,6 @@
 """Deterministic evaluation of trained policies and of the fixed-PID baseline (paper Table 1).
 
-The UUV metrics are those of :func:`torchrl_bier.envs.evaluation.evaluate_controller`
+The UUV metrics are those of :func:`torchrl_bier.envs.metrics.evaluate_controller`
 (spec section 6): mean RMSE per step under both readings ((a) ``sqrt(mean_t e_L2^2)``, (b)
 ``mean_t e_L2 / sqrt(6)``; the paper's magnitudes suggest (b)), normalised mean return +- std,
 success rate and mean time to success over K episodes, all episodes of a scenario simulated
@@ -54,11 +54,12 @@ def evaluate_policy(actor, config: TrainConfig, *, num_episodes: int, seed: int,
 
     UUV: the Table-1 metric of :func:`evaluate_table` (full 500-step episodes), keys
     :data:`UUV_METRICS` (``time_to_success_mean`` in steps, NaN when no episode succeeds), so
-    the trainer's learning curves and the tables agree. Other tasks: ``return_mean``,
-    ``return_std`` of deterministic episodes.
+    the trainer's learning curves and the tables agree. The UUV evaluation uses the paper's
+    task constants (horizon, success rule) whatever ``config.uuv_task`` says: Table 1 is defined
+    by the paper. Other tasks: ``return_mean``, ``return_std`` of deterministic episodes.
     """
     if config.is_uuv:
-        from torchrl_bier.envs.evaluation import evaluate_controller
+        from torchrl_bier.envs.metrics import evaluate_controller
 
         res = evaluate_controller(deterministic(actor), scenario=scenario,
                                   num_episodes=num_episodes, seed=seed, device=config.device,
@@ -106,7 +107,7 @@ def evaluate_table(
     ``norm_return_mean, norm_return_std, success_rate, time_to_success_mean`` (steps of 0.05 s,
     over the successful episodes; NaN if none).
     """
-    from torchrl_bier.envs.evaluation import evaluate_controller
+    from torchrl_bier.envs.metrics import evaluate_controller
 
     rows = []
     pairs = [(name, sc) for name in controllers for sc in scenarios]
@@ -184,18 +185,3 @@ def write_table(rows: list[dict[str, Any]], out_dir: str, name: str = "table1") 
 def policy_controller(actor, config: TrainConfig):
     """The ``(controller, env_kwargs)`` pair of :func:`evaluate_table` for a trained actor."""
     return deterministic(actor), {"normalize_observation": config.normalize_observation}
-
-
-def load_policy(checkpoint_path: str):
-    """Rebuilds the actor of a training checkpoint (for ``torchrl-bier evaluate``)."""
-    from torchrl_bier.agents.sac import make_sac_agent
-    from torchrl_bier.training.checkpoint import load_checkpoint
-    from torchrl_bier.training.tasks import make_task_env, observation_dim
-
-    state = load_checkpoint(checkpoint_path)
-    config = TrainConfig.from_dict(state["config"])
-    env = make_task_env(config, num_envs=1, seed=0)
-    agent = make_sac_agent(observation_spec_or_dim=observation_dim(env),
-                           action_spec=env.action_spec, config=config.agent, device=config.device)
-    agent.load_state_dict(state["agent"])
-    return agent.actor, config

@@ -6,7 +6,7 @@ import pytest
 import torch
 
 from torchrl_bier.envs import Scenario, make_uuv_env
-from torchrl_bier.envs.evaluation import (
+from torchrl_bier.envs.metrics import (
     episode_rmse,
     evaluate_controller,
     mean_step_rmse,
