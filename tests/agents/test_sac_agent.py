@@ -265,3 +265,21 @@ def test_actor_works_with_a_torchrl_collector():
         info = agent.update(data.reshape(-1))
         assert math.isfinite(info["loss_qvalue"])
     collector.shutdown()
+
+
+def test_state_dict_honours_nn_module_arguments():
+    agent = _agent(SACAgentConfig(num_cells=(8, 8)))
+    prefixed = agent.state_dict(prefix="agent.")
+    assert set(prefixed) == {f"agent.{k}" for k in agent.state_dict()}
+    into = {"other": 1}
+    assert agent.state_dict(destination=into) is into and "other" in into and "loss_module" in into
+    kept = agent.state_dict(keep_vars=True)["loss_module"]
+    assert any(isinstance(v, torch.nn.Parameter) and v.requires_grad for v in kept.values())
+    detached = agent.state_dict()["loss_module"]
+    assert not any(v.requires_grad for v in detached.values())
+    # assign=True: the networks take the saved tensors themselves
+    other = _agent(SACAgentConfig(num_cells=(8, 8)), seed=1)
+    state = agent.state_dict()
+    other.load_state_dict(state, assign=True)
+    name = next(iter(state["loss_module"]))
+    assert other.loss_module.state_dict()[name].data_ptr() == state["loss_module"][name].data_ptr()

@@ -526,18 +526,35 @@ class SACAgent(nn.Module):
         values = torch.stack([losses.get(key).detach().reshape(()) for key in names]).tolist()
         return dict(zip(names, values))
 
-    def state_dict(self, *args, **kwargs) -> dict:
-        """Networks, target networks, temperature, optimisers, the shuffling generator and the counter."""
-        return {
-            "loss_module": self.loss_module.state_dict(),
-            "optimizers": {name: opt.state_dict() for name, opt in self.optimizers.items()},
-            "generator": self.generator.get_state(),
-            "num_updates": self.num_updates,
-            "config": dataclasses.asdict(self.config),
-        }
+    def state_dict(self, destination: dict | None = None, prefix: str = "", keep_vars: bool = False) -> dict:
+        """Networks, target networks, temperature, optimisers, the shuffling generator and the counter.
+
+        ``nn.Module``'s arguments are honoured: the entries go under ``prefix`` (into
+        ``destination`` when given) and ``keep_vars`` keeps the networks' tensors attached to
+        autograd. Unlike ``nn.Module.state_dict`` the result is nested (``loss_module``,
+        ``optimizers``, ``generator``, ``num_updates``, ``config``): optimiser and generator states
+        are not tensors of the module.
+
+        Examples:
+            >>> agent = make_sac_agent(observation_spec_or_dim=3, action_spec=Bounded(low=-1.0, high=1.0, shape=(2,)),
+            ...                        config=SACAgentConfig(num_cells=(8, 8)))
+            >>> sorted(agent.state_dict(prefix="agent.").keys())
+            ['agent.config', 'agent.generator', 'agent.loss_module', 'agent.num_updates', 'agent.optimizers']
+        """
+        out = destination if destination is not None else {}
+        out[prefix + "loss_module"] = self.loss_module.state_dict(keep_vars=keep_vars)
+        out[prefix + "optimizers"] = {name: opt.state_dict() for name, opt in self.optimizers.items()}
+        out[prefix + "generator"] = self.generator.get_state()
+        out[prefix + "num_updates"] = self.num_updates
+        out[prefix + "config"] = dataclasses.asdict(self.config)
+        return out
 
     def load_state_dict(self, state_dict: dict, strict: bool = True, assign: bool = False):
-        """Restore what :meth:`state_dict` saved (the configuration must match)."""
+        """Restore what :meth:`state_dict` saved (the configuration's structural fields must match).
+
+        ``strict`` and ``assign`` have ``nn.Module.load_state_dict``'s meaning for the networks
+        (``strict=False`` also skips the configuration check).
+        """
         saved = state_dict.get("config")
         if saved is not None and strict:
             current = dataclasses.asdict(self.config)
@@ -548,7 +565,7 @@ class SACAgent(nn.Module):
             structural = {"version", "num_cells", "layer_norm", "activation", "num_qvalue_nets", "fixed_alpha"}
             if structural.intersection(diff):
                 raise ValueError(f"state_dict: saved config differs in {sorted(structural.intersection(diff))}")
-        self.loss_module.load_state_dict(state_dict["loss_module"], strict=strict)
+        self.loss_module.load_state_dict(state_dict["loss_module"], strict=strict, assign=assign)
         if set(state_dict["optimizers"]) != set(self.optimizers):
             raise ValueError(
                 f"state_dict: optimizers {sorted(state_dict['optimizers'])} do not match {sorted(self.optimizers)}"
