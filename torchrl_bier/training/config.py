@@ -109,6 +109,10 @@ class ExplorationConfig:
 class TrainConfig:
     """One training run: task, agent, buffer, schedule, evaluation, logging and checkpoints.
 
+    The defaults are the paper's UUV run (one vehicle, 500 steps a batch, 5,000 random warm-up
+    steps, one update per step, SAC v1, BIER, parameter noise); the presets change only what
+    they name.
+
     Attributes:
         task: ``"uuv"`` or a gymnasium MuJoCo id from :data:`MUJOCO_TASKS`.
         scenario: UUV scenario used for training (``"train"`` is the paper's distribution).
@@ -253,21 +257,11 @@ def _uuv_paper() -> TrainConfig:
     The paper gives no warm-up length nor update-to-data ratio: we read one update per step and
     5,000 random warm-up steps (10 episodes).
     """
-    return TrainConfig(
-        task="uuv",
-        num_envs=1,
-        total_frames=3000 * 500,  # an upper bound: episodes end early at success
-        total_episodes=3000,
-        frames_per_batch=500,
-        init_random_frames=5_000,
-        utd_ratio=1.0,
-        eval_every_frames=50_000,
+    return TrainConfig(  # the other fields' defaults are the paper's (see TrainConfig)
+        total_episodes=3000,  # total_frames = 3000 x 500 is then an upper bound
         eval_episodes=100,
-        checkpoint_every_updates=50_000,
         compile_env=True,
         agent=SACAgentConfig(full_batch_critics=True, shuffle_batch=False),
-        buffer=BufferConfig(kind="bier"),
-        exploration=ExplorationConfig(kind="param_noise"),
     )
 
 
@@ -292,7 +286,6 @@ def _uuv_quick() -> TrainConfig:
     ``uuv-paper`` keeps all of the paper's settings.
     """
     return TrainConfig(
-        task="uuv",
         num_envs=16,
         total_frames=32_000,
         frames_per_batch=800,
@@ -320,19 +313,12 @@ def _uuv_study() -> TrainConfig:
     a run this short is ~16 % of the paper's 3000 episodes. Deterministic full-horizon evaluation
     (the Table-1 metric) every 16,000 steps on 32 ``baseline`` episodes.
     """
-    return TrainConfig(
-        task="uuv",
-        num_envs=16,
+    return dataclasses.replace(
+        _uuv_quick(),
         total_frames=240_000,
-        frames_per_batch=800,
-        init_random_frames=4_000,
-        utd_ratio=0.5,
         eval_every_frames=16_000,
-        eval_episodes=32,
         checkpoint_every_updates=10_000,
-        agent=SACAgentConfig(version="v2", fixed_alpha=False),
         buffer=BufferConfig(kind="bier"),
-        exploration=ExplorationConfig(kind="none"),
     )
 
 
@@ -340,16 +326,12 @@ def _mujoco(task: str, total_frames: int) -> Callable[[], TrainConfig]:
     def preset() -> TrainConfig:
         return TrainConfig(
             task=task,
-            num_envs=1,
             total_frames=total_frames,
             frames_per_batch=1_000,
             init_random_frames=10_000,
-            utd_ratio=1.0,
             eval_every_frames=10_000,
             eval_episodes=10,
-            checkpoint_every_updates=50_000,
             agent=SACAgentConfig.original_sac_v2(),
-            buffer=BufferConfig(kind="bier"),
             exploration=ExplorationConfig(kind="none"),
         )
 
