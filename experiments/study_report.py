@@ -489,8 +489,12 @@ def cells_markdown(cells: Mapping[tuple[str, str], list[RunResult]], scores: Map
             e = est.get(f"{key}|{p}|{v}")
             if e is None:
                 continue
-            rows.append([p, display(v), SCORE_LABELS[key].format(w=window), e["n"],
-                         _ci(e["mean"], e["mean_lo"], e["mean_hi"]), _ci(e["iqm"], e["iqm_lo"], e["iqm_hi"]),
+            if e["n"] < 2:  # one seed: no interval to show (a zero-width one would mislead)
+                mean_cell, iqm_cell = f"{_f(e['mean'])} [— 1 seed]", f"{_f(e['iqm'])} [— 1 seed]"
+            else:
+                mean_cell = _ci(e["mean"], e["mean_lo"], e["mean_hi"])
+                iqm_cell = _ci(e["iqm"], e["iqm_lo"], e["iqm_hi"])
+            rows.append([p, display(v), SCORE_LABELS[key].format(w=window), e["n"], mean_cell, iqm_cell,
                          ", ".join(_f(scores[r.label][key]) for r in runs)])
     return _table(["task", "buffer", "score", "seeds", "mean [95% CI]", "IQM [95% CI]", "per seed"], rows)
 
