@@ -21,6 +21,10 @@ import time
 import torch
 
 
+#: The shipped policy ``torchrl-bier demo`` evaluates next to its own short run.
+DEMO_SHIPPED_POLICY = "uuv-bier"
+
+
 def _threads(n: int) -> None:
     torch.set_num_threads(n)
 
@@ -43,6 +47,11 @@ def _controllers(args) -> dict:
         if not cfg.is_uuv:
             raise SystemExit(f"evaluate: {path} is a {cfg.task} run; Table 1 is for the UUV task.")
         controllers[args.label or f"SAC+{cfg.buffer.kind.upper()}"] = policy_controller(actor, cfg)
+    for name in args.policy or []:
+        from torchrl_bier.training.policies import load_shipped_policy
+
+        actor, cfg, _ = load_shipped_policy(name)
+        controllers[f"shipped {name}"] = policy_controller(actor, cfg)
     if args.fixed_pid:
         from torchrl_bier.envs.baseline import fixed_pid_poles
 
@@ -52,7 +61,7 @@ def _controllers(args) -> dict:
             label = "PID" if objective == "full_horizon" else "PID (tuned on the training return)"
             controllers[label] = fixed_pid_poles(objective=objective)
     if not controllers:
-        raise SystemExit("evaluate: give at least one --checkpoint or --fixed-pid.")
+        raise SystemExit("evaluate: give at least one --checkpoint, --policy or --fixed-pid.")
     return controllers
 
 
@@ -100,6 +109,7 @@ def _cmd_demo(args) -> int:
         evaluate_table, policy_controller, table_markdown, write_table,
     )
     from torchrl_bier.training.plots import plot_runs
+    from torchrl_bier.training.policies import load_shipped_policy, shipped_policies
 
     t0 = time.perf_counter()
     cfg = apply_overrides(get_preset("uuv-quick"), [f"log_dir={args.log_dir}", *args.overrides])
@@ -109,12 +119,17 @@ def _cmd_demo(args) -> int:
     untrained = copy.deepcopy(trainer.agent.actor)  # the same policy before any update
     summary = trainer.train()
     scenarios = args.scenarios.split(",")
-    print(f"[2/3] evaluating the learned controller, the same policy before training and the "
-          f"fixed PID on {', '.join(scenarios)} ({args.episodes} episodes each, the same episodes "
+    print(f"[2/3] evaluating the learned controller, the same policy before training, the shipped "
+          f"policy of a longer study run ({DEMO_SHIPPED_POLICY}, when installed) and the fixed PID on {', '.join(scenarios)} ({args.episodes} episodes each, the same episodes "
           f"for every controller)")
-    rows = evaluate_table({"SAC+BIER": policy_controller(trainer.agent.actor, cfg),
-                           "untrained": policy_controller(untrained, cfg),
-                           "PID": fixed_pid_poles()},
+    controllers = {"SAC+BIER": policy_controller(trainer.agent.actor, cfg),
+                   "untrained": policy_controller(untrained, cfg)}
+    shipped = shipped_policies()
+    if DEMO_SHIPPED_POLICY in shipped:  # what a full study run reaches, next to the short run
+        actor, shipped_cfg, _ = load_shipped_policy(DEMO_SHIPPED_POLICY)
+        controllers[f"shipped {DEMO_SHIPPED_POLICY}"] = policy_controller(actor, shipped_cfg)
+    controllers["PID"] = fixed_pid_poles()
+    rows = evaluate_table(controllers,
                           scenarios=scenarios, num_episodes=args.episodes, seed=12345)
     csv_path, md_path = write_table(rows, summary["run_dir"], name="evaluation")
     print("[3/3] learning curve")
@@ -152,6 +167,8 @@ def build_parser() -> argparse.ArgumentParser:
     e = sub.add_parser("evaluate", help="Table 1: checkpoints and/or the fixed PID on scenarios")
     e.add_argument("--checkpoint", action="append", help="a training checkpoint (repeatable)")
     e.add_argument("--label", default=None, help="name of the checkpoint's controller")
+    e.add_argument("--policy", action="append",
+                   help="a shipped policy by name (repeatable; see torchrl_bier/data/policies)")
     e.add_argument("--fixed-pid", action="store_true", help="also evaluate the fixed-pole PID")
     e.add_argument("--fixed-pid-objective", default="full_horizon",
                    choices=("full_horizon", "training_return", "both"),

@@ -1,0 +1,92 @@
+"""Ship the best BIER policy of a UUV study as package data (``torchrl_bier/data/policies/``).
+
+Candidates: the study's finished BIER runs (their final checkpoints under ``runs/studies/<study>/``).
+Selection: the highest full-horizon normalised return on ``--episodes`` ``train`` episodes whose
+seed (``--seed``) differs from the Table-1 evaluation's, the same episodes for every candidate.
+The chosen actor is written with its provenance (preset, seed, steps, commit, configuration, every
+candidate's selection score, and the run's Table-1 evaluation from ``docs/results/``).
+
+    .venv/bin/python experiments/ship_policy.py --study uuv-main            # the study's best BIER run
+    .venv/bin/python experiments/ship_policy.py --study uuv-b1-ablation     # a provisional policy
+"""
+from __future__ import annotations
+
+import argparse
+import csv
+import datetime
+import json
+import os
+import sys
+
+import torch
+
+from torchrl_bier.training.checkpoint import load_policy
+from torchrl_bier.training.evaluation import evaluate_policy
+from torchrl_bier.training.policies import export_policy
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+
+
+def candidates(study: str, runs_root: str, results_root: str) -> list[str]:
+    """Labels of the study's finished BIER runs that still have their checkpoint."""
+    out = []
+    folder = os.path.join(results_root, study)
+    for label in sorted(os.listdir(folder)) if os.path.isdir(folder) else []:
+        cfg_path = os.path.join(folder, label, "config.json")
+        if not os.path.isfile(os.path.join(folder, label, "summary.json")) or not os.path.isfile(cfg_path):
+            continue
+        with open(cfg_path) as f:
+            cfg = json.load(f)
+        if cfg.get("task") == "uuv" and cfg.get("buffer", {}).get("kind") == "bier" and os.path.isfile(
+                os.path.join(runs_root, study, label, "checkpoint.pt")):
+            out.append(label)
+    return out
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    p.add_argument("--study", default="uuv-main")
+    p.add_argument("--name", default="uuv-bier", help="the shipped policy's name")
+    p.add_argument("--episodes", type=int, default=500)
+    p.add_argument("--seed", type=int, default=777, help="selection episodes' seed (Table 1 uses another)")
+    p.add_argument("--runs", default=os.path.join(ROOT, "runs", "studies"))
+    p.add_argument("--results", default=os.path.join(ROOT, "docs", "results"))
+    args = p.parse_args(argv)
+    torch.set_num_threads(1)
+    labels = candidates(args.study, args.runs, args.results)
+    if not labels:
+        print(f"ship_policy: no finished BIER run with a checkpoint in study {args.study!r}", file=sys.stderr)
+        return 2
+    scores = {}
+    for label in labels:
+        actor, cfg = load_policy(os.path.join(args.runs, args.study, label, "checkpoint.pt"))
+        res = evaluate_policy(actor, cfg, num_episodes=args.episodes, seed=args.seed, scenario="train")
+        scores[label] = res
+        print(f"{label}: train norm. return {res['norm_return_mean']:.4f} +- {res['norm_return_std']:.4f}")
+    best = max(scores, key=lambda k: scores[k]["norm_return_mean"])
+    table = []
+    table_path = os.path.join(args.results, args.study, best, "table1.csv")
+    if os.path.isfile(table_path):
+        with open(table_path) as f:
+            table = list(csv.DictReader(f))
+    with open(os.path.join(args.results, args.study, best, "summary.json")) as f:
+        summary = json.load(f)
+    provenance = {
+        "study": args.study,
+        "run": best,
+        "selection": {"metric": "full-horizon normalised return on 'train' episodes",
+                      "episodes": args.episodes, "seed": args.seed,
+                      "candidates": {k: v["norm_return_mean"] for k, v in scores.items()}},
+        "summary": summary,
+        "evaluation_table1": table,
+        "date": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
+        "command": "python experiments/ship_policy.py " + " ".join(sys.argv[1:] if argv is None else argv),
+    }
+    pt, js = export_policy(os.path.join(args.runs, args.study, best, "checkpoint.pt"), args.name,
+                           provenance=provenance)
+    print(f"shipped {best} as {args.name}: {pt}, {js}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,116 @@
+"""Shipped policies: trained actors as package data, with their provenance.
+
+A shipped policy is two files in ``torchrl_bier/data/policies/``: ``<name>.pt``, the actor's
+``state_dict`` (tensors only, read with ``torch.load(weights_only=True)``), and ``<name>.json``,
+its provenance (the run's configuration, preset, seed, steps, episodes, git commit, how it was
+selected and its evaluation). :func:`load_shipped_policy` rebuilds the actor from the two;
+``torchrl-bier evaluate --policy NAME`` and ``torchrl-bier demo`` use it.
+:func:`export_policy` writes them from a training checkpoint (``experiments/ship_policy.py``
+picks the run).
+
+Examples:
+    >>> names = shipped_policies()
+    >>> all(isinstance(n, str) for n in names)
+    True
+"""
+from __future__ import annotations
+
+import io
+import json
+import os
+import tempfile
+from importlib import resources
+from typing import Any
+
+import torch
+
+from torchrl_bier.agents.sac import make_sac_agent
+from torchrl_bier.training.checkpoint import load_checkpoint, load_policy
+from torchrl_bier.training.config import TrainConfig
+from torchrl_bier.training.tasks import make_task_env, observation_dim
+
+__all__ = ["POLICY_FORMAT", "shipped_policies", "load_shipped_policy", "export_policy", "policy_dir"]
+
+#: Marker written into every policy's JSON (and checked on load).
+POLICY_FORMAT = "torchrl-bier-policy/1"
+
+
+def policy_dir() -> str:
+    """The folder of the shipped policies (inside the installed package)."""
+    return str(resources.files("torchrl_bier") / "data" / "policies")
+
+
+def shipped_policies(folder: str | None = None) -> list[str]:
+    """Names of the policies in ``folder`` (default: the package's)."""
+    folder = folder or policy_dir()
+    if not os.path.isdir(folder):
+        return []
+    return sorted(f[:-5] for f in os.listdir(folder)
+                  if f.endswith(".json") and os.path.isfile(os.path.join(folder, f[:-5] + ".pt")))
+
+
+def _actor(config: TrainConfig):
+    env = make_task_env(config, num_envs=1, seed=0)
+    agent = make_sac_agent(observation_spec_or_dim=observation_dim(env), action_spec=env.action_spec,
+                           config=config.agent, device=config.device)
+    env.close()
+    return agent.actor
+
+
+def load_shipped_policy(name: str, *, folder: str | None = None):
+    """``(actor, config, metadata)`` of a shipped policy.
+
+    Raises ``FileNotFoundError`` naming the policies that exist when ``name`` is not one of them,
+    and ``ValueError`` for a file that is not a torchrl-bier policy.
+    """
+    folder = folder or policy_dir()
+    names = shipped_policies(folder)
+    if name not in names:
+        raise FileNotFoundError(f"no shipped policy {name!r} in {folder}; shipped: {names}.")
+    with open(os.path.join(folder, name + ".json")) as f:
+        meta = json.load(f)
+    if meta.get("format") != POLICY_FORMAT:
+        raise ValueError(f"{name}.json is not a torchrl-bier policy (format {meta.get('format')!r}).")
+    config = TrainConfig.from_dict(meta["config"])
+    actor = _actor(config)
+    state = torch.load(os.path.join(folder, name + ".pt"), map_location="cpu", weights_only=True)
+    actor.load_state_dict(state)
+    return actor, config, meta
+
+
+def export_policy(checkpoint_path: str, name: str, *, folder: str | None = None,
+                  provenance: dict[str, Any] | None = None) -> tuple[str, str]:
+    """Writes the actor of a training checkpoint as shipped policy ``name`` (atomically).
+
+    Returns the paths of the ``.pt`` and ``.json`` files.
+    """
+    folder = folder or policy_dir()
+    os.makedirs(folder, exist_ok=True)
+    actor, config = load_policy(checkpoint_path)
+    state = load_checkpoint(checkpoint_path)
+    actor_state = {k: v.detach().clone() for k, v in actor.state_dict().items()}
+    meta = {"format": POLICY_FORMAT, "name": name, "config": config.to_dict(),
+            "checkpoint": {"frames": state["counters"]["frames"], "updates": state["counters"]["updates"],
+                           "commit_at_start": state.get("commit_at_start")},
+            **(provenance or {})}
+    pt_path, json_path = os.path.join(folder, name + ".pt"), os.path.join(folder, name + ".json")
+    buffer = io.BytesIO()
+    torch.save(actor_state, buffer)
+    _write_atomically(pt_path, buffer.getvalue())
+    _write_atomically(json_path, (json.dumps(meta, indent=1, default=str) + "\n").encode())
+    return pt_path, json_path
+
+
+def _write_atomically(path: str, data: bytes) -> None:
+    fd, tmp = tempfile.mkstemp(prefix=".policy-", dir=os.path.dirname(os.path.abspath(path)))
+    try:
+        with os.fdopen(fd, "wb") as f:
+            f.write(data)
+            f.flush()
+            os.fsync(f.fileno())
+        os.chmod(tmp, 0o644)  # package data: readable by every user
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
