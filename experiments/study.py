@@ -196,7 +196,7 @@ STUDIES: dict[str, Study] = {s.name: s for s in (
     _study("uuv-b1-ablation",
            "B1's replay rule on the UUV (B1 alone: trajectory sequences of 4, 8, 16, ERE single rows, "
            "exponential, uniform) and BIER with its default; shortened runs.",
-           grid(UUV_PRESET, [*B1_RULES, "bier"], [0, 1], _B1_ABLATION_LEN)),
+           grid(UUV_PRESET, [*B1_RULES, "bier"], [0, 1, 2, 3, 4], _B1_ABLATION_LEN)),
     _study("uuv-main", "The paper's comparison on the UUV: BIER vs CER, 5 seeds (uuv-study preset).",
            grid(UUV_PRESET, ["bier", "cer"], range(5))),
     _study("uuv-uniform", "Uniform replay on the UUV, 3 seeds (uuv-study preset), Table 1's third column.",

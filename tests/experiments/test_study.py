@@ -47,7 +47,7 @@ def test_the_grids_are_the_issue_s():
     b1 = _cells(S["uuv-b1-ablation"])
     assert set(b1) == {("uuv-study", v) for v in ("b1-seq4", "b1-seq8", "b1-seq16", "b1-ere", "b1-exponential",
                                                   "b1-uniform", "bier")}
-    assert all(seeds == [0, 1] for seeds in b1.values())
+    assert all(seeds == [0, 1, 2, 3, 4] for seeds in b1.values())
     assert _cells(S["uuv-main"]) == {("uuv-study", "bier"): [0, 1, 2, 3, 4], ("uuv-study", "cer"): [0, 1, 2, 3, 4]}
     assert _cells(S["uuv-uniform"]) == {("uuv-study", "uniform"): [0, 1, 2]}
     assert _cells(S["hopper"]) == {("hopper", v): [0, 1, 2] for v in ("bier", "cer", "b1", "b2")}
