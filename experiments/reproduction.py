@@ -34,7 +34,7 @@ every learned controller is compared with is strong: tuned on the full-horizon T
 scores 0.93 on the training distribution, above the paper's BIER (0.922) on every scenario.
 
 **Status (end of 2026-12-15).** Finished: the fixed PID on every scenario and the UUV B1
-ablation (7 variants x 2 seeds, 64,000 steps each). Not yet run: the UUV main grid (BIER vs CER,
+ablation (7 variants x 2 seeds, and the first runs of seed 2; 64,000 steps each). Not yet run: the UUV main grid (BIER vs CER,
 5 seeds), the uniform baseline and every MuJoCo study; their sections say so and give the
 command that runs them (the runner resumes where it stopped).
 """
@@ -66,19 +66,18 @@ PROSE = {
 
 #: The reading of the B1 ablation, written from its tables (update it when seeds are added).
 B1_VERDICT = (
-    "**Measured (2 seeds per variant, 64,000 steps each).** The provisional default, sequences of 8, "
-    "has the *lowest* final evaluation of every B1 rule in both seeds (mean 0.695, against 0.78-0.83 "
-    "for sequences of 4 and 16, ERE, exponential and uniform; the bootstrap CI of each difference "
-    "lies below 0, but a bootstrap over two seeds understates the uncertainty); on the evaluation "
-    "AUC (the mean of the periodic evaluations) the rules lie within 0.78-0.81 and only sequences "
-    "of 16 (0.806) is clearly above 8 (0.781); on the training episodes no rule differs. BIER with "
-    "the default (B1 sequences of 8 + B2) scores below B1 alone on the AUC (0.761) and 0.727 on the "
-    "final evaluation. So, plainly: at this scale the paper-faithful rule at length 8 loses to the "
-    "other rules on the final policy, and length 16 (also the paper's sequence replay) is the best "
-    "on the whole run. The pattern across lengths (4 > 8 < 16) and the spread between two seeds of "
-    "the same rule (up to 0.09) say the ablation needs more seeds before the default changes: "
-    "`sequence_length=8` stays the default for now, and the next step is seeds 2-4 of this study "
-    "(`--only '*seed2' '*seed3' '*seed4'`, about 35 minutes each on two cores) before `uuv-main` "
+    "**Measured (2 seeds per variant, a third for sequences of 4 and 8; 64,000 steps each).** On the "
+    "first two seeds the provisional default, sequences of 8, had the *lowest* final evaluation of "
+    "every B1 rule (0.649 and 0.742, against 0.77-0.87 for the others); its third seed scores 0.810, "
+    "inside the others' range, which shows how large the seed-to-seed spread of a single final "
+    "evaluation is at this scale. On the evaluation AUC (the mean of the periodic evaluations) the "
+    "rules lie within about 0.78-0.81, sequences of 16 the highest on its two seeds; on the training "
+    "episodes no rule differs. BIER with the default (B1 sequences of 8 + B2) has the lowest AUC "
+    "(0.761) and 0.727 on the final evaluation (2 seeds). Plainly: the ablation does **not** show "
+    "the paper-faithful rule at length 8 to be better than the others, and on the final policy of "
+    "the first two seeds it was worse; the bootstrap CIs over 2-3 seeds understate the uncertainty. "
+    "`sequence_length=8` stays the default until seeds 3-4 are in (the runner continues: "
+    "`--only '*seed2' '*seed3' '*seed4'`), and the default is fixed from them before `uuv-main` "
     "starts. Every learned controller here stays far below the fixed PID (0.93)."
 )
 
