@@ -5,7 +5,6 @@ The runner's subprocesses are a stand-in (``fake_torchrl_bier.py``, same command
 except in the last test, which trains and evaluates a 200-step UUV run with the real CLI.
 """
 import doctest
-import importlib.util
 import json
 import os
 import signal
@@ -15,20 +14,14 @@ import sys
 
 import pytest
 
+from tests.experiments.experiment_modules import load_experiment
+
 HERE = os.path.dirname(os.path.abspath(__file__))
 REPO = os.path.dirname(os.path.dirname(HERE))
 FAKE = [sys.executable, os.path.join(HERE, "fake_torchrl_bier.py")]
 
 
-def _load(name):
-    spec = importlib.util.spec_from_file_location(name, os.path.join(REPO, "experiments", f"{name}.py"))
-    module = importlib.util.module_from_spec(spec)
-    sys.modules[name] = module
-    spec.loader.exec_module(module)
-    return module
-
-
-study = _load("study")
+study = load_experiment("study")
 
 
 def test_docstring_examples():

@@ -1,6 +1,5 @@
 """The study's statistics and report (experiments/study_report.py) on synthetic data with known answers."""
 import doctest
-import importlib.util
 import json
 import math
 import os
@@ -9,19 +8,13 @@ import sys
 import numpy as np
 import pytest
 
+from tests.experiments.experiment_modules import load_experiment
+
 HERE = os.path.dirname(os.path.abspath(__file__))
 REPO = os.path.dirname(os.path.dirname(HERE))
 
 
-def _load(name):
-    spec = importlib.util.spec_from_file_location(name, os.path.join(REPO, "experiments", f"{name}.py"))
-    module = importlib.util.module_from_spec(spec)
-    sys.modules[name] = module
-    spec.loader.exec_module(module)
-    return module
-
-
-rep = _load("study_report")
+rep = load_experiment("study_report")
 REPS = 1000
 
 

@@ -194,7 +194,7 @@ class BIERSampler(Sampler):
         self._samples_since_extend = 0
 
     def add(self, index) -> None:
-        self.extend(torch.zeros(1))
+        self.extend(torch.as_tensor(index).reshape(1))  # one new step
 
     # ---------------------------------------------------------------- sampling
     def split(self, batch_size: int, n_sequential: int, n_optimistic: int) -> tuple[int, int]:
