@@ -3,7 +3,6 @@ import doctest
 import json
 import math
 import os
-import sys
 
 import numpy as np
 import pytest
