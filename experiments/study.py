@@ -191,12 +191,19 @@ def _study(name: str, description: str, *runs: Iterable[Run]) -> Study:
 
 _B1_ABLATION_LEN = (f"total_frames={B1_ABLATION_TOTAL_FRAMES}", "total_episodes=0",
                     f"eval_every_frames={B1_ABLATION_EVAL_EVERY}")
+#: The ablation's BIER cell keeps the B1 sequence length it began with (the default became 16
+#: from the ablation's first three seeds).
+ABLATION_BIER_SEQUENCE_LENGTH = "buffer.sequence_length=8"
 
 STUDIES: dict[str, Study] = {s.name: s for s in (
     _study("uuv-b1-ablation",
            "B1's replay rule on the UUV (B1 alone: trajectory sequences of 4, 8, 16, ERE single rows, "
-           "exponential, uniform) and BIER with its default; shortened runs.",
-           grid(UUV_PRESET, [*B1_RULES, "bier"], [0, 1, 2, 3, 4], _B1_ABLATION_LEN)),
+           "exponential, uniform) and BIER with B1 sequences of 8 (the default when the ablation began); shortened runs.",
+           *((*grid(UUV_PRESET, B1_RULES, [s], _B1_ABLATION_LEN),
+              # BIER as it ran when the ablation began (B1 sequences of 8, the provisional default
+              # then; pinned so that later seeds of the cell equal its first ones)
+              *grid(UUV_PRESET, ["bier"], [s], (*_B1_ABLATION_LEN, ABLATION_BIER_SEQUENCE_LENGTH)))
+             for s in range(5))),
     _study("uuv-main", "The paper's comparison on the UUV: BIER vs CER, 5 seeds (uuv-study preset).",
            grid(UUV_PRESET, ["bier", "cer"], range(5))),
     _study("uuv-uniform", "Uniform replay on the UUV, 3 seeds (uuv-study preset), Table 1's third column.",

@@ -98,7 +98,7 @@ def test_paper_defaults():
     assert rb.storage.stride == 2 and rb.storage.reward_window == 50_000
     assert rb.sampler.optimistic_fraction == 0.5 and rb.batch_size == 256
     assert isinstance(rb, BIERReplayBuffer) and isinstance(rb, TensorDictReplayBuffer)
-    assert rb.sampler.recency == "sequences" and rb.sampler.sequence_length == 8
+    assert rb.sampler.recency == "sequences" and rb.sampler.sequence_length == 16
 
 
 @pytest.mark.parametrize("kind", ["bier", "cer"])

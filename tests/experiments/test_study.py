@@ -4,6 +4,7 @@ resumption of a half-finished grid, the records it keeps, its git commits, and o
 The runner's subprocesses are a stand-in (``fake_torchrl_bier.py``, same command line, no torch)
 except in the last test, which trains and evaluates a 200-step UUV run with the real CLI.
 """
+import dataclasses
 import doctest
 import json
 import os
@@ -69,7 +70,8 @@ def test_every_run_is_a_valid_command_of_the_real_cli(name):
             elif run.variant.startswith("b1-"):
                 assert cfg.buffer.recency == run.variant[3:]
             else:
-                assert cfg.buffer == get_preset("uuv-study").buffer  # BIER with its defaults
+                # BIER as the ablation began it: the defaults but for B1 sequences of 8
+                assert cfg.buffer == dataclasses.replace(get_preset("uuv-study").buffer, sequence_length=8)
         elif name in ("uuv-main", "uuv-uniform"):
             assert cfg.total_frames == get_preset("uuv-study").total_frames
         elif name == "hopper":

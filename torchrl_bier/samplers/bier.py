@@ -89,8 +89,8 @@ class BIERSampler(Sampler):
             Defaults to 0.5 (128 + 128 of 256).
         recency (str): B1's rule, one of ``"sequences"``, ``"ere"``, ``"exponential"``,
             ``"slices"``, ``"uniform"``. Defaults to ``"sequences"``.
-        sequence_length (int): the longest run of the ``"sequences"`` rule. Defaults to 8
-            (provisional, see :class:`~torchrl_bier.storages.defaults.BIERSettings`).
+        sequence_length (int): the longest run of the ``"sequences"`` rule. Defaults to 16
+            (the UUV ablation's choice, see :class:`~torchrl_bier.storages.defaults.BIERSettings`).
         sequence_weighting (str): ``"exponential"`` (by ``exponential_half_life``) or
             ``"window"`` (by ``sequence_window``). Defaults to ``"exponential"``.
         sequence_window (int): the ``"window"`` weighting draws the runs' newest rows

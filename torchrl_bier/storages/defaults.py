@@ -53,10 +53,12 @@ class BIERSettings:
         optimistic_fraction: share of a mini-batch drawn from B2 (reading: half).
         recency: B1's rule (``"sequences"``, runs of successive stored rows of one
             trajectory: the paper's "incomplete sequences"; see :class:`~torchrl_bier.samplers.BIERSampler`).
-        sequence_length: longest run of the ``"sequences"`` rule (provisional reading: 8, the
-            length of the earlier ``"slices"`` rule; with the stride of 2 a run spans 16 steps,
-            0.8 s of the UUV task, and a half-batch of 128 rows holds 16 runs, so no few
-            trajectories dominate a batch; to be confirmed or replaced by the study's ablation).
+        sequence_length: longest run of the ``"sequences"`` rule (reading: 16, chosen by the
+            UUV ablation of ``experiments/study.py --study uuv-b1-ablation``: over 3 seeds the
+            highest evaluation AUC of every B1 rule and the highest final evaluation of the three
+            lengths, 4 / 8 / 16; the differences are within the seeds' spread, see
+            ``docs/REPRODUCTION.md``. With the stride of 2 a run spans 32 steps, 1.6 s of the UUV
+            task, and a half-batch of 128 rows holds 8 runs).
         sequence_weighting: how the ``"sequences"`` rule weights the age of a run's newest row:
             ``"exponential"`` (by ``exponential_half_life``; reading: "recent ... sampled with
             the highest priority") or ``"window"`` (uniform over ``sequence_window`` rows).
@@ -75,7 +77,7 @@ class BIERSettings:
     Examples:
         >>> from torchrl_bier.storages.defaults import BIER_SETTINGS
         >>> BIER_SETTINGS.recency, BIER_SETTINGS.sequence_length
-        ('sequences', 8)
+        ('sequences', 16)
         >>> sorted(BIER_SETTINGS.storage_kwargs())
         ['nonfinite_rewards', 'optimistic_capacity', 'reward_tie_rtol', 'reward_window', 'stride']
     """
@@ -87,7 +89,7 @@ class BIERSettings:
     nonfinite_rewards: str = "raise"
     optimistic_fraction: float = 0.5
     recency: str = "sequences"
-    sequence_length: int = 8
+    sequence_length: int = 16
     sequence_weighting: str = "exponential"
     sequence_window: int = 100_000
     ere_eta: float = 0.996
