@@ -54,7 +54,7 @@ PROSE = {
         "per-step RMSE over the six components, is the one whose magnitude matches the paper's."
     ),
     "b1-default": (
-        "B1 alone (`buffer.kind=b1`) with each replay rule, and BIER with its default, 64,000 steps of "
+        "B1 alone (`buffer.kind=b1`) with each replay rule, and BIER as it was when the ablation began (B1 sequences of 8), 64,000 steps of "
         "`uuv-study`. {B1_VERDICT}"
     ),
     "mujoco-pendulums": "**Not run yet.**",
@@ -66,19 +66,19 @@ PROSE = {
 
 #: The reading of the B1 ablation, written from its tables (update it when seeds are added).
 B1_VERDICT = (
-    "**Measured (2 seeds per variant, a third for sequences of 4 and 8; 64,000 steps each).** On the "
-    "first two seeds the provisional default, sequences of 8, had the *lowest* final evaluation of "
-    "every B1 rule (0.649 and 0.742, against 0.77-0.87 for the others); its third seed scores 0.810, "
-    "inside the others' range, which shows how large the seed-to-seed spread of a single final "
-    "evaluation is at this scale. On the evaluation AUC (the mean of the periodic evaluations) the "
-    "rules lie within about 0.78-0.81, sequences of 16 the highest on its two seeds; on the training "
-    "episodes no rule differs. BIER with the default (B1 sequences of 8 + B2) has the lowest AUC "
-    "(0.761) and 0.727 on the final evaluation (2 seeds). Plainly: the ablation does **not** show "
-    "the paper-faithful rule at length 8 to be better than the others, and on the final policy of "
-    "the first two seeds it was worse; the bootstrap CIs over 2-3 seeds understate the uncertainty. "
-    "`sequence_length=8` stays the default until seeds 3-4 are in (the runner continues: "
-    "`--only '*seed2' '*seed3' '*seed4'`), and the default is fixed from them before `uuv-main` "
-    "starts. Every learned controller here stays far below the fixed PID (0.93)."
+    "**Measured (3 seeds of every variant, 64,000 steps each; seeds 3-4 not run: the main grid took "
+    "the machine).** Final evaluation (32 deterministic full-horizon `baseline` episodes at 64k "
+    "steps), mean of 3 seeds: sequences of 16 0.820, exponential 0.817, ERE 0.812, uniform 0.806, "
+    "sequences of 4 0.799, sequences of 8 0.734 (0.649 / 0.742 / 0.811), BIER (B1 sequences of 8 + "
+    "B2) 0.738. Evaluation AUC (mean of the 8 periodic evaluations): sequences of 16 0.801, the "
+    "others 0.781-0.789, BIER 0.764. On the training episodes no rule differs. **Decision:** the "
+    "default `sequence_length` became 16 (from the provisional 8) before `uuv-main` started: the "
+    "nominal best of every B1 rule on both evaluation scores, and within the paper's rule "
+    "(successive transitions of one trajectory). Plainly: it is not a significant winner (the "
+    "seeds' spread, 0.05-0.15 on a final evaluation, is as large as the differences between the "
+    "rules, and bootstrap CIs over 3 seeds understate it); the paper-faithful rule is not better "
+    "than single-row rules here, at length 8 it was worse on the final policy, and adding B2 (BIER) "
+    "lowered every score at this length. Every learned controller stays far below the fixed PID (0.93)."
 )
 
 

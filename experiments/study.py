@@ -29,6 +29,7 @@ Usage::
     .venv/bin/python experiments/study.py --study hopper --dry-run
     .venv/bin/python experiments/study.py --study uuv-main --jobs 2 --git-commit
     .venv/bin/python experiments/study.py --study pendulums --jobs 2 --only 'ip-*'
+    .venv/bin/python experiments/study.py --study uuv-main pendulums hopper --jobs 2 --git-commit  # one queue
 
 Examples:
     >>> study = STUDIES["uuv-main"]
@@ -712,54 +713,96 @@ class StudyRunner:
             lines.append(f"  [{self.state(run):>7}] {run.label}: {' '.join(cmd)}")
         return "\n".join(lines)
 
-    def run(self, only: Sequence[str] | None = None, *, progress: bool = True) -> list[Outcome]:
-        """Runs every unfinished job (``jobs`` at a time); returns one :class:`Outcome` per job."""
+    def pending(self, only: Sequence[str] | None = None) -> tuple[list[Outcome], list[tuple[str, Callable[[], Outcome]]]]:
+        """``(skipped, todo)``: an :class:`Outcome` per finished run, and ``(label, job)`` per unfinished
+        one (the fixed PID's evaluation first in a UUV study)."""
         runs = self.selected(only)
-        outcomes = [Outcome(r.label, "skipped", message="already done") for r in runs if self.is_complete(r.label)]
+        skipped = [Outcome(r.label, "skipped", message="already done") for r in runs if self.is_complete(r.label)]
         todo: list[tuple[str, Callable[[], Outcome]]] = []
         if self.study.is_uuv and not self.is_complete(PID_LABEL):
             todo.append((PID_LABEL, self.run_pid))
         todo += [(r.label, (lambda r=r: self.run_one(r))) for r in runs if not self.is_complete(r.label)]
-        bar = None
-        if progress:
-            from tqdm.auto import tqdm
+        return skipped, todo
 
-            bar = tqdm(total=len(todo), desc=self.study.name, unit="run", dynamic_ncols=True)
-        say = self.echo or (bar.write if bar is not None else print)
-        say(f"study {self.study.name}: {len(runs)} runs, {len(outcomes)} already done, "
-            f"{len(todo)} to run, {self.jobs} at a time")
-        t0 = time.perf_counter()
-        pool = ThreadPoolExecutor(max_workers=self.jobs)
+    def run(self, only: Sequence[str] | None = None, *, progress: bool = True) -> list[Outcome]:
+        """Runs every unfinished job (``jobs`` at a time); returns one :class:`Outcome` per job."""
+        return run_studies([self], only, jobs=self.jobs, progress=progress, echo=self.echo)
+
+
+def run_studies(runners: Sequence[StudyRunner], only: Sequence[str] | None = None, *, jobs: int = 2,
+                progress: bool = True, echo: Callable[[str], None] | None = None) -> list[Outcome]:
+    """Runs the unfinished jobs of several studies as ONE queue, ``jobs`` at a time.
+
+    The studies' jobs are queued in the order given (each study's own order within it), so a core
+    freed by the last run of one study starts the first run of the next instead of idling.
+    ``only`` (glob patterns on labels) selects in every study; a study none of whose labels match is
+    skipped when several are given (an error when it is the only one). Returns one
+    :class:`Outcome` per job, labelled ``<study>/<label>`` when several studies run.
+    """
+    if not isinstance(jobs, int) or jobs < 1:
+        raise ValueError(f"jobs must be an integer >= 1, got {jobs!r}.")
+    several = len(runners) > 1
+    outcomes: list[Outcome] = []
+    todo: list[tuple[str, Callable[[], Outcome]]] = []
+    counts = []
+    for runner in runners:
         try:
-            futures = {pool.submit(fn): label for label, fn in todo}
-            for fut in as_completed(futures):
-                try:
-                    out = fut.result()
-                except Exception as err:  # a bug in the runner must not stop the other runs
-                    out = Outcome(futures[fut], "failed", message=f"{type(err).__name__}: {err}")
-                outcomes.append(out)
-                extra = f" ({out.message})" if out.message else ""
-                say(f"[{out.status}] {out.label} in {out.wall_s / 60:.1f} min{extra}")
-                if bar is not None:
-                    bar.update(1)
-        except KeyboardInterrupt:
-            say("interrupted: stopping the runs (they resume from their checkpoints next time)")
-            self.terminate_all()
-            pool.shutdown(wait=True, cancel_futures=True)
-            raise
-        finally:
-            pool.shutdown(wait=True, cancel_futures=True)
+            skipped, pending = runner.pending(only)
+        except ValueError:
+            if not several:
+                raise
+            skipped, pending = [], []
+        name = runner.study.name
+        prefix = f"{name}/" if several else ""
+        outcomes += [dataclasses.replace(o, label=prefix + o.label) for o in skipped]
+        todo += [(prefix + label, fn) for label, fn in pending]
+        counts.append(f"{name}: {len(skipped) + sum(lbl != PID_LABEL for lbl, _ in pending)} runs, "
+                      f"{len(skipped)} already done, {len(pending)} to run")
+    title = " + ".join(r.study.name for r in runners)
+    bar = None
+    if progress:
+        from tqdm.auto import tqdm
+
+        bar = tqdm(total=len(todo), desc=title, unit="run", dynamic_ncols=True)
+    say = echo or (bar.write if bar is not None else print)
+    say(f"study {'; '.join(counts)}; {jobs} at a time")
+    t0 = time.perf_counter()
+    pool = ThreadPoolExecutor(max_workers=jobs)
+    try:
+        futures = {pool.submit(fn): label for label, fn in todo}
+        for fut in as_completed(futures):
+            label = futures[fut]
+            try:
+                out = fut.result()
+            except Exception as err:  # a bug in the runner must not stop the other runs
+                out = Outcome(label, "failed", message=f"{type(err).__name__}: {err}")
+            out = dataclasses.replace(out, label=label)
+            outcomes.append(out)
+            extra = f" ({out.message})" if out.message else ""
+            say(f"[{out.status}] {out.label} in {out.wall_s / 60:.1f} min{extra}")
             if bar is not None:
-                bar.close()
-        count = {s: sum(o.status == s for o in outcomes) for s in ("done", "skipped", "failed")}
-        say(f"study {self.study.name}: {count['done']} finished now, {count['skipped']} already done, "
-            f"{count['failed']} failed; {(time.perf_counter() - t0) / 3600:.2f} h wall")
-        return outcomes
+                bar.update(1)
+    except KeyboardInterrupt:
+        say("interrupted: stopping the runs (they resume from their checkpoints next time)")
+        for runner in runners:
+            runner.terminate_all()
+        pool.shutdown(wait=True, cancel_futures=True)
+        raise
+    finally:
+        pool.shutdown(wait=True, cancel_futures=True)
+        if bar is not None:
+            bar.close()
+    count = {s: sum(o.status == s for o in outcomes) for s in ("done", "skipped", "failed")}
+    say(f"study {title}: {count['done']} finished now, {count['skipped']} already done, "
+        f"{count['failed']} failed; {(time.perf_counter() - t0) / 3600:.2f} h wall")
+    return outcomes
 
 
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    p.add_argument("--study", choices=sorted(STUDIES), help="the grid to run")
+    p.add_argument("--study", nargs="+", choices=sorted(STUDIES), metavar="NAME",
+                   help="the grid(s) to run; several run as one queue, in the order given "
+                        f"(one of: {', '.join(sorted(STUDIES))})")
     p.add_argument("--list", action="store_true", help="list the studies and their runs")
     p.add_argument("--jobs", type=int, default=2, help="runs at the same time (one torch thread each)")
     p.add_argument("--dry-run", action="store_true", help="print each run's state and command, run nothing")
@@ -779,17 +822,24 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 0
     if not args.study:
         build_parser().error("give --study NAME (or --list)")
-    runner = StudyRunner(STUDIES[args.study], results_root=args.results, runs_root=args.runs,
-                         jobs=args.jobs, git_commit=args.git_commit)
+    runners = [StudyRunner(STUDIES[name], results_root=args.results, runs_root=args.runs,
+                           jobs=args.jobs, git_commit=args.git_commit) for name in dict.fromkeys(args.study)]
     if args.dry_run:
-        print(runner.describe(args.only))
+        for runner in runners:
+            try:
+                print(runner.describe(args.only))
+            except ValueError:
+                if len(runners) == 1:
+                    raise
+                print(f"study {runner.study.name}: no run matches --only {args.only}")
         return 0
+
     def stop(signum, frame):  # `kill <runner>` stops its runs too (they resume from their checkpoints)
         raise KeyboardInterrupt
 
     signal.signal(signal.SIGTERM, stop)
     try:
-        outcomes = runner.run(args.only, progress=not args.no_progress)
+        outcomes = run_studies(runners, args.only, jobs=args.jobs, progress=not args.no_progress)
     except KeyboardInterrupt:
         return 130
     return 1 if any(o.status == "failed" for o in outcomes) else 0

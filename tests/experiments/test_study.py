@@ -95,6 +95,9 @@ def test_the_command_line_lists_and_dry_runs(capsys):
     out = capsys.readouterr().out.splitlines()
     runs = [line for line in out if "] idp-" in line]
     assert len(runs) == 3 and all("--preset inverted-double-pendulum" in line and "buffer.kind=cer" in line for line in runs)
+    assert study.main(["--study", "pendulums", "hopper", "--dry-run", "--only", "hopper-b1-seed0"]) == 0
+    out = capsys.readouterr().out
+    assert "study pendulums: no run matches" in out and "] hopper-b1-seed0:" in out
 
 
 def test_labels_must_be_unique_and_only_must_match():
@@ -197,6 +200,31 @@ def test_a_half_finished_grid_skips_resumes_and_starts(tmp_path, calls):
     before = len(_calls(calls))
     outcomes = runner.run(progress=False)
     assert {o.status for o in outcomes} == {"skipped"} and len(_calls(calls)) == before
+
+
+def test_several_studies_run_as_one_queue(tmp_path, calls):
+    """Two studies, two jobs: the second study's runs start as soon as a slot frees (one queue, the
+    order given), every run of both lands, outcomes are labelled ``study/label``."""
+    a = _fake_study(1, preset="hopper")
+    b = study.Study(name="other", description="", runs=tuple(
+        study.Run(label=f"q{i}", preset="hopper", seed=i, variant="cer", overrides=("buffer.kind=cer", "total_frames=400"))
+        for i in range(3)))
+    runners = [_runner(tmp_path, a), _runner(tmp_path, b)]
+    outcomes = study.run_studies(runners, jobs=2, progress=False, echo=lambda line: None)
+    assert sorted((o.label, o.status) for o in outcomes) == [
+        ("fake/r0", "done"), ("other/q0", "done"), ("other/q1", "done"), ("other/q2", "done")]
+    starts = [c for c in _calls(calls) if "train" in c]
+    started = [next(x for x in c if x.startswith("run_name="))[9:] for c in starts]
+    assert set(started[:2]) == {"r0", "q0"}  # the first two slots: each study's first run
+    for path in ("fake/r0", "other/q0", "other/q1", "other/q2"):
+        assert json.loads((tmp_path / "docs/results" / path / "run_meta.json").read_text())["complete"]
+    # --only selects in every study; a study with no match is skipped when several are given
+    again = study.run_studies(runners, ["q1"], jobs=2, progress=False, echo=lambda line: None)
+    assert [(o.label, o.status) for o in again] == [("other/q1", "skipped")]
+    with pytest.raises(ValueError, match="matches no run"):
+        study.run_studies(runners[:1], ["q1"], jobs=1, progress=False, echo=lambda line: None)
+    with pytest.raises(ValueError, match="jobs"):
+        study.run_studies(runners, jobs=0)
 
 
 def test_a_killed_run_is_recorded_and_resumed_and_a_failure_does_not_stop_the_others(tmp_path, calls, monkeypatch):
