@@ -33,26 +33,16 @@ table); the B1 ablation runs are shorter still (64,000 steps, 128 episodes' wort
 every learned controller is compared with is strong: tuned on the full-horizon Table-1 metric, it
 scores 0.93 on the training distribution, above the paper's BIER (0.922) on every scenario.
 
-**Status (end of 2026-12-15).** Finished: the fixed PID on every scenario and the UUV B1
-ablation (7 variants x 2 seeds, and the first runs of seed 2; 64,000 steps each). Not yet run: the UUV main grid (BIER vs CER,
-5 seeds), the uniform baseline and every MuJoCo study; their sections say so and give the
-command that runs them (the runner resumes where it stopped).
+**Status (2026-12-16).** Finished: the fixed PID on every scenario; the UUV B1 ablation (7
+variants x 3 seeds, 64,000 steps each), which set B1's `sequence_length` to 16; the UUV main grid
+(`uuv-main`, BIER vs CER) for seeds 0-2 of 5. Not yet run: `uuv-main` seeds 3-4, the uniform
+baseline and every MuJoCo study; their sections say so and give the command that runs them (the
+runner resumes where it stopped; `--study uuv-main pendulums hopper` queues several).
 """
 
 PROSE = {
-    "uuv-training": (
-        "**Not determinable yet**: the `uuv-main` study (BIER and CER, 5 seeds of `uuv-study`) has not "
-        "run. What the shorter runs show so far: no learned controller of the B1 ablation (128 "
-        "episodes' worth of steps) reaches the fixed PID's 0.93 on its periodic full-horizon "
-        "evaluation; their best evaluations are 0.80-0.89 and fall back later in the run (see the "
-        "ablation's curves below)."
-    ),
-    "uuv-table1": (
-        "**Not determinable yet** (no `uuv-main` run). The fixed PID's row is measured (500 episodes "
-        "per scenario, the same episodes every study run is evaluated on); the B1 ablation's final "
-        "policies are in the ablation's Table 1 below. Both RMSE readings are reported: (b), the "
-        "per-step RMSE over the six components, is the one whose magnitude matches the paper's."
-    ),
+    "uuv-training": "{UUV_TRAINING}",
+    "uuv-table1": "{UUV_TABLE1}",
     "b1-default": (
         "B1 alone (`buffer.kind=b1`) with each replay rule, and BIER as it was when the ablation began (B1 sequences of 8), 64,000 steps of "
         "`uuv-study`. {B1_VERDICT}"
@@ -81,10 +71,39 @@ B1_VERDICT = (
     "lowered every score at this length. Every learned controller stays far below the fixed PID (0.93)."
 )
 
+#: The reading of ``uuv-main`` (update it when seeds are added; the numbers are the tables' below).
+UUV_TRAINING = (
+    "**Does not hold at this scale** (3 seeds per arm, 240,000 steps = about 1,000-1,250 training "
+    "episodes each, i.e. as many episodes as the paper's crossing points, but 16 % of its steps). "
+    "Neither learned controller reaches the fixed PID. On the training episodes (moving mean of "
+    "100, episodes ending at success, as the paper draws them) BIER and CER end at about 0.70-0.72 "
+    "against 0.77 for the fixed PID on the same kind of episodes: **no seed of either arm crosses "
+    "the PID** (\"not within N episodes\" in the table below), so \"BIER first beats the PID after "
+    "about 500 episodes, CER after about 1200\" cannot be confirmed; the time-to-PID ratio is not "
+    "determinable. The periodic deterministic full-horizon evaluation (the Table-1 metric) plateaus "
+    "at 0.75-0.84 from about 100,000 steps on, against the PID's 0.93. BIER's spread across training "
+    "episodes is not smaller than CER's, and both arms show drops of their periodic evaluation far "
+    "below the PID (down to about 0.56-0.63), not only CER. BIER vs CER on every score: the "
+    "differences are small and their CIs include 0 (3 seeds per arm): no difference is shown."
+)
+UUV_TABLE1 = (
+    "**BIER >= CER on every scenario: not shown; the fixed PID is best on every scenario, not only "
+    "S4 and S5.** Final policies of `uuv-main` (3 seeds per arm), 500 episodes per scenario, "
+    "the same episodes for every controller. BIER and CER are within each other's CIs on every "
+    "scenario; the tuned fixed PID (0.84-0.94) is above both everywhere. On the hard scenarios "
+    "S4-S6 the learned controllers' returns (about 0.4-0.65) are close to the paper's BIER "
+    "(0.51 / 0.43 / 0.40), on the nominal ones (baseline, S1, S2: about 0.8) well below the paper's "
+    "0.92-0.94. Both RMSE readings are reported: (b), the per-step RMSE over the six components, is "
+    "the one whose magnitude matches the paper's."
+)
+
+
 
 def main() -> int:
     prose = dict(PROSE)
     prose["b1-default"] = prose["b1-default"].replace("{B1_VERDICT}", B1_VERDICT)
+    prose["uuv-training"] = UUV_TRAINING
+    prose["uuv-table1"] = UUV_TABLE1
     path = assemble_reproduction(prose, intro=INTRO)
     print(f"written {path}")
     return 0
