@@ -73,30 +73,33 @@ B1_VERDICT = (
 
 #: The reading of ``uuv-main`` (update it when seeds are added; the numbers are the tables' below).
 UUV_TRAINING = (
-    "**Does not hold at this scale** (3 seeds per arm, 240,000 steps = about 1,000-1,250 training "
-    "episodes each, i.e. as many episodes as the paper's crossing points, but 16 % of its steps). "
-    "Neither learned controller reaches the fixed PID. On the training episodes (moving mean of "
-    "100, episodes ending at success, as the paper draws them) BIER and CER end at about 0.70-0.72 "
-    "against 0.77 for the fixed PID on the same kind of episodes: **no seed of either arm crosses "
+    "**Does not hold at this scale** (3 seeds per arm, 240,000 steps = 955-1,275 training episodes "
+    "each, i.e. as many episodes as the paper's crossing points, but 16 % of its steps). Neither "
+    "learned controller reaches the fixed PID. On the training episodes (moving mean of 100, "
+    "episodes ending at success, as the paper draws them) BIER ends at 0.698 and CER at 0.723 "
+    "against 0.766 for the fixed PID on the same kind of episodes: **no seed of either arm crosses "
     "the PID** (\"not within N episodes\" in the table below), so \"BIER first beats the PID after "
-    "about 500 episodes, CER after about 1200\" cannot be confirmed; the time-to-PID ratio is not "
-    "determinable. The periodic deterministic full-horizon evaluation (the Table-1 metric) plateaus "
-    "at 0.75-0.84 from about 100,000 steps on, against the PID's 0.93. BIER's spread across training "
-    "episodes is not smaller than CER's, and both arms show drops of their periodic evaluation far "
-    "below the PID (down to about 0.56-0.63), not only CER. BIER vs CER on every score: the "
-    "differences are small and their CIs include 0 (3 seeds per arm): no difference is shown."
+    "about 500 episodes, CER after about 1200\" is not confirmed and the time-to-PID ratio is not "
+    "determinable. The periodic deterministic full-horizon evaluation (the Table-1 metric) "
+    "plateaus at 0.75-0.84 from about 100,000 steps on, against the PID's 0.934; at the end BIER "
+    "0.797 and CER 0.808. BIER's spread across training episodes is not smaller than CER's, and "
+    "both arms drop far below the PID equally often (22-31 % of the second half's episodes more "
+    "than 0.1 below it), not only CER. **If anything, CER is slightly ahead**: BIER - CER on the "
+    "final evaluation is -0.011 [-0.020, -0.001] (a CI over 3 seeds, which understates the "
+    "uncertainty), and CER's runs reach success more often (more, shorter training episodes: "
+    "1,211-1,275 against 955-1,102)."
 )
 UUV_TABLE1 = (
-    "**BIER >= CER on every scenario: not shown; the fixed PID is best on every scenario, not only "
-    "S4 and S5.** Final policies of `uuv-main` (3 seeds per arm), 500 episodes per scenario, "
-    "the same episodes for every controller. BIER and CER are within each other's CIs on every "
-    "scenario; the tuned fixed PID (0.84-0.94) is above both everywhere. On the hard scenarios "
-    "S4-S6 the learned controllers' returns (about 0.4-0.65) are close to the paper's BIER "
-    "(0.51 / 0.43 / 0.40), on the nominal ones (baseline, S1, S2: about 0.8) well below the paper's "
-    "0.92-0.94. Both RMSE readings are reported: (b), the per-step RMSE over the six components, is "
-    "the one whose magnitude matches the paper's."
+    "**BIER >= CER on every scenario: does not hold; the fixed PID is best on every scenario, not "
+    "only S4 and S5.** Final policies of `uuv-main` (3 seeds per arm), 500 episodes per scenario, "
+    "the same episodes for every controller. CER is nominally ahead on baseline, S1, S2 and S3 "
+    "(on S1 0.847 [0.843, 0.853] against BIER's 0.819 [0.802, 0.840]), BIER nominally ahead on "
+    "S4-S6, every difference but S1's within the CIs; the tuned fixed PID (0.84-0.94) is above both "
+    "everywhere. On the hard scenarios S4-S6 the learned controllers' returns (0.46-0.64) are at "
+    "or above the paper's BIER (0.51 / 0.43 / 0.40); on the nominal ones (baseline, S1, S2: "
+    "0.80-0.85) they are well below the paper's 0.92-0.94. Both RMSE readings are reported: (b), "
+    "the per-step RMSE over the six components, is the one whose magnitude matches the paper's."
 )
-
 
 
 def main() -> int:
