@@ -35,8 +35,8 @@ scores 0.93 on the training distribution, above the paper's BIER (0.922) on ever
 
 **Status (2026-12-16).** Finished: the fixed PID on every scenario; the UUV B1 ablation (7
 variants x 3 seeds, 64,000 steps each), which set B1's `sequence_length` to 16; the UUV main grid
-(`uuv-main`, BIER vs CER) for seeds 0-2 of 5. Not yet run: `uuv-main` seeds 3-4, the uniform
-baseline and every MuJoCo study; their sections say so and give the command that runs them (the
+(`uuv-main`, BIER vs CER) for seeds 0-2 of 5; InvertedPendulum (BIER vs CER, 3 seeds). Not yet run: `uuv-main` seeds 3-4,
+the uniform baseline, InvertedDoublePendulum and the other MuJoCo studies; their sections say so and give the command that runs them (the
 runner resumes where it stopped; `--study uuv-main pendulums hopper` queues several).
 """
 
@@ -47,7 +47,13 @@ PROSE = {
         "B1 alone (`buffer.kind=b1`) with each replay rule, and BIER as it was when the ablation began (B1 sequences of 8), 64,000 steps of "
         "`uuv-study`. {B1_VERDICT}"
     ),
-    "mujoco-pendulums": "**Not run yet.**",
+    "mujoco-pendulums": (
+        "**InvertedPendulum: consistent with the paper (no difference shown); InvertedDoublePendulum: "
+        "not run yet.** InvertedPendulum-v5, 3 seeds per arm, 30,000 steps (2026-12-16): BIER's "
+        "final deterministic evaluation is 1,000 on every seed, CER's on 2 of 3 (143.6 on seed 0); "
+        "evaluation AUC 371.0 against 324.8; every BIER - CER CI includes 0. The task saturates at "
+        "1,000, so it cannot tell buffers apart at the end of training."
+    ),
     "mujoco-hopper": "**Not run yet.** For scale, one seed of `--preset hopper buffer.kind=uniform` measured "
                      "on 2026-12-15 (before this study): deterministic evaluation 194 / 235 / 585 / 808 / 981 "
                      "at 20k / 40k / 60k / 80k / 100k steps.",
