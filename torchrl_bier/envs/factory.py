@@ -52,7 +52,7 @@ def make_uuv_env(
             transforms stay eager (their compiled kernels measured no faster at N = 1, see
             ``docs/benchmarks/env.md``; they have their own ``compile`` argument).
         **env_kwargs: forwarded to :class:`~torchrl_bier.envs.RexROV2Env` (``params``,
-            ``substeps``, ``task``...).
+            ``substeps``, ``task``, ``kernel``...).
 
     Examples:
         >>> import torch

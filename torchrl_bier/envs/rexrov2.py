@@ -21,11 +21,15 @@ from torchrl_bier.checks import check_int, check_number
 from torchrl_bier.envs.dynamics import rk4_step
 from torchrl_bier.envs.geometry import vecmat, wrap_angle
 from torchrl_bier.envs.params import RexROV2Params, RexROV2Tensors
+from torchrl_bier.envs.scalar_step import SCALAR_MAX_ENVS, scalar_constants, task_step_scalar
 from torchrl_bier.envs.scenarios import Scenario, get_scenario, sample_scenario
 from torchrl_bier.envs.task import UUVTaskConfig, reward_from_error, tracking_errors, update_in_threshold_steps
 from torchrl_bier.envs.thrusters import allocate, mean_thrust, thrust_to_rotor_speed
 
-__all__ = ["RexROV2Env", "plant_step", "task_step", "TaskStepOutput", "DEFAULT_SUBSTEPS"]
+__all__ = ["RexROV2Env", "plant_step", "task_step", "TaskStepOutput", "DEFAULT_SUBSTEPS", "KERNELS"]
+
+#: ``kernel`` values of :class:`RexROV2Env`.
+KERNELS = ("auto", "tensor", "scalar")
 
 #: RK4 sub-steps per 0.05 s control step, chosen by a convergence study (``benchmarks/bench_dynamics.py
 #: --convergence-only``; guarded by ``tests/envs/test_rexrov2_env.py::test_default_substeps_converge``):
@@ -206,6 +210,16 @@ class RexROV2Env(EnvBase):
             run every episode to ``max_episode_steps`` (evaluation).
         compile_step: wrap :func:`task_step` in ``torch.compile`` (fast at small N after a
             compilation of tens of seconds per batch size; off by default).
+        kernel: how a step is computed. ``"tensor"``: :func:`task_step`, batched tensor
+            operations in ``dtype`` (what ``compile_step`` compiles). ``"scalar"``:
+            :func:`~torchrl_bier.envs.scalar_step.task_step_scalar`, the same step in float64
+            Python arithmetic, one vehicle after the other (several times faster than eager tensor
+            operations at a few vehicles, slower at many; CPU tensors only; not with
+            ``compile_step``). ``"auto"`` (default): ``"scalar"`` on the CPU for at most
+            :data:`~torchrl_bier.envs.scalar_step.SCALAR_MAX_ENVS` vehicles without
+            ``compile_step``, else ``"tensor"``. The two agree to 1e-9 in float64; in float32 the
+            scalar step rounds once per step, not at every operation. :attr:`kernel` tells which
+            one runs.
 
     Examples:
         >>> from torchrl.envs.utils import check_env_specs
@@ -222,7 +236,7 @@ class RexROV2Env(EnvBase):
                  max_episode_steps: Optional[int] = None, success_steps: Optional[int] = None,
                  success_threshold: Optional[float] = None, device: torch.device | str = "cpu",
                  dtype: torch.dtype = torch.float32, seed: Optional[int] = None,
-                 terminate_on_success: bool = True, compile_step: bool = False) -> None:
+                 terminate_on_success: bool = True, compile_step: bool = False, kernel: str = "auto") -> None:
         task = task if task is not None else UUVTaskConfig()
         if not isinstance(task, UUVTaskConfig):
             raise TypeError(f"task must be a UUVTaskConfig, got {type(task).__name__}")
@@ -244,6 +258,12 @@ class RexROV2Env(EnvBase):
             raise ValueError(f"dtype must be torch.float32 or torch.float64, got {dtype!r}")
         if not isinstance(terminate_on_success, bool):
             raise ValueError(f"terminate_on_success must be a bool, got {terminate_on_success!r}")
+        if kernel not in KERNELS:
+            raise ValueError(f"kernel must be one of {KERNELS}, got {kernel!r}")
+        if kernel == "scalar" and compile_step:
+            raise ValueError("kernel='scalar' cannot be compiled: use kernel='tensor' (or 'auto') with compile_step=True")
+        if kernel == "scalar" and torch.device(device).type != "cpu":
+            raise ValueError(f"kernel='scalar' runs on CPU tensors only, got device={str(device)!r}")
         super().__init__(device=device, batch_size=torch.Size([int(num_envs)]))
         self.terminate_on_success = terminate_on_success
         self.scenario = get_scenario(scenario)
@@ -261,7 +281,15 @@ class RexROV2Env(EnvBase):
         self._tensors = params.tensors(dtype=dtype, device=self.device)
         self._time_constant = float(params.thruster_time_constant)
         self._n_thrusters = len(params.thruster_positions_flu)
-        self._kernel = torch.compile(task_step, options={"cpp_wrapper": True}) if compile_step else task_step
+        if kernel == "auto":
+            small = int(num_envs) <= SCALAR_MAX_ENVS and self.device.type == "cpu"
+            kernel = "scalar" if small and not compile_step else "tensor"
+        self.kernel = kernel
+        if kernel == "scalar":
+            self._kernel, self._kernel_params = task_step_scalar, scalar_constants(params)
+        else:
+            self._kernel = torch.compile(task_step, options={"cpp_wrapper": True}) if compile_step else task_step
+            self._kernel_params = self._tensors
         self._make_specs()
         self._init_state()
         self._generator = torch.Generator(device=self.device)
@@ -405,7 +433,7 @@ class RexROV2Env(EnvBase):
             self._gauss_markov_update()
         out = self._kernel(
             self._eta, self._nu, self._omega, self._current_ned, self._jump_current_ned, self._jump_step,
-            self._setpoint, self._step_count, self._in_thr, action, self._tensors, dt=self.dt,
+            self._setpoint, self._step_count, self._in_thr, action, self._kernel_params, dt=self.dt,
             substeps=self.substeps, time_constant=self._time_constant, reward_scale=float(self.task.reward_scale),
             error_scale=float(self.task.error_scale), success_bonus=float(self.task.success_bonus),
             max_episode_steps=self.max_episode_steps, success_steps=self.success_steps,

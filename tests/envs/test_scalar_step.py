@@ -1,0 +1,162 @@
+"""The scalar step (float64 Python arithmetic) against the tensor kernel, and the env's kernel choice."""
+import pytest
+import torch
+from torchrl.envs.utils import check_env_specs
+
+from torchrl_bier.envs.baseline import fixed_pid_poles
+from torchrl_bier.envs.factory import make_uuv_env
+from torchrl_bier.envs.params import RexROV2Params
+from torchrl_bier.envs.rexrov2 import RexROV2Env, task_step
+from torchrl_bier.envs.scalar_step import SCALAR_MAX_ENVS, scalar_constants, task_step_scalar
+from torchrl_bier.envs.scenarios import SCENARIOS
+
+P = RexROV2Params()
+F64 = torch.float64
+KW = dict(dt=0.05, substeps=2, time_constant=P.thruster_time_constant, reward_scale=40.0, error_scale=10.0,
+          success_bonus=1000.0, max_episode_steps=500, success_steps=100, success_threshold=0.05)
+
+
+def _random_inputs(n: int, seed: int, *, wrench_scale: float = 2000.0, dtype=F64):
+    g = torch.Generator().manual_seed(seed)
+
+    def r(*shape, scale=1.0):
+        return (torch.randn(*shape, generator=g, dtype=F64) * scale).to(dtype)
+
+    eta = r(n, 6, scale=0.5)
+    eta[:, 3:] = r(n, 3, scale=2.5)  # angles beyond +-pi: the wrap is exercised
+    return dict(
+        eta=eta, nu=r(n, 6, scale=0.6), omega=r(n, 6, scale=30.0), current_ned=r(n, 3, scale=0.4),
+        jump_current_ned=r(n, 3, scale=0.4),
+        jump_step=torch.randint(-1, 3, (n, 1), generator=g), setpoint=r(n, 1).abs().to(dtype),
+        step_count=torch.randint(0, 3, (n, 1), generator=g),
+        in_threshold_steps=torch.randint(0, 100, (n, 1), generator=g), action=r(n, 6, scale=wrench_scale),
+    )
+
+
+def _both(inputs: dict, dtype=F64, **overrides):
+    kw = {**KW, **overrides}
+    args = list(inputs.values())
+    return task_step(*args, P.tensors(dtype=dtype), **kw), task_step_scalar(*args, scalar_constants(P), **kw)
+
+
+@pytest.mark.parametrize("terminate_on_success", [True, False])
+@pytest.mark.parametrize("add_success_bonus", [False, True])
+@pytest.mark.parametrize("wrench_scale", [50.0, 2000.0, 1e5])  # gentle, typical, saturating every thruster
+def test_scalar_step_equals_the_tensor_kernel_in_float64(terminate_on_success, add_success_bonus, wrench_scale):
+    inputs = _random_inputs(64, seed=int(wrench_scale) + terminate_on_success, wrench_scale=wrench_scale)
+    ref, fast = _both(inputs, terminate_on_success=terminate_on_success, add_success_bonus=add_success_bonus)
+    for name, a, b in zip(ref._fields, ref, fast):
+        assert a.dtype == b.dtype and a.shape == b.shape, name
+        if a.is_floating_point():
+            torch.testing.assert_close(b, a, rtol=1e-10, atol=1e-9, msg=name)
+        else:
+            assert torch.equal(a, b), name
+
+
+def test_the_inputs_reach_every_branch():
+    """The random inputs above do exercise the rotor reversal, the saturation, the jump and the wrap."""
+    inputs = _random_inputs(64, seed=1)
+    omega_cmd_sign = (inputs["action"] @ P.tensors(dtype=F64).tam_pinv.T).sign()
+    assert ((inputs["omega"].sign() * omega_cmd_sign) < 0).any()  # a rotor reverses inside the step
+    assert (inputs["step_count"] == inputs["jump_step"]).any() and (inputs["step_count"] != inputs["jump_step"]).any()
+    assert (inputs["eta"][:, 3:].abs() > torch.pi).any()
+    saturating = _random_inputs(8, seed=100000, wrench_scale=1e5)
+    f = saturating["action"] @ P.tensors(dtype=F64).tam_pinv.T
+    assert (f.abs() > P.max_thrust).any()
+
+
+def test_success_and_truncation_rows():
+    inputs = _random_inputs(4, seed=3, wrench_scale=0.0)
+    inputs["nu"].zero_()
+    inputs["eta"][:, 3:].zero_()
+    inputs["setpoint"].zero_()
+    inputs["omega"].zero_()
+    inputs["current_ned"].zero_()
+    inputs["jump_step"].fill_(-1)
+    inputs["in_threshold_steps"] = torch.tensor([[99], [98], [0], [99]])
+    inputs["step_count"] = torch.tensor([[10], [499], [499], [499]])
+    ref, fast = _both(inputs)
+    assert fast.success.flatten().tolist() == ref.success.flatten().tolist() == [True, False, False, True]
+    assert fast.truncated.flatten().tolist() == ref.truncated.flatten().tolist() == [False, True, True, False]
+    assert fast.reward[0].item() == 1000.0
+
+
+def test_float32_inputs_give_float32_outputs_close_to_the_float32_kernel():
+    inputs = _random_inputs(16, seed=7, dtype=torch.float32)
+    ref, fast = _both(inputs, dtype=torch.float32)
+    for name, a, b in zip(ref._fields, ref, fast):
+        assert a.dtype == b.dtype, name
+        if a.is_floating_point():
+            torch.testing.assert_close(b, a, rtol=1e-4, atol=1e-3, msg=name)
+
+
+@pytest.mark.parametrize("scenario", SCENARIOS)
+def test_closed_loop_episodes_agree_in_float64(scenario):
+    """Episodes under the fixed PID (the env's own state, current jumps, Gauss-Markov), 200 steps.
+
+    Later in the episode s3's closed loop amplifies round-off exponentially (measured: the two
+    kernels' float64 difference is 1e-13 at step 200, 2e-11 at 250, 3e-8 at 300), as it would
+    amplify any change in the order of the operations: agreement is checked before that.
+    """
+    envs = [make_uuv_env(scenario, num_envs=2, seed=11, dtype=F64, kernel=k, terminate_on_success=False)
+            for k in ("tensor", "scalar")]
+    assert [e.base_env.kernel for e in envs] == ["tensor", "scalar"]
+    poles = fixed_pid_poles(F64).expand(2, -1)
+    tds = []
+    for env in envs:
+        td = env.reset()
+        out = []
+        for _ in range(200):
+            td["action"] = poles
+            td = env.step(td)
+            out.append(td["next"].select("eta", "nu", "reward", "e_l2", "in_threshold_steps").clone())
+            td = td["next"]
+        tds.append(torch.stack(out, 1))
+    a, b = tds
+    for key in ("eta", "nu", "reward", "e_l2"):
+        torch.testing.assert_close(b[key], a[key], rtol=1e-9, atol=1e-9, msg=lambda m, key=key: f"{key}: {m}")
+    assert torch.equal(a["in_threshold_steps"], b["in_threshold_steps"])
+
+
+def test_auto_kernel_choice_and_errors():
+    assert RexROV2Env(num_envs=1, seed=0).kernel == "scalar"
+    assert RexROV2Env(num_envs=SCALAR_MAX_ENVS, seed=0).kernel == "scalar"
+    assert RexROV2Env(num_envs=SCALAR_MAX_ENVS + 1, seed=0).kernel == "tensor"
+    assert RexROV2Env(num_envs=1, seed=0, kernel="tensor").kernel == "tensor"
+    assert RexROV2Env(num_envs=64, seed=0, kernel="scalar").kernel == "scalar"
+    with pytest.raises(ValueError, match="kernel must be one of"):
+        RexROV2Env(kernel="numpy")
+    with pytest.raises(ValueError, match="kernel='scalar' cannot be compiled"):
+        RexROV2Env(kernel="scalar", compile_step=True)
+
+
+@pytest.mark.parametrize("num_envs,dtype", [(1, torch.float32), (3, F64)])
+def test_scalar_env_passes_check_env_specs_and_round_trips(num_envs, dtype):
+    env = RexROV2Env(num_envs=num_envs, scenario="s5", seed=0, dtype=dtype, kernel="scalar")
+    check_env_specs(env)
+    env.reset()
+    action = torch.full((num_envs, 6), 300.0, dtype=dtype)
+    from tensordict import TensorDict
+
+    td = TensorDict({"action": action}, [num_envs])
+    for _ in range(5):
+        env.step(td)
+    saved = env.state_dict()
+    first = [env.step(td)["next", "nu"].clone() for _ in range(3)]
+    env.load_state_dict(saved)
+    again = [env.step(td)["next", "nu"].clone() for _ in range(3)]
+    for x, y in zip(first, again):
+        assert torch.equal(x, y)
+
+
+def test_env_benchmark_compares_the_kernels(capsys):
+    import importlib.util
+    import os
+
+    root = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+    spec = importlib.util.spec_from_file_location("bench_env", os.path.join(root, "benchmarks", "bench_env.py"))
+    bench = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(bench)
+    rows = bench.main(["--compare-kernels", "--sizes", "1", "--repeats", "1"])
+    assert rows[0]["n"] == 1 and rows[0]["scalar_s"] > 0 and rows[0]["tensor_s"] > 0
+    assert "scalar speed-up" in capsys.readouterr().out

@@ -1,0 +1,248 @@
+"""The environment step for a few vehicles in float64 Python arithmetic (the fast eager path at small N).
+
+At one vehicle a tensor operation costs a few microseconds of dispatch whatever its size, and one
+control step of :func:`~torchrl_bier.envs.rexrov2.task_step` is several hundred of them (8
+evaluations of Fossen's right-hand side for RK4 with 2 sub-steps, thrusters, task): about 1.2 ms.
+The same step written out as scalar arithmetic on Python floats is a few thousand multiply-adds,
+a few hundred microseconds at one vehicle, without a compiler. :func:`task_step_scalar` is that
+step: the same model, the same order of operations as the tensor kernels (thrusters of
+:mod:`~torchrl_bier.envs.thrusters`, the fused right-hand side of
+:mod:`~torchrl_bier.envs.dynamics`, the task of :mod:`~torchrl_bier.envs.task`), one vehicle at a
+time, in float64 whatever the environment's dtype (float32 states are rounded once per step when
+they are stored, instead of at every operation). Its cost grows linearly with the number of
+vehicles, so :class:`~torchrl_bier.envs.rexrov2.RexROV2Env` uses it only for a few vehicles
+(``kernel="auto"``, :data:`SCALAR_MAX_ENVS`).
+
+The tests (``tests/envs/test_scalar_step.py``) check it against the tensor kernel in float64 to
+1e-9 over 200 closed-loop steps of every scenario, and in float32 to float32's precision.
+"""
+from __future__ import annotations
+
+import math
+from typing import NamedTuple
+
+import torch
+
+from torchrl_bier.envs.params import RexROV2Params
+
+__all__ = ["SCALAR_MAX_ENVS", "ScalarConstants", "scalar_constants", "task_step_scalar"]
+
+#: Largest batch for which ``RexROV2Env(kernel="auto")`` takes the scalar step. The scalar step's
+#: cost is linear in N and the tensor kernel's is nearly flat up to N = 64; measured full-stack
+#: speed-ups of the scalar step (``benchmarks/bench_env.py --compare-kernels``, ``docs/benchmarks/env.md``):
+#: 3.7x at N = 1, 3.0x at 4, 2.2x at 8, 1.3x at 16.
+SCALAR_MAX_ENVS = 8
+
+_TWO_PI = 2.0 * math.pi
+
+
+class ScalarConstants(NamedTuple):
+    """The model's constants as Python floats (rows of the matrices as tuples), computed in float64."""
+
+    mass_matrix: tuple  # 6 rows of 6
+    mass_matrix_inv: tuple  # 6 rows of 6
+    linear_damping: tuple  # 6
+    quadratic_damping: tuple  # 6
+    weight_minus_buoyancy: float
+    restoring_moment_arm: tuple  # 3
+    tam: tuple  # 6 rows of n
+    tam_pinv: tuple  # n rows of 6
+    rotor_constant: float
+    max_thrust: float
+
+
+def scalar_constants(params: RexROV2Params) -> ScalarConstants:
+    """:class:`ScalarConstants` of ``params`` (from its float64 tensors).
+
+    Examples:
+        >>> k = scalar_constants(RexROV2Params())
+        >>> len(k.tam_pinv), len(k.tam_pinv[0])  # 6 thrusters, 6 wrench components
+        (6, 6)
+    """
+    t = params.tensors(dtype=torch.float64)
+
+    def rows(m):
+        return tuple(tuple(r) for r in m.tolist())
+
+    return ScalarConstants(rows(t.mass_matrix), rows(t.mass_matrix_inv), tuple(t.linear_damping.tolist()),
+                           tuple(t.quadratic_damping.tolist()), float(t.weight_minus_buoyancy),
+                           tuple(t.restoring_moment_arm.tolist()), rows(t.tam), rows(t.tam_pinv),
+                           float(t.rotor_constant), float(t.max_thrust))
+
+
+def _mv6(m, x0, x1, x2, x3, x4, x5):
+    """``M x`` for a 6 x 6 matrix given as rows."""
+    return [r[0] * x0 + r[1] * x1 + r[2] * x2 + r[3] * x3 + r[4] * x4 + r[5] * x5 for r in m]
+
+
+def _xdot(x, wrench, cur, k: ScalarConstants):
+    """Fossen's right-hand side for one vehicle: ``x = eta + nu`` (12 floats) -> 12 floats.
+
+    The same algebra as :func:`torchrl_bier.envs.dynamics._xdot` (relative velocity, cross-product
+    forms of C(nu_r) nu_r and g(eta), D(nu_r) nu_r, the current's body-frame rate).
+    """
+    phi, theta, psi = x[3], x[4], x[5]
+    sphi, cphi = math.sin(phi), math.cos(phi)
+    sth, cth = math.sin(theta), math.cos(theta)
+    spsi, cpsi = math.sin(psi), math.cos(psi)
+    # R = Rz(psi) Ry(theta) Rx(phi), body -> NED
+    r00, r01, r02 = cth * cpsi, -cphi * spsi + sphi * sth * cpsi, sphi * spsi + cphi * sth * cpsi
+    r10, r11, r12 = cth * spsi, cphi * cpsi + sphi * sth * spsi, -sphi * cpsi + cphi * sth * spsi
+    r20, r21, r22 = -sth, sphi * cth, cphi * cth
+    u, v, w, p, q, r = x[6], x[7], x[8], x[9], x[10], x[11]
+    c0, c1, c2 = cur
+    # body current R^T v_c and relative linear velocity
+    vb0 = r00 * c0 + r10 * c1 + r20 * c2
+    vb1 = r01 * c0 + r11 * c1 + r21 * c2
+    vb2 = r02 * c0 + r12 * c1 + r22 * c2
+    ur, vr, wr = u - vb0, v - vb1, w - vb2
+    h0, h1, h2, h3, h4, h5 = _mv6(k.mass_matrix, ur, vr, wr, p, q, r)
+    wb = k.weight_minus_buoyancy
+    ra0, ra1, ra2 = k.restoring_moment_arm
+    # up = R^T e3 = (r20, r21, r22)
+    f0 = (q * h2 - r * h1) - wb * r20
+    f1 = (r * h0 - p * h2) - wb * r21
+    f2 = (p * h1 - q * h0) - wb * r22
+    # v_r x a + w x h[3:] - arm x up
+    f3 = (vr * h2 - wr * h1) + (q * h5 - r * h4) - (ra1 * r22 - ra2 * r21)
+    f4 = (wr * h0 - ur * h2) + (r * h3 - p * h5) - (ra2 * r20 - ra0 * r22)
+    f5 = (ur * h1 - vr * h0) + (p * h4 - q * h3) - (ra0 * r21 - ra1 * r20)
+    ld, qd = k.linear_damping, k.quadratic_damping
+    nr = (ur, vr, wr, p, q, r)
+    f = (f0, f1, f2, f3, f4, f5)
+    rhs = [wrench[i] - (f[i] + nr[i] * (ld[i] + qd[i] * abs(nr[i]))) for i in range(6)]
+    nd = _mv6(k.mass_matrix_inv, *rhs)
+    # d/dt (R^T v_c) = v_c^b x w
+    nd[0] += vb1 * r - vb2 * q
+    nd[1] += vb2 * p - vb0 * r
+    nd[2] += vb0 * q - vb1 * p
+    t1 = (q * sphi + r * cphi) / cth
+    return [r00 * u + r01 * v + r02 * w, r10 * u + r11 * v + r12 * w, r20 * u + r21 * v + r22 * w,
+            p + t1 * sth, q * cphi - r * sphi, t1] + nd
+
+
+def _rk4(x, wrench, cur, k: ScalarConstants, dt: float, substeps: int):
+    """``substeps`` classical RK4 steps over ``dt`` with the wrench held."""
+    h = dt / substeps
+    hh, h6 = 0.5 * h, h / 6.0
+    for _ in range(substeps):
+        k1 = _xdot(x, wrench, cur, k)
+        k2 = _xdot([a + hh * b for a, b in zip(x, k1)], wrench, cur, k)
+        k3 = _xdot([a + hh * b for a, b in zip(x, k2)], wrench, cur, k)
+        k4 = _xdot([a + h * b for a, b in zip(x, k3)], wrench, cur, k)
+        x = [a + h6 * (b1 + 2.0 * (b2 + b3) + b4) for a, b1, b2, b3, b4 in zip(x, k1, k2, k3, k4)]
+    return x
+
+
+def _sign(x: float) -> float:
+    return 1.0 if x > 0 else (-1.0 if x < 0 else 0.0)
+
+
+def _mean_thrust(omega: float, omega_cmd: float, dt: float, tau: float, a: float, rotor_constant: float) -> float:
+    """:func:`torchrl_bier.envs.thrusters.mean_thrust` for one rotor (``a = exp(-dt / T)``)."""
+    c, d = omega_cmd, omega - omega_cmd
+    w1 = c + d * a
+    cd2, d2h, c2 = 2.0 * c * d, 0.5 * d * d, c * c
+    phi_1 = -tau * (cd2 + d2h)
+    phi_a = c2 * dt - (tau * a) * (cd2 + d2h * a)
+    if omega * w1 < 0:  # the rotor reverses inside the step (then d != 0)
+        xs = min(max(-c / d, a), 1.0)
+        phi_s = -tau * (c2 * math.log(xs) + xs * (cd2 + d2h * xs))
+        total = _sign(omega) * (2.0 * phi_s - phi_1 - phi_a)
+    else:
+        total = _sign(omega + w1) * (phi_a - phi_1)
+    return rotor_constant * total / dt
+
+
+def _wrap(a: float) -> float:
+    """:func:`torchrl_bier.envs.geometry.wrap_angle` (Python's ``%`` has ``torch.remainder``'s sign rule)."""
+    return math.pi - (math.pi - a) % _TWO_PI
+
+
+def task_step_scalar(eta: torch.Tensor, nu: torch.Tensor, omega: torch.Tensor, current_ned: torch.Tensor,
+                     jump_current_ned: torch.Tensor, jump_step: torch.Tensor, setpoint: torch.Tensor,
+                     step_count: torch.Tensor, in_threshold_steps: torch.Tensor, action: torch.Tensor,
+                     constants: ScalarConstants, *, dt: float, substeps: int, time_constant: float,
+                     reward_scale: float, error_scale: float, success_bonus: float, max_episode_steps: int,
+                     success_steps: int, success_threshold: float, add_success_bonus: bool = False,
+                     terminate_on_success: bool = True):
+    """:func:`~torchrl_bier.envs.rexrov2.task_step` in float64 Python arithmetic, one vehicle at a time.
+
+    Same arguments and result (a :class:`~torchrl_bier.envs.rexrov2.TaskStepOutput` of ``[N, k]``
+    tensors in the dtype of ``eta``), except ``constants`` (:func:`scalar_constants`) instead of
+    the parameter tensors.
+
+    Examples:
+        >>> from torchrl_bier.envs.rexrov2 import task_step
+        >>> p = RexROV2Params()
+        >>> z6, z3, z1 = torch.zeros(1, 6, dtype=torch.float64), torch.zeros(1, 3, dtype=torch.float64), torch.zeros(1, 1, dtype=torch.int64)
+        >>> args = (z6, z6, torch.zeros(1, 6, dtype=torch.float64), z3, z3, z1 - 1, torch.full((1, 1), 0.3, dtype=torch.float64),
+        ...         z1, z1, torch.tensor([[500.0, 0, 0, 0, 0, 0]], dtype=torch.float64))
+        >>> kw = dict(dt=0.05, substeps=2, time_constant=0.05, reward_scale=40.0, error_scale=10.0,
+        ...           success_bonus=1000.0, max_episode_steps=500, success_steps=100, success_threshold=0.05)
+        >>> fast = task_step_scalar(*args, scalar_constants(p), **kw)
+        >>> ref = task_step(*args, p.tensors(dtype=torch.float64), **kw)
+        >>> torch.allclose(fast.nu, ref.nu, rtol=0, atol=1e-12), fast.reward.dtype
+        (True, torch.float64)
+    """
+    from torchrl_bier.envs.rexrov2 import TaskStepOutput  # the result type (rexrov2 imports this module)
+
+    dtype, device = eta.dtype, eta.device
+    k = constants
+    decay = math.exp(-dt / time_constant)
+    n_thr = len(k.tam_pinv)
+    fmax = k.max_thrust
+    kr = k.rotor_constant
+    rows = zip(eta.tolist(), nu.tolist(), omega.tolist(), current_ned.tolist(), jump_current_ned.tolist(),
+               jump_step.tolist(), setpoint.tolist(), step_count.tolist(), in_threshold_steps.tolist(),
+               action.tolist())
+    out = ([], [], [], [], [], [], [], [], [], [], [], [], [], [])
+    (o_eta, o_nu, o_omega, o_cur, o_applied, o_step, o_thr, o_err, o_l2, o_succ, o_rew, o_term, o_trunc,
+     o_done) = out
+    for e, v, om, cur, jcur, (jstep,), (sp,), (steps,), (thr,), wcmd in rows:
+        if steps == jstep:
+            cur = jcur
+        # thrusters: pinv allocation, clip, rotor-speed command, exact mean thrust, delivered wrench
+        omega_cmd = []
+        for row in k.tam_pinv:
+            fi = (row[0] * wcmd[0] + row[1] * wcmd[1] + row[2] * wcmd[2] + row[3] * wcmd[3] + row[4] * wcmd[4]
+                  + row[5] * wcmd[5])
+            fi = fmax if fi > fmax else (-fmax if fi < -fmax else fi)
+            omega_cmd.append(_sign(fi) * math.sqrt(abs(fi) / kr))
+        thrust = [_mean_thrust(om[j], omega_cmd[j], dt, time_constant, decay, kr) for j in range(n_thr)]
+        applied = [sum(r[j] * thrust[j] for j in range(n_thr)) for r in k.tam]
+        x = _rk4(e + v, applied, cur, k, dt, substeps)
+        new_omega = [c + (o - c) * decay for o, c in zip(om, omega_cmd)]
+        new_eta = x[:3] + [_wrap(a) for a in x[3:6]]
+        new_nu = x[6:]
+        steps += 1
+        errors = [new_nu[0] - sp, new_nu[1], new_nu[2], _wrap(new_eta[3]), _wrap(new_eta[4]), _wrap(new_eta[5])]
+        e_l2 = math.sqrt(sum(a * a for a in errors))
+        thr = thr + 1 if all(abs(a) <= success_threshold for a in errors) else 0
+        success = thr >= success_steps
+        if terminate_on_success:
+            paid, terminated = success, success
+            truncated = steps >= max_episode_steps and not success
+        else:
+            paid, terminated = thr == success_steps, False
+            truncated = steps >= max_episode_steps
+        reward = reward_scale * math.exp(-(error_scale * e_l2) ** 2)
+        if add_success_bonus:
+            reward = reward + success_bonus * paid
+        elif paid:
+            reward = success_bonus
+        for dst, val in zip(out, (new_eta, new_nu, new_omega, cur, applied, [steps], [thr], errors, [e_l2],
+                                  [success], [reward], [terminated], [truncated], [terminated or truncated])):
+            dst.append(val)
+
+    def f(rows):
+        return torch.tensor(rows, dtype=dtype, device=device)
+
+    def i(rows):
+        return torch.tensor(rows, dtype=torch.int64, device=device)
+
+    def b(rows):
+        return torch.tensor(rows, dtype=torch.bool, device=device)
+
+    return TaskStepOutput(f(o_eta), f(o_nu), f(o_omega), f(o_cur), f(o_applied), i(o_step), i(o_thr), f(o_err),
+                          f(o_l2), b(o_succ), f(o_rew), b(o_term), b(o_trunc), b(o_done))
