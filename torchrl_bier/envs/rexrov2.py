@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from typing import NamedTuple, Optional
+from typing import Optional
 
 import torch
 from tensordict import TensorDict, TensorDictBase
@@ -23,7 +23,9 @@ from torchrl_bier.envs.geometry import vecmat, wrap_angle
 from torchrl_bier.envs.params import RexROV2Params, RexROV2Tensors
 from torchrl_bier.envs.scalar_step import SCALAR_MAX_ENVS, scalar_constants, task_step_scalar
 from torchrl_bier.envs.scenarios import Scenario, get_scenario, sample_scenario
-from torchrl_bier.envs.task import UUVTaskConfig, reward_from_error, tracking_errors, update_in_threshold_steps
+from torchrl_bier.envs.task import (
+    TaskStepOutput, UUVTaskConfig, reward_from_error, tracking_errors, update_in_threshold_steps,
+)
 from torchrl_bier.envs.thrusters import allocate, mean_thrust, thrust_to_rotor_speed
 
 __all__ = ["RexROV2Env", "plant_step", "task_step", "TaskStepOutput", "DEFAULT_SUBSTEPS", "KERNELS"]
@@ -80,25 +82,6 @@ def plant_step(eta: torch.Tensor, nu: torch.Tensor, omega: torch.Tensor, wrench_
     eta, nu = rk4_step(eta, nu, applied, current_ned, params, dt, substeps)
     omega = omega_cmd + (omega - omega_cmd) * math.exp(-dt / time_constant)
     return eta, nu, omega, applied
-
-
-class TaskStepOutput(NamedTuple):
-    """Everything one environment step produces (all [N, k])."""
-
-    eta: torch.Tensor
-    nu: torch.Tensor
-    omega: torch.Tensor
-    current_ned: torch.Tensor
-    applied_wrench: torch.Tensor
-    step_count: torch.Tensor
-    in_threshold_steps: torch.Tensor
-    errors: torch.Tensor
-    e_l2: torch.Tensor
-    success: torch.Tensor
-    reward: torch.Tensor
-    terminated: torch.Tensor
-    truncated: torch.Tensor
-    done: torch.Tensor
 
 
 def task_step(eta: torch.Tensor, nu: torch.Tensor, omega: torch.Tensor, current_ned: torch.Tensor,

@@ -24,6 +24,7 @@ from typing import NamedTuple
 import torch
 
 from torchrl_bier.envs.params import RexROV2Params
+from torchrl_bier.envs.task import TaskStepOutput
 
 __all__ = ["SCALAR_MAX_ENVS", "ScalarConstants", "scalar_constants", "task_step_scalar"]
 
@@ -168,7 +169,7 @@ def task_step_scalar(eta: torch.Tensor, nu: torch.Tensor, omega: torch.Tensor, c
                      terminate_on_success: bool = True):
     """:func:`~torchrl_bier.envs.rexrov2.task_step` in float64 Python arithmetic, one vehicle at a time.
 
-    Same arguments and result (a :class:`~torchrl_bier.envs.rexrov2.TaskStepOutput` of ``[N, k]``
+    Same arguments and result (a :class:`~torchrl_bier.envs.task.TaskStepOutput` of ``[N, k]``
     tensors in the dtype of ``eta``), except ``constants`` (:func:`scalar_constants`) instead of
     the parameter tensors.
 
@@ -185,8 +186,6 @@ def task_step_scalar(eta: torch.Tensor, nu: torch.Tensor, omega: torch.Tensor, c
         >>> torch.allclose(fast.nu, ref.nu, rtol=0, atol=1e-12), fast.reward.dtype
         (True, torch.float64)
     """
-    from torchrl_bier.envs.rexrov2 import TaskStepOutput  # the result type (rexrov2 imports this module)
-
     dtype, device = eta.dtype, eta.device
     k = constants
     decay = math.exp(-dt / time_constant)

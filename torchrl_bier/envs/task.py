@@ -10,12 +10,13 @@ seconds.
 from __future__ import annotations
 
 import dataclasses
+from typing import NamedTuple
 
 import torch
 
 from torchrl_bier.envs.geometry import wrap_angle
 
-__all__ = ["SUCCESS_REWARDS", "UUVTaskConfig", "tracking_errors", "tracking_reward", "reward_from_error", "update_in_threshold_steps"]
+__all__ = ["SUCCESS_REWARDS", "TaskStepOutput", "UUVTaskConfig", "tracking_errors", "tracking_reward", "reward_from_error", "update_in_threshold_steps"]
 
 #: Allowed values of :attr:`UUVTaskConfig.success_reward`.
 SUCCESS_REWARDS = ("replace", "add")
@@ -134,3 +135,22 @@ def reward_from_error(e_l2: torch.Tensor, success: torch.Tensor, *, reward_scale
     if add_success_bonus:
         return r + success_bonus * success.to(r.dtype)
     return torch.where(success, torch.full_like(r, success_bonus), r)
+
+
+class TaskStepOutput(NamedTuple):
+    """Everything one environment step produces (all [N, k])."""
+
+    eta: torch.Tensor
+    nu: torch.Tensor
+    omega: torch.Tensor
+    current_ned: torch.Tensor
+    applied_wrench: torch.Tensor
+    step_count: torch.Tensor
+    in_threshold_steps: torch.Tensor
+    errors: torch.Tensor
+    e_l2: torch.Tensor
+    success: torch.Tensor
+    reward: torch.Tensor
+    terminated: torch.Tensor
+    truncated: torch.Tensor
+    done: torch.Tensor
