@@ -23,6 +23,11 @@ and on the training distribution with episodes ending at success, the reading of
 curves (``fixed-pid/train-ends-at-success/``). Checkpoints and replay buffers stay under
 ``runs/studies/<study>/`` (git-ignored).
 
+A working session ends at a fixed time: ``--start-until HH:MM`` starts no run after that time,
+and ``kill -USR1 <runner>`` drains the queue now; either way the runs going finish and land, and
+the runs not started are reported as ``deferred`` (``kill <runner>`` instead stops the runs going,
+which resume from their checkpoints on this machine).
+
 Usage::
 
     .venv/bin/python experiments/study.py --list
@@ -30,6 +35,7 @@ Usage::
     .venv/bin/python experiments/study.py --study uuv-main --jobs 2 --git-commit
     .venv/bin/python experiments/study.py --study pendulums --jobs 2 --only 'ip-*'
     .venv/bin/python experiments/study.py --study uuv-main pendulums hopper --jobs 2 --git-commit  # one queue
+    .venv/bin/python experiments/study.py --study hopper --jobs 2 --git-commit --start-until 23:30
 
 Examples:
     >>> study = STUDIES["uuv-main"]
@@ -349,7 +355,8 @@ def _alive(pid, command: Sequence[str]) -> bool:
 
 @dataclasses.dataclass
 class Outcome:
-    """What happened to one job: ``status`` is ``"done"``, ``"skipped"`` or ``"failed"``."""
+    """What happened to one job: ``status`` is ``"done"``, ``"skipped"`` (already done),
+    ``"failed"`` or ``"deferred"`` (not started: the queue was drained, see :func:`run_studies`)."""
 
     label: str
     status: str
@@ -730,7 +737,8 @@ class StudyRunner:
 
 
 def run_studies(runners: Sequence[StudyRunner], only: Sequence[str] | None = None, *, jobs: int = 2,
-                progress: bool = True, echo: Callable[[str], None] | None = None) -> list[Outcome]:
+                progress: bool = True, echo: Callable[[str], None] | None = None,
+                start_until: float | None = None, drain: threading.Event | None = None) -> list[Outcome]:
     """Runs the unfinished jobs of several studies as ONE queue, ``jobs`` at a time.
 
     The studies' jobs are queued in the order given (each study's own order within it), so a core
@@ -738,9 +746,27 @@ def run_studies(runners: Sequence[StudyRunner], only: Sequence[str] | None = Non
     ``only`` (glob patterns on labels) selects in every study; a study none of whose labels match is
     skipped when several are given (an error when it is the only one). Returns one
     :class:`Outcome` per job, labelled ``<study>/<label>`` when several studies run.
+
+    Draining (a study that spans working sessions: stop at a run boundary, lose nothing): a job
+    whose turn comes after ``start_until`` (a ``time.time()`` value) or once ``drain`` is set
+    is not started (status ``"deferred"``); the runs already going finish and land. The command
+    line sets them with ``--start-until HH:MM`` and ``kill -USR1 <runner>``.
     """
     if not isinstance(jobs, int) or jobs < 1:
         raise ValueError(f"jobs must be an integer >= 1, got {jobs!r}.")
+    drain = drain if drain is not None else threading.Event()
+
+    def deferred(label: str) -> Outcome | None:
+        if drain.is_set():
+            return Outcome(label, "deferred", message="not started: the queue is draining")
+        if start_until is not None and time.time() > start_until:
+            stamp = datetime.datetime.fromtimestamp(start_until).strftime("%H:%M")
+            return Outcome(label, "deferred", message=f"not started: its turn came after --start-until {stamp}")
+        return None
+
+    def guarded(label: str, fn: Callable[[], Outcome]) -> Callable[[], Outcome]:
+        return lambda: deferred(label) or fn()
+
     several = len(runners) > 1
     outcomes: list[Outcome] = []
     todo: list[tuple[str, Callable[[], Outcome]]] = []
@@ -769,7 +795,7 @@ def run_studies(runners: Sequence[StudyRunner], only: Sequence[str] | None = Non
     t0 = time.perf_counter()
     pool = ThreadPoolExecutor(max_workers=jobs)
     try:
-        futures = {pool.submit(fn): label for label, fn in todo}
+        futures = {pool.submit(guarded(label, fn)): label for label, fn in todo}
         for fut in as_completed(futures):
             label = futures[fut]
             try:
@@ -779,7 +805,10 @@ def run_studies(runners: Sequence[StudyRunner], only: Sequence[str] | None = Non
             out = dataclasses.replace(out, label=label)
             outcomes.append(out)
             extra = f" ({out.message})" if out.message else ""
-            say(f"[{out.status}] {out.label} in {out.wall_s / 60:.1f} min{extra}")
+            if out.status == "deferred":
+                say(f"[deferred] {out.label}{extra}")
+            else:
+                say(f"[{out.status}] {out.label} in {out.wall_s / 60:.1f} min{extra}")
             if bar is not None:
                 bar.update(1)
     except KeyboardInterrupt:
@@ -792,9 +821,10 @@ def run_studies(runners: Sequence[StudyRunner], only: Sequence[str] | None = Non
         pool.shutdown(wait=True, cancel_futures=True)
         if bar is not None:
             bar.close()
-    count = {s: sum(o.status == s for o in outcomes) for s in ("done", "skipped", "failed")}
+    count = {s: sum(o.status == s for o in outcomes) for s in ("done", "skipped", "failed", "deferred")}
     say(f"study {title}: {count['done']} finished now, {count['skipped']} already done, "
-        f"{count['failed']} failed; {(time.perf_counter() - t0) / 3600:.2f} h wall")
+        f"{count['failed']} failed, {count['deferred']} not started (drained); "
+        f"{(time.perf_counter() - t0) / 3600:.2f} h wall")
     return outcomes
 
 
@@ -811,7 +841,25 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--results", default=DEFAULT_RESULTS, help="results root (default docs/results)")
     p.add_argument("--runs", default=DEFAULT_RUNS, help="run folders root (default runs/studies)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument("--start-until", metavar="HH:MM", type=_clock_time,
+                   help="start no run after this local time (the next one if already past today); the runs "
+                        "going finish and land. `kill -USR1 <runner>` drains the queue the same way, now")
     return p
+
+
+def _clock_time(text: str) -> float:
+    """``HH:MM`` -> the ``time.time()`` of its next occurrence (today, or tomorrow if already past)."""
+    try:
+        hours, minutes = (int(x) for x in text.split(":"))
+        if not (0 <= hours < 24 and 0 <= minutes < 60):
+            raise ValueError
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"--start-until must be HH:MM (00:00 to 23:59), got {text!r}") from None
+    now = datetime.datetime.now()
+    when = now.replace(hour=hours, minute=minutes, second=0, microsecond=0)
+    if when <= now:
+        when += datetime.timedelta(days=1)
+    return when.timestamp()
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -837,9 +885,18 @@ def main(argv: Sequence[str] | None = None) -> int:
     def stop(signum, frame):  # `kill <runner>` stops its runs too (they resume from their checkpoints)
         raise KeyboardInterrupt
 
+    drain = threading.Event()
+
+    def drain_queue(signum, frame):  # `kill -USR1 <runner>`: finish the runs going, start no other
+        drain.set()
+        print("draining: the runs going finish, no other starts", flush=True)
+
     signal.signal(signal.SIGTERM, stop)
+    if hasattr(signal, "SIGUSR1"):
+        signal.signal(signal.SIGUSR1, drain_queue)
     try:
-        outcomes = run_studies(runners, args.only, jobs=args.jobs, progress=not args.no_progress)
+        outcomes = run_studies(runners, args.only, jobs=args.jobs, progress=not args.no_progress,
+                               start_until=args.start_until, drain=drain)
     except KeyboardInterrupt:
         return 130
     return 1 if any(o.status == "failed" for o in outcomes) else 0

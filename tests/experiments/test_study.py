@@ -12,6 +12,7 @@ import signal
 import socket
 import subprocess
 import sys
+import time
 
 import pytest
 
@@ -360,3 +361,43 @@ def test_a_tiny_real_run_trains_evaluates_and_lands_in_results(tmp_path):
     assert (res / "table1.csv").read_text().splitlines()[1].startswith("SAC+BIER,baseline,")
     assert (res / "logs/scalars/train/buffer_size.csv").is_file()
     assert not list(res.rglob("*.pt"))
+
+
+def test_a_drained_queue_finishes_the_runs_going_and_starts_no_other(tmp_path, calls):
+    """``drain`` set while the first run trains: that run lands, the others are ``deferred`` (not
+    started, no run folder), and a later call runs them; a ``start_until`` already past starts nothing."""
+    import threading
+
+    s = _fake_study(3, preset="hopper")
+    runner = _runner(tmp_path, s)
+    drain = threading.Event()
+    original = runner.run_one
+
+    def run_one_then_drain(run):
+        drain.set()  # the signal arrives while this run trains
+        return original(run)
+
+    runner.run_one = run_one_then_drain
+    lines = []
+    outcomes = {o.label: o for o in study.run_studies([runner], jobs=1, progress=False, echo=lines.append,
+                                                       drain=drain)}
+    assert {k: o.status for k, o in outcomes.items()} == {"r0": "done", "r1": "deferred", "r2": "deferred"}
+    assert "draining" in outcomes["r1"].message and any("2 not started" in line for line in lines)
+    assert [next(x for x in c if x.startswith("run_name="))[9:] for c in _calls(calls) if "train" in c] == ["r0"]
+    assert not (tmp_path / "runs/fake/r1").exists()
+    runner.run_one = original
+    past = study.run_studies([runner], jobs=2, progress=False, echo=lambda line: None, start_until=time.time() - 1)
+    assert sorted((o.label, o.status) for o in past) == [("r0", "skipped"), ("r1", "deferred"), ("r2", "deferred")]
+    again = study.run_studies([runner], jobs=2, progress=False, echo=lambda line: None, start_until=time.time() + 3600)
+    assert sorted((o.label, o.status) for o in again) == [("r0", "skipped"), ("r1", "done"), ("r2", "done")]
+
+
+@pytest.mark.parametrize("text", ["24:00", "7", "ab:cd", "12:60"])
+def test_start_until_is_validated(text):
+    with pytest.raises(SystemExit):
+        study.build_parser().parse_args(["--study", "hopper", "--start-until", text])
+
+
+def test_start_until_is_the_next_occurrence():
+    when = study._clock_time("00:00")
+    assert 0 < when - time.time() <= 24 * 3600
