@@ -160,3 +160,25 @@ def test_env_benchmark_compares_the_kernels(capsys):
     rows = bench.main(["--compare-kernels", "--sizes", "1", "--repeats", "1"])
     assert rows[0]["n"] == 1 and rows[0]["scalar_s"] > 0 and rows[0]["tensor_s"] > 0
     assert "scalar speed-up" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize("scenario", ["train", "s6"])
+def test_scalar_step_fuzz_random_in_bounds_poles_stay_finite(scenario):
+    """``tests/envs/test_fuzz.py`` for the scalar step: random in-bounds poles at every step, 8 vehicles,
+    a whole episode (S6's current jump included), every value finite; also the extreme poles."""
+    from tests.envs.test_fuzz import _random_poles  # the same draw (uniform and log-uniform halves)
+    from torchrl_bier.envs.pid import PIDConfig
+
+    env = make_uuv_env(scenario, num_envs=8, seed=5, kernel="scalar")
+    g = torch.Generator().manual_seed(3)
+    td = env.reset()
+    for t in range(500):
+        poles = _random_poles(8, g)
+        if t % 50 == 0:  # the stiffest and the slowest gains at once
+            poles[:4], poles[4:] = PIDConfig.tau_min, PIDConfig.tau_max
+        td["action"] = poles
+        out, td = env.step_and_maybe_reset(td)
+        nxt = out["next"]
+        for value in (nxt["observation"], nxt["reward"], nxt["applied_wrench"], env.base_env._eta, env.base_env._nu,
+                      env.base_env._omega):
+            assert torch.isfinite(value).all(), t

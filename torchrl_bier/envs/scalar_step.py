@@ -225,7 +225,8 @@ def task_step_scalar(eta: torch.Tensor, nu: torch.Tensor, omega: torch.Tensor, c
         else:
             paid, terminated = thr == success_steps, False
             truncated = steps >= max_episode_steps
-        reward = reward_scale * math.exp(-(error_scale * e_l2) ** 2)
+        z = error_scale * e_l2
+        reward = reward_scale * math.exp(-(z * z))  # z * z: inf, never OverflowError
         if add_success_bonus:
             reward = reward + success_bonus * paid
         elif paid:
