@@ -20,8 +20,8 @@ INTRO = """
 Every number below is recomputed by `python experiments/reproduction.py` (which calls
 `experiments/study_report.py`) from the runs committed under `docs/results/<study>/` (each with
 its configuration, CSV logs, summary, evaluation table and `run_meta.json`: commit, machine, wall
-time). Runs: `experiments/study.py`, two at a time on the project's 2-core x86-64 Xeon VM (no GPU,
-one torch thread per run), 2026-12-15 onwards. Statistics: means and IQMs over seeds with 95 %
+time). Runs: `experiments/study.py`, two at a time on the project's 2-core x86-64 VM (Intel Xeon
+until 2026-12-16, AMD EPYC on 2026-12-17; no GPU, one torch thread per run), 2026-12-15 onwards. Statistics: means and IQMs over seeds with 95 %
 stratified-bootstrap CIs and probabilities of improvement (rliable), differences and ratios with
 `scipy.stats.bootstrap`. A cell with one seed has no CI, and a comparison of one seed per arm is
 reported as **not determinable**, whatever its point estimate.
@@ -33,11 +33,12 @@ table); the B1 ablation runs are shorter still (64,000 steps, 128 episodes' wort
 every learned controller is compared with is strong: tuned on the full-horizon Table-1 metric, it
 scores 0.93 on the training distribution, above the paper's BIER (0.922) on every scenario.
 
-**Status (2026-12-16).** Finished: the fixed PID on every scenario; the UUV B1 ablation (7
+**Status (2026-12-17).** Finished: the fixed PID on every scenario; the UUV B1 ablation (7
 variants x 3 seeds, 64,000 steps each), which set B1's `sequence_length` to 16; the UUV main grid
-(`uuv-main`, BIER vs CER) for seeds 0-2 of 5; InvertedPendulum (BIER vs CER, 3 seeds). Not yet run: `uuv-main` seeds 3-4,
-the uniform baseline, InvertedDoublePendulum and the other MuJoCo studies; their sections say so and give the command that runs them (the
-runner resumes where it stopped; `--study uuv-main pendulums hopper` queues several).
+(`uuv-main`, BIER vs CER, 5 seeds each); InvertedPendulum and InvertedDoublePendulum (BIER vs
+CER, 3 seeds each). Not yet run: the uniform UUV baseline, Hopper (BIER, CER, B1, B2), the Hopper
+B1 ablation, Walker2d and HalfCheetah; their sections say so and give the command that runs them
+(the runner resumes where it stopped; `--study hopper walker-cheetah` queues several).
 """
 
 PROSE = {
@@ -79,32 +80,43 @@ B1_VERDICT = (
 
 #: The reading of ``uuv-main`` (update it when seeds are added; the numbers are the tables' below).
 UUV_TRAINING = (
-    "**Does not hold at this scale** (3 seeds per arm, 240,000 steps = 955-1,275 training episodes "
+    "**Does not hold at this scale** (5 seeds per arm, 240,000 steps = 955-1,275 training episodes "
     "each, i.e. as many episodes as the paper's crossing points, but 16 % of its steps). Neither "
     "learned controller reaches the fixed PID. On the training episodes (moving mean of 100, "
-    "episodes ending at success, as the paper draws them) BIER ends at 0.698 and CER at 0.723 "
-    "against 0.766 for the fixed PID on the same kind of episodes: **no seed of either arm crosses "
-    "the PID** (\"not within N episodes\" in the table below), so \"BIER first beats the PID after "
-    "about 500 episodes, CER after about 1200\" is not confirmed and the time-to-PID ratio is not "
-    "determinable. The periodic deterministic full-horizon evaluation (the Table-1 metric) "
-    "plateaus at 0.75-0.84 from about 100,000 steps on, against the PID's 0.934; at the end BIER "
-    "0.797 and CER 0.808. BIER's spread across training episodes is not smaller than CER's, and "
-    "both arms drop far below the PID equally often (22-31 % of the second half's episodes more "
-    "than 0.1 below it), not only CER. **If anything, CER is slightly ahead**: BIER - CER on the "
-    "final evaluation is -0.011 [-0.020, -0.001] (a CI over 3 seeds, which understates the "
-    "uncertainty), and CER's runs reach success more often (more, shorter training episodes: "
-    "1,211-1,275 against 955-1,102)."
+    "episodes ending at success, as the paper draws them) BIER ends at 0.702 [0.691, 0.710] and CER "
+    "at 0.728 [0.712, 0.745] against 0.766 for the fixed PID on the same kind of episodes: **no seed "
+    "of either arm crosses the PID** (\"not within N episodes\" in the table below), so \"BIER first "
+    "beats the PID after about 500 episodes, CER after about 1200\" is not confirmed and the "
+    "time-to-PID ratio is not determinable. The periodic deterministic full-horizon evaluation (the "
+    "Table-1 metric) plateaus at 0.75-0.84 from about 100,000 steps on, against the PID's 0.934; at "
+    "the end BIER 0.794 [0.782, 0.806] and CER 0.808 [0.797, 0.817] (both CIs far below the PID). "
+    "BIER's spread across training episodes is not smaller than CER's (CER - BIER 0.001 [-0.003, "
+    "0.005]), and both arms drop far below the PID about equally often (22-37 % of the second "
+    "half's episodes more than 0.1 below it for BIER, 26-29 % for CER), not only CER. **If "
+    "anything, CER is slightly ahead**: BIER - CER on the final evaluation is -0.013 [-0.029, 0.002] "
+    "(with 3 seeds it was -0.011 [-0.020, -0.001]; the two added seeds widened the CI to include 0) "
+    "and on the last 100 training episodes -0.027 [-0.047, -0.008]; CER's runs reach success more "
+    "often during training (more, shorter episodes: 1,182-1,275 against 955-1,127). Seeds 0-2 ran "
+    "on 2026-12-16 on a 2-core Intel Xeon VM, seeds 3-4 on 2026-12-17 on a 2-core AMD EPYC VM "
+    "(`run_meta.json`: machine and commit of every attempt); seed 4 on a later commit than seeds "
+    "0-3, whose changes (the scalar step for at most 8 vehicles, the runner's drain) do not run in "
+    "a 16-vehicle training or a 32- or 500-episode evaluation (per-seed values in the tables below)."
 )
 UUV_TABLE1 = (
     "**BIER >= CER on every scenario: does not hold; the fixed PID is best on every scenario, not "
-    "only S4 and S5.** Final policies of `uuv-main` (3 seeds per arm), 500 episodes per scenario, "
-    "the same episodes for every controller. CER is nominally ahead on baseline, S1, S2 and S3 "
-    "(on S1 0.847 [0.843, 0.853] against BIER's 0.819 [0.802, 0.840]), BIER nominally ahead on "
-    "S4-S6, every difference but S1's within the CIs; the tuned fixed PID (0.84-0.94) is above both "
-    "everywhere. On the hard scenarios S4-S6 the learned controllers' returns (0.46-0.64) are at "
-    "or above the paper's BIER (0.51 / 0.43 / 0.40); on the nominal ones (baseline, S1, S2: "
-    "0.80-0.85) they are well below the paper's 0.92-0.94. Both RMSE readings are reported: (b), "
-    "the per-step RMSE over the six components, is the one whose magnitude matches the paper's."
+    "only S4 and S5.** Final policies of `uuv-main` (5 seeds per arm), 500 episodes per scenario, "
+    "the same episodes for every controller. CER is nominally ahead on all seven scenarios; "
+    "BIER - CER has its CI below 0 on S1 (-0.030 [-0.042, -0.015]) and S2 (-0.015 [-0.029, "
+    "-0.001]) and includes 0 elsewhere. The tuned fixed PID (0.84-0.94) is above both everywhere. "
+    "On the hard scenarios S4-S6 the learned controllers' returns (BIER 0.43-0.60, CER 0.49-0.63) "
+    "are at or above the paper's (BIER 0.51 / 0.43 / 0.40, CER 0.41 / 0.36 / 0.32); on the "
+    "nominal ones (baseline, S1, S2: 0.80-0.85) they are well below the paper's 0.91-0.94. One "
+    "reading goes BIER's way: its policies meet the success condition (100 consecutive steps "
+    "within 0.05 on every error) in far more episodes than CER's (baseline 0.91 [0.85, 0.97] "
+    "against 0.49 [0.33, 0.65]; S3-S6 0.15-0.30 against 0.05-0.10), while CER's track with a "
+    "smaller error on average (RMSE (a) 0.115 against 0.122 on baseline), which is what the "
+    "normalised return rewards. Both RMSE readings are reported: (b), the per-step RMSE over the "
+    "six components, is the one whose magnitude matches the paper's."
 )
 
 
