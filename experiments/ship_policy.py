@@ -6,6 +6,12 @@ seed (``--seed``) differs from the Table-1 evaluation's, the same episodes for e
 The chosen actor is written with its provenance (preset, seed, steps, commit, configuration, every
 candidate's selection score, and the run's Table-1 evaluation from ``docs/results/``).
 
+Checkpoints stay on the machine that trained them, so a study that spans machines has candidates
+without one: the policy shipped now (``--name``, from the same study) is scored again on the same
+episodes and competes as its run; it stays (unchanged weights, updated selection record) when it
+is still the best. Earlier candidates whose checkpoints are gone keep their recorded scores in the
+provenance (``selection.earlier_candidates``).
+
     .venv/bin/python experiments/ship_policy.py --study uuv-main            # the study's best BIER run
     .venv/bin/python experiments/ship_policy.py --study uuv-b1-ablation     # a provisional policy
 """
@@ -22,7 +28,7 @@ import torch
 
 from torchrl_bier.training.checkpoint import load_policy
 from torchrl_bier.training.evaluation import evaluate_policy
-from torchrl_bier.training.policies import export_policy
+from torchrl_bier.training.policies import export_policy, load_shipped_policy, shipped_policies, update_policy_metadata
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
@@ -63,6 +69,20 @@ def main(argv=None) -> int:
         res = evaluate_policy(actor, cfg, num_episodes=args.episodes, seed=args.seed, scenario="train")
         scores[label] = res
         print(f"{label}: train norm. return {res['norm_return_mean']:.4f} +- {res['norm_return_std']:.4f}")
+    incumbent, earlier = None, {}
+    if args.name in shipped_policies():
+        actor, cfg, meta = load_shipped_policy(args.name)
+        selection = meta.get("selection", {})
+        same_episodes = (selection.get("episodes"), selection.get("seed")) == (args.episodes, args.seed)
+        if meta.get("study") == args.study and meta.get("run") not in scores:
+            incumbent = meta
+            res = evaluate_policy(actor, cfg, num_episodes=args.episodes, seed=args.seed, scenario="train")
+            scores[meta["run"]] = res
+            print(f"{meta['run']} (shipped now, no checkpoint here): train norm. return "
+                  f"{res['norm_return_mean']:.4f} +- {res['norm_return_std']:.4f}")
+        if meta.get("study") == args.study and same_episodes:
+            earlier = {k: v for k, v in {**selection.get("earlier_candidates", {}),
+                                          **selection.get("candidates", {})}.items() if k not in scores}
     best = max(scores, key=lambda k: scores[k]["norm_return_mean"])
     table = []
     table_path = os.path.join(args.results, args.study, best, "table1.csv")
@@ -76,12 +96,20 @@ def main(argv=None) -> int:
         "run": best,
         "selection": {"metric": "full-horizon normalised return on 'train' episodes",
                       "episodes": args.episodes, "seed": args.seed,
-                      "candidates": {k: v["norm_return_mean"] for k, v in scores.items()}},
+                      "candidates": {k: v["norm_return_mean"] for k, v in scores.items()},
+                      **({"earlier_candidates": earlier} if earlier else {})},
         "summary": summary,
         "evaluation_table1": table,
         "date": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
         "command": "python experiments/ship_policy.py " + " ".join(sys.argv[1:] if argv is None else argv),
     }
+    if incumbent is not None and best == incumbent["run"]:
+        # still the best: same weights, same run record, the new selection
+        meta = {**incumbent, "selection": provenance["selection"], "date": provenance["date"],
+                "command": provenance["command"]}
+        js = update_policy_metadata(args.name, meta)
+        print(f"kept {best} as {args.name} (still the best): {js}")
+        return 0
     pt, js = export_policy(os.path.join(args.runs, args.study, best, "checkpoint.pt"), args.name,
                            provenance=provenance)
     print(f"shipped {best} as {args.name}: {pt}, {js}")

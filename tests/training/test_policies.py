@@ -12,6 +12,7 @@ from torchrl_bier.training.policies import (
     export_policy,
     load_shipped_policy,
     shipped_policies,
+    update_policy_metadata,
 )
 
 SMALL = ["agent.num_cells=16,16", "progress=false", "agent.batch_size=16", "eval_every_frames=0",
@@ -40,6 +41,16 @@ def test_export_and_load_reproduce_the_actor(tmp_path):
     obs = torch.randn(5, 126)
     assert torch.equal(_act(actor, obs), _act(trainer.agent.actor, obs))
     torch.load(pt, weights_only=True)  # tensors only
+    # the provenance can be rewritten (a new selection record), the weights stay byte-identical
+    weights = open(pt, "rb").read()
+    update_policy_metadata("tiny", {**meta, "selection": {"candidates": {"r": 0.5}}}, folder=str(folder))
+    assert json.loads(open(js).read())["selection"] == {"candidates": {"r": 0.5}}
+    assert open(pt, "rb").read() == weights
+    before = open(js).read()
+    with pytest.raises(ValueError, match="config"):
+        update_policy_metadata("tiny", {**meta, "config": {}}, folder=str(folder))
+    assert open(js).read() == before  # nothing written
+    meta = json.loads(before)
     with pytest.raises(FileNotFoundError, match="tiny"):
         load_shipped_policy("nope", folder=str(folder))
     meta["format"] = "something else"

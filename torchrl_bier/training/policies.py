@@ -29,7 +29,7 @@ from torchrl_bier.training.checkpoint import load_checkpoint, load_policy
 from torchrl_bier.training.config import TrainConfig
 from torchrl_bier.training.tasks import make_task_env, observation_dim
 
-__all__ = ["POLICY_FORMAT", "shipped_policies", "load_shipped_policy", "export_policy", "policy_dir"]
+__all__ = ["POLICY_FORMAT", "shipped_policies", "load_shipped_policy", "export_policy", "policy_dir", "update_policy_metadata"]
 
 #: Marker written into every policy's JSON (and checked on load).
 POLICY_FORMAT = "torchrl-bier-policy/1"
@@ -99,6 +99,25 @@ def export_policy(checkpoint_path: str, name: str, *, folder: str | None = None,
     _write_atomically(pt_path, buffer.getvalue())
     _write_atomically(json_path, (json.dumps(meta, indent=1, default=str) + "\n").encode())
     return pt_path, json_path
+
+
+def update_policy_metadata(name: str, metadata: dict[str, Any], *, folder: str | None = None) -> str:
+    """Rewrites the provenance (``<name>.json``) of shipped policy ``name`` atomically, weights unchanged.
+
+    ``metadata`` must keep the policy's ``format``, ``name`` and ``config`` (a ``ValueError`` otherwise,
+    before anything is written). Returns the path of the JSON file.
+    """
+    folder = folder or policy_dir()
+    if name not in shipped_policies(folder):
+        raise FileNotFoundError(f"no shipped policy {name!r} in {folder}; shipped: {shipped_policies(folder)}.")
+    with open(os.path.join(folder, name + ".json")) as f:
+        current = json.load(f)
+    for key in ("format", "name", "config"):
+        if metadata.get(key) != current.get(key):
+            raise ValueError(f"metadata[{key!r}] must stay {current.get(key)!r} (the weights' own), got {metadata.get(key)!r}")
+    path = os.path.join(folder, name + ".json")
+    _write_atomically(path, (json.dumps(metadata, indent=1, default=str) + "\n").encode())
+    return path
 
 
 def _write_atomically(path: str, data: bytes) -> None:
