@@ -49,11 +49,15 @@ PROSE = {
         "`uuv-study`. {B1_VERDICT}"
     ),
     "mujoco-pendulums": (
-        "**InvertedPendulum: consistent with the paper (no difference shown); InvertedDoublePendulum: "
-        "not run yet.** InvertedPendulum-v5, 3 seeds per arm, 30,000 steps (2026-12-16): BIER's "
+        "**Consistent with the paper at the end of training (no difference); on InvertedDoublePendulum "
+        "CER learns faster.** 3 seeds per arm. InvertedPendulum-v5, 30,000 steps (2026-12-16): BIER's "
         "final deterministic evaluation is 1,000 on every seed, CER's on 2 of 3 (143.6 on seed 0); "
-        "evaluation AUC 371.0 against 324.8; every BIER - CER CI includes 0. The task saturates at "
-        "1,000, so it cannot tell buffers apart at the end of training."
+        "evaluation AUC 371.0 against 324.8; every BIER - CER CI includes 0. InvertedDoublePendulum-v5, "
+        "50,000 steps (2026-12-17, AMD EPYC VM): both arms end at the task's ceiling (final evaluation "
+        "9,357 against 9,356, BIER - CER 1.5 [-3.1, 6.0]), but **CER gets there sooner**: evaluation "
+        "AUC 5,938 [5,683, 6,264] against 6,639 [6,634, 6,646], BIER - CER -700 [-955, -376] (CI "
+        "below 0, 3 seeds). Both tasks saturate, so the end of training cannot tell buffers apart, "
+        "which is what the paper reports; the paper does not report the speed of learning on them."
     ),
     "mujoco-hopper": "**Not run yet.** For scale, one seed of `--preset hopper buffer.kind=uniform` measured "
                      "on 2026-12-15 (before this study): deterministic evaluation 194 / 235 / 585 / 808 / 981 "
