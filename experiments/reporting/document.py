@@ -36,7 +36,7 @@ CLAIMS = (
     Claim("b1-default", "B1's replay rule (the ablation behind the default)",
           "B1 replays 'recent, successive transitions with the highest priority' (section IV; no formula).",
           ("uuv-b1-ablation", "hopper-b1-ablation"), ("cells", "comparisons", "curves_uuv-study", "curves_hopper"),
-          "python experiments/study.py --study uuv-b1-ablation --jobs 2 --git-commit"),
+          "python experiments/study.py --study uuv-b1-ablation hopper-b1-ablation --jobs 2 --git-commit"),
     Claim("mujoco-pendulums", "MuJoCo pendulums: no difference",
           "No difference between BIER and CER on InvertedPendulum and InvertedDoublePendulum (section VI).",
           ("pendulums",), ("claims", "cells", "references", "curves_inverted-pendulum", "curves_inverted-double-pendulum"),
