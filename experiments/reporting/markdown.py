@@ -178,7 +178,7 @@ def table1_markdown(est: Mapping[str, dict], pid_rows: Sequence[dict], *, reps: 
                     cells_by_variant: Mapping[str, list[RunResult]] | None = None) -> str:
     """Table 1 (final policies): normalised return and both RMSE readings per scenario, mean over
     seeds [95% CI], the fixed PID on the same episodes, the paper's numbers, the best controller
-    here and in the paper; then BIER - CER per scenario (claim 2)."""
+    here and in the paper; then BIER - CER per scenario (claim 2) and BIER - uniform where uniform ran."""
     variants = [v for v in ("bier", "cer", "uniform") if v in est] + [v for v in est if v not in ("bier", "cer", "uniform")]
     pid = {r["scenario"]: r for r in pid_rows}
     scenarios = [s for s in PAPER_TABLE1 if any(s in est[v] for v in variants) or s in pid]
@@ -219,18 +219,22 @@ def table1_markdown(est: Mapping[str, dict], pid_rows: Sequence[dict], *, reps: 
             rows.append(row)
         blocks.append(f"**{name}**" + (" (the paper's RMSE column compared to both readings)" if paper_idx == 0 else "")
                       + "\n\n" + md_table(head, rows))
-    if cells_by_variant and "bier" in cells_by_variant and "cer" in cells_by_variant:
+    for other in ("cer", "uniform"):  # claim 2 (BIER >= CER); uniform: does prioritised replay help at all
+        if not cells_by_variant or "bier" not in cells_by_variant or other not in cells_by_variant:
+            continue
         rows = []
         for sc in scenarios:
             x = _table1_values(cells_by_variant["bier"], sc, "norm_return_mean")
-            y = _table1_values(cells_by_variant["cer"], sc, "norm_return_mean")
+            y = _table1_values(cells_by_variant[other], sc, "norm_return_mean")
             if not x or not y:
                 continue
             d = difference_ci(x, y, reps=reps, seed=seed)
             rows.append([sc, fmt_ci(*d), fmt_ci(*probability_of_improvement(x, y, reps=poi_reps, seed=seed)),
                          verdict(d[1], d[2])])
-        blocks.append("**BIER - CER, normalised return, per scenario (claim 2: BIER >= CER everywhere)**\n\n"
-                      + md_table(["scenario", "BIER - CER [95% CI]", "P(BIER > CER) [95% CI]", "BIER > CER?"], rows))
+        o = display(other)
+        why = " (claim 2: BIER >= CER everywhere)" if other == "cer" else ""
+        blocks.append(f"**BIER - {o}, normalised return, per scenario{why}**\n\n"
+                      + md_table(["scenario", f"BIER - {o} [95% CI]", f"P(BIER > {o}) [95% CI]", f"BIER > {o}?"], rows))
     blocks.append(f"Mean over seeds of each seed's mean over the evaluation episodes (the same episodes for every "
                   f"controller), 95% stratified-bootstrap CI over seeds. RMSE (a) = sqrt(mean_t e_L2^2), "
                   f"(b) = mean_t e_L2 / sqrt(6). Paper: {PAPER_TABLE1_SOURCE} (its normalised return is "

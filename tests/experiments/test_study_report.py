@@ -243,6 +243,21 @@ def test_the_report_of_a_uuv_study_has_the_known_answers(tree):
     assert "BIER ends above CER (final evaluation) | BIER - CER 0.150 [" in claims
 
 
+def test_table1_takes_the_uniform_column_from_uuv_uniform_and_compares_bier_with_it(tree):
+    for seed in range(3):  # uniform 0.05 below BIER on every scenario and seed
+        _run(tree, "uuv-uniform", f"uuv-uniform-seed{seed}", preset="uuv-study", variant="uniform", seed=seed,
+             train=[0.5] * 300, evals=[(16000, 0.6), (32000, 0.7)],
+             table={sc: (0.11, 0.85 + 0.01 * seed) for sc in SCEN})
+    table = open(rep.study_report(tree, "uuv-main", reps=300, poi_reps=100, curve_reps=100)["table1"]).read()
+    assert "| scenario | BIER (n=3) | CER (n=3) | uniform (n=3) | fixed PID |" in table
+    baseline = next(line for line in table.splitlines() if line.startswith("| baseline | 0.910 ["))
+    assert baseline.split(" | ")[3].startswith("0.860 [")  # the uniform column: mean of 0.85, 0.86, 0.87
+    assert "**BIER - CER, normalised return, per scenario (claim 2: BIER >= CER everywhere)**" in table
+    block = table.split("**BIER - uniform, normalised return, per scenario**")[1]
+    assert "| s6 | 0.050 [" in block, block  # 0.91 - 0.86
+    assert "| baseline | 0.050 [" in block and block.count("| holds |") == 7, block
+
+
 def test_the_report_of_the_hopper_study_has_the_known_answers(tree):
     written = rep.study_report(tree, "hopper", reps=300, poi_reps=100, curve_reps=100)
     claims = open(written["claims"]).read()
