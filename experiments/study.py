@@ -25,7 +25,9 @@ curves (``fixed-pid/train-ends-at-success/``). Checkpoints and replay buffers st
 
 A working session ends at a fixed time: ``--start-until HH:MM`` starts no run after that time,
 ``--finish-by HH:MM`` starts no run that runs like it (same preset and length, already finished)
-say would end after then (a run of unmeasured cost starts while it is earlier), and ``kill -USR1 <runner>`` drains the queue now; either way the runs going finish and land, and
+say would end after then (a run of unmeasured cost is charged ``--unmeasured-cost MIN``, a pilot's
+figure, or else starts while it is earlier), and ``kill -USR1 <runner>`` drains the queue now;
+either way the runs going finish and land, and
 the runs not started are reported as ``deferred`` (``kill <runner>`` instead stops the runs going,
 which resume from their checkpoints on this machine).
 
@@ -56,6 +58,7 @@ import dataclasses
 import datetime
 import fnmatch
 import json
+import math
 import os
 import platform
 import shutil
@@ -829,7 +832,7 @@ class StudyRunner:
 def run_studies(runners: Sequence[StudyRunner], only: Sequence[str] | None = None, *, jobs: int = 2,
                 progress: bool = True, echo: Callable[[str], None] | None = None,
                 start_until: float | None = None, drain: threading.Event | None = None,
-                finish_by: float | None = None) -> list[Outcome]:
+                finish_by: float | None = None, unmeasured_cost_s: float | None = None) -> list[Outcome]:
     """Runs the unfinished jobs of several studies as ONE queue, ``jobs`` at a time.
 
     The studies' jobs are queued in the order given (each study's own order within it), so a core
@@ -843,12 +846,15 @@ def run_studies(runners: Sequence[StudyRunner], only: Sequence[str] | None = Non
     is not started (status ``"deferred"``); the runs already going finish and land. With
     ``finish_by`` (a ``time.time()`` value), a job whose cost (:meth:`StudyRunner.remaining_wall_s`,
     read when its turn comes) would take it past that time is not started either, nor is any job
-    once that time has passed; a job of unmeasured cost starts while it is earlier. The
-    command line sets them with ``--start-until HH:MM``, ``--finish-by HH:MM`` and
+    once that time has passed; a job of unmeasured cost is charged ``unmeasured_cost_s`` (seconds)
+    when given, and otherwise starts while it is earlier. The command line sets them with
+    ``--start-until HH:MM``, ``--finish-by HH:MM``, ``--unmeasured-cost MIN`` and
     ``kill -USR1 <runner>``.
     """
     if not isinstance(jobs, int) or jobs < 1:
         raise ValueError(f"jobs must be an integer >= 1, got {jobs!r}.")
+    if unmeasured_cost_s is not None and not (unmeasured_cost_s > 0 and math.isfinite(unmeasured_cost_s)):
+        raise ValueError(f"unmeasured_cost_s must be a finite number of seconds > 0, got {unmeasured_cost_s!r}.")
     drain = drain if drain is not None else threading.Event()
 
     def deferred(label: str, cost: Callable[[], float | None]) -> Outcome | None:
@@ -862,10 +868,12 @@ def run_studies(runners: Sequence[StudyRunner], only: Sequence[str] | None = Non
             stamp = datetime.datetime.fromtimestamp(finish_by).strftime("%H:%M")
             if now > finish_by:
                 return Outcome(label, "deferred", message=f"not started: its turn came after --finish-by {stamp}")
-            cost_s = cost()  # read at its turn: runs finished meanwhile count
+            cost_s, source = cost(), "from runs like it"  # read at its turn: runs finished meanwhile count
+            if cost_s is None and unmeasured_cost_s is not None and not label.endswith(PID_LABEL):
+                cost_s, source = unmeasured_cost_s, "--unmeasured-cost: nothing like it is measured"
             if cost_s is not None and now + cost_s > finish_by:
                 return Outcome(label, "deferred", message=f"not started: it would end after --finish-by {stamp} "
-                                                          f"(it should take {cost_s / 60:.1f} min, from runs like it)")
+                                                          f"(it should take {cost_s / 60:.1f} min, {source})")
         return None
 
     def guarded(label: str, fn: Callable[[], Outcome], cost: Callable[[], float | None]) -> Callable[[], Outcome]:
@@ -891,8 +899,10 @@ def run_studies(runners: Sequence[StudyRunner], only: Sequence[str] | None = Non
         if finish_by is not None:
             unmeasured = [label for label, _ in pending if label != PID_LABEL and runner.remaining_wall_s(label) is None]
             if unmeasured:
-                notes.append(f"{name}: {len(unmeasured)} runs of unmeasured cost start whenever their turn comes "
-                             f"before --finish-by ({', '.join(unmeasured[:3])}{', ...' if len(unmeasured) > 3 else ''})")
+                how = (f"are charged --unmeasured-cost {unmeasured_cost_s / 60:g} min" if unmeasured_cost_s is not None
+                       else "start whenever their turn comes before --finish-by")
+                notes.append(f"{name}: {len(unmeasured)} runs of unmeasured cost {how} "
+                             f"({', '.join(unmeasured[:3])}{', ...' if len(unmeasured) > 3 else ''})")
         counts.append(f"{name}: {len(skipped) + sum(lbl != PID_LABEL for lbl, _ in pending)} runs, "
                       f"{len(skipped)} already done, {len(pending)} to run")
     title = " + ".join(r.study.name for r in runners)
@@ -961,7 +971,21 @@ def build_parser() -> argparse.ArgumentParser:
                    help="start no run that runs like it (same preset and length, any study under --results: their "
                         "median wall time) say would end after this local time, and none after it; a run of "
                         "unmeasured cost starts while it is earlier")
+    p.add_argument("--unmeasured-cost", metavar="MIN", type=_minutes,
+                   help="with --finish-by: the minutes to charge a run that no finished run measures (a pilot's "
+                        "figure); without it such a run starts while it is earlier than --finish-by")
     return p
+
+
+def _minutes(text: str) -> float:
+    """``MIN`` (minutes, > 0) -> seconds."""
+    try:
+        value = float(text)
+    except ValueError:
+        value = float("nan")
+    if not (value > 0 and math.isfinite(value)):
+        raise argparse.ArgumentTypeError(f"--unmeasured-cost takes minutes > 0, got {text!r}")
+    return value * 60.0
 
 
 def _clock_time(text: str) -> float:
@@ -999,6 +1023,8 @@ def main(argv: Sequence[str] | None = None) -> int:
                 print(f"study {runner.study.name}: no run matches --only {args.only}")
         return 0
 
+    if args.unmeasured_cost is not None and args.finish_by is None:
+        build_parser().error("--unmeasured-cost is a cost for --finish-by: give --finish-by HH:MM too")
     for flag, when in (("--start-until", args.start_until), ("--finish-by", args.finish_by)):
         if when is not None and when - time.time() > 12 * 3600:  # a time just past means tomorrow: say so
             print(f"note: {flag} is {(when - time.time()) / 3600:.1f} h from now "
@@ -1018,7 +1044,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         signal.signal(signal.SIGUSR1, drain_queue)
     try:
         outcomes = run_studies(runners, args.only, jobs=args.jobs, progress=not args.no_progress,
-                               start_until=args.start_until, drain=drain, finish_by=args.finish_by)
+                               start_until=args.start_until, drain=drain, finish_by=args.finish_by,
+                               unmeasured_cost_s=args.unmeasured_cost)
     except KeyboardInterrupt:
         return 130
     return 1 if any(o.status == "failed" for o in outcomes) else 0

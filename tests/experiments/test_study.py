@@ -480,6 +480,29 @@ def test_finish_by_starts_only_the_runs_that_end_in_time(tmp_path, calls):
     assert "its turn came after --finish-by" in next(o.message for o in late if o.label == "unmeasured")
 
 
+def test_unmeasured_cost_charges_the_runs_nothing_measures(tmp_path, calls):
+    root = tmp_path / "docs/results"
+    s = study.Study(name="fake", description="", runs=(
+        study.Run(label="quick", preset="hopper", seed=0, variant="bier", overrides=("total_frames=400",)),
+        study.Run(label="unmeasured", preset="halfcheetah", seed=0, variant="bier", overrides=("total_frames=400",))))
+    _meta(root, "other", "h", preset="hopper", overrides=["total_frames=400"], train_s=5.0)
+    runner = _runner(tmp_path, s)
+    lines = []
+    outcomes = {o.label: o for o in study.run_studies([runner], jobs=1, progress=False, echo=lines.append,
+                                                       finish_by=time.time() + 600, unmeasured_cost_s=1500.0)}
+    assert {k: o.status for k, o in outcomes.items()} == {"quick": "done", "unmeasured": "deferred"}
+    assert "25.0 min, --unmeasured-cost" in outcomes["unmeasured"].message
+    assert any("1 runs of unmeasured cost are charged --unmeasured-cost 25 min" in line for line in lines)
+    assert not (tmp_path / "runs/fake/unmeasured").exists()
+    # a measured cost wins over it: the Hopper run is charged its 5 s, not 25 min
+    (root / "fake" / "quick").rename(root / "fake" / "quick-old")
+    again = study.run_studies([runner], jobs=1, progress=False, echo=lambda line: None,
+                              finish_by=time.time() + 600, unmeasured_cost_s=1500.0)
+    assert {o.label: o.status for o in again} == {"quick": "done", "unmeasured": "deferred"}
+    with pytest.raises(ValueError, match="unmeasured_cost_s must be"):
+        study.run_studies([runner], jobs=1, progress=False, finish_by=time.time() + 600, unmeasured_cost_s=0.0)
+
+
 def test_finish_by_reads_the_cost_when_the_run_s_turn_comes(tmp_path, calls):
     """A run that lands during the session tells the runs after it what they cost."""
     root = tmp_path / "docs/results"
@@ -504,3 +527,9 @@ def test_finish_by_is_parsed_like_start_until():
     assert 0 < args.finish_by - time.time() <= 24 * 3600
     with pytest.raises(SystemExit):
         study.build_parser().parse_args(["--study", "hopper", "--finish-by", "25:00"])
+    assert study.build_parser().parse_args(["--study", "hopper", "--unmeasured-cost", "25"]).unmeasured_cost == 1500.0
+    for bad in ("0", "-3", "nan", "inf", "soon"):
+        with pytest.raises(SystemExit):
+            study.build_parser().parse_args(["--study", "hopper", "--unmeasured-cost", bad])
+    with pytest.raises(SystemExit):  # a cost for --finish-by only
+        study.main(["--study", "hopper", "--unmeasured-cost", "25"])
