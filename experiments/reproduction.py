@@ -29,18 +29,19 @@ reported as **not determinable**, whatever its point estimate.
 **Scale.** A run here is sized to about 45 minutes of one core (the UUV main grid's runs took 36-55 min of training: the AMD EPYC VM ran 4 of its 10 runs over that). The UUV study runs are
 `uuv-study` (240,000 steps of 16 vehicles: 480 episodes' worth, about 16 % of the paper's 3000;
 SAC v2 with automatic temperature instead of v1 with a fixed one, see the README's fidelity
-table); the B1 ablation runs are shorter still (64,000 steps, 128 episodes' worth). The fixed PID
+table); the B1 ablation runs are shorter still (64,000 steps, 128 episodes' worth; on Hopper 50,000
+steps, half the Hopper grid's 100,000). The fixed PID
 every learned controller is compared with is strong: tuned on the full-horizon Table-1 metric, it
 scores 0.93 on the training distribution and matches or beats the paper's BIER on every scenario (Table 1 below: above it on baseline, S2 and S4-S6, equal on S1 and S3 at three decimals).
 
 **Status (2026-12-18).** Finished: the fixed PID on every scenario; the UUV B1 ablation (7
 variants x 3 seeds, 64,000 steps each), which set B1's `sequence_length` to 16; the UUV main grid
-(`uuv-main`, BIER vs CER, 5 seeds each); InvertedPendulum and InvertedDoublePendulum (BIER vs
-CER, 3 seeds each); Hopper (BIER, CER, B1 alone, B2 alone, 3 seeds each, 100,000 steps). Not yet
-run: the uniform UUV baseline, the Hopper B1 ablation, Walker2d and HalfCheetah; their sections
-say so and give the command that runs them (the runner resumes where it stopped;
-`--study hopper-b1-ablation uuv-uniform walker-cheetah` queues several, `--finish-by HH:MM` stops
-starting runs that would not end in time).
+(`uuv-main`, BIER vs CER, 5 seeds each); the uniform UUV baseline (`uuv-uniform`, 3 seeds);
+InvertedPendulum and InvertedDoublePendulum (BIER vs CER, 3 seeds each); Hopper (BIER, CER, B1
+alone, B2 alone, 3 seeds each, 100,000 steps); the Hopper B1 ablation ({HOPPER_B1_DONE}). Not run:
+Walker2d and HalfCheetah, which the issue asks for "if the budget allows" (about 5 core-hours);
+their section gives the measured per-run cost and the command (the runner resumes where it
+stopped; `--finish-by HH:MM --unmeasured-cost 26` starts only runs that end in time).
 """
 
 PROSE = {
@@ -112,6 +113,11 @@ B1_VERDICT = (
     "AUC (0.764 against 0.787) and the training scores. Every learned controller stays far below the fixed PID (0.93)."
 )
 
+#: How far the Hopper B1 ablation got (the intro's status line).
+HOPPER_B1_DONE = "the six B1 rules x 2 seeds, 50,000 steps each"
+#: The reading of the Hopper B1 ablation, written from its tables.
+HOPPER_B1_VERDICT = ""
+
 #: The reading of ``uuv-main`` (update it when seeds are added; the numbers are the tables' below).
 UUV_TRAINING = (
     "**Does not hold at this scale** (5 seeds per arm, 240,000 steps = 955-1,275 training episodes "
@@ -142,7 +148,11 @@ UUV_TRAINING = (
     "and seed 4 adds the scalar step for at most 8 vehicles, which does not run in a 16-vehicle "
     "training or a 32- or 500-episode evaluation (`git diff --stat` between the recorded commits); "
     "`uuv-cer-seed2` records `+dirty` (uncommitted edits somewhere in the tree when it finished; "
-    "which ones is not recorded). Per-seed values are in the tables below."
+    "which ones is not recorded). **Uniform replay** (`uuv-uniform`, 3 seeds, 2026-12-18, AMD EPYC VM) "
+    "lands where the two prioritised buffers do: final evaluation 0.808 [0.786, 0.830] (BIER 0.794, CER "
+    "0.808), last 100 training episodes 0.705 [0.700, 0.714] (BIER 0.702, CER 0.728), no seed crosses the "
+    "PID within its 1,246-1,263 episodes, and 29-38 % of the second half's episodes drop more than 0.1 "
+    "below it. Per-seed values are in the tables below."
 )
 UUV_TABLE1 = (
     "**BIER >= CER on every scenario: does not hold; the fixed PID is best on every scenario, not "
@@ -160,16 +170,23 @@ UUV_TABLE1 = (
     "normalised return rewards. Both RMSE readings are reported: on baseline-S3 (b), the per-step "
     "RMSE over the six components, is the one whose magnitude matches the paper's (0.02-0.04 "
     "against 0.03-0.05), on S4-S6 the paper's (0.12-0.18) lies between (b) (0.04-0.06) and (a) "
-    "(0.14-0.23): the paper does not say which it computed."
+    "(0.14-0.23): the paper does not say which it computed. **Uniform replay** (3 seeds, third column) "
+    "is where CER is on the nominal scenarios (baseline 0.817, S1 0.838, S2 0.815) and below both on the "
+    "hardest (S5 0.360, S6 0.323); BIER - uniform has its CI below 0 on S1 and S2 and includes 0 "
+    "elsewhere (nominally BIER's way on S3-S6): neither prioritised buffer is shown to beat uniform "
+    "replay at this scale. Uniform's policies meet the success condition about as often as BIER's "
+    "(baseline 0.90, S3-S6 0.16-0.27), CER's far less often: the low success rate goes with CER's rule "
+    "(the newest transition in every batch), not with the absence of prioritisation."
 )
 
 
 def main() -> int:
     prose = dict(PROSE)
-    prose["b1-default"] = prose["b1-default"].replace("{B1_VERDICT}", B1_VERDICT)
+    prose["b1-default"] = prose["b1-default"].replace("{B1_VERDICT}", B1_VERDICT) + (
+        f"\n\n{HOPPER_B1_VERDICT}" if HOPPER_B1_VERDICT else "")
     prose["uuv-training"] = UUV_TRAINING
     prose["uuv-table1"] = UUV_TABLE1
-    path = assemble_reproduction(prose, intro=INTRO)
+    path = assemble_reproduction(prose, intro=INTRO.replace("{HOPPER_B1_DONE}", HOPPER_B1_DONE))
     print(f"written {path}")
     return 0
 
