@@ -3,6 +3,7 @@ by hand, below) followed by the tables and figures that ``experiments/study_repo
 recomputes from ``docs/results/`` alone.
 
     .venv/bin/python experiments/reproduction.py          # regenerates every table and figure too
+    .venv/bin/python experiments/reproduction.py --no-regenerate   # prose only, over the tables already written
 
 Edit the prose here when a study adds results; the numbers in the tables always come from the
 committed results.
@@ -85,7 +86,7 @@ PROSE = {
     ),
     "mujoco-walker-cheetah": (
         "**Not determinable here yet: not run.** The issue runs these two only if the budget allows; it "
-        "has not yet (the UUV grid, the pendulums and Hopper came first). What a run costs is measured: "
+        "has not yet (the UUV grids, the pendulums, Hopper and the B1 ablations came first). What a run costs is measured: "
         "pilots on 2026-12-17 (AMD EPYC VM, one free core each) ran 68-70 (Walker2d-v5) and 72-74 "
         "(HalfCheetah-v5) updates/s, so a 100,000-step run (10k random warm-up, 90,000 updates, ten "
         "evaluations) takes ~22-26 min and the grid (BIER, CER x 3 seeds x 2 tasks, 12 runs) ~4.5-5 "
@@ -114,9 +115,24 @@ B1_VERDICT = (
 )
 
 #: How far the Hopper B1 ablation got (the intro's status line).
-HOPPER_B1_DONE = "the six B1 rules x 2 seeds, 50,000 steps each"
+HOPPER_B1_DONE = ("the six B1 rules, 50,000 steps each: 2 seeds of sequences of 4, 8 and 16, 1 seed of ERE, "
+                  "exponential and uniform; their seed 1 was not run, for time")
 #: The reading of the Hopper B1 ablation, written from its tables.
-HOPPER_B1_VERDICT = ""
+HOPPER_B1_VERDICT = (
+    "**Hopper (`hopper-b1-ablation`, B1 alone, 50,000 steps, 2026-12-18, AMD EPYC VM, 13.8-15.4 min a "
+    "run): not determinable; the default stays.** 2 seeds of sequences of 4 / 8 / 16, 1 seed of ERE, "
+    "exponential and uniform (their seed 1 was not run: the session's time went to the uniform UUV "
+    "runs). Final deterministic evaluation (10 episodes at 50k), mean of the seeds: sequences of 8 "
+    "463.6 (646.2 / 281.1), of 4 416.8 (513.1 / 320.5), of 16 387.2 (345.4 / 429.0); one seed each: "
+    "exponential 336.5, ERE 316.0, uniform 290.1. Evaluation AUC: sequences of 4 347.9, of 16 258.6, "
+    "of 8 255.4, the single-row rules 213.6-218.2. The two seeds of one rule differ by up to 365 (of 8), "
+    "more than any two rules, so no rule is shown better; nominally the trajectory-sequence rules (the "
+    "paper's) are ahead of the single-row ones on Hopper at this length, and shorter sequences ahead "
+    "of 16. The default `sequence_length=16` is kept: it is the UUV ablation's choice, the UUV is the "
+    "paper's task, and every main grid ran with it. A check of determinism came with it: the 50,000-"
+    "step runs of sequences of 16 reproduce the first 50,000 steps of the Hopper grid's B1-alone runs "
+    "(100,000 steps, same seeds 0 and 1) to every digit of every evaluation."
+)
 
 #: The reading of ``uuv-main`` (update it when seeds are added; the numbers are the tables' below).
 UUV_TRAINING = (
@@ -172,8 +188,8 @@ UUV_TABLE1 = (
     "against 0.03-0.05), on S4-S6 the paper's (0.12-0.18) lies between (b) (0.04-0.06) and (a) "
     "(0.14-0.23): the paper does not say which it computed. **Uniform replay** (3 seeds, third column) "
     "is where CER is on the nominal scenarios (baseline 0.817, S1 0.838, S2 0.815) and below both on the "
-    "hardest (S5 0.360, S6 0.323); BIER - uniform has its CI below 0 on S1 and S2 and includes 0 "
-    "elsewhere (nominally BIER's way on S3-S6): neither prioritised buffer is shown to beat uniform "
+    "hardest (S5 0.360, S6 0.323); BIER - uniform has its CI below 0 on S1 only (-0.022 [-0.041, "
+    "-0.003]) and includes 0 elsewhere (nominally BIER's way on S3-S6): neither prioritised buffer is shown to beat uniform "
     "replay at this scale. Uniform's policies meet the success condition about as often as BIER's "
     "(baseline 0.90, S3-S6 0.16-0.27), CER's far less often: the low success rate goes with CER's rule "
     "(the newest transition in every batch), not with the absence of prioritisation."
@@ -186,7 +202,8 @@ def main() -> int:
         f"\n\n{HOPPER_B1_VERDICT}" if HOPPER_B1_VERDICT else "")
     prose["uuv-training"] = UUV_TRAINING
     prose["uuv-table1"] = UUV_TABLE1
-    path = assemble_reproduction(prose, intro=INTRO.replace("{HOPPER_B1_DONE}", HOPPER_B1_DONE))
+    path = assemble_reproduction(prose, intro=INTRO.replace("{HOPPER_B1_DONE}", HOPPER_B1_DONE),
+                                 regenerate="--no-regenerate" not in sys.argv[1:])
     print(f"written {path}")
     return 0
 
