@@ -10,6 +10,7 @@ committed results.
 """
 from __future__ import annotations
 
+import argparse
 import os
 import sys
 
@@ -196,14 +197,18 @@ UUV_TABLE1 = (
 )
 
 
-def main() -> int:
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--no-regenerate", action="store_true",
+                        help="rewrite the prose only, over the tables and figures already written")
+    args = parser.parse_args(argv)
     prose = dict(PROSE)
     prose["b1-default"] = prose["b1-default"].replace("{B1_VERDICT}", B1_VERDICT) + (
         f"\n\n{HOPPER_B1_VERDICT}" if HOPPER_B1_VERDICT else "")
     prose["uuv-training"] = UUV_TRAINING
     prose["uuv-table1"] = UUV_TABLE1
     path = assemble_reproduction(prose, intro=INTRO.replace("{HOPPER_B1_DONE}", HOPPER_B1_DONE),
-                                 regenerate="--no-regenerate" not in sys.argv[1:])
+                                 regenerate=not args.no_regenerate)
     print(f"written {path}")
     return 0
 

@@ -857,7 +857,15 @@ def run_studies(runners: Sequence[StudyRunner], only: Sequence[str] | None = Non
         raise ValueError(f"unmeasured_cost_s must be a finite number of seconds > 0, got {unmeasured_cost_s!r}.")
     drain = drain if drain is not None else threading.Event()
 
-    def deferred(label: str, cost: Callable[[], float | None]) -> Outcome | None:
+    def job_cost(runner: StudyRunner, label: str) -> tuple[float | None, str]:
+        """A job's cost in seconds and where it comes from, read when its turn comes (runs finished
+        meanwhile count); a run nothing measures is charged ``unmeasured_cost_s`` when given."""
+        cost_s = runner.remaining_wall_s(label)
+        if cost_s is None and unmeasured_cost_s is not None and label != PID_LABEL:
+            return unmeasured_cost_s, "--unmeasured-cost: nothing like it is measured"
+        return cost_s, "from runs like it"
+
+    def deferred(label: str, cost: Callable[[], tuple[float | None, str]]) -> Outcome | None:
         now = time.time()
         if drain.is_set():
             return Outcome(label, "deferred", message="not started: the queue is draining")
@@ -868,20 +876,19 @@ def run_studies(runners: Sequence[StudyRunner], only: Sequence[str] | None = Non
             stamp = datetime.datetime.fromtimestamp(finish_by).strftime("%H:%M")
             if now > finish_by:
                 return Outcome(label, "deferred", message=f"not started: its turn came after --finish-by {stamp}")
-            cost_s, source = cost(), "from runs like it"  # read at its turn: runs finished meanwhile count
-            if cost_s is None and unmeasured_cost_s is not None and not label.endswith(PID_LABEL):
-                cost_s, source = unmeasured_cost_s, "--unmeasured-cost: nothing like it is measured"
+            cost_s, source = cost()
             if cost_s is not None and now + cost_s > finish_by:
                 return Outcome(label, "deferred", message=f"not started: it would end after --finish-by {stamp} "
                                                           f"(it should take {cost_s / 60:.1f} min, {source})")
         return None
 
-    def guarded(label: str, fn: Callable[[], Outcome], cost: Callable[[], float | None]) -> Callable[[], Outcome]:
+    def guarded(label: str, fn: Callable[[], Outcome],
+                cost: Callable[[], tuple[float | None, str]]) -> Callable[[], Outcome]:
         return lambda: deferred(label, cost) or fn()
 
     several = len(runners) > 1
     outcomes: list[Outcome] = []
-    todo: list[tuple[str, Callable[[], Outcome], Callable[[], float | None]]] = []
+    todo: list[tuple[str, Callable[[], Outcome], Callable[[], tuple[float | None, str]]]] = []
     counts: list[str] = []
     notes: list[str] = []
     for runner in runners:
@@ -894,7 +901,7 @@ def run_studies(runners: Sequence[StudyRunner], only: Sequence[str] | None = Non
         name = runner.study.name
         prefix = f"{name}/" if several else ""
         outcomes += [dataclasses.replace(o, label=prefix + o.label) for o in skipped]
-        todo += [(prefix + label, fn, (lambda r=runner, lbl=label: r.remaining_wall_s(lbl)))
+        todo += [(prefix + label, fn, (lambda r=runner, lbl=label: job_cost(r, lbl)))
                  for label, fn in pending]
         if finish_by is not None:
             unmeasured = [label for label, _ in pending if label != PID_LABEL and runner.remaining_wall_s(label) is None]
