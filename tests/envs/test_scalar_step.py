@@ -9,6 +9,7 @@ from torchrl_bier.envs.params import RexROV2Params
 from torchrl_bier.envs.rexrov2 import RexROV2Env, task_step
 from torchrl_bier.envs.scalar_step import SCALAR_MAX_ENVS, scalar_constants, task_step_scalar
 from torchrl_bier.envs.scenarios import SCENARIOS
+from torchrl_bier.envs.task import SUCCESS_MODES
 
 P = RexROV2Params()
 F64 = torch.float64
@@ -39,12 +40,19 @@ def _both(inputs: dict, dtype=F64, **overrides):
     return task_step(*args, P.tensors(dtype=dtype), **kw), task_step_scalar(*args, scalar_constants(P), **kw)
 
 
-@pytest.mark.parametrize("terminate_on_success", [True, False])
+@pytest.mark.parametrize("success_mode", SUCCESS_MODES)
 @pytest.mark.parametrize("add_success_bonus", [False, True])
 @pytest.mark.parametrize("wrench_scale", [50.0, 2000.0, 1e5])  # gentle, typical, saturating every thruster
-def test_scalar_step_equals_the_tensor_kernel_in_float64(terminate_on_success, add_success_bonus, wrench_scale):
-    inputs = _random_inputs(64, seed=int(wrench_scale) + terminate_on_success, wrench_scale=wrench_scale)
-    ref, fast = _both(inputs, terminate_on_success=terminate_on_success, add_success_bonus=add_success_bonus)
+def test_scalar_step_equals_the_tensor_kernel_in_float64(success_mode, add_success_bonus, wrench_scale):
+    inputs = _random_inputs(64, seed=int(wrench_scale) + SUCCESS_MODES.index(success_mode), wrench_scale=wrench_scale)
+    # counters at the success boundary, and episodes that have / have not paid their bonus
+    inputs["in_threshold_steps"][:32] = 99
+    inputs["step_count"][24:40] = 499
+    g = torch.Generator().manual_seed(5)
+    bonus_paid = torch.rand(64, 1, generator=g) < 0.5
+    ref, fast = _both(inputs, success_mode=success_mode, add_success_bonus=add_success_bonus,
+                      success_threshold=10.0, bonus_paid=bonus_paid)  # a wide threshold: successes happen
+    assert ref.success.any() and (~ref.success).any() and ref.truncated.any()  # every branch is taken
     for name, a, b in zip(ref._fields, ref, fast):
         assert a.dtype == b.dtype and a.shape == b.shape, name
         if a.is_floating_point():

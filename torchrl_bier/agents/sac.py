@@ -324,6 +324,33 @@ def make_actor(
     )
 
 
+def zero_action_mean_(actor: ProbabilisticActor) -> ProbabilisticActor:
+    """Zeroes the weights and biases of the actor's ``loc`` outputs, in place (its scale is untouched).
+
+    The deterministic action is then the centre of the action bounds for every observation:
+    with a residual action mode (``[-1, 1]``, centre 0) the untrained policy is the base
+    controller, and learning starts from it. Returns ``actor``.
+
+    Examples:
+        >>> actor = make_actor(observation_dim=3, action_spec=Bounded(low=-1.0, high=1.0, shape=(2,)),
+        ...                    config=SACAgentConfig(num_cells=(8, 8)))
+        >>> from torchrl.envs.utils import ExplorationType, set_exploration_type
+        >>> with set_exploration_type(ExplorationType.DETERMINISTIC):
+        ...     td = zero_action_mean_(actor)(TensorDict({"observation": torch.randn(4, 3)}, [4]))
+        >>> td["action"].abs().max().item()
+        0.0
+    """
+    linears = [m for m in actor.modules() if isinstance(m, nn.Linear)]
+    if not linears:
+        raise ValueError("actor has no nn.Linear layer to zero")
+    last = linears[-1]
+    action_dim = last.out_features // 2  # NormalParamExtractor: [loc, scale] halves
+    with torch.no_grad():
+        last.weight[:action_dim].zero_()
+        last.bias[:action_dim].zero_()
+    return actor
+
+
 def make_qvalue(*, observation_dim: int, action_dim: int, config: SACAgentConfig, observation_key="observation") -> ValueOperator:
     """One Q network ``Q(s, a)`` writing ``"state_action_value"``.
 

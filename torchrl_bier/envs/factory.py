@@ -14,9 +14,10 @@ from collections.abc import Sequence
 import torch
 from torchrl.envs import Compose, TransformedEnv
 
-from torchrl_bier.checks import check_int
+from torchrl_bier.checks import check_choice, check_int
 from torchrl_bier.envs.observation import UUVObservation
-from torchrl_bier.envs.pid import PIDConfig, PolePlacementPID
+from torchrl_bier.envs.baseline import fixed_pid_poles
+from torchrl_bier.envs.pid import ACTION_MODES, DEFAULT_RESIDUAL_SCALE, PIDConfig, PolePlacementPID
 from torchrl_bier.envs.rexrov2 import RexROV2Env
 from torchrl_bier.envs.scenarios import Scenario, get_scenario
 
@@ -34,6 +35,9 @@ def make_uuv_env(
     normalize_observation: bool = False,
     default_action: Sequence[float] | torch.Tensor | None = None,
     compile: bool = False,
+    action_mode: str = "absolute",
+    residual_scale: float = DEFAULT_RESIDUAL_SCALE,
+    base_poles: Sequence[float] | torch.Tensor | None = None,
     **env_kwargs,
 ) -> TransformedEnv:
     """Build the batched RexROV2 environment with the pole-placement PID and the paper's state.
@@ -46,11 +50,18 @@ def make_uuv_env(
         seed: seed of the environment's generator (None: not seeded).
         pid_config: pole bounds, derivative filter and anti-windup of the PID.
         normalize_observation: see :class:`~torchrl_bier.envs.UUVObservation` (off: raw values).
-        default_action: ``a_{t-1}`` in the observation at a reset (default: mid-range poles).
+        default_action: ``a_{t-1}`` in the observation at a reset (default: mid-range poles;
+            with ``action_mode="residual"``, the base poles).
         compile: ``torch.compile`` the base env's step kernel (``RexROV2Env(compile_step=True)``):
             faster at small N after a compilation of tens of seconds per batch size. The two
             transforms stay eager (their compiled kernels measured no faster at N = 1, see
             ``docs/benchmarks/env.md``; they have their own ``compile`` argument).
+        action_mode: ``"absolute"`` (the paper: the action is the 18 poles) or ``"residual"``
+            (the action ``a`` in [-1, 1]^18 scales ``base_poles``, ``tau = clamp(base x exp(kappa a))``;
+            ``a = 0`` is the base PID); see :class:`~torchrl_bier.envs.PolePlacementPID`.
+        residual_scale: ``kappa`` of the residual mode (default ``ln 3``).
+        base_poles: poles of ``a = 0`` in the residual mode (default: the tuned fixed PID,
+            :func:`~torchrl_bier.envs.fixed_pid_poles`).
         **env_kwargs: forwarded to :class:`~torchrl_bier.envs.RexROV2Env` (``params``,
             ``substeps``, ``task``, ``kernel``...).
 
@@ -64,6 +75,7 @@ def make_uuv_env(
         torch.Size([4, 3, 1])
     """
     get_scenario(scenario)  # validates the name early, with the allowed values
+    check_choice("action_mode", action_mode, ACTION_MODES)
     check_int("num_envs", num_envs, minimum=1)
     if dtype not in (torch.float32, torch.float64):
         raise ValueError(f"dtype must be torch.float32 or torch.float64, got {dtype}")
@@ -74,11 +86,17 @@ def make_uuv_env(
         **env_kwargs,
     )
     params = base.params
+    if action_mode == "residual":
+        base_poles = fixed_pid_poles(torch.float64) if base_poles is None else base_poles
+        default_action = base_poles if default_action is None else default_action
     pid = PolePlacementPID(
         inertia=params.effective_inertia,
         wrench_limit=params.max_axis_wrench,
         dt=base.dt,
         config=pid_config,
+        action_mode=action_mode,
+        base_poles=base_poles,
+        residual_scale=residual_scale,
     )
     obs = UUVObservation(
         dt=base.dt,

@@ -40,7 +40,7 @@ from torchrl.envs.utils import ExplorationType, set_exploration_type
 
 from torchrl_bier.checks import check_bool, check_int
 from torchrl_bier.envs.factory import make_uuv_env
-from torchrl_bier.envs.pid import NUM_POLES, PIDConfig
+from torchrl_bier.envs.pid import NUM_POLES
 from torchrl_bier.envs.scenarios import get_scenario
 from torchrl_bier.envs.task import UUVTaskConfig
 
@@ -161,9 +161,9 @@ def _pole_policy(poles: torch.Tensor, env: EnvBase) -> Callable[[TensorDictBase]
     poles = torch.as_tensor(poles)
     if poles.shape[-1] != NUM_POLES or poles.ndim > 2:
         raise ValueError(f"controller poles must have shape [18] or [num_envs, 18], got {tuple(poles.shape)}")
-    lo, hi = PIDConfig.tau_min, PIDConfig.tau_max
+    lo, hi = float(spec.space.low.min()), float(spec.space.high.max())  # poles, or residual actions in [-1, 1]
     if not bool(((poles >= lo) & (poles <= hi)).all()):
-        raise ValueError(f"controller poles must lie in [{lo}, {hi}], got {poles.tolist()}")
+        raise ValueError(f"controller poles must lie in [{lo}, {hi}] (the env's action bounds), got {poles.tolist()}")
     action = poles.to(device=spec.device, dtype=spec.dtype).expand(spec.shape).contiguous()
 
     def policy(td: TensorDictBase) -> TensorDictBase:

@@ -48,7 +48,10 @@ from torchrl.data import Bounded, Composite, Unbounded
 from torchrl.envs.transforms import Transform
 
 __all__ = [
+    "ACTION_MODES",
+    "DEFAULT_RESIDUAL_SCALE",
     "PIDConfig",
+    "residual_poles",
     "PolePlacementPID",
     "check_finite",
     "monic_coefficients",
@@ -67,6 +70,11 @@ PID_STATE_KEYS = ("pid_integral", "pid_derivative", "pid_prev_error")
 NUM_DOF = 6
 POLES_PER_DOF = 3
 NUM_POLES = NUM_DOF * POLES_PER_DOF
+#: ``action_mode`` values of :class:`PolePlacementPID`: the policy chooses the poles themselves
+#: (the paper) or scales a base pole set (see :func:`residual_poles`).
+ACTION_MODES = ("absolute", "residual")
+#: Default ``kappa`` of the residual mode: an action of +-1 scales a pole by 3 or 1/3.
+DEFAULT_RESIDUAL_SCALE = math.log(3.0)
 
 
 @dataclass(frozen=True)
@@ -276,6 +284,32 @@ def pole_placement_pid_step(
     return wrench, integral, derivative, poles
 
 
+def residual_poles(action: torch.Tensor, base_poles: torch.Tensor, *, scale: float, tau_min: float,
+                   tau_max: float) -> torch.Tensor:
+    """Poles of the residual mode: ``clamp(base_poles * exp(scale * clamp(a, -1, 1)), tau_min, tau_max)``.
+
+    ``a = 0`` gives ``base_poles`` (clamped to the bounds) exactly; ``a = +-1`` multiplies each
+    pole by ``exp(+-scale)``.
+
+    Args:
+        action: ``[..., 18]`` in [-1, 1] (finite values outside are clamped to it).
+        base_poles: ``[18]`` time constants (s), e.g. the tuned fixed PID's.
+        scale: ``kappa`` > 0. tau_min, tau_max: pole bounds (s).
+
+    Examples:
+        >>> import torch
+        >>> base = torch.full((18,), 0.5)
+        >>> p = residual_poles(torch.zeros(1, 18), base, scale=math.log(3), tau_min=0.025, tau_max=3.338)
+        >>> bool(torch.equal(p, base.expand(1, 18)))
+        True
+        >>> a = torch.tensor([[1.0, -1.0] + [0.0] * 16])
+        >>> [round(x, 4) for x in residual_poles(a, base, scale=math.log(3), tau_min=0.025, tau_max=3.338)[0, :2].tolist()]
+        [1.5, 0.1667]
+    """
+    poles = base_poles * torch.exp(scale * action.clamp(-1.0, 1.0))
+    return poles.clamp(tau_min, tau_max)
+
+
 def check_finite(value: torch.Tensor, *, name: str, allowed: str) -> None:
     """Raises a ``ValueError`` if ``value`` holds NaN or inf, naming where and what is allowed.
 
@@ -336,9 +370,14 @@ class PolePlacementPID(Transform):
     poles applied at a step are left under :data:`POLES_KEY` in the data handed to the other
     transforms (for :class:`~torchrl_bier.envs.UUVObservation`'s ``a_{t-1}``): the clamped ones.
 
-    Poles outside ``[tau_min, tau_max]`` are clamped to it; a NaN or inf pole raises a
-    ``ValueError`` naming the env rows (:func:`check_finite`) before anything is computed or
-    stored, so the env can be stepped again with a valid action. The check runs outside the
+    ``action_mode="residual"`` (beyond the paper): the action is ``a`` in ``[-1, 1]^18``
+    (``Bounded``) and the poles are ``clamp(base_poles * exp(residual_scale * a))``
+    (:func:`residual_poles`): ``a = 0`` is the base PID (e.g. the tuned fixed PID), and a policy
+    can only add adaptation to it. :data:`POLES_KEY` holds the poles applied in both modes.
+
+    Poles outside ``[tau_min, tau_max]`` are clamped to it (residual actions to [-1, 1]); a NaN
+    or inf action raises a ``ValueError`` naming the env rows (:func:`check_finite`) before
+    anything is computed or stored, so the env can be stepped again with a valid action. The check runs outside the
     (optionally compiled) kernel; setting the attribute ``validate_action = False`` skips it (its
     cost per step is measured in ``docs/benchmarks/env.md``).
 
@@ -352,6 +391,10 @@ class PolePlacementPID(Transform):
         action_key: key of the action.
         compile: run the kernel (:func:`pole_placement_pid_step`) through ``torch.compile``
             (faster at small N after a compilation of several seconds per batch size).
+        action_mode: one of :data:`ACTION_MODES` (``"absolute"``: the paper's poles as action).
+        base_poles: ``"residual"`` only (required there): 18 time constants in
+            ``[tau_min, tau_max]`` that ``a = 0`` applies.
+        residual_scale: ``"residual"`` only: ``kappa`` > 0 (default ``ln 3``).
 
     Examples:
         >>> import torch
@@ -375,6 +418,9 @@ class PolePlacementPID(Transform):
         error_key: str = "errors",
         action_key: str = "action",
         compile: bool = False,
+        action_mode: str = "absolute",
+        base_poles: Sequence[float] | torch.Tensor | None = None,
+        residual_scale: float = DEFAULT_RESIDUAL_SCALE,
     ):
         super().__init__(in_keys=[], out_keys=[], in_keys_inv=[action_key], out_keys_inv=[action_key])
         inertia = _as_float64(inertia).flatten()
@@ -387,6 +433,26 @@ class PolePlacementPID(Transform):
             raise ValueError(f"dt must be > 0, got {dt}")
         if not isinstance(config, PIDConfig):
             raise ValueError(f"config must be a PIDConfig, got {type(config).__name__}")
+        if action_mode not in ACTION_MODES:
+            raise ValueError(f"action_mode must be one of {ACTION_MODES}, got {action_mode!r}")
+        if action_mode == "residual":
+            if base_poles is None:
+                raise ValueError("action_mode='residual' needs base_poles (18 time constants, e.g. fixed_pid_poles())")
+            base_poles = _as_float64(base_poles).flatten()
+            if base_poles.numel() != NUM_POLES or not bool(
+                ((base_poles >= config.tau_min) & (base_poles <= config.tau_max)).all()
+            ):
+                raise ValueError(
+                    f"base_poles must be 18 values in [{config.tau_min:g}, {config.tau_max:g}], "
+                    f"got {base_poles.tolist()}"
+                )
+            if not (isinstance(residual_scale, (int, float)) and not isinstance(residual_scale, bool)
+                    and math.isfinite(residual_scale) and residual_scale > 0):
+                raise ValueError(f"residual_scale must be a finite number > 0, got {residual_scale!r}")
+        elif base_poles is not None:
+            raise ValueError("base_poles is used by action_mode='residual' only")
+        self.action_mode = action_mode
+        self.residual_scale = float(residual_scale)
         self.config = config
         self.dt = float(dt)
         self.error_key = error_key
@@ -400,6 +466,8 @@ class PolePlacementPID(Transform):
         self._allowed_poles = (
             f"pole time constants in [{config.tau_min:g}, {config.tau_max:g}] s "
             f"(finite values outside are clamped to it)"
+            if action_mode == "absolute"
+            else "residual actions in [-1, 1] (finite values outside are clamped to it)"
         )
         self._kernel = (
             torch.compile(pole_placement_pid_step, dynamic=False) if compile else pole_placement_pid_step
@@ -407,6 +475,8 @@ class PolePlacementPID(Transform):
         self.register_buffer("inertia", inertia)
         self.register_buffer("wrench_limit", wrench_limit)
         self.register_buffer("angle_mask", angle_mask)
+        if action_mode == "residual":
+            self.register_buffer("base_poles", base_poles)
 
     # ----------------------------------------------------------------- specs
     def _state_specs(self, like: Composite, dtype: torch.dtype) -> dict:
@@ -425,9 +495,10 @@ class PolePlacementPID(Transform):
         input_spec = input_spec.clone()
         action_spec = input_spec["full_action_spec"]
         leaf = action_spec[self.action_key]
+        low, high = (self.config.tau_min, self.config.tau_max) if self.action_mode == "absolute" else (-1.0, 1.0)
         action_spec[self.action_key] = Bounded(
-            low=self.config.tau_min,
-            high=self.config.tau_max,
+            low=low,
+            high=high,
             shape=(*action_spec.shape, NUM_POLES),
             dtype=leaf.dtype,
             device=leaf.device,
@@ -455,6 +526,10 @@ class PolePlacementPID(Transform):
         if self.validate_action:
             check_finite(poles, name=repr(self.action_key), allowed=self._allowed_poles)
         errors = tensordict.get(self.error_key)
+        if self.action_mode == "residual":
+            poles = residual_poles(poles.to(errors.dtype), buffer_like(self, "base_poles", errors),
+                                   scale=self.residual_scale, tau_min=self.config.tau_min,
+                                   tau_max=self.config.tau_max)
         integral = tensordict.get(PID_STATE_KEYS[0])
         derivative = tensordict.get(PID_STATE_KEYS[1])
         prev_error = tensordict.get(PID_STATE_KEYS[2])

@@ -24,7 +24,7 @@ from torchrl_bier.envs.params import RexROV2Params, RexROV2Tensors
 from torchrl_bier.envs.scalar_step import SCALAR_MAX_ENVS, scalar_constants, task_step_scalar
 from torchrl_bier.envs.scenarios import Scenario, get_scenario, sample_scenario
 from torchrl_bier.envs.task import (
-    TaskStepOutput, UUVTaskConfig, reward_from_error, tracking_errors, update_in_threshold_steps,
+    TaskStepOutput, UUVTaskConfig, reward_from_error, success_outcome, tracking_errors, update_in_threshold_steps,
 )
 from torchrl_bier.envs.thrusters import allocate, mean_thrust, thrust_to_rotor_speed
 
@@ -90,7 +90,7 @@ def task_step(eta: torch.Tensor, nu: torch.Tensor, omega: torch.Tensor, current_
               params: RexROV2Tensors, *, dt: float, substeps: int, time_constant: float,
               reward_scale: float, error_scale: float, success_bonus: float, max_episode_steps: int,
               success_steps: int, success_threshold: float, add_success_bonus: bool = False,
-              terminate_on_success: bool = True) -> TaskStepOutput:
+              success_mode: str = "terminate", bonus_paid: torch.Tensor | None = None) -> TaskStepOutput:
     """One step of the tracking task for a batch of vehicles (pure function).
 
     The current switches to ``jump_current_ned`` on the step whose index (steps already taken)
@@ -99,10 +99,13 @@ def task_step(eta: torch.Tensor, nu: torch.Tensor, omega: torch.Tensor, current_
     is reused by every environment with the same values. The success step pays ``success_bonus``
     alone, or the tracking reward plus ``success_bonus`` with ``add_success_bonus=True``
     (:attr:`UUVTaskConfig.success_reward`). ``success`` is the condition (``success_steps``
-    consecutive in-threshold steps) holding at this step. With ``terminate_on_success`` (training)
-    the success step terminates the episode; without (full-horizon evaluation) nothing terminates,
-    the episode is truncated at ``max_episode_steps``, and the bonus is paid on the step where a
-    run of in-threshold steps reaches ``success_steps`` (once per run).
+    consecutive in-threshold steps) holding at this step. ``success_mode``
+    (:data:`~torchrl_bier.envs.task.SUCCESS_MODES`, :func:`~torchrl_bier.envs.task.success_outcome`):
+    ``"terminate"`` ends the episode at the success step; ``"terminal_value"`` ends it there and
+    adds ``reward_scale x (max_episode_steps - step_count)`` to the bonus; ``"continue"`` ends
+    nothing (truncation at ``max_episode_steps``) and pays the bonus on the first step at which a
+    run of in-threshold steps reaches ``success_steps``, unless ``bonus_paid`` (``[N, 1]`` bool,
+    ``None``: no bonus paid yet) says the episode has paid it already.
 
     Examples:
         >>> p = RexROV2Params().tensors()
@@ -121,17 +124,17 @@ def task_step(eta: torch.Tensor, nu: torch.Tensor, omega: torch.Tensor, current_
     errors = tracking_errors(eta, nu, setpoint)
     e_l2 = torch.linalg.vector_norm(errors, dim=-1, keepdim=True)
     in_threshold_steps = update_in_threshold_steps(errors, in_threshold_steps, success_threshold)
-    success = in_threshold_steps >= success_steps
-    if terminate_on_success:
-        paid, terminated = success, success
-        truncated = (step_count >= max_episode_steps) & ~success
-    else:
-        paid, terminated = in_threshold_steps == success_steps, torch.zeros_like(success)
-        truncated = step_count >= max_episode_steps
+    if bonus_paid is None:
+        bonus_paid = torch.zeros_like(in_threshold_steps, dtype=torch.bool)
+    success, paid, terminated, truncated, bonus_paid = success_outcome(
+        in_threshold_steps, step_count, bonus_paid, success_steps=success_steps,
+        max_episode_steps=max_episode_steps, success_mode=success_mode)
+    steps_left = max_episode_steps - step_count if success_mode == "terminal_value" else None
     reward = reward_from_error(e_l2, paid, reward_scale=reward_scale, error_scale=error_scale,
-                               success_bonus=success_bonus, add_success_bonus=add_success_bonus)
+                               success_bonus=success_bonus, add_success_bonus=add_success_bonus,
+                               steps_left=steps_left)
     return TaskStepOutput(eta, nu, omega, current_ned, applied, step_count, in_threshold_steps, errors, e_l2,
-                          success, reward, terminated, truncated, terminated | truncated)
+                          success, reward, terminated, truncated, terminated | truncated, bonus_paid)
 
 
 def _new_tensordict(source: dict, batch_size: torch.Size, device: torch.device) -> TensorDict:
@@ -164,11 +167,14 @@ class RexROV2Env(EnvBase):
     * ``"current_ned"`` [3]: the current (diagnostic only, not an observation of the paper).
     * ``"reward"`` [1] (``C1 exp(-(C2 e_L2)^2)``; ``success_bonus`` on the success step, or the
       two added with ``UUVTaskConfig(success_reward="add")``), ``"done"``,
-      ``"terminated"`` (success), ``"truncated"`` (``max_episode_steps``) [1] bool. With
-      ``terminate_on_success=False`` nothing terminates: the vehicle keeps going after success
-      until ``max_episode_steps`` (the full-horizon evaluation of Table 1), ``"success"`` tells
-      whether the condition holds at the step, and the bonus is paid once per run of in-threshold
-      steps, on its ``success_steps``-th step.
+      ``"terminated"`` (success), ``"truncated"`` (``max_episode_steps``) [1] bool. What success
+      does is :attr:`success_mode` (``task.success_mode``, see :mod:`torchrl_bier.envs.task`):
+      ``"terminate"`` ends the episode on the success step, ``"terminal_value"`` ends it and adds
+      ``reward_scale x steps left`` to the bonus, ``"continue"`` ends nothing (the vehicle keeps
+      going until ``max_episode_steps``) and pays the bonus at most once per episode, on the first
+      step at which a run of in-threshold steps reaches ``success_steps``. ``"success"`` tells
+      whether the condition holds at the step. ``terminate_on_success=False`` (the full-horizon
+      evaluation of Table 1) makes the mode ``"continue"`` whatever the task says.
 
     The environment is stateful: it steps its own tensors and ignores the state entries of the
     input TensorDict (only ``"action"`` and ``"_reset"`` are read). The output tensors are the
@@ -189,8 +195,9 @@ class RexROV2Env(EnvBase):
         max_episode_steps, success_steps, success_threshold: override ``task``'s values.
         device: torch device. dtype: ``torch.float32`` (default) or ``torch.float64``.
         seed: seed of the environment's own ``torch.Generator`` (random if ``None``).
-        terminate_on_success: end the episode on the success step (default, training); False:
-            run every episode to ``max_episode_steps`` (evaluation).
+        terminate_on_success: True (default): success does what ``task.success_mode`` says;
+            False: every episode runs to ``max_episode_steps`` (``success_mode="continue"``, the
+            full-horizon evaluation).
         compile_step: wrap :func:`task_step` in ``torch.compile`` (fast at small N after a
             compilation of tens of seconds per batch size; off by default).
         kernel: how a step is computed. ``"tensor"``: :func:`task_step`, batched tensor
@@ -249,6 +256,8 @@ class RexROV2Env(EnvBase):
             raise ValueError(f"kernel='scalar' runs on CPU tensors only, got device={str(device)!r}")
         super().__init__(device=device, batch_size=torch.Size([int(num_envs)]))
         self.terminate_on_success = terminate_on_success
+        #: What success does here (``task.success_mode``; ``"continue"`` without ``terminate_on_success``).
+        self.success_mode = task.success_mode if terminate_on_success else "continue"
         self.scenario = get_scenario(scenario)
         self.params = params
         self.task = dataclasses.replace(task, control_dt=float(dt), max_episode_steps=int(max_episode_steps),
@@ -313,6 +322,7 @@ class RexROV2Env(EnvBase):
         self._step_count, self._in_thr, self._jump_step = zi(), zi(), zi() - 1
         self._errors, self._e_l2 = z(6), z(1)
         self._success = torch.zeros(n, 1, dtype=torch.bool, device=dev)
+        self._bonus_paid = torch.zeros(n, 1, dtype=torch.bool, device=dev)
 
     def _set_seed(self, seed: Optional[int]) -> None:
         if seed is None:
@@ -337,7 +347,8 @@ class RexROV2Env(EnvBase):
 
     # ------------------------------------------------------------------ checkpointing
     _STATE = ("_eta", "_nu", "_omega", "_applied", "_current_ned", "_jump_current_ned", "_current_params",
-              "_jump_params", "_setpoint", "_step_count", "_in_thr", "_jump_step", "_errors", "_e_l2", "_success")
+              "_jump_params", "_setpoint", "_step_count", "_in_thr", "_jump_step", "_errors", "_e_l2", "_success",
+              "_bonus_paid")
 
     def _save_to_state_dict(self, destination, prefix, keep_vars):
         super()._save_to_state_dict(destination, prefix, keep_vars)
@@ -385,6 +396,7 @@ class RexROV2Env(EnvBase):
             "_step_count": torch.zeros(n, 1, dtype=torch.int64, device=dev),
             "_in_thr": torch.zeros(n, 1, dtype=torch.int64, device=dev),
             "_success": torch.zeros(n, 1, dtype=torch.bool, device=dev),
+            "_bonus_paid": torch.zeros(n, 1, dtype=torch.bool, device=dev),
         }
         new["_errors"] = tracking_errors(eta, zero6, s.setpoint)
         new["_e_l2"] = torch.linalg.vector_norm(new["_errors"], dim=-1, keepdim=True)
@@ -421,9 +433,10 @@ class RexROV2Env(EnvBase):
             error_scale=float(self.task.error_scale), success_bonus=float(self.task.success_bonus),
             max_episode_steps=self.max_episode_steps, success_steps=self.success_steps,
             success_threshold=self.success_threshold, add_success_bonus=self.task.success_reward == "add",
-            terminate_on_success=self.terminate_on_success)
-        (self._eta, self._nu, self._omega, self._current_ned, self._applied, self._step_count, self._in_thr,
-         self._errors, self._e_l2, self._success) = out[:10]
+            success_mode=self.success_mode, bonus_paid=self._bonus_paid)
+        self._eta, self._nu, self._omega, self._current_ned = out.eta, out.nu, out.omega, out.current_ned
+        self._applied, self._step_count, self._in_thr = out.applied_wrench, out.step_count, out.in_threshold_steps
+        self._errors, self._e_l2, self._success, self._bonus_paid = out.errors, out.e_l2, out.success, out.bonus_paid
         return self._observation(out.reward, out.terminated, out.truncated, out.done)
 
     def _gauss_markov_update(self) -> None:

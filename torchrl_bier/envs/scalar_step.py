@@ -24,7 +24,7 @@ from typing import NamedTuple
 import torch
 
 from torchrl_bier.envs.params import RexROV2Params
-from torchrl_bier.envs.task import TaskStepOutput
+from torchrl_bier.envs.task import SUCCESS_MODES, TaskStepOutput
 
 __all__ = ["SCALAR_MAX_ENVS", "ScalarConstants", "scalar_constants", "task_step_scalar"]
 
@@ -166,7 +166,7 @@ def task_step_scalar(eta: torch.Tensor, nu: torch.Tensor, omega: torch.Tensor, c
                      constants: ScalarConstants, *, dt: float, substeps: int, time_constant: float,
                      reward_scale: float, error_scale: float, success_bonus: float, max_episode_steps: int,
                      success_steps: int, success_threshold: float, add_success_bonus: bool = False,
-                     terminate_on_success: bool = True):
+                     success_mode: str = "terminate", bonus_paid: torch.Tensor | None = None):
     """:func:`~torchrl_bier.envs.rexrov2.task_step` in float64 Python arithmetic, one vehicle at a time.
 
     Same arguments and result (a :class:`~torchrl_bier.envs.task.TaskStepOutput` of ``[N, k]``
@@ -187,6 +187,10 @@ def task_step_scalar(eta: torch.Tensor, nu: torch.Tensor, omega: torch.Tensor, c
         (True, torch.float64)
     """
     dtype, device = eta.dtype, eta.device
+    if success_mode not in SUCCESS_MODES:
+        raise ValueError(f"success_mode must be one of {SUCCESS_MODES}, got {success_mode!r}")
+    if bonus_paid is None:
+        bonus_paid = torch.zeros(eta.shape[0], 1, dtype=torch.bool)
     k = constants
     decay = math.exp(-dt / time_constant)
     n_thr = len(k.tam_pinv)
@@ -194,11 +198,11 @@ def task_step_scalar(eta: torch.Tensor, nu: torch.Tensor, omega: torch.Tensor, c
     kr = k.rotor_constant
     rows = zip(eta.tolist(), nu.tolist(), omega.tolist(), current_ned.tolist(), jump_current_ned.tolist(),
                jump_step.tolist(), setpoint.tolist(), step_count.tolist(), in_threshold_steps.tolist(),
-               action.tolist())
-    out = ([], [], [], [], [], [], [], [], [], [], [], [], [], [])
+               action.tolist(), bonus_paid.tolist())
+    out = ([], [], [], [], [], [], [], [], [], [], [], [], [], [], [])
     (o_eta, o_nu, o_omega, o_cur, o_applied, o_step, o_thr, o_err, o_l2, o_succ, o_rew, o_term, o_trunc,
-     o_done) = out
-    for e, v, om, cur, jcur, (jstep,), (sp,), (steps,), (thr,), wcmd in rows:
+     o_done, o_paid) = out
+    for e, v, om, cur, jcur, (jstep,), (sp,), (steps,), (thr,), wcmd, (was_paid,) in rows:
         if steps == jstep:
             cur = jcur
         # thrusters: pinv allocation, clip, rotor-speed command, exact mean thrust, delivered wrench
@@ -219,20 +223,24 @@ def task_step_scalar(eta: torch.Tensor, nu: torch.Tensor, omega: torch.Tensor, c
         e_l2 = math.sqrt(sum(a * a for a in errors))
         thr = thr + 1 if all(abs(a) <= success_threshold for a in errors) else 0
         success = thr >= success_steps
-        if terminate_on_success:
+        if success_mode == "continue":
+            paid, terminated = thr == success_steps and not was_paid, False
+            truncated = steps >= max_episode_steps
+        else:  # "terminate" and "terminal_value"
             paid, terminated = success, success
             truncated = steps >= max_episode_steps and not success
-        else:
-            paid, terminated = thr == success_steps, False
-            truncated = steps >= max_episode_steps
         z = error_scale * e_l2
         reward = reward_scale * math.exp(-(z * z))  # z * z: inf, never OverflowError
+        bonus = success_bonus
+        if success_mode == "terminal_value":
+            bonus = bonus + reward_scale * (max_episode_steps - steps)
         if add_success_bonus:
-            reward = reward + success_bonus * paid
+            reward = reward + bonus * paid
         elif paid:
-            reward = success_bonus
+            reward = bonus
         for dst, val in zip(out, (new_eta, new_nu, new_omega, cur, applied, [steps], [thr], errors, [e_l2],
-                                  [success], [reward], [terminated], [truncated], [terminated or truncated])):
+                                  [success], [reward], [terminated], [truncated], [terminated or truncated],
+                                  [was_paid or paid])):
             dst.append(val)
 
     def f(rows):
@@ -245,4 +253,4 @@ def task_step_scalar(eta: torch.Tensor, nu: torch.Tensor, omega: torch.Tensor, c
         return torch.tensor(rows, dtype=torch.bool, device=device)
 
     return TaskStepOutput(f(o_eta), f(o_nu), f(o_omega), f(o_cur), f(o_applied), i(o_step), i(o_thr), f(o_err),
-                          f(o_l2), b(o_succ), f(o_rew), b(o_term), b(o_trunc), b(o_done))
+                          f(o_l2), b(o_succ), f(o_rew), b(o_term), b(o_trunc), b(o_done), b(o_paid))

@@ -3,9 +3,20 @@
 Chaffre et al. (2023), section V: set point ``x_ref = [v_x, 0, 0, 0, 0, 0]`` on
 ``[u, v, w, phi, theta, psi]``; reward ``C1 exp(-(C2 e_L2)^2)``; when every ``|e_i| <= chi``
 for ``success_steps`` consecutive steps the step pays ``success_bonus`` (instead of the tracking
-reward: "otherwise the reward r(s_t) is generated"; ``success_reward="add"`` pays both) and the
-episode ends; episodes are truncated after ``max_episode_steps`` control steps of ``control_dt``
-seconds.
+reward: "otherwise the reward r(s_t) is generated"; ``success_reward="add"`` pays both);
+episodes are truncated after ``max_episode_steps`` control steps of ``control_dt`` seconds.
+
+What success does to the episode is :attr:`UUVTaskConfig.success_mode` (:data:`SUCCESS_MODES`):
+
+- ``"terminate"``: the literal text; the success step pays the bonus and ends the episode. Near
+  the set point a step pays ~35-40, so ending early forfeits more than the bonus: this reading
+  pays for hovering just outside the threshold, against the paper's stated intent;
+- ``"continue"``: nothing ends at success; the bonus is paid on the first step at which a run of
+  in-threshold steps reaches ``success_steps``, at most once per episode;
+- ``"terminal_value"``: the success step ends the episode and pays the bonus plus the best the
+  rest of the horizon could still pay, ``C1 x (max_episode_steps - step)``.
+
+:func:`episode_rewards` is the naive per-step reference of the three rules.
 """
 from __future__ import annotations
 
@@ -16,10 +27,13 @@ import torch
 
 from torchrl_bier.envs.geometry import wrap_angle
 
-__all__ = ["SUCCESS_REWARDS", "TaskStepOutput", "UUVTaskConfig", "tracking_errors", "tracking_reward", "reward_from_error", "update_in_threshold_steps"]
+__all__ = ["SUCCESS_MODES", "SUCCESS_REWARDS", "TaskStepOutput", "UUVTaskConfig", "episode_rewards", "success_outcome",
+           "tracking_errors", "tracking_reward", "reward_from_error", "update_in_threshold_steps"]
 
 #: Allowed values of :attr:`UUVTaskConfig.success_reward`.
 SUCCESS_REWARDS = ("replace", "add")
+#: Allowed values of :attr:`UUVTaskConfig.success_mode` (see the module docstring).
+SUCCESS_MODES = ("terminate", "continue", "terminal_value")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -34,6 +48,11 @@ class UUVTaskConfig:
             r_success is granted; otherwise the reward r(s_t) is generated"): ``success_bonus``
             alone. ``"add"`` (the earlier reading of this package): the step's tracking reward
             plus ``success_bonus``, i.e. ``C1 exp(-(C2 e_L2)^2) + success_bonus``.
+        success_mode: what success does to the episode, one of :data:`SUCCESS_MODES`:
+            ``"terminate"`` (default, the literal text: the bonus, then the episode ends),
+            ``"continue"`` (full-horizon episodes, the bonus at most once per episode) or
+            ``"terminal_value"`` (the episode ends, paying the bonus plus
+            ``reward_scale x steps left``). See the module docstring.
         success_threshold: chi, bound on every |e_i| (0.05; absolute, in m/s and rad).
         success_steps: consecutive in-threshold steps for success (100).
         max_episode_steps: truncation horizon (500 steps = 25 s).
@@ -42,14 +61,15 @@ class UUVTaskConfig:
 
     Examples:
         >>> cfg = UUVTaskConfig()
-        >>> cfg.reward_scale, cfg.error_scale, cfg.max_episode_steps, cfg.success_reward
-        (40.0, 10.0, 500, 'replace')
+        >>> cfg.reward_scale, cfg.error_scale, cfg.max_episode_steps, cfg.success_reward, cfg.success_mode
+        (40.0, 10.0, 500, 'replace', 'terminate')
     """
 
     reward_scale: float = 40.0
     error_scale: float = 10.0
     success_bonus: float = 1000.0
     success_reward: str = "replace"
+    success_mode: str = "terminate"
     success_threshold: float = 0.05
     success_steps: int = 100
     max_episode_steps: int = 500
@@ -62,6 +82,7 @@ class UUVTaskConfig:
             "error_scale": (self.error_scale > 0, "> 0"),
             "success_bonus": (self.success_bonus >= 0, ">= 0"),
             "success_reward": (self.success_reward in SUCCESS_REWARDS, f"one of {SUCCESS_REWARDS}"),
+            "success_mode": (self.success_mode in SUCCESS_MODES, f"one of {SUCCESS_MODES}"),
             "success_threshold": (self.success_threshold > 0, "> 0"),
             "success_steps": (int(self.success_steps) == self.success_steps and self.success_steps >= 1,
                               "an integer >= 1"),
@@ -104,6 +125,7 @@ def tracking_reward(e_l2: torch.Tensor, success: torch.Tensor, config: UUVTaskCo
     """The reward of a step: ``success_bonus`` on a success step, ``C1 exp(-(C2 e_L2)^2)`` otherwise.
 
     With ``config.success_reward == "add"`` a success step pays ``C1 exp(-(C2 e_L2)^2) + success_bonus``.
+    (The ``"terminal_value"`` mode's extra pay needs the step count: see :func:`reward_from_error`.)
 
     Examples:
         >>> e, success = torch.tensor([0.0, 0.1]), torch.tensor([False, True])
@@ -117,12 +139,15 @@ def tracking_reward(e_l2: torch.Tensor, success: torch.Tensor, config: UUVTaskCo
                              add_success_bonus=config.success_reward == "add")
 
 
-def reward_from_error(e_l2: torch.Tensor, success: torch.Tensor, *, reward_scale: float, error_scale: float,
-                      success_bonus: float, add_success_bonus: bool = False) -> torch.Tensor:
+def reward_from_error(e_l2: torch.Tensor, paid: torch.Tensor, *, reward_scale: float, error_scale: float,
+                      success_bonus: float, add_success_bonus: bool = False,
+                      steps_left: torch.Tensor | None = None) -> torch.Tensor:
     """:func:`tracking_reward` with the constants given as numbers (what compiled kernels take).
 
-    ``add_success_bonus=False`` is ``success_reward="replace"`` (the success step pays
-    ``success_bonus`` alone), ``True`` is ``"add"``.
+    ``paid`` marks the steps that pay the bonus. ``add_success_bonus=False`` is
+    ``success_reward="replace"`` (such a step pays the bonus alone), ``True`` is ``"add"``.
+    ``steps_left`` (``"terminal_value"``): the bonus becomes ``success_bonus + reward_scale x
+    steps_left``, the most the rest of the horizon could have paid.
 
     Examples:
         >>> kw = dict(reward_scale=40.0, error_scale=10.0, success_bonus=1000.0)
@@ -130,11 +155,96 @@ def reward_from_error(e_l2: torch.Tensor, success: torch.Tensor, *, reward_scale
         tensor([1000.,   40.])
         >>> reward_from_error(torch.tensor([0.0]), torch.tensor([True]), add_success_bonus=True, **kw)
         tensor([1040.])
+        >>> reward_from_error(torch.tensor([0.0]), torch.tensor([True]), steps_left=torch.tensor([10]), **kw)
+        tensor([1400.])
     """
     r = reward_scale * torch.exp(-(error_scale * e_l2) ** 2)
+    bonus = torch.full_like(r, success_bonus)
+    if steps_left is not None:
+        bonus = bonus + reward_scale * steps_left.to(r.dtype)
     if add_success_bonus:
-        return r + success_bonus * success.to(r.dtype)
-    return torch.where(success, torch.full_like(r, success_bonus), r)
+        return r + bonus * paid.to(r.dtype)
+    return torch.where(paid, bonus, r)
+
+
+def success_outcome(in_threshold_steps: torch.Tensor, step_count: torch.Tensor, bonus_paid: torch.Tensor, *,
+                    success_steps: int, max_episode_steps: int, success_mode: str):
+    """What success does at a step: ``(success, paid, terminated, truncated, bonus_paid)``, all bool.
+
+    ``in_threshold_steps`` and ``step_count`` are the counters after the step; ``bonus_paid``
+    tells whether the episode paid its bonus before this step (``"continue"`` pays it at most
+    once per episode: leaving and re-entering the threshold does not pay it again). The returned
+    ``bonus_paid`` includes this step.
+
+    Examples:
+        >>> t = torch.tensor
+        >>> kw = dict(success_steps=100, max_episode_steps=500)
+        >>> [x.item() for x in success_outcome(t(100), t(140), t(False), success_mode="continue", **kw)]
+        [True, True, False, False, True]
+        >>> [x.item() for x in success_outcome(t(100), t(300), t(True), success_mode="continue", **kw)]
+        [True, False, False, False, True]
+        >>> [x.item() for x in success_outcome(t(100), t(140), t(False), success_mode="terminal_value", **kw)]
+        [True, True, True, False, True]
+    """
+    success = in_threshold_steps >= success_steps
+    at_horizon = step_count >= max_episode_steps
+    if success_mode == "continue":
+        paid = (in_threshold_steps == success_steps) & ~bonus_paid
+        terminated, truncated = torch.zeros_like(success), at_horizon
+    elif success_mode in ("terminate", "terminal_value"):
+        paid, terminated, truncated = success, success, at_horizon & ~success
+    else:
+        raise ValueError(f"success_mode must be one of {SUCCESS_MODES}, got {success_mode!r}")
+    return success, paid, terminated, truncated, bonus_paid | paid
+
+
+def episode_rewards(errors: torch.Tensor, config: UUVTaskConfig) -> tuple[torch.Tensor, torch.Tensor]:
+    """The rewards an episode pays under ``config``'s rule, step by step (the naive reference).
+
+    Args:
+        errors: ``[..., T, 6]`` tracking errors after steps ``1 .. T`` (``T <= max_episode_steps``).
+        config: the task (reward constants, ``success_mode``, ``success_reward``).
+
+    Returns:
+        ``(rewards, length)``: ``rewards [..., T]`` as paid, 0 after the episode has ended (at a
+        terminating success step or at ``max_episode_steps``); ``length [...]`` int64, the
+        episode's steps within ``T``.
+
+    Examples:
+        >>> cfg = UUVTaskConfig(success_steps=2, max_episode_steps=4)
+        >>> still = torch.zeros(4, 6)
+        >>> episode_rewards(still, cfg)[0].tolist()  # success at step 2 ends the episode
+        [40.0, 1000.0, 0.0, 0.0]
+        >>> import dataclasses
+        >>> episode_rewards(still, dataclasses.replace(cfg, success_mode="continue"))[0].tolist()
+        [40.0, 1000.0, 40.0, 40.0]
+        >>> episode_rewards(still, dataclasses.replace(cfg, success_mode="terminal_value"))[0].tolist()
+        [40.0, 1080.0, 0.0, 0.0]
+    """
+    *batch, horizon, _ = errors.shape
+    if horizon > config.max_episode_steps:
+        raise ValueError(f"errors holds {horizon} steps, more than max_episode_steps={config.max_episode_steps}")
+    e_l2 = torch.linalg.vector_norm(errors, dim=-1)
+    rewards = torch.zeros(*batch, horizon, dtype=errors.dtype)
+    thr = torch.zeros(batch, dtype=torch.int64)
+    paid_before = torch.zeros(batch, dtype=torch.bool)
+    alive = torch.ones(batch, dtype=torch.bool)
+    length = torch.zeros(batch, dtype=torch.int64)
+    for t in range(horizon):
+        inside = (errors[..., t, :].abs() <= config.success_threshold).all(-1)
+        thr = torch.where(inside, thr + 1, torch.zeros_like(thr))
+        _, paid, terminated, truncated, paid_now = success_outcome(
+            thr, torch.full_like(thr, t + 1), paid_before, success_steps=config.success_steps,
+            max_episode_steps=config.max_episode_steps, success_mode=config.success_mode)
+        steps_left = torch.full_like(thr, config.max_episode_steps - (t + 1))
+        r = reward_from_error(e_l2[..., t], paid, reward_scale=config.reward_scale, error_scale=config.error_scale,
+                              success_bonus=config.success_bonus, add_success_bonus=config.success_reward == "add",
+                              steps_left=steps_left if config.success_mode == "terminal_value" else None)
+        rewards[..., t] = torch.where(alive, r, torch.zeros_like(r))
+        length = length + alive.long()
+        paid_before = paid_now
+        alive = alive & ~(terminated | truncated)
+    return rewards, length
 
 
 class TaskStepOutput(NamedTuple):
@@ -154,3 +264,4 @@ class TaskStepOutput(NamedTuple):
     terminated: torch.Tensor
     truncated: torch.Tensor
     done: torch.Tensor
+    bonus_paid: torch.Tensor

@@ -16,12 +16,14 @@ Examples:
 from __future__ import annotations
 
 import dataclasses
+import math
 import typing
 from dataclasses import dataclass, field
 from typing import Any, Callable
 
 from torchrl_bier.agents.parameter_noise import ParameterNoiseConfig
-from torchrl_bier.checks import check_int
+from torchrl_bier.checks import check_choice, check_int
+from torchrl_bier.envs.pid import ACTION_MODES, DEFAULT_RESIDUAL_SCALE
 from torchrl_bier.agents.sac import SACAgentConfig
 from torchrl_bier.envs.task import UUVTaskConfig
 from torchrl_bier.replay_buffers import REPLAY_BUFFER_KINDS
@@ -139,6 +141,12 @@ class TrainConfig:
         uuv_task: UUV only: the task's reward and success rule (:class:`~torchrl_bier.envs.task.UUVTaskConfig`;
             the paper's by default). From the command line: ``task.<field>=...`` (e.g.
             ``task.success_bonus=500``; ``task=...`` alone names the task).
+        action_mode: UUV only: ``"absolute"`` (the paper: the action is the 18 poles) or
+            ``"residual"`` (beyond the paper: the action ``a`` in [-1, 1]^18 scales the tuned fixed
+            PID's poles, ``tau = clamp(tau_pid exp(residual_scale a))``; the actor's mean starts
+            at 0, so the untrained deterministic policy is the fixed PID). See
+            :func:`~torchrl_bier.envs.make_uuv_env`.
+        residual_scale: UUV only, ``"residual"``: ``kappa`` > 0 (default ``ln 3``).
         compile_env: UUV only: ``torch.compile`` the training env's physics step
             (``make_uuv_env(compile=True)``): about 3x faster at one vehicle after tens of
             seconds of compilation (``docs/benchmarks.md``); worth it for long runs.
@@ -163,6 +171,8 @@ class TrainConfig:
     progress: bool = True
     normalize_observation: bool = True
     compile_env: bool = False
+    action_mode: str = "absolute"
+    residual_scale: float = DEFAULT_RESIDUAL_SCALE
     uuv_task: UUVTaskConfig = field(default_factory=UUVTaskConfig)
     agent: SACAgentConfig = field(default_factory=SACAgentConfig)
     buffer: BufferConfig = field(default_factory=BufferConfig)
@@ -199,6 +209,10 @@ class TrainConfig:
             )
         if isinstance(self.total_episodes, bool) or not isinstance(self.total_episodes, int) or self.total_episodes < 0:
             raise ValueError(f"total_episodes must be an integer >= 0, got {self.total_episodes!r}.")
+        check_choice("action_mode", self.action_mode, ACTION_MODES)
+        if not (isinstance(self.residual_scale, (int, float)) and not isinstance(self.residual_scale, bool)
+                and math.isfinite(self.residual_scale) and self.residual_scale > 0):
+            raise ValueError(f"residual_scale must be a finite number > 0, got {self.residual_scale!r}.")
         if not isinstance(self.uuv_task, UUVTaskConfig):
             raise ValueError(f"uuv_task must be a UUVTaskConfig, got {type(self.uuv_task).__name__}.")
         if self.init_random_frames < 0:

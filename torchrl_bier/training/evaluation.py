@@ -27,6 +27,7 @@ from tensordict import TensorDictBase
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 
 from torchrl_bier.training.config import TrainConfig
+from torchrl_bier.training.tasks import uuv_env_kwargs
 
 TABLE_SCENARIOS = ("baseline", "s1", "s2", "s3", "s4", "s5", "s6")
 
@@ -63,7 +64,7 @@ def evaluate_policy(actor, config: TrainConfig, *, num_episodes: int, seed: int,
 
         res = evaluate_controller(deterministic(actor), scenario=scenario,
                                   num_episodes=num_episodes, seed=seed, device=config.device,
-                                  normalize_observation=config.normalize_observation)
+                                  **uuv_env_kwargs(config))
         return {k: float(res[k]) for k in UUV_METRICS}
     return _evaluate_gym(actor, config, num_episodes=num_episodes, seed=seed)
 
@@ -184,4 +185,4 @@ def write_table(rows: list[dict[str, Any]], out_dir: str, name: str = "table1") 
 
 def policy_controller(actor, config: TrainConfig):
     """The ``(controller, env_kwargs)`` pair of :func:`evaluate_table` for a trained actor."""
-    return deterministic(actor), {"normalize_observation": config.normalize_observation}
+    return deterministic(actor), uuv_env_kwargs(config)

@@ -18,6 +18,21 @@ def _make_gym(task: str, device: str) -> EnvBase:
     return TransformedEnv(GymEnv(task, device=device), DoubleToFloat())
 
 
+def uuv_env_kwargs(config: TrainConfig) -> dict:
+    """The :func:`~torchrl_bier.envs.make_uuv_env` arguments a UUV policy of ``config`` acts through.
+
+    The training env, every evaluation env and a shipped policy's env take these, so that a
+    policy always sees the observation and the action mapping it was trained with.
+
+    Examples:
+        >>> from torchrl_bier.training.config import get_preset
+        >>> sorted(uuv_env_kwargs(get_preset("uuv-quick")))
+        ['action_mode', 'normalize_observation', 'residual_scale']
+    """
+    return {"normalize_observation": config.normalize_observation, "action_mode": config.action_mode,
+            "residual_scale": config.residual_scale}
+
+
 def make_task_env(
     config: TrainConfig, *, num_envs: int | None = None, seed: int | None = None,
     scenario: str | None = None,
@@ -37,9 +52,8 @@ def make_task_env(
 
         return make_uuv_env(
             scenario or config.scenario, num_envs=num_envs, device=config.device, seed=seed,
-            normalize_observation=config.normalize_observation,
             compile=config.compile_env and num_envs == config.num_envs,
-            task=config.uuv_task,
+            task=config.uuv_task, **uuv_env_kwargs(config),
         )
     if num_envs == 1:
         env = _make_gym(config.task, config.device)

@@ -29,7 +29,7 @@ from torchrl.record.loggers import CSVLogger
 
 from torchrl_bier.agents.collection_policy import TanhNormalCollectionPolicy
 from torchrl_bier.agents.parameter_noise import AdaptiveParameterNoise
-from torchrl_bier.agents.sac import make_sac_agent
+from torchrl_bier.agents.sac import make_sac_agent, zero_action_mean_
 from torchrl_bier.replay_buffers import make_replay_buffer
 from torchrl_bier.training.checkpoint import (
     global_rng_state,
@@ -81,6 +81,8 @@ class Trainer:
             config=cfg.agent,
             device=cfg.device,
         )
+        if cfg.is_uuv and cfg.action_mode == "residual":
+            zero_action_mean_(self.agent.actor)  # a = 0: the untrained deterministic policy is the fixed PID
         self.buffer_rng = torch.Generator().manual_seed(cfg.seed + 1)
         bier_kwargs = {"settings": cfg.buffer.settings()} if cfg.buffer.kind in ("bier", "b1", "b2") else {}
         self.buffer = make_replay_buffer(
