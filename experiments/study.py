@@ -130,6 +130,17 @@ VARIANTS: dict[str, tuple[str, ...]] = {
 }
 B1_RULES = ("b1-seq4", "b1-seq8", "b1-seq16", "b1-ere", "b1-exponential", "b1-uniform")
 
+#: The objective pilot's readings (issue "A learned controller that beats the tuned PID"): BIER under
+#: each success reading (``task.success_mode``) and action mode, ``<reading>-<action mode>``.
+OBJECTIVE_VARIANTS: dict[str, tuple[str, ...]] = {
+    f"{mode.replace('_', '-')}-{action}": ("buffer.kind=bier", f"task.success_mode={mode}", f"action_mode={action}")
+    for mode, action in (("continue", "residual"), ("terminal_value", "residual"), ("continue", "absolute"),
+                         ("terminal_value", "absolute"), ("terminate", "absolute"))
+}
+VARIANTS.update(OBJECTIVE_VARIANTS)
+#: The pilot's runs are the B1 ablation's length (64,000 steps, evaluation every 8,000).
+OBJECTIVE_PILOT_TOTAL_FRAMES = 64_000
+
 
 @dataclasses.dataclass(frozen=True)
 class Run:
@@ -220,6 +231,13 @@ STUDIES: dict[str, Study] = {s.name: s for s in (
               # then; pinned so that later seeds of the cell equal its first ones)
               *grid(UUV_PRESET, ["bier"], [s], (*_B1_ABLATION_LEN, ABLATION_BIER_SEQUENCE_LENGTH)))
              for s in range(5))),
+    _study("uuv-objective-pilot",
+           "BIER under the three success readings (terminate: the literal text; continue: full-horizon "
+           "episodes, bonus once; terminal_value: the bonus plus C1 x steps left) with absolute poles, and "
+           "continue / terminal_value with residual poles (a = 0 is the tuned PID); 2 seeds, 64,000 steps.",
+           grid(UUV_PRESET, list(OBJECTIVE_VARIANTS), [0, 1],
+                (f"total_frames={OBJECTIVE_PILOT_TOTAL_FRAMES}", "total_episodes=0",
+                 f"eval_every_frames={B1_ABLATION_EVAL_EVERY}"))),
     _study("uuv-main", "The paper's comparison on the UUV: BIER vs CER, 5 seeds (uuv-study preset).",
            grid(UUV_PRESET, ["bier", "cer"], range(5))),
     _study("uuv-uniform", "Uniform replay on the UUV, 3 seeds (uuv-study preset), Table 1's third column.",

@@ -45,7 +45,7 @@ from torchrl_bier.envs.scenarios import get_scenario
 from torchrl_bier.envs.task import UUVTaskConfig
 
 __all__ = ["episode_rmse", "mean_step_rmse", "normalised_return", "time_to_success", "evaluate_controller",
-           "run_episodes", "NUM_ERRORS"]
+           "run_episodes", "scenario_seed", "NUM_ERRORS"]
 
 Controller = torch.Tensor | Callable[[TensorDictBase], TensorDictBase]
 
@@ -250,6 +250,18 @@ def run_episodes(env: EnvBase, controller: Controller, *, max_steps: int | None 
     }
 
 
+def scenario_seed(seed: int, scenario: str) -> int:
+    """The environment seed of :func:`evaluate_controller`'s episodes of ``scenario`` for ``seed``.
+
+    Scenarios with the same distribution (``"baseline"`` and ``"s2"``) get different episodes.
+
+    Examples:
+        >>> scenario_seed(0, "train") == scenario_seed(0, "train") != scenario_seed(0, "s2")
+        True
+    """
+    return (int(seed) * 1_000_003 + zlib.crc32(str(scenario).encode())) % (2**63 - 1)
+
+
 def evaluate_controller(
     controller: Controller,
     *,
@@ -307,7 +319,7 @@ def evaluate_controller(
     check_bool("terminate_on_success", terminate_on_success)
     batch = num_episodes if num_envs is None else min(num_envs, num_episodes)
     name = get_scenario(scenario).name
-    env_seed = (int(seed) * 1_000_003 + zlib.crc32(name.encode())) % (2**63 - 1)
+    env_seed = scenario_seed(seed, name)
     env = make_uuv_env(scenario, num_envs=batch, device=device, seed=env_seed, dtype=dtype,
                        terminate_on_success=terminate_on_success, **env_kwargs)
     chunks = []
