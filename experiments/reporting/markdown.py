@@ -21,7 +21,10 @@ from .statistics import difference_ci, interval_estimates, probability_of_improv
 
 DISPLAY = {"bier": "BIER", "cer": "CER", "uniform": "uniform", "b1": "B1 alone", "b2": "B2 alone",
            "b1-seq4": "B1, sequences of 4", "b1-seq8": "B1, sequences of 8", "b1-seq16": "B1, sequences of 16",
-           "b1-ere": "B1, ERE", "b1-exponential": "B1, exponential", "b1-uniform": "B1, uniform"}
+           "b1-ere": "B1, ERE", "b1-exponential": "B1, exponential", "b1-uniform": "B1, uniform",
+           "terminate-absolute": "terminate, absolute poles", "continue-absolute": "continue, absolute poles",
+           "terminal-value-absolute": "terminal_value, absolute poles",
+           "continue-residual": "continue, residual poles", "terminal-value-residual": "terminal_value, residual poles"}
 
 
 def display(variant: str) -> str:
@@ -235,11 +238,44 @@ def table1_markdown(est: Mapping[str, dict], pid_rows: Sequence[dict], *, reps: 
         why = " (claim 2: BIER >= CER everywhere)" if other == "cer" else ""
         blocks.append(f"**BIER - {o}, normalised return, per scenario{why}**\n\n"
                       + md_table(["scenario", f"BIER - {o} [95% CI]", f"P(BIER > {o}) [95% CI]", f"BIER > {o}?"], rows))
+    if cells_by_variant:
+        blocks.append(minus_pid_markdown(cells_by_variant, pid, scenarios, reps=reps, seed=seed))
     blocks.append(f"Mean over seeds of each seed's mean over the evaluation episodes (the same episodes for every "
                   f"controller), 95% stratified-bootstrap CI over seeds. RMSE (a) = sqrt(mean_t e_L2^2), "
                   f"(b) = mean_t e_L2 / sqrt(6). Paper: {PAPER_TABLE1_SOURCE} (its normalised return is "
                   f"+- the std over episodes, not a CI).")
     return "\n\n".join(blocks)
+
+
+def minus_pid_markdown(cells_by_variant: Mapping[str, list[RunResult]], pid: Mapping[str, dict],
+                       scenarios: Sequence[str], *, reps: int, seed: int) -> str:
+    """Per scenario and variant, the normalised return minus the fixed PID's on the same episodes:
+    mean over seeds [95% CI over seeds] and whether it lies above 0 ("beats the PID")."""
+    variants = list(cells_by_variant)
+    diffs = {}
+    for sc in scenarios:
+        p = pid.get(sc, {}).get("norm_return_mean")
+        if not isinstance(p, float):
+            continue
+        for v in variants:
+            vals = _table1_values(cells_by_variant[v], sc, "norm_return_mean")
+            if vals:
+                diffs[f"{sc}|{v}"] = [x - p for x in vals]
+    est = interval_estimates(diffs, reps=reps, seed=seed) if diffs else {}
+    rows = []
+    for sc in scenarios:
+        row = [sc]
+        for v in variants:
+            e = est.get(f"{sc}|{v}")
+            if e is None:
+                row.append("—")
+                continue
+            mark = {"holds": " (above)", "does not hold (CI below 0)": " (below)"}.get(verdict(e["mean_lo"], e["mean_hi"]), "")
+            row.append(fmt_ci(e["mean"], e["mean_lo"], e["mean_hi"]) + mark)
+        rows.append(row)
+    head = ["scenario"] + [f"{display(v)} - PID [95% CI]" for v in variants]
+    return ("**Learned minus fixed PID, normalised return, per scenario** (CI over seeds; \"above\" / \"below\": "
+            "the CI excludes 0)\n\n" + md_table(head, rows))
 
 
 def _n(est_by_scenario: Mapping[str, dict]) -> int:

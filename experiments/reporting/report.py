@@ -25,7 +25,9 @@ from .scores import run_scores
 #: The cell each study's comparisons take as reference: the B1 default when the ablation began
 #: (sequences of 8 on the UUV; 16, the default it chose, on Hopper, whose ablation asks whether that
 #: default holds on another task); BIER elsewhere.
-REFERENCE_VARIANT = {"uuv-b1-ablation": "b1-seq8", "hopper-b1-ablation": "b1-seq16"}
+REFERENCE_VARIANT = {"uuv-b1-ablation": "b1-seq8", "hopper-b1-ablation": "b1-seq16",
+                     # the objective pilot: every reading against the literal one
+                     "uuv-objective-pilot": "terminate-absolute"}
 
 
 def study_report(results_root: str, study: str, *, out_dir: str | None = None, reps: int = 10_000, poi_reps: int = 2_000,

@@ -313,3 +313,14 @@ def test_early_scores_leave_out_the_evaluations_of_the_untrained_policy(tmp_path
     assert scores["early_eval"] == (20 + 30 + 40) / 3  # the first third of the 9 points after 10k steps
     assert scores["auc_eval"] == np.mean([v for _, v in evals])  # the AUC keeps every point
     assert scores["late_eval"] == (80 + 90 + 100) / 3 and scores["final_eval"] == 100
+
+
+def test_table1_shows_each_learned_controller_minus_the_pid_per_scenario(tree):
+    table = open(rep.study_report(tree, "uuv-main", reps=300, poi_reps=100, curve_reps=100)["table1"]).read()
+    block = table.split("**Learned minus fixed PID, normalised return, per scenario**")[1].split("\n\n")[1]
+    assert "| scenario | BIER - PID [95% CI] | CER - PID [95% CI] |" in block
+    baseline = next(line for line in block.splitlines() if line.startswith("| baseline |"))
+    assert "| 0.100 [" in baseline and "(above)" in baseline.split(" | ")[1]  # 0.91 - 0.81
+    assert "(above)" not in baseline.split(" | ")[2] and "(below)" not in baseline.split(" | ")[2]  # CER: 0.81 - 0.81
+    s4 = next(line for line in block.splitlines() if line.startswith("| s4 |"))
+    assert "-0.040 [" in s4 and "(below)" in s4.split(" | ")[1]  # 0.91 - 0.95
