@@ -537,8 +537,8 @@ def main(argv=None) -> dict:
         "controllers": controllers,
         "scenario_cpu_time_s": scen_cpu,
         "date": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
-        "command": "OMP_NUM_THREADS=1 nice -n 10 .venv/bin/python experiments/headroom.py "
-                   + " ".join(sys.argv[1:] if argv is None else argv),
+        "command": ("OMP_NUM_THREADS=1 nice -n 10 .venv/bin/python experiments/headroom.py "
+                    + " ".join(sys.argv[1:] if argv is None else argv)).rstrip(),
         "machine": machine(),
         "torch": torch.__version__,
         "cpu_time_s": round(time.process_time() - cpu_start, 1),
