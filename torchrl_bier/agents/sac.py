@@ -50,6 +50,7 @@ from torchrl.objectives import SACLoss, SoftUpdate
 from torchrl_bier.agents.soft_update import FastSoftUpdate
 from torchrl_bier.checks import check_choice, check_number
 
+from torchrl_bier.agents.precision import warn_if_slow_precision
 from torchrl_bier.agents.fast_sac_loss import FastSACLoss, FullBatchSACLoss
 from torchrl_bier.agents.networks import INITS, PaperMLP, activation_class
 
@@ -636,6 +637,7 @@ def make_sac_agent(
     if not isinstance(config, SACAgentConfig):
         raise ValueError(f"config must be a SACAgentConfig, got {type(config).__name__}")
     config.validate()
+    warn_if_slow_precision(config.precision, device)
     obs_dim = _observation_dim(observation_spec_or_dim, observation_key)
     low, _ = action_bounds(action_spec)
     action_dim = low.numel()
