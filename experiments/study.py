@@ -140,6 +140,11 @@ OBJECTIVE_VARIANTS: dict[str, tuple[str, ...]] = {
 VARIANTS.update(OBJECTIVE_VARIANTS)
 #: The pilot's runs are the B1 ablation's length (64,000 steps, evaluation every 8,000).
 OBJECTIVE_PILOT_TOTAL_FRAMES = 64_000
+#: The reading the pilot found to learn best (its highest mean Table-1 baseline score over seeds),
+#: with which BIER and CER are compared again (``uuv-objective-main``), at the pilot's length.
+OBJECTIVE_MAIN_VARIANT = "terminal-value-residual"
+OBJECTIVE_LENGTH = (f"total_frames={OBJECTIVE_PILOT_TOTAL_FRAMES}", "total_episodes=0",
+                    f"eval_every_frames={B1_ABLATION_EVAL_EVERY}")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -235,9 +240,12 @@ STUDIES: dict[str, Study] = {s.name: s for s in (
            "BIER under the three success readings (terminate: the literal text; continue: full-horizon "
            "episodes, bonus once; terminal_value: the bonus plus C1 x steps left) with absolute poles, and "
            "continue / terminal_value with residual poles (a = 0 is the tuned PID); 2 seeds, 64,000 steps.",
-           grid(UUV_PRESET, list(OBJECTIVE_VARIANTS), [0, 1],
-                (f"total_frames={OBJECTIVE_PILOT_TOTAL_FRAMES}", "total_episodes=0",
-                 f"eval_every_frames={B1_ABLATION_EVAL_EVERY}"))),
+           grid(UUV_PRESET, list(OBJECTIVE_VARIANTS), [0, 1], OBJECTIVE_LENGTH)),
+    _study("uuv-objective-main",
+           f"BIER vs CER (5 seeds each) under the reading the pilot found to learn best ({OBJECTIVE_MAIN_VARIANT}), "
+           "64,000 steps.",
+           grid(UUV_PRESET, ["bier", "cer"], range(5),
+                (*OBJECTIVE_LENGTH, *OBJECTIVE_VARIANTS[OBJECTIVE_MAIN_VARIANT][1:]))),
     _study("uuv-main", "The paper's comparison on the UUV: BIER vs CER, 5 seeds (uuv-study preset).",
            grid(UUV_PRESET, ["bier", "cer"], range(5))),
     _study("uuv-uniform", "Uniform replay on the UUV, 3 seeds (uuv-study preset), Table 1's third column.",
