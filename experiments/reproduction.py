@@ -15,6 +15,7 @@ import os
 import sys
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
 from study_report import assemble_reproduction  # noqa: E402
 
@@ -49,6 +50,7 @@ stopped; `--finish-by HH:MM --unmeasured-cost 26` starts only runs that end in t
 PROSE = {
     "uuv-training": "{UUV_TRAINING}",
     "uuv-table1": "{UUV_TABLE1}",
+    "uuv-objective": "{UUV_OBJECTIVE}",
     "b1-default": (
         "B1 alone (`buffer.kind=b1`) with each replay rule, and BIER as it was when the ablation began (B1 sequences of 8), 64,000 steps of "
         "`uuv-study`. {B1_VERDICT}"
@@ -197,6 +199,25 @@ UUV_TABLE1 = (
 )
 
 
+UUV_OBJECTIVE = "{INCENTIVES}\n\n{HEADROOM}\n\n{DIAGNOSTICS}"
+
+
+def _result_text(*parts: str) -> str:
+    path = os.path.join(ROOT, "docs", "results", *parts)
+    if not os.path.isfile(path):
+        return f"*`docs/results/{'/'.join(parts)}` is not written yet.*"
+    with open(path) as f:
+        return f.read().strip()
+
+
+def uuv_objective() -> str:
+    """The objective section's prose with the incentive, headroom and diagnostics tables read from
+    ``docs/results/`` (written by ``incentives.py``, ``headroom.py``, ``pilot_diagnostics.py``)."""
+    return (UUV_OBJECTIVE.replace("{INCENTIVES}", _result_text("incentives", "incentives.md"))
+            .replace("{HEADROOM}", _result_text("headroom", "headroom.md").split("\n", 1)[1].strip())
+            .replace("{DIAGNOSTICS}", _result_text("uuv-objective-pilot", "report", "diagnostics.md")))
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--no-regenerate", action="store_true",
@@ -207,6 +228,7 @@ def main(argv: list[str] | None = None) -> int:
         f"\n\n{HOPPER_B1_VERDICT}" if HOPPER_B1_VERDICT else "")
     prose["uuv-training"] = UUV_TRAINING
     prose["uuv-table1"] = UUV_TABLE1
+    prose["uuv-objective"] = uuv_objective()
     path = assemble_reproduction(prose, intro=INTRO.replace("{HOPPER_B1_DONE}", HOPPER_B1_DONE),
                                  regenerate=not args.no_regenerate)
     print(f"written {path}")

@@ -130,6 +130,9 @@ VARIANTS: dict[str, tuple[str, ...]] = {
 }
 B1_RULES = ("b1-seq4", "b1-seq8", "b1-seq16", "b1-ere", "b1-exponential", "b1-uniform")
 
+#: The paper's literal reading (the success step pays the bonus and ends the episode; the action is
+#: the 18 poles), pinned in the grids that ran under it before the presets' default changed.
+LITERAL_READING = ("task.success_mode=terminate", "action_mode=absolute")
 #: The objective pilot's readings (issue "A learned controller that beats the tuned PID"): BIER under
 #: each success reading (``task.success_mode``) and action mode, ``<reading>-<action mode>``.
 OBJECTIVE_VARIANTS: dict[str, tuple[str, ...]] = {
@@ -222,7 +225,7 @@ def _study(name: str, description: str, *runs: Iterable[Run]) -> Study:
 
 
 _B1_ABLATION_LEN = (f"total_frames={B1_ABLATION_TOTAL_FRAMES}", "total_episodes=0",
-                    f"eval_every_frames={B1_ABLATION_EVAL_EVERY}")
+                    f"eval_every_frames={B1_ABLATION_EVAL_EVERY}", *LITERAL_READING)
 #: The ablation's BIER cell keeps the B1 sequence length it began with (the default became 16
 #: from the ablation's first three seeds).
 ABLATION_BIER_SEQUENCE_LENGTH = "buffer.sequence_length=8"
@@ -247,9 +250,9 @@ STUDIES: dict[str, Study] = {s.name: s for s in (
            grid(UUV_PRESET, ["bier", "cer"], range(5),
                 (*OBJECTIVE_LENGTH, *OBJECTIVE_VARIANTS[OBJECTIVE_MAIN_VARIANT][1:]))),
     _study("uuv-main", "The paper's comparison on the UUV: BIER vs CER, 5 seeds (uuv-study preset).",
-           grid(UUV_PRESET, ["bier", "cer"], range(5))),
+           grid(UUV_PRESET, ["bier", "cer"], range(5), LITERAL_READING)),
     _study("uuv-uniform", "Uniform replay on the UUV, 3 seeds (uuv-study preset), Table 1's third column.",
-           grid(UUV_PRESET, ["uniform"], range(3))),
+           grid(UUV_PRESET, ["uniform"], range(3), LITERAL_READING)),
     _study("hopper", "The paper's Hopper ablation: BIER, CER, B1 alone, B2 alone; 3 seeds.",
            grid("hopper", ["bier", "cer", "b1", "b2"], range(3),
                 (f"total_frames={HOPPER_TOTAL_FRAMES}", *MUJOCO_COMMON))),

@@ -297,9 +297,17 @@ def _uuv_quick() -> TrainConfig:
     - BIER scaled to the run: B2's reward window 8,000 (16 episodes, where the paper's 50,000 is
       100 episodes of a 3000-episode run), B2 capacity 2,000, B1 capacity 20,000 (holds all).
 
-    ``uuv-paper`` keeps all of the paper's settings.
+    - the objective (``docs/REPRODUCTION.md``, "UUV objective"): ``task.success_mode="terminal_value"``
+      (success ends the episode and pays the bonus plus C1 x steps left, so that stabilising is the
+      return's maximum, as the paper intends; the literal rule pays more for never succeeding) and
+      ``action_mode="residual"`` (the policy scales the tuned fixed PID's poles; a = 0 is the PID):
+      the reading whose final policies scored best in the objective pilot.
+
+    ``uuv-paper`` keeps all of the paper's settings, the literal success rule and absolute poles.
     """
     return TrainConfig(
+        action_mode="residual",
+        uuv_task=UUVTaskConfig(success_mode="terminal_value"),
         num_envs=16,
         total_frames=32_000,
         frames_per_batch=800,
@@ -322,7 +330,8 @@ def _uuv_study() -> TrainConfig:
     240,000 steps of 16 vehicles (480 episodes' worth, 118,000 updates at one update every two
     steps; measured pilot: ~25 updates/s on a loaded core, ~45 on a free one). The paper's B1
     (1,000,000, stride 2, trajectory sequences), B2 (10,000, window 50,000) and CER capacity
-    (1,000,000). The agent and exploration are ``uuv-quick``'s (SAC v2 with automatic
+    (1,000,000). The agent, exploration and objective (``terminal_value``, residual poles) are
+    ``uuv-quick``'s (SAC v2 with automatic
     temperature, no parameter noise; see its docstring for the measurements behind them) because
     a run this short is ~16 % of the paper's 3000 episodes. Deterministic full-horizon evaluation
     (the Table-1 metric) every 16,000 steps on 32 ``baseline`` episodes.
