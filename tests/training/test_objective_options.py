@@ -35,3 +35,11 @@ def test_the_untrained_residual_policy_is_the_tuned_pid(tmp_path):
     with torch.no_grad():
         loc = trainer.agent.actor.module[0](trainer.env.reset())["loc"]
     assert loc.abs().max() > 0
+
+
+@pytest.mark.parametrize("preset, mode, action", [("uuv-paper", "terminate", "absolute"),
+                                                  ("uuv-quick", "terminal_value", "residual"),
+                                                  ("uuv-study", "terminal_value", "residual")])
+def test_each_uuv_preset_trains_under_its_documented_reading(preset, mode, action):
+    cfg = get_preset(preset)
+    assert (cfg.uuv_task.success_mode, cfg.action_mode) == (mode, action)
