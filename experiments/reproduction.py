@@ -37,6 +37,13 @@ steps, half the Hopper grid's 100,000). The fixed PID
 every learned controller is compared with is strong: tuned on the full-horizon Table-1 metric, it
 scores 0.93 on the training distribution and matches or beats the paper's BIER on every scenario (Table 1 below: above it on baseline, S2 and S4-S6, equal on S1 and S3 at three decimals).
 
+**The objective (2026-12-18, afternoon).** The literal success rule pays more for hovering just outside the
+threshold than for stabilising, against the paper's stated intent; the UUV studies `uuv-main`,
+`uuv-uniform` and `uuv-b1-ablation` (the literal reading) trained under it. The section "UUV objective" measures
+the readings that honour the sentence, the ceiling of simple adaptive schedules over the PID (+0.007), and
+the pilot that chose `terminal_value` with residual poles; `uuv-objective-main` re-runs BIER vs CER under it
+(5 seeds each, 64,000 steps), shown next to the literal-reading results in the two UUV claims below.
+
 **Status (2026-12-18).** Finished: the fixed PID on every scenario; the UUV B1 ablation (7
 variants x 3 seeds, 64,000 steps each), which set B1's `sequence_length` to 16; the UUV main grid
 (`uuv-main`, BIER vs CER, 5 seeds each); the uniform UUV baseline (`uuv-uniform`, 3 seeds);
@@ -172,6 +179,18 @@ UUV_TRAINING = (
     "0.808), last 100 training episodes 0.705 [0.700, 0.714] (BIER 0.702, CER 0.728), no seed crosses the "
     "PID within its 1,246-1,263 episodes, and 29-38 % of the second half's episodes drop more than 0.1 "
     "below it. Per-seed values are in the tables below."
+    "\n\n**Under the reading that honours the paper's sentence** (`uuv-objective-main`, 5 seeds per arm, "
+    "64,000 steps = 441-459 training episodes per run, residual poles; tables and curves marked "
+    "*uuv-objective-main* below): **the learned controllers start at the fixed PID and stay just below it**: "
+    "final evaluation BIER - PID -0.006 [-0.008, -0.003], CER - PID -0.017 [-0.032, -0.007] (both CIs below 0). "
+    "The training-curve crossings (2 of 5 BIER seeds, 5 of 5 CER seeds, at episodes 312-429) are not the paper's "
+    "claim in this setting: a residual policy starts at the PID, and its stochastic training episodes sit at the "
+    "PID's training-episode level (0.766) from the start (BIER - PID on the last 100 training episodes -0.004 "
+    "[-0.008, 0.000], CER +0.002 [-0.002, 0.006]), so a crossing there is noise around the start, not learning "
+    "past it. **BIER ends above CER** (final evaluation 0.012 [0.001, 0.027], CI above 0 with 5 seeds), the "
+    "opposite of the literal reading's nominal result; spread and drops: not determinable. BIER's seeds 0 and 1 "
+    "reproduce the pilot's `terminal_value` + residual seeds 0 and 1 to every digit (same configuration; "
+    "determinism check)."
 )
 UUV_TABLE1 = (
     "**BIER >= CER on every scenario: does not hold; the fixed PID is best on every scenario, not "
@@ -196,6 +215,16 @@ UUV_TABLE1 = (
     "replay at this scale. Uniform's policies meet the success condition about as often as BIER's "
     "(baseline 0.90, S3-S6 0.16-0.27), CER's far less often: the low success rate goes with CER's rule "
     "(the newest transition in every batch), not with the absence of prioritisation."
+    "\n\n**Under the reading that honours the paper's sentence** (`uuv-objective-main`: `task.success_mode="
+    "terminal_value`, residual poles, 64,000 steps, 5 seeds per arm, 2026-12-18, Intel Xeon VM; the tables marked "
+    "*uuv-objective-main* below): **BIER >= CER holds on baseline, S1 and S2** (BIER - CER 0.010 [0.001, 0.023], "
+    "0.009 [0.001, 0.021], 0.011 [0.002, 0.024]) and is not determinable on S3-S6 (CIs include 0, nominally "
+    "BIER's way everywhere). **The fixed PID is still ahead on every scenario** (on S1 within the CI): BIER - PID -0.005 [-0.007, "
+    "-0.001] on baseline, -0.003 [-0.005, 0.001] on S1 (CI includes 0), -0.004 on S2, -0.028 on S3, and -0.10 to "
+    "-0.18 on S4-S6; CER is further below (-0.012 to -0.185). Against the literal reading's runs (`uuv-main`, "
+    "240,000 steps) both learned controllers gain 0.08-0.13 on baseline-S2, 0.15-0.19 on S3 and 0.14-0.26 on "
+    "S4-S6, in a quarter of the steps: the reading, not the buffer, was what held the learned controllers "
+    "back.\n"
 )
 
 

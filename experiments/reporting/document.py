@@ -26,13 +26,14 @@ CLAIMS = (
           "Both learned controllers end above the fixed PID; PID+BIER first beats it after about 500 episodes, "
           "PID+CER after about 1200; BIER's spread across episodes is smaller; CER shows drops far below the PID "
           "(section V-D).",
-          ("uuv-main", "uuv-uniform"), ("claims", "crossings", "cells", "comparisons", "curves_uuv-study"),
-          "python experiments/study.py --study uuv-main uuv-uniform --jobs 2 --git-commit"),
+          ("uuv-main", "uuv-uniform", "uuv-objective-main"),
+          ("claims", "crossings", "cells", "comparisons", "curves_uuv-study"),
+          "python experiments/study.py --study uuv-main uuv-uniform uuv-objective-main --jobs 2 --git-commit"),
     Claim("uuv-table1", "UUV Table 1: the final policies on the six test scenarios",
           "BIER >= CER on every scenario; BIER best on S1, S2, S3, S6; the fixed PID best on S4 and S5 (section VII).",
-          ("uuv-main",), ("table1",),
+          ("uuv-main", "uuv-objective-main"), ("table1",),
           "python experiments/study.py --study uuv-main --jobs 2 --git-commit && "
-          "python experiments/study.py --study uuv-uniform --jobs 2 --git-commit"),
+          "python experiments/study.py --study uuv-uniform uuv-objective-main --jobs 2 --git-commit"),
     Claim("uuv-objective", "UUV objective: the training return's maximum must be stabilising (readings compared)",
           "\"The value of r_success was chosen in order to make sure that, for all trajectory lengths, the maximum sum "
           "of returns is obtained only by stabilising the vehicle\" (section V-A, after Eq. 17).",
