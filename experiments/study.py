@@ -141,6 +141,9 @@ OBJECTIVE_VARIANTS: dict[str, tuple[str, ...]] = {
                          ("terminal_value", "absolute"), ("terminate", "absolute"))
 }
 VARIANTS.update(OBJECTIVE_VARIANTS)
+#: A smaller residual scale (kappa = ln 1.5: an action of +-1 scales a pole by 1.5): the remedy the pilot's
+#: diagnostics point to (the learned residual moved the poles by ~1.8x where the headroom needs small changes).
+VARIANTS["terminal-value-residual-k-ln1.5"] = (*OBJECTIVE_VARIANTS["terminal-value-residual"], "residual_scale=0.4054651")
 #: The pilot's runs are the B1 ablation's length (64,000 steps, evaluation every 8,000).
 OBJECTIVE_PILOT_TOTAL_FRAMES = 64_000
 #: The reading the pilot found to learn best (its highest mean Table-1 baseline score over seeds),
@@ -249,6 +252,9 @@ STUDIES: dict[str, Study] = {s.name: s for s in (
            "64,000 steps.",
            grid(UUV_PRESET, ["bier", "cer"], range(5),
                 (*OBJECTIVE_LENGTH, *OBJECTIVE_VARIANTS[OBJECTIVE_MAIN_VARIANT][1:]))),
+    _study("uuv-objective-scale",
+           "BIER, terminal_value, residual poles with kappa = ln 1.5 instead of ln 3; 2 seeds, the pilot's length.",
+           grid(UUV_PRESET, ["terminal-value-residual-k-ln1.5"], [0, 1], OBJECTIVE_LENGTH)),
     _study("uuv-main", "The paper's comparison on the UUV: BIER vs CER, 5 seeds (uuv-study preset).",
            grid(UUV_PRESET, ["bier", "cer"], range(5), LITERAL_READING)),
     _study("uuv-uniform", "Uniform replay on the UUV, 3 seeds (uuv-study preset), Table 1's third column.",
