@@ -37,9 +37,9 @@ CLAIMS = (
     Claim("uuv-objective", "UUV objective: the training return's maximum must be stabilising (readings compared)",
           "\"The value of r_success was chosen in order to make sure that, for all trajectory lengths, the maximum sum "
           "of returns is obtained only by stabilising the vehicle\" (section V-A, after Eq. 17).",
-          ("uuv-objective-pilot",), ("cells", "comparisons", "table1", "curves_uuv-study"),
+          ("uuv-objective-pilot", "uuv-objective-scale"), ("cells", "comparisons", "table1", "curves_uuv-study"),
           "python experiments/incentives.py && python experiments/headroom.py && "
-          "python experiments/study.py --study uuv-objective-pilot --jobs 2 --git-commit"),
+          "python experiments/study.py --study uuv-objective-pilot uuv-objective-scale --jobs 2 --git-commit"),
     Claim("b1-default", "B1's replay rule (the ablation behind the default)",
           "B1 replays 'recent, successive transitions with the highest priority' (section IV; no formula).",
           ("uuv-b1-ablation", "hopper-b1-ablation"), ("cells", "comparisons", "curves_uuv-study", "curves_hopper"),

@@ -24,7 +24,8 @@ DISPLAY = {"bier": "BIER", "cer": "CER", "uniform": "uniform", "b1": "B1 alone",
            "b1-ere": "B1, ERE", "b1-exponential": "B1, exponential", "b1-uniform": "B1, uniform",
            "terminate-absolute": "terminate, absolute poles", "continue-absolute": "continue, absolute poles",
            "terminal-value-absolute": "terminal_value, absolute poles",
-           "continue-residual": "continue, residual poles", "terminal-value-residual": "terminal_value, residual poles"}
+           "continue-residual": "continue, residual poles", "terminal-value-residual": "terminal_value, residual poles",
+           "terminal-value-residual-k-ln1.5": "terminal_value, residual poles, kappa ln 1.5"}
 
 
 def display(variant: str) -> str:
