@@ -277,9 +277,14 @@ UUV_OBJECTIVE = (
     "factors 0.45-2.05 from the PID's (mean |a| 0.51-0.56, i.e. typical factors of 1.8), on every DoF and in both "
     "phases, where the headroom's schedules gain their 0.007 from surge alone in the first ~27 steps. The "
     "observation is not the limit either: a schedule of e_L2 alone (in the observation) already reaches the "
-    "headroom. Next steps this evidence points to (not run): a much smaller residual scale or a penalty on |a| "
-    "(a prior at the PID), a critic trained on the metric's own reward without the bonus (lower variance), and "
-    "more seeds.\n\n"
+    "headroom. **A smaller residual scale, tried last** (`uuv-objective-scale`: kappa = ln 1.5 instead of ln 3, "
+    "`terminal_value`, 2 seeds, 64,000 steps, 9.2-9.4 min a run, 2026-12-18): the final policies tie the PID on "
+    "the nominal scenarios (minus PID -0.001 on baseline, -0.002 on S1, -0.001 on S2, +0.001 on S3, every CI "
+    "including 0; seed 0 is +0.001 to +0.004 above it on baseline-S3) and lose only 0.009-0.020 on S4-S6 "
+    "(against 0.10-0.18 with ln 3): bounding the residual bounds the damage a coarse critic can do. It is not yet "
+    "the presets' default (measured after the main comparison, with no time left to re-run it and the demo); "
+    "that, a penalty on |a| (a prior at the PID), a critic without the bonus's variance, and more seeds are the "
+    "next steps.\n\n"
     "{DIAGNOSTICS}"
 )
 
