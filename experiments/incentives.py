@@ -35,7 +35,7 @@ import torch
 
 from torchrl_bier.envs import fixed_pid_poles, make_uuv_env
 from torchrl_bier.envs.metrics import scenario_seed
-from torchrl_bier.envs.task import SUCCESS_MODES, UUVTaskConfig, episode_rewards
+from torchrl_bier.envs.task import SUCCESS_MODES, UUVTaskConfig, episode_rewards, update_in_threshold_steps
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 from study import machine_info  # noqa: E402  (the runner's record of the machine)
@@ -74,13 +74,11 @@ def incentives(errors: torch.Tensor, task: UUVTaskConfig, gamma: float) -> dict[
     alive = steps < length.unsqueeze(-1)
     paid = rewards[alive]
     mean_paid = float(paid.mean())
-    thr = task.success_threshold
-    inside = (errors.abs() <= thr).all(-1).long()
-    run = torch.zeros(errors.shape[0], dtype=torch.long)
+    run = torch.zeros(errors.shape[0], 1, dtype=torch.long)
     succeeded = torch.zeros(errors.shape[0], dtype=torch.bool)
     for t in range(errors.shape[1]):
-        run = (run + 1) * inside[:, t]
-        succeeded |= (run >= task.success_steps) & alive[:, t]
+        run = update_in_threshold_steps(errors[:, t], run, task.success_threshold)
+        succeeded |= (run[:, 0] >= task.success_steps) & alive[:, t]
     return {
         "return": float(rewards.sum(-1).mean()),
         "discounted_return": float((rewards * gamma ** steps).sum(-1).mean()),

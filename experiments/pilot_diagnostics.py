@@ -57,12 +57,12 @@ def learned_poles(checkpoint: str, *, seed: int = 0, steps: int = 500) -> tuple[
             actions.append(td["action"][0].clone())
             td = env.step_mdp(env.step(td))
     a = torch.stack(actions)
+    pid = env.transform[0]
+    lo, hi = pid.config.tau_min, pid.config.tau_max
     if cfg.action_mode == "residual":
-        pid = env.transform[0]
-        poles = residual_poles(a, pid.base_poles.to(a.dtype), scale=pid.residual_scale, tau_min=pid.config.tau_min,
-                               tau_max=pid.config.tau_max)
+        poles = residual_poles(a, pid.base_poles.to(a.dtype), scale=pid.residual_scale, tau_min=lo, tau_max=hi)
     else:
-        poles = a.clamp(0.025, 3.338)
+        poles = a.clamp(lo, hi)
     return poles, a
 
 
