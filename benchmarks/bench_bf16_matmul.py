@@ -9,6 +9,7 @@ limited to AVX512-BF16 (no AMX), via ``ONEDNN_MAX_CPU_ISA``.
 
 Run: ``OMP_NUM_THREADS=1 .venv/bin/python benchmarks/bench_bf16_matmul.py [--isa AVX512_CORE_BF16]``
 """
+
 from __future__ import annotations
 
 import argparse
@@ -58,16 +59,32 @@ def rows() -> list[tuple[str, float, float | None]]:
         for dtype in ("fp32", "bf16"):
             f = mm[dtype]
             both = bench(lambda: (f(), op()))
-            out.append((f"256^3 {dtype} matmul then {name}: measured / sum of parts", both, t_mm[dtype] + t_op))
-    out.append(("cast 256x256 fp32->bf16 / bf16->fp32", bench(lambda: x.bfloat16()), bench(lambda: xb.float())))
+            out.append(
+                (
+                    f"256^3 {dtype} matmul then {name}: measured / sum of parts",
+                    both,
+                    t_mm[dtype] + t_op,
+                )
+            )
+    out.append(
+        (
+            "cast 256x256 fp32->bf16 / bf16->fp32",
+            bench(lambda: x.bfloat16()),
+            bench(lambda: xb.float()),
+        )
+    )
     return out
 
 
 def main(argv=None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--isa", default=None, help="also run with ONEDNN_MAX_CPU_ISA set to this")
+    parser.add_argument(
+        "--isa", default=None, help="also run with ONEDNN_MAX_CPU_ISA set to this"
+    )
     args = parser.parse_args(argv)
-    print(f"torch {torch.__version__}, threads 1, ONEDNN_MAX_CPU_ISA={os.environ.get('ONEDNN_MAX_CPU_ISA', 'default')}")
+    print(
+        f"torch {torch.__version__}, threads 1, ONEDNN_MAX_CPU_ISA={os.environ.get('ONEDNN_MAX_CPU_ISA', 'default')}"
+    )
     print("| row | us (fp32 / measured) | us (bf16 / sum) |")
     print("|---|---|---|")
     for name, a, b in rows():

@@ -13,6 +13,7 @@ Usage::
     OMP_NUM_THREADS=1 python benchmarks/bench_buffers.py              # 1e5 and 1e6 rows
     OMP_NUM_THREADS=1 python benchmarks/bench_buffers.py --sizes 100000 --blocks 5
 """
+
 from __future__ import annotations
 
 import argparse
@@ -24,7 +25,11 @@ import torch
 from tensordict import TensorDict
 from torchrl.data import LazyTensorStorage, RandomSampler, TensorDictReplayBuffer
 
-from torchrl_bier.replay_buffers import BIERReplayBuffer, CERReplayBuffer, make_replay_buffer
+from torchrl_bier.replay_buffers import (
+    BIERReplayBuffer,
+    CERReplayBuffer,
+    make_replay_buffer,
+)
 
 OBS, ACT, ROWS, BATCH, EPISODE = 126, 18, 1000, 256, 500
 
@@ -54,12 +59,16 @@ def collector_rows(seed: int) -> TensorDict:
 
 def make(name: str, size: int) -> TensorDictReplayBuffer:
     if name == "stock":
-        return TensorDictReplayBuffer(storage=LazyTensorStorage(size), sampler=RandomSampler(), batch_size=BATCH)
+        return TensorDictReplayBuffer(
+            storage=LazyTensorStorage(size), sampler=RandomSampler(), batch_size=BATCH
+        )
     if name == "cer":
         return CERReplayBuffer(capacity=size, batch_size=BATCH)
     if name == "per":
         return make_replay_buffer("per", capacity=size, batch_size=BATCH)
-    return BIERReplayBuffer(sequential_capacity=size, recency=name.split("-", 1)[1], batch_size=BATCH)
+    return BIERReplayBuffer(
+        sequential_capacity=size, recency=name.split("-", 1)[1], batch_size=BATCH
+    )
 
 
 def stored(rb) -> int:
@@ -81,12 +90,20 @@ def bytes_per_row(rb) -> float:
     total = storage._storage.bytes()
     if hasattr(storage, "sequential"):
         state = storage._admission_state()
-        total += sum(v.numel() * v.element_size() for v in state.values() if isinstance(v, torch.Tensor))
+        total += sum(
+            v.numel() * v.element_size()
+            for v in state.values()
+            if isinstance(v, torch.Tensor)
+        )
     sampler = rb.sampler
     for tree in ("_sum_tree", "_min_tree"):
         if hasattr(sampler, tree):
             # float32 or float64 segment trees over the capacity (C++ objects: counted from their size)
-            total += 2 * storage.max_size * (8 if "64" in type(getattr(sampler, tree)).__name__ else 4)
+            total += (
+                2
+                * storage.max_size
+                * (8 if "64" in type(getattr(sampler, tree)).__name__ else 4)
+            )
     return total / len(storage)
 
 
@@ -108,16 +125,29 @@ def measure(rb, batches, calls: int) -> tuple[list[float], list[float]]:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--sizes", type=int, nargs="+", default=[100_000, 1_000_000])
-    parser.add_argument("--blocks", type=int, default=7, help="interleaved blocks per buffer")
+    parser.add_argument(
+        "--blocks", type=int, default=7, help="interleaved blocks per buffer"
+    )
     parser.add_argument("--calls", type=int, default=40, help="calls per block")
     parser.add_argument(
-        "--buffers", nargs="+",
-        default=["cer", "bier-sequences", "bier-ere", "bier-exponential", "bier-slices", "bier-uniform", "per"],
+        "--buffers",
+        nargs="+",
+        default=[
+            "cer",
+            "bier-sequences",
+            "bier-ere",
+            "bier-exponential",
+            "bier-slices",
+            "bier-uniform",
+            "per",
+        ],
     )
     args = parser.parse_args()
     torch.set_num_threads(1)
     batches = [collector_rows(seed) for seed in range(4)]
-    print(f"torch {torch.__version__}, threads {torch.get_num_threads()}, extend of {ROWS} rows, sample({BATCH})")
+    print(
+        f"torch {torch.__version__}, threads {torch.get_num_threads()}, extend of {ROWS} rows, sample({BATCH})"
+    )
     header = f"{'rows':>9} {'buffer':<18} {'extend us':>10} {'x stock':>8} {'sample us':>10} {'x stock':>8} {'B/row':>7} {'x stock':>8}"
     print(header)
     for size in args.sizes:
@@ -139,15 +169,27 @@ def main() -> None:
                 smp_all += s
             stock_ext_all += s_ext
             stock_smp_all += s_smp
-            rows.append((name, statistics.median(ext_all), statistics.median(s_ext),
-                         statistics.median(smp_all), statistics.median(s_smp), bytes_per_row(rb)))
+            rows.append(
+                (
+                    name,
+                    statistics.median(ext_all),
+                    statistics.median(s_ext),
+                    statistics.median(smp_all),
+                    statistics.median(s_smp),
+                    bytes_per_row(rb),
+                )
+            )
             del rb
             gc.collect()
         se, ss = statistics.median(stock_ext_all), statistics.median(stock_smp_all)
-        print(f"{size:>9} {'stock':<18} {se:>10.0f} {1.0:>8.2f} {ss:>10.0f} {1.0:>8.2f} {stock_mem:>7.0f} {1.0:>8.2f}")
+        print(
+            f"{size:>9} {'stock':<18} {se:>10.0f} {1.0:>8.2f} {ss:>10.0f} {1.0:>8.2f} {stock_mem:>7.0f} {1.0:>8.2f}"
+        )
         for name, e, e_ref, s, s_ref, mem in rows:
             # ratios against the stock blocks interleaved with this buffer's blocks
-            print(f"{size:>9} {name:<18} {e:>10.0f} {e / e_ref:>8.2f} {s:>10.0f} {s / s_ref:>8.2f} {mem:>7.0f} {mem / stock_mem:>8.2f}")
+            print(
+                f"{size:>9} {name:<18} {e:>10.0f} {e / e_ref:>8.2f} {s:>10.0f} {s / s_ref:>8.2f} {mem:>7.0f} {mem / stock_mem:>8.2f}"
+            )
         del stock
         gc.collect()
 

@@ -17,6 +17,7 @@ S RK4 sub-steps against the same episode integrated with 100 x DEFAULT_SUBSTEPS 
 error is the max over time of |x - x_ref| per state component divided by that component's max
 magnitude over the episode, then the max over components.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -46,7 +47,9 @@ def _interleaved_medians(fns: dict, steps: int, repeats: int) -> dict:
 
 
 def bench_step(sizes, steps, repeats, compile_step):
-    print(f"{'N':>6} {'variant':>16} {'us/step':>10} {'env-steps/s':>12} {'ratio vs eager step':>20}")
+    print(
+        f"{'N':>6} {'variant':>16} {'us/step':>10} {'env-steps/s':>12} {'ratio vs eager step':>20}"
+    )
     for n in sizes:
         g = torch.Generator().manual_seed(0)
         action = torch.randn(n, 6, generator=g) * 500
@@ -55,9 +58,17 @@ def bench_step(sizes, steps, repeats, compile_step):
         td = TensorDict({"action": action}, [n])
         p = env._tensors
         fns = {
-            "plant (eager)": lambda: plant_step(env._eta, env._nu, env._omega, action, env._current_ned, p,
-                                                dt=env.dt, substeps=env.substeps,
-                                                time_constant=env._time_constant),
+            "plant (eager)": lambda: plant_step(
+                env._eta,
+                env._nu,
+                env._omega,
+                action,
+                env._current_ned,
+                p,
+                dt=env.dt,
+                substeps=env.substeps,
+                time_constant=env._time_constant,
+            ),
             "_step (eager)": lambda: env._step(td),
             "step (eager)": lambda: env.step(td.clone(False)),
         }
@@ -74,18 +85,25 @@ def bench_step(sizes, steps, repeats, compile_step):
             envc.reset()
             a, b = ref_env._step(td), envc._step(td)
             for k in ("eta", "nu", "errors", "applied_wrench", "reward"):
-                torch.testing.assert_close(a[k], b[k], rtol=1e-4, atol=1e-3)  # float32 reassociation
+                torch.testing.assert_close(
+                    a[k], b[k], rtol=1e-4, atol=1e-3
+                )  # float32 reassociation
             fns["_step (compiled)"] = lambda: envc._step(td)
             fns["step (compiled)"] = lambda: envc.step(td.clone(False))
         rows = _interleaved_medians(fns, steps, repeats)
         base = rows["step (eager)"]
         for name, t in rows.items():
-            print(f"{n:>6} {name:>16} {t * 1e6:>10.1f} {n / t:>12.0f} {base / t:>20.2f}", flush=True)
+            print(
+                f"{n:>6} {name:>16} {t * 1e6:>10.1f} {n / t:>12.0f} {base / t:>20.2f}",
+                flush=True,
+            )
 
 
 def convergence(scenarios, candidates):
     fine = 100 * DEFAULT_SUBSTEPS
-    print(f"reference: {fine} RK4 sub-steps per 0.05 s step (100 x DEFAULT_SUBSTEPS = {DEFAULT_SUBSTEPS})")
+    print(
+        f"reference: {fine} RK4 sub-steps per 0.05 s step (100 x DEFAULT_SUBSTEPS = {DEFAULT_SUBSTEPS})"
+    )
     print(f"{'scenario':>9} {'substeps':>9} {'max rel error':>14} {'<= 1e-6':>8}")
     for sc in scenarios:
         ref = closed_loop_episode(fine, sc)
@@ -97,12 +115,18 @@ def convergence(scenarios, candidates):
 
 
 def main():
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
     parser.add_argument("--sizes", type=int, nargs="+", default=[1, 64, 1024, 4096])
     parser.add_argument("--steps", type=int, default=20)
     parser.add_argument("--repeats", type=int, default=15)
-    parser.add_argument("--compile", action="store_true", help="also time compile_step=True")
-    parser.add_argument("--convergence", action="store_true", help="also run the sub-step study")
+    parser.add_argument(
+        "--compile", action="store_true", help="also time compile_step=True"
+    )
+    parser.add_argument(
+        "--convergence", action="store_true", help="also run the sub-step study"
+    )
     parser.add_argument("--convergence-only", action="store_true")
     args = parser.parse_args()
     torch.set_num_threads(1)

@@ -37,6 +37,7 @@ shared with other busy processes, CPU time is less disturbed by descheduling tha
 Run: ``OMP_NUM_THREADS=1 .venv/bin/python benchmarks/bench_sac_update.py [--repeats 15 --iters 20]``
 (``--markdown PATH`` also writes the table).
 """
+
 from __future__ import annotations
 
 import argparse
@@ -52,7 +53,6 @@ import torch
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 from plain_sac import PlainSAC  # noqa: E402
-
 from tensordict import TensorDict  # noqa: E402
 from torchrl.data import Bounded  # noqa: E402
 
@@ -70,8 +70,15 @@ OBS, ACT = CASES["v1"][1:3]
 LOW, HIGH = CASES["v1"][3:]
 
 
-def make_batch(n: int = BATCH, seed: int = 0, *, obs: int = OBS, act: int = ACT, low: float = LOW,
-               high: float = HIGH) -> TensorDict:
+def make_batch(
+    n: int = BATCH,
+    seed: int = 0,
+    *,
+    obs: int = OBS,
+    act: int = ACT,
+    low: float = LOW,
+    high: float = HIGH,
+) -> TensorDict:
     g = torch.Generator().manual_seed(seed)
     return TensorDict(
         {
@@ -97,12 +104,22 @@ def variants(case: str):
         plain_kw = {}
     else:
         cfg = SACAgentConfig.original_sac_v2()
-        plain_kw = dict(layer_norm=False, activation=torch.nn.ReLU, critic_weight_decay=0.0)
+        plain_kw = dict(
+            layer_norm=False, activation=torch.nn.ReLU, critic_weight_decay=0.0
+        )
     # a pool of distinct batches, cycled, so that no variant runs on a cache-resident batch
     # (in training every batch is freshly sampled)
-    pool = [make_batch(seed=i, obs=obs, act=act, low=low, high=high) for i in range(POOL)]
+    pool = [
+        make_batch(seed=i, obs=obs, act=act, low=low, high=high) for i in range(POOL)
+    ]
     tensors = [
-        (td["observation"], td["action"], td["next", "reward"], td["next", "observation"], td["next", "terminated"])
+        (
+            td["observation"],
+            td["action"],
+            td["next", "reward"],
+            td["next", "observation"],
+            td["next", "terminated"],
+        )
         for td in pool
     ]
 
@@ -116,29 +133,57 @@ def variants(case: str):
         return call
 
     def agent(config):
-        return make_sac_agent(observation_spec_or_dim=obs, action_spec=spec, config=config, seed=0)
+        return make_sac_agent(
+            observation_spec_or_dim=obs, action_spec=spec, config=config, seed=0
+        )
 
     out, refs = {}, {}
-    out["stock"] = cycling(agent(cfg.replace(fast_loss=False, shuffle_batch=False)).update, pool)
+    out["stock"] = cycling(
+        agent(cfg.replace(fast_loss=False, shuffle_batch=False)).update, pool
+    )
     out["ours"] = cycling(agent(cfg).update, pool)
     if case != "v2-hopper":
-        out["ours-noshuffle"] = cycling(agent(cfg.replace(shuffle_batch=False)).update, pool)
+        out["ours-noshuffle"] = cycling(
+            agent(cfg.replace(shuffle_batch=False)).update, pool
+        )
     if version == "v1":
         full = cfg.replace(full_batch_critics=True, shuffle_batch=False)
         out["ours-fullQ"] = cycling(agent(full).update, pool)
         out["ours-bf16"] = cycling(agent(full.replace(precision="bf16")).update, pool)
-        refs.update({"ours-fullQ": "plain-fullQ", "ours-bf16": "plain-fullQ", "plain-fullQ": "plain-fullQ"})
+        refs.update(
+            {
+                "ours-fullQ": "plain-fullQ",
+                "ours-bf16": "plain-fullQ",
+                "plain-fullQ": "plain-fullQ",
+            }
+        )
     else:
         out["ours-bf16"] = cycling(agent(cfg.replace(precision="bf16")).update, pool)
     lo, hi = torch.full((act,), low), torch.full((act,), high)
-    plain = PlainSAC(obs_dim=obs, action_dim=act, low=lo, high=hi, version=version, **plain_kw)
+    plain = PlainSAC(
+        obs_dim=obs, action_dim=act, low=lo, high=hi, version=version, **plain_kw
+    )
     out["plain"] = cycling(lambda t: plain.update(*t), tensors)
     if version == "v1":
-        plain_full = PlainSAC(obs_dim=obs, action_dim=act, low=lo, high=hi, version=version, q_full_batch=True)
+        plain_full = PlainSAC(
+            obs_dim=obs,
+            action_dim=act,
+            low=lo,
+            high=hi,
+            version=version,
+            q_full_batch=True,
+        )
         out["plain-fullQ"] = cycling(lambda t: plain_full.update(*t), tensors)
     # plain (full-batch Q for v1) with its losses under torch.autocast(bf16): the naive bf16 reference point
-    plain_ac = PlainSAC(obs_dim=obs, action_dim=act, low=lo, high=hi, version=version, autocast=True,
-                        **(dict(q_full_batch=True) if version == "v1" else plain_kw))
+    plain_ac = PlainSAC(
+        obs_dim=obs,
+        action_dim=act,
+        low=lo,
+        high=hi,
+        version=version,
+        autocast=True,
+        **(dict(q_full_batch=True) if version == "v1" else plain_kw),
+    )
     out["plain-autocast"] = cycling(lambda t: plain_ac.update(*t), tensors)
     refs["plain-autocast"] = "plain-fullQ" if version == "v1" else "plain"
     flops = {name: matmul_flops(fn) for name, fn in out.items()}
@@ -192,7 +237,7 @@ def run(version: str, repeats: int, iters: int, warmup: int):
     cpu = {name: [] for name in names}
     gflops = []
     for r in range(repeats):
-        order = names[r % len(names):] + names[: r % len(names)]
+        order = names[r % len(names) :] + names[: r % len(names)]
         gflops.append(matmul_gflops())
         for name in order:
             t, c = time.perf_counter(), time.thread_time()
@@ -203,14 +248,27 @@ def run(version: str, repeats: int, iters: int, warmup: int):
     med = {name: statistics.median(v) for name, v in times.items()}
     cpu_med = {name: statistics.median(v) for name, v in cpu.items()}
     cpu_min = {name: min(v) for name, v in cpu.items()}
-    gf = max(gflops)  # the least disturbed measurement of the machine's matmul throughput
+    gf = max(
+        gflops
+    )  # the least disturbed measurement of the machine's matmul throughput
     floor_ms = flops["plain"] / (gf * 1e9) * 1e3
     rows = []
     for name in names:
         ref = refs[name]
-        rows.append((version, name, med[name], 1e3 / med[name], med["plain"] / med[name],
-                     cpu_med[name], cpu_med["plain"] / cpu_med[name], cpu_min["plain"] / cpu_min[name],
-                     ref, cpu_med[ref] / cpu_med[name]))
+        rows.append(
+            (
+                version,
+                name,
+                med[name],
+                1e3 / med[name],
+                med["plain"] / med[name],
+                cpu_med[name],
+                cpu_med["plain"] / cpu_med[name],
+                cpu_min["plain"] / cpu_min[name],
+                ref,
+                cpu_med[ref] / cpu_med[name],
+            )
+        )
     return rows, gf, flops, floor_ms
 
 
@@ -219,8 +277,12 @@ def main(argv=None) -> None:
     parser.add_argument("--repeats", type=int, default=15)
     parser.add_argument("--iters", type=int, default=20)
     parser.add_argument("--warmup", type=int, default=10)
-    parser.add_argument("--versions", default="v1,v2,v2-hopper", help=f"cases among {tuple(CASES)}")
-    parser.add_argument("--markdown", default=None, help="also write the table to this file")
+    parser.add_argument(
+        "--versions", default="v1,v2,v2-hopper", help=f"cases among {tuple(CASES)}"
+    )
+    parser.add_argument(
+        "--markdown", default=None, help="also write the table to this file"
+    )
     args = parser.parse_args(argv)
     torch.set_num_threads(1)
     torch.manual_seed(0)
@@ -237,10 +299,14 @@ def main(argv=None) -> None:
     for version in args.versions.split(","):
         rows, gf, flops, floor_ms = run(version, args.repeats, args.iters, args.warmup)
         for v, name, ms, ups, ratio, cms, cratio, bratio, ref, rratio in rows:
-            lines.append(f"| {v} | {name} | {ms:.2f} | {ups:.1f} | {ratio:.2f} | {cms:.2f} | {cratio:.2f} | {bratio:.2f} | "
-                         f"{rratio:.2f} ({ref}) |")
+            lines.append(
+                f"| {v} | {name} | {ms:.2f} | {ups:.1f} | {ratio:.2f} | {cms:.2f} | {cratio:.2f} | {bratio:.2f} | "
+                f"{rratio:.2f} ({ref}) |"
+            )
         footer.append(
-            f"{version}: matmul FLOPs per update: " + ", ".join(f"{k} {v / 1e6:.0f}" for k, v in flops.items()) + " MFLOP; "
+            f"{version}: matmul FLOPs per update: "
+            + ", ".join(f"{k} {v / 1e6:.0f}" for k, v in flops.items())
+            + " MFLOP; "
             f"256x256x256 matmul {gf:.1f} GFLOP/s (best of the run) -> compute floor {floor_ms:.2f} ms/update "
             f"({1e3 / floor_ms:.0f} updates/s)"
         )

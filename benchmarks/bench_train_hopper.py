@@ -10,6 +10,7 @@ interleaved, and the medians are reported with the ratio to the plain loop of th
 
     OMP_NUM_THREADS=1 .venv/bin/python benchmarks/bench_train_hopper.py --frames 2000 --repeats 3
 """
+
 from __future__ import annotations
 
 import argparse
@@ -21,7 +22,6 @@ import tempfile
 import time
 
 import gymnasium as gym
-import numpy as np
 import torch
 from torch import nn
 
@@ -38,11 +38,22 @@ def plain_loop(frames: int, warmup: int, seed: int) -> float:
     od, ad = env.observation_space.shape[0], env.action_space.shape[0]
     low = torch.as_tensor(env.action_space.low, dtype=torch.float32)
     high = torch.as_tensor(env.action_space.high, dtype=torch.float32)
-    sac = PlainSAC(obs_dim=od, action_dim=ad, low=low, high=high, version="v2",
-                   layer_norm=False, activation=nn.ReLU, critic_weight_decay=0.0)
+    sac = PlainSAC(
+        obs_dim=od,
+        action_dim=ad,
+        low=low,
+        high=high,
+        version="v2",
+        layer_norm=False,
+        activation=nn.ReLU,
+        critic_weight_decay=0.0,
+    )
     cap = warmup + frames
-    b_obs = torch.zeros(cap, od); b_next = torch.zeros(cap, od); b_act = torch.zeros(cap, ad)
-    b_rew = torch.zeros(cap, 1); b_term = torch.zeros(cap, 1, dtype=torch.bool)
+    b_obs = torch.zeros(cap, od)
+    b_next = torch.zeros(cap, od)
+    b_act = torch.zeros(cap, ad)
+    b_rew = torch.zeros(cap, 1)
+    b_term = torch.zeros(cap, 1, dtype=torch.bool)
     g = torch.Generator().manual_seed(seed)
     t0 = None
     for step in range(cap):
@@ -55,8 +66,11 @@ def plain_loop(frames: int, warmup: int, seed: int) -> float:
                 a, _ = sac.sample(torch.as_tensor(obs, dtype=torch.float32)[None])
             act = a[0].numpy()
         nobs, rew, term, trunc, _ = env.step(act)
-        b_obs[step] = torch.as_tensor(obs); b_next[step] = torch.as_tensor(nobs)
-        b_act[step] = torch.as_tensor(act); b_rew[step] = float(rew); b_term[step] = bool(term)
+        b_obs[step] = torch.as_tensor(obs)
+        b_next[step] = torch.as_tensor(nobs)
+        b_act[step] = torch.as_tensor(act)
+        b_rew[step] = float(rew)
+        b_term[step] = bool(term)
         obs = nobs
         if term or trunc:
             obs, _ = env.reset()
@@ -70,11 +84,25 @@ def ours(frames: int, warmup: int, seed: int, buffer: str) -> float:
     """Steps/s of the learning phase of ``Trainer`` (Collector -> buffer -> update)."""
     stamps = []
     with tempfile.TemporaryDirectory() as tmp:
-        cfg = apply_overrides(get_preset("hopper"), [
-            f"log_dir={tmp}", f"seed={seed}", f"buffer.kind={buffer}", f"total_frames={warmup + frames}",
-            "frames_per_batch=250", f"init_random_frames={warmup}", "eval_every_frames=0",
-            "checkpoint_every_updates=0", "progress=false", "utd_ratio=1"])
-        trainer = Trainer(cfg, on_iteration=lambda tr, _: stamps.append((tr.frames, time.perf_counter())))
+        cfg = apply_overrides(
+            get_preset("hopper"),
+            [
+                f"log_dir={tmp}",
+                f"seed={seed}",
+                f"buffer.kind={buffer}",
+                f"total_frames={warmup + frames}",
+                "frames_per_batch=250",
+                f"init_random_frames={warmup}",
+                "eval_every_frames=0",
+                "checkpoint_every_updates=0",
+                "progress=false",
+                "utd_ratio=1",
+            ],
+        )
+        trainer = Trainer(
+            cfg,
+            on_iteration=lambda tr, _: stamps.append((tr.frames, time.perf_counter())),
+        )
         trainer.train()
     (f0, t0), (f1, t1) = next(s for s in stamps if s[0] >= warmup), stamps[-1]
     return (f1 - f0) / (t1 - t0)
@@ -87,21 +115,33 @@ def main() -> None:
     p.add_argument("--repeats", type=int, default=3)
     args = p.parse_args()
     torch.set_num_threads(1)
-    runs = {"plain PyTorch loop": [], "torchrl-bier train, uniform": [], "torchrl-bier train, BIER": []}
+    runs = {
+        "plain PyTorch loop": [],
+        "torchrl-bier train, uniform": [],
+        "torchrl-bier train, BIER": [],
+    }
     for r in range(args.repeats):
         runs["plain PyTorch loop"].append(plain_loop(args.frames, args.warmup, r))
-        runs["torchrl-bier train, uniform"].append(ours(args.frames, args.warmup, r, "uniform"))
-        runs["torchrl-bier train, BIER"].append(ours(args.frames, args.warmup, r, "bier"))
+        runs["torchrl-bier train, uniform"].append(
+            ours(args.frames, args.warmup, r, "uniform")
+        )
+        runs["torchrl-bier train, BIER"].append(
+            ours(args.frames, args.warmup, r, "bier")
+        )
     base = statistics.median(runs["plain PyTorch loop"])
-    print(f"# Hopper-v5 end-to-end SAC v2 throughput, UTD 1, batch 256, 1 thread")
-    print(f"# {time.strftime('%Y-%m-%d')}, {platform.processor() or platform.machine()}, "
-          f"{os.cpu_count()} cores, torch {torch.__version__}; {args.frames} timed steps after "
-          f"{args.warmup} warm-up, median of {args.repeats}")
+    print("# Hopper-v5 end-to-end SAC v2 throughput, UTD 1, batch 256, 1 thread")
+    print(
+        f"# {time.strftime('%Y-%m-%d')}, {platform.processor() or platform.machine()}, "
+        f"{os.cpu_count()} cores, torch {torch.__version__}; {args.frames} timed steps after "
+        f"{args.warmup} warm-up, median of {args.repeats}"
+    )
     print("| loop | env steps/s (median) | runs | ratio to plain |")
     print("|---|---|---|---|")
     for name, vals in runs.items():
         med = statistics.median(vals)
-        print(f"| {name} | {med:.1f} | {', '.join(f'{v:.1f}' for v in vals)} | {med / base:.2f}x |")
+        print(
+            f"| {name} | {med:.1f} | {', '.join(f'{v:.1f}' for v in vals)} | {med / base:.2f}x |"
+        )
 
 
 if __name__ == "__main__":

@@ -15,6 +15,7 @@ Run: ``OMP_NUM_THREADS=1 .venv/bin/python benchmarks/bf16_loss_curves.py [--upda
 (``--case v1`` is the paper's UUV agent with full-batch critics, ``--case v2-hopper`` the MuJoCo v2 agent
 at Hopper's sizes; ``--markdown PATH`` also writes the table).
 """
+
 from __future__ import annotations
 
 import argparse
@@ -32,13 +33,27 @@ from torchrl_bier.agents.sac import SACAgentConfig, make_sac_agent
 
 CASES = {
     # name: (config, obs dim, action dim, low, high)
-    "v1": (SACAgentConfig.paper_v1(full_batch_critics=True, shuffle_batch=False), 126, 18, 0.025, 3.338),
+    "v1": (
+        SACAgentConfig.paper_v1(full_batch_critics=True, shuffle_batch=False),
+        126,
+        18,
+        0.025,
+        3.338,
+    ),
     "v2-hopper": (SACAgentConfig.original_sac_v2(), 11, 3, -1.0, 1.0),
 }
 LOSSES = ("loss_qvalue", "loss_value", "loss_actor", "loss_alpha")
 
 
-def transition_set(obs_dim: int, act_dim: int, low: float, high: float, *, size: int = 4096, seed: int = 0) -> TensorDict:
+def transition_set(
+    obs_dim: int,
+    act_dim: int,
+    low: float,
+    high: float,
+    *,
+    size: int = 4096,
+    seed: int = 0,
+) -> TensorDict:
     """The fixed synthetic transition set (see the module docstring)."""
     g = torch.Generator().manual_seed(seed)
     obs = torch.randn(size, obs_dim, generator=g)
@@ -53,13 +68,23 @@ def transition_set(obs_dim: int, act_dim: int, low: float, high: float, *, size:
     next_obs = torch.tanh(obs @ a_mat + a_norm @ b_mat)
     terminated = torch.rand(size, 1, generator=g) < 0.02
     return TensorDict(
-        {"observation": obs, "action": action,
-         "next": {"observation": next_obs, "reward": reward, "done": terminated.clone(), "terminated": terminated}},
+        {
+            "observation": obs,
+            "action": action,
+            "next": {
+                "observation": next_obs,
+                "reward": reward,
+                "done": terminated.clone(),
+                "terminated": terminated,
+            },
+        },
         [size],
     )
 
 
-def loss_curves(case: str, updates: int, *, batch_size: int = 256, seed: int = 0) -> dict[str, dict[str, list[float]]]:
+def loss_curves(
+    case: str, updates: int, *, batch_size: int = 256, seed: int = 0
+) -> dict[str, dict[str, list[float]]]:
     """``{precision: {loss name: [value per update]}}`` for fp32 and bf16 on the same batch stream."""
     config, obs_dim, act_dim, low, high = CASES[case]
     data = transition_set(obs_dim, act_dim, low, high, seed=seed)
@@ -67,14 +92,22 @@ def loss_curves(case: str, updates: int, *, batch_size: int = 256, seed: int = 0
     agents = {}
     for precision in ("fp32", "bf16"):
         torch.manual_seed(seed)
-        agents[precision] = make_sac_agent(observation_spec_or_dim=obs_dim, action_spec=spec,
-                                           config=config.replace(precision=precision), seed=seed)
+        agents[precision] = make_sac_agent(
+            observation_spec_or_dim=obs_dim,
+            action_spec=spec,
+            config=config.replace(precision=precision),
+            seed=seed,
+        )
     g = torch.Generator().manual_seed(seed + 1)
-    curves: dict[str, dict[str, list[float]]] = {p: {k: [] for k in LOSSES} for p in agents}
+    curves: dict[str, dict[str, list[float]]] = {
+        p: {k: [] for k in LOSSES} for p in agents
+    }
     for i in range(updates):
         batch = data[torch.randint(0, data.shape[0], (batch_size,), generator=g)]
         for precision, agent in agents.items():
-            torch.manual_seed(seed * 1_000_003 + i)  # the same noise draws for both precisions
+            torch.manual_seed(
+                seed * 1_000_003 + i
+            )  # the same noise draws for both precisions
             info = agent.update(batch.clone())
             for key in LOSSES:
                 curves[precision][key].append(info.get(key, 0.0))
@@ -88,8 +121,12 @@ def window_gaps(curves, window: int) -> list[dict[str, tuple[float, float, float
     for start in range(0, n - window + 1, window):
         row = {}
         for key in LOSSES:
-            a = torch.tensor(curves["fp32"][key][start:start + window], dtype=torch.float64)
-            b = torch.tensor(curves["bf16"][key][start:start + window], dtype=torch.float64)
+            a = torch.tensor(
+                curves["fp32"][key][start : start + window], dtype=torch.float64
+            )
+            b = torch.tensor(
+                curves["bf16"][key][start : start + window], dtype=torch.float64
+            )
             scale = float(a.abs().mean())
             gap = abs(float(b.mean() - a.mean())) / scale if scale > 0 else 0.0
             row[key] = (float(a.mean()), float(b.mean()), gap)
@@ -129,19 +166,36 @@ def main(argv=None) -> None:
         curves = loss_curves(case, args.updates)
         rows = window_gaps(curves, args.window)
         keys = [k for k in LOSSES if any(r[k][0] != 0.0 for r in rows)]
-        lines.append(f"{case} ({time.perf_counter() - t:.0f} s): window means fp32 / bf16 (relative gap)")
+        lines.append(
+            f"{case} ({time.perf_counter() - t:.0f} s): window means fp32 / bf16 (relative gap)"
+        )
         lines.append("")
         lines.append("| updates | " + " | ".join(keys) + " |")
         lines.append("|---|" + "---|" * len(keys))
         for i, row in enumerate(rows):
-            cells = [f"{row[k][0]:.4g} / {row[k][1]:.4g} ({row[k][2]:.2%})" for k in keys]
-            lines.append(f"| {i * args.window + 1}-{(i + 1) * args.window} | " + " | ".join(cells) + " |")
+            cells = [
+                f"{row[k][0]:.4g} / {row[k][1]:.4g} ({row[k][2]:.2%})" for k in keys
+            ]
+            lines.append(
+                f"| {i * args.window + 1}-{(i + 1) * args.window} | "
+                + " | ".join(cells)
+                + " |"
+            )
         worst = {k: max(r[k][2] for r in rows) for k in keys}
         per_update = update_gaps(curves)
         lines.append("")
-        lines.append(f"{case}: largest window gap: " + ", ".join(f"{k} {v:.2%}" for k, v in worst.items()))
-        lines.append(f"{case}: per update, |bf16 - fp32| / |fp32| median / max: " + ", ".join(
-            f"{k} {per_update[k][0]:.2%} / {per_update[k][1]:.2%}" for k in keys if k != "loss_alpha"))
+        lines.append(
+            f"{case}: largest window gap: "
+            + ", ".join(f"{k} {v:.2%}" for k, v in worst.items())
+        )
+        lines.append(
+            f"{case}: per update, |bf16 - fp32| / |fp32| median / max: "
+            + ", ".join(
+                f"{k} {per_update[k][0]:.2%} / {per_update[k][1]:.2%}"
+                for k in keys
+                if k != "loss_alpha"
+            )
+        )
         lines.append("")
     text = "\n".join(lines)
     print(text)

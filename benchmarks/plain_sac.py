@@ -25,18 +25,24 @@ of bf16 layers), a reference point for the project's ``precision="bf16"``.
 
 ``tests/agents/test_plain_sac_reference.py`` checks that the losses equal TorchRL's ``SACLoss``.
 """
+
 from __future__ import annotations
 
 import math
-from typing import Sequence
+from collections.abc import Sequence
 
 import torch
 import torch.nn.functional as F
 from torch import nn
 
 
-def mlp(in_features: int, out_features: int, num_cells: Sequence[int] = (256, 256), layer_norm: bool = True,
-        activation=nn.LeakyReLU) -> nn.Sequential:
+def mlp(
+    in_features: int,
+    out_features: int,
+    num_cells: Sequence[int] = (256, 256),
+    layer_norm: bool = True,
+    activation=nn.LeakyReLU,
+) -> nn.Sequential:
     """``[Linear -> LayerNorm -> activation] * 2 -> Linear`` with N(0, sqrt(2/fan_in)) weights and biases."""
     layers: list[nn.Module] = []
     widths = [in_features, *num_cells, out_features]
@@ -54,9 +60,13 @@ def mlp(in_features: int, out_features: int, num_cells: Sequence[int] = (256, 25
     return nn.Sequential(*layers)
 
 
-def biased_softplus(x: torch.Tensor, bias: float = 1.0, min_val: float = 0.01, lb: float = 1e-4) -> torch.Tensor:
+def biased_softplus(
+    x: torch.Tensor, bias: float = 1.0, min_val: float = 0.01, lb: float = 1e-4
+) -> torch.Tensor:
     """TorchRL's ``biased_softplus_1.0`` scale: ``max(softplus(x + log(expm1(1 - 0.01))) + 0.01, 1e-4)``."""
-    return (F.softplus(x + math.log(math.expm1(bias - min_val))) + min_val).clamp_min(lb)
+    return (F.softplus(x + math.log(math.expm1(bias - min_val))) + min_val).clamp_min(
+        lb
+    )
 
 
 class PlainSAC:
@@ -70,14 +80,34 @@ class PlainSAC:
         ['loss_actor', 'loss_qvalue', 'loss_value']
     """
 
-    def __init__(self, *, obs_dim: int, action_dim: int, low: torch.Tensor, high: torch.Tensor,
-                 num_cells: Sequence[int] = (256, 256), version: str = "v1", lr: float = 3e-4,
-                 critic_weight_decay: float = 1e-3, gamma: float = 0.99, tau: float = 0.005,
-                 alpha: float = 1.0, q_full_batch: bool = False, fused: bool = True,
-                 layer_norm: bool = True, activation=nn.LeakyReLU, autocast: bool = False) -> None:
+    def __init__(
+        self,
+        *,
+        obs_dim: int,
+        action_dim: int,
+        low: torch.Tensor,
+        high: torch.Tensor,
+        num_cells: Sequence[int] = (256, 256),
+        version: str = "v1",
+        lr: float = 3e-4,
+        critic_weight_decay: float = 1e-3,
+        gamma: float = 0.99,
+        tau: float = 0.005,
+        alpha: float = 1.0,
+        q_full_batch: bool = False,
+        fused: bool = True,
+        layer_norm: bool = True,
+        activation=nn.LeakyReLU,
+        autocast: bool = False,
+    ) -> None:
         if version not in ("v1", "v2"):
             raise ValueError(f"version must be 'v1' or 'v2', got {version!r}")
-        self.version, self.gamma, self.tau, self.q_full_batch = version, gamma, tau, q_full_batch
+        self.version, self.gamma, self.tau, self.q_full_batch = (
+            version,
+            gamma,
+            tau,
+            q_full_batch,
+        )
         self.autocast = autocast
         self.action_dim = action_dim
         self.low, self.high = low.float(), high.float()
@@ -88,9 +118,13 @@ class PlainSAC:
         self.actor = mlp(obs_dim, 2 * action_dim, **kw)
         self.q1 = mlp(obs_dim + action_dim, 1, **kw)
         self.q2 = mlp(obs_dim + action_dim, 1, **kw)
-        adam = lambda params, wd: torch.optim.Adam(params, lr=lr, weight_decay=wd, fused=fused)  # noqa: E731
+        adam = lambda params, wd: torch.optim.Adam(
+            params, lr=lr, weight_decay=wd, fused=fused
+        )  # noqa: E731
         self.actor_opt = adam(self.actor.parameters(), 0.0)
-        self.q_opt = adam(list(self.q1.parameters()) + list(self.q2.parameters()), critic_weight_decay)
+        self.q_opt = adam(
+            list(self.q1.parameters()) + list(self.q2.parameters()), critic_weight_decay
+        )
         self.log_alpha = torch.tensor(math.log(alpha), requires_grad=version == "v2")
         self.target_entropy = -float(action_dim)
         if version == "v1":
@@ -107,7 +141,9 @@ class PlainSAC:
             self.q2_target.load_state_dict(self.q2.state_dict())
             self.alpha_opt = adam([self.log_alpha], 0.0)
             self.online = list(self.q1.parameters()) + list(self.q2.parameters())
-            self.target = list(self.q1_target.parameters()) + list(self.q2_target.parameters())
+            self.target = list(self.q1_target.parameters()) + list(
+                self.q2_target.parameters()
+            )
         for p in self.target:
             p.requires_grad_(False)
 
@@ -118,7 +154,11 @@ class PlainSAC:
 
     def sample_from(self, loc, scale):
         x = loc + scale * torch.randn_like(loc)
-        log_n = (-((x - loc) ** 2) / (2 * scale**2) - scale.log() - 0.5 * math.log(2 * math.pi)).sum(-1)
+        log_n = (
+            -((x - loc) ** 2) / (2 * scale**2)
+            - scale.log()
+            - 0.5 * math.log(2 * math.pi)
+        ).sum(-1)
         log_det = (2.0 * (math.log(2.0) - x - F.softplus(-2.0 * x))).sum(-1)
         action = self.center + self.half_range * torch.tanh(x)
         return action, log_n - log_det - self.log_half_range_sum
@@ -134,40 +174,63 @@ class PlainSAC:
                 y = rew + self.gamma * not_term * self.v_target(next_obs).squeeze(-1)
             sa = torch.cat([obs, act], -1)
             if self.q_full_batch:
-                loss_q = 0.5 * (F.mse_loss(self.q1(sa).squeeze(-1), y) + F.mse_loss(self.q2(sa).squeeze(-1), y))
+                loss_q = 0.5 * (
+                    F.mse_loss(self.q1(sa).squeeze(-1), y)
+                    + F.mse_loss(self.q2(sa).squeeze(-1), y)
+                )
             else:
                 h = n // 2
-                loss_q = torch.cat([
-                    F.mse_loss(self.q1(sa[:h]).squeeze(-1), y[:h], reduction="none"),
-                    F.mse_loss(self.q2(sa[h:]).squeeze(-1), y[h:], reduction="none"),
-                ]).mean()
+                loss_q = torch.cat(
+                    [
+                        F.mse_loss(
+                            self.q1(sa[:h]).squeeze(-1), y[:h], reduction="none"
+                        ),
+                        F.mse_loss(
+                            self.q2(sa[h:]).squeeze(-1), y[h:], reduction="none"
+                        ),
+                    ]
+                ).mean()
             loc, raw_scale = self.actor(obs).chunk(2, -1)
             scale = biased_softplus(raw_scale)
             with torch.no_grad():
                 a_v, logp_v = self.sample_from(loc, scale)
                 sa_v = torch.cat([obs, a_v], -1)
-                v_target = torch.min(self.q1(sa_v), self.q2(sa_v)).squeeze(-1) - alpha * logp_v
+                v_target = (
+                    torch.min(self.q1(sa_v), self.q2(sa_v)).squeeze(-1) - alpha * logp_v
+                )
             loss_v = F.mse_loss(self.v(obs).squeeze(-1), v_target)
             a_pi, logp_pi = self.sample_from(loc, scale)
             with q_params_frozen():
                 sa_pi = torch.cat([obs, a_pi], -1)
                 min_q = torch.min(self.q1(sa_pi), self.q2(sa_pi)).squeeze(-1)
             loss_actor = (alpha * logp_pi - min_q).mean()
-            return {"loss_qvalue": loss_q, "loss_value": loss_v, "loss_actor": loss_actor}
+            return {
+                "loss_qvalue": loss_q,
+                "loss_value": loss_v,
+                "loss_actor": loss_actor,
+            }
         with torch.no_grad():
             a_next, logp_next = self.sample(next_obs)
             sa_next = torch.cat([next_obs, a_next], -1)
-            q_next = torch.min(self.q1_target(sa_next), self.q2_target(sa_next)).squeeze(-1)
+            q_next = torch.min(
+                self.q1_target(sa_next), self.q2_target(sa_next)
+            ).squeeze(-1)
             y = rew + self.gamma * not_term * (q_next - alpha * logp_next)
         sa = torch.cat([obs, act], -1)
-        loss_q = F.mse_loss(self.q1(sa).squeeze(-1), y) + F.mse_loss(self.q2(sa).squeeze(-1), y)
+        loss_q = F.mse_loss(self.q1(sa).squeeze(-1), y) + F.mse_loss(
+            self.q2(sa).squeeze(-1), y
+        )
         a_pi, logp_pi = self.sample(obs)
         with q_params_frozen():
             sa_pi = torch.cat([obs, a_pi], -1)
             min_q = torch.min(self.q1(sa_pi), self.q2(sa_pi)).squeeze(-1)
         loss_actor = (alpha * logp_pi - min_q).mean()
         loss_alpha = (-self.log_alpha * (logp_pi.detach() + self.target_entropy)).mean()
-        return {"loss_qvalue": loss_q, "loss_actor": loss_actor, "loss_alpha": loss_alpha}
+        return {
+            "loss_qvalue": loss_q,
+            "loss_actor": loss_actor,
+            "loss_alpha": loss_alpha,
+        }
 
     def update(self, obs, act, rew, next_obs, terminated) -> dict[str, float]:
         """One gradient step on every loss, then one Polyak step of the targets."""
@@ -177,7 +240,9 @@ class PlainSAC:
             losses = {k: v.float() for k, v in losses.items()}
         else:
             losses = self.losses(obs, act, rew, next_obs, terminated)
-        opts = [self.actor_opt, self.q_opt] + ([self.v_opt] if self.version == "v1" else [self.alpha_opt])
+        opts = [self.actor_opt, self.q_opt] + (
+            [self.v_opt] if self.version == "v1" else [self.alpha_opt]
+        )
         for opt in opts:
             opt.zero_grad(set_to_none=True)
         sum(losses.values()).backward()

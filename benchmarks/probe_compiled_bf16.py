@@ -10,6 +10,7 @@ minute per mode on the 2-core VM; the optimiser steps and the Polyak step stay e
 
 Run: ``OMP_NUM_THREADS=1 .venv/bin/python benchmarks/probe_compiled_bf16.py [--repeats 10]``
 """
+
 from __future__ import annotations
 
 import argparse
@@ -38,15 +39,23 @@ def main(argv=None) -> None:
     pool = []
     for seed in range(8):
         g = torch.Generator().manual_seed(seed)
-        pool.append((torch.randn(BATCH, OBS, generator=g), low + (high - low) * torch.rand(BATCH, ACT, generator=g),
-                     40 * torch.rand(BATCH, 1, generator=g), torch.randn(BATCH, OBS, generator=g),
-                     torch.rand(BATCH, 1, generator=g) < 0.02))
+        pool.append(
+            (
+                torch.randn(BATCH, OBS, generator=g),
+                low + (high - low) * torch.rand(BATCH, ACT, generator=g),
+                40 * torch.rand(BATCH, 1, generator=g),
+                torch.randn(BATCH, OBS, generator=g),
+                torch.rand(BATCH, 1, generator=g) < 0.02,
+            )
+        )
     runs = {}
     eager = PlainSAC(obs_dim=OBS, action_dim=ACT, low=low, high=high, q_full_batch=True)
     runs["eager fp32 (plain-fullQ)"] = lambda i: eager.update(*pool[i % 8])
     compile_s = {}
     for mode in ("fp32", "bf16"):
-        sac = PlainSAC(obs_dim=OBS, action_dim=ACT, low=low, high=high, q_full_batch=True)
+        sac = PlainSAC(
+            obs_dim=OBS, action_dim=ACT, low=low, high=high, q_full_batch=True
+        )
 
         def total(*t, sac=sac, mode=mode):
             if mode == "bf16":
@@ -77,13 +86,15 @@ def main(argv=None) -> None:
     times = {name: [] for name in runs}
     names = list(runs)
     for r in range(args.repeats):
-        for name in names[r % len(names):] + names[: r % len(names)]:
+        for name in names[r % len(names) :] + names[: r % len(names)]:
             t = time.thread_time()
             for i in range(args.iters):
                 runs[name](i)
             times[name].append((time.thread_time() - t) / args.iters * 1e3)
     base = statistics.median(times[names[0]])
-    print(f"compile time: fp32 {compile_s['fp32']:.0f} s, bf16 {compile_s['bf16']:.0f} s")
+    print(
+        f"compile time: fp32 {compile_s['fp32']:.0f} s, bf16 {compile_s['bf16']:.0f} s"
+    )
     print("| variant | CPU ms/update (median) | x eager fp32 |")
     print("|---|---|---|")
     for name in names:

@@ -43,6 +43,7 @@ Run (one core, low priority; about 8 CPU-minutes per schedule plus ~1 min of eva
 Writes ``<out-dir>/headroom.json`` (every number, the poles found, budget, CPU time, date,
 command, machine) and ``<out-dir>/headroom.md`` (the table), atomically.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -67,7 +68,12 @@ from tensordict import TensorDictBase
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from tune_fixed_pid import expand  # noqa: E402  (experiments/ is not a package)
 
-from torchrl_bier.envs import PIDConfig, fixed_pid_poles, make_uuv_env, run_episodes  # noqa: E402
+from torchrl_bier.envs import (  # noqa: E402
+    PIDConfig,
+    fixed_pid_poles,
+    make_uuv_env,
+    run_episodes,
+)
 from torchrl_bier.envs.metrics import evaluate_controller  # noqa: E402
 
 REPO = Path(__file__).resolve().parents[1]
@@ -80,12 +86,34 @@ T_RANGE = (1.0, 300.0)
 E_RANGE = (0.01, 1.0)
 LOG_TAU = (math.log(PIDConfig.tau_min), math.log(PIDConfig.tau_max))
 #: The settings --quick changes (tiny budgets for a smoke test), and their full values.
-FULL = {"episodes": 64, "popsize": 5, "maxiter": 40, "time_budget": 300.0, "refine_popsize": 2,
-        "refine_maxiter": 30, "refine_time_budget": 240.0, "final_episodes": 500, "finalists": 5,
-        "scenario_episodes": 500, "max_steps": None, "out_dir": DEFAULT_OUT_DIR}
-QUICK = {"episodes": 4, "popsize": 1, "maxiter": 2, "time_budget": 30.0, "refine_popsize": 1,
-         "refine_maxiter": 1, "refine_time_budget": 30.0, "final_episodes": 8, "finalists": 2,
-         "scenario_episodes": 8, "max_steps": 20, "out_dir": Path(tempfile.gettempdir()) / "headroom-quick"}
+FULL = {
+    "episodes": 64,
+    "popsize": 5,
+    "maxiter": 40,
+    "time_budget": 300.0,
+    "refine_popsize": 2,
+    "refine_maxiter": 30,
+    "refine_time_budget": 240.0,
+    "final_episodes": 500,
+    "finalists": 5,
+    "scenario_episodes": 500,
+    "max_steps": None,
+    "out_dir": DEFAULT_OUT_DIR,
+}
+QUICK = {
+    "episodes": 4,
+    "popsize": 1,
+    "maxiter": 2,
+    "time_budget": 30.0,
+    "refine_popsize": 1,
+    "refine_maxiter": 1,
+    "refine_time_budget": 30.0,
+    "final_episodes": 8,
+    "finalists": 2,
+    "scenario_episodes": 8,
+    "max_steps": 20,
+    "out_dir": Path(tempfile.gettempdir()) / "headroom-quick",
+}
 
 
 # ----------------------------------------------------------------------------------- the controllers
@@ -111,8 +139,16 @@ class ScheduleController:
         [0.10000000149011612, 1.0]
     """
 
-    def __init__(self, schedule: str, poles_a, poles_b, param, *, repeat: int = 1,
-                 dtype: torch.dtype = torch.float32) -> None:
+    def __init__(
+        self,
+        schedule: str,
+        poles_a,
+        poles_b,
+        param,
+        *,
+        repeat: int = 1,
+        dtype: torch.dtype = torch.float32,
+    ) -> None:
         if schedule not in SCHEDULES:
             raise ValueError(f"schedule must be one of {SCHEDULES}, got {schedule!r}")
         a = torch.as_tensor(poles_a, dtype=dtype)
@@ -120,12 +156,18 @@ class ScheduleController:
         p = torch.as_tensor(param, dtype=torch.float64)
         for name, x in (("poles_a", a), ("poles_b", b)):
             if x.shape[-1] != 18 or x.ndim > 2:
-                raise ValueError(f"{name} must have shape [18] or [M, 18], got {tuple(x.shape)}")
+                raise ValueError(
+                    f"{name} must have shape [18] or [M, 18], got {tuple(x.shape)}"
+                )
             if not bool(((x >= PIDConfig.tau_min) & (x <= PIDConfig.tau_max)).all()):
-                raise ValueError(f"{name} must lie in [{PIDConfig.tau_min}, {PIDConfig.tau_max}]")
+                raise ValueError(
+                    f"{name} must lie in [{PIDConfig.tau_min}, {PIDConfig.tau_max}]"
+                )
         if not bool((p > 0).all()):
             raise ValueError(f"param must be > 0, got {p.tolist()}")
-        p = p.reshape(-1, 1) if p.ndim == 1 else p.reshape(1)  # [M, 1] or [1]: broadcasts against [N, 1]
+        p = (
+            p.reshape(-1, 1) if p.ndim == 1 else p.reshape(1)
+        )  # [M, 1] or [1]: broadcasts against [N, 1]
         if repeat > 1:
             a = a.repeat_interleave(repeat, 0) if a.ndim == 2 else a
             b = b.repeat_interleave(repeat, 0) if b.ndim == 2 else b
@@ -134,7 +176,9 @@ class ScheduleController:
         self.a, self.b = a, b
         # T as an integer step count; threshold / e0 in the poles' dtype ([M*repeat, 1] or [1])
         self.param = p.round().long() if schedule == "time_switched" else p.to(dtype)
-        self.log_ratio = (a / b).log()  # 0 where A == B: tau_B * exp(0) == tau_B exactly
+        self.log_ratio = (
+            a / b
+        ).log()  # 0 where A == B: tau_B * exp(0) == tau_B exactly
         self.weight_a: list[float] = []
 
     def __call__(self, td: TensorDictBase) -> TensorDictBase:
@@ -147,7 +191,9 @@ class ScheduleController:
         else:
             e = td.get("e_l2").to(self.a.dtype)
             s = e / (e + self.param)
-            action = (self.b * torch.exp(s * self.log_ratio)).clamp(PIDConfig.tau_min, PIDConfig.tau_max)
+            action = (self.b * torch.exp(s * self.log_ratio)).clamp(
+                PIDConfig.tau_min, PIDConfig.tau_max
+            )
             weight = s
         self.weight_a.append(float(weight.double().mean()))
         td.set("action", action.expand(td.batch_size + (18,)).contiguous())
@@ -160,7 +206,11 @@ class ScheduleController:
 # ------------------------------------------------------------------------------------ the search space
 def param_bounds(schedule: str) -> tuple[float, float]:
     """Bounds of the switch dimension of the search vector (T linear; threshold / e0 as logs)."""
-    return T_RANGE if schedule == "time_switched" else (math.log(E_RANGE[0]), math.log(E_RANGE[1]))
+    return (
+        T_RANGE
+        if schedule == "time_switched"
+        else (math.log(E_RANGE[0]), math.log(E_RANGE[1]))
+    )
 
 
 def decode_param(schedule: str, x):
@@ -171,11 +221,19 @@ def decode_param(schedule: str, x):
     return np.clip(np.exp(x), *E_RANGE)
 
 
-def decode(schedule: str, x: np.ndarray, structure: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def decode(
+    schedule: str, x: np.ndarray, structure: str
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Search vector(s) ``[..., 2k + 1]`` (k = 6 triple, 18 full) -> (poles A, poles B ``[..., 18]``, param)."""
     k = 6 if structure == "triple" else 18
-    a, b = (np.clip(expand(x[..., i * k:(i + 1) * k], structure), PIDConfig.tau_min, PIDConfig.tau_max)
-            for i in (0, 1))
+    a, b = (
+        np.clip(
+            expand(x[..., i * k : (i + 1) * k], structure),
+            PIDConfig.tau_min,
+            PIDConfig.tau_max,
+        )
+        for i in (0, 1)
+    )
     return a, b, decode_param(schedule, x[..., 2 * k])
 
 
@@ -195,9 +253,16 @@ def controller_from(schedule: str, x_full: np.ndarray) -> ScheduleController:
 
 def parameters_record(schedule: str, x_full: np.ndarray) -> dict:
     a, b, p = decode(schedule, np.asarray(x_full, dtype=float), "full")
-    name = {"time_switched": "switch_step_T", "error_switched": "threshold_e_l2", "smooth": "e0"}[schedule]
-    return {"poles_a": [round(float(v), 6) for v in a], "poles_b": [round(float(v), 6) for v in b],
-            name: int(p) if schedule == "time_switched" else round(float(p), 6)}
+    name = {
+        "time_switched": "switch_step_T",
+        "error_switched": "threshold_e_l2",
+        "smooth": "e0",
+    }[schedule]
+    return {
+        "poles_a": [round(float(v), 6) for v in a],
+        "poles_b": [round(float(v), 6) for v in b],
+        name: int(p) if schedule == "time_switched" else round(float(p), 6),
+    }
 
 
 # --------------------------------------------------------------------------------------- the scoring
@@ -209,12 +274,30 @@ def mean_ci(x: np.ndarray, *, seed: int = 0) -> dict:
         return {"mean": m, "ci95": [m, m]}
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        res = bootstrap((x,), np.mean, confidence_level=0.95, n_resamples=9999, method="BCa",
-                        rng=np.random.default_rng(seed), vectorized=True, axis=-1)
+        res = bootstrap(
+            (x,),
+            np.mean,
+            confidence_level=0.95,
+            n_resamples=9999,
+            method="BCa",
+            rng=np.random.default_rng(seed),
+            vectorized=True,
+            axis=-1,
+        )
     lo, hi = float(res.confidence_interval.low), float(res.confidence_interval.high)
-    if not (math.isfinite(lo) and math.isfinite(hi)):  # BCa can fail on nearly degenerate data
-        res = bootstrap((x,), np.mean, confidence_level=0.95, n_resamples=9999, method="percentile",
-                        rng=np.random.default_rng(seed), vectorized=True, axis=-1)
+    if not (
+        math.isfinite(lo) and math.isfinite(hi)
+    ):  # BCa can fail on nearly degenerate data
+        res = bootstrap(
+            (x,),
+            np.mean,
+            confidence_level=0.95,
+            n_resamples=9999,
+            method="percentile",
+            rng=np.random.default_rng(seed),
+            vectorized=True,
+            axis=-1,
+        )
         lo, hi = float(res.confidence_interval.low), float(res.confidence_interval.high)
     return {"mean": m, "ci95": [lo, hi]}
 
@@ -223,22 +306,35 @@ def summarise(out: dict, pid_out: dict | None) -> dict:
     """The metrics of one controller's per-episode outputs (and the paired difference to the PID)."""
     nr = out["norm_return"].double().numpy()
     tts = out["time_to_success"][out["success"]].double()
-    row = {"norm_return": mean_ci(nr), "norm_return_std": float(nr.std()),
-           "success_rate": float(out["success"].double().mean()),
-           "rmse_mean": float(out["rmse"].double().mean()),
-           "rmse_step_mean": float(out["rmse_step"].double().mean()),
-           "time_to_success_mean": float(tts.mean()) if len(tts) else math.nan,
-           "episodes": len(nr)}
+    row = {
+        "norm_return": mean_ci(nr),
+        "norm_return_std": float(nr.std()),
+        "success_rate": float(out["success"].double().mean()),
+        "rmse_mean": float(out["rmse"].double().mean()),
+        "rmse_step_mean": float(out["rmse_step"].double().mean()),
+        "time_to_success_mean": float(tts.mean()) if len(tts) else math.nan,
+        "episodes": len(nr),
+    }
     if pid_out is not None:
         diff = nr - pid_out["norm_return"].double().numpy()
-        row["minus_pid"] = {**mean_ci(diff), "fraction_of_episodes_better": float((diff > 0).mean())}
+        row["minus_pid"] = {
+            **mean_ci(diff),
+            "fraction_of_episodes_better": float((diff > 0).mean()),
+        }
     return row
 
 
-def run_on_train(controllers: list, *, episodes: int, seed: int, max_steps: int | None) -> list[dict]:
+def run_on_train(
+    controllers: list, *, episodes: int, seed: int, max_steps: int | None
+) -> list[dict]:
     """Per-episode outputs of every controller on the same ``episodes`` train episodes (re-seeded)."""
-    env = make_uuv_env("train", num_envs=episodes, seed=seed, terminate_on_success=False,
-                       **_horizon(max_steps))
+    env = make_uuv_env(
+        "train",
+        num_envs=episodes,
+        seed=seed,
+        terminate_on_success=False,
+        **_horizon(max_steps),
+    )
     outs = []
     for c in controllers:
         env.set_seed(seed)
@@ -261,60 +357,128 @@ def tune(schedule: str, args, pid: np.ndarray) -> dict:
     p_mid = 0.5 * (p_lo + p_hi)
     log_pid = np.log(pid)
 
-    def run_stage(structure: str, popsize: int, maxiter: int, budget_s: float, init_best: np.ndarray | None):
+    def run_stage(
+        structure: str,
+        popsize: int,
+        maxiter: int,
+        budget_s: float,
+        init_best: np.ndarray | None,
+    ):
         k = 6 if structure == "triple" else 18
         dim = 2 * k + 1
         members = popsize * dim
-        env = make_uuv_env("train", num_envs=members * args.episodes, seed=args.seed,
-                           terminate_on_success=False, **_horizon(args.max_steps))
+        env = make_uuv_env(
+            "train",
+            num_envs=members * args.episodes,
+            seed=args.seed,
+            terminate_on_success=False,
+            **_horizon(args.max_steps),
+        )
         stage_start = time.process_time()
 
         def objective(xs: np.ndarray) -> np.ndarray:
             x = xs.T  # [S, dim]
             s = x.shape[0]
-            full = np.concatenate([x, np.repeat(x[-1:], members - s, axis=0)]) if s < members else x
+            full = (
+                np.concatenate([x, np.repeat(x[-1:], members - s, axis=0)])
+                if s < members
+                else x
+            )
             a, b, p = decode(schedule, full, structure)
             controller = ScheduleController(schedule, a, b, p, repeat=args.episodes)
-            env.set_seed(args.seed)  # common random numbers: slot i sees the same episodes every time
+            env.set_seed(
+                args.seed
+            )  # common random numbers: slot i sees the same episodes every time
             out = run_episodes(env, controller)
-            score = out["norm_return"].reshape(members, args.episodes).mean(-1)[:s].double().numpy()
-            history.append({"stage": structure, "t": round(time.time() - t_start, 1),
-                            "cpu": round(time.process_time() - cpu_start, 1),
-                            "best": float(score.max()), "mean": float(score.mean())})
-            print(f"[{schedule} {history[-1]['cpu']:6.1f} cpu-s] {structure} batch {len(history):3d}: "
-                  f"best {score.max():.4f} mean {score.mean():.4f}", flush=True)
+            score = (
+                out["norm_return"]
+                .reshape(members, args.episodes)
+                .mean(-1)[:s]
+                .double()
+                .numpy()
+            )
+            history.append(
+                {
+                    "stage": structure,
+                    "t": round(time.time() - t_start, 1),
+                    "cpu": round(time.process_time() - cpu_start, 1),
+                    "best": float(score.max()),
+                    "mean": float(score.mean()),
+                }
+            )
+            print(
+                f"[{schedule} {history[-1]['cpu']:6.1f} cpu-s] {structure} batch {len(history):3d}: "
+                f"best {score.max():.4f} mean {score.mean():.4f}",
+                flush=True,
+            )
             return -score
 
         bounds = [LOG_TAU] * (2 * k) + [(p_lo, p_hi)]
         lo = np.array([b[0] for b in bounds])
         hi = np.array([b[1] for b in bounds])
-        if init_best is None:  # latin hypercube, the PID (per-DoF geometric mean, triple) for both sets
-            init = lo + (hi - lo) * qmc.LatinHypercube(d=dim, seed=args.seed).random(members)
+        if (
+            init_best is None
+        ):  # latin hypercube, the PID (per-DoF geometric mean, triple) for both sets
+            init = lo + (hi - lo) * qmc.LatinHypercube(d=dim, seed=args.seed).random(
+                members
+            )
             known = log_pid.reshape(6, 3).mean(-1) if structure == "triple" else log_pid
             init[-1] = np.concatenate([known, known, [p_mid]])
         else:  # around the previous stage's best (first member exactly it), the exact PID second
             rng = np.random.default_rng(args.seed)
-            spread = args.init_spread * np.concatenate([np.ones(2 * k), [(p_hi - p_lo) / (LOG_TAU[1] - LOG_TAU[0])]])
-            init = np.clip(init_best[None, :] + spread * rng.standard_normal((members, dim)), lo, hi)
+            spread = args.init_spread * np.concatenate(
+                [np.ones(2 * k), [(p_hi - p_lo) / (LOG_TAU[1] - LOG_TAU[0])]]
+            )
+            init = np.clip(
+                init_best[None, :] + spread * rng.standard_normal((members, dim)),
+                lo,
+                hi,
+            )
             init[0] = init_best
             init[1] = np.concatenate([log_pid, log_pid, init_best[-1:]])
         result = differential_evolution(
-            objective, bounds=bounds, popsize=popsize, maxiter=maxiter, seed=args.seed,
-            vectorized=True, updating="deferred", polish=False, tol=1e-4, init=init,
-            callback=lambda intermediate_result=None: time.process_time() - stage_start > budget_s,
+            objective,
+            bounds=bounds,
+            popsize=popsize,
+            maxiter=maxiter,
+            seed=args.seed,
+            vectorized=True,
+            updating="deferred",
+            polish=False,
+            tol=1e-4,
+            init=init,
+            callback=lambda intermediate_result=None: time.process_time() - stage_start
+            > budget_s,
         )
         env.close()
-        stages.append({"structure": structure, "dimensions": dim, "popsize_multiplier": popsize,
-                       "population": members, "maxiter": maxiter, "generations_run": int(result.nit),
-                       "objective_calls": int(result.nfev), "best_objective": float(-result.fun),
-                       "cpu_time_s": round(time.process_time() - stage_start, 1)})
+        stages.append(
+            {
+                "structure": structure,
+                "dimensions": dim,
+                "popsize_multiplier": popsize,
+                "population": members,
+                "maxiter": maxiter,
+                "generations_run": int(result.nit),
+                "objective_calls": int(result.nfev),
+                "best_objective": float(-result.fun),
+                "cpu_time_s": round(time.process_time() - stage_start, 1),
+            }
+        )
         return result
 
     r1 = run_stage("triple", args.popsize, args.maxiter, args.time_budget, None)
-    candidates = [(e, to_full(schedule, x, "triple")) for e, x in zip(r1.population_energies, r1.population)]
+    candidates = [
+        (e, to_full(schedule, x, "triple"))
+        for e, x in zip(r1.population_energies, r1.population)
+    ]
     if args.refine_maxiter > 0:
-        r2 = run_stage("full", args.refine_popsize, args.refine_maxiter, args.refine_time_budget,
-                       to_full(schedule, r1.x, "triple"))
+        r2 = run_stage(
+            "full",
+            args.refine_popsize,
+            args.refine_maxiter,
+            args.refine_time_budget,
+            to_full(schedule, r1.x, "triple"),
+        )
         candidates += [(e, x) for e, x in zip(r2.population_energies, r2.population)]
     de_cpu = time.process_time() - cpu_start
     de_wall = time.time() - t_start
@@ -325,21 +489,34 @@ def tune(schedule: str, args, pid: np.ndarray) -> dict:
     for _, x in candidates:
         # distinct as controllers: the poles and the decoded switch parameter
         key = np.concatenate([x[:-1], decode_param(schedule, x[-1:])])
-        if all(np.abs(key - np.concatenate([f[:-1], decode_param(schedule, f[-1:])])).max() > 1e-6
-               for f in finalists):
+        if all(
+            np.abs(key - np.concatenate([f[:-1], decode_param(schedule, f[-1:])])).max()
+            > 1e-6
+            for f in finalists
+        ):
             finalists.append(x)
         if len(finalists) == args.finalists:
             break
-    outs = run_on_train([controller_from(schedule, f) for f in finalists], episodes=args.final_episodes,
-                        seed=args.seed + 1, max_steps=args.max_steps)
+    outs = run_on_train(
+        [controller_from(schedule, f) for f in finalists],
+        episodes=args.final_episodes,
+        seed=args.seed + 1,
+        max_steps=args.max_steps,
+    )
     final_scores = [float(o["norm_return"].double().mean()) for o in outs]
     best = int(np.argmax(final_scores))
-    return {"x": finalists[best],
-            "tuning": {"stages": stages, "finalists_norm_return": [round(s, 5) for s in final_scores],
-                       "chosen_finalist": best, "de_cpu_time_s": round(de_cpu, 1),
-                       "de_wall_time_s": round(de_wall, 1),
-                       "cpu_time_s": round(time.process_time() - cpu_start, 1),
-                       "history": history}}
+    return {
+        "x": finalists[best],
+        "tuning": {
+            "stages": stages,
+            "finalists_norm_return": [round(s, 5) for s in final_scores],
+            "chosen_finalist": best,
+            "de_cpu_time_s": round(de_cpu, 1),
+            "de_wall_time_s": round(de_wall, 1),
+            "cpu_time_s": round(time.process_time() - cpu_start, 1),
+            "history": history,
+        },
+    }
 
 
 # ------------------------------------------------------------------------------------------- output
@@ -356,17 +533,22 @@ def _geo(poles) -> str:
 def parameters_text(name: str, params: dict) -> str:
     if name == "fixed_pid":
         return f"poles (per-DoF geo. mean, s): {_geo(params['poles'])}"
-    switch = {"switch_step_T": "T = {} steps", "threshold_e_l2": "threshold = {:.3g}",
-              "e0": "e0 = {:.3g}"}
-    (key, val), = [(k, v) for k, v in params.items() if k in switch]
+    switch = {
+        "switch_step_T": "T = {} steps",
+        "threshold_e_l2": "threshold = {:.3g}",
+        "e0": "e0 = {:.3g}",
+    }
+    ((key, val),) = [(k, v) for k, v in params.items() if k in switch]
     return f"{switch[key].format(val)}; A: {_geo(params['poles_a'])}; B: {_geo(params['poles_b'])}"
 
 
 def markdown(record: dict) -> str:
     ctrls = record["controllers"]
     scen = record["settings"]["scenarios"]
-    head = ("| controller | parameters | train norm. return [95% CI] | minus PID [95% CI] | success | "
-            "RMSE (a) | RMSE (b) |" + "".join(f" {s} |" for s in scen))
+    head = (
+        "| controller | parameters | train norm. return [95% CI] | minus PID [95% CI] | success | "
+        "RMSE (a) | RMSE (b) |" + "".join(f" {s} |" for s in scen)
+    )
     lines = [
         "# Headroom of adaptive pole schedules over the tuned fixed PID",
         "",
@@ -384,28 +566,51 @@ def markdown(record: dict) -> str:
     for name, c in ctrls.items():
         tr = c["train"]
         diff = _fmt_ci(tr["minus_pid"], signed=True) if "minus_pid" in tr else "-"
-        cells = "".join(f" {c['scenarios'][s]['norm_return']['mean']:.4f} |" for s in scen)
-        lines.append(f"| {name} | {parameters_text(name, c['parameters'])} | {_fmt_ci(tr['norm_return'])} | "
-                     f"{diff} | {tr['success_rate']:.3f} | {tr['rmse_mean']:.4f} | {tr['rmse_step_mean']:.4f} |"
-                     + cells)
+        cells = "".join(
+            f" {c['scenarios'][s]['norm_return']['mean']:.4f} |" for s in scen
+        )
+        lines.append(
+            f"| {name} | {parameters_text(name, c['parameters'])} | {_fmt_ci(tr['norm_return'])} | "
+            f"{diff} | {tr['success_rate']:.3f} | {tr['rmse_mean']:.4f} | {tr['rmse_step_mean']:.4f} |"
+            + cells
+        )
     if scen and len(ctrls) > 1:
-        lines += ["", "Per scenario, minus PID (paired, 95% CI):", "",
-                  "| controller |" + "".join(f" {s} |" for s in scen),
-                  "|---|" + "---:|" * len(scen)]
+        lines += [
+            "",
+            "Per scenario, minus PID (paired, 95% CI):",
+            "",
+            "| controller |" + "".join(f" {s} |" for s in scen),
+            "|---|" + "---:|" * len(scen),
+        ]
         for name, c in ctrls.items():
             if name == "fixed_pid":
                 continue
-            lines.append(f"| {name} |" + "".join(f" {_fmt_ci(c['scenarios'][s]['minus_pid'], signed=True)} |"
-                                                   for s in scen))
+            lines.append(
+                f"| {name} |"
+                + "".join(
+                    f" {_fmt_ci(c['scenarios'][s]['minus_pid'], signed=True)} |"
+                    for s in scen
+                )
+            )
     tuning = []
     for n, c in ctrls.items():
         if "tuning" in c:
             st = c["tuning"]["stages"]
-            gens = " + ".join(f"{s['generations_run']} gen x {s['population']} ({s['cpu_time_s']} cpu-s)" for s in st)
-            tuning.append(f"{n}: {gens}, best on the tuning episodes {max(s['best_objective'] for s in st):.4f}")
-    lines += ["", "Tuning (DE generations x population, stage 1 + stage 2): " + "; ".join(tuning),
-              "", f"Command: `{record['command']}`; {record['date']}; {record['machine']}; "
-              f"total {record['cpu_time_s']} cpu-s, {record['wall_time_s']} s wall.", ""]
+            gens = " + ".join(
+                f"{s['generations_run']} gen x {s['population']} ({s['cpu_time_s']} cpu-s)"
+                for s in st
+            )
+            tuning.append(
+                f"{n}: {gens}, best on the tuning episodes {max(s['best_objective'] for s in st):.4f}"
+            )
+    lines += [
+        "",
+        "Tuning (DE generations x population, stage 1 + stage 2): " + "; ".join(tuning),
+        "",
+        f"Command: `{record['command']}`; {record['date']}; {record['machine']}; "
+        f"total {record['cpu_time_s']} cpu-s, {record['wall_time_s']} s wall.",
+        "",
+    ]
     return "\n".join(lines)
 
 
@@ -424,7 +629,9 @@ def write_atomic(path: Path, text: str) -> None:
 
 def machine() -> str:
     try:
-        out = subprocess.run(["lscpu"], capture_output=True, text=True, timeout=10).stdout
+        out = subprocess.run(
+            ["lscpu"], capture_output=True, text=True, timeout=10
+        ).stdout
         for line in out.splitlines():
             if line.startswith("Model name:"):
                 return line.split(":", 1)[1].strip()
@@ -437,31 +644,92 @@ def _schedules(text: str) -> list[str]:
     names = [s.strip() for s in text.split(",") if s.strip()]
     bad = [s for s in names if s not in SCHEDULES]
     if bad or not names:
-        raise argparse.ArgumentTypeError(f"schedules must be a comma-separated subset of {SCHEDULES}, got {text!r}")
+        raise argparse.ArgumentTypeError(
+            f"schedules must be a comma-separated subset of {SCHEDULES}, got {text!r}"
+        )
     return list(dict.fromkeys(names))
 
 
 def main(argv=None) -> dict:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    parser.add_argument("--schedules", type=_schedules, default=list(SCHEDULES),
-                        help=f"comma-separated subset of {','.join(SCHEDULES)}")
-    parser.add_argument("--episodes", type=int, default=None, help="training episodes per candidate (64)")
-    parser.add_argument("--popsize", type=int, default=None, help="stage 1 scipy popsize multiplier (5)")
-    parser.add_argument("--maxiter", type=int, default=None, help="stage 1 generations (40)")
-    parser.add_argument("--time-budget", type=float, default=None, help="CPU seconds for stage 1 (300)")
-    parser.add_argument("--refine-popsize", type=int, default=None, help="stage 2 popsize multiplier (2)")
-    parser.add_argument("--refine-maxiter", type=int, default=None, help="stage 2 generations (30; 0: none)")
-    parser.add_argument("--refine-time-budget", type=float, default=None, help="CPU seconds for stage 2 (240)")
-    parser.add_argument("--init-spread", type=float, default=0.3, help="stage 2 initial spread (log tau)")
-    parser.add_argument("--seed", type=int, default=0, help="optimiser seed and episode seed")
-    parser.add_argument("--final-episodes", type=int, default=None, help="fresh train episodes (500)")
-    parser.add_argument("--finalists", type=int, default=None, help="members re-scored (5)")
-    parser.add_argument("--scenario-episodes", type=int, default=None, help="episodes per scenario (500)")
+    parser.add_argument(
+        "--schedules",
+        type=_schedules,
+        default=list(SCHEDULES),
+        help=f"comma-separated subset of {','.join(SCHEDULES)}",
+    )
+    parser.add_argument(
+        "--episodes",
+        type=int,
+        default=None,
+        help="training episodes per candidate (64)",
+    )
+    parser.add_argument(
+        "--popsize", type=int, default=None, help="stage 1 scipy popsize multiplier (5)"
+    )
+    parser.add_argument(
+        "--maxiter", type=int, default=None, help="stage 1 generations (40)"
+    )
+    parser.add_argument(
+        "--time-budget", type=float, default=None, help="CPU seconds for stage 1 (300)"
+    )
+    parser.add_argument(
+        "--refine-popsize",
+        type=int,
+        default=None,
+        help="stage 2 popsize multiplier (2)",
+    )
+    parser.add_argument(
+        "--refine-maxiter",
+        type=int,
+        default=None,
+        help="stage 2 generations (30; 0: none)",
+    )
+    parser.add_argument(
+        "--refine-time-budget",
+        type=float,
+        default=None,
+        help="CPU seconds for stage 2 (240)",
+    )
+    parser.add_argument(
+        "--init-spread",
+        type=float,
+        default=0.3,
+        help="stage 2 initial spread (log tau)",
+    )
+    parser.add_argument(
+        "--seed", type=int, default=0, help="optimiser seed and episode seed"
+    )
+    parser.add_argument(
+        "--final-episodes", type=int, default=None, help="fresh train episodes (500)"
+    )
+    parser.add_argument(
+        "--finalists", type=int, default=None, help="members re-scored (5)"
+    )
+    parser.add_argument(
+        "--scenario-episodes",
+        type=int,
+        default=None,
+        help="episodes per scenario (500)",
+    )
     parser.add_argument("--scenario-seed", type=int, default=2023)
-    parser.add_argument("--no-scenarios", action="store_true", help="skip the s1..s6 evaluation")
-    parser.add_argument("--max-steps", type=int, default=None, help="episode horizon (testing only; 500)")
-    parser.add_argument("--out-dir", type=Path, default=None, help=f"output folder ({DEFAULT_OUT_DIR})")
-    parser.add_argument("--quick", action="store_true", help="tiny budgets, 20-step episodes: a smoke test")
+    parser.add_argument(
+        "--no-scenarios", action="store_true", help="skip the s1..s6 evaluation"
+    )
+    parser.add_argument(
+        "--max-steps",
+        type=int,
+        default=None,
+        help="episode horizon (testing only; 500)",
+    )
+    parser.add_argument(
+        "--out-dir", type=Path, default=None, help=f"output folder ({DEFAULT_OUT_DIR})"
+    )
+    parser.add_argument(
+        "--quick",
+        action="store_true",
+        help="tiny budgets, 20-step episodes: a smoke test",
+    )
     args = parser.parse_args(argv)
     for key, full in FULL.items():
         if getattr(args, key) is None:
@@ -482,63 +750,102 @@ def main(argv=None) -> dict:
     final_seed = args.seed + 1
     names = ["fixed_pid"] + list(results)
     ctrls = [pid_t] + [controller_from(s, results[s]["x"]) for s in results]
-    outs = run_on_train(ctrls, episodes=args.final_episodes, seed=final_seed, max_steps=args.max_steps)
+    outs = run_on_train(
+        ctrls, episodes=args.final_episodes, seed=final_seed, max_steps=args.max_steps
+    )
     controllers: dict[str, dict] = {}
     for name, c, out in zip(names, ctrls, outs):
-        rec = {"parameters": ({"poles": [round(float(v), 6) for v in pid]} if name == "fixed_pid"
-                              else parameters_record(name, results[name]["x"])),
-               "train": summarise(out, None if name == "fixed_pid" else outs[0])}
+        rec = {
+            "parameters": (
+                {"poles": [round(float(v), 6) for v in pid]}
+                if name == "fixed_pid"
+                else parameters_record(name, results[name]["x"])
+            ),
+            "train": summarise(out, None if name == "fixed_pid" else outs[0]),
+        }
         if name != "fixed_pid":
-            rec["train"]["mean_weight_of_set_a"] = c.mean_weight_a()  # over steps and episodes
+            rec["train"]["mean_weight_of_set_a"] = (
+                c.mean_weight_a()
+            )  # over steps and episodes
             rec["tuning"] = results[name]["tuning"]
         controllers[name] = rec
     # the scenarios, the same episodes for every controller
     scen_cpu = {}
     for s in scenarios:
         t0 = time.process_time()
-        evals = [evaluate_controller(controller_from(n, results[n]["x"]) if n != "fixed_pid" else pid_t,
-                                     scenario=s, num_episodes=args.scenario_episodes, seed=args.scenario_seed,
-                                     **_horizon(args.max_steps)) for n in names]
+        evals = [
+            evaluate_controller(
+                controller_from(n, results[n]["x"]) if n != "fixed_pid" else pid_t,
+                scenario=s,
+                num_episodes=args.scenario_episodes,
+                seed=args.scenario_seed,
+                **_horizon(args.max_steps),
+            )
+            for n in names
+        ]
         for name, ev in zip(names, evals):
-            controllers[name].setdefault("scenarios", {})[s] = summarise(ev, None if name == "fixed_pid" else evals[0])
+            controllers[name].setdefault("scenarios", {})[s] = summarise(
+                ev, None if name == "fixed_pid" else evals[0]
+            )
         scen_cpu[s] = round(time.process_time() - t0, 1)
-        print(f"scenario {s}: " + ", ".join(f"{n} {ev['norm_return_mean']:.4f}" for n, ev in zip(names, evals))
-              + f" ({scen_cpu[s]} cpu-s)", flush=True)
+        print(
+            f"scenario {s}: "
+            + ", ".join(
+                f"{n} {ev['norm_return_mean']:.4f}" for n, ev in zip(names, evals)
+            )
+            + f" ({scen_cpu[s]} cpu-s)",
+            flush=True,
+        )
     for rec in controllers.values():
         rec.setdefault("scenarios", {})
 
     record = {
         "description": "headroom of adaptive pole schedules (two pole sets + a switch) over the tuned fixed PID "
-                       "on the training distribution; each tuned with tune_fixed_pid.py's DE scheme and budget",
+        "on the training distribution; each tuned with tune_fixed_pid.py's DE scheme and budget",
         "schedules": {
             "time_switched": "set A while step_count < T, set B from step T on; T integer in [1, 300], searched linearly",
             "error_switched": "set A while e_L2 > threshold, set B when e_L2 <= threshold; threshold in [0.01, 1], "
-                              "searched in log space",
+            "searched in log space",
             "smooth": "log tau = log tau_B + (log tau_A - log tau_B) * e/(e + e0), e = e_L2; e0 in [0.01, 1], "
-                      "searched in log space",
+            "searched in log space",
         },
         "layout": "poles DoF-major: [u, v, w, phi, theta, psi] x 3 pole time constants (s)",
         "objective": "mean normalised return (mean over the steps of exp(-(C2 e_L2)^2), bonus excluded) over "
-                     "full-horizon train episodes (success does not end them)",
+        "full-horizon train episodes (success does not end them)",
         "optimiser": "scipy.optimize.differential_evolution (vectorized, deferred updating, no polish, tol 1e-4); "
-                     "stage 1: triple pole per DoF per set + switch (13 dims), latin hypercube with the fixed PID "
-                     "(per-DoF geometric mean) for both sets as one member; stage 2: 18 + 18 poles + switch (37 "
-                     "dims) around stage 1's best (log-normal spread), stage 1's best and the exact fixed PID for "
-                     "both sets as members; common random numbers (every generation re-seeded)",
-        "budget": {"episodes_per_candidate": args.episodes, "popsize_multipliers": [args.popsize, args.refine_popsize],
-                   "maxiter": [args.maxiter, args.refine_maxiter],
-                   "stage_cpu_budget_s": [args.time_budget, args.refine_time_budget],
-                   "finalists": args.finalists, "init_spread": args.init_spread,
-                   "same_as": "experiments/tune_fixed_pid.py defaults (torchrl_bier/data/fixed_pid_poles.json)"},
-        "settings": {"seed": args.seed, "final_seed": final_seed, "final_episodes": args.final_episodes,
-                     "scenarios": scenarios, "scenario_episodes": args.scenario_episodes,
-                     "scenario_seed": args.scenario_seed, "max_steps": args.max_steps or 500, "quick": args.quick,
-                     "bootstrap": "scipy.stats.bootstrap, BCa, 9999 resamples, 95%, over episodes"},
+        "stage 1: triple pole per DoF per set + switch (13 dims), latin hypercube with the fixed PID "
+        "(per-DoF geometric mean) for both sets as one member; stage 2: 18 + 18 poles + switch (37 "
+        "dims) around stage 1's best (log-normal spread), stage 1's best and the exact fixed PID for "
+        "both sets as members; common random numbers (every generation re-seeded)",
+        "budget": {
+            "episodes_per_candidate": args.episodes,
+            "popsize_multipliers": [args.popsize, args.refine_popsize],
+            "maxiter": [args.maxiter, args.refine_maxiter],
+            "stage_cpu_budget_s": [args.time_budget, args.refine_time_budget],
+            "finalists": args.finalists,
+            "init_spread": args.init_spread,
+            "same_as": "experiments/tune_fixed_pid.py defaults (torchrl_bier/data/fixed_pid_poles.json)",
+        },
+        "settings": {
+            "seed": args.seed,
+            "final_seed": final_seed,
+            "final_episodes": args.final_episodes,
+            "scenarios": scenarios,
+            "scenario_episodes": args.scenario_episodes,
+            "scenario_seed": args.scenario_seed,
+            "max_steps": args.max_steps or 500,
+            "quick": args.quick,
+            "bootstrap": "scipy.stats.bootstrap, BCa, 9999 resamples, 95%, over episodes",
+        },
         "controllers": controllers,
         "scenario_cpu_time_s": scen_cpu,
-        "date": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
-        "command": ("OMP_NUM_THREADS=1 nice -n 10 .venv/bin/python experiments/headroom.py "
-                    + " ".join(sys.argv[1:] if argv is None else argv)).rstrip(),
+        "date": datetime.datetime.now(datetime.timezone.utc).isoformat(
+            timespec="seconds"
+        ),
+        "command": (
+            "OMP_NUM_THREADS=1 nice -n 10 .venv/bin/python experiments/headroom.py "
+            + " ".join(sys.argv[1:] if argv is None else argv)
+        ).rstrip(),
         "machine": machine(),
         "torch": torch.__version__,
         "cpu_time_s": round(time.process_time() - cpu_start, 1),
@@ -548,10 +855,15 @@ def main(argv=None) -> dict:
     write_atomic(out_dir / "headroom.json", json.dumps(record, indent=1) + "\n")
     write_atomic(out_dir / "headroom.md", markdown(record))
     pid_nr = controllers["fixed_pid"]["train"]["norm_return"]["mean"]
-    print("summary: fixed PID {:.4f}; ".format(pid_nr) + "; ".join(
-        f"{n} {c['train']['norm_return']['mean']:.4f} ({_fmt_ci(c['train']['minus_pid'], signed=True)} vs PID)"
-        for n, c in controllers.items() if n != "fixed_pid")
-        + f"; {record['cpu_time_s']} cpu-s, {record['wall_time_s']} s wall -> {out_dir / 'headroom.json'}")
+    print(
+        f"summary: fixed PID {pid_nr:.4f}; "
+        + "; ".join(
+            f"{n} {c['train']['norm_return']['mean']:.4f} ({_fmt_ci(c['train']['minus_pid'], signed=True)} vs PID)"
+            for n, c in controllers.items()
+            if n != "fixed_pid"
+        )
+        + f"; {record['cpu_time_s']} cpu-s, {record['wall_time_s']} s wall -> {out_dir / 'headroom.json'}"
+    )
     return record
 
 

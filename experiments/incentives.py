@@ -20,6 +20,7 @@ Run::
 
     OMP_NUM_THREADS=1 .venv/bin/python experiments/incentives.py   # ~1 min; docs/results/incentives/
 """
+
 from __future__ import annotations
 
 import argparse
@@ -35,7 +36,12 @@ import torch
 
 from torchrl_bier.envs import fixed_pid_poles, make_uuv_env
 from torchrl_bier.envs.metrics import scenario_seed
-from torchrl_bier.envs.task import SUCCESS_MODES, UUVTaskConfig, episode_rewards, update_in_threshold_steps
+from torchrl_bier.envs.task import (
+    SUCCESS_MODES,
+    UUVTaskConfig,
+    episode_rewards,
+    update_in_threshold_steps,
+)
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 from study import machine_info  # noqa: E402  (the runner's record of the machine)
@@ -47,15 +53,24 @@ def controllers() -> dict[str, torch.Tensor]:
     """The fixed controllers compared (18 poles each)."""
     return {
         "PID tuned on the metric": fixed_pid_poles(torch.float64),
-        "PID tuned on the literal training return": fixed_pid_poles(torch.float64, objective="training_return"),
+        "PID tuned on the literal training return": fixed_pid_poles(
+            torch.float64, objective="training_return"
+        ),
         "constant poles 0.5": torch.full((18,), 0.5, dtype=torch.float64),
     }
 
 
-def rollout_errors(poles: torch.Tensor, *, episodes: int, seed: int, scenario: str = "train") -> torch.Tensor:
+def rollout_errors(
+    poles: torch.Tensor, *, episodes: int, seed: int, scenario: str = "train"
+) -> torch.Tensor:
     """Tracking errors ``[episodes, horizon, 6]`` of full-horizon episodes under fixed ``poles``."""
-    env = make_uuv_env(scenario, num_envs=episodes, seed=scenario_seed(seed, scenario), dtype=torch.float64,
-                       terminate_on_success=False)
+    env = make_uuv_env(
+        scenario,
+        num_envs=episodes,
+        seed=scenario_seed(seed, scenario),
+        dtype=torch.float64,
+        terminate_on_success=False,
+    )
     td = env.reset()
     action = poles.expand(episodes, 18)
     errors = []
@@ -67,7 +82,9 @@ def rollout_errors(poles: torch.Tensor, *, episodes: int, seed: int, scenario: s
     return torch.stack(errors, 1)
 
 
-def incentives(errors: torch.Tensor, task: UUVTaskConfig, gamma: float) -> dict[str, float]:
+def incentives(
+    errors: torch.Tensor, task: UUVTaskConfig, gamma: float
+) -> dict[str, float]:
     """The reading's return, length, success and B2's view for a batch of error sequences."""
     rewards, length = episode_rewards(errors, task)
     steps = torch.arange(rewards.shape[-1], dtype=rewards.dtype)
@@ -81,7 +98,7 @@ def incentives(errors: torch.Tensor, task: UUVTaskConfig, gamma: float) -> dict[
         succeeded |= (run[:, 0] >= task.success_steps) & alive[:, t]
     return {
         "return": float(rewards.sum(-1).mean()),
-        "discounted_return": float((rewards * gamma ** steps).sum(-1).mean()),
+        "discounted_return": float((rewards * gamma**steps).sum(-1).mean()),
         "length": float(length.double().mean()),
         "success_rate": float(succeeded.double().mean()),
         "mean_reward_per_transition": mean_paid,
@@ -91,13 +108,19 @@ def incentives(errors: torch.Tensor, task: UUVTaskConfig, gamma: float) -> dict[
 
 
 def markdown(rows: list[dict], gamma: float) -> str:
-    head = ("| reading | controller | return | discounted return (gamma " + f"{gamma:g}" + ") | mean length | success "
-            "| mean reward per transition (B2's running mean) | transitions >= that mean |")
+    head = (
+        "| reading | controller | return | discounted return (gamma "
+        + f"{gamma:g}"
+        + ") | mean length | success "
+        "| mean reward per transition (B2's running mean) | transitions >= that mean |"
+    )
     lines = [head, "|---|---|---:|---:|---:|---:|---:|---:|"]
     for r in rows:
-        lines.append(f"| `{r['success_mode']}` | {r['controller']} | {r['return']:,.0f} | {r['discounted_return']:,.0f} "
-                     f"| {r['length']:.0f} | {r['success_rate']:.2f} | {r['mean_reward_per_transition']:.1f} "
-                     f"| {r['share_at_or_above_mean']:.2f} |")
+        lines.append(
+            f"| `{r['success_mode']}` | {r['controller']} | {r['return']:,.0f} | {r['discounted_return']:,.0f} "
+            f"| {r['length']:.0f} | {r['success_rate']:.2f} | {r['mean_reward_per_transition']:.1f} "
+            f"| {r['share_at_or_above_mean']:.2f} |"
+        )
     lines.append("")
     for mode in dict.fromkeys(r["success_mode"] for r in rows):
         mine = [r for r in rows if r["success_mode"] == mode]
@@ -127,17 +150,32 @@ def main(argv=None) -> list[dict]:
     for name, poles in controllers().items():
         errors = rollout_errors(poles, episodes=args.episodes, seed=args.seed)
         for mode in SUCCESS_MODES:
-            row = {"controller": name, "success_mode": mode,
-                   **incentives(errors, UUVTaskConfig(success_mode=mode), args.gamma)}
+            row = {
+                "controller": name,
+                "success_mode": mode,
+                **incentives(errors, UUVTaskConfig(success_mode=mode), args.gamma),
+            }
             rows.append(row)
     rows.sort(key=lambda r: SUCCESS_MODES.index(r["success_mode"]))
     os.makedirs(args.out_dir, exist_ok=True)
-    meta = {"episodes": args.episodes, "seed": args.seed, "scenario": "train", "gamma": args.gamma,
-            "date": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
-            "command": "python experiments/incentives.py " + " ".join(argv if argv is not None else sys.argv[1:]),
-            "machine": machine_info(), "wall_time_s": round(time.time() - start, 1),
-            "task": dataclasses.asdict(UUVTaskConfig())}
-    _write(os.path.join(args.out_dir, "incentives.json"), json.dumps({"meta": meta, "rows": rows}, indent=1) + "\n")
+    meta = {
+        "episodes": args.episodes,
+        "seed": args.seed,
+        "scenario": "train",
+        "gamma": args.gamma,
+        "date": datetime.datetime.now(datetime.timezone.utc).isoformat(
+            timespec="seconds"
+        ),
+        "command": "python experiments/incentives.py "
+        + " ".join(argv if argv is not None else sys.argv[1:]),
+        "machine": machine_info(),
+        "wall_time_s": round(time.time() - start, 1),
+        "task": dataclasses.asdict(UUVTaskConfig()),
+    }
+    _write(
+        os.path.join(args.out_dir, "incentives.json"),
+        json.dumps({"meta": meta, "rows": rows}, indent=1) + "\n",
+    )
     _write(os.path.join(args.out_dir, "incentives.md"), markdown(rows, args.gamma))
     print(markdown(rows, args.gamma))
     print(f"done: {len(rows)} rows in {time.time() - start:.0f} s -> {args.out_dir}")

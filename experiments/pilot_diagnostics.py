@@ -19,6 +19,7 @@ Run::
 
     OMP_NUM_THREADS=1 .venv/bin/python experiments/pilot_diagnostics.py --study uuv-objective-pilot
 """
+
 from __future__ import annotations
 
 import argparse
@@ -44,10 +45,18 @@ def _csv(path: str) -> list[tuple[float, float]]:
         return [(float(a), float(b)) for a, b in csv.reader(f)]
 
 
-def learned_poles(checkpoint: str, *, seed: int = 0, steps: int = 500) -> tuple[torch.Tensor, torch.Tensor]:
+def learned_poles(
+    checkpoint: str, *, seed: int = 0, steps: int = 500
+) -> tuple[torch.Tensor, torch.Tensor]:
     """The deterministic policy's poles ``[steps, 18]`` over one ``baseline`` episode, and its actions."""
     actor, cfg = load_policy(checkpoint)
-    env = make_uuv_env("baseline", num_envs=1, seed=seed, terminate_on_success=False, **uuv_env_kwargs(cfg))
+    env = make_uuv_env(
+        "baseline",
+        num_envs=1,
+        seed=seed,
+        terminate_on_success=False,
+        **uuv_env_kwargs(cfg),
+    )
     policy = deterministic(actor)
     td = env.reset()
     actions = []
@@ -60,7 +69,13 @@ def learned_poles(checkpoint: str, *, seed: int = 0, steps: int = 500) -> tuple[
     pid = env.transform[0]
     lo, hi = pid.config.tau_min, pid.config.tau_max
     if cfg.action_mode == "residual":
-        poles = residual_poles(a, pid.base_poles.to(a.dtype), scale=pid.residual_scale, tau_min=lo, tau_max=hi)
+        poles = residual_poles(
+            a,
+            pid.base_poles.to(a.dtype),
+            scale=pid.residual_scale,
+            tau_min=lo,
+            tau_max=hi,
+        )
     else:
         poles = a.clamp(lo, hi)
     return poles, a
@@ -77,18 +92,32 @@ def diagnose(results: str, runs: str, study: str) -> list[dict]:
         alpha = _csv(os.path.join(logs, "train", "alpha.csv"))
         lq = _csv(os.path.join(logs, "train", "loss_qvalue.csv"))
         seed = int(label.rsplit("seed", 1)[1])
-        row = {"run": label, "eval_first": ev[0][1] if ev else math.nan,
-               "eval_best": max(v for _, v in ev) if ev else math.nan, "eval_last": ev[-1][1] if ev else math.nan,
-               "entropy_last": ent[-1][1] if ent else math.nan, "alpha_last": alpha[-1][1] if alpha else math.nan,
-               "td_rms_last": math.sqrt(2 * sum(v for _, v in lq[-10:]) / len(lq[-10:])) if lq else math.nan}
-        row["pid_same_episodes"] = evaluate_controller(fixed_pid_poles(), scenario="baseline", num_episodes=32,
-                                                       seed=seed + 10_000)["norm_return_mean"]
+        row = {
+            "run": label,
+            "eval_first": ev[0][1] if ev else math.nan,
+            "eval_best": max(v for _, v in ev) if ev else math.nan,
+            "eval_last": ev[-1][1] if ev else math.nan,
+            "entropy_last": ent[-1][1] if ent else math.nan,
+            "alpha_last": alpha[-1][1] if alpha else math.nan,
+            "td_rms_last": math.sqrt(2 * sum(v for _, v in lq[-10:]) / len(lq[-10:]))
+            if lq
+            else math.nan,
+        }
+        row["pid_same_episodes"] = evaluate_controller(
+            fixed_pid_poles(), scenario="baseline", num_episodes=32, seed=seed + 10_000
+        )["norm_return_mean"]
         ckpt = os.path.join(runs, study, label, "checkpoint.pt")
         if os.path.isfile(ckpt):
             poles, a = learned_poles(ckpt)
             ratio = (poles / fixed_pid_poles(poles.dtype)).log()
-            row["early_ratio"] = {d: math.exp(float(ratio[:50, 3 * i:3 * i + 3].mean())) for i, d in enumerate(DOFS)}
-            row["late_ratio"] = {d: math.exp(float(ratio[50:, 3 * i:3 * i + 3].mean())) for i, d in enumerate(DOFS)}
+            row["early_ratio"] = {
+                d: math.exp(float(ratio[:50, 3 * i : 3 * i + 3].mean()))
+                for i, d in enumerate(DOFS)
+            }
+            row["late_ratio"] = {
+                d: math.exp(float(ratio[50:, 3 * i : 3 * i + 3].mean()))
+                for i, d in enumerate(DOFS)
+            }
             row["mean_abs_action"] = float(a.abs().mean())
         rows.append(row)
     return rows
@@ -96,17 +125,22 @@ def diagnose(results: str, runs: str, study: str) -> list[dict]:
 
 def markdown(rows: list[dict]) -> str:
     gap = 0.01 * 40.0 * 0.934  # 1 % of the PID's mean reward per step
-    lines = [f"Per-step reward gap of 1 % between good controllers: {gap:.2f} (C1 x 0.934 x 0.01).", "",
-             "| run | eval first / best / last | PID, same episodes | entropy (target -18) | temperature | critic RMS TD error "
-             "| learned / PID poles, first 50 steps (u v w phi theta psi) | the rest | mean abs(a) |",
-             "|---|---|---:|---:|---:|---:|---|---|---:|"]
+    lines = [
+        f"Per-step reward gap of 1 % between good controllers: {gap:.2f} (C1 x 0.934 x 0.01).",
+        "",
+        "| run | eval first / best / last | PID, same episodes | entropy (target -18) | temperature | critic RMS TD error "
+        "| learned / PID poles, first 50 steps (u v w phi theta psi) | the rest | mean abs(a) |",
+        "|---|---|---:|---:|---:|---:|---|---|---:|",
+    ]
     for r in rows:
         early = " ".join(f"{v:.2f}" for v in r.get("early_ratio", {}).values()) or "—"
         late = " ".join(f"{v:.2f}" for v in r.get("late_ratio", {}).values()) or "—"
         act = f"{r['mean_abs_action']:.2f}" if "mean_abs_action" in r else "—"
-        lines.append(f"| {r['run']} | {r['eval_first']:.3f} / {r['eval_best']:.3f} / {r['eval_last']:.3f} "
-                     f"| {r['pid_same_episodes']:.3f} | {r['entropy_last']:.1f} | {r['alpha_last']:.3g} "
-                     f"| {r['td_rms_last']:.2f} | {early} | {late} | {act} |")
+        lines.append(
+            f"| {r['run']} | {r['eval_first']:.3f} / {r['eval_best']:.3f} / {r['eval_last']:.3f} "
+            f"| {r['pid_same_episodes']:.3f} | {r['entropy_last']:.1f} | {r['alpha_last']:.3g} "
+            f"| {r['td_rms_last']:.2f} | {early} | {late} | {act} |"
+        )
     return "\n".join(lines) + "\n"
 
 

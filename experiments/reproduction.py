@@ -8,6 +8,7 @@ recomputes from ``docs/results/`` alone.
 Edit the prose here when a study adds results; the numbers in the tables always come from the
 committed results.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -87,7 +88,7 @@ PROSE = {
         "(only the 10,000-transition optimistic memory) collapses on every seed (last three evaluations "
         "0.6-69): BIER - B2 alone 1,553 [738, 2,966] (holds), but BIER - B1 alone is -126 [-1,376, 1,308] "
         "on the final evaluation and 163 [-849, 1,154] on the last three: B1 alone does as well as BIER. "
-        "\"B2 alone is best early\" does not hold: it is the worst cell from the first evaluation after "
+        '"B2 alone is best early" does not hold: it is the worst cell from the first evaluation after '
         "the warm-up on (first third of the evaluations: BIER 338, B1 alone 332, CER 320, B2 alone 76). "
         "Our SAC is at the level of the field at this step count: Tianshou's SAC at 100k steps (Hopper-v3, "
         "10 seeds) is 2,614 +- 991 (std over seeds); our BIER, CER and B1 seeds end at 629-3,076, inside "
@@ -125,8 +126,10 @@ B1_VERDICT = (
 )
 
 #: How far the Hopper B1 ablation got (the intro's status line).
-HOPPER_B1_DONE = ("the six B1 rules, 50,000 steps each: 2 seeds of sequences of 4, 8 and 16, 1 seed of ERE, "
-                  "exponential and uniform; their seed 1 was not run, for time")
+HOPPER_B1_DONE = (
+    "the six B1 rules, 50,000 steps each: 2 seeds of sequences of 4, 8 and 16, 1 seed of ERE, "
+    "exponential and uniform; their seed 1 was not run, for time"
+)
 #: The reading of the Hopper B1 ablation, written from its tables.
 HOPPER_B1_VERDICT = (
     "**Hopper (`hopper-b1-ablation`, B1 alone, 50,000 steps, 2026-12-18, AMD EPYC VM, 13.8-15.4 min a "
@@ -151,8 +154,8 @@ UUV_TRAINING = (
     "learned controller reaches the fixed PID. On the training episodes (moving mean of 100, "
     "episodes ending at success, as the paper draws them) BIER ends at 0.702 [0.691, 0.710] and CER "
     "at 0.728 [0.712, 0.745] against 0.766 for the fixed PID on the same kind of episodes: **no seed "
-    "of either arm crosses the PID** (\"not within N episodes\" in the table below), so \"BIER first "
-    "beats the PID after about 500 episodes, CER after about 1200\" is not confirmed and the "
+    'of either arm crosses the PID** ("not within N episodes" in the table below), so "BIER first '
+    'beats the PID after about 500 episodes, CER after about 1200" is not confirmed and the '
     "time-to-PID ratio is not determinable. The periodic deterministic full-horizon evaluation (the "
     "Table-1 metric) is flat from its first point on: the mean over seeds is already 0.79 (BIER) and "
     "0.74 (CER) at 16,000 steps (about 30 episodes' worth) and stays within 0.70-0.82 to the end "
@@ -255,7 +258,7 @@ UUV_OBJECTIVE = (
     "the PID's distance to a perfect score.\n\n"
     "{HEADROOM}\n\n"
     "*The pilot* (`uuv-objective-pilot`: BIER, 2 seeds per cell, 64,000 steps of `uuv-study`, 10.5-11.4 min a "
-    "run, 2026-12-18; tables and curves below; with 2 seeds a \"CI\" over seeds is little more than their "
+    'run, 2026-12-18; tables and curves below; with 2 seeds a "CI" over seeds is little more than their '
     "range). **Learning happens under the new readings with absolute poles**: the periodic full-horizon "
     "evaluation of `continue` rises from 0.70-0.71 at 8,000 steps to 0.85-0.87 at best and ends at 0.84 (final "
     "evaluation, mean of 2 seeds), against 0.74 for the literal rule and 0.79 for `terminal_value`; Table 1's "
@@ -300,24 +303,41 @@ def _result_text(*parts: str) -> str:
 def uuv_objective() -> str:
     """The objective section's prose with the incentive, headroom and diagnostics tables read from
     ``docs/results/`` (written by ``incentives.py``, ``headroom.py``, ``pilot_diagnostics.py``)."""
-    return (UUV_OBJECTIVE.replace("{INCENTIVES}", _result_text("incentives", "incentives.md"))
-            .replace("{HEADROOM}", _result_text("headroom", "headroom.md").split("\n", 1)[1].strip())
-            .replace("{DIAGNOSTICS}", _result_text("uuv-objective-pilot", "report", "diagnostics.md")))
+    return (
+        UUV_OBJECTIVE.replace(
+            "{INCENTIVES}", _result_text("incentives", "incentives.md")
+        )
+        .replace(
+            "{HEADROOM}",
+            _result_text("headroom", "headroom.md").split("\n", 1)[1].strip(),
+        )
+        .replace(
+            "{DIAGNOSTICS}",
+            _result_text("uuv-objective-pilot", "report", "diagnostics.md"),
+        )
+    )
 
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    parser.add_argument("--no-regenerate", action="store_true",
-                        help="rewrite the prose only, over the tables and figures already written")
+    parser.add_argument(
+        "--no-regenerate",
+        action="store_true",
+        help="rewrite the prose only, over the tables and figures already written",
+    )
     args = parser.parse_args(argv)
     prose = dict(PROSE)
     prose["b1-default"] = prose["b1-default"].replace("{B1_VERDICT}", B1_VERDICT) + (
-        f"\n\n{HOPPER_B1_VERDICT}" if HOPPER_B1_VERDICT else "")
+        f"\n\n{HOPPER_B1_VERDICT}" if HOPPER_B1_VERDICT else ""
+    )
     prose["uuv-training"] = UUV_TRAINING
     prose["uuv-table1"] = UUV_TABLE1
     prose["uuv-objective"] = uuv_objective()
-    path = assemble_reproduction(prose, intro=INTRO.replace("{HOPPER_B1_DONE}", HOPPER_B1_DONE),
-                                 regenerate=not args.no_regenerate)
+    path = assemble_reproduction(
+        prose,
+        intro=INTRO.replace("{HOPPER_B1_DONE}", HOPPER_B1_DONE),
+        regenerate=not args.no_regenerate,
+    )
     print(f"written {path}")
     return 0
 

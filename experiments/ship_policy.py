@@ -15,6 +15,7 @@ provenance (``selection.earlier_candidates``).
     .venv/bin/python experiments/ship_policy.py --study uuv-main            # the study's best BIER run
     .venv/bin/python experiments/ship_policy.py --study uuv-b1-ablation     # a provisional policy
 """
+
 from __future__ import annotations
 
 import argparse
@@ -28,7 +29,12 @@ import torch
 
 from torchrl_bier.training.checkpoint import load_policy
 from torchrl_bier.training.evaluation import evaluate_policy
-from torchrl_bier.training.policies import export_policy, load_shipped_policy, shipped_policies, update_policy_metadata
+from torchrl_bier.training.policies import (
+    export_policy,
+    load_shipped_policy,
+    shipped_policies,
+    update_policy_metadata,
+)
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
@@ -39,12 +45,17 @@ def candidates(study: str, runs_root: str, results_root: str) -> list[str]:
     folder = os.path.join(results_root, study)
     for label in sorted(os.listdir(folder)) if os.path.isdir(folder) else []:
         cfg_path = os.path.join(folder, label, "config.json")
-        if not os.path.isfile(os.path.join(folder, label, "summary.json")) or not os.path.isfile(cfg_path):
+        if not os.path.isfile(
+            os.path.join(folder, label, "summary.json")
+        ) or not os.path.isfile(cfg_path):
             continue
         with open(cfg_path) as f:
             cfg = json.load(f)
-        if cfg.get("task") == "uuv" and cfg.get("buffer", {}).get("kind") == "bier" and os.path.isfile(
-                os.path.join(runs_root, study, label, "checkpoint.pt")):
+        if (
+            cfg.get("task") == "uuv"
+            and cfg.get("buffer", {}).get("kind") == "bier"
+            and os.path.isfile(os.path.join(runs_root, study, label, "checkpoint.pt"))
+        ):
             out.append(label)
     return out
 
@@ -54,35 +65,62 @@ def main(argv=None) -> int:
     p.add_argument("--study", default="uuv-main")
     p.add_argument("--name", default="uuv-bier", help="the shipped policy's name")
     p.add_argument("--episodes", type=int, default=500)
-    p.add_argument("--seed", type=int, default=777, help="selection episodes' seed (Table 1 uses another)")
+    p.add_argument(
+        "--seed",
+        type=int,
+        default=777,
+        help="selection episodes' seed (Table 1 uses another)",
+    )
     p.add_argument("--runs", default=os.path.join(ROOT, "runs", "studies"))
     p.add_argument("--results", default=os.path.join(ROOT, "docs", "results"))
     args = p.parse_args(argv)
     torch.set_num_threads(1)
     labels = candidates(args.study, args.runs, args.results)
     if not labels:
-        print(f"ship_policy: no finished BIER run with a checkpoint in study {args.study!r}", file=sys.stderr)
+        print(
+            f"ship_policy: no finished BIER run with a checkpoint in study {args.study!r}",
+            file=sys.stderr,
+        )
         return 2
     scores = {}
     for label in labels:
-        actor, cfg = load_policy(os.path.join(args.runs, args.study, label, "checkpoint.pt"))
-        res = evaluate_policy(actor, cfg, num_episodes=args.episodes, seed=args.seed, scenario="train")
+        actor, cfg = load_policy(
+            os.path.join(args.runs, args.study, label, "checkpoint.pt")
+        )
+        res = evaluate_policy(
+            actor, cfg, num_episodes=args.episodes, seed=args.seed, scenario="train"
+        )
         scores[label] = res
-        print(f"{label}: train norm. return {res['norm_return_mean']:.4f} +- {res['norm_return_std']:.4f}")
+        print(
+            f"{label}: train norm. return {res['norm_return_mean']:.4f} +- {res['norm_return_std']:.4f}"
+        )
     incumbent, earlier = None, {}
     if args.name in shipped_policies():
         actor, cfg, meta = load_shipped_policy(args.name)
         selection = meta.get("selection", {})
-        same_episodes = (selection.get("episodes"), selection.get("seed")) == (args.episodes, args.seed)
+        same_episodes = (selection.get("episodes"), selection.get("seed")) == (
+            args.episodes,
+            args.seed,
+        )
         if meta.get("study") == args.study and meta.get("run") not in scores:
             incumbent = meta
-            res = evaluate_policy(actor, cfg, num_episodes=args.episodes, seed=args.seed, scenario="train")
+            res = evaluate_policy(
+                actor, cfg, num_episodes=args.episodes, seed=args.seed, scenario="train"
+            )
             scores[meta["run"]] = res
-            print(f"{meta['run']} (shipped now, no checkpoint here): train norm. return "
-                  f"{res['norm_return_mean']:.4f} +- {res['norm_return_std']:.4f}")
+            print(
+                f"{meta['run']} (shipped now, no checkpoint here): train norm. return "
+                f"{res['norm_return_mean']:.4f} +- {res['norm_return_std']:.4f}"
+            )
         if meta.get("study") == args.study and same_episodes:
-            earlier = {k: v for k, v in {**selection.get("earlier_candidates", {}),
-                                          **selection.get("candidates", {})}.items() if k not in scores}
+            earlier = {
+                k: v
+                for k, v in {
+                    **selection.get("earlier_candidates", {}),
+                    **selection.get("candidates", {}),
+                }.items()
+                if k not in scores
+            }
     best = max(scores, key=lambda k: scores[k]["norm_return_mean"])
     table = []
     table_path = os.path.join(args.results, args.study, best, "table1.csv")
@@ -94,24 +132,37 @@ def main(argv=None) -> int:
     provenance = {
         "study": args.study,
         "run": best,
-        "selection": {"metric": "full-horizon normalised return on 'train' episodes",
-                      "episodes": args.episodes, "seed": args.seed,
-                      "candidates": {k: v["norm_return_mean"] for k, v in scores.items()},
-                      **({"earlier_candidates": earlier} if earlier else {})},
+        "selection": {
+            "metric": "full-horizon normalised return on 'train' episodes",
+            "episodes": args.episodes,
+            "seed": args.seed,
+            "candidates": {k: v["norm_return_mean"] for k, v in scores.items()},
+            **({"earlier_candidates": earlier} if earlier else {}),
+        },
         "summary": summary,
         "evaluation_table1": table,
-        "date": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
-        "command": "python experiments/ship_policy.py " + " ".join(sys.argv[1:] if argv is None else argv),
+        "date": datetime.datetime.now(datetime.timezone.utc).isoformat(
+            timespec="seconds"
+        ),
+        "command": "python experiments/ship_policy.py "
+        + " ".join(sys.argv[1:] if argv is None else argv),
     }
     if incumbent is not None and best == incumbent["run"]:
         # still the best: same weights, same run record, the new selection
-        meta = {**incumbent, "selection": provenance["selection"], "date": provenance["date"],
-                "command": provenance["command"]}
+        meta = {
+            **incumbent,
+            "selection": provenance["selection"],
+            "date": provenance["date"],
+            "command": provenance["command"],
+        }
         js = update_policy_metadata(args.name, meta)
         print(f"kept {best} as {args.name} (still the best): {js}")
         return 0
-    pt, js = export_policy(os.path.join(args.runs, args.study, best, "checkpoint.pt"), args.name,
-                           provenance=provenance)
+    pt, js = export_policy(
+        os.path.join(args.runs, args.study, best, "checkpoint.pt"),
+        args.name,
+        provenance=provenance,
+    )
     print(f"shipped {best} as {args.name}: {pt}, {js}")
     return 0
 

@@ -36,17 +36,23 @@ Usage::
 The code is the package ``experiments/reporting/`` (one module per concept; this script is its
 command line and re-exports its public names).
 """
+
 from __future__ import annotations
 
 import argparse
 import os
 import sys
-from typing import Sequence
+from collections.abc import Sequence
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 
 from reporting.claims import claims_markdown  # noqa: E402
-from reporting.document import CLAIMS, Claim, assemble_reproduction, reproduction_sections  # noqa: E402
+from reporting.document import (
+    CLAIMS,
+    Claim,
+    assemble_reproduction,
+    reproduction_sections,
+)  # noqa: E402
 from reporting.figures import plot_curves  # noqa: E402
 from reporting.markdown import (  # noqa: E402
     DISPLAY,
@@ -101,38 +107,111 @@ from reporting.statistics import (  # noqa: E402
 )
 
 __all__ = [
-    "CLAIMS", "Claim", "DEFAULT_RESULTS", "DISPLAY", "DROP_MARGIN", "HOPPER_UNIFORM_ORIENTATION", "PAPER_BEST",
-    "PAPER_CROSSING", "PAPER_RATIO", "PAPER_TABLE1", "PID_LABEL", "REFERENCE_VARIANT", "REPORT_DIR", "RunResult",
-    "SAC_AT_STEPS", "SAC_REFERENCES", "SCORE_LABELS", "TABLE1_COLUMNS", "WINDOW", "assemble_reproduction",
-    "cells_markdown", "claims_markdown", "comparisons", "comparisons_markdown", "crossings_markdown", "curve_band",
-    "difference_ci", "display", "find_studies", "first_crossing", "first_crossing_steps", "group_cells",
-    "interval_estimates", "load_pid", "load_study", "moving_average", "pid_references", "plot_curves",
-    "probability_of_improvement", "provenance_markdown", "ratio_ci", "read_scalar", "read_table",
-    "references_markdown", "reproduction_sections", "run_scores", "sac_reference_at", "study_report",
-    "table1_cells", "table1_markdown", "verdict",
+    "CLAIMS",
+    "Claim",
+    "DEFAULT_RESULTS",
+    "DISPLAY",
+    "DROP_MARGIN",
+    "HOPPER_UNIFORM_ORIENTATION",
+    "PAPER_BEST",
+    "PAPER_CROSSING",
+    "PAPER_RATIO",
+    "PAPER_TABLE1",
+    "PID_LABEL",
+    "REFERENCE_VARIANT",
+    "REPORT_DIR",
+    "RunResult",
+    "SAC_AT_STEPS",
+    "SAC_REFERENCES",
+    "SCORE_LABELS",
+    "TABLE1_COLUMNS",
+    "WINDOW",
+    "assemble_reproduction",
+    "cells_markdown",
+    "claims_markdown",
+    "comparisons",
+    "comparisons_markdown",
+    "crossings_markdown",
+    "curve_band",
+    "difference_ci",
+    "display",
+    "find_studies",
+    "first_crossing",
+    "first_crossing_steps",
+    "group_cells",
+    "interval_estimates",
+    "load_pid",
+    "load_study",
+    "moving_average",
+    "pid_references",
+    "plot_curves",
+    "probability_of_improvement",
+    "provenance_markdown",
+    "ratio_ci",
+    "read_scalar",
+    "read_table",
+    "references_markdown",
+    "reproduction_sections",
+    "run_scores",
+    "sac_reference_at",
+    "study_report",
+    "table1_cells",
+    "table1_markdown",
+    "verdict",
 ]
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    p.add_argument("--study", nargs="+", help="studies (default: every study with results)")
+    p.add_argument(
+        "--study", nargs="+", help="studies (default: every study with results)"
+    )
     p.add_argument("--results", default=DEFAULT_RESULTS)
-    p.add_argument("--reps", type=int, default=10_000, help="bootstrap resamples of the score CIs")
-    p.add_argument("--poi-reps", type=int, default=2_000, help="bootstrap resamples of the probabilities of improvement")
-    p.add_argument("--curve-reps", type=int, default=2_000, help="bootstrap resamples of the curve bands")
-    p.add_argument("--window", type=int, default=WINDOW, help="moving window of the training curves (episodes)")
-    p.add_argument("--pid-reference", type=float, default=None,
-                   help="UUV: the PID's value on training episodes (default: the study's fixed-pid evaluation)")
+    p.add_argument(
+        "--reps", type=int, default=10_000, help="bootstrap resamples of the score CIs"
+    )
+    p.add_argument(
+        "--poi-reps",
+        type=int,
+        default=2_000,
+        help="bootstrap resamples of the probabilities of improvement",
+    )
+    p.add_argument(
+        "--curve-reps",
+        type=int,
+        default=2_000,
+        help="bootstrap resamples of the curve bands",
+    )
+    p.add_argument(
+        "--window",
+        type=int,
+        default=WINDOW,
+        help="moving window of the training curves (episodes)",
+    )
+    p.add_argument(
+        "--pid-reference",
+        type=float,
+        default=None,
+        help="UUV: the PID's value on training episodes (default: the study's fixed-pid evaluation)",
+    )
     args = p.parse_args(argv)
     studies = args.study or find_studies(args.results)
     if not studies:
         print(f"no finished run under {args.results}")
         return 1
     for s in studies:
-        written = study_report(args.results, s, reps=args.reps, poi_reps=args.poi_reps, curve_reps=args.curve_reps,
-                               window=args.window,
-                               pid_reference=args.pid_reference)
-        print(f"{s}: " + ", ".join(sorted(os.path.relpath(v) for v in written.values())))
+        written = study_report(
+            args.results,
+            s,
+            reps=args.reps,
+            poi_reps=args.poi_reps,
+            curve_reps=args.curve_reps,
+            window=args.window,
+            pid_reference=args.pid_reference,
+        )
+        print(
+            f"{s}: " + ", ".join(sorted(os.path.relpath(v) for v in written.values()))
+        )
     return 0
 
 

@@ -44,6 +44,7 @@ are CPU seconds of this process, so the result does not depend on the machine's 
 The output JSON holds the poles and the metadata of the run (objective, optimiser, budget, seeds,
 scores, the constant-pole comparison, date, command, wall time, and the poles it replaced).
 """
+
 from __future__ import annotations
 
 import argparse
@@ -62,8 +63,10 @@ from scipy.stats import qmc
 from torchrl_bier.envs import PIDConfig, make_uuv_env, run_episodes
 
 DATA = Path(__file__).resolve().parents[1] / "torchrl_bier" / "data"
-DEFAULT_OUT = {"full_horizon": DATA / "fixed_pid_poles.json",
-               "training_return": DATA / "fixed_pid_poles_training_return.json"}
+DEFAULT_OUT = {
+    "full_horizon": DATA / "fixed_pid_poles.json",
+    "training_return": DATA / "fixed_pid_poles_training_return.json",
+}
 OBJECTIVES = tuple(DEFAULT_OUT)
 #: Constant-pole controllers the tuned PID must beat (all 18 poles = c, seconds).
 CONSTANTS = (0.025, 0.05, 0.1, 0.2, 0.3, 0.5, 1.0, 2.0, 3.338)
@@ -82,14 +85,20 @@ def objective_value(out: dict, objective: str) -> torch.Tensor:
     return out["norm_return"] if objective == "full_horizon" else out["return"]
 
 
-def score_controllers(poles: list[torch.Tensor], *, episodes: int, seed: int) -> list[dict]:
+def score_controllers(
+    poles: list[torch.Tensor], *, episodes: int, seed: int
+) -> list[dict]:
     """Every controller on the same ``episodes`` training episodes (re-seeded: common random numbers).
 
     Each is run twice: over the full horizon (the Table-1 metrics) and with episodes ending at
     success (the training return, and the normalised return of that reading).
     """
-    full_env = make_uuv_env("train", num_envs=episodes, seed=seed, terminate_on_success=False)
-    term_env = make_uuv_env("train", num_envs=episodes, seed=seed, terminate_on_success=True)
+    full_env = make_uuv_env(
+        "train", num_envs=episodes, seed=seed, terminate_on_success=False
+    )
+    term_env = make_uuv_env(
+        "train", num_envs=episodes, seed=seed, terminate_on_success=True
+    )
     rows = []
     for p in poles:
         full_env.set_seed(seed)
@@ -97,37 +106,43 @@ def score_controllers(poles: list[torch.Tensor], *, episodes: int, seed: int) ->
         term_env.set_seed(seed)
         t = run_episodes(term_env, p, terminate_on_success=True)
         tts = f["time_to_success"][f["success"]].double()
-        rows.append({
-            "norm_return_mean": float(f["norm_return"].double().mean()),
-            "norm_return_std": float(f["norm_return"].double().std(unbiased=False)),
-            "rmse_mean": float(f["rmse"].double().mean()),
-            "rmse_step_mean": float(f["rmse_step"].double().mean()),
-            "success_rate": float(f["success"].double().mean()),
-            "time_to_success_mean": float(tts.mean()) if len(tts) else math.nan,
-            "training_return_mean": float(t["return"].double().mean()),
-            "training_return_std": float(t["return"].double().std(unbiased=False)),
-            "terminating_norm_return_mean": float(t["norm_return"].double().mean()),
-        })
+        rows.append(
+            {
+                "norm_return_mean": float(f["norm_return"].double().mean()),
+                "norm_return_std": float(f["norm_return"].double().std(unbiased=False)),
+                "rmse_mean": float(f["rmse"].double().mean()),
+                "rmse_step_mean": float(f["rmse_step"].double().mean()),
+                "success_rate": float(f["success"].double().mean()),
+                "time_to_success_mean": float(tts.mean()) if len(tts) else math.nan,
+                "training_return_mean": float(t["return"].double().mean()),
+                "training_return_std": float(t["return"].double().std(unbiased=False)),
+                "terminating_norm_return_mean": float(t["norm_return"].double().mean()),
+            }
+        )
     return rows
 
 
 def comparison_markdown(names: list[str], rows: list[dict]) -> str:
     """The constant-pole comparison as a markdown table."""
-    lines = ["| controller | norm. return (full 500 steps) | RMSE (a) | RMSE (b) | success | time to success "
-             "(steps) | training return (ends at success) | norm. return (ends at success) |",
-             "|---|---:|---:|---:|---:|---:|---:|---:|"]
+    lines = [
+        "| controller | norm. return (full 500 steps) | RMSE (a) | RMSE (b) | success | time to success "
+        "(steps) | training return (ends at success) | norm. return (ends at success) |",
+        "|---|---:|---:|---:|---:|---:|---:|---:|",
+    ]
     for name, r in zip(names, rows):
         tts = r["time_to_success_mean"]
         lines.append(
             f"| {name} | {r['norm_return_mean']:.4f} +- {r['norm_return_std']:.4f} | {r['rmse_mean']:.3f} | "
             f"{r['rmse_step_mean']:.4f} | {r['success_rate']:.3f} | {'-' if tts != tts else f'{tts:.0f}'} | "
             f"{r['training_return_mean']:.0f} +- {r['training_return_std']:.0f} | "
-            f"{r['terminating_norm_return_mean']:.4f} |")
+            f"{r['terminating_norm_return_mean']:.4f} |"
+        )
     return "\n".join(lines)
 
 
-def constant_comparison(poles: dict[str, torch.Tensor], *, episodes: int,
-                        seed: int) -> tuple[list[dict], str]:
+def constant_comparison(
+    poles: dict[str, torch.Tensor], *, episodes: int, seed: int
+) -> tuple[list[dict], str]:
     """``poles`` (named) and the constants on the same episodes; the rows (named) and the markdown."""
     names = list(poles) + [f"constant {c:g}" for c in CONSTANTS]
     candidates = list(poles.values()) + [torch.full((18,), c) for c in CONSTANTS]
@@ -148,18 +163,29 @@ def compare_only(args) -> None:
             rec = json.loads(path.read_text())
             poles[f"tuned ({objective})"] = torch.tensor(rec["poles"])
             if rec.get("previous") and objective == "full_horizon":
-                poles["previous tuned (ends at success)"] = torch.tensor(rec["previous"]["poles"])
-    rows, table = constant_comparison(poles, episodes=args.final_episodes, seed=args.seed + 1)
-    print(f"{args.final_episodes} training episodes, seed {args.seed + 1}, the same for every controller:")
+                poles["previous tuned (ends at success)"] = torch.tensor(
+                    rec["previous"]["poles"]
+                )
+    rows, table = constant_comparison(
+        poles, episodes=args.final_episodes, seed=args.seed + 1
+    )
+    print(
+        f"{args.final_episodes} training episodes, seed {args.seed + 1}, the same for every controller:"
+    )
     print(table)
     for objective in OBJECTIVES:
         name = f"tuned ({objective})"
         if name in poles:
             key = _objective_key(objective)
-            best_const = max((r for r in rows if r["controller"].startswith("constant")), key=lambda r: r[key])
+            best_const = max(
+                (r for r in rows if r["controller"].startswith("constant")),
+                key=lambda r: r[key],
+            )
             mine = next(r for r in rows if r["controller"] == name)
-            print(f"{name}: {key} {mine[key]:.4f} vs best constant ({best_const['controller']}) "
-                  f"{best_const[key]:.4f}: {'beats' if mine[key] > best_const[key] else 'does NOT beat'} every constant")
+            print(
+                f"{name}: {key} {mine[key]:.4f} vs best constant ({best_const['controller']}) "
+                f"{best_const[key]:.4f}: {'beats' if mine[key] > best_const[key] else 'does NOT beat'} every constant"
+            )
 
 
 def _previous_record(path: Path) -> dict | None:
@@ -176,29 +202,70 @@ def _previous_record(path: Path) -> dict | None:
 def main(argv=None) -> dict | None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--objective", choices=OBJECTIVES, default="full_horizon")
-    parser.add_argument("--episodes", type=int, default=64, help="training episodes per candidate")
-    parser.add_argument("--popsize", type=int, default=5, help="scipy popsize multiplier")
+    parser.add_argument(
+        "--episodes", type=int, default=64, help="training episodes per candidate"
+    )
+    parser.add_argument(
+        "--popsize", type=int, default=5, help="scipy popsize multiplier"
+    )
     parser.add_argument("--maxiter", type=int, default=40)
-    parser.add_argument("--seed", type=int, default=0, help="optimiser seed and episode seed")
+    parser.add_argument(
+        "--seed", type=int, default=0, help="optimiser seed and episode seed"
+    )
     parser.add_argument("--final-episodes", type=int, default=500)
     parser.add_argument("--finalists", type=int, default=5)
-    parser.add_argument("--time-budget", type=float, default=300.0, help="CPU seconds for stage 1")
-    parser.add_argument("--refine-popsize", type=int, default=2, help="stage 2 popsize multiplier")
-    parser.add_argument("--refine-maxiter", type=int, default=30, help="stage 2 generations (0: no stage 2)")
-    parser.add_argument("--refine-time-budget", type=float, default=240.0, help="CPU seconds for stage 2")
-    parser.add_argument("--init-spread", type=float, default=0.3, help="stage 2 initial spread (log tau)")
-    parser.add_argument("--init-constants", action="store_true",
-                        help="put the constant-pole controllers into stage 1's initial population")
-    parser.add_argument("--init-poles", type=lambda t: [float(x) for x in t.split(",")], default=None,
-                        help="18 comma-separated poles (s) to put into both stages' initial populations")
-    parser.add_argument("--compare-only", action="store_true",
-                        help="print the shipped records against the constant-pole controllers, then exit")
-    parser.add_argument("--out", type=Path, default=None, help="output JSON (default: by objective)")
+    parser.add_argument(
+        "--time-budget", type=float, default=300.0, help="CPU seconds for stage 1"
+    )
+    parser.add_argument(
+        "--refine-popsize", type=int, default=2, help="stage 2 popsize multiplier"
+    )
+    parser.add_argument(
+        "--refine-maxiter",
+        type=int,
+        default=30,
+        help="stage 2 generations (0: no stage 2)",
+    )
+    parser.add_argument(
+        "--refine-time-budget",
+        type=float,
+        default=240.0,
+        help="CPU seconds for stage 2",
+    )
+    parser.add_argument(
+        "--init-spread",
+        type=float,
+        default=0.3,
+        help="stage 2 initial spread (log tau)",
+    )
+    parser.add_argument(
+        "--init-constants",
+        action="store_true",
+        help="put the constant-pole controllers into stage 1's initial population",
+    )
+    parser.add_argument(
+        "--init-poles",
+        type=lambda t: [float(x) for x in t.split(",")],
+        default=None,
+        help="18 comma-separated poles (s) to put into both stages' initial populations",
+    )
+    parser.add_argument(
+        "--compare-only",
+        action="store_true",
+        help="print the shipped records against the constant-pole controllers, then exit",
+    )
+    parser.add_argument(
+        "--out", type=Path, default=None, help="output JSON (default: by objective)"
+    )
     args = parser.parse_args(argv)
     torch.set_num_threads(1)
-    if args.init_poles is not None and (len(args.init_poles) != 18 or not all(
-            PIDConfig.tau_min <= x <= PIDConfig.tau_max for x in args.init_poles)):
-        parser.error(f"--init-poles must be 18 poles in [{PIDConfig.tau_min}, {PIDConfig.tau_max}]")
+    if args.init_poles is not None and (
+        len(args.init_poles) != 18
+        or not all(PIDConfig.tau_min <= x <= PIDConfig.tau_max for x in args.init_poles)
+    ):
+        parser.error(
+            f"--init-poles must be 18 poles in [{PIDConfig.tau_min}, {PIDConfig.tau_max}]"
+        )
     if args.compare_only:
         compare_only(args)
         return None
@@ -212,54 +279,112 @@ def main(argv=None) -> dict | None:
     history: list[dict] = []
     stages = []
 
-    def run_stage(structure: str, popsize: int, maxiter: int, budget_s: float, init_best: np.ndarray | None):
+    def run_stage(
+        structure: str,
+        popsize: int,
+        maxiter: int,
+        budget_s: float,
+        init_best: np.ndarray | None,
+    ):
         dim = 6 if structure == "triple" else 18
         members = popsize * dim
-        env = make_uuv_env("train", num_envs=members * args.episodes, seed=args.seed,
-                           terminate_on_success=terminating)
+        env = make_uuv_env(
+            "train",
+            num_envs=members * args.episodes,
+            seed=args.seed,
+            terminate_on_success=terminating,
+        )
         stage_start = time.process_time()
 
         def objective(xs: np.ndarray) -> np.ndarray:
             # xs: [dim, S] (scipy's vectorized layout); S <= members
             poles = expand(xs.T, structure)
             s = poles.shape[0]
-            full = np.concatenate([poles, np.repeat(poles[-1:], members - s, axis=0)]) if s < members else poles
-            action = torch.as_tensor(full, dtype=torch.float32).repeat_interleave(args.episodes, dim=0)
-            env.set_seed(args.seed)  # common random numbers: slot i sees the same episodes every time
+            full = (
+                np.concatenate([poles, np.repeat(poles[-1:], members - s, axis=0)])
+                if s < members
+                else poles
+            )
+            action = torch.as_tensor(full, dtype=torch.float32).repeat_interleave(
+                args.episodes, dim=0
+            )
+            env.set_seed(
+                args.seed
+            )  # common random numbers: slot i sees the same episodes every time
             out = run_episodes(env, action, terminate_on_success=terminating)
-            score = objective_value(out, args.objective).reshape(members, args.episodes).mean(-1)[:s]
+            score = (
+                objective_value(out, args.objective)
+                .reshape(members, args.episodes)
+                .mean(-1)[:s]
+            )
             score = score.double().numpy()
-            history.append({"stage": structure, "t": round(time.time() - start, 1), "best": float(score.max()),
-                            "mean": float(score.mean())})
-            print(f"[{history[-1]['t']:7.1f}s] {structure} batch {len(history):3d}: best {score.max():.4f} "
-                  f"mean {score.mean():.4f}", flush=True)
+            history.append(
+                {
+                    "stage": structure,
+                    "t": round(time.time() - start, 1),
+                    "best": float(score.max()),
+                    "mean": float(score.mean()),
+                }
+            )
+            print(
+                f"[{history[-1]['t']:7.1f}s] {structure} batch {len(history):3d}: best {score.max():.4f} "
+                f"mean {score.mean():.4f}",
+                flush=True,
+            )
             return -score
 
         known = None if args.init_poles is None else np.log(np.array(args.init_poles))
         if init_best is None:
             init = "latinhypercube"
             if args.init_constants or known is not None:
-                init = lo + (hi - lo) * qmc.LatinHypercube(d=dim, seed=args.seed).random(members)
+                init = lo + (hi - lo) * qmc.LatinHypercube(
+                    d=dim, seed=args.seed
+                ).random(members)
             if args.init_constants:
                 consts = np.clip(np.log(np.array(CONSTANTS)), lo, hi)[:members]
                 init[: len(consts)] = consts[:, None]
             if known is not None:  # its per-DoF geometric mean as a triple pole
-                init[-1] = known.reshape(6, 3).mean(-1) if structure == "triple" else known
+                init[-1] = (
+                    known.reshape(6, 3).mean(-1) if structure == "triple" else known
+                )
         else:  # around the previous stage's best (first member exactly it), log-normal spread
             rng = np.random.default_rng(args.seed)
-            init = np.clip(init_best[None, :] + args.init_spread * rng.standard_normal((members, dim)), lo, hi)
+            init = np.clip(
+                init_best[None, :]
+                + args.init_spread * rng.standard_normal((members, dim)),
+                lo,
+                hi,
+            )
             init[0] = init_best
             if known is not None:
                 init[1] = known
         result = differential_evolution(
-            objective, bounds=[(lo, hi)] * dim, popsize=popsize, maxiter=maxiter, seed=args.seed,
-            vectorized=True, updating="deferred", polish=False, tol=1e-4, init=init,
-            callback=lambda intermediate_result=None: time.process_time() - stage_start > budget_s,
+            objective,
+            bounds=[(lo, hi)] * dim,
+            popsize=popsize,
+            maxiter=maxiter,
+            seed=args.seed,
+            vectorized=True,
+            updating="deferred",
+            polish=False,
+            tol=1e-4,
+            init=init,
+            callback=lambda intermediate_result=None: time.process_time() - stage_start
+            > budget_s,
         )
-        stages.append({"structure": structure, "dimensions": dim, "popsize_multiplier": popsize,
-                       "population": members, "maxiter": maxiter, "generations_run": int(result.nit),
-                       "objective_calls": int(result.nfev), "best_objective": float(-result.fun),
-                       "cpu_time_s": round(time.process_time() - stage_start, 1)})
+        stages.append(
+            {
+                "structure": structure,
+                "dimensions": dim,
+                "popsize_multiplier": popsize,
+                "population": members,
+                "maxiter": maxiter,
+                "generations_run": int(result.nit),
+                "objective_calls": int(result.nfev),
+                "best_objective": float(-result.fun),
+                "cpu_time_s": round(time.process_time() - stage_start, 1),
+            }
+        )
         pop18 = expand(result.population, structure)
         return result, pop18
 
@@ -267,7 +392,13 @@ def main(argv=None) -> dict | None:
     candidates = [(e, p) for e, p in zip(r1.population_energies, pop1)]
     if args.refine_maxiter > 0:
         best18 = np.log(expand(r1.x, "triple"))
-        r2, pop2 = run_stage("full", args.refine_popsize, args.refine_maxiter, args.refine_time_budget, best18)
+        r2, pop2 = run_stage(
+            "full",
+            args.refine_popsize,
+            args.refine_maxiter,
+            args.refine_time_budget,
+            best18,
+        )
         candidates += [(e, p) for e, p in zip(r2.population_energies, pop2)]
     de_time = time.time() - start
     de_cpu = time.process_time() - cpu_start
@@ -282,8 +413,11 @@ def main(argv=None) -> dict | None:
             break
     final_seed = args.seed + 1
     key = _objective_key(args.objective)
-    final_rows = score_controllers([torch.as_tensor(f, dtype=torch.float32) for f in finalists],
-                                   episodes=args.final_episodes, seed=final_seed)
+    final_rows = score_controllers(
+        [torch.as_tensor(f, dtype=torch.float32) for f in finalists],
+        episodes=args.final_episodes,
+        seed=final_seed,
+    )
     best = int(np.argmax([r[key] for r in final_rows]))
     best_poles = [round(float(x), 6) for x in finalists[best]]
 
@@ -293,24 +427,30 @@ def main(argv=None) -> dict | None:
         named["previous"] = torch.tensor(previous["poles"])
     if args.init_poles is not None:
         named["init poles"] = torch.tensor(args.init_poles)
-    comparison, table = constant_comparison(named, episodes=args.final_episodes, seed=final_seed)
+    comparison, table = constant_comparison(
+        named, episodes=args.final_episodes, seed=final_seed
+    )
     consts = [r for r in comparison if r["controller"].startswith("constant")]
     best_const = max(consts, key=lambda r: r[key])
     tuned_row = comparison[0]
     beats = all(tuned_row[key] > r[key] for r in consts)
-    print(f"\n{args.final_episodes} training episodes (seed {final_seed}), the same for every controller:")
+    print(
+        f"\n{args.final_episodes} training episodes (seed {final_seed}), the same for every controller:"
+    )
     print(table)
-    print(f"\nobjective {args.objective} ({key}): tuned {tuned_row[key]:.4f}, best constant "
-          f"({best_const['controller']}) {best_const[key]:.4f}: "
-          f"{'beats every constant' if beats else 'does NOT beat the best constant (try --init-constants)'}")
+    print(
+        f"\nobjective {args.objective} ({key}): tuned {tuned_row[key]:.4f}, best constant "
+        f"({best_const['controller']}) {best_const[key]:.4f}: "
+        f"{'beats every constant' if beats else 'does NOT beat the best constant (try --init-constants)'}"
+    )
 
     objective_text = {
         "full_horizon": "mean normalised return (mean over 500 steps of exp(-(C2 e_L2)^2), bonus excluded) over "
-                        "full-horizon training episodes (success does not end them), common random numbers per "
-                        "population slot",
+        "full-horizon training episodes (success does not end them), common random numbers per "
+        "population slot",
         "training_return": "mean undiscounted training return (sum of the rewards, success bonus 1000 paid instead of "
-                           "the tracking reward on the success step) over training episodes ending at success, "
-                           "common random numbers per population slot",
+        "the tracking reward on the success step) over training episodes ending at success, "
+        "common random numbers per population slot",
     }[args.objective]
     record = {
         "poles": best_poles,
@@ -318,14 +458,24 @@ def main(argv=None) -> dict | None:
         "objective": args.objective,
         "objective_description": objective_text,
         "optimiser": "scipy.optimize.differential_evolution (vectorized, deferred updating, latinhypercube init"
-                     + (", constant-pole controllers in stage 1's initial population" if args.init_constants else "")
-                     + (", the --init-poles pole set in both stages' initial populations" if args.init_poles
-                        else "") + ")",
+        + (
+            ", constant-pole controllers in stage 1's initial population"
+            if args.init_constants
+            else ""
+        )
+        + (
+            ", the --init-poles pole set in both stages' initial populations"
+            if args.init_poles
+            else ""
+        )
+        + ")",
         "init_poles": args.init_poles,
         "structure": "stage 1: one triple pole per DoF (6 dims); stage 2: all 18 poles, initialised around stage 1",
-        "budget": {"episodes_per_candidate": args.episodes, "stage_cpu_budget_s": [args.time_budget,
-                                                                                  args.refine_time_budget],
-                   "stages": stages},
+        "budget": {
+            "episodes_per_candidate": args.episodes,
+            "stage_cpu_budget_s": [args.time_budget, args.refine_time_budget],
+            "stages": stages,
+        },
         "seed": args.seed,
         "score": {
             "final_seed": final_seed,
@@ -334,22 +484,38 @@ def main(argv=None) -> dict | None:
             "finalists_objective": [round(r[key], 5) for r in final_rows],
         },
         "constant_pole_comparison": {
-            "episodes": args.final_episodes, "seed": final_seed, "objective_key": key,
-            "beats_every_constant": beats, "best_constant": best_const["controller"],
+            "episodes": args.final_episodes,
+            "seed": final_seed,
+            "objective_key": key,
+            "beats_every_constant": beats,
+            "best_constant": best_const["controller"],
             "rows": comparison,
         },
         "previous": previous,
-        "date": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
+        "date": datetime.datetime.now(datetime.timezone.utc).isoformat(
+            timespec="seconds"
+        ),
         "command": "OMP_NUM_THREADS=1 nice -n 10 .venv/bin/python experiments/tune_fixed_pid.py "
-                   + " ".join(sys.argv[1:] if argv is None else argv),
-        "wall_time_s": {"de": round(de_time, 1), "total": round(time.time() - start, 1)},
-        "cpu_time_s": {"de": round(de_cpu, 1), "total": round(time.process_time() - cpu_start, 1)},
+        + " ".join(sys.argv[1:] if argv is None else argv),
+        "wall_time_s": {
+            "de": round(de_time, 1),
+            "total": round(time.time() - start, 1),
+        },
+        "cpu_time_s": {
+            "de": round(de_cpu, 1),
+            "total": round(time.process_time() - cpu_start, 1),
+        },
         "torch": torch.__version__,
         "history": history,
     }
     out_path.parent.mkdir(parents=True, exist_ok=True)
     out_path.write_text(json.dumps(record, indent=1) + "\n")
-    print(json.dumps({k: record[k] for k in ("poles", "score", "wall_time_s", "cpu_time_s")}, indent=1))
+    print(
+        json.dumps(
+            {k: record[k] for k in ("poles", "score", "wall_time_s", "cpu_time_s")},
+            indent=1,
+        )
+    )
     return record
 
 

@@ -9,6 +9,7 @@ does not fail a test for being slow), and the reproduction blob of a failure pri
 recognises, written out here so that it does not depend on that detection or on the Hypothesis
 version. Elsewhere the default profile applies (random examples, database under ``.hypothesis/``).
 """
+
 import os
 
 import torch
@@ -16,7 +17,13 @@ from hypothesis import HealthCheck, settings
 
 torch.set_num_threads(1)
 
-settings.register_profile("ci", derandomize=True, database=None, deadline=None, print_blob=True,
-                          suppress_health_check=[HealthCheck.too_slow])
+settings.register_profile(
+    "ci",
+    derandomize=True,
+    database=None,
+    deadline=None,
+    print_blob=True,
+    suppress_health_check=[HealthCheck.too_slow],
+)
 if os.environ.get("CI") == "true":
     settings.load_profile("ci")

@@ -2,6 +2,7 @@
 
 Collects every module of ``torchrl_bier`` (so a new module is covered without editing this file).
 """
+
 import doctest
 import importlib
 import pkgutil
@@ -10,7 +11,9 @@ import pytest
 
 import torchrl_bier
 
-MODULES = sorted(m.name for m in pkgutil.walk_packages(torchrl_bier.__path__, "torchrl_bier."))
+MODULES = sorted(
+    m.name for m in pkgutil.walk_packages(torchrl_bier.__path__, "torchrl_bier.")
+)
 # Modules whose docstrings hold only shell examples (not Python).
 SHELL_ONLY = {"torchrl_bier.cli"}
 
@@ -20,7 +23,9 @@ SHELL_ONLY = {"torchrl_bier.cli"}
 def test_docstring_examples(name, tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)  # examples that write files write them here
     module = importlib.import_module(name)
-    result = doctest.testmod(module, optionflags=doctest.ELLIPSIS | doctest.NORMALIZE_WHITESPACE)
+    result = doctest.testmod(
+        module, optionflags=doctest.ELLIPSIS | doctest.NORMALIZE_WHITESPACE
+    )
     assert result.failed == 0, result
 
 
@@ -31,6 +36,10 @@ def test_the_examples_cover_the_package():
         if name in SHELL_ONLY:
             continue
         finder = doctest.DocTestFinder()
-        attempted[name] = sum(len(t.examples) for t in finder.find(importlib.import_module(name)))
-    without = sorted(n for n, k in attempted.items() if k == 0 and not n.endswith("__init__"))
+        attempted[name] = sum(
+            len(t.examples) for t in finder.find(importlib.import_module(name))
+        )
+    without = sorted(
+        n for n, k in attempted.items() if k == 0 and not n.endswith("__init__")
+    )
     assert len(without) <= len(attempted) // 4, without

@@ -1,4 +1,5 @@
 """The ready-made buffers: factory, checkpoints, collector, SAC / TD3 updates, bad input."""
+
 import pytest
 import torch
 from tensordict import TensorDict
@@ -13,7 +14,12 @@ from torchrl.objectives import SACLoss, SoftUpdate, TD3Loss
 
 import torchrl_bier
 from tests.storages.naive_bier import NaiveBIER
-from torchrl_bier.replay_buffers import REPLAY_BUFFER_KINDS, BIERReplayBuffer, CERReplayBuffer, make_replay_buffer
+from torchrl_bier.replay_buffers import (
+    REPLAY_BUFFER_KINDS,
+    BIERReplayBuffer,
+    CERReplayBuffer,
+    make_replay_buffer,
+)
 
 OBS, ACT = 6, 2
 
@@ -23,7 +29,9 @@ class DummyEnv(EnvBase):
 
     def __init__(self, num_envs: int = 2):
         super().__init__(batch_size=torch.Size([num_envs]))
-        self.observation_spec = Composite(observation=Unbounded((num_envs, OBS)), shape=(num_envs,))
+        self.observation_spec = Composite(
+            observation=Unbounded((num_envs, OBS)), shape=(num_envs,)
+        )
         self.action_spec = Bounded(-1.0, 1.0, (num_envs, ACT))
         self.reward_spec = Unbounded((num_envs, 1))
         self._t = torch.zeros(num_envs, dtype=torch.long)
@@ -36,8 +44,14 @@ class DummyEnv(EnvBase):
             mask = tensordict["_reset"].reshape(self.batch_size)
         self._t[mask] = 0
         self._obs[mask] = torch.randn(int(mask.sum()), OBS)
-        return TensorDict({"observation": self._obs.clone(), "done": torch.zeros(*self.batch_size, 1, dtype=torch.bool),
-                           "terminated": torch.zeros(*self.batch_size, 1, dtype=torch.bool)}, self.batch_size)
+        return TensorDict(
+            {
+                "observation": self._obs.clone(),
+                "done": torch.zeros(*self.batch_size, 1, dtype=torch.bool),
+                "terminated": torch.zeros(*self.batch_size, 1, dtype=torch.bool),
+            },
+            self.batch_size,
+        )
 
     def _step(self, tensordict):
         action = tensordict["action"]
@@ -45,14 +59,23 @@ class DummyEnv(EnvBase):
         self._t += 1
         done = (self._t >= self._horizon).unsqueeze(-1)
         reward = -self._obs.pow(2).mean(-1, keepdim=True)
-        return TensorDict({"observation": self._obs.clone(), "reward": reward, "done": done, "terminated": done.clone()},
-                          self.batch_size)
+        return TensorDict(
+            {
+                "observation": self._obs.clone(),
+                "reward": reward,
+                "done": done,
+                "terminated": done.clone(),
+            },
+            self.batch_size,
+        )
 
     def _set_seed(self, seed):
         torch.manual_seed(seed)
 
 
-def random_batch(n: int, start: int = 0, gen: torch.Generator | None = None) -> TensorDict:
+def random_batch(
+    n: int, start: int = 0, gen: torch.Generator | None = None
+) -> TensorDict:
     g = gen or torch.Generator().manual_seed(start)
     return TensorDict(
         {
@@ -94,7 +117,10 @@ def test_every_kind_extends_and_samples(kind):
 
 def test_paper_defaults():
     rb = BIERReplayBuffer()
-    assert rb.storage.sequential.capacity == 1_000_000 and rb.storage.optimistic.capacity == 10_000
+    assert (
+        rb.storage.sequential.capacity == 1_000_000
+        and rb.storage.optimistic.capacity == 10_000
+    )
     assert rb.storage.stride == 2 and rb.storage.reward_window == 50_000
     assert rb.sampler.optimistic_fraction == 0.5 and rb.batch_size == 256
     assert isinstance(rb, BIERReplayBuffer) and isinstance(rb, TensorDictReplayBuffer)
@@ -105,8 +131,11 @@ def test_paper_defaults():
 def test_buffers_are_classes_and_pickle(kind):
     import pickle
 
-    rb = BIERReplayBuffer(sequential_capacity=500, optimistic_capacity=50, batch_size=8) if kind == "bier" \
+    rb = (
+        BIERReplayBuffer(sequential_capacity=500, optimistic_capacity=50, batch_size=8)
+        if kind == "bier"
         else CERReplayBuffer(capacity=500, batch_size=8)
+    )
     rb.set_rng(torch.Generator().manual_seed(0))
     rb.extend(random_batch(120, start=0, gen=torch.Generator().manual_seed(1)))
     copy = pickle.loads(pickle.dumps(rb))
@@ -144,8 +173,14 @@ def test_checkpoint_round_trip(kind, how, tmp_path):
     # the same next admission decisions (B2's running mean, B1's phase), the same next samples
     more = random_batch(120, start=10_000, gen=gen)
     assert torch.equal(rb.extend(more.clone()), other.extend(more.clone()))
-    assert torch.equal(rb.storage[:]["id"] if kind not in ("bier", "b1", "b2") else rb.storage.get(slice(None))["id"],
-                       other.storage[:]["id"] if kind not in ("bier", "b1", "b2") else other.storage.get(slice(None))["id"])
+    assert torch.equal(
+        rb.storage[:]["id"]
+        if kind not in ("bier", "b1", "b2")
+        else rb.storage.get(slice(None))["id"],
+        other.storage[:]["id"]
+        if kind not in ("bier", "b1", "b2")
+        else other.storage.get(slice(None))["id"],
+    )
     assert torch.equal(rb.sample()["id"], other.sample()["id"])
 
 
@@ -159,7 +194,13 @@ def test_bier_round_trip_keeps_admission_state(tmp_path):
     def feed(td):
         nonlocal trajectory
         for i in range(td.shape[0]):
-            naive.feed(dict(id=int(td["id"][i]), reward=float(td["next", "reward"][i]), key=trajectory))
+            naive.feed(
+                dict(
+                    id=int(td["id"][i]),
+                    reward=float(td["next", "reward"][i]),
+                    key=trajectory,
+                )
+            )
             if bool(td["next", "done"][i]):
                 trajectory += 1
 
@@ -181,7 +222,9 @@ def test_collector_integration():
     env = DummyEnv(num_envs=2)
     check_env_specs(env)
     rb = small("bier")
-    collector = Collector(env, None, frames_per_batch=40, total_frames=120, replay_buffer=rb)
+    collector = Collector(
+        env, None, frames_per_batch=40, total_frames=120, replay_buffer=rb
+    )
     for _ in collector:
         rb.sample()
     collector.shutdown()
@@ -198,11 +241,17 @@ def test_collector_integration():
         by_hand.extend(data.clone())
         cer.extend(data.clone())
         steps = data.shape[-1]
-        cer.sampler.set_period(steps)  # one update per new step: update t holds step t of each env
+        cer.sampler.set_period(
+            steps
+        )  # one update per new step: update t holds step t of each env
         for t in range(steps):
             batch = cer.sample()
             for e in range(2):
-                assert bool((batch["next", "observation"] == data["next", "observation"][e, t]).all(-1).any())
+                assert bool(
+                    (batch["next", "observation"] == data["next", "observation"][e, t])
+                    .all(-1)
+                    .any()
+                )
     collector.shutdown()
     assert len(by_hand.storage.sequential) == len(rb.storage.sequential)
 
@@ -223,23 +272,40 @@ def _qvalue():
 
 
 def _sac_loss():
-    actor_net = nn.Sequential(nn.Linear(OBS, 16), nn.Tanh(), nn.Linear(16, 2 * ACT), NormalParamExtractor())
+    actor_net = nn.Sequential(
+        nn.Linear(OBS, 16), nn.Tanh(), nn.Linear(16, 2 * ACT), NormalParamExtractor()
+    )
     actor = ProbabilisticActor(
         TensorDictModule(actor_net, in_keys=["observation"], out_keys=["loc", "scale"]),
-        in_keys=["loc", "scale"], distribution_class=TanhNormal, spec=Bounded(-1.0, 1.0, (ACT,)),
+        in_keys=["loc", "scale"],
+        distribution_class=TanhNormal,
+        spec=Bounded(-1.0, 1.0, (ACT,)),
     )
 
     qvalue = _qvalue()
-    value = ValueOperator(nn.Sequential(nn.Linear(OBS, 16), nn.Tanh(), nn.Linear(16, 1)), in_keys=["observation"])
-    loss = SACLoss(actor, qvalue, value_network=value, fixed_alpha=True, loss_function="l2",
-                   delay_value=True, delay_qvalue=False)
+    value = ValueOperator(
+        nn.Sequential(nn.Linear(OBS, 16), nn.Tanh(), nn.Linear(16, 1)),
+        in_keys=["observation"],
+    )
+    loss = SACLoss(
+        actor,
+        qvalue,
+        value_network=value,
+        fixed_alpha=True,
+        loss_function="l2",
+        delay_value=True,
+        delay_qvalue=False,
+    )
     loss.make_value_estimator(gamma=0.99)
     return loss
 
 
 def _td3_loss():
-    actor = Actor(nn.Sequential(nn.Linear(OBS, 16), nn.Tanh(), nn.Linear(16, ACT), nn.Tanh()),
-                  in_keys=["observation"], spec=Bounded(-1.0, 1.0, (ACT,)))
+    actor = Actor(
+        nn.Sequential(nn.Linear(OBS, 16), nn.Tanh(), nn.Linear(16, ACT), nn.Tanh()),
+        in_keys=["observation"],
+        spec=Bounded(-1.0, 1.0, (ACT,)),
+    )
 
     qvalue = _qvalue()
     loss = TD3Loss(actor, qvalue, action_spec=Bounded(-1.0, 1.0, (ACT,)))
@@ -275,7 +341,12 @@ def test_loss_updates(kind, make_loss):
 def test_bad_input():
     with pytest.raises(ValueError, match="kind"):
         make_replay_buffer("lifo")
-    for bad, error in ((0, ValueError), (-3, ValueError), (2.0, TypeError), (True, TypeError)):
+    for bad, error in (
+        (0, ValueError),
+        (-3, ValueError),
+        (2.0, TypeError),
+        (True, TypeError),
+    ):
         with pytest.raises(error, match="capacity"):
             make_replay_buffer("uniform", capacity=bad)
         with pytest.raises(error, match="batch_size"):
@@ -307,22 +378,37 @@ def test_used_buffer_loads_a_checkpoint_and_add(tmp_path):
     more = random_batch(30, start=9000, gen=gen)
     source.extend(more.clone())
     target.extend(more.clone())
-    assert torch.equal(source.storage.get(slice(None))["id"], target.storage.get(slice(None))["id"])
+    assert torch.equal(
+        source.storage.get(slice(None))["id"], target.storage.get(slice(None))["id"]
+    )
     # a single transition through rb.add
     rb = small("bier", stride=1)
     for i in range(3):
         index = rb.add(random_batch(1, start=20_000 + i, gen=gen)[0])
         assert index.shape == () and int(rb.storage.get(int(index))["id"]) == 20_000 + i
-    assert rb.storage.sequential.read_in_order()["id"].tolist() == [20_000, 20_001, 20_002]
+    assert rb.storage.sequential.read_in_order()["id"].tolist() == [
+        20_000,
+        20_001,
+        20_002,
+    ]
 
 
 def test_collector_with_a_gym_env_flat_output():
     from torchrl.envs import GymEnv
 
-    env = GymEnv("Pendulum-v1")  # unbatched: flat [T] batches, episodes truncated at 200 steps
+    env = GymEnv(
+        "Pendulum-v1"
+    )  # unbatched: flat [T] batches, episodes truncated at 200 steps
     env.set_seed(0)
-    rb = BIERReplayBuffer(sequential_capacity=1000, optimistic_capacity=100, reward_window=100, batch_size=16)
-    collector = Collector(env, None, frames_per_batch=150, total_frames=450, replay_buffer=rb)
+    rb = BIERReplayBuffer(
+        sequential_capacity=1000,
+        optimistic_capacity=100,
+        reward_window=100,
+        batch_size=16,
+    )
+    collector = Collector(
+        env, None, frames_per_batch=150, total_frames=450, replay_buffer=rb
+    )
     for _ in collector:
         assert rb.sample()["observation"].shape == (16, 3)
     collector.shutdown()
@@ -338,7 +424,12 @@ def test_empty_resets_bier_like_a_fresh_buffer():
     used.extend(first.clone())
     used.sample()
     used.empty()
-    assert len(used) == 0 and len(used.storage.sequential) == 0 and used.write_count == 0
+    assert (
+        len(used) == 0 and len(used.storage.sequential) == 0 and used.write_count == 0
+    )
     fresh = small("bier")
     assert torch.equal(used.extend(second.clone()), fresh.extend(second.clone()))
-    assert used.storage.optimistic.read_in_order()["id"].tolist() == fresh.storage.optimistic.read_in_order()["id"].tolist()
+    assert (
+        used.storage.optimistic.read_in_order()["id"].tolist()
+        == fresh.storage.optimistic.read_in_order()["id"].tolist()
+    )

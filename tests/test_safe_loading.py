@@ -1,5 +1,6 @@
 """Opening a checkpoint never runs code: weights_only loading, the format marker, and the states
 (generators, PER priorities, whole trainers) stored in forms that the safe loader accepts."""
+
 import os
 import pickle
 import random
@@ -10,7 +11,10 @@ import torch
 from tensordict import TensorDict
 from torchrl.data import PrioritizedSampler
 
-from torchrl_bier.replay_buffers import TensorStatePrioritizedSampler, make_replay_buffer
+from torchrl_bier.replay_buffers import (
+    TensorStatePrioritizedSampler,
+    make_replay_buffer,
+)
 from torchrl_bier.training import Trainer, apply_overrides, get_preset
 from torchrl_bier.training.checkpoint import (
     CHECKPOINT_FORMAT,
@@ -35,7 +39,9 @@ class RunsCode:
 def assert_same(a, b, where="state"):
     """Deep equality of nested dicts / lists / tuples of tensors and plain values."""
     if isinstance(a, torch.Tensor):
-        assert isinstance(b, torch.Tensor) and a.dtype == b.dtype and a.shape == b.shape, where
+        assert (
+            isinstance(b, torch.Tensor) and a.dtype == b.dtype and a.shape == b.shape
+        ), where
         torch.testing.assert_close(a, b, rtol=0, atol=0, equal_nan=True, msg=where)
     elif isinstance(a, dict):
         assert isinstance(b, dict) and set(a) == set(b), (where, set(a) ^ set(b))
@@ -51,7 +57,11 @@ def assert_same(a, b, where="state"):
 
 def plain_leaves(obj, where="state"):
     """The key paths of every leaf that is neither a tensor nor a plain Python value."""
-    if isinstance(obj, torch.Tensor) or obj is None or type(obj) in (str, int, float, bool):
+    if (
+        isinstance(obj, torch.Tensor)
+        or obj is None
+        or type(obj) in (str, int, float, bool)
+    ):
         return []
     if isinstance(obj, dict):
         return [p for k, v in obj.items() for p in plain_leaves(v, f"{where}[{k!r}]")]
@@ -65,8 +75,17 @@ def test_a_crafted_pickle_is_refused_and_its_code_does_not_run(tmp_path):
     marker = tmp_path / "code_ran.txt"
     evil = tmp_path / "evil.pt"
     # the worst case: a file with the right marker around an object that runs code when unpickled
-    torch.save({"format": CHECKPOINT_FORMAT, "version": 1, "state": {"agent": RunsCode(marker)}}, evil)
-    with pytest.raises(CheckpointError, match=r"refused to load .*evil\.pt.*builtins\.exec") as info:
+    torch.save(
+        {
+            "format": CHECKPOINT_FORMAT,
+            "version": 1,
+            "state": {"agent": RunsCode(marker)},
+        },
+        evil,
+    )
+    with pytest.raises(
+        CheckpointError, match=r"refused to load .*evil\.pt.*builtins\.exec"
+    ) as info:
         load_checkpoint(str(evil))
     assert isinstance(info.value.__cause__, pickle.UnpicklingError)
     assert not marker.exists()
@@ -82,11 +101,14 @@ def test_a_crafted_pickle_is_refused_and_its_code_does_not_run(tmp_path):
     assert marker.read_text() == "code ran"
 
 
-@pytest.mark.parametrize("content, message", [
-    (b"", "not a file written by torch.save"),
-    (b"hello, this is not a checkpoint", "not a file written by torch.save"),
-    (b"PK\x03\x04 a broken zip", "not a file written by torch.save"),
-])
+@pytest.mark.parametrize(
+    "content, message",
+    [
+        (b"", "not a file written by torch.save"),
+        (b"hello, this is not a checkpoint", "not a file written by torch.save"),
+        (b"PK\x03\x04 a broken zip", "not a file written by torch.save"),
+    ],
+)
 def test_files_that_are_not_checkpoints_give_a_clear_error(tmp_path, content, message):
     path = tmp_path / "f.pt"
     path.write_bytes(content)
@@ -96,8 +118,12 @@ def test_files_that_are_not_checkpoints_give_a_clear_error(tmp_path, content, me
 
 def test_a_torch_file_without_the_marker_or_of_a_newer_version_is_refused(tmp_path):
     path = tmp_path / "f.pt"
-    torch.save({"agent": {"w": torch.ones(2)}}, path)  # loads under weights_only, but is not ours
-    with pytest.raises(CheckpointError, match=r"lacks the marker 'format': 'torchrl-bier-checkpoint'"):
+    torch.save(
+        {"agent": {"w": torch.ones(2)}}, path
+    )  # loads under weights_only, but is not ours
+    with pytest.raises(
+        CheckpointError, match=r"lacks the marker 'format': 'torchrl-bier-checkpoint'"
+    ):
         load_checkpoint(str(path))
     torch.save([1, 2], path)
     with pytest.raises(CheckpointError, match="lacks the marker"):
@@ -112,18 +138,30 @@ def test_a_torch_file_without_the_marker_or_of_a_newer_version_is_refused(tmp_pa
 
 def test_the_saved_file_is_marked_and_loads_with_weights_only(tmp_path):
     path = tmp_path / "c.pt"
-    save_checkpoint(str(path), {"w": torch.arange(4), "n": 3, "s": "x", "t": (1, 2.5, None)})
+    save_checkpoint(
+        str(path), {"w": torch.arange(4), "n": 3, "s": "x", "t": (1, 2.5, None)}
+    )
     raw = torch.load(path, weights_only=True)
     assert raw["format"] == CHECKPOINT_FORMAT and raw["version"] == 1
-    assert_same(load_checkpoint(str(path)), {"w": torch.arange(4), "n": 3, "s": "x", "t": (1, 2.5, None)})
+    assert_same(
+        load_checkpoint(str(path)),
+        {"w": torch.arange(4), "n": 3, "s": "x", "t": (1, 2.5, None)},
+    )
 
 
-def test_save_refuses_what_the_loader_would_refuse_and_keeps_the_previous_file(tmp_path):
+def test_save_refuses_what_the_loader_would_refuse_and_keeps_the_previous_file(
+    tmp_path,
+):
     path = tmp_path / "c.pt"
     save_checkpoint(str(path), {"v": torch.arange(3)})
     before = path.read_bytes()
-    with pytest.raises(TypeError, match=r"numpy\.ndarray.*state\['extra'\]\['rng'\]\[1\]: numpy\.ndarray"):
-        save_checkpoint(str(path), {"v": torch.arange(5), "extra": {"rng": np.random.get_state()}})
+    with pytest.raises(
+        TypeError,
+        match=r"numpy\.ndarray.*state\['extra'\]\['rng'\]\[1\]: numpy\.ndarray",
+    ):
+        save_checkpoint(
+            str(path), {"v": torch.arange(5), "extra": {"rng": np.random.get_state()}}
+        )
     assert path.read_bytes() == before
     assert os.listdir(tmp_path) == ["c.pt"]
 
@@ -133,7 +171,9 @@ def test_global_generator_states_round_trip_exactly_through_a_checkpoint(tmp_pat
     np.random.seed(123)
     random.seed(5)
     torch.manual_seed(9)
-    np.random.randn(3)  # an odd number of normals: numpy holds a cached Gaussian (has_gauss = 1)
+    np.random.randn(
+        3
+    )  # an odd number of normals: numpy holds a cached Gaussian (has_gauss = 1)
     random.gauss(0.0, 1.0)  # Python's gauss also caches its second value
     state = global_rng_state()
     assert state["numpy"]["has_gauss"] == 1
@@ -143,8 +183,14 @@ def test_global_generator_states_round_trip_exactly_through_a_checkpoint(tmp_pat
     loaded = load_checkpoint(str(path))["rng"]
 
     def draws():
-        return (np.random.randn(5).tolist(), np.random.rand(4).tolist(), np.random.randint(0, 2**31, 3).tolist(),
-                [random.random() for _ in range(3)], random.gauss(0.0, 1.0), torch.rand(3).tolist())
+        return (
+            np.random.randn(5).tolist(),
+            np.random.rand(4).tolist(),
+            np.random.randint(0, 2**31, 3).tolist(),
+            [random.random() for _ in range(3)],
+            random.gauss(0.0, 1.0),
+            torch.rand(3).tolist(),
+        )
 
     expected = draws()
     np.random.seed(0)  # scramble all three
@@ -152,7 +198,9 @@ def test_global_generator_states_round_trip_exactly_through_a_checkpoint(tmp_pat
     torch.manual_seed(0)
     set_global_rng_state(loaded)
     assert draws() == expected
-    assert isinstance(loaded["python"], tuple) and isinstance(loaded["python"][1], tuple)
+    assert isinstance(loaded["python"], tuple) and isinstance(
+        loaded["python"][1], tuple
+    )
 
 
 def test_set_global_rng_state_rejects_a_malformed_numpy_key():
@@ -164,8 +212,21 @@ def test_set_global_rng_state_rejects_a_malformed_numpy_key():
 
 # ------------------------------------------------------------------------------------ PER state
 def _filled_per(capacity=500, seed=0):
-    rb = make_replay_buffer("per", capacity=capacity, batch_size=32, generator=torch.Generator().manual_seed(seed))
-    rb.extend(TensorDict({"obs": torch.arange(300.0).unsqueeze(-1), ("next", "reward"): torch.randn(300, 1)}, [300]))
+    rb = make_replay_buffer(
+        "per",
+        capacity=capacity,
+        batch_size=32,
+        generator=torch.Generator().manual_seed(seed),
+    )
+    rb.extend(
+        TensorDict(
+            {
+                "obs": torch.arange(300.0).unsqueeze(-1),
+                ("next", "reward"): torch.randn(300, 1),
+            },
+            [300],
+        )
+    )
     g = torch.Generator().manual_seed(1)
     for _ in range(10):
         batch = rb.sample()
@@ -183,7 +244,9 @@ def test_stock_per_state_is_refused_by_the_safe_loader(tmp_path):
         torch.load(tmp_path / "s.pt", weights_only=True)
 
 
-def test_per_state_is_tensors_only_and_sampling_continues_identically_after_a_round_trip(tmp_path):
+def test_per_state_is_tensors_only_and_sampling_continues_identically_after_a_round_trip(
+    tmp_path,
+):
     rb = _filled_per()
     assert isinstance(rb.sampler, TensorStatePrioritizedSampler)
     state = rb.state_dict()
@@ -191,11 +254,15 @@ def test_per_state_is_tensors_only_and_sampling_continues_identically_after_a_ro
     path = tmp_path / "per.pt"
     save_checkpoint(str(path), {"buffer": state, "rng": rb._rng.get_state()})
     loaded = load_checkpoint(str(path))
-    other = make_replay_buffer("per", capacity=500, batch_size=32, generator=torch.Generator())
+    other = make_replay_buffer(
+        "per", capacity=500, batch_size=32, generator=torch.Generator()
+    )
     other.load_state_dict(loaded["buffer"])
     other._rng.set_state(loaded["rng"])
     g1, g2 = torch.Generator().manual_seed(3), torch.Generator().manual_seed(3)
-    for _ in range(5):  # samples, then the same priority updates on both, then samples again
+    for _ in range(
+        5
+    ):  # samples, then the same priority updates on both, then samples again
         (a, ia), (b, ib) = rb.sample(return_info=True), other.sample(return_info=True)
         assert torch.equal(ia["index"], ib["index"]) and torch.equal(a["obs"], b["obs"])
         assert torch.equal(ia["priority_weight"], ib["priority_weight"])
@@ -209,7 +276,9 @@ def test_per_state_is_tensors_only_and_sampling_continues_identically_after_a_ro
 
 def test_per_loads_torchrls_own_layout_and_checks_the_capacity():
     rb = _filled_per()
-    stock = PrioritizedSampler.state_dict(rb.sampler)  # TorchRL's layout, with the tree objects
+    stock = PrioritizedSampler.state_dict(
+        rb.sampler
+    )  # TorchRL's layout, with the tree objects
     fresh = TensorStatePrioritizedSampler(500, alpha=0.6, beta=0.4)
     fresh.load_state_dict(stock)
     assert_same(fresh.state_dict(), rb.sampler.state_dict())
@@ -222,9 +291,19 @@ def test_per_loads_torchrls_own_layout_and_checks_the_capacity():
 @pytest.mark.filterwarnings("ignore:No target network updater")
 @pytest.mark.parametrize("kind", ["bier", "cer", "uniform", "per"])
 def test_a_full_trainer_checkpoint_loads_with_weights_only(kind, tmp_path):
-    cfg = apply_overrides(get_preset("uuv-quick"), [
-        "num_envs=2", "total_frames=200", "frames_per_batch=100", "init_random_frames=100",
-        "progress=false", f"log_dir={tmp_path}", f"buffer.kind={kind}", "buffer.capacity=2000"])
+    cfg = apply_overrides(
+        get_preset("uuv-quick"),
+        [
+            "num_envs=2",
+            "total_frames=200",
+            "frames_per_batch=100",
+            "init_random_frames=100",
+            "progress=false",
+            f"log_dir={tmp_path}",
+            f"buffer.kind={kind}",
+            "buffer.capacity=2000",
+        ],
+    )
     trainer = Trainer(cfg)
     trainer.train()  # ends with trainer.save()
     state = trainer.state_dict()

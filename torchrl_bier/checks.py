@@ -16,18 +16,24 @@ Examples:
     ...
     ValueError: tau must be in (0.0, 1.0], got 0.0.
 """
+
 from __future__ import annotations
 
 import math
-from typing import Any, Iterable
+from collections.abc import Iterable
+from typing import Any
 
 __all__ = ["check_int", "check_number", "check_choice", "check_bool"]
 
 
-def check_int(name: str, value: Any, *, minimum: int | None = None, maximum: int | None = None) -> int:
+def check_int(
+    name: str, value: Any, *, minimum: int | None = None, maximum: int | None = None
+) -> int:
     """``value`` as an int in ``[minimum, maximum]`` (either bound optional)."""
     if isinstance(value, bool) or not isinstance(value, int):
-        raise TypeError(f"{name} must be an int, got {type(value).__name__} ({value!r}).")
+        raise TypeError(
+            f"{name} must be an int, got {type(value).__name__} ({value!r})."
+        )
     if minimum is not None and value < minimum:
         raise ValueError(f"{name} must be an integer >= {minimum}, got {value!r}.")
     if maximum is not None and value > maximum:
@@ -46,12 +52,17 @@ def check_number(
 ) -> float:
     """``value`` as a finite float in the interval from ``low`` to ``high`` (ends open or closed)."""
     if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise TypeError(f"{name} must be a number, got {type(value).__name__} ({value!r}).")
+        raise TypeError(
+            f"{name} must be a number, got {type(value).__name__} ({value!r})."
+        )
     value = float(value)
     bad_low = value <= low if low_open else value < low
     bad_high = value >= high if high_open else value > high
     if math.isnan(value) or bad_low or bad_high or math.isinf(value):
-        lo, hi = ("(" if low_open or math.isinf(low) else "["), (")" if high_open or math.isinf(high) else "]")
+        lo, hi = (
+            ("(" if low_open or math.isinf(low) else "["),
+            (")" if high_open or math.isinf(high) else "]"),
+        )
         raise ValueError(f"{name} must be in {lo}{low}, {high}{hi}, got {value!r}.")
     return value
 
@@ -67,5 +78,7 @@ def check_choice(name: str, value: Any, allowed: Iterable[Any]) -> Any:
 def check_bool(name: str, value: Any) -> bool:
     """``value`` if it is a bool."""
     if not isinstance(value, bool):
-        raise TypeError(f"{name} must be a bool, got {type(value).__name__} ({value!r}).")
+        raise TypeError(
+            f"{name} must be a bool, got {type(value).__name__} ({value!r})."
+        )
     return value

@@ -10,6 +10,7 @@ Examples (shell)::
     torchrl-bier plot --run BIER=runs/uuv-bier-seed0 --run CER=runs/uuv-cer-seed0 --out curves.png
     torchrl-bier demo
 """
+
 from __future__ import annotations
 
 import argparse
@@ -19,7 +20,6 @@ import sys
 import time
 
 import torch
-
 
 #: The shipped policy ``torchrl-bier demo`` evaluates next to its own short run.
 DEMO_SHIPPED_POLICY = "uuv-bier"
@@ -45,8 +45,12 @@ def _controllers(args) -> dict:
     for path in args.checkpoint or []:
         actor, cfg = load_policy(path)
         if not cfg.is_uuv:
-            raise SystemExit(f"evaluate: {path} is a {cfg.task} run; Table 1 is for the UUV task.")
-        controllers[args.label or f"SAC+{cfg.buffer.kind.upper()}"] = policy_controller(actor, cfg)
+            raise SystemExit(
+                f"evaluate: {path} is a {cfg.task} run; Table 1 is for the UUV task."
+            )
+        controllers[args.label or f"SAC+{cfg.buffer.kind.upper()}"] = policy_controller(
+            actor, cfg
+        )
     for name in args.policy or []:
         from torchrl_bier.training.policies import load_shipped_policy
 
@@ -55,22 +59,40 @@ def _controllers(args) -> dict:
     if args.fixed_pid:
         from torchrl_bier.envs.baseline import fixed_pid_poles
 
-        objectives = ("full_horizon", "training_return") if args.fixed_pid_objective == "both" \
+        objectives = (
+            ("full_horizon", "training_return")
+            if args.fixed_pid_objective == "both"
             else (args.fixed_pid_objective,)
+        )
         for objective in objectives:
-            label = "PID" if objective == "full_horizon" else "PID (tuned on the training return)"
+            label = (
+                "PID"
+                if objective == "full_horizon"
+                else "PID (tuned on the training return)"
+            )
             controllers[label] = fixed_pid_poles(objective=objective)
     if not controllers:
-        raise SystemExit("evaluate: give at least one --checkpoint, --policy or --fixed-pid.")
+        raise SystemExit(
+            "evaluate: give at least one --checkpoint, --policy or --fixed-pid."
+        )
     return controllers
 
 
 def _cmd_evaluate(args) -> int:
-    from torchrl_bier.training.evaluation import evaluate_table, table_markdown, write_table
+    from torchrl_bier.training.evaluation import (
+        evaluate_table,
+        table_markdown,
+        write_table,
+    )
 
-    rows = evaluate_table(_controllers(args), scenarios=args.scenarios.split(","),
-                          num_episodes=args.episodes, seed=args.seed, progress=True,
-                          terminate_on_success=args.terminate_on_success)
+    rows = evaluate_table(
+        _controllers(args),
+        scenarios=args.scenarios.split(","),
+        num_episodes=args.episodes,
+        seed=args.seed,
+        progress=True,
+        terminate_on_success=args.terminate_on_success,
+    )
     csv_path, md_path = write_table(rows, args.out)
     print(table_markdown(rows))
     print(f"written: {csv_path}, {md_path}")
@@ -94,9 +116,14 @@ def _cmd_plot(args) -> int:
     for item in args.reference or []:
         label, _, value = item.partition("=")
         ref[label] = float(value)
-    path = plot_runs(_parse_runs(args.run), args.out, metric=args.metric, window=args.window,
-                     eval_metric=args.eval_metric or None,
-                     reference=ref)
+    path = plot_runs(
+        _parse_runs(args.run),
+        args.out,
+        metric=args.metric,
+        window=args.window,
+        eval_metric=args.eval_metric or None,
+        reference=ref,
+    )
     print(f"plot written to {path}")
     return 0
 
@@ -106,40 +133,63 @@ def _cmd_demo(args) -> int:
     from torchrl_bier.envs.baseline import fixed_pid_poles
     from torchrl_bier.training import Trainer, apply_overrides, get_preset
     from torchrl_bier.training.evaluation import (
-        evaluate_table, policy_controller, table_markdown, write_table,
+        evaluate_table,
+        policy_controller,
+        table_markdown,
+        write_table,
     )
     from torchrl_bier.training.plots import plot_runs
     from torchrl_bier.training.policies import load_shipped_policy, shipped_policies
 
     t0 = time.perf_counter()
-    cfg = apply_overrides(get_preset("uuv-quick"), [f"log_dir={args.log_dir}", *args.overrides])
-    print(f"[1/3] training SAC + BIER on the UUV task ({cfg.total_frames} steps, "
-          f"{cfg.num_envs} vehicles in one batched env)")
+    cfg = apply_overrides(
+        get_preset("uuv-quick"), [f"log_dir={args.log_dir}", *args.overrides]
+    )
+    print(
+        f"[1/3] training SAC + BIER on the UUV task ({cfg.total_frames} steps, "
+        f"{cfg.num_envs} vehicles in one batched env)"
+    )
     trainer = Trainer(cfg)
     untrained = copy.deepcopy(trainer.agent.actor)  # the same policy before any update
     summary = trainer.train()
     scenarios = args.scenarios.split(",")
-    print(f"[2/3] evaluating the learned controller, the same policy before training, the shipped "
-          f"policy of a longer study run ({DEMO_SHIPPED_POLICY}, when installed) and the fixed PID on {', '.join(scenarios)} ({args.episodes} episodes each, the same episodes "
-          f"for every controller)")
-    controllers = {"SAC+BIER": policy_controller(trainer.agent.actor, cfg),
-                   "untrained": policy_controller(untrained, cfg)}
+    print(
+        f"[2/3] evaluating the learned controller, the same policy before training, the shipped "
+        f"policy of a longer study run ({DEMO_SHIPPED_POLICY}, when installed) and the fixed PID on {', '.join(scenarios)} ({args.episodes} episodes each, the same episodes "
+        f"for every controller)"
+    )
+    controllers = {
+        "SAC+BIER": policy_controller(trainer.agent.actor, cfg),
+        "untrained": policy_controller(untrained, cfg),
+    }
     shipped = shipped_policies()
-    if DEMO_SHIPPED_POLICY in shipped:  # what a full study run reaches, next to the short run
+    if (
+        DEMO_SHIPPED_POLICY in shipped
+    ):  # what a full study run reaches, next to the short run
         actor, shipped_cfg, _ = load_shipped_policy(DEMO_SHIPPED_POLICY)
-        controllers[f"shipped {DEMO_SHIPPED_POLICY}"] = policy_controller(actor, shipped_cfg)
+        controllers[f"shipped {DEMO_SHIPPED_POLICY}"] = policy_controller(
+            actor, shipped_cfg
+        )
     controllers["PID"] = fixed_pid_poles()
-    rows = evaluate_table(controllers,
-                          scenarios=scenarios, num_episodes=args.episodes, seed=12345)
+    rows = evaluate_table(
+        controllers, scenarios=scenarios, num_episodes=args.episodes, seed=12345
+    )
     csv_path, md_path = write_table(rows, summary["run_dir"], name="evaluation")
     print("[3/3] learning curve")
-    pid_ref = next(r["norm_return_mean"] for r in rows
-                   if r["controller"] == "PID" and r["scenario"] == scenarios[0])
+    pid_ref = next(
+        r["norm_return_mean"]
+        for r in rows
+        if r["controller"] == "PID" and r["scenario"] == scenarios[0]
+    )
     try:
-        png = plot_runs({"SAC+BIER": [summary["run_dir"]]},
-                        os.path.join(summary["run_dir"], "learning_curve.png"),
-                        metric="episode/norm_return", window=16, eval_metric="eval/norm_return_mean",
-                        reference={f"fixed PID ({scenarios[0]})": pid_ref})
+        png = plot_runs(
+            {"SAC+BIER": [summary["run_dir"]]},
+            os.path.join(summary["run_dir"], "learning_curve.png"),
+            metric="episode/norm_return",
+            window=16,
+            eval_metric="eval/norm_return_mean",
+            reference={f"fixed PID ({scenarios[0]})": pid_ref},
+        )
     except FileNotFoundError:
         png = "(none: no training episode finished)"
     print()
@@ -158,46 +208,78 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--threads", type=int, default=1, help="torch threads (default 1)")
     sub = p.add_subparsers(dest="command", required=True)
 
-    t = sub.add_parser("train", help="train an agent from a preset (+ key=value overrides)")
+    t = sub.add_parser(
+        "train", help="train an agent from a preset (+ key=value overrides)"
+    )
     t.add_argument("--preset", default="uuv-quick", choices=sorted(PRESETS))
-    t.add_argument("--resume", action="store_true", help="continue from the run's checkpoint")
-    t.add_argument("overrides", nargs="*", help="key=value, e.g. buffer.kind=cer agent.lr=1e-3")
+    t.add_argument(
+        "--resume", action="store_true", help="continue from the run's checkpoint"
+    )
+    t.add_argument(
+        "overrides", nargs="*", help="key=value, e.g. buffer.kind=cer agent.lr=1e-3"
+    )
     t.set_defaults(func=_cmd_train)
 
-    e = sub.add_parser("evaluate", help="Table 1: checkpoints and/or the fixed PID on scenarios")
-    e.add_argument("--checkpoint", action="append", help="a training checkpoint (repeatable)")
+    e = sub.add_parser(
+        "evaluate", help="Table 1: checkpoints and/or the fixed PID on scenarios"
+    )
+    e.add_argument(
+        "--checkpoint", action="append", help="a training checkpoint (repeatable)"
+    )
     e.add_argument("--label", default=None, help="name of the checkpoint's controller")
-    e.add_argument("--policy", action="append",
-                   help="a shipped policy by name (repeatable; see torchrl_bier/data/policies)")
-    e.add_argument("--fixed-pid", action="store_true", help="also evaluate the fixed-pole PID")
-    e.add_argument("--fixed-pid-objective", default="full_horizon",
-                   choices=("full_horizon", "training_return", "both"),
-                   help="which tuned fixed PID: tuned on the full-horizon normalised return (default, "
-                        "labelled PID), on the training return, or both")
+    e.add_argument(
+        "--policy",
+        action="append",
+        help="a shipped policy by name (repeatable; see torchrl_bier/data/policies)",
+    )
+    e.add_argument(
+        "--fixed-pid", action="store_true", help="also evaluate the fixed-pole PID"
+    )
+    e.add_argument(
+        "--fixed-pid-objective",
+        default="full_horizon",
+        choices=("full_horizon", "training_return", "both"),
+        help="which tuned fixed PID: tuned on the full-horizon normalised return (default, "
+        "labelled PID), on the training return, or both",
+    )
     e.add_argument("--scenarios", default=",".join(TABLE_SCENARIOS))
     e.add_argument("--episodes", type=int, default=500)
     e.add_argument("--seed", type=int, default=0)
-    e.add_argument("--terminate-on-success", action="store_true",
-                   help="end episodes at success as in training (default: the full 500 steps, Table 1)")
+    e.add_argument(
+        "--terminate-on-success",
+        action="store_true",
+        help="end episodes at success as in training (default: the full 500 steps, Table 1)",
+    )
     e.add_argument("--out", default="results")
     e.set_defaults(func=_cmd_evaluate)
 
     pl = sub.add_parser("plot", help="learning curves (moving mean, std shaded) as PNG")
-    pl.add_argument("--run", action="append", required=True,
-                    help="LABEL=DIR[,DIR...] (seeds pooled) or a run folder")
+    pl.add_argument(
+        "--run",
+        action="append",
+        required=True,
+        help="LABEL=DIR[,DIR...] (seeds pooled) or a run folder",
+    )
     pl.add_argument("--metric", default="episode/norm_return")
-    pl.add_argument("--eval-metric", default="eval/norm_return_mean",
-                    help="second panel: the periodic deterministic evaluation ('' for none)")
+    pl.add_argument(
+        "--eval-metric",
+        default="eval/norm_return_mean",
+        help="second panel: the periodic deterministic evaluation ('' for none)",
+    )
     pl.add_argument("--window", type=int, default=100)
     pl.add_argument("--reference", action="append", help="LABEL=VALUE dashed line")
     pl.add_argument("--out", default="learning_curves.png")
     pl.set_defaults(func=_cmd_plot)
 
-    d = sub.add_parser("demo", help="the README's main job: quick UUV training + evaluation")
+    d = sub.add_parser(
+        "demo", help="the README's main job: quick UUV training + evaluation"
+    )
     d.add_argument("--log-dir", default="runs/demo")
     d.add_argument("--scenarios", default="baseline,s3")
     d.add_argument("--episodes", type=int, default=100)
-    d.add_argument("overrides", nargs="*", help="key=value overrides of the uuv-quick preset")
+    d.add_argument(
+        "overrides", nargs="*", help="key=value overrides of the uuv-quick preset"
+    )
     d.set_defaults(func=_cmd_demo)
     return p
 

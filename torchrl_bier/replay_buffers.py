@@ -22,18 +22,29 @@ Examples:
     uniform torch.Size([16, 3]) False
     per torch.Size([16, 3]) False
 """
+
 from __future__ import annotations
 
 import dataclasses
 from typing import Any
 
 import torch
-from torchrl.data import LazyTensorStorage, PrioritizedSampler, RandomSampler, TensorDictReplayBuffer
+from torchrl.data import (
+    LazyTensorStorage,
+    PrioritizedSampler,
+    RandomSampler,
+    TensorDictReplayBuffer,
+)
 
 from torchrl_bier.checks import check_int, check_number
 from torchrl_bier.samplers import BIERSampler, CombinedSampler
 from torchrl_bier.storages import BIERStorage
-from torchrl_bier.storages.defaults import BIER_DEFAULTS, BIER_SETTINGS, REWARD_KEY, BIERSettings
+from torchrl_bier.storages.defaults import (
+    BIER_DEFAULTS,
+    BIER_SETTINGS,
+    REWARD_KEY,
+    BIERSettings,
+)
 from torchrl_bier.writers import BIERWriter, FlatteningWriter
 
 __all__ = [
@@ -72,7 +83,9 @@ class TensorStatePrioritizedSampler(PrioritizedSampler):
     """
 
     def _leaves(self, tree) -> torch.Tensor:
-        return torch.as_tensor(tree[torch.arange(self._max_capacity, device=self.device)]).clone()
+        return torch.as_tensor(
+            tree[torch.arange(self._max_capacity, device=self.device)]
+        ).clone()
 
     def state_dict(self) -> dict[str, Any]:
         max_p, max_i = self._max_priority
@@ -82,8 +95,12 @@ class TensorStatePrioritizedSampler(PrioritizedSampler):
             "_beta": float(self._beta),
             "_eps": float(self._eps),
             "max_capacity": int(self._max_capacity),
-            "max_priority": None if max_p is None else torch.as_tensor(max_p).detach().clone(),
-            "max_priority_index": None if max_i is None else torch.as_tensor(max_i).detach().clone(),
+            "max_priority": None
+            if max_p is None
+            else torch.as_tensor(max_p).detach().clone(),
+            "max_priority_index": None
+            if max_i is None
+            else torch.as_tensor(max_i).detach().clone(),
             "sum_tree_leaves": self._leaves(self._sum_tree),
             "min_tree_leaves": self._leaves(self._min_tree),
         }
@@ -98,16 +115,27 @@ class TensorStatePrioritizedSampler(PrioritizedSampler):
                 f"the PER state holds {capacity} priorities, this sampler's max_capacity is "
                 f"{self._max_capacity}: build the buffer with capacity={capacity}."
             )
-        sum_leaves, min_leaves = state_dict["sum_tree_leaves"], state_dict["min_tree_leaves"]
-        for name, leaves in (("sum_tree_leaves", sum_leaves), ("min_tree_leaves", min_leaves)):
+        sum_leaves, min_leaves = (
+            state_dict["sum_tree_leaves"],
+            state_dict["min_tree_leaves"],
+        )
+        for name, leaves in (
+            ("sum_tree_leaves", sum_leaves),
+            ("min_tree_leaves", min_leaves),
+        ):
             if not isinstance(leaves, torch.Tensor) or leaves.shape != (capacity,):
-                raise ValueError(f"{name} must be a tensor of shape ({capacity},), got {leaves!r:.80}")
+                raise ValueError(
+                    f"{name} must be a tensor of shape ({capacity},), got {leaves!r:.80}"
+                )
         self._alpha = state_dict["_alpha"]
         self._beta = state_dict["_beta"]
         self._eps = state_dict["_eps"]
         self._init()  # fresh trees (identity leaves), then the stored leaves where they differ
         device = self.device
-        for tree, leaves in ((self._sum_tree, sum_leaves), (self._min_tree, min_leaves)):
+        for tree, leaves in (
+            (self._sum_tree, sum_leaves),
+            (self._min_tree, min_leaves),
+        ):
             leaves = leaves.to(device)
             index = (leaves != tree.identity_element).nonzero().flatten()
             if index.numel():
@@ -117,16 +145,23 @@ class TensorStatePrioritizedSampler(PrioritizedSampler):
             None if max_p is None else max_p.clone(),
             None if max_i is None else max_i.clone(),
         )
-        if (state_dict.get("_schema_version", 0) < 1 and self._max_priority_within_buffer
-                and self._max_priority[0] is not None):
+        if (
+            state_dict.get("_schema_version", 0) < 1
+            and self._max_priority_within_buffer
+            and self._max_priority[0] is not None
+        ):
             self._recompute_max_priority_from_tree()
 
 
-def _bier_settings(settings: BIERSettings | None, overrides: dict[str, Any]) -> BIERSettings:
+def _bier_settings(
+    settings: BIERSettings | None, overrides: dict[str, Any]
+) -> BIERSettings:
     if settings is None:
         settings = BIER_SETTINGS
     elif not isinstance(settings, BIERSettings):
-        raise TypeError(f"settings must be a BIERSettings, got {type(settings).__name__}.")
+        raise TypeError(
+            f"settings must be a BIERSettings, got {type(settings).__name__}."
+        )
     unknown = sorted(set(overrides) - set(BIERSettings.__dataclass_fields__))
     if unknown:
         raise TypeError(
@@ -193,8 +228,13 @@ class BIERReplayBuffer(TensorDictReplayBuffer):
             **settings.storage_kwargs(),
         )
         sampler = BIERSampler(**settings.sampler_kwargs())
-        super().__init__(storage=storage, sampler=sampler, writer=BIERWriter(), batch_size=batch_size,
-                         generator=generator)
+        super().__init__(
+            storage=storage,
+            sampler=sampler,
+            writer=BIERWriter(),
+            batch_size=batch_size,
+            generator=generator,
+        )
         self.settings = settings
 
 
@@ -291,18 +331,31 @@ def make_replay_buffer(
         )
     if kind == "cer":
         if kwargs:
-            raise ValueError(f"make_replay_buffer('cer') takes no extra arguments, got {sorted(kwargs)}.")
-        return CERReplayBuffer(capacity=capacity, batch_size=batch_size, generator=generator, device=device)
+            raise ValueError(
+                f"make_replay_buffer('cer') takes no extra arguments, got {sorted(kwargs)}."
+            )
+        return CERReplayBuffer(
+            capacity=capacity, batch_size=batch_size, generator=generator, device=device
+        )
     storage = LazyTensorStorage(capacity, device=device)
     if kind == "uniform":
         if kwargs:
-            raise ValueError(f"make_replay_buffer('uniform') takes no extra arguments, got {sorted(kwargs)}.")
-        return TensorDictReplayBuffer(storage=storage, sampler=RandomSampler(), writer=FlatteningWriter(),
-                                      batch_size=batch_size, generator=generator)
+            raise ValueError(
+                f"make_replay_buffer('uniform') takes no extra arguments, got {sorted(kwargs)}."
+            )
+        return TensorDictReplayBuffer(
+            storage=storage,
+            sampler=RandomSampler(),
+            writer=FlatteningWriter(),
+            batch_size=batch_size,
+            generator=generator,
+        )
     alpha = kwargs.pop("alpha", BIER_DEFAULTS.per_alpha)
     beta = kwargs.pop("beta", BIER_DEFAULTS.per_beta)
     if kwargs:
-        raise ValueError(f"make_replay_buffer('per') takes alpha and beta, got {sorted(kwargs)}.")
+        raise ValueError(
+            f"make_replay_buffer('per') takes alpha and beta, got {sorted(kwargs)}."
+        )
     alpha = check_number("alpha", alpha, low=0.0)
     beta = check_number("beta", beta, low=0.0)
     return TensorDictReplayBuffer(

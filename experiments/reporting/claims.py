@@ -1,30 +1,51 @@
 """The paper's claims a study can test, each with its numbers and the mechanical reading of its CI."""
+
 from __future__ import annotations
 
 import numpy as np
 
 from .markdown import SCORE_LABELS, display, fmt, fmt_ci, md_table
 from .paper import PAPER_CROSSING, PAPER_RATIO
-from .statistics import difference_ci, interval_estimates, probability_of_improvement, ratio_ci, verdict
+from .statistics import (
+    difference_ci,
+    interval_estimates,
+    probability_of_improvement,
+    ratio_ci,
+    verdict,
+)
 
 
 def _scores(cells, scores, preset, variant, key):
-    return [scores[r.label][key] for r in cells.get((preset, variant), []) if scores[r.label][key] == scores[r.label][key]]
+    return [
+        scores[r.label][key]
+        for r in cells.get((preset, variant), [])
+        if scores[r.label][key] == scores[r.label][key]
+    ]
 
 
-def _uuv_claim_rows(preset, cells, scores, refs, *, reps, seed, poi_reps) -> list[list[str]]:
+def _uuv_claim_rows(
+    preset, cells, scores, refs, *, reps, seed, poi_reps
+) -> list[list[str]]:
     rows = []
-    for v, ref_key, key, what in (("bier", "eval", "final_eval", "final evaluation on baseline"),
-                                  ("cer", "eval", "final_eval", "final evaluation on baseline"),
-                                  ("bier", "train", "final_train", "last training episodes"),
-                                  ("cer", "train", "final_train", "last training episodes")):
+    for v, ref_key, key, what in (
+        ("bier", "eval", "final_eval", "final evaluation on baseline"),
+        ("cer", "eval", "final_eval", "final evaluation on baseline"),
+        ("bier", "train", "final_train", "last training episodes"),
+        ("cer", "train", "final_train", "last training episodes"),
+    ):
         ref, xs = refs.get(ref_key), _scores(cells, scores, preset, v, key)
         if ref is None or not xs:
             continue
         e = interval_estimates({"d": [x - ref for x in xs]}, reps=reps, seed=seed)["d"]
-        rows.append([f"{display(v)} ends above the fixed PID ({what})",
-                     f"{display(v)} - PID {fmt_ci(e['mean'], e['mean_lo'], e['mean_hi'])} (PID {fmt(ref)}, n={e['n']})",
-                     verdict(e["mean_lo"], e["mean_hi"]) if e["n"] > 1 else "not determinable (one seed)"])
+        rows.append(
+            [
+                f"{display(v)} ends above the fixed PID ({what})",
+                f"{display(v)} - PID {fmt_ci(e['mean'], e['mean_lo'], e['mean_hi'])} (PID {fmt(ref)}, n={e['n']})",
+                verdict(e["mean_lo"], e["mean_hi"])
+                if e["n"] > 1
+                else "not determinable (one seed)",
+            ]
+        )
     crossed_all = {}
     for v in ("bier", "cer"):
         runs = cells.get((preset, v), [])
@@ -42,84 +63,190 @@ def _uuv_claim_rows(preset, cells, scores, refs, *, reps, seed, poi_reps) -> lis
             read = f"not determinable at this scale (no seed crossed; runs of {n_eps} episodes < {PAPER_CROSSING[v]})"
         else:
             read = f"does not hold (no seed crossed within {n_eps} episodes)"
-        rows.append([f"{display(v)} first beats the fixed PID after about {PAPER_CROSSING[v]} episodes",
-                     f"{len(crossed)} of {len(got)} seeds crossed"
-                     + (f" (episodes {', '.join(map(str, crossed))})" if crossed else "") + f"; runs of >= {n_eps} episodes",
-                     read])
+        rows.append(
+            [
+                f"{display(v)} first beats the fixed PID after about {PAPER_CROSSING[v]} episodes",
+                f"{len(crossed)} of {len(got)} seeds crossed"
+                + (f" (episodes {', '.join(map(str, crossed))})" if crossed else "")
+                + f"; runs of >= {n_eps} episodes",
+                read,
+            ]
+        )
     if len(crossed_all) == 2:
         r = ratio_ci(crossed_all["cer"], crossed_all["bier"], reps=reps, seed=seed)
-        rows.append(["BIER reaches the PID about twice as fast as CER (1200 / 500 episodes)",
-                     f"CER / BIER episodes to cross {fmt_ci(*r)}", "BIER faster " + verdict(r[1], r[2], null=1.0)])
+        rows.append(
+            [
+                "BIER reaches the PID about twice as fast as CER (1200 / 500 episodes)",
+                f"CER / BIER episodes to cross {fmt_ci(*r)}",
+                "BIER faster " + verdict(r[1], r[2], null=1.0),
+            ]
+        )
     else:
-        rows.append(["BIER reaches the PID about twice as fast as CER (1200 / 500 episodes)",
-                     "not every seed of both crossed", "not determinable at this scale"])
-    for key, claim in (("spread", "BIER's spread across episodes is smaller than CER's"),
-                       ("drops", "CER drops far below the PID more often than BIER")):
-        x, y = _scores(cells, scores, preset, "bier", key), _scores(cells, scores, preset, "cer", key)
+        rows.append(
+            [
+                "BIER reaches the PID about twice as fast as CER (1200 / 500 episodes)",
+                "not every seed of both crossed",
+                "not determinable at this scale",
+            ]
+        )
+    for key, claim in (
+        ("spread", "BIER's spread across episodes is smaller than CER's"),
+        ("drops", "CER drops far below the PID more often than BIER"),
+    ):
+        x, y = (
+            _scores(cells, scores, preset, "bier", key),
+            _scores(cells, scores, preset, "cer", key),
+        )
         if x and y:
-            d = difference_ci(y, x, reps=reps, seed=seed)  # CER - BIER: > 0 when the claim holds
-            poi = probability_of_improvement([-a for a in x], [-b for b in y], reps=poi_reps, seed=seed)
-            rows.append([claim, f"CER - BIER {fmt_ci(*d)}; P(BIER < CER) {fmt_ci(*poi)}", verdict(d[1], d[2])])
-    x, y = _scores(cells, scores, preset, "bier", "final_eval"), _scores(cells, scores, preset, "cer", "final_eval")
+            d = difference_ci(
+                y, x, reps=reps, seed=seed
+            )  # CER - BIER: > 0 when the claim holds
+            poi = probability_of_improvement(
+                [-a for a in x], [-b for b in y], reps=poi_reps, seed=seed
+            )
+            rows.append(
+                [
+                    claim,
+                    f"CER - BIER {fmt_ci(*d)}; P(BIER < CER) {fmt_ci(*poi)}",
+                    verdict(d[1], d[2]),
+                ]
+            )
+    x, y = (
+        _scores(cells, scores, preset, "bier", "final_eval"),
+        _scores(cells, scores, preset, "cer", "final_eval"),
+    )
     if x and y:
         d = difference_ci(x, y, reps=reps, seed=seed)
-        rows.append(["BIER ends above CER (final evaluation)", f"BIER - CER {fmt_ci(*d)}", verdict(d[1], d[2])])
+        rows.append(
+            [
+                "BIER ends above CER (final evaluation)",
+                f"BIER - CER {fmt_ci(*d)}",
+                verdict(d[1], d[2]),
+            ]
+        )
     return rows
 
 
 def _mujoco_claim_rows(preset, cells, scores, *, reps, seed) -> list[list[str]]:
     rows = []
-    x, y = _scores(cells, scores, preset, "bier", "final_eval"), _scores(cells, scores, preset, "cer", "final_eval")
+    x, y = (
+        _scores(cells, scores, preset, "bier", "final_eval"),
+        _scores(cells, scores, preset, "cer", "final_eval"),
+    )
     if x and y and preset in PAPER_RATIO:
         # the last evaluation, and the mean of the last three (one point of 10 episodes is noisy)
-        for key, what in (("final_eval", "final evaluation"), ("late_eval", "mean of the last 3 evaluations")):
-            r = ratio_ci(_scores(cells, scores, preset, "bier", key), _scores(cells, scores, preset, "cer", key),
-                         reps=reps, seed=seed)
-            where = ("no CI to hold the paper's factor against" if r[1] != r[1] else
-                     f"the paper's factor {'inside' if r[1] <= PAPER_RATIO[preset] <= r[2] else 'outside'} the CI")
-            rows.append([f"{preset}: at the end of training BIER is about {PAPER_RATIO[preset]:g}x CER",
-                         f"BIER / CER, {what}, {fmt_ci(*r)}; {where}",
-                         "BIER > CER " + verdict(r[1], r[2], null=1.0)])
+        for key, what in (
+            ("final_eval", "final evaluation"),
+            ("late_eval", "mean of the last 3 evaluations"),
+        ):
+            r = ratio_ci(
+                _scores(cells, scores, preset, "bier", key),
+                _scores(cells, scores, preset, "cer", key),
+                reps=reps,
+                seed=seed,
+            )
+            where = (
+                "no CI to hold the paper's factor against"
+                if r[1] != r[1]
+                else f"the paper's factor {'inside' if r[1] <= PAPER_RATIO[preset] <= r[2] else 'outside'} the CI"
+            )
+            rows.append(
+                [
+                    f"{preset}: at the end of training BIER is about {PAPER_RATIO[preset]:g}x CER",
+                    f"BIER / CER, {what}, {fmt_ci(*r)}; {where}",
+                    "BIER > CER " + verdict(r[1], r[2], null=1.0),
+                ]
+            )
     elif x and y:
         for key in ("final_eval", "auc_eval"):
-            d = difference_ci(_scores(cells, scores, preset, "bier", key), _scores(cells, scores, preset, "cer", key),
-                              reps=reps, seed=seed)
-            read = ("not determinable (too few seeds)" if d[1] != d[1] else
-                    "no difference detected (CI includes 0)" if d[1] <= 0 <= d[2] else "a difference (CI excludes 0)")
-            rows.append([f"{preset}: no difference between BIER and CER ({SCORE_LABELS[key]})", f"BIER - CER {fmt_ci(*d)}", read])
+            d = difference_ci(
+                _scores(cells, scores, preset, "bier", key),
+                _scores(cells, scores, preset, "cer", key),
+                reps=reps,
+                seed=seed,
+            )
+            read = (
+                "not determinable (too few seeds)"
+                if d[1] != d[1]
+                else "no difference detected (CI includes 0)"
+                if d[1] <= 0 <= d[2]
+                else "a difference (CI excludes 0)"
+            )
+            rows.append(
+                [
+                    f"{preset}: no difference between BIER and CER ({SCORE_LABELS[key]})",
+                    f"BIER - CER {fmt_ci(*d)}",
+                    read,
+                ]
+            )
     if preset == "hopper" and all((preset, v) in cells for v in ("bier", "b1", "b2")):
-        for other, key in (("b1", "final_eval"), ("b1", "late_eval"), ("b2", "final_eval"), ("b2", "late_eval")):
-            d = difference_ci(_scores(cells, scores, preset, "bier", key),
-                              _scores(cells, scores, preset, other, key), reps=reps, seed=seed)
+        for other, key in (
+            ("b1", "final_eval"),
+            ("b1", "late_eval"),
+            ("b2", "final_eval"),
+            ("b2", "late_eval"),
+        ):
+            d = difference_ci(
+                _scores(cells, scores, preset, "bier", key),
+                _scores(cells, scores, preset, other, key),
+                reps=reps,
+                seed=seed,
+            )
             what = "final" if key == "final_eval" else "last 3 evaluations"
-            rows.append([f"hopper: B1 + B2 (BIER) beats {display(other)}", f"BIER - {display(other)} {what} {fmt_ci(*d)}",
-                         verdict(d[1], d[2])])
+            rows.append(
+                [
+                    f"hopper: B1 + B2 (BIER) beats {display(other)}",
+                    f"BIER - {display(other)} {what} {fmt_ci(*d)}",
+                    verdict(d[1], d[2]),
+                ]
+            )
         order = {}
         for key in ("early_eval", "auc_eval"):
-            means = {v: float(np.mean(_scores(cells, scores, preset, v, key)))
-                     for (p, v) in cells if p == preset and _scores(cells, scores, preset, v, key)}
+            means = {
+                v: float(np.mean(_scores(cells, scores, preset, v, key)))
+                for (p, v) in cells
+                if p == preset and _scores(cells, scores, preset, v, key)
+            }
             order[key] = (sorted(means, key=means.get, reverse=True), means)
         (early, em), (overall, om) = order["early_eval"], order["auc_eval"]
         holds = early[:1] == ["b2"] and overall[-1:] == ["b2"]
-        rows.append(["hopper: B2 alone is best early but worst overall",
-                     "early (first third of the evaluations after the random warm-up): " + ", ".join(f"{display(v)} {fmt(em[v])}" for v in early)
-                     + "; overall (evaluation AUC): " + ", ".join(f"{display(v)} {fmt(om[v])}" for v in overall),
-                     ("holds" if holds else "does not hold") + " on the means over seeds (CIs: comparisons)"])
+        rows.append(
+            [
+                "hopper: B2 alone is best early but worst overall",
+                "early (first third of the evaluations after the random warm-up): "
+                + ", ".join(f"{display(v)} {fmt(em[v])}" for v in early)
+                + "; overall (evaluation AUC): "
+                + ", ".join(f"{display(v)} {fmt(om[v])}" for v in overall),
+                ("holds" if holds else "does not hold")
+                + " on the means over seeds (CIs: comparisons)",
+            ]
+        )
     return rows
 
 
-def claims_markdown(study: str, cells, scores, refs=None, *, reps: int, seed: int, poi_reps: int = 2_000) -> str:
+def claims_markdown(
+    study: str, cells, scores, refs=None, *, reps: int, seed: int, poi_reps: int = 2_000
+) -> str:
     """The paper's claims this study can test, with numbers and :func:`verdict`'s reading."""
     rows = []
     for preset in dict.fromkeys(p for p, _ in cells):
         runs = next(iter(v for (p, _), v in cells.items() if p == preset))
         if runs[0].is_uuv:
             if (preset, "bier") in cells and (preset, "cer") in cells:
-                rows += _uuv_claim_rows(preset, cells, scores, refs or {}, reps=reps, seed=seed, poi_reps=poi_reps)
+                rows += _uuv_claim_rows(
+                    preset,
+                    cells,
+                    scores,
+                    refs or {},
+                    reps=reps,
+                    seed=seed,
+                    poi_reps=poi_reps,
+                )
         else:
             rows += _mujoco_claim_rows(preset, cells, scores, reps=reps, seed=seed)
     if not rows:
         return ""
     return md_table(["claim (paper)", f"measured here ({study})", "reading"], rows) + (
         "\n\nReading of an effect: *holds* when its 95% CI over seeds lies above 0 (a ratio: above 1), "
-        "*does not hold* when below, *not determinable* when it includes it.")
+        "*does not hold* when below, *not determinable* when it includes it."
+    )

@@ -1,9 +1,10 @@
 """``docs/REPRODUCTION.md``: per claim of the paper, hand-written prose and the generated tables."""
+
 from __future__ import annotations
 
 import dataclasses
 import os
-from typing import Mapping
+from collections.abc import Mapping
 
 from .paper import WINDOW
 from .report import study_report
@@ -22,46 +23,86 @@ class Claim:
 
 
 CLAIMS = (
-    Claim("uuv-training", "UUV training: both learned controllers beat the fixed PID, BIER about twice as fast",
-          "Both learned controllers end above the fixed PID; PID+BIER first beats it after about 500 episodes, "
-          "PID+CER after about 1200; BIER's spread across episodes is smaller; CER shows drops far below the PID "
-          "(section V-D).",
-          ("uuv-main", "uuv-uniform", "uuv-objective-main"),
-          ("claims", "crossings", "cells", "comparisons", "curves_uuv-study"),
-          "python experiments/study.py --study uuv-main uuv-uniform uuv-objective-main --jobs 2 --git-commit"),
-    Claim("uuv-table1", "UUV Table 1: the final policies on the six test scenarios",
-          "BIER >= CER on every scenario; BIER best on S1, S2, S3, S6; the fixed PID best on S4 and S5 (section VII).",
-          ("uuv-main", "uuv-objective-main"), ("table1",),
-          "python experiments/study.py --study uuv-main --jobs 2 --git-commit && "
-          "python experiments/study.py --study uuv-uniform uuv-objective-main --jobs 2 --git-commit"),
-    Claim("uuv-objective", "UUV objective: the training return's maximum must be stabilising (readings compared)",
-          "\"The value of r_success was chosen in order to make sure that, for all trajectory lengths, the maximum sum "
-          "of returns is obtained only by stabilising the vehicle\" (section V-A, after Eq. 17).",
-          ("uuv-objective-pilot", "uuv-objective-scale"), ("cells", "comparisons", "table1", "curves_uuv-study"),
-          "python experiments/incentives.py && python experiments/headroom.py && "
-          "python experiments/study.py --study uuv-objective-pilot uuv-objective-scale --jobs 2 --git-commit"),
-    Claim("b1-default", "B1's replay rule (the ablation behind the default)",
-          "B1 replays 'recent, successive transitions with the highest priority' (section IV; no formula).",
-          ("uuv-b1-ablation", "hopper-b1-ablation"), ("cells", "comparisons", "curves_uuv-study", "curves_hopper"),
-          "python experiments/study.py --study uuv-b1-ablation hopper-b1-ablation --jobs 2 --git-commit"),
-    Claim("mujoco-pendulums", "MuJoCo pendulums: no difference",
-          "No difference between BIER and CER on InvertedPendulum and InvertedDoublePendulum (section VI).",
-          ("pendulums",), ("claims", "cells", "references", "curves_inverted-pendulum", "curves_inverted-double-pendulum"),
-          "python experiments/study.py --study pendulums --jobs 2 --git-commit"),
-    Claim("mujoco-hopper", "Hopper: BIER about 3x CER; B1 + B2 beats each alone; B2 best early, worst overall",
-          "At the end of training BIER is about 3x CER on Hopper; B1 + B2 beats B1 alone and B2 alone; B2 alone is "
-          "best early but worst overall (section VI).",
-          ("hopper",), ("claims", "cells", "comparisons", "references", "curves_hopper"),
-          "python experiments/study.py --study hopper --jobs 2 --git-commit"),
-    Claim("mujoco-walker-cheetah", "Walker2d and HalfCheetah: BIER about 2x and 4x CER",
-          "At the end of training BIER is about 2x CER on Walker2d and 4x on HalfCheetah (section VI).",
-          ("walker-cheetah",), ("claims", "cells", "references", "curves_walker2d", "curves_halfcheetah"),
-          "python experiments/study.py --study walker-cheetah --jobs 2 --git-commit"),
+    Claim(
+        "uuv-training",
+        "UUV training: both learned controllers beat the fixed PID, BIER about twice as fast",
+        "Both learned controllers end above the fixed PID; PID+BIER first beats it after about 500 episodes, "
+        "PID+CER after about 1200; BIER's spread across episodes is smaller; CER shows drops far below the PID "
+        "(section V-D).",
+        ("uuv-main", "uuv-uniform", "uuv-objective-main"),
+        ("claims", "crossings", "cells", "comparisons", "curves_uuv-study"),
+        "python experiments/study.py --study uuv-main uuv-uniform uuv-objective-main --jobs 2 --git-commit",
+    ),
+    Claim(
+        "uuv-table1",
+        "UUV Table 1: the final policies on the six test scenarios",
+        "BIER >= CER on every scenario; BIER best on S1, S2, S3, S6; the fixed PID best on S4 and S5 (section VII).",
+        ("uuv-main", "uuv-objective-main"),
+        ("table1",),
+        "python experiments/study.py --study uuv-main --jobs 2 --git-commit && "
+        "python experiments/study.py --study uuv-uniform uuv-objective-main --jobs 2 --git-commit",
+    ),
+    Claim(
+        "uuv-objective",
+        "UUV objective: the training return's maximum must be stabilising (readings compared)",
+        '"The value of r_success was chosen in order to make sure that, for all trajectory lengths, the maximum sum '
+        'of returns is obtained only by stabilising the vehicle" (section V-A, after Eq. 17).',
+        ("uuv-objective-pilot", "uuv-objective-scale"),
+        ("cells", "comparisons", "table1", "curves_uuv-study"),
+        "python experiments/incentives.py && python experiments/headroom.py && "
+        "python experiments/study.py --study uuv-objective-pilot uuv-objective-scale --jobs 2 --git-commit",
+    ),
+    Claim(
+        "b1-default",
+        "B1's replay rule (the ablation behind the default)",
+        "B1 replays 'recent, successive transitions with the highest priority' (section IV; no formula).",
+        ("uuv-b1-ablation", "hopper-b1-ablation"),
+        ("cells", "comparisons", "curves_uuv-study", "curves_hopper"),
+        "python experiments/study.py --study uuv-b1-ablation hopper-b1-ablation --jobs 2 --git-commit",
+    ),
+    Claim(
+        "mujoco-pendulums",
+        "MuJoCo pendulums: no difference",
+        "No difference between BIER and CER on InvertedPendulum and InvertedDoublePendulum (section VI).",
+        ("pendulums",),
+        (
+            "claims",
+            "cells",
+            "references",
+            "curves_inverted-pendulum",
+            "curves_inverted-double-pendulum",
+        ),
+        "python experiments/study.py --study pendulums --jobs 2 --git-commit",
+    ),
+    Claim(
+        "mujoco-hopper",
+        "Hopper: BIER about 3x CER; B1 + B2 beats each alone; B2 best early, worst overall",
+        "At the end of training BIER is about 3x CER on Hopper; B1 + B2 beats B1 alone and B2 alone; B2 alone is "
+        "best early but worst overall (section VI).",
+        ("hopper",),
+        ("claims", "cells", "comparisons", "references", "curves_hopper"),
+        "python experiments/study.py --study hopper --jobs 2 --git-commit",
+    ),
+    Claim(
+        "mujoco-walker-cheetah",
+        "Walker2d and HalfCheetah: BIER about 2x and 4x CER",
+        "At the end of training BIER is about 2x CER on Walker2d and 4x on HalfCheetah (section VI).",
+        ("walker-cheetah",),
+        ("claims", "cells", "references", "curves_walker2d", "curves_halfcheetah"),
+        "python experiments/study.py --study walker-cheetah --jobs 2 --git-commit",
+    ),
 )
 
 
-def reproduction_sections(results_root: str = DEFAULT_RESULTS, *, docs_dir: str = "docs", reps: int = 10_000,
-                          poi_reps: int = 2_000, window: int = WINDOW, regenerate: bool = True) -> dict[str, str]:
+def reproduction_sections(
+    results_root: str = DEFAULT_RESULTS,
+    *,
+    docs_dir: str = "docs",
+    reps: int = 10_000,
+    poi_reps: int = 2_000,
+    window: int = WINDOW,
+    regenerate: bool = True,
+) -> dict[str, str]:
     """``{claim key: Markdown}``: per claim, its generated tables and figures (links relative to
     ``docs_dir``), the command that reproduces it, or a line saying that its study has no results yet.
     ``regenerate=False`` reads the snippets already written under ``<study>/report/``."""
@@ -74,42 +115,71 @@ def reproduction_sections(results_root: str = DEFAULT_RESULTS, *, docs_dir: str 
                 if not load_study(results_root, study):
                     done[study] = {}
                 elif regenerate:
-                    done[study] = study_report(results_root, study, reps=reps, poi_reps=poi_reps, window=window)
+                    done[study] = study_report(
+                        results_root, study, reps=reps, poi_reps=poi_reps, window=window
+                    )
                 else:
                     folder = os.path.join(results_root, study, REPORT_DIR)
-                    done[study] = {os.path.splitext(n)[0]: os.path.join(folder, n) for n in sorted(os.listdir(folder))} \
-                        if os.path.isdir(folder) else {}
+                    done[study] = (
+                        {
+                            os.path.splitext(n)[0]: os.path.join(folder, n)
+                            for n in sorted(os.listdir(folder))
+                        }
+                        if os.path.isdir(folder)
+                        else {}
+                    )
             files = done[study]
             if not files:
-                parts.append(f"*Study `{study}`: no finished run under `{results_root}` yet.*")
+                parts.append(
+                    f"*Study `{study}`: no finished run under `{results_root}` yet.*"
+                )
                 continue
             for name in claim.snippets:
                 path = files.get(name)
                 if path is None:
                     continue
                 if path.endswith(".png"):
-                    parts.append(f"![{study} {name}]({os.path.relpath(path, docs_dir)})")
+                    parts.append(
+                        f"![{study} {name}]({os.path.relpath(path, docs_dir)})"
+                    )
                 else:
                     with open(path) as f:
                         parts.append(f"*{study}, {name}:*\n\n" + f.read().strip())
-        parts.append(f"Reproduce: `{claim.command}`, then `python experiments/study_report.py --study "
-                     f"{' '.join(claim.studies)}`.")
+        parts.append(
+            f"Reproduce: `{claim.command}`, then `python experiments/study_report.py --study "
+            f"{' '.join(claim.studies)}`."
+        )
         out[claim.key] = "\n\n".join(parts)
     return out
 
 
-def assemble_reproduction(prose: Mapping[str, str], *, results_root: str = DEFAULT_RESULTS,
-                          out_path: str = os.path.join("docs", "REPRODUCTION.md"), intro: str = "",
-                          reps: int = 10_000, poi_reps: int = 2_000, window: int = WINDOW,
-                          regenerate: bool = True) -> str:
+def assemble_reproduction(
+    prose: Mapping[str, str],
+    *,
+    results_root: str = DEFAULT_RESULTS,
+    out_path: str = os.path.join("docs", "REPRODUCTION.md"),
+    intro: str = "",
+    reps: int = 10_000,
+    poi_reps: int = 2_000,
+    window: int = WINDOW,
+    regenerate: bool = True,
+) -> str:
     """Writes ``docs/REPRODUCTION.md``: ``intro``, then per claim of :data:`CLAIMS` its title, the
     paper's statement, ``prose[claim.key]`` (the measured answer, written by hand), and the generated
     tables and figures of :func:`reproduction_sections`. Returns the path."""
     unknown = sorted(set(prose) - {c.key for c in CLAIMS})
     if unknown:
-        raise ValueError(f"prose has keys that are no claim: {unknown}; claims: {[c.key for c in CLAIMS]}.")
-    sections = reproduction_sections(results_root, docs_dir=os.path.dirname(os.path.abspath(out_path)), reps=reps,
-                                     poi_reps=poi_reps, window=window, regenerate=regenerate)
+        raise ValueError(
+            f"prose has keys that are no claim: {unknown}; claims: {[c.key for c in CLAIMS]}."
+        )
+    sections = reproduction_sections(
+        results_root,
+        docs_dir=os.path.dirname(os.path.abspath(out_path)),
+        reps=reps,
+        poi_reps=poi_reps,
+        window=window,
+        regenerate=regenerate,
+    )
     lines = ["# Reproduction of the paper's claims", ""]
     if intro:
         lines += [intro.strip(), ""]

@@ -1,8 +1,9 @@
 """The learning curves as the paper draws them (PNG)."""
+
 from __future__ import annotations
 
 import os
-from typing import Mapping
+from collections.abc import Mapping
 
 import numpy as np
 
@@ -12,11 +13,23 @@ from .statistics import curve_band, moving_average
 
 
 def _thin(n: int, most: int = 500) -> np.ndarray:
-    return np.unique(np.linspace(0, n - 1, min(n, most)).round().astype(int)) if n else np.zeros(0, dtype=int)
+    return (
+        np.unique(np.linspace(0, n - 1, min(n, most)).round().astype(int))
+        if n
+        else np.zeros(0, dtype=int)
+    )
 
 
-def plot_curves(cells: Mapping[tuple[str, str], list[RunResult]], out_path: str, *, preset: str, window: int,
-                refs: Mapping[str, float | None] | None = None, reps: int = 2_000, seed: int = 0) -> str:
+def plot_curves(
+    cells: Mapping[tuple[str, str], list[RunResult]],
+    out_path: str,
+    *,
+    preset: str,
+    window: int,
+    refs: Mapping[str, float | None] | None = None,
+    reps: int = 2_000,
+    seed: int = 0,
+) -> str:
     """Two panels: training episodes (moving mean over ``window``, mean over seeds, 95% CI band) and
     the periodic deterministic evaluation against steps (mean over seeds, 95% CI band); the fixed PID
     dashed where given."""
@@ -35,30 +48,49 @@ def plot_curves(cells: Mapping[tuple[str, str], list[RunResult]], out_path: str,
         length = min(len(c) for c in curves)
         if length:
             idx = _thin(length)
-            mean, lo, hi = curve_band(np.stack([c[:length][idx] for c in curves]), reps=reps, seed=seed)
-            line, = ax1.plot(idx + window, mean, label=label)
+            mean, lo, hi = curve_band(
+                np.stack([c[:length][idx] for c in curves]), reps=reps, seed=seed
+            )
+            (line,) = ax1.plot(idx + window, mean, label=label)
             ax1.fill_between(idx + window, lo, hi, alpha=0.25, color=line.get_color())
         else:
             notes.append(f"{display(variant)}: fewer than {window} episodes")
         evals = [r.scalar(r.eval_metric) for r in runs]
         n_ev = min(len(e[1]) for e in evals)
         if n_ev:
-            mean, lo, hi = curve_band(np.stack([e[1][:n_ev] for e in evals]), reps=reps, seed=seed)
+            mean, lo, hi = curve_band(
+                np.stack([e[1][:n_ev] for e in evals]), reps=reps, seed=seed
+            )
             x = evals[0][0][:n_ev]
-            line, = ax2.plot(x, mean, marker="o", ms=3, label=label)
+            (line,) = ax2.plot(x, mean, marker="o", ms=3, label=label)
             ax2.fill_between(x, lo, hi, alpha=0.25, color=line.get_color())
     refs = refs or {}
     if refs.get("train") is not None:
-        ax1.axhline(refs["train"], ls="--", color="goldenrod", label=f"fixed PID ({fmt(refs['train'])})")
+        ax1.axhline(
+            refs["train"],
+            ls="--",
+            color="goldenrod",
+            label=f"fixed PID ({fmt(refs['train'])})",
+        )
     if refs.get("eval") is not None:
-        ax2.axhline(refs["eval"], ls="--", color="goldenrod", label=f"fixed PID, baseline ({fmt(refs['eval'])})")
+        ax2.axhline(
+            refs["eval"],
+            ls="--",
+            color="goldenrod",
+            label=f"fixed PID, baseline ({fmt(refs['eval'])})",
+        )
     is_uuv = any(r.is_uuv for runs in cells.values() for r in runs)
     ax1.set_xlabel("episode")
     ax1.set_ylabel("normalised return" if is_uuv else "episode return")
-    ax1.set_title(f"{preset}: training episodes (moving mean of {window}, 95% CI over seeds)", fontsize=9)
+    ax1.set_title(
+        f"{preset}: training episodes (moving mean of {window}, 95% CI over seeds)",
+        fontsize=9,
+    )
     ax2.set_xlabel("environment steps")
     ax2.set_ylabel("deterministic evaluation")
-    ax2.set_title(f"{preset}: periodic evaluation (mean, 95% CI over seeds)", fontsize=9)
+    ax2.set_title(
+        f"{preset}: periodic evaluation (mean, 95% CI over seeds)", fontsize=9
+    )
     for ax in (ax1, ax2):
         ax.grid(alpha=0.3)
         if ax.get_legend_handles_labels()[0]:

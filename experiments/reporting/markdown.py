@@ -1,7 +1,8 @@
 """The study's Markdown tables: scores per cell, comparisons, crossings, Table 1, references, runs."""
+
 from __future__ import annotations
 
-from typing import Iterable, Mapping, Sequence
+from collections.abc import Iterable, Mapping, Sequence
 
 import numpy as np
 
@@ -16,16 +17,33 @@ from .paper import (
 )
 from .results import RunResult
 from .scores import DROP_MARGIN
-from .statistics import difference_ci, interval_estimates, probability_of_improvement, ratio_ci, verdict
+from .statistics import (
+    difference_ci,
+    interval_estimates,
+    probability_of_improvement,
+    ratio_ci,
+    verdict,
+)
 
-
-DISPLAY = {"bier": "BIER", "cer": "CER", "uniform": "uniform", "b1": "B1 alone", "b2": "B2 alone",
-           "b1-seq4": "B1, sequences of 4", "b1-seq8": "B1, sequences of 8", "b1-seq16": "B1, sequences of 16",
-           "b1-ere": "B1, ERE", "b1-exponential": "B1, exponential", "b1-uniform": "B1, uniform",
-           "terminate-absolute": "terminate, absolute poles", "continue-absolute": "continue, absolute poles",
-           "terminal-value-absolute": "terminal_value, absolute poles",
-           "continue-residual": "continue, residual poles", "terminal-value-residual": "terminal_value, residual poles",
-           "terminal-value-residual-k-ln1.5": "terminal_value, residual poles, kappa ln 1.5"}
+DISPLAY = {
+    "bier": "BIER",
+    "cer": "CER",
+    "uniform": "uniform",
+    "b1": "B1 alone",
+    "b2": "B2 alone",
+    "b1-seq4": "B1, sequences of 4",
+    "b1-seq8": "B1, sequences of 8",
+    "b1-seq16": "B1, sequences of 16",
+    "b1-ere": "B1, ERE",
+    "b1-exponential": "B1, exponential",
+    "b1-uniform": "B1, uniform",
+    "terminate-absolute": "terminate, absolute poles",
+    "continue-absolute": "continue, absolute poles",
+    "terminal-value-absolute": "terminal_value, absolute poles",
+    "continue-residual": "continue, residual poles",
+    "terminal-value-residual": "terminal_value, residual poles",
+    "terminal-value-residual-k-ln1.5": "terminal_value, residual poles, kappa ln 1.5",
+}
 
 
 def display(variant: str) -> str:
@@ -76,37 +94,86 @@ def md_table(head: Sequence[str], rows: Iterable[Sequence[str]]) -> str:
     return "\n".join(lines)
 
 
-SCORE_LABELS = {"final_eval": "final evaluation", "late_eval": "last 3 evaluations (mean)",
-                "auc_eval": "evaluation AUC (mean over points)",
-                "early_eval": "early evaluation (first third after the warm-up)",
-                "final_train": "last {w} training episodes", "auc_train": "all training episodes (AUC)"}
+SCORE_LABELS = {
+    "final_eval": "final evaluation",
+    "late_eval": "last 3 evaluations (mean)",
+    "auc_eval": "evaluation AUC (mean over points)",
+    "early_eval": "early evaluation (first third after the warm-up)",
+    "final_train": "last {w} training episodes",
+    "auc_train": "all training episodes (AUC)",
+}
 
 
-def cells_markdown(cells: Mapping[tuple[str, str], list[RunResult]], scores: Mapping[str, dict], *,
-                   reps: int, seed: int, window: int) -> str:
+def cells_markdown(
+    cells: Mapping[tuple[str, str], list[RunResult]],
+    scores: Mapping[str, dict],
+    *,
+    reps: int,
+    seed: int,
+    window: int,
+) -> str:
     """Per cell and score: mean [95% CI] and IQM [95% CI] over seeds."""
     rows = []
-    per = {f"{key}|{p}|{v}": [scores[r.label][key] for r in runs if scores[r.label][key] == scores[r.label][key]]
-           for key in SCORE_LABELS for (p, v), runs in cells.items()}
+    per = {
+        f"{key}|{p}|{v}": [
+            scores[r.label][key]
+            for r in runs
+            if scores[r.label][key] == scores[r.label][key]
+        ]
+        for key in SCORE_LABELS
+        for (p, v), runs in cells.items()
+    }
     est = interval_estimates(per, reps=reps, seed=seed)
     for key in SCORE_LABELS:
         for (p, v), runs in cells.items():
             e = est.get(f"{key}|{p}|{v}")
             if e is None:
                 continue
-            if e["n"] < 2:  # one seed: no interval to show (a zero-width one would mislead)
-                mean_cell, iqm_cell = f"{fmt(e['mean'])} [— 1 seed]", f"{fmt(e['iqm'])} [— 1 seed]"
+            if (
+                e["n"] < 2
+            ):  # one seed: no interval to show (a zero-width one would mislead)
+                mean_cell, iqm_cell = (
+                    f"{fmt(e['mean'])} [— 1 seed]",
+                    f"{fmt(e['iqm'])} [— 1 seed]",
+                )
             else:
                 mean_cell = fmt_ci(e["mean"], e["mean_lo"], e["mean_hi"])
                 iqm_cell = fmt_ci(e["iqm"], e["iqm_lo"], e["iqm_hi"])
-            rows.append([p, display(v), SCORE_LABELS[key].format(w=window), e["n"], mean_cell, iqm_cell,
-                         ", ".join(fmt(scores[r.label][key]) for r in runs)])
-    return md_table(["task", "buffer", "score", "seeds", "mean [95% CI]", "IQM [95% CI]", "per seed"], rows)
+            rows.append(
+                [
+                    p,
+                    display(v),
+                    SCORE_LABELS[key].format(w=window),
+                    e["n"],
+                    mean_cell,
+                    iqm_cell,
+                    ", ".join(fmt(scores[r.label][key]) for r in runs),
+                ]
+            )
+    return md_table(
+        [
+            "task",
+            "buffer",
+            "score",
+            "seeds",
+            "mean [95% CI]",
+            "IQM [95% CI]",
+            "per seed",
+        ],
+        rows,
+    )
 
 
-def comparisons(cells: Mapping[tuple[str, str], list[RunResult]], scores: Mapping[str, dict], *,
-                reference: str, reps: int, seed: int, keys: Sequence[str] = ("final_eval", "auc_eval"),
-                poi_reps: int = 2_000) -> list[dict]:
+def comparisons(
+    cells: Mapping[tuple[str, str], list[RunResult]],
+    scores: Mapping[str, dict],
+    *,
+    reference: str,
+    reps: int,
+    seed: int,
+    keys: Sequence[str] = ("final_eval", "auc_eval"),
+    poi_reps: int = 2_000,
+) -> list[dict]:
     """The reference variant against every other variant of the same task, for each score."""
     out = []
     for (preset, variant), runs in cells.items():
@@ -116,23 +183,55 @@ def comparisons(cells: Mapping[tuple[str, str], list[RunResult]], scores: Mappin
         for key in keys:
             x = [scores[r.label][key] for r in ref]
             y = [scores[r.label][key] for r in runs]
-            out.append({"task": preset, "a": reference, "b": variant, "score": key,
-                        "poi": probability_of_improvement(x, y, reps=poi_reps, seed=seed),
-                        "diff": difference_ci(x, y, reps=reps, seed=seed),
-                        "ratio": ratio_ci(x, y, reps=reps, seed=seed)})
+            out.append(
+                {
+                    "task": preset,
+                    "a": reference,
+                    "b": variant,
+                    "score": key,
+                    "poi": probability_of_improvement(x, y, reps=poi_reps, seed=seed),
+                    "diff": difference_ci(x, y, reps=reps, seed=seed),
+                    "ratio": ratio_ci(x, y, reps=reps, seed=seed),
+                }
+            )
     return out
 
 
 def comparisons_markdown(rows: Sequence[dict], *, window: int) -> str:
     return md_table(
-        ["task", "A", "B", "score", "P(A > B) [95% CI]", "mean A - mean B [95% CI]", "mean A / mean B [95% CI]",
-         "A > B?"],
-        [[c["task"], display(c["a"]), display(c["b"]), SCORE_LABELS[c["score"]].format(w=window), fmt_ci(*c["poi"]),
-          fmt_ci(*c["diff"]), fmt_ci(*c["ratio"]), verdict(c["diff"][1], c["diff"][2])] for c in rows])
+        [
+            "task",
+            "A",
+            "B",
+            "score",
+            "P(A > B) [95% CI]",
+            "mean A - mean B [95% CI]",
+            "mean A / mean B [95% CI]",
+            "A > B?",
+        ],
+        [
+            [
+                c["task"],
+                display(c["a"]),
+                display(c["b"]),
+                SCORE_LABELS[c["score"]].format(w=window),
+                fmt_ci(*c["poi"]),
+                fmt_ci(*c["diff"]),
+                fmt_ci(*c["ratio"]),
+                verdict(c["diff"][1], c["diff"][2]),
+            ]
+            for c in rows
+        ],
+    )
 
 
-def crossings_markdown(cells: Mapping[tuple[str, str], list[RunResult]], scores: Mapping[str, dict],
-                       refs: Mapping[str, float | None], *, window: int) -> str:
+def crossings_markdown(
+    cells: Mapping[tuple[str, str], list[RunResult]],
+    scores: Mapping[str, dict],
+    refs: Mapping[str, float | None],
+    *,
+    window: int,
+) -> str:
     """Per seed: the episode at which the moving average first exceeds the PID (or not within N)."""
     rows = []
     for (preset, variant), runs in cells.items():
@@ -140,24 +239,57 @@ def crossings_markdown(cells: Mapping[tuple[str, str], list[RunResult]], scores:
             s = scores[r.label]
             c = s.get("crossing")
             ec = s.get("eval_crossing")
-            rows.append([display(variant), r.seed, s["episodes"],
-                         f"episode {c}" if c is not None else f"not within {s['episodes']} episodes",
-                         f"{ec:,.0f} steps" if ec is not None else f"not within {fmt(s['frames'])} steps",
-                         fmt(s.get("spread")), fmt(s.get("drops"))])
-    note = (f"PID references: training episodes (ends at success, `train`) {fmt(refs.get('train'))}; "
-            f"deterministic evaluation on `baseline` (full horizon) {fmt(refs.get('eval'))}. Moving window "
-            f"{window} episodes, full windows only. Spread: std of the training episodes' normalised return "
-            f"over the second half of the run; drops: share of those episodes more than {DROP_MARGIN} below "
-            f"the PID's training reading.")
-    return md_table(["buffer", "seed", "training episodes", "moving average first above the PID",
-                   "evaluation first above the PID", "spread (2nd half)", "drops (2nd half)"], rows) + "\n\n" + note
+            rows.append(
+                [
+                    display(variant),
+                    r.seed,
+                    s["episodes"],
+                    f"episode {c}"
+                    if c is not None
+                    else f"not within {s['episodes']} episodes",
+                    f"{ec:,.0f} steps"
+                    if ec is not None
+                    else f"not within {fmt(s['frames'])} steps",
+                    fmt(s.get("spread")),
+                    fmt(s.get("drops")),
+                ]
+            )
+    note = (
+        f"PID references: training episodes (ends at success, `train`) {fmt(refs.get('train'))}; "
+        f"deterministic evaluation on `baseline` (full horizon) {fmt(refs.get('eval'))}. Moving window "
+        f"{window} episodes, full windows only. Spread: std of the training episodes' normalised return "
+        f"over the second half of the run; drops: share of those episodes more than {DROP_MARGIN} below "
+        f"the PID's training reading."
+    )
+    return (
+        md_table(
+            [
+                "buffer",
+                "seed",
+                "training episodes",
+                "moving average first above the PID",
+                "evaluation first above the PID",
+                "spread (2nd half)",
+                "drops (2nd half)",
+            ],
+            rows,
+        )
+        + "\n\n"
+        + note
+    )
 
 
-TABLE1_COLUMNS = (("norm_return_mean", "norm. return"), ("rmse_mean", "RMSE (a)"),
-                  ("rmse_step_mean", "RMSE (b)"), ("success_rate", "success"))
+TABLE1_COLUMNS = (
+    ("norm_return_mean", "norm. return"),
+    ("rmse_mean", "RMSE (a)"),
+    ("rmse_step_mean", "RMSE (b)"),
+    ("success_rate", "success"),
+)
 
 
-def table1_cells(cells_by_variant: Mapping[str, list[RunResult]], *, reps: int, seed: int) -> dict:
+def table1_cells(
+    cells_by_variant: Mapping[str, list[RunResult]], *, reps: int, seed: int
+) -> dict:
     """``{variant: {scenario: {column: estimate dict}}}``: per scenario and Table-1 column, the mean
     over seeds (each seed's value is its mean over the 500 episodes) with a 95% CI. Columns a run's
     CSV lacks are left out."""
@@ -168,9 +300,18 @@ def table1_cells(cells_by_variant: Mapping[str, list[RunResult]], *, reps: int, 
             for row in r.table1():
                 for col, _ in TABLE1_COLUMNS:
                     if isinstance(row.get(col), float):
-                        per.setdefault(row["scenario"], {}).setdefault(col, []).append(row[col])
-        flat = interval_estimates({f"{sc}|{col}": vals for sc, cols in per.items() for col, vals in cols.items()},
-                                  reps=reps, seed=seed)
+                        per.setdefault(row["scenario"], {}).setdefault(col, []).append(
+                            row[col]
+                        )
+        flat = interval_estimates(
+            {
+                f"{sc}|{col}": vals
+                for sc, cols in per.items()
+                for col, vals in cols.items()
+            },
+            reps=reps,
+            seed=seed,
+        )
         out[variant] = {}
         for key, e in flat.items():
             sc, col = key.split("|")
@@ -178,18 +319,35 @@ def table1_cells(cells_by_variant: Mapping[str, list[RunResult]], *, reps: int, 
     return out
 
 
-def table1_markdown(est: Mapping[str, dict], pid_rows: Sequence[dict], *, reps: int, seed: int, poi_reps: int = 2_000,
-                    cells_by_variant: Mapping[str, list[RunResult]] | None = None) -> str:
+def table1_markdown(
+    est: Mapping[str, dict],
+    pid_rows: Sequence[dict],
+    *,
+    reps: int,
+    seed: int,
+    poi_reps: int = 2_000,
+    cells_by_variant: Mapping[str, list[RunResult]] | None = None,
+) -> str:
     """Table 1 (final policies): normalised return and both RMSE readings per scenario, mean over
     seeds [95% CI], the fixed PID on the same episodes, the paper's numbers, the best controller
     here and in the paper; then BIER - CER per scenario (claim 2) and BIER - uniform where uniform ran."""
-    variants = [v for v in ("bier", "cer", "uniform") if v in est] + [v for v in est if v not in ("bier", "cer", "uniform")]
+    variants = [v for v in ("bier", "cer", "uniform") if v in est] + [
+        v for v in est if v not in ("bier", "cer", "uniform")
+    ]
     pid = {r["scenario"]: r for r in pid_rows}
-    scenarios = [s for s in PAPER_TABLE1 if any(s in est[v] for v in variants) or s in pid]
+    scenarios = [
+        s for s in PAPER_TABLE1 if any(s in est[v] for v in variants) or s in pid
+    ]
     blocks = []
     for col, name in TABLE1_COLUMNS:
-        head = ["scenario"] + [f"{display(v)} (n={_n(est[v])})" for v in variants] + ["fixed PID"]
-        paper_idx = {"norm_return_mean": 1, "rmse_mean": 0, "rmse_step_mean": 0}.get(col)
+        head = (
+            ["scenario"]
+            + [f"{display(v)} (n={_n(est[v])})" for v in variants]
+            + ["fixed PID"]
+        )
+        paper_idx = {"norm_return_mean": 1, "rmse_mean": 0, "rmse_step_mean": 0}.get(
+            col
+        )
         if paper_idx is not None:
             head += ["paper BIER", "paper CER"]
         if col == "norm_return_mean":
@@ -221,10 +379,25 @@ def table1_markdown(est: Mapping[str, dict], pid_rows: Sequence[dict], *, reps: 
                 row.append(max(means, key=means.get) if means else "—")
                 row.append(PAPER_BEST.get(sc, "BIER (of BIER, CER)"))
             rows.append(row)
-        blocks.append(f"**{name}**" + (" (the paper's RMSE column compared to both readings)" if paper_idx == 0 else "")
-                      + "\n\n" + md_table(head, rows))
-    for other in ("cer", "uniform"):  # claim 2 (BIER >= CER); uniform: does prioritised replay help at all
-        if not cells_by_variant or "bier" not in cells_by_variant or other not in cells_by_variant:
+        blocks.append(
+            f"**{name}**"
+            + (
+                " (the paper's RMSE column compared to both readings)"
+                if paper_idx == 0
+                else ""
+            )
+            + "\n\n"
+            + md_table(head, rows)
+        )
+    for other in (
+        "cer",
+        "uniform",
+    ):  # claim 2 (BIER >= CER); uniform: does prioritised replay help at all
+        if (
+            not cells_by_variant
+            or "bier" not in cells_by_variant
+            or other not in cells_by_variant
+        ):
             continue
         rows = []
         for sc in scenarios:
@@ -233,23 +406,49 @@ def table1_markdown(est: Mapping[str, dict], pid_rows: Sequence[dict], *, reps: 
             if not x or not y:
                 continue
             d = difference_ci(x, y, reps=reps, seed=seed)
-            rows.append([sc, fmt_ci(*d), fmt_ci(*probability_of_improvement(x, y, reps=poi_reps, seed=seed)),
-                         verdict(d[1], d[2])])
+            rows.append(
+                [
+                    sc,
+                    fmt_ci(*d),
+                    fmt_ci(*probability_of_improvement(x, y, reps=poi_reps, seed=seed)),
+                    verdict(d[1], d[2]),
+                ]
+            )
         o = display(other)
         why = " (claim 2: BIER >= CER everywhere)" if other == "cer" else ""
-        blocks.append(f"**BIER - {o}, normalised return, per scenario{why}**\n\n"
-                      + md_table(["scenario", f"BIER - {o} [95% CI]", f"P(BIER > {o}) [95% CI]", f"BIER > {o}?"], rows))
+        blocks.append(
+            f"**BIER - {o}, normalised return, per scenario{why}**\n\n"
+            + md_table(
+                [
+                    "scenario",
+                    f"BIER - {o} [95% CI]",
+                    f"P(BIER > {o}) [95% CI]",
+                    f"BIER > {o}?",
+                ],
+                rows,
+            )
+        )
     if cells_by_variant:
-        blocks.append(minus_pid_markdown(cells_by_variant, pid, scenarios, reps=reps, seed=seed))
-    blocks.append(f"Mean over seeds of each seed's mean over the evaluation episodes (the same episodes for every "
-                  f"controller), 95% stratified-bootstrap CI over seeds. RMSE (a) = sqrt(mean_t e_L2^2), "
-                  f"(b) = mean_t e_L2 / sqrt(6). Paper: {PAPER_TABLE1_SOURCE} (its normalised return is "
-                  f"+- the std over episodes, not a CI).")
+        blocks.append(
+            minus_pid_markdown(cells_by_variant, pid, scenarios, reps=reps, seed=seed)
+        )
+    blocks.append(
+        f"Mean over seeds of each seed's mean over the evaluation episodes (the same episodes for every "
+        f"controller), 95% stratified-bootstrap CI over seeds. RMSE (a) = sqrt(mean_t e_L2^2), "
+        f"(b) = mean_t e_L2 / sqrt(6). Paper: {PAPER_TABLE1_SOURCE} (its normalised return is "
+        f"+- the std over episodes, not a CI)."
+    )
     return "\n\n".join(blocks)
 
 
-def minus_pid_markdown(cells_by_variant: Mapping[str, list[RunResult]], pid: Mapping[str, dict],
-                       scenarios: Sequence[str], *, reps: int, seed: int) -> str:
+def minus_pid_markdown(
+    cells_by_variant: Mapping[str, list[RunResult]],
+    pid: Mapping[str, dict],
+    scenarios: Sequence[str],
+    *,
+    reps: int,
+    seed: int,
+) -> str:
     """Per scenario and variant, the normalised return minus the fixed PID's on the same episodes:
     mean over seeds [95% CI over seeds] and whether it lies above 0 ("beats the PID")."""
     variants = list(cells_by_variant)
@@ -271,20 +470,31 @@ def minus_pid_markdown(cells_by_variant: Mapping[str, list[RunResult]], pid: Map
             if e is None:
                 row.append("—")
                 continue
-            mark = {"holds": " (above)", "does not hold (CI below 0)": " (below)"}.get(verdict(e["mean_lo"], e["mean_hi"]), "")
+            mark = {"holds": " (above)", "does not hold (CI below 0)": " (below)"}.get(
+                verdict(e["mean_lo"], e["mean_hi"]), ""
+            )
             row.append(fmt_ci(e["mean"], e["mean_lo"], e["mean_hi"]) + mark)
         rows.append(row)
     head = ["scenario"] + [f"{display(v)} - PID [95% CI]" for v in variants]
-    return ("**Learned minus fixed PID, normalised return, per scenario** (CI over seeds; \"above\" / \"below\": "
-            "the CI excludes 0)\n\n" + md_table(head, rows))
+    return (
+        '**Learned minus fixed PID, normalised return, per scenario** (CI over seeds; "above" / "below": '
+        "the CI excludes 0)\n\n" + md_table(head, rows)
+    )
 
 
 def _n(est_by_scenario: Mapping[str, dict]) -> int:
-    return max((e["n"] for cols in est_by_scenario.values() for e in cols.values()), default=0)
+    return max(
+        (e["n"] for cols in est_by_scenario.values() for e in cols.values()), default=0
+    )
 
 
 def _table1_values(runs: Sequence[RunResult], scenario: str, col: str) -> list[float]:
-    return [row[col] for r in runs for row in r.table1() if row.get("scenario") == scenario and isinstance(row.get(col), float)]
+    return [
+        row[col]
+        for r in runs
+        for row in r.table1()
+        if row.get("scenario") == scenario and isinstance(row.get(col), float)
+    ]
 
 
 def references_markdown(cells, scores) -> str:
@@ -295,17 +505,42 @@ def references_markdown(cells, scores) -> str:
             continue
         finals = [scores[r.label]["final_eval"] for r in runs]
         frames = max((scores[r.label]["frames"] or 0) for r in runs)
-        refs = "; ".join(f"{src.split(' (')[0]} {v[preset]}" for src, v in SAC_REFERENCES.items() if preset in v)
-        rows.append([preset, display(variant), f"{frames:,}", fmt(float(np.mean(finals))),
-                     sac_reference_at(preset, frames), refs or "—"])
+        refs = "; ".join(
+            f"{src.split(' (')[0]} {v[preset]}"
+            for src, v in SAC_REFERENCES.items()
+            if preset in v
+        )
+        rows.append(
+            [
+                preset,
+                display(variant),
+                f"{frames:,}",
+                fmt(float(np.mean(finals))),
+                sac_reference_at(preset, frames),
+                refs or "—",
+            ]
+        )
     if not rows:
         return ""
-    orientation = ", ".join(f"{fmt(v)} at {k // 1000}k" for k, v in HOPPER_UNIFORM_ORIENTATION.items())
-    return md_table(["task", "buffer", "steps", "final evaluation (mean over seeds)", "public SAC at the same steps",
-                   "public SAC references at 1M steps"], rows) + (
-        f"\n\nAt the same steps: {SAC_AT_STEPS_SOURCE}. At 1M steps (spec section 8): " + "; ".join(SAC_REFERENCES)
+    orientation = ", ".join(
+        f"{fmt(v)} at {k // 1000}k" for k, v in HOPPER_UNIFORM_ORIENTATION.items()
+    )
+    return md_table(
+        [
+            "task",
+            "buffer",
+            "steps",
+            "final evaluation (mean over seeds)",
+            "public SAC at the same steps",
+            "public SAC references at 1M steps",
+        ],
+        rows,
+    ) + (
+        f"\n\nAt the same steps: {SAC_AT_STEPS_SOURCE}. At 1M steps (spec section 8): "
+        + "; ".join(SAC_REFERENCES)
         + f". This project's orientation run (one seed, `--preset hopper buffer.kind=uniform`, 2026-12-15): "
-        f"{orientation} steps.")
+        f"{orientation} steps."
+    )
 
 
 def provenance_markdown(runs: Sequence[RunResult]) -> str:
@@ -318,9 +553,30 @@ def provenance_markdown(runs: Sequence[RunResult]) -> str:
         code = commit[:10] + ("+dirty" if str(commit).endswith("+dirty") else "")
         if start and start != commit:
             code += f" (started on {str(start)[:10]})"
-        rows.append([r.label, r.seed, fmt(float(r.summary.get("frames", m.get("frames")) or 0)),
-                     r.summary.get("episodes", m.get("episodes", "—")),
-                     f"{(m.get('train_wall_s') or 0) / 60:.1f}", f"{(m.get('eval_wall_s') or 0) / 60:.1f}",
-                     m.get("train_attempts", "—"), m.get("cpu_model", "—"), code])
-    return md_table(["run", "seed", "steps", "episodes", "train wall (min)", "eval wall (min)", "train attempts",
-                   "CPU", "code (commit)"], rows)
+        rows.append(
+            [
+                r.label,
+                r.seed,
+                fmt(float(r.summary.get("frames", m.get("frames")) or 0)),
+                r.summary.get("episodes", m.get("episodes", "—")),
+                f"{(m.get('train_wall_s') or 0) / 60:.1f}",
+                f"{(m.get('eval_wall_s') or 0) / 60:.1f}",
+                m.get("train_attempts", "—"),
+                m.get("cpu_model", "—"),
+                code,
+            ]
+        )
+    return md_table(
+        [
+            "run",
+            "seed",
+            "steps",
+            "episodes",
+            "train wall (min)",
+            "eval wall (min)",
+            "train attempts",
+            "CPU",
+            "code (commit)",
+        ],
+        rows,
+    )

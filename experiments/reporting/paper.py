@@ -3,8 +3,8 @@
 Everything here is transcribed, not measured: the paper's Table 1, its claims' numbers
 (``../shared/reference/paper-spec.md``), and public SAC results with their sources.
 """
-from __future__ import annotations
 
+from __future__ import annotations
 
 WINDOW = 100  # the paper's moving window (episodes)
 
@@ -23,11 +23,20 @@ PAPER_TABLE1 = {
 }
 
 
-PAPER_TABLE1_SOURCE = "Chaffre et al. 2023, Table 1 (via ../shared/reference/paper-spec.md section 6)"
+PAPER_TABLE1_SOURCE = (
+    "Chaffre et al. 2023, Table 1 (via ../shared/reference/paper-spec.md section 6)"
+)
 
 
 #: The paper's best controller per scenario (section VII: BIER best on S1, S2, S3, S6; PID on S4, S5).
-PAPER_BEST = {"s1": "BIER", "s2": "BIER", "s3": "BIER", "s4": "PID", "s5": "PID", "s6": "BIER"}
+PAPER_BEST = {
+    "s1": "BIER",
+    "s2": "BIER",
+    "s3": "BIER",
+    "s4": "PID",
+    "s5": "PID",
+    "s6": "BIER",
+}
 
 
 #: The paper's UUV training claims (section V-D): episodes until each first beats the fixed PID.
@@ -41,10 +50,22 @@ PAPER_RATIO = {"hopper": 3.0, "walker2d": 2.0, "halfcheetah": 4.0}
 #: Public SAC references at 1M steps (spec section 8): source -> preset -> return.
 SAC_REFERENCES = {
     "Tianshou SAC (max average return within 1M steps, 10 seeds)": {
-        "hopper": "3542 +- 52", "walker2d": "5007 +- 252", "halfcheetah": "12139 +- 1049",
-        "inverted-pendulum": "1000", "inverted-double-pendulum": "9360"},
-    "SpinningUp SAC (~1M steps)": {"hopper": "~3150", "walker2d": "~4250", "halfcheetah": "~11520"},
-    "SAC paper (Haarnoja et al. 2018, ~1M steps)": {"hopper": "~3370", "walker2d": "~3740", "halfcheetah": "~10400"},
+        "hopper": "3542 +- 52",
+        "walker2d": "5007 +- 252",
+        "halfcheetah": "12139 +- 1049",
+        "inverted-pendulum": "1000",
+        "inverted-double-pendulum": "9360",
+    },
+    "SpinningUp SAC (~1M steps)": {
+        "hopper": "~3150",
+        "walker2d": "~4250",
+        "halfcheetah": "~11520",
+    },
+    "SAC paper (Haarnoja et al. 2018, ~1M steps)": {
+        "hopper": "~3370",
+        "walker2d": "~3740",
+        "halfcheetah": "~10400",
+    },
 }
 
 
@@ -54,14 +75,28 @@ SAC_REFERENCES = {
 #: step after 10,000 random steps (as here); read from thu-ml/tianshou, commit 39acf209,
 #: ``examples/mujoco/benchmark/<Task>-v3/sac/test_rew_10seeds.csv`` (columns ``rew``, ``rew:shaded``).
 #: One evaluation point, not a maximum: single points are noisy (Hopper 2079 at 95k, 2505 at 105k).
-SAC_AT_STEPS_SOURCE = ("Tianshou SAC, v3 tasks, mean +- std over 10 seeds at that step "
-                       "(thu-ml/tianshou@39acf209, examples/mujoco/benchmark/*/sac/test_rew_10seeds.csv)")
+SAC_AT_STEPS_SOURCE = (
+    "Tianshou SAC, v3 tasks, mean +- std over 10 seeds at that step "
+    "(thu-ml/tianshou@39acf209, examples/mujoco/benchmark/*/sac/test_rew_10seeds.csv)"
+)
 
 
 SAC_AT_STEPS = {
-    "hopper": {50_000: (851.2, 372.5), 100_000: (2613.5, 990.8), 200_000: (3234.4, 314.2)},
-    "walker2d": {50_000: (695.4, 413.9), 100_000: (1305.2, 795.1), 200_000: (2530.5, 1300.1)},
-    "halfcheetah": {50_000: (4747.2, 345.0), 100_000: (6514.6, 514.2), 200_000: (8207.6, 928.3)},
+    "hopper": {
+        50_000: (851.2, 372.5),
+        100_000: (2613.5, 990.8),
+        200_000: (3234.4, 314.2),
+    },
+    "walker2d": {
+        50_000: (695.4, 413.9),
+        100_000: (1305.2, 795.1),
+        200_000: (2530.5, 1300.1),
+    },
+    "halfcheetah": {
+        50_000: (4747.2, 345.0),
+        100_000: (6514.6, 514.2),
+        200_000: (8207.6, 928.3),
+    },
 }
 
 
@@ -78,4 +113,10 @@ def sac_reference_at(preset: str, steps: int | float | None) -> str:
 
 #: This project's orientation run (issue "The paper's comparison, measured", 2026-12-15): one seed
 #: of ``--preset hopper buffer.kind=uniform``, deterministic evaluation at these steps.
-HOPPER_UNIFORM_ORIENTATION = {20_000: 194, 40_000: 235, 60_000: 585, 80_000: 808, 100_000: 981}
+HOPPER_UNIFORM_ORIENTATION = {
+    20_000: 194,
+    40_000: 235,
+    60_000: 585,
+    80_000: 808,
+    100_000: 981,
+}

@@ -1,8 +1,9 @@
 """The report of one study: every snippet and figure under ``docs/results/<study>/report/``."""
+
 from __future__ import annotations
 
 import os
-from typing import Sequence
+from collections.abc import Sequence
 
 from .claims import claims_markdown
 from .figures import plot_curves
@@ -18,21 +19,40 @@ from .markdown import (
     table1_markdown,
 )
 from .paper import WINDOW
-from .results import REPORT_DIR, RunResult, group_cells, load_pid, load_study, pid_references
+from .results import (
+    REPORT_DIR,
+    RunResult,
+    group_cells,
+    load_pid,
+    load_study,
+    pid_references,
+)
 from .scores import run_scores
-
 
 #: The cell each study's comparisons take as reference: the B1 default when the ablation began
 #: (sequences of 8 on the UUV; 16, the default it chose, on Hopper, whose ablation asks whether that
 #: default holds on another task); BIER elsewhere.
-REFERENCE_VARIANT = {"uuv-b1-ablation": "b1-seq8", "hopper-b1-ablation": "b1-seq16",
-                     # the objective pilot: every reading against the literal one
-                     "uuv-objective-pilot": "terminate-absolute"}
+REFERENCE_VARIANT = {
+    "uuv-b1-ablation": "b1-seq8",
+    "hopper-b1-ablation": "b1-seq16",
+    # the objective pilot: every reading against the literal one
+    "uuv-objective-pilot": "terminate-absolute",
+}
 
 
-def study_report(results_root: str, study: str, *, out_dir: str | None = None, reps: int = 10_000, poi_reps: int = 2_000,
-                 curve_reps: int = 2_000, window: int = WINDOW, seed: int = 0,
-                 pid_reference: float | None = None, table1_studies: Sequence[str] | None = None) -> dict[str, str]:
+def study_report(
+    results_root: str,
+    study: str,
+    *,
+    out_dir: str | None = None,
+    reps: int = 10_000,
+    poi_reps: int = 2_000,
+    curve_reps: int = 2_000,
+    window: int = WINDOW,
+    seed: int = 0,
+    pid_reference: float | None = None,
+    table1_studies: Sequence[str] | None = None,
+) -> dict[str, str]:
     """Writes the study's snippets and figures; returns ``{name: path}`` of every file written.
 
     ``reps``: bootstrap resamples of the CIs of means, IQMs, differences and ratios; ``poi_reps``:
@@ -44,7 +64,9 @@ def study_report(results_root: str, study: str, *, out_dir: str | None = None, r
     """
     runs = load_study(results_root, study)
     if not runs:
-        raise FileNotFoundError(f"no finished run of study {study!r} under {results_root!r}.")
+        raise FileNotFoundError(
+            f"no finished run of study {study!r} under {results_root!r}."
+        )
     out_dir = out_dir or os.path.join(results_root, study, REPORT_DIR)
     os.makedirs(out_dir, exist_ok=True)
     pid = load_pid(results_root, study)
@@ -55,34 +77,72 @@ def study_report(results_root: str, study: str, *, out_dir: str | None = None, r
     snippets: dict[str, str] = {}
 
     for preset in dict.fromkeys(p for p, _ in cells):
-        png = plot_curves(cells, os.path.join(out_dir, f"curves_{preset}.png"), preset=preset, window=window,
-                          refs=refs if any(r.is_uuv for r in runs) else None, reps=curve_reps, seed=seed)
+        png = plot_curves(
+            cells,
+            os.path.join(out_dir, f"curves_{preset}.png"),
+            preset=preset,
+            window=window,
+            refs=refs if any(r.is_uuv for r in runs) else None,
+            reps=curve_reps,
+            seed=seed,
+        )
         written[f"curves_{preset}"] = png
-    snippets["cells"] = cells_markdown(cells, scores, reps=reps, seed=seed, window=window)
+    snippets["cells"] = cells_markdown(
+        cells, scores, reps=reps, seed=seed, window=window
+    )
     reference = REFERENCE_VARIANT.get(study, "bier")
-    keys = (("final_eval", "auc_eval", "final_train", "auc_train") if any(r.is_uuv for r in runs)
-            else ("final_eval", "late_eval", "auc_eval", "early_eval"))  # early: the Hopper claim "B2 alone is best early"
-    comp = comparisons(cells, scores, reference=reference, reps=reps, seed=seed, keys=keys, poi_reps=poi_reps)
+    keys = (
+        ("final_eval", "auc_eval", "final_train", "auc_train")
+        if any(r.is_uuv for r in runs)
+        else ("final_eval", "late_eval", "auc_eval", "early_eval")
+    )  # early: the Hopper claim "B2 alone is best early"
+    comp = comparisons(
+        cells,
+        scores,
+        reference=reference,
+        reps=reps,
+        seed=seed,
+        keys=keys,
+        poi_reps=poi_reps,
+    )
     if comp:
         snippets["comparisons"] = comparisons_markdown(comp, window=window)
     if any(r.is_uuv for r in runs):
         snippets["crossings"] = crossings_markdown(cells, scores, refs, window=window)
-        t_studies = list(table1_studies) if table1_studies is not None else (
-            [study] + (["uuv-uniform"] if study == "uuv-main" and load_study(results_root, "uuv-uniform") else []))
+        t_studies = (
+            list(table1_studies)
+            if table1_studies is not None
+            else (
+                [study]
+                + (
+                    ["uuv-uniform"]
+                    if study == "uuv-main" and load_study(results_root, "uuv-uniform")
+                    else []
+                )
+            )
+        )
         by_variant: dict[str, list[RunResult]] = {}
         for s in t_studies:
-            for r in (runs if s == study else load_study(results_root, s)):
+            for r in runs if s == study else load_study(results_root, s):
                 if r.table1():
                     by_variant.setdefault(r.variant, []).append(r)
         if by_variant:
             est = table1_cells(by_variant, reps=reps, seed=seed)
-            snippets["table1"] = table1_markdown(est, pid["table1"], reps=reps, seed=seed, poi_reps=poi_reps,
-                                                 cells_by_variant=by_variant)
+            snippets["table1"] = table1_markdown(
+                est,
+                pid["table1"],
+                reps=reps,
+                seed=seed,
+                poi_reps=poi_reps,
+                cells_by_variant=by_variant,
+            )
     else:
         ref_md = references_markdown(cells, scores)
         if ref_md:
             snippets["references"] = ref_md
-    claims = claims_markdown(study, cells, scores, refs, reps=reps, seed=seed, poi_reps=poi_reps)
+    claims = claims_markdown(
+        study, cells, scores, refs, reps=reps, seed=seed, poi_reps=poi_reps
+    )
     if claims:
         snippets["claims"] = claims
     snippets["provenance"] = provenance_markdown(runs)
@@ -92,10 +152,24 @@ def study_report(results_root: str, study: str, *, out_dir: str | None = None, r
             f.write(text + "\n")
         written[name] = path
     summary = [f"# Study `{study}`: {len(runs)} finished runs", ""]
-    titles = {"cells": "Scores per cell", "comparisons": f"{display(reference)} against the others",
-              "crossings": "When the learned controllers first beat the fixed PID", "table1": "Table 1 (final policies)",
-              "references": "Public SAC references", "claims": "The paper's claims", "provenance": "Runs"}
-    for name in ("claims", "table1", "crossings", "cells", "comparisons", "references", "provenance"):
+    titles = {
+        "cells": "Scores per cell",
+        "comparisons": f"{display(reference)} against the others",
+        "crossings": "When the learned controllers first beat the fixed PID",
+        "table1": "Table 1 (final policies)",
+        "references": "Public SAC references",
+        "claims": "The paper's claims",
+        "provenance": "Runs",
+    }
+    for name in (
+        "claims",
+        "table1",
+        "crossings",
+        "cells",
+        "comparisons",
+        "references",
+        "provenance",
+    ):
         if name in snippets:
             summary += [f"## {titles[name]}", "", snippets[name], ""]
     for key, png in written.items():

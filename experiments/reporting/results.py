@@ -4,16 +4,16 @@ A study's folder ``docs/results/<study>/`` holds one folder per finished run (``
 ``summary.json``, ``logs/scalars/*.csv``, a UUV run's ``table1.csv``) and the study's fixed PID
 (``fixed-pid/``); nothing else is read.
 """
+
 from __future__ import annotations
 
 import csv
 import dataclasses
 import json
 import os
-from typing import Iterable, Mapping
+from collections.abc import Iterable, Mapping
 
 import numpy as np
-
 
 DEFAULT_RESULTS = os.path.join("docs", "results")
 
@@ -132,7 +132,13 @@ def load_study(results_root: str, study: str) -> list[RunResult]:
             continue
         meta = _read_json(os.path.join(root, name, "run_meta.json"))
         if meta and meta.get("complete") and "variant" in meta:
-            runs.append(RunResult(os.path.join(root, name), meta, _read_json(os.path.join(root, name, "summary.json")) or {}))
+            runs.append(
+                RunResult(
+                    os.path.join(root, name),
+                    meta,
+                    _read_json(os.path.join(root, name, "summary.json")) or {},
+                )
+            )
     return sorted(runs, key=lambda r: (r.preset, r.variant, r.seed))
 
 
@@ -146,8 +152,10 @@ def find_studies(results_root: str) -> list[str]:
 def load_pid(results_root: str, study: str) -> dict[str, list[dict]]:
     """The study's fixed-PID rows: ``{"table1": [...], "train": [...]}`` (empty lists if absent)."""
     root = os.path.join(results_root, study, PID_LABEL)
-    return {"table1": read_table(os.path.join(root, "table1.csv")),
-            "train": read_table(os.path.join(root, PID_TRAIN_SUBDIR, "table1.csv"))}
+    return {
+        "table1": read_table(os.path.join(root, "table1.csv")),
+        "train": read_table(os.path.join(root, PID_TRAIN_SUBDIR, "table1.csv")),
+    }
 
 
 def group_cells(runs: Iterable[RunResult]) -> dict[tuple[str, str], list[RunResult]]:
@@ -158,10 +166,26 @@ def group_cells(runs: Iterable[RunResult]) -> dict[tuple[str, str], list[RunResu
     return {k: sorted(v, key=lambda r: r.seed) for k, v in cells.items()}
 
 
-def pid_references(pid: Mapping[str, list[dict]], override: float | None = None) -> dict[str, float | None]:
+def pid_references(
+    pid: Mapping[str, list[dict]], override: float | None = None
+) -> dict[str, float | None]:
     """The dashed lines: ``train`` (the PID on training episodes that end at success, the reading of
     the training curves; ``override`` replaces it) and ``eval`` (the PID on ``baseline``, full horizon,
     the reading of the periodic evaluation)."""
-    train = next((r["norm_return_mean"] for r in pid.get("train", []) if r.get("scenario") == "train"), None)
-    base = next((r["norm_return_mean"] for r in pid.get("table1", []) if r.get("scenario") == "baseline"), None)
+    train = next(
+        (
+            r["norm_return_mean"]
+            for r in pid.get("train", [])
+            if r.get("scenario") == "train"
+        ),
+        None,
+    )
+    base = next(
+        (
+            r["norm_return_mean"]
+            for r in pid.get("table1", [])
+            if r.get("scenario") == "baseline"
+        ),
+        None,
+    )
     return {"train": override if override is not None else train, "eval": base}

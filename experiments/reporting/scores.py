@@ -1,8 +1,9 @@
 """The per-seed scores of one run (final and area-under-curve, crossings of the fixed PID)."""
+
 from __future__ import annotations
 
 import math
-from typing import Mapping
+from collections.abc import Mapping
 
 import numpy as np
 
@@ -10,13 +11,17 @@ from .paper import WINDOW
 from .results import RunResult
 from .statistics import first_crossing, first_crossing_steps
 
-
 #: Episodes of a UUV training run whose normalised return is this far below the fixed PID count
 #: as a "drop far below the PID" (the paper's wording has no number; this is the reading here).
 DROP_MARGIN = 0.1
 
 
-def run_scores(run: RunResult, *, window: int = WINDOW, pid: Mapping[str, float | None] | None = None) -> dict:
+def run_scores(
+    run: RunResult,
+    *,
+    window: int = WINDOW,
+    pid: Mapping[str, float | None] | None = None,
+) -> dict:
     """The per-seed numbers of one run.
 
     - ``final_eval``: the last periodic deterministic evaluation; ``late_eval``: the mean of the
@@ -34,22 +39,38 @@ def run_scores(run: RunResult, *, window: int = WINDOW, pid: Mapping[str, float 
     """
     _, train = run.scalar(run.train_metric)
     steps, ev = run.scalar(run.eval_metric)
-    out = {"episodes": len(train), "frames": run.summary.get("frames", run.meta.get("frames")),
-           "final_train": float(train[-window:].mean()) if len(train) else math.nan,
-           "auc_train": float(train.mean()) if len(train) else math.nan,
-           "final_eval": float(ev[-1]) if len(ev) else math.nan,
-           "auc_eval": float(ev.mean()) if len(ev) else math.nan,
-           "early_eval": _early(steps, ev, run.learning_starts),
-           "late_eval": float(ev[-3:].mean()) if len(ev) else math.nan,
-           "eval_steps": steps.tolist(), "eval_values": ev.tolist()}
+    out = {
+        "episodes": len(train),
+        "frames": run.summary.get("frames", run.meta.get("frames")),
+        "final_train": float(train[-window:].mean()) if len(train) else math.nan,
+        "auc_train": float(train.mean()) if len(train) else math.nan,
+        "final_eval": float(ev[-1]) if len(ev) else math.nan,
+        "auc_eval": float(ev.mean()) if len(ev) else math.nan,
+        "early_eval": _early(steps, ev, run.learning_starts),
+        "late_eval": float(ev[-3:].mean()) if len(ev) else math.nan,
+        "eval_steps": steps.tolist(),
+        "eval_values": ev.tolist(),
+    }
     if run.is_uuv:
-        half = train[len(train) // 2:]
+        half = train[len(train) // 2 :]
         out["spread"] = float(half.std()) if len(half) else math.nan
         ref = (pid or {}).get("train")
-        out["crossing"] = first_crossing(train, threshold=ref, window=window) if ref is not None else None
-        out["drops"] = float(np.mean(half < ref - DROP_MARGIN)) if ref is not None and len(half) else math.nan
+        out["crossing"] = (
+            first_crossing(train, threshold=ref, window=window)
+            if ref is not None
+            else None
+        )
+        out["drops"] = (
+            float(np.mean(half < ref - DROP_MARGIN))
+            if ref is not None and len(half)
+            else math.nan
+        )
         eref = (pid or {}).get("eval")
-        out["eval_crossing"] = first_crossing_steps(steps, ev, threshold=eref) if eref is not None else None
+        out["eval_crossing"] = (
+            first_crossing_steps(steps, ev, threshold=eref)
+            if eref is not None
+            else None
+        )
     return out
 
 
@@ -60,5 +81,7 @@ def _early(steps, values, learning_starts: int) -> float:
         >>> _early([10, 20, 30, 40, 50, 60, 70], [0, 3, 6, 9, 9, 9, 9], learning_starts=10)
         4.5
     """
-    v = np.asarray(values, dtype=np.float64)[np.asarray(steps, dtype=np.float64) > learning_starts]
+    v = np.asarray(values, dtype=np.float64)[
+        np.asarray(steps, dtype=np.float64) > learning_starts
+    ]
     return float(v[: max(1, len(v) // 3)].mean()) if len(v) else math.nan

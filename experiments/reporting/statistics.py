@@ -13,11 +13,12 @@ Examples:
     >>> verdict(0.1, 0.3), verdict(-0.3, 0.1), verdict(-0.3, -0.1)
     ('holds', 'not determinable (CI includes 0)', 'does not hold (CI below 0)')
 """
+
 from __future__ import annotations
 
 import contextlib
 import math
-from typing import Mapping, Sequence
+from collections.abc import Mapping, Sequence
 
 import numpy as np
 
@@ -53,7 +54,9 @@ def moving_average(values: Sequence[float], window: int) -> np.ndarray:
     return np.lib.stride_tricks.sliding_window_view(v, window).mean(axis=1)
 
 
-def first_crossing(values: Sequence[float], *, threshold: float, window: int = WINDOW) -> int | None:
+def first_crossing(
+    values: Sequence[float], *, threshold: float, window: int = WINDOW
+) -> int | None:
     """The first episode (1-based) at which the mean of the last ``window`` episodes exceeds
     ``threshold`` (full windows only, so the first ``window - 1`` episodes cannot count); ``None``
     when it never does."""
@@ -62,14 +65,21 @@ def first_crossing(values: Sequence[float], *, threshold: float, window: int = W
     return int(above[0]) + window if len(above) else None
 
 
-def first_crossing_steps(steps: Sequence[float], values: Sequence[float], *, threshold: float) -> float | None:
+def first_crossing_steps(
+    steps: Sequence[float], values: Sequence[float], *, threshold: float
+) -> float | None:
     """The first step at which a curve (e.g. the periodic evaluation) exceeds ``threshold``."""
     above = [s for s, v in zip(steps, values) if v > threshold]
     return float(above[0]) if above else None
 
 
-def interval_estimates(scores: Mapping[str, Sequence[float]], *, reps: int = 10_000, seed: int = 0,
-                       ci: float = 0.95) -> dict[str, dict[str, float]]:
+def interval_estimates(
+    scores: Mapping[str, Sequence[float]],
+    *,
+    reps: int = 10_000,
+    seed: int = 0,
+    ci: float = 0.95,
+) -> dict[str, dict[str, float]]:
     """Per key, the mean and the IQM of its per-seed scores with stratified-bootstrap CIs (rliable).
 
     Keys with the same number of seeds are bootstrapped together as the "tasks" of one rliable
@@ -92,41 +102,72 @@ def interval_estimates(scores: Mapping[str, Sequence[float]], *, reps: int = 10_
             groups.setdefault(len(v), []).append(k)
     out = {}
     for n, keys in groups.items():
-        matrix = np.stack([np.asarray(scores[k], dtype=np.float64) for k in keys], axis=1)  # [seeds, keys]
+        matrix = np.stack(
+            [np.asarray(scores[k], dtype=np.float64) for k in keys], axis=1
+        )  # [seeds, keys]
 
-        def aggregate(s):  # per task: mean, then IQM (rliable's aggregate_iqm is trim_mean(0.25))
-            return np.concatenate([s.mean(axis=0), stats.trim_mean(s, proportiontocut=0.25, axis=0)])
+        def aggregate(
+            s,
+        ):  # per task: mean, then IQM (rliable's aggregate_iqm is trim_mean(0.25))
+            return np.concatenate(
+                [s.mean(axis=0), stats.trim_mean(s, proportiontocut=0.25, axis=0)]
+            )
 
         with _numpy_seed(seed):
-            point, interval = rly.get_interval_estimates({"m": matrix}, aggregate, reps=reps,
-                                                         confidence_interval_size=ci)
+            point, interval = rly.get_interval_estimates(
+                {"m": matrix}, aggregate, reps=reps, confidence_interval_size=ci
+            )
         p, lo, hi = point["m"], interval["m"][0], interval["m"][1]
         m = len(keys)
         for j, k in enumerate(keys):
-            out[k] = {"n": n, "mean": float(p[j]), "mean_lo": float(lo[j]), "mean_hi": float(hi[j]),
-                      "iqm": float(p[m + j]), "iqm_lo": float(lo[m + j]), "iqm_hi": float(hi[m + j])}
+            out[k] = {
+                "n": n,
+                "mean": float(p[j]),
+                "mean_lo": float(lo[j]),
+                "mean_hi": float(hi[j]),
+                "iqm": float(p[m + j]),
+                "iqm_lo": float(lo[m + j]),
+                "iqm_hi": float(hi[m + j]),
+            }
     return {k: out[k] for k in scores if k in out}
 
 
-def probability_of_improvement(x: Sequence[float], y: Sequence[float], *, reps: int = 10_000, seed: int = 0,
-                               ci: float = 0.95) -> tuple[float, float, float]:
+def probability_of_improvement(
+    x: Sequence[float],
+    y: Sequence[float],
+    *,
+    reps: int = 10_000,
+    seed: int = 0,
+    ci: float = 0.95,
+) -> tuple[float, float, float]:
     """P(X > Y) over seeds (ties count one half; rliable) and its stratified-bootstrap CI.
 
     Examples:
         >>> probability_of_improvement([1.0, 2.0, 3.0], [1.0, 2.0, 3.0], reps=100)[0]
         0.5
     """
-    from rliable import library as rly, metrics
+    from rliable import library as rly
+    from rliable import metrics
 
     a = np.asarray(x, dtype=np.float64).reshape(-1, 1)
     b = np.asarray(y, dtype=np.float64).reshape(-1, 1)
     with _numpy_seed(seed):
-        point, interval = rly.get_interval_estimates({"p": (a, b)}, metrics.probability_of_improvement,
-                                                     reps=reps, confidence_interval_size=ci)
-    return float(point["p"]), float(np.ravel(interval["p"])[0]), float(np.ravel(interval["p"])[1])
+        point, interval = rly.get_interval_estimates(
+            {"p": (a, b)},
+            metrics.probability_of_improvement,
+            reps=reps,
+            confidence_interval_size=ci,
+        )
+    return (
+        float(point["p"]),
+        float(np.ravel(interval["p"])[0]),
+        float(np.ravel(interval["p"])[1]),
+    )
 
 
-def _two_sample_ci(x, y, statistic, *, reps: int, seed: int, ci: float) -> tuple[float, float, float]:
+def _two_sample_ci(
+    x, y, statistic, *, reps: int, seed: int, ci: float
+) -> tuple[float, float, float]:
     from scipy import stats
 
     a, b = np.asarray(x, dtype=np.float64), np.asarray(y, dtype=np.float64)
@@ -135,21 +176,51 @@ def _two_sample_ci(x, y, statistic, *, reps: int, seed: int, ci: float) -> tuple
         return point, math.nan, math.nan
     if np.ptp(a) == 0 and np.ptp(b) == 0:  # no spread: every resample gives the point
         return point, point, point
-    res = stats.bootstrap((a, b), statistic, paired=False, vectorized=True, method="percentile",
-                          n_resamples=reps, confidence_level=ci, rng=np.random.default_rng(seed))
-    return point, float(res.confidence_interval.low), float(res.confidence_interval.high)
+    res = stats.bootstrap(
+        (a, b),
+        statistic,
+        paired=False,
+        vectorized=True,
+        method="percentile",
+        n_resamples=reps,
+        confidence_level=ci,
+        rng=np.random.default_rng(seed),
+    )
+    return (
+        point,
+        float(res.confidence_interval.low),
+        float(res.confidence_interval.high),
+    )
 
 
-def difference_ci(x: Sequence[float], y: Sequence[float], *, reps: int = 10_000, seed: int = 0,
-                  ci: float = 0.95) -> tuple[float, float, float]:
+def difference_ci(
+    x: Sequence[float],
+    y: Sequence[float],
+    *,
+    reps: int = 10_000,
+    seed: int = 0,
+    ci: float = 0.95,
+) -> tuple[float, float, float]:
     """mean(x) - mean(y) with a percentile bootstrap CI (scipy.stats.bootstrap, seeds resampled
     independently in each group); the bounds are NaN when a group has fewer than two seeds."""
-    return _two_sample_ci(x, y, lambda a, b, axis=-1: a.mean(axis=axis) - b.mean(axis=axis),
-                          reps=reps, seed=seed, ci=ci)
+    return _two_sample_ci(
+        x,
+        y,
+        lambda a, b, axis=-1: a.mean(axis=axis) - b.mean(axis=axis),
+        reps=reps,
+        seed=seed,
+        ci=ci,
+    )
 
 
-def ratio_ci(x: Sequence[float], y: Sequence[float], *, reps: int = 10_000, seed: int = 0,
-             ci: float = 0.95) -> tuple[float, float, float]:
+def ratio_ci(
+    x: Sequence[float],
+    y: Sequence[float],
+    *,
+    reps: int = 10_000,
+    seed: int = 0,
+    ci: float = 0.95,
+) -> tuple[float, float, float]:
     """mean(x) / mean(y) with a percentile bootstrap CI (as :func:`difference_ci`); meaningful for
     positive scores only (NaN when mean(y) <= 0)."""
     if np.mean(y) <= 0:
@@ -157,14 +228,17 @@ def ratio_ci(x: Sequence[float], y: Sequence[float], *, reps: int = 10_000, seed
 
     def ratio(a, b, axis=-1):
         den = b.mean(axis=axis)
-        return np.where(den > 0, a.mean(axis=axis) / np.where(den > 0, den, 1.0), np.nan)
+        return np.where(
+            den > 0, a.mean(axis=axis) / np.where(den > 0, den, 1.0), np.nan
+        )
 
     p, lo, hi = _two_sample_ci(x, y, ratio, reps=reps, seed=seed, ci=ci)
     return float(p), lo, hi
 
 
-def curve_band(curves: np.ndarray, *, reps: int = 2_000, seed: int = 0, ci: float = 0.95
-               ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def curve_band(
+    curves: np.ndarray, *, reps: int = 2_000, seed: int = 0, ci: float = 0.95
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Mean over seeds of ``curves`` ``[seeds, T]`` and its 95% percentile-bootstrap band.
 
     Whole seeds are resampled (arch's ``IIDBootstrap``, the bootstrap rliable builds on; with one
@@ -175,12 +249,16 @@ def curve_band(curves: np.ndarray, *, reps: int = 2_000, seed: int = 0, ci: floa
 
     c = np.asarray(curves, dtype=np.float64)
     if c.ndim != 2 or c.shape[1] == 0:
-        raise ValueError(f"curves must be a non-empty [seeds, T] array, got shape {c.shape}.")
+        raise ValueError(
+            f"curves must be a non-empty [seeds, T] array, got shape {c.shape}."
+        )
     mean = c.mean(axis=0)
     if c.shape[0] < 2 or np.ptp(c, axis=0).max() == 0:
         return mean, mean.copy(), mean.copy()
     bs = IIDBootstrap(c, seed=np.random.default_rng(seed))
-    lo, hi = bs.conf_int(lambda x: x.mean(axis=0), reps=reps, method="percentile", size=ci)
+    lo, hi = bs.conf_int(
+        lambda x: x.mean(axis=0), reps=reps, method="percentile", size=ci
+    )
     return mean, lo, hi
 
 

@@ -1,4 +1,5 @@
 """Shared builders for the agents tests (small sizes so the suite stays fast on one core)."""
+
 from __future__ import annotations
 
 import torch
@@ -10,7 +11,14 @@ def uuv_spec(shape=(18,)) -> Bounded:
     return Bounded(low=0.025, high=3.338, shape=shape)
 
 
-def make_batch(n: int, obs_dim: int, action_spec: Bounded, *, seed: int = 0, terminated_p: float = 0.1) -> TensorDict:
+def make_batch(
+    n: int,
+    obs_dim: int,
+    action_spec: Bounded,
+    *,
+    seed: int = 0,
+    terminated_p: float = 0.1,
+) -> TensorDict:
     g = torch.Generator().manual_seed(seed)
     low, high = action_spec.space.low, action_spec.space.high
     act_dim = action_spec.shape[-1]

@@ -1,4 +1,5 @@
 """The SAC update benchmark runs end to end and its FLOP count agrees with PyTorch's counter."""
+
 import importlib.util
 import os
 import sys
@@ -11,7 +12,9 @@ ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__)
 
 def _bench():
     sys.path.insert(0, os.path.join(ROOT, "benchmarks"))
-    spec = importlib.util.spec_from_file_location("bench_sac_update", os.path.join(ROOT, "benchmarks", "bench_sac_update.py"))
+    spec = importlib.util.spec_from_file_location(
+        "bench_sac_update", os.path.join(ROOT, "benchmarks", "bench_sac_update.py")
+    )
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
     return module
@@ -23,7 +26,10 @@ def test_benchmark_runs_and_counts_flops_like_pytorch(tmp_path, capsys):
 
     bench = _bench()
     fns, flops, refs = bench.variants("v1")
-    assert refs["ours-bf16"] == refs["ours-fullQ"] == "plain-fullQ" and refs["ours"] == "plain"
+    assert (
+        refs["ours-bf16"] == refs["ours-fullQ"] == "plain-fullQ"
+        and refs["ours"] == "plain"
+    )
     counter = FlopCounterMode(display=False)
     with counter:
         fns["plain"]()
@@ -33,11 +39,34 @@ def test_benchmark_runs_and_counts_flops_like_pytorch(tmp_path, capsys):
     assert flops["ours"] < flops["plain"] < flops["stock"]
     # full-batch critics: both Q networks on every row, still fewer products than plain's full-batch variant
     assert flops["plain"] < flops["ours-fullQ"] < flops["plain-fullQ"]
-    assert flops["ours-bf16"] == flops["ours-fullQ"]  # the same products, in another precision
+    assert (
+        flops["ours-bf16"] == flops["ours-fullQ"]
+    )  # the same products, in another precision
     out = tmp_path / "table.md"
-    bench.main(["--repeats", "1", "--iters", "1", "--warmup", "0", "--versions", "v1", "--markdown", str(out)])
+    bench.main(
+        [
+            "--repeats",
+            "1",
+            "--iters",
+            "1",
+            "--warmup",
+            "0",
+            "--versions",
+            "v1",
+            "--markdown",
+            str(out),
+        ]
+    )
     text = out.read_text()
-    for name in ("stock", "ours", "ours-noshuffle", "ours-fullQ", "ours-bf16", "plain", "plain-fullQ"):
+    for name in (
+        "stock",
+        "ours",
+        "ours-noshuffle",
+        "ours-fullQ",
+        "ours-bf16",
+        "plain",
+        "plain-fullQ",
+    ):
         assert f"| v1 | {name} |" in text
     assert "compute floor" in text and torch.get_num_threads() == 1
 

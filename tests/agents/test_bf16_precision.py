@@ -18,6 +18,7 @@ Tolerances and why:
   below 0.05 % over 100 batches and below 0.1 % (window means of the Q, V and actor losses) over
   1,000, with ``benchmarks/bf16_loss_curves.py`` (docs/benchmarks/sac_update.md).
 """
+
 import importlib.util
 import os
 import sys
@@ -36,9 +37,17 @@ ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__)
 
 CASES = {
     # the paper's UUV agent (v1, full-batch critics) and the MuJoCo v2 agent at Hopper's sizes
-    "v1-uuv": (SACAgentConfig(full_batch_critics=True, shuffle_batch=False), 126, uuv_spec()),
+    "v1-uuv": (
+        SACAgentConfig(full_batch_critics=True, shuffle_batch=False),
+        126,
+        uuv_spec(),
+    ),
     "v1-uuv-split": (SACAgentConfig(num_cells=(128, 128)), 126, uuv_spec()),
-    "v2-hopper": (SACAgentConfig.original_sac_v2(), 11, Bounded(low=-1.0, high=1.0, shape=(3,))),
+    "v2-hopper": (
+        SACAgentConfig.original_sac_v2(),
+        11,
+        Bounded(low=-1.0, high=1.0, shape=(3,)),
+    ),
 }
 
 
@@ -47,8 +56,12 @@ def _agents(case, seed=0):
     out = {}
     for precision in ("fp32", "bf16"):
         torch.manual_seed(seed)
-        out[precision] = make_sac_agent(observation_spec_or_dim=obs, action_spec=spec,
-                                        config=config.replace(precision=precision), seed=seed)
+        out[precision] = make_sac_agent(
+            observation_spec_or_dim=obs,
+            action_spec=spec,
+            config=config.replace(precision=precision),
+            seed=seed,
+        )
     return out, obs, spec
 
 
@@ -93,7 +106,9 @@ def test_bf16_runs_every_wide_matmul_in_bf16_and_the_narrow_ones_in_fp32(case):
     for dtype, (m, k, n) in logs["bf16"]:
         flops[dtype] += 2 * m * k * n
     assert flops[torch.bfloat16] > 0.75 * sum(flops.values())
-    assert len(logs["bf16"]) == len(logs["fp32"])  # the same products, in another precision
+    assert len(logs["bf16"]) == len(
+        logs["fp32"]
+    )  # the same products, in another precision
 
 
 @pytest.mark.parametrize("case", ["v1-uuv", "v2-hopper"])
@@ -109,8 +124,12 @@ def test_bf16_keeps_fp32_master_weights_gradients_optimizer_state_and_losses(cas
         assert p.grad is None or p.grad.dtype == torch.float32, name
     for opt in agent.optimizers.values():
         for state in opt.state.values():
-            assert all(v.dtype == torch.float32 for k, v in state.items() if k != "step"), state.keys()
-    assert batch.get("td_error", None) is None or batch["td_error"].dtype == torch.float32
+            assert all(
+                v.dtype == torch.float32 for k, v in state.items() if k != "step"
+            ), state.keys()
+    assert (
+        batch.get("td_error", None) is None or batch["td_error"].dtype == torch.float32
+    )
 
 
 @pytest.mark.parametrize("case", ["v1-uuv", "v1-uuv-split", "v2-hopper"])
@@ -126,7 +145,11 @@ def test_bf16_losses_and_gradients_close_to_fp32_on_the_same_batch(case):
         for p in agent.loss_module.parameters():
             p.grad = None
         total.backward()
-        grads = {n: p.grad for n, p in agent.loss_module.named_parameters() if p.grad is not None}
+        grads = {
+            n: p.grad
+            for n, p in agent.loss_module.named_parameters()
+            if p.grad is not None
+        }
         results[precision] = (out, grads, work["td_error"])
     (o32, g32, td32), (o16, g16, td16) = results["fp32"], results["bf16"]
     for key in o32.keys():
@@ -134,15 +157,21 @@ def test_bf16_losses_and_gradients_close_to_fp32_on_the_same_batch(case):
     assert g16.keys() == g32.keys() and len(g32) > 10
     for name, g in g32.items():
         rel = float((g16[name] - g).norm() / g.norm())
-        cos = float(torch.nn.functional.cosine_similarity(g16[name].flatten(), g.flatten(), 0))
+        cos = float(
+            torch.nn.functional.cosine_similarity(g16[name].flatten(), g.flatten(), 0)
+        )
         assert rel <= 0.1 and cos >= 0.99, (name, rel, cos)
     # td_error: the same per-row quantity, within bf16's reach relative to its scale
-    assert float((td16 - td32).detach().abs().max()) <= 1e-2 * float(td32.detach().abs().max())
+    assert float((td16 - td32).detach().abs().max()) <= 1e-2 * float(
+        td32.detach().abs().max()
+    )
 
 
 def _curves_module():
     sys.path.insert(0, os.path.join(ROOT, "benchmarks"))
-    spec = importlib.util.spec_from_file_location("bf16_loss_curves", os.path.join(ROOT, "benchmarks", "bf16_loss_curves.py"))
+    spec = importlib.util.spec_from_file_location(
+        "bf16_loss_curves", os.path.join(ROOT, "benchmarks", "bf16_loss_curves.py")
+    )
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
     return module
@@ -169,11 +198,18 @@ def test_precision_checks_and_the_fp32_fallback_warning():
     with pytest.raises(ValueError, match="precision"):
         SACAgentConfig(precision="bf16", fast_loss=False)
     cfg = SACAgentConfig(num_cells=(64, 64), precision="bf16")
-    agent = make_sac_agent(observation_spec_or_dim=70, action_spec=uuv_spec(), config=cfg, seed=0)
+    agent = make_sac_agent(
+        observation_spec_or_dim=70, action_spec=uuv_spec(), config=cfg, seed=0
+    )
     loss = agent.loss_module
     assert isinstance(loss, FastSACLoss) and loss.precision == "bf16"
     with pytest.raises(ValueError, match="precision"):
-        FastSACLoss(loss.actor_network, [loss.qvalue_network] * 2, loss.value_network, precision="half")
+        FastSACLoss(
+            loss.actor_network,
+            [loss.qvalue_network] * 2,
+            loss.value_network,
+            precision="half",
+        )
     # a batch the fast path cannot take (prioritised weights) runs TorchRL's fp32 forward, with one warning
     batch = make_batch(32, 70, uuv_spec(), seed=0)
     batch.set(loss.tensor_keys.priority_weight, torch.rand(32))
@@ -190,6 +226,7 @@ def test_precision_checks_and_the_fp32_fallback_warning():
 def test_bf16_needs_the_fast_path_at_construction():
     import torch.nn as nn
     from torchrl.modules import ValueOperator
+
     from torchrl_bier.agents.sac import make_actor, make_value
 
     cfg = SACAgentConfig(num_cells=(16,))
@@ -198,20 +235,32 @@ def test_bf16_needs_the_fast_path_at_construction():
     class Concat(nn.Module):
         def __init__(self):
             super().__init__()
-            self.net = nn.Sequential(nn.Linear(7, 16), nn.Dropout(0.0), nn.Linear(16, 1))
+            self.net = nn.Sequential(
+                nn.Linear(7, 16), nn.Dropout(0.0), nn.Linear(16, 1)
+            )
 
         def forward(self, obs, act):
             return self.net(torch.cat([obs, act], -1))
 
     qs = [ValueOperator(Concat(), in_keys=["observation", "action"]) for _ in range(2)]
     with pytest.raises(ValueError, match="fast path"):
-        FastSACLoss(actor, qs, make_value(observation_dim=4, config=cfg), loss_function="l2",
-                    fixed_alpha=True, delay_qvalue=False, precision="bf16")
+        FastSACLoss(
+            actor,
+            qs,
+            make_value(observation_dim=4, config=cfg),
+            loss_function="l2",
+            fixed_alpha=True,
+            delay_qvalue=False,
+            precision="bf16",
+        )
 
 
 def test_bf16_checkpoint_loads_into_an_fp32_agent():
     agents, obs, spec = _agents("v2-hopper", seed=5)
     agents["bf16"].update(make_batch(64, obs, spec, seed=5))
     agents["fp32"].load_state_dict(agents["bf16"].state_dict())
-    a, b = agents["bf16"].loss_module.state_dict(), agents["fp32"].loss_module.state_dict()
+    a, b = (
+        agents["bf16"].loss_module.state_dict(),
+        agents["fp32"].loss_module.state_dict(),
+    )
     assert all(torch.equal(a[k], b[k]) for k in a)

@@ -1,4 +1,5 @@
 """TanhNormalCollectionPolicy acts exactly as the SAC actor it wraps."""
+
 import pytest
 import torch
 from tensordict import TensorDict
@@ -14,10 +15,14 @@ SPEC = Bounded(low=torch.full((18,), 0.025), high=torch.full((18,), 3.338), shap
 
 def _actor():
     torch.manual_seed(0)
-    return make_actor(observation_dim=126, action_spec=SPEC, config=SACAgentConfig(num_cells=(32, 32)))
+    return make_actor(
+        observation_dim=126, action_spec=SPEC, config=SACAgentConfig(num_cells=(32, 32))
+    )
 
 
-@pytest.mark.parametrize("mode", [ExplorationType.RANDOM, ExplorationType.DETERMINISTIC])
+@pytest.mark.parametrize(
+    "mode", [ExplorationType.RANDOM, ExplorationType.DETERMINISTIC]
+)
 def test_same_actions_as_the_actor(mode):
     actor = _actor()
     policy = TanhNormalCollectionPolicy(actor)
@@ -40,7 +45,9 @@ def test_shares_parameters_with_the_actor_and_the_noise_copy():
         before = policy(td.clone())["action"]
         noise.resample()  # new perturbation written into noise.policy
         after = policy(td.clone())["action"]
-        torch.testing.assert_close(after, noise.policy(td.clone())["action"], rtol=0, atol=0)
+        torch.testing.assert_close(
+            after, noise.policy(td.clone())["action"], rtol=0, atol=0
+        )
     assert not torch.equal(before, after)
 
 

@@ -1,4 +1,5 @@
 """FastSACLoss gives the stock SACLoss's losses, td_error and gradients (same seed, same inputs)."""
+
 import pytest
 import torch
 from torchrl.modules import TanhNormal
@@ -6,7 +7,13 @@ from torchrl.objectives import SACLoss, SoftUpdate
 
 from tests.agents.helpers import make_batch, uuv_spec
 from torchrl_bier.agents.fast_sac_loss import FastSACLoss
-from torchrl_bier.agents.sac import SACAgentConfig, make_actor, make_qvalue, make_sac_loss, make_value
+from torchrl_bier.agents.sac import (
+    SACAgentConfig,
+    make_actor,
+    make_qvalue,
+    make_sac_loss,
+    make_value,
+)
 from torchrl_bier.agents.soft_update import FastSoftUpdate
 from torchrl_bier.agents.tanh_normal import tanh_normal_rsample_and_log_prob
 
@@ -19,10 +26,28 @@ def _pair(config: SACAgentConfig, seed: int = 0):
     torch.manual_seed(seed)
     spec = uuv_spec()
     actor = make_actor(observation_dim=OBS, action_spec=spec, config=config)
-    qs = [make_qvalue(observation_dim=OBS, action_dim=18, config=config) for _ in range(2)]
-    value = make_value(observation_dim=OBS, config=config) if config.version == "v1" else None
-    fast = make_sac_loss(actor=actor, qvalue_networks=qs, value_network=value, config=config.replace(fast_loss=True), action_spec=actor.spec)
-    stock = make_sac_loss(actor=actor, qvalue_networks=qs, value_network=value, config=config.replace(fast_loss=False), action_spec=actor.spec)
+    qs = [
+        make_qvalue(observation_dim=OBS, action_dim=18, config=config) for _ in range(2)
+    ]
+    value = (
+        make_value(observation_dim=OBS, config=config)
+        if config.version == "v1"
+        else None
+    )
+    fast = make_sac_loss(
+        actor=actor,
+        qvalue_networks=qs,
+        value_network=value,
+        config=config.replace(fast_loss=True),
+        action_spec=actor.spec,
+    )
+    stock = make_sac_loss(
+        actor=actor,
+        qvalue_networks=qs,
+        value_network=value,
+        config=config.replace(fast_loss=False),
+        action_spec=actor.spec,
+    )
     assert isinstance(fast, FastSACLoss) and type(stock) is SACLoss
     stock.load_state_dict(fast.state_dict())
     return fast, stock
@@ -45,7 +70,9 @@ def _assert_same(fast, stock, batch, seed=123):
     out_s, grads_s, td_s = _run(stock, batch, seed)
     assert set(out_f.keys()) == set(out_s.keys())
     for key in out_s.keys():
-        torch.testing.assert_close(out_f[key], out_s[key], rtol=1e-5, atol=1e-5, msg=key)
+        torch.testing.assert_close(
+            out_f[key], out_s[key], rtol=1e-5, atol=1e-5, msg=key
+        )
     torch.testing.assert_close(td_f, td_s, rtol=1e-5, atol=1e-5)
     assert set(grads_f) == set(grads_s)
     for name, g in grads_s.items():
@@ -64,7 +91,10 @@ def test_v1_fast_loss_equals_stock_losses_and_gradients():
     out, grads = _assert_same(fast, stock, batch)
     assert all(torch.isfinite(out[k]).all() for k in out.keys())
     # every network receives a gradient from its own term only: Q from the Q loss, V from the V loss
-    assert any(k.startswith("value_network_params") and g is not None and g.abs().sum() > 0 for k, g in grads.items())
+    assert any(
+        k.startswith("value_network_params") and g is not None and g.abs().sum() > 0
+        for k, g in grads.items()
+    )
 
 
 def test_v1_fast_loss_equals_stock_with_learned_alpha_and_after_updates():
@@ -76,7 +106,12 @@ def test_v1_fast_loss_equals_stock_with_learned_alpha_and_after_updates():
     for _ in range(3):
         opt.zero_grad()
         out = fast(batch.clone())
-        (out["loss_qvalue"] + out["loss_value"] + out["loss_actor"] + out["loss_alpha"]).backward()
+        (
+            out["loss_qvalue"]
+            + out["loss_value"]
+            + out["loss_actor"]
+            + out["loss_alpha"]
+        ).backward()
         opt.step()
     stock.load_state_dict(fast.state_dict())
     _assert_same(fast, stock, batch, seed=7)
@@ -93,7 +128,10 @@ def test_v2_fast_loss_equals_stock_losses_and_gradients():
 def test_fallback_to_stock_with_priority_weights_gives_same_result():
     fast, stock = _pair(SACAgentConfig(), seed=5)
     batch = make_batch(32, OBS, uuv_spec(), seed=6)
-    batch.set(fast.tensor_keys.priority_weight, torch.rand(32, generator=torch.Generator().manual_seed(0)))
+    batch.set(
+        fast.tensor_keys.priority_weight,
+        torch.rand(32, generator=torch.Generator().manual_seed(0)),
+    )
     assert not fast._fast_path_ok(batch)
     _assert_same(fast, stock, batch)
 
@@ -123,7 +161,9 @@ def test_fast_soft_update_equals_stock_soft_update():
             for p in loss.value_network_params.values(True, True):
                 p.add_(1.0)
     up_f, up_s = FastSoftUpdate(fast, tau=0.1), SoftUpdate(stock, tau=0.1)
-    with torch.no_grad():  # init_ copied the online nets into the targets: make them differ again
+    with (
+        torch.no_grad()
+    ):  # init_ copied the online nets into the targets: make them differ again
         for loss in (fast, stock):
             for p in loss.target_value_network_params.values(True, True):
                 p.mul_(0.5)
@@ -131,8 +171,14 @@ def test_fast_soft_update_equals_stock_soft_update():
         up_f.step()
         up_s.step()
     for (k, a), (_, b) in zip(
-        sorted(fast.target_value_network_params.items(True, True), key=lambda kv: str(kv[0])),
-        sorted(stock.target_value_network_params.items(True, True), key=lambda kv: str(kv[0])),
+        sorted(
+            fast.target_value_network_params.items(True, True),
+            key=lambda kv: str(kv[0]),
+        ),
+        sorted(
+            stock.target_value_network_params.items(True, True),
+            key=lambda kv: str(kv[0]),
+        ),
     ):
         torch.testing.assert_close(a, b, rtol=0, atol=0, msg=str(k))
 
@@ -156,13 +202,22 @@ def test_agents_with_fast_and_stock_loss_stay_equal_over_updates(version):
     states, infos = {}, {}
     for fast in (True, False):
         torch.manual_seed(0)
-        agent = make_sac_agent(observation_spec_or_dim=OBS, action_spec=uuv_spec(), config=base.replace(fast_loss=fast), seed=0)
+        agent = make_sac_agent(
+            observation_spec_or_dim=OBS,
+            action_spec=uuv_spec(),
+            config=base.replace(fast_loss=fast),
+            seed=0,
+        )
         torch.manual_seed(1)
-        infos[fast] = [agent.update(make_batch(64, OBS, uuv_spec(), seed=i)) for i in range(10)]
+        infos[fast] = [
+            agent.update(make_batch(64, OBS, uuv_spec(), seed=i)) for i in range(10)
+        ]
         states[fast] = agent.loss_module.state_dict()
     assert set(states[True]) == set(states[False])
     for key, value in states[False].items():
-        torch.testing.assert_close(states[True][key], value, rtol=1e-5, atol=1e-5, msg=key)
+        torch.testing.assert_close(
+            states[True][key], value, rtol=1e-5, atol=1e-5, msg=key
+        )
     for a, b in zip(infos[True], infos[False]):
         assert a.keys() == b.keys()
         for key in a:
@@ -179,8 +234,20 @@ def test_three_q_networks_and_small_sizes(version):
     actor = make_actor(observation_dim=7, action_spec=spec, config=cfg)
     qs = [make_qvalue(observation_dim=7, action_dim=5, config=cfg) for _ in range(3)]
     value = make_value(observation_dim=7, config=cfg) if version == "v1" else None
-    fast = make_sac_loss(actor=actor, qvalue_networks=qs, value_network=value, config=cfg, action_spec=actor.spec)
-    stock = make_sac_loss(actor=actor, qvalue_networks=qs, value_network=value, config=cfg.replace(fast_loss=False), action_spec=actor.spec)
+    fast = make_sac_loss(
+        actor=actor,
+        qvalue_networks=qs,
+        value_network=value,
+        config=cfg,
+        action_spec=actor.spec,
+    )
+    stock = make_sac_loss(
+        actor=actor,
+        qvalue_networks=qs,
+        value_network=value,
+        config=cfg.replace(fast_loss=False),
+        action_spec=actor.spec,
+    )
     stock.load_state_dict(fast.state_dict())
     assert fast._fast_reason is None
     _assert_same(fast, stock, make_batch(12, 7, spec, seed=3))
@@ -198,16 +265,22 @@ def test_unsupported_structures_fall_back_to_the_stock_forward():
     class Concat(nn.Module):
         def __init__(self):
             super().__init__()
-            self.net = nn.Sequential(nn.Linear(7, 16), nn.Dropout(0.0), nn.Linear(16, 1))
+            self.net = nn.Sequential(
+                nn.Linear(7, 16), nn.Dropout(0.0), nn.Linear(16, 1)
+            )
 
         def forward(self, obs, act):
             return self.net(torch.cat([obs, act], -1))
 
     qs = [ValueOperator(Concat(), in_keys=["observation", "action"]) for _ in range(2)]
     value = make_value(observation_dim=4, config=cfg)
-    fast = FastSACLoss(actor, qs, value, loss_function="l2", fixed_alpha=True, delay_qvalue=False)
+    fast = FastSACLoss(
+        actor, qs, value, loss_function="l2", fixed_alpha=True, delay_qvalue=False
+    )
     fast.make_value_estimator(gamma=0.99)
-    stock = SACLoss(actor, qs, value, loss_function="l2", fixed_alpha=True, delay_qvalue=False)
+    stock = SACLoss(
+        actor, qs, value, loss_function="l2", fixed_alpha=True, delay_qvalue=False
+    )
     stock.make_value_estimator(gamma=0.99)
     stock.load_state_dict(fast.state_dict())
     assert fast._fast_reason is not None and "qvalue" in fast._fast_reason

@@ -1,4 +1,5 @@
 """PaperMLP: the paper's structure and initialisation; batched evaluation of stacked copies."""
+
 import math
 
 import pytest
@@ -17,8 +18,18 @@ from torchrl_bier.agents.networks import (
 def test_structure_layernorm_before_leaky_relu():
     net = PaperMLP(126, 18)
     kinds = [type(m) for m in net]
-    assert kinds == [nn.Linear, nn.LayerNorm, nn.LeakyReLU, nn.Linear, nn.LayerNorm, nn.LeakyReLU, nn.Linear]
-    assert [(m.in_features, m.out_features) for m in net if isinstance(m, nn.Linear)] == [(126, 256), (256, 256), (256, 18)]
+    assert kinds == [
+        nn.Linear,
+        nn.LayerNorm,
+        nn.LeakyReLU,
+        nn.Linear,
+        nn.LayerNorm,
+        nn.LeakyReLU,
+        nn.Linear,
+    ]
+    assert [
+        (m.in_features, m.out_features) for m in net if isinstance(m, nn.Linear)
+    ] == [(126, 256), (256, 256), (256, 18)]
     assert all(m.normalized_shape == (256,) for m in net if isinstance(m, nn.LayerNorm))
 
 
@@ -31,8 +42,12 @@ def test_structure_without_layernorm_and_relu():
 def test_he_normal_init_statistics(fan_in):
     torch.manual_seed(0)
     std = math.sqrt(2.0 / fan_in)
-    weights = torch.cat([PaperMLP(fan_in, 256, num_cells=(256,))[0].weight.flatten() for _ in range(4)])
-    biases = torch.cat([PaperMLP(fan_in, 256, num_cells=(256,))[0].bias.flatten() for _ in range(40)])
+    weights = torch.cat(
+        [PaperMLP(fan_in, 256, num_cells=(256,))[0].weight.flatten() for _ in range(4)]
+    )
+    biases = torch.cat(
+        [PaperMLP(fan_in, 256, num_cells=(256,))[0].bias.flatten() for _ in range(40)]
+    )
     # n = 4 * 256 * fan_in samples: the std of the sample std is ~ std / sqrt(2n) < 0.2 %
     assert weights.std().item() == pytest.approx(std, rel=0.01)
     assert abs(weights.mean().item()) < 4 * std / math.sqrt(weights.numel())
@@ -47,7 +62,9 @@ def test_layernorm_keeps_unit_affine():
     net = PaperMLP(8, 1)
     for m in net:
         if isinstance(m, nn.LayerNorm):
-            assert torch.equal(m.weight, torch.ones(256)) and torch.equal(m.bias, torch.zeros(256))
+            assert torch.equal(m.weight, torch.ones(256)) and torch.equal(
+                m.bias, torch.zeros(256)
+            )
 
 
 def test_xavier_init_has_zero_bias_and_glorot_bound():
@@ -86,7 +103,12 @@ def test_stacked_forward_equals_each_network_and_gradients_reach_the_stack():
     nets = [PaperMLP(6, 2, num_cells=(16, 16)) for _ in range(3)]
     plan = stacked_mlp_plan(nets[0])
     names = [n for n, _ in nets[0].named_parameters()]
-    stacked = {n: torch.stack([dict(m.named_parameters())[n].detach() for m in nets]).requires_grad_() for n in names}
+    stacked = {
+        n: torch.stack(
+            [dict(m.named_parameters())[n].detach() for m in nets]
+        ).requires_grad_()
+        for n in names
+    }
     x = torch.randn(3, 5, 6)
     out = stacked_mlp_forward(plan, stacked, x)
     ref = torch.stack([m(xi) for m, xi in zip(nets, x)])
@@ -98,14 +120,21 @@ def test_stacked_forward_equals_each_network_and_gradients_reach_the_stack():
         torch.testing.assert_close(stacked[n].grad, grads, rtol=1e-5, atol=1e-6)
     # shared input [B, in]
     shared = torch.randn(5, 6)
-    torch.testing.assert_close(stacked_mlp_forward(plan, stacked, shared)[1], nets[1](shared), rtol=1e-6, atol=1e-6)
+    torch.testing.assert_close(
+        stacked_mlp_forward(plan, stacked, shared)[1],
+        nets[1](shared),
+        rtol=1e-6,
+        atol=1e-6,
+    )
     assert len(unbind_params(plan, stacked)) == 3
 
 
 def test_mlp_forward_with_foreign_parameters():
     a, b = PaperMLP(4, 1, num_cells=(8,)), PaperMLP(4, 1, num_cells=(8,))
     x = torch.randn(7, 4)
-    torch.testing.assert_close(mlp_forward(stacked_mlp_plan(a), dict(b.named_parameters()), x), b(x))
+    torch.testing.assert_close(
+        mlp_forward(stacked_mlp_plan(a), dict(b.named_parameters()), x), b(x)
+    )
 
 
 def test_plan_rejects_unknown_layers():

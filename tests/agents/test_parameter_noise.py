@@ -1,4 +1,5 @@
 """AdaptiveParameterNoise: the adaptation rule, the distance, what is perturbed, reproducibility."""
+
 import copy
 import math
 
@@ -9,7 +10,10 @@ from torch import nn
 from torchrl.data import Bounded
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 
-from torchrl_bier.agents.parameter_noise import AdaptiveParameterNoise, ParameterNoiseConfig
+from torchrl_bier.agents.parameter_noise import (
+    AdaptiveParameterNoise,
+    ParameterNoiseConfig,
+)
 from torchrl_bier.agents.sac import SACAgentConfig, make_actor
 
 LOW, HIGH = 0.025, 3.338
@@ -17,8 +21,11 @@ LOW, HIGH = 0.025, 3.338
 
 def _actor(seed=0, obs=6, act=4, layer_norm=True):
     torch.manual_seed(seed)
-    return make_actor(observation_dim=obs, action_spec=Bounded(low=LOW, high=HIGH, shape=(act,)),
-                      config=SACAgentConfig(num_cells=(32, 32), layer_norm=layer_norm))
+    return make_actor(
+        observation_dim=obs,
+        action_spec=Bounded(low=LOW, high=HIGH, shape=(act,)),
+        config=SACAgentConfig(num_cells=(32, 32), layer_norm=layer_norm),
+    )
 
 
 def _det(module, obs):
@@ -29,15 +36,23 @@ def _det(module, obs):
 def test_paper_defaults():
     noise = AdaptiveParameterNoise(_actor(), seed=0)
     assert (noise.sigma_init, noise.delta, noise.alpha) == (0.6, 0.1, 1.01)
-    assert ParameterNoiseConfig() == ParameterNoiseConfig(sigma_init=0.6, delta=0.1, alpha=1.01)
-    assert noise.sigma == 0.6 and noise.num_resamples == 1  # perturbed from the first step
+    assert ParameterNoiseConfig() == ParameterNoiseConfig(
+        sigma_init=0.6, delta=0.1, alpha=1.01
+    )
+    assert (
+        noise.sigma == 0.6 and noise.num_resamples == 1
+    )  # perturbed from the first step
 
 
 def test_update_sigma_rule_on_controlled_distances():
-    noise = AdaptiveParameterNoise(_actor(), sigma_init=0.5, delta=0.1, alpha=1.01, seed=0)
-    assert noise.update_sigma(0.05) == pytest.approx(0.5 * 1.01)       # d < delta: grow
-    assert noise.update_sigma(0.2) == pytest.approx(0.5)               # d > delta: shrink
-    assert noise.update_sigma(0.1) == pytest.approx(0.5 / 1.01)        # d == delta: shrink (not <)
+    noise = AdaptiveParameterNoise(
+        _actor(), sigma_init=0.5, delta=0.1, alpha=1.01, seed=0
+    )
+    assert noise.update_sigma(0.05) == pytest.approx(0.5 * 1.01)  # d < delta: grow
+    assert noise.update_sigma(0.2) == pytest.approx(0.5)  # d > delta: shrink
+    assert noise.update_sigma(0.1) == pytest.approx(
+        0.5 / 1.01
+    )  # d == delta: shrink (not <)
     for _ in range(100):
         noise.update_sigma(0.0)
     assert noise.sigma == pytest.approx(0.5 / 1.01 * 1.01**100, rel=1e-9)
@@ -66,10 +81,17 @@ def test_distance_matches_naive_reference_in_tanh_space():
     u_a = 2 * (a - LOW) / (HIGH - LOW) - 1
     u_b = 2 * (b - LOW) / (HIGH - LOW) - 1
     n_dims = a.shape[-1]
-    naive = math.sqrt(sum(((u_b[:, i] - u_a[:, i]) ** 2).mean().item() for i in range(n_dims)) / n_dims)
+    naive = math.sqrt(
+        sum(((u_b[:, i] - u_a[:, i]) ** 2).mean().item() for i in range(n_dims))
+        / n_dims
+    )
     assert noise.distance(obs) == pytest.approx(naive, rel=1e-5)
-    action_space = AdaptiveParameterNoise(actor, sigma_init=0.05, seed=3, distance_space="action")
-    assert action_space.distance(obs) == pytest.approx(naive * (HIGH - LOW) / 2, rel=1e-4)
+    action_space = AdaptiveParameterNoise(
+        actor, sigma_init=0.05, seed=3, distance_space="action"
+    )
+    assert action_space.distance(obs) == pytest.approx(
+        naive * (HIGH - LOW) / 2, rel=1e-4
+    )
     # deterministic actions in tanh space are tanh(loc)
     with torch.no_grad():
         loc = actor.module[0](TensorDict({"observation": obs}, [100]))["loc"]
@@ -93,18 +115,31 @@ def test_perturbs_linear_layers_only_and_leaves_the_actor_untouched():
             assert not torch.equal(dst[name].bias, module.bias)
             n_linear += 1
         elif isinstance(module, nn.LayerNorm):
-            assert torch.equal(dst[name].weight, module.weight) and torch.equal(dst[name].bias, module.bias)
+            assert torch.equal(dst[name].weight, module.weight) and torch.equal(
+                dst[name].bias, module.bias
+            )
     assert n_linear == 3
-    with_ln = AdaptiveParameterNoise(actor, sigma_init=0.3, seed=0, perturb_layer_norm=True)
+    with_ln = AdaptiveParameterNoise(
+        actor, sigma_init=0.3, seed=0, perturb_layer_norm=True
+    )
     ln = [n for n, m in src.items() if isinstance(m, nn.LayerNorm)][0]
-    assert not torch.equal(dict(with_ln.policy.named_modules())[ln].weight, src[ln].weight)
+    assert not torch.equal(
+        dict(with_ln.policy.named_modules())[ln].weight, src[ln].weight
+    )
 
 
 def test_perturbation_statistics_over_all_weights():
     actor = _actor(obs=64, act=8)
     noise = AdaptiveParameterNoise(actor, sigma_init=0.2, seed=1)
-    diffs = torch.cat([(p2 - p1).flatten() for (n, p1), (_, p2) in zip(actor.named_parameters(), noise.policy.named_parameters())
-                       if p1.dim() == 2])
+    diffs = torch.cat(
+        [
+            (p2 - p1).flatten()
+            for (n, p1), (_, p2) in zip(
+                actor.named_parameters(), noise.policy.named_parameters()
+            )
+            if p1.dim() == 2
+        ]
+    )
     assert diffs.std().item() == pytest.approx(0.2, rel=0.02)
     assert abs(diffs.mean().item()) < 4 * 0.2 / math.sqrt(diffs.numel())
 
@@ -118,7 +153,9 @@ def test_resample_follows_the_current_actor():
     obs = torch.randn(8, 6)
     assert not torch.allclose(_det(noise.policy, obs), _det(actor, obs), atol=1e-4)
     noise.resample()
-    torch.testing.assert_close(_det(noise.policy, obs), _det(actor, obs), rtol=1e-4, atol=1e-4)
+    torch.testing.assert_close(
+        _det(noise.policy, obs), _det(actor, obs), rtol=1e-4, atol=1e-4
+    )
 
 
 def test_same_seed_same_perturbations_and_state_dict_round_trip():
@@ -131,13 +168,21 @@ def test_same_seed_same_perturbations_and_state_dict_round_trip():
     state = a.state_dict()
     c = AdaptiveParameterNoise(_actor(), seed=999)
     c.load_state_dict(state)
-    assert c.sigma == a.sigma and c.num_resamples == a.num_resamples == 2 and c.num_adapts == 1
-    assert torch.equal(_det(c.policy, obs), _det(a.policy, obs))  # the perturbation in use
+    assert (
+        c.sigma == a.sigma
+        and c.num_resamples == a.num_resamples == 2
+        and c.num_adapts == 1
+    )
+    assert torch.equal(
+        _det(c.policy, obs), _det(a.policy, obs)
+    )  # the perturbation in use
     for noise in (a, c):
         noise.adapt(obs)
         noise.resample()
     assert c.sigma == a.sigma
-    assert torch.equal(_det(c.policy, obs), _det(a.policy, obs))  # the next perturbations too
+    assert torch.equal(
+        _det(c.policy, obs), _det(a.policy, obs)
+    )  # the next perturbations too
     with pytest.raises(ValueError, match="missing"):
         c.load_state_dict({"sigma": 1.0})
 
@@ -176,9 +221,19 @@ def test_collector_sees_each_new_perturbation():
     from torchrl.envs import GymEnv
 
     env = GymEnv("Pendulum-v1")
-    actor = make_actor(observation_dim=3, action_spec=env.action_spec, config=SACAgentConfig(num_cells=(16, 16)))
+    actor = make_actor(
+        observation_dim=3,
+        action_spec=env.action_spec,
+        config=SACAgentConfig(num_cells=(16, 16)),
+    )
     noise = AdaptiveParameterNoise(actor, seed=0)
-    collector = Collector(env, noise.policy, frames_per_batch=10, total_frames=30, auto_register_policy_transforms=False)
+    collector = Collector(
+        env,
+        noise.policy,
+        frames_per_batch=10,
+        total_frames=30,
+        auto_register_policy_transforms=False,
+    )
     seen = []
     for data in collector:
         assert bool((data["action"].abs() <= 2.0).all())

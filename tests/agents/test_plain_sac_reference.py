@@ -1,4 +1,5 @@
 """The benchmark's plain-PyTorch SAC computes the same losses as TorchRL's SACLoss (fair baseline)."""
+
 import importlib.util
 import os
 
@@ -13,7 +14,9 @@ ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__)
 
 
 def _plain_module():
-    spec = importlib.util.spec_from_file_location("plain_sac", os.path.join(ROOT, "benchmarks", "plain_sac.py"))
+    spec = importlib.util.spec_from_file_location(
+        "plain_sac", os.path.join(ROOT, "benchmarks", "plain_sac.py")
+    )
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
     return module
@@ -29,11 +32,23 @@ def test_plain_sac_losses_equal_torchrl_sac_loss(version):
         cfg = cfg.replace(version="v2", fixed_alpha=False, alpha_init=0.5)
     agent = make_sac_agent(observation_spec_or_dim=20, action_spec=spec, config=cfg)
     loss = agent.loss_module
-    plain = plain_sac.PlainSAC(obs_dim=20, action_dim=18, low=spec.space.low, high=spec.space.high,
-                               version=version, num_cells=(64, 64), alpha=cfg.alpha_init)
+    plain = plain_sac.PlainSAC(
+        obs_dim=20,
+        action_dim=18,
+        low=spec.space.low,
+        high=spec.space.high,
+        version=version,
+        num_cells=(64, 64),
+        alpha=cfg.alpha_init,
+    )
     plain.actor.load_state_dict(agent.actor.module[0].module[0].state_dict())
     for i, q in enumerate([plain.q1, plain.q2]):
-        q.load_state_dict({k: loss.qvalue_network_params.get(("module", *k.split("."))).data[i] for k in q.state_dict()})
+        q.load_state_dict(
+            {
+                k: loss.qvalue_network_params.get(("module", *k.split("."))).data[i]
+                for k in q.state_dict()
+            }
+        )
     if version == "v1":
         plain.v.load_state_dict(loss.value_network.module.state_dict())
         plain.v_target.load_state_dict(loss.value_network.module.state_dict())
@@ -44,13 +59,23 @@ def test_plain_sac_losses_equal_torchrl_sac_loss(version):
     torch.manual_seed(5)
     ref = loss(batch.clone())
     torch.manual_seed(5)
-    out = plain.losses(batch["observation"], batch["action"], batch["next", "reward"],
-                       batch["next", "observation"], batch["next", "terminated"])
+    out = plain.losses(
+        batch["observation"],
+        batch["action"],
+        batch["next", "reward"],
+        batch["next", "observation"],
+        batch["next", "terminated"],
+    )
     assert out.keys() <= set(ref.keys())
     for key, value in out.items():
         torch.testing.assert_close(value, ref[key], rtol=1e-5, atol=1e-5, msg=key)
     # and one full update runs and changes the target network
     before = [p.clone() for p in plain.target]
-    plain.update(batch["observation"], batch["action"], batch["next", "reward"],
-                 batch["next", "observation"], batch["next", "terminated"])
+    plain.update(
+        batch["observation"],
+        batch["action"],
+        batch["next", "reward"],
+        batch["next", "observation"],
+        batch["next", "terminated"],
+    )
     assert any(not torch.equal(a, b) for a, b in zip(before, plain.target))

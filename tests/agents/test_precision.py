@@ -1,4 +1,5 @@
 """precision="bf16" warns where bf16 matmuls are emulated (slower than fp32), never elsewhere."""
+
 import warnings
 
 import pytest
@@ -13,14 +14,19 @@ SPEC = Bounded(low=-1.0, high=1.0, shape=(2,))
 
 
 def _agent(prec: str):
-    return make_sac_agent(observation_spec_or_dim=3, action_spec=SPEC,
-                          config=SACAgentConfig(num_cells=(8, 8), precision=prec))
+    return make_sac_agent(
+        observation_spec_or_dim=3,
+        action_spec=SPEC,
+        config=SACAgentConfig(num_cells=(8, 8), precision=prec),
+    )
 
 
 def test_bf16_on_a_cpu_without_amx_warns_with_the_reason(monkeypatch):
     monkeypatch.setattr(precision, "_cpu_has_amx", lambda: False)
     assert not bf16_matmul_is_fast("cpu")[0]
-    with pytest.warns(SlowPrecisionWarning, match="without AMX tiles.*agent.precision=fp32"):
+    with pytest.warns(
+        SlowPrecisionWarning, match="without AMX tiles.*agent.precision=fp32"
+    ):
         _agent("bf16")
 
 

@@ -1,4 +1,5 @@
 """The pure tanh-normal functions equal TorchRL's TanhNormal for any bounds and parameters."""
+
 import math
 
 import torch
@@ -42,11 +43,23 @@ def test_log_prob_against_a_naive_change_of_variables():
     # p(a) = N(x) / prod_i |da_i/dx_i|, da/dx = h (1 - tanh(x)^2), computed in float64
     torch.manual_seed(0)
     x = torch.randn(50, 3, dtype=torch.float64)
-    loc, scale = torch.randn(50, 3, dtype=torch.float64), torch.rand(50, 3, dtype=torch.float64) + 0.2
-    low, high = torch.tensor([0.0, -1.0, 2.0], dtype=torch.float64), torch.tensor([1.0, 1.0, 5.0], dtype=torch.float64)
-    normal = torch.exp(-((x - loc) ** 2) / (2 * scale**2)) / (scale * math.sqrt(2 * math.pi))
+    loc, scale = (
+        torch.randn(50, 3, dtype=torch.float64),
+        torch.rand(50, 3, dtype=torch.float64) + 0.2,
+    )
+    low, high = (
+        torch.tensor([0.0, -1.0, 2.0], dtype=torch.float64),
+        torch.tensor([1.0, 1.0, 5.0], dtype=torch.float64),
+    )
+    normal = torch.exp(-((x - loc) ** 2) / (2 * scale**2)) / (
+        scale * math.sqrt(2 * math.pi)
+    )
     jac = (high - low) / 2 * (1 - torch.tanh(x) ** 2)
     naive = torch.log(normal / jac).sum(-1)
-    torch.testing.assert_close(tanh_normal_log_prob_from_preimage(x, loc, scale, low, high), naive)
+    torch.testing.assert_close(
+        tanh_normal_log_prob_from_preimage(x, loc, scale, low, high), naive
+    )
     c = squash_constants(low, high)
-    torch.testing.assert_close(squash(x, constants=c), low + (high - low) * (torch.tanh(x) + 1) / 2)
+    torch.testing.assert_close(
+        squash(x, constants=c), low + (high - low) * (torch.tanh(x) + 1) / 2
+    )

@@ -1,4 +1,5 @@
 """Fossen model of the RexROV2: helpers against textbook references, and the invariants of rexrov2.md."""
+
 import dataclasses
 import math
 
@@ -18,7 +19,12 @@ from torchrl_bier.envs.dynamics import (
     rk4_step,
     state_derivative,
 )
-from torchrl_bier.envs.geometry import euler_rate_matrix, rotation_matrix, skew, wrap_angle
+from torchrl_bier.envs.geometry import (
+    euler_rate_matrix,
+    rotation_matrix,
+    skew,
+    wrap_angle,
+)
 from torchrl_bier.envs.params import RexROV2Params
 
 F64 = torch.float64
@@ -42,7 +48,9 @@ CENTRED = dict(r_b_flu=(0.0, 0.0, 0.0))  # r_b = r_g: no restoring moment
 
 def test_skew_is_the_cross_product():
     a, b = torch.randn(2, 10, 3, generator=_gen(0), dtype=F64)
-    torch.testing.assert_close((skew(a) @ b.unsqueeze(-1)).squeeze(-1), torch.linalg.cross(a, b, dim=-1))
+    torch.testing.assert_close(
+        (skew(a) @ b.unsqueeze(-1)).squeeze(-1), torch.linalg.cross(a, b, dim=-1)
+    )
     torch.testing.assert_close(skew(a), -skew(a).transpose(-1, -2))
 
 
@@ -62,10 +70,14 @@ def test_rotation_matrix_against_scipy_zyx():
 
 def test_euler_rate_matrix_matches_rotation_kinematics():
     """R(eta + T w dt) ~= R(eta) exp(S(w) dt): the Euler rates produced by T are those of R_dot = R S(w)."""
-    e = (torch.rand(20, 3, generator=_gen(2), dtype=F64) - 0.5) * torch.tensor([2.0, 2.0, 6.0], dtype=F64)
+    e = (torch.rand(20, 3, generator=_gen(2), dtype=F64) - 0.5) * torch.tensor(
+        [2.0, 2.0, 6.0], dtype=F64
+    )
     w = torch.randn(20, 3, generator=_gen(3), dtype=F64)
     dt = 1e-6
-    r_next = rotation_matrix(e + dt * (euler_rate_matrix(e) @ w.unsqueeze(-1)).squeeze(-1))
+    r_next = rotation_matrix(
+        e + dt * (euler_rate_matrix(e) @ w.unsqueeze(-1)).squeeze(-1)
+    )
     r_ref = rotation_matrix(e) @ torch.linalg.matrix_exp(dt * skew(w))
     torch.testing.assert_close(r_next, r_ref, atol=1e-10, rtol=0)
 
@@ -78,7 +90,9 @@ def test_jacobian_blocks():
     assert (j[:, :3, 3:] == 0).all() and (j[:, 3:, :3] == 0).all()
 
 
-@pytest.mark.parametrize("which", ["rigid_body_mass_matrix", "added_mass", "mass_matrix"])
+@pytest.mark.parametrize(
+    "which", ["rigid_body_mass_matrix", "added_mass", "mass_matrix"]
+)
 def test_coriolis_is_skew_symmetric_and_vector_form_agrees(which):
     """Invariant 1: x^T C(nu) x = 0 for any x, nu (C_RB, C_A and their sum)."""
     m = torch.tensor(getattr(P, which), dtype=F64)
@@ -86,8 +100,12 @@ def test_coriolis_is_skew_symmetric_and_vector_form_agrees(which):
     c = coriolis_matrix(m, nu)
     torch.testing.assert_close(c, -c.transpose(-1, -2))
     quad = (x.unsqueeze(-2) @ c @ x.unsqueeze(-1)).squeeze()
-    assert quad.abs().max() < 1e-9 * (m.abs().max() * nu.abs().max() * x.abs().max() ** 2)
-    torch.testing.assert_close(coriolis_forces(m, nu), (c @ nu.unsqueeze(-1)).squeeze(-1))
+    assert quad.abs().max() < 1e-9 * (
+        m.abs().max() * nu.abs().max() * x.abs().max() ** 2
+    )
+    torch.testing.assert_close(
+        coriolis_forces(m, nu), (c @ nu.unsqueeze(-1)).squeeze(-1)
+    )
 
 
 def test_damping_dissipates():
@@ -96,8 +114,10 @@ def test_damping_dissipates():
     d = damping_matrix(nu, T64.linear_damping, T64.quadratic_damping)
     power = (nu.unsqueeze(-2) @ d @ nu.unsqueeze(-1)).squeeze()
     assert (power >= 0).all()
-    torch.testing.assert_close(damping_forces(nu, T64.linear_damping, T64.quadratic_damping),
-                               (d @ nu.unsqueeze(-1)).squeeze(-1))
+    torch.testing.assert_close(
+        damping_forces(nu, T64.linear_damping, T64.quadratic_damping),
+        (d @ nu.unsqueeze(-1)).squeeze(-1),
+    )
 
 
 def test_restoring_forces_match_fossen_closed_form():
@@ -110,14 +130,17 @@ def test_restoring_forces_match_fossen_closed_form():
     sph, cph, sth, cth = ph.sin(), ph.cos(), th.sin(), th.cos()
     xg, yg, zg = rg
     xb, yb, zb = rb
-    ref = torch.stack([
-        (W - B) * sth,
-        -(W - B) * cth * sph,
-        -(W - B) * cth * cph,
-        -(yg * W - yb * B) * cth * cph + (zg * W - zb * B) * cth * sph,
-        (zg * W - zb * B) * sth + (xg * W - xb * B) * cth * cph,
-        -(xg * W - xb * B) * cth * sph - (yg * W - yb * B) * sth,
-    ], -1)
+    ref = torch.stack(
+        [
+            (W - B) * sth,
+            -(W - B) * cth * sph,
+            -(W - B) * cth * cph,
+            -(yg * W - yb * B) * cth * cph + (zg * W - zb * B) * cth * sph,
+            (zg * W - zb * B) * sth + (xg * W - xb * B) * cth * cph,
+            -(xg * W - xb * B) * cth * sph - (yg * W - yb * B) * sth,
+        ],
+        -1,
+    )
     torch.testing.assert_close(got, ref)
 
 
@@ -134,18 +157,30 @@ def test_state_derivative_matches_matrix_form_with_current():
     vc_b = (r.transpose(-1, -2) @ vc.unsqueeze(-1)).squeeze(-1)
     nu_r = nu - torch.cat([vc_b, torch.zeros_like(vc_b)], -1)
     m = T64.mass_matrix
-    rhs = (tau - (coriolis_matrix(m, nu_r) @ nu_r.unsqueeze(-1)).squeeze(-1)
-           - (damping_matrix(nu_r, T64.linear_damping, T64.quadratic_damping) @ nu_r.unsqueeze(-1)).squeeze(-1)
-           - restoring_forces(eta, P.weight, P.buoyancy, torch.tensor(P.r_g), torch.tensor(P.r_b)))
+    rhs = (
+        tau
+        - (coriolis_matrix(m, nu_r) @ nu_r.unsqueeze(-1)).squeeze(-1)
+        - (
+            damping_matrix(nu_r, T64.linear_damping, T64.quadratic_damping)
+            @ nu_r.unsqueeze(-1)
+        ).squeeze(-1)
+        - restoring_forces(
+            eta, P.weight, P.buoyancy, torch.tensor(P.r_g), torch.tensor(P.r_b)
+        )
+    )
     nu_r_dot = torch.linalg.solve(m, rhs.unsqueeze(-1)).squeeze(-1)
     # d/dt (R^T v_c) by finite differences along the rotation kinematics
     h = 1e-5  # central difference, error O(h^2)
 
     def vc_body(step):
         eta_h = eta + step * (jacobian(eta) @ nu.unsqueeze(-1)).squeeze(-1)
-        return (rotation_matrix(eta_h[:, 3:]).transpose(-1, -2) @ vc.unsqueeze(-1)).squeeze(-1)
+        return (
+            rotation_matrix(eta_h[:, 3:]).transpose(-1, -2) @ vc.unsqueeze(-1)
+        ).squeeze(-1)
 
-    nu_c_dot = torch.cat([(vc_body(h) - vc_body(-h)) / (2 * h), torch.zeros_like(vc_b)], -1)
+    nu_c_dot = torch.cat(
+        [(vc_body(h) - vc_body(-h)) / (2 * h), torch.zeros_like(vc_b)], -1
+    )
     torch.testing.assert_close(nu_dot, nu_r_dot + nu_c_dot, atol=1e-7, rtol=1e-7)
     torch.testing.assert_close(eta_dot, (jacobian(eta) @ nu.unsqueeze(-1)).squeeze(-1))
 
@@ -153,14 +188,23 @@ def test_state_derivative_matches_matrix_form_with_current():
 def test_state_derivative_broadcasts_and_float32():
     eta = torch.zeros(6)
     eta[3] = 0.3
-    e64, n64 = state_derivative(eta.double(), torch.ones(6, dtype=F64), torch.zeros(6, dtype=F64),
-                                torch.zeros(3, dtype=F64), P)
-    e32, n32 = state_derivative(eta.expand(4, 6), torch.ones(4, 6), torch.zeros(6), torch.zeros(3), P)
+    e64, n64 = state_derivative(
+        eta.double(),
+        torch.ones(6, dtype=F64),
+        torch.zeros(6, dtype=F64),
+        torch.zeros(3, dtype=F64),
+        P,
+    )
+    e32, n32 = state_derivative(
+        eta.expand(4, 6), torch.ones(4, 6), torch.zeros(6), torch.zeros(3), P
+    )
     assert n32.shape == (4, 6)
     torch.testing.assert_close(n32, n64.float().expand(4, 6), rtol=1e-5, atol=1e-5)
 
 
-def _integrate(params, eta, nu, steps, dt=0.05, tau=None, current=NO_CURRENT, substeps=1):
+def _integrate(
+    params, eta, nu, steps, dt=0.05, tau=None, current=NO_CURRENT, substeps=1
+):
     tau = torch.zeros_like(nu) if tau is None else tau
     tr = [(eta, nu)]
     for _ in range(steps):
@@ -200,7 +244,9 @@ def test_total_energy_conserved_with_restoring_forces():
     def total(eta, nu):
         r = rotation_matrix(eta[:, 3:])
         z = eta[:, 2]
-        u = -p.weight * (z + (r[:, 2, :] * rg).sum(-1)) + p.buoyancy * (z + (r[:, 2, :] * rb).sum(-1))
+        u = -p.weight * (z + (r[:, 2, :] * rg).sum(-1)) + p.buoyancy * (
+            z + (r[:, 2, :] * rb).sum(-1)
+        )
         return kinetic_energy(nu, T64.mass_matrix) + u
 
     e = torch.stack([total(*s) for s in tr])
@@ -218,7 +264,9 @@ def test_momentum_conserved_in_ned():
         r = rotation_matrix(eta[:, 3:])
         h = nu @ T64.mass_matrix
         lin = (r @ h[:, :3].unsqueeze(-1)).squeeze(-1)
-        ang = (r @ h[:, 3:].unsqueeze(-1)).squeeze(-1) + torch.linalg.cross(eta[:, :3], lin, dim=-1)
+        ang = (r @ h[:, 3:].unsqueeze(-1)).squeeze(-1) + torch.linalg.cross(
+            eta[:, :3], lin, dim=-1
+        )
         return lin, ang
 
     lin0, ang0 = momenta(*tr[0])
@@ -232,7 +280,9 @@ def test_energy_decreases_with_damping():
     """Invariant 5 along trajectories: with damping and no forcing, energy never increases."""
     p = _params(**NEUTRAL, **CENTRED)
     eta, nu = _random_state(12, speed=1.0)
-    e = torch.stack([kinetic_energy(n, T64.mass_matrix) for _, n in _integrate(p, eta, nu, 200)])
+    e = torch.stack(
+        [kinetic_energy(n, T64.mass_matrix) for _, n in _integrate(p, eta, nu, 200)]
+    )
     assert (e[1:] <= e[:-1] * (1 + 1e-12)).all()
     assert (e[-1] < 0.5 * e[0]).all()
 
@@ -246,7 +296,9 @@ def test_vehicle_drifts_with_the_current():
     nu = torch.zeros(1, 6, dtype=F64)  # at rest in a moving current: nu_r = -nu_c
     tr = _integrate(p, eta, nu, 400, dt=0.5, current=vc)
     eta_end, nu_end = tr[-1]
-    vc_b = (rotation_matrix(eta_end[:, 3:]).transpose(-1, -2) @ vc.unsqueeze(-1)).squeeze(-1)
+    vc_b = (
+        rotation_matrix(eta_end[:, 3:]).transpose(-1, -2) @ vc.unsqueeze(-1)
+    ).squeeze(-1)
     rel0 = vc.norm()
     assert (nu_end[0, :3] - vc_b[0]).norm() < 0.02 * rel0
     assert nu_end[0, 3:].abs().max() < 1e-3
@@ -256,12 +308,21 @@ def test_vehicle_drifts_with_the_current():
 
 def test_steady_surge_speed():
     """Invariant 7: constant surge force F, no current: d_L u + d_Q u^2 = F in steady state."""
-    diag_added = tuple(np.diag(np.diag(np.asarray(P.added_mass_frd).reshape(6, 6))).reshape(-1))
+    diag_added = tuple(
+        np.diag(np.diag(np.asarray(P.added_mass_frd).reshape(6, 6))).reshape(-1)
+    )
     p = _params(added_mass_frd=diag_added, **NEUTRAL, **CENTRED)
     forces = torch.tensor([100.0, 500.0, 1500.0], dtype=F64)
     tau = torch.zeros(3, 6, dtype=F64)
     tau[:, 0] = forces
-    tr = _integrate(p, torch.zeros(3, 6, dtype=F64), torch.zeros(3, 6, dtype=F64), 300, dt=0.5, tau=tau)
+    tr = _integrate(
+        p,
+        torch.zeros(3, 6, dtype=F64),
+        torch.zeros(3, 6, dtype=F64),
+        300,
+        dt=0.5,
+        tau=tau,
+    )
     u = tr[-1][1][:, 0]
     dl, dq = P.linear_damping[0], P.quadratic_damping[0]
     u_ref = (-dl + torch.sqrt(dl * dl + 4 * dq * forces)) / (2 * dq)
@@ -305,8 +366,18 @@ def test_rk4_is_fourth_order():
     assert all(3.7 < o < 4.3 for o in orders), orders
 
 
-@pytest.mark.parametrize("kwargs", [dict(dt=0.0), dict(dt=-1.0), dict(substeps=0), dict(substeps=1.5)])
+@pytest.mark.parametrize(
+    "kwargs", [dict(dt=0.0), dict(dt=-1.0), dict(substeps=0), dict(substeps=1.5)]
+)
 def test_rk4_bad_arguments(kwargs):
     args = dict(dt=0.05, substeps=1) | kwargs
     with pytest.raises(ValueError, match="dt|substeps"):
-        rk4_step(torch.zeros(6), torch.zeros(6), torch.zeros(6), torch.zeros(3), P, args["dt"], args["substeps"])
+        rk4_step(
+            torch.zeros(6),
+            torch.zeros(6),
+            torch.zeros(6),
+            torch.zeros(3),
+            P,
+            args["dt"],
+            args["substeps"],
+        )

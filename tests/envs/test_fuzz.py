@@ -10,6 +10,7 @@ the current and the PID state must be finite.
 Vehicles: 256 per scenario (8 x 256 vehicles x 500 steps): about 1.5-2 s per scenario, 15 s in
 all, on one shared core (load average 1.5), so no scenario is cut down.
 """
+
 import math
 
 import pytest
@@ -27,7 +28,9 @@ def _random_poles(n: int, generator: torch.Generator) -> torch.Tensor:
     u = torch.rand(n, 18, generator=generator)
     uniform = lo + (hi - lo) * u
     log_uniform = torch.exp(math.log(lo) + (math.log(hi) - math.log(lo)) * u)
-    return torch.where(torch.arange(n).unsqueeze(-1) % 2 == 0, uniform, log_uniform).clamp(lo, hi)
+    return torch.where(
+        torch.arange(n).unsqueeze(-1) % 2 == 0, uniform, log_uniform
+    ).clamp(lo, hi)
 
 
 def test_the_fuzz_covers_every_scenario():
@@ -44,14 +47,24 @@ def test_random_in_bounds_poles_never_produce_a_non_finite_value(scenario):
     first_current = base._current_ned.clone()
     jump_step = base._jump_step.clone()
     ever_done = torch.zeros(n, dtype=torch.bool)
-    finite = torch.ones(STEPS, dtype=torch.bool)  # one flag per step, read once at the end
+    finite = torch.ones(
+        STEPS, dtype=torch.bool
+    )  # one flag per step, read once at the end
     for t in range(STEPS):
         td["action"] = _random_poles(n, g)
         out, td = env.step_and_maybe_reset(td)
         nxt = out["next"]
-        values = [nxt["observation"], nxt["reward"], nxt["applied_wrench"], nxt["errors"],
-                  *(nxt[k] for k in PID_STATE_KEYS),
-                  base._eta, base._nu, base._omega, base._current_ned]
+        values = [
+            nxt["observation"],
+            nxt["reward"],
+            nxt["applied_wrench"],
+            nxt["errors"],
+            *(nxt[k] for k in PID_STATE_KEYS),
+            base._eta,
+            base._nu,
+            base._omega,
+            base._current_ned,
+        ]
         finite[t] = torch.stack([torch.isfinite(v).all() for v in values]).all()
         if t < STEPS - 1:
             ever_done |= nxt["done"].reshape(n)

@@ -1,5 +1,6 @@
 """The Gymnasium view: registration, spaces, the passive env checker, seeding, same numbers as the
 TorchRL stack."""
+
 import gymnasium
 import numpy as np
 import pytest
@@ -18,7 +19,9 @@ def test_registered_and_idempotent():
     assert GYM_ENV_ID in gymnasium.registry
 
 
-@pytest.mark.filterwarnings("ignore::UserWarning")  # the checker's advice on unbounded/unnormalised boxes
+@pytest.mark.filterwarnings(
+    "ignore::UserWarning"
+)  # the checker's advice on unbounded/unnormalised boxes
 def test_make_spaces_and_check_env():
     env = gymnasium.make(GYM_ENV_ID)
     assert env.observation_space.shape == (126,)
@@ -27,12 +30,18 @@ def test_make_spaces_and_check_env():
     np.testing.assert_allclose(env.action_space.high, 3.338, rtol=1e-3)
     check_env(env.unwrapped, skip_render_check=True)
     obs, info = env.reset(seed=0)
-    assert obs.shape == (126,) and obs.dtype == np.float32 and env.observation_space.contains(obs)
+    assert (
+        obs.shape == (126,)
+        and obs.dtype == np.float32
+        and env.observation_space.contains(obs)
+    )
     obs, reward, terminated, truncated, info = env.step(env.action_space.sample())
     assert isinstance(reward, float) and 0.0 < reward <= 40.0
     assert terminated is False and truncated is False
     assert info["errors"].shape == (6,) and info["applied_wrench"].shape == (6,)
-    assert info["e_l2"] == pytest.approx(float(np.linalg.norm(info["errors"])), rel=1e-5)
+    assert info["e_l2"] == pytest.approx(
+        float(np.linalg.norm(info["errors"])), rel=1e-5
+    )
     env.close()
 
 

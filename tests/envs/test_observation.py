@@ -1,4 +1,5 @@
 """UUVObservation: o_t (42) and s_t (126) sizes, contents and history, at reset, step and partial reset."""
+
 import math
 
 import pytest
@@ -18,13 +19,26 @@ from torchrl_bier.envs.pid import PIDConfig
 
 def test_layout_covers_42_entries_in_the_papers_order():
     names = list(OBSERVATION_LAYOUT)
-    assert names == ["prev_action", "euler", "linear_velocity", "angular_velocity", "applied_wrench",
-                     "errors", "e_l2", "d_rate", "delta_chi"]
+    assert names == [
+        "prev_action",
+        "euler",
+        "linear_velocity",
+        "angular_velocity",
+        "applied_wrench",
+        "errors",
+        "e_l2",
+        "d_rate",
+        "delta_chi",
+    ]
     sizes = [s.stop - s.start for s in OBSERVATION_LAYOUT.values()]
     assert sizes == [18, 3, 3, 3, 6, 6, 1, 1, 1]
     stops = [s.stop for s in OBSERVATION_LAYOUT.values()]
     starts = [s.start for s in OBSERVATION_LAYOUT.values()]
-    assert starts[1:] == stops[:-1] and stops[-1] == OBSERVATION_SIZE == 42 and STATE_SIZE == 126
+    assert (
+        starts[1:] == stops[:-1]
+        and stops[-1] == OBSERVATION_SIZE == 42
+        and STATE_SIZE == 126
+    )
 
 
 def test_observation_vector_contents_against_a_naive_assembly():
@@ -33,19 +47,41 @@ def test_observation_vector_contents_against_a_naive_assembly():
     a, eta, nu, w, e = r(5, 18), r(5, 6), r(5, 6), r(5, 6), r(5, 6)
     e_l2, prev = e.norm(dim=-1, keepdim=True), r(5, 1).abs()
     steps = torch.tensor([[0], [10], [99], [100], [250]])
-    o = observation_vector(prev_action=a, eta=eta, nu=nu, applied_wrench=w, errors=e, e_l2=e_l2,
-                           prev_e_l2=prev, in_threshold_steps=steps, dt=0.05, success_steps=100)
+    o = observation_vector(
+        prev_action=a,
+        eta=eta,
+        nu=nu,
+        applied_wrench=w,
+        errors=e,
+        e_l2=e_l2,
+        prev_e_l2=prev,
+        in_threshold_steps=steps,
+        dt=0.05,
+        success_steps=100,
+    )
     for i in range(5):
-        naive = (a[i].tolist() + eta[i, 3:].tolist() + nu[i, :3].tolist() + nu[i, 3:].tolist() + w[i].tolist()
-                 + e[i].tolist() + [float(e_l2[i])] + [(float(e_l2[i]) - float(prev[i])) / 0.05]
-                 + [min(int(steps[i]) / 100, 1.0)])
+        naive = (
+            a[i].tolist()
+            + eta[i, 3:].tolist()
+            + nu[i, :3].tolist()
+            + nu[i, 3:].tolist()
+            + w[i].tolist()
+            + e[i].tolist()
+            + [float(e_l2[i])]
+            + [(float(e_l2[i]) - float(prev[i])) / 0.05]
+            + [min(int(steps[i]) / 100, 1.0)]
+        )
         assert o[i].tolist() == pytest.approx(naive, rel=1e-12, abs=1e-12)
 
 
 def test_state_vector_is_current_previous_and_difference():
     o, p = torch.arange(42.0), torch.arange(42.0).flip(0)
     s = state_vector(o, p)
-    assert torch.equal(s[:42], o) and torch.equal(s[42:84], p) and torch.equal(s[84:], p - o)
+    assert (
+        torch.equal(s[:42], o)
+        and torch.equal(s[42:84], p)
+        and torch.equal(s[84:], p - o)
+    )
 
 
 def test_constructor_validation():
@@ -90,7 +126,9 @@ def test_step_observation_history_action_and_d_rate():
     td = env.reset()
     g = torch.Generator().manual_seed(0)
     for _ in range(4):
-        poles = PIDConfig.tau_min + (PIDConfig.tau_max - PIDConfig.tau_min) * torch.rand(2, 18, generator=g)
+        poles = PIDConfig.tau_min + (
+            PIDConfig.tau_max - PIDConfig.tau_min
+        ) * torch.rand(2, 18, generator=g)
         td["action"] = poles
         prev_o = _o(td).clone()
         td = env.step(td)
@@ -129,4 +167,6 @@ def test_partial_reset_keeps_history_of_the_other_envs():
     torch.testing.assert_close(td["observation"][[0, 2]], before[[0, 2]])
     s = td["observation"][1]
     assert bool((s[84:] == 0).all())
-    torch.testing.assert_close(s[:18], torch.full((18,), 0.5 * (PIDConfig.tau_min + PIDConfig.tau_max)))
+    torch.testing.assert_close(
+        s[:18], torch.full((18,), 0.5 * (PIDConfig.tau_min + PIDConfig.tau_max))
+    )

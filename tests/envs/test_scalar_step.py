@@ -1,4 +1,5 @@
 """The scalar step (float64 Python arithmetic) against the tensor kernel, and the env's kernel choice."""
+
 import pytest
 import torch
 from torchrl.envs.utils import check_env_specs
@@ -7,14 +8,27 @@ from torchrl_bier.envs.baseline import fixed_pid_poles
 from torchrl_bier.envs.factory import make_uuv_env
 from torchrl_bier.envs.params import RexROV2Params
 from torchrl_bier.envs.rexrov2 import RexROV2Env, task_step
-from torchrl_bier.envs.scalar_step import SCALAR_MAX_ENVS, scalar_constants, task_step_scalar
+from torchrl_bier.envs.scalar_step import (
+    SCALAR_MAX_ENVS,
+    scalar_constants,
+    task_step_scalar,
+)
 from torchrl_bier.envs.scenarios import SCENARIOS
 from torchrl_bier.envs.task import SUCCESS_MODES
 
 P = RexROV2Params()
 F64 = torch.float64
-KW = dict(dt=0.05, substeps=2, time_constant=P.thruster_time_constant, reward_scale=40.0, error_scale=10.0,
-          success_bonus=1000.0, max_episode_steps=500, success_steps=100, success_threshold=0.05)
+KW = dict(
+    dt=0.05,
+    substeps=2,
+    time_constant=P.thruster_time_constant,
+    reward_scale=40.0,
+    error_scale=10.0,
+    success_bonus=1000.0,
+    max_episode_steps=500,
+    success_steps=100,
+    success_threshold=0.05,
+)
 
 
 def _random_inputs(n: int, seed: int, *, wrench_scale: float = 2000.0, dtype=F64):
@@ -26,33 +40,55 @@ def _random_inputs(n: int, seed: int, *, wrench_scale: float = 2000.0, dtype=F64
     eta = r(n, 6, scale=0.5)
     eta[:, 3:] = r(n, 3, scale=2.5)  # angles beyond +-pi: the wrap is exercised
     return dict(
-        eta=eta, nu=r(n, 6, scale=0.6), omega=r(n, 6, scale=30.0), current_ned=r(n, 3, scale=0.4),
+        eta=eta,
+        nu=r(n, 6, scale=0.6),
+        omega=r(n, 6, scale=30.0),
+        current_ned=r(n, 3, scale=0.4),
         jump_current_ned=r(n, 3, scale=0.4),
-        jump_step=torch.randint(-1, 3, (n, 1), generator=g), setpoint=r(n, 1).abs().to(dtype),
+        jump_step=torch.randint(-1, 3, (n, 1), generator=g),
+        setpoint=r(n, 1).abs().to(dtype),
         step_count=torch.randint(0, 3, (n, 1), generator=g),
-        in_threshold_steps=torch.randint(0, 100, (n, 1), generator=g), action=r(n, 6, scale=wrench_scale),
+        in_threshold_steps=torch.randint(0, 100, (n, 1), generator=g),
+        action=r(n, 6, scale=wrench_scale),
     )
 
 
 def _both(inputs: dict, dtype=F64, **overrides):
     kw = {**KW, **overrides}
     args = list(inputs.values())
-    return task_step(*args, P.tensors(dtype=dtype), **kw), task_step_scalar(*args, scalar_constants(P), **kw)
+    return task_step(*args, P.tensors(dtype=dtype), **kw), task_step_scalar(
+        *args, scalar_constants(P), **kw
+    )
 
 
 @pytest.mark.parametrize("success_mode", SUCCESS_MODES)
 @pytest.mark.parametrize("add_success_bonus", [False, True])
-@pytest.mark.parametrize("wrench_scale", [50.0, 2000.0, 1e5])  # gentle, typical, saturating every thruster
-def test_scalar_step_equals_the_tensor_kernel_in_float64(success_mode, add_success_bonus, wrench_scale):
-    inputs = _random_inputs(64, seed=int(wrench_scale) + SUCCESS_MODES.index(success_mode), wrench_scale=wrench_scale)
+@pytest.mark.parametrize(
+    "wrench_scale", [50.0, 2000.0, 1e5]
+)  # gentle, typical, saturating every thruster
+def test_scalar_step_equals_the_tensor_kernel_in_float64(
+    success_mode, add_success_bonus, wrench_scale
+):
+    inputs = _random_inputs(
+        64,
+        seed=int(wrench_scale) + SUCCESS_MODES.index(success_mode),
+        wrench_scale=wrench_scale,
+    )
     # counters at the success boundary, and episodes that have / have not paid their bonus
     inputs["in_threshold_steps"][:32] = 99
     inputs["step_count"][24:40] = 499
     g = torch.Generator().manual_seed(5)
     bonus_paid = torch.rand(64, 1, generator=g) < 0.5
-    ref, fast = _both(inputs, success_mode=success_mode, add_success_bonus=add_success_bonus,
-                      success_threshold=10.0, bonus_paid=bonus_paid)  # a wide threshold: successes happen
-    assert ref.success.any() and (~ref.success).any() and ref.truncated.any()  # every branch is taken
+    ref, fast = _both(
+        inputs,
+        success_mode=success_mode,
+        add_success_bonus=add_success_bonus,
+        success_threshold=10.0,
+        bonus_paid=bonus_paid,
+    )  # a wide threshold: successes happen
+    assert (
+        ref.success.any() and (~ref.success).any() and ref.truncated.any()
+    )  # every branch is taken
     for name, a, b in zip(ref._fields, ref, fast):
         assert a.dtype == b.dtype and a.shape == b.shape, name
         if a.is_floating_point():
@@ -65,8 +101,12 @@ def test_the_inputs_reach_every_branch():
     """The random inputs above do exercise the rotor reversal, the saturation, the jump and the wrap."""
     inputs = _random_inputs(64, seed=1)
     omega_cmd_sign = (inputs["action"] @ P.tensors(dtype=F64).tam_pinv.T).sign()
-    assert ((inputs["omega"].sign() * omega_cmd_sign) < 0).any()  # a rotor reverses inside the step
-    assert (inputs["step_count"] == inputs["jump_step"]).any() and (inputs["step_count"] != inputs["jump_step"]).any()
+    assert (
+        (inputs["omega"].sign() * omega_cmd_sign) < 0
+    ).any()  # a rotor reverses inside the step
+    assert (inputs["step_count"] == inputs["jump_step"]).any() and (
+        inputs["step_count"] != inputs["jump_step"]
+    ).any()
     assert (inputs["eta"][:, 3:].abs() > torch.pi).any()
     saturating = _random_inputs(8, seed=100000, wrench_scale=1e5)
     f = saturating["action"] @ P.tensors(dtype=F64).tam_pinv.T
@@ -84,8 +124,16 @@ def test_success_and_truncation_rows():
     inputs["in_threshold_steps"] = torch.tensor([[99], [98], [0], [99]])
     inputs["step_count"] = torch.tensor([[10], [499], [499], [499]])
     ref, fast = _both(inputs)
-    assert fast.success.flatten().tolist() == ref.success.flatten().tolist() == [True, False, False, True]
-    assert fast.truncated.flatten().tolist() == ref.truncated.flatten().tolist() == [False, True, True, False]
+    assert (
+        fast.success.flatten().tolist()
+        == ref.success.flatten().tolist()
+        == [True, False, False, True]
+    )
+    assert (
+        fast.truncated.flatten().tolist()
+        == ref.truncated.flatten().tolist()
+        == [False, True, True, False]
+    )
     assert fast.reward[0].item() == 1000.0
 
 
@@ -106,8 +154,17 @@ def test_closed_loop_episodes_agree_in_float64(scenario):
     kernels' float64 difference is 1e-13 at step 200, 2e-11 at 250, 3e-8 at 300), as it would
     amplify any change in the order of the operations: agreement is checked before that.
     """
-    envs = [make_uuv_env(scenario, num_envs=2, seed=11, dtype=F64, kernel=k, terminate_on_success=False)
-            for k in ("tensor", "scalar")]
+    envs = [
+        make_uuv_env(
+            scenario,
+            num_envs=2,
+            seed=11,
+            dtype=F64,
+            kernel=k,
+            terminate_on_success=False,
+        )
+        for k in ("tensor", "scalar")
+    ]
     assert [e.base_env.kernel for e in envs] == ["tensor", "scalar"]
     poles = fixed_pid_poles(F64).expand(2, -1)
     tds = []
@@ -117,12 +174,18 @@ def test_closed_loop_episodes_agree_in_float64(scenario):
         for _ in range(200):
             td["action"] = poles
             td = env.step(td)
-            out.append(td["next"].select("eta", "nu", "reward", "e_l2", "in_threshold_steps").clone())
+            out.append(
+                td["next"]
+                .select("eta", "nu", "reward", "e_l2", "in_threshold_steps")
+                .clone()
+            )
             td = td["next"]
         tds.append(torch.stack(out, 1))
     a, b = tds
     for key in ("eta", "nu", "reward", "e_l2"):
-        torch.testing.assert_close(b[key], a[key], rtol=1e-9, atol=1e-9, msg=lambda m, key=key: f"{key}: {m}")
+        torch.testing.assert_close(
+            b[key], a[key], rtol=1e-9, atol=1e-9, msg=lambda m, key=key: f"{key}: {m}"
+        )
     assert torch.equal(a["in_threshold_steps"], b["in_threshold_steps"])
 
 
@@ -140,7 +203,9 @@ def test_auto_kernel_choice_and_errors():
 
 @pytest.mark.parametrize("num_envs,dtype", [(1, torch.float32), (3, F64)])
 def test_scalar_env_passes_check_env_specs_and_round_trips(num_envs, dtype):
-    env = RexROV2Env(num_envs=num_envs, scenario="s5", seed=0, dtype=dtype, kernel="scalar")
+    env = RexROV2Env(
+        num_envs=num_envs, scenario="s5", seed=0, dtype=dtype, kernel="scalar"
+    )
     check_env_specs(env)
     env.reset()
     action = torch.full((num_envs, 6), 300.0, dtype=dtype)
@@ -162,7 +227,9 @@ def test_env_benchmark_compares_the_kernels(capsys):
     import os
 
     root = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
-    spec = importlib.util.spec_from_file_location("bench_env", os.path.join(root, "benchmarks", "bench_env.py"))
+    spec = importlib.util.spec_from_file_location(
+        "bench_env", os.path.join(root, "benchmarks", "bench_env.py")
+    )
     bench = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(bench)
     rows = bench.main(["--compare-kernels", "--sizes", "1", "--repeats", "1"])
@@ -174,7 +241,9 @@ def test_env_benchmark_compares_the_kernels(capsys):
 def test_scalar_step_fuzz_random_in_bounds_poles_stay_finite(scenario):
     """``tests/envs/test_fuzz.py`` for the scalar step: random in-bounds poles at every step, 8 vehicles,
     a whole episode (S6's current jump included), every value finite; also the extreme poles."""
-    from tests.envs.test_fuzz import _random_poles  # the same draw (uniform and log-uniform halves)
+    from tests.envs.test_fuzz import (
+        _random_poles,
+    )  # the same draw (uniform and log-uniform halves)
     from torchrl_bier.envs.pid import PIDConfig
 
     env = make_uuv_env(scenario, num_envs=8, seed=5, kernel="scalar")
@@ -187,6 +256,12 @@ def test_scalar_step_fuzz_random_in_bounds_poles_stay_finite(scenario):
         td["action"] = poles
         out, td = env.step_and_maybe_reset(td)
         nxt = out["next"]
-        for value in (nxt["observation"], nxt["reward"], nxt["applied_wrench"], env.base_env._eta, env.base_env._nu,
-                      env.base_env._omega):
+        for value in (
+            nxt["observation"],
+            nxt["reward"],
+            nxt["applied_wrench"],
+            env.base_env._eta,
+            env.base_env._nu,
+            env.base_env._omega,
+        ):
             assert torch.isfinite(value).all(), t

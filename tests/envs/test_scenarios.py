@@ -1,4 +1,5 @@
 """Scenarios: the paper's Table 1 as data, the sampler, validation, and the s6 current jump in the env."""
+
 import dataclasses
 import math
 
@@ -6,12 +7,21 @@ import pytest
 import torch
 
 from torchrl_bier.envs.rexrov2 import RexROV2Env
-from torchrl_bier.envs.scenarios import SCENARIOS, Scenario, get_scenario, sample_intervals, sample_scenario
+from torchrl_bier.envs.scenarios import (
+    SCENARIOS,
+    Scenario,
+    get_scenario,
+    sample_intervals,
+    sample_scenario,
+)
 
 Q = math.pi / 4
 TRAIN_CURRENT = (((0.1, 0.5),), ((-Q, Q),), ((-Q, Q),))
-S4_CURRENT = (((0.5, 1.0),), ((-math.pi, -math.pi / 2), (math.pi / 2, math.pi)),
-              ((-math.pi, -math.pi / 2), (math.pi / 2, math.pi)))
+S4_CURRENT = (
+    ((0.5, 1.0),),
+    ((-math.pi, -math.pi / 2), (math.pi / 2, math.pi)),
+    ((-math.pi, -math.pi / 2), (math.pi / 2, math.pi)),
+)
 EXPECTED = {  # name: (set point, (speed, horizontal, vertical))
     "train": (((0.1, 0.5),), TRAIN_CURRENT),
     "baseline": (((0.1, 0.5),), TRAIN_CURRENT),
@@ -39,31 +49,42 @@ def test_table_of_the_paper():
     for name, (setpoint, current) in EXPECTED.items():
         s = SCENARIOS[name]
         assert _same(s.setpoint, setpoint)
-        assert _same((s.current_speed, s.current_horizontal_angle, s.current_vertical_angle), current)
+        assert _same(
+            (s.current_speed, s.current_horizontal_angle, s.current_vertical_angle),
+            current,
+        )
         assert _same(s.orientation, ((-Q, Q),))
         assert s.has_jump == (name == "s6")
         assert not s.has_gauss_markov
     s6 = SCENARIOS["s6"]
     assert s6.jump_step == (100, 400)
-    assert _same((s6.jump_speed, s6.jump_horizontal_angle, s6.jump_vertical_angle), S4_CURRENT)
+    assert _same(
+        (s6.jump_speed, s6.jump_horizontal_angle, s6.jump_vertical_angle), S4_CURRENT
+    )
 
 
 @pytest.mark.parametrize("name", sorted(EXPECTED))
 def test_samples_lie_in_the_ranges(name):
     sc = SCENARIOS[name]
-    s = sample_scenario(sc, 20000, generator=torch.Generator().manual_seed(0), dtype=torch.float64)
+    s = sample_scenario(
+        sc, 20000, generator=torch.Generator().manual_seed(0), dtype=torch.float64
+    )
 
     def inside(x, ivs):
         return torch.stack([(x >= lo) & (x <= hi) for lo, hi in ivs]).any(0).all()
 
     assert inside(s.setpoint, sc.setpoint)
     assert inside(s.orientation, sc.orientation)
-    for k, ivs in enumerate((sc.current_speed, sc.current_horizontal_angle, sc.current_vertical_angle)):
+    for k, ivs in enumerate(
+        (sc.current_speed, sc.current_horizontal_angle, sc.current_vertical_angle)
+    ):
         assert inside(s.current[:, k], ivs)
     if sc.has_jump:
         assert ((s.jump_step >= 100) & (s.jump_step <= 400)).all()
         assert s.jump_step.min() < 110 and s.jump_step.max() > 390
-        for k, ivs in enumerate((sc.jump_speed, sc.jump_horizontal_angle, sc.jump_vertical_angle)):
+        for k, ivs in enumerate(
+            (sc.jump_speed, sc.jump_horizontal_angle, sc.jump_vertical_angle)
+        ):
             assert inside(s.jump_current[:, k], ivs)
     else:
         assert (s.jump_step == -1).all()
@@ -82,25 +103,42 @@ def test_union_of_intervals_is_sampled_uniformly():
 
 
 def test_point_intervals_and_reproducibility():
-    x = sample_intervals(((0.2, 0.2),), (10,), generator=torch.Generator().manual_seed(0))
+    x = sample_intervals(
+        ((0.2, 0.2),), (10,), generator=torch.Generator().manual_seed(0)
+    )
     assert (x == torch.tensor(0.2)).all()
-    y = sample_intervals(((1.0, 1.0), (2.0, 2.0)), (4000,), generator=torch.Generator().manual_seed(0))
-    assert set(y.tolist()) == {1.0, 2.0} and abs((y == 1).float().mean().item() - 0.5) < 0.03
+    y = sample_intervals(
+        ((1.0, 1.0), (2.0, 2.0)), (4000,), generator=torch.Generator().manual_seed(0)
+    )
+    assert (
+        set(y.tolist()) == {1.0, 2.0}
+        and abs((y == 1).float().mean().item() - 0.5) < 0.03
+    )
     a = sample_scenario(SCENARIOS["s6"], 50, generator=torch.Generator().manual_seed(5))
     b = sample_scenario(SCENARIOS["s6"], 50, generator=torch.Generator().manual_seed(5))
     for u, v in zip(a, b):
         torch.testing.assert_close(u, v)
 
 
-@pytest.mark.parametrize("kwargs,field", [
-    (dict(setpoint=((0.5, 0.1),)), "setpoint"),
-    (dict(setpoint=()), "setpoint"),
-    (dict(current_speed=((-1.0, 0.5),)), "current_speed"),
-    (dict(jump_step=(0, 10), jump_speed=((0.5, 1.0),), jump_horizontal_angle=((0.0, 1.0),),
-          jump_vertical_angle=((0.0, 1.0),)), "jump_step"),
-    (dict(jump_step=(10, 20)), "jump_speed"),
-    (dict(gauss_markov_mu=-1.0), "gauss_markov_mu"),
-])
+@pytest.mark.parametrize(
+    "kwargs,field",
+    [
+        (dict(setpoint=((0.5, 0.1),)), "setpoint"),
+        (dict(setpoint=()), "setpoint"),
+        (dict(current_speed=((-1.0, 0.5),)), "current_speed"),
+        (
+            dict(
+                jump_step=(0, 10),
+                jump_speed=((0.5, 1.0),),
+                jump_horizontal_angle=((0.0, 1.0),),
+                jump_vertical_angle=((0.0, 1.0),),
+            ),
+            "jump_step",
+        ),
+        (dict(jump_step=(10, 20)), "jump_speed"),
+        (dict(gauss_markov_mu=-1.0), "gauss_markov_mu"),
+    ],
+)
 def test_bad_scenarios_raise(kwargs, field):
     with pytest.raises(ValueError, match=field):
         Scenario(**kwargs)
@@ -122,17 +160,25 @@ def test_s6_current_jumps_exactly_at_the_drawn_step():
     after = env._jump_current_ned.clone()
     assert not torch.allclose(before, after)
     td = env.reset()
-    jump, before, after = env._jump_step.clone(), env._current_ned.clone(), env._jump_current_ned.clone()
+    jump, before, after = (
+        env._jump_step.clone(),
+        env._current_ned.clone(),
+        env._jump_current_ned.clone(),
+    )
     action = torch.zeros(6, 6)
     currents = []
     for _ in range(int(jump.max()) + 1):
         td = env.step(td.set("action", action))["next"]
         currents.append(td["current_ned"])
-    currents = torch.stack(currents, 1)  # [N, T, 3]; step index k uses the current of step k
+    currents = torch.stack(
+        currents, 1
+    )  # [N, T, 3]; step index k uses the current of step k
     for i in range(6):
         k = int(jump[i])
         torch.testing.assert_close(currents[i, :k], before[i].expand(k, 3))
-        torch.testing.assert_close(currents[i, k:], after[i].expand(currents.shape[1] - k, 3))
+        torch.testing.assert_close(
+            currents[i, k:], after[i].expand(currents.shape[1] - k, 3)
+        )
 
 
 def test_s1_has_no_current_and_train_has_one():
@@ -144,7 +190,12 @@ def test_s1_has_no_current_and_train_has_one():
 
 
 def test_gauss_markov_scenario_varies_the_current_within_bounds():
-    sc = dataclasses.replace(SCENARIOS["train"], name="gm", gauss_markov_mu=0.0, gauss_markov_noise=(0.05, 0.0, 0.0))
+    sc = dataclasses.replace(
+        SCENARIOS["train"],
+        name="gm",
+        gauss_markov_mu=0.0,
+        gauss_markov_noise=(0.05, 0.0, 0.0),
+    )
     env = RexROV2Env(num_envs=16, scenario=sc, seed=0)
     td = env.reset()
     c0 = td["current_ned"].norm(dim=-1)

@@ -4,6 +4,7 @@
 maximum sum of returns is obtained only by stabilising the vehicle" (section V-A). The property
 test below checks, over synthetic error sequences, which reading makes that true.
 """
+
 import dataclasses
 
 import gymnasium
@@ -20,20 +21,41 @@ from torchrl_bier.envs.scenarios import Scenario
 from torchrl_bier.envs.task import SUCCESS_MODES, UUVTaskConfig, episode_rewards
 
 P = RexROV2Params()
-STILL = Scenario(name="still", setpoint=((0.0, 0.0),), orientation=((0.0, 0.0),), current_speed=((0.0, 0.0),))
-HOLD = torch.tensor([[0.0, 0.0, P.buoyancy - P.weight, 0.0, 0.0, 0.0]])  # cancels the net buoyancy
+STILL = Scenario(
+    name="still",
+    setpoint=((0.0, 0.0),),
+    orientation=((0.0, 0.0),),
+    current_speed=((0.0, 0.0),),
+)
+HOLD = torch.tensor(
+    [[0.0, 0.0, P.buoyancy - P.weight, 0.0, 0.0, 0.0]]
+)  # cancels the net buoyancy
 
 
-def _hold(mode: str, steps: int, *, horizon: int = 300, reset_counter_at: int | None = None):
-    env = RexROV2Env(num_envs=1, scenario=STILL, seed=0, max_episode_steps=horizon,
-                     task=UUVTaskConfig(success_mode=mode))
+def _hold(
+    mode: str, steps: int, *, horizon: int = 300, reset_counter_at: int | None = None
+):
+    env = RexROV2Env(
+        num_envs=1,
+        scenario=STILL,
+        seed=0,
+        max_episode_steps=horizon,
+        task=UUVTaskConfig(success_mode=mode),
+    )
     td = env.reset()
     rows = []
     for t in range(steps):
         if reset_counter_at is not None and t == reset_counter_at:
-            env._in_thr = torch.zeros_like(env._in_thr)  # the vehicle left the threshold for a step
+            env._in_thr = torch.zeros_like(
+                env._in_thr
+            )  # the vehicle left the threshold for a step
         nxt = env.step(td.set("action", HOLD))["next"]
-        rows.append({k: nxt[k].item() for k in ("reward", "terminated", "truncated", "success", "step_count")})
+        rows.append(
+            {
+                k: nxt[k].item()
+                for k in ("reward", "terminated", "truncated", "success", "step_count")
+            }
+        )
         if nxt["done"].item():
             break
     return rows
@@ -41,7 +63,11 @@ def _hold(mode: str, steps: int, *, horizon: int = 300, reset_counter_at: int | 
 
 def test_terminate_pays_the_bonus_and_ends_at_success():
     rows = _hold("terminate", 300)
-    assert len(rows) == 100 and rows[-1]["terminated"] and rows[-1]["reward"] == pytest.approx(1000.0)
+    assert (
+        len(rows) == 100
+        and rows[-1]["terminated"]
+        and rows[-1]["reward"] == pytest.approx(1000.0)
+    )
     assert all(39.9 < r["reward"] <= 40.0 for r in rows[:-1])
 
 
@@ -52,14 +78,20 @@ def test_terminal_value_pays_the_bonus_and_what_the_horizon_had_left():
 
 
 @pytest.mark.parametrize("success_reward", ["replace", "add"])
-def test_continue_runs_the_horizon_and_pays_the_bonus_once_even_after_re_entering(success_reward):
+def test_continue_runs_the_horizon_and_pays_the_bonus_once_even_after_re_entering(
+    success_reward,
+):
     env_task = UUVTaskConfig(success_mode="continue", success_reward=success_reward)
-    env = RexROV2Env(num_envs=1, scenario=STILL, seed=0, max_episode_steps=300, task=env_task)
+    env = RexROV2Env(
+        num_envs=1, scenario=STILL, seed=0, max_episode_steps=300, task=env_task
+    )
     td = env.reset()
     rewards, done = [], []
     for t in range(300):
         if t == 150:
-            env._in_thr = torch.zeros_like(env._in_thr)  # left the threshold: the counter restarts
+            env._in_thr = torch.zeros_like(
+                env._in_thr
+            )  # left the threshold: the counter restarts
         nxt = env.step(td.set("action", HOLD))["next"]
         rewards.append(nxt["reward"].item())
         done.append((nxt["terminated"].item(), nxt["truncated"].item()))
@@ -67,18 +99,30 @@ def test_continue_runs_the_horizon_and_pays_the_bonus_once_even_after_re_enterin
     assert rewards[99] == pytest.approx(1000.0 + extra, abs=0.1)
     # the run restarted at step 151 reaches 100 again at step 250: no second bonus
     assert max(rewards[100:]) <= 40.0
-    assert not any(term for term, _ in done) and [trunc for _, trunc in done] == [False] * 299 + [True]
+    assert not any(term for term, _ in done) and [trunc for _, trunc in done] == [
+        False
+    ] * 299 + [True]
 
 
 def test_the_bonus_state_restarts_with_the_episode_and_survives_a_checkpoint():
-    env = RexROV2Env(num_envs=1, scenario=STILL, seed=0, max_episode_steps=120,
-                     task=UUVTaskConfig(success_mode="continue"))
+    env = RexROV2Env(
+        num_envs=1,
+        scenario=STILL,
+        seed=0,
+        max_episode_steps=120,
+        task=UUVTaskConfig(success_mode="continue"),
+    )
     td = env.reset()
     for _ in range(110):
         td = env.step(td.set("action", HOLD))["next"]
     assert env._bonus_paid.all()
-    clone = RexROV2Env(num_envs=1, scenario=STILL, seed=1, max_episode_steps=120,
-                       task=UUVTaskConfig(success_mode="continue"))
+    clone = RexROV2Env(
+        num_envs=1,
+        scenario=STILL,
+        seed=1,
+        max_episode_steps=120,
+        task=UUVTaskConfig(success_mode="continue"),
+    )
     clone.load_state_dict(env.state_dict())
     assert clone._bonus_paid.all()
     env.reset()
@@ -87,10 +131,14 @@ def test_the_bonus_state_restarts_with_the_episode_and_survives_a_checkpoint():
 
 @pytest.mark.parametrize("mode", SUCCESS_MODES)
 @pytest.mark.parametrize("kernel", ["tensor", "scalar"])
-def test_the_env_pays_what_the_naive_reference_says_on_closed_loop_episodes(mode, kernel):
+def test_the_env_pays_what_the_naive_reference_says_on_closed_loop_episodes(
+    mode, kernel
+):
     """Both kernels, a real PID episode of each of 4 vehicles: rewards == episode_rewards(errors)."""
     task = UUVTaskConfig(success_mode=mode, max_episode_steps=200)
-    env = make_uuv_env("train", num_envs=4, seed=5, task=task, kernel=kernel, dtype=torch.float64)
+    env = make_uuv_env(
+        "train", num_envs=4, seed=5, task=task, kernel=kernel, dtype=torch.float64
+    )
     td = env.reset()
     poles = fixed_pid_poles(torch.float64).expand(4, 18)
     errors, rewards, alive = [], [], []
@@ -99,7 +147,9 @@ def test_the_env_pays_what_the_naive_reference_says_on_closed_loop_episodes(mode
         td = env.step(td.set("action", poles))
         nxt = td["next"]
         errors.append(nxt["errors"].clone())
-        rewards.append(torch.where(live, nxt["reward"][:, 0], torch.zeros(4, dtype=torch.float64)))
+        rewards.append(
+            torch.where(live, nxt["reward"][:, 0], torch.zeros(4, dtype=torch.float64))
+        )
         live = live & ~nxt["done"][:, 0]
         td = env.step_mdp(td)
     ref, length = episode_rewards(torch.stack(errors, 1), task)
@@ -108,7 +158,9 @@ def test_the_env_pays_what_the_naive_reference_says_on_closed_loop_episodes(mode
     if mode == "continue":
         assert (length == 200).all()
     else:
-        assert (length < 200).any()  # some vehicle succeeded and ended its episode (the PID settles ~140)
+        assert (
+            length < 200
+        ).any()  # some vehicle succeeded and ended its episode (the PID settles ~140)
 
 
 # ------------------------------------------------------------------------------------------------
@@ -119,7 +171,9 @@ SMALL = UUVTaskConfig(success_steps=10, max_episode_steps=60)
 
 def _return(errors: np.ndarray, config: UUVTaskConfig, gamma: float) -> float:
     rewards, _ = episode_rewards(torch.tensor(errors, dtype=torch.float64), config)
-    return float((rewards * gamma ** torch.arange(rewards.shape[-1], dtype=torch.float64)).sum())
+    return float(
+        (rewards * gamma ** torch.arange(rewards.shape[-1], dtype=torch.float64)).sum()
+    )
 
 
 def _never_succeeds(errors: np.ndarray, config: UUVTaskConfig) -> bool:
@@ -132,7 +186,9 @@ def _never_succeeds(errors: np.ndarray, config: UUVTaskConfig) -> bool:
 
 
 error_sequences = st.lists(
-    st.lists(st.floats(0.0, 0.2, allow_nan=False), min_size=6, max_size=6), min_size=60, max_size=60
+    st.lists(st.floats(0.0, 0.2, allow_nan=False), min_size=6, max_size=6),
+    min_size=60,
+    max_size=60,
 ).map(np.array)
 
 
@@ -141,13 +197,17 @@ error_sequences = st.lists(
 @pytest.mark.parametrize("mode", ["continue", "terminal_value"])
 @settings(max_examples=40, deadline=None)
 @given(errors=error_sequences, switch=st.integers(0, 50))
-def test_stabilising_from_any_step_beats_every_trajectory_that_does_not(mode, gamma, success_reward, errors, switch):
+def test_stabilising_from_any_step_beats_every_trajectory_that_does_not(
+    mode, gamma, success_reward, errors, switch
+):
     """Replacing a non-succeeding trajectory's tail (from any step) by stabilisation raises its return."""
     cfg = dataclasses.replace(SMALL, success_mode=mode, success_reward=success_reward)
     if not _never_succeeds(errors, cfg):
         return
     stabilised = errors.copy()
-    stabilised[switch:] = 0.0  # on the set point from ``switch`` on: success 10 steps later (switch <= 50)
+    stabilised[switch:] = (
+        0.0  # on the set point from ``switch`` on: success 10 steps later (switch <= 50)
+    )
     assert _return(stabilised, cfg, gamma) > _return(errors, cfg, gamma)
 
 
@@ -160,7 +220,10 @@ def test_the_literal_reading_pays_more_for_hovering_outside_the_threshold(gamma)
     stabilise = np.zeros((60, 6))
     assert _never_succeeds(hover, cfg) and not _never_succeeds(stabilise, cfg)
     assert _return(hover, cfg, gamma) > _return(stabilise, cfg, gamma)
-    for mode in ("continue", "terminal_value"):  # and the two other readings rank them the right way
+    for mode in (
+        "continue",
+        "terminal_value",
+    ):  # and the two other readings rank them the right way
         other = dataclasses.replace(cfg, success_mode=mode)
         assert _return(stabilise, other, gamma) > _return(hover, other, gamma)
 
@@ -173,7 +236,11 @@ def test_episode_rewards_validates_and_the_config_names_the_allowed_modes():
 
 
 def test_gymnasium_env_follows_the_reading():
-    env = gymnasium.make("torchrl_bier/RexROV2-v0", scenario="s1", task=UUVTaskConfig(success_mode="continue"))
+    env = gymnasium.make(
+        "torchrl_bier/RexROV2-v0",
+        scenario="s1",
+        task=UUVTaskConfig(success_mode="continue"),
+    )
     env.reset(seed=0)
     poles = fixed_pid_poles().numpy()
     steps, succeeded = 0, False
@@ -185,10 +252,18 @@ def test_gymnasium_env_follows_the_reading():
         if truncated:
             break
     assert steps == 500 and succeeded
-    env = gymnasium.make("torchrl_bier/RexROV2-v0", scenario="s1", task=UUVTaskConfig(success_mode="terminal_value"))
+    env = gymnasium.make(
+        "torchrl_bier/RexROV2-v0",
+        scenario="s1",
+        task=UUVTaskConfig(success_mode="terminal_value"),
+    )
     env.reset(seed=0)
     for steps in range(1, 501):
         _, reward, terminated, truncated, info = env.step(poles)
         if terminated or truncated:
             break
-    assert terminated and info["success"] and reward == pytest.approx(1000.0 + 40.0 * (500 - steps))
+    assert (
+        terminated
+        and info["success"]
+        and reward == pytest.approx(1000.0 + 40.0 * (500 - steps))
+    )

@@ -15,6 +15,7 @@ Every call appends its argv to the JSON-lines file named by ``$FAKE_TRAINER_CALL
 process kills itself with SIGKILL (a run killed mid-way); ``$FAKE_TRAINER_SLEEP`` seconds: it
 sleeps half-way (a run still going).
 """
+
 import csv
 import json
 import os
@@ -42,7 +43,9 @@ def train(argv):
     with open(os.path.join(run_dir, "config.json"), "w") as f:
         json.dump({"preset": _opt(argv, "--preset"), **kv}, f)
     kill = os.environ.get("FAKE_TRAINER_KILL") == kv["run_name"]
-    with open(os.path.join(run_dir, "logs", "scalars", "episode", "norm_return.csv"), "a") as log:
+    with open(
+        os.path.join(run_dir, "logs", "scalars", "episode", "norm_return.csv"), "a"
+    ) as log:
         while frames < total:
             frames += 100
             log.write(f"{frames // 100},{0.5 + frames / (10 * total)}\n")
@@ -63,14 +66,34 @@ def evaluate(argv):
     out = _opt(argv, "--out")
     os.makedirs(out, exist_ok=True)
     label = "PID" if "--fixed-pid" in argv else _opt(argv, "--label")
-    fields = ["controller", "scenario", "horizon", "episodes", "rmse_mean", "rmse_step_mean",
-              "norm_return_mean", "norm_return_std", "success_rate"]
+    fields = [
+        "controller",
+        "scenario",
+        "horizon",
+        "episodes",
+        "rmse_mean",
+        "rmse_step_mean",
+        "norm_return_mean",
+        "norm_return_std",
+        "success_rate",
+    ]
     with open(os.path.join(out, "table1.csv"), "w", newline="") as f:
         w = csv.writer(f)
         w.writerow(fields)
         for sc in _opt(argv, "--scenarios").split(","):
-            w.writerow([label, sc, "ends at success" if "--terminate-on-success" in argv else "full",
-                        _opt(argv, "--episodes"), 0.1, 0.02, 0.8, 0.05, 0.5])
+            w.writerow(
+                [
+                    label,
+                    sc,
+                    "ends at success" if "--terminate-on-success" in argv else "full",
+                    _opt(argv, "--episodes"),
+                    0.1,
+                    0.02,
+                    0.8,
+                    0.05,
+                    0.5,
+                ]
+            )
     with open(os.path.join(out, "table1.md"), "w") as f:
         f.write(f"| {label} |\n")
     return 0

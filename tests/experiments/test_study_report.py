@@ -1,4 +1,5 @@
 """The study's statistics and report (experiments/study_report.py) on synthetic data with known answers."""
+
 import doctest
 import importlib
 import json
@@ -19,19 +20,33 @@ rep = load_experiment("study_report")
 REPS = 1000
 
 
-REPORTING_MODULES = sorted(m.name for m in pkgutil.iter_modules([os.path.join(REPO, "experiments", "reporting")]))
+REPORTING_MODULES = sorted(
+    m.name
+    for m in pkgutil.iter_modules([os.path.join(REPO, "experiments", "reporting")])
+)
 
 
 def test_the_reporting_package_has_its_modules():
-    assert {"paper", "results", "statistics", "scores", "markdown", "figures", "claims", "report",
-            "document"} <= set(REPORTING_MODULES)
+    assert {
+        "paper",
+        "results",
+        "statistics",
+        "scores",
+        "markdown",
+        "figures",
+        "claims",
+        "report",
+        "document",
+    } <= set(REPORTING_MODULES)
 
 
 @pytest.mark.parametrize("name", REPORTING_MODULES)
 def test_docstring_examples(name):
     # experiments/reporting/ (the library behind study_report.py) is not in the package's doctest sweep
     module = importlib.import_module(f"reporting.{name}")
-    result = doctest.testmod(module, optionflags=doctest.ELLIPSIS | doctest.NORMALIZE_WHITESPACE)
+    result = doctest.testmod(
+        module, optionflags=doctest.ELLIPSIS | doctest.NORMALIZE_WHITESPACE
+    )
     assert result.failed == 0, result
 
 
@@ -54,7 +69,7 @@ def test_the_script_re_exports_the_library():
 def test_moving_average_against_a_loop():
     rng = np.random.default_rng(0)
     v = rng.normal(size=57)
-    naive = [sum(v[i:i + 10]) / 10 for i in range(len(v) - 9)]
+    naive = [sum(v[i : i + 10]) / 10 for i in range(len(v) - 9)]
     np.testing.assert_allclose(rep.moving_average(v, 10), naive)
     assert len(rep.moving_average(v[:9], 10)) == 0
     with pytest.raises(ValueError, match="window"):
@@ -66,7 +81,9 @@ def test_first_crossing_at_a_known_episode(k):
     # k episodes at 0.5 then 0.9: the mean of the last 100 exceeds 0.81 once 78 of them are at 0.9
     values = [0.5] * k + [0.9] * 300
     assert rep.first_crossing(values, threshold=0.81, window=100) == max(k + 78, 100)
-    naive = next(i for i in range(100, len(values) + 1) if np.mean(values[i - 100:i]) > 0.81)
+    naive = next(
+        i for i in range(100, len(values) + 1) if np.mean(values[i - 100 : i]) > 0.81
+    )
     assert rep.first_crossing(values, threshold=0.81, window=100) == naive
     assert rep.first_crossing([0.5] * 500, threshold=0.81, window=100) is None
     # a single early spike does not count: full windows only
@@ -91,13 +108,18 @@ def test_the_ci_of_a_known_difference_contains_it():
     assert est["x"]["iqm"] == pytest.approx(np.mean(np.sort(x)[1:4]))
     r, rlo, rhi = rep.ratio_ci(3.0 * y, y, reps=REPS)
     assert r == pytest.approx(3.0) and rlo <= 3.0 <= rhi
-    assert rep.verdict(lo, hi) == "holds" and rep.verdict(-hi, -lo) == "does not hold (CI below 0)"
+    assert (
+        rep.verdict(lo, hi) == "holds"
+        and rep.verdict(-hi, -lo) == "does not hold (CI below 0)"
+    )
     assert rep.verdict(rlo, rhi, null=1.0) == "holds"
 
 
 def test_the_ci_of_a_mean_covers_it_in_about_95_percent_of_experiments():
     rng = np.random.default_rng(2)
-    trials = {f"t{t}": rng.normal(0.0, 1.0, size=30) for t in range(200)}  # bootstrapped together, one per task
+    trials = {
+        f"t{t}": rng.normal(0.0, 1.0, size=30) for t in range(200)
+    }  # bootstrapped together, one per task
     est = rep.interval_estimates(trials, reps=1000)
     hits = sum(e["mean_lo"] <= 0.0 <= e["mean_hi"] for e in est.values())
     assert 170 <= hits <= 200  # percentile bootstrap of 30 normal samples: ~93-95 %
@@ -112,15 +134,27 @@ def test_probability_of_improvement_known_cases():
     same = [1.0, 2.0, 3.0, 4.0]
     p, lo, hi = rep.probability_of_improvement(same, same, reps=REPS)
     assert p == 0.5 and lo <= 0.5 <= hi
-    assert rep.probability_of_improvement([10.0, 11.0, 12.0], [1.0, 2.0, 3.0], reps=REPS)[0] == 1.0
-    assert rep.probability_of_improvement([1.0, 2.0, 3.0], [10.0, 11.0, 12.0], reps=REPS)[0] == 0.0
+    assert (
+        rep.probability_of_improvement([10.0, 11.0, 12.0], [1.0, 2.0, 3.0], reps=REPS)[
+            0
+        ]
+        == 1.0
+    )
+    assert (
+        rep.probability_of_improvement([1.0, 2.0, 3.0], [10.0, 11.0, 12.0], reps=REPS)[
+            0
+        ]
+        == 0.0
+    )
     # against a naive count of pairs (ties one half)
     x, y = [1.0, 3.0, 5.0], [2.0, 3.0, 4.0]
     naive = np.mean([(a > b) + 0.5 * (a == b) for a in x for b in y])
     assert rep.probability_of_improvement(x, y, reps=REPS)[0] == pytest.approx(naive)
     # two samples of one distribution: close to one half
     rng = np.random.default_rng(3)
-    p = rep.probability_of_improvement(rng.normal(size=200), rng.normal(size=200), reps=200)[0]
+    p = rep.probability_of_improvement(
+        rng.normal(size=200), rng.normal(size=200), reps=200
+    )[0]
     assert abs(p - 0.5) < 0.07
 
 
@@ -150,7 +184,9 @@ def test_curve_band_contains_the_mean_and_is_zero_width_without_spread():
     rng = np.random.default_rng(5)
     curves = rng.normal(size=(6, 40)).cumsum(axis=1)
     mean, lo, hi = rep.curve_band(curves, reps=4000)
-    draws = np.stack([curves[rng.integers(0, 6, size=6)].mean(axis=0) for _ in range(4000)])
+    draws = np.stack(
+        [curves[rng.integers(0, 6, size=6)].mean(axis=0) for _ in range(4000)]
+    )
     scale = curves.std()
     np.testing.assert_allclose(lo, np.percentile(draws, 2.5, axis=0), atol=0.1 * scale)
     np.testing.assert_allclose(hi, np.percentile(draws, 97.5, axis=0), atol=0.1 * scale)
@@ -170,18 +206,41 @@ def _csv(path, rows):
 def _run(root, study, label, *, preset, variant, seed, train, evals, table=None):
     d = os.path.join(root, study, label)
     metric = "norm_return" if preset.startswith("uuv") else "return"
-    _csv(os.path.join(d, "logs/scalars/episode", metric + ".csv"), enumerate(train, start=1))
+    _csv(
+        os.path.join(d, "logs/scalars/episode", metric + ".csv"),
+        enumerate(train, start=1),
+    )
     _csv(os.path.join(d, "logs/scalars/eval", metric + "_mean.csv"), evals)
     with open(os.path.join(d, "summary.json"), "w") as f:
-        json.dump({"commit": "abc123", "commit_at_start": "abc123", "frames": evals[-1][0], "episodes": len(train)}, f)
-    meta = {"study": study, "label": label, "preset": preset, "variant": variant, "seed": seed, "complete": True,
-            "task": "uuv" if preset.startswith("uuv") else preset, "train_wall_s": 60.0, "eval_wall_s": 6.0,
-            "train_attempts": 1, "cpu_model": "test CPU"}
+        json.dump(
+            {
+                "commit": "abc123",
+                "commit_at_start": "abc123",
+                "frames": evals[-1][0],
+                "episodes": len(train),
+            },
+            f,
+        )
+    meta = {
+        "study": study,
+        "label": label,
+        "preset": preset,
+        "variant": variant,
+        "seed": seed,
+        "complete": True,
+        "task": "uuv" if preset.startswith("uuv") else preset,
+        "train_wall_s": 60.0,
+        "eval_wall_s": 6.0,
+        "train_attempts": 1,
+        "cpu_model": "test CPU",
+    }
     with open(os.path.join(d, "run_meta.json"), "w") as f:
         json.dump(meta, f)
     if table:
         with open(os.path.join(d, "table1.csv"), "w") as f:
-            f.write("controller,scenario,horizon,episodes,rmse_mean,norm_return_mean,norm_return_std,success_rate\n")
+            f.write(
+                "controller,scenario,horizon,episodes,rmse_mean,norm_return_mean,norm_return_std,success_rate\n"
+            )
             for sc, (rmse, nr) in table.items():
                 f.write(f"SAC+{variant.upper()},{sc},full,500,{rmse},{nr},0.05,0.5\n")
 
@@ -195,64 +254,145 @@ def tree(tmp_path):
     # UUV: BIER crosses the PID's 0.81 at episode k + 78 (k = 100, 120, 140); CER never does.
     for seed in range(3):
         k = 100 + 20 * seed
-        _run(root, "uuv-main", f"uuv-bier-seed{seed}", preset="uuv-study", variant="bier", seed=seed,
-             train=[0.5] * k + [0.9] * 200, evals=[(16000, 0.7), (32000, 0.85 + 0.01 * seed)],
-             table={sc: (0.10, 0.90 + 0.01 * seed) for sc in SCEN})
-        _run(root, "uuv-main", f"uuv-cer-seed{seed}", preset="uuv-study", variant="cer", seed=seed,
-             train=[0.5, 0.6] * 150, evals=[(16000, 0.6), (32000, 0.7 + 0.01 * seed)],
-             table={sc: (0.12, 0.80 + 0.01 * seed) for sc in SCEN})
+        _run(
+            root,
+            "uuv-main",
+            f"uuv-bier-seed{seed}",
+            preset="uuv-study",
+            variant="bier",
+            seed=seed,
+            train=[0.5] * k + [0.9] * 200,
+            evals=[(16000, 0.7), (32000, 0.85 + 0.01 * seed)],
+            table={sc: (0.10, 0.90 + 0.01 * seed) for sc in SCEN},
+        )
+        _run(
+            root,
+            "uuv-main",
+            f"uuv-cer-seed{seed}",
+            preset="uuv-study",
+            variant="cer",
+            seed=seed,
+            train=[0.5, 0.6] * 150,
+            evals=[(16000, 0.6), (32000, 0.7 + 0.01 * seed)],
+            table={sc: (0.12, 0.80 + 0.01 * seed) for sc in SCEN},
+        )
     pid = os.path.join(root, "uuv-main", "fixed-pid")
     os.makedirs(os.path.join(pid, "train-ends-at-success"))
     with open(os.path.join(pid, "table1.csv"), "w") as f:
-        f.write("controller,scenario,horizon,episodes,rmse_mean,rmse_step_mean,norm_return_mean,norm_return_std,success_rate\n")
-        f.writelines(f"PID,{sc},full,500,0.11,0.02,{0.95 if sc in ('s4', 's5') else 0.81},0.02,0.1\n" for sc in SCEN)
+        f.write(
+            "controller,scenario,horizon,episodes,rmse_mean,rmse_step_mean,norm_return_mean,norm_return_std,success_rate\n"
+        )
+        f.writelines(
+            f"PID,{sc},full,500,0.11,0.02,{0.95 if sc in ('s4', 's5') else 0.81},0.02,0.1\n"
+            for sc in SCEN
+        )
     with open(os.path.join(pid, "train-ends-at-success", "table1.csv"), "w") as f:
-        f.write("controller,scenario,horizon,episodes,rmse_mean,rmse_step_mean,norm_return_mean,norm_return_std,success_rate\n"
-                "PID,train,ends at success,500,0.2,0.03,0.81,0.05,0.1\n")
+        f.write(
+            "controller,scenario,horizon,episodes,rmse_mean,rmse_step_mean,norm_return_mean,norm_return_std,success_rate\n"
+            "PID,train,ends at success,500,0.2,0.03,0.81,0.05,0.1\n"
+        )
     # Hopper: BIER = 3 x CER at the end; B2 best early, worst overall
     finals = {"bier": 900.0, "cer": 300.0, "b1": 600.0, "b2": 100.0}
     for v, final in finals.items():
         for seed in range(3):
             early = 500.0 if v == "b2" else 50.0
-            evals = [(10000 * (i + 1), early if i < 2 else final + 10 * seed) for i in range(9)]
-            _run(root, "hopper", f"hopper-{v}-seed{seed}", preset="hopper", variant=v, seed=seed,
-                 train=list(np.linspace(10, final, 150)), evals=evals)
+            evals = [
+                (10000 * (i + 1), early if i < 2 else final + 10 * seed)
+                for i in range(9)
+            ]
+            _run(
+                root,
+                "hopper",
+                f"hopper-{v}-seed{seed}",
+                preset="hopper",
+                variant=v,
+                seed=seed,
+                train=list(np.linspace(10, final, 150)),
+                evals=evals,
+            )
     return root
 
 
 def test_the_report_of_a_uuv_study_has_the_known_answers(tree):
     written = rep.study_report(tree, "uuv-main", reps=300, poi_reps=100, curve_reps=100)
     out = os.path.join(tree, "uuv-main", "report")
-    for name in ("curves_uuv-study", "cells", "comparisons", "crossings", "table1", "claims", "provenance", "summary"):
+    for name in (
+        "curves_uuv-study",
+        "cells",
+        "comparisons",
+        "crossings",
+        "table1",
+        "claims",
+        "provenance",
+        "summary",
+    ):
         assert os.path.isfile(written[name]) and os.path.dirname(written[name]) == out
     assert os.path.getsize(written["curves_uuv-study"]) > 10_000  # a real PNG
     crossings = open(written["crossings"]).read()
     for seed in range(3):
-        assert f"| BIER | {seed} | {100 + 20 * seed + 200} | episode {100 + 20 * seed + 78} |" in crossings
+        assert (
+            f"| BIER | {seed} | {100 + 20 * seed + 200} | episode {100 + 20 * seed + 78} |"
+            in crossings
+        )
         assert f"| CER | {seed} | 300 | not within 300 episodes |" in crossings
-    assert "0.810" in crossings  # the PID's training reading, from fixed-pid/train-ends-at-success
+    assert (
+        "0.810" in crossings
+    )  # the PID's training reading, from fixed-pid/train-ends-at-success
     table = open(written["table1"]).read()
     # BIER's normalised return per scenario: mean of 0.90, 0.91, 0.92 over the seeds
-    assert "| baseline | 0.910 [" in table and "0.922 +- 0.025" in table and "0.910 +- 0.046" in table
-    s4 = next(line for line in table.splitlines() if line.startswith("| s4 |") and "PID" in line)
-    assert s4.rstrip(" |").endswith("PID | PID")  # best here: the PID (0.95); in the paper: the PID
-    assert "RMSE (b)" in table  # the reading is named even when only the PID's CSV has the column
+    assert (
+        "| baseline | 0.910 [" in table
+        and "0.922 +- 0.025" in table
+        and "0.910 +- 0.046" in table
+    )
+    s4 = next(
+        line
+        for line in table.splitlines()
+        if line.startswith("| s4 |") and "PID" in line
+    )
+    assert s4.rstrip(" |").endswith(
+        "PID | PID"
+    )  # best here: the PID (0.95); in the paper: the PID
+    assert (
+        "RMSE (b)" in table
+    )  # the reading is named even when only the PID's CSV has the column
     claims = open(written["claims"]).read()
     assert "3 of 3 seeds crossed (episodes 178, 198, 218)" in claims
     assert "0 of 3 seeds crossed" in claims
     assert "BIER ends above CER (final evaluation) | BIER - CER 0.150 [" in claims
 
 
-def test_table1_takes_the_uniform_column_from_uuv_uniform_and_compares_bier_with_it(tree):
+def test_table1_takes_the_uniform_column_from_uuv_uniform_and_compares_bier_with_it(
+    tree,
+):
     for seed in range(3):  # uniform 0.05 below BIER on every scenario and seed
-        _run(tree, "uuv-uniform", f"uuv-uniform-seed{seed}", preset="uuv-study", variant="uniform", seed=seed,
-             train=[0.5] * 300, evals=[(16000, 0.6), (32000, 0.7)],
-             table={sc: (0.11, 0.85 + 0.01 * seed) for sc in SCEN})
-    table = open(rep.study_report(tree, "uuv-main", reps=300, poi_reps=100, curve_reps=100)["table1"]).read()
+        _run(
+            tree,
+            "uuv-uniform",
+            f"uuv-uniform-seed{seed}",
+            preset="uuv-study",
+            variant="uniform",
+            seed=seed,
+            train=[0.5] * 300,
+            evals=[(16000, 0.6), (32000, 0.7)],
+            table={sc: (0.11, 0.85 + 0.01 * seed) for sc in SCEN},
+        )
+    table = open(
+        rep.study_report(tree, "uuv-main", reps=300, poi_reps=100, curve_reps=100)[
+            "table1"
+        ]
+    ).read()
     assert "| scenario | BIER (n=3) | CER (n=3) | uniform (n=3) | fixed PID |" in table
-    baseline = next(line for line in table.splitlines() if line.startswith("| baseline | 0.910 ["))
-    assert baseline.split(" | ")[3].startswith("0.860 [")  # the uniform column: mean of 0.85, 0.86, 0.87
-    assert "**BIER - CER, normalised return, per scenario (claim 2: BIER >= CER everywhere)**" in table
+    baseline = next(
+        line for line in table.splitlines() if line.startswith("| baseline | 0.910 [")
+    )
+    assert baseline.split(" | ")[3].startswith(
+        "0.860 ["
+    )  # the uniform column: mean of 0.85, 0.86, 0.87
+    assert (
+        "**BIER - CER, normalised return, per scenario (claim 2: BIER >= CER everywhere)**"
+        in table
+    )
     block = table.split("**BIER - uniform, normalised return, per scenario**")[1]
     assert "| s6 | 0.050 [" in block, block  # 0.91 - 0.86
     assert "| baseline | 0.050 [" in block and block.count("| holds |") == 7, block
@@ -262,17 +402,32 @@ def test_the_report_of_the_hopper_study_has_the_known_answers(tree):
     written = rep.study_report(tree, "hopper", reps=300, poi_reps=100, curve_reps=100)
     claims = open(written["claims"]).read()
     assert "BIER / CER, final evaluation, 2.9" in claims  # (900 + 10) / (300 + 10)
-    assert "BIER / CER, mean of the last 3 evaluations, 2.9" in claims  # the last 3 points are the final's
-    assert "the paper's factor inside the CI" in claims or "the paper's factor outside the CI" in claims
-    assert "hopper: B2 alone is best early but worst overall" in claims and "| holds on the means" in claims
+    assert (
+        "BIER / CER, mean of the last 3 evaluations, 2.9" in claims
+    )  # the last 3 points are the final's
+    assert (
+        "the paper's factor inside the CI" in claims
+        or "the paper's factor outside the CI" in claims
+    )
+    assert (
+        "hopper: B2 alone is best early but worst overall" in claims
+        and "| holds on the means" in claims
+    )
     assert "B1 + B2 (BIER) beats B1 alone | BIER - B1 alone final 300.0 [" in claims
     refs = open(written["references"]).read()
-    assert "3542 +- 52" in refs and "| hopper | BIER | 90,000 | 910.0 | — |" in refs  # no public SAC at 90k
+    assert (
+        "3542 +- 52" in refs and "| hopper | BIER | 90,000 | 910.0 | — |" in refs
+    )  # no public SAC at 90k
     assert "public SAC at the same steps" in refs and "thu-ml/tianshou@39acf209" in refs
     cells = open(written["cells"]).read()
     assert "| hopper | CER | final evaluation | 3 | 310.0 [300.0, 320.0] |" in cells
-    comparisons = open(written["comparisons"]).read()  # B2's "best early" has its CIs too
-    assert "| hopper | BIER | B2 alone | early evaluation (first third after the warm-up) |" in comparisons
+    comparisons = open(
+        written["comparisons"]
+    ).read()  # B2's "best early" has its CIs too
+    assert (
+        "| hopper | BIER | B2 alone | early evaluation (first third after the warm-up) |"
+        in comparisons
+    )
 
 
 def test_public_sac_references_at_the_runs_step_counts():
@@ -287,8 +442,13 @@ def test_public_sac_references_at_the_runs_step_counts():
 
 def test_reproduction_sections_and_assembly(tree, tmp_path):
     docs = tmp_path / "docs"
-    path = rep.assemble_reproduction({"mujoco-hopper": "Our measured answer."}, results_root=tree,
-                                     out_path=str(docs / "REPRODUCTION.md"), reps=100, poi_reps=50)
+    path = rep.assemble_reproduction(
+        {"mujoco-hopper": "Our measured answer."},
+        results_root=tree,
+        out_path=str(docs / "REPRODUCTION.md"),
+        reps=100,
+        poi_reps=50,
+    )
     text = open(path).read()
     for claim in rep.CLAIMS:
         assert f"## {claim.title}" in text
@@ -296,13 +456,26 @@ def test_reproduction_sections_and_assembly(tree, tmp_path):
     assert "*Study `pendulums`: no finished run" in text
     assert "](../results/hopper/report/curves_hopper.png)" in text
     with pytest.raises(ValueError, match="no claim"):
-        rep.assemble_reproduction({"nope": "x"}, results_root=tree, out_path=str(docs / "R.md"))
+        rep.assemble_reproduction(
+            {"nope": "x"}, results_root=tree, out_path=str(docs / "R.md")
+        )
 
 
 def test_early_scores_leave_out_the_evaluations_of_the_untrained_policy(tmp_path):
     root = str(tmp_path / "results")
-    evals = [(10_000, 999.0)] + [(s, float(s // 1000)) for s in range(20_000, 100_001, 10_000)]
-    _run(root, "hopper", "hopper-b2-seed0", preset="hopper", variant="b2", seed=0, train=[1.0] * 10, evals=evals)
+    evals = [(10_000, 999.0)] + [
+        (s, float(s // 1000)) for s in range(20_000, 100_001, 10_000)
+    ]
+    _run(
+        root,
+        "hopper",
+        "hopper-b2-seed0",
+        preset="hopper",
+        variant="b2",
+        seed=0,
+        train=[1.0] * 10,
+        evals=evals,
+    )
     (run,) = rep.load_study(root, "hopper")
     assert run.learning_starts == 0  # no config.json: every point counts
     assert rep.run_scores(run)["early_eval"] == (999.0 + 20 + 30) / 3
@@ -310,17 +483,34 @@ def test_early_scores_leave_out_the_evaluations_of_the_untrained_policy(tmp_path
         json.dump({"init_random_frames": 10_000}, f)
     scores = rep.run_scores(run)
     assert run.learning_starts == 10_000
-    assert scores["early_eval"] == (20 + 30 + 40) / 3  # the first third of the 9 points after 10k steps
-    assert scores["auc_eval"] == np.mean([v for _, v in evals])  # the AUC keeps every point
+    assert (
+        scores["early_eval"] == (20 + 30 + 40) / 3
+    )  # the first third of the 9 points after 10k steps
+    assert scores["auc_eval"] == np.mean(
+        [v for _, v in evals]
+    )  # the AUC keeps every point
     assert scores["late_eval"] == (80 + 90 + 100) / 3 and scores["final_eval"] == 100
 
 
 def test_table1_shows_each_learned_controller_minus_the_pid_per_scenario(tree):
-    table = open(rep.study_report(tree, "uuv-main", reps=300, poi_reps=100, curve_reps=100)["table1"]).read()
-    block = table.split("**Learned minus fixed PID, normalised return, per scenario**")[1].split("\n\n")[1]
+    table = open(
+        rep.study_report(tree, "uuv-main", reps=300, poi_reps=100, curve_reps=100)[
+            "table1"
+        ]
+    ).read()
+    block = table.split("**Learned minus fixed PID, normalised return, per scenario**")[
+        1
+    ].split("\n\n")[1]
     assert "| scenario | BIER - PID [95% CI] | CER - PID [95% CI] |" in block
-    baseline = next(line for line in block.splitlines() if line.startswith("| baseline |"))
-    assert "| 0.100 [" in baseline and "(above)" in baseline.split(" | ")[1]  # 0.91 - 0.81
-    assert "(above)" not in baseline.split(" | ")[2] and "(below)" not in baseline.split(" | ")[2]  # CER: 0.81 - 0.81
+    baseline = next(
+        line for line in block.splitlines() if line.startswith("| baseline |")
+    )
+    assert (
+        "| 0.100 [" in baseline and "(above)" in baseline.split(" | ")[1]
+    )  # 0.91 - 0.81
+    assert (
+        "(above)" not in baseline.split(" | ")[2]
+        and "(below)" not in baseline.split(" | ")[2]
+    )  # CER: 0.81 - 0.81
     s4 = next(line for line in block.splitlines() if line.startswith("| s4 |"))
     assert "-0.040 [" in s4 and "(below)" in s4.split(" | ")[1]  # 0.91 - 0.95

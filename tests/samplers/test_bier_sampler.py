@@ -1,4 +1,5 @@
 """BIERSampler: split, memory ids, and the law of every recency rule (fixed seeds)."""
+
 import numpy as np
 import pytest
 import torch
@@ -16,20 +17,37 @@ P_MIN = 1e-3  # a correct sampler fails one of these tests with probability ~1e-
 def filled(n1: int, n2: int, *, cap1: int = None, sampler=None, seed: int = 0):
     """A buffer whose B1 holds n1 rows (stride 1) and B2 n2 rows (rewards increase: all admitted)."""
     cap1 = cap1 or n1
-    storage = BIERStorage(sequential_capacity=cap1, optimistic_capacity=max(n2, 1), stride=1,
-                          reward_window=10, memories="both" if n2 else "sequential")
-    rb = TensorDictReplayBuffer(storage=storage, sampler=sampler or BIERSampler(), writer=BIERWriter())
+    storage = BIERStorage(
+        sequential_capacity=cap1,
+        optimistic_capacity=max(n2, 1),
+        stride=1,
+        reward_window=10,
+        memories="both" if n2 else "sequential",
+    )
+    rb = TensorDictReplayBuffer(
+        storage=storage, sampler=sampler or BIERSampler(), writer=BIERWriter()
+    )
     rb.set_rng(torch.Generator().manual_seed(seed))
     total = max(n1, n2)
     # rows: B1 keeps all (stride 1, FIFO beyond cap1); B2 keeps the last n2 (increasing rewards)
-    rb.extend(TensorDict({"id": torch.arange(total), ("next", "reward"): torch.arange(total, dtype=torch.float32).unsqueeze(-1)}, [total]))
+    rb.extend(
+        TensorDict(
+            {
+                "id": torch.arange(total),
+                ("next", "reward"): torch.arange(total, dtype=torch.float32).unsqueeze(
+                    -1
+                ),
+            },
+            [total],
+        )
+    )
     return rb
 
 
 def ages_of(rb, batch) -> torch.Tensor:
     seq = rb.storage.sequential
     b1 = batch["memory"] == 0
-    return ((seq.cursor - 1 - batch["index"][b1]) % seq.capacity)
+    return (seq.cursor - 1 - batch["index"][b1]) % seq.capacity
 
 
 def draw(rb, batch_size, repeats):
@@ -61,8 +79,12 @@ def test_b1_fills_in_while_b2_holds_too_few():
     assert rb.sampler.split(256, 0, 50) == (0, 256)
     assert int((rb.sample(256)["memory"] == 0).sum()) == 256
     # B2 only: the whole batch from B2
-    only2 = BIERStorage(sequential_capacity=10, optimistic_capacity=100, memories="optimistic")
-    rb2 = TensorDictReplayBuffer(storage=only2, sampler=BIERSampler(), writer=BIERWriter())
+    only2 = BIERStorage(
+        sequential_capacity=10, optimistic_capacity=100, memories="optimistic"
+    )
+    rb2 = TensorDictReplayBuffer(
+        storage=only2, sampler=BIERSampler(), writer=BIERWriter()
+    )
     rb2.extend(TensorDict({("next", "reward"): torch.arange(50.0).unsqueeze(-1)}, [50]))
     assert int((rb2.sample(64)["memory"] == 1).sum()) == 64
     assert len(storage.sequential) == 1000
@@ -103,7 +125,10 @@ def test_ere_is_uniform_over_its_window(progress):
 def test_ere_counts_updates_between_extends():
     sampler = BIERSampler(recency="ere", ere_c_min=10)
     rb = filled(10_000, 0, sampler=sampler)
-    data = TensorDict({"id": torch.zeros(1, dtype=torch.long), ("next", "reward"): torch.zeros(1, 1)}, [1])
+    data = TensorDict(
+        {"id": torch.zeros(1, dtype=torch.long), ("next", "reward"): torch.zeros(1, 1)},
+        [1],
+    )
     for _ in range(4):  # a period of 4 updates
         rb.sample(8)
     rb.extend(data.clone())
@@ -117,12 +142,18 @@ def test_ere_counts_updates_between_extends():
 
 def test_exponential_matches_truncated_geometric():
     n, half_life = 4000, 300.0
-    rb = filled(n, 0, sampler=BIERSampler(recency="exponential", exponential_half_life=half_life))
+    rb = filled(
+        n,
+        0,
+        sampler=BIERSampler(recency="exponential", exponential_half_life=half_life),
+    )
     ages = ((rb.storage.sequential.cursor - 1 - draw(rb, 1000, 30)) % n).numpy()
     pmf = 2.0 ** (-np.arange(n) / half_life)
     pmf /= pmf.sum()
     edges = np.array([0, 50, 100, 200, 300, 450, 600, 800, 1000, 1300, 1700, n])
-    expected = np.array([pmf[a:b].sum() for a, b in zip(edges[:-1], edges[1:])]) * len(ages)
+    expected = np.array([pmf[a:b].sum() for a, b in zip(edges[:-1], edges[1:])]) * len(
+        ages
+    )
     observed = np.histogram(ages, bins=edges)[0]
     assert stats.chisquare(observed, expected).pvalue > P_MIN
     # median of the law: about one half-life
@@ -131,24 +162,35 @@ def test_exponential_matches_truncated_geometric():
 
 def test_slices_are_contiguous_recent_runs():
     n, length, window = 5000, 8, 1200
-    sampler = BIERSampler(recency="slices", slice_len=length, slice_window=window, shuffle=False)
+    sampler = BIERSampler(
+        recency="slices", slice_len=length, slice_window=window, shuffle=False
+    )
     rb = filled(n, 0, sampler=sampler)
     starts = []
     for _ in range(30):
         batch = rb.sample(256)
         ids = batch["id"].view(-1, length)
-        assert bool((ids.diff(dim=1) == 1).all())  # successive transitions, oldest first
+        assert bool(
+            (ids.diff(dim=1) == 1).all()
+        )  # successive transitions, oldest first
         ages = (n - 1 - ids).numpy()
         assert ages.max() < window
         starts.append(ages[:, 0])
     starts = np.concatenate(starts)
-    counts = np.bincount((starts - (length - 1)) * 12 // (window - length + 1), minlength=12)
+    counts = np.bincount(
+        (starts - (length - 1)) * 12 // (window - length + 1), minlength=12
+    )
     assert stats.chisquare(counts).pvalue > P_MIN
 
 
 def test_b1_ring_ages_follow_the_cursor():
     # B1 wrapped around: ages are counted from the newest row, not from slot 0
-    rb = filled(3000, 0, cap1=1000, sampler=BIERSampler(recency="exponential", exponential_half_life=50.0))
+    rb = filled(
+        3000,
+        0,
+        cap1=1000,
+        sampler=BIERSampler(recency="exponential", exponential_half_life=50.0),
+    )
     batch = rb.sample(2000)
     assert float(batch["id"].float().median()) > 2900
     assert int(batch["id"].max()) == 2999
@@ -170,7 +212,11 @@ def test_rng_reproducibility_and_bad_input():
             BIERSampler(**kwargs)
     with pytest.raises(ValueError, match="fraction"):
         BIERSampler().set_progress(2.0)
-    empty = TensorDictReplayBuffer(storage=BIERStorage(sequential_capacity=10), sampler=BIERSampler(), writer=BIERWriter())
+    empty = TensorDictReplayBuffer(
+        storage=BIERStorage(sequential_capacity=10),
+        sampler=BIERSampler(),
+        writer=BIERWriter(),
+    )
     with pytest.raises(RuntimeError, match="empty"):
         empty.sample(4)
     with pytest.raises(ValueError, match="batch_size"):
@@ -178,7 +224,9 @@ def test_rng_reproducibility_and_bad_input():
 
 
 def test_slices_are_shuffled_by_default():
-    rb = filled(5000, 0, sampler=BIERSampler(recency="slices", slice_len=8, slice_window=1000))
+    rb = filled(
+        5000, 0, sampler=BIERSampler(recency="slices", slice_len=8, slice_window=1000)
+    )
     ids = rb.sample(256)["id"]
     # in a shuffled batch few neighbours are successive transitions (runs would give 7 of 8)
     assert int((ids.diff() == 1).sum()) < 32

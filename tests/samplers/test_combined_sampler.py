@@ -1,4 +1,5 @@
 """CombinedSampler (CER): the new steps enter the batches in time order, the rest is uniform."""
+
 import numpy as np
 import pytest
 import torch
@@ -12,7 +13,11 @@ from torchrl_bier.writers import FlatteningWriter
 
 
 def make_rb(capacity=1000, seed=0):
-    rb = TensorDictReplayBuffer(storage=LazyTensorStorage(capacity), sampler=CombinedSampler(), writer=FlatteningWriter())
+    rb = TensorDictReplayBuffer(
+        storage=LazyTensorStorage(capacity),
+        sampler=CombinedSampler(),
+        writer=FlatteningWriter(),
+    )
     rb.set_rng(torch.Generator().manual_seed(seed))
     return rb
 
@@ -28,20 +33,28 @@ def forced_order(rb, ids_by_step, num_samples, batch_size=16):
     return hits
 
 
-@pytest.mark.parametrize("steps,period", [(40, 40), (40, 20), (40, 100), (40, 7), (1, 5)])
+@pytest.mark.parametrize(
+    "steps,period", [(40, 40), (40, 20), (40, 100), (40, 7), (1, 5)]
+)
 def test_new_steps_enter_in_time_order_flat(steps, period):
     rb = make_rb(capacity=100_000)
-    rb.extend(TensorDict({"id": torch.arange(50_000)}, [50_000]))  # old data: random hits are rare
+    rb.extend(
+        TensorDict({"id": torch.arange(50_000)}, [50_000])
+    )  # old data: random hits are rare
     rb.extend(TensorDict({"id": torch.arange(50_000, 50_000 + steps)}, [steps]))
     rb.sampler.set_period(period)
     ids = [[50_000 + t] for t in range(steps)]
     hits = forced_order(rb, ids, period, batch_size=max(16, -(-steps // period)))
     for t in range(steps):
         # every new transition is in the samples k with floor(k T / K) <= t < floor((k + 1) T / K)
-        expected = [k for k in range(period) if t in range(*forced_steps(k, steps, period))]
+        expected = [
+            k for k in range(period) if t in range(*forced_steps(k, steps, period))
+        ]
         assert expected, "every step is forced at least once"
         assert set(expected) <= set(hits[t])
-        assert len(hits[t]) <= len(expected) + 2  # no other sample holds it (up to rare uniform hits)
+        assert (
+            len(hits[t]) <= len(expected) + 2
+        )  # no other sample holds it (up to rare uniform hits)
 
 
 def test_all_envs_of_a_step_together_and_defaults_without_set_period():
@@ -66,7 +79,9 @@ def test_all_envs_of_a_step_together_and_defaults_without_set_period():
     assert rb.sampler.period == 13
     hits = forced_order(rb, [more[:, t].tolist() for t in range(26)], 26)
     for t in range(26):
-        assert t // 2 in hits[t] and 13 + t // 2 in hits[t]  # two steps per sample, then again
+        assert (
+            t // 2 in hits[t] and 13 + t // 2 in hits[t]
+        )  # two steps per sample, then again
 
 
 def test_old_newest_row_only_behaviour_is_gone():
@@ -107,7 +122,9 @@ def test_state_round_trip_continues_the_period(tmp_path):
 def test_rest_of_batch_is_uniform():
     rb = make_rb(capacity=500, seed=1)
     rb.extend(TensorDict({"id": torch.arange(500)}, [500]))
-    rb.sampler.set_period(200)  # 200 samples over 500 new steps: 2 or 3 forced rows per batch
+    rb.sampler.set_period(
+        200
+    )  # 200 samples over 500 new steps: 2 or 3 forced rows per batch
     draws = torch.cat([rb.sample(64)["id"] for _ in range(200)]).numpy()
     rest = draws.reshape(200, 64)
     # drop the forced rows of each batch (rows [floor(k T / K), floor((k + 1) T / K)))

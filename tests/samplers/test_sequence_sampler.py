@@ -4,6 +4,7 @@ The reference keeps, for every trajectory, the ids of its rows that B1 stores (e
 ``stride``-th step), and which of them are still in B1's ring. A correct run is a piece of one
 trajectory's stored rows, successive, ending at the run's newest row.
 """
+
 import random
 import zlib
 from collections import defaultdict, deque
@@ -15,7 +16,11 @@ from tensordict import TensorDict
 from torchrl.data import TensorDictReplayBuffer
 
 from torchrl_bier.samplers import BIERSampler
-from torchrl_bier.samplers.recency import exponential_age_pmf, sample_ages_exponential, sample_trajectory_runs
+from torchrl_bier.samplers.recency import (
+    exponential_age_pmf,
+    sample_ages_exponential,
+    sample_trajectory_runs,
+)
 from torchrl_bier.storages import BIERStorage
 from torchrl_bier.writers import BIERWriter
 
@@ -78,8 +83,14 @@ class VehicleStream:
                     done[e, t] = True
                     self.traj[e] = self.next_traj
                     self.next_traj += 1
-        td = TensorDict({"id": ids, ("next", "reward"): torch.randn(self.num_envs, steps, 1),
-                         ("next", "done"): done}, [self.num_envs, steps])
+        td = TensorDict(
+            {
+                "id": ids,
+                ("next", "reward"): torch.randn(self.num_envs, steps, 1),
+                ("next", "done"): done,
+            },
+            [self.num_envs, steps],
+        )
         if with_traj:
             td["collector", "traj_ids"] = traj
         return td
@@ -91,9 +102,18 @@ class VehicleStream:
         self.next_traj = self.num_envs
 
 
-def make_buffer(cap: int, stride: int, length: int, cap2: int = 16, **sampler_kwargs) -> TensorDictReplayBuffer:
-    storage = BIERStorage(sequential_capacity=cap, optimistic_capacity=cap2, stride=stride, reward_window=50)
-    sampler = BIERSampler(recency="sequences", sequence_length=length, shuffle=False, **sampler_kwargs)
+def make_buffer(
+    cap: int, stride: int, length: int, cap2: int = 16, **sampler_kwargs
+) -> TensorDictReplayBuffer:
+    storage = BIERStorage(
+        sequential_capacity=cap,
+        optimistic_capacity=cap2,
+        stride=stride,
+        reward_window=50,
+    )
+    sampler = BIERSampler(
+        recency="sequences", sequence_length=length, shuffle=False, **sampler_kwargs
+    )
     rb = TensorDictReplayBuffer(storage=storage, sampler=sampler, writer=BIERWriter())
     rb.set_rng(torch.Generator().manual_seed(0))
     return rb
@@ -105,17 +125,29 @@ def draw_runs(rb, num: int, length: int, seed: int, half_life: float = 200.0):
     g = torch.Generator().manual_seed(seed)
     numbers, previous = storage.trajectory_links()
     slots, runs = sample_trajectory_runs(
-        num, n=n, cursor=storage.sequential.cursor, capacity=storage.sequential.capacity,
-        numbers=numbers, previous=previous, length=length,
-        sample_ages=lambda k: sample_ages_exponential(k, n, half_life=half_life, generator=g))
+        num,
+        n=n,
+        cursor=storage.sequential.cursor,
+        capacity=storage.sequential.capacity,
+        numbers=numbers,
+        previous=previous,
+        length=length,
+        sample_ages=lambda k: sample_ages_exponential(
+            k, n, half_life=half_life, generator=g
+        ),
+    )
     ids = storage.get(slots)["id"]
     return slots, runs, ids
 
 
-def check_runs(ref: Reference, runs: torch.Tensor, ids: torch.Tensor, length: int) -> int:
+def check_runs(
+    ref: Reference, runs: torch.Tensor, ids: torch.Tensor, length: int
+) -> int:
     """Every run is the expected piece of one trajectory; the last one may be cut (oldest kept)."""
     live = set(ref.b1)
-    assert set(ids.tolist()) <= live  # only rows B1 holds now: none unwritten, none overwritten
+    assert (
+        set(ids.tolist()) <= live
+    )  # only rows B1 holds now: none unwritten, none overwritten
     groups = defaultdict(list)
     for r, i in zip(runs.tolist(), ids.tolist()):
         groups[r].append(i)
@@ -133,7 +165,9 @@ def check_runs(ref: Reference, runs: torch.Tensor, ids: torch.Tensor, length: in
     return short
 
 
-@pytest.mark.parametrize("num_envs,with_traj", [(1, False), (1, True), (6, False), (6, True)])
+@pytest.mark.parametrize(
+    "num_envs,with_traj", [(1, False), (1, True), (6, False), (6, True)]
+)
 @pytest.mark.parametrize("stride", [1, 2])
 def test_runs_follow_one_trajectory(num_envs, with_traj, stride):
     seed = zlib.crc32(f"{num_envs}-{with_traj}-{stride}".encode())
@@ -167,9 +201,17 @@ def test_sampler_batch_is_the_runs_and_exact_size():
     g.set_state(gen_state)
     numbers, previous = storage.trajectory_links()
     slots, runs = sample_trajectory_runs(
-        128, n=n, cursor=storage.sequential.cursor, capacity=storage.sequential.capacity,
-        numbers=numbers, previous=previous, length=8,
-        sample_ages=lambda k: sample_ages_exponential(k, n, half_life=rb.sampler.exponential_half_life, generator=g))
+        128,
+        n=n,
+        cursor=storage.sequential.cursor,
+        capacity=storage.sequential.capacity,
+        numbers=numbers,
+        previous=previous,
+        length=8,
+        sample_ages=lambda k: sample_ages_exponential(
+            k, n, half_life=rb.sampler.exponential_half_life, generator=g
+        ),
+    )
     assert torch.equal(batch["index"][b1], slots)
     short = check_runs(ref, runs, storage.get(slots)["id"], 8)
     assert short <= 16  # runs cut by a trajectory start are few with 5 % resets
@@ -187,7 +229,9 @@ def test_partly_filled_memory_and_short_trajectories():
         assert slots.numel() == 256 and bool((slots < 30).all())
         check_runs(ref, runs, ids, 8)
     batch = rb.sample(256)
-    assert batch.shape == (256,) and set(batch["id"][batch["memory"] == 0].tolist()) <= set(ref.b1)
+    assert batch.shape == (256,) and set(
+        batch["id"][batch["memory"] == 0].tolist()
+    ) <= set(ref.b1)
 
 
 def test_one_long_trajectory_across_the_ring():
@@ -205,10 +249,18 @@ def test_one_long_trajectory_across_the_ring():
 @pytest.mark.parametrize("weighting", ["exponential", "window"])
 def test_newest_row_ages_follow_the_weighting(weighting):
     n, half_life, window = 3000, 400.0, 700
-    rb = make_buffer(n, 1, 4, sequence_weighting=weighting, exponential_half_life=half_life,
-                     sequence_window=window)
+    rb = make_buffer(
+        n,
+        1,
+        4,
+        sequence_weighting=weighting,
+        exponential_half_life=half_life,
+        sequence_window=window,
+    )
     ref = Reference(n, 1)
-    stream = VehicleStream(3, seed=6, p_done=0.0)  # no trajectory starts near the ages drawn
+    stream = VehicleStream(
+        3, seed=6, p_done=0.0
+    )  # no trajectory starts near the ages drawn
     rb.extend(stream.chunk(n // 3, ref, with_traj=True))
     storage = rb.storage
     seq = storage.sequential
@@ -230,7 +282,12 @@ def test_newest_row_ages_follow_the_weighting(weighting):
     edges = torch.searchsorted(cdf, torch.linspace(0, 1, 21)[1:-1].double())
     bins = torch.bucketize(ages, edges, right=True)
     observed = torch.bincount(bins, minlength=20).double()
-    probs = torch.tensor([float(pmf[lo:hi].sum()) for lo, hi in zip([0, *edges.tolist()], [*edges.tolist(), n])])
+    probs = torch.tensor(
+        [
+            float(pmf[lo:hi].sum())
+            for lo, hi in zip([0, *edges.tolist()], [*edges.tolist(), n])
+        ]
+    )
     expected = probs * ages.numel()
     assert int(observed.sum()) == ages.numel()
     assert stats.chisquare(observed.numpy(), expected.numpy()).pvalue > P_MIN
@@ -245,7 +302,9 @@ def test_resume_mid_trajectory_restarts_the_phase(tmp_path):
     ref = Reference(cap, stride)
     stream = VehicleStream(4, seed=7, p_done=0.02)
     for _ in range(3):
-        rb.extend(stream.chunk(13, ref, with_traj=True))  # 39 steps: most phases are odd
+        rb.extend(
+            stream.chunk(13, ref, with_traj=True)
+        )  # 39 steps: most phases are odd
     rb.dumps(tmp_path / "rb")
     restored = make_buffer(cap, stride, 5)
     restored.loads(tmp_path / "rb")
@@ -262,14 +321,22 @@ def test_resume_mid_trajectory_restarts_the_phase(tmp_path):
 def test_without_end_trajectories_an_old_id_would_continue():
     # the failure the call prevents: the same collector id after a resume continues the old phase
     rb = make_buffer(100, 2, 4)
-    td = TensorDict({"id": torch.arange(3), ("next", "reward"): torch.zeros(3, 1),
-                     ("collector", "traj_ids"): torch.zeros(3, dtype=torch.long)}, [3])
+    td = TensorDict(
+        {
+            "id": torch.arange(3),
+            ("next", "reward"): torch.zeros(3, 1),
+            ("collector", "traj_ids"): torch.zeros(3, dtype=torch.long),
+        },
+        [3],
+    )
     rb.extend(td)  # positions 0, 1, 2 of trajectory 0: kept 0 and 2, phase 1 now
     again = td.clone()
     again["id"] = torch.arange(3, 6)
     continued = make_buffer(100, 2, 4)
     continued.load_state_dict(rb.state_dict())
-    continued.extend(again.clone())  # positions 3, 4, 5 of the old trajectory: only 4 kept
+    continued.extend(
+        again.clone()
+    )  # positions 3, 4, 5 of the old trajectory: only 4 kept
     assert continued.storage.sequential.read_in_order()["id"].tolist() == [0, 2, 4]
     fresh = make_buffer(100, 2, 4)
     fresh.load_state_dict(rb.state_dict())

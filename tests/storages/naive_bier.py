@@ -3,6 +3,7 @@
 Rows are dicts ``{"id", "reward", "key"}`` fed one at a time in time order;
 ``key`` identifies the row's trajectory. Nothing here uses torch.
 """
+
 from __future__ import annotations
 
 import math
@@ -10,7 +11,9 @@ from collections import deque
 
 
 class NaiveBIER:
-    def __init__(self, *, cap1: int, cap2: int, stride: int, window: int, rtol: float = 1e-9):
+    def __init__(
+        self, *, cap1: int, cap2: int, stride: int, window: int, rtol: float = 1e-9
+    ):
         self.b1 = deque(maxlen=cap1)
         self.b2 = deque(maxlen=cap2)
         self.rewards = deque(maxlen=window)

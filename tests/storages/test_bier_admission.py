@@ -1,4 +1,5 @@
 """The pure admission functions against direct loops."""
+
 import math
 import random
 
@@ -20,7 +21,9 @@ def test_stream_keys_match_loop():
     next_key = -4
     for _ in range(5):
         starts = [[rng.random() < 0.15 for _ in range(T)] for _ in range(E)]
-        keys, last, new_next = stream_trajectory_keys(torch.tensor(starts), torch.tensor(env_keys), next_key)
+        keys, last, new_next = stream_trajectory_keys(
+            torch.tensor(starts), torch.tensor(env_keys), next_key
+        )
         # loop reference: starts are numbered in time-major order
         expect = [[0] * T for _ in range(E)]
         current = list(env_keys)
@@ -40,7 +43,9 @@ def test_stride_with_links_matches_loop_across_batches():
     for stride, cap in ((1, 50), (2, 37), (3, 1000)):
         table, next_number, cursor = empty_trajectory_table(), 0, 0
         count, number, last_slot = {}, {}, {}
-        ring = [None] * cap  # slot -> (number, position in its trajectory's stored rows)
+        ring = [
+            None
+        ] * cap  # slot -> (number, position in its trajectory's stored rows)
         open_ids, next_id = [0, 1, 2], 3
         for _ in range(40):
             n = rng.randint(1, 30)
@@ -56,11 +61,22 @@ def test_stride_with_links_matches_loop_across_batches():
                     open_ids.append(next_id)
                     next_id += 1
             keep, numbers, links, table, next_number = stride_keep_with_links(
-                torch.tensor(tids), torch.tensor(ends), table, stride=stride, next_number=next_number,
-                cursor=cursor, capacity=cap, store=torch.tensor(store))
+                torch.tensor(tids),
+                torch.tensor(ends),
+                table,
+                stride=stride,
+                next_number=next_number,
+                cursor=cursor,
+                capacity=cap,
+                store=torch.tensor(store),
+            )
             # loop reference
             exp_keep, exp_numbers, exp_links, j = [], [], [], 0
-            kept_total = sum(1 for i, tid in enumerate(tids) if count.get(tid, 0) % stride == 0 and store[i])
+            kept_total = sum(
+                1
+                for i, tid in enumerate(tids)
+                if count.get(tid, 0) % stride == 0 and store[i]
+            )
             for i, tid in enumerate(tids):
                 if tid not in number:
                     number[tid] = len(number)
@@ -82,19 +98,35 @@ def test_stride_with_links_matches_loop_across_batches():
                 if ends[i]:
                     last_slot.pop(tid, None)
             # the table holds exactly the open trajectories
-            assert sorted(table["key"].tolist()) == sorted(t for t in open_ids if t in count)
-            for key, num, cnt, ls in zip(*(table[k].tolist() for k in ("key", "number", "count", "last_slot"))):
-                assert num == number[key] and cnt == count[key] % stride and ls == last_slot.get(key, -1)
+            assert sorted(table["key"].tolist()) == sorted(
+                t for t in open_ids if t in count
+            )
+            for key, num, cnt, ls in zip(
+                *(table[k].tolist() for k in ("key", "number", "count", "last_slot"))
+            ):
+                assert (
+                    num == number[key]
+                    and cnt == count[key] % stride
+                    and ls == last_slot.get(key, -1)
+                )
 
 
 def test_running_mean_matches_fsum_and_is_cut_invariant():
     rng = random.Random(2)
     window = 17
-    stream = [rng.choice([0.0, 1.0, 2.0, 0.5]) if rng.random() < 0.5 else rng.gauss(0, 1) for _ in range(400)]
+    stream = [
+        rng.choice([0.0, 1.0, 2.0, 0.5]) if rng.random() < 0.5 else rng.gauss(0, 1)
+        for _ in range(400)
+    ]
     expected = []
     for i, r in enumerate(stream):
         prev = stream[max(0, i - window) : i]
-        expected.append(True if not prev else r >= math.fsum(prev) / len(prev) - 1e-9 * abs(math.fsum(prev) / len(prev)))
+        expected.append(
+            True
+            if not prev
+            else r
+            >= math.fsum(prev) / len(prev) - 1e-9 * abs(math.fsum(prev) / len(prev))
+        )
     for cuts in ([400], [1] * 400, [rng.randint(1, 60) for _ in range(40)]):
         history = torch.zeros(window, dtype=torch.float64)
         seen, total, got = 0, 0.0, []
@@ -113,7 +145,9 @@ def test_running_mean_matches_fsum_and_is_cut_invariant():
             seen += len(chunk)
         assert got == expected[: len(got)]
         assert len(got) == len(stream) or pos < len(stream)
-        assert math.isclose(total, math.fsum(stream[seen - window : seen]), abs_tol=1e-9)
+        assert math.isclose(
+            total, math.fsum(stream[seen - window : seen]), abs_tol=1e-9
+        )
 
 
 def test_constant_reward_is_always_admitted():

@@ -1,4 +1,5 @@
 """BIERStorage against the naive reference, row for row, plus its views and errors."""
+
 import math
 import random
 import zlib
@@ -33,11 +34,22 @@ class Stream:
     def step(self) -> list[dict]:
         rows = []
         for e in range(self.num_envs):
-            reward = float(self.rng.randint(0, 3)) if self.tie_rewards else self.rng.gauss(0.0, 1.0)
+            reward = (
+                float(self.rng.randint(0, 3))
+                if self.tie_rewards
+                else self.rng.gauss(0.0, 1.0)
+            )
             done = self.rng.random() < 0.12
             rows.append(
-                dict(id=self.next_id, reward=reward, done=done, traj=self.traj[e], env=e,
-                     episode=self.episode[e], is_init=self.first[e])
+                dict(
+                    id=self.next_id,
+                    reward=reward,
+                    done=done,
+                    traj=self.traj[e],
+                    env=e,
+                    episode=self.episode[e],
+                    is_init=self.first[e],
+                )
             )
             self.next_id += 1
             self.first[e] = done
@@ -54,8 +66,11 @@ class Stream:
 
 def to_td(rows_et: list[list[dict]], with_traj: bool, with_init: bool) -> TensorDict:
     """rows_et[e][t] -> TensorDict [E, T]."""
+
     def field(name, dtype):
-        return torch.tensor([[r[name] for r in env_rows] for env_rows in rows_et], dtype=dtype)
+        return torch.tensor(
+            [[r[name] for r in env_rows] for env_rows in rows_et], dtype=dtype
+        )
 
     td = TensorDict(
         {
@@ -74,7 +89,12 @@ def to_td(rows_et: list[list[dict]], with_traj: bool, with_init: bool) -> Tensor
 
 
 def make_rb(stride: int) -> TensorDictReplayBuffer:
-    storage = BIERStorage(sequential_capacity=CAP1, optimistic_capacity=CAP2, stride=stride, reward_window=WINDOW)
+    storage = BIERStorage(
+        sequential_capacity=CAP1,
+        optimistic_capacity=CAP2,
+        stride=stride,
+        reward_window=WINDOW,
+    )
     return TensorDictReplayBuffer(storage=storage, writer=BIERWriter())
 
 
@@ -95,11 +115,15 @@ def check_against(rb, naive, td, index, in_b1, in_b2):
     assert torch.equal(stored, expected & ~overwritten)
 
 
-@pytest.mark.parametrize("layout", ["env_time", "env_time_traj", "flat_traj", "flat_single"])
+@pytest.mark.parametrize(
+    "layout", ["env_time", "env_time_traj", "flat_traj", "flat_single"]
+)
 @pytest.mark.parametrize("stride", [2, 3])
 def test_admission_matches_naive_reference(layout, stride):
     num_envs = 1 if layout == "flat_single" else 3
-    seed = zlib.crc32(f"{layout}-{stride}".encode()) % 1000  # stable across processes (hash() is salted)
+    seed = (
+        zlib.crc32(f"{layout}-{stride}".encode()) % 1000
+    )  # stable across processes (hash() is salted)
     stream = Stream(num_envs, seed=seed, tie_rewards=stride == 2)
     rng = random.Random(seed + 1)
     rb = make_rb(stride)
@@ -110,25 +134,39 @@ def test_admission_matches_naive_reference(layout, stride):
         rows_et = [[chunk[t][e] for t in range(steps)] for e in range(num_envs)]
         if layout == "env_time":
             td = to_td(rows_et, with_traj=False, with_init=rng.random() < 0.5)
-            order = [chunk[t][e] for t in range(steps) for e in range(num_envs)]  # time-major
+            order = [
+                chunk[t][e] for t in range(steps) for e in range(num_envs)
+            ]  # time-major
             key = lambda r: (r["env"], r["episode"])  # noqa: E731
         elif layout == "env_time_traj":
             td = to_td(rows_et, with_traj=True, with_init=False)
             order = [chunk[t][e] for t in range(steps) for e in range(num_envs)]
             key = lambda r: r["traj"]  # noqa: E731
         else:
-            td = to_td(rows_et, with_traj=layout == "flat_traj", with_init=False).reshape(-1)
+            td = to_td(
+                rows_et, with_traj=layout == "flat_traj", with_init=False
+            ).reshape(-1)
             order = [r for env_rows in rows_et for r in env_rows]  # flat: row order
-            key = (lambda r: r["traj"]) if layout == "flat_traj" else (lambda r: r["episode"])
+            key = (
+                (lambda r: r["traj"])
+                if layout == "flat_traj"
+                else (lambda r: r["episode"])
+            )
         decisions = {}
         for r in order:
-            decisions[r["id"]] = naive.feed(dict(id=r["id"], reward=r["reward"], key=key(r)))
+            decisions[r["id"]] = naive.feed(
+                dict(id=r["id"], reward=r["reward"], key=key(r))
+            )
         index = rb.extend(td)
         assert index.shape == td.shape
         flat_ids = td["id"].reshape(-1).tolist()
         check_against(
-            rb, naive, td, index,
-            [decisions[i][0] for i in flat_ids], [decisions[i][1] for i in flat_ids],
+            rb,
+            naive,
+            td,
+            index,
+            [decisions[i][0] for i in flat_ids],
+            [decisions[i][1] for i in flat_ids],
         )
 
 
@@ -139,21 +177,41 @@ def test_flat_stream_restarts_on_done_and_is_init():
     done[2] = True  # rows 0..2 form one trajectory, row 3 starts the next
     init = torch.zeros(9, 1, dtype=torch.bool)
     init[6] = True
-    td = TensorDict({"id": torch.arange(9), ("next", "reward"): torch.zeros(9, 1),
-                     ("next", "done"): done, "is_init": init}, [9])
+    td = TensorDict(
+        {
+            "id": torch.arange(9),
+            ("next", "reward"): torch.zeros(9, 1),
+            ("next", "done"): done,
+            "is_init": init,
+        },
+        [9],
+    )
     rb.extend(td)
     assert storage.sequential[:]["id"].tolist() == [0, 2, 3, 5, 6, 8]
     # the phase carries over to the next extend: row 9 is position 3 of the trajectory starting at 6
-    rb.extend(TensorDict({"id": torch.tensor([9, 10]), ("next", "reward"): torch.zeros(2, 1)}, [2]))
+    rb.extend(
+        TensorDict(
+            {"id": torch.tensor([9, 10]), ("next", "reward"): torch.zeros(2, 1)}, [2]
+        )
+    )
     assert storage.sequential[:]["id"].tolist() == [0, 2, 3, 5, 6, 8, 10]
 
 
 def test_ablations_and_views():
-    data = TensorDict({"id": torch.arange(20), ("next", "reward"): torch.arange(20.0).unsqueeze(-1)}, [20])
-    only1 = BIERStorage(sequential_capacity=50, optimistic_capacity=5, memories="sequential")
-    only2 = BIERStorage(sequential_capacity=50, optimistic_capacity=5, memories="optimistic")
+    data = TensorDict(
+        {"id": torch.arange(20), ("next", "reward"): torch.arange(20.0).unsqueeze(-1)},
+        [20],
+    )
+    only1 = BIERStorage(
+        sequential_capacity=50, optimistic_capacity=5, memories="sequential"
+    )
+    only2 = BIERStorage(
+        sequential_capacity=50, optimistic_capacity=5, memories="optimistic"
+    )
     for storage in (only1, only2):
-        TensorDictReplayBuffer(storage=storage, writer=BIERWriter()).extend(data.clone())
+        TensorDictReplayBuffer(storage=storage, writer=BIERWriter()).extend(
+            data.clone()
+        )
     assert len(only1.sequential) == 10 and len(only1.optimistic) == 0
     assert len(only2.sequential) == 0 and len(only2.optimistic) == 5
     # increasing rewards are all admitted; FIFO keeps the last five
@@ -212,7 +270,10 @@ def test_memories_do_not_depend_on_how_the_stream_is_cut(with_traj):
             rb.extend(whole[:, t : t + size].clone())
             t += size
         contents.append(
-            (rb.storage.sequential.read_in_order()["id"].tolist(), rb.storage.optimistic.read_in_order()["id"].tolist())
+            (
+                rb.storage.sequential.read_in_order()["id"].tolist(),
+                rb.storage.optimistic.read_in_order()["id"].tolist(),
+            )
         )
     assert contents[0] == contents[1] == contents[2]
 
@@ -220,25 +281,48 @@ def test_memories_do_not_depend_on_how_the_stream_is_cut(with_traj):
 @settings(max_examples=40, deadline=None)
 @given(
     rewards=st.lists(
-        st.one_of(st.sampled_from([0.0, 1.0, 0.5, -2.0]), st.floats(-50, 50, allow_nan=False, width=32)),
-        min_size=1, max_size=120,
+        st.one_of(
+            st.sampled_from([0.0, 1.0, 0.5, -2.0]),
+            st.floats(-50, 50, allow_nan=False, width=32),
+        ),
+        min_size=1,
+        max_size=120,
     ),
     cuts=st.lists(st.integers(1, 40), min_size=1, max_size=20),
     dones=st.lists(st.booleans(), min_size=120, max_size=120),
     stride=st.integers(1, 4),
     window=st.integers(1, 30),
 )
-def test_flat_stream_matches_naive_reference_property(rewards, cuts, dones, stride, window):
+def test_flat_stream_matches_naive_reference_property(
+    rewards, cuts, dones, stride, window
+):
     n = len(rewards)
-    storage = BIERStorage(sequential_capacity=25, optimistic_capacity=6, stride=stride, reward_window=window)
+    storage = BIERStorage(
+        sequential_capacity=25,
+        optimistic_capacity=6,
+        stride=stride,
+        reward_window=window,
+    )
     rb = TensorDictReplayBuffer(storage=storage, writer=BIERWriter())
     naive = NaiveBIER(cap1=25, cap2=6, stride=stride, window=window)
     episode = 0
     for i in range(n):
-        naive.feed(dict(id=i, reward=float(torch.tensor(rewards[i], dtype=torch.float32)), key=episode))
+        naive.feed(
+            dict(
+                id=i,
+                reward=float(torch.tensor(rewards[i], dtype=torch.float32)),
+                key=episode,
+            )
+        )
         episode += dones[i]
-    td = TensorDict({"id": torch.arange(n), ("next", "reward"): torch.tensor(rewards).unsqueeze(-1),
-                     ("next", "done"): torch.tensor(dones[:n]).unsqueeze(-1)}, [n])
+    td = TensorDict(
+        {
+            "id": torch.arange(n),
+            ("next", "reward"): torch.tensor(rewards).unsqueeze(-1),
+            ("next", "done"): torch.tensor(dones[:n]).unsqueeze(-1),
+        },
+        [n],
+    )
     start, k = 0, 0
     while start < n:
         size = cuts[k % len(cuts)]
@@ -250,9 +334,19 @@ def test_flat_stream_matches_naive_reference_property(rewards, cuts, dones, stri
 
 
 def test_slices_read_stored_rows_only():
-    storage = BIERStorage(sequential_capacity=50, optimistic_capacity=10, stride=2, reward_window=5)
+    storage = BIERStorage(
+        sequential_capacity=50, optimistic_capacity=10, stride=2, reward_window=5
+    )
     rb = TensorDictReplayBuffer(storage=storage, writer=BIERWriter())
-    rb.extend(TensorDict({"id": torch.arange(8), ("next", "reward"): torch.arange(8.0).unsqueeze(-1)}, [8]))
+    rb.extend(
+        TensorDict(
+            {
+                "id": torch.arange(8),
+                ("next", "reward"): torch.arange(8.0).unsqueeze(-1),
+            },
+            [8],
+        )
+    )
     # B1 keeps 0, 2, 4, 6; B2 admits all eight (increasing rewards)
     assert storage[:]["id"].tolist() == [0, 2, 4, 6] + list(range(8))
     assert len(storage[:]) == len(storage) == len(rb) == 12
@@ -264,16 +358,29 @@ def test_slices_read_stored_rows_only():
 def test_a_non_finite_reward_is_refused_and_changes_nothing(bad):
     rb = make_rb(2)
     stream = Stream(3, seed=11, tie_rewards=False)
-    rb.extend(to_td([[r for r in col] for col in zip(*stream.chunk(20))], with_traj=True, with_init=False))
+    rb.extend(
+        to_td(
+            [[r for r in col] for col in zip(*stream.chunk(20))],
+            with_traj=True,
+            with_init=False,
+        )
+    )
     storage = rb.storage
     before = storage._admission_state()
     rows_before = storage.get(storage.stored_rows())["id"].clone()
-    td = to_td([[r for r in col] for col in zip(*stream.chunk(5))], with_traj=True, with_init=False)
+    td = to_td(
+        [[r for r in col] for col in zip(*stream.chunk(5))],
+        with_traj=True,
+        with_init=False,
+    )
     td["next", "reward"][1, 3] = bad
     with pytest.raises(ValueError, match=r"non-finite reward.*\(1, 3\)"):
         rb.extend(td)
     after = storage._admission_state()
-    for key, value in before.items():  # nothing moved: cursors, phases, B2's window, links
+    for (
+        key,
+        value,
+    ) in before.items():  # nothing moved: cursors, phases, B2's window, links
         if isinstance(value, torch.Tensor):
             assert torch.equal(value, after[key]), key
         elif isinstance(value, dict):
@@ -293,8 +400,13 @@ def test_a_non_finite_reward_is_refused_and_changes_nothing(bad):
 def test_dropped_non_finite_rewards_keep_the_phase_and_the_mean():
     """nonfinite_rewards='drop' against the naive reference fed the stream without those rows
     (B2's window) and with them for the stride phase."""
-    storage = BIERStorage(sequential_capacity=CAP1, optimistic_capacity=CAP2, stride=2, reward_window=WINDOW,
-                          nonfinite_rewards="drop")
+    storage = BIERStorage(
+        sequential_capacity=CAP1,
+        optimistic_capacity=CAP2,
+        stride=2,
+        reward_window=WINDOW,
+        nonfinite_rewards="drop",
+    )
     rb = TensorDictReplayBuffer(storage=storage, writer=BIERWriter())
     naive = NaiveBIER(cap1=CAP1, cap2=CAP2, stride=2, window=WINDOW)
     stream = Stream(1, seed=12, tie_rewards=False)

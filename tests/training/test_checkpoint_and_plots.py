@@ -1,4 +1,5 @@
 """Atomic checkpoint files (also when the write fails) and the plotting maths."""
+
 import errno
 import os
 import tempfile
@@ -21,7 +22,9 @@ def test_checkpoint_is_atomic_when_serialisation_fails(tmp_path):
 
     with pytest.raises(RuntimeError, match="boom"):
         save_checkpoint(str(path), {"v": Unpicklable()})
-    assert torch.equal(load_checkpoint(str(path))["v"], torch.arange(3))  # old file intact
+    assert torch.equal(
+        load_checkpoint(str(path))["v"], torch.arange(3)
+    )  # old file intact
     assert sorted(os.listdir(tmp_path)) == ["ckpt.pt"]  # no temporary left behind
 
 
@@ -50,7 +53,9 @@ def test_disk_full_while_writing_leaves_the_previous_checkpoint(tmp_path, monkey
         raise original
 
     monkeypatch.setattr(torch, "save", save_half_then_fail)
-    with pytest.raises(OSError, match="could not write the checkpoint.*No space left on device") as info:
+    with pytest.raises(
+        OSError, match="could not write the checkpoint.*No space left on device"
+    ) as info:
         save_checkpoint(str(path), {"v": torch.arange(10)})
     _assert_failed_cleanly(info, path, before, tmp_path, original)
 
@@ -101,7 +106,9 @@ def test_read_only_folder_leaves_the_previous_checkpoint(tmp_path, monkeypatch):
             save_checkpoint(str(path), {"v": torch.arange(10)})
         if original is None:  # the real refusal of the folder
             original = info.value.__cause__
-            assert isinstance(info.value, PermissionError) and isinstance(original, PermissionError)
+            assert isinstance(info.value, PermissionError) and isinstance(
+                original, PermissionError
+            )
         _assert_failed_cleanly(info, path, before, tmp_path, original)
     finally:
         os.chmod(tmp_path, 0o755)
@@ -117,7 +124,7 @@ def test_moving_mean_std_matches_naive_windows():
     v = rng.normal(size=50)
     mean, std = moving_mean_std(v, window=7)
     for i in range(len(v)):
-        w = v[max(0, i - 6): i + 1]
+        w = v[max(0, i - 6) : i + 1]
         assert mean[i] == pytest.approx(w.mean(), abs=1e-12)
         assert std[i] == pytest.approx(w.std(), abs=1e-9)
     with pytest.raises(ValueError, match="window"):
@@ -128,8 +135,14 @@ def test_plot_runs_writes_a_png(tmp_path):
     for seed in range(2):
         d = tmp_path / f"run{seed}" / "logs" / "scalars" / "episode"
         d.mkdir(parents=True)
-        (d / "norm_return.csv").write_text("".join(f"{i},{0.5 + 0.01 * i + 0.1 * seed}\n" for i in range(1, 30)))
-    out = plot_runs({"BIER": [str(tmp_path / "run0"), str(tmp_path / "run1")]}, str(tmp_path / "c.png"),
-                    window=5, reference={"PID": 0.7})
+        (d / "norm_return.csv").write_text(
+            "".join(f"{i},{0.5 + 0.01 * i + 0.1 * seed}\n" for i in range(1, 30))
+        )
+    out = plot_runs(
+        {"BIER": [str(tmp_path / "run0"), str(tmp_path / "run1")]},
+        str(tmp_path / "c.png"),
+        window=5,
+        reference={"PID": 0.7},
+    )
     with open(out, "rb") as f:
         assert f.read(8) == b"\x89PNG\r\n\x1a\n"

@@ -1,5 +1,6 @@
 """Resume is exact for the learner: the whole state after a checkpoint round trip, a real SIGKILL,
 and every sampler reading only written rows of a partly filled memory."""
+
 import json
 import os
 import signal
@@ -15,14 +16,23 @@ from torchrl_bier.replay_buffers import make_replay_buffer
 from torchrl_bier.samplers.bier import RECENCY_RULES
 from torchrl_bier.training import Trainer, apply_overrides, get_preset
 
-SMALL = ["agent.num_cells=32,32", "progress=false", "agent.batch_size=32", "eval_every_frames=0",
-         "buffer.capacity=4000", "buffer.optimistic_capacity=500", "buffer.reward_window=400"]
+SMALL = [
+    "agent.num_cells=32,32",
+    "progress=false",
+    "agent.batch_size=32",
+    "eval_every_frames=0",
+    "buffer.capacity=4000",
+    "buffer.optimistic_capacity=500",
+    "buffer.reward_window=400",
+]
 
 
 def _assert_same(a, b, path="state"):
     """Deep equality of nested state (tensors bit for bit)."""
     if isinstance(a, torch.Tensor):
-        assert isinstance(b, torch.Tensor) and a.dtype == b.dtype and a.shape == b.shape, path
+        assert (
+            isinstance(b, torch.Tensor) and a.dtype == b.dtype and a.shape == b.shape
+        ), path
         # bit for bit; NaN equals NaN (a lazy storage's rows not written yet)
         torch.testing.assert_close(a, b, rtol=0, atol=0, equal_nan=True, msg=path)
     elif isinstance(a, dict):
@@ -39,16 +49,35 @@ def _assert_same(a, b, path="state"):
         assert a == b, (path, a, b)
 
 
-@pytest.mark.parametrize("preset,kind", [("uuv-quick", "bier"), ("uuv-quick", "cer"), ("uuv-paper", "bier")])
+@pytest.mark.parametrize(
+    "preset,kind", [("uuv-quick", "bier"), ("uuv-quick", "cer"), ("uuv-paper", "bier")]
+)
 def test_resume_restores_the_whole_learner_state(tmp_path, preset, kind):
     extra = ["compile_env=false"] if preset == "uuv-paper" else []
-    cfg = apply_overrides(get_preset(preset), [
-        f"log_dir={tmp_path}", "num_envs=2", "total_frames=600", "frames_per_batch=100", "init_random_frames=100",
-        "utd_ratio=0.3", "checkpoint_every_updates=1", f"buffer.kind={kind}", "run_name=r", *SMALL, *extra])
-    first = Trainer(cfg, stop_after_iterations=4)  # saved after the updates of batch 4, then "killed"
+    cfg = apply_overrides(
+        get_preset(preset),
+        [
+            f"log_dir={tmp_path}",
+            "num_envs=2",
+            "total_frames=600",
+            "frames_per_batch=100",
+            "init_random_frames=100",
+            "utd_ratio=0.3",
+            "checkpoint_every_updates=1",
+            f"buffer.kind={kind}",
+            "run_name=r",
+            *SMALL,
+            *extra,
+        ],
+    )
+    first = Trainer(
+        cfg, stop_after_iterations=4
+    )  # saved after the updates of batch 4, then "killed"
     first.train()
     resumed = Trainer(cfg, resume=True)
-    if kind == "bier":  # by design a resume ends B1's open trajectories (the collector is new)
+    if (
+        kind == "bier"
+    ):  # by design a resume ends B1's open trajectories (the collector is new)
         assert resumed.buffer.storage._traj_table["key"].numel() == 0
         first.buffer.storage.end_trajectories()
     a, b = first.state_dict(), resumed.state_dict()
@@ -71,11 +100,27 @@ def test_resume_restores_the_whole_learner_state(tmp_path, preset, kind):
 
 def test_sigkill_then_resume_finishes_the_run(tmp_path):
     run = tmp_path / "k"
-    args = [sys.executable, "-m", "torchrl_bier.cli", "train", "--preset", "uuv-quick",
-            f"log_dir={tmp_path}", "run_name=k", "num_envs=2", "total_frames=4000", "frames_per_batch=100",
-            "init_random_frames=100", "utd_ratio=0.2", "checkpoint_every_updates=20", *SMALL]
+    args = [
+        sys.executable,
+        "-m",
+        "torchrl_bier.cli",
+        "train",
+        "--preset",
+        "uuv-quick",
+        f"log_dir={tmp_path}",
+        "run_name=k",
+        "num_envs=2",
+        "total_frames=4000",
+        "frames_per_batch=100",
+        "init_random_frames=100",
+        "utd_ratio=0.2",
+        "checkpoint_every_updates=20",
+        *SMALL,
+    ]
     env = dict(os.environ, OMP_NUM_THREADS="1")
-    proc = subprocess.Popen(args, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    proc = subprocess.Popen(
+        args, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL
+    )
     try:
         deadline = time.time() + 120
         while not (run / "checkpoint.pt").is_file():
@@ -91,24 +136,43 @@ def test_sigkill_then_resume_finishes_the_run(tmp_path):
             proc.kill()
     assert proc.returncode == -signal.SIGKILL
     assert not (run / "summary.json").exists()
-    resumed = subprocess.run([*args, "--resume"], env=env, capture_output=True, text=True,
-                             timeout=300)
+    resumed = subprocess.run(
+        [*args, "--resume"], env=env, capture_output=True, text=True, timeout=300
+    )
     assert resumed.returncode == 0, resumed.stderr[-2000:]
     summary = json.loads((run / "summary.json").read_text())
     assert summary["frames"] == 4000
-    steps = [int(float(r.split(",")[0])) for r in (run / "logs" / "scalars" / "train" / "buffer_size.csv")
-             .read_text().split()]
-    assert steps == sorted(set(steps)) and steps[-1] == 4000  # no duplicated or lost batches in the log
+    steps = [
+        int(float(r.split(",")[0]))
+        for r in (run / "logs" / "scalars" / "train" / "buffer_size.csv")
+        .read_text()
+        .split()
+    ]
+    assert (
+        steps == sorted(set(steps)) and steps[-1] == 4000
+    )  # no duplicated or lost batches in the log
     assert (run / "resumes.jsonl").is_file()
 
 
 def _partly_filled(kind, recency=None):
-    kwargs = {"recency": recency, "optimistic_capacity": 50, "reward_window": 20} if recency else {}
+    kwargs = (
+        {"recency": recency, "optimistic_capacity": 50, "reward_window": 20}
+        if recency
+        else {}
+    )
     rb = make_replay_buffer(kind, capacity=10_000, batch_size=64, **kwargs)
     rb.set_rng(torch.Generator().manual_seed(0))
     n = 37  # far fewer rows than the capacity, fewer than the batch
-    rb.extend(TensorDict({"id": torch.arange(n).view(1, n), ("next", "reward"): torch.randn(1, n, 1),
-                          ("next", "done"): torch.zeros(1, n, 1, dtype=torch.bool)}, [1, n]))
+    rb.extend(
+        TensorDict(
+            {
+                "id": torch.arange(n).view(1, n),
+                ("next", "reward"): torch.randn(1, n, 1),
+                ("next", "done"): torch.zeros(1, n, 1, dtype=torch.bool),
+            },
+            [1, n],
+        )
+    )
     return rb
 
 
@@ -118,7 +182,10 @@ def test_every_bier_rule_samples_only_written_rows(kind, recency):
     rb = _partly_filled(kind, recency)
     storage = rb.storage
     written = set(storage.sequential.read_in_order()["id"].tolist()) | set(
-        storage.optimistic.read_in_order()["id"].tolist() if len(storage.optimistic) else [])
+        storage.optimistic.read_in_order()["id"].tolist()
+        if len(storage.optimistic)
+        else []
+    )
     for _ in range(50):
         batch = rb.sample()
         assert batch.shape == (64,)
@@ -132,4 +199,8 @@ def test_single_memory_buffers_sample_only_written_rows(kind):
     rb = _partly_filled(kind)
     for _ in range(50):
         batch = rb.sample()
-        assert batch.shape == (64,) and bool((batch["id"] < 37).all()) and bool((batch["id"] >= 0).all())
+        assert (
+            batch.shape == (64,)
+            and bool((batch["id"] < 37).all())
+            and bool((batch["id"] >= 0).all())
+        )

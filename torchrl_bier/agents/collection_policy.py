@@ -22,6 +22,7 @@ Examples:
     ...     torch.equal(policy(td.clone())["action"], actor(td.clone())["action"])
     True
 """
+
 from __future__ import annotations
 
 import torch
@@ -30,9 +31,17 @@ from tensordict.nn import TensorDictModuleBase
 from torchrl.envs.utils import ExplorationType, exploration_type
 from torchrl.modules import ProbabilisticActor
 
-from torchrl_bier.agents.tanh_normal import squash, squash_constants, tanh_normal_rsample_and_log_prob
+from torchrl_bier.agents.tanh_normal import (
+    squash,
+    squash_constants,
+    tanh_normal_rsample_and_log_prob,
+)
 
-_DETERMINISTIC = (ExplorationType.DETERMINISTIC, ExplorationType.MODE, ExplorationType.MEAN)
+_DETERMINISTIC = (
+    ExplorationType.DETERMINISTIC,
+    ExplorationType.MODE,
+    ExplorationType.MEAN,
+)
 
 
 class TanhNormalCollectionPolicy(TensorDictModuleBase):
@@ -49,7 +58,9 @@ class TanhNormalCollectionPolicy(TensorDictModuleBase):
     def __init__(self, actor: ProbabilisticActor) -> None:
         super().__init__()
         if not isinstance(actor, ProbabilisticActor):
-            raise ValueError(f"actor must be a ProbabilisticActor, got {type(actor).__name__}.")
+            raise ValueError(
+                f"actor must be a ProbabilisticActor, got {type(actor).__name__}."
+            )
         self.net = actor.module[0]  # TensorDictModule: observation -> (loc, scale)
         self.in_keys = list(self.net.in_keys)
         self.out_keys = ["action"]
@@ -68,6 +79,8 @@ class TanhNormalCollectionPolicy(TensorDictModuleBase):
             if exploration_type() in _DETERMINISTIC:
                 action = squash(loc, constants=constants)
             else:
-                action, _ = tanh_normal_rsample_and_log_prob(loc, scale, constants=constants)
+                action, _ = tanh_normal_rsample_and_log_prob(
+                    loc, scale, constants=constants
+                )
         tensordict.set("action", action)
         return tensordict

@@ -31,6 +31,7 @@ the batch between the Q networks. ``FastSACLoss`` derives from it and implements
 its fast path too (``tests/agents/test_full_batch_critics.py`` checks both against a plain-PyTorch
 reference).
 """
+
 from __future__ import annotations
 
 import warnings
@@ -38,8 +39,12 @@ import warnings
 import torch
 import torch.nn.functional as F
 from tensordict import TensorDict, TensorDictBase
-from tensordict.nn import NormalParamExtractor, ProbabilisticTensorDictModule, TensorDictModule
-from tensordict.nn import dispatch
+from tensordict.nn import (
+    NormalParamExtractor,
+    ProbabilisticTensorDictModule,
+    TensorDictModule,
+    dispatch,
+)
 from torch import Tensor
 from torchrl.envs.utils import set_exploration_type
 from torchrl.modules import TanhNormal
@@ -56,7 +61,10 @@ from torchrl_bier.agents.networks import (
     stacked_mlp_plan,
     unbind_params,
 )
-from torchrl_bier.agents.tanh_normal import squash_constants, tanh_normal_rsample_and_log_prob
+from torchrl_bier.agents.tanh_normal import (
+    squash_constants,
+    tanh_normal_rsample_and_log_prob,
+)
 
 PRECISIONS = {"fp32": None, "bf16": torch.bfloat16}
 """``precision`` values of :class:`FastSACLoss` and the low-precision matmul dtype each selects."""
@@ -117,11 +125,15 @@ class FullBatchSACLoss(SACLoss):
 
     def __init__(self, *args, full_batch_critics: bool = False, **kwargs) -> None:
         if not isinstance(full_batch_critics, bool):
-            raise ValueError(f"full_batch_critics must be a bool (True or False), got {full_batch_critics!r}")
+            raise ValueError(
+                f"full_batch_critics must be a bool (True or False), got {full_batch_critics!r}"
+            )
         super().__init__(*args, **kwargs)
         self.full_batch_critics = full_batch_critics
 
-    def qvalue_v1_loss(self, tensordict: TensorDictBase) -> tuple[Tensor, dict[str, Tensor]]:
+    def qvalue_v1_loss(
+        self, tensordict: TensorDictBase
+    ) -> tuple[Tensor, dict[str, Tensor]]:
         """The v1 Q loss: TorchRL's split (``full_batch_critics=False``) or every Q network on every row."""
         if not self.full_batch_critics:
             return super().qvalue_v1_loss(tensordict)
@@ -131,13 +143,16 @@ class FullBatchSACLoss(SACLoss):
                 tensordict, target_params=self._cached_target_params_actor_value
             ).squeeze(-1)
         td_q = self._vmap_qnetworkN0(
-            tensordict.select(*self.qvalue_network.in_keys, strict=False), self.qvalue_network_params
+            tensordict.select(*self.qvalue_network.in_keys, strict=False),
+            self.qvalue_network_params,
         )
         pred_val = td_q.get(self.tensor_keys.state_action_value).squeeze(-1)  # [K, *B]
         loss_value = distance_loss(
             pred_val, target_value.expand_as(pred_val), loss_function=self.loss_function
         ).mean(0)
-        loss_value = self._reduce_loss(loss_value, tensordict=tensordict, weights=weights)
+        loss_value = self._reduce_loss(
+            loss_value, tensordict=tensordict, weights=weights
+        )
         td_error = (pred_val - target_value).detach().abs().max(0)[0]
         return loss_value, {"td_error": td_error}
 
@@ -181,7 +196,9 @@ class FastSACLoss(FullBatchSACLoss):
 
     def __init__(self, *args, precision: str = "fp32", **kwargs) -> None:
         if precision not in PRECISIONS:
-            raise ValueError(f"precision must be one of {tuple(PRECISIONS)}, got {precision!r}")
+            raise ValueError(
+                f"precision must be one of {tuple(PRECISIONS)}, got {precision!r}"
+            )
         super().__init__(*args, **kwargs)
         self.precision = precision
         self._lowp = PRECISIONS[precision]
@@ -192,7 +209,11 @@ class FastSACLoss(FullBatchSACLoss):
                     f"precision={precision!r} needs FastSACLoss's fast path, unavailable here: {self._fast_reason}"
                 )
             net = self._actor_net
-            plan = stacked_mlp_plan(net[0]) if isinstance(net, torch.nn.Sequential) and len(net) == 2 else None
+            plan = (
+                stacked_mlp_plan(net[0])
+                if isinstance(net, torch.nn.Sequential) and len(net) == 2
+                else None
+            )
             if plan is None or not isinstance(net[1], NormalParamExtractor):
                 raise ValueError(
                     f"precision={precision!r} needs an actor network nn.Sequential(MLP, NormalParamExtractor)"
@@ -208,12 +229,17 @@ class FastSACLoss(FullBatchSACLoss):
             return "delay_actor=True"
         if self.reduction != "mean":
             return f"reduction={self.reduction!r}"
-        if isinstance(self.tensor_keys.action, tuple) and len(self.tensor_keys.action) > 1:
+        if (
+            isinstance(self.tensor_keys.action, tuple)
+            and len(self.tensor_keys.action) > 1
+        ):
             return "nested action key"
         actor = self.actor_network
         mods = list(getattr(actor, "module", []))
-        if len(mods) != 2 or not isinstance(mods[0], TensorDictModule) or not isinstance(
-            mods[1], ProbabilisticTensorDictModule
+        if (
+            len(mods) != 2
+            or not isinstance(mods[0], TensorDictModule)
+            or not isinstance(mods[1], ProbabilisticTensorDictModule)
         ):
             return "actor is not TensorDictModule + ProbabilisticTensorDictModule"
         if len(mods[0].in_keys) != 1 or set(mods[0].out_keys) != set(mods[1].in_keys):
@@ -222,10 +248,16 @@ class FastSACLoss(FullBatchSACLoss):
         if {id(p) for p in self.actor_network_params.values(True, True)} != own:
             return "actor parameters are not the module's own"
         q = _mlp_of(self.qvalue_network)
-        if q is None or list(self.qvalue_network.out_keys) != [self.tensor_keys.state_action_value]:
+        if q is None or list(self.qvalue_network.out_keys) != [
+            self.tensor_keys.state_action_value
+        ]:
             return "qvalue network is not a TensorDictModule(MLP)"
         self._q_plan = q[0]
-        linears = [m for m in self.qvalue_network.module.modules() if isinstance(m, torch.nn.Linear)]
+        linears = [
+            m
+            for m in self.qvalue_network.module.modules()
+            if isinstance(m, torch.nn.Linear)
+        ]
         if self._q_plan[0][0] != "linear" or linears[-1].out_features != 1:
             return "qvalue MLP must start with a Linear and end with one output"
         self._q_in_keys = list(self.qvalue_network.in_keys)
@@ -245,7 +277,10 @@ class FastSACLoss(FullBatchSACLoss):
         self._actor_out_keys = list(mods[0].out_keys)
         self.__dict__["_dist_module"] = mods[1]
         self._tanh_bounds = self._tanh_normal_bounds(mods[1])
-        if self._actor_in_key not in self._q_in_keys or self._q_in_keys[-1] != self.tensor_keys.action:
+        if (
+            self._actor_in_key not in self._q_in_keys
+            or self._q_in_keys[-1] != self.tensor_keys.action
+        ):
             return "Q in_keys must be (observation..., action) with the actor's observation"
         if len(self._q_in_keys) != 2:
             return "Q network must read exactly (observation, action)"
@@ -274,7 +309,10 @@ class FastSACLoss(FullBatchSACLoss):
     def _fast_path_ok(self, tensordict: TensorDictBase) -> bool:
         if self._fast_reason is not None:
             return False
-        if not isinstance(self._value_estimator, TD0Estimator) or self._value_estimator.average_rewards:
+        if (
+            not isinstance(self._value_estimator, TD0Estimator)
+            or self._value_estimator.average_rewards
+        ):
             return False
         if self._maybe_get_priority_weight(tensordict) is not None:
             return False
@@ -283,9 +321,18 @@ class FastSACLoss(FullBatchSACLoss):
         for key in self._loss_mask_keys():
             if tensordict.get(key, default=None) is not None:
                 return False
-        if tensordict.get(self._value_estimator.tensor_keys.steps_to_next_obs, default=None) is not None:
+        if (
+            tensordict.get(
+                self._value_estimator.tensor_keys.steps_to_next_obs, default=None
+            )
+            is not None
+        ):
             return False
-        if self._version == 1 and not self.full_batch_critics and tensordict.shape[0] % self.num_qvalue_nets:
+        if (
+            self._version == 1
+            and not self.full_batch_critics
+            and tensordict.shape[0] % self.num_qvalue_nets
+        ):
             return False
         return True
 
@@ -301,19 +348,27 @@ class FastSACLoss(FullBatchSACLoss):
             constants = self.__dict__.get("_squash_constants")
             if constants is None or constants[0].device != loc.device:
                 low, high = (t.to(loc.device) for t in self._tanh_bounds)
-                constants = self.__dict__["_squash_constants"] = squash_constants(low, high)
+                constants = self.__dict__["_squash_constants"] = squash_constants(
+                    low, high
+                )
             return tanh_normal_rsample_and_log_prob(loc, scale, constants=constants)
         return self._dist(loc, scale).rsample_and_log_prob()
 
     def _lp(self, plan, params):
         """``params`` with the wide Linear layers cast to the low-precision dtype (unchanged in fp32)."""
-        return params if self._lowp is None else low_precision_params(plan, params, self._lowp)
+        return (
+            params
+            if self._lowp is None
+            else low_precision_params(plan, params, self._lowp)
+        )
 
     def _actor_params(self):
         """The actor MLP's parameters with the wide layers cast (``None`` in fp32: the module runs itself)."""
         if self._lowp is None:
             return None
-        return low_precision_params(self._actor_plan, dict(self._actor_mlp.named_parameters()), self._lowp)
+        return low_precision_params(
+            self._actor_plan, dict(self._actor_mlp.named_parameters()), self._lowp
+        )
 
     def _actor_forward(self, obs: Tensor, params) -> tuple[Tensor, Tensor]:
         """``(loc, scale)`` of the policy on ``obs`` (``params`` from :meth:`_actor_params`)."""
@@ -323,15 +378,21 @@ class FastSACLoss(FullBatchSACLoss):
 
     def _value_forward(self, params, obs: Tensor) -> Tensor:
         """V (online or target ``params``, a TensorDict holding ``"module"``) on ``obs`` -> ``[B, 1]``."""
-        return mlp_forward(self._v_plan, self._lp(self._v_plan, params.get("module")), obs)
+        return mlp_forward(
+            self._v_plan, self._lp(self._v_plan, params.get("module")), obs
+        )
 
     def _q(self, params, obs: Tensor, action: Tensor) -> Tensor:
         """Q ensemble with stacked ``params`` (a TensorDict) on ``(obs, action)`` -> ``[K, B]``."""
         return stacked_mlp_forward(
-            self._q_plan, self._lp(self._q_plan, params.get("module")), torch.cat([obs, action], -1)
+            self._q_plan,
+            self._lp(self._q_plan, params.get("module")),
+            torch.cat([obs, action], -1),
         ).squeeze(-1)
 
-    def _q_views(self, obs_dim: int) -> tuple[list[dict[str, Tensor]], list[dict[str, Tensor]]]:
+    def _q_views(
+        self, obs_dim: int
+    ) -> tuple[list[dict[str, Tensor]], list[dict[str, Tensor]]]:
         """Per-network views of the stacked Q parameters, with and without autograd (fresh each call:
         views of a multi-output ``unbind`` cannot survive the optimiser's in-place updates).
 
@@ -366,7 +427,9 @@ class FastSACLoss(FullBatchSACLoss):
                 out.append(F.linear(obs, p[f"{name}.weight"][:, :d]))
         return out
 
-    def _q_from_projection(self, per_net_params, projections, action: Tensor, *, with_bias: bool = False) -> Tensor:
+    def _q_from_projection(
+        self, per_net_params, projections, action: Tensor, *, with_bias: bool = False
+    ) -> Tensor:
         """Q ensemble from precomputed observation projections ``P = obs @ W_obs^T`` -> ``[K, B]``.
 
         ``h = (P + b) + a @ W_act^T`` as one ``addmm`` when ``with_bias`` (``P`` already holds ``b``),
@@ -377,7 +440,7 @@ class FastSACLoss(FullBatchSACLoss):
         out = []
         for p, proj in zip(per_net_params, projections):
             weight = p[f"{name}.weight"]
-            w_act = weight[:, weight.shape[-1] - action.shape[-1]:]
+            w_act = weight[:, weight.shape[-1] - action.shape[-1] :]
             if with_bias and proj.dtype == weight.dtype:
                 h = torch.addmm(proj, action, w_act.t())
             elif with_bias:
@@ -390,7 +453,9 @@ class FastSACLoss(FullBatchSACLoss):
     def _q_ensemble(self, per_net_params, obs: Tensor, action: Tensor) -> Tensor:
         """Q ensemble with per-network flat parameter dicts on ``(obs, action)`` -> ``[K, B]``."""
         x = torch.cat([obs, action], -1)
-        return torch.stack([mlp_forward(self._q_plan, p, x) for p in per_net_params]).squeeze(-1)
+        return torch.stack(
+            [mlp_forward(self._q_plan, p, x) for p in per_net_params]
+        ).squeeze(-1)
 
     # ------------------------------------------------------------------ forward
     @dispatch
@@ -419,7 +484,9 @@ class FastSACLoss(FullBatchSACLoss):
         terminated = nxt.get(keys.terminated, default=done)
         return obs, action, next_obs, reward, terminated
 
-    def _finish(self, tensordict, loss_actor, loss_qvalue, loss_value, log_prob, td_error, alpha) -> TensorDictBase:
+    def _finish(
+        self, tensordict, loss_actor, loss_qvalue, loss_value, log_prob, td_error, alpha
+    ) -> TensorDictBase:
         loss_alpha = self._alpha_loss(log_prob=log_prob).mean()
         tensordict.set(self.tensor_keys.priority, td_error)
         out = {
@@ -442,7 +509,10 @@ class FastSACLoss(FullBatchSACLoss):
         with torch.no_grad():
             next_value = self._value_forward(self.target_value_network_params, next_obs)
             target_value = td0_return_estimate(
-                gamma=gamma, next_state_value=next_value, reward=reward, terminated=terminated
+                gamma=gamma,
+                next_state_value=next_value,
+                reward=reward,
+                terminated=terminated,
             ).squeeze(-1)
         q_online, q_detached = self._q_views(obs.shape[-1])
         bias_name = f"{self._q_plan[0][1]}.bias"
@@ -451,7 +521,9 @@ class FastSACLoss(FullBatchSACLoss):
             # projections computed with gradient here are reused (detached) by the value and actor terms.
             own = self._obs_projection(q_online, obs)
             pred = self._q_from_projection(q_online, own, action)
-            loss_qvalue = distance_loss(pred, target_value.expand_as(pred), loss_function=self.loss_function).mean()
+            loss_qvalue = distance_loss(
+                pred, target_value.expand_as(pred), loss_function=self.loss_function
+            ).mean()
             td_error = (pred.detach() - target_value).abs().max(0)[0]
             with torch.no_grad():
                 projections = [proj + p[bias_name] for proj, p in zip(own, q_detached)]
@@ -465,45 +537,86 @@ class FastSACLoss(FullBatchSACLoss):
                 own = self._obs_projection([p], obs_chunks[i])[0]
                 preds.append(self._q_from_projection([p], [own], act_chunks[i]))
                 with torch.no_grad():
-                    parts = [own if j == i else self._obs_projection([p_det], obs_chunks[j])[0] for j in range(k)]
+                    parts = [
+                        own
+                        if j == i
+                        else self._obs_projection([p_det], obs_chunks[j])[0]
+                        for j in range(k)
+                    ]
                     projections.append(torch.cat(parts, 0) + p_det[bias_name])
             pred = torch.cat(preds, 0)
             target_chunks = target_value.reshape(k, n // k)
-            loss_qvalue = distance_loss(pred, target_chunks, loss_function=self.loss_function).view(n).mean()
+            loss_qvalue = (
+                distance_loss(pred, target_chunks, loss_function=self.loss_function)
+                .view(n)
+                .mean()
+            )
             td_error = (pred - target_chunks).pow(2).flatten(0, 1)
         # value loss and actor loss share one actor forward
         if self._lowp is None:
             pred_v = self.value_network.module(obs.detach()).squeeze(-1)
         else:
-            pred_v = self._value_forward(self.value_network_params, obs.detach()).squeeze(-1)
+            pred_v = self._value_forward(
+                self.value_network_params, obs.detach()
+            ).squeeze(-1)
         loc, scale = self._actor_forward(obs, self._actor_params())
         a_value, logp_value = self._rsample(loc.detach(), scale.detach())
         a_pi, logp_pi = self._rsample(loc, scale)
         alpha = self._alpha
-        with torch.no_grad():  # stock: target (= detached) Q params and a detached sample: no graph either
+        with (
+            torch.no_grad()
+        ):  # stock: target (= detached) Q params and a detached sample: no graph either
             if self.delay_qvalue:
                 q_value_term = self._q_ensemble(
-                    unbind_params(self._q_plan, self._lp(self._q_plan, self.target_qvalue_network_params.get("module"))),
+                    unbind_params(
+                        self._q_plan,
+                        self._lp(
+                            self._q_plan,
+                            self.target_qvalue_network_params.get("module"),
+                        ),
+                    ),
                     obs,
                     a_value,
                 )
             else:
-                q_value_term = self._q_from_projection(q_detached, projections, a_value, with_bias=True)
-        q_actor_term = self._q_from_projection(q_detached, projections, a_pi, with_bias=True)
+                q_value_term = self._q_from_projection(
+                    q_detached, projections, a_value, with_bias=True
+                )
+        q_actor_term = self._q_from_projection(
+            q_detached, projections, a_pi, with_bias=True
+        )
         target_v = q_value_term.min(0)[0] - alpha * logp_value
-        loss_value = distance_loss(pred_v, target_v, loss_function=self.loss_function).mean()
+        loss_value = distance_loss(
+            pred_v, target_v, loss_function=self.loss_function
+        ).mean()
         loss_actor = (alpha * logp_pi - q_actor_term.min(0)[0]).mean()
-        return self._finish(tensordict, loss_actor, loss_qvalue, loss_value, logp_pi.detach(), td_error, alpha)
+        return self._finish(
+            tensordict,
+            loss_actor,
+            loss_qvalue,
+            loss_value,
+            logp_pi.detach(),
+            td_error,
+            alpha,
+        )
 
     def _forward_v2(self, tensordict: TensorDictBase) -> TensorDictBase:
         obs, action, next_obs, reward, terminated = self._common_inputs(tensordict)
         n = obs.shape[0]
         alpha = self._alpha
-        actor_params = self._actor_params()  # cast once: with gradient for the actor term, detached for the target
+        actor_params = (
+            self._actor_params()
+        )  # cast once: with gradient for the actor term, detached for the target
         # target (stock: _compute_target_v2, sampled first, no gradient)
         with torch.no_grad():
-            detached = None if actor_params is None else {k: v.detach() for k, v in actor_params.items()}
-            next_loc, next_scale = self._actor_forward(next_obs, detached)  # no graph: the target needs no gradient
+            detached = (
+                None
+                if actor_params is None
+                else {k: v.detach() for k, v in actor_params.items()}
+            )
+            next_loc, next_scale = self._actor_forward(
+                next_obs, detached
+            )  # no graph: the target needs no gradient
             next_action, next_logp = self._rsample(next_loc, next_scale)
             q_next = self._q(self.target_qvalue_network_params, next_obs, next_action)
             next_state_value = (q_next - alpha * next_logp).min(0)[0].unsqueeze(-1)
@@ -518,12 +631,29 @@ class FastSACLoss(FullBatchSACLoss):
         projections = self._obs_projection(q_online, obs)
         pred = self._q_from_projection(q_online, projections, action)
         td_error = (pred - target_value).abs()
-        loss_qvalue = distance_loss(pred, target_value.expand_as(pred), loss_function=self.loss_function).sum(0).mean()
+        loss_qvalue = (
+            distance_loss(
+                pred, target_value.expand_as(pred), loss_function=self.loss_function
+            )
+            .sum(0)
+            .mean()
+        )
         # actor loss
         loc, scale = self._actor_forward(obs, actor_params)
         a_pi, logp_pi = self._rsample(loc, scale)
         with torch.no_grad():
-            biased = [proj + p[f"{self._q_plan[0][1]}.bias"] for proj, p in zip(projections, q_detached)]
+            biased = [
+                proj + p[f"{self._q_plan[0][1]}.bias"]
+                for proj, p in zip(projections, q_detached)
+            ]
         q_pi = self._q_from_projection(q_detached, biased, a_pi, with_bias=True)
         loss_actor = (alpha * logp_pi - q_pi.min(0)[0]).mean()
-        return self._finish(tensordict, loss_actor, loss_qvalue, None, logp_pi.detach(), td_error.detach().max(0)[0], alpha)
+        return self._finish(
+            tensordict,
+            loss_actor,
+            loss_qvalue,
+            None,
+            logp_pi.detach(),
+            td_error.detach().max(0)[0],
+            alpha,
+        )

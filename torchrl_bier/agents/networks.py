@@ -12,10 +12,11 @@ Mixed precision: :func:`low_precision_params` casts (differentiably) the weights
 worth running in bfloat16, and :func:`mlp_forward` runs each layer in the dtype of its
 parameters, so the same plan evaluates an fp32 network with bf16 matmuls where they pay off.
 """
+
 from __future__ import annotations
 
 import math
-from typing import Callable, Sequence
+from collections.abc import Callable, Sequence
 
 import torch
 from torch import nn
@@ -50,7 +51,9 @@ def activation_class(activation: str | type[nn.Module]) -> type[nn.Module]:
         return _ACTIVATIONS[activation]
     if isinstance(activation, type) and issubclass(activation, nn.Module):
         return activation
-    raise ValueError(f"activation must be a string or an nn.Module class, got {activation!r}")
+    raise ValueError(
+        f"activation must be a string or an nn.Module class, got {activation!r}"
+    )
 
 
 def init_linear_(layer: nn.Linear, init: str) -> nn.Linear:
@@ -131,7 +134,11 @@ class PaperMLP(nn.Sequential):
             if layer_norm:
                 layers.append(nn.LayerNorm(width))
             # in place: the preceding LayerNorm / Linear does not keep its output for backward
-            layers.append(act_cls(inplace=True) if act_cls in (nn.LeakyReLU, nn.ReLU, nn.ELU) else act_cls())
+            layers.append(
+                act_cls(inplace=True)
+                if act_cls in (nn.LeakyReLU, nn.ReLU, nn.ELU)
+                else act_cls()
+            )
             fan_in = width
         layers.append(init_linear_(nn.Linear(fan_in, out_features), init))
         super().__init__(*layers)
@@ -149,7 +156,9 @@ class PaperMLP(nn.Sequential):
         return x
 
 
-def stacked_mlp_plan(mlp: nn.Sequential) -> list[tuple[str, str, Callable | None]] | None:
+def stacked_mlp_plan(
+    mlp: nn.Sequential,
+) -> list[tuple[str, str, Callable | None]] | None:
     """Describe a ``Linear/LayerNorm/activation`` sequential as a list of ``(kind, name, fn)`` steps.
 
     Returns ``None`` when the module holds anything else (then callers fall back to ``vmap``).
@@ -167,7 +176,11 @@ def stacked_mlp_plan(mlp: nn.Sequential) -> list[tuple[str, str, Callable | None
                 return None
             plan.append(("linear", name, None))
         elif isinstance(layer, nn.LayerNorm):
-            if len(layer.normalized_shape) != 1 or not layer.elementwise_affine or layer.bias is None:
+            if (
+                len(layer.normalized_shape) != 1
+                or not layer.elementwise_affine
+                or layer.bias is None
+            ):
                 return None
             plan.append(("layer_norm", name, layer.eps))
         elif isinstance(layer, (nn.LeakyReLU, nn.ReLU, nn.Tanh, nn.ELU, nn.Identity)):
@@ -229,8 +242,14 @@ on one CPU core a bf16 matmul has a fixed cost of about 25 us (oneDNN), so narro
 (a 256 x 11 input layer, a 256 -> 1 output) are faster in fp32."""
 
 
-def low_precision_params(plan, params, dtype: torch.dtype | None, *,
-                         min_features: int = LOW_PRECISION_MIN_FEATURES, keep=()) -> dict[str, torch.Tensor]:
+def low_precision_params(
+    plan,
+    params,
+    dtype: torch.dtype | None,
+    *,
+    min_features: int = LOW_PRECISION_MIN_FEATURES,
+    keep=(),
+) -> dict[str, torch.Tensor]:
     """Flat ``{"<layer>.<leaf>": tensor}`` parameters with the wide Linear layers cast to ``dtype``.
 
     Every Linear layer except the last whose input and output widths are both ``>= min_features``
@@ -293,7 +312,9 @@ def mlp_forward(plan, params, x: torch.Tensor) -> torch.Tensor:
             weight = flat(name, "weight")
             if x.dtype != weight.dtype:
                 x = x.to(weight.dtype)
-            x = torch.nn.functional.layer_norm(x, x.shape[-1:], weight, flat(name, "bias"), fn)
+            x = torch.nn.functional.layer_norm(
+                x, x.shape[-1:], weight, flat(name, "bias"), fn
+            )
         elif isinstance(fn, nn.LeakyReLU):
             # in place on a fresh temporary (LayerNorm / addmm backward do not need their output)
             x = torch.nn.functional.leaky_relu(x, fn.negative_slope, inplace=True)

@@ -32,6 +32,7 @@ Readings (documented choices, all configurable):
 * The perturbed policy is still SAC's stochastic policy: it samples from its (perturbed)
   TanhNormal under ``ExplorationType.RANDOM``.
 """
+
 from __future__ import annotations
 
 import copy
@@ -107,22 +108,34 @@ class AdaptiveParameterNoise(nn.Module):
         super().__init__()
         check_number("sigma_init", sigma_init, low=0.0, low_open=True)
         check_number("delta", delta, low=0.0, low_open=True)
-        if not (isinstance(alpha, (int, float)) and math.isfinite(alpha) and alpha > 1.0):
+        if not (
+            isinstance(alpha, (int, float)) and math.isfinite(alpha) and alpha > 1.0
+        ):
             raise ValueError(f"alpha must be a finite float > 1, got {alpha!r}")
         if distance_space not in DISTANCE_SPACES:
-            raise ValueError(f"distance_space must be one of {DISTANCE_SPACES}, got {distance_space!r}")
+            raise ValueError(
+                f"distance_space must be one of {DISTANCE_SPACES}, got {distance_space!r}"
+            )
         spec = getattr(actor, "spec", None)
         if spec is not None and hasattr(spec, "keys") and "action" in spec.keys():
             spec = spec["action"]
         space = getattr(spec, "space", None)
         if space is None or not hasattr(space, "low"):
-            raise ValueError("actor must carry a bounded action spec (actor.spec with low/high)")
-        self.register_buffer("low", space.low.detach().clone().to(torch.get_default_dtype()))
-        self.register_buffer("high", space.high.detach().clone().to(torch.get_default_dtype()))
+            raise ValueError(
+                "actor must carry a bounded action spec (actor.spec with low/high)"
+            )
+        self.register_buffer(
+            "low", space.low.detach().clone().to(torch.get_default_dtype())
+        )
+        self.register_buffer(
+            "high", space.high.detach().clone().to(torch.get_default_dtype())
+        )
         if observation_key is None:
             in_keys = list(getattr(actor, "in_keys", []))
             if not in_keys:
-                raise ValueError("observation_key: the actor has no in_keys; pass observation_key")
+                raise ValueError(
+                    "observation_key: the actor has no in_keys; pass observation_key"
+                )
             observation_key = in_keys[0]
         self.observation_key = observation_key
         self.delta = float(delta)
@@ -141,7 +154,9 @@ class AdaptiveParameterNoise(nn.Module):
         if not self._names:
             raise ValueError("actor has no nn.Linear parameters to perturb")
         self.generator = torch.Generator(device="cpu")
-        self.generator.manual_seed(int(torch.randint(0, 2**62, (1,)).item()) if seed is None else int(seed))
+        self.generator.manual_seed(
+            int(torch.randint(0, 2**62, (1,)).item()) if seed is None else int(seed)
+        )
         self.sigma = float(sigma_init)
         self.num_resamples = 0
         self.num_adapts = 0
@@ -152,7 +167,9 @@ class AdaptiveParameterNoise(nn.Module):
     def _perturbed_names(self, actor: nn.Module) -> list[str]:
         names = []
         for mod_name, module in actor.named_modules():
-            if isinstance(module, nn.Linear) or (self.perturb_layer_norm and isinstance(module, nn.LayerNorm)):
+            if isinstance(module, nn.Linear) or (
+                self.perturb_layer_norm and isinstance(module, nn.LayerNorm)
+            ):
                 for p_name, _ in module.named_parameters(recurse=False):
                     names.append(f"{mod_name}.{p_name}" if mod_name else p_name)
         return names
@@ -167,10 +184,14 @@ class AdaptiveParameterNoise(nn.Module):
                 p = dest[name]
                 noise = torch.randn(p.shape, generator=self.generator, dtype=p.dtype)
                 p.add_(noise.to(p.device), alpha=sigma)
-            for (name, buf), (_, dest_buf) in zip(self.actor.named_buffers(), target.named_buffers()):
+            for (name, buf), (_, dest_buf) in zip(
+                self.actor.named_buffers(), target.named_buffers()
+            ):
                 dest_buf.copy_(buf)
 
-    def _deterministic_actions(self, module: nn.Module, observations: torch.Tensor) -> torch.Tensor:
+    def _deterministic_actions(
+        self, module: nn.Module, observations: torch.Tensor
+    ) -> torch.Tensor:
         td = TensorDict({self.observation_key: observations}, observations.shape[:-1])
         with torch.no_grad(), set_exploration_type(ExplorationType.DETERMINISTIC):
             action = module(td).get("action")
@@ -185,7 +206,9 @@ class AdaptiveParameterNoise(nn.Module):
         self._perturb_into(self.policy, self.sigma)
         self.num_resamples += 1
 
-    def distance(self, observations: torch.Tensor, perturbed: nn.Module | None = None) -> float:
+    def distance(
+        self, observations: torch.Tensor, perturbed: nn.Module | None = None
+    ) -> float:
         """``d(pi, pi~)`` on ``observations`` ``[..., obs_dim]`` (deterministic actions, see :attr:`distance_space`)."""
         perturbed = self.policy if perturbed is None else perturbed
         a = self._deterministic_actions(self.actor, observations)
@@ -197,8 +220,14 @@ class AdaptiveParameterNoise(nn.Module):
 
         ``sigma <- alpha sigma`` if ``d < delta`` else ``sigma / alpha``. Returns d.
         """
-        if not isinstance(observations, torch.Tensor) or observations.ndim < 2 or observations.shape[0] == 0:
-            raise ValueError("observations must be a non-empty tensor of shape [batch, obs_dim]")
+        if (
+            not isinstance(observations, torch.Tensor)
+            or observations.ndim < 2
+            or observations.shape[0] == 0
+        ):
+            raise ValueError(
+                "observations must be a non-empty tensor of shape [batch, obs_dim]"
+            )
         self._perturb_into(self._scratch, self.sigma)
         d = self.distance(observations, self._scratch)
         self.update_sigma(d)
@@ -208,7 +237,11 @@ class AdaptiveParameterNoise(nn.Module):
         """Apply the adaptation rule for a measured ``distance``; returns the new sigma."""
         if not math.isfinite(distance) or distance < 0:
             raise ValueError(f"distance must be a finite float >= 0, got {distance!r}")
-        self.sigma = self.sigma * self.alpha if distance < self.delta else self.sigma / self.alpha
+        self.sigma = (
+            self.sigma * self.alpha
+            if distance < self.delta
+            else self.sigma / self.alpha
+        )
         self.last_distance = float(distance)
         self.num_adapts += 1
         return self.sigma
@@ -225,13 +258,23 @@ class AdaptiveParameterNoise(nn.Module):
             "num_resamples": self.num_resamples,
             "num_adapts": self.num_adapts,
             "last_distance": self.last_distance,
-            "policy": {k: v.detach().clone() for k, v in self.policy.state_dict().items()},
-            "hyper": {"delta": self.delta, "alpha": self.alpha, "sigma_init": self.sigma_init},
+            "policy": {
+                k: v.detach().clone() for k, v in self.policy.state_dict().items()
+            },
+            "hyper": {
+                "delta": self.delta,
+                "alpha": self.alpha,
+                "sigma_init": self.sigma_init,
+            },
         }
 
-    def load_state_dict(self, state_dict: dict, strict: bool = True, assign: bool = False):
+    def load_state_dict(
+        self, state_dict: dict, strict: bool = True, assign: bool = False
+    ):
         """Restore what :meth:`state_dict` saved (the perturbation in use and the generator)."""
-        missing = {"sigma", "generator", "num_resamples", "num_adapts", "policy"} - set(state_dict)
+        missing = {"sigma", "generator", "num_resamples", "num_adapts", "policy"} - set(
+            state_dict
+        )
         if missing:
             raise ValueError(f"state_dict is missing {sorted(missing)}")
         self.sigma = float(state_dict["sigma"])

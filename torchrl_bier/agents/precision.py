@@ -12,6 +12,7 @@ Examples:
     >>> isinstance(fast, bool) and isinstance(reason, str)
     True
 """
+
 from __future__ import annotations
 
 import warnings
@@ -26,7 +27,9 @@ class SlowPrecisionWarning(UserWarning):
 
 
 def _cpu_has_amx() -> bool:
-    probe = getattr(torch.cpu, "_is_amx_tile_supported", None)  # private in torch 2.14 (pin-tested)
+    probe = getattr(
+        torch.cpu, "_is_amx_tile_supported", None
+    )  # private in torch 2.14 (pin-tested)
     return bool(probe()) if probe is not None else False
 
 
@@ -35,12 +38,20 @@ def bf16_matmul_is_fast(device: torch.device | str) -> tuple[bool, str]:
     device = torch.device(device)
     if device.type == "cuda":
         ok = torch.cuda.is_available() and torch.cuda.is_bf16_supported()
-        return ok, "CUDA device with bf16 support" if ok else "CUDA device without bf16 support"
+        return (
+            ok,
+            "CUDA device with bf16 support"
+            if ok
+            else "CUDA device without bf16 support",
+        )
     if device.type == "cpu":
         capability = torch.backends.cpu.get_cpu_capability()
         if _cpu_has_amx():
             return True, f"CPU with AMX tiles ({capability})"
-        return False, f"CPU without AMX tiles (vector capability {capability}): bf16 matmuls are emulated"
+        return (
+            False,
+            f"CPU without AMX tiles (vector capability {capability}): bf16 matmuls are emulated",
+        )
     return False, f"{device.type} device: bf16 speed unknown"
 
 
@@ -57,5 +68,6 @@ def warn_if_slow_precision(precision: str, device: torch.device | str) -> None:
         warnings.warn(
             f"precision='bf16' on this {reason}; it is slower than fp32 here (measured 5.9x slower on an "
             f"AVX2-only CPU, docs/benchmarks.md). Use agent.precision=fp32, or a CPU with AMX / a bf16 GPU.",
-            SlowPrecisionWarning, stacklevel=3,
+            SlowPrecisionWarning,
+            stacklevel=3,
         )

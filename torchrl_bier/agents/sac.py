@@ -31,28 +31,28 @@ Readings (documented choices):
   :class:`~torchrl_bier.agents.fast_sac_loss.FastSACLoss` and ``docs/benchmarks/sac_update.md``
   for what it gains and how far its losses stray from fp32. Default ``"fp32"``.
 """
+
 from __future__ import annotations
 
 import copy
 import dataclasses
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Sequence
 
 import torch
-from tensordict import TensorDict, TensorDictBase
+from tensordict import TensorDictBase
 from tensordict.nn import InteractionType, NormalParamExtractor, TensorDictModule
 from torch import nn
 from torchrl.data import Bounded, Composite, TensorSpec
 from torchrl.modules import ProbabilisticActor, TanhNormal, ValueOperator
 from torchrl.objectives import SACLoss, SoftUpdate
 
-from torchrl_bier.agents.soft_update import FastSoftUpdate
-from torchrl_bier.checks import check_choice, check_number
-
-from torchrl_bier.agents.precision import warn_if_slow_precision
 from torchrl_bier.agents.fast_sac_loss import FastSACLoss, FullBatchSACLoss
 from torchrl_bier.agents.networks import INITS, PaperMLP, activation_class
+from torchrl_bier.agents.precision import warn_if_slow_precision
+from torchrl_bier.agents.soft_update import FastSoftUpdate
+from torchrl_bier.checks import check_choice, check_number
 
 VERSIONS = ("v1", "v2")
 PRECISIONS = ("fp32", "bf16")
@@ -134,7 +134,7 @@ class SACAgentConfig:
         self.validate()
 
     @classmethod
-    def paper_v1(cls, **overrides) -> "SACAgentConfig":
+    def paper_v1(cls, **overrides) -> SACAgentConfig:
         """The paper's SAC v1 (the defaults), for the UUV task.
 
         Examples:
@@ -144,7 +144,7 @@ class SACAgentConfig:
         return cls(**overrides)
 
     @classmethod
-    def original_sac_v2(cls, **overrides) -> "SACAgentConfig":
+    def original_sac_v2(cls, **overrides) -> SACAgentConfig:
         """The original SAC paper's architecture and hyper-parameters (Haarnoja et al. 2018b), for MuJoCo.
 
         2 x 256 ReLU, no LayerNorm, Glorot-uniform init, Adam lr 3e-4 everywhere, batch 256,
@@ -182,9 +182,12 @@ class SACAgentConfig:
         """Raise ``ValueError`` naming the first bad field and its allowed range."""
         check_choice("version", self.version, VERSIONS)
         if len(self.num_cells) == 0 or any(
-            not isinstance(w, int) or isinstance(w, bool) or w < 1 for w in self.num_cells
+            not isinstance(w, int) or isinstance(w, bool) or w < 1
+            for w in self.num_cells
         ):
-            raise ValueError(f"num_cells must be a non-empty sequence of positive ints, got {self.num_cells!r}")
+            raise ValueError(
+                f"num_cells must be a non-empty sequence of positive ints, got {self.num_cells!r}"
+            )
         activation_class(self.activation)
         check_choice("init", self.init, INITS)
         check_choice("loss_function", self.loss_function, LOSS_FUNCTIONS)
@@ -194,36 +197,52 @@ class SACAgentConfig:
             check_number(name, getattr(self, name), low=0.0, low_open=True)
         for name in ("critic_weight_decay", "actor_weight_decay"):
             value = getattr(self, name)
-            if not (isinstance(value, (int, float)) and math.isfinite(value) and value >= 0):
+            if not (
+                isinstance(value, (int, float)) and math.isfinite(value) and value >= 0
+            ):
                 raise ValueError(f"{name} must be a finite float >= 0, got {value!r}")
         if not (isinstance(self.gamma, (int, float)) and 0.0 <= self.gamma <= 1.0):
             raise ValueError(f"gamma must lie in [0, 1], got {self.gamma!r}")
         if not (isinstance(self.tau, (int, float)) and 0.0 < self.tau <= 1.0):
             raise ValueError(f"tau must lie in (0, 1], got {self.tau!r}")
         if not isinstance(self.num_qvalue_nets, int) or self.num_qvalue_nets < 1:
-            raise ValueError(f"num_qvalue_nets must be an int >= 1, got {self.num_qvalue_nets!r}")
+            raise ValueError(
+                f"num_qvalue_nets must be an int >= 1, got {self.num_qvalue_nets!r}"
+            )
         if not isinstance(self.batch_size, int) or self.batch_size < 1:
             raise ValueError(f"batch_size must be an int >= 1, got {self.batch_size!r}")
         for name in ("fast_loss", "full_batch_critics", "shuffle_batch"):
             if not isinstance(getattr(self, name), bool):
-                raise ValueError(f"{name} must be a bool (True or False), got {getattr(self, name)!r}")
+                raise ValueError(
+                    f"{name} must be a bool (True or False), got {getattr(self, name)!r}"
+                )
         if self.precision != "fp32" and not self.fast_loss:
             raise ValueError(
                 f"precision={self.precision!r} needs fast_loss=True (the stock TorchRL loss has no "
                 f"mixed-precision path: under autocast its Q values and losses would be bf16), got fast_loss=False"
             )
-        if self.version == "v1" and not self.full_batch_critics and self.batch_size % self.num_qvalue_nets:
+        if (
+            self.version == "v1"
+            and not self.full_batch_critics
+            and self.batch_size % self.num_qvalue_nets
+        ):
             raise ValueError(
                 f"batch_size must be a multiple of num_qvalue_nets={self.num_qvalue_nets} for SAC v1 "
                 f"(the v1 loss splits the batch between the Q networks; full_batch_critics=True lifts "
                 f"this), got {self.batch_size}"
             )
-        if not (self.target_entropy == "auto" or (
-            isinstance(self.target_entropy, (int, float)) and math.isfinite(self.target_entropy)
-        )):
-            raise ValueError(f"target_entropy must be 'auto' or a finite float, got {self.target_entropy!r}")
+        if not (
+            self.target_entropy == "auto"
+            or (
+                isinstance(self.target_entropy, (int, float))
+                and math.isfinite(self.target_entropy)
+            )
+        ):
+            raise ValueError(
+                f"target_entropy must be 'auto' or a finite float, got {self.target_entropy!r}"
+            )
 
-    def replace(self, **changes) -> "SACAgentConfig":
+    def replace(self, **changes) -> SACAgentConfig:
         """A copy with some fields changed (validated).
 
         Examples:
@@ -245,40 +264,61 @@ def action_bounds(action_spec: TensorSpec) -> tuple[torch.Tensor, torch.Tensor]:
     """
     if isinstance(action_spec, Composite):
         if "action" not in action_spec.keys():
-            raise ValueError("action_spec: a Composite spec must hold an 'action' entry")
+            raise ValueError(
+                "action_spec: a Composite spec must hold an 'action' entry"
+            )
         action_spec = action_spec["action"]
     if not isinstance(action_spec, Bounded):
         raise ValueError(
             f"action_spec must be a torchrl Bounded spec (a tanh-squashed policy needs finite bounds), got {type(action_spec).__name__}"
         )
     if len(action_spec.shape) == 0:
-        raise ValueError("action_spec must have at least one dimension (the action dimension)")
+        raise ValueError(
+            "action_spec must have at least one dimension (the action dimension)"
+        )
     dim = action_spec.shape[-1]
     low = action_spec.space.low.reshape(-1, dim).to(torch.get_default_dtype())
     high = action_spec.space.high.reshape(-1, dim).to(torch.get_default_dtype())
-    if not (torch.equal(low, low[:1].expand_as(low)) and torch.equal(high, high[:1].expand_as(high))):
-        raise ValueError("action_spec: every batch row of a batched spec must share the same bounds")
+    if not (
+        torch.equal(low, low[:1].expand_as(low))
+        and torch.equal(high, high[:1].expand_as(high))
+    ):
+        raise ValueError(
+            "action_spec: every batch row of a batched spec must share the same bounds"
+        )
     low, high = low[0].clone(), high[0].clone()
-    if not bool((high > low).all()) or not bool(torch.isfinite(low).all() & torch.isfinite(high).all()):
-        raise ValueError("action_spec: bounds must be finite with high > low in every dimension")
+    if not bool((high > low).all()) or not bool(
+        torch.isfinite(low).all() & torch.isfinite(high).all()
+    ):
+        raise ValueError(
+            "action_spec: bounds must be finite with high > low in every dimension"
+        )
     return low, high
 
 
 def _observation_dim(observation_spec_or_dim, observation_key) -> int:
     if isinstance(observation_spec_or_dim, bool):
-        raise ValueError(f"observation_spec_or_dim must be an int >= 1 or a spec, got {observation_spec_or_dim!r}")
+        raise ValueError(
+            f"observation_spec_or_dim must be an int >= 1 or a spec, got {observation_spec_or_dim!r}"
+        )
     if isinstance(observation_spec_or_dim, int):
         if observation_spec_or_dim < 1:
-            raise ValueError(f"observation_spec_or_dim must be >= 1, got {observation_spec_or_dim}")
+            raise ValueError(
+                f"observation_spec_or_dim must be >= 1, got {observation_spec_or_dim}"
+            )
         return observation_spec_or_dim
     spec = observation_spec_or_dim
     if isinstance(spec, Composite):
         if observation_key not in spec.keys(True):
-            raise ValueError(f"observation_spec_or_dim: Composite spec has no {observation_key!r} entry")
+            raise ValueError(
+                f"observation_spec_or_dim: Composite spec has no {observation_key!r} entry"
+            )
         spec = spec[observation_key]
     if isinstance(spec, TensorSpec) and len(spec.shape) >= 1:
         return int(spec.shape[-1])
-    raise ValueError(f"observation_spec_or_dim must be an int or a spec with a feature dimension, got {spec!r}")
+    raise ValueError(
+        f"observation_spec_or_dim must be an int or a spec with a feature dimension, got {spec!r}"
+    )
 
 
 def make_actor(
@@ -310,7 +350,10 @@ def make_actor(
         init=config.init,
     )
     net = nn.Sequential(
-        mlp, NormalParamExtractor(scale_mapping=config.scale_mapping, scale_lb=config.scale_lb)
+        mlp,
+        NormalParamExtractor(
+            scale_mapping=config.scale_mapping, scale_lb=config.scale_lb
+        ),
     )
     module = TensorDictModule(net, in_keys=[observation_key], out_keys=["loc", "scale"])
     spec = Bounded(low=low, high=high, shape=(action_dim,), dtype=low.dtype)
@@ -352,7 +395,13 @@ def zero_action_mean_(actor: ProbabilisticActor) -> ProbabilisticActor:
     return actor
 
 
-def make_qvalue(*, observation_dim: int, action_dim: int, config: SACAgentConfig, observation_key="observation") -> ValueOperator:
+def make_qvalue(
+    *,
+    observation_dim: int,
+    action_dim: int,
+    config: SACAgentConfig,
+    observation_key="observation",
+) -> ValueOperator:
     """One Q network ``Q(s, a)`` writing ``"state_action_value"``.
 
     Examples:
@@ -371,7 +420,9 @@ def make_qvalue(*, observation_dim: int, action_dim: int, config: SACAgentConfig
     return ValueOperator(mlp, in_keys=[observation_key, "action"])
 
 
-def make_value(*, observation_dim: int, config: SACAgentConfig, observation_key="observation") -> ValueOperator:
+def make_value(
+    *, observation_dim: int, config: SACAgentConfig, observation_key="observation"
+) -> ValueOperator:
     """The state-value network ``V(s)`` of SAC v1, writing ``"state_value"``.
 
     Examples:
@@ -424,7 +475,13 @@ def make_sac_loss(
             f"qvalue_networks must hold num_qvalue_nets={config.num_qvalue_nets} modules, got {len(qvalue_networks)}"
         )
     if config.fast_loss:
-        cls, extra = FastSACLoss, {"full_batch_critics": config.full_batch_critics, "precision": config.precision}
+        cls, extra = (
+            FastSACLoss,
+            {
+                "full_batch_critics": config.full_batch_critics,
+                "precision": config.precision,
+            },
+        )
     elif config.full_batch_critics:
         cls, extra = FullBatchSACLoss, {"full_batch_critics": True}
     else:
@@ -440,7 +497,14 @@ def make_sac_loss(
         delay_actor=False,
     )
     if config.version == "v1":
-        loss = cls(actor, list(qvalue_networks), value_network, delay_qvalue=False, delay_value=True, **kwargs)
+        loss = cls(
+            actor,
+            list(qvalue_networks),
+            value_network,
+            delay_qvalue=False,
+            delay_value=True,
+            **kwargs,
+        )
     else:
         loss = cls(actor, list(qvalue_networks), None, delay_qvalue=True, **kwargs)
     loss.make_value_estimator(gamma=config.gamma)
@@ -476,10 +540,14 @@ class SACAgent(nn.Module):
         self.config = config
         self.actor = actor
         self.loss_module = loss_module
-        self.target_updater = (FastSoftUpdate if config.fast_loss else SoftUpdate)(loss_module, tau=config.tau)
+        self.target_updater = (FastSoftUpdate if config.fast_loss else SoftUpdate)(
+            loss_module, tau=config.tau
+        )
         self.optimizers = self._make_optimizers()
         self.generator = torch.Generator(device="cpu")
-        self.generator.manual_seed(int(torch.randint(0, 2**62, (1,)).item()) if seed is None else int(seed))
+        self.generator.manual_seed(
+            int(torch.randint(0, 2**62, (1,)).item()) if seed is None else int(seed)
+        )
         self.num_updates = 0
 
     def _make_optimizers(self) -> dict[str, torch.optim.Optimizer]:
@@ -489,21 +557,35 @@ class SACAgent(nn.Module):
             fused = next(loss.parameters()).device.type in ("cpu", "cuda")
 
         def adam(params, lr, weight_decay):
-            return torch.optim.Adam(params, lr=lr, weight_decay=weight_decay, fused=fused)
+            return torch.optim.Adam(
+                params, lr=lr, weight_decay=weight_decay, fused=fused
+            )
 
         optimizers = {
-            "actor": adam(list(loss.actor_network_params.values(True, True)), cfg.lr, cfg.actor_weight_decay),
-            "qvalue": adam(list(loss.qvalue_network_params.values(True, True)), cfg.lr, cfg.critic_weight_decay),
+            "actor": adam(
+                list(loss.actor_network_params.values(True, True)),
+                cfg.lr,
+                cfg.actor_weight_decay,
+            ),
+            "qvalue": adam(
+                list(loss.qvalue_network_params.values(True, True)),
+                cfg.lr,
+                cfg.critic_weight_decay,
+            ),
         }
         if cfg.version == "v1":
             optimizers["value"] = adam(
-                list(loss.value_network_params.values(True, True)), cfg.lr, cfg.critic_weight_decay
+                list(loss.value_network_params.values(True, True)),
+                cfg.lr,
+                cfg.critic_weight_decay,
             )
         if not cfg.fixed_alpha:
             optimizers["alpha"] = adam([loss.log_alpha], cfg.alpha_lr, 0.0)
         return optimizers
 
-    def update(self, batch: TensorDictBase, *, shuffle: bool | None = None) -> dict[str, float]:
+    def update(
+        self, batch: TensorDictBase, *, shuffle: bool | None = None
+    ) -> dict[str, float]:
         """One gradient step on every loss, then one Polyak step. Returns losses, alpha and entropy.
 
         Args:
@@ -522,7 +604,11 @@ class SACAgent(nn.Module):
         if batch.ndim != 1:
             batch = batch.reshape(-1)
         n = batch.shape[0]
-        if self.config.version == "v1" and not self.config.full_batch_critics and n % self.config.num_qvalue_nets:
+        if (
+            self.config.version == "v1"
+            and not self.config.full_batch_critics
+            and n % self.config.num_qvalue_nets
+        ):
             raise ValueError(
                 f"batch: SAC v1 needs a batch size that is a multiple of num_qvalue_nets={self.config.num_qvalue_nets}, got {n}"
             )
@@ -530,7 +616,9 @@ class SACAgent(nn.Module):
         if self.config.shuffle_batch if shuffle is None else shuffle:
             perm = torch.randperm(n, generator=self.generator).to(batch.device)
             keys = self.loss_module.tensor_keys
-            work = batch.select(*self.loss_module.in_keys, keys.priority_weight, strict=False)[perm]
+            work = batch.select(
+                *self.loss_module.in_keys, keys.priority_weight, strict=False
+            )[perm]
         else:
             work = batch
         losses = self.loss_module(work)
@@ -541,7 +629,11 @@ class SACAgent(nn.Module):
                 restored = torch.empty_like(td_error)
                 restored[perm] = td_error.detach()
                 batch.set(self.loss_module.tensor_keys.priority, restored)
-        names = [key for key in ("loss_actor", "loss_qvalue", "loss_value", "loss_alpha") if key in losses.keys()]
+        names = [
+            key
+            for key in ("loss_actor", "loss_qvalue", "loss_value", "loss_alpha")
+            if key in losses.keys()
+        ]
         total = sum(losses.get(key) for key in names)
         for opt in self.optimizers.values():
             opt.zero_grad(set_to_none=True)
@@ -551,10 +643,14 @@ class SACAgent(nn.Module):
         self.target_updater.step()
         self.num_updates += 1
         names = names + ["alpha", "entropy"]
-        values = torch.stack([losses.get(key).detach().reshape(()) for key in names]).tolist()
+        values = torch.stack(
+            [losses.get(key).detach().reshape(()) for key in names]
+        ).tolist()
         return dict(zip(names, values))
 
-    def state_dict(self, destination: dict | None = None, prefix: str = "", keep_vars: bool = False) -> dict:
+    def state_dict(
+        self, destination: dict | None = None, prefix: str = "", keep_vars: bool = False
+    ) -> dict:
         """Networks, target networks, temperature, optimisers, the shuffling generator and the counter.
 
         ``nn.Module``'s arguments are honoured: the entries go under ``prefix`` (into
@@ -571,13 +667,17 @@ class SACAgent(nn.Module):
         """
         out = destination if destination is not None else {}
         out[prefix + "loss_module"] = self.loss_module.state_dict(keep_vars=keep_vars)
-        out[prefix + "optimizers"] = {name: opt.state_dict() for name, opt in self.optimizers.items()}
+        out[prefix + "optimizers"] = {
+            name: opt.state_dict() for name, opt in self.optimizers.items()
+        }
         out[prefix + "generator"] = self.generator.get_state()
         out[prefix + "num_updates"] = self.num_updates
         out[prefix + "config"] = dataclasses.asdict(self.config)
         return out
 
-    def load_state_dict(self, state_dict: dict, strict: bool = True, assign: bool = False):
+    def load_state_dict(
+        self, state_dict: dict, strict: bool = True, assign: bool = False
+    ):
         """Restore what :meth:`state_dict` saved (the configuration's structural fields must match).
 
         ``strict`` and ``assign`` have ``nn.Module.load_state_dict``'s meaning for the networks
@@ -586,14 +686,28 @@ class SACAgent(nn.Module):
         saved = state_dict.get("config")
         if saved is not None and strict:
             current = dataclasses.asdict(self.config)
+
             def norm(v):
                 return tuple(v) if isinstance(v, (list, tuple)) else v
 
-            diff = [k for k in current if k in saved and norm(saved[k]) != norm(current[k])]
-            structural = {"version", "num_cells", "layer_norm", "activation", "num_qvalue_nets", "fixed_alpha"}
+            diff = [
+                k for k in current if k in saved and norm(saved[k]) != norm(current[k])
+            ]
+            structural = {
+                "version",
+                "num_cells",
+                "layer_norm",
+                "activation",
+                "num_qvalue_nets",
+                "fixed_alpha",
+            }
             if structural.intersection(diff):
-                raise ValueError(f"state_dict: saved config differs in {sorted(structural.intersection(diff))}")
-        self.loss_module.load_state_dict(state_dict["loss_module"], strict=strict, assign=assign)
+                raise ValueError(
+                    f"state_dict: saved config differs in {sorted(structural.intersection(diff))}"
+                )
+        self.loss_module.load_state_dict(
+            state_dict["loss_module"], strict=strict, assign=assign
+        )
         if set(state_dict["optimizers"]) != set(self.optimizers):
             raise ValueError(
                 f"state_dict: optimizers {sorted(state_dict['optimizers'])} do not match {sorted(self.optimizers)}"
@@ -635,20 +749,44 @@ def make_sac_agent(
     """
     config = SACAgentConfig() if config is None else config
     if not isinstance(config, SACAgentConfig):
-        raise ValueError(f"config must be a SACAgentConfig, got {type(config).__name__}")
+        raise ValueError(
+            f"config must be a SACAgentConfig, got {type(config).__name__}"
+        )
     config.validate()
     warn_if_slow_precision(config.precision, device)
     obs_dim = _observation_dim(observation_spec_or_dim, observation_key)
     low, _ = action_bounds(action_spec)
     action_dim = low.numel()
-    actor = make_actor(observation_dim=obs_dim, action_spec=action_spec, config=config, observation_key=observation_key)
+    actor = make_actor(
+        observation_dim=obs_dim,
+        action_spec=action_spec,
+        config=config,
+        observation_key=observation_key,
+    )
     qvalues = [
-        make_qvalue(observation_dim=obs_dim, action_dim=action_dim, config=config, observation_key=observation_key)
+        make_qvalue(
+            observation_dim=obs_dim,
+            action_dim=action_dim,
+            config=config,
+            observation_key=observation_key,
+        )
         for _ in range(config.num_qvalue_nets)
     ]
-    value = make_value(observation_dim=obs_dim, config=config, observation_key=observation_key) if config.version == "v1" else None
+    value = (
+        make_value(
+            observation_dim=obs_dim, config=config, observation_key=observation_key
+        )
+        if config.version == "v1"
+        else None
+    )
     actor = actor.to(device)
     qvalues = [q.to(device) for q in qvalues]
     value = value.to(device) if value is not None else None
-    loss = make_sac_loss(actor=actor, qvalue_networks=qvalues, value_network=value, config=config, action_spec=actor.spec)
+    loss = make_sac_loss(
+        actor=actor,
+        qvalue_networks=qvalues,
+        value_network=value,
+        config=config,
+        action_spec=actor.spec,
+    )
     return SACAgent(actor=actor, loss_module=loss, config=config, seed=seed)

@@ -6,6 +6,7 @@ V network); this subclass gathers the tensors and updates them in one fused call
 arithmetic is the same (``target.lerp_(source, 1 - eps)``, ``eps = 1 - tau``), and so are the
 constructor, ``init_``, ``state_dict`` and ``load_state_dict``.
 """
+
 from __future__ import annotations
 
 import torch
@@ -36,12 +37,16 @@ class FastSoftUpdate(SoftUpdate):
 
     def step(self) -> None:
         if not self.initialized:
-            raise RuntimeError(f"{type(self).__name__} must be initialized (`init_()`) before calling step()")
+            raise RuntimeError(
+                f"{type(self).__name__} must be initialized (`init_()`) before calling step()"
+            )
         for name in self._target_names:
             getattr(self.loss_module, name)
         keys = self.__dict__.get("_fast_keys")
         if keys is None:
-            keys = self.__dict__["_fast_keys"] = sorted(self._sources.keys(True, True), key=str)
+            keys = self.__dict__["_fast_keys"] = sorted(
+                self._sources.keys(True, True), key=str
+            )
         sources, targets = self._sources, self._targets
         src, tgt = [], []
         for key in keys:

@@ -12,6 +12,7 @@ without it, and draw the noise exactly as ``torch.distributions.Normal.rsample``
 (``torch.empty(shape).normal_()``), so that for the same RNG state the sample, its log-density
 and their gradients are the same (tested against ``TanhNormal`` in ``tests/agents``).
 """
+
 from __future__ import annotations
 
 import math
@@ -38,7 +39,13 @@ def squash_constants(low: Tensor, high: Tensor) -> tuple[Tensor, Tensor, Tensor]
 
 
 def tanh_normal_log_prob_from_preimage(
-    x: Tensor, loc: Tensor, scale: Tensor, low: Tensor | None = None, high: Tensor | None = None, *, constants=None
+    x: Tensor,
+    loc: Tensor,
+    scale: Tensor,
+    low: Tensor | None = None,
+    high: Tensor | None = None,
+    *,
+    constants=None,
 ) -> Tensor:
     """Log-density of ``a = squash(x)`` given the pre-tanh value ``x`` (summed over the last dim).
 
@@ -50,21 +57,27 @@ def tanh_normal_log_prob_from_preimage(
         >>> torch.allclose(lp, torch.full((2,), 3 * -math.log(math.sqrt(2 * math.pi))))
         True
     """
-    _, _, log_half_range = squash_constants(low, high) if constants is None else constants
+    _, _, log_half_range = (
+        squash_constants(low, high) if constants is None else constants
+    )
     var = scale**2
     log_normal = -((x - loc) ** 2) / (2 * var) - scale.log() - _LOG_SQRT_2PI
     ladj = 2.0 * (_LOG2 - x - F.softplus(-2.0 * x)) + log_half_range
     return log_normal.sum(-1) - ladj.sum(-1)
 
 
-def squash(x: Tensor, low: Tensor | None = None, high: Tensor | None = None, *, constants=None) -> Tensor:
+def squash(
+    x: Tensor, low: Tensor | None = None, high: Tensor | None = None, *, constants=None
+) -> Tensor:
     """``(high + low)/2 + (high - low)/2 * safe_tanh(x)``: a pre-tanh value to the action box.
 
     Examples:
         >>> [round(v, 4) for v in squash(torch.tensor([0.0, 100.0]), torch.tensor(0.0), torch.tensor(2.0)).tolist()]
         [1.0, 2.0]
     """
-    center, half_range, _ = squash_constants(low, high) if constants is None else constants
+    center, half_range, _ = (
+        squash_constants(low, high) if constants is None else constants
+    )
     return center + half_range * safetanh_noeps(x)
 
 
@@ -90,6 +103,10 @@ def tanh_normal_rsample_and_log_prob(
         True
     """
     constants = squash_constants(low, high) if constants is None else constants
-    eps = torch.empty(loc.shape, dtype=loc.dtype, device=loc.device).normal_(generator=generator)
+    eps = torch.empty(loc.shape, dtype=loc.dtype, device=loc.device).normal_(
+        generator=generator
+    )
     x = loc + eps * scale
-    return squash(x, constants=constants), tanh_normal_log_prob_from_preimage(x, loc, scale, constants=constants)
+    return squash(x, constants=constants), tanh_normal_log_prob_from_preimage(
+        x, loc, scale, constants=constants
+    )

@@ -13,6 +13,7 @@ tuning objective (:data:`FIXED_PID_FILES`):
 Feed them to :func:`~torchrl_bier.envs.evaluate_controller` or as a constant action of
 :func:`~torchrl_bier.envs.make_uuv_env`.
 """
+
 from __future__ import annotations
 
 import json
@@ -22,7 +23,12 @@ import torch
 
 from torchrl_bier.envs.pid import NUM_POLES, PIDConfig
 
-__all__ = ["FIXED_PID_FILES", "FIXED_PID_POLES_FILE", "fixed_pid_metadata", "fixed_pid_poles"]
+__all__ = [
+    "FIXED_PID_FILES",
+    "FIXED_PID_POLES_FILE",
+    "fixed_pid_metadata",
+    "fixed_pid_poles",
+]
 
 #: File name of each tuning objective's record inside the ``torchrl_bier.data`` package directory.
 FIXED_PID_FILES = {
@@ -47,12 +53,16 @@ def fixed_pid_metadata(objective: str = "full_horizon") -> dict:
         'training_return'
     """
     if objective not in FIXED_PID_FILES:
-        raise ValueError(f"objective must be one of {sorted(FIXED_PID_FILES)}, got {objective!r}")
+        raise ValueError(
+            f"objective must be one of {sorted(FIXED_PID_FILES)}, got {objective!r}"
+        )
     name = FIXED_PID_FILES[objective]
     path = resources.files("torchrl_bier") / "data" / name
     try:
         text = path.read_text()
-    except FileNotFoundError as err:  # pragma: no cover - only when the package data is missing
+    except (
+        FileNotFoundError
+    ) as err:  # pragma: no cover - only when the package data is missing
         raise FileNotFoundError(
             f"{name} is missing from torchrl_bier/data; run "
             f"experiments/tune_fixed_pid.py --objective {objective} to produce it"
@@ -60,7 +70,9 @@ def fixed_pid_metadata(objective: str = "full_horizon") -> dict:
     return json.loads(text)
 
 
-def fixed_pid_poles(dtype: torch.dtype = torch.float32, *, objective: str = "full_horizon") -> torch.Tensor:
+def fixed_pid_poles(
+    dtype: torch.dtype = torch.float32, *, objective: str = "full_horizon"
+) -> torch.Tensor:
     """The 18 tuned pole time constants (s), DoF-major ``[u, v, w, phi, theta, psi] x 3``.
 
     Args:
@@ -80,5 +92,7 @@ def fixed_pid_poles(dtype: torch.dtype = torch.float32, *, objective: str = "ful
     if poles.shape != (NUM_POLES,):
         raise ValueError(f"{name} must hold 18 poles, got shape {tuple(poles.shape)}")
     if not bool(((poles >= PIDConfig.tau_min) & (poles <= PIDConfig.tau_max)).all()):
-        raise ValueError(f"{name} poles must lie in [{PIDConfig.tau_min}, {PIDConfig.tau_max}]")
+        raise ValueError(
+            f"{name} poles must lie in [{PIDConfig.tau_min}, {PIDConfig.tau_max}]"
+        )
     return poles.to(dtype)

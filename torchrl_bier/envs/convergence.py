@@ -12,6 +12,7 @@ Examples:
     >>> traj.shape
     torch.Size([3, 2, 12])
 """
+
 from __future__ import annotations
 
 import torch
@@ -25,8 +26,13 @@ from torchrl_bier.envs.scenarios import SCENARIOS, sample_scenario
 __all__ = ["closed_loop_episode"]
 
 
-def closed_loop_episode(substeps: int, scenario: str = "train", n: int = 4, steps: int = 500,
-                        params: RexROV2Params | None = None) -> torch.Tensor:
+def closed_loop_episode(
+    substeps: int,
+    scenario: str = "train",
+    n: int = 4,
+    steps: int = 500,
+    params: RexROV2Params | None = None,
+) -> torch.Tensor:
     """A whole episode of ``n`` vehicles under a PD controller on the task errors, in float64.
 
     Returns the trajectory ``[steps, n, 12]`` of ``[eta, nu]`` after each 0.05 s control step.
@@ -45,6 +51,8 @@ def closed_loop_episode(substeps: int, scenario: str = "train", n: int = 4, step
     for _ in range(steps):
         err = torch.cat([nu[:, :1] - s.setpoint, nu[:, 1:3]], -1)
         a = -m * torch.cat([err, wrap_angle(eta[:, 3:]) + 2.0 * nu[:, 3:]], -1)
-        eta, nu, om, _ = plant_step(eta, nu, om, a, cur, pt, dt=0.05, substeps=substeps, time_constant=0.05)
+        eta, nu, om, _ = plant_step(
+            eta, nu, om, a, cur, pt, dt=0.05, substeps=substeps, time_constant=0.05
+        )
         traj.append(torch.cat([eta, nu], -1))
     return torch.stack(traj)

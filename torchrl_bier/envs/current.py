@@ -9,6 +9,7 @@ The optional variation is the plugin's Gauss-Markov process ``x <- (1 - dt mu) x
 clipped to ``[lower, upper]`` (it decays towards 0, not towards the mean); the default world
 uses ``mu = 0`` and ``n = 0``: a constant current.
 """
+
 from __future__ import annotations
 
 import torch
@@ -16,8 +17,9 @@ import torch
 __all__ = ["current_velocity_ned", "gauss_markov_step"]
 
 
-def current_velocity_ned(speed: torch.Tensor, horizontal_angle: torch.Tensor,
-                         vertical_angle: torch.Tensor) -> torch.Tensor:
+def current_velocity_ned(
+    speed: torch.Tensor, horizontal_angle: torch.Tensor, vertical_angle: torch.Tensor
+) -> torch.Tensor:
     """Current velocity in NED from the service's (speed, horizontal angle, vertical angle).
 
     Args:
@@ -36,15 +38,25 @@ def current_velocity_ned(speed: torch.Tensor, horizontal_angle: torch.Tensor,
     """
     cj = vertical_angle.cos()
     return torch.stack(
-        torch.broadcast_tensors(speed * horizontal_angle.sin() * cj, speed * horizontal_angle.cos() * cj,
-                                -speed * vertical_angle.sin()),
+        torch.broadcast_tensors(
+            speed * horizontal_angle.sin() * cj,
+            speed * horizontal_angle.cos() * cj,
+            -speed * vertical_angle.sin(),
+        ),
         -1,
     )
 
 
-def gauss_markov_step(value: torch.Tensor, uniform: torch.Tensor, *, mu: float | torch.Tensor,
-                      noise: float | torch.Tensor, dt: float, lower: float | torch.Tensor,
-                      upper: float | torch.Tensor) -> torch.Tensor:
+def gauss_markov_step(
+    value: torch.Tensor,
+    uniform: torch.Tensor,
+    *,
+    mu: float | torch.Tensor,
+    noise: float | torch.Tensor,
+    dt: float,
+    lower: float | torch.Tensor,
+    upper: float | torch.Tensor,
+) -> torch.Tensor:
     """One step of the plugin's Gauss-Markov process: ``clip((1 - dt mu) x + noise (U - 0.5))``.
 
     Args:
@@ -58,5 +70,7 @@ def gauss_markov_step(value: torch.Tensor, uniform: torch.Tensor, *, mu: float |
         tensor([1.])
     """
     x = (1.0 - dt * mu) * value + noise * (uniform - 0.5)
-    return torch.minimum(torch.maximum(x, torch.as_tensor(lower, dtype=x.dtype, device=x.device)),
-                         torch.as_tensor(upper, dtype=x.dtype, device=x.device))
+    return torch.minimum(
+        torch.maximum(x, torch.as_tensor(lower, dtype=x.dtype, device=x.device)),
+        torch.as_tensor(upper, dtype=x.dtype, device=x.device),
+    )

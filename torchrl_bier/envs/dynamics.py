@@ -17,9 +17,11 @@ matrix helpers (:func:`rotation_matrix`, :func:`jacobian`, :func:`coriolis_matri
 :func:`damping_matrix`) are the textbook forms; :func:`state_derivative` uses the equivalent
 vector forms (cross products), which are cheaper.
 """
+
 from __future__ import annotations
 
-from typing import Callable, NamedTuple, Union
+from collections.abc import Callable
+from typing import NamedTuple, Union
 
 import torch
 
@@ -46,7 +48,9 @@ def _as_tensors(params: ParamsLike, like: torch.Tensor) -> RexROV2Tensors:
         return params.tensors(dtype=like.dtype, device=like.device)
     if isinstance(params, RexROV2Tensors):
         return params
-    raise ValueError(f"params must be a RexROV2Params or RexROV2Tensors, got {type(params).__name__}")
+    raise ValueError(
+        f"params must be a RexROV2Params or RexROV2Tensors, got {type(params).__name__}"
+    )
 
 
 def jacobian(eta: torch.Tensor) -> torch.Tensor:
@@ -94,11 +98,18 @@ def coriolis_forces(mass_matrix: torch.Tensor, nu: torch.Tensor) -> torch.Tensor
     h = nu @ mass_matrix.transpose(-1, -2)
     v, w = nu[..., :3], nu[..., 3:]
     a, b = h[..., :3], h[..., 3:]
-    return torch.cat([torch.linalg.cross(w, a, dim=-1),
-                      torch.linalg.cross(v, a, dim=-1) + torch.linalg.cross(w, b, dim=-1)], -1)
+    return torch.cat(
+        [
+            torch.linalg.cross(w, a, dim=-1),
+            torch.linalg.cross(v, a, dim=-1) + torch.linalg.cross(w, b, dim=-1),
+        ],
+        -1,
+    )
 
 
-def damping_matrix(nu_r: torch.Tensor, linear: torch.Tensor, quadratic: torch.Tensor) -> torch.Tensor:
+def damping_matrix(
+    nu_r: torch.Tensor, linear: torch.Tensor, quadratic: torch.Tensor
+) -> torch.Tensor:
     """``D(nu_r) = D_L + diag(D_Q |nu_r|)`` (diagonal model of the RexROV2) [..., 6, 6].
 
     Examples:
@@ -108,7 +119,9 @@ def damping_matrix(nu_r: torch.Tensor, linear: torch.Tensor, quadratic: torch.Te
     return torch.diag_embed(linear + quadratic * nu_r.abs())
 
 
-def damping_forces(nu_r: torch.Tensor, linear: torch.Tensor, quadratic: torch.Tensor) -> torch.Tensor:
+def damping_forces(
+    nu_r: torch.Tensor, linear: torch.Tensor, quadratic: torch.Tensor
+) -> torch.Tensor:
     """``D(nu_r) nu_r`` [..., 6].
 
     Examples:
@@ -118,8 +131,13 @@ def damping_forces(nu_r: torch.Tensor, linear: torch.Tensor, quadratic: torch.Te
     return nu_r * (linear + quadratic * nu_r.abs())
 
 
-def restoring_forces(eta: torch.Tensor, weight: float | torch.Tensor, buoyancy: float | torch.Tensor,
-                     r_g: torch.Tensor, r_b: torch.Tensor) -> torch.Tensor:
+def restoring_forces(
+    eta: torch.Tensor,
+    weight: float | torch.Tensor,
+    buoyancy: float | torch.Tensor,
+    r_g: torch.Tensor,
+    r_b: torch.Tensor,
+) -> torch.Tensor:
     """Gravity and buoyancy ``g(eta)`` in FRD (Fossen eq. 4.6), submerged vehicle [..., 6].
 
     ``g = -[f_g + f_b ; r_g x f_g + r_b x f_b]`` with ``f_g = R^T [0, 0, W]``,
@@ -132,7 +150,9 @@ def restoring_forces(eta: torch.Tensor, weight: float | torch.Tensor, buoyancy: 
     """
     k = rotation_matrix(eta[..., 3:6])[..., 2, :]  # R^T e3
     arm = weight * r_g - buoyancy * r_b
-    return -torch.cat([(weight - buoyancy) * k, torch.linalg.cross(arm.expand_as(k), k, dim=-1)], -1)
+    return -torch.cat(
+        [(weight - buoyancy) * k, torch.linalg.cross(arm.expand_as(k), k, dim=-1)], -1
+    )
 
 
 def kinetic_energy(nu: torch.Tensor, mass_matrix: torch.Tensor) -> torch.Tensor:
@@ -166,7 +186,9 @@ def _rotation_coefficients(dtype: torch.dtype, device: torch.device) -> torch.Te
         for j, terms in entries.items():
             for sign, a, b, g in terms:
                 c[a, b, g, j] = sign
-        _ROT_COEF_CACHE[key] = c.reshape(27, 9).T.contiguous().to(device=device, dtype=dtype)
+        _ROT_COEF_CACHE[key] = (
+            c.reshape(27, 9).T.contiguous().to(device=device, dtype=dtype)
+        )
     return _ROT_COEF_CACHE[key]
 
 
@@ -175,10 +197,12 @@ _ROT_COEF_CACHE: dict = {}
 
 def _mm(m: torch.Tensor, x: torch.Tensor) -> torch.Tensor:
     """``m @ x`` for a small matrix m [j, k] and component-major columns x [k, B] (fusable when compiled)."""
-    if torch.compiler.is_compiling():  # unrolled: pure element-wise code that fuses into one loop
+    if (
+        torch.compiler.is_compiling()
+    ):  # unrolled: pure element-wise code that fuses into one loop
         out = m[:, :1] * x[0]
         for j in range(1, x.shape[0]):
-            out = out + m[:, j:j + 1] * x[j]
+            out = out + m[:, j : j + 1] * x[j]
         return out
     return m @ x
 
@@ -216,14 +240,24 @@ class _Consts(NamedTuple):
     coef_t: torch.Tensor  # [9, 27]
 
 
-def _consts(p: RexROV2Tensors, width: int, dtype: torch.dtype, device: torch.device) -> _Consts:
-    return _Consts(p.mass_matrix, p.mass_matrix_inv, p.linear_damping.unsqueeze(-1),
-                   p.quadratic_damping.unsqueeze(-1), p.weight_minus_buoyancy,
-                   p.restoring_moment_arm.unsqueeze(-1).expand(3, width),
-                   torch.ones(3, width, dtype=dtype, device=device), _rotation_coefficients(dtype, device))
+def _consts(
+    p: RexROV2Tensors, width: int, dtype: torch.dtype, device: torch.device
+) -> _Consts:
+    return _Consts(
+        p.mass_matrix,
+        p.mass_matrix_inv,
+        p.linear_damping.unsqueeze(-1),
+        p.quadratic_damping.unsqueeze(-1),
+        p.weight_minus_buoyancy,
+        p.restoring_moment_arm.unsqueeze(-1).expand(3, width),
+        torch.ones(3, width, dtype=dtype, device=device),
+        _rotation_coefficients(dtype, device),
+    )
 
 
-def _xdot(x: torch.Tensor, wrench: torch.Tensor, current_ned: torch.Tensor, k: _Consts) -> torch.Tensor:
+def _xdot(
+    x: torch.Tensor, wrench: torch.Tensor, current_ned: torch.Tensor, k: _Consts
+) -> torch.Tensor:
     """Fused right-hand side, component-major: ``x = [eta; nu]`` [12, B], wrench [6, B], current [3, B].
 
     Component-major (structure of arrays) keeps every element-wise operation on contiguous rows of
@@ -232,8 +266,12 @@ def _xdot(x: torch.Tensor, wrench: torch.Tensor, current_ned: torch.Tensor, k: _
     """
     euler = x[3:6]
     s, c = euler.sin(), euler.cos()  # [3, B]
-    b_phi, b_theta, b_psi = torch.stack([k.ones, c, s], 1).unbind(0)  # each [(1, cos, sin), B]
-    mono = b_phi.view(3, 1, 1, -1) * b_theta.view(1, 3, 1, -1) * b_psi.view(1, 1, 3, -1)  # [3, 3, 3, B]
+    b_phi, b_theta, b_psi = torch.stack([k.ones, c, s], 1).unbind(
+        0
+    )  # each [(1, cos, sin), B]
+    mono = (
+        b_phi.view(3, 1, 1, -1) * b_theta.view(1, 3, 1, -1) * b_psi.view(1, 1, 3, -1)
+    )  # [3, 3, 3, B]
     r = _mm(k.coef_t, mono.view(27, -1)).view(3, 3, -1)  # r[i, j] = R_ij, R = Rz Ry Rx
     v, w = x[6:9], x[9:12]
     vc_b = _rot_apply(r, current_ned, transpose=True)  # R^T v_c
@@ -242,11 +280,14 @@ def _xdot(x: torch.Tensor, wrench: torch.Tensor, current_ned: torch.Tensor, k: _
     h = _mm(k.mass_matrix, nu_r)
     a = h[:3]
     up = r[2]  # R^T e3
-    cr0, cr1, cr2, cr3, cr4 = _cross(torch.stack([w, v_r, w, k.restoring_moment_arm, vc_b]),
-                                     torch.stack([a, a, h[3:], up, w])).unbind(0)
+    cr0, cr1, cr2, cr3, cr4 = _cross(
+        torch.stack([w, v_r, w, k.restoring_moment_arm, vc_b]),
+        torch.stack([a, a, h[3:], up, w]),
+    ).unbind(0)
     # C(nu_r) nu_r + g(eta) + D(nu_r) nu_r
-    forces = torch.cat([cr0 - k.weight_minus_buoyancy * up, cr1 + cr2 - cr3], 0) + nu_r * (
-        k.linear_damping + k.quadratic_damping * nu_r.abs())
+    forces = torch.cat(
+        [cr0 - k.weight_minus_buoyancy * up, cr1 + cr2 - cr3], 0
+    ) + nu_r * (k.linear_damping + k.quadratic_damping * nu_r.abs())
     nu_dot = _mm(k.mass_matrix_inv, wrench - forces)
     nu_dot[:3] += cr4  # d/dt (R^T v_c) = v_c^b x w
     pos_dot = _rot_apply(r, v, transpose=False)  # R v
@@ -263,8 +304,13 @@ def _columns(t: torch.Tensor, k: int) -> torch.Tensor:
     return t.reshape(-1, k).transpose(0, 1).contiguous()
 
 
-def state_derivative(eta: torch.Tensor, nu: torch.Tensor, wrench: torch.Tensor, current_ned: torch.Tensor,
-                     params: ParamsLike) -> tuple[torch.Tensor, torch.Tensor]:
+def state_derivative(
+    eta: torch.Tensor,
+    nu: torch.Tensor,
+    wrench: torch.Tensor,
+    current_ned: torch.Tensor,
+    params: ParamsLike,
+) -> tuple[torch.Tensor, torch.Tensor]:
     """Right-hand side of Fossen's model with a constant irrotational current.
 
     Args:
@@ -285,10 +331,18 @@ def state_derivative(eta: torch.Tensor, nu: torch.Tensor, wrench: torch.Tensor, 
         True
     """
     p = _as_tensors(params, eta)
-    shape = torch.broadcast_shapes(eta.shape[:-1], nu.shape[:-1], wrench.shape[:-1], current_ned.shape[:-1])
-    x = torch.cat([_columns(eta.expand(*shape, 6), 6), _columns(nu.expand(*shape, 6), 6)], 0)
-    xd = _xdot(x, _columns(wrench.expand(*shape, 6), 6), _columns(current_ned.expand(*shape, 3), 3),
-               _consts(p, x.shape[-1], eta.dtype, eta.device))
+    shape = torch.broadcast_shapes(
+        eta.shape[:-1], nu.shape[:-1], wrench.shape[:-1], current_ned.shape[:-1]
+    )
+    x = torch.cat(
+        [_columns(eta.expand(*shape, 6), 6), _columns(nu.expand(*shape, 6), 6)], 0
+    )
+    xd = _xdot(
+        x,
+        _columns(wrench.expand(*shape, 6), 6),
+        _columns(current_ned.expand(*shape, 3), 3),
+        _consts(p, x.shape[-1], eta.dtype, eta.device),
+    )
     xd = xd.transpose(0, 1).reshape(*shape, 12)
     return xd[..., :6].contiguous(), xd[..., 6:].contiguous()
 
@@ -296,8 +350,15 @@ def state_derivative(eta: torch.Tensor, nu: torch.Tensor, wrench: torch.Tensor, 
 WrenchLike = Union[torch.Tensor, Callable[[float], torch.Tensor]]
 
 
-def rk4_step(eta: torch.Tensor, nu: torch.Tensor, wrench: WrenchLike, current_ned: torch.Tensor,
-             params: ParamsLike, dt: float, substeps: int = 1) -> tuple[torch.Tensor, torch.Tensor]:
+def rk4_step(
+    eta: torch.Tensor,
+    nu: torch.Tensor,
+    wrench: WrenchLike,
+    current_ned: torch.Tensor,
+    params: ParamsLike,
+    dt: float,
+    substeps: int = 1,
+) -> tuple[torch.Tensor, torch.Tensor]:
     """Advance ``(eta, nu)`` by ``dt`` with ``substeps`` classical RK4 steps.
 
     Args:
@@ -325,11 +386,16 @@ def rk4_step(eta: torch.Tensor, nu: torch.Tensor, wrench: WrenchLike, current_ne
         raise ValueError(f"substeps must be an integer >= 1, got {substeps}")
     p = _as_tensors(params, eta)
     h = dt / substeps
-    shape = torch.broadcast_shapes(eta.shape[:-1], nu.shape[:-1], current_ned.shape[:-1])
-    x = torch.cat([_columns(eta.expand(*shape, 6), 6), _columns(nu.expand(*shape, 6), 6)], 0)
+    shape = torch.broadcast_shapes(
+        eta.shape[:-1], nu.shape[:-1], current_ned.shape[:-1]
+    )
+    x = torch.cat(
+        [_columns(eta.expand(*shape, 6), 6), _columns(nu.expand(*shape, 6), 6)], 0
+    )
     cur = _columns(current_ned.expand(*shape, 3), 3)
     coef = _consts(p, x.shape[-1], eta.dtype, eta.device)
     if callable(wrench):
+
         def f(t: float) -> torch.Tensor:
             return _columns(wrench(t).expand(*shape, 6), 6)
     else:
@@ -337,6 +403,7 @@ def rk4_step(eta: torch.Tensor, nu: torch.Tensor, wrench: WrenchLike, current_ne
 
         def f(t: float) -> torch.Tensor:
             return held
+
     for i in range(int(substeps)):
         t0 = i * h
         w0, wm, w1 = f(t0), f(t0 + 0.5 * h), f(t0 + h)
@@ -346,5 +413,8 @@ def rk4_step(eta: torch.Tensor, nu: torch.Tensor, wrench: WrenchLike, current_ne
         k4 = _xdot(x + h * k3, w1, cur, coef)
         x = x + (h / 6.0) * (k1 + 2.0 * (k2 + k3) + k4)
     x = x.transpose(0, 1)
-    eta, nu = x[:, :6].reshape(*shape, 6).contiguous(), x[:, 6:].reshape(*shape, 6).contiguous()
+    eta, nu = (
+        x[:, :6].reshape(*shape, 6).contiguous(),
+        x[:, 6:].reshape(*shape, 6).contiguous(),
+    )
     return eta, nu

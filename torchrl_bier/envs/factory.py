@@ -7,6 +7,7 @@
 - reward, done, terminated (success), truncated (500 steps) and the base env's info keys
   (``"errors"``, ``"e_l2"``, ``"applied_wrench"``, ``"success"``, ...) pass through under ``"next"``.
 """
+
 from __future__ import annotations
 
 from collections.abc import Sequence
@@ -15,9 +16,14 @@ import torch
 from torchrl.envs import Compose, TransformedEnv
 
 from torchrl_bier.checks import check_choice, check_int
-from torchrl_bier.envs.observation import UUVObservation
 from torchrl_bier.envs.baseline import fixed_pid_poles
-from torchrl_bier.envs.pid import ACTION_MODES, DEFAULT_RESIDUAL_SCALE, PIDConfig, PolePlacementPID
+from torchrl_bier.envs.observation import UUVObservation
+from torchrl_bier.envs.pid import (
+    ACTION_MODES,
+    DEFAULT_RESIDUAL_SCALE,
+    PIDConfig,
+    PolePlacementPID,
+)
 from torchrl_bier.envs.rexrov2 import RexROV2Env
 from torchrl_bier.envs.scenarios import Scenario, get_scenario
 
@@ -80,14 +86,23 @@ def make_uuv_env(
     if dtype not in (torch.float32, torch.float64):
         raise ValueError(f"dtype must be torch.float32 or torch.float64, got {dtype}")
     if not isinstance(pid_config, PIDConfig):
-        raise ValueError(f"pid_config must be a PIDConfig, got {type(pid_config).__name__}")
+        raise ValueError(
+            f"pid_config must be a PIDConfig, got {type(pid_config).__name__}"
+        )
     base = RexROV2Env(
-        num_envs=num_envs, scenario=scenario, device=device, dtype=dtype, seed=seed, compile_step=compile,
+        num_envs=num_envs,
+        scenario=scenario,
+        device=device,
+        dtype=dtype,
+        seed=seed,
+        compile_step=compile,
         **env_kwargs,
     )
     params = base.params
     if action_mode == "residual":
-        base_poles = fixed_pid_poles(torch.float64) if base_poles is None else base_poles
+        base_poles = (
+            fixed_pid_poles(torch.float64) if base_poles is None else base_poles
+        )
         default_action = base_poles if default_action is None else default_action
     pid = PolePlacementPID(
         inertia=params.effective_inertia,

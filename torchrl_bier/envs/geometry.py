@@ -6,6 +6,7 @@ on nothing else of the package, so :mod:`~torchrl_bier.envs.params`,
 :mod:`~torchrl_bier.envs.thrusters` and :mod:`~torchrl_bier.envs.dynamics` can all use them
 without importing each other.
 """
+
 from __future__ import annotations
 
 import math
@@ -25,7 +26,12 @@ def skew(a: torch.Tensor) -> torch.Tensor:
     a1, a2, a3 = a.unbind(-1)
     z = torch.zeros_like(a1)
     return torch.stack(
-        [torch.stack([z, -a3, a2], -1), torch.stack([a3, z, -a1], -1), torch.stack([-a2, a1, z], -1)], -2
+        [
+            torch.stack([z, -a3, a2], -1),
+            torch.stack([a3, z, -a1], -1),
+            torch.stack([-a2, a1, z], -1),
+        ],
+        -2,
     )
 
 
@@ -52,8 +58,22 @@ def rotation_matrix(euler: torch.Tensor) -> torch.Tensor:
     cphi, cth, cpsi = c.unbind(-1)
     return torch.stack(
         [
-            torch.stack([cpsi * cth, -spsi * cphi + cpsi * sth * sphi, spsi * sphi + cpsi * cphi * sth], -1),
-            torch.stack([spsi * cth, cpsi * cphi + sphi * sth * spsi, -cpsi * sphi + sth * spsi * cphi], -1),
+            torch.stack(
+                [
+                    cpsi * cth,
+                    -spsi * cphi + cpsi * sth * sphi,
+                    spsi * sphi + cpsi * cphi * sth,
+                ],
+                -1,
+            ),
+            torch.stack(
+                [
+                    spsi * cth,
+                    cpsi * cphi + sphi * sth * spsi,
+                    -cpsi * sphi + sth * spsi * cphi,
+                ],
+                -1,
+            ),
             torch.stack([-sth, cth * sphi, cth * cphi], -1),
         ],
         -2,

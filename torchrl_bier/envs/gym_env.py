@@ -5,6 +5,7 @@ Same observation (``s_t``, 126 values), action (18 poles), reward, termination a
 :func:`~torchrl_bier.envs.gym_registration.register_envs` (done on ``import torchrl_bier.envs``)
 and build it with ``gymnasium.make("torchrl_bier/RexROV2-v0", scenario="train")``.
 """
+
 from __future__ import annotations
 
 from typing import Any
@@ -59,7 +60,9 @@ class RexROV2GymEnv(gymnasium.Env):
         **env_kwargs: Any,
     ):
         if render_mode is not None:
-            raise ValueError(f"render_mode must be None (no rendering), got {render_mode!r}")
+            raise ValueError(
+                f"render_mode must be None (no rendering), got {render_mode!r}"
+            )
         env_kwargs.pop("num_envs", None)
         self._env = make_uuv_env(scenario, num_envs=1, dtype=dtype, **env_kwargs)
         spec = self._env.full_action_spec["action"]
@@ -67,12 +70,16 @@ class RexROV2GymEnv(gymnasium.Env):
         low = spec.space.low.reshape(-1)[:NUM_POLES].cpu().numpy().astype(np.float32)
         high = spec.space.high.reshape(-1)[:NUM_POLES].cpu().numpy().astype(np.float32)
         self.action_space = spaces.Box(low=low, high=high, dtype=np.float32)
-        self.observation_space = spaces.Box(-np.inf, np.inf, shape=(STATE_SIZE,), dtype=np.float32)
+        self.observation_space = spaces.Box(
+            -np.inf, np.inf, shape=(STATE_SIZE,), dtype=np.float32
+        )
         self.render_mode = None
         self._low64 = torch.as_tensor(low, dtype=torch.float64)
         self._high64 = torch.as_tensor(high, dtype=torch.float64)
-        self._allowed = (f"18 pole time constants in [{float(low.min()):g}, {float(high.max()):g}] s "
-                         f"(finite values outside are clipped to the action space)")
+        self._allowed = (
+            f"18 pole time constants in [{float(low.min()):g}, {float(high.max()):g}] s "
+            f"(finite values outside are clipped to the action space)"
+        )
         self._td = None
 
     def _obs(self, td) -> np.ndarray:

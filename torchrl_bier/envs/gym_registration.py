@@ -9,6 +9,7 @@ module is imported (``import torchrl_bier.envs`` imports it). Without that impor
 :func:`register_envs` is idempotent and stays the entry point declared in ``pyproject.toml`` for
 older Gymnasium versions.
 """
+
 from __future__ import annotations
 
 import gymnasium

@@ -27,6 +27,7 @@ normalised return, the success rate and the mean time to success. :func:`evaluat
 runs every episode in one batched environment by default; each environment runs exactly one
 episode, and the steps after its end are masked out.
 """
+
 from __future__ import annotations
 
 import math
@@ -44,8 +45,16 @@ from torchrl_bier.envs.pid import NUM_POLES
 from torchrl_bier.envs.scenarios import get_scenario
 from torchrl_bier.envs.task import UUVTaskConfig
 
-__all__ = ["episode_rmse", "mean_step_rmse", "normalised_return", "time_to_success", "evaluate_controller",
-           "run_episodes", "scenario_seed", "NUM_ERRORS"]
+__all__ = [
+    "episode_rmse",
+    "mean_step_rmse",
+    "normalised_return",
+    "time_to_success",
+    "evaluate_controller",
+    "run_episodes",
+    "scenario_seed",
+    "NUM_ERRORS",
+]
 
 Controller = torch.Tensor | Callable[[TensorDictBase], TensorDictBase]
 
@@ -61,7 +70,9 @@ def _masked_mean(values: torch.Tensor, mask: torch.Tensor, dim: int) -> torch.Te
     return (values * mask).sum(dim) / count
 
 
-def episode_rmse(e_l2: torch.Tensor, mask: torch.Tensor | None = None, *, dim: int = -1) -> torch.Tensor:
+def episode_rmse(
+    e_l2: torch.Tensor, mask: torch.Tensor | None = None, *, dim: int = -1
+) -> torch.Tensor:
     """Episode RMSE, reading (a): ``sqrt(mean over the episode's steps of e_L2^2)`` (pure).
 
     Args:
@@ -82,8 +93,13 @@ def episode_rmse(e_l2: torch.Tensor, mask: torch.Tensor | None = None, *, dim: i
     return _masked_mean(e_l2.square(), mask, dim).sqrt()
 
 
-def mean_step_rmse(e_l2: torch.Tensor, mask: torch.Tensor | None = None, *, num_components: int = NUM_ERRORS,
-                   dim: int = -1) -> torch.Tensor:
+def mean_step_rmse(
+    e_l2: torch.Tensor,
+    mask: torch.Tensor | None = None,
+    *,
+    num_components: int = NUM_ERRORS,
+    dim: int = -1,
+) -> torch.Tensor:
     """Episode RMSE, reading (b): mean over steps of the per-step RMSE over the error components (pure).
 
     The RMSE of step t over the ``num_components`` errors is ``sqrt(sum_i e_i(t)^2 / 6) =
@@ -133,7 +149,9 @@ def normalised_return(
     return _masked_mean(torch.exp(-(c2 * e_l2).square()), mask, dim)
 
 
-def time_to_success(success: torch.Tensor, mask: torch.Tensor | None = None, *, dim: int = -1) -> torch.Tensor:
+def time_to_success(
+    success: torch.Tensor, mask: torch.Tensor | None = None, *, dim: int = -1
+) -> torch.Tensor:
     """First step (counted from 1) at which ``success`` holds within the episode, ``-1`` if never (pure).
 
     Args:
@@ -151,20 +169,35 @@ def time_to_success(success: torch.Tensor, mask: torch.Tensor | None = None, *, 
     if mask is not None:
         success = success & mask
     success = success.movedim(dim, -1)
-    steps = torch.arange(1, success.shape[-1] + 1, device=success.device).expand(success.shape)
-    first = torch.where(success, steps, torch.full_like(steps, success.shape[-1] + 1)).amin(-1)
+    steps = torch.arange(1, success.shape[-1] + 1, device=success.device).expand(
+        success.shape
+    )
+    first = torch.where(
+        success, steps, torch.full_like(steps, success.shape[-1] + 1)
+    ).amin(-1)
     return torch.where(success.any(-1), first, torch.full_like(first, -1))
 
 
-def _pole_policy(poles: torch.Tensor, env: EnvBase) -> Callable[[TensorDictBase], TensorDictBase]:
+def _pole_policy(
+    poles: torch.Tensor, env: EnvBase
+) -> Callable[[TensorDictBase], TensorDictBase]:
     spec = env.full_action_spec["action"]
     poles = torch.as_tensor(poles)
     if poles.shape[-1] != NUM_POLES or poles.ndim > 2:
-        raise ValueError(f"controller poles must have shape [18] or [num_envs, 18], got {tuple(poles.shape)}")
-    lo, hi = float(spec.space.low.min()), float(spec.space.high.max())  # poles, or residual actions in [-1, 1]
+        raise ValueError(
+            f"controller poles must have shape [18] or [num_envs, 18], got {tuple(poles.shape)}"
+        )
+    lo, hi = (
+        float(spec.space.low.min()),
+        float(spec.space.high.max()),
+    )  # poles, or residual actions in [-1, 1]
     if not bool(((poles >= lo) & (poles <= hi)).all()):
-        raise ValueError(f"controller poles must lie in [{lo}, {hi}] (the env's action bounds), got {poles.tolist()}")
-    action = poles.to(device=spec.device, dtype=spec.dtype).expand(spec.shape).contiguous()
+        raise ValueError(
+            f"controller poles must lie in [{lo}, {hi}] (the env's action bounds), got {poles.tolist()}"
+        )
+    action = (
+        poles.to(device=spec.device, dtype=spec.dtype).expand(spec.shape).contiguous()
+    )
 
     def policy(td: TensorDictBase) -> TensorDictBase:
         td.set("action", action)
@@ -173,8 +206,13 @@ def _pole_policy(poles: torch.Tensor, env: EnvBase) -> Callable[[TensorDictBase]
     return policy
 
 
-def run_episodes(env: EnvBase, controller: Controller, *, max_steps: int | None = None,
-                 terminate_on_success: bool = False) -> dict:
+def run_episodes(
+    env: EnvBase,
+    controller: Controller,
+    *,
+    max_steps: int | None = None,
+    terminate_on_success: bool = False,
+) -> dict:
     """Run one episode in every environment of a batched env (pure w.r.t. the env's RNG state).
 
     Args:
@@ -210,8 +248,14 @@ def run_episodes(env: EnvBase, controller: Controller, *, max_steps: int | None 
     if max_steps < 1:
         raise ValueError(f"max_steps must be >= 1, got {max_steps}")
     if not isinstance(terminate_on_success, bool):
-        raise ValueError(f"terminate_on_success must be a bool, got {terminate_on_success!r}")
-    policy = _pole_policy(controller, env) if isinstance(controller, torch.Tensor) else controller
+        raise ValueError(
+            f"terminate_on_success must be a bool, got {terminate_on_success!r}"
+        )
+    policy = (
+        _pole_policy(controller, env)
+        if isinstance(controller, torch.Tensor)
+        else controller
+    )
     (n,) = env.batch_size
     device = env.device
     horizon = int(env.base_env.max_episode_steps)
@@ -232,7 +276,9 @@ def run_episodes(env: EnvBase, controller: Controller, *, max_steps: int | None 
             s_hist[:, t] = nxt.get("success").reshape(n)
             m_hist[:, t] = active
             # the horizon ends an episode, whatever the env's own termination; success too on request
-            ended = nxt.get("truncated").reshape(n) | (nxt.get("step_count").reshape(n) >= horizon)
+            ended = nxt.get("truncated").reshape(n) | (
+                nxt.get("step_count").reshape(n) >= horizon
+            )
             if terminate_on_success:
                 ended = ended | nxt.get("done").reshape(n) | s_hist[:, t]
             active = active & ~ended
@@ -320,14 +366,29 @@ def evaluate_controller(
     batch = num_episodes if num_envs is None else min(num_envs, num_episodes)
     name = get_scenario(scenario).name
     env_seed = scenario_seed(seed, name)
-    env = make_uuv_env(scenario, num_envs=batch, device=device, seed=env_seed, dtype=dtype,
-                       terminate_on_success=terminate_on_success, **env_kwargs)
+    env = make_uuv_env(
+        scenario,
+        num_envs=batch,
+        device=device,
+        seed=env_seed,
+        dtype=dtype,
+        terminate_on_success=terminate_on_success,
+        **env_kwargs,
+    )
     chunks = []
     for _ in range(math.ceil(num_episodes / batch)):
-        chunks.append(run_episodes(env, controller, terminate_on_success=terminate_on_success))
+        chunks.append(
+            run_episodes(env, controller, terminate_on_success=terminate_on_success)
+        )
     env.close()
-    per_episode = {k: torch.cat([c[k] for c in chunks])[:num_episodes] for k in chunks[0]}
-    std = (lambda x: float(x.double().std(unbiased=False))) if num_episodes > 1 else (lambda x: 0.0)
+    per_episode = {
+        k: torch.cat([c[k] for c in chunks])[:num_episodes] for k in chunks[0]
+    }
+    std = (
+        (lambda x: float(x.double().std(unbiased=False)))
+        if num_episodes > 1
+        else (lambda x: 0.0)
+    )
     tts = per_episode["time_to_success"]
     tts = tts[tts >= 0].double()
     out = {}
@@ -336,7 +397,11 @@ def evaluate_controller(
         out[f"{key}_std"] = std(per_episode[key])
     out["success_rate"] = float(per_episode["success"].double().mean())
     out["time_to_success_mean"] = float(tts.mean()) if len(tts) else math.nan
-    out["time_to_success_std"] = float(tts.std(unbiased=False)) if len(tts) else math.nan
-    out.update(terminate_on_success=terminate_on_success, num_episodes=num_episodes, seed=seed)
+    out["time_to_success_std"] = (
+        float(tts.std(unbiased=False)) if len(tts) else math.nan
+    )
+    out.update(
+        terminate_on_success=terminate_on_success, num_episodes=num_episodes, seed=seed
+    )
     out.update(per_episode)
     return out

@@ -21,6 +21,7 @@ to [-1, 1] and divides the wrench by the per-axis limits, so that every entry is
 by default. At a reset ``a_{t-1}`` is ``default_action`` (the mid-range of the pole bounds unless
 given) and ``o_{t-1} = o_t`` (so the difference block is zero).
 """
+
 from __future__ import annotations
 
 from collections.abc import Sequence
@@ -31,7 +32,13 @@ from torchrl.data import Composite, Unbounded
 from torchrl.envs.transforms import Transform
 
 from torchrl_bier.checks import check_int
-from torchrl_bier.envs.pid import NUM_POLES, POLES_KEY, PIDConfig, _as_float64, buffer_like
+from torchrl_bier.envs.pid import (
+    NUM_POLES,
+    POLES_KEY,
+    PIDConfig,
+    _as_float64,
+    buffer_like,
+)
 
 __all__ = [
     "OBSERVATION_LAYOUT",
@@ -99,7 +106,17 @@ def observation_vector(
     d_rate = (e_l2 - prev_e_l2) / dt
     delta_chi = (in_threshold_steps.to(dtype) / success_steps).clamp(0.0, 1.0)
     return torch.cat(
-        [prev_action, eta[..., 3:6], nu, applied_wrench, errors, e_l2, d_rate, delta_chi], dim=-1
+        [
+            prev_action,
+            eta[..., 3:6],
+            nu,
+            applied_wrench,
+            errors,
+            e_l2,
+            d_rate,
+            delta_chi,
+        ],
+        dim=-1,
     )
 
 
@@ -141,8 +158,15 @@ def uuv_state_step(
     """
     o_prev = prev_state[..., :OBSERVATION_SIZE]
     o_t = observation_vector(
-        prev_action=poles, eta=eta, nu=nu, applied_wrench=applied_wrench, errors=errors, e_l2=e_l2,
-        prev_e_l2=o_prev[..., 39:40], in_threshold_steps=in_threshold_steps, dt=dt,
+        prev_action=poles,
+        eta=eta,
+        nu=nu,
+        applied_wrench=applied_wrench,
+        errors=errors,
+        e_l2=e_l2,
+        prev_e_l2=o_prev[..., 39:40],
+        in_threshold_steps=in_threshold_steps,
+        dt=dt,
         success_steps=success_steps,
     )
     return state_vector(o_t, o_prev)
@@ -209,10 +233,14 @@ class UUVObservation(Transform):
             )
         if normalize:
             if wrench_limit is None:
-                raise ValueError("wrench_limit (6 positive values) is required when normalize=True")
+                raise ValueError(
+                    "wrench_limit (6 positive values) is required when normalize=True"
+                )
             wrench_scale = _as_float64(wrench_limit).flatten()
             if wrench_scale.numel() != 6 or not bool((wrench_scale > 0).all()):
-                raise ValueError(f"wrench_limit must be 6 positive values, got {wrench_scale.tolist()}")
+                raise ValueError(
+                    f"wrench_limit must be 6 positive values, got {wrench_scale.tolist()}"
+                )
         else:
             wrench_scale = torch.ones(6, dtype=torch.float64)
         self.dt = float(dt)
@@ -223,16 +251,22 @@ class UUVObservation(Transform):
         self.poles_key = poles_key
         self.out_key = out_key
         self.compile = bool(compile)
-        self._kernel = torch.compile(uuv_state_step, dynamic=False) if compile else uuv_state_step
+        self._kernel = (
+            torch.compile(uuv_state_step, dynamic=False) if compile else uuv_state_step
+        )
         self.register_buffer("default_action", default_action)
         self.register_buffer("inv_wrench_scale", wrench_scale.reciprocal())
 
     # ----------------------------------------------------------------- specs
     def transform_observation_spec(self, observation_spec: Composite) -> Composite:
         error_spec = observation_spec.get("errors", None)
-        dtype = error_spec.dtype if error_spec is not None else torch.get_default_dtype()
+        dtype = (
+            error_spec.dtype if error_spec is not None else torch.get_default_dtype()
+        )
         observation_spec[self.out_key] = Unbounded(
-            shape=(*observation_spec.shape, STATE_SIZE), dtype=dtype, device=observation_spec.device
+            shape=(*observation_spec.shape, STATE_SIZE),
+            dtype=dtype,
+            device=observation_spec.device,
         )
         return observation_spec
 
@@ -243,7 +277,9 @@ class UUVObservation(Transform):
         half = 0.5 * (self.pole_high - self.pole_low)
         return (poles - (self.pole_low + half)) / half
 
-    def _o_t(self, data: TensorDictBase, poles: torch.Tensor, prev_e_l2: torch.Tensor | None):
+    def _o_t(
+        self, data: TensorDictBase, poles: torch.Tensor, prev_e_l2: torch.Tensor | None
+    ):
         errors = data.get("errors")
         e_l2 = data.get("e_l2")
         wrench = data.get("applied_wrench")
@@ -262,7 +298,9 @@ class UUVObservation(Transform):
             success_steps=self.success_steps,
         )
 
-    def _step(self, tensordict: TensorDictBase, next_tensordict: TensorDictBase) -> TensorDictBase:
+    def _step(
+        self, tensordict: TensorDictBase, next_tensordict: TensorDictBase
+    ) -> TensorDictBase:
         poles = tensordict.get(self.poles_key, None)
         if poles is None:
             poles = tensordict.get("action")
@@ -290,7 +328,9 @@ class UUVObservation(Transform):
         next_tensordict.set(self.out_key, state)
         return next_tensordict
 
-    def _reset(self, tensordict: TensorDictBase, tensordict_reset: TensorDictBase) -> TensorDictBase:
+    def _reset(
+        self, tensordict: TensorDictBase, tensordict_reset: TensorDictBase
+    ) -> TensorDictBase:
         errors = tensordict_reset.get("errors")
         default = buffer_like(self, "default_action", errors)
         poles = default.expand(*errors.shape[:-1], NUM_POLES)

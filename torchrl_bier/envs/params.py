@@ -16,6 +16,7 @@ exposes the simulator quantities in NED (world) / FRD (body) axes as cached, rea
 arrays (float64). :meth:`RexROV2Params.tensors` packs them once into :class:`RexROV2Tensors`,
 the bundle the pure functions of :mod:`torchrl_bier.envs.dynamics` consume.
 """
+
 from __future__ import annotations
 
 import dataclasses
@@ -36,12 +37,42 @@ FLU_TO_FRD_6 = np.diag([1.0, -1.0, -1.0, 1.0, -1.0, -1.0])
 
 # Source added-mass matrix (FRD, row-major, rexrov2.gazebo.xacro); slightly asymmetric.
 _ADDED_MASS_SOURCE = (
-    779.79, -6.8773, -103.32, 8.5426, -165.54, -7.8033,
-    -6.8773, 1222.0, 51.29, 409.44, -5.8488, 62.726,
-    -103.32, 51.29, 3659.9, 6.1112, -386.42, 10.774,
-    8.5426, 409.44, 6.1112, 534.9, -10.027, 21.019,
-    -165.54, -5.8488, -386.42, -10.027, 842.69, -1.1162,
-    -7.8033, 62.726, 10.775, 21.019, -1.1162, 224.32,
+    779.79,
+    -6.8773,
+    -103.32,
+    8.5426,
+    -165.54,
+    -7.8033,
+    -6.8773,
+    1222.0,
+    51.29,
+    409.44,
+    -5.8488,
+    62.726,
+    -103.32,
+    51.29,
+    3659.9,
+    6.1112,
+    -386.42,
+    10.774,
+    8.5426,
+    409.44,
+    6.1112,
+    534.9,
+    -10.027,
+    21.019,
+    -165.54,
+    -5.8488,
+    -386.42,
+    -10.027,
+    842.69,
+    -1.1162,
+    -7.8033,
+    62.726,
+    10.775,
+    21.019,
+    -1.1162,
+    224.32,
 )
 
 
@@ -117,7 +148,14 @@ class RexROV2Params:
     inertia_flu: tuple[float, ...] = (525.39, 794.20, 691.23, 1.44, 33.41, 2.6)
     added_mass_frd: tuple[float, ...] = _ADDED_MASS_SOURCE
     linear_damping: tuple[float, ...] = (74.82, 69.48, 728.4, 268.8, 309.77, 105.0)
-    quadratic_damping: tuple[float, ...] = (748.22, 992.53, 1821.01, 672.0, 774.44, 523.27)
+    quadratic_damping: tuple[float, ...] = (
+        748.22,
+        992.53,
+        1821.01,
+        672.0,
+        774.44,
+        523.27,
+    )
     volume: float = 1.83826
     rho: float = 1028.0
     gravity: float = 9.81
@@ -146,13 +184,19 @@ class RexROV2Params:
     def __post_init__(self) -> None:
         def _check(name, ok, allowed):
             if not ok:
-                raise ValueError(f"RexROV2Params.{name}={getattr(self, name)!r} is invalid: expected {allowed}.")
+                raise ValueError(
+                    f"RexROV2Params.{name}={getattr(self, name)!r} is invalid: expected {allowed}."
+                )
 
         _check("mass", self.mass > 0, "mass > 0")
         _check("volume", self.volume >= 0, "volume >= 0")
         _check("rho", self.rho >= 0, "rho >= 0")
         _check("gravity", self.gravity >= 0, "gravity >= 0")
-        _check("inertia_flu", len(self.inertia_flu) == 6, "6 values (ixx, iyy, izz, ixy, ixz, iyz)")
+        _check(
+            "inertia_flu",
+            len(self.inertia_flu) == 6,
+            "6 values (ixx, iyy, izz, ixy, ixz, iyz)",
+        )
         _check("added_mass_frd", len(self.added_mass_frd) == 36, "36 row-major values")
         for name in ("linear_damping", "quadratic_damping"):
             vals = getattr(self, name)
@@ -160,17 +204,35 @@ class RexROV2Params:
         _check("r_g_flu", len(self.r_g_flu) == 3, "3 values")
         _check("r_b_flu", len(self.r_b_flu) == 3, "3 values")
         n = len(self.thruster_positions_flu)
-        _check("thruster_positions_flu", n >= 6 and all(len(x) == 3 for x in self.thruster_positions_flu),
-               ">= 6 positions of 3 values (the allocation needs rank 6)")
-        _check("thruster_rpy_deg", len(self.thruster_rpy_deg) == n and all(len(x) == 3 for x in self.thruster_rpy_deg),
-               "one (roll, pitch, yaw) triple per thruster")
+        _check(
+            "thruster_positions_flu",
+            n >= 6 and all(len(x) == 3 for x in self.thruster_positions_flu),
+            ">= 6 positions of 3 values (the allocation needs rank 6)",
+        )
+        _check(
+            "thruster_rpy_deg",
+            len(self.thruster_rpy_deg) == n
+            and all(len(x) == 3 for x in self.thruster_rpy_deg),
+            "one (roll, pitch, yaw) triple per thruster",
+        )
         _check("rotor_constant", self.rotor_constant > 0, "rotor_constant > 0")
-        _check("thruster_time_constant", self.thruster_time_constant > 0, "thruster_time_constant > 0")
+        _check(
+            "thruster_time_constant",
+            self.thruster_time_constant > 0,
+            "thruster_time_constant > 0",
+        )
         _check("max_thrust", self.max_thrust > 0, "max_thrust > 0")
         m = self.mass_matrix
-        _check("added_mass_frd", bool(np.all(np.linalg.eigvalsh(m) > 0)), "M_RB + M_A positive definite")
-        _check("thruster_positions_flu", np.linalg.matrix_rank(self.thruster_allocation_matrix) == 6,
-               "thruster poses whose allocation matrix has rank 6")
+        _check(
+            "added_mass_frd",
+            bool(np.all(np.linalg.eigvalsh(m) > 0)),
+            "M_RB + M_A positive definite",
+        )
+        _check(
+            "thruster_positions_flu",
+            np.linalg.matrix_rank(self.thruster_allocation_matrix) == 6,
+            "thruster poses whose allocation matrix has rank 6",
+        )
 
     # ----------------------------------------------------------------------------- FRD views
     @functools.cached_property
@@ -253,13 +315,18 @@ class RexROV2Params:
         return _ro(self.max_thrust / np.abs(pinv).max(axis=0))
 
     # ----------------------------------------------------------------------------- tensors
-    def tensors(self, *, dtype: torch.dtype = torch.float32, device: torch.device | str = "cpu") -> RexROV2Tensors:
+    def tensors(
+        self, *, dtype: torch.dtype = torch.float32, device: torch.device | str = "cpu"
+    ) -> RexROV2Tensors:
         """The parameters as a :class:`RexROV2Tensors` bundle (computed in float64, then cast)."""
         key = (dtype, str(torch.device(device)))
         cache = self.__dict__.setdefault("_tensor_cache", {})
         if key not in cache:
+
             def t(x):
-                return torch.tensor(np.asarray(x, dtype=float), dtype=torch.float64).to(device=device, dtype=dtype)
+                return torch.tensor(np.asarray(x, dtype=float), dtype=torch.float64).to(
+                    device=device, dtype=dtype
+                )
 
             tam = self.thruster_allocation_matrix
             cache[key] = RexROV2Tensors(
@@ -268,7 +335,9 @@ class RexROV2Params:
                 linear_damping=t(self.linear_damping),
                 quadratic_damping=t(self.quadratic_damping),
                 weight_minus_buoyancy=t(self.weight - self.buoyancy),
-                restoring_moment_arm=t(self.weight * self.r_g - self.buoyancy * self.r_b),
+                restoring_moment_arm=t(
+                    self.weight * self.r_g - self.buoyancy * self.r_b
+                ),
                 tam=t(tam),
                 tam_pinv=t(np.linalg.pinv(tam)),
                 rotor_constant=t(self.rotor_constant),

@@ -35,6 +35,7 @@ Discretisation (control step ``dt``, the wrench is held over the step):
 At a reset the integrator and the filter are zero and the previous error is the reset's error,
 so the first derivative is zero (no derivative kick).
 """
+
 from __future__ import annotations
 
 import math
@@ -124,7 +125,9 @@ def _as_float64(x) -> torch.Tensor:
     return torch.tensor(np.array(x, dtype=np.float64))
 
 
-def monic_coefficients(tau: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+def monic_coefficients(
+    tau: torch.Tensor,
+) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
     """Coefficients of ``prod_i (lambda + 1/tau_i)`` for three poles per row.
 
     Args:
@@ -141,7 +144,9 @@ def monic_coefficients(tau: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, t
         [7.0, 14.0, 8.0]
     """
     if tau.shape[-1] != POLES_PER_DOF:
-        raise ValueError(f"tau must have a last dimension of 3, got shape {tuple(tau.shape)}")
+        raise ValueError(
+            f"tau must have a last dimension of 3, got shape {tuple(tau.shape)}"
+        )
     s = tau.reciprocal()
     s1, s2, s3 = s.unbind(-1)
     s12 = s1 * s2
@@ -171,7 +176,9 @@ def pole_placement_gains(
         ([6.0, 6.0, 6.0, 6.0, 6.0, 6.0], [2.0, 2.0, 2.0, 2.0, 2.0, 2.0], [6.0, 6.0, 6.0, 6.0, 6.0, 6.0])
     """
     if poles.shape[-1] != NUM_POLES:
-        raise ValueError(f"poles must have a last dimension of 18, got shape {tuple(poles.shape)}")
+        raise ValueError(
+            f"poles must have a last dimension of 18, got shape {tuple(poles.shape)}"
+        )
     # sum_{i<j} s_i s_j = (prod_k s_k) (sum_k tau_k) with s = 1/tau: no cancellation, few ops
     tau = poles.unflatten(-1, (NUM_DOF, POLES_PER_DOF))
     k_i = inertia / tau.prod(-1)
@@ -278,14 +285,30 @@ def pole_placement_pid_step(
     poles = poles.clamp(tau_min, tau_max)
     k_p, k_i, k_d = pole_placement_gains(poles, inertia)
     wrench, integral, derivative = pid_control(
-        errors, integral, derivative, prev_error, k_p, k_i, k_d, dt=dt, filter_alpha=filter_alpha,
-        wrench_limit=wrench_limit, angle_mask=angle_mask, anti_windup=anti_windup,
+        errors,
+        integral,
+        derivative,
+        prev_error,
+        k_p,
+        k_i,
+        k_d,
+        dt=dt,
+        filter_alpha=filter_alpha,
+        wrench_limit=wrench_limit,
+        angle_mask=angle_mask,
+        anti_windup=anti_windup,
     )
     return wrench, integral, derivative, poles
 
 
-def residual_poles(action: torch.Tensor, base_poles: torch.Tensor, *, scale: float, tau_min: float,
-                   tau_max: float) -> torch.Tensor:
+def residual_poles(
+    action: torch.Tensor,
+    base_poles: torch.Tensor,
+    *,
+    scale: float,
+    tau_min: float,
+    tau_max: float,
+) -> torch.Tensor:
     """Poles of the residual mode: ``clamp(base_poles * exp(scale * clamp(a, -1, 1)), tau_min, tau_max)``.
 
     ``a = 0`` gives ``base_poles`` (clamped to the bounds) exactly; ``a = +-1`` multiplies each
@@ -331,7 +354,9 @@ def check_finite(value: torch.Tensor, *, name: str, allowed: str) -> None:
         ...
         ValueError: action must be finite: env rows [1] (1 of 2) hold NaN or inf; allowed: finite values.
     """
-    if math.isfinite(value.sum().item()):  # one pass: a NaN or inf entry makes the sum non-finite
+    if math.isfinite(
+        value.sum().item()
+    ):  # one pass: a NaN or inf entry makes the sum non-finite
         return
     if bool(torch.isfinite(value).all()):  # finite entries whose sum overflowed
         return
@@ -422,22 +447,32 @@ class PolePlacementPID(Transform):
         base_poles: Sequence[float] | torch.Tensor | None = None,
         residual_scale: float = DEFAULT_RESIDUAL_SCALE,
     ):
-        super().__init__(in_keys=[], out_keys=[], in_keys_inv=[action_key], out_keys_inv=[action_key])
+        super().__init__(
+            in_keys=[], out_keys=[], in_keys_inv=[action_key], out_keys_inv=[action_key]
+        )
         inertia = _as_float64(inertia).flatten()
         wrench_limit = _as_float64(wrench_limit).flatten()
         if inertia.numel() != NUM_DOF or not bool((inertia > 0).all()):
-            raise ValueError(f"inertia must be 6 positive values, got {inertia.tolist()}")
+            raise ValueError(
+                f"inertia must be 6 positive values, got {inertia.tolist()}"
+            )
         if wrench_limit.numel() != NUM_DOF or not bool((wrench_limit > 0).all()):
-            raise ValueError(f"wrench_limit must be 6 positive values, got {wrench_limit.tolist()}")
+            raise ValueError(
+                f"wrench_limit must be 6 positive values, got {wrench_limit.tolist()}"
+            )
         if not dt > 0:
             raise ValueError(f"dt must be > 0, got {dt}")
         if not isinstance(config, PIDConfig):
             raise ValueError(f"config must be a PIDConfig, got {type(config).__name__}")
         if action_mode not in ACTION_MODES:
-            raise ValueError(f"action_mode must be one of {ACTION_MODES}, got {action_mode!r}")
+            raise ValueError(
+                f"action_mode must be one of {ACTION_MODES}, got {action_mode!r}"
+            )
         if action_mode == "residual":
             if base_poles is None:
-                raise ValueError("action_mode='residual' needs base_poles (18 time constants, e.g. fixed_pid_poles())")
+                raise ValueError(
+                    "action_mode='residual' needs base_poles (18 time constants, e.g. fixed_pid_poles())"
+                )
             base_poles = _as_float64(base_poles).flatten()
             if base_poles.numel() != NUM_POLES or not bool(
                 ((base_poles >= config.tau_min) & (base_poles <= config.tau_max)).all()
@@ -446,9 +481,15 @@ class PolePlacementPID(Transform):
                     f"base_poles must be 18 values in [{config.tau_min:g}, {config.tau_max:g}], "
                     f"got {base_poles.tolist()}"
                 )
-            if not (isinstance(residual_scale, (int, float)) and not isinstance(residual_scale, bool)
-                    and math.isfinite(residual_scale) and residual_scale > 0):
-                raise ValueError(f"residual_scale must be a finite number > 0, got {residual_scale!r}")
+            if not (
+                isinstance(residual_scale, (int, float))
+                and not isinstance(residual_scale, bool)
+                and math.isfinite(residual_scale)
+                and residual_scale > 0
+            ):
+                raise ValueError(
+                    f"residual_scale must be a finite number > 0, got {residual_scale!r}"
+                )
         elif base_poles is not None:
             raise ValueError("base_poles is used by action_mode='residual' only")
         self.action_mode = action_mode
@@ -470,7 +511,9 @@ class PolePlacementPID(Transform):
             else "residual actions in [-1, 1] (finite values outside are clamped to it)"
         )
         self._kernel = (
-            torch.compile(pole_placement_pid_step, dynamic=False) if compile else pole_placement_pid_step
+            torch.compile(pole_placement_pid_step, dynamic=False)
+            if compile
+            else pole_placement_pid_step
         )
         self.register_buffer("inertia", inertia)
         self.register_buffer("wrench_limit", wrench_limit)
@@ -482,12 +525,15 @@ class PolePlacementPID(Transform):
     def _state_specs(self, like: Composite, dtype: torch.dtype) -> dict:
         shape = (*like.shape, NUM_DOF)
         return {
-            key: Unbounded(shape=shape, dtype=dtype, device=like.device) for key in PID_STATE_KEYS
+            key: Unbounded(shape=shape, dtype=dtype, device=like.device)
+            for key in PID_STATE_KEYS
         }
 
     def transform_observation_spec(self, observation_spec: Composite) -> Composite:
         error_spec = observation_spec.get(self.error_key, None)
-        dtype = error_spec.dtype if error_spec is not None else torch.get_default_dtype()
+        dtype = (
+            error_spec.dtype if error_spec is not None else torch.get_default_dtype()
+        )
         observation_spec.update(self._state_specs(observation_spec, dtype))
         return observation_spec
 
@@ -495,7 +541,11 @@ class PolePlacementPID(Transform):
         input_spec = input_spec.clone()
         action_spec = input_spec["full_action_spec"]
         leaf = action_spec[self.action_key]
-        low, high = (self.config.tau_min, self.config.tau_max) if self.action_mode == "absolute" else (-1.0, 1.0)
+        low, high = (
+            (self.config.tau_min, self.config.tau_max)
+            if self.action_mode == "absolute"
+            else (-1.0, 1.0)
+        )
         action_spec[self.action_key] = Bounded(
             low=low,
             high=high,
@@ -527,9 +577,13 @@ class PolePlacementPID(Transform):
             check_finite(poles, name=repr(self.action_key), allowed=self._allowed_poles)
         errors = tensordict.get(self.error_key)
         if self.action_mode == "residual":
-            poles = residual_poles(poles.to(errors.dtype), buffer_like(self, "base_poles", errors),
-                                   scale=self.residual_scale, tau_min=self.config.tau_min,
-                                   tau_max=self.config.tau_max)
+            poles = residual_poles(
+                poles.to(errors.dtype),
+                buffer_like(self, "base_poles", errors),
+                scale=self.residual_scale,
+                tau_min=self.config.tau_min,
+                tau_max=self.config.tau_max,
+            )
         integral = tensordict.get(PID_STATE_KEYS[0])
         derivative = tensordict.get(PID_STATE_KEYS[1])
         prev_error = tensordict.get(PID_STATE_KEYS[2])
@@ -558,12 +612,16 @@ class PolePlacementPID(Transform):
         tensordict.set(PID_STATE_KEYS[2], errors)
         return tensordict
 
-    def _step(self, tensordict: TensorDictBase, next_tensordict: TensorDictBase) -> TensorDictBase:
+    def _step(
+        self, tensordict: TensorDictBase, next_tensordict: TensorDictBase
+    ) -> TensorDictBase:
         for key in PID_STATE_KEYS:
             next_tensordict.set(key, tensordict.get(key))
         return next_tensordict
 
-    def _reset(self, tensordict: TensorDictBase, tensordict_reset: TensorDictBase) -> TensorDictBase:
+    def _reset(
+        self, tensordict: TensorDictBase, tensordict_reset: TensorDictBase
+    ) -> TensorDictBase:
         errors = tensordict_reset.get(self.error_key)
         zeros = torch.zeros_like(errors)
         fresh = (zeros, zeros, errors)
@@ -571,7 +629,9 @@ class PolePlacementPID(Transform):
         for key, value in zip(PID_STATE_KEYS, fresh, strict=True):
             old = tensordict.get(key, None) if tensordict is not None else None
             if reset is not None and old is not None and not bool(reset.all()):
-                value = torch.where(reset.reshape(*reset.shape[: errors.ndim - 1], 1), value, old)
+                value = torch.where(
+                    reset.reshape(*reset.shape[: errors.ndim - 1], 1), value, old
+                )
             tensordict_reset.set(key, value)
         return tensordict_reset
 

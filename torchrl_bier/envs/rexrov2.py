@@ -5,30 +5,46 @@ RK4 of :mod:`torchrl_bier.envs.dynamics`) and :func:`task_step` (current jump, t
 reward, success and truncation of :mod:`torchrl_bier.envs.task`). The vehicle state lives in the
 environment's tensors; every step writes it out under ``"next"`` (see :class:`RexROV2Env`).
 """
+
 from __future__ import annotations
 
 import dataclasses
 import math
-from typing import Optional
 
 import torch
 from tensordict import TensorDict, TensorDictBase
 from torchrl.data import Bounded, Composite, Unbounded
 from torchrl.envs import EnvBase
 
-from torchrl_bier.envs.current import current_velocity_ned, gauss_markov_step
 from torchrl_bier.checks import check_int, check_number
+from torchrl_bier.envs.current import current_velocity_ned, gauss_markov_step
 from torchrl_bier.envs.dynamics import rk4_step
 from torchrl_bier.envs.geometry import vecmat, wrap_angle
 from torchrl_bier.envs.params import RexROV2Params, RexROV2Tensors
-from torchrl_bier.envs.scalar_step import SCALAR_MAX_ENVS, scalar_constants, task_step_scalar
+from torchrl_bier.envs.scalar_step import (
+    SCALAR_MAX_ENVS,
+    scalar_constants,
+    task_step_scalar,
+)
 from torchrl_bier.envs.scenarios import Scenario, get_scenario, sample_scenario
 from torchrl_bier.envs.task import (
-    TaskStepOutput, UUVTaskConfig, reward_from_error, success_outcome, tracking_errors, update_in_threshold_steps,
+    TaskStepOutput,
+    UUVTaskConfig,
+    reward_from_error,
+    success_outcome,
+    tracking_errors,
+    update_in_threshold_steps,
 )
 from torchrl_bier.envs.thrusters import allocate, mean_thrust, thrust_to_rotor_speed
 
-__all__ = ["RexROV2Env", "plant_step", "task_step", "TaskStepOutput", "DEFAULT_SUBSTEPS", "KERNELS"]
+__all__ = [
+    "RexROV2Env",
+    "plant_step",
+    "task_step",
+    "TaskStepOutput",
+    "DEFAULT_SUBSTEPS",
+    "KERNELS",
+]
 
 #: ``kernel`` values of :class:`RexROV2Env`.
 KERNELS = ("auto", "tensor", "scalar")
@@ -43,9 +59,18 @@ KERNELS = ("auto", "tensor", "scalar")
 DEFAULT_SUBSTEPS = 2
 
 
-def plant_step(eta: torch.Tensor, nu: torch.Tensor, omega: torch.Tensor, wrench_cmd: torch.Tensor,
-               current_ned: torch.Tensor, params: RexROV2Tensors, *, dt: float, substeps: int,
-               time_constant: float) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:
+def plant_step(
+    eta: torch.Tensor,
+    nu: torch.Tensor,
+    omega: torch.Tensor,
+    wrench_cmd: torch.Tensor,
+    current_ned: torch.Tensor,
+    params: RexROV2Tensors,
+    *,
+    dt: float,
+    substeps: int,
+    time_constant: float,
+) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:
     """One control step of the vehicle with its thrusters (pure function).
 
     The commanded wrench is held over ``dt``; it is allocated by ``pinv(TAM)``, clipped per
@@ -84,13 +109,32 @@ def plant_step(eta: torch.Tensor, nu: torch.Tensor, omega: torch.Tensor, wrench_
     return eta, nu, omega, applied
 
 
-def task_step(eta: torch.Tensor, nu: torch.Tensor, omega: torch.Tensor, current_ned: torch.Tensor,
-              jump_current_ned: torch.Tensor, jump_step: torch.Tensor, setpoint: torch.Tensor,
-              step_count: torch.Tensor, in_threshold_steps: torch.Tensor, action: torch.Tensor,
-              params: RexROV2Tensors, *, dt: float, substeps: int, time_constant: float,
-              reward_scale: float, error_scale: float, success_bonus: float, max_episode_steps: int,
-              success_steps: int, success_threshold: float, add_success_bonus: bool = False,
-              success_mode: str = "terminate", bonus_paid: torch.Tensor | None = None) -> TaskStepOutput:
+def task_step(
+    eta: torch.Tensor,
+    nu: torch.Tensor,
+    omega: torch.Tensor,
+    current_ned: torch.Tensor,
+    jump_current_ned: torch.Tensor,
+    jump_step: torch.Tensor,
+    setpoint: torch.Tensor,
+    step_count: torch.Tensor,
+    in_threshold_steps: torch.Tensor,
+    action: torch.Tensor,
+    params: RexROV2Tensors,
+    *,
+    dt: float,
+    substeps: int,
+    time_constant: float,
+    reward_scale: float,
+    error_scale: float,
+    success_bonus: float,
+    max_episode_steps: int,
+    success_steps: int,
+    success_threshold: float,
+    add_success_bonus: bool = False,
+    success_mode: str = "terminate",
+    bonus_paid: torch.Tensor | None = None,
+) -> TaskStepOutput:
     """One step of the tracking task for a batch of vehicles (pure function).
 
     The current switches to ``jump_current_ned`` on the step whose index (steps already taken)
@@ -117,27 +161,68 @@ def task_step(eta: torch.Tensor, nu: torch.Tensor, omega: torch.Tensor, current_
         ([[1], [1]], torch.Size([2, 6]))
     """
     current_ned = torch.where(step_count == jump_step, jump_current_ned, current_ned)
-    eta, nu, omega, applied = plant_step(eta, nu, omega, action, current_ned, params, dt=dt, substeps=substeps,
-                                         time_constant=time_constant)
+    eta, nu, omega, applied = plant_step(
+        eta,
+        nu,
+        omega,
+        action,
+        current_ned,
+        params,
+        dt=dt,
+        substeps=substeps,
+        time_constant=time_constant,
+    )
     eta = torch.cat([eta[..., :3], wrap_angle(eta[..., 3:])], -1)
     step_count = step_count + 1
     errors = tracking_errors(eta, nu, setpoint)
     e_l2 = torch.linalg.vector_norm(errors, dim=-1, keepdim=True)
-    in_threshold_steps = update_in_threshold_steps(errors, in_threshold_steps, success_threshold)
+    in_threshold_steps = update_in_threshold_steps(
+        errors, in_threshold_steps, success_threshold
+    )
     if bonus_paid is None:
         bonus_paid = torch.zeros_like(in_threshold_steps, dtype=torch.bool)
     success, paid, terminated, truncated, bonus_paid = success_outcome(
-        in_threshold_steps, step_count, bonus_paid, success_steps=success_steps,
-        max_episode_steps=max_episode_steps, success_mode=success_mode)
-    steps_left = max_episode_steps - step_count if success_mode == "terminal_value" else None
-    reward = reward_from_error(e_l2, paid, reward_scale=reward_scale, error_scale=error_scale,
-                               success_bonus=success_bonus, add_success_bonus=add_success_bonus,
-                               steps_left=steps_left)
-    return TaskStepOutput(eta, nu, omega, current_ned, applied, step_count, in_threshold_steps, errors, e_l2,
-                          success, reward, terminated, truncated, terminated | truncated, bonus_paid)
+        in_threshold_steps,
+        step_count,
+        bonus_paid,
+        success_steps=success_steps,
+        max_episode_steps=max_episode_steps,
+        success_mode=success_mode,
+    )
+    steps_left = (
+        max_episode_steps - step_count if success_mode == "terminal_value" else None
+    )
+    reward = reward_from_error(
+        e_l2,
+        paid,
+        reward_scale=reward_scale,
+        error_scale=error_scale,
+        success_bonus=success_bonus,
+        add_success_bonus=add_success_bonus,
+        steps_left=steps_left,
+    )
+    return TaskStepOutput(
+        eta,
+        nu,
+        omega,
+        current_ned,
+        applied,
+        step_count,
+        in_threshold_steps,
+        errors,
+        e_l2,
+        success,
+        reward,
+        terminated,
+        truncated,
+        terminated | truncated,
+        bonus_paid,
+    )
 
 
-def _new_tensordict(source: dict, batch_size: torch.Size, device: torch.device) -> TensorDict:
+def _new_tensordict(
+    source: dict, batch_size: torch.Size, device: torch.device
+) -> TensorDict:
     """A TensorDict of already-valid tensors, skipping the constructor's checks when tensordict allows it."""
     new_unsafe = getattr(TensorDict, "_new_unsafe", None)
     if new_unsafe is not None:
@@ -220,49 +305,81 @@ class RexROV2Env(EnvBase):
         torch.Size([4, 3, 6])
     """
 
-    def __init__(self, *, num_envs: int = 1, scenario: str | Scenario = "train",
-                 params: Optional[RexROV2Params] = None, task: Optional[UUVTaskConfig] = None,
-                 dt: Optional[float] = None, substeps: int = DEFAULT_SUBSTEPS,
-                 max_episode_steps: Optional[int] = None, success_steps: Optional[int] = None,
-                 success_threshold: Optional[float] = None, device: torch.device | str = "cpu",
-                 dtype: torch.dtype = torch.float32, seed: Optional[int] = None,
-                 terminate_on_success: bool = True, compile_step: bool = False, kernel: str = "auto") -> None:
+    def __init__(
+        self,
+        *,
+        num_envs: int = 1,
+        scenario: str | Scenario = "train",
+        params: RexROV2Params | None = None,
+        task: UUVTaskConfig | None = None,
+        dt: float | None = None,
+        substeps: int = DEFAULT_SUBSTEPS,
+        max_episode_steps: int | None = None,
+        success_steps: int | None = None,
+        success_threshold: float | None = None,
+        device: torch.device | str = "cpu",
+        dtype: torch.dtype = torch.float32,
+        seed: int | None = None,
+        terminate_on_success: bool = True,
+        compile_step: bool = False,
+        kernel: str = "auto",
+    ) -> None:
         task = task if task is not None else UUVTaskConfig()
         if not isinstance(task, UUVTaskConfig):
             raise TypeError(f"task must be a UUVTaskConfig, got {type(task).__name__}")
         params = params if params is not None else RexROV2Params()
         if not isinstance(params, RexROV2Params):
-            raise TypeError(f"params must be a RexROV2Params, got {type(params).__name__}")
+            raise TypeError(
+                f"params must be a RexROV2Params, got {type(params).__name__}"
+            )
         num_envs = check_int("num_envs", num_envs, minimum=1)
         substeps = check_int("substeps", substeps, minimum=1)
         dt = task.control_dt if dt is None else dt
         dt = check_number("dt", dt, low=0.0, low_open=True)
-        max_episode_steps = task.max_episode_steps if max_episode_steps is None else max_episode_steps
+        max_episode_steps = (
+            task.max_episode_steps if max_episode_steps is None else max_episode_steps
+        )
         max_episode_steps = check_int("max_episode_steps", max_episode_steps, minimum=1)
         success_steps = task.success_steps if success_steps is None else success_steps
         success_steps = check_int("success_steps", success_steps, minimum=1)
-        success_threshold = task.success_threshold if success_threshold is None else success_threshold
+        success_threshold = (
+            task.success_threshold if success_threshold is None else success_threshold
+        )
         if not success_threshold > 0:
-            raise ValueError(f"success_threshold must be > 0, got {success_threshold!r}")
+            raise ValueError(
+                f"success_threshold must be > 0, got {success_threshold!r}"
+            )
         if dtype not in (torch.float32, torch.float64):
-            raise ValueError(f"dtype must be torch.float32 or torch.float64, got {dtype!r}")
+            raise ValueError(
+                f"dtype must be torch.float32 or torch.float64, got {dtype!r}"
+            )
         if not isinstance(terminate_on_success, bool):
-            raise ValueError(f"terminate_on_success must be a bool, got {terminate_on_success!r}")
+            raise ValueError(
+                f"terminate_on_success must be a bool, got {terminate_on_success!r}"
+            )
         if kernel not in KERNELS:
             raise ValueError(f"kernel must be one of {KERNELS}, got {kernel!r}")
         if kernel == "scalar" and compile_step:
-            raise ValueError("kernel='scalar' cannot be compiled: use kernel='tensor' (or 'auto') with compile_step=True")
+            raise ValueError(
+                "kernel='scalar' cannot be compiled: use kernel='tensor' (or 'auto') with compile_step=True"
+            )
         if kernel == "scalar" and torch.device(device).type != "cpu":
-            raise ValueError(f"kernel='scalar' runs on CPU tensors only, got device={str(device)!r}")
+            raise ValueError(
+                f"kernel='scalar' runs on CPU tensors only, got device={str(device)!r}"
+            )
         super().__init__(device=device, batch_size=torch.Size([int(num_envs)]))
         self.terminate_on_success = terminate_on_success
         #: What success does here (``task.success_mode``; ``"continue"`` without ``terminate_on_success``).
         self.success_mode = task.success_mode if terminate_on_success else "continue"
         self.scenario = get_scenario(scenario)
         self.params = params
-        self.task = dataclasses.replace(task, control_dt=float(dt), max_episode_steps=int(max_episode_steps),
-                                        success_steps=int(success_steps),
-                                        success_threshold=float(success_threshold))
+        self.task = dataclasses.replace(
+            task,
+            control_dt=float(dt),
+            max_episode_steps=int(max_episode_steps),
+            success_steps=int(success_steps),
+            success_threshold=float(success_threshold),
+        )
         self.dt = float(dt)
         self.substeps = int(substeps)
         self.max_episode_steps = int(max_episode_steps)
@@ -278,9 +395,16 @@ class RexROV2Env(EnvBase):
             kernel = "scalar" if small and not compile_step else "tensor"
         self.kernel = kernel
         if kernel == "scalar":
-            self._kernel, self._kernel_params = task_step_scalar, scalar_constants(params)
+            self._kernel, self._kernel_params = (
+                task_step_scalar,
+                scalar_constants(params),
+            )
         else:
-            self._kernel = torch.compile(task_step, options={"cpp_wrapper": True}) if compile_step else task_step
+            self._kernel = (
+                torch.compile(task_step, options={"cpp_wrapper": True})
+                if compile_step
+                else task_step
+            )
             self._kernel_params = self._tensors
         self._make_specs()
         self._init_state()
@@ -295,27 +419,55 @@ class RexROV2Env(EnvBase):
             return Unbounded(shape=(*n, k), dtype=dtype, device=dev)
 
         self.observation_spec = Composite(
-            eta=u(6), nu=u(6), setpoint=u(1), errors=u(6), e_l2=u(1), applied_wrench=u(6),
-            in_threshold_steps=Bounded(low=0, high=self.max_episode_steps, shape=(*n, 1), dtype=torch.int64,
-                                       device=dev),
-            step_count=Bounded(low=0, high=self.max_episode_steps, shape=(*n, 1), dtype=torch.int64, device=dev),
+            eta=u(6),
+            nu=u(6),
+            setpoint=u(1),
+            errors=u(6),
+            e_l2=u(1),
+            applied_wrench=u(6),
+            in_threshold_steps=Bounded(
+                low=0,
+                high=self.max_episode_steps,
+                shape=(*n, 1),
+                dtype=torch.int64,
+                device=dev,
+            ),
+            step_count=Bounded(
+                low=0,
+                high=self.max_episode_steps,
+                shape=(*n, 1),
+                dtype=torch.int64,
+                device=dev,
+            ),
             success=Bounded(low=0, high=1, shape=(*n, 1), dtype=torch.bool, device=dev),
-            current_ned=u(3), shape=n, device=dev,
+            current_ned=u(3),
+            shape=n,
+            device=dev,
         )
         self.action_spec = u(6)
         self.reward_spec = u(1)
         self.full_done_spec = Composite(
             done=Bounded(low=0, high=1, shape=(*n, 1), dtype=torch.bool, device=dev),
-            terminated=Bounded(low=0, high=1, shape=(*n, 1), dtype=torch.bool, device=dev),
-            truncated=Bounded(low=0, high=1, shape=(*n, 1), dtype=torch.bool, device=dev),
-            shape=n, device=dev,
+            terminated=Bounded(
+                low=0, high=1, shape=(*n, 1), dtype=torch.bool, device=dev
+            ),
+            truncated=Bounded(
+                low=0, high=1, shape=(*n, 1), dtype=torch.bool, device=dev
+            ),
+            shape=n,
+            device=dev,
         )
 
     def _init_state(self) -> None:
         n, dev, dtype = self.num_envs, self.device, self.dtype
         z = lambda k: torch.zeros(n, k, dtype=dtype, device=dev)  # noqa: E731
         zi = lambda: torch.zeros(n, 1, dtype=torch.int64, device=dev)  # noqa: E731
-        self._eta, self._nu, self._omega, self._applied = z(6), z(6), z(self._n_thrusters), z(6)
+        self._eta, self._nu, self._omega, self._applied = (
+            z(6),
+            z(6),
+            z(self._n_thrusters),
+            z(6),
+        )
         self._current_ned, self._jump_current_ned = z(3), z(3)
         self._current_params, self._jump_params = z(3), z(3)  # (v_c, h_c, j_c)
         self._setpoint = z(1)
@@ -324,31 +476,60 @@ class RexROV2Env(EnvBase):
         self._success = torch.zeros(n, 1, dtype=torch.bool, device=dev)
         self._bonus_paid = torch.zeros(n, 1, dtype=torch.bool, device=dev)
 
-    def _set_seed(self, seed: Optional[int]) -> None:
+    def _set_seed(self, seed: int | None) -> None:
         if seed is None:
             seed = int(torch.empty((), dtype=torch.int64).random_().item())
         self._generator.manual_seed(int(seed))
 
-    def _observation(self, reward: Optional[torch.Tensor] = None, terminated=None, truncated=None,
-                     done=None) -> TensorDict:
+    def _observation(
+        self,
+        reward: torch.Tensor | None = None,
+        terminated=None,
+        truncated=None,
+        done=None,
+    ) -> TensorDict:
         n = self.batch_size
         if done is None:
             terminated = torch.zeros(*n, 1, dtype=torch.bool, device=self.device)
             truncated = done = terminated
         out = {
-            "eta": self._eta, "nu": self._nu, "setpoint": self._setpoint, "errors": self._errors,
-            "e_l2": self._e_l2, "applied_wrench": self._applied, "in_threshold_steps": self._in_thr,
-            "step_count": self._step_count, "success": self._success, "current_ned": self._current_ned,
-            "done": done, "terminated": terminated, "truncated": truncated,
+            "eta": self._eta,
+            "nu": self._nu,
+            "setpoint": self._setpoint,
+            "errors": self._errors,
+            "e_l2": self._e_l2,
+            "applied_wrench": self._applied,
+            "in_threshold_steps": self._in_thr,
+            "step_count": self._step_count,
+            "success": self._success,
+            "current_ned": self._current_ned,
+            "done": done,
+            "terminated": terminated,
+            "truncated": truncated,
         }
         if reward is not None:
             out["reward"] = reward
         return _new_tensordict(out, n, self.device)
 
     # ------------------------------------------------------------------ checkpointing
-    _STATE = ("_eta", "_nu", "_omega", "_applied", "_current_ned", "_jump_current_ned", "_current_params",
-              "_jump_params", "_setpoint", "_step_count", "_in_thr", "_jump_step", "_errors", "_e_l2", "_success",
-              "_bonus_paid")
+    _STATE = (
+        "_eta",
+        "_nu",
+        "_omega",
+        "_applied",
+        "_current_ned",
+        "_jump_current_ned",
+        "_current_params",
+        "_jump_params",
+        "_setpoint",
+        "_step_count",
+        "_in_thr",
+        "_jump_step",
+        "_errors",
+        "_e_l2",
+        "_success",
+        "_bonus_paid",
+    )
 
     def _save_to_state_dict(self, destination, prefix, keep_vars):
         super()._save_to_state_dict(destination, prefix, keep_vars)
@@ -356,9 +537,19 @@ class RexROV2Env(EnvBase):
             destination[prefix + "state" + name] = getattr(self, name).clone()
         destination[prefix + "generator_state"] = self._generator.get_state()
 
-    def _load_from_state_dict(self, state_dict, prefix, local_metadata, strict, missing_keys, unexpected_keys,
-                              error_msgs):
-        own = [prefix + "state" + name for name in self._STATE] + [prefix + "generator_state"]
+    def _load_from_state_dict(
+        self,
+        state_dict,
+        prefix,
+        local_metadata,
+        strict,
+        missing_keys,
+        unexpected_keys,
+        error_msgs,
+    ):
+        own = [prefix + "state" + name for name in self._STATE] + [
+            prefix + "generator_state"
+        ]
         for key in own:
             if key not in state_dict:
                 missing_keys.append(key)
@@ -367,22 +558,39 @@ class RexROV2Env(EnvBase):
                 value = state_dict[prefix + "state" + name]
                 current = getattr(self, name)
                 if value.shape != current.shape:
-                    error_msgs.append(f"{prefix}state{name}: shape {tuple(value.shape)} does not match "
-                                      f"the environment's {tuple(current.shape)} (num_envs={self.num_envs})")
+                    error_msgs.append(
+                        f"{prefix}state{name}: shape {tuple(value.shape)} does not match "
+                        f"the environment's {tuple(current.shape)} (num_envs={self.num_envs})"
+                    )
                     continue
-                setattr(self, name, value.to(device=current.device, dtype=current.dtype).clone())
+                setattr(
+                    self,
+                    name,
+                    value.to(device=current.device, dtype=current.dtype).clone(),
+                )
             self._generator.set_state(state_dict[prefix + "generator_state"].cpu())
         rest = {k: v for k, v in state_dict.items() if k not in own}
-        super()._load_from_state_dict(rest, prefix, local_metadata, strict, missing_keys, unexpected_keys,
-                                      error_msgs)
+        super()._load_from_state_dict(
+            rest,
+            prefix,
+            local_metadata,
+            strict,
+            missing_keys,
+            unexpected_keys,
+            error_msgs,
+        )
 
     # ------------------------------------------------------------------ reset / step
-    def _reset(self, tensordict: Optional[TensorDictBase] = None, **kwargs) -> TensorDictBase:
+    def _reset(
+        self, tensordict: TensorDictBase | None = None, **kwargs
+    ) -> TensorDictBase:
         mask = None
         if tensordict is not None:
             mask = tensordict.get("_reset", None)
         n, dev, dtype = self.num_envs, self.device, self.dtype
-        s = sample_scenario(self.scenario, n, generator=self._generator, dtype=dtype, device=dev)
+        s = sample_scenario(
+            self.scenario, n, generator=self._generator, dtype=dtype, device=dev
+        )
         eta = torch.zeros(n, 6, dtype=dtype, device=dev)
         eta[:, 2] = self.task.initial_depth
         eta[:, 3:] = s.orientation
@@ -390,9 +598,16 @@ class RexROV2Env(EnvBase):
         jcur = current_velocity_ned(*s.jump_current.unbind(-1))
         zero6 = torch.zeros(n, 6, dtype=dtype, device=dev)
         new = {
-            "_eta": eta, "_nu": zero6, "_omega": torch.zeros(n, self._n_thrusters, dtype=dtype, device=dev),
-            "_applied": zero6, "_current_ned": cur, "_jump_current_ned": jcur, "_current_params": s.current,
-            "_jump_params": s.jump_current, "_setpoint": s.setpoint, "_jump_step": s.jump_step,
+            "_eta": eta,
+            "_nu": zero6,
+            "_omega": torch.zeros(n, self._n_thrusters, dtype=dtype, device=dev),
+            "_applied": zero6,
+            "_current_ned": cur,
+            "_jump_current_ned": jcur,
+            "_current_params": s.current,
+            "_jump_params": s.jump_current,
+            "_setpoint": s.setpoint,
+            "_jump_step": s.jump_step,
             "_step_count": torch.zeros(n, 1, dtype=torch.int64, device=dev),
             "_in_thr": torch.zeros(n, 1, dtype=torch.int64, device=dev),
             "_success": torch.zeros(n, 1, dtype=torch.bool, device=dev),
@@ -419,36 +634,99 @@ class RexROV2Env(EnvBase):
         if action.dtype != self.dtype:
             action = action.to(self.dtype)
         if self.validate_action and not math.isfinite(action.sum().item()):
-            from torchrl_bier.envs.pid import check_finite  # builds the message (shared with the PID)
+            from torchrl_bier.envs.pid import (
+                check_finite,
+            )  # builds the message (shared with the PID)
 
-            check_finite(action, name="'action' (body wrench, N and N m)",
-                         allowed=f"finite wrenches (each thruster's command is clipped to "
-                                 f"+-{self.params.max_thrust:g} N)")
+            check_finite(
+                action,
+                name="'action' (body wrench, N and N m)",
+                allowed=f"finite wrenches (each thruster's command is clipped to "
+                f"+-{self.params.max_thrust:g} N)",
+            )
         if self.scenario.has_gauss_markov:
             self._gauss_markov_update()
         out = self._kernel(
-            self._eta, self._nu, self._omega, self._current_ned, self._jump_current_ned, self._jump_step,
-            self._setpoint, self._step_count, self._in_thr, action, self._kernel_params, dt=self.dt,
-            substeps=self.substeps, time_constant=self._time_constant, reward_scale=float(self.task.reward_scale),
-            error_scale=float(self.task.error_scale), success_bonus=float(self.task.success_bonus),
-            max_episode_steps=self.max_episode_steps, success_steps=self.success_steps,
-            success_threshold=self.success_threshold, add_success_bonus=self.task.success_reward == "add",
-            success_mode=self.success_mode, bonus_paid=self._bonus_paid)
-        self._eta, self._nu, self._omega, self._current_ned = out.eta, out.nu, out.omega, out.current_ned
-        self._applied, self._step_count, self._in_thr = out.applied_wrench, out.step_count, out.in_threshold_steps
-        self._errors, self._e_l2, self._success, self._bonus_paid = out.errors, out.e_l2, out.success, out.bonus_paid
+            self._eta,
+            self._nu,
+            self._omega,
+            self._current_ned,
+            self._jump_current_ned,
+            self._jump_step,
+            self._setpoint,
+            self._step_count,
+            self._in_thr,
+            action,
+            self._kernel_params,
+            dt=self.dt,
+            substeps=self.substeps,
+            time_constant=self._time_constant,
+            reward_scale=float(self.task.reward_scale),
+            error_scale=float(self.task.error_scale),
+            success_bonus=float(self.task.success_bonus),
+            max_episode_steps=self.max_episode_steps,
+            success_steps=self.success_steps,
+            success_threshold=self.success_threshold,
+            add_success_bonus=self.task.success_reward == "add",
+            success_mode=self.success_mode,
+            bonus_paid=self._bonus_paid,
+        )
+        self._eta, self._nu, self._omega, self._current_ned = (
+            out.eta,
+            out.nu,
+            out.omega,
+            out.current_ned,
+        )
+        self._applied, self._step_count, self._in_thr = (
+            out.applied_wrench,
+            out.step_count,
+            out.in_threshold_steps,
+        )
+        self._errors, self._e_l2, self._success, self._bonus_paid = (
+            out.errors,
+            out.e_l2,
+            out.success,
+            out.bonus_paid,
+        )
         return self._observation(out.reward, out.terminated, out.truncated, out.done)
 
     def _gauss_markov_update(self) -> None:
         sc = self.scenario
         jumped = self._step_count == self._jump_step
         params = torch.where(jumped, self._jump_params, self._current_params)
-        uni = torch.rand(params.shape, generator=self._generator, dtype=self.dtype, device=self.device)
-        speeds = [iv for ivs in (sc.current_speed, sc.jump_speed or sc.current_speed) for iv in ivs]
-        lo = torch.tensor([min(a for a, _ in speeds), -math.inf, -math.inf], dtype=self.dtype, device=self.device)
-        hi = torch.tensor([max(b for _, b in speeds), math.inf, math.inf], dtype=self.dtype, device=self.device)
-        noise = torch.tensor(sc.gauss_markov_noise, dtype=self.dtype, device=self.device)
-        params = gauss_markov_step(params, uni, mu=sc.gauss_markov_mu, noise=noise, dt=self.dt, lower=lo, upper=hi)
+        uni = torch.rand(
+            params.shape,
+            generator=self._generator,
+            dtype=self.dtype,
+            device=self.device,
+        )
+        speeds = [
+            iv
+            for ivs in (sc.current_speed, sc.jump_speed or sc.current_speed)
+            for iv in ivs
+        ]
+        lo = torch.tensor(
+            [min(a for a, _ in speeds), -math.inf, -math.inf],
+            dtype=self.dtype,
+            device=self.device,
+        )
+        hi = torch.tensor(
+            [max(b for _, b in speeds), math.inf, math.inf],
+            dtype=self.dtype,
+            device=self.device,
+        )
+        noise = torch.tensor(
+            sc.gauss_markov_noise, dtype=self.dtype, device=self.device
+        )
+        params = gauss_markov_step(
+            params,
+            uni,
+            mu=sc.gauss_markov_mu,
+            noise=noise,
+            dt=self.dt,
+            lower=lo,
+            upper=hi,
+        )
         self._current_params = params
         cur = current_velocity_ned(*params.unbind(-1))
         # the kernel switches to the jump current on the jump step: give it the varied value too

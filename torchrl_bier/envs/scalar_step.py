@@ -16,6 +16,7 @@ vehicles, so :class:`~torchrl_bier.envs.rexrov2.RexROV2Env` uses it only for a f
 The tests (``tests/envs/test_scalar_step.py``) check it against the tensor kernel in float64 to
 1e-9 over 200 closed-loop steps of every scenario, and in float32 to float32's precision.
 """
+
 from __future__ import annotations
 
 import math
@@ -65,15 +66,25 @@ def scalar_constants(params: RexROV2Params) -> ScalarConstants:
     def rows(m):
         return tuple(tuple(r) for r in m.tolist())
 
-    return ScalarConstants(rows(t.mass_matrix), rows(t.mass_matrix_inv), tuple(t.linear_damping.tolist()),
-                           tuple(t.quadratic_damping.tolist()), float(t.weight_minus_buoyancy),
-                           tuple(t.restoring_moment_arm.tolist()), rows(t.tam), rows(t.tam_pinv),
-                           float(t.rotor_constant), float(t.max_thrust))
+    return ScalarConstants(
+        rows(t.mass_matrix),
+        rows(t.mass_matrix_inv),
+        tuple(t.linear_damping.tolist()),
+        tuple(t.quadratic_damping.tolist()),
+        float(t.weight_minus_buoyancy),
+        tuple(t.restoring_moment_arm.tolist()),
+        rows(t.tam),
+        rows(t.tam_pinv),
+        float(t.rotor_constant),
+        float(t.max_thrust),
+    )
 
 
 def _mv6(m, x0, x1, x2, x3, x4, x5):
     """``M x`` for a 6 x 6 matrix given as rows."""
-    return [r[0] * x0 + r[1] * x1 + r[2] * x2 + r[3] * x3 + r[4] * x4 + r[5] * x5 for r in m]
+    return [
+        r[0] * x0 + r[1] * x1 + r[2] * x2 + r[3] * x3 + r[4] * x4 + r[5] * x5 for r in m
+    ]
 
 
 def _xdot(x, wrench, cur, k: ScalarConstants):
@@ -87,8 +98,16 @@ def _xdot(x, wrench, cur, k: ScalarConstants):
     sth, cth = math.sin(theta), math.cos(theta)
     spsi, cpsi = math.sin(psi), math.cos(psi)
     # R = Rz(psi) Ry(theta) Rx(phi), body -> NED
-    r00, r01, r02 = cth * cpsi, -cphi * spsi + sphi * sth * cpsi, sphi * spsi + cphi * sth * cpsi
-    r10, r11, r12 = cth * spsi, cphi * cpsi + sphi * sth * spsi, -sphi * cpsi + cphi * sth * spsi
+    r00, r01, r02 = (
+        cth * cpsi,
+        -cphi * spsi + sphi * sth * cpsi,
+        sphi * spsi + cphi * sth * cpsi,
+    )
+    r10, r11, r12 = (
+        cth * spsi,
+        cphi * cpsi + sphi * sth * spsi,
+        -sphi * cpsi + cphi * sth * spsi,
+    )
     r20, r21, r22 = -sth, sphi * cth, cphi * cth
     u, v, w, p, q, r = x[6], x[7], x[8], x[9], x[10], x[11]
     c0, c1, c2 = cur
@@ -118,8 +137,14 @@ def _xdot(x, wrench, cur, k: ScalarConstants):
     nd[1] += vb2 * p - vb0 * r
     nd[2] += vb0 * q - vb1 * p
     t1 = (q * sphi + r * cphi) / cth
-    return [r00 * u + r01 * v + r02 * w, r10 * u + r11 * v + r12 * w, r20 * u + r21 * v + r22 * w,
-            p + t1 * sth, q * cphi - r * sphi, t1] + nd
+    return [
+        r00 * u + r01 * v + r02 * w,
+        r10 * u + r11 * v + r12 * w,
+        r20 * u + r21 * v + r22 * w,
+        p + t1 * sth,
+        q * cphi - r * sphi,
+        t1,
+    ] + nd
 
 
 def _rk4(x, wrench, cur, k: ScalarConstants, dt: float, substeps: int):
@@ -131,7 +156,10 @@ def _rk4(x, wrench, cur, k: ScalarConstants, dt: float, substeps: int):
         k2 = _xdot([a + hh * b for a, b in zip(x, k1)], wrench, cur, k)
         k3 = _xdot([a + hh * b for a, b in zip(x, k2)], wrench, cur, k)
         k4 = _xdot([a + h * b for a, b in zip(x, k3)], wrench, cur, k)
-        x = [a + h6 * (b1 + 2.0 * (b2 + b3) + b4) for a, b1, b2, b3, b4 in zip(x, k1, k2, k3, k4)]
+        x = [
+            a + h6 * (b1 + 2.0 * (b2 + b3) + b4)
+            for a, b1, b2, b3, b4 in zip(x, k1, k2, k3, k4)
+        ]
     return x
 
 
@@ -139,7 +167,14 @@ def _sign(x: float) -> float:
     return 1.0 if x > 0 else (-1.0 if x < 0 else 0.0)
 
 
-def _mean_thrust(omega: float, omega_cmd: float, dt: float, tau: float, a: float, rotor_constant: float) -> float:
+def _mean_thrust(
+    omega: float,
+    omega_cmd: float,
+    dt: float,
+    tau: float,
+    a: float,
+    rotor_constant: float,
+) -> float:
     """:func:`torchrl_bier.envs.thrusters.mean_thrust` for one rotor (``a = exp(-dt / T)``)."""
     c, d = omega_cmd, omega - omega_cmd
     w1 = c + d * a
@@ -160,13 +195,32 @@ def _wrap(a: float) -> float:
     return math.pi - (math.pi - a) % _TWO_PI
 
 
-def task_step_scalar(eta: torch.Tensor, nu: torch.Tensor, omega: torch.Tensor, current_ned: torch.Tensor,
-                     jump_current_ned: torch.Tensor, jump_step: torch.Tensor, setpoint: torch.Tensor,
-                     step_count: torch.Tensor, in_threshold_steps: torch.Tensor, action: torch.Tensor,
-                     constants: ScalarConstants, *, dt: float, substeps: int, time_constant: float,
-                     reward_scale: float, error_scale: float, success_bonus: float, max_episode_steps: int,
-                     success_steps: int, success_threshold: float, add_success_bonus: bool = False,
-                     success_mode: str = "terminate", bonus_paid: torch.Tensor | None = None):
+def task_step_scalar(
+    eta: torch.Tensor,
+    nu: torch.Tensor,
+    omega: torch.Tensor,
+    current_ned: torch.Tensor,
+    jump_current_ned: torch.Tensor,
+    jump_step: torch.Tensor,
+    setpoint: torch.Tensor,
+    step_count: torch.Tensor,
+    in_threshold_steps: torch.Tensor,
+    action: torch.Tensor,
+    constants: ScalarConstants,
+    *,
+    dt: float,
+    substeps: int,
+    time_constant: float,
+    reward_scale: float,
+    error_scale: float,
+    success_bonus: float,
+    max_episode_steps: int,
+    success_steps: int,
+    success_threshold: float,
+    add_success_bonus: bool = False,
+    success_mode: str = "terminate",
+    bonus_paid: torch.Tensor | None = None,
+):
     """:func:`~torchrl_bier.envs.rexrov2.task_step` in float64 Python arithmetic, one vehicle at a time.
 
     Same arguments and result (a :class:`~torchrl_bier.envs.task.TaskStepOutput` of ``[N, k]``
@@ -188,7 +242,9 @@ def task_step_scalar(eta: torch.Tensor, nu: torch.Tensor, omega: torch.Tensor, c
     """
     dtype, device = eta.dtype, eta.device
     if success_mode not in SUCCESS_MODES:
-        raise ValueError(f"success_mode must be one of {SUCCESS_MODES}, got {success_mode!r}")
+        raise ValueError(
+            f"success_mode must be one of {SUCCESS_MODES}, got {success_mode!r}"
+        )
     if bonus_paid is None:
         bonus_paid = torch.zeros(eta.shape[0], 1, dtype=torch.bool)
     k = constants
@@ -196,30 +252,73 @@ def task_step_scalar(eta: torch.Tensor, nu: torch.Tensor, omega: torch.Tensor, c
     n_thr = len(k.tam_pinv)
     fmax = k.max_thrust
     kr = k.rotor_constant
-    rows = zip(eta.tolist(), nu.tolist(), omega.tolist(), current_ned.tolist(), jump_current_ned.tolist(),
-               jump_step.tolist(), setpoint.tolist(), step_count.tolist(), in_threshold_steps.tolist(),
-               action.tolist(), bonus_paid.tolist())
+    rows = zip(
+        eta.tolist(),
+        nu.tolist(),
+        omega.tolist(),
+        current_ned.tolist(),
+        jump_current_ned.tolist(),
+        jump_step.tolist(),
+        setpoint.tolist(),
+        step_count.tolist(),
+        in_threshold_steps.tolist(),
+        action.tolist(),
+        bonus_paid.tolist(),
+    )
     out = ([], [], [], [], [], [], [], [], [], [], [], [], [], [], [])
-    (o_eta, o_nu, o_omega, o_cur, o_applied, o_step, o_thr, o_err, o_l2, o_succ, o_rew, o_term, o_trunc,
-     o_done, o_paid) = out
-    for e, v, om, cur, jcur, (jstep,), (sp,), (steps,), (thr,), wcmd, (was_paid,) in rows:
+    (
+        o_eta,
+        o_nu,
+        o_omega,
+        o_cur,
+        o_applied,
+        o_step,
+        o_thr,
+        o_err,
+        o_l2,
+        o_succ,
+        o_rew,
+        o_term,
+        o_trunc,
+        o_done,
+        o_paid,
+    ) = out
+    for e, v, om, cur, jcur, (jstep,), (sp,), (steps,), (thr,), wcmd, (
+        was_paid,
+    ) in rows:
         if steps == jstep:
             cur = jcur
         # thrusters: pinv allocation, clip, rotor-speed command, exact mean thrust, delivered wrench
         omega_cmd = []
         for row in k.tam_pinv:
-            fi = (row[0] * wcmd[0] + row[1] * wcmd[1] + row[2] * wcmd[2] + row[3] * wcmd[3] + row[4] * wcmd[4]
-                  + row[5] * wcmd[5])
+            fi = (
+                row[0] * wcmd[0]
+                + row[1] * wcmd[1]
+                + row[2] * wcmd[2]
+                + row[3] * wcmd[3]
+                + row[4] * wcmd[4]
+                + row[5] * wcmd[5]
+            )
             fi = fmax if fi > fmax else (-fmax if fi < -fmax else fi)
             omega_cmd.append(_sign(fi) * math.sqrt(abs(fi) / kr))
-        thrust = [_mean_thrust(om[j], omega_cmd[j], dt, time_constant, decay, kr) for j in range(n_thr)]
+        thrust = [
+            _mean_thrust(om[j], omega_cmd[j], dt, time_constant, decay, kr)
+            for j in range(n_thr)
+        ]
         applied = [sum(r[j] * thrust[j] for j in range(n_thr)) for r in k.tam]
         x = _rk4(e + v, applied, cur, k, dt, substeps)
         new_omega = [c + (o - c) * decay for o, c in zip(om, omega_cmd)]
         new_eta = x[:3] + [_wrap(a) for a in x[3:6]]
         new_nu = x[6:]
         steps += 1
-        errors = [new_nu[0] - sp, new_nu[1], new_nu[2], _wrap(new_eta[3]), _wrap(new_eta[4]), _wrap(new_eta[5])]
+        errors = [
+            new_nu[0] - sp,
+            new_nu[1],
+            new_nu[2],
+            _wrap(new_eta[3]),
+            _wrap(new_eta[4]),
+            _wrap(new_eta[5]),
+        ]
         e_l2 = math.sqrt(sum(a * a for a in errors))
         thr = thr + 1 if all(abs(a) <= success_threshold for a in errors) else 0
         success = thr >= success_steps
@@ -238,9 +337,26 @@ def task_step_scalar(eta: torch.Tensor, nu: torch.Tensor, omega: torch.Tensor, c
             reward = reward + bonus * paid
         elif paid:
             reward = bonus
-        for dst, val in zip(out, (new_eta, new_nu, new_omega, cur, applied, [steps], [thr], errors, [e_l2],
-                                  [success], [reward], [terminated], [truncated], [terminated or truncated],
-                                  [was_paid or paid])):
+        for dst, val in zip(
+            out,
+            (
+                new_eta,
+                new_nu,
+                new_omega,
+                cur,
+                applied,
+                [steps],
+                [thr],
+                errors,
+                [e_l2],
+                [success],
+                [reward],
+                [terminated],
+                [truncated],
+                [terminated or truncated],
+                [was_paid or paid],
+            ),
+        ):
             dst.append(val)
 
     def f(rows):
@@ -252,5 +368,20 @@ def task_step_scalar(eta: torch.Tensor, nu: torch.Tensor, omega: torch.Tensor, c
     def b(rows):
         return torch.tensor(rows, dtype=torch.bool, device=device)
 
-    return TaskStepOutput(f(o_eta), f(o_nu), f(o_omega), f(o_cur), f(o_applied), i(o_step), i(o_thr), f(o_err),
-                          f(o_l2), b(o_succ), f(o_rew), b(o_term), b(o_trunc), b(o_done), b(o_paid))
+    return TaskStepOutput(
+        f(o_eta),
+        f(o_nu),
+        f(o_omega),
+        f(o_cur),
+        f(o_applied),
+        i(o_step),
+        i(o_thr),
+        f(o_err),
+        f(o_l2),
+        b(o_succ),
+        f(o_rew),
+        b(o_term),
+        b(o_trunc),
+        b(o_done),
+        b(o_paid),
+    )

@@ -20,18 +20,26 @@ s6         [0.5, 1.0]             as s4, then at a step in [100, 400] a jump to 
 The initial orientation is drawn in [-pi/4, pi/4] per angle for every scenario (the paper states it
 for training and does not change it for evaluation).
 """
+
 from __future__ import annotations
 
 import dataclasses
 import math
-from typing import NamedTuple, Optional
+from typing import NamedTuple
 
 import torch
 
 from torchrl_bier.envs.task import UUVTaskConfig
 
-__all__ = ["Scenario", "ScenarioSample", "SCENARIOS", "get_scenario", "sample_intervals", "sample_scenario",
-           "UUVTaskConfig"]
+__all__ = [
+    "Scenario",
+    "ScenarioSample",
+    "SCENARIOS",
+    "get_scenario",
+    "sample_intervals",
+    "sample_scenario",
+    "UUVTaskConfig",
+]
 
 Intervals = tuple[tuple[float, float], ...]
 
@@ -42,10 +50,18 @@ _BACKWARD = ((-math.pi, -math.pi / 2), (math.pi / 2, math.pi))
 def _check_intervals(owner: str, name: str, value, allow_none: bool = False) -> None:
     if value is None and allow_none:
         return
-    ok = isinstance(value, tuple) and len(value) >= 1 and all(
-        isinstance(iv, tuple) and len(iv) == 2 and float(iv[0]) <= float(iv[1]) for iv in value)
+    ok = (
+        isinstance(value, tuple)
+        and len(value) >= 1
+        and all(
+            isinstance(iv, tuple) and len(iv) == 2 and float(iv[0]) <= float(iv[1])
+            for iv in value
+        )
+    )
     if not ok:
-        raise ValueError(f"{owner}.{name}={value!r} is invalid: expected a non-empty tuple of (lo, hi) with lo <= hi.")
+        raise ValueError(
+            f"{owner}.{name}={value!r} is invalid: expected a non-empty tuple of (lo, hi) with lo <= hi."
+        )
 
 
 @dataclasses.dataclass(frozen=True)
@@ -78,30 +94,48 @@ class Scenario:
     current_speed: Intervals = ((0.1, 0.5),)
     current_horizontal_angle: Intervals = _QUARTER
     current_vertical_angle: Intervals = _QUARTER
-    jump_step: Optional[tuple[int, int]] = None
-    jump_speed: Optional[Intervals] = None
-    jump_horizontal_angle: Optional[Intervals] = None
-    jump_vertical_angle: Optional[Intervals] = None
+    jump_step: tuple[int, int] | None = None
+    jump_speed: Intervals | None = None
+    jump_horizontal_angle: Intervals | None = None
+    jump_vertical_angle: Intervals | None = None
     gauss_markov_mu: float = 0.0
     gauss_markov_noise: tuple[float, float, float] = (0.0, 0.0, 0.0)
 
     def __post_init__(self) -> None:
-        for name in ("setpoint", "orientation", "current_speed", "current_horizontal_angle",
-                     "current_vertical_angle"):
+        for name in (
+            "setpoint",
+            "orientation",
+            "current_speed",
+            "current_horizontal_angle",
+            "current_vertical_angle",
+        ):
             _check_intervals("Scenario", name, getattr(self, name))
         if min(lo for lo, _ in self.current_speed) < 0:
-            raise ValueError(f"Scenario.current_speed={self.current_speed!r} is invalid: speeds must be >= 0.")
+            raise ValueError(
+                f"Scenario.current_speed={self.current_speed!r} is invalid: speeds must be >= 0."
+            )
         if self.jump_step is not None:
             js = self.jump_step
-            if not (isinstance(js, tuple) and len(js) == 2 and int(js[0]) == js[0] and int(js[1]) == js[1]
-                    and 1 <= js[0] <= js[1]):
-                raise ValueError(f"Scenario.jump_step={js!r} is invalid: expected (first, last) integers, 1 <= first <= last.")
+            if not (
+                isinstance(js, tuple)
+                and len(js) == 2
+                and int(js[0]) == js[0]
+                and int(js[1]) == js[1]
+                and 1 <= js[0] <= js[1]
+            ):
+                raise ValueError(
+                    f"Scenario.jump_step={js!r} is invalid: expected (first, last) integers, 1 <= first <= last."
+                )
             for name in ("jump_speed", "jump_horizontal_angle", "jump_vertical_angle"):
                 _check_intervals("Scenario", name, getattr(self, name))
         if self.gauss_markov_mu < 0:
-            raise ValueError(f"Scenario.gauss_markov_mu={self.gauss_markov_mu!r} is invalid: expected >= 0.")
+            raise ValueError(
+                f"Scenario.gauss_markov_mu={self.gauss_markov_mu!r} is invalid: expected >= 0."
+            )
         if len(self.gauss_markov_noise) != 3 or min(self.gauss_markov_noise) < 0:
-            raise ValueError(f"Scenario.gauss_markov_noise={self.gauss_markov_noise!r} is invalid: expected 3 values >= 0.")
+            raise ValueError(
+                f"Scenario.gauss_markov_noise={self.gauss_markov_noise!r} is invalid: expected 3 values >= 0."
+            )
 
     @property
     def has_jump(self) -> bool:
@@ -115,8 +149,11 @@ class Scenario:
 
 
 _TRAIN = Scenario(name="train")
-_S4_CURRENT = dict(current_speed=((0.5, 1.0),), current_horizontal_angle=_BACKWARD,
-                   current_vertical_angle=_BACKWARD)
+_S4_CURRENT = dict(
+    current_speed=((0.5, 1.0),),
+    current_horizontal_angle=_BACKWARD,
+    current_vertical_angle=_BACKWARD,
+)
 
 #: The paper's training distribution and evaluation scenarios (Table 1), by name.
 SCENARIOS: dict[str, Scenario] = {
@@ -128,8 +165,15 @@ SCENARIOS: dict[str, Scenario] = {
     "s4": dataclasses.replace(_TRAIN, name="s4", **_S4_CURRENT),
     "s5": dataclasses.replace(_TRAIN, name="s5", setpoint=((0.5, 1.0),), **_S4_CURRENT),
     "s6": dataclasses.replace(
-        _TRAIN, name="s6", setpoint=((0.5, 1.0),), **_S4_CURRENT, jump_step=(100, 400),
-        jump_speed=((0.5, 1.0),), jump_horizontal_angle=_BACKWARD, jump_vertical_angle=_BACKWARD),
+        _TRAIN,
+        name="s6",
+        setpoint=((0.5, 1.0),),
+        **_S4_CURRENT,
+        jump_step=(100, 400),
+        jump_speed=((0.5, 1.0),),
+        jump_horizontal_angle=_BACKWARD,
+        jump_vertical_angle=_BACKWARD,
+    ),
 }
 
 
@@ -144,11 +188,19 @@ def get_scenario(scenario: str | Scenario) -> Scenario:
         return scenario
     if isinstance(scenario, str) and scenario in SCENARIOS:
         return SCENARIOS[scenario]
-    raise ValueError(f"scenario={scenario!r} is invalid: expected a Scenario or one of {sorted(SCENARIOS)}.")
+    raise ValueError(
+        f"scenario={scenario!r} is invalid: expected a Scenario or one of {sorted(SCENARIOS)}."
+    )
 
 
-def sample_intervals(intervals: Intervals, shape: tuple[int, ...], *, generator: torch.Generator | None = None,
-                     dtype: torch.dtype = torch.float32, device: torch.device | str = "cpu") -> torch.Tensor:
+def sample_intervals(
+    intervals: Intervals,
+    shape: tuple[int, ...],
+    *,
+    generator: torch.Generator | None = None,
+    dtype: torch.dtype = torch.float32,
+    device: torch.device | str = "cpu",
+) -> torch.Tensor:
     """Uniform samples from a union of intervals (length-weighted choice of the interval).
 
     Examples:
@@ -157,8 +209,12 @@ def sample_intervals(intervals: Intervals, shape: tuple[int, ...], *, generator:
         >>> bool(((x.abs() >= 1) & (x.abs() <= 2)).all())
         True
     """
-    lo = torch.tensor([float(a) for a, _ in intervals], dtype=torch.float64, device=device)
-    hi = torch.tensor([float(b) for _, b in intervals], dtype=torch.float64, device=device)
+    lo = torch.tensor(
+        [float(a) for a, _ in intervals], dtype=torch.float64, device=device
+    )
+    hi = torch.tensor(
+        [float(b) for _, b in intervals], dtype=torch.float64, device=device
+    )
     u = torch.rand(shape, generator=generator, dtype=torch.float64, device=device)
     if len(intervals) == 1:
         return (lo[0] + (hi[0] - lo[0]) * u).to(dtype)
@@ -170,7 +226,11 @@ def sample_intervals(intervals: Intervals, shape: tuple[int, ...], *, generator:
     # map u in [0, 1) onto the concatenated intervals (keeps one draw per sample)
     cum = torch.cumsum(length, 0)
     s = u * total
-    idx = torch.searchsorted(cum, s.reshape(-1), right=True).clamp_max(len(intervals) - 1).reshape(shape)
+    idx = (
+        torch.searchsorted(cum, s.reshape(-1), right=True)
+        .clamp_max(len(intervals) - 1)
+        .reshape(shape)
+    )
     start = cum[idx] - length[idx]
     return (lo[idx] + (s - start)).clamp(min=lo[idx], max=hi[idx]).to(dtype)
 
@@ -190,8 +250,14 @@ class ScenarioSample(NamedTuple):
     jump_current: torch.Tensor
 
 
-def sample_scenario(scenario: Scenario, num: int, *, generator: torch.Generator | None = None,
-                    dtype: torch.dtype = torch.float32, device: torch.device | str = "cpu") -> ScenarioSample:
+def sample_scenario(
+    scenario: Scenario,
+    num: int,
+    *,
+    generator: torch.Generator | None = None,
+    dtype: torch.dtype = torch.float32,
+    device: torch.device | str = "cpu",
+) -> ScenarioSample:
     """Draw ``num`` episodes' initial conditions from ``scenario``.
 
     Examples:
@@ -204,19 +270,27 @@ def sample_scenario(scenario: Scenario, num: int, *, generator: torch.Generator 
     kw = dict(generator=generator, dtype=dtype, device=device)
     setpoint = sample_intervals(scenario.setpoint, (num, 1), **kw)
     orientation = sample_intervals(scenario.orientation, (num, 3), **kw)
-    current = torch.stack([
-        sample_intervals(scenario.current_speed, (num,), **kw),
-        sample_intervals(scenario.current_horizontal_angle, (num,), **kw),
-        sample_intervals(scenario.current_vertical_angle, (num,), **kw),
-    ], -1)
+    current = torch.stack(
+        [
+            sample_intervals(scenario.current_speed, (num,), **kw),
+            sample_intervals(scenario.current_horizontal_angle, (num,), **kw),
+            sample_intervals(scenario.current_vertical_angle, (num,), **kw),
+        ],
+        -1,
+    )
     if scenario.has_jump:
         first, last = scenario.jump_step
-        jump_step = torch.randint(int(first), int(last) + 1, (num, 1), generator=generator, device=device)
-        jump_current = torch.stack([
-            sample_intervals(scenario.jump_speed, (num,), **kw),
-            sample_intervals(scenario.jump_horizontal_angle, (num,), **kw),
-            sample_intervals(scenario.jump_vertical_angle, (num,), **kw),
-        ], -1)
+        jump_step = torch.randint(
+            int(first), int(last) + 1, (num, 1), generator=generator, device=device
+        )
+        jump_current = torch.stack(
+            [
+                sample_intervals(scenario.jump_speed, (num,), **kw),
+                sample_intervals(scenario.jump_horizontal_angle, (num,), **kw),
+                sample_intervals(scenario.jump_vertical_angle, (num,), **kw),
+            ],
+            -1,
+        )
     else:
         jump_step = torch.full((num, 1), -1, dtype=torch.int64, device=device)
         jump_current = current.clone()

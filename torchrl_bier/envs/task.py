@@ -18,6 +18,7 @@ What success does to the episode is :attr:`UUVTaskConfig.success_mode` (:data:`S
 
 :func:`episode_rewards` is the naive per-step reference of the three rules.
 """
+
 from __future__ import annotations
 
 import dataclasses
@@ -27,8 +28,18 @@ import torch
 
 from torchrl_bier.envs.geometry import wrap_angle
 
-__all__ = ["SUCCESS_MODES", "SUCCESS_REWARDS", "TaskStepOutput", "UUVTaskConfig", "episode_rewards", "success_outcome",
-           "tracking_errors", "tracking_reward", "reward_from_error", "update_in_threshold_steps"]
+__all__ = [
+    "SUCCESS_MODES",
+    "SUCCESS_REWARDS",
+    "TaskStepOutput",
+    "UUVTaskConfig",
+    "episode_rewards",
+    "success_outcome",
+    "tracking_errors",
+    "tracking_reward",
+    "reward_from_error",
+    "update_in_threshold_steps",
+]
 
 #: Allowed values of :attr:`UUVTaskConfig.success_reward`.
 SUCCESS_REWARDS = ("replace", "add")
@@ -81,21 +92,37 @@ class UUVTaskConfig:
             "reward_scale": (self.reward_scale > 0, "> 0"),
             "error_scale": (self.error_scale > 0, "> 0"),
             "success_bonus": (self.success_bonus >= 0, ">= 0"),
-            "success_reward": (self.success_reward in SUCCESS_REWARDS, f"one of {SUCCESS_REWARDS}"),
-            "success_mode": (self.success_mode in SUCCESS_MODES, f"one of {SUCCESS_MODES}"),
+            "success_reward": (
+                self.success_reward in SUCCESS_REWARDS,
+                f"one of {SUCCESS_REWARDS}",
+            ),
+            "success_mode": (
+                self.success_mode in SUCCESS_MODES,
+                f"one of {SUCCESS_MODES}",
+            ),
             "success_threshold": (self.success_threshold > 0, "> 0"),
-            "success_steps": (int(self.success_steps) == self.success_steps and self.success_steps >= 1,
-                              "an integer >= 1"),
-            "max_episode_steps": (int(self.max_episode_steps) == self.max_episode_steps
-                                  and self.max_episode_steps >= 1, "an integer >= 1"),
+            "success_steps": (
+                int(self.success_steps) == self.success_steps
+                and self.success_steps >= 1,
+                "an integer >= 1",
+            ),
+            "max_episode_steps": (
+                int(self.max_episode_steps) == self.max_episode_steps
+                and self.max_episode_steps >= 1,
+                "an integer >= 1",
+            ),
             "control_dt": (self.control_dt > 0, "> 0"),
         }
         for name, (ok, allowed) in checks.items():
             if not ok:
-                raise ValueError(f"UUVTaskConfig.{name}={getattr(self, name)!r} is invalid: expected {allowed}.")
+                raise ValueError(
+                    f"UUVTaskConfig.{name}={getattr(self, name)!r} is invalid: expected {allowed}."
+                )
 
 
-def tracking_errors(eta: torch.Tensor, nu: torch.Tensor, setpoint: torch.Tensor) -> torch.Tensor:
+def tracking_errors(
+    eta: torch.Tensor, nu: torch.Tensor, setpoint: torch.Tensor
+) -> torch.Tensor:
     """``e = [u - v_x, v, w, phi, theta, psi]`` with angles wrapped to (-pi, pi] -> [..., 6].
 
     Args:
@@ -105,11 +132,14 @@ def tracking_errors(eta: torch.Tensor, nu: torch.Tensor, setpoint: torch.Tensor)
         >>> tracking_errors(torch.zeros(6), torch.tensor([0.5, 0, 0, 0, 0, 0]), torch.tensor([0.3]))
         tensor([0.2000, 0.0000, 0.0000, 0.0000, 0.0000, 0.0000])
     """
-    return torch.cat([nu[..., :1] - setpoint, nu[..., 1:3], wrap_angle(eta[..., 3:6])], -1)
+    return torch.cat(
+        [nu[..., :1] - setpoint, nu[..., 1:3], wrap_angle(eta[..., 3:6])], -1
+    )
 
 
-def update_in_threshold_steps(errors: torch.Tensor, in_threshold_steps: torch.Tensor,
-                              threshold: float) -> torch.Tensor:
+def update_in_threshold_steps(
+    errors: torch.Tensor, in_threshold_steps: torch.Tensor, threshold: float
+) -> torch.Tensor:
     """Consecutive in-threshold counter: ``+1`` if every ``|e_i| <= threshold`` else ``0``.
 
     Examples:
@@ -118,10 +148,14 @@ def update_in_threshold_steps(errors: torch.Tensor, in_threshold_steps: torch.Te
                 [0]])
     """
     inside = (errors.abs() <= threshold).all(-1, keepdim=True)
-    return torch.where(inside, in_threshold_steps + 1, torch.zeros_like(in_threshold_steps))
+    return torch.where(
+        inside, in_threshold_steps + 1, torch.zeros_like(in_threshold_steps)
+    )
 
 
-def tracking_reward(e_l2: torch.Tensor, success: torch.Tensor, config: UUVTaskConfig) -> torch.Tensor:
+def tracking_reward(
+    e_l2: torch.Tensor, success: torch.Tensor, config: UUVTaskConfig
+) -> torch.Tensor:
     """The reward of a step: ``success_bonus`` on a success step, ``C1 exp(-(C2 e_L2)^2)`` otherwise.
 
     With ``config.success_reward == "add"`` a success step pays ``C1 exp(-(C2 e_L2)^2) + success_bonus``.
@@ -134,14 +168,26 @@ def tracking_reward(e_l2: torch.Tensor, success: torch.Tensor, config: UUVTaskCo
         >>> [round(x, 3) for x in tracking_reward(e, success, UUVTaskConfig(success_reward="add")).tolist()]
         [40.0, 1014.715]
     """
-    return reward_from_error(e_l2, success, reward_scale=config.reward_scale, error_scale=config.error_scale,
-                             success_bonus=config.success_bonus,
-                             add_success_bonus=config.success_reward == "add")
+    return reward_from_error(
+        e_l2,
+        success,
+        reward_scale=config.reward_scale,
+        error_scale=config.error_scale,
+        success_bonus=config.success_bonus,
+        add_success_bonus=config.success_reward == "add",
+    )
 
 
-def reward_from_error(e_l2: torch.Tensor, paid: torch.Tensor, *, reward_scale: float, error_scale: float,
-                      success_bonus: float, add_success_bonus: bool = False,
-                      steps_left: torch.Tensor | None = None) -> torch.Tensor:
+def reward_from_error(
+    e_l2: torch.Tensor,
+    paid: torch.Tensor,
+    *,
+    reward_scale: float,
+    error_scale: float,
+    success_bonus: float,
+    add_success_bonus: bool = False,
+    steps_left: torch.Tensor | None = None,
+) -> torch.Tensor:
     """:func:`tracking_reward` with the constants given as numbers (what compiled kernels take).
 
     ``paid`` marks the steps that pay the bonus. ``add_success_bonus=False`` is
@@ -158,7 +204,7 @@ def reward_from_error(e_l2: torch.Tensor, paid: torch.Tensor, *, reward_scale: f
         >>> reward_from_error(torch.tensor([0.0]), torch.tensor([True]), steps_left=torch.tensor([10]), **kw)
         tensor([1400.])
     """
-    r = reward_scale * torch.exp(-(error_scale * e_l2) ** 2)
+    r = reward_scale * torch.exp(-((error_scale * e_l2) ** 2))
     bonus = torch.full_like(r, success_bonus)
     if steps_left is not None:
         bonus = bonus + reward_scale * steps_left.to(r.dtype)
@@ -167,8 +213,15 @@ def reward_from_error(e_l2: torch.Tensor, paid: torch.Tensor, *, reward_scale: f
     return torch.where(paid, bonus, r)
 
 
-def success_outcome(in_threshold_steps: torch.Tensor, step_count: torch.Tensor, bonus_paid: torch.Tensor, *,
-                    success_steps: int, max_episode_steps: int, success_mode: str):
+def success_outcome(
+    in_threshold_steps: torch.Tensor,
+    step_count: torch.Tensor,
+    bonus_paid: torch.Tensor,
+    *,
+    success_steps: int,
+    max_episode_steps: int,
+    success_mode: str,
+):
     """What success does at a step: ``(success, paid, terminated, truncated, bonus_paid)``, all bool.
 
     ``in_threshold_steps`` and ``step_count`` are the counters after the step; ``bonus_paid``
@@ -194,11 +247,15 @@ def success_outcome(in_threshold_steps: torch.Tensor, step_count: torch.Tensor, 
     elif success_mode in ("terminate", "terminal_value"):
         paid, terminated, truncated = success, success, at_horizon & ~success
     else:
-        raise ValueError(f"success_mode must be one of {SUCCESS_MODES}, got {success_mode!r}")
+        raise ValueError(
+            f"success_mode must be one of {SUCCESS_MODES}, got {success_mode!r}"
+        )
     return success, paid, terminated, truncated, bonus_paid | paid
 
 
-def episode_rewards(errors: torch.Tensor, config: UUVTaskConfig) -> tuple[torch.Tensor, torch.Tensor]:
+def episode_rewards(
+    errors: torch.Tensor, config: UUVTaskConfig
+) -> tuple[torch.Tensor, torch.Tensor]:
     """The rewards an episode pays under ``config``'s rule, step by step (the naive reference).
 
     Args:
@@ -223,7 +280,9 @@ def episode_rewards(errors: torch.Tensor, config: UUVTaskConfig) -> tuple[torch.
     """
     *batch, horizon, _ = errors.shape
     if horizon > config.max_episode_steps:
-        raise ValueError(f"errors holds {horizon} steps, more than max_episode_steps={config.max_episode_steps}")
+        raise ValueError(
+            f"errors holds {horizon} steps, more than max_episode_steps={config.max_episode_steps}"
+        )
     e_l2 = torch.linalg.vector_norm(errors, dim=-1)
     rewards = torch.zeros(*batch, horizon, dtype=errors.dtype)
     thr = torch.zeros(batch, dtype=torch.int64)
@@ -234,12 +293,23 @@ def episode_rewards(errors: torch.Tensor, config: UUVTaskConfig) -> tuple[torch.
         inside = (errors[..., t, :].abs() <= config.success_threshold).all(-1)
         thr = torch.where(inside, thr + 1, torch.zeros_like(thr))
         _, paid, terminated, truncated, paid_now = success_outcome(
-            thr, torch.full_like(thr, t + 1), paid_before, success_steps=config.success_steps,
-            max_episode_steps=config.max_episode_steps, success_mode=config.success_mode)
+            thr,
+            torch.full_like(thr, t + 1),
+            paid_before,
+            success_steps=config.success_steps,
+            max_episode_steps=config.max_episode_steps,
+            success_mode=config.success_mode,
+        )
         steps_left = torch.full_like(thr, config.max_episode_steps - (t + 1))
-        r = reward_from_error(e_l2[..., t], paid, reward_scale=config.reward_scale, error_scale=config.error_scale,
-                              success_bonus=config.success_bonus, add_success_bonus=config.success_reward == "add",
-                              steps_left=steps_left if config.success_mode == "terminal_value" else None)
+        r = reward_from_error(
+            e_l2[..., t],
+            paid,
+            reward_scale=config.reward_scale,
+            error_scale=config.error_scale,
+            success_bonus=config.success_bonus,
+            add_success_bonus=config.success_reward == "add",
+            steps_left=steps_left if config.success_mode == "terminal_value" else None,
+        )
         rewards[..., t] = torch.where(alive, r, torch.zeros_like(r))
         length = length + alive.long()
         paid_before = paid_now

@@ -7,6 +7,7 @@ rotor speed command ``omega_cmd = sign(f) sqrt(|f| / k)`` -> first-order rotor l
 
 All functions are batched over leading dimensions and dtype-agnostic.
 """
+
 from __future__ import annotations
 
 import math
@@ -26,7 +27,9 @@ __all__ = [
 ]
 
 
-def thruster_allocation_matrix(positions: torch.Tensor, rpy: torch.Tensor) -> torch.Tensor:
+def thruster_allocation_matrix(
+    positions: torch.Tensor, rpy: torch.Tensor
+) -> torch.Tensor:
     """Thruster allocation matrix from thruster poses.
 
     Column j is ``[d_j ; r_j x d_j]`` with ``d_j = R(rpy_j) e_x`` (thrust along the thruster's
@@ -55,7 +58,9 @@ def thruster_allocation_matrix(positions: torch.Tensor, rpy: torch.Tensor) -> to
     return torch.cat([d, moment], dim=-1).transpose(-1, -2)
 
 
-def allocate(wrench: torch.Tensor, tam_pinv: torch.Tensor, max_thrust: float | torch.Tensor) -> torch.Tensor:
+def allocate(
+    wrench: torch.Tensor, tam_pinv: torch.Tensor, max_thrust: float | torch.Tensor
+) -> torch.Tensor:
     """Per-thruster thrust for a commanded wrench: ``clip(pinv(TAM) tau, -f_max, f_max)``.
 
     Args:
@@ -76,7 +81,9 @@ def allocate(wrench: torch.Tensor, tam_pinv: torch.Tensor, max_thrust: float | t
     return f.clamp(-max_thrust, max_thrust)
 
 
-def thrust_to_rotor_speed(thrust: torch.Tensor, rotor_constant: float | torch.Tensor) -> torch.Tensor:
+def thrust_to_rotor_speed(
+    thrust: torch.Tensor, rotor_constant: float | torch.Tensor
+) -> torch.Tensor:
     """Inverse of the thrust curve: ``omega = sign(f) sqrt(|f| / k)``.
 
     Examples:
@@ -86,7 +93,9 @@ def thrust_to_rotor_speed(thrust: torch.Tensor, rotor_constant: float | torch.Te
     return thrust.sign() * (thrust.abs() / rotor_constant).sqrt()
 
 
-def rotor_speed_to_thrust(omega: torch.Tensor, rotor_constant: float | torch.Tensor) -> torch.Tensor:
+def rotor_speed_to_thrust(
+    omega: torch.Tensor, rotor_constant: float | torch.Tensor
+) -> torch.Tensor:
     """Thrust curve of the UUV Simulator's ``ConversionFunctionBasic``: ``f = k |omega| omega``.
 
     Examples:
@@ -96,8 +105,12 @@ def rotor_speed_to_thrust(omega: torch.Tensor, rotor_constant: float | torch.Ten
     return rotor_constant * omega.abs() * omega
 
 
-def rotor_lag(omega: torch.Tensor, omega_cmd: torch.Tensor, dt: float | torch.Tensor,
-              time_constant: float | torch.Tensor) -> torch.Tensor:
+def rotor_lag(
+    omega: torch.Tensor,
+    omega_cmd: torch.Tensor,
+    dt: float | torch.Tensor,
+    time_constant: float | torch.Tensor,
+) -> torch.Tensor:
     """Exact solution of the first-order lag ``T d(omega)/dt = omega_cmd - omega`` over ``dt``.
 
     ``omega(dt) = omega_cmd + (omega - omega_cmd) exp(-dt / T)`` for a command held over ``dt``.
@@ -106,11 +119,15 @@ def rotor_lag(omega: torch.Tensor, omega_cmd: torch.Tensor, dt: float | torch.Te
         >>> rotor_lag(torch.tensor([0.0]), torch.tensor([1.0]), 0.05, 0.05)
         tensor([0.6321])
     """
-    decay = torch.exp(torch.as_tensor(-dt / time_constant, dtype=omega.dtype, device=omega.device))
+    decay = torch.exp(
+        torch.as_tensor(-dt / time_constant, dtype=omega.dtype, device=omega.device)
+    )
     return omega_cmd + (omega - omega_cmd) * decay
 
 
-def delivered_wrench(omega: torch.Tensor, tam: torch.Tensor, rotor_constant: float | torch.Tensor) -> torch.Tensor:
+def delivered_wrench(
+    omega: torch.Tensor, tam: torch.Tensor, rotor_constant: float | torch.Tensor
+) -> torch.Tensor:
     """Body wrench delivered by rotor speeds ``omega`` [..., n]: ``TAM (k |omega| omega)`` -> [..., 6].
 
     Examples:
@@ -120,8 +137,13 @@ def delivered_wrench(omega: torch.Tensor, tam: torch.Tensor, rotor_constant: flo
     return vecmat(rotor_speed_to_thrust(omega, rotor_constant), tam.transpose(-1, -2))
 
 
-def mean_thrust(omega: torch.Tensor, omega_cmd: torch.Tensor, dt: float | torch.Tensor,
-                time_constant: float | torch.Tensor, rotor_constant: float | torch.Tensor) -> torch.Tensor:
+def mean_thrust(
+    omega: torch.Tensor,
+    omega_cmd: torch.Tensor,
+    dt: float | torch.Tensor,
+    time_constant: float | torch.Tensor,
+    rotor_constant: float | torch.Tensor,
+) -> torch.Tensor:
     """Exact time average over ``[0, dt]`` of ``k |omega(t)| omega(t)`` along the rotor lag.
 
     ``omega(t) = c + D exp(-t / T)`` with ``c = omega_cmd`` and ``D = omega - omega_cmd``. With
@@ -142,7 +164,9 @@ def mean_thrust(omega: torch.Tensor, omega_cmd: torch.Tensor, dt: float | torch.
         tensor([4.])
     """
     if isinstance(time_constant, torch.Tensor) or isinstance(dt, torch.Tensor):
-        a = torch.exp(-torch.as_tensor(dt, dtype=omega.dtype, device=omega.device) / time_constant)
+        a = torch.exp(
+            -torch.as_tensor(dt, dtype=omega.dtype, device=omega.device) / time_constant
+        )
     else:
         a = math.exp(-dt / time_constant)
     tau = time_constant
@@ -153,7 +177,13 @@ def mean_thrust(omega: torch.Tensor, omega_cmd: torch.Tensor, dt: float | torch.
     # Phi(x) = -T [c^2 ln x + 2 c D x + D^2 x^2 / 2], the integral from x0 to x1 is Phi(x1) - Phi(x0)
     phi_1 = -tau * (cd2 + d2h)
     phi_a = c2 * dt - (tau * a) * (cd2 + d2h * a)
-    xs = (-c / d).clamp(min=a, max=1.0)  # only used where the sign changes (then d != 0)
+    xs = (-c / d).clamp(
+        min=a, max=1.0
+    )  # only used where the sign changes (then d != 0)
     phi_s = -tau * (c2 * torch.log(xs) + xs * (cd2 + d2h * xs))
-    total = torch.where(crosses, omega.sign() * (2.0 * phi_s - phi_1 - phi_a), (omega + w1).sign() * (phi_a - phi_1))
+    total = torch.where(
+        crosses,
+        omega.sign() * (2.0 * phi_s - phi_1 - phi_a),
+        (omega + w1).sign() * (phi_a - phi_1),
+    )
     return rotor_constant * total / dt

@@ -53,6 +53,7 @@ Examples:
     >>> int((batch["memory"] == 1).sum()), int((batch["memory"] == 0).sum())
     (128, 128)
 """
+
 from __future__ import annotations
 
 import json
@@ -135,8 +136,12 @@ class BIERSampler(Sampler):
         shuffle: bool = BIER_SETTINGS.shuffle,
     ) -> None:
         if recency not in RECENCY_RULES:
-            raise ValueError(f"recency must be one of {RECENCY_RULES}, got {recency!r}.")
-        self.optimistic_fraction = check_number("optimistic_fraction", optimistic_fraction, low=0.0, high=1.0)
+            raise ValueError(
+                f"recency must be one of {RECENCY_RULES}, got {recency!r}."
+            )
+        self.optimistic_fraction = check_number(
+            "optimistic_fraction", optimistic_fraction, low=0.0, high=1.0
+        )
         self.recency = recency
         self.sequence_length = check_int("sequence_length", sequence_length, minimum=1)
         if sequence_weighting not in SEQUENCE_WEIGHTINGS:
@@ -145,10 +150,14 @@ class BIERSampler(Sampler):
             )
         self.sequence_weighting = sequence_weighting
         self.sequence_window = check_int("sequence_window", sequence_window, minimum=1)
-        self.ere_eta = check_number("ere_eta", ere_eta, low=0.0, high=1.0, low_open=True)
+        self.ere_eta = check_number(
+            "ere_eta", ere_eta, low=0.0, high=1.0, low_open=True
+        )
         self.ere_c_min = check_int("ere_c_min", ere_c_min, minimum=1)
         self.ere_horizon = check_number("ere_horizon", ere_horizon, low=0.0)
-        self.exponential_half_life = check_number("exponential_half_life", exponential_half_life, low=0.0, low_open=True)
+        self.exponential_half_life = check_number(
+            "exponential_half_life", exponential_half_life, low=0.0, low_open=True
+        )
         self.slice_len = check_int("slice_len", slice_len, minimum=1)
         self.slice_window = check_int("slice_window", slice_window, minimum=1)
         self.shuffle = check_bool("shuffle", shuffle)
@@ -182,7 +191,13 @@ class BIERSampler(Sampler):
 
     def ere_window(self, n: int) -> int:
         """The number of most recent B1 rows ERE draws from, for ``n`` stored rows."""
-        return ere_window(n, progress=self.progress, eta=self.ere_eta, c_min=self.ere_c_min, horizon=self.ere_horizon)
+        return ere_window(
+            n,
+            progress=self.progress,
+            eta=self.ere_eta,
+            c_min=self.ere_c_min,
+            horizon=self.ere_horizon,
+        )
 
     def extend(self, index) -> None:
         if self._samples_since_extend:
@@ -197,7 +212,9 @@ class BIERSampler(Sampler):
         self.extend(torch.as_tensor(index).reshape(1))  # one new step
 
     # ---------------------------------------------------------------- sampling
-    def split(self, batch_size: int, n_sequential: int, n_optimistic: int) -> tuple[int, int]:
+    def split(
+        self, batch_size: int, n_sequential: int, n_optimistic: int
+    ) -> tuple[int, int]:
         """Rows drawn from (B1, B2) for a batch, given the rows each memory holds."""
         if n_sequential == 0:
             return 0, batch_size
@@ -210,9 +227,13 @@ class BIERSampler(Sampler):
         if self.recency == "ere":
             return sample_ages_uniform(num, self.ere_window(n), generator=g)
         if self.recency == "exponential":
-            return sample_ages_exponential(num, n, half_life=self.exponential_half_life, generator=g)
+            return sample_ages_exponential(
+                num, n, half_life=self.exponential_half_life, generator=g
+            )
         if self.recency == "slices":
-            return sample_ages_slices(num, n, slice_len=self.slice_len, window=self.slice_window, generator=g)
+            return sample_ages_slices(
+                num, n, slice_len=self.slice_len, window=self.slice_window, generator=g
+            )
         return sample_ages_uniform(num, n, generator=g)
 
     def _sequence_slots(self, storage: BIERStorage, num: int, n: int) -> torch.Tensor:
@@ -221,7 +242,9 @@ class BIERSampler(Sampler):
             half_life = self.exponential_half_life
 
             def ages(count):
-                return sample_ages_exponential(count, n, half_life=half_life, generator=g)
+                return sample_ages_exponential(
+                    count, n, half_life=half_life, generator=g
+                )
         else:
             window = min(self.sequence_window, n)
 
@@ -230,18 +253,30 @@ class BIERSampler(Sampler):
 
         numbers, previous = storage.trajectory_links()
         slots, _ = sample_trajectory_runs(
-            num, n=n, cursor=storage.sequential.cursor, capacity=storage.sequential.capacity,
-            numbers=numbers, previous=previous, length=self.sequence_length, sample_ages=ages,
+            num,
+            n=n,
+            cursor=storage.sequential.cursor,
+            capacity=storage.sequential.capacity,
+            numbers=numbers,
+            previous=previous,
+            length=self.sequence_length,
+            sample_ages=ages,
         )
         return slots
 
-    def sample(self, storage: BIERStorage, batch_size: int) -> tuple[torch.Tensor, dict]:
+    def sample(
+        self, storage: BIERStorage, batch_size: int
+    ) -> tuple[torch.Tensor, dict]:
         if not isinstance(storage, BIERStorage):
-            raise ValueError(f"BIERSampler samples a BIERStorage, got {type(storage).__name__}.")
+            raise ValueError(
+                f"BIERSampler samples a BIERStorage, got {type(storage).__name__}."
+            )
         check_int("batch_size", batch_size, minimum=1)
         n1, n2 = len(storage.sequential), len(storage.optimistic)
         if n1 + n2 == 0:
-            raise RuntimeError("Cannot sample from an empty BIER buffer: extend it first.")
+            raise RuntimeError(
+                "Cannot sample from an empty BIER buffer: extend it first."
+            )
         self._samples_since_extend += 1
         m1, m2 = self.split(batch_size, n1, n2)
         cap1 = storage.sequential.capacity
@@ -255,7 +290,9 @@ class BIERSampler(Sampler):
             b2 = torch.randint(cap1, cap1 + n2, (m2,), generator=self._rng)
             index = torch.cat([index, b2]) if m1 else b2
         # i.i.d. draws from one memory are already in random order; mixed batches and runs are not
-        if self.shuffle and ((m1 and m2) or (m1 and self.recency in ("slices", "sequences"))):
+        if self.shuffle and (
+            (m1 and m2) or (m1 and self.recency in ("slices", "sequences"))
+        ):
             index = index[torch.randperm(batch_size, generator=self._rng)]
         # B1 rows live below cap1, B2 rows from cap1 on
         memory = index >= cap1 if m1 else torch.ones(batch_size, dtype=torch.bool)

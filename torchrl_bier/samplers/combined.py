@@ -35,6 +35,7 @@ Examples:
     >>> sorted(set(x.tolist()) & {0, 1, 100, 101}), x.shape
     ([0, 1, 100, 101], torch.Size([32]))
 """
+
 from __future__ import annotations
 
 from pathlib import Path
@@ -90,7 +91,9 @@ class CombinedSampler(Sampler):
         self._reset()
 
     def _reset(self) -> None:
-        self._steps = torch.zeros(0, 0, dtype=torch.long)  # [T, E] rows of the new steps
+        self._steps = torch.zeros(
+            0, 0, dtype=torch.long
+        )  # [T, E] rows of the new steps
         self._k = 0
         self._period = 1
         self._extended = False
@@ -111,7 +114,9 @@ class CombinedSampler(Sampler):
 
     def extend(self, index) -> None:
         if isinstance(index, tuple):
-            raise ValueError("CombinedSampler works on one-dimensional storages (ndim=1).")
+            raise ValueError(
+                "CombinedSampler works on one-dimensional storages (ndim=1)."
+            )
         index = torch.as_tensor(index, dtype=torch.long)
         if index.ndim >= 2:
             steps = index.shape[-1]
@@ -119,7 +124,9 @@ class CombinedSampler(Sampler):
         else:
             rows = index.reshape(-1, 1)  # one stream: [N, 1]
         # K by default: the samples between the two previous extends; T in the first period
-        self._period = self._k if (self._extended and self._k > 0) else max(rows.shape[0], 1)
+        self._period = (
+            self._k if (self._extended and self._k > 0) else max(rows.shape[0], 1)
+        )
         self._steps = rows.clone()
         self._k = 0
         self._extended = True
@@ -139,7 +146,9 @@ class CombinedSampler(Sampler):
     def sample(self, storage, batch_size: int) -> tuple[torch.Tensor, dict]:
         check_int("batch_size", batch_size, minimum=1)
         if storage.ndim != 1:
-            raise ValueError("CombinedSampler works on one-dimensional storages (ndim=1).")
+            raise ValueError(
+                "CombinedSampler works on one-dimensional storages (ndim=1)."
+            )
         n = len(storage)
         if n == 0:
             raise RuntimeError("Cannot sample from an empty storage: extend it first.")
@@ -180,8 +189,12 @@ class CombinedSampler(Sampler):
         torch.save(self.state_dict(), path / "combined_sampler.pt")
 
     def loads(self, path) -> None:
-        self.load_state_dict(torch.load(Path(path) / "combined_sampler.pt", weights_only=True))
+        self.load_state_dict(
+            torch.load(Path(path) / "combined_sampler.pt", weights_only=True)
+        )
 
     def __repr__(self) -> str:
-        return (f"CombinedSampler(new_steps={self._steps.shape[0]}, envs={self._steps.shape[1]}, "
-                f"k={self._k}, period={self._period})")
+        return (
+            f"CombinedSampler(new_steps={self._steps.shape[0]}, envs={self._steps.shape[1]}, "
+            f"k={self._k}, period={self._period})"
+        )

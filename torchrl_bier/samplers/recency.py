@@ -27,6 +27,7 @@ Examples:
     tensor([[-1, -1],
             [-1, -1]])
 """
+
 from __future__ import annotations
 
 import math
@@ -44,13 +45,17 @@ __all__ = [
 ]
 
 
-def ere_window(n: int, *, progress: float, eta: float, c_min: int, horizon: float) -> int:
+def ere_window(
+    n: int, *, progress: float, eta: float, c_min: int, horizon: float
+) -> int:
     """ERE's window ``min(n, max(n * eta ** (progress * horizon), c_min))``."""
     c = max(int(n * eta ** (progress * horizon)), c_min)
     return max(min(c, n), 1)
 
 
-def sample_ages_uniform(num: int, n: int, generator: torch.Generator | None = None) -> torch.Tensor:
+def sample_ages_uniform(
+    num: int, n: int, generator: torch.Generator | None = None
+) -> torch.Tensor:
     """``num`` ages uniform on ``[0, n)``."""
     return torch.randint(n, (num,), generator=generator)
 
@@ -66,7 +71,9 @@ def sample_ages_exponential(
     scale = half_life / math.log(2.0)
     u = torch.rand(num, generator=generator, dtype=torch.float64)
     mass = -math.expm1(-n / scale)  # P(continuous age < n)
-    ages = u.mul_(-mass).log1p_().mul_(-scale).to(torch.long)  # floor: the values are >= 0
+    ages = (
+        u.mul_(-mass).log1p_().mul_(-scale).to(torch.long)
+    )  # floor: the values are >= 0
     return ages.clamp_(max=n - 1)
 
 
@@ -77,7 +84,12 @@ def exponential_age_pmf(n: int, *, half_life: float) -> torch.Tensor:
 
 
 def sample_ages_slices(
-    num: int, n: int, *, slice_len: int, window: int, generator: torch.Generator | None = None
+    num: int,
+    n: int,
+    *,
+    slice_len: int,
+    window: int,
+    generator: torch.Generator | None = None,
 ) -> torch.Tensor:
     """``num`` ages made of contiguous runs, oldest to newest within each run.
 
@@ -157,7 +169,9 @@ def sample_trajectory_runs(
         cur_age, valid = ages, ok[0]
         for _ in range(length - 1):
             p = prev[cur]
-            p_age = (newest - p) % capacity  # p = -1 gives an age >= n or <= cur_age: invalid below
+            p_age = (
+                newest - p
+            ) % capacity  # p = -1 gives an age >= n or <= cur_age: invalid below
             valid = valid & (p >= 0) & (p_age > cur_age) & (p_age < n)
             p = np.where(valid, p, cur)
             valid &= nums[p] == cur_num
@@ -177,5 +191,6 @@ def sample_trajectory_runs(
         run_base += count
     slots = slots_out[0] if len(slots_out) == 1 else np.concatenate(slots_out)
     runs = runs_out[0] if len(runs_out) == 1 else np.concatenate(runs_out)
-    return torch.from_numpy(np.ascontiguousarray(slots, dtype=np.int64)), torch.from_numpy(
-        np.ascontiguousarray(runs, dtype=np.int64))
+    return torch.from_numpy(
+        np.ascontiguousarray(slots, dtype=np.int64)
+    ), torch.from_numpy(np.ascontiguousarray(runs, dtype=np.int64))

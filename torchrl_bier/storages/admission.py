@@ -39,6 +39,7 @@ Examples:
     >>> window_sum  # rewards 0, 2, 1 remain in the window
     3.0
 """
+
 from __future__ import annotations
 
 import numpy as np
@@ -55,7 +56,10 @@ __all__ = [
 
 def empty_trajectory_table() -> dict[str, torch.Tensor]:
     """The table of open trajectories of :func:`stride_keep_with_links` before any row."""
-    return {name: torch.zeros(0, dtype=torch.long) for name in ("key", "number", "count", "last_slot")}
+    return {
+        name: torch.zeros(0, dtype=torch.long)
+        for name in ("key", "number", "count", "last_slot")
+    }
 
 
 def stream_trajectory_keys(
@@ -87,9 +91,15 @@ def stream_trajectory_keys(
     last_start = np.maximum.accumulate(np.where(st, t, -1), axis=1)
     rows = np.arange(num_envs)[:, None]
     keys = np.where(
-        last_start >= 0, key_of_start[rows, np.maximum(last_start, 0)], env_keys.numpy()[:, None]
+        last_start >= 0,
+        key_of_start[rows, np.maximum(last_start, 0)],
+        env_keys.numpy()[:, None],
     ).astype(np.int64)
-    return torch.from_numpy(keys), torch.from_numpy(keys[:, -1].copy()), int(next_key - order.sum())
+    return (
+        torch.from_numpy(keys),
+        torch.from_numpy(keys[:, -1].copy()),
+        int(next_key - order.sum()),
+    )
 
 
 def stride_keep_with_links(
@@ -212,9 +222,13 @@ def stride_keep_with_links(
     # the table after the batch
     sizes = pos[last] + 1
     new_counts = (prior_count + sizes) % stride
-    newest_kept = last_kept[last]  # per group: newest kept sorted position (may be another group's)
+    newest_kept = last_kept[
+        last
+    ]  # per group: newest kept sorted position (may be another group's)
     has_kept = newest_kept >= group_start[last]
-    new_slots = np.where(has_kept, row_slot[perm[np.maximum(newest_kept, 0)]], prior_slot)
+    new_slots = np.where(
+        has_kept, row_slot[perm[np.maximum(newest_kept, 0)]], prior_slot
+    )
     end = ends.numpy()[perm][last]
     stay = ~end
     if m:
@@ -230,10 +244,15 @@ def stride_keep_with_links(
         order = np.argsort(merged["key"], kind="stable")
         merged = {name: value[order] for name, value in merged.items()}
     else:
-        merged = {"key": uniq[stay], "number": numbers_g[stay], "count": new_counts[stay],
-                  "last_slot": new_slots[stay]}
+        merged = {
+            "key": uniq[stay],
+            "number": numbers_g[stay],
+            "count": new_counts[stay],
+            "last_slot": new_slots[stay],
+        }
     new_table = {
-        name: torch.from_numpy(np.ascontiguousarray(value, dtype=np.int64)) for name, value in merged.items()
+        name: torch.from_numpy(np.ascontiguousarray(value, dtype=np.int64))
+        for name, value in merged.items()
     }
     return (
         torch.from_numpy(keep),
@@ -306,7 +325,9 @@ def running_mean_admission(
     sums = np.empty(n + 1, dtype=np.float64)
     sums[0] = window_sum
     np.subtract(r, out, out=sums[1:])
-    np.cumsum(sums, out=sums)  # sequential: the same additions however the stream is cut
+    np.cumsum(
+        sums, out=sums
+    )  # sequential: the same additions however the stream is cut
     before = sums[:-1]
     if seen >= window:  # steady state: every mean is over a full window
         admit = r * float(window) >= before - rtol * np.abs(before)

@@ -50,6 +50,7 @@ Examples:
     >>> storage.optimistic[:]["obs"].squeeze(-1)
     tensor([0., 2., 4.])
 """
+
 from __future__ import annotations
 
 from pathlib import Path
@@ -179,13 +180,19 @@ class BIERMemory(Storage):
         return
 
     def _empty(self):
-        raise RuntimeError("Empty the BIER memories through the replay buffer (rb.empty()).")
+        raise RuntimeError(
+            "Empty the BIER memories through the replay buffer (rb.empty())."
+        )
 
     def dumps(self, path):
-        raise RuntimeError("Save the BIER memories through the replay buffer (rb.dumps(path)).")
+        raise RuntimeError(
+            "Save the BIER memories through the replay buffer (rb.dumps(path))."
+        )
 
     def loads(self, path):
-        raise RuntimeError("Load the BIER memories through the replay buffer (rb.loads(path)).")
+        raise RuntimeError(
+            "Load the BIER memories through the replay buffer (rb.loads(path))."
+        )
 
     def __repr__(self) -> str:
         name = "sequential" if self._memory == SEQUENTIAL else "optimistic"
@@ -255,7 +262,9 @@ class BIERStorage(LazyTensorStorage):
         device: torch.device | str = "cpu",
     ) -> None:
         if nonfinite_rewards not in _NONFINITE:
-            raise ValueError(f"nonfinite_rewards must be one of {_NONFINITE}, got {nonfinite_rewards!r}.")
+            raise ValueError(
+                f"nonfinite_rewards must be one of {_NONFINITE}, got {nonfinite_rewards!r}."
+            )
         self.nonfinite_rewards = nonfinite_rewards
         if memories not in _MEMORIES:
             raise ValueError(f"memories must be one of {_MEMORIES}, got {memories!r}.")
@@ -267,10 +276,14 @@ class BIERStorage(LazyTensorStorage):
             isinstance(reward_key, tuple)
             and (not reward_key or not all(isinstance(k, str) for k in reward_key))
         ):
-            raise TypeError(f"reward_key must be a str or a tuple of str, got {reward_key!r}.")
+            raise TypeError(
+                f"reward_key must be a str or a tuple of str, got {reward_key!r}."
+            )
         self.reward_key = reward_key
         self.memories = memories
-        self.reward_tie_rtol = check_number("reward_tie_rtol", reward_tie_rtol, low=0.0, high=1e-3, high_open=True)
+        self.reward_tie_rtol = check_number(
+            "reward_tie_rtol", reward_tie_rtol, low=0.0, high=1e-3, high_open=True
+        )
         if memories == "sequential":
             cap2 = 0
         elif memories == "optimistic":
@@ -327,7 +340,9 @@ class BIERStorage(LazyTensorStorage):
                 "trajectory links) and cannot be loaded: B1's sequence replay needs them."
             )
         for name in ("capacities", "stride", "reward_window"):
-            mine = list(self._capacities) if name == "capacities" else getattr(self, name)
+            mine = (
+                list(self._capacities) if name == "capacities" else getattr(self, name)
+            )
             theirs = list(state[name]) if name == "capacities" else state[name]
             if theirs != mine:
                 raise ValueError(
@@ -415,7 +430,10 @@ class BIERStorage(LazyTensorStorage):
 
     @property
     def _is_full(self) -> bool:
-        return self._lens[0] == self._capacities[0] and self._lens[1] == self._capacities[1]
+        return (
+            self._lens[0] == self._capacities[0]
+            and self._lens[1] == self._capacities[1]
+        )
 
     # ------------------------------------------------------------------ reads
     def stored_rows(self) -> torch.Tensor:
@@ -453,8 +471,13 @@ class BIERStorage(LazyTensorStorage):
         return super().set(cursor, data, set_cursor=False)
 
     # ----------------------------------------------------------------- writes
-    def _sequential_plan(self, data: TensorDictBase, num_envs: int, steps: int,
-                         store: torch.Tensor | None) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, dict]:
+    def _sequential_plan(
+        self,
+        data: TensorDictBase,
+        num_envs: int,
+        steps: int,
+        store: torch.Tensor | None,
+    ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, dict]:
         """B1's stride rule and trajectory links, without changing any state.
 
         Returns ``(keep, numbers, links, state)``: the keep mask in time-major order
@@ -472,7 +495,9 @@ class BIERStorage(LazyTensorStorage):
                 )
             keys = traj_ids.reshape(shape).to("cpu", torch.long)
             if bool((keys < 0).any()):
-                raise ValueError(f"BIERStorage expects {TRAJ_ID_KEY!r} >= 0 (TorchRL collectors' ids).")
+                raise ValueError(
+                    f"BIERStorage expects {TRAJ_ID_KEY!r} >= 0 (TorchRL collectors' ids)."
+                )
             ends = done
         else:
             starts = _row_flags(data, IS_INIT_KEY, shape).clone()
@@ -488,24 +513,36 @@ class BIERStorage(LazyTensorStorage):
                 )
             starts[:, 0] |= prev_done
             starts[:, 1:] |= done[:, :-1]
-            keys, last_keys, next_key = stream_trajectory_keys(starts, env_keys, self._next_key)
+            keys, last_keys, next_key = stream_trajectory_keys(
+                starts, env_keys, self._next_key
+            )
             ends = done.clone()
-            ends[:, :-1] |= starts[:, 1:]  # a trajectory also ends where the next one starts
-            state.update(env_keys=last_keys, env_prev_done=done[:, -1].clone(), next_key=next_key)
+            ends[:, :-1] |= starts[
+                :, 1:
+            ]  # a trajectory also ends where the next one starts
+            state.update(
+                env_keys=last_keys, env_prev_done=done[:, -1].clone(), next_key=next_key
+            )
 
         def time_major(x):
             return x.reshape(-1) if num_envs == 1 else x.t().reshape(-1)
 
         keep, numbers, links, table, next_number = stride_keep_with_links(
-            time_major(keys).contiguous(), time_major(ends).contiguous(), self._traj_table,
-            stride=self.stride, next_number=self._next_number, cursor=self._cursors[SEQUENTIAL],
-            capacity=self._capacities[SEQUENTIAL], store=store,
+            time_major(keys).contiguous(),
+            time_major(ends).contiguous(),
+            self._traj_table,
+            stride=self.stride,
+            next_number=self._next_number,
+            cursor=self._cursors[SEQUENTIAL],
+            capacity=self._capacities[SEQUENTIAL],
+            store=store,
         )
         state.update(traj_table=table, next_number=next_number)
         return keep, numbers, links, state
 
-    def _rewards_time_major(self, data: TensorDictBase, num_envs: int, steps: int,
-                            required: bool) -> torch.Tensor | None:
+    def _rewards_time_major(
+        self, data: TensorDictBase, num_envs: int, steps: int, required: bool
+    ) -> torch.Tensor | None:
         """The batch's rewards as float64 in time-major order ``[T * E]`` (``None`` when absent)."""
         reward = data.get(self.reward_key, None)
         if reward is None:
@@ -522,7 +559,9 @@ class BIERStorage(LazyTensorStorage):
                 f"got shape {tuple(reward.shape)}."
             )
         rewards = reward.reshape(num_envs, steps)
-        return (rewards.reshape(-1) if num_envs == 1 else rewards.t().reshape(-1)).to("cpu", torch.float64)
+        return (rewards.reshape(-1) if num_envs == 1 else rewards.t().reshape(-1)).to(
+            "cpu", torch.float64
+        )
 
     def _optimistic_plan(self, rewards: torch.Tensor) -> tuple[torch.Tensor, dict]:
         """B2's running-mean rule over ``rewards`` (time order), without changing any state."""
@@ -550,7 +589,9 @@ class BIERStorage(LazyTensorStorage):
         self._reward_sum = plan["reward_sum"]
         self._reward_seen = seen + n
 
-    def _set_links(self, slots: torch.Tensor, numbers: torch.Tensor, links: torch.Tensor) -> None:
+    def _set_links(
+        self, slots: torch.Tensor, numbers: torch.Tensor, links: torch.Tensor
+    ) -> None:
         """Records the trajectory number and predecessor slot of the B1 rows just stored."""
         if self._b1_number is None:
             cap1 = self._capacities[SEQUENTIAL]
@@ -588,7 +629,9 @@ class BIERStorage(LazyTensorStorage):
             return empty, empty.clone()
         return self._b1_number, self._b1_prev
 
-    def _assign(self, memory: int, mask_tm: torch.Tensor, tm_to_flat: torch.Tensor | None):
+    def _assign(
+        self, memory: int, mask_tm: torch.Tensor, tm_to_flat: torch.Tensor | None
+    ):
         """Slots for the rows of ``mask_tm`` in one memory.
 
         Returns ``(sources, slots, segments)``: the flat input row and the physical
@@ -622,13 +665,19 @@ class BIERStorage(LazyTensorStorage):
         if dest is None:
             dest = {
                 key: value
-                for key, value in self._storage.items(include_nested=True, leaves_only=True)
+                for key, value in self._storage.items(
+                    include_nested=True, leaves_only=True
+                )
                 if key != "index"
             }
             if not all(isinstance(v, torch.Tensor) for v in dest.values()):
                 return None
             self.__dict__["_dest_leaves"] = (self._storage, dest)
-        keys = [key for key in flat.keys(include_nested=True, leaves_only=True) if key != "index"]
+        keys = [
+            key
+            for key in flat.keys(include_nested=True, leaves_only=True)
+            if key != "index"
+        ]
         if len(keys) != len(dest):
             return None
         pairs = []
@@ -654,7 +703,11 @@ class BIERStorage(LazyTensorStorage):
         """
         pairs = self._leaf_pairs(flat) if self.initialized else None
         if pairs is None:
-            rows = flat[sources.to(flat.device)] if flat.device is not None else flat[sources]
+            rows = (
+                flat[sources.to(flat.device)]
+                if flat.device is not None
+                else flat[sources]
+            )
             if "index" in rows.keys():
                 rows = rows.exclude("index")
             super().set(slots, rows, set_cursor=False)
@@ -664,7 +717,9 @@ class BIERStorage(LazyTensorStorage):
                 for first, begin, end in segments:
                     rows = src[begin:end].to(pairs[0][0].device)
                     for target, value in pairs:
-                        torch.index_select(value, 0, rows, out=target[first : first + end - begin])
+                        torch.index_select(
+                            value, 0, rows, out=target[first : first + end - begin]
+                        )
             self._bump_mutation_revision()
         self._set_last_cursor(slots)
 
@@ -687,9 +742,15 @@ class BIERStorage(LazyTensorStorage):
             raise RuntimeError("Expected at least one transition in extend.")
         num_envs = n // steps
         flat = data.reshape(-1) if data.ndim > 1 else data
-        tm_to_flat = None if num_envs == 1 else np.arange(n).reshape(num_envs, steps).T.reshape(-1)
+        tm_to_flat = (
+            None
+            if num_envs == 1
+            else np.arange(n).reshape(num_envs, steps).T.reshape(-1)
+        )
         # every check and decision first: a rejected batch leaves the storage unchanged
-        rewards = self._rewards_time_major(data, num_envs, steps, required=bool(self._capacities[OPTIMISTIC]))
+        rewards = self._rewards_time_major(
+            data, num_envs, steps, required=bool(self._capacities[OPTIMISTIC])
+        )
         finite = None
         if rewards is not None:
             finite_tm = torch.isfinite(rewards)
@@ -698,7 +759,13 @@ class BIERStorage(LazyTensorStorage):
                 if self.nonfinite_rewards == "raise":
                     bad = np.flatnonzero(~finite_tm.numpy())
                     rows = bad if tm_to_flat is None else tm_to_flat[bad]
-                    where = [tuple(int(i) for i in np.unravel_index(r, tuple(batch_shape) or (1,))) for r in rows[:5]]
+                    where = [
+                        tuple(
+                            int(i)
+                            for i in np.unravel_index(r, tuple(batch_shape) or (1,))
+                        )
+                        for r in rows[:5]
+                    ]
                     raise ValueError(
                         f"BIERStorage: non-finite reward at {self.reward_key!r} in {len(rows)} row(s) of the "
                         f"batch (first: {where}); nothing was stored. Pass nonfinite_rewards='drop' to drop "
@@ -709,7 +776,9 @@ class BIERStorage(LazyTensorStorage):
             if finite is None:
                 admit, b2_state = self._optimistic_plan(rewards)
             else:  # dropped rows: not admitted, and not part of the running mean
-                admit_finite, b2_state = self._optimistic_plan(rewards[finite].contiguous())
+                admit_finite, b2_state = self._optimistic_plan(
+                    rewards[finite].contiguous()
+                )
                 admit = torch.zeros(n, dtype=torch.bool)
                 admit[finite] = admit_finite
             plans[OPTIMISTIC] = (admit, b2_state)
@@ -731,7 +800,9 @@ class BIERStorage(LazyTensorStorage):
         sources = torch.cat([w[0] for w in writes]) if len(writes) > 1 else writes[0][0]
         slots = torch.cat([w[1] for w in writes]) if len(writes) > 1 else writes[0][1]
         index = torch.full((n,), -1, dtype=torch.long)
-        index[sources] = slots  # B1 written last: a row in both memories reports its B1 row
+        index[sources] = (
+            slots  # B1 written last: a row in both memories reports its B1 row
+        )
         if sources.numel():
             self._write(flat, writes, sources, slots)
         self._len = len(self)

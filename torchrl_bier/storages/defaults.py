@@ -14,11 +14,23 @@ Examples:
     >>> BIER_SETTINGS.stride, BIER_SETTINGS.reward_window
     (2, 50000)
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass
 
-__all__ = ["BIERSettings", "BIER_SETTINGS", "STORAGE_FIELDS", "SAMPLER_FIELDS", "BIERDefaults", "BIER_DEFAULTS", "REWARD_KEY", "TRAJ_ID_KEY", "DONE_KEY", "IS_INIT_KEY"]
+__all__ = [
+    "BIERSettings",
+    "BIER_SETTINGS",
+    "STORAGE_FIELDS",
+    "SAMPLER_FIELDS",
+    "BIERDefaults",
+    "BIER_DEFAULTS",
+    "REWARD_KEY",
+    "TRAJ_ID_KEY",
+    "DONE_KEY",
+    "IS_INIT_KEY",
+]
 
 #: The reward the optimistic memory compares against its running mean (TorchRL's name).
 REWARD_KEY = ("next", "reward")
@@ -110,9 +122,17 @@ class BIERSettings:
 
 
 #: The :class:`BIERSettings` fields that the storage takes (the others are the sampler's).
-STORAGE_FIELDS = ("optimistic_capacity", "stride", "reward_window", "reward_tie_rtol", "nonfinite_rewards")
+STORAGE_FIELDS = (
+    "optimistic_capacity",
+    "stride",
+    "reward_window",
+    "reward_tie_rtol",
+    "nonfinite_rewards",
+)
 #: The :class:`BIERSettings` fields that the sampler takes.
-SAMPLER_FIELDS = tuple(f for f in BIERSettings.__dataclass_fields__ if f not in STORAGE_FIELDS)
+SAMPLER_FIELDS = tuple(
+    f for f in BIERSettings.__dataclass_fields__ if f not in STORAGE_FIELDS
+)
 
 #: The paper's BIER settings (readings where it is silent).
 BIER_SETTINGS = BIERSettings()

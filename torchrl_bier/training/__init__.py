@@ -1,8 +1,9 @@
 """Training and evaluation: configuration presets, the trainer loop, checkpoints, evaluation, plots."""
+
 from torchrl_bier.training.config import (  # noqa: F401
+    PRESETS,
     BufferConfig,
     ExplorationConfig,
-    PRESETS,
     TrainConfig,
     apply_overrides,
     get_preset,

@@ -25,6 +25,7 @@ Examples:
     ...
     torchrl_bier.training.checkpoint.CheckpointError: ... is not a torchrl-bier checkpoint: not a file written by torch.save (...)
 """
+
 from __future__ import annotations
 
 import contextlib
@@ -57,7 +58,17 @@ CHECKPOINT_FORMAT = "torchrl-bier-checkpoint"
 #: The version of the layout ``{"format", "version", "state"}`` (bumped when it changes).
 CHECKPOINT_VERSION = 1
 
-_PLAIN = (str, int, float, bool, complex, type(None), torch.Size, torch.dtype, torch.device)
+_PLAIN = (
+    str,
+    int,
+    float,
+    bool,
+    complex,
+    type(None),
+    torch.Size,
+    torch.dtype,
+    torch.device,
+)
 
 
 class CheckpointError(ValueError):
@@ -68,12 +79,16 @@ def _write_error(path: str, err: OSError) -> OSError:
     """The ``OSError`` of a failed write, naming the checkpoint (same errno, so same subclass)."""
     reason = err.strerror or str(err)
     where = f" ({err.filename})" if getattr(err, "filename", None) else ""
-    message = (f"could not write the checkpoint {path!r}: {reason}{where}; the previous checkpoint at "
-               f"that path, if any, is unchanged")
+    message = (
+        f"could not write the checkpoint {path!r}: {reason}{where}; the previous checkpoint at "
+        f"that path, if any, is unchanged"
+    )
     return OSError(err.errno, message) if err.errno is not None else OSError(message)
 
 
-def _refused_objects(obj: Any, prefix: str = "state", out: list | None = None, limit: int = 5) -> list[str]:
+def _refused_objects(
+    obj: Any, prefix: str = "state", out: list | None = None, limit: int = 5
+) -> list[str]:
     """``"key path: type"`` of the first leaves that are neither tensors nor plain values."""
     out = [] if out is None else out
     if len(out) >= limit:
@@ -114,7 +129,11 @@ def save_checkpoint(path: str, state: dict[str, Any]) -> None:
     """
     if not isinstance(state, dict):
         raise TypeError(f"state must be a dict, got {type(state).__name__}")
-    payload = {"format": CHECKPOINT_FORMAT, "version": CHECKPOINT_VERSION, "state": state}
+    payload = {
+        "format": CHECKPOINT_FORMAT,
+        "version": CHECKPOINT_VERSION,
+        "state": state,
+    }
     folder = os.path.dirname(os.path.abspath(path))
     try:
         os.makedirs(folder, exist_ok=True)
@@ -185,23 +204,35 @@ def load_checkpoint(path: str) -> dict[str, Any]:
                 f"a file never runs code; only files written by torchrl-bier's save_checkpoint load "
                 f"(checkpoints from before its format version 1 hold numpy arrays and are refused too)."
             ) from err
-        raise CheckpointError(f"{path!r} is not a readable torchrl-bier checkpoint ({reason})") from err
+        raise CheckpointError(
+            f"{path!r} is not a readable torchrl-bier checkpoint ({reason})"
+        ) from err
     if not isinstance(payload, dict) or payload.get("format") != CHECKPOINT_FORMAT:
-        found = payload.get("format") if isinstance(payload, dict) else type(payload).__name__
+        found = (
+            payload.get("format")
+            if isinstance(payload, dict)
+            else type(payload).__name__
+        )
         raise CheckpointError(
             f"{path!r} is not a torchrl-bier checkpoint: it lacks the marker "
             f"'format': {CHECKPOINT_FORMAT!r} (found {found!r}); it was not written by save_checkpoint "
             f"(or by a torchrl-bier older than the marker)."
         )
     version = payload.get("version")
-    if isinstance(version, bool) or not isinstance(version, int) or not 1 <= version <= CHECKPOINT_VERSION:
+    if (
+        isinstance(version, bool)
+        or not isinstance(version, int)
+        or not 1 <= version <= CHECKPOINT_VERSION
+    ):
         raise CheckpointError(
             f"{path!r}: checkpoint format version {version!r} is not supported by this torchrl-bier "
             f"(it reads version{'s 1 to' if CHECKPOINT_VERSION > 1 else ''} {CHECKPOINT_VERSION})."
         )
     state = payload.get("state")
     if not isinstance(state, dict):
-        raise CheckpointError(f"{path!r}: the checkpoint's 'state' is not a dict ({type(state).__name__}).")
+        raise CheckpointError(
+            f"{path!r}: the checkpoint's 'state' is not a dict ({type(state).__name__})."
+        )
     return state
 
 
@@ -241,9 +272,16 @@ def set_global_rng_state(state: dict[str, Any]) -> None:
     if isinstance(npy, dict):
         key = np.asarray(npy["key"].cpu().numpy(), dtype=np.int64)
         if key.shape != (624,) or key.min() < 0 or key.max() >= 2**32:
-            raise ValueError(f"numpy RNG state 'key' must be 624 values in [0, 2**32), got shape {key.shape}")
-        npy = (npy["bit_generator"], key.astype(np.uint32), int(npy["pos"]), int(npy["has_gauss"]),
-               float(npy["cached_gaussian"]))
+            raise ValueError(
+                f"numpy RNG state 'key' must be 624 values in [0, 2**32), got shape {key.shape}"
+            )
+        npy = (
+            npy["bit_generator"],
+            key.astype(np.uint32),
+            int(npy["pos"]),
+            int(npy["has_gauss"]),
+            float(npy["cached_gaussian"]),
+        )
     np.random.set_state(npy)
     version, internal, gauss = state["python"]
     random.setstate((int(version), tuple(int(x) for x in internal), gauss))
@@ -265,8 +303,12 @@ def load_policy(checkpoint_path: str):
     state = load_checkpoint(checkpoint_path)
     config = TrainConfig.from_dict(state["config"])
     env = make_task_env(config, num_envs=1, seed=0)
-    agent = make_sac_agent(observation_spec_or_dim=observation_dim(env),
-                           action_spec=env.action_spec, config=config.agent, device=config.device)
+    agent = make_sac_agent(
+        observation_spec_or_dim=observation_dim(env),
+        action_spec=env.action_spec,
+        config=config.agent,
+        device=config.device,
+    )
     agent.load_state_dict(state["agent"])
     env.close()
     return agent.actor, config

@@ -13,18 +13,20 @@ Examples:
     >>> cfg.buffer.kind, cfg.seed
     ('cer', 3)
 """
+
 from __future__ import annotations
 
 import dataclasses
 import math
 import typing
+from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Any, Callable
+from typing import Any
 
 from torchrl_bier.agents.parameter_noise import ParameterNoiseConfig
+from torchrl_bier.agents.sac import SACAgentConfig
 from torchrl_bier.checks import check_choice, check_int
 from torchrl_bier.envs.pid import ACTION_MODES, DEFAULT_RESIDUAL_SCALE
-from torchrl_bier.agents.sac import SACAgentConfig
 from torchrl_bier.envs.task import UUVTaskConfig
 from torchrl_bier.replay_buffers import REPLAY_BUFFER_KINDS
 from torchrl_bier.samplers import BIERSampler
@@ -68,11 +70,15 @@ class BufferConfig(BIERSettings):
 
     def settings(self) -> BIERSettings:
         """The BIER settings of this section."""
-        return BIERSettings(**{name: getattr(self, name) for name in BIERSettings.__dataclass_fields__})
+        return BIERSettings(
+            **{name: getattr(self, name) for name in BIERSettings.__dataclass_fields__}
+        )
 
     def validate(self) -> None:
         if self.kind not in BUFFER_KINDS:
-            raise ValueError(f"buffer.kind must be one of {BUFFER_KINDS}, got {self.kind!r}.")
+            raise ValueError(
+                f"buffer.kind must be one of {BUFFER_KINDS}, got {self.kind!r}."
+            )
         check_int("buffer.capacity", self.capacity, minimum=1)
         # BIER's own checks (names and ranges) by building its pieces on nothing
         try:
@@ -100,7 +106,9 @@ class ExplorationConfig:
                 f"exploration.kind must be one of {EXPLORATION_KINDS}, got {self.kind!r}."
             )
         if self.sigma_init <= 0:
-            raise ValueError(f"exploration.sigma_init must be > 0, got {self.sigma_init}.")
+            raise ValueError(
+                f"exploration.sigma_init must be > 0, got {self.sigma_init}."
+            )
         if self.delta <= 0:
             raise ValueError(f"exploration.delta must be > 0, got {self.delta}.")
         if self.alpha <= 1.0:
@@ -188,12 +196,14 @@ class TrainConfig:
         task = "uuv" if self.is_uuv else self.task.split("-")[0].lower()
         return f"{task}-{self.buffer.kind}-seed{self.seed}"
 
-    def validate(self) -> "TrainConfig":
+    def validate(self) -> TrainConfig:
         """Checks every field; raises ``ValueError`` naming the field and its allowed range."""
         if self.task not in TASKS:
             raise ValueError(f"task must be one of {TASKS}, got {self.task!r}.")
         if self.scenario not in UUV_SCENARIOS:
-            raise ValueError(f"scenario must be one of {UUV_SCENARIOS}, got {self.scenario!r}.")
+            raise ValueError(
+                f"scenario must be one of {UUV_SCENARIOS}, got {self.scenario!r}."
+            )
         check_int("num_envs", self.num_envs, minimum=1)
         check_int("total_frames", self.total_frames, minimum=1)
         check_int("frames_per_batch", self.frames_per_batch, minimum=1)
@@ -207,20 +217,38 @@ class TrainConfig:
                 f"total_frames ({self.total_frames}) must be a multiple of frames_per_batch "
                 f"({self.frames_per_batch})."
             )
-        if isinstance(self.total_episodes, bool) or not isinstance(self.total_episodes, int) or self.total_episodes < 0:
-            raise ValueError(f"total_episodes must be an integer >= 0, got {self.total_episodes!r}.")
+        if (
+            isinstance(self.total_episodes, bool)
+            or not isinstance(self.total_episodes, int)
+            or self.total_episodes < 0
+        ):
+            raise ValueError(
+                f"total_episodes must be an integer >= 0, got {self.total_episodes!r}."
+            )
         check_choice("action_mode", self.action_mode, ACTION_MODES)
-        if not (isinstance(self.residual_scale, (int, float)) and not isinstance(self.residual_scale, bool)
-                and math.isfinite(self.residual_scale) and self.residual_scale > 0):
-            raise ValueError(f"residual_scale must be a finite number > 0, got {self.residual_scale!r}.")
+        if not (
+            isinstance(self.residual_scale, (int, float))
+            and not isinstance(self.residual_scale, bool)
+            and math.isfinite(self.residual_scale)
+            and self.residual_scale > 0
+        ):
+            raise ValueError(
+                f"residual_scale must be a finite number > 0, got {self.residual_scale!r}."
+            )
         if not isinstance(self.uuv_task, UUVTaskConfig):
-            raise ValueError(f"uuv_task must be a UUVTaskConfig, got {type(self.uuv_task).__name__}.")
+            raise ValueError(
+                f"uuv_task must be a UUVTaskConfig, got {type(self.uuv_task).__name__}."
+            )
         if self.init_random_frames < 0:
-            raise ValueError(f"init_random_frames must be >= 0, got {self.init_random_frames}.")
+            raise ValueError(
+                f"init_random_frames must be >= 0, got {self.init_random_frames}."
+            )
         if not self.utd_ratio > 0:
             raise ValueError(f"utd_ratio must be > 0, got {self.utd_ratio}.")
         if self.eval_every_frames < 0:
-            raise ValueError(f"eval_every_frames must be >= 0, got {self.eval_every_frames}.")
+            raise ValueError(
+                f"eval_every_frames must be >= 0, got {self.eval_every_frames}."
+            )
         check_int("eval_episodes", self.eval_episodes, minimum=1)
         if self.checkpoint_every_updates < 0:
             raise ValueError(
@@ -240,7 +268,7 @@ class TrainConfig:
         return dataclasses.asdict(self)
 
     @classmethod
-    def from_dict(cls, data: dict[str, Any]) -> "TrainConfig":
+    def from_dict(cls, data: dict[str, Any]) -> TrainConfig:
         return _from_dict(cls, data)
 
 
@@ -317,8 +345,9 @@ def _uuv_quick() -> TrainConfig:
         eval_episodes=32,
         checkpoint_every_updates=4_000,
         agent=SACAgentConfig(version="v2", fixed_alpha=False),
-        buffer=BufferConfig(kind="bier", capacity=20_000, reward_window=8_000,
-                            optimistic_capacity=2_000),
+        buffer=BufferConfig(
+            kind="bier", capacity=20_000, reward_window=8_000, optimistic_capacity=2_000
+        ),
         exploration=ExplorationConfig(kind="none"),
     )
 
@@ -401,7 +430,11 @@ def _convert(text: str, ftype, name: str):
             raise ValueError(f"{name} expects an integer, got {text!r}.") from None
         if not number.is_integer():
             raise ValueError(f"{name} expects an integer, got {text!r}.")
-        return int(text.replace("_", "")) if text.replace("_", "").lstrip("-").isdigit() else int(number)
+        return (
+            int(text.replace("_", ""))
+            if text.replace("_", "").lstrip("-").isdigit()
+            else int(number)
+        )
     if ftype is float:
         try:
             return float(text)
@@ -412,13 +445,17 @@ def _convert(text: str, ftype, name: str):
     if origin is tuple:
         args = typing.get_args(ftype)
         item = args[0] if args else str
-        return tuple(_convert(t.strip(), item, name) for t in text.split(",") if t.strip())
+        return tuple(
+            _convert(t.strip(), item, name) for t in text.split(",") if t.strip()
+        )
     if origin is typing.Union or str(origin) == "types.UnionType":
         args = [a for a in typing.get_args(ftype) if a is not type(None)]
         if text.lower() == "none":
             return None
         return _convert(text, args[0], name)
-    raise ValueError(f"{name}: cannot parse a value of type {ftype} from the command line.")
+    raise ValueError(
+        f"{name}: cannot parse a value of type {ftype} from the command line."
+    )
 
 
 #: ``task.<field>`` on the command line sets a field of the UUV task (``task`` alone names the task).
@@ -464,7 +501,9 @@ def apply_overrides(config: TrainConfig, overrides: list[str]) -> TrainConfig:
     """
     for item in overrides:
         if "=" not in item:
-            raise ValueError(f"override {item!r} must look like key=value (e.g. buffer.kind=cer).")
+            raise ValueError(
+                f"override {item!r} must look like key=value (e.g. buffer.kind=cer)."
+            )
         key, text = item.split("=", 1)
         parts = key.strip().split(".")
         if len(parts) > 1 and parts[0] in _ALIASES:

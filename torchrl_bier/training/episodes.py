@@ -17,6 +17,7 @@ Examples:
     >>> [ep["return"] for ep in tracker.update(data)]
     [3.0]
 """
+
 from __future__ import annotations
 
 import math
@@ -75,9 +76,15 @@ class EpisodeTracker:
         done = data["next", "done"].reshape(self.num_envs, -1)
         err = None
         if self.error_key is not None:
-            err = data["next", self.error_key].reshape(self.num_envs, -1).to(torch.float64)
+            err = (
+                data["next", self.error_key]
+                .reshape(self.num_envs, -1)
+                .to(torch.float64)
+            )
         success = None
-        if self.success_key is not None and ("next", self.success_key) in data.keys(True):
+        if self.success_key is not None and ("next", self.success_key) in data.keys(
+            True
+        ):
             success = data["next", self.success_key].reshape(self.num_envs, -1)
         finished = []
         steps = reward.shape[1]
@@ -88,7 +95,7 @@ class EpisodeTracker:
             if err is not None:
                 e = err[:, t]
                 self._sq_err += e * e
-                self._norm += torch.exp(-(self.error_scale * e) ** 2)
+                self._norm += torch.exp(-((self.error_scale * e) ** 2))
             if success is not None:
                 self._success |= success[:, t]
             ended = done[:, t]

@@ -16,11 +16,13 @@ Examples:
     >>> print(table_markdown(rows).splitlines()[0])  # doctest: +ELLIPSIS
     | scenario | PID RMSE (a) | PID RMSE (b) | PID norm. return | PID success | PID time to success (steps) |
 """
+
 from __future__ import annotations
 
 import csv
 import os
-from typing import Any, Callable, Iterable, Mapping
+from collections.abc import Callable, Iterable, Mapping
+from typing import Any
 
 import torch
 from tensordict import TensorDictBase
@@ -32,8 +34,16 @@ from torchrl_bier.training.tasks import uuv_env_kwargs
 TABLE_SCENARIOS = ("baseline", "s1", "s2", "s3", "s4", "s5", "s6")
 
 #: The scalar metrics of a UUV evaluation (:func:`evaluate_policy`'s keys, the table's columns).
-UUV_METRICS = ("rmse_mean", "rmse_std", "rmse_step_mean", "rmse_step_std", "norm_return_mean",
-               "norm_return_std", "success_rate", "time_to_success_mean")
+UUV_METRICS = (
+    "rmse_mean",
+    "rmse_std",
+    "rmse_step_mean",
+    "rmse_step_std",
+    "norm_return_mean",
+    "norm_return_std",
+    "success_rate",
+    "time_to_success_mean",
+)
 
 #: ``"horizon"`` of a row: the Table-1 metric, or the terminating reading.
 HORIZON_LABELS = {False: "full", True: "ends at success"}
@@ -49,8 +59,14 @@ def deterministic(actor: Callable[[TensorDictBase], TensorDictBase]):
     return act
 
 
-def evaluate_policy(actor, config: TrainConfig, *, num_episodes: int, seed: int,
-                    scenario: str = "baseline") -> dict[str, float]:
+def evaluate_policy(
+    actor,
+    config: TrainConfig,
+    *,
+    num_episodes: int,
+    seed: int,
+    scenario: str = "baseline",
+) -> dict[str, float]:
     """Scores ``actor`` deterministically on the run's task; returns scalar metrics.
 
     UUV: the Table-1 metric of :func:`evaluate_table` (full 500-step episodes), keys
@@ -62,14 +78,21 @@ def evaluate_policy(actor, config: TrainConfig, *, num_episodes: int, seed: int,
     if config.is_uuv:
         from torchrl_bier.envs.metrics import evaluate_controller
 
-        res = evaluate_controller(deterministic(actor), scenario=scenario,
-                                  num_episodes=num_episodes, seed=seed, device=config.device,
-                                  **uuv_env_kwargs(config))
+        res = evaluate_controller(
+            deterministic(actor),
+            scenario=scenario,
+            num_episodes=num_episodes,
+            seed=seed,
+            device=config.device,
+            **uuv_env_kwargs(config),
+        )
         return {k: float(res[k]) for k in UUV_METRICS}
     return _evaluate_gym(actor, config, num_episodes=num_episodes, seed=seed)
 
 
-def _evaluate_gym(actor, config: TrainConfig, *, num_episodes: int, seed: int) -> dict[str, float]:
+def _evaluate_gym(
+    actor, config: TrainConfig, *, num_episodes: int, seed: int
+) -> dict[str, float]:
     from torchrl_bier.training.tasks import make_task_env
 
     env = make_task_env(config, num_envs=1, seed=seed)
@@ -77,7 +100,9 @@ def _evaluate_gym(actor, config: TrainConfig, *, num_episodes: int, seed: int) -
     policy = deterministic(actor)
     for _ in range(num_episodes):
         with torch.no_grad():
-            roll = env.rollout(max_steps=100_000, policy=policy, break_when_any_done=True)
+            roll = env.rollout(
+                max_steps=100_000, policy=policy, break_when_any_done=True
+            )
         returns.append(float(roll["next", "reward"].sum()))
     env.close()
     r = torch.tensor(returns, dtype=torch.float64)
@@ -121,22 +146,34 @@ def evaluate_table(
         controller, env_kwargs = controllers[name], {}
         if isinstance(controller, tuple):
             controller, env_kwargs = controller
-        res = evaluate_controller(controller, scenario=sc, num_episodes=num_episodes,
-                                  seed=seed, device=device, terminate_on_success=terminate_on_success,
-                                  **env_kwargs)
-        rows.append({
-            "controller": name,
-            "scenario": sc,
-            "horizon": HORIZON_LABELS[bool(res["terminate_on_success"])],
-            "episodes": int(res["num_episodes"]),
-            **{k: float(res[k]) for k in UUV_METRICS},
-        })
+        res = evaluate_controller(
+            controller,
+            scenario=sc,
+            num_episodes=num_episodes,
+            seed=seed,
+            device=device,
+            terminate_on_success=terminate_on_success,
+            **env_kwargs,
+        )
+        rows.append(
+            {
+                "controller": name,
+                "scenario": sc,
+                "horizon": HORIZON_LABELS[bool(res["terminate_on_success"])],
+                "episodes": int(res["num_episodes"]),
+                **{k: float(res[k]) for k in UUV_METRICS},
+            }
+        )
     return rows
 
 
 def _label(row: dict[str, Any]) -> str:
     horizon = row.get("horizon", HORIZON_LABELS[False])
-    return row["controller"] if horizon == HORIZON_LABELS[False] else f"{row['controller']} [{horizon}]"
+    return (
+        row["controller"]
+        if horizon == HORIZON_LABELS[False]
+        else f"{row['controller']} [{horizon}]"
+    )
 
 
 def table_markdown(rows: list[dict[str, Any]]) -> str:
@@ -150,8 +187,16 @@ def table_markdown(rows: list[dict[str, Any]]) -> str:
     names = list(dict.fromkeys(_label(r) for r in rows))
     scenarios = list(dict.fromkeys(r["scenario"] for r in rows))
     cell = {(_label(r), r["scenario"]): r for r in rows}
-    columns = ("RMSE (a)", "RMSE (b)", "norm. return", "success", "time to success (steps)")
-    head = "| scenario | " + " | ".join(f"{n} {c}" for n in names for c in columns) + " |"
+    columns = (
+        "RMSE (a)",
+        "RMSE (b)",
+        "norm. return",
+        "success",
+        "time to success (steps)",
+    )
+    head = (
+        "| scenario | " + " | ".join(f"{n} {c}" for n in names for c in columns) + " |"
+    )
     sep = "|---|" + "---:|" * (len(columns) * len(names))
     lines = [head, sep]
     for sc in scenarios:
@@ -162,14 +207,20 @@ def table_markdown(rows: list[dict[str, Any]]) -> str:
                 cells += [""] * len(columns)
             else:
                 tts = r["time_to_success_mean"]
-                cells += [f"{r['rmse_mean']:.3f}", f"{r['rmse_step_mean']:.3f}",
-                          f"{r['norm_return_mean']:.3f} +- {r['norm_return_std']:.3f}",
-                          f"{r['success_rate']:.3f}", "-" if tts != tts else f"{tts:.0f}"]
+                cells += [
+                    f"{r['rmse_mean']:.3f}",
+                    f"{r['rmse_step_mean']:.3f}",
+                    f"{r['norm_return_mean']:.3f} +- {r['norm_return_std']:.3f}",
+                    f"{r['success_rate']:.3f}",
+                    "-" if tts != tts else f"{tts:.0f}",
+                ]
         lines.append(f"| {sc} | " + " | ".join(cells) + " |")
     return "\n".join(lines)
 
 
-def write_table(rows: list[dict[str, Any]], out_dir: str, name: str = "table1") -> tuple[str, str]:
+def write_table(
+    rows: list[dict[str, Any]], out_dir: str, name: str = "table1"
+) -> tuple[str, str]:
     """Writes ``rows`` as ``<name>.csv`` and ``<name>.md``; returns both paths."""
     os.makedirs(out_dir, exist_ok=True)
     csv_path = os.path.join(out_dir, f"{name}.csv")

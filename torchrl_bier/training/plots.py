@@ -9,11 +9,12 @@ Examples:
     >>> moving_mean_std([1.0, 2.0, 3.0], window=2)[0].tolist()
     [1.0, 1.5, 2.5]
 """
+
 from __future__ import annotations
 
 import csv
 import os
-from typing import Iterable, Mapping, Sequence
+from collections.abc import Iterable, Mapping, Sequence
 
 import numpy as np
 
@@ -22,7 +23,9 @@ def read_scalar(run_dir: str, name: str) -> tuple[np.ndarray, np.ndarray]:
     """Reads ``name`` (e.g. ``"episode/norm_return"``) logged by the trainer's CSV logger."""
     path = os.path.join(run_dir, "logs", "scalars", name + ".csv")
     if not os.path.isfile(path):
-        raise FileNotFoundError(f"run {run_dir!r} has no scalar {name!r} (looked for {path}).")
+        raise FileNotFoundError(
+            f"run {run_dir!r} has no scalar {name!r} (looked for {path})."
+        )
     steps, values = [], []
     with open(path) as f:
         for row in csv.reader(f):
@@ -32,7 +35,9 @@ def read_scalar(run_dir: str, name: str) -> tuple[np.ndarray, np.ndarray]:
     return np.asarray(steps), np.asarray(values)
 
 
-def moving_mean_std(values: Sequence[float], window: int) -> tuple[np.ndarray, np.ndarray]:
+def moving_mean_std(
+    values: Sequence[float], window: int
+) -> tuple[np.ndarray, np.ndarray]:
     """Trailing moving mean and std (the first points use the episodes available so far)."""
     if window <= 0:
         raise ValueError(f"window must be a positive integer, got {window}.")
@@ -71,7 +76,9 @@ def plot_runs(
     import matplotlib.pyplot as plt
 
     with_eval = eval_metric is not None and any(
-        os.path.isfile(os.path.join(d, "logs", "scalars", eval_metric + ".csv")) for ds in runs.values() for d in ds
+        os.path.isfile(os.path.join(d, "logs", "scalars", eval_metric + ".csv"))
+        for ds in runs.values()
+        for d in ds
     )
     if with_eval:
         fig, (ax, ax_eval) = plt.subplots(1, 2, figsize=(12, 4))
@@ -102,8 +109,13 @@ def plot_runs(
     ax.legend()
     if with_eval:
         for label, dirs in runs.items():
-            series = [read_scalar(d, eval_metric) for d in dirs
-                      if os.path.isfile(os.path.join(d, "logs", "scalars", eval_metric + ".csv"))]
+            series = [
+                read_scalar(d, eval_metric)
+                for d in dirs
+                if os.path.isfile(
+                    os.path.join(d, "logs", "scalars", eval_metric + ".csv")
+                )
+            ]
             if not series:
                 continue
             length = min(len(v) for _, v in series)

@@ -13,6 +13,7 @@ Examples:
     >>> all(isinstance(n, str) for n in names)
     True
 """
+
 from __future__ import annotations
 
 import io
@@ -29,7 +30,14 @@ from torchrl_bier.training.checkpoint import load_checkpoint, load_policy
 from torchrl_bier.training.config import TrainConfig
 from torchrl_bier.training.tasks import make_task_env, observation_dim
 
-__all__ = ["POLICY_FORMAT", "shipped_policies", "load_shipped_policy", "export_policy", "policy_dir", "update_policy_metadata"]
+__all__ = [
+    "POLICY_FORMAT",
+    "shipped_policies",
+    "load_shipped_policy",
+    "export_policy",
+    "policy_dir",
+    "update_policy_metadata",
+]
 
 #: Marker written into every policy's JSON (and checked on load).
 POLICY_FORMAT = "torchrl-bier-policy/1"
@@ -45,14 +53,21 @@ def shipped_policies(folder: str | None = None) -> list[str]:
     folder = folder or policy_dir()
     if not os.path.isdir(folder):
         return []
-    return sorted(f[:-5] for f in os.listdir(folder)
-                  if f.endswith(".json") and os.path.isfile(os.path.join(folder, f[:-5] + ".pt")))
+    return sorted(
+        f[:-5]
+        for f in os.listdir(folder)
+        if f.endswith(".json") and os.path.isfile(os.path.join(folder, f[:-5] + ".pt"))
+    )
 
 
 def _actor(config: TrainConfig):
     env = make_task_env(config, num_envs=1, seed=0)
-    agent = make_sac_agent(observation_spec_or_dim=observation_dim(env), action_spec=env.action_spec,
-                           config=config.agent, device=config.device)
+    agent = make_sac_agent(
+        observation_spec_or_dim=observation_dim(env),
+        action_spec=env.action_spec,
+        config=config.agent,
+        device=config.device,
+    )
     env.close()
     return agent.actor
 
@@ -66,20 +81,31 @@ def load_shipped_policy(name: str, *, folder: str | None = None):
     folder = folder or policy_dir()
     names = shipped_policies(folder)
     if name not in names:
-        raise FileNotFoundError(f"no shipped policy {name!r} in {folder}; shipped: {names}.")
+        raise FileNotFoundError(
+            f"no shipped policy {name!r} in {folder}; shipped: {names}."
+        )
     with open(os.path.join(folder, name + ".json")) as f:
         meta = json.load(f)
     if meta.get("format") != POLICY_FORMAT:
-        raise ValueError(f"{name}.json is not a torchrl-bier policy (format {meta.get('format')!r}).")
+        raise ValueError(
+            f"{name}.json is not a torchrl-bier policy (format {meta.get('format')!r})."
+        )
     config = TrainConfig.from_dict(meta["config"])
     actor = _actor(config)
-    state = torch.load(os.path.join(folder, name + ".pt"), map_location="cpu", weights_only=True)
+    state = torch.load(
+        os.path.join(folder, name + ".pt"), map_location="cpu", weights_only=True
+    )
     actor.load_state_dict(state)
     return actor, config, meta
 
 
-def export_policy(checkpoint_path: str, name: str, *, folder: str | None = None,
-                  provenance: dict[str, Any] | None = None) -> tuple[str, str]:
+def export_policy(
+    checkpoint_path: str,
+    name: str,
+    *,
+    folder: str | None = None,
+    provenance: dict[str, Any] | None = None,
+) -> tuple[str, str]:
     """Writes the actor of a training checkpoint as shipped policy ``name`` (atomically).
 
     Returns the paths of the ``.pt`` and ``.json`` files.
@@ -89,19 +115,33 @@ def export_policy(checkpoint_path: str, name: str, *, folder: str | None = None,
     actor, config = load_policy(checkpoint_path)
     state = load_checkpoint(checkpoint_path)
     actor_state = {k: v.detach().clone() for k, v in actor.state_dict().items()}
-    meta = {"format": POLICY_FORMAT, "name": name, "config": config.to_dict(),
-            "checkpoint": {"frames": state["counters"]["frames"], "updates": state["counters"]["updates"],
-                           "commit_at_start": state.get("commit_at_start")},
-            **(provenance or {})}
-    pt_path, json_path = os.path.join(folder, name + ".pt"), os.path.join(folder, name + ".json")
+    meta = {
+        "format": POLICY_FORMAT,
+        "name": name,
+        "config": config.to_dict(),
+        "checkpoint": {
+            "frames": state["counters"]["frames"],
+            "updates": state["counters"]["updates"],
+            "commit_at_start": state.get("commit_at_start"),
+        },
+        **(provenance or {}),
+    }
+    pt_path, json_path = (
+        os.path.join(folder, name + ".pt"),
+        os.path.join(folder, name + ".json"),
+    )
     buffer = io.BytesIO()
     torch.save(actor_state, buffer)
     _write_atomically(pt_path, buffer.getvalue())
-    _write_atomically(json_path, (json.dumps(meta, indent=1, default=str) + "\n").encode())
+    _write_atomically(
+        json_path, (json.dumps(meta, indent=1, default=str) + "\n").encode()
+    )
     return pt_path, json_path
 
 
-def update_policy_metadata(name: str, metadata: dict[str, Any], *, folder: str | None = None) -> str:
+def update_policy_metadata(
+    name: str, metadata: dict[str, Any], *, folder: str | None = None
+) -> str:
     """Rewrites the provenance (``<name>.json``) of shipped policy ``name`` atomically, weights unchanged.
 
     ``metadata`` must keep the policy's ``format``, ``name`` and ``config`` (a ``ValueError`` otherwise,
@@ -109,19 +149,27 @@ def update_policy_metadata(name: str, metadata: dict[str, Any], *, folder: str |
     """
     folder = folder or policy_dir()
     if name not in shipped_policies(folder):
-        raise FileNotFoundError(f"no shipped policy {name!r} in {folder}; shipped: {shipped_policies(folder)}.")
+        raise FileNotFoundError(
+            f"no shipped policy {name!r} in {folder}; shipped: {shipped_policies(folder)}."
+        )
     with open(os.path.join(folder, name + ".json")) as f:
         current = json.load(f)
     for key in ("format", "name", "config"):
         if metadata.get(key) != current.get(key):
-            raise ValueError(f"metadata[{key!r}] must stay {current.get(key)!r} (the weights' own), got {metadata.get(key)!r}")
+            raise ValueError(
+                f"metadata[{key!r}] must stay {current.get(key)!r} (the weights' own), got {metadata.get(key)!r}"
+            )
     path = os.path.join(folder, name + ".json")
-    _write_atomically(path, (json.dumps(metadata, indent=1, default=str) + "\n").encode())
+    _write_atomically(
+        path, (json.dumps(metadata, indent=1, default=str) + "\n").encode()
+    )
     return path
 
 
 def _write_atomically(path: str, data: bytes) -> None:
-    fd, tmp = tempfile.mkstemp(prefix=".policy-", dir=os.path.dirname(os.path.abspath(path)))
+    fd, tmp = tempfile.mkstemp(
+        prefix=".policy-", dir=os.path.dirname(os.path.abspath(path))
+    )
     try:
         with os.fdopen(fd, "wb") as f:
             f.write(data)

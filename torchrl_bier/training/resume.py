@@ -21,6 +21,7 @@ Examples:
     ...
     torchrl_bier.training.resume.ResumeConfigError: cannot resume this run with another configuration: seed (saved 0, requested 5)...
 """
+
 from __future__ import annotations
 
 import datetime
@@ -31,8 +32,14 @@ from typing import Any
 
 from torchrl_bier.training.config import TrainConfig
 
-__all__ = ["RESUMABLE_KEYS", "ResumeConfigError", "config_differences", "check_resumable", "record_resume",
-           "code_version"]
+__all__ = [
+    "RESUMABLE_KEYS",
+    "ResumeConfigError",
+    "config_differences",
+    "check_resumable",
+    "record_resume",
+    "code_version",
+]
 
 #: Keys that may differ between a run's saved configuration and its resumed one.
 RESUMABLE_KEYS = (
@@ -63,7 +70,9 @@ def _flatten(data: dict[str, Any], prefix: str = "") -> dict[str, Any]:
     return out
 
 
-def config_differences(saved: dict[str, Any], requested: TrainConfig) -> dict[str, tuple[Any, Any]]:
+def config_differences(
+    saved: dict[str, Any], requested: TrainConfig
+) -> dict[str, tuple[Any, Any]]:
     """``{dotted key: (saved value, requested value)}`` for every key that differs.
 
     A key missing from ``saved`` (a field added later) counts as equal when the requested value
@@ -82,12 +91,17 @@ def config_differences(saved: dict[str, Any], requested: TrainConfig) -> dict[st
     return diff
 
 
-def check_resumable(saved: dict[str, Any], requested: TrainConfig) -> dict[str, tuple[Any, Any]]:
+def check_resumable(
+    saved: dict[str, Any], requested: TrainConfig
+) -> dict[str, tuple[Any, Any]]:
     """Raises :class:`ResumeConfigError` unless only :data:`RESUMABLE_KEYS` differ; returns those."""
     diff = config_differences(saved, requested)
     refused = {k: v for k, v in diff.items() if k not in RESUMABLE_KEYS}
     if refused:
-        listed = ", ".join(f"{k} (saved {a!r}, requested {b!r})" for k, (a, b) in sorted(refused.items()))
+        listed = ", ".join(
+            f"{k} (saved {a!r}, requested {b!r})"
+            for k, (a, b) in sorted(refused.items())
+        )
         raise ResumeConfigError(
             f"cannot resume this run with another configuration: {listed}. Resume with the run's own "
             f"settings (see its config.json), or start a new run (another run_name). Keys that may "
@@ -100,24 +114,45 @@ def code_version() -> str:
     """The git commit of the package's checkout (``"unknown"`` outside a git checkout)."""
     here = os.path.dirname(os.path.abspath(__file__))
     try:
-        out = subprocess.run(["git", "rev-parse", "HEAD"], cwd=here, capture_output=True, text=True, timeout=5)
+        out = subprocess.run(
+            ["git", "rev-parse", "HEAD"],
+            cwd=here,
+            capture_output=True,
+            text=True,
+            timeout=5,
+        )
         commit = out.stdout.strip()
         if out.returncode != 0 or not commit:
             return "unknown"
-        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], cwd=here,
-                               capture_output=True, text=True, timeout=5).stdout.strip()
+        dirty = subprocess.run(
+            ["git", "status", "--porcelain", "--untracked-files=no"],
+            cwd=here,
+            capture_output=True,
+            text=True,
+            timeout=5,
+        ).stdout.strip()
         return commit + ("+dirty" if dirty else "")
     except (OSError, subprocess.SubprocessError):
         return "unknown"
 
 
-def record_resume(run_dir: str, *, changed: dict[str, tuple[Any, Any]], frames: int, saved_commit: str | None) -> None:
+def record_resume(
+    run_dir: str,
+    *,
+    changed: dict[str, tuple[Any, Any]],
+    frames: int,
+    saved_commit: str | None,
+) -> None:
     """Appends one line to ``<run_dir>/resumes.jsonl``: when, at which frame, what changed, on which code."""
     commit = code_version()
     entry = {
-        "time": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
+        "time": datetime.datetime.now(datetime.timezone.utc).isoformat(
+            timespec="seconds"
+        ),
         "frames": frames,
-        "changed": {k: {"saved": a, "requested": b} for k, (a, b) in sorted(changed.items())},
+        "changed": {
+            k: {"saved": a, "requested": b} for k, (a, b) in sorted(changed.items())
+        },
         "commit": commit,
         "commit_at_start": saved_commit,
         "same_code": saved_commit == commit,

@@ -7,6 +7,7 @@ Examples:
     >>> env.observation_spec["observation"].shape
     torch.Size([2, 126])
 """
+
 from __future__ import annotations
 
 from torchrl.envs import DoubleToFloat, EnvBase, GymEnv, SerialEnv, TransformedEnv
@@ -29,12 +30,18 @@ def uuv_env_kwargs(config: TrainConfig) -> dict:
         >>> sorted(uuv_env_kwargs(get_preset("uuv-quick")))
         ['action_mode', 'normalize_observation', 'residual_scale']
     """
-    return {"normalize_observation": config.normalize_observation, "action_mode": config.action_mode,
-            "residual_scale": config.residual_scale}
+    return {
+        "normalize_observation": config.normalize_observation,
+        "action_mode": config.action_mode,
+        "residual_scale": config.residual_scale,
+    }
 
 
 def make_task_env(
-    config: TrainConfig, *, num_envs: int | None = None, seed: int | None = None,
+    config: TrainConfig,
+    *,
+    num_envs: int | None = None,
+    seed: int | None = None,
     scenario: str | None = None,
 ) -> EnvBase:
     """Builds the (batched) environment of ``config.task``.
@@ -51,9 +58,13 @@ def make_task_env(
         from torchrl_bier.envs import make_uuv_env
 
         return make_uuv_env(
-            scenario or config.scenario, num_envs=num_envs, device=config.device, seed=seed,
+            scenario or config.scenario,
+            num_envs=num_envs,
+            device=config.device,
+            seed=seed,
             compile=config.compile_env and num_envs == config.num_envs,
-            task=config.uuv_task, **uuv_env_kwargs(config),
+            task=config.uuv_task,
+            **uuv_env_kwargs(config),
         )
     if num_envs == 1:
         env = _make_gym(config.task, config.device)

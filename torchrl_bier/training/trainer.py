@@ -14,12 +14,14 @@ Examples:
     >>> summary["frames"], summary["updates"]
     (200, 50)
 """
+
 from __future__ import annotations
 
 import json
 import os
 import time
-from typing import Any, Callable
+from collections.abc import Callable
+from typing import Any
 
 import torch
 from tensordict import TensorDictBase
@@ -63,7 +65,7 @@ class Trainer:
         *,
         resume: bool = False,
         stop_after_iterations: int | None = None,
-        on_iteration: Callable[["Trainer", int], None] | None = None,
+        on_iteration: Callable[[Trainer, int], None] | None = None,
     ) -> None:
         self.config = config.validate()
         self.resume = resume
@@ -82,9 +84,15 @@ class Trainer:
             device=cfg.device,
         )
         if cfg.is_uuv and cfg.action_mode == "residual":
-            zero_action_mean_(self.agent.actor)  # a = 0: the untrained deterministic policy is the fixed PID
+            zero_action_mean_(
+                self.agent.actor
+            )  # a = 0: the untrained deterministic policy is the fixed PID
         self.buffer_rng = torch.Generator().manual_seed(cfg.seed + 1)
-        bier_kwargs = {"settings": cfg.buffer.settings()} if cfg.buffer.kind in ("bier", "b1", "b2") else {}
+        bier_kwargs = (
+            {"settings": cfg.buffer.settings()}
+            if cfg.buffer.kind in ("bier", "b1", "b2")
+            else {}
+        )
         self.buffer = make_replay_buffer(
             cfg.buffer.kind,
             capacity=cfg.buffer.capacity,
@@ -118,10 +126,17 @@ class Trainer:
         self.commit_at_start = self.commit
         if resume and os.path.isfile(self.checkpoint_path):
             state = load_checkpoint(self.checkpoint_path)
-            changed = check_resumable(state["config"], self.config)  # refuses learner changes
+            changed = check_resumable(
+                state["config"], self.config
+            )  # refuses learner changes
             self._load(state)
             self.commit_at_start = state.get("commit_at_start")
-            record_resume(self.run_dir, changed=changed, frames=self.frames, saved_commit=self.commit_at_start)
+            record_resume(
+                self.run_dir,
+                changed=changed,
+                frames=self.frames,
+                saved_commit=self.commit_at_start,
+            )
         self.logger = self._make_loggers()
 
     # ------------------------------------------------------------------ state
@@ -176,12 +191,17 @@ class Trainer:
             json.dump(self.config.to_dict(), f, indent=2)
         loggers = [CSVLogger(exp_name="logs", log_dir=self.run_dir)]
         if self.resume:
-            _truncate_csv_logs(os.path.join(self.run_dir, "logs", "scalars"), self.frames,
-                               self.tracker.episodes)
+            _truncate_csv_logs(
+                os.path.join(self.run_dir, "logs", "scalars"),
+                self.frames,
+                self.tracker.episodes,
+            )
         if self.config.tensorboard:
             from torchrl.record.loggers import TensorboardLogger
 
-            loggers.append(TensorboardLogger(exp_name="tensorboard", log_dir=self.run_dir))
+            loggers.append(
+                TensorboardLogger(exp_name="tensorboard", log_dir=self.run_dir)
+            )
         return loggers
 
     def _log(self, name: str, value: float, step: int) -> None:
@@ -194,7 +214,9 @@ class Trainer:
         from torchrl_bier.training.evaluation import evaluate_policy
 
         return evaluate_policy(
-            self.agent.actor, self.config, num_episodes=num_episodes or self.config.eval_episodes,
+            self.agent.actor,
+            self.config,
+            num_episodes=num_episodes or self.config.eval_episodes,
             seed=self.config.seed + 10_000,
         )
 
@@ -234,15 +256,22 @@ class Trainer:
         if cfg.progress:
             from tqdm.auto import tqdm
 
-            bar = tqdm(total=cfg.total_frames, initial=self.frames, unit="step",
-                       desc=cfg.resolved_run_name(), dynamic_ncols=True)
+            bar = tqdm(
+                total=cfg.total_frames,
+                initial=self.frames,
+                unit="step",
+                desc=cfg.resolved_run_name(),
+                dynamic_ncols=True,
+            )
         t_start = time.perf_counter()
         frames_at_start = self.frames
         this_call = 0
         try:
             t_prev = time.perf_counter()
             for data in collector:
-                collect_time = time.perf_counter() - t_prev  # in the collector (env + policy)
+                collect_time = (
+                    time.perf_counter() - t_prev
+                )  # in the collector (env + policy)
                 n = data.numel()
                 # as collected ([num_envs, T] or [T]): the buffers see which rows are which step
                 self.buffer.extend(data)
@@ -271,7 +300,10 @@ class Trainer:
                 t_prev = time.perf_counter()
                 if self._episodes_done():
                     break
-                if self.stop_after_iterations is not None and this_call >= self.stop_after_iterations:
+                if (
+                    self.stop_after_iterations is not None
+                    and this_call >= self.stop_after_iterations
+                ):
                     return self.summary(interrupted=True)
         finally:
             collector.shutdown()
@@ -279,7 +311,9 @@ class Trainer:
                 bar.close()
         self.save()
         elapsed = time.perf_counter() - t_start
-        summary = self.summary(throughput_steps_per_s=(self.frames - frames_at_start) / max(elapsed, 1e-9))
+        summary = self.summary(
+            throughput_steps_per_s=(self.frames - frames_at_start) / max(elapsed, 1e-9)
+        )
         with open(os.path.join(self.run_dir, "summary.json"), "w") as f:
             json.dump(summary, f, indent=2)
         print(self.summary_line(summary))
@@ -314,7 +348,9 @@ class Trainer:
         self.update_credit -= num
         set_period = getattr(self.buffer.sampler, "set_period", None)
         if num and set_period is not None:
-            set_period(num)  # CER forces the new steps in time order across these num samples
+            set_period(
+                num
+            )  # CER forces the new steps in time order across these num samples
         sums: dict[str, float] = {}
         for _ in range(num):
             batch = self.buffer.sample()
@@ -337,12 +373,17 @@ class Trainer:
         if episodes:
             self.last_episodes = (self.last_episodes + episodes)[-100:]
 
-    def _log_iteration(self, losses: dict[str, float], n: int, collect_time: float,
-                       update_time: float) -> None:
+    def _log_iteration(
+        self, losses: dict[str, float], n: int, collect_time: float, update_time: float
+    ) -> None:
         for k, v in losses.items():
             self._log(f"train/{k}", v, self.frames)
         if self._last_update_count and update_time > 0:
-            self._log("train/updates_per_s", self._last_update_count / update_time, self.frames)
+            self._log(
+                "train/updates_per_s",
+                self._last_update_count / update_time,
+                self.frames,
+            )
         if collect_time > 0:
             self._log("train/env_steps_per_s", n / collect_time, self.frames)
         self._log("train/buffer_size", len(self.buffer), self.frames)
@@ -382,9 +423,16 @@ class Trainer:
 
     @staticmethod
     def summary_line(s: dict[str, Any]) -> str:
-        parts = [f"{s['frames']} steps", f"{s['updates']} updates", f"{s['episodes']} episodes"]
-        for key, label in (("recent_return", "return"), ("recent_norm_return", "norm. return"),
-                           ("recent_rmse", "RMSE")):
+        parts = [
+            f"{s['frames']} steps",
+            f"{s['updates']} updates",
+            f"{s['episodes']} episodes",
+        ]
+        for key, label in (
+            ("recent_return", "return"),
+            ("recent_norm_return", "norm. return"),
+            ("recent_rmse", "RMSE"),
+        ):
             if key in s:
                 parts.append(f"{label} {s[key]:.3f}")
         if "throughput_steps_per_s" in s:
@@ -412,7 +460,11 @@ def _truncate_csv_logs(folder: str, frames: int, episodes: int) -> None:
             if not name.endswith(".csv"):
                 continue
             path = os.path.join(root, name)
-            limit = episodes if os.path.relpath(path, folder).startswith("episode") else frames
+            limit = (
+                episodes
+                if os.path.relpath(path, folder).startswith("episode")
+                else frames
+            )
             with open(path) as f:
                 rows = [r for r in f if r.strip() and float(r.split(",")[0]) <= limit]
             with open(path, "w") as f:

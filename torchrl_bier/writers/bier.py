@@ -15,6 +15,7 @@ Examples:
     >>> rb.extend(TensorDict({("next", "reward"): torch.tensor([[3.0], [1.0], [2.0], [4.0]])}, [4]))
     tensor([ 0, -1,  1, 12])
 """
+
 from __future__ import annotations
 
 import json

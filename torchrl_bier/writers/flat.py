@@ -21,6 +21,7 @@ Examples:
     >>> rb.storage[:]["x"]
     tensor([0, 3, 1, 4, 2, 5])
 """
+
 from __future__ import annotations
 
 import torch
