@@ -335,6 +335,7 @@ def make_actor(
     ``low + (high - low) (tanh(loc) + 1) / 2``.
 
     Examples:
+        >>> from tensordict import TensorDict
         >>> actor = make_actor(observation_dim=3, action_spec=Bounded(low=-1.0, high=1.0, shape=(2,)), config=SACAgentConfig())
         >>> actor(TensorDict({"observation": torch.zeros(5, 3)}, [5]))["action"].shape
         torch.Size([5, 2])
@@ -376,6 +377,7 @@ def zero_action_mean_(actor: ProbabilisticActor) -> ProbabilisticActor:
     controller, and learning starts from it. Returns ``actor``.
 
     Examples:
+        >>> from tensordict import TensorDict
         >>> actor = make_actor(observation_dim=3, action_spec=Bounded(low=-1.0, high=1.0, shape=(2,)),
         ...                    config=SACAgentConfig(num_cells=(8, 8)))
         >>> from torchrl.envs.utils import ExplorationType, set_exploration_type
@@ -405,6 +407,7 @@ def make_qvalue(
     """One Q network ``Q(s, a)`` writing ``"state_action_value"``.
 
     Examples:
+        >>> from tensordict import TensorDict
         >>> q = make_qvalue(observation_dim=3, action_dim=2, config=SACAgentConfig())
         >>> q(TensorDict({"observation": torch.zeros(4, 3), "action": torch.zeros(4, 2)}, [4]))["state_action_value"].shape
         torch.Size([4, 1])
@@ -426,6 +429,7 @@ def make_value(
     """The state-value network ``V(s)`` of SAC v1, writing ``"state_value"``.
 
     Examples:
+        >>> from tensordict import TensorDict
         >>> v = make_value(observation_dim=3, config=SACAgentConfig())
         >>> v(TensorDict({"observation": torch.zeros(4, 3)}, [4]))["state_value"].shape
         torch.Size([4, 1])
@@ -519,6 +523,7 @@ class SACAgent(nn.Module):
     gradient step on every loss and one Polyak step of the targets.
 
     Examples:
+        >>> from tensordict import TensorDict
         >>> agent = make_sac_agent(observation_spec_or_dim=3, action_spec=Bounded(low=-1.0, high=1.0, shape=(2,)),
         ...                        config=SACAgentConfig(num_cells=(16, 16)))
         >>> batch = TensorDict({"observation": torch.randn(8, 3), "action": torch.rand(8, 2) * 2 - 1,
