@@ -1,6 +1,10 @@
 """The ``torchrl-bier`` console script: ``train``, ``evaluate``, ``plot`` and ``demo``.
 
 It parses the command line and calls :mod:`torchrl_bier.training`; nothing else lives here.
+An error in the user's input (a preset, a ``key=value`` override, a resume with another
+configuration, a checkpoint, policy, run or scenario that does not exist) is a
+:class:`~torchrl_bier.training.config.ConfigError`: its message is printed and the exit status
+is 2. Any other exception is a bug and propagates with its traceback.
 
 Examples (shell)::
 
@@ -38,14 +42,18 @@ def _cmd_train(args) -> int:
 
 
 def _controllers(args) -> dict:
-    from torchrl_bier.training.checkpoint import load_policy
+    from torchrl_bier.training.checkpoint import CheckpointError, load_policy
+    from torchrl_bier.training.config import ConfigError
     from torchrl_bier.training.evaluation import policy_controller
 
     controllers = {}
     for path in args.checkpoint or []:
-        actor, cfg = load_policy(path)
+        try:
+            actor, cfg = load_policy(path)
+        except (FileNotFoundError, CheckpointError) as err:
+            raise ConfigError(f"evaluate: {err}") from err
         if not cfg.is_uuv:
-            raise SystemExit(
+            raise ConfigError(
                 f"evaluate: {path} is a {cfg.task} run; Table 1 is for the UUV task."
             )
         controllers[args.label or f"SAC+{cfg.buffer.kind.upper()}"] = policy_controller(
@@ -54,7 +62,10 @@ def _controllers(args) -> dict:
     for name in args.policy or []:
         from torchrl_bier.training.policies import load_shipped_policy
 
-        actor, cfg, _ = load_shipped_policy(name)
+        try:
+            actor, cfg, _ = load_shipped_policy(name)
+        except FileNotFoundError as err:
+            raise ConfigError(f"evaluate: {err}") from err
         controllers[f"shipped {name}"] = policy_controller(actor, cfg)
     if args.fixed_pid:
         from torchrl_bier.envs.baseline import fixed_pid_poles
@@ -72,10 +83,24 @@ def _controllers(args) -> dict:
             )
             controllers[label] = fixed_pid_poles(objective=objective)
     if not controllers:
-        raise SystemExit(
+        raise ConfigError(
             "evaluate: give at least one --checkpoint, --policy or --fixed-pid."
         )
     return controllers
+
+
+def _scenarios(text: str) -> list[str]:
+    """The comma-separated scenario names of ``--scenarios``, each checked."""
+    from torchrl_bier.envs.scenarios import SCENARIOS
+    from torchrl_bier.training.config import ConfigError
+
+    names = [name.strip() for name in text.split(",") if name.strip()]
+    unknown = [name for name in names if name not in SCENARIOS]
+    if unknown or not names:
+        raise ConfigError(
+            f"--scenarios must be a comma-separated list of {tuple(SCENARIOS)}, got {text!r}."
+        )
+    return names
 
 
 def _cmd_evaluate(args) -> int:
@@ -87,7 +112,7 @@ def _cmd_evaluate(args) -> int:
 
     rows = evaluate_table(
         _controllers(args),
-        scenarios=args.scenarios.split(","),
+        scenarios=_scenarios(args.scenarios),
         num_episodes=args.episodes,
         seed=args.seed,
         progress=True,
@@ -110,20 +135,33 @@ def _parse_runs(items: list[str]) -> dict[str, list[str]]:
 
 
 def _cmd_plot(args) -> int:
+    from torchrl_bier.training.config import ConfigError
     from torchrl_bier.training.plots import plot_runs
 
     ref = {}
     for item in args.reference or []:
         label, _, value = item.partition("=")
-        ref[label] = float(value)
-    path = plot_runs(
-        _parse_runs(args.run),
-        args.out,
-        metric=args.metric,
-        window=args.window,
-        eval_metric=args.eval_metric or None,
-        reference=ref,
-    )
+        try:
+            ref[label] = float(value)
+        except ValueError:
+            raise ConfigError(
+                f"--reference expects LABEL=NUMBER, got {item!r}."
+            ) from None
+    if args.window < 1:
+        raise ConfigError(f"--window must be an integer >= 1, got {args.window}.")
+    try:
+        path = plot_runs(
+            _parse_runs(args.run),
+            args.out,
+            metric=args.metric,
+            window=args.window,
+            eval_metric=args.eval_metric or None,
+            reference=ref,
+        )
+    except (
+        FileNotFoundError
+    ) as err:  # a run folder or a logged scalar that is not there
+        raise ConfigError(f"plot: {err}") from err
     print(f"plot written to {path}")
     return 0
 
@@ -152,10 +190,11 @@ def _cmd_demo(args) -> int:
     trainer = Trainer(cfg)
     untrained = copy.deepcopy(trainer.agent.actor)  # the same policy before any update
     summary = trainer.train()
-    scenarios = args.scenarios.split(",")
+    scenarios = _scenarios(args.scenarios)
     print(
         f"[2/3] evaluating the learned controller, the same policy before training, the shipped "
-        f"policy of a longer study run ({DEMO_SHIPPED_POLICY}, when installed) and the fixed PID on {', '.join(scenarios)} ({args.episodes} episodes each, the same episodes "
+        f"policy of a longer study run ({DEMO_SHIPPED_POLICY}, when installed) and the "
+        f"fixed PID on {', '.join(scenarios)} ({args.episodes} episodes each, the same episodes "
         f"for every controller)"
     )
     controllers = {
@@ -201,8 +240,8 @@ def _cmd_demo(args) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
+    from torchrl_bier.envs.scenarios import TABLE_SCENARIOS
     from torchrl_bier.training.config import PRESETS
-    from torchrl_bier.training.evaluation import TABLE_SCENARIOS
 
     p = argparse.ArgumentParser(prog="torchrl-bier", description=__doc__.split("\n")[0])
     p.add_argument("--threads", type=int, default=1, help="torch threads (default 1)")
@@ -285,12 +324,18 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
+    """Runs the command; returns 0, or 2 after printing a :class:`ConfigError` (bad input).
+
+    Any other exception propagates with its traceback: it is a bug, not a user error.
+    """
+    from torchrl_bier.training.config import ConfigError
+
     parser = build_parser()
     args = parser.parse_args(argv)
     _threads(args.threads)
     try:
         return args.func(args)
-    except (ValueError, FileNotFoundError) as err:
+    except ConfigError as err:
         print(f"torchrl-bier: error: {err}", file=sys.stderr)
         return 2
 

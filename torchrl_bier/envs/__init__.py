@@ -21,6 +21,7 @@ from torchrl_bier.envs.pid import PIDConfig, PolePlacementPID
 from torchrl_bier.envs.rexrov2 import RexROV2Env
 from torchrl_bier.envs.scenarios import (
     SCENARIOS,
+    TABLE_SCENARIOS,
     Scenario,
     get_scenario,
     sample_scenario,
@@ -36,6 +37,7 @@ __all__ = [
     "RexROV2Params",
     "RexROV2Tensors",
     "SCENARIOS",
+    "TABLE_SCENARIOS",
     "Scenario",
     "UUVObservation",
     "UUVTaskConfig",

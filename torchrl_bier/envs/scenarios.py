@@ -35,6 +35,7 @@ __all__ = [
     "Scenario",
     "ScenarioSample",
     "SCENARIOS",
+    "TABLE_SCENARIOS",
     "get_scenario",
     "sample_intervals",
     "sample_scenario",
@@ -175,6 +176,10 @@ SCENARIOS: dict[str, Scenario] = {
         jump_vertical_angle=_BACKWARD,
     ),
 }
+
+#: The scenarios of the paper's Table 1 (every scenario but the training distribution), in the
+#: table's order: what ``torchrl-bier evaluate`` and the study evaluate by default.
+TABLE_SCENARIOS = tuple(name for name in SCENARIOS if name != "train")
 
 
 def get_scenario(scenario: str | Scenario) -> Scenario:

@@ -3,6 +3,7 @@
 from torchrl_bier.training.config import (  # noqa: F401
     PRESETS,
     BufferConfig,
+    ConfigError,
     ExplorationConfig,
     TrainConfig,
     apply_overrides,

@@ -2,9 +2,15 @@
 
 Every default of a training run lives here (the agent's hyper-parameters live in
 :class:`torchrl_bier.agents.sac.SACAgentConfig`, which this module nests). A preset is a
-function returning a fresh :class:`TrainConfig`; any field of it can be overridden from the
-command line with ``key=value`` pairs using dotted paths (``buffer.kind=cer``,
-``agent.lr=1e-3``, ``total_frames=20000``).
+function returning a fresh :class:`TrainConfig` (plain dataclasses); any field of it can be
+overridden from the command line with ``key=value`` pairs using dotted paths
+(``buffer.kind=cer``, ``agent.lr=1e-3``, ``total_frames=20000``). The overrides are merged by
+OmegaConf, as in TorchRL's Hydra-configured examples: the preset becomes a structured config
+(:func:`omegaconf.OmegaConf.structured`), each value is parsed by OmegaConf's grammar and
+type-checked against its field, and the result is converted back to the dataclasses.
+:meth:`TrainConfig.validate` then checks ranges and choices. Every error in the user's input
+is a :class:`ConfigError` naming the key and what it accepts (the command line exits with
+status 2 on it).
 
 Examples:
     >>> from torchrl_bier.training.config import get_preset, apply_overrides
@@ -23,10 +29,15 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
+import yaml
+from omegaconf import DictConfig, ListConfig, OmegaConf
+from omegaconf.errors import ConfigKeyError, OmegaConfBaseException
+
 from torchrl_bier.agents.parameter_noise import ParameterNoiseConfig
 from torchrl_bier.agents.sac import SACAgentConfig
 from torchrl_bier.checks import check_choice, check_int
 from torchrl_bier.envs.pid import ACTION_MODES, DEFAULT_RESIDUAL_SCALE
+from torchrl_bier.envs.scenarios import SCENARIOS
 from torchrl_bier.envs.task import UUVTaskConfig
 from torchrl_bier.replay_buffers import REPLAY_BUFFER_KINDS
 from torchrl_bier.samplers import BIERSampler
@@ -48,7 +59,15 @@ TASKS = ("uuv",) + MUJOCO_TASKS
 BUFFER_KINDS = REPLAY_BUFFER_KINDS
 EXPLORATION_KINDS = ("param_noise", "none")
 _NOISE = ParameterNoiseConfig()  # the paper's sigma_0, delta, alpha (section V-B)
-UUV_SCENARIOS = ("train", "baseline", "s1", "s2", "s3", "s4", "s5", "s6")
+
+
+class ConfigError(ValueError):
+    """The user's input is invalid: a preset name, a ``key=value`` override, a field's value or
+    range, a resume with another configuration, a file or a policy that does not exist.
+
+    The message names the key (or the file) and what is allowed. ``torchrl-bier`` prints it and
+    exits with status 2; any other exception is a bug and shows its traceback.
+    """
 
 
 @dataclass(frozen=True)
@@ -146,8 +165,8 @@ class TrainConfig:
             The paper lists the observation's contents but not their scaling; raw wrench
             entries are O(1000) N next to O(0.1) errors, which slows learning badly, so the
             presets normalise. ``False`` gives the raw values.
-        uuv_task: UUV only: the task's reward and success rule (:class:`~torchrl_bier.envs.task.UUVTaskConfig`;
-            the paper's by default). From the command line: ``task.<field>=...`` (e.g.
+        uuv_task: UUV only: the task's reward and success rule
+            (:class:`~torchrl_bier.envs.task.UUVTaskConfig`; the paper's by default). From the command line: ``task.<field>=...`` (e.g.
             ``task.success_bonus=500``; ``task=...`` alone names the task).
         action_mode: UUV only: ``"absolute"`` (the paper: the action is the 18 poles) or
             ``"residual"`` (beyond the paper: the action ``a`` in [-1, 1]^18 scales the tuned fixed
@@ -197,13 +216,19 @@ class TrainConfig:
         return f"{task}-{self.buffer.kind}-seed{self.seed}"
 
     def validate(self) -> TrainConfig:
-        """Checks every field; raises ``ValueError`` naming the field and its allowed range."""
+        """Checks every field; raises :class:`ConfigError` naming the field and what it allows."""
+        try:
+            self._validate()
+        except (TypeError, ValueError) as err:
+            if isinstance(err, ConfigError):
+                raise
+            raise ConfigError(str(err)) from None
+        return self
+
+    def _validate(self) -> None:
         if self.task not in TASKS:
             raise ValueError(f"task must be one of {TASKS}, got {self.task!r}.")
-        if self.scenario not in UUV_SCENARIOS:
-            raise ValueError(
-                f"scenario must be one of {UUV_SCENARIOS}, got {self.scenario!r}."
-            )
+        check_choice("scenario", self.scenario, SCENARIOS)
         check_int("num_envs", self.num_envs, minimum=1)
         check_int("total_frames", self.total_frames, minimum=1)
         check_int("frames_per_batch", self.frames_per_batch, minimum=1)
@@ -262,30 +287,32 @@ class TrainConfig:
         self.buffer.validate()
         self.exploration.validate()
         self.agent.validate()
-        return self
 
     def to_dict(self) -> dict[str, Any]:
         return dataclasses.asdict(self)
 
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> TrainConfig:
-        return _from_dict(cls, data)
+        """The configuration saved by :meth:`to_dict` (a checkpoint's, a shipped policy's).
+
+        Merged into the defaults by OmegaConf with its type checks; keys this version does not
+        know (a field since removed) are ignored, missing ones take their defaults.
+        """
+        schema = _schema(cls())
+        return OmegaConf.to_object(OmegaConf.merge(schema, _known(schema, data)))
 
 
-def _from_dict(cls, data: dict[str, Any]):
-    hints = typing.get_type_hints(cls)
-    kwargs = {}
-    for f in dataclasses.fields(cls):
-        if f.name not in data:
+def _known(schema: DictConfig, data: dict[str, Any]) -> dict[str, Any]:
+    """The entries of ``data`` whose keys ``schema`` has (recursively into sections)."""
+    out = {}
+    for key, value in data.items():
+        if key not in schema:
             continue
-        value = data[f.name]
-        ftype = hints[f.name]
-        if dataclasses.is_dataclass(ftype) and isinstance(value, dict):
-            value = _from_dict(ftype, value)
-        elif isinstance(value, list):
-            value = tuple(value)
-        kwargs[f.name] = value
-    return cls(**kwargs)
+        node = schema._get_node(key)
+        if isinstance(node, DictConfig) and isinstance(value, dict):
+            value = _known(node, value)
+        out[key] = value
+    return out
 
 
 # --------------------------------------------------------------------------------------------
@@ -325,7 +352,8 @@ def _uuv_quick() -> TrainConfig:
     - BIER scaled to the run: B2's reward window 8,000 (16 episodes, where the paper's 50,000 is
       100 episodes of a 3000-episode run), B2 capacity 2,000, B1 capacity 20,000 (holds all).
 
-    - the objective (``docs/REPRODUCTION.md``, "UUV objective"): ``task.success_mode="terminal_value"``
+    - the objective (``docs/REPRODUCTION.md``, "UUV objective"):
+      ``task.success_mode="terminal_value"``
       (success ends the episode and pays the bonus plus C1 x steps left, so that stabilising is the
       return's maximum, as the paper intends; the literal rule pays more for never succeeding) and
       ``action_mode="residual"`` (the policy scales the tuned fixed PID's poles; a = 0 is the PID):
@@ -409,104 +437,123 @@ PRESETS: dict[str, Callable[[], TrainConfig]] = {
 def get_preset(name: str) -> TrainConfig:
     """Returns a fresh copy of the named preset (see :data:`PRESETS`)."""
     if name not in PRESETS:
-        raise ValueError(f"preset must be one of {tuple(PRESETS)}, got {name!r}.")
+        raise ConfigError(f"preset must be one of {tuple(PRESETS)}, got {name!r}.")
     return PRESETS[name]()
 
 
-def _convert(text: str, ftype, name: str):
-    origin = typing.get_origin(ftype)
-    if ftype is bool:
-        low = text.lower()
-        if low in ("1", "true", "yes", "on"):
-            return True
-        if low in ("0", "false", "no", "off"):
-            return False
-        raise ValueError(f"{name} expects a boolean, got {text!r}.")
-    if ftype is int:
-        # "20000", "20_000" and "2e4" are accepted; "1.5" and "abc" are not.
-        try:
-            number = float(text.replace("_", ""))
-        except ValueError:
-            raise ValueError(f"{name} expects an integer, got {text!r}.") from None
-        if not number.is_integer():
-            raise ValueError(f"{name} expects an integer, got {text!r}.")
-        return (
-            int(text.replace("_", ""))
-            if text.replace("_", "").lstrip("-").isdigit()
-            else int(number)
-        )
-    if ftype is float:
-        try:
-            return float(text)
-        except ValueError:
-            raise ValueError(f"{name} expects a number, got {text!r}.") from None
-    if ftype is str:
-        return text
-    if origin is tuple:
-        args = typing.get_args(ftype)
-        item = args[0] if args else str
-        return tuple(
-            _convert(t.strip(), item, name) for t in text.split(",") if t.strip()
-        )
-    if origin is typing.Union or str(origin) == "types.UnionType":
-        args = [a for a in typing.get_args(ftype) if a is not type(None)]
-        if text.lower() == "none":
-            return None
-        return _convert(text, args[0], name)
-    raise ValueError(
-        f"{name}: cannot parse a value of type {ftype} from the command line."
-    )
-
-
-#: ``task.<field>`` on the command line sets a field of the UUV task (``task`` alone names the task).
+#: ``task.<field>`` on the command line sets a field of the UUV task (``task`` alone: the task).
 _ALIASES = {"task": "uuv_task"}
+#: What a value of each OmegaConf node type must be, as the error messages say it.
+_EXPECTED = {int: "an integer", float: "a number", bool: "a boolean", str: "a string"}
 
 
-def _with_field(obj, name: str, value):
-    """``obj`` with ``name`` set to ``value``: in place, or a copy for a frozen dataclass."""
-    if obj.__dataclass_params__.frozen:
-        return dataclasses.replace(obj, **{name: value})
-    setattr(obj, name, value)
-    return obj
+def _schema(config: TrainConfig) -> DictConfig:
+    """``config`` as an OmegaConf structured config, every node writable (frozen dataclasses
+    such as :class:`BufferConfig` are read-only nodes in OmegaConf; overrides replace them)."""
+    schema = OmegaConf.structured(config)
+    nodes = [schema]
+    while nodes:
+        node = nodes.pop()
+        OmegaConf.set_readonly(node, False)
+        nodes.extend(v for v in node.values() if isinstance(v, DictConfig))
+    return schema
 
 
-def _set_path(obj, parts: list[str], text: str, key: str):
-    if not dataclasses.is_dataclass(obj):
-        raise ValueError(f"unknown configuration key {key!r}.")
-    names = {f.name for f in dataclasses.fields(obj)}
-    head = parts[0]
-    if len(parts) == 1:
-        if head not in names:
-            raise ValueError(f"unknown configuration key {key!r}.")
-        hints = typing.get_type_hints(type(obj))
-        return _with_field(obj, head, _convert(text, hints[head], key))
-    if head not in names:
-        raise ValueError(f"unknown configuration key {key!r}.")
-    child = getattr(obj, head)
-    new_child = _set_path(child, parts[1:], text, key)
-    return obj if new_child is child else _with_field(obj, head, new_child)
+def _node(schema: DictConfig, path: str):
+    """The OmegaConf node at a dotted ``path`` (``None`` where there is none)."""
+    node = schema
+    for part in path.split("."):
+        if not isinstance(node, DictConfig) or part not in node:
+            return None
+        node = node._get_node(part)
+    return node
+
+
+def _value(text: str, node) -> Any:
+    """``text`` parsed for ``node`` by OmegaConf's grammar (YAML scalars, ``null``, ``[a, b]``).
+
+    A string field takes ``text`` as written (``run_name=1e3`` is ``"1e3"``, ``run_name=`` is
+    ``""``). Spellings of the earlier parser stay accepted: ``a,b`` for a tuple field, ``none``
+    for an optional field, an integral float (``2e4``) for an integer field and an integer for
+    a number field (``agent.target_entropy=-3``).
+    """
+    allowed = typing.get_args(node._metadata.ref_type) or (node._metadata.ref_type,)
+    if node._is_optional() and text.lower() == "none":
+        return None
+    if allowed == (str,):
+        return text
+    if isinstance(node, ListConfig) and not text.startswith("["):
+        text = f"[{text}]"
+    value = OmegaConf.from_dotlist([f"value={text}"])["value"]
+    if isinstance(value, float) and value.is_integer() and int in allowed:
+        value = int(value)
+    elif type(value) is int and int not in allowed and float in allowed:
+        value = float(value)
+    return value
+
+
+def _config_error(
+    key: str, text: str, node, err: OmegaConfBaseException
+) -> ConfigError:
+    """The message of an OmegaConf error, naming the key and what it accepts."""
+    if isinstance(err, ConfigKeyError):
+        return ConfigError(f"unknown configuration key {key!r}.")
+    if isinstance(node, ListConfig):
+        item = _EXPECTED.get(node._metadata.element_type)
+        expected = item and f"a comma-separated list, each item {item}"
+    else:
+        expected = _EXPECTED.get(node._metadata.ref_type)
+    if expected is None:  # a section, a tuple, a union: OmegaConf's own words
+        return ConfigError(f"{key}: {str(err).splitlines()[0]}")
+    return ConfigError(f"{key} expects {expected}, got {text!r}.")
 
 
 def apply_overrides(config: TrainConfig, overrides: list[str]) -> TrainConfig:
-    """Applies ``key=value`` overrides (dotted paths into nested dataclasses) in place.
+    """``config`` with ``key=value`` overrides merged in (OmegaConf structured configs).
 
-    A field of a frozen dataclass (e.g. the UUV task, ``task.success_bonus=500``) is set by
-    replacing that dataclass with a modified copy. Raises ``ValueError`` for an unknown key or
-    a value of the wrong type.
+    Keys are dotted paths into the nested dataclasses (``buffer.kind=cer``, ``agent.lr=1e-3``;
+    ``task.<field>`` is a field of the UUV task, ``task=...`` alone names the task). The values
+    are parsed by OmegaConf and checked against each field's type; the ranges and choices are
+    checked by :meth:`TrainConfig.validate`. Returns a new :class:`TrainConfig` (``config`` is
+    not changed).
+
+    Raises:
+        ConfigError: an item without ``=`` (``override ... must look like key=value``), an
+            unknown key (``unknown configuration key 'x'``) or a value of the wrong type
+            (``seed expects an integer, got 'abc'``).
 
     Examples:
-        >>> cfg = apply_overrides(get_preset("uuv-quick"), ["task.success_bonus=500", "total_episodes=10"])
+        >>> cfg = apply_overrides(
+        ...     get_preset("uuv-quick"), ["task.success_bonus=500", "total_episodes=10"]
+        ... )
         >>> cfg.uuv_task.success_bonus, cfg.task, cfg.total_episodes
         (500.0, 'uuv', 10)
+        >>> apply_overrides(cfg, ["seed=1.5"])
+        Traceback (most recent call last):
+        ...
+        torchrl_bier.training.config.ConfigError: seed expects an integer, got '1.5'.
     """
+    schema = _schema(config)
     for item in overrides:
         if "=" not in item:
-            raise ValueError(
+            raise ConfigError(
                 f"override {item!r} must look like key=value (e.g. buffer.kind=cer)."
             )
-        key, text = item.split("=", 1)
-        parts = key.strip().split(".")
-        if len(parts) > 1 and parts[0] in _ALIASES:
-            parts[0] = _ALIASES[parts[0]]
-        config = _set_path(config, parts, text.strip(), key.strip())
-    return config
+        key, text = (part.strip() for part in item.split("=", 1))
+        head, dot, rest = key.partition(".")
+        path = f"{_ALIASES.get(head, head)}.{rest}" if dot else key
+        node = _node(schema, path)
+        if node is None:
+            raise ConfigError(f"unknown configuration key {key!r}.")
+        try:
+            OmegaConf.update(schema, path, _value(text, node), merge=False)
+        except OmegaConfBaseException as err:
+            raise _config_error(key, text, node, err) from None
+        except yaml.YAMLError:
+            raise ConfigError(f"{key}: cannot parse the value {text!r}.") from None
+    try:
+        return OmegaConf.to_object(schema)
+    except (
+        ValueError
+    ) as err:  # a frozen section's own check (UUVTaskConfig.__post_init__)
+        raise ConfigError(str(err)) from None

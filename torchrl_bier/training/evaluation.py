@@ -28,10 +28,9 @@ import torch
 from tensordict import TensorDictBase
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 
+from torchrl_bier.envs.scenarios import TABLE_SCENARIOS
 from torchrl_bier.training.config import TrainConfig
 from torchrl_bier.training.tasks import uuv_env_kwargs
-
-TABLE_SCENARIOS = ("baseline", "s1", "s2", "s3", "s4", "s5", "s6")
 
 #: The scalar metrics of a UUV evaluation (:func:`evaluate_policy`'s keys, the table's columns).
 UUV_METRICS = (

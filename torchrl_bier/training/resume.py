@@ -30,7 +30,7 @@ import os
 import subprocess
 from typing import Any
 
-from torchrl_bier.training.config import TrainConfig
+from torchrl_bier.training.config import ConfigError, TrainConfig
 
 __all__ = [
     "RESUMABLE_KEYS",
@@ -55,8 +55,9 @@ RESUMABLE_KEYS = (
 )
 
 
-class ResumeConfigError(ValueError):
-    """A resume was asked with a configuration that differs from the run's in learner keys."""
+class ResumeConfigError(ConfigError):
+    """A resume was asked with a configuration that differs from the run's in learner keys
+    (a :class:`~torchrl_bier.training.config.ConfigError`: the command line exits with status 2)."""
 
 
 def _flatten(data: dict[str, Any], prefix: str = "") -> dict[str, Any]:
