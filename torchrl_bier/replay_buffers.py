@@ -29,15 +29,11 @@ import dataclasses
 from typing import Any
 
 import torch
-from torchrl.data import (
-    LazyTensorStorage,
-    PrioritizedSampler,
-    RandomSampler,
-    TensorDictReplayBuffer,
-)
+from torchrl.data import LazyTensorStorage, RandomSampler, TensorDictReplayBuffer
 
 from torchrl_bier.checks import check_int, check_number
 from torchrl_bier.samplers import BIERSampler, CombinedSampler
+from torchrl_bier.samplers.prioritized import TensorStatePrioritizedSampler
 from torchrl_bier.storages import BIERStorage
 from torchrl_bier.storages.defaults import (
     BIER_DEFAULTS,
@@ -50,107 +46,13 @@ from torchrl_bier.writers import BIERWriter, FlatteningWriter
 __all__ = [
     "BIERReplayBuffer",
     "CERReplayBuffer",
-    "TensorStatePrioritizedSampler",
+    "TensorStatePrioritizedSampler",  # defined in torchrl_bier.samplers.prioritized
     "make_replay_buffer",
     "REPLAY_BUFFER_KINDS",
 ]
 
 #: The kinds :func:`make_replay_buffer` builds.
 REPLAY_BUFFER_KINDS = ("bier", "b1", "b2", "cer", "uniform", "per")
-
-
-class TensorStatePrioritizedSampler(PrioritizedSampler):
-    """TorchRL's :class:`~torchrl.data.PrioritizedSampler` whose ``state_dict`` is tensors and numbers.
-
-    The stock ``state_dict`` holds the C++ segment trees themselves, which
-    ``torch.load(weights_only=True)`` (how :func:`~torchrl_bier.training.checkpoint.load_checkpoint`
-    reads checkpoints) refuses. This one stores the trees' leaves as two tensors (the sum and min
-    trees, in the trees' dtype) and rebuilds the trees from them on load, so the sampler draws the
-    same indices and weights after a round trip. Sampling and priority updates are TorchRL's.
-    A stock state dict (with the tree objects) is still accepted by ``load_state_dict``.
-
-    Examples:
-        >>> import torch
-        >>> s = TensorStatePrioritizedSampler(4, alpha=0.6, beta=0.4)
-        >>> s.update_priority(torch.tensor([0, 1]), torch.tensor([1.0, 3.0]))
-        >>> sd = s.state_dict()
-        >>> sorted(k for k, v in sd.items() if isinstance(v, torch.Tensor))
-        ['max_priority', 'max_priority_index', 'min_tree_leaves', 'sum_tree_leaves']
-        >>> t = TensorStatePrioritizedSampler(4, alpha=0.6, beta=0.4)
-        >>> t.load_state_dict(sd)
-        >>> torch.equal(t.state_dict()["sum_tree_leaves"], sd["sum_tree_leaves"])
-        True
-    """
-
-    def _leaves(self, tree) -> torch.Tensor:
-        return torch.as_tensor(
-            tree[torch.arange(self._max_capacity, device=self.device)]
-        ).clone()
-
-    def state_dict(self) -> dict[str, Any]:
-        max_p, max_i = self._max_priority
-        return {
-            "_schema_version": self._STATE_SCHEMA_VERSION,
-            "_alpha": float(self._alpha),
-            "_beta": float(self._beta),
-            "_eps": float(self._eps),
-            "max_capacity": int(self._max_capacity),
-            "max_priority": None
-            if max_p is None
-            else torch.as_tensor(max_p).detach().clone(),
-            "max_priority_index": None
-            if max_i is None
-            else torch.as_tensor(max_i).detach().clone(),
-            "sum_tree_leaves": self._leaves(self._sum_tree),
-            "min_tree_leaves": self._leaves(self._min_tree),
-        }
-
-    def load_state_dict(self, state_dict: dict[str, Any]) -> None:
-        if "_sum_tree" in state_dict:  # TorchRL's own layout
-            super().load_state_dict(state_dict)
-            return
-        capacity = int(state_dict["max_capacity"])
-        if capacity != self._max_capacity:
-            raise ValueError(
-                f"the PER state holds {capacity} priorities, this sampler's max_capacity is "
-                f"{self._max_capacity}: build the buffer with capacity={capacity}."
-            )
-        sum_leaves, min_leaves = (
-            state_dict["sum_tree_leaves"],
-            state_dict["min_tree_leaves"],
-        )
-        for name, leaves in (
-            ("sum_tree_leaves", sum_leaves),
-            ("min_tree_leaves", min_leaves),
-        ):
-            if not isinstance(leaves, torch.Tensor) or leaves.shape != (capacity,):
-                raise ValueError(
-                    f"{name} must be a tensor of shape ({capacity},), got {leaves!r:.80}"
-                )
-        self._alpha = state_dict["_alpha"]
-        self._beta = state_dict["_beta"]
-        self._eps = state_dict["_eps"]
-        self._init()  # fresh trees (identity leaves), then the stored leaves where they differ
-        device = self.device
-        for tree, leaves in (
-            (self._sum_tree, sum_leaves),
-            (self._min_tree, min_leaves),
-        ):
-            leaves = leaves.to(device)
-            index = (leaves != tree.identity_element).nonzero().flatten()
-            if index.numel():
-                tree[index] = leaves[index]
-        max_p, max_i = state_dict["max_priority"], state_dict["max_priority_index"]
-        self._max_priority = (
-            None if max_p is None else max_p.clone(),
-            None if max_i is None else max_i.clone(),
-        )
-        if (
-            state_dict.get("_schema_version", 0) < 1
-            and self._max_priority_within_buffer
-            and self._max_priority[0] is not None
-        ):
-            self._recompute_max_priority_from_tree()
 
 
 def _bier_settings(

@@ -97,7 +97,7 @@ def test_validation():
         make_uuv_env("train", num_envs=0)
     with pytest.raises(ValueError, match="dtype"):
         make_uuv_env("train", dtype=torch.float16)
-    with pytest.raises(ValueError, match="pid_config"):
+    with pytest.raises(TypeError, match="pid_config"):
         make_uuv_env("train", pid_config={"tau_min": 0.1})
 
 

@@ -48,7 +48,7 @@ def _as_tensors(params: ParamsLike, like: torch.Tensor) -> RexROV2Tensors:
         return params.tensors(dtype=like.dtype, device=like.device)
     if isinstance(params, RexROV2Tensors):
         return params
-    raise ValueError(
+    raise TypeError(
         f"params must be a RexROV2Params or RexROV2Tensors, got {type(params).__name__}"
     )
 

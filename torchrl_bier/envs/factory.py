@@ -86,7 +86,7 @@ def make_uuv_env(
     if dtype not in (torch.float32, torch.float64):
         raise ValueError(f"dtype must be torch.float32 or torch.float64, got {dtype}")
     if not isinstance(pid_config, PIDConfig):
-        raise ValueError(
+        raise TypeError(
             f"pid_config must be a PIDConfig, got {type(pid_config).__name__}"
         )
     base = RexROV2Env(

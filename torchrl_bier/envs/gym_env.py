@@ -15,9 +15,10 @@ import numpy as np
 import torch
 from gymnasium import spaces
 
+from torchrl_bier.checks import check_finite
 from torchrl_bier.envs.factory import make_uuv_env
 from torchrl_bier.envs.observation import STATE_SIZE
-from torchrl_bier.envs.pid import NUM_POLES, check_finite
+from torchrl_bier.envs.pid import NUM_POLES
 
 __all__ = ["RexROV2GymEnv"]
 

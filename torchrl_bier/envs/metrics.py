@@ -247,10 +247,7 @@ def run_episodes(
         max_steps = int(env.base_env.max_episode_steps)
     if max_steps < 1:
         raise ValueError(f"max_steps must be >= 1, got {max_steps}")
-    if not isinstance(terminate_on_success, bool):
-        raise ValueError(
-            f"terminate_on_success must be a bool, got {terminate_on_success!r}"
-        )
+    check_bool("terminate_on_success", terminate_on_success)
     policy = (
         _pole_policy(controller, env)
         if isinstance(controller, torch.Tensor)

@@ -48,13 +48,14 @@ from tensordict import TensorDictBase
 from torchrl.data import Bounded, Composite, Unbounded
 from torchrl.envs.transforms import Transform
 
+from torchrl_bier.checks import check_finite, check_number
+
 __all__ = [
     "ACTION_MODES",
     "DEFAULT_RESIDUAL_SCALE",
     "PIDConfig",
     "residual_poles",
     "PolePlacementPID",
-    "check_finite",
     "monic_coefficients",
     "pid_control",
     "pole_placement_gains",
@@ -333,47 +334,6 @@ def residual_poles(
     return poles.clamp(tau_min, tau_max)
 
 
-def check_finite(value: torch.Tensor, *, name: str, allowed: str) -> None:
-    """Raises a ``ValueError`` if ``value`` holds NaN or inf, naming where and what is allowed.
-
-    For a batch ``[..., k]`` (``ndim >= 2``) the error lists the env rows (flattened batch
-    indices) with a non-finite entry; for a single vector ``[k]``, the entries. Costs one sum and
-    one host read per call (about 4 us at 1 x 18 and at 4096 x 18 values on one CPU thread).
-
-    Args:
-        value: the tensor to check.
-        name: the argument's name, for the message.
-        allowed: the allowed values, for the message.
-
-    Examples:
-        >>> import torch
-        >>> check_finite(torch.ones(2, 3), name="action", allowed="any finite value")
-        >>> check_finite(torch.tensor([[1.0, 2.0], [float("nan"), 0.0]]), name="action",
-        ...              allowed="finite values")
-        Traceback (most recent call last):
-        ...
-        ValueError: action must be finite: env rows [1] (1 of 2) hold NaN or inf; allowed: finite values.
-    """
-    if math.isfinite(
-        value.sum().item()
-    ):  # one pass: a NaN or inf entry makes the sum non-finite
-        return
-    if bool(torch.isfinite(value).all()):  # finite entries whose sum overflowed
-        return
-    if value.ndim >= 2:
-        bad = ~torch.isfinite(value.detach().reshape(-1, value.shape[-1])).all(-1)
-        where = "env rows"
-    else:
-        bad = ~torch.isfinite(value.detach().reshape(-1))
-        where = "entries"
-    idx = bad.nonzero().flatten().tolist()
-    shown = str(idx[:10])[:-1] + (", ...]" if len(idx) > 10 else "]")
-    raise ValueError(
-        f"{name} must be finite: {where} {shown} ({len(idx)} of {bad.numel()}) hold NaN or inf; "
-        f"allowed: {allowed}."
-    )
-
-
 def buffer_like(module: torch.nn.Module, name: str, like: torch.Tensor) -> torch.Tensor:
     """The module's buffer ``name`` in ``like``'s dtype and device, converted (and kept) on first use."""
     buf = getattr(module, name)
@@ -401,7 +361,7 @@ class PolePlacementPID(Transform):
     can only add adaptation to it. :data:`POLES_KEY` holds the poles applied in both modes.
 
     Poles outside ``[tau_min, tau_max]`` are clamped to it (residual actions to [-1, 1]); a NaN
-    or inf action raises a ``ValueError`` naming the env rows (:func:`check_finite`) before
+    or inf action raises a ``ValueError`` naming the env rows (:func:`~torchrl_bier.checks.check_finite`) before
     anything is computed or stored, so the env can be stepped again with a valid action. The check runs outside the
     (optionally compiled) kernel; setting the attribute ``validate_action = False`` skips it (its
     cost per step is measured in ``docs/benchmarks/env.md``).
@@ -463,7 +423,7 @@ class PolePlacementPID(Transform):
         if not dt > 0:
             raise ValueError(f"dt must be > 0, got {dt}")
         if not isinstance(config, PIDConfig):
-            raise ValueError(f"config must be a PIDConfig, got {type(config).__name__}")
+            raise TypeError(f"config must be a PIDConfig, got {type(config).__name__}")
         if action_mode not in ACTION_MODES:
             raise ValueError(
                 f"action_mode must be one of {ACTION_MODES}, got {action_mode!r}"
@@ -481,15 +441,7 @@ class PolePlacementPID(Transform):
                     f"base_poles must be 18 values in [{config.tau_min:g}, {config.tau_max:g}], "
                     f"got {base_poles.tolist()}"
                 )
-            if not (
-                isinstance(residual_scale, (int, float))
-                and not isinstance(residual_scale, bool)
-                and math.isfinite(residual_scale)
-                and residual_scale > 0
-            ):
-                raise ValueError(
-                    f"residual_scale must be a finite number > 0, got {residual_scale!r}"
-                )
+            check_number("residual_scale", residual_scale, low=0.0, low_open=True)
         elif base_poles is not None:
             raise ValueError("base_poles is used by action_mode='residual' only")
         self.action_mode = action_mode

@@ -16,7 +16,7 @@ from tensordict import TensorDict, TensorDictBase
 from torchrl.data import Bounded, Composite, Unbounded
 from torchrl.envs import EnvBase
 
-from torchrl_bier.checks import check_int, check_number
+from torchrl_bier.checks import check_bool, check_finite, check_int, check_number
 from torchrl_bier.envs.current import current_velocity_ned, gauss_markov_step
 from torchrl_bier.envs.dynamics import rk4_step
 from torchrl_bier.envs.geometry import vecmat, wrap_angle
@@ -345,18 +345,15 @@ class RexROV2Env(EnvBase):
         success_threshold = (
             task.success_threshold if success_threshold is None else success_threshold
         )
-        if not success_threshold > 0:
-            raise ValueError(
-                f"success_threshold must be > 0, got {success_threshold!r}"
-            )
+        success_threshold = check_number(
+            "success_threshold", success_threshold, low=0.0, low_open=True
+        )
         if dtype not in (torch.float32, torch.float64):
             raise ValueError(
                 f"dtype must be torch.float32 or torch.float64, got {dtype!r}"
             )
-        if not isinstance(terminate_on_success, bool):
-            raise ValueError(
-                f"terminate_on_success must be a bool, got {terminate_on_success!r}"
-            )
+        check_bool("terminate_on_success", terminate_on_success)
+        check_bool("compile_step", compile_step)
         if kernel not in KERNELS:
             raise ValueError(f"kernel must be one of {KERNELS}, got {kernel!r}")
         if kernel == "scalar" and compile_step:
@@ -634,10 +631,6 @@ class RexROV2Env(EnvBase):
         if action.dtype != self.dtype:
             action = action.to(self.dtype)
         if self.validate_action and not math.isfinite(action.sum().item()):
-            from torchrl_bier.envs.pid import (
-                check_finite,
-            )  # builds the message (shared with the PID)
-
             check_finite(
                 action,
                 name="'action' (body wrench, N and N m)",

@@ -23,7 +23,6 @@ Examples:
 from __future__ import annotations
 
 import dataclasses
-import math
 import typing
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -35,7 +34,7 @@ from omegaconf.errors import ConfigKeyError, OmegaConfBaseException
 
 from torchrl_bier.agents.parameter_noise import ParameterNoiseConfig
 from torchrl_bier.agents.sac import SACAgentConfig
-from torchrl_bier.checks import check_choice, check_int
+from torchrl_bier.checks import check_choice, check_int, check_number
 from torchrl_bier.envs.pid import ACTION_MODES, DEFAULT_RESIDUAL_SCALE
 from torchrl_bier.envs.scenarios import SCENARIOS
 from torchrl_bier.envs.task import UUVTaskConfig
@@ -251,15 +250,7 @@ class TrainConfig:
                 f"total_episodes must be an integer >= 0, got {self.total_episodes!r}."
             )
         check_choice("action_mode", self.action_mode, ACTION_MODES)
-        if not (
-            isinstance(self.residual_scale, (int, float))
-            and not isinstance(self.residual_scale, bool)
-            and math.isfinite(self.residual_scale)
-            and self.residual_scale > 0
-        ):
-            raise ValueError(
-                f"residual_scale must be a finite number > 0, got {self.residual_scale!r}."
-            )
+        check_number("residual_scale", self.residual_scale, low=0.0, low_open=True)
         if not isinstance(self.uuv_task, UUVTaskConfig):
             raise ValueError(
                 f"uuv_task must be a UUVTaskConfig, got {type(self.uuv_task).__name__}."
