@@ -15,13 +15,9 @@ from collections.abc import Iterable, Mapping
 
 import numpy as np
 
+from .records import PID_LABEL, PID_TRAIN_SUBDIR, is_run_record, read_record
+
 DEFAULT_RESULTS = os.path.join("docs", "results")
-
-
-PID_LABEL = "fixed-pid"
-
-
-PID_TRAIN_SUBDIR = "train-ends-at-success"
 
 
 REPORT_DIR = "report"
@@ -29,7 +25,8 @@ REPORT_DIR = "report"
 
 @dataclasses.dataclass
 class RunResult:
-    """One finished run's result folder."""
+    """One finished run's result folder; ``meta`` is its record (:class:`.records.RunRecord`,
+    as JSON)."""
 
     path: str
     meta: dict
@@ -97,7 +94,8 @@ def read_scalar(run_dir: str, name: str) -> tuple[np.ndarray, np.ndarray]:
 
 
 def read_table(path: str) -> list[dict]:
-    """Rows of an evaluation ``table1.csv`` (numbers as floats where they parse); ``[]`` if absent."""
+    """Rows of an evaluation ``table1.csv`` (numbers as floats where they parse); ``[]`` if
+    absent."""
     if not os.path.isfile(path):
         return []
     rows = []
@@ -122,7 +120,8 @@ def _read_json(path: str):
 
 
 def load_study(results_root: str, study: str) -> list[RunResult]:
-    """The finished runs of a study (complete ``run_meta.json``), sorted by preset, variant, seed."""
+    """The finished runs of a study (complete ``run_meta.json``), sorted by preset, variant,
+    seed."""
     root = os.path.join(results_root, study)
     runs = []
     if not os.path.isdir(root):
@@ -130,8 +129,8 @@ def load_study(results_root: str, study: str) -> list[RunResult]:
     for name in sorted(os.listdir(root)):
         if name in (PID_LABEL, REPORT_DIR):
             continue
-        meta = _read_json(os.path.join(root, name, "run_meta.json"))
-        if meta and meta.get("complete") and "variant" in meta:
+        meta = read_record(os.path.join(root, name))
+        if is_run_record(meta):
             runs.append(
                 RunResult(
                     os.path.join(root, name),
@@ -169,9 +168,9 @@ def group_cells(runs: Iterable[RunResult]) -> dict[tuple[str, str], list[RunResu
 def pid_references(
     pid: Mapping[str, list[dict]], override: float | None = None
 ) -> dict[str, float | None]:
-    """The dashed lines: ``train`` (the PID on training episodes that end at success, the reading of
-    the training curves; ``override`` replaces it) and ``eval`` (the PID on ``baseline``, full horizon,
-    the reading of the periodic evaluation)."""
+    """The dashed lines: ``train`` (the PID on training episodes that end at success, the
+    reading of the training curves; ``override`` replaces it) and ``eval`` (the PID on
+    ``baseline``, full horizon, the reading of the periodic evaluation)."""
     train = next(
         (
             r["norm_return_mean"]

@@ -607,13 +607,13 @@ def test_a_drained_queue_finishes_the_runs_going_and_starts_no_other(tmp_path, c
     s = _fake_study(3, preset="hopper")
     runner = _runner(tmp_path, s)
     drain = threading.Event()
-    original = runner.run_one
+    original = runner.collect
 
-    def run_one_then_drain(run):
-        drain.set()  # the signal arrives while this run trains
-        return original(run)
+    def collect_then_drain(run, **kw):
+        drain.set()  # the signal arrives while this run lands (before the next one's turn)
+        return original(run, **kw)
 
-    runner.run_one = run_one_then_drain
+    runner.collect = collect_then_drain
     lines = []
     outcomes = {
         o.label: o
@@ -635,7 +635,7 @@ def test_a_drained_queue_finishes_the_runs_going_and_starts_no_other(tmp_path, c
         if "train" in c
     ] == ["r0"]
     assert not (tmp_path / "runs/fake/r1").exists()
-    runner.run_one = original
+    runner.collect = original
     past = study.run_studies(
         [runner],
         jobs=2,
@@ -669,7 +669,7 @@ def test_start_until_is_validated(text):
 
 
 def test_start_until_is_the_next_occurrence():
-    when = study._clock_time("00:00")
+    when = study.clock_time("00:00")
     assert 0 < when - time.time() <= 24 * 3600
 
 
@@ -1000,10 +1000,10 @@ def test_finish_by_reads_the_cost_when_the_run_s_turn_comes(tmp_path, calls):
     root = tmp_path / "docs/results"
     s = _fake_study(2, preset="walker2d")
     runner = _runner(tmp_path, s)
-    original = runner.run_one
+    original = runner.collect
 
-    def run_then_record_a_slow_run_like_it(run):
-        out = original(run)
+    def run_then_record_a_slow_run_like_it(run, **kw):
+        out = original(run, **kw)
         _meta(
             root,
             "other",
@@ -1014,7 +1014,7 @@ def test_finish_by_reads_the_cost_when_the_run_s_turn_comes(tmp_path, calls):
         )
         return out
 
-    runner.run_one = run_then_record_a_slow_run_like_it
+    runner.collect = run_then_record_a_slow_run_like_it
     outcomes = {
         o.label: o.status
         for o in study.run_studies(

@@ -1,0 +1,376 @@
+"""The grids: every study as data (a named list of runs: preset, overrides, seed, label).
+
+Change a length here, in one place; a finished run is not re-run (its result folder is complete).
+The UUV scenario names come from :data:`torchrl_bier.envs.scenarios.SCENARIOS`.
+
+Examples:
+    >>> study = STUDIES["uuv-main"]
+    >>> len(study.runs), study.runs[0].label, study.is_uuv
+    (10, 'uuv-bier-seed0', True)
+    >>> run = STUDIES["uuv-b1-ablation"].run("uuv-b1-seq4-seed1")
+    >>> run.variant, run.seed, run.overrides[-1]
+    ('b1-seq4', 1, 'buffer.sequence_length=4')
+    >>> UUV_EVAL_SCENARIOS
+    ('baseline', 's1', 's2', 's3', 's4', 's5', 's6')
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Iterable, Sequence
+
+from torchrl_bier.envs.scenarios import SCENARIOS
+
+#: The training distribution's name among the scenarios (the others are Table 1's).
+TRAIN_SCENARIO = "train"
+if (
+    TRAIN_SCENARIO not in SCENARIOS
+):  # pragma: no cover - a renamed scenario must be seen here
+    raise ImportError(
+        f"torchrl_bier.envs.scenarios.SCENARIOS has no {TRAIN_SCENARIO!r}."
+    )
+#: The UUV preset of every UUV grid (its length is the preset's, chosen from a measured pilot).
+UUV_PRESET = "uuv-study"
+#: Table 1 of every UUV run and of the fixed PID: these scenarios, episodes and seed (the same
+#: episodes for every controller; the seed differs from every training and periodic-evaluation
+#: seed).
+UUV_EVAL_SCENARIOS = tuple(name for name in SCENARIOS if name != TRAIN_SCENARIO)
+UUV_EVAL_EPISODES = 500
+UUV_EVAL_SEED = 2023
+#: The fixed PID on the training distribution with episodes ending at success (the reading of
+#: the training episodes' curves), for the learning curves' dashed line.
+PID_TRAIN_EVAL_SEED = 2024
+#: The B1 ablation's runs are shorter than the main grid's (uuv-study: 240,000 steps, ~45 min):
+#: this many steps (128 episodes' worth of 16 vehicles, ~12 min; a multiple of 500, 800, 1000 and
+#: 16,000, so it fits the frames_per_batch of every UUV preset), episodes unbounded, and a
+#: deterministic evaluation every 8,000 steps (8 points along the curve instead of 4).
+B1_ABLATION_TOTAL_FRAMES = 64_000
+B1_ABLATION_EVAL_EVERY = 8_000
+#: MuJoCo lengths, sized from a measured pilot (experiments/README.md): ~75 updates/s on one
+#: core of this machine, one update per step after the presets' 10k random warm-up steps.
+HOPPER_TOTAL_FRAMES = 100_000  # ~22 min a run
+HOPPER_B1_ABLATION_TOTAL_FRAMES = 50_000  # ~10 min a run
+PENDULUM_TOTAL_FRAMES = {
+    "inverted-pendulum": 30_000,  # ~5 min a run
+    "inverted-double-pendulum": 50_000,
+}  # ~10 min a run
+WALKER_CHEETAH_TOTAL_FRAMES = 100_000  # ~22 min a run
+#: Every MuJoCo run: a checkpoint every 10k updates (~2 min of a run lost at most when killed).
+MUJOCO_COMMON = ("checkpoint_every_updates=10000",)
+PENDULUM_EVAL_EVERY = 5_000
+
+#: Short task names used in run labels.
+TASK_SHORT = {
+    "uuv-study": "uuv",
+    "uuv-paper": "uuv",
+    "uuv-quick": "uuv",
+    "hopper": "hopper",
+    "inverted-pendulum": "ip",
+    "inverted-double-pendulum": "idp",
+    "walker2d": "walker2d",
+    "halfcheetah": "halfcheetah",
+}
+
+#: Buffer variants: name -> overrides. ``b1-seq8`` equals ``b1`` with the default sequence rule.
+VARIANTS: dict[str, tuple[str, ...]] = {
+    "bier": ("buffer.kind=bier",),
+    "cer": ("buffer.kind=cer",),
+    "uniform": ("buffer.kind=uniform",),
+    "b1": ("buffer.kind=b1",),
+    "b2": ("buffer.kind=b2",),
+    "b1-seq4": (
+        "buffer.kind=b1",
+        "buffer.recency=sequences",
+        "buffer.sequence_length=4",
+    ),
+    "b1-seq8": (
+        "buffer.kind=b1",
+        "buffer.recency=sequences",
+        "buffer.sequence_length=8",
+    ),
+    "b1-seq16": (
+        "buffer.kind=b1",
+        "buffer.recency=sequences",
+        "buffer.sequence_length=16",
+    ),
+    "b1-ere": ("buffer.kind=b1", "buffer.recency=ere"),
+    "b1-exponential": ("buffer.kind=b1", "buffer.recency=exponential"),
+    "b1-uniform": ("buffer.kind=b1", "buffer.recency=uniform"),
+}
+B1_RULES = ("b1-seq4", "b1-seq8", "b1-seq16", "b1-ere", "b1-exponential", "b1-uniform")
+
+#: The paper's literal reading (the success step pays the bonus and ends the episode; the action is
+#: the 18 poles), pinned in the grids that ran under it before the presets' default changed.
+LITERAL_READING = ("task.success_mode=terminate", "action_mode=absolute")
+#: The objective pilot's readings (issue "A learned controller that beats the tuned PID"): BIER
+#: under each success reading (``task.success_mode``) and action mode, ``<reading>-<action mode>``.
+OBJECTIVE_VARIANTS: dict[str, tuple[str, ...]] = {
+    f"{mode.replace('_', '-')}-{action}": (
+        "buffer.kind=bier",
+        f"task.success_mode={mode}",
+        f"action_mode={action}",
+    )
+    for mode, action in (
+        ("continue", "residual"),
+        ("terminal_value", "residual"),
+        ("continue", "absolute"),
+        ("terminal_value", "absolute"),
+        ("terminate", "absolute"),
+    )
+}
+VARIANTS.update(OBJECTIVE_VARIANTS)
+#: A smaller residual scale (kappa = ln 1.5: an action of +-1 scales a pole by 1.5): the remedy
+#: the pilot's diagnostics point to (the learned residual moved the poles by ~1.8x where the
+#: headroom needs small changes).
+VARIANTS["terminal-value-residual-k-ln1.5"] = (
+    *OBJECTIVE_VARIANTS["terminal-value-residual"],
+    "residual_scale=0.4054651",
+)
+#: The pilot's runs are the B1 ablation's length (64,000 steps, evaluation every 8,000).
+OBJECTIVE_PILOT_TOTAL_FRAMES = 64_000
+#: The reading the pilot found to learn best (its highest mean Table-1 baseline score over seeds),
+#: with which BIER and CER are compared again (``uuv-objective-main``), at the pilot's length.
+OBJECTIVE_MAIN_VARIANT = "terminal-value-residual"
+OBJECTIVE_LENGTH = (
+    f"total_frames={OBJECTIVE_PILOT_TOTAL_FRAMES}",
+    "total_episodes=0",
+    f"eval_every_frames={B1_ABLATION_EVAL_EVERY}",
+)
+
+
+@dataclasses.dataclass(frozen=True)
+class Run:
+    """One training run of a study.
+
+    Attributes:
+        label: unique within its study; the run folder's name (``run_name``) and the result
+            folder's name.
+        preset: the trainer preset (``torchrl-bier train --preset``).
+        seed: the run's seed.
+        variant: the buffer variant (a key of :data:`VARIANTS` or any name); with ``preset`` it
+            names the cell the report pools seeds in.
+        overrides: ``key=value`` overrides, applied in order (the seed, log folder and run name
+            are added by the runner).
+    """
+
+    label: str
+    preset: str
+    seed: int
+    variant: str
+    overrides: tuple[str, ...] = ()
+
+    @property
+    def is_uuv(self) -> bool:
+        return self.preset.startswith("uuv")
+
+
+@dataclasses.dataclass(frozen=True)
+class Study:
+    """A named grid of runs (see :data:`STUDIES`)."""
+
+    name: str
+    description: str
+    runs: tuple[Run, ...]
+
+    def __post_init__(self) -> None:
+        labels = [r.label for r in self.runs]
+        dup = sorted({x for x in labels if labels.count(x) > 1})
+        if dup:
+            raise ValueError(
+                f"study {self.name!r}: run labels must be unique, repeated: {dup}."
+            )
+
+    @property
+    def is_uuv(self) -> bool:
+        return any(r.is_uuv for r in self.runs)
+
+    def run(self, label: str) -> Run:
+        for r in self.runs:
+            if r.label == label:
+                return r
+        raise KeyError(f"study {self.name!r} has no run {label!r}.")
+
+
+def grid(
+    preset: str,
+    variants: Iterable[str],
+    seeds: Iterable[int],
+    common: Sequence[str] = (),
+) -> tuple[Run, ...]:
+    """The runs of ``variants x seeds`` on one preset, labelled ``<task>-<variant>-seed<S>``.
+
+    Seed-major order (every variant of seed 0, then of seed 1, ...): a study stopped half-way
+    leaves complete seeds of every cell rather than all seeds of the first cells. ``common``
+    overrides come before the variant's own (so a variant's setting wins).
+
+    Examples:
+        >>> [r.label for r in grid("hopper", ["bier", "cer"], [0, 1])]
+        ['hopper-bier-seed0', 'hopper-cer-seed0', 'hopper-bier-seed1', 'hopper-cer-seed1']
+    """
+    short = TASK_SHORT.get(preset, preset)
+    return tuple(
+        Run(
+            label=f"{short}-{v}-seed{s}",
+            preset=preset,
+            seed=s,
+            variant=v,
+            overrides=(*common, *VARIANTS[v]),
+        )
+        for s in seeds
+        for v in variants
+    )
+
+
+def _study(name: str, description: str, *runs: Iterable[Run]) -> Study:
+    return Study(
+        name=name,
+        description=description,
+        runs=tuple(r for group in runs for r in group),
+    )
+
+
+_B1_ABLATION_LEN = (
+    f"total_frames={B1_ABLATION_TOTAL_FRAMES}",
+    "total_episodes=0",
+    f"eval_every_frames={B1_ABLATION_EVAL_EVERY}",
+    *LITERAL_READING,
+)
+#: The ablation's BIER cell keeps the B1 sequence length it began with (the default became 16
+#: from the ablation's first three seeds).
+ABLATION_BIER_SEQUENCE_LENGTH = "buffer.sequence_length=8"
+
+STUDIES: dict[str, Study] = {
+    s.name: s
+    for s in (
+        _study(
+            "uuv-b1-ablation",
+            "B1's replay rule on the UUV (B1 alone: trajectory sequences of 4, 8, 16, "
+            "ERE single rows, exponential, uniform) and BIER with B1 sequences of 8 "
+            "(the default when the ablation began); shortened runs.",
+            *(
+                (
+                    *grid(UUV_PRESET, B1_RULES, [s], _B1_ABLATION_LEN),
+                    # BIER as it ran when the ablation began (B1 sequences of 8, the
+                    # provisional default then; pinned so that later seeds of the cell
+                    # equal its first ones)
+                    *grid(
+                        UUV_PRESET,
+                        ["bier"],
+                        [s],
+                        (*_B1_ABLATION_LEN, ABLATION_BIER_SEQUENCE_LENGTH),
+                    ),
+                )
+                for s in range(5)
+            ),
+        ),
+        _study(
+            "uuv-objective-pilot",
+            "BIER under the three success readings (terminate: the literal text; "
+            "continue: full-horizon episodes, bonus once; terminal_value: the bonus plus "
+            "C1 x steps left) with absolute poles, and continue / terminal_value with "
+            "residual poles (a = 0 is the tuned PID); 2 seeds, 64,000 steps.",
+            grid(UUV_PRESET, list(OBJECTIVE_VARIANTS), [0, 1], OBJECTIVE_LENGTH),
+        ),
+        _study(
+            "uuv-objective-main",
+            "BIER vs CER (5 seeds each) under the reading the pilot found to learn best "
+            f"({OBJECTIVE_MAIN_VARIANT}), 64,000 steps.",
+            grid(
+                UUV_PRESET,
+                ["bier", "cer"],
+                range(5),
+                (*OBJECTIVE_LENGTH, *OBJECTIVE_VARIANTS[OBJECTIVE_MAIN_VARIANT][1:]),
+            ),
+        ),
+        _study(
+            "uuv-objective-scale",
+            "BIER, terminal_value, residual poles with kappa = ln 1.5 instead of ln 3; "
+            "2 seeds, the pilot's length.",
+            grid(
+                UUV_PRESET,
+                ["terminal-value-residual-k-ln1.5"],
+                [0, 1],
+                OBJECTIVE_LENGTH,
+            ),
+        ),
+        _study(
+            "uuv-main",
+            "The paper's comparison on the UUV: BIER vs CER, 5 seeds (uuv-study preset).",
+            grid(UUV_PRESET, ["bier", "cer"], range(5), LITERAL_READING),
+        ),
+        _study(
+            "uuv-uniform",
+            "Uniform replay on the UUV, 3 seeds (uuv-study preset), Table 1's third column.",
+            grid(UUV_PRESET, ["uniform"], range(3), LITERAL_READING),
+        ),
+        _study(
+            "hopper",
+            "The paper's Hopper ablation: BIER, CER, B1 alone, B2 alone; 3 seeds.",
+            grid(
+                "hopper",
+                ["bier", "cer", "b1", "b2"],
+                range(3),
+                (f"total_frames={HOPPER_TOTAL_FRAMES}", *MUJOCO_COMMON),
+            ),
+        ),
+        _study(
+            "hopper-b1-ablation",
+            "B1's replay rule on Hopper (B1 alone), 2 seeds, shortened runs.",
+            grid(
+                "hopper",
+                B1_RULES,
+                [0, 1],
+                (f"total_frames={HOPPER_B1_ABLATION_TOTAL_FRAMES}", *MUJOCO_COMMON),
+            ),
+        ),
+        _study(
+            "pendulums",
+            "InvertedPendulum-v5 and InvertedDoublePendulum-v5: BIER vs CER, 3 seeds.",
+            *(
+                grid(
+                    p,
+                    ["bier", "cer"],
+                    range(3),
+                    (
+                        f"total_frames={n}",
+                        f"eval_every_frames={PENDULUM_EVAL_EVERY}",
+                        *MUJOCO_COMMON,
+                    ),
+                )
+                for p, n in PENDULUM_TOTAL_FRAMES.items()
+            ),
+        ),
+        _study(
+            "walker-cheetah",
+            "Walker2d-v5 and HalfCheetah-v5: BIER vs CER, 3 seeds.",
+            *(
+                grid(
+                    p,
+                    ["bier", "cer"],
+                    range(3),
+                    (f"total_frames={WALKER_CHEETAH_TOTAL_FRAMES}", *MUJOCO_COMMON),
+                )
+                for p in ("walker2d", "halfcheetah")
+            ),
+        ),
+    )
+}
+
+
+def run_device(run: Run) -> str:
+    """The device a run trains on: its last ``device=`` override, else its preset's.
+
+    Examples:
+        >>> run_device(Run("x", "hopper", 0, "bier", ("device=cuda:0",)))
+        'cuda:0'
+    """
+    for override in reversed(run.overrides):
+        key, _, value = override.partition("=")
+        if key == "device":
+            return value
+    try:
+        from torchrl_bier.training.config import PRESETS
+    except ImportError:  # pragma: no cover - the package is installed with the runner
+        return "cpu"
+    preset = PRESETS.get(run.preset)
+    return str(preset().device) if preset is not None else "cpu"
