@@ -390,7 +390,7 @@ def test_a_non_finite_reward_is_refused_and_changes_nothing(bad):
     assert torch.equal(storage.get(storage.stored_rows())["id"], rows_before)
     assert rb.write_count == 60
     # B2's running mean is still finite and still admits (one NaN would have disabled it for good)
-    assert math.isfinite(storage._reward_sum)
+    assert math.isfinite(storage.admission.reward_sum)
     good = td.clone()
     good["next", "reward"][1, 3] = 100.0
     index = rb.extend(good)
@@ -426,4 +426,4 @@ def test_dropped_non_finite_rewards_keep_the_phase_and_the_mean():
         rb.extend(td)
         assert storage.sequential.read_in_order()["id"].tolist() == list(naive.b1)
         assert storage.optimistic.read_in_order()["id"].tolist() == list(naive.b2)
-        assert math.isfinite(storage._reward_sum)
+        assert math.isfinite(storage.admission.reward_sum)

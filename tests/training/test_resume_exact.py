@@ -78,7 +78,7 @@ def test_resume_restores_the_whole_learner_state(tmp_path, preset, kind):
     if (
         kind == "bier"
     ):  # by design a resume ends B1's open trajectories (the collector is new)
-        assert resumed.buffer.storage._traj_table["key"].numel() == 0
+        assert resumed.buffer.storage.admission.traj_table["key"].numel() == 0
         first.buffer.storage.end_trajectories()
     a, b = first.state_dict(), resumed.state_dict()
     # networks, targets, temperature, Adam moments, shuffling generator, buffer (rows, admission state,

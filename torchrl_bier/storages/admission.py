@@ -16,6 +16,8 @@
 
 Nothing here knows about TorchRL storages: the functions take and return CPU
 tensors and plain numbers, and the state they need is passed in and returned.
+:class:`AdmissionState` declares that state once (its fields, ``state_dict``, load and
+clone), for :class:`~torchrl_bier.storages.BIERStorage` to carry between batches.
 They compute on NumPy views of the tensors (no copies): on batches of about a
 thousand rows NumPy's per-call cost is a few times lower than torch's, and
 ``extend`` runs these functions on every collected batch.
@@ -42,10 +44,15 @@ Examples:
 
 from __future__ import annotations
 
+import dataclasses
+from dataclasses import dataclass, field
+from typing import Any
+
 import numpy as np
 import torch
 
 __all__ = [
+    "AdmissionState",
     "stream_trajectory_keys",
     "stride_keep_with_links",
     "empty_trajectory_table",
@@ -60,6 +67,111 @@ def empty_trajectory_table() -> dict[str, torch.Tensor]:
         name: torch.zeros(0, dtype=torch.long)
         for name in ("key", "number", "count", "last_slot")
     }
+
+
+def _copy(value: Any) -> Any:
+    """A copy of one admission field that shares no tensor with ``value``."""
+    if isinstance(value, torch.Tensor):
+        return value.clone()
+    if isinstance(value, dict):
+        return {key: _copy(item) for key, item in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [int(item) for item in value]
+    return value
+
+
+#: How a scalar field is read back from a state dict, by its annotation.
+_SCALAR_LOADERS = {"int": int, "float": float}
+
+
+@dataclass
+class AdmissionState:
+    """What BIER's two admission rules carry from one batch to the next, declared once.
+
+    The state of :class:`~torchrl_bier.storages.BIERStorage` besides its rows: each field is
+    saved by :meth:`state_dict` (under the same name), read back by :meth:`from_state_dict` and
+    copied by :meth:`clone`, all from this one list of fields. Index 0 of ``cursors`` / ``lens``
+    is B1, index 1 is B2.
+
+    Attributes:
+        cursors: the slot (relative to its memory) the next stored row of each memory takes.
+        lens: rows held by each memory.
+        reward_seen: rewards B2's running mean has counted so far (all of them, admitted or not).
+        reward_sum: sum of the rewards in B2's window (the last ``reward_window``), float64.
+        reward_history: ``[reward_window]`` float64 ring of those rewards (``None`` before any).
+        traj_table: B1's open trajectories (:func:`empty_trajectory_table`'s columns: key,
+            number, count of rows seen, slot of the last stored row).
+        next_number: the trajectory number the next new trajectory gets (never reused).
+        env_keys: ``[num_envs]`` int64 key of each environment's open trajectory, for data
+            without ``("collector", "traj_ids")`` (``None`` before any such batch).
+        env_prev_done: ``[num_envs]`` bool, whether each environment's last row ended its
+            trajectory.
+        next_key: the next unused (negative) key of :func:`stream_trajectory_keys`.
+        b1_number: ``[cap1]`` int64 trajectory number of every B1 slot (``-1``: not written).
+        b1_prev: ``[cap1]`` int64 slot of the previous stored row of the same trajectory.
+
+    Examples:
+        >>> state = AdmissionState()
+        >>> state.cursors, state.reward_seen, state.reward_history is None
+        ([0, 0], 0, True)
+        >>> copy = AdmissionState.from_state_dict(state.state_dict())
+        >>> copy == state, copy.traj_table is state.traj_table
+        (True, False)
+    """
+
+    cursors: list[int] = field(default_factory=lambda: [0, 0])
+    lens: list[int] = field(default_factory=lambda: [0, 0])
+    reward_seen: int = 0
+    reward_sum: float = 0.0
+    reward_history: torch.Tensor | None = None
+    traj_table: dict[str, torch.Tensor] = field(default_factory=empty_trajectory_table)
+    next_number: int = 0
+    env_keys: torch.Tensor | None = None
+    env_prev_done: torch.Tensor | None = None
+    next_key: int = -1
+    b1_number: torch.Tensor | None = None
+    b1_prev: torch.Tensor | None = None
+
+    def state_dict(self) -> dict[str, Any]:
+        """Every field by name, copied (tensors, lists of ints and plain numbers)."""
+        return {f.name: _copy(getattr(self, f.name)) for f in dataclasses.fields(self)}
+
+    @classmethod
+    def from_state_dict(cls, state: dict[str, Any]) -> AdmissionState:
+        """The state saved by :meth:`state_dict` (copied; extra keys are ignored).
+
+        Raises:
+            KeyError: a field is missing from ``state``.
+        """
+        values = {}
+        for f in dataclasses.fields(cls):
+            load = _SCALAR_LOADERS.get(f.type, _copy)
+            values[f.name] = load(state[f.name])
+        return cls(**values)
+
+    def clone(self) -> AdmissionState:
+        """A deep copy (no tensor shared)."""
+        return AdmissionState.from_state_dict(self.state_dict())
+
+    def __eq__(self, other: object) -> bool:
+        if not isinstance(other, AdmissionState):
+            return NotImplemented
+        return all(
+            _equal(getattr(self, f.name), getattr(other, f.name))
+            for f in dataclasses.fields(self)
+        )
+
+
+def _equal(a: Any, b: Any) -> bool:
+    if isinstance(a, torch.Tensor) or isinstance(b, torch.Tensor):
+        return (
+            isinstance(a, torch.Tensor)
+            and isinstance(b, torch.Tensor)
+            and torch.equal(a, b)
+        )
+    if isinstance(a, dict) and isinstance(b, dict):
+        return a.keys() == b.keys() and all(_equal(a[k], b[k]) for k in a)
+    return a == b
 
 
 def stream_trajectory_keys(

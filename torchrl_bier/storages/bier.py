@@ -18,10 +18,23 @@ Time order of a batch (the order B2 sees rewards and both memories store rows):
 * ``[num_envs, T]`` input (a TorchRL collector's native layout): step ``t`` of all
   environments before step ``t + 1``.
 
-The admission state (cursors, stride phases, B2's reward window) lives in the
-process that extends the buffer: use a single-process writer (TorchRL's
-``Collector``, or ``rb.extend`` in the main process), not a multi-process collector
-that writes the buffer from its workers.
+The admission state (:class:`~torchrl_bier.storages.admission.AdmissionState`: cursors, stride
+phases, B2's reward window, B1's trajectory links) lives in the process that extends the buffer:
+use a single-process writer (TorchRL's ``Collector``, or ``rb.extend`` in the main process), not
+a multi-process collector that writes the buffer from its workers.
+
+Why the admission plan lives in the storage, not in :class:`~torchrl_bier.writers.BIERWriter`:
+TorchRL puts admission in writers (``TensorDictMaxValueWriter`` decides which rows stay) over a
+storage that only holds rows and whose cursor the writer owns. BIER's storage is two memories
+with a cursor each, and (1) B1's plan needs B1's cursor and capacity to link every kept row to
+the slot of its trajectory's previous row (:func:`~torchrl_bier.storages.admission.stride_keep_with_links`),
+so deciding and placing are one computation; (2) those links are per-slot columns of the storage,
+read by the sampler (:meth:`BIERStorage.trajectory_links`) and overwritten with the rows; (3)
+TorchRL saves and loads a buffer's storage and writer separately (``state_dict``, ``dumps``): with
+the state in the storage, the rows and the state that admitted them travel together, and a storage
+loaded beside a fresh writer still admits against its own reward window. The rules themselves are
+pure functions (:mod:`~torchrl_bier.storages.admission`); the writer stays TorchRL's thin writer
+(it hands the batch to :meth:`BIERStorage.write_transitions`, counts and notifies).
 
 Trajectories (for B1's stride phase) are identified by ``("collector", "traj_ids")``
 when the data carries it; otherwise each environment of a ``[num_envs, T]`` batch
@@ -53,6 +66,7 @@ Examples:
 
 from __future__ import annotations
 
+import dataclasses
 from pathlib import Path
 from typing import Any
 
@@ -63,6 +77,7 @@ from torchrl.data.replay_buffers.storages import LazyTensorStorage, Storage
 
 from torchrl_bier.checks import check_int, check_number
 from torchrl_bier.storages.admission import (
+    AdmissionState,
     empty_trajectory_table,
     outgoing_rewards,
     running_mean_admission,
@@ -142,10 +157,10 @@ class BIERMemory(Storage):
     @property
     def cursor(self) -> int:
         """Slot (relative) that the next stored row will take."""
-        return self._parent._cursors[self._memory]
+        return self._parent.admission.cursors[self._memory]
 
     def __len__(self) -> int:
-        return self._parent._lens[self._memory]
+        return self._parent.admission.lens[self._memory]
 
     def physical_index(self, index) -> Any:
         """Maps relative indices (int, slice, tensor) to rows of the parent storage."""
@@ -295,39 +310,20 @@ class BIERStorage(LazyTensorStorage):
         self.optimistic = BIERMemory(self, OPTIMISTIC)
 
     # ------------------------------------------------------------------ state
+    @property
+    def admission(self) -> AdmissionState:
+        """The admission state (cursors, B2's reward window, B1's trajectories; read-only)."""
+        return self._state
+
     def _reset_state(self) -> None:
-        self._cursors = [0, 0]
-        self._lens = [0, 0]
-        self._reward_seen = 0
-        self._reward_sum = 0.0
-        self._reward_history = None
-        # B1's trajectories: the open ones (by key), the number and predecessor of every B1 slot
-        self._traj_table = empty_trajectory_table()
-        self._next_number = 0
-        self._env_keys = None
-        self._env_prev_done = None
-        self._next_key = -1
-        self._b1_number = None
-        self._b1_prev = None
+        self._state = AdmissionState()
         self._len = 0
 
     def _admission_state(self) -> dict[str, Any]:
-        def clone(x):
-            return None if x is None else x.clone()
-
+        """What ``state_dict()["bier"]`` and ``dumps`` save: the admission state's fields and
+        the settings a loaded state must match."""
         return {
-            "cursors": list(self._cursors),
-            "lens": list(self._lens),
-            "reward_seen": self._reward_seen,
-            "reward_sum": self._reward_sum,
-            "reward_history": clone(self._reward_history),
-            "traj_table": {k: v.clone() for k, v in self._traj_table.items()},
-            "next_number": self._next_number,
-            "env_keys": clone(self._env_keys),
-            "env_prev_done": clone(self._env_prev_done),
-            "next_key": self._next_key,
-            "b1_number": clone(self._b1_number),
-            "b1_prev": clone(self._b1_prev),
+            **self._state.state_dict(),
             "capacities": list(self._capacities),
             "stride": self.stride,
             "reward_window": self.reward_window,
@@ -339,32 +335,20 @@ class BIERStorage(LazyTensorStorage):
                 "This BIERStorage state was written by an older torchrl-bier (before B1 kept its "
                 "trajectory links) and cannot be loaded: B1's sequence replay needs them."
             )
-        for name in ("capacities", "stride", "reward_window"):
-            mine = (
-                list(self._capacities) if name == "capacities" else getattr(self, name)
-            )
+        settings = {
+            "capacities": list(self._capacities),
+            "stride": self.stride,
+            "reward_window": self.reward_window,
+        }
+        for name, mine in settings.items():
             theirs = list(state[name]) if name == "capacities" else state[name]
             if theirs != mine:
                 raise ValueError(
-                    f"Cannot load a BIERStorage state with {name}={theirs} into one with {name}={mine}."
+                    f"Cannot load a BIERStorage state with {name}={theirs} into one with "
+                    f"{name}={mine}."
                 )
-
-        def clone(x):
-            return None if x is None else x.clone()
-
-        self._cursors = [int(c) for c in state["cursors"]]
-        self._lens = [int(c) for c in state["lens"]]
-        self._reward_seen = int(state["reward_seen"])
-        self._reward_sum = float(state["reward_sum"])
-        self._reward_history = clone(state["reward_history"])
-        self._traj_table = {k: v.clone() for k, v in state["traj_table"].items()}
-        self._next_number = int(state["next_number"])
-        self._env_keys = clone(state["env_keys"])
-        self._env_prev_done = clone(state["env_prev_done"])
-        self._next_key = int(state["next_key"])
-        self._b1_number = clone(state["b1_number"])
-        self._b1_prev = clone(state["b1_prev"])
-        self._len = sum(self._lens)
+        self._state = AdmissionState.from_state_dict(state)
+        self._len = sum(self._state.lens)
         self.__dict__.pop("_dest_leaves", None)  # the rows may live in new tensors now
 
     def end_trajectories(self) -> None:
@@ -388,9 +372,10 @@ class BIERStorage(LazyTensorStorage):
             >>> rb.extend(TensorDict({("next", "reward"): torch.zeros(2, 1)}, [2]))[0]  # position 0 again: kept
             tensor(2)
         """
-        self._traj_table = empty_trajectory_table()
-        if self._env_prev_done is not None:
-            self._env_prev_done = torch.ones_like(self._env_prev_done)
+        state = self._state
+        state.traj_table = empty_trajectory_table()
+        if state.env_prev_done is not None:
+            state.env_prev_done = torch.ones_like(state.env_prev_done)
 
     def state_dict(self) -> dict[str, Any]:
         state = super().state_dict()
@@ -416,7 +401,7 @@ class BIERStorage(LazyTensorStorage):
         self._reset_state()
 
     def __len__(self) -> int:
-        return self._lens[0] + self._lens[1]
+        return self._state.lens[0] + self._state.lens[1]
 
     @property
     def sequential_capacity(self) -> int:
@@ -430,15 +415,12 @@ class BIERStorage(LazyTensorStorage):
 
     @property
     def _is_full(self) -> bool:
-        return (
-            self._lens[0] == self._capacities[0]
-            and self._lens[1] == self._capacities[1]
-        )
+        return list(self._state.lens) == list(self._capacities)
 
     # ------------------------------------------------------------------ reads
     def stored_rows(self) -> torch.Tensor:
         """Physical rows holding data: B1's then B2's, each in slot order."""
-        n1, n2 = self._lens
+        n1, n2 = self._state.lens
         cap1 = self._capacities[SEQUENTIAL]
         return torch.cat([torch.arange(n1), torch.arange(cap1, cap1 + n2)])
 
@@ -454,7 +436,7 @@ class BIERStorage(LazyTensorStorage):
 
     def _rand_given_ndim(self, batch_size: int) -> torch.Tensor:
         # uniform over every stored row of both memories (used by TorchRL's RandomSampler)
-        n1, n2 = self._lens
+        n1, n2 = self._state.lens
         if n1 + n2 == 0:
             raise RuntimeError("Cannot sample from an empty BIERStorage.")
         r = torch.randint(n1 + n2, (batch_size,), generator=self._rng)
@@ -501,7 +483,7 @@ class BIERStorage(LazyTensorStorage):
             ends = done
         else:
             starts = _row_flags(data, IS_INIT_KEY, shape).clone()
-            env_keys, prev_done = self._env_keys, self._env_prev_done
+            env_keys, prev_done = self._state.env_keys, self._state.env_prev_done
             if env_keys is None:
                 env_keys = torch.full((num_envs,), -1, dtype=torch.long)
                 prev_done = torch.ones(num_envs, dtype=torch.bool)
@@ -514,7 +496,7 @@ class BIERStorage(LazyTensorStorage):
             starts[:, 0] |= prev_done
             starts[:, 1:] |= done[:, :-1]
             keys, last_keys, next_key = stream_trajectory_keys(
-                starts, env_keys, self._next_key
+                starts, env_keys, self._state.next_key
             )
             ends = done.clone()
             ends[:, :-1] |= starts[
@@ -530,10 +512,10 @@ class BIERStorage(LazyTensorStorage):
         keep, numbers, links, table, next_number = stride_keep_with_links(
             time_major(keys).contiguous(),
             time_major(ends).contiguous(),
-            self._traj_table,
+            self._state.traj_table,
             stride=self.stride,
-            next_number=self._next_number,
-            cursor=self._cursors[SEQUENTIAL],
+            next_number=self._state.next_number,
+            cursor=self._state.cursors[SEQUENTIAL],
             capacity=self._capacities[SEQUENTIAL],
             store=store,
         )
@@ -566,41 +548,43 @@ class BIERStorage(LazyTensorStorage):
     def _optimistic_plan(self, rewards: torch.Tensor) -> tuple[torch.Tensor, dict]:
         """B2's running-mean rule over ``rewards`` (time order), without changing any state."""
         window = self.reward_window
-        history = self._reward_history
+        history = self._state.reward_history
         if history is None:
             history = torch.zeros(window, dtype=torch.float64)
-        seen = self._reward_seen
+        seen = self._state.reward_seen
         out = outgoing_rewards(rewards, history, seen, window)
         admit, reward_sum = running_mean_admission(
-            rewards, out, self._reward_sum, seen, window, self.reward_tie_rtol
+            rewards, out, self._state.reward_sum, seen, window, self.reward_tie_rtol
         )
         return admit, {"rewards": rewards, "reward_sum": reward_sum, "history": history}
 
     def _commit_optimistic(self, plan: dict) -> None:
         """Writes the batch's rewards into B2's reward ring and moves the running sum on."""
         rewards, history = plan["rewards"], plan["history"]
-        n, window, seen = rewards.shape[0], self.reward_window, self._reward_seen
+        n, window, seen = rewards.shape[0], self.reward_window, self._state.reward_seen
         tail = min(n, window)
         start = (seen + n - tail) % window
         head = min(tail, window - start)
         history[start : start + head] = rewards[n - tail : n - tail + head]
         history[: tail - head] = rewards[n - tail + head :]
-        self._reward_history = history
-        self._reward_sum = plan["reward_sum"]
-        self._reward_seen = seen + n
+        state = self._state
+        state.reward_history = history
+        state.reward_sum = plan["reward_sum"]
+        state.reward_seen = seen + n
 
     def _set_links(
         self, slots: torch.Tensor, numbers: torch.Tensor, links: torch.Tensor
     ) -> None:
         """Records the trajectory number and predecessor slot of the B1 rows just stored."""
-        if self._b1_number is None:
+        state = self._state
+        if state.b1_number is None:
             cap1 = self._capacities[SEQUENTIAL]
-            self._b1_number = torch.full((cap1,), -1, dtype=torch.long)
-            self._b1_prev = torch.full((cap1,), -1, dtype=torch.long)
+            state.b1_number = torch.full((cap1,), -1, dtype=torch.long)
+            state.b1_prev = torch.full((cap1,), -1, dtype=torch.long)
         kept = slots.numel()
         if kept:
-            self._b1_number[slots] = numbers[numbers.numel() - kept :]
-            self._b1_prev[slots] = links[links.numel() - kept :]
+            state.b1_number[slots] = numbers[numbers.numel() - kept :]
+            state.b1_prev[slots] = links[links.numel() - kept :]
 
     def trajectory_links(self) -> tuple[torch.Tensor, torch.Tensor]:
         """``(numbers, previous)`` of B1's slots: each stored row's trajectory number (assigned by
@@ -624,10 +608,10 @@ class BIERStorage(LazyTensorStorage):
             ([0, 1, 0, 1, 0, 1], [-1, -1, 0, 1, 2, 3])
         """
         cap1 = self._capacities[SEQUENTIAL]
-        if self._b1_number is None:
+        if self._state.b1_number is None:
             empty = torch.full((cap1,), -1, dtype=torch.long)
             return empty, empty.clone()
-        return self._b1_number, self._b1_prev
+        return self._state.b1_number, self._state.b1_prev
 
     def _assign(
         self, memory: int, mask_tm: torch.Tensor, tm_to_flat: torch.Tensor | None
@@ -644,7 +628,8 @@ class BIERStorage(LazyTensorStorage):
         if k > cap:  # only the newest ``cap`` rows survive this batch
             pos = pos[k - cap :]
         kept = pos.shape[0]
-        first = (self._cursors[memory] + k - kept) % cap
+        cursors, lens = self._state.cursors, self._state.lens
+        first = (cursors[memory] + k - kept) % cap
         offset = 0 if memory == SEQUENTIAL else self._capacities[SEQUENTIAL]
         head = min(kept, cap - first)
         slots = np.arange(offset + first, offset + first + kept)
@@ -653,8 +638,8 @@ class BIERStorage(LazyTensorStorage):
         segments = [(offset + first, 0, head)]
         if head < kept:
             segments.append((offset, head, kept))
-        self._cursors[memory] = (self._cursors[memory] + k) % cap
-        self._lens[memory] = min(self._lens[memory] + k, cap)
+        cursors[memory] = (cursors[memory] + k) % cap
+        lens[memory] = min(lens[memory] + k, cap)
         sources = pos if tm_to_flat is None else tm_to_flat[pos]
         return torch.from_numpy(sources), torch.from_numpy(slots), segments
 
@@ -792,8 +777,7 @@ class BIERStorage(LazyTensorStorage):
             writes.append(self._assign(OPTIMISTIC, admit, tm_to_flat))
         if SEQUENTIAL in plans:
             keep, numbers, links, b1_state = plans[SEQUENTIAL]
-            for name, value in b1_state.items():
-                setattr(self, f"_{name}", value)
+            self._state = dataclasses.replace(self._state, **b1_state)
             write = self._assign(SEQUENTIAL, keep, tm_to_flat)
             self._set_links(write[1], numbers, links)
             writes.append(write)
