@@ -85,7 +85,8 @@ class RayExecutor(Executor):
             ray.init(address=address or "local", **init_kwargs)
         self._jobs, self.gpus_per_run = jobs, gpus
         # the workers import this package from the checkout (same path on every node)
-        self._task = ray.remote(_execute_in_worker).options(
+        self._task = ray.remote(_execute_in_worker)
+        self._options = dict(
             num_cpus=1,
             max_retries=max_retries,
             retry_exceptions=False,
@@ -100,7 +101,7 @@ class RayExecutor(Executor):
         return max(1, int(self._ray.cluster_resources().get("CPU", 1)))
 
     def submit(self, work: Work, *, cuda: bool = False):
-        options = {"name": work.label}
+        options = {**self._options, "name": work.label}
         if cuda:
             options["num_gpus"] = self.gpus_per_run
         ref = self._task.options(**options).remote(work)

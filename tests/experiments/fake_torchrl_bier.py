@@ -1,4 +1,5 @@
-"""A stand-in for the ``torchrl-bier`` console script in the study runner's tests (no torch, ~30 ms).
+"""A stand-in for the ``torchrl-bier`` console script in the study runner's tests (no torch,
+~30 ms).
 
 It speaks the runner's two command lines and leaves the files the real commands leave:
 
@@ -13,7 +14,9 @@ It speaks the runner's two command lines and leaves the files the real commands 
 Every call appends its argv to the JSON-lines file named by ``$FAKE_TRAINER_CALLS``. When
 ``$FAKE_TRAINER_KILL`` names the run, the training stops half-way after its checkpoint and the
 process kills itself with SIGKILL (a run killed mid-way); ``$FAKE_TRAINER_SLEEP`` seconds: it
-sleeps half-way (a run still going).
+sleeps half-way (a run still going); ``$FAKE_TRAINER_HANG_ONCE`` names a marker file: the
+first training to reach half-way creates it and hangs there (a run whose worker is then
+killed), the next ones go on.
 """
 
 import csv
@@ -56,6 +59,10 @@ def train(argv):
                 os.kill(os.getpid(), signal.SIGKILL)
             if os.environ.get("FAKE_TRAINER_SLEEP") and frames >= total // 2:
                 time.sleep(float(os.environ["FAKE_TRAINER_SLEEP"]))
+            marker = os.environ.get("FAKE_TRAINER_HANG_ONCE")
+            if marker and frames >= total // 2 and not os.path.exists(marker):
+                open(marker, "w").close()
+                time.sleep(120)
     with open(os.path.join(run_dir, "summary.json"), "w") as f:
         json.dump({"commit": "fake", "frames": frames, "episodes": frames // 100}, f)
     print(f"done: {frames} steps")

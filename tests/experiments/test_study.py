@@ -8,7 +8,6 @@ except in the last test, which trains and evaluates a 200-step UUV run with the 
 import dataclasses
 import doctest
 import json
-import os
 import signal
 import socket
 import subprocess
@@ -17,14 +16,12 @@ import time
 
 import pytest
 
-from tests.experiments.experiment_modules import load_experiment
-
-HERE = os.path.dirname(os.path.abspath(__file__))
-REPO = os.path.dirname(os.path.dirname(HERE))
-FAKE = [sys.executable, os.path.join(HERE, "fake_torchrl_bier.py")]
-
-
-study = load_experiment("study")
+from tests.experiments.study_fixtures import REPO, TINY, study
+from tests.experiments.study_fixtures import fake_study as _fake_study
+from tests.experiments.study_fixtures import git as _git
+from tests.experiments.study_fixtures import make_runner as _runner
+from tests.experiments.study_fixtures import read_calls as _calls
+from tests.experiments.study_fixtures import train_calls as _train_calls
 
 
 def test_docstring_examples():
@@ -80,7 +77,8 @@ def test_the_grids_are_the_issue_s():
 
 @pytest.mark.parametrize("name", sorted(study.STUDIES))
 def test_every_run_is_a_valid_command_of_the_real_cli(name):
-    """Each run's command parses with the real ``torchrl-bier`` parser and gives the intended config."""
+    """Each run's command parses with the real ``torchrl-bier`` parser and gives the intended
+    config."""
     from torchrl_bier.cli import build_parser
     from torchrl_bier.training import apply_overrides, get_preset
 
@@ -170,56 +168,6 @@ def test_labels_must_be_unique_and_only_must_match():
 
 
 # ------------------------------------------------------------------ the runner, with the stand-in
-def _fake_study(n=3, preset="uuv-quick"):
-    runs = tuple(
-        study.Run(
-            label=f"r{i}",
-            preset=preset,
-            seed=i,
-            variant="bier",
-            overrides=("buffer.kind=bier", "total_frames=400"),
-        )
-        for i in range(n)
-    )
-    return study.Study(name="fake", description="a fake grid", runs=runs)
-
-
-def _runner(tmp_path, s, **kw):
-    kw.setdefault("jobs", 2)
-    return study.StudyRunner(
-        s,
-        repo=str(tmp_path),
-        results_root="docs/results",
-        runs_root=str(tmp_path / "runs"),
-        base=FAKE,
-        nice=None,
-        eval_episodes=3,
-        eval_scenarios=("baseline", "s1"),
-        heartbeat_s=0.2,
-        echo=lambda line: None,
-        **kw,
-    )
-
-
-def _calls(path):
-    if not os.path.isfile(path):
-        return []
-    with open(path) as f:
-        return [json.loads(line) for line in f]
-
-
-def _train_calls(path, label):
-    return [c for c in _calls(path) if "train" in c and f"run_name={label}" in c]
-
-
-@pytest.fixture
-def calls(tmp_path, monkeypatch):
-    path = str(tmp_path / "calls.jsonl")
-    monkeypatch.setenv("FAKE_TRAINER_CALLS", path)
-    monkeypatch.delenv("FAKE_TRAINER_KILL", raising=False)
-    return path
-
-
 def test_a_half_finished_grid_skips_resumes_and_starts(tmp_path, calls):
     s = _fake_study()
     runner = _runner(tmp_path, s)
@@ -377,7 +325,8 @@ def test_a_killed_run_is_recorded_and_resumed_and_a_failure_does_not_stop_the_ot
     )
     assert outcomes["r1"].status == "done"
     assert not (tmp_path / "docs/results/fake/r0").exists()
-    # the runner itself was killed during a later attempt: its open record is closed with the last heartbeat
+    # the runner itself was killed during a later attempt: its open record is closed with the
+    # last heartbeat
     (tmp_path / "runs/fake/r0/study_attempt.json").write_text(
         json.dumps(
             {
@@ -505,12 +454,6 @@ def test_a_trained_run_whose_copy_was_interrupted_is_not_retrained(tmp_path, cal
     assert (partial / "summary.json").is_file()
 
 
-def _git(repo, *args):
-    return subprocess.run(
-        ["git", *args], cwd=repo, capture_output=True, text=True, check=True
-    ).stdout
-
-
 def test_git_commit_commits_only_the_run_folder(tmp_path, calls):
     repo = str(tmp_path)
     _git(repo, "init", "-q")
@@ -535,19 +478,6 @@ def test_git_commit_commits_only_the_run_folder(tmp_path, calls):
 
 
 # ------------------------------------------------------------------------ one tiny real run
-TINY = (
-    "buffer.kind=bier",
-    "total_frames=200",
-    "num_envs=2",
-    "frames_per_batch=100",
-    "init_random_frames=100",
-    "agent.num_cells=16,16",
-    "agent.batch_size=16",
-    "buffer.capacity=1000",
-    "eval_every_frames=0",
-)
-
-
 def test_a_tiny_real_run_trains_evaluates_and_lands_in_results(tmp_path):
     s = study.Study(
         name="tiny",
@@ -600,8 +530,9 @@ def test_a_tiny_real_run_trains_evaluates_and_lands_in_results(tmp_path):
 
 
 def test_a_drained_queue_finishes_the_runs_going_and_starts_no_other(tmp_path, calls):
-    """``drain`` set while the first run trains: that run lands, the others are ``deferred`` (not
-    started, no run folder), and a later call runs them; a ``start_until`` already past starts nothing."""
+    """``drain`` set while the first run lands: it lands, the others are ``deferred`` (not
+    started, no run folder), and a later call runs them; a ``start_until`` already past starts
+    nothing."""
     import threading
 
     s = _fake_study(3, preset="hopper")
@@ -755,7 +686,8 @@ def test_the_measured_cost_of_a_run_is_the_median_of_runs_like_it(tmp_path):
         complete=False,
     )
     runner = _runner(tmp_path, _fake_study(2, preset="hopper"))
-    # median of 900 (600 train + 300 evaluation), 1200 and 700: buffers differ, the length is the same
+    # median of 900 (600 train + 300 evaluation), 1200 and 700: buffers differ, the length is
+    # the same
     assert runner.measured_wall_s("r0") == 900.0
     assert runner.measured_wall_s(study.PID_LABEL) is None
     assert (
@@ -1048,3 +980,57 @@ def test_finish_by_is_parsed_like_start_until():
             )
     with pytest.raises(SystemExit):  # a cost for --finish-by only
         study.main(["--study", "hopper", "--unmeasured-cost", "25"])
+
+
+RUNNER_MODULES = (
+    "grids",
+    "commands",
+    "work",
+    "processes",
+    "executors",
+    "costs",
+    "deadline",
+)
+
+
+@pytest.mark.parametrize("name", RUNNER_MODULES)
+def test_runner_docstring_examples(name):
+    import importlib
+
+    module = importlib.import_module(f"runner.{name}")
+    result = doctest.testmod(
+        module, optionflags=doctest.ELLIPSIS | doctest.NORMALIZE_WHITESPACE
+    )
+    assert result.attempted > 0 and result.failed == 0
+
+
+def test_the_run_record_is_one_schema_for_the_runner_and_the_report(tmp_path):
+    import importlib
+
+    records = importlib.import_module("reporting.records")
+    results = importlib.import_module("reporting.results")
+    assert results.PID_LABEL is records.PID_LABEL == study.PID_LABEL
+    records.write_record(str(tmp_path), {"label": "x", "complete": True})
+    assert records.is_complete(str(tmp_path)) and not records.is_run_record(
+        records.read_record(str(tmp_path))
+    )
+    assert not (tmp_path / "run_meta.json.tmp").exists()
+
+
+def test_the_executor_is_chosen_on_the_command_line(monkeypatch):
+    args = study.build_parser().parse_args(["--study", "hopper"])
+    assert (args.executor, args.jobs, args.storage) == ("local", None, "runs/studies")
+    args = study.build_parser().parse_args(["--study", "hopper", "--runs", "/x"])
+    assert args.storage == "/x"
+    with pytest.raises(SystemExit):  # Ray's options without Ray
+        study.main(["--study", "hopper", "--ray-address", "auto"])
+    with pytest.raises(SystemExit):
+        study.build_parser().parse_args(["--study", "hopper", "--gpus-per-run", "2"])
+    with pytest.raises(ValueError, match="executor must be one of"):
+        study.make_executor("slurm")
+    ex = study.make_executor("local")
+    assert (ex.name, ex.slots) == ("local", 2)
+    ex.close()
+    monkeypatch.setitem(sys.modules, "ray", None)  # not installed
+    with pytest.raises(ImportError, match=r"torchrl-bier\[cluster\]"):
+        study.make_executor("ray")
