@@ -44,8 +44,8 @@ def test_random_in_bounds_poles_never_produce_a_non_finite_value(scenario):
     base = env.base_env
     g = torch.Generator().manual_seed(7)
     td = env.reset()
-    first_current = base._current_ned.clone()
-    jump_step = base._jump_step.clone()
+    first_current = base.state.current_ned.clone()
+    jump_step = base.state.jump_step.clone()
     ever_done = torch.zeros(n, dtype=torch.bool)
     finite = torch.ones(
         STEPS, dtype=torch.bool
@@ -60,10 +60,10 @@ def test_random_in_bounds_poles_never_produce_a_non_finite_value(scenario):
             nxt["applied_wrench"],
             nxt["errors"],
             *(nxt[k] for k in PID_STATE_KEYS),
-            base._eta,
-            base._nu,
-            base._omega,
-            base._current_ned,
+            base.state.eta,
+            base.state.nu,
+            base.state.omega,
+            base.state.current_ned,
         ]
         finite[t] = torch.stack([torch.isfinite(v).all() for v in values]).all()
         if t < STEPS - 1:

@@ -1,5 +1,7 @@
 """The scalar step (float64 Python arithmetic) against the tensor kernel, and the env's kernel choice."""
 
+import dataclasses
+
 import pytest
 import torch
 from torchrl.envs.utils import check_env_specs
@@ -14,21 +16,12 @@ from torchrl_bier.envs.scalar_step import (
     task_step_scalar,
 )
 from torchrl_bier.envs.scenarios import SCENARIOS
-from torchrl_bier.envs.task import SUCCESS_MODES
+from torchrl_bier.envs.state import StepResult, VehicleState
+from torchrl_bier.envs.task import SUCCESS_MODES, UUVTaskConfig
 
 P = RexROV2Params()
 F64 = torch.float64
-KW = dict(
-    dt=0.05,
-    substeps=2,
-    time_constant=P.thruster_time_constant,
-    reward_scale=40.0,
-    error_scale=10.0,
-    success_bonus=1000.0,
-    max_episode_steps=500,
-    success_steps=100,
-    success_threshold=0.05,
-)
+TASK = UUVTaskConfig()  # 0.05 s, C1 40, C2 10, bonus 1000, 500 steps, 100 in 0.05
 
 
 def _random_inputs(n: int, seed: int, *, wrench_scale: float = 2000.0, dtype=F64):
@@ -53,12 +46,28 @@ def _random_inputs(n: int, seed: int, *, wrench_scale: float = 2000.0, dtype=F64
     )
 
 
-def _both(inputs: dict, dtype=F64, **overrides):
-    kw = {**KW, **overrides}
-    args = list(inputs.values())
-    return task_step(*args, P.tensors(dtype=dtype), **kw), task_step_scalar(
-        *args, scalar_constants(P), **kw
+def _both(inputs: dict, dtype=F64, *, bonus_paid=None, substeps=2, **task):
+    """The tensor kernel and the scalar step on the same state (``inputs``'s fields)."""
+    inputs = dict(inputs)
+    action = inputs.pop("action")
+    n = action.shape[0]
+    state = VehicleState.zeros(n, num_thrusters=6, dtype=inputs["eta"].dtype)._replace(
+        **inputs
     )
+    if bonus_paid is not None:
+        state = state._replace(bonus_paid=bonus_paid)
+    cfg = dataclasses.replace(TASK, **task)
+    kw = dict(substeps=substeps, time_constant=P.thruster_time_constant)
+    return (
+        task_step(state, action, P.tensors(dtype=dtype), cfg, **kw),
+        task_step_scalar(state, action, scalar_constants(P), cfg, **kw),
+    )
+
+
+def _fields(result):
+    """``(name, tensor)`` of every output: the next state's fields, then the outcome's."""
+    yield from zip(VehicleState._fields, result.state, strict=True)
+    yield from zip(StepResult._fields[1:], result[1:], strict=True)
 
 
 @pytest.mark.parametrize("success_mode", SUCCESS_MODES)
@@ -82,14 +91,13 @@ def test_scalar_step_equals_the_tensor_kernel_in_float64(
     ref, fast = _both(
         inputs,
         success_mode=success_mode,
-        add_success_bonus=add_success_bonus,
+        success_reward="add" if add_success_bonus else "replace",
         success_threshold=10.0,
         bonus_paid=bonus_paid,
     )  # a wide threshold: successes happen
-    assert (
-        ref.success.any() and (~ref.success).any() and ref.truncated.any()
-    )  # every branch is taken
-    for name, a, b in zip(ref._fields, ref, fast):
+    success = ref.state.success
+    assert success.any() and (~success).any() and ref.truncated.any()  # every branch
+    for (name, a), (_, b) in zip(_fields(ref), _fields(fast), strict=True):
         assert a.dtype == b.dtype and a.shape == b.shape, name
         if a.is_floating_point():
             torch.testing.assert_close(b, a, rtol=1e-10, atol=1e-9, msg=name)
@@ -125,8 +133,8 @@ def test_success_and_truncation_rows():
     inputs["step_count"] = torch.tensor([[10], [499], [499], [499]])
     ref, fast = _both(inputs)
     assert (
-        fast.success.flatten().tolist()
-        == ref.success.flatten().tolist()
+        fast.state.success.flatten().tolist()
+        == ref.state.success.flatten().tolist()
         == [True, False, False, True]
     )
     assert (
@@ -140,7 +148,7 @@ def test_success_and_truncation_rows():
 def test_float32_inputs_give_float32_outputs_close_to_the_float32_kernel():
     inputs = _random_inputs(16, seed=7, dtype=torch.float32)
     ref, fast = _both(inputs, dtype=torch.float32)
-    for name, a, b in zip(ref._fields, ref, fast):
+    for (name, a), (_, b) in zip(_fields(ref), _fields(fast), strict=True):
         assert a.dtype == b.dtype, name
         if a.is_floating_point():
             torch.testing.assert_close(b, a, rtol=1e-4, atol=1e-3, msg=name)
@@ -260,8 +268,8 @@ def test_scalar_step_fuzz_random_in_bounds_poles_stay_finite(scenario):
             nxt["observation"],
             nxt["reward"],
             nxt["applied_wrench"],
-            env.base_env._eta,
-            env.base_env._nu,
-            env.base_env._omega,
+            env.base_env.state.eta,
+            env.base_env.state.nu,
+            env.base_env.state.omega,
         ):
             assert torch.isfinite(value).all(), t

@@ -155,15 +155,15 @@ def test_get_scenario():
 def test_s6_current_jumps_exactly_at_the_drawn_step():
     env = RexROV2Env(num_envs=6, scenario="s6", seed=3)
     env.reset()
-    jump = env._jump_step.clone()
-    before = env._current_ned.clone()
-    after = env._jump_current_ned.clone()
+    jump = env.state.jump_step.clone()
+    before = env.state.current_ned.clone()
+    after = env.state.jump_current_ned.clone()
     assert not torch.allclose(before, after)
     td = env.reset()
     jump, before, after = (
-        env._jump_step.clone(),
-        env._current_ned.clone(),
-        env._jump_current_ned.clone(),
+        env.state.jump_step.clone(),
+        env.state.current_ned.clone(),
+        env.state.jump_current_ned.clone(),
     )
     action = torch.zeros(6, 6)
     currents = []

@@ -46,9 +46,11 @@ def _hold(
     rows = []
     for t in range(steps):
         if reset_counter_at is not None and t == reset_counter_at:
-            env._in_thr = torch.zeros_like(
-                env._in_thr
-            )  # the vehicle left the threshold for a step
+            env._state = (
+                env.state._replace(  # the vehicle left the threshold for a step
+                    in_threshold_steps=torch.zeros_like(env.state.in_threshold_steps)
+                )
+            )
         nxt = env.step(td.set("action", HOLD))["next"]
         rows.append(
             {
@@ -89,9 +91,9 @@ def test_continue_runs_the_horizon_and_pays_the_bonus_once_even_after_re_enterin
     rewards, done = [], []
     for t in range(300):
         if t == 150:
-            env._in_thr = torch.zeros_like(
-                env._in_thr
-            )  # left the threshold: the counter restarts
+            env._state = env.state._replace(  # left the threshold: the counter restarts
+                in_threshold_steps=torch.zeros_like(env.state.in_threshold_steps)
+            )
         nxt = env.step(td.set("action", HOLD))["next"]
         rewards.append(nxt["reward"].item())
         done.append((nxt["terminated"].item(), nxt["truncated"].item()))
@@ -115,7 +117,7 @@ def test_the_bonus_state_restarts_with_the_episode_and_survives_a_checkpoint():
     td = env.reset()
     for _ in range(110):
         td = env.step(td.set("action", HOLD))["next"]
-    assert env._bonus_paid.all()
+    assert env.state.bonus_paid.all()
     clone = RexROV2Env(
         num_envs=1,
         scenario=STILL,
@@ -124,9 +126,9 @@ def test_the_bonus_state_restarts_with_the_episode_and_survives_a_checkpoint():
         task=UUVTaskConfig(success_mode="continue"),
     )
     clone.load_state_dict(env.state_dict())
-    assert clone._bonus_paid.all()
+    assert clone.state.bonus_paid.all()
     env.reset()
-    assert not env._bonus_paid.any()
+    assert not env.state.bonus_paid.any()
 
 
 @pytest.mark.parametrize("mode", SUCCESS_MODES)

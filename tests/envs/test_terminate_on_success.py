@@ -92,5 +92,5 @@ def test_specs_and_validation():
         RexROV2Env(num_envs=2, scenario="s1", seed=0, terminate_on_success=False)
     )
     assert RexROV2Env(num_envs=1).terminate_on_success
-    with pytest.raises(ValueError, match="terminate_on_success"):
+    with pytest.raises(TypeError, match="terminate_on_success"):
         RexROV2Env(num_envs=1, terminate_on_success=1)

@@ -3,7 +3,8 @@
 The environment is a thin TorchRL shell around pure functions: :func:`plant_step` (thrusters +
 RK4 of :mod:`torchrl_bier.envs.dynamics`) and :func:`task_step` (current jump, tracking errors,
 reward, success and truncation of :mod:`torchrl_bier.envs.task`). The vehicle state lives in the
-environment's tensors; every step writes it out under ``"next"`` (see :class:`RexROV2Env`).
+environment's :class:`~torchrl_bier.envs.state.VehicleState`; every step writes it out under
+``"next"`` (see :class:`RexROV2Env`).
 """
 
 from __future__ import annotations
@@ -27,8 +28,8 @@ from torchrl_bier.envs.scalar_step import (
     task_step_scalar,
 )
 from torchrl_bier.envs.scenarios import Scenario, get_scenario, sample_scenario
+from torchrl_bier.envs.state import StepResult, VehicleState, checkpoint_key
 from torchrl_bier.envs.task import (
-    TaskStepOutput,
     UUVTaskConfig,
     reward_from_error,
     success_outcome,
@@ -41,7 +42,8 @@ __all__ = [
     "RexROV2Env",
     "plant_step",
     "task_step",
-    "TaskStepOutput",
+    "StepResult",
+    "VehicleState",
     "DEFAULT_SUBSTEPS",
     "KERNELS",
 ]
@@ -110,114 +112,105 @@ def plant_step(
 
 
 def task_step(
-    eta: torch.Tensor,
-    nu: torch.Tensor,
-    omega: torch.Tensor,
-    current_ned: torch.Tensor,
-    jump_current_ned: torch.Tensor,
-    jump_step: torch.Tensor,
-    setpoint: torch.Tensor,
-    step_count: torch.Tensor,
-    in_threshold_steps: torch.Tensor,
+    state: VehicleState,
     action: torch.Tensor,
     params: RexROV2Tensors,
+    task: UUVTaskConfig,
     *,
-    dt: float,
     substeps: int,
     time_constant: float,
-    reward_scale: float,
-    error_scale: float,
-    success_bonus: float,
-    max_episode_steps: int,
-    success_steps: int,
-    success_threshold: float,
-    add_success_bonus: bool = False,
-    success_mode: str = "terminate",
-    bonus_paid: torch.Tensor | None = None,
-) -> TaskStepOutput:
+) -> StepResult:
     """One step of the tracking task for a batch of vehicles (pure function).
 
-    The current switches to ``jump_current_ned`` on the step whose index (steps already taken)
-    equals ``jump_step``; then :func:`plant_step`; then errors, reward, success, truncation.
-    Every constant is a plain number (the fields of :class:`UUVTaskConfig`), so a compiled kernel
-    is reused by every environment with the same values. The success step pays ``success_bonus``
-    alone, or the tracking reward plus ``success_bonus`` with ``add_success_bonus=True``
-    (:attr:`UUVTaskConfig.success_reward`). ``success`` is the condition (``success_steps``
-    consecutive in-threshold steps) holding at this step. ``success_mode``
-    (:data:`~torchrl_bier.envs.task.SUCCESS_MODES`, :func:`~torchrl_bier.envs.task.success_outcome`):
+    The current switches to ``state.jump_current_ned`` on the step whose index (steps already
+    taken) equals ``state.jump_step``; then :func:`plant_step` over ``task.control_dt`` with the
+    commanded wrench ``action``; then errors, reward, success, truncation. The constants are
+    ``task``'s fields (:class:`UUVTaskConfig`, frozen, plain numbers), so a compiled kernel is
+    reused by every environment with the same values. The success step pays
+    ``task.success_bonus`` alone, or the tracking reward plus the bonus with
+    ``success_reward="add"``. ``success`` is the condition (``success_steps`` consecutive
+    in-threshold steps) holding at this step. ``task.success_mode``
+    (:data:`~torchrl_bier.envs.task.SUCCESS_MODES`,
+    :func:`~torchrl_bier.envs.task.success_outcome`):
     ``"terminate"`` ends the episode at the success step; ``"terminal_value"`` ends it there and
     adds ``reward_scale x (max_episode_steps - step_count)`` to the bonus; ``"continue"`` ends
-    nothing (truncation at ``max_episode_steps``) and pays the bonus on the first step at which a
-    run of in-threshold steps reaches ``success_steps``, unless ``bonus_paid`` (``[N, 1]`` bool,
-    ``None``: no bonus paid yet) says the episode has paid it already.
+    nothing (truncation at ``max_episode_steps``) and pays the bonus on the first step at which
+    a run of in-threshold steps reaches ``success_steps``, unless ``state.bonus_paid`` says the
+    episode has paid it already.
+
+    Args:
+        state: the vehicles before the step (:class:`~torchrl_bier.envs.state.VehicleState`).
+        action: ``[N, 6]`` commanded body wrench (FRD; N, N m).
+        params: :class:`RexROV2Tensors` in the state's dtype and device.
+        task: the task's constants (``control_dt`` is the step, s).
+        substeps: RK4 steps per control step (>= 1). time_constant: rotor lag T (s).
+
+    Returns:
+        :class:`~torchrl_bier.envs.state.StepResult`: the state after the step (the current
+        parameters, jump, set point carried over) and ``reward``, ``terminated``,
+        ``truncated``, ``done``, all ``[N, 1]``.
 
     Examples:
         >>> p = RexROV2Params().tensors()
-        >>> z6, z3, z1 = torch.zeros(2, 6), torch.zeros(2, 3), torch.zeros(2, 1, dtype=torch.int64)
-        >>> out = task_step(z6, z6, z6, z3, z3, z1 - 1, torch.full((2, 1), 0.3), z1, z1, z6, p,
-        ...                 dt=0.05, substeps=1, time_constant=0.05, reward_scale=40.0, error_scale=10.0,
-        ...                 success_bonus=1000.0, max_episode_steps=500, success_steps=100, success_threshold=0.05)
-        >>> out.step_count.tolist(), out.errors.shape
-        ([[1], [1]], torch.Size([2, 6]))
+        >>> s = VehicleState.zeros(2, num_thrusters=6)._replace(setpoint=torch.full((2, 1), 0.3))
+        >>> kw = dict(substeps=1, time_constant=0.05)
+        >>> out = task_step(s, torch.zeros(2, 6), p, UUVTaskConfig(), **kw)
+        >>> out.state.step_count.tolist(), out.state.errors.shape, out.reward.shape
+        ([[1], [1]], torch.Size([2, 6]), torch.Size([2, 1]))
     """
-    current_ned = torch.where(step_count == jump_step, jump_current_ned, current_ned)
+    current_ned = torch.where(
+        state.step_count == state.jump_step, state.jump_current_ned, state.current_ned
+    )
     eta, nu, omega, applied = plant_step(
-        eta,
-        nu,
-        omega,
+        state.eta,
+        state.nu,
+        state.omega,
         action,
         current_ned,
         params,
-        dt=dt,
+        dt=task.control_dt,
         substeps=substeps,
         time_constant=time_constant,
     )
     eta = torch.cat([eta[..., :3], wrap_angle(eta[..., 3:])], -1)
-    step_count = step_count + 1
-    errors = tracking_errors(eta, nu, setpoint)
+    step_count = state.step_count + 1
+    errors = tracking_errors(eta, nu, state.setpoint)
     e_l2 = torch.linalg.vector_norm(errors, dim=-1, keepdim=True)
     in_threshold_steps = update_in_threshold_steps(
-        errors, in_threshold_steps, success_threshold
+        errors, state.in_threshold_steps, task.success_threshold
     )
-    if bonus_paid is None:
-        bonus_paid = torch.zeros_like(in_threshold_steps, dtype=torch.bool)
     success, paid, terminated, truncated, bonus_paid = success_outcome(
         in_threshold_steps,
         step_count,
-        bonus_paid,
-        success_steps=success_steps,
-        max_episode_steps=max_episode_steps,
-        success_mode=success_mode,
+        state.bonus_paid,
+        success_steps=task.success_steps,
+        max_episode_steps=task.max_episode_steps,
+        success_mode=task.success_mode,
     )
-    steps_left = (
-        max_episode_steps - step_count if success_mode == "terminal_value" else None
-    )
+    terminal_value = task.success_mode == "terminal_value"
     reward = reward_from_error(
         e_l2,
         paid,
-        reward_scale=reward_scale,
-        error_scale=error_scale,
-        success_bonus=success_bonus,
-        add_success_bonus=add_success_bonus,
-        steps_left=steps_left,
+        reward_scale=task.reward_scale,
+        error_scale=task.error_scale,
+        success_bonus=task.success_bonus,
+        add_success_bonus=task.success_reward == "add",
+        steps_left=task.max_episode_steps - step_count if terminal_value else None,
     )
-    return TaskStepOutput(
-        eta,
-        nu,
-        omega,
-        current_ned,
-        applied,
-        step_count,
-        in_threshold_steps,
-        errors,
-        e_l2,
-        success,
-        reward,
-        terminated,
-        truncated,
-        terminated | truncated,
-        bonus_paid,
+    after = state._replace(
+        eta=eta,
+        nu=nu,
+        omega=omega,
+        current_ned=current_ned,
+        applied_wrench=applied,
+        step_count=step_count,
+        in_threshold_steps=in_threshold_steps,
+        bonus_paid=bonus_paid,
+        errors=errors,
+        e_l2=e_l2,
+        success=success,
     )
+    return StepResult(after, reward, terminated, truncated, terminated | truncated)
 
 
 def _new_tensordict(
@@ -377,6 +370,14 @@ class RexROV2Env(EnvBase):
             success_steps=int(success_steps),
             success_threshold=float(success_threshold),
         )
+        #: The constants the step kernel takes: the task with the success mode in force here.
+        self._kernel_task = dataclasses.replace(
+            self.task,
+            success_mode=self.success_mode,
+            reward_scale=float(task.reward_scale),
+            error_scale=float(task.error_scale),
+            success_bonus=float(task.success_bonus),
+        )
         self.dt = float(dt)
         self.substeps = int(substeps)
         self.max_episode_steps = int(max_episode_steps)
@@ -456,22 +457,17 @@ class RexROV2Env(EnvBase):
         )
 
     def _init_state(self) -> None:
-        n, dev, dtype = self.num_envs, self.device, self.dtype
-        z = lambda k: torch.zeros(n, k, dtype=dtype, device=dev)  # noqa: E731
-        zi = lambda: torch.zeros(n, 1, dtype=torch.int64, device=dev)  # noqa: E731
-        self._eta, self._nu, self._omega, self._applied = (
-            z(6),
-            z(6),
-            z(self._n_thrusters),
-            z(6),
+        self._state = VehicleState.zeros(
+            self.num_envs,
+            num_thrusters=self._n_thrusters,
+            dtype=self.dtype,
+            device=self.device,
         )
-        self._current_ned, self._jump_current_ned = z(3), z(3)
-        self._current_params, self._jump_params = z(3), z(3)  # (v_c, h_c, j_c)
-        self._setpoint = z(1)
-        self._step_count, self._in_thr, self._jump_step = zi(), zi(), zi() - 1
-        self._errors, self._e_l2 = z(6), z(1)
-        self._success = torch.zeros(n, 1, dtype=torch.bool, device=dev)
-        self._bonus_paid = torch.zeros(n, 1, dtype=torch.bool, device=dev)
+
+    @property
+    def state(self) -> VehicleState:
+        """The vehicles' state now (the tensors the last step returned; treat as read-only)."""
+        return self._state
 
     def _set_seed(self, seed: int | None) -> None:
         if seed is None:
@@ -489,17 +485,18 @@ class RexROV2Env(EnvBase):
         if done is None:
             terminated = torch.zeros(*n, 1, dtype=torch.bool, device=self.device)
             truncated = done = terminated
+        s = self._state
         out = {
-            "eta": self._eta,
-            "nu": self._nu,
-            "setpoint": self._setpoint,
-            "errors": self._errors,
-            "e_l2": self._e_l2,
-            "applied_wrench": self._applied,
-            "in_threshold_steps": self._in_thr,
-            "step_count": self._step_count,
-            "success": self._success,
-            "current_ned": self._current_ned,
+            "eta": s.eta,
+            "nu": s.nu,
+            "setpoint": s.setpoint,
+            "errors": s.errors,
+            "e_l2": s.e_l2,
+            "applied_wrench": s.applied_wrench,
+            "in_threshold_steps": s.in_threshold_steps,
+            "step_count": s.step_count,
+            "success": s.success,
+            "current_ned": s.current_ned,
             "done": done,
             "terminated": terminated,
             "truncated": truncated,
@@ -509,29 +506,10 @@ class RexROV2Env(EnvBase):
         return _new_tensordict(out, n, self.device)
 
     # ------------------------------------------------------------------ checkpointing
-    _STATE = (
-        "_eta",
-        "_nu",
-        "_omega",
-        "_applied",
-        "_current_ned",
-        "_jump_current_ned",
-        "_current_params",
-        "_jump_params",
-        "_setpoint",
-        "_step_count",
-        "_in_thr",
-        "_jump_step",
-        "_errors",
-        "_e_l2",
-        "_success",
-        "_bonus_paid",
-    )
-
     def _save_to_state_dict(self, destination, prefix, keep_vars):
         super()._save_to_state_dict(destination, prefix, keep_vars)
-        for name in self._STATE:
-            destination[prefix + "state" + name] = getattr(self, name).clone()
+        for name, value in zip(VehicleState._fields, self._state, strict=True):
+            destination[prefix + checkpoint_key(name)] = value.clone()
         destination[prefix + "generator_state"] = self._generator.get_state()
 
     def _load_from_state_dict(
@@ -544,27 +522,23 @@ class RexROV2Env(EnvBase):
         unexpected_keys,
         error_msgs,
     ):
-        own = [prefix + "state" + name for name in self._STATE] + [
-            prefix + "generator_state"
-        ]
-        for key in own:
-            if key not in state_dict:
-                missing_keys.append(key)
+        keys = {name: prefix + checkpoint_key(name) for name in VehicleState._fields}
+        own = [*keys.values(), prefix + "generator_state"]
+        missing_keys.extend(key for key in own if key not in state_dict)
         if all(key in state_dict for key in own):
-            for name in self._STATE:
-                value = state_dict[prefix + "state" + name]
-                current = getattr(self, name)
+            loaded = {}
+            for name, current in zip(VehicleState._fields, self._state, strict=True):
+                value = state_dict[keys[name]]
                 if value.shape != current.shape:
                     error_msgs.append(
-                        f"{prefix}state{name}: shape {tuple(value.shape)} does not match "
+                        f"{keys[name]}: shape {tuple(value.shape)} does not match "
                         f"the environment's {tuple(current.shape)} (num_envs={self.num_envs})"
                     )
-                    continue
-                setattr(
-                    self,
-                    name,
-                    value.to(device=current.device, dtype=current.dtype).clone(),
-                )
+                    value = current
+                loaded[name] = value.to(
+                    device=current.device, dtype=current.dtype
+                ).clone()
+            self._state = VehicleState(**loaded)
             self._generator.set_state(state_dict[prefix + "generator_state"].cpu())
         rest = {k: v for k, v in state_dict.items() if k not in own}
         super()._load_from_state_dict(
@@ -594,31 +568,27 @@ class RexROV2Env(EnvBase):
         cur = current_velocity_ned(*s.current.unbind(-1))
         jcur = current_velocity_ned(*s.jump_current.unbind(-1))
         zero6 = torch.zeros(n, 6, dtype=dtype, device=dev)
-        new = {
-            "_eta": eta,
-            "_nu": zero6,
-            "_omega": torch.zeros(n, self._n_thrusters, dtype=dtype, device=dev),
-            "_applied": zero6,
-            "_current_ned": cur,
-            "_jump_current_ned": jcur,
-            "_current_params": s.current,
-            "_jump_params": s.jump_current,
-            "_setpoint": s.setpoint,
-            "_jump_step": s.jump_step,
-            "_step_count": torch.zeros(n, 1, dtype=torch.int64, device=dev),
-            "_in_thr": torch.zeros(n, 1, dtype=torch.int64, device=dev),
-            "_success": torch.zeros(n, 1, dtype=torch.bool, device=dev),
-            "_bonus_paid": torch.zeros(n, 1, dtype=torch.bool, device=dev),
-        }
-        new["_errors"] = tracking_errors(eta, zero6, s.setpoint)
-        new["_e_l2"] = torch.linalg.vector_norm(new["_errors"], dim=-1, keepdim=True)
+        errors = tracking_errors(eta, zero6, s.setpoint)
+        new = VehicleState.zeros(
+            n, num_thrusters=self._n_thrusters, dtype=dtype, device=dev
+        )._replace(
+            eta=eta,
+            current_ned=cur,
+            jump_current_ned=jcur,
+            current_params=s.current,
+            jump_params=s.jump_current,
+            setpoint=s.setpoint,
+            jump_step=s.jump_step,
+            errors=errors,
+            e_l2=torch.linalg.vector_norm(errors, dim=-1, keepdim=True),
+        )
         if mask is None or bool(mask.all()):
-            for k, v in new.items():
-                setattr(self, k, v)
+            self._state = new
         else:
             m = mask.reshape(n, 1).to(dev)
-            for k, v in new.items():
-                setattr(self, k, torch.where(m, v, getattr(self, k)))
+            self._state = VehicleState(
+                *(torch.where(m, a, b) for a, b in zip(new, self._state, strict=True))
+            )
         return self._observation()
 
     #: Check every action before the step: a NaN or inf wrench raises a ``ValueError`` naming the
@@ -640,53 +610,20 @@ class RexROV2Env(EnvBase):
         if self.scenario.has_gauss_markov:
             self._gauss_markov_update()
         out = self._kernel(
-            self._eta,
-            self._nu,
-            self._omega,
-            self._current_ned,
-            self._jump_current_ned,
-            self._jump_step,
-            self._setpoint,
-            self._step_count,
-            self._in_thr,
+            self._state,
             action,
             self._kernel_params,
-            dt=self.dt,
+            self._kernel_task,
             substeps=self.substeps,
             time_constant=self._time_constant,
-            reward_scale=float(self.task.reward_scale),
-            error_scale=float(self.task.error_scale),
-            success_bonus=float(self.task.success_bonus),
-            max_episode_steps=self.max_episode_steps,
-            success_steps=self.success_steps,
-            success_threshold=self.success_threshold,
-            add_success_bonus=self.task.success_reward == "add",
-            success_mode=self.success_mode,
-            bonus_paid=self._bonus_paid,
         )
-        self._eta, self._nu, self._omega, self._current_ned = (
-            out.eta,
-            out.nu,
-            out.omega,
-            out.current_ned,
-        )
-        self._applied, self._step_count, self._in_thr = (
-            out.applied_wrench,
-            out.step_count,
-            out.in_threshold_steps,
-        )
-        self._errors, self._e_l2, self._success, self._bonus_paid = (
-            out.errors,
-            out.e_l2,
-            out.success,
-            out.bonus_paid,
-        )
+        self._state = out.state
         return self._observation(out.reward, out.terminated, out.truncated, out.done)
 
     def _gauss_markov_update(self) -> None:
-        sc = self.scenario
-        jumped = self._step_count == self._jump_step
-        params = torch.where(jumped, self._jump_params, self._current_params)
+        sc, state = self.scenario, self._state
+        jumped = state.step_count == state.jump_step
+        params = torch.where(jumped, state.jump_params, state.current_params)
         uni = torch.rand(
             params.shape,
             generator=self._generator,
@@ -720,8 +657,10 @@ class RexROV2Env(EnvBase):
             lower=lo,
             upper=hi,
         )
-        self._current_params = params
         cur = current_velocity_ned(*params.unbind(-1))
         # the kernel switches to the jump current on the jump step: give it the varied value too
-        self._jump_current_ned = torch.where(jumped, cur, self._jump_current_ned)
-        self._current_ned = cur
+        self._state = state._replace(
+            current_params=params,
+            current_ned=cur,
+            jump_current_ned=torch.where(jumped, cur, state.jump_current_ned),
+        )

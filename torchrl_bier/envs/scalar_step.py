@@ -25,7 +25,8 @@ from typing import NamedTuple
 import torch
 
 from torchrl_bier.envs.params import RexROV2Params
-from torchrl_bier.envs.task import SUCCESS_MODES, TaskStepOutput
+from torchrl_bier.envs.state import StepResult, VehicleState
+from torchrl_bier.envs.task import SUCCESS_MODES, UUVTaskConfig
 
 __all__ = ["SCALAR_MAX_ENVS", "ScalarConstants", "scalar_constants", "task_step_scalar"]
 
@@ -196,74 +197,61 @@ def _wrap(a: float) -> float:
 
 
 def task_step_scalar(
-    eta: torch.Tensor,
-    nu: torch.Tensor,
-    omega: torch.Tensor,
-    current_ned: torch.Tensor,
-    jump_current_ned: torch.Tensor,
-    jump_step: torch.Tensor,
-    setpoint: torch.Tensor,
-    step_count: torch.Tensor,
-    in_threshold_steps: torch.Tensor,
+    state: VehicleState,
     action: torch.Tensor,
     constants: ScalarConstants,
+    task: UUVTaskConfig,
     *,
-    dt: float,
     substeps: int,
     time_constant: float,
-    reward_scale: float,
-    error_scale: float,
-    success_bonus: float,
-    max_episode_steps: int,
-    success_steps: int,
-    success_threshold: float,
-    add_success_bonus: bool = False,
-    success_mode: str = "terminate",
-    bonus_paid: torch.Tensor | None = None,
-):
-    """:func:`~torchrl_bier.envs.rexrov2.task_step` in float64 Python arithmetic, one vehicle at a time.
+) -> StepResult:
+    """:func:`~torchrl_bier.envs.rexrov2.task_step` in float64 Python arithmetic, vehicle by vehicle.
 
-    Same arguments and result (a :class:`~torchrl_bier.envs.task.TaskStepOutput` of ``[N, k]``
-    tensors in the dtype of ``eta``), except ``constants`` (:func:`scalar_constants`) instead of
-    the parameter tensors.
+    Same arguments and result (a :class:`~torchrl_bier.envs.state.StepResult` of ``[N, k]``
+    tensors in the dtype of ``state.eta``), except ``constants`` (:func:`scalar_constants`)
+    instead of the parameter tensors.
 
     Examples:
         >>> from torchrl_bier.envs.rexrov2 import task_step
-        >>> p = RexROV2Params()
-        >>> z6, z3, z1 = torch.zeros(1, 6, dtype=torch.float64), torch.zeros(1, 3, dtype=torch.float64), torch.zeros(1, 1, dtype=torch.int64)
-        >>> args = (z6, z6, torch.zeros(1, 6, dtype=torch.float64), z3, z3, z1 - 1, torch.full((1, 1), 0.3, dtype=torch.float64),
-        ...         z1, z1, torch.tensor([[500.0, 0, 0, 0, 0, 0]], dtype=torch.float64))
-        >>> kw = dict(dt=0.05, substeps=2, time_constant=0.05, reward_scale=40.0, error_scale=10.0,
-        ...           success_bonus=1000.0, max_episode_steps=500, success_steps=100, success_threshold=0.05)
-        >>> fast = task_step_scalar(*args, scalar_constants(p), **kw)
-        >>> ref = task_step(*args, p.tensors(dtype=torch.float64), **kw)
-        >>> torch.allclose(fast.nu, ref.nu, rtol=0, atol=1e-12), fast.reward.dtype
+        >>> from torchrl_bier.envs.state import VehicleState
+        >>> p, f64 = RexROV2Params(), torch.float64
+        >>> s = VehicleState.zeros(1, num_thrusters=6, dtype=f64)
+        >>> s = s._replace(setpoint=torch.full((1, 1), 0.3, dtype=f64))
+        >>> wrench = torch.tensor([[500.0, 0, 0, 0, 0, 0]], dtype=f64)
+        >>> kw = dict(substeps=2, time_constant=0.05)
+        >>> fast = task_step_scalar(s, wrench, scalar_constants(p), UUVTaskConfig(), **kw)
+        >>> ref = task_step(s, wrench, p.tensors(dtype=f64), UUVTaskConfig(), **kw)
+        >>> torch.allclose(fast.state.nu, ref.state.nu, rtol=0, atol=1e-12), fast.reward.dtype
         (True, torch.float64)
     """
-    dtype, device = eta.dtype, eta.device
+    dtype, device = state.eta.dtype, state.eta.device
+    success_mode = task.success_mode
     if success_mode not in SUCCESS_MODES:
         raise ValueError(
             f"success_mode must be one of {SUCCESS_MODES}, got {success_mode!r}"
         )
-    if bonus_paid is None:
-        bonus_paid = torch.zeros(eta.shape[0], 1, dtype=torch.bool)
+    dt = task.control_dt
+    reward_scale, error_scale = task.reward_scale, task.error_scale
+    success_threshold, success_steps = task.success_threshold, task.success_steps
+    max_episode_steps = task.max_episode_steps
+    add_success_bonus = task.success_reward == "add"
     k = constants
     decay = math.exp(-dt / time_constant)
     n_thr = len(k.tam_pinv)
     fmax = k.max_thrust
     kr = k.rotor_constant
     rows = zip(
-        eta.tolist(),
-        nu.tolist(),
-        omega.tolist(),
-        current_ned.tolist(),
-        jump_current_ned.tolist(),
-        jump_step.tolist(),
-        setpoint.tolist(),
-        step_count.tolist(),
-        in_threshold_steps.tolist(),
+        state.eta.tolist(),
+        state.nu.tolist(),
+        state.omega.tolist(),
+        state.current_ned.tolist(),
+        state.jump_current_ned.tolist(),
+        state.jump_step.tolist(),
+        state.setpoint.tolist(),
+        state.step_count.tolist(),
+        state.in_threshold_steps.tolist(),
         action.tolist(),
-        bonus_paid.tolist(),
+        state.bonus_paid.tolist(),
     )
     out = ([], [], [], [], [], [], [], [], [], [], [], [], [], [], [])
     (
@@ -330,7 +318,7 @@ def task_step_scalar(
             truncated = steps >= max_episode_steps and not success
         z = error_scale * e_l2
         reward = reward_scale * math.exp(-(z * z))  # z * z: inf, never OverflowError
-        bonus = success_bonus
+        bonus = task.success_bonus
         if success_mode == "terminal_value":
             bonus = bonus + reward_scale * (max_episode_steps - steps)
         if add_success_bonus:
@@ -368,20 +356,17 @@ def task_step_scalar(
     def b(rows):
         return torch.tensor(rows, dtype=torch.bool, device=device)
 
-    return TaskStepOutput(
-        f(o_eta),
-        f(o_nu),
-        f(o_omega),
-        f(o_cur),
-        f(o_applied),
-        i(o_step),
-        i(o_thr),
-        f(o_err),
-        f(o_l2),
-        b(o_succ),
-        f(o_rew),
-        b(o_term),
-        b(o_trunc),
-        b(o_done),
-        b(o_paid),
+    after = state._replace(
+        eta=f(o_eta),
+        nu=f(o_nu),
+        omega=f(o_omega),
+        current_ned=f(o_cur),
+        applied_wrench=f(o_applied),
+        step_count=i(o_step),
+        in_threshold_steps=i(o_thr),
+        errors=f(o_err),
+        e_l2=f(o_l2),
+        success=b(o_succ),
+        bonus_paid=b(o_paid),
     )
+    return StepResult(after, f(o_rew), b(o_term), b(o_trunc), b(o_done))

@@ -22,7 +22,6 @@ What success does to the episode is :attr:`UUVTaskConfig.success_mode` (:data:`S
 from __future__ import annotations
 
 import dataclasses
-from typing import NamedTuple
 
 import torch
 
@@ -31,7 +30,6 @@ from torchrl_bier.envs.geometry import wrap_angle
 __all__ = [
     "SUCCESS_MODES",
     "SUCCESS_REWARDS",
-    "TaskStepOutput",
     "UUVTaskConfig",
     "episode_rewards",
     "success_outcome",
@@ -315,23 +313,3 @@ def episode_rewards(
         paid_before = paid_now
         alive = alive & ~(terminated | truncated)
     return rewards, length
-
-
-class TaskStepOutput(NamedTuple):
-    """Everything one environment step produces (all [N, k])."""
-
-    eta: torch.Tensor
-    nu: torch.Tensor
-    omega: torch.Tensor
-    current_ned: torch.Tensor
-    applied_wrench: torch.Tensor
-    step_count: torch.Tensor
-    in_threshold_steps: torch.Tensor
-    errors: torch.Tensor
-    e_l2: torch.Tensor
-    success: torch.Tensor
-    reward: torch.Tensor
-    terminated: torch.Tensor
-    truncated: torch.Tensor
-    done: torch.Tensor
-    bonus_paid: torch.Tensor
