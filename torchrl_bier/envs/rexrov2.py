@@ -31,9 +31,9 @@ from torchrl_bier.envs.scenarios import Scenario, get_scenario, sample_scenario
 from torchrl_bier.envs.state import StepResult, VehicleState, checkpoint_key
 from torchrl_bier.envs.task import (
     UUVTaskConfig,
-    reward_from_error,
     success_outcome,
     tracking_errors,
+    tracking_reward,
     update_in_threshold_steps,
 )
 from torchrl_bier.envs.thrusters import allocate, mean_thrust, thrust_to_rotor_speed
@@ -188,15 +188,8 @@ def task_step(
         success_mode=task.success_mode,
     )
     terminal_value = task.success_mode == "terminal_value"
-    reward = reward_from_error(
-        e_l2,
-        paid,
-        reward_scale=task.reward_scale,
-        error_scale=task.error_scale,
-        success_bonus=task.success_bonus,
-        add_success_bonus=task.success_reward == "add",
-        steps_left=task.max_episode_steps - step_count if terminal_value else None,
-    )
+    steps_left = task.max_episode_steps - step_count if terminal_value else None
+    reward = tracking_reward(e_l2, paid, task, steps_left=steps_left)
     after = state._replace(
         eta=eta,
         nu=nu,
@@ -416,6 +409,15 @@ class RexROV2Env(EnvBase):
         def u(k, dtype=dtype):
             return Unbounded(shape=(*n, k), dtype=dtype, device=dev)
 
+        def counter():  # a step counter of the episode
+            high = self.max_episode_steps
+            return Bounded(
+                low=0, high=high, shape=(*n, 1), dtype=torch.int64, device=dev
+            )
+
+        def flag():
+            return Bounded(low=0, high=1, shape=(*n, 1), dtype=torch.bool, device=dev)
+
         self.observation_spec = Composite(
             eta=u(6),
             nu=u(6),
@@ -423,21 +425,9 @@ class RexROV2Env(EnvBase):
             errors=u(6),
             e_l2=u(1),
             applied_wrench=u(6),
-            in_threshold_steps=Bounded(
-                low=0,
-                high=self.max_episode_steps,
-                shape=(*n, 1),
-                dtype=torch.int64,
-                device=dev,
-            ),
-            step_count=Bounded(
-                low=0,
-                high=self.max_episode_steps,
-                shape=(*n, 1),
-                dtype=torch.int64,
-                device=dev,
-            ),
-            success=Bounded(low=0, high=1, shape=(*n, 1), dtype=torch.bool, device=dev),
+            in_threshold_steps=counter(),
+            step_count=counter(),
+            success=flag(),
             current_ned=u(3),
             shape=n,
             device=dev,
@@ -445,13 +435,9 @@ class RexROV2Env(EnvBase):
         self.action_spec = u(6)
         self.reward_spec = u(1)
         self.full_done_spec = Composite(
-            done=Bounded(low=0, high=1, shape=(*n, 1), dtype=torch.bool, device=dev),
-            terminated=Bounded(
-                low=0, high=1, shape=(*n, 1), dtype=torch.bool, device=dev
-            ),
-            truncated=Bounded(
-                low=0, high=1, shape=(*n, 1), dtype=torch.bool, device=dev
-            ),
+            done=flag(),
+            terminated=flag(),
+            truncated=flag(),
             shape=n,
             device=dev,
         )

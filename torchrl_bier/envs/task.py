@@ -152,27 +152,34 @@ def update_in_threshold_steps(
 
 
 def tracking_reward(
-    e_l2: torch.Tensor, success: torch.Tensor, config: UUVTaskConfig
+    e_l2: torch.Tensor,
+    paid: torch.Tensor,
+    config: UUVTaskConfig,
+    *,
+    steps_left: torch.Tensor | None = None,
 ) -> torch.Tensor:
-    """The reward of a step: ``success_bonus`` on a success step, ``C1 exp(-(C2 e_L2)^2)`` otherwise.
+    """The reward of a step: ``success_bonus`` where ``paid``, ``C1 exp(-(C2 e_L2)^2)`` elsewhere.
 
-    With ``config.success_reward == "add"`` a success step pays ``C1 exp(-(C2 e_L2)^2) + success_bonus``.
-    (The ``"terminal_value"`` mode's extra pay needs the step count: see :func:`reward_from_error`.)
+    With ``config.success_reward == "add"`` a paying step gets ``C1 exp(-(C2 e_L2)^2) +
+    success_bonus``. ``steps_left`` (the ``"terminal_value"`` mode): the bonus grows by
+    ``C1 x steps_left`` (:func:`reward_from_error`, which this calls with ``config``'s numbers).
 
     Examples:
         >>> e, success = torch.tensor([0.0, 0.1]), torch.tensor([False, True])
         >>> [round(x, 3) for x in tracking_reward(e, success, UUVTaskConfig()).tolist()]
         [40.0, 1000.0]
-        >>> [round(x, 3) for x in tracking_reward(e, success, UUVTaskConfig(success_reward="add")).tolist()]
+        >>> add = UUVTaskConfig(success_reward="add")
+        >>> [round(x, 3) for x in tracking_reward(e, success, add).tolist()]
         [40.0, 1014.715]
     """
     return reward_from_error(
         e_l2,
-        success,
+        paid,
         reward_scale=config.reward_scale,
         error_scale=config.error_scale,
         success_bonus=config.success_bonus,
         add_success_bonus=config.success_reward == "add",
+        steps_left=steps_left,
     )
 
 
@@ -299,14 +306,12 @@ def episode_rewards(
             success_mode=config.success_mode,
         )
         steps_left = torch.full_like(thr, config.max_episode_steps - (t + 1))
-        r = reward_from_error(
+        terminal_value = config.success_mode == "terminal_value"
+        r = tracking_reward(
             e_l2[..., t],
             paid,
-            reward_scale=config.reward_scale,
-            error_scale=config.error_scale,
-            success_bonus=config.success_bonus,
-            add_success_bonus=config.success_reward == "add",
-            steps_left=steps_left if config.success_mode == "terminal_value" else None,
+            config,
+            steps_left=steps_left if terminal_value else None,
         )
         rewards[..., t] = torch.where(alive, r, torch.zeros_like(r))
         length = length + alive.long()
