@@ -140,9 +140,9 @@ def run_studies(
     labels, in every study. ``policy``, or its arguments as keywords (``start_until``,
     ``finish_by``, ``unmeasured_cost_s``, ``drain``): :class:`~runner.deadline.DeadlinePolicy`.
     """
+    policy = policy or DeadlinePolicy(**deadline)
     own = executor is None
     executor = LocalExecutor(jobs=jobs) if own else executor
-    policy = policy or DeadlinePolicy(**deadline)
     try:
         return _run(runners, only, executor, policy, progress, echo)
     finally:

@@ -1,0 +1,122 @@
+"""Ray's overhead per run: the same two-run grid with the local executor and with Ray.
+
+Two tiny real UUV runs (``torchrl-bier train`` of 200 steps, then the evaluation of 2 episodes
+on baseline), two at a time, each executor in a fresh temporary storage and results folder;
+prints the wall times side by side (Ray's start and stop apart: paid once per session).
+
+Usage::
+
+    OMP_NUM_THREADS=1 .venv/bin/python experiments/executor_overhead.py
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import tempfile
+import time
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+
+from runner.executors import LocalExecutor  # noqa: E402
+from runner.grids import Run, Study  # noqa: E402
+from runner.queue import run_studies  # noqa: E402
+from runner.study_runner import StudyRunner  # noqa: E402
+
+#: A run of a few seconds: what is measured is the executor, not the training.
+TINY = (
+    "buffer.kind=bier",
+    "num_envs=2",
+    "frames_per_batch=100",
+    "init_random_frames=100",
+    "agent.num_cells=16,16",
+    "agent.batch_size=16",
+    "buffer.capacity=1000",
+    "eval_every_frames=0",
+)
+
+
+def _grid(frames: int) -> Study:
+    runs = tuple(
+        Run(
+            f"uuv-bier-seed{s}",
+            "uuv-quick",
+            s,
+            "bier",
+            (*TINY, f"total_frames={frames}"),
+        )
+        for s in (0, 1)
+    )
+    return Study(name="overhead", description="two tiny runs", runs=runs)
+
+
+def _measure(executor, frames: int) -> tuple[float, list[float]]:
+    """The grid's wall time and each run's (train + evaluation + collection)."""
+    root = tempfile.mkdtemp(prefix="overhead")
+    runner = StudyRunner(
+        _grid(frames),
+        results_root=os.path.join(root, "results"),
+        runs_root=os.path.join(root, "runs"),
+        eval_episodes=2,
+        eval_scenarios=("baseline",),
+        echo=lambda _: None,
+    )
+    pid = runner.result_dir(
+        "fixed-pid"
+    )  # the fixed PID's evaluation: not measured here
+    os.makedirs(pid)
+    with open(os.path.join(pid, "run_meta.json"), "w") as f:
+        f.write('{"complete": true}\n')
+    t0 = time.perf_counter()
+    outcomes = run_studies(
+        [runner], executor=executor, progress=False, echo=lambda _: None
+    )
+    wall = time.perf_counter() - t0
+    failed = [o for o in outcomes if o.status != "done"]
+    if failed:
+        raise RuntimeError(f"runs failed: {failed}")
+    return wall, sorted(o.wall_s for o in outcomes)
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    p.add_argument("--frames", type=int, default=200, help="steps of each run")
+    args = p.parse_args(argv)
+    rows = []
+    with LocalExecutor(jobs=2) as local:
+        rows.append(("local (2 processes)", 0.0, *_measure(local, args.frames), 0.0))
+    from runner.ray_executor import RayExecutor
+
+    t0 = time.perf_counter()
+    ray_ex = RayExecutor(
+        num_cpus=2, _temp_dir=tempfile.mkdtemp(prefix="ray", dir="/tmp")
+    )
+    start = time.perf_counter() - t0
+    wall, runs = _measure(ray_ex, args.frames)
+    t0 = time.perf_counter()
+    ray_ex.close()
+    rows.append(
+        (
+            "ray (local instance, num_cpus=2)",
+            start,
+            wall,
+            runs,
+            time.perf_counter() - t0,
+        )
+    )
+    print("| executor | start (s) | grid wall (s) | each run (s) | stop (s) |")
+    print("|---|---:|---:|---|---:|")
+    for name, begin, grid_wall, each, stop in rows:
+        runs_s = ", ".join(f"{w:.1f}" for w in each)
+        print(f"| {name} | {begin:.1f} | {grid_wall:.1f} | {runs_s} | {stop:.1f} |")
+    grid = rows[1][2] - rows[0][2]
+    per_run = sum(rows[1][3]) / 2 - sum(rows[0][3]) / 2
+    print(
+        f"\nray - local: {grid:+.1f} s on the grid's wall, {per_run:+.1f} s per run (mean)"
+    )
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
