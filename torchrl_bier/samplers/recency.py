@@ -163,25 +163,22 @@ def sample_trajectory_runs(
     while got < num:
         count = -(-(num - got) // length)
         ages = sample_ages(count).numpy()
-        cur = (newest - ages) % capacity
-        cur_num = nums[cur]
-        chain, ok = [cur], [np.ones(count, dtype=bool)]
-        cur_age, valid = ages, ok[0]
-        for _ in range(length - 1):
-            p = prev[cur]
-            p_age = (
-                newest - p
-            ) % capacity  # p = -1 gives an age >= n or <= cur_age: invalid below
-            valid = valid & (p >= 0) & (p_age > cur_age) & (p_age < n)
-            p = np.where(valid, p, cur)
-            valid &= nums[p] == cur_num
-            chain.append(p)
-            ok.append(valid)
-            cur, cur_age = p, p_age
-            if not valid.any():
-                break
-        slots = np.stack(chain[::-1], 1)  # [count, steps walked], oldest first
-        mask = np.stack(ok[::-1], 1)
+        # walk the links first (one gather per step; a -1 link gathers the last slot, which
+        # the checks below reject), then check every step at once
+        walk = np.empty((length, count), dtype=np.int64)
+        walk[0] = (newest - ages) % capacity
+        for step in range(1, length):
+            walk[step] = prev[walk[step - 1]]
+        age = (
+            newest - walk
+        ) % capacity  # a -1 link gives an age >= n or <= the last one's
+        ok = (walk >= 0) & (age < n) & (nums[walk] == nums[walk[0]])
+        ok[1:] &= age[1:] > age[:-1]  # an overwritten slot holds a younger row
+        ok[0] = True
+        mask = np.logical_and.accumulate(ok, axis=0)[
+            ::-1
+        ].T  # [count, length], oldest first
+        slots = walk[::-1].T
         run_ids = np.broadcast_to((np.arange(count) + run_base)[:, None], slots.shape)
         slots, run_ids = slots[mask], run_ids[mask]
         take = min(num - got, slots.shape[0])
