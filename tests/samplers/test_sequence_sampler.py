@@ -369,3 +369,75 @@ def test_links_survive_state_dict_round_trip(tmp_path):
     assert torch.equal(third.extend(more.clone()), expected)
     for a, b in zip(rb.storage.trajectory_links(), third.storage.trajectory_links()):
         assert torch.equal(a, b)
+
+
+def _naive_runs(num, *, n, cursor, capacity, numbers, previous, length, ages_iter):
+    """One run at a time, one link at a time: the definition of ``sample_trajectory_runs``."""
+    newest = cursor - 1
+    slots, runs, run_id = [], [], 0
+    while len(slots) < num:
+        count = -(-(num - len(slots)) // length)
+        for age in ages_iter(count).tolist():
+            cur = (newest - age) % capacity
+            run, cur_age = [cur], age
+            while len(run) < length:
+                p = int(previous[cur])
+                p_age = (newest - p) % capacity
+                if p < 0 or not (cur_age < p_age < n) or numbers[p] != numbers[run[0]]:
+                    break
+                run.append(p)
+                cur, cur_age = p, p_age
+            for slot in reversed(run):
+                slots.append(slot)
+                runs.append(run_id)
+            run_id += 1
+    return slots[:num], runs[:num]
+
+
+@pytest.mark.parametrize("seed", range(8))
+def test_vectorised_walk_equals_one_link_at_a_time(seed):
+    g = torch.Generator().manual_seed(seed)
+    capacity = 64
+    if seed % 2:
+        # arbitrary tables: links to anywhere (stale, unwritten, -1), numbers shared at random
+        numbers = torch.randint(0, 3, (capacity,), generator=g)
+        previous = torch.randint(-1, capacity, (capacity,), generator=g)
+        n = int(torch.randint(capacity // 4, capacity + 1, (1,), generator=g))
+        cursor = int(torch.randint(0, capacity, (1,), generator=g))
+    else:
+        # a ring written by interleaved trajectories of uneven rates, wrapped around several
+        # times: a sparse trajectory's links outlive the rows they point to
+        numbers = torch.zeros(capacity, dtype=torch.int64)
+        previous = torch.full((capacity,), -1, dtype=torch.int64)
+        rates = torch.tensor([0.7, 0.25, 0.05])
+        last = {}
+        written = int(torch.randint(capacity // 2, 5 * capacity, (1,), generator=g))
+        for t in range(written):
+            slot = t % capacity
+            traj = int(torch.multinomial(rates, 1, generator=g)) + 10 * (t // 150)
+            numbers[slot] = traj
+            previous[slot] = last.get(traj, -1)
+            last[traj] = slot
+        n, cursor = min(written, capacity), written % capacity
+    pool = torch.randint(0, n, (400,), generator=g)
+
+    def ages_from(pool):
+        state = {"i": 0}
+
+        def take(k):
+            out = pool[state["i"] : state["i"] + k]
+            state["i"] += k
+            return out
+
+        return take
+
+    for length, num in ((1, 7), (4, 33), (16, 256)):
+        kw = dict(n=n, cursor=cursor, capacity=capacity, numbers=numbers)
+        slots, runs = sample_trajectory_runs(
+            num, previous=previous, length=length, sample_ages=ages_from(pool), **kw
+        )
+        want_slots, want_runs = _naive_runs(
+            num, previous=previous, length=length, ages_iter=ages_from(pool), **kw
+        )
+        assert slots.tolist() == want_slots
+        assert runs.tolist() == want_runs
