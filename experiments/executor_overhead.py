@@ -2,7 +2,8 @@
 
 Two tiny real UUV runs (``torchrl-bier train`` of 200 steps, then the evaluation of 2 episodes
 on baseline), two at a time, each executor in a fresh temporary storage and results folder;
-prints the wall times side by side (Ray's start and stop apart: paid once per session).
+prints the wall times side by side, local then Ray, ``--repeats`` times (Ray's start and stop
+apart: paid once per session).
 
 Usage::
 
@@ -79,13 +80,18 @@ def _measure(executor, frames: int) -> tuple[float, list[float]]:
     return wall, sorted(o.wall_s for o in outcomes)
 
 
+def _row(name, begin, wall, each, stop) -> str:
+    runs_s = ", ".join(f"{w:.1f}" for w in each)
+    return f"| {name} | {begin:.1f} | {wall:.1f} | {runs_s} | {stop:.1f} |"
+
+
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     p.add_argument("--frames", type=int, default=200, help="steps of each run")
+    p.add_argument(
+        "--repeats", type=int, default=2, help="local then ray, this many times"
+    )
     args = p.parse_args(argv)
-    rows = []
-    with LocalExecutor(jobs=2) as local:
-        rows.append(("local (2 processes)", 0.0, *_measure(local, args.frames), 0.0))
     from runner.ray_executor import RayExecutor
 
     t0 = time.perf_counter()
@@ -93,27 +99,23 @@ def main(argv=None) -> int:
         num_cpus=2, _temp_dir=tempfile.mkdtemp(prefix="ray", dir="/tmp")
     )
     start = time.perf_counter() - t0
-    wall, runs = _measure(ray_ex, args.frames)
+    rows, local, ray = [], [], []
+    with LocalExecutor(jobs=2) as local_ex:
+        for _ in range(args.repeats):
+            local.append(_measure(local_ex, args.frames))
+            ray.append(_measure(ray_ex, args.frames))
     t0 = time.perf_counter()
     ray_ex.close()
-    rows.append(
-        (
-            "ray (local instance, num_cpus=2)",
-            start,
-            wall,
-            runs,
-            time.perf_counter() - t0,
-        )
-    )
+    stop = time.perf_counter() - t0
     print("| executor | start (s) | grid wall (s) | each run (s) | stop (s) |")
     print("|---|---:|---:|---|---:|")
-    for name, begin, grid_wall, each, stop in rows:
-        runs_s = ", ".join(f"{w:.1f}" for w in each)
-        print(f"| {name} | {begin:.1f} | {grid_wall:.1f} | {runs_s} | {stop:.1f} |")
-    grid = rows[1][2] - rows[0][2]
-    per_run = sum(rows[1][3]) / 2 - sum(rows[0][3]) / 2
+    for (lw, le), (rw, re_) in zip(local, ray, strict=True):
+        rows.append(_row("local (2 processes)", 0.0, lw, le, 0.0))
+        rows.append(_row("ray (local instance, num_cpus=2)", start, rw, re_, stop))
+    print("\n".join(rows))
+    grid = sum(w for w, _ in ray) / len(ray) - sum(w for w, _ in local) / len(local)
     print(
-        f"\nray - local: {grid:+.1f} s on the grid's wall, {per_run:+.1f} s per run (mean)"
+        f"\nray - local, mean over {args.repeats} repeats: {grid:+.1f} s on the grid's wall"
     )
     return 0
 
