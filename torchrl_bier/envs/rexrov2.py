@@ -498,16 +498,9 @@ class RexROV2Env(EnvBase):
             destination[prefix + checkpoint_key(name)] = value.clone()
         destination[prefix + "generator_state"] = self._generator.get_state()
 
-    def _load_from_state_dict(
-        self,
-        state_dict,
-        prefix,
-        local_metadata,
-        strict,
-        missing_keys,
-        unexpected_keys,
-        error_msgs,
-    ):
+    def _load_from_state_dict(self, state_dict, prefix, *args):
+        # args, in torch's order: local_metadata, strict, missing_keys, unexpected_keys, error_msgs
+        missing_keys, error_msgs = args[2], args[4]
         keys = {name: prefix + checkpoint_key(name) for name in VehicleState._fields}
         own = [*keys.values(), prefix + "generator_state"]
         missing_keys.extend(key for key in own if key not in state_dict)
@@ -527,15 +520,7 @@ class RexROV2Env(EnvBase):
             self._state = VehicleState(**loaded)
             self._generator.set_state(state_dict[prefix + "generator_state"].cpu())
         rest = {k: v for k, v in state_dict.items() if k not in own}
-        super()._load_from_state_dict(
-            rest,
-            prefix,
-            local_metadata,
-            strict,
-            missing_keys,
-            unexpected_keys,
-            error_msgs,
-        )
+        super()._load_from_state_dict(rest, prefix, *args)
 
     # ------------------------------------------------------------------ reset / step
     def _reset(
