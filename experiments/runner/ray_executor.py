@@ -116,9 +116,8 @@ class RayExecutor(Executor):
         except (
             Exception
         ) as err:  # the task crashed for good (retries spent) or was cancelled
-            reason = (
-                f"ray task failed: {type(err).__name__}: {str(err).splitlines()[0]}"
-            )
+            first = next(iter(str(err).splitlines()), "")
+            reason = f"ray task failed: {type(err).__name__}: {first}".rstrip(": ")
             return ref, WorkResult("?", ok=False, message=reason)
 
     def terminate_all(self) -> None:

@@ -286,3 +286,33 @@ def test_a_run_on_cuda_asks_ray_for_a_share_of_a_gpu(executor, monkeypatch):
         study.run_device(run) == "cuda"
         and study.run_device(fake_study(1).runs[0]) == "cpu"
     )
+
+
+def test_stopping_the_runner_cancels_its_tasks_and_their_runs_resume_later(
+    tmp_path, executor
+):
+    marker = tmp_path / "hung"
+    env = _env(tmp_path, FAKE_TRAINER_HANG_ONCE=str(marker))
+    runner = make_runner(tmp_path, fake_study(1, preset="hopper"), env=env)
+    result = {}
+    driver = threading.Thread(
+        target=lambda: result.update(out=runner.run(progress=False, executor=executor))
+    )
+    driver.start()
+    _wait_for(marker.exists)
+    runner.terminate_all()  # what `kill <runner>` does
+    driver.join(timeout=60)
+    assert not driver.is_alive()
+    (out,) = result["out"]
+    # the task is cancelled, or its training killed first (Ray ends the worker's children)
+    assert out.status == "failed" and (
+        "ray task failed" in out.message or "exit status -9" in out.message
+    )
+    assert not (tmp_path / "docs/results/fake/r0").exists()
+    (again,) = runner.run(progress=False, executor=executor)
+    assert again.status == "done", again.message
+    calls = train_calls(tmp_path / "calls.jsonl", "r0")
+    assert len(calls) == 2 and "--resume" in calls[1]
+    meta = json.loads((tmp_path / "docs/results/fake/r0/run_meta.json").read_text())
+    first, last = meta["attempts"]
+    assert (first["killed"] or first["rc"] == -9) and last["rc"] == 0
