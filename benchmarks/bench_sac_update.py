@@ -95,8 +95,12 @@ def make_batch(
     )
 
 
-def variants(case: str):
-    """``({name: one-update callable}, {name: matmul FLOPs}, {name: plain reference name})`` for a case."""
+def variants(case: str, compiled: bool = False):
+    """``({name: one-update callable}, {name: matmul FLOPs}, {name: plain reference name})`` for a case.
+
+    ``compiled`` adds ``ours-compiled`` / ``ours-compiled-bf16`` (``SACAgentConfig.compile``, on
+    top of ``ours-fullQ`` for v1 and ``ours`` for v2) and ``stock-compiled``.
+    """
     version, obs, act, low, high = CASES[case]
     spec = Bounded(low=low, high=high, shape=(act,))
     if version == "v1":
@@ -159,6 +163,24 @@ def variants(case: str):
         )
     else:
         out["ours-bf16"] = cycling(agent(cfg.replace(precision="bf16")).update, pool)
+    same_flops = {}
+    if compiled:
+        base = full if version == "v1" else cfg
+        base_name = "ours-fullQ" if version == "v1" else "ours"
+        for name, config in (
+            ("ours-compiled", base.replace(compile=True)),
+            ("ours-compiled-bf16", base.replace(compile=True, precision="bf16")),
+            (
+                "stock-compiled",
+                cfg.replace(fast_loss=False, shuffle_batch=False, compile=True),
+            ),
+        ):
+            # every compiled variant gets its own pool: a compiled graph guards on the keys of
+            # its input, and the eager variants write "td_error" into theirs
+            own = [td.clone() for td in pool]
+            out[name] = cycling(agent(config).update, own)
+            same_flops[name] = "stock" if name.startswith("stock") else base_name
+            refs[name] = refs.get(base_name, "plain")
     lo, hi = torch.full((act,), low), torch.full((act,), high)
     plain = PlainSAC(
         obs_dim=obs, action_dim=act, low=lo, high=hi, version=version, **plain_kw
@@ -186,8 +208,12 @@ def variants(case: str):
     )
     out["plain-autocast"] = cycling(lambda t: plain_ac.update(*t), tensors)
     refs["plain-autocast"] = "plain-fullQ" if version == "v1" else "plain"
-    flops = {name: matmul_flops(fn) for name, fn in out.items()}
-    return out, flops, {name: refs.get(name, "plain") for name in out}
+    flops = {
+        name: matmul_flops(fn) for name, fn in out.items() if name not in same_flops
+    }
+    shapes = matmul_shapes(out["ours-fullQ" if version == "v1" else "ours"])
+    flops.update({name: flops[src] for name, src in same_flops.items()})
+    return out, flops, {name: refs.get(name, "plain") for name in out}, shapes
 
 
 def matmul_flops(fn) -> int:
@@ -217,6 +243,46 @@ def matmul_flops(fn) -> int:
     return total[0]
 
 
+def matmul_shapes(fn) -> list[tuple[str, tuple[int, ...], tuple[int, ...]]]:
+    """The (op, A shape, B shape) of every matmul one call of ``fn`` runs, forward and backward."""
+    from torch.utils._python_dispatch import TorchDispatchMode
+
+    aten = torch.ops.aten
+    seen = []
+
+    class _Record(TorchDispatchMode):
+        def __torch_dispatch__(self, func, types, args=(), kwargs=None):
+            packet = func.overloadpacket
+            if packet in (aten.mm, aten.bmm):
+                seen.append(("mm", tuple(args[0].shape), tuple(args[1].shape)))
+            elif packet in (aten.addmm, aten.baddbmm):
+                seen.append(("mm", tuple(args[1].shape), tuple(args[2].shape)))
+            return func(*args, **(kwargs or {}))
+
+    with _Record():
+        fn()
+    return seen
+
+
+def matmul_floor_ms(shapes, dtype: torch.dtype, reps: int = 20) -> float:
+    """Time of the update's matmuls alone, replayed at their own shapes in ``dtype`` (best of ``reps``).
+
+    The floor of an update on this core: every other op (elementwise, LayerNorm, the optimiser)
+    costs extra. Operands are fresh tensors, so no operand stays cache-resident across products
+    any more than in the update itself.
+    """
+    operands = [
+        (torch.randn(a, dtype=dtype), torch.randn(b, dtype=dtype)) for _, a, b in shapes
+    ]
+    best = float("inf")
+    for _ in range(reps):
+        t = time.perf_counter()
+        for x, y in operands:
+            torch.matmul(x, y)
+        best = min(best, time.perf_counter() - t)
+    return best * 1e3
+
+
 def matmul_gflops(reps: int = 200) -> float:
     a, b = torch.randn(256, 256), torch.randn(256, 256)
     for _ in range(20):
@@ -227,18 +293,20 @@ def matmul_gflops(reps: int = 200) -> float:
     return 2 * 256**3 * reps / (time.perf_counter() - t) / 1e9
 
 
-def run(version: str, repeats: int, iters: int, warmup: int):
-    fns, flops, refs = variants(version)
+def run(version: str, repeats: int, iters: int, warmup: int, compiled: bool = False):
+    fns, flops, refs, shapes = variants(version, compiled)
     names = list(fns)
     for name in names:
         for _ in range(warmup):
             fns[name]()
     times = {name: [] for name in names}
     cpu = {name: [] for name in names}
-    gflops = []
+    gflops, floors = [], {"fp32": [], "bf16": []}
     for r in range(repeats):
         order = names[r % len(names) :] + names[: r % len(names)]
         gflops.append(matmul_gflops())
+        floors["fp32"].append(matmul_floor_ms(shapes, torch.float32, reps=5))
+        floors["bf16"].append(matmul_floor_ms(shapes, torch.bfloat16, reps=5))
         for name in order:
             t, c = time.perf_counter(), time.thread_time()
             for _ in range(iters):
@@ -269,7 +337,13 @@ def run(version: str, repeats: int, iters: int, warmup: int):
                 cpu_med[ref] / cpu_med[name],
             )
         )
-    return rows, gf, flops, floor_ms
+    floor = {k: min(v) for k, v in floors.items()}
+    achieved = {
+        name: floor["bf16" if "bf16" in name else "fp32"] / cpu_min[name]
+        for name in names
+        if name.startswith("ours")
+    }
+    return rows, gf, flops, floor_ms, floor, achieved, len(shapes)
 
 
 def main(argv=None) -> None:
@@ -283,6 +357,11 @@ def main(argv=None) -> None:
     parser.add_argument(
         "--markdown", default=None, help="also write the table to this file"
     )
+    parser.add_argument(
+        "--compiled",
+        action="store_true",
+        help="add the compiled variants (SACAgentConfig.compile; ~1-2 min of compilation)",
+    )
     args = parser.parse_args(argv)
     torch.set_num_threads(1)
     torch.manual_seed(0)
@@ -290,14 +369,17 @@ def main(argv=None) -> None:
     lines = [
         f"date: {datetime.datetime.now(datetime.timezone.utc):%Y-%m-%d %H:%M UTC}; machine: {platform.processor() or platform.machine()}, "
         f"{os.cpu_count()} cores (shared), torch {torch.__version__}, threads {torch.get_num_threads()}",
-        f"command: OMP_NUM_THREADS=1 python benchmarks/bench_sac_update.py --repeats {args.repeats} --iters {args.iters} --versions {args.versions}",
+        f"command: OMP_NUM_THREADS=1 python benchmarks/bench_sac_update.py --repeats {args.repeats} --iters {args.iters} --versions {args.versions}"
+        + (" --compiled" if args.compiled else ""),
         "",
         "| version | variant | wall ms/update (median) | updates/s | x plain (wall, median) | CPU ms/update (median) | x plain (CPU, median) | x plain (CPU, best) | x ref (CPU, median) |",
         "|---|---|---|---|---|---|---|---|---|",
     ]
     footer = []
     for version in args.versions.split(","):
-        rows, gf, flops, floor_ms = run(version, args.repeats, args.iters, args.warmup)
+        rows, gf, flops, floor_ms, floor, achieved, n_mm = run(
+            version, args.repeats, args.iters, args.warmup, args.compiled
+        )
         for v, name, ms, ups, ratio, cms, cratio, bratio, ref, rratio in rows:
             lines.append(
                 f"| {v} | {name} | {ms:.2f} | {ups:.1f} | {ratio:.2f} | {cms:.2f} | {cratio:.2f} | {bratio:.2f} | "
@@ -309,6 +391,12 @@ def main(argv=None) -> None:
             + " MFLOP; "
             f"256x256x256 matmul {gf:.1f} GFLOP/s (best of the run) -> compute floor {floor_ms:.2f} ms/update "
             f"({1e3 / floor_ms:.0f} updates/s)"
+        )
+        footer.append(
+            f"{version}: floor at the update's own {n_mm} matmul shapes (replayed, best): "
+            f"fp32 {floor['fp32']:.2f} ms, bf16 {floor['bf16']:.2f} ms; floor / achieved "
+            "(CPU, best; bf16 rows against the bf16 floor): "
+            + ", ".join(f"{k} {v:.2f}" for k, v in achieved.items())
         )
     text = "\n".join(lines + [""] + footer)
     print(text)

@@ -25,7 +25,10 @@ def test_benchmark_runs_and_counts_flops_like_pytorch(tmp_path, capsys):
     from torch.utils.flop_counter import FlopCounterMode
 
     bench = _bench()
-    fns, flops, refs = bench.variants("v1")
+    fns, flops, refs, shapes = bench.variants("v1")
+    # the floor replays the update's own products: as many FLOPs as the counter saw
+    n_flops = sum(2 * torch.Size(a).numel() * b[-1] for _, a, b in shapes)
+    assert n_flops == flops["ours-fullQ"]
     assert (
         refs["ours-bf16"] == refs["ours-fullQ"] == "plain-fullQ"
         and refs["ours"] == "plain"
@@ -68,13 +71,15 @@ def test_benchmark_runs_and_counts_flops_like_pytorch(tmp_path, capsys):
         "plain-fullQ",
     ):
         assert f"| v1 | {name} |" in text
-    assert "compute floor" in text and torch.get_num_threads() == 1
+    assert "compute floor" in text and "floor at the update" in text
+    assert torch.get_num_threads() == 1
 
 
 @pytest.mark.filterwarnings("ignore")
 def test_benchmark_builds_the_hopper_case_with_the_bf16_row():
     bench = _bench()
-    fns, flops, refs = bench.variants("v2-hopper")
+    fns, flops, refs, shapes = bench.variants("v2-hopper")
     assert set(fns) == {"stock", "ours", "ours-bf16", "plain", "plain-autocast"}
     assert all(refs[name] == "plain" for name in fns)
     assert flops["ours-bf16"] == flops["ours"] > 0
+    assert len(shapes) > 0 and all(op == "mm" for op, _, _ in shapes)

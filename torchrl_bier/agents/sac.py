@@ -56,6 +56,13 @@ from torchrl_bier.checks import check_choice, check_number
 
 VERSIONS = ("v1", "v2")
 PRECISIONS = ("fp32", "bf16")
+COMPILE_MODES = (
+    "default",
+    "reduce-overhead",
+    "max-autotune",
+    "max-autotune-no-cudagraphs",
+)
+LOSS_NAMES = ("loss_actor", "loss_qvalue", "loss_value", "loss_alpha")
 LOSS_FUNCTIONS = ("l2", "l1", "smooth_l1")
 SCALE_MAPPINGS = ("biased_softplus_1.0", "exp", "softplus", "relu")
 
@@ -99,6 +106,14 @@ class SACAgentConfig:
             ``fast_loss=True``). Only worth it where bf16 matmuls are fast: a CPU with AMX or a
             GPU; with AVX512-BF16 alone (no AMX) oneDNN's bf16 matmul is slower than fp32.
         fused_adam: ``torch.optim.Adam(fused=...)``; ``None`` picks fused on CPU/CUDA.
+        compile: ``torch.compile`` the update's losses, forward and backward (one graph each,
+            through AOTAutograd); the optimiser steps stay fused eager Adam, measured faster than
+            compiled foreach Adam (``docs/benchmarks.md``). The first two updates compile (tens
+            of seconds on a CPU; Inductor's on-disk cache makes a later process start warm).
+            Same losses as eager to float tolerance (``tests/agents/test_compiled_update.py``).
+            Default ``False``.
+        compile_mode: ``torch.compile``'s ``mode`` (``"default"``, ``"reduce-overhead"``: CUDA
+            graphs on a GPU, ``"max-autotune"``, ``"max-autotune-no-cudagraphs"``).
 
     Exploration (adaptive parameter noise, on for the UUV task) is configured where the trainer
     builds it (``torchrl_bier.training.config.ExplorationConfig``), not here.
@@ -128,6 +143,8 @@ class SACAgentConfig:
     shuffle_batch: bool = True
     precision: str = "fp32"
     fused_adam: bool | None = None
+    compile: bool = False
+    compile_mode: str = "default"
 
     def __post_init__(self) -> None:
         self.num_cells = tuple(self.num_cells)
@@ -193,6 +210,7 @@ class SACAgentConfig:
         check_choice("loss_function", self.loss_function, LOSS_FUNCTIONS)
         check_choice("scale_mapping", self.scale_mapping, SCALE_MAPPINGS)
         check_choice("precision", self.precision, PRECISIONS)
+        check_choice("compile_mode", self.compile_mode, COMPILE_MODES)
         for name in ("lr", "alpha_lr", "alpha_init", "scale_lb"):
             check_number(name, getattr(self, name), low=0.0, low_open=True)
         for name in ("critic_weight_decay", "actor_weight_decay"):
@@ -211,7 +229,7 @@ class SACAgentConfig:
             )
         if not isinstance(self.batch_size, int) or self.batch_size < 1:
             raise ValueError(f"batch_size must be an int >= 1, got {self.batch_size!r}")
-        for name in ("fast_loss", "full_batch_critics", "shuffle_batch"):
+        for name in ("fast_loss", "full_batch_critics", "shuffle_batch", "compile"):
             if not isinstance(getattr(self, name), bool):
                 raise ValueError(
                     f"{name} must be a bool (True or False), got {getattr(self, name)!r}"
@@ -554,6 +572,12 @@ class SACAgent(nn.Module):
             int(torch.randint(0, 2**62, (1,)).item()) if seed is None else int(seed)
         )
         self.num_updates = 0
+        out_keys = set(loss_module.out_keys)
+        self._loss_names = tuple(k for k in LOSS_NAMES if k in out_keys)
+        self._stat_names = self._loss_names + ("alpha", "entropy")
+        self._losses = self._loss_step
+        if config.compile:
+            self._losses = torch.compile(self._loss_step, mode=config.compile_mode)
 
     def _make_optimizers(self) -> dict[str, torch.optim.Optimizer]:
         cfg, loss = self.config, self.loss_module
@@ -617,41 +641,49 @@ class SACAgent(nn.Module):
             raise ValueError(
                 f"batch: SAC v1 needs a batch size that is a multiple of num_qvalue_nets={self.config.num_qvalue_nets}, got {n}"
             )
+        # only the entries the loss reads (a shallow selection): the same keys on every call,
+        # whatever else the caller's batch holds (a compiled loss guards on them)
+        keys = self.loss_module.tensor_keys
+        work = batch.select(
+            *self.loss_module.in_keys, keys.priority_weight, strict=False
+        )
         perm = None
         if self.config.shuffle_batch if shuffle is None else shuffle:
             perm = torch.randperm(n, generator=self.generator).to(batch.device)
-            keys = self.loss_module.tensor_keys
-            work = batch.select(
-                *self.loss_module.in_keys, keys.priority_weight, strict=False
-            )[perm]
-        else:
-            work = batch
-        losses = self.loss_module(work)
-        if perm is not None:
-            # write the TD errors back in the caller's row order (prioritised replay reads them there)
-            td_error = work.get(self.loss_module.tensor_keys.priority, default=None)
-            if td_error is not None:
-                restored = torch.empty_like(td_error)
-                restored[perm] = td_error.detach()
-                batch.set(self.loss_module.tensor_keys.priority, restored)
-        names = [
-            key
-            for key in ("loss_actor", "loss_qvalue", "loss_value", "loss_alpha")
-            if key in losses.keys()
-        ]
-        total = sum(losses.get(key) for key in names)
+            work = work[perm]
         for opt in self.optimizers.values():
             opt.zero_grad(set_to_none=True)
+        total, td_error, stats = self._losses(work)
         total.backward()
         for opt in self.optimizers.values():
             opt.step()
         self.target_updater.step()
         self.num_updates += 1
-        names = names + ["alpha", "entropy"]
-        values = torch.stack(
-            [losses.get(key).detach().reshape(()) for key in names]
-        ).tolist()
-        return dict(zip(names, values))
+        if td_error is not None:
+            # the TD errors go back in the caller's row order (prioritised replay reads them)
+            if perm is not None:
+                restored = torch.empty_like(td_error)
+                restored[perm] = td_error
+                td_error = restored
+            batch.set(self.loss_module.tensor_keys.priority, td_error)
+        return dict(zip(self._stat_names, stats.tolist()))
+
+    def _loss_step(
+        self, work: TensorDictBase
+    ) -> tuple[torch.Tensor, torch.Tensor | None, torch.Tensor]:
+        """The losses of one batch: (sum of the losses, detached TD error or None, statistics).
+
+        The loss writes its TD error into a shallow copy, so ``work`` keeps its keys; the
+        statistics are one tensor (:attr:`_stat_names`), read with a single ``tolist``.
+        """
+        work = work.copy()
+        losses = self.loss_module(work)
+        total = sum(losses.get(key) for key in self._loss_names)
+        stats = torch.stack(
+            [losses.get(key).detach().reshape(()) for key in self._stat_names]
+        )
+        td_error = work.get(self.loss_module.tensor_keys.priority, default=None)
+        return total, None if td_error is None else td_error.detach(), stats
 
     def state_dict(
         self, destination: dict | None = None, prefix: str = "", keep_vars: bool = False
