@@ -59,11 +59,11 @@ def bench_step(sizes, steps, repeats, compile_step):
         p = env._tensors
         fns = {
             "plant (eager)": lambda: plant_step(
-                env._eta,
-                env._nu,
-                env._omega,
+                env.state.eta,
+                env.state.nu,
+                env.state.omega,
                 action,
-                env._current_ned,
+                env.state.current_ned,
                 p,
                 dt=env.dt,
                 substeps=env.substeps,
