@@ -13,10 +13,10 @@ import json
 import os
 import shutil
 
-from .work import EVAL_SUBDIR
+from .work import EVAL_SUBDIR, SUMMARY
 
 #: The run folder's files copied as they are.
-RUN_FILES = ("config.json", "summary.json", "resumes.jsonl")
+RUN_FILES = ("config.json", SUMMARY, "resumes.jsonl")
 SCALARS = os.path.join("logs", "scalars")
 
 

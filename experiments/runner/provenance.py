@@ -8,9 +8,12 @@ import platform
 import socket
 import subprocess
 
+#: The keys of :func:`machine_info` (also the machine fields of a run's record).
+MACHINE_KEYS = ("hostname", "cpu_model", "cpu_count", "platform", "python")
+
 
 def machine_info() -> dict[str, object]:
-    """Hostname, CPU model, core count, OS and Python of this machine."""
+    """Hostname, CPU model, core count, OS and Python of this machine (:data:`MACHINE_KEYS`)."""
     cpu = platform.processor() or "unknown"
     try:
         with open("/proc/cpuinfo") as f:
@@ -20,13 +23,14 @@ def machine_info() -> dict[str, object]:
                     break
     except OSError:
         pass
-    return {
-        "hostname": socket.gethostname(),
-        "cpu_model": cpu,
-        "cpu_count": os.cpu_count(),
-        "platform": platform.platform(),
-        "python": platform.python_version(),
-    }
+    values = (
+        socket.gethostname(),
+        cpu,
+        os.cpu_count(),
+        platform.platform(),
+        platform.python_version(),
+    )
+    return dict(zip(MACHINE_KEYS, values, strict=True))
 
 
 def _git(cwd: str, *args: str) -> subprocess.CompletedProcess:

@@ -23,6 +23,7 @@ from reporting.records import (
     wall_s,
     write_record,
 )
+from reporting.results import DEFAULT_RESULTS
 
 from . import costs
 from .attempts import AttemptLog
@@ -46,7 +47,7 @@ from .grids import (
     run_device,
 )
 from .jobs import Job, Outcome
-from .provenance import git_state, machine_info, now
+from .provenance import MACHINE_KEYS, git_state, machine_info, now
 from .work import (
     CHECKPOINT,
     EVAL_LOG,
@@ -60,9 +61,8 @@ from .work import (
 )
 
 REPO = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
-DEFAULT_RESULTS = os.path.join("docs", "results")
+#: The run folders' storage by default (git-ignored; on a cluster, pass a shared path).
 DEFAULT_RUNS = os.path.join("runs", "studies")
-_MACHINE_KEYS = ("hostname", "cpu_model", "cpu_count", "platform", "python")
 
 
 class StudyRunner:
@@ -382,7 +382,7 @@ class StudyRunner:
             episodes=summary.get("episodes"),
             train_log_tail=tail(os.path.join(rdir, TRAIN_LOG), 5),
             git=git_state(self.repo),
-            **{key: machine.get(key) for key in _MACHINE_KEYS},
+            **{key: machine.get(key) for key in MACHINE_KEYS},
             finished_at=now(),
             executor=executor,
         )
@@ -412,7 +412,7 @@ class StudyRunner:
             commands=[niced(cmd, self.nice) for cmd in self._pid_commands()],
             attempts=attempts,
             eval_wall_s=wall_s(attempts, EVALUATE),
-            **{key: machine.get(key) for key in _MACHINE_KEYS},
+            **{key: machine.get(key) for key in MACHINE_KEYS},
             git=git_state(self.repo),
             finished_at=now(),
             executor=executor,

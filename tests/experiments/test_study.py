@@ -263,9 +263,11 @@ def test_a_half_finished_grid_skips_resumes_and_starts(tmp_path, calls):
     assert {o.status for o in outcomes} == {"skipped"} and len(_calls(calls)) == before
 
 
-def test_several_studies_run_as_one_queue(tmp_path, calls):
+def test_several_studies_run_as_one_queue(tmp_path, calls, monkeypatch):
     """Two studies, two jobs: the second study's runs start as soon as a slot frees (one queue, the
     order given), every run of both lands, outcomes are labelled ``study/label``."""
+    # each run lasts a second: the first two start before either ends, however loaded the machine
+    monkeypatch.setenv("FAKE_TRAINER_SLEEP", "1")
     a = _fake_study(1, preset="hopper")
     b = study.Study(
         name="other",
