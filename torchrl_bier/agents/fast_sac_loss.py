@@ -1,35 +1,14 @@
-"""``FastSACLoss``: TorchRL's ``SACLoss`` with the same losses and gradients, computed with shared work.
+"""``FastSACLoss``: TorchRL's ``SACLoss``, same losses and gradients, with shared work.
 
-TorchRL's ``SACLoss`` evaluates each loss term on its own: v1 runs the actor on the next
-observation only to feed the ``ActorCriticWrapper`` of the target value (whose output does not
-depend on the action), runs the actor twice on the same observation (value term and actor term),
-evaluates the Q ensemble through ``torch.vmap`` three times, and moves every intermediate through
-TensorDicts. This subclass computes, for ``reduction="mean"`` and a TD(0) value estimator:
-
-* **v1**: one actor forward on ``s`` (the value and actor terms draw their two independent
-  reparameterised samples from that one distribution, in the stock order, so with the same RNG
-  state the draws are identical); the target V on ``s'`` without the actor; the value term's Q
-  evaluation without an autograd graph; the Q ensemble evaluated net by net with ``F.linear`` on
-  views of the stacked parameters instead of ``torch.vmap``; plain tensors instead of TensorDicts.
-* **v2**: the target's actor forward on ``s'`` without an autograd graph; the observation half of
-  each Q network's first layer computed once for the Q loss and reused (detached) by the actor term.
-
-``precision="bf16"`` runs the wide matmuls of the fast path in bfloat16 with fp32 master weights
-(see :class:`FastSACLoss`).
-
-Anything else (prioritised weights, loss masks, ``delay_actor``, n-step ``steps_to_next_obs``,
-another value estimator, a Q network that is not a ``Linear/LayerNorm/activation`` MLP, a reduction
-other than ``"mean"``) falls back to the stock ``SACLoss.forward``, so the class is always safe to use.
-
-The tests in ``tests/agents/test_fast_sac_loss.py`` check that losses, ``td_error`` and the
-gradients of every parameter equal the stock loss's for the same seed (atol 1e-5).
-
-Also :class:`FullBatchSACLoss`: the stock ``SACLoss`` with an option (``full_batch_critics``) that
-regresses every SAC v1 Q network on the whole mini-batch, as in the paper (Chaffre et al. 2023,
-Eq. (13), "a mini-batch of size 256") and Haarnoja et al. (2018a), instead of TorchRL's split of
-the batch between the Q networks. ``FastSACLoss`` derives from it and implements the option in
-its fast path too (``tests/agents/test_full_batch_critics.py`` checks both against a plain-PyTorch
-reference).
+For ``reduction="mean"`` and a TD(0) value estimator, :class:`FastSACLoss` computes the
+stock loss terms with one actor forward per observation, the Q ensemble net by net on
+views of the stacked parameters, and plain tensors instead of TensorDicts; any other
+configuration or batch falls back to the stock ``SACLoss.forward``, so the class is
+always safe to use. ``precision="bf16"`` runs its wide matmuls in bfloat16 with fp32
+master weights. :class:`FullBatchSACLoss` (its base) adds ``full_batch_critics``: every
+SAC v1 Q network regresses on the whole mini-batch (the paper's Eq. (13)) instead of
+TorchRL's split of the batch. Details and the tests that pin the equivalence:
+docs/design-notes.md#agents-fast-sac-loss.
 """
 
 from __future__ import annotations
@@ -81,43 +60,38 @@ def _mlp_of(module) -> tuple[object, tuple[str, ...]] | None:
 
 
 class FullBatchSACLoss(SACLoss):
-    """TorchRL's ``SACLoss`` with an optional full-batch Q regression for SAC v1 (same constructor, plus one keyword).
+    """TorchRL's ``SACLoss`` with an optional full-batch Q regression for SAC v1.
+
+    Same constructor as ``SACLoss``, plus one keyword.
 
     Keyword Args:
-        full_batch_critics (bool): SAC v1 only. ``False`` (default) keeps TorchRL's v1 Q loss exactly:
-            Q_i regresses the target on the i-th of ``num_qvalue_nets`` equal chunks of the batch,
-            ``loss_qvalue = mean over the B rows of (Q_{chunk(j)}(s_j, a_j) - y_j)^2`` and
-            ``td_error_j = (Q_{chunk(j)}(s_j, a_j) - y_j)^2`` (squared, as TorchRL reports it).
-            ``True`` regresses *every* Q network on *all* B rows (the paper's Eq. (13)):
+        full_batch_critics (bool): SAC v1 only. ``False`` (default): TorchRL's v1 Q loss
+            (Q_i regresses on the i-th chunk of the batch; ``td_error`` squared). ``True``:
+            every Q network on all B rows, ``loss_qvalue`` the mean over the K networks and
+            B rows of ``d(Q_k(s_j, a_j), y_j)`` and ``td_error_j = max_k |Q_k - y_j|`` (see
+            docs/design-notes.md#agents-fast-sac-loss). No effect on v2.
 
-            * ``loss_qvalue = 1/(K B) sum_k sum_j d(Q_k(s_j, a_j), y_j)``, the **mean over the K
-              networks and the B rows** of the distance ``d`` (``loss_function``; ``l2`` is
-              ``(x - y)^2``). The mean over networks (rather than TorchRL v2's sum) keeps the
-              gradient each Q network receives at the scale of the half-batch mode (there each
-              network's rows carry weight 1/B, i.e. 1/K of a per-network mean), which matters
-              because the critics' weight decay is Adam's L2 term added to that gradient; with
-              K = 2 and ``l2`` it is also Eq. (13)'s ``1/2 (Q - y)^2`` per network.
-            * ``td_error_j = max_k |Q_k(s_j, a_j) - y_j|``, TorchRL's convention for losses that
-              evaluate every Q network on every row (its SAC v2 and discrete SAC).
-            * The value and actor terms are unchanged; the batch size need not be a multiple of
-              ``num_qvalue_nets`` and no batch shuffle is needed.
-
-            For v2 the flag changes nothing: TorchRL's v2 loss already regresses every Q network on
-            the whole batch (sum over networks, mean over rows).
+    Raises:
+        ValueError: ``full_batch_critics`` is not a bool.
 
     Examples:
         >>> import torch
+        >>> from tensordict import TensorDict
         >>> from torchrl.data import Bounded
-        >>> from torchrl_bier.agents.sac import SACAgentConfig, make_actor, make_qvalue, make_value
+        >>> from torchrl_bier.agents.sac import (
+        ...     SACAgentConfig, make_actor, make_qvalue, make_value)
         >>> cfg = SACAgentConfig(num_cells=(8, 8))
-        >>> actor = make_actor(observation_dim=3, action_spec=Bounded(low=-1.0, high=1.0, shape=(2,)), config=cfg)
+        >>> spec = Bounded(low=-1.0, high=1.0, shape=(2,))
+        >>> actor = make_actor(observation_dim=3, action_spec=spec, config=cfg)
         >>> qs = [make_qvalue(observation_dim=3, action_dim=2, config=cfg) for _ in range(2)]
-        >>> loss = FullBatchSACLoss(actor, qs, make_value(observation_dim=3, config=cfg), loss_function="l2",
-        ...                         fixed_alpha=True, delay_qvalue=False, full_batch_critics=True)
+        >>> loss = FullBatchSACLoss(
+        ...     actor, qs, make_value(observation_dim=3, config=cfg), loss_function="l2",
+        ...     fixed_alpha=True, delay_qvalue=False, full_batch_critics=True)
         >>> loss.make_value_estimator(gamma=0.99)
-        >>> td = TensorDict({"observation": torch.randn(5, 3), "action": torch.rand(5, 2) * 2 - 1,
+        >>> false = torch.zeros(5, 1, dtype=torch.bool)
+        >>> td = TensorDict({"observation": torch.randn(5, 3), "action": torch.rand(5, 2),
         ...     "next": {"observation": torch.randn(5, 3), "reward": torch.randn(5, 1),
-        ...              "done": torch.zeros(5, 1, dtype=torch.bool), "terminated": torch.zeros(5, 1, dtype=torch.bool)}}, [5])
+        ...              "done": false, "terminated": false}}, [5])
         >>> out = loss(td)  # 5 rows: no split between the two Q networks
         >>> td["td_error"].shape
         torch.Size([5])
@@ -160,36 +134,33 @@ class FullBatchSACLoss(SACLoss):
 class FastSACLoss(FullBatchSACLoss):
     """Drop-in ``SACLoss`` subclass that shares work between the loss terms (same constructor).
 
-    Accepts ``full_batch_critics`` as :class:`FullBatchSACLoss` does (default ``False``: TorchRL's
-    v1 split); with it the fast v1 path computes each Q network's observation projection once for
-    all B rows, with gradient for the Q loss, and reuses it detached for the value and actor terms.
+    Accepts ``full_batch_critics`` as :class:`FullBatchSACLoss` does.
 
     Keyword Args:
-        precision (str): ``"fp32"`` (default) or ``"bf16"``: mixed precision in the fast path. The
-            wide matmuls (every Linear layer but the last whose input and output widths are both
-            >= 64, see :func:`~torchrl_bier.agents.networks.low_precision_params`) run in bfloat16
-            on bf16 casts of the fp32 parameters (fp32 master weights: the gradients flow back
-            through the casts into fp32 ``.grad``, so the optimiser and its state stay fp32);
-            LayerNorm runs on fp32 inputs, and the last layer of every network (Q, V, the
-            Gaussian's loc/scale), the tanh-normal log-density, the targets and every loss
-            reduction run in fp32. ``"bf16"`` needs the fast path (and an actor made of one MLP
-            followed by a ``NormalParamExtractor``): a configuration without it raises
-            ``ValueError``, and a batch that falls back to the stock forward (prioritised
-            weights, loss masks, n-step data) runs in fp32 with a one-time warning.
+        precision (str): ``"fp32"`` (default) or ``"bf16"``: bfloat16 wide matmuls in the
+            fast path on casts of the fp32 parameters; LayerNorm, last layers,
+            log-densities, targets and losses stay fp32. ``"bf16"`` without the fast path
+            raises ``ValueError``; a batch that falls back to the stock forward runs in fp32
+            with a one-time warning (docs/design-notes.md#agents-fast-sac-loss).
 
     Examples:
         >>> import torch
+        >>> from tensordict import TensorDict
         >>> from torchrl.data import Bounded
-        >>> from torchrl_bier.agents.sac import SACAgentConfig, make_actor, make_qvalue, make_value
+        >>> from torchrl_bier.agents.sac import (
+        ...     SACAgentConfig, make_actor, make_qvalue, make_value)
         >>> cfg = SACAgentConfig(num_cells=(8, 8))
-        >>> actor = make_actor(observation_dim=3, action_spec=Bounded(low=-1.0, high=1.0, shape=(2,)), config=cfg)
+        >>> spec = Bounded(low=-1.0, high=1.0, shape=(2,))
+        >>> actor = make_actor(observation_dim=3, action_spec=spec, config=cfg)
         >>> qs = [make_qvalue(observation_dim=3, action_dim=2, config=cfg) for _ in range(2)]
-        >>> loss = FastSACLoss(actor, qs, make_value(observation_dim=3, config=cfg), loss_function="l2",
-        ...                    fixed_alpha=True, delay_qvalue=False)
+        >>> loss = FastSACLoss(
+        ...     actor, qs, make_value(observation_dim=3, config=cfg), loss_function="l2",
+        ...     fixed_alpha=True, delay_qvalue=False)
         >>> loss.make_value_estimator(gamma=0.99)
-        >>> td = TensorDict({"observation": torch.randn(4, 3), "action": torch.rand(4, 2) * 2 - 1,
+        >>> false = torch.zeros(4, 1, dtype=torch.bool)
+        >>> td = TensorDict({"observation": torch.randn(4, 3), "action": torch.rand(4, 2),
         ...     "next": {"observation": torch.randn(4, 3), "reward": torch.randn(4, 1),
-        ...              "done": torch.zeros(4, 1, dtype=torch.bool), "terminated": torch.zeros(4, 1, dtype=torch.bool)}}, [4])
+        ...              "done": false, "terminated": false}}, [4])
         >>> sorted(loss(td).keys())
         ['alpha', 'entropy', 'loss_actor', 'loss_alpha', 'loss_qvalue', 'loss_value']
     """

@@ -9,28 +9,12 @@ stays at a target distance from the unperturbed one:
 
 with sigma_0 = 0.6, delta = 0.1, alpha = 1.01 (:class:`ParameterNoiseConfig`).
 
-Readings (documented choices, all configurable):
-
-* **What is perturbed.** Every ``nn.Linear`` weight and bias of the policy network, including
-  the output layer (loc and scale heads), by ``sigma * N(0, 1)``; LayerNorm gains and biases are
-  *not* perturbed, as in Plappert et al.'s reference implementation (OpenAI baselines excludes
-  LayerNorm variables: normalising the pre-activations is what keeps a perturbation of a given
-  sigma meaningful across layers). ``perturb_layer_norm=True`` perturbs them too.
-* **Where d is measured.** On deterministic actions (the squashed mean), in the policy's
-  pre-scaling ``[-1, 1]`` tanh space: ``u = 2 (a - low) / (high - low) - 1``. So ``delta = 0.1``
-  is 5 % of each action's range whatever the bounds (for the UUV poles [0.025, 3.338] s that is
-  0.166 s). ``distance_space="action"`` measures in action units instead.
-* **How d is measured.** As in OpenAI baselines: :meth:`adapt` perturbs a scratch copy of the
-  *current* policy with the *current* sigma (a fresh draw from the noise generator) and compares it
-  with the current policy on the given observations, so that d reflects sigma alone and not the
-  learning that happened since the episode's perturbation was drawn.
-* **When.** :meth:`resample` draws the perturbation of :attr:`policy` from the current policy
-  parameters; call it once per episode (first :meth:`adapt`, then :meth:`resample`). With a batched
-  env there is one policy module, so all vehicles share one perturbation; the trainer's reading is
-  to resample when the lockstep batch of episodes ends (every ``num_envs`` finished episodes).
-  A perturbation is drawn at construction, so :attr:`policy` is perturbed from the first step.
-* The perturbed policy is still SAC's stochastic policy: it samples from its (perturbed)
-  TanhNormal under ``ExplorationType.RANDOM``.
+Readings (details in docs/design-notes.md#agents-parameter-noise): every ``nn.Linear``
+weight and bias of the policy is perturbed (LayerNorm not, as in OpenAI baselines); d is
+measured on deterministic actions in the ``[-1, 1]`` tanh space, by perturbing a scratch
+copy of the current policy with the current sigma; :meth:`resample` once per episode
+(the trainer: when the lockstep batch of episodes ends). The perturbed policy is still
+SAC's stochastic policy.
 """
 
 from __future__ import annotations

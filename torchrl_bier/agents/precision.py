@@ -2,12 +2,12 @@
 
 bf16 pays only where the hardware multiplies bf16 natively: a CUDA GPU with bf16 support, or a CPU
 with AMX tiles (Intel Sapphire Rapids and later). Elsewhere oneDNN emulates it, which is slower
-than fp32: measured on a 2-core AMD EPYC VM (AVX2 only) the v1 update took 236 ms in bf16 against
-40 ms in fp32 (``docs/benchmarks.md``); with AVX512-BF16 but no AMX it is still slower than fp32.
+than fp32, also with AVX512-BF16 but no AMX (figures in ``docs/benchmarks.md``).
 :func:`make_sac_agent <torchrl_bier.agents.sac.make_sac_agent>` warns (:class:`SlowPrecisionWarning`)
 instead of silently running the slow path.
 
 Examples:
+    >>> from torchrl_bier.agents.precision import bf16_matmul_is_fast
     >>> fast, reason = bf16_matmul_is_fast("cpu")
     >>> isinstance(fast, bool) and isinstance(reason, str)
     True

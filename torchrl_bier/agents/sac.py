@@ -1,35 +1,20 @@
-"""SAC agent as the paper configures it: networks, loss, optimisers, target updates, one update step.
+"""SAC agent as the paper configures it: networks, loss, optimisers, targets, one update.
 
-The paper (Chaffre et al. 2023, section III-B) runs SAC v1 (Haarnoja et al. 2018a): a state-value
-network V and its Polyak target, two Q networks (clipped double Q, no Q targets), a tanh-squashed
-Gaussian policy, a *fixed* temperature (the reward scale C1 = 40 plays its role), Adam with
-lr 3e-4 for every network, weight decay 0.001 on the critics only, batch 256, gamma 0.99,
-Polyak 0.005. :meth:`SACAgentConfig.original_sac_v2` is the MuJoCo preset: "the architecture and
-hyper-parameters of the original SAC paper" read as SAC v2 (Haarnoja et al. 2018b): 2 x 256 ReLU,
-no LayerNorm, automatic temperature, Q targets, no V.
+The paper (Chaffre et al. 2023, section III-B) runs SAC v1 (Haarnoja et al. 2018a): a
+state-value network V and its Polyak target, two Q networks (clipped double Q, no Q
+targets), a tanh-squashed Gaussian policy, a *fixed* temperature (the reward scale
+C1 = 40 plays its role), Adam with lr 3e-4 for every network, weight decay 0.001 on the
+critics only, batch 256, gamma 0.99, Polyak 0.005. :meth:`SACAgentConfig.original_sac_v2`
+is the MuJoCo preset: "the architecture and hyper-parameters of the original SAC paper"
+read as SAC v2 (Haarnoja et al. 2018b): 2 x 256 ReLU, no LayerNorm, automatic
+temperature, Q targets, no V.
 
-Readings (documented choices):
-
-* Weight decay is Adam's L2 term (``torch.optim.Adam(weight_decay=...)``), which is what a
-  PyTorch implementation of "Adam with a weight degradation of 0.001" gives.
-* ``fast_loss=True`` (default) uses :class:`~torchrl_bier.agents.fast_sac_loss.FastSACLoss` and
-  :class:`~torchrl_bier.agents.soft_update.FastSoftUpdate`: the same losses, gradients and target
-  updates as TorchRL's ``SACLoss`` / ``SoftUpdate``, computed with less work (see
-  ``docs/benchmarks/sac_update.md``); ``fast_loss=False`` uses the stock classes.
-* TorchRL's SAC v1 loss splits the batch between the Q networks (Q1 learns from the first half,
-  Q2 from the second). A batch built as ``[n from memory 1 ; n from memory 2]`` would feed each Q
-  network from one memory only, so :meth:`SACAgent.update` shuffles the rows first
-  (``SACAgentConfig.shuffle_batch``, on by default, with the agent's own generator).
-* ``full_batch_critics=True`` regresses every v1 Q network on the whole batch instead, as the
-  paper's Eq. (13) and Haarnoja et al. (2018a) do (``loss_qvalue`` = mean over networks and rows;
-  see :class:`~torchrl_bier.agents.fast_sac_loss.FullBatchSACLoss`). The shuffle is then not
-  needed (the losses are means over rows; only which noise draw meets which row changes), so
-  configurations that turn it on should also set ``shuffle_batch=False``. The default (``False``)
-  keeps TorchRL's split for backward compatibility.
-* ``precision="bf16"`` runs the fast loss's wide matmuls in bfloat16 (fp32 master weights, fp32
-  optimiser state, fp32 LayerNorm, output layers, log-densities and losses); see
-  :class:`~torchrl_bier.agents.fast_sac_loss.FastSACLoss` and ``docs/benchmarks/sac_update.md``
-  for what it gains and how far its losses stray from fp32. Default ``"fp32"``.
+Readings (details in docs/design-notes.md#agents-sac): weight decay is Adam's L2 term;
+``fast_loss`` computes TorchRL's losses with less work; TorchRL's v1 loss splits the
+batch between the Q networks, so :meth:`SACAgent.update` shuffles the rows first
+(``shuffle_batch``), or ``full_batch_critics=True`` regresses every Q network on the
+whole batch (the paper's Eq. (13)); ``precision="bf16"`` runs the wide matmuls in
+bfloat16.
 """
 
 from __future__ import annotations
@@ -72,51 +57,35 @@ class SACAgentConfig:
     """Every SAC hyper-parameter in one place. The defaults are the paper's SAC v1.
 
     Attributes:
-        version: ``"v1"`` (V network + target V, fixed temperature; the paper) or ``"v2"``
-            (Q targets, no V; usually with automatic temperature).
-        num_cells: hidden widths of every network.
-        layer_norm: LayerNorm before each hidden activation.
-        activation: hidden activation name (``leaky_relu``, ``relu``, ``tanh``, ``elu``).
-        init: weight initialisation (``he_normal`` = N(0, sqrt(2/fan_in)) on weights and biases).
-        lr: Adam learning rate of the actor and critics.
-        alpha_lr: Adam learning rate of the temperature (automatic temperature only).
-        critic_weight_decay: Adam L2 weight decay on Q and V only.
-        actor_weight_decay: Adam L2 weight decay on the actor.
-        batch_size: the mini-batch size the trainer should draw (the agent checks nothing else).
-        gamma: discount.
-        tau: Polyak coefficient of the target networks (``target <- (1-tau) target + tau online``).
-        alpha_init: initial (or fixed) temperature.
-        fixed_alpha: keep the temperature fixed (paper) or learn it towards ``target_entropy``.
-        target_entropy: ``"auto"`` (``-action_dim``) or a float.
-        loss_function: critic regression loss.
-        num_qvalue_nets: size of the Q ensemble (clipped double Q: 2).
-        scale_mapping: how the actor's raw scale output becomes a positive std.
-        scale_lb: lower bound of the std.
-        fast_loss: use :class:`~torchrl_bier.agents.fast_sac_loss.FastSACLoss` (same losses and
-            gradients as TorchRL's ``SACLoss``, shared work) instead of the stock loss.
-        full_batch_critics: SAC v1: every Q network regresses its target on all rows of the batch
-            (the paper's Eq. (13); ``loss_qvalue`` is the mean over networks and rows,
-            ``td_error`` the max over networks of ``|Q_k - y|``) instead of TorchRL's split of the
-            batch between the Q networks (default ``False``, TorchRL's behaviour). Works with
-            ``fast_loss`` on or off; no effect on v2, which always uses the whole batch.
-        shuffle_batch: permute the batch rows before each update (see module docstring; not
-            needed with ``full_batch_critics``).
-        precision: ``"fp32"`` (default) or ``"bf16"``: bfloat16 matmuls for the wide layers with
-            fp32 master weights, optimiser state, LayerNorm, output layers and losses (needs
-            ``fast_loss=True``). Only worth it where bf16 matmuls are fast: a CPU with AMX or a
-            GPU; with AVX512-BF16 alone (no AMX) oneDNN's bf16 matmul is slower than fp32.
+        version: ``"v1"`` (V network + target V, fixed temperature; the paper) or
+            ``"v2"`` (Q targets, no V; usually with automatic temperature).
+        num_cells, layer_norm, activation: hidden widths of every network, LayerNorm
+            before each hidden activation, its name (``leaky_relu``, ``relu``, ...).
+        init: weight initialisation (``he_normal`` = N(0, sqrt(2/fan_in))).
+        lr, alpha_lr: Adam learning rates of the networks and of the temperature.
+        critic_weight_decay, actor_weight_decay: Adam L2 weight decay.
+        batch_size: the mini-batch size the trainer should draw.
+        gamma, tau: discount; Polyak coefficient of the targets.
+        alpha_init, fixed_alpha, target_entropy: initial (or fixed) temperature; keep
+            it fixed (paper) or learn it towards ``target_entropy`` (``"auto"``: -dim).
+        loss_function: critic regression loss. num_qvalue_nets: Q ensemble size.
+        scale_mapping, scale_lb: the actor's std mapping and lower bound.
+        fast_loss: :class:`~torchrl_bier.agents.fast_sac_loss.FastSACLoss` (same losses
+            and gradients as TorchRL's ``SACLoss``) instead of the stock loss.
+        full_batch_critics: SAC v1: every Q network regresses on all rows (Eq. (13))
+            instead of TorchRL's split of the batch. Default ``False``.
+        shuffle_batch: permute the batch rows before each update.
+        precision: ``"fp32"`` (default) or ``"bf16"`` wide matmuls (needs ``fast_loss``).
         fused_adam: ``torch.optim.Adam(fused=...)``; ``None`` picks fused on CPU/CUDA.
-        compile: ``torch.compile`` the update's losses, forward and backward (one graph each,
-            through AOTAutograd); the optimiser steps stay fused eager Adam, measured faster than
-            compiled foreach Adam (``docs/benchmarks.md``). The first two updates compile (tens
-            of seconds on a CPU; Inductor's on-disk cache makes a later process start warm).
-            Same losses as eager to float tolerance (``tests/agents/test_compiled_update.py``).
-            Default ``False``.
-        compile_mode: ``torch.compile``'s ``mode`` (``"default"``, ``"reduce-overhead"``: CUDA
-            graphs on a GPU, ``"max-autotune"``, ``"max-autotune-no-cudagraphs"``).
+        compile: ``torch.compile`` the update's losses, forward and backward (one graph
+            each, through AOTAutograd); the optimiser steps stay fused eager Adam. The
+            first two updates compile. Same losses as eager to float tolerance
+            (``tests/agents/test_compiled_update.py``). Default ``False``.
+        compile_mode: ``torch.compile``'s ``mode`` (``"default"``, ``"reduce-overhead"``:
+            CUDA graphs on a GPU, ``"max-autotune"``, ``"max-autotune-no-cudagraphs"``).
 
-    Exploration (adaptive parameter noise, on for the UUV task) is configured where the trainer
-    builds it (``torchrl_bier.training.config.ExplorationConfig``), not here.
+    See docs/design-notes.md#agents-sac. Exploration is configured by the trainer
+    (``torchrl_bier.training.config.ExplorationConfig``).
     """
 
     version: str = "v1"

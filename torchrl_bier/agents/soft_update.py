@@ -1,8 +1,8 @@
 """``FastSoftUpdate``: TorchRL's ``SoftUpdate`` with the Polyak step done by one ``torch._foreach_lerp_``.
 
 The stock ``SoftUpdate.step`` walks the TensorDicts of source and target parameters and lerps
-them one nested TensorDict at a time (about 0.2 ms per step on one CPU thread for SAC v1's
-V network); this subclass gathers the tensors and updates them in one fused call. The
+them one nested TensorDict at a time (docs/benchmarks.md#figures-formerly-in-the-packages-docstrings);
+this subclass gathers the tensors and updates them in one fused call. The
 arithmetic is the same (``target.lerp_(source, 1 - eps)``, ``eps = 1 - tau``), and so are the
 constructor, ``init_``, ``state_dict`` and ``load_state_dict``.
 """

@@ -6,8 +6,8 @@ TorchRL's :class:`~torchrl.modules.TanhNormal` (``safe_tanh=True``, ``tanh_loc=F
 
     log p(a) = sum_i [ log N(x_i; loc_i, scale_i) ] - sum_i [ 2 (log 2 - x_i - softplus(-2 x_i)) + log |h_i| ].
 
-Building that distribution object costs a few hundred microseconds per call on a CPU (argument
-validation, transform objects); these functions do the same arithmetic in the same order
+Building that distribution object is slow on a CPU (argument validation, transform
+objects; docs/benchmarks.md#figures-formerly-in-the-packages-docstrings); these functions do the same arithmetic in the same order
 without it, and draw the noise exactly as ``torch.distributions.Normal.rsample`` does
 (``torch.empty(shape).normal_()``), so that for the same RNG state the sample, its log-density
 and their gradients are the same (tested against ``TanhNormal`` in ``tests/agents``).

@@ -55,29 +55,27 @@ def make_uuv_env(
         device, dtype: of every tensor (``torch.float32`` or ``torch.float64``).
         seed: seed of the environment's generator (None: not seeded).
         pid_config: pole bounds, derivative filter and anti-windup of the PID.
-        normalize_observation: see :class:`~torchrl_bier.envs.UUVObservation` (off: raw values).
-        default_action: ``a_{t-1}`` in the observation at a reset (default: mid-range poles;
-            with ``action_mode="residual"``, the base poles).
-        compile: ``torch.compile`` the base env's step kernel (``RexROV2Env(compile_step=True)``):
-            faster at small N after a compilation of tens of seconds per batch size. The two
-            transforms stay eager (their compiled kernels measured no faster at N = 1, see
-            ``docs/benchmarks/env.md``; they have their own ``compile`` argument).
-        action_mode: ``"absolute"`` (the paper: the action is the 18 poles) or ``"residual"``
-            (the action ``a`` in [-1, 1]^18 scales ``base_poles``, ``tau = clamp(base x exp(kappa a))``;
-            ``a = 0`` is the base PID); see :class:`~torchrl_bier.envs.PolePlacementPID`.
+        normalize_observation: see :class:`~torchrl_bier.envs.UUVObservation`.
+        default_action: ``a_{t-1}`` in the observation at a reset (default: mid-range
+            poles; with ``action_mode="residual"``, the base poles).
+        compile: ``torch.compile`` the base env's step kernel (the transforms stay eager;
+            see docs/benchmarks.md#figures-formerly-in-the-packages-docstrings).
+        action_mode: ``"absolute"`` (the paper: the action is the 18 poles) or
+            ``"residual"`` (``tau = clamp(base_poles x exp(kappa a))``, ``a`` in
+            [-1, 1]^18); see :class:`~torchrl_bier.envs.PolePlacementPID`.
         residual_scale: ``kappa`` of the residual mode (default ``ln 3``).
         base_poles: poles of ``a = 0`` in the residual mode (default: the tuned fixed PID,
             :func:`~torchrl_bier.envs.fixed_pid_poles`).
-        **env_kwargs: forwarded to :class:`~torchrl_bier.envs.RexROV2Env` (``params``,
-            ``substeps``, ``task``, ``kernel``...).
+        **env_kwargs: forwarded to :class:`~torchrl_bier.envs.RexROV2Env`.
 
     Examples:
-        >>> import torch
+        >>> from torchrl_bier.envs import make_uuv_env
         >>> env = make_uuv_env("s2", num_envs=4, seed=0)
-        >>> env.full_action_spec["action"].shape, env.full_observation_spec["observation"].shape
-        (torch.Size([4, 18]), torch.Size([4, 126]))
-        >>> td = env.rollout(3, break_when_any_done=False)
-        >>> td["next", "e_l2"].shape
+        >>> env.full_action_spec["action"].shape
+        torch.Size([4, 18])
+        >>> env.full_observation_spec["observation"].shape
+        torch.Size([4, 126])
+        >>> env.rollout(3, break_when_any_done=False)["next", "e_l2"].shape
         torch.Size([4, 3, 1])
     """
     get_scenario(scenario)  # validates the name early, with the allowed values

@@ -1,31 +1,18 @@
 """Evaluation of a controller on a scenario: the paper's section-VII metrics, batched.
 
-Definitions (reading of the spec, section 6), per episode, over the steps ``t = 1..T`` of that
-episode (the states after each action):
+Per episode, over its steps ``t = 1..T`` (the states after each action):
 
-- ``rmse = sqrt(mean_t e_L2(t)^2)`` (reading (a) of "mean RMSE per step", :func:`episode_rmse`);
-- ``rmse_step = mean_t e_L2(t) / sqrt(6)``, the mean over steps of the per-step RMSE over the six
-  error components (reading (b), :func:`mean_step_rmse`);
-- ``norm_return = mean_t r_t / C1 = mean_t exp(-(C2 e_L2(t))^2)`` (success bonus excluded), in [0, 1];
-- ``success``: the success condition (every ``|e_i| <= chi`` for ``success_steps`` consecutive
-  steps) was met at some step of the episode; ``time_to_success``: the first such step (the
-  ``success_steps``-th in-threshold step, counted from 1; ``-1`` if never; steps of 0.05 s).
+- ``rmse = sqrt(mean_t e_L2(t)^2)`` (reading (a) of "mean RMSE per step",
+  :func:`episode_rmse`);
+- ``rmse_step = mean_t e_L2(t) / sqrt(6)`` (reading (b), :func:`mean_step_rmse`; the one
+  the paper's magnitudes suggest);
+- ``norm_return = mean_t exp(-(C2 e_L2(t))^2)`` (``r_t / C1``, bonus excluded), in [0, 1];
+- ``success``: every ``|e_i| <= chi`` for ``success_steps`` consecutive steps at some
+  step; ``time_to_success``: the first such step (from 1; ``-1`` if never; 0.05 s steps).
 
-**Full horizon** (default, ``terminate_on_success=False``): every evaluation episode runs its
-500 steps (``T = 500``), success or not, so a controller that settles early is scored on its
-settled steps too. Training episodes end at success; with ``terminate_on_success=True`` the
-evaluation does so too (the earlier reading: ``T`` = the success step), and the normalised return
-is then averaged over a shorter, transient-dominated episode.
-
-Which RMSE reading the paper's magnitudes suggest: (b). Every episode starts with ``e_L2 ~ 0.85``
-(the random initial attitude); under (a) that transient alone keeps the RMSE above ~0.1 (the
-tuned PID: (a) 0.116 and (b) 0.023 on ``baseline``), while the paper reports 0.033 for BIER on
-``baseline``, of the magnitude of (b). Both are reported.
-
-The scenario table reports the mean over episodes (and std) of both RMSEs, the mean +- std of the
-normalised return, the success rate and the mean time to success. :func:`evaluate_controller`
-runs every episode in one batched environment by default; each environment runs exactly one
-episode, and the steps after its end are masked out.
+By default every episode runs the full 500-step horizon (``terminate_on_success=False``).
+:func:`evaluate_controller` runs every episode in one batched environment; the steps
+after an episode's end are masked out. Readings: docs/design-notes.md#envs-metrics.
 """
 
 from __future__ import annotations
@@ -221,19 +208,16 @@ def run_episodes(
             ``"action"`` into a TensorDict (run under ``torch.no_grad`` and deterministic
             exploration).
         max_steps: horizon (default: the base env's ``max_episode_steps``).
-        terminate_on_success: False (default, full horizon): an episode ends only at the horizon
-            (truncation), whether the env terminates on success or not (the env is stateful: after
-            its success step it keeps simulating the same vehicle, so the result is the same as
-            with ``RexROV2Env(terminate_on_success=False)``). True: an episode also ends at its
-            success step (the training reading), whether the env terminates there or not.
+        terminate_on_success: ``False`` (default): episodes end only at the horizon;
+            ``True``: also at their success step (docs/design-notes.md#envs-metrics).
 
     Returns:
-        dict of per-episode tensors ``[N]``: ``rmse`` (reading (a)), ``rmse_step`` (reading (b)),
-        ``norm_return``, ``return`` (sum of the env's rewards over the episode's steps, bonus
-        included: with a terminating env and ``terminate_on_success=True``, the undiscounted
-        training return), ``success`` (bool: the success condition met at some step),
-        ``time_to_success`` (int64: the first step it is met, counted from 1; -1 if never),
-        ``length`` (steps).
+        dict of ``[N]`` tensors: ``rmse``, ``rmse_step``, ``norm_return``, ``return`` (sum
+        of the rewards, bonus included), ``success`` (bool), ``time_to_success`` (int64,
+        first step from 1; -1 if never), ``length`` (steps).
+
+    Raises:
+        ValueError: ``max_steps < 1``.
 
     Examples:
         >>> import torch
@@ -317,44 +301,35 @@ def evaluate_controller(
     terminate_on_success: bool = False,
     **env_kwargs,
 ) -> dict:
-    """Score a controller on a scenario: both RMSEs, normalised return +- std, success, over K episodes.
+    """Score a controller on a scenario: both RMSEs, normalised return, success, over K episodes.
 
     Args:
         controller: 18 fixed poles (tensor), or a callable TensorDict -> TensorDict writing
             ``"action"`` (e.g. a deterministic TorchRL actor reading ``"observation"``).
         scenario: ``"train"``, ``"baseline"`` or ``"s1"`` .. ``"s6"``.
         num_episodes: K.
-        seed: seed of the evaluation (same seed and scenario -> same episodes). The environment's
-            seed is derived from ``seed`` and the scenario's name, so that scenarios with the same
-            distribution (``"baseline"`` and ``"s2"``, "new draws") get different episodes.
+        seed: seed of the evaluation (same seed and scenario -> same episodes; scenarios
+            differ even with the same distribution).
         device, dtype: of the environment.
-        num_envs: environments run together (default: all K in one batch); the episodes are run
-            in ``ceil(K / num_envs)`` consecutive batches.
-        terminate_on_success: False (default, the Table-1 metric): every episode runs the full
-            horizon (500 steps) in an environment that does not terminate on success
-            (``RexROV2Env(terminate_on_success=False)``). True: episodes end at success, as in
-            training (the earlier reading; the same episodes).
-        **env_kwargs: forwarded to :func:`~torchrl_bier.envs.make_uuv_env` (e.g.
-            ``normalize_observation=True`` for a policy trained on normalised observations).
+        num_envs: environments run together (default: all K in one batch).
+        terminate_on_success: ``False`` (default, the Table-1 metric): full 500-step horizon;
+            ``True``: episodes end at success, as in training.
+        **env_kwargs: forwarded to :func:`~torchrl_bier.envs.make_uuv_env`.
 
     Returns:
-        dict with floats ``rmse_mean, rmse_std`` (reading (a)), ``rmse_step_mean, rmse_step_std``
-        (reading (b)), ``norm_return_mean, norm_return_std``, ``return_mean, return_std`` (sum of
-        the rewards, bonus included), ``success_rate``, ``time_to_success_mean,
-        time_to_success_std`` (in steps, over the episodes that succeed; NaN if none does), the
-        bool ``terminate_on_success``, ints ``num_episodes`` and ``seed``, plus the per-episode
-        tensors of :func:`run_episodes` (``[K]``). Standard deviations are over episodes
-        (population, ddof 0).
+        dict of floats ``rmse_mean, rmse_std, rmse_step_mean, rmse_step_std,
+        norm_return_mean, norm_return_std, return_mean, return_std, success_rate,
+        time_to_success_mean, time_to_success_std`` (steps; NaN if no success; std over
+        episodes, ddof 0), ``terminate_on_success``, ``num_episodes``, ``seed`` and the
+        ``[K]`` tensors of :func:`run_episodes`.
 
     Examples:
-        >>> import torch
         >>> from torchrl_bier.envs import fixed_pid_poles
         >>> out = evaluate_controller(fixed_pid_poles(), scenario="s1", num_episodes=4)
-        >>> sorted(k for k in out if isinstance(out[k], float))  # doctest: +NORMALIZE_WHITESPACE
-        ['norm_return_mean', 'norm_return_std', 'return_mean', 'return_std', 'rmse_mean', 'rmse_std',
-         'rmse_step_mean', 'rmse_step_std', 'success_rate', 'time_to_success_mean', 'time_to_success_std']
         >>> out["length"].tolist()  # the full horizon
         [500, 500, 500, 500]
+        >>> 0.0 <= out["norm_return_mean"] <= 1.0
+        True
     """
     check_int("num_episodes", num_episodes, minimum=1)
     if num_envs is not None:

@@ -346,25 +346,14 @@ def buffer_like(module: torch.nn.Module, name: str, like: torch.Tensor) -> torch
 class PolePlacementPID(Transform):
     """TorchRL transform: the policy's 18 poles in, the PID's body wrench out.
 
-    The transformed environment's action is ``"action"`` ``[N, 18]`` (``Bounded`` in
-    ``[tau_min, tau_max]``); the base environment receives ``"action"`` ``[N, 6]``, the commanded
-    body wrench (FRD, N and N m). The PID reads the current errors from ``error_key`` (written by
-    the base environment at reset and step), keeps its state in the TensorDict under
-    :data:`PID_STATE_KEYS` (registered in the observation and state specs, so it survives
-    ``step_mdp``, batching and ``ParallelEnv``), and honours ``"_reset"`` for partial resets. The
-    poles applied at a step are left under :data:`POLES_KEY` in the data handed to the other
-    transforms (for :class:`~torchrl_bier.envs.UUVObservation`'s ``a_{t-1}``): the clamped ones.
-
-    ``action_mode="residual"`` (beyond the paper): the action is ``a`` in ``[-1, 1]^18``
-    (``Bounded``) and the poles are ``clamp(base_poles * exp(residual_scale * a))``
-    (:func:`residual_poles`): ``a = 0`` is the base PID (e.g. the tuned fixed PID), and a policy
-    can only add adaptation to it. :data:`POLES_KEY` holds the poles applied in both modes.
-
-    Poles outside ``[tau_min, tau_max]`` are clamped to it (residual actions to [-1, 1]); a NaN
-    or inf action raises a ``ValueError`` naming the env rows (:func:`~torchrl_bier.checks.check_finite`) before
-    anything is computed or stored, so the env can be stepped again with a valid action. The check runs outside the
-    (optionally compiled) kernel; setting the attribute ``validate_action = False`` skips it (its
-    cost per step is measured in ``docs/benchmarks/env.md``).
+    The transformed environment's ``"action"`` is ``[N, 18]`` (``Bounded`` in
+    ``[tau_min, tau_max]``, s); the base environment receives ``"action"`` ``[N, 6]``, the
+    body wrench (FRD; N, N m). The PID reads the errors from ``error_key``, keeps its state
+    under :data:`PID_STATE_KEYS` and leaves the applied poles under :data:`POLES_KEY`. With
+    ``action_mode="residual"`` the action is ``a`` in ``[-1, 1]^18`` and the poles are
+    ``clamp(base_poles * exp(residual_scale * a))``. Out-of-range actions are clamped; a NaN
+    or inf action raises ``ValueError`` before any state changes (see
+    docs/design-notes.md#envs-pid).
 
     Args:
         inertia: effective inertia per DoF ``diag(M_RB + M_A)``, 6 values (kg, kg m^2).
@@ -372,24 +361,19 @@ class PolePlacementPID(Transform):
             :attr:`~torchrl_bier.envs.RexROV2Params.max_axis_wrench`.
         dt: control step (s).
         config: :class:`PIDConfig` (pole bounds, derivative filter, anti-windup).
-        error_key: key of the errors ``[N, 6]``.
-        action_key: key of the action.
-        compile: run the kernel (:func:`pole_placement_pid_step`) through ``torch.compile``
-            (faster at small N after a compilation of several seconds per batch size).
-        action_mode: one of :data:`ACTION_MODES` (``"absolute"``: the paper's poles as action).
-        base_poles: ``"residual"`` only (required there): 18 time constants in
-            ``[tau_min, tau_max]`` that ``a = 0`` applies.
+        error_key, action_key: keys of the errors ``[N, 6]`` and of the action.
+        compile: run :func:`pole_placement_pid_step` through ``torch.compile``.
+        action_mode: one of :data:`ACTION_MODES` (``"absolute"``: the paper's poles).
+        base_poles: ``"residual"`` only (required): 18 time constants that ``a = 0`` applies.
         residual_scale: ``"residual"`` only: ``kappa`` > 0 (default ``ln 3``).
 
     Examples:
         >>> import torch
         >>> from torchrl_bier.envs import make_uuv_env
         >>> env = make_uuv_env("train", num_envs=2, seed=0)
-        >>> pid = env.transform[0]
         >>> td = env.reset()
         >>> td["action"] = torch.full((2, 18), 1.0)
-        >>> td = env.step(td)
-        >>> td["next", "applied_wrench"].shape
+        >>> env.step(td)["next", "applied_wrench"].shape
         torch.Size([2, 6])
     """
 

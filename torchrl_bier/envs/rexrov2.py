@@ -51,13 +51,8 @@ __all__ = [
 #: ``kernel`` values of :class:`RexROV2Env`.
 KERNELS = ("auto", "tensor", "scalar")
 
-#: RK4 sub-steps per 0.05 s control step, chosen by a convergence study (``benchmarks/bench_dynamics.py
-#: --convergence-only``; guarded by ``tests/envs/test_rexrov2_env.py::test_default_substeps_converge``):
-#: over a whole 500-step closed-loop episode (float64) the largest error per state component relative
-#: to its range, against 100x finer integration (200 sub-steps), is 2.2e-6 (train) / 3.0e-6 (s5)
-#: with 1 sub-step, 1.4e-7 / 1.8e-7 with 2 and 2.7e-8 / 3.7e-8 with 3. The study runs closed loop,
-#: as the environment always does: open loop, the yaw motion is directionally unstable (the Munk
-#: moment), so any integration error grows exponentially and no sub-step count converges uniformly.
+#: RK4 sub-steps per 0.05 s control step: a closed-loop episode stays within 1e-6
+#: (relative) of a 100x finer integration (docs/design-notes.md#envs-rexrov2).
 DEFAULT_SUBSTEPS = 2
 
 
@@ -122,21 +117,12 @@ def task_step(
 ) -> StepResult:
     """One step of the tracking task for a batch of vehicles (pure function).
 
-    The current switches to ``state.jump_current_ned`` on the step whose index (steps already
-    taken) equals ``state.jump_step``; then :func:`plant_step` over ``task.control_dt`` with the
-    commanded wrench ``action``; then errors, reward, success, truncation. The constants are
-    ``task``'s fields (:class:`UUVTaskConfig`, frozen, plain numbers), so a compiled kernel is
-    reused by every environment with the same values. The success step pays
-    ``task.success_bonus`` alone, or the tracking reward plus the bonus with
-    ``success_reward="add"``. ``success`` is the condition (``success_steps`` consecutive
-    in-threshold steps) holding at this step. ``task.success_mode``
-    (:data:`~torchrl_bier.envs.task.SUCCESS_MODES`,
-    :func:`~torchrl_bier.envs.task.success_outcome`):
-    ``"terminate"`` ends the episode at the success step; ``"terminal_value"`` ends it there and
-    adds ``reward_scale x (max_episode_steps - step_count)`` to the bonus; ``"continue"`` ends
-    nothing (truncation at ``max_episode_steps``) and pays the bonus on the first step at which
-    a run of in-threshold steps reaches ``success_steps``, unless ``state.bonus_paid`` says the
-    episode has paid it already.
+    The current switches to ``state.jump_current_ned`` on the step whose index equals
+    ``state.jump_step``; then :func:`plant_step` over ``task.control_dt`` with the wrench
+    ``action``; then errors, reward, success, truncation. ``task`` is frozen plain numbers,
+    so a compiled kernel is reused by every environment with the same values.
+    ``task.success_mode`` decides what success does
+    (:func:`~torchrl_bier.envs.task.success_outcome`; docs/design-notes.md#envs-rexrov2).
 
     Args:
         state: the vehicles before the step (:class:`~torchrl_bier.envs.state.VehicleState`).
@@ -146,15 +132,18 @@ def task_step(
         substeps: RK4 steps per control step (>= 1). time_constant: rotor lag T (s).
 
     Returns:
-        :class:`~torchrl_bier.envs.state.StepResult`: the state after the step (the current
-        parameters, jump, set point carried over) and ``reward``, ``terminated``,
-        ``truncated``, ``done``, all ``[N, 1]``.
+        :class:`~torchrl_bier.envs.state.StepResult`: the state after the step and
+        ``reward``, ``terminated``, ``truncated``, ``done``, all ``[N, 1]``.
 
     Examples:
+        >>> import torch
+        >>> from torchrl_bier.envs import RexROV2Params, UUVTaskConfig
+    >>> from torchrl_bier.envs.state import VehicleState
         >>> p = RexROV2Params().tensors()
-        >>> s = VehicleState.zeros(2, num_thrusters=6)._replace(setpoint=torch.full((2, 1), 0.3))
-        >>> kw = dict(substeps=1, time_constant=0.05)
-        >>> out = task_step(s, torch.zeros(2, 6), p, UUVTaskConfig(), **kw)
+        >>> s = VehicleState.zeros(2, num_thrusters=6)
+        >>> s = s._replace(setpoint=torch.full((2, 1), 0.3))
+        >>> out = task_step(s, torch.zeros(2, 6), p, UUVTaskConfig(), substeps=1,
+        ...                 time_constant=0.05)
         >>> out.state.step_count.tolist(), out.state.errors.shape, out.reward.shape
         ([[1], [1]], torch.Size([2, 6]), torch.Size([2, 1]))
     """
@@ -217,77 +206,43 @@ def _new_tensordict(
 
 
 class RexROV2Env(EnvBase):
-    """Batched RexROV2 velocity-tracking environment (Chaffre et al. 2023), action = body wrench.
+    """Batched RexROV2 velocity-tracking environment (Chaffre et al. 2023); action = wrench.
 
-    ``batch_size = [num_envs]``. Each step holds the commanded body wrench (FRD) over ``dt``,
-    allocates it to the 6 thrusters (pinv of the TAM, +-1540 N per thruster), lets the rotors
-    follow their exact first-order lag, and integrates Fossen's model with ``substeps`` RK4 steps
-    under the wrench the thrusters deliver, averaged exactly over the step (:func:`plant_step`). At reset every vehicle in ``"_reset"`` draws from the scenario its
-    orientation, set point and current (and the current jump of s6), and starts at 40 m depth,
-    zero velocity, rotors at rest.
+    ``batch_size = [num_envs]``. A step holds the commanded body wrench (FRD; N, N m) over
+    ``dt``, allocates it to the 6 thrusters and integrates Fossen's model under the wrench
+    they deliver (:func:`plant_step`). At reset every vehicle in ``"_reset"`` draws its
+    orientation, set point and current from the scenario, at 40 m depth and at rest.
 
-    Keys (root after reset, under ``"next"`` after a step), all ``[N, k]``:
-
-    * ``"eta"`` [6]: NED x, y, z and phi, theta, psi wrapped to (-pi, pi].
-    * ``"nu"`` [6]: body velocity over ground u, v, w, p, q, r.
-    * ``"setpoint"`` [1]: surge set point v_x.
-    * ``"errors"`` [6]: ``[u - v_x, v, w, phi, theta, psi]``; ``"e_l2"`` [1]: its Euclidean norm.
-    * ``"applied_wrench"`` [6]: wrench the thrusters delivered over the last step (zeros at reset).
-    * ``"in_threshold_steps"`` [1] int64: consecutive steps with every ``|e_i| <= threshold``.
-    * ``"step_count"`` [1] int64; ``"success"`` [1] bool.
-    * ``"current_ned"`` [3]: the current (diagnostic only, not an observation of the paper).
-    * ``"reward"`` [1] (``C1 exp(-(C2 e_L2)^2)``; ``success_bonus`` on the success step, or the
-      two added with ``UUVTaskConfig(success_reward="add")``), ``"done"``,
-      ``"terminated"`` (success), ``"truncated"`` (``max_episode_steps``) [1] bool. What success
-      does is :attr:`success_mode` (``task.success_mode``, see :mod:`torchrl_bier.envs.task`):
-      ``"terminate"`` ends the episode on the success step, ``"terminal_value"`` ends it and adds
-      ``reward_scale x steps left`` to the bonus, ``"continue"`` ends nothing (the vehicle keeps
-      going until ``max_episode_steps``) and pays the bonus at most once per episode, on the first
-      step at which a run of in-threshold steps reaches ``success_steps``. ``"success"`` tells
-      whether the condition holds at the step. ``terminate_on_success=False`` (the full-horizon
-      evaluation of Table 1) makes the mode ``"continue"`` whatever the task says.
-
-    The environment is stateful: it steps its own tensors and ignores the state entries of the
-    input TensorDict (only ``"action"`` and ``"_reset"`` are read). The output tensors are the
-    environment's state tensors themselves (no copies, for speed): treat them as read-only.
-    ``state_dict()`` / ``load_state_dict()`` save and restore the whole vehicle batch and the
-    generator, so a restored environment continues the same trajectories.
-
-    Sub-steps: ``DEFAULT_SUBSTEPS`` RK4 steps per control step keep a whole episode within 1e-6
-    (relative) of an integration 100x finer (test ``test_default_substeps_converge``).
+    Keys (root after reset, under ``"next"`` after a step), all ``[N, k]``: ``"eta"`` [6]
+    (NED position, m; angles, rad, wrapped to (-pi, pi]), ``"nu"`` [6] (body velocity),
+    ``"setpoint"`` [1] (surge v_x, m/s), ``"errors"`` [6] (``[u - v_x, v, w, phi, theta,
+    psi]``), ``"e_l2"`` [1], ``"applied_wrench"`` [6], ``"in_threshold_steps"``,
+    ``"step_count"`` [1] int64, ``"success"`` [1] bool, ``"current_ned"`` [3] (diagnostic),
+    ``"reward"`` [1], ``"done"`` / ``"terminated"`` (success) / ``"truncated"`` [1] bool.
+    What success does is :attr:`success_mode` (see docs/design-notes.md#envs-rexrov2).
+    Outputs are the environment's state tensors: treat them as read-only. ``state_dict()``
+    restores the whole batch and the generator.
 
     Keyword Args:
         num_envs: number of vehicles N (>= 1).
         scenario: a name of :data:`~torchrl_bier.envs.scenarios.SCENARIOS` or a ``Scenario``.
-        params: :class:`RexROV2Params`.
-        task: :class:`UUVTaskConfig` (reward constants and defaults of the next three arguments).
-        dt: control step (s), > 0.
-        substeps: RK4 steps per control step, >= 1.
+        params: :class:`RexROV2Params`. task: :class:`UUVTaskConfig`.
+        dt: control step (s), > 0. substeps: RK4 steps per control step, >= 1.
         max_episode_steps, success_steps, success_threshold: override ``task``'s values.
-        device: torch device. dtype: ``torch.float32`` (default) or ``torch.float64``.
+        device, dtype: ``torch.float32`` (default) or ``torch.float64``.
         seed: seed of the environment's own ``torch.Generator`` (random if ``None``).
-        terminate_on_success: True (default): success does what ``task.success_mode`` says;
-            False: every episode runs to ``max_episode_steps`` (``success_mode="continue"``, the
-            full-horizon evaluation).
-        compile_step: wrap :func:`task_step` in ``torch.compile`` (fast at small N after a
-            compilation of tens of seconds per batch size; off by default).
-        kernel: how a step is computed. ``"tensor"``: :func:`task_step`, batched tensor
-            operations in ``dtype`` (what ``compile_step`` compiles). ``"scalar"``:
-            :func:`~torchrl_bier.envs.scalar_step.task_step_scalar`, the same step in float64
-            Python arithmetic, one vehicle after the other (several times faster than eager tensor
-            operations at a few vehicles, slower at many; CPU tensors only; not with
-            ``compile_step``). ``"auto"`` (default): ``"scalar"`` on the CPU for at most
-            :data:`~torchrl_bier.envs.scalar_step.SCALAR_MAX_ENVS` vehicles without
-            ``compile_step``, else ``"tensor"``. The two agree to 1e-9 in float64; in float32 the
-            scalar step rounds once per step, not at every operation. :attr:`kernel` tells which
-            one runs.
+        terminate_on_success: ``False``: every episode runs to ``max_episode_steps``.
+        compile_step: wrap :func:`task_step` in ``torch.compile`` (off by default).
+        kernel: ``"tensor"`` (:func:`task_step`), ``"scalar"`` (float64 Python arithmetic,
+            CPU only) or ``"auto"`` (default: scalar on the CPU for at most
+            :data:`~torchrl_bier.envs.scalar_step.SCALAR_MAX_ENVS` vehicles).
 
     Examples:
         >>> from torchrl.envs.utils import check_env_specs
+        >>> from torchrl_bier.envs.rexrov2 import RexROV2Env
         >>> env = RexROV2Env(num_envs=4, scenario="s2", seed=0)
         >>> check_env_specs(env)
-        >>> td = env.rollout(3)
-        >>> td["next", "errors"].shape
+        >>> env.rollout(3)["next", "errors"].shape
         torch.Size([4, 3, 6])
     """
 
@@ -562,9 +517,8 @@ class RexROV2Env(EnvBase):
             )
         return self._observation()
 
-    #: Check every action before the step: a NaN or inf wrench raises a ``ValueError`` naming the
-    #: env rows, before any state changes. ``False`` on an instance skips the check (its cost per
-    #: step is measured in ``docs/benchmarks/env.md``).
+    #: Check every action before the step: a NaN or inf wrench raises a ``ValueError``
+    #: naming the env rows, before any state changes. ``False`` on an instance skips it.
     validate_action: bool = True
 
     def _step(self, tensordict: TensorDictBase) -> TensorDictBase:

@@ -1,20 +1,16 @@
-"""The environment step for a few vehicles in float64 Python arithmetic (the fast eager path at small N).
+"""The environment step for a few vehicles in float64 Python arithmetic (fast at small N).
 
-At one vehicle a tensor operation costs a few microseconds of dispatch whatever its size, and one
-control step of :func:`~torchrl_bier.envs.rexrov2.task_step` is several hundred of them (8
-evaluations of Fossen's right-hand side for RK4 with 2 sub-steps, thrusters, task): about 1.2 ms.
-The same step written out as scalar arithmetic on Python floats is a few thousand multiply-adds,
-a few hundred microseconds at one vehicle, without a compiler. :func:`task_step_scalar` is that
-step: the same model, the same order of operations as the tensor kernels (thrusters of
-:mod:`~torchrl_bier.envs.thrusters`, the fused right-hand side of
-:mod:`~torchrl_bier.envs.dynamics`, the task of :mod:`~torchrl_bier.envs.task`), one vehicle at a
-time, in float64 whatever the environment's dtype (float32 states are rounded once per step when
-they are stored, instead of at every operation). Its cost grows linearly with the number of
-vehicles, so :class:`~torchrl_bier.envs.rexrov2.RexROV2Env` uses it only for a few vehicles
-(``kernel="auto"``, :data:`SCALAR_MAX_ENVS`).
-
-The tests (``tests/envs/test_scalar_step.py``) check it against the tensor kernel in float64 to
-1e-9 over 200 closed-loop steps of every scenario, and in float32 to float32's precision.
+:func:`task_step_scalar` is :func:`~torchrl_bier.envs.rexrov2.task_step` written out as
+scalar arithmetic on Python floats, one vehicle at a time: the same model and order of
+operations as the tensor kernels (:mod:`~torchrl_bier.envs.thrusters`, the fused
+right-hand side of :mod:`~torchrl_bier.envs.dynamics`, :mod:`~torchrl_bier.envs.task`),
+in float64 whatever the environment's dtype (float32 states are rounded once per step
+when stored). Its cost grows linearly with the number of vehicles, so
+:class:`~torchrl_bier.envs.rexrov2.RexROV2Env` uses it only for a few
+(``kernel="auto"``, :data:`SCALAR_MAX_ENVS`; speed figures in
+docs/benchmarks.md#figures-formerly-in-the-packages-docstrings).
+``tests/envs/test_scalar_step.py`` checks it against the tensor kernel to 1e-9 in
+float64 and to float32's precision in float32.
 """
 
 from __future__ import annotations
@@ -30,10 +26,8 @@ from torchrl_bier.envs.task import SUCCESS_MODES, UUVTaskConfig
 
 __all__ = ["SCALAR_MAX_ENVS", "ScalarConstants", "scalar_constants", "task_step_scalar"]
 
-#: Largest batch for which ``RexROV2Env(kernel="auto")`` takes the scalar step. The scalar step's
-#: cost is linear in N and the tensor kernel's is nearly flat up to N = 64; measured full-stack
-#: speed-ups of the scalar step (``benchmarks/bench_env.py --compare-kernels``, ``docs/benchmarks/env.md``):
-#: 3.7x at N = 1, 3.0x at 4, 2.2x at 8, 1.3x at 16.
+#: Largest batch for which ``RexROV2Env(kernel="auto")`` takes the scalar step (its
+#: cost is linear in N; see docs/benchmarks.md#figures-formerly-in-the-packages-docstrings).
 SCALAR_MAX_ENVS = 8
 
 _TWO_PI = 2.0 * math.pi

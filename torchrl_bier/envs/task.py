@@ -53,10 +53,9 @@ class UUVTaskConfig:
         reward_scale: C1 (40).
         error_scale: C2 (10).
         success_bonus: reward of the success step (1000).
-        success_reward: what the success step pays. ``"replace"`` (default, the paper: "a reward
-            r_success is granted; otherwise the reward r(s_t) is generated"): ``success_bonus``
-            alone. ``"add"`` (the earlier reading of this package): the step's tracking reward
-            plus ``success_bonus``, i.e. ``C1 exp(-(C2 e_L2)^2) + success_bonus``.
+        success_reward: what the success step pays. ``"replace"`` (default, the paper: "a
+            reward r_success is granted; otherwise the reward r(s_t) is generated"):
+            ``success_bonus`` alone. ``"add"``: ``C1 exp(-(C2 e_L2)^2) + success_bonus``.
         success_mode: what success does to the episode, one of :data:`SUCCESS_MODES`:
             ``"terminate"`` (default, the literal text: the bonus, then the episode ends),
             ``"continue"`` (full-horizon episodes, the bonus at most once per episode) or
@@ -69,9 +68,12 @@ class UUVTaskConfig:
         initial_depth: start depth, NED z (40 m).
 
     Examples:
+        >>> from torchrl_bier.envs import UUVTaskConfig
         >>> cfg = UUVTaskConfig()
-        >>> cfg.reward_scale, cfg.error_scale, cfg.max_episode_steps, cfg.success_reward, cfg.success_mode
-        (40.0, 10.0, 500, 'replace', 'terminate')
+        >>> cfg.reward_scale, cfg.error_scale, cfg.max_episode_steps
+        (40.0, 10.0, 500)
+        >>> cfg.success_reward, cfg.success_mode
+        ('replace', 'terminate')
     """
 
     reward_scale: float = 40.0

@@ -1,37 +1,20 @@
 """BIER's mini-batch: n transitions from each memory.
 
-:class:`BIERSampler` draws ``round(optimistic_fraction * batch_size)`` rows from
-the optimistic memory B2 (uniformly, single transitions) and the rest from the
-sequential memory B1 with a recency rule (:mod:`torchrl_bier.samplers.recency`).
-While B2 holds fewer rows than its share, B1 fills the gap; with one memory
-empty or disabled, the other gives the whole batch. Each sampled row carries the
-memory it came from in ``"memory"`` (0 = B1, 1 = B2) and the rows are shuffled,
-since SAC v1 splits a batch across its Q networks.
+:class:`BIERSampler` draws ``round(optimistic_fraction * batch_size)`` rows from the
+optimistic memory B2 (uniformly, single transitions) and the rest from the sequential
+memory B1 with a recency rule (:mod:`torchrl_bier.samplers.recency`). While B2 holds
+fewer rows than its share, B1 fills the gap; with one memory empty or disabled, the
+other gives the whole batch. Each row carries its memory in ``"memory"`` (0 = B1,
+1 = B2); rows are shuffled by default.
 
-Recency rules (``recency=``):
+Recency rules (``recency=``; details in docs/design-notes.md#samplers-bier):
 
-* ``"sequences"`` (default; the paper's B1, which "uses incomplete sequences of state-action
-  pairs (trajectories) to train"): runs of ``sequence_length`` successive stored rows of ONE
-  trajectory (steps ``t, t - stride, t - 2 stride, ...``; a run never crosses a trajectory
-  boundary and is shorter at a trajectory's start, further runs then fill the batch). Each
-  run's newest row is drawn by its age in B1 rows: ``sequence_weighting="exponential"``
-  (``P(age a) ∝ 2^(-a / exponential_half_life)``) or ``"window"`` (uniform over the
-  ``sequence_window`` newest rows). The trajectories are the storage's
-  (:meth:`~torchrl_bier.storages.BIERStorage.trajectory_links`), so runs follow one vehicle
-  when several are collected together.
-* ``"ere"`` (single rows, an ablation): uniform over the ``c_k`` most recent B1 rows,
-  ``c_k = max(N eta^(k * 1000 / K), c_min)`` (Wang & Ross 2019). ``k / K`` is
-  the progress through the current period of updates: by default the sampler
-  counts the ``sample`` calls since the last ``extend`` (``k``) and uses the
-  count of the previous period as ``K`` (the number of new time steps in the first period);
-  :meth:`BIERSampler.set_period` gives ``K`` exactly (the trainer calls it after each
-  ``extend``) and :meth:`BIERSampler.set_progress` fixes ``k / K`` instead.
+* ``"sequences"`` (default, the paper's "incomplete sequences"): runs of
+  ``sequence_length`` successive stored rows of one trajectory, each run's newest row
+  drawn by age (exponential or window weighting).
+* ``"ere"``: uniform over the ``c_k`` most recent rows (Wang & Ross 2019).
 * ``"exponential"``: ``P(age a) ∝ 2^(-a / half_life)``.
-* ``"slices"``: contiguous runs of ``slice_len`` successive B1 rows from the most
-  recent ``slice_window`` rows (with ``shuffle=False`` each run stays contiguous
-  in the batch). B1 stores rows in time order, so with one environment a run is a
-  piece of a trajectory (every ``stride``-th step); with several environments
-  collected together, successive rows are the environments' steps side by side.
+* ``"slices"``: contiguous runs of ``slice_len`` rows from the ``slice_window`` newest.
 * ``"uniform"``: uniform over B1 (ablation).
 
 Examples:
@@ -88,23 +71,18 @@ class BIERSampler(Sampler):
     Keyword Args:
         optimistic_fraction (float): share of the batch drawn from B2, in ``[0, 1]``.
             Defaults to 0.5 (128 + 128 of 256).
-        recency (str): B1's rule, one of ``"sequences"``, ``"ere"``, ``"exponential"``,
-            ``"slices"``, ``"uniform"``. Defaults to ``"sequences"``.
-        sequence_length (int): the longest run of the ``"sequences"`` rule. Defaults to 16
-            (the UUV ablation's choice, see :class:`~torchrl_bier.storages.defaults.BIERSettings`).
-        sequence_weighting (str): ``"exponential"`` (by ``exponential_half_life``) or
-            ``"window"`` (by ``sequence_window``). Defaults to ``"exponential"``.
-        sequence_window (int): the ``"window"`` weighting draws the runs' newest rows
-            uniformly among this many newest B1 rows. Defaults to 100,000.
-        ere_eta (float): ERE's eta in ``(0, 1]``. Defaults to 0.996.
-        ere_c_min (int): ERE's smallest window. Defaults to 5000.
-        ere_horizon (float): ERE's exponent scale (1000 in ERE). Defaults to 1000.
-        exponential_half_life (float): age in rows at which the exponential weight
-            halves (``"exponential"`` rule and the ``"sequences"`` rule's exponential
-            weighting). Defaults to 50,000.
-        slice_len (int): length of the ``"slices"`` runs. Defaults to 8.
-        slice_window (int): the ``"slices"`` runs start within this many most recent
-            rows. Defaults to 100,000.
+        recency (str): B1's rule, one of :data:`RECENCY_RULES`. Defaults to
+            ``"sequences"``.
+        sequence_length (int): longest run of ``"sequences"``. Defaults to 16.
+        sequence_weighting (str): ``"exponential"`` or ``"window"``. Defaults to
+            ``"exponential"``.
+        sequence_window (int): rows of the ``"window"`` weighting. Defaults to 100,000.
+        ere_eta, ere_c_min, ere_horizon: ERE's eta in ``(0, 1]``, smallest window and
+            exponent scale. Default to 0.996, 5000, 1000.
+        exponential_half_life (float): age in rows at which the exponential weight halves.
+            Defaults to 50,000.
+        slice_len, slice_window (int): ``"slices"`` run length and window. Default to 8,
+            100,000.
         shuffle (bool): return the rows in a random order. Defaults to ``True``.
 
     Sampling uses the generator set by ``rb.set_rng`` when there is one.

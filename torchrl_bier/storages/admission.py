@@ -1,31 +1,26 @@
 """BIER's two admission rules as pure functions of tensors.
 
-* The **stride rule** of the sequential memory B1: keep one transition out of
-  every ``stride`` of each trajectory, the first one of each trajectory included,
-  and link every kept row to the previous kept row of its trajectory (B1 replays
-  runs of successive kept rows of one trajectory). A trajectory is identified by a
-  key: TorchRL collectors' ``("collector", "traj_ids")``, or, for per-environment
-  streams split at done / ``is_init``, the keys of :func:`stream_trajectory_keys`.
+* The **stride rule** of B1: keep one transition out of every ``stride`` of each
+  trajectory, its first one included, and link every kept row to the previous kept row
+  of its trajectory (B1 replays runs of them). A trajectory is a key: a collector's
+  ``("collector", "traj_ids")`` or :func:`stream_trajectory_keys`.
   :func:`stride_keep_with_links` applies the rule and numbers the trajectories.
-* The **optimistic rule** of B2: admit a transition when its reward is
-  ``>=`` the mean of the previous ``window`` rewards of the stream (all rewards
-  counted, admitted or not); with no history the transition is admitted.
-  :func:`outgoing_rewards` and :func:`running_mean_admission` evaluate it for a
-  batch in time order with one cumulative sum, so the result does not depend on
-  how the stream is cut into batches.
+* The **optimistic rule** of B2: admit a transition when its reward is ``>=`` the mean
+  of the stream's previous ``window`` rewards (all counted, admitted or not; no history:
+  admitted). :func:`outgoing_rewards` and :func:`running_mean_admission` evaluate it with
+  one cumulative sum, independent of how the stream is cut into batches.
 
-Nothing here knows about TorchRL storages: the functions take and return CPU
-tensors and plain numbers, and the state they need is passed in and returned.
-:class:`AdmissionState` declares that state once (its fields, ``state_dict``, load and
-clone), for :class:`~torchrl_bier.storages.BIERStorage` to carry between batches.
-They compute on NumPy views of the tensors (no copies): on batches of about a
-thousand rows NumPy's per-call cost is a few times lower than torch's, and
-``extend`` runs these functions on every collected batch.
+The functions take and return CPU tensors and plain numbers; the state between batches
+is :class:`AdmissionState`. They compute on NumPy views (see
+docs/design-notes.md#storages-admission).
 
 Examples:
     >>> import torch
+    >>> from torchrl_bier.storages.admission import (
+    ...     empty_trajectory_table, outgoing_rewards, running_mean_admission,
+    ...     stream_trajectory_keys, stride_keep_with_links)
     >>> starts = torch.tensor([[True, False, False, True, False]])
-    >>> keys, env_keys, next_key = stream_trajectory_keys(starts, torch.tensor([-1]), next_key=-1)
+    >>> keys, _, next_key = stream_trajectory_keys(starts, torch.tensor([-1]), next_key=-1)
     >>> keys, next_key
     (tensor([[-1, -1, -1, -2, -2]]), -3)
     >>> keep, numbers, links, table, _ = stride_keep_with_links(
@@ -35,11 +30,8 @@ Examples:
     ([True, False, True, True, False], [0, 0, 1], [-1, 0, -1])
     >>> r = torch.tensor([1.0, 0.0, 2.0, 1.0], dtype=torch.float64)
     >>> out = outgoing_rewards(r, torch.zeros(3, dtype=torch.float64), seen=0, window=3)
-    >>> admit, window_sum = running_mean_admission(r, out, window_sum=0.0, seen=0, window=3)
-    >>> admit
-    tensor([ True, False,  True,  True])
-    >>> window_sum  # rewards 0, 2, 1 remain in the window
-    3.0
+    >>> running_mean_admission(r, out, window_sum=0.0, seen=0, window=3)
+    (tensor([ True, False,  True,  True]), 3.0)
 """
 
 from __future__ import annotations
@@ -88,29 +80,27 @@ _SCALAR_LOADERS = {"int": int, "float": float}
 class AdmissionState:
     """What BIER's two admission rules carry from one batch to the next, declared once.
 
-    The state of :class:`~torchrl_bier.storages.BIERStorage` besides its rows: each field is
-    saved by :meth:`state_dict` (under the same name), read back by :meth:`from_state_dict` and
-    copied by :meth:`clone`, all from this one list of fields. Index 0 of ``cursors`` / ``lens``
-    is B1, index 1 is B2.
+    The state of :class:`~torchrl_bier.storages.BIERStorage` besides its rows; every field
+    is saved by :meth:`state_dict`, read by :meth:`from_state_dict` and copied by
+    :meth:`clone`. Index 0 of ``cursors`` / ``lens`` is B1, index 1 is B2.
 
     Attributes:
-        cursors: the slot (relative to its memory) the next stored row of each memory takes.
+        cursors: the slot (in its memory) each memory's next stored row takes.
         lens: rows held by each memory.
-        reward_seen: rewards B2's running mean has counted so far (all of them, admitted or not).
-        reward_sum: sum of the rewards in B2's window (the last ``reward_window``), float64.
-        reward_history: ``[reward_window]`` float64 ring of those rewards (``None`` before any).
-        traj_table: B1's open trajectories (:func:`empty_trajectory_table`'s columns: key,
-            number, count of rows seen, slot of the last stored row).
-        next_number: the trajectory number the next new trajectory gets (never reused).
+        reward_seen: rewards B2's running mean has counted (admitted or not).
+        reward_sum: float64 sum of the rewards in B2's window.
+        reward_history: ``[reward_window]`` float64 ring of those rewards (or ``None``).
+        traj_table: B1's open trajectories (:func:`empty_trajectory_table`'s columns).
+        next_number: the number the next new trajectory gets (never reused).
         env_keys: ``[num_envs]`` int64 key of each environment's open trajectory, for data
-            without ``("collector", "traj_ids")`` (``None`` before any such batch).
-        env_prev_done: ``[num_envs]`` bool, whether each environment's last row ended its
-            trajectory.
+            without ``("collector", "traj_ids")`` (or ``None``).
+        env_prev_done: ``[num_envs]`` bool, whether each environment's last row ended.
         next_key: the next unused (negative) key of :func:`stream_trajectory_keys`.
-        b1_number: ``[cap1]`` int64 trajectory number of every B1 slot (``-1``: not written).
+        b1_number: ``[cap1]`` int64 trajectory number of every B1 slot (``-1``: unused).
         b1_prev: ``[cap1]`` int64 slot of the previous stored row of the same trajectory.
 
     Examples:
+        >>> from torchrl_bier.storages.admission import AdmissionState
         >>> state = AdmissionState()
         >>> state.cursors, state.reward_seen, state.reward_history is None
         ([0, 0], 0, True)
@@ -227,40 +217,35 @@ def stride_keep_with_links(
 ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, dict[str, torch.Tensor], int]:
     """B1's stride rule, with the trajectory number and the predecessor of every kept row.
 
-    A trajectory is identified by a key (a collector's ``traj_ids``, or
-    :func:`stream_trajectory_keys`); B1 keeps its rows at positions ``0, stride, 2 stride, ...``
-    counted from its first row. Each trajectory gets a *number* from the storage (increasing in
-    order of first appearance, never reused), so the rows of a trajectory stay identifiable
-    however the keys are reused later (a new collector restarts its ids at 0). The kept rows
-    take the ring slots ``(cursor + j) % capacity`` in time order (``j``-th kept row; when more
-    than ``capacity`` rows are kept, only the newest ``capacity`` are stored), and each stored
-    row links to the slot of the previous stored row of its trajectory (``-1`` for none).
+    B1 keeps a trajectory's rows at positions ``0, stride, 2 stride, ...`` from its first
+    row. Each trajectory gets a number (in order of first appearance, never reused; see
+    docs/design-notes.md#storages-admission). Kept rows take the ring slots
+    ``(cursor + j) % capacity`` in time order (only the newest ``capacity`` are stored) and
+    link to the slot of their trajectory's previous stored row (``-1``: none).
 
     Args:
         keys: ``[n]`` int64 trajectory key of each row, rows in time order.
         ends: ``[n]`` bool, ``True`` when the row is the last of its trajectory.
-        table: the open trajectories before the batch, sorted by ``"key"``: tensors ``"key"``,
-            ``"number"``, ``"count"`` (rows seen, modulo ``stride``) and ``"last_slot"`` (slot
-            of its newest stored row, ``-1`` for none), all ``[m]`` int64.
+        table: open trajectories before the batch, sorted by ``"key"``: ``[m]`` int64
+            tensors ``"key"``, ``"number"``, ``"count"`` (rows seen, modulo ``stride``),
+            ``"last_slot"`` (slot of its newest stored row, ``-1`` for none).
         stride: keep one row out of ``stride``.
         next_number: the next unused trajectory number.
-        cursor: the ring slot the first kept row of the batch takes.
-        capacity: the ring's size.
-        store: optional ``[n]`` bool; a row with ``False`` counts for the stride phase of its
-            trajectory but is not stored (e.g. a row with a non-finite reward that is dropped).
+        cursor, capacity: the ring slot of the batch's first kept row; the ring's size.
+        store: optional ``[n]`` bool; ``False`` rows count for the stride phase but are not
+            stored (e.g. a dropped non-finite reward).
 
     Returns:
-        ``(keep, numbers, links, table, next_number)``: the ``[n]`` keep mask; for the kept rows
-        in time order (``[k]``), their trajectory numbers and the slots of their predecessors
-        (``-1``: first stored row of the trajectory, or a predecessor that was not stored); the
-        updated table (a trajectory that ended leaves it) and the next unused number.
+        ``(keep, numbers, links, table, next_number)``: the ``[n]`` keep mask; the ``[k]``
+        trajectory numbers and predecessor slots of the kept rows; the updated table (ended
+        trajectories leave it) and the next unused number.
 
     Examples:
         >>> import torch
-        >>> empty = {name: torch.zeros(0, dtype=torch.long) for name in ("key", "number", "count", "last_slot")}
-        >>> keys = torch.tensor([7, 8, 7, 8, 7])
+        >>> from torchrl_bier.storages.admission import empty_trajectory_table
         >>> keep, numbers, links, table, nxt = stride_keep_with_links(
-        ...     keys, torch.zeros(5, dtype=torch.bool), empty, stride=2, next_number=0, cursor=0, capacity=10)
+        ...     torch.tensor([7, 8, 7, 8, 7]), torch.zeros(5, dtype=torch.bool),
+        ...     empty_trajectory_table(), stride=2, next_number=0, cursor=0, capacity=10)
         >>> keep.tolist(), numbers.tolist(), links.tolist()
         ([True, True, False, False, True], [0, 1, 0], [-1, -1, 0])
         >>> table["key"].tolist(), table["count"].tolist(), table["last_slot"].tolist(), nxt

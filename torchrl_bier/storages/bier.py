@@ -1,45 +1,19 @@
 """BIER's two memories in one TorchRL storage.
 
 :class:`BIERStorage` is a :class:`~torchrl.data.LazyTensorStorage` of capacity
-``sequential_capacity + optimistic_capacity``: the sequential-partial memory B1
-lives in physical rows ``[0, cap1)`` (a ring) and the optimistic memory B2 in
-``[cap1, cap1 + cap2)`` (a FIFO ring), so a mixed mini-batch is read with one
-gather. Each memory is reachable as a read-only TorchRL storage view,
-``storage.sequential`` and ``storage.optimistic`` (:class:`BIERMemory`).
+``sequential_capacity + optimistic_capacity``: the sequential-partial memory B1 lives in
+physical rows ``[0, cap1)`` (a ring), the optimistic memory B2 in ``[cap1, cap1 + cap2)``
+(a FIFO ring), so a mixed mini-batch is read with one gather. Each memory is a read-only
+storage view, ``storage.sequential`` and ``storage.optimistic`` (:class:`BIERMemory`).
 
-Rows are written by :class:`~torchrl_bier.writers.BIERWriter`, which calls
-:meth:`BIERStorage.write_transitions`: the stride rule of B1 and the running-mean
-rule of B2 (:mod:`torchrl_bier.storages.admission`) decide which rows go where,
-and the index of every input row is returned (``-1`` for a row stored nowhere).
-
-Time order of a batch (the order B2 sees rewards and both memories store rows):
-
-* flat ``[N]`` input: row order;
-* ``[num_envs, T]`` input (a TorchRL collector's native layout): step ``t`` of all
-  environments before step ``t + 1``.
-
-The admission state (:class:`~torchrl_bier.storages.admission.AdmissionState`: cursors, stride
-phases, B2's reward window, B1's trajectory links) lives in the process that extends the buffer:
-use a single-process writer (TorchRL's ``Collector``, or ``rb.extend`` in the main process), not
-a multi-process collector that writes the buffer from its workers.
-
-Why the admission plan lives in the storage, not in :class:`~torchrl_bier.writers.BIERWriter`:
-TorchRL puts admission in writers (``TensorDictMaxValueWriter`` decides which rows stay) over a
-storage that only holds rows and whose cursor the writer owns. BIER's storage is two memories
-with a cursor each, and (1) B1's plan needs B1's cursor and capacity to link every kept row to
-the slot of its trajectory's previous row (:func:`~torchrl_bier.storages.admission.stride_keep_with_links`),
-so deciding and placing are one computation; (2) those links are per-slot columns of the storage,
-read by the sampler (:meth:`BIERStorage.trajectory_links`) and overwritten with the rows; (3)
-TorchRL saves and loads a buffer's storage and writer separately (``state_dict``, ``dumps``): with
-the state in the storage, the rows and the state that admitted them travel together, and a storage
-loaded beside a fresh writer still admits against its own reward window. The rules themselves are
-pure functions (:mod:`~torchrl_bier.storages.admission`); the writer stays TorchRL's thin writer
-(it hands the batch to :meth:`BIERStorage.write_transitions`, counts and notifies).
-
-Trajectories (for B1's stride phase) are identified by ``("collector", "traj_ids")``
-when the data carries it; otherwise each environment of a ``[num_envs, T]`` batch
-(a flat batch: one environment) is a stream whose trajectories start after a row
-with ``("next", "done")`` and at a row with ``"is_init"``.
+:class:`~torchrl_bier.writers.BIERWriter` calls :meth:`BIERStorage.write_transitions`: the
+stride rule of B1 and the running-mean rule of B2 (:mod:`torchrl_bier.storages.admission`)
+decide which rows go where; the index of every input row is returned (``-1``: stored
+nowhere). Time order: row order for a flat ``[N]`` batch; for ``[num_envs, T]`` (a
+collector's layout), step ``t`` of all environments before step ``t + 1``. Trajectories
+are ``("collector", "traj_ids")`` when present, else each environment's stream split after
+``("next", "done")`` and at ``"is_init"``. The admission state lives in the storage (see
+docs/design-notes.md#storages-bier), so extend the buffer from one process only.
 
 Examples:
     >>> import torch
@@ -47,19 +21,19 @@ Examples:
     >>> from torchrl.data import TensorDictReplayBuffer
     >>> from torchrl_bier.storages import BIERStorage
     >>> from torchrl_bier.writers import BIERWriter
-    >>> storage = BIERStorage(sequential_capacity=100, optimistic_capacity=10, reward_window=5)
+    >>> storage = BIERStorage(
+    ...     sequential_capacity=100, optimistic_capacity=10, reward_window=5
+    ... )
     >>> rb = TensorDictReplayBuffer(storage=storage, writer=BIERWriter())
+    >>> reward = torch.tensor([[1.0], [0.0], [2.0], [0.0], [5.0], [0.0]])
     >>> data = TensorDict(
-    ...     {"obs": torch.arange(6.0).unsqueeze(-1),
-    ...      ("next", "reward"): torch.tensor([[1.0], [0.0], [2.0], [0.0], [5.0], [0.0]])},
+    ...     {"obs": torch.arange(6.0).unsqueeze(-1), ("next", "reward"): reward},
     ...     batch_size=[6],
     ... )
     >>> rb.extend(data)
     tensor([ 0, -1,  1, -1,  2, -1])
     >>> len(storage.sequential), len(storage.optimistic)
     (3, 3)
-    >>> storage.sequential[:]["obs"].squeeze(-1)
-    tensor([0., 2., 4.])
     >>> storage.optimistic[:]["obs"].squeeze(-1)
     tensor([0., 2., 4.])
 """
@@ -218,49 +192,36 @@ class BIERStorage(LazyTensorStorage):
     """The two memories of Bio-Inspired Experience Replay (Chaffre et al. 2023).
 
     Keyword Args:
-        sequential_capacity (int): capacity of B1, the sequential-partial memory.
-            Defaults to 1,000,000.
-        optimistic_capacity (int): capacity of B2, the optimistic FIFO memory.
-            Defaults to 10,000.
-        stride (int): B1 keeps one transition out of ``stride`` of each trajectory,
-            counted per trajectory from its first row (kept). Defaults to 2.
-        reward_window (int): B2 admits a transition when its reward is ``>=`` the
-            mean of the previous ``reward_window`` rewards of the stream. Defaults to 50,000.
+        sequential_capacity (int): capacity of B1. Defaults to 1,000,000.
+        optimistic_capacity (int): capacity of B2 (FIFO). Defaults to 10,000.
+        stride (int): B1 keeps one transition out of ``stride`` of each trajectory, from
+            its first row (kept). Defaults to 2.
+        reward_window (int): B2 admits a transition when its reward is ``>=`` the mean of
+            the stream's previous ``reward_window`` rewards. Defaults to 50,000.
         reward_key (NestedKey): the reward B2 reads. Defaults to ``("next", "reward")``.
-        memories (str): ``"both"`` (BIER), ``"sequential"`` (B1 only) or
-            ``"optimistic"`` (B2 only), the paper's ablations. Defaults to ``"both"``.
-        reward_tie_rtol (float): relative tolerance under which a reward equal to
-            the running mean up to rounding is admitted. Defaults to 1e-9.
-        nonfinite_rewards (str): what an ``extend`` with a NaN or infinite reward does:
-            ``"raise"`` (a ``ValueError`` naming the rows; nothing of the batch is stored) or
-            ``"drop"`` (those rows go to neither memory nor into B2's running mean; they still
-            count for B1's stride phase, so the other rows keep their phase). Defaults to ``"raise"``.
+        memories (str): ``"both"`` (BIER), ``"sequential"`` or ``"optimistic"`` (the
+            paper's ablations). Defaults to ``"both"``.
+        reward_tie_rtol (float): relative tolerance under which a reward equal to the
+            running mean up to rounding is admitted. Defaults to 1e-9.
+        nonfinite_rewards (str): ``"raise"`` (``ValueError``, nothing stored) or ``"drop"``
+            (see docs/design-notes.md#storages-bier). Defaults to ``"raise"``.
         device (torch.device): storage device. Defaults to ``"cpu"``.
 
-    Rows are written by :class:`~torchrl_bier.writers.BIERWriter` (pass
-    ``writer=BIERWriter()`` to the buffer, or use
-    :func:`~torchrl_bier.replay_buffers.BIERReplayBuffer`). A row kept by both
-    memories is stored twice. ``len(storage)`` is ``len(B1) + len(B2)``.
+    Write through :class:`~torchrl_bier.writers.BIERWriter`. A row kept by both memories
+    is stored twice; ``len(storage)`` is ``len(B1) + len(B2)``.
 
     Examples:
         >>> import torch
         >>> from tensordict import TensorDict
         >>> from torchrl.data import TensorDictReplayBuffer
-        >>> from torchrl_bier.samplers import BIERSampler
         >>> from torchrl_bier.storages import BIERStorage
         >>> from torchrl_bier.writers import BIERWriter
-        >>> rb = TensorDictReplayBuffer(
-        ...     storage=BIERStorage(sequential_capacity=1000, optimistic_capacity=100),
-        ...     sampler=BIERSampler(),
-        ...     writer=BIERWriter(),
-        ...     batch_size=8,
-        ... )
-        >>> data = TensorDict({"obs": torch.randn(2, 50, 3), ("next", "reward"): torch.randn(2, 50, 1)}, [2, 50])
-        >>> index = rb.extend(data)
-        >>> index.shape, len(rb.storage.sequential)
+        >>> storage = BIERStorage(sequential_capacity=1000, optimistic_capacity=100)
+        >>> rb = TensorDictReplayBuffer(storage=storage, writer=BIERWriter())
+        >>> data = TensorDict({"obs": torch.randn(2, 50, 3)}, [2, 50])
+        >>> data["next", "reward"] = torch.randn(2, 50, 1)
+        >>> rb.extend(data).shape, len(storage.sequential)
         (torch.Size([2, 50]), 50)
-        >>> rb.sample()["memory"].shape
-        torch.Size([8])
     """
 
     def __init__(

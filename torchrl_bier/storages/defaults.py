@@ -46,52 +46,37 @@ IS_INIT_KEY = "is_init"
 class BIERSettings:
     """Every setting of BIER's storage and sampler, with its default and its source.
 
-    Declared once: :class:`~torchrl_bier.storages.BIERStorage` and
-    :class:`~torchrl_bier.samplers.BIERSampler` take these defaults,
-    :class:`~torchrl_bier.replay_buffers.BIERReplayBuffer` takes the settings (or any of their
-    fields as keyword arguments), and the training configuration's ``buffer`` section *is* a
-    ``BIERSettings`` (plus the buffer kind and capacity), so every field is reachable from
-    ``torchrl-bier train buffer.<field>=...``. Adding a setting means adding it here and to the
-    storage or sampler that uses it (listed in :data:`STORAGE_FIELDS` or :data:`SAMPLER_FIELDS`).
+    Each field is a ``buffer.<field>`` of the training configuration; the storage takes
+    :data:`STORAGE_FIELDS`, the sampler :data:`SAMPLER_FIELDS` (see
+    docs/design-notes.md#storages-defaults for the sources of the readings).
 
     Attributes:
         optimistic_capacity: B2 capacity, FIFO (paper: 10,000).
         stride: B1 keeps one transition out of ``stride`` of each trajectory (paper: 2).
         reward_window: B2 compares a reward with the mean of the previous
             ``reward_window`` rewards (paper: 50,000).
-        reward_tie_rtol: a reward within this relative distance of the running mean
-            counts as equal to it (floating-point rounding of the running sum; reading).
-        nonfinite_rewards: ``"raise"`` or ``"drop"`` for NaN / inf rewards (reading: refuse).
+        reward_tie_rtol: relative distance to the running mean that counts as equal.
+        nonfinite_rewards: ``"raise"`` or ``"drop"`` for NaN / inf rewards.
         optimistic_fraction: share of a mini-batch drawn from B2 (reading: half).
-        recency: B1's rule (``"sequences"``, runs of successive stored rows of one
-            trajectory: the paper's "incomplete sequences"; see :class:`~torchrl_bier.samplers.BIERSampler`).
-        sequence_length: longest run of the ``"sequences"`` rule (reading: 16, chosen by the
-            UUV ablation of ``experiments/study.py --study uuv-b1-ablation``: over 3 seeds the
-            highest evaluation AUC of every B1 rule and the highest final evaluation of the three
-            lengths, 4 / 8 / 16; the differences are within the seeds' spread, see
-            ``docs/REPRODUCTION.md``. With the stride of 2 a run spans 32 steps, 1.6 s of the UUV
-            task, and a half-batch of 128 rows holds 8 runs).
-        sequence_weighting: how the ``"sequences"`` rule weights the age of a run's newest row:
-            ``"exponential"`` (by ``exponential_half_life``; reading: "recent ... sampled with
-            the highest priority") or ``"window"`` (uniform over ``sequence_window`` rows).
-        sequence_window: the ``"window"`` weighting's number of newest rows (reading: 100,000).
-        ere_eta: ERE's decay per 1000 updates (ERE: 0.996).
-        ere_c_min: ERE's smallest window (ERE: 5000).
-        ere_horizon: exponent scale of ERE, c_k = N eta^(k horizon / K) (ERE: 1000).
-        exponential_half_life: age (in B1 rows) at which the exponential weights halve
-            (reading: one reward window, 50,000).
-        slice_len: length of the contiguous runs of the ``"slices"`` rule.
-        slice_window: the ``"slices"`` rule draws its runs from the most recent rows
-            (reading: 100,000, ten times B2's capacity).
-        shuffle: the sampler returns the rows of a batch in a random order (SAC v1's stock
-            loss splits a batch between its Q networks).
+        recency: B1's rule (``"sequences"``: runs of successive stored rows of one
+            trajectory, the paper's "incomplete sequences"; see ``BIERSampler``).
+        sequence_length: longest run of the ``"sequences"`` rule (reading: 16).
+        sequence_weighting: age weighting of a run's newest row: ``"exponential"`` (by
+            ``exponential_half_life``) or ``"window"`` (uniform over ``sequence_window``).
+        sequence_window: the ``"window"`` weighting's number of newest rows.
+        ere_eta, ere_c_min, ere_horizon: ERE's decay per 1000 updates, smallest window and
+            exponent scale, c_k = N eta^(k horizon / K) (ERE: 0.996, 5000, 1000).
+        exponential_half_life: age (in B1 rows) at which the exponential weights halve.
+        slice_len, slice_window: run length and recent-row window of the ``"slices"`` rule.
+        shuffle: return a batch's rows in random order (SAC v1's stock loss splits it).
 
     Examples:
         >>> from torchrl_bier.storages.defaults import BIER_SETTINGS
         >>> BIER_SETTINGS.recency, BIER_SETTINGS.sequence_length
         ('sequences', 16)
-        >>> sorted(BIER_SETTINGS.storage_kwargs())
-        ['nonfinite_rewards', 'optimistic_capacity', 'reward_tie_rtol', 'reward_window', 'stride']
+        >>> sorted(BIER_SETTINGS.storage_kwargs())  # doctest: +NORMALIZE_WHITESPACE
+        ['nonfinite_rewards', 'optimistic_capacity', 'reward_tie_rtol', 'reward_window',
+         'stride']
     """
 
     optimistic_capacity: int = 10_000

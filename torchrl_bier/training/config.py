@@ -159,23 +159,19 @@ class TrainConfig:
         log_dir: root of the run folders; the run is written to ``log_dir/run_name``.
         tensorboard: also log through TorchRL's TensorboardLogger (needs ``tensorboard``).
         progress: show a tqdm progress bar.
-        normalize_observation: UUV only: scale the poles to [-1, 1] and the wrench by its
-            per-axis limits in the observation (see :class:`torchrl_bier.envs.UUVObservation`).
-            The paper lists the observation's contents but not their scaling; raw wrench
-            entries are O(1000) N next to O(0.1) errors, which slows learning badly, so the
-            presets normalise. ``False`` gives the raw values.
+        normalize_observation: UUV only: scale the poles to [-1, 1] and the wrench by
+            its per-axis limits in the observation (:class:`torchrl_bier.envs.UUVObservation`;
+            a reading, see docs/design-notes.md#training-config). ``False``: raw values.
         uuv_task: UUV only: the task's reward and success rule
-            (:class:`~torchrl_bier.envs.task.UUVTaskConfig`; the paper's by default). From the command line: ``task.<field>=...`` (e.g.
-            ``task.success_bonus=500``; ``task=...`` alone names the task).
+            (:class:`~torchrl_bier.envs.task.UUVTaskConfig`; the paper's by default). From
+            the command line: ``task.<field>=...`` (``task=...`` alone names the task).
         action_mode: UUV only: ``"absolute"`` (the paper: the action is the 18 poles) or
-            ``"residual"`` (beyond the paper: the action ``a`` in [-1, 1]^18 scales the tuned fixed
-            PID's poles, ``tau = clamp(tau_pid exp(residual_scale a))``; the actor's mean starts
-            at 0, so the untrained deterministic policy is the fixed PID). See
-            :func:`~torchrl_bier.envs.make_uuv_env`.
+            ``"residual"`` (beyond the paper: ``a`` in [-1, 1]^18 scales the tuned fixed
+            PID's poles, ``tau = clamp(tau_pid exp(residual_scale a))``; the untrained
+            deterministic policy is the fixed PID). See :func:`~torchrl_bier.envs.make_uuv_env`.
         residual_scale: UUV only, ``"residual"``: ``kappa`` > 0 (default ``ln 3``).
         compile_env: UUV only: ``torch.compile`` the training env's physics step
-            (``make_uuv_env(compile=True)``): about 3x faster at one vehicle after tens of
-            seconds of compilation (``docs/benchmarks.md``); worth it for long runs.
+            (``make_uuv_env(compile=True)``); worth it for long runs.
     """
 
     task: str = "uuv"
@@ -326,31 +322,13 @@ def _uuv_paper() -> TrainConfig:
 
 
 def _uuv_quick() -> TrainConfig:
-    """A real but short UUV run for a laptop CPU (the README's main job, < 10 min on 2 cores).
+    """A real but short UUV run for a laptop CPU (the README's main job).
 
-    16 vehicles are simulated together; 64 episodes' worth of steps (32,000), one update every
-    two steps. BIER, the networks and the optimiser are the paper's; three settings are not, and
-    each is a measured choice for a run this short (64 of the paper's 3000 episodes):
-
-    - SAC v2 with automatic temperature instead of v1's fixed temperature 1: with 18 action
-      dimensions the entropy bonus at temperature 1 is about 24 per step, as large as the
-      reward (at most 40) and far larger than the reward gap between a random and a tuned PID
-      (about 4 per step), so the v1 policy stays near-random for the first thousands of updates
-      (measured: deterministic normalised return 0.52 vs 0.71 for v2 after the same run);
-    - no parameter noise: sigma_0 = 0.6 on these weights gives d ~ 1.2 against delta = 0.1, and
-      sigma shrinks by 1 % per episode, so the noise needs ~300 episodes to reach its target;
-    - normalised observation (a reading the paper leaves open; see ``normalize_observation``);
-    - BIER scaled to the run: B2's reward window 8,000 (16 episodes, where the paper's 50,000 is
-      100 episodes of a 3000-episode run), B2 capacity 2,000, B1 capacity 20,000 (holds all).
-
-    - the objective (``docs/REPRODUCTION.md``, "UUV objective"):
-      ``task.success_mode="terminal_value"``
-      (success ends the episode and pays the bonus plus C1 x steps left, so that stabilising is the
-      return's maximum, as the paper intends; the literal rule pays more for never succeeding) and
-      ``action_mode="residual"`` (the policy scales the tuned fixed PID's poles; a = 0 is the PID):
-      the reading whose final policies scored best in the objective pilot.
-
-    ``uuv-paper`` keeps all of the paper's settings, the literal success rule and absolute poles.
+    16 vehicles, 32,000 steps, one update every two steps. BIER, the networks and the
+    optimiser are the paper's; SAC v2 with automatic temperature, no parameter noise, a
+    normalised observation, BIER scaled to the run, ``task.success_mode="terminal_value"``
+    and ``action_mode="residual"`` are not (why: docs/design-notes.md#training-config).
+    ``uuv-paper`` keeps all of the paper's settings.
     """
     return TrainConfig(
         action_mode="residual",
@@ -372,17 +350,11 @@ def _uuv_quick() -> TrainConfig:
 
 
 def _uuv_study() -> TrainConfig:
-    """The UUV study's runs (issue "The paper's comparison, measured"): as long as one run may be
-    on one core of the 2-core development machine (about 45 minutes), the paper's buffers.
+    """The UUV study's runs: ``uuv-quick`` for 240,000 steps with the paper's buffers.
 
-    240,000 steps of 16 vehicles (480 episodes' worth, 118,000 updates at one update every two
-    steps; measured pilot: ~25 updates/s on a loaded core, ~45 on a free one). The paper's B1
-    (1,000,000, stride 2, trajectory sequences), B2 (10,000, window 50,000) and CER capacity
-    (1,000,000). The agent, exploration and objective (``terminal_value``, residual poles) are
-    ``uuv-quick``'s (SAC v2 with automatic
-    temperature, no parameter noise; see its docstring for the measurements behind them) because
-    a run this short is ~16 % of the paper's 3000 episodes. Deterministic full-horizon evaluation
-    (the Table-1 metric) every 16,000 steps on 32 ``baseline`` episodes.
+    The paper's B1 (1,000,000, stride 2, trajectory sequences), B2 (10,000, window 50,000)
+    and CER capacity; evaluation every 16,000 steps (see
+    docs/design-notes.md#training-config).
     """
     return dataclasses.replace(
         _uuv_quick(),
