@@ -2,12 +2,14 @@
 
 Public names (re-exports only):
 
-- replay buffers: :func:`BIERReplayBuffer`, :func:`CERReplayBuffer`, :func:`make_replay_buffer`
-  (storages, samplers and writers live in :mod:`torchrl_bier.storages`,
-  :mod:`torchrl_bier.samplers`, :mod:`torchrl_bier.writers`);
-- the UUV task: :mod:`torchrl_bier.envs` (``make_uuv_env``, ``RexROV2Env``, ...); importing the
-  package registers ``gymnasium.make("torchrl_bier/RexROV2-v0")``;
-- agents: :func:`make_sac_agent`, :class:`SACAgentConfig`, :class:`AdaptiveParameterNoise`;
+- replay buffers: :func:`BIERReplayBuffer`, :func:`CERReplayBuffer`,
+  :func:`make_replay_buffer` (storages, samplers and writers live in
+  :mod:`torchrl_bier.storages`, :mod:`torchrl_bier.samplers`,
+  :mod:`torchrl_bier.writers`);
+- the UUV task: :mod:`torchrl_bier.envs` (``make_uuv_env``, ``RexROV2Env``, ...);
+  importing the package registers ``gymnasium.make("torchrl_bier/RexROV2-v0")``;
+- agents: :func:`make_sac_agent`, :class:`SACAgentConfig`,
+  :class:`AdaptiveParameterNoise`;
 - training: :mod:`torchrl_bier.training` and the ``torchrl-bier`` console script.
 """
 

@@ -1,8 +1,9 @@
 """Argument checks shared by every constructor of the package (one place, TorchRL's convention).
 
-A value of the wrong type raises :class:`TypeError`; a value of the right type outside its
-allowed range raises :class:`ValueError`. Both messages name the argument and what is allowed.
-``bool`` is not accepted where an integer or a number belongs (``True`` is an ``int`` in Python).
+A value of the wrong type raises :class:`TypeError`; a value of the right type outside
+its allowed range raises :class:`ValueError`. Both messages name the argument and what
+is allowed. ``bool`` is not accepted where an integer or a number belongs (``True`` is
+an ``int`` in Python).
 
 Examples:
     >>> check_int("batch_size", 256, minimum=1)
@@ -89,9 +90,10 @@ def check_bool(name: str, value: Any) -> bool:
 def check_finite(value: torch.Tensor, *, name: str, allowed: str) -> None:
     """Raises a ``ValueError`` if ``value`` holds NaN or inf, naming where and what is allowed.
 
-    For a batch ``[..., k]`` (``ndim >= 2``) the error lists the env rows (flattened batch
-    indices) with a non-finite entry; for a single vector ``[k]``, the entries. Costs one sum and
-    one host read per call (about 4 us at 1 x 18 and at 4096 x 18 values on one CPU thread).
+    For a batch ``[..., k]`` (``ndim >= 2``) the error lists the env rows (flattened
+    batch indices) with a non-finite entry; for a single vector ``[k]``, the entries.
+    Costs one sum and one host read per call (about 4 us at 1 x 18 and at 4096 x 18
+    values on one CPU thread).
 
     Args:
         value: the tensor to check.

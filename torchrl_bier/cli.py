@@ -1,10 +1,10 @@
 """The ``torchrl-bier`` console script: ``train``, ``evaluate``, ``plot`` and ``demo``.
 
-It parses the command line and calls :mod:`torchrl_bier.training`; nothing else lives here.
-An error in the user's input (a preset, a ``key=value`` override, a resume with another
-configuration, a checkpoint, policy, run or scenario that does not exist) is a
-:class:`~torchrl_bier.training.config.ConfigError`: its message is printed and the exit status
-is 2. Any other exception is a bug and propagates with its traceback.
+It parses the command line and calls :mod:`torchrl_bier.training`; nothing else lives
+here. An error in the user's input (a preset, a ``key=value`` override, a resume with
+another configuration, a checkpoint, policy, run or scenario that does not exist) is a
+:class:`~torchrl_bier.training.config.ConfigError`: its message is printed and the exit
+status is 2. Any other exception is a bug and propagates with its traceback.
 
 Examples (shell)::
 

@@ -1,7 +1,7 @@
 """Ready-made replay buffers: BIER (and its ablations), CER, uniform and PER.
 
-Every constructor returns a :class:`~torchrl.data.TensorDictReplayBuffer` (BIER's and CER's
-are subclasses of it)
+Every constructor returns a :class:`~torchrl.data.TensorDictReplayBuffer` (BIER's and
+CER's are subclasses of it)
 that accepts ``rb.extend(collector_output)`` (flat ``[N]`` or ``[num_envs, T]``)
 and whose ``rb.sample()`` is a flat ``[batch_size]`` TensorDict usable by
 TorchRL's SAC and TD3 losses. Only BIER's batches carry ``"memory"``.
@@ -78,23 +78,25 @@ class BIERReplayBuffer(TensorDictReplayBuffer):
 
     Its storage is a :class:`~torchrl_bier.storages.BIERStorage`, its sampler a
     :class:`~torchrl_bier.samplers.BIERSampler` and its writer a
-    :class:`~torchrl_bier.writers.BIERWriter`; it accepts ``rb.extend(collector_output)``
-    (flat ``[N]`` or ``[num_envs, T]``) and ``rb.sample()`` gives a flat ``[batch_size]``
-    TensorDict with the ``"memory"`` each row came from.
+    :class:`~torchrl_bier.writers.BIERWriter`; it accepts
+    ``rb.extend(collector_output)`` (flat ``[N]`` or ``[num_envs, T]``) and
+    ``rb.sample()`` gives a flat ``[batch_size]`` TensorDict with the ``"memory"`` each
+    row came from.
 
     Keyword Args:
         sequential_capacity (int): B1's capacity. Defaults to 1,000,000.
-        memories (str): ``"both"`` (BIER), ``"sequential"`` (the paper's "B1 only" ablation) or
-            ``"optimistic"`` ("B2 only"). Defaults to ``"both"``.
+        memories (str): ``"both"`` (BIER), ``"sequential"`` (the paper's "B1 only"
+            ablation) or ``"optimistic"`` ("B2 only"). Defaults to ``"both"``.
         settings (BIERSettings, optional): every storage and sampler setting
-            (:class:`~torchrl_bier.storages.defaults.BIERSettings`; default: the paper's).
+            (:class:`~torchrl_bier.storages.defaults.BIERSettings`; default: the
+            paper's).
         reward_key (NestedKey): the reward B2 reads. Defaults to ``("next", "reward")``.
         batch_size (int): default ``rb.sample()`` size. Defaults to 256.
         generator (torch.Generator, optional): the buffer's random generator.
         device: storage device. Defaults to ``"cpu"``.
         **overrides: any :class:`~torchrl_bier.storages.defaults.BIERSettings` field
-            (``recency=``, ``sequence_length=``, ``optimistic_capacity=``, ...), applied on top of
-            ``settings``.
+            (``recency=``, ``sequence_length=``, ``optimistic_capacity=``, ...), applied
+            on top of ``settings``.
 
     Examples:
         >>> import torch
@@ -145,8 +147,9 @@ class CERReplayBuffer(TensorDictReplayBuffer):
 
     A :class:`~torchrl.data.TensorDictReplayBuffer` over a
     :class:`~torchrl.data.LazyTensorStorage` with a
-    :class:`~torchrl_bier.samplers.CombinedSampler` (the samples after an ``extend`` take the
-    new steps in time order) and a :class:`~torchrl_bier.writers.FlatteningWriter`.
+    :class:`~torchrl_bier.samplers.CombinedSampler` (the samples after an ``extend``
+    take the new steps in time order) and a
+    :class:`~torchrl_bier.writers.FlatteningWriter`.
 
     Keyword Args:
         capacity (int): rows kept (FIFO). Defaults to 1,000,000.
@@ -197,10 +200,11 @@ def make_replay_buffer(
 
     Args:
         kind (str): ``"bier"`` (B1 + B2), ``"b1"`` (B1 only), ``"b2"`` (B2 only),
-            ``"cer"``, ``"uniform"`` (TorchRL's ``LazyTensorStorage`` + ``RandomSampler``)
-            or ``"per"`` (TorchRL's ``PrioritizedSampler``, alpha 0.6, beta 0.4,
-            priority key ``"td_error"``, as :class:`TensorStatePrioritizedSampler` so that its
-            state dict holds tensors only).
+            ``"cer"``, ``"uniform"`` (TorchRL's ``LazyTensorStorage`` +
+            ``RandomSampler``) or ``"per"`` (TorchRL's ``PrioritizedSampler``, alpha
+            0.6, beta 0.4, priority key ``"td_error"``, as
+            :class:`TensorStatePrioritizedSampler` so that its state dict holds tensors
+            only).
 
     Keyword Args:
         capacity (int): B1's capacity for the BIER kinds, the buffer's otherwise

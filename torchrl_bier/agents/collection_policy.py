@@ -1,12 +1,13 @@
 """A light policy for data collection that acts exactly as the SAC actor, without its overhead.
 
-TorchRL's ``ProbabilisticActor`` builds a ``TanhNormal`` distribution object at every call,
-which costs a few hundred microseconds on a CPU: at one environment step per call (MuJoCo),
-that is as much as the environment itself. :class:`TanhNormalCollectionPolicy` runs the same
-network and draws the same action with the pure functions of
-:mod:`torchrl_bier.agents.tanh_normal` (same RNG draws as ``TanhNormal.rsample``, tested), and
-writes only ``"action"``. It shares the actor's parameters (no copy): what the actor learns, or
-what a parameter-noise wrapper writes into its perturbed copy, is what it uses.
+TorchRL's ``ProbabilisticActor`` builds a ``TanhNormal`` distribution object at every
+call, which costs a few hundred microseconds on a CPU: at one environment step per call
+(MuJoCo), that is as much as the environment itself. :class:`TanhNormalCollectionPolicy`
+runs the same network and draws the same action with the pure functions of
+:mod:`torchrl_bier.agents.tanh_normal` (same RNG draws as ``TanhNormal.rsample``,
+tested), and writes only ``"action"``. It shares the actor's parameters (no copy): what
+the actor learns, or what a parameter-noise wrapper writes into its perturbed copy, is
+what it uses.
 
 Examples:
     >>> import torch
@@ -48,11 +49,12 @@ class TanhNormalCollectionPolicy(TensorDictModuleBase):
     """Acts as ``actor`` (a :func:`~torchrl_bier.agents.sac.make_actor` policy) with less overhead.
 
     Args:
-        actor: a ``ProbabilisticActor`` whose module writes ``"loc"`` and ``"scale"`` and whose
-            distribution is a ``TanhNormal`` bounded by its ``spec``.
+        actor: a ``ProbabilisticActor`` whose module writes ``"loc"`` and ``"scale"``
+            and whose distribution is a ``TanhNormal`` bounded by its ``spec``.
 
     Under ``ExplorationType.RANDOM`` (the collector's default) it samples; under
-    ``DETERMINISTIC``/``MODE``/``MEAN`` it returns the squashed mean, as ``TanhNormal`` does.
+    ``DETERMINISTIC``/``MODE``/``MEAN`` it returns the squashed mean, as ``TanhNormal``
+    does.
     """
 
     def __init__(self, actor: ProbabilisticActor) -> None:

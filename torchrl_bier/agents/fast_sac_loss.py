@@ -66,10 +66,11 @@ class FullBatchSACLoss(SACLoss):
 
     Keyword Args:
         full_batch_critics (bool): SAC v1 only. ``False`` (default): TorchRL's v1 Q loss
-            (Q_i regresses on the i-th chunk of the batch; ``td_error`` squared). ``True``:
-            every Q network on all B rows, ``loss_qvalue`` the mean over the K networks and
-            B rows of ``d(Q_k(s_j, a_j), y_j)`` and ``td_error_j = max_k |Q_k - y_j|`` (see
-            docs/design-notes.md#agents-fast-sac-loss). No effect on v2.
+            (Q_i regresses on the i-th chunk of the batch; ``td_error`` squared).
+            ``True``: every Q network on all B rows, ``loss_qvalue`` the mean over the K
+            networks and B rows of ``d(Q_k(s_j, a_j), y_j)`` and ``td_error_j = max_k
+            |Q_k - y_j|`` (see docs/design-notes.md#agents-fast-sac-loss). No effect on
+            v2.
 
     Raises:
         ValueError: ``full_batch_critics`` is not a bool.
@@ -137,11 +138,12 @@ class FastSACLoss(FullBatchSACLoss):
     Accepts ``full_batch_critics`` as :class:`FullBatchSACLoss` does.
 
     Keyword Args:
-        precision (str): ``"fp32"`` (default) or ``"bf16"``: bfloat16 wide matmuls in the
-            fast path on casts of the fp32 parameters; LayerNorm, last layers,
-            log-densities, targets and losses stay fp32. ``"bf16"`` without the fast path
-            raises ``ValueError``; a batch that falls back to the stock forward runs in fp32
-            with a one-time warning (docs/design-notes.md#agents-fast-sac-loss).
+        precision (str): ``"fp32"`` (default) or ``"bf16"``: bfloat16 wide matmuls in
+            the fast path on casts of the fp32 parameters; LayerNorm, last layers,
+            log-densities, targets and losses stay fp32. ``"bf16"`` without the fast
+            path raises ``ValueError``; a batch that falls back to the stock forward
+            runs in fp32 with a one-time warning
+            (docs/design-notes.md#agents-fast-sac-loss).
 
     Examples:
         >>> import torch
@@ -193,7 +195,8 @@ class FastSACLoss(FullBatchSACLoss):
             self.__dict__["_actor_mlp"] = net[0]
             self.__dict__["_actor_extractor"] = net[1]
 
-    # ------------------------------------------------------------------ structure checks
+    # ------------------------------------------------------------------ structure
+    # checks
     def _fast_path_unavailable(self) -> str | None:
         """Why the fast path cannot run for this configuration (``None`` when it can)."""
         if self.delay_actor:
@@ -243,7 +246,8 @@ class FastSACLoss(FullBatchSACLoss):
             if list(self.value_network.out_keys) != [self.tensor_keys.value]:
                 return "value network out_keys"
         self._actor_in_key = mods[0].in_keys[0]
-        # stored outside _modules so that state_dict / parameters() are exactly the stock loss's
+        # stored outside _modules so that state_dict / parameters() are exactly the
+        # stock loss's
         self.__dict__["_actor_net"] = mods[0].module
         self._actor_out_keys = list(mods[0].out_keys)
         self.__dict__["_dist_module"] = mods[1]
@@ -365,12 +369,14 @@ class FastSACLoss(FullBatchSACLoss):
         self, obs_dim: int
     ) -> tuple[list[dict[str, Tensor]], list[dict[str, Tensor]]]:
         """Per-network views of the stacked Q parameters, with and without autograd (fresh each call:
-        views of a multi-output ``unbind`` cannot survive the optimiser's in-place updates).
+        views of a multi-output ``unbind`` cannot survive the optimiser's in-place
+        updates).
 
-        In low precision the first layer stays fp32 except its observation columns, cast to a
-        separate ``"<first>.obs_weight"`` entry when ``obs_dim`` is wide enough: the observation
-        projection then runs in bf16 and ``P + a @ W_act^T`` (fp32 action columns) comes out in
-        fp32, ready for LayerNorm, without a cast of the hidden activations.
+        In low precision the first layer stays fp32 except its observation columns, cast
+        to a separate ``"<first>.obs_weight"`` entry when ``obs_dim`` is wide enough:
+        the observation projection then runs in bf16 and ``P + a @ W_act^T`` (fp32
+        action columns) comes out in fp32, ready for LayerNorm, without a cast of the
+        hidden activations.
         """
         params = self.qvalue_network_params.get("module")
         if self._lowp is None:
@@ -403,9 +409,9 @@ class FastSACLoss(FullBatchSACLoss):
     ) -> Tensor:
         """Q ensemble from precomputed observation projections ``P = obs @ W_obs^T`` -> ``[K, B]``.
 
-        ``h = (P + b) + a @ W_act^T`` as one ``addmm`` when ``with_bias`` (``P`` already holds ``b``),
-        else ``h = P + (a @ W_act^T + b)``. The action columns are fp32 in every precision (a bf16
-        ``P`` is promoted by the addition).
+        ``h = (P + b) + a @ W_act^T`` as one ``addmm`` when ``with_bias`` (``P`` already
+        holds ``b``), else ``h = P + (a @ W_act^T + b)``. The action columns are fp32 in
+        every precision (a bf16 ``P`` is promoted by the addition).
         """
         name = self._q_plan[0][1]
         out = []
@@ -476,7 +482,8 @@ class FastSACLoss(FullBatchSACLoss):
         n = obs.shape[0]
         k = self.num_qvalue_nets
         gamma = self._value_estimator.gamma
-        # target: r + gamma (1 - terminated) V_target(s')  (stock: TD0 through ActorCriticWrapper)
+        # target: r + gamma (1 - terminated) V_target(s')  (stock: TD0 through
+        # ActorCriticWrapper)
         with torch.no_grad():
             next_value = self._value_forward(self.target_value_network_params, next_obs)
             target_value = td0_return_estimate(
@@ -488,8 +495,9 @@ class FastSACLoss(FullBatchSACLoss):
         q_online, q_detached = self._q_views(obs.shape[-1])
         bias_name = f"{self._q_plan[0][1]}.bias"
         if self.full_batch_critics:
-            # Q loss: every Q network on all n rows (mean over networks and rows); the observation
-            # projections computed with gradient here are reused (detached) by the value and actor terms.
+            # Q loss: every Q network on all n rows (mean over networks and rows); the
+            # observation projections computed with gradient here are reused (detached)
+            # by the value and actor terms.
             own = self._obs_projection(q_online, obs)
             pred = self._q_from_projection(q_online, own, action)
             loss_qvalue = distance_loss(
@@ -499,8 +507,9 @@ class FastSACLoss(FullBatchSACLoss):
             with torch.no_grad():
                 projections = [proj + p[bias_name] for proj, p in zip(own, q_detached)]
         else:
-            # Q loss: Q_i on the i-th chunk of the batch. The observation half of each Q network's
-            # first layer is computed once per row and reused (detached) by the value and actor terms.
+            # Q loss: Q_i on the i-th chunk of the batch. The observation half of each Q
+            # network's first layer is computed once per row and reused (detached) by
+            # the value and actor terms.
             obs_chunks = obs.reshape(k, n // k, -1).unbind(0)
             act_chunks = action.reshape(k, n // k, -1).unbind(0)
             preds, projections = [], []
@@ -597,7 +606,8 @@ class FastSACLoss(FullBatchSACLoss):
                 reward=reward,
                 terminated=terminated,
             ).squeeze(-1)
-        # Q loss: every Q network on the whole batch; the observation projections are reused (detached)
+        # Q loss: every Q network on the whole batch; the observation projections are
+        # reused (detached)
         q_online, q_detached = self._q_views(obs.shape[-1])
         projections = self._obs_projection(q_online, obs)
         pred = self._q_from_projection(q_online, projections, action)

@@ -4,13 +4,14 @@ Chaffre et al. (2023, section III-B): every network has two hidden layers of 256
 LayerNorm *before* the activation, LeakyReLU, and weights and biases drawn from
 ``N(0, sqrt(2 / fan_in))`` (``sqrt(2 / fan_in)`` is the standard deviation).
 
-:func:`stacked_mlp_forward` evaluates ``K`` copies of a :class:`PaperMLP` whose parameters are
-stacked along a leading dimension (the layout TorchRL's losses use for Q ensembles) with one
-batched matmul per layer instead of ``torch.vmap``.
+:func:`stacked_mlp_forward` evaluates ``K`` copies of a :class:`PaperMLP` whose
+parameters are stacked along a leading dimension (the layout TorchRL's losses use for Q
+ensembles) with one batched matmul per layer instead of ``torch.vmap``.
 
-Mixed precision: :func:`low_precision_params` casts (differentiably) the weights of the layers
-worth running in bfloat16, and :func:`mlp_forward` runs each layer in the dtype of its
-parameters, so the same plan evaluates an fp32 network with bf16 matmuls where they pay off.
+Mixed precision: :func:`low_precision_params` casts (differentiably) the weights of the
+layers worth running in bfloat16, and :func:`mlp_forward` runs each layer in the dtype
+of its parameters, so the same plan evaluates an fp32 network with bf16 matmuls where
+they pay off.
 """
 
 from __future__ import annotations
@@ -85,8 +86,8 @@ class PaperMLP(nn.Sequential):
     """An MLP ``[Linear -> (LayerNorm) -> activation] * len(num_cells) -> Linear``.
 
     With the defaults it is the paper's network: 2 x 256 hidden units, LayerNorm before
-    LeakyReLU, weights and biases ~ ``N(0, sqrt(2 / fan_in))``. LayerNorm layers keep their
-    ``(1, 0)`` affine initialisation.
+    LeakyReLU, weights and biases ~ ``N(0, sqrt(2 / fan_in))``. LayerNorm layers keep
+    their ``(1, 0)`` affine initialisation.
 
     Args:
         in_features (int): input width.
@@ -94,9 +95,10 @@ class PaperMLP(nn.Sequential):
 
     Keyword Args:
         num_cells (sequence of int): hidden widths. Defaults to ``(256, 256)``.
-        layer_norm (bool): LayerNorm before each hidden activation. Defaults to ``True``.
-        activation (str or nn.Module class): hidden activation. Defaults to ``"leaky_relu"``
-            (``negative_slope`` 0.01, PyTorch's default).
+        layer_norm (bool): LayerNorm before each hidden activation. Defaults to
+            ``True``.
+        activation (str or nn.Module class): hidden activation. Defaults to
+            ``"leaky_relu"`` (``negative_slope`` 0.01, PyTorch's default).
         init (str): one of :data:`INITS`. Defaults to ``"he_normal"``.
 
     Examples:
@@ -133,7 +135,8 @@ class PaperMLP(nn.Sequential):
             layers.append(init_linear_(nn.Linear(fan_in, width), init))
             if layer_norm:
                 layers.append(nn.LayerNorm(width))
-            # in place: the preceding LayerNorm / Linear does not keep its output for backward
+            # in place: the preceding LayerNorm / Linear does not keep its output for
+            # backward
             layers.append(
                 act_cls(inplace=True)
                 if act_cls in (nn.LeakyReLU, nn.ReLU, nn.ELU)
@@ -161,7 +164,8 @@ def stacked_mlp_plan(
 ) -> list[tuple[str, str, Callable | None]] | None:
     """Describe a ``Linear/LayerNorm/activation`` sequential as a list of ``(kind, name, fn)`` steps.
 
-    Returns ``None`` when the module holds anything else (then callers fall back to ``vmap``).
+    Returns ``None`` when the module holds anything else (then callers fall back to
+    ``vmap``).
 
     Examples:
         >>> [kind for kind, _, _ in stacked_mlp_plan(PaperMLP(3, 1, num_cells=(4,)))]
@@ -193,11 +197,12 @@ def stacked_mlp_plan(
 def stacked_mlp_forward(plan, params, x: torch.Tensor) -> torch.Tensor:
     """Evaluate ``K`` stacked copies of an MLP: ``x`` of shape ``[K, B, in]`` (or ``[B, in]``, shared) -> ``[K, B, out]``.
 
-    ``params`` maps ``"<layer>.weight"`` / ``"<layer>.bias"`` (or a nested ``params[layer]["weight"]``
-    TensorDict) to tensors with a leading dimension ``K``. The copies are evaluated one after the
-    other with ``F.linear`` / fused ``F.layer_norm`` on ``unbind`` views of the stacked parameters
-    (on one CPU thread this is faster than ``torch.vmap`` or ``bmm``, and the gradients land in the
-    stacked parameters).
+    ``params`` maps ``"<layer>.weight"`` / ``"<layer>.bias"`` (or a nested
+    ``params[layer]["weight"]`` TensorDict) to tensors with a leading dimension ``K``.
+    The copies are evaluated one after the other with ``F.linear`` / fused
+    ``F.layer_norm`` on ``unbind`` views of the stacked parameters (on one CPU thread
+    this is faster than ``torch.vmap`` or ``bmm``, and the gradients land in the stacked
+    parameters).
 
     Examples:
         >>> nets = [PaperMLP(5, 1, num_cells=(8,)) for _ in range(2)]
@@ -252,13 +257,13 @@ def low_precision_params(
 ) -> dict[str, torch.Tensor]:
     """Flat ``{"<layer>.<leaf>": tensor}`` parameters with the wide Linear layers cast to ``dtype``.
 
-    Every Linear layer except the last whose input and output widths are both ``>= min_features``
-    has its weight and bias cast with ``Tensor.to`` (differentiable: the gradient flows back, in
-    fp32, to the fp32 master parameters); LayerNorm parameters and the last Linear layer (it
-    produces the Q value, V value or Gaussian parameters) keep their dtype. Works for stacked
-    parameters (leading dimension ``K``) as for a single network. ``dtype=None`` casts nothing;
-    the layers named in ``keep`` are never cast.
-    With :func:`mlp_forward`, each layer then runs in the dtype of its parameters.
+    Every Linear layer except the last whose input and output widths are both ``>=
+    min_features`` has its weight and bias cast with ``Tensor.to`` (differentiable: the
+    gradient flows back, in fp32, to the fp32 master parameters); LayerNorm parameters
+    and the last Linear layer (it produces the Q value, V value or Gaussian parameters)
+    keep their dtype. Works for stacked parameters (leading dimension ``K``) as for a
+    single network. ``dtype=None`` casts nothing; the layers named in ``keep`` are never
+    cast. With :func:`mlp_forward`, each layer then runs in the dtype of its parameters.
 
     Examples:
         >>> net = PaperMLP(126, 36)
@@ -290,10 +295,11 @@ def low_precision_params(
 def mlp_forward(plan, params, x: torch.Tensor) -> torch.Tensor:
     """Evaluate one MLP described by ``plan`` with the (unstacked) ``params`` on ``x`` of shape ``[..., in]``.
 
-    Used to run a network with parameters that are not its own (e.g. target parameters). Each
-    Linear / LayerNorm layer runs in the dtype of its parameters (``x`` is cast when it differs),
-    so with :func:`low_precision_params` the wide matmuls run in bf16 while LayerNorm and the last
-    layer run in fp32; activations run in the dtype of their input.
+    Used to run a network with parameters that are not its own (e.g. target parameters).
+    Each Linear / LayerNorm layer runs in the dtype of its parameters (``x`` is cast
+    when it differs), so with :func:`low_precision_params` the wide matmuls run in bf16
+    while LayerNorm and the last layer run in fp32; activations run in the dtype of
+    their input.
 
     Examples:
         >>> net = PaperMLP(5, 2, num_cells=(8,))
@@ -316,7 +322,8 @@ def mlp_forward(plan, params, x: torch.Tensor) -> torch.Tensor:
                 x, x.shape[-1:], weight, flat(name, "bias"), fn
             )
         elif isinstance(fn, nn.LeakyReLU):
-            # in place on a fresh temporary (LayerNorm / addmm backward do not need their output)
+            # in place on a fresh temporary (LayerNorm / addmm backward do not need
+            # their output)
             x = torch.nn.functional.leaky_relu(x, fn.negative_slope, inplace=True)
         else:
             x = fn(x)

@@ -1,8 +1,8 @@
 """Adaptive parameter-space noise (Plappert et al. 2018), as the paper uses it for exploration.
 
-Chaffre et al. (2023, section V-B, Eq. 19): Gaussian noise is added to the policy network's
-parameters for each episode, and its standard deviation adapts so that the perturbed policy
-stays at a target distance from the unperturbed one:
+Chaffre et al. (2023, section V-B, Eq. 19): Gaussian noise is added to the policy
+network's parameters for each episode, and its standard deviation adapts so that the
+perturbed policy stays at a target distance from the unperturbed one:
 
     sigma <- alpha * sigma   if d(pi, pi~) < delta   else   sigma / alpha,
     d(pi, pi~) = sqrt( (1/N) sum_i E_s[(pi~(s)_i - pi(s)_i)^2] ),
@@ -50,16 +50,19 @@ class AdaptiveParameterNoise(nn.Module):
 
     Args:
         actor: the (trained) policy, a TorchRL actor with a bounded ``spec`` (e.g. the
-            ``ProbabilisticActor`` of :func:`~torchrl_bier.agents.sac.make_sac_agent`). It is not
-            modified; the perturbed copy is refreshed from it at each :meth:`resample`.
+            ``ProbabilisticActor`` of :func:`~torchrl_bier.agents.sac.make_sac_agent`).
+            It is not modified; the perturbed copy is refreshed from it at each
+            :meth:`resample`.
 
     Keyword Args:
         sigma_init (float): initial noise std sigma_0. Defaults to 0.6.
         delta (float): target distance. Defaults to 0.1.
         alpha (float): adaptation factor (> 1). Defaults to 1.01.
         seed (int, optional): seed of the noise generator (``torch.Generator``).
-        distance_space (str): ``"tanh"`` (default, ``[-1, 1]`` pre-scaling space) or ``"action"``.
-        perturb_layer_norm (bool): also perturb LayerNorm parameters. Defaults to ``False``.
+        distance_space (str): ``"tanh"`` (default, ``[-1, 1]`` pre-scaling space) or
+            ``"action"``.
+        perturb_layer_norm (bool): also perturb LayerNorm parameters. Defaults to
+            ``False``.
         observation_key: the key the actor reads (default: its first in_key).
 
     Examples:
@@ -127,7 +130,8 @@ class AdaptiveParameterNoise(nn.Module):
         self.sigma_init = float(sigma_init)
         self.distance_space = distance_space
         self.perturb_layer_norm = bool(perturb_layer_norm)
-        # the unperturbed actor is referenced, not owned: it is trained (and saved) by the agent
+        # the unperturbed actor is referenced, not owned: it is trained (and saved) by
+        # the agent
         self.__dict__["actor"] = actor
         self.policy = copy.deepcopy(actor)
         self._scratch = copy.deepcopy(actor)

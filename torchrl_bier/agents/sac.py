@@ -4,10 +4,10 @@ The paper (Chaffre et al. 2023, section III-B) runs SAC v1 (Haarnoja et al. 2018
 state-value network V and its Polyak target, two Q networks (clipped double Q, no Q
 targets), a tanh-squashed Gaussian policy, a *fixed* temperature (the reward scale
 C1 = 40 plays its role), Adam with lr 3e-4 for every network, weight decay 0.001 on the
-critics only, batch 256, gamma 0.99, Polyak 0.005. :meth:`SACAgentConfig.original_sac_v2`
-is the MuJoCo preset: "the architecture and hyper-parameters of the original SAC paper"
-read as SAC v2 (Haarnoja et al. 2018b): 2 x 256 ReLU, no LayerNorm, automatic
-temperature, Q targets, no V.
+critics only, batch 256, gamma 0.99, Polyak 0.005.
+:meth:`SACAgentConfig.original_sac_v2` is the MuJoCo preset: "the architecture and
+hyper-parameters of the original SAC paper" read as SAC v2 (Haarnoja et al. 2018b): 2 x
+256 ReLU, no LayerNorm, automatic temperature, Q targets, no V.
 
 Readings (details in docs/design-notes.md#agents-sac): weight decay is Adam's L2 term;
 ``fast_loss`` computes TorchRL's losses with less work; TorchRL's v1 loss splits the
@@ -75,14 +75,16 @@ class SACAgentConfig:
         full_batch_critics: SAC v1: every Q network regresses on all rows (Eq. (13))
             instead of TorchRL's split of the batch. Default ``False``.
         shuffle_batch: permute the batch rows before each update.
-        precision: ``"fp32"`` (default) or ``"bf16"`` wide matmuls (needs ``fast_loss``).
+        precision: ``"fp32"`` (default) or ``"bf16"`` wide matmuls (needs
+            ``fast_loss``).
         fused_adam: ``torch.optim.Adam(fused=...)``; ``None`` picks fused on CPU/CUDA.
         compile: ``torch.compile`` the update's losses, forward and backward (one graph
             each, through AOTAutograd); the optimiser steps stay fused eager Adam. The
             first two updates compile. Same losses as eager to float tolerance
             (``tests/agents/test_compiled_update.py``). Default ``False``.
-        compile_mode: ``torch.compile``'s ``mode`` (``"default"``, ``"reduce-overhead"``:
-            CUDA graphs on a GPU, ``"max-autotune"``, ``"max-autotune-no-cudagraphs"``).
+        compile_mode: ``torch.compile``'s ``mode`` (``"default"``,
+            ``"reduce-overhead"``: CUDA graphs on a GPU, ``"max-autotune"``,
+            ``"max-autotune-no-cudagraphs"``).
 
     See docs/design-notes.md#agents-sac. Exploration is configured by the trainer
     (``torchrl_bier.training.config.ExplorationConfig``).
@@ -133,9 +135,10 @@ class SACAgentConfig:
     def original_sac_v2(cls, **overrides) -> SACAgentConfig:
         """The original SAC paper's architecture and hyper-parameters (Haarnoja et al. 2018b), for MuJoCo.
 
-        2 x 256 ReLU, no LayerNorm, Glorot-uniform init, Adam lr 3e-4 everywhere, batch 256,
-        gamma 0.99, tau 0.005, automatic temperature (target entropy ``-action_dim``), Q targets,
-        no weight decay (exploration by the policy's own stochasticity).
+        2 x 256 ReLU, no LayerNorm, Glorot-uniform init, Adam lr 3e-4 everywhere, batch
+        256, gamma 0.99, tau 0.005, automatic temperature (target entropy
+        ``-action_dim``), Q targets, no weight decay (exploration by the policy's own
+        stochasticity).
 
         Examples:
             >>> cfg = SACAgentConfig.original_sac_v2()
@@ -158,7 +161,8 @@ class SACAgentConfig:
             fixed_alpha=False,
             target_entropy="auto",
             loss_function="l2",
-            # v2 trains both Q networks on the whole batch (no v1 split), so no shuffle is needed.
+            # v2 trains both Q networks on the whole batch (no v1 split), so no shuffle
+            # is needed.
             shuffle_batch=False,
         )
         values.update(overrides)
@@ -242,7 +246,8 @@ class SACAgentConfig:
 def action_bounds(action_spec: TensorSpec) -> tuple[torch.Tensor, torch.Tensor]:
     """The per-dimension ``(low, high)`` of a (possibly batched) ``Bounded`` spec, shape ``[action_dim]``.
 
-    A batched env gives a spec of shape ``[N, d]``: every row must carry the same bounds.
+    A batched env gives a spec of shape ``[N, d]``: every row must carry the same
+    bounds.
 
     Examples:
         >>> low, high = action_bounds(Bounded(low=0.025, high=3.338, shape=(4, 18)))
@@ -359,9 +364,9 @@ def make_actor(
 def zero_action_mean_(actor: ProbabilisticActor) -> ProbabilisticActor:
     """Zeroes the weights and biases of the actor's ``loc`` outputs, in place (its scale is untouched).
 
-    The deterministic action is then the centre of the action bounds for every observation:
-    with a residual action mode (``[-1, 1]``, centre 0) the untrained policy is the base
-    controller, and learning starts from it. Returns ``actor``.
+    The deterministic action is then the centre of the action bounds for every
+    observation: with a residual action mode (``[-1, 1]``, centre 0) the untrained
+    policy is the base controller, and learning starts from it. Returns ``actor``.
 
     Examples:
         >>> from tensordict import TensorDict
@@ -443,11 +448,12 @@ def make_sac_loss(
     """The SAC loss module (TorchRL ``SACLoss``, or :class:`FastSACLoss` when ``config.fast_loss``).
 
     With ``config.full_batch_critics`` and ``fast_loss=False`` it is
-    :class:`~torchrl_bier.agents.fast_sac_loss.FullBatchSACLoss` (the stock computation with the
-    full-batch v1 Q loss); without it the stock ``SACLoss`` itself.
+    :class:`~torchrl_bier.agents.fast_sac_loss.FullBatchSACLoss` (the stock computation
+    with the full-batch v1 Q loss); without it the stock ``SACLoss`` itself.
 
-    The Q networks are passed as a list so that each keeps its own initialisation (with a single
-    module TorchRL would re-draw the copies uniformly between the parameters' min and max).
+    The Q networks are passed as a list so that each keeps its own initialisation (with
+    a single module TorchRL would re-draw the copies uniformly between the parameters'
+    min and max).
 
     Examples:
         >>> cfg = SACAgentConfig()
@@ -505,9 +511,10 @@ def make_sac_loss(
 class SACAgent(nn.Module):
     """Actor, loss, optimisers and target updater of one SAC learner, with a one-call update step.
 
-    Build it with :func:`make_sac_agent`. ``actor`` is the policy to hand to a collector (or to
-    :class:`~torchrl_bier.agents.parameter_noise.AdaptiveParameterNoise`); ``update(batch)`` does one
-    gradient step on every loss and one Polyak step of the targets.
+    Build it with :func:`make_sac_agent`. ``actor`` is the policy to hand to a collector
+    (or to :class:`~torchrl_bier.agents.parameter_noise.AdaptiveParameterNoise`);
+    ``update(batch)`` does one gradient step on every loss and one Polyak step of the
+    targets.
 
     Examples:
         >>> from tensordict import TensorDict
@@ -587,17 +594,19 @@ class SACAgent(nn.Module):
         """One gradient step on every loss, then one Polyak step. Returns losses, alpha and entropy.
 
         Args:
-            batch: a ``[B]`` TensorDict with the observation, ``"action"`` and ``("next", ...)``
-                entries (``observation``, ``reward``, ``done``, ``terminated``). A batch with more
-                dimensions (e.g. ``[2, n]`` from a ``ReplayBufferEnsemble``) is flattened first, and
-                then the ``"td_error"`` goes into the flattened copy.
+            batch: a ``[B]`` TensorDict with the observation, ``"action"`` and
+                ``("next", ...)`` entries (``observation``, ``reward``, ``done``,
+                ``terminated``). A batch with more dimensions (e.g. ``[2, n]`` from a
+                ``ReplayBufferEnsemble``) is flattened first, and then the
+                ``"td_error"`` goes into the flattened copy.
 
         Keyword Args:
-            shuffle: permute the rows first (default ``config.shuffle_batch``). Only the entries the
-                loss reads are permuted (a copy); the ``"td_error"`` the loss computes is written
-                back into ``batch`` in its own row order. The shuffle exists for TorchRL's v1 split
-                of the batch between the Q networks; with ``config.full_batch_critics`` (or v2) it
-                is not needed and only costs a copy of the batch.
+            shuffle: permute the rows first (default ``config.shuffle_batch``). Only the
+                entries the loss reads are permuted (a copy); the ``"td_error"`` the
+                loss computes is written back into ``batch`` in its own row order. The
+                shuffle exists for TorchRL's v1 split of the batch between the Q
+                networks; with ``config.full_batch_critics`` (or v2) it is not needed
+                and only costs a copy of the batch.
         """
         if batch.ndim != 1:
             batch = batch.reshape(-1)
@@ -610,8 +619,8 @@ class SACAgent(nn.Module):
             raise ValueError(
                 f"batch: SAC v1 needs a batch size that is a multiple of num_qvalue_nets={self.config.num_qvalue_nets}, got {n}"
             )
-        # only the entries the loss reads (a shallow selection): the same keys on every call,
-        # whatever else the caller's batch holds (a compiled loss guards on them)
+        # only the entries the loss reads (a shallow selection): the same keys on every
+        # call, whatever else the caller's batch holds (a compiled loss guards on them)
         keys = self.loss_module.tensor_keys
         work = batch.select(
             *self.loss_module.in_keys, keys.priority_weight, strict=False
@@ -629,7 +638,8 @@ class SACAgent(nn.Module):
         self.target_updater.step()
         self.num_updates += 1
         if td_error is not None:
-            # the TD errors go back in the caller's row order (prioritised replay reads them)
+            # the TD errors go back in the caller's row order (prioritised replay reads
+            # them)
             if perm is not None:
                 restored = torch.empty_like(td_error)
                 restored[perm] = td_error
@@ -642,8 +652,9 @@ class SACAgent(nn.Module):
     ) -> tuple[torch.Tensor, torch.Tensor | None, torch.Tensor]:
         """The losses of one batch: (sum of the losses, detached TD error or None, statistics).
 
-        The loss writes its TD error into a shallow copy, so ``work`` keeps its keys; the
-        statistics are one tensor (:attr:`_stat_names`), read with a single ``tolist``.
+        The loss writes its TD error into a shallow copy, so ``work`` keeps its keys;
+        the statistics are one tensor (:attr:`_stat_names`), read with a single
+        ``tolist``.
         """
         work = work.copy()
         losses = self.loss_module(work)
@@ -660,10 +671,10 @@ class SACAgent(nn.Module):
         """Networks, target networks, temperature, optimisers, the shuffling generator and the counter.
 
         ``nn.Module``'s arguments are honoured: the entries go under ``prefix`` (into
-        ``destination`` when given) and ``keep_vars`` keeps the networks' tensors attached to
-        autograd. Unlike ``nn.Module.state_dict`` the result is nested (``loss_module``,
-        ``optimizers``, ``generator``, ``num_updates``, ``config``): optimiser and generator states
-        are not tensors of the module.
+        ``destination`` when given) and ``keep_vars`` keeps the networks' tensors
+        attached to autograd. Unlike ``nn.Module.state_dict`` the result is nested
+        (``loss_module``, ``optimizers``, ``generator``, ``num_updates``, ``config``):
+        optimiser and generator states are not tensors of the module.
 
         Examples:
             >>> agent = make_sac_agent(observation_spec_or_dim=3, action_spec=Bounded(low=-1.0, high=1.0, shape=(2,)),
@@ -686,8 +697,8 @@ class SACAgent(nn.Module):
     ):
         """Restore what :meth:`state_dict` saved (the configuration's structural fields must match).
 
-        ``strict`` and ``assign`` have ``nn.Module.load_state_dict``'s meaning for the networks
-        (``strict=False`` also skips the configuration check).
+        ``strict`` and ``assign`` have ``nn.Module.load_state_dict``'s meaning for the
+        networks (``strict=False`` also skips the configuration check).
         """
         saved = state_dict.get("config")
         if saved is not None and strict:
@@ -719,8 +730,9 @@ class SACAgent(nn.Module):
                 f"state_dict: optimizers {sorted(state_dict['optimizers'])} do not match {sorted(self.optimizers)}"
             )
         for name, opt in self.optimizers.items():
-            # deep copy: Optimizer.load_state_dict keeps same-device tensors by reference, so an
-            # in-memory round trip would otherwise share Adam moments with the source agent
+            # deep copy: Optimizer.load_state_dict keeps same-device tensors by
+            # reference, so an in-memory round trip would otherwise share Adam moments
+            # with the source agent
             opt.load_state_dict(copy.deepcopy(state_dict["optimizers"][name]))
         self.generator.set_state(state_dict["generator"])
         self.num_updates = int(state_dict["num_updates"])
@@ -740,12 +752,14 @@ def make_sac_agent(
 
     Keyword Args:
         observation_spec_or_dim: the observation width, or a spec (``Composite`` holding
-            ``observation_key``, or the observation leaf); the last dimension is the width.
+            ``observation_key``, or the observation leaf); the last dimension is the
+            width.
         action_spec: a TorchRL ``Bounded`` spec (``[d]`` or batched ``[N, d]``).
         config: hyper-parameters (default: the paper's SAC v1).
         device: where the networks live.
         observation_key: the observation entry the networks read.
-        seed: seeds the agent's batch-shuffling generator (network init uses torch's global RNG).
+        seed: seeds the agent's batch-shuffling generator (network init uses torch's
+            global RNG).
 
     Examples:
         >>> agent = make_sac_agent(observation_spec_or_dim=126, action_spec=Bounded(low=0.025, high=3.338, shape=(18,)),

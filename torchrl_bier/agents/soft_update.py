@@ -1,10 +1,11 @@
 """``FastSoftUpdate``: TorchRL's ``SoftUpdate`` with the Polyak step done by one ``torch._foreach_lerp_``.
 
-The stock ``SoftUpdate.step`` walks the TensorDicts of source and target parameters and lerps
-them one nested TensorDict at a time (docs/benchmarks.md#figures-formerly-in-the-packages-docstrings);
-this subclass gathers the tensors and updates them in one fused call. The
-arithmetic is the same (``target.lerp_(source, 1 - eps)``, ``eps = 1 - tau``), and so are the
-constructor, ``init_``, ``state_dict`` and ``load_state_dict``.
+The stock ``SoftUpdate.step`` walks the TensorDicts of source and target parameters and
+lerps them one nested TensorDict at a time
+(docs/benchmarks.md#figures-formerly-in-the-packages-docstrings); this subclass gathers
+the tensors and updates them in one fused call. The arithmetic is the same
+(``target.lerp_(source, 1 - eps)``, ``eps = 1 - tau``), and so are the constructor,
+``init_``, ``state_dict`` and ``load_state_dict``.
 """
 
 from __future__ import annotations
@@ -16,7 +17,8 @@ from torchrl.objectives import SoftUpdate
 class FastSoftUpdate(SoftUpdate):
     """Polyak averaging ``target <- (1 - tau) target + tau source`` of every target network of a loss.
 
-    Same keyword arguments as :class:`torchrl.objectives.SoftUpdate` (``eps`` or ``tau``).
+    Same keyword arguments as :class:`torchrl.objectives.SoftUpdate` (``eps`` or
+    ``tau``).
 
     Examples:
         >>> import torch

@@ -4,13 +4,16 @@ TorchRL's :class:`~torchrl.modules.TanhNormal` (``safe_tanh=True``, ``tanh_loc=F
 ``event_dims=1``) maps ``x ~ N(loc, scale)`` to ``a = c + h * safe_tanh(x)`` with
 ``c = (high + low) / 2``, ``h = (high - low) / 2``, and scores it as
 
-    log p(a) = sum_i [ log N(x_i; loc_i, scale_i) ] - sum_i [ 2 (log 2 - x_i - softplus(-2 x_i)) + log |h_i| ].
+    log p(a) = sum_i [ log N(x_i; loc_i, scale_i) ] - sum_i [ 2 (log 2 - x_i -
+    softplus(-2 x_i)) + log |h_i| ].
 
 Building that distribution object is slow on a CPU (argument validation, transform
-objects; docs/benchmarks.md#figures-formerly-in-the-packages-docstrings); these functions do the same arithmetic in the same order
-without it, and draw the noise exactly as ``torch.distributions.Normal.rsample`` does
-(``torch.empty(shape).normal_()``), so that for the same RNG state the sample, its log-density
-and their gradients are the same (tested against ``TanhNormal`` in ``tests/agents``).
+objects; docs/benchmarks.md#figures-formerly-in-the-packages-docstrings); these
+functions do the same arithmetic in the same order without it, and draw the noise
+exactly as ``torch.distributions.Normal.rsample`` does
+(``torch.empty(shape).normal_()``), so that for the same RNG state the sample, its
+log-density and their gradients are the same (tested against ``TanhNormal`` in
+``tests/agents``).
 """
 
 from __future__ import annotations
@@ -92,7 +95,8 @@ def tanh_normal_rsample_and_log_prob(
 ) -> tuple[Tensor, Tensor]:
     """Reparameterised sample in ``[low, high]`` and its log-density (``TanhNormal.rsample_and_log_prob``).
 
-    Pass either ``low`` and ``high`` or precomputed ``constants=squash_constants(low, high)``.
+    Pass either ``low`` and ``high`` or precomputed ``constants=squash_constants(low,
+    high)``.
 
     Examples:
         >>> from torchrl.modules import TanhNormal

@@ -1,7 +1,8 @@
 """The RexROV2 UUV environment, its pole-placement PID, the paper's observation and evaluation.
 
-Re-exports only; see the modules for the documentation. Importing this package also registers
-the Gymnasium environment ``"torchrl_bier/RexROV2-v0"`` (:mod:`~torchrl_bier.envs.gym_registration`).
+Re-exports only; see the modules for the documentation. Importing this package also
+registers the Gymnasium environment ``"torchrl_bier/RexROV2-v0"``
+(:mod:`~torchrl_bier.envs.gym_registration`).
 """
 
 from torchrl_bier.envs.baseline import fixed_pid_metadata, fixed_pid_poles

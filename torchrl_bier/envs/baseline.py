@@ -1,14 +1,15 @@
 """The fixed-pole PID baseline: one set of 18 poles tuned offline on the training distribution.
 
-The poles ship as data together with the metadata of the run that produced them (objective,
-optimiser, budget, seeds, scores, the comparison with constant-pole controllers, date, command,
-and the poles they replaced); the run is ``experiments/tune_fixed_pid.py``. Two records, one per
-tuning objective (:data:`FIXED_PID_FILES`):
+The poles ship as data together with the metadata of the run that produced them
+(objective, optimiser, budget, seeds, scores, the comparison with constant-pole
+controllers, date, command, and the poles they replaced); the run is
+``experiments/tune_fixed_pid.py``. Two records, one per tuning objective
+(:data:`FIXED_PID_FILES`):
 
 - ``"full_horizon"`` (default): the Table-1 metric, the mean normalised return over full
   500-step episodes (success does not end them);
-- ``"training_return"``: the undiscounted training return (rewards with the 1000 success bonus,
-  episodes ending at success, as in training).
+- ``"training_return"``: the undiscounted training return (rewards with the 1000 success
+  bonus, episodes ending at success, as in training).
 
 Feed them to :func:`~torchrl_bier.envs.evaluate_controller` or as a constant action of
 :func:`~torchrl_bier.envs.make_uuv_env`.
@@ -30,7 +31,8 @@ __all__ = [
     "fixed_pid_poles",
 ]
 
-#: File name of each tuning objective's record inside the ``torchrl_bier.data`` package directory.
+#: File name of each tuning objective's record inside the ``torchrl_bier.data`` package
+#: directory.
 FIXED_PID_FILES = {
     "full_horizon": "fixed_pid_poles.json",
     "training_return": "fixed_pid_poles_training_return.json",
@@ -43,7 +45,8 @@ def fixed_pid_metadata(objective: str = "full_horizon") -> dict:
     """The whole JSON record of ``objective``: ``poles`` (18, DoF-major) and how they were obtained.
 
     Args:
-        objective: ``"full_horizon"`` (default) or ``"training_return"`` (:data:`FIXED_PID_FILES`).
+        objective: ``"full_horizon"`` (default) or ``"training_return"``
+            (:data:`FIXED_PID_FILES`).
 
     Examples:
         >>> meta = fixed_pid_metadata()
@@ -77,8 +80,8 @@ def fixed_pid_poles(
 
     Args:
         dtype: dtype of the returned tensor.
-        objective: which record, ``"full_horizon"`` (default, tuned on the Table-1 metric) or
-            ``"training_return"`` (tuned on the training return).
+        objective: which record, ``"full_horizon"`` (default, tuned on the Table-1
+            metric) or ``"training_return"`` (tuned on the training return).
 
     Examples:
         >>> poles = fixed_pid_poles()

@@ -1,9 +1,10 @@
 """Closed-loop reference episodes for the RK4 sub-step convergence study.
 
-The number of RK4 sub-steps per control step (:data:`~torchrl_bier.envs.rexrov2.DEFAULT_SUBSTEPS`)
-is chosen by integrating whole episodes with several sub-step counts and comparing them. The
-study must run under a controller: without one, yaw is directionally unstable (the Munk moment)
-and the error of any integrator grows exponentially. Used by
+The number of RK4 sub-steps per control step
+(:data:`~torchrl_bier.envs.rexrov2.DEFAULT_SUBSTEPS`) is chosen by integrating whole
+episodes with several sub-step counts and comparing them. The study must run under a
+controller: without one, yaw is directionally unstable (the Munk moment) and the error
+of any integrator grows exponentially. Used by
 ``tests/envs/test_rexrov2_env.py::test_default_substeps_converge`` and
 ``benchmarks/bench_dynamics.py --convergence``.
 
@@ -35,7 +36,8 @@ def closed_loop_episode(
 ) -> torch.Tensor:
     """A whole episode of ``n`` vehicles under a PD controller on the task errors, in float64.
 
-    Returns the trajectory ``[steps, n, 12]`` of ``[eta, nu]`` after each 0.05 s control step.
+    Returns the trajectory ``[steps, n, 12]`` of ``[eta, nu]`` after each 0.05 s control
+    step.
     """
     dt64 = torch.float64
     params = RexROV2Params() if params is None else params

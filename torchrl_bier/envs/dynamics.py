@@ -9,13 +9,13 @@ relative velocity ``nu_r = nu - nu_c`` obeys (Fossen 2011, eq. 10.1 with Propert
     eta_dot = J(eta) nu,   nu_dot = nu_r_dot + [-omega x R^T v_c ; 0]
 
 with ``M = M_RB + M_A``, ``C = C_RB + C_A`` built from M by Fossen's ``m2c`` and
-``D(nu_r) = D_L + diag(D_Q |nu_r|)``. A current that changes (Gauss-Markov or a jump) is handled
-by the caller, which holds it constant over a control step.
+``D(nu_r) = D_L + diag(D_Q |nu_r|)``. A current that changes (Gauss-Markov or a jump) is
+handled by the caller, which holds it constant over a control step.
 
 Every function is batched over leading dimensions and works in float32 and float64. The
 matrix helpers (:func:`rotation_matrix`, :func:`jacobian`, :func:`coriolis_matrix`,
-:func:`damping_matrix`) are the textbook forms; :func:`state_derivative` uses the equivalent
-vector forms (cross products), which are cheaper.
+:func:`damping_matrix`) are the textbook forms; :func:`state_derivative` uses the
+equivalent vector forms (cross products), which are cheaper.
 """
 
 from __future__ import annotations
@@ -71,8 +71,8 @@ def coriolis_matrix(mass_matrix: torch.Tensor, nu: torch.Tensor) -> torch.Tensor
     """Coriolis-centripetal matrix of a symmetric mass matrix (Fossen's ``m2c``) [..., 6, 6].
 
     With ``a = M11 v + M12 w`` and ``b = M21 v + M22 w``:
-    ``C(nu) = [[0, -S(a)], [-S(a), -S(b)]]``, skew-symmetric. Applied to M_RB it gives C_RB,
-    to M_A it gives C_A, to M = M_RB + M_A it gives C = C_RB + C_A.
+    ``C(nu) = [[0, -S(a)], [-S(a), -S(b)]]``, skew-symmetric. Applied to M_RB it gives
+    C_RB, to M_A it gives C_A, to M = M_RB + M_A it gives C = C_RB + C_A.
 
     Examples:
         >>> m = torch.diag(torch.tensor([2.0, 3.0, 4.0, 1.0, 1.0, 1.0]))
@@ -260,9 +260,9 @@ def _xdot(
 ) -> torch.Tensor:
     """Fused right-hand side, component-major: ``x = [eta; nu]`` [12, B], wrench [6, B], current [3, B].
 
-    Component-major (structure of arrays) keeps every element-wise operation on contiguous rows of
-    B values, the fast path of the CPU kernels; matrices act from the left. Written for few tensor
-    operations (the cost at small B).
+    Component-major (structure of arrays) keeps every element-wise operation on
+    contiguous rows of B values, the fast path of the CPU kernels; matrices act from the
+    left. Written for few tensor operations (the cost at small B).
     """
     euler = x[3:6]
     s, c = euler.sin(), euler.cos()  # [3, B]
@@ -318,7 +318,8 @@ def state_derivative(
         nu: [..., 6] body velocity over ground (FRD).
         wrench: [..., 6] body wrench tau (FRD, N and N m) delivered by the thrusters.
         current_ned: [..., 3] current velocity in NED (m/s), constant in time and space.
-        params: :class:`RexROV2Params` or a :class:`RexROV2Tensors` bundle of the same dtype.
+        params: :class:`RexROV2Params` or a :class:`RexROV2Tensors` bundle of the same
+            dtype.
 
     Returns:
         ``(eta_dot, nu_dot)``, both [..., 6].
@@ -363,8 +364,9 @@ def rk4_step(
 
     Args:
         eta, nu: state [..., 6].
-        wrench: the body wrench [..., 6] held over ``dt``, or a callable ``wrench(t)`` giving the
-            wrench at time ``t`` in ``[0, dt]`` (e.g. a thruster rotor-lag transient).
+        wrench: the body wrench [..., 6] held over ``dt``, or a callable ``wrench(t)``
+            giving the wrench at time ``t`` in ``[0, dt]`` (e.g. a thruster rotor-lag
+            transient).
         current_ned: [..., 3] current (NED), held over ``dt``.
         params: :class:`RexROV2Params` or :class:`RexROV2Tensors`.
         dt: step (s), > 0.

@@ -1,11 +1,14 @@
 """``make_uuv_env``: the whole UUV stack of the paper in one call.
 
-``TransformedEnv(RexROV2Env(...), Compose(PolePlacementPID(...), UUVObservation(...)))``:
+``TransformedEnv(RexROV2Env(...), Compose(PolePlacementPID(...),
+UUVObservation(...)))``:
 
-- action ``"action"`` ``[N, 18]``: pole time constants, ``Bounded`` in ``[0.025, 3.338]`` s;
+- action ``"action"`` ``[N, 18]``: pole time constants, ``Bounded`` in ``[0.025,
+  3.338]`` s;
 - observation ``"observation"`` ``[N, 126]``: ``s_t = [o_t; o_{t-1}; o_{t-1} - o_t]``;
 - reward, done, terminated (success), truncated (500 steps) and the base env's info keys
-  (``"errors"``, ``"e_l2"``, ``"applied_wrench"``, ``"success"``, ...) pass through under ``"next"``.
+  (``"errors"``, ``"e_l2"``, ``"applied_wrench"``, ``"success"``, ...) pass through
+  under ``"next"``.
 """
 
 from __future__ import annotations
@@ -58,14 +61,14 @@ def make_uuv_env(
         normalize_observation: see :class:`~torchrl_bier.envs.UUVObservation`.
         default_action: ``a_{t-1}`` in the observation at a reset (default: mid-range
             poles; with ``action_mode="residual"``, the base poles).
-        compile: ``torch.compile`` the base env's step kernel (the transforms stay eager;
-            see docs/benchmarks.md#figures-formerly-in-the-packages-docstrings).
+        compile: ``torch.compile`` the base env's step kernel (the transforms stay
+            eager; see docs/benchmarks.md#figures-formerly-in-the-packages-docstrings).
         action_mode: ``"absolute"`` (the paper: the action is the 18 poles) or
             ``"residual"`` (``tau = clamp(base_poles x exp(kappa a))``, ``a`` in
             [-1, 1]^18); see :class:`~torchrl_bier.envs.PolePlacementPID`.
         residual_scale: ``kappa`` of the residual mode (default ``ln 3``).
-        base_poles: poles of ``a = 0`` in the residual mode (default: the tuned fixed PID,
-            :func:`~torchrl_bier.envs.fixed_pid_poles`).
+        base_poles: poles of ``a = 0`` in the residual mode (default: the tuned fixed
+            PID, :func:`~torchrl_bier.envs.fixed_pid_poles`).
         **env_kwargs: forwarded to :class:`~torchrl_bier.envs.RexROV2Env`.
 
     Examples:

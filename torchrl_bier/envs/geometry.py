@@ -1,10 +1,10 @@
 """Small geometry helpers of the vehicle model, as pure functions of tensors.
 
-Rotations between the body (FRD) and NED frames, the Euler-rate matrix, the skew-symmetric
-cross-product matrix, angle wrapping and a compile-friendly row-vector-times-matrix. They depend
-on nothing else of the package, so :mod:`~torchrl_bier.envs.params`,
-:mod:`~torchrl_bier.envs.thrusters` and :mod:`~torchrl_bier.envs.dynamics` can all use them
-without importing each other.
+Rotations between the body (FRD) and NED frames, the Euler-rate matrix, the
+skew-symmetric cross-product matrix, angle wrapping and a compile-friendly
+row-vector-times-matrix. They depend on nothing else of the package, so
+:mod:`~torchrl_bier.envs.params`, :mod:`~torchrl_bier.envs.thrusters` and
+:mod:`~torchrl_bier.envs.dynamics` can all use them without importing each other.
 """
 
 from __future__ import annotations
@@ -105,8 +105,9 @@ def euler_rate_matrix(euler: torch.Tensor) -> torch.Tensor:
 def vecmat(x: torch.Tensor, m: torch.Tensor) -> torch.Tensor:
     """``x @ m`` for a batch of row vectors x [..., k] and a small matrix m [k, j].
 
-    Eager: one matmul. Under ``torch.compile``: a broadcast product and sum, which the compiler fuses
-    with the surrounding element-wise code instead of calling a separate matmul kernel.
+    Eager: one matmul. Under ``torch.compile``: a broadcast product and sum, which the
+    compiler fuses with the surrounding element-wise code instead of calling a separate
+    matmul kernel.
 
     Examples:
         >>> vecmat(torch.ones(2, 3), torch.eye(3)).tolist()

@@ -1,9 +1,10 @@
 """A single-vehicle Gymnasium view of the full UUV stack (for users of other RL libraries).
 
-Same observation (``s_t``, 126 values), action (18 poles), reward, termination and truncation as
-:func:`~torchrl_bier.envs.make_uuv_env` with ``num_envs=1``. Register it with
-:func:`~torchrl_bier.envs.gym_registration.register_envs` (done on ``import torchrl_bier.envs``)
-and build it with ``gymnasium.make("torchrl_bier/RexROV2-v0", scenario="train")``.
+Same observation (``s_t``, 126 values), action (18 poles), reward, termination and
+truncation as :func:`~torchrl_bier.envs.make_uuv_env` with ``num_envs=1``. Register it
+with :func:`~torchrl_bier.envs.gym_registration.register_envs` (done on ``import
+torchrl_bier.envs``) and build it with ``gymnasium.make("torchrl_bier/RexROV2-v0",
+scenario="train")``.
 """
 
 from __future__ import annotations
@@ -28,16 +29,16 @@ class RexROV2GymEnv(gymnasium.Env):
 
     Args:
         scenario: ``"train"``, ``"baseline"`` or ``"s1"`` .. ``"s6"``.
-        dtype: simulation dtype (``torch.float32`` or ``torch.float64``); observations are
-            returned as ``float32`` numpy arrays in either case.
+        dtype: simulation dtype (``torch.float32`` or ``torch.float64``); observations
+            are returned as ``float32`` numpy arrays in either case.
         render_mode: only None is supported.
         **env_kwargs: forwarded to :func:`~torchrl_bier.envs.make_uuv_env`.
 
     ``step`` returns ``info`` with ``errors`` (6), ``e_l2``, ``applied_wrench`` (6) and
-    ``success``. Finite actions outside ``action_space`` are clipped to it (the observation's
-    ``a_{t-1}`` records the clipped poles); a NaN or inf entry raises a ``ValueError`` naming the
-    entries, and the vehicle is left as it was (the next valid step continues as if the bad call
-    had not been made).
+    ``success``. Finite actions outside ``action_space`` are clipped to it (the
+    observation's ``a_{t-1}`` records the clipped poles); a NaN or inf entry raises a
+    ``ValueError`` naming the entries, and the vehicle is left as it was (the next valid
+    step continues as if the bad call had not been made).
 
     Examples:
         >>> import gymnasium, torchrl_bier.envs
@@ -96,7 +97,8 @@ class RexROV2GymEnv(gymnasium.Env):
     def step(self, action):
         if self._td is None:
             raise RuntimeError("call reset() before step()")
-        # float64 first: a finite float64 pole too large for float32 is clipped, not made inf
+        # float64 first: a finite float64 pole too large for float32 is clipped, not
+        # made inf
         a = torch.as_tensor(np.asarray(action, dtype=np.float64))
         if a.numel() != NUM_POLES:
             raise ValueError(f"action must hold 18 poles, got shape {tuple(a.shape)}")

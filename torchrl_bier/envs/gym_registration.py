@@ -1,13 +1,13 @@
 """Gymnasium registration of ``"torchrl_bier/RexROV2-v0"``.
 
-Gymnasium 1.x no longer loads ``gymnasium.envs`` entry points, so the registration runs when this
-module is imported (``import torchrl_bier.envs`` imports it). Without that import, Gymnasium's
-``"module:id"`` form imports it for you::
+Gymnasium 1.x no longer loads ``gymnasium.envs`` entry points, so the registration runs
+when this module is imported (``import torchrl_bier.envs`` imports it). Without that
+import, Gymnasium's ``"module:id"`` form imports it for you::
 
     gymnasium.make("torchrl_bier.envs:torchrl_bier/RexROV2-v0", scenario="s4")
 
-:func:`register_envs` is idempotent and stays the entry point declared in ``pyproject.toml`` for
-older Gymnasium versions.
+:func:`register_envs` is idempotent and stays the entry point declared in
+``pyproject.toml`` for older Gymnasium versions.
 """
 
 from __future__ import annotations
@@ -23,8 +23,8 @@ GYM_ENV_ID = "torchrl_bier/RexROV2-v0"
 def register_envs() -> None:
     """Register :class:`~torchrl_bier.envs.gym_env.RexROV2GymEnv` under :data:`GYM_ENV_ID` (idempotent).
 
-    The environment truncates itself after 500 steps, so no Gymnasium ``TimeLimit`` is added;
-    ``gymnasium.make(GYM_ENV_ID, scenario="s4")`` selects a scenario.
+    The environment truncates itself after 500 steps, so no Gymnasium ``TimeLimit`` is
+    added; ``gymnasium.make(GYM_ENV_ID, scenario="s4")`` selects a scenario.
 
     Examples:
         >>> import gymnasium

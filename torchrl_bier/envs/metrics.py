@@ -6,13 +6,16 @@ Per episode, over its steps ``t = 1..T`` (the states after each action):
   :func:`episode_rmse`);
 - ``rmse_step = mean_t e_L2(t) / sqrt(6)`` (reading (b), :func:`mean_step_rmse`; the one
   the paper's magnitudes suggest);
-- ``norm_return = mean_t exp(-(C2 e_L2(t))^2)`` (``r_t / C1``, bonus excluded), in [0, 1];
+- ``norm_return = mean_t exp(-(C2 e_L2(t))^2)`` (``r_t / C1``, bonus excluded), in [0,
+  1];
 - ``success``: every ``|e_i| <= chi`` for ``success_steps`` consecutive steps at some
-  step; ``time_to_success``: the first such step (from 1; ``-1`` if never; 0.05 s steps).
+  step; ``time_to_success``: the first such step (from 1; ``-1`` if never; 0.05 s
+  steps).
 
-By default every episode runs the full 500-step horizon (``terminate_on_success=False``).
-:func:`evaluate_controller` runs every episode in one batched environment; the steps
-after an episode's end are masked out. Readings: docs/design-notes.md#envs-metrics.
+By default every episode runs the full 500-step horizon
+(``terminate_on_success=False``). :func:`evaluate_controller` runs every episode in one
+batched environment; the steps after an episode's end are masked out. Readings:
+docs/design-notes.md#envs-metrics.
 """
 
 from __future__ import annotations
@@ -63,8 +66,8 @@ def episode_rmse(
     """Episode RMSE, reading (a): ``sqrt(mean over the episode's steps of e_L2^2)`` (pure).
 
     Args:
-        e_l2: per-step ``e_L2``, time along ``dim`` (e.g. ``[num_episodes, T]``; squeeze a trailing
-            singleton first).
+        e_l2: per-step ``e_L2``, time along ``dim`` (e.g. ``[num_episodes, T]``; squeeze
+            a trailing singleton first).
         mask: same shape, True on the steps that belong to the episode (None: all).
         dim: the time dimension.
 
@@ -89,8 +92,9 @@ def mean_step_rmse(
 ) -> torch.Tensor:
     """Episode RMSE, reading (b): mean over steps of the per-step RMSE over the error components (pure).
 
-    The RMSE of step t over the ``num_components`` errors is ``sqrt(sum_i e_i(t)^2 / 6) =
-    e_L2(t) / sqrt(6)``; this returns its mean over the episode's steps, ``mean_t e_L2(t) / sqrt(6)``.
+    The RMSE of step t over the ``num_components`` errors is ``sqrt(sum_i e_i(t)^2 / 6)
+    = e_L2(t) / sqrt(6)``; this returns its mean over the episode's steps, ``mean_t
+    e_L2(t) / sqrt(6)``.
 
     Args:
         e_l2: per-step ``e_L2``, time along ``dim``.
@@ -203,18 +207,19 @@ def run_episodes(
     """Run one episode in every environment of a batched env (pure w.r.t. the env's RNG state).
 
     Args:
-        env: a :func:`~torchrl_bier.envs.make_uuv_env` environment with ``batch_size=[N]``.
+        env: a :func:`~torchrl_bier.envs.make_uuv_env` environment with
+            ``batch_size=[N]``.
         controller: poles ``[18]`` or ``[N, 18]`` (fixed PID), or a callable that writes
-            ``"action"`` into a TensorDict (run under ``torch.no_grad`` and deterministic
-            exploration).
+            ``"action"`` into a TensorDict (run under ``torch.no_grad`` and
+            deterministic exploration).
         max_steps: horizon (default: the base env's ``max_episode_steps``).
         terminate_on_success: ``False`` (default): episodes end only at the horizon;
             ``True``: also at their success step (docs/design-notes.md#envs-metrics).
 
     Returns:
-        dict of ``[N]`` tensors: ``rmse``, ``rmse_step``, ``norm_return``, ``return`` (sum
-        of the rewards, bonus included), ``success`` (bool), ``time_to_success`` (int64,
-        first step from 1; -1 if never), ``length`` (steps).
+        dict of ``[N]`` tensors: ``rmse``, ``rmse_step``, ``norm_return``, ``return``
+        (sum of the rewards, bonus included), ``success`` (bool), ``time_to_success``
+        (int64, first step from 1; -1 if never), ``length`` (steps).
 
     Raises:
         ValueError: ``max_steps < 1``.
@@ -256,7 +261,8 @@ def run_episodes(
             r_hist[:, t] = nxt.get("reward").reshape(n)
             s_hist[:, t] = nxt.get("success").reshape(n)
             m_hist[:, t] = active
-            # the horizon ends an episode, whatever the env's own termination; success too on request
+            # the horizon ends an episode, whatever the env's own termination; success
+            # too on request
             ended = nxt.get("truncated").reshape(n) | (
                 nxt.get("step_count").reshape(n) >= horizon
             )
@@ -280,7 +286,8 @@ def run_episodes(
 def scenario_seed(seed: int, scenario: str) -> int:
     """The environment seed of :func:`evaluate_controller`'s episodes of ``scenario`` for ``seed``.
 
-    Scenarios with the same distribution (``"baseline"`` and ``"s2"``) get different episodes.
+    Scenarios with the same distribution (``"baseline"`` and ``"s2"``) get different
+    episodes.
 
     Examples:
         >>> scenario_seed(0, "train") == scenario_seed(0, "train") != scenario_seed(0, "s2")
@@ -304,16 +311,17 @@ def evaluate_controller(
     """Score a controller on a scenario: both RMSEs, normalised return, success, over K episodes.
 
     Args:
-        controller: 18 fixed poles (tensor), or a callable TensorDict -> TensorDict writing
-            ``"action"`` (e.g. a deterministic TorchRL actor reading ``"observation"``).
+        controller: 18 fixed poles (tensor), or a callable TensorDict -> TensorDict
+            writing ``"action"`` (e.g. a deterministic TorchRL actor reading
+            ``"observation"``).
         scenario: ``"train"``, ``"baseline"`` or ``"s1"`` .. ``"s6"``.
         num_episodes: K.
         seed: seed of the evaluation (same seed and scenario -> same episodes; scenarios
             differ even with the same distribution).
         device, dtype: of the environment.
         num_envs: environments run together (default: all K in one batch).
-        terminate_on_success: ``False`` (default, the Table-1 metric): full 500-step horizon;
-            ``True``: episodes end at success, as in training.
+        terminate_on_success: ``False`` (default, the Table-1 metric): full 500-step
+            horizon; ``True``: episodes end at success, as in training.
         **env_kwargs: forwarded to :func:`~torchrl_bier.envs.make_uuv_env`.
 
     Returns:

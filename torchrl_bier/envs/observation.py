@@ -2,24 +2,26 @@
 
 ``o_t`` (paper eq. 20), in this order (see :data:`OBSERVATION_LAYOUT`):
 
-=========  =====  ===========================================================================
-slice      size   content
-=========  =====  ===========================================================================
-0:18       18     ``a_{t-1}``: the 18 poles applied at the previous step (s)
-18:21      3      Euler angles ``phi, theta, psi`` (rad, wrapped)
-21:24      3      linear body velocity ``u, v, w`` (m/s)
-24:27      3      angular body velocity ``p, q, r`` (rad/s)
-27:33      6      ``u_t``: the wrench the thrusters delivered over the last step (N, N m)
-33:39      6      errors ``[u - v_x, v, w, phi, theta, psi]``
+=========  =====
+=========================================================================== slice
+size   content =========  =====
+=========================================================================== 0:18
+18     ``a_{t-1}``: the 18 poles applied at the previous step (s) 18:21      3
+Euler angles ``phi, theta, psi`` (rad, wrapped) 21:24      3      linear body velocity
+``u, v, w`` (m/s) 24:27      3      angular body velocity ``p, q, r`` (rad/s)
+27:33      6      ``u_t``: the wrench the thrusters delivered over the last step (N, N
+m) 33:39      6      errors ``[u - v_x, v, w, phi, theta, psi]``
 39         1      ``e_L2`` = norm of the errors
 40         1      ``d_rate = (e_L2(t) - e_L2(t-1)) / dt`` (1/s; 0 at a reset)
-41         1      ``delta_chi`` = consecutive in-threshold steps / ``success_steps``, clipped to [0, 1]
-=========  =====  ===========================================================================
+41         1      ``delta_chi`` = consecutive in-threshold steps / ``success_steps``,
+clipped to [0, 1] =========  =====
+===========================================================================
 
-Values are raw (as the paper lists them) by default. ``normalize=True`` maps the poles affinely
-to [-1, 1] and divides the wrench by the per-axis limits, so that every entry is O(1); it is off
-by default. At a reset ``a_{t-1}`` is ``default_action`` (the mid-range of the pole bounds unless
-given) and ``o_{t-1} = o_t`` (so the difference block is zero).
+Values are raw (as the paper lists them) by default. ``normalize=True`` maps the poles
+affinely to [-1, 1] and divides the wrench by the per-axis limits, so that every entry
+is O(1); it is off by default. At a reset ``a_{t-1}`` is ``default_action`` (the
+mid-range of the pole bounds unless given) and ``o_{t-1} = o_t`` (so the difference
+block is zero).
 """
 
 from __future__ import annotations
@@ -82,13 +84,16 @@ def observation_vector(
     """Assemble ``o_t`` ``[..., 42]`` (pure; layout in :data:`OBSERVATION_LAYOUT`).
 
     Args:
-        prev_action: ``[..., 18]`` poles of the previous step (possibly normalised by the caller).
+        prev_action: ``[..., 18]`` poles of the previous step (possibly normalised by
+            the caller).
         eta: ``[..., 6]`` NED position and Euler angles.
         nu: ``[..., 6]`` body velocities ``u, v, w, p, q, r``.
-        applied_wrench: ``[..., 6]`` delivered wrench (possibly normalised by the caller).
+        applied_wrench: ``[..., 6]`` delivered wrench (possibly normalised by the
+            caller).
         errors: ``[..., 6]``.
         e_l2: ``[..., 1]``.
-        prev_e_l2: ``[..., 1]`` the previous step's ``e_L2`` (equal to ``e_l2`` at a reset).
+        prev_e_l2: ``[..., 1]`` the previous step's ``e_L2`` (equal to ``e_l2`` at a
+            reset).
         in_threshold_steps: ``[..., 1]`` consecutive in-threshold steps.
         dt: control step (s), for ``d_rate``.
         success_steps: steps that make ``delta_chi = 1``.
@@ -146,7 +151,8 @@ def uuv_state_step(
 ) -> torch.Tensor:
     """``s_{t+1}`` from ``s_t`` and the step's outputs (pure; the kernel of :class:`UUVObservation`).
 
-    ``o_t`` is the first 42 entries of ``prev_state``; ``d_rate`` uses its ``e_L2`` entry.
+    ``o_t`` is the first 42 entries of ``prev_state``; ``d_rate`` uses its ``e_L2``
+    entry.
 
     Examples:
         >>> import torch
@@ -176,17 +182,19 @@ class UUVObservation(Transform):
     """TorchRL transform writing the paper's state ``s_t`` (126) under ``"observation"``.
 
     Reads from the base environment's output (``"eta"``, ``"nu"``, ``"applied_wrench"``,
-    ``"errors"``, ``"e_l2"``, ``"in_threshold_steps"``), the poles applied at the step from
-    ``poles_key`` (left by :class:`~torchrl_bier.envs.PolePlacementPID`), and ``o_{t-1}`` from the
-    first 42 entries of the previous ``"observation"``. The base environment's keys pass through.
+    ``"errors"``, ``"e_l2"``, ``"in_threshold_steps"``), the poles applied at the step
+    from ``poles_key`` (left by :class:`~torchrl_bier.envs.PolePlacementPID`), and
+    ``o_{t-1}`` from the first 42 entries of the previous ``"observation"``. The base
+    environment's keys pass through.
 
     Args:
         dt: control step (s), for ``d_rate``.
         success_steps: consecutive in-threshold steps that make ``delta_chi = 1``.
-        pole_low, pole_high: pole bounds (for ``normalize`` and the default ``default_action``).
+        pole_low, pole_high: pole bounds (for ``normalize`` and the default
+            ``default_action``).
         default_action: ``a_{t-1}`` at a reset, 18 values; the mid-range if None.
-        normalize: map poles to [-1, 1] and divide the wrench by ``wrench_limit`` (off by default:
-            raw values as in the paper).
+        normalize: map poles to [-1, 1] and divide the wrench by ``wrench_limit`` (off
+            by default: raw values as in the paper).
         wrench_limit: 6 per-axis limits, required when ``normalize=True``.
         poles_key: where the applied poles are read.
         out_key: the output key.

@@ -1,20 +1,25 @@
 """RexROV2 parameters: every number of the simulator, with its source, converted to NED/FRD once.
 
-Sources (paths inside the public ``uuvsimulator/rexrov2`` and ``uuvsimulator/uuv_simulator``
-repositories; the collected numbers are in ``shared/reference/rexrov2.md``):
+Sources (paths inside the public ``uuvsimulator/rexrov2`` and
+``uuvsimulator/uuv_simulator`` repositories; the collected numbers are in
+``shared/reference/rexrov2.md``):
 
-* ``rexrov2_description/urdf/rexrov2_base.xacro``: mass, inertia (FLU), centre of buoyancy (FLU),
-  volume.
-* ``rexrov2_description/urdf/rexrov2.gazebo.xacro``: added mass and damping (Fossen/SNAME FRD axes).
-* ``rexrov2_description/urdf/rexrov2_actuators.xacro``: thruster poses (FLU, rpy in degrees).
+* ``rexrov2_description/urdf/rexrov2_base.xacro``: mass, inertia (FLU), centre of
+  buoyancy (FLU), volume.
+* ``rexrov2_description/urdf/rexrov2.gazebo.xacro``: added mass and damping
+  (Fossen/SNAME FRD axes).
+* ``rexrov2_description/urdf/rexrov2_actuators.xacro``: thruster poses (FLU, rpy in
+  degrees).
 * ``rexrov2_description/urdf/rexrov2_snippets.xacro`` and ``uuv_gazebo_plugins``
-  (``Dynamics.cc``, ``ThrusterConversionFcn.cc``): rotor time constant and rotor constant.
+  (``Dynamics.cc``, ``ThrusterConversionFcn.cc``): rotor time constant and rotor
+  constant.
 * ``rexrov2_control/config/thruster_manager.yaml``: thrust limit.
 
-The dataclass stores the *source* values (so each field can be checked against its file) and
-exposes the simulator quantities in NED (world) / FRD (body) axes as cached, read-only numpy
-arrays (float64). :meth:`RexROV2Params.tensors` packs them once into :class:`RexROV2Tensors`,
-the bundle the pure functions of :mod:`torchrl_bier.envs.dynamics` consume.
+The dataclass stores the *source* values (so each field can be checked against its file)
+and exposes the simulator quantities in NED (world) / FRD (body) axes as cached,
+read-only numpy arrays (float64). :meth:`RexROV2Params.tensors` packs them once into
+:class:`RexROV2Tensors`, the bundle the pure functions of
+:mod:`torchrl_bier.envs.dynamics` consume.
 """
 
 from __future__ import annotations
@@ -32,7 +37,8 @@ __all__ = ["RexROV2Params", "RexROV2Tensors", "FLU_TO_FRD_3", "FLU_TO_FRD_6"]
 
 #: diag(1, -1, -1): converts 3-vectors (and, as P X P, tensors) between FLU and FRD.
 FLU_TO_FRD_3 = np.diag([1.0, -1.0, -1.0])
-#: diag(1, -1, -1, 1, -1, -1): converts wrenches / twists / TAM rows between FLU and FRD.
+#: diag(1, -1, -1, 1, -1, -1): converts wrenches / twists / TAM rows between FLU and
+#: FRD.
 FLU_TO_FRD_6 = np.diag([1.0, -1.0, -1.0, 1.0, -1.0, -1.0])
 
 # Source added-mass matrix (FRD, row-major, rexrov2.gazebo.xacro); slightly asymmetric.
@@ -111,14 +117,15 @@ class RexROV2Params:
     """Every physical parameter of the RexROV2, as published, with NED/FRD views.
 
     Fields hold the source values in the source frame (the field name says which); the
-    properties return the simulator quantities in FRD (body) axes, computed once per instance.
+    properties return the simulator quantities in FRD (body) axes, computed once per
+    instance.
 
     Keyword Args:
         mass: rigid-body mass m (kg). ``rexrov2_base.xacro``.
         inertia_flu: (ixx, iyy, izz, ixy, ixz, iyz) about base_link, FLU (kg m^2),
             entries of the inertia matrix as URDF writes them. ``rexrov2_base.xacro``.
-        added_mass_frd: 36 row-major entries of M_A in FRD, as published (slightly asymmetric;
-            :attr:`added_mass` symmetrises). ``rexrov2.gazebo.xacro``.
+        added_mass_frd: 36 row-major entries of M_A in FRD, as published (slightly
+            asymmetric; :attr:`added_mass` symmetrises). ``rexrov2.gazebo.xacro``.
         linear_damping: diagonal of D_L, FRD (positive; stored negated in the xacro).
         quadratic_damping: diagonal of D_Q, FRD (positive; stored negated in the xacro).
         volume: displaced volume V (m^3). ``rexrov2_base.xacro``.
@@ -126,11 +133,13 @@ class RexROV2Params:
         gravity: g (m/s^2). Gazebo world.
         r_g_flu: centre of gravity in FLU (m).
         r_b_flu: centre of buoyancy in FLU (m); (0, 0, 0.3) is (0, 0, -0.3) in FRD.
-        thruster_positions_flu: 6 thruster positions (m), FLU. ``rexrov2_actuators.xacro``.
-        thruster_rpy_deg: 6 thruster orientations (roll, pitch, yaw in degrees, R = Rz Ry Rx),
-            thrust along the thruster's local +x. ``rexrov2_actuators.xacro``.
+        thruster_positions_flu: 6 thruster positions (m), FLU.
+            ``rexrov2_actuators.xacro``.
+        thruster_rpy_deg: 6 thruster orientations (roll, pitch, yaw in degrees, R = Rz
+            Ry Rx), thrust along the thruster's local +x. ``rexrov2_actuators.xacro``.
         rotor_constant: k in thrust = k |omega| omega. ``rexrov2_snippets.xacro``.
-        thruster_time_constant: first-order rotor lag time constant (s). ``rexrov2_snippets.xacro``.
+        thruster_time_constant: first-order rotor lag time constant (s).
+            ``rexrov2_snippets.xacro``.
         max_thrust: per-thruster thrust limit (N). ``thruster_manager.yaml``.
 
     Examples:
@@ -234,7 +243,8 @@ class RexROV2Params:
             "thruster poses whose allocation matrix has rank 6",
         )
 
-    # ----------------------------------------------------------------------------- FRD views
+    # ----------------------------------------------------------------------------- FRD
+    # views
     @functools.cached_property
     def inertia(self) -> np.ndarray:
         """Inertia matrix about the body origin in FRD, ``I_frd = P I_flu P`` [3, 3]."""
@@ -314,7 +324,8 @@ class RexROV2Params:
         pinv = np.linalg.pinv(self.thruster_allocation_matrix)
         return _ro(self.max_thrust / np.abs(pinv).max(axis=0))
 
-    # ----------------------------------------------------------------------------- tensors
+    # -----------------------------------------------------------------------------
+    # tensors
     def tensors(
         self, *, dtype: torch.dtype = torch.float32, device: torch.device | str = "cpu"
     ) -> RexROV2Tensors:

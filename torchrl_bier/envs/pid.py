@@ -1,39 +1,41 @@
 """PID pole placement: 18 poles -> PID gains per DoF -> body wrench.
 
-The paper (Chaffre et al. 2023, section III-B) drives one PID per degree of freedom. The policy
-chooses three real poles ``lambda_i = -1/tau_i`` per DoF; the gains are the coefficients of the
-monic characteristic polynomial ``(lambda + 1/tau_1)(lambda + 1/tau_2)(lambda + 1/tau_3)
-= lambda^3 + k_d lambda^2 + k_p lambda + k_i``:
+The paper (Chaffre et al. 2023, section III-B) drives one PID per degree of freedom. The
+policy chooses three real poles ``lambda_i = -1/tau_i`` per DoF; the gains are the
+coefficients of the monic characteristic polynomial ``(lambda + 1/tau_1)(lambda +
+1/tau_2)(lambda + 1/tau_3) = lambda^3 + k_d lambda^2 + k_p lambda + k_i``:
 
     k_d = sum 1/tau_i,   k_p = sum_{i<j} 1/(tau_i tau_j),   k_i = prod 1/tau_i,
 
-each multiplied by the DoF's effective inertia ``diag(M_RB + M_A)`` (reading of the spec) so that
-the gains are in N and N m.
+each multiplied by the DoF's effective inertia ``diag(M_RB + M_A)`` (reading of the
+spec) so that the gains are in N and N m.
 
 Control law (sign convention of this module), on the error ``e = x - x_ref`` of
 ``[u, v, w, phi, theta, psi]`` against ``[v_x, 0, 0, 0, 0, 0]`` (angle errors wrapped):
 
-    tau_cmd = -(k_p e + k_i z + k_d d),   z = integral of e,   d = low-pass filtered de/dt.
+    tau_cmd = -(k_p e + k_i z + k_d d),   z = integral of e,   d = low-pass filtered
+    de/dt.
 
 For an attitude DoF with inertia I (a double integrator) the closed loop is exactly
-``I (s^3 + k_d s^2 + k_p s + k_i) = 0`` before damping, filter and sampling, i.e. the chosen poles.
-For a velocity DoF (a single integrator) the same law gives ``(I + k_d) s^2 + k_p s + k_i``, which
-is stable for any positive poles.
+``I (s^3 + k_d s^2 + k_p s + k_i) = 0`` before damping, filter and sampling, i.e. the
+chosen poles. For a velocity DoF (a single integrator) the same law gives ``(I + k_d)
+s^2 + k_p s + k_i``, which is stable for any positive poles.
 
 Discretisation (control step ``dt``, the wrench is held over the step):
 
 - integral: ``z_k = z_{k-1} + dt e_k`` (backward Euler);
-- derivative: ``d_k = a d_{k-1} + (1 - a) (e_k - e_{k-1}) / dt`` with ``a = exp(-dt / T_f)``
-  (exact discretisation of a first-order low-pass of time constant ``T_f``; ``T_f = 0`` disables
-  the filter); angle differences are wrapped to (-pi, pi];
-- anti-windup: conditional integration (the integrator does not move when the unclamped output is
-  saturated and integrating would push it further), plus a clamp ``|k_i z| <= limit``;
+- derivative: ``d_k = a d_{k-1} + (1 - a) (e_k - e_{k-1}) / dt`` with ``a = exp(-dt /
+  T_f)`` (exact discretisation of a first-order low-pass of time constant ``T_f``; ``T_f
+  = 0`` disables the filter); angle differences are wrapped to (-pi, pi];
+- anti-windup: conditional integration (the integrator does not move when the unclamped
+  output is saturated and integrating would push it further), plus a clamp ``|k_i z| <=
+  limit``;
 - output: clamped per axis to the largest pure wrench the thrusters can deliver
   (:attr:`~torchrl_bier.envs.RexROV2Params.max_axis_wrench`, derived from the thruster
   allocation matrix).
 
-At a reset the integrator and the filter are zero and the previous error is the reset's error,
-so the first derivative is zero (no derivative kick).
+At a reset the integrator and the filter are zero and the previous error is the reset's
+error, so the first derivative is zero (no derivative kick).
 """
 
 from __future__ import annotations
@@ -64,16 +66,18 @@ __all__ = [
     "PID_STATE_KEYS",
 ]
 
-#: Key under which :class:`PolePlacementPID` leaves the poles it applied (for the observation).
+#: Key under which :class:`PolePlacementPID` leaves the poles it applied (for the
+#: observation).
 POLES_KEY = "pid_poles"
-#: TensorDict keys of the PID state (integrator, filtered derivative, previous error), each [N, 6].
+#: TensorDict keys of the PID state (integrator, filtered derivative, previous error),
+#: each [N, 6].
 PID_STATE_KEYS = ("pid_integral", "pid_derivative", "pid_prev_error")
 
 NUM_DOF = 6
 POLES_PER_DOF = 3
 NUM_POLES = NUM_DOF * POLES_PER_DOF
-#: ``action_mode`` values of :class:`PolePlacementPID`: the policy chooses the poles themselves
-#: (the paper) or scales a base pole set (see :func:`residual_poles`).
+#: ``action_mode`` values of :class:`PolePlacementPID`: the policy chooses the poles
+#: themselves (the paper) or scales a base pole set (see :func:`residual_poles`).
 ACTION_MODES = ("absolute", "residual")
 #: Default ``kappa`` of the residual mode: an action of +-1 scales a pole by 3 or 1/3.
 DEFAULT_RESIDUAL_SCALE = math.log(3.0)
@@ -85,10 +89,12 @@ class PIDConfig:
 
     Attributes:
         tau_min: smallest pole time constant, s (paper eq. 7).
-        tau_max: largest pole time constant, s; ``10 / ln 20`` (10 s settling at 5 %, paper eq. 7).
-        derivative_filter_time: time constant ``T_f`` of the derivative low-pass filter, s
-            (0 disables the filter).
-        anti_windup: conditional integration and integrator clamp (see the module docstring).
+        tau_max: largest pole time constant, s; ``10 / ln 20`` (10 s settling at 5 %,
+            paper eq. 7).
+        derivative_filter_time: time constant ``T_f`` of the derivative low-pass filter,
+            s (0 disables the filter).
+        anti_windup: conditional integration and integrator clamp (see the module
+            docstring).
         angle_dofs: indices of the DoFs whose error is an angle (wrapped differences).
 
     Examples:
@@ -135,8 +141,8 @@ def monic_coefficients(
         tau: time constants ``[..., 3]`` (s), all > 0.
 
     Returns:
-        ``(k_d, k_p, k_i)``, each ``[...]``: ``sum 1/tau_i``, ``sum_{i<j} 1/(tau_i tau_j)``,
-        ``prod 1/tau_i``.
+        ``(k_d, k_p, k_i)``, each ``[...]``: ``sum 1/tau_i``, ``sum_{i<j} 1/(tau_i
+        tau_j)``, ``prod 1/tau_i``.
 
     Examples:
         >>> import torch
@@ -163,8 +169,8 @@ def pole_placement_gains(
     """PID gains from 18 pole time constants, scaled by the effective inertia.
 
     Args:
-        poles: ``[..., 18]`` time constants, DoF-major: entries ``3 d, 3 d + 1, 3 d + 2`` belong to
-            DoF ``d`` in the order ``[u, v, w, phi, theta, psi]``.
+        poles: ``[..., 18]`` time constants, DoF-major: entries ``3 d, 3 d + 1, 3 d +
+            2`` belong to DoF ``d`` in the order ``[u, v, w, phi, theta, psi]``.
         inertia: ``[6]`` effective inertia per DoF (kg, kg m^2), ``diag(M_RB + M_A)``.
 
     Returns:
@@ -180,7 +186,8 @@ def pole_placement_gains(
         raise ValueError(
             f"poles must have a last dimension of 18, got shape {tuple(poles.shape)}"
         )
-    # sum_{i<j} s_i s_j = (prod_k s_k) (sum_k tau_k) with s = 1/tau: no cancellation, few ops
+    # sum_{i<j} s_i s_j = (prod_k s_k) (sum_k tau_k) with s = 1/tau: no cancellation,
+    # few ops
     tau = poles.unflatten(-1, (NUM_DOF, POLES_PER_DOF))
     k_i = inertia / tau.prod(-1)
     k_p = k_i * tau.sum(-1)
@@ -218,8 +225,8 @@ def pid_control(
         anti_windup: conditional integration + integrator clamp.
 
     Returns:
-        ``(wrench, integral, derivative)`` at step k; the caller keeps ``errors`` as the next
-        ``prev_error``.
+        ``(wrench, integral, derivative)`` at step k; the caller keeps ``errors`` as the
+        next ``prev_error``.
 
     Examples:
         >>> import torch
@@ -239,8 +246,8 @@ def pid_control(
     new_integral = integral + step
     raw = -(k_p * errors + k_i * new_integral + k_d * derivative)
     if anti_windup:
-        # conditional integration: freeze the integrator where the output is saturated and
-        # integrating pushes it further (raw and errors of opposite signs).
+        # conditional integration: freeze the integrator where the output is saturated
+        # and integrating pushes it further (raw and errors of opposite signs).
         freeze = (raw.abs() > wrench_limit) & (raw * errors < 0)
         new_integral = torch.where(freeze, integral, new_integral)
         raw = torch.where(freeze, raw + k_i * step, raw)
@@ -312,8 +319,8 @@ def residual_poles(
 ) -> torch.Tensor:
     """Poles of the residual mode: ``clamp(base_poles * exp(scale * clamp(a, -1, 1)), tau_min, tau_max)``.
 
-    ``a = 0`` gives ``base_poles`` (clamped to the bounds) exactly; ``a = +-1`` multiplies each
-    pole by ``exp(+-scale)``.
+    ``a = 0`` gives ``base_poles`` (clamped to the bounds) exactly; ``a = +-1``
+    multiplies each pole by ``exp(+-scale)``.
 
     Args:
         action: ``[..., 18]`` in [-1, 1] (finite values outside are clamped to it).
@@ -347,13 +354,13 @@ class PolePlacementPID(Transform):
     """TorchRL transform: the policy's 18 poles in, the PID's body wrench out.
 
     The transformed environment's ``"action"`` is ``[N, 18]`` (``Bounded`` in
-    ``[tau_min, tau_max]``, s); the base environment receives ``"action"`` ``[N, 6]``, the
-    body wrench (FRD; N, N m). The PID reads the errors from ``error_key``, keeps its state
-    under :data:`PID_STATE_KEYS` and leaves the applied poles under :data:`POLES_KEY`. With
-    ``action_mode="residual"`` the action is ``a`` in ``[-1, 1]^18`` and the poles are
-    ``clamp(base_poles * exp(residual_scale * a))``. Out-of-range actions are clamped; a NaN
-    or inf action raises ``ValueError`` before any state changes (see
-    docs/design-notes.md#envs-pid).
+    ``[tau_min, tau_max]``, s); the base environment receives ``"action"`` ``[N, 6]``,
+    the body wrench (FRD; N, N m). The PID reads the errors from ``error_key``, keeps
+    its state under :data:`PID_STATE_KEYS` and leaves the applied poles under
+    :data:`POLES_KEY`. With ``action_mode="residual"`` the action is ``a`` in ``[-1,
+    1]^18`` and the poles are ``clamp(base_poles * exp(residual_scale * a))``.
+    Out-of-range actions are clamped; a NaN or inf action raises ``ValueError`` before
+    any state changes (see docs/design-notes.md#envs-pid).
 
     Args:
         inertia: effective inertia per DoF ``diag(M_RB + M_A)``, 6 values (kg, kg m^2).
@@ -364,7 +371,8 @@ class PolePlacementPID(Transform):
         error_key, action_key: keys of the errors ``[N, 6]`` and of the action.
         compile: run :func:`pole_placement_pid_step` through ``torch.compile``.
         action_mode: one of :data:`ACTION_MODES` (``"absolute"``: the paper's poles).
-        base_poles: ``"residual"`` only (required): 18 time constants that ``a = 0`` applies.
+        base_poles: ``"residual"`` only (required): 18 time constants that ``a = 0``
+            applies.
         residual_scale: ``"residual"`` only: ``kappa`` > 0 (default ``ln 3``).
 
     Examples:

@@ -1,9 +1,10 @@
 """RexROV2Env: thousands of RexROV2 vehicles in one batched TorchRL environment.
 
-The environment is a thin TorchRL shell around pure functions: :func:`plant_step` (thrusters +
-RK4 of :mod:`torchrl_bier.envs.dynamics`) and :func:`task_step` (current jump, tracking errors,
-reward, success and truncation of :mod:`torchrl_bier.envs.task`). The vehicle state lives in the
-environment's :class:`~torchrl_bier.envs.state.VehicleState`; every step writes it out under
+The environment is a thin TorchRL shell around pure functions: :func:`plant_step`
+(thrusters + RK4 of :mod:`torchrl_bier.envs.dynamics`) and :func:`task_step` (current
+jump, tracking errors, reward, success and truncation of :mod:`torchrl_bier.envs.task`).
+The vehicle state lives in the environment's
+:class:`~torchrl_bier.envs.state.VehicleState`; every step writes it out under
 ``"next"`` (see :class:`RexROV2Env`).
 """
 
@@ -70,23 +71,26 @@ def plant_step(
 ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:
     """One control step of the vehicle with its thrusters (pure function).
 
-    The commanded wrench is held over ``dt``; it is allocated by ``pinv(TAM)``, clipped per
-    thruster, converted to rotor-speed commands; the rotors follow the exact exponential of their
-    first-order lag, ``omega(t) = omega_cmd + (omega_0 - omega_cmd) exp(-t / T)`` (exact update),
-    and the wrench they deliver, ``TAM k |omega| omega``, is averaged exactly over the step
-    (:func:`~torchrl_bier.envs.thrusters.mean_thrust`) and held over it for the RK4 integration:
-    the vehicle receives the exact impulse of the thrusters in every control step.
+    The commanded wrench is held over ``dt``; it is allocated by ``pinv(TAM)``, clipped
+    per thruster, converted to rotor-speed commands; the rotors follow the exact
+    exponential of their first-order lag, ``omega(t) = omega_cmd + (omega_0 - omega_cmd)
+    exp(-t / T)`` (exact update), and the wrench they deliver, ``TAM k |omega| omega``,
+    is averaged exactly over the step (:func:`~torchrl_bier.envs.thrusters.mean_thrust`)
+    and held over it for the RK4 integration: the vehicle receives the exact impulse of
+    the thrusters in every control step.
 
     Args:
         eta, nu: vehicle state [..., 6]. omega: rotor speeds [..., n_thrusters].
         wrench_cmd: commanded body wrench [..., 6] (FRD).
         current_ned: [..., 3] current (NED), held over the step.
         params: :class:`RexROV2Tensors`.
-        dt: control step (s). substeps: RK4 steps per control step. time_constant: rotor lag T (s).
+        dt: control step (s). substeps: RK4 steps per control step. time_constant: rotor
+            lag T (s).
 
     Returns:
-        ``(eta, nu, omega, applied_wrench)``: state after ``dt`` (angles not wrapped), rotor speeds
-        after ``dt``, and the wrench delivered over the step (its exact time average).
+        ``(eta, nu, omega, applied_wrench)``: state after ``dt`` (angles not wrapped),
+        rotor speeds after ``dt``, and the wrench delivered over the step (its exact
+        time average).
 
     Examples:
         >>> p = RexROV2Params().tensors(dtype=torch.float64)
@@ -118,14 +122,16 @@ def task_step(
     """One step of the tracking task for a batch of vehicles (pure function).
 
     The current switches to ``state.jump_current_ned`` on the step whose index equals
-    ``state.jump_step``; then :func:`plant_step` over ``task.control_dt`` with the wrench
-    ``action``; then errors, reward, success, truncation. ``task`` is frozen plain numbers,
-    so a compiled kernel is reused by every environment with the same values.
-    ``task.success_mode`` decides what success does
-    (:func:`~torchrl_bier.envs.task.success_outcome`; docs/design-notes.md#envs-rexrov2).
+    ``state.jump_step``; then :func:`plant_step` over ``task.control_dt`` with the
+    wrench ``action``; then errors, reward, success, truncation. ``task`` is frozen
+    plain numbers, so a compiled kernel is reused by every environment with the same
+    values. ``task.success_mode`` decides what success does
+    (:func:`~torchrl_bier.envs.task.success_outcome`;
+    docs/design-notes.md#envs-rexrov2).
 
     Args:
-        state: the vehicles before the step (:class:`~torchrl_bier.envs.state.VehicleState`).
+        state: the vehicles before the step
+            (:class:`~torchrl_bier.envs.state.VehicleState`).
         action: ``[N, 6]`` commanded body wrench (FRD; N, N m).
         params: :class:`RexROV2Tensors` in the state's dtype and device.
         task: the task's constants (``control_dt`` is the step, s).
@@ -208,24 +214,27 @@ def _new_tensordict(
 class RexROV2Env(EnvBase):
     """Batched RexROV2 velocity-tracking environment (Chaffre et al. 2023); action = wrench.
 
-    ``batch_size = [num_envs]``. A step holds the commanded body wrench (FRD; N, N m) over
-    ``dt``, allocates it to the 6 thrusters and integrates Fossen's model under the wrench
-    they deliver (:func:`plant_step`). At reset every vehicle in ``"_reset"`` draws its
-    orientation, set point and current from the scenario, at 40 m depth and at rest.
+    ``batch_size = [num_envs]``. A step holds the commanded body wrench (FRD; N, N m)
+    over ``dt``, allocates it to the 6 thrusters and integrates Fossen's model under the
+    wrench they deliver (:func:`plant_step`). At reset every vehicle in ``"_reset"``
+    draws its orientation, set point and current from the scenario, at 40 m depth and at
+    rest.
 
-    Keys (root after reset, under ``"next"`` after a step), all ``[N, k]``: ``"eta"`` [6]
-    (NED position, m; angles, rad, wrapped to (-pi, pi]), ``"nu"`` [6] (body velocity),
-    ``"setpoint"`` [1] (surge v_x, m/s), ``"errors"`` [6] (``[u - v_x, v, w, phi, theta,
-    psi]``), ``"e_l2"`` [1], ``"applied_wrench"`` [6], ``"in_threshold_steps"``,
-    ``"step_count"`` [1] int64, ``"success"`` [1] bool, ``"current_ned"`` [3] (diagnostic),
-    ``"reward"`` [1], ``"done"`` / ``"terminated"`` (success) / ``"truncated"`` [1] bool.
-    What success does is :attr:`success_mode` (see docs/design-notes.md#envs-rexrov2).
-    Outputs are the environment's state tensors: treat them as read-only. ``state_dict()``
-    restores the whole batch and the generator.
+    Keys (root after reset, under ``"next"`` after a step), all ``[N, k]``: ``"eta"``
+    [6] (NED position, m; angles, rad, wrapped to (-pi, pi]), ``"nu"`` [6] (body
+    velocity), ``"setpoint"`` [1] (surge v_x, m/s), ``"errors"`` [6] (``[u - v_x, v, w,
+    phi, theta, psi]``), ``"e_l2"`` [1], ``"applied_wrench"`` [6],
+    ``"in_threshold_steps"``, ``"step_count"`` [1] int64, ``"success"`` [1] bool,
+    ``"current_ned"`` [3] (diagnostic), ``"reward"`` [1], ``"done"`` / ``"terminated"``
+    (success) / ``"truncated"`` [1] bool. What success does is :attr:`success_mode` (see
+    docs/design-notes.md#envs-rexrov2). Outputs are the environment's state tensors:
+    treat them as read-only. ``state_dict()`` restores the whole batch and the
+    generator.
 
     Keyword Args:
         num_envs: number of vehicles N (>= 1).
-        scenario: a name of :data:`~torchrl_bier.envs.scenarios.SCENARIOS` or a ``Scenario``.
+        scenario: a name of :data:`~torchrl_bier.envs.scenarios.SCENARIOS` or a
+            ``Scenario``.
         params: :class:`RexROV2Params`. task: :class:`UUVTaskConfig`.
         dt: control step (s), > 0. substeps: RK4 steps per control step, >= 1.
         max_episode_steps, success_steps, success_threshold: override ``task``'s values.
@@ -233,8 +242,8 @@ class RexROV2Env(EnvBase):
         seed: seed of the environment's own ``torch.Generator`` (random if ``None``).
         terminate_on_success: ``False``: every episode runs to ``max_episode_steps``.
         compile_step: wrap :func:`task_step` in ``torch.compile`` (off by default).
-        kernel: ``"tensor"`` (:func:`task_step`), ``"scalar"`` (float64 Python arithmetic,
-            CPU only) or ``"auto"`` (default: scalar on the CPU for at most
+        kernel: ``"tensor"`` (:func:`task_step`), ``"scalar"`` (float64 Python
+            arithmetic, CPU only) or ``"auto"`` (default: scalar on the CPU for at most
             :data:`~torchrl_bier.envs.scalar_step.SCALAR_MAX_ENVS` vehicles).
 
     Examples:
@@ -307,7 +316,8 @@ class RexROV2Env(EnvBase):
             )
         super().__init__(device=device, batch_size=torch.Size([int(num_envs)]))
         self.terminate_on_success = terminate_on_success
-        #: What success does here (``task.success_mode``; ``"continue"`` without ``terminate_on_success``).
+        #: What success does here (``task.success_mode``; ``"continue"`` without
+        #: ``terminate_on_success``).
         self.success_mode = task.success_mode if terminate_on_success else "continue"
         self.scenario = get_scenario(scenario)
         self.params = params
@@ -318,7 +328,8 @@ class RexROV2Env(EnvBase):
             success_steps=int(success_steps),
             success_threshold=float(success_threshold),
         )
-        #: The constants the step kernel takes: the task with the success mode in force here.
+        #: The constants the step kernel takes: the task with the success mode in force
+        #: here.
         self._kernel_task = dataclasses.replace(
             self.task,
             success_mode=self.success_mode,
@@ -454,7 +465,8 @@ class RexROV2Env(EnvBase):
         destination[prefix + "generator_state"] = self._generator.get_state()
 
     def _load_from_state_dict(self, state_dict, prefix, *args):
-        # args, in torch's order: local_metadata, strict, missing_keys, unexpected_keys, error_msgs
+        # args, in torch's order: local_metadata, strict, missing_keys, unexpected_keys,
+        # error_msgs
         missing_keys, error_msgs = args[2], args[4]
         keys = {name: prefix + checkpoint_key(name) for name in VehicleState._fields}
         own = [*keys.values(), prefix + "generator_state"]
@@ -583,7 +595,8 @@ class RexROV2Env(EnvBase):
             upper=hi,
         )
         cur = current_velocity_ned(*params.unbind(-1))
-        # the kernel switches to the jump current on the jump step: give it the varied value too
+        # the kernel switches to the jump current on the jump step: give it the varied
+        # value too
         self._state = state._replace(
             current_params=params,
             current_ned=cur,

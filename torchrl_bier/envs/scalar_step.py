@@ -27,7 +27,8 @@ from torchrl_bier.envs.task import SUCCESS_MODES, UUVTaskConfig
 __all__ = ["SCALAR_MAX_ENVS", "ScalarConstants", "scalar_constants", "task_step_scalar"]
 
 #: Largest batch for which ``RexROV2Env(kernel="auto")`` takes the scalar step (its
-#: cost is linear in N; see docs/benchmarks.md#figures-formerly-in-the-packages-docstrings).
+#: cost is linear in N; see
+#: docs/benchmarks.md#figures-formerly-in-the-packages-docstrings).
 SCALAR_MAX_ENVS = 8
 
 _TWO_PI = 2.0 * math.pi
@@ -85,8 +86,9 @@ def _mv6(m, x0, x1, x2, x3, x4, x5):
 def _xdot(x, wrench, cur, k: ScalarConstants):
     """Fossen's right-hand side for one vehicle: ``x = eta + nu`` (12 floats) -> 12 floats.
 
-    The same algebra as :func:`torchrl_bier.envs.dynamics._xdot` (relative velocity, cross-product
-    forms of C(nu_r) nu_r and g(eta), D(nu_r) nu_r, the current's body-frame rate).
+    The same algebra as :func:`torchrl_bier.envs.dynamics._xdot` (relative velocity,
+    cross-product forms of C(nu_r) nu_r and g(eta), D(nu_r) nu_r, the current's
+    body-frame rate).
     """
     phi, theta, psi = x[3], x[4], x[5]
     sphi, cphi = math.sin(phi), math.cos(phi)
@@ -201,9 +203,9 @@ def task_step_scalar(
 ) -> StepResult:
     """:func:`~torchrl_bier.envs.rexrov2.task_step` in float64 Python arithmetic, vehicle by vehicle.
 
-    Same arguments and result (a :class:`~torchrl_bier.envs.state.StepResult` of ``[N, k]``
-    tensors in the dtype of ``state.eta``), except ``constants`` (:func:`scalar_constants`)
-    instead of the parameter tensors.
+    Same arguments and result (a :class:`~torchrl_bier.envs.state.StepResult` of ``[N,
+    k]`` tensors in the dtype of ``state.eta``), except ``constants``
+    (:func:`scalar_constants`) instead of the parameter tensors.
 
     Examples:
         >>> from torchrl_bier.envs.rexrov2 import task_step
@@ -270,7 +272,8 @@ def task_step_scalar(
     ) in rows:
         if steps == jstep:
             cur = jcur
-        # thrusters: pinv allocation, clip, rotor-speed command, exact mean thrust, delivered wrench
+        # thrusters: pinv allocation, clip, rotor-speed command, exact mean thrust,
+        # delivered wrench
         omega_cmd = []
         for row in k.tam_pinv:
             fi = (

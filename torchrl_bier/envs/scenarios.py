@@ -1,24 +1,26 @@
 """Training distribution and evaluation scenarios of the paper (Table 1) as data, and their sampler.
 
-Every range is a union of closed intervals ``((lo, hi), ...)``; a sample first picks an interval
-with probability proportional to its length (uniformly among them if all have length 0), then a
-uniform value inside it. Orientation ranges apply to each of (phi, theta, psi) independently.
+Every range is a union of closed intervals ``((lo, hi), ...)``; a sample first picks an
+interval with probability proportional to its length (uniformly among them if all have
+length 0), then a uniform value inside it. Orientation ranges apply to each of (phi,
+theta, psi) independently.
 
-=========  =====================  ================================================================
-scenario   set point v_x (m/s)    current (v_c m/s; h_c, j_c rad)
-=========  =====================  ================================================================
-train      [0.1, 0.5]             v_c [0.1, 0.5]; h_c, j_c [-pi/4, pi/4]
-baseline   as train               as train
+=========  =====================
+================================================================ scenario   set point
+v_x (m/s)    current (v_c m/s; h_c, j_c rad) =========  =====================
+================================================================ train      [0.1, 0.5]
+v_c [0.1, 0.5]; h_c, j_c [-pi/4, pi/4] baseline   as train               as train
 s1         [0.1, 0.5]             none
 s2         [0.1, 0.5] (new draws) as train (new draws)
 s3         [0.5, 1.0]             as train
 s4         [0.1, 0.5]             v_c [0.5, 1.0]; h_c, j_c [-pi, -pi/2] U [pi/2, pi]
 s5         [0.5, 1.0]             as s4
-s6         [0.5, 1.0]             as s4, then at a step in [100, 400] a jump to new s4 values
-=========  =====================  ================================================================
+s6         [0.5, 1.0]             as s4, then at a step in [100, 400] a jump to new s4
+values =========  =====================
+================================================================
 
-The initial orientation is drawn in [-pi/4, pi/4] per angle for every scenario (the paper states it
-for training and does not change it for evaluation).
+The initial orientation is drawn in [-pi/4, pi/4] per angle for every scenario (the
+paper states it for training and does not change it for evaluation).
 """
 
 from __future__ import annotations
@@ -75,12 +77,14 @@ class Scenario:
         orientation: intervals of each initial Euler angle (rad).
         current_speed, current_horizontal_angle, current_vertical_angle: intervals of
             (v_c, h_c, j_c) (m/s, rad, rad).
-        jump_step: ``None`` or inclusive (first, last) control step at which the current jumps
-            (the jump acts from that step on).
-        jump_speed, jump_horizontal_angle, jump_vertical_angle: intervals of the new current
-            (required when ``jump_step`` is set).
-        gauss_markov_mu: decay rate of the optional Gauss-Markov variation of (v_c, h_c, j_c) (1/s).
-        gauss_markov_noise: its noise amplitudes for (v_c, h_c, j_c); zeros = constant current.
+        jump_step: ``None`` or inclusive (first, last) control step at which the current
+            jumps (the jump acts from that step on).
+        jump_speed, jump_horizontal_angle, jump_vertical_angle: intervals of the new
+            current (required when ``jump_step`` is set).
+        gauss_markov_mu: decay rate of the optional Gauss-Markov variation of (v_c, h_c,
+            j_c) (1/s).
+        gauss_markov_noise: its noise amplitudes for (v_c, h_c, j_c); zeros = constant
+            current.
 
     Examples:
         >>> SCENARIOS["s6"].jump_step
@@ -177,8 +181,9 @@ SCENARIOS: dict[str, Scenario] = {
     ),
 }
 
-#: The scenarios of the paper's Table 1 (every scenario but the training distribution), in the
-#: table's order: what ``torchrl-bier evaluate`` and the study evaluate by default.
+#: The scenarios of the paper's Table 1 (every scenario but the training distribution),
+#: in the table's order: what ``torchrl-bier evaluate`` and the study evaluate by
+#: default.
 TABLE_SCENARIOS = tuple(name for name in SCENARIOS if name != "train")
 
 
@@ -243,9 +248,9 @@ def sample_intervals(
 class ScenarioSample(NamedTuple):
     """Per-episode draws of a scenario (all [n, k]).
 
-    Fields: ``setpoint`` [n, 1]; ``orientation`` [n, 3]; ``current`` [n, 3] as (v_c, h_c, j_c);
-    ``jump_step`` [n, 1] int64 (``-1`` when no jump); ``jump_current`` [n, 3] (v_c, h_c, j_c) after
-    the jump (equal to ``current`` when no jump).
+    Fields: ``setpoint`` [n, 1]; ``orientation`` [n, 3]; ``current`` [n, 3] as (v_c,
+    h_c, j_c); ``jump_step`` [n, 1] int64 (``-1`` when no jump); ``jump_current`` [n, 3]
+    (v_c, h_c, j_c) after the jump (equal to ``current`` when no jump).
     """
 
     setpoint: torch.Tensor

@@ -1,11 +1,12 @@
 """The state of a batch of RexROV2 vehicles: one named structure, from the env to the kernels.
 
-:class:`VehicleState` holds every tensor that :class:`~torchrl_bier.envs.rexrov2.RexROV2Env`
-carries from one step to the next: the vehicle's pose and velocity, its rotors, the ocean
-current (and the scenario's jump of it), the task's counters and the last step's outputs. The
-step kernels (:func:`~torchrl_bier.envs.rexrov2.task_step` and
-:func:`~torchrl_bier.envs.scalar_step.task_step_scalar`) take one and return the next in a
-:class:`StepResult`; the environment saves it in its ``state_dict`` under the keys of
+:class:`VehicleState` holds every tensor that
+:class:`~torchrl_bier.envs.rexrov2.RexROV2Env` carries from one step to the next: the
+vehicle's pose and velocity, its rotors, the ocean current (and the scenario's jump of
+it), the task's counters and the last step's outputs. The step kernels
+(:func:`~torchrl_bier.envs.rexrov2.task_step` and
+:func:`~torchrl_bier.envs.scalar_step.task_step_scalar`) take one and return the next in
+a :class:`StepResult`; the environment saves it in its ``state_dict`` under the keys of
 :func:`checkpoint_key`.
 
 A ``NamedTuple`` of tensors: free to build and unpack (a step replaces it whole), and
@@ -35,22 +36,24 @@ class VehicleState(NamedTuple):
     """Every per-vehicle tensor of the environment, all ``[N, k]`` (N vehicles).
 
     Attributes:
-        eta: ``[N, 6]`` NED position (m) and Euler angles phi, theta, psi (rad, wrapped to
-            (-pi, pi] after a step).
+        eta: ``[N, 6]`` NED position (m) and Euler angles phi, theta, psi (rad, wrapped
+            to (-pi, pi] after a step).
         nu: ``[N, 6]`` body velocity over ground u, v, w (m/s), p, q, r (rad/s).
         omega: ``[N, n_thrusters]`` rotor speeds (rad/s).
         current_ned: ``[N, 3]`` ocean current velocity in NED (m/s), held over a step.
         jump_current_ned: ``[N, 3]`` the current after the jump (scenario s6).
-        current_params: ``[N, 3]`` the current's (v_c, h_c, j_c): speed (m/s), horizontal and
-            vertical angles (rad), what the Gauss-Markov process varies.
+        current_params: ``[N, 3]`` the current's (v_c, h_c, j_c): speed (m/s),
+            horizontal and vertical angles (rad), what the Gauss-Markov process varies.
         jump_params: ``[N, 3]`` the same for the jump current.
-        jump_step: ``[N, 1]`` int64, the step index at which the current jumps (``-1``: never).
+        jump_step: ``[N, 1]`` int64, the step index at which the current jumps (``-1``:
+            never).
         setpoint: ``[N, 1]`` surge set point v_x (m/s).
         step_count: ``[N, 1]`` int64, steps taken in the episode.
-        in_threshold_steps: ``[N, 1]`` int64, consecutive steps with every ``|e_i|`` within the
-            success threshold.
+        in_threshold_steps: ``[N, 1]`` int64, consecutive steps with every ``|e_i|``
+            within the success threshold.
         bonus_paid: ``[N, 1]`` bool, whether the episode has paid its success bonus.
-        applied_wrench: ``[N, 6]`` wrench the thrusters delivered over the last step (N, N m).
+        applied_wrench: ``[N, 6]`` wrench the thrusters delivered over the last step (N,
+            N m).
         errors: ``[N, 6]`` tracking errors ``[u - v_x, v, w, phi, theta, psi]``.
         e_l2: ``[N, 1]`` Euclidean norm of ``errors``.
         success: ``[N, 1]`` bool, the success condition at the last step.

@@ -1,20 +1,23 @@
 """The paper's velocity-tracking task: its constants in one place and its pure functions.
 
 Chaffre et al. (2023), section V: set point ``x_ref = [v_x, 0, 0, 0, 0, 0]`` on
-``[u, v, w, phi, theta, psi]``; reward ``C1 exp(-(C2 e_L2)^2)``; when every ``|e_i| <= chi``
-for ``success_steps`` consecutive steps the step pays ``success_bonus`` (instead of the tracking
-reward: "otherwise the reward r(s_t) is generated"; ``success_reward="add"`` pays both);
-episodes are truncated after ``max_episode_steps`` control steps of ``control_dt`` seconds.
+``[u, v, w, phi, theta, psi]``; reward ``C1 exp(-(C2 e_L2)^2)``; when every ``|e_i| <=
+chi`` for ``success_steps`` consecutive steps the step pays ``success_bonus`` (instead
+of the tracking reward: "otherwise the reward r(s_t) is generated";
+``success_reward="add"`` pays both); episodes are truncated after ``max_episode_steps``
+control steps of ``control_dt`` seconds.
 
-What success does to the episode is :attr:`UUVTaskConfig.success_mode` (:data:`SUCCESS_MODES`):
+What success does to the episode is :attr:`UUVTaskConfig.success_mode`
+(:data:`SUCCESS_MODES`):
 
-- ``"terminate"``: the literal text; the success step pays the bonus and ends the episode. Near
-  the set point a step pays ~35-40, so ending early forfeits more than the bonus: this reading
-  pays for hovering just outside the threshold, against the paper's stated intent;
-- ``"continue"``: nothing ends at success; the bonus is paid on the first step at which a run of
-  in-threshold steps reaches ``success_steps``, at most once per episode;
-- ``"terminal_value"``: the success step ends the episode and pays the bonus plus the best the
-  rest of the horizon could still pay, ``C1 x (max_episode_steps - step)``.
+- ``"terminate"``: the literal text; the success step pays the bonus and ends the
+  episode. Near the set point a step pays ~35-40, so ending early forfeits more than the
+  bonus: this reading pays for hovering just outside the threshold, against the paper's
+      stated intent;
+- ``"continue"``: nothing ends at success; the bonus is paid on the first step at which
+  a run of in-threshold steps reaches ``success_steps``, at most once per episode;
+- ``"terminal_value"``: the success step ends the episode and pays the bonus plus the
+  best the rest of the horizon could still pay, ``C1 x (max_episode_steps - step)``.
 
 :func:`episode_rewards` is the naive per-step reference of the three rules.
 """
@@ -53,13 +56,14 @@ class UUVTaskConfig:
         reward_scale: C1 (40).
         error_scale: C2 (10).
         success_bonus: reward of the success step (1000).
-        success_reward: what the success step pays. ``"replace"`` (default, the paper: "a
-            reward r_success is granted; otherwise the reward r(s_t) is generated"):
-            ``success_bonus`` alone. ``"add"``: ``C1 exp(-(C2 e_L2)^2) + success_bonus``.
+        success_reward: what the success step pays. ``"replace"`` (default, the paper:
+            "a reward r_success is granted; otherwise the reward r(s_t) is generated"):
+            ``success_bonus`` alone. ``"add"``: ``C1 exp(-(C2 e_L2)^2) +
+            success_bonus``.
         success_mode: what success does to the episode, one of :data:`SUCCESS_MODES`:
-            ``"terminate"`` (default, the literal text: the bonus, then the episode ends),
-            ``"continue"`` (full-horizon episodes, the bonus at most once per episode) or
-            ``"terminal_value"`` (the episode ends, paying the bonus plus
+            ``"terminate"`` (default, the literal text: the bonus, then the episode
+            ends), ``"continue"`` (full-horizon episodes, the bonus at most once per
+            episode) or ``"terminal_value"`` (the episode ends, paying the bonus plus
             ``reward_scale x steps left``). See the module docstring.
         success_threshold: chi, bound on every |e_i| (0.05; absolute, in m/s and rad).
         success_steps: consecutive in-threshold steps for success (100).
@@ -126,7 +130,8 @@ def tracking_errors(
     """``e = [u - v_x, v, w, phi, theta, psi]`` with angles wrapped to (-pi, pi] -> [..., 6].
 
     Args:
-        eta: [..., 6] (NED position, Euler angles). nu: [..., 6] body velocity. setpoint: [..., 1].
+        eta: [..., 6] (NED position, Euler angles). nu: [..., 6] body velocity.
+            setpoint: [..., 1].
 
     Examples:
         >>> tracking_errors(torch.zeros(6), torch.tensor([0.5, 0, 0, 0, 0, 0]), torch.tensor([0.3]))
@@ -164,7 +169,8 @@ def tracking_reward(
 
     With ``config.success_reward == "add"`` a paying step gets ``C1 exp(-(C2 e_L2)^2) +
     success_bonus``. ``steps_left`` (the ``"terminal_value"`` mode): the bonus grows by
-    ``C1 x steps_left`` (:func:`reward_from_error`, which this calls with ``config``'s numbers).
+    ``C1 x steps_left`` (:func:`reward_from_error`, which this calls with ``config``'s
+    numbers).
 
     Examples:
         >>> e, success = torch.tensor([0.0, 0.1]), torch.tensor([False, True])
@@ -198,9 +204,9 @@ def reward_from_error(
     """:func:`tracking_reward` with the constants given as numbers (what compiled kernels take).
 
     ``paid`` marks the steps that pay the bonus. ``add_success_bonus=False`` is
-    ``success_reward="replace"`` (such a step pays the bonus alone), ``True`` is ``"add"``.
-    ``steps_left`` (``"terminal_value"``): the bonus becomes ``success_bonus + reward_scale x
-    steps_left``, the most the rest of the horizon could have paid.
+    ``success_reward="replace"`` (such a step pays the bonus alone), ``True`` is
+    ``"add"``. ``steps_left`` (``"terminal_value"``): the bonus becomes ``success_bonus
+    + reward_scale x steps_left``, the most the rest of the horizon could have paid.
 
     Examples:
         >>> kw = dict(reward_scale=40.0, error_scale=10.0, success_bonus=1000.0)
@@ -231,10 +237,10 @@ def success_outcome(
 ):
     """What success does at a step: ``(success, paid, terminated, truncated, bonus_paid)``, all bool.
 
-    ``in_threshold_steps`` and ``step_count`` are the counters after the step; ``bonus_paid``
-    tells whether the episode paid its bonus before this step (``"continue"`` pays it at most
-    once per episode: leaving and re-entering the threshold does not pay it again). The returned
-    ``bonus_paid`` includes this step.
+    ``in_threshold_steps`` and ``step_count`` are the counters after the step;
+    ``bonus_paid`` tells whether the episode paid its bonus before this step
+    (``"continue"`` pays it at most once per episode: leaving and re-entering the
+    threshold does not pay it again). The returned ``bonus_paid`` includes this step.
 
     Examples:
         >>> t = torch.tensor
@@ -266,13 +272,14 @@ def episode_rewards(
     """The rewards an episode pays under ``config``'s rule, step by step (the naive reference).
 
     Args:
-        errors: ``[..., T, 6]`` tracking errors after steps ``1 .. T`` (``T <= max_episode_steps``).
+        errors: ``[..., T, 6]`` tracking errors after steps ``1 .. T`` (``T <=
+            max_episode_steps``).
         config: the task (reward constants, ``success_mode``, ``success_reward``).
 
     Returns:
-        ``(rewards, length)``: ``rewards [..., T]`` as paid, 0 after the episode has ended (at a
-        terminating success step or at ``max_episode_steps``); ``length [...]`` int64, the
-        episode's steps within ``T``.
+        ``(rewards, length)``: ``rewards [..., T]`` as paid, 0 after the episode has
+        ended (at a terminating success step or at ``max_episode_steps``); ``length
+        [...]`` int64, the episode's steps within ``T``.
 
     Examples:
         >>> cfg = UUVTaskConfig(success_steps=2, max_episode_steps=4)

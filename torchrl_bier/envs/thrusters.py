@@ -32,8 +32,8 @@ def thruster_allocation_matrix(
 ) -> torch.Tensor:
     """Thruster allocation matrix from thruster poses.
 
-    Column j is ``[d_j ; r_j x d_j]`` with ``d_j = R(rpy_j) e_x`` (thrust along the thruster's
-    local +x), expressed in the frame the poses are given in.
+    Column j is ``[d_j ; r_j x d_j]`` with ``d_j = R(rpy_j) e_x`` (thrust along the
+    thruster's local +x), expressed in the frame the poses are given in.
 
     Args:
         positions: thruster positions [n, 3] (m).
@@ -113,7 +113,8 @@ def rotor_lag(
 ) -> torch.Tensor:
     """Exact solution of the first-order lag ``T d(omega)/dt = omega_cmd - omega`` over ``dt``.
 
-    ``omega(dt) = omega_cmd + (omega - omega_cmd) exp(-dt / T)`` for a command held over ``dt``.
+    ``omega(dt) = omega_cmd + (omega - omega_cmd) exp(-dt / T)`` for a command held over
+    ``dt``.
 
     Examples:
         >>> rotor_lag(torch.tensor([0.0]), torch.tensor([1.0]), 0.05, 0.05)
@@ -146,10 +147,11 @@ def mean_thrust(
 ) -> torch.Tensor:
     """Exact time average over ``[0, dt]`` of ``k |omega(t)| omega(t)`` along the rotor lag.
 
-    ``omega(t) = c + D exp(-t / T)`` with ``c = omega_cmd`` and ``D = omega - omega_cmd``. With
-    ``x = exp(-t / T)`` the integral of ``omega^2`` between ``x0`` and ``x1`` is
-    ``T [c^2 ln(x0 / x1) + 2 c D (x0 - x1) + D^2 (x0^2 - x1^2) / 2]``; when omega changes sign
-    inside the step (at ``x* = -c / D``) the two pieces are signed separately.
+    ``omega(t) = c + D exp(-t / T)`` with ``c = omega_cmd`` and ``D = omega -
+    omega_cmd``. With ``x = exp(-t / T)`` the integral of ``omega^2`` between ``x0`` and
+    ``x1`` is ``T [c^2 ln(x0 / x1) + 2 c D (x0 - x1) + D^2 (x0^2 - x1^2) / 2]``; when
+    omega changes sign inside the step (at ``x* = -c / D``) the two pieces are signed
+    separately.
 
     Args:
         omega: rotor speeds at the start of the step [..., n].
@@ -174,7 +176,8 @@ def mean_thrust(
     w1 = c + d * a
     crosses = (omega * w1) < 0
     cd2, d2h, c2 = 2.0 * c * d, 0.5 * d * d, c * c
-    # Phi(x) = -T [c^2 ln x + 2 c D x + D^2 x^2 / 2], the integral from x0 to x1 is Phi(x1) - Phi(x0)
+    # Phi(x) = -T [c^2 ln x + 2 c D x + D^2 x^2 / 2], the integral from x0 to x1 is
+    # Phi(x1) - Phi(x0)
     phi_1 = -tau * (cd2 + d2h)
     phi_a = c2 * dt - (tau * a) * (cd2 + d2h * a)
     xs = (-c / d).clamp(

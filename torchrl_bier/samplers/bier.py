@@ -79,8 +79,8 @@ class BIERSampler(Sampler):
         sequence_window (int): rows of the ``"window"`` weighting. Defaults to 100,000.
         ere_eta, ere_c_min, ere_horizon: ERE's eta in ``(0, 1]``, smallest window and
             exponent scale. Default to 0.996, 5000, 1000.
-        exponential_half_life (float): age in rows at which the exponential weight halves.
-            Defaults to 50,000.
+        exponential_half_life (float): age in rows at which the exponential weight
+            halves. Defaults to 50,000.
         slice_len, slice_window (int): ``"slices"`` run length and window. Default to 8,
             100,000.
         shuffle (bool): return the rows in a random order. Defaults to ``True``.
@@ -148,8 +148,8 @@ class BIERSampler(Sampler):
     def set_period(self, num_samples: int) -> None:
         """Announces that ``num_samples`` samples follow the last ``extend`` (ERE's ``K``).
 
-        Without the call, ``K`` is the count of samples between the two previous extends (the
-        number of new time steps in the first period).
+        Without the call, ``K`` is the count of samples between the two previous extends
+        (the number of new time steps in the first period).
         """
         self._period = check_int("num_samples", num_samples, minimum=1)
         self._period_set = True
@@ -267,7 +267,8 @@ class BIERSampler(Sampler):
         if m2:
             b2 = torch.randint(cap1, cap1 + n2, (m2,), generator=self._rng)
             index = torch.cat([index, b2]) if m1 else b2
-        # i.i.d. draws from one memory are already in random order; mixed batches and runs are not
+        # i.i.d. draws from one memory are already in random order; mixed batches and
+        # runs are not
         if self.shuffle and (
             (m1 and m2) or (m1 and self.recency in ("slices", "sequences"))
         ):

@@ -1,24 +1,24 @@
 """Combined Experience Replay (Zhang & Sutton 2017), the paper's baseline.
 
-CER's rule is that "the most recent transition is always sampled, which immediately affects
-the policy": with one environment step per update, the update after step ``t`` contains
-transition ``t``. A TorchRL trainer instead collects ``T`` time steps (of ``E`` environments),
-extends the buffer once, then runs ``K`` updates. :class:`CombinedSampler` keeps CER's promise
-for that schedule: the ``K`` samples after an ``extend`` take the new time steps *in time
-order*, sample ``k`` (counted from 0) forcing the rows of the steps
-``[floor(k T / K), floor((k + 1) T / K))`` (at least one step; all ``E`` environments of a step
-together; capped at the batch size). Every new transition then enters at least one mini-batch,
-as in step-by-step CER. The forced rows replace uniformly chosen slots of a uniform batch, so
-the batch size is unchanged.
+CER's rule is that "the most recent transition is always sampled, which immediately
+affects the policy": with one environment step per update, the update after step ``t``
+contains transition ``t``. A TorchRL trainer instead collects ``T`` time steps (of ``E``
+environments), extends the buffer once, then runs ``K`` updates.
+:class:`CombinedSampler` keeps CER's promise for that schedule: the ``K`` samples after
+an ``extend`` take the new time steps *in time order*, sample ``k`` (counted from 0)
+forcing the rows of the steps ``[floor(k T / K), floor((k + 1) T / K))`` (at least one
+step; all ``E`` environments of a step together; capped at the batch size). Every new
+transition then enters at least one mini-batch, as in step-by-step CER. The forced rows
+replace uniformly chosen slots of a uniform batch, so the batch size is unchanged.
 
 ``K`` comes from :meth:`CombinedSampler.set_period`, which a trainer calls after each
-``extend`` (exact). Without the call (a plain TorchRL loop), ``K`` is the count of samples
-between the two previous extends, ``K = T`` in the first period, and samples beyond ``K``
-wrap around to the first steps (never clamped to the last one).
+``extend`` (exact). Without the call (a plain TorchRL loop), ``K`` is the count of
+samples between the two previous extends, ``K = T`` in the first period, and samples
+beyond ``K`` wrap around to the first steps (never clamped to the last one).
 
 A ``[num_envs, T]`` batch (a TorchRL collector's layout, stored time-major by
-:class:`~torchrl_bier.writers.FlatteningWriter`) has ``T`` steps of ``num_envs`` rows; a flat
-``[N]`` batch is one stream of ``N`` steps.
+:class:`~torchrl_bier.writers.FlatteningWriter`) has ``T`` steps of ``num_envs`` rows; a
+flat ``[N]`` batch is one stream of ``N`` steps.
 
 Examples:
     >>> import torch
@@ -52,8 +52,8 @@ __all__ = ["CombinedSampler"]
 def forced_steps(k: int, steps: int, period: int) -> tuple[int, int]:
     """The new time steps ``[lo, hi)`` that sample ``k`` of a period of ``period`` samples forces.
 
-    ``lo = floor(k T / K)``, ``hi = max(floor((k + 1) T / K), lo + 1)``; ``k`` wraps around
-    modulo ``K``.
+    ``lo = floor(k T / K)``, ``hi = max(floor((k + 1) T / K), lo + 1)``; ``k`` wraps
+    around modulo ``K``.
 
     Examples:
         >>> [forced_steps(k, 4, 2) for k in range(3)]  # K < T: two steps per sample, then wrap
@@ -123,7 +123,8 @@ class CombinedSampler(Sampler):
             rows = index.reshape(-1, steps).t()  # [T, E]
         else:
             rows = index.reshape(-1, 1)  # one stream: [N, 1]
-        # K by default: the samples between the two previous extends; T in the first period
+        # K by default: the samples between the two previous extends; T in the first
+        # period
         self._period = (
             self._k if (self._extended and self._k > 0) else max(rows.shape[0], 1)
         )

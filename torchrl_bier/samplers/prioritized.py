@@ -1,8 +1,9 @@
 """PER's sampler with a state that loads without running code.
 
-:class:`TensorStatePrioritizedSampler` is TorchRL's :class:`~torchrl.data.PrioritizedSampler`
-(the PER baseline of :func:`~torchrl_bier.replay_buffers.make_replay_buffer`) with a
-``state_dict`` made of tensors and numbers only, so that a checkpoint holding it is read with
+:class:`TensorStatePrioritizedSampler` is TorchRL's
+:class:`~torchrl.data.PrioritizedSampler` (the PER baseline of
+:func:`~torchrl_bier.replay_buffers.make_replay_buffer`) with a ``state_dict`` made of
+tensors and numbers only, so that a checkpoint holding it is read with
 ``torch.load(weights_only=True)``.
 
 Examples:
@@ -28,11 +29,13 @@ class TensorStatePrioritizedSampler(PrioritizedSampler):
     """TorchRL's :class:`~torchrl.data.PrioritizedSampler`, its ``state_dict`` tensors and numbers.
 
     The stock ``state_dict`` holds the C++ segment trees themselves, which
-    ``torch.load(weights_only=True)`` (how :func:`~torchrl_bier.training.checkpoint.load_checkpoint`
-    reads checkpoints) refuses. This one stores the trees' leaves as two tensors (the sum and min
-    trees, in the trees' dtype) and rebuilds the trees from them on load, so the sampler draws the
-    same indices and weights after a round trip. Sampling and priority updates are TorchRL's.
-    A stock state dict (with the tree objects) is still accepted by ``load_state_dict``.
+    ``torch.load(weights_only=True)`` (how
+    :func:`~torchrl_bier.training.checkpoint.load_checkpoint` reads checkpoints)
+    refuses. This one stores the trees' leaves as two tensors (the sum and min trees, in
+    the trees' dtype) and rebuilds the trees from them on load, so the sampler draws the
+    same indices and weights after a round trip. Sampling and priority updates are
+    TorchRL's. A stock state dict (with the tree objects) is still accepted by
+    ``load_state_dict``.
 
     Examples:
         >>> import torch

@@ -119,28 +119,31 @@ def sample_trajectory_runs(
 ) -> tuple[torch.Tensor, torch.Tensor]:
     """``num`` slots made of runs of successive stored rows of one trajectory each.
 
-    A run is drawn from its newest row: ``sample_ages(count)`` gives the ages of the newest rows
-    (age 0 is the newest row of the ring), and the run is that row and up to ``length - 1``
-    stored rows before it in the same trajectory, followed through the ``previous`` links. A run
-    stops early at its trajectory's first stored row, at an unwritten row, or at a row since
-    overwritten (its slot then holds a younger row, or one of another trajectory); further runs
-    then fill the batch, and the last run is cut, so exactly ``num`` slots come back. Within a
-    run the slots go from the oldest row to the newest.
+    A run is drawn from its newest row: ``sample_ages(count)`` gives the ages of the
+    newest rows (age 0 is the newest row of the ring), and the run is that row and up to
+    ``length - 1`` stored rows before it in the same trajectory, followed through the
+    ``previous`` links. A run stops early at its trajectory's first stored row, at an
+    unwritten row, or at a row since overwritten (its slot then holds a younger row, or
+    one of another trajectory); further runs then fill the batch, and the last run is
+    cut, so exactly ``num`` slots come back. Within a run the slots go from the oldest
+    row to the newest.
 
     Args:
         num: slots to draw.
         n: rows stored in the ring (the slots of ages ``[0, n)`` are written).
-        cursor: the slot the next stored row will take (the newest row is ``cursor - 1``).
+        cursor: the slot the next stored row will take (the newest row is ``cursor -
+            1``).
         capacity: the ring's size.
         numbers: ``[capacity]`` int64 trajectory number of each slot.
-        previous: ``[capacity]`` int64 slot of the previous stored row of the same trajectory
-            (``-1``: none).
+        previous: ``[capacity]`` int64 slot of the previous stored row of the same
+            trajectory (``-1``: none).
         length: the longest run.
         sample_ages: ``sample_ages(count) -> [count]`` int64 ages in ``[0, n)``.
         generator: unused here (the ages carry the randomness); kept for symmetry.
 
     Returns:
-        ``(slots, runs)``: ``[num]`` slots and ``[num]`` run ids (0, 1, ... in drawing order).
+        ``(slots, runs)``: ``[num]`` slots and ``[num]`` run ids (0, 1, ... in drawing
+        order).
 
     Examples:
         >>> import torch
@@ -155,7 +158,8 @@ def sample_trajectory_runs(
     del generator
     if length < 1:
         raise ValueError(f"length must be an integer >= 1, got {length!r}.")
-    # the walk is a few small gathers per step: NumPy's per-call cost is lower than torch's
+    # the walk is a few small gathers per step: NumPy's per-call cost is lower than
+    # torch's
     nums, prev = numbers.numpy(), previous.numpy()
     newest = cursor - 1
     slots_out, runs_out = [], []
@@ -163,8 +167,8 @@ def sample_trajectory_runs(
     while got < num:
         count = -(-(num - got) // length)
         ages = sample_ages(count).numpy()
-        # walk the links first (one gather per step; a -1 link gathers the last slot, which
-        # the checks below reject), then check every step at once
+        # walk the links first (one gather per step; a -1 link gathers the last slot,
+        # which the checks below reject), then check every step at once
         walk = np.empty((length, count), dtype=np.int64)
         walk[0] = (newest - ages) % capacity
         for step in range(1, length):

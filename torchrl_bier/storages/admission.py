@@ -7,8 +7,8 @@
   :func:`stride_keep_with_links` applies the rule and numbers the trajectories.
 * The **optimistic rule** of B2: admit a transition when its reward is ``>=`` the mean
   of the stream's previous ``window`` rewards (all counted, admitted or not; no history:
-  admitted). :func:`outgoing_rewards` and :func:`running_mean_admission` evaluate it with
-  one cumulative sum, independent of how the stream is cut into batches.
+  admitted). :func:`outgoing_rewards` and :func:`running_mean_admission` evaluate it
+  with one cumulative sum, independent of how the stream is cut into batches.
 
 The functions take and return CPU tensors and plain numbers; the state between batches
 is :class:`AdmissionState`. They compute on NumPy views (see
@@ -80,8 +80,8 @@ _SCALAR_LOADERS = {"int": int, "float": float}
 class AdmissionState:
     """What BIER's two admission rules carry from one batch to the next, declared once.
 
-    The state of :class:`~torchrl_bier.storages.BIERStorage` besides its rows; every field
-    is saved by :meth:`state_dict`, read by :meth:`from_state_dict` and copied by
+    The state of :class:`~torchrl_bier.storages.BIERStorage` besides its rows; every
+    field is saved by :meth:`state_dict`, read by :meth:`from_state_dict` and copied by
     :meth:`clone`. Index 0 of ``cursors`` / ``lens`` is B1, index 1 is B2.
 
     Attributes:
@@ -92,12 +92,13 @@ class AdmissionState:
         reward_history: ``[reward_window]`` float64 ring of those rewards (or ``None``).
         traj_table: B1's open trajectories (:func:`empty_trajectory_table`'s columns).
         next_number: the number the next new trajectory gets (never reused).
-        env_keys: ``[num_envs]`` int64 key of each environment's open trajectory, for data
-            without ``("collector", "traj_ids")`` (or ``None``).
+        env_keys: ``[num_envs]`` int64 key of each environment's open trajectory, for
+            data without ``("collector", "traj_ids")`` (or ``None``).
         env_prev_done: ``[num_envs]`` bool, whether each environment's last row ended.
         next_key: the next unused (negative) key of :func:`stream_trajectory_keys`.
         b1_number: ``[cap1]`` int64 trajectory number of every B1 slot (``-1``: unused).
-        b1_prev: ``[cap1]`` int64 slot of the previous stored row of the same trajectory.
+        b1_prev: ``[cap1]`` int64 slot of the previous stored row of the same
+            trajectory.
 
     Examples:
         >>> from torchrl_bier.storages.admission import AdmissionState
@@ -169,10 +170,10 @@ def stream_trajectory_keys(
 ) -> tuple[torch.Tensor, torch.Tensor, int]:
     """Trajectory keys of ``[num_envs, T]`` streams split at trajectory starts.
 
-    Each environment is a stream; a row flagged in ``starts`` opens a new trajectory, and the
-    rows before the first start of the batch continue the environment's open trajectory
-    ``env_keys[e]``. New trajectories get the keys ``next_key, next_key - 1, ...`` (negative
-    numbers, so they never collide with a collector's ``traj_ids``), in time-major order.
+    Each environment is a stream; a row flagged in ``starts`` opens a new trajectory,
+    and the rows before the first start of the batch continue the environment's open
+    trajectory ``env_keys[e]``. New trajectories get the keys ``next_key, next_key - 1,
+    ...`` (negative numbers, so they never collide with a collector's ``traj_ids``), in time-major order.
 
     Args:
         starts: ``[E, T]`` bool, ``True`` where a row is the first of a trajectory.
@@ -180,8 +181,8 @@ def stream_trajectory_keys(
         next_key: the next unused key (<= -1).
 
     Returns:
-        ``(keys, env_keys, next_key)``: the ``[E, T]`` int64 key of every row, the key of each
-        environment's last trajectory and the next unused key.
+        ``(keys, env_keys, next_key)``: the ``[E, T]`` int64 key of every row, the key
+        of each environment's last trajectory and the next unused key.
     """
     st = starts.numpy()
     num_envs, steps = st.shape
@@ -217,11 +218,11 @@ def stride_keep_with_links(
 ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, dict[str, torch.Tensor], int]:
     """B1's stride rule, with the trajectory number and the predecessor of every kept row.
 
-    B1 keeps a trajectory's rows at positions ``0, stride, 2 stride, ...`` from its first
-    row. Each trajectory gets a number (in order of first appearance, never reused; see
-    docs/design-notes.md#storages-admission). Kept rows take the ring slots
-    ``(cursor + j) % capacity`` in time order (only the newest ``capacity`` are stored) and
-    link to the slot of their trajectory's previous stored row (``-1``: none).
+    B1 keeps a trajectory's rows at positions ``0, stride, 2 stride, ...`` from its
+    first row. Each trajectory gets a number (in order of first appearance, never
+    reused; see docs/design-notes.md#storages-admission). Kept rows take the ring slots
+    ``(cursor + j) % capacity`` in time order (only the newest ``capacity`` are stored)
+    and link to the slot of their trajectory's previous stored row (``-1``: none).
 
     Args:
         keys: ``[n]`` int64 trajectory key of each row, rows in time order.
@@ -232,13 +233,13 @@ def stride_keep_with_links(
         stride: keep one row out of ``stride``.
         next_number: the next unused trajectory number.
         cursor, capacity: the ring slot of the batch's first kept row; the ring's size.
-        store: optional ``[n]`` bool; ``False`` rows count for the stride phase but are not
-            stored (e.g. a dropped non-finite reward).
+        store: optional ``[n]`` bool; ``False`` rows count for the stride phase but are
+            not stored (e.g. a dropped non-finite reward).
 
     Returns:
-        ``(keep, numbers, links, table, next_number)``: the ``[n]`` keep mask; the ``[k]``
-        trajectory numbers and predecessor slots of the kept rows; the updated table (ended
-        trajectories leave it) and the next unused number.
+        ``(keep, numbers, links, table, next_number)``: the ``[n]`` keep mask; the
+        ``[k]`` trajectory numbers and predecessor slots of the kept rows; the updated
+        table (ended trajectories leave it) and the next unused number.
 
     Examples:
         >>> import torch
@@ -296,13 +297,15 @@ def stride_keep_with_links(
         keep_sorted &= store.numpy()[perm]
     keep = np.empty(n, dtype=bool)
     keep[perm] = keep_sorted
-    # slots of the kept rows (time order); the oldest ones do not survive when k > capacity
+    # slots of the kept rows (time order); the oldest ones do not survive when k >
+    # capacity
     k = int(keep.sum())
     slot_of_kept = (cursor + np.arange(k)) % capacity
     slot_of_kept[: max(0, k - capacity)] = -1
     row_slot = np.full(n, -1, dtype=np.int64)
     row_slot[keep] = slot_of_kept
-    # predecessor: the previous kept row of the same trajectory, in the batch or in the table
+    # predecessor: the previous kept row of the same trajectory, in the batch or in the
+    # table
     kept_pos = np.where(keep_sorted, arange, -1)
     last_kept = np.maximum.accumulate(kept_pos)  # newest kept sorted position <= i
     before = np.concatenate(([-1], last_kept[:-1]))

@@ -2,18 +2,20 @@
 
 :class:`BIERStorage` is a :class:`~torchrl.data.LazyTensorStorage` of capacity
 ``sequential_capacity + optimistic_capacity``: the sequential-partial memory B1 lives in
-physical rows ``[0, cap1)`` (a ring), the optimistic memory B2 in ``[cap1, cap1 + cap2)``
-(a FIFO ring), so a mixed mini-batch is read with one gather. Each memory is a read-only
-storage view, ``storage.sequential`` and ``storage.optimistic`` (:class:`BIERMemory`).
+physical rows ``[0, cap1)`` (a ring), the optimistic memory B2 in ``[cap1, cap1 +
+cap2)`` (a FIFO ring), so a mixed mini-batch is read with one gather. Each memory is a
+read-only storage view, ``storage.sequential`` and ``storage.optimistic``
+(:class:`BIERMemory`).
 
-:class:`~torchrl_bier.writers.BIERWriter` calls :meth:`BIERStorage.write_transitions`: the
-stride rule of B1 and the running-mean rule of B2 (:mod:`torchrl_bier.storages.admission`)
-decide which rows go where; the index of every input row is returned (``-1``: stored
-nowhere). Time order: row order for a flat ``[N]`` batch; for ``[num_envs, T]`` (a
-collector's layout), step ``t`` of all environments before step ``t + 1``. Trajectories
-are ``("collector", "traj_ids")`` when present, else each environment's stream split after
-``("next", "done")`` and at ``"is_init"``. The admission state lives in the storage (see
-docs/design-notes.md#storages-bier), so extend the buffer from one process only.
+:class:`~torchrl_bier.writers.BIERWriter` calls :meth:`BIERStorage.write_transitions`:
+the stride rule of B1 and the running-mean rule of B2
+(:mod:`torchrl_bier.storages.admission`) decide which rows go where; the index of every
+input row is returned (``-1``: stored nowhere). Time order: row order for a flat ``[N]``
+batch; for ``[num_envs, T]`` (a collector's layout), step ``t`` of all environments
+before step ``t + 1``. Trajectories are ``("collector", "traj_ids")`` when present, else
+each environment's stream split after ``("next", "done")`` and at ``"is_init"``. The
+admission state lives in the storage (see docs/design-notes.md#storages-bier), so extend
+the buffer from one process only.
 
 Examples:
     >>> import torch
@@ -196,15 +198,16 @@ class BIERStorage(LazyTensorStorage):
         optimistic_capacity (int): capacity of B2 (FIFO). Defaults to 10,000.
         stride (int): B1 keeps one transition out of ``stride`` of each trajectory, from
             its first row (kept). Defaults to 2.
-        reward_window (int): B2 admits a transition when its reward is ``>=`` the mean of
-            the stream's previous ``reward_window`` rewards. Defaults to 50,000.
+        reward_window (int): B2 admits a transition when its reward is ``>=`` the mean
+            of the stream's previous ``reward_window`` rewards. Defaults to 50,000.
         reward_key (NestedKey): the reward B2 reads. Defaults to ``("next", "reward")``.
         memories (str): ``"both"`` (BIER), ``"sequential"`` or ``"optimistic"`` (the
             paper's ablations). Defaults to ``"both"``.
         reward_tie_rtol (float): relative tolerance under which a reward equal to the
             running mean up to rounding is admitted. Defaults to 1e-9.
-        nonfinite_rewards (str): ``"raise"`` (``ValueError``, nothing stored) or ``"drop"``
-            (see docs/design-notes.md#storages-bier). Defaults to ``"raise"``.
+        nonfinite_rewards (str): ``"raise"`` (``ValueError``, nothing stored) or
+            ``"drop"`` (see docs/design-notes.md#storages-bier). Defaults to
+            ``"raise"``.
         device (torch.device): storage device. Defaults to ``"cpu"``.
 
     Write through :class:`~torchrl_bier.writers.BIERWriter`. A row kept by both memories
@@ -315,11 +318,12 @@ class BIERStorage(LazyTensorStorage):
     def end_trajectories(self) -> None:
         """Ends every open trajectory: the next rows of every environment start new ones.
 
-        Call it when the environments restart their episodes without the data saying so, e.g.
-        after a resume, whose new collector restarts its ``("collector", "traj_ids")`` at 0:
-        without the call, a new trajectory whose id equals an old open one would continue the
-        old one's stride phase and B1 sequences. The stored rows are unchanged (their
-        trajectory numbers are the storage's own and are never reused).
+        Call it when the environments restart their episodes without the data saying so,
+        e.g. after a resume, whose new collector restarts its ``("collector",
+        "traj_ids")`` at 0: without the call, a new trajectory whose id equals an old
+        open one would continue the old one's stride phase and B1 sequences. The stored
+        rows are unchanged (their trajectory numbers are the storage's own and are never
+        reused).
 
         Examples:
             >>> import torch
@@ -387,7 +391,8 @@ class BIERStorage(LazyTensorStorage):
 
     def get(self, index) -> Any:
         """Reads rows: an int or tensor index is a physical row (B1 in ``[0, cap1)``, B2 in
-        ``[cap1, cap1 + cap2)``, what ``rb.extend`` and the sampler return); a slice runs over
+        ``[cap1, cap1 + cap2)``, what ``rb.extend`` and the sampler return); a slice
+        runs over
         :meth:`stored_rows`, so ``storage[:]`` reads every stored row."""
         if not self.initialized:
             raise RuntimeError("Cannot get elements out of an empty BIERStorage.")
@@ -396,7 +401,8 @@ class BIERStorage(LazyTensorStorage):
         return self._storage[index]
 
     def _rand_given_ndim(self, batch_size: int) -> torch.Tensor:
-        # uniform over every stored row of both memories (used by TorchRL's RandomSampler)
+        # uniform over every stored row of both memories (used by TorchRL's
+        # RandomSampler)
         n1, n2 = self._state.lens
         if n1 + n2 == 0:
             raise RuntimeError("Cannot sample from an empty BIERStorage.")
@@ -424,8 +430,8 @@ class BIERStorage(LazyTensorStorage):
         """B1's stride rule and trajectory links, without changing any state.
 
         Returns ``(keep, numbers, links, state)``: the keep mask in time-major order
-        ``[T * E]``, the trajectory number and predecessor slot of each kept row, and the
-        admission state to commit once the whole batch is accepted.
+        ``[T * E]``, the trajectory number and predecessor slot of each kept row, and
+        the admission state to commit once the whole batch is accepted.
         """
         shape = torch.Size([num_envs, steps])
         done = _row_flags(data, DONE_KEY, shape)
@@ -549,10 +555,11 @@ class BIERStorage(LazyTensorStorage):
 
     def trajectory_links(self) -> tuple[torch.Tensor, torch.Tensor]:
         """``(numbers, previous)`` of B1's slots: each stored row's trajectory number (assigned by
-        the storage, never reused) and the slot of the previous stored row of the same trajectory
-        (``-1``: the trajectory's first stored row). Slots not yet written hold ``-1``. A link
-        whose target slot has since been overwritten is stale: the target then holds a younger
-        row (see :func:`~torchrl_bier.samplers.recency.sample_trajectory_runs`).
+        the storage, never reused) and the slot of the previous stored row of the same
+        trajectory (``-1``: the trajectory's first stored row). Slots not yet written
+        hold ``-1``. A link whose target slot has since been overwritten is stale: the
+        target then holds a younger row (see
+        :func:`~torchrl_bier.samplers.recency.sample_trajectory_runs`).
 
         Examples:
             >>> import torch
@@ -581,7 +588,8 @@ class BIERStorage(LazyTensorStorage):
 
         Returns ``(sources, slots, segments)``: the flat input row and the physical
         row of each stored row, and the contiguous runs ``(first_row, begin, end)``
-        of physical rows that ``sources[begin:end]`` fill (two runs when the ring wraps).
+        of physical rows that ``sources[begin:end]`` fill (two runs when the ring
+        wraps).
         """
         cap = self._capacities[memory]
         pos = np.flatnonzero(mask_tm.numpy())
@@ -645,7 +653,8 @@ class BIERStorage(LazyTensorStorage):
         """Copies the kept input rows into their physical rows (one pass per leaf and run).
 
         The rows' ``"index"`` is not stored (a sample gets it from the sampler, as
-        TorchRL's buffers do), which keeps a stored row no larger than the stock buffer's.
+        TorchRL's buffers do), which keeps a stored row no larger than the stock
+        buffer's.
         """
         pairs = self._leaf_pairs(flat) if self.initialized else None
         if pairs is None:

@@ -3,9 +3,9 @@
 Every default used by :mod:`torchrl_bier.storages`, :mod:`torchrl_bier.samplers`,
 :mod:`torchrl_bier.writers` and :mod:`torchrl_bier.replay_buffers` is read from
 :data:`BIER_SETTINGS` (BIER's storage and sampler settings, :class:`BIERSettings`) or
-:data:`BIER_DEFAULTS` (capacities, batch size, the baselines). The source of each number is given beside it
-(Chaffre et al., IEEE Access 2023, section IV, "paper"; Wang & Ross 2019, "ERE";
-``shared/reference/paper-spec.md``, "reading").
+:data:`BIER_DEFAULTS` (capacities, batch size, the baselines). The source of each number
+is given beside it (Chaffre et al., IEEE Access 2023, section IV, "paper"; Wang & Ross
+2019, "ERE"; ``shared/reference/paper-spec.md``, "reading").
 
 Examples:
     >>> from torchrl_bier.storages.defaults import BIER_DEFAULTS, BIER_SETTINGS
@@ -62,12 +62,14 @@ class BIERSettings:
             trajectory, the paper's "incomplete sequences"; see ``BIERSampler``).
         sequence_length: longest run of the ``"sequences"`` rule (reading: 16).
         sequence_weighting: age weighting of a run's newest row: ``"exponential"`` (by
-            ``exponential_half_life``) or ``"window"`` (uniform over ``sequence_window``).
+            ``exponential_half_life``) or ``"window"`` (uniform over
+            ``sequence_window``).
         sequence_window: the ``"window"`` weighting's number of newest rows.
-        ere_eta, ere_c_min, ere_horizon: ERE's decay per 1000 updates, smallest window and
-            exponent scale, c_k = N eta^(k horizon / K) (ERE: 0.996, 5000, 1000).
+        ere_eta, ere_c_min, ere_horizon: ERE's decay per 1000 updates, smallest window
+            and exponent scale, c_k = N eta^(k horizon / K) (ERE: 0.996, 5000, 1000).
         exponential_half_life: age (in B1 rows) at which the exponential weights halve.
-        slice_len, slice_window: run length and recent-row window of the ``"slices"`` rule.
+        slice_len, slice_window: run length and recent-row window of the ``"slices"``
+            rule.
         shuffle: return a batch's rows in random order (SAC v1's stock loss splits it).
 
     Examples:
@@ -106,7 +108,8 @@ class BIERSettings:
         return {name: getattr(self, name) for name in SAMPLER_FIELDS}
 
 
-#: The :class:`BIERSettings` fields that the storage takes (the others are the sampler's).
+#: The :class:`BIERSettings` fields that the storage takes (the others are the
+#: sampler's).
 STORAGE_FIELDS = (
     "optimistic_capacity",
     "stride",
@@ -133,7 +136,8 @@ class BIERDefaults:
         cer_capacity: capacity of the CER and uniform baselines (paper: 1,000,000).
         per_alpha: PrioritizedSampler alpha of the PER baseline (Schaul et al.: 0.6).
         per_beta: PrioritizedSampler beta of the PER baseline (Schaul et al.: 0.4).
-        per_priority_key: TensorDict key holding the PER priority (TorchRL: ``"td_error"``).
+        per_priority_key: TensorDict key holding the PER priority (TorchRL:
+            ``"td_error"``).
     """
 
     sequential_capacity: int = 1_000_000

@@ -1,16 +1,17 @@
 """Atomic, safe-to-open checkpoints and the random-number-generator states they carry.
 
 A checkpoint is one ``torch.save`` file holding ``{"format": "torchrl-bier-checkpoint",
-"version": 1, "state": state}``. It is written to a temporary file in the same folder, flushed to
-disk, then renamed over the previous one (``os.replace`` is atomic on POSIX), so a run killed at
-any moment, or a write that fails (disk full, read-only folder), leaves either the old or the new
-checkpoint, never a torn one, and no temporary file.
+"version": 1, "state": state}``. It is written to a temporary file in the same folder,
+flushed to disk, then renamed over the previous one (``os.replace`` is atomic on POSIX),
+so a run killed at any moment, or a write that fails (disk full, read-only folder),
+leaves either the old or the new checkpoint, never a torn one, and no temporary file.
 
-Loading never runs code: :func:`load_checkpoint` reads with ``torch.load(weights_only=True)``,
-which only rebuilds tensors and plain containers (dict, list, tuple, str, numbers, None), and
-checks the format marker. Everything a checkpoint holds must therefore be of those types (the
-generator states of :func:`global_rng_state` are; :func:`save_checkpoint` refuses a state that
-the loader would refuse, before it replaces anything).
+Loading never runs code: :func:`load_checkpoint` reads with
+``torch.load(weights_only=True)``, which only rebuilds tensors and plain containers
+(dict, list, tuple, str, numbers, None), and checks the format marker. Everything a
+checkpoint holds must therefore be of those types (the generator states of
+:func:`global_rng_state` are; :func:`save_checkpoint` refuses a state that the loader
+would refuse, before it replaces anything).
 
 Examples:
     >>> import tempfile, os
@@ -55,7 +56,8 @@ __all__ = [
 
 #: The format marker of every checkpoint file written by :func:`save_checkpoint`.
 CHECKPOINT_FORMAT = "torchrl-bier-checkpoint"
-#: The version of the layout ``{"format", "version", "state"}`` (bumped when it changes).
+#: The version of the layout ``{"format", "version", "state"}`` (bumped when it
+#: changes).
 CHECKPOINT_VERSION = 1
 
 _PLAIN = (
@@ -118,14 +120,15 @@ def save_checkpoint(path: str, state: dict[str, Any]) -> None:
 
     Args:
         path: the checkpoint file; its folder is created if missing.
-        state: a dict of tensors and plain containers and values (what ``weights_only`` loads).
+        state: a dict of tensors and plain containers and values (what ``weights_only``
+            loads).
 
     Raises:
-        OSError: the write failed (disk full, read-only folder, ...): the message names ``path``,
-            the original error is the ``__cause__``; the previous checkpoint is left byte-identical
-            and no temporary file remains.
-        TypeError: ``state`` holds objects that :func:`load_checkpoint` would refuse (named, with
-            their key paths); nothing is replaced.
+        OSError: the write failed (disk full, read-only folder, ...): the message names
+            ``path``, the original error is the ``__cause__``; the previous checkpoint
+            is left byte-identical and no temporary file remains.
+        TypeError: ``state`` holds objects that :func:`load_checkpoint` would refuse
+            (named, with their key paths); nothing is replaced.
     """
     if not isinstance(state, dict):
         raise TypeError(f"state must be a dict, got {type(state).__name__}")
@@ -162,8 +165,9 @@ def save_checkpoint(path: str, state: dict[str, Any]) -> None:
         with contextlib.suppress(OSError):
             os.unlink(tmp)
         raise
-    # make the rename itself durable; the file's content already is (fsync above), and a rename
-    # lost in a crash leaves the previous checkpoint, so a failure here is not an error
+    # make the rename itself durable; the file's content already is (fsync above), and a
+    # rename lost in a crash leaves the previous checkpoint, so a failure here is not an
+    # error
     with contextlib.suppress(OSError, AttributeError):
         dir_fd = os.open(folder, os.O_RDONLY)
         try:
@@ -180,9 +184,11 @@ def load_checkpoint(path: str) -> dict[str, Any]:
 
     Raises:
         FileNotFoundError: no file at ``path``.
-        CheckpointError: the file is not a torchrl-bier checkpoint (not a ``torch.save`` file, no
-            or another format marker, a newer version), or it holds objects other than tensors and
-            plain containers (a pickle that would run code, say): they are refused, not run.
+        CheckpointError: the file is not a torchrl-bier checkpoint (not a ``torch.save``
+            file, no or another format marker, a newer version), or it holds objects
+            other than tensors and
+            plain containers (a pickle that would run code, say): they are refused, not
+                run.
     """
     if not os.path.isfile(path):
         raise FileNotFoundError(f"no checkpoint at {path!r}.")
@@ -239,9 +245,9 @@ def load_checkpoint(path: str) -> dict[str, Any]:
 def global_rng_state() -> dict[str, Any]:
     """The states of torch's, numpy's and Python's global generators, as tensors and ints.
 
-    numpy's legacy ``MT19937`` state (an array, normally refused by the safe loader) is stored as
-    an int64 tensor of its 624 words plus ints and a float; Python's is its tuple of ints.
-    :func:`set_global_rng_state` restores all three exactly.
+    numpy's legacy ``MT19937`` state (an array, normally refused by the safe loader) is
+    stored as an int64 tensor of its 624 words plus ints and a float; Python's is its
+    tuple of ints. :func:`set_global_rng_state` restores all three exactly.
 
     Examples:
         >>> import numpy as np
@@ -296,9 +302,10 @@ def seed_everything(seed: int) -> None:
 def load_policy(checkpoint_path: str):
     """Rebuilds the actor of a training checkpoint and the run's configuration.
 
-    Returns ``(actor, config)``: the trained SAC policy (a TorchRL ``ProbabilisticActor``) and the
-    :class:`~torchrl_bier.training.config.TrainConfig` of the run (what ``torchrl-bier evaluate``
-    needs to build the matching evaluation environment).
+    Returns ``(actor, config)``: the trained SAC policy (a TorchRL
+    ``ProbabilisticActor``) and the :class:`~torchrl_bier.training.config.TrainConfig`
+    of the run (what ``torchrl-bier evaluate`` needs to build the matching evaluation
+    environment).
     """
     state = load_checkpoint(checkpoint_path)
     config = TrainConfig.from_dict(state["config"])

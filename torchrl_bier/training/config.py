@@ -2,15 +2,15 @@
 
 Every default of a training run lives here (the agent's hyper-parameters live in
 :class:`torchrl_bier.agents.sac.SACAgentConfig`, which this module nests). A preset is a
-function returning a fresh :class:`TrainConfig` (plain dataclasses); any field of it can be
-overridden from the command line with ``key=value`` pairs using dotted paths
-(``buffer.kind=cer``, ``agent.lr=1e-3``, ``total_frames=20000``). The overrides are merged by
-OmegaConf, as in TorchRL's Hydra-configured examples: the preset becomes a structured config
-(:func:`omegaconf.OmegaConf.structured`), each value is parsed by OmegaConf's grammar and
-type-checked against its field, and the result is converted back to the dataclasses.
-:meth:`TrainConfig.validate` then checks ranges and choices. Every error in the user's input
-is a :class:`ConfigError` naming the key and what it accepts (the command line exits with
-status 2 on it).
+function returning a fresh :class:`TrainConfig` (plain dataclasses); any field of it can
+be overridden from the command line with ``key=value`` pairs using dotted paths
+(``buffer.kind=cer``, ``agent.lr=1e-3``, ``total_frames=20000``). The overrides are
+merged by OmegaConf, as in TorchRL's Hydra-configured examples: the preset becomes a
+structured config (:func:`omegaconf.OmegaConf.structured`), each value is parsed by
+OmegaConf's grammar and type-checked against its field, and the result is converted back
+to the dataclasses. :meth:`TrainConfig.validate` then checks ranges and choices. Every
+error in the user's input is a :class:`ConfigError` naming the key and what it accepts
+(the command line exits with status 2 on it).
 
 Examples:
     >>> from torchrl_bier.training.config import get_preset, apply_overrides
@@ -43,8 +43,9 @@ from torchrl_bier.samplers import BIERSampler
 from torchrl_bier.storages import BIERStorage
 from torchrl_bier.storages.defaults import BIER_DEFAULTS, BIERSettings
 
-#: The tasks the trainer knows. ``"uuv"`` is the RexROV2 pole-placement task of the paper;
-#: the others are the gymnasium MuJoCo tasks of the paper's ablation (section VI, today ``-v5``).
+#: The tasks the trainer knows. ``"uuv"`` is the RexROV2 pole-placement task of the
+#: paper; the others are the gymnasium MuJoCo tasks of the paper's ablation (section VI,
+#: today ``-v5``).
 MUJOCO_TASKS = (
     "InvertedPendulum-v5",
     "InvertedDoublePendulum-v5",
@@ -54,7 +55,8 @@ MUJOCO_TASKS = (
 )
 TASKS = ("uuv",) + MUJOCO_TASKS
 
-#: Replay buffers selectable with ``buffer.kind`` (see :func:`torchrl_bier.make_replay_buffer`).
+#: Replay buffers selectable with ``buffer.kind`` (see
+#: :func:`torchrl_bier.make_replay_buffer`).
 BUFFER_KINDS = REPLAY_BUFFER_KINDS
 EXPLORATION_KINDS = ("param_noise", "none")
 _NOISE = ParameterNoiseConfig()  # the paper's sigma_0, delta, alpha (section V-B)
@@ -64,8 +66,8 @@ class ConfigError(ValueError):
     """The user's input is invalid: a preset name, a ``key=value`` override, a field's value or
     range, a resume with another configuration, a file or a policy that does not exist.
 
-    The message names the key (or the file) and what is allowed. ``torchrl-bier`` prints it and
-    exits with status 2; any other exception is a bug and shows its traceback.
+    The message names the key (or the file) and what is allowed. ``torchrl-bier`` prints
+    it and exits with status 2; any other exception is a bug and shows its traceback.
     """
 
 
@@ -73,14 +75,16 @@ class ConfigError(ValueError):
 class BufferConfig(BIERSettings):
     """Replay-buffer settings: the buffer kind, its capacity, and every BIER setting.
 
-    Every field of :class:`~torchrl_bier.storages.defaults.BIERSettings` (declared once there,
-    with its default and source: the paper's, or a documented reading) is a field of this
-    section, so ``torchrl-bier train buffer.<field>=...`` reaches every storage and sampler
-    setting of BIER. Frozen: the command line replaces the section with a modified copy.
+    Every field of :class:`~torchrl_bier.storages.defaults.BIERSettings` (declared once
+    there, with its default and source: the paper's, or a documented reading) is a field
+    of this section, so ``torchrl-bier train buffer.<field>=...`` reaches every storage
+    and sampler setting of BIER. Frozen: the command line replaces the section with a
+    modified copy.
 
     Attributes:
         kind: one of :data:`BUFFER_KINDS`.
-        capacity: capacity of the main memory (B1 for BIER, the single memory otherwise).
+        capacity: capacity of the main memory (B1 for BIER, the single memory
+            otherwise).
     """
 
     kind: str = "bier"
@@ -137,38 +141,48 @@ class ExplorationConfig:
 class TrainConfig:
     """One training run: task, agent, buffer, schedule, evaluation, logging and checkpoints.
 
-    The defaults are the paper's UUV run (one vehicle, 500 steps a batch, 5,000 random warm-up
-    steps, one update per step, SAC v1, BIER, parameter noise); the presets change only what
-    they name.
+    The defaults are the paper's UUV run (one vehicle, 500 steps a batch, 5,000 random
+    warm-up steps, one update per step, SAC v1, BIER, parameter noise); the presets
+    change only what they name.
 
     Attributes:
         task: ``"uuv"`` or a gymnasium MuJoCo id from :data:`MUJOCO_TASKS`.
-        scenario: UUV scenario used for training (``"train"`` is the paper's distribution).
-        num_envs: vehicles simulated together in one batched env (UUV), or gymnasium copies in a
-            ``SerialEnv`` (MuJoCo; 1 is the usual setting).
-        total_frames: environment steps collected in total (all envs counted); an upper bound
-            when ``total_episodes`` is set.
-        total_episodes: stop at the first collector-batch boundary at which at least this many
-            training episodes have finished (0: off, ``total_frames`` alone decides).
+        scenario: UUV scenario used for training (``"train"`` is the paper's
+            distribution).
+        num_envs: vehicles simulated together in one batched env (UUV), or gymnasium
+            copies in a ``SerialEnv`` (MuJoCo; 1 is the usual setting).
+        total_frames: environment steps collected in total (all envs counted); an upper
+            bound when ``total_episodes`` is set.
+        total_episodes: stop at the first collector-batch boundary at which at least
+            this many training episodes have finished (0: off, ``total_frames`` alone
+            decides).
         frames_per_batch: environment steps per collector batch (all envs counted).
-        init_random_frames: warm-up steps with uniformly random actions before learning starts.
-        utd_ratio: gradient updates per collected environment step (update-to-data ratio).
-        eval_every_frames: deterministic evaluation period (0 disables periodic evaluation).
+        init_random_frames: warm-up steps with uniformly random actions before learning
+            starts.
+        utd_ratio: gradient updates per collected environment step (update-to-data
+            ratio).
+        eval_every_frames: deterministic evaluation period (0 disables periodic
+            evaluation).
         eval_episodes: episodes per periodic evaluation.
-        checkpoint_every_updates: checkpoint period in gradient updates (0: only at the end).
+        checkpoint_every_updates: checkpoint period in gradient updates (0: only at the
+            end).
         log_dir: root of the run folders; the run is written to ``log_dir/run_name``.
-        tensorboard: also log through TorchRL's TensorboardLogger (needs ``tensorboard``).
+        tensorboard: also log through TorchRL's TensorboardLogger (needs
+            ``tensorboard``).
         progress: show a tqdm progress bar.
         normalize_observation: UUV only: scale the poles to [-1, 1] and the wrench by
-            its per-axis limits in the observation (:class:`torchrl_bier.envs.UUVObservation`;
-            a reading, see docs/design-notes.md#training-config). ``False``: raw values.
+            its per-axis limits in the observation
+            (:class:`torchrl_bier.envs.UUVObservation`; a reading, see
+            docs/design-notes.md#training-config). ``False``: raw values.
         uuv_task: UUV only: the task's reward and success rule
-            (:class:`~torchrl_bier.envs.task.UUVTaskConfig`; the paper's by default). From
+            (:class:`~torchrl_bier.envs.task.UUVTaskConfig`; the paper's by default).
+            From
             the command line: ``task.<field>=...`` (``task=...`` alone names the task).
         action_mode: UUV only: ``"absolute"`` (the paper: the action is the 18 poles) or
             ``"residual"`` (beyond the paper: ``a`` in [-1, 1]^18 scales the tuned fixed
             PID's poles, ``tau = clamp(tau_pid exp(residual_scale a))``; the untrained
-            deterministic policy is the fixed PID). See :func:`~torchrl_bier.envs.make_uuv_env`.
+            deterministic policy is the fixed PID). See
+            :func:`~torchrl_bier.envs.make_uuv_env`.
         residual_scale: UUV only, ``"residual"``: ``kappa`` > 0 (default ``ln 3``).
         compile_env: UUV only: ``torch.compile`` the training env's physics step
             (``make_uuv_env(compile=True)``); worth it for long runs.
@@ -282,8 +296,9 @@ class TrainConfig:
     def from_dict(cls, data: dict[str, Any]) -> TrainConfig:
         """The configuration saved by :meth:`to_dict` (a checkpoint's, a shipped policy's).
 
-        Merged into the defaults by OmegaConf with its type checks; keys this version does not
-        know (a field since removed) are ignored, missing ones take their defaults.
+        Merged into the defaults by OmegaConf with its type checks; keys this version
+        does not know (a field since removed) are ignored, missing ones take their
+        defaults.
         """
         schema = _schema(cls())
         return OmegaConf.to_object(OmegaConf.merge(schema, _known(schema, data)))
@@ -307,11 +322,11 @@ def _known(schema: DictConfig, data: dict[str, Any]) -> dict[str, Any]:
 # --------------------------------------------------------------------------------------------
 def _uuv_paper() -> TrainConfig:
     """The paper's UUV run: 3000 episodes (at most 500 steps each), one vehicle, SAC v1 with each Q
-    network regressed on the whole mini-batch (Eq. 13), BIER with B1's trajectory sequences,
-    parameter noise.
+    network regressed on the whole mini-batch (Eq. 13), BIER with B1's trajectory
+    sequences, parameter noise.
 
-    The paper gives no warm-up length nor update-to-data ratio: we read one update per step and
-    5,000 random warm-up steps (10 episodes).
+    The paper gives no warm-up length nor update-to-data ratio: we read one update per
+    step and 5,000 random warm-up steps (10 episodes).
     """
     return TrainConfig(  # the other fields' defaults are the paper's (see TrainConfig)
         total_episodes=3000,  # total_frames = 3000 x 500 is then an upper bound
@@ -326,9 +341,10 @@ def _uuv_quick() -> TrainConfig:
 
     16 vehicles, 32,000 steps, one update every two steps. BIER, the networks and the
     optimiser are the paper's; SAC v2 with automatic temperature, no parameter noise, a
-    normalised observation, BIER scaled to the run, ``task.success_mode="terminal_value"``
-    and ``action_mode="residual"`` are not (why: docs/design-notes.md#training-config).
-    ``uuv-paper`` keeps all of the paper's settings.
+    normalised observation, BIER scaled to the run,
+    ``task.success_mode="terminal_value"`` and ``action_mode="residual"`` are not (why:
+    docs/design-notes.md#training-config). ``uuv-paper`` keeps all of the paper's
+    settings.
     """
     return TrainConfig(
         action_mode="residual",
@@ -352,8 +368,8 @@ def _uuv_quick() -> TrainConfig:
 def _uuv_study() -> TrainConfig:
     """The UUV study's runs: ``uuv-quick`` for 240,000 steps with the paper's buffers.
 
-    The paper's B1 (1,000,000, stride 2, trajectory sequences), B2 (10,000, window 50,000)
-    and CER capacity; evaluation every 16,000 steps (see
+    The paper's B1 (1,000,000, stride 2, trajectory sequences), B2 (10,000, window
+    50,000) and CER capacity; evaluation every 16,000 steps (see
     docs/design-notes.md#training-config).
     """
     return dataclasses.replace(
@@ -404,7 +420,8 @@ def get_preset(name: str) -> TrainConfig:
     return PRESETS[name]()
 
 
-#: ``task.<field>`` on the command line sets a field of the UUV task (``task`` alone: the task).
+#: ``task.<field>`` on the command line sets a field of the UUV task (``task`` alone:
+#: the task).
 _ALIASES = {"task": "uuv_task"}
 #: What a value of each OmegaConf node type must be, as the error messages say it.
 _EXPECTED = {int: "an integer", float: "a number", bool: "a boolean", str: "a string"}
@@ -435,10 +452,10 @@ def _node(schema: DictConfig, path: str):
 def _value(text: str, node) -> Any:
     """``text`` parsed for ``node`` by OmegaConf's grammar (YAML scalars, ``null``, ``[a, b]``).
 
-    A string field takes ``text`` as written (``run_name=1e3`` is ``"1e3"``, ``run_name=`` is
-    ``""``). Spellings of the earlier parser stay accepted: ``a,b`` for a tuple field, ``none``
-    for an optional field, an integral float (``2e4``) for an integer field and an integer for
-    a number field (``agent.target_entropy=-3``).
+    A string field takes ``text`` as written (``run_name=1e3`` is ``"1e3"``,
+    ``run_name=`` is ``""``). Spellings of the earlier parser stay accepted: ``a,b`` for
+    a tuple field, ``none`` for an optional field, an integral float (``2e4``) for an
+    integer field and an integer for a number field (``agent.target_entropy=-3``).
     """
     allowed = typing.get_args(node._metadata.ref_type) or (node._metadata.ref_type,)
     if node._is_optional() and text.lower() == "none":
@@ -474,16 +491,16 @@ def _config_error(
 def apply_overrides(config: TrainConfig, overrides: list[str]) -> TrainConfig:
     """``config`` with ``key=value`` overrides merged in (OmegaConf structured configs).
 
-    Keys are dotted paths into the nested dataclasses (``buffer.kind=cer``, ``agent.lr=1e-3``;
-    ``task.<field>`` is a field of the UUV task, ``task=...`` alone names the task). The values
-    are parsed by OmegaConf and checked against each field's type; the ranges and choices are
-    checked by :meth:`TrainConfig.validate`. Returns a new :class:`TrainConfig` (``config`` is
-    not changed).
+    Keys are dotted paths into the nested dataclasses (``buffer.kind=cer``,
+    ``agent.lr=1e-3``; ``task.<field>`` is a field of the UUV task, ``task=...`` alone
+    names the task). The values are parsed by OmegaConf and checked against each field's
+    type; the ranges and choices are checked by :meth:`TrainConfig.validate`. Returns a
+    new :class:`TrainConfig` (``config`` is not changed).
 
     Raises:
-        ConfigError: an item without ``=`` (``override ... must look like key=value``), an
-            unknown key (``unknown configuration key 'x'``) or a value of the wrong type
-            (``seed expects an integer, got 'abc'``).
+        ConfigError: an item without ``=`` (``override ... must look like key=value``),
+            an unknown key (``unknown configuration key 'x'``) or a value of the wrong
+            type (``seed expects an integer, got 'abc'``).
 
     Examples:
         >>> cfg = apply_overrides(

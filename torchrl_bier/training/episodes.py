@@ -1,12 +1,13 @@
 """Per-episode statistics accumulated across collector batches.
 
-Episodes of a batched environment span several collector batches and end at different steps.
-:class:`EpisodeTracker` keeps running sums per environment and emits one record per finished
-episode: return, length and, for the UUV task, the paper's RMSE and normalised return
-(``../shared/reference/paper-spec.md`` section 6):
+Episodes of a batched environment span several collector batches and end at different
+steps. :class:`EpisodeTracker` keeps running sums per environment and emits one record
+per finished episode: return, length and, for the UUV task, the paper's RMSE and
+normalised return (``../shared/reference/paper-spec.md`` section 6):
 
 - RMSE of an episode = sqrt(mean over its steps of e_L2^2);
-- normalised return = mean over its steps of exp(-(C2 e_L2)^2) = r_t / C1 without the bonus.
+- normalised return = mean over its steps of exp(-(C2 e_L2)^2) = r_t / C1 without the
+  bonus.
 
 Examples:
     >>> import torch
@@ -31,8 +32,8 @@ class EpisodeTracker:
 
     Args:
         num_envs: number of environments in the batch (first dimension of the data).
-        error_key: key under ``"next"`` of the per-step error norm e_L2 (``"e_l2"`` for the UUV
-            task), or ``None`` for tasks without one (MuJoCo).
+        error_key: key under ``"next"`` of the per-step error norm e_L2 (``"e_l2"`` for
+            the UUV task), or ``None`` for tasks without one (MuJoCo).
         error_scale: C2 of the paper's reward; only used with ``error_key``.
         success_key: key under ``"next"`` of a per-step success flag, or ``None``.
     """
@@ -88,7 +89,8 @@ class EpisodeTracker:
             success = data["next", self.success_key].reshape(self.num_envs, -1)
         finished = []
         steps = reward.shape[1]
-        # A python loop over time only (T is the batch length); everything else is vectorised.
+        # A python loop over time only (T is the batch length); everything else is
+        # vectorised.
         for t in range(steps):
             self._ret += reward[:, t]
             self._len += 1

@@ -1,12 +1,12 @@
 """Deterministic evaluation of trained policies and of the fixed-PID baseline (paper Table 1).
 
 The UUV metrics are those of :func:`torchrl_bier.envs.metrics.evaluate_controller`
-(spec section 6): mean RMSE per step under both readings ((a) ``sqrt(mean_t e_L2^2)``, (b)
-``mean_t e_L2 / sqrt(6)``; the paper's magnitudes suggest (b)), normalised mean return +- std,
-success rate and mean time to success over K episodes, all episodes of a scenario simulated
-together as one batched environment. Episodes run the full 500 steps by default (the Table-1
-metric); ``terminate_on_success=True`` gives the earlier reading (episodes end at success),
-labelled as such in the tables.
+(spec section 6): mean RMSE per step under both readings ((a) ``sqrt(mean_t e_L2^2)``,
+(b) ``mean_t e_L2 / sqrt(6)``; the paper's magnitudes suggest (b)), normalised mean
+return +- std, success rate and mean time to success over K episodes, all episodes of a
+scenario simulated together as one batched environment. Episodes run the full 500 steps
+by default (the Table-1 metric); ``terminate_on_success=True`` gives the earlier reading
+(episodes end at success), labelled as such in the tables.
 
 Examples:
     >>> from torchrl_bier.envs.baseline import fixed_pid_poles
@@ -32,7 +32,8 @@ from torchrl_bier.envs.scenarios import TABLE_SCENARIOS
 from torchrl_bier.training.config import TrainConfig
 from torchrl_bier.training.tasks import uuv_env_kwargs
 
-#: The scalar metrics of a UUV evaluation (:func:`evaluate_policy`'s keys, the table's columns).
+#: The scalar metrics of a UUV evaluation (:func:`evaluate_policy`'s keys, the table's
+#: columns).
 UUV_METRICS = (
     "rmse_mean",
     "rmse_std",
@@ -69,10 +70,11 @@ def evaluate_policy(
     """Scores ``actor`` deterministically on the run's task; returns scalar metrics.
 
     UUV: the Table-1 metric of :func:`evaluate_table` (full 500-step episodes), keys
-    :data:`UUV_METRICS` (``time_to_success_mean`` in steps, NaN when no episode succeeds), so
-    the trainer's learning curves and the tables agree. The UUV evaluation uses the paper's
-    task constants (horizon, success rule) whatever ``config.uuv_task`` says: Table 1 is defined
-    by the paper. Other tasks: ``return_mean``, ``return_std`` of deterministic episodes.
+    :data:`UUV_METRICS` (``time_to_success_mean`` in steps, NaN when no episode
+    succeeds), so the trainer's learning curves and the tables agree. The UUV evaluation
+    uses the paper's task constants (horizon, success rule) whatever ``config.uuv_task``
+    says: Table 1 is defined by the paper. Other tasks: ``return_mean``, ``return_std``
+    of deterministic episodes.
     """
     if config.is_uuv:
         from torchrl_bier.envs.metrics import evaluate_controller
@@ -120,17 +122,18 @@ def evaluate_table(
 ) -> list[dict[str, Any]]:
     """Evaluates each controller (18 fixed poles or a callable policy) on each scenario.
 
-    A value of ``controllers`` is a controller, or a ``(controller, env_kwargs)`` pair whose
-    ``env_kwargs`` (e.g. ``{"normalize_observation": True}``, as the policy was trained) are
-    forwarded to the evaluation environment. The same ``seed`` is used for every controller, so
-    they face the same episodes (common random numbers). ``terminate_on_success=False`` (default)
-    runs every episode for its 500 steps (the Table-1 metric); True ends episodes at success (the
-    training reading; rows get ``horizon="ends at success"``).
+    A value of ``controllers`` is a controller, or a ``(controller, env_kwargs)`` pair
+    whose ``env_kwargs`` (e.g. ``{"normalize_observation": True}``, as the policy was
+    trained) are forwarded to the evaluation environment. The same ``seed`` is used for
+    every controller, so they face the same episodes (common random numbers).
+    ``terminate_on_success=False`` (default) runs every episode for its 500 steps (the
+    Table-1 metric); True ends episodes at success (the training reading; rows get
+    ``horizon="ends at success"``).
 
-    Returns one row per (controller, scenario): ``controller, scenario, horizon, episodes``, then
-    ``rmse_mean, rmse_std`` (reading (a)), ``rmse_step_mean, rmse_step_std`` (reading (b)),
-    ``norm_return_mean, norm_return_std, success_rate, time_to_success_mean`` (steps of 0.05 s,
-    over the successful episodes; NaN if none).
+    Returns one row per (controller, scenario): ``controller, scenario, horizon,
+    episodes``, then ``rmse_mean, rmse_std`` (reading (a)), ``rmse_step_mean,
+    rmse_step_std`` (reading (b)), ``norm_return_mean, norm_return_std, success_rate,
+    time_to_success_mean`` (steps of 0.05 s, over the successful episodes; NaN if none).
     """
     from torchrl_bier.envs.metrics import evaluate_controller
 
@@ -179,9 +182,10 @@ def table_markdown(rows: list[dict[str, Any]]) -> str:
     """The paper's Table 1 layout: one row per scenario; per controller both RMSE readings,
     normalised return +- std, success rate and mean time to success (steps).
 
-    RMSE (a) = ``sqrt(mean_t e_L2^2)``, RMSE (b) = ``mean_t e_L2 / sqrt(6)`` (the paper's magnitudes
-    suggest (b)). A controller evaluated with episodes ending at success is labelled
-    ``"<name> [ends at success]"``; a time to success with no successful episode prints as ``-``.
+    RMSE (a) = ``sqrt(mean_t e_L2^2)``, RMSE (b) = ``mean_t e_L2 / sqrt(6)`` (the
+    paper's magnitudes suggest (b)). A controller evaluated with episodes ending at
+    success is labelled ``"<name> [ends at success]"``; a time to success with no
+    successful episode prints as ``-``.
     """
     names = list(dict.fromkeys(_label(r) for r in rows))
     scenarios = list(dict.fromkeys(r["scenario"] for r in rows))

@@ -1,8 +1,9 @@
 """Learning curves from run folders, in the style of the paper's figures (PNG, matplotlib).
 
-Each curve is the moving mean of a per-episode metric over a window of episodes (the paper uses
-100), with the moving standard deviation shaded. Runs sharing a label (e.g. several seeds of
-one buffer) are pooled: at each episode index the window holds that window of every run.
+Each curve is the moving mean of a per-episode metric over a window of episodes (the
+paper uses 100), with the moving standard deviation shaded. Runs sharing a label (e.g.
+several seeds of one buffer) are pooled: at each episode index the window holds that
+window of every run.
 
 Examples:
     >>> import tempfile
@@ -65,10 +66,11 @@ def plot_runs(
     """Plots one curve per label; ``runs`` maps a label to its run folders (seeds).
 
     ``reference`` draws dashed horizontal lines (e.g. the fixed PID's score). With
-    ``eval_metric`` (e.g. ``"eval/norm_return_mean"``, the trainer's periodic deterministic
-    full-horizon evaluation, the Table-1 metric) a second panel shows it against environment
-    steps (mean over the label's runs, min-max shaded), next to the training episodes' own
-    figures; runs that did not log it are left out of that panel. Returns the path.
+    ``eval_metric`` (e.g. ``"eval/norm_return_mean"``, the trainer's periodic
+    deterministic full-horizon evaluation, the Table-1 metric) a second panel shows it
+    against environment steps (mean over the label's runs, min-max shaded), next to the
+    training episodes' own figures; runs that did not log it are left out of that panel.
+    Returns the path.
     """
     import matplotlib
 

@@ -1,12 +1,12 @@
 """Shipped policies: trained actors as package data, with their provenance.
 
-A shipped policy is two files in ``torchrl_bier/data/policies/``: ``<name>.pt``, the actor's
-``state_dict`` (tensors only, read with ``torch.load(weights_only=True)``), and ``<name>.json``,
-its provenance (the run's configuration, preset, seed, steps, episodes, git commit, how it was
-selected and its evaluation). :func:`load_shipped_policy` rebuilds the actor from the two;
-``torchrl-bier evaluate --policy NAME`` and ``torchrl-bier demo`` use it.
-:func:`export_policy` writes them from a training checkpoint (``experiments/ship_policy.py``
-picks the run).
+A shipped policy is two files in ``torchrl_bier/data/policies/``: ``<name>.pt``, the
+actor's ``state_dict`` (tensors only, read with ``torch.load(weights_only=True)``), and
+``<name>.json``, its provenance (the run's configuration, preset, seed, steps, episodes,
+git commit, how it was selected and its evaluation). :func:`load_shipped_policy`
+rebuilds the actor from the two; ``torchrl-bier evaluate --policy NAME`` and
+``torchrl-bier demo`` use it. :func:`export_policy` writes them from a training
+checkpoint (``experiments/ship_policy.py`` picks the run).
 
 Examples:
     >>> names = shipped_policies()
@@ -75,8 +75,8 @@ def _actor(config: TrainConfig):
 def load_shipped_policy(name: str, *, folder: str | None = None):
     """``(actor, config, metadata)`` of a shipped policy.
 
-    Raises ``FileNotFoundError`` naming the policies that exist when ``name`` is not one of them,
-    and ``ValueError`` for a file that is not a torchrl-bier policy.
+    Raises ``FileNotFoundError`` naming the policies that exist when ``name`` is not one
+    of them, and ``ValueError`` for a file that is not a torchrl-bier policy.
     """
     folder = folder or policy_dir()
     names = shipped_policies(folder)
@@ -144,8 +144,9 @@ def update_policy_metadata(
 ) -> str:
     """Rewrites the provenance (``<name>.json``) of shipped policy ``name`` atomically, weights unchanged.
 
-    ``metadata`` must keep the policy's ``format``, ``name`` and ``config`` (a ``ValueError`` otherwise,
-    before anything is written). Returns the path of the JSON file.
+    ``metadata`` must keep the policy's ``format``, ``name`` and ``config`` (a
+    ``ValueError`` otherwise, before anything is written). Returns the path of the JSON
+    file.
     """
     folder = folder or policy_dir()
     if name not in shipped_policies(folder):

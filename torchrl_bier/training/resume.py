@@ -1,13 +1,14 @@
 """What a resumed run may change: the saved configuration against the requested one.
 
-A run's checkpoint holds the configuration it was started with. ``torchrl-bier train --resume``
-compares it with the configuration it is asked to run: a difference in any key that changes the
-learner (seed, learning rate, buffer, ...) is refused with a :class:`ResumeConfigError` listing
-the keys (the CLI exits with status 2), because continuing would make the run's record false.
-Only the keys of :data:`RESUMABLE_KEYS` (length of the run, logging, evaluation, checkpoint
-period, where the run lives) may change; those changes are recorded in the run's
-``resumes.jsonl``. A saved configuration that lacks a field added in a later version compares
-equal when the requested value is that field's default.
+A run's checkpoint holds the configuration it was started with. ``torchrl-bier train
+--resume`` compares it with the configuration it is asked to run: a difference in any
+key that changes the learner (seed, learning rate, buffer, ...) is refused with a
+:class:`ResumeConfigError` listing the keys (the CLI exits with status 2), because
+continuing would make the run's record false. Only the keys of :data:`RESUMABLE_KEYS`
+(length of the run, logging, evaluation, checkpoint period, where the run lives) may
+change; those changes are recorded in the run's ``resumes.jsonl``. A saved configuration
+that lacks a field added in a later version compares equal when the requested value is
+that field's default.
 
 Examples:
     >>> from torchrl_bier.training.config import get_preset
@@ -76,8 +77,8 @@ def config_differences(
 ) -> dict[str, tuple[Any, Any]]:
     """``{dotted key: (saved value, requested value)}`` for every key that differs.
 
-    A key missing from ``saved`` (a field added later) counts as equal when the requested value
-    is the field's default.
+    A key missing from ``saved`` (a field added later) counts as equal when the
+    requested value is the field's default.
     """
     mine = _flatten(requested.to_dict())
     theirs = _flatten(saved)

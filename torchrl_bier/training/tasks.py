@@ -22,8 +22,9 @@ def _make_gym(task: str, device: str) -> EnvBase:
 def uuv_env_kwargs(config: TrainConfig) -> dict:
     """The :func:`~torchrl_bier.envs.make_uuv_env` arguments a UUV policy of ``config`` acts through.
 
-    The training env, every evaluation env and a shipped policy's env take these, so that a
-    policy always sees the observation and the action mapping it was trained with.
+    The training env, every evaluation env and a shipped policy's env take these, so
+    that a policy always sees the observation and the action mapping it was trained
+    with.
 
     Examples:
         >>> from torchrl_bier.training.config import get_preset

@@ -2,7 +2,8 @@
 
 ``Collector`` -> ``buffer.extend`` -> gradient updates at an update-to-data ratio ->
 ``SoftUpdate`` (inside :meth:`SACAgent.update`) -> periodic deterministic evaluation ->
-atomic checkpoints. Logging goes through TorchRL's loggers (CSV always, TensorBoard on request).
+atomic checkpoints. Logging goes through TorchRL's loggers (CSV always, TensorBoard on
+request).
 
 Examples:
     >>> from torchrl_bier.training import Trainer, get_preset, apply_overrides
@@ -54,8 +55,9 @@ class Trainer:
     Args:
         config: the run's configuration (validated here).
         resume: continue from ``<run dir>/checkpoint.pt`` when it exists.
-        stop_after_iterations: stop (as if killed) after this many collector batches of this
-            call, without the final checkpoint; used by tests to simulate an interrupted run.
+        stop_after_iterations: stop (as if killed) after this many collector batches of
+            this call, without the final checkpoint; used by tests to simulate an
+            interrupted run.
         on_iteration: optional callback ``f(trainer, batch_index)`` after every batch.
     """
 
@@ -173,8 +175,9 @@ class Trainer:
         if self.noise is not None and state["noise"] is not None:
             self.noise.load_state_dict(state["noise"])
         self.tracker.load_state_dict(state["tracker"])
-        # Environments restart fresh episodes on resume: the episodes in flight are dropped, and
-        # the new collector's trajectory ids start again at 0, so B1's open trajectories end.
+        # Environments restart fresh episodes on resume: the episodes in flight are
+        # dropped, and the new collector's trajectory ids start again at 0, so B1's open
+        # trajectories end.
         self.tracker.reset()
         end_trajectories = getattr(self.buffer.storage, "end_trajectories", None)
         if end_trajectories is not None:
@@ -224,8 +227,8 @@ class Trainer:
     def _make_collector(self) -> Collector:
         cfg = self.config
         remaining = cfg.total_frames - self.frames
-        # The collector acts with a light copy-free view of the actor (same actions, less
-        # overhead per step); with parameter noise, of the noise's perturbed copy.
+        # The collector acts with a light copy-free view of the actor (same actions,
+        # less overhead per step); with parameter noise, of the noise's perturbed copy.
         policy = TanhNormalCollectionPolicy(
             self.noise.policy if self.noise is not None else self.agent.actor
         )
@@ -273,7 +276,8 @@ class Trainer:
                     time.perf_counter() - t_prev
                 )  # in the collector (env + policy)
                 n = data.numel()
-                # as collected ([num_envs, T] or [T]): the buffers see which rows are which step
+                # as collected ([num_envs, T] or [T]): the buffers see which rows are
+                # which step
                 self.buffer.extend(data)
                 self.frames += n
                 self.iterations += 1
@@ -322,10 +326,10 @@ class Trainer:
     def _explore(self, data: TensorDictBase, finished: int) -> None:
         """Adapts and resamples the parameter noise once per episode.
 
-        Reading for batched envs: "once per episode" is once every ``num_envs`` finished episodes
-        (the vehicles of the UUV task run in lockstep, so this is every 500 steps), checked at
-        collector-batch boundaries. The distance d(pi, pi~) is measured on the observations of
-        the batch just collected.
+        Reading for batched envs: "once per episode" is once every ``num_envs`` finished
+        episodes (the vehicles of the UUV task run in lockstep, so this is every 500
+        steps), checked at collector-batch boundaries. The distance d(pi, pi~) is
+        measured on the observations of the batch just collected.
         """
         if self.noise is None or self.frames < self.config.init_random_frames:
             return
