@@ -1,4 +1,5 @@
-"""What a bf16 matmul costs on this CPU at SAC's sizes, alone and between the ops around it (one thread).
+"""What a bf16 matmul costs on this CPU at SAC's sizes, alone and between the ops around
+it (one thread).
 
 Rows: a 256 x 256 x 256 product (batch 256 through a 256-wide hidden layer) and a 256 x 11 x 256
 one (Hopper's input layer), in fp32 and in bf16; then the 256^3 product followed by a LayerNorm,
@@ -58,7 +59,7 @@ def rows() -> list[tuple[str, float, float | None]]:
         t_op = bench(op)
         for dtype in ("fp32", "bf16"):
             f = mm[dtype]
-            both = bench(lambda: (f(), op()))
+            both = bench(lambda f=f, op=op: (f(), op()))
             out.append(
                 (
                     f"256^3 {dtype} matmul then {name}: measured / sum of parts",
@@ -83,7 +84,8 @@ def main(argv=None) -> None:
     )
     args = parser.parse_args(argv)
     print(
-        f"torch {torch.__version__}, threads 1, ONEDNN_MAX_CPU_ISA={os.environ.get('ONEDNN_MAX_CPU_ISA', 'default')}"
+        f"torch {torch.__version__}, threads 1, "
+        f"ONEDNN_MAX_CPU_ISA={os.environ.get('ONEDNN_MAX_CPU_ISA', 'default')}"
     )
     print("| row | us (fp32 / measured) | us (bf16 / sum) |")
     print("|---|---|---|")

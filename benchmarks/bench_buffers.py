@@ -98,7 +98,8 @@ def bytes_per_row(rb) -> float:
     sampler = rb.sampler
     for tree in ("_sum_tree", "_min_tree"):
         if hasattr(sampler, tree):
-            # float32 or float64 segment trees over the capacity (C++ objects: counted from their size)
+            # float32 or float64 segment trees over the capacity (C++ objects: counted
+            # from their size)
             total += (
                 2
                 * storage.max_size
@@ -146,9 +147,13 @@ def main() -> None:
     torch.set_num_threads(1)
     batches = [collector_rows(seed) for seed in range(4)]
     print(
-        f"torch {torch.__version__}, threads {torch.get_num_threads()}, extend of {ROWS} rows, sample({BATCH})"
+        f"torch {torch.__version__}, threads {torch.get_num_threads()}, extend of "
+        f"{ROWS} rows, sample({BATCH})"
     )
-    header = f"{'rows':>9} {'buffer':<18} {'extend us':>10} {'x stock':>8} {'sample us':>10} {'x stock':>8} {'B/row':>7} {'x stock':>8}"
+    header = (
+        f"{'rows':>9} {'buffer':<18} {'extend us':>10} {'x stock':>8} "
+        f"{'sample us':>10} {'x stock':>8} {'B/row':>7} {'x stock':>8}"
+    )
     print(header)
     for size in args.sizes:
         stock = make("stock", size)
@@ -183,12 +188,14 @@ def main() -> None:
             gc.collect()
         se, ss = statistics.median(stock_ext_all), statistics.median(stock_smp_all)
         print(
-            f"{size:>9} {'stock':<18} {se:>10.0f} {1.0:>8.2f} {ss:>10.0f} {1.0:>8.2f} {stock_mem:>7.0f} {1.0:>8.2f}"
+            f"{size:>9} {'stock':<18} {se:>10.0f} {1.0:>8.2f} {ss:>10.0f} {1.0:>8.2f} "
+            f"{stock_mem:>7.0f} {1.0:>8.2f}"
         )
         for name, e, e_ref, s, s_ref, mem in rows:
             # ratios against the stock blocks interleaved with this buffer's blocks
             print(
-                f"{size:>9} {name:<18} {e:>10.0f} {e / e_ref:>8.2f} {s:>10.0f} {s / s_ref:>8.2f} {mem:>7.0f} {mem / stock_mem:>8.2f}"
+                f"{size:>9} {name:<18} {e:>10.0f} {e / e_ref:>8.2f} {s:>10.0f} "
+                f"{s / s_ref:>8.2f} {mem:>7.0f} {mem / stock_mem:>8.2f}"
             )
         del stock
         gc.collect()

@@ -1,16 +1,19 @@
-"""Micro-benchmark of the base RexROV2Env step (eager and torch.compile), and the RK4 sub-step study.
+"""Micro-benchmark of the base RexROV2Env step (eager and torch.compile), and the RK4
+sub-step study.
 
 Usage::
 
-    OMP_NUM_THREADS=1 python benchmarks/bench_dynamics.py                     # eager, N = 1, 64, 1024, 4096
-    OMP_NUM_THREADS=1 python benchmarks/bench_dynamics.py --compile           # + compiled step (tens of s per N)
-    OMP_NUM_THREADS=1 python benchmarks/bench_dynamics.py --convergence-only  # sub-step study only
+    OMP_NUM_THREADS=1 python benchmarks/bench_dynamics.py                     # eager, N
+    = 1, 64, 1024, 4096 OMP_NUM_THREADS=1 python benchmarks/bench_dynamics.py --compile
+    # + compiled step (tens of s per N) OMP_NUM_THREADS=1 python
+    benchmarks/bench_dynamics.py --convergence-only  # sub-step study only
 
-Timing: one thread; the variants are timed in interleaved rounds of ``--steps`` steps, median over
-``--repeats`` rounds. Every row reports a ratio
-against the eager ``env.step`` of the same N measured in the same run (the machine is shared: compare
-ratios, not absolute figures). ``plant`` is the pure physics (:func:`plant_step`: thrusters + RK4),
-``_step`` adds the task logic and the output TensorDict, ``step`` is TorchRL's ``EnvBase.step``.
+Timing: one thread; the variants are timed in interleaved rounds of ``--steps`` steps,
+median over ``--repeats`` rounds. Every row reports a ratio against the eager
+``env.step`` of the same N measured in the same run (the machine is shared: compare
+ratios, not absolute figures). ``plant`` is the pure physics (:func:`plant_step`:
+thrusters + RK4), ``_step`` adds the task logic and the output TensorDict, ``step`` is
+TorchRL's ``EnvBase.step``.
 
 Convergence: a whole 500-step closed-loop episode (PD controller on the task errors, float64) with
 S RK4 sub-steps against the same episode integrated with 100 x DEFAULT_SUBSTEPS sub-steps; the
@@ -21,6 +24,7 @@ magnitude over the episode, then the max over components.
 from __future__ import annotations
 
 import argparse
+import functools
 import statistics
 import time
 
@@ -31,8 +35,37 @@ from torchrl_bier.envs.convergence import closed_loop_episode
 from torchrl_bier.envs.rexrov2 import DEFAULT_SUBSTEPS, RexROV2Env, plant_step
 
 
+def _step_copy(env, td):
+    return env.step(td.clone(False))
+
+
+def _eager_variants(env, td, action):
+    """The eager rows: the pure plant step, ``_step`` and TorchRL's ``step``."""
+    p = env._tensors
+
+    def plant():
+        return plant_step(
+            env.state.eta,
+            env.state.nu,
+            env.state.omega,
+            action,
+            env.state.current_ned,
+            p,
+            dt=env.dt,
+            substeps=env.substeps,
+            time_constant=env._time_constant,
+        )
+
+    return {
+        "plant (eager)": plant,
+        "_step (eager)": functools.partial(env._step, td),
+        "step (eager)": functools.partial(_step_copy, env, td),
+    }
+
+
 def _interleaved_medians(fns: dict, steps: int, repeats: int) -> dict:
-    """Median seconds per call of each function, timed in interleaved rounds (robust to load drift)."""
+    """Median seconds per call of each function, timed in interleaved rounds (robust to
+    load drift)."""
     for fn in fns.values():
         for _ in range(3):
             fn()
@@ -56,22 +89,7 @@ def bench_step(sizes, steps, repeats, compile_step):
         env = RexROV2Env(num_envs=n, seed=0)
         env.reset()
         td = TensorDict({"action": action}, [n])
-        p = env._tensors
-        fns = {
-            "plant (eager)": lambda: plant_step(
-                env.state.eta,
-                env.state.nu,
-                env.state.omega,
-                action,
-                env.state.current_ned,
-                p,
-                dt=env.dt,
-                substeps=env.substeps,
-                time_constant=env._time_constant,
-            ),
-            "_step (eager)": lambda: env._step(td),
-            "step (eager)": lambda: env.step(td.clone(False)),
-        }
+        fns = _eager_variants(env, td, action)
         if compile_step:
             envc = RexROV2Env(num_envs=n, seed=0, compile_step=True)
             envc.reset()
@@ -88,8 +106,8 @@ def bench_step(sizes, steps, repeats, compile_step):
                 torch.testing.assert_close(
                     a[k], b[k], rtol=1e-4, atol=1e-3
                 )  # float32 reassociation
-            fns["_step (compiled)"] = lambda: envc._step(td)
-            fns["step (compiled)"] = lambda: envc.step(td.clone(False))
+            fns["_step (compiled)"] = functools.partial(envc._step, td)
+            fns["step (compiled)"] = functools.partial(_step_copy, envc, td)
         rows = _interleaved_medians(fns, steps, repeats)
         base = rows["step (eager)"]
         for name, t in rows.items():
@@ -102,7 +120,8 @@ def bench_step(sizes, steps, repeats, compile_step):
 def convergence(scenarios, candidates):
     fine = 100 * DEFAULT_SUBSTEPS
     print(
-        f"reference: {fine} RK4 sub-steps per 0.05 s step (100 x DEFAULT_SUBSTEPS = {DEFAULT_SUBSTEPS})"
+        f"reference: {fine} RK4 sub-steps per 0.05 s step (100 x DEFAULT_SUBSTEPS = "
+        f"{DEFAULT_SUBSTEPS})"
     )
     print(f"{'scenario':>9} {'substeps':>9} {'max rel error':>14} {'<= 1e-6':>8}")
     for sc in scenarios:

@@ -1,4 +1,5 @@
-"""Environment throughput: full UUV stack (RexROV2Env + PolePlacementPID + UUVObservation) vs the base env.
+"""Environment throughput: full UUV stack (RexROV2Env + PolePlacementPID +
+UUVObservation) vs the base env.
 
 Steps per second = N / (seconds per batched control step), one thread, a step being
 ``env.step`` + ``env.step_mdp`` (what a collector does), fixed poles as the policy. Each figure is
@@ -25,9 +26,10 @@ the other modes (default ``auto``).
 Run::
 
     OMP_NUM_THREADS=1 .venv/bin/python benchmarks/bench_env.py            # eager
-    OMP_NUM_THREADS=1 .venv/bin/python benchmarks/bench_env.py --compile  # + torch.compile kernels
-    OMP_NUM_THREADS=1 .venv/bin/python benchmarks/bench_env.py --check-cost --sizes 1 4096 --repeats 15
-    OMP_NUM_THREADS=1 .venv/bin/python benchmarks/bench_env.py --compare-kernels --sizes 1 2 4 8 16 --repeats 7
+    OMP_NUM_THREADS=1 .venv/bin/python benchmarks/bench_env.py --compile  # +
+    torch.compile kernels OMP_NUM_THREADS=1 .venv/bin/python benchmarks/bench_env.py
+    --check-cost --sizes 1 4096 --repeats 15 OMP_NUM_THREADS=1 .venv/bin/python
+    benchmarks/bench_env.py --compare-kernels --sizes 1 2 4 8 16 --repeats 7
 """
 
 from __future__ import annotations
@@ -68,7 +70,9 @@ def _interleaved(
     out = {k: statistics.median(v) for k, v in times.items()}
     num, den = ratio
     if num in times and den in times:
-        out["ratio"] = statistics.median(f / b for f, b in zip(times[num], times[den]))
+        out["ratio"] = statistics.median(
+            f / b for f, b in zip(times[num], times[den], strict=True)
+        )
     return out
 
 
@@ -123,7 +127,8 @@ def bench_stack(
 
 
 def bench_check(n: int, *, steps: int, repeats: int, compile: bool) -> dict:
-    """Full-stack step with and without the non-finite action check, same env, alternating blocks."""
+    """Full-stack step with and without the non-finite action check, same env,
+    alternating blocks."""
     env = make_uuv_env("train", num_envs=n, seed=0, compile=compile)
     pid, base = env.transform[0], env.base_env
     poles = torch.full((n, 18), 1.0)
@@ -200,7 +205,8 @@ def main_kernels(sizes, *, repeats: int) -> list[dict]:
         steps = 200 if n <= 64 else 25
         r = bench_kernels(n, steps=steps, repeats=repeats)
         print(
-            f"{n:5d} | {r['scalar_s'] * 1e3:14.3f} | {n / r['scalar_s']:14.0f} | {r['tensor_s'] * 1e3:14.3f} | "
+            f"{n:5d} | {r['scalar_s'] * 1e3:14.3f} | {n / r['scalar_s']:14.0f} | "
+            f"{r['tensor_s'] * 1e3:14.3f} | "
             f"{n / r['tensor_s']:14.0f} | {r['speedup']:14.2f}x",
             flush=True,
         )
@@ -210,7 +216,8 @@ def main_kernels(sizes, *, repeats: int) -> list[dict]:
 
 def main_check(sizes, *, repeats: int, compile: bool) -> list[dict]:
     print(
-        f"{'N':>5} | {'with: steps/s':>13} | {'without: steps/s':>16} | {'with/without (time)':>19} | "
+        f"{'N':>5} | {'with: steps/s':>13} | {'without: steps/s':>16} | "
+        f"{'with/without (time)':>19} | "
         f"{'PID check us':>12} | {'env check us':>12} | {'checks / step':>13}"
     )
     rows = []
@@ -253,14 +260,16 @@ def main(argv=None) -> list[dict]:
     torch.set_num_threads(1)
     rows = []
     print(
-        f"torch {torch.__version__}, threads {torch.get_num_threads()}, compile={args.compile}, kernel={args.kernel}"
+        f"torch {torch.__version__}, threads {torch.get_num_threads()}, "
+        f"compile={args.compile}, kernel={args.kernel}"
     )
     if args.compare_kernels:
         return main_kernels(args.sizes, repeats=args.repeats)
     if args.check_cost:
         return main_check(args.sizes, repeats=args.repeats, compile=args.compile)
     print(
-        f"{'N':>5} | {'full ms/step':>12} | {'full steps/s':>12} | {'target':>8} | {'vs target':>9} | "
+        f"{'N':>5} | {'full ms/step':>12} | {'full steps/s':>12} | {'target':>8} | "
+        f"{'vs target':>9} | "
         f"{'vs Gazebo':>9} | {'base ms/step':>12} | {'base steps/s':>12} | {'full/base':>9}"
     )
     for n in args.sizes:
@@ -277,7 +286,8 @@ def main(argv=None) -> list[dict]:
         vs = f"{rate / target:9.2f}" if target else f"{'-':>9}"
         tgt = f"{target:8.0f}" if target else f"{'-':>8}"
         print(
-            f"{n:5d} | {r['full_s'] * 1e3:12.3f} | {rate:12.0f} | {tgt} | {vs} | {rate / GAZEBO_STEPS_PER_S:9.0f} | "
+            f"{n:5d} | {r['full_s'] * 1e3:12.3f} | {rate:12.0f} | {tgt} | {vs} | "
+            f"{rate / GAZEBO_STEPS_PER_S:9.0f} | "
             f"{r['base_s'] * 1e3:12.3f} | {base_rate:12.0f} | {r['ratio']:9.2f}",
             flush=True,
         )
@@ -297,7 +307,8 @@ def main(argv=None) -> list[dict]:
         ]:
             print(f"  {name:34s} {v * 1e6:9.1f}  ({v / one['full_s'] * 100:5.1f} %)")
         print(
-            f"  (base env alone: TorchRL EnvBase.step + step_mdp plumbing {base_plumbing * 1e6:.1f} us "
+            "  (base env alone: TorchRL EnvBase.step + step_mdp plumbing "
+            f"{base_plumbing * 1e6:.1f} us "
             f"of {one['base_s'] * 1e6:.1f} us)"
         )
     return rows

@@ -1,13 +1,15 @@
-"""Updates per second of one SAC update at the UUV sizes, against a plain-PyTorch update, one thread.
+"""Updates per second of one SAC update at the UUV sizes, against a plain-PyTorch
+update, one thread.
 
-Cases (``--versions``): ``v1`` (the paper's agent at the UUV sizes: obs 126, action 18, batch 256,
-2 x 256 LayerNorm + LeakyReLU), ``v2`` (``SACAgentConfig.original_sac_v2()``: 2 x 256 ReLU, Q targets,
-learned alpha, at the UUV sizes) and ``v2-hopper`` (the same v2 agent at Hopper-v5's sizes: obs 11,
-action 3). Rows (same batches for every row):
+Cases (``--versions``): ``v1`` (the paper's agent at the UUV sizes: obs 126, action 18,
+batch 256, 2 x 256 LayerNorm + LeakyReLU), ``v2`` (``SACAgentConfig.original_sac_v2()``:
+2 x 256 ReLU, Q targets, learned alpha, at the UUV sizes) and ``v2-hopper`` (the same v2
+agent at Hopper-v5's sizes: obs 11, action 3). Rows (same batches for every row):
 
 * ``stock``  - TorchRL's ``SACLoss`` (v1: V + target V + 2 Q + actor) driven by ``SACAgent`` with
   ``fast_loss=False`` and no shuffling: the stock loss, the same optimisers and target update.
-* ``ours``   - ``make_sac_agent(...).update`` as the trainer calls it (``FastSACLoss``, batch shuffling on:
+* ``ours``   - ``make_sac_agent(...).update`` as the trainer calls it (``FastSACLoss``,
+  batch shuffling on:
   a permuted copy of the rows the loss reads).
 * ``ours-noshuffle`` - the same without the row permutation.
 * ``ours-fullQ`` (v1 only) - ``full_batch_critics=True`` (every Q network on the whole batch, the
@@ -18,21 +20,24 @@ action 3). Rows (same batches for every row):
 * ``plain-fullQ`` (v1 only) - plain with both Q networks trained on the whole batch (more work);
   the plain reference of ``ours-fullQ`` and of v1's ``ours-bf16``.
 * ``plain-autocast`` - plain (``plain-fullQ`` for v1) with its losses under
-  ``torch.autocast("cpu", dtype=torch.bfloat16)``: what naive autocast gives (its Q values, LayerNorm
-  and output layers run in bf16 too, unlike ``ours-bf16``).
+  ``torch.autocast("cpu", dtype=torch.bfloat16)``: what naive autocast gives (its Q
+  values, LayerNorm and output layers run in bf16 too, unlike ``ours-bf16``).
 
-Ratios: ``x plain`` columns divide ``plain``'s time by the variant's; ``x ref`` divides the time of
-the variant's own plain reference (same mathematics, in fp32: ``plain-fullQ`` for v1's ``ours-fullQ``
-and ``ours-bf16``, ``plain`` for the others) by the variant's.
+Ratios: ``x plain`` columns divide ``plain``'s time by the variant's; ``x ref`` divides
+the time of the variant's own plain reference (same mathematics, in fp32:
+``plain-fullQ`` for v1's ``ours-fullQ`` and ``ours-bf16``, ``plain`` for the others) by
+the variant's.
 
-Every variant cycles through a pool of 8 distinct batches (as in training, no batch stays
-cache-resident). Every variant is timed ``--iters`` updates per repeat; repeats are interleaved (variant order
-rotates) so that the load of other processes on the machine hits all variants alike; figures are
-medians over repeats and ratios are taken against ``plain`` of the same run. The compute floor is
-the matmul FLOPs of one plain update (counted at the ATen level, forward and backward) divided by the best measured
-throughput of a 256 x 256 x 256 fp32 matmul in the same run. Besides wall-clock medians, the table
-gives the thread's CPU time (``time.thread_time``) per update, median and best: on a machine
-shared with other busy processes, CPU time is less disturbed by descheduling than wall time.
+Every variant cycles through a pool of 8 distinct batches (as in training, no batch
+stays cache-resident). Every variant is timed ``--iters`` updates per repeat; repeats
+are interleaved (variant order rotates) so that the load of other processes on the
+machine hits all variants alike; figures are medians over repeats and ratios are taken
+against ``plain`` of the same run. The compute floor is the matmul FLOPs of one plain
+update (counted at the ATen level, forward and backward) divided by the best measured
+throughput of a 256 x 256 x 256 fp32 matmul in the same run. Besides wall-clock medians,
+the table gives the thread's CPU time (``time.thread_time``) per update, median and
+best: on a machine shared with other busy processes, CPU time is less disturbed by
+descheduling than wall time.
 
 Run: ``OMP_NUM_THREADS=1 .venv/bin/python benchmarks/bench_sac_update.py [--repeats 15 --iters 20]``
 (``--markdown PATH`` also writes the table).
@@ -96,7 +101,8 @@ def make_batch(
 
 
 def variants(case: str, compiled: bool = False):
-    """``({name: one-update callable}, {name: matmul FLOPs}, {name: plain reference name})`` for a case.
+    """``({name: one-update callable}, {name: matmul FLOPs}, {name: plain reference
+    name})`` for a case.
 
     ``compiled`` adds ``ours-compiled`` / ``ours-compiled-bf16`` (``SACAgentConfig.compile``, on
     top of ``ours-fullQ`` for v1 and ``ours`` for v2) and ``stock-compiled``.
@@ -196,7 +202,8 @@ def variants(case: str, compiled: bool = False):
             q_full_batch=True,
         )
         out["plain-fullQ"] = cycling(lambda t: plain_full.update(*t), tensors)
-    # plain (full-batch Q for v1) with its losses under torch.autocast(bf16): the naive bf16 reference point
+    # plain (full-batch Q for v1) with its losses under torch.autocast(bf16): the naive
+    # bf16 reference point
     plain_ac = PlainSAC(
         obs_dim=obs,
         action_dim=act,
@@ -265,7 +272,8 @@ def matmul_shapes(fn) -> list[tuple[str, tuple[int, ...], tuple[int, ...]]]:
 
 
 def matmul_floor_ms(shapes, dtype: torch.dtype, reps: int = 20) -> float:
-    """Time of the update's matmuls alone, replayed at their own shapes in ``dtype`` (best of ``reps``).
+    """Time of the update's matmuls alone, replayed at their own shapes in ``dtype``
+    (best of ``reps``).
 
     The floor of an update on this core: every other op (elementwise, LayerNorm, the optimiser)
     costs extra. Operands are fresh tensors, so no operand stays cache-resident across products
@@ -367,12 +375,17 @@ def main(argv=None) -> None:
     torch.manual_seed(0)
     warnings.filterwarnings("ignore")
     lines = [
-        f"date: {datetime.datetime.now(datetime.timezone.utc):%Y-%m-%d %H:%M UTC}; machine: {platform.processor() or platform.machine()}, "
-        f"{os.cpu_count()} cores (shared), torch {torch.__version__}, threads {torch.get_num_threads()}",
-        f"command: OMP_NUM_THREADS=1 python benchmarks/bench_sac_update.py --repeats {args.repeats} --iters {args.iters} --versions {args.versions}"
+        f"date: {datetime.datetime.now(datetime.timezone.utc):%Y-%m-%d %H:%M UTC}; "
+        f"machine: {platform.processor() or platform.machine()}, "
+        f"{os.cpu_count()} cores (shared), torch {torch.__version__}, threads "
+        f"{torch.get_num_threads()}",
+        "command: OMP_NUM_THREADS=1 python benchmarks/bench_sac_update.py --repeats "
+        f"{args.repeats} --iters {args.iters} --versions {args.versions}"
         + (" --compiled" if args.compiled else ""),
         "",
-        "| version | variant | wall ms/update (median) | updates/s | x plain (wall, median) | CPU ms/update (median) | x plain (CPU, median) | x plain (CPU, best) | x ref (CPU, median) |",
+        "| version | variant | wall ms/update (median) | updates/s "
+        "| x plain (wall, median) | CPU ms/update (median) | x plain (CPU, median) "
+        "| x plain (CPU, best) | x ref (CPU, median) |",
         "|---|---|---|---|---|---|---|---|---|",
     ]
     footer = []
@@ -382,14 +395,16 @@ def main(argv=None) -> None:
         )
         for v, name, ms, ups, ratio, cms, cratio, bratio, ref, rratio in rows:
             lines.append(
-                f"| {v} | {name} | {ms:.2f} | {ups:.1f} | {ratio:.2f} | {cms:.2f} | {cratio:.2f} | {bratio:.2f} | "
+                f"| {v} | {name} | {ms:.2f} | {ups:.1f} | {ratio:.2f} | {cms:.2f} | "
+                f"{cratio:.2f} | {bratio:.2f} | "
                 f"{rratio:.2f} ({ref}) |"
             )
         footer.append(
             f"{version}: matmul FLOPs per update: "
             + ", ".join(f"{k} {v / 1e6:.0f}" for k, v in flops.items())
             + " MFLOP; "
-            f"256x256x256 matmul {gf:.1f} GFLOP/s (best of the run) -> compute floor {floor_ms:.2f} ms/update "
+            f"256x256x256 matmul {gf:.1f} GFLOP/s (best of the run) -> compute floor "
+            f"{floor_ms:.2f} ms/update "
             f"({1e3 / floor_ms:.0f} updates/s)"
         )
         footer.append(

@@ -1,19 +1,22 @@
-"""fp32 and bf16 SAC updates on the same fixed stream of batches: how far apart do the loss curves drift?
+"""fp32 and bf16 SAC updates on the same fixed stream of batches: how far apart do the
+loss curves drift?
 
-Two agents with identical initial parameters (``precision="fp32"`` and ``precision="bf16"``) are
-updated on the same stream of mini-batches drawn from a fixed synthetic transition set, with the
-same noise draws (the global RNG is re-seeded before every update), so the only difference is the
-arithmetic. The transition set is a small learnable task at the requested sizes: observations
-``s ~ N(0, 1)``, actions uniform in the box, reward ``r = 40 sigmoid(w_s . s + w_a . a_norm)`` (the UUV
-reward's range, [0, 40]), next observation ``tanh(A s + B a_norm)``, 2 % terminal transitions.
+Two agents with identical initial parameters (``precision="fp32"`` and
+``precision="bf16"``) are updated on the same stream of mini-batches drawn from a fixed
+synthetic transition set, with the same noise draws (the global RNG is re-seeded before
+every update), so the only difference is the arithmetic. The transition set is a small
+learnable task at the requested sizes: observations ``s ~ N(0, 1)``, actions uniform in
+the box, reward ``r = 40 sigmoid(w_s . s + w_a . a_norm)`` (the UUV reward's range, [0,
+40]), next observation ``tanh(A s + B a_norm)``, 2 % terminal transitions.
 
 For each loss the script reports the mean over consecutive windows of updates for both precisions
 and the relative gap ``|mean_bf16 - mean_fp32| / mean(|fp32 loss|)`` over the window (the
 actor loss changes sign, so it is scaled by the mean absolute fp32 loss of the window).
 
-Run: ``OMP_NUM_THREADS=1 .venv/bin/python benchmarks/bf16_loss_curves.py [--updates 1000 --window 100]``
-(``--case v1`` is the paper's UUV agent with full-batch critics, ``--case v2-hopper`` the MuJoCo v2 agent
-at Hopper's sizes; ``--markdown PATH`` also writes the table).
+Run: ``OMP_NUM_THREADS=1 .venv/bin/python benchmarks/bf16_loss_curves.py [--updates 1000
+--window 100]`` (``--case v1`` is the paper's UUV agent with full-batch critics,
+``--case v2-hopper`` the MuJoCo v2 agent at Hopper's sizes; ``--markdown PATH`` also
+writes the table).
 """
 
 from __future__ import annotations
@@ -85,7 +88,8 @@ def transition_set(
 def loss_curves(
     case: str, updates: int, *, batch_size: int = 256, seed: int = 0
 ) -> dict[str, dict[str, list[float]]]:
-    """``{precision: {loss name: [value per update]}}`` for fp32 and bf16 on the same batch stream."""
+    """``{precision: {loss name: [value per update]}}`` for fp32 and bf16 on the same
+    batch stream."""
     config, obs_dim, act_dim, low, high = CASES[case]
     data = transition_set(obs_dim, act_dim, low, high, seed=seed)
     spec = Bounded(low=low, high=high, shape=(act_dim,))
@@ -135,7 +139,8 @@ def window_gaps(curves, window: int) -> list[dict[str, tuple[float, float, float
 
 
 def update_gaps(curves) -> dict[str, tuple[float, float]]:
-    """Per loss: median and max over updates of ``|bf16 - fp32| / |fp32|`` (same update, same batch)."""
+    """Per loss: median and max over updates of ``|bf16 - fp32| / |fp32|`` (same update,
+    same batch)."""
     out = {}
     for key in LOSSES:
         a = torch.tensor(curves["fp32"][key], dtype=torch.float64)
@@ -156,8 +161,10 @@ def main(argv=None) -> None:
     warnings.filterwarnings("ignore")
     lines = [
         f"date: {datetime.datetime.now(datetime.timezone.utc):%Y-%m-%d %H:%M UTC}; machine: "
-        f"{platform.processor() or platform.machine()}, torch {torch.__version__}, threads {torch.get_num_threads()}",
-        f"command: OMP_NUM_THREADS=1 python benchmarks/bf16_loss_curves.py --updates {args.updates} "
+        f"{platform.processor() or platform.machine()}, torch {torch.__version__}, "
+        f"threads {torch.get_num_threads()}",
+        "command: OMP_NUM_THREADS=1 python benchmarks/bf16_loss_curves.py --updates "
+        f"{args.updates} "
         f"--window {args.window} --cases {args.cases}",
         "",
     ]

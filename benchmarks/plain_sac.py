@@ -43,10 +43,11 @@ def mlp(
     layer_norm: bool = True,
     activation=nn.LeakyReLU,
 ) -> nn.Sequential:
-    """``[Linear -> LayerNorm -> activation] * 2 -> Linear`` with N(0, sqrt(2/fan_in)) weights and biases."""
+    """``[Linear -> LayerNorm -> activation] * 2 -> Linear`` with N(0, sqrt(2/fan_in))
+    weights and biases."""
     layers: list[nn.Module] = []
     widths = [in_features, *num_cells, out_features]
-    for i, (fan_in, width) in enumerate(zip(widths[:-1], widths[1:])):
+    for i, (fan_in, width) in enumerate(zip(widths[:-1], widths[1:], strict=True)):
         lin = nn.Linear(fan_in, width)
         with torch.no_grad():
             std = math.sqrt(2.0 / fan_in)
@@ -63,7 +64,8 @@ def mlp(
 def biased_softplus(
     x: torch.Tensor, bias: float = 1.0, min_val: float = 0.01, lb: float = 1e-4
 ) -> torch.Tensor:
-    """TorchRL's ``biased_softplus_1.0`` scale: ``max(softplus(x + log(expm1(1 - 0.01))) + 0.01, 1e-4)``."""
+    """TorchRL's ``biased_softplus_1.0`` scale: ``max(softplus(x + log(expm1(1 - 0.01)))
+    + 0.01, 1e-4)``."""
     return (F.softplus(x + math.log(math.expm1(bias - min_val))) + min_val).clamp_min(
         lb
     )
@@ -73,9 +75,11 @@ class PlainSAC:
     """Networks, optimisers and one ``update`` of SAC written directly in PyTorch.
 
     Examples:
-        >>> sac = PlainSAC(obs_dim=3, action_dim=2, low=torch.full((2,), -1.0), high=torch.ones(2), num_cells=(8, 8))
+        >>> sac = PlainSAC(obs_dim=3, action_dim=2, low=torch.full((2,), -1.0),
+        ...                high=torch.ones(2), num_cells=(8, 8))
         >>> obs, act = torch.randn(4, 3), torch.rand(4, 2) * 2 - 1
-        >>> out = sac.update(obs, act, torch.randn(4, 1), torch.randn(4, 3), torch.zeros(4, 1, dtype=torch.bool))
+        >>> done = torch.zeros(4, 1, dtype=torch.bool)
+        >>> out = sac.update(obs, act, torch.randn(4, 1), torch.randn(4, 3), done)
         >>> sorted(out)
         ['loss_actor', 'loss_qvalue', 'loss_value']
     """
@@ -118,9 +122,10 @@ class PlainSAC:
         self.actor = mlp(obs_dim, 2 * action_dim, **kw)
         self.q1 = mlp(obs_dim + action_dim, 1, **kw)
         self.q2 = mlp(obs_dim + action_dim, 1, **kw)
-        adam = lambda params, wd: torch.optim.Adam(
-            params, lr=lr, weight_decay=wd, fused=fused
-        )  # noqa: E731
+
+        def adam(params, wd):
+            return torch.optim.Adam(params, lr=lr, weight_decay=wd, fused=fused)
+
         self.actor_opt = adam(self.actor.parameters(), 0.0)
         self.q_opt = adam(
             list(self.q1.parameters()) + list(self.q2.parameters()), critic_weight_decay
@@ -254,7 +259,8 @@ class PlainSAC:
 
 
 class _Frozen:
-    """Context manager: no gradient into the given modules' parameters (gradients still flow to inputs)."""
+    """Context manager: no gradient into the given modules' parameters (gradients still
+    flow to inputs)."""
 
     def __init__(self, *modules: nn.Module) -> None:
         self.params = [p for m in modules for p in m.parameters()]

@@ -1,4 +1,5 @@
-"""Probe (not a package feature): how much would fusing the casts buy? ``torch.compile`` on the plain update.
+"""Probe (not a package feature): how much would fusing the casts buy? ``torch.compile``
+on the plain update.
 
 The eager ``precision="bf16"`` update gains little on one CPU core because every bf16 matmul
 sits between fp32 ops (LayerNorm, the output layers) and each fp32 <-> bf16 cast is a separate

@@ -1,4 +1,5 @@
-"""The console script's error contract: bad input exits 2 with the message, a bug shows its traceback."""
+"""The console script's error contract: bad input exits 2 with the message, a bug shows
+its traceback."""
 
 import pytest
 

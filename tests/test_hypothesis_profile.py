@@ -16,7 +16,8 @@ seen = []
 def probe(xs, s):
     seen.append((xs, s))
 probe()
-print(settings.default.derandomize, settings.default.print_blob, settings.default.database, repr(seen[:20]))
+d = settings.default
+print(d.derandomize, d.print_blob, d.database, repr(seen[:20]))
 """
 
 

@@ -53,7 +53,8 @@ def wheel_names(tmp_path_factory):
     )
     if proc.returncode != 0:
         pytest.fail(
-            f"building the wheel failed (setuptools comes with the `test` extra):\n{proc.stdout}\n{proc.stderr}"
+            "building the wheel failed (setuptools comes with the `test` "
+            f"extra):\n{proc.stdout}\n{proc.stderr}"
         )
     (wheel,) = glob.glob(str(out / "*.whl"))
     with zipfile.ZipFile(wheel) as z:

@@ -335,7 +335,9 @@ def test_loss_updates(kind, make_loss):
         if kind == "per":
             batch["td_error"] = torch.rand(batch.shape[0])
             rb.update_tensordict_priority(batch)
-    assert any(not torch.equal(a, b) for a, b in zip(before, loss.parameters()))
+    assert any(
+        not torch.equal(a, b) for a, b in zip(before, loss.parameters(), strict=True)
+    )
 
 
 def test_bad_input():

@@ -75,7 +75,8 @@ def main() -> None:
         s = tree_stats(root, args.params)
         print(f"## {root}")
         print(
-            f"lines {s['lines']}, over 88 chars {s['long']} ({100 * s['long'] / s['lines']:.1f} %), "
+            f"lines {s['lines']}, over 88 chars {s['long']} "
+            f"({100 * s['long'] / s['lines']:.1f} %), "
             f"docstring lines {s['doc']} ({100 * s['doc'] / s['lines']:.1f} %), "
             f"functions over 50 lines {s['over50']}"
         )

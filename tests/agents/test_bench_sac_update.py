@@ -40,7 +40,8 @@ def test_benchmark_runs_and_counts_flops_like_pytorch(tmp_path, capsys):
     # the fast loss shares the Q networks' observation projections: fewer products than plain,
     # the stock loss runs the actor on s' for nothing: more
     assert flops["ours"] < flops["plain"] < flops["stock"]
-    # full-batch critics: both Q networks on every row, still fewer products than plain's full-batch variant
+    # full-batch critics: both Q networks on every row, still fewer products than
+    # plain's full-batch variant
     assert flops["plain"] < flops["ours-fullQ"] < flops["plain-fullQ"]
     assert (
         flops["ours-bf16"] == flops["ours-fullQ"]

@@ -210,7 +210,8 @@ def test_precision_checks_and_the_fp32_fallback_warning():
             loss.value_network,
             precision="half",
         )
-    # a batch the fast path cannot take (prioritised weights) runs TorchRL's fp32 forward, with one warning
+    # a batch the fast path cannot take (prioritised weights) runs TorchRL's fp32
+    # forward, with one warning
     batch = make_batch(32, 70, uuv_spec(), seed=0)
     batch.set(loss.tensor_keys.priority_weight, torch.rand(32))
     with pytest.warns(UserWarning, match="fp32"):

@@ -50,11 +50,12 @@ def _agent(config: SACAgentConfig):
 
 
 CASES = {
-    "v1-fullQ-fast": SACAgentConfig(
-        num_cells=(16, 16), full_batch_critics=True, shuffle_batch=False
+    # the UUV agent (full-batch critics), with the row shuffle
+    "v1-fullQ-fast-shuffled": SACAgentConfig(
+        num_cells=(16, 16), full_batch_critics=True
     ),
-    "v1-split-stock-shuffled": SACAgentConfig(num_cells=(16, 16), fast_loss=False),
     "v2-fast": SACAgentConfig.original_sac_v2(num_cells=(16, 16)),
+    "v2-stock": SACAgentConfig.original_sac_v2(num_cells=(16, 16), fast_loss=False),
 }
 
 

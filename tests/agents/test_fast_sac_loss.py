@@ -149,7 +149,7 @@ def test_tanh_normal_sampler_matches_torchrl_distribution():
     torch.testing.assert_close(lp, lp2, rtol=1e-6, atol=1e-5)
     g = torch.autograd.grad(a.sum() + lp.sum(), [loc, scale])
     g2 = torch.autograd.grad(a2.sum() + lp2.sum(), [loc, scale])
-    for x, y in zip(g, g2):
+    for x, y in zip(g, g2, strict=True):
         torch.testing.assert_close(x, y, rtol=1e-6, atol=1e-5)
     assert bool(((a >= 0.025) & (a <= 3.338)).all())
 
@@ -179,6 +179,7 @@ def test_fast_soft_update_equals_stock_soft_update():
             stock.target_value_network_params.items(True, True),
             key=lambda kv: str(kv[0]),
         ),
+        strict=False,
     ):
         torch.testing.assert_close(a, b, rtol=0, atol=0, msg=str(k))
 
@@ -218,7 +219,7 @@ def test_agents_with_fast_and_stock_loss_stay_equal_over_updates(version):
         torch.testing.assert_close(
             states[True][key], value, rtol=1e-5, atol=1e-5, msg=key
         )
-    for a, b in zip(infos[True], infos[False]):
+    for a, b in zip(infos[True], infos[False], strict=True):
         assert a.keys() == b.keys()
         for key in a:
             assert a[key] == pytest.approx(b[key], rel=1e-5, abs=1e-5), key

@@ -123,7 +123,7 @@ def _assert_equal_to_reference(agent, plain, batch, seed=123, tol=1e-5):
     # gradients of every trainable parameter: actor, both Q networks (stacked), V; none on target V
     actor_mlp = agent.actor.module[0].module[0]
     for (name, p), (_, r) in zip(
-        actor_mlp.named_parameters(), plain.actor.named_parameters()
+        actor_mlp.named_parameters(), plain.actor.named_parameters(), strict=False
     ):
         torch.testing.assert_close(
             p.grad, r.grad, rtol=tol, atol=tol, msg=f"actor {name}"
@@ -175,7 +175,8 @@ def test_full_batch_critics_equal_plain_reference_values_and_gradients(fast_loss
 
 @pytest.mark.parametrize("fast_loss", [True, False])
 def test_half_batch_mode_still_equals_plain_split_reference(fast_loss):
-    # the default keeps TorchRL's split: Q1 on the first half, Q2 on the second (plain q_full_batch=False)
+    # the default keeps TorchRL's split: Q1 on the first half, Q2 on the second (plain
+    # q_full_batch=False)
     agent, plain = _agent_and_reference(
         SACAgentConfig(num_cells=(64, 64), fast_loss=fast_loss), seed=2
     )
@@ -266,7 +267,8 @@ def test_full_batch_agents_fast_and_stock_stay_equal_over_updates_without_shuffl
 
 
 def test_full_batch_critics_config_checks():
-    # the split's batch-size constraint is lifted, a non-bool flag is refused on the config and the loss
+    # the split's batch-size constraint is lifted, a non-bool flag is refused on the
+    # config and the loss
     assert SACAgentConfig(batch_size=255, full_batch_critics=True).batch_size == 255
     with pytest.raises(ValueError, match="batch_size"):
         SACAgentConfig(batch_size=255)

@@ -111,7 +111,7 @@ def test_stacked_forward_equals_each_network_and_gradients_reach_the_stack():
     }
     x = torch.randn(3, 5, 6)
     out = stacked_mlp_forward(plan, stacked, x)
-    ref = torch.stack([m(xi) for m, xi in zip(nets, x)])
+    ref = torch.stack([m(xi) for m, xi in zip(nets, x, strict=True)])
     torch.testing.assert_close(out, ref, rtol=1e-6, atol=1e-6)
     out.sum().backward()
     ref.sum().backward()

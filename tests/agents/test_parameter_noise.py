@@ -135,7 +135,7 @@ def test_perturbation_statistics_over_all_weights():
         [
             (p2 - p1).flatten()
             for (n, p1), (_, p2) in zip(
-                actor.named_parameters(), noise.policy.named_parameters()
+                actor.named_parameters(), noise.policy.named_parameters(), strict=False
             )
             if p1.dim() == 2
         ]
@@ -239,7 +239,9 @@ def test_collector_sees_each_new_perturbation():
         assert bool((data["action"].abs() <= 2.0).all())
         seen.append([p.clone() for p in collector.policy.parameters()])
         noise.resample()  # in place: the collector's policy is the same module
-        for p_c, p_n in zip(collector.policy.parameters(), noise.policy.parameters()):
+        for p_c, p_n in zip(
+            collector.policy.parameters(), noise.policy.parameters(), strict=True
+        ):
             assert torch.equal(p_c, p_n)
     collector.shutdown()
     assert not torch.equal(seen[0][0], seen[1][0])

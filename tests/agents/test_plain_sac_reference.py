@@ -1,4 +1,5 @@
-"""The benchmark's plain-PyTorch SAC computes the same losses as TorchRL's SACLoss (fair baseline)."""
+"""The benchmark's plain-PyTorch SAC computes the same losses as TorchRL's SACLoss (fair
+baseline)."""
 
 import importlib.util
 import os
@@ -78,4 +79,4 @@ def test_plain_sac_losses_equal_torchrl_sac_loss(version):
         batch["next", "observation"],
         batch["next", "terminated"],
     )
-    assert any(not torch.equal(a, b) for a, b in zip(before, plain.target))
+    assert any(not torch.equal(a, b) for a, b in zip(before, plain.target, strict=True))

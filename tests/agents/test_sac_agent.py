@@ -207,7 +207,8 @@ def test_v1_update_rejects_odd_batch():
 
 
 def test_shuffle_mixes_the_q_split_and_writes_td_error_back_in_order():
-    # rows 0..n/2-1 come from "memory 1", the rest from "memory 2"; without shuffling Q1 only sees memory 1
+    # rows 0..n/2-1 come from "memory 1", the rest from "memory 2"; without shuffling Q1
+    # only sees memory 1
     agent = _agent(SACAgentConfig(**SMALL, fast_loss=False), seed=1)
     batch = make_batch(64, 6, uuv_spec(), seed=2)
     seen = []
@@ -225,7 +226,8 @@ def test_shuffle_mixes_the_q_split_and_writes_td_error_back_in_order():
     assert {tuple(r.tolist()) for r in seen[0]} == {
         tuple(r.tolist()) for r in batch["observation"]
     }
-    # td_error is written back per caller row: (Q_k(s_i, a_i) - y_i)^2 with k the half row i landed in
+    # td_error is written back per caller row: (Q_k(s_i, a_i) - y_i)^2 with k the half
+    # row i landed in
     td_error = batch["td_error"]
     agent_ref = _agent(
         SACAgentConfig(**SMALL, fast_loss=False), seed=1
@@ -267,7 +269,8 @@ def test_shuffle_is_reproducible_from_the_seed():
 
 @pytest.mark.parametrize("version", ["v1", "v2"])
 def test_losses_decrease_on_a_fixed_toy_problem(version):
-    # one-step problem: terminated transitions, reward = -|a - 1|^2 summed: Q must regress it, the actor climb it
+    # one-step problem: terminated transitions, reward = -|a - 1|^2 summed: Q must
+    # regress it, the actor climb it
     torch.manual_seed(0)
     spec = Bounded(low=-2.0, high=2.0, shape=(2,))
     cfg = (

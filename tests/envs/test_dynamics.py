@@ -1,4 +1,5 @@
-"""Fossen model of the RexROV2: helpers against textbook references, and the invariants of rexrov2.md."""
+"""Fossen model of the RexROV2: helpers against textbook references, and the invariants
+of rexrov2.md."""
 
 import dataclasses
 import math
@@ -69,7 +70,8 @@ def test_rotation_matrix_against_scipy_zyx():
 
 
 def test_euler_rate_matrix_matches_rotation_kinematics():
-    """R(eta + T w dt) ~= R(eta) exp(S(w) dt): the Euler rates produced by T are those of R_dot = R S(w)."""
+    """R(eta + T w dt) ~= R(eta) exp(S(w) dt): the Euler rates produced by T are those
+    of R_dot = R S(w)."""
     e = (torch.rand(20, 3, generator=_gen(2), dtype=F64) - 0.5) * torch.tensor(
         [2.0, 2.0, 6.0], dtype=F64
     )
@@ -145,7 +147,8 @@ def test_restoring_forces_match_fossen_closed_form():
 
 
 def test_state_derivative_matches_matrix_form_with_current():
-    """Fused vector form == M^-1(tau - C(nu_r)nu_r - D(nu_r)nu_r - g) + d/dt nu_c and eta_dot = J nu."""
+    """Fused vector form == M^-1(tau - C(nu_r)nu_r - D(nu_r)nu_r - g) + d/dt nu_c and
+    eta_dot = J nu."""
     g = _gen(8)
     n = 64
     eta = torch.randn(n, 6, generator=g, dtype=F64)
@@ -255,7 +258,8 @@ def test_total_energy_conserved_with_restoring_forces():
 
 
 def test_momentum_conserved_in_ned():
-    """Invariant 4: g = 0, D = tau = 0: R (M nu)_{1:3} and R (M nu)_{4:6} + p x R (M nu)_{1:3} constant."""
+    """Invariant 4: g = 0, D = tau = 0: R (M nu)_{1:3} and R (M nu)_{4:6} + p x R (M
+    nu)_{1:3} constant."""
     p = _params(**UNDAMPED, **NEUTRAL, **CENTRED)
     eta, nu = _random_state(11)
     tr = _integrate(p, eta, nu, 100, substeps=4)
@@ -288,7 +292,8 @@ def test_energy_decreases_with_damping():
 
 
 def test_vehicle_drifts_with_the_current():
-    """Invariant 6: tau = 0, W = B, no restoring moment, damping on: nu_r -> 0, the vehicle moves with the water."""
+    """Invariant 6: tau = 0, W = B, no restoring moment, damping on: nu_r -> 0, the
+    vehicle moves with the water."""
     p = _params(**NEUTRAL, **CENTRED)
     vc = torch.tensor([0.3, -0.4, 0.2], dtype=F64)
     eta = torch.zeros(1, 6, dtype=F64)
@@ -342,7 +347,8 @@ def test_roll_period_matches_linearisation_and_is_about_2_7_s():
     down = np.where((phi[:-1] > 0) & (phi[1:] <= 0))[0]
     t_cross = (down + phi[down] / (phi[down] - phi[down + 1])) * dt
     period = np.diff(t_cross).mean()
-    # independent linearisation: M x'' + G x = 0 on (v, phi) with G_phi = -z_b B (rest of g is zero at W = B)
+    # independent linearisation: M x'' + G x = 0 on (v, phi) with G_phi = -z_b B (rest
+    # of g is zero at W = B)
     m = np.asarray(P.mass_matrix)
     idx = [1, 3]  # sway and roll couple through M_A[1, 3]
     g_lin = np.diag([0.0, -P.r_b[2] * p.buoyancy])

@@ -152,7 +152,8 @@ _S6 = {}
     st.integers(0, 2**31 - 1),
 )
 def test_any_poles_in_bounds_keep_the_stack_finite(poles, seed):
-    """Extreme scenario (s6: strong backward current, jump), constant poles anywhere in the bounds."""
+    """Extreme scenario (s6: strong backward current, jump), constant poles anywhere in
+    the bounds."""
     env = _S6.setdefault("env", make_uuv_env("s6", num_envs=4))
     env.set_seed(seed)
     td = env.reset()

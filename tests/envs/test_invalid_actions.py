@@ -13,8 +13,8 @@ import pytest
 import torch
 
 import torchrl_bier  # noqa: F401  (registers the Gymnasium environment)
-from torchrl_bier.envs import GYM_ENV_ID, RexROV2Env, Scenario, make_uuv_env
 from torchrl_bier.checks import check_finite
+from torchrl_bier.envs import GYM_ENV_ID, RexROV2Env, Scenario, make_uuv_env
 from torchrl_bier.envs.pid import PID_STATE_KEYS, PIDConfig
 
 TAU_MIN, TAU_MAX = PIDConfig.tau_min, PIDConfig.tau_max

@@ -16,7 +16,8 @@ from torchrl_bier.envs.metrics import (
     time_to_success,
 )
 
-#: level, at rest, zero set point, still water: a PID holds the vehicle within the threshold from step 1
+# : level, at rest, zero set point, still water: a PID holds the vehicle within the
+# threshold from step 1
 STILL = Scenario(
     name="still",
     setpoint=((0.0, 0.0),),
@@ -221,7 +222,8 @@ def test_a_settling_controller_gets_the_full_horizon_average():
     )  # every episode succeeds before the horizon
     full = [sum(math.exp(-((10 * x) ** 2)) for x in ep) / 500 for ep in e]
     until = [
-        sum(math.exp(-((10 * x) ** 2)) for x in ep[:f]) / f for ep, f in zip(e, first)
+        sum(math.exp(-((10 * x) ** 2)) for x in ep[:f]) / f
+        for ep, f in zip(e, first, strict=True)
     ]
     # the default runs a training (terminating) env to the horizon too, with the same result
     for terminating in (True, False):
@@ -245,11 +247,11 @@ def test_a_settling_controller_gets_the_full_horizon_average():
         # the training return: tracking rewards, then the bonus alone on the success step
         paid = [
             sum(40 * math.exp(-((10 * x) ** 2)) for x in ep[: f - 1]) + 1000.0
-            for ep, f in zip(e, first)
+            for ep, f in zip(e, first, strict=True)
         ]
         assert ended["return"].tolist() == pytest.approx(paid, rel=1e-5)
     # the settled steps count: the full-horizon average is the higher one here
-    assert all(f > u for f, u in zip(full, until))
+    assert all(f > u for f, u in zip(full, until, strict=True))
 
 
 @pytest.mark.parametrize("horizon,expected", [(99, -1), (100, 100), (140, 100)])
@@ -287,7 +289,8 @@ def test_evaluate_controller_full_horizon_and_terminating_reading():
     assert full["rmse_step_std"] == pytest.approx(
         float(full["rmse_step"].double().std(unbiased=False))
     )
-    # training return of the terminating reading: the tracking rewards, then 1000 on the success step
+    # training return of the terminating reading: the tracking rewards, then 1000 on the
+    # success step
     assert float(ended["return"].min()) > 1000.0
     never = evaluate_controller(
         poles, scenario="s1", num_episodes=2, seed=4, max_episode_steps=50

@@ -1,4 +1,5 @@
-"""UUVObservation: o_t (42) and s_t (126) sizes, contents and history, at reset, step and partial reset."""
+"""UUVObservation: o_t (42) and s_t (126) sizes, contents and history, at reset, step
+and partial reset."""
 
 import math
 

@@ -44,7 +44,8 @@ def test_mass_matrix_derived_values():
     )
     np.testing.assert_allclose(m, m.T, atol=0)
     assert np.all(np.linalg.eigvalsh(m) > 0)
-    # symmetrisation of the published added mass: (A + A^T)/2, source entry (5,2) = 10.775 vs (2,5) = 10.774
+    # symmetrisation of the published added mass: (A + A^T)/2, source entry (5,2) =
+    # 10.775 vs (2,5) = 10.774
     assert p.added_mass[2, 5] == pytest.approx(10.7745)
 
 

@@ -1,4 +1,5 @@
-"""RexROV2Env: TorchRL contract, task logic, partial resets, seeding, sub-step convergence, robustness."""
+"""RexROV2Env: TorchRL contract, task logic, partial resets, seeding, sub-step
+convergence, robustness."""
 
 import math
 
@@ -132,15 +133,18 @@ def test_scripted_error_sequences_counter_and_reward():
     success = torch.tensor([False, False, True, False])
     tracking = [40.0, 40 * math.exp(-0.25), 40 * math.exp(-1.0), 40 * math.exp(-100)]
     # the paper (default): the success step pays the bonus instead of the tracking reward
-    replace = [x if not s else 1000.0 for x, s in zip(tracking, success.tolist())]
+    replace = [
+        x if not s else 1000.0 for x, s in zip(tracking, success.tolist(), strict=True)
+    ]
     torch.testing.assert_close(tracking_reward(e, success, cfg), torch.tensor(replace))
     # the additive reading, on request
-    add = [x + 1000.0 * s for x, s in zip(tracking, success.tolist())]
+    add = [x + 1000.0 * s for x, s in zip(tracking, success.tolist(), strict=True)]
     torch.testing.assert_close(
         tracking_reward(e, success, UUVTaskConfig(success_reward="add")),
         torch.tensor(add),
     )
-    # a scripted error sequence through the counter into the reward: success on the 3rd in-threshold step
+    # a scripted error sequence through the counter into the reward: success on the 3rd
+    # in-threshold step
     cfg3 = UUVTaskConfig(success_steps=3, success_bonus=7.0)
     seq = torch.tensor([0.01, 0.2, 0.01, 0.02, 0.03, 0.04])
     counter, paid = torch.zeros(1, 1, dtype=torch.int64), []
@@ -187,7 +191,9 @@ def test_success_after_100_in_threshold_steps_pays_bonus_and_terminates(success_
         success_reward == "replace"
     ):  # the paper: r_success = 1000 on the success step, nothing else
         assert r[0, -1].item() == 1000.0
-    else:  # near-zero error (the rotors spin up from rest: a few mm/s of heave at first): about C1 + bonus
+    # near-zero error (the rotors spin up from rest: a few mm/s of heave at first):
+    # about C1 + bonus
+    else:
         assert 1039.9 < r[0, -1].item() <= 1040.0
     assert (r[0, :-1] <= 40.0).all() and (r[0, :-1] > 39.9).all()
     assert (
@@ -320,8 +326,9 @@ def test_arguments_of_the_wrong_type_raise_type_error(kwargs, name):
 
 
 def test_default_substeps_converge():
-    """DEFAULT_SUBSTEPS keeps a whole closed-loop episode within 1e-6 (relative, per state component,
-    scaled by its largest magnitude over the episode) of the converged integration; one fewer does not.
+    """DEFAULT_SUBSTEPS keeps a whole closed-loop episode within 1e-6 (relative, per
+    state component, scaled by its largest magnitude over the episode) of the converged
+    integration; one fewer does not.
 
     The converged error is estimated by Richardson extrapolation (RK4: err(S) ~ 16/15 |x_S - x_2S|);
     ``benchmarks/bench_dynamics.py`` checks the same against a 100x finer integration directly.

@@ -1,4 +1,5 @@
-"""The scalar step (float64 Python arithmetic) against the tensor kernel, and the env's kernel choice."""
+"""The scalar step (float64 Python arithmetic) against the tensor kernel, and the env's
+kernel choice."""
 
 import dataclasses
 
@@ -106,7 +107,8 @@ def test_scalar_step_equals_the_tensor_kernel_in_float64(
 
 
 def test_the_inputs_reach_every_branch():
-    """The random inputs above do exercise the rotor reversal, the saturation, the jump and the wrap."""
+    """The random inputs above do exercise the rotor reversal, the saturation, the jump
+    and the wrap."""
     inputs = _random_inputs(64, seed=1)
     omega_cmd_sign = (inputs["action"] @ P.tensors(dtype=F64).tam_pinv.T).sign()
     assert (
@@ -226,7 +228,7 @@ def test_scalar_env_passes_check_env_specs_and_round_trips(num_envs, dtype):
     first = [env.step(td)["next", "nu"].clone() for _ in range(3)]
     env.load_state_dict(saved)
     again = [env.step(td)["next", "nu"].clone() for _ in range(3)]
-    for x, y in zip(first, again):
+    for x, y in zip(first, again, strict=True):
         assert torch.equal(x, y)
 
 
@@ -247,8 +249,9 @@ def test_env_benchmark_compares_the_kernels(capsys):
 
 @pytest.mark.parametrize("scenario", ["train", "s6"])
 def test_scalar_step_fuzz_random_in_bounds_poles_stay_finite(scenario):
-    """``tests/envs/test_fuzz.py`` for the scalar step: random in-bounds poles at every step, 8 vehicles,
-    a whole episode (S6's current jump included), every value finite; also the extreme poles."""
+    """``tests/envs/test_fuzz.py`` for the scalar step: random in-bounds poles at every
+    step, 8 vehicles, a whole episode (S6's current jump included), every value finite;
+    also the extreme poles."""
     from tests.envs.test_fuzz import (
         _random_poles,
     )  # the same draw (uniform and log-uniform halves)

@@ -1,4 +1,5 @@
-"""Scenarios: the paper's Table 1 as data, the sampler, validation, and the s6 current jump in the env."""
+"""Scenarios: the paper's Table 1 as data, the sampler, validation, and the s6 current
+jump in the env."""
 
 import dataclasses
 import math
@@ -116,7 +117,7 @@ def test_point_intervals_and_reproducibility():
     )
     a = sample_scenario(SCENARIOS["s6"], 50, generator=torch.Generator().manual_seed(5))
     b = sample_scenario(SCENARIOS["s6"], 50, generator=torch.Generator().manual_seed(5))
-    for u, v in zip(a, b):
+    for u, v in zip(a, b, strict=True):
         torch.testing.assert_close(u, v)
 
 

@@ -1,4 +1,5 @@
-"""The three success readings (UUVTaskConfig.success_mode): rewards, termination, and the paper's sentence.
+"""The three success readings (UUVTaskConfig.success_mode): rewards, termination, and
+the paper's sentence.
 
 "The value of r_success was chosen in order to make sure that, for all trajectory lengths, the
 maximum sum of returns is obtained only by stabilising the vehicle" (section V-A). The property
@@ -136,14 +137,15 @@ def test_the_bonus_state_restarts_with_the_episode_and_survives_a_checkpoint():
 def test_the_env_pays_what_the_naive_reference_says_on_closed_loop_episodes(
     mode, kernel
 ):
-    """Both kernels, a real PID episode of each of 4 vehicles: rewards == episode_rewards(errors)."""
+    """Both kernels, a real PID episode of each of 4 vehicles: rewards ==
+    episode_rewards(errors)."""
     task = UUVTaskConfig(success_mode=mode, max_episode_steps=200)
     env = make_uuv_env(
         "train", num_envs=4, seed=5, task=task, kernel=kernel, dtype=torch.float64
     )
     td = env.reset()
     poles = fixed_pid_poles(torch.float64).expand(4, 18)
-    errors, rewards, alive = [], [], []
+    errors, rewards = [], []
     live = torch.ones(4, dtype=torch.bool)
     for _ in range(200):
         td = env.step(td.set("action", poles))
@@ -202,7 +204,8 @@ error_sequences = st.lists(
 def test_stabilising_from_any_step_beats_every_trajectory_that_does_not(
     mode, gamma, success_reward, errors, switch
 ):
-    """Replacing a non-succeeding trajectory's tail (from any step) by stabilisation raises its return."""
+    """Replacing a non-succeeding trajectory's tail (from any step) by stabilisation
+    raises its return."""
     cfg = dataclasses.replace(SMALL, success_mode=mode, success_reward=success_reward)
     if not _never_succeeds(errors, cfg):
         return
@@ -215,7 +218,8 @@ def test_stabilising_from_any_step_beats_every_trajectory_that_does_not(
 
 @pytest.mark.parametrize("gamma", [1.0, 0.99])
 def test_the_literal_reading_pays_more_for_hovering_outside_the_threshold(gamma):
-    """The counter-example to the sentence under "terminate": hover at 1.02 chi rather than stabilise."""
+    """The counter-example to the sentence under "terminate": hover at 1.02 chi rather
+    than stabilise."""
     cfg = dataclasses.replace(SMALL, success_mode="terminate")
     hover = np.zeros((60, 6))
     hover[:, 0] = 1.02 * cfg.success_threshold  # never in the threshold, ~31 a step
@@ -260,7 +264,7 @@ def test_gymnasium_env_follows_the_reading():
         task=UUVTaskConfig(success_mode="terminal_value"),
     )
     env.reset(seed=0)
-    for steps in range(1, 501):
+    for steps in range(1, 501):  # noqa: B007 (the step count is read after the loop)
         _, reward, terminated, truncated, info = env.step(poles)
         if terminated or truncated:
             break

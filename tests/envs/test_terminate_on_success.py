@@ -1,4 +1,5 @@
-"""RexROV2Env(terminate_on_success=False): the full-horizon evaluation env keeps going after success."""
+"""RexROV2Env(terminate_on_success=False): the full-horizon evaluation env keeps going
+after success."""
 
 import pytest
 import torch
@@ -60,7 +61,8 @@ def test_no_termination_after_success_bonus_once_truncation_at_the_horizon(
     assert h["in_threshold_steps"][0].tolist() == list(range(1, 131))
     assert not h["success"][0, :99].any() and h["success"][0, 99:].all()
     assert not h["done"][0, :129].any() and h["truncated"][0, 129] and h["done"][0, 129]
-    # the bonus is paid once, on the 100th in-threshold step; the other steps pay the tracking reward
+    # the bonus is paid once, on the 100th in-threshold step; the other steps pay the
+    # tracking reward
     r = h["reward"][0]
     bonus = r[99].item() - (40.0 if success_reward == "add" else 0.0)
     assert bonus == pytest.approx(1000.0, abs=0.1)

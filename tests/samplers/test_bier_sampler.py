@@ -15,7 +15,8 @@ P_MIN = 1e-3  # a correct sampler fails one of these tests with probability ~1e-
 
 
 def filled(n1: int, n2: int, *, cap1: int = None, sampler=None, seed: int = 0):
-    """A buffer whose B1 holds n1 rows (stride 1) and B2 n2 rows (rewards increase: all admitted)."""
+    """A buffer whose B1 holds n1 rows (stride 1) and B2 n2 rows (rewards increase: all
+    admitted)."""
     cap1 = cap1 or n1
     storage = BIERStorage(
         sequential_capacity=cap1,
@@ -151,9 +152,9 @@ def test_exponential_matches_truncated_geometric():
     pmf = 2.0 ** (-np.arange(n) / half_life)
     pmf /= pmf.sum()
     edges = np.array([0, 50, 100, 200, 300, 450, 600, 800, 1000, 1300, 1700, n])
-    expected = np.array([pmf[a:b].sum() for a, b in zip(edges[:-1], edges[1:])]) * len(
-        ages
-    )
+    expected = np.array(
+        [pmf[a:b].sum() for a, b in zip(edges[:-1], edges[1:], strict=True)]
+    ) * len(ages)
     observed = np.histogram(ages, bins=edges)[0]
     assert stats.chisquare(observed, expected).pvalue > P_MIN
     # median of the law: about one half-life

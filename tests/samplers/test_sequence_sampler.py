@@ -149,7 +149,7 @@ def check_runs(
         set(ids.tolist()) <= live
     )  # only rows B1 holds now: none unwritten, none overwritten
     groups = defaultdict(list)
-    for r, i in zip(runs.tolist(), ids.tolist()):
+    for r, i in zip(runs.tolist(), ids.tolist(), strict=True):
         groups[r].append(i)
     last = max(groups)
     short = 0
@@ -268,7 +268,8 @@ def test_newest_row_ages_follow_the_weighting(weighting):
     for _ in range(60):
         index = rb.sample(256)["index"]
         b1 = index[index < seq.capacity]
-        # without shuffle the runs are blocks of 4 (all trajectories are long): the 4th row is the newest
+        # without shuffle the runs are blocks of 4 (all trajectories are long): the 4th
+        # row is the newest
         newest = b1.view(-1, 4)[:, -1]
         ages.append((seq.cursor - 1 - newest) % seq.capacity)
     ages = torch.cat(ages)
@@ -285,7 +286,7 @@ def test_newest_row_ages_follow_the_weighting(weighting):
     probs = torch.tensor(
         [
             float(pmf[lo:hi].sum())
-            for lo, hi in zip([0, *edges.tolist()], [*edges.tolist(), n])
+            for lo, hi in zip([0, *edges.tolist()], [*edges.tolist(), n], strict=True)
         ]
     )
     expected = probs * ages.numel()
@@ -358,16 +359,22 @@ def test_links_survive_state_dict_round_trip(tmp_path):
     third = make_buffer(200, 2, 6)
     rb.dumps(tmp_path / "x")
     third.loads(tmp_path / "x")
-    for a, b in zip(rb.storage.trajectory_links(), other.storage.trajectory_links()):
+    for a, b in zip(
+        rb.storage.trajectory_links(), other.storage.trajectory_links(), strict=True
+    ):
         assert torch.equal(a, b)
-    for a, b in zip(rb.storage.trajectory_links(), third.storage.trajectory_links()):
+    for a, b in zip(
+        rb.storage.trajectory_links(), third.storage.trajectory_links(), strict=True
+    ):
         assert torch.equal(a, b)
     # and the same stream continues identically from each copy
     more = stream.chunk(20, ref, with_traj=False)
     expected = rb.extend(more.clone())
     assert torch.equal(other.extend(more.clone()), expected)
     assert torch.equal(third.extend(more.clone()), expected)
-    for a, b in zip(rb.storage.trajectory_links(), third.storage.trajectory_links()):
+    for a, b in zip(
+        rb.storage.trajectory_links(), third.storage.trajectory_links(), strict=True
+    ):
         assert torch.equal(a, b)
 
 

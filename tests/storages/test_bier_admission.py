@@ -43,7 +43,7 @@ def test_stride_with_links_matches_loop_across_batches():
     for stride, cap in ((1, 50), (2, 37), (3, 1000)):
         table, next_number, cursor = empty_trajectory_table(), 0, 0
         count, number, last_slot = {}, {}, {}
-        ring = [
+        _ring = [
             None
         ] * cap  # slot -> (number, position in its trajectory's stored rows)
         open_ids, next_id = [0, 1, 2], 3
@@ -102,7 +102,8 @@ def test_stride_with_links_matches_loop_across_batches():
                 t for t in open_ids if t in count
             )
             for key, num, cnt, ls in zip(
-                *(table[k].tolist() for k in ("key", "number", "count", "last_slot"))
+                *(table[k].tolist() for k in ("key", "number", "count", "last_slot")),
+                strict=False,
             ):
                 assert (
                     num == number[key]

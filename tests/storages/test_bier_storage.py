@@ -109,7 +109,7 @@ def check_against(rb, naive, td, index, in_b1, in_b2):
     stored = index >= 0
     # every stored row is where the index says, and is the right transition
     assert torch.equal(storage.get(index[stored])["id"], ids[stored])
-    expected = torch.tensor([a or b for a, b in zip(in_b1, in_b2)])
+    expected = torch.tensor([a or b for a, b in zip(in_b1, in_b2, strict=True)])
     # rows overwritten inside their own batch report -1; all others are stored iff kept
     overwritten = ~torch.tensor([i in naive.b1 or i in naive.b2 for i in ids.tolist()])
     assert torch.equal(stored, expected & ~overwritten)
@@ -360,7 +360,7 @@ def test_a_non_finite_reward_is_refused_and_changes_nothing(bad):
     stream = Stream(3, seed=11, tie_rewards=False)
     rb.extend(
         to_td(
-            [[r for r in col] for col in zip(*stream.chunk(20))],
+            [[r for r in col] for col in zip(*stream.chunk(20), strict=True)],
             with_traj=True,
             with_init=False,
         )
@@ -369,7 +369,7 @@ def test_a_non_finite_reward_is_refused_and_changes_nothing(bad):
     before = storage._admission_state()
     rows_before = storage.get(storage.stored_rows())["id"].clone()
     td = to_td(
-        [[r for r in col] for col in zip(*stream.chunk(5))],
+        [[r for r in col] for col in zip(*stream.chunk(5), strict=True)],
         with_traj=True,
         with_init=False,
     )

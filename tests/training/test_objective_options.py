@@ -1,4 +1,5 @@
-"""The training config reaches the success reading and the residual action mode; a = 0 trains from the PID."""
+"""The training config reaches the success reading and the residual action mode; a = 0
+trains from the PID."""
 
 import pytest
 import torch

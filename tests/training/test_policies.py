@@ -1,4 +1,5 @@
-"""Shipped policies: export from a checkpoint, load, act like the trained actor; the CLI loads them."""
+"""Shipped policies: export from a checkpoint, load, act like the trained actor; the CLI
+loads them."""
 
 import json
 

@@ -41,7 +41,7 @@ def _assert_same(a, b, path="state"):
             _assert_same(a[k], b[k], f"{path}.{k}")
     elif isinstance(a, (list, tuple)):
         assert len(a) == len(b), path
-        for i, (x, y) in enumerate(zip(a, b)):
+        for i, (x, y) in enumerate(zip(a, b, strict=True)):
             _assert_same(x, y, f"{path}[{i}]")
     elif isinstance(a, float) and a != a:  # NaN (e.g. no distance measured yet)
         assert isinstance(b, float) and b != b, (path, a, b)
@@ -81,8 +81,10 @@ def test_resume_restores_the_whole_learner_state(tmp_path, preset, kind):
         assert resumed.buffer.storage.admission.traj_table["key"].numel() == 0
         first.buffer.storage.end_trajectories()
     a, b = first.state_dict(), resumed.state_dict()
-    # networks, targets, temperature, Adam moments, shuffling generator, buffer (rows, admission state,
-    # sampler state), buffer generator, exploration (parameter noise for uuv-paper), global RNGs, counters
+    # networks, targets, temperature, Adam moments, shuffling generator, buffer (rows,
+    # admission state,
+    # sampler state), buffer generator, exploration (parameter noise for uuv-paper),
+    # global RNGs, counters
     tracker_a, tracker_b = a.pop("tracker"), b.pop("tracker")
     _assert_same(a, b)
     if preset == "uuv-paper":
@@ -94,7 +96,7 @@ def test_resume_restores_the_whole_learner_state(tmp_path, preset, kind):
     expected = [first.buffer.sample()["observation"] for _ in range(3)]
     resumed.buffer_rng.set_state(state)
     got = [resumed.buffer.sample()["observation"] for _ in range(3)]
-    for x, y in zip(expected, got):
+    for x, y in zip(expected, got, strict=True):
         assert torch.equal(x, y)
 
 

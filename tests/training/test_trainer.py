@@ -121,7 +121,7 @@ def test_v1_loss_receives_shuffled_batches(tmp_path, sampler_shuffle):
     trainer.agent.loss_module.forward = loss_spy
     trainer._do_updates(16)
     assert len(seen) == len(sampled) == 4
-    for batch, obs in zip(sampled, seen):
+    for batch, obs in zip(sampled, seen, strict=True):
         # memory of each row the loss saw, found by matching the row in the sampled batch
         match = (obs[:, None, :] == batch["observation"][None, :, :]).all(-1)
         memory = batch["memory"][match.float().argmax(1)]
@@ -166,7 +166,7 @@ def test_killed_run_resumes_to_the_same_counters_and_samples(tmp_path):
     assert (resumed.updates, resumed.iterations) == (60, 4)
     frames, iterations, samples = record[resumed.updates]
     assert (resumed.frames, resumed.iterations) == (frames, iterations)
-    for a, b in zip(_next_samples(resumed), samples):
+    for a, b in zip(_next_samples(resumed), samples, strict=True):
         torch.testing.assert_close(a, b, rtol=0, atol=0)
     summary = resumed.train()
     assert (summary["frames"], summary["updates"], summary["iterations"]) == (
@@ -301,7 +301,7 @@ def test_paper_configuration_adapts_the_parameter_noise(tmp_path):
     )
     after = list(trainer.noise.policy.parameters())
     assert any(
-        not torch.equal(a, b) for a, b in zip(before, after)
+        not torch.equal(a, b) for a, b in zip(before, after, strict=True)
     )  # a new perturbation was drawn
     sigma_log = (
         open(

@@ -206,7 +206,9 @@ def test_b1_trajectories_restart_after_a_resume(tmp_path):
     ).train()  # killed mid-episode (30 steps a batch, odd phase)
     resumed = Trainer(cfg, resume=True)
     storage = resumed.buffer.storage
-    assert storage.admission.traj_table["key"].numel() == 0  # every open trajectory ended
+    assert (
+        storage.admission.traj_table["key"].numel() == 0
+    )  # every open trajectory ended
     numbers_before, _ = storage.trajectory_links()
     top = int(numbers_before.max())
     n_before, cursor_before = len(storage.sequential), storage.sequential.cursor
