@@ -387,7 +387,9 @@ class FastSACLoss(FullBatchSACLoss):
             online = unbind_params(self._q_plan, flat)
             weight = flat[f"{first}.weight"]
             if min(obs_dim, weight.shape[-2]) >= LOW_PRECISION_MIN_FEATURES:
-                for p, w in zip(online, weight[..., :obs_dim].to(self._lowp).unbind(0)):
+                for p, w in zip(
+                    online, weight[..., :obs_dim].to(self._lowp).unbind(0), strict=True
+                ):
                     p[f"{first}.obs_weight"] = w
         return online, [{name: t.detach() for name, t in p.items()} for p in online]
 
@@ -415,7 +417,7 @@ class FastSACLoss(FullBatchSACLoss):
         """
         name = self._q_plan[0][1]
         out = []
-        for p, proj in zip(per_net_params, projections):
+        for p, proj in zip(per_net_params, projections, strict=True):
             weight = p[f"{name}.weight"]
             w_act = weight[:, weight.shape[-1] - action.shape[-1] :]
             if with_bias and proj.dtype == weight.dtype:
@@ -505,7 +507,9 @@ class FastSACLoss(FullBatchSACLoss):
             ).mean()
             td_error = (pred.detach() - target_value).abs().max(0)[0]
             with torch.no_grad():
-                projections = [proj + p[bias_name] for proj, p in zip(own, q_detached)]
+                projections = [
+                    proj + p[bias_name] for proj, p in zip(own, q_detached, strict=True)
+                ]
         else:
             # Q loss: Q_i on the i-th chunk of the batch. The observation half of each Q
             # network's first layer is computed once per row and reused (detached) by
@@ -513,7 +517,7 @@ class FastSACLoss(FullBatchSACLoss):
             obs_chunks = obs.reshape(k, n // k, -1).unbind(0)
             act_chunks = action.reshape(k, n // k, -1).unbind(0)
             preds, projections = [], []
-            for i, (p, p_det) in enumerate(zip(q_online, q_detached)):
+            for i, (p, p_det) in enumerate(zip(q_online, q_detached, strict=True)):
                 own = self._obs_projection([p], obs_chunks[i])[0]
                 preds.append(self._q_from_projection([p], [own], act_chunks[i]))
                 with torch.no_grad():
@@ -582,7 +586,6 @@ class FastSACLoss(FullBatchSACLoss):
 
     def _forward_v2(self, tensordict: TensorDictBase) -> TensorDictBase:
         obs, action, next_obs, reward, terminated = self._common_inputs(tensordict)
-        n = obs.shape[0]
         alpha = self._alpha
         actor_params = (
             self._actor_params()
@@ -625,7 +628,7 @@ class FastSACLoss(FullBatchSACLoss):
         with torch.no_grad():
             biased = [
                 proj + p[f"{self._q_plan[0][1]}.bias"]
-                for proj, p in zip(projections, q_detached)
+                for proj, p in zip(projections, q_detached, strict=True)
             ]
         q_pi = self._q_from_projection(q_detached, biased, a_pi, with_bias=True)
         loss_actor = (alpha * logp_pi - q_pi.min(0)[0]).mean()

@@ -215,7 +215,9 @@ def stacked_mlp_forward(plan, params, x: torch.Tensor) -> torch.Tensor:
     """
     per_net = unbind_params(plan, params)
     xs = [x] * len(per_net) if x.dim() == 2 else x.unbind(0)
-    return torch.stack([mlp_forward(plan, p, xi) for p, xi in zip(per_net, xs)], 0)
+    return torch.stack(
+        [mlp_forward(plan, p, xi) for p, xi in zip(per_net, xs, strict=True)], 0
+    )
 
 
 def unbind_params(plan, params) -> list[dict[str, torch.Tensor]]:
@@ -236,7 +238,7 @@ def unbind_params(plan, params) -> list[dict[str, torch.Tensor]]:
             parts = flat(name, leaf).unbind(0)
             if out is None:
                 out = [{} for _ in parts]
-            for d, t in zip(out, parts):
+            for d, t in zip(out, parts, strict=True):
                 d[f"{name}.{leaf}"] = t
     return out
 

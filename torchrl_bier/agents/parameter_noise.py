@@ -172,8 +172,8 @@ class AdaptiveParameterNoise(nn.Module):
                 p = dest[name]
                 noise = torch.randn(p.shape, generator=self.generator, dtype=p.dtype)
                 p.add_(noise.to(p.device), alpha=sigma)
-            for (name, buf), (_, dest_buf) in zip(
-                self.actor.named_buffers(), target.named_buffers()
+            for (_name, buf), (_, dest_buf) in zip(
+                self.actor.named_buffers(), target.named_buffers(), strict=True
             ):
                 dest_buf.copy_(buf)
 

@@ -645,7 +645,7 @@ class SACAgent(nn.Module):
                 restored[perm] = td_error
                 td_error = restored
             batch.set(self.loss_module.tensor_keys.priority, td_error)
-        return dict(zip(self._stat_names, stats.tolist()))
+        return dict(zip(self._stat_names, stats.tolist(), strict=True))
 
     def _loss_step(
         self, work: TensorDictBase

@@ -21,7 +21,7 @@ equivalent vector forms (cross products), which are cheaper.
 from __future__ import annotations
 
 from collections.abc import Callable
-from typing import NamedTuple, Union
+from typing import NamedTuple
 
 import torch
 
@@ -40,7 +40,7 @@ __all__ = [
     "rk4_step",
 ]
 
-ParamsLike = Union[RexROV2Params, RexROV2Tensors]
+ParamsLike = RexROV2Params | RexROV2Tensors
 
 
 def _as_tensors(params: ParamsLike, like: torch.Tensor) -> RexROV2Tensors:
@@ -348,7 +348,7 @@ def state_derivative(
     return xd[..., :6].contiguous(), xd[..., 6:].contiguous()
 
 
-WrenchLike = Union[torch.Tensor, Callable[[float], torch.Tensor]]
+WrenchLike = torch.Tensor | Callable[[float], torch.Tensor]
 
 
 def rk4_step(

@@ -23,6 +23,7 @@ from torchrl_bier.envs.baseline import fixed_pid_poles
 from torchrl_bier.envs.observation import UUVObservation
 from torchrl_bier.envs.pid import (
     ACTION_MODES,
+    DEFAULT_PID_CONFIG,
     DEFAULT_RESIDUAL_SCALE,
     PIDConfig,
     PolePlacementPID,
@@ -40,7 +41,7 @@ def make_uuv_env(
     device: str | torch.device = "cpu",
     seed: int | None = None,
     dtype: torch.dtype = torch.float32,
-    pid_config: PIDConfig = PIDConfig(),
+    pid_config: PIDConfig = DEFAULT_PID_CONFIG,
     normalize_observation: bool = False,
     default_action: Sequence[float] | torch.Tensor | None = None,
     compile: bool = False,

@@ -125,6 +125,10 @@ class PIDConfig:
             raise ValueError(f"angle_dofs must lie in [0, 5], got {self.angle_dofs}")
 
 
+#: The default :class:`PIDConfig` (one shared frozen instance).
+DEFAULT_PID_CONFIG = PIDConfig()
+
+
 def _as_float64(x) -> torch.Tensor:
     """A float64 CPU copy of a sequence, numpy array or tensor (safe for read-only arrays)."""
     if isinstance(x, torch.Tensor):
@@ -391,7 +395,7 @@ class PolePlacementPID(Transform):
         inertia: Sequence[float] | torch.Tensor,
         wrench_limit: Sequence[float] | torch.Tensor,
         dt: float = 0.05,
-        config: PIDConfig = PIDConfig(),
+        config: PIDConfig = DEFAULT_PID_CONFIG,
         error_key: str = "errors",
         action_key: str = "action",
         compile: bool = False,

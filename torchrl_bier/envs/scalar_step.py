@@ -150,12 +150,12 @@ def _rk4(x, wrench, cur, k: ScalarConstants, dt: float, substeps: int):
     hh, h6 = 0.5 * h, h / 6.0
     for _ in range(substeps):
         k1 = _xdot(x, wrench, cur, k)
-        k2 = _xdot([a + hh * b for a, b in zip(x, k1)], wrench, cur, k)
-        k3 = _xdot([a + hh * b for a, b in zip(x, k2)], wrench, cur, k)
-        k4 = _xdot([a + h * b for a, b in zip(x, k3)], wrench, cur, k)
+        k2 = _xdot([a + hh * b for a, b in zip(x, k1, strict=True)], wrench, cur, k)
+        k3 = _xdot([a + hh * b for a, b in zip(x, k2, strict=True)], wrench, cur, k)
+        k4 = _xdot([a + h * b for a, b in zip(x, k3, strict=True)], wrench, cur, k)
         x = [
             a + h6 * (b1 + 2.0 * (b2 + b3) + b4)
-            for a, b1, b2, b3, b4 in zip(x, k1, k2, k3, k4)
+            for a, b1, b2, b3, b4 in zip(x, k1, k2, k3, k4, strict=True)
         ]
     return x
 
@@ -248,6 +248,7 @@ def task_step_scalar(
         state.in_threshold_steps.tolist(),
         action.tolist(),
         state.bonus_paid.tolist(),
+        strict=True,
     )
     out = ([], [], [], [], [], [], [], [], [], [], [], [], [], [], [])
     (
@@ -292,7 +293,7 @@ def task_step_scalar(
         ]
         applied = [sum(r[j] * thrust[j] for j in range(n_thr)) for r in k.tam]
         x = _rk4(e + v, applied, cur, k, dt, substeps)
-        new_omega = [c + (o - c) * decay for o, c in zip(om, omega_cmd)]
+        new_omega = [c + (o - c) * decay for o, c in zip(om, omega_cmd, strict=True)]
         new_eta = x[:3] + [_wrap(a) for a in x[3:6]]
         new_nu = x[6:]
         steps += 1
@@ -341,6 +342,7 @@ def task_step_scalar(
                 [terminated or truncated],
                 [was_paid or paid],
             ),
+            strict=True,
         ):
             dst.append(val)
 
