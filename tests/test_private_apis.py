@@ -519,11 +519,10 @@ def test_sacloss_version_alpha_and_alpha_loss(sac_losses):
         )
         log_prob = torch.randn(5)
         expected = -loss.log_alpha * (log_prob + loss.target_entropy)
-        got = require(loss, "_alpha_loss", f"SACLoss._alpha_loss {where}")(
-            log_prob=log_prob
-        )
+        # public since P3, but FastSACLoss relies on its meaning
+        got = loss.alpha_loss(log_prob)
         assert torch.allclose(got, expected), broken(
-            "SACLoss._alpha_loss",
+            "SACLoss.alpha_loss",
             "it is no longer -log_alpha (log_prob + target_entropy)",
         )
 
@@ -618,12 +617,6 @@ def test_lossmodule_priority_weight_mask_keys_and_reduce_loss(sac_losses):
     assert torch.allclose(masked, torch.tensor(1.5)), broken(
         "LossModule._reduce_loss",
         f"a mask under {mask_keys[-1]!r} no longer drops rows",
-    )
-    estimator = require(
-        loss, "_value_estimator", f"LossModule._value_estimator {where}"
-    )
-    assert estimator is loss.value_estimator, broken(
-        "LossModule._value_estimator", "it is no longer what value_estimator returns"
     )
 
 

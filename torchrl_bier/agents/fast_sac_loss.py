@@ -109,7 +109,8 @@ class FullBatchSACLoss(SACLoss):
     def qvalue_v1_loss(
         self, tensordict: TensorDictBase
     ) -> tuple[Tensor, dict[str, Tensor]]:
-        """The v1 Q loss: TorchRL's split (``full_batch_critics=False``) or every Q network on every row."""
+        """The v1 Q loss: TorchRL's split (``full_batch_critics=False``) or every Q
+        network on every row."""
         if not self.full_batch_critics:
             return super().qvalue_v1_loss(tensordict)
         weights = self._maybe_get_priority_weight(tensordict)
@@ -179,7 +180,8 @@ class FastSACLoss(FullBatchSACLoss):
         if self._lowp is not None:
             if self._fast_reason is not None:
                 raise ValueError(
-                    f"precision={precision!r} needs FastSACLoss's fast path, unavailable here: {self._fast_reason}"
+                    f"precision={precision!r} needs FastSACLoss's fast path, "
+                    f"unavailable here: {self._fast_reason}"
                 )
             net = self._actor_net
             plan = (
@@ -189,7 +191,8 @@ class FastSACLoss(FullBatchSACLoss):
             )
             if plan is None or not isinstance(net[1], NormalParamExtractor):
                 raise ValueError(
-                    f"precision={precision!r} needs an actor network nn.Sequential(MLP, NormalParamExtractor)"
+                    f"precision={precision!r} needs an actor network "
+                    "nn.Sequential(MLP, NormalParamExtractor)"
                 )
             self._actor_plan = plan
             self.__dict__["_actor_mlp"] = net[0]
@@ -265,8 +268,9 @@ class FastSACLoss(FullBatchSACLoss):
 
     @staticmethod
     def _tanh_normal_bounds(dist_module) -> tuple[Tensor, Tensor] | None:
-        """``(low, high)`` when the actor's distribution is a plain TanhNormal (then it is sampled without
-        building the distribution object), else ``None`` (the distribution module is used)."""
+        """``(low, high)`` when the actor's distribution is a plain TanhNormal (then it
+        is sampled without building the distribution object), else ``None`` (the
+        distribution module is used)."""
         if dist_module.distribution_class is not TanhNormal:
             return None
         kwargs = dict(dist_module.distribution_kwargs or {})
@@ -285,8 +289,8 @@ class FastSACLoss(FullBatchSACLoss):
         if self._fast_reason is not None:
             return False
         if (
-            not isinstance(self._value_estimator, TD0Estimator)
-            or self._value_estimator.average_rewards
+            not isinstance(self.value_estimator, TD0Estimator)
+            or self.value_estimator.average_rewards
         ):
             return False
         if self._maybe_get_priority_weight(tensordict) is not None:
@@ -298,7 +302,7 @@ class FastSACLoss(FullBatchSACLoss):
                 return False
         if (
             tensordict.get(
-                self._value_estimator.tensor_keys.steps_to_next_obs, default=None
+                self.value_estimator.tensor_keys.steps_to_next_obs, default=None
             )
             is not None
         ):
@@ -318,7 +322,8 @@ class FastSACLoss(FullBatchSACLoss):
         return self._dist_module.get_dist(td)
 
     def _rsample(self, loc: Tensor, scale: Tensor) -> tuple[Tensor, Tensor]:
-        """``TanhNormal(loc, scale, ...).rsample_and_log_prob()`` (same draws for the same RNG state)."""
+        """``TanhNormal(loc, scale, ...).rsample_and_log_prob()`` (same draws for the
+        same RNG state)."""
         if self._tanh_bounds is not None:
             constants = self.__dict__.get("_squash_constants")
             if constants is None or constants[0].device != loc.device:
@@ -330,7 +335,8 @@ class FastSACLoss(FullBatchSACLoss):
         return self._dist(loc, scale).rsample_and_log_prob()
 
     def _lp(self, plan, params):
-        """``params`` with the wide Linear layers cast to the low-precision dtype (unchanged in fp32)."""
+        """``params`` with the wide Linear layers cast to the low-precision dtype
+        (unchanged in fp32)."""
         return (
             params
             if self._lowp is None
@@ -338,7 +344,8 @@ class FastSACLoss(FullBatchSACLoss):
         )
 
     def _actor_params(self):
-        """The actor MLP's parameters with the wide layers cast (``None`` in fp32: the module runs itself)."""
+        """The actor MLP's parameters with the wide layers cast (``None`` in fp32: the
+        module runs itself)."""
         if self._lowp is None:
             return None
         return low_precision_params(
@@ -352,7 +359,8 @@ class FastSACLoss(FullBatchSACLoss):
         return self._actor_extractor(mlp_forward(self._actor_plan, params, obs))
 
     def _value_forward(self, params, obs: Tensor) -> Tensor:
-        """V (online or target ``params``, a TensorDict holding ``"module"``) on ``obs`` -> ``[B, 1]``."""
+        """V (online or target ``params``, a TensorDict holding ``"module"``) on ``obs``
+        -> ``[B, 1]``."""
         return mlp_forward(
             self._v_plan, self._lp(self._v_plan, params.get("module")), obs
         )
@@ -368,9 +376,9 @@ class FastSACLoss(FullBatchSACLoss):
     def _q_views(
         self, obs_dim: int
     ) -> tuple[list[dict[str, Tensor]], list[dict[str, Tensor]]]:
-        """Per-network views of the stacked Q parameters, with and without autograd (fresh each call:
-        views of a multi-output ``unbind`` cannot survive the optimiser's in-place
-        updates).
+        """Per-network views of the stacked Q parameters, with and without autograd
+        (fresh each call: views of a multi-output ``unbind`` cannot survive the
+        optimiser's in-place updates).
 
         In low precision the first layer stays fp32 except its observation columns, cast
         to a separate ``"<first>.obs_weight"`` entry when ``obs_dim`` is wide enough:
@@ -443,8 +451,10 @@ class FastSACLoss(FullBatchSACLoss):
             if self._lowp is not None and not self.__dict__.get("_warned_fallback"):
                 self.__dict__["_warned_fallback"] = True
                 warnings.warn(
-                    f"FastSACLoss(precision={self.precision!r}): this batch (prioritised weights, a loss mask, "
-                    "n-step data or another value estimator) takes TorchRL's stock forward, which runs in fp32",
+                    f"FastSACLoss(precision={self.precision!r}): this batch "
+                    "(prioritised weights, a loss mask, "
+                    "n-step data or another value estimator) takes TorchRL's stock "
+                    "forward, which runs in fp32",
                     stacklevel=2,
                 )
             return super().forward(tensordict)
@@ -466,7 +476,7 @@ class FastSACLoss(FullBatchSACLoss):
     def _finish(
         self, tensordict, loss_actor, loss_qvalue, loss_value, log_prob, td_error, alpha
     ) -> TensorDictBase:
-        loss_alpha = self._alpha_loss(log_prob=log_prob).mean()
+        loss_alpha = self.alpha_loss(log_prob).mean()
         tensordict.set(self.tensor_keys.priority, td_error)
         out = {
             "loss_actor": loss_actor,
@@ -483,7 +493,7 @@ class FastSACLoss(FullBatchSACLoss):
         obs, action, next_obs, reward, terminated = self._common_inputs(tensordict)
         n = obs.shape[0]
         k = self.num_qvalue_nets
-        gamma = self._value_estimator.gamma
+        gamma = self.value_estimator.gamma
         # target: r + gamma (1 - terminated) V_target(s')  (stock: TD0 through
         # ActorCriticWrapper)
         with torch.no_grad():
@@ -604,7 +614,7 @@ class FastSACLoss(FullBatchSACLoss):
             q_next = self._q(self.target_qvalue_network_params, next_obs, next_action)
             next_state_value = (q_next - alpha * next_logp).min(0)[0].unsqueeze(-1)
             target_value = td0_return_estimate(
-                gamma=self._value_estimator.gamma,
+                gamma=self.value_estimator.gamma,
                 next_state_value=next_state_value,
                 reward=reward,
                 terminated=terminated,

@@ -27,10 +27,7 @@ class SlowPrecisionWarning(UserWarning):
 
 
 def _cpu_has_amx() -> bool:
-    probe = getattr(
-        torch.cpu, "_is_amx_tile_supported", None
-    )  # private in torch 2.14 (pin-tested)
-    return bool(probe()) if probe is not None else False
+    return bool(torch.cpu.get_capabilities().get("amx_tile", False))
 
 
 def bf16_matmul_is_fast(device: torch.device | str) -> tuple[bool, str]:
@@ -66,8 +63,10 @@ def warn_if_slow_precision(precision: str, device: torch.device | str) -> None:
     fast, reason = bf16_matmul_is_fast(device)
     if not fast:
         warnings.warn(
-            f"precision='bf16' on this {reason}; it is slower than fp32 here (measured 5.9x slower on an "
-            f"AVX2-only CPU, docs/benchmarks.md). Use agent.precision=fp32, or a CPU with AMX / a bf16 GPU.",
+            f"precision='bf16' on this {reason}; it is slower than fp32 here (measured "
+            "5.9x slower on an "
+            "AVX2-only CPU, docs/benchmarks.md). Use agent.precision=fp32, or a CPU "
+            "with AMX / a bf16 GPU.",
             SlowPrecisionWarning,
             stacklevel=3,
         )

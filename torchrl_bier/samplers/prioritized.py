@@ -52,17 +52,17 @@ class TensorStatePrioritizedSampler(PrioritizedSampler):
 
     def _leaves(self, tree) -> torch.Tensor:
         return torch.as_tensor(
-            tree[torch.arange(self._max_capacity, device=self.device)]
+            tree[torch.arange(self.max_size, device=self.device)]
         ).clone()
 
     def state_dict(self) -> dict[str, Any]:
         max_p, max_i = self._max_priority
         return {
             "_schema_version": self._STATE_SCHEMA_VERSION,
-            "_alpha": float(self._alpha),
-            "_beta": float(self._beta),
+            "_alpha": float(self.alpha),
+            "_beta": float(self.beta),
             "_eps": float(self._eps),
-            "max_capacity": int(self._max_capacity),
+            "max_capacity": int(self.max_size),
             "max_priority": None
             if max_p is None
             else torch.as_tensor(max_p).detach().clone(),
@@ -78,10 +78,10 @@ class TensorStatePrioritizedSampler(PrioritizedSampler):
             super().load_state_dict(state_dict)
             return
         capacity = int(state_dict["max_capacity"])
-        if capacity != self._max_capacity:
+        if capacity != self.max_size:
             raise ValueError(
                 f"the PER state holds {capacity} priorities, this sampler's max_capacity is "
-                f"{self._max_capacity}: build the buffer with capacity={capacity}."
+                f"{self.max_size}: build the buffer with capacity={capacity}."
             )
         sum_leaves, min_leaves = (
             state_dict["sum_tree_leaves"],
@@ -96,7 +96,7 @@ class TensorStatePrioritizedSampler(PrioritizedSampler):
                     f"{name} must be a tensor of shape ({capacity},), got {leaves!r:.80}"
                 )
         self._alpha = state_dict["_alpha"]
-        self._beta = state_dict["_beta"]
+        self.beta = state_dict["_beta"]
         self._eps = state_dict["_eps"]
         self._init()  # fresh trees (identity leaves), then the stored leaves where they differ
         device = self.device

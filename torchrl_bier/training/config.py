@@ -142,50 +142,32 @@ class TrainConfig:
     """One training run: task, agent, buffer, schedule, evaluation, logging and checkpoints.
 
     The defaults are the paper's UUV run (one vehicle, 500 steps a batch, 5,000 random
-    warm-up steps, one update per step, SAC v1, BIER, parameter noise); the presets
-    change only what they name.
+    warm-up steps, one update per step, SAC v1, BIER, parameter noise); the presets change
+    only what they name. Step counts are environment steps, all envs counted.
 
     Attributes:
         task: ``"uuv"`` or a gymnasium MuJoCo id from :data:`MUJOCO_TASKS`.
-        scenario: UUV scenario used for training (``"train"`` is the paper's
-            distribution).
-        num_envs: vehicles simulated together in one batched env (UUV), or gymnasium
-            copies in a ``SerialEnv`` (MuJoCo; 1 is the usual setting).
-        total_frames: environment steps collected in total (all envs counted); an upper
-            bound when ``total_episodes`` is set.
-        total_episodes: stop at the first collector-batch boundary at which at least
-            this many training episodes have finished (0: off, ``total_frames`` alone
-            decides).
-        frames_per_batch: environment steps per collector batch (all envs counted).
-        init_random_frames: warm-up steps with uniformly random actions before learning
-            starts.
-        utd_ratio: gradient updates per collected environment step (update-to-data
-            ratio).
-        eval_every_frames: deterministic evaluation period (0 disables periodic
-            evaluation).
-        eval_episodes: episodes per periodic evaluation.
-        checkpoint_every_updates: checkpoint period in gradient updates (0: only at the
-            end).
-        log_dir: root of the run folders; the run is written to ``log_dir/run_name``.
-        tensorboard: also log through TorchRL's TensorboardLogger (needs
-            ``tensorboard``).
-        progress: show a tqdm progress bar.
-        normalize_observation: UUV only: scale the poles to [-1, 1] and the wrench by
-            its per-axis limits in the observation
-            (:class:`torchrl_bier.envs.UUVObservation`; a reading, see
+        scenario: UUV training scenario (``"train"``: the paper's distribution).
+        num_envs: vehicles of one batched env (UUV), or gymnasium copies in a ``SerialEnv``.
+        total_frames: steps in total; an upper bound when ``total_episodes`` is set.
+        total_episodes: stop at the first collector batch after which this many training
+            episodes have finished (0: off).
+        frames_per_batch: steps per collector batch.
+        init_random_frames: warm-up steps with uniformly random actions.
+        utd_ratio: gradient updates per collected step.
+        eval_every_frames, eval_episodes: evaluation period (0: none) and its episodes.
+        checkpoint_every_updates: checkpoint period in updates (0: only at the end).
+        log_dir: the run is written to ``log_dir/run_name``.
+        tensorboard, progress: also log to TensorBoard; show a tqdm bar.
+        normalize_observation: UUV: scale poles and wrench in the observation
+            (:class:`torchrl_bier.envs.UUVObservation`;
             docs/design-notes.md#training-config). ``False``: raw values.
-        uuv_task: UUV only: the task's reward and success rule
-            (:class:`~torchrl_bier.envs.task.UUVTaskConfig`; the paper's by default).
-            From
-            the command line: ``task.<field>=...`` (``task=...`` alone names the task).
-        action_mode: UUV only: ``"absolute"`` (the paper: the action is the 18 poles) or
-            ``"residual"`` (beyond the paper: ``a`` in [-1, 1]^18 scales the tuned fixed
-            PID's poles, ``tau = clamp(tau_pid exp(residual_scale a))``; the untrained
-            deterministic policy is the fixed PID). See
-            :func:`~torchrl_bier.envs.make_uuv_env`.
-        residual_scale: UUV only, ``"residual"``: ``kappa`` > 0 (default ``ln 3``).
-        compile_env: UUV only: ``torch.compile`` the training env's physics step
-            (``make_uuv_env(compile=True)``); worth it for long runs.
+        uuv_task: UUV: reward and success rule
+            (:class:`~torchrl_bier.envs.task.UUVTaskConfig`), ``task.<field>=...``.
+        action_mode, residual_scale: UUV: ``"absolute"`` (the paper's 18 poles) or
+            ``"residual"`` (``tau = clamp(tau_pid exp(kappa a))``, ``kappa`` > 0, default
+            ``ln 3``); see :func:`~torchrl_bier.envs.make_uuv_env`.
+        compile_env: UUV: ``torch.compile`` the training env's physics step.
     """
 
     task: str = "uuv"
@@ -310,7 +292,7 @@ def _known(schema: DictConfig, data: dict[str, Any]) -> dict[str, Any]:
     for key, value in data.items():
         if key not in schema:
             continue
-        node = schema._get_node(key)
+        node = schema[key]
         if isinstance(node, DictConfig) and isinstance(value, dict):
             value = _known(node, value)
         out[key] = value

@@ -39,7 +39,8 @@ class FlatteningWriter(TensorDictRoundRobinWriter):
         >>> from tensordict import TensorDict
         >>> from torchrl.data import LazyTensorStorage, TensorDictReplayBuffer
         >>> from torchrl_bier.writers import FlatteningWriter
-        >>> rb = TensorDictReplayBuffer(storage=LazyTensorStorage(100), writer=FlatteningWriter(), batch_size=4)
+        >>> rb = TensorDictReplayBuffer(storage=LazyTensorStorage(100),
+        ...     writer=FlatteningWriter(), batch_size=4)
         >>> _ = rb.extend(TensorDict({"obs": torch.randn(3, 5, 2)}, [3, 5]))
         >>> len(rb), rb.sample()["obs"].shape
         (15, torch.Size([4, 2]))
@@ -49,20 +50,11 @@ class FlatteningWriter(TensorDictRoundRobinWriter):
         if data.ndim <= 1:
             return super().extend(data)
         shape = data.batch_size
-        n = shape.numel()
-        if n == 0:
+        if shape.numel() == 0:
             raise RuntimeError("Expected at least one element in extend.")
         steps = shape[-1]
-        flat = data.reshape(-1)
-        cursor = self._cursor
-        max_size = self._storage._max_size_along_dim0(batched_data=flat)
-        # row (e, t) of the input goes to time-major position t * E + e
-        order = torch.arange(n).view(steps, n // steps).t().reshape(-1)
-        index = (order + cursor) % max_size
-        self._cursor = (cursor + n) % max_size
-        self._write_count += n
-        flat.set("index", index)
-        self._storage.set(index, flat)
-        self._bump_generation(index, flat)
-        self._mark_update_entities(index)
-        return index.reshape(shape)
+        # time-major copy: step t of every environment before step t + 1, written by
+        # TensorDictRoundRobinWriter.extend; row (e, t) of the input lands at t * E + e
+        time_major = data.reshape(-1, steps).transpose(0, 1).reshape(-1)
+        index = super().extend(time_major)
+        return index.reshape(steps, -1).t().reshape(shape)
