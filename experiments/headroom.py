@@ -37,8 +37,9 @@ seed=2023)``, the same episodes for every controller), also paired against the P
 Run (one core, low priority; about 8 CPU-minutes per schedule plus ~1 min of evaluation)::
 
     OMP_NUM_THREADS=1 nice -n 10 .venv/bin/python experiments/headroom.py
-    OMP_NUM_THREADS=1 nice -n 10 .venv/bin/python experiments/headroom.py --schedules time_switched,smooth
-    OMP_NUM_THREADS=1 .venv/bin/python experiments/headroom.py --quick   # smoke test, seconds
+    OMP_NUM_THREADS=1 nice -n 10 .venv/bin/python experiments/headroom.py --schedules
+    time_switched,smooth OMP_NUM_THREADS=1 .venv/bin/python experiments/headroom.py
+    --quick   # smoke test, seconds
 
 Writes ``<out-dir>/headroom.json`` (every number, the poles found, budget, CPU time, date,
 command, machine) and ``<out-dir>/headroom.md`` (the table), atomically.
@@ -116,7 +117,8 @@ QUICK = {
 }
 
 
-# ----------------------------------------------------------------------------------- the controllers
+# -----------------------------------------------------------------------------------
+# the controllers
 class ScheduleController:
     """A batched adaptive pole schedule: ``td -> td`` writing ``"action"`` ``[N, 18]`` (poles, s).
 
@@ -133,7 +135,8 @@ class ScheduleController:
     Examples:
         >>> import torch
         >>> from tensordict import TensorDict
-        >>> c = ScheduleController("time_switched", torch.full((18,), 0.1), torch.full((18,), 1.0), 3)
+        >>> a, b = torch.full((18,), 0.1), torch.full((18,), 1.0)
+        >>> c = ScheduleController("time_switched", a, b, 3)
         >>> td = TensorDict({"step_count": torch.tensor([[2], [3]]), "e_l2": torch.ones(2, 1)}, [2])
         >>> c(td)["action"][:, 0].tolist()
         [0.10000000149011612, 1.0]
@@ -203,7 +206,8 @@ class ScheduleController:
         return float(np.mean(self.weight_a)) if self.weight_a else math.nan
 
 
-# ------------------------------------------------------------------------------------ the search space
+# ------------------------------------------------------------------------------------
+# the search space
 def param_bounds(schedule: str) -> tuple[float, float]:
     """Bounds of the switch dimension of the search vector (T linear; threshold / e0 as logs)."""
     return (
@@ -224,7 +228,8 @@ def decode_param(schedule: str, x):
 def decode(
     schedule: str, x: np.ndarray, structure: str
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Search vector(s) ``[..., 2k + 1]`` (k = 6 triple, 18 full) -> (poles A, poles B ``[..., 18]``, param)."""
+    """Search vector(s) ``[..., 2k + 1]`` (k = 6 triple, 18 full) -> (poles A, poles B
+    ``[..., 18]``, param)."""
     k = 6 if structure == "triple" else 18
     a, b = (
         np.clip(
@@ -238,7 +243,8 @@ def decode(
 
 
 def to_full(schedule: str, x: np.ndarray, structure: str) -> np.ndarray:
-    """A search vector of either stage as a full one (log poles A 18, log poles B 18, switch) ``[..., 37]``."""
+    """A search vector of either stage as a full one (log poles A 18, log poles B 18,
+    switch) ``[..., 37]``."""
     if structure == "full":
         return np.asarray(x, dtype=float)
     a, b, _ = decode(schedule, x, structure)
@@ -265,9 +271,11 @@ def parameters_record(schedule: str, x_full: np.ndarray) -> dict:
     }
 
 
-# --------------------------------------------------------------------------------------- the scoring
+# ---------------------------------------------------------------------------------------
+# the scoring
 def mean_ci(x: np.ndarray, *, seed: int = 0) -> dict:
-    """Mean of ``x`` with a 95% BCa bootstrap CI (scipy.stats.bootstrap; degenerate data: the mean)."""
+    """Mean of ``x`` with a 95% BCa bootstrap CI (scipy.stats.bootstrap; degenerate
+    data: the mean)."""
     x = np.asarray(x, dtype=float)
     m = float(x.mean())
     if len(x) < 2 or np.ptp(x) == 0:
@@ -303,7 +311,8 @@ def mean_ci(x: np.ndarray, *, seed: int = 0) -> dict:
 
 
 def summarise(out: dict, pid_out: dict | None) -> dict:
-    """The metrics of one controller's per-episode outputs (and the paired difference to the PID)."""
+    """The metrics of one controller's per-episode outputs (and the paired difference to
+    the PID)."""
     nr = out["norm_return"].double().numpy()
     tts = out["time_to_success"][out["success"]].double()
     row = {
@@ -327,7 +336,8 @@ def summarise(out: dict, pid_out: dict | None) -> dict:
 def run_on_train(
     controllers: list, *, episodes: int, seed: int, max_steps: int | None
 ) -> list[dict]:
-    """Per-episode outputs of every controller on the same ``episodes`` train episodes (re-seeded)."""
+    """Per-episode outputs of every controller on the same ``episodes`` train episodes
+    (re-seeded)."""
     env = make_uuv_env(
         "train",
         num_envs=episodes,
@@ -407,7 +417,8 @@ def tune(schedule: str, args, pid: np.ndarray) -> dict:
                 }
             )
             print(
-                f"[{schedule} {history[-1]['cpu']:6.1f} cpu-s] {structure} batch {len(history):3d}: "
+                f"[{schedule} {history[-1]['cpu']:6.1f} cpu-s] {structure} batch "
+                f"{len(history):3d}: "
                 f"best {score.max():.4f} mean {score.mean():.4f}",
                 flush=True,
             )
@@ -469,7 +480,7 @@ def tune(schedule: str, args, pid: np.ndarray) -> dict:
     r1 = run_stage("triple", args.popsize, args.maxiter, args.time_budget, None)
     candidates = [
         (e, to_full(schedule, x, "triple"))
-        for e, x in zip(r1.population_energies, r1.population)
+        for e, x in zip(r1.population_energies, r1.population, strict=True)
     ]
     if args.refine_maxiter > 0:
         r2 = run_stage(
@@ -479,7 +490,9 @@ def tune(schedule: str, args, pid: np.ndarray) -> dict:
             args.refine_time_budget,
             to_full(schedule, r1.x, "triple"),
         )
-        candidates += [(e, x) for e, x in zip(r2.population_energies, r2.population)]
+        candidates += [
+            (e, x) for e, x in zip(r2.population_energies, r2.population, strict=True)
+        ]
     de_cpu = time.process_time() - cpu_start
     de_wall = time.time() - t_start
 
@@ -553,11 +566,15 @@ def markdown(record: dict) -> str:
         "# Headroom of adaptive pole schedules over the tuned fixed PID",
         "",
         f"Train: {record['settings']['final_episodes']} fresh `train` episodes (seed "
-        f"{record['settings']['final_seed']}, full horizon, the same for every controller). Scenarios: "
+        f"{record['settings']['final_seed']}, full horizon, the same for every "
+        "controller). Scenarios: "
         f"`evaluate_controller(..., num_episodes={record['settings']['scenario_episodes']}, "
-        f"seed={record['settings']['scenario_seed']})`, the same for every controller. CIs: 95% BCa "
-        "bootstrap over episodes (scipy.stats.bootstrap); minus PID: paired per-episode differences. "
-        "Parameters: per-DoF geometric means [u v w phi theta psi] of each pole set (s); all 18 poles "
+        f"seed={record['settings']['scenario_seed']})`, the same for every controller. "
+        "CIs: 95% BCa "
+        "bootstrap over episodes (scipy.stats.bootstrap); minus PID: paired "
+        "per-episode differences. "
+        "Parameters: per-DoF geometric means [u v w phi theta psi] of each pole set "
+        "(s); all 18 poles "
         "per set in `headroom.json`.",
         "",
         head,
@@ -571,8 +588,8 @@ def markdown(record: dict) -> str:
         )
         lines.append(
             f"| {name} | {parameters_text(name, c['parameters'])} | {_fmt_ci(tr['norm_return'])} | "
-            f"{diff} | {tr['success_rate']:.3f} | {tr['rmse_mean']:.4f} | {tr['rmse_step_mean']:.4f} |"
-            + cells
+            f"{diff} | {tr['success_rate']:.3f} | {tr['rmse_mean']:.4f} | "
+            f"{tr['rmse_step_mean']:.4f} |" + cells
         )
     if scen and len(ctrls) > 1:
         lines += [
@@ -601,7 +618,8 @@ def markdown(record: dict) -> str:
                 for s in st
             )
             tuning.append(
-                f"{n}: {gens}, best on the tuning episodes {max(s['best_objective'] for s in st):.4f}"
+                f"{n}: {gens}, best on the tuning episodes "
+                f"{max(s['best_objective'] for s in st):.4f}"
             )
     lines += [
         "",
@@ -731,7 +749,7 @@ def main(argv=None) -> dict:
         help="tiny budgets, 20-step episodes: a smoke test",
     )
     args = parser.parse_args(argv)
-    for key, full in FULL.items():
+    for key in FULL:
         if getattr(args, key) is None:
             setattr(args, key, (QUICK if args.quick else FULL)[key])
     torch.set_num_threads(1)
@@ -754,7 +772,7 @@ def main(argv=None) -> dict:
         ctrls, episodes=args.final_episodes, seed=final_seed, max_steps=args.max_steps
     )
     controllers: dict[str, dict] = {}
-    for name, c, out in zip(names, ctrls, outs):
+    for name, c, out in zip(names, ctrls, outs, strict=True):
         rec = {
             "parameters": (
                 {"poles": [round(float(v), 6) for v in pid]}
@@ -783,7 +801,7 @@ def main(argv=None) -> dict:
             )
             for n in names
         ]
-        for name, ev in zip(names, evals):
+        for name, ev in zip(names, evals, strict=True):
             controllers[name].setdefault("scenarios", {})[s] = summarise(
                 ev, None if name == "fixed_pid" else evals[0]
             )
@@ -791,7 +809,8 @@ def main(argv=None) -> dict:
         print(
             f"scenario {s}: "
             + ", ".join(
-                f"{n} {ev['norm_return_mean']:.4f}" for n, ev in zip(names, evals)
+                f"{n} {ev['norm_return_mean']:.4f}"
+                for n, ev in zip(names, evals, strict=True)
             )
             + f" ({scen_cpu[s]} cpu-s)",
             flush=True,
@@ -800,22 +819,30 @@ def main(argv=None) -> dict:
         rec.setdefault("scenarios", {})
 
     record = {
-        "description": "headroom of adaptive pole schedules (two pole sets + a switch) over the tuned fixed PID "
+        "description": "headroom of adaptive pole schedules (two pole sets + a "
+        "switch) over the tuned fixed PID "
         "on the training distribution; each tuned with tune_fixed_pid.py's DE scheme and budget",
         "schedules": {
-            "time_switched": "set A while step_count < T, set B from step T on; T integer in [1, 300], searched linearly",
-            "error_switched": "set A while e_L2 > threshold, set B when e_L2 <= threshold; threshold in [0.01, 1], "
+            "time_switched": "set A while step_count < T, set B from step T on; T "
+            "integer in [1, 300], searched linearly",
+            "error_switched": "set A while e_L2 > threshold, set B when e_L2 <= "
+            "threshold; threshold in [0.01, 1], "
             "searched in log space",
-            "smooth": "log tau = log tau_B + (log tau_A - log tau_B) * e/(e + e0), e = e_L2; e0 in [0.01, 1], "
+            "smooth": "log tau = log tau_B + (log tau_A - log tau_B) * e/(e + e0), e "
+            "= e_L2; e0 in [0.01, 1], "
             "searched in log space",
         },
         "layout": "poles DoF-major: [u, v, w, phi, theta, psi] x 3 pole time constants (s)",
-        "objective": "mean normalised return (mean over the steps of exp(-(C2 e_L2)^2), bonus excluded) over "
+        "objective": "mean normalised return (mean over the steps of exp(-(C2 "
+        "e_L2)^2), bonus excluded) over "
         "full-horizon train episodes (success does not end them)",
-        "optimiser": "scipy.optimize.differential_evolution (vectorized, deferred updating, no polish, tol 1e-4); "
-        "stage 1: triple pole per DoF per set + switch (13 dims), latin hypercube with the fixed PID "
+        "optimiser": "scipy.optimize.differential_evolution (vectorized, deferred "
+        "updating, no polish, tol 1e-4); "
+        "stage 1: triple pole per DoF per set + switch (13 dims), latin hypercube "
+        "with the fixed PID "
         "(per-DoF geometric mean) for both sets as one member; stage 2: 18 + 18 poles + switch (37 "
-        "dims) around stage 1's best (log-normal spread), stage 1's best and the exact fixed PID for "
+        "dims) around stage 1's best (log-normal spread), stage 1's best and the "
+        "exact fixed PID for "
         "both sets as members; common random numbers (every generation re-seeded)",
         "budget": {
             "episodes_per_candidate": args.episodes,
@@ -824,7 +851,8 @@ def main(argv=None) -> dict:
             "stage_cpu_budget_s": [args.time_budget, args.refine_time_budget],
             "finalists": args.finalists,
             "init_spread": args.init_spread,
-            "same_as": "experiments/tune_fixed_pid.py defaults (torchrl_bier/data/fixed_pid_poles.json)",
+            "same_as": "experiments/tune_fixed_pid.py defaults "
+            "(torchrl_bier/data/fixed_pid_poles.json)",
         },
         "settings": {
             "seed": args.seed,
@@ -858,11 +886,13 @@ def main(argv=None) -> dict:
     print(
         f"summary: fixed PID {pid_nr:.4f}; "
         + "; ".join(
-            f"{n} {c['train']['norm_return']['mean']:.4f} ({_fmt_ci(c['train']['minus_pid'], signed=True)} vs PID)"
+            f"{n} {c['train']['norm_return']['mean']:.4f} "
+            f"({_fmt_ci(c['train']['minus_pid'], signed=True)} vs PID)"
             for n, c in controllers.items()
             if n != "fixed_pid"
         )
-        + f"; {record['cpu_time_s']} cpu-s, {record['wall_time_s']} s wall -> {out_dir / 'headroom.json'}"
+        + f"; {record['cpu_time_s']} cpu-s, {record['wall_time_s']} s wall -> "
+        f"{out_dir / 'headroom.json'}"
     )
     return record
 

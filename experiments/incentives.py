@@ -18,7 +18,8 @@ stabilising the vehicle") on these controllers when the PID tuned on the metric,
 
 Run::
 
-    OMP_NUM_THREADS=1 .venv/bin/python experiments/incentives.py   # ~1 min; docs/results/incentives/
+    OMP_NUM_THREADS=1 .venv/bin/python experiments/incentives.py   # ~1 min;
+    docs/results/incentives/
 """
 
 from __future__ import annotations
@@ -117,8 +118,10 @@ def markdown(rows: list[dict], gamma: float) -> str:
     lines = [head, "|---|---|---:|---:|---:|---:|---:|---:|"]
     for r in rows:
         lines.append(
-            f"| `{r['success_mode']}` | {r['controller']} | {r['return']:,.0f} | {r['discounted_return']:,.0f} "
-            f"| {r['length']:.0f} | {r['success_rate']:.2f} | {r['mean_reward_per_transition']:.1f} "
+            f"| `{r['success_mode']}` | {r['controller']} | {r['return']:,.0f} | "
+            f"{r['discounted_return']:,.0f} "
+            f"| {r['length']:.0f} | {r['success_rate']:.2f} | "
+            f"{r['mean_reward_per_transition']:.1f} "
             f"| {r['share_at_or_above_mean']:.2f} |"
         )
     lines.append("")

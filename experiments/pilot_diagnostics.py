@@ -48,7 +48,8 @@ def _csv(path: str) -> list[tuple[float, float]]:
 def learned_poles(
     checkpoint: str, *, seed: int = 0, steps: int = 500
 ) -> tuple[torch.Tensor, torch.Tensor]:
-    """The deterministic policy's poles ``[steps, 18]`` over one ``baseline`` episode, and its actions."""
+    """The deterministic policy's poles ``[steps, 18]`` over one ``baseline`` episode,
+    and its actions."""
     actor, cfg = load_policy(checkpoint)
     env = make_uuv_env(
         "baseline",
@@ -128,7 +129,8 @@ def markdown(rows: list[dict]) -> str:
     lines = [
         f"Per-step reward gap of 1 % between good controllers: {gap:.2f} (C1 x 0.934 x 0.01).",
         "",
-        "| run | eval first / best / last | PID, same episodes | entropy (target -18) | temperature | critic RMS TD error "
+        "| run | eval first / best / last | PID, same episodes | entropy (target -18) "
+        "| temperature | critic RMS TD error "
         "| learned / PID poles, first 50 steps (u v w phi theta psi) | the rest | mean abs(a) |",
         "|---|---|---:|---:|---:|---:|---|---|---:|",
     ]

@@ -1,10 +1,11 @@
 """Ship the best BIER policy of a UUV study as package data (``torchrl_bier/data/policies/``).
 
-Candidates: the study's finished BIER runs (their final checkpoints under ``runs/studies/<study>/``).
-Selection: the highest full-horizon normalised return on ``--episodes`` ``train`` episodes whose
-seed (``--seed``) differs from the Table-1 evaluation's, the same episodes for every candidate.
-The chosen actor is written with its provenance (preset, seed, steps, commit, configuration, every
-candidate's selection score, and the run's Table-1 evaluation from ``docs/results/``).
+Candidates: the study's finished BIER runs (their final checkpoints under
+``runs/studies/<study>/``). Selection: the highest full-horizon normalised return on
+``--episodes`` ``train`` episodes whose seed (``--seed``) differs from the Table-1
+evaluation's, the same episodes for every candidate. The chosen actor is written with
+its provenance (preset, seed, steps, commit, configuration, every candidate's selection
+score, and the run's Table-1 evaluation from ``docs/results/``).
 
 Checkpoints stay on the machine that trained them, so a study that spans machines has candidates
 without one: the policy shipped now (``--name``, from the same study) is scored again on the same
@@ -12,8 +13,9 @@ episodes and competes as its run; it stays (unchanged weights, updated selection
 is still the best. Earlier candidates whose checkpoints are gone keep their recorded scores in the
 provenance (``selection.earlier_candidates``).
 
-    .venv/bin/python experiments/ship_policy.py --study uuv-main            # the study's best BIER run
-    .venv/bin/python experiments/ship_policy.py --study uuv-b1-ablation     # a provisional policy
+    .venv/bin/python experiments/ship_policy.py --study uuv-main            # the
+    study's best BIER run .venv/bin/python experiments/ship_policy.py --study
+    uuv-b1-ablation     # a provisional policy
 """
 
 from __future__ import annotations
@@ -92,7 +94,8 @@ def main(argv=None) -> int:
         )
         scores[label] = res
         print(
-            f"{label}: train norm. return {res['norm_return_mean']:.4f} +- {res['norm_return_std']:.4f}"
+            f"{label}: train norm. return {res['norm_return_mean']:.4f} +- "
+            f"{res['norm_return_std']:.4f}"
         )
     incumbent, earlier = None, {}
     if args.name in shipped_policies():

@@ -10,7 +10,8 @@ Markdown snippets and PNGs under ``docs/results/<study>/report/``:
   periodic deterministic evaluation against steps;
 - ``cells.md``: per cell (task x buffer), final and area-under-curve scores with 95% CIs over
   seeds (rliable: mean and IQM with stratified bootstrap CIs);
-- ``comparisons.md``: the reference buffer (BIER; in the B1 ablations the B1 default when each began: ``b1-seq8`` on the UUV, ``b1-seq16`` on Hopper) against each
+- ``comparisons.md``: the reference buffer (BIER; in the B1 ablations the B1 default
+  when each began: ``b1-seq8`` on the UUV, ``b1-seq16`` on Hopper) against each
   other: probability of improvement (rliable), difference and ratio of means (scipy.stats.bootstrap,
   independent samples), each with its 95% CI;
 - ``crossings.md`` (UUV): per seed, the episode at which the full-window moving average first
@@ -30,8 +31,9 @@ is coarse (it cannot be wider than the range of the seeds' values), and is repor
 
 Usage::
 
-    .venv/bin/python experiments/study_report.py                      # every study under docs/results
-    .venv/bin/python experiments/study_report.py --study uuv-main hopper --reps 20000
+    .venv/bin/python experiments/study_report.py                      # every study
+    under docs/results .venv/bin/python experiments/study_report.py --study uuv-main
+    hopper --reps 20000
 
 The code is the package ``experiments/reporting/`` (one module per concept; this script is its
 command line and re-exports its public names).
@@ -192,7 +194,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         "--pid-reference",
         type=float,
         default=None,
-        help="UUV: the PID's value on training episodes (default: the study's fixed-pid evaluation)",
+        help="UUV: the PID's value on training episodes (default: the study's "
+        "fixed-pid evaluation)",
     )
     args = p.parse_args(argv)
     studies = args.study or find_studies(args.results)

@@ -37,9 +37,10 @@ Run (one core, low priority; at most about 10 CPU-minutes with the defaults: the
 are CPU seconds of this process, so the result does not depend on the machine's load)::
 
     OMP_NUM_THREADS=1 nice -n 10 .venv/bin/python experiments/tune_fixed_pid.py
-    OMP_NUM_THREADS=1 nice -n 10 .venv/bin/python experiments/tune_fixed_pid.py --objective training_return
-    # the comparison table of the shipped records against the constants, without tuning:
-    OMP_NUM_THREADS=1 .venv/bin/python experiments/tune_fixed_pid.py --compare-only
+    OMP_NUM_THREADS=1 nice -n 10 .venv/bin/python experiments/tune_fixed_pid.py
+    --objective training_return # the comparison table of the shipped records against
+    the constants, without tuning: OMP_NUM_THREADS=1 .venv/bin/python
+    experiments/tune_fixed_pid.py --compare-only
 
 The output JSON holds the poles and the metadata of the run (objective, optimiser, budget, seeds,
 scores, the constant-pole comparison, date, command, wall time, and the poles it replaced).
@@ -88,7 +89,8 @@ def objective_value(out: dict, objective: str) -> torch.Tensor:
 def score_controllers(
     poles: list[torch.Tensor], *, episodes: int, seed: int
 ) -> list[dict]:
-    """Every controller on the same ``episodes`` training episodes (re-seeded: common random numbers).
+    """Every controller on the same ``episodes`` training episodes (re-seeded: common
+    random numbers).
 
     Each is run twice: over the full horizon (the Table-1 metrics) and with episodes ending at
     success (the training return, and the normalised return of that reading).
@@ -125,15 +127,18 @@ def score_controllers(
 def comparison_markdown(names: list[str], rows: list[dict]) -> str:
     """The constant-pole comparison as a markdown table."""
     lines = [
-        "| controller | norm. return (full 500 steps) | RMSE (a) | RMSE (b) | success | time to success "
+        "| controller | norm. return (full 500 steps) | RMSE (a) | RMSE (b) | success "
+        "| time to success "
         "(steps) | training return (ends at success) | norm. return (ends at success) |",
         "|---|---:|---:|---:|---:|---:|---:|---:|",
     ]
-    for name, r in zip(names, rows):
+    for name, r in zip(names, rows, strict=True):
         tts = r["time_to_success_mean"]
         lines.append(
-            f"| {name} | {r['norm_return_mean']:.4f} +- {r['norm_return_std']:.4f} | {r['rmse_mean']:.3f} | "
-            f"{r['rmse_step_mean']:.4f} | {r['success_rate']:.3f} | {'-' if tts != tts else f'{tts:.0f}'} | "
+            f"| {name} | {r['norm_return_mean']:.4f} +- {r['norm_return_std']:.4f} | "
+            f"{r['rmse_mean']:.3f} | "
+            f"{r['rmse_step_mean']:.4f} | {r['success_rate']:.3f} | "
+            f"{'-' if tts != tts else f'{tts:.0f}'} | "
             f"{r['training_return_mean']:.0f} +- {r['training_return_std']:.0f} | "
             f"{r['terminating_norm_return_mean']:.4f} |"
         )
@@ -143,12 +148,13 @@ def comparison_markdown(names: list[str], rows: list[dict]) -> str:
 def constant_comparison(
     poles: dict[str, torch.Tensor], *, episodes: int, seed: int
 ) -> tuple[list[dict], str]:
-    """``poles`` (named) and the constants on the same episodes; the rows (named) and the markdown."""
+    """``poles`` (named) and the constants on the same episodes; the rows (named) and
+    the markdown."""
     names = list(poles) + [f"constant {c:g}" for c in CONSTANTS]
     candidates = list(poles.values()) + [torch.full((18,), c) for c in CONSTANTS]
     rows = score_controllers(candidates, episodes=episodes, seed=seed)
     table = comparison_markdown(names, rows)
-    return [{"controller": n, **r} for n, r in zip(names, rows)], table
+    return [{"controller": n, **r} for n, r in zip(names, rows, strict=True)], table
 
 
 def _objective_key(objective: str) -> str:
@@ -156,7 +162,8 @@ def _objective_key(objective: str) -> str:
 
 
 def compare_only(args) -> None:
-    """Prints the comparison table of the shipped records (and the poles they replaced) against the constants."""
+    """Prints the comparison table of the shipped records (and the poles they replaced)
+    against the constants."""
     poles = {}
     for objective, path in DEFAULT_OUT.items():
         if path.is_file():
@@ -170,7 +177,8 @@ def compare_only(args) -> None:
         poles, episodes=args.final_episodes, seed=args.seed + 1
     )
     print(
-        f"{args.final_episodes} training episodes, seed {args.seed + 1}, the same for every controller:"
+        f"{args.final_episodes} training episodes, seed {args.seed + 1}, the same for "
+        "every controller:"
     )
     print(table)
     for objective in OBJECTIVES:
@@ -184,7 +192,8 @@ def compare_only(args) -> None:
             mine = next(r for r in rows if r["controller"] == name)
             print(
                 f"{name}: {key} {mine[key]:.4f} vs best constant ({best_const['controller']}) "
-                f"{best_const[key]:.4f}: {'beats' if mine[key] > best_const[key] else 'does NOT beat'} every constant"
+                f"{best_const[key]:.4f}: "
+                f"{'beats' if mine[key] > best_const[key] else 'does NOT beat'} every constant"
             )
 
 
@@ -327,7 +336,8 @@ def main(argv=None) -> dict | None:
                 }
             )
             print(
-                f"[{history[-1]['t']:7.1f}s] {structure} batch {len(history):3d}: best {score.max():.4f} "
+                f"[{history[-1]['t']:7.1f}s] {structure} batch {len(history):3d}: best "
+                f"{score.max():.4f} "
                 f"mean {score.mean():.4f}",
                 flush=True,
             )
@@ -389,7 +399,7 @@ def main(argv=None) -> dict | None:
         return result, pop18
 
     r1, pop1 = run_stage("triple", args.popsize, args.maxiter, args.time_budget, None)
-    candidates = [(e, p) for e, p in zip(r1.population_energies, pop1)]
+    candidates = [(e, p) for e, p in zip(r1.population_energies, pop1, strict=True)]
     if args.refine_maxiter > 0:
         best18 = np.log(expand(r1.x, "triple"))
         r2, pop2 = run_stage(
@@ -399,7 +409,9 @@ def main(argv=None) -> dict | None:
             args.refine_time_budget,
             best18,
         )
-        candidates += [(e, p) for e, p in zip(r2.population_energies, pop2)]
+        candidates += [
+            (e, p) for e, p in zip(r2.population_energies, pop2, strict=True)
+        ]
     de_time = time.time() - start
     de_cpu = time.process_time() - cpu_start
 
@@ -435,20 +447,27 @@ def main(argv=None) -> dict | None:
     tuned_row = comparison[0]
     beats = all(tuned_row[key] > r[key] for r in consts)
     print(
-        f"\n{args.final_episodes} training episodes (seed {final_seed}), the same for every controller:"
+        f"\n{args.final_episodes} training episodes (seed {final_seed}), the same for "
+        "every controller:"
     )
     print(table)
     print(
         f"\nobjective {args.objective} ({key}): tuned {tuned_row[key]:.4f}, best constant "
         f"({best_const['controller']}) {best_const[key]:.4f}: "
-        f"{'beats every constant' if beats else 'does NOT beat the best constant (try --init-constants)'}"
+        + (
+            "beats every constant"
+            if beats
+            else "does NOT beat the best constant (try --init-constants)"
+        )
     )
 
     objective_text = {
-        "full_horizon": "mean normalised return (mean over 500 steps of exp(-(C2 e_L2)^2), bonus excluded) over "
+        "full_horizon": "mean normalised return (mean over 500 steps of exp(-(C2 "
+        "e_L2)^2), bonus excluded) over "
         "full-horizon training episodes (success does not end them), common random numbers per "
         "population slot",
-        "training_return": "mean undiscounted training return (sum of the rewards, success bonus 1000 paid instead of "
+        "training_return": "mean undiscounted training return (sum of the rewards, "
+        "success bonus 1000 paid instead of "
         "the tracking reward on the success step) over training episodes ending at success, "
         "common random numbers per population slot",
     }[args.objective]
@@ -457,7 +476,8 @@ def main(argv=None) -> dict | None:
         "layout": "DoF-major: [u, v, w, phi, theta, psi] x 3 pole time constants (s)",
         "objective": args.objective,
         "objective_description": objective_text,
-        "optimiser": "scipy.optimize.differential_evolution (vectorized, deferred updating, latinhypercube init"
+        "optimiser": "scipy.optimize.differential_evolution (vectorized, deferred "
+        "updating, latinhypercube init"
         + (
             ", constant-pole controllers in stage 1's initial population"
             if args.init_constants
@@ -470,7 +490,8 @@ def main(argv=None) -> dict | None:
         )
         + ")",
         "init_poles": args.init_poles,
-        "structure": "stage 1: one triple pole per DoF (6 dims); stage 2: all 18 poles, initialised around stage 1",
+        "structure": "stage 1: one triple pole per DoF (6 dims); stage 2: all 18 "
+        "poles, initialised around stage 1",
         "budget": {
             "episodes_per_candidate": args.episodes,
             "stage_cpu_budget_s": [args.time_budget, args.refine_time_budget],

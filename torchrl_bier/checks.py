@@ -53,7 +53,8 @@ def check_number(
     low_open: bool = False,
     high_open: bool = False,
 ) -> float:
-    """``value`` as a finite float in the interval from ``low`` to ``high`` (ends open or closed)."""
+    """``value`` as a finite float in the interval from ``low`` to ``high`` (ends open
+    or closed)."""
     if isinstance(value, bool) or not isinstance(value, (int, float)):
         raise TypeError(
             f"{name} must be a number, got {type(value).__name__} ({value!r})."
@@ -106,7 +107,8 @@ def check_finite(value: torch.Tensor, *, name: str, allowed: str) -> None:
         ...              allowed="finite values")
         Traceback (most recent call last):
         ...
-        ValueError: action must be finite: env rows [1] (1 of 2) hold NaN or inf; allowed: finite values.
+        ValueError: action must be finite: env rows [1] (1 of 2) hold NaN or inf;
+        allowed: finite values.
     """
     if math.isfinite(
         value.sum().item()

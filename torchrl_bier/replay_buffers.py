@@ -10,7 +10,8 @@ Examples:
     >>> import torch
     >>> from tensordict import TensorDict
     >>> from torchrl_bier.replay_buffers import make_replay_buffer
-    >>> data = TensorDict({"observation": torch.randn(2, 100, 3), ("next", "reward"): torch.randn(2, 100, 1)}, [2, 100])
+    >>> data = TensorDict({"observation": torch.randn(2, 100, 3), ("next",
+    ...     "reward"): torch.randn(2, 100, 1)}, [2, 100])
     >>> for kind in ("bier", "b1", "b2", "cer", "uniform", "per"):
     ...     rb = make_replay_buffer(kind, capacity=1000, batch_size=16)
     ...     _ = rb.extend(data)
@@ -74,7 +75,8 @@ def _bier_settings(
 
 
 class BIERReplayBuffer(TensorDictReplayBuffer):
-    """A BIER replay buffer with the paper's defaults (a :class:`~torchrl.data.TensorDictReplayBuffer`).
+    """A BIER replay buffer with the paper's defaults (a
+    :class:`~torchrl.data.TensorDictReplayBuffer`).
 
     Its storage is a :class:`~torchrl_bier.storages.BIERStorage`, its sampler a
     :class:`~torchrl_bier.samplers.BIERSampler` and its writer a

@@ -1,4 +1,5 @@
-"""The paper's claims a study can test, each with its numbers and the mechanical reading of its CI."""
+"""The paper's claims a study can test, each with its numbers and the mechanical reading
+of its CI."""
 
 from __future__ import annotations
 
@@ -40,7 +41,8 @@ def _uuv_claim_rows(
         rows.append(
             [
                 f"{display(v)} ends above the fixed PID ({what})",
-                f"{display(v)} - PID {fmt_ci(e['mean'], e['mean_lo'], e['mean_hi'])} (PID {fmt(ref)}, n={e['n']})",
+                f"{display(v)} - PID {fmt_ci(e['mean'], e['mean_lo'], e['mean_hi'])} "
+                f"(PID {fmt(ref)}, n={e['n']})",
                 verdict(e["mean_lo"], e["mean_hi"])
                 if e["n"] > 1
                 else "not determinable (one seed)",
@@ -60,7 +62,10 @@ def _uuv_claim_rows(
         elif crossed:
             read = "partly (some seeds crossed)"
         elif n_eps < PAPER_CROSSING[v]:
-            read = f"not determinable at this scale (no seed crossed; runs of {n_eps} episodes < {PAPER_CROSSING[v]})"
+            read = (
+                "not determinable at this scale (no seed crossed; runs of "
+                f"{n_eps} episodes < {PAPER_CROSSING[v]})"
+            )
         else:
             read = f"does not hold (no seed crossed within {n_eps} episodes)"
         rows.append(
@@ -148,7 +153,8 @@ def _mujoco_claim_rows(preset, cells, scores, *, reps, seed) -> list[list[str]]:
             where = (
                 "no CI to hold the paper's factor against"
                 if r[1] != r[1]
-                else f"the paper's factor {'inside' if r[1] <= PAPER_RATIO[preset] <= r[2] else 'outside'} the CI"
+                else "the paper's factor "
+                f"{'inside' if r[1] <= PAPER_RATIO[preset] <= r[2] else 'outside'} the CI"
             )
             rows.append(
                 [
@@ -247,6 +253,7 @@ def claims_markdown(
     if not rows:
         return ""
     return md_table(["claim (paper)", f"measured here ({study})", "reading"], rows) + (
-        "\n\nReading of an effect: *holds* when its 95% CI over seeds lies above 0 (a ratio: above 1), "
+        "\n\nReading of an effect: *holds* when its 95% CI over seeds lies above 0 (a "
+        "ratio: above 1), "
         "*does not hold* when below, *not determinable* when it includes it."
     )

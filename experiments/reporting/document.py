@@ -26,17 +26,21 @@ CLAIMS = (
     Claim(
         "uuv-training",
         "UUV training: both learned controllers beat the fixed PID, BIER about twice as fast",
-        "Both learned controllers end above the fixed PID; PID+BIER first beats it after about 500 episodes, "
-        "PID+CER after about 1200; BIER's spread across episodes is smaller; CER shows drops far below the PID "
+        "Both learned controllers end above the fixed PID; PID+BIER first beats it "
+        "after about 500 episodes, "
+        "PID+CER after about 1200; BIER's spread across episodes is smaller; CER "
+        "shows drops far below the PID "
         "(section V-D).",
         ("uuv-main", "uuv-uniform", "uuv-objective-main"),
         ("claims", "crossings", "cells", "comparisons", "curves_uuv-study"),
-        "python experiments/study.py --study uuv-main uuv-uniform uuv-objective-main --jobs 2 --git-commit",
+        "python experiments/study.py --study uuv-main uuv-uniform uuv-objective-main "
+        "--jobs 2 --git-commit",
     ),
     Claim(
         "uuv-table1",
         "UUV Table 1: the final policies on the six test scenarios",
-        "BIER >= CER on every scenario; BIER best on S1, S2, S3, S6; the fixed PID best on S4 and S5 (section VII).",
+        "BIER >= CER on every scenario; BIER best on S1, S2, S3, S6; the fixed PID "
+        "best on S4 and S5 (section VII).",
         ("uuv-main", "uuv-objective-main"),
         ("table1",),
         "python experiments/study.py --study uuv-main --jobs 2 --git-commit && "
@@ -45,25 +49,30 @@ CLAIMS = (
     Claim(
         "uuv-objective",
         "UUV objective: the training return's maximum must be stabilising (readings compared)",
-        '"The value of r_success was chosen in order to make sure that, for all trajectory lengths, the maximum sum '
+        '"The value of r_success was chosen in order to make sure that, for all '
+        "trajectory lengths, the maximum sum "
         'of returns is obtained only by stabilising the vehicle" (section V-A, after Eq. 17).',
         ("uuv-objective-pilot", "uuv-objective-scale"),
         ("cells", "comparisons", "table1", "curves_uuv-study"),
         "python experiments/incentives.py && python experiments/headroom.py && "
-        "python experiments/study.py --study uuv-objective-pilot uuv-objective-scale --jobs 2 --git-commit",
+        "python experiments/study.py --study uuv-objective-pilot uuv-objective-scale "
+        "--jobs 2 --git-commit",
     ),
     Claim(
         "b1-default",
         "B1's replay rule (the ablation behind the default)",
-        "B1 replays 'recent, successive transitions with the highest priority' (section IV; no formula).",
+        "B1 replays 'recent, successive transitions with the highest priority' "
+        "(section IV; no formula).",
         ("uuv-b1-ablation", "hopper-b1-ablation"),
         ("cells", "comparisons", "curves_uuv-study", "curves_hopper"),
-        "python experiments/study.py --study uuv-b1-ablation hopper-b1-ablation --jobs 2 --git-commit",
+        "python experiments/study.py --study uuv-b1-ablation hopper-b1-ablation "
+        "--jobs 2 --git-commit",
     ),
     Claim(
         "mujoco-pendulums",
         "MuJoCo pendulums: no difference",
-        "No difference between BIER and CER on InvertedPendulum and InvertedDoublePendulum (section VI).",
+        "No difference between BIER and CER on InvertedPendulum and "
+        "InvertedDoublePendulum (section VI).",
         ("pendulums",),
         (
             "claims",
@@ -77,7 +86,8 @@ CLAIMS = (
     Claim(
         "mujoco-hopper",
         "Hopper: BIER about 3x CER; B1 + B2 beats each alone; B2 best early, worst overall",
-        "At the end of training BIER is about 3x CER on Hopper; B1 + B2 beats B1 alone and B2 alone; B2 alone is "
+        "At the end of training BIER is about 3x CER on Hopper; B1 + B2 beats B1 "
+        "alone and B2 alone; B2 alone is "
         "best early but worst overall (section VI).",
         ("hopper",),
         ("claims", "cells", "comparisons", "references", "curves_hopper"),
@@ -86,7 +96,8 @@ CLAIMS = (
     Claim(
         "mujoco-walker-cheetah",
         "Walker2d and HalfCheetah: BIER about 2x and 4x CER",
-        "At the end of training BIER is about 2x CER on Walker2d and 4x on HalfCheetah (section VI).",
+        "At the end of training BIER is about 2x CER on Walker2d and 4x on "
+        "HalfCheetah (section VI).",
         ("walker-cheetah",),
         ("claims", "cells", "references", "curves_walker2d", "curves_halfcheetah"),
         "python experiments/study.py --study walker-cheetah --jobs 2 --git-commit",
@@ -103,9 +114,10 @@ def reproduction_sections(
     window: int = WINDOW,
     regenerate: bool = True,
 ) -> dict[str, str]:
-    """``{claim key: Markdown}``: per claim, its generated tables and figures (links relative to
-    ``docs_dir``), the command that reproduces it, or a line saying that its study has no results yet.
-    ``regenerate=False`` reads the snippets already written under ``<study>/report/``."""
+    """``{claim key: Markdown}``: per claim, its generated tables and figures (links
+    relative to ``docs_dir``), the command that reproduces it, or a line saying that its
+    study has no results yet. ``regenerate=False`` reads the snippets already written
+    under ``<study>/report/``."""
     done: dict[str, dict[str, str]] = {}
     out = {}
     for claim in CLAIMS:
@@ -164,9 +176,10 @@ def assemble_reproduction(
     window: int = WINDOW,
     regenerate: bool = True,
 ) -> str:
-    """Writes ``docs/REPRODUCTION.md``: ``intro``, then per claim of :data:`CLAIMS` its title, the
-    paper's statement, ``prose[claim.key]`` (the measured answer, written by hand), and the generated
-    tables and figures of :func:`reproduction_sections`. Returns the path."""
+    """Writes ``docs/REPRODUCTION.md``: ``intro``, then per claim of :data:`CLAIMS` its
+    title, the paper's statement, ``prose[claim.key]`` (the measured answer, written by
+    hand), and the generated tables and figures of :func:`reproduction_sections`.
+    Returns the path."""
     unknown = sorted(set(prose) - {c.key for c in CLAIMS})
     if unknown:
         raise ValueError(

@@ -30,9 +30,9 @@ def plot_curves(
     reps: int = 2_000,
     seed: int = 0,
 ) -> str:
-    """Two panels: training episodes (moving mean over ``window``, mean over seeds, 95% CI band) and
-    the periodic deterministic evaluation against steps (mean over seeds, 95% CI band); the fixed PID
-    dashed where given."""
+    """Two panels: training episodes (moving mean over ``window``, mean over seeds, 95%
+    CI band) and the periodic deterministic evaluation against steps (mean over seeds,
+    95% CI band); the fixed PID dashed where given."""
     import matplotlib
 
     matplotlib.use("Agg")

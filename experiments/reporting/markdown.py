@@ -1,4 +1,5 @@
-"""The study's Markdown tables: scores per cell, comparisons, crossings, Table 1, references, runs."""
+"""The study's Markdown tables: scores per cell, comparisons, crossings, Table 1,
+references, runs."""
 
 from __future__ import annotations
 
@@ -51,7 +52,8 @@ def display(variant: str) -> str:
 
 
 def fmt(x: float | None, digits: int = 3) -> str:
-    """A score as the tables print it: thousands grouped, fewer decimals as it grows, ``—`` when missing.
+    """A score as the tables print it: thousands grouped, fewer decimals as it grows,
+    ``—`` when missing.
 
     Examples:
         >>> fmt(9356.7), fmt(143.62), fmt(61.317), fmt(0.79412), fmt(float("nan")), fmt(None)
@@ -234,7 +236,7 @@ def crossings_markdown(
 ) -> str:
     """Per seed: the episode at which the moving average first exceeds the PID (or not within N)."""
     rows = []
-    for (preset, variant), runs in cells.items():
+    for (_preset, variant), runs in cells.items():
         for r in runs:
             s = scores[r.label]
             c = s.get("crossing")
@@ -256,9 +258,12 @@ def crossings_markdown(
             )
     note = (
         f"PID references: training episodes (ends at success, `train`) {fmt(refs.get('train'))}; "
-        f"deterministic evaluation on `baseline` (full horizon) {fmt(refs.get('eval'))}. Moving window "
-        f"{window} episodes, full windows only. Spread: std of the training episodes' normalised return "
-        f"over the second half of the run; drops: share of those episodes more than {DROP_MARGIN} below "
+        "deterministic evaluation on `baseline` (full horizon) "
+        f"{fmt(refs.get('eval'))}. Moving window "
+        f"{window} episodes, full windows only. Spread: std of the training episodes' "
+        "normalised return "
+        "over the second half of the run; drops: share of those episodes more than "
+        f"{DROP_MARGIN} below "
         f"the PID's training reading."
     )
     return (
@@ -328,9 +333,10 @@ def table1_markdown(
     poi_reps: int = 2_000,
     cells_by_variant: Mapping[str, list[RunResult]] | None = None,
 ) -> str:
-    """Table 1 (final policies): normalised return and both RMSE readings per scenario, mean over
-    seeds [95% CI], the fixed PID on the same episodes, the paper's numbers, the best controller
-    here and in the paper; then BIER - CER per scenario (claim 2) and BIER - uniform where uniform ran."""
+    """Table 1 (final policies): normalised return and both RMSE readings per scenario,
+    mean over seeds [95% CI], the fixed PID on the same episodes, the paper's numbers,
+    the best controller here and in the paper; then BIER - CER per scenario (claim 2)
+    and BIER - uniform where uniform ran."""
     variants = [v for v in ("bier", "cer", "uniform") if v in est] + [
         v for v in est if v not in ("bier", "cer", "uniform")
     ]
@@ -433,7 +439,8 @@ def table1_markdown(
             minus_pid_markdown(cells_by_variant, pid, scenarios, reps=reps, seed=seed)
         )
     blocks.append(
-        f"Mean over seeds of each seed's mean over the evaluation episodes (the same episodes for every "
+        "Mean over seeds of each seed's mean over the evaluation episodes (the same "
+        "episodes for every "
         f"controller), 95% stratified-bootstrap CI over seeds. RMSE (a) = sqrt(mean_t e_L2^2), "
         f"(b) = mean_t e_L2 / sqrt(6). Paper: {PAPER_TABLE1_SOURCE} (its normalised return is "
         f"+- the std over episodes, not a CI)."
@@ -477,7 +484,8 @@ def minus_pid_markdown(
         rows.append(row)
     head = ["scenario"] + [f"{display(v)} - PID [95% CI]" for v in variants]
     return (
-        '**Learned minus fixed PID, normalised return, per scenario** (CI over seeds; "above" / "below": '
+        "**Learned minus fixed PID, normalised return, per scenario** (CI over seeds; "
+        '"above" / "below": '
         "the CI excludes 0)\n\n" + md_table(head, rows)
     )
 
@@ -538,7 +546,8 @@ def references_markdown(cells, scores) -> str:
     ) + (
         f"\n\nAt the same steps: {SAC_AT_STEPS_SOURCE}. At 1M steps (spec section 8): "
         + "; ".join(SAC_REFERENCES)
-        + f". This project's orientation run (one seed, `--preset hopper buffer.kind=uniform`, 2026-12-15): "
+        + ". This project's orientation run (one seed, `--preset hopper "
+        "buffer.kind=uniform`, 2026-12-15): "
         f"{orientation} steps."
     )
 

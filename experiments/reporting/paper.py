@@ -28,7 +28,8 @@ PAPER_TABLE1_SOURCE = (
 )
 
 
-#: The paper's best controller per scenario (section VII: BIER best on S1, S2, S3, S6; PID on S4, S5).
+# : The paper's best controller per scenario (section VII: BIER best on S1, S2, S3, S6;
+# PID on S4, S5).
 PAPER_BEST = {
     "s1": "BIER",
     "s2": "BIER",
@@ -73,7 +74,8 @@ SAC_REFERENCES = {
 #: "at the same step counts where they exist"): the mean over 10 seeds of each seed's deterministic
 #: evaluation (10 episodes) at that step, +- the std over seeds (ddof 0), gym v3 tasks, 1 update per
 #: step after 10,000 random steps (as here); read from thu-ml/tianshou, commit 39acf209,
-#: ``examples/mujoco/benchmark/<Task>-v3/sac/test_rew_10seeds.csv`` (columns ``rew``, ``rew:shaded``).
+# : ``examples/mujoco/benchmark/<Task>-v3/sac/test_rew_10seeds.csv`` (columns ``rew``,
+# ``rew:shaded``).
 #: One evaluation point, not a maximum: single points are noisy (Hopper 2079 at 95k, 2505 at 105k).
 SAC_AT_STEPS_SOURCE = (
     "Tianshou SAC, v3 tasks, mean +- std over 10 seeds at that step "
@@ -104,8 +106,10 @@ def sac_reference_at(preset: str, steps: int | float | None) -> str:
     """Tianshou's SAC return at exactly ``steps`` (:data:`SAC_AT_STEPS`), or ``"—"``.
 
     Examples:
-        >>> sac_reference_at("hopper", 100_000), sac_reference_at("hopper", 90_000), sac_reference_at("x", 1)
-        ('2613.5 +- 990.8', '—', '—')
+        >>> sac_reference_at("hopper", 100_000), sac_reference_at("hopper", 90_000)
+        ('2613.5 +- 990.8', '—')
+        >>> sac_reference_at("x", 1)
+        '—'
     """
     ref = SAC_AT_STEPS.get(preset, {}).get(int(steps or 0))
     return "—" if ref is None else f"{ref[0]:.1f} +- {ref[1]:.1f}"

@@ -69,7 +69,7 @@ def first_crossing_steps(
     steps: Sequence[float], values: Sequence[float], *, threshold: float
 ) -> float | None:
     """The first step at which a curve (e.g. the periodic evaluation) exceeds ``threshold``."""
-    above = [s for s, v in zip(steps, values) if v > threshold]
+    above = [s for s, v in zip(steps, values, strict=True) if v > threshold]
     return float(above[0]) if above else None
 
 
@@ -263,8 +263,9 @@ def curve_band(
 
 
 def verdict(lo: float, hi: float, *, null: float = 0.0) -> str:
-    """The mechanical reading of an effect's CI: ``"holds"`` when it lies above ``null``,
-    ``"does not hold (CI below ...)"`` when below, ``"not determinable (CI includes ...)"`` otherwise."""
+    """The mechanical reading of an effect's CI: ``"holds"`` when it lies above
+    ``null``, ``"does not hold (CI below ...)"`` when below, ``"not determinable (CI
+    includes ...)"`` otherwise."""
     if lo != lo or hi != hi:
         return "not determinable (too few seeds for a CI)"
     if lo > null:

@@ -1,4 +1,5 @@
-"""The headroom experiment (experiments/headroom.py): its adaptive pole schedules and a tiny end-to-end run."""
+"""The headroom experiment (experiments/headroom.py): its adaptive pole schedules and a
+tiny end-to-end run."""
 
 import json
 import math
@@ -112,11 +113,11 @@ def test_smooth_schedule_interpolates_log_tau_with_e_over_e_plus_e0():
     c = headroom.ScheduleController("smooth", a, b, 0.1)
     e = [0.0, 0.1, 0.3, 10.0]
     td = c(_td(e_l2=[[v] for v in e], step_count=torch.zeros(4, 1, dtype=torch.long)))
-    for row, ev in zip(td["action"], e):
+    for row, ev in zip(td["action"], e, strict=True):
         s = ev / (ev + 0.1)  # 0, 1/2, 3/4, ~0.99
         expected = [
             math.exp(math.log(bj) + (math.log(aj) - math.log(bj)) * s)
-            for aj, bj in zip(a.tolist(), b.tolist())
+            for aj, bj in zip(a.tolist(), b.tolist(), strict=True)
         ]
         assert row.tolist() == pytest.approx(expected, rel=1e-5)
     assert torch.equal(td["action"][0], b)  # e = 0: exactly B

@@ -1,4 +1,5 @@
-"""experiments/incentives.py: what each success reading pays, on error sequences with known answers."""
+"""experiments/incentives.py: what each success reading pays, on error sequences with
+known answers."""
 
 import json
 import os

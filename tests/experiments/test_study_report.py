@@ -1,4 +1,5 @@
-"""The study's statistics and report (experiments/study_report.py) on synthetic data with known answers."""
+"""The study's statistics and report (experiments/study_report.py) on synthetic data
+with known answers."""
 
 import doctest
 import importlib
@@ -42,7 +43,8 @@ def test_the_reporting_package_has_its_modules():
 
 @pytest.mark.parametrize("name", REPORTING_MODULES)
 def test_docstring_examples(name):
-    # experiments/reporting/ (the library behind study_report.py) is not in the package's doctest sweep
+    # experiments/reporting/ (the library behind study_report.py) is not in the
+    # package's doctest sweep
     module = importlib.import_module(f"reporting.{name}")
     result = doctest.testmod(
         module, optionflags=doctest.ELLIPSIS | doctest.NORMALIZE_WHITESPACE

@@ -38,7 +38,8 @@ _ACTIVATIONS: dict[str, type[nn.Module]] = {
 
 
 def activation_class(activation: str | type[nn.Module]) -> type[nn.Module]:
-    """Return the activation class for a name (``leaky_relu``, ``relu``, ``tanh``, ``elu``) or a class.
+    """Return the activation class for a name (``leaky_relu``, ``relu``, ``tanh``,
+    ``elu``) or a class.
 
     Examples:
         >>> activation_class("leaky_relu")
@@ -47,7 +48,8 @@ def activation_class(activation: str | type[nn.Module]) -> type[nn.Module]:
     if isinstance(activation, str):
         if activation not in _ACTIVATIONS:
             raise ValueError(
-                f"activation must be one of {sorted(_ACTIVATIONS)} or an nn.Module class, got {activation!r}"
+                f"activation must be one of {sorted(_ACTIVATIONS)} or an nn.Module "
+                f"class, got {activation!r}"
             )
         return _ACTIVATIONS[activation]
     if isinstance(activation, type) and issubclass(activation, nn.Module):
@@ -162,7 +164,8 @@ class PaperMLP(nn.Sequential):
 def stacked_mlp_plan(
     mlp: nn.Sequential,
 ) -> list[tuple[str, str, Callable | None]] | None:
-    """Describe a ``Linear/LayerNorm/activation`` sequential as a list of ``(kind, name, fn)`` steps.
+    """Describe a ``Linear/LayerNorm/activation`` sequential as a list of ``(kind, name,
+    fn)`` steps.
 
     Returns ``None`` when the module holds anything else (then callers fall back to
     ``vmap``).
@@ -195,7 +198,8 @@ def stacked_mlp_plan(
 
 
 def stacked_mlp_forward(plan, params, x: torch.Tensor) -> torch.Tensor:
-    """Evaluate ``K`` stacked copies of an MLP: ``x`` of shape ``[K, B, in]`` (or ``[B, in]``, shared) -> ``[K, B, out]``.
+    """Evaluate ``K`` stacked copies of an MLP: ``x`` of shape ``[K, B, in]`` (or ``[B,
+    in]``, shared) -> ``[K, B, out]``.
 
     ``params`` maps ``"<layer>.weight"`` / ``"<layer>.bias"`` (or a nested
     ``params[layer]["weight"]`` TensorDict) to tensors with a leading dimension ``K``.
@@ -207,7 +211,8 @@ def stacked_mlp_forward(plan, params, x: torch.Tensor) -> torch.Tensor:
     Examples:
         >>> nets = [PaperMLP(5, 1, num_cells=(8,)) for _ in range(2)]
         >>> plan = stacked_mlp_plan(nets[0])
-        >>> params = {k: torch.stack([dict(n.named_parameters())[k] for n in nets]) for k, _ in nets[0].named_parameters()}
+        >>> named = [dict(n.named_parameters()) for n in nets]
+        >>> params = {k: torch.stack([p[k] for p in named]) for k in named[0]}
         >>> x = torch.randn(2, 3, 5)
         >>> out = stacked_mlp_forward(plan, params, x)
         >>> torch.allclose(out[1], nets[1](x[1]), atol=1e-6)
@@ -221,7 +226,8 @@ def stacked_mlp_forward(plan, params, x: torch.Tensor) -> torch.Tensor:
 
 
 def unbind_params(plan, params) -> list[dict[str, torch.Tensor]]:
-    """Split stacked MLP parameters (leading dim ``K``) into ``K`` flat ``{"<layer>.<leaf>": tensor}`` dicts.
+    """Split stacked MLP parameters (leading dim ``K``) into ``K`` flat
+    ``{"<layer>.<leaf>": tensor}`` dicts.
 
     Examples:
         >>> net = PaperMLP(2, 1, num_cells=(3,))
@@ -269,7 +275,8 @@ def low_precision_params(
 
     Examples:
         >>> net = PaperMLP(126, 36)
-        >>> p = low_precision_params(stacked_mlp_plan(net), dict(net.named_parameters()), torch.bfloat16)
+        >>> p = low_precision_params(stacked_mlp_plan(net),
+        ...     dict(net.named_parameters()), torch.bfloat16)
         >>> [str(p[f"{i}.weight"].dtype) for i in (0, 1, 3, 6)]
         ['torch.bfloat16', 'torch.float32', 'torch.bfloat16', 'torch.float32']
         >>> mlp_forward(stacked_mlp_plan(net), p, torch.randn(4, 126)).dtype
@@ -295,7 +302,8 @@ def low_precision_params(
 
 
 def mlp_forward(plan, params, x: torch.Tensor) -> torch.Tensor:
-    """Evaluate one MLP described by ``plan`` with the (unstacked) ``params`` on ``x`` of shape ``[..., in]``.
+    """Evaluate one MLP described by ``plan`` with the (unstacked) ``params`` on ``x``
+    of shape ``[..., in]``.
 
     Used to run a network with parameters that are not its own (e.g. target parameters).
     Each Linear / LayerNorm layer runs in the dtype of its parameters (``x`` is cast
@@ -306,7 +314,8 @@ def mlp_forward(plan, params, x: torch.Tensor) -> torch.Tensor:
     Examples:
         >>> net = PaperMLP(5, 2, num_cells=(8,))
         >>> x = torch.randn(3, 5)
-        >>> torch.allclose(mlp_forward(stacked_mlp_plan(net), dict(net.named_parameters()), x), net(x))
+        >>> torch.allclose(mlp_forward(stacked_mlp_plan(net),
+        ...     dict(net.named_parameters()), x), net(x))
         True
     """
     flat = _flat_getter(params)

@@ -68,7 +68,8 @@ class AdaptiveParameterNoise(nn.Module):
     Examples:
         >>> from torchrl.data import Bounded
         >>> from torchrl_bier.agents.sac import SACAgentConfig, make_actor
-        >>> actor = make_actor(observation_dim=3, action_spec=Bounded(low=0.0, high=2.0, shape=(2,)),
+        >>> actor = make_actor(observation_dim=3, action_spec=Bounded(low=0.0, high=2.0,
+        ...     shape=(2,)),
         ...                    config=SACAgentConfig(num_cells=(16, 16)))
         >>> noise = AdaptiveParameterNoise(actor, seed=0)
         >>> td = noise.policy(TensorDict({"observation": torch.randn(5, 3)}, [5]))
@@ -190,21 +191,24 @@ class AdaptiveParameterNoise(nn.Module):
 
     # ------------------------------------------------------------------ API
     def resample(self) -> None:
-        """Draw a new perturbation of the current policy parameters into :attr:`policy` (once per episode)."""
+        """Draw a new perturbation of the current policy parameters into :attr:`policy`
+        (once per episode)."""
         self._perturb_into(self.policy, self.sigma)
         self.num_resamples += 1
 
     def distance(
         self, observations: torch.Tensor, perturbed: nn.Module | None = None
     ) -> float:
-        """``d(pi, pi~)`` on ``observations`` ``[..., obs_dim]`` (deterministic actions, see :attr:`distance_space`)."""
+        """``d(pi, pi~)`` on ``observations`` ``[..., obs_dim]`` (deterministic actions,
+        see :attr:`distance_space`)."""
         perturbed = self.policy if perturbed is None else perturbed
         a = self._deterministic_actions(self.actor, observations)
         b = self._deterministic_actions(perturbed, observations)
         return float(((b - a) ** 2).mean().sqrt())
 
     def adapt(self, observations: torch.Tensor) -> float:
-        """Measure d for a fresh perturbation of the current policy with the current sigma, then adapt sigma.
+        """Measure d for a fresh perturbation of the current policy with the current
+        sigma, then adapt sigma.
 
         ``sigma <- alpha sigma`` if ``d < delta`` else ``sigma / alpha``. Returns d.
         """

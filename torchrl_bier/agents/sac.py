@@ -133,7 +133,8 @@ class SACAgentConfig:
 
     @classmethod
     def original_sac_v2(cls, **overrides) -> SACAgentConfig:
-        """The original SAC paper's architecture and hyper-parameters (Haarnoja et al. 2018b), for MuJoCo.
+        """The original SAC paper's architecture and hyper-parameters (Haarnoja et al.
+        2018b), for MuJoCo.
 
         2 x 256 ReLU, no LayerNorm, Glorot-uniform init, Adam lr 3e-4 everywhere, batch
         256, gamma 0.99, tau 0.005, automatic temperature (target entropy
@@ -210,7 +211,8 @@ class SACAgentConfig:
         if self.precision != "fp32" and not self.fast_loss:
             raise ValueError(
                 f"precision={self.precision!r} needs fast_loss=True (the stock TorchRL loss has no "
-                f"mixed-precision path: under autocast its Q values and losses would be bf16), got fast_loss=False"
+                "mixed-precision path: under autocast its Q values and losses would "
+                "be bf16), got fast_loss=False"
             )
         if (
             self.version == "v1"
@@ -218,8 +220,10 @@ class SACAgentConfig:
             and self.batch_size % self.num_qvalue_nets
         ):
             raise ValueError(
-                f"batch_size must be a multiple of num_qvalue_nets={self.num_qvalue_nets} for SAC v1 "
-                f"(the v1 loss splits the batch between the Q networks; full_batch_critics=True lifts "
+                "batch_size must be a multiple of "
+                f"num_qvalue_nets={self.num_qvalue_nets} for SAC v1 "
+                "(the v1 loss splits the batch between the Q networks; "
+                "full_batch_critics=True lifts "
                 f"this), got {self.batch_size}"
             )
         if not (
@@ -244,7 +248,8 @@ class SACAgentConfig:
 
 
 def action_bounds(action_spec: TensorSpec) -> tuple[torch.Tensor, torch.Tensor]:
-    """The per-dimension ``(low, high)`` of a (possibly batched) ``Bounded`` spec, shape ``[action_dim]``.
+    """The per-dimension ``(low, high)`` of a (possibly batched) ``Bounded`` spec, shape
+    ``[action_dim]``.
 
     A batched env gives a spec of shape ``[N, d]``: every row must carry the same
     bounds.
@@ -262,7 +267,8 @@ def action_bounds(action_spec: TensorSpec) -> tuple[torch.Tensor, torch.Tensor]:
         action_spec = action_spec["action"]
     if not isinstance(action_spec, Bounded):
         raise ValueError(
-            f"action_spec must be a torchrl Bounded spec (a tanh-squashed policy needs finite bounds), got {type(action_spec).__name__}"
+            "action_spec must be a torchrl Bounded spec (a tanh-squashed policy needs "
+            f"finite bounds), got {type(action_spec).__name__}"
         )
     if len(action_spec.shape) == 0:
         raise ValueError(
@@ -291,7 +297,8 @@ def action_bounds(action_spec: TensorSpec) -> tuple[torch.Tensor, torch.Tensor]:
 def _observation_dim(observation_spec_or_dim, observation_key) -> int:
     if isinstance(observation_spec_or_dim, bool):
         raise ValueError(
-            f"observation_spec_or_dim must be an int >= 1 or a spec, got {observation_spec_or_dim!r}"
+            "observation_spec_or_dim must be an int >= 1 or a spec, got "
+            f"{observation_spec_or_dim!r}"
         )
     if isinstance(observation_spec_or_dim, int):
         if observation_spec_or_dim < 1:
@@ -328,7 +335,8 @@ def make_actor(
 
     Examples:
         >>> from tensordict import TensorDict
-        >>> actor = make_actor(observation_dim=3, action_spec=Bounded(low=-1.0, high=1.0, shape=(2,)), config=SACAgentConfig())
+        >>> actor = make_actor(observation_dim=3, action_spec=Bounded(low=-1.0,
+        ...     high=1.0, shape=(2,)), config=SACAgentConfig())
         >>> actor(TensorDict({"observation": torch.zeros(5, 3)}, [5]))["action"].shape
         torch.Size([5, 2])
     """
@@ -362,7 +370,8 @@ def make_actor(
 
 
 def zero_action_mean_(actor: ProbabilisticActor) -> ProbabilisticActor:
-    """Zeroes the weights and biases of the actor's ``loc`` outputs, in place (its scale is untouched).
+    """Zeroes the weights and biases of the actor's ``loc`` outputs, in place (its scale
+    is untouched).
 
     The deterministic action is then the centre of the action bounds for every
     observation: with a residual action mode (``[-1, 1]``, centre 0) the untrained
@@ -370,7 +379,8 @@ def zero_action_mean_(actor: ProbabilisticActor) -> ProbabilisticActor:
 
     Examples:
         >>> from tensordict import TensorDict
-        >>> actor = make_actor(observation_dim=3, action_spec=Bounded(low=-1.0, high=1.0, shape=(2,)),
+        >>> actor = make_actor(observation_dim=3, action_spec=Bounded(low=-1.0,
+        ...     high=1.0, shape=(2,)),
         ...                    config=SACAgentConfig(num_cells=(8, 8)))
         >>> from torchrl.envs.utils import ExplorationType, set_exploration_type
         >>> with set_exploration_type(ExplorationType.DETERMINISTIC):
@@ -401,7 +411,8 @@ def make_qvalue(
     Examples:
         >>> from tensordict import TensorDict
         >>> q = make_qvalue(observation_dim=3, action_dim=2, config=SACAgentConfig())
-        >>> q(TensorDict({"observation": torch.zeros(4, 3), "action": torch.zeros(4, 2)}, [4]))["state_action_value"].shape
+        >>> q(TensorDict({"observation": torch.zeros(4, 3), "action": torch.zeros(4,
+        ...     2)}, [4]))["state_action_value"].shape
         torch.Size([4, 1])
     """
     mlp = PaperMLP(
@@ -460,7 +471,8 @@ def make_sac_loss(
         >>> spec = Bounded(low=-1.0, high=1.0, shape=(2,))
         >>> actor = make_actor(observation_dim=3, action_spec=spec, config=cfg)
         >>> qs = [make_qvalue(observation_dim=3, action_dim=2, config=cfg) for _ in range(2)]
-        >>> loss = make_sac_loss(actor=actor, qvalue_networks=qs, value_network=make_value(observation_dim=3, config=cfg), config=cfg)
+        >>> loss = make_sac_loss(actor=actor, qvalue_networks=qs,
+        ...     value_network=make_value(observation_dim=3, config=cfg), config=cfg)
         >>> type(loss).__name__
         'FastSACLoss'
     """
@@ -469,7 +481,8 @@ def make_sac_loss(
         raise ValueError("value_network is required for version='v1'")
     if len(qvalue_networks) != config.num_qvalue_nets:
         raise ValueError(
-            f"qvalue_networks must hold num_qvalue_nets={config.num_qvalue_nets} modules, got {len(qvalue_networks)}"
+            f"qvalue_networks must hold num_qvalue_nets={config.num_qvalue_nets} "
+            f"modules, got {len(qvalue_networks)}"
         )
     if config.fast_loss:
         cls, extra = (
@@ -518,11 +531,14 @@ class SACAgent(nn.Module):
 
     Examples:
         >>> from tensordict import TensorDict
-        >>> agent = make_sac_agent(observation_spec_or_dim=3, action_spec=Bounded(low=-1.0, high=1.0, shape=(2,)),
+        >>> agent = make_sac_agent(observation_spec_or_dim=3,
+        ...     action_spec=Bounded(low=-1.0, high=1.0, shape=(2,)),
         ...                        config=SACAgentConfig(num_cells=(16, 16)))
-        >>> batch = TensorDict({"observation": torch.randn(8, 3), "action": torch.rand(8, 2) * 2 - 1,
+        >>> batch = TensorDict({"observation": torch.randn(8, 3),
+        ...     "action": torch.rand(8, 2) * 2 - 1,
         ...     "next": {"observation": torch.randn(8, 3), "reward": torch.randn(8, 1),
-        ...              "done": torch.zeros(8, 1, dtype=torch.bool), "terminated": torch.zeros(8, 1, dtype=torch.bool)}}, [8])
+        ...              "done": torch.zeros(8, 1,
+        ...     dtype=torch.bool), "terminated": torch.zeros(8, 1, dtype=torch.bool)}}, [8])
         >>> sorted(agent.update(batch))
         ['alpha', 'entropy', 'loss_actor', 'loss_alpha', 'loss_qvalue', 'loss_value']
     """
@@ -617,7 +633,8 @@ class SACAgent(nn.Module):
             and n % self.config.num_qvalue_nets
         ):
             raise ValueError(
-                f"batch: SAC v1 needs a batch size that is a multiple of num_qvalue_nets={self.config.num_qvalue_nets}, got {n}"
+                "batch: SAC v1 needs a batch size that is a multiple of "
+                f"num_qvalue_nets={self.config.num_qvalue_nets}, got {n}"
             )
         # only the entries the loss reads (a shallow selection): the same keys on every
         # call, whatever else the caller's batch holds (a compiled loss guards on them)
@@ -668,7 +685,8 @@ class SACAgent(nn.Module):
     def state_dict(
         self, destination: dict | None = None, prefix: str = "", keep_vars: bool = False
     ) -> dict:
-        """Networks, target networks, temperature, optimisers, the shuffling generator and the counter.
+        """Networks, target networks, temperature, optimisers, the shuffling generator
+        and the counter.
 
         ``nn.Module``'s arguments are honoured: the entries go under ``prefix`` (into
         ``destination`` when given) and ``keep_vars`` keeps the networks' tensors
@@ -677,10 +695,12 @@ class SACAgent(nn.Module):
         optimiser and generator states are not tensors of the module.
 
         Examples:
-            >>> agent = make_sac_agent(observation_spec_or_dim=3, action_spec=Bounded(low=-1.0, high=1.0, shape=(2,)),
+            >>> agent = make_sac_agent(observation_spec_or_dim=3,
+            ...     action_spec=Bounded(low=-1.0, high=1.0, shape=(2,)),
             ...                        config=SACAgentConfig(num_cells=(8, 8)))
             >>> sorted(agent.state_dict(prefix="agent.").keys())
-            ['agent.config', 'agent.generator', 'agent.loss_module', 'agent.num_updates', 'agent.optimizers']
+            ['agent.config', 'agent.generator', 'agent.loss_module',
+            'agent.num_updates', 'agent.optimizers']
         """
         out = destination if destination is not None else {}
         out[prefix + "loss_module"] = self.loss_module.state_dict(keep_vars=keep_vars)
@@ -727,7 +747,8 @@ class SACAgent(nn.Module):
         )
         if set(state_dict["optimizers"]) != set(self.optimizers):
             raise ValueError(
-                f"state_dict: optimizers {sorted(state_dict['optimizers'])} do not match {sorted(self.optimizers)}"
+                f"state_dict: optimizers {sorted(state_dict['optimizers'])} do not "
+                f"match {sorted(self.optimizers)}"
             )
         for name, opt in self.optimizers.items():
             # deep copy: Optimizer.load_state_dict keeps same-device tensors by
@@ -762,7 +783,8 @@ def make_sac_agent(
             global RNG).
 
     Examples:
-        >>> agent = make_sac_agent(observation_spec_or_dim=126, action_spec=Bounded(low=0.025, high=3.338, shape=(18,)),
+        >>> agent = make_sac_agent(observation_spec_or_dim=126,
+        ...     action_spec=Bounded(low=0.025, high=3.338, shape=(18,)),
         ...                        config=SACAgentConfig())
         >>> sorted(agent.optimizers)
         ['actor', 'qvalue', 'value']

@@ -1,4 +1,5 @@
-"""``FastSoftUpdate``: TorchRL's ``SoftUpdate`` with the Polyak step done by one ``torch._foreach_lerp_``.
+"""``FastSoftUpdate``: TorchRL's ``SoftUpdate`` with the Polyak step done by one
+``torch._foreach_lerp_``.
 
 The stock ``SoftUpdate.step`` walks the TensorDicts of source and target parameters and
 lerps them one nested TensorDict at a time
@@ -15,7 +16,8 @@ from torchrl.objectives import SoftUpdate
 
 
 class FastSoftUpdate(SoftUpdate):
-    """Polyak averaging ``target <- (1 - tau) target + tau source`` of every target network of a loss.
+    """Polyak averaging ``target <- (1 - tau) target + tau source`` of every target
+    network of a loss.
 
     Same keyword arguments as :class:`torchrl.objectives.SoftUpdate` (``eps`` or
     ``tau``).
@@ -23,17 +25,20 @@ class FastSoftUpdate(SoftUpdate):
     Examples:
         >>> import torch
         >>> from torchrl.data import Bounded
-        >>> from torchrl_bier.agents.sac import SACAgentConfig, make_actor, make_qvalue, make_value, make_sac_loss
+        >>> from torchrl_bier.agents.sac import (
+        ...     SACAgentConfig, make_actor, make_qvalue, make_value, make_sac_loss)
         >>> cfg = SACAgentConfig(num_cells=(4,))
         >>> spec = Bounded(low=-1.0, high=1.0, shape=(2,))
         >>> loss = make_sac_loss(actor=make_actor(observation_dim=3, action_spec=spec, config=cfg),
-        ...     qvalue_networks=[make_qvalue(observation_dim=3, action_dim=2, config=cfg) for _ in range(2)],
+        ...     qvalue_networks=[make_qvalue(observation_dim=3, action_dim=2,
+        ...     config=cfg) for _ in range(2)],
         ...     value_network=make_value(observation_dim=3, config=cfg), config=cfg)
         >>> updater = FastSoftUpdate(loss, tau=0.5)
         >>> with torch.no_grad():
         ...     _ = loss.value_network_params["module", "0", "bias"].add_(2.0)
         >>> updater.step()
-        >>> float((loss.target_value_network_params["module", "0", "bias"] - loss.value_network_params["module", "0", "bias"]).abs().max())
+        >>> float((loss.target_value_network_params["module", "0",
+        ...     "bias"] - loss.value_network_params["module", "0", "bias"]).abs().max())
         1.0
     """
 

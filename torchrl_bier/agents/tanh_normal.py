@@ -1,4 +1,5 @@
-"""The tanh-squashed Gaussian of SAC as pure functions, numerically equal to TorchRL's ``TanhNormal``.
+"""The tanh-squashed Gaussian of SAC as pure functions, numerically equal to TorchRL's
+``TanhNormal``.
 
 TorchRL's :class:`~torchrl.modules.TanhNormal` (``safe_tanh=True``, ``tanh_loc=False``,
 ``event_dims=1``) maps ``x ~ N(loc, scale)`` to ``a = c + h * safe_tanh(x)`` with
@@ -30,7 +31,8 @@ _LOG2 = math.log(2.0)
 
 
 def squash_constants(low: Tensor, high: Tensor) -> tuple[Tensor, Tensor, Tensor]:
-    """``(center, half_range, log|half_range|)`` of the box ``[low, high]`` (as TanhNormal computes them).
+    """``(center, half_range, log|half_range|)`` of the box ``[low, high]`` (as
+    TanhNormal computes them).
 
     Examples:
         >>> squash_constants(torch.tensor([0.0]), torch.tensor([2.0]))
@@ -56,7 +58,8 @@ def tanh_normal_log_prob_from_preimage(
 
     Examples:
         >>> loc, scale = torch.zeros(2, 3), torch.ones(2, 3)
-        >>> lp = tanh_normal_log_prob_from_preimage(torch.zeros(2, 3), loc, scale, -torch.ones(3), torch.ones(3))
+        >>> lp = tanh_normal_log_prob_from_preimage(torch.zeros(2, 3), loc, scale,
+        ...     -torch.ones(3), torch.ones(3))
         >>> torch.allclose(lp, torch.full((2,), 3 * -math.log(math.sqrt(2 * math.pi))))
         True
     """
@@ -75,7 +78,8 @@ def squash(
     """``(high + low)/2 + (high - low)/2 * safe_tanh(x)``: a pre-tanh value to the action box.
 
     Examples:
-        >>> [round(v, 4) for v in squash(torch.tensor([0.0, 100.0]), torch.tensor(0.0), torch.tensor(2.0)).tolist()]
+        >>> [round(v, 4) for v in squash(torch.tensor([0.0, 100.0]), torch.tensor(0.0),
+        ...     torch.tensor(2.0)).tolist()]
         [1.0, 2.0]
     """
     center, half_range, _ = (
@@ -93,16 +97,20 @@ def tanh_normal_rsample_and_log_prob(
     constants=None,
     generator: torch.Generator | None = None,
 ) -> tuple[Tensor, Tensor]:
-    """Reparameterised sample in ``[low, high]`` and its log-density (``TanhNormal.rsample_and_log_prob``).
+    """Reparameterised sample in ``[low, high]`` and its log-density
+    (``TanhNormal.rsample_and_log_prob``).
 
     Pass either ``low`` and ``high`` or precomputed ``constants=squash_constants(low,
     high)``.
 
     Examples:
         >>> from torchrl.modules import TanhNormal
-        >>> loc, scale, low, high = torch.randn(4, 2), torch.rand(4, 2) + 0.1, torch.zeros(2), torch.full((2,), 3.0)
-        >>> _ = torch.manual_seed(0); a, lp = tanh_normal_rsample_and_log_prob(loc, scale, low, high)
-        >>> _ = torch.manual_seed(0); a2, lp2 = TanhNormal(loc, scale, low=low, high=high).rsample_and_log_prob()
+        >>> loc, scale, low, high = torch.randn(4, 2), torch.rand(4,
+        ...     2) + 0.1, torch.zeros(2), torch.full((2,), 3.0)
+        >>> _ = torch.manual_seed(0); a, lp = tanh_normal_rsample_and_log_prob(loc,
+        ...     scale, low, high)
+        >>> _ = torch.manual_seed(0); a2, lp2 = TanhNormal(loc, scale, low=low,
+        ...     high=high).rsample_and_log_prob()
         >>> torch.allclose(a, a2) and torch.allclose(lp, lp2)
         True
     """

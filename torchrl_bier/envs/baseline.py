@@ -50,7 +50,8 @@ def fixed_pid_metadata(objective: str = "full_horizon") -> dict:
 
     Examples:
         >>> meta = fixed_pid_metadata()
-        >>> len(meta["poles"]), meta["objective"], meta["constant_pole_comparison"]["beats_every_constant"]
+        >>> comparison = meta["constant_pole_comparison"]
+        >>> len(meta["poles"]), meta["objective"], comparison["beats_every_constant"]
         (18, 'full_horizon', True)
         >>> fixed_pid_metadata("training_return")["objective"]
         'training_return'

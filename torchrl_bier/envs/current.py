@@ -31,10 +31,12 @@ def current_velocity_ned(
 
     Examples:
         >>> import math
-        >>> [x + 0.0 for x in current_velocity_ned(torch.tensor(1.0), torch.tensor(0.0), torch.tensor(0.0)).tolist()]
+        >>> [x + 0.0 for x in current_velocity_ned(torch.tensor(1.0), torch.tensor(0.0),
+        ...     torch.tensor(0.0)).tolist()]
         [0.0, 1.0, 0.0]
-        >>> [round(x, 6) + 0.0 for x in current_velocity_ned(torch.tensor(2.0), torch.tensor(0.0),
-        ...                                                  torch.tensor(math.pi / 2)).tolist()]  # up
+        >>> up = current_velocity_ned(
+        ...     torch.tensor(2.0), torch.tensor(0.0), torch.tensor(math.pi / 2))
+        >>> [round(x, 6) + 0.0 for x in up.tolist()]
         [0.0, 0.0, -2.0]
     """
     cj = vertical_angle.cos()

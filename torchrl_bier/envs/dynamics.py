@@ -113,7 +113,8 @@ def damping_matrix(
     """``D(nu_r) = D_L + diag(D_Q |nu_r|)`` (diagonal model of the RexROV2) [..., 6, 6].
 
     Examples:
-        >>> damping_matrix(torch.tensor([1.0, -2, 0, 0, 0, 0]), torch.ones(6), torch.ones(6)).diagonal()
+        >>> damping_matrix(torch.tensor([1.0, -2, 0, 0, 0, 0]), torch.ones(6),
+        ...     torch.ones(6)).diagonal()
         tensor([2., 3., 1., 1., 1., 1.])
     """
     return torch.diag_embed(linear + quadratic * nu_r.abs())
@@ -144,7 +145,8 @@ def restoring_forces(
     ``f_b = -R^T [0, 0, B]``; only the roll and pitch angles of ``eta`` matter.
 
     Examples:
-        >>> g = restoring_forces(torch.zeros(6), 10.0, 12.0, torch.zeros(3), torch.tensor([0.0, 0.0, -0.5]))
+        >>> g = restoring_forces(torch.zeros(6), 10.0, 12.0, torch.zeros(3),
+        ...     torch.tensor([0.0, 0.0, -0.5]))
         >>> [round(x, 6) + 0.0 for x in g.tolist()]
         [0.0, 0.0, 2.0, 0.0, 0.0, 0.0]
     """
@@ -166,7 +168,8 @@ def kinetic_energy(nu: torch.Tensor, mass_matrix: torch.Tensor) -> torch.Tensor:
 
 
 def _rotation_coefficients(dtype: torch.dtype, device: torch.device) -> torch.Tensor:
-    """Constant [9, 27] matrix C with ``vec(R) = C m``, m the 27 monomials of (1, c, s)^3 of (phi, theta, psi)."""
+    """Constant [9, 27] matrix C with ``vec(R) = C m``, m the 27 monomials of (1, c,
+    s)^3 of (phi, theta, psi)."""
     key = (dtype, device)
     if key not in _ROT_COEF_CACHE:
         c = torch.zeros(3, 3, 3, 9, dtype=torch.float64)
@@ -196,7 +199,8 @@ _ROT_COEF_CACHE: dict = {}
 
 
 def _mm(m: torch.Tensor, x: torch.Tensor) -> torch.Tensor:
-    """``m @ x`` for a small matrix m [j, k] and component-major columns x [k, B] (fusable when compiled)."""
+    """``m @ x`` for a small matrix m [j, k] and component-major columns x [k, B]
+    (fusable when compiled)."""
     if (
         torch.compiler.is_compiling()
     ):  # unrolled: pure element-wise code that fuses into one loop
@@ -258,7 +262,8 @@ def _consts(
 def _xdot(
     x: torch.Tensor, wrench: torch.Tensor, current_ned: torch.Tensor, k: _Consts
 ) -> torch.Tensor:
-    """Fused right-hand side, component-major: ``x = [eta; nu]`` [12, B], wrench [6, B], current [3, B].
+    """Fused right-hand side, component-major: ``x = [eta; nu]`` [12, B], wrench [6, B],
+    current [3, B].
 
     Component-major (structure of arrays) keeps every element-wise operation on
     contiguous rows of B values, the fast path of the CPU kernels; matrices act from the
@@ -377,7 +382,8 @@ def rk4_step(
 
     Examples:
         >>> p = RexROV2Params()
-        >>> eta, nu = rk4_step(torch.zeros(6), torch.zeros(6), torch.tensor([1000.0, 0, 0, 0, 0, 0]),
+        >>> eta, nu = rk4_step(torch.zeros(6), torch.zeros(6), torch.tensor([1000.0, 0,
+        ...     0, 0, 0, 0]),
         ...                    torch.zeros(3), p, 0.05)
         >>> nu[0].item() > 0
         True

@@ -50,7 +50,8 @@ def rotation_matrix(euler: torch.Tensor) -> torch.Tensor:
 
     Examples:
         >>> r = rotation_matrix(torch.tensor([0.0, 0.0, math.pi / 2]))
-        >>> torch.allclose(r @ torch.tensor([1.0, 0.0, 0.0]), torch.tensor([0.0, 1.0, 0.0]), atol=1e-6)
+        >>> torch.allclose(r @ torch.tensor([1.0, 0.0, 0.0]), torch.tensor([0.0, 1.0,
+        ...     0.0]), atol=1e-6)
         True
     """
     s, c = euler.sin(), euler.cos()

@@ -21,7 +21,8 @@ GYM_ENV_ID = "torchrl_bier/RexROV2-v0"
 
 
 def register_envs() -> None:
-    """Register :class:`~torchrl_bier.envs.gym_env.RexROV2GymEnv` under :data:`GYM_ENV_ID` (idempotent).
+    """Register :class:`~torchrl_bier.envs.gym_env.RexROV2GymEnv` under
+    :data:`GYM_ENV_ID` (idempotent).
 
     The environment truncates itself after 500 steps, so no Gymnasium ``TimeLimit`` is
     added; ``gymnasium.make(GYM_ENV_ID, scenario="s4")`` selects a scenario.

@@ -90,7 +90,8 @@ def mean_step_rmse(
     num_components: int = NUM_ERRORS,
     dim: int = -1,
 ) -> torch.Tensor:
-    """Episode RMSE, reading (b): mean over steps of the per-step RMSE over the error components (pure).
+    """Episode RMSE, reading (b): mean over steps of the per-step RMSE over the error
+    components (pure).
 
     The RMSE of step t over the ``num_components`` errors is ``sqrt(sum_i e_i(t)^2 / 6)
     = e_L2(t) / sqrt(6)``; this returns its mean over the episode's steps, ``mean_t
@@ -122,7 +123,8 @@ def normalised_return(
     c2: float = UUVTaskConfig.error_scale,
     dim: int = -1,
 ) -> torch.Tensor:
-    """Normalised episode return ``mean_t exp(-(C2 e_L2)^2)`` = mean of ``r_t / C1``, bonus excluded.
+    """Normalised episode return ``mean_t exp(-(C2 e_L2)^2)`` = mean of ``r_t / C1``,
+    bonus excluded.
 
     Args:
         e_l2: per-step ``e_L2``, time along ``dim``.
@@ -143,7 +145,8 @@ def normalised_return(
 def time_to_success(
     success: torch.Tensor, mask: torch.Tensor | None = None, *, dim: int = -1
 ) -> torch.Tensor:
-    """First step (counted from 1) at which ``success`` holds within the episode, ``-1`` if never (pure).
+    """First step (counted from 1) at which ``success`` holds within the episode, ``-1``
+    if never (pure).
 
     Args:
         success: per-step success condition (bool), time along ``dim``.
@@ -184,7 +187,8 @@ def _pole_policy(
     )  # poles, or residual actions in [-1, 1]
     if not bool(((poles >= lo) & (poles <= hi)).all()):
         raise ValueError(
-            f"controller poles must lie in [{lo}, {hi}] (the env's action bounds), got {poles.tolist()}"
+            f"controller poles must lie in [{lo}, {hi}] (the env's action bounds), got "
+            f"{poles.tolist()}"
         )
     action = (
         poles.to(device=spec.device, dtype=spec.dtype).expand(spec.shape).contiguous()

@@ -100,7 +100,8 @@ def observation_vector(
 
     Examples:
         >>> import torch
-        >>> o = observation_vector(prev_action=torch.ones(18), eta=torch.zeros(6), nu=torch.zeros(6),
+        >>> o = observation_vector(prev_action=torch.ones(18), eta=torch.zeros(6),
+        ...     nu=torch.zeros(6),
         ...     applied_wrench=torch.zeros(6), errors=torch.zeros(6), e_l2=torch.ones(1),
         ...     prev_e_l2=torch.full((1,), 0.5), in_threshold_steps=torch.full((1,), 50.0),
         ...     dt=0.05, success_steps=100)
@@ -149,7 +150,8 @@ def uuv_state_step(
     dt: float,
     success_steps: int,
 ) -> torch.Tensor:
-    """``s_{t+1}`` from ``s_t`` and the step's outputs (pure; the kernel of :class:`UUVObservation`).
+    """``s_{t+1}`` from ``s_t`` and the step's outputs (pure; the kernel of
+    :class:`UUVObservation`).
 
     ``o_t`` is the first 42 entries of ``prev_state``; ``d_rate`` uses its ``e_L2``
     entry.

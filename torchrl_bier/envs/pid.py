@@ -184,7 +184,8 @@ def pole_placement_gains(
         >>> import torch
         >>> kp, ki, kd = pole_placement_gains(torch.ones(18), torch.full((6,), 2.0))
         >>> kp.tolist(), ki.tolist(), kd.tolist()
-        ([6.0, 6.0, 6.0, 6.0, 6.0, 6.0], [2.0, 2.0, 2.0, 2.0, 2.0, 2.0], [6.0, 6.0, 6.0, 6.0, 6.0, 6.0])
+        ([6.0, 6.0, 6.0, 6.0, 6.0, 6.0], [2.0, 2.0, 2.0, 2.0, 2.0, 2.0], [6.0, 6.0, 6.0,
+        6.0, 6.0, 6.0])
     """
     if poles.shape[-1] != NUM_POLES:
         raise ValueError(
@@ -290,7 +291,8 @@ def pole_placement_pid_step(
         >>> import torch
         >>> z = torch.zeros(1, 6)
         >>> w, *_ = pole_placement_pid_step(torch.ones(1, 18), z, z, z, z, torch.ones(6),
-        ...     torch.ones(6), torch.zeros(6), dt=0.05, filter_alpha=0.0, tau_min=0.025, tau_max=3.338)
+        ...     torch.ones(6), torch.zeros(6), dt=0.05, filter_alpha=0.0,
+        ...     tau_min=0.025, tau_max=3.338)
         >>> w.tolist()
         [[0.0, 0.0, 0.0, 0.0, 0.0, 0.0]]
     """
@@ -321,7 +323,8 @@ def residual_poles(
     tau_min: float,
     tau_max: float,
 ) -> torch.Tensor:
-    """Poles of the residual mode: ``clamp(base_poles * exp(scale * clamp(a, -1, 1)), tau_min, tau_max)``.
+    """Poles of the residual mode: ``clamp(base_poles * exp(scale * clamp(a, -1, 1)),
+    tau_min, tau_max)``.
 
     ``a = 0`` gives ``base_poles`` (clamped to the bounds) exactly; ``a = +-1``
     multiplies each pole by ``exp(+-scale)``.
@@ -334,11 +337,13 @@ def residual_poles(
     Examples:
         >>> import torch
         >>> base = torch.full((18,), 0.5)
-        >>> p = residual_poles(torch.zeros(1, 18), base, scale=math.log(3), tau_min=0.025, tau_max=3.338)
+        >>> p = residual_poles(torch.zeros(1, 18), base, scale=math.log(3),
+        ...     tau_min=0.025, tau_max=3.338)
         >>> bool(torch.equal(p, base.expand(1, 18)))
         True
         >>> a = torch.tensor([[1.0, -1.0] + [0.0] * 16])
-        >>> [round(x, 4) for x in residual_poles(a, base, scale=math.log(3), tau_min=0.025, tau_max=3.338)[0, :2].tolist()]
+        >>> [round(x, 4) for x in residual_poles(a, base, scale=math.log(3),
+        ...     tau_min=0.025, tau_max=3.338)[0, :2].tolist()]
         [1.5, 0.1667]
     """
     poles = base_poles * torch.exp(scale * action.clamp(-1.0, 1.0))
@@ -346,7 +351,8 @@ def residual_poles(
 
 
 def buffer_like(module: torch.nn.Module, name: str, like: torch.Tensor) -> torch.Tensor:
-    """The module's buffer ``name`` in ``like``'s dtype and device, converted (and kept) on first use."""
+    """The module's buffer ``name`` in ``like``'s dtype and device, converted (and kept)
+    on first use."""
     buf = getattr(module, name)
     if buf.dtype != like.dtype or buf.device != like.device:
         buf = buf.to(device=like.device, dtype=like.dtype)
@@ -427,7 +433,8 @@ class PolePlacementPID(Transform):
         if action_mode == "residual":
             if base_poles is None:
                 raise ValueError(
-                    "action_mode='residual' needs base_poles (18 time constants, e.g. fixed_pid_poles())"
+                    "action_mode='residual' needs base_poles (18 time constants, e.g. "
+                    "fixed_pid_poles())"
                 )
             base_poles = _as_float64(base_poles).flatten()
             if base_poles.numel() != NUM_POLES or not bool(

@@ -94,10 +94,12 @@ def plant_step(
 
     Examples:
         >>> p = RexROV2Params().tensors(dtype=torch.float64)
-        >>> out = plant_step(torch.zeros(1, 6, dtype=torch.float64), torch.zeros(1, 6, dtype=torch.float64),
+        >>> out = plant_step(torch.zeros(1, 6, dtype=torch.float64), torch.zeros(1, 6,
+        ...     dtype=torch.float64),
         ...                  torch.zeros(1, 6, dtype=torch.float64),
         ...                  torch.tensor([[500.0, 0, 0, 0, 0, 0]], dtype=torch.float64),
-        ...                  torch.zeros(1, 3, dtype=torch.float64), p, dt=0.05, substeps=1, time_constant=0.05)
+        ...                  torch.zeros(1, 3,
+        ...     dtype=torch.float64), p, dt=0.05, substeps=1, time_constant=0.05)
         >>> 0 < out[3][0, 0].item() < 500  # the rotors are still spinning up
         True
     """
@@ -204,7 +206,8 @@ def task_step(
 def _new_tensordict(
     source: dict, batch_size: torch.Size, device: torch.device
 ) -> TensorDict:
-    """A TensorDict of already-valid tensors, skipping the constructor's checks when tensordict allows it."""
+    """A TensorDict of already-valid tensors, skipping the constructor's checks when
+    tensordict allows it."""
     new_unsafe = getattr(TensorDict, "_new_unsafe", None)
     if new_unsafe is not None:
         return new_unsafe(source, batch_size=batch_size, device=device)
@@ -308,7 +311,8 @@ class RexROV2Env(EnvBase):
             raise ValueError(f"kernel must be one of {KERNELS}, got {kernel!r}")
         if kernel == "scalar" and compile_step:
             raise ValueError(
-                "kernel='scalar' cannot be compiled: use kernel='tensor' (or 'auto') with compile_step=True"
+                "kernel='scalar' cannot be compiled: use kernel='tensor' (or 'auto') "
+                "with compile_step=True"
             )
         if kernel == "scalar" and torch.device(device).type != "cpu":
             raise ValueError(

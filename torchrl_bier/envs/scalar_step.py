@@ -35,7 +35,8 @@ _TWO_PI = 2.0 * math.pi
 
 
 class ScalarConstants(NamedTuple):
-    """The model's constants as Python floats (rows of the matrices as tuples), computed in float64."""
+    """The model's constants as Python floats (rows of the matrices as tuples), computed
+    in float64."""
 
     mass_matrix: tuple  # 6 rows of 6
     mass_matrix_inv: tuple  # 6 rows of 6
@@ -188,7 +189,8 @@ def _mean_thrust(
 
 
 def _wrap(a: float) -> float:
-    """:func:`torchrl_bier.envs.geometry.wrap_angle` (Python's ``%`` has ``torch.remainder``'s sign rule)."""
+    """:func:`torchrl_bier.envs.geometry.wrap_angle` (Python's ``%`` has
+    ``torch.remainder``'s sign rule)."""
     return math.pi - (math.pi - a) % _TWO_PI
 
 
@@ -201,7 +203,8 @@ def task_step_scalar(
     substeps: int,
     time_constant: float,
 ) -> StepResult:
-    """:func:`~torchrl_bier.envs.rexrov2.task_step` in float64 Python arithmetic, vehicle by vehicle.
+    """:func:`~torchrl_bier.envs.rexrov2.task_step` in float64 Python arithmetic,
+    vehicle by vehicle.
 
     Same arguments and result (a :class:`~torchrl_bier.envs.state.StepResult` of ``[N,
     k]`` tensors in the dtype of ``state.eta``), except ``constants``

@@ -63,7 +63,8 @@ def _check_intervals(owner: str, name: str, value, allow_none: bool = False) -> 
     )
     if not ok:
         raise ValueError(
-            f"{owner}.{name}={value!r} is invalid: expected a non-empty tuple of (lo, hi) with lo <= hi."
+            f"{owner}.{name}={value!r} is invalid: expected a non-empty tuple of (lo, "
+            "hi) with lo <= hi."
         )
 
 
@@ -129,7 +130,8 @@ class Scenario:
                 and 1 <= js[0] <= js[1]
             ):
                 raise ValueError(
-                    f"Scenario.jump_step={js!r} is invalid: expected (first, last) integers, 1 <= first <= last."
+                    f"Scenario.jump_step={js!r} is invalid: expected (first, last) "
+                    "integers, 1 <= first <= last."
                 )
             for name in ("jump_speed", "jump_horizontal_angle", "jump_vertical_angle"):
                 _check_intervals("Scenario", name, getattr(self, name))
@@ -139,7 +141,8 @@ class Scenario:
             )
         if len(self.gauss_markov_noise) != 3 or min(self.gauss_markov_noise) < 0:
             raise ValueError(
-                f"Scenario.gauss_markov_noise={self.gauss_markov_noise!r} is invalid: expected 3 values >= 0."
+                f"Scenario.gauss_markov_noise={self.gauss_markov_noise!r} is invalid: "
+                "expected 3 values >= 0."
             )
 
     @property

@@ -148,7 +148,8 @@ def update_in_threshold_steps(
     """Consecutive in-threshold counter: ``+1`` if every ``|e_i| <= threshold`` else ``0``.
 
     Examples:
-        >>> update_in_threshold_steps(torch.tensor([[0.01, 0.0], [0.1, 0.0]]), torch.tensor([[3], [3]]), 0.05)
+        >>> update_in_threshold_steps(torch.tensor([[0.01, 0.0], [0.1, 0.0]]),
+        ...     torch.tensor([[3], [3]]), 0.05)
         tensor([[4],
                 [0]])
     """
@@ -212,9 +213,11 @@ def reward_from_error(
         >>> kw = dict(reward_scale=40.0, error_scale=10.0, success_bonus=1000.0)
         >>> reward_from_error(torch.tensor([0.0, 0.0]), torch.tensor([True, False]), **kw)
         tensor([1000.,   40.])
-        >>> reward_from_error(torch.tensor([0.0]), torch.tensor([True]), add_success_bonus=True, **kw)
+        >>> reward_from_error(torch.tensor([0.0]), torch.tensor([True]),
+        ...     add_success_bonus=True, **kw)
         tensor([1040.])
-        >>> reward_from_error(torch.tensor([0.0]), torch.tensor([True]), steps_left=torch.tensor([10]), **kw)
+        >>> reward_from_error(torch.tensor([0.0]), torch.tensor([True]),
+        ...     steps_left=torch.tensor([10]), **kw)
         tensor([1400.])
     """
     r = reward_scale * torch.exp(-((error_scale * e_l2) ** 2))
@@ -235,7 +238,8 @@ def success_outcome(
     max_episode_steps: int,
     success_mode: str,
 ):
-    """What success does at a step: ``(success, paid, terminated, truncated, bonus_paid)``, all bool.
+    """What success does at a step: ``(success, paid, terminated, truncated,
+    bonus_paid)``, all bool.
 
     ``in_threshold_steps`` and ``step_count`` are the counters after the step;
     ``bonus_paid`` tells whether the episode paid its bonus before this step
@@ -245,11 +249,14 @@ def success_outcome(
     Examples:
         >>> t = torch.tensor
         >>> kw = dict(success_steps=100, max_episode_steps=500)
-        >>> [x.item() for x in success_outcome(t(100), t(140), t(False), success_mode="continue", **kw)]
+        >>> [x.item() for x in success_outcome(t(100), t(140), t(False),
+        ...     success_mode="continue", **kw)]
         [True, True, False, False, True]
-        >>> [x.item() for x in success_outcome(t(100), t(300), t(True), success_mode="continue", **kw)]
+        >>> [x.item() for x in success_outcome(t(100), t(300), t(True),
+        ...     success_mode="continue", **kw)]
         [True, False, False, False, True]
-        >>> [x.item() for x in success_outcome(t(100), t(140), t(False), success_mode="terminal_value", **kw)]
+        >>> [x.item() for x in success_outcome(t(100), t(140), t(False),
+        ...     success_mode="terminal_value", **kw)]
         [True, True, True, False, True]
     """
     success = in_threshold_steps >= success_steps
@@ -289,7 +296,8 @@ def episode_rewards(
         >>> import dataclasses
         >>> episode_rewards(still, dataclasses.replace(cfg, success_mode="continue"))[0].tolist()
         [40.0, 1000.0, 40.0, 40.0]
-        >>> episode_rewards(still, dataclasses.replace(cfg, success_mode="terminal_value"))[0].tolist()
+        >>> episode_rewards(still, dataclasses.replace(cfg,
+        ...     success_mode="terminal_value"))[0].tolist()
         [40.0, 1080.0, 0.0, 0.0]
     """
     *batch, horizon, _ = errors.shape

@@ -1,4 +1,5 @@
-"""Thrusters as pure functions: allocation matrix from poses, pinv allocation, saturation, rotor lag.
+"""Thrusters as pure functions: allocation matrix from poses, pinv allocation,
+saturation, rotor lag.
 
 The UUV Simulator chain (``thruster_manager`` + ``uuv_gazebo_plugins``):
 commanded wrench -> ``f = pinv(TAM) tau`` -> clip each thruster to +-f_max ->
@@ -51,7 +52,8 @@ def thruster_allocation_matrix(
     """
     if positions.shape[-1] != 3 or rpy.shape != positions.shape:
         raise ValueError(
-            f"positions and rpy must both have shape [n, 3]; got {tuple(positions.shape)} and {tuple(rpy.shape)}"
+            "positions and rpy must both have shape [n, 3]; got "
+            f"{tuple(positions.shape)} and {tuple(rpy.shape)}"
         )
     d = rotation_matrix(rpy)[..., :, 0]  # [n, 3]
     moment = torch.linalg.cross(positions, d, dim=-1)
@@ -129,7 +131,8 @@ def rotor_lag(
 def delivered_wrench(
     omega: torch.Tensor, tam: torch.Tensor, rotor_constant: float | torch.Tensor
 ) -> torch.Tensor:
-    """Body wrench delivered by rotor speeds ``omega`` [..., n]: ``TAM (k |omega| omega)`` -> [..., 6].
+    """Body wrench delivered by rotor speeds ``omega`` [..., n]: ``TAM (k |omega|
+    omega)`` -> [..., 6].
 
     Examples:
         >>> delivered_wrench(torch.tensor([1.0]), torch.ones(6, 1), 2.0)
@@ -162,7 +165,8 @@ def mean_thrust(
         mean thrust per thruster over the step [..., n].
 
     Examples:
-        >>> mean_thrust(torch.tensor([2.0]), torch.tensor([2.0]), 0.05, 0.05, 1.0)  # steady: k omega^2
+        >>> mean_thrust(torch.tensor([2.0]), torch.tensor([2.0]), 0.05, 0.05,
+        ...     1.0)  # steady: k omega^2
         tensor([4.])
     """
     if isinstance(time_constant, torch.Tensor) or isinstance(dt, torch.Tensor):

@@ -124,7 +124,8 @@ class BIERSampler(Sampler):
         self.sequence_length = check_int("sequence_length", sequence_length, minimum=1)
         if sequence_weighting not in SEQUENCE_WEIGHTINGS:
             raise ValueError(
-                f"sequence_weighting must be one of {SEQUENCE_WEIGHTINGS}, got {sequence_weighting!r}."
+                f"sequence_weighting must be one of {SEQUENCE_WEIGHTINGS}, got "
+                f"{sequence_weighting!r}."
             )
         self.sequence_weighting = sequence_weighting
         self.sequence_window = check_int("sequence_window", sequence_window, minimum=1)
@@ -308,4 +309,5 @@ class BIERSampler(Sampler):
             self.load_state_dict(json.load(file))
 
     def __repr__(self) -> str:
-        return f"BIERSampler(recency={self.recency!r}, optimistic_fraction={self.optimistic_fraction})"
+        return f"BIERSampler(recency={self.recency!r}, "
+        f"optimistic_fraction={self.optimistic_fraction})"

@@ -27,9 +27,13 @@ Examples:
     >>> from torchrl_bier.samplers import CombinedSampler
     >>> from torchrl_bier.writers import FlatteningWriter
     >>> rb = TensorDictReplayBuffer(
-    ...     storage=LazyTensorStorage(1000), sampler=CombinedSampler(), writer=FlatteningWriter(), batch_size=32
+    ...     storage=LazyTensorStorage(1000),
+    ...     sampler=CombinedSampler(),
+    ...     writer=FlatteningWriter(),
+    ...     batch_size=32,
     ... )
-    >>> _ = rb.extend(TensorDict({"x": torch.arange(200).view(2, 100)}, [2, 100]))  # 2 envs, 100 steps
+    >>> _ = rb.extend(TensorDict({"x": torch.arange(200).view(2, 100)}, [2,
+    ...     100]))  # 2 envs, 100 steps
     >>> rb.sampler.set_period(50)  # 50 updates follow: two steps (four rows) forced into each
     >>> x = rb.sample()["x"]
     >>> sorted(set(x.tolist()) & {0, 1, 100, 101}), x.shape
@@ -75,7 +79,8 @@ class CombinedSampler(Sampler):
         >>> from tensordict import TensorDict
         >>> from torchrl.data import LazyTensorStorage, TensorDictReplayBuffer
         >>> from torchrl_bier.samplers import CombinedSampler
-        >>> rb = TensorDictReplayBuffer(storage=LazyTensorStorage(100), sampler=CombinedSampler(), batch_size=4)
+        >>> rb = TensorDictReplayBuffer(storage=LazyTensorStorage(100),
+        ...     sampler=CombinedSampler(), batch_size=4)
         >>> _ = rb.extend(TensorDict({"x": torch.arange(50)}, [50]))
         >>> rb.sampler.set_period(50)  # one update per new step
         >>> rb.sampler.forced_rows()  # the first sample forces step 0
@@ -109,7 +114,8 @@ class CombinedSampler(Sampler):
         return self._period
 
     def set_period(self, num_samples: int) -> None:
-        """Announces that ``num_samples`` samples follow the last ``extend`` (call it after the extend)."""
+        """Announces that ``num_samples`` samples follow the last ``extend`` (call it
+        after the extend)."""
         self._period = check_int("num_samples", num_samples, minimum=1)
 
     def extend(self, index) -> None:

@@ -152,7 +152,8 @@ def sample_trajectory_runs(
         >>> slots, runs = sample_trajectory_runs(
         ...     5, n=6, cursor=0, capacity=6, numbers=numbers, previous=previous, length=3,
         ...     sample_ages=lambda k: torch.tensor([0, 1])[:k])
-        >>> slots.tolist(), runs.tolist()  # a run of vehicle 1 (newest row: age 0), one of vehicle 0, cut
+        >>> # a run of vehicle 1 (newest row: age 0), then one of vehicle 0, cut
+        >>> slots.tolist(), runs.tolist()
         ([1, 3, 5, 0, 2], [0, 0, 0, 1, 1])
     """
     del generator

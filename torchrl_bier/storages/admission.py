@@ -173,7 +173,8 @@ def stream_trajectory_keys(
     Each environment is a stream; a row flagged in ``starts`` opens a new trajectory,
     and the rows before the first start of the batch continue the environment's open
     trajectory ``env_keys[e]``. New trajectories get the keys ``next_key, next_key - 1,
-    ...`` (negative numbers, so they never collide with a collector's ``traj_ids``), in time-major order.
+    ...`` (negative numbers, so they never collide with a collector's ``traj_ids``), in
+    time-major order.
 
     Args:
         starts: ``[E, T]`` bool, ``True`` where a row is the first of a trajectory.

@@ -87,7 +87,8 @@ def _row_flags(data: TensorDictBase, key, shape: torch.Size) -> torch.Tensor:
         return torch.zeros(shape, dtype=torch.bool, device=data.device)
     if value.numel() != shape.numel():
         raise ValueError(
-            f"BIERStorage expects one {key!r} flag per row ({shape.numel()}), got shape {tuple(value.shape)}."
+            f"BIERStorage expects one {key!r} flag per row ({shape.numel()}), got "
+            f"shape {tuple(value.shape)}."
         )
     return value.reshape(shape).to(device="cpu", dtype=torch.bool)
 
@@ -108,7 +109,8 @@ class BIERMemory(Storage):
         >>> from torchrl_bier.writers import BIERWriter
         >>> storage = BIERStorage(sequential_capacity=3, optimistic_capacity=2, stride=1)
         >>> rb = TensorDictReplayBuffer(storage=storage, writer=BIERWriter())
-        >>> _ = rb.extend(TensorDict({"x": torch.arange(5), ("next", "reward"): torch.zeros(5, 1)}, [5]))
+        >>> _ = rb.extend(TensorDict({"x": torch.arange(5), ("next",
+        ...     "reward"): torch.zeros(5, 1)}, [5]))
         >>> storage.sequential[:]["x"], storage.sequential.read_in_order()["x"]
         (tensor([3, 4, 2]), tensor([2, 3, 4]))
         >>> len(storage.optimistic), storage.optimistic.capacity
@@ -331,10 +333,13 @@ class BIERStorage(LazyTensorStorage):
             >>> from torchrl.data import TensorDictReplayBuffer
             >>> from torchrl_bier.storages import BIERStorage
             >>> from torchrl_bier.writers import BIERWriter
-            >>> rb = TensorDictReplayBuffer(storage=BIERStorage(sequential_capacity=10, stride=2), writer=BIERWriter())
-            >>> _ = rb.extend(TensorDict({("next", "reward"): torch.zeros(3, 1)}, [3]))  # positions 0, 1, 2
+            >>> rb = TensorDictReplayBuffer(storage=BIERStorage(sequential_capacity=10,
+            ...     stride=2), writer=BIERWriter())
+            >>> _ = rb.extend(TensorDict({("next", "reward"): torch.zeros(3, 1)},
+            ...     [3]))  # positions 0, 1, 2
             >>> rb.storage.end_trajectories()
-            >>> rb.extend(TensorDict({("next", "reward"): torch.zeros(2, 1)}, [2]))[0]  # position 0 again: kept
+            >>> rb.extend(TensorDict({("next", "reward"): torch.zeros(2, 1)},
+            ...     [2]))[0]  # position 0 again: kept
             tensor(2)
         """
         state = self._state
@@ -410,12 +415,14 @@ class BIERStorage(LazyTensorStorage):
         return torch.where(r < n1, r, r - n1 + self._capacities[0])
 
     def set(self, cursor, data, *, set_cursor: bool = True):
-        """In-place update of existing rows (``set_cursor=False``); new rows come through BIERWriter."""
+        """In-place update of existing rows (``set_cursor=False``); new rows come
+        through BIERWriter."""
         if set_cursor:
             raise RuntimeError(
                 "BIERStorage decides which rows each memory keeps: write it with "
                 "torchrl_bier.writers.BIERWriter (TensorDictReplayBuffer(storage=BIERStorage(...), "
-                "writer=BIERWriter(), ...)) or build the buffer with torchrl_bier.BIERReplayBuffer(...)."
+                "writer=BIERWriter(), ...)) or build the buffer with "
+                "torchrl_bier.BIERReplayBuffer(...)."
             )
         return super().set(cursor, data, set_cursor=False)
 
@@ -440,7 +447,8 @@ class BIERStorage(LazyTensorStorage):
         if traj_ids is not None:
             if traj_ids.numel() != shape.numel():
                 raise ValueError(
-                    f"BIERStorage expects one {TRAJ_ID_KEY!r} per row, got shape {tuple(traj_ids.shape)}."
+                    f"BIERStorage expects one {TRAJ_ID_KEY!r} per row, got shape "
+                    f"{tuple(traj_ids.shape)}."
                 )
             keys = traj_ids.reshape(shape).to("cpu", torch.long)
             if bool((keys < 0).any()):
@@ -572,7 +580,8 @@ class BIERStorage(LazyTensorStorage):
             >>> td = TensorDict({("next", "reward"): torch.zeros(2, 3, 1)}, [2, 3])  # two vehicles
             >>> _ = rb.extend(td)
             >>> numbers, previous = storage.trajectory_links()
-            >>> numbers.tolist(), previous.tolist()  # stored time-major: vehicle 0, 1 at t = 0, then t = 1...
+            >>> # stored time-major: vehicle 0, 1 at t = 0, then t = 1...
+            >>> numbers.tolist(), previous.tolist()
             ([0, 1, 0, 1, 0, 1], [-1, -1, 0, 1, 2, 3])
         """
         cap1 = self._capacities[SEQUENTIAL]
@@ -613,7 +622,8 @@ class BIERStorage(LazyTensorStorage):
         return torch.from_numpy(sources), torch.from_numpy(slots), segments
 
     def _leaf_pairs(self, flat: TensorDictBase):
-        """(storage leaf, input leaf) per key when the input matches the storage's schema, else None."""
+        """(storage leaf, input leaf) per key when the input matches the storage's
+        schema, else None."""
         cached = self.__dict__.get("_dest_leaves")
         dest = cached[1] if cached is not None and cached[0] is self._storage else None
         if dest is None:
@@ -722,8 +732,10 @@ class BIERStorage(LazyTensorStorage):
                         for r in rows[:5]
                     ]
                     raise ValueError(
-                        f"BIERStorage: non-finite reward at {self.reward_key!r} in {len(rows)} row(s) of the "
-                        f"batch (first: {where}); nothing was stored. Pass nonfinite_rewards='drop' to drop "
+                        f"BIERStorage: non-finite reward at {self.reward_key!r} in "
+                        f"{len(rows)} row(s) of the "
+                        f"batch (first: {where}); nothing was stored. Pass "
+                        "nonfinite_rewards='drop' to drop "
                         f"such rows from both memories and from B2's running mean."
                     )
         plans = {}

@@ -1,4 +1,5 @@
-"""Training and evaluation: configuration presets, the trainer loop, checkpoints, evaluation, plots."""
+"""Training and evaluation: configuration presets, the trainer loop, checkpoints,
+evaluation, plots."""
 
 from torchrl_bier.training.config import (  # noqa: F401
     PRESETS,

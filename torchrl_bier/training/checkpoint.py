@@ -24,7 +24,8 @@ Examples:
     >>> load_checkpoint(path)
     Traceback (most recent call last):
     ...
-    torchrl_bier.training.checkpoint.CheckpointError: ... is not a torchrl-bier checkpoint: not a file written by torch.save (...)
+    torchrl_bier.training.checkpoint.CheckpointError: ... is not a torchrl-bier
+    checkpoint: not a file written by torch.save (...)
 """
 
 from __future__ import annotations
@@ -39,9 +40,8 @@ from typing import Any
 import numpy as np
 import torch
 
-from torchrl_bier.agents.sac import make_sac_agent
 from torchrl_bier.training.config import TrainConfig
-from torchrl_bier.training.tasks import make_task_env, observation_dim
+from torchrl_bier.training.tasks import make_task_agent
 
 __all__ = [
     "CHECKPOINT_FORMAT",
@@ -151,7 +151,8 @@ def save_checkpoint(path: str, state: dict[str, Any]) -> None:
         unsafe = torch.serialization.get_unsafe_globals_in_checkpoint(tmp)
         if unsafe:
             raise TypeError(
-                f"cannot save the checkpoint {path!r}: the state holds objects that load_checkpoint "
+                f"cannot save the checkpoint {path!r}: the state holds objects that "
+                "load_checkpoint "
                 f"(torch.load with weights_only=True) refuses: {', '.join(sorted(unsafe))}; at "
                 f"{'; '.join(_refused_objects(state)) or 'unknown keys'}. Store them as tensors, "
                 f"numbers, strings and plain containers."
@@ -200,15 +201,20 @@ def load_checkpoint(path: str) -> dict[str, Any]:
             unsafe = sorted(torch.serialization.get_unsafe_globals_in_checkpoint(path))
         except Exception:  # not a torch.save zip archive
             raise CheckpointError(
-                f"{path!r} is not a torchrl-bier checkpoint: not a file written by torch.save ({reason})"
+                f"{path!r} is not a torchrl-bier checkpoint: not a file written by "
+                f"torch.save ({reason})"
             ) from err
         if unsafe or isinstance(err, pickle.UnpicklingError):
             detail = f"objects of {', '.join(unsafe)}" if unsafe else reason
             raise CheckpointError(
-                f"refused to load {path!r}: it holds objects other than tensors and plain containers "
-                f"({detail}). Checkpoints are read with torch.load(weights_only=True) so that opening "
-                f"a file never runs code; only files written by torchrl-bier's save_checkpoint load "
-                f"(checkpoints from before its format version 1 hold numpy arrays and are refused too)."
+                f"refused to load {path!r}: it holds objects other than tensors and "
+                "plain containers "
+                f"({detail}). Checkpoints are read with torch.load(weights_only=True) "
+                "so that opening "
+                "a file never runs code; only files written by torchrl-bier's "
+                "save_checkpoint load "
+                "(checkpoints from before its format version 1 hold numpy arrays and "
+                "are refused too)."
             ) from err
         raise CheckpointError(
             f"{path!r} is not a readable torchrl-bier checkpoint ({reason})"
@@ -221,7 +227,8 @@ def load_checkpoint(path: str) -> dict[str, Any]:
         )
         raise CheckpointError(
             f"{path!r} is not a torchrl-bier checkpoint: it lacks the marker "
-            f"'format': {CHECKPOINT_FORMAT!r} (found {found!r}); it was not written by save_checkpoint "
+            f"'format': {CHECKPOINT_FORMAT!r} (found {found!r}); it was not written by "
+            "save_checkpoint "
             f"(or by a torchrl-bier older than the marker)."
         )
     version = payload.get("version")
@@ -231,7 +238,8 @@ def load_checkpoint(path: str) -> dict[str, Any]:
         or not 1 <= version <= CHECKPOINT_VERSION
     ):
         raise CheckpointError(
-            f"{path!r}: checkpoint format version {version!r} is not supported by this torchrl-bier "
+            f"{path!r}: checkpoint format version {version!r} is not supported by this "
+            "torchrl-bier "
             f"(it reads version{'s 1 to' if CHECKPOINT_VERSION > 1 else ''} {CHECKPOINT_VERSION})."
         )
     state = payload.get("state")
@@ -309,13 +317,6 @@ def load_policy(checkpoint_path: str):
     """
     state = load_checkpoint(checkpoint_path)
     config = TrainConfig.from_dict(state["config"])
-    env = make_task_env(config, num_envs=1, seed=0)
-    agent = make_sac_agent(
-        observation_spec_or_dim=observation_dim(env),
-        action_spec=env.action_spec,
-        config=config.agent,
-        device=config.device,
-    )
+    agent = make_task_agent(config)
     agent.load_state_dict(state["agent"])
-    env.close()
     return agent.actor, config

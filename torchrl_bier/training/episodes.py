@@ -66,12 +66,14 @@ class EpisodeTracker:
         self._success.zero_()
 
     def update(self, data: TensorDictBase) -> list[dict[str, float]]:
-        """Consumes one ``[num_envs, T]`` (or ``[T]`` for one env) batch; returns finished episodes."""
+        """Consumes one ``[num_envs, T]`` (or ``[T]`` for one env) batch; returns
+        finished episodes."""
         if data.ndim == 1:
             data = data.unsqueeze(0)
         if data.shape[0] != self.num_envs:
             raise ValueError(
-                f"expected data with {self.num_envs} environments in dim 0, got shape {tuple(data.shape)}."
+                f"expected data with {self.num_envs} environments in dim 0, got shape "
+                f"{tuple(data.shape)}."
             )
         reward = data["next", "reward"].reshape(self.num_envs, -1).to(torch.float64)
         done = data["next", "done"].reshape(self.num_envs, -1)

@@ -1,12 +1,12 @@
-"""Deterministic evaluation of trained policies and of the fixed-PID baseline (paper Table 1).
+"""Deterministic evaluation of trained policies and of the fixed-PID baseline (Table 1).
 
-The UUV metrics are those of :func:`torchrl_bier.envs.metrics.evaluate_controller`
-(spec section 6): mean RMSE per step under both readings ((a) ``sqrt(mean_t e_L2^2)``,
-(b) ``mean_t e_L2 / sqrt(6)``; the paper's magnitudes suggest (b)), normalised mean
-return +- std, success rate and mean time to success over K episodes, all episodes of a
-scenario simulated together as one batched environment. Episodes run the full 500 steps
-by default (the Table-1 metric); ``terminate_on_success=True`` gives the earlier reading
-(episodes end at success), labelled as such in the tables.
+The UUV metrics are those of :func:`torchrl_bier.envs.metrics.evaluate_controller`:
+mean RMSE per episode under readings (a) ``sqrt(mean_t e_L2^2)`` and (b)
+``mean_t e_L2 / sqrt(6)``, normalised return +- std, success rate and mean time to
+success (steps of 0.05 s) over K episodes, all episodes of a scenario batched in one
+env. Episodes run their full 500 steps by default (the Table-1 metric);
+``terminate_on_success=True`` ends them at success and labels the rows so (readings:
+docs/design-notes.md#envs-metrics).
 
 Examples:
     >>> from torchrl_bier.envs.baseline import fixed_pid_poles
@@ -14,7 +14,7 @@ Examples:
     >>> rows[0]["controller"], rows[0]["scenario"], rows[0]["horizon"]
     ('PID', 's1', 'full')
     >>> print(table_markdown(rows).splitlines()[0])  # doctest: +ELLIPSIS
-    | scenario | PID RMSE (a) | PID RMSE (b) | PID norm. return | PID success | PID time to success (steps) |
+    | scenario | PID RMSE (a) | PID RMSE (b) | PID norm. return | PID success | ...
 """
 
 from __future__ import annotations
@@ -69,12 +69,17 @@ def evaluate_policy(
 ) -> dict[str, float]:
     """Scores ``actor`` deterministically on the run's task; returns scalar metrics.
 
-    UUV: the Table-1 metric of :func:`evaluate_table` (full 500-step episodes), keys
-    :data:`UUV_METRICS` (``time_to_success_mean`` in steps, NaN when no episode
-    succeeds), so the trainer's learning curves and the tables agree. The UUV evaluation
-    uses the paper's task constants (horizon, success rule) whatever ``config.uuv_task``
-    says: Table 1 is defined by the paper. Other tasks: ``return_mean``, ``return_std``
-    of deterministic episodes.
+    Args:
+        actor: a TorchRL actor of the run (acts with its mode, see :func:`deterministic`).
+        config: the run's configuration (task and observation/action mapping).
+        num_episodes, seed: episodes and evaluation seed.
+        scenario: UUV scenario; ignored for MuJoCo.
+
+    Returns:
+        UUV: the keys of :data:`UUV_METRICS` (the Table-1 metric of
+        :func:`evaluate_table`, full 500-step episodes with the paper's task constants
+        whatever ``config.uuv_task`` says; ``time_to_success_mean`` in steps, NaN without
+        a success). Other tasks: ``return_mean``, ``return_std``.
     """
     if config.is_uuv:
         from torchrl_bier.envs.metrics import evaluate_controller
@@ -122,18 +127,23 @@ def evaluate_table(
 ) -> list[dict[str, Any]]:
     """Evaluates each controller (18 fixed poles or a callable policy) on each scenario.
 
-    A value of ``controllers`` is a controller, or a ``(controller, env_kwargs)`` pair
-    whose ``env_kwargs`` (e.g. ``{"normalize_observation": True}``, as the policy was
-    trained) are forwarded to the evaluation environment. The same ``seed`` is used for
-    every controller, so they face the same episodes (common random numbers).
-    ``terminate_on_success=False`` (default) runs every episode for its 500 steps (the
-    Table-1 metric); True ends episodes at success (the training reading; rows get
-    ``horizon="ends at success"``).
+    Every controller gets the same ``seed``, so all face the same episodes (common random
+    numbers).
 
-    Returns one row per (controller, scenario): ``controller, scenario, horizon,
-    episodes``, then ``rmse_mean, rmse_std`` (reading (a)), ``rmse_step_mean,
-    rmse_step_std`` (reading (b)), ``norm_return_mean, norm_return_std, success_rate,
-    time_to_success_mean`` (steps of 0.05 s, over the successful episodes; NaN if none).
+    Args:
+        controllers: ``{label: controller}``; a value may be a ``(controller, env_kwargs)``
+            pair whose ``env_kwargs`` (e.g. ``{"normalize_observation": True}``) are
+            forwarded to the evaluation env (see :func:`policy_controller`).
+        scenarios, num_episodes, seed, device: what is evaluated, K, seed and device.
+        progress: show a tqdm bar over the (controller, scenario) pairs.
+        terminate_on_success: ``False``: full 500-step episodes (Table 1); ``True``: end
+            at success (rows get ``horizon="ends at success"``).
+
+    Returns:
+        One dict per (controller, scenario): ``controller, scenario, horizon, episodes,
+        rmse_mean, rmse_std`` (reading (a)), ``rmse_step_mean, rmse_step_std`` (reading
+        (b)), ``norm_return_mean, norm_return_std, success_rate, time_to_success_mean``
+        (steps; NaN if no episode succeeds).
     """
     from torchrl_bier.envs.metrics import evaluate_controller
 
@@ -179,13 +189,11 @@ def _label(row: dict[str, Any]) -> str:
 
 
 def table_markdown(rows: list[dict[str, Any]]) -> str:
-    """The paper's Table 1 layout: one row per scenario; per controller both RMSE readings,
-    normalised return +- std, success rate and mean time to success (steps).
+    """``rows`` as the paper's Table 1 in Markdown: one row per scenario.
 
-    RMSE (a) = ``sqrt(mean_t e_L2^2)``, RMSE (b) = ``mean_t e_L2 / sqrt(6)`` (the
-    paper's magnitudes suggest (b)). A controller evaluated with episodes ending at
-    success is labelled ``"<name> [ends at success]"``; a time to success with no
-    successful episode prints as ``-``.
+    Per controller: RMSE (a) and (b), normalised return +- std, success rate and mean time
+    to success (steps; ``-`` without a successful episode). A controller evaluated with
+    episodes ending at success is labelled ``"<name> [ends at success]"``.
     """
     names = list(dict.fromkeys(_label(r) for r in rows))
     scenarios = list(dict.fromkeys(r["scenario"] for r in rows))

@@ -25,10 +25,9 @@ from typing import Any
 
 import torch
 
-from torchrl_bier.agents.sac import make_sac_agent
 from torchrl_bier.training.checkpoint import load_checkpoint, load_policy
 from torchrl_bier.training.config import TrainConfig
-from torchrl_bier.training.tasks import make_task_env, observation_dim
+from torchrl_bier.training.tasks import make_task_agent
 
 __all__ = [
     "POLICY_FORMAT",
@@ -61,15 +60,7 @@ def shipped_policies(folder: str | None = None) -> list[str]:
 
 
 def _actor(config: TrainConfig):
-    env = make_task_env(config, num_envs=1, seed=0)
-    agent = make_sac_agent(
-        observation_spec_or_dim=observation_dim(env),
-        action_spec=env.action_spec,
-        config=config.agent,
-        device=config.device,
-    )
-    env.close()
-    return agent.actor
+    return make_task_agent(config).actor
 
 
 def load_shipped_policy(name: str, *, folder: str | None = None):
@@ -142,7 +133,8 @@ def export_policy(
 def update_policy_metadata(
     name: str, metadata: dict[str, Any], *, folder: str | None = None
 ) -> str:
-    """Rewrites the provenance (``<name>.json``) of shipped policy ``name`` atomically, weights unchanged.
+    """Rewrites the provenance (``<name>.json``) of shipped policy ``name`` atomically,
+    weights unchanged.
 
     ``metadata`` must keep the policy's ``format``, ``name`` and ``config`` (a
     ``ValueError`` otherwise, before anything is written). Returns the path of the JSON
@@ -158,7 +150,8 @@ def update_policy_metadata(
     for key in ("format", "name", "config"):
         if metadata.get(key) != current.get(key):
             raise ValueError(
-                f"metadata[{key!r}] must stay {current.get(key)!r} (the weights' own), got {metadata.get(key)!r}"
+                f"metadata[{key!r}] must stay {current.get(key)!r} (the weights' own), "
+                f"got {metadata.get(key)!r}"
             )
     path = os.path.join(folder, name + ".json")
     _write_atomically(

@@ -20,7 +20,8 @@ Examples:
     >>> check_resumable(saved, requested)
     Traceback (most recent call last):
     ...
-    torchrl_bier.training.resume.ResumeConfigError: cannot resume this run with another configuration: seed (saved 0, requested 5)...
+    torchrl_bier.training.resume.ResumeConfigError: cannot resume this run with another
+    configuration: seed (saved 0, requested 5)...
 """
 
 from __future__ import annotations
@@ -96,7 +97,8 @@ def config_differences(
 def check_resumable(
     saved: dict[str, Any], requested: TrainConfig
 ) -> dict[str, tuple[Any, Any]]:
-    """Raises :class:`ResumeConfigError` unless only :data:`RESUMABLE_KEYS` differ; returns those."""
+    """Raises :class:`ResumeConfigError` unless only :data:`RESUMABLE_KEYS` differ;
+    returns those."""
     diff = config_differences(saved, requested)
     refused = {k: v for k, v in diff.items() if k not in RESUMABLE_KEYS}
     if refused:
@@ -105,7 +107,8 @@ def check_resumable(
             for k, (a, b) in sorted(refused.items())
         )
         raise ResumeConfigError(
-            f"cannot resume this run with another configuration: {listed}. Resume with the run's own "
+            f"cannot resume this run with another configuration: {listed}. Resume with "
+            "the run's own "
             f"settings (see its config.json), or start a new run (another run_name). Keys that may "
             f"change on resume: {', '.join(RESUMABLE_KEYS)}."
         )
@@ -145,7 +148,8 @@ def record_resume(
     frames: int,
     saved_commit: str | None,
 ) -> None:
-    """Appends one line to ``<run_dir>/resumes.jsonl``: when, at which frame, what changed, on which code."""
+    """Appends one line to ``<run_dir>/resumes.jsonl``: when, at which frame, what
+    changed, on which code."""
     commit = code_version()
     entry = {
         "time": datetime.datetime.now(datetime.timezone.utc).isoformat(

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 from torchrl.envs import DoubleToFloat, EnvBase, GymEnv, SerialEnv, TransformedEnv
 
+from torchrl_bier.agents.sac import SACAgent, make_sac_agent
 from torchrl_bier.training.config import TrainConfig
 
 
@@ -20,7 +21,8 @@ def _make_gym(task: str, device: str) -> EnvBase:
 
 
 def uuv_env_kwargs(config: TrainConfig) -> dict:
-    """The :func:`~torchrl_bier.envs.make_uuv_env` arguments a UUV policy of ``config`` acts through.
+    """The :func:`~torchrl_bier.envs.make_uuv_env` arguments a UUV policy of ``config``
+    acts through.
 
     The training env, every evaluation env and a shipped policy's env take these, so
     that a policy always sees the observation and the action mapping it was trained
@@ -78,3 +80,20 @@ def make_task_env(
 
 def observation_dim(env: EnvBase) -> int:
     return env.observation_spec["observation"].shape[-1]
+
+
+def make_task_agent(config: TrainConfig) -> SACAgent:
+    """The SAC agent a run of ``config`` trains, untrained (its shapes from the task's env).
+
+    What a checkpoint or a shipped policy is loaded into.
+    """
+    env = make_task_env(config, num_envs=1, seed=0)
+    try:
+        return make_sac_agent(
+            observation_spec_or_dim=observation_dim(env),
+            action_spec=env.action_spec,
+            config=config.agent,
+            device=config.device,
+        )
+    finally:
+        env.close()

@@ -2,8 +2,9 @@
 
 ``Collector`` -> ``buffer.extend`` -> gradient updates at an update-to-data ratio ->
 ``SoftUpdate`` (inside :meth:`SACAgent.update`) -> periodic deterministic evaluation ->
-atomic checkpoints. Logging goes through TorchRL's loggers (CSV always, TensorBoard on
-request).
+atomic checkpoints. A run writes to ``<log_dir>/<run_name>/``: ``checkpoint.pt``,
+``summary.json``, the CSV logs (TensorBoard on request) and, on resume,
+``resumes.jsonl``.
 
 Examples:
     >>> from torchrl_bier.training import Trainer, get_preset, apply_overrides
@@ -52,13 +53,20 @@ CHECKPOINT_NAME = "checkpoint.pt"
 class Trainer:
     """Runs one training job described by a :class:`TrainConfig`.
 
+    Builds the env, agent, buffer and (optionally) parameter noise at construction;
+    :meth:`train` runs the job.
+
     Args:
         config: the run's configuration (validated here).
         resume: continue from ``<run dir>/checkpoint.pt`` when it exists.
         stop_after_iterations: stop (as if killed) after this many collector batches of
-            this call, without the final checkpoint; used by tests to simulate an
-            interrupted run.
+            this call, without the final checkpoint (tests simulate interrupted runs).
         on_iteration: optional callback ``f(trainer, batch_index)`` after every batch.
+
+    Raises:
+        ConfigError: ``config`` fails :meth:`TrainConfig.validate`; on resume,
+            :class:`~torchrl_bier.training.resume.ResumeConfigError` when learner keys
+            differ from the checkpoint's.
     """
 
     def __init__(
@@ -250,7 +258,12 @@ class Trainer:
         return 0 < self.config.total_episodes <= self.tracker.episodes
 
     def train(self) -> dict[str, Any]:
-        """Runs (or resumes) the job; returns a summary dict and prints a one-line summary."""
+        """Runs (or resumes) the job; returns a summary dict and prints a one-line summary.
+
+        The summary (also ``summary.json``) holds ``run_dir``, ``commit``, ``frames``,
+        ``updates``, ``iterations``, ``episodes``, the ``recent_*`` training-episode means
+        and the last evaluation's ``eval_*`` metrics.
+        """
         cfg = self.config
         if self.frames >= cfg.total_frames or self._episodes_done():
             return self.summary()
@@ -324,12 +337,10 @@ class Trainer:
         return summary
 
     def _explore(self, data: TensorDictBase, finished: int) -> None:
-        """Adapts and resamples the parameter noise once per episode.
+        """Adapts and resamples the parameter noise once every ``num_envs`` finished episodes.
 
-        Reading for batched envs: "once per episode" is once every ``num_envs`` finished
-        episodes (the vehicles of the UUV task run in lockstep, so this is every 500
-        steps), checked at collector-batch boundaries. The distance d(pi, pi~) is
-        measured on the observations of the batch just collected.
+        Checked at collector-batch boundaries; d(pi, pi~) is measured on the batch's
+        observations (docs/design-notes.md#training-trainer).
         """
         if self.noise is None or self.frames < self.config.init_random_frames:
             return

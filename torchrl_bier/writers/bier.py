@@ -11,7 +11,8 @@ Examples:
     >>> from torchrl.data import TensorDictReplayBuffer
     >>> from torchrl_bier.storages import BIERStorage
     >>> from torchrl_bier.writers import BIERWriter
-    >>> rb = TensorDictReplayBuffer(storage=BIERStorage(sequential_capacity=10, optimistic_capacity=4), writer=BIERWriter())
+    >>> rb = TensorDictReplayBuffer(storage=BIERStorage(sequential_capacity=10,
+    ...     optimistic_capacity=4), writer=BIERWriter())
     >>> rb.extend(TensorDict({("next", "reward"): torch.tensor([[3.0], [1.0], [2.0], [4.0]])}, [4]))
     tensor([ 0, -1,  1, 12])
 """
