@@ -72,7 +72,7 @@ def check_number(
 
 
 def check_choice(name: str, value: Any, allowed: Iterable[Any]) -> Any:
-    """``value`` if it is one of ``allowed``."""
+    """``value`` if it is one of ``allowed``; ``ValueError`` naming the choices otherwise."""
     allowed = tuple(allowed)
     if value not in allowed:
         raise ValueError(f"{name} must be one of {allowed}, got {value!r}.")
@@ -80,7 +80,7 @@ def check_choice(name: str, value: Any, allowed: Iterable[Any]) -> Any:
 
 
 def check_bool(name: str, value: Any) -> bool:
-    """``value`` if it is a bool."""
+    """``value`` if it is a bool; ``TypeError`` otherwise."""
     if not isinstance(value, bool):
         raise TypeError(
             f"{name} must be a bool, got {type(value).__name__} ({value!r})."
@@ -89,17 +89,19 @@ def check_bool(name: str, value: Any) -> bool:
 
 
 def check_finite(value: torch.Tensor, *, name: str, allowed: str) -> None:
-    """Raises a ``ValueError`` if ``value`` holds NaN or inf, naming where and what is allowed.
+    """Raises ``ValueError`` if ``value`` holds NaN or inf, naming where; else ``None``.
 
-    For a batch ``[..., k]`` (``ndim >= 2``) the error lists the env rows (flattened
-    batch indices) with a non-finite entry; for a single vector ``[k]``, the entries.
-    Costs one sum and one host read per call (about 4 us at 1 x 18 and at 4096 x 18
-    values on one CPU thread).
+    One sum and one host read per call (cost: docs/benchmarks/env.md, "Cost of the
+    non-finite action check").
 
     Args:
-        value: the tensor to check.
+        value: the tensor to check, ``[k]`` or a batch ``[..., k]``.
         name: the argument's name, for the message.
         allowed: the allowed values, for the message.
+
+    Raises:
+        ValueError: ``value`` holds NaN or inf; the message lists the env rows (flattened
+            batch indices, ``ndim >= 2``) or the entries (``[k]``) that do.
 
     Examples:
         >>> check_finite(torch.ones(2, 3), name="action", allowed="any finite value")

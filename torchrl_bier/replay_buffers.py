@@ -1,10 +1,9 @@
 """Ready-made replay buffers: BIER (and its ablations), CER, uniform and PER.
 
 Every constructor returns a :class:`~torchrl.data.TensorDictReplayBuffer` (BIER's and
-CER's are subclasses of it)
-that accepts ``rb.extend(collector_output)`` (flat ``[N]`` or ``[num_envs, T]``)
-and whose ``rb.sample()`` is a flat ``[batch_size]`` TensorDict usable by
-TorchRL's SAC and TD3 losses. Only BIER's batches carry ``"memory"``.
+CER's are subclasses of it) that accepts ``rb.extend(collector_output)`` (flat ``[N]``
+or ``[num_envs, T]``) and whose ``rb.sample()`` is a flat ``[batch_size]`` TensorDict
+usable by TorchRL's SAC and TD3 losses. Only BIER's batches carry ``"memory"``.
 
 Examples:
     >>> import torch
@@ -75,30 +74,26 @@ def _bier_settings(
 
 
 class BIERReplayBuffer(TensorDictReplayBuffer):
-    """A BIER replay buffer with the paper's defaults (a
-    :class:`~torchrl.data.TensorDictReplayBuffer`).
+    """A BIER replay buffer with the paper's defaults (a ``TensorDictReplayBuffer``).
 
-    Its storage is a :class:`~torchrl_bier.storages.BIERStorage`, its sampler a
-    :class:`~torchrl_bier.samplers.BIERSampler` and its writer a
-    :class:`~torchrl_bier.writers.BIERWriter`; it accepts
-    ``rb.extend(collector_output)`` (flat ``[N]`` or ``[num_envs, T]``) and
-    ``rb.sample()`` gives a flat ``[batch_size]`` TensorDict with the ``"memory"`` each
-    row came from.
+    Storage :class:`~torchrl_bier.storages.BIERStorage`, sampler
+    :class:`~torchrl_bier.samplers.BIERSampler`, writer
+    :class:`~torchrl_bier.writers.BIERWriter`. ``rb.extend`` takes flat ``[N]`` or
+    ``[num_envs, T]`` data; ``rb.sample()`` is a flat ``[batch_size]`` TensorDict whose
+    ``"memory"`` (0 = B1, 1 = B2) tells where each row came from.
 
     Keyword Args:
         sequential_capacity (int): B1's capacity. Defaults to 1,000,000.
-        memories (str): ``"both"`` (BIER), ``"sequential"`` (the paper's "B1 only"
-            ablation) or ``"optimistic"`` ("B2 only"). Defaults to ``"both"``.
-        settings (BIERSettings, optional): every storage and sampler setting
-            (:class:`~torchrl_bier.storages.defaults.BIERSettings`; default: the
-            paper's).
+        memories (str): ``"both"`` (default), ``"sequential"`` (B1 only), ``"optimistic"``.
+        settings (BIERSettings, optional): every storage and sampler setting (the paper's).
         reward_key (NestedKey): the reward B2 reads. Defaults to ``("next", "reward")``.
         batch_size (int): default ``rb.sample()`` size. Defaults to 256.
-        generator (torch.Generator, optional): the buffer's random generator.
-        device: storage device. Defaults to ``"cpu"``.
-        **overrides: any :class:`~torchrl_bier.storages.defaults.BIERSettings` field
-            (``recency=``, ``sequence_length=``, ``optimistic_capacity=``, ...), applied
-            on top of ``settings``.
+        generator, device: the buffer's ``torch.Generator`` (optional); storage device.
+        **overrides: ``BIERSettings`` fields (``recency=``, ``sequence_length=``, ...)
+            applied on top of ``settings``.
+
+    Raises:
+        TypeError: ``settings`` is not a ``BIERSettings``, or an unknown override.
 
     Examples:
         >>> import torch
@@ -106,10 +101,8 @@ class BIERReplayBuffer(TensorDictReplayBuffer):
         >>> from torchrl_bier.replay_buffers import BIERReplayBuffer
         >>> rb = BIERReplayBuffer(sequential_capacity=10_000, batch_size=64)
         >>> _ = rb.extend(TensorDict({("next", "reward"): torch.randn(500, 1)}, [500]))
-        >>> rb.sample()["memory"].bincount().tolist()
-        [32, 32]
-        >>> isinstance(rb, BIERReplayBuffer), rb.settings.recency
-        (True, 'sequences')
+        >>> rb.sample()["memory"].bincount().tolist(), rb.settings.recency
+        ([32, 32], 'sequences')
     """
 
     def __init__(
@@ -216,6 +209,9 @@ def make_replay_buffer(
         device: storage device. Defaults to ``"cpu"``.
         **kwargs: passed to :func:`BIERReplayBuffer` for the BIER kinds; ``alpha``,
             ``beta`` for ``"per"``.
+
+    Raises:
+        ValueError: an unknown ``kind``, or extra ``kwargs`` for a kind that takes none.
 
     Examples:
         >>> from torchrl_bier.replay_buffers import make_replay_buffer

@@ -186,10 +186,9 @@ def load_checkpoint(path: str) -> dict[str, Any]:
     Raises:
         FileNotFoundError: no file at ``path``.
         CheckpointError: the file is not a torchrl-bier checkpoint (not a ``torch.save``
-            file, no or another format marker, a newer version), or it holds objects
-            other than tensors and
-            plain containers (a pickle that would run code, say): they are refused, not
-                run.
+            file, no or another format marker, a newer version), or it holds objects other
+            than tensors and plain containers (a pickle that would run code): refused, not
+            run.
     """
     if not os.path.isfile(path):
         raise FileNotFoundError(f"no checkpoint at {path!r}.")
@@ -310,10 +309,13 @@ def seed_everything(seed: int) -> None:
 def load_policy(checkpoint_path: str):
     """Rebuilds the actor of a training checkpoint and the run's configuration.
 
-    Returns ``(actor, config)``: the trained SAC policy (a TorchRL
-    ``ProbabilisticActor``) and the :class:`~torchrl_bier.training.config.TrainConfig`
-    of the run (what ``torchrl-bier evaluate`` needs to build the matching evaluation
-    environment).
+    Returns:
+        ``(actor, config)``: the trained SAC policy (a TorchRL ``ProbabilisticActor``)
+        and the run's :class:`~torchrl_bier.training.config.TrainConfig` (what builds the
+        matching evaluation env).
+
+    Raises:
+        FileNotFoundError, CheckpointError: as :func:`load_checkpoint`.
     """
     state = load_checkpoint(checkpoint_path)
     config = TrainConfig.from_dict(state["config"])

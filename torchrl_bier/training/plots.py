@@ -63,14 +63,18 @@ def plot_runs(
     title: str | None = None,
     eval_metric: str | None = None,
 ) -> str:
-    """Plots one curve per label; ``runs`` maps a label to its run folders (seeds).
+    """Plots one curve per label to ``out_path`` (PNG); returns the path.
 
-    ``reference`` draws dashed horizontal lines (e.g. the fixed PID's score). With
-    ``eval_metric`` (e.g. ``"eval/norm_return_mean"``, the trainer's periodic
-    deterministic full-horizon evaluation, the Table-1 metric) a second panel shows it
-    against environment steps (mean over the label's runs, min-max shaded), next to the
-    training episodes' own figures; runs that did not log it are left out of that panel.
-    Returns the path.
+    Args:
+        runs: ``{label: run folders}`` (e.g. the seeds of one buffer), pooled per label.
+        metric: per-episode scalar the trainer logged (``"episode/norm_return"``).
+        window: moving window in episodes (the paper's 100).
+        reference: ``{label: value}`` drawn as dashed horizontal lines (e.g. the fixed
+            PID's score).
+        title: figure title.
+        eval_metric: e.g. ``"eval/norm_return_mean"`` (the trainer's periodic Table-1
+            evaluation): a second panel against environment steps, mean over the
+            label's runs with min-max shaded; runs that did not log it are left out.
     """
     import matplotlib
 

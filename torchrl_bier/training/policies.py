@@ -64,10 +64,16 @@ def _actor(config: TrainConfig):
 
 
 def load_shipped_policy(name: str, *, folder: str | None = None):
-    """``(actor, config, metadata)`` of a shipped policy.
+    """Rebuilds shipped policy ``name`` from ``folder`` (default: the package's).
 
-    Raises ``FileNotFoundError`` naming the policies that exist when ``name`` is not one
-    of them, and ``ValueError`` for a file that is not a torchrl-bier policy.
+    Returns:
+        ``(actor, config, metadata)``: the SAC policy, the run's
+        :class:`~torchrl_bier.training.config.TrainConfig` and the provenance dict.
+
+    Raises:
+        FileNotFoundError: ``name`` is not a shipped policy (the message lists those that
+            are).
+        ValueError: ``<name>.json`` is not a torchrl-bier policy.
     """
     folder = folder or policy_dir()
     names = shipped_policies(folder)
@@ -99,7 +105,12 @@ def export_policy(
 ) -> tuple[str, str]:
     """Writes the actor of a training checkpoint as shipped policy ``name`` (atomically).
 
-    Returns the paths of the ``.pt`` and ``.json`` files.
+    The JSON holds the format, ``name``, the run's configuration, the checkpoint's frames,
+    updates and starting commit, and the entries of ``provenance``. ``folder`` defaults to
+    the package's (:func:`policy_dir`).
+
+    Returns:
+        The paths of the ``.pt`` and ``.json`` files.
     """
     folder = folder or policy_dir()
     os.makedirs(folder, exist_ok=True)
