@@ -60,17 +60,14 @@ def _mlp_of(module) -> tuple[object, tuple[str, ...]] | None:
 
 
 class FullBatchSACLoss(SACLoss):
-    """TorchRL's ``SACLoss`` with an optional full-batch Q regression for SAC v1.
-
-    Same constructor as ``SACLoss``, plus one keyword.
+    """TorchRL's ``SACLoss`` (same constructor) with an optional full-batch v1 Q regression.
 
     Keyword Args:
         full_batch_critics (bool): SAC v1 only. ``False`` (default): TorchRL's v1 Q loss
             (Q_i regresses on the i-th chunk of the batch; ``td_error`` squared).
-            ``True``: every Q network on all B rows, ``loss_qvalue`` the mean over the K
-            networks and B rows of ``d(Q_k(s_j, a_j), y_j)`` and ``td_error_j = max_k
-            |Q_k - y_j|`` (see docs/design-notes.md#agents-fast-sac-loss). No effect on
-            v2.
+            ``True``: every Q network on all B rows, ``loss_qvalue`` the mean over
+            networks and rows of ``d(Q_k(s_j, a_j), y_j)``, ``td_error_j = max_k
+            |Q_k - y_j|`` (docs/design-notes.md#agents-fast-sac-loss). No effect on v2.
 
     Raises:
         ValueError: ``full_batch_critics`` is not a bool.
@@ -79,23 +76,19 @@ class FullBatchSACLoss(SACLoss):
         >>> import torch
         >>> from tensordict import TensorDict
         >>> from torchrl.data import Bounded
-        >>> from torchrl_bier.agents.sac import (
-        ...     SACAgentConfig, make_actor, make_qvalue, make_value)
+        >>> from torchrl_bier.agents.sac import SACAgentConfig, make_actor, make_qvalue, make_value
         >>> cfg = SACAgentConfig(num_cells=(8, 8))
-        >>> spec = Bounded(low=-1.0, high=1.0, shape=(2,))
-        >>> actor = make_actor(observation_dim=3, action_spec=spec, config=cfg)
+        >>> actor = make_actor(observation_dim=3, action_spec=Bounded(-1.0, 1.0, (2,)), config=cfg)
         >>> qs = [make_qvalue(observation_dim=3, action_dim=2, config=cfg) for _ in range(2)]
-        >>> loss = FullBatchSACLoss(
-        ...     actor, qs, make_value(observation_dim=3, config=cfg), loss_function="l2",
+        >>> loss = FullBatchSACLoss(actor, qs, make_value(observation_dim=3, config=cfg),
         ...     fixed_alpha=True, delay_qvalue=False, full_batch_critics=True)
         >>> loss.make_value_estimator(gamma=0.99)
-        >>> false = torch.zeros(5, 1, dtype=torch.bool)
+        >>> no = torch.zeros(5, 1, dtype=torch.bool)
         >>> td = TensorDict({"observation": torch.randn(5, 3), "action": torch.rand(5, 2),
         ...     "next": {"observation": torch.randn(5, 3), "reward": torch.randn(5, 1),
-        ...              "done": false, "terminated": false}}, [5])
-        >>> out = loss(td)  # 5 rows: no split between the two Q networks
-        >>> td["td_error"].shape
-        torch.Size([5])
+        ...              "done": no, "terminated": no}}, [5])
+        >>> loss(td)["loss_qvalue"].shape, td["td_error"].shape  # 5 rows, no split
+        (torch.Size([]), torch.Size([5]))
     """
 
     def __init__(self, *args, full_batch_critics: bool = False, **kwargs) -> None:
@@ -150,15 +143,12 @@ class FastSACLoss(FullBatchSACLoss):
         >>> import torch
         >>> from tensordict import TensorDict
         >>> from torchrl.data import Bounded
-        >>> from torchrl_bier.agents.sac import (
-        ...     SACAgentConfig, make_actor, make_qvalue, make_value)
+        >>> from torchrl_bier.agents.sac import SACAgentConfig, make_actor, make_qvalue, make_value
         >>> cfg = SACAgentConfig(num_cells=(8, 8))
-        >>> spec = Bounded(low=-1.0, high=1.0, shape=(2,))
-        >>> actor = make_actor(observation_dim=3, action_spec=spec, config=cfg)
+        >>> actor = make_actor(observation_dim=3, action_spec=Bounded(-1.0, 1.0, (2,)), config=cfg)
         >>> qs = [make_qvalue(observation_dim=3, action_dim=2, config=cfg) for _ in range(2)]
-        >>> loss = FastSACLoss(
-        ...     actor, qs, make_value(observation_dim=3, config=cfg), loss_function="l2",
-        ...     fixed_alpha=True, delay_qvalue=False)
+        >>> loss = FastSACLoss(actor, qs, make_value(observation_dim=3, config=cfg),
+        ...     loss_function="l2", fixed_alpha=True, delay_qvalue=False)
         >>> loss.make_value_estimator(gamma=0.99)
         >>> false = torch.zeros(4, 1, dtype=torch.bool)
         >>> td = TensorDict({"observation": torch.randn(4, 3), "action": torch.rand(4, 2),

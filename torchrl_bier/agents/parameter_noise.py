@@ -49,28 +49,24 @@ class AdaptiveParameterNoise(nn.Module):
     """Wraps a policy; :attr:`policy` is its parameter-perturbed copy, to hand to a collector.
 
     Args:
-        actor: the (trained) policy, a TorchRL actor with a bounded ``spec`` (e.g. the
-            ``ProbabilisticActor`` of :func:`~torchrl_bier.agents.sac.make_sac_agent`).
-            It is not modified; the perturbed copy is refreshed from it at each
-            :meth:`resample`.
+        actor: a TorchRL actor with a bounded ``spec`` (e.g. the ``ProbabilisticActor``
+            of :func:`~torchrl_bier.agents.sac.make_sac_agent`); not modified, the
+            perturbed copy is refreshed from it at each :meth:`resample`.
 
     Keyword Args:
-        sigma_init (float): initial noise std sigma_0. Defaults to 0.6.
-        delta (float): target distance. Defaults to 0.1.
-        alpha (float): adaptation factor (> 1). Defaults to 1.01.
+        sigma_init, delta, alpha (float): initial noise std sigma_0 (0.6), target
+            distance (0.1), adaptation factor > 1 (1.01).
         seed (int, optional): seed of the noise generator (``torch.Generator``).
-        distance_space (str): ``"tanh"`` (default, ``[-1, 1]`` pre-scaling space) or
+        distance_space (str): ``"tanh"`` (default, ``[-1, 1]`` pre-scaling) or
             ``"action"``.
-        perturb_layer_norm (bool): also perturb LayerNorm parameters. Defaults to
-            ``False``.
+        perturb_layer_norm (bool): also perturb LayerNorm parameters (``False``).
         observation_key: the key the actor reads (default: its first in_key).
 
     Examples:
         >>> from torchrl.data import Bounded
         >>> from torchrl_bier.agents.sac import SACAgentConfig, make_actor
         >>> actor = make_actor(observation_dim=3, action_spec=Bounded(low=0.0, high=2.0,
-        ...     shape=(2,)),
-        ...                    config=SACAgentConfig(num_cells=(16, 16)))
+        ...     shape=(2,)), config=SACAgentConfig(num_cells=(16, 16)))
         >>> noise = AdaptiveParameterNoise(actor, seed=0)
         >>> td = noise.policy(TensorDict({"observation": torch.randn(5, 3)}, [5]))
         >>> td["action"].shape

@@ -66,25 +66,20 @@ class SACAgentConfig:
         critic_weight_decay, actor_weight_decay: Adam L2 weight decay.
         batch_size: the mini-batch size the trainer should draw.
         gamma, tau: discount; Polyak coefficient of the targets.
-        alpha_init, fixed_alpha, target_entropy: initial (or fixed) temperature; keep
-            it fixed (paper) or learn it towards ``target_entropy`` (``"auto"``: -dim).
+        alpha_init, fixed_alpha, target_entropy: initial (or fixed) temperature; keep it
+            fixed (paper) or learn it towards ``target_entropy`` (``"auto"``: -dim).
         loss_function: critic regression loss. num_qvalue_nets: Q ensemble size.
         scale_mapping, scale_lb: the actor's std mapping and lower bound.
         fast_loss: :class:`~torchrl_bier.agents.fast_sac_loss.FastSACLoss` (same losses
             and gradients as TorchRL's ``SACLoss``) instead of the stock loss.
-        full_batch_critics: SAC v1: every Q network regresses on all rows (Eq. (13))
-            instead of TorchRL's split of the batch. Default ``False``.
+        full_batch_critics: SAC v1: every Q network regresses on all rows (Eq. (13)).
         shuffle_batch: permute the batch rows before each update.
         precision: ``"fp32"`` (default) or ``"bf16"`` wide matmuls (needs
             ``fast_loss``).
         fused_adam: ``torch.optim.Adam(fused=...)``; ``None`` picks fused on CPU/CUDA.
-        compile: ``torch.compile`` the update's losses, forward and backward (one graph
-            each, through AOTAutograd); the optimiser steps stay fused eager Adam. The
-            first two updates compile. Same losses as eager to float tolerance
-            (``tests/agents/test_compiled_update.py``). Default ``False``.
-        compile_mode: ``torch.compile``'s ``mode`` (``"default"``,
-            ``"reduce-overhead"``: CUDA graphs on a GPU, ``"max-autotune"``,
-            ``"max-autotune-no-cudagraphs"``).
+        compile, compile_mode: ``torch.compile`` the update's losses, forward and
+            backward (the first two updates compile; same losses as eager to float
+            tolerance) with ``torch.compile``'s ``mode``.
 
     See docs/design-notes.md#agents-sac. Exploration is configured by the trainer
     (``torchrl_bier.training.config.ExplorationConfig``).

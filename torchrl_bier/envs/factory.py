@@ -64,21 +64,18 @@ def make_uuv_env(
             poles; with ``action_mode="residual"``, the base poles).
         compile: ``torch.compile`` the base env's step kernel (the transforms stay
             eager; see docs/benchmarks.md#figures-formerly-in-the-packages-docstrings).
-        action_mode: ``"absolute"`` (the paper: the action is the 18 poles) or
-            ``"residual"`` (``tau = clamp(base_poles x exp(kappa a))``, ``a`` in
-            [-1, 1]^18); see :class:`~torchrl_bier.envs.PolePlacementPID`.
-        residual_scale: ``kappa`` of the residual mode (default ``ln 3``).
-        base_poles: poles of ``a = 0`` in the residual mode (default: the tuned fixed
-            PID, :func:`~torchrl_bier.envs.fixed_pid_poles`).
+        action_mode, residual_scale, base_poles: ``"absolute"`` (the paper: the action
+            is the 18 poles) or ``"residual"``
+            (``tau = clamp(base_poles x exp(kappa a))``, ``a`` in [-1, 1]^18, ``kappa``
+            default ``ln 3``, ``base_poles`` default the tuned fixed PID's); see
+            :class:`~torchrl_bier.envs.PolePlacementPID`.
         **env_kwargs: forwarded to :class:`~torchrl_bier.envs.RexROV2Env`.
 
     Examples:
         >>> from torchrl_bier.envs import make_uuv_env
         >>> env = make_uuv_env("s2", num_envs=4, seed=0)
-        >>> env.full_action_spec["action"].shape
-        torch.Size([4, 18])
-        >>> env.full_observation_spec["observation"].shape
-        torch.Size([4, 126])
+        >>> env.full_action_spec["action"].shape, env.full_observation_spec["observation"].shape
+        (torch.Size([4, 18]), torch.Size([4, 126]))
         >>> env.rollout(3, break_when_any_done=False)["next", "e_l2"].shape
         torch.Size([4, 3, 1])
     """

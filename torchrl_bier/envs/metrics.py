@@ -320,8 +320,8 @@ def evaluate_controller(
             ``"observation"``).
         scenario: ``"train"``, ``"baseline"`` or ``"s1"`` .. ``"s6"``.
         num_episodes: K.
-        seed: seed of the evaluation (same seed and scenario -> same episodes; scenarios
-            differ even with the same distribution).
+        seed: same seed and scenario -> same episodes (scenarios differ even with the
+            same distribution).
         device, dtype: of the environment.
         num_envs: environments run together (default: all K in one batch).
         terminate_on_success: ``False`` (default, the Table-1 metric): full 500-step
@@ -338,10 +338,8 @@ def evaluate_controller(
     Examples:
         >>> from torchrl_bier.envs import fixed_pid_poles
         >>> out = evaluate_controller(fixed_pid_poles(), scenario="s1", num_episodes=4)
-        >>> out["length"].tolist()  # the full horizon
-        [500, 500, 500, 500]
-        >>> 0.0 <= out["norm_return_mean"] <= 1.0
-        True
+        >>> out["length"].tolist(), 0.0 <= out["norm_return_mean"] <= 1.0  # full horizon
+        ([500, 500, 500, 500], True)
     """
     check_int("num_episodes", num_episodes, minimum=1)
     if num_envs is not None:

@@ -14,6 +14,7 @@ Sources (paths inside the public ``uuvsimulator/rexrov2`` and
   (``Dynamics.cc``, ``ThrusterConversionFcn.cc``): rotor time constant and rotor
   constant.
 * ``rexrov2_control/config/thruster_manager.yaml``: thrust limit.
+* ``rexrov2_default.xacro``: water density; the Gazebo world: gravity.
 
 The dataclass stores the *source* values (so each field can be checked against its file)
 and exposes the simulator quantities in NED (world) / FRD (body) axes as cached,
@@ -116,40 +117,31 @@ class RexROV2Tensors(NamedTuple):
 class RexROV2Params:
     """Every physical parameter of the RexROV2, as published, with NED/FRD views.
 
-    Fields hold the source values in the source frame (the field name says which); the
-    properties return the simulator quantities in FRD (body) axes, computed once per
-    instance.
+    Fields hold the source values in the source frame (the field name says which; the
+    module docstring names the source files); the properties return the simulator
+    quantities in FRD (body) axes, computed once per instance.
 
     Keyword Args:
-        mass: rigid-body mass m (kg). ``rexrov2_base.xacro``.
-        inertia_flu: (ixx, iyy, izz, ixy, ixz, iyz) about base_link, FLU (kg m^2),
-            entries of the inertia matrix as URDF writes them. ``rexrov2_base.xacro``.
+        mass: rigid-body mass m (kg).
+        inertia_flu: (ixx, iyy, izz, ixy, ixz, iyz) about base_link, FLU (kg m^2), as
+            URDF writes them.
         added_mass_frd: 36 row-major entries of M_A in FRD, as published (slightly
-            asymmetric; :attr:`added_mass` symmetrises). ``rexrov2.gazebo.xacro``.
-        linear_damping: diagonal of D_L, FRD (positive; stored negated in the xacro).
-        quadratic_damping: diagonal of D_Q, FRD (positive; stored negated in the xacro).
-        volume: displaced volume V (m^3). ``rexrov2_base.xacro``.
-        rho: water density (kg/m^3). ``rexrov2_default.xacro``.
-        gravity: g (m/s^2). Gazebo world.
-        r_g_flu: centre of gravity in FLU (m).
-        r_b_flu: centre of buoyancy in FLU (m); (0, 0, 0.3) is (0, 0, -0.3) in FRD.
+            asymmetric; :attr:`added_mass` symmetrises).
+        linear_damping, quadratic_damping: diagonals of D_L and D_Q, FRD (positive).
+        volume, rho, gravity: displaced volume (m^3), water density (kg/m^3), g (m/s^2).
+        r_g_flu, r_b_flu: centres of gravity and buoyancy in FLU (m).
         thruster_positions_flu: 6 thruster positions (m), FLU.
-            ``rexrov2_actuators.xacro``.
         thruster_rpy_deg: 6 thruster orientations (roll, pitch, yaw in degrees, R = Rz
-            Ry Rx), thrust along the thruster's local +x. ``rexrov2_actuators.xacro``.
-        rotor_constant: k in thrust = k |omega| omega. ``rexrov2_snippets.xacro``.
+            Ry Rx), thrust along the thruster's local +x.
+        rotor_constant: k in thrust = k |omega| omega.
         thruster_time_constant: first-order rotor lag time constant (s).
-            ``rexrov2_snippets.xacro``.
-        max_thrust: per-thruster thrust limit (N). ``thruster_manager.yaml``.
+        max_thrust: per-thruster thrust limit (N).
 
     Examples:
         >>> p = RexROV2Params()
-        >>> round(float(p.mass_matrix[0, 0]), 2)
-        2642.66
-        >>> p.thruster_allocation_matrix.shape
-        (6, 6)
-        >>> t = p.tensors(dtype=torch.float64)
-        >>> t.mass_matrix_inv.shape
+        >>> round(float(p.mass_matrix[0, 0]), 2), p.thruster_allocation_matrix.shape
+        (2642.66, (6, 6))
+        >>> p.tensors(dtype=torch.float64).mass_matrix_inv.shape
         torch.Size([6, 6])
     """
 

@@ -10,32 +10,18 @@ coefficients of the monic characteristic polynomial ``(lambda + 1/tau_1)(lambda 
 each multiplied by the DoF's effective inertia ``diag(M_RB + M_A)`` (reading of the
 spec) so that the gains are in N and N m.
 
-Control law (sign convention of this module), on the error ``e = x - x_ref`` of
-``[u, v, w, phi, theta, psi]`` against ``[v_x, 0, 0, 0, 0, 0]`` (angle errors wrapped):
+Control law, on the error ``e = x - x_ref`` of ``[u, v, w, phi, theta, psi]`` against
+``[v_x, 0, 0, 0, 0, 0]`` (angle errors wrapped):
 
     tau_cmd = -(k_p e + k_i z + k_d d),   z = integral of e,   d = low-pass filtered
-    de/dt.
+    de/dt,
 
-For an attitude DoF with inertia I (a double integrator) the closed loop is exactly
-``I (s^3 + k_d s^2 + k_p s + k_i) = 0`` before damping, filter and sampling, i.e. the
-chosen poles. For a velocity DoF (a single integrator) the same law gives ``(I + k_d)
-s^2 + k_p s + k_i``, which is stable for any positive poles.
-
-Discretisation (control step ``dt``, the wrench is held over the step):
-
-- integral: ``z_k = z_{k-1} + dt e_k`` (backward Euler);
-- derivative: ``d_k = a d_{k-1} + (1 - a) (e_k - e_{k-1}) / dt`` with ``a = exp(-dt /
-  T_f)`` (exact discretisation of a first-order low-pass of time constant ``T_f``; ``T_f
-  = 0`` disables the filter); angle differences are wrapped to (-pi, pi];
-- anti-windup: conditional integration (the integrator does not move when the unclamped
-  output is saturated and integrating would push it further), plus a clamp ``|k_i z| <=
-  limit``;
-- output: clamped per axis to the largest pure wrench the thrusters can deliver
-  (:attr:`~torchrl_bier.envs.RexROV2Params.max_axis_wrench`, derived from the thruster
-  allocation matrix).
-
-At a reset the integrator and the filter are zero and the previous error is the reset's
-error, so the first derivative is zero (no derivative kick).
+discretised at the control step ``dt`` (backward-Euler integral, exact first-order
+derivative filter of time constant ``T_f``, conditional-integration anti-windup plus
+``|k_i z| <= limit``), the output clamped per axis to
+:attr:`~torchrl_bier.envs.RexROV2Params.max_axis_wrench`. A reset zeroes the
+integrator and the filter (no derivative kick). Closed-loop reading and the
+discretisation in detail: docs/design-notes.md#envs-pid.
 """
 
 from __future__ import annotations
@@ -367,30 +353,27 @@ class PolePlacementPID(Transform):
     ``[tau_min, tau_max]``, s); the base environment receives ``"action"`` ``[N, 6]``,
     the body wrench (FRD; N, N m). The PID reads the errors from ``error_key``, keeps
     its state under :data:`PID_STATE_KEYS` and leaves the applied poles under
-    :data:`POLES_KEY`. With ``action_mode="residual"`` the action is ``a`` in ``[-1,
-    1]^18`` and the poles are ``clamp(base_poles * exp(residual_scale * a))``.
-    Out-of-range actions are clamped; a NaN or inf action raises ``ValueError`` before
-    any state changes (see docs/design-notes.md#envs-pid).
+    :data:`POLES_KEY`. Out-of-range actions are clamped; a NaN or inf action raises
+    ``ValueError`` before any state changes (docs/design-notes.md#envs-pid).
 
     Args:
         inertia: effective inertia per DoF ``diag(M_RB + M_A)``, 6 values (kg, kg m^2).
         wrench_limit: per-axis output limits, 6 values (N, N m), e.g.
             :attr:`~torchrl_bier.envs.RexROV2Params.max_axis_wrench`.
-        dt: control step (s).
-        config: :class:`PIDConfig` (pole bounds, derivative filter, anti-windup).
+        dt: control step (s). config: :class:`PIDConfig` (bounds, filter, anti-windup).
         error_key, action_key: keys of the errors ``[N, 6]`` and of the action.
         compile: run :func:`pole_placement_pid_step` through ``torch.compile``.
-        action_mode: one of :data:`ACTION_MODES` (``"absolute"``: the paper's poles).
-        base_poles: ``"residual"`` only (required): 18 time constants that ``a = 0``
-            applies.
-        residual_scale: ``"residual"`` only: ``kappa`` > 0 (default ``ln 3``).
+        action_mode: one of :data:`ACTION_MODES`: ``"absolute"`` (the paper's poles) or
+            ``"residual"`` (``a`` in ``[-1, 1]^18``, poles ``clamp(base_poles *
+            exp(residual_scale * a))``).
+        base_poles, residual_scale: ``"residual"`` only: the 18 time constants of ``a =
+            0`` (required) and ``kappa`` > 0 (default ``ln 3``).
 
     Examples:
         >>> import torch
         >>> from torchrl_bier.envs import make_uuv_env
         >>> env = make_uuv_env("train", num_envs=2, seed=0)
-        >>> td = env.reset()
-        >>> td["action"] = torch.full((2, 18), 1.0)
+        >>> td = env.reset().set("action", torch.full((2, 18), 1.0))
         >>> env.step(td)["next", "applied_wrench"].shape
         torch.Size([2, 6])
     """

@@ -71,18 +71,16 @@ def plant_step(
 ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:
     """One control step of the vehicle with its thrusters (pure function).
 
-    The commanded wrench is held over ``dt``; it is allocated by ``pinv(TAM)``, clipped
-    per thruster, converted to rotor-speed commands; the rotors follow the exact
-    exponential of their first-order lag, ``omega(t) = omega_cmd + (omega_0 - omega_cmd)
-    exp(-t / T)`` (exact update), and the wrench they deliver, ``TAM k |omega| omega``,
-    is averaged exactly over the step (:func:`~torchrl_bier.envs.thrusters.mean_thrust`)
-    and held over it for the RK4 integration: the vehicle receives the exact impulse of
-    the thrusters in every control step.
+    The commanded wrench, held over ``dt``, is allocated by ``pinv(TAM)``, clipped per
+    thruster and converted to rotor-speed commands; the rotors follow their first-order
+    lag exactly, and the wrench they deliver is averaged exactly over the step
+    (:func:`~torchrl_bier.envs.thrusters.mean_thrust`) and held for the RK4 integration,
+    so the vehicle receives the thrusters' exact impulse.
 
     Args:
         eta, nu: vehicle state [..., 6]. omega: rotor speeds [..., n_thrusters].
-        wrench_cmd: commanded body wrench [..., 6] (FRD).
-        current_ned: [..., 3] current (NED), held over the step.
+        wrench_cmd: commanded body wrench [..., 6] (FRD; N, N m).
+        current_ned: [..., 3] current (NED, m/s), held over the step.
         params: :class:`RexROV2Tensors`.
         dt: control step (s). substeps: RK4 steps per control step. time_constant: rotor
             lag T (s).
@@ -93,13 +91,11 @@ def plant_step(
         time average).
 
     Examples:
+        >>> z = torch.zeros(1, 6, dtype=torch.float64)
+        >>> cmd = torch.tensor([[500.0, 0, 0, 0, 0, 0]], dtype=torch.float64)
         >>> p = RexROV2Params().tensors(dtype=torch.float64)
-        >>> out = plant_step(torch.zeros(1, 6, dtype=torch.float64), torch.zeros(1, 6,
-        ...     dtype=torch.float64),
-        ...                  torch.zeros(1, 6, dtype=torch.float64),
-        ...                  torch.tensor([[500.0, 0, 0, 0, 0, 0]], dtype=torch.float64),
-        ...                  torch.zeros(1, 3,
-        ...     dtype=torch.float64), p, dt=0.05, substeps=1, time_constant=0.05)
+        >>> out = plant_step(z, z, z, cmd, torch.zeros(1, 3, dtype=torch.float64), p,
+        ...                  dt=0.05, substeps=1, time_constant=0.05)
         >>> 0 < out[3][0, 0].item() < 500  # the rotors are still spinning up
         True
     """
@@ -126,10 +122,8 @@ def task_step(
     The current switches to ``state.jump_current_ned`` on the step whose index equals
     ``state.jump_step``; then :func:`plant_step` over ``task.control_dt`` with the
     wrench ``action``; then errors, reward, success, truncation. ``task`` is frozen
-    plain numbers, so a compiled kernel is reused by every environment with the same
-    values. ``task.success_mode`` decides what success does
-    (:func:`~torchrl_bier.envs.task.success_outcome`;
-    docs/design-notes.md#envs-rexrov2).
+    plain numbers, so a compiled kernel is reused by every env with the same values;
+    what success does is ``task.success_mode`` (docs/design-notes.md#envs-rexrov2).
 
     Args:
         state: the vehicles before the step
@@ -146,12 +140,10 @@ def task_step(
     Examples:
         >>> import torch
         >>> from torchrl_bier.envs import RexROV2Params, UUVTaskConfig
-    >>> from torchrl_bier.envs.state import VehicleState
-        >>> p = RexROV2Params().tensors()
-        >>> s = VehicleState.zeros(2, num_thrusters=6)
-        >>> s = s._replace(setpoint=torch.full((2, 1), 0.3))
-        >>> out = task_step(s, torch.zeros(2, 6), p, UUVTaskConfig(), substeps=1,
-        ...                 time_constant=0.05)
+        >>> from torchrl_bier.envs.state import VehicleState
+        >>> s = VehicleState.zeros(2, num_thrusters=6)._replace(setpoint=torch.full((2, 1), 0.3))
+        >>> out = task_step(s, torch.zeros(2, 6), RexROV2Params().tensors(), UUVTaskConfig(),
+        ...                 substeps=1, time_constant=0.05)
         >>> out.state.step_count.tolist(), out.state.errors.shape, out.reward.shape
         ([[1], [1]], torch.Size([2, 6]), torch.Size([2, 1]))
     """
@@ -218,35 +210,32 @@ class RexROV2Env(EnvBase):
     """Batched RexROV2 velocity-tracking environment (Chaffre et al. 2023); action = wrench.
 
     ``batch_size = [num_envs]``. A step holds the commanded body wrench (FRD; N, N m)
-    over ``dt``, allocates it to the 6 thrusters and integrates Fossen's model under the
-    wrench they deliver (:func:`plant_step`). At reset every vehicle in ``"_reset"``
-    draws its orientation, set point and current from the scenario, at 40 m depth and at
-    rest.
+    over ``dt``, allocates it to the 6 thrusters and integrates Fossen's model under
+    the wrench they deliver (:func:`plant_step`). A reset draws each vehicle's
+    orientation, set point and current from the scenario, at 40 m depth and at rest.
 
     Keys (root after reset, under ``"next"`` after a step), all ``[N, k]``: ``"eta"``
-    [6] (NED position, m; angles, rad, wrapped to (-pi, pi]), ``"nu"`` [6] (body
-    velocity), ``"setpoint"`` [1] (surge v_x, m/s), ``"errors"`` [6] (``[u - v_x, v, w,
-    phi, theta, psi]``), ``"e_l2"`` [1], ``"applied_wrench"`` [6],
-    ``"in_threshold_steps"``, ``"step_count"`` [1] int64, ``"success"`` [1] bool,
-    ``"current_ned"`` [3] (diagnostic), ``"reward"`` [1], ``"done"`` / ``"terminated"``
-    (success) / ``"truncated"`` [1] bool. What success does is :attr:`success_mode` (see
-    docs/design-notes.md#envs-rexrov2). Outputs are the environment's state tensors:
-    treat them as read-only. ``state_dict()`` restores the whole batch and the
-    generator.
+    [6] (NED position, m; angles, rad, in (-pi, pi]), ``"nu"`` [6] (body velocity),
+    ``"setpoint"`` [1] (surge v_x, m/s), ``"errors"`` [6] (``[u - v_x, v, w, phi,
+    theta, psi]``), ``"e_l2"`` [1], ``"applied_wrench"`` [6], ``"in_threshold_steps"``,
+    ``"step_count"`` [1] int64, ``"success"`` [1] bool, ``"current_ned"`` [3],
+    ``"reward"`` [1], ``"done"`` / ``"terminated"`` (success: :attr:`success_mode`) /
+    ``"truncated"`` [1] bool. Outputs are the env's state tensors: read-only.
+    ``state_dict()`` restores the batch and the generator
+    (docs/design-notes.md#envs-rexrov2).
 
     Keyword Args:
         num_envs: number of vehicles N (>= 1).
         scenario: a name of :data:`~torchrl_bier.envs.scenarios.SCENARIOS` or a
-            ``Scenario``.
-        params: :class:`RexROV2Params`. task: :class:`UUVTaskConfig`.
+            ``Scenario``. params: :class:`RexROV2Params`. task: :class:`UUVTaskConfig`.
         dt: control step (s), > 0. substeps: RK4 steps per control step, >= 1.
-        max_episode_steps, success_steps, success_threshold: override ``task``'s values.
+        max_episode_steps, success_steps, success_threshold: override ``task``'s.
         device, dtype: ``torch.float32`` (default) or ``torch.float64``.
-        seed: seed of the environment's own ``torch.Generator`` (random if ``None``).
+        seed: seed of the env's own ``torch.Generator`` (random if ``None``).
         terminate_on_success: ``False``: every episode runs to ``max_episode_steps``.
         compile_step: wrap :func:`task_step` in ``torch.compile`` (off by default).
-        kernel: ``"tensor"`` (:func:`task_step`), ``"scalar"`` (float64 Python
-            arithmetic, CPU only) or ``"auto"`` (default: scalar on the CPU for at most
+        kernel: ``"tensor"`` (:func:`task_step`), ``"scalar"`` (float64 Python,
+            CPU only) or ``"auto"`` (default: scalar on the CPU for at most
             :data:`~torchrl_bier.envs.scalar_step.SCALAR_MAX_ENVS` vehicles).
 
     Examples:
