@@ -7,15 +7,10 @@ fewer rows than its share, B1 fills the gap; with one memory empty or disabled, 
 other gives the whole batch. Each row carries its memory in ``"memory"`` (0 = B1,
 1 = B2); rows are shuffled by default.
 
-Recency rules (``recency=``; details in docs/design-notes.md#samplers-bier):
-
-* ``"sequences"`` (default, the paper's "incomplete sequences"): runs of
-  ``sequence_length`` successive stored rows of one trajectory, each run's newest row
-  drawn by age (exponential or window weighting).
-* ``"ere"``: uniform over the ``c_k`` most recent rows (Wang & Ross 2019).
-* ``"exponential"``: ``P(age a) ∝ 2^(-a / half_life)``.
-* ``"slices"``: contiguous runs of ``slice_len`` rows from the ``slice_window`` newest.
-* ``"uniform"``: uniform over B1 (ablation).
+Recency rules (``recency=``): ``"sequences"`` (default, the paper's "incomplete
+sequences": runs of ``sequence_length`` successive stored rows of one trajectory),
+``"ere"`` (Wang & Ross 2019), ``"exponential"``, ``"slices"`` and ``"uniform"``
+(ablations); each in detail in docs/design-notes.md#samplers-bier.
 
 Examples:
     >>> import torch
@@ -27,9 +22,7 @@ Examples:
     >>> rb = TensorDictReplayBuffer(
     ...     storage=BIERStorage(sequential_capacity=10_000, optimistic_capacity=1000),
     ...     sampler=BIERSampler(recency="exponential", exponential_half_life=100.0),
-    ...     writer=BIERWriter(),
-    ...     batch_size=256,
-    ... )
+    ...     writer=BIERWriter(), batch_size=256)
     >>> rb.set_rng(torch.Generator().manual_seed(0))
     >>> _ = rb.extend(TensorDict({("next", "reward"): torch.randn(4000, 1)}, [4000]))
     >>> batch = rb.sample()

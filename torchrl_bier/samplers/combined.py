@@ -1,24 +1,17 @@
 """Combined Experience Replay (Zhang & Sutton 2017), the paper's baseline.
 
-CER's rule is that "the most recent transition is always sampled, which immediately
-affects the policy": with one environment step per update, the update after step ``t``
-contains transition ``t``. A TorchRL trainer instead collects ``T`` time steps (of ``E``
-environments), extends the buffer once, then runs ``K`` updates.
-:class:`CombinedSampler` keeps CER's promise for that schedule: the ``K`` samples after
-an ``extend`` take the new time steps *in time order*, sample ``k`` (counted from 0)
-forcing the rows of the steps ``[floor(k T / K), floor((k + 1) T / K))`` (at least one
-step; all ``E`` environments of a step together; capped at the batch size). Every new
-transition then enters at least one mini-batch, as in step-by-step CER. The forced rows
-replace uniformly chosen slots of a uniform batch, so the batch size is unchanged.
-
-``K`` comes from :meth:`CombinedSampler.set_period`, which a trainer calls after each
-``extend`` (exact). Without the call (a plain TorchRL loop), ``K`` is the count of
-samples between the two previous extends, ``K = T`` in the first period, and samples
-beyond ``K`` wrap around to the first steps (never clamped to the last one).
-
-A ``[num_envs, T]`` batch (a TorchRL collector's layout, stored time-major by
-:class:`~torchrl_bier.writers.FlatteningWriter`) has ``T`` steps of ``num_envs`` rows; a
-flat ``[N]`` batch is one stream of ``N`` steps.
+:class:`CombinedSampler` keeps CER's rule ("the most recent transition is always
+sampled") for a trainer that collects ``T`` time steps (of ``E`` environments), extends
+the buffer once, then runs ``K`` updates: sample ``k`` (from 0) of the ``K`` after an
+``extend`` forces the rows of the new steps ``[floor(k T / K), floor((k + 1) T / K))``
+(at least one step; all ``E`` environments of a step together; capped at the batch
+size) into a uniform batch, replacing uniformly chosen slots, so every new transition
+enters at least one mini-batch. ``K`` comes from :meth:`CombinedSampler.set_period`
+(a trainer calls it after each ``extend``); without it, ``K`` is the previous period's
+sample count (``T`` in the first) and samples beyond ``K`` wrap around. A
+``[num_envs, T]`` batch (stored time-major by
+:class:`~torchrl_bier.writers.FlatteningWriter`) has ``T`` steps; a flat ``[N]`` batch
+is ``N`` steps (docs/design-notes.md#samplers-combined).
 
 Examples:
     >>> import torch
@@ -26,14 +19,9 @@ Examples:
     >>> from torchrl.data import LazyTensorStorage, TensorDictReplayBuffer
     >>> from torchrl_bier.samplers import CombinedSampler
     >>> from torchrl_bier.writers import FlatteningWriter
-    >>> rb = TensorDictReplayBuffer(
-    ...     storage=LazyTensorStorage(1000),
-    ...     sampler=CombinedSampler(),
-    ...     writer=FlatteningWriter(),
-    ...     batch_size=32,
-    ... )
-    >>> _ = rb.extend(TensorDict({"x": torch.arange(200).view(2, 100)}, [2,
-    ...     100]))  # 2 envs, 100 steps
+    >>> rb = TensorDictReplayBuffer(storage=LazyTensorStorage(1000),
+    ...     sampler=CombinedSampler(), writer=FlatteningWriter(), batch_size=32)
+    >>> _ = rb.extend(TensorDict({"x": torch.arange(200).view(2, 100)}, [2, 100]))
     >>> rb.sampler.set_period(50)  # 50 updates follow: two steps (four rows) forced into each
     >>> x = rb.sample()["x"]
     >>> sorted(set(x.tolist()) & {0, 1, 100, 101}), x.shape

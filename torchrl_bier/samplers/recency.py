@@ -119,31 +119,23 @@ def sample_trajectory_runs(
 ) -> tuple[torch.Tensor, torch.Tensor]:
     """``num`` slots made of runs of successive stored rows of one trajectory each.
 
-    A run is drawn from its newest row: ``sample_ages(count)`` gives the ages of the
-    newest rows (age 0 is the newest row of the ring), and the run is that row and up to
-    ``length - 1`` stored rows before it in the same trajectory, followed through the
-    ``previous`` links. A run stops early at its trajectory's first stored row, at an
-    unwritten row, or at a row since overwritten (its slot then holds a younger row, or
-    one of another trajectory); further runs then fill the batch, and the last run is
-    cut, so exactly ``num`` slots come back. Within a run the slots go from the oldest
-    row to the newest.
+    A run is drawn from its newest row (``sample_ages`` gives its age; 0 is the ring's
+    newest row) and holds that row and up to ``length - 1`` stored rows before it in
+    the same trajectory, followed through ``previous``. A run stops early at its
+    trajectory's first stored row, an unwritten row or one since overwritten; further
+    runs fill the batch and the last is cut: ``num`` slots, oldest first in a run.
 
     Args:
-        num: slots to draw.
-        n: rows stored in the ring (the slots of ages ``[0, n)`` are written).
-        cursor: the slot the next stored row will take (the newest row is ``cursor -
-            1``).
-        capacity: the ring's size.
-        numbers: ``[capacity]`` int64 trajectory number of each slot.
-        previous: ``[capacity]`` int64 slot of the previous stored row of the same
-            trajectory (``-1``: none).
-        length: the longest run.
+        num: slots to draw. length: the longest run.
+        n, cursor, capacity: rows stored in the ring (ages ``[0, n)``), the slot the
+            next row takes (the newest is ``cursor - 1``), the ring's size.
+        numbers, previous: ``[capacity]`` int64, each slot's trajectory number and the
+            slot of that trajectory's previous stored row (``-1``: none).
         sample_ages: ``sample_ages(count) -> [count]`` int64 ages in ``[0, n)``.
-        generator: unused here (the ages carry the randomness); kept for symmetry.
+        generator: unused (the ages carry the randomness); kept for symmetry.
 
     Returns:
-        ``(slots, runs)``: ``[num]`` slots and ``[num]`` run ids (0, 1, ... in drawing
-        order).
+        ``(slots, runs)``: ``[num]`` slots and run ids (0, 1, ... in drawing order).
 
     Examples:
         >>> import torch
@@ -152,8 +144,7 @@ def sample_trajectory_runs(
         >>> slots, runs = sample_trajectory_runs(
         ...     5, n=6, cursor=0, capacity=6, numbers=numbers, previous=previous, length=3,
         ...     sample_ages=lambda k: torch.tensor([0, 1])[:k])
-        >>> # a run of vehicle 1 (newest row: age 0), then one of vehicle 0, cut
-        >>> slots.tolist(), runs.tolist()
+        >>> slots.tolist(), runs.tolist()  # vehicle 1's run (age 0), then vehicle 0's, cut
         ([1, 3, 5, 0, 2], [0, 0, 0, 1, 1])
     """
     del generator

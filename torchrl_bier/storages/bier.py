@@ -1,21 +1,21 @@
 """BIER's two memories in one TorchRL storage.
 
 :class:`BIERStorage` is a :class:`~torchrl.data.LazyTensorStorage` of capacity
-``sequential_capacity + optimistic_capacity``: the sequential-partial memory B1 lives in
-physical rows ``[0, cap1)`` (a ring), the optimistic memory B2 in ``[cap1, cap1 +
-cap2)`` (a FIFO ring), so a mixed mini-batch is read with one gather. Each memory is a
-read-only storage view, ``storage.sequential`` and ``storage.optimistic``
+``sequential_capacity + optimistic_capacity``: the sequential-partial memory B1 in
+physical rows ``[0, cap1)`` (a ring), the optimistic memory B2 in
+``[cap1, cap1 + cap2)`` (a FIFO ring), so a mixed mini-batch is one gather. Each memory
+is a read-only view, ``storage.sequential`` and ``storage.optimistic``
 (:class:`BIERMemory`).
 
-:class:`~torchrl_bier.writers.BIERWriter` calls :meth:`BIERStorage.write_transitions`:
-the stride rule of B1 and the running-mean rule of B2
-(:mod:`torchrl_bier.storages.admission`) decide which rows go where; the index of every
-input row is returned (``-1``: stored nowhere). Time order: row order for a flat ``[N]``
-batch; for ``[num_envs, T]`` (a collector's layout), step ``t`` of all environments
-before step ``t + 1``. Trajectories are ``("collector", "traj_ids")`` when present, else
-each environment's stream split after ``("next", "done")`` and at ``"is_init"``. The
-admission state lives in the storage (see docs/design-notes.md#storages-bier), so extend
-the buffer from one process only.
+:meth:`BIERStorage.write_transitions` (called by
+:class:`~torchrl_bier.writers.BIERWriter`) applies B1's stride rule and B2's
+running-mean rule (:mod:`torchrl_bier.storages.admission`) and returns every input
+row's index (``-1``: stored nowhere). Time order: row order for a flat ``[N]`` batch;
+for ``[num_envs, T]``, step ``t`` of all environments before step ``t + 1``.
+Trajectories are ``("collector", "traj_ids")`` when present, else each environment's
+stream split after ``("next", "done")`` and at ``"is_init"``. The admission state lives
+in the storage (docs/design-notes.md#storages-bier): extend the buffer from one process
+only.
 
 Examples:
     >>> import torch
@@ -23,15 +23,11 @@ Examples:
     >>> from torchrl.data import TensorDictReplayBuffer
     >>> from torchrl_bier.storages import BIERStorage
     >>> from torchrl_bier.writers import BIERWriter
-    >>> storage = BIERStorage(
-    ...     sequential_capacity=100, optimistic_capacity=10, reward_window=5
-    ... )
+    >>> storage = BIERStorage(sequential_capacity=100, optimistic_capacity=10, reward_window=5)
     >>> rb = TensorDictReplayBuffer(storage=storage, writer=BIERWriter())
     >>> reward = torch.tensor([[1.0], [0.0], [2.0], [0.0], [5.0], [0.0]])
     >>> data = TensorDict(
-    ...     {"obs": torch.arange(6.0).unsqueeze(-1), ("next", "reward"): reward},
-    ...     batch_size=[6],
-    ... )
+    ...     {"obs": torch.arange(6.0).unsqueeze(-1), ("next", "reward"): reward}, [6])
     >>> rb.extend(data)
     tensor([ 0, -1,  1, -1,  2, -1])
     >>> len(storage.sequential), len(storage.optimistic)
@@ -195,25 +191,22 @@ class BIERMemory(Storage):
 class BIERStorage(LazyTensorStorage):
     """The two memories of Bio-Inspired Experience Replay (Chaffre et al. 2023).
 
+    Write through :class:`~torchrl_bier.writers.BIERWriter`. A row kept by both memories
+    is stored twice; ``len(storage)`` is ``len(B1) + len(B2)``.
+
     Keyword Args:
         sequential_capacity (int): capacity of B1. Defaults to 1,000,000.
         optimistic_capacity (int): capacity of B2 (FIFO). Defaults to 10,000.
-        stride (int): B1 keeps one transition out of ``stride`` of each trajectory, from
-            its first row (kept). Defaults to 2.
-        reward_window (int): B2 admits a transition when its reward is ``>=`` the mean
-            of the stream's previous ``reward_window`` rewards. Defaults to 50,000.
+        stride (int): B1 keeps one row in ``stride`` per trajectory, from its first (2).
+        reward_window (int): B2 admits a reward ``>=`` the mean of the stream's previous
+            ``reward_window`` rewards. Defaults to 50,000.
         reward_key (NestedKey): the reward B2 reads. Defaults to ``("next", "reward")``.
-        memories (str): ``"both"`` (BIER), ``"sequential"`` or ``"optimistic"`` (the
-            paper's ablations). Defaults to ``"both"``.
-        reward_tie_rtol (float): relative tolerance under which a reward equal to the
-            running mean up to rounding is admitted. Defaults to 1e-9.
-        nonfinite_rewards (str): ``"raise"`` (``ValueError``, nothing stored) or
-            ``"drop"`` (see docs/design-notes.md#storages-bier). Defaults to
-            ``"raise"``.
+        memories (str): ``"both"`` (default), ``"sequential"`` or ``"optimistic"``.
+        reward_tie_rtol (float): a reward within this relative tolerance of the running
+            mean counts as equal (admitted). Defaults to 1e-9.
+        nonfinite_rewards (str): ``"raise"`` (default; ``ValueError``, nothing stored)
+            or ``"drop"`` (docs/design-notes.md#storages-bier).
         device (torch.device): storage device. Defaults to ``"cpu"``.
-
-    Write through :class:`~torchrl_bier.writers.BIERWriter`. A row kept by both memories
-    is stored twice; ``len(storage)`` is ``len(B1) + len(B2)``.
 
     Examples:
         >>> import torch

@@ -47,38 +47,31 @@ class BIERSettings:
     """Every setting of BIER's storage and sampler, with its default and its source.
 
     Each field is a ``buffer.<field>`` of the training configuration; the storage takes
-    :data:`STORAGE_FIELDS`, the sampler :data:`SAMPLER_FIELDS` (see
-    docs/design-notes.md#storages-defaults for the sources of the readings).
+    :data:`STORAGE_FIELDS`, the sampler :data:`SAMPLER_FIELDS` (sources of the readings:
+    docs/design-notes.md#storages-defaults).
 
     Attributes:
         optimistic_capacity: B2 capacity, FIFO (paper: 10,000).
-        stride: B1 keeps one transition out of ``stride`` of each trajectory (paper: 2).
-        reward_window: B2 compares a reward with the mean of the previous
-            ``reward_window`` rewards (paper: 50,000).
+        stride: B1 keeps one transition out of ``stride`` per trajectory (paper: 2).
+        reward_window: B2's running-mean window in rewards (paper: 50,000).
         reward_tie_rtol: relative distance to the running mean that counts as equal.
         nonfinite_rewards: ``"raise"`` or ``"drop"`` for NaN / inf rewards.
         optimistic_fraction: share of a mini-batch drawn from B2 (reading: half).
-        recency: B1's rule (``"sequences"``: runs of successive stored rows of one
-            trajectory, the paper's "incomplete sequences"; see ``BIERSampler``).
+        recency: B1's rule (``"sequences"``: the paper's "incomplete sequences").
         sequence_length: longest run of the ``"sequences"`` rule (reading: 16).
-        sequence_weighting: age weighting of a run's newest row: ``"exponential"`` (by
-            ``exponential_half_life``) or ``"window"`` (uniform over
-            ``sequence_window``).
-        sequence_window: the ``"window"`` weighting's number of newest rows.
-        ere_eta, ere_c_min, ere_horizon: ERE's decay per 1000 updates, smallest window
-            and exponent scale, c_k = N eta^(k horizon / K) (ERE: 0.996, 5000, 1000).
-        exponential_half_life: age (in B1 rows) at which the exponential weights halve.
-        slice_len, slice_window: run length and recent-row window of the ``"slices"``
-            rule.
-        shuffle: return a batch's rows in random order (SAC v1's stock loss splits it).
+        sequence_weighting, sequence_window: a run's newest row by age,
+            ``"exponential"`` (``exponential_half_life``) or ``"window"`` (uniform over
+            the ``sequence_window`` newest rows).
+        ere_eta, ere_c_min, ere_horizon: ERE's c_k = N eta^(k horizon / K) (0.996, 5000,
+            1000).
+        exponential_half_life: age (B1 rows) at which the exponential weights halve.
+        slice_len, slice_window: run length and recent-row window of ``"slices"``.
+        shuffle: return a batch's rows in random order.
 
     Examples:
         >>> from torchrl_bier.storages.defaults import BIER_SETTINGS
-        >>> BIER_SETTINGS.recency, BIER_SETTINGS.sequence_length
-        ('sequences', 16)
-        >>> sorted(BIER_SETTINGS.storage_kwargs())  # doctest: +NORMALIZE_WHITESPACE
-        ['nonfinite_rewards', 'optimistic_capacity', 'reward_tie_rtol', 'reward_window',
-         'stride']
+        >>> BIER_SETTINGS.recency, BIER_SETTINGS.sequence_length, BIER_SETTINGS.stride
+        ('sequences', 16, 2)
     """
 
     optimistic_capacity: int = 10_000
