@@ -11,23 +11,15 @@
   with one cumulative sum, independent of how the stream is cut into batches.
 
 The functions take and return CPU tensors and plain numbers; the state between batches
-is :class:`AdmissionState`. They compute on NumPy views (see
-docs/design-notes.md#storages-admission).
+is :class:`AdmissionState` (docs/design-notes.md#storages-admission).
 
 Examples:
     >>> import torch
     >>> from torchrl_bier.storages.admission import (
-    ...     empty_trajectory_table, outgoing_rewards, running_mean_admission,
-    ...     stream_trajectory_keys, stride_keep_with_links)
+    ...     outgoing_rewards, running_mean_admission, stream_trajectory_keys)
     >>> starts = torch.tensor([[True, False, False, True, False]])
-    >>> keys, _, next_key = stream_trajectory_keys(starts, torch.tensor([-1]), next_key=-1)
-    >>> keys, next_key
-    (tensor([[-1, -1, -1, -2, -2]]), -3)
-    >>> keep, numbers, links, table, _ = stride_keep_with_links(
-    ...     keys.reshape(-1), torch.zeros(5, dtype=torch.bool), empty_trajectory_table(),
-    ...     stride=2, next_number=0, cursor=0, capacity=10)
-    >>> keep.tolist(), numbers.tolist(), links.tolist()
-    ([True, False, True, True, False], [0, 0, 1], [-1, 0, -1])
+    >>> stream_trajectory_keys(starts, torch.tensor([-1]), next_key=-1)[0]
+    tensor([[-1, -1, -1, -2, -2]])
     >>> r = torch.tensor([1.0, 0.0, 2.0, 1.0], dtype=torch.float64)
     >>> out = outgoing_rewards(r, torch.zeros(3, dtype=torch.float64), seen=0, window=3)
     >>> running_mean_admission(r, out, window_sum=0.0, seen=0, window=3)
@@ -85,20 +77,18 @@ class AdmissionState:
     :meth:`clone`. Index 0 of ``cursors`` / ``lens`` is B1, index 1 is B2.
 
     Attributes:
-        cursors: the slot (in its memory) each memory's next stored row takes.
-        lens: rows held by each memory.
+        cursors, lens: the slot each memory's next stored row takes; rows it holds.
         reward_seen: rewards B2's running mean has counted (admitted or not).
-        reward_sum: float64 sum of the rewards in B2's window.
-        reward_history: ``[reward_window]`` float64 ring of those rewards (or ``None``).
+        reward_sum, reward_history: float64 sum and ``[reward_window]`` ring (or
+            ``None``) of the rewards in B2's window.
         traj_table: B1's open trajectories (:func:`empty_trajectory_table`'s columns).
         next_number: the number the next new trajectory gets (never reused).
         env_keys: ``[num_envs]`` int64 key of each environment's open trajectory, for
             data without ``("collector", "traj_ids")`` (or ``None``).
         env_prev_done: ``[num_envs]`` bool, whether each environment's last row ended.
         next_key: the next unused (negative) key of :func:`stream_trajectory_keys`.
-        b1_number: ``[cap1]`` int64 trajectory number of every B1 slot (``-1``: unused).
-        b1_prev: ``[cap1]`` int64 slot of the previous stored row of the same
-            trajectory.
+        b1_number, b1_prev: ``[cap1]`` int64 trajectory number of every B1 slot (``-1``:
+            unused) and slot of the trajectory's previous stored row.
 
     Examples:
         >>> from torchrl_bier.storages.admission import AdmissionState
@@ -220,27 +210,25 @@ def stride_keep_with_links(
     """B1's stride rule, with the trajectory number and the predecessor of every kept row.
 
     B1 keeps a trajectory's rows at positions ``0, stride, 2 stride, ...`` from its
-    first row. Each trajectory gets a number (in order of first appearance, never
-    reused; see docs/design-notes.md#storages-admission). Kept rows take the ring slots
-    ``(cursor + j) % capacity`` in time order (only the newest ``capacity`` are stored)
-    and link to the slot of their trajectory's previous stored row (``-1``: none).
+    first row and numbers each trajectory (first appearance order, never reused;
+    docs/design-notes.md#storages-admission). Kept rows take the slots ``(cursor + j) %
+    capacity`` in time order (the newest ``capacity`` are stored) and link to the slot
+    of their trajectory's previous stored row (``-1``: none).
 
     Args:
         keys: ``[n]`` int64 trajectory key of each row, rows in time order.
         ends: ``[n]`` bool, ``True`` when the row is the last of its trajectory.
         table: open trajectories before the batch, sorted by ``"key"``: ``[m]`` int64
-            tensors ``"key"``, ``"number"``, ``"count"`` (rows seen, modulo ``stride``),
-            ``"last_slot"`` (slot of its newest stored row, ``-1`` for none).
-        stride: keep one row out of ``stride``.
-        next_number: the next unused trajectory number.
+            ``"key"``, ``"number"``, ``"count"`` (rows seen, modulo ``stride``),
+            ``"last_slot"`` (slot of its newest stored row, ``-1``: none).
+        stride, next_number: keep one row in ``stride``; the next unused number.
         cursor, capacity: the ring slot of the batch's first kept row; the ring's size.
-        store: optional ``[n]`` bool; ``False`` rows count for the stride phase but are
-            not stored (e.g. a dropped non-finite reward).
+        store: optional ``[n]`` bool; ``False`` rows count for the stride phase only.
 
     Returns:
         ``(keep, numbers, links, table, next_number)``: the ``[n]`` keep mask; the
-        ``[k]`` trajectory numbers and predecessor slots of the kept rows; the updated
-        table (ended trajectories leave it) and the next unused number.
+        ``[k]`` numbers and predecessor slots of the kept rows; the updated table
+        (ended trajectories leave it); the next unused number.
 
     Examples:
         >>> import torch
@@ -248,10 +236,8 @@ def stride_keep_with_links(
         >>> keep, numbers, links, table, nxt = stride_keep_with_links(
         ...     torch.tensor([7, 8, 7, 8, 7]), torch.zeros(5, dtype=torch.bool),
         ...     empty_trajectory_table(), stride=2, next_number=0, cursor=0, capacity=10)
-        >>> keep.tolist(), numbers.tolist(), links.tolist()
-        ([True, True, False, False, True], [0, 1, 0], [-1, -1, 0])
-        >>> table["key"].tolist(), table["count"].tolist(), table["last_slot"].tolist(), nxt
-        ([7, 8], [1, 0], [2, 1], 2)
+        >>> keep.tolist(), numbers.tolist(), links.tolist(), table["last_slot"].tolist(), nxt
+        ([True, True, False, False, True], [0, 1, 0], [-1, -1, 0], [2, 1], 2)
     """
     tid = keys.numpy()
     n = tid.shape[0]
