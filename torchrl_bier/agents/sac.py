@@ -365,19 +365,17 @@ def make_actor(
 
 
 def zero_action_mean_(actor: ProbabilisticActor) -> ProbabilisticActor:
-    """Zeroes the weights and biases of the actor's ``loc`` outputs, in place (its scale
-    is untouched).
+    """Zeroes the weights and biases of the actor's ``loc`` outputs in place; returns it.
 
-    The deterministic action is then the centre of the action bounds for every
-    observation: with a residual action mode (``[-1, 1]``, centre 0) the untrained
-    policy is the base controller, and learning starts from it. Returns ``actor``.
+    The scale is untouched. The deterministic action is then the centre of the action
+    bounds for every observation: with a residual action mode (``[-1, 1]``, centre 0)
+    the untrained policy is the base controller, and learning starts from it.
 
     Examples:
         >>> from tensordict import TensorDict
-        >>> actor = make_actor(observation_dim=3, action_spec=Bounded(low=-1.0,
-        ...     high=1.0, shape=(2,)),
-        ...                    config=SACAgentConfig(num_cells=(8, 8)))
         >>> from torchrl.envs.utils import ExplorationType, set_exploration_type
+        >>> actor = make_actor(observation_dim=3, action_spec=Bounded(-1.0, 1.0, (2,)),
+        ...                    config=SACAgentConfig(num_cells=(8, 8)))
         >>> with set_exploration_type(ExplorationType.DETERMINISTIC):
         ...     td = zero_action_mean_(actor)(TensorDict({"observation": torch.randn(4, 3)}, [4]))
         >>> td["action"].abs().max().item()
@@ -526,14 +524,12 @@ class SACAgent(nn.Module):
 
     Examples:
         >>> from tensordict import TensorDict
-        >>> agent = make_sac_agent(observation_spec_or_dim=3,
-        ...     action_spec=Bounded(low=-1.0, high=1.0, shape=(2,)),
-        ...                        config=SACAgentConfig(num_cells=(16, 16)))
-        >>> batch = TensorDict({"observation": torch.randn(8, 3),
-        ...     "action": torch.rand(8, 2) * 2 - 1,
+        >>> agent = make_sac_agent(observation_spec_or_dim=3, action_spec=Bounded(-1.0,
+        ...     1.0, (2,)), config=SACAgentConfig(num_cells=(16, 16)))
+        >>> no = torch.zeros(8, 1, dtype=torch.bool)
+        >>> batch = TensorDict({"observation": torch.randn(8, 3), "action": torch.rand(8, 2),
         ...     "next": {"observation": torch.randn(8, 3), "reward": torch.randn(8, 1),
-        ...              "done": torch.zeros(8, 1,
-        ...     dtype=torch.bool), "terminated": torch.zeros(8, 1, dtype=torch.bool)}}, [8])
+        ...              "done": no, "terminated": no}}, [8])
         >>> sorted(agent.update(batch))
         ['alpha', 'entropy', 'loss_actor', 'loss_alpha', 'loss_qvalue', 'loss_value']
     """
@@ -690,9 +686,8 @@ class SACAgent(nn.Module):
         optimiser and generator states are not tensors of the module.
 
         Examples:
-            >>> agent = make_sac_agent(observation_spec_or_dim=3,
-            ...     action_spec=Bounded(low=-1.0, high=1.0, shape=(2,)),
-            ...                        config=SACAgentConfig(num_cells=(8, 8)))
+            >>> agent = make_sac_agent(observation_spec_or_dim=3, action_spec=Bounded(-1.0,
+            ...     1.0, (2,)), config=SACAgentConfig(num_cells=(8, 8)))
             >>> sorted(agent.state_dict(prefix="agent.").keys())
             ['agent.config', 'agent.generator', 'agent.loss_module',
             'agent.num_updates', 'agent.optimizers']
@@ -779,8 +774,7 @@ def make_sac_agent(
 
     Examples:
         >>> agent = make_sac_agent(observation_spec_or_dim=126,
-        ...     action_spec=Bounded(low=0.025, high=3.338, shape=(18,)),
-        ...                        config=SACAgentConfig())
+        ...     action_spec=Bounded(low=0.025, high=3.338, shape=(18,)))
         >>> sorted(agent.optimizers)
         ['actor', 'qvalue', 'value']
     """
