@@ -11,9 +11,8 @@ What success does to the episode is :attr:`UUVTaskConfig.success_mode`
 (:data:`SUCCESS_MODES`):
 
 - ``"terminate"``: the literal text; the success step pays the bonus and ends the
-  episode. Near the set point a step pays ~35-40, so ending early forfeits more than the
-  bonus: this reading pays for hovering just outside the threshold, against the paper's
-      stated intent;
+  episode (why this reading rewards hovering outside the threshold:
+  docs/design-notes.md#envs-task);
 - ``"continue"``: nothing ends at success; the bonus is paid on the first step at which
   a run of in-threshold steps reaches ``success_steps``, at most once per episode;
 - ``"terminal_value"``: the success step ends the episode and pays the bonus plus the
