@@ -294,6 +294,20 @@ STUDIES: dict[str, Study] = {
             ),
         ),
         _study(
+            "uuv-objective-k15",
+            "BIER vs CER (5 seeds each) under terminal_value with residual poles at "
+            "kappa = ln 1.5 (uuv-objective-scale's setting), 64,000 steps.",
+            grid(
+                UUV_PRESET,
+                ["bier", "cer"],
+                range(5),
+                (
+                    *OBJECTIVE_LENGTH,
+                    *VARIANTS["terminal-value-residual-k-ln1.5"][1:],
+                ),
+            ),
+        ),
+        _study(
             "uuv-main",
             "The paper's comparison on the UUV: BIER vs CER, 5 seeds (uuv-study preset).",
             grid(UUV_PRESET, ["bier", "cer"], range(5), LITERAL_READING),
