@@ -114,5 +114,5 @@ def test_compiled_update_matches_eager_does_not_recompile_and_round_trips(case):
 def test_compile_options_are_checked():
     with pytest.raises(ValueError, match="compile_mode"):
         SACAgentConfig(compile_mode="fastest")
-    with pytest.raises(ValueError, match="compile must be a bool"):
+    with pytest.raises(TypeError, match="compile must be a bool"):
         SACAgentConfig(compile="yes")

@@ -272,12 +272,12 @@ def test_full_batch_critics_config_checks():
     assert SACAgentConfig(batch_size=255, full_batch_critics=True).batch_size == 255
     with pytest.raises(ValueError, match="batch_size"):
         SACAgentConfig(batch_size=255)
-    with pytest.raises(ValueError, match="full_batch_critics"):
+    with pytest.raises(TypeError, match="full_batch_critics"):
         SACAgentConfig(full_batch_critics="yes")
     cfg = SACAgentConfig(num_cells=(8,))
     actor = make_actor(observation_dim=3, action_spec=uuv_spec((2,)), config=cfg)
     qs = [make_qvalue(observation_dim=3, action_dim=2, config=cfg) for _ in range(2)]
-    with pytest.raises(ValueError, match="full_batch_critics"):
+    with pytest.raises(TypeError, match="full_batch_critics"):
         FullBatchSACLoss(
             actor, qs, make_value(observation_dim=3, config=cfg), full_batch_critics=1
         )

@@ -146,8 +146,24 @@ def test_bad_config_raises_value_error_naming_the_field(field, value):
         SACAgentConfig(**{field: value})
 
 
-def test_bad_specs_raise_value_error():
-    with pytest.raises(ValueError, match="action_spec"):
+@pytest.mark.parametrize(
+    "field, value",
+    [
+        ("fast_loss", 1),
+        ("compile", "yes"),
+        ("batch_size", 256.0),
+        ("num_qvalue_nets", "2"),
+        ("num_cells", (64, 2.5)),
+        ("gamma", "0.99"),
+    ],
+)
+def test_wrongly_typed_config_raises_type_error_naming_the_field(field, value):
+    with pytest.raises(TypeError, match=field):
+        SACAgentConfig(**{field: value})
+
+
+def test_bad_specs_raise_type_or_value_error():
+    with pytest.raises(TypeError, match="action_spec"):
         make_sac_agent(
             observation_spec_or_dim=6,
             action_spec=Unbounded(shape=(2,)),
@@ -159,9 +175,15 @@ def test_bad_specs_raise_value_error():
             action_spec=uuv_spec(),
             config=SACAgentConfig(**SMALL),
         )
-    with pytest.raises(ValueError, match="config"):
+    with pytest.raises(TypeError, match="config"):
         make_sac_agent(
             observation_spec_or_dim=6, action_spec=uuv_spec(), config={"version": "v1"}
+        )
+    with pytest.raises(TypeError, match="observation_spec_or_dim"):
+        make_sac_agent(
+            observation_spec_or_dim=True,
+            action_spec=uuv_spec(),
+            config=SACAgentConfig(),
         )
     ragged = Bounded(
         low=torch.tensor([[0.0, 0.0], [0.0, 0.5]]), high=torch.ones(2, 2), shape=(2, 2)

@@ -44,6 +44,7 @@ from torchrl_bier.agents.tanh_normal import (
     squash_constants,
     tanh_normal_rsample_and_log_prob,
 )
+from torchrl_bier.checks import check_bool
 
 PRECISIONS = {"fp32": None, "bf16": torch.bfloat16}
 """``precision`` values of :class:`FastSACLoss` and the low-precision matmul dtype each selects."""
@@ -92,10 +93,7 @@ class FullBatchSACLoss(SACLoss):
     """
 
     def __init__(self, *args, full_batch_critics: bool = False, **kwargs) -> None:
-        if not isinstance(full_batch_critics, bool):
-            raise ValueError(
-                f"full_batch_critics must be a bool (True or False), got {full_batch_critics!r}"
-            )
+        check_bool("full_batch_critics", full_batch_critics)
         super().__init__(*args, **kwargs)
         self.full_batch_critics = full_batch_critics
 
@@ -166,7 +164,7 @@ class FastSACLoss(FullBatchSACLoss):
         super().__init__(*args, **kwargs)
         self.precision = precision
         self._lowp = PRECISIONS[precision]
-        self._fast_reason = self._fast_path_unavailable()
+        self._fast_reason = self._plan_fast_path()
         if self._lowp is not None:
             if self._fast_reason is not None:
                 raise ValueError(
@@ -190,8 +188,9 @@ class FastSACLoss(FullBatchSACLoss):
 
     # ------------------------------------------------------------------ structure
     # checks
-    def _fast_path_unavailable(self) -> str | None:
-        """Why the fast path cannot run for this configuration (``None`` when it can)."""
+    def _plan_fast_path(self) -> str | None:
+        """Check the structure the fast path needs and record its plans (the Q, V and actor
+        plans, keys and bounds); return why it cannot run (``None`` when it can)."""
         if self.delay_actor:
             return "delay_actor=True"
         if self.reduction != "mean":

@@ -37,7 +37,7 @@ from torchrl_bier.agents.fast_sac_loss import FastSACLoss, FullBatchSACLoss
 from torchrl_bier.agents.networks import INITS, PaperMLP, activation_class
 from torchrl_bier.agents.precision import warn_if_slow_precision
 from torchrl_bier.agents.soft_update import FastSoftUpdate
-from torchrl_bier.checks import check_choice, check_number
+from torchrl_bier.checks import check_bool, check_choice, check_int, check_number
 
 VERSIONS = ("v1", "v2")
 PRECISIONS = ("fp32", "bf16")
@@ -165,12 +165,16 @@ class SACAgentConfig:
         return cls(**values)
 
     def validate(self) -> None:
-        """Raise ``ValueError`` naming the first bad field and its allowed range."""
+        """Check every field: ``TypeError`` for a value of the wrong type, ``ValueError``
+        for one outside its allowed range, each naming the field."""
         check_choice("version", self.version, VERSIONS)
-        if len(self.num_cells) == 0 or any(
-            not isinstance(w, int) or isinstance(w, bool) or w < 1
-            for w in self.num_cells
-        ):
+        for name in ("fast_loss", "full_batch_critics", "shuffle_batch", "compile"):
+            check_bool(name, getattr(self, name))
+        check_int("num_qvalue_nets", self.num_qvalue_nets, minimum=1)
+        check_int("batch_size", self.batch_size, minimum=1)
+        if any(isinstance(w, bool) or not isinstance(w, int) for w in self.num_cells):
+            raise TypeError(f"num_cells must hold ints, got {self.num_cells!r}")
+        if len(self.num_cells) == 0 or any(w < 1 for w in self.num_cells):
             raise ValueError(
                 f"num_cells must be a non-empty sequence of positive ints, got {self.num_cells!r}"
             )
@@ -183,26 +187,9 @@ class SACAgentConfig:
         for name in ("lr", "alpha_lr", "alpha_init", "scale_lb"):
             check_number(name, getattr(self, name), low=0.0, low_open=True)
         for name in ("critic_weight_decay", "actor_weight_decay"):
-            value = getattr(self, name)
-            if not (
-                isinstance(value, (int, float)) and math.isfinite(value) and value >= 0
-            ):
-                raise ValueError(f"{name} must be a finite float >= 0, got {value!r}")
-        if not (isinstance(self.gamma, (int, float)) and 0.0 <= self.gamma <= 1.0):
-            raise ValueError(f"gamma must lie in [0, 1], got {self.gamma!r}")
-        if not (isinstance(self.tau, (int, float)) and 0.0 < self.tau <= 1.0):
-            raise ValueError(f"tau must lie in (0, 1], got {self.tau!r}")
-        if not isinstance(self.num_qvalue_nets, int) or self.num_qvalue_nets < 1:
-            raise ValueError(
-                f"num_qvalue_nets must be an int >= 1, got {self.num_qvalue_nets!r}"
-            )
-        if not isinstance(self.batch_size, int) or self.batch_size < 1:
-            raise ValueError(f"batch_size must be an int >= 1, got {self.batch_size!r}")
-        for name in ("fast_loss", "full_batch_critics", "shuffle_batch", "compile"):
-            if not isinstance(getattr(self, name), bool):
-                raise ValueError(
-                    f"{name} must be a bool (True or False), got {getattr(self, name)!r}"
-                )
+            check_number(name, getattr(self, name), low=0.0)
+        check_number("gamma", self.gamma, low=0.0, high=1.0)
+        check_number("tau", self.tau, low=0.0, high=1.0, low_open=True)
         if self.precision != "fp32" and not self.fast_loss:
             raise ValueError(
                 f"precision={self.precision!r} needs fast_loss=True (the stock TorchRL loss has no "
@@ -261,7 +248,7 @@ def action_bounds(action_spec: TensorSpec) -> tuple[torch.Tensor, torch.Tensor]:
             )
         action_spec = action_spec["action"]
     if not isinstance(action_spec, Bounded):
-        raise ValueError(
+        raise TypeError(
             "action_spec must be a torchrl Bounded spec (a tanh-squashed policy needs "
             f"finite bounds), got {type(action_spec).__name__}"
         )
@@ -291,7 +278,7 @@ def action_bounds(action_spec: TensorSpec) -> tuple[torch.Tensor, torch.Tensor]:
 
 def _observation_dim(observation_spec_or_dim, observation_key) -> int:
     if isinstance(observation_spec_or_dim, bool):
-        raise ValueError(
+        raise TypeError(
             "observation_spec_or_dim must be an int >= 1 or a spec, got "
             f"{observation_spec_or_dim!r}"
         )
@@ -310,8 +297,9 @@ def _observation_dim(observation_spec_or_dim, observation_key) -> int:
         spec = spec[observation_key]
     if isinstance(spec, TensorSpec) and len(spec.shape) >= 1:
         return int(spec.shape[-1])
-    raise ValueError(
-        f"observation_spec_or_dim must be an int or a spec with a feature dimension, got {spec!r}"
+    raise TypeError(
+        "observation_spec_or_dim must be an int or a spec with a feature dimension, got "
+        f"{spec!r}"
     )
 
 
@@ -780,9 +768,7 @@ def make_sac_agent(
     """
     config = SACAgentConfig() if config is None else config
     if not isinstance(config, SACAgentConfig):
-        raise ValueError(
-            f"config must be a SACAgentConfig, got {type(config).__name__}"
-        )
+        raise TypeError(f"config must be a SACAgentConfig, got {type(config).__name__}")
     config.validate()
     warn_if_slow_precision(config.precision, device)
     obs_dim = _observation_dim(observation_spec_or_dim, observation_key)
