@@ -52,11 +52,11 @@ CLAIMS = (
         '"The value of r_success was chosen in order to make sure that, for all '
         "trajectory lengths, the maximum sum "
         'of returns is obtained only by stabilising the vehicle" (section V-A, after Eq. 17).',
-        ("uuv-objective-pilot", "uuv-objective-scale"),
+        ("uuv-objective-pilot", "uuv-objective-scale", "uuv-objective-k15"),
         ("cells", "comparisons", "table1", "curves_uuv-study"),
         "python experiments/incentives.py && python experiments/headroom.py && "
         "python experiments/study.py --study uuv-objective-pilot uuv-objective-scale "
-        "--jobs 2 --git-commit",
+        "uuv-objective-k15 --jobs 2 --git-commit",
     ),
     Claim(
         "b1-default",
