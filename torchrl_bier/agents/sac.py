@@ -648,11 +648,10 @@ class SACAgent(nn.Module):
     ) -> tuple[torch.Tensor, torch.Tensor | None, torch.Tensor]:
         """The losses of one batch: (sum of the losses, detached TD error or None, statistics).
 
-        The loss writes its TD error into a shallow copy, so ``work`` keeps its keys;
-        the statistics are one tensor (:attr:`_stat_names`), read with a single
-        ``tolist``.
+        ``work`` is the update's own selection of the batch (the loss writes its TD error
+        into it, not into the caller's batch); the statistics are one tensor
+        (:attr:`_stat_names`), read with a single ``tolist``.
         """
-        work = work.copy()
         losses = self.loss_module(work)
         total = sum(losses.get(key) for key in self._loss_names)
         stats = torch.stack(
