@@ -11,6 +11,7 @@ Examples (shell)::
     torchrl-bier train --preset uuv-quick buffer.kind=cer seed=1
     torchrl-bier train --preset hopper --resume run_name=hopper-bier-seed0
     torchrl-bier evaluate --checkpoint runs/uuv-bier-seed0/checkpoint.pt --fixed-pid --episodes 500
+    torchrl-bier evaluate --checkpoint runs/uuv-bier-seed0 --which best --simulator-pid
     torchrl-bier plot --run BIER=runs/uuv-bier-seed0 --run CER=runs/uuv-cer-seed0 --out curves.png
     torchrl-bier demo
 """
@@ -42,14 +43,18 @@ def _cmd_train(args) -> int:
 
 
 def _controllers(args) -> dict:
-    from torchrl_bier.training.checkpoint import CheckpointError, load_policy
+    from torchrl_bier.training.checkpoint import (
+        CheckpointError,
+        load_policy,
+        policy_path,
+    )
     from torchrl_bier.training.config import ConfigError
     from torchrl_bier.training.evaluation import policy_controller
 
     controllers = {}
     for path in args.checkpoint or []:
         try:
-            actor, cfg = load_policy(path)
+            actor, cfg = load_policy(policy_path(path, which=args.which))
         except (FileNotFoundError, CheckpointError) as err:
             raise ConfigError(f"evaluate: {err}") from err
         if not cfg.is_uuv:
@@ -82,9 +87,17 @@ def _controllers(args) -> dict:
                 else "PID (tuned on the training return)"
             )
             controllers[label] = fixed_pid_poles(objective=objective)
+    if args.simulator_pid:
+        from torchrl_bier.envs.simulator_pid import (
+            SIMULATOR_PID_LABEL,
+            simulator_pid_controller,
+        )
+
+        controllers[SIMULATOR_PID_LABEL] = simulator_pid_controller()
     if not controllers:
         raise ConfigError(
-            "evaluate: give at least one --checkpoint, --policy or --fixed-pid."
+            "evaluate: give at least one --checkpoint, --policy, --fixed-pid or "
+            "--simulator-pid."
         )
     return controllers
 
@@ -169,6 +182,10 @@ def _cmd_plot(args) -> int:
 def _cmd_demo(args) -> int:
     """The README's main job: a short real BIER training run, evaluated next to the fixed PID."""
     from torchrl_bier.envs.baseline import fixed_pid_poles
+    from torchrl_bier.envs.simulator_pid import (
+        SIMULATOR_PID_LABEL,
+        simulator_pid_controller,
+    )
     from torchrl_bier.training import Trainer, apply_overrides, get_preset
     from torchrl_bier.training.evaluation import (
         evaluate_table,
@@ -193,9 +210,9 @@ def _cmd_demo(args) -> int:
     scenarios = _scenarios(args.scenarios)
     print(
         f"[2/3] evaluating the learned controller, the same policy before training, the shipped "
-        f"policy of a longer study run ({DEMO_SHIPPED_POLICY}, when installed) and the "
-        f"fixed PID on {', '.join(scenarios)} ({args.episodes} episodes each, the same episodes "
-        f"for every controller)"
+        f"policy of a longer study run ({DEMO_SHIPPED_POLICY}, when installed), the "
+        f"fixed PID and the UUV Simulator's PID on {', '.join(scenarios)} ({args.episodes} "
+        f"episodes each, the same episodes for every controller)"
     )
     controllers = {
         "SAC+BIER": policy_controller(trainer.agent.actor, cfg),
@@ -210,6 +227,7 @@ def _cmd_demo(args) -> int:
             actor, shipped_cfg
         )
     controllers["PID"] = fixed_pid_poles()
+    controllers[SIMULATOR_PID_LABEL] = simulator_pid_controller()
     rows = evaluate_table(
         controllers, scenarios=scenarios, num_episodes=args.episodes, seed=12345
     )
@@ -263,7 +281,16 @@ def build_parser() -> argparse.ArgumentParser:
         "evaluate", help="Table 1: checkpoints and/or the fixed PID on scenarios"
     )
     e.add_argument(
-        "--checkpoint", action="append", help="a training checkpoint (repeatable)"
+        "--checkpoint",
+        action="append",
+        help="a training run folder or its checkpoint file (repeatable)",
+    )
+    e.add_argument(
+        "--which",
+        default="last",
+        choices=("last", "best"),
+        help="which policy of each --checkpoint run: the end of training (default, the "
+        "paper's) or the best periodic evaluation (best_policy.pt)",
     )
     e.add_argument("--label", default=None, help="name of the checkpoint's controller")
     e.add_argument(
@@ -280,6 +307,11 @@ def build_parser() -> argparse.ArgumentParser:
         choices=("full_horizon", "training_return", "both"),
         help="which tuned fixed PID: tuned on the full-horizon normalised return (default, "
         "labelled PID), on the training return, or both",
+    )
+    e.add_argument(
+        "--simulator-pid",
+        action="store_true",
+        help="also evaluate the UUV Simulator's off-the-shelf PID (the paper's baseline)",
     )
     e.add_argument("--scenarios", default=",".join(TABLE_SCENARIOS))
     e.add_argument("--episodes", type=int, default=500)

@@ -310,6 +310,7 @@ def evaluate_controller(
     num_envs: int | None = None,
     dtype: torch.dtype = torch.float32,
     terminate_on_success: bool = False,
+    env_factory: Callable[..., EnvBase] | None = None,
     **env_kwargs,
 ) -> dict:
     """Score a controller on a scenario: both RMSEs, normalised return, success, over K episodes.
@@ -326,7 +327,10 @@ def evaluate_controller(
         num_envs: environments run together (default: all K in one batch).
         terminate_on_success: ``False`` (default, the Table-1 metric): full 500-step
             horizon; ``True``: episodes end at success, as in training.
-        **env_kwargs: forwarded to :func:`~torchrl_bier.envs.make_uuv_env`.
+        env_factory: builds the env (default :func:`~torchrl_bier.envs.make_uuv_env`),
+            e.g. :func:`~torchrl_bier.envs.simulator_pid.make_simulator_pid_env`; it is
+            called with the scenario and the keywords above.
+        **env_kwargs: forwarded to ``env_factory``.
 
     Returns:
         dict of floats ``rmse_mean, rmse_std, rmse_step_mean, rmse_step_std,
@@ -348,7 +352,7 @@ def evaluate_controller(
     batch = num_episodes if num_envs is None else min(num_envs, num_episodes)
     name = get_scenario(scenario).name
     env_seed = scenario_seed(seed, name)
-    env = make_uuv_env(
+    env = (make_uuv_env if env_factory is None else env_factory)(
         scenario,
         num_envs=batch,
         device=device,

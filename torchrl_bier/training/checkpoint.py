@@ -44,11 +44,15 @@ from torchrl_bier.training.config import TrainConfig
 from torchrl_bier.training.tasks import make_task_agent
 
 __all__ = [
+    "BEST_POLICY_NAME",
+    "CHECKPOINT_NAME",
     "CHECKPOINT_FORMAT",
     "CHECKPOINT_VERSION",
     "CheckpointError",
     "global_rng_state",
     "load_checkpoint",
+    "load_policy",
+    "policy_path",
     "save_checkpoint",
     "seed_everything",
     "set_global_rng_state",
@@ -306,8 +310,45 @@ def seed_everything(seed: int) -> None:
     random.seed(seed)
 
 
+#: File names inside a run folder: the last checkpoint, and the policy of the best
+#: periodic evaluation (written by the trainer with ``keep_best``).
+CHECKPOINT_NAME = "checkpoint.pt"
+BEST_POLICY_NAME = "best_policy.pt"
+#: ``which`` values of :func:`policy_path`: the end of training, or the best evaluation.
+POLICY_CHOICES = ("last", "best")
+
+
+def policy_path(run: str, *, which: str = "last") -> str:
+    """The file of a run's ``"last"`` (``checkpoint.pt``) or ``"best"`` (``best_policy.pt``)
+    policy.
+
+    Args:
+        run: a run folder, or a file inside it (its checkpoint): ``"last"`` of a file is
+            the file itself.
+        which: one of :data:`POLICY_CHOICES`.
+
+    Examples:
+        >>> policy_path("runs/x"), policy_path("runs/x", which="best")
+        ('runs/x/checkpoint.pt', 'runs/x/best_policy.pt')
+        >>> policy_path("runs/x/checkpoint.pt", which="best")
+        'runs/x/best_policy.pt'
+    """
+    if which not in POLICY_CHOICES:
+        raise ValueError(f"which must be one of {POLICY_CHOICES}, got {which!r}")
+    is_file = os.path.isfile(run) or run.endswith(".pt")
+    folder = os.path.dirname(run) if is_file else run
+    if which == "last":
+        return run if is_file else os.path.join(folder, CHECKPOINT_NAME)
+    return os.path.join(folder, BEST_POLICY_NAME)
+
+
 def load_policy(checkpoint_path: str):
-    """Rebuilds the actor of a training checkpoint and the run's configuration.
+    """Rebuilds the actor of a training checkpoint (or of a best-policy file) and the run's
+    configuration.
+
+    Args:
+        checkpoint_path: a ``checkpoint.pt`` (the whole agent) or a ``best_policy.pt``
+            (the actor alone, ``{"config", "actor", ...}``).
 
     Returns:
         ``(actor, config)``: the trained SAC policy (a TorchRL ``ProbabilisticActor``)
@@ -320,5 +361,8 @@ def load_policy(checkpoint_path: str):
     state = load_checkpoint(checkpoint_path)
     config = TrainConfig.from_dict(state["config"])
     agent = make_task_agent(config)
-    agent.load_state_dict(state["agent"])
+    if "actor" in state:
+        agent.actor.load_state_dict(state["actor"])
+    else:
+        agent.load_state_dict(state["agent"])
     return agent.actor, config
