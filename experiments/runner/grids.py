@@ -126,6 +126,26 @@ VARIANTS["terminal-value-residual-k-ln1.5"] = (
     *OBJECTIVE_VARIANTS["terminal-value-residual"],
     "residual_scale=0.4054651",
 )
+#: kappa = ln 3, the residual scale the objective pilot and main grid ran with (the presets'
+#: default until it became ln 1.5): pinned in those grids.
+RESIDUAL_SCALE_LN3 = "residual_scale=1.0986122886681098"
+#: The learning pilot (issue "Learning that adds to the PID"): one change each on top of the
+#: k15 reading (terminal_value, residual poles, kappa = ln 1.5); its control cell is
+#: ``uuv-objective-k15``'s BIER seeds 0-1 (the same command).
+LEARNING_PILOT_VARIANTS: dict[str, tuple[str, ...]] = {
+    # rewards x 0.1 (C1 = 4, bonus 100): a smaller critic target, the same ranking
+    "k15-reward-x0.1": ("task.reward_scale=4.0", "task.success_bonus=100.0"),
+    # the terminal value discounted by the agent's gamma: C1 sum_k 0.99^k <= 3,960
+    "k15-tv-discounted": ("task.terminal_discount=0.99",),
+    # one factor per DoF (6 actions) instead of one per pole (18)
+    "k15-per-dof": ("action_mode=residual_dof",),
+    # a pull of the actor toward a = 0 (the PID): 0.01 x mean|Q| x mean(tanh(mu)^2)
+    "k15-prior-0.01": ("agent.action_prior=0.01",),
+    # one update per collected step instead of one per two
+    "k15-utd1": ("utd_ratio=1.0",),
+}
+for _name, _changes in LEARNING_PILOT_VARIANTS.items():
+    VARIANTS[_name] = (*VARIANTS["terminal-value-residual-k-ln1.5"], *_changes)
 #: The pilot's runs are the B1 ablation's length (64,000 steps, evaluation every 8,000).
 OBJECTIVE_PILOT_TOTAL_FRAMES = 64_000
 #: The reading the pilot found to learn best (its highest mean Table-1 baseline score over seeds),
@@ -269,7 +289,12 @@ STUDIES: dict[str, Study] = {
             "continue: full-horizon episodes, bonus once; terminal_value: the bonus plus "
             "C1 x steps left) with absolute poles, and continue / terminal_value with "
             "residual poles (a = 0 is the tuned PID); 2 seeds, 64,000 steps.",
-            grid(UUV_PRESET, list(OBJECTIVE_VARIANTS), [0, 1], OBJECTIVE_LENGTH),
+            grid(
+                UUV_PRESET,
+                list(OBJECTIVE_VARIANTS),
+                [0, 1],
+                (*OBJECTIVE_LENGTH, RESIDUAL_SCALE_LN3),
+            ),
         ),
         _study(
             "uuv-objective-main",
@@ -279,7 +304,11 @@ STUDIES: dict[str, Study] = {
                 UUV_PRESET,
                 ["bier", "cer"],
                 range(5),
-                (*OBJECTIVE_LENGTH, *OBJECTIVE_VARIANTS[OBJECTIVE_MAIN_VARIANT][1:]),
+                (
+                    *OBJECTIVE_LENGTH,
+                    RESIDUAL_SCALE_LN3,
+                    *OBJECTIVE_VARIANTS[OBJECTIVE_MAIN_VARIANT][1:],
+                ),
             ),
         ),
         _study(
@@ -306,6 +335,14 @@ STUDIES: dict[str, Study] = {
                     *VARIANTS["terminal-value-residual-k-ln1.5"][1:],
                 ),
             ),
+        ),
+        _study(
+            "uuv-learning-pilot",
+            "One change each on top of uuv-objective-k15's reading (terminal_value, "
+            "residual poles, kappa = ln 1.5): rewards x 0.1, a discounted terminal value, "
+            "one residual per DoF, an actor prior toward the PID, one update per step; "
+            "BIER, 2 seeds, 64,000 steps (control: uuv-objective-k15's BIER seeds 0-1).",
+            grid(UUV_PRESET, list(LEARNING_PILOT_VARIANTS), [0, 1], OBJECTIVE_LENGTH),
         ),
         _study(
             "uuv-main",

@@ -70,7 +70,7 @@ def test_specs_and_validation():
     with pytest.raises(ValueError, match="base_poles must be 18 values"):
         make_uuv_env("s1", action_mode="residual", base_poles=[5.0] * 18)
     with pytest.raises(
-        ValueError, match="base_poles is used by action_mode='residual' only"
+        ValueError, match="base_poles is used by the residual action modes only"
     ):
         make_uuv_env("s1", base_poles=[0.5] * 18)
     env = make_uuv_env("s1", num_envs=2, seed=0, action_mode="residual")
@@ -81,3 +81,33 @@ def test_specs_and_validation():
         ValueError, match=r"env rows \[1\].*residual actions in \[-1, 1\]"
     ):
         env.step(td.set("action", bad))
+
+
+def test_residual_dof_scales_the_three_poles_of_each_dof_together():
+    env = make_uuv_env(
+        "train",
+        num_envs=3,
+        seed=0,
+        action_mode="residual_dof",
+        residual_scale=math.log(1.5),
+    )
+    assert env.full_action_spec["action"].shape == torch.Size([3, 6])
+    a = torch.tensor([[0.0] * 6, [1.0, -1.0, 0.5, 0.0, 0.0, -0.25], [2.0] + [0.0] * 5])
+    td = env.step(env.reset().set("action", a))
+    base = fixed_pid_poles(torch.float32)
+    expected = torch.stack(
+        [  # naive: each DoF's three poles times 1.5 ** clamp(a_dof, -1, 1)
+            torch.stack(
+                [
+                    base[3 * d + k] * 1.5 ** max(-1.0, min(1.0, float(row[d])))
+                    for d in range(6)
+                    for k in range(3)
+                ]
+            )
+            for row in a
+        ]
+    ).clamp(0.025, 3.338)
+    applied = td["next", "observation"][:, OBSERVATION_LAYOUT["prev_action"]]
+    torch.testing.assert_close(applied, expected, rtol=1e-5, atol=1e-6)
+    with pytest.raises(ValueError, match="residual_dof.*6 values"):
+        env.step(env.reset().set("action", torch.zeros(3, 18)))

@@ -80,6 +80,41 @@ def test_terminal_value_pays_the_bonus_and_what_the_horizon_had_left():
     assert rows[-1]["reward"] == pytest.approx(1000.0 + 40.0 * (300 - 100))
 
 
+@pytest.mark.parametrize("kernel", ["scalar", "tensor"])
+def test_a_discounted_terminal_value_pays_the_discounted_sum_of_perfect_tracking(
+    kernel,
+):
+    gamma, horizon = 0.99, 300
+    env = RexROV2Env(
+        num_envs=1,
+        scenario=STILL,
+        seed=0,
+        max_episode_steps=horizon,
+        kernel=kernel,
+        task=UUVTaskConfig(success_mode="terminal_value", terminal_discount=gamma),
+    )
+    td = env.reset()
+    for _ in range(horizon):
+        nxt = env.step(td.set("action", HOLD))["next"]
+        if nxt["done"].item():
+            break
+    left = horizon - nxt["step_count"].item()
+    naive = sum(
+        40.0 * gamma**k for k in range(1, left + 1)
+    )  # perfect tracking after it
+    assert left == 200 and nxt["terminated"].item()
+    assert nxt["reward"].item() == pytest.approx(1000.0 + naive, rel=1e-6)
+    assert (
+        naive < 40.0 * gamma / (1 - gamma) < 40.0 * left
+    )  # below the undiscounted value
+
+
+def test_the_terminal_discount_is_checked():
+    for bad in (0.0, 1.5, -0.1):
+        with pytest.raises(ValueError, match="terminal_discount.*in \\(0, 1\\]"):
+            UUVTaskConfig(terminal_discount=bad)
+
+
 @pytest.mark.parametrize("success_reward", ["replace", "add"])
 def test_continue_runs_the_horizon_and_pays_the_bonus_once_even_after_re_entering(
     success_reward,

@@ -136,6 +136,12 @@ class FastSACLoss(FullBatchSACLoss):
             path raises ``ValueError``; a batch that falls back to the stock forward
             runs in fp32 with a one-time warning
             (docs/design-notes.md#agents-fast-sac-loss).
+        action_prior (float): ``lambda >= 0``: the actor loss gains ``lambda x
+            mean|Q(s, a_pi)| x mean(tanh(mu)^2)`` (the Q scale detached, as TD3+BC
+            normalises its behaviour term; ``mu`` the pre-squash mean), a pull toward the
+            centre of the action space. ``0`` (default): the stock actor loss. A batch
+            that would take the stock forward raises ``ValueError`` instead of losing
+            the term.
 
     Examples:
         >>> import torch
@@ -156,15 +162,27 @@ class FastSACLoss(FullBatchSACLoss):
         ['alpha', 'entropy', 'loss_actor', 'loss_alpha', 'loss_qvalue', 'loss_value']
     """
 
-    def __init__(self, *args, precision: str = "fp32", **kwargs) -> None:
+    def __init__(
+        self, *args, precision: str = "fp32", action_prior: float = 0.0, **kwargs
+    ) -> None:
         if precision not in PRECISIONS:
             raise ValueError(
                 f"precision must be one of {tuple(PRECISIONS)}, got {precision!r}"
             )
+        if not (isinstance(action_prior, (int, float)) and action_prior >= 0):
+            raise ValueError(
+                f"action_prior must be a number >= 0, got {action_prior!r}"
+            )
         super().__init__(*args, **kwargs)
+        self.action_prior = float(action_prior)
         self.precision = precision
         self._lowp = PRECISIONS[precision]
         self._fast_reason = self._plan_fast_path()
+        if self.action_prior and self._fast_reason is not None:
+            raise ValueError(
+                f"action_prior={self.action_prior} needs FastSACLoss's fast path, "
+                f"unavailable here: {self._fast_reason}"
+            )
         if self._lowp is not None:
             if self._fast_reason is not None:
                 raise ValueError(
@@ -437,6 +455,12 @@ class FastSACLoss(FullBatchSACLoss):
     @dispatch
     def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
         if not self._fast_path_ok(tensordict):
+            if self.action_prior:
+                raise ValueError(
+                    f"FastSACLoss(action_prior={self.action_prior}): this batch "
+                    "(prioritised weights, a loss mask, n-step data or another value "
+                    "estimator) would take TorchRL's stock forward, which has no prior term"
+                )
             if self._lowp is not None and not self.__dict__.get("_warned_fallback"):
                 self.__dict__["_warned_fallback"] = True
                 warnings.warn(
@@ -450,6 +474,13 @@ class FastSACLoss(FullBatchSACLoss):
         if self._version == 1:
             return self._forward_v1(tensordict)
         return self._forward_v2(tensordict)
+
+    def _prior_term(self, loc: Tensor, q: Tensor) -> Tensor | float:
+        """``action_prior x mean|q| (detached) x mean(tanh(loc)^2)``; ``0.0`` when off."""
+        if not self.action_prior:
+            return 0.0
+        scale = q.detach().abs().mean()
+        return self.action_prior * scale * torch.tanh(loc).pow(2).mean()
 
     def _common_inputs(self, tensordict):
         keys = self.tensor_keys
@@ -572,7 +603,8 @@ class FastSACLoss(FullBatchSACLoss):
         loss_value = distance_loss(
             pred_v, target_v, loss_function=self.loss_function
         ).mean()
-        loss_actor = (alpha * logp_pi - q_actor_term.min(0)[0]).mean()
+        q_min = q_actor_term.min(0)[0]
+        loss_actor = (alpha * logp_pi - q_min).mean() + self._prior_term(loc, q_min)
         return self._finish(
             tensordict,
             loss_actor,
@@ -630,7 +662,8 @@ class FastSACLoss(FullBatchSACLoss):
                 for proj, p in zip(projections, q_detached, strict=True)
             ]
         q_pi = self._q_from_projection(q_detached, biased, a_pi, with_bias=True)
-        loss_actor = (alpha * logp_pi - q_pi.min(0)[0]).mean()
+        q_min = q_pi.min(0)[0]
+        loss_actor = (alpha * logp_pi - q_min).mean() + self._prior_term(loc, q_min)
         return self._finish(
             tensordict,
             loss_actor,

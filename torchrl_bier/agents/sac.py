@@ -80,6 +80,11 @@ class SACAgentConfig:
         compile, compile_mode: ``torch.compile`` the update's losses, forward and
             backward (the first two updates compile; same losses as eager to float
             tolerance) with ``torch.compile``'s ``mode``.
+        action_prior: weight ``lambda >= 0`` of a penalty toward the centre of the action
+            space in the actor loss (``a = 0``: the base PID in the residual action
+            modes): ``lambda x mean|Q(s, a_pi)| x mean(tanh(mu)^2)``, the Q scale detached
+            (TD3+BC's normalisation), ``mu`` the actor's pre-squash mean. ``0`` (default):
+            none. Needs ``fast_loss``.
 
     See docs/design-notes.md#agents-sac. Exploration is configured by the trainer
     (``torchrl_bier.training.config.ExplorationConfig``).
@@ -111,6 +116,7 @@ class SACAgentConfig:
     fused_adam: bool | None = None
     compile: bool = False
     compile_mode: str = "default"
+    action_prior: float = 0.0
 
     def __post_init__(self) -> None:
         self.num_cells = tuple(self.num_cells)
@@ -190,6 +196,12 @@ class SACAgentConfig:
             check_number(name, getattr(self, name), low=0.0)
         check_number("gamma", self.gamma, low=0.0, high=1.0)
         check_number("tau", self.tau, low=0.0, high=1.0, low_open=True)
+        check_number("action_prior", self.action_prior, low=0.0)
+        if self.action_prior > 0 and not self.fast_loss:
+            raise ValueError(
+                f"action_prior={self.action_prior} needs fast_loss=True (the penalty is a term "
+                "of FastSACLoss's actor loss), got fast_loss=False"
+            )
         if self.precision != "fp32" and not self.fast_loss:
             raise ValueError(
                 f"precision={self.precision!r} needs fast_loss=True (the stock TorchRL loss has no "
@@ -471,6 +483,7 @@ def make_sac_loss(
             {
                 "full_batch_critics": config.full_batch_critics,
                 "precision": config.precision,
+                "action_prior": config.action_prior,
             },
         )
     elif config.full_batch_critics:

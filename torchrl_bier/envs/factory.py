@@ -25,6 +25,7 @@ from torchrl_bier.envs.pid import (
     ACTION_MODES,
     DEFAULT_PID_CONFIG,
     DEFAULT_RESIDUAL_SCALE,
+    RESIDUAL_ACTION_DIMS,
     PIDConfig,
     PolePlacementPID,
 )
@@ -65,9 +66,10 @@ def make_uuv_env(
         compile: ``torch.compile`` the base env's step kernel (the transforms stay
             eager; see docs/benchmarks.md#figures-formerly-in-the-packages-docstrings).
         action_mode, residual_scale, base_poles: ``"absolute"`` (the paper: the action
-            is the 18 poles) or ``"residual"``
+            is the 18 poles), ``"residual"``
             (``tau = clamp(base_poles x exp(kappa a))``, ``a`` in [-1, 1]^18, ``kappa``
-            default ``ln 3``, ``base_poles`` default the tuned fixed PID's); see
+            default ``ln 3``, ``base_poles`` default the tuned fixed PID's) or
+            ``"residual_dof"`` (the same with one ``a`` per DoF, ``[-1, 1]^6``); see
             :class:`~torchrl_bier.envs.PolePlacementPID`.
         **env_kwargs: forwarded to :class:`~torchrl_bier.envs.RexROV2Env`.
 
@@ -98,7 +100,7 @@ def make_uuv_env(
         **env_kwargs,
     )
     params = base.params
-    if action_mode == "residual":
+    if action_mode in RESIDUAL_ACTION_DIMS:
         base_poles = (
             fixed_pid_poles(torch.float64) if base_poles is None else base_poles
         )

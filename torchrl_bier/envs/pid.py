@@ -42,6 +42,8 @@ __all__ = [
     "ACTION_MODES",
     "DEFAULT_RESIDUAL_SCALE",
     "PIDConfig",
+    "RESIDUAL_ACTION_DIMS",
+    "action_dim",
     "residual_poles",
     "PolePlacementPID",
     "monic_coefficients",
@@ -63,8 +65,12 @@ NUM_DOF = 6
 POLES_PER_DOF = 3
 NUM_POLES = NUM_DOF * POLES_PER_DOF
 #: ``action_mode`` values of :class:`PolePlacementPID`: the policy chooses the poles
-#: themselves (the paper) or scales a base pole set (see :func:`residual_poles`).
-ACTION_MODES = ("absolute", "residual")
+#: themselves (the paper), scales each pole of a base pole set (``"residual"``, 18
+#: actions) or the three poles of each DoF together (``"residual_dof"``, 6 actions); see
+#: :func:`residual_poles`.
+ACTION_MODES = ("absolute", "residual", "residual_dof")
+#: The residual modes and the size of their action.
+RESIDUAL_ACTION_DIMS = {"residual": NUM_POLES, "residual_dof": NUM_DOF}
 #: Default ``kappa`` of the residual mode: an action of +-1 scales a pole by 3 or 1/3.
 DEFAULT_RESIDUAL_SCALE = math.log(3.0)
 
@@ -313,10 +319,12 @@ def residual_poles(
     tau_min, tau_max)``.
 
     ``a = 0`` gives ``base_poles`` (clamped to the bounds) exactly; ``a = +-1``
-    multiplies each pole by ``exp(+-scale)``.
+    multiplies each pole by ``exp(+-scale)``. A ``[..., 6]`` action (``"residual_dof"``)
+    scales the three poles of each DoF by one factor (the poles are DoF-major).
 
     Args:
-        action: ``[..., 18]`` in [-1, 1] (finite values outside are clamped to it).
+        action: ``[..., 18]`` or ``[..., 6]`` in [-1, 1] (finite values outside are clamped
+            to it).
         base_poles: ``[18]`` time constants (s), e.g. the tuned fixed PID's.
         scale: ``kappa`` > 0. tau_min, tau_max: pole bounds (s).
 
@@ -331,9 +339,30 @@ def residual_poles(
         >>> [round(x, 4) for x in residual_poles(a, base, scale=math.log(3),
         ...     tau_min=0.025, tau_max=3.338)[0, :2].tolist()]
         [1.5, 0.1667]
+        >>> per_dof = residual_poles(torch.tensor([[1.0, 0, 0, 0, 0, 0]]), base,
+        ...     scale=math.log(3), tau_min=0.025, tau_max=3.338)
+        >>> [round(x, 4) for x in per_dof[0, :4].tolist()]
+        [1.5, 1.5, 1.5, 0.5]
     """
-    poles = base_poles * torch.exp(scale * action.clamp(-1.0, 1.0))
+    action = action.clamp(-1.0, 1.0)
+    if action.shape[-1] == NUM_DOF:
+        action = action.repeat_interleave(POLES_PER_DOF, dim=-1)
+    poles = base_poles * torch.exp(scale * action)
     return poles.clamp(tau_min, tau_max)
+
+
+def action_dim(action_mode: str) -> int:
+    """The size of the policy's action in ``action_mode`` (18 poles, 18 or 6 residuals).
+
+    Examples:
+        >>> [action_dim(m) for m in ACTION_MODES]
+        [18, 18, 6]
+    """
+    if action_mode not in ACTION_MODES:
+        raise ValueError(
+            f"action_mode must be one of {ACTION_MODES}, got {action_mode!r}"
+        )
+    return RESIDUAL_ACTION_DIMS.get(action_mode, NUM_POLES)
 
 
 def buffer_like(module: torch.nn.Module, name: str, like: torch.Tensor) -> torch.Tensor:
@@ -363,11 +392,12 @@ class PolePlacementPID(Transform):
         dt: control step (s). config: :class:`PIDConfig` (bounds, filter, anti-windup).
         error_key, action_key: keys of the errors ``[N, 6]`` and of the action.
         compile: run :func:`pole_placement_pid_step` through ``torch.compile``.
-        action_mode: one of :data:`ACTION_MODES`: ``"absolute"`` (the paper's poles) or
+        action_mode: one of :data:`ACTION_MODES`: ``"absolute"`` (the paper's poles),
             ``"residual"`` (``a`` in ``[-1, 1]^18``, poles ``clamp(base_poles *
-            exp(residual_scale * a))``).
-        base_poles, residual_scale: ``"residual"`` only: the 18 time constants of ``a =
-            0`` (required) and ``kappa`` > 0 (default ``ln 3``).
+            exp(residual_scale * a))``) or ``"residual_dof"`` (``a`` in ``[-1, 1]^6``, one
+            factor for the three poles of each DoF).
+        base_poles, residual_scale: the residual modes only: the 18 time constants of
+            ``a = 0`` (required) and ``kappa`` > 0 (default ``ln 3``).
 
     Examples:
         >>> import torch
@@ -413,10 +443,10 @@ class PolePlacementPID(Transform):
             raise ValueError(
                 f"action_mode must be one of {ACTION_MODES}, got {action_mode!r}"
             )
-        if action_mode == "residual":
+        if action_mode in RESIDUAL_ACTION_DIMS:
             if base_poles is None:
                 raise ValueError(
-                    "action_mode='residual' needs base_poles (18 time constants, e.g. "
+                    f"action_mode={action_mode!r} needs base_poles (18 time constants, e.g. "
                     "fixed_pid_poles())"
                 )
             base_poles = _as_float64(base_poles).flatten()
@@ -429,7 +459,7 @@ class PolePlacementPID(Transform):
                 )
             check_number("residual_scale", residual_scale, low=0.0, low_open=True)
         elif base_poles is not None:
-            raise ValueError("base_poles is used by action_mode='residual' only")
+            raise ValueError("base_poles is used by the residual action modes only")
         self.action_mode = action_mode
         self.residual_scale = float(residual_scale)
         self.config = config
@@ -448,6 +478,7 @@ class PolePlacementPID(Transform):
             if action_mode == "absolute"
             else "residual actions in [-1, 1] (finite values outside are clamped to it)"
         )
+        self.action_dim = action_dim(action_mode)
         self._kernel = (
             torch.compile(pole_placement_pid_step, dynamic=False)
             if compile
@@ -456,7 +487,7 @@ class PolePlacementPID(Transform):
         self.register_buffer("inertia", inertia)
         self.register_buffer("wrench_limit", wrench_limit)
         self.register_buffer("angle_mask", angle_mask)
-        if action_mode == "residual":
+        if action_mode in RESIDUAL_ACTION_DIMS:
             self.register_buffer("base_poles", base_poles)
 
     # ----------------------------------------------------------------- specs
@@ -487,7 +518,7 @@ class PolePlacementPID(Transform):
         action_spec[self.action_key] = Bounded(
             low=low,
             high=high,
-            shape=(*action_spec.shape, NUM_POLES),
+            shape=(*action_spec.shape, self.action_dim),
             dtype=leaf.dtype,
             device=leaf.device,
         )
@@ -506,15 +537,16 @@ class PolePlacementPID(Transform):
             if self.missing_tolerance:
                 return tensordict
             raise KeyError(f"'{self.action_key}' not found in {tensordict}")
-        if poles.shape[-1] != NUM_POLES:
+        if poles.shape[-1] != self.action_dim:
             raise ValueError(
-                f"PolePlacementPID expects {self.action_key!r} with 18 poles in the last "
-                f"dimension, got shape {tuple(poles.shape)}"
+                f"PolePlacementPID ({self.action_mode!r}) expects {self.action_key!r} with "
+                f"{self.action_dim} values in the last dimension, got shape "
+                f"{tuple(poles.shape)}"
             )
         if self.validate_action:
             check_finite(poles, name=repr(self.action_key), allowed=self._allowed_poles)
         errors = tensordict.get(self.error_key)
-        if self.action_mode == "residual":
+        if self.action_mode in RESIDUAL_ACTION_DIMS:
             poles = residual_poles(
                 poles.to(errors.dtype),
                 buffer_like(self, "base_poles", errors),

@@ -231,6 +231,7 @@ def task_step_scalar(
         )
     dt = task.control_dt
     reward_scale, error_scale = task.reward_scale, task.error_scale
+    terminal_discount = float(task.terminal_discount)
     success_threshold, success_steps = task.success_threshold, task.success_steps
     max_episode_steps = task.max_episode_steps
     add_success_bonus = task.success_reward == "add"
@@ -321,7 +322,12 @@ def task_step_scalar(
         reward = reward_scale * math.exp(-(z * z))  # z * z: inf, never OverflowError
         bonus = task.success_bonus
         if success_mode == "terminal_value":
-            bonus = bonus + reward_scale * (max_episode_steps - steps)
+            left = max_episode_steps - steps
+            if terminal_discount == 1.0:
+                bonus = bonus + reward_scale * left
+            else:
+                g = terminal_discount
+                bonus = bonus + reward_scale * g * (1.0 - g**left) / (1.0 - g)
         if add_success_bonus:
             reward = reward + bonus * paid
         elif paid:

@@ -16,7 +16,9 @@ What success does to the episode is :attr:`UUVTaskConfig.success_mode`
 - ``"continue"``: nothing ends at success; the bonus is paid on the first step at which
   a run of in-threshold steps reaches ``success_steps``, at most once per episode;
 - ``"terminal_value"``: the success step ends the episode and pays the bonus plus the
-  best the rest of the horizon could still pay, ``C1 x (max_episode_steps - step)``.
+  best the rest of the horizon could still pay, ``C1 x (max_episode_steps - step)``; with
+  :attr:`UUVTaskConfig.terminal_discount` ``gamma < 1``, the discounted value of perfect
+  tracking for the steps left, ``C1 sum_{k=1..n} gamma^k`` (:func:`perfect_tracking_value`).
 
 :func:`episode_rewards` is the naive per-step reference of the three rules.
 """
@@ -34,6 +36,7 @@ __all__ = [
     "SUCCESS_REWARDS",
     "UUVTaskConfig",
     "episode_rewards",
+    "perfect_tracking_value",
     "success_outcome",
     "tracking_errors",
     "tracking_reward",
@@ -64,6 +67,11 @@ class UUVTaskConfig:
             ends), ``"continue"`` (full-horizon episodes, the bonus at most once per
             episode) or ``"terminal_value"`` (the episode ends, paying the bonus plus
             ``reward_scale x steps left``). See the module docstring.
+        terminal_discount: ``"terminal_value"`` only: ``gamma`` of the value of the steps
+            left, in (0, 1]. ``1`` (default): their undiscounted sum ``C1 x n``; ``gamma <
+            1`` (e.g. the agent's 0.99): ``C1 sum_{k=1..n} gamma^k``, what a critic with
+            that discount would assign to perfect tracking until the horizon (at most
+            ``C1 gamma / (1 - gamma)``: a target of lower variance than ``C1 x n``).
         success_threshold: chi, bound on every |e_i| (0.05; absolute, in m/s and rad).
         success_steps: consecutive in-threshold steps for success (100).
         max_episode_steps: truncation horizon (500 steps = 25 s).
@@ -84,6 +92,7 @@ class UUVTaskConfig:
     success_bonus: float = 1000.0
     success_reward: str = "replace"
     success_mode: str = "terminate"
+    terminal_discount: float = 1.0
     success_threshold: float = 0.05
     success_steps: int = 100
     max_episode_steps: int = 500
@@ -102,6 +111,10 @@ class UUVTaskConfig:
             "success_mode": (
                 self.success_mode in SUCCESS_MODES,
                 f"one of {SUCCESS_MODES}",
+            ),
+            "terminal_discount": (
+                0.0 < self.terminal_discount <= 1.0,
+                "in (0, 1]",
             ),
             "success_threshold": (self.success_threshold > 0, "> 0"),
             "success_steps": (
@@ -188,7 +201,32 @@ def tracking_reward(
         success_bonus=config.success_bonus,
         add_success_bonus=config.success_reward == "add",
         steps_left=steps_left,
+        terminal_discount=config.terminal_discount,
     )
+
+
+def perfect_tracking_value(
+    steps_left: torch.Tensor, *, reward_scale: float, discount: float = 1.0
+) -> torch.Tensor:
+    """``reward_scale x sum_{k=1..n} discount^k`` for ``n = steps_left``: what perfect tracking
+    (``e = 0`` at every step) would still pay after the current step.
+
+    ``discount = 1`` is the undiscounted ``reward_scale x n``; otherwise the closed form
+    ``reward_scale x discount (1 - discount^n) / (1 - discount)``.
+
+    Examples:
+        >>> perfect_tracking_value(torch.tensor([0, 10]), reward_scale=40.0)
+        tensor([  0., 400.])
+        >>> v = perfect_tracking_value(torch.tensor([1, 2]), reward_scale=40.0, discount=0.5)
+        >>> v.tolist()  # 40 x 0.5, 40 x (0.5 + 0.25)
+        [20.0, 30.0]
+    """
+    n = steps_left
+    if not n.is_floating_point():
+        n = n.to(torch.get_default_dtype())
+    if discount == 1.0:
+        return reward_scale * n
+    return reward_scale * discount * (1.0 - discount**n) / (1.0 - discount)
 
 
 def reward_from_error(
@@ -200,13 +238,15 @@ def reward_from_error(
     success_bonus: float,
     add_success_bonus: bool = False,
     steps_left: torch.Tensor | None = None,
+    terminal_discount: float = 1.0,
 ) -> torch.Tensor:
     """:func:`tracking_reward` with the constants given as numbers (what compiled kernels take).
 
     ``paid`` marks the steps that pay the bonus. ``add_success_bonus=False`` is
     ``success_reward="replace"`` (such a step pays the bonus alone), ``True`` is
     ``"add"``. ``steps_left`` (``"terminal_value"``): the bonus becomes ``success_bonus
-    + reward_scale x steps_left``, the most the rest of the horizon could have paid.
+    + reward_scale x steps_left``, the most the rest of the horizon could have paid
+    (discounted by ``terminal_discount`` < 1: :func:`perfect_tracking_value`).
 
     Examples:
         >>> kw = dict(reward_scale=40.0, error_scale=10.0, success_bonus=1000.0)
@@ -222,7 +262,11 @@ def reward_from_error(
     r = reward_scale * torch.exp(-((error_scale * e_l2) ** 2))
     bonus = torch.full_like(r, success_bonus)
     if steps_left is not None:
-        bonus = bonus + reward_scale * steps_left.to(r.dtype)
+        bonus = bonus + perfect_tracking_value(
+            steps_left.to(r.dtype),
+            reward_scale=reward_scale,
+            discount=terminal_discount,
+        )
     if add_success_bonus:
         return r + bonus * paid.to(r.dtype)
     return torch.where(paid, bonus, r)

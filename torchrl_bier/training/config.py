@@ -23,6 +23,7 @@ Examples:
 from __future__ import annotations
 
 import dataclasses
+import math
 import typing
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -156,6 +157,8 @@ class TrainConfig:
         init_random_frames: warm-up steps with uniformly random actions.
         utd_ratio: gradient updates per collected step.
         eval_every_frames, eval_episodes: evaluation period (0: none) and its episodes.
+        keep_best: keep the policy of the best periodic evaluation in the run folder
+            (``best_policy.pt``; docs/design-notes.md#training-trainer).
         checkpoint_every_updates: checkpoint period in updates (0: only at the end).
         log_dir: the run is written to ``log_dir/run_name``.
         tensorboard, progress: also log to TensorBoard; show a tqdm bar.
@@ -182,6 +185,7 @@ class TrainConfig:
     utd_ratio: float = 1.0
     eval_every_frames: int = 50_000
     eval_episodes: int = 20
+    keep_best: bool = True
     checkpoint_every_updates: int = 50_000
     log_dir: str = "runs"
     run_name: str = ""
@@ -318,18 +322,26 @@ def _uuv_paper() -> TrainConfig:
     )
 
 
+#: ``kappa`` of the UUV presets' residual poles: ln 1.5 (an action of +-1 scales a pole by 1.5
+#: or 1/1.5), from the uuv-objective-scale and uuv-objective-k15 studies (ln 3 moved the poles
+#: by ~1.8x where the headroom needs small changes; docs/REPRODUCTION.md).
+UUV_RESIDUAL_SCALE = math.log(1.5)
+
+
 def _uuv_quick() -> TrainConfig:
     """A real but short UUV run for a laptop CPU (the README's main job).
 
     16 vehicles, 32,000 steps, one update every two steps. BIER, the networks and the
     optimiser are the paper's; SAC v2 with automatic temperature, no parameter noise, a
     normalised observation, BIER scaled to the run,
-    ``task.success_mode="terminal_value"`` and ``action_mode="residual"`` are not (why:
+    ``task.success_mode="terminal_value"`` and ``action_mode="residual"`` with ``kappa = ln
+    1.5`` (:data:`UUV_RESIDUAL_SCALE`) are not (why:
     docs/design-notes.md#training-config). ``uuv-paper`` keeps all of the paper's
     settings.
     """
     return TrainConfig(
         action_mode="residual",
+        residual_scale=UUV_RESIDUAL_SCALE,
         uuv_task=UUVTaskConfig(success_mode="terminal_value"),
         num_envs=16,
         total_frames=32_000,

@@ -3,8 +3,15 @@
 ``Collector`` -> ``buffer.extend`` -> gradient updates at an update-to-data ratio ->
 ``SoftUpdate`` (inside :meth:`SACAgent.update`) -> periodic deterministic evaluation ->
 atomic checkpoints. A run writes to ``<log_dir>/<run_name>/``: ``checkpoint.pt``,
+``best_policy.pt`` (the policy of the best periodic evaluation, with ``keep_best``),
 ``summary.json``, the CSV logs (TensorBoard on request) and, on resume,
 ``resumes.jsonl``.
+
+The periodic evaluation runs ``eval_episodes`` deterministic episodes of the training
+distribution (``"baseline"``) with the seed ``seed +`` :data:`EVAL_SEED_OFFSET`: not
+Table 1's episodes (seed 2023) nor the shipped-policy selection's (seed 777, ``"train"``).
+Its score is :data:`BEST_METRIC` (UUV: the Table-1 normalised return); a strictly better
+score replaces the best policy.
 
 Examples:
     >>> from torchrl_bier.training import Trainer, get_preset, apply_overrides
@@ -34,8 +41,11 @@ from torchrl.record.loggers import CSVLogger
 from torchrl_bier.agents.collection_policy import TanhNormalCollectionPolicy
 from torchrl_bier.agents.parameter_noise import AdaptiveParameterNoise
 from torchrl_bier.agents.sac import make_sac_agent, zero_action_mean_
+from torchrl_bier.envs.pid import RESIDUAL_ACTION_DIMS
 from torchrl_bier.replay_buffers import make_replay_buffer
 from torchrl_bier.training.checkpoint import (
+    BEST_POLICY_NAME,
+    CHECKPOINT_NAME,
     global_rng_state,
     load_checkpoint,
     save_checkpoint,
@@ -47,7 +57,10 @@ from torchrl_bier.training.episodes import EpisodeTracker
 from torchrl_bier.training.resume import check_resumable, code_version, record_resume
 from torchrl_bier.training.tasks import make_task_env, observation_dim
 
-CHECKPOINT_NAME = "checkpoint.pt"
+#: The periodic evaluation's seed is the run's seed plus this.
+EVAL_SEED_OFFSET = 10_000
+#: The periodic-evaluation metric that picks the best policy, per task kind.
+BEST_METRIC = {"uuv": "norm_return_mean", "gym": "return_mean"}
 
 
 class Trainer:
@@ -83,6 +96,7 @@ class Trainer:
         self.on_iteration = on_iteration
         self.run_dir = os.path.join(config.log_dir, config.resolved_run_name())
         self.checkpoint_path = os.path.join(self.run_dir, CHECKPOINT_NAME)
+        self.best_policy_path = os.path.join(self.run_dir, BEST_POLICY_NAME)
 
         cfg = self.config
         seed_everything(cfg.seed)
@@ -93,7 +107,7 @@ class Trainer:
             config=cfg.agent,
             device=cfg.device,
         )
-        if cfg.is_uuv and cfg.action_mode == "residual":
+        if cfg.is_uuv and cfg.action_mode in RESIDUAL_ACTION_DIMS:
             zero_action_mean_(
                 self.agent.actor
             )  # a = 0: the untrained deterministic policy is the fixed PID
@@ -132,6 +146,9 @@ class Trainer:
         self.episodes_since_resample = 0
         self.last_episodes: list[dict[str, float]] = []
         self.last_eval: dict[str, float] = {}
+        #: The best periodic evaluation so far: ``score``, ``frames``, ``updates``,
+        #: ``metrics`` and the actor's weights (``actor``); None before the first one.
+        self.best: dict[str, Any] | None = None
         self.commit = code_version()
         self.commit_at_start = self.commit
         if resume and os.path.isfile(self.checkpoint_path):
@@ -167,6 +184,7 @@ class Trainer:
             "noise": self.noise.state_dict() if self.noise is not None else None,
             "tracker": self.tracker.state_dict(),
             "rng": global_rng_state(),
+            "best": self.best,
         }
 
     def _load(self, state: dict[str, Any]) -> None:
@@ -191,6 +209,13 @@ class Trainer:
         if end_trajectories is not None:
             end_trajectories()
         set_global_rng_state(state["rng"])
+        # The best policy is the checkpoint's: a best_policy.pt written after the
+        # checkpoint (by a run killed before its next one) is replaced or removed.
+        self.best = state.get("best")
+        if self.best is not None:
+            self._write_best()
+        elif os.path.isfile(self.best_policy_path):
+            os.remove(self.best_policy_path)
 
     def save(self) -> None:
         save_checkpoint(self.checkpoint_path, self.state_dict())
@@ -228,7 +253,47 @@ class Trainer:
             self.agent.actor,
             self.config,
             num_episodes=num_episodes or self.config.eval_episodes,
-            seed=self.config.seed + 10_000,
+            seed=self.config.seed + EVAL_SEED_OFFSET,
+        )
+
+    def best_metric(self) -> str:
+        """The key of :meth:`evaluate`'s metrics that ranks the evaluations."""
+        return BEST_METRIC["uuv" if self.config.is_uuv else "gym"]
+
+    def _keep_best(self, metrics: dict[str, float]) -> None:
+        """Keeps the current policy when its evaluation beats the best so far (strictly)."""
+        if not self.config.keep_best:
+            return
+        score = float(metrics[self.best_metric()])
+        if self.best is not None and not score > self.best["score"]:
+            return
+        self.best = {
+            "score": score,
+            "frames": self.frames,
+            "updates": self.updates,
+            "metrics": {k: float(v) for k, v in metrics.items()},
+            "actor": {
+                k: v.detach().clone() for k, v in self.agent.actor.state_dict().items()
+            },
+        }
+        self._write_best()
+
+    def _write_best(self) -> None:
+        """Writes ``best_policy.pt`` atomically (temporary file, then rename)."""
+        best = self.best
+        save_checkpoint(
+            self.best_policy_path,
+            {
+                "config": self.config.to_dict(),
+                "actor": best["actor"],
+                "metric": self.best_metric(),
+                "score": best["score"],
+                "frames": best["frames"],
+                "updates": best["updates"],
+                "metrics": best["metrics"],
+                "eval_seed": self.config.seed + EVAL_SEED_OFFSET,
+                "eval_episodes": self.config.eval_episodes,
+            },
         )
 
     # ------------------------------------------------------------------- loop
@@ -306,6 +371,7 @@ class Trainer:
                     self.last_eval = self.evaluate()
                     for k, v in self.last_eval.items():
                         self._log(f"eval/{k}", v, self.frames)
+                    self._keep_best(self.last_eval)
                 if _crossed(updates_before, self.updates, cfg.checkpoint_every_updates):
                     self.save()
                 if bar is not None:
@@ -368,7 +434,8 @@ class Trainer:
             )  # CER forces the new steps in time order across these num samples
         sums: dict[str, float] = {}
         for _ in range(num):
-            batch = self.buffer.sample()
+            # the buffer stores on the CPU; the agent learns on cfg.device
+            batch = self.buffer.sample().to(cfg.device)
             info = self.agent.update(batch)
             if cfg.buffer.kind == "per":
                 self.buffer.update_tensordict_priority(batch)
@@ -433,6 +500,10 @@ class Trainer:
                 out[f"recent_{key}"] = v
         for k, v in self.last_eval.items():
             out[f"eval_{k}"] = v
+        if self.best is not None:
+            out["best_eval_frames"] = self.best["frames"]
+            for k, v in self.best["metrics"].items():
+                out[f"best_eval_{k}"] = v
         out.update(extra)
         return out
 
