@@ -111,7 +111,9 @@ class CombinedSampler(Sampler):
             raise ValueError(
                 "CombinedSampler works on one-dimensional storages (ndim=1)."
             )
-        index = torch.as_tensor(index, dtype=torch.long)
+        # on the CPU, like the rows sample() draws (the writer returns the index on the
+        # data's device)
+        index = torch.as_tensor(index, dtype=torch.long, device="cpu")
         if index.ndim >= 2:
             steps = index.shape[-1]
             rows = index.reshape(-1, steps).t()  # [T, E]

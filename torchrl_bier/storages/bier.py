@@ -77,10 +77,11 @@ _STATE_FILE = "bier_state.pt"
 
 
 def _row_flags(data: TensorDictBase, key, shape: torch.Size) -> torch.Tensor:
-    """A per-row bool flag (``done``, ``is_init``) reshaped to ``shape``; zeros when absent."""
+    """A per-row bool flag (``done``, ``is_init``) reshaped to ``shape``, on the CPU (where
+    the admission state lives, whatever the data's device); zeros when absent."""
     value = data.get(key, None)
     if value is None:
-        return torch.zeros(shape, dtype=torch.bool, device=data.device)
+        return torch.zeros(shape, dtype=torch.bool)
     if value.numel() != shape.numel():
         raise ValueError(
             f"BIERStorage expects one {key!r} flag per row ({shape.numel()}), got "

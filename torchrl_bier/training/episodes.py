@@ -75,20 +75,21 @@ class EpisodeTracker:
                 f"expected data with {self.num_envs} environments in dim 0, got shape "
                 f"{tuple(data.shape)}."
             )
-        reward = data["next", "reward"].reshape(self.num_envs, -1).to(torch.float64)
-        done = data["next", "done"].reshape(self.num_envs, -1)
+        # the running sums live on the CPU, whatever the collector's device
+        reward = data["next", "reward"].reshape(self.num_envs, -1).to("cpu", torch.float64)
+        done = data["next", "done"].reshape(self.num_envs, -1).cpu()
         err = None
         if self.error_key is not None:
             err = (
                 data["next", self.error_key]
                 .reshape(self.num_envs, -1)
-                .to(torch.float64)
+                .to("cpu", torch.float64)
             )
         success = None
         if self.success_key is not None and ("next", self.success_key) in data.keys(
             True
         ):
-            success = data["next", self.success_key].reshape(self.num_envs, -1)
+            success = data["next", self.success_key].reshape(self.num_envs, -1).cpu()
         finished = []
         steps = reward.shape[1]
         # A python loop over time only (T is the batch length); everything else is
