@@ -62,6 +62,7 @@ from scipy.optimize import differential_evolution
 from scipy.stats import qmc
 
 from torchrl_bier.envs import PIDConfig, make_uuv_env, run_episodes
+from torchrl_bier.envs.scenarios import SCENARIOS
 
 DATA = Path(__file__).resolve().parents[1] / "torchrl_bier" / "data"
 DEFAULT_OUT = {
@@ -87,7 +88,7 @@ def objective_value(out: dict, objective: str) -> torch.Tensor:
 
 
 def score_controllers(
-    poles: list[torch.Tensor], *, episodes: int, seed: int
+    poles: list[torch.Tensor], *, episodes: int, seed: int, scenario: str = "train"
 ) -> list[dict]:
     """Every controller on the same ``episodes`` training episodes (re-seeded: common
     random numbers).
@@ -96,10 +97,10 @@ def score_controllers(
     success (the training return, and the normalised return of that reading).
     """
     full_env = make_uuv_env(
-        "train", num_envs=episodes, seed=seed, terminate_on_success=False
+        scenario, num_envs=episodes, seed=seed, terminate_on_success=False
     )
     term_env = make_uuv_env(
-        "train", num_envs=episodes, seed=seed, terminate_on_success=True
+        scenario, num_envs=episodes, seed=seed, terminate_on_success=True
     )
     rows = []
     for p in poles:
@@ -146,13 +147,15 @@ def comparison_markdown(names: list[str], rows: list[dict]) -> str:
 
 
 def constant_comparison(
-    poles: dict[str, torch.Tensor], *, episodes: int, seed: int
+    poles: dict[str, torch.Tensor], *, episodes: int, seed: int, scenario: str = "train"
 ) -> tuple[list[dict], str]:
     """``poles`` (named) and the constants on the same episodes; the rows (named) and
     the markdown."""
     names = list(poles) + [f"constant {c:g}" for c in CONSTANTS]
     candidates = list(poles.values()) + [torch.full((18,), c) for c in CONSTANTS]
-    rows = score_controllers(candidates, episodes=episodes, seed=seed)
+    rows = score_controllers(
+        candidates, episodes=episodes, seed=seed, scenario=scenario
+    )
     table = comparison_markdown(names, rows)
     return [{"controller": n, **r} for n, r in zip(names, rows, strict=True)], table
 
@@ -211,6 +214,13 @@ def _previous_record(path: Path) -> dict | None:
 def main(argv=None) -> dict | None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--objective", choices=OBJECTIVES, default="full_horizon")
+    parser.add_argument(
+        "--scenario",
+        choices=tuple(SCENARIOS),
+        default="train",
+        help="the episodes tuned on (default: the training distribution; another "
+        "scenario gives experiments/oracle_pid.py's per-scenario oracle; needs --out)",
+    )
     parser.add_argument(
         "--episodes", type=int, default=64, help="training episodes per candidate"
     )
@@ -278,6 +288,10 @@ def main(argv=None) -> dict | None:
     if args.compare_only:
         compare_only(args)
         return None
+    if args.scenario != "train" and args.out is None:
+        parser.error(
+            "--scenario other than 'train' needs --out (the shipped JSON is train's)"
+        )
     out_path = args.out if args.out is not None else DEFAULT_OUT[args.objective]
     previous = _previous_record(out_path)
     start = time.time()
@@ -298,7 +312,7 @@ def main(argv=None) -> dict | None:
         dim = 6 if structure == "triple" else 18
         members = popsize * dim
         env = make_uuv_env(
-            "train",
+            args.scenario,
             num_envs=members * args.episodes,
             seed=args.seed,
             terminate_on_success=terminating,
@@ -429,6 +443,7 @@ def main(argv=None) -> dict | None:
         [torch.as_tensor(f, dtype=torch.float32) for f in finalists],
         episodes=args.final_episodes,
         seed=final_seed,
+        scenario=args.scenario,
     )
     best = int(np.argmax([r[key] for r in final_rows]))
     best_poles = [round(float(x), 6) for x in finalists[best]]
@@ -440,7 +455,7 @@ def main(argv=None) -> dict | None:
     if args.init_poles is not None:
         named["init poles"] = torch.tensor(args.init_poles)
     comparison, table = constant_comparison(
-        named, episodes=args.final_episodes, seed=final_seed
+        named, episodes=args.final_episodes, seed=final_seed, scenario=args.scenario
     )
     consts = [r for r in comparison if r["controller"].startswith("constant")]
     best_const = max(consts, key=lambda r: r[key])
@@ -475,6 +490,7 @@ def main(argv=None) -> dict | None:
         "poles": best_poles,
         "layout": "DoF-major: [u, v, w, phi, theta, psi] x 3 pole time constants (s)",
         "objective": args.objective,
+        "scenario": args.scenario,
         "objective_description": objective_text,
         "optimiser": "scipy.optimize.differential_evolution (vectorized, deferred "
         "updating, latinhypercube init"
