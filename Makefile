@@ -1,17 +1,20 @@
 # Two commands do all the set-up on a fresh machine:
 #   make demo   -> creates .venv, installs the package, runs the main job (short UUV training + evaluation)
 #   make test   -> creates .venv, installs the package, runs the test suite
+# Both install the exact versions of requirements/lock.txt. make test-compat runs the suite's
+# compatibility subset at the oldest and the newest dependency versions pyproject.toml allows
+# (tools/test_compat.sh, in fresh venvs under .venv-compat/); make compat-lock re-resolves them.
 PYTHON ?= python3
 VENV   ?= .venv
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed
 
-.PHONY: demo test lint bench clean
+.PHONY: demo test test-compat compat-lock lint bench clean
 
-$(STAMP): pyproject.toml
+$(STAMP): pyproject.toml requirements/lock.txt
 	$(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --quiet --upgrade pip
-	$(PY) -m pip install --quiet -e ".[dev]"
+	$(PY) -m pip install --quiet -c requirements/lock.txt -e ".[dev]"
 	touch $(STAMP)
 
 demo: $(STAMP)
@@ -19,6 +22,12 @@ demo: $(STAMP)
 
 test: $(STAMP)
 	OMP_NUM_THREADS=1 $(PY) -m pytest -q -n auto --maxprocesses 4 --dist loadgroup --durations=10
+
+test-compat:
+	PYTHON=$(PYTHON) bash tools/test_compat.sh
+
+compat-lock:
+	PYTHON=$(PYTHON) bash tools/test_compat.sh lock
 
 lint: $(STAMP)
 	$(VENV)/bin/ruff check .
@@ -32,4 +41,4 @@ bench: $(STAMP)
 	OMP_NUM_THREADS=1 $(PY) benchmarks/bench_train_hopper.py
 
 clean:
-	rm -rf $(VENV) build *.egg-info .pytest_cache
+	rm -rf $(VENV) .venv-compat build *.egg-info .pytest_cache
