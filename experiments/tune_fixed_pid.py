@@ -3,9 +3,10 @@
 Optimiser: scipy's differential evolution (``vectorized=True``), maximising an objective over
 ``--episodes`` training episodes per candidate. ``--objective``:
 
-- ``full_horizon`` (default): the Table-1 metric, the mean normalised return (spec section 6)
-  over full 500-step episodes (``RexROV2Env(terminate_on_success=False)``; success does not end
-  the episode). Written to ``torchrl_bier/data/fixed_pid_poles.json``.
+- ``full_horizon`` (default): the Table-1 metric, the mean normalised return
+  (docs/paper.md#the-metrics) over full 500-step episodes
+  (``RexROV2Env(terminate_on_success=False)``; success does not end the episode). Written to
+  ``torchrl_bier/data/fixed_pid_poles.json``.
 - ``training_return``: the undiscounted training return, the sum of the rewards with the success
   bonus (1000, paid instead of the tracking reward on the success step), episodes ending at
   success as in training (``terminate_on_success=True``). Written to

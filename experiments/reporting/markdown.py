@@ -544,7 +544,8 @@ def references_markdown(cells, scores) -> str:
         ],
         rows,
     ) + (
-        f"\n\nAt the same steps: {SAC_AT_STEPS_SOURCE}. At 1M steps (spec section 8): "
+        f"\n\nAt the same steps: {SAC_AT_STEPS_SOURCE}. "
+        "At 1M steps (docs/paper.md#8-the-mujoco-ablation): "
         + "; ".join(SAC_REFERENCES)
         + ". This project's orientation run (one seed, `--preset hopper "
         "buffer.kind=uniform`, 2026-12-15): "

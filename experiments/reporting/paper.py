@@ -1,7 +1,7 @@
 """The paper's numbers and the public references the study is compared with.
 
 Everything here is transcribed, not measured: the paper's Table 1, its claims' numbers
-(``../shared/reference/paper-spec.md``), and public SAC results with their sources.
+(docs/paper.md), and public SAC results with their sources.
 """
 
 from __future__ import annotations
@@ -10,7 +10,7 @@ WINDOW = 100  # the paper's moving window (episodes)
 
 
 #: The paper's Table 1 (Chaffre et al., IEEE Access 11 (2023), Table 1), transcribed in
-#: ``../shared/reference/paper-spec.md`` section 6: scenario -> controller -> (RMSE, normalised
+#: docs/paper.md#table-1-of-the-paper: scenario -> controller -> (RMSE, normalised
 #: return mean, std). The paper gives no numbers for its PID; it says the PID did best on S4, S5.
 PAPER_TABLE1 = {
     "baseline": {"CER": (0.036, 0.910, 0.046), "BIER": (0.033, 0.922, 0.025)},
@@ -24,7 +24,7 @@ PAPER_TABLE1 = {
 
 
 PAPER_TABLE1_SOURCE = (
-    "Chaffre et al. 2023, Table 1 (via ../shared/reference/paper-spec.md section 6)"
+    "Chaffre et al. 2023, Table 1 (docs/paper.md#table-1-of-the-paper)"
 )
 
 
@@ -44,11 +44,13 @@ PAPER_BEST = {
 PAPER_CROSSING = {"bier": 500, "cer": 1200}
 
 
-#: The paper's MuJoCo end-of-training ratios BIER / CER (section VI; spec section 8).
+#: The paper's MuJoCo end-of-training ratios BIER / CER (section VI;
+#: docs/paper.md#8-the-mujoco-ablation).
 PAPER_RATIO = {"hopper": 3.0, "walker2d": 2.0, "halfcheetah": 4.0}
 
 
-#: Public SAC references at 1M steps (spec section 8): source -> preset -> return.
+#: Public SAC references at 1M steps (docs/paper.md#8-the-mujoco-ablation): source -> preset ->
+#: return.
 SAC_REFERENCES = {
     "Tianshou SAC (max average return within 1M steps, 10 seeds)": {
         "hopper": "3542 +- 52",
@@ -70,8 +72,8 @@ SAC_REFERENCES = {
 }
 
 
-#: Tianshou's SAC at the step counts of this study's MuJoCo runs (spec section 8 asks for references
-#: "at the same step counts where they exist"): the mean over 10 seeds of each seed's deterministic
+#: Tianshou's SAC at the step counts of this study's MuJoCo runs (read from its published curves, as
+#: docs/paper.md#8-the-mujoco-ablation asks): the mean over 10 seeds of each seed's deterministic
 #: evaluation (10 episodes) at that step, +- the std over seeds (ddof 0), gym v3 tasks, 1 update per
 #: step after 10,000 random steps (as here); read from thu-ml/tianshou, commit 39acf209,
 # : ``examples/mujoco/benchmark/<Task>-v3/sac/test_rew_10seeds.csv`` (columns ``rew``,

@@ -1,5 +1,5 @@
 """Fossen model of the RexROV2: helpers against textbook references, and the invariants
-of rexrov2.md."""
+of docs/rexrov2.md#invariants-the-tests-check."""
 
 import dataclasses
 import math

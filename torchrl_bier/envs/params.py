@@ -1,8 +1,8 @@
 """RexROV2 parameters: every number of the simulator, with its source, converted to NED/FRD once.
 
 Sources (paths inside the public ``uuvsimulator/rexrov2`` and
-``uuvsimulator/uuv_simulator`` repositories; the collected numbers are in
-``shared/reference/rexrov2.md``):
+``uuvsimulator/uuv_simulator`` repositories; the collected numbers, their frames and the
+derived values are in docs/rexrov2.md):
 
 * ``rexrov2_description/urdf/rexrov2_base.xacro``: mass, inertia (FLU), centre of
   buoyancy (FLU), volume.

@@ -5,7 +5,7 @@ Every default used by :mod:`torchrl_bier.storages`, :mod:`torchrl_bier.samplers`
 :data:`BIER_SETTINGS` (BIER's storage and sampler settings, :class:`BIERSettings`) or
 :data:`BIER_DEFAULTS` (capacities, batch size, the baselines). The source of each number
 is given beside it (Chaffre et al., IEEE Access 2023, section IV, "paper"; Wang & Ross
-2019, "ERE"; ``shared/reference/paper-spec.md``, "reading").
+2019, "ERE"; "reading": the package's reading, docs/paper.md#1-bier-two-memories).
 
 Examples:
     >>> from torchrl_bier.storages.defaults import BIER_DEFAULTS, BIER_SETTINGS

@@ -3,7 +3,7 @@
 Episodes of a batched environment span several collector batches and end at different
 steps. :class:`EpisodeTracker` keeps running sums per environment and emits one record
 per finished episode: return, length and, for the UUV task, the paper's RMSE and
-normalised return (``../shared/reference/paper-spec.md`` section 6):
+normalised return (docs/paper.md#the-metrics):
 
 - RMSE of an episode = sqrt(mean over its steps of e_L2^2);
 - normalised return = mean over its steps of exp(-(C2 e_L2)^2) = r_t / C1 without the
@@ -76,7 +76,9 @@ class EpisodeTracker:
                 f"{tuple(data.shape)}."
             )
         # the running sums live on the CPU, whatever the collector's device
-        reward = data["next", "reward"].reshape(self.num_envs, -1).to("cpu", torch.float64)
+        reward = (
+            data["next", "reward"].reshape(self.num_envs, -1).to("cpu", torch.float64)
+        )
         done = data["next", "done"].reshape(self.num_envs, -1).cpu()
         err = None
         if self.error_key is not None:
