@@ -34,6 +34,7 @@ from torchrl.data import LazyTensorStorage, RandomSampler, TensorDictReplayBuffe
 from torchrl_bier.checks import check_int, check_number
 from torchrl_bier.samplers import BIERSampler, CombinedSampler
 from torchrl_bier.samplers.prioritized import TensorStatePrioritizedSampler
+from torchrl_bier.sharing import ProcessOwnedBuffer
 from torchrl_bier.storages import BIERStorage
 from torchrl_bier.storages.defaults import (
     BIER_DEFAULTS,
@@ -73,7 +74,7 @@ def _bier_settings(
     return dataclasses.replace(settings, **overrides) if overrides else settings
 
 
-class BIERReplayBuffer(TensorDictReplayBuffer):
+class BIERReplayBuffer(ProcessOwnedBuffer, TensorDictReplayBuffer):
     """A BIER replay buffer with the paper's defaults (a ``TensorDictReplayBuffer``).
 
     Storage :class:`~torchrl_bier.storages.BIERStorage`, sampler
@@ -137,7 +138,7 @@ class BIERReplayBuffer(TensorDictReplayBuffer):
         self.settings = settings
 
 
-class CERReplayBuffer(TensorDictReplayBuffer):
+class CERReplayBuffer(ProcessOwnedBuffer, TensorDictReplayBuffer):
     """A Combined Experience Replay buffer (Zhang & Sutton 2017), the paper's baseline.
 
     A :class:`~torchrl.data.TensorDictReplayBuffer` over a
