@@ -62,6 +62,11 @@ def candidates(study: str, runs_root: str, results_root: str) -> list[str]:
     return out
 
 
+#: The selection episodes' default seed (Table 1 uses ``UUV_EVAL_SEED``, 2023; a run's periodic
+#: evaluation its seed + 10,000).
+SELECTION_SEED = 777
+
+
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     p.add_argument("--study", default="uuv-main")
@@ -70,7 +75,7 @@ def main(argv=None) -> int:
     p.add_argument(
         "--seed",
         type=int,
-        default=777,
+        default=SELECTION_SEED,
         help="selection episodes' seed (Table 1 uses another)",
     )
     p.add_argument("--runs", default=os.path.join(ROOT, "runs", "studies"))

@@ -53,6 +53,7 @@ RESUMABLE_KEYS = (
     "run_name",
     "eval_every_frames",
     "eval_episodes",
+    "keep_best",
     "checkpoint_every_updates",
 )
 
