@@ -17,6 +17,7 @@ from __future__ import annotations
 import functools
 import multiprocessing
 import os
+import pickle
 
 import pytest
 import torch
@@ -26,7 +27,7 @@ from torchrl.collectors import Collector, MultiAsyncCollector, MultiSyncCollecto
 from tests.collector_envs import TaggedEnv
 from tests.storages.naive_bier import NaiveBIER
 from torchrl_bier.replay_buffers import BIERReplayBuffer, CERReplayBuffer
-from torchrl_bier.sharing import ForwardedWriteError
+from torchrl_bier.sharing import ForwardedWriteError, _pack, _unpack
 
 STRIDE = 2
 WINDOW = 40
@@ -309,3 +310,21 @@ def test_closed_owner_refuses_writes():
     copy._owner_pid = -1  # as seen from another process
     with pytest.raises(ForwardedWriteError, match="no longer accepts writes"):
         copy.extend(TensorDict({"x": torch.arange(3)}, [3]))
+
+
+def test_packed_batches_round_trip():
+    data = _batch([1.0, 2.0, 3.0])
+    data["nested", "flag"] = torch.tensor([True, False, True])
+    packed = _pack(data)
+    assert type(packed).__name__ == "_PackedTensorDict"
+    out = _unpack(pickle.loads(pickle.dumps(packed)))
+    assert out.batch_size == data.batch_size
+    assert set(out.keys(True, True)) == set(data.keys(True, True))
+    assert all(
+        torch.equal(out.get(k), data.get(k)) and out.get(k).dtype == data.get(k).dtype
+        for k in data.keys(True, True)
+    )
+    out["observation"] += 1  # a writable copy
+    # a dtype NumPy lacks travels as the TensorDict itself
+    data["half"] = torch.zeros(3, dtype=torch.bfloat16)
+    assert _pack(data) is data

@@ -73,6 +73,9 @@ import weakref
 from multiprocessing.connection import Client, Listener
 from typing import Any
 
+import torch
+from tensordict import TensorDict, TensorDictBase
+
 __all__ = ["ProcessOwnedBuffer", "ForwardedWriteError"]
 
 _TRAJ_ID_KEY = ("collector", "traj_ids")
@@ -84,6 +87,45 @@ class ForwardedWriteError(RuntimeError):
 
 def _dumps(obj: Any) -> bytes:
     return pickle.dumps(obj, protocol=pickle.HIGHEST_PROTOCOL)
+
+
+class _PackedTensorDict:
+    """A TensorDict of CPU tensors as NumPy arrays: pickles about ten times faster."""
+
+    __slots__ = ("batch_size", "device", "leaves")
+
+    def __init__(self, data: TensorDictBase) -> None:
+        self.batch_size = tuple(data.batch_size)
+        self.device = data.device
+        self.leaves = [
+            (key, data.get(key).numpy())
+            for key in data.keys(include_nested=True, leaves_only=True)
+        ]
+
+    def unpack(self) -> TensorDictBase:
+        out = TensorDict({}, self.batch_size, device=self.device)
+        for key, array in self.leaves:
+            if not array.flags.writeable:
+                array = array.copy()
+            out.set(key, torch.from_numpy(array))
+        return out
+
+
+def _pack(payload: Any) -> Any:
+    """What a writer sends: CPU tensors as NumPy arrays when it can, else the object."""
+    if type(payload) is TensorDict and all(
+        isinstance(leaf, torch.Tensor) and leaf.device.type == "cpu"
+        for leaf in payload.values(include_nested=True, leaves_only=True)
+    ):
+        try:
+            return _PackedTensorDict(payload)
+        except (TypeError, RuntimeError):  # a dtype NumPy lacks (bfloat16, ...)
+            pass
+    return payload
+
+
+def _unpack(payload: Any) -> Any:
+    return payload.unpack() if isinstance(payload, _PackedTensorDict) else payload
 
 
 class _WriteServer:
@@ -128,6 +170,7 @@ class _WriteServer:
         while True:
             try:
                 op, pid, payload = pickle.loads(conn.recv_bytes())
+                payload = _unpack(payload)
             except (
                 EOFError,
                 OSError,
@@ -197,7 +240,7 @@ class _WriteClient:
     def request(self, op: str, payload: Any = None) -> Any:
         with self._lock:
             try:
-                self._conn.send_bytes(_dumps((op, self.pid, payload)))
+                self._conn.send_bytes(_dumps((op, self.pid, _pack(payload))))
                 status, result = pickle.loads(self._conn.recv_bytes())
             except (EOFError, OSError) as err:
                 raise ForwardedWriteError(
