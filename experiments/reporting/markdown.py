@@ -332,15 +332,17 @@ def table1_markdown(
     seed: int,
     poi_reps: int = 2_000,
     cells_by_variant: Mapping[str, list[RunResult]] | None = None,
+    simulator_rows: Sequence[dict] = (),
 ) -> str:
     """Table 1 (final policies): normalised return and both RMSE readings per scenario,
-    mean over seeds [95% CI], the fixed PID on the same episodes, the paper's numbers,
-    the best controller here and in the paper; then BIER - CER per scenario (claim 2)
-    and BIER - uniform where uniform ran."""
+    mean over seeds [95% CI], the fixed PID on the same episodes (and the UUV Simulator's PID
+    when ``simulator_rows`` has it), the paper's numbers, the best controller here and in the
+    paper; then BIER - CER per scenario (claim 2) and BIER - uniform where uniform ran."""
     variants = [v for v in ("bier", "cer", "uniform") if v in est] + [
         v for v in est if v not in ("bier", "cer", "uniform")
     ]
     pid = {r["scenario"]: r for r in pid_rows}
+    sim = {r["scenario"]: r for r in simulator_rows}
     scenarios = [
         s for s in PAPER_TABLE1 if any(s in est[v] for v in variants) or s in pid
     ]
@@ -350,6 +352,7 @@ def table1_markdown(
             ["scenario"]
             + [f"{display(v)} (n={_n(est[v])})" for v in variants]
             + ["fixed PID"]
+            + (["simulator PID"] if sim else [])
         )
         paper_idx = {"norm_return_mean": 1, "rmse_mean": 0, "rmse_step_mean": 0}.get(
             col
@@ -371,6 +374,11 @@ def table1_markdown(
             row.append(fmt(p) if isinstance(p, float) else "—")
             if isinstance(p, float):
                 means["PID"] = p
+            if sim:
+                q = sim.get(sc, {}).get(col)
+                row.append(fmt(q) if isinstance(q, float) else "—")
+                if isinstance(q, float):
+                    means["simulator PID"] = q
             if paper_idx is not None:
                 paper = PAPER_TABLE1.get(sc, {})
                 for who in ("BIER", "CER"):

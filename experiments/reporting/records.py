@@ -75,6 +75,9 @@ class RunRecord:
     finished_at: str
     executor: str
     complete: bool = True
+    #: The best periodic-evaluation policy's Table 1 (``evaluation-best/``); None when the
+    #: run kept none (and in records written before it existed).
+    evaluate_best_command: list[str] | None = None
 
 
 @dataclasses.dataclass(frozen=True)

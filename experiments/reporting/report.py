@@ -126,16 +126,22 @@ def study_report(
             for r in runs if s == study else load_study(results_root, s):
                 if r.table1():
                     by_variant.setdefault(r.variant, []).append(r)
-        if by_variant:
-            est = table1_cells(by_variant, reps=reps, seed=seed)
-            snippets["table1"] = table1_markdown(
-                est,
-                pid["table1"],
-                reps=reps,
-                seed=seed,
-                poi_reps=poi_reps,
-                cells_by_variant=by_variant,
-            )
+        best_by_variant = {
+            v: [b for b in (r.best() for r in rs) if b is not None]
+            for v, rs in by_variant.items()
+        }
+        best_by_variant = {v: rs for v, rs in best_by_variant.items() if rs}
+        for name, cells_v in (("table1", by_variant), ("table1_best", best_by_variant)):
+            if cells_v:
+                snippets[name] = table1_markdown(
+                    table1_cells(cells_v, reps=reps, seed=seed),
+                    pid["table1"],
+                    reps=reps,
+                    seed=seed,
+                    poi_reps=poi_reps,
+                    cells_by_variant=cells_v,
+                    simulator_rows=pid["simulator"],
+                )
     else:
         ref_md = references_markdown(cells, scores)
         if ref_md:
@@ -157,6 +163,7 @@ def study_report(
         "comparisons": f"{display(reference)} against the others",
         "crossings": "When the learned controllers first beat the fixed PID",
         "table1": "Table 1 (final policies)",
+        "table1_best": "Table 1 (best periodic-evaluation policies)",
         "references": "Public SAC references",
         "claims": "The paper's claims",
         "provenance": "Runs",
@@ -164,6 +171,7 @@ def study_report(
     for name in (
         "claims",
         "table1",
+        "table1_best",
         "crossings",
         "cells",
         "comparisons",

@@ -1,8 +1,9 @@
 """Reading the committed results: one :class:`RunResult` per finished run folder.
 
 A study's folder ``docs/results/<study>/`` holds one folder per finished run (``run_meta.json``,
-``summary.json``, ``logs/scalars/*.csv``, a UUV run's ``table1.csv``) and the study's fixed PID
-(``fixed-pid/``); nothing else is read.
+``summary.json``, ``logs/scalars/*.csv``, a UUV run's ``table1.csv`` and, when the run kept a
+best policy, ``evaluation-best/table1.csv``) and the study's fixed PID (``fixed-pid/``, whose
+Table 1 may also hold the UUV Simulator's PID); nothing else is read.
 """
 
 from __future__ import annotations
@@ -21,6 +22,10 @@ DEFAULT_RESULTS = os.path.join("docs", "results")
 
 
 REPORT_DIR = "report"
+#: A run's Table 1 of its best periodic-evaluation policy, inside its result folder.
+BEST_SUBDIR = "evaluation-best"
+#: Controller labels of the fixed PID's Table 1: the fixed PID, the UUV Simulator's PID.
+FIXED_PID_CONTROLLER, SIMULATOR_PID_CONTROLLER = "PID", "simulator PID"
 
 
 @dataclasses.dataclass
@@ -66,6 +71,14 @@ class RunResult:
 
     def table1(self) -> list[dict]:
         return read_table(os.path.join(self.path, "table1.csv"))
+
+    def best(self) -> RunResult | None:
+        """The same run seen through its best policy's Table 1 (``evaluation-best/``): a
+        :class:`RunResult` whose :meth:`table1` is that table; None when there is none."""
+        path = os.path.join(self.path, BEST_SUBDIR)
+        if not os.path.isfile(os.path.join(path, "table1.csv")):
+            return None
+        return RunResult(path, self.meta, self.summary)
 
     @property
     def learning_starts(self) -> int:
@@ -149,11 +162,17 @@ def find_studies(results_root: str) -> list[str]:
 
 
 def load_pid(results_root: str, study: str) -> dict[str, list[dict]]:
-    """The study's fixed-PID rows: ``{"table1": [...], "train": [...]}`` (empty lists if absent)."""
+    """The study's fixed-PID rows: ``{"table1": [...], "train": [...], "simulator": [...]}``
+    (empty lists if absent; ``"simulator"``: the UUV Simulator's PID on the same episodes, in
+    the studies whose fixed-PID table has it)."""
     root = os.path.join(results_root, study, PID_LABEL)
+    rows = read_table(os.path.join(root, "table1.csv"))
     return {
-        "table1": read_table(os.path.join(root, "table1.csv")),
+        "table1": [r for r in rows if r.get("controller") != SIMULATOR_PID_CONTROLLER],
         "train": read_table(os.path.join(root, PID_TRAIN_SUBDIR, "table1.csv")),
+        "simulator": [
+            r for r in rows if r.get("controller") == SIMULATOR_PID_CONTROLLER
+        ],
     }
 
 

@@ -3,8 +3,9 @@
 A run's result folder ``docs/results/<study>/<label>/`` gets ``config.json``,
 ``summary.json``, ``resumes.jsonl``, the CSV logs (``logs/scalars/**/*.csv``) and its
 evaluation's files (``table1.csv``, ``table1.md``) from the run folder on the storage;
-checkpoints and logs of the commands stay there. A partial copy of an earlier attempt is
-replaced whole.
+checkpoints and logs of the commands stay there; the evaluation of the run's best policy
+(``evaluation-best/``), when there is one, goes to the subfolder of the same name. A partial
+copy of an earlier attempt is replaced whole.
 """
 
 from __future__ import annotations
@@ -13,7 +14,7 @@ import json
 import os
 import shutil
 
-from .work import EVAL_SUBDIR, SUMMARY
+from .work import EVAL_BEST_SUBDIR, EVAL_SUBDIR, SUMMARY
 
 #: The run folder's files copied as they are.
 RUN_FILES = ("config.json", SUMMARY, "resumes.jsonl")
@@ -48,6 +49,9 @@ def copy_run_outputs(run_dir: str, out: str) -> None:
     if os.path.isdir(scalars):
         shutil.copytree(scalars, os.path.join(out, SCALARS), ignore=_csv_only)
     copy_evaluation(run_dir, out)
+    best = os.path.join(run_dir, EVAL_BEST_SUBDIR)
+    if os.path.isdir(best):
+        shutil.copytree(best, os.path.join(out, EVAL_BEST_SUBDIR), dirs_exist_ok=True)
 
 
 def tail(path: str, n: int) -> list[str]:

@@ -7,6 +7,10 @@ Examples:
     ['torchrl-bier', '--threads', '1', 'train', '--preset', 'uuv-study']
     >>> evaluate_command(out="o", base=["torchrl-bier"])[3:5]
     ['evaluate', '--fixed-pid']
+    >>> evaluate_command(out="o", base=["b"], checkpoint="c.pt", which="best")[4:8]
+    ['--checkpoint', 'c.pt', '--label', 'policy']
+    >>> evaluate_command(out="o", base=["b"], checkpoint="c.pt", which="best")[8:10]
+    ['--which', 'best']
 """
 
 from __future__ import annotations
@@ -49,15 +53,25 @@ def evaluate_command(
     episodes: int = UUV_EVAL_EPISODES,
     seed: int = UUV_EVAL_SEED,
     terminate_on_success: bool = False,
+    which: str = "last",
+    simulator_pid: bool = False,
 ) -> list[str]:
     """``torchrl-bier evaluate`` of one checkpoint (of the fixed PID when ``checkpoint`` is
-    None), writing ``table1.csv`` and ``table1.md`` under ``out``."""
+    None), writing ``table1.csv`` and ``table1.md`` under ``out``.
+
+    ``which="best"``: the run's best periodic-evaluation policy instead of its last;
+    ``simulator_pid``: the fixed PID's table also holds the UUV Simulator's PID (same
+    episodes)."""
     cmd = [*base, "--threads", "1", "evaluate"]
     cmd += (
         ["--checkpoint", checkpoint, "--label", label or "policy"]
         if checkpoint
         else ["--fixed-pid"]
     )
+    if checkpoint and which != "last":
+        cmd += ["--which", which]
+    if simulator_pid:
+        cmd.append("--simulator-pid")
     cmd += ["--scenarios", ",".join(scenarios), "--episodes", str(episodes)]
     cmd += ["--seed", str(seed), "--out", out]
     if terminate_on_success:

@@ -49,7 +49,9 @@ from .grids import (
 from .jobs import Job, Outcome
 from .provenance import MACHINE_KEYS, git_state, machine_info, now
 from .work import (
+    BEST_POLICY,
     CHECKPOINT,
+    EVAL_BEST_SUBDIR,
     EVAL_LOG,
     EVAL_SUBDIR,
     SUMMARY,
@@ -199,26 +201,35 @@ class StudyRunner:
         cmd = train_command(run, log_dir=self.log_dir, resume=resume, base=self.base)
         return niced(cmd, self.nice)
 
-    def _evaluate_command(self, run: Run) -> list[str]:
+    def _evaluate_command(self, run: Run, *, which: str = "last") -> list[str]:
+        """The run's Table 1: its ``"last"`` policy (the paper's column) or its ``"best"``
+        periodic-evaluation policy (under ``evaluation-best/``)."""
+        subdir = EVAL_SUBDIR if which == "last" else EVAL_BEST_SUBDIR
         return niced(
             evaluate_command(
-                out=self._rel(os.path.join(self.run_dir(run), EVAL_SUBDIR)),
+                out=self._rel(os.path.join(self.run_dir(run), subdir)),
                 base=self.base,
                 checkpoint=self._rel(os.path.join(self.run_dir(run), CHECKPOINT)),
                 label=variant_label(run.variant),
                 scenarios=self.eval_scenarios,
                 episodes=self.eval_episodes,
                 seed=self.eval_seed,
+                which=which,
             ),
             self.nice,
         )
 
     def _pid_commands(self, base: Sequence[str] | None = None) -> list[list[str]]:
-        """The fixed PID's two evaluations (not niced)."""
+        """The fixed PID's two evaluations (not niced); the first (Table 1) also scores the
+        UUV Simulator's PID on the same episodes."""
         out = self._rel(os.path.join(self.run_dir(PID_LABEL), EVAL_SUBDIR))
         common = dict(base=base or self.base, episodes=self.eval_episodes)
         table1 = evaluate_command(
-            out=out, scenarios=self.eval_scenarios, seed=self.eval_seed, **common
+            out=out,
+            scenarios=self.eval_scenarios,
+            seed=self.eval_seed,
+            simulator_pid=True,
+            **common,
         )
         train = evaluate_command(
             out=os.path.join(out, PID_TRAIN_SUBDIR),
@@ -236,7 +247,8 @@ class StudyRunner:
         )
 
     def work(self, run: Run) -> Work:
-        """The run's job for a worker: train (or resume), then evaluate a UUV run."""
+        """The run's job for a worker: train (or resume), then evaluate a UUV run: its last
+        policy, and its best one when the run kept one (``best_policy.pt``)."""
         train = Step(
             TRAIN,
             "training",
@@ -249,6 +261,15 @@ class StudyRunner:
             steps.append(
                 Step(
                     EVALUATE, "evaluation", tuple(self._evaluate_command(run)), EVAL_LOG
+                )
+            )
+            steps.append(
+                Step(
+                    EVALUATE,
+                    "evaluation of the best policy",
+                    tuple(self._evaluate_command(run, which="best")),
+                    EVAL_LOG,
+                    requires=BEST_POLICY,
                 )
             )
         return self._work(run.label, steps)
@@ -370,6 +391,12 @@ class StudyRunner:
             task="uuv" if run.is_uuv else run.preset,
             train_command=train[-1]["command"] if train else None,
             evaluate_command=self._evaluate_command(run) if run.is_uuv else None,
+            evaluate_best_command=(
+                self._evaluate_command(run, which="best")
+                if run.is_uuv
+                and os.path.isfile(os.path.join(rdir, EVAL_BEST_SUBDIR, "table1.csv"))
+                else None
+            ),
             eval=self._eval_settings() if run.is_uuv else None,
             attempts=attempts,
             started_at=attempts[0]["start"] if attempts else None,
@@ -404,7 +431,7 @@ class StudyRunner:
         record = PidRecord(
             study=self.study.name,
             label=PID_LABEL,
-            controller="fixed PID",
+            controller="fixed PID and the UUV Simulator's PID",
             eval_scenarios=list(self.eval_scenarios),
             eval_episodes=self.eval_episodes,
             eval_seed=self.eval_seed,

@@ -22,6 +22,11 @@ CHECKPOINT = "checkpoint.pt"
 SUMMARY = "summary.json"
 #: The evaluations' output folder inside a run folder (copied into the result folder).
 EVAL_SUBDIR = "evaluation"
+#: The evaluation of a run's best periodic-evaluation policy (``BEST_POLICY``), next to it;
+#: copied into the result folder's subfolder of the same name.
+EVAL_BEST_SUBDIR = "evaluation-best"
+#: The trainer's best policy in a run folder (``torchrl-bier evaluate --which best``).
+BEST_POLICY = "best_policy.pt"
 TRAIN_LOG, EVAL_LOG = "study_train.log", "study_evaluate.log"
 
 
@@ -50,6 +55,8 @@ class Step:
         resume_argv: a training's command with ``--resume``, used when the run folder holds a
             checkpoint (None for an evaluation).
         log_name: its log file in the run folder.
+        requires: a file of the run folder without which the step is skipped (the best
+            policy's evaluation of a run that kept none); None: always run.
     """
 
     kind: str
@@ -57,10 +64,19 @@ class Step:
     argv: tuple[str, ...]
     log_name: str
     resume_argv: tuple[str, ...] | None = None
+    requires: str | None = None
 
     @property
     def is_training(self) -> bool:
         return self.resume_argv is not None
+
+    def skipped(self, run_dir: str) -> bool:
+        """The step has nothing to do: a finished training, or a missing ``requires``."""
+        if self.is_training:
+            return training_finished(run_dir)
+        return self.requires is not None and not os.path.isfile(
+            os.path.join(run_dir, self.requires)
+        )
 
     def command(self, run_dir: str) -> tuple[str, ...]:
         """The command to run now (with ``--resume`` when a training has a checkpoint)."""
@@ -123,7 +139,7 @@ def execute(work: Work, processes: ProcessGroup | None = None) -> WorkResult:
     except RunBusy as busy:
         return WorkResult(work.label, ok=False, message=str(busy))
     for step in work.steps:
-        if step.is_training and training_finished(work.run_dir):
+        if step.skipped(work.run_dir):
             continue
         cmd = step.command(work.run_dir)
         rc = log.run(

@@ -8,8 +8,10 @@ It speaks the runner's two command lines and leaves the files the real commands 
   (``logs/scalars/episode/norm_return.csv``, one line per 100 frames) and, when the run reaches
   ``total_frames`` (default 400), ``summary.json``. With ``--resume`` it continues from the
   checkpoint's frames and appends to ``resumes.jsonl``.
-- ``--threads 1 evaluate (--checkpoint C --label L | --fixed-pid) --scenarios a,b --episodes K
-  --seed S [--terminate-on-success] --out DIR``: ``DIR/table1.csv`` and ``DIR/table1.md``.
+- ``--threads 1 evaluate (--checkpoint C --label L [--which best] | --fixed-pid
+  [--simulator-pid]) --scenarios a,b --episodes K --seed S [--terminate-on-success] --out
+  DIR``: ``DIR/table1.csv`` (with ``--simulator-pid``, also ``simulator PID`` rows) and
+  ``DIR/table1.md``.
 
 Every call appends its argv to the JSON-lines file named by ``$FAKE_TRAINER_CALLS``. When
 ``$FAKE_TRAINER_KILL`` names the run, the training stops half-way after its checkpoint and the
@@ -73,6 +75,7 @@ def evaluate(argv):
     out = _opt(argv, "--out")
     os.makedirs(out, exist_ok=True)
     label = "PID" if "--fixed-pid" in argv else _opt(argv, "--label")
+    labels = [label] + (["simulator PID"] if "--simulator-pid" in argv else [])
     fields = [
         "controller",
         "scenario",
@@ -87,20 +90,23 @@ def evaluate(argv):
     with open(os.path.join(out, "table1.csv"), "w", newline="") as f:
         w = csv.writer(f)
         w.writerow(fields)
-        for sc in _opt(argv, "--scenarios").split(","):
-            w.writerow(
-                [
-                    label,
-                    sc,
-                    "ends at success" if "--terminate-on-success" in argv else "full",
-                    _opt(argv, "--episodes"),
-                    0.1,
-                    0.02,
-                    0.8,
-                    0.05,
-                    0.5,
-                ]
-            )
+        for name in labels:
+            for sc in _opt(argv, "--scenarios").split(","):
+                w.writerow(
+                    [
+                        name,
+                        sc,
+                        "ends at success"
+                        if "--terminate-on-success" in argv
+                        else "full",
+                        _opt(argv, "--episodes"),
+                        0.1,
+                        0.02,
+                        0.7 if name == "simulator PID" else 0.8,
+                        0.05,
+                        0.5,
+                    ]
+                )
     with open(os.path.join(out, "table1.md"), "w") as f:
         f.write(f"| {label} |\n")
     return 0

@@ -1036,3 +1036,38 @@ def test_the_executor_is_chosen_on_the_command_line(monkeypatch):
     monkeypatch.setitem(sys.modules, "ray", None)  # not installed
     with pytest.raises(ImportError, match=r"torchrl-bier\[cluster\]"):
         study.make_executor("ray")
+
+
+def test_a_uuv_run_evaluates_its_best_policy_when_it_kept_one(tmp_path, calls):
+    s = _fake_study(n=2)
+    runner = _runner(tmp_path, s)
+    work = runner.work(s.runs[0])
+    best = work.steps[-1]
+    assert best.requires == "best_policy.pt" and "--which" in best.argv
+    assert best.argv[best.argv.index("--which") + 1] == "best"
+    assert best.argv[best.argv.index("--out") + 1].endswith("evaluation-best")
+    assert best.skipped(runner.run_dir(s.runs[0]))
+    table1 = runner._pid_commands()[0]
+    assert (
+        "--simulator-pid" in table1
+        and "--simulator-pid" not in (runner._pid_commands()[1])
+    )
+    # r1 kept a best policy (written before its training starts, as the trainer would)
+    rdir = tmp_path / runner.run_dir(s.runs[1])  # an absolute path stays itself
+    rdir.mkdir(parents=True)
+    (rdir / "best_policy.pt").touch()
+    outcomes = {o.label: o.status for o in runner.run(progress=False)}
+    assert set(outcomes.values()) == {"done"}
+    evaluated = [c for c in _calls(calls) if "evaluate" in c]
+    assert sum("--which" in c for c in evaluated) == 1
+    res = tmp_path / "docs/results/fake"
+    assert (res / "r1/evaluation-best/table1.csv").is_file()
+    assert not (res / "r0/evaluation-best").exists()
+    meta = json.loads((res / "r1/run_meta.json").read_text())
+    assert "--which" in meta["evaluate_best_command"]
+    assert (
+        json.loads((res / "r0/run_meta.json").read_text())["evaluate_best_command"]
+        is None
+    )
+    pid_rows = (res / study.PID_LABEL / "table1.csv").read_text()
+    assert "simulator PID,baseline" in pid_rows

@@ -516,3 +516,34 @@ def test_table1_shows_each_learned_controller_minus_the_pid_per_scenario(tree):
     )  # CER: 0.81 - 0.81
     s4 = next(line for line in block.splitlines() if line.startswith("| s4 |"))
     assert "-0.040 [" in s4 and "(below)" in s4.split(" | ")[1]  # 0.91 - 0.95
+
+
+def test_table1_shows_the_simulator_pid_and_the_best_policies_where_they_exist(tree):
+    # old results (no simulator row, no evaluation-best/): neither shows
+    written = rep.study_report(tree, "uuv-main", reps=200, poi_reps=50, curve_reps=50)
+    assert "table1_best" not in written
+    assert "simulator PID" not in open(written["table1"]).read()
+    # the fixed PID's table with the simulator's rows, and BIER seed 0's best policy
+    with open(os.path.join(tree, "uuv-main", "fixed-pid", "table1.csv"), "a") as f:
+        f.writelines(
+            f"simulator PID,{sc},full,500,0.12,0.03,0.70,0.05,0.1\n" for sc in SCEN
+        )
+    best = os.path.join(tree, "uuv-main", "uuv-bier-seed0", "evaluation-best")
+    os.makedirs(best)
+    with open(os.path.join(best, "table1.csv"), "w") as f:
+        f.write("controller,scenario,horizon,episodes,rmse_mean,norm_return_mean\n")
+        f.writelines(f"SAC+BIER,{sc},full,500,0.09,0.97\n" for sc in SCEN)
+    written = rep.study_report(tree, "uuv-main", reps=200, poi_reps=50, curve_reps=50)
+    table = open(written["table1"]).read()
+    head = next(line for line in table.splitlines() if "fixed PID" in line)
+    assert head.split(" | ")[3:5] == ["fixed PID", "simulator PID"]
+    base = next(line for line in table.splitlines() if line.startswith("| baseline |"))
+    # BIER, CER, the fixed PID (0.81, not the simulator's 0.70), the simulator PID
+    assert base.split(" | ")[3:5] == ["0.810", "0.700"]
+    assert "| baseline | 0.910 [" in table  # the last policies, as before
+    best_table = open(written["table1_best"]).read()
+    assert "| baseline | 0.970 " in best_table  # one seed: no CI
+    assert "BIER (n=1)" in best_table and "CER (n=" not in best_table
+    summary = open(written["summary"]).read()
+    assert "## Table 1 (final policies)" in summary
+    assert "## Table 1 (best periodic-evaluation policies)" in summary
