@@ -1,10 +1,14 @@
-"""The console script's error contract: bad input exits 2 with the message, a bug shows
-its traceback."""
+"""The console script's error contract: a bad argument is refused where it is parsed (one
+line naming it, exit 2), bad input met later exits 2 with the message, a bug shows its
+traceback; and the compact table ``evaluate`` prints."""
+
+import argparse
 
 import pytest
 
 from torchrl_bier import cli
 from torchrl_bier.training.config import ConfigError
+from torchrl_bier.training.evaluation import TERMINAL_WIDTH
 
 
 @pytest.mark.parametrize(
@@ -16,20 +20,125 @@ from torchrl_bier.training.config import ConfigError
             ["train", "--preset", "uuv-quick", "buffer.kind=nope"],
             "buffer.kind must be one of",
         ),
-        (
-            ["evaluate", "--checkpoint", "/nonexistent/checkpoint.pt"],
-            "no checkpoint at",
-        ),
-        (["evaluate", "--policy", "no-such-policy"], "no shipped policy"),
-        (["evaluate", "--fixed-pid", "--scenarios", "s9"], "--scenarios must be"),
         (["evaluate"], "give at least one"),
-        (["plot", "--run", "/nonexistent/run"], "plot: run"),
+        (["plot"], "give --run (learning curves) or --episode"),
+        (["plot", "--episode"], "give at least one --checkpoint"),
+        (["plot", "--episode", "--fixed-pid", "--index", "1"], "--index must be"),
+        (["plot", "--episode", "--fixed-pid", "--window", "5"], "cannot go with"),
+        (["plot", "--run", ".", "--scenario", "s3"], "--scenario cannot go with --run"),
     ],
 )
 def test_user_errors_exit_2_with_the_message(argv, words, capsys):
     assert cli.main(argv) == 2
     err = capsys.readouterr().err
     assert words in err and "Traceback" not in err
+
+
+#: A bad value for every argument of every sub-command, ``{(command, dest): argv}``
+#: (``command`` None: the top-level parser). A new argument without an entry here fails
+#: :func:`test_every_argument_of_every_subcommand_is_checked_where_it_is_parsed`.
+BAD = {
+    (None, "threads"): ["--threads", "0", "train"],
+    (None, "command"): ["nope"],
+    ("train", "preset"): ["train", "--preset", "nope"],
+    ("train", "resume"): ["train", "--resume=yes"],
+    ("train", "overrides"): ["train", "seed"],
+    ("evaluate", "checkpoint"): ["evaluate", "--checkpoint", "/nonexistent/ckpt.pt"],
+    ("evaluate", "which"): ["evaluate", "--fixed-pid", "--which", "first"],
+    ("evaluate", "label"): ["evaluate", "--fixed-pid", "--label", " "],
+    ("evaluate", "policy"): ["evaluate", "--policy", "no-such-policy"],
+    ("evaluate", "fixed_pid"): ["evaluate", "--fixed-pid=1"],
+    ("evaluate", "fixed_pid_objective"): [
+        "evaluate",
+        "--fixed-pid",
+        "--fixed-pid-objective",
+        "best",
+    ],
+    ("evaluate", "simulator_pid"): ["evaluate", "--simulator-pid=1"],
+    ("evaluate", "scenarios"): ["evaluate", "--fixed-pid", "--scenarios", "s9"],
+    ("evaluate", "episodes"): ["evaluate", "--policy", "uuv-bier", "--episodes", "0"],
+    ("evaluate", "seed"): ["evaluate", "--fixed-pid", "--seed", "-1"],
+    ("evaluate", "terminate_on_success"): ["evaluate", "--terminate-on-success=no"],
+    ("evaluate", "out"): ["evaluate", "--fixed-pid", "--out", "pyproject.toml"],
+    ("plot", "run"): ["plot", "--run", "/nonexistent/run"],
+    ("plot", "metric"): ["plot", "--run", ".", "--metric", "a//b"],
+    ("plot", "eval_metric"): ["plot", "--run", ".", "--eval-metric", "x y"],
+    ("plot", "window"): ["plot", "--run", ".", "--window", "0"],
+    ("plot", "reference"): ["plot", "--run", ".", "--reference", "PID=high"],
+    ("plot", "episode"): ["plot", "--episode=1"],
+    ("plot", "checkpoint"): ["plot", "--episode", "--checkpoint", "/nonexistent"],
+    ("plot", "which"): ["plot", "--episode", "--which", "middle"],
+    ("plot", "label"): ["plot", "--episode", "--label", ""],
+    ("plot", "policy"): ["plot", "--episode", "--policy", "no-such-policy"],
+    ("plot", "fixed_pid"): ["plot", "--episode", "--fixed-pid=0"],
+    ("plot", "simulator_pid"): ["plot", "--episode", "--simulator-pid=0"],
+    ("plot", "scenario"): ["plot", "--episode", "--fixed-pid", "--scenario", "s7"],
+    ("plot", "seed"): ["plot", "--episode", "--fixed-pid", "--seed", "x"],
+    ("plot", "episodes"): ["plot", "--episode", "--fixed-pid", "--episodes", "0"],
+    ("plot", "index"): ["plot", "--episode", "--fixed-pid", "--index", "-2"],
+    ("plot", "out"): ["plot", "--episode", "--fixed-pid", "--out", "episode.jpg"],
+    ("demo", "log_dir"): ["demo", "--log-dir", "pyproject.toml"],
+    ("demo", "scenarios"): ["demo", "--scenarios", ","],
+    ("demo", "episodes"): ["demo", "--episodes", "1.5"],
+    ("demo", "overrides"): ["demo", "total_frames"],
+}
+
+
+def _arguments():
+    """``(command, action)`` for every argument of the parser and of its sub-commands."""
+    parser = cli.build_parser()
+    out = []
+    for action in parser._actions:
+        if isinstance(action, argparse._HelpAction):
+            continue
+        out.append((None, action))
+        if isinstance(action, argparse._SubParsersAction):
+            for command, sub in action.choices.items():
+                out += [
+                    (command, a)
+                    for a in sub._actions
+                    if not isinstance(a, argparse._HelpAction)
+                ]
+    return out
+
+
+def _name(action) -> str:
+    """How argparse names the argument in its messages."""
+    if action.option_strings:
+        return "/".join(action.option_strings)
+    return action.metavar or action.dest
+
+
+@pytest.mark.parametrize(
+    "command, action",
+    _arguments(),
+    ids=lambda v: v.dest if isinstance(v, argparse.Action) else str(v),
+)
+def test_every_argument_of_every_subcommand_is_checked_where_it_is_parsed(
+    command, action, capsys
+):
+    key = (command, action.dest)
+    assert key in BAD, f"{key}: a new argument; add a bad value for it to BAD"
+    takes_value = action.nargs != 0 and not isinstance(
+        action, argparse._SubParsersAction
+    )
+    if takes_value:  # a value is checked by its type or its choices, not left to later
+        assert action.choices is not None or action.type not in (None, str, int, float)
+    assert cli.main(BAD[key]) == 2
+    captured = capsys.readouterr()
+    lines = captured.err.strip().splitlines()
+    assert len(lines) == 1, captured.err  # one line, no usage block, no traceback
+    assert f"argument {_name(action)}" in lines[0] or _name(action) in lines[0]
+    assert "error" in lines[0] and "Traceback" not in captured.err
+
+
+def test_the_bad_values_table_names_no_argument_that_is_gone():
+    assert set(BAD) == {(c, a.dest) for c, a in _arguments()}
+
+
+def test_help_still_exits_0(capsys):
+    assert cli.main(["evaluate", "--help"]) == 0
+    assert "--episodes" in capsys.readouterr().out
 
 
 def test_any_other_error_propagates_with_its_traceback(monkeypatch):
@@ -48,3 +157,15 @@ def test_config_error_is_the_one_user_error_type():
     assert issubclass(ResumeConfigError, ConfigError)
     assert issubclass(ConfigError, ValueError)  # callers catching ValueError still do
     assert not issubclass(CheckpointError, ConfigError)
+
+
+def test_evaluate_prints_the_compact_table_and_writes_the_full_one(tmp_path, capsys):
+    argv = ["evaluate", "--fixed-pid", "--scenarios", "s1,s3", "--episodes", "2"]
+    assert cli.main([*argv, "--out", str(tmp_path)]) == 0
+    out = capsys.readouterr().out.splitlines()
+    table = [line for line in out if line.startswith(("scenario", "s1", "s3"))]
+    assert table[0].split()[:2] == ["scenario", "controller"]
+    assert [line.split()[:2] for line in table[1:]] == [["s1", "PID"], ["s3", "PID"]]
+    assert max(len(line) for line in table) <= TERMINAL_WIDTH
+    full = (tmp_path / "table1.md").read_text()
+    assert "PID RMSE (a)" in full and (tmp_path / "table1.csv").is_file()

@@ -267,9 +267,12 @@ def test_cli_demo_smoke(tmp_path, capsys):
         == 0
     )  # 500 steps per vehicle: every episode ends (at the latest) by truncation
     out = capsys.readouterr().out
-    assert "| s1 |" in out and "| s3 |" in out and "untrained" in out and "PID" in out
+    rows = [line.split()[:2] for line in out.splitlines()]
+    assert ["s1", "untrained"] in rows and ["s3", "PID"] in rows  # the compact table
     run = tmp_path / "uuv-bier-seed0"
+    assert "| s1 |" in (run / "evaluation.md").read_text()  # the full one
     assert (run / "evaluation.csv").is_file() and (run / "learning_curve.png").is_file()
+    assert (run / "episode.png").read_bytes()[:4] == b"\x89PNG"
 
 
 def test_paper_configuration_adapts_the_parameter_noise(tmp_path):

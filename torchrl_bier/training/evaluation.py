@@ -15,6 +15,12 @@ Examples:
     ('PID', 's1', 'full')
     >>> print(table_markdown(rows).splitlines()[0])  # doctest: +ELLIPSIS
     | scenario | PID RMSE (a) | PID RMSE (b) | PID norm. return | PID success | ...
+    >>> print(table_terminal(rows).splitlines()[0])
+    scenario  controller  norm. return    RMSE (b)  success  time to success
+
+:func:`table_terminal` is the compact view a terminal shows (one line per scenario and
+controller, at most 100 columns); :func:`table_markdown` is the full Table 1 that
+:func:`write_table` writes next to the CSV.
 """
 
 from __future__ import annotations
@@ -229,6 +235,87 @@ def table_markdown(rows: list[dict[str, Any]]) -> str:
     return "\n".join(lines)
 
 
+#: The widest line :func:`table_terminal` prints (a terminal's default 80 columns, plus
+#: room for long controller labels).
+TERMINAL_WIDTH = 100
+
+
+def _shorten(text: str, width: int) -> str:
+    """``text`` cut to ``width`` with ``...``, a trailing ``" [horizon]"`` kept whole."""
+    if len(text) <= width:
+        return text
+    name, bracket, rest = text.rpartition(" [")
+    suffix = bracket + rest if bracket and len(bracket + rest) + 4 <= width else ""
+    head = name if suffix else text
+    return head[: max(width - len(suffix) - 3, 1)] + "..." + suffix
+
+
+def table_terminal(rows: list[dict[str, Any]], *, width: int = TERMINAL_WIDTH) -> str:
+    """``rows`` as a compact aligned table for a terminal: one line per (scenario,
+    controller), grouped by scenario.
+
+    Columns: scenario, controller, normalised return +- std, RMSE (reading (b)), success
+    rate and mean time to success (steps of 0.05 s; ``-`` without a successful episode).
+    Controller labels too long for ``width`` columns are cut with ``...``; the full table
+    (both RMSE readings) is :func:`table_markdown`'s, and :func:`write_table` writes it.
+
+    Args:
+        rows: :func:`evaluate_table`'s rows.
+        width: the widest line allowed (>= 60).
+
+    Examples:
+        >>> rows = [{"controller": "PID", "scenario": "s1", "rmse_step_mean": 0.1,
+        ...     "norm_return_mean": 0.8, "norm_return_std": 0.05, "success_rate": 1.0,
+        ...     "time_to_success_mean": 212.4}]
+        >>> print(table_terminal(rows))
+        scenario  controller  norm. return    RMSE (b)  success  time to success
+        s1        PID         0.800 +- 0.050     0.100    1.000        212 steps
+    """
+    from torchrl_bier.checks import check_int
+
+    check_int("width", width, minimum=60)
+    head = (
+        "scenario",
+        "controller",
+        "norm. return",
+        "RMSE (b)",
+        "success",
+        "time to success",
+    )
+    order = {sc: i for i, sc in enumerate(dict.fromkeys(r["scenario"] for r in rows))}
+    body = []
+    for r in sorted(rows, key=lambda r: order[r["scenario"]]):  # scenario-major, stable
+        tts = r["time_to_success_mean"]
+        body.append(
+            (
+                r["scenario"],
+                _label(r),
+                f"{r['norm_return_mean']:.3f} +- {r['norm_return_std']:.3f}",
+                f"{r['rmse_step_mean']:.3f}",
+                f"{r['success_rate']:.3f}",
+                "-" if tts != tts else f"{tts:.0f} steps",
+            )
+        )
+    widths = [max([len(h)] + [len(b[i]) for b in body]) for i, h in enumerate(head)]
+    gap = 2
+    spare = width - (sum(widths) + gap * (len(widths) - 1))
+    if spare < 0:  # cut the two free-text columns, the controller's first
+        for i in (1, 0):
+            cut = min(-spare, widths[i] - len(head[i]))
+            widths[i] -= cut
+            spare += cut
+    right = (False, False, False, True, True, True)
+
+    def line(cells) -> str:
+        out = [
+            _shorten(c, w).rjust(w) if r else _shorten(c, w).ljust(w)
+            for c, w, r in zip(cells, widths, right, strict=True)
+        ]
+        return (" " * gap).join(out).rstrip()
+
+    return "\n".join([line(head), *(line(b) for b in body)])
+
+
 def write_table(
     rows: list[dict[str, Any]], out_dir: str, name: str = "table1"
 ) -> tuple[str, str]:
@@ -243,6 +330,175 @@ def write_table(
     with open(md_path, "w") as f:
         f.write(table_markdown(rows) + "\n")
     return csv_path, md_path
+
+
+def _applied_poles(env, observation: torch.Tensor) -> torch.Tensor | None:
+    """The poles (s) the PID applied at the step just taken, from ``o_t``'s ``a_{t-1}``
+    (None for an env without pole placement)."""
+    from torchrl_bier.envs.observation import OBSERVATION_LAYOUT, UUVObservation
+
+    obs_t = next((t for t in env.transform if isinstance(t, UUVObservation)), None)
+    if obs_t is None:  # not a pole-placement env (e.g. the simulator's gains PID)
+        return None
+    poles = observation[..., OBSERVATION_LAYOUT["prev_action"]].double()
+    if obs_t.normalize:  # invert UUVObservation's affine map to [-1, 1]
+        half = 0.5 * (obs_t.pole_high - obs_t.pole_low)
+        poles = poles * half + (obs_t.pole_low + half)
+    return poles
+
+
+def episode_traces(
+    controllers: Mapping[str, Any],
+    *,
+    scenario: str = "baseline",
+    seed: int = 0,
+    num_episodes: int = 1,
+    index: int = 0,
+    max_steps: int | None = None,
+) -> dict[str, dict[str, Any]]:
+    """Step-by-step record of one evaluation episode for each controller.
+
+    Episode ``index`` of ``num_episodes`` is the one :func:`evaluate_table` (and
+    ``torchrl-bier evaluate --seed seed --episodes num_episodes``) scores as that episode:
+    the same initial state, set point and current for every controller (full 500-step
+    horizon).
+
+    Args:
+        controllers: as :func:`evaluate_table`'s (18 fixed poles, a callable policy, or a
+            ``(controller, env_kwargs)`` pair, e.g. from :func:`policy_controller`;
+            ``env_kwargs`` may name an ``env_factory``).
+        scenario: ``"train"``, ``"baseline"`` or ``"s1"`` .. ``"s6"``.
+        seed, num_episodes: the evaluation seed and K of the batch the episode belongs to.
+        index: which episode of the batch, in ``[0, num_episodes)``.
+        max_steps: record the first ``max_steps`` steps only (default: the whole
+            500-step horizon).
+
+    Returns:
+        ``{label: trace}``, each trace a dict of numpy arrays over the steps ``t = 1..T``:
+        ``errors`` ``[T, 6]`` (``[u - v_x, v, w, phi, theta, psi]``), ``poles`` ``[T,
+        18]`` (s, DoF-major, as applied; None for a controller that is not a pole
+        set, e.g. the simulator's gains PID), ``wrench`` ``[T, 6]`` (the thrusters' delivered
+        wrench, N and N m), ``e_l2`` and ``success`` ``[T]``; and the floats ``dt`` (s),
+        ``success_threshold`` (chi), ``time_to_success`` (first success step from 1, -1 if
+        never), ``norm_return``.
+
+    Examples:
+        >>> from torchrl_bier.envs.baseline import fixed_pid_poles
+        >>> tr = episode_traces({"PID": fixed_pid_poles()}, scenario="s1", max_steps=20)
+        >>> tr["PID"]["errors"].shape, tr["PID"]["poles"].shape, tr["PID"]["wrench"].shape
+        ((20, 6), (20, 18), (20, 6))
+    """
+    from torchrl_bier.checks import check_int
+    from torchrl_bier.envs.factory import make_uuv_env
+    from torchrl_bier.envs.metrics import (
+        _pole_policy,
+        normalised_return,
+        scenario_seed,
+        time_to_success,
+    )
+    from torchrl_bier.envs.scenarios import get_scenario
+
+    check_int("num_episodes", num_episodes, minimum=1)
+    check_int("index", index, minimum=0, maximum=num_episodes - 1)
+    if max_steps is not None:
+        check_int("max_steps", max_steps, minimum=1)
+    name = get_scenario(scenario).name
+    traces = {}
+    for label, controller in controllers.items():
+        env_kwargs = {}
+        if isinstance(controller, tuple):
+            controller, env_kwargs = controller
+        env_kwargs = dict(env_kwargs)
+        env_factory = env_kwargs.pop("env_factory", None) or make_uuv_env
+        env = env_factory(
+            scenario,
+            num_envs=num_episodes,
+            seed=scenario_seed(seed, name),
+            terminate_on_success=False,
+            **env_kwargs,
+        )
+        policy = (
+            _pole_policy(controller, env)
+            if isinstance(controller, torch.Tensor)
+            else controller
+        )
+        keys = ("errors", "e_l2", "applied_wrench", "success")
+        rec: dict[str, list] = {k: [] for k in (*keys, "poles")}
+        horizon = int(env.base_env.max_episode_steps)
+        steps = horizon if max_steps is None else min(max_steps, horizon)
+        with torch.no_grad(), set_exploration_type(ExplorationType.DETERMINISTIC):
+            td = env.reset()
+            for _ in range(steps):
+                td = env.step(policy(td))
+                nxt = td.get("next")
+                for k in keys:
+                    rec[k].append(nxt.get(k)[index].reshape(-1).double())
+                obs = nxt.get("observation", None)
+                poles = None if obs is None else _applied_poles(env, obs[index])
+                if poles is not None:
+                    rec["poles"].append(poles)
+                td = env.step_mdp(td)
+        env.close()
+        stack = {k: torch.stack(v) for k, v in rec.items() if v}
+        e_l2, success = stack["e_l2"].reshape(-1), stack["success"].reshape(-1).bool()
+        traces[label] = {
+            "errors": stack["errors"].numpy(),
+            "poles": stack["poles"].numpy() if "poles" in stack else None,
+            "wrench": stack["applied_wrench"].numpy(),
+            "e_l2": e_l2.numpy(),
+            "success": success.numpy(),
+            "dt": float(env.base_env.dt),
+            "success_threshold": float(env.base_env.success_threshold),
+            "time_to_success": int(time_to_success(success)),
+            "norm_return": float(normalised_return(e_l2)),
+        }
+    return traces
+
+
+def fixed_pid_references(config: TrainConfig, *, num_episodes: int) -> dict[str, float]:
+    """The fixed PID's normalised return on the two kinds of episode a UUV run logs.
+
+    - ``"training"``: episodes like the run's training episodes (``config.scenario``,
+      ``config.uuv_task``, ending at success unless ``success_mode="continue"``; the
+      normalised return averaged over the steps until the end), the like of the
+      trainer's ``episode/norm_return``; ``num_episodes`` of them, seed
+      ``config.seed``;
+    - ``"evaluation"``: the episodes of the trainer's periodic evaluation
+      (``eval/norm_return_mean``: ``config.eval_episodes`` full-horizon ``"baseline"``
+      episodes, seed ``config.seed + 10000``, the paper's task constants), the same
+      episodes.
+
+    Examples:
+        >>> from torchrl_bier.training.config import get_preset, apply_overrides
+        >>> cfg = apply_overrides(get_preset("uuv-quick"), ["eval_episodes=2"])
+        >>> ref = fixed_pid_references(cfg, num_episodes=2)
+        >>> sorted(ref), ref["training"] < ref["evaluation"]  # it ends at success
+        (['evaluation', 'training'], True)
+    """
+    from torchrl_bier.envs.baseline import fixed_pid_poles
+    from torchrl_bier.envs.metrics import evaluate_controller
+
+    poles = fixed_pid_poles()
+    training = evaluate_controller(
+        poles,
+        scenario=config.scenario,
+        num_episodes=num_episodes,
+        seed=config.seed,
+        device=config.device,
+        task=config.uuv_task,
+        terminate_on_success=config.uuv_task.success_mode != "continue",
+    )
+    evaluation = evaluate_controller(
+        poles,
+        scenario="baseline",
+        num_episodes=config.eval_episodes,
+        seed=config.seed + 10_000,
+        device=config.device,
+    )
+    return {
+        "training": float(training["norm_return_mean"]),
+        "evaluation": float(evaluation["norm_return_mean"]),
+    }
 
 
 def policy_controller(actor, config: TrainConfig):

@@ -62,6 +62,7 @@ def plot_runs(
     reference: Mapping[str, float] | None = None,
     title: str | None = None,
     eval_metric: str | None = None,
+    eval_reference: Mapping[str, float] | None = None,
 ) -> str:
     """Plots one curve per label to ``out_path`` (PNG); returns the path.
 
@@ -75,6 +76,9 @@ def plot_runs(
         eval_metric: e.g. ``"eval/norm_return_mean"`` (the trainer's periodic Table-1
             evaluation): a second panel against environment steps, mean over the
             label's runs with min-max shaded; runs that did not log it are left out.
+        eval_reference: the dashed lines of the second panel (default: ``reference``'s),
+            e.g. the fixed PID's score on the episodes of the periodic evaluation when
+            ``reference`` holds its score on training episodes.
     """
     import matplotlib
 
@@ -131,7 +135,8 @@ def plot_runs(
             values = np.stack([v[:length] for _, v in series])
             ax_eval.plot(steps, values.mean(0), marker="o", label=label)
             ax_eval.fill_between(steps, values.min(0), values.max(0), alpha=0.25)
-        for label, value in (reference or {}).items():
+        eval_ref = reference if eval_reference is None else eval_reference
+        for label, value in (eval_ref or {}).items():
             ax_eval.axhline(value, linestyle="--", color="goldenrod", label=label)
         ax_eval.set_xlabel("environment steps")
         ax_eval.set_ylabel(eval_metric.split("/")[-1].replace("_", " "))
@@ -141,5 +146,130 @@ def plot_runs(
     fig.tight_layout()
     os.makedirs(os.path.dirname(os.path.abspath(out_path)), exist_ok=True)
     fig.savefig(out_path, dpi=120)
+    plt.close(fig)
+    return out_path
+
+
+#: Row labels of :func:`plot_episode`: the six tracked quantities and their error units.
+EPISODE_DOFS = (
+    ("surge u - v_x", "m/s", "N"),
+    ("sway v", "m/s", "N"),
+    ("heave w", "m/s", "N"),
+    ("roll phi", "rad", "N m"),
+    ("pitch theta", "rad", "N m"),
+    ("yaw psi", "rad", "N m"),
+)
+
+
+def plot_episode(
+    traces: Mapping[str, Mapping],
+    out_path: str,
+    *,
+    title: str | None = None,
+) -> str:
+    """Draws one episode for several controllers to ``out_path`` (PNG); returns the path.
+
+    One row per degree of freedom; columns: the error with the success band ``+-chi``,
+    the three pole time constants of that DoF's PID (log scale; a fixed PID's are flat
+    lines), and the wrench the thrusters delivered. A dotted vertical line marks each
+    controller's success step (the first step of ``success_steps`` consecutive in-band
+    steps), in its colour.
+
+    Args:
+        traces: ``{label: trace}`` from
+            :func:`~torchrl_bier.training.evaluation.episode_traces` (the same episode
+            for every controller).
+        out_path: the PNG to write (folders are created).
+        title: the figure's title (default: the controllers' scores).
+
+    Examples:
+        >>> import os, tempfile
+        >>> from torchrl_bier.envs.baseline import fixed_pid_poles
+        >>> from torchrl_bier.training.evaluation import episode_traces
+        >>> traces = episode_traces({"PID": fixed_pid_poles()}, scenario="s1", max_steps=20)
+        >>> out = plot_episode(traces, os.path.join(tempfile.mkdtemp(), "ep.png"))
+        >>> os.path.getsize(out) > 0
+        True
+    """
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from matplotlib.lines import Line2D
+    from matplotlib.patches import Patch
+    from matplotlib.ticker import FuncFormatter, LogLocator, NullFormatter
+
+    if not traces:
+        raise ValueError("traces must hold at least one controller, got none.")
+    fig, axes = plt.subplots(
+        len(EPISODE_DOFS), 3, figsize=(16, 15), sharex=True, squeeze=False
+    )
+    colours = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+    pole_styles = ("-", "--", ":")
+    chi = next(iter(traces.values()))["success_threshold"]
+    scores, handles = [], []
+    for c, (label, tr) in enumerate(traces.items()):
+        colour = colours[c % len(colours)]
+        dt = tr["dt"]
+        t = dt * np.arange(1, len(tr["e_l2"]) + 1)
+        tts = tr["time_to_success"]
+        scores.append(
+            f"{label}: normalised return {tr['norm_return']:.3f}, "
+            + (f"success at step {tts} ({tts * dt:.2f} s)" if tts > 0 else "no success")
+        )
+        no_poles = " (gains PID: no poles)" if tr["poles"] is None else ""
+        handles.append(Line2D([], [], color=colour, lw=2, label=label + no_poles))
+        for d in range(len(EPISODE_DOFS)):
+            ax_e, ax_p, ax_w = axes[d]
+            ax_e.plot(t, tr["errors"][:, d], color=colour, lw=1.2)
+            for j in range(3 if tr["poles"] is not None else 0):
+                ax_p.plot(
+                    t, tr["poles"][:, 3 * d + j], color=colour, ls=pole_styles[j], lw=1
+                )
+            ax_w.plot(t, tr["wrench"][:, d], color=colour, lw=1.0)
+            if tts > 0:
+                for ax in (ax_e, ax_p, ax_w):
+                    ax.axvline(tts * dt, color=colour, ls=":", lw=1.5)
+    for d, (name, unit, wrench_unit) in enumerate(EPISODE_DOFS):
+        ax_e, ax_p, ax_w = axes[d]
+        ax_e.axhspan(-chi, chi, color="green", alpha=0.15, lw=0)
+        ax_e.axhline(0.0, color="black", lw=0.6)
+        ax_e.set_ylabel(f"{name}\nerror ({unit})")
+        ax_p.set_yscale("log")
+        ax_p.yaxis.set_major_locator(LogLocator(subs=(1.0, 2.0, 5.0)))
+        ax_p.yaxis.set_major_formatter(FuncFormatter(lambda v, _: f"{v:g}"))
+        ax_p.yaxis.set_minor_formatter(NullFormatter())
+        ax_p.set_ylabel("time constant (s)")
+        ax_w.axhline(0.0, color="black", lw=0.6)
+        ax_w.set_ylabel(f"wrench ({wrench_unit})")
+        for ax in axes[d]:
+            ax.grid(alpha=0.3)
+    axes[0, 0].set_title(f"tracking error (green band: success, |e| <= {chi:g})")
+    axes[0, 1].set_title("the DoF's three PID poles (log scale)")
+    axes[0, 2].set_title("wrench delivered by the thrusters")
+    for ax in axes[-1]:
+        ax.set_xlabel("time (s)")
+    handles += [
+        Line2D([], [], color="grey", ls=ls, label=f"pole {j + 1}")
+        for j, ls in enumerate(pole_styles)
+    ]
+    handles += [
+        Patch(color="green", alpha=0.15, label="success band"),
+        Line2D([], [], color="grey", ls=":", lw=1.5, label="success step"),
+    ]
+    head = title or "one evaluation episode"
+    fig.suptitle(head + "\n" + "\n".join(scores), fontsize="large", y=0.995)
+    legend_top = 0.99 - 0.017 * (1 + len(scores))  # below the title's lines
+    fig.legend(
+        handles=handles,
+        loc="upper center",
+        ncol=len(handles),
+        frameon=False,
+        bbox_to_anchor=(0.5, legend_top),
+    )
+    fig.tight_layout()
+    fig.subplots_adjust(top=legend_top - 0.05)  # the axes' titles below the legend
+    os.makedirs(os.path.dirname(os.path.abspath(out_path)), exist_ok=True)
+    fig.savefig(out_path, dpi=100)
     plt.close(fig)
     return out_path
