@@ -286,7 +286,8 @@ def test_pickled_copy_forwards_and_refuses_loudly():
     # an owner-side error comes back to the writer; nothing of the batch is stored
     (status, name, msg), _ = _run_child(rb, _batch([1.0, float("nan")]))
     assert (status, name) == ("error", "ForwardedWriteError")
-    assert "non-finite reward" in msg and "nothing of the batch was stored" in msg
+    assert "failed in the owner" in msg and "non-finite reward" in msg
+    assert "nothing was stored" in msg  # BIER's own check, before any state changes
     # without the collectors' trajectory ids, the writer refuses before sending
     (status, name, msg), _ = _run_child(rb, _batch([1.0], traj=False))
     assert (status, name) == ("error", "ValueError") and "traj_ids" in msg

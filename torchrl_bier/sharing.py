@@ -156,6 +156,9 @@ class _WriteServer:
                 if self._closed:
                     return
                 continue
+            if self._closed:  # the wake-up connection of close()
+                conn.close()
+                return
             with self._lock:
                 self._connections.append(conn)
             threading.Thread(
@@ -211,6 +214,10 @@ class _WriteServer:
         if os.getpid() != self.pid:  # a forked copy: the socket is the owner's
             return
         self._closed = True
+        try:  # wakes the accept thread up (closing the socket alone may not)
+            Client(self.address, authkey=self.authkey).close()
+        except Exception:
+            pass
         try:
             self._listener.close()
         except OSError:
@@ -250,7 +257,7 @@ class _WriteClient:
         if status != "ok":
             raise ForwardedWriteError(
                 f"rb.{op} forwarded from pid {self.pid} failed in the owner "
-                f"(pid {self.owner_pid}), nothing of the batch was stored: {result}"
+                f"(pid {self.owner_pid}): {result}"
             )
         return result
 
