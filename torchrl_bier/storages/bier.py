@@ -15,7 +15,8 @@ for ``[num_envs, T]``, step ``t`` of all environments before step ``t + 1``.
 Trajectories are ``("collector", "traj_ids")`` when present, else each environment's
 stream split after ``("next", "done")`` and at ``"is_init"``. The admission state lives
 in the storage (docs/design-notes.md#storages-bier): extend the buffer from one process
-only.
+only (``BIERReplayBuffer`` forwards the writes of other processes, e.g. multi-process
+collectors' workers, to the one that shared it: :mod:`torchrl_bier.sharing`).
 
 Examples:
     >>> import torch
