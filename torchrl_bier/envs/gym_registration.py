@@ -1,13 +1,20 @@
 """Gymnasium registration of ``"torchrl_bier/RexROV2-v0"``.
 
-Gymnasium 1.x no longer loads ``gymnasium.envs`` entry points, so the registration runs
-when this module is imported (``import torchrl_bier.envs`` imports it). Without that
-import, Gymnasium's ``"module:id"`` form imports it for you::
+Gymnasium 1.x (every version this package allows) has no plugin loading: its
+``gymnasium/envs/registration.py`` reads no ``gymnasium.envs`` entry point (the plugin
+system of Gym 0.2x went in Gymnasium 1.0), so no installed package can register an id
+before it is imported, and ``gymnasium.make("torchrl_bier/RexROV2-v0")`` in a fresh
+interpreter raises ``NamespaceNotFound``. The registration runs when this module is
+imported (``import torchrl_bier`` and ``import torchrl_bier.envs`` import it); the form
+that works from a fresh interpreter is Gymnasium's ``"module:id"``, which imports the
+module first::
 
-    gymnasium.make("torchrl_bier.envs:torchrl_bier/RexROV2-v0", scenario="s4")
+    import gymnasium
+    env = gymnasium.make("torchrl_bier:torchrl_bier/RexROV2-v0", scenario="s4")
 
-:func:`register_envs` is idempotent and stays the entry point declared in
-``pyproject.toml`` for older Gymnasium versions.
+or, equivalently, ``import torchrl_bier`` and then ``gymnasium.make("torchrl_bier/RexROV2-v0")``
+(``gymnasium.register_envs(torchrl_bier)`` keeps linters from calling that import
+unused). :func:`register_envs` is idempotent.
 """
 
 from __future__ import annotations
