@@ -6,7 +6,7 @@ TorchRL's :class:`~torchrl.modules.TanhNormal` (``safe_tanh=True``, ``tanh_loc=F
 ``c = (high + low) / 2``, ``h = (high - low) / 2``, and scores it as
 
     log p(a) = sum_i [ log N(x_i; loc_i, scale_i) ] - sum_i [ 2 (log 2 - x_i -
-    softplus(-2 x_i)) + log |h_i| ].
+    softplus(-2 x_i)) + log abs(h_i) ].
 
 Building that distribution object is slow on a CPU (argument validation, transform
 objects; docs/benchmarks.md#figures-formerly-in-the-packages-docstrings); these

@@ -2,20 +2,21 @@
 
 ``o_t`` (paper eq. 20), in this order (see :data:`OBSERVATION_LAYOUT`):
 
-=========  =====
-=========================================================================== slice
-size   content =========  =====
-=========================================================================== 0:18
-18     ``a_{t-1}``: the 18 poles applied at the previous step (s) 18:21      3
-Euler angles ``phi, theta, psi`` (rad, wrapped) 21:24      3      linear body velocity
-``u, v, w`` (m/s) 24:27      3      angular body velocity ``p, q, r`` (rad/s)
-27:33      6      ``u_t``: the wrench the thrusters delivered over the last step (N, N
-m) 33:39      6      errors ``[u - v_x, v, w, phi, theta, psi]``
-39         1      ``e_L2`` = norm of the errors
-40         1      ``d_rate = (e_L2(t) - e_L2(t-1)) / dt`` (1/s; 0 at a reset)
-41         1      ``delta_chi`` = consecutive in-threshold steps / ``success_steps``,
-clipped to [0, 1] =========  =====
-===========================================================================
+=====  ====  ================================================================
+slice  size  content
+=====  ====  ================================================================
+0:18   18    ``a_{t-1}``: the 18 poles applied at the previous step (s)
+18:21  3     Euler angles ``phi, theta, psi`` (rad, wrapped)
+21:24  3     linear body velocity ``u, v, w`` (m/s)
+24:27  3     angular body velocity ``p, q, r`` (rad/s)
+27:33  6     ``u_t``: the wrench the thrusters delivered over the last step
+             (N, N m)
+33:39  6     errors ``[u - v_x, v, w, phi, theta, psi]``
+39     1     ``e_L2`` = norm of the errors
+40     1     ``d_rate = (e_L2(t) - e_L2(t-1)) / dt`` (1/s; 0 at a reset)
+41     1     ``delta_chi`` = consecutive in-threshold steps / ``success_steps``,
+             clipped to [0, 1]
+=====  ====  ================================================================
 
 Values are raw (as the paper lists them) by default. ``normalize=True`` maps the poles
 affinely to [-1, 1] and divides the wrench by the per-axis limits, so that every entry

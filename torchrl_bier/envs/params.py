@@ -133,7 +133,7 @@ class RexROV2Params:
         thruster_positions_flu: 6 thruster positions (m), FLU.
         thruster_rpy_deg: 6 thruster orientations (roll, pitch, yaw in degrees, R = Rz
             Ry Rx), thrust along the thruster's local +x.
-        rotor_constant: k in thrust = k |omega| omega.
+        rotor_constant: k in ``thrust = k |omega| omega``.
         thruster_time_constant: first-order rotor lag time constant (s).
         max_thrust: per-thruster thrust limit (N).
 

@@ -5,19 +5,20 @@ interval with probability proportional to its length (uniformly among them if al
 length 0), then a uniform value inside it. Orientation ranges apply to each of (phi,
 theta, psi) independently.
 
-=========  =====================
-================================================================ scenario   set point
-v_x (m/s)    current (v_c m/s; h_c, j_c rad) =========  =====================
-================================================================ train      [0.1, 0.5]
-v_c [0.1, 0.5]; h_c, j_c [-pi/4, pi/4] baseline   as train               as train
-s1         [0.1, 0.5]             none
-s2         [0.1, 0.5] (new draws) as train (new draws)
-s3         [0.5, 1.0]             as train
-s4         [0.1, 0.5]             v_c [0.5, 1.0]; h_c, j_c [-pi, -pi/2] U [pi/2, pi]
-s5         [0.5, 1.0]             as s4
-s6         [0.5, 1.0]             as s4, then at a step in [100, 400] a jump to new s4
-values =========  =====================
-================================================================
+========  ======================  ============================================
+scenario  set point v_x (m/s)     current (v_c m/s; h_c, j_c rad)
+========  ======================  ============================================
+train     [0.1, 0.5]              v_c [0.1, 0.5]; h_c, j_c [-pi/4, pi/4]
+baseline  as train                as train
+s1        [0.1, 0.5]              none
+s2        [0.1, 0.5] (new draws)  as train (new draws)
+s3        [0.5, 1.0]              as train
+s4        [0.1, 0.5]              v_c [0.5, 1.0]; h_c, j_c [-pi, -pi/2] U
+                                  [pi/2, pi]
+s5        [0.5, 1.0]              as s4
+s6        [0.5, 1.0]              as s4, then at a step in [100, 400] a jump to
+                                  new s4 values
+========  ======================  ============================================
 
 The initial orientation is drawn in [-pi/4, pi/4] per angle for every scenario (the
 paper states it for training and does not change it for evaluation).
@@ -191,7 +192,7 @@ TABLE_SCENARIOS = tuple(name for name in SCENARIOS if name != "train")
 
 
 def get_scenario(scenario: str | Scenario) -> Scenario:
-    """A :class:`Scenario` by name (``"train"``, ``"baseline"``, ``"s1"``..``"s6"``) or as given.
+    """A :class:`Scenario` by name (``"train"``, ``"baseline"``, ``"s1"`` .. ``"s6"``) or as given.
 
     Examples:
         >>> get_scenario("s3").setpoint

@@ -72,7 +72,7 @@ class UUVTaskConfig:
             1`` (e.g. the agent's 0.99): ``C1 sum_{k=1..n} gamma^k``, what a critic with
             that discount would assign to perfect tracking until the horizon (at most
             ``C1 gamma / (1 - gamma)``: a target of lower variance than ``C1 x n``).
-        success_threshold: chi, bound on every |e_i| (0.05; absolute, in m/s and rad).
+        success_threshold: chi, bound on every ``|e_i|`` (0.05; absolute, in m/s and rad).
         success_steps: consecutive in-threshold steps for success (100).
         max_episode_steps: truncation horizon (500 steps = 25 s).
         control_dt: control step (0.05 s).
