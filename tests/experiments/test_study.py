@@ -76,7 +76,7 @@ def test_the_grids_are_the_issue_s():
 
 
 @pytest.mark.parametrize("name", sorted(study.STUDIES))
-def test_every_run_is_a_valid_command_of_the_real_cli(name):
+def test_every_run_is_a_valid_command_of_the_real_cli(name, tmp_path):
     """Each run's command parses with the real ``torchrl-bier`` parser and gives the intended
     config."""
     from torchrl_bier.cli import build_parser
@@ -118,16 +118,27 @@ def test_every_run_is_a_valid_command_of_the_real_cli(name):
         out="x", base=[], terminate_on_success=True, scenarios=("train",)
     )
     args = build_parser().parse_args(pid)
-    assert args.fixed_pid and args.terminate_on_success and args.scenarios == "train"
-    one = study.evaluate_command(out="x", base=[], checkpoint="c.pt", label="SAC+BIER")
+    assert args.fixed_pid and args.terminate_on_success and args.scenarios == ["train"]
+    table1 = study.evaluate_command(out="x", base=[], simulator_pid=True)
+    assert build_parser().parse_args(table1).simulator_pid
+    ckpt = tmp_path / "c.pt"  # the CLI checks that the checkpoint exists
+    ckpt.touch()
+    one = study.evaluate_command(
+        out="x", base=[], checkpoint=str(ckpt), label="SAC+BIER"
+    )
     args = build_parser().parse_args(one)
     assert (args.checkpoint, args.label, args.episodes, args.seed) == (
-        ["c.pt"],
+        [str(ckpt)],
         "SAC+BIER",
         500,
         study.UUV_EVAL_SEED,
     )
-    assert args.scenarios == "baseline,s1,s2,s3,s4,s5,s6"
+    assert args.scenarios == ["baseline", "s1", "s2", "s3", "s4", "s5", "s6"]
+    assert args.which == "last"
+    best = study.evaluate_command(
+        out="x", base=[], checkpoint=str(ckpt), label="SAC+BIER", which="best"
+    )
+    assert build_parser().parse_args(best).which == "best"
 
 
 def test_the_command_line_lists_and_dry_runs(capsys):
