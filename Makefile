@@ -9,7 +9,7 @@ VENV   ?= .venv
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed
 
-.PHONY: demo test test-compat compat-lock lint bench clean
+.PHONY: demo test test-compat compat-lock lint docs bench clean
 
 $(STAMP): pyproject.toml requirements/lock.txt
 	$(PYTHON) -m venv $(VENV)
@@ -29,12 +29,25 @@ test-compat:
 compat-lock:
 	PYTHON=$(PYTHON) bash tools/test_compat.sh lock
 
+# the API reference from the docstrings (Sphinx, docs/api/), HTML under build/docs/api;
+# warnings are errors, so a docstring that does not render fails
+SPHINXOPTS ?= -W --keep-going
+$(VENV)/.docs-installed: $(STAMP)
+	$(PY) -m pip install --quiet -c requirements/lock.txt -e ".[docs]"
+	touch $@
+
+docs: $(VENV)/.docs-installed
+	rm -rf docs/api/generated
+	$(PY) -m sphinx -b html -q $(SPHINXOPTS) docs/api build/docs/api
+	@echo "API reference: build/docs/api/index.html"
+
 lint: $(STAMP)
 	$(VENV)/bin/ruff check .
 	$(VENV)/bin/ruff format --check .
 
 bench: $(STAMP)
 	OMP_NUM_THREADS=1 $(PY) benchmarks/bench_buffers.py
+	OMP_NUM_THREADS=1 $(PY) benchmarks/bench_prefetch.py
 	OMP_NUM_THREADS=1 $(PY) benchmarks/bench_env.py
 	OMP_NUM_THREADS=1 $(PY) benchmarks/bench_dynamics.py
 	OMP_NUM_THREADS=1 $(PY) benchmarks/bench_sac_update.py

@@ -99,10 +99,9 @@ def test_the_wheel_holds_nothing_but_the_package_and_declares_its_entry_points(
         top
     )  # no tests/, experiments/
     assert "torchrl-bier = torchrl_bier.cli:main" in entry_points
-    assert (
-        "[gymnasium.envs]" in entry_points
-        and "torchrl_bier.envs.gym_registration:register_envs" in entry_points
-    )
+    # no gymnasium.envs entry point: Gymnasium 1.x loads none (the package registers its
+    # id on import; torchrl_bier/envs/gym_registration.py)
+    assert "[gymnasium.envs]" not in entry_points
 
 
 # ----------------------------------------------------------------- dependency contract
