@@ -42,6 +42,13 @@ SUBSET=(
     tests/training/test_config.py
     tests/training/test_trainer.py
 )
+# less three long property and convergence checks of the vehicle's own maths (about a quarter of
+# the subset's time), which depend on none of them
+SKIP=(
+    --deselect tests/envs/test_rexrov2_env.py::test_default_substeps_converge
+    --deselect tests/envs/test_rexrov2_env.py::test_no_nan_for_any_action_and_current
+    --deselect tests/envs/test_factory.py::test_any_poles_in_bounds_keep_the_stack_finite
+)
 
 if ! "$UV" --version 2>/dev/null | grep -q " $UV_VERSION"; then
     rm -rf "$ROOT/tools"
@@ -76,5 +83,5 @@ for end in oldest newest; do
     versions=$("$venv/bin/python" -c 'import importlib.metadata as m; print(", ".join(f"{n} {m.version(n)}" for n in ("torch", "torchrl", "tensordict", "gymnasium", "mujoco", "numpy", "omegaconf")))')
     # (pytest's summary, with its own time, stays the run's last line)
     echo "== compat $end: $versions; installed in $((SECONDS - start)) s"
-    OMP_NUM_THREADS=1 "$venv/bin/python" -m pytest -q -p no:cacheprovider "${PARALLEL[@]}" "${SUBSET[@]}"
+    OMP_NUM_THREADS=1 "$venv/bin/python" -m pytest -q -p no:cacheprovider "${PARALLEL[@]}" "${SUBSET[@]}" "${SKIP[@]}"
 done
