@@ -30,7 +30,7 @@ import os
 import torch
 
 from torchrl_bier.envs import evaluate_controller, fixed_pid_poles, make_uuv_env
-from torchrl_bier.envs.pid import residual_poles
+from torchrl_bier.envs.pid import RESIDUAL_ACTION_DIMS, residual_poles
 from torchrl_bier.training.checkpoint import load_policy
 from torchrl_bier.training.evaluation import deterministic
 from torchrl_bier.training.tasks import uuv_env_kwargs
@@ -69,7 +69,7 @@ def learned_poles(
     a = torch.stack(actions)
     pid = env.transform[0]
     lo, hi = pid.config.tau_min, pid.config.tau_max
-    if cfg.action_mode == "residual":
+    if cfg.action_mode in RESIDUAL_ACTION_DIMS:
         poles = residual_poles(
             a,
             pid.base_poles.to(a.dtype),

@@ -1,0 +1,123 @@
+"""The learning pilot's table: each cell of ``uuv-learning-pilot`` against its control cell.
+
+The control is ``uuv-objective-k15``'s BIER (terminal_value, residual poles, kappa = ln 1.5, the
+same 64,000-step command); each pilot cell changes one thing (``experiments/runner/grids.py``,
+``LEARNING_PILOT_VARIANTS``). Per run: the periodic deterministic evaluation (32 ``baseline``
+episodes, seed + 10,000) first / best / last and its least-squares slope per 10,000 steps, the
+critic's RMS TD error at the end (``sqrt(2 loss_qvalue)``, also divided by ``C1`` so that a
+rescaled reward compares), mean |a| of the final policy over one ``baseline`` episode (where the
+checkpoint is still on this machine), and Table 1 (500 episodes per scenario, seed 2023) minus the
+fixed PID's on the same episodes. Writes ``docs/results/uuv-learning-pilot/pilot.md``::
+
+    OMP_NUM_THREADS=1 .venv/bin/python experiments/learning_pilot.py
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+import sys
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+import pilot_diagnostics  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[1]
+RESULTS = ROOT / "docs" / "results"
+STUDY, CONTROL = "uuv-learning-pilot", "uuv-objective-k15"
+SCENARIOS = ("baseline", "s1", "s2", "s3", "s4", "s5", "s6")
+
+
+def _table1(folder: Path) -> dict[str, float]:
+    path = folder / "table1.csv"
+    if not path.is_file():
+        return {}
+    with open(path) as f:
+        rows = list(csv.DictReader(f))
+    out: dict[str, float] = {}
+    for (
+        r
+    ) in rows:  # the first controller of the table (the PID's folder also has others)
+        if r["controller"] == rows[0]["controller"]:
+            out[r["scenario"]] = float(r["norm_return_mean"])
+    return out
+
+
+def _slope(points: list[tuple[float, float]]) -> float:
+    if len(points) < 2:
+        return math.nan
+    xs, ys = [p[0] for p in points], [p[1] for p in points]
+    mx, my = sum(xs) / len(xs), sum(ys) / len(ys)
+    sxx = sum((x - mx) ** 2 for x in xs)
+    return 1e4 * sum((x - mx) * (y - my) for x, y in zip(xs, ys, strict=True)) / sxx
+
+
+def rows_of(study: str, labels: list[str] | None = None) -> list[dict]:
+    pid = _table1(RESULTS / study / "fixed-pid")
+    out = []
+    for row in pilot_diagnostics.diagnose(
+        str(RESULTS), str(ROOT / "runs" / "studies"), study
+    ):
+        if labels is not None and row["run"] not in labels:
+            continue
+        folder = RESULTS / study / row["run"]
+        cfg = json.loads((folder / "config.json").read_text())
+        c1 = cfg["uuv_task"]["reward_scale"]
+        ev = pilot_diagnostics._csv(
+            str(folder / "logs/scalars/eval/norm_return_mean.csv")
+        )
+        t1 = _table1(folder)
+        row.update(
+            study=study,
+            slope=_slope(ev),
+            td_rms_per_c1=row["td_rms_last"] / c1,
+            minus_pid={s: t1[s] - pid[s] for s in SCENARIOS if s in t1 and s in pid},
+        )
+        out.append(row)
+    return out
+
+
+def markdown(rows: list[dict]) -> str:
+    head = " | ".join(SCENARIOS)
+    lines = [
+        "| run | eval first / best / last | slope per 10k steps | RMS TD error (/ C1) "
+        f"| mean abs(a) | Table 1 - PID: {head} |",
+        "|---|---|---:|---:|---:|" + "---:|" * len(SCENARIOS),
+    ]
+    for r in rows:
+        act = f"{r['mean_abs_action']:.3f}" if "mean_abs_action" in r else "—"
+        diffs = " | ".join(
+            f"{r['minus_pid'][s]:+.3f}" if s in r["minus_pid"] else "—"
+            for s in SCENARIOS
+        )
+        lines.append(
+            f"| {r['run']} | {r['eval_first']:.3f} / {r['eval_best']:.3f} / "
+            f"{r['eval_last']:.3f} | {r['slope']:+.4f} | {r['td_rms_last']:.1f} "
+            f"({r['td_rms_per_c1']:.2f}) | {act} | {diffs} |"
+        )
+    return "\n".join(lines) + "\n"
+
+
+def main() -> None:
+    import torch
+
+    torch.set_num_threads(1)
+    control = rows_of(CONTROL, ["uuv-bier-seed0", "uuv-bier-seed1"])
+    pilot = rows_of(STUDY)
+    text = (
+        "# The learning pilot (uuv-learning-pilot) against its control (uuv-objective-k15 BIER)\n\n"
+        "Written by `python experiments/learning_pilot.py` from the committed results (the "
+        "mean abs(a) column needs the run's checkpoint, kept only on the machine that trained "
+        "it). The PID's periodic-evaluation score on the same 32 episodes is "
+        f"{pilot[0]['pid_same_episodes'] if pilot else math.nan:.3f} (seed 10,000) and "
+        f"{pilot[-1]['pid_same_episodes'] if pilot else math.nan:.3f} (the last run's seed).\n\n"
+        + markdown(control + pilot)
+    )
+    out = RESULTS / STUDY / "pilot.md"
+    out.write_text(text)
+    print(text)
+
+
+if __name__ == "__main__":
+    main()
