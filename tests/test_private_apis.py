@@ -382,6 +382,29 @@ def test_replay_buffer_write_count_reads_the_writer_write_count():
     ), broken(api, "RoundRobinWriter no longer has it as a property")
 
 
+def test_sample_draws_through_the_sample_hook():
+    api = "ReplayBuffer._sample (prefetch.py: PrefetchedSampling overrides it)"
+    require(TensorDictReplayBuffer, "_sample", api)
+    calls = []
+
+    class Spy(TensorDictReplayBuffer):
+        def _sample(self, batch_size):
+            calls.append(batch_size)
+            return super()._sample(batch_size)
+
+    rb = Spy(storage=LazyTensorStorage(8), batch_size=3)
+    rb.extend(td_rows(5))
+    data, info = rb._sample(2)
+    assert data.shape == (2,) and "index" in info, broken(
+        api, "it no longer returns (data, info) with the drawn index"
+    )
+    calls.clear()
+    batch = rb.sample()
+    assert calls == [3] and batch.shape == (3,), broken(
+        api, "sample() no longer draws through self._sample(batch_size)"
+    )
+
+
 # ------------------------------------------------------------------- PrioritizedSampler
 def test_prioritized_sampler_trees_and_state_attributes():
     where = "(samplers/prioritized.py: TensorStatePrioritizedSampler)"

@@ -29,9 +29,17 @@ import dataclasses
 from typing import Any
 
 import torch
-from torchrl.data import LazyTensorStorage, RandomSampler, TensorDictReplayBuffer
+from torchrl.data import (
+    FlatStorageCheckpointer,
+    LazyTensorStorage,
+    RandomSampler,
+    StorageCheckpointerBase,
+    TensorDictReplayBuffer,
+    Transition,
+)
 
 from torchrl_bier.checks import check_int, check_number
+from torchrl_bier.prefetch import PrefetchedSampling
 from torchrl_bier.samplers import BIERSampler, CombinedSampler
 from torchrl_bier.samplers.prioritized import TensorStatePrioritizedSampler
 from torchrl_bier.sharing import ProcessOwnedBuffer
@@ -50,10 +58,176 @@ __all__ = [
     "TensorStatePrioritizedSampler",  # defined in torchrl_bier.samplers.prioritized
     "make_replay_buffer",
     "REPLAY_BUFFER_KINDS",
+    "TORCHRL_KEYWORDS",
 ]
 
 #: The kinds :func:`make_replay_buffer` builds.
 REPLAY_BUFFER_KINDS = ("bier", "b1", "b2", "cer", "uniform", "per")
+
+
+#: How :class:`BIERReplayBuffer`, :class:`CERReplayBuffer` and :func:`make_replay_buffer`
+#: treat each keyword of TorchRL's ``ReplayBuffer`` and ``TensorDictReplayBuffer``
+#: constructors (docs/design-notes.md#replay-buffers):
+#:
+#: - ``"built"``: the class builds it (a ``TypeError`` names the keyword);
+#: - ``"own"``: handled by the class (``prefetch`` never reaches TorchRL:
+#:   :mod:`torchrl_bier.prefetch`; ``compilable`` also goes to the storage and writer);
+#: - ``"checked"``: passed on where the buffer's semantics hold, refused with a
+#:   ``ValueError`` naming the keyword and the reason elsewhere;
+#: - ``"passed"``: passed on unchanged.
+#:
+#: tests/test_replay_buffer_constructor.py fails when TorchRL's signatures hold a keyword
+#: that is not here.
+TORCHRL_KEYWORDS: dict[str, str] = {
+    "storage": "built",
+    "sampler": "built",
+    "writer": "built",
+    "batch_size": "own",
+    "generator": "own",
+    "prefetch": "own",
+    "compilable": "own",
+    "checkpointer": "checked",
+    "dim_extend": "checked",
+    "sample_unit": "checked",
+    "consume_after_n_samples": "checked",
+    "collate_fn": "passed",
+    "pin_memory": "passed",
+    "transform": "passed",
+    "transform_factory": "passed",
+    "priority_key": "passed",
+    "shared": "passed",
+    "delayed_init": "passed",
+    "service_backend": "passed",
+    "service_backend_options": "passed",
+    "transport": "passed",
+    "transport_options": "passed",
+}
+_BUILT = {key for key, how in TORCHRL_KEYWORDS.items() if how == "built"}
+
+# why each buffer's semantics rule out a keyword's value (the messages below)
+_LAYOUT = {
+    "BIERReplayBuffer": (
+        "BIER's storage holds two memories, B1 every stride-th step of each trajectory, "
+        "the environments of a batch interleaved"
+    ),
+    "CERReplayBuffer": (
+        "CER's storage holds a [num_envs, T] batch time-major, the environments interleaved"
+    ),
+}
+_PIECES = {
+    "BIERReplayBuffer": {
+        "storage": "BIERStorage",
+        "sampler": "BIERSampler",
+        "writer": "BIERWriter",
+    },
+    "CERReplayBuffer": {
+        "storage": "LazyTensorStorage",
+        "sampler": "CombinedSampler",
+        "writer": "FlatteningWriter",
+    },
+}
+
+
+def _checked_checkpointer(name: str, checkpointer):
+    if checkpointer is None:
+        return None
+    if not isinstance(checkpointer, StorageCheckpointerBase) and callable(checkpointer):
+        checkpointer = (
+            checkpointer()
+        )  # TorchRL documents factories; its setter stores them
+    if not isinstance(checkpointer, StorageCheckpointerBase):
+        raise TypeError(
+            f"{name}: checkpointer must be a TorchRL StorageCheckpointerBase (or a callable "
+            f"returning one), got {type(checkpointer).__name__}."
+        )
+    if isinstance(checkpointer, FlatStorageCheckpointer):
+        raise ValueError(
+            f"{name} got checkpointer={type(checkpointer).__name__}(): TorchRL's "
+            "FlatStorageCheckpointer and its subclasses (NestedStorageCheckpointer, "
+            "H5StorageCheckpointer) save a row's ('next', ...) entries as the next row's, "
+            f"which holds only for rows stored one trajectory after the other; "
+            f"{_LAYOUT.get(name, _LAYOUT['CERReplayBuffer'])}, so the loaded rows would "
+            "differ. Pass None (TorchRL's TensorStorageCheckpointer, which saves the rows "
+            "as they are) or another checkpointer."
+        )
+    return checkpointer
+
+
+def _torchrl_kwargs(
+    name: str,
+    kwargs: dict[str, Any],
+    *,
+    batch_size,
+    generator,
+    accepts: str,
+) -> dict[str, Any]:
+    """Checks the TorchRL keywords of a constructor; returns what TensorDictReplayBuffer gets.
+
+    ``accepts`` names the constructor's own keywords for the unknown-keyword message.
+    """
+    unknown = sorted(set(kwargs) - set(TORCHRL_KEYWORDS))
+    if unknown:
+        raise TypeError(
+            f"{name} got unexpected keyword argument(s) {unknown}; it takes {accepts} and "
+            f"TorchRL's replay-buffer keywords {sorted(set(TORCHRL_KEYWORDS) - _BUILT)}."
+        )
+    built = sorted(set(kwargs) & _BUILT)
+    if built:
+        pieces = _PIECES.get(name)
+        what = (
+            ", ".join(f"{key}={pieces[key]}" for key in built)
+            if pieces
+            else ", ".join(built)
+        )
+        raise TypeError(
+            f"{name} builds its own {' and '.join(built)} ({what}), so it takes no "
+            f"{built[0]}= argument. To combine other pieces, build "
+            "torchrl.data.TensorDictReplayBuffer(storage=..., sampler=..., writer=...) from "
+            "torchrl_bier's storages, samplers and writers."
+        )
+    out = dict(kwargs)
+    if batch_size is not None:
+        batch_size = check_int("batch_size", batch_size, minimum=1)
+    out["batch_size"] = batch_size
+    out["generator"] = generator
+    layout = _LAYOUT.get(name, _LAYOUT["CERReplayBuffer"])
+    if out.get("dim_extend") not in (None, 0):
+        raise ValueError(
+            f"{name} got dim_extend={out['dim_extend']!r}: it stores single transitions in "
+            "a flat storage and reads the time steps along the last dimension of a "
+            "[num_envs, T] batch (dim_extend=0); dim_extend > 0 would transpose the batch "
+            "and swap its time steps and environments."
+        )
+    sample_unit = out.get("sample_unit")
+    if sample_unit is not None:
+        if type(sample_unit) is not Transition:
+            raise ValueError(
+                f"{name} got sample_unit={type(sample_unit).__name__}(...): TorchRL's sample "
+                "units expand each drawn row into the rows next to it in the storage, "
+                f"taken for one trajectory, and {layout}. Pass None or Transition() (one row "
+                "per draw)"
+                + (
+                    "; BIER draws runs of one trajectory itself (recency='sequences')."
+                    if name == "BIERReplayBuffer"
+                    else "."
+                )
+            )
+    if out.get("consume_after_n_samples") is not None:
+        raise ValueError(
+            f"{name} got consume_after_n_samples={out['consume_after_n_samples']!r}: TorchRL "
+            "consumes sampled rows only through its RandomSampler or ConsumingSampler, and "
+            "a row removed after n draws would leave the buffer's own rules "
+            + (
+                "(B1's and B2's admission decides which rows stay, and for how long)."
+                if name == "BIERReplayBuffer"
+                else "(CER forces every new step into the batches after an extend)."
+                if name == "CERReplayBuffer"
+                else "(FlatteningWriter places every batch time-major, whatever was consumed)."
+            )
+        )
+    if "checkpointer" in out:
+        out["checkpointer"] = _checked_checkpointer(name, out["checkpointer"])
+    return out
 
 
 def _bier_settings(
@@ -65,16 +239,39 @@ def _bier_settings(
         raise TypeError(
             f"settings must be a BIERSettings, got {type(settings).__name__}."
         )
-    unknown = sorted(set(overrides) - set(BIERSettings.__dataclass_fields__))
-    if unknown:
-        raise TypeError(
-            f"BIERReplayBuffer got unexpected keyword argument(s) {unknown}; BIER's settings are "
-            f"{sorted(BIERSettings.__dataclass_fields__)}."
-        )
     return dataclasses.replace(settings, **overrides) if overrides else settings
 
 
-class BIERReplayBuffer(ProcessOwnedBuffer, TensorDictReplayBuffer):
+def _prefetch_needs_batch_size(name: str, prefetch, batch_size) -> None:
+    if prefetch and batch_size is None:
+        raise ValueError(
+            f"{name} got prefetch={prefetch} and batch_size=None: batches drawn ahead need "
+            "their size in advance; pass batch_size=."
+        )
+
+
+def _buffer_repr(rb) -> str:
+    """A buffer's repr: its pieces (once initialized), then its sampling settings."""
+    if rb.initialized:
+        fields = [
+            f"storage={rb.storage}",
+            f"sampler={rb.sampler}",
+            f"writer={rb.writer}",
+        ]
+        if len(rb.transform):
+            fields.append(f"transform={rb.transform}")
+    else:  # delayed_init: the pieces are built at the first use
+        fields = ["storage=None", "sampler=None", "writer=None"]
+    fields += [
+        f"batch_size={rb.batch_size}",
+        f"prefetch={rb.prefetch}",
+        f"shared={rb.shared}",
+    ]
+    body = ",\n".join("    " + field.replace("\n", "\n    ") for field in fields)
+    return f"{type(rb).__name__}(\n{body})"
+
+
+class BIERReplayBuffer(ProcessOwnedBuffer, PrefetchedSampling, TensorDictReplayBuffer):
     """A BIER replay buffer with the paper's defaults (a ``TensorDictReplayBuffer``).
 
     Storage :class:`~torchrl_bier.storages.BIERStorage`, sampler
@@ -88,19 +285,32 @@ class BIERReplayBuffer(ProcessOwnedBuffer, TensorDictReplayBuffer):
         memories (str): ``"both"`` (default), ``"sequential"`` (B1 only), ``"optimistic"``.
         settings (BIERSettings, optional): every storage and sampler setting (the paper's).
         reward_key (NestedKey): the reward B2 reads. Defaults to ``("next", "reward")``.
-        batch_size (int): default ``rb.sample()`` size. Defaults to 256.
+        batch_size (int, optional): default ``rb.sample()`` size (``None``: give it to
+            ``sample``). Defaults to 256.
         generator, device: the buffer's ``torch.Generator`` (optional); storage device.
-        **overrides: ``BIERSettings`` fields (``recency=``, ``sequence_length=``, ...)
-            applied on top of ``settings``.
+        prefetch (int, optional): batches drawn ahead in a background thread, dropped
+            at every write so that they never predate it (:mod:`torchrl_bier.prefetch`).
+        **kwargs: ``BIERSettings`` fields (``recency=``, ``sequence_length=``, ...)
+            applied on top of ``settings``, and TorchRL's ``TensorDictReplayBuffer``
+            keywords (``transform``, ``pin_memory``, ``checkpointer``, ``shared``,
+            ``compilable``, ``delayed_init``, ...: :data:`TORCHRL_KEYWORDS` says how each
+            is treated). A ``transform`` applies to what ``sample`` returns and its
+            inverse to what ``extend`` stores, as in TorchRL: B2 compares the reward as
+            stored (after the inverse).
 
     Raises:
-        TypeError: ``settings`` is not a ``BIERSettings``, or an unknown override.
+        TypeError: ``settings`` is not a ``BIERSettings``, an unknown keyword, or
+            ``storage`` / ``sampler`` / ``writer`` (the class builds them).
+        ValueError: a TorchRL keyword whose value BIER's semantics rule out (the
+            message says why): ``dim_extend > 0``, a ``sample_unit`` other than
+            ``Transition()``, ``consume_after_n_samples``, a checkpointer that rebuilds
+            rows from their neighbours (``FlatStorageCheckpointer`` and subclasses).
 
     Examples:
         >>> import torch
         >>> from tensordict import TensorDict
         >>> from torchrl_bier.replay_buffers import BIERReplayBuffer
-        >>> rb = BIERReplayBuffer(sequential_capacity=10_000, batch_size=64)
+        >>> rb = BIERReplayBuffer(sequential_capacity=10_000, batch_size=64, prefetch=2)
         >>> _ = rb.extend(TensorDict({("next", "reward"): torch.randn(500, 1)}, [500]))
         >>> rb.sample()["memory"].bincount().tolist(), rb.settings.recency
         ([32, 32], 'sequences')
@@ -113,32 +323,49 @@ class BIERReplayBuffer(ProcessOwnedBuffer, TensorDictReplayBuffer):
         memories: str = "both",
         settings: BIERSettings | None = None,
         reward_key=REWARD_KEY,
-        batch_size: int = BIER_DEFAULTS.batch_size,
+        batch_size: int | None = BIER_DEFAULTS.batch_size,
         generator: torch.Generator | None = None,
         device: torch.device | str = "cpu",
-        **overrides: Any,
+        prefetch: int | None = None,
+        **kwargs: Any,
     ) -> None:
-        batch_size = check_int("batch_size", batch_size, minimum=1)
+        fields = BIERSettings.__dataclass_fields__
+        overrides = {key: kwargs.pop(key) for key in list(kwargs) if key in fields}
+        torchrl_kwargs = _torchrl_kwargs(
+            "BIERReplayBuffer",
+            kwargs,
+            batch_size=batch_size,
+            generator=generator,
+            accepts=(
+                "sequential_capacity, memories, settings, reward_key, device, prefetch, "
+                f"BIER's settings {sorted(fields)}"
+            ),
+        )
         settings = _bier_settings(settings, overrides)
+        self._setup_prefetch(prefetch)
+        _prefetch_needs_batch_size("BIERReplayBuffer", prefetch, batch_size)
+        compilable = bool(torchrl_kwargs.get("compilable"))
         storage = BIERStorage(
             sequential_capacity=sequential_capacity,
             memories=memories,
             reward_key=reward_key,
             device=device,
+            compilable=compilable,
             **settings.storage_kwargs(),
         )
-        sampler = BIERSampler(**settings.sampler_kwargs())
         super().__init__(
             storage=storage,
-            sampler=sampler,
-            writer=BIERWriter(),
-            batch_size=batch_size,
-            generator=generator,
+            sampler=BIERSampler(**settings.sampler_kwargs()),
+            writer=BIERWriter(compilable=compilable),
+            **torchrl_kwargs,
         )
         self.settings = settings
 
+    def __repr__(self) -> str:
+        return _buffer_repr(self)
 
-class CERReplayBuffer(ProcessOwnedBuffer, TensorDictReplayBuffer):
+
+class CERReplayBuffer(ProcessOwnedBuffer, PrefetchedSampling, TensorDictReplayBuffer):
     """A Combined Experience Replay buffer (Zhang & Sutton 2017), the paper's baseline.
 
     A :class:`~torchrl.data.TensorDictReplayBuffer` over a
@@ -149,9 +376,21 @@ class CERReplayBuffer(ProcessOwnedBuffer, TensorDictReplayBuffer):
 
     Keyword Args:
         capacity (int): rows kept (FIFO). Defaults to 1,000,000.
-        batch_size (int): default ``rb.sample()`` size. Defaults to 256.
+        batch_size (int, optional): default ``rb.sample()`` size (``None``: give it to
+            ``sample``). Defaults to 256.
         generator (torch.Generator, optional): the buffer's random generator.
         device: storage device. Defaults to ``"cpu"``.
+        prefetch (int, optional): batches drawn ahead in a background thread, dropped
+            at every write, so every new step still reaches a batch after an ``extend``
+            (:mod:`torchrl_bier.prefetch`).
+        **kwargs: TorchRL's ``TensorDictReplayBuffer`` keywords (:data:`TORCHRL_KEYWORDS`
+            says how each is treated).
+
+    Raises:
+        TypeError: an unknown keyword (BIER's settings belong to
+            :class:`BIERReplayBuffer`), or ``storage`` / ``sampler`` / ``writer``.
+        ValueError: a TorchRL keyword whose value CER's semantics rule out (as for
+            :class:`BIERReplayBuffer`).
 
     Examples:
         >>> import torch
@@ -168,26 +407,39 @@ class CERReplayBuffer(ProcessOwnedBuffer, TensorDictReplayBuffer):
         self,
         *,
         capacity: int = BIER_DEFAULTS.cer_capacity,
-        batch_size: int = BIER_DEFAULTS.batch_size,
+        batch_size: int | None = BIER_DEFAULTS.batch_size,
         generator: torch.Generator | None = None,
         device: torch.device | str = "cpu",
+        prefetch: int | None = None,
+        **kwargs: Any,
     ) -> None:
         capacity = check_int("capacity", capacity, minimum=1)
-        batch_size = check_int("batch_size", batch_size, minimum=1)
-        super().__init__(
-            storage=LazyTensorStorage(capacity, device=device),
-            sampler=CombinedSampler(),
-            writer=FlatteningWriter(),
+        torchrl_kwargs = _torchrl_kwargs(
+            "CERReplayBuffer",
+            kwargs,
             batch_size=batch_size,
             generator=generator,
+            accepts="capacity, device, prefetch (BIER's settings belong to BIERReplayBuffer)",
         )
+        self._setup_prefetch(prefetch)
+        _prefetch_needs_batch_size("CERReplayBuffer", prefetch, batch_size)
+        compilable = bool(torchrl_kwargs.get("compilable"))
+        super().__init__(
+            storage=LazyTensorStorage(capacity, device=device, compilable=compilable),
+            sampler=CombinedSampler(),
+            writer=FlatteningWriter(compilable=compilable),
+            **torchrl_kwargs,
+        )
+
+    def __repr__(self) -> str:
+        return _buffer_repr(self)
 
 
 def make_replay_buffer(
     kind: str,
     *,
     capacity: int = BIER_DEFAULTS.sequential_capacity,
-    batch_size: int = BIER_DEFAULTS.batch_size,
+    batch_size: int | None = BIER_DEFAULTS.batch_size,
     generator: torch.Generator | None = None,
     device: torch.device | str = "cpu",
     **kwargs: Any,
@@ -205,14 +457,18 @@ def make_replay_buffer(
     Keyword Args:
         capacity (int): B1's capacity for the BIER kinds, the buffer's otherwise
             (B2's is ``optimistic_capacity``, default 10,000). Defaults to 1,000,000.
-        batch_size (int): default ``rb.sample()`` size. Defaults to 256.
+        batch_size (int, optional): default ``rb.sample()`` size. Defaults to 256.
         generator (torch.Generator, optional): the buffer's random generator.
         device: storage device. Defaults to ``"cpu"``.
-        **kwargs: passed to :func:`BIERReplayBuffer` for the BIER kinds; ``alpha``,
+        **kwargs: passed to :class:`BIERReplayBuffer` for the BIER kinds (BIER's
+            settings and TorchRL's keywords), to :class:`CERReplayBuffer` for
+            ``"cer"``; TorchRL's keywords (checked as for CER; ``prefetch`` is
+            TorchRL's own here) for ``"uniform"`` and ``"per"``, and ``alpha``,
             ``beta`` for ``"per"``.
 
     Raises:
-        ValueError: an unknown ``kind``, or extra ``kwargs`` for a kind that takes none.
+        ValueError: an unknown ``kind``, or BIER's settings (or other extra ``kwargs``)
+            for a kind that takes none.
 
     Examples:
         >>> from torchrl_bier.replay_buffers import make_replay_buffer
@@ -223,7 +479,6 @@ def make_replay_buffer(
     if kind not in REPLAY_BUFFER_KINDS:
         raise ValueError(f"kind must be one of {REPLAY_BUFFER_KINDS}, got {kind!r}.")
     capacity = check_int("capacity", capacity, minimum=1)
-    batch_size = check_int("batch_size", batch_size, minimum=1)
     if kind in ("bier", "b1", "b2"):
         memories = {"bier": "both", "b1": "sequential", "b2": "optimistic"}[kind]
         return BIERReplayBuffer(
@@ -234,40 +489,50 @@ def make_replay_buffer(
             device=device,
             **kwargs,
         )
-    if kind == "cer":
-        if kwargs:
-            raise ValueError(
-                f"make_replay_buffer('cer') takes no extra arguments, got {sorted(kwargs)}."
-            )
-        return CERReplayBuffer(
-            capacity=capacity, batch_size=batch_size, generator=generator, device=device
+    own = {"alpha", "beta"} if kind == "per" else set()
+    extra = sorted(set(kwargs) - set(TORCHRL_KEYWORDS) - own)
+    if extra:
+        takes = "TorchRL's replay-buffer keywords" + (" and alpha, beta" if own else "")
+        raise ValueError(
+            f"make_replay_buffer({kind!r}) takes {takes}, got extra arguments {extra} "
+            "(BIER's settings belong to the BIER kinds)."
         )
-    storage = LazyTensorStorage(capacity, device=device)
-    if kind == "uniform":
-        if kwargs:
-            raise ValueError(
-                f"make_replay_buffer('uniform') takes no extra arguments, got {sorted(kwargs)}."
-            )
-        return TensorDictReplayBuffer(
-            storage=storage,
-            sampler=RandomSampler(),
-            writer=FlatteningWriter(),
+    if kind == "cer":
+        return CERReplayBuffer(
+            capacity=capacity,
             batch_size=batch_size,
             generator=generator,
+            device=device,
+            **kwargs,
         )
     alpha = kwargs.pop("alpha", BIER_DEFAULTS.per_alpha)
     beta = kwargs.pop("beta", BIER_DEFAULTS.per_beta)
-    if kwargs:
-        raise ValueError(
-            f"make_replay_buffer('per') takes alpha and beta, got {sorted(kwargs)}."
+    prefetch = kwargs.pop("prefetch", None)  # TorchRL's: no recency promise to keep
+    torchrl_kwargs = _torchrl_kwargs(
+        f"make_replay_buffer({kind!r})",
+        kwargs,
+        batch_size=batch_size,
+        generator=generator,
+        accepts="capacity, device" + (", alpha, beta" if own else ""),
+    )
+    compilable = bool(torchrl_kwargs.get("compilable"))
+    storage = LazyTensorStorage(capacity, device=device, compilable=compilable)
+    writer = FlatteningWriter(compilable=compilable)
+    if kind == "uniform":
+        return TensorDictReplayBuffer(
+            storage=storage,
+            sampler=RandomSampler(),
+            writer=writer,
+            prefetch=prefetch,
+            **torchrl_kwargs,
         )
     alpha = check_number("alpha", alpha, low=0.0)
     beta = check_number("beta", beta, low=0.0)
+    torchrl_kwargs.setdefault("priority_key", BIER_DEFAULTS.per_priority_key)
     return TensorDictReplayBuffer(
         storage=storage,
         sampler=TensorStatePrioritizedSampler(capacity, alpha=alpha, beta=beta),
-        writer=FlatteningWriter(),
-        batch_size=batch_size,
-        generator=generator,
-        priority_key=BIER_DEFAULTS.per_priority_key,
+        writer=writer,
+        prefetch=prefetch,
+        **torchrl_kwargs,
     )

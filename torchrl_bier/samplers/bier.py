@@ -302,5 +302,20 @@ class BIERSampler(Sampler):
             self.load_state_dict(json.load(file))
 
     def __repr__(self) -> str:
-        return f"BIERSampler(recency={self.recency!r}, "
-        f"optimistic_fraction={self.optimistic_fraction})"
+        rule = {
+            "sequences": ("sequence_length", "sequence_weighting")
+            + (
+                ("exponential_half_life",)
+                if self.sequence_weighting == "exponential"
+                else ("sequence_window",)
+            ),
+            "ere": ("ere_eta", "ere_c_min", "ere_horizon"),
+            "exponential": ("exponential_half_life",),
+            "slices": ("slice_len", "slice_window"),
+            "uniform": (),
+        }[self.recency]
+        fields = ", ".join(
+            f"{name}={getattr(self, name)!r}"
+            for name in ("optimistic_fraction", *rule, "shuffle")
+        )
+        return f"BIERSampler(recency={self.recency!r}, {fields})"

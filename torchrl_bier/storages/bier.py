@@ -209,6 +209,8 @@ class BIERStorage(LazyTensorStorage):
         nonfinite_rewards (str): ``"raise"`` (default; ``ValueError``, nothing stored)
             or ``"drop"`` (docs/design-notes.md#storages-bier).
         device (torch.device): storage device. Defaults to ``"cpu"``.
+        compilable (bool): TorchRL's: the length and cursor are tensors, not
+            ``multiprocessing`` values. Defaults to ``False``.
 
     Examples:
         >>> import torch
@@ -236,6 +238,7 @@ class BIERStorage(LazyTensorStorage):
         reward_tie_rtol: float = BIER_SETTINGS.reward_tie_rtol,
         nonfinite_rewards: str = BIER_SETTINGS.nonfinite_rewards,
         device: torch.device | str = "cpu",
+        compilable: bool = False,
     ) -> None:
         if nonfinite_rewards not in _NONFINITE:
             raise ValueError(
@@ -265,7 +268,7 @@ class BIERStorage(LazyTensorStorage):
         elif memories == "optimistic":
             cap1 = 0
         self._capacities = (cap1, cap2)
-        super().__init__(max_size=cap1 + cap2, device=device)
+        super().__init__(max_size=cap1 + cap2, device=device, compilable=compilable)
         self._reset_state()
         self.sequential = BIERMemory(self, SEQUENTIAL)
         self.optimistic = BIERMemory(self, OPTIMISTIC)
@@ -771,7 +774,9 @@ class BIERStorage(LazyTensorStorage):
 
     def __repr__(self) -> str:
         return (
-            f"BIERStorage(sequential={len(self.sequential)}/{self._capacities[0]}, "
+            f"BIERStorage(memories={self.memories!r}, "
+            f"sequential={len(self.sequential)}/{self._capacities[0]}, "
             f"optimistic={len(self.optimistic)}/{self._capacities[1]}, stride={self.stride}, "
-            f"reward_window={self.reward_window})"
+            f"reward_window={self.reward_window}, reward_key={self.reward_key!r}, "
+            f"nonfinite_rewards={self.nonfinite_rewards!r}, device={self.device})"
         )

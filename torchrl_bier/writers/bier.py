@@ -46,8 +46,8 @@ class BIERWriter(Writer):
         {'_write_count': 0}
     """
 
-    def __init__(self) -> None:
-        super().__init__()
+    def __init__(self, compilable: bool = False) -> None:
+        super().__init__(compilable=compilable)
         self._write_count = 0
 
     def register_storage(self, storage) -> None:
@@ -92,3 +92,6 @@ class BIERWriter(Writer):
 
     def load_state_dict(self, state_dict: dict[str, Any]) -> None:
         self._write_count = int(state_dict["_write_count"])
+
+    def __repr__(self) -> str:
+        return f"BIERWriter(write_count={self._write_count})"
