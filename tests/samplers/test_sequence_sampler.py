@@ -287,9 +287,11 @@ def test_newest_row_ages_follow_the_weighting(weighting):
         [
             float(pmf[lo:hi].sum())
             for lo, hi in zip([0, *edges.tolist()], [*edges.tolist(), n], strict=True)
-        ]
+        ],
+        dtype=torch.float64,
     )
-    expected = probs * ages.numel()
+    # scipy checks that both sums agree to 1e-8: the pmf's sum, exactly 1 only up to rounding
+    expected = probs / probs.sum() * ages.numel()
     assert int(observed.sum()) == ages.numel()
     assert stats.chisquare(observed.numpy(), expected.numpy()).pvalue > P_MIN
     if weighting == "window":

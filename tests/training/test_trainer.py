@@ -319,6 +319,8 @@ def test_paper_configuration_adapts_the_parameter_noise(tmp_path):
 
 
 def test_tensorboard_logging(tmp_path):
+    # the optional `tensorboard` extra (in `dev`; the compatibility run installs `test` only)
+    pytest.importorskip("tensorboard")
     cfg = _uuv(tmp_path, "tensorboard=true", "total_frames=160", "run_name=tb")
     Trainer(cfg).train()
     events = [
