@@ -25,7 +25,7 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 
 #: Whether README.md is checked too (one line to flip once its links are fixed).
-CHECK_README = False
+CHECK_README = True
 
 #: The hand-written pages whose links are checked.
 PAGES = sorted(
