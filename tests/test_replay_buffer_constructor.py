@@ -8,6 +8,7 @@ what TorchRL's own buffer does with it, with BIER's and CER's rules intact.
 
 import inspect
 import pickle
+import time
 import warnings
 
 import pytest
@@ -225,9 +226,12 @@ def test_prefetch_returns_the_batches_of_no_prefetch(kind, prefetch):
 
 def test_prefetch_keeps_cers_promise():
     """Every new step reaches one of the K batches after its extend, with prefetch."""
-    rb = CERReplayBuffer(capacity=10_000, batch_size=8, prefetch=2)
+    rb = CERReplayBuffer(capacity=10_000, batch_size=4, prefetch=2)
+    rb.extend(random_batch(2000, start=-5000))
     for p in range(3):
+        # 2 envs x 100 steps over 50 samples: each batch is 2 steps x 2 envs, all forced
         data = random_batch(200, start=200 * p).reshape(2, 100)
+        time.sleep(0.1)  # the batches drawn ahead are ready (stale, unless dropped)
         rb.extend(data)
         rb.sampler.set_period(50)
         seen = torch.cat([rb.sample()["id"] for _ in range(50)])
@@ -281,6 +285,34 @@ def test_prefetch_after_empty_draws_from_the_new_rows():
     rb.extend(random_batch(100, start=1000))
     assert bool((rb.sample()["id"] >= 1000).all())
     rb.shutdown()
+
+
+def _write_from_another_process(rb):
+    rb.extend(random_batch(20, start=500))  # forwarded to the owner
+
+
+def test_prefetch_in_the_owner_of_a_shared_buffer():
+    """A write forwarded from another process drops the owner's batches drawn ahead too."""
+    import multiprocessing
+
+    rb = CERReplayBuffer(capacity=1000, batch_size=4, prefetch=2).share()
+    try:
+        rb.extend(random_batch(10))
+        rb.sample()  # two batches are being drawn ahead from the first 10 rows
+        proc = multiprocessing.get_context("fork").Process(
+            target=_write_from_another_process, args=(rb,)
+        )
+        proc.start()
+        proc.join(60)
+        assert proc.exitcode == 0 and len(rb) == 30
+        rb.sampler.set_period(20)
+        first = rb.sample()["id"]
+        assert 500 in first.tolist()  # not a batch drawn before the write
+        seen = torch.cat([first] + [rb.sample()["id"] for _ in range(19)])
+        assert set(range(500, 520)) <= set(seen.tolist())
+    finally:
+        rb.share(False)
+        rb.shutdown()
 
 
 # ------------------------------------------------------------ the other keywords
