@@ -146,6 +146,9 @@ LEARNING_PILOT_VARIANTS: dict[str, tuple[str, ...]] = {
 }
 for _name, _changes in LEARNING_PILOT_VARIANTS.items():
     VARIANTS[_name] = (*VARIANTS["terminal-value-residual-k-ln1.5"], *_changes)
+#: The learning pilot's cell that added most (seed 0: the only cell at or above the PID on
+#: baseline-S3 and within 0.003 of it on S4-S6), compared again over 5 seeds (``uuv-prior-main``).
+PRIOR_MAIN_VARIANT = "k15-prior-0.01"
 #: The pilot's runs are the B1 ablation's length (64,000 steps, evaluation every 8,000).
 OBJECTIVE_PILOT_TOTAL_FRAMES = 64_000
 #: The reading the pilot found to learn best (its highest mean Table-1 baseline score over seeds),
@@ -343,6 +346,22 @@ STUDIES: dict[str, Study] = {
             "one residual per DoF, an actor prior toward the PID, one update per step; "
             "BIER, 2 seeds, 64,000 steps (control: uuv-objective-k15's BIER seeds 0-1).",
             grid(UUV_PRESET, list(LEARNING_PILOT_VARIANTS), [0, 1], OBJECTIVE_LENGTH),
+        ),
+        _study(
+            "uuv-prior-main",
+            "BIER vs CER (5 seeds each) with the learning pilot's best change: "
+            "uuv-objective-k15's reading plus an actor prior toward the PID "
+            "(agent.action_prior=0.01), 64,000 steps.",
+            grid(
+                UUV_PRESET,
+                ["bier", "cer"],
+                range(5),
+                (
+                    *OBJECTIVE_LENGTH,
+                    *VARIANTS["terminal-value-residual-k-ln1.5"][1:],
+                    *LEARNING_PILOT_VARIANTS[PRIOR_MAIN_VARIANT],
+                ),
+            ),
         ),
         _study(
             "uuv-main",
