@@ -19,7 +19,7 @@ from __future__ import annotations
 import dataclasses
 from collections.abc import Iterable, Sequence
 
-from torchrl_bier.envs.scenarios import SCENARIOS
+from torchrl_bier.envs.scenarios import SCENARIOS, TABLE_SCENARIOS
 
 #: The training distribution's name among the scenarios (the others are Table 1's).
 TRAIN_SCENARIO = "train"
@@ -34,7 +34,7 @@ UUV_PRESET = "uuv-study"
 #: Table 1 of every UUV run and of the fixed PID: these scenarios, episodes and seed (the same
 #: episodes for every controller; the seed differs from every training and periodic-evaluation
 #: seed).
-UUV_EVAL_SCENARIOS = tuple(name for name in SCENARIOS if name != TRAIN_SCENARIO)
+UUV_EVAL_SCENARIOS = TABLE_SCENARIOS
 UUV_EVAL_EPISODES = 500
 UUV_EVAL_SEED = 2023
 #: The fixed PID on the training distribution with episodes ending at success (the reading of
@@ -149,6 +149,12 @@ for _name, _changes in LEARNING_PILOT_VARIANTS.items():
 #: The learning pilot's cell that added most (seed 0: the only cell at or above the PID on
 #: baseline-S3 and within 0.003 of it on S4-S6), compared again over 5 seeds (``uuv-prior-main``).
 PRIOR_MAIN_VARIANT = "k15-prior-0.01"
+#: The adaptation pilot (issue "Learning that adds to the PID", part 5): the best cell trained
+#: on ``train-current`` (a distribution that contains s3-s6's conditions, jumps included).
+VARIANTS["k15-prior-0.01-train-current"] = (
+    *VARIANTS[PRIOR_MAIN_VARIANT],
+    "scenario=train-current",
+)
 #: The pilot's runs are the B1 ablation's length (64,000 steps, evaluation every 8,000).
 OBJECTIVE_PILOT_TOTAL_FRAMES = 64_000
 #: The reading the pilot found to learn best (its highest mean Table-1 baseline score over seeds),
@@ -361,6 +367,19 @@ STUDIES: dict[str, Study] = {
                     *VARIANTS["terminal-value-residual-k-ln1.5"][1:],
                     *LEARNING_PILOT_VARIANTS[PRIOR_MAIN_VARIANT],
                 ),
+            ),
+        ),
+        _study(
+            "uuv-current-pilot",
+            "BIER with uuv-prior-main's setting trained on train-current (set point "
+            "[0.1, 1.0], currents up to 1 m/s from any side, a jump in half of the "
+            "episodes) instead of the paper's training distribution; 2 seeds, 64,000 steps "
+            "(control: uuv-prior-main's BIER seeds 0-1).",
+            grid(
+                UUV_PRESET,
+                ["k15-prior-0.01-train-current"],
+                [0, 1],
+                OBJECTIVE_LENGTH,
             ),
         ),
         _study(

@@ -23,6 +23,11 @@ S4_CURRENT = (
     ((-math.pi, -math.pi / 2), (math.pi / 2, math.pi)),
     ((-math.pi, -math.pi / 2), (math.pi / 2, math.pi)),
 )
+WIDE = (
+    (-math.pi, -math.pi / 2),
+    (-math.pi / 4, math.pi / 4),
+    (math.pi / 2, math.pi),
+)
 EXPECTED = {  # name: (set point, (speed, horizontal, vertical))
     "train": (((0.1, 0.5),), TRAIN_CURRENT),
     "baseline": (((0.1, 0.5),), TRAIN_CURRENT),
@@ -32,6 +37,7 @@ EXPECTED = {  # name: (set point, (speed, horizontal, vertical))
     "s4": (((0.1, 0.5),), S4_CURRENT),
     "s5": (((0.5, 1.0),), S4_CURRENT),
     "s6": (((0.5, 1.0),), S4_CURRENT),
+    "train-current": (((0.1, 1.0),), (((0.1, 1.0),), WIDE, WIDE)),
 }
 
 
@@ -55,7 +61,7 @@ def test_table_of_the_paper():
             current,
         )
         assert _same(s.orientation, ((-Q, Q),))
-        assert s.has_jump == (name == "s6")
+        assert s.has_jump == (name in ("s6", "train-current"))
         assert not s.has_gauss_markov
     s6 = SCENARIOS["s6"]
     assert s6.jump_step == (100, 400)
@@ -81,6 +87,18 @@ def test_samples_lie_in_the_ranges(name):
     ):
         assert inside(s.current[:, k], ivs)
     if sc.has_jump:
+        jumps = s.jump_step >= 0
+        assert jumps.double().mean().item() == pytest.approx(
+            sc.jump_probability, abs=0.015
+        )  # 20,000 draws: 3.3 binomial sd at p = 0.5
+        torch.testing.assert_close(
+            s.jump_current[~jumps[:, 0]], s.current[~jumps[:, 0]]
+        )
+        assert (s.jump_step[~jumps] == -1).all()
+        s = s._replace(
+            jump_step=s.jump_step[jumps].unsqueeze(-1),
+            jump_current=s.jump_current[jumps[:, 0]],
+        )
         assert ((s.jump_step >= 100) & (s.jump_step <= 400)).all()
         assert s.jump_step.min() < 110 and s.jump_step.max() > 390
         for k, ivs in enumerate(
@@ -138,11 +156,38 @@ def test_point_intervals_and_reproducibility():
         ),
         (dict(jump_step=(10, 20)), "jump_speed"),
         (dict(gauss_markov_mu=-1.0), "gauss_markov_mu"),
+        (dict(jump_probability=1.5), "jump_probability"),
+        (dict(jump_probability=-0.1), "jump_probability"),
     ],
 )
 def test_bad_scenarios_raise(kwargs, field):
     with pytest.raises(ValueError, match=field):
         Scenario(**kwargs)
+
+
+def test_jump_probability_only_removes_jumps():
+    """The per-episode jump draw comes after every other draw: the same seed gives the same
+    episodes with and without it, and the episodes kept jumping keep their step and current."""
+    every = dataclasses.replace(SCENARIOS["train-current"], jump_probability=1.0)
+    half = SCENARIOS["train-current"]
+    a = sample_scenario(every, 2000, generator=torch.Generator().manual_seed(7))
+    b = sample_scenario(half, 2000, generator=torch.Generator().manual_seed(7))
+    for name in ("setpoint", "orientation", "current"):
+        torch.testing.assert_close(getattr(a, name), getattr(b, name))
+    kept = b.jump_step[:, 0] >= 0
+    assert 0.45 < kept.double().mean().item() < 0.55
+    torch.testing.assert_close(b.jump_step[kept], a.jump_step[kept])
+    torch.testing.assert_close(b.jump_current[kept], a.jump_current[kept])
+    never = dataclasses.replace(half, jump_probability=0.0)
+    c = sample_scenario(never, 100, generator=torch.Generator().manual_seed(7))
+    assert (c.jump_step == -1).all()
+
+
+def test_training_distributions_are_not_table_scenarios():
+    from torchrl_bier.envs.scenarios import TABLE_SCENARIOS, TRAINING_SCENARIOS
+
+    assert TABLE_SCENARIOS == ("baseline", "s1", "s2", "s3", "s4", "s5", "s6")
+    assert set(TRAINING_SCENARIOS) | set(TABLE_SCENARIOS) == set(SCENARIOS)
 
 
 def test_get_scenario():
@@ -153,19 +198,19 @@ def test_get_scenario():
         get_scenario("s7")
 
 
-def test_s6_current_jumps_exactly_at_the_drawn_step():
-    env = RexROV2Env(num_envs=6, scenario="s6", seed=3)
+@pytest.mark.parametrize("name", ["s6", "train-current"])
+def test_current_jumps_exactly_at_the_drawn_step(name):
+    env = RexROV2Env(num_envs=6, scenario=name, seed=3)
     env.reset()
-    jump = env.state.jump_step.clone()
-    before = env.state.current_ned.clone()
-    after = env.state.jump_current_ned.clone()
-    assert not torch.allclose(before, after)
     td = env.reset()
     jump, before, after = (
         env.state.jump_step.clone(),
         env.state.current_ned.clone(),
         env.state.jump_current_ned.clone(),
     )
+    jumping = jump[:, 0] >= 0
+    assert not torch.allclose(before[jumping], after[jumping])
+    torch.testing.assert_close(before[~jumping], after[~jumping])
     action = torch.zeros(6, 6)
     currents = []
     for _ in range(int(jump.max()) + 1):
@@ -175,7 +220,7 @@ def test_s6_current_jumps_exactly_at_the_drawn_step():
         currents, 1
     )  # [N, T, 3]; step index k uses the current of step k
     for i in range(6):
-        k = int(jump[i])
+        k = int(jump[i]) if jump[i] >= 0 else currents.shape[1]
         torch.testing.assert_close(currents[i, :k], before[i].expand(k, 3))
         torch.testing.assert_close(
             currents[i, k:], after[i].expand(currents.shape[1] - k, 3)

@@ -20,6 +20,12 @@ s6        [0.5, 1.0]              as s4, then at a step in [100, 400] a jump to
                                   new s4 values
 ========  ======================  ============================================
 
+One training distribution is ours, not the paper's: ``train-current`` contains the
+conditions of s3-s6 (set point [0.1, 1.0]; v_c [0.1, 1.0]; h_c, j_c in the union of the
+training and s4 ranges; in half of the episodes, drawn independently, a jump at a step in
+[100, 400] to a new current from the same ranges), for a controller that must adapt where
+the current changes (docs/design-notes.md#envs-scenarios).
+
 The initial orientation is drawn in [-pi/4, pi/4] per angle for every scenario (the
 paper states it for training and does not change it for evaluation).
 """
@@ -39,6 +45,7 @@ __all__ = [
     "ScenarioSample",
     "SCENARIOS",
     "TABLE_SCENARIOS",
+    "TRAINING_SCENARIOS",
     "get_scenario",
     "sample_intervals",
     "sample_scenario",
@@ -49,6 +56,8 @@ Intervals = tuple[tuple[float, float], ...]
 
 _QUARTER = ((-math.pi / 4, math.pi / 4),)
 _BACKWARD = ((-math.pi, -math.pi / 2), (math.pi / 2, math.pi))
+#: the training angles and s4's together
+_WIDE = ((-math.pi, -math.pi / 2), (-math.pi / 4, math.pi / 4), (math.pi / 2, math.pi))
 
 
 def _check_intervals(owner: str, name: str, value, allow_none: bool = False) -> None:
@@ -83,6 +92,8 @@ class Scenario:
             jumps (the jump acts from that step on).
         jump_speed, jump_horizontal_angle, jump_vertical_angle: intervals of the new
             current (required when ``jump_step`` is set).
+        jump_probability: the probability that an episode's current jumps (drawn per
+            episode; 1: every episode of a scenario with ``jump_step``).
         gauss_markov_mu: decay rate of the optional Gauss-Markov variation of (v_c, h_c,
             j_c) (1/s).
         gauss_markov_noise: its noise amplitudes for (v_c, h_c, j_c); zeros = constant
@@ -105,6 +116,7 @@ class Scenario:
     jump_speed: Intervals | None = None
     jump_horizontal_angle: Intervals | None = None
     jump_vertical_angle: Intervals | None = None
+    jump_probability: float = 1.0
     gauss_markov_mu: float = 0.0
     gauss_markov_noise: tuple[float, float, float] = (0.0, 0.0, 0.0)
 
@@ -136,6 +148,11 @@ class Scenario:
                 )
             for name in ("jump_speed", "jump_horizontal_angle", "jump_vertical_angle"):
                 _check_intervals("Scenario", name, getattr(self, name))
+        p = self.jump_probability
+        if not (isinstance(p, (int, float)) and 0.0 <= p <= 1.0):
+            raise ValueError(
+                f"Scenario.jump_probability={p!r} is invalid: expected a number in [0, 1]."
+            )
         if self.gauss_markov_mu < 0:
             raise ValueError(
                 f"Scenario.gauss_markov_mu={self.gauss_markov_mu!r} is invalid: expected >= 0."
@@ -183,12 +200,27 @@ SCENARIOS: dict[str, Scenario] = {
         jump_horizontal_angle=_BACKWARD,
         jump_vertical_angle=_BACKWARD,
     ),
+    "train-current": Scenario(
+        name="train-current",
+        setpoint=((0.1, 1.0),),
+        current_speed=((0.1, 1.0),),
+        current_horizontal_angle=_WIDE,
+        current_vertical_angle=_WIDE,
+        jump_step=(100, 400),
+        jump_speed=((0.1, 1.0),),
+        jump_horizontal_angle=_WIDE,
+        jump_vertical_angle=_WIDE,
+        jump_probability=0.5,
+    ),
 }
+
+#: The training distributions (the paper's and ours); every other scenario is Table 1's.
+TRAINING_SCENARIOS = ("train", "train-current")
 
 #: The scenarios of the paper's Table 1 (every scenario but the training distribution),
 #: in the table's order: what ``torchrl-bier evaluate`` and the study evaluate by
 #: default.
-TABLE_SCENARIOS = tuple(name for name in SCENARIOS if name != "train")
+TABLE_SCENARIOS = tuple(name for name in SCENARIOS if name not in TRAINING_SCENARIOS)
 
 
 def get_scenario(scenario: str | Scenario) -> Scenario:
@@ -305,6 +337,17 @@ def sample_scenario(
             ],
             -1,
         )
+        if (
+            scenario.jump_probability < 1.0
+        ):  # drawn last: other scenarios' draws unchanged
+            still = (
+                torch.rand(
+                    (num, 1), generator=generator, dtype=torch.float64, device=device
+                )
+                >= scenario.jump_probability
+            )
+            jump_step = jump_step.masked_fill(still, -1)
+            jump_current = torch.where(still, current, jump_current)
     else:
         jump_step = torch.full((num, 1), -1, dtype=torch.int64, device=device)
         jump_current = current.clone()
