@@ -26,6 +26,10 @@ import pilot_diagnostics  # noqa: E402
 ROOT = Path(__file__).resolve().parents[1]
 RESULTS = ROOT / "docs" / "results"
 STUDY, CONTROL = "uuv-learning-pilot", "uuv-objective-k15"
+#: Runs of later studies that continue the pilot: uuv-prior-main's BIER runs are the actor-prior
+#: cell's command (its seed 1 is the pilot cell's second seed), uuv-current-pilot trains that
+#: cell on train-current.
+FOLLOW_UPS = ("uuv-prior-main", "uuv-current-pilot")
 SCENARIOS = ("baseline", "s1", "s2", "s3", "s4", "s5", "s6")
 
 
@@ -105,6 +109,13 @@ def main() -> None:
     torch.set_num_threads(1)
     control = rows_of(CONTROL, ["uuv-bier-seed0", "uuv-bier-seed1"])
     pilot = rows_of(STUDY)
+    follow = [
+        row
+        for study in FOLLOW_UPS
+        if (RESULTS / study).is_dir()
+        for row in rows_of(study)
+        if "-cer-" not in row["run"]
+    ]
     text = (
         "# The learning pilot (uuv-learning-pilot) against its control (uuv-objective-k15 BIER)\n\n"
         "Written by `python experiments/learning_pilot.py` from the committed results (the "
@@ -113,6 +124,14 @@ def main() -> None:
         f"{pilot[0]['pid_same_episodes'] if pilot else math.nan:.3f} (seed 10,000) and "
         f"{pilot[-1]['pid_same_episodes'] if pilot else math.nan:.3f} (the last run's seed).\n\n"
         + markdown(control + pilot)
+        + (
+            "\nLater studies with the actor-prior cell's command (`uuv-prior-main`'s BIER runs; "
+            "its seed 1 is the cell's second seed) and that cell trained on `train-current` "
+            "(`uuv-current-pilot`); each against the fixed PID of its own study folder (the "
+            "same 500 episodes per scenario).\n\n" + markdown(follow)
+            if follow
+            else ""
+        )
     )
     out = RESULTS / STUDY / "pilot.md"
     out.write_text(text)
