@@ -1,0 +1,103 @@
+"""A fixed PID tuned on ``train-current`` against the training-tuned PID, on all of Table 1.
+
+``train-current`` (``torchrl_bier.envs.scenarios``) contains the conditions of S3-S6 (faster set
+points, currents up to 1 m/s from any side, a jump in half of the episodes). A fixed PID tuned on
+it with ``tune_fixed_pid.py``'s scheme and budget (started from the shipped training-tuned poles)
+is a baseline that has seen those conditions: if it beats the training-tuned PID where the current
+is strong without losing on the nominal scenarios, it is the stronger baseline. Both are scored
+on Table 1's episodes (500 per scenario, seed 2023), paired, with a 95 % BCa bootstrap CI of the
+per-episode difference (``oracle_pid.score``). Resumable: the tuning is skipped when
+``docs/results/current-pid/poles.json`` exists::
+
+    OMP_NUM_THREADS=1 .venv/bin/python experiments/current_pid.py            # tune, then score
+    OMP_NUM_THREADS=1 .venv/bin/python experiments/current_pid.py --table-only
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import datetime
+import json
+import sys
+from pathlib import Path
+
+import torch
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+import oracle_pid  # noqa: E402
+
+from torchrl_bier.envs import fixed_pid_poles  # noqa: E402
+from torchrl_bier.envs.scenarios import TABLE_SCENARIOS  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[1]
+OUT = ROOT / "docs" / "results" / "current-pid"
+TUNED_ON = "train-current"
+
+
+def tune() -> dict:
+    """The poles tuned on ``train-current`` (tuned now, or read back)."""
+    path = OUT / "poles.json"
+    if path.is_file():
+        return json.loads(path.read_text())
+    OUT.mkdir(parents=True, exist_ok=True)
+    init = ",".join(f"{x:.6f}" for x in fixed_pid_poles().tolist())
+    return oracle_pid.tune_fixed_pid.main(
+        ["--scenario", TUNED_ON, "--init-poles", init, "--out", str(path)]
+    )
+
+
+def _machine() -> str:
+    for line in Path("/proc/cpuinfo").read_text().splitlines():
+        if line.startswith("model name"):
+            return line.split(":", 1)[1].strip()
+    return "unknown CPU"  # pragma: no cover - not Linux
+
+
+def write(rows: list[dict]) -> str:
+    with open(OUT / "table.csv", "w", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=list(rows[0]))
+        writer.writeheader()
+        writer.writerows(rows)
+    lines = [
+        "| scenario | training-tuned PID | PID tuned on train-current | difference [95 % CI] "
+        "| success: training-tuned / train-current |",
+        "|---|---:|---:|---:|---:|",
+    ]
+    for r in rows:
+        lines.append(
+            f"| {r['scenario']} | {r['tuned_pid']:.4f} | {r['oracle_pid']:.4f} | "
+            f"{r['headroom']:+.4f} [{r['ci_low']:+.4f}, {r['ci_high']:+.4f}] | "
+            f"{r['tuned_success']:.3f} / {r['oracle_success']:.3f} |"
+        )
+    table = "\n".join(lines)
+    (OUT / "table.md").write_text(
+        "# A fixed PID tuned on train-current against the training-tuned PID\n\n"
+        f"Normalised return on Table 1's episodes ({oracle_pid.TABLE1_EPISODES} per scenario, "
+        f"seed {oracle_pid.TABLE1_SEED}); the PID of the third column is tuned on "
+        "`train-current` episodes (seeds 0 and 1) by `experiments/current_pid.py` "
+        "(`tune_fixed_pid.py`'s scheme and budget, from the training-tuned poles). CI: 95 % BCa "
+        "bootstrap of the paired per-episode difference.\n\n"
+        f"{table}\n\n"
+        f"Written {datetime.date.today().isoformat()} on {_machine()}, torch "
+        f"{torch.__version__}; the tuning record (poles, budget, CPU time, command) is "
+        "`poles.json` beside this table.\n"
+    )
+    return table
+
+
+def main(argv=None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument(
+        "--table-only", action="store_true", help="score the poles tuned already"
+    )
+    args = parser.parse_args(argv)
+    torch.set_num_threads(1)
+    if args.table_only and not (OUT / "poles.json").is_file():
+        parser.error(f"nothing tuned yet: {OUT / 'poles.json'} is missing")
+    poles = tune()["poles"]
+    print(write([oracle_pid.score(s, poles) for s in TABLE_SCENARIOS]))
+
+
+if __name__ == "__main__":
+    main()
