@@ -44,14 +44,9 @@ def env_start() -> str:
 
 
 def agent_start() -> str:
-    import sys
-    from pathlib import Path
-
     from torchrl.data import Bounded
 
-    sys.path.insert(0, str(Path(__file__).parent))
-    from bench_sac_update import make_batch
-
+    from benchmarks.bench_sac_update import make_batch
     from torchrl_bier.agents.sac import SACAgentConfig, make_sac_agent
 
     cfg = SACAgentConfig(full_batch_critics=True, shuffle_batch=False, compile=True)

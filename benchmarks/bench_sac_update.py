@@ -50,18 +50,15 @@ import datetime
 import os
 import platform
 import statistics
-import sys
 import time
 import warnings
 
 import torch
+from tensordict import TensorDict
+from torchrl.data import Bounded
 
-sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from plain_sac import PlainSAC  # noqa: E402
-from tensordict import TensorDict  # noqa: E402
-from torchrl.data import Bounded  # noqa: E402
-
-from torchrl_bier.agents.sac import SACAgentConfig, make_sac_agent  # noqa: E402
+from benchmarks.plain_sac import PlainSAC
+from torchrl_bier.agents.sac import SACAgentConfig, make_sac_agent
 
 BATCH = 256
 POOL = 8  # distinct batches cycled through (8 x 276 kB: larger than a core's L2 cache)

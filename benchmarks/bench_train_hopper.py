@@ -17,7 +17,6 @@ import argparse
 import os
 import platform
 import statistics
-import sys
 import tempfile
 import time
 
@@ -25,10 +24,8 @@ import gymnasium as gym
 import torch
 from torch import nn
 
-sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from plain_sac import PlainSAC  # noqa: E402
-
-from torchrl_bier.training import Trainer, apply_overrides, get_preset  # noqa: E402
+from benchmarks.plain_sac import PlainSAC
+from torchrl_bier.training import Trainer, apply_overrides, get_preset
 
 
 def plain_loop(frames: int, warmup: int, seed: int) -> float:

@@ -16,9 +16,7 @@ from __future__ import annotations
 
 import argparse
 import datetime
-import os
 import platform
-import sys
 import time
 import warnings
 
@@ -26,10 +24,8 @@ import torch
 import torch._inductor.config
 from torchrl.data import Bounded
 
-sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from bench_sac_update import CASES, make_batch  # noqa: E402
-
-from torchrl_bier.agents.sac import SACAgentConfig, make_sac_agent  # noqa: E402
+from benchmarks.bench_sac_update import CASES, make_batch
+from torchrl_bier.agents.sac import SACAgentConfig, make_sac_agent
 
 
 def agents(case: str, precision: str):

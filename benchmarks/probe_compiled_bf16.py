@@ -15,16 +15,13 @@ Run: ``OMP_NUM_THREADS=1 .venv/bin/python benchmarks/probe_compiled_bf16.py [--r
 from __future__ import annotations
 
 import argparse
-import os
 import statistics
-import sys
 import time
 import warnings
 
 import torch
 
-sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from plain_sac import PlainSAC  # noqa: E402
+from benchmarks.plain_sac import PlainSAC
 
 OBS, ACT, BATCH = 126, 18, 256
 

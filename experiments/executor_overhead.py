@@ -18,12 +18,10 @@ import sys
 import tempfile
 import time
 
-sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-
-from runner.executors import LocalExecutor  # noqa: E402
-from runner.grids import Run, Study  # noqa: E402
-from runner.queue import run_studies  # noqa: E402
-from runner.study_runner import StudyRunner  # noqa: E402
+from experiments.runner.executors import LocalExecutor
+from experiments.runner.grids import Run, Study
+from experiments.runner.queue import run_studies
+from experiments.runner.study_runner import StudyRunner
 
 #: A run of a few seconds: what is measured is the executor, not the training.
 TINY = (
@@ -92,7 +90,7 @@ def main(argv=None) -> int:
         "--repeats", type=int, default=2, help="local then ray, this many times"
     )
     args = p.parse_args(argv)
-    from runner.ray_executor import RayExecutor
+    from experiments.runner.ray_executor import RayExecutor
 
     t0 = time.perf_counter()
     ray_ex = RayExecutor(

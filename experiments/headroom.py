@@ -62,20 +62,24 @@ from pathlib import Path
 
 import numpy as np
 import torch
-from scipy.optimize import differential_evolution
-from scipy.stats import bootstrap, qmc
 from tensordict import TensorDictBase
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-from tune_fixed_pid import expand  # noqa: E402  (experiments/ is not a package)
-
-from torchrl_bier.envs import (  # noqa: E402
+from experiments.tune_fixed_pid import expand
+from experiments.tuning import (
+    around,
+    bootstrap_ci,
+    finalists,
+    latin_hypercube,
+    population_objective,
+    run_stage,
+)
+from torchrl_bier.envs import (
     PIDConfig,
     fixed_pid_poles,
     make_uuv_env,
     run_episodes,
 )
-from torchrl_bier.envs.metrics import evaluate_controller  # noqa: E402
+from torchrl_bier.envs.metrics import evaluate_controller
 
 REPO = Path(__file__).resolve().parents[1]
 DEFAULT_OUT_DIR = REPO / "docs" / "results" / "headroom"
@@ -282,31 +286,11 @@ def mean_ci(x: np.ndarray, *, seed: int = 0) -> dict:
         return {"mean": m, "ci95": [m, m]}
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        res = bootstrap(
-            (x,),
-            np.mean,
-            confidence_level=0.95,
-            n_resamples=9999,
-            method="BCa",
-            rng=np.random.default_rng(seed),
-            vectorized=True,
-            axis=-1,
-        )
-    lo, hi = float(res.confidence_interval.low), float(res.confidence_interval.high)
+        lo, hi = bootstrap_ci(x, n_resamples=9999, seed=seed)
     if not (
         math.isfinite(lo) and math.isfinite(hi)
     ):  # BCa can fail on nearly degenerate data
-        res = bootstrap(
-            (x,),
-            np.mean,
-            confidence_level=0.95,
-            n_resamples=9999,
-            method="percentile",
-            rng=np.random.default_rng(seed),
-            vectorized=True,
-            axis=-1,
-        )
-        lo, hi = float(res.confidence_interval.low), float(res.confidence_interval.high)
+        lo, hi = bootstrap_ci(x, n_resamples=9999, seed=seed, method="percentile")
     return {"mean": m, "ci95": [lo, hi]}
 
 
@@ -358,138 +342,136 @@ def _horizon(max_steps: int | None) -> dict:
 
 
 # -------------------------------------------------------------------------------------- the tuning
+def _stage_init(schedule, structure, args, log_pid, init_best, *, bounds, members):
+    """Stage 1: latin hypercube, the PID (per-DoF geometric mean, triple) for both sets as
+    the last member; stage 2: around stage 1's best (first member exactly it), the exact PID
+    for both sets second."""
+    p_lo, p_hi = param_bounds(schedule)
+    k = 6 if structure == "triple" else 18
+    dim = 2 * k + 1
+    lo = np.array([b[0] for b in bounds])
+    hi = np.array([b[1] for b in bounds])
+    if init_best is None:
+        init = latin_hypercube(lo, hi, dim=dim, members=members, seed=args.seed)
+        known = log_pid.reshape(6, 3).mean(-1) if structure == "triple" else log_pid
+        init[-1] = np.concatenate([known, known, [0.5 * (p_lo + p_hi)]])
+        return init
+    spread = args.init_spread * np.concatenate(
+        [np.ones(2 * k), [(p_hi - p_lo) / (LOG_TAU[1] - LOG_TAU[0])]]
+    )
+    init = around(init_best, spread, lo, hi, members=members, seed=args.seed)
+    init[1] = np.concatenate([log_pid, log_pid, init_best[-1:]])
+    return init
+
+
+def _tuning_stage(
+    schedule, args, log_pid, structure, popsize, maxiter, budget_s, init_best, *, log
+):
+    """One DE stage of ``schedule``'s two pole sets and switch; scipy's result and the
+    stage's record."""
+    k = 6 if structure == "triple" else 18
+    dim = 2 * k + 1
+    members = popsize * dim
+    env = make_uuv_env(
+        "train",
+        num_envs=members * args.episodes,
+        seed=args.seed,
+        terminate_on_success=False,
+        **_horizon(args.max_steps),
+    )
+    cpu_start = time.process_time()
+
+    def episode_scores(env, full: np.ndarray):
+        a, b, p = decode(schedule, full, structure)
+        controller = ScheduleController(schedule, a, b, p, repeat=args.episodes)
+        return run_episodes(env, controller)["norm_return"]
+
+    objective = population_objective(
+        env,
+        episode_scores,
+        members=members,
+        episodes=args.episodes,
+        seed=args.seed,
+        on_scores=lambda score: log(structure, score),
+    )
+    bounds = [LOG_TAU] * (2 * k) + [param_bounds(schedule)]
+    init = _stage_init(
+        schedule, structure, args, log_pid, init_best, bounds=bounds, members=members
+    )
+
+    try:
+        return run_stage(
+            objective,
+            structure=structure,
+            bounds=bounds,
+            popsize=popsize,
+            maxiter=maxiter,
+            budget_s=budget_s,
+            seed=args.seed,
+            init=init,
+            cpu_start=cpu_start,
+        )
+    finally:
+        env.close()
+
+
+def _distinct_key(schedule: str):
+    """Two members are the same controller when their poles and decoded switch agree."""
+    return lambda x: np.concatenate([x[:-1], decode_param(schedule, x[-1:])])
+
+
 def tune(schedule: str, args, pid: np.ndarray) -> dict:
     """DE over the schedule's two stages; the finalists re-scored; the record of the best."""
     t_start, cpu_start = time.time(), time.process_time()
     history: list[dict] = []
-    stages: list[dict] = []
-    p_lo, p_hi = param_bounds(schedule)
-    p_mid = 0.5 * (p_lo + p_hi)
     log_pid = np.log(pid)
 
-    def run_stage(
-        structure: str,
-        popsize: int,
-        maxiter: int,
-        budget_s: float,
-        init_best: np.ndarray | None,
-    ):
-        k = 6 if structure == "triple" else 18
-        dim = 2 * k + 1
-        members = popsize * dim
-        env = make_uuv_env(
-            "train",
-            num_envs=members * args.episodes,
-            seed=args.seed,
-            terminate_on_success=False,
-            **_horizon(args.max_steps),
-        )
-        stage_start = time.process_time()
-
-        def objective(xs: np.ndarray) -> np.ndarray:
-            x = xs.T  # [S, dim]
-            s = x.shape[0]
-            full = (
-                np.concatenate([x, np.repeat(x[-1:], members - s, axis=0)])
-                if s < members
-                else x
-            )
-            a, b, p = decode(schedule, full, structure)
-            controller = ScheduleController(schedule, a, b, p, repeat=args.episodes)
-            env.set_seed(
-                args.seed
-            )  # common random numbers: slot i sees the same episodes every time
-            out = run_episodes(env, controller)
-            score = (
-                out["norm_return"]
-                .reshape(members, args.episodes)
-                .mean(-1)[:s]
-                .double()
-                .numpy()
-            )
-            history.append(
-                {
-                    "stage": structure,
-                    "t": round(time.time() - t_start, 1),
-                    "cpu": round(time.process_time() - cpu_start, 1),
-                    "best": float(score.max()),
-                    "mean": float(score.mean()),
-                }
-            )
-            print(
-                f"[{schedule} {history[-1]['cpu']:6.1f} cpu-s] {structure} batch "
-                f"{len(history):3d}: "
-                f"best {score.max():.4f} mean {score.mean():.4f}",
-                flush=True,
-            )
-            return -score
-
-        bounds = [LOG_TAU] * (2 * k) + [(p_lo, p_hi)]
-        lo = np.array([b[0] for b in bounds])
-        hi = np.array([b[1] for b in bounds])
-        if (
-            init_best is None
-        ):  # latin hypercube, the PID (per-DoF geometric mean, triple) for both sets
-            init = lo + (hi - lo) * qmc.LatinHypercube(d=dim, seed=args.seed).random(
-                members
-            )
-            known = log_pid.reshape(6, 3).mean(-1) if structure == "triple" else log_pid
-            init[-1] = np.concatenate([known, known, [p_mid]])
-        else:  # around the previous stage's best (first member exactly it), the exact PID second
-            rng = np.random.default_rng(args.seed)
-            spread = args.init_spread * np.concatenate(
-                [np.ones(2 * k), [(p_hi - p_lo) / (LOG_TAU[1] - LOG_TAU[0])]]
-            )
-            init = np.clip(
-                init_best[None, :] + spread * rng.standard_normal((members, dim)),
-                lo,
-                hi,
-            )
-            init[0] = init_best
-            init[1] = np.concatenate([log_pid, log_pid, init_best[-1:]])
-        result = differential_evolution(
-            objective,
-            bounds=bounds,
-            popsize=popsize,
-            maxiter=maxiter,
-            seed=args.seed,
-            vectorized=True,
-            updating="deferred",
-            polish=False,
-            tol=1e-4,
-            init=init,
-            callback=lambda intermediate_result=None: time.process_time() - stage_start
-            > budget_s,
-        )
-        env.close()
-        stages.append(
+    def log(structure: str, score: np.ndarray) -> None:
+        history.append(
             {
-                "structure": structure,
-                "dimensions": dim,
-                "popsize_multiplier": popsize,
-                "population": members,
-                "maxiter": maxiter,
-                "generations_run": int(result.nit),
-                "objective_calls": int(result.nfev),
-                "best_objective": float(-result.fun),
-                "cpu_time_s": round(time.process_time() - stage_start, 1),
+                "stage": structure,
+                "t": round(time.time() - t_start, 1),
+                "cpu": round(time.process_time() - cpu_start, 1),
+                "best": float(score.max()),
+                "mean": float(score.mean()),
             }
         )
-        return result
+        print(
+            f"[{schedule} {history[-1]['cpu']:6.1f} cpu-s] {structure} batch "
+            f"{len(history):3d}: "
+            f"best {score.max():.4f} mean {score.mean():.4f}",
+            flush=True,
+        )
 
-    r1 = run_stage("triple", args.popsize, args.maxiter, args.time_budget, None)
+    r1, stage1 = _tuning_stage(
+        schedule,
+        args,
+        log_pid,
+        "triple",
+        args.popsize,
+        args.maxiter,
+        args.time_budget,
+        None,
+        log=log,
+    )
+    stages = [stage1]
     candidates = [
         (e, to_full(schedule, x, "triple"))
         for e, x in zip(r1.population_energies, r1.population, strict=True)
     ]
     if args.refine_maxiter > 0:
-        r2 = run_stage(
+        r2, stage2 = _tuning_stage(
+            schedule,
+            args,
+            log_pid,
             "full",
             args.refine_popsize,
             args.refine_maxiter,
             args.refine_time_budget,
             to_full(schedule, r1.x, "triple"),
+            log=log,
         )
+        stages.append(stage2)
         candidates += [
             (e, x) for e, x in zip(r2.population_energies, r2.population, strict=True)
         ]
@@ -497,21 +479,9 @@ def tune(schedule: str, args, pid: np.ndarray) -> dict:
     de_wall = time.time() - t_start
 
     # the best distinct members, re-scored on the fresh final episodes (common random numbers)
-    candidates.sort(key=lambda c: c[0])
-    finalists: list[np.ndarray] = []
-    for _, x in candidates:
-        # distinct as controllers: the poles and the decoded switch parameter
-        key = np.concatenate([x[:-1], decode_param(schedule, x[-1:])])
-        if all(
-            np.abs(key - np.concatenate([f[:-1], decode_param(schedule, f[-1:])])).max()
-            > 1e-6
-            for f in finalists
-        ):
-            finalists.append(x)
-        if len(finalists) == args.finalists:
-            break
+    chosen = finalists(candidates, args.finalists, key=_distinct_key(schedule))
     outs = run_on_train(
-        [controller_from(schedule, f) for f in finalists],
+        [controller_from(schedule, f) for f in chosen],
         episodes=args.final_episodes,
         seed=args.seed + 1,
         max_steps=args.max_steps,
@@ -519,7 +489,7 @@ def tune(schedule: str, args, pid: np.ndarray) -> dict:
     final_scores = [float(o["norm_return"].double().mean()) for o in outs]
     best = int(np.argmax(final_scores))
     return {
-        "x": finalists[best],
+        "x": chosen[best],
         "tuning": {
             "stages": stages,
             "finalists_norm_return": [round(s, 5) for s in final_scores],
@@ -668,7 +638,8 @@ def _schedules(text: str) -> list[str]:
     return list(dict.fromkeys(names))
 
 
-def main(argv=None) -> dict:
+def build_parser() -> argparse.ArgumentParser:
+    """The command line of ``python -m experiments.headroom``."""
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument(
         "--schedules",
@@ -748,21 +719,12 @@ def main(argv=None) -> dict:
         action="store_true",
         help="tiny budgets, 20-step episodes: a smoke test",
     )
-    args = parser.parse_args(argv)
-    for key in FULL:
-        if getattr(args, key) is None:
-            setattr(args, key, (QUICK if args.quick else FULL)[key])
-    torch.set_num_threads(1)
-    start, cpu_start = time.time(), time.process_time()
-    pid_t = fixed_pid_poles()
-    pid = pid_t.double().numpy()
-    scenarios = [] if args.no_scenarios else list(SCENARIOS)
+    return parser
 
-    results: dict[str, dict] = {}
-    for schedule in args.schedules:
-        print(f"=== tuning {schedule}", flush=True)
-        results[schedule] = tune(schedule, args, pid)
 
+def final_scoring(args, results: dict, pid_t: torch.Tensor, pid: np.ndarray):
+    """The PID and every chosen schedule on the same fresh train episodes: the names and
+    each controller's record (parameters, train metrics, tuning)."""
     # final scoring: the PID and every chosen schedule on the same fresh train episodes
     print("=== final scoring", flush=True)
     final_seed = args.seed + 1
@@ -787,6 +749,12 @@ def main(argv=None) -> dict:
             )  # over steps and episodes
             rec["tuning"] = results[name]["tuning"]
         controllers[name] = rec
+    return names, controllers
+
+
+def scenario_scoring(args, scenarios, names, results, pid_t, controllers) -> dict:
+    """Every controller on s1..s6, the same episodes for every one (into ``controllers``);
+    the CPU seconds per scenario."""
     # the scenarios, the same episodes for every controller
     scen_cpu = {}
     for s in scenarios:
@@ -818,7 +786,13 @@ def main(argv=None) -> dict:
     for rec in controllers.values():
         rec.setdefault("scenarios", {})
 
-    record = {
+    return scen_cpu
+
+
+def headroom_record(args, argv, *, scenarios, controllers, scen_cpu, start, cpu_start):
+    """``headroom.json``: every number, the budget, CPU time, date, command, machine."""
+    final_seed = args.seed + 1
+    return {
         "description": "headroom of adaptive pole schedules (two pole sets + a "
         "switch) over the tuned fixed PID "
         "on the training distribution; each tuned with tune_fixed_pid.py's DE scheme and budget",
@@ -871,7 +845,7 @@ def main(argv=None) -> dict:
             timespec="seconds"
         ),
         "command": (
-            "OMP_NUM_THREADS=1 nice -n 10 .venv/bin/python experiments/headroom.py "
+            "OMP_NUM_THREADS=1 nice -n 10 .venv/bin/python -m experiments.headroom "
             + " ".join(sys.argv[1:] if argv is None else argv)
         ).rstrip(),
         "machine": machine(),
@@ -879,9 +853,10 @@ def main(argv=None) -> dict:
         "cpu_time_s": round(time.process_time() - cpu_start, 1),
         "wall_time_s": round(time.time() - start, 1),
     }
-    out_dir = Path(args.out_dir)
-    write_atomic(out_dir / "headroom.json", json.dumps(record, indent=1) + "\n")
-    write_atomic(out_dir / "headroom.md", markdown(record))
+
+
+def _print_summary(record: dict, out_dir: Path) -> None:
+    controllers = record["controllers"]
     pid_nr = controllers["fixed_pid"]["train"]["norm_return"]["mean"]
     print(
         f"summary: fixed PID {pid_nr:.4f}; "
@@ -894,6 +869,40 @@ def main(argv=None) -> dict:
         + f"; {record['cpu_time_s']} cpu-s, {record['wall_time_s']} s wall -> "
         f"{out_dir / 'headroom.json'}"
     )
+
+
+def main(argv=None) -> dict:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    for key in FULL:
+        if getattr(args, key) is None:
+            setattr(args, key, (QUICK if args.quick else FULL)[key])
+    torch.set_num_threads(1)
+    start, cpu_start = time.time(), time.process_time()
+    pid_t = fixed_pid_poles()
+    pid = pid_t.double().numpy()
+    scenarios = [] if args.no_scenarios else list(SCENARIOS)
+
+    results: dict[str, dict] = {}
+    for schedule in args.schedules:
+        print(f"=== tuning {schedule}", flush=True)
+        results[schedule] = tune(schedule, args, pid)
+
+    names, controllers = final_scoring(args, results, pid_t, pid)
+    scen_cpu = scenario_scoring(args, scenarios, names, results, pid_t, controllers)
+    record = headroom_record(
+        args,
+        argv,
+        scenarios=scenarios,
+        controllers=controllers,
+        scen_cpu=scen_cpu,
+        start=start,
+        cpu_start=cpu_start,
+    )
+    out_dir = Path(args.out_dir)
+    write_atomic(out_dir / "headroom.json", json.dumps(record, indent=1) + "\n")
+    write_atomic(out_dir / "headroom.md", markdown(record))
+    _print_summary(record, out_dir)
     return record
 
 

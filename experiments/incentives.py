@@ -35,6 +35,9 @@ import time
 
 import torch
 
+from experiments.runner.provenance import (
+    machine_info,  # the runner's record of the machine
+)
 from torchrl_bier.envs import fixed_pid_poles, make_uuv_env
 from torchrl_bier.envs.metrics import scenario_seed
 from torchrl_bier.envs.task import (
@@ -43,9 +46,6 @@ from torchrl_bier.envs.task import (
     episode_rewards,
     update_in_threshold_steps,
 )
-
-sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from study import machine_info  # noqa: E402  (the runner's record of the machine)
 
 OUT_DIR = os.path.join("docs", "results", "incentives")
 

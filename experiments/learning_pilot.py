@@ -17,11 +17,9 @@ from __future__ import annotations
 import csv
 import json
 import math
-import sys
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-import pilot_diagnostics  # noqa: E402
+from experiments import pilot_diagnostics
 
 ROOT = Path(__file__).resolve().parents[1]
 RESULTS = ROOT / "docs" / "results"

@@ -28,18 +28,15 @@ import csv
 import datetime
 import json
 import platform
-import sys
 from pathlib import Path
 
 import numpy as np
 import torch
-from scipy.stats import bootstrap
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-import tune_fixed_pid  # noqa: E402
-
-from torchrl_bier.envs import fixed_pid_poles  # noqa: E402
-from torchrl_bier.envs.metrics import evaluate_controller  # noqa: E402
+from experiments import tune_fixed_pid
+from experiments.tuning import bootstrap_ci
+from torchrl_bier.envs import fixed_pid_poles
+from torchrl_bier.envs.metrics import evaluate_controller
 
 ROOT = Path(__file__).resolve().parents[1]
 OUT = ROOT / "docs" / "results" / "oracle-pid"
@@ -60,15 +57,7 @@ def tune(scenario: str) -> dict:
 
 def paired_ci(diff: np.ndarray) -> tuple[float, float]:
     """95 % BCa bootstrap CI of the mean of per-episode paired differences."""
-    res = bootstrap(
-        (diff,),
-        np.mean,
-        confidence_level=0.95,
-        n_resamples=10_000,
-        method="BCa",
-        random_state=np.random.default_rng(0),
-    )
-    return float(res.confidence_interval.low), float(res.confidence_interval.high)
+    return bootstrap_ci(diff, n_resamples=10_000, seed=0)
 
 
 def score(scenario: str, poles: list[float]) -> dict:

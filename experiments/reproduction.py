@@ -14,12 +14,10 @@ from __future__ import annotations
 
 import argparse
 import os
-import sys
 
-sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from experiments.study_report import assemble_reproduction
+
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-
-from study_report import assemble_reproduction  # noqa: E402
 
 INTRO = """
 Every number below is recomputed by `python experiments/reproduction.py` (which calls

@@ -63,31 +63,33 @@ from __future__ import annotations
 
 import argparse
 import datetime
-import os
 import signal
 import sys
 import threading
 import time
 from collections.abc import Sequence
 
-sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-
 # the runner's public names, re-exported for the command line's users and the tests
-from reporting.records import PID_LABEL, PID_TRAIN_SUBDIR  # noqa: E402, F401
-from runner.commands import (  # noqa: E402, F401
+from experiments.reporting.records import PID_LABEL, PID_TRAIN_SUBDIR  # noqa: F401
+from experiments.runner.commands import (  # noqa: F401
     default_base,
     evaluate_command,
     train_command,
 )
-from runner.costs import LENGTH_KEYS, length_overrides  # noqa: E402, F401
-from runner.deadline import DeadlinePolicy, clock_time, minutes  # noqa: E402, F401
-from runner.executors import EXECUTORS, LocalExecutor, make_executor  # noqa: E402, F401
-from runner.grids import *  # noqa: E402, F403  (the grids' names and constants)
-from runner.grids import STUDIES  # noqa: E402
-from runner.jobs import Outcome  # noqa: E402, F401
-from runner.provenance import git_state, machine_info  # noqa: E402, F401
-from runner.queue import run_studies  # noqa: E402
-from runner.study_runner import (  # noqa: E402
+from experiments.runner.costs import LENGTH_KEYS, length_overrides  # noqa: F401
+from experiments.runner.deadline import (  # noqa: F401
+    DeadlinePolicy,
+    clock_time,
+    minutes,
+)
+from experiments.runner.executor_choice import EXECUTORS, make_executor  # noqa: F401
+from experiments.runner.executors import LocalExecutor  # noqa: F401
+from experiments.runner.grids import *  # noqa: F403  (the grids' names and constants)
+from experiments.runner.grids import STUDIES
+from experiments.runner.jobs import Outcome  # noqa: F401
+from experiments.runner.provenance import git_state, machine_info  # noqa: F401
+from experiments.runner.queue import run_studies
+from experiments.runner.study_runner import (
     DEFAULT_RESULTS,
     DEFAULT_RUNS,
     StudyRunner,

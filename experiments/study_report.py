@@ -46,17 +46,15 @@ import os
 import sys
 from collections.abc import Sequence
 
-sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-
-from reporting.claims import claims_markdown  # noqa: E402
-from reporting.document import (
+from experiments.reporting.claims import claims_markdown
+from experiments.reporting.document import (
     CLAIMS,
     Claim,
     assemble_reproduction,
     reproduction_sections,
-)  # noqa: E402
-from reporting.figures import plot_curves  # noqa: E402
-from reporting.markdown import (  # noqa: E402
+)
+from experiments.reporting.figures import plot_curves
+from experiments.reporting.markdown import (
     DISPLAY,
     SCORE_LABELS,
     TABLE1_COLUMNS,
@@ -70,7 +68,7 @@ from reporting.markdown import (  # noqa: E402
     table1_cells,
     table1_markdown,
 )
-from reporting.paper import (  # noqa: E402
+from experiments.reporting.paper import (
     HOPPER_UNIFORM_ORIENTATION,
     PAPER_BEST,
     PAPER_CROSSING,
@@ -81,8 +79,8 @@ from reporting.paper import (  # noqa: E402
     WINDOW,
     sac_reference_at,
 )
-from reporting.report import REFERENCE_VARIANT, study_report  # noqa: E402
-from reporting.results import (  # noqa: E402
+from experiments.reporting.report import REFERENCE_VARIANT, study_report
+from experiments.reporting.results import (
     DEFAULT_RESULTS,
     PID_LABEL,
     REPORT_DIR,
@@ -95,8 +93,8 @@ from reporting.results import (  # noqa: E402
     read_scalar,
     read_table,
 )
-from reporting.scores import DROP_MARGIN, run_scores  # noqa: E402
-from reporting.statistics import (  # noqa: E402
+from experiments.reporting.scores import DROP_MARGIN, run_scores
+from experiments.reporting.statistics import (
     curve_band,
     difference_ci,
     first_crossing,

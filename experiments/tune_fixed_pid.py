@@ -59,9 +59,14 @@ from pathlib import Path
 
 import numpy as np
 import torch
-from scipy.optimize import differential_evolution
-from scipy.stats import qmc
 
+from experiments.tuning import (
+    around,
+    finalists,
+    latin_hypercube,
+    population_objective,
+    run_stage,
+)
 from torchrl_bier.envs import PIDConfig, make_uuv_env, run_episodes
 from torchrl_bier.envs.scenarios import SCENARIOS
 
@@ -212,7 +217,8 @@ def _previous_record(path: Path) -> dict | None:
     return {k: rec[k] for k in keep if k in rec}
 
 
-def main(argv=None) -> dict | None:
+def build_parser() -> argparse.ArgumentParser:
+    """The command line of ``python -m experiments.tune_fixed_pid``."""
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--objective", choices=OBJECTIVES, default="full_horizon")
     parser.add_argument(
@@ -277,177 +283,134 @@ def main(argv=None) -> dict | None:
     parser.add_argument(
         "--out", type=Path, default=None, help="output JSON (default: by objective)"
     )
-    args = parser.parse_args(argv)
-    torch.set_num_threads(1)
-    if args.init_poles is not None and (
-        len(args.init_poles) != 18
-        or not all(PIDConfig.tau_min <= x <= PIDConfig.tau_max for x in args.init_poles)
-    ):
-        parser.error(
-            f"--init-poles must be 18 poles in [{PIDConfig.tau_min}, {PIDConfig.tau_max}]"
-        )
-    if args.compare_only:
-        compare_only(args)
-        return None
-    if args.scenario != "train" and args.out is None:
-        parser.error(
-            "--scenario other than 'train' needs --out (the shipped JSON is train's)"
-        )
-    out_path = args.out if args.out is not None else DEFAULT_OUT[args.objective]
-    previous = _previous_record(out_path)
-    start = time.time()
-    cpu_start = time.process_time()
-    terminating = args.objective == "training_return"
+    return parser
 
+
+def _stage_init(args, structure: str, members: int, init_best: np.ndarray | None):
+    """A stage's initial population: stage 1 latin hypercube (with the constants and the
+    known poles when asked), stage 2 around stage 1's best (the known poles second)."""
     lo, hi = math.log(PIDConfig.tau_min), math.log(PIDConfig.tau_max)
+    dim = 6 if structure == "triple" else 18
+    known = None if args.init_poles is None else np.log(np.array(args.init_poles))
+    if init_best is not None:  # around the previous stage's best, log-normal spread
+        init = around(
+            init_best, args.init_spread, lo, hi, members=members, seed=args.seed
+        )
+        if known is not None:
+            init[1] = known
+        return init
+    if not (args.init_constants or known is not None):
+        return "latinhypercube"
+    init = latin_hypercube(lo, hi, dim=dim, members=members, seed=args.seed)
+    if args.init_constants:
+        consts = np.clip(np.log(np.array(CONSTANTS)), lo, hi)[:members]
+        init[: len(consts)] = consts[:, None]
+    if known is not None:  # its per-DoF geometric mean as a triple pole
+        init[-1] = known.reshape(6, 3).mean(-1) if structure == "triple" else known
+    return init
+
+
+def _tuning_stage(args, structure, popsize, maxiter, budget_s, init_best, *, log):
+    """One DE stage over the pole time constants; the result and the population's poles."""
+    lo, hi = math.log(PIDConfig.tau_min), math.log(PIDConfig.tau_max)
+    dim = 6 if structure == "triple" else 18
+    members = popsize * dim
+    terminating = args.objective == "training_return"
+    env = make_uuv_env(
+        args.scenario,
+        num_envs=members * args.episodes,
+        seed=args.seed,
+        terminate_on_success=terminating,
+    )
+    cpu_start = time.process_time()
+
+    def episode_scores(env, full: np.ndarray):
+        action = torch.as_tensor(
+            expand(full, structure), dtype=torch.float32
+        ).repeat_interleave(args.episodes, dim=0)
+        out = run_episodes(env, action, terminate_on_success=terminating)
+        return objective_value(out, args.objective)
+
+    objective = population_objective(
+        env,
+        episode_scores,
+        members=members,
+        episodes=args.episodes,
+        seed=args.seed,
+        on_scores=lambda score: log(structure, score),
+    )
+    result, record = run_stage(
+        objective,
+        structure=structure,
+        bounds=[(lo, hi)] * dim,
+        popsize=popsize,
+        maxiter=maxiter,
+        budget_s=budget_s,
+        seed=args.seed,
+        init=_stage_init(args, structure, members, init_best),
+        cpu_start=cpu_start,
+    )
+    return result, record, expand(result.population, structure)
+
+
+def tune_stages(args, start: float) -> tuple[list, list[dict], list[dict]]:
+    """Stage 1 (a triple pole per DoF) and stage 2 (all 18 poles): the candidates
+    ``(energy, poles)`` of both populations, the stages' records and the batch history."""
     history: list[dict] = []
-    stages = []
 
-    def run_stage(
-        structure: str,
-        popsize: int,
-        maxiter: int,
-        budget_s: float,
-        init_best: np.ndarray | None,
-    ):
-        dim = 6 if structure == "triple" else 18
-        members = popsize * dim
-        env = make_uuv_env(
-            args.scenario,
-            num_envs=members * args.episodes,
-            seed=args.seed,
-            terminate_on_success=terminating,
-        )
-        stage_start = time.process_time()
-
-        def objective(xs: np.ndarray) -> np.ndarray:
-            # xs: [dim, S] (scipy's vectorized layout); S <= members
-            poles = expand(xs.T, structure)
-            s = poles.shape[0]
-            full = (
-                np.concatenate([poles, np.repeat(poles[-1:], members - s, axis=0)])
-                if s < members
-                else poles
-            )
-            action = torch.as_tensor(full, dtype=torch.float32).repeat_interleave(
-                args.episodes, dim=0
-            )
-            env.set_seed(
-                args.seed
-            )  # common random numbers: slot i sees the same episodes every time
-            out = run_episodes(env, action, terminate_on_success=terminating)
-            score = (
-                objective_value(out, args.objective)
-                .reshape(members, args.episodes)
-                .mean(-1)[:s]
-            )
-            score = score.double().numpy()
-            history.append(
-                {
-                    "stage": structure,
-                    "t": round(time.time() - start, 1),
-                    "best": float(score.max()),
-                    "mean": float(score.mean()),
-                }
-            )
-            print(
-                f"[{history[-1]['t']:7.1f}s] {structure} batch {len(history):3d}: best "
-                f"{score.max():.4f} "
-                f"mean {score.mean():.4f}",
-                flush=True,
-            )
-            return -score
-
-        known = None if args.init_poles is None else np.log(np.array(args.init_poles))
-        if init_best is None:
-            init = "latinhypercube"
-            if args.init_constants or known is not None:
-                init = lo + (hi - lo) * qmc.LatinHypercube(
-                    d=dim, seed=args.seed
-                ).random(members)
-            if args.init_constants:
-                consts = np.clip(np.log(np.array(CONSTANTS)), lo, hi)[:members]
-                init[: len(consts)] = consts[:, None]
-            if known is not None:  # its per-DoF geometric mean as a triple pole
-                init[-1] = (
-                    known.reshape(6, 3).mean(-1) if structure == "triple" else known
-                )
-        else:  # around the previous stage's best (first member exactly it), log-normal spread
-            rng = np.random.default_rng(args.seed)
-            init = np.clip(
-                init_best[None, :]
-                + args.init_spread * rng.standard_normal((members, dim)),
-                lo,
-                hi,
-            )
-            init[0] = init_best
-            if known is not None:
-                init[1] = known
-        result = differential_evolution(
-            objective,
-            bounds=[(lo, hi)] * dim,
-            popsize=popsize,
-            maxiter=maxiter,
-            seed=args.seed,
-            vectorized=True,
-            updating="deferred",
-            polish=False,
-            tol=1e-4,
-            init=init,
-            callback=lambda intermediate_result=None: time.process_time() - stage_start
-            > budget_s,
-        )
-        stages.append(
+    def log(structure: str, score: np.ndarray) -> None:
+        history.append(
             {
-                "structure": structure,
-                "dimensions": dim,
-                "popsize_multiplier": popsize,
-                "population": members,
-                "maxiter": maxiter,
-                "generations_run": int(result.nit),
-                "objective_calls": int(result.nfev),
-                "best_objective": float(-result.fun),
-                "cpu_time_s": round(time.process_time() - stage_start, 1),
+                "stage": structure,
+                "t": round(time.time() - start, 1),
+                "best": float(score.max()),
+                "mean": float(score.mean()),
             }
         )
-        pop18 = expand(result.population, structure)
-        return result, pop18
+        print(
+            f"[{history[-1]['t']:7.1f}s] {structure} batch {len(history):3d}: best "
+            f"{score.max():.4f} "
+            f"mean {score.mean():.4f}",
+            flush=True,
+        )
 
-    r1, pop1 = run_stage("triple", args.popsize, args.maxiter, args.time_budget, None)
+    r1, stage1, pop1 = _tuning_stage(
+        args, "triple", args.popsize, args.maxiter, args.time_budget, None, log=log
+    )
+    stages = [stage1]
     candidates = [(e, p) for e, p in zip(r1.population_energies, pop1, strict=True)]
     if args.refine_maxiter > 0:
         best18 = np.log(expand(r1.x, "triple"))
-        r2, pop2 = run_stage(
+        r2, stage2, pop2 = _tuning_stage(
+            args,
             "full",
             args.refine_popsize,
             args.refine_maxiter,
             args.refine_time_budget,
             best18,
+            log=log,
         )
+        stages.append(stage2)
         candidates += [
             (e, p) for e, p in zip(r2.population_energies, pop2, strict=True)
         ]
-    de_time = time.time() - start
-    de_cpu = time.process_time() - cpu_start
+    return candidates, stages, history
 
+
+def choose_and_compare(args, candidates, previous: dict | None) -> dict:
+    """The best finalist on fresh episodes, and the check against the constants on them."""
     # re-score the best distinct members on the same fresh episodes (common random numbers)
-    candidates.sort(key=lambda c: c[0])
-    finalists: list[np.ndarray] = []
-    for _, cand in candidates:
-        if all(np.abs(cand - f).max() > 1e-6 for f in finalists):
-            finalists.append(cand)
-        if len(finalists) == args.finalists:
-            break
+    chosen = finalists(candidates, args.finalists)
     final_seed = args.seed + 1
     key = _objective_key(args.objective)
     final_rows = score_controllers(
-        [torch.as_tensor(f, dtype=torch.float32) for f in finalists],
+        [torch.as_tensor(f, dtype=torch.float32) for f in chosen],
         episodes=args.final_episodes,
         seed=final_seed,
         scenario=args.scenario,
     )
     best = int(np.argmax([r[key] for r in final_rows]))
-    best_poles = [round(float(x), 6) for x in finalists[best]]
+    best_poles = [round(float(x), 6) for x in chosen[best]]
 
     # the check: the constant-pole controllers on the same episodes
     named = {"tuned": torch.tensor(best_poles)}
@@ -476,24 +439,33 @@ def main(argv=None) -> dict | None:
             else "does NOT beat the best constant (try --init-constants)"
         )
     )
-
-    objective_text = {
-        "full_horizon": "mean normalised return (mean over 500 steps of exp(-(C2 "
-        "e_L2)^2), bonus excluded) over "
-        "full-horizon training episodes (success does not end them), common random numbers per "
-        "population slot",
-        "training_return": "mean undiscounted training return (sum of the rewards, "
-        "success bonus 1000 paid instead of "
-        "the tracking reward on the success step) over training episodes ending at success, "
-        "common random numbers per population slot",
-    }[args.objective]
-    record = {
+    return {
         "poles": best_poles,
-        "layout": "DoF-major: [u, v, w, phi, theta, psi] x 3 pole time constants (s)",
-        "objective": args.objective,
-        "scenario": args.scenario,
-        "objective_description": objective_text,
-        "optimiser": "scipy.optimize.differential_evolution (vectorized, deferred "
+        "final_seed": final_seed,
+        "key": key,
+        "final_rows": final_rows,
+        "comparison": comparison,
+        "tuned_row": tuned_row,
+        "best_const": best_const,
+        "beats": beats,
+    }
+
+
+OBJECTIVE_TEXT = {
+    "full_horizon": "mean normalised return (mean over 500 steps of exp(-(C2 "
+    "e_L2)^2), bonus excluded) over "
+    "full-horizon training episodes (success does not end them), common random numbers per "
+    "population slot",
+    "training_return": "mean undiscounted training return (sum of the rewards, "
+    "success bonus 1000 paid instead of "
+    "the tracking reward on the success step) over training episodes ending at success, "
+    "common random numbers per population slot",
+}
+
+
+def _optimiser_text(args) -> str:
+    return (
+        "scipy.optimize.differential_evolution (vectorized, deferred "
         "updating, latinhypercube init"
         + (
             ", constant-pole controllers in stage 1's initial population"
@@ -505,7 +477,21 @@ def main(argv=None) -> dict | None:
             if args.init_poles
             else ""
         )
-        + ")",
+        + ")"
+    )
+
+
+def tuning_record(args, argv, chosen, stages, history, previous, clock) -> dict:
+    """The output JSON: the poles and the run's metadata."""
+    start, cpu_start, de_time, de_cpu = clock
+    key, tuned_row = chosen["key"], chosen["tuned_row"]
+    return {
+        "poles": chosen["poles"],
+        "layout": "DoF-major: [u, v, w, phi, theta, psi] x 3 pole time constants (s)",
+        "objective": args.objective,
+        "scenario": args.scenario,
+        "objective_description": OBJECTIVE_TEXT[args.objective],
+        "optimiser": _optimiser_text(args),
         "init_poles": args.init_poles,
         "structure": "stage 1: one triple pole per DoF (6 dims); stage 2: all 18 "
         "poles, initialised around stage 1",
@@ -516,24 +502,25 @@ def main(argv=None) -> dict | None:
         },
         "seed": args.seed,
         "score": {
-            "final_seed": final_seed,
+            "final_seed": chosen["final_seed"],
             "final_episodes": args.final_episodes,
             **{k: v for k, v in tuned_row.items() if k != "controller"},
-            "finalists_objective": [round(r[key], 5) for r in final_rows],
+            "finalists_objective": [round(r[key], 5) for r in chosen["final_rows"]],
         },
         "constant_pole_comparison": {
             "episodes": args.final_episodes,
-            "seed": final_seed,
+            "seed": chosen["final_seed"],
             "objective_key": key,
-            "beats_every_constant": beats,
-            "best_constant": best_const["controller"],
-            "rows": comparison,
+            "beats_every_constant": chosen["beats"],
+            "best_constant": chosen["best_const"]["controller"],
+            "rows": chosen["comparison"],
         },
         "previous": previous,
         "date": datetime.datetime.now(datetime.timezone.utc).isoformat(
             timespec="seconds"
         ),
-        "command": "OMP_NUM_THREADS=1 nice -n 10 .venv/bin/python experiments/tune_fixed_pid.py "
+        "command": "OMP_NUM_THREADS=1 nice -n 10 .venv/bin/python -m "
+        "experiments.tune_fixed_pid "
         + " ".join(sys.argv[1:] if argv is None else argv),
         "wall_time_s": {
             "de": round(de_time, 1),
@@ -546,6 +533,34 @@ def main(argv=None) -> dict | None:
         "torch": torch.__version__,
         "history": history,
     }
+
+
+def main(argv=None) -> dict | None:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    torch.set_num_threads(1)
+    if args.init_poles is not None and (
+        len(args.init_poles) != 18
+        or not all(PIDConfig.tau_min <= x <= PIDConfig.tau_max for x in args.init_poles)
+    ):
+        parser.error(
+            f"--init-poles must be 18 poles in [{PIDConfig.tau_min}, {PIDConfig.tau_max}]"
+        )
+    if args.compare_only:
+        compare_only(args)
+        return None
+    if args.scenario != "train" and args.out is None:
+        parser.error(
+            "--scenario other than 'train' needs --out (the shipped JSON is train's)"
+        )
+    out_path = args.out if args.out is not None else DEFAULT_OUT[args.objective]
+    previous = _previous_record(out_path)
+    start = time.time()
+    cpu_start = time.process_time()
+    candidates, stages, history = tune_stages(args, start)
+    clock = (start, cpu_start, time.time() - start, time.process_time() - cpu_start)
+    chosen = choose_and_compare(args, candidates, previous)
+    record = tuning_record(args, argv, chosen, stages, history, previous, clock)
     out_path.parent.mkdir(parents=True, exist_ok=True)
     out_path.write_text(json.dumps(record, indent=1) + "\n")
     print(

@@ -1,13 +1,27 @@
 """The study's report, recomputed from ``docs/results/`` alone (the library behind
-``experiments/study_report.py`` and ``experiments/reproduction.py``).
+``python -m experiments.study_report`` and ``python -m experiments.reproduction``).
 
-One concept per module, in dependency order:
+One concept per module, in five layers; a module imports only from the layers below its own
+(:data:`LAYERS`, checked by the tests):
 
-- :mod:`.paper`: the paper's numbers and the public SAC references (transcribed, not measured);
-- :mod:`.results`: reading the committed result folders (:class:`~.results.RunResult`);
-- :mod:`.statistics`: pure functions of per-seed scores (rliable, scipy, arch bootstraps);
-- :mod:`.scores`: the per-seed scores of one run;
-- :mod:`.markdown`: the tables; :mod:`.figures`: the learning curves (PNG);
-- :mod:`.claims`: the paper's claims with their numbers and readings;
-- :mod:`.report`: one study's report folder; :mod:`.document`: ``docs/REPRODUCTION.md``.
+1. records: :mod:`.records` (the run record ``run_meta.json``, shared with the runner),
+   :mod:`.results` (reading the committed result folders, :class:`~.results.RunResult`),
+   :mod:`.paper` (the paper's numbers and the public SAC references, transcribed, not
+   measured), :mod:`.formatting` (how a number, a name and a table are written);
+2. statistics: :mod:`.statistics` (pure functions of per-seed scores: rliable, scipy, arch
+   bootstraps), :mod:`.scores` (the per-seed scores of one run);
+3. claims: :mod:`.claims` (the paper's claims with their numbers and readings);
+4. markdown: :mod:`.markdown` (the tables), :mod:`.figures` (the learning curves, PNG);
+5. document: :mod:`.report` (one study's report folder), :mod:`.document`
+   (``docs/REPRODUCTION.md``).
 """
+
+#: The report's layers, bottom first: a module imports only modules of earlier layers
+#: (and of its own layer that are listed before it).
+LAYERS = (
+    ("records", ("records", "results", "paper", "formatting")),
+    ("statistics", ("statistics", "scores")),
+    ("claims", ("claims",)),
+    ("markdown", ("markdown", "figures")),
+    ("document", ("report", "document")),
+)

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .markdown import SCORE_LABELS, display, fmt, fmt_ci, md_table
+from .formatting import SCORE_LABELS, display, fmt, fmt_ci, md_table
 from .paper import PAPER_CROSSING, PAPER_RATIO
 from .statistics import (
     difference_ci,

@@ -7,7 +7,7 @@ from collections.abc import Mapping
 
 import numpy as np
 
-from .markdown import display, fmt
+from .formatting import display, fmt
 from .results import RunResult
 from .statistics import curve_band, moving_average
 

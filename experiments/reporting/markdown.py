@@ -3,10 +3,18 @@ references, runs."""
 
 from __future__ import annotations
 
-from collections.abc import Iterable, Mapping, Sequence
+from collections.abc import Mapping, Sequence
 
 import numpy as np
 
+from .formatting import (  # noqa: F401  (re-exported: the tables' vocabulary)
+    DISPLAY,
+    SCORE_LABELS,
+    display,
+    fmt,
+    fmt_ci,
+    md_table,
+)
 from .paper import (
     HOPPER_UNIFORM_ORIENTATION,
     PAPER_BEST,
@@ -25,85 +33,6 @@ from .statistics import (
     ratio_ci,
     verdict,
 )
-
-DISPLAY = {
-    "bier": "BIER",
-    "cer": "CER",
-    "uniform": "uniform",
-    "b1": "B1 alone",
-    "b2": "B2 alone",
-    "b1-seq4": "B1, sequences of 4",
-    "b1-seq8": "B1, sequences of 8",
-    "b1-seq16": "B1, sequences of 16",
-    "b1-ere": "B1, ERE",
-    "b1-exponential": "B1, exponential",
-    "b1-uniform": "B1, uniform",
-    "terminate-absolute": "terminate, absolute poles",
-    "continue-absolute": "continue, absolute poles",
-    "terminal-value-absolute": "terminal_value, absolute poles",
-    "continue-residual": "continue, residual poles",
-    "terminal-value-residual": "terminal_value, residual poles",
-    "terminal-value-residual-k-ln1.5": "terminal_value, residual poles, kappa ln 1.5",
-}
-
-
-def display(variant: str) -> str:
-    return DISPLAY.get(variant, variant)
-
-
-def fmt(x: float | None, digits: int = 3) -> str:
-    """A score as the tables print it: thousands grouped, fewer decimals as it grows,
-    ``—`` when missing.
-
-    Examples:
-        >>> fmt(9356.7), fmt(143.62), fmt(61.317), fmt(0.79412), fmt(float("nan")), fmt(None)
-        ('9,357', '143.6', '61.32', '0.794', '—', '—')
-    """
-    if x is None or x != x:
-        return "—"
-    if abs(x) >= 1000:
-        return f"{x:,.0f}"
-    if abs(x) >= 100:
-        return f"{x:.1f}"
-    if abs(x) >= 10:  # returns of a collapsed MuJoCo policy: no spurious precision
-        return f"{x:.2f}"
-    return f"{x:.{digits}f}"
-
-
-def fmt_ci(p: float, lo: float, hi: float, digits: int = 3) -> str:
-    """``point [lo, hi]``; ``point [—]`` when the CI is undefined (NaN bounds: too few seeds).
-
-    Examples:
-        >>> fmt_ci(-0.0132, -0.0291, 0.0021), fmt_ci(1.5, float("nan"), float("nan"))
-        ('-0.013 [-0.029, 0.002]', '1.500 [—]')
-    """
-    if lo != lo or hi != hi:
-        return f"{fmt(p, digits)} [—]"
-    return f"{fmt(p, digits)} [{fmt(lo, digits)}, {fmt(hi, digits)}]"
-
-
-def md_table(head: Sequence[str], rows: Iterable[Sequence[str]]) -> str:
-    """A GitHub Markdown table.
-
-    Examples:
-        >>> print(md_table(["a", "b"], [[1, "x"]]))
-        | a | b |
-        |---|---|
-        | 1 | x |
-    """
-    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
-    lines += ["| " + " | ".join(str(c) for c in row) + " |" for row in rows]
-    return "\n".join(lines)
-
-
-SCORE_LABELS = {
-    "final_eval": "final evaluation",
-    "late_eval": "last 3 evaluations (mean)",
-    "auc_eval": "evaluation AUC (mean over points)",
-    "early_eval": "early evaluation (first third after the warm-up)",
-    "final_train": "last {w} training episodes",
-    "auc_train": "all training episodes (AUC)",
-}
 
 
 def cells_markdown(
@@ -346,100 +275,26 @@ def table1_markdown(
     scenarios = [
         s for s in PAPER_TABLE1 if any(s in est[v] for v in variants) or s in pid
     ]
-    blocks = []
-    for col, name in TABLE1_COLUMNS:
-        head = (
-            ["scenario"]
-            + [f"{display(v)} (n={_n(est[v])})" for v in variants]
-            + ["fixed PID"]
-            + (["simulator PID"] if sim else [])
-        )
-        paper_idx = {"norm_return_mean": 1, "rmse_mean": 0, "rmse_step_mean": 0}.get(
-            col
-        )
-        if paper_idx is not None:
-            head += ["paper BIER", "paper CER"]
-        if col == "norm_return_mean":
-            head += ["best here", "best in the paper"]
-        rows = []
-        for sc in scenarios:
-            row = [sc]
-            means = {}
-            for v in variants:
-                e = est[v].get(sc, {}).get(col)
-                row.append(fmt_ci(e["mean"], e["mean_lo"], e["mean_hi"]) if e else "—")
-                if e:
-                    means[display(v)] = e["mean"]
-            p = pid.get(sc, {}).get(col)
-            row.append(fmt(p) if isinstance(p, float) else "—")
-            if isinstance(p, float):
-                means["PID"] = p
-            if sim:
-                q = sim.get(sc, {}).get(col)
-                row.append(fmt(q) if isinstance(q, float) else "—")
-                if isinstance(q, float):
-                    means["simulator PID"] = q
-            if paper_idx is not None:
-                paper = PAPER_TABLE1.get(sc, {})
-                for who in ("BIER", "CER"):
-                    vals = paper.get(who)
-                    if vals is None:
-                        row.append("—")
-                    elif col == "norm_return_mean":
-                        row.append(f"{vals[1]:.3f} +- {vals[2]:.3f}")
-                    else:
-                        row.append(f"{vals[0]:.3f}")
-            if col == "norm_return_mean":
-                row.append(max(means, key=means.get) if means else "—")
-                row.append(PAPER_BEST.get(sc, "BIER (of BIER, CER)"))
-            rows.append(row)
-        blocks.append(
-            f"**{name}**"
-            + (
-                " (the paper's RMSE column compared to both readings)"
-                if paper_idx == 0
-                else ""
-            )
-            + "\n\n"
-            + md_table(head, rows)
-        )
-    for other in (
-        "cer",
-        "uniform",
-    ):  # claim 2 (BIER >= CER); uniform: does prioritised replay help at all
+    blocks = [
+        _table1_block(est, variants, scenarios, pid, sim, col, name)
+        for col, name in TABLE1_COLUMNS
+    ]
+    for other in ("cer", "uniform"):
+        # claim 2 (BIER >= CER); uniform: does prioritised replay help at all
         if (
             not cells_by_variant
             or "bier" not in cells_by_variant
             or other not in cells_by_variant
         ):
             continue
-        rows = []
-        for sc in scenarios:
-            x = _table1_values(cells_by_variant["bier"], sc, "norm_return_mean")
-            y = _table1_values(cells_by_variant[other], sc, "norm_return_mean")
-            if not x or not y:
-                continue
-            d = difference_ci(x, y, reps=reps, seed=seed)
-            rows.append(
-                [
-                    sc,
-                    fmt_ci(*d),
-                    fmt_ci(*probability_of_improvement(x, y, reps=poi_reps, seed=seed)),
-                    verdict(d[1], d[2]),
-                ]
-            )
-        o = display(other)
-        why = " (claim 2: BIER >= CER everywhere)" if other == "cer" else ""
         blocks.append(
-            f"**BIER - {o}, normalised return, per scenario{why}**\n\n"
-            + md_table(
-                [
-                    "scenario",
-                    f"BIER - {o} [95% CI]",
-                    f"P(BIER > {o}) [95% CI]",
-                    f"BIER > {o}?",
-                ],
-                rows,
+            _bier_minus_block(
+                cells_by_variant,
+                other,
+                scenarios,
+                reps=reps,
+                seed=seed,
+                poi_reps=poi_reps,
             )
         )
     if cells_by_variant:
@@ -454,6 +309,104 @@ def table1_markdown(
         f"+- the std over episodes, not a CI)."
     )
     return "\n\n".join(blocks)
+
+
+#: The column of the paper's Table-1 triple each of our columns is compared to.
+_PAPER_COLUMN = {"norm_return_mean": 1, "rmse_mean": 0, "rmse_step_mean": 0}
+
+
+def _table1_row(est, variants, sc, pid, sim, col, paper_idx) -> list[str]:
+    """One scenario's row of a Table-1 column: each variant, the PIDs, the paper, the best."""
+    row = [sc]
+    means = {}
+    for v in variants:
+        e = est[v].get(sc, {}).get(col)
+        row.append(fmt_ci(e["mean"], e["mean_lo"], e["mean_hi"]) if e else "—")
+        if e:
+            means[display(v)] = e["mean"]
+    p = pid.get(sc, {}).get(col)
+    row.append(fmt(p) if isinstance(p, float) else "—")
+    if isinstance(p, float):
+        means["PID"] = p
+    if sim:
+        q = sim.get(sc, {}).get(col)
+        row.append(fmt(q) if isinstance(q, float) else "—")
+        if isinstance(q, float):
+            means["simulator PID"] = q
+    if paper_idx is not None:
+        paper = PAPER_TABLE1.get(sc, {})
+        for who in ("BIER", "CER"):
+            vals = paper.get(who)
+            if vals is None:
+                row.append("—")
+            elif col == "norm_return_mean":
+                row.append(f"{vals[1]:.3f} +- {vals[2]:.3f}")
+            else:
+                row.append(f"{vals[0]:.3f}")
+    if col == "norm_return_mean":
+        row.append(max(means, key=means.get) if means else "—")
+        row.append(PAPER_BEST.get(sc, "BIER (of BIER, CER)"))
+    return row
+
+
+def _table1_block(est, variants, scenarios, pid, sim, col, name) -> str:
+    """One Table-1 column (normalised return, RMSE (a) or (b)) as its own table."""
+    head = (
+        ["scenario"]
+        + [f"{display(v)} (n={_n(est[v])})" for v in variants]
+        + ["fixed PID"]
+        + (["simulator PID"] if sim else [])
+    )
+    paper_idx = _PAPER_COLUMN.get(col)
+    if paper_idx is not None:
+        head += ["paper BIER", "paper CER"]
+    if col == "norm_return_mean":
+        head += ["best here", "best in the paper"]
+    rows = [
+        _table1_row(est, variants, sc, pid, sim, col, paper_idx) for sc in scenarios
+    ]
+    return (
+        f"**{name}**"
+        + (
+            " (the paper's RMSE column compared to both readings)"
+            if paper_idx == 0
+            else ""
+        )
+        + "\n\n"
+        + md_table(head, rows)
+    )
+
+
+def _bier_minus_block(
+    cells_by_variant, other, scenarios, *, reps, seed, poi_reps
+) -> str:
+    """BIER - ``other`` per scenario: difference and probability of improvement."""
+    rows = []
+    for sc in scenarios:
+        x = _table1_values(cells_by_variant["bier"], sc, "norm_return_mean")
+        y = _table1_values(cells_by_variant[other], sc, "norm_return_mean")
+        if not x or not y:
+            continue
+        d = difference_ci(x, y, reps=reps, seed=seed)
+        rows.append(
+            [
+                sc,
+                fmt_ci(*d),
+                fmt_ci(*probability_of_improvement(x, y, reps=poi_reps, seed=seed)),
+                verdict(d[1], d[2]),
+            ]
+        )
+    o = display(other)
+    why = " (claim 2: BIER >= CER everywhere)" if other == "cer" else ""
+    return f"**BIER - {o}, normalised return, per scenario{why}**\n\n" + md_table(
+        [
+            "scenario",
+            f"BIER - {o} [95% CI]",
+            f"P(BIER > {o}) [95% CI]",
+            f"BIER > {o}?",
+        ],
+        rows,
+    )
 
 
 def minus_pid_markdown(

@@ -3,16 +3,16 @@
 from __future__ import annotations
 
 import os
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 
 from .claims import claims_markdown
 from .figures import plot_curves
+from .formatting import display
 from .markdown import (
     cells_markdown,
     comparisons,
     comparisons_markdown,
     crossings_markdown,
-    display,
     provenance_markdown,
     references_markdown,
     table1_cells,
@@ -73,27 +73,82 @@ def study_report(
     refs = pid_references(pid, pid_reference)
     cells = group_cells(runs)
     scores = {r.label: run_scores(r, window=window, pid=refs) for r in runs}
-    written: dict[str, str] = {}
-    snippets: dict[str, str] = {}
+    uuv = any(r.is_uuv for r in runs)
+    stats = dict(reps=reps, seed=seed)
+    written = _plot_presets(
+        cells,
+        out_dir,
+        window=window,
+        refs=refs if uuv else None,
+        reps=curve_reps,
+        seed=seed,
+    )
+    reference = REFERENCE_VARIANT.get(study, "bier")
+    snippets = _score_snippets(
+        cells,
+        scores,
+        uuv=uuv,
+        reference=reference,
+        window=window,
+        poi_reps=poi_reps,
+        **stats,
+    )
+    if uuv:
+        snippets["crossings"] = crossings_markdown(cells, scores, refs, window=window)
+        t_studies = _table1_studies(results_root, study, table1_studies)
+        snippets.update(
+            _table1_snippets(
+                results_root, study, runs, t_studies, pid, poi_reps=poi_reps, **stats
+            )
+        )
+    else:
+        ref_md = references_markdown(cells, scores)
+        if ref_md:
+            snippets["references"] = ref_md
+    claims = claims_markdown(study, cells, scores, refs, poi_reps=poi_reps, **stats)
+    if claims:
+        snippets["claims"] = claims
+    snippets["provenance"] = provenance_markdown(runs)
+    for name, text in snippets.items():
+        written[name] = _write(os.path.join(out_dir, f"{name}.md"), text + "\n")
+    summary = summary_markdown(study, len(runs), snippets, written, reference=reference)
+    written["summary"] = _write(os.path.join(out_dir, "summary.md"), summary)
+    return written
 
+
+def _write(path: str, text: str) -> str:
+    with open(path, "w") as f:
+        f.write(text)
+    return path
+
+
+def _plot_presets(cells, out_dir, *, window, refs, reps, seed) -> dict[str, str]:
+    """The learning curves of every preset of the study, ``{curves_<preset>: path}``."""
+    written: dict[str, str] = {}
     for preset in dict.fromkeys(p for p, _ in cells):
         png = plot_curves(
             cells,
             os.path.join(out_dir, f"curves_{preset}.png"),
             preset=preset,
             window=window,
-            refs=refs if any(r.is_uuv for r in runs) else None,
-            reps=curve_reps,
+            refs=refs,
+            reps=reps,
             seed=seed,
         )
         written[f"curves_{preset}"] = png
-    snippets["cells"] = cells_markdown(
-        cells, scores, reps=reps, seed=seed, window=window
-    )
-    reference = REFERENCE_VARIANT.get(study, "bier")
+    return written
+
+
+def _score_snippets(
+    cells, scores, *, uuv, reference, window, reps, seed, poi_reps
+) -> dict[str, str]:
+    """``cells`` and (when there is more than one variant) ``comparisons``."""
+    snippets = {
+        "cells": cells_markdown(cells, scores, reps=reps, seed=seed, window=window)
+    }
     keys = (
         ("final_eval", "auc_eval", "final_train", "auc_train")
-        if any(r.is_uuv for r in runs)
+        if uuv
         else ("final_eval", "late_eval", "auc_eval", "early_eval")
     )  # early: the Hopper claim "B2 alone is best early"
     comp = comparisons(
@@ -107,57 +162,72 @@ def study_report(
     )
     if comp:
         snippets["comparisons"] = comparisons_markdown(comp, window=window)
-    if any(r.is_uuv for r in runs):
-        snippets["crossings"] = crossings_markdown(cells, scores, refs, window=window)
-        t_studies = (
-            list(table1_studies)
-            if table1_studies is not None
-            else (
-                [study]
-                + (
-                    ["uuv-uniform"]
-                    if study == "uuv-main" and load_study(results_root, "uuv-uniform")
-                    else []
-                )
+    return snippets
+
+
+def _table1_studies(
+    results_root: str, study: str, table1_studies: Sequence[str] | None
+) -> list[str]:
+    """The studies whose runs make a UUV study's Table 1 (``uuv-main`` takes
+    ``uuv-uniform``'s uniform runs when there are some)."""
+    if table1_studies is not None:
+        return list(table1_studies)
+    uniform = study == "uuv-main" and load_study(results_root, "uuv-uniform")
+    return [study] + (["uuv-uniform"] if uniform else [])
+
+
+def _table1_snippets(
+    results_root, study, runs, t_studies, pid, *, reps, seed, poi_reps
+) -> dict[str, str]:
+    """``table1`` (final policies) and ``table1_best`` (best periodic-evaluation ones)."""
+    by_variant: dict[str, list[RunResult]] = {}
+    for s in t_studies:
+        for r in runs if s == study else load_study(results_root, s):
+            if r.table1():
+                by_variant.setdefault(r.variant, []).append(r)
+    best_by_variant = {
+        v: [b for b in (r.best() for r in rs) if b is not None]
+        for v, rs in by_variant.items()
+    }
+    best_by_variant = {v: rs for v, rs in best_by_variant.items() if rs}
+    snippets = {}
+    for name, cells_v in (("table1", by_variant), ("table1_best", best_by_variant)):
+        if cells_v:
+            snippets[name] = table1_markdown(
+                table1_cells(cells_v, reps=reps, seed=seed),
+                pid["table1"],
+                reps=reps,
+                seed=seed,
+                poi_reps=poi_reps,
+                cells_by_variant=cells_v,
+                simulator_rows=pid["simulator"],
             )
-        )
-        by_variant: dict[str, list[RunResult]] = {}
-        for s in t_studies:
-            for r in runs if s == study else load_study(results_root, s):
-                if r.table1():
-                    by_variant.setdefault(r.variant, []).append(r)
-        best_by_variant = {
-            v: [b for b in (r.best() for r in rs) if b is not None]
-            for v, rs in by_variant.items()
-        }
-        best_by_variant = {v: rs for v, rs in best_by_variant.items() if rs}
-        for name, cells_v in (("table1", by_variant), ("table1_best", best_by_variant)):
-            if cells_v:
-                snippets[name] = table1_markdown(
-                    table1_cells(cells_v, reps=reps, seed=seed),
-                    pid["table1"],
-                    reps=reps,
-                    seed=seed,
-                    poi_reps=poi_reps,
-                    cells_by_variant=cells_v,
-                    simulator_rows=pid["simulator"],
-                )
-    else:
-        ref_md = references_markdown(cells, scores)
-        if ref_md:
-            snippets["references"] = ref_md
-    claims = claims_markdown(
-        study, cells, scores, refs, reps=reps, seed=seed, poi_reps=poi_reps
-    )
-    if claims:
-        snippets["claims"] = claims
-    snippets["provenance"] = provenance_markdown(runs)
-    for name, text in snippets.items():
-        path = os.path.join(out_dir, f"{name}.md")
-        with open(path, "w") as f:
-            f.write(text + "\n")
-        written[name] = path
-    summary = [f"# Study `{study}`: {len(runs)} finished runs", ""]
+    return snippets
+
+
+#: The order of ``summary.md``'s sections.
+SUMMARY_ORDER = (
+    "claims",
+    "table1",
+    "table1_best",
+    "crossings",
+    "cells",
+    "comparisons",
+    "references",
+    "provenance",
+)
+
+
+def summary_markdown(
+    study: str,
+    n_runs: int,
+    snippets: Mapping[str, str],
+    written: Mapping[str, str],
+    *,
+    reference: str,
+) -> str:
+    """``summary.md``: every snippet under its title, then the figures."""
+    summary = [f"# Study `{study}`: {n_runs} finished runs", ""]
     titles = {
         "cells": "Scores per cell",
         "comparisons": f"{display(reference)} against the others",
@@ -168,23 +238,10 @@ def study_report(
         "claims": "The paper's claims",
         "provenance": "Runs",
     }
-    for name in (
-        "claims",
-        "table1",
-        "table1_best",
-        "crossings",
-        "cells",
-        "comparisons",
-        "references",
-        "provenance",
-    ):
+    for name in SUMMARY_ORDER:
         if name in snippets:
             summary += [f"## {titles[name]}", "", snippets[name], ""]
     for key, png in written.items():
         if key.startswith("curves_"):
             summary += [f"![{key}]({os.path.basename(png)})", ""]
-    path = os.path.join(out_dir, "summary.md")
-    with open(path, "w") as f:
-        f.write("\n".join(summary))
-    written["summary"] = path
-    return written
+    return "\n".join(summary)

@@ -1,7 +1,7 @@
 """The two command lines a study runs: ``torchrl-bier train`` of a run, ``torchrl-bier evaluate``.
 
 Examples:
-    >>> from runner.grids import STUDIES
+    >>> from experiments.runner.grids import STUDIES
     >>> run = STUDIES["uuv-main"].runs[0]
     >>> train_command(run, log_dir="runs/studies/x", resume=True, base=["torchrl-bier"])[:6]
     ['torchrl-bier', '--threads', '1', 'train', '--preset', 'uuv-study']

@@ -12,8 +12,7 @@ from __future__ import annotations
 import os
 from collections.abc import Iterable, Iterator, Sequence
 
-from reporting.results import load_study
-
+from ..reporting.results import load_study
 from .grids import Run
 
 #: The overrides that set how long a run is (and hence what it costs); the buffer's do not.

@@ -4,11 +4,12 @@ An executor runs :class:`~runner.work.Work` s and hands their results back one a
 queue (:func:`runner.queue.run_studies`) decides what to submit and when (the deadline
 policy), the driver collects. :class:`LocalExecutor` runs ``jobs`` at a time on this machine;
 :class:`runner.ray_executor.RayExecutor` runs each job as a Ray task on a cluster.
-:func:`make_executor` builds either from the command line's ``--executor``.
+:func:`runner.executor_choice.make_executor` builds either from the command line's
+``--executor``.
 
 Examples:
     >>> import sys, tempfile
-    >>> from runner.work import Step, Work
+    >>> from experiments.runner.work import Step, Work
     >>> step = Step("evaluate", "evaluation", (sys.executable, "-c", "pass"), "x.log")
     >>> with LocalExecutor(jobs=1) as ex:
     ...     handle = ex.submit(Work("x", tempfile.mkdtemp(), ".", (step,)))
@@ -24,8 +25,6 @@ from concurrent.futures import FIRST_COMPLETED, Future, ThreadPoolExecutor, wait
 
 from .processes import ProcessGroup
 from .work import Work, WorkResult, execute
-
-EXECUTORS = ("local", "ray")
 
 
 class Executor(abc.ABC):
@@ -101,21 +100,3 @@ class LocalExecutor(Executor):
 
     def close(self) -> None:
         self._pool.shutdown(wait=True, cancel_futures=True)
-
-
-def make_executor(
-    name: str,
-    *,
-    jobs: int | None = None,
-    ray_address: str | None = None,
-    gpus_per_run: float | None = None,
-) -> Executor:
-    """The executor ``--executor name`` asks for (``jobs``: the local executor's slots, 2 by
-    default; Ray's default is the cluster's CPUs)."""
-    if name == "local":
-        return LocalExecutor(jobs=2 if jobs is None else jobs)
-    if name == "ray":
-        from .ray_executor import RayExecutor
-
-        return RayExecutor(address=ray_address, jobs=jobs, gpus_per_run=gpus_per_run)
-    raise ValueError(f"executor must be one of {EXECUTORS}, got {name!r}.")

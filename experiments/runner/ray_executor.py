@@ -29,7 +29,8 @@ from .work import Work, WorkResult, execute
 MAX_RETRIES = 3
 #: The GPU share of a run on CUDA when ``--gpus-per-run`` is not given (four runs per card).
 DEFAULT_GPUS_PER_RUN = 0.25
-_EXPERIMENTS = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+#: The checkout's root: the workers import the package ``experiments`` from it.
+_ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
 
 def _import_ray():
@@ -90,7 +91,7 @@ class RayExecutor(Executor):
             num_cpus=1,
             max_retries=max_retries,
             retry_exceptions=False,
-            runtime_env={"env_vars": {"PYTHONPATH": _EXPERIMENTS}},
+            runtime_env={"env_vars": {"PYTHONPATH": _ROOT}},
         )
         self._inflight: set = set()
 

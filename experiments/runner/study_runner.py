@@ -12,7 +12,7 @@ import fnmatch
 import os
 from collections.abc import Callable, Mapping, Sequence
 
-from reporting.records import (
+from ..reporting.records import (
     EVALUATE,
     PID_LABEL,
     PID_TRAIN_SUBDIR,
@@ -23,8 +23,7 @@ from reporting.records import (
     wall_s,
     write_record,
 )
-from reporting.results import DEFAULT_RESULTS
-
+from ..reporting.results import DEFAULT_RESULTS
 from . import costs
 from .attempts import AttemptLog
 from .collect import copy_evaluation, copy_run_outputs, read_json, tail

@@ -1,8 +1,7 @@
 """The SAC update benchmark runs end to end and its FLOP count agrees with PyTorch's counter."""
 
-import importlib.util
+import importlib
 import os
-import sys
 
 import pytest
 import torch
@@ -11,13 +10,7 @@ ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__)
 
 
 def _bench():
-    sys.path.insert(0, os.path.join(ROOT, "benchmarks"))
-    spec = importlib.util.spec_from_file_location(
-        "bench_sac_update", os.path.join(ROOT, "benchmarks", "bench_sac_update.py")
-    )
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+    return importlib.import_module("benchmarks.bench_sac_update")
 
 
 @pytest.mark.filterwarnings("ignore")

@@ -19,9 +19,8 @@ Tolerances and why:
   1,000, with ``benchmarks/bf16_loss_curves.py`` (docs/benchmarks/sac_update.md).
 """
 
-import importlib.util
+import importlib
 import os
-import sys
 
 import pytest
 import torch
@@ -168,13 +167,7 @@ def test_bf16_losses_and_gradients_close_to_fp32_on_the_same_batch(case):
 
 
 def _curves_module():
-    sys.path.insert(0, os.path.join(ROOT, "benchmarks"))
-    spec = importlib.util.spec_from_file_location(
-        "bf16_loss_curves", os.path.join(ROOT, "benchmarks", "bf16_loss_curves.py")
-    )
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+    return importlib.import_module("benchmarks.bf16_loss_curves")
 
 
 @pytest.mark.parametrize("case", ["v1", "v2-hopper"])

@@ -6,7 +6,7 @@ gradient of every parameter must equal it for the same seed, on both loss paths 
 and the stock-computation ``FullBatchSACLoss``); ``td_error`` must be ``max_k |Q_k - y|``.
 """
 
-import importlib.util
+import importlib
 import math
 import os
 
@@ -31,12 +31,7 @@ OBS, ACT = 126, 18
 
 
 def _plain_module():
-    spec = importlib.util.spec_from_file_location(
-        "plain_sac", os.path.join(ROOT, "benchmarks", "plain_sac.py")
-    )
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+    return importlib.import_module("benchmarks.plain_sac")
 
 
 def _qkey(k: str):

@@ -1,7 +1,7 @@
 """The benchmark's plain-PyTorch SAC computes the same losses as TorchRL's SACLoss (fair
 baseline)."""
 
-import importlib.util
+import importlib
 import os
 
 import pytest
@@ -15,12 +15,7 @@ ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__)
 
 
 def _plain_module():
-    spec = importlib.util.spec_from_file_location(
-        "plain_sac", os.path.join(ROOT, "benchmarks", "plain_sac.py")
-    )
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+    return importlib.import_module("benchmarks.plain_sac")
 
 
 @pytest.mark.parametrize("version", ["v1", "v2"])

@@ -233,15 +233,8 @@ def test_scalar_env_passes_check_env_specs_and_round_trips(num_envs, dtype):
 
 
 def test_env_benchmark_compares_the_kernels(capsys):
-    import importlib.util
-    import os
+    from benchmarks import bench_env as bench
 
-    root = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
-    spec = importlib.util.spec_from_file_location(
-        "bench_env", os.path.join(root, "benchmarks", "bench_env.py")
-    )
-    bench = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(bench)
     rows = bench.main(["--compare-kernels", "--sizes", "1", "--repeats", "1"])
     assert rows[0]["n"] == 1 and rows[0]["scalar_s"] > 0 and rows[0]["tensor_s"] > 0
     assert "scalar speed-up" in capsys.readouterr().out

@@ -6,13 +6,11 @@ import os
 import subprocess
 import sys
 
-from tests.experiments.experiment_modules import load_experiment
+from experiments import study
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 REPO = os.path.dirname(os.path.dirname(HERE))
 FAKE = [sys.executable, os.path.join(HERE, "fake_torchrl_bier.py")]
-
-study = load_experiment("study")
 
 
 def fake_study(n=3, preset="uuv-quick"):

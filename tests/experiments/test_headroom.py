@@ -9,10 +9,9 @@ import pytest
 import torch
 from tensordict import TensorDict
 
-from tests.experiments.experiment_modules import load_experiment
+from experiments import headroom
 from torchrl_bier.envs import fixed_pid_poles, make_uuv_env, run_episodes
 
-headroom = load_experiment("headroom")
 SCHEDULES = headroom.SCHEDULES
 A = torch.full((18,), 0.1)
 B = torch.full((18,), 1.0)

@@ -7,10 +7,9 @@ import os
 import pytest
 import torch
 
-from tests.experiments.experiment_modules import load_experiment
+from experiments import incentives
 from torchrl_bier.envs.task import UUVTaskConfig
 
-incentives = load_experiment("incentives")
 SMALL = dict(success_steps=10, max_episode_steps=60)
 
 

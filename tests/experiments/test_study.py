@@ -1001,6 +1001,7 @@ RUNNER_MODULES = (
     "work",
     "processes",
     "executors",
+    "executor_choice",
     "costs",
     "deadline",
 )
@@ -1010,7 +1011,7 @@ RUNNER_MODULES = (
 def test_runner_docstring_examples(name):
     import importlib
 
-    module = importlib.import_module(f"runner.{name}")
+    module = importlib.import_module(f"experiments.runner.{name}")
     result = doctest.testmod(
         module, optionflags=doctest.ELLIPSIS | doctest.NORMALIZE_WHITESPACE
     )
@@ -1020,8 +1021,8 @@ def test_runner_docstring_examples(name):
 def test_the_run_record_is_one_schema_for_the_runner_and_the_report(tmp_path):
     import importlib
 
-    records = importlib.import_module("reporting.records")
-    results = importlib.import_module("reporting.results")
+    records = importlib.import_module("experiments.reporting.records")
+    results = importlib.import_module("experiments.reporting.results")
     assert results.PID_LABEL is records.PID_LABEL == study.PID_LABEL
     records.write_record(str(tmp_path), {"label": "x", "complete": True})
     assert records.is_complete(str(tmp_path)) and not records.is_run_record(

@@ -31,7 +31,8 @@ from tests.experiments.study_fixtures import (
 ray = pytest.importorskip("ray")
 pytestmark = pytest.mark.xdist_group("ray")
 
-from runner.ray_executor import RayExecutor  # noqa: E402  (after the importorskip)
+# after the importorskip
+from experiments.runner.ray_executor import RayExecutor  # noqa: E402
 
 
 @pytest.fixture(scope="module")

@@ -11,13 +11,12 @@ import pkgutil
 import numpy as np
 import pytest
 
-from tests.experiments.experiment_modules import load_experiment
+from experiments import study_report as rep
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 REPO = os.path.dirname(os.path.dirname(HERE))
 
 
-rep = load_experiment("study_report")
 REPS = 1000
 
 
@@ -38,14 +37,37 @@ def test_the_reporting_package_has_its_modules():
         "claims",
         "report",
         "document",
+        "formatting",
+        "records",
     } <= set(REPORTING_MODULES)
+
+
+def test_the_report_is_layered_one_way():
+    """records -> statistics -> claims -> markdown -> document: each module of
+    experiments/reporting/ imports only modules listed before it in ``LAYERS``."""
+    import ast
+
+    from experiments.reporting import LAYERS
+
+    order = [m for _, modules in LAYERS for m in modules]
+    assert sorted(order) == sorted(m for m in REPORTING_MODULES)
+    for i, name in enumerate(order):
+        path = os.path.join(REPO, "experiments", "reporting", f"{name}.py")
+        with open(path) as f:
+            tree = ast.parse(f.read())
+        imported = {
+            (node.module or "").split(".")[0]
+            for node in ast.walk(tree)
+            if isinstance(node, ast.ImportFrom) and node.level == 1
+        }
+        assert imported <= set(order[:i]), (name, imported - set(order[:i]))
 
 
 @pytest.mark.parametrize("name", REPORTING_MODULES)
 def test_docstring_examples(name):
     # experiments/reporting/ (the library behind study_report.py) is not in the
     # package's doctest sweep
-    module = importlib.import_module(f"reporting.{name}")
+    module = importlib.import_module(f"experiments.reporting.{name}")
     result = doctest.testmod(
         module, optionflags=doctest.ELLIPSIS | doctest.NORMALIZE_WHITESPACE
     )
@@ -55,14 +77,14 @@ def test_docstring_examples(name):
 def test_the_examples_cover_the_statistics_and_the_references():
     finder = doctest.DocTestFinder()
     for name in ("statistics", "paper"):
-        module = importlib.import_module(f"reporting.{name}")
+        module = importlib.import_module(f"experiments.reporting.{name}")
         assert sum(len(t.examples) for t in finder.find(module)) > 0, name
 
 
 def test_the_script_re_exports_the_library():
-    import reporting.statistics
+    import experiments.reporting.statistics
 
-    assert rep.difference_ci is reporting.statistics.difference_ci
+    assert rep.difference_ci is experiments.reporting.statistics.difference_ci
     for name in rep.__all__:
         assert hasattr(rep, name), name
 

@@ -171,12 +171,9 @@ def test_only_a_strictly_better_evaluation_replaces_the_best(tmp_path):
 def test_periodic_evaluation_episodes_are_not_table1s_nor_the_selections():
     """Table 1: seed 2023 on baseline, s1..s6; shipped-policy selection: seed 777 on
     train; the periodic evaluation: seed + 10,000 on baseline."""
-    from tests.experiments.experiment_modules import load_experiment
+    from experiments import ship_policy as ship
+    from experiments.runner.grids import UUV_EVAL_SCENARIOS, UUV_EVAL_SEED
 
-    load_experiment("study")  # puts experiments/ on sys.path
-    from runner.grids import UUV_EVAL_SCENARIOS, UUV_EVAL_SEED
-
-    ship = load_experiment("ship_policy")
     assert set(UUV_EVAL_SCENARIOS) == {"baseline", "s1", "s2", "s3", "s4", "s5", "s6"}
     taken = {scenario_seed(UUV_EVAL_SEED, sc) for sc in UUV_EVAL_SCENARIOS}
     taken.add(scenario_seed(ship.SELECTION_SEED, "train"))
