@@ -46,12 +46,12 @@ lint: $(STAMP)
 	$(VENV)/bin/ruff format --check .
 
 bench: $(STAMP)
-	OMP_NUM_THREADS=1 $(PY) benchmarks/bench_buffers.py
-	OMP_NUM_THREADS=1 $(PY) benchmarks/bench_prefetch.py
-	OMP_NUM_THREADS=1 $(PY) benchmarks/bench_env.py
-	OMP_NUM_THREADS=1 $(PY) benchmarks/bench_dynamics.py
-	OMP_NUM_THREADS=1 $(PY) benchmarks/bench_sac_update.py
-	OMP_NUM_THREADS=1 $(PY) benchmarks/bench_train_hopper.py
+	OMP_NUM_THREADS=1 $(PY) -m benchmarks.bench_buffers
+	OMP_NUM_THREADS=1 $(PY) -m benchmarks.bench_prefetch
+	OMP_NUM_THREADS=1 $(PY) -m benchmarks.bench_env
+	OMP_NUM_THREADS=1 $(PY) -m benchmarks.bench_dynamics
+	OMP_NUM_THREADS=1 $(PY) -m benchmarks.bench_sac_update
+	OMP_NUM_THREADS=1 $(PY) -m benchmarks.bench_train_hopper
 
 clean:
 	rm -rf $(VENV) .venv-compat build *.egg-info .pytest_cache

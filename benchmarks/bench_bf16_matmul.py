@@ -8,7 +8,7 @@ an addition or a LeakyReLU on an unrelated fp32 tensor, against the sum of their
 of a 256 x 256 activation. ``--isa AVX512_CORE_BF16`` re-runs the rows in a subprocess with oneDNN
 limited to AVX512-BF16 (no AMX), via ``ONEDNN_MAX_CPU_ISA``.
 
-Run: ``OMP_NUM_THREADS=1 .venv/bin/python benchmarks/bench_bf16_matmul.py [--isa AVX512_CORE_BF16]``
+Run: ``OMP_NUM_THREADS=1 .venv/bin/python -m benchmarks.bench_bf16_matmul [--isa AVX512_CORE_BF16]``
 """
 
 from __future__ import annotations

@@ -10,8 +10,8 @@ included; PER: its sum and min trees included).
 
 Usage::
 
-    OMP_NUM_THREADS=1 python benchmarks/bench_buffers.py              # 1e5 and 1e6 rows
-    OMP_NUM_THREADS=1 python benchmarks/bench_buffers.py --sizes 100000 --blocks 5
+    OMP_NUM_THREADS=1 python -m benchmarks.bench_buffers              # 1e5 and 1e6 rows
+    OMP_NUM_THREADS=1 python -m benchmarks.bench_buffers --sizes 100000 --blocks 5
 """
 
 from __future__ import annotations

@@ -5,8 +5,8 @@ TorchInductor caches compiled kernels on disk (``TORCHINDUCTOR_CACHE_DIR``, by d
 the same cache folder: the first run is cold, the second warm::
 
     export TORCHINDUCTOR_CACHE_DIR=/tmp/inductor_bench OMP_NUM_THREADS=1
-    python benchmarks/bench_compile_start.py --what env     # make_uuv_env(compile=True)
-    python benchmarks/bench_compile_start.py --what agent   # SACAgentConfig(compile=True), v1
+    python -m benchmarks.bench_compile_start --what env     # make_uuv_env(compile=True)
+    python -m benchmarks.bench_compile_start --what agent   # SACAgentConfig(compile=True), v1
 """
 
 from __future__ import annotations

@@ -3,10 +3,10 @@ sub-step study.
 
 Usage::
 
-    OMP_NUM_THREADS=1 python benchmarks/bench_dynamics.py                     # eager, N
-    = 1, 64, 1024, 4096 OMP_NUM_THREADS=1 python benchmarks/bench_dynamics.py --compile
-    # + compiled step (tens of s per N) OMP_NUM_THREADS=1 python
-    benchmarks/bench_dynamics.py --convergence-only  # sub-step study only
+    OMP_NUM_THREADS=1 python -m benchmarks.bench_dynamics                     # eager, N
+    = 1, 64, 1024, 4096 OMP_NUM_THREADS=1 python -m benchmarks.bench_dynamics --compile
+    # + compiled step (tens of s per N) OMP_NUM_THREADS=1 python -m
+    benchmarks.bench_dynamics --convergence-only  # sub-step study only
 
 Timing: one thread; the variants are timed in interleaved rounds of ``--steps`` steps,
 median over ``--repeats`` rounds. Every row reports a ratio against the eager

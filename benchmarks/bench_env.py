@@ -25,11 +25,11 @@ the other modes (default ``auto``).
 
 Run::
 
-    OMP_NUM_THREADS=1 .venv/bin/python benchmarks/bench_env.py            # eager
-    OMP_NUM_THREADS=1 .venv/bin/python benchmarks/bench_env.py --compile  # +
-    torch.compile kernels OMP_NUM_THREADS=1 .venv/bin/python benchmarks/bench_env.py
-    --check-cost --sizes 1 4096 --repeats 15 OMP_NUM_THREADS=1 .venv/bin/python
-    benchmarks/bench_env.py --compare-kernels --sizes 1 2 4 8 16 --repeats 7
+    OMP_NUM_THREADS=1 .venv/bin/python -m benchmarks.bench_env            # eager
+    OMP_NUM_THREADS=1 .venv/bin/python -m benchmarks.bench_env --compile  # +
+    torch.compile kernels OMP_NUM_THREADS=1 .venv/bin/python -m benchmarks.bench_env
+    --check-cost --sizes 1 4096 --repeats 15 OMP_NUM_THREADS=1 .venv/bin/python -m
+    benchmarks.bench_env --compare-kernels --sizes 1 2 4 8 16 --repeats 7
 """
 
 from __future__ import annotations

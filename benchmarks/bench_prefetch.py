@@ -15,8 +15,8 @@ reached no batch of their period (batches of 8, 1000 new steps over 250 batches)
 
 Usage::
 
-    OMP_NUM_THREADS=1 python benchmarks/bench_prefetch.py
-    OMP_NUM_THREADS=1 python benchmarks/bench_prefetch.py --blocks 3 --periods 4
+    OMP_NUM_THREADS=1 python -m benchmarks.bench_prefetch
+    OMP_NUM_THREADS=1 python -m benchmarks.bench_prefetch --blocks 3 --periods 4
 """
 
 from __future__ import annotations

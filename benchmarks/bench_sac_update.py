@@ -39,7 +39,7 @@ the table gives the thread's CPU time (``time.thread_time``) per update, median 
 best: on a machine shared with other busy processes, CPU time is less disturbed by
 descheduling than wall time.
 
-Run: ``OMP_NUM_THREADS=1 .venv/bin/python benchmarks/bench_sac_update.py [--repeats 15 --iters 20]``
+Run: ``OMP_NUM_THREADS=1 .venv/bin/python -m benchmarks.bench_sac_update [--repeats 15 --iters 20]``
 (``--markdown PATH`` also writes the table).
 """
 
@@ -376,7 +376,7 @@ def main(argv=None) -> None:
         f"machine: {platform.processor() or platform.machine()}, "
         f"{os.cpu_count()} cores (shared), torch {torch.__version__}, threads "
         f"{torch.get_num_threads()}",
-        "command: OMP_NUM_THREADS=1 python benchmarks/bench_sac_update.py --repeats "
+        "command: OMP_NUM_THREADS=1 python -m benchmarks.bench_sac_update --repeats "
         f"{args.repeats} --iters {args.iters} --versions {args.versions}"
         + (" --compiled" if args.compiled else ""),
         "",

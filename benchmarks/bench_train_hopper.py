@@ -8,7 +8,7 @@ uniform sampling and uses ``benchmarks/plain_sac.py``'s update. Ours is the real
 with the stock uniform buffer and with BIER. Each configuration runs ``--repeats`` times,
 interleaved, and the medians are reported with the ratio to the plain loop of the same run.
 
-    OMP_NUM_THREADS=1 .venv/bin/python benchmarks/bench_train_hopper.py --frames 2000 --repeats 3
+    OMP_NUM_THREADS=1 .venv/bin/python -m benchmarks.bench_train_hopper --frames 2000 --repeats 3
 """
 
 from __future__ import annotations

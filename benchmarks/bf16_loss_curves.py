@@ -13,7 +13,7 @@ For each loss the script reports the mean over consecutive windows of updates fo
 and the relative gap ``|mean_bf16 - mean_fp32| / mean(|fp32 loss|)`` over the window (the
 actor loss changes sign, so it is scaled by the mean absolute fp32 loss of the window).
 
-Run: ``OMP_NUM_THREADS=1 .venv/bin/python benchmarks/bf16_loss_curves.py [--updates 1000
+Run: ``OMP_NUM_THREADS=1 .venv/bin/python -m benchmarks.bf16_loss_curves [--updates 1000
 --window 100]`` (``--case v1`` is the paper's UUV agent with full-batch critics,
 ``--case v2-hopper`` the MuJoCo v2 agent at Hopper's sizes; ``--markdown PATH`` also
 writes the table).
@@ -163,7 +163,7 @@ def main(argv=None) -> None:
         f"date: {datetime.datetime.now(datetime.timezone.utc):%Y-%m-%d %H:%M UTC}; machine: "
         f"{platform.processor() or platform.machine()}, torch {torch.__version__}, "
         f"threads {torch.get_num_threads()}",
-        "command: OMP_NUM_THREADS=1 python benchmarks/bf16_loss_curves.py --updates "
+        "command: OMP_NUM_THREADS=1 python -m benchmarks.bf16_loss_curves --updates "
         f"{args.updates} "
         f"--window {args.window} --cases {args.cases}",
         "",

@@ -9,7 +9,7 @@ remains is floating-point reassociation in the compiled kernels, which the two t
 accumulate over the run. Prints the largest relative difference of each loss per block of
 updates and of the final weights.
 
-Run: ``OMP_NUM_THREADS=1 .venv/bin/python benchmarks/compiled_equivalence.py [--updates 1000]``
+Run: ``OMP_NUM_THREADS=1 .venv/bin/python -m benchmarks.compiled_equivalence [--updates 1000]``
 """
 
 from __future__ import annotations

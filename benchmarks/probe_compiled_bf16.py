@@ -9,7 +9,7 @@ casts and elementwise ops into its own kernels) in fp32 and under bf16 autocast,
 against the eager fp32 plain update, interleaved, at the UUV sizes. Compilation takes about a
 minute per mode on the 2-core VM; the optimiser steps and the Polyak step stay eager.
 
-Run: ``OMP_NUM_THREADS=1 .venv/bin/python benchmarks/probe_compiled_bf16.py [--repeats 10]``
+Run: ``OMP_NUM_THREADS=1 .venv/bin/python -m benchmarks.probe_compiled_bf16 [--repeats 10]``
 """
 
 from __future__ import annotations

@@ -7,7 +7,7 @@ apart: paid once per session).
 
 Usage::
 
-    OMP_NUM_THREADS=1 .venv/bin/python experiments/executor_overhead.py
+    OMP_NUM_THREADS=1 .venv/bin/python -m experiments.executor_overhead
 """
 
 from __future__ import annotations

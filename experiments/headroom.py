@@ -36,10 +36,10 @@ seed=2023)``, the same episodes for every controller), also paired against the P
 
 Run (one core, low priority; about 8 CPU-minutes per schedule plus ~1 min of evaluation)::
 
-    OMP_NUM_THREADS=1 nice -n 10 .venv/bin/python experiments/headroom.py
-    OMP_NUM_THREADS=1 nice -n 10 .venv/bin/python experiments/headroom.py --schedules
-    time_switched,smooth OMP_NUM_THREADS=1 .venv/bin/python experiments/headroom.py
-    --quick   # smoke test, seconds
+    OMP_NUM_THREADS=1 nice -n 10 .venv/bin/python -m experiments.headroom
+    OMP_NUM_THREADS=1 nice -n 10 .venv/bin/python -m experiments.headroom \\
+        --schedules time_switched,smooth
+    OMP_NUM_THREADS=1 .venv/bin/python -m experiments.headroom --quick   # smoke test, seconds
 
 Writes ``<out-dir>/headroom.json`` (every number, the poles found, budget, CPU time, date,
 command, machine) and ``<out-dir>/headroom.md`` (the table), atomically.

@@ -18,7 +18,7 @@ stabilising the vehicle") on these controllers when the PID tuned on the metric,
 
 Run::
 
-    OMP_NUM_THREADS=1 .venv/bin/python experiments/incentives.py   # ~1 min;
+    OMP_NUM_THREADS=1 .venv/bin/python -m experiments.incentives   # ~1 min;
     docs/results/incentives/
 """
 
@@ -169,7 +169,7 @@ def main(argv=None) -> list[dict]:
         "date": datetime.datetime.now(datetime.timezone.utc).isoformat(
             timespec="seconds"
         ),
-        "command": "python experiments/incentives.py "
+        "command": "python -m experiments.incentives "
         + " ".join(argv if argv is not None else sys.argv[1:]),
         "machine": machine_info(),
         "wall_time_s": round(time.time() - start, 1),

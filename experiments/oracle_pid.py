@@ -14,9 +14,9 @@ has over the training-tuned one.
 Resumable: a scenario whose ``docs/results/oracle-pid/<scenario>.json`` exists is not tuned
 again. Run two processes for the two cores, then the table::
 
-    OMP_NUM_THREADS=1 nice -n 10 .venv/bin/python experiments/oracle_pid.py --scenarios s1,s2,s3 &
-    OMP_NUM_THREADS=1 nice -n 10 .venv/bin/python experiments/oracle_pid.py --scenarios s4,s5,s6 &
-    wait; .venv/bin/python experiments/oracle_pid.py --table-only
+    OMP_NUM_THREADS=1 nice -n 10 .venv/bin/python -m experiments.oracle_pid --scenarios s1,s2,s3 &
+    OMP_NUM_THREADS=1 nice -n 10 .venv/bin/python -m experiments.oracle_pid --scenarios s4,s5,s6 &
+    wait; .venv/bin/python -m experiments.oracle_pid --table-only
 
 (about 9-10 CPU-minutes of tuning and ~20 s of scoring per scenario).
 """

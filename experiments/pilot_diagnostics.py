@@ -17,7 +17,7 @@ and writes (``docs/results/<study>/report/diagnostics.md``):
 
 Run::
 
-    OMP_NUM_THREADS=1 .venv/bin/python experiments/pilot_diagnostics.py --study uuv-objective-pilot
+    OMP_NUM_THREADS=1 .venv/bin/python -m experiments.pilot_diagnostics --study uuv-objective-pilot
 """
 
 from __future__ import annotations

@@ -2,9 +2,8 @@
 by hand, below) followed by the tables and figures that ``experiments/study_report.py``
 recomputes from ``docs/results/`` alone.
 
-    .venv/bin/python experiments/reproduction.py          # regenerates every table and
-    figure too .venv/bin/python experiments/reproduction.py --no-regenerate   # prose
-    only, over the tables already written
+    .venv/bin/python -m experiments.reproduction                   # regenerates every table and figure too
+    .venv/bin/python -m experiments.reproduction --no-regenerate   # prose only, over the tables already written
 
 Edit the prose here when a study adds results; the numbers in the tables always come from the
 committed results.
@@ -20,7 +19,7 @@ from experiments.study_report import assemble_reproduction
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
 INTRO = """
-Every number below is recomputed by `python experiments/reproduction.py` (which calls
+Every number below is recomputed by `python -m experiments.reproduction` (which calls
 `experiments/study_report.py`) from the runs committed under `docs/results/<study>/` (each with
 its configuration, CSV logs, summary, evaluation table and `run_meta.json`: commit, machine, wall
 time). Runs: `experiments/study.py`, two at a time on the project's 2-core x86-64 VM (Intel Xeon
@@ -313,7 +312,7 @@ UUV_OBJECTIVE = (
     "and ends 0.007 below it on "
     "baseline, far below it under strong currents. No learned controller beats the PID here.** "
     "Measured 2026-12-18 on the 2-core Intel Xeon VM (one torch thread per run).\n\n"
-    "*What each reading pays* (`python experiments/incentives.py`: 64 `train` "
+    "*What each reading pays* (`python -m experiments.incentives`: 64 `train` "
     "episodes, the same for every "
     "controller, rewards computed from the recorded errors by the rule's naive reference "
     "`torchrl_bier.envs.task.episode_rewards`). Under the literal rule (`terminate`) "
@@ -336,7 +335,7 @@ UUV_OBJECTIVE = (
     "literal rule's counter-example.\n\n"
     "{INCENTIVES}\n\n"
     "*The headroom: how much better than the fixed PID can a pole schedule be?* "
-    "(`python experiments/headroom.py`, "
+    "(`python -m experiments.headroom`, "
     "21.5 min of one core: three adaptive schedules tuned with the PID's own "
     "differential-evolution scheme and "
     "budget, re-scored on the PID's 500 final `train` episodes, paired CIs over "

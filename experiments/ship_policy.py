@@ -13,8 +13,8 @@ episodes and competes as its run; it stays (unchanged weights, updated selection
 is still the best. Earlier candidates whose checkpoints are gone keep their recorded scores in the
 provenance (``selection.earlier_candidates``).
 
-    .venv/bin/python experiments/ship_policy.py --study uuv-main            # the
-    study's best BIER run .venv/bin/python experiments/ship_policy.py --study
+    .venv/bin/python -m experiments.ship_policy --study uuv-main            # the
+    study's best BIER run .venv/bin/python -m experiments.ship_policy --study
     uuv-b1-ablation     # a provisional policy
 """
 
@@ -67,7 +67,8 @@ def candidates(study: str, runs_root: str, results_root: str) -> list[str]:
 SELECTION_SEED = 777
 
 
-def main(argv=None) -> int:
+def build_parser() -> argparse.ArgumentParser:
+    """The command line of ``python -m experiments.ship_policy``."""
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     p.add_argument("--study", default="uuv-main")
     p.add_argument("--name", default="uuv-bier", help="the shipped policy's name")
@@ -80,15 +81,11 @@ def main(argv=None) -> int:
     )
     p.add_argument("--runs", default=os.path.join(ROOT, "runs", "studies"))
     p.add_argument("--results", default=os.path.join(ROOT, "docs", "results"))
-    args = p.parse_args(argv)
-    torch.set_num_threads(1)
-    labels = candidates(args.study, args.runs, args.results)
-    if not labels:
-        print(
-            f"ship_policy: no finished BIER run with a checkpoint in study {args.study!r}",
-            file=sys.stderr,
-        )
-        return 2
+    return p
+
+
+def score_candidates(args, labels: list[str]) -> dict[str, dict]:
+    """Each candidate run's final policy on the selection episodes."""
     scores = {}
     for label in labels:
         actor, cfg = load_policy(
@@ -102,34 +99,46 @@ def main(argv=None) -> int:
             f"{label}: train norm. return {res['norm_return_mean']:.4f} +- "
             f"{res['norm_return_std']:.4f}"
         )
+    return scores
+
+
+def score_incumbent(args, scores: dict[str, dict]) -> tuple[dict | None, dict]:
+    """The policy shipped now under ``--name``: scored beside the candidates when it is of
+    this study and its run has no checkpoint here (into ``scores``); the incumbent's record
+    and the earlier selections' scores on the same episodes."""
     incumbent, earlier = None, {}
-    if args.name in shipped_policies():
-        actor, cfg, meta = load_shipped_policy(args.name)
-        selection = meta.get("selection", {})
-        same_episodes = (selection.get("episodes"), selection.get("seed")) == (
-            args.episodes,
-            args.seed,
+    if args.name not in shipped_policies():
+        return incumbent, earlier
+    actor, cfg, meta = load_shipped_policy(args.name)
+    selection = meta.get("selection", {})
+    same_episodes = (selection.get("episodes"), selection.get("seed")) == (
+        args.episodes,
+        args.seed,
+    )
+    if meta.get("study") == args.study and meta.get("run") not in scores:
+        incumbent = meta
+        res = evaluate_policy(
+            actor, cfg, num_episodes=args.episodes, seed=args.seed, scenario="train"
         )
-        if meta.get("study") == args.study and meta.get("run") not in scores:
-            incumbent = meta
-            res = evaluate_policy(
-                actor, cfg, num_episodes=args.episodes, seed=args.seed, scenario="train"
-            )
-            scores[meta["run"]] = res
-            print(
-                f"{meta['run']} (shipped now, no checkpoint here): train norm. return "
-                f"{res['norm_return_mean']:.4f} +- {res['norm_return_std']:.4f}"
-            )
-        if meta.get("study") == args.study and same_episodes:
-            earlier = {
-                k: v
-                for k, v in {
-                    **selection.get("earlier_candidates", {}),
-                    **selection.get("candidates", {}),
-                }.items()
-                if k not in scores
-            }
-    best = max(scores, key=lambda k: scores[k]["norm_return_mean"])
+        scores[meta["run"]] = res
+        print(
+            f"{meta['run']} (shipped now, no checkpoint here): train norm. return "
+            f"{res['norm_return_mean']:.4f} +- {res['norm_return_std']:.4f}"
+        )
+    if meta.get("study") == args.study and same_episodes:
+        earlier = {
+            k: v
+            for k, v in {
+                **selection.get("earlier_candidates", {}),
+                **selection.get("candidates", {}),
+            }.items()
+            if k not in scores
+        }
+    return incumbent, earlier
+
+
+def provenance_record(args, argv, best: str, scores: dict, earlier: dict) -> dict:
+    """The shipped policy's provenance: the selection, the run's summary and Table 1."""
     table = []
     table_path = os.path.join(args.results, args.study, best, "table1.csv")
     if os.path.isfile(table_path):
@@ -137,7 +146,7 @@ def main(argv=None) -> int:
             table = list(csv.DictReader(f))
     with open(os.path.join(args.results, args.study, best, "summary.json")) as f:
         summary = json.load(f)
-    provenance = {
+    return {
         "study": args.study,
         "run": best,
         "selection": {
@@ -152,9 +161,25 @@ def main(argv=None) -> int:
         "date": datetime.datetime.now(datetime.timezone.utc).isoformat(
             timespec="seconds"
         ),
-        "command": "python experiments/ship_policy.py "
+        "command": "python -m experiments.ship_policy "
         + " ".join(sys.argv[1:] if argv is None else argv),
     }
+
+
+def main(argv=None) -> int:
+    args = build_parser().parse_args(argv)
+    torch.set_num_threads(1)
+    labels = candidates(args.study, args.runs, args.results)
+    if not labels:
+        print(
+            f"ship_policy: no finished BIER run with a checkpoint in study {args.study!r}",
+            file=sys.stderr,
+        )
+        return 2
+    scores = score_candidates(args, labels)
+    incumbent, earlier = score_incumbent(args, scores)
+    best = max(scores, key=lambda k: scores[k]["norm_return_mean"])
+    provenance = provenance_record(args, argv, best, scores, earlier)
     if incumbent is not None and best == incumbent["run"]:
         # still the best: same weights, same run record, the new selection
         meta = {

@@ -38,14 +38,14 @@ their checkpoints).
 
 Usage::
 
-    .venv/bin/python experiments/study.py --list
-    .venv/bin/python experiments/study.py --study hopper --dry-run
-    .venv/bin/python experiments/study.py --study uuv-main --jobs 2 --git-commit
-    .venv/bin/python experiments/study.py --study pendulums --jobs 2 --only 'ip-*'
-    .venv/bin/python experiments/study.py --study uuv-main pendulums hopper --git-commit
-    .venv/bin/python experiments/study.py --study hopper --git-commit --start-until 23:30
-    .venv/bin/python experiments/study.py --study hopper --git-commit --finish-by 09:00
-    .venv/bin/python experiments/study.py --study hopper --git-commit --executor ray \\
+    .venv/bin/python -m experiments.study --list
+    .venv/bin/python -m experiments.study --study hopper --dry-run
+    .venv/bin/python -m experiments.study --study uuv-main --jobs 2 --git-commit
+    .venv/bin/python -m experiments.study --study pendulums --jobs 2 --only 'ip-*'
+    .venv/bin/python -m experiments.study --study uuv-main pendulums hopper --git-commit
+    .venv/bin/python -m experiments.study --study hopper --git-commit --start-until 23:30
+    .venv/bin/python -m experiments.study --study hopper --git-commit --finish-by 09:00
+    .venv/bin/python -m experiments.study --study hopper --git-commit --executor ray \\
         --ray-address auto --storage /shared/runs/studies                      # on a cluster
 
 Examples:

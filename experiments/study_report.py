@@ -31,9 +31,8 @@ is coarse (it cannot be wider than the range of the seeds' values), and is repor
 
 Usage::
 
-    .venv/bin/python experiments/study_report.py                      # every study
-    under docs/results .venv/bin/python experiments/study_report.py --study uuv-main
-    hopper --reps 20000
+    .venv/bin/python -m experiments.study_report      # every study under docs/results
+    .venv/bin/python -m experiments.study_report --study uuv-main hopper --reps 20000
 
 The code is the package ``experiments/reporting/`` (one module per concept; this script is its
 command line and re-exports its public names).

@@ -37,11 +37,11 @@ Search:
 Run (one core, low priority; at most about 10 CPU-minutes with the defaults: the stage budgets
 are CPU seconds of this process, so the result does not depend on the machine's load)::
 
-    OMP_NUM_THREADS=1 nice -n 10 .venv/bin/python experiments/tune_fixed_pid.py
-    OMP_NUM_THREADS=1 nice -n 10 .venv/bin/python experiments/tune_fixed_pid.py
-    --objective training_return # the comparison table of the shipped records against
-    the constants, without tuning: OMP_NUM_THREADS=1 .venv/bin/python
-    experiments/tune_fixed_pid.py --compare-only
+    OMP_NUM_THREADS=1 nice -n 10 .venv/bin/python -m experiments.tune_fixed_pid
+    OMP_NUM_THREADS=1 nice -n 10 .venv/bin/python -m experiments.tune_fixed_pid \\
+        --objective training_return
+    # the comparison table of the shipped records against the constants, without tuning:
+    OMP_NUM_THREADS=1 .venv/bin/python -m experiments.tune_fixed_pid --compare-only
 
 The output JSON holds the poles and the metadata of the run (objective, optimiser, budget, seeds,
 scores, the constant-pole comparison, date, command, wall time, and the poles it replaced).

@@ -27,6 +27,17 @@ def _scores(cells, scores, preset, variant, key):
 def _uuv_claim_rows(
     preset, cells, scores, refs, *, reps, seed, poi_reps
 ) -> list[list[str]]:
+    return (
+        _uuv_beats_pid_rows(preset, cells, scores, refs, reps=reps, seed=seed)
+        + _uuv_crossing_rows(preset, cells, scores, refs, reps=reps, seed=seed)
+        + _uuv_bier_cer_rows(
+            preset, cells, scores, reps=reps, seed=seed, poi_reps=poi_reps
+        )
+    )
+
+
+def _uuv_beats_pid_rows(preset, cells, scores, refs, *, reps, seed) -> list[list[str]]:
+    """Each learned controller ends above the fixed PID (evaluation, training)."""
     rows = []
     for v, ref_key, key, what in (
         ("bier", "eval", "final_eval", "final evaluation on baseline"),
@@ -48,6 +59,12 @@ def _uuv_claim_rows(
                 else "not determinable (one seed)",
             ]
         )
+    return rows
+
+
+def _uuv_crossing_rows(preset, cells, scores, refs, *, reps, seed) -> list[list[str]]:
+    """When each first beats the PID, and BIER twice as fast as CER."""
+    rows = []
     crossed_all = {}
     for v in ("bier", "cer"):
         runs = cells.get((preset, v), [])
@@ -94,6 +111,14 @@ def _uuv_claim_rows(
                 "not determinable at this scale",
             ]
         )
+    return rows
+
+
+def _uuv_bier_cer_rows(
+    preset, cells, scores, *, reps, seed, poi_reps
+) -> list[list[str]]:
+    """BIER's spread and drops against CER's, and BIER above CER at the end."""
+    rows = []
     for key, claim in (
         ("spread", "BIER's spread across episodes is smaller than CER's"),
         ("drops", "CER drops far below the PID more often than BIER"),

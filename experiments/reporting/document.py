@@ -33,7 +33,7 @@ CLAIMS = (
         "(section V-D).",
         ("uuv-main", "uuv-uniform", "uuv-objective-main"),
         ("claims", "crossings", "cells", "comparisons", "curves_uuv-study"),
-        "python experiments/study.py --study uuv-main uuv-uniform uuv-objective-main "
+        "python -m experiments.study --study uuv-main uuv-uniform uuv-objective-main "
         "--jobs 2 --git-commit",
     ),
     Claim(
@@ -43,8 +43,8 @@ CLAIMS = (
         "best on S4 and S5 (section VII).",
         ("uuv-main", "uuv-objective-main"),
         ("table1",),
-        "python experiments/study.py --study uuv-main --jobs 2 --git-commit && "
-        "python experiments/study.py --study uuv-uniform uuv-objective-main --jobs 2 --git-commit",
+        "python -m experiments.study --study uuv-main --jobs 2 --git-commit && "
+        "python -m experiments.study --study uuv-uniform uuv-objective-main --jobs 2 --git-commit",
     ),
     Claim(
         "uuv-objective",
@@ -54,8 +54,8 @@ CLAIMS = (
         'of returns is obtained only by stabilising the vehicle" (section V-A, after Eq. 17).',
         ("uuv-objective-pilot", "uuv-objective-scale", "uuv-objective-k15"),
         ("cells", "comparisons", "table1", "curves_uuv-study"),
-        "python experiments/incentives.py && python experiments/headroom.py && "
-        "python experiments/study.py --study uuv-objective-pilot uuv-objective-scale "
+        "python -m experiments.incentives && python -m experiments.headroom && "
+        "python -m experiments.study --study uuv-objective-pilot uuv-objective-scale "
         "uuv-objective-k15 --jobs 2 --git-commit",
     ),
     Claim(
@@ -65,7 +65,7 @@ CLAIMS = (
         "(section IV; no formula).",
         ("uuv-b1-ablation", "hopper-b1-ablation"),
         ("cells", "comparisons", "curves_uuv-study", "curves_hopper"),
-        "python experiments/study.py --study uuv-b1-ablation hopper-b1-ablation "
+        "python -m experiments.study --study uuv-b1-ablation hopper-b1-ablation "
         "--jobs 2 --git-commit",
     ),
     Claim(
@@ -81,7 +81,7 @@ CLAIMS = (
             "curves_inverted-pendulum",
             "curves_inverted-double-pendulum",
         ),
-        "python experiments/study.py --study pendulums --jobs 2 --git-commit",
+        "python -m experiments.study --study pendulums --jobs 2 --git-commit",
     ),
     Claim(
         "mujoco-hopper",
@@ -91,7 +91,7 @@ CLAIMS = (
         "best early but worst overall (section VI).",
         ("hopper",),
         ("claims", "cells", "comparisons", "references", "curves_hopper"),
-        "python experiments/study.py --study hopper --jobs 2 --git-commit",
+        "python -m experiments.study --study hopper --jobs 2 --git-commit",
     ),
     Claim(
         "mujoco-walker-cheetah",
@@ -100,7 +100,7 @@ CLAIMS = (
         "HalfCheetah (section VI).",
         ("walker-cheetah",),
         ("claims", "cells", "references", "curves_walker2d", "curves_halfcheetah"),
-        "python experiments/study.py --study walker-cheetah --jobs 2 --git-commit",
+        "python -m experiments.study --study walker-cheetah --jobs 2 --git-commit",
     ),
 )
 
@@ -158,7 +158,7 @@ def reproduction_sections(
                     with open(path) as f:
                         parts.append(f"*{study}, {name}:*\n\n" + f.read().strip())
         parts.append(
-            f"Reproduce: `{claim.command}`, then `python experiments/study_report.py --study "
+            f"Reproduce: `{claim.command}`, then `python -m experiments.study_report --study "
             f"{' '.join(claim.studies)}`."
         )
         out[claim.key] = "\n\n".join(parts)
