@@ -1083,3 +1083,42 @@ def test_a_uuv_run_evaluates_its_best_policy_when_it_kept_one(tmp_path, calls):
     )
     pid_rows = (res / study.PID_LABEL / "table1.csv").read_text()
     assert "simulator PID,baseline" in pid_rows
+
+
+def test_the_experiments_package_has_no_import_circle():
+    """No module of experiments/ imports, even lazily, one that imports it back."""
+    import ast
+    import pathlib
+
+    root = pathlib.Path(REPO) / "experiments"
+    modules = {
+        ".".join(p.relative_to(REPO).with_suffix("").parts).removesuffix(".__init__"): p
+        for p in root.rglob("*.py")
+    }
+    graph = {}
+    for name, path in modules.items():
+        package = name if path.name == "__init__.py" else name.rpartition(".")[0]
+        deps = set()
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.ImportFrom):
+                base = node.module or ""
+                if node.level:
+                    parts = package.split(".")[
+                        : len(package.split(".")) - node.level + 1
+                    ]
+                    base = ".".join(parts + ([node.module] if node.module else []))
+                names = [base] + [f"{base}.{a.name}" for a in node.names]
+            elif isinstance(node, ast.Import):
+                names = [a.name for a in node.names]
+            else:
+                continue
+            deps |= {n for n in names if n in modules and n != name}
+        graph[name] = deps
+
+    def reaches(start, goal, seen):
+        return any(
+            d == goal or (d not in seen and not seen.add(d) and reaches(d, goal, seen))
+            for d in graph[start]
+        )
+
+    assert [m for m in graph if reaches(m, m, set())] == []
