@@ -39,7 +39,7 @@ the table gives the thread's CPU time (``time.thread_time``) per update, median 
 best: on a machine shared with other busy processes, CPU time is less disturbed by
 descheduling than wall time.
 
-Run: ``OMP_NUM_THREADS=1 .venv/bin/python benchmarks/bench_sac_update.py [--repeats 15 --iters 20]``
+Run: ``OMP_NUM_THREADS=1 .venv/bin/python -m benchmarks.bench_sac_update [--repeats 15 --iters 20]``
 (``--markdown PATH`` also writes the table).
 """
 
@@ -50,18 +50,15 @@ import datetime
 import os
 import platform
 import statistics
-import sys
 import time
 import warnings
 
 import torch
+from tensordict import TensorDict
+from torchrl.data import Bounded
 
-sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from plain_sac import PlainSAC  # noqa: E402
-from tensordict import TensorDict  # noqa: E402
-from torchrl.data import Bounded  # noqa: E402
-
-from torchrl_bier.agents.sac import SACAgentConfig, make_sac_agent  # noqa: E402
+from benchmarks.plain_sac import PlainSAC
+from torchrl_bier.agents.sac import SACAgentConfig, make_sac_agent
 
 BATCH = 256
 POOL = 8  # distinct batches cycled through (8 x 276 kB: larger than a core's L2 cache)
@@ -379,7 +376,7 @@ def main(argv=None) -> None:
         f"machine: {platform.processor() or platform.machine()}, "
         f"{os.cpu_count()} cores (shared), torch {torch.__version__}, threads "
         f"{torch.get_num_threads()}",
-        "command: OMP_NUM_THREADS=1 python benchmarks/bench_sac_update.py --repeats "
+        "command: OMP_NUM_THREADS=1 python -m benchmarks.bench_sac_update --repeats "
         f"{args.repeats} --iters {args.iters} --versions {args.versions}"
         + (" --compiled" if args.compiled else ""),
         "",

@@ -8,7 +8,7 @@ uniform sampling and uses ``benchmarks/plain_sac.py``'s update. Ours is the real
 with the stock uniform buffer and with BIER. Each configuration runs ``--repeats`` times,
 interleaved, and the medians are reported with the ratio to the plain loop of the same run.
 
-    OMP_NUM_THREADS=1 .venv/bin/python benchmarks/bench_train_hopper.py --frames 2000 --repeats 3
+    OMP_NUM_THREADS=1 .venv/bin/python -m benchmarks.bench_train_hopper --frames 2000 --repeats 3
 """
 
 from __future__ import annotations
@@ -17,7 +17,6 @@ import argparse
 import os
 import platform
 import statistics
-import sys
 import tempfile
 import time
 
@@ -25,10 +24,8 @@ import gymnasium as gym
 import torch
 from torch import nn
 
-sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from plain_sac import PlainSAC  # noqa: E402
-
-from torchrl_bier.training import Trainer, apply_overrides, get_preset  # noqa: E402
+from benchmarks.plain_sac import PlainSAC
+from torchrl_bier.training import Trainer, apply_overrides, get_preset
 
 
 def plain_loop(frames: int, warmup: int, seed: int) -> float:

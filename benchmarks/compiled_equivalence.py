@@ -9,16 +9,14 @@ remains is floating-point reassociation in the compiled kernels, which the two t
 accumulate over the run. Prints the largest relative difference of each loss per block of
 updates and of the final weights.
 
-Run: ``OMP_NUM_THREADS=1 .venv/bin/python benchmarks/compiled_equivalence.py [--updates 1000]``
+Run: ``OMP_NUM_THREADS=1 .venv/bin/python -m benchmarks.compiled_equivalence [--updates 1000]``
 """
 
 from __future__ import annotations
 
 import argparse
 import datetime
-import os
 import platform
-import sys
 import time
 import warnings
 
@@ -26,10 +24,8 @@ import torch
 import torch._inductor.config
 from torchrl.data import Bounded
 
-sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from bench_sac_update import CASES, make_batch  # noqa: E402
-
-from torchrl_bier.agents.sac import SACAgentConfig, make_sac_agent  # noqa: E402
+from benchmarks.bench_sac_update import CASES, make_batch
+from torchrl_bier.agents.sac import SACAgentConfig, make_sac_agent
 
 
 def agents(case: str, precision: str):

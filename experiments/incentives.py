@@ -18,7 +18,7 @@ stabilising the vehicle") on these controllers when the PID tuned on the metric,
 
 Run::
 
-    OMP_NUM_THREADS=1 .venv/bin/python experiments/incentives.py   # ~1 min;
+    OMP_NUM_THREADS=1 .venv/bin/python -m experiments.incentives   # ~1 min;
     docs/results/incentives/
 """
 
@@ -35,6 +35,9 @@ import time
 
 import torch
 
+from experiments.runner.provenance import (
+    machine_info,  # the runner's record of the machine
+)
 from torchrl_bier.envs import fixed_pid_poles, make_uuv_env
 from torchrl_bier.envs.metrics import scenario_seed
 from torchrl_bier.envs.task import (
@@ -43,9 +46,6 @@ from torchrl_bier.envs.task import (
     episode_rewards,
     update_in_threshold_steps,
 )
-
-sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from study import machine_info  # noqa: E402  (the runner's record of the machine)
 
 OUT_DIR = os.path.join("docs", "results", "incentives")
 
@@ -169,7 +169,7 @@ def main(argv=None) -> list[dict]:
         "date": datetime.datetime.now(datetime.timezone.utc).isoformat(
             timespec="seconds"
         ),
-        "command": "python experiments/incentives.py "
+        "command": "python -m experiments.incentives "
         + " ".join(argv if argv is not None else sys.argv[1:]),
         "machine": machine_info(),
         "wall_time_s": round(time.time() - start, 1),
