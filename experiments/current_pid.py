@@ -9,8 +9,8 @@ on Table 1's episodes (500 per scenario, seed 2023), paired, with a 95 % BCa boo
 per-episode difference (``oracle_pid.score``). Resumable: the tuning is skipped when
 ``docs/results/current-pid/poles.json`` exists::
 
-    OMP_NUM_THREADS=1 .venv/bin/python experiments/current_pid.py            # tune, then score
-    OMP_NUM_THREADS=1 .venv/bin/python experiments/current_pid.py --table-only
+    OMP_NUM_THREADS=1 .venv/bin/python -m experiments.current_pid            # tune, then score
+    OMP_NUM_THREADS=1 .venv/bin/python -m experiments.current_pid --table-only
 """
 
 from __future__ import annotations
@@ -19,16 +19,14 @@ import argparse
 import csv
 import datetime
 import json
-import sys
 from pathlib import Path
 
 import torch
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-import oracle_pid  # noqa: E402
-
-from torchrl_bier.envs import fixed_pid_poles  # noqa: E402
-from torchrl_bier.envs.scenarios import TABLE_SCENARIOS  # noqa: E402
+from experiments import oracle_pid, tune_fixed_pid
+from experiments.runner.provenance import machine_info
+from torchrl_bier.envs import fixed_pid_poles
+from torchrl_bier.envs.scenarios import TABLE_SCENARIOS
 
 ROOT = Path(__file__).resolve().parents[1]
 OUT = ROOT / "docs" / "results" / "current-pid"
@@ -42,16 +40,9 @@ def tune() -> dict:
         return json.loads(path.read_text())
     OUT.mkdir(parents=True, exist_ok=True)
     init = ",".join(f"{x:.6f}" for x in fixed_pid_poles().tolist())
-    return oracle_pid.tune_fixed_pid.main(
+    return tune_fixed_pid.main(
         ["--scenario", TUNED_ON, "--init-poles", init, "--out", str(path)]
     )
-
-
-def _machine() -> str:
-    for line in Path("/proc/cpuinfo").read_text().splitlines():
-        if line.startswith("model name"):
-            return line.split(":", 1)[1].strip()
-    return "unknown CPU"  # pragma: no cover - not Linux
 
 
 def write(rows: list[dict]) -> str:
@@ -75,11 +66,11 @@ def write(rows: list[dict]) -> str:
         "# A fixed PID tuned on train-current against the training-tuned PID\n\n"
         f"Normalised return on Table 1's episodes ({oracle_pid.TABLE1_EPISODES} per scenario, "
         f"seed {oracle_pid.TABLE1_SEED}); the PID of the third column is tuned on "
-        "`train-current` episodes (seeds 0 and 1) by `experiments/current_pid.py` "
+        "`train-current` episodes (seeds 0 and 1) by `python -m experiments.current_pid` "
         "(`tune_fixed_pid.py`'s scheme and budget, from the training-tuned poles). CI: 95 % BCa "
         "bootstrap of the paired per-episode difference.\n\n"
         f"{table}\n\n"
-        f"Written {datetime.date.today().isoformat()} on {_machine()}, torch "
+        f"Written {datetime.date.today().isoformat()} on {machine_info()['cpu_model']}, torch "
         f"{torch.__version__}; the tuning record (poles, budget, CPU time, command) is "
         "`poles.json` beside this table.\n"
     )

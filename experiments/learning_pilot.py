@@ -9,7 +9,7 @@ rescaled reward compares), mean |a| of the final policy over one ``baseline`` ep
 checkpoint is still on this machine), and Table 1 (500 episodes per scenario, seed 2023) minus the
 fixed PID's on the same episodes. Writes ``docs/results/uuv-learning-pilot/pilot.md``::
 
-    OMP_NUM_THREADS=1 .venv/bin/python experiments/learning_pilot.py
+    OMP_NUM_THREADS=1 .venv/bin/python -m experiments.learning_pilot
 """
 
 from __future__ import annotations
@@ -116,7 +116,7 @@ def main() -> None:
     ]
     text = (
         "# The learning pilot (uuv-learning-pilot) against its control (uuv-objective-k15 BIER)\n\n"
-        "Written by `python experiments/learning_pilot.py` from the committed results (the "
+        "Written by `python -m experiments.learning_pilot` from the committed results (the "
         "mean abs(a) column needs the run's checkpoint, kept only on the machine that trained "
         "it). The PID's periodic-evaluation score on the same 32 episodes is "
         f"{pilot[0]['pid_same_episodes'] if pilot else math.nan:.3f} (seed 10,000) and "
