@@ -46,7 +46,10 @@ def _cmd_train(args) -> int:
     return 0
 
 
-def _controllers(args) -> dict:
+def _controllers(args, *, command: str, objectives=("full_horizon",)) -> dict:
+    """The controllers ``evaluate`` and ``plot --episode`` name on the command line, in the
+    order of their kinds: ``--checkpoint`` runs, ``--policy`` names, the tuned fixed PID(s)
+    of ``objectives`` (with ``--fixed-pid``), the UUV Simulator's PID."""
     from torchrl_bier.training.checkpoint import (
         CheckpointError,
         load_policy,
@@ -54,36 +57,30 @@ def _controllers(args) -> dict:
     )
     from torchrl_bier.training.config import ConfigError
     from torchrl_bier.training.evaluation import policy_controller
+    from torchrl_bier.training.policies import load_shipped_policy
 
     controllers = {}
     for path in args.checkpoint or []:
         try:
             actor, cfg = load_policy(policy_path(path, which=args.which))
         except (FileNotFoundError, CheckpointError) as err:
-            raise ConfigError(f"evaluate: {err}") from err
+            raise ConfigError(f"{command}: {err}") from err
         if not cfg.is_uuv:
             raise ConfigError(
-                f"evaluate: {path} is a {cfg.task} run; Table 1 is for the UUV task."
+                f"{command}: {path} is a {cfg.task} run; only UUV runs have controllers."
             )
         controllers[args.label or f"SAC+{cfg.buffer.kind.upper()}"] = policy_controller(
             actor, cfg
         )
     for name in args.policy or []:
-        from torchrl_bier.training.policies import load_shipped_policy
-
         try:
             actor, cfg, _ = load_shipped_policy(name)
         except FileNotFoundError as err:
-            raise ConfigError(f"evaluate: {err}") from err
+            raise ConfigError(f"{command}: {err}") from err
         controllers[f"shipped {name}"] = policy_controller(actor, cfg)
     if args.fixed_pid:
         from torchrl_bier.envs.baseline import fixed_pid_poles
 
-        objectives = (
-            ("full_horizon", "training_return")
-            if args.fixed_pid_objective == "both"
-            else (args.fixed_pid_objective,)
-        )
         for objective in objectives:
             label = (
                 "PID"
@@ -100,7 +97,7 @@ def _controllers(args) -> dict:
         controllers[SIMULATOR_PID_LABEL] = simulator_pid_controller()
     if not controllers:
         raise ConfigError(
-            "evaluate: give at least one --checkpoint, --policy, --fixed-pid or "
+            f"{command}: give at least one --checkpoint, --policy, --fixed-pid or "
             "--simulator-pid."
         )
     return controllers
@@ -127,8 +124,13 @@ def _cmd_evaluate(args) -> int:
         write_table,
     )
 
+    objectives = (
+        ("full_horizon", "training_return")
+        if args.fixed_pid_objective == "both"
+        else (args.fixed_pid_objective,)
+    )
     rows = evaluate_table(
-        _controllers(args),
+        _controllers(args, command="evaluate", objectives=objectives),
         scenarios=args.scenarios,
         num_episodes=args.episodes,
         seed=args.seed,
@@ -151,44 +153,6 @@ def _parse_runs(items: list[str]) -> dict[str, list[str]]:
     return runs
 
 
-def _episode_controllers(args) -> dict:
-    """``plot --episode``'s controllers, in the order of the command line's kinds."""
-    from torchrl_bier.training.checkpoint import (
-        CheckpointError,
-        load_policy,
-        policy_path,
-    )
-    from torchrl_bier.training.config import ConfigError
-    from torchrl_bier.training.evaluation import policy_controller
-    from torchrl_bier.training.policies import load_shipped_policy
-
-    controllers = {}
-    for path in args.checkpoint or []:
-        try:
-            actor, cfg = load_policy(policy_path(path, which=args.which))
-        except (FileNotFoundError, CheckpointError) as err:
-            raise ConfigError(f"plot: {err}") from err
-        if not cfg.is_uuv:
-            raise ConfigError(f"plot: {path} is a {cfg.task} run, not a UUV one.")
-        label = args.label or f"SAC+{cfg.buffer.kind.upper()}"
-        controllers[label] = policy_controller(actor, cfg)
-    for name in args.policy or []:
-        actor, cfg, _ = load_shipped_policy(name)
-        controllers[f"shipped {name}"] = policy_controller(actor, cfg)
-    if args.fixed_pid:
-        from torchrl_bier.envs.baseline import fixed_pid_poles
-
-        controllers["PID"] = fixed_pid_poles()
-    if args.simulator_pid:
-        from torchrl_bier.envs.simulator_pid import (
-            SIMULATOR_PID_LABEL,
-            simulator_pid_controller,
-        )
-
-        controllers[SIMULATOR_PID_LABEL] = simulator_pid_controller()
-    return controllers
-
-
 def _cmd_plot_episode(args) -> int:
     from torchrl_bier.training.config import ConfigError
     from torchrl_bier.training.evaluation import episode_traces
@@ -199,12 +163,7 @@ def _cmd_plot_episode(args) -> int:
             f"--index must be an integer in [0, {args.episodes - 1}] (below --episodes "
             f"{args.episodes}), got {args.index}."
         )
-    controllers = _episode_controllers(args)
-    if not controllers:
-        raise ConfigError(
-            "plot --episode: give at least one --checkpoint, --policy, --fixed-pid or "
-            "--simulator-pid."
-        )
+    controllers = _controllers(args, command="plot --episode")
     traces = episode_traces(
         controllers,
         scenario=args.scenario,
@@ -265,76 +224,45 @@ def _cmd_plot(args) -> int:
             eval_metric=args.eval_metric or None,
             reference=dict(args.reference or []),
         )
-    except (
-        FileNotFoundError
-    ) as err:  # a run folder or a logged scalar that is not there
+    except FileNotFoundError as err:  # a run folder or logged scalar not there
         raise ConfigError(f"plot: {err}") from err
     print(f"plot written to {path}")
     return 0
 
 
-def _cmd_demo(args) -> int:
-    """The README's main job: a short real BIER training run, evaluated next to the fixed PID."""
+def _demo_controllers(trainer, untrained, cfg) -> dict:
+    """The demo's controllers: the short run's policy after and before training, the shipped
+    policy of a longer study run (when installed), the tuned fixed PID, the simulator's PID."""
     from torchrl_bier.envs.baseline import fixed_pid_poles
     from torchrl_bier.envs.simulator_pid import (
         SIMULATOR_PID_LABEL,
         simulator_pid_controller,
     )
-    from torchrl_bier.training import Trainer, apply_overrides, get_preset
-    from torchrl_bier.training.evaluation import (
-        episode_traces,
-        evaluate_table,
-        fixed_pid_references,
-        policy_controller,
-        table_terminal,
-        write_table,
-    )
-    from torchrl_bier.training.plots import plot_episode, plot_runs
+    from torchrl_bier.training.evaluation import policy_controller
     from torchrl_bier.training.policies import load_shipped_policy, shipped_policies
 
-    t0 = time.perf_counter()
-    cfg = apply_overrides(
-        get_preset("uuv-quick"), [f"log_dir={args.log_dir}", *args.overrides]
-    )
-    print(
-        f"[1/3] training SAC + BIER on the UUV task ({cfg.total_frames} steps, "
-        f"{cfg.num_envs} vehicles in one batched env)"
-    )
-    trainer = Trainer(cfg)
-    untrained = copy.deepcopy(trainer.agent.actor)  # the same policy before any update
-    summary = trainer.train()
-    scenarios = args.scenarios
-    print(
-        f"[2/3] evaluating the learned controller, the same policy before training, the shipped "
-        f"policy of a longer study run ({DEMO_SHIPPED_POLICY}, when installed), the "
-        f"fixed PID and the UUV Simulator's PID on {', '.join(scenarios)} ({args.episodes} "
-        f"episodes each, the same episodes for every controller)"
-    )
     controllers = {
         "SAC+BIER": policy_controller(trainer.agent.actor, cfg),
         "untrained": policy_controller(untrained, cfg),
     }
-    shipped = shipped_policies()
-    if (
-        DEMO_SHIPPED_POLICY in shipped
-    ):  # what a full study run reaches, next to the short run
+    if DEMO_SHIPPED_POLICY in shipped_policies():
         actor, shipped_cfg, _ = load_shipped_policy(DEMO_SHIPPED_POLICY)
         controllers[f"shipped {DEMO_SHIPPED_POLICY}"] = policy_controller(
             actor, shipped_cfg
         )
     controllers["PID"] = fixed_pid_poles()
     controllers[SIMULATOR_PID_LABEL] = simulator_pid_controller()
-    rows = evaluate_table(
-        controllers, scenarios=scenarios, num_episodes=args.episodes, seed=12345
-    )
-    csv_path, md_path = write_table(rows, summary["run_dir"], name="evaluation")
-    print(
-        f"[3/3] learning curve, and one {scenarios[-1]} episode of the learned controller "
-        "and the fixed PID"
-    )
-    # like with like: the training episodes (they end at success) against the PID on
-    # training episodes, the periodic evaluation against the PID on its episodes
-    pid_ref = fixed_pid_references(cfg, num_episodes=args.episodes)
+    return controllers
+
+
+def _demo_figures(cfg, summary, controllers, scenario: str, episodes: int):
+    """The learning curve (like with like: the training episodes against the PID on training
+    episodes, the periodic evaluation against the PID on its episodes) and one ``scenario``
+    episode of the learned controller and the PID; returns both paths."""
+    from torchrl_bier.training.evaluation import episode_traces, fixed_pid_references
+    from torchrl_bier.training.plots import plot_episode, plot_runs
+
+    pid_ref = fixed_pid_references(cfg, num_episodes=episodes)
     ends = (
         "ending at success"
         if cfg.uuv_task.success_mode != "continue"
@@ -354,16 +282,59 @@ def _cmd_demo(args) -> int:
         )
     except FileNotFoundError:
         png = "(none: no training episode finished)"
+    traces = episode_traces(
+        {"SAC+BIER": controllers["SAC+BIER"], "PID": controllers["PID"]},
+        scenario=scenario,
+        seed=12345,
+        num_episodes=episodes,
+        index=0,
+    )
     episode_png = plot_episode(
-        episode_traces(
-            {"SAC+BIER": controllers["SAC+BIER"], "PID": controllers["PID"]},
-            scenario=scenarios[-1],
-            seed=12345,
-            num_episodes=args.episodes,
-            index=0,
-        ),
+        traces,
         os.path.join(summary["run_dir"], "episode.png"),
-        title=f"scenario {scenarios[-1]}: episode 0 of the evaluation above",
+        title=f"scenario {scenario}: episode 0 of the evaluation above",
+    )
+    return png, episode_png
+
+
+def _cmd_demo(args) -> int:
+    """The README's main job: a short real BIER training run, evaluated next to the fixed PID."""
+    from torchrl_bier.training import Trainer, apply_overrides, get_preset
+    from torchrl_bier.training.evaluation import (
+        evaluate_table,
+        table_terminal,
+        write_table,
+    )
+
+    t0 = time.perf_counter()
+    cfg = apply_overrides(
+        get_preset("uuv-quick"), [f"log_dir={args.log_dir}", *args.overrides]
+    )
+    print(
+        f"[1/3] training SAC + BIER on the UUV task ({cfg.total_frames} steps, "
+        f"{cfg.num_envs} vehicles in one batched env)"
+    )
+    trainer = Trainer(cfg)
+    untrained = copy.deepcopy(trainer.agent.actor)  # the same policy before any update
+    summary = trainer.train()
+    scenarios = args.scenarios
+    print(
+        f"[2/3] evaluating the learned controller, the same policy before training, the shipped "
+        f"policy of a longer study run ({DEMO_SHIPPED_POLICY}, when installed), the "
+        f"fixed PID and the UUV Simulator's PID on {', '.join(scenarios)} ({args.episodes} "
+        f"episodes each, the same episodes for every controller)"
+    )
+    controllers = _demo_controllers(trainer, untrained, cfg)
+    rows = evaluate_table(
+        controllers, scenarios=scenarios, num_episodes=args.episodes, seed=12345
+    )
+    csv_path, md_path = write_table(rows, summary["run_dir"], name="evaluation")
+    print(
+        f"[3/3] learning curve, and one {scenarios[-1]} episode of the learned controller "
+        "and the fixed PID"
+    )
+    png, episode_png = _demo_figures(
+        cfg, summary, controllers, scenarios[-1], args.episodes
     )
     print()
     print(table_terminal(rows))
@@ -524,17 +495,45 @@ def _defaults(command: str) -> dict:
     return {a.dest: a.default for a in sub.choices[command]._actions}
 
 
-def build_parser() -> argparse.ArgumentParser:
-    """The command line of ``torchrl-bier``: every argument is checked where it is
-    parsed (see the module docstring)."""
-    from torchrl_bier.envs.scenarios import TABLE_SCENARIOS
-    from torchrl_bier.training.config import PRESETS
-
-    p = _ArgumentParser(prog="torchrl-bier", description=__doc__.split("\n")[0])
-    p.add_argument(
-        "--threads", type=_int_type(1), default=1, help="torch threads (default 1)"
+def _add_controller_options(parser, *, mode: str = "") -> None:
+    """The options that name controllers (``evaluate``, ``plot --episode``): ``--checkpoint``,
+    ``--which``, ``--label``, ``--policy``, ``--fixed-pid``, ``--simulator-pid``; ``mode``
+    prefixes their help (``"--episode: "``)."""
+    parser.add_argument(
+        "--checkpoint",
+        action="append",
+        type=_existing_path,
+        help=f"{mode}a training run folder or its checkpoint file (repeatable)",
     )
-    sub = p.add_subparsers(dest="command", required=True)
+    parser.add_argument(
+        "--which",
+        default="last",
+        choices=("last", "best"),
+        help=f"{mode}which policy of each --checkpoint run: the end of training (default, "
+        "the paper's) or the best periodic evaluation (best_policy.pt)",
+    )
+    parser.add_argument(
+        "--label", type=_label, default=None, help=f"{mode}the checkpoint's name"
+    )
+    parser.add_argument(
+        "--policy",
+        action="append",
+        type=_shipped_policy,
+        help=f"{mode}a shipped policy by name, e.g. uuv-bier (repeatable; see "
+        "torchrl_bier/data/policies)",
+    )
+    parser.add_argument(
+        "--fixed-pid", action="store_true", help=f"{mode}the tuned fixed-pole PID"
+    )
+    parser.add_argument(
+        "--simulator-pid",
+        action="store_true",
+        help=f"{mode}the UUV Simulator's off-the-shelf PID (the paper's baseline)",
+    )
+
+
+def _add_train(sub) -> None:
+    from torchrl_bier.training.config import PRESETS
 
     t = sub.add_parser(
         "train", help="train an agent from a preset (+ key=value overrides)"
@@ -551,45 +550,20 @@ def build_parser() -> argparse.ArgumentParser:
     )
     t.set_defaults(func=_cmd_train)
 
+
+def _add_evaluate(sub) -> None:
+    from torchrl_bier.envs.scenarios import TABLE_SCENARIOS
+
     e = sub.add_parser(
         "evaluate", help="Table 1: checkpoints and/or the fixed PID on scenarios"
     )
-    e.add_argument(
-        "--checkpoint",
-        action="append",
-        type=_existing_path,
-        help="a training run folder or its checkpoint file (repeatable)",
-    )
-    e.add_argument(
-        "--which",
-        default="last",
-        choices=("last", "best"),
-        help="which policy of each --checkpoint run: the end of training (default, the "
-        "paper's) or the best periodic evaluation (best_policy.pt)",
-    )
-    e.add_argument(
-        "--label", type=_label, default=None, help="name of the checkpoint's controller"
-    )
-    e.add_argument(
-        "--policy",
-        action="append",
-        type=_shipped_policy,
-        help="a shipped policy by name (repeatable; see torchrl_bier/data/policies)",
-    )
-    e.add_argument(
-        "--fixed-pid", action="store_true", help="also evaluate the fixed-pole PID"
-    )
+    _add_controller_options(e)
     e.add_argument(
         "--fixed-pid-objective",
         default="full_horizon",
         choices=("full_horizon", "training_return", "both"),
         help="which tuned fixed PID: tuned on the full-horizon normalised return (default, "
         "labelled PID), on the training return, or both",
-    )
-    e.add_argument(
-        "--simulator-pid",
-        action="store_true",
-        help="also evaluate the UUV Simulator's off-the-shelf PID (the paper's baseline)",
     )
     e.add_argument("--scenarios", type=_scenarios, default=",".join(TABLE_SCENARIOS))
     e.add_argument("--episodes", type=_int_type(1), default=500)
@@ -604,6 +578,8 @@ def build_parser() -> argparse.ArgumentParser:
     )
     e.set_defaults(func=_cmd_evaluate)
 
+
+def _add_plot(sub) -> None:
     pl = sub.add_parser(
         "plot",
         help="learning curves (moving mean, std shaded), or one evaluation episode "
@@ -632,35 +608,7 @@ def build_parser() -> argparse.ArgumentParser:
         help="draw one evaluation episode of each controller on the same initial state "
         "and current: errors, poles, thrust (instead of learning curves)",
     )
-    pl.add_argument(
-        "--checkpoint",
-        action="append",
-        type=_existing_path,
-        help="--episode: a training run folder or checkpoint file (repeatable)",
-    )
-    pl.add_argument(
-        "--which",
-        default="last",
-        choices=("last", "best"),
-        help="--episode: which policy of each --checkpoint run (as evaluate's)",
-    )
-    pl.add_argument(
-        "--label", type=_label, default=None, help="--episode: the checkpoint's name"
-    )
-    pl.add_argument(
-        "--policy",
-        action="append",
-        type=_shipped_policy,
-        help="--episode: a shipped policy by name, e.g. uuv-bier (repeatable)",
-    )
-    pl.add_argument(
-        "--fixed-pid", action="store_true", help="--episode: the fixed-pole PID"
-    )
-    pl.add_argument(
-        "--simulator-pid",
-        action="store_true",
-        help="--episode: the UUV Simulator's off-the-shelf PID",
-    )
+    _add_controller_options(pl, mode="--episode: ")
     pl.add_argument(
         "--scenario", type=_scenario, default="baseline", help="--episode: scenario"
     )
@@ -691,6 +639,8 @@ def build_parser() -> argparse.ArgumentParser:
     )
     pl.set_defaults(func=_cmd_plot)
 
+
+def _add_demo(sub) -> None:
     d = sub.add_parser(
         "demo", help="the README's main job: quick UUV training + evaluation"
     )
@@ -704,6 +654,18 @@ def build_parser() -> argparse.ArgumentParser:
         help="key=value overrides of the uuv-quick preset",
     )
     d.set_defaults(func=_cmd_demo)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The command line of ``torchrl-bier``: every argument is checked where it is
+    parsed (see the module docstring)."""
+    p = _ArgumentParser(prog="torchrl-bier", description=__doc__.split("\n")[0])
+    p.add_argument(
+        "--threads", type=_int_type(1), default=1, help="torch threads (default 1)"
+    )
+    sub = p.add_subparsers(dest="command", required=True)
+    for add in (_add_train, _add_evaluate, _add_plot, _add_demo):
+        add(sub)
     return p
 
 
