@@ -237,35 +237,22 @@ class TrainConfig:
                 f"total_frames ({self.total_frames}) must be a multiple of frames_per_batch "
                 f"({self.frames_per_batch})."
             )
-        if (
-            isinstance(self.total_episodes, bool)
-            or not isinstance(self.total_episodes, int)
-            or self.total_episodes < 0
+        for name in (
+            "total_episodes",
+            "init_random_frames",
+            "eval_every_frames",
+            "checkpoint_every_updates",
         ):
-            raise ValueError(
-                f"total_episodes must be an integer >= 0, got {self.total_episodes!r}."
-            )
+            check_int(name, getattr(self, name), minimum=0)
         check_choice("action_mode", self.action_mode, ACTION_MODES)
         check_number("residual_scale", self.residual_scale, low=0.0, low_open=True)
         if not isinstance(self.uuv_task, UUVTaskConfig):
             raise ValueError(
                 f"uuv_task must be a UUVTaskConfig, got {type(self.uuv_task).__name__}."
             )
-        if self.init_random_frames < 0:
-            raise ValueError(
-                f"init_random_frames must be >= 0, got {self.init_random_frames}."
-            )
         if not self.utd_ratio > 0:
             raise ValueError(f"utd_ratio must be > 0, got {self.utd_ratio}.")
-        if self.eval_every_frames < 0:
-            raise ValueError(
-                f"eval_every_frames must be >= 0, got {self.eval_every_frames}."
-            )
         check_int("eval_episodes", self.eval_episodes, minimum=1)
-        if self.checkpoint_every_updates < 0:
-            raise ValueError(
-                f"checkpoint_every_updates must be >= 0, got {self.checkpoint_every_updates}."
-            )
         if self.agent.batch_size > self.buffer.capacity:
             raise ValueError(
                 f"agent.batch_size ({self.agent.batch_size}) must not exceed buffer.capacity "
