@@ -167,6 +167,22 @@ OBJECTIVE_LENGTH = (
 )
 
 
+#: The UUV studies that ran before the UUV presets' actor prior (``agent.action_prior=0.01``,
+#: from the learning pilot and ``uuv-prior-main``): pinned at 0, so that their commands still
+#: give the configurations they ran with (a cell's own setting, later in the overrides, wins).
+NO_ACTION_PRIOR = "agent.action_prior=0.0"
+BEFORE_ACTION_PRIOR = (
+    "uuv-b1-ablation",
+    "uuv-objective-pilot",
+    "uuv-objective-main",
+    "uuv-objective-scale",
+    "uuv-objective-k15",
+    "uuv-learning-pilot",
+    "uuv-main",
+    "uuv-uniform",
+)
+
+
 @dataclasses.dataclass(frozen=True)
 class Run:
     """One training run of a study.
@@ -444,6 +460,14 @@ STUDIES: dict[str, Study] = {
         ),
     )
 }
+for _name in BEFORE_ACTION_PRIOR:
+    STUDIES[_name] = dataclasses.replace(
+        STUDIES[_name],
+        runs=tuple(
+            dataclasses.replace(r, overrides=(NO_ACTION_PRIOR, *r.overrides))
+            for r in STUDIES[_name].runs
+        ),
+    )
 
 
 def run_device(run: Run) -> str:

@@ -309,6 +309,9 @@ def _uuv_paper() -> TrainConfig:
     )
 
 
+#: The UUV presets' actor prior toward ``a = 0`` (the tuned PID): ``agent.action_prior``, from
+#: the learning pilot and ``uuv-prior-main`` (docs/REPRODUCTION.md).
+UUV_ACTION_PRIOR = 0.01
 #: ``kappa`` of the UUV presets' residual poles: ln 1.5 (an action of +-1 scales a pole by 1.5
 #: or 1/1.5), from the uuv-objective-scale and uuv-objective-k15 studies (ln 3 moved the poles
 #: by ~1.8x where the headroom needs small changes; docs/REPRODUCTION.md).
@@ -321,8 +324,9 @@ def _uuv_quick() -> TrainConfig:
     16 vehicles, 32,000 steps, one update every two steps. BIER, the networks and the
     optimiser are the paper's; SAC v2 with automatic temperature, no parameter noise, a
     normalised observation, BIER scaled to the run,
-    ``task.success_mode="terminal_value"`` and ``action_mode="residual"`` with ``kappa = ln
-    1.5`` (:data:`UUV_RESIDUAL_SCALE`) are not (why:
+    ``task.success_mode="terminal_value"``, ``action_mode="residual"`` with ``kappa = ln
+    1.5`` (:data:`UUV_RESIDUAL_SCALE`) and an actor prior toward the PID
+    (:data:`UUV_ACTION_PRIOR`) are not (why:
     docs/design-notes.md#training-config). ``uuv-paper`` keeps all of the paper's
     settings.
     """
@@ -338,7 +342,9 @@ def _uuv_quick() -> TrainConfig:
         eval_every_frames=4_000,  # the deterministic full-horizon Table-1 metric along the curve
         eval_episodes=32,
         checkpoint_every_updates=4_000,
-        agent=SACAgentConfig(version="v2", fixed_alpha=False),
+        agent=SACAgentConfig(
+            version="v2", fixed_alpha=False, action_prior=UUV_ACTION_PRIOR
+        ),
         buffer=BufferConfig(
             kind="bier", capacity=20_000, reward_window=8_000, optimistic_capacity=2_000
         ),
