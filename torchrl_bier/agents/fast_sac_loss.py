@@ -511,62 +511,85 @@ class FastSACLoss(FullBatchSACLoss):
 
     def _forward_v1(self, tensordict: TensorDictBase) -> TensorDictBase:
         obs, action, next_obs, reward, terminated = self._common_inputs(tensordict)
-        n = obs.shape[0]
-        k = self.num_qvalue_nets
-        gamma = self.value_estimator.gamma
-        # target: r + gamma (1 - terminated) V_target(s')  (stock: TD0 through
-        # ActorCriticWrapper)
+        target_value = self._v1_target(next_obs, reward, terminated)
+        q_online, q_detached = self._q_views(obs.shape[-1])
+        q_loss = self._v1_q_full_batch if self.full_batch_critics else self._v1_q_chunks
+        loss_qvalue, td_error, projections = q_loss(
+            q_online, q_detached, obs, action, target_value
+        )
+        alpha = self._alpha
+        loss_value, loss_actor, logp_pi = self._v1_value_and_actor(
+            obs, q_detached, projections, alpha
+        )
+        return self._finish(
+            tensordict,
+            loss_actor,
+            loss_qvalue,
+            loss_value,
+            logp_pi.detach(),
+            td_error,
+            alpha,
+        )
+
+    def _v1_target(self, next_obs: Tensor, reward: Tensor, terminated: Tensor):
+        """``r + gamma (1 - terminated) V_target(s')`` (stock: TD0 through
+        ActorCriticWrapper), without gradient."""
         with torch.no_grad():
             next_value = self._value_forward(self.target_value_network_params, next_obs)
-            target_value = td0_return_estimate(
-                gamma=gamma,
+            return td0_return_estimate(
+                gamma=self.value_estimator.gamma,
                 next_state_value=next_value,
                 reward=reward,
                 terminated=terminated,
             ).squeeze(-1)
-        q_online, q_detached = self._q_views(obs.shape[-1])
+
+    def _v1_q_full_batch(self, q_online, q_detached, obs, action, target_value):
+        """v1 Q loss with every Q network on all rows (mean over networks and rows);
+        returns ``(loss, td_error, projections)``, the observation projections with
+        their bias, detached, for the value and actor terms."""
+        own = self._obs_projection(q_online, obs)
+        pred = self._q_from_projection(q_online, own, action)
+        loss_qvalue = distance_loss(
+            pred, target_value.expand_as(pred), loss_function=self.loss_function
+        ).mean()
+        td_error = (pred.detach() - target_value).abs().max(0)[0]
         bias_name = f"{self._q_plan[0][1]}.bias"
-        if self.full_batch_critics:
-            # Q loss: every Q network on all n rows (mean over networks and rows); the
-            # observation projections computed with gradient here are reused (detached)
-            # by the value and actor terms.
-            own = self._obs_projection(q_online, obs)
-            pred = self._q_from_projection(q_online, own, action)
-            loss_qvalue = distance_loss(
-                pred, target_value.expand_as(pred), loss_function=self.loss_function
-            ).mean()
-            td_error = (pred.detach() - target_value).abs().max(0)[0]
+        with torch.no_grad():
+            projections = [
+                proj + p[bias_name] for proj, p in zip(own, q_detached, strict=True)
+            ]
+        return loss_qvalue, td_error, projections
+
+    def _v1_q_chunks(self, q_online, q_detached, obs, action, target_value):
+        """The stock v1 Q loss (``Q_i`` on the i-th chunk of the batch); returns what
+        :meth:`_v1_q_full_batch` returns."""
+        n, k = obs.shape[0], self.num_qvalue_nets
+        bias_name = f"{self._q_plan[0][1]}.bias"
+        obs_chunks = obs.reshape(k, n // k, -1).unbind(0)
+        act_chunks = action.reshape(k, n // k, -1).unbind(0)
+        preds, projections = [], []
+        for i, (p, p_det) in enumerate(zip(q_online, q_detached, strict=True)):
+            own = self._obs_projection([p], obs_chunks[i])[0]
+            preds.append(self._q_from_projection([p], [own], act_chunks[i]))
             with torch.no_grad():
-                projections = [
-                    proj + p[bias_name] for proj, p in zip(own, q_detached, strict=True)
+                parts = [
+                    own if j == i else self._obs_projection([p_det], obs_chunks[j])[0]
+                    for j in range(k)
                 ]
-        else:
-            # Q loss: Q_i on the i-th chunk of the batch. The observation half of each Q
-            # network's first layer is computed once per row and reused (detached) by
-            # the value and actor terms.
-            obs_chunks = obs.reshape(k, n // k, -1).unbind(0)
-            act_chunks = action.reshape(k, n // k, -1).unbind(0)
-            preds, projections = [], []
-            for i, (p, p_det) in enumerate(zip(q_online, q_detached, strict=True)):
-                own = self._obs_projection([p], obs_chunks[i])[0]
-                preds.append(self._q_from_projection([p], [own], act_chunks[i]))
-                with torch.no_grad():
-                    parts = [
-                        own
-                        if j == i
-                        else self._obs_projection([p_det], obs_chunks[j])[0]
-                        for j in range(k)
-                    ]
-                    projections.append(torch.cat(parts, 0) + p_det[bias_name])
-            pred = torch.cat(preds, 0)
-            target_chunks = target_value.reshape(k, n // k)
-            loss_qvalue = (
-                distance_loss(pred, target_chunks, loss_function=self.loss_function)
-                .view(n)
-                .mean()
-            )
-            td_error = (pred - target_chunks).pow(2).flatten(0, 1)
-        # value loss and actor loss share one actor forward
+                projections.append(torch.cat(parts, 0) + p_det[bias_name])
+        pred = torch.cat(preds, 0)
+        target_chunks = target_value.reshape(k, n // k)
+        loss_qvalue = (
+            distance_loss(pred, target_chunks, loss_function=self.loss_function)
+            .view(n)
+            .mean()
+        )
+        td_error = (pred - target_chunks).pow(2).flatten(0, 1)
+        return loss_qvalue, td_error, projections
+
+    def _v1_value_and_actor(self, obs: Tensor, q_detached, projections, alpha):
+        """The v1 value and actor losses (one actor forward); returns ``(loss_value,
+        loss_actor, log_prob)``."""
         if self._lowp is None:
             pred_v = self.value_network.module(obs.detach()).squeeze(-1)
         else:
@@ -576,21 +599,14 @@ class FastSACLoss(FullBatchSACLoss):
         loc, scale = self._actor_forward(obs, self._actor_params())
         a_value, logp_value = self._rsample(loc.detach(), scale.detach())
         a_pi, logp_pi = self._rsample(loc, scale)
-        alpha = self._alpha
-        with (
-            torch.no_grad()
-        ):  # stock: target (= detached) Q params and a detached sample: no graph either
+        # stock: target (= detached) Q params and a detached sample: no graph either
+        with torch.no_grad():
             if self.delay_qvalue:
+                target_params = self._lp(
+                    self._q_plan, self.target_qvalue_network_params.get("module")
+                )
                 q_value_term = self._q_ensemble(
-                    unbind_params(
-                        self._q_plan,
-                        self._lp(
-                            self._q_plan,
-                            self.target_qvalue_network_params.get("module"),
-                        ),
-                    ),
-                    obs,
-                    a_value,
+                    unbind_params(self._q_plan, target_params), obs, a_value
                 )
             else:
                 q_value_term = self._q_from_projection(
@@ -605,41 +621,16 @@ class FastSACLoss(FullBatchSACLoss):
         ).mean()
         q_min = q_actor_term.min(0)[0]
         loss_actor = (alpha * logp_pi - q_min).mean() + self._prior_term(loc, q_min)
-        return self._finish(
-            tensordict,
-            loss_actor,
-            loss_qvalue,
-            loss_value,
-            logp_pi.detach(),
-            td_error,
-            alpha,
-        )
+        return loss_value, loss_actor, logp_pi
 
     def _forward_v2(self, tensordict: TensorDictBase) -> TensorDictBase:
         obs, action, next_obs, reward, terminated = self._common_inputs(tensordict)
         alpha = self._alpha
-        actor_params = (
-            self._actor_params()
-        )  # cast once: with gradient for the actor term, detached for the target
-        # target (stock: _compute_target_v2, sampled first, no gradient)
-        with torch.no_grad():
-            detached = (
-                None
-                if actor_params is None
-                else {k: v.detach() for k, v in actor_params.items()}
-            )
-            next_loc, next_scale = self._actor_forward(
-                next_obs, detached
-            )  # no graph: the target needs no gradient
-            next_action, next_logp = self._rsample(next_loc, next_scale)
-            q_next = self._q(self.target_qvalue_network_params, next_obs, next_action)
-            next_state_value = (q_next - alpha * next_logp).min(0)[0].unsqueeze(-1)
-            target_value = td0_return_estimate(
-                gamma=self.value_estimator.gamma,
-                next_state_value=next_state_value,
-                reward=reward,
-                terminated=terminated,
-            ).squeeze(-1)
+        # cast once: with gradient for the actor term, detached for the target
+        actor_params = self._actor_params()
+        target_value = self._v2_target(
+            next_obs, reward, terminated, actor_params, alpha
+        )
         # Q loss: every Q network on the whole batch; the observation projections are
         # reused (detached)
         q_online, q_detached = self._q_views(obs.shape[-1])
@@ -673,3 +664,22 @@ class FastSACLoss(FullBatchSACLoss):
             td_error.detach().max(0)[0],
             alpha,
         )
+
+    def _v2_target(self, next_obs, reward, terminated, actor_params, alpha) -> Tensor:
+        """The v2 target (stock: ``_compute_target_v2``, sampled first, no gradient)."""
+        with torch.no_grad():
+            detached = (
+                None
+                if actor_params is None
+                else {k: v.detach() for k, v in actor_params.items()}
+            )
+            next_loc, next_scale = self._actor_forward(next_obs, detached)
+            next_action, next_logp = self._rsample(next_loc, next_scale)
+            q_next = self._q(self.target_qvalue_network_params, next_obs, next_action)
+            next_state_value = (q_next - alpha * next_logp).min(0)[0].unsqueeze(-1)
+            return td0_return_estimate(
+                gamma=self.value_estimator.gamma,
+                next_state_value=next_state_value,
+                reward=reward,
+                terminated=terminated,
+            ).squeeze(-1)

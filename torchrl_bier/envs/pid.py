@@ -365,6 +365,51 @@ def action_dim(action_mode: str) -> int:
     return RESIDUAL_ACTION_DIMS.get(action_mode, NUM_POLES)
 
 
+def pid_state_specs(keys, like: Composite, dtype: torch.dtype) -> dict:
+    """``Unbounded`` ``[*like.shape, 6]`` specs of a PID transform's state ``keys``.
+
+    Examples:
+        >>> sorted(pid_state_specs(PID_STATE_KEYS, Composite(shape=(2,)), torch.float32))
+        ['pid_derivative', 'pid_integral', 'pid_prev_error']
+    """
+    shape = (*like.shape, NUM_DOF)
+    return {
+        key: Unbounded(shape=shape, dtype=dtype, device=like.device) for key in keys
+    }
+
+
+def bounded_action_input_spec(
+    input_spec: Composite, *, action_key, low: float, high: float, dim: int, state_keys
+) -> Composite:
+    """``input_spec`` (a copy) with a ``Bounded`` ``[..., dim]`` action in
+    ``[low, high]`` and the PID state ``state_keys`` in the state spec.
+
+    Examples:
+        >>> spec = Composite(full_action_spec=Composite(action=Unbounded((2, 6)),
+        ...     shape=(2,)), shape=(2,))
+        >>> out = bounded_action_input_spec(spec, action_key="action", low=0.0, high=1.0,
+        ...     dim=18, state_keys=PID_STATE_KEYS)
+        >>> out["full_action_spec", "action"].shape, len(out["full_state_spec"].keys())
+        (torch.Size([2, 18]), 3)
+    """
+    input_spec = input_spec.clone()
+    action_spec = input_spec["full_action_spec"]
+    leaf = action_spec[action_key]
+    action_spec[action_key] = Bounded(
+        low=low,
+        high=high,
+        shape=(*action_spec.shape, dim),
+        dtype=leaf.dtype,
+        device=leaf.device,
+    )
+    state_spec = input_spec.get("full_state_spec", None)
+    if state_spec is None:
+        state_spec = Composite(shape=input_spec.shape, device=input_spec.device)
+    state_spec.update(pid_state_specs(state_keys, state_spec, leaf.dtype))
+    input_spec["full_state_spec"] = state_spec
+    return input_spec
+
+
 def buffer_like(module: torch.nn.Module, name: str, like: torch.Tensor) -> torch.Tensor:
     """The module's buffer ``name`` in ``like``'s dtype and device, converted (and kept)
     on first use."""
@@ -491,43 +536,26 @@ class PolePlacementPID(Transform):
             self.register_buffer("base_poles", base_poles)
 
     # ----------------------------------------------------------------- specs
-    def _state_specs(self, like: Composite, dtype: torch.dtype) -> dict:
-        shape = (*like.shape, NUM_DOF)
-        return {
-            key: Unbounded(shape=shape, dtype=dtype, device=like.device)
-            for key in PID_STATE_KEYS
-        }
-
     def transform_observation_spec(self, observation_spec: Composite) -> Composite:
         error_spec = observation_spec.get(self.error_key, None)
         dtype = (
             error_spec.dtype if error_spec is not None else torch.get_default_dtype()
         )
-        observation_spec.update(self._state_specs(observation_spec, dtype))
+        observation_spec.update(
+            pid_state_specs(PID_STATE_KEYS, observation_spec, dtype)
+        )
         return observation_spec
 
     def transform_input_spec(self, input_spec: Composite) -> Composite:
-        input_spec = input_spec.clone()
-        action_spec = input_spec["full_action_spec"]
-        leaf = action_spec[self.action_key]
-        low, high = (
-            (self.config.tau_min, self.config.tau_max)
-            if self.action_mode == "absolute"
-            else (-1.0, 1.0)
+        absolute = self.action_mode == "absolute"
+        return bounded_action_input_spec(
+            input_spec,
+            action_key=self.action_key,
+            low=self.config.tau_min if absolute else -1.0,
+            high=self.config.tau_max if absolute else 1.0,
+            dim=self.action_dim,
+            state_keys=PID_STATE_KEYS,
         )
-        action_spec[self.action_key] = Bounded(
-            low=low,
-            high=high,
-            shape=(*action_spec.shape, self.action_dim),
-            dtype=leaf.dtype,
-            device=leaf.device,
-        )
-        state_spec = input_spec.get("full_state_spec", None)
-        if state_spec is None:
-            state_spec = Composite(shape=input_spec.shape, device=input_spec.device)
-        state_spec.update(self._state_specs(state_spec, leaf.dtype))
-        input_spec["full_state_spec"] = state_spec
-        return input_spec
 
     # ------------------------------------------------------------ transforms
 

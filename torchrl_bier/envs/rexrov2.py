@@ -119,19 +119,15 @@ def task_step(
 ) -> StepResult:
     """One step of the tracking task for a batch of vehicles (pure function).
 
-    The current switches to ``state.jump_current_ned`` on the step whose index equals
-    ``state.jump_step``; then :func:`plant_step` over ``task.control_dt`` with the
-    wrench ``action``; then errors, reward, success, truncation. ``task`` is frozen
-    plain numbers, so a compiled kernel is reused by every env with the same values;
-    what success does is ``task.success_mode`` (docs/design-notes.md#envs-rexrov2).
+    The current jumps at ``state.jump_step``; then :func:`plant_step` over
+    ``task.control_dt``; then errors, reward, success, truncation
+    (docs/design-notes.md#envs-rexrov2).
 
     Args:
-        state: the vehicles before the step
-            (:class:`~torchrl_bier.envs.state.VehicleState`).
-        action: ``[N, 6]`` commanded body wrench (FRD; N, N m).
+        state: the vehicles before the step. action: ``[N, 6]`` body wrench (N, N m).
         params: :class:`RexROV2Tensors` in the state's dtype and device.
-        task: the task's constants (``control_dt`` is the step, s).
-        substeps: RK4 steps per control step (>= 1). time_constant: rotor lag T (s).
+        task: the task's constants. substeps: RK4 steps per control step.
+        time_constant: rotor lag T (s).
 
     Returns:
         :class:`~torchrl_bier.envs.state.StepResult`: the state after the step and
@@ -162,8 +158,16 @@ def task_step(
         time_constant=time_constant,
     )
     eta = torch.cat([eta[..., :3], wrap_angle(eta[..., 3:])], -1)
+    moved = state._replace(
+        eta=eta, nu=nu, omega=omega, current_ned=current_ned, applied_wrench=applied
+    )
+    return _task_outcome(moved, task)
+
+
+def _task_outcome(state: VehicleState, task: UUVTaskConfig) -> StepResult:
+    """:func:`task_step` after the plant: errors, success, reward of the moved vehicles."""
     step_count = state.step_count + 1
-    errors = tracking_errors(eta, nu, state.setpoint)
+    errors = tracking_errors(state.eta, state.nu, state.setpoint)
     e_l2 = torch.linalg.vector_norm(errors, dim=-1, keepdim=True)
     in_threshold_steps = update_in_threshold_steps(
         errors, state.in_threshold_steps, task.success_threshold
@@ -180,11 +184,6 @@ def task_step(
     steps_left = task.max_episode_steps - step_count if terminal_value else None
     reward = tracking_reward(e_l2, paid, task, steps_left=steps_left)
     after = state._replace(
-        eta=eta,
-        nu=nu,
-        omega=omega,
-        current_ned=current_ned,
-        applied_wrench=applied,
         step_count=step_count,
         in_threshold_steps=in_threshold_steps,
         bonus_paid=bonus_paid,
@@ -204,6 +203,61 @@ def _new_tensordict(
     if new_unsafe is not None:
         return new_unsafe(source, batch_size=batch_size, device=device)
     return TensorDict(source, batch_size=batch_size, device=device)
+
+
+def _task_with_overrides(
+    task: UUVTaskConfig | None,
+    *,
+    dt: float | None,
+    max_episode_steps: int | None,
+    success_steps: int | None,
+    success_threshold: float | None,
+) -> UUVTaskConfig:
+    """``task`` (default :class:`UUVTaskConfig`) with the env's overrides, checked."""
+    task = task if task is not None else UUVTaskConfig()
+    _check_type("task", task, UUVTaskConfig)
+
+    def pick(value, default):
+        return default if value is None else value
+
+    dt = check_number("dt", pick(dt, task.control_dt), low=0.0, low_open=True)
+    max_steps = pick(max_episode_steps, task.max_episode_steps)
+    max_steps = check_int("max_episode_steps", max_steps, minimum=1)
+    steps = check_int(
+        "success_steps", pick(success_steps, task.success_steps), minimum=1
+    )
+    threshold = pick(success_threshold, task.success_threshold)
+    threshold = check_number("success_threshold", threshold, low=0.0, low_open=True)
+    return dataclasses.replace(
+        task,
+        control_dt=float(dt),
+        max_episode_steps=int(max_steps),
+        success_steps=int(steps),
+        success_threshold=float(threshold),
+    )
+
+
+def _check_type(name: str, value, cls: type) -> None:
+    if not isinstance(value, cls):
+        raise TypeError(f"{name} must be a {cls.__name__}, got {type(value).__name__}")
+
+
+def _check_run_options(dtype, terminate_on_success, compile_step, kernel, device):
+    if dtype not in (torch.float32, torch.float64):
+        raise ValueError(f"dtype must be torch.float32 or torch.float64, got {dtype!r}")
+    check_bool("terminate_on_success", terminate_on_success)
+    check_bool("compile_step", compile_step)
+    if kernel not in KERNELS:
+        raise ValueError(f"kernel must be one of {KERNELS}, got {kernel!r}")
+    if kernel == "scalar" and compile_step:
+        raise ValueError(
+            "kernel='scalar' cannot be compiled: use kernel='tensor' (or 'auto') "
+            "with compile_step=True"
+        )
+    if kernel == "scalar" and torch.device(device).type != "cpu":
+        raise ValueError(
+            f"kernel='scalar' runs on CPU tensors only, got device={str(device)!r}"
+        )
 
 
 class RexROV2Env(EnvBase):
@@ -266,89 +320,86 @@ class RexROV2Env(EnvBase):
         compile_step: bool = False,
         kernel: str = "auto",
     ) -> None:
-        task = task if task is not None else UUVTaskConfig()
-        if not isinstance(task, UUVTaskConfig):
-            raise TypeError(f"task must be a UUVTaskConfig, got {type(task).__name__}")
         params = params if params is not None else RexROV2Params()
-        if not isinstance(params, RexROV2Params):
-            raise TypeError(
-                f"params must be a RexROV2Params, got {type(params).__name__}"
-            )
+        _check_type("params", params, RexROV2Params)
         num_envs = check_int("num_envs", num_envs, minimum=1)
         substeps = check_int("substeps", substeps, minimum=1)
-        dt = task.control_dt if dt is None else dt
-        dt = check_number("dt", dt, low=0.0, low_open=True)
-        max_episode_steps = (
-            task.max_episode_steps if max_episode_steps is None else max_episode_steps
+        task = _task_with_overrides(
+            task,
+            dt=dt,
+            max_episode_steps=max_episode_steps,
+            success_steps=success_steps,
+            success_threshold=success_threshold,
         )
-        max_episode_steps = check_int("max_episode_steps", max_episode_steps, minimum=1)
-        success_steps = task.success_steps if success_steps is None else success_steps
-        success_steps = check_int("success_steps", success_steps, minimum=1)
-        success_threshold = (
-            task.success_threshold if success_threshold is None else success_threshold
-        )
-        success_threshold = check_number(
-            "success_threshold", success_threshold, low=0.0, low_open=True
-        )
-        if dtype not in (torch.float32, torch.float64):
-            raise ValueError(
-                f"dtype must be torch.float32 or torch.float64, got {dtype!r}"
-            )
-        check_bool("terminate_on_success", terminate_on_success)
-        check_bool("compile_step", compile_step)
-        if kernel not in KERNELS:
-            raise ValueError(f"kernel must be one of {KERNELS}, got {kernel!r}")
-        if kernel == "scalar" and compile_step:
-            raise ValueError(
-                "kernel='scalar' cannot be compiled: use kernel='tensor' (or 'auto') "
-                "with compile_step=True"
-            )
-        if kernel == "scalar" and torch.device(device).type != "cpu":
-            raise ValueError(
-                f"kernel='scalar' runs on CPU tensors only, got device={str(device)!r}"
-            )
+        _check_run_options(dtype, terminate_on_success, compile_step, kernel, device)
         super().__init__(device=device, batch_size=torch.Size([int(num_envs)]))
+        self.task = task
+        self.substeps = int(substeps)
         self.terminate_on_success = terminate_on_success
-        #: What success does here (``task.success_mode``; ``"continue"`` without
-        #: ``terminate_on_success``).
-        self.success_mode = task.success_mode if terminate_on_success else "continue"
         self.scenario = get_scenario(scenario)
         self.params = params
-        self.task = dataclasses.replace(
-            task,
-            control_dt=float(dt),
-            max_episode_steps=int(max_episode_steps),
-            success_steps=int(success_steps),
-            success_threshold=float(success_threshold),
-        )
-        #: The constants the step kernel takes: the task with the success mode in force
-        #: here.
-        self._kernel_task = dataclasses.replace(
-            self.task,
-            success_mode=self.success_mode,
-            reward_scale=float(task.reward_scale),
-            error_scale=float(task.error_scale),
-            success_bonus=float(task.success_bonus),
-        )
-        self.dt = float(dt)
-        self.substeps = int(substeps)
-        self.max_episode_steps = int(max_episode_steps)
-        self.success_steps = int(success_steps)
-        self.success_threshold = float(success_threshold)
-        self.num_envs = int(num_envs)
         self.dtype = dtype
         self._tensors = params.tensors(dtype=dtype, device=self.device)
         self._time_constant = float(params.thruster_time_constant)
         self._n_thrusters = len(params.thruster_positions_flu)
+        self._set_kernel(kernel, compile_step, terminate_on_success)
+        self._make_specs()
+        self._init_state()
+        self._generator = torch.Generator(device=self.device)
+        self._set_seed(seed)
+
+    # ------------------------------------------------------------------ settings
+    # each setting lives once, in ``self.task`` (or the batch size): these read it
+    @property
+    def dt(self) -> float:
+        """The control step (s): ``task.control_dt``."""
+        return self.task.control_dt
+
+    @property
+    def max_episode_steps(self) -> int:
+        """``task.max_episode_steps``."""
+        return self.task.max_episode_steps
+
+    @property
+    def success_steps(self) -> int:
+        """``task.success_steps``."""
+        return self.task.success_steps
+
+    @property
+    def success_threshold(self) -> float:
+        """``task.success_threshold``."""
+        return self.task.success_threshold
+
+    @property
+    def success_mode(self) -> str:
+        """What success does here (``task.success_mode``; ``"continue"`` without
+        ``terminate_on_success``)."""
+        return self._kernel_task.success_mode
+
+    @property
+    def num_envs(self) -> int:
+        """The number of vehicles N (``batch_size[0]``)."""
+        return int(self.batch_size[0])
+
+    def _set_kernel(
+        self, kernel: str, compile_step: bool, terminate_on_success
+    ) -> None:
+        #: The constants the step kernel takes: the task with the success mode in force
+        #: here (``"continue"`` without ``terminate_on_success``).
+        self._kernel_task = dataclasses.replace(
+            self.task,
+            success_mode=self.task.success_mode if terminate_on_success else "continue",
+            reward_scale=float(self.task.reward_scale),
+            error_scale=float(self.task.error_scale),
+            success_bonus=float(self.task.success_bonus),
+        )
         if kernel == "auto":
-            small = int(num_envs) <= SCALAR_MAX_ENVS and self.device.type == "cpu"
+            small = self.num_envs <= SCALAR_MAX_ENVS and self.device.type == "cpu"
             kernel = "scalar" if small and not compile_step else "tensor"
         self.kernel = kernel
         if kernel == "scalar":
-            self._kernel, self._kernel_params = (
-                task_step_scalar,
-                scalar_constants(params),
-            )
+            self._kernel = task_step_scalar
+            self._kernel_params = scalar_constants(self.params)
         else:
             self._kernel = (
                 torch.compile(task_step, options={"cpp_wrapper": True})
@@ -356,10 +407,6 @@ class RexROV2Env(EnvBase):
                 else task_step
             )
             self._kernel_params = self._tensors
-        self._make_specs()
-        self._init_state()
-        self._generator = torch.Generator(device=self.device)
-        self._set_seed(seed)
 
     # ------------------------------------------------------------------ specs and state
     def _make_specs(self) -> None:

@@ -194,6 +194,134 @@ def _wrap(a: float) -> float:
     return math.pi - (math.pi - a) % _TWO_PI
 
 
+def _thrusters(om: list, wcmd: list, k: ScalarConstants, dt: float, tc: float, decay):
+    """One vehicle's thrusters over a step: pinv allocation, clip, rotor-speed command,
+    exact mean thrust; returns ``(omega_cmd, applied wrench)``."""
+    fmax, kr = k.max_thrust, k.rotor_constant
+    omega_cmd = []
+    for row in k.tam_pinv:
+        fi = (
+            row[0] * wcmd[0]
+            + row[1] * wcmd[1]
+            + row[2] * wcmd[2]
+            + row[3] * wcmd[3]
+            + row[4] * wcmd[4]
+            + row[5] * wcmd[5]
+        )
+        fi = fmax if fi > fmax else (-fmax if fi < -fmax else fi)
+        omega_cmd.append(_sign(fi) * math.sqrt(abs(fi) / kr))
+    n_thr = len(k.tam_pinv)
+    thrust = [
+        _mean_thrust(om[j], omega_cmd[j], dt, tc, decay, kr) for j in range(n_thr)
+    ]
+    applied = [sum(r[j] * thrust[j] for j in range(n_thr)) for r in k.tam]
+    return omega_cmd, applied
+
+
+def _success(thr: int, steps: int, was_paid: bool, errors: list, task: UUVTaskConfig):
+    """:func:`~torchrl_bier.envs.task.success_outcome` for one vehicle: ``(thr, success,
+    paid, terminated, truncated)``."""
+    thr = thr + 1 if all(abs(a) <= task.success_threshold for a in errors) else 0
+    success = thr >= task.success_steps
+    if task.success_mode == "continue":
+        paid, terminated = thr == task.success_steps and not was_paid, False
+        truncated = steps >= task.max_episode_steps
+    else:  # "terminate" and "terminal_value"
+        paid, terminated = success, success
+        truncated = steps >= task.max_episode_steps and not success
+    return thr, success, paid, terminated, truncated
+
+
+def _reward(e_l2: float, paid: bool, steps: int, task: UUVTaskConfig) -> float:
+    """:func:`~torchrl_bier.envs.task.tracking_reward` for one vehicle."""
+    reward_scale = task.reward_scale
+    z = task.error_scale * e_l2
+    reward = reward_scale * math.exp(-(z * z))  # z * z: inf, never OverflowError
+    bonus = task.success_bonus
+    if task.success_mode == "terminal_value":
+        left = task.max_episode_steps - steps
+        g = float(task.terminal_discount)
+        if g == 1.0:
+            bonus = bonus + reward_scale * left
+        else:
+            bonus = bonus + reward_scale * g * (1.0 - g**left) / (1.0 - g)
+    if task.success_reward == "add":
+        reward = reward + bonus * paid
+    elif paid:
+        reward = bonus
+    return reward
+
+
+def _vehicle_step(row: tuple, k: ScalarConstants, task, substeps: int, tc: float):
+    """One vehicle's step from its state row; returns its 15 output rows (the order of
+    :func:`_stack_result`)."""
+    e, v, om, cur, jcur, (jstep,), (sp,), (steps,), (thr,), wcmd, (was_paid,) = row
+    if steps == jstep:
+        cur = jcur
+    dt = task.control_dt
+    decay = math.exp(-dt / tc)
+    omega_cmd, applied = _thrusters(om, wcmd, k, dt, tc, decay)
+    x = _rk4(e + v, applied, cur, k, dt, substeps)
+    new_omega = [c + (o - c) * decay for o, c in zip(om, omega_cmd, strict=True)]
+    new_eta = x[:3] + [_wrap(a) for a in x[3:6]]
+    new_nu = x[6:]
+    steps += 1
+    errors = [new_nu[0] - sp, new_nu[1], new_nu[2]] + [_wrap(a) for a in new_eta[3:6]]
+    e_l2 = math.sqrt(sum(a * a for a in errors))
+    thr, success, paid, terminated, truncated = _success(
+        thr, steps, was_paid, errors, task
+    )
+    reward = _reward(e_l2, paid, steps, task)
+    return (
+        new_eta,
+        new_nu,
+        new_omega,
+        cur,
+        applied,
+        [steps],
+        [thr],
+        errors,
+        [e_l2],
+        [success],
+        [reward],
+        [terminated],
+        [truncated],
+        [terminated or truncated],
+        [was_paid or paid],
+    )
+
+
+def _stack_result(state: VehicleState, columns: list) -> StepResult:
+    """The :class:`~torchrl_bier.envs.state.StepResult` of the vehicles' output rows."""
+    dtype, device = state.eta.dtype, state.eta.device
+
+    def f(rows):
+        return torch.tensor(rows, dtype=dtype, device=device)
+
+    def i(rows):
+        return torch.tensor(rows, dtype=torch.int64, device=device)
+
+    def b(rows):
+        return torch.tensor(rows, dtype=torch.bool, device=device)
+
+    (eta, nu, omega, cur, applied, step, thr, err, l2, succ, rew, term, trunc, done,
+     paid) = columns  # fmt: skip
+    after = state._replace(
+        eta=f(eta),
+        nu=f(nu),
+        omega=f(omega),
+        current_ned=f(cur),
+        applied_wrench=f(applied),
+        step_count=i(step),
+        in_threshold_steps=i(thr),
+        errors=f(err),
+        e_l2=f(l2),
+        success=b(succ),
+        bonus_paid=b(paid),
+    )
+    return StepResult(after, f(rew), b(term), b(trunc), b(done))
+
+
 def task_step_scalar(
     state: VehicleState,
     action: torch.Tensor,
@@ -223,23 +351,10 @@ def task_step_scalar(
         >>> torch.allclose(fast.state.nu, ref.state.nu, rtol=0, atol=1e-12), fast.reward.dtype
         (True, torch.float64)
     """
-    dtype, device = state.eta.dtype, state.eta.device
-    success_mode = task.success_mode
-    if success_mode not in SUCCESS_MODES:
+    if task.success_mode not in SUCCESS_MODES:
         raise ValueError(
-            f"success_mode must be one of {SUCCESS_MODES}, got {success_mode!r}"
+            f"success_mode must be one of {SUCCESS_MODES}, got {task.success_mode!r}"
         )
-    dt = task.control_dt
-    reward_scale, error_scale = task.reward_scale, task.error_scale
-    terminal_discount = float(task.terminal_discount)
-    success_threshold, success_steps = task.success_threshold, task.success_steps
-    max_episode_steps = task.max_episode_steps
-    add_success_bonus = task.success_reward == "add"
-    k = constants
-    decay = math.exp(-dt / time_constant)
-    n_thr = len(k.tam_pinv)
-    fmax = k.max_thrust
-    kr = k.rotor_constant
     rows = zip(
         state.eta.tolist(),
         state.nu.tolist(),
@@ -254,127 +369,9 @@ def task_step_scalar(
         state.bonus_paid.tolist(),
         strict=True,
     )
-    out = ([], [], [], [], [], [], [], [], [], [], [], [], [], [], [])
-    (
-        o_eta,
-        o_nu,
-        o_omega,
-        o_cur,
-        o_applied,
-        o_step,
-        o_thr,
-        o_err,
-        o_l2,
-        o_succ,
-        o_rew,
-        o_term,
-        o_trunc,
-        o_done,
-        o_paid,
-    ) = out
-    for e, v, om, cur, jcur, (jstep,), (sp,), (steps,), (thr,), wcmd, (
-        was_paid,
-    ) in rows:
-        if steps == jstep:
-            cur = jcur
-        # thrusters: pinv allocation, clip, rotor-speed command, exact mean thrust,
-        # delivered wrench
-        omega_cmd = []
-        for row in k.tam_pinv:
-            fi = (
-                row[0] * wcmd[0]
-                + row[1] * wcmd[1]
-                + row[2] * wcmd[2]
-                + row[3] * wcmd[3]
-                + row[4] * wcmd[4]
-                + row[5] * wcmd[5]
-            )
-            fi = fmax if fi > fmax else (-fmax if fi < -fmax else fi)
-            omega_cmd.append(_sign(fi) * math.sqrt(abs(fi) / kr))
-        thrust = [
-            _mean_thrust(om[j], omega_cmd[j], dt, time_constant, decay, kr)
-            for j in range(n_thr)
-        ]
-        applied = [sum(r[j] * thrust[j] for j in range(n_thr)) for r in k.tam]
-        x = _rk4(e + v, applied, cur, k, dt, substeps)
-        new_omega = [c + (o - c) * decay for o, c in zip(om, omega_cmd, strict=True)]
-        new_eta = x[:3] + [_wrap(a) for a in x[3:6]]
-        new_nu = x[6:]
-        steps += 1
-        errors = [
-            new_nu[0] - sp,
-            new_nu[1],
-            new_nu[2],
-            _wrap(new_eta[3]),
-            _wrap(new_eta[4]),
-            _wrap(new_eta[5]),
-        ]
-        e_l2 = math.sqrt(sum(a * a for a in errors))
-        thr = thr + 1 if all(abs(a) <= success_threshold for a in errors) else 0
-        success = thr >= success_steps
-        if success_mode == "continue":
-            paid, terminated = thr == success_steps and not was_paid, False
-            truncated = steps >= max_episode_steps
-        else:  # "terminate" and "terminal_value"
-            paid, terminated = success, success
-            truncated = steps >= max_episode_steps and not success
-        z = error_scale * e_l2
-        reward = reward_scale * math.exp(-(z * z))  # z * z: inf, never OverflowError
-        bonus = task.success_bonus
-        if success_mode == "terminal_value":
-            left = max_episode_steps - steps
-            if terminal_discount == 1.0:
-                bonus = bonus + reward_scale * left
-            else:
-                g = terminal_discount
-                bonus = bonus + reward_scale * g * (1.0 - g**left) / (1.0 - g)
-        if add_success_bonus:
-            reward = reward + bonus * paid
-        elif paid:
-            reward = bonus
-        for dst, val in zip(
-            out,
-            (
-                new_eta,
-                new_nu,
-                new_omega,
-                cur,
-                applied,
-                [steps],
-                [thr],
-                errors,
-                [e_l2],
-                [success],
-                [reward],
-                [terminated],
-                [truncated],
-                [terminated or truncated],
-                [was_paid or paid],
-            ),
-            strict=True,
-        ):
-            dst.append(val)
-
-    def f(rows):
-        return torch.tensor(rows, dtype=dtype, device=device)
-
-    def i(rows):
-        return torch.tensor(rows, dtype=torch.int64, device=device)
-
-    def b(rows):
-        return torch.tensor(rows, dtype=torch.bool, device=device)
-
-    after = state._replace(
-        eta=f(o_eta),
-        nu=f(o_nu),
-        omega=f(o_omega),
-        current_ned=f(o_cur),
-        applied_wrench=f(o_applied),
-        step_count=i(o_step),
-        in_threshold_steps=i(o_thr),
-        errors=f(o_err),
-        e_l2=f(o_l2),
-        success=b(o_succ),
-        bonus_paid=b(o_paid),
+    per_vehicle = [
+        _vehicle_step(row, constants, task, substeps, time_constant) for row in rows
+    ]
+    return _stack_result(
+        state, [list(column) for column in zip(*per_vehicle, strict=True)]
     )
-    return StepResult(after, f(o_rew), b(o_term), b(o_trunc), b(o_done))

@@ -38,12 +38,12 @@ from __future__ import annotations
 
 import torch
 from tensordict import TensorDictBase
-from torchrl.data import Bounded, Composite, Unbounded
+from torchrl.data import Composite
 from torchrl.envs import TransformedEnv
 from torchrl.envs.transforms import Transform
 
 from torchrl_bier.checks import check_finite, check_number
-from torchrl_bier.envs.pid import NUM_DOF
+from torchrl_bier.envs.pid import NUM_DOF, bounded_action_input_spec, pid_state_specs
 from torchrl_bier.envs.rexrov2 import RexROV2Env
 from torchrl_bier.envs.scenarios import Scenario, get_scenario
 
@@ -211,35 +211,21 @@ class SimulatorPID(Transform):
         self.dt = float(dt)
         self.saturation = float(saturation)
 
-    def _state_specs(self, like: Composite, dtype: torch.dtype) -> dict:
-        shape = (*like.shape, NUM_DOF)
-        return {
-            key: Unbounded(shape=shape, dtype=dtype, device=like.device)
-            for key in SIMULATOR_PID_STATE_KEYS
-        }
-
     def transform_observation_spec(self, observation_spec: Composite) -> Composite:
         dtype = observation_spec["errors"].dtype
-        observation_spec.update(self._state_specs(observation_spec, dtype))
+        states = pid_state_specs(SIMULATOR_PID_STATE_KEYS, observation_spec, dtype)
+        observation_spec.update(states)
         return observation_spec
 
     def transform_input_spec(self, input_spec: Composite) -> Composite:
-        input_spec = input_spec.clone()
-        action_spec = input_spec["full_action_spec"]
-        leaf = action_spec["action"]
-        action_spec["action"] = Bounded(
+        return bounded_action_input_spec(
+            input_spec,
+            action_key="action",
             low=0.0,
             high=MAX_GAIN,
-            shape=(*action_spec.shape, 3 * NUM_DOF),
-            dtype=leaf.dtype,
-            device=leaf.device,
+            dim=3 * NUM_DOF,
+            state_keys=SIMULATOR_PID_STATE_KEYS,
         )
-        state_spec = input_spec.get("full_state_spec", None)
-        if state_spec is None:
-            state_spec = Composite(shape=input_spec.shape, device=input_spec.device)
-        state_spec.update(self._state_specs(state_spec, leaf.dtype))
-        input_spec["full_state_spec"] = state_spec
-        return input_spec
 
     def _inv_call(self, tensordict: TensorDictBase) -> TensorDictBase:
         gains = tensordict.get("action")

@@ -389,13 +389,6 @@ def episode_traces(
         ((20, 6), (20, 18), (20, 6))
     """
     from torchrl_bier.checks import check_int
-    from torchrl_bier.envs.factory import make_uuv_env
-    from torchrl_bier.envs.metrics import (
-        _pole_policy,
-        normalised_return,
-        scenario_seed,
-        time_to_success,
-    )
     from torchrl_bier.envs.scenarios import get_scenario
 
     check_int("num_episodes", num_episodes, minimum=1)
@@ -405,54 +398,75 @@ def episode_traces(
     name = get_scenario(scenario).name
     traces = {}
     for label, controller in controllers.items():
-        env_kwargs = {}
-        if isinstance(controller, tuple):
-            controller, env_kwargs = controller
-        env_kwargs = dict(env_kwargs)
-        env_factory = env_kwargs.pop("env_factory", None) or make_uuv_env
-        env = env_factory(
-            scenario,
-            num_envs=num_episodes,
-            seed=scenario_seed(seed, name),
-            terminate_on_success=False,
-            **env_kwargs,
-        )
-        policy = (
-            _pole_policy(controller, env)
-            if isinstance(controller, torch.Tensor)
-            else controller
-        )
-        keys = ("errors", "e_l2", "applied_wrench", "success")
-        rec: dict[str, list] = {k: [] for k in (*keys, "poles")}
+        env, policy = _trace_env(controller, scenario, name, seed, num_episodes)
         horizon = int(env.base_env.max_episode_steps)
         steps = horizon if max_steps is None else min(max_steps, horizon)
-        with torch.no_grad(), set_exploration_type(ExplorationType.DETERMINISTIC):
-            td = env.reset()
-            for _ in range(steps):
-                td = env.step(policy(td))
-                nxt = td.get("next")
-                for k in keys:
-                    rec[k].append(nxt.get(k)[index].reshape(-1).double())
-                obs = nxt.get("observation", None)
-                poles = None if obs is None else _applied_poles(env, obs[index])
-                if poles is not None:
-                    rec["poles"].append(poles)
-                td = env.step_mdp(td)
+        stack = _record_episode(env, policy, index, steps)
+        traces[label] = _trace_arrays(stack, env)
         env.close()
-        stack = {k: torch.stack(v) for k, v in rec.items() if v}
-        e_l2, success = stack["e_l2"].reshape(-1), stack["success"].reshape(-1).bool()
-        traces[label] = {
-            "errors": stack["errors"].numpy(),
-            "poles": stack["poles"].numpy() if "poles" in stack else None,
-            "wrench": stack["applied_wrench"].numpy(),
-            "e_l2": e_l2.numpy(),
-            "success": success.numpy(),
-            "dt": float(env.base_env.dt),
-            "success_threshold": float(env.base_env.success_threshold),
-            "time_to_success": int(time_to_success(success)),
-            "norm_return": float(normalised_return(e_l2)),
-        }
     return traces
+
+
+def _trace_env(controller, scenario: str, name: str, seed: int, num_episodes: int):
+    """The evaluation env of one :func:`episode_traces` controller and its policy."""
+    from torchrl_bier.envs.factory import make_uuv_env
+    from torchrl_bier.envs.metrics import _pole_policy, scenario_seed
+
+    env_kwargs = {}
+    if isinstance(controller, tuple):
+        controller, env_kwargs = controller
+    env_kwargs = dict(env_kwargs)
+    env_factory = env_kwargs.pop("env_factory", None) or make_uuv_env
+    env = env_factory(
+        scenario,
+        num_envs=num_episodes,
+        seed=scenario_seed(seed, name),
+        terminate_on_success=False,
+        **env_kwargs,
+    )
+    policy = (
+        _pole_policy(controller, env)
+        if isinstance(controller, torch.Tensor)
+        else controller
+    )
+    return env, policy
+
+
+def _record_episode(env, policy, index: int, steps: int) -> dict[str, torch.Tensor]:
+    """Episode ``index``'s entries over ``steps`` steps, stacked (float64)."""
+    keys = ("errors", "e_l2", "applied_wrench", "success")
+    rec: dict[str, list] = {k: [] for k in (*keys, "poles")}
+    with torch.no_grad(), set_exploration_type(ExplorationType.DETERMINISTIC):
+        td = env.reset()
+        for _ in range(steps):
+            td = env.step(policy(td))
+            nxt = td.get("next")
+            for k in keys:
+                rec[k].append(nxt.get(k)[index].reshape(-1).double())
+            obs = nxt.get("observation", None)
+            poles = None if obs is None else _applied_poles(env, obs[index])
+            if poles is not None:
+                rec["poles"].append(poles)
+            td = env.step_mdp(td)
+    return {k: torch.stack(v).cpu() for k, v in rec.items() if v}
+
+
+def _trace_arrays(stack: dict[str, torch.Tensor], env) -> dict[str, Any]:
+    """The numpy trace of :func:`episode_traces` from the stacked CPU tensors."""
+    from torchrl_bier.envs.metrics import normalised_return, time_to_success
+
+    e_l2, success = stack["e_l2"].reshape(-1), stack["success"].reshape(-1).bool()
+    return {
+        "errors": stack["errors"].numpy(),
+        "poles": stack["poles"].numpy() if "poles" in stack else None,
+        "wrench": stack["applied_wrench"].numpy(),
+        "e_l2": e_l2.numpy(),
+        "success": success.numpy(),
+        "dt": float(env.base_env.dt),
+        "success_threshold": float(env.base_env.success_threshold),
+        "time_to_success": int(time_to_success(success)),
+        "norm_return": float(normalised_return(e_l2)),
+    }
 
 
 def fixed_pid_references(config: TrainConfig, *, num_episodes: int) -> dict[str, float]:

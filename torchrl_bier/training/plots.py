@@ -53,6 +53,82 @@ def moving_mean_std(
     return mean, np.sqrt(var)
 
 
+def _pyplot():
+    """``matplotlib.pyplot`` on the Agg backend (no display needed)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def _scalar_path(run_dir: str, name: str) -> str:
+    return os.path.join(run_dir, "logs", "scalars", name + ".csv")
+
+
+def _save(fig, out_path: str, dpi: int, *, tight: bool = True) -> str:
+    if tight:
+        fig.tight_layout()
+    os.makedirs(os.path.dirname(os.path.abspath(out_path)), exist_ok=True)
+    fig.savefig(out_path, dpi=dpi)
+    _pyplot().close(fig)
+    return out_path
+
+
+def _finish_panel(ax, reference, *, xlabel: str, metric: str, title: str) -> None:
+    """Dashed reference lines, labels, grid and legend of one panel."""
+    for label, value in (reference or {}).items():
+        ax.axhline(value, linestyle="--", color="goldenrod", label=label)
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel(metric.split("/")[-1].replace("_", " "))
+    ax.set_title(title)
+    ax.grid(alpha=0.3)
+    ax.legend()
+
+
+def _pooled_moving(series: list[np.ndarray], window: int):
+    """Moving mean and std of runs pooled per episode index (the windows of every run)."""
+    length = min(len(s) for s in series)
+    stacked = np.stack([s[:length] for s in series])  # [seeds, episodes]
+    pooled_mean, pooled_sq = [], []
+    for s in stacked:
+        m, sd = moving_mean_std(s, window)
+        pooled_mean.append(m)
+        pooled_sq.append(sd**2 + m**2)
+    mean = np.mean(pooled_mean, axis=0)
+    return mean, np.sqrt(np.maximum(np.mean(pooled_sq, axis=0) - mean**2, 0.0))
+
+
+def _training_panel(ax, runs, metric: str, window: int) -> None:
+    for label, dirs in runs.items():
+        series = [read_scalar(d, metric)[1] for d in dirs]
+        if min(len(s) for s in series) == 0:
+            continue
+        mean, std = _pooled_moving(series, window)
+        x = np.arange(1, len(mean) + 1)
+        ax.plot(x, mean, label=label)
+        ax.fill_between(x, mean - std, mean + std, alpha=0.25)
+
+
+def _eval_panel(ax, runs, eval_metric: str) -> None:
+    for dirs_label, dirs in runs.items():
+        series = [
+            read_scalar(d, eval_metric)
+            for d in dirs
+            if os.path.isfile(_scalar_path(d, eval_metric))
+        ]
+        if not series:
+            continue
+        length = min(len(v) for _, v in series)
+        if length == 0:
+            continue
+        steps = series[0][0][:length]
+        values = np.stack([v[:length] for _, v in series])
+        ax.plot(steps, values.mean(0), marker="o", label=dirs_label)
+        ax.fill_between(steps, values.min(0), values.max(0), alpha=0.25)
+
+
 def plot_runs(
     runs: Mapping[str, Iterable[str]],
     out_path: str,
@@ -70,84 +146,39 @@ def plot_runs(
         runs: ``{label: run folders}`` (e.g. the seeds of one buffer), pooled per label.
         metric: per-episode scalar the trainer logged (``"episode/norm_return"``).
         window: moving window in episodes (the paper's 100).
-        reference: ``{label: value}`` drawn as dashed horizontal lines (e.g. the fixed
-            PID's score).
+        reference: ``{label: value}`` drawn as dashed horizontal lines.
         title: figure title.
-        eval_metric: e.g. ``"eval/norm_return_mean"`` (the trainer's periodic Table-1
-            evaluation): a second panel against environment steps, mean over the
-            label's runs with min-max shaded; runs that did not log it are left out.
-        eval_reference: the dashed lines of the second panel (default: ``reference``'s),
-            e.g. the fixed PID's score on the episodes of the periodic evaluation when
-            ``reference`` holds its score on training episodes.
+        eval_metric: e.g. ``"eval/norm_return_mean"``: a second panel against
+            environment steps, mean over the label's runs with min-max shaded (runs
+            that did not log it are left out).
+        eval_reference: the dashed lines of the second panel (default: ``reference``).
     """
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
+    plt = _pyplot()
     with_eval = eval_metric is not None and any(
-        os.path.isfile(os.path.join(d, "logs", "scalars", eval_metric + ".csv"))
-        for ds in runs.values()
-        for d in ds
+        os.path.isfile(_scalar_path(d, eval_metric)) for ds in runs.values() for d in ds
     )
     if with_eval:
         fig, (ax, ax_eval) = plt.subplots(1, 2, figsize=(12, 4))
     else:
         fig, ax = plt.subplots(figsize=(7, 4))
-    for label, dirs in runs.items():
-        series = [read_scalar(d, metric)[1] for d in dirs]
-        length = min(len(s) for s in series)
-        if length == 0:
-            continue
-        stacked = np.stack([s[:length] for s in series])  # [seeds, episodes]
-        pooled_mean, pooled_sq = [], []
-        for s in stacked:
-            m, sd = moving_mean_std(s, window)
-            pooled_mean.append(m)
-            pooled_sq.append(sd**2 + m**2)
-        mean = np.mean(pooled_mean, axis=0)
-        std = np.sqrt(np.maximum(np.mean(pooled_sq, axis=0) - mean**2, 0.0))
-        x = np.arange(1, length + 1)
-        ax.plot(x, mean, label=label)
-        ax.fill_between(x, mean - std, mean + std, alpha=0.25)
-    for label, value in (reference or {}).items():
-        ax.axhline(value, linestyle="--", color="goldenrod", label=label)
-    ax.set_xlabel("episode")
-    ax.set_ylabel(metric.split("/")[-1].replace("_", " "))
-    ax.set_title(title or f"training episodes: {metric} (moving window {window})")
-    ax.grid(alpha=0.3)
-    ax.legend()
+    _training_panel(ax, runs, metric, window)
+    _finish_panel(
+        ax,
+        reference,
+        xlabel="episode",
+        metric=metric,
+        title=title or f"training episodes: {metric} (moving window {window})",
+    )
     if with_eval:
-        for label, dirs in runs.items():
-            series = [
-                read_scalar(d, eval_metric)
-                for d in dirs
-                if os.path.isfile(
-                    os.path.join(d, "logs", "scalars", eval_metric + ".csv")
-                )
-            ]
-            if not series:
-                continue
-            length = min(len(v) for _, v in series)
-            if length == 0:
-                continue
-            steps = series[0][0][:length]
-            values = np.stack([v[:length] for _, v in series])
-            ax_eval.plot(steps, values.mean(0), marker="o", label=label)
-            ax_eval.fill_between(steps, values.min(0), values.max(0), alpha=0.25)
-        eval_ref = reference if eval_reference is None else eval_reference
-        for label, value in (eval_ref or {}).items():
-            ax_eval.axhline(value, linestyle="--", color="goldenrod", label=label)
-        ax_eval.set_xlabel("environment steps")
-        ax_eval.set_ylabel(eval_metric.split("/")[-1].replace("_", " "))
-        ax_eval.set_title(f"deterministic evaluation: {eval_metric}")
-        ax_eval.grid(alpha=0.3)
-        ax_eval.legend()
-    fig.tight_layout()
-    os.makedirs(os.path.dirname(os.path.abspath(out_path)), exist_ok=True)
-    fig.savefig(out_path, dpi=120)
-    plt.close(fig)
-    return out_path
+        _eval_panel(ax_eval, runs, eval_metric)
+        _finish_panel(
+            ax_eval,
+            reference if eval_reference is None else eval_reference,
+            xlabel="environment steps",
+            metric=eval_metric,
+            title=f"deterministic evaluation: {eval_metric}",
+        )
+    return _save(fig, out_path, dpi=120)
 
 
 #: Row labels of :func:`plot_episode`: the six tracked quantities and their error units.
@@ -161,75 +192,40 @@ EPISODE_DOFS = (
 )
 
 
-def plot_episode(
-    traces: Mapping[str, Mapping],
-    out_path: str,
-    *,
-    title: str | None = None,
-) -> str:
-    """Draws one episode for several controllers to ``out_path`` (PNG); returns the path.
+#: Line styles of a DoF's three poles in :func:`plot_episode`.
+POLE_STYLES = ("-", "--", ":")
 
-    One row per degree of freedom; columns: the error with the success band ``+-chi``,
-    the three pole time constants of that DoF's PID (log scale; a fixed PID's are flat
-    lines), and the wrench the thrusters delivered. A dotted vertical line marks each
-    controller's success step (the first step of ``success_steps`` consecutive in-band
-    steps), in its colour.
 
-    Args:
-        traces: ``{label: trace}`` from
-            :func:`~torchrl_bier.training.evaluation.episode_traces` (the same episode
-            for every controller).
-        out_path: the PNG to write (folders are created).
-        title: the figure's title (default: the controllers' scores).
-
-    Examples:
-        >>> import os, tempfile
-        >>> from torchrl_bier.envs.baseline import fixed_pid_poles
-        >>> from torchrl_bier.training.evaluation import episode_traces
-        >>> traces = episode_traces({"PID": fixed_pid_poles()}, scenario="s1", max_steps=20)
-        >>> out = plot_episode(traces, os.path.join(tempfile.mkdtemp(), "ep.png"))
-        >>> os.path.getsize(out) > 0
-        True
-    """
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+def _draw_controller(axes, label: str, tr: Mapping, colour) -> tuple[str, object]:
+    """One controller's lines on every row; returns its score line and legend handle."""
     from matplotlib.lines import Line2D
-    from matplotlib.patches import Patch
+
+    dt = tr["dt"]
+    t = dt * np.arange(1, len(tr["e_l2"]) + 1)
+    tts = tr["time_to_success"]
+    score = f"{label}: normalised return {tr['norm_return']:.3f}, " + (
+        f"success at step {tts} ({tts * dt:.2f} s)" if tts > 0 else "no success"
+    )
+    no_poles = " (gains PID: no poles)" if tr["poles"] is None else ""
+    handle = Line2D([], [], color=colour, lw=2, label=label + no_poles)
+    for d in range(len(EPISODE_DOFS)):
+        ax_e, ax_p, ax_w = axes[d]
+        ax_e.plot(t, tr["errors"][:, d], color=colour, lw=1.2)
+        for j in range(3 if tr["poles"] is not None else 0):
+            ax_p.plot(
+                t, tr["poles"][:, 3 * d + j], color=colour, ls=POLE_STYLES[j], lw=1
+            )
+        ax_w.plot(t, tr["wrench"][:, d], color=colour, lw=1.0)
+        if tts > 0:
+            for ax in (ax_e, ax_p, ax_w):
+                ax.axvline(tts * dt, color=colour, ls=":", lw=1.5)
+    return score, handle
+
+
+def _style_episode_axes(axes, chi: float) -> None:
+    """Success band, log pole axis, labels and titles of :func:`plot_episode`'s grid."""
     from matplotlib.ticker import FuncFormatter, LogLocator, NullFormatter
 
-    if not traces:
-        raise ValueError("traces must hold at least one controller, got none.")
-    fig, axes = plt.subplots(
-        len(EPISODE_DOFS), 3, figsize=(16, 15), sharex=True, squeeze=False
-    )
-    colours = plt.rcParams["axes.prop_cycle"].by_key()["color"]
-    pole_styles = ("-", "--", ":")
-    chi = next(iter(traces.values()))["success_threshold"]
-    scores, handles = [], []
-    for c, (label, tr) in enumerate(traces.items()):
-        colour = colours[c % len(colours)]
-        dt = tr["dt"]
-        t = dt * np.arange(1, len(tr["e_l2"]) + 1)
-        tts = tr["time_to_success"]
-        scores.append(
-            f"{label}: normalised return {tr['norm_return']:.3f}, "
-            + (f"success at step {tts} ({tts * dt:.2f} s)" if tts > 0 else "no success")
-        )
-        no_poles = " (gains PID: no poles)" if tr["poles"] is None else ""
-        handles.append(Line2D([], [], color=colour, lw=2, label=label + no_poles))
-        for d in range(len(EPISODE_DOFS)):
-            ax_e, ax_p, ax_w = axes[d]
-            ax_e.plot(t, tr["errors"][:, d], color=colour, lw=1.2)
-            for j in range(3 if tr["poles"] is not None else 0):
-                ax_p.plot(
-                    t, tr["poles"][:, 3 * d + j], color=colour, ls=pole_styles[j], lw=1
-                )
-            ax_w.plot(t, tr["wrench"][:, d], color=colour, lw=1.0)
-            if tts > 0:
-                for ax in (ax_e, ax_p, ax_w):
-                    ax.axvline(tts * dt, color=colour, ls=":", lw=1.5)
     for d, (name, unit, wrench_unit) in enumerate(EPISODE_DOFS):
         ax_e, ax_p, ax_w = axes[d]
         ax_e.axhspan(-chi, chi, color="green", alpha=0.15, lw=0)
@@ -249,9 +245,16 @@ def plot_episode(
     axes[0, 2].set_title("wrench delivered by the thrusters")
     for ax in axes[-1]:
         ax.set_xlabel("time (s)")
-    handles += [
+
+
+def _episode_legend(fig, handles: list, scores: list[str], title: str | None) -> float:
+    """Title with the scores and the legend below it; returns the legend's top."""
+    from matplotlib.lines import Line2D
+    from matplotlib.patches import Patch
+
+    handles = handles + [
         Line2D([], [], color="grey", ls=ls, label=f"pole {j + 1}")
-        for j, ls in enumerate(pole_styles)
+        for j, ls in enumerate(POLE_STYLES)
     ]
     handles += [
         Patch(color="green", alpha=0.15, label="success band"),
@@ -267,9 +270,53 @@ def plot_episode(
         frameon=False,
         bbox_to_anchor=(0.5, legend_top),
     )
+    return legend_top
+
+
+def plot_episode(
+    traces: Mapping[str, Mapping],
+    out_path: str,
+    *,
+    title: str | None = None,
+) -> str:
+    """Draws one episode for several controllers to ``out_path`` (PNG); returns the path.
+
+    One row per degree of freedom; columns: the error with the success band ``+-chi``,
+    the three pole time constants of that DoF's PID (log scale) and the delivered
+    wrench; a dotted line marks each controller's success step, in its colour.
+
+    Args:
+        traces: ``{label: trace}`` from
+            :func:`~torchrl_bier.training.evaluation.episode_traces`.
+        out_path: the PNG to write (folders are created).
+        title: the figure's title (default: the controllers' scores).
+
+    Raises:
+        ValueError: ``traces`` is empty.
+
+    Examples:
+        >>> import os, tempfile
+        >>> from torchrl_bier.envs.baseline import fixed_pid_poles
+        >>> from torchrl_bier.training.evaluation import episode_traces
+        >>> traces = episode_traces({"PID": fixed_pid_poles()}, scenario="s1", max_steps=20)
+        >>> out = plot_episode(traces, os.path.join(tempfile.mkdtemp(), "ep.png"))
+        >>> os.path.getsize(out) > 0
+        True
+    """
+    plt = _pyplot()
+    if not traces:
+        raise ValueError("traces must hold at least one controller, got none.")
+    fig, axes = plt.subplots(
+        len(EPISODE_DOFS), 3, figsize=(16, 15), sharex=True, squeeze=False
+    )
+    colours = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+    scores, handles = [], []
+    for c, (label, tr) in enumerate(traces.items()):
+        score, handle = _draw_controller(axes, label, tr, colours[c % len(colours)])
+        scores.append(score)
+        handles.append(handle)
+    _style_episode_axes(axes, next(iter(traces.values()))["success_threshold"])
+    legend_top = _episode_legend(fig, handles, scores, title)
     fig.tight_layout()
     fig.subplots_adjust(top=legend_top - 0.05)  # the axes' titles below the legend
-    os.makedirs(os.path.dirname(os.path.abspath(out_path)), exist_ok=True)
-    fig.savefig(out_path, dpi=100)
-    plt.close(fig)
-    return out_path
+    return _save(fig, out_path, dpi=100, tight=False)
