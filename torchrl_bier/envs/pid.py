@@ -1,27 +1,13 @@
 """PID pole placement: 18 poles -> PID gains per DoF -> body wrench.
 
-The paper (Chaffre et al. 2023, section III-B) drives one PID per degree of freedom. The
-policy chooses three real poles ``lambda_i = -1/tau_i`` per DoF; the gains are the
-coefficients of the monic characteristic polynomial ``(lambda + 1/tau_1)(lambda +
-1/tau_2)(lambda + 1/tau_3) = lambda^3 + k_d lambda^2 + k_p lambda + k_i``:
-
-    k_d = sum 1/tau_i,   k_p = sum_{i<j} 1/(tau_i tau_j),   k_i = prod 1/tau_i,
-
-each multiplied by the DoF's effective inertia ``diag(M_RB + M_A)`` (reading of the
-spec) so that the gains are in N and N m.
-
-Control law, on the error ``e = x - x_ref`` of ``[u, v, w, phi, theta, psi]`` against
-``[v_x, 0, 0, 0, 0, 0]`` (angle errors wrapped):
-
-    tau_cmd = -(k_p e + k_i z + k_d d),   z = integral of e,   d = low-pass filtered
-    de/dt,
-
-discretised at the control step ``dt`` (backward-Euler integral, exact first-order
-derivative filter of time constant ``T_f``, conditional-integration anti-windup plus
-``|k_i z| <= limit``), the output clamped per axis to
-:attr:`~torchrl_bier.envs.RexROV2Params.max_axis_wrench`. A reset zeroes the
-integrator and the filter (no derivative kick). Closed-loop reading and the
-discretisation in detail: docs/design-notes.md#envs-pid.
+The policy chooses three real poles ``lambda_i = -1/tau_i`` per DoF (Chaffre et al.
+2023, section III-B); the gains are the coefficients of ``(lambda + 1/tau_1)(lambda +
+1/tau_2)(lambda + 1/tau_3) = lambda^3 + k_d lambda^2 + k_p lambda + k_i``, times the
+DoF's effective inertia ``diag(M_RB + M_A)``. The law ``tau_cmd = -(k_p e + k_i z + k_d
+d)`` acts on the error ``e`` of ``[u, v, w, phi, theta, psi]`` (``z`` its integral, ``d``
+its filtered derivative), clamped per axis to
+:attr:`~torchrl_bier.envs.RexROV2Params.max_axis_wrench`. Discretisation, anti-windup
+and the closed loop: docs/design-notes.md#envs-pid.
 """
 
 from __future__ import annotations

@@ -1,33 +1,9 @@
 """Training distribution and evaluation scenarios of the paper (Table 1) as data, and their sampler.
 
-Every range is a union of closed intervals ``((lo, hi), ...)``; a sample first picks an
-interval with probability proportional to its length (uniformly among them if all have
-length 0), then a uniform value inside it. Orientation ranges apply to each of (phi,
-theta, psi) independently.
-
-========  ======================  ============================================
-scenario  set point v_x (m/s)     current (v_c m/s; h_c, j_c rad)
-========  ======================  ============================================
-train     [0.1, 0.5]              v_c [0.1, 0.5]; h_c, j_c [-pi/4, pi/4]
-baseline  as train                as train
-s1        [0.1, 0.5]              none
-s2        [0.1, 0.5] (new draws)  as train (new draws)
-s3        [0.5, 1.0]              as train
-s4        [0.1, 0.5]              v_c [0.5, 1.0]; h_c, j_c [-pi, -pi/2] U
-                                  [pi/2, pi]
-s5        [0.5, 1.0]              as s4
-s6        [0.5, 1.0]              as s4, then at a step in [100, 400] a jump to
-                                  new s4 values
-========  ======================  ============================================
-
-One training distribution is ours, not the paper's: ``train-current`` contains the
-conditions of s3-s6 (set point [0.1, 1.0]; v_c [0.1, 1.0]; h_c, j_c in the union of the
-training and s4 ranges; in half of the episodes, drawn independently, a jump at a step in
-[100, 400] to a new current from the same ranges), for a controller that must adapt where
-the current changes (docs/design-notes.md#envs-scenarios).
-
-The initial orientation is drawn in [-pi/4, pi/4] per angle for every scenario (the
-paper states it for training and does not change it for evaluation).
+Every range is a union of closed intervals ``((lo, hi), ...)``; a sample picks an
+interval with probability proportional to its length (uniformly if all have length 0),
+then a uniform value inside it. The scenarios' table, ``train-current`` (ours) and the
+initial orientation: docs/design-notes.md#envs-scenarios.
 """
 
 from __future__ import annotations

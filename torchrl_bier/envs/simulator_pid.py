@@ -1,30 +1,11 @@
 """The UUV Simulator's off-the-shelf PID (the paper's baseline), on this package's task.
 
-The paper compares PID+BIER with "the off-the-shelf PID controller provided by the UUV
-simulator": ``rov_pid_controller.py`` (``DPPIDControllerBase.update_pid``) with the RexROV2
-gains of ``rexrov2_control/launch/start_pid_controller.launch``. Its law, per DoF, on the
-pose error ``p``, the velocity error ``v`` and the integral ``I`` of ``p``:
-
-    tau = -(K_p p + K_d v + K_i I),   I_k = I_{k-1} + dt (p_k + p_{k-1}) / 2,
-
-trapezoidal integral (``p_{-1} = 0`` after a reset, as the simulator's ``_error_pose``),
-no anti-windup, no derivative filter, each axis clamped to ``+-5000`` (the hard-coded
-``_control_saturation``; the launch file's ``saturation`` argument sets another
-attribute). Signs follow this package (errors are ``x - x_ref``, hence the minus).
-
-Mapping onto the velocity-tracking task (a reading, docs/design-notes.md#envs-simulator-pid):
-
-- attitude DoFs ``phi, theta, psi``: ``p`` is the task's (wrapped) angle error and ``v``
-  the body rate ``[p, q, r]`` (the reference rate is 0);
-- velocity DoFs ``u, v, w``: ``v`` is the task's velocity error ``[u - v_x, v, w]`` and
-  ``p`` its trapezoidal time integral from the reset (the body-frame position error
-  against a reference point that starts at the vehicle and moves at the set point), so
-  that ``K_p`` stays a gain on a position, ``K_d`` on a velocity and ``K_i`` on an
-  integrated position, as in the simulator.
-
-With the RexROV2 inertia the velocity DoFs' closed loop ``I s^3 + K_d s^2 + K_p s + K_i``
-has complex poles (and every DoF a pole slower than the pole bounds allow), so the
-controller runs as a gains PID (:class:`SimulatorPID`), not as a pole set.
+Per DoF, on the pose error ``p``, the velocity error ``v`` and the trapezoidal integral
+``I`` of ``p``: ``tau = -(K_p p + K_d v + K_i I)``, each axis clamped to ``+-5000``, no
+anti-windup, no derivative filter (signs: errors are ``x - x_ref``). For the velocity
+DoFs ``p`` is the time integral of the velocity error. It runs as a gains PID
+(:class:`SimulatorPID`), not as a pole set. The source, the reading on the velocity task
+and the discretisation: docs/design-notes.md#envs-simulator-pid.
 
 Examples:
     >>> from torchrl_bier.envs.metrics import evaluate_controller

@@ -1,17 +1,9 @@
 """Atomic, safe-to-open checkpoints and the random-number-generator states they carry.
 
-A checkpoint is one ``torch.save`` file holding ``{"format": "torchrl-bier-checkpoint",
-"version": 1, "state": state}``. It is written to a temporary file in the same folder,
-flushed to disk, then renamed over the previous one (``os.replace`` is atomic on POSIX),
-so a run killed at any moment, or a write that fails (disk full, read-only folder),
-leaves either the old or the new checkpoint, never a torn one, and no temporary file.
-
-Loading never runs code: :func:`load_checkpoint` reads with
-``torch.load(weights_only=True)``, which only rebuilds tensors and plain containers
-(dict, list, tuple, str, numbers, None), and checks the format marker. Everything a
-checkpoint holds must therefore be of those types (the generator states of
-:func:`global_rng_state` are; :func:`save_checkpoint` refuses a state that the loader
-would refuse, before it replaces anything).
+A checkpoint is one ``torch.save`` file ``{"format": "torchrl-bier-checkpoint",
+"version": 1, "state": state}``, written to a temporary file and renamed over the
+previous one; loading never runs code (``weights_only=True``), so a state holds only
+tensors and plain containers (docs/design-notes.md#training-checkpoint).
 
 Examples:
     >>> import tempfile, os

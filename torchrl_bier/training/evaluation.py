@@ -358,29 +358,22 @@ def episode_traces(
 ) -> dict[str, dict[str, Any]]:
     """Step-by-step record of one evaluation episode for each controller.
 
-    Episode ``index`` of ``num_episodes`` is the one :func:`evaluate_table` (and
-    ``torchrl-bier evaluate --seed seed --episodes num_episodes``) scores as that episode:
-    the same initial state, set point and current for every controller (full 500-step
-    horizon).
+    Episode ``index`` of ``num_episodes`` is the one :func:`evaluate_table` scores as that
+    episode (same initial state, set point and current for every controller; full horizon).
 
     Args:
         controllers: as :func:`evaluate_table`'s (18 fixed poles, a callable policy, or a
-            ``(controller, env_kwargs)`` pair, e.g. from :func:`policy_controller`;
-            ``env_kwargs`` may name an ``env_factory``).
+            ``(controller, env_kwargs)`` pair; ``env_kwargs`` may name an ``env_factory``).
         scenario: ``"train"``, ``"baseline"`` or ``"s1"`` .. ``"s6"``.
         seed, num_episodes: the evaluation seed and K of the batch the episode belongs to.
         index: which episode of the batch, in ``[0, num_episodes)``.
-        max_steps: record the first ``max_steps`` steps only (default: the whole
-            500-step horizon).
+        max_steps: record the first ``max_steps`` steps only (default: the whole horizon).
 
     Returns:
-        ``{label: trace}``, each trace a dict of numpy arrays over the steps ``t = 1..T``:
-        ``errors`` ``[T, 6]`` (``[u - v_x, v, w, phi, theta, psi]``), ``poles`` ``[T,
-        18]`` (s, DoF-major, as applied; None for a controller that is not a pole
-        set, e.g. the simulator's gains PID), ``wrench`` ``[T, 6]`` (the thrusters' delivered
-        wrench, N and N m), ``e_l2`` and ``success`` ``[T]``; and the floats ``dt`` (s),
-        ``success_threshold`` (chi), ``time_to_success`` (first success step from 1, -1 if
-        never), ``norm_return``.
+        ``{label: trace}``, numpy arrays over the steps ``t = 1..T``: ``errors`` ``[T, 6]``,
+        ``poles`` ``[T, 18]`` (s, as applied; None without pole placement), ``wrench``
+        ``[T, 6]`` (delivered), ``e_l2`` and ``success`` ``[T]``; and ``dt`` (s),
+        ``success_threshold``, ``time_to_success`` (from 1, -1 if never), ``norm_return``.
 
     Examples:
         >>> from torchrl_bier.envs.baseline import fixed_pid_poles
