@@ -61,17 +61,16 @@ def make_uuv_env(
         seed: seed of the environment's generator (None: not seeded).
         pid_config: pole bounds, derivative filter and anti-windup of the PID.
         normalize_observation: see :class:`~torchrl_bier.envs.UUVObservation`.
-        default_action: ``a_{t-1}`` in the observation at a reset (default: mid-range
-            poles; with ``action_mode="residual"``, the base poles).
-        compile: ``torch.compile`` the base env's step kernel (the transforms stay
-            eager; see docs/benchmarks.md#figures-formerly-in-the-packages-docstrings).
-        action_mode, residual_scale, base_poles: ``"absolute"`` (the paper: the action
-            is the 18 poles), ``"residual"``
-            (``tau = clamp(base_poles x exp(kappa a))``, ``a`` in [-1, 1]^18, ``kappa``
-            default ``ln 3``, ``base_poles`` default the tuned fixed PID's) or
-            ``"residual_dof"`` (the same with one ``a`` per DoF, ``[-1, 1]^6``); see
-            :class:`~torchrl_bier.envs.PolePlacementPID`.
+        default_action: ``a_{t-1}`` at a reset (default: mid-range poles; the base poles
+            in the residual modes).
+        compile: ``torch.compile`` the base env's step kernel.
+        action_mode, residual_scale, base_poles: see
+            :class:`~torchrl_bier.envs.PolePlacementPID` (``base_poles`` default: the tuned
+            fixed PID's).
         **env_kwargs: forwarded to :class:`~torchrl_bier.envs.RexROV2Env`.
+
+    Raises:
+        ValueError, TypeError: an invalid scenario, action mode, size, dtype or config.
 
     Examples:
         >>> from torchrl_bier.envs import make_uuv_env

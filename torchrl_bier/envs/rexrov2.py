@@ -71,24 +71,20 @@ def plant_step(
 ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:
     """One control step of the vehicle with its thrusters (pure function).
 
-    The commanded wrench, held over ``dt``, is allocated by ``pinv(TAM)``, clipped per
-    thruster and converted to rotor-speed commands; the rotors follow their first-order
-    lag exactly, and the wrench they deliver is averaged exactly over the step
-    (:func:`~torchrl_bier.envs.thrusters.mean_thrust`) and held for the RK4 integration,
-    so the vehicle receives the thrusters' exact impulse.
+    The commanded wrench is allocated by ``pinv(TAM)``, clipped per thruster and turned into
+    rotor-speed commands; the vehicle is integrated (RK4) under the exact time average of
+    the wrench the lagging rotors deliver (docs/design-notes.md#envs-rexrov2).
 
     Args:
         eta, nu: vehicle state [..., 6]. omega: rotor speeds [..., n_thrusters].
         wrench_cmd: commanded body wrench [..., 6] (FRD; N, N m).
         current_ned: [..., 3] current (NED, m/s), held over the step.
-        params: :class:`RexROV2Tensors`.
-        dt: control step (s). substeps: RK4 steps per control step. time_constant: rotor
-            lag T (s).
+        params: :class:`RexROV2Tensors`. dt: control step (s). substeps: RK4 steps per
+            control step. time_constant: rotor lag T (s).
 
     Returns:
-        ``(eta, nu, omega, applied_wrench)``: state after ``dt`` (angles not wrapped),
-        rotor speeds after ``dt``, and the wrench delivered over the step (its exact
-        time average).
+        ``(eta, nu, omega, applied_wrench)`` after ``dt`` (angles not wrapped); the wrench
+        is the one delivered over the step.
 
     Examples:
         >>> z = torch.zeros(1, 6, dtype=torch.float64)
@@ -119,9 +115,8 @@ def task_step(
 ) -> StepResult:
     """One step of the tracking task for a batch of vehicles (pure function).
 
-    The current jumps at ``state.jump_step``; then :func:`plant_step` over
-    ``task.control_dt``; then errors, reward, success, truncation
-    (docs/design-notes.md#envs-rexrov2).
+    The current jumps at ``state.jump_step``, then :func:`plant_step`, then errors, reward,
+    success, truncation (docs/design-notes.md#envs-rexrov2).
 
     Args:
         state: the vehicles before the step. action: ``[N, 6]`` body wrench (N, N m).
@@ -130,13 +125,10 @@ def task_step(
         time_constant: rotor lag T (s).
 
     Returns:
-        :class:`~torchrl_bier.envs.state.StepResult`: the state after the step and
-        ``reward``, ``terminated``, ``truncated``, ``done``, all ``[N, 1]``.
+        :class:`~torchrl_bier.envs.state.StepResult` (the new state; ``[N, 1]`` flags).
 
     Examples:
-        >>> import torch
-        >>> from torchrl_bier.envs import RexROV2Params, UUVTaskConfig
-        >>> from torchrl_bier.envs.state import VehicleState
+        >>> from torchrl_bier.envs import UUVTaskConfig
         >>> s = VehicleState.zeros(2, num_thrusters=6)._replace(setpoint=torch.full((2, 1), 0.3))
         >>> out = task_step(s, torch.zeros(2, 6), RexROV2Params().tensors(), UUVTaskConfig(),
         ...                 substeps=1, time_constant=0.05)

@@ -331,16 +331,13 @@ def task_step_scalar(
     substeps: int,
     time_constant: float,
 ) -> StepResult:
-    """:func:`~torchrl_bier.envs.rexrov2.task_step` in float64 Python arithmetic,
-    vehicle by vehicle.
+    """:func:`~torchrl_bier.envs.rexrov2.task_step` in float64 Python, vehicle by vehicle.
 
-    Same arguments and result (a :class:`~torchrl_bier.envs.state.StepResult` of ``[N,
-    k]`` tensors in the dtype of ``state.eta``), except ``constants``
-    (:func:`scalar_constants`) instead of the parameter tensors.
+    Same arguments and result (tensors in the dtype of ``state.eta``), except
+    ``constants`` (:func:`scalar_constants`) instead of the parameter tensors.
 
     Examples:
         >>> from torchrl_bier.envs.rexrov2 import task_step
-        >>> from torchrl_bier.envs.state import VehicleState
         >>> p, f64 = RexROV2Params(), torch.float64
         >>> s = VehicleState.zeros(1, num_thrusters=6, dtype=f64)
         >>> s = s._replace(setpoint=torch.full((1, 1), 0.3, dtype=f64))

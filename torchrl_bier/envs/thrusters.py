@@ -150,11 +150,9 @@ def mean_thrust(
 ) -> torch.Tensor:
     """Exact time average over ``[0, dt]`` of ``k |omega(t)| omega(t)`` along the rotor lag.
 
-    ``omega(t) = c + D exp(-t / T)`` with ``c = omega_cmd`` and ``D = omega -
-    omega_cmd``. With ``x = exp(-t / T)`` the integral of ``omega^2`` between ``x0`` and
-    ``x1`` is ``T [c^2 ln(x0 / x1) + 2 c D (x0 - x1) + D^2 (x0^2 - x1^2) / 2]``; when
-    omega changes sign inside the step (at ``x* = -c / D``) the two pieces are signed
-    separately.
+    With ``omega(t) = c + D x``, ``x = exp(-t / T)``, the integral of ``omega^2`` between
+    ``x0`` and ``x1`` is ``T [c^2 ln(x0 / x1) + 2 c D (x0 - x1) + D^2 (x0^2 - x1^2) / 2]``;
+    a sign change inside the step (``x* = -c / D``) splits it in two signed pieces.
 
     Args:
         omega: rotor speeds at the start of the step [..., n].
@@ -165,8 +163,7 @@ def mean_thrust(
         mean thrust per thruster over the step [..., n].
 
     Examples:
-        >>> mean_thrust(torch.tensor([2.0]), torch.tensor([2.0]), 0.05, 0.05,
-        ...     1.0)  # steady: k omega^2
+        >>> mean_thrust(torch.tensor([2.0]), torch.tensor([2.0]), 0.05, 0.05, 1.0)  # k w^2
         tensor([4.])
     """
     if isinstance(time_constant, torch.Tensor) or isinstance(dt, torch.Tensor):

@@ -34,7 +34,8 @@ import torch
 from tensordict import TensorDictBase
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 
-from torchrl_bier.envs.scenarios import TABLE_SCENARIOS
+from torchrl_bier.checks import check_int
+from torchrl_bier.envs.scenarios import TABLE_SCENARIOS, get_scenario
 from torchrl_bier.training.config import TrainConfig
 from torchrl_bier.training.tasks import uuv_env_kwargs
 
@@ -271,8 +272,6 @@ def table_terminal(rows: list[dict[str, Any]], *, width: int = TERMINAL_WIDTH) -
         scenario  controller  norm. return    RMSE (b)  success  time to success
         s1        PID         0.800 +- 0.050     0.100    1.000        212 steps
     """
-    from torchrl_bier.checks import check_int
-
     check_int("width", width, minimum=60)
     head = (
         "scenario",
@@ -358,8 +357,8 @@ def episode_traces(
 ) -> dict[str, dict[str, Any]]:
     """Step-by-step record of one evaluation episode for each controller.
 
-    Episode ``index`` of ``num_episodes`` is the one :func:`evaluate_table` scores as that
-    episode (same initial state, set point and current for every controller; full horizon).
+    Episode ``index`` of ``num_episodes`` is the one :func:`evaluate_table` scores, the
+    same for every controller (full horizon).
 
     Args:
         controllers: as :func:`evaluate_table`'s (18 fixed poles, a callable policy, or a
@@ -381,9 +380,6 @@ def episode_traces(
         >>> tr["PID"]["errors"].shape, tr["PID"]["poles"].shape, tr["PID"]["wrench"].shape
         ((20, 6), (20, 18), (20, 6))
     """
-    from torchrl_bier.checks import check_int
-    from torchrl_bier.envs.scenarios import get_scenario
-
     check_int("num_episodes", num_episodes, minimum=1)
     check_int("index", index, minimum=0, maximum=num_episodes - 1)
     if max_steps is not None:
