@@ -1,27 +1,13 @@
 """PID pole placement: 18 poles -> PID gains per DoF -> body wrench.
 
-The paper (Chaffre et al. 2023, section III-B) drives one PID per degree of freedom. The
-policy chooses three real poles ``lambda_i = -1/tau_i`` per DoF; the gains are the
-coefficients of the monic characteristic polynomial ``(lambda + 1/tau_1)(lambda +
-1/tau_2)(lambda + 1/tau_3) = lambda^3 + k_d lambda^2 + k_p lambda + k_i``:
-
-    k_d = sum 1/tau_i,   k_p = sum_{i<j} 1/(tau_i tau_j),   k_i = prod 1/tau_i,
-
-each multiplied by the DoF's effective inertia ``diag(M_RB + M_A)`` (reading of the
-spec) so that the gains are in N and N m.
-
-Control law, on the error ``e = x - x_ref`` of ``[u, v, w, phi, theta, psi]`` against
-``[v_x, 0, 0, 0, 0, 0]`` (angle errors wrapped):
-
-    tau_cmd = -(k_p e + k_i z + k_d d),   z = integral of e,   d = low-pass filtered
-    de/dt,
-
-discretised at the control step ``dt`` (backward-Euler integral, exact first-order
-derivative filter of time constant ``T_f``, conditional-integration anti-windup plus
-``|k_i z| <= limit``), the output clamped per axis to
-:attr:`~torchrl_bier.envs.RexROV2Params.max_axis_wrench`. A reset zeroes the
-integrator and the filter (no derivative kick). Closed-loop reading and the
-discretisation in detail: docs/design-notes.md#envs-pid.
+The policy chooses three real poles ``lambda_i = -1/tau_i`` per DoF (Chaffre et al.
+2023, section III-B); the gains are the coefficients of ``(lambda + 1/tau_1)(lambda +
+1/tau_2)(lambda + 1/tau_3) = lambda^3 + k_d lambda^2 + k_p lambda + k_i``, times the
+DoF's effective inertia ``diag(M_RB + M_A)``. The law ``tau_cmd = -(k_p e + k_i z + k_d
+d)`` acts on the error ``e`` of ``[u, v, w, phi, theta, psi]`` (``z`` its integral, ``d``
+its filtered derivative), clamped per axis to
+:attr:`~torchrl_bier.envs.RexROV2Params.max_axis_wrench`. Discretisation, anti-windup
+and the closed loop: docs/design-notes.md#envs-pid.
 """
 
 from __future__ import annotations
@@ -365,6 +351,51 @@ def action_dim(action_mode: str) -> int:
     return RESIDUAL_ACTION_DIMS.get(action_mode, NUM_POLES)
 
 
+def pid_state_specs(keys, like: Composite, dtype: torch.dtype) -> dict:
+    """``Unbounded`` ``[*like.shape, 6]`` specs of a PID transform's state ``keys``.
+
+    Examples:
+        >>> sorted(pid_state_specs(PID_STATE_KEYS, Composite(shape=(2,)), torch.float32))
+        ['pid_derivative', 'pid_integral', 'pid_prev_error']
+    """
+    shape = (*like.shape, NUM_DOF)
+    return {
+        key: Unbounded(shape=shape, dtype=dtype, device=like.device) for key in keys
+    }
+
+
+def bounded_action_input_spec(
+    input_spec: Composite, *, action_key, low: float, high: float, dim: int, state_keys
+) -> Composite:
+    """``input_spec`` (a copy) with a ``Bounded`` ``[..., dim]`` action in
+    ``[low, high]`` and the PID state ``state_keys`` in the state spec.
+
+    Examples:
+        >>> spec = Composite(full_action_spec=Composite(action=Unbounded((2, 6)),
+        ...     shape=(2,)), shape=(2,))
+        >>> out = bounded_action_input_spec(spec, action_key="action", low=0.0, high=1.0,
+        ...     dim=18, state_keys=PID_STATE_KEYS)
+        >>> out["full_action_spec", "action"].shape, len(out["full_state_spec"].keys())
+        (torch.Size([2, 18]), 3)
+    """
+    input_spec = input_spec.clone()
+    action_spec = input_spec["full_action_spec"]
+    leaf = action_spec[action_key]
+    action_spec[action_key] = Bounded(
+        low=low,
+        high=high,
+        shape=(*action_spec.shape, dim),
+        dtype=leaf.dtype,
+        device=leaf.device,
+    )
+    state_spec = input_spec.get("full_state_spec", None)
+    if state_spec is None:
+        state_spec = Composite(shape=input_spec.shape, device=input_spec.device)
+    state_spec.update(pid_state_specs(state_keys, state_spec, leaf.dtype))
+    input_spec["full_state_spec"] = state_spec
+    return input_spec
+
+
 def buffer_like(module: torch.nn.Module, name: str, like: torch.Tensor) -> torch.Tensor:
     """The module's buffer ``name`` in ``like``'s dtype and device, converted (and kept)
     on first use."""
@@ -491,43 +522,26 @@ class PolePlacementPID(Transform):
             self.register_buffer("base_poles", base_poles)
 
     # ----------------------------------------------------------------- specs
-    def _state_specs(self, like: Composite, dtype: torch.dtype) -> dict:
-        shape = (*like.shape, NUM_DOF)
-        return {
-            key: Unbounded(shape=shape, dtype=dtype, device=like.device)
-            for key in PID_STATE_KEYS
-        }
-
     def transform_observation_spec(self, observation_spec: Composite) -> Composite:
         error_spec = observation_spec.get(self.error_key, None)
         dtype = (
             error_spec.dtype if error_spec is not None else torch.get_default_dtype()
         )
-        observation_spec.update(self._state_specs(observation_spec, dtype))
+        observation_spec.update(
+            pid_state_specs(PID_STATE_KEYS, observation_spec, dtype)
+        )
         return observation_spec
 
     def transform_input_spec(self, input_spec: Composite) -> Composite:
-        input_spec = input_spec.clone()
-        action_spec = input_spec["full_action_spec"]
-        leaf = action_spec[self.action_key]
-        low, high = (
-            (self.config.tau_min, self.config.tau_max)
-            if self.action_mode == "absolute"
-            else (-1.0, 1.0)
+        absolute = self.action_mode == "absolute"
+        return bounded_action_input_spec(
+            input_spec,
+            action_key=self.action_key,
+            low=self.config.tau_min if absolute else -1.0,
+            high=self.config.tau_max if absolute else 1.0,
+            dim=self.action_dim,
+            state_keys=PID_STATE_KEYS,
         )
-        action_spec[self.action_key] = Bounded(
-            low=low,
-            high=high,
-            shape=(*action_spec.shape, self.action_dim),
-            dtype=leaf.dtype,
-            device=leaf.device,
-        )
-        state_spec = input_spec.get("full_state_spec", None)
-        if state_spec is None:
-            state_spec = Composite(shape=input_spec.shape, device=input_spec.device)
-        state_spec.update(self._state_specs(state_spec, leaf.dtype))
-        input_spec["full_state_spec"] = state_spec
-        return input_spec
 
     # ------------------------------------------------------------ transforms
 

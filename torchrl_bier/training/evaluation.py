@@ -34,7 +34,8 @@ import torch
 from tensordict import TensorDictBase
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 
-from torchrl_bier.envs.scenarios import TABLE_SCENARIOS
+from torchrl_bier.checks import check_int
+from torchrl_bier.envs.scenarios import TABLE_SCENARIOS, get_scenario
 from torchrl_bier.training.config import TrainConfig
 from torchrl_bier.training.tasks import uuv_env_kwargs
 
@@ -271,8 +272,6 @@ def table_terminal(rows: list[dict[str, Any]], *, width: int = TERMINAL_WIDTH) -
         scenario  controller  norm. return    RMSE (b)  success  time to success
         s1        PID         0.800 +- 0.050     0.100    1.000        212 steps
     """
-    from torchrl_bier.checks import check_int
-
     check_int("width", width, minimum=60)
     head = (
         "scenario",
@@ -358,29 +357,22 @@ def episode_traces(
 ) -> dict[str, dict[str, Any]]:
     """Step-by-step record of one evaluation episode for each controller.
 
-    Episode ``index`` of ``num_episodes`` is the one :func:`evaluate_table` (and
-    ``torchrl-bier evaluate --seed seed --episodes num_episodes``) scores as that episode:
-    the same initial state, set point and current for every controller (full 500-step
-    horizon).
+    Episode ``index`` of ``num_episodes`` is the one :func:`evaluate_table` scores, the
+    same for every controller (full horizon).
 
     Args:
         controllers: as :func:`evaluate_table`'s (18 fixed poles, a callable policy, or a
-            ``(controller, env_kwargs)`` pair, e.g. from :func:`policy_controller`;
-            ``env_kwargs`` may name an ``env_factory``).
+            ``(controller, env_kwargs)`` pair; ``env_kwargs`` may name an ``env_factory``).
         scenario: ``"train"``, ``"baseline"`` or ``"s1"`` .. ``"s6"``.
         seed, num_episodes: the evaluation seed and K of the batch the episode belongs to.
         index: which episode of the batch, in ``[0, num_episodes)``.
-        max_steps: record the first ``max_steps`` steps only (default: the whole
-            500-step horizon).
+        max_steps: record the first ``max_steps`` steps only (default: the whole horizon).
 
     Returns:
-        ``{label: trace}``, each trace a dict of numpy arrays over the steps ``t = 1..T``:
-        ``errors`` ``[T, 6]`` (``[u - v_x, v, w, phi, theta, psi]``), ``poles`` ``[T,
-        18]`` (s, DoF-major, as applied; None for a controller that is not a pole
-        set, e.g. the simulator's gains PID), ``wrench`` ``[T, 6]`` (the thrusters' delivered
-        wrench, N and N m), ``e_l2`` and ``success`` ``[T]``; and the floats ``dt`` (s),
-        ``success_threshold`` (chi), ``time_to_success`` (first success step from 1, -1 if
-        never), ``norm_return``.
+        ``{label: trace}``, numpy arrays over the steps ``t = 1..T``: ``errors`` ``[T, 6]``,
+        ``poles`` ``[T, 18]`` (s, as applied; None without pole placement), ``wrench``
+        ``[T, 6]`` (delivered), ``e_l2`` and ``success`` ``[T]``; and ``dt`` (s),
+        ``success_threshold``, ``time_to_success`` (from 1, -1 if never), ``norm_return``.
 
     Examples:
         >>> from torchrl_bier.envs.baseline import fixed_pid_poles
@@ -388,16 +380,6 @@ def episode_traces(
         >>> tr["PID"]["errors"].shape, tr["PID"]["poles"].shape, tr["PID"]["wrench"].shape
         ((20, 6), (20, 18), (20, 6))
     """
-    from torchrl_bier.checks import check_int
-    from torchrl_bier.envs.factory import make_uuv_env
-    from torchrl_bier.envs.metrics import (
-        _pole_policy,
-        normalised_return,
-        scenario_seed,
-        time_to_success,
-    )
-    from torchrl_bier.envs.scenarios import get_scenario
-
     check_int("num_episodes", num_episodes, minimum=1)
     check_int("index", index, minimum=0, maximum=num_episodes - 1)
     if max_steps is not None:
@@ -405,54 +387,75 @@ def episode_traces(
     name = get_scenario(scenario).name
     traces = {}
     for label, controller in controllers.items():
-        env_kwargs = {}
-        if isinstance(controller, tuple):
-            controller, env_kwargs = controller
-        env_kwargs = dict(env_kwargs)
-        env_factory = env_kwargs.pop("env_factory", None) or make_uuv_env
-        env = env_factory(
-            scenario,
-            num_envs=num_episodes,
-            seed=scenario_seed(seed, name),
-            terminate_on_success=False,
-            **env_kwargs,
-        )
-        policy = (
-            _pole_policy(controller, env)
-            if isinstance(controller, torch.Tensor)
-            else controller
-        )
-        keys = ("errors", "e_l2", "applied_wrench", "success")
-        rec: dict[str, list] = {k: [] for k in (*keys, "poles")}
+        env, policy = _trace_env(controller, scenario, name, seed, num_episodes)
         horizon = int(env.base_env.max_episode_steps)
         steps = horizon if max_steps is None else min(max_steps, horizon)
-        with torch.no_grad(), set_exploration_type(ExplorationType.DETERMINISTIC):
-            td = env.reset()
-            for _ in range(steps):
-                td = env.step(policy(td))
-                nxt = td.get("next")
-                for k in keys:
-                    rec[k].append(nxt.get(k)[index].reshape(-1).double())
-                obs = nxt.get("observation", None)
-                poles = None if obs is None else _applied_poles(env, obs[index])
-                if poles is not None:
-                    rec["poles"].append(poles)
-                td = env.step_mdp(td)
+        stack = _record_episode(env, policy, index, steps)
+        traces[label] = _trace_arrays(stack, env)
         env.close()
-        stack = {k: torch.stack(v) for k, v in rec.items() if v}
-        e_l2, success = stack["e_l2"].reshape(-1), stack["success"].reshape(-1).bool()
-        traces[label] = {
-            "errors": stack["errors"].numpy(),
-            "poles": stack["poles"].numpy() if "poles" in stack else None,
-            "wrench": stack["applied_wrench"].numpy(),
-            "e_l2": e_l2.numpy(),
-            "success": success.numpy(),
-            "dt": float(env.base_env.dt),
-            "success_threshold": float(env.base_env.success_threshold),
-            "time_to_success": int(time_to_success(success)),
-            "norm_return": float(normalised_return(e_l2)),
-        }
     return traces
+
+
+def _trace_env(controller, scenario: str, name: str, seed: int, num_episodes: int):
+    """The evaluation env of one :func:`episode_traces` controller and its policy."""
+    from torchrl_bier.envs.factory import make_uuv_env
+    from torchrl_bier.envs.metrics import _pole_policy, scenario_seed
+
+    env_kwargs = {}
+    if isinstance(controller, tuple):
+        controller, env_kwargs = controller
+    env_kwargs = dict(env_kwargs)
+    env_factory = env_kwargs.pop("env_factory", None) or make_uuv_env
+    env = env_factory(
+        scenario,
+        num_envs=num_episodes,
+        seed=scenario_seed(seed, name),
+        terminate_on_success=False,
+        **env_kwargs,
+    )
+    policy = (
+        _pole_policy(controller, env)
+        if isinstance(controller, torch.Tensor)
+        else controller
+    )
+    return env, policy
+
+
+def _record_episode(env, policy, index: int, steps: int) -> dict[str, torch.Tensor]:
+    """Episode ``index``'s entries over ``steps`` steps, stacked (float64)."""
+    keys = ("errors", "e_l2", "applied_wrench", "success")
+    rec: dict[str, list] = {k: [] for k in (*keys, "poles")}
+    with torch.no_grad(), set_exploration_type(ExplorationType.DETERMINISTIC):
+        td = env.reset()
+        for _ in range(steps):
+            td = env.step(policy(td))
+            nxt = td.get("next")
+            for k in keys:
+                rec[k].append(nxt.get(k)[index].reshape(-1).double())
+            obs = nxt.get("observation", None)
+            poles = None if obs is None else _applied_poles(env, obs[index])
+            if poles is not None:
+                rec["poles"].append(poles)
+            td = env.step_mdp(td)
+    return {k: torch.stack(v).cpu() for k, v in rec.items() if v}
+
+
+def _trace_arrays(stack: dict[str, torch.Tensor], env) -> dict[str, Any]:
+    """The numpy trace of :func:`episode_traces` from the stacked CPU tensors."""
+    from torchrl_bier.envs.metrics import normalised_return, time_to_success
+
+    e_l2, success = stack["e_l2"].reshape(-1), stack["success"].reshape(-1).bool()
+    return {
+        "errors": stack["errors"].numpy(),
+        "poles": stack["poles"].numpy() if "poles" in stack else None,
+        "wrench": stack["applied_wrench"].numpy(),
+        "e_l2": e_l2.numpy(),
+        "success": success.numpy(),
+        "dt": float(env.base_env.dt),
+        "success_threshold": float(env.base_env.success_threshold),
+        "time_to_success": int(time_to_success(success)),
+        "norm_return": float(normalised_return(e_l2)),
+    }
 
 
 def fixed_pid_references(config: TrainConfig, *, num_episodes: int) -> dict[str, float]:
