@@ -351,11 +351,11 @@ class BIERReplayBuffer(ProcessOwnedBuffer, PrefetchedSampling, TensorDictReplayB
             reward_key=reward_key,
             device=device,
             compilable=compilable,
-            **settings.storage_kwargs(),
+            settings=settings.storage,
         )
         super().__init__(
             storage=storage,
-            sampler=BIERSampler(**settings.sampler_kwargs()),
+            sampler=BIERSampler(settings=settings.sampler),
             writer=BIERWriter(compilable=compilable),
             **torchrl_kwargs,
         )

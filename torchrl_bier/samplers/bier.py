@@ -39,7 +39,7 @@ from typing import Any
 import torch
 from torchrl.data.replay_buffers.samplers import Sampler
 
-from torchrl_bier.checks import check_bool, check_int, check_number
+from torchrl_bier.checks import check_int, check_number
 from torchrl_bier.samplers.recency import (
     ere_window,
     sample_ages_exponential,
@@ -47,36 +47,32 @@ from torchrl_bier.samplers.recency import (
     sample_ages_uniform,
     sample_trajectory_runs,
 )
+from torchrl_bier.samplers.period import SamplePeriod
 from torchrl_bier.storages.bier import BIERStorage
-from torchrl_bier.storages.defaults import BIER_SETTINGS
+from torchrl_bier.storages.defaults import (  # noqa: F401 (RECENCY_RULES: re-exported)
+    RECENCY_RULES,
+    SAMPLER_FIELDS,
+    SamplerSettings,
+    settings_from,
+)
 
 __all__ = ["BIERSampler", "RECENCY_RULES"]
 
-#: The recency rules of B1.
-RECENCY_RULES = ("sequences", "ere", "exponential", "slices", "uniform")
-#: How the ``"sequences"`` rule weights the age of each run's newest row.
-SEQUENCE_WEIGHTINGS = ("exponential", "window")
 
 
 class BIERSampler(Sampler):
     """Samples n transitions from each BIER memory.
 
     Keyword Args:
-        optimistic_fraction (float): share of the batch drawn from B2, in ``[0, 1]``.
-            Defaults to 0.5 (128 + 128 of 256).
-        recency (str): B1's rule, one of :data:`RECENCY_RULES`. Defaults to
-            ``"sequences"``.
-        sequence_length (int): longest run of ``"sequences"``. Defaults to 16.
-        sequence_weighting (str): ``"exponential"`` or ``"window"``. Defaults to
-            ``"exponential"``.
-        sequence_window (int): rows of the ``"window"`` weighting. Defaults to 100,000.
-        ere_eta, ere_c_min, ere_horizon: ERE's eta in ``(0, 1]``, smallest window and
-            exponent scale. Default to 0.996, 5000, 1000.
-        exponential_half_life (float): age in rows at which the exponential weight
-            halves. Defaults to 50,000.
-        slice_len, slice_window (int): ``"slices"`` run length and window. Default to 8,
-            100,000.
-        shuffle (bool): return the rows in a random order. Defaults to ``True``.
+        settings (SamplerSettings, optional): the sampling settings (a
+            :class:`~torchrl_bier.storages.defaults.BIERSettings` also fits; ``None``:
+            the defaults). Each field is also an attribute (``sampler.recency``).
+        **overrides: :class:`~torchrl_bier.storages.defaults.SamplerSettings` fields
+            (``recency=``, ``sequence_length=``, ...) applied on top of ``settings``.
+
+    Raises:
+        TypeError, ValueError: a setting of the wrong type or out of range (the message
+            names it).
 
     Sampling uses the generator set by ``rb.set_rng`` when there is one.
 
@@ -84,59 +80,27 @@ class BIERSampler(Sampler):
         >>> from torchrl_bier.samplers import BIERSampler
         >>> sampler = BIERSampler(recency="ere")
         >>> sampler.set_period(400)  # 400 updates follow this extend
-        >>> sampler.state_dict()["period"]
-        400
+        >>> sampler.state_dict()["period"], sampler.settings.recency
+        (400, 'ere')
     """
 
     requires_shared_state = True
 
     def __init__(
-        self,
-        *,
-        optimistic_fraction: float = BIER_SETTINGS.optimistic_fraction,
-        recency: str = BIER_SETTINGS.recency,
-        sequence_length: int = BIER_SETTINGS.sequence_length,
-        sequence_weighting: str = BIER_SETTINGS.sequence_weighting,
-        sequence_window: int = BIER_SETTINGS.sequence_window,
-        ere_eta: float = BIER_SETTINGS.ere_eta,
-        ere_c_min: int = BIER_SETTINGS.ere_c_min,
-        ere_horizon: float = BIER_SETTINGS.ere_horizon,
-        exponential_half_life: float = BIER_SETTINGS.exponential_half_life,
-        slice_len: int = BIER_SETTINGS.slice_len,
-        slice_window: int = BIER_SETTINGS.slice_window,
-        shuffle: bool = BIER_SETTINGS.shuffle,
+        self, *, settings: SamplerSettings | None = None, **overrides: Any
     ) -> None:
-        if recency not in RECENCY_RULES:
-            raise ValueError(
-                f"recency must be one of {RECENCY_RULES}, got {recency!r}."
-            )
-        self.optimistic_fraction = check_number(
-            "optimistic_fraction", optimistic_fraction, low=0.0, high=1.0
+        settings = settings_from(
+            SamplerSettings, settings, overrides, owner="BIERSampler"
         )
-        self.recency = recency
-        self.sequence_length = check_int("sequence_length", sequence_length, minimum=1)
-        if sequence_weighting not in SEQUENCE_WEIGHTINGS:
-            raise ValueError(
-                f"sequence_weighting must be one of {SEQUENCE_WEIGHTINGS}, got "
-                f"{sequence_weighting!r}."
-            )
-        self.sequence_weighting = sequence_weighting
-        self.sequence_window = check_int("sequence_window", sequence_window, minimum=1)
-        self.ere_eta = check_number(
-            "ere_eta", ere_eta, low=0.0, high=1.0, low_open=True
-        )
-        self.ere_c_min = check_int("ere_c_min", ere_c_min, minimum=1)
-        self.ere_horizon = check_number("ere_horizon", ere_horizon, low=0.0)
-        self.exponential_half_life = check_number(
-            "exponential_half_life", exponential_half_life, low=0.0, low_open=True
-        )
-        self.slice_len = check_int("slice_len", slice_len, minimum=1)
-        self.slice_window = check_int("slice_window", slice_window, minimum=1)
-        self.shuffle = check_bool("shuffle", shuffle)
-        self._samples_since_extend = 0
-        self._period = 1
-        self._period_set = False
+        for name in SAMPLER_FIELDS:
+            setattr(self, name, getattr(settings, name))
+        self._period = SamplePeriod()
         self._progress: float | None = None
+
+    @property
+    def settings(self) -> SamplerSettings:
+        """The sampling settings (as the attributes hold them now)."""
+        return SamplerSettings(**{name: getattr(self, name) for name in SAMPLER_FIELDS})
 
     # ---------------------------------------------------------------- progress
     def set_period(self, num_samples: int) -> None:
@@ -145,8 +109,7 @@ class BIERSampler(Sampler):
         Without the call, ``K`` is the count of samples between the two previous extends
         (the number of new time steps in the first period).
         """
-        self._period = check_int("num_samples", num_samples, minimum=1)
-        self._period_set = True
+        self._period.announce(num_samples)
 
     def set_progress(self, fraction: float | None) -> None:
         """Fixes ERE's ``k / K`` to ``fraction`` in ``[0, 1]``; ``None`` returns to counting."""
@@ -159,7 +122,7 @@ class BIERSampler(Sampler):
         """ERE's current ``k / K``."""
         if self._progress is not None:
             return self._progress
-        return min(max(self._samples_since_extend, 1) / self._period, 1.0)
+        return self._period.progress
 
     def ere_window(self, n: int) -> int:
         """The number of most recent B1 rows ERE draws from, for ``n`` stored rows."""
@@ -172,13 +135,8 @@ class BIERSampler(Sampler):
         )
 
     def extend(self, index) -> None:
-        if self._samples_since_extend:
-            self._period = self._samples_since_extend
-        elif not self._period_set:  # first period: one sample per new time step
-            shape = getattr(index, "shape", ())
-            self._period = max(int(shape[-1]) if len(shape) else 1, 1)
-        self._period_set = False
-        self._samples_since_extend = 0
+        shape = getattr(index, "shape", ())
+        self._period.start(int(shape[-1]) if len(shape) else 1)
 
     def add(self, index) -> None:
         self.extend(torch.as_tensor(index).reshape(1))  # one new step
@@ -249,7 +207,7 @@ class BIERSampler(Sampler):
             raise RuntimeError(
                 "Cannot sample from an empty BIER buffer: extend it first."
             )
-        self._samples_since_extend += 1
+        self._period.sampled()
         m1, m2 = self.split(batch_size, n1, n2)
         cap1 = storage.sequential.capacity
         if m1:
@@ -273,23 +231,23 @@ class BIERSampler(Sampler):
 
     # ------------------------------------------------------------------ state
     def state_dict(self) -> dict[str, Any]:
+        period = self._period
         return {
-            "samples_since_extend": self._samples_since_extend,
-            "period": self._period,
-            "period_set": self._period_set,
+            "samples_since_extend": period.k,
+            "period": period.period,
+            "period_set": period.announced,
             "progress": self._progress,
         }
 
     def load_state_dict(self, state_dict: dict[str, Any]) -> None:
-        self._samples_since_extend = int(state_dict["samples_since_extend"])
-        self._period = int(state_dict["period"])
-        self._period_set = bool(state_dict.get("period_set", False))
+        period = self._period
+        period.k = int(state_dict["samples_since_extend"])
+        period.period = int(state_dict["period"])
+        period.announced = bool(state_dict.get("period_set", False))
         self._progress = state_dict["progress"]
 
     def _empty(self) -> None:
-        self._samples_since_extend = 0
-        self._period = 1
-        self._period_set = False
+        self._period.reset()
 
     def dumps(self, path) -> None:
         path = Path(path)

@@ -37,6 +37,7 @@ import torch
 from torchrl.data.replay_buffers.samplers import Sampler
 
 from torchrl_bier.checks import check_int
+from torchrl_bier.samplers.period import SamplePeriod
 
 __all__ = ["CombinedSampler"]
 
@@ -84,27 +85,24 @@ class CombinedSampler(Sampler):
         self._reset()
 
     def _reset(self) -> None:
-        self._steps = torch.zeros(
-            0, 0, dtype=torch.long
-        )  # [T, E] rows of the new steps
-        self._k = 0
-        self._period = 1
-        self._extended = False
+        # [T, E] rows of the new steps
+        self._steps = torch.zeros(0, 0, dtype=torch.long)
+        self._period = SamplePeriod(announce_carries=False, counts_before_first=False)
 
     @property
     def samples_since_extend(self) -> int:
         """Samples drawn since the last ``extend`` (``k``)."""
-        return self._k
+        return self._period.k
 
     @property
     def period(self) -> int:
         """``K``: the samples the new steps are spread over."""
-        return self._period
+        return self._period.period
 
     def set_period(self, num_samples: int) -> None:
         """Announces that ``num_samples`` samples follow the last ``extend`` (call it
         after the extend)."""
-        self._period = check_int("num_samples", num_samples, minimum=1)
+        self._period.announce(num_samples)
 
     def extend(self, index) -> None:
         if isinstance(index, tuple):
@@ -117,16 +115,10 @@ class CombinedSampler(Sampler):
         if index.ndim >= 2:
             steps = index.shape[-1]
             rows = index.reshape(-1, steps).t()  # [T, E]
-        else:
-            rows = index.reshape(-1, 1)  # one stream: [N, 1]
-        # K by default: the samples between the two previous extends; T in the first
-        # period
-        self._period = (
-            self._k if (self._extended and self._k > 0) else max(rows.shape[0], 1)
-        )
+        else:  # one stream: [N, 1]
+            rows = index.reshape(-1, 1)
+        self._period.start(rows.shape[0])
         self._steps = rows.clone()
-        self._k = 0
-        self._extended = True
 
     def add(self, index) -> None:
         self.extend(torch.as_tensor(index, dtype=torch.long).reshape(1))
@@ -136,7 +128,7 @@ class CombinedSampler(Sampler):
         steps = self._steps.shape[0]
         if steps == 0:
             return torch.zeros(0, dtype=torch.long)
-        lo, hi = forced_steps(self._k, steps, self._period)
+        lo, hi = forced_steps(self._period.k, steps, self._period.period)
         rows = self._steps[lo:hi].reshape(-1)
         return rows[rows >= 0]
 
@@ -155,15 +147,15 @@ class CombinedSampler(Sampler):
         if forced.numel():
             slots = torch.randperm(batch_size, generator=self._rng)[: forced.numel()]
             index[slots] = forced
-        self._k += 1
+        self._period.sampled()
         return index, {}
 
     def state_dict(self) -> dict[str, Any]:
         return {
             "steps": self._steps.clone(),
-            "k": self._k,
-            "period": self._period,
-            "extended": self._extended,
+            "k": self._period.k,
+            "period": self._period.period,
+            "extended": self._period.extended,
         }
 
     def load_state_dict(self, state_dict: dict[str, Any]) -> None:
@@ -173,9 +165,11 @@ class CombinedSampler(Sampler):
                 "and cannot be loaded."
             )
         self._steps = torch.as_tensor(state_dict["steps"], dtype=torch.long).clone()
-        self._k = int(state_dict["k"])
-        self._period = int(state_dict["period"])
-        self._extended = bool(state_dict["extended"])
+        period = self._period
+        period.k = int(state_dict["k"])
+        period.period = int(state_dict["period"])
+        period.extended = bool(state_dict["extended"])
+        period.announced = False
 
     def _empty(self) -> None:
         self._reset()
@@ -193,5 +187,5 @@ class CombinedSampler(Sampler):
     def __repr__(self) -> str:
         return (
             f"CombinedSampler(new_steps={self._steps.shape[0]}, envs={self._steps.shape[1]}, "
-            f"k={self._k}, period={self._period})"
+            f"k={self._period.k}, period={self._period.period})"
         )

@@ -48,7 +48,7 @@ import torch
 from tensordict import TensorDictBase
 from torchrl.data.replay_buffers.storages import LazyTensorStorage, Storage
 
-from torchrl_bier.checks import check_int, check_number
+from torchrl_bier.checks import check_choice, check_int
 from torchrl_bier.storages.admission import (
     AdmissionState,
     empty_trajectory_table,
@@ -59,11 +59,13 @@ from torchrl_bier.storages.admission import (
 )
 from torchrl_bier.storages.defaults import (
     BIER_DEFAULTS,
-    BIER_SETTINGS,
     DONE_KEY,
     IS_INIT_KEY,
     REWARD_KEY,
+    STORAGE_FIELDS,
     TRAJ_ID_KEY,
+    StorageSettings,
+    settings_from,
 )
 
 __all__ = ["BIERStorage", "BIERMemory", "SEQUENTIAL", "OPTIMISTIC"]
@@ -73,8 +75,16 @@ SEQUENTIAL = 0
 #: Memory id of B2.
 OPTIMISTIC = 1
 _MEMORIES = ("both", "sequential", "optimistic")
-_NONFINITE = ("raise", "drop")
 _STATE_FILE = "bier_state.pt"
+
+
+def _checked_key(name: str, key: Any) -> Any:
+    """``key`` if it is a TensorDict key (a str or a non-empty tuple of str)."""
+    if not isinstance(key, (str, tuple)) or (
+        isinstance(key, tuple) and (not key or not all(isinstance(k, str) for k in key))
+    ):
+        raise TypeError(f"{name} must be a str or a tuple of str, got {key!r}.")
+    return key
 
 
 def _row_flags(data: TensorDictBase, key, shape: torch.Size) -> torch.Tensor:
@@ -198,19 +208,20 @@ class BIERStorage(LazyTensorStorage):
 
     Keyword Args:
         sequential_capacity (int): capacity of B1. Defaults to 1,000,000.
-        optimistic_capacity (int): capacity of B2 (FIFO). Defaults to 10,000.
-        stride (int): B1 keeps one row in ``stride`` per trajectory, from its first (2).
-        reward_window (int): B2 admits a reward ``>=`` the mean of the stream's previous
-            ``reward_window`` rewards. Defaults to 50,000.
+        settings (StorageSettings, optional): the admission settings (a
+            :class:`~torchrl_bier.storages.defaults.BIERSettings` also fits; ``None``:
+            the paper's). Read back as ``storage.settings``.
         reward_key (NestedKey): the reward B2 reads. Defaults to ``("next", "reward")``.
         memories (str): ``"both"`` (default), ``"sequential"`` or ``"optimistic"``.
-        reward_tie_rtol (float): a reward within this relative tolerance of the running
-            mean counts as equal (admitted). Defaults to 1e-9.
-        nonfinite_rewards (str): ``"raise"`` (default; ``ValueError``, nothing stored)
-            or ``"drop"`` (docs/design-notes.md#storages-bier).
         device (torch.device): storage device. Defaults to ``"cpu"``.
         compilable (bool): TorchRL's: the length and cursor are tensors, not
             ``multiprocessing`` values. Defaults to ``False``.
+        **overrides: :class:`~torchrl_bier.storages.defaults.StorageSettings` fields
+            (``stride=``, ``reward_window=``, ...) applied on top of ``settings``.
+
+    Raises:
+        TypeError, ValueError: a setting or argument of the wrong type or out of range
+            (the message names it).
 
     Examples:
         >>> import torch
@@ -222,47 +233,28 @@ class BIERStorage(LazyTensorStorage):
         >>> rb = TensorDictReplayBuffer(storage=storage, writer=BIERWriter())
         >>> data = TensorDict({"obs": torch.randn(2, 50, 3)}, [2, 50])
         >>> data["next", "reward"] = torch.randn(2, 50, 1)
-        >>> rb.extend(data).shape, len(storage.sequential)
-        (torch.Size([2, 50]), 50)
+        >>> rb.extend(data).shape, len(storage.sequential), storage.settings.stride
+        (torch.Size([2, 50]), 50, 2)
     """
 
     def __init__(
         self,
         *,
         sequential_capacity: int = BIER_DEFAULTS.sequential_capacity,
-        optimistic_capacity: int = BIER_SETTINGS.optimistic_capacity,
-        stride: int = BIER_SETTINGS.stride,
-        reward_window: int = BIER_SETTINGS.reward_window,
+        settings: StorageSettings | None = None,
         reward_key=REWARD_KEY,
         memories: str = "both",
-        reward_tie_rtol: float = BIER_SETTINGS.reward_tie_rtol,
-        nonfinite_rewards: str = BIER_SETTINGS.nonfinite_rewards,
         device: torch.device | str = "cpu",
         compilable: bool = False,
+        **overrides: Any,
     ) -> None:
-        if nonfinite_rewards not in _NONFINITE:
-            raise ValueError(
-                f"nonfinite_rewards must be one of {_NONFINITE}, got {nonfinite_rewards!r}."
-            )
-        self.nonfinite_rewards = nonfinite_rewards
-        if memories not in _MEMORIES:
-            raise ValueError(f"memories must be one of {_MEMORIES}, got {memories!r}.")
-        cap1 = check_int("sequential_capacity", sequential_capacity, minimum=1)
-        cap2 = check_int("optimistic_capacity", optimistic_capacity, minimum=1)
-        self.stride = check_int("stride", stride, minimum=1)
-        self.reward_window = check_int("reward_window", reward_window, minimum=1)
-        if not isinstance(reward_key, (str, tuple)) or (
-            isinstance(reward_key, tuple)
-            and (not reward_key or not all(isinstance(k, str) for k in reward_key))
-        ):
-            raise TypeError(
-                f"reward_key must be a str or a tuple of str, got {reward_key!r}."
-            )
-        self.reward_key = reward_key
-        self.memories = memories
-        self.reward_tie_rtol = check_number(
-            "reward_tie_rtol", reward_tie_rtol, low=0.0, high=1e-3, high_open=True
+        self.settings = settings_from(
+            StorageSettings, settings, overrides, owner="BIERStorage"
         )
+        self.memories = check_choice("memories", memories, _MEMORIES)
+        cap1 = check_int("sequential_capacity", sequential_capacity, minimum=1)
+        cap2 = self.settings.optimistic_capacity
+        self.reward_key = _checked_key("reward_key", reward_key)
         if memories == "sequential":
             cap2 = 0
         elif memories == "optimistic":
@@ -272,6 +264,15 @@ class BIERStorage(LazyTensorStorage):
         self._reset_state()
         self.sequential = BIERMemory(self, SEQUENTIAL)
         self.optimistic = BIERMemory(self, OPTIMISTIC)
+
+    def __getattr__(self, name: str) -> Any:
+        # the settings read as attributes, as before they were grouped (storage.stride)
+        settings = self.__dict__.get("settings")
+        if settings is not None and name in STORAGE_FIELDS:
+            return getattr(settings, name)
+        raise AttributeError(
+            f"{type(self).__name__!r} object has no attribute {name!r}"
+        )
 
     # ------------------------------------------------------------------ state
     @property
@@ -283,28 +284,26 @@ class BIERStorage(LazyTensorStorage):
         self._state = AdmissionState()
         self._len = 0
 
-    def _admission_state(self) -> dict[str, Any]:
-        """What ``state_dict()["bier"]`` and ``dumps`` save: the admission state's fields and
-        the settings a loaded state must match."""
+    def _saved_settings(self) -> dict[str, Any]:
+        """The settings a saved admission state records and a loaded one must match."""
         return {
-            **self._state.state_dict(),
             "capacities": list(self._capacities),
-            "stride": self.stride,
-            "reward_window": self.reward_window,
+            "stride": self.settings.stride,
+            "reward_window": self.settings.reward_window,
         }
+
+    def _admission_state(self) -> dict[str, Any]:
+        """What ``state_dict()["bier"]`` and ``dumps`` save."""
+        return {**self._state.state_dict(), **self._saved_settings()}
 
     def _load_admission_state(self, state: dict[str, Any]) -> None:
         if "traj_table" not in state:
             raise ValueError(
-                "This BIERStorage state was written by an older torchrl-bier (before B1 kept its "
-                "trajectory links) and cannot be loaded: B1's sequence replay needs them."
+                "This BIERStorage state was written by an older torchrl-bier (before B1 "
+                "kept its trajectory links) and cannot be loaded: B1's sequence replay "
+                "needs them."
             )
-        settings = {
-            "capacities": list(self._capacities),
-            "stride": self.stride,
-            "reward_window": self.reward_window,
-        }
-        for name, mine in settings.items():
+        for name, mine in self._saved_settings().items():
             theirs = list(state[name]) if name == "capacities" else state[name]
             if theirs != mine:
                 raise ValueError(
@@ -313,7 +312,8 @@ class BIERStorage(LazyTensorStorage):
                 )
         self._state = AdmissionState.from_state_dict(state)
         self._len = sum(self._state.lens)
-        self.__dict__.pop("_dest_leaves", None)  # the rows may live in new tensors now
+        # the rows may live in new tensors now
+        self.__dict__.pop("_dest_leaves", None)
 
     def end_trajectories(self) -> None:
         """Ends every open trajectory: the next rows of every environment start new ones.
@@ -486,7 +486,7 @@ class BIERStorage(LazyTensorStorage):
             time_major(keys).contiguous(),
             time_major(ends).contiguous(),
             self._state.traj_table,
-            stride=self.stride,
+            stride=self.settings.stride,
             next_number=self._state.next_number,
             cursor=self._state.cursors[SEQUENTIAL],
             capacity=self._capacities[SEQUENTIAL],
@@ -520,21 +520,21 @@ class BIERStorage(LazyTensorStorage):
 
     def _optimistic_plan(self, rewards: torch.Tensor) -> tuple[torch.Tensor, dict]:
         """B2's running-mean rule over ``rewards`` (time order), without changing any state."""
-        window = self.reward_window
+        window = self.settings.reward_window
         history = self._state.reward_history
         if history is None:
             history = torch.zeros(window, dtype=torch.float64)
         seen = self._state.reward_seen
         out = outgoing_rewards(rewards, history, seen, window)
         admit, reward_sum = running_mean_admission(
-            rewards, out, self._state.reward_sum, seen, window, self.reward_tie_rtol
+            rewards, out, self._state.reward_sum, seen, window, self.settings.reward_tie_rtol
         )
         return admit, {"rewards": rewards, "reward_sum": reward_sum, "history": history}
 
     def _commit_optimistic(self, plan: dict) -> None:
         """Writes the batch's rewards into B2's reward ring and moves the running sum on."""
         rewards, history = plan["rewards"], plan["history"]
-        n, window, seen = rewards.shape[0], self.reward_window, self._state.reward_seen
+        n, window, seen = rewards.shape[0], self.settings.reward_window, self._state.reward_seen
         tail = min(n, window)
         start = (seen + n - tail) % window
         head = min(tail, window - start)
@@ -719,7 +719,7 @@ class BIERStorage(LazyTensorStorage):
             finite_tm = torch.isfinite(rewards)
             if not bool(finite_tm.all()):
                 finite = finite_tm
-                if self.nonfinite_rewards == "raise":
+                if self.settings.nonfinite_rewards == "raise":
                     bad = np.flatnonzero(~finite_tm.numpy())
                     rows = bad if tm_to_flat is None else tm_to_flat[bad]
                     where = [
@@ -776,7 +776,7 @@ class BIERStorage(LazyTensorStorage):
         return (
             f"BIERStorage(memories={self.memories!r}, "
             f"sequential={len(self.sequential)}/{self._capacities[0]}, "
-            f"optimistic={len(self.optimistic)}/{self._capacities[1]}, stride={self.stride}, "
-            f"reward_window={self.reward_window}, reward_key={self.reward_key!r}, "
-            f"nonfinite_rewards={self.nonfinite_rewards!r}, device={self.device})"
+            f"optimistic={len(self.optimistic)}/{self._capacities[1]}, stride={self.settings.stride}, "
+            f"reward_window={self.settings.reward_window}, reward_key={self.reward_key!r}, "
+            f"nonfinite_rewards={self.settings.nonfinite_rewards!r}, device={self.device})"
         )
