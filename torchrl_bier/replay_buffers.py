@@ -58,11 +58,14 @@ __all__ = [
     "TensorStatePrioritizedSampler",  # defined in torchrl_bier.samplers.prioritized
     "make_replay_buffer",
     "REPLAY_BUFFER_KINDS",
+    "settings_keywords",
     "TORCHRL_KEYWORDS",
 ]
 
+#: BIER's kinds of :func:`make_replay_buffer`, and the memories each keeps.
+_BIER_MEMORIES = {"bier": "both", "b1": "sequential", "b2": "optimistic"}
 #: The kinds :func:`make_replay_buffer` builds.
-REPLAY_BUFFER_KINDS = ("bier", "b1", "b2", "cer", "uniform", "per")
+REPLAY_BUFFER_KINDS = (*_BIER_MEMORIES, "cer", "uniform", "per")
 
 
 #: How :class:`BIERReplayBuffer`, :class:`CERReplayBuffer` and :func:`make_replay_buffer`
@@ -132,9 +135,8 @@ def _checked_checkpointer(name: str, checkpointer):
     if checkpointer is None:
         return None
     if not isinstance(checkpointer, StorageCheckpointerBase) and callable(checkpointer):
-        checkpointer = (
-            checkpointer()
-        )  # TorchRL documents factories; its setter stores them
+        # TorchRL documents factories; its setter stores them
+        checkpointer = checkpointer()
     if not isinstance(checkpointer, StorageCheckpointerBase):
         raise TypeError(
             f"{name}: checkpointer must be a TorchRL StorageCheckpointerBase (or a callable "
@@ -271,7 +273,24 @@ def _buffer_repr(rb) -> str:
     return f"{type(rb).__name__}(\n{body})"
 
 
-class BIERReplayBuffer(ProcessOwnedBuffer, PrefetchedSampling, TensorDictReplayBuffer):
+class _PeriodHooks:
+    """:class:`~torchrl_bier.trainer_hooks.TrainerHooks` of a buffer whose sampler
+    takes the period ``K`` (``sampler.set_period``)."""
+
+    def on_collected(self, *, steps: int, updates: int) -> None:
+        if updates:
+            self.sampler.set_period(updates)
+
+    def on_episodes_dropped(self) -> None:
+        return None
+
+    def on_learned(self, batch) -> None:
+        return None
+
+
+class BIERReplayBuffer(
+    _PeriodHooks, ProcessOwnedBuffer, PrefetchedSampling, TensorDictReplayBuffer
+):
     """A BIER replay buffer with the paper's defaults (a ``TensorDictReplayBuffer``).
 
     Storage :class:`~torchrl_bier.storages.BIERStorage`, sampler
@@ -361,11 +380,17 @@ class BIERReplayBuffer(ProcessOwnedBuffer, PrefetchedSampling, TensorDictReplayB
         )
         self.settings = settings
 
+    def on_episodes_dropped(self) -> None:
+        # the new collector's trajectory ids start again at 0: B1's open ones end
+        self.storage.end_trajectories()
+
     def __repr__(self) -> str:
         return _buffer_repr(self)
 
 
-class CERReplayBuffer(ProcessOwnedBuffer, PrefetchedSampling, TensorDictReplayBuffer):
+class CERReplayBuffer(
+    _PeriodHooks, ProcessOwnedBuffer, PrefetchedSampling, TensorDictReplayBuffer
+):
     """A Combined Experience Replay buffer (Zhang & Sutton 2017), the paper's baseline.
 
     A :class:`~torchrl.data.TensorDictReplayBuffer` over a
@@ -435,6 +460,19 @@ class CERReplayBuffer(ProcessOwnedBuffer, PrefetchedSampling, TensorDictReplayBu
         return _buffer_repr(self)
 
 
+def settings_keywords(kind: str, settings: BIERSettings) -> dict[str, Any]:
+    """The keywords that give ``settings`` to :func:`make_replay_buffer` for ``kind``:
+    ``{"settings": settings}`` for BIER's kinds, ``{}`` for the others (which take none).
+
+    Examples:
+        >>> from torchrl_bier.replay_buffers import settings_keywords
+        >>> from torchrl_bier.storages import BIER_SETTINGS
+        >>> list(settings_keywords("b1", BIER_SETTINGS)), settings_keywords("cer", BIER_SETTINGS)
+        (['settings'], {})
+    """
+    return {"settings": settings} if kind in _BIER_MEMORIES else {}
+
+
 def make_replay_buffer(
     kind: str,
     *,
@@ -479,11 +517,10 @@ def make_replay_buffer(
     if kind not in REPLAY_BUFFER_KINDS:
         raise ValueError(f"kind must be one of {REPLAY_BUFFER_KINDS}, got {kind!r}.")
     capacity = check_int("capacity", capacity, minimum=1)
-    if kind in ("bier", "b1", "b2"):
-        memories = {"bier": "both", "b1": "sequential", "b2": "optimistic"}[kind]
+    if kind in _BIER_MEMORIES:
         return BIERReplayBuffer(
             sequential_capacity=capacity,
-            memories=memories,
+            memories=_BIER_MEMORIES[kind],
             batch_size=batch_size,
             generator=generator,
             device=device,
@@ -507,7 +544,8 @@ def make_replay_buffer(
         )
     alpha = kwargs.pop("alpha", BIER_DEFAULTS.per_alpha)
     beta = kwargs.pop("beta", BIER_DEFAULTS.per_beta)
-    prefetch = kwargs.pop("prefetch", None)  # TorchRL's: no recency promise to keep
+    # TorchRL's own prefetch: no recency promise to keep
+    prefetch = kwargs.pop("prefetch", None)
     torchrl_kwargs = _torchrl_kwargs(
         f"make_replay_buffer({kind!r})",
         kwargs,

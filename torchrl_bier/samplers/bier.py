@@ -40,6 +40,7 @@ import torch
 from torchrl.data.replay_buffers.samplers import Sampler
 
 from torchrl_bier.checks import check_int, check_number
+from torchrl_bier.samplers.period import SamplePeriod
 from torchrl_bier.samplers.recency import (
     ere_window,
     sample_ages_exponential,
@@ -47,7 +48,6 @@ from torchrl_bier.samplers.recency import (
     sample_ages_uniform,
     sample_trajectory_runs,
 )
-from torchrl_bier.samplers.period import SamplePeriod
 from torchrl_bier.storages.bier import BIERStorage
 from torchrl_bier.storages.defaults import (  # noqa: F401 (RECENCY_RULES: re-exported)
     RECENCY_RULES,
@@ -57,7 +57,6 @@ from torchrl_bier.storages.defaults import (  # noqa: F401 (RECENCY_RULES: re-ex
 )
 
 __all__ = ["BIERSampler", "RECENCY_RULES"]
-
 
 
 class BIERSampler(Sampler):

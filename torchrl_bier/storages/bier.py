@@ -527,14 +527,23 @@ class BIERStorage(LazyTensorStorage):
         seen = self._state.reward_seen
         out = outgoing_rewards(rewards, history, seen, window)
         admit, reward_sum = running_mean_admission(
-            rewards, out, self._state.reward_sum, seen, window, self.settings.reward_tie_rtol
+            rewards,
+            out,
+            self._state.reward_sum,
+            seen,
+            window,
+            self.settings.reward_tie_rtol,
         )
         return admit, {"rewards": rewards, "reward_sum": reward_sum, "history": history}
 
     def _commit_optimistic(self, plan: dict) -> None:
         """Writes the batch's rewards into B2's reward ring and moves the running sum on."""
         rewards, history = plan["rewards"], plan["history"]
-        n, window, seen = rewards.shape[0], self.settings.reward_window, self._state.reward_seen
+        n, window, seen = (
+            rewards.shape[0],
+            self.settings.reward_window,
+            self._state.reward_seen,
+        )
         tail = min(n, window)
         start = (seen + n - tail) % window
         head = min(tail, window - start)
@@ -776,7 +785,8 @@ class BIERStorage(LazyTensorStorage):
         return (
             f"BIERStorage(memories={self.memories!r}, "
             f"sequential={len(self.sequential)}/{self._capacities[0]}, "
-            f"optimistic={len(self.optimistic)}/{self._capacities[1]}, stride={self.settings.stride}, "
+            f"optimistic={len(self.optimistic)}/{self._capacities[1]}, "
+            f"stride={self.settings.stride}, "
             f"reward_window={self.settings.reward_window}, reward_key={self.reward_key!r}, "
             f"nonfinite_rewards={self.settings.nonfinite_rewards!r}, device={self.device})"
         )

@@ -42,7 +42,8 @@ from torchrl_bier.agents.collection_policy import TanhNormalCollectionPolicy
 from torchrl_bier.agents.parameter_noise import AdaptiveParameterNoise
 from torchrl_bier.agents.sac import make_sac_agent, zero_action_mean_
 from torchrl_bier.envs.pid import RESIDUAL_ACTION_DIMS
-from torchrl_bier.replay_buffers import make_replay_buffer
+from torchrl_bier.replay_buffers import make_replay_buffer, settings_keywords
+from torchrl_bier.trainer_hooks import trainer_hooks
 from torchrl_bier.training.checkpoint import (
     BEST_POLICY_NAME,
     CHECKPOINT_NAME,
@@ -108,22 +109,18 @@ class Trainer:
             device=cfg.device,
         )
         if cfg.is_uuv and cfg.action_mode in RESIDUAL_ACTION_DIMS:
-            zero_action_mean_(
-                self.agent.actor
-            )  # a = 0: the untrained deterministic policy is the fixed PID
+            # a = 0: the untrained deterministic policy is the fixed PID
+            zero_action_mean_(self.agent.actor)
         self.buffer_rng = torch.Generator().manual_seed(cfg.seed + 1)
-        bier_kwargs = (
-            {"settings": cfg.buffer.settings()}
-            if cfg.buffer.kind in ("bier", "b1", "b2")
-            else {}
-        )
         self.buffer = make_replay_buffer(
             cfg.buffer.kind,
             capacity=cfg.buffer.capacity,
             batch_size=cfg.agent.batch_size,
             generator=self.buffer_rng,
-            **bier_kwargs,
+            **settings_keywords(cfg.buffer.kind, cfg.buffer.settings()),
         )
+        #: What the loop tells the buffer (:mod:`torchrl_bier.trainer_hooks`).
+        self.buffer_hooks = trainer_hooks(self.buffer)
         self.noise = None
         if cfg.exploration.kind == "param_noise":
             self.noise = AdaptiveParameterNoise(
@@ -143,6 +140,7 @@ class Trainer:
         self.updates = 0
         self.iterations = 0
         self.update_credit = 0.0
+        self._last_update_count = 0
         self.episodes_since_resample = 0
         self.last_episodes: list[dict[str, float]] = []
         self.last_eval: dict[str, float] = {}
@@ -153,9 +151,8 @@ class Trainer:
         self.commit_at_start = self.commit
         if resume and os.path.isfile(self.checkpoint_path):
             state = load_checkpoint(self.checkpoint_path)
-            changed = check_resumable(
-                state["config"], self.config
-            )  # refuses learner changes
+            # refuses learner changes
+            changed = check_resumable(state["config"], self.config)
             self._load(state)
             self.commit_at_start = state.get("commit_at_start")
             record_resume(
@@ -205,9 +202,7 @@ class Trainer:
         # dropped, and the new collector's trajectory ids start again at 0, so B1's open
         # trajectories end.
         self.tracker.reset()
-        end_trajectories = getattr(self.buffer.storage, "end_trajectories", None)
-        if end_trajectories is not None:
-            end_trajectories()
+        self.buffer_hooks.on_episodes_dropped()
         set_global_rng_state(state["rng"])
         # The best policy is the checkpoint's: a best_policy.pt written after the
         # checkpoint (by a run killed before its next one) is replaced or removed.
@@ -350,9 +345,8 @@ class Trainer:
         try:
             t_prev = time.perf_counter()
             for data in collector:
-                collect_time = (
-                    time.perf_counter() - t_prev
-                )  # in the collector (env + policy)
+                # in the collector (env + policy)
+                collect_time = time.perf_counter() - t_prev
                 n = data.numel()
                 # as collected ([num_envs, T] or [T]): the buffers see which rows are
                 # which step
@@ -417,28 +411,30 @@ class Trainer:
             self.noise.resample()
             self.episodes_since_resample = 0
 
-    def _do_updates(self, new_frames: int) -> dict[str, float]:
+    def _earned_updates(self, new_frames: int) -> int:
+        """The updates ``new_frames`` new frames earn at the update-to-data ratio."""
         cfg = self.config
         # Only the frames collected after the random warm-up earn updates.
         learning_frames = min(new_frames, self.frames - cfg.init_random_frames)
-        self._last_update_count = 0
         if learning_frames <= 0 or len(self.buffer) < cfg.agent.batch_size:
-            return {}
+            return 0
         self.update_credit += cfg.utd_ratio * learning_frames
         num = int(self.update_credit)
         self.update_credit -= num
-        set_period = getattr(self.buffer.sampler, "set_period", None)
-        if num and set_period is not None:
-            set_period(
-                num
-            )  # CER forces the new steps in time order across these num samples
+        return num
+
+    def _do_updates(self, new_frames: int) -> dict[str, float]:
+        """Runs the updates ``new_frames`` new frames earn; returns their mean losses."""
+        num = self._earned_updates(new_frames)
+        # the buffer learns how many samples follow (CER spreads the new steps over them)
+        self.buffer_hooks.on_collected(steps=new_frames, updates=num)
+        self._last_update_count = 0
         sums: dict[str, float] = {}
         for _ in range(num):
             # the buffer stores on the CPU; the agent learns on cfg.device
-            batch = self.buffer.sample().to(cfg.device)
+            batch = self.buffer.sample().to(self.config.device)
             info = self.agent.update(batch)
-            if cfg.buffer.kind == "per":
-                self.buffer.update_tensordict_priority(batch)
+            self.buffer_hooks.on_learned(batch)
             for k, v in info.items():
                 sums[k] = sums.get(k, 0.0) + float(v)
         self.updates += num
