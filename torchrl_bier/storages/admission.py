@@ -36,6 +36,7 @@ import numpy as np
 import torch
 
 __all__ = [
+    "time_major",
     "AdmissionState",
     "stream_trajectory_keys",
     "stride_keep_with_links",
@@ -43,6 +44,18 @@ __all__ = [
     "outgoing_rewards",
     "running_mean_admission",
 ]
+
+
+def time_major(x, steps: int):
+    """``x`` of batch shape ``[*envs, T]`` (a tensor or a TensorDict) as ``[T * E]``, step
+    ``t`` of every environment before step ``t + 1``: row ``(e, t)`` lands at ``t E + e``.
+
+    Examples:
+        >>> import torch
+        >>> time_major(torch.arange(6).view(2, 3), steps=3)
+        tensor([0, 3, 1, 4, 2, 5])
+    """
+    return x.reshape(-1, steps).transpose(0, 1).reshape(-1)
 
 
 def empty_trajectory_table() -> dict[str, torch.Tensor]:

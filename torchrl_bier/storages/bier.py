@@ -56,6 +56,7 @@ from torchrl_bier.storages.admission import (
     running_mean_admission,
     stream_trajectory_keys,
     stride_keep_with_links,
+    time_major,
 )
 from torchrl_bier.storages.defaults import (
     BIER_DEFAULTS,
@@ -479,12 +480,9 @@ class BIERStorage(LazyTensorStorage):
                 env_keys=last_keys, env_prev_done=done[:, -1].clone(), next_key=next_key
             )
 
-        def time_major(x):
-            return x.reshape(-1) if num_envs == 1 else x.t().reshape(-1)
-
         keep, numbers, links, table, next_number = stride_keep_with_links(
-            time_major(keys).contiguous(),
-            time_major(ends).contiguous(),
+            time_major(keys, steps).contiguous(),
+            time_major(ends, steps).contiguous(),
             self._state.traj_table,
             stride=self.settings.stride,
             next_number=self._state.next_number,
@@ -513,10 +511,7 @@ class BIERStorage(LazyTensorStorage):
                 f"BIERStorage expects one scalar reward per row at {self.reward_key!r} ({n}), "
                 f"got shape {tuple(reward.shape)}."
             )
-        rewards = reward.reshape(num_envs, steps)
-        return (rewards.reshape(-1) if num_envs == 1 else rewards.t().reshape(-1)).to(
-            "cpu", torch.float64
-        )
+        return time_major(reward, steps).to("cpu", torch.float64)
 
     def _optimistic_plan(self, rewards: torch.Tensor) -> tuple[torch.Tensor, dict]:
         """B2's running-mean rule over ``rewards`` (time order), without changing any state."""
@@ -715,9 +710,7 @@ class BIERStorage(LazyTensorStorage):
         num_envs = n // steps
         flat = data.reshape(-1) if data.ndim > 1 else data
         tm_to_flat = (
-            None
-            if num_envs == 1
-            else np.arange(n).reshape(num_envs, steps).T.reshape(-1)
+            None if num_envs == 1 else time_major(torch.arange(n), steps).numpy()
         )
         # every check and decision first: a rejected batch leaves the storage unchanged
         rewards = self._rewards_time_major(

@@ -28,6 +28,8 @@ import torch
 from tensordict import TensorDictBase
 from torchrl.data.replay_buffers.writers import TensorDictRoundRobinWriter
 
+from torchrl_bier.storages.admission import time_major
+
 __all__ = ["FlatteningWriter"]
 
 
@@ -53,8 +55,6 @@ class FlatteningWriter(TensorDictRoundRobinWriter):
         if shape.numel() == 0:
             raise RuntimeError("Expected at least one element in extend.")
         steps = shape[-1]
-        # time-major copy: step t of every environment before step t + 1, written by
-        # TensorDictRoundRobinWriter.extend; row (e, t) of the input lands at t * E + e
-        time_major = data.reshape(-1, steps).transpose(0, 1).reshape(-1)
-        index = super().extend(time_major)
+        # written time-major by TensorDictRoundRobinWriter.extend
+        index = super().extend(time_major(data, steps))
         return index.reshape(steps, -1).t().reshape(shape)
