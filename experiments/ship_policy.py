@@ -29,7 +29,7 @@ import sys
 
 import torch
 
-from torchrl_bier.training.checkpoint import load_policy
+from torchrl_bier.training.checkpoint import load_policy, policy_path
 from torchrl_bier.training.evaluation import evaluate_policy
 from torchrl_bier.training.policies import (
     export_policy,
@@ -41,8 +41,10 @@ from torchrl_bier.training.policies import (
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
 
-def candidates(study: str, runs_root: str, results_root: str) -> list[str]:
-    """Labels of the study's finished BIER runs that still have their checkpoint."""
+def candidates(
+    study: str, runs_root: str, results_root: str, which: str = "last"
+) -> list[str]:
+    """Labels of the study's finished BIER runs that still have their ``which`` policy."""
     out = []
     folder = os.path.join(results_root, study)
     for label in sorted(os.listdir(folder)) if os.path.isdir(folder) else []:
@@ -56,7 +58,9 @@ def candidates(study: str, runs_root: str, results_root: str) -> list[str]:
         if (
             cfg.get("task") == "uuv"
             and cfg.get("buffer", {}).get("kind") == "bier"
-            and os.path.isfile(os.path.join(runs_root, study, label, "checkpoint.pt"))
+            and os.path.isfile(
+                policy_path(os.path.join(runs_root, study, label), which=which)
+            )
         ):
             out.append(label)
     return out
@@ -79,18 +83,26 @@ def build_parser() -> argparse.ArgumentParser:
         default=SELECTION_SEED,
         help="selection episodes' seed (Table 1 uses another)",
     )
+    p.add_argument(
+        "--which",
+        choices=("last", "best"),
+        default="last",
+        help="each run's final policy (last) or the one of its best periodic evaluation",
+    )
     p.add_argument("--runs", default=os.path.join(ROOT, "runs", "studies"))
     p.add_argument("--results", default=os.path.join(ROOT, "docs", "results"))
     return p
+
+
+def _policy_file(args, label: str) -> str:
+    return policy_path(os.path.join(args.runs, args.study, label), which=args.which)
 
 
 def score_candidates(args, labels: list[str]) -> dict[str, dict]:
     """Each candidate run's final policy on the selection episodes."""
     scores = {}
     for label in labels:
-        actor, cfg = load_policy(
-            os.path.join(args.runs, args.study, label, "checkpoint.pt")
-        )
+        actor, cfg = load_policy(_policy_file(args, label))
         res = evaluate_policy(
             actor, cfg, num_episodes=args.episodes, seed=args.seed, scenario="train"
         )
@@ -151,6 +163,7 @@ def provenance_record(args, argv, best: str, scores: dict, earlier: dict) -> dic
         "run": best,
         "selection": {
             "metric": "full-horizon normalised return on 'train' episodes",
+            "policy": args.which,
             "episodes": args.episodes,
             "seed": args.seed,
             "candidates": {k: v["norm_return_mean"] for k, v in scores.items()},
@@ -169,7 +182,7 @@ def provenance_record(args, argv, best: str, scores: dict, earlier: dict) -> dic
 def main(argv=None) -> int:
     args = build_parser().parse_args(argv)
     torch.set_num_threads(1)
-    labels = candidates(args.study, args.runs, args.results)
+    labels = candidates(args.study, args.runs, args.results, args.which)
     if not labels:
         print(
             f"ship_policy: no finished BIER run with a checkpoint in study {args.study!r}",
@@ -192,7 +205,7 @@ def main(argv=None) -> int:
         print(f"kept {best} as {args.name} (still the best): {js}")
         return 0
     pt, js = export_policy(
-        os.path.join(args.runs, args.study, best, "checkpoint.pt"),
+        _policy_file(args, best),
         args.name,
         provenance=provenance,
     )

@@ -103,7 +103,8 @@ def export_policy(
     folder: str | None = None,
     provenance: dict[str, Any] | None = None,
 ) -> tuple[str, str]:
-    """Writes the actor of a training checkpoint as shipped policy ``name`` (atomically).
+    """Writes the actor of a training checkpoint (or of a run's ``best_policy.pt``) as shipped
+    policy ``name`` (atomically).
 
     The JSON holds the format, ``name``, the run's configuration, the checkpoint's frames,
     updates and starting commit, and the entries of ``provenance``. ``folder`` defaults to
@@ -121,10 +122,15 @@ def export_policy(
         "format": POLICY_FORMAT,
         "name": name,
         "config": config.to_dict(),
-        "checkpoint": {
-            "frames": state["counters"]["frames"],
-            "updates": state["counters"]["updates"],
+        "checkpoint": {  # a training checkpoint's counters, or a best-policy file's
+            "frames": state["counters"]["frames"]
+            if "counters" in state
+            else state["frames"],
+            "updates": state["counters"]["updates"]
+            if "counters" in state
+            else state["updates"],
             "commit_at_start": state.get("commit_at_start"),
+            **({"best_score": state["score"]} if "score" in state else {}),
         },
         **(provenance or {}),
     }
