@@ -70,7 +70,11 @@ def rows_of(study: str, labels: list[str] | None = None) -> list[dict]:
             str(folder / "logs/scalars/eval/norm_return_mean.csv")
         )
         t1 = _table1(folder)
+        best = _table1(folder / "evaluation-best")
         row.update(
+            best_minus_pid={
+                s: best[s] - pid[s] for s in SCENARIOS if s in best and s in pid
+            },
             study=study,
             slope=_slope(ev),
             td_rms_per_c1=row["td_rms_last"] / c1,
@@ -101,19 +105,48 @@ def markdown(rows: list[dict]) -> str:
     return "\n".join(lines) + "\n"
 
 
+def _mean_row(label: str, rows: list[dict], key: str) -> str:
+    vals = {s: [r[key][s] for r in rows if s in r[key]] for s in SCENARIOS}
+    cells = " | ".join(
+        f"{sum(v) / len(v):+.4f} ({min(v):+.3f} .. {max(v):+.3f})" if v else "—"
+        for v in vals.values()
+    )
+    return f"| {label} | {len(rows)} | {cells} |"
+
+
+def last_and_best(rows: list[dict]) -> str:
+    """Per study and buffer: Table 1 - PID of the final policy (the paper's column) and of the
+    policy of the best periodic evaluation, mean over seeds (min .. max)."""
+    head = " | ".join(SCENARIOS)
+    lines = [
+        f"| cell, policy | seeds | Table 1 - PID: {head} |",
+        "|---|---:|" + "---|" * len(SCENARIOS),
+    ]
+    cells: dict[str, list[dict]] = {}
+    for r in rows:
+        arm = "cer" if "-cer-" in r["run"] else "bier"
+        cells.setdefault(f"{r['study']} {arm}", []).append(r)
+    for name, group in cells.items():
+        lines.append(_mean_row(f"{name}, last", group, "minus_pid"))
+        with_best = [r for r in group if r["best_minus_pid"]]
+        if with_best:
+            lines.append(_mean_row(f"{name}, best", with_best, "best_minus_pid"))
+    return "\n".join(lines) + "\n"
+
+
 def main() -> None:
     import torch
 
     torch.set_num_threads(1)
     control = rows_of(CONTROL, ["uuv-bier-seed0", "uuv-bier-seed1"])
     pilot = rows_of(STUDY)
-    follow = [
+    every = [
         row
         for study in FOLLOW_UPS
         if (RESULTS / study).is_dir()
         for row in rows_of(study)
-        if "-cer-" not in row["run"]
     ]
+    follow = [row for row in every if "-cer-" not in row["run"]]
     text = (
         "# The learning pilot (uuv-learning-pilot) against its control (uuv-objective-k15 BIER)\n\n"
         "Written by `python -m experiments.learning_pilot` from the committed results (the "
@@ -126,7 +159,12 @@ def main() -> None:
             "\nLater studies with the actor-prior cell's command (`uuv-prior-main`'s BIER runs; "
             "its seed 1 is the cell's second seed) and that cell trained on `train-current` "
             "(`uuv-current-pilot`); each against the fixed PID of its own study folder (the "
-            "same 500 episodes per scenario).\n\n" + markdown(follow)
+            "same 500 episodes per scenario).\n\n"
+            + markdown(follow)
+            + "\nThe final policy (`last`, the paper's column) and the policy of the best "
+            "periodic evaluation (`best`: 32 `baseline` episodes every 8,000 steps, seeds "
+            "disjoint from Table 1's), Table 1 - PID, mean over seeds (min .. max):\n\n"
+            + last_and_best(every)
             if follow
             else ""
         )

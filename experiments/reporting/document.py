@@ -59,6 +59,20 @@ CLAIMS = (
         "uuv-objective-k15 --jobs 2 --git-commit",
     ),
     Claim(
+        "uuv-learning",
+        "UUV: a learned controller that adds to the PID it starts from",
+        "PID+BIER beats the UUV Simulator's off-the-shelf PID on S1, S2, S3 and S6 and loses "
+        "to it on S4 and S5 (Table 1, section VII); the policy adapts the PID's gains to the "
+        "conditions (sections I and VII).",
+        ("uuv-prior-main", "uuv-current-pilot"),
+        ("table1", "comparisons", "curves_uuv-study"),
+        "python -m experiments.study --study uuv-learning-pilot uuv-prior-main "
+        "uuv-current-pilot --jobs 2 --git-commit && python -m experiments.oracle_pid && "
+        "python -m experiments.current_pid && python -m experiments.learning_pilot && "
+        "python -m experiments.ship_policy --study uuv-prior-main --which best && "
+        "python -m experiments.shipped_vs_pid",
+    ),
+    Claim(
         "b1-default",
         "B1's replay rule (the ablation behind the default)",
         "B1 replays 'recent, successive transitions with the highest priority' "
