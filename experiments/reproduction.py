@@ -51,9 +51,18 @@ alone, B2 alone, 3 seeds each, 100,000 steps); the Hopper B1 ablation ({HOPPER_B
 Walker2d and HalfCheetah, which the issue asks for "if the budget allows" (about 5 core-hours);
 their section gives the measured per-run cost and the command (the runner resumes where it
 stopped; `--finish-by HH:MM --unmeasured-cost 26` starts only runs that end in time).
+
+**Status (2026-12-20).** Added: the section "UUV: a learned controller that adds to the PID it
+starts from" (the learning pilot, `uuv-prior-main`, the oracle and the robust PID, training on
+`train-current`, the shipped policy against both PIDs). Not finished, for time (a 64,000-step run
+took 30-40 min of one core on this machine, three times the ~10 min measured before): seeds 3-4 of
+`uuv-prior-main` and CER's seed 2, the learning pilot's second seeds, the second seed of
+`uuv-current-pilot`, the oracle of S1, S2, S3 and S5; `python -m experiments.study` resumes each
+where it stopped.
 """
 
 PROSE = {
+    "uuv-learning": "{UUV_LEARNING}",
     "uuv-training": "{UUV_TRAINING}",
     "uuv-table1": "{UUV_TABLE1}",
     "uuv-objective": "{UUV_OBJECTIVE}",
@@ -423,6 +432,83 @@ UUV_OBJECTIVE = (
 )
 
 
+LEARNING_VERDICT = (
+    "**Holds against the paper's baseline; against the tuned PID it holds on the nominal "
+    "scenarios and not under strong currents.** `uuv-prior-main` (2026-12-19/20, 2-core Intel "
+    "Xeon VM, one torch thread, 30-40 min a run; BIER 3 seeds, CER 2 of the 5 planned; "
+    "`terminal_value`, residual poles at kappa = ln 1.5, actor prior 0.01; Table 1 in "
+    "*uuv-prior-main* below, with the tuned PID, the UUV Simulator's PID and the paper's "
+    "numbers as its three references). Against the **simulator's PID** (the paper's baseline) "
+    "PID+BIER is ahead on every scenario by 0.07-0.13, on S4 and S5 too, where the paper has it "
+    "below (the paper's S4-S6 scores, 0.40-0.51, are far below every controller here). Against "
+    "the **tuned PID** every BIER seed's final policy is above it on baseline, S1, S2 and S3 "
+    "(+0.0007 to +0.0030 per seed; mean +0.0012 to +0.0018), which no learned controller did "
+    "before this round, and below it under strong currents (mean -0.0025 on S4, -0.010 on S5, "
+    "-0.017 on S6). The policy of each run's best periodic evaluation is a little better on "
+    "S4-S6 (-0.002 / -0.006 / -0.013). BIER is ahead of CER at the end of training on every "
+    "scenario (+0.004 to +0.010; 3 against 2 seeds). The shipped policy (below) is above the "
+    "tuned PID on baseline, S1, S2 and S3 with paired CIs above 0, 0.003 below on S4, 0.011 on "
+    "S5 and 0.023 on S6. The paper's adaptive-control claim (the learned gains adapt to the "
+    "current) is not shown: where the current is strong, a fixed PID tuned for robustness does "
+    "better than any learned controller here."
+)
+UUV_LEARNING = (
+    "{VERDICT}\n\n"
+    "*The learning pilot* (`uuv-learning-pilot`: one change each on top of "
+    "`uuv-objective-k15`'s reading, BIER, 64,000 steps, seed 0 of each cell; the machine was "
+    "loaded; table below, `python -m experiments.learning_pilot`). An actor prior toward a = 0, "
+    "the PID (`agent.action_prior=0.01`: 0.01 x mean|Q| x mean(tanh(mu)^2) in the actor loss), "
+    "was the only cell at or above the tuned PID on baseline-S3 and within 0.003 of it on S4-S6; "
+    "rewards x 0.1 cut the critic's relative TD error from ~12.6 C1 to 2.9 and doubled the "
+    "evaluation's slope, but lost 0.004-0.011 on S4-S6; a discounted terminal value and one "
+    "residual per DoF were worse than the control. The update ratio (`k15-utd1`) was not run. "
+    "So the prior is what `uuv-prior-main` compares over seeds, and what the UUV presets now "
+    "train with.\n\n"
+    "{PILOT}\n\n"
+    "*Where adaptation could pay: the oracle and a robust PID.* A fixed PID tuned on a "
+    "scenario's own episodes (`python -m experiments.oracle_pid`, the tuned PID's "
+    "differential-evolution scheme and budget; scored on Table 1's episodes) gains +0.021 "
+    "[+0.019, +0.023] on S6 and +0.003 on S4 over the training-tuned PID (S1, S2, S3, S5 not "
+    "tuned, for time). But a single fixed PID tuned on `train-current`, a training distribution "
+    "that contains S3-S6's conditions (set point [0.1, 1.0], currents to 1 m/s from any side, a "
+    "jump in half the episodes; `python -m experiments.current_pid`), captures most of it "
+    "without adapting: +0.018 [+0.015, +0.020] on S6, +0.002 on S3 and S4, at a cost of "
+    "0.0015-0.0025 on baseline, S1 and S2 (every CI excludes 0). Neither fixed PID dominates, "
+    "so the tables keep the training-tuned one (stronger on the nominal scenarios, the paper's "
+    "training distribution) and report this one beside it: S6's headroom is robustness to "
+    "strong currents, which a fixed PID can have, more than adaptation.\n\n"
+    "{ORACLE}\n\n{CURRENT_PID}\n\n"
+    "*Training on `train-current`* (`uuv-current-pilot`: the prior cell trained on it, seed 0; "
+    "its seed 1 was stopped for time): the policy does not learn the robust PID's gains. Its "
+    "final policy is -0.001 to +0.001 against the tuned PID on baseline-S3 and -0.008 / -0.010 "
+    "/ -0.015 on S4 / S5 / S6, worse than the same cell trained on the paper's distribution; "
+    "at 64,000 steps a wider distribution adds variance the critic does not resolve. The "
+    "Table 1 of this cell is in *uuv-current-pilot* below.\n\n"
+    "*The shipped policy* (`uuv-bier`: the best-evaluation policy of `uuv-prior-main`'s seed "
+    "1, chosen among the BIER runs with a checkpoint here on 500 `train` episodes of seed 777, "
+    "`python -m experiments.ship_policy --study uuv-prior-main --which best`), against both "
+    "PIDs on 500 paired episodes per scenario of a seed used nowhere else (`python -m "
+    "experiments.shipped_vs_pid`):\n\n"
+    "{SHIPPED}"
+)
+
+
+def uuv_learning() -> str:
+    """The learning section's prose with its tables read from ``docs/results/``."""
+
+    def body(*parts: str) -> str:
+        text = _result_text(*parts)
+        return text.split("\n", 1)[1].strip() if text.startswith("#") else text
+
+    return (
+        UUV_LEARNING.replace("{VERDICT}", LEARNING_VERDICT)
+        .replace("{PILOT}", body("uuv-learning-pilot", "pilot.md"))
+        .replace("{ORACLE}", body("oracle-pid", "table.md"))
+        .replace("{CURRENT_PID}", body("current-pid", "table.md"))
+        .replace("{SHIPPED}", body("shipped-policy", "uuv-bier.md"))
+    )
+
+
 def _result_text(*parts: str) -> str:
     path = os.path.join(ROOT, "docs", "results", *parts)
     if not os.path.isfile(path):
@@ -463,6 +549,7 @@ def main(argv: list[str] | None = None) -> int:
     )
     prose["uuv-training"] = UUV_TRAINING
     prose["uuv-table1"] = UUV_TABLE1
+    prose["uuv-learning"] = uuv_learning()
     prose["uuv-objective"] = uuv_objective()
     path = assemble_reproduction(
         prose,
