@@ -276,6 +276,8 @@ def test_short_uuv_training_on_a_device(tmp_path, device, kind):
             "buffer.optimistic_capacity=200",
             "buffer.reward_window=100",
             "progress=false",
+            # PER's weights take TorchRL's stock loss, which has no actor prior
+            *(["agent.action_prior=0.0"] if kind == "per" else []),
         ],
     )
     trainer = Trainer(cfg)

@@ -65,7 +65,7 @@ CLAIMS = (
         "to it on S4 and S5 (Table 1, section VII); the policy adapts the PID's gains to the "
         "conditions (sections I and VII).",
         ("uuv-prior-main", "uuv-current-pilot"),
-        ("table1", "comparisons", "curves_uuv-study"),
+        ("table1", "table1_best", "comparisons", "curves_uuv-study"),
         "python -m experiments.study --study uuv-learning-pilot uuv-prior-main "
         "uuv-current-pilot --jobs 2 --git-commit && python -m experiments.oracle_pid && "
         "python -m experiments.current_pid && python -m experiments.learning_pilot && "

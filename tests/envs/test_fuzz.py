@@ -34,7 +34,17 @@ def _random_poles(n: int, generator: torch.Generator) -> torch.Tensor:
 
 
 def test_the_fuzz_covers_every_scenario():
-    assert set(VEHICLES) == {"train", "baseline", "s1", "s2", "s3", "s4", "s5", "s6"}
+    assert set(VEHICLES) == {
+        "train",
+        "train-current",
+        "baseline",
+        "s1",
+        "s2",
+        "s3",
+        "s4",
+        "s5",
+        "s6",
+    }
 
 
 @pytest.mark.parametrize("scenario", list(VEHICLES))

@@ -6,7 +6,7 @@ import pytest
 import torch
 
 from torchrl_bier.training import Trainer, apply_overrides, get_preset
-from torchrl_bier.training.config import BUFFER_KINDS
+from torchrl_bier.training.config import BUFFER_KINDS, ConfigError
 
 SMALL = [
     "agent.num_cells=32,32",
@@ -37,7 +37,8 @@ def _uuv(tmp_path, *extra):
 
 @pytest.mark.parametrize("kind", BUFFER_KINDS)
 def test_short_uuv_run_with_every_buffer(tmp_path, kind):
-    summary = Trainer(_uuv(tmp_path, f"buffer.kind={kind}")).train()
+    prior = ["agent.action_prior=0.0"] if kind == "per" else []  # see the next test
+    summary = Trainer(_uuv(tmp_path, f"buffer.kind={kind}", *prior)).train()
     assert summary["frames"] == 400
     assert summary["updates"] == int(0.25 * (400 - 80))
     run = summary["run_dir"]
@@ -56,6 +57,11 @@ def test_short_uuv_run_with_every_buffer(tmp_path, kind):
             .split()
         ]
         assert all(torch.isfinite(torch.tensor(vals)))
+
+
+def test_the_actor_prior_with_prioritised_replay_is_refused_at_construction(tmp_path):
+    with pytest.raises(ConfigError, match="action_prior.*buffer.kind='per'"):
+        Trainer(_uuv(tmp_path, "buffer.kind=per", "agent.action_prior=0.01"))
 
 
 @pytest.mark.parametrize("kind", BUFFER_KINDS)

@@ -258,6 +258,12 @@ class TrainConfig:
                 f"agent.batch_size ({self.agent.batch_size}) must not exceed buffer.capacity "
                 f"({self.buffer.capacity})."
             )
+        if self.buffer.kind == "per" and self.agent.action_prior > 0:
+            raise ValueError(
+                f"agent.action_prior={self.agent.action_prior} cannot go with buffer.kind="
+                "'per': prioritised weights take TorchRL's stock SAC loss, which has no "
+                "prior term; set agent.action_prior=0 (the UUV presets use 0.01)."
+            )
         self.buffer.validate()
         self.exploration.validate()
         self.agent.validate()
