@@ -302,6 +302,8 @@ def test_a_full_trainer_checkpoint_loads_with_weights_only(kind, tmp_path):
             f"log_dir={tmp_path}",
             f"buffer.kind={kind}",
             "buffer.capacity=2000",
+            # PER's weights take TorchRL's stock loss, which has no actor prior
+            *(["agent.action_prior=0.0"] if kind == "per" else []),
         ],
     )
     trainer = Trainer(cfg)
