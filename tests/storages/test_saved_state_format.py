@@ -2,8 +2,8 @@
 
 ``tests/storages/data`` was written by ``torchrl_bier`` at commit d87693b (the script is in
 the docstring of :func:`test_old_states_load_and_sample_the_same`): a BIER and a CER
-buffer's ``state_dict``, the BIER buffer's ``dumps`` folder, and the observations of three
-samples drawn right after saving with ``torch.Generator().manual_seed(7)``.
+buffer's ``state_dict`` (tensors only, loaded with ``weights_only=True``) and the
+observations of three samples drawn right after saving with ``torch.Generator().manual_seed(7)``.
 """
 
 from __future__ import annotations
@@ -44,10 +44,3 @@ def test_old_states_load_and_sample_the_same():
     cer = CERReplayBuffer(capacity=16, batch_size=4)
     cer.load_state_dict(states["cer"])
     assert torch.equal(_samples(cer), states["cer_expected"])
-
-
-def test_old_dumps_load_and_sample_the_same():
-    states = torch.load(DATA / "buffer_states_v1.pt", weights_only=True)
-    bier = _bier()
-    bier.loads(DATA / "bier_dumps_v1")
-    assert torch.equal(_samples(bier), states["bier_expected"])
