@@ -16,15 +16,12 @@ per-episode difference (``oracle_pid.score``). Resumable: the tuning is skipped 
 from __future__ import annotations
 
 import argparse
-import csv
-import datetime
 import json
 from pathlib import Path
 
 import torch
 
 from experiments import oracle_pid, tune_fixed_pid
-from experiments.runner.provenance import machine_info
 from torchrl_bier.envs import fixed_pid_poles
 from torchrl_bier.envs.scenarios import TABLE_SCENARIOS
 
@@ -46,35 +43,27 @@ def tune() -> dict:
 
 
 def write(rows: list[dict]) -> str:
-    with open(OUT / "table.csv", "w", newline="") as f:
-        writer = csv.DictWriter(f, fieldnames=list(rows[0]))
-        writer.writeheader()
-        writer.writerows(rows)
-    lines = [
-        "| scenario | training-tuned PID | PID tuned on train-current | difference [95 % CI] "
-        "| success: training-tuned / train-current |",
-        "|---|---:|---:|---:|---:|",
-    ]
-    for r in rows:
-        lines.append(
-            f"| {r['scenario']} | {r['tuned_pid']:.4f} | {r['oracle_pid']:.4f} | "
-            f"{r['headroom']:+.4f} [{r['ci_low']:+.4f}, {r['ci_high']:+.4f}] | "
-            f"{r['tuned_success']:.3f} / {r['oracle_success']:.3f} |"
-        )
-    table = "\n".join(lines)
-    (OUT / "table.md").write_text(
-        "# A fixed PID tuned on train-current against the training-tuned PID\n\n"
-        f"Normalised return on Table 1's episodes ({oracle_pid.TABLE1_EPISODES} per scenario, "
-        f"seed {oracle_pid.TABLE1_SEED}); the PID of the third column is tuned on "
-        "`train-current` episodes (seeds 0 and 1) by `python -m experiments.current_pid` "
-        "(`tune_fixed_pid.py`'s scheme and budget, from the training-tuned poles). CI: 95 % BCa "
-        "bootstrap of the paired per-episode difference.\n\n"
-        f"{table}\n\n"
-        f"Written {datetime.date.today().isoformat()} on {machine_info()['cpu_model']}, torch "
-        f"{torch.__version__}; the tuning record (poles, budget, CPU time, command) is "
-        "`poles.json` beside this table.\n"
+    """``table.csv`` and ``table.md`` of the two PIDs' paired rows; the markdown table."""
+    return oracle_pid.write_table(
+        rows,
+        out=OUT,
+        title="A fixed PID tuned on train-current against the training-tuned PID",
+        names=(
+            "training-tuned PID",
+            "PID tuned on train-current",
+            "difference",
+        ),
+        success="success: training-tuned / train-current",
+        rmse=False,
+        about=(
+            "Normalised return on Table 1's episodes ({episodes} per scenario, seed "
+            "{seed}); the PID of the third column is tuned on `train-current` episodes "
+            "(seeds 0 and 1) by `python -m experiments.current_pid` (`tune_fixed_pid.py`'s "
+            "scheme and budget, from the training-tuned poles)."
+        ),
+        records="the tuning record (poles, budget, CPU time, command) is `poles.json` "
+        "beside this table",
     )
-    return table
 
 
 def main(argv=None) -> None:

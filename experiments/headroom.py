@@ -66,12 +66,12 @@ from tensordict import TensorDictBase
 
 from experiments.tune_fixed_pid import expand
 from experiments.tuning import (
+    BatchLog,
     around,
     bootstrap_ci,
     finalists,
     latin_hypercube,
-    population_objective,
-    run_stage,
+    tune_stage,
 )
 from torchrl_bier.envs import (
     PIDConfig,
@@ -370,49 +370,40 @@ def _tuning_stage(
     """One DE stage of ``schedule``'s two pole sets and switch; scipy's result and the
     stage's record."""
     k = 6 if structure == "triple" else 18
-    dim = 2 * k + 1
-    members = popsize * dim
-    env = make_uuv_env(
-        "train",
-        num_envs=members * args.episodes,
-        seed=args.seed,
-        terminate_on_success=False,
-        **_horizon(args.max_steps),
-    )
-    cpu_start = time.process_time()
+    bounds = [LOG_TAU] * (2 * k) + [param_bounds(schedule)]
 
     def episode_scores(env, full: np.ndarray):
         a, b, p = decode(schedule, full, structure)
         controller = ScheduleController(schedule, a, b, p, repeat=args.episodes)
         return run_episodes(env, controller)["norm_return"]
 
-    objective = population_objective(
-        env,
-        episode_scores,
-        members=members,
-        episodes=args.episodes,
-        seed=args.seed,
-        on_scores=lambda score: log(structure, score),
-    )
-    bounds = [LOG_TAU] * (2 * k) + [param_bounds(schedule)]
-    init = _stage_init(
-        schedule, structure, args, log_pid, init_best, bounds=bounds, members=members
-    )
-
-    try:
-        return run_stage(
-            objective,
-            structure=structure,
-            bounds=bounds,
-            popsize=popsize,
-            maxiter=maxiter,
-            budget_s=budget_s,
+    return tune_stage(
+        lambda num_envs: make_uuv_env(
+            "train",
+            num_envs=num_envs,
             seed=args.seed,
-            init=init,
-            cpu_start=cpu_start,
-        )
-    finally:
-        env.close()
+            terminate_on_success=False,
+            **_horizon(args.max_steps),
+        ),
+        episode_scores,
+        structure=structure,
+        bounds=bounds,
+        popsize=popsize,
+        maxiter=maxiter,
+        budget_s=budget_s,
+        seed=args.seed,
+        episodes=args.episodes,
+        init=lambda members: _stage_init(
+            schedule,
+            structure,
+            args,
+            log_pid,
+            init_best,
+            bounds=bounds,
+            members=members,
+        ),
+        log=log,
+    )
 
 
 def _distinct_key(schedule: str):
@@ -423,25 +414,8 @@ def _distinct_key(schedule: str):
 def tune(schedule: str, args, pid: np.ndarray) -> dict:
     """DE over the schedule's two stages; the finalists re-scored; the record of the best."""
     t_start, cpu_start = time.time(), time.process_time()
-    history: list[dict] = []
+    log = BatchLog(schedule, start=t_start)
     log_pid = np.log(pid)
-
-    def log(structure: str, score: np.ndarray) -> None:
-        history.append(
-            {
-                "stage": structure,
-                "t": round(time.time() - t_start, 1),
-                "cpu": round(time.process_time() - cpu_start, 1),
-                "best": float(score.max()),
-                "mean": float(score.mean()),
-            }
-        )
-        print(
-            f"[{schedule} {history[-1]['cpu']:6.1f} cpu-s] {structure} batch "
-            f"{len(history):3d}: "
-            f"best {score.max():.4f} mean {score.mean():.4f}",
-            flush=True,
-        )
 
     r1, stage1 = _tuning_stage(
         schedule,
@@ -497,7 +471,7 @@ def tune(schedule: str, args, pid: np.ndarray) -> dict:
             "de_cpu_time_s": round(de_cpu, 1),
             "de_wall_time_s": round(de_wall, 1),
             "cpu_time_s": round(time.process_time() - cpu_start, 1),
-            "history": history,
+            "history": log.records,
         },
     }
 

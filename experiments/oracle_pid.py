@@ -27,13 +27,13 @@ import argparse
 import csv
 import datetime
 import json
-import platform
 from pathlib import Path
 
 import numpy as np
 import torch
 
 from experiments import tune_fixed_pid
+from experiments.runner.provenance import machine_info
 from experiments.tuning import bootstrap_ci
 from torchrl_bier.envs import fixed_pid_poles
 from torchrl_bier.envs.metrics import evaluate_controller
@@ -81,44 +81,63 @@ def score(scenario: str, poles: list[float]) -> dict:
     }
 
 
-def write_table(rows: list[dict]) -> str:
-    OUT.mkdir(parents=True, exist_ok=True)
-    with open(OUT / "table.csv", "w", newline="") as f:
+def write_table(
+    rows: list[dict],
+    *,
+    out: Path = OUT,
+    title: str = "The per-scenario oracle PID against the training-tuned PID",
+    names: tuple[str, str, str] = (
+        "tuned PID",
+        "oracle PID",
+        "headroom (oracle - tuned)",
+    ),
+    success: str = "success tuned / oracle",
+    rmse: bool = True,
+    about: str = (
+        "Normalised return (Table 1's metric) on Table 1's episodes ({episodes} per "
+        "scenario, seed {seed}); the oracle of each scenario is tuned on that "
+        "scenario's episodes (seeds 0 and 1) by `experiments/oracle_pid.py` "
+        "(`tune_fixed_pid.py`'s scheme and budget, from the training-tuned poles)."
+    ),
+    records: str = "the tuning records (poles, budget, CPU time, command) are the JSON "
+    "files beside this table",
+) -> str:
+    """``table.csv`` and ``table.md`` of paired rows from :func:`score` under ``out``.
+
+    The defaults write the oracle's table; ``experiments.current_pid`` passes its own
+    names and text. Returns the markdown table.
+    """
+    out.mkdir(parents=True, exist_ok=True)
+    with open(out / "table.csv", "w", newline="") as f:
         writer = csv.DictWriter(f, fieldnames=list(rows[0]))
         writer.writeheader()
         writer.writerows(rows)
+    header = (
+        f"| scenario | {names[0]} | {names[1]} | {names[2]} [95 % CI] | {success} |"
+    )
     lines = [
-        "| scenario | tuned PID | oracle PID | headroom (oracle - tuned) [95 % CI] "
-        "| success tuned / oracle | RMSE (b) tuned / oracle |",
-        "|---|---:|---:|---:|---:|---:|",
+        header + (" RMSE (b) tuned / oracle |" if rmse else ""),
+        "|---|---:|---:|---:|---:|" + ("---:|" if rmse else ""),
     ]
     for r in rows:
         lines.append(
             f"| {r['scenario']} | {r['tuned_pid']:.4f} | {r['oracle_pid']:.4f} | "
             f"{r['headroom']:+.4f} [{r['ci_low']:+.4f}, {r['ci_high']:+.4f}] | "
-            f"{r['tuned_success']:.3f} / {r['oracle_success']:.3f} | "
-            f"{r['tuned_rmse_step']:.4f} / {r['oracle_rmse_step']:.4f} |"
+            f"{r['tuned_success']:.3f} / {r['oracle_success']:.3f} |"
+            + (
+                f" {r['tuned_rmse_step']:.4f} / {r['oracle_rmse_step']:.4f} |"
+                if rmse
+                else ""
+            )
         )
     table = "\n".join(lines)
-    machine = platform.processor() or platform.machine()
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                machine = line.split(":", 1)[1].strip()
-                break
-    except OSError:
-        pass
-    (OUT / "table.md").write_text(
-        "# The per-scenario oracle PID against the training-tuned PID\n\n"
-        f"Normalised return (Table 1's metric) on Table 1's episodes ({TABLE1_EPISODES} per "
-        f"scenario, seed {TABLE1_SEED}); the oracle of each scenario is tuned on that "
-        "scenario's episodes (seeds 0 and 1) by `experiments/oracle_pid.py` "
-        "(`tune_fixed_pid.py`'s scheme and budget, from the training-tuned poles). "
-        "CI: 95 % BCa bootstrap of the paired per-episode difference.\n\n"
+    (out / "table.md").write_text(
+        f"# {title}\n\n"
+        + about.format(episodes=TABLE1_EPISODES, seed=TABLE1_SEED)
+        + " CI: 95 % BCa bootstrap of the paired per-episode difference.\n\n"
         f"{table}\n\n"
-        f"Written {datetime.date.today().isoformat()} on {machine}, torch {torch.__version__}; "
-        "the tuning records (poles, budget, CPU time, command) are the JSON files beside "
-        "this table.\n"
+        f"Written {datetime.date.today().isoformat()} on {machine_info()['cpu_model']}, "
+        f"torch {torch.__version__}; {records}.\n"
     )
     return table
 

@@ -61,11 +61,11 @@ import numpy as np
 import torch
 
 from experiments.tuning import (
+    BatchLog,
     around,
     finalists,
     latin_hypercube,
-    population_objective,
-    run_stage,
+    tune_stage,
 )
 from torchrl_bier.envs import PIDConfig, make_uuv_env, run_episodes
 from torchrl_bier.envs.scenarios import SCENARIOS
@@ -313,16 +313,7 @@ def _stage_init(args, structure: str, members: int, init_best: np.ndarray | None
 def _tuning_stage(args, structure, popsize, maxiter, budget_s, init_best, *, log):
     """One DE stage over the pole time constants; the result and the population's poles."""
     lo, hi = math.log(PIDConfig.tau_min), math.log(PIDConfig.tau_max)
-    dim = 6 if structure == "triple" else 18
-    members = popsize * dim
     terminating = args.objective == "training_return"
-    env = make_uuv_env(
-        args.scenario,
-        num_envs=members * args.episodes,
-        seed=args.seed,
-        terminate_on_success=terminating,
-    )
-    cpu_start = time.process_time()
 
     def episode_scores(env, full: np.ndarray):
         action = torch.as_tensor(
@@ -331,24 +322,23 @@ def _tuning_stage(args, structure, popsize, maxiter, budget_s, init_best, *, log
         out = run_episodes(env, action, terminate_on_success=terminating)
         return objective_value(out, args.objective)
 
-    objective = population_objective(
-        env,
+    result, record = tune_stage(
+        lambda num_envs: make_uuv_env(
+            args.scenario,
+            num_envs=num_envs,
+            seed=args.seed,
+            terminate_on_success=terminating,
+        ),
         episode_scores,
-        members=members,
-        episodes=args.episodes,
-        seed=args.seed,
-        on_scores=lambda score: log(structure, score),
-    )
-    result, record = run_stage(
-        objective,
         structure=structure,
-        bounds=[(lo, hi)] * dim,
+        bounds=[(lo, hi)] * (6 if structure == "triple" else 18),
         popsize=popsize,
         maxiter=maxiter,
         budget_s=budget_s,
         seed=args.seed,
-        init=_stage_init(args, structure, members, init_best),
-        cpu_start=cpu_start,
+        episodes=args.episodes,
+        init=lambda members: _stage_init(args, structure, members, init_best),
+        log=log,
     )
     return result, record, expand(result.population, structure)
 
@@ -356,24 +346,7 @@ def _tuning_stage(args, structure, popsize, maxiter, budget_s, init_best, *, log
 def tune_stages(args, start: float) -> tuple[list, list[dict], list[dict]]:
     """Stage 1 (a triple pole per DoF) and stage 2 (all 18 poles): the candidates
     ``(energy, poles)`` of both populations, the stages' records and the batch history."""
-    history: list[dict] = []
-
-    def log(structure: str, score: np.ndarray) -> None:
-        history.append(
-            {
-                "stage": structure,
-                "t": round(time.time() - start, 1),
-                "best": float(score.max()),
-                "mean": float(score.mean()),
-            }
-        )
-        print(
-            f"[{history[-1]['t']:7.1f}s] {structure} batch {len(history):3d}: best "
-            f"{score.max():.4f} "
-            f"mean {score.mean():.4f}",
-            flush=True,
-        )
-
+    log = BatchLog(start=start)
     r1, stage1, pop1 = _tuning_stage(
         args, "triple", args.popsize, args.maxiter, args.time_budget, None, log=log
     )
@@ -394,7 +367,7 @@ def tune_stages(args, start: float) -> tuple[list, list[dict], list[dict]]:
         candidates += [
             (e, p) for e, p in zip(r2.population_energies, pop2, strict=True)
         ]
-    return candidates, stages, history
+    return candidates, stages, log.records
 
 
 def choose_and_compare(args, candidates, previous: dict | None) -> dict:

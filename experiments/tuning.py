@@ -151,6 +151,91 @@ def run_stage(
     return result, record
 
 
+class BatchLog:
+    """The per-batch history of a tuning run, printed as it goes.
+
+    Called as ``log(structure, score)`` with each objective call's mean scores (the
+    ``on_scores`` of :func:`population_objective`); :attr:`records` holds one dict per call
+    (stage, wall and CPU seconds since ``start``, best and mean score).
+    """
+
+    def __init__(self, label: str = "", *, start: float | None = None) -> None:
+        self.label = f"{label} " if label else ""
+        self.start = time.time() if start is None else start
+        self.cpu_start = time.process_time()
+        self.records: list[dict] = []
+
+    def __call__(self, structure: str, score: np.ndarray) -> None:
+        record = {
+            "stage": structure,
+            "t": round(time.time() - self.start, 1),
+            "cpu": round(time.process_time() - self.cpu_start, 1),
+            "best": float(score.max()),
+            "mean": float(score.mean()),
+        }
+        self.records.append(record)
+        print(
+            f"[{self.label}{record['t']:7.1f} s, {record['cpu']:7.1f} cpu-s] {structure} "
+            f"batch {len(self.records):3d}: best {record['best']:.4f} "
+            f"mean {record['mean']:.4f}",
+            flush=True,
+        )
+
+
+def tune_stage(
+    make_env: Callable[[int], object],
+    episode_scores: Callable[[object, np.ndarray], object],
+    *,
+    structure: str,
+    bounds: Sequence[tuple[float, float]],
+    popsize: int,
+    maxiter: int,
+    budget_s: float,
+    seed: int,
+    episodes: int,
+    init: Callable[[int], object],
+    log: BatchLog,
+):
+    """One DE stage whose population is simulated in one batched environment.
+
+    Args:
+        make_env: ``num_envs -> env`` (``members * episodes`` vehicles, closed after).
+        episode_scores: as in :func:`population_objective`.
+        structure, bounds, popsize, maxiter, budget_s, seed: as in :func:`run_stage`.
+        episodes: episodes per member.
+        init: ``members ->`` the initial population (or ``"latinhypercube"``).
+        log: the run's :class:`BatchLog`.
+
+    Returns:
+        :func:`run_stage`'s result and record.
+    """
+    members = popsize * len(bounds)
+    env = make_env(members * episodes)
+    cpu_start = time.process_time()
+    objective = population_objective(
+        env,
+        episode_scores,
+        members=members,
+        episodes=episodes,
+        seed=seed,
+        on_scores=lambda score: log(structure, score),
+    )
+    try:
+        return run_stage(
+            objective,
+            structure=structure,
+            bounds=bounds,
+            popsize=popsize,
+            maxiter=maxiter,
+            budget_s=budget_s,
+            seed=seed,
+            init=init(members),
+            cpu_start=cpu_start,
+        )
+    finally:
+        env.close()
+
+
 def finalists(
     candidates: list[tuple[float, np.ndarray]],
     n: int,
