@@ -50,6 +50,36 @@ def _controllers(args, *, command: str, objectives=("full_horizon",)) -> dict:
     """The controllers ``evaluate`` and ``plot --episode`` name on the command line, in the
     order of their kinds: ``--checkpoint`` runs, ``--policy`` names, the tuned fixed PID(s)
     of ``objectives`` (with ``--fixed-pid``), the UUV Simulator's PID."""
+    from torchrl_bier.training.config import ConfigError
+
+    controllers = _learned_controllers(args, command=command)
+    if args.fixed_pid:
+        from torchrl_bier.envs.baseline import fixed_pid_poles
+
+        for objective in objectives:
+            label = (
+                "PID"
+                if objective == "full_horizon"
+                else "PID (tuned on the training return)"
+            )
+            controllers[label] = fixed_pid_poles(objective=objective)
+    if args.simulator_pid:
+        from torchrl_bier.envs.simulator_pid import (
+            SIMULATOR_PID_LABEL,
+            simulator_pid_controller,
+        )
+
+        controllers[SIMULATOR_PID_LABEL] = simulator_pid_controller()
+    if not controllers:
+        raise ConfigError(
+            f"{command}: give at least one --checkpoint, --policy, --fixed-pid or "
+            "--simulator-pid."
+        )
+    return controllers
+
+
+def _learned_controllers(args, *, command: str) -> dict:
+    """The ``--checkpoint`` runs' and the ``--policy`` names' controllers."""
     from torchrl_bier.training.checkpoint import (
         CheckpointError,
         load_policy,
@@ -78,28 +108,6 @@ def _controllers(args, *, command: str, objectives=("full_horizon",)) -> dict:
         except FileNotFoundError as err:
             raise ConfigError(f"{command}: {err}") from err
         controllers[f"shipped {name}"] = policy_controller(actor, cfg)
-    if args.fixed_pid:
-        from torchrl_bier.envs.baseline import fixed_pid_poles
-
-        for objective in objectives:
-            label = (
-                "PID"
-                if objective == "full_horizon"
-                else "PID (tuned on the training return)"
-            )
-            controllers[label] = fixed_pid_poles(objective=objective)
-    if args.simulator_pid:
-        from torchrl_bier.envs.simulator_pid import (
-            SIMULATOR_PID_LABEL,
-            simulator_pid_controller,
-        )
-
-        controllers[SIMULATOR_PID_LABEL] = simulator_pid_controller()
-    if not controllers:
-        raise ConfigError(
-            f"{command}: give at least one --checkpoint, --policy, --fixed-pid or "
-            "--simulator-pid."
-        )
     return controllers
 
 
@@ -315,7 +323,8 @@ def _cmd_demo(args) -> int:
         f"{cfg.num_envs} vehicles in one batched env)"
     )
     trainer = Trainer(cfg)
-    untrained = copy.deepcopy(trainer.agent.actor)  # the same policy before any update
+    # the same policy before any update
+    untrained = copy.deepcopy(trainer.agent.actor)
     summary = trainer.train()
     scenarios = args.scenarios
     print(
@@ -602,6 +611,18 @@ def _add_plot(sub) -> None:
     pl.add_argument(
         "--reference", action="append", type=_reference, help="LABEL=VALUE dashed line"
     )
+    _add_plot_episode_options(pl)
+    pl.add_argument(
+        "--out",
+        type=_png,
+        default=None,
+        help="PNG to write (default learning_curves.png, or episode.png with --episode)",
+    )
+    pl.set_defaults(func=_cmd_plot)
+
+
+def _add_plot_episode_options(pl) -> None:
+    """``plot --episode`` and the options that only it reads."""
     pl.add_argument(
         "--episode",
         action="store_true",
@@ -631,13 +652,6 @@ def _add_plot(sub) -> None:
         default=0,
         help="--episode: which of the K episodes, in [0, K - 1] (default 0)",
     )
-    pl.add_argument(
-        "--out",
-        type=_png,
-        default=None,
-        help="PNG to write (default learning_curves.png, or episode.png with --episode)",
-    )
-    pl.set_defaults(func=_cmd_plot)
 
 
 def _add_demo(sub) -> None:

@@ -113,7 +113,8 @@ class FullBatchSACLoss(SACLoss):
             tensordict.select(*self.qvalue_network.in_keys, strict=False),
             self.qvalue_network_params,
         )
-        pred_val = td_q.get(self.tensor_keys.state_action_value).squeeze(-1)  # [K, *B]
+        # [K, *B]
+        pred_val = td_q.get(self.tensor_keys.state_action_value).squeeze(-1)
         loss_value = distance_loss(
             pred_val, target_value.expand_as(pred_val), loss_function=self.loss_function
         ).mean(0)
@@ -209,6 +210,16 @@ class FastSACLoss(FullBatchSACLoss):
     def _plan_fast_path(self) -> str | None:
         """Check the structure the fast path needs and record its plans (the Q, V and actor
         plans, keys and bounds); return why it cannot run (``None`` when it can)."""
+        mods = list(getattr(self.actor_network, "module", []))
+        return (
+            self._options_reason()
+            or self._actor_reason(mods)
+            or self._plan_q()
+            or self._plan_value()
+            or self._plan_actor(mods)
+        )
+
+    def _options_reason(self) -> str | None:
         if self.delay_actor:
             return "delay_actor=True"
         if self.reduction != "mean":
@@ -218,8 +229,9 @@ class FastSACLoss(FullBatchSACLoss):
             and len(self.tensor_keys.action) > 1
         ):
             return "nested action key"
-        actor = self.actor_network
-        mods = list(getattr(actor, "module", []))
+        return None
+
+    def _actor_reason(self, mods: list) -> str | None:
         if (
             len(mods) != 2
             or not isinstance(mods[0], TensorDictModule)
@@ -231,6 +243,9 @@ class FastSACLoss(FullBatchSACLoss):
         own = {id(p) for p in mods[0].module.parameters()}
         if {id(p) for p in self.actor_network_params.values(True, True)} != own:
             return "actor parameters are not the module's own"
+        return None
+
+    def _plan_q(self) -> str | None:
         q = _mlp_of(self.qvalue_network)
         if q is None or list(self.qvalue_network.out_keys) != [
             self.tensor_keys.state_action_value
@@ -245,16 +260,24 @@ class FastSACLoss(FullBatchSACLoss):
         if self._q_plan[0][0] != "linear" or linears[-1].out_features != 1:
             return "qvalue MLP must start with a Linear and end with one output"
         self._q_in_keys = list(self.qvalue_network.in_keys)
-        if self._version == 1:
-            v = _mlp_of(self.value_network)
-            if v is None or len(self.value_network.in_keys) != 1:
-                return "value network is not a TensorDictModule(MLP) of one input"
-            self._v_plan = v[0]
-            own_v = {id(p) for p in self.value_network.module.parameters()}
-            if {id(p) for p in self.value_network_params.values(True, True)} != own_v:
-                return "value parameters are not the module's own"
-            if list(self.value_network.out_keys) != [self.tensor_keys.value]:
-                return "value network out_keys"
+        return None
+
+    def _plan_value(self) -> str | None:
+        if self._version != 1:
+            return None
+        v = _mlp_of(self.value_network)
+        if v is None or len(self.value_network.in_keys) != 1:
+            return "value network is not a TensorDictModule(MLP) of one input"
+        self._v_plan = v[0]
+        own_v = {id(p) for p in self.value_network.module.parameters()}
+        if {id(p) for p in self.value_network_params.values(True, True)} != own_v:
+            return "value parameters are not the module's own"
+        if list(self.value_network.out_keys) != [self.tensor_keys.value]:
+            return "value network out_keys"
+        return None
+
+    def _plan_actor(self, mods: list) -> str | None:
+        """Records the actor's plan; checks its keys against the critics'."""
         self._actor_in_key = mods[0].in_keys[0]
         # stored outside _modules so that state_dict / parameters() are exactly the
         # stock loss's
@@ -287,7 +310,8 @@ class FastSACLoss(FullBatchSACLoss):
             return None
         low = torch.as_tensor(kwargs.pop("low", -1.0), dtype=torch.get_default_dtype())
         high = torch.as_tensor(kwargs.pop("high", 1.0), dtype=torch.get_default_dtype())
-        kwargs.pop("upscale", None)  # only used with tanh_loc=True
+        # only used with tanh_loc=True
+        kwargs.pop("upscale", None)
         if kwargs or not bool((high > low).all()):
             return None
         return low, high

@@ -1,20 +1,10 @@
 """Adaptive parameter-space noise (Plappert et al. 2018), as the paper uses it for exploration.
 
-Chaffre et al. (2023, section V-B, Eq. 19): Gaussian noise is added to the policy
-network's parameters for each episode, and its standard deviation adapts so that the
-perturbed policy stays at a target distance from the unperturbed one:
-
-    sigma <- alpha * sigma   if d(pi, pi~) < delta   else   sigma / alpha,
-    d(pi, pi~) = sqrt( (1/N) sum_i E_s[(pi~(s)_i - pi(s)_i)^2] ),
-
-with sigma_0 = 0.6, delta = 0.1, alpha = 1.01 (:class:`ParameterNoiseConfig`).
-
-Readings (details in docs/design-notes.md#agents-parameter-noise): every ``nn.Linear``
-weight and bias of the policy is perturbed (LayerNorm not, as in OpenAI baselines); d is
-measured on deterministic actions in the ``[-1, 1]`` tanh space, by perturbing a scratch
-copy of the current policy with the current sigma; :meth:`resample` once per episode
-(the trainer: when the lockstep batch of episodes ends). The perturbed policy is still
-SAC's stochastic policy.
+Chaffre et al. (2023, section V-B, Eq. 19): per episode, Gaussian noise of std sigma on
+the policy's parameters, with ``sigma <- alpha sigma`` if ``d(pi, pi~) < delta`` else
+``sigma / alpha``, ``d = sqrt((1/N) sum_i E_s[(pi~(s)_i - pi(s)_i)^2])``.
+The readings (what is perturbed, where and how d is measured, when to resample) are in
+docs/design-notes.md#agents-parameter-noise.
 """
 
 from __future__ import annotations
@@ -90,16 +80,28 @@ class AdaptiveParameterNoise(nn.Module):
         observation_key=None,
     ) -> None:
         super().__init__()
-        check_number("sigma_init", sigma_init, low=0.0, low_open=True)
-        check_number("delta", delta, low=0.0, low_open=True)
-        if not (
-            isinstance(alpha, (int, float)) and math.isfinite(alpha) and alpha > 1.0
-        ):
-            raise ValueError(f"alpha must be a finite float > 1, got {alpha!r}")
-        if distance_space not in DISTANCE_SPACES:
-            raise ValueError(
-                f"distance_space must be one of {DISTANCE_SPACES}, got {distance_space!r}"
-            )
+        _check_hyper(sigma_init, delta, alpha, distance_space)
+        self._register_bounds(actor)
+        self.observation_key = _observation_key(actor, observation_key)
+        self.delta = float(delta)
+        self.alpha = float(alpha)
+        self.sigma_init = float(sigma_init)
+        self.distance_space = distance_space
+        self.perturb_layer_norm = bool(perturb_layer_norm)
+        self._make_copies(actor)
+        self.generator = torch.Generator(device="cpu")
+        self.generator.manual_seed(
+            int(torch.randint(0, 2**62, (1,)).item()) if seed is None else int(seed)
+        )
+        self.sigma = float(sigma_init)
+        self.num_resamples = 0
+        self.num_adapts = 0
+        self.last_distance = float("nan")
+        self.resample()
+
+    # ------------------------------------------------------------------ helpers
+    def _register_bounds(self, actor: nn.Module) -> None:
+        """The ``low`` / ``high`` buffers from the actor's bounded action spec."""
         spec = getattr(actor, "spec", None)
         if spec is not None and hasattr(spec, "keys") and "action" in spec.keys():
             spec = spec["action"]
@@ -114,19 +116,9 @@ class AdaptiveParameterNoise(nn.Module):
         self.register_buffer(
             "high", space.high.detach().clone().to(torch.get_default_dtype())
         )
-        if observation_key is None:
-            in_keys = list(getattr(actor, "in_keys", []))
-            if not in_keys:
-                raise ValueError(
-                    "observation_key: the actor has no in_keys; pass observation_key"
-                )
-            observation_key = in_keys[0]
-        self.observation_key = observation_key
-        self.delta = float(delta)
-        self.alpha = float(alpha)
-        self.sigma_init = float(sigma_init)
-        self.distance_space = distance_space
-        self.perturb_layer_norm = bool(perturb_layer_norm)
+
+    def _make_copies(self, actor: nn.Module) -> None:
+        """References ``actor``; makes the gradient-free perturbed and scratch copies."""
         # the unperturbed actor is referenced, not owned: it is trained (and saved) by
         # the agent
         self.__dict__["actor"] = actor
@@ -138,17 +130,7 @@ class AdaptiveParameterNoise(nn.Module):
         self._names = self._perturbed_names(actor)
         if not self._names:
             raise ValueError("actor has no nn.Linear parameters to perturb")
-        self.generator = torch.Generator(device="cpu")
-        self.generator.manual_seed(
-            int(torch.randint(0, 2**62, (1,)).item()) if seed is None else int(seed)
-        )
-        self.sigma = float(sigma_init)
-        self.num_resamples = 0
-        self.num_adapts = 0
-        self.last_distance = float("nan")
-        self.resample()
 
-    # ------------------------------------------------------------------ helpers
     def _perturbed_names(self, actor: nn.Module) -> list[str]:
         names = []
         for mod_name, module in actor.named_modules():
@@ -272,3 +254,26 @@ class AdaptiveParameterNoise(nn.Module):
         self.last_distance = float(state_dict.get("last_distance", float("nan")))
         self.policy.load_state_dict(state_dict["policy"], strict=strict)
         return None
+
+
+def _check_hyper(sigma_init, delta, alpha, distance_space) -> None:
+    check_number("sigma_init", sigma_init, low=0.0, low_open=True)
+    check_number("delta", delta, low=0.0, low_open=True)
+    if not (isinstance(alpha, (int, float)) and math.isfinite(alpha) and alpha > 1.0):
+        raise ValueError(f"alpha must be a finite float > 1, got {alpha!r}")
+    if distance_space not in DISTANCE_SPACES:
+        raise ValueError(
+            f"distance_space must be one of {DISTANCE_SPACES}, got {distance_space!r}"
+        )
+
+
+def _observation_key(actor: nn.Module, observation_key):
+    """``observation_key``, or the actor's first in_key when it is None."""
+    if observation_key is not None:
+        return observation_key
+    in_keys = list(getattr(actor, "in_keys", []))
+    if not in_keys:
+        raise ValueError(
+            "observation_key: the actor has no in_keys; pass observation_key"
+        )
+    return in_keys[0]

@@ -1,20 +1,9 @@
 """SAC agent as the paper configures it: networks, loss, optimisers, targets, one update.
 
-The paper (Chaffre et al. 2023, section III-B) runs SAC v1 (Haarnoja et al. 2018a): a
-state-value network V and its Polyak target, two Q networks (clipped double Q, no Q
-targets), a tanh-squashed Gaussian policy, a *fixed* temperature (the reward scale
-C1 = 40 plays its role), Adam with lr 3e-4 for every network, weight decay 0.001 on the
-critics only, batch 256, gamma 0.99, Polyak 0.005.
-:meth:`SACAgentConfig.original_sac_v2` is the MuJoCo preset: "the architecture and
-hyper-parameters of the original SAC paper" read as SAC v2 (Haarnoja et al. 2018b): 2 x
-256 ReLU, no LayerNorm, automatic temperature, Q targets, no V.
-
-Readings (details in docs/design-notes.md#agents-sac): weight decay is Adam's L2 term;
-``fast_loss`` computes TorchRL's losses with less work; TorchRL's v1 loss splits the
-batch between the Q networks, so :meth:`SACAgent.update` shuffles the rows first
-(``shuffle_batch``), or ``full_batch_critics=True`` regresses every Q network on the
-whole batch (the paper's Eq. (13)); ``precision="bf16"`` runs the wide matmuls in
-bfloat16.
+The defaults are the paper's SAC v1 (Chaffre et al. 2023, section III-B);
+:meth:`SACAgentConfig.original_sac_v2` is the MuJoCo preset (SAC v2). The readings
+(weight decay, fast loss, batch shuffle, full-batch critics, bf16) are in
+docs/design-notes.md#agents-sac.
 """
 
 from __future__ import annotations
@@ -57,37 +46,32 @@ class SACAgentConfig:
     """Every SAC hyper-parameter in one place. The defaults are the paper's SAC v1.
 
     Attributes:
-        version: ``"v1"`` (V network + target V, fixed temperature; the paper) or
-            ``"v2"`` (Q targets, no V; usually with automatic temperature).
-        num_cells, layer_norm, activation: hidden widths of every network, LayerNorm
-            before each hidden activation, its name (``leaky_relu``, ``relu``, ...).
+        version: ``"v1"`` (V network + target V; the paper) or ``"v2"`` (Q targets, no V).
+        num_cells, layer_norm, activation: hidden widths, LayerNorm before each hidden
+            activation, its name (``leaky_relu``, ``relu``, ...).
         init: weight initialisation (``he_normal`` = N(0, sqrt(2/fan_in))).
         lr, alpha_lr: Adam learning rates of the networks and of the temperature.
         critic_weight_decay, actor_weight_decay: Adam L2 weight decay.
         batch_size: the mini-batch size the trainer should draw.
         gamma, tau: discount; Polyak coefficient of the targets.
         alpha_init, fixed_alpha, target_entropy: initial (or fixed) temperature; keep it
-            fixed (paper) or learn it towards ``target_entropy`` (``"auto"``: -dim).
+            fixed or learn it towards ``target_entropy`` (``"auto"``: -dim).
         loss_function: critic regression loss. num_qvalue_nets: Q ensemble size.
         scale_mapping, scale_lb: the actor's std mapping and lower bound.
-        fast_loss: :class:`~torchrl_bier.agents.fast_sac_loss.FastSACLoss` (same losses
-            and gradients as TorchRL's ``SACLoss``) instead of the stock loss.
+        fast_loss: :class:`~torchrl_bier.agents.fast_sac_loss.FastSACLoss` instead of
+            TorchRL's ``SACLoss`` (same losses and gradients).
         full_batch_critics: SAC v1: every Q network regresses on all rows (Eq. (13)).
         shuffle_batch: permute the batch rows before each update.
-        precision: ``"fp32"`` (default) or ``"bf16"`` wide matmuls (needs
-            ``fast_loss``).
+        precision: ``"fp32"`` or ``"bf16"`` wide matmuls (needs ``fast_loss``).
         fused_adam: ``torch.optim.Adam(fused=...)``; ``None`` picks fused on CPU/CUDA.
-        compile, compile_mode: ``torch.compile`` the update's losses, forward and
-            backward (the first two updates compile; same losses as eager to float
-            tolerance) with ``torch.compile``'s ``mode``.
-        action_prior: weight ``lambda >= 0`` of a penalty toward the centre of the action
-            space in the actor loss (``a = 0``: the base PID in the residual action
-            modes): ``lambda x mean|Q(s, a_pi)| x mean(tanh(mu)^2)``, the Q scale detached
-            (TD3+BC's normalisation), ``mu`` the actor's pre-squash mean. ``0`` (default):
-            none. Needs ``fast_loss``.
+        compile, compile_mode: ``torch.compile`` the update's losses with this ``mode``.
+        action_prior: weight ``lambda >= 0`` of the actor-loss penalty toward the centre
+            of the action space (``0``: none; needs ``fast_loss``).
 
-    See docs/design-notes.md#agents-sac. Exploration is configured by the trainer
-    (``torchrl_bier.training.config.ExplorationConfig``).
+    Raises:
+        TypeError, ValueError: a field of the wrong type, or out of range (named).
+
+    See docs/design-notes.md#agents-sac (the action prior's formula there).
     """
 
     version: str = "v1"
@@ -134,13 +118,10 @@ class SACAgentConfig:
 
     @classmethod
     def original_sac_v2(cls, **overrides) -> SACAgentConfig:
-        """The original SAC paper's architecture and hyper-parameters (Haarnoja et al.
-        2018b), for MuJoCo.
+        """The original SAC paper's (Haarnoja et al. 2018b) SAC v2, for MuJoCo.
 
-        2 x 256 ReLU, no LayerNorm, Glorot-uniform init, Adam lr 3e-4 everywhere, batch
-        256, gamma 0.99, tau 0.005, automatic temperature (target entropy
-        ``-action_dim``), Q targets, no weight decay (exploration by the policy's own
-        stochasticity).
+        2 x 256 ReLU, no LayerNorm, Glorot-uniform init, automatic temperature, Q
+        targets, no weight decay (docs/design-notes.md#agents-sac).
 
         Examples:
             >>> cfg = SACAgentConfig.original_sac_v2()
@@ -173,17 +154,17 @@ class SACAgentConfig:
     def validate(self) -> None:
         """Check every field: ``TypeError`` for a value of the wrong type, ``ValueError``
         for one outside its allowed range, each naming the field."""
+        self._check_fields()
+        self._check_combinations()
+
+    def _check_fields(self) -> None:
+        """Each field on its own."""
         check_choice("version", self.version, VERSIONS)
         for name in ("fast_loss", "full_batch_critics", "shuffle_batch", "compile"):
             check_bool(name, getattr(self, name))
         check_int("num_qvalue_nets", self.num_qvalue_nets, minimum=1)
         check_int("batch_size", self.batch_size, minimum=1)
-        if any(isinstance(w, bool) or not isinstance(w, int) for w in self.num_cells):
-            raise TypeError(f"num_cells must hold ints, got {self.num_cells!r}")
-        if len(self.num_cells) == 0 or any(w < 1 for w in self.num_cells):
-            raise ValueError(
-                f"num_cells must be a non-empty sequence of positive ints, got {self.num_cells!r}"
-            )
+        self._check_num_cells()
         activation_class(self.activation)
         check_choice("init", self.init, INITS)
         check_choice("loss_function", self.loss_function, LOSS_FUNCTIONS)
@@ -197,6 +178,17 @@ class SACAgentConfig:
         check_number("gamma", self.gamma, low=0.0, high=1.0)
         check_number("tau", self.tau, low=0.0, high=1.0, low_open=True)
         check_number("action_prior", self.action_prior, low=0.0)
+
+    def _check_num_cells(self) -> None:
+        if any(isinstance(w, bool) or not isinstance(w, int) for w in self.num_cells):
+            raise TypeError(f"num_cells must hold ints, got {self.num_cells!r}")
+        if len(self.num_cells) == 0 or any(w < 1 for w in self.num_cells):
+            raise ValueError(
+                f"num_cells must be a non-empty sequence of positive ints, got {self.num_cells!r}"
+            )
+
+    def _check_combinations(self) -> None:
+        """The fields that constrain one another (after each is valid on its own)."""
         if self.action_prior > 0 and not self.fast_loss:
             raise ValueError(
                 f"action_prior={self.action_prior} needs fast_loss=True (the penalty is a term "
@@ -242,11 +234,9 @@ class SACAgentConfig:
 
 
 def action_bounds(action_spec: TensorSpec) -> tuple[torch.Tensor, torch.Tensor]:
-    """The per-dimension ``(low, high)`` of a (possibly batched) ``Bounded`` spec, shape
-    ``[action_dim]``.
+    """The per-dimension ``(low, high)`` of a ``Bounded`` spec, shape ``[action_dim]``.
 
-    A batched env gives a spec of shape ``[N, d]``: every row must carry the same
-    bounds.
+    A batched spec (``[N, d]``) must carry the same bounds in every row.
 
     Examples:
         >>> low, high = action_bounds(Bounded(low=0.025, high=3.338, shape=(4, 18)))
@@ -324,9 +314,8 @@ def make_actor(
 ) -> ProbabilisticActor:
     """The SAC policy: MLP -> (loc, scale) -> TanhNormal mapped to the action bounds.
 
-    ``return_log_prob=True``; the default interaction is random sampling, and under
-    ``set_exploration_type(ExplorationType.DETERMINISTIC)`` it returns the squashed mean
-    ``low + (high - low) (tanh(loc) + 1) / 2``.
+    ``return_log_prob=True``; it samples by default, and under
+    ``ExplorationType.DETERMINISTIC`` returns ``low + (high - low) (tanh(loc) + 1) / 2``.
 
     Examples:
         >>> from tensordict import TensorDict
@@ -367,9 +356,8 @@ def make_actor(
 def zero_action_mean_(actor: ProbabilisticActor) -> ProbabilisticActor:
     """Zeroes the weights and biases of the actor's ``loc`` outputs in place; returns it.
 
-    The scale is untouched. The deterministic action is then the centre of the action
-    bounds for every observation: with a residual action mode (``[-1, 1]``, centre 0)
-    the untrained policy is the base controller, and learning starts from it.
+    The scale is untouched: the deterministic action is the centre of the bounds for
+    every observation (in a residual action mode, the base controller).
 
     Examples:
         >>> from tensordict import TensorDict
@@ -451,13 +439,13 @@ def make_sac_loss(
 ) -> SACLoss:
     """The SAC loss module (TorchRL ``SACLoss``, or :class:`FastSACLoss` when ``config.fast_loss``).
 
-    With ``config.full_batch_critics`` and ``fast_loss=False`` it is
-    :class:`~torchrl_bier.agents.fast_sac_loss.FullBatchSACLoss` (the stock computation
-    with the full-batch v1 Q loss); without it the stock ``SACLoss`` itself.
+    ``fast_loss=False`` with ``full_batch_critics`` gives
+    :class:`~torchrl_bier.agents.fast_sac_loss.FullBatchSACLoss`. Each Q network keeps
+    its own initialisation (docs/design-notes.md#agents-sac).
 
-    The Q networks are passed as a list so that each keeps its own initialisation (with
-    a single module TorchRL would re-draw the copies uniformly between the parameters'
-    min and max).
+    Raises:
+        ValueError: ``value_network`` missing for v1, or not ``num_qvalue_nets`` Q
+            networks; ``config`` invalid (see :meth:`SACAgentConfig.validate`).
 
     Examples:
         >>> cfg = SACAgentConfig()
@@ -477,19 +465,26 @@ def make_sac_loss(
             f"qvalue_networks must hold num_qvalue_nets={config.num_qvalue_nets} "
             f"modules, got {len(qvalue_networks)}"
         )
+    return _build_loss(actor, qvalue_networks, value_network, config, action_spec)
+
+
+def _loss_class(config: SACAgentConfig) -> tuple[type[SACLoss], dict]:
+    """The loss class the configuration asks for, and its own keyword arguments."""
     if config.fast_loss:
-        cls, extra = (
-            FastSACLoss,
-            {
-                "full_batch_critics": config.full_batch_critics,
-                "precision": config.precision,
-                "action_prior": config.action_prior,
-            },
-        )
-    elif config.full_batch_critics:
-        cls, extra = FullBatchSACLoss, {"full_batch_critics": True}
-    else:
-        cls, extra = SACLoss, {}
+        extra = {
+            "full_batch_critics": config.full_batch_critics,
+            "precision": config.precision,
+            "action_prior": config.action_prior,
+        }
+        return FastSACLoss, extra
+    if config.full_batch_critics:
+        return FullBatchSACLoss, {"full_batch_critics": True}
+    return SACLoss, {}
+
+
+def _build_loss(actor, qvalue_networks, value_network, config, action_spec) -> SACLoss:
+    """:func:`make_sac_loss` after its checks."""
+    cls, extra = _loss_class(config)
     kwargs = dict(
         **extra,
         num_qvalue_nets=config.num_qvalue_nets,
@@ -604,30 +599,22 @@ class SACAgent(nn.Module):
         Args:
             batch: a ``[B]`` TensorDict with the observation, ``"action"`` and
                 ``("next", ...)`` entries (``observation``, ``reward``, ``done``,
-                ``terminated``). A batch with more dimensions (e.g. ``[2, n]`` from a
-                ``ReplayBufferEnsemble``) is flattened first, and then the
-                ``"td_error"`` goes into the flattened copy.
+                ``terminated``). More dimensions (e.g. ``[2, n]``) are flattened first,
+                and the ``"td_error"`` then goes into the flattened copy.
 
         Keyword Args:
-            shuffle: permute the rows first (default ``config.shuffle_batch``). Only the
-                entries the loss reads are permuted (a copy); the ``"td_error"`` the
-                loss computes is written back into ``batch`` in its own row order. The
-                shuffle exists for TorchRL's v1 split of the batch between the Q
-                networks; with ``config.full_batch_critics`` (or v2) it is not needed
-                and only costs a copy of the batch.
+            shuffle: permute the rows first (default ``config.shuffle_batch``); the
+                ``"td_error"`` is written back into ``batch`` in its own row order
+                (docs/design-notes.md#agents-sac).
+
+        Raises:
+            ValueError: SAC v1 with the split critics and ``B`` not a multiple of
+                ``num_qvalue_nets``.
         """
         if batch.ndim != 1:
             batch = batch.reshape(-1)
         n = batch.shape[0]
-        if (
-            self.config.version == "v1"
-            and not self.config.full_batch_critics
-            and n % self.config.num_qvalue_nets
-        ):
-            raise ValueError(
-                "batch: SAC v1 needs a batch size that is a multiple of "
-                f"num_qvalue_nets={self.config.num_qvalue_nets}, got {n}"
-            )
+        self._check_batch_size(n)
         # only the entries the loss reads (a shallow selection): the same keys on every
         # call, whatever else the caller's batch holds (a compiled loss guards on them)
         keys = self.loss_module.tensor_keys
@@ -647,22 +634,36 @@ class SACAgent(nn.Module):
         self.target_updater.step()
         self.num_updates += 1
         if td_error is not None:
-            # the TD errors go back in the caller's row order (prioritised replay reads
-            # them)
-            if perm is not None:
-                restored = torch.empty_like(td_error)
-                restored[perm] = td_error
-                td_error = restored
-            batch.set(self.loss_module.tensor_keys.priority, td_error)
+            self._write_td_error(batch, td_error, perm)
         return dict(zip(self._stat_names, stats.tolist(), strict=True))
+
+    def _check_batch_size(self, n: int) -> None:
+        if (
+            self.config.version == "v1"
+            and not self.config.full_batch_critics
+            and n % self.config.num_qvalue_nets
+        ):
+            raise ValueError(
+                "batch: SAC v1 needs a batch size that is a multiple of "
+                f"num_qvalue_nets={self.config.num_qvalue_nets}, got {n}"
+            )
+
+    def _write_td_error(
+        self, batch: TensorDictBase, td_error: torch.Tensor, perm: torch.Tensor | None
+    ) -> None:
+        """Writes the TD errors into ``batch`` in its own row order (PER reads them)."""
+        if perm is not None:
+            restored = torch.empty_like(td_error)
+            restored[perm] = td_error
+            td_error = restored
+        batch.set(self.loss_module.tensor_keys.priority, td_error)
 
     def _loss_step(
         self, work: TensorDictBase
     ) -> tuple[torch.Tensor, torch.Tensor | None, torch.Tensor]:
         """The losses of one batch: (sum of the losses, detached TD error or None, statistics).
 
-        ``work`` is the update's own selection of the batch (the loss writes its TD error
-        into it, not into the caller's batch); the statistics are one tensor
+        ``work`` is the update's own selection of the batch; the statistics are one tensor
         (:attr:`_stat_names`), read with a single ``tolist``.
         """
         losses = self.loss_module(work)
@@ -679,11 +680,9 @@ class SACAgent(nn.Module):
         """Networks, target networks, temperature, optimisers, the shuffling generator
         and the counter.
 
-        ``nn.Module``'s arguments are honoured: the entries go under ``prefix`` (into
-        ``destination`` when given) and ``keep_vars`` keeps the networks' tensors
-        attached to autograd. Unlike ``nn.Module.state_dict`` the result is nested
-        (``loss_module``, ``optimizers``, ``generator``, ``num_updates``, ``config``):
-        optimiser and generator states are not tensors of the module.
+        ``destination``, ``prefix`` and ``keep_vars`` mean what they mean for
+        ``nn.Module``; unlike it the result is nested (``loss_module``, ``optimizers``,
+        ``generator``, ``num_updates``, ``config``).
 
         Examples:
             >>> agent = make_sac_agent(observation_spec_or_dim=3, action_spec=Bounded(-1.0,
@@ -763,14 +762,15 @@ def make_sac_agent(
 
     Keyword Args:
         observation_spec_or_dim: the observation width, or a spec (``Composite`` holding
-            ``observation_key``, or the observation leaf); the last dimension is the
-            width.
+            ``observation_key``, or the leaf) whose last dimension is the width.
         action_spec: a TorchRL ``Bounded`` spec (``[d]`` or batched ``[N, d]``).
         config: hyper-parameters (default: the paper's SAC v1).
         device: where the networks live.
         observation_key: the observation entry the networks read.
-        seed: seeds the agent's batch-shuffling generator (network init uses torch's
-            global RNG).
+        seed: seeds the batch-shuffling generator (network init uses torch's global RNG).
+
+    Raises:
+        TypeError, ValueError: an argument of the wrong type or out of range (named).
 
     Examples:
         >>> agent = make_sac_agent(observation_spec_or_dim=126,
@@ -784,6 +784,15 @@ def make_sac_agent(
     config.validate()
     warn_if_slow_precision(config.precision, device)
     obs_dim = _observation_dim(observation_spec_or_dim, observation_key)
+    actor, qvalues, value = _make_networks(
+        obs_dim, action_spec, config, observation_key, device
+    )
+    loss = _build_loss(actor, qvalues, value, config, actor.spec)
+    return SACAgent(actor=actor, loss_module=loss, config=config, seed=seed)
+
+
+def _make_networks(obs_dim, action_spec, config, observation_key, device):
+    """The actor, the Q ensemble and (v1) the V network, on ``device``."""
     low, _ = action_bounds(action_spec)
     action_dim = low.numel()
     actor = make_actor(
@@ -811,11 +820,4 @@ def make_sac_agent(
     actor = actor.to(device)
     qvalues = [q.to(device) for q in qvalues]
     value = value.to(device) if value is not None else None
-    loss = make_sac_loss(
-        actor=actor,
-        qvalue_networks=qvalues,
-        value_network=value,
-        config=config,
-        action_spec=actor.spec,
-    )
-    return SACAgent(actor=actor, loss_module=loss, config=config, seed=seed)
+    return actor, qvalues, value

@@ -140,19 +140,8 @@ def save_checkpoint(path: str, state: dict[str, Any]) -> None:
     except OSError as err:
         raise _write_error(path, err) from err
     try:
-        with os.fdopen(fd, "wb") as f:
-            torch.save(payload, f)
-            f.flush()
-            os.fsync(f.fileno())
-        unsafe = torch.serialization.get_unsafe_globals_in_checkpoint(tmp)
-        if unsafe:
-            raise TypeError(
-                f"cannot save the checkpoint {path!r}: the state holds objects that "
-                "load_checkpoint "
-                f"(torch.load with weights_only=True) refuses: {', '.join(sorted(unsafe))}; at "
-                f"{'; '.join(_refused_objects(state)) or 'unknown keys'}. Store them as tensors, "
-                f"numbers, strings and plain containers."
-            )
+        _write_payload(fd, payload)
+        _check_loadable(tmp, path, state)
         os.replace(tmp, path)
     except OSError as err:
         with contextlib.suppress(OSError):
@@ -162,9 +151,33 @@ def save_checkpoint(path: str, state: dict[str, Any]) -> None:
         with contextlib.suppress(OSError):
             os.unlink(tmp)
         raise
-    # make the rename itself durable; the file's content already is (fsync above), and a
-    # rename lost in a crash leaves the previous checkpoint, so a failure here is not an
-    # error
+    _fsync_folder(folder)
+
+
+def _write_payload(fd: int, payload: dict[str, Any]) -> None:
+    """``torch.save`` into the open temporary file, flushed and fsynced."""
+    with os.fdopen(fd, "wb") as f:
+        torch.save(payload, f)
+        f.flush()
+        os.fsync(f.fileno())
+
+
+def _check_loadable(tmp: str, path: str, state: dict[str, Any]) -> None:
+    """Raises ``TypeError`` when the written file holds what the safe loader refuses."""
+    unsafe = torch.serialization.get_unsafe_globals_in_checkpoint(tmp)
+    if unsafe:
+        raise TypeError(
+            f"cannot save the checkpoint {path!r}: the state holds objects that "
+            "load_checkpoint "
+            f"(torch.load with weights_only=True) refuses: {', '.join(sorted(unsafe))}; at "
+            f"{'; '.join(_refused_objects(state)) or 'unknown keys'}. Store them as tensors, "
+            f"numbers, strings and plain containers."
+        )
+
+
+def _fsync_folder(folder: str) -> None:
+    """Makes the rename durable; a failure is not an error (the content already is)."""
+    # a rename lost in a crash leaves the previous checkpoint
     with contextlib.suppress(OSError, AttributeError):
         dir_fd = os.open(folder, os.O_RDONLY)
         try:
@@ -188,8 +201,20 @@ def load_checkpoint(path: str) -> dict[str, Any]:
     """
     if not os.path.isfile(path):
         raise FileNotFoundError(f"no checkpoint at {path!r}.")
+    payload = _safe_load(path)
+    _check_format(path, payload)
+    state = payload.get("state")
+    if not isinstance(state, dict):
+        raise CheckpointError(
+            f"{path!r}: the checkpoint's 'state' is not a dict ({type(state).__name__})."
+        )
+    return state
+
+
+def _safe_load(path: str) -> Any:
+    """``torch.load(weights_only=True)``; a refusal or a failure is a ``CheckpointError``."""
     try:
-        payload = torch.load(path, map_location="cpu", weights_only=True)
+        return torch.load(path, map_location="cpu", weights_only=True)
     except Exception as err:
         reason = _loader_reason(err)
         try:
@@ -214,6 +239,10 @@ def load_checkpoint(path: str) -> dict[str, Any]:
         raise CheckpointError(
             f"{path!r} is not a readable torchrl-bier checkpoint ({reason})"
         ) from err
+
+
+def _check_format(path: str, payload: Any) -> None:
+    """The format marker and a supported version, or a ``CheckpointError``."""
     if not isinstance(payload, dict) or payload.get("format") != CHECKPOINT_FORMAT:
         found = (
             payload.get("format")
@@ -237,12 +266,6 @@ def load_checkpoint(path: str) -> dict[str, Any]:
             "torchrl-bier "
             f"(it reads version{'s 1 to' if CHECKPOINT_VERSION > 1 else ''} {CHECKPOINT_VERSION})."
         )
-    state = payload.get("state")
-    if not isinstance(state, dict):
-        raise CheckpointError(
-            f"{path!r}: the checkpoint's 'state' is not a dict ({type(state).__name__})."
-        )
-    return state
 
 
 def global_rng_state() -> dict[str, Any]:

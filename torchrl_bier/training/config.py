@@ -60,7 +60,8 @@ TASKS = ("uuv",) + MUJOCO_TASKS
 #: :func:`torchrl_bier.make_replay_buffer`).
 BUFFER_KINDS = REPLAY_BUFFER_KINDS
 EXPLORATION_KINDS = ("param_noise", "none")
-_NOISE = ParameterNoiseConfig()  # the paper's sigma_0, delta, alpha (section V-B)
+# the paper's sigma_0, delta, alpha (section V-B)
+_NOISE = ParameterNoiseConfig()
 
 
 class ConfigError(ValueError):

@@ -134,8 +134,7 @@ def evaluate_table(
 ) -> list[dict[str, Any]]:
     """Evaluates each controller (18 fixed poles or a callable policy) on each scenario.
 
-    Every controller gets the same ``seed``, so all face the same episodes (common random
-    numbers).
+    Every controller gets the same ``seed``: all face the same episodes.
 
     Args:
         controllers: ``{label: controller}``; a value may be a ``(controller, env_kwargs)``
@@ -152,38 +151,36 @@ def evaluate_table(
         (b)), ``norm_return_mean, norm_return_std, success_rate, time_to_success_mean``
         (steps; NaN if no episode succeeds).
     """
-    from torchrl_bier.envs.metrics import evaluate_controller
-
-    rows = []
     pairs = [(name, sc) for name in controllers for sc in scenarios]
     iterator = pairs
     if progress:
         from tqdm.auto import tqdm
 
         iterator = tqdm(pairs, desc="evaluate", unit="scenario")
-    for name, sc in iterator:
-        controller, env_kwargs = controllers[name], {}
-        if isinstance(controller, tuple):
-            controller, env_kwargs = controller
-        res = evaluate_controller(
-            controller,
-            scenario=sc,
-            num_episodes=num_episodes,
-            seed=seed,
-            device=device,
-            terminate_on_success=terminate_on_success,
-            **env_kwargs,
-        )
-        rows.append(
-            {
-                "controller": name,
-                "scenario": sc,
-                "horizon": HORIZON_LABELS[bool(res["terminate_on_success"])],
-                "episodes": int(res["num_episodes"]),
-                **{k: float(res[k]) for k in UUV_METRICS},
-            }
-        )
-    return rows
+    options = dict(
+        num_episodes=num_episodes,
+        seed=seed,
+        device=device,
+        terminate_on_success=terminate_on_success,
+    )
+    return [_table_row(name, controllers[name], sc, options) for name, sc in iterator]
+
+
+def _table_row(name: str, controller, scenario: str, options: dict) -> dict[str, Any]:
+    """One controller's row on one scenario (see :func:`evaluate_table`)."""
+    from torchrl_bier.envs.metrics import evaluate_controller
+
+    env_kwargs = {}
+    if isinstance(controller, tuple):
+        controller, env_kwargs = controller
+    res = evaluate_controller(controller, scenario=scenario, **options, **env_kwargs)
+    return {
+        "controller": name,
+        "scenario": scenario,
+        "horizon": HORIZON_LABELS[bool(res["terminate_on_success"])],
+        "episodes": int(res["num_episodes"]),
+        **{k: float(res[k]) for k in UUV_METRICS},
+    }
 
 
 def _label(row: dict[str, Any]) -> str:
@@ -251,14 +248,48 @@ def _shorten(text: str, width: int) -> str:
     return head[: max(width - len(suffix) - 3, 1)] + "..." + suffix
 
 
+_TERMINAL_HEAD = (
+    "scenario",
+    "controller",
+    "norm. return",
+    "RMSE (b)",
+    "success",
+    "time to success",
+)
+
+
+def _terminal_cells(r: dict[str, Any]) -> tuple[str, ...]:
+    """One row's cells in :data:`_TERMINAL_HEAD`'s order."""
+    tts = r["time_to_success_mean"]
+    return (
+        r["scenario"],
+        _label(r),
+        f"{r['norm_return_mean']:.3f} +- {r['norm_return_std']:.3f}",
+        f"{r['rmse_step_mean']:.3f}",
+        f"{r['success_rate']:.3f}",
+        "-" if tts != tts else f"{tts:.0f} steps",
+    )
+
+
+def _terminal_widths(head, body, width: int, gap: int) -> list[int]:
+    """Column widths that fit ``width``: the free-text columns cut, the controller's first."""
+    widths = [max([len(h)] + [len(b[i]) for b in body]) for i, h in enumerate(head)]
+    spare = width - (sum(widths) + gap * (len(widths) - 1))
+    if spare < 0:
+        for i in (1, 0):
+            cut = min(-spare, widths[i] - len(head[i]))
+            widths[i] -= cut
+            spare += cut
+    return widths
+
+
 def table_terminal(rows: list[dict[str, Any]], *, width: int = TERMINAL_WIDTH) -> str:
     """``rows`` as a compact aligned table for a terminal: one line per (scenario,
     controller), grouped by scenario.
 
-    Columns: scenario, controller, normalised return +- std, RMSE (reading (b)), success
-    rate and mean time to success (steps of 0.05 s; ``-`` without a successful episode).
-    Controller labels too long for ``width`` columns are cut with ``...``; the full table
-    (both RMSE readings) is :func:`table_markdown`'s, and :func:`write_table` writes it.
+    Columns: scenario, controller, normalised return +- std, RMSE (b), success rate and
+    mean time to success (steps of 0.05 s; ``-`` without a success). Labels too long for
+    ``width`` are cut with ``...``; :func:`table_markdown` is the full table.
 
     Args:
         rows: :func:`evaluate_table`'s rows.
@@ -273,36 +304,14 @@ def table_terminal(rows: list[dict[str, Any]], *, width: int = TERMINAL_WIDTH) -
         s1        PID         0.800 +- 0.050     0.100    1.000        212 steps
     """
     check_int("width", width, minimum=60)
-    head = (
-        "scenario",
-        "controller",
-        "norm. return",
-        "RMSE (b)",
-        "success",
-        "time to success",
-    )
+    head = _TERMINAL_HEAD
     order = {sc: i for i, sc in enumerate(dict.fromkeys(r["scenario"] for r in rows))}
-    body = []
-    for r in sorted(rows, key=lambda r: order[r["scenario"]]):  # scenario-major, stable
-        tts = r["time_to_success_mean"]
-        body.append(
-            (
-                r["scenario"],
-                _label(r),
-                f"{r['norm_return_mean']:.3f} +- {r['norm_return_std']:.3f}",
-                f"{r['rmse_step_mean']:.3f}",
-                f"{r['success_rate']:.3f}",
-                "-" if tts != tts else f"{tts:.0f} steps",
-            )
-        )
-    widths = [max([len(h)] + [len(b[i]) for b in body]) for i, h in enumerate(head)]
+    # scenario-major, stable
+    body = [
+        _terminal_cells(r) for r in sorted(rows, key=lambda r: order[r["scenario"]])
+    ]
     gap = 2
-    spare = width - (sum(widths) + gap * (len(widths) - 1))
-    if spare < 0:  # cut the two free-text columns, the controller's first
-        for i in (1, 0):
-            cut = min(-spare, widths[i] - len(head[i]))
-            widths[i] -= cut
-            spare += cut
+    widths = _terminal_widths(head, body, width, gap)
     right = (False, False, False, True, True, True)
 
     def line(cells) -> str:

@@ -90,7 +90,8 @@ def _finish_panel(ax, reference, *, xlabel: str, metric: str, title: str) -> Non
 def _pooled_moving(series: list[np.ndarray], window: int):
     """Moving mean and std of runs pooled per episode index (the windows of every run)."""
     length = min(len(s) for s in series)
-    stacked = np.stack([s[:length] for s in series])  # [seeds, episodes]
+    # [seeds, episodes]
+    stacked = np.stack([s[:length] for s in series])
     pooled_mean, pooled_sq = [], []
     for s in stacked:
         m, sd = moving_mean_std(s, window)
@@ -262,7 +263,8 @@ def _episode_legend(fig, handles: list, scores: list[str], title: str | None) ->
     ]
     head = title or "one evaluation episode"
     fig.suptitle(head + "\n" + "\n".join(scores), fontsize="large", y=0.995)
-    legend_top = 0.99 - 0.017 * (1 + len(scores))  # below the title's lines
+    # below the title's lines
+    legend_top = 0.99 - 0.017 * (1 + len(scores))
     fig.legend(
         handles=handles,
         loc="upper center",
@@ -318,5 +320,6 @@ def plot_episode(
     _style_episode_axes(axes, next(iter(traces.values()))["success_threshold"])
     legend_top = _episode_legend(fig, handles, scores, title)
     fig.tight_layout()
-    fig.subplots_adjust(top=legend_top - 0.05)  # the axes' titles below the legend
+    # the axes' titles below the legend
+    fig.subplots_adjust(top=legend_top - 0.05)
     return _save(fig, out_path, dpi=100, tight=False)

@@ -99,8 +99,18 @@ class Trainer:
         self.checkpoint_path = os.path.join(self.run_dir, CHECKPOINT_NAME)
         self.best_policy_path = os.path.join(self.run_dir, BEST_POLICY_NAME)
 
+        seed_everything(self.config.seed)
+        self._build_env_and_agent()
+        self._build_buffer()
+        self._build_noise_and_tracker()
+        self._init_counters()
+        if resume and os.path.isfile(self.checkpoint_path):
+            self._resume()
+        self.logger = self._make_loggers()
+
+    # --------------------------------------------------------------- set-up
+    def _build_env_and_agent(self) -> None:
         cfg = self.config
-        seed_everything(cfg.seed)
         self.env = make_task_env(cfg, seed=cfg.seed)
         self.agent = make_sac_agent(
             observation_spec_or_dim=observation_dim(self.env),
@@ -111,6 +121,9 @@ class Trainer:
         if cfg.is_uuv and cfg.action_mode in RESIDUAL_ACTION_DIMS:
             # a = 0: the untrained deterministic policy is the fixed PID
             zero_action_mean_(self.agent.actor)
+
+    def _build_buffer(self) -> None:
+        cfg = self.config
         self.buffer_rng = torch.Generator().manual_seed(cfg.seed + 1)
         self.buffer = make_replay_buffer(
             cfg.buffer.kind,
@@ -121,6 +134,9 @@ class Trainer:
         )
         #: What the loop tells the buffer (:mod:`torchrl_bier.trainer_hooks`).
         self.buffer_hooks = trainer_hooks(self.buffer)
+
+    def _build_noise_and_tracker(self) -> None:
+        cfg = self.config
         self.noise = None
         if cfg.exploration.kind == "param_noise":
             self.noise = AdaptiveParameterNoise(
@@ -136,6 +152,8 @@ class Trainer:
             success_key="success" if cfg.is_uuv else None,
             **({"error_scale": _uuv_error_scale()} if cfg.is_uuv else {}),
         )
+
+    def _init_counters(self) -> None:
         self.frames = 0
         self.updates = 0
         self.iterations = 0
@@ -149,19 +167,19 @@ class Trainer:
         self.best: dict[str, Any] | None = None
         self.commit = code_version()
         self.commit_at_start = self.commit
-        if resume and os.path.isfile(self.checkpoint_path):
-            state = load_checkpoint(self.checkpoint_path)
-            # refuses learner changes
-            changed = check_resumable(state["config"], self.config)
-            self._load(state)
-            self.commit_at_start = state.get("commit_at_start")
-            record_resume(
-                self.run_dir,
-                changed=changed,
-                frames=self.frames,
-                saved_commit=self.commit_at_start,
-            )
-        self.logger = self._make_loggers()
+
+    def _resume(self) -> None:
+        """Loads the run's checkpoint (refusing learner changes) and records the resume."""
+        state = load_checkpoint(self.checkpoint_path)
+        changed = check_resumable(state["config"], self.config)
+        self._load(state)
+        self.commit_at_start = state.get("commit_at_start")
+        record_resume(
+            self.run_dir,
+            changed=changed,
+            frames=self.frames,
+            saved_commit=self.commit_at_start,
+        )
 
     # ------------------------------------------------------------------ state
     def state_dict(self) -> dict[str, Any]:
@@ -324,21 +342,10 @@ class Trainer:
         ``updates``, ``iterations``, ``episodes``, the ``recent_*`` training-episode means
         and the last evaluation's ``eval_*`` metrics.
         """
-        cfg = self.config
-        if self.frames >= cfg.total_frames or self._episodes_done():
+        if self.frames >= self.config.total_frames or self._episodes_done():
             return self.summary()
         collector = self._make_collector()
-        bar = None
-        if cfg.progress:
-            from tqdm.auto import tqdm
-
-            bar = tqdm(
-                total=cfg.total_frames,
-                initial=self.frames,
-                unit="step",
-                desc=cfg.resolved_run_name(),
-                dynamic_ncols=True,
-            )
+        bar = self._make_progress_bar()
         t_start = time.perf_counter()
         frames_at_start = self.frames
         this_call = 0
@@ -347,27 +354,8 @@ class Trainer:
             for data in collector:
                 # in the collector (env + policy)
                 collect_time = time.perf_counter() - t_prev
-                n = data.numel()
-                # as collected ([num_envs, T] or [T]): the buffers see which rows are
-                # which step
-                self.buffer.extend(data)
-                self.frames += n
-                self.iterations += 1
-                episodes = self.tracker.update(data)
-                self._log_episodes(episodes)
-                self._explore(data, len(episodes))
-                t_collect = time.perf_counter()
-                updates_before = self.updates
-                losses = self._do_updates(n)
-                t_update = time.perf_counter()
-                self._log_iteration(losses, n, collect_time, t_update - t_collect)
-                if _crossed(self.frames - n, self.frames, cfg.eval_every_frames):
-                    self.last_eval = self.evaluate()
-                    for k, v in self.last_eval.items():
-                        self._log(f"eval/{k}", v, self.frames)
-                    self._keep_best(self.last_eval)
-                if _crossed(updates_before, self.updates, cfg.checkpoint_every_updates):
-                    self.save()
+                n, updates_before, losses = self._iteration(data, collect_time)
+                self._evaluate_and_checkpoint(n, updates_before)
                 if bar is not None:
                     bar.update(n)
                     bar.set_postfix(self._postfix(losses), refresh=False)
@@ -386,8 +374,58 @@ class Trainer:
             collector.shutdown()
             if bar is not None:
                 bar.close()
+        return self._finish(time.perf_counter() - t_start, frames_at_start)
+
+    def _make_progress_bar(self):
+        """A tqdm bar over the run's frames (``config.progress``), else None."""
+        if not self.config.progress:
+            return None
+        from tqdm.auto import tqdm
+
+        return tqdm(
+            total=self.config.total_frames,
+            initial=self.frames,
+            unit="step",
+            desc=self.config.resolved_run_name(),
+            dynamic_ncols=True,
+        )
+
+    def _iteration(
+        self, data: TensorDictBase, collect_time: float
+    ) -> tuple[int, int, dict[str, float]]:
+        """Stores one collector batch, logs it, explores and learns.
+
+        Returns the batch's frames, the update count before it and its mean losses.
+        """
+        n = data.numel()
+        # as collected ([num_envs, T] or [T]): the buffers see which rows are which step
+        self.buffer.extend(data)
+        self.frames += n
+        self.iterations += 1
+        episodes = self.tracker.update(data)
+        self._log_episodes(episodes)
+        self._explore(data, len(episodes))
+        t_collect = time.perf_counter()
+        updates_before = self.updates
+        losses = self._do_updates(n)
+        t_update = time.perf_counter()
+        self._log_iteration(losses, n, collect_time, t_update - t_collect)
+        return n, updates_before, losses
+
+    def _evaluate_and_checkpoint(self, n: int, updates_before: int) -> None:
+        """The periodic evaluation and checkpoint, when a batch crosses their period."""
+        cfg = self.config
+        if _crossed(self.frames - n, self.frames, cfg.eval_every_frames):
+            self.last_eval = self.evaluate()
+            for k, v in self.last_eval.items():
+                self._log(f"eval/{k}", v, self.frames)
+            self._keep_best(self.last_eval)
+        if _crossed(updates_before, self.updates, cfg.checkpoint_every_updates):
+            self.save()
+
+    def _finish(self, elapsed: float, frames_at_start: int) -> dict[str, Any]:
+        """The final checkpoint, ``summary.json`` and the printed summary line."""
         self.save()
-        elapsed = time.perf_counter() - t_start
         summary = self.summary(
             throughput_steps_per_s=(self.frames - frames_at_start) / max(elapsed, 1e-9)
         )
