@@ -1,13 +1,8 @@
 """A light policy for data collection that acts exactly as the SAC actor, without its overhead.
 
-TorchRL's ``ProbabilisticActor`` builds a ``TanhNormal`` distribution object at every
-call, which costs a few hundred microseconds on a CPU: at one environment step per call
-(MuJoCo), that is as much as the environment itself. :class:`TanhNormalCollectionPolicy`
-runs the same network and draws the same action with the pure functions of
-:mod:`torchrl_bier.agents.tanh_normal` (same RNG draws as ``TanhNormal.rsample``,
-tested), and writes only ``"action"``. It shares the actor's parameters (no copy): what
-the actor learns, or what a parameter-noise wrapper writes into its perturbed copy, is
-what it uses.
+:class:`TanhNormalCollectionPolicy` runs the actor's network and draws the same action
+with :mod:`torchrl_bier.agents.tanh_normal` (no distribution object), writes only
+``"action"`` and shares the actor's parameters (docs/design-notes.md#agents-collection-policy).
 
 Examples:
     >>> import torch
@@ -48,13 +43,15 @@ _DETERMINISTIC = (
 class TanhNormalCollectionPolicy(TensorDictModuleBase):
     """Acts as ``actor`` (a :func:`~torchrl_bier.agents.sac.make_actor` policy) with less overhead.
 
+    Under ``ExplorationType.RANDOM`` it samples; under ``DETERMINISTIC``/``MODE``/``MEAN``
+    it returns the squashed mean.
+
     Args:
         actor: a ``ProbabilisticActor`` whose module writes ``"loc"`` and ``"scale"``
             and whose distribution is a ``TanhNormal`` bounded by its ``spec``.
 
-    Under ``ExplorationType.RANDOM`` (the collector's default) it samples; under
-    ``DETERMINISTIC``/``MODE``/``MEAN`` it returns the squashed mean, as ``TanhNormal``
-    does.
+    Raises:
+        ValueError: ``actor`` is not a ``ProbabilisticActor``.
     """
 
     def __init__(self, actor: ProbabilisticActor) -> None:
@@ -63,7 +60,8 @@ class TanhNormalCollectionPolicy(TensorDictModuleBase):
             raise ValueError(
                 f"actor must be a ProbabilisticActor, got {type(actor).__name__}."
             )
-        self.net = actor.module[0]  # TensorDictModule: observation -> (loc, scale)
+        # TensorDictModule: observation -> (loc, scale)
+        self.net = actor.module[0]
         self.in_keys = list(self.net.in_keys)
         self.out_keys = ["action"]
         spec = actor.spec["action"] if "action" in actor.spec.keys() else actor.spec

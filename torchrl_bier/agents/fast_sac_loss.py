@@ -1,13 +1,8 @@
 """``FastSACLoss``: TorchRL's ``SACLoss``, same losses and gradients, with shared work.
 
-For ``reduction="mean"`` and a TD(0) value estimator, :class:`FastSACLoss` computes the
-stock loss terms with one actor forward per observation, the Q ensemble net by net on
-views of the stacked parameters, and plain tensors instead of TensorDicts; any other
-configuration or batch falls back to the stock ``SACLoss.forward``, so the class is
-always safe to use. ``precision="bf16"`` runs its wide matmuls in bfloat16 with fp32
-master weights. :class:`FullBatchSACLoss` (its base) adds ``full_batch_critics``: every
-SAC v1 Q network regresses on the whole mini-batch (the paper's Eq. (13)) instead of
-TorchRL's split of the batch. Details and the tests that pin the equivalence:
+Any configuration or batch outside its fast path falls back to the stock
+``SACLoss.forward``. :class:`FullBatchSACLoss` (its base) adds ``full_batch_critics``
+(the paper's Eq. (13)). Details and the tests that pin the equivalence:
 docs/design-notes.md#agents-fast-sac-loss.
 """
 
@@ -131,18 +126,15 @@ class FastSACLoss(FullBatchSACLoss):
     Accepts ``full_batch_critics`` as :class:`FullBatchSACLoss` does.
 
     Keyword Args:
-        precision (str): ``"fp32"`` (default) or ``"bf16"``: bfloat16 wide matmuls in
-            the fast path on casts of the fp32 parameters; LayerNorm, last layers,
-            log-densities, targets and losses stay fp32. ``"bf16"`` without the fast
-            path raises ``ValueError``; a batch that falls back to the stock forward
-            runs in fp32 with a one-time warning
-            (docs/design-notes.md#agents-fast-sac-loss).
-        action_prior (float): ``lambda >= 0``: the actor loss gains ``lambda x
-            mean|Q(s, a_pi)| x mean(tanh(mu)^2)`` (the Q scale detached, as TD3+BC
-            normalises its behaviour term; ``mu`` the pre-squash mean), a pull toward the
-            centre of the action space. ``0`` (default): the stock actor loss. A batch
-            that would take the stock forward raises ``ValueError`` instead of losing
-            the term.
+        precision (str): ``"fp32"`` (default) or ``"bf16"`` (wide matmuls in bfloat16;
+            a fallback batch runs in fp32 with a one-time warning).
+        action_prior (float): ``lambda >= 0`` of the actor-loss pull toward the centre of
+            the action space (``0``: the stock actor loss; formula in the design note).
+
+    Raises:
+        ValueError: a ``precision`` or ``action_prior`` not allowed, or one that needs
+            the fast path where it is unavailable (also for a fallback batch with an
+            action prior).
 
     Examples:
         >>> import torch
@@ -205,8 +197,7 @@ class FastSACLoss(FullBatchSACLoss):
             self.__dict__["_actor_mlp"] = net[0]
             self.__dict__["_actor_extractor"] = net[1]
 
-    # ------------------------------------------------------------------ structure
-    # checks
+    # ------------------------------------------------------- structure checks
     def _plan_fast_path(self) -> str | None:
         """Check the structure the fast path needs and record its plans (the Q, V and actor
         plans, keys and bounds); return why it cannot run (``None`` when it can)."""
@@ -298,9 +289,7 @@ class FastSACLoss(FullBatchSACLoss):
 
     @staticmethod
     def _tanh_normal_bounds(dist_module) -> tuple[Tensor, Tensor] | None:
-        """``(low, high)`` when the actor's distribution is a plain TanhNormal (then it
-        is sampled without building the distribution object), else ``None`` (the
-        distribution module is used)."""
+        """``(low, high)`` when the actor's distribution is a plain TanhNormal, else None."""
         if dist_module.distribution_class is not TanhNormal:
             return None
         kwargs = dict(dist_module.distribution_kwargs or {})
@@ -407,16 +396,8 @@ class FastSACLoss(FullBatchSACLoss):
     def _q_views(
         self, obs_dim: int
     ) -> tuple[list[dict[str, Tensor]], list[dict[str, Tensor]]]:
-        """Per-network views of the stacked Q parameters, with and without autograd
-        (fresh each call: views of a multi-output ``unbind`` cannot survive the
-        optimiser's in-place updates).
-
-        In low precision the first layer stays fp32 except its observation columns, cast
-        to a separate ``"<first>.obs_weight"`` entry when ``obs_dim`` is wide enough:
-        the observation projection then runs in bf16 and ``P + a @ W_act^T`` (fp32
-        action columns) comes out in fp32, ready for LayerNorm, without a cast of the
-        hidden activations.
-        """
+        """Per-network views of the stacked Q parameters, with and without autograd (fresh
+        each call; low precision: docs/design-notes.md#agents-fast-sac-loss)."""
         params = self.qvalue_network_params.get("module")
         if self._lowp is None:
             online = unbind_params(self._q_plan, params)
@@ -448,11 +429,9 @@ class FastSACLoss(FullBatchSACLoss):
     def _q_from_projection(
         self, per_net_params, projections, action: Tensor, *, with_bias: bool = False
     ) -> Tensor:
-        """Q ensemble from precomputed observation projections ``P = obs @ W_obs^T`` -> ``[K, B]``.
+        """Q ensemble from observation projections ``P = obs @ W_obs^T`` -> ``[K, B]``.
 
-        ``h = (P + b) + a @ W_act^T`` as one ``addmm`` when ``with_bias`` (``P`` already
-        holds ``b``), else ``h = P + (a @ W_act^T + b)``. The action columns are fp32 in
-        every precision (a bf16 ``P`` is promoted by the addition).
+        ``with_bias``: ``P`` already holds the first layer's bias (design note).
         """
         name = self._q_plan[0][1]
         out = []

@@ -1,17 +1,9 @@
 """Multi-layer perceptrons as the paper configures them, and a batched evaluation of stacked copies.
 
-Chaffre et al. (2023, section III-B): every network has two hidden layers of 256 units,
-LayerNorm *before* the activation, LeakyReLU, and weights and biases drawn from
-``N(0, sqrt(2 / fan_in))`` (``sqrt(2 / fan_in)`` is the standard deviation).
-
-:func:`stacked_mlp_forward` evaluates ``K`` copies of a :class:`PaperMLP` whose
-parameters are stacked along a leading dimension (the layout TorchRL's losses use for Q
-ensembles) with one batched matmul per layer instead of ``torch.vmap``.
-
-Mixed precision: :func:`low_precision_params` casts (differentiably) the weights of the
-layers worth running in bfloat16, and :func:`mlp_forward` runs each layer in the dtype
-of its parameters, so the same plan evaluates an fp32 network with bf16 matmuls where
-they pay off.
+:class:`PaperMLP` is the paper's network (Chaffre et al. 2023, section III-B);
+:func:`stacked_mlp_forward` evaluates ``K`` stacked copies (TorchRL's Q-ensemble layout);
+:func:`low_precision_params` and :func:`mlp_forward` run the wide layers in bfloat16.
+See docs/design-notes.md#agents-networks.
 """
 
 from __future__ import annotations
@@ -25,9 +17,8 @@ from torch import nn
 from torchrl_bier.checks import check_int
 
 INITS = ("he_normal", "xavier_uniform", "torch")
-"""Weight initialisations: ``he_normal`` is the paper's N(0, sqrt(2/fan_in)) on weights *and*
-biases; ``xavier_uniform`` is Glorot-uniform weights with zero biases (the original SAC code's
-TensorFlow default); ``torch`` keeps PyTorch's default ``nn.Linear`` initialisation."""
+"""Weight initialisations: ``he_normal`` (N(0, sqrt(2/fan_in)) on weights and biases),
+``xavier_uniform`` (zero biases), ``torch`` (PyTorch's default)."""
 
 _ACTIVATIONS: dict[str, type[nn.Module]] = {
     "leaky_relu": nn.LeakyReLU,
@@ -38,8 +29,7 @@ _ACTIVATIONS: dict[str, type[nn.Module]] = {
 
 
 def activation_class(activation: str | type[nn.Module]) -> type[nn.Module]:
-    """Return the activation class for a name (``leaky_relu``, ``relu``, ``tanh``,
-    ``elu``) or a class.
+    """The activation class of a name (``leaky_relu``, ``relu``, ``tanh``, ``elu``) or a class.
 
     Examples:
         >>> activation_class("leaky_relu")
@@ -87,21 +77,21 @@ def init_linear_(layer: nn.Linear, init: str) -> nn.Linear:
 class PaperMLP(nn.Sequential):
     """An MLP ``[Linear -> (LayerNorm) -> activation] * len(num_cells) -> Linear``.
 
-    With the defaults it is the paper's network: 2 x 256 hidden units, LayerNorm before
-    LeakyReLU, weights and biases ~ ``N(0, sqrt(2 / fan_in))``. LayerNorm layers keep
-    their ``(1, 0)`` affine initialisation.
+    The defaults are the paper's network; LayerNorm keeps its ``(1, 0)`` initialisation.
 
     Args:
         in_features (int): input width.
         out_features (int): output width.
 
     Keyword Args:
-        num_cells (sequence of int): hidden widths. Defaults to ``(256, 256)``.
-        layer_norm (bool): LayerNorm before each hidden activation. Defaults to
-            ``True``.
-        activation (str or nn.Module class): hidden activation. Defaults to
-            ``"leaky_relu"`` (``negative_slope`` 0.01, PyTorch's default).
-        init (str): one of :data:`INITS`. Defaults to ``"he_normal"``.
+        num_cells (sequence of int): hidden widths (``(256, 256)``).
+        layer_norm (bool): LayerNorm before each hidden activation (``True``).
+        activation (str or nn.Module class): hidden activation (``"leaky_relu"``,
+            slope 0.01).
+        init (str): one of :data:`INITS` (``"he_normal"``).
+
+    Raises:
+        TypeError, ValueError: a width, ``init`` or ``activation`` that is not allowed.
 
     Examples:
         >>> net = PaperMLP(126, 18)
@@ -164,11 +154,9 @@ class PaperMLP(nn.Sequential):
 def stacked_mlp_plan(
     mlp: nn.Sequential,
 ) -> list[tuple[str, str, Callable | None]] | None:
-    """Describe a ``Linear/LayerNorm/activation`` sequential as a list of ``(kind, name,
-    fn)`` steps.
+    """Describe a ``Linear/LayerNorm/activation`` sequential as ``(kind, name, fn)`` steps.
 
-    Returns ``None`` when the module holds anything else (then callers fall back to
-    ``vmap``).
+    Returns ``None`` when the module holds anything else.
 
     Examples:
         >>> [kind for kind, _, _ in stacked_mlp_plan(PaperMLP(3, 1, num_cells=(4,)))]
@@ -201,12 +189,8 @@ def stacked_mlp_forward(plan, params, x: torch.Tensor) -> torch.Tensor:
     """Evaluate ``K`` stacked copies of an MLP: ``x`` of shape ``[K, B, in]`` (or ``[B,
     in]``, shared) -> ``[K, B, out]``.
 
-    ``params`` maps ``"<layer>.weight"`` / ``"<layer>.bias"`` (or a nested
-    ``params[layer]["weight"]`` TensorDict) to tensors with a leading dimension ``K``.
-    The copies are evaluated one after the other with ``F.linear`` / fused
-    ``F.layer_norm`` on ``unbind`` views of the stacked parameters (on one CPU thread
-    this is faster than ``torch.vmap`` or ``bmm``, and the gradients land in the stacked
-    parameters).
+    ``params`` maps ``"<layer>.weight"`` / ``"<layer>.bias"`` (or a nested TensorDict)
+    to tensors with a leading dimension ``K``; the gradients land in them.
 
     Examples:
         >>> nets = [PaperMLP(5, 1, num_cells=(8,)) for _ in range(2)]
@@ -226,8 +210,7 @@ def stacked_mlp_forward(plan, params, x: torch.Tensor) -> torch.Tensor:
 
 
 def unbind_params(plan, params) -> list[dict[str, torch.Tensor]]:
-    """Split stacked MLP parameters (leading dim ``K``) into ``K`` flat
-    ``{"<layer>.<leaf>": tensor}`` dicts.
+    """Split stacked MLP parameters (leading dim ``K``) into ``K`` ``{"<layer>.<leaf>": t}`` dicts.
 
     Examples:
         >>> net = PaperMLP(2, 1, num_cells=(3,))
@@ -250,9 +233,8 @@ def unbind_params(plan, params) -> list[dict[str, torch.Tensor]]:
 
 
 LOW_PRECISION_MIN_FEATURES = 64
-"""A Linear layer runs in low precision only when both its input and output widths reach this:
-on one CPU core a bf16 matmul has a fixed cost of about 25 us (oneDNN), so narrow layers
-(a 256 x 11 input layer, a 256 -> 1 output) are faster in fp32."""
+"""A Linear layer runs in low precision only when both its widths reach this
+(docs/design-notes.md#agents-networks)."""
 
 
 def low_precision_params(
@@ -265,13 +247,9 @@ def low_precision_params(
 ) -> dict[str, torch.Tensor]:
     """Flat ``{"<layer>.<leaf>": tensor}`` parameters with the wide Linear layers cast to ``dtype``.
 
-    Every Linear layer except the last whose input and output widths are both ``>=
-    min_features`` has its weight and bias cast with ``Tensor.to`` (differentiable: the
-    gradient flows back, in fp32, to the fp32 master parameters); LayerNorm parameters
-    and the last Linear layer (it produces the Q value, V value or Gaussian parameters)
-    keep their dtype. Works for stacked parameters (leading dimension ``K``) as for a
-    single network. ``dtype=None`` casts nothing; the layers named in ``keep`` are never
-    cast. With :func:`mlp_forward`, each layer then runs in the dtype of its parameters.
+    Every Linear layer but the last, not in ``keep``, with both widths ``>= min_features``
+    is cast (differentiably); LayerNorm keeps its dtype. Stacked (leading ``K``) or single
+    parameters; ``dtype=None`` casts nothing.
 
     Examples:
         >>> net = PaperMLP(126, 36)
@@ -302,14 +280,10 @@ def low_precision_params(
 
 
 def mlp_forward(plan, params, x: torch.Tensor) -> torch.Tensor:
-    """Evaluate one MLP described by ``plan`` with the (unstacked) ``params`` on ``x``
-    of shape ``[..., in]``.
+    """Evaluate one MLP described by ``plan`` with unstacked ``params`` on ``x`` ``[..., in]``.
 
-    Used to run a network with parameters that are not its own (e.g. target parameters).
-    Each Linear / LayerNorm layer runs in the dtype of its parameters (``x`` is cast
-    when it differs), so with :func:`low_precision_params` the wide matmuls run in bf16
-    while LayerNorm and the last layer run in fp32; activations run in the dtype of
-    their input.
+    Each Linear / LayerNorm layer runs in the dtype of its parameters (``x`` is cast);
+    activations in the dtype of their input.
 
     Examples:
         >>> net = PaperMLP(5, 2, num_cells=(8,))

@@ -1,10 +1,8 @@
 """Does this device run bfloat16 matmuls fast? (``SACAgentConfig.precision="bf16"`` asks it.)
 
-bf16 pays only where the hardware multiplies bf16 natively: a CUDA GPU with bf16
-support, or a CPU with AMX tiles (Intel Sapphire Rapids and later). Elsewhere oneDNN
-emulates it, which is slower than fp32, also with AVX512-BF16 but no AMX (figures in
-``docs/benchmarks.md``). :func:`make_sac_agent <torchrl_bier.agents.sac.make_sac_agent>`
-warns (:class:`SlowPrecisionWarning`) instead of silently running the slow path.
+Native bf16: a CUDA GPU with bf16 support, or a CPU with AMX tiles; elsewhere
+:func:`make_sac_agent <torchrl_bier.agents.sac.make_sac_agent>` warns
+(:class:`SlowPrecisionWarning`; docs/design-notes.md#agents-sac).
 
 Examples:
     >>> from torchrl_bier.agents.precision import bf16_matmul_is_fast

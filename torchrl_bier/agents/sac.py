@@ -513,10 +513,7 @@ def _build_loss(actor, qvalue_networks, value_network, config, action_spec) -> S
 class SACAgent(nn.Module):
     """Actor, loss, optimisers and target updater of one SAC learner, with a one-call update step.
 
-    Build it with :func:`make_sac_agent`. ``actor`` is the policy to hand to a collector
-    (or to :class:`~torchrl_bier.agents.parameter_noise.AdaptiveParameterNoise`);
-    ``update(batch)`` does one gradient step on every loss and one Polyak step of the
-    targets.
+    Build it with :func:`make_sac_agent`; ``actor`` is the policy to hand to a collector.
 
     Examples:
         >>> from tensordict import TensorDict
@@ -661,10 +658,9 @@ class SACAgent(nn.Module):
     def _loss_step(
         self, work: TensorDictBase
     ) -> tuple[torch.Tensor, torch.Tensor | None, torch.Tensor]:
-        """The losses of one batch: (sum of the losses, detached TD error or None, statistics).
+        """The losses of ``work``: (their sum, detached TD error or None, statistics).
 
-        ``work`` is the update's own selection of the batch; the statistics are one tensor
-        (:attr:`_stat_names`), read with a single ``tolist``.
+        The statistics are one tensor (:attr:`_stat_names`), read with one ``tolist``.
         """
         losses = self.loss_module(work)
         total = sum(losses.get(key) for key in self._loss_names)
@@ -706,8 +702,11 @@ class SACAgent(nn.Module):
     ):
         """Restore what :meth:`state_dict` saved (the configuration's structural fields must match).
 
-        ``strict`` and ``assign`` have ``nn.Module.load_state_dict``'s meaning for the
-        networks (``strict=False`` also skips the configuration check).
+        ``strict`` and ``assign`` as ``nn.Module``'s (``strict=False`` also skips the
+        configuration check).
+
+        Raises:
+            ValueError: structural fields or the optimisers differ from the saved ones.
         """
         saved = state_dict.get("config")
         if saved is not None and strict:

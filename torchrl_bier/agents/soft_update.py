@@ -1,12 +1,5 @@
 """``FastSoftUpdate``: TorchRL's ``SoftUpdate`` with the Polyak step done by one
-``torch._foreach_lerp_``.
-
-The stock ``SoftUpdate.step`` walks the TensorDicts of source and target parameters and
-lerps them one nested TensorDict at a time
-(docs/benchmarks.md#figures-formerly-in-the-packages-docstrings); this subclass gathers
-the tensors and updates them in one fused call. The arithmetic is the same
-(``target.lerp_(source, 1 - eps)``, ``eps = 1 - tau``), and so are the constructor,
-``init_``, ``state_dict`` and ``load_state_dict``.
+``torch._foreach_lerp_`` (same arithmetic; docs/design-notes.md#agents-soft-update).
 """
 
 from __future__ import annotations
@@ -16,11 +9,9 @@ from torchrl.objectives import SoftUpdate
 
 
 class FastSoftUpdate(SoftUpdate):
-    """Polyak averaging ``target <- (1 - tau) target + tau source`` of every target
-    network of a loss.
+    """Polyak averaging ``target <- (1 - tau) target + tau source`` of a loss's targets.
 
-    Same keyword arguments as :class:`torchrl.objectives.SoftUpdate` (``eps`` or
-    ``tau``).
+    Same arguments as :class:`torchrl.objectives.SoftUpdate` (``eps`` or ``tau``).
 
     Examples:
         >>> import torch

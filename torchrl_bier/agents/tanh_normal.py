@@ -1,20 +1,9 @@
 """The tanh-squashed Gaussian of SAC as pure functions, numerically equal to TorchRL's
-``TanhNormal``.
+``TanhNormal`` (``safe_tanh=True``, ``tanh_loc=False``, ``event_dims=1``).
 
-TorchRL's :class:`~torchrl.modules.TanhNormal` (``safe_tanh=True``, ``tanh_loc=False``,
-``event_dims=1``) maps ``x ~ N(loc, scale)`` to ``a = c + h * safe_tanh(x)`` with
-``c = (high + low) / 2``, ``h = (high - low) / 2``, and scores it as
-
-    log p(a) = sum_i [ log N(x_i; loc_i, scale_i) ] - sum_i [ 2 (log 2 - x_i -
-    softplus(-2 x_i)) + log abs(h_i) ].
-
-Building that distribution object is slow on a CPU (argument validation, transform
-objects; docs/benchmarks.md#figures-formerly-in-the-packages-docstrings); these
-functions do the same arithmetic in the same order without it, and draw the noise
-exactly as ``torch.distributions.Normal.rsample`` does
-(``torch.empty(shape).normal_()``), so that for the same RNG state the sample, its
-log-density and their gradients are the same (tested against ``TanhNormal`` in
-``tests/agents``).
+``a = c + h * safe_tanh(x)``, ``x ~ N(loc, scale)``, ``c = (high + low) / 2``,
+``h = (high - low) / 2``; for the same RNG state the sample, its log-density and their
+gradients equal ``TanhNormal``'s (docs/design-notes.md#agents-tanh-normal).
 """
 
 from __future__ import annotations
@@ -31,8 +20,7 @@ _LOG2 = math.log(2.0)
 
 
 def squash_constants(low: Tensor, high: Tensor) -> tuple[Tensor, Tensor, Tensor]:
-    """``(center, half_range, log|half_range|)`` of the box ``[low, high]`` (as
-    TanhNormal computes them).
+    """``(center, half_range, log|half_range|)`` of the box ``[low, high]``.
 
     Examples:
         >>> squash_constants(torch.tensor([0.0]), torch.tensor([2.0]))
@@ -97,11 +85,9 @@ def tanh_normal_rsample_and_log_prob(
     constants=None,
     generator: torch.Generator | None = None,
 ) -> tuple[Tensor, Tensor]:
-    """Reparameterised sample in ``[low, high]`` and its log-density
-    (``TanhNormal.rsample_and_log_prob``).
+    """Reparameterised sample in ``[low, high]`` and its log-density (as ``TanhNormal``'s).
 
-    Pass either ``low`` and ``high`` or precomputed ``constants=squash_constants(low,
-    high)``.
+    Pass either ``low`` and ``high`` or ``constants=squash_constants(low, high)``.
 
     Examples:
         >>> from torchrl.modules import TanhNormal
