@@ -2,7 +2,8 @@
 
 :class:`TanhNormalCollectionPolicy` runs the actor's network and draws the same action
 with :mod:`torchrl_bier.agents.tanh_normal` (no distribution object), writes only
-``"action"`` and shares the actor's parameters (docs/design-notes.md#agents-collection-policy).
+``"action"`` and shares the actor's parameters
+(docs/design-notes.md#agents-collection-policy).
 
 Examples:
     >>> import torch
@@ -43,8 +44,8 @@ _DETERMINISTIC = (
 class TanhNormalCollectionPolicy(TensorDictModuleBase):
     """Acts as ``actor`` (a :func:`~torchrl_bier.agents.sac.make_actor` policy) with less overhead.
 
-    Under ``ExplorationType.RANDOM`` it samples; under ``DETERMINISTIC``/``MODE``/``MEAN``
-    it returns the squashed mean.
+    Under ``ExplorationType.RANDOM`` it samples; under ``DETERMINISTIC``, ``MODE`` or
+    ``MEAN`` it returns the squashed mean.
 
     Args:
         actor: a ``ProbabilisticActor`` whose module writes ``"loc"`` and ``"scale"``

@@ -128,8 +128,9 @@ class FastSACLoss(FullBatchSACLoss):
     Keyword Args:
         precision (str): ``"fp32"`` (default) or ``"bf16"`` (wide matmuls in bfloat16;
             a fallback batch runs in fp32 with a one-time warning).
-        action_prior (float): ``lambda >= 0`` of the actor-loss pull toward the centre of
-            the action space (``0``: the stock actor loss; formula in the design note).
+        action_prior (float): ``lambda >= 0`` of the actor-loss pull toward the
+            centre of the action space (``0``: the stock actor loss; formula in the
+            design note).
 
     Raises:
         ValueError: a ``precision`` or ``action_prior`` not allowed, or one that needs
@@ -289,7 +290,8 @@ class FastSACLoss(FullBatchSACLoss):
 
     @staticmethod
     def _tanh_normal_bounds(dist_module) -> tuple[Tensor, Tensor] | None:
-        """``(low, high)`` when the actor's distribution is a plain TanhNormal, else None."""
+        """``(low, high)`` when the actor's distribution is a plain TanhNormal, else
+        None."""
         if dist_module.distribution_class is not TanhNormal:
             return None
         kwargs = dict(dist_module.distribution_kwargs or {})
@@ -396,8 +398,8 @@ class FastSACLoss(FullBatchSACLoss):
     def _q_views(
         self, obs_dim: int
     ) -> tuple[list[dict[str, Tensor]], list[dict[str, Tensor]]]:
-        """Per-network views of the stacked Q parameters, with and without autograd (fresh
-        each call; low precision: docs/design-notes.md#agents-fast-sac-loss)."""
+        """Per-network views of the stacked Q parameters, with and without autograd
+        (fresh each call; low precision: docs/design-notes.md#agents-fast-sac-loss)."""
         params = self.qvalue_network_params.get("module")
         if self._lowp is None:
             online = unbind_params(self._q_plan, params)

@@ -1,8 +1,9 @@
 """Multi-layer perceptrons as the paper configures them, and a batched evaluation of stacked copies.
 
 :class:`PaperMLP` is the paper's network (Chaffre et al. 2023, section III-B);
-:func:`stacked_mlp_forward` evaluates ``K`` stacked copies (TorchRL's Q-ensemble layout);
-:func:`low_precision_params` and :func:`mlp_forward` run the wide layers in bfloat16.
+:func:`stacked_mlp_forward` evaluates ``K`` stacked copies (TorchRL's Q-ensemble
+layout); :func:`low_precision_params` and :func:`mlp_forward` run the wide layers in
+bfloat16.
 See docs/design-notes.md#agents-networks.
 """
 
@@ -29,7 +30,8 @@ _ACTIVATIONS: dict[str, type[nn.Module]] = {
 
 
 def activation_class(activation: str | type[nn.Module]) -> type[nn.Module]:
-    """The activation class of a name (``leaky_relu``, ``relu``, ``tanh``, ``elu``) or a class.
+    """The activation class of a name (``leaky_relu``, ``relu``, ``tanh``, ``elu``) or
+    a class.
 
     Examples:
         >>> activation_class("leaky_relu")
@@ -154,7 +156,8 @@ class PaperMLP(nn.Sequential):
 def stacked_mlp_plan(
     mlp: nn.Sequential,
 ) -> list[tuple[str, str, Callable | None]] | None:
-    """Describe a ``Linear/LayerNorm/activation`` sequential as ``(kind, name, fn)`` steps.
+    """Describe a ``Linear/LayerNorm/activation`` sequential as ``(kind, name, fn)``
+    steps.
 
     Returns ``None`` when the module holds anything else.
 
@@ -210,7 +213,8 @@ def stacked_mlp_forward(plan, params, x: torch.Tensor) -> torch.Tensor:
 
 
 def unbind_params(plan, params) -> list[dict[str, torch.Tensor]]:
-    """Split stacked MLP parameters (leading dim ``K``) into ``K`` ``{"<layer>.<leaf>": t}`` dicts.
+    """Split stacked MLP parameters (leading dim ``K``) into ``K`` flat
+    ``{"<layer>.<leaf>": tensor}`` dicts.
 
     Examples:
         >>> net = PaperMLP(2, 1, num_cells=(3,))
@@ -247,9 +251,9 @@ def low_precision_params(
 ) -> dict[str, torch.Tensor]:
     """Flat ``{"<layer>.<leaf>": tensor}`` parameters with the wide Linear layers cast to ``dtype``.
 
-    Every Linear layer but the last, not in ``keep``, with both widths ``>= min_features``
-    is cast (differentiably); LayerNorm keeps its dtype. Stacked (leading ``K``) or single
-    parameters; ``dtype=None`` casts nothing.
+    Every Linear layer but the last, not in ``keep``, with both widths
+    ``>= min_features`` is cast (differentiably); LayerNorm keeps its dtype. Stacked
+    (leading ``K``) or single parameters; ``dtype=None`` casts nothing.
 
     Examples:
         >>> net = PaperMLP(126, 36)
@@ -280,7 +284,8 @@ def low_precision_params(
 
 
 def mlp_forward(plan, params, x: torch.Tensor) -> torch.Tensor:
-    """Evaluate one MLP described by ``plan`` with unstacked ``params`` on ``x`` ``[..., in]``.
+    """Evaluate one MLP described by ``plan`` with unstacked ``params`` on ``x``
+    ``[..., in]``.
 
     Each Linear / LayerNorm layer runs in the dtype of its parameters (``x`` is cast);
     activations in the dtype of their input.

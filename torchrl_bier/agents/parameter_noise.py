@@ -118,7 +118,7 @@ class AdaptiveParameterNoise(nn.Module):
         )
 
     def _make_copies(self, actor: nn.Module) -> None:
-        """References ``actor``; makes the gradient-free perturbed and scratch copies."""
+        """References ``actor``; makes its gradient-free perturbed and scratch copies."""
         # the unperturbed actor is referenced, not owned: it is trained (and saved) by
         # the agent
         self.__dict__["actor"] = actor

@@ -46,7 +46,8 @@ class SACAgentConfig:
     """Every SAC hyper-parameter in one place. The defaults are the paper's SAC v1.
 
     Attributes:
-        version: ``"v1"`` (V network + target V; the paper) or ``"v2"`` (Q targets, no V).
+        version: ``"v1"`` (V network + target V; the paper) or ``"v2"`` (Q targets,
+            no V).
         num_cells, layer_norm, activation: hidden widths, LayerNorm before each hidden
             activation, its name (``leaky_relu``, ``relu``, ...).
         init: weight initialisation (``he_normal`` = N(0, sqrt(2/fan_in))).
@@ -315,7 +316,8 @@ def make_actor(
     """The SAC policy: MLP -> (loc, scale) -> TanhNormal mapped to the action bounds.
 
     ``return_log_prob=True``; it samples by default, and under
-    ``ExplorationType.DETERMINISTIC`` returns ``low + (high - low) (tanh(loc) + 1) / 2``.
+    ``ExplorationType.DETERMINISTIC`` returns
+    ``low + (high - low) (tanh(loc) + 1) / 2``.
 
     Examples:
         >>> from tensordict import TensorDict
@@ -513,7 +515,7 @@ def _build_loss(actor, qvalue_networks, value_network, config, action_spec) -> S
 class SACAgent(nn.Module):
     """Actor, loss, optimisers and target updater of one SAC learner, with a one-call update step.
 
-    Build it with :func:`make_sac_agent`; ``actor`` is the policy to hand to a collector.
+    Build it with :func:`make_sac_agent`; ``actor`` is the policy for a collector.
 
     Examples:
         >>> from tensordict import TensorDict
@@ -766,7 +768,8 @@ def make_sac_agent(
         config: hyper-parameters (default: the paper's SAC v1).
         device: where the networks live.
         observation_key: the observation entry the networks read.
-        seed: seeds the batch-shuffling generator (network init uses torch's global RNG).
+        seed: seeds the batch-shuffling generator (network init uses torch's global
+            RNG).
 
     Raises:
         TypeError, ValueError: an argument of the wrong type or out of range (named).

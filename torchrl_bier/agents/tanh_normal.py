@@ -85,7 +85,7 @@ def tanh_normal_rsample_and_log_prob(
     constants=None,
     generator: torch.Generator | None = None,
 ) -> tuple[Tensor, Tensor]:
-    """Reparameterised sample in ``[low, high]`` and its log-density (as ``TanhNormal``'s).
+    """Reparameterised sample in ``[low, high]`` and its log-density (as TanhNormal's).
 
     Pass either ``low`` and ``high`` or ``constants=squash_constants(low, high)``.
 

@@ -212,7 +212,7 @@ def load_checkpoint(path: str) -> dict[str, Any]:
 
 
 def _safe_load(path: str) -> Any:
-    """``torch.load(weights_only=True)``; a refusal or a failure is a ``CheckpointError``."""
+    """``torch.load(weights_only=True)``; a refusal or failure is a CheckpointError."""
     try:
         return torch.load(path, map_location="cpu", weights_only=True)
     except Exception as err:

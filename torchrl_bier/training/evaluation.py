@@ -272,7 +272,8 @@ def _terminal_cells(r: dict[str, Any]) -> tuple[str, ...]:
 
 
 def _terminal_widths(head, body, width: int, gap: int) -> list[int]:
-    """Column widths that fit ``width``: the free-text columns cut, the controller's first."""
+    """Column widths within ``width``: the free-text columns cut, the controller's
+    first."""
     widths = [max([len(h)] + [len(b[i]) for b in body]) for i, h in enumerate(head)]
     spare = width - (sum(widths) + gap * (len(widths) - 1))
     if spare < 0:

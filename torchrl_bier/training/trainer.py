@@ -169,7 +169,7 @@ class Trainer:
         self.commit_at_start = self.commit
 
     def _resume(self) -> None:
-        """Loads the run's checkpoint (refusing learner changes) and records the resume."""
+        """Loads the checkpoint (refusing learner changes) and records the resume."""
         state = load_checkpoint(self.checkpoint_path)
         changed = check_resumable(state["config"], self.config)
         self._load(state)
