@@ -1,13 +1,8 @@
 """``FastSACLoss``: TorchRL's ``SACLoss``, same losses and gradients, with shared work.
 
-For ``reduction="mean"`` and a TD(0) value estimator, :class:`FastSACLoss` computes the
-stock loss terms with one actor forward per observation, the Q ensemble net by net on
-views of the stacked parameters, and plain tensors instead of TensorDicts; any other
-configuration or batch falls back to the stock ``SACLoss.forward``, so the class is
-always safe to use. ``precision="bf16"`` runs its wide matmuls in bfloat16 with fp32
-master weights. :class:`FullBatchSACLoss` (its base) adds ``full_batch_critics``: every
-SAC v1 Q network regresses on the whole mini-batch (the paper's Eq. (13)) instead of
-TorchRL's split of the batch. Details and the tests that pin the equivalence:
+Any configuration or batch outside its fast path falls back to the stock
+``SACLoss.forward``. :class:`FullBatchSACLoss` (its base) adds ``full_batch_critics``
+(the paper's Eq. (13)). Details and the tests that pin the equivalence:
 docs/design-notes.md#agents-fast-sac-loss.
 """
 
@@ -113,7 +108,8 @@ class FullBatchSACLoss(SACLoss):
             tensordict.select(*self.qvalue_network.in_keys, strict=False),
             self.qvalue_network_params,
         )
-        pred_val = td_q.get(self.tensor_keys.state_action_value).squeeze(-1)  # [K, *B]
+        # [K, *B]
+        pred_val = td_q.get(self.tensor_keys.state_action_value).squeeze(-1)
         loss_value = distance_loss(
             pred_val, target_value.expand_as(pred_val), loss_function=self.loss_function
         ).mean(0)
@@ -130,18 +126,16 @@ class FastSACLoss(FullBatchSACLoss):
     Accepts ``full_batch_critics`` as :class:`FullBatchSACLoss` does.
 
     Keyword Args:
-        precision (str): ``"fp32"`` (default) or ``"bf16"``: bfloat16 wide matmuls in
-            the fast path on casts of the fp32 parameters; LayerNorm, last layers,
-            log-densities, targets and losses stay fp32. ``"bf16"`` without the fast
-            path raises ``ValueError``; a batch that falls back to the stock forward
-            runs in fp32 with a one-time warning
-            (docs/design-notes.md#agents-fast-sac-loss).
-        action_prior (float): ``lambda >= 0``: the actor loss gains ``lambda x
-            mean|Q(s, a_pi)| x mean(tanh(mu)^2)`` (the Q scale detached, as TD3+BC
-            normalises its behaviour term; ``mu`` the pre-squash mean), a pull toward the
-            centre of the action space. ``0`` (default): the stock actor loss. A batch
-            that would take the stock forward raises ``ValueError`` instead of losing
-            the term.
+        precision (str): ``"fp32"`` (default) or ``"bf16"`` (wide matmuls in bfloat16;
+            a fallback batch runs in fp32 with a one-time warning).
+        action_prior (float): ``lambda >= 0`` of the actor-loss pull toward the
+            centre of the action space (``0``: the stock actor loss; formula in the
+            design note).
+
+    Raises:
+        ValueError: a ``precision`` or ``action_prior`` not allowed, or one that needs
+            the fast path where it is unavailable (also for a fallback batch with an
+            action prior).
 
     Examples:
         >>> import torch
@@ -204,11 +198,20 @@ class FastSACLoss(FullBatchSACLoss):
             self.__dict__["_actor_mlp"] = net[0]
             self.__dict__["_actor_extractor"] = net[1]
 
-    # ------------------------------------------------------------------ structure
-    # checks
+    # ------------------------------------------------------- structure checks
     def _plan_fast_path(self) -> str | None:
         """Check the structure the fast path needs and record its plans (the Q, V and actor
         plans, keys and bounds); return why it cannot run (``None`` when it can)."""
+        mods = list(getattr(self.actor_network, "module", []))
+        return (
+            self._options_reason()
+            or self._actor_reason(mods)
+            or self._plan_q()
+            or self._plan_value()
+            or self._plan_actor(mods)
+        )
+
+    def _options_reason(self) -> str | None:
         if self.delay_actor:
             return "delay_actor=True"
         if self.reduction != "mean":
@@ -218,8 +221,9 @@ class FastSACLoss(FullBatchSACLoss):
             and len(self.tensor_keys.action) > 1
         ):
             return "nested action key"
-        actor = self.actor_network
-        mods = list(getattr(actor, "module", []))
+        return None
+
+    def _actor_reason(self, mods: list) -> str | None:
         if (
             len(mods) != 2
             or not isinstance(mods[0], TensorDictModule)
@@ -231,6 +235,9 @@ class FastSACLoss(FullBatchSACLoss):
         own = {id(p) for p in mods[0].module.parameters()}
         if {id(p) for p in self.actor_network_params.values(True, True)} != own:
             return "actor parameters are not the module's own"
+        return None
+
+    def _plan_q(self) -> str | None:
         q = _mlp_of(self.qvalue_network)
         if q is None or list(self.qvalue_network.out_keys) != [
             self.tensor_keys.state_action_value
@@ -245,16 +252,24 @@ class FastSACLoss(FullBatchSACLoss):
         if self._q_plan[0][0] != "linear" or linears[-1].out_features != 1:
             return "qvalue MLP must start with a Linear and end with one output"
         self._q_in_keys = list(self.qvalue_network.in_keys)
-        if self._version == 1:
-            v = _mlp_of(self.value_network)
-            if v is None or len(self.value_network.in_keys) != 1:
-                return "value network is not a TensorDictModule(MLP) of one input"
-            self._v_plan = v[0]
-            own_v = {id(p) for p in self.value_network.module.parameters()}
-            if {id(p) for p in self.value_network_params.values(True, True)} != own_v:
-                return "value parameters are not the module's own"
-            if list(self.value_network.out_keys) != [self.tensor_keys.value]:
-                return "value network out_keys"
+        return None
+
+    def _plan_value(self) -> str | None:
+        if self._version != 1:
+            return None
+        v = _mlp_of(self.value_network)
+        if v is None or len(self.value_network.in_keys) != 1:
+            return "value network is not a TensorDictModule(MLP) of one input"
+        self._v_plan = v[0]
+        own_v = {id(p) for p in self.value_network.module.parameters()}
+        if {id(p) for p in self.value_network_params.values(True, True)} != own_v:
+            return "value parameters are not the module's own"
+        if list(self.value_network.out_keys) != [self.tensor_keys.value]:
+            return "value network out_keys"
+        return None
+
+    def _plan_actor(self, mods: list) -> str | None:
+        """Records the actor's plan; checks its keys against the critics'."""
         self._actor_in_key = mods[0].in_keys[0]
         # stored outside _modules so that state_dict / parameters() are exactly the
         # stock loss's
@@ -275,9 +290,8 @@ class FastSACLoss(FullBatchSACLoss):
 
     @staticmethod
     def _tanh_normal_bounds(dist_module) -> tuple[Tensor, Tensor] | None:
-        """``(low, high)`` when the actor's distribution is a plain TanhNormal (then it
-        is sampled without building the distribution object), else ``None`` (the
-        distribution module is used)."""
+        """``(low, high)`` when the actor's distribution is a plain TanhNormal, else
+        None."""
         if dist_module.distribution_class is not TanhNormal:
             return None
         kwargs = dict(dist_module.distribution_kwargs or {})
@@ -287,7 +301,8 @@ class FastSACLoss(FullBatchSACLoss):
             return None
         low = torch.as_tensor(kwargs.pop("low", -1.0), dtype=torch.get_default_dtype())
         high = torch.as_tensor(kwargs.pop("high", 1.0), dtype=torch.get_default_dtype())
-        kwargs.pop("upscale", None)  # only used with tanh_loc=True
+        # only used with tanh_loc=True
+        kwargs.pop("upscale", None)
         if kwargs or not bool((high > low).all()):
             return None
         return low, high
@@ -384,15 +399,7 @@ class FastSACLoss(FullBatchSACLoss):
         self, obs_dim: int
     ) -> tuple[list[dict[str, Tensor]], list[dict[str, Tensor]]]:
         """Per-network views of the stacked Q parameters, with and without autograd
-        (fresh each call: views of a multi-output ``unbind`` cannot survive the
-        optimiser's in-place updates).
-
-        In low precision the first layer stays fp32 except its observation columns, cast
-        to a separate ``"<first>.obs_weight"`` entry when ``obs_dim`` is wide enough:
-        the observation projection then runs in bf16 and ``P + a @ W_act^T`` (fp32
-        action columns) comes out in fp32, ready for LayerNorm, without a cast of the
-        hidden activations.
-        """
+        (fresh each call; low precision: docs/design-notes.md#agents-fast-sac-loss)."""
         params = self.qvalue_network_params.get("module")
         if self._lowp is None:
             online = unbind_params(self._q_plan, params)
@@ -424,11 +431,9 @@ class FastSACLoss(FullBatchSACLoss):
     def _q_from_projection(
         self, per_net_params, projections, action: Tensor, *, with_bias: bool = False
     ) -> Tensor:
-        """Q ensemble from precomputed observation projections ``P = obs @ W_obs^T`` -> ``[K, B]``.
+        """Q ensemble from observation projections ``P = obs @ W_obs^T`` -> ``[K, B]``.
 
-        ``h = (P + b) + a @ W_act^T`` as one ``addmm`` when ``with_bias`` (``P`` already
-        holds ``b``), else ``h = P + (a @ W_act^T + b)``. The action columns are fp32 in
-        every precision (a bf16 ``P`` is promoted by the addition).
+        ``with_bias``: ``P`` already holds the first layer's bias (design note).
         """
         name = self._q_plan[0][1]
         out = []
