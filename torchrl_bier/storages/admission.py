@@ -30,7 +30,7 @@ from __future__ import annotations
 
 import dataclasses
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 import torch
@@ -209,6 +209,150 @@ def stream_trajectory_keys(
     )
 
 
+class _Groups(NamedTuple):
+    """The rows of a batch grouped by trajectory key (stable sort ``perm``)."""
+
+    perm: np.ndarray
+    arange: np.ndarray
+    first: np.ndarray
+    last: np.ndarray
+    group_start: np.ndarray
+    pos: np.ndarray
+    group: np.ndarray
+    uniq: np.ndarray
+
+
+def _group_by_key(tid: np.ndarray) -> _Groups:
+    """Groups the rows by key: per sorted row its group, the group's first row and its position."""
+    n = tid.shape[0]
+    if n < 2 or bool((tid[1:] >= tid[:-1]).all()):
+        # a single stream: rows already grouped by trajectory
+        perm = np.arange(n)
+    else:
+        perm = np.argsort(tid, kind="stable")
+    sorted_ids = tid[perm]
+    first = np.ones(n, dtype=bool)
+    first[1:] = sorted_ids[1:] != sorted_ids[:-1]
+    last = np.ones(n, dtype=bool)
+    last[:-1] = first[1:]
+    arange = np.arange(n)
+    group_start = np.maximum.accumulate(np.where(first, arange, 0))
+    pos = arange - group_start
+    group = np.cumsum(first) - 1
+    return _Groups(
+        perm, arange, first, last, group_start, pos, group, sorted_ids[first]
+    )
+
+
+class _Prior(NamedTuple):
+    """Each group's row of the table before the batch (``found``: it has one)."""
+
+    loc: np.ndarray
+    found: np.ndarray
+    count: np.ndarray
+    number: np.ndarray
+    slot: np.ndarray
+
+
+def _table_lookup(table: dict[str, torch.Tensor], uniq: np.ndarray) -> _Prior:
+    """The open trajectories of ``table`` that the keys ``uniq`` continue."""
+    kid = table["key"].numpy()
+    m, g = kid.shape[0], uniq.shape[0]
+    if not m:
+        return _Prior(
+            np.zeros(g, dtype=np.int64),
+            np.zeros(g, dtype=bool),
+            np.zeros(g, dtype=np.int64),
+            np.full(g, -1, dtype=np.int64),
+            np.full(g, -1, dtype=np.int64),
+        )
+    loc = np.minimum(np.searchsorted(kid, uniq), m - 1)
+    found = kid[loc] == uniq
+    return _Prior(
+        loc,
+        found,
+        np.where(found, table["count"].numpy()[loc], 0),
+        np.where(found, table["number"].numpy()[loc], -1),
+        np.where(found, table["last_slot"].numpy()[loc], -1),
+    )
+
+
+def _number_groups(
+    groups: _Groups, prior: _Prior, next_number: int
+) -> tuple[np.ndarray, int]:
+    """Each group's trajectory number: the table's, else a new one (first-row order)."""
+    new = ~prior.found
+    first_time = groups.perm[groups.first]
+    new_order = np.argsort(first_time[new], kind="stable")
+    numbers_g = prior.number.copy()
+    new_idx = np.flatnonzero(new)[new_order]
+    numbers_g[new_idx] = next_number + np.arange(new_idx.shape[0])
+    return numbers_g, next_number + int(new_idx.shape[0])
+
+
+def _row_slots(keep: np.ndarray, cursor: int, capacity: int) -> np.ndarray:
+    """Ring slot of every row (``-1``: not kept, or older than the newest ``capacity``)."""
+    k = int(keep.sum())
+    slot_of_kept = (cursor + np.arange(k)) % capacity
+    slot_of_kept[: max(0, k - capacity)] = -1
+    row_slot = np.full(keep.shape[0], -1, dtype=np.int64)
+    row_slot[keep] = slot_of_kept
+    return row_slot
+
+
+def _kept_links(
+    groups: _Groups,
+    keep_sorted: np.ndarray,
+    keep: np.ndarray,
+    row_slot: np.ndarray,
+    prior: _Prior,
+    numbers_g: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``(numbers, links, last_kept)``: the kept rows' numbers and predecessor slots (the
+    previous kept row of the trajectory, in the batch or in the table), and per sorted row
+    the newest kept sorted position up to it."""
+    perm, n = groups.perm, groups.perm.shape[0]
+    last_kept = np.maximum.accumulate(np.where(keep_sorted, groups.arange, -1))
+    before = np.concatenate(([-1], last_kept[:-1]))
+    in_batch = before >= groups.group_start
+    prev_slot_sorted = np.where(
+        in_batch, row_slot[perm[np.maximum(before, 0)]], prior.slot[groups.group]
+    )
+    links = np.empty(n, dtype=np.int64)
+    links[perm] = prev_slot_sorted
+    numbers_row = np.empty(n, dtype=np.int64)
+    numbers_row[perm] = numbers_g[groups.group]
+    return numbers_row[keep], links[keep], last_kept
+
+
+def _table_after(
+    table: dict[str, torch.Tensor],
+    groups: _Groups,
+    prior: _Prior,
+    columns: dict[str, np.ndarray],
+    ends: np.ndarray,
+) -> dict[str, torch.Tensor]:
+    """The open trajectories after the batch: the table's untouched rows and the batch's
+    groups whose last row did not end, sorted by key."""
+    stay = ~ends[groups.perm][groups.last]
+    m = table["key"].shape[0]
+    if m:
+        old = np.ones(m, dtype=bool)
+        old[prior.loc[prior.found]] = False
+        merged = {
+            name: np.concatenate((table[name].numpy()[old], column[stay]))
+            for name, column in columns.items()
+        }
+        order = np.argsort(merged["key"], kind="stable")
+        merged = {name: value[order] for name, value in merged.items()}
+    else:
+        merged = {name: column[stay] for name, column in columns.items()}
+    return {
+        name: torch.from_numpy(np.ascontiguousarray(value, dtype=np.int64))
+        for name, value in merged.items()
+    }
+
+
 def stride_keep_with_links(
     keys: torch.Tensor,
     ends: torch.Tensor,
@@ -222,11 +366,9 @@ def stride_keep_with_links(
 ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, dict[str, torch.Tensor], int]:
     """B1's stride rule, with the trajectory number and the predecessor of every kept row.
 
-    B1 keeps a trajectory's rows at positions ``0, stride, 2 stride, ...`` from its
-    first row and numbers each trajectory (first appearance order, never reused;
-    docs/design-notes.md#storages-admission). Kept rows take the slots ``(cursor + j) %
-    capacity`` in time order (the newest ``capacity`` are stored) and link to the slot
-    of their trajectory's previous stored row (``-1``: none).
+    Kept rows take the ring slots ``(cursor + j) % capacity`` in time order and link to
+    the slot of their trajectory's previous stored row (``-1``: none); see
+    docs/design-notes.md#storages-admission.
 
     Args:
         keys: ``[n]`` int64 trajectory key of each row, rows in time order.
@@ -252,113 +394,34 @@ def stride_keep_with_links(
         >>> keep.tolist(), numbers.tolist(), links.tolist(), table["last_slot"].tolist(), nxt
         ([True, True, False, False, True], [0, 1, 0], [-1, -1, 0], [2, 1], 2)
     """
-    tid = keys.numpy()
-    n = tid.shape[0]
-    if n < 2 or bool((tid[1:] >= tid[:-1]).all()):
-        perm = np.arange(n)  # a single stream: rows already grouped by trajectory
-    else:
-        perm = np.argsort(tid, kind="stable")
-    sorted_ids = tid[perm]
-    first = np.ones(n, dtype=bool)
-    first[1:] = sorted_ids[1:] != sorted_ids[:-1]
-    last = np.ones(n, dtype=bool)
-    last[:-1] = first[1:]
-    arange = np.arange(n)
-    group_start = np.maximum.accumulate(np.where(first, arange, 0))
-    pos = arange - group_start
-    group = np.cumsum(first) - 1
-    uniq = sorted_ids[first]
-    g = uniq.shape[0]
-    kid = table["key"].numpy()
-    m = kid.shape[0]
-    if m:
-        loc = np.minimum(np.searchsorted(kid, uniq), m - 1)
-        found = kid[loc] == uniq
-        prior_count = np.where(found, table["count"].numpy()[loc], 0)
-        prior_number = np.where(found, table["number"].numpy()[loc], -1)
-        prior_slot = np.where(found, table["last_slot"].numpy()[loc], -1)
-    else:
-        loc = np.zeros(g, dtype=np.int64)
-        found = np.zeros(g, dtype=bool)
-        prior_count = np.zeros(g, dtype=np.int64)
-        prior_number = np.full(g, -1, dtype=np.int64)
-        prior_slot = np.full(g, -1, dtype=np.int64)
-    # new trajectories are numbered in the order of their first row
-    new = ~found
-    first_time = perm[first]
-    new_order = np.argsort(first_time[new], kind="stable")
-    numbers_g = prior_number.copy()
-    new_idx = np.flatnonzero(new)[new_order]
-    numbers_g[new_idx] = next_number + np.arange(new_idx.shape[0])
-    next_number += int(new_idx.shape[0])
-
-    keep_sorted = (prior_count[group] + pos) % stride == 0
+    groups = _group_by_key(keys.numpy())
+    prior = _table_lookup(table, groups.uniq)
+    numbers_g, next_number = _number_groups(groups, prior, next_number)
+    keep_sorted = (prior.count[groups.group] + groups.pos) % stride == 0
     if store is not None:
-        keep_sorted &= store.numpy()[perm]
-    keep = np.empty(n, dtype=bool)
-    keep[perm] = keep_sorted
-    # slots of the kept rows (time order); the oldest ones do not survive when k >
-    # capacity
-    k = int(keep.sum())
-    slot_of_kept = (cursor + np.arange(k)) % capacity
-    slot_of_kept[: max(0, k - capacity)] = -1
-    row_slot = np.full(n, -1, dtype=np.int64)
-    row_slot[keep] = slot_of_kept
-    # predecessor: the previous kept row of the same trajectory, in the batch or in the
-    # table
-    kept_pos = np.where(keep_sorted, arange, -1)
-    last_kept = np.maximum.accumulate(kept_pos)  # newest kept sorted position <= i
-    before = np.concatenate(([-1], last_kept[:-1]))
-    in_batch = before >= group_start
-    prev_slot_sorted = np.where(
-        in_batch, row_slot[perm[np.maximum(before, 0)]], prior_slot[group]
+        keep_sorted &= store.numpy()[groups.perm]
+    keep = np.empty(keep_sorted.shape[0], dtype=bool)
+    keep[groups.perm] = keep_sorted
+    row_slot = _row_slots(keep, cursor, capacity)
+    numbers, links, last_kept = _kept_links(
+        groups, keep_sorted, keep, row_slot, prior, numbers_g
     )
-    links = np.empty(n, dtype=np.int64)
-    links[perm] = prev_slot_sorted
-    links = links[keep]
-    numbers_row = np.empty(n, dtype=np.int64)
-    numbers_row[perm] = numbers_g[group]
-    numbers = numbers_row[keep]
-    # the table after the batch
-    sizes = pos[last] + 1
-    new_counts = (prior_count + sizes) % stride
-    newest_kept = last_kept[
-        last
-    ]  # per group: newest kept sorted position (may be another group's)
-    has_kept = newest_kept >= group_start[last]
-    new_slots = np.where(
-        has_kept, row_slot[perm[np.maximum(newest_kept, 0)]], prior_slot
-    )
-    end = ends.numpy()[perm][last]
-    stay = ~end
-    if m:
-        old = np.ones(m, dtype=bool)
-        old[loc[found]] = False
-        parts = {
-            "key": (kid[old], uniq[stay]),
-            "number": (table["number"].numpy()[old], numbers_g[stay]),
-            "count": (table["count"].numpy()[old], new_counts[stay]),
-            "last_slot": (table["last_slot"].numpy()[old], new_slots[stay]),
-        }
-        merged = {name: np.concatenate(pair) for name, pair in parts.items()}
-        order = np.argsort(merged["key"], kind="stable")
-        merged = {name: value[order] for name, value in merged.items()}
-    else:
-        merged = {
-            "key": uniq[stay],
-            "number": numbers_g[stay],
-            "count": new_counts[stay],
-            "last_slot": new_slots[stay],
-        }
-    new_table = {
-        name: torch.from_numpy(np.ascontiguousarray(value, dtype=np.int64))
-        for name, value in merged.items()
+    # per group: the newest kept sorted position (may be another group's: then none)
+    newest_kept = last_kept[groups.last]
+    has_kept = newest_kept >= groups.group_start[groups.last]
+    columns = {
+        "key": groups.uniq,
+        "number": numbers_g,
+        "count": (prior.count + groups.pos[groups.last] + 1) % stride,
+        "last_slot": np.where(
+            has_kept, row_slot[groups.perm[np.maximum(newest_kept, 0)]], prior.slot
+        ),
     }
     return (
         torch.from_numpy(keep),
         torch.from_numpy(np.ascontiguousarray(numbers)),
         torch.from_numpy(np.ascontiguousarray(links)),
-        new_table,
+        _table_after(table, groups, prior, columns, ends.numpy()),
         next_number,
     )
 
@@ -425,9 +488,8 @@ def running_mean_admission(
     sums = np.empty(n + 1, dtype=np.float64)
     sums[0] = window_sum
     np.subtract(r, out, out=sums[1:])
-    np.cumsum(
-        sums, out=sums
-    )  # sequential: the same additions however the stream is cut
+    # sequential: the same additions however the stream is cut
+    np.cumsum(sums, out=sums)
     before = sums[:-1]
     if seen >= window:  # steady state: every mean is over a full window
         admit = r * float(window) >= before - rtol * np.abs(before)
