@@ -71,9 +71,8 @@ def sample_ages_exponential(
     scale = half_life / math.log(2.0)
     u = torch.rand(num, generator=generator, dtype=torch.float64)
     mass = -math.expm1(-n / scale)  # P(continuous age < n)
-    ages = (
-        u.mul_(-mass).log1p_().mul_(-scale).to(torch.long)
-    )  # floor: the values are >= 0
+    # floor: the values are >= 0
+    ages = u.mul_(-mass).log1p_().mul_(-scale).to(torch.long)
     return ages.clamp_(max=n - 1)
 
 
@@ -105,6 +104,35 @@ def sample_ages_slices(
     return ages.reshape(-1)[:num]
 
 
+def _walk_runs(
+    ages: np.ndarray,
+    *,
+    newest: int,
+    n: int,
+    capacity: int,
+    nums: np.ndarray,
+    prev: np.ndarray,
+    length: int,
+) -> tuple[np.ndarray, np.ndarray]:
+    """``(slots, mask)``, both ``[count, length]`` oldest first: the links walked back from
+    the rows of ``ages``, and which steps of each walk belong to its run."""
+    count = ages.shape[0]
+    # walk the links first (one gather per step; a -1 link gathers the last slot, which
+    # the checks below reject), then check every step at once
+    walk = np.empty((length, count), dtype=np.int64)
+    walk[0] = (newest - ages) % capacity
+    for step in range(1, length):
+        walk[step] = prev[walk[step - 1]]
+    # a -1 link gives an age >= n or <= the last one's
+    age = (newest - walk) % capacity
+    ok = (walk >= 0) & (age < n) & (nums[walk] == nums[walk[0]])
+    # an overwritten slot holds a younger row
+    ok[1:] &= age[1:] > age[:-1]
+    ok[0] = True
+    mask = np.logical_and.accumulate(ok, axis=0)[::-1].T
+    return walk[::-1].T, mask
+
+
 def sample_trajectory_runs(
     num: int,
     *,
@@ -119,11 +147,9 @@ def sample_trajectory_runs(
 ) -> tuple[torch.Tensor, torch.Tensor]:
     """``num`` slots made of runs of successive stored rows of one trajectory each.
 
-    A run is drawn from its newest row (``sample_ages`` gives its age; 0 is the ring's
-    newest row) and holds that row and up to ``length - 1`` stored rows before it in
-    the same trajectory, followed through ``previous``. A run stops early at its
-    trajectory's first stored row, an unwritten row or one since overwritten; further
-    runs fill the batch and the last is cut: ``num`` slots, oldest first in a run.
+    A run ends at a row of age ``sample_ages`` gives and holds up to ``length - 1``
+    earlier rows of its trajectory, followed through ``previous``; further runs fill the
+    batch and the last is cut (docs/design-notes.md#samplers-recency).
 
     Args:
         num: slots to draw. length: the longest run.
@@ -135,7 +161,11 @@ def sample_trajectory_runs(
         generator: unused (the ages carry the randomness); kept for symmetry.
 
     Returns:
-        ``(slots, runs)``: ``[num]`` slots and run ids (0, 1, ... in drawing order).
+        ``(slots, runs)``: ``[num]`` slots (oldest first in a run) and run ids (0, 1,
+        ... in drawing order).
+
+    Raises:
+        ValueError: ``length < 1``.
 
     Examples:
         >>> import torch
@@ -150,31 +180,21 @@ def sample_trajectory_runs(
     del generator
     if length < 1:
         raise ValueError(f"length must be an integer >= 1, got {length!r}.")
-    # the walk is a few small gathers per step: NumPy's per-call cost is lower than
-    # torch's
+    # a few small gathers per step: NumPy's per-call cost is lower than torch's
     nums, prev = numbers.numpy(), previous.numpy()
-    newest = cursor - 1
     slots_out, runs_out = [], []
     got, run_base = 0, 0
     while got < num:
         count = -(-(num - got) // length)
-        ages = sample_ages(count).numpy()
-        # walk the links first (one gather per step; a -1 link gathers the last slot,
-        # which the checks below reject), then check every step at once
-        walk = np.empty((length, count), dtype=np.int64)
-        walk[0] = (newest - ages) % capacity
-        for step in range(1, length):
-            walk[step] = prev[walk[step - 1]]
-        age = (
-            newest - walk
-        ) % capacity  # a -1 link gives an age >= n or <= the last one's
-        ok = (walk >= 0) & (age < n) & (nums[walk] == nums[walk[0]])
-        ok[1:] &= age[1:] > age[:-1]  # an overwritten slot holds a younger row
-        ok[0] = True
-        mask = np.logical_and.accumulate(ok, axis=0)[
-            ::-1
-        ].T  # [count, length], oldest first
-        slots = walk[::-1].T
+        slots, mask = _walk_runs(
+            sample_ages(count).numpy(),
+            newest=cursor - 1,
+            n=n,
+            capacity=capacity,
+            nums=nums,
+            prev=prev,
+            length=length,
+        )
         run_ids = np.broadcast_to((np.arange(count) + run_base)[:, None], slots.shape)
         slots, run_ids = slots[mask], run_ids[mask]
         take = min(num - got, slots.shape[0])
@@ -184,6 +204,7 @@ def sample_trajectory_runs(
         run_base += count
     slots = slots_out[0] if len(slots_out) == 1 else np.concatenate(slots_out)
     runs = runs_out[0] if len(runs_out) == 1 else np.concatenate(runs_out)
-    return torch.from_numpy(
-        np.ascontiguousarray(slots, dtype=np.int64)
-    ), torch.from_numpy(np.ascontiguousarray(runs, dtype=np.int64))
+    return (
+        torch.from_numpy(np.ascontiguousarray(slots, dtype=np.int64)),
+        torch.from_numpy(np.ascontiguousarray(runs, dtype=np.int64)),
+    )
