@@ -300,6 +300,18 @@ def _row_slots(keep: np.ndarray, cursor: int, capacity: int) -> np.ndarray:
     return row_slot
 
 
+def _stride_keep(
+    groups: _Groups, prior: _Prior, stride: int, store: torch.Tensor | None
+) -> tuple[np.ndarray, np.ndarray]:
+    """The keep mask, sorted by group and in time order: positions ``0, stride, ...``."""
+    keep_sorted = (prior.count[groups.group] + groups.pos) % stride == 0
+    if store is not None:
+        keep_sorted &= store.numpy()[groups.perm]
+    keep = np.empty(keep_sorted.shape[0], dtype=bool)
+    keep[groups.perm] = keep_sorted
+    return keep_sorted, keep
+
+
 def _kept_links(
     groups: _Groups,
     keep_sorted: np.ndarray,
@@ -307,7 +319,7 @@ def _kept_links(
     row_slot: np.ndarray,
     prior: _Prior,
     numbers_g: np.ndarray,
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+) -> tuple[torch.Tensor, torch.Tensor, np.ndarray]:
     """``(numbers, links, last_kept)``: the kept rows' numbers and predecessor slots (the
     previous kept row of the trajectory, in the batch or in the table), and per sorted row
     the newest kept sorted position up to it."""
@@ -322,7 +334,34 @@ def _kept_links(
     links[perm] = prev_slot_sorted
     numbers_row = np.empty(n, dtype=np.int64)
     numbers_row[perm] = numbers_g[groups.group]
-    return numbers_row[keep], links[keep], last_kept
+    return (
+        torch.from_numpy(np.ascontiguousarray(numbers_row[keep])),
+        torch.from_numpy(np.ascontiguousarray(links[keep])),
+        last_kept,
+    )
+
+
+def _group_columns(
+    groups: _Groups,
+    prior: _Prior,
+    numbers_g: np.ndarray,
+    row_slot: np.ndarray,
+    last_kept: np.ndarray,
+    stride: int,
+) -> dict[str, np.ndarray]:
+    """The table's columns for every group of the batch, after the batch."""
+    last = groups.last
+    # per group: the newest kept sorted position (may be another group's: then none)
+    newest_kept = last_kept[last]
+    has_kept = newest_kept >= groups.group_start[last]
+    return {
+        "key": groups.uniq,
+        "number": numbers_g,
+        "count": (prior.count + groups.pos[last] + 1) % stride,
+        "last_slot": np.where(
+            has_kept, row_slot[groups.perm[np.maximum(newest_kept, 0)]], prior.slot
+        ),
+    }
 
 
 def _table_after(
@@ -364,30 +403,26 @@ def stride_keep_with_links(
     capacity: int,
     store: torch.Tensor | None = None,
 ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, dict[str, torch.Tensor], int]:
-    """B1's stride rule, with the trajectory number and the predecessor of every kept row.
-
-    Kept rows take the ring slots ``(cursor + j) % capacity`` in time order and link to
-    the slot of their trajectory's previous stored row (``-1``: none); see
-    docs/design-notes.md#storages-admission.
+    """B1's stride rule, with the trajectory number and the predecessor of every kept row
+    (docs/design-notes.md#storages-admission).
 
     Args:
-        keys: ``[n]`` int64 trajectory key of each row, rows in time order.
-        ends: ``[n]`` bool, ``True`` when the row is the last of its trajectory.
+        keys, ends: ``[n]`` int64 trajectory key of each row (rows in time order) and
+            ``[n]`` bool, ``True`` when the row is the last of its trajectory.
         table: open trajectories before the batch, sorted by ``"key"``: ``[m]`` int64
             ``"key"``, ``"number"``, ``"count"`` (rows seen, modulo ``stride``),
             ``"last_slot"`` (slot of its newest stored row, ``-1``: none).
         stride, next_number: keep one row in ``stride``; the next unused number.
-        cursor, capacity: the ring slot of the batch's first kept row; the ring's size.
+        cursor, capacity: kept rows take the ring slots ``(cursor + j) % capacity``.
         store: optional ``[n]`` bool; ``False`` rows count for the stride phase only.
 
     Returns:
         ``(keep, numbers, links, table, next_number)``: the ``[n]`` keep mask; the
-        ``[k]`` numbers and predecessor slots of the kept rows; the updated table
-        (ended trajectories leave it); the next unused number.
+        ``[k]`` numbers and predecessor slots (``-1``: none) of the kept rows; the
+        updated table (ended trajectories leave it); the next unused number.
 
     Examples:
         >>> import torch
-        >>> from torchrl_bier.storages.admission import empty_trajectory_table
         >>> keep, numbers, links, table, nxt = stride_keep_with_links(
         ...     torch.tensor([7, 8, 7, 8, 7]), torch.zeros(5, dtype=torch.bool),
         ...     empty_trajectory_table(), stride=2, next_number=0, cursor=0, capacity=10)
@@ -397,33 +432,14 @@ def stride_keep_with_links(
     groups = _group_by_key(keys.numpy())
     prior = _table_lookup(table, groups.uniq)
     numbers_g, next_number = _number_groups(groups, prior, next_number)
-    keep_sorted = (prior.count[groups.group] + groups.pos) % stride == 0
-    if store is not None:
-        keep_sorted &= store.numpy()[groups.perm]
-    keep = np.empty(keep_sorted.shape[0], dtype=bool)
-    keep[groups.perm] = keep_sorted
+    keep_sorted, keep = _stride_keep(groups, prior, stride, store)
     row_slot = _row_slots(keep, cursor, capacity)
     numbers, links, last_kept = _kept_links(
         groups, keep_sorted, keep, row_slot, prior, numbers_g
     )
-    # per group: the newest kept sorted position (may be another group's: then none)
-    newest_kept = last_kept[groups.last]
-    has_kept = newest_kept >= groups.group_start[groups.last]
-    columns = {
-        "key": groups.uniq,
-        "number": numbers_g,
-        "count": (prior.count + groups.pos[groups.last] + 1) % stride,
-        "last_slot": np.where(
-            has_kept, row_slot[groups.perm[np.maximum(newest_kept, 0)]], prior.slot
-        ),
-    }
-    return (
-        torch.from_numpy(keep),
-        torch.from_numpy(np.ascontiguousarray(numbers)),
-        torch.from_numpy(np.ascontiguousarray(links)),
-        _table_after(table, groups, prior, columns, ends.numpy()),
-        next_number,
-    )
+    columns = _group_columns(groups, prior, numbers_g, row_slot, last_kept, stride)
+    table = _table_after(table, groups, prior, columns, ends.numpy())
+    return torch.from_numpy(keep), numbers, links, table, next_number
 
 
 def outgoing_rewards(

@@ -102,6 +102,21 @@ def _row_flags(data: TensorDictBase, key, shape: torch.Size) -> torch.Tensor:
     return value.reshape(shape).to(device="cpu", dtype=torch.bool)
 
 
+def _collector_keys(traj_ids: torch.Tensor, shape: torch.Size) -> torch.Tensor:
+    """A collector's ``("collector", "traj_ids")`` as ``shape`` int64 trajectory keys."""
+    if traj_ids.numel() != shape.numel():
+        raise ValueError(
+            f"BIERStorage expects one {TRAJ_ID_KEY!r} per row, got shape "
+            f"{tuple(traj_ids.shape)}."
+        )
+    keys = traj_ids.reshape(shape).to("cpu", torch.long)
+    if bool((keys < 0).any()):
+        raise ValueError(
+            f"BIERStorage expects {TRAJ_ID_KEY!r} >= 0 (TorchRL collectors' ids)."
+        )
+    return keys
+
+
 class BIERMemory(Storage):
     """A read-only view of one BIER memory (B1 or B2) as a TorchRL storage.
 
@@ -442,44 +457,10 @@ class BIERStorage(LazyTensorStorage):
         shape = torch.Size([num_envs, steps])
         done = _row_flags(data, DONE_KEY, shape)
         traj_ids = data.get(TRAJ_ID_KEY, None)
-        state = {}
         if traj_ids is not None:
-            if traj_ids.numel() != shape.numel():
-                raise ValueError(
-                    f"BIERStorage expects one {TRAJ_ID_KEY!r} per row, got shape "
-                    f"{tuple(traj_ids.shape)}."
-                )
-            keys = traj_ids.reshape(shape).to("cpu", torch.long)
-            if bool((keys < 0).any()):
-                raise ValueError(
-                    f"BIERStorage expects {TRAJ_ID_KEY!r} >= 0 (TorchRL collectors' ids)."
-                )
-            ends = done
+            keys, ends, state = _collector_keys(traj_ids, shape), done, {}
         else:
-            starts = _row_flags(data, IS_INIT_KEY, shape).clone()
-            env_keys, prev_done = self._state.env_keys, self._state.env_prev_done
-            if env_keys is None:
-                env_keys = torch.full((num_envs,), -1, dtype=torch.long)
-                prev_done = torch.ones(num_envs, dtype=torch.bool)
-            elif env_keys.numel() != num_envs:
-                raise ValueError(
-                    f"BIERStorage counts the stride per environment: got {num_envs} environments "
-                    f"after {env_keys.numel()} in earlier batches. Keep the [num_envs, T] "
-                    f"layout or provide {TRAJ_ID_KEY!r} (TorchRL collectors do)."
-                )
-            starts[:, 0] |= prev_done
-            starts[:, 1:] |= done[:, :-1]
-            keys, last_keys, next_key = stream_trajectory_keys(
-                starts, env_keys, self._state.next_key
-            )
-            ends = done.clone()
-            ends[:, :-1] |= starts[
-                :, 1:
-            ]  # a trajectory also ends where the next one starts
-            state.update(
-                env_keys=last_keys, env_prev_done=done[:, -1].clone(), next_key=next_key
-            )
-
+            keys, ends, state = self._stream_keys(data, done, shape)
         keep, numbers, links, table, next_number = stride_keep_with_links(
             time_major(keys, steps).contiguous(),
             time_major(ends, steps).contiguous(),
@@ -492,6 +473,36 @@ class BIERStorage(LazyTensorStorage):
         )
         state.update(traj_table=table, next_number=next_number)
         return keep, numbers, links, state
+
+    def _stream_keys(
+        self, data: TensorDictBase, done: torch.Tensor, shape: torch.Size
+    ) -> tuple[torch.Tensor, torch.Tensor, dict]:
+        """``(keys, ends, state)`` of ``[E, T]`` streams split after ``done`` and at
+        ``"is_init"``, without changing any state."""
+        num_envs = shape[0]
+        starts = _row_flags(data, IS_INIT_KEY, shape).clone()
+        env_keys, prev_done = self._state.env_keys, self._state.env_prev_done
+        if env_keys is None:
+            env_keys = torch.full((num_envs,), -1, dtype=torch.long)
+            prev_done = torch.ones(num_envs, dtype=torch.bool)
+        elif env_keys.numel() != num_envs:
+            raise ValueError(
+                f"BIERStorage counts the stride per environment: got {num_envs} environments "
+                f"after {env_keys.numel()} in earlier batches. Keep the [num_envs, T] "
+                f"layout or provide {TRAJ_ID_KEY!r} (TorchRL collectors do)."
+            )
+        starts[:, 0] |= prev_done
+        starts[:, 1:] |= done[:, :-1]
+        keys, last_keys, next_key = stream_trajectory_keys(
+            starts, env_keys, self._state.next_key
+        )
+        # a trajectory also ends where the next one starts
+        ends = done.clone()
+        ends[:, :-1] |= starts[:, 1:]
+        state = dict(
+            env_keys=last_keys, env_prev_done=done[:, -1].clone(), next_key=next_key
+        )
+        return keys, ends, state
 
     def _rewards_time_major(
         self, data: TensorDictBase, num_envs: int, steps: int, required: bool
@@ -690,6 +701,73 @@ class BIERStorage(LazyTensorStorage):
             self._bump_mutation_revision()
         self._set_last_cursor(slots)
 
+    def _finite_rewards(
+        self, rewards: torch.Tensor, tm_to_flat, batch_shape: torch.Size
+    ) -> torch.Tensor | None:
+        """The mask of finite rewards (``None``: all are); raises for ``"raise"``."""
+        finite_tm = torch.isfinite(rewards)
+        if bool(finite_tm.all()):
+            return None
+        if self.settings.nonfinite_rewards == "raise":
+            bad = np.flatnonzero(~finite_tm.numpy())
+            rows = bad if tm_to_flat is None else tm_to_flat[bad]
+            where = [
+                tuple(int(i) for i in np.unravel_index(r, tuple(batch_shape) or (1,)))
+                for r in rows[:5]
+            ]
+            raise ValueError(
+                f"BIERStorage: non-finite reward at {self.reward_key!r} in "
+                f"{len(rows)} row(s) of the "
+                f"batch (first: {where}); nothing was stored. Pass "
+                "nonfinite_rewards='drop' to drop "
+                f"such rows from both memories and from B2's running mean."
+            )
+        return finite_tm
+
+    def _optimistic_admit(
+        self, rewards: torch.Tensor, finite: torch.Tensor | None
+    ) -> tuple[torch.Tensor, dict]:
+        """B2's plan; rows of non-finite reward are not admitted nor counted in the mean."""
+        if finite is None:
+            return self._optimistic_plan(rewards)
+        admit_finite, b2_state = self._optimistic_plan(rewards[finite].contiguous())
+        admit = torch.zeros(rewards.shape[0], dtype=torch.bool)
+        admit[finite] = admit_finite
+        return admit, b2_state
+
+    def _plans(
+        self, data: TensorDictBase, num_envs: int, steps: int, tm_to_flat, batch_shape
+    ) -> dict:
+        """Both memories' plans: every check and decision, no state changed (a rejected
+        batch leaves the storage unchanged)."""
+        rewards = self._rewards_time_major(
+            data, num_envs, steps, required=bool(self._capacities[OPTIMISTIC])
+        )
+        finite = None
+        if rewards is not None:
+            finite = self._finite_rewards(rewards, tm_to_flat, batch_shape)
+        plans = {}
+        if self._capacities[OPTIMISTIC]:
+            plans[OPTIMISTIC] = self._optimistic_admit(rewards, finite)
+        if self._capacities[SEQUENTIAL]:
+            plans[SEQUENTIAL] = self._sequential_plan(data, num_envs, steps, finite)
+        return plans
+
+    def _commit(self, plans: dict, tm_to_flat) -> list:
+        """Commits the plans' state and assigns the slots: one ``_assign`` tuple per memory."""
+        writes = []
+        if OPTIMISTIC in plans:
+            admit, b2_state = plans[OPTIMISTIC]
+            self._commit_optimistic(b2_state)
+            writes.append(self._assign(OPTIMISTIC, admit, tm_to_flat))
+        if SEQUENTIAL in plans:
+            keep, numbers, links, b1_state = plans[SEQUENTIAL]
+            self._state = dataclasses.replace(self._state, **b1_state)
+            write = self._assign(SEQUENTIAL, keep, tm_to_flat)
+            self._set_links(write[1], numbers, links)
+            writes.append(write)
+        return writes
+
     def write_transitions(self, data: TensorDictBase) -> torch.Tensor:
         """Applies both admission rules to a batch and writes the kept rows.
 
@@ -712,63 +790,14 @@ class BIERStorage(LazyTensorStorage):
         tm_to_flat = (
             None if num_envs == 1 else time_major(torch.arange(n), steps).numpy()
         )
-        # every check and decision first: a rejected batch leaves the storage unchanged
-        rewards = self._rewards_time_major(
-            data, num_envs, steps, required=bool(self._capacities[OPTIMISTIC])
+        writes = self._commit(
+            self._plans(data, num_envs, steps, tm_to_flat, batch_shape), tm_to_flat
         )
-        finite = None
-        if rewards is not None:
-            finite_tm = torch.isfinite(rewards)
-            if not bool(finite_tm.all()):
-                finite = finite_tm
-                if self.settings.nonfinite_rewards == "raise":
-                    bad = np.flatnonzero(~finite_tm.numpy())
-                    rows = bad if tm_to_flat is None else tm_to_flat[bad]
-                    where = [
-                        tuple(
-                            int(i)
-                            for i in np.unravel_index(r, tuple(batch_shape) or (1,))
-                        )
-                        for r in rows[:5]
-                    ]
-                    raise ValueError(
-                        f"BIERStorage: non-finite reward at {self.reward_key!r} in "
-                        f"{len(rows)} row(s) of the "
-                        f"batch (first: {where}); nothing was stored. Pass "
-                        "nonfinite_rewards='drop' to drop "
-                        f"such rows from both memories and from B2's running mean."
-                    )
-        plans = {}
-        if self._capacities[OPTIMISTIC]:
-            if finite is None:
-                admit, b2_state = self._optimistic_plan(rewards)
-            else:  # dropped rows: not admitted, and not part of the running mean
-                admit_finite, b2_state = self._optimistic_plan(
-                    rewards[finite].contiguous()
-                )
-                admit = torch.zeros(n, dtype=torch.bool)
-                admit[finite] = admit_finite
-            plans[OPTIMISTIC] = (admit, b2_state)
-        if self._capacities[SEQUENTIAL]:
-            plans[SEQUENTIAL] = self._sequential_plan(data, num_envs, steps, finite)
-        # commit
-        writes = []
-        if OPTIMISTIC in plans:
-            admit, b2_state = plans[OPTIMISTIC]
-            self._commit_optimistic(b2_state)
-            writes.append(self._assign(OPTIMISTIC, admit, tm_to_flat))
-        if SEQUENTIAL in plans:
-            keep, numbers, links, b1_state = plans[SEQUENTIAL]
-            self._state = dataclasses.replace(self._state, **b1_state)
-            write = self._assign(SEQUENTIAL, keep, tm_to_flat)
-            self._set_links(write[1], numbers, links)
-            writes.append(write)
         sources = torch.cat([w[0] for w in writes]) if len(writes) > 1 else writes[0][0]
         slots = torch.cat([w[1] for w in writes]) if len(writes) > 1 else writes[0][1]
         index = torch.full((n,), -1, dtype=torch.long)
-        index[sources] = (
-            slots  # B1 written last: a row in both memories reports its B1 row
-        )
+        # B1 written last: a row in both memories reports its B1 row
+        index[sources] = slots
         if sources.numel():
             self._write(flat, writes, sources, slots)
         self._len = len(self)
