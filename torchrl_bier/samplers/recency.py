@@ -31,6 +31,7 @@ Examples:
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import numpy as np
 import torch
@@ -104,33 +105,66 @@ def sample_ages_slices(
     return ages.reshape(-1)[:num]
 
 
+class _Ring(NamedTuple):
+    """B1's links as NumPy arrays (NumPy's per-call cost is lower on these small gathers)
+    and the ring they live in."""
+
+    nums: np.ndarray
+    prev: np.ndarray
+    newest: int
+    n: int
+    capacity: int
+    length: int
+
+
 def _walk_runs(
-    ages: np.ndarray,
-    *,
-    newest: int,
-    n: int,
-    capacity: int,
-    nums: np.ndarray,
-    prev: np.ndarray,
-    length: int,
+    ages: np.ndarray, run_base: int, ring: _Ring
 ) -> tuple[np.ndarray, np.ndarray]:
-    """``(slots, mask)``, both ``[count, length]`` oldest first: the links walked back from
-    the rows of ``ages``, and which steps of each walk belong to its run."""
-    count = ages.shape[0]
+    """``(slots, run_ids)`` of the runs ending at the rows of ``ages``, oldest first in a
+    run, numbered from ``run_base``."""
+    count, length, newest, capacity = (
+        ages.shape[0],
+        ring.length,
+        ring.newest,
+        ring.capacity,
+    )
     # walk the links first (one gather per step; a -1 link gathers the last slot, which
     # the checks below reject), then check every step at once
     walk = np.empty((length, count), dtype=np.int64)
     walk[0] = (newest - ages) % capacity
     for step in range(1, length):
-        walk[step] = prev[walk[step - 1]]
+        walk[step] = ring.prev[walk[step - 1]]
     # a -1 link gives an age >= n or <= the last one's
     age = (newest - walk) % capacity
-    ok = (walk >= 0) & (age < n) & (nums[walk] == nums[walk[0]])
+    ok = (walk >= 0) & (age < ring.n) & (ring.nums[walk] == ring.nums[walk[0]])
     # an overwritten slot holds a younger row
     ok[1:] &= age[1:] > age[:-1]
     ok[0] = True
+    # [count, length], oldest first
     mask = np.logical_and.accumulate(ok, axis=0)[::-1].T
-    return walk[::-1].T, mask
+    slots = walk[::-1].T
+    run_ids = np.broadcast_to((np.arange(count) + run_base)[:, None], slots.shape)
+    return slots[mask], run_ids[mask]
+
+
+def _joined(parts: list[np.ndarray]) -> torch.Tensor:
+    joined = parts[0] if len(parts) == 1 else np.concatenate(parts)
+    return torch.from_numpy(np.ascontiguousarray(joined, dtype=np.int64))
+
+
+def _draw_runs(num: int, sample_ages, ring: _Ring) -> tuple[torch.Tensor, torch.Tensor]:
+    """Runs until ``num`` slots are drawn, the last one cut."""
+    slots_out, runs_out = [], []
+    got, run_base = 0, 0
+    while got < num:
+        count = -(-(num - got) // ring.length)
+        slots, run_ids = _walk_runs(sample_ages(count).numpy(), run_base, ring)
+        take = min(num - got, slots.shape[0])
+        slots_out.append(slots[:take])
+        runs_out.append(run_ids[:take])
+        got += take
+        run_base += count
+    return _joined(slots_out), _joined(runs_out)
 
 
 def sample_trajectory_runs(
@@ -147,9 +181,9 @@ def sample_trajectory_runs(
 ) -> tuple[torch.Tensor, torch.Tensor]:
     """``num`` slots made of runs of successive stored rows of one trajectory each.
 
-    A run ends at a row of age ``sample_ages`` gives and holds up to ``length - 1``
+    A run ends at a row of the age ``sample_ages`` gives and holds up to ``length - 1``
     earlier rows of its trajectory, followed through ``previous``; further runs fill the
-    batch and the last is cut (docs/design-notes.md#samplers-recency).
+    batch, the last one cut (docs/design-notes.md#samplers-recency).
 
     Args:
         num: slots to draw. length: the longest run.
@@ -180,31 +214,5 @@ def sample_trajectory_runs(
     del generator
     if length < 1:
         raise ValueError(f"length must be an integer >= 1, got {length!r}.")
-    # a few small gathers per step: NumPy's per-call cost is lower than torch's
-    nums, prev = numbers.numpy(), previous.numpy()
-    slots_out, runs_out = [], []
-    got, run_base = 0, 0
-    while got < num:
-        count = -(-(num - got) // length)
-        slots, mask = _walk_runs(
-            sample_ages(count).numpy(),
-            newest=cursor - 1,
-            n=n,
-            capacity=capacity,
-            nums=nums,
-            prev=prev,
-            length=length,
-        )
-        run_ids = np.broadcast_to((np.arange(count) + run_base)[:, None], slots.shape)
-        slots, run_ids = slots[mask], run_ids[mask]
-        take = min(num - got, slots.shape[0])
-        slots_out.append(slots[:take])
-        runs_out.append(run_ids[:take])
-        got += take
-        run_base += count
-    slots = slots_out[0] if len(slots_out) == 1 else np.concatenate(slots_out)
-    runs = runs_out[0] if len(runs_out) == 1 else np.concatenate(runs_out)
-    return (
-        torch.from_numpy(np.ascontiguousarray(slots, dtype=np.int64)),
-        torch.from_numpy(np.ascontiguousarray(runs, dtype=np.int64)),
-    )
+    ring = _Ring(numbers.numpy(), previous.numpy(), cursor - 1, n, capacity, length)
+    return _draw_runs(num, sample_ages, ring)
