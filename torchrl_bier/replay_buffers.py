@@ -155,18 +155,7 @@ def _checked_checkpointer(name: str, checkpointer):
     return checkpointer
 
 
-def _torchrl_kwargs(
-    name: str,
-    kwargs: dict[str, Any],
-    *,
-    batch_size,
-    generator,
-    accepts: str,
-) -> dict[str, Any]:
-    """Checks the TorchRL keywords of a constructor; returns what TensorDictReplayBuffer gets.
-
-    ``accepts`` names the constructor's own keywords for the unknown-keyword message.
-    """
+def _refuse_unknown(name: str, kwargs: dict[str, Any], accepts: str) -> None:
     unknown = sorted(set(kwargs) - set(TORCHRL_KEYWORDS))
     if unknown:
         raise TypeError(
@@ -187,38 +176,39 @@ def _torchrl_kwargs(
             "torchrl.data.TensorDictReplayBuffer(storage=..., sampler=..., writer=...) from "
             "torchrl_bier's storages, samplers and writers."
         )
-    out = dict(kwargs)
-    if batch_size is not None:
-        batch_size = check_int("batch_size", batch_size, minimum=1)
-    out["batch_size"] = batch_size
-    out["generator"] = generator
-    layout = _LAYOUT.get(name, _LAYOUT["CERReplayBuffer"])
-    if out.get("dim_extend") not in (None, 0):
+
+
+def _refuse_layout_keywords(name: str, kwargs: dict[str, Any]) -> None:
+    """Refuses ``dim_extend > 0`` and sample units that read storage neighbours."""
+    if kwargs.get("dim_extend") not in (None, 0):
         raise ValueError(
-            f"{name} got dim_extend={out['dim_extend']!r}: it stores single transitions in "
-            "a flat storage and reads the time steps along the last dimension of a "
+            f"{name} got dim_extend={kwargs['dim_extend']!r}: it stores single transitions "
+            "in a flat storage and reads the time steps along the last dimension of a "
             "[num_envs, T] batch (dim_extend=0); dim_extend > 0 would transpose the batch "
             "and swap its time steps and environments."
         )
-    sample_unit = out.get("sample_unit")
-    if sample_unit is not None:
-        if type(sample_unit) is not Transition:
-            raise ValueError(
-                f"{name} got sample_unit={type(sample_unit).__name__}(...): TorchRL's sample "
-                "units expand each drawn row into the rows next to it in the storage, "
-                f"taken for one trajectory, and {layout}. Pass None or Transition() (one row "
-                "per draw)"
-                + (
-                    "; BIER draws runs of one trajectory itself (recency='sequences')."
-                    if name == "BIERReplayBuffer"
-                    else "."
-                )
-            )
-    if out.get("consume_after_n_samples") is not None:
+    sample_unit = kwargs.get("sample_unit")
+    if sample_unit is not None and type(sample_unit) is not Transition:
         raise ValueError(
-            f"{name} got consume_after_n_samples={out['consume_after_n_samples']!r}: TorchRL "
-            "consumes sampled rows only through its RandomSampler or ConsumingSampler, and "
-            "a row removed after n draws would leave the buffer's own rules "
+            f"{name} got sample_unit={type(sample_unit).__name__}(...): TorchRL's sample "
+            "units expand each drawn row into the rows next to it in the storage, "
+            f"taken for one trajectory, and {_LAYOUT.get(name, _LAYOUT['CERReplayBuffer'])}. "
+            "Pass None or Transition() (one row per draw)"
+            + (
+                "; BIER draws runs of one trajectory itself (recency='sequences')."
+                if name == "BIERReplayBuffer"
+                else "."
+            )
+        )
+
+
+def _refuse_consuming(name: str, kwargs: dict[str, Any]) -> None:
+    if kwargs.get("consume_after_n_samples") is not None:
+        raise ValueError(
+            f"{name} got consume_after_n_samples={kwargs['consume_after_n_samples']!r}: "
+            "TorchRL consumes sampled rows only through its RandomSampler or "
+            "ConsumingSampler, and a row removed after n draws would leave the buffer's "
+            "own rules "
             + (
                 "(B1's and B2's admission decides which rows stay, and for how long)."
                 if name == "BIERReplayBuffer"
@@ -227,6 +217,28 @@ def _torchrl_kwargs(
                 else "(FlatteningWriter places every batch time-major, whatever was consumed)."
             )
         )
+
+
+def _torchrl_kwargs(
+    name: str,
+    kwargs: dict[str, Any],
+    *,
+    batch_size,
+    generator,
+    accepts: str,
+) -> dict[str, Any]:
+    """Checks the TorchRL keywords of a constructor; returns what TensorDictReplayBuffer gets.
+
+    ``accepts`` names the constructor's own keywords for the unknown-keyword message.
+    """
+    _refuse_unknown(name, kwargs, accepts)
+    out = dict(kwargs)
+    if batch_size is not None:
+        batch_size = check_int("batch_size", batch_size, minimum=1)
+    _refuse_layout_keywords(name, kwargs)
+    _refuse_consuming(name, kwargs)
+    out["batch_size"] = batch_size
+    out["generator"] = generator
     if "checkpointer" in out:
         out["checkpointer"] = _checked_checkpointer(name, out["checkpointer"])
     return out
@@ -473,6 +485,55 @@ def settings_keywords(kind: str, settings: BIERSettings) -> dict[str, Any]:
     return {"settings": settings} if kind in _BIER_MEMORIES else {}
 
 
+def _refuse_extra(kind: str, kwargs: dict[str, Any]) -> None:
+    """Refuses BIER's settings (and any other keyword) for the kinds that take none."""
+    own = {"alpha", "beta"} if kind == "per" else set()
+    extra = sorted(set(kwargs) - set(TORCHRL_KEYWORDS) - own)
+    if extra:
+        takes = "TorchRL's replay-buffer keywords" + (" and alpha, beta" if own else "")
+        raise ValueError(
+            f"make_replay_buffer({kind!r}) takes {takes}, got extra arguments {extra} "
+            "(BIER's settings belong to the BIER kinds)."
+        )
+
+
+def _stock_buffer(
+    kind: str, capacity: int, common: dict[str, Any], kwargs: dict[str, Any]
+) -> TensorDictReplayBuffer:
+    """``"uniform"`` or ``"per"``: TorchRL's buffer over the package's FlatteningWriter."""
+    capacity = check_int("capacity", capacity, minimum=1)
+    _refuse_extra(kind, kwargs)
+    own = {"alpha", "beta"} if kind == "per" else set()
+    alpha = kwargs.pop("alpha", BIER_DEFAULTS.per_alpha)
+    beta = kwargs.pop("beta", BIER_DEFAULTS.per_beta)
+    # TorchRL's own prefetch: no recency promise to keep
+    prefetch = kwargs.pop("prefetch", None)
+    torchrl_kwargs = _torchrl_kwargs(
+        f"make_replay_buffer({kind!r})",
+        kwargs,
+        batch_size=common["batch_size"],
+        generator=common["generator"],
+        accepts="capacity, device" + (", alpha, beta" if own else ""),
+    )
+    if kind == "uniform":
+        sampler = RandomSampler()
+    else:
+        alpha = check_number("alpha", alpha, low=0.0)
+        beta = check_number("beta", beta, low=0.0)
+        torchrl_kwargs.setdefault("priority_key", BIER_DEFAULTS.per_priority_key)
+        sampler = TensorStatePrioritizedSampler(capacity, alpha=alpha, beta=beta)
+    compilable = bool(torchrl_kwargs.get("compilable"))
+    return TensorDictReplayBuffer(
+        storage=LazyTensorStorage(
+            capacity, device=common["device"], compilable=compilable
+        ),
+        sampler=sampler,
+        writer=FlatteningWriter(compilable=compilable),
+        prefetch=prefetch,
+        **torchrl_kwargs,
+    )
+
+
 def make_replay_buffer(
     kind: str,
     *,
@@ -488,25 +549,22 @@ def make_replay_buffer(
         kind (str): ``"bier"`` (B1 + B2), ``"b1"`` (B1 only), ``"b2"`` (B2 only),
             ``"cer"``, ``"uniform"`` (TorchRL's ``LazyTensorStorage`` +
             ``RandomSampler``) or ``"per"`` (TorchRL's ``PrioritizedSampler``, alpha
-            0.6, beta 0.4, priority key ``"td_error"``, as
-            :class:`TensorStatePrioritizedSampler` so that its state dict holds tensors
-            only).
+            0.6, beta 0.4, priority key ``"td_error"``; docs/design-notes.md#replay-buffers).
 
     Keyword Args:
-        capacity (int): B1's capacity for the BIER kinds, the buffer's otherwise
-            (B2's is ``optimistic_capacity``, default 10,000). Defaults to 1,000,000.
+        capacity (int): B1's capacity for the BIER kinds (B2's is
+            ``optimistic_capacity``), the buffer's otherwise. Defaults to 1,000,000.
         batch_size (int, optional): default ``rb.sample()`` size. Defaults to 256.
         generator (torch.Generator, optional): the buffer's random generator.
         device: storage device. Defaults to ``"cpu"``.
-        **kwargs: passed to :class:`BIERReplayBuffer` for the BIER kinds (BIER's
-            settings and TorchRL's keywords), to :class:`CERReplayBuffer` for
-            ``"cer"``; TorchRL's keywords (checked as for CER; ``prefetch`` is
-            TorchRL's own here) for ``"uniform"`` and ``"per"``, and ``alpha``,
-            ``beta`` for ``"per"``.
+        **kwargs: passed to :class:`BIERReplayBuffer` for the BIER kinds, to
+            :class:`CERReplayBuffer` for ``"cer"``; TorchRL's keywords for ``"uniform"``
+            and ``"per"`` (``prefetch`` is TorchRL's own there), and ``alpha``, ``beta``
+            for ``"per"``.
 
     Raises:
         ValueError: an unknown ``kind``, or BIER's settings (or other extra ``kwargs``)
-            for a kind that takes none.
+            for a kind that takes none; the constructors' errors otherwise.
 
     Examples:
         >>> from torchrl_bier.replay_buffers import make_replay_buffer
@@ -516,61 +574,13 @@ def make_replay_buffer(
     """
     if kind not in REPLAY_BUFFER_KINDS:
         raise ValueError(f"kind must be one of {REPLAY_BUFFER_KINDS}, got {kind!r}.")
-    capacity = check_int("capacity", capacity, minimum=1)
+    common = dict(batch_size=batch_size, generator=generator, device=device)
     if kind in _BIER_MEMORIES:
+        memories = _BIER_MEMORIES[kind]
         return BIERReplayBuffer(
-            sequential_capacity=capacity,
-            memories=_BIER_MEMORIES[kind],
-            batch_size=batch_size,
-            generator=generator,
-            device=device,
-            **kwargs,
-        )
-    own = {"alpha", "beta"} if kind == "per" else set()
-    extra = sorted(set(kwargs) - set(TORCHRL_KEYWORDS) - own)
-    if extra:
-        takes = "TorchRL's replay-buffer keywords" + (" and alpha, beta" if own else "")
-        raise ValueError(
-            f"make_replay_buffer({kind!r}) takes {takes}, got extra arguments {extra} "
-            "(BIER's settings belong to the BIER kinds)."
+            sequential_capacity=capacity, memories=memories, **common, **kwargs
         )
     if kind == "cer":
-        return CERReplayBuffer(
-            capacity=capacity,
-            batch_size=batch_size,
-            generator=generator,
-            device=device,
-            **kwargs,
-        )
-    alpha = kwargs.pop("alpha", BIER_DEFAULTS.per_alpha)
-    beta = kwargs.pop("beta", BIER_DEFAULTS.per_beta)
-    # TorchRL's own prefetch: no recency promise to keep
-    prefetch = kwargs.pop("prefetch", None)
-    torchrl_kwargs = _torchrl_kwargs(
-        f"make_replay_buffer({kind!r})",
-        kwargs,
-        batch_size=batch_size,
-        generator=generator,
-        accepts="capacity, device" + (", alpha, beta" if own else ""),
-    )
-    compilable = bool(torchrl_kwargs.get("compilable"))
-    storage = LazyTensorStorage(capacity, device=device, compilable=compilable)
-    writer = FlatteningWriter(compilable=compilable)
-    if kind == "uniform":
-        return TensorDictReplayBuffer(
-            storage=storage,
-            sampler=RandomSampler(),
-            writer=writer,
-            prefetch=prefetch,
-            **torchrl_kwargs,
-        )
-    alpha = check_number("alpha", alpha, low=0.0)
-    beta = check_number("beta", beta, low=0.0)
-    torchrl_kwargs.setdefault("priority_key", BIER_DEFAULTS.per_priority_key)
-    return TensorDictReplayBuffer(
-        storage=storage,
-        sampler=TensorStatePrioritizedSampler(capacity, alpha=alpha, beta=beta),
-        writer=writer,
-        prefetch=prefetch,
-        **torchrl_kwargs,
-    )
+        _refuse_extra(kind, kwargs)
+        return CERReplayBuffer(capacity=capacity, **common, **kwargs)
+    return _stock_buffer(kind, capacity, common, kwargs)
