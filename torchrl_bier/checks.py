@@ -1,9 +1,7 @@
-"""Argument checks shared by every constructor of the package (one place, TorchRL's convention).
+"""Argument checks shared by every constructor of the package.
 
-A value of the wrong type raises :class:`TypeError`; a value of the right type outside
-its allowed range raises :class:`ValueError`. Both messages name the argument and what
-is allowed. ``bool`` is not accepted where an integer or a number belongs (``True`` is
-an ``int`` in Python).
+The wrong type raises :class:`TypeError`, a value out of range :class:`ValueError`; both
+messages name the argument and what is allowed. ``bool`` is no int nor number here.
 
 Examples:
     >>> check_int("batch_size", 256, minimum=1)
@@ -91,8 +89,7 @@ def check_bool(name: str, value: Any) -> bool:
 def check_finite(value: torch.Tensor, *, name: str, allowed: str) -> None:
     """Raises ``ValueError`` if ``value`` holds NaN or inf, naming where; else ``None``.
 
-    One sum and one host read per call (cost: docs/benchmarks/env.md, "Cost of the
-    non-finite action check").
+    One sum and one host read per call (docs/benchmarks/env.md).
 
     Args:
         value: the tensor to check, ``[k]`` or a batch ``[..., k]``.
@@ -112,9 +109,8 @@ def check_finite(value: torch.Tensor, *, name: str, allowed: str) -> None:
         ValueError: action must be finite: env rows [1] (1 of 2) hold NaN or inf;
         allowed: finite values.
     """
-    if math.isfinite(
-        value.sum().item()
-    ):  # one pass: a NaN or inf entry makes the sum non-finite
+    # one pass: a NaN or inf entry makes the sum non-finite
+    if math.isfinite(value.sum().item()):
         return
     if bool(torch.isfinite(value).all()):  # finite entries whose sum overflowed
         return

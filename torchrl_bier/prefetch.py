@@ -1,30 +1,9 @@
 """Batches drawn ahead in a background thread, never older than the buffer's last write.
 
-TorchRL's ``prefetch=n`` draws the next ``n`` batches in a thread pool as soon as a
-batch is returned. Those batches are drawn from the rows stored at that moment: after
-``rb.extend``, the first ``n`` batches a trainer receives predate the new rows, and the
-``n`` batches still queued at the next ``extend`` are lost. For CER the lost ones are
-the batches that hold the last new steps of the period, so those steps never reach a
-mini-batch (CER's promise: every new transition is in one of the mini-batches of the
-updates after an ``extend``); for BIER the first ``n`` batches of every period miss the
-newest rows that its recency rules favour. With several workers TorchRL's threads also
-draw in no fixed order.
-
-:class:`PrefetchedSampling` (a mixin of
-:class:`~torchrl_bier.replay_buffers.BIERReplayBuffer` and
-:class:`~torchrl_bier.replay_buffers.CERReplayBuffer`, which take ``prefetch=n``
-themselves and never hand it to TorchRL) draws the ``n`` batches ahead one after the
-other in one background thread, and drops them whenever the buffer's rows change
-(``extend``, ``add``, ``empty``), its state is read (``state_dict``, ``dumps``,
-pickling) or replaced (``load_state_dict``, ``loads``). Dropping puts the sampler's
-state and the buffer's generator back where they were before the first dropped batch
-was drawn, so the batches returned are exactly those of the same buffer without
-prefetch (same generator, same calls), and a checkpoint holds no batch drawn ahead.
-
-A sampler setting changed between an ``extend`` and the first ``sample`` after it
-(``rb.sampler.set_period(K)``, as the trainer does) is seen by every batch of that
-period: nothing is drawn ahead before the first ``sample``. A change later in the
-period is seen only by the batches drawn after it.
+:class:`PrefetchedSampling` (a mixin of BIER's and CER's buffers, which take
+``prefetch=n`` themselves) draws ``n`` batches ahead in one thread and drops them at
+every write and every read or replacement of the state, so the batches returned are
+those of the same buffer without prefetch (docs/design-notes.md#prefetch).
 
 Examples:
     >>> import torch

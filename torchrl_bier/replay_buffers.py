@@ -68,19 +68,10 @@ _BIER_MEMORIES = {"bier": "both", "b1": "sequential", "b2": "optimistic"}
 REPLAY_BUFFER_KINDS = (*_BIER_MEMORIES, "cer", "uniform", "per")
 
 
-#: How :class:`BIERReplayBuffer`, :class:`CERReplayBuffer` and :func:`make_replay_buffer`
-#: treat each keyword of TorchRL's ``ReplayBuffer`` and ``TensorDictReplayBuffer``
-#: constructors (docs/design-notes.md#replay-buffers):
-#:
-#: - ``"built"``: the class builds it (a ``TypeError`` names the keyword);
-#: - ``"own"``: handled by the class (``prefetch`` never reaches TorchRL:
-#:   :mod:`torchrl_bier.prefetch`; ``compilable`` also goes to the storage and writer);
-#: - ``"checked"``: passed on where the buffer's semantics hold, refused with a
-#:   ``ValueError`` naming the keyword and the reason elsewhere;
-#: - ``"passed"``: passed on unchanged.
-#:
-#: tests/test_replay_buffer_constructor.py fails when TorchRL's signatures hold a keyword
-#: that is not here.
+#: How the buffers treat each keyword of TorchRL's ``ReplayBuffer`` and
+#: ``TensorDictReplayBuffer`` constructors: ``"built"`` (refused, ``TypeError``), ``"own"``
+#: (handled by the class), ``"checked"`` (refused with a ``ValueError`` where the buffer's
+#: semantics rule it out), ``"passed"`` (docs/design-notes.md#replay-buffers).
 TORCHRL_KEYWORDS: dict[str, str] = {
     "storage": "built",
     "sampler": "built",
@@ -305,11 +296,9 @@ class BIERReplayBuffer(
 ):
     """A BIER replay buffer with the paper's defaults (a ``TensorDictReplayBuffer``).
 
-    Storage :class:`~torchrl_bier.storages.BIERStorage`, sampler
-    :class:`~torchrl_bier.samplers.BIERSampler`, writer
-    :class:`~torchrl_bier.writers.BIERWriter`. ``rb.extend`` takes flat ``[N]`` or
-    ``[num_envs, T]`` data; ``rb.sample()`` is a flat ``[batch_size]`` TensorDict whose
-    ``"memory"`` (0 = B1, 1 = B2) tells where each row came from.
+    Its pieces are :class:`~torchrl_bier.storages.BIERStorage`,
+    :class:`~torchrl_bier.samplers.BIERSampler` and
+    :class:`~torchrl_bier.writers.BIERWriter`; a sample's ``"memory"`` is 0 (B1) or 1 (B2).
 
     Keyword Args:
         sequential_capacity (int): B1's capacity. Defaults to 1,000,000.
@@ -320,22 +309,18 @@ class BIERReplayBuffer(
             ``sample``). Defaults to 256.
         generator, device: the buffer's ``torch.Generator`` (optional); storage device.
         prefetch (int, optional): batches drawn ahead in a background thread, dropped
-            at every write so that they never predate it (:mod:`torchrl_bier.prefetch`).
-        **kwargs: ``BIERSettings`` fields (``recency=``, ``sequence_length=``, ...)
-            applied on top of ``settings``, and TorchRL's ``TensorDictReplayBuffer``
-            keywords (``transform``, ``pin_memory``, ``checkpointer``, ``shared``,
-            ``compilable``, ``delayed_init``, ...: :data:`TORCHRL_KEYWORDS` says how each
-            is treated). A ``transform`` applies to what ``sample`` returns and its
-            inverse to what ``extend`` stores, as in TorchRL: B2 compares the reward as
-            stored (after the inverse).
+            at every write (:mod:`torchrl_bier.prefetch`).
+        **kwargs: ``BIERSettings`` fields (``recency=``, ...) applied on top of
+            ``settings``, and TorchRL's ``TensorDictReplayBuffer`` keywords
+            (:data:`TORCHRL_KEYWORDS`; B2 compares the reward as stored, after a
+            ``transform``'s inverse).
 
     Raises:
         TypeError: ``settings`` is not a ``BIERSettings``, an unknown keyword, or
             ``storage`` / ``sampler`` / ``writer`` (the class builds them).
-        ValueError: a TorchRL keyword whose value BIER's semantics rule out (the
-            message says why): ``dim_extend > 0``, a ``sample_unit`` other than
-            ``Transition()``, ``consume_after_n_samples``, a checkpointer that rebuilds
-            rows from their neighbours (``FlatStorageCheckpointer`` and subclasses).
+        ValueError: a setting out of range, or a TorchRL keyword whose value BIER's
+            semantics rule out (``dim_extend > 0``, a ``sample_unit`` other than
+            ``Transition()``, ``consume_after_n_samples``, ``FlatStorageCheckpointer``).
 
     Examples:
         >>> import torch
@@ -405,11 +390,9 @@ class CERReplayBuffer(
 ):
     """A Combined Experience Replay buffer (Zhang & Sutton 2017), the paper's baseline.
 
-    A :class:`~torchrl.data.TensorDictReplayBuffer` over a
-    :class:`~torchrl.data.LazyTensorStorage` with a
+    A :class:`~torchrl.data.LazyTensorStorage` with a
     :class:`~torchrl_bier.samplers.CombinedSampler` (the samples after an ``extend``
-    take the new steps in time order) and a
-    :class:`~torchrl_bier.writers.FlatteningWriter`.
+    take the new steps in time order) and a :class:`~torchrl_bier.writers.FlatteningWriter`.
 
     Keyword Args:
         capacity (int): rows kept (FIFO). Defaults to 1,000,000.
@@ -418,8 +401,7 @@ class CERReplayBuffer(
         generator (torch.Generator, optional): the buffer's random generator.
         device: storage device. Defaults to ``"cpu"``.
         prefetch (int, optional): batches drawn ahead in a background thread, dropped
-            at every write, so every new step still reaches a batch after an ``extend``
-            (:mod:`torchrl_bier.prefetch`).
+            at every write (:mod:`torchrl_bier.prefetch`).
         **kwargs: TorchRL's ``TensorDictReplayBuffer`` keywords (:data:`TORCHRL_KEYWORDS`
             says how each is treated).
 

@@ -1,51 +1,10 @@
 """One replay buffer for many processes: writes from other processes go to its owner.
 
-TorchRL's multi-process collectors (``MultiSyncCollector``, ``MultiAsyncCollector``)
-given ``replay_buffer=rb`` call ``rb.share()`` (after laying the storage out from a fake
-batch, then ``rb.empty()``), pickle ``rb`` into every worker (TorchRL starts them with
-``spawn`` unless a start method is set) and let each worker ``rb.extend`` its own
-batches. A stock buffer survives this because every piece of its state is in shared
-memory: the storage's tensors (moved there when pickled), its length and the writer's
-cursor and count (``multiprocessing.Value``), all writes under the buffer's
-``multiprocessing.Lock``. BIER's admission state is not: B1's stride phase and
-trajectory links, B2's running mean over rewards and both memories' cursors and
-lengths live in :class:`~torchrl_bier.storages.bier.AdmissionState`, a Python object
-that each worker receives a copy of. So each worker admitted against its own copy and
-the buffer the main process samples from stayed empty. The samplers' per-extend state
-(CER's newest rows, BIER's ``samples_since_extend``) and ``BIERWriter``'s write count
-(which the collectors read for ``init_random_frames``) had the same problem, for CER
-too.
-
-:class:`ProcessOwnedBuffer` (a mixin of
-:class:`~torchrl_bier.replay_buffers.BIERReplayBuffer` and
-:class:`~torchrl_bier.replay_buffers.CERReplayBuffer`) keeps all of it in one process,
-the **owner**, the process that called ``share()``: ``rb.share()`` opens a local socket
-(``multiprocessing.connection.Listener``, authenticated by a random key) served by
-threads of the owner; in any other process (a worker holding a pickled or forked copy)
-``rb.extend`` / ``rb.add`` send the batch (pickled, by value) to the owner, which
-applies it with its own ``rb.extend`` (inverse transforms, writer, storage, sampler)
-and replies; the worker's call returns only then. Because TorchRL's workers report a
-batch to the collector after ``rb.extend`` returns, every batch the collector has
-counted is in the owner's buffer: ``len(rb)`` after the loop is exact. In a worker,
-``rb.write_count`` and ``len(rb)`` ask the owner; ``sample``, ``empty``,
-``state_dict``, ``load_state_dict``, ``dumps`` and ``loads`` raise.
-
-Order (docs/design-notes.md#sharing): a forwarded batch is applied whole, in the order
-the owner received it (its threads take the buffer's lock one batch at a time); within
-a batch, rows are in the buffer's usual time order. So B2's running mean reads worker
-A's batch, then worker B's (whichever arrived first), then the next; with
-``MultiSyncCollector`` every batch of iteration ``i`` enters before any of ``i + 1``.
-B1 keys trajectories by the collectors' ``("collector", "traj_ids")``, unique across
-workers (TorchRL draws them from one pool), so each trajectory keeps its own stride
-phase and links however the workers' batches interleave; a forwarded batch without
-``traj_ids`` is refused (its environment streams could not be told apart from another
-worker's).
-
-Failures are loud: a worker killed mid-run loses only the batch it had not sent (a
-batch is applied after it has arrived whole, or not at all) and the collector reports
-the dead worker; an error in the owner (say a non-finite reward) is raised in the
-worker, whose collector then fails. A copy unpickled on another machine raises at once
-(the owner's socket is local).
+:class:`ProcessOwnedBuffer` (a mixin of BIER's and CER's buffers) keeps the admission
+and sampling state in the process that called ``rb.share()``; in any other process
+``rb.extend`` / ``rb.add`` send the batch to it and return once it is stored,
+``rb.write_count`` and ``len(rb)`` ask it, and ``sample``, ``empty``, ``state_dict``,
+``load_state_dict``, ``dumps`` and ``loads`` raise (docs/design-notes.md#sharing).
 
 Examples:
     >>> import multiprocessing

@@ -1,20 +1,6 @@
-"""What a training loop tells its replay buffer: three hooks, one adapter.
-
-A loop that collects ``T`` steps, extends the buffer, then runs ``K`` updates tells the
-buffer three things (:class:`TrainerHooks`):
-
-* :meth:`~TrainerHooks.on_collected`: a collector batch of ``steps`` steps was
-  extended and ``updates`` updates (samples) follow it (CER spreads the new steps over
-  them; ERE's ``k / K`` counts them);
-* :meth:`~TrainerHooks.on_episodes_dropped`: the episodes in flight were dropped (a
-  resume restarts the environments; BIER's B1 ends its open trajectories);
-* :meth:`~TrainerHooks.on_learned`: an update learned from ``batch`` (PER writes its
-  new priorities).
-
-:class:`~torchrl_bier.replay_buffers.BIERReplayBuffer` and
-:class:`~torchrl_bier.replay_buffers.CERReplayBuffer` implement them;
-:func:`trainer_hooks` returns a buffer's hooks, and for any other TorchRL buffer
-(``"uniform"``, ``"per"``) :class:`TorchRLBufferHooks` (docs/design-notes.md#trainer-hooks).
+"""What a training loop tells its replay buffer: three hooks (:class:`TrainerHooks`),
+implemented by BIER's and CER's buffers, and one adapter for any other TorchRL buffer
+(:class:`TorchRLBufferHooks`); docs/design-notes.md#trainer-hooks.
 
 Examples:
     >>> import torch

@@ -1,17 +1,7 @@
-"""Combined Experience Replay (Zhang & Sutton 2017), the paper's baseline.
-
-:class:`CombinedSampler` keeps CER's rule ("the most recent transition is always
-sampled") for a trainer that collects ``T`` time steps (of ``E`` environments), extends
-the buffer once, then runs ``K`` updates: sample ``k`` (from 0) of the ``K`` after an
-``extend`` forces the rows of the new steps ``[floor(k T / K), floor((k + 1) T / K))``
-(at least one step; all ``E`` environments of a step together; capped at the batch
-size) into a uniform batch, replacing uniformly chosen slots, so every new transition
-enters at least one mini-batch. ``K`` comes from :meth:`CombinedSampler.set_period`
-(a trainer calls it after each ``extend``); without it, ``K`` is the previous period's
-sample count (``T`` in the first) and samples beyond ``K`` wrap around. A
-``[num_envs, T]`` batch (stored time-major by
-:class:`~torchrl_bier.writers.FlatteningWriter`) has ``T`` steps; a flat ``[N]`` batch
-is ``N`` steps (docs/design-notes.md#samplers-combined).
+"""Combined Experience Replay (Zhang & Sutton 2017), the paper's baseline, for a trainer
+that extends ``T`` new steps and then draws ``K`` samples: sample ``k`` forces the new
+steps ``[floor(k T / K), floor((k + 1) T / K))`` into a uniform batch
+(docs/design-notes.md#samplers-combined).
 
 Examples:
     >>> import torch

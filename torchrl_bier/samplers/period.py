@@ -1,11 +1,4 @@
-"""The period-``K`` bookkeeping of the samplers that follow a trainer's extends.
-
-A trainer extends the buffer with ``T`` new steps, then draws ``K`` samples.
-:class:`SamplePeriod` counts ``k``, the samples since the last ``extend``, and holds
-``K``: announced by the trainer (``announce``, what ``sampler.set_period`` calls), else
-the previous period's ``k``, else (first period) ``T``. ERE's ``k / K``
-(:class:`~torchrl_bier.samplers.BIERSampler`) and CER's forced steps
-(:class:`~torchrl_bier.samplers.CombinedSampler`) read it
+"""The period-``K`` bookkeeping that ERE's ``k / K`` and CER's forced steps read
 (docs/design-notes.md#samplers-period).
 
 Examples:

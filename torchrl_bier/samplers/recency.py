@@ -1,19 +1,5 @@
-"""Recency rules of BIER's sequential memory, as pure functions.
-
-Every rule draws *ages*: age 0 is the newest row of the memory, age ``n - 1``
-the oldest. Each draw costs O(number of samples), never O(n).
-
-* :func:`ere_window`: Emphasizing Recent Experience (Wang & Ross 2019): uniform
-  (:func:`sample_ages_uniform`) over the ``c_k`` most recent rows,
-  ``c_k = max(n * eta ** (progress * horizon), c_min)`` where ``progress = k / K``
-  is the position of the update among the ``K`` updates of the current period.
-* :func:`sample_ages_exponential`: ``P(age = a)`` proportional to
-  ``2 ** (-a / half_life)`` on ``[0, n)``, by inverse CDF (a truncated geometric law).
-* :func:`sample_ages_slices`: contiguous runs of ``slice_len`` successive rows whose
-  start is uniform over the most recent ``window`` rows.
-* :func:`sample_ages_uniform`: uniform over ``[0, n)`` (ablation).
-* :func:`sample_trajectory_runs`: runs of successive stored rows of ONE trajectory, each
-  ending at a row drawn by one of the age laws above (the paper's B1 sequences).
+"""Recency rules of BIER's sequential memory, as pure functions drawing *ages* (0: the
+newest row, ``n - 1``: the oldest) at O(samples) cost (docs/design-notes.md#samplers-recency).
 
 Examples:
     >>> import torch
@@ -64,11 +50,7 @@ def sample_ages_uniform(
 def sample_ages_exponential(
     num: int, n: int, *, half_life: float, generator: torch.Generator | None = None
 ) -> torch.Tensor:
-    """``num`` ages with ``P(a) ∝ 2 ** (-a / half_life)`` on ``[0, n)`` (inverse CDF).
-
-    ``floor`` of an exponential variable truncated at ``n`` is exactly the
-    truncated geometric law above.
-    """
+    """``num`` ages with ``P(a) ∝ 2 ** (-a / half_life)`` on ``[0, n)`` (inverse CDF)."""
     scale = half_life / math.log(2.0)
     u = torch.rand(num, generator=generator, dtype=torch.float64)
     mass = -math.expm1(-n / scale)  # P(continuous age < n)
@@ -91,12 +73,8 @@ def sample_ages_slices(
     window: int,
     generator: torch.Generator | None = None,
 ) -> torch.Tensor:
-    """``num`` ages made of contiguous runs, oldest to newest within each run.
-
-    Run starts (their oldest row) are uniform over the ages ``[L - 1, min(window, n))``
-    with ``L = min(slice_len, n)``, so every run lies inside the recent window; the
-    last run is cut to make ``num`` ages.
-    """
+    """``num`` ages made of runs of ``slice_len`` contiguous rows (oldest first, the last
+    run cut) inside the ``window`` newest rows."""
     span = max(min(window, n), 1)
     length = min(slice_len, span)
     runs = -(-num // length)

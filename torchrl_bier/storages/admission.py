@@ -1,17 +1,6 @@
-"""BIER's two admission rules as pure functions of tensors.
-
-* The **stride rule** of B1: keep one transition out of every ``stride`` of each
-  trajectory, its first one included, and link every kept row to the previous kept row
-  of its trajectory (B1 replays runs of them). A trajectory is a key: a collector's
-  ``("collector", "traj_ids")`` or :func:`stream_trajectory_keys`.
-  :func:`stride_keep_with_links` applies the rule and numbers the trajectories.
-* The **optimistic rule** of B2: admit a transition when its reward is ``>=`` the mean
-  of the stream's previous ``window`` rewards (all counted, admitted or not; no history:
-  admitted). :func:`outgoing_rewards` and :func:`running_mean_admission` evaluate it
-  with one cumulative sum, independent of how the stream is cut into batches.
-
-The functions take and return CPU tensors and plain numbers; the state between batches
-is :class:`AdmissionState` (docs/design-notes.md#storages-admission).
+"""BIER's two admission rules, B1's stride rule and B2's optimistic rule, as pure
+functions of CPU tensors; the state between batches is :class:`AdmissionState`
+(docs/design-notes.md#storages-admission).
 
 Examples:
     >>> import torch
@@ -85,9 +74,7 @@ _SCALAR_LOADERS = {"int": int, "float": float}
 class AdmissionState:
     """What BIER's two admission rules carry from one batch to the next, declared once.
 
-    The state of :class:`~torchrl_bier.storages.BIERStorage` besides its rows; every
-    field is saved by :meth:`state_dict`, read by :meth:`from_state_dict` and copied by
-    :meth:`clone`. Index 0 of ``cursors`` / ``lens`` is B1, index 1 is B2.
+    Index 0 of ``cursors`` / ``lens`` is B1, index 1 is B2.
 
     Attributes:
         cursors, lens: the slot each memory's next stored row takes; rows it holds.
@@ -171,13 +158,8 @@ def _equal(a: Any, b: Any) -> bool:
 def stream_trajectory_keys(
     starts: torch.Tensor, env_keys: torch.Tensor, next_key: int
 ) -> tuple[torch.Tensor, torch.Tensor, int]:
-    """Trajectory keys of ``[num_envs, T]`` streams split at trajectory starts.
-
-    Each environment is a stream; a row flagged in ``starts`` opens a new trajectory,
-    and the rows before the first start of the batch continue the environment's open
-    trajectory ``env_keys[e]``. New trajectories get the keys ``next_key, next_key - 1,
-    ...`` (negative numbers, so they never collide with a collector's ``traj_ids``), in
-    time-major order.
+    """Trajectory keys of ``[num_envs, T]`` streams split at trajectory starts; new
+    trajectories get the keys ``next_key, next_key - 1, ...`` in time-major order.
 
     Args:
         starts: ``[E, T]`` bool, ``True`` where a row is the first of a trajectory.
@@ -223,7 +205,7 @@ class _Groups(NamedTuple):
 
 
 def _group_by_key(tid: np.ndarray) -> _Groups:
-    """Groups the rows by key: per sorted row its group, the group's first row and its position."""
+    """Groups the rows by key (stable), with each sorted row's group and position in it."""
     n = tid.shape[0]
     if n < 2 or bool((tid[1:] >= tid[:-1]).all()):
         # a single stream: rows already grouped by trajectory
@@ -320,9 +302,7 @@ def _kept_links(
     prior: _Prior,
     numbers_g: np.ndarray,
 ) -> tuple[torch.Tensor, torch.Tensor, np.ndarray]:
-    """``(numbers, links, last_kept)``: the kept rows' numbers and predecessor slots (the
-    previous kept row of the trajectory, in the batch or in the table), and per sorted row
-    the newest kept sorted position up to it."""
+    """The kept rows' numbers and predecessor slots; per sorted row the newest kept one."""
     perm, n = groups.perm, groups.perm.shape[0]
     last_kept = np.maximum.accumulate(np.where(keep_sorted, groups.arange, -1))
     before = np.concatenate(([-1], last_kept[:-1]))
@@ -371,8 +351,7 @@ def _table_after(
     columns: dict[str, np.ndarray],
     ends: np.ndarray,
 ) -> dict[str, torch.Tensor]:
-    """The open trajectories after the batch: the table's untouched rows and the batch's
-    groups whose last row did not end, sorted by key."""
+    """The table after the batch: its untouched rows and the groups that did not end."""
     stay = ~ends[groups.perm][groups.last]
     m = table["key"].shape[0]
     if m:
@@ -480,12 +459,8 @@ def running_mean_admission(
     window: int,
     rtol: float = 1e-9,
 ) -> tuple[torch.Tensor, float]:
-    """Optimistic rule: ``reward >= mean of the previous window rewards``.
-
-    The window sum is carried across batches by adding each entering reward and
-    subtracting each leaving one, in time order (one sequential cumulative sum),
-    so the decisions are the same however the stream is cut. Ties within
-    ``rtol`` (relative, floating-point rounding of the running sum) count as ``>=``.
+    """Optimistic rule: ``reward >= mean of the previous window rewards``, the same
+    however the stream is cut into batches.
 
     Args:
         rewards: ``[n]`` float64 rewards in time order.
@@ -493,7 +468,7 @@ def running_mean_admission(
         window_sum: sum of the rewards in the window before this batch.
         seen: rewards seen before this batch.
         window: length of the running window.
-        rtol: relative tolerance of the comparison.
+        rtol: relative tolerance of the comparison (ties within it count as ``>=``).
 
     Returns:
         ``(admit, window_sum)``: ``[n]`` bool admission mask and the window sum

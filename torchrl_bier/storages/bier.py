@@ -1,22 +1,7 @@
-"""BIER's two memories in one TorchRL storage.
-
-:class:`BIERStorage` is a :class:`~torchrl.data.LazyTensorStorage` of capacity
-``sequential_capacity + optimistic_capacity``: the sequential-partial memory B1 in
-physical rows ``[0, cap1)`` (a ring), the optimistic memory B2 in
-``[cap1, cap1 + cap2)`` (a FIFO ring), so a mixed mini-batch is one gather. Each memory
-is a read-only view, ``storage.sequential`` and ``storage.optimistic``
-(:class:`BIERMemory`).
-
-:meth:`BIERStorage.write_transitions` (called by
-:class:`~torchrl_bier.writers.BIERWriter`) applies B1's stride rule and B2's
-running-mean rule (:mod:`torchrl_bier.storages.admission`) and returns every input
-row's index (``-1``: stored nowhere). Time order: row order for a flat ``[N]`` batch;
-for ``[num_envs, T]``, step ``t`` of all environments before step ``t + 1``.
-Trajectories are ``("collector", "traj_ids")`` when present, else each environment's
-stream split after ``("next", "done")`` and at ``"is_init"``. The admission state lives
-in the storage (docs/design-notes.md#storages-bier): extend the buffer from one process
-only (``BIERReplayBuffer`` forwards the writes of other processes, e.g. multi-process
-collectors' workers, to the one that shared it: :mod:`torchrl_bier.sharing`).
+"""BIER's two memories in one TorchRL storage: B1 in physical rows ``[0, cap1)``, B2 in
+``[cap1, cap1 + cap2)``, both rings, admitted by the rules of
+:mod:`torchrl_bier.storages.admission` (docs/design-notes.md#storages-bier). Extend it
+from one process only (:mod:`torchrl_bier.sharing` forwards the others' writes).
 
 Examples:
     >>> import torch
@@ -120,10 +105,8 @@ def _collector_keys(traj_ids: torch.Tensor, shape: torch.Size) -> torch.Tensor:
 class BIERMemory(Storage):
     """A read-only view of one BIER memory (B1 or B2) as a TorchRL storage.
 
-    Indices are relative to the memory (``0 <= i < len(memory)``), in physical
-    slot order; ``memory[:]`` reads all stored rows as a TensorDict and
-    :meth:`read_in_order` reads them oldest first. Writing goes through the
-    replay buffer.
+    Indices are relative to the memory (``0 <= i < len(memory)``), in physical slot
+    order; :meth:`read_in_order` reads the rows oldest first.
 
     Examples:
         >>> import torch
@@ -334,12 +317,8 @@ class BIERStorage(LazyTensorStorage):
     def end_trajectories(self) -> None:
         """Ends every open trajectory: the next rows of every environment start new ones.
 
-        Call it when the environments restart their episodes without the data saying so,
-        e.g. after a resume, whose new collector restarts its ``("collector",
-        "traj_ids")`` at 0: without the call, a new trajectory whose id equals an old
-        open one would continue the old one's stride phase and B1 sequences. The stored
-        rows are unchanged (their trajectory numbers are the storage's own and are never
-        reused).
+        Call it when the environments restart their episodes without the data saying so
+        (after a resume); the stored rows are unchanged (docs/design-notes.md#storages-bier).
 
         Examples:
             >>> import torch
@@ -448,12 +427,7 @@ class BIERStorage(LazyTensorStorage):
         steps: int,
         store: torch.Tensor | None,
     ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, dict]:
-        """B1's stride rule and trajectory links, without changing any state.
-
-        Returns ``(keep, numbers, links, state)``: the keep mask in time-major order
-        ``[T * E]``, the trajectory number and predecessor slot of each kept row, and
-        the admission state to commit once the whole batch is accepted.
-        """
+        """``(keep, numbers, links, state)`` of B1's stride rule, no state changed."""
         shape = torch.Size([num_envs, steps])
         done = _row_flags(data, DONE_KEY, shape)
         traj_ids = data.get(TRAJ_ID_KEY, None)
@@ -575,12 +549,8 @@ class BIERStorage(LazyTensorStorage):
             state.b1_prev[slots] = links[links.numel() - kept :]
 
     def trajectory_links(self) -> tuple[torch.Tensor, torch.Tensor]:
-        """``(numbers, previous)`` of B1's slots: each stored row's trajectory number (assigned by
-        the storage, never reused) and the slot of the previous stored row of the same
-        trajectory (``-1``: the trajectory's first stored row). Slots not yet written
-        hold ``-1``. A link whose target slot has since been overwritten is stale: the
-        target then holds a younger row (see
-        :func:`~torchrl_bier.samplers.recency.sample_trajectory_runs`).
+        """``(numbers, previous)``, ``[cap1]`` int64: each B1 slot's trajectory number and the
+        slot of its trajectory's previous stored row (``-1``: none, or not yet written).
 
         Examples:
             >>> import torch
@@ -606,13 +576,8 @@ class BIERStorage(LazyTensorStorage):
     def _assign(
         self, memory: int, mask_tm: torch.Tensor, tm_to_flat: torch.Tensor | None
     ):
-        """Slots for the rows of ``mask_tm`` in one memory.
-
-        Returns ``(sources, slots, segments)``: the flat input row and the physical
-        row of each stored row, and the contiguous runs ``(first_row, begin, end)``
-        of physical rows that ``sources[begin:end]`` fill (two runs when the ring
-        wraps).
-        """
+        """``(sources, slots, segments)`` of one memory: input and physical row of each stored
+        row, and the runs ``(first_row, begin, end)`` that ``sources[begin:end]`` fill."""
         cap = self._capacities[memory]
         pos = np.flatnonzero(mask_tm.numpy())
         k = pos.shape[0]
@@ -673,12 +638,7 @@ class BIERStorage(LazyTensorStorage):
         return pairs
 
     def _write(self, flat: TensorDictBase, writes, sources, slots) -> None:
-        """Copies the kept input rows into their physical rows (one pass per leaf and run).
-
-        The rows' ``"index"`` is not stored (a sample gets it from the sampler, as
-        TorchRL's buffers do), which keeps a stored row no larger than the stock
-        buffer's.
-        """
+        """Copies the kept input rows into their physical rows (one pass per leaf and run)."""
         pairs = self._leaf_pairs(flat) if self.initialized else None
         if pairs is None:
             rows = (

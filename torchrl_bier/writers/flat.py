@@ -1,13 +1,5 @@
-"""A round-robin writer that stores a ``[*envs, T]`` batch as single transitions.
-
-TorchRL collectors hand a batched environment's data to ``rb.extend`` as
-``[num_envs, T]``; a one-dimensional :class:`~torchrl.data.LazyTensorStorage`
-would then store ``num_envs`` rows of ``T`` steps each. :class:`FlatteningWriter`
-stores ``num_envs * T`` single transitions instead, in time order (step ``t`` of
-all environments before step ``t + 1``), and returns the index shaped like the
-input, so ``index[..., -1]`` is the newest row of each environment (what
-:class:`~torchrl_bier.samplers.CombinedSampler` keeps). Flat ``[N]`` input is
-written exactly as :class:`~torchrl.data.TensorDictRoundRobinWriter` writes it.
+"""A round-robin writer that stores a ``[*envs, T]`` batch as single transitions, step
+``t`` of all environments before step ``t + 1`` (docs/design-notes.md#writers-flat).
 
 Examples:
     >>> import torch
@@ -35,6 +27,9 @@ __all__ = ["FlatteningWriter"]
 
 class FlatteningWriter(TensorDictRoundRobinWriter):
     """Round-robin writer storing ``[*envs, T]`` input as time-ordered single transitions.
+
+    ``extend`` returns the index shaped like the input; flat ``[N]`` input is written as
+    :class:`~torchrl.data.TensorDictRoundRobinWriter` writes it.
 
     Examples:
         >>> import torch
