@@ -1,16 +1,6 @@
-"""BIER's mini-batch: n transitions from each memory.
-
-:class:`BIERSampler` draws ``round(optimistic_fraction * batch_size)`` rows from the
-optimistic memory B2 (uniformly, single transitions) and the rest from the sequential
-memory B1 with a recency rule (:mod:`torchrl_bier.samplers.recency`). While B2 holds
-fewer rows than its share, B1 fills the gap; with one memory empty or disabled, the
-other gives the whole batch. Each row carries its memory in ``"memory"`` (0 = B1,
-1 = B2); rows are shuffled by default.
-
-Recency rules (``recency=``): ``"sequences"`` (default, the paper's "incomplete
-sequences": runs of ``sequence_length`` successive stored rows of one trajectory),
-``"ere"`` (Wang & Ross 2019), ``"exponential"``, ``"slices"`` and ``"uniform"``
-(ablations); each in detail in docs/design-notes.md#samplers-bier.
+"""BIER's mini-batch: ``round(optimistic_fraction * batch_size)`` rows from B2 (uniform),
+the rest from B1 by a recency rule, each row's memory in ``"memory"`` (0 = B1, 1 = B2);
+docs/design-notes.md#samplers-bier.
 
 Examples:
     >>> import torch

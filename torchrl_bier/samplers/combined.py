@@ -1,22 +1,7 @@
 """Combined Experience Replay (Zhang & Sutton 2017), the paper's baseline, for a trainer
 that extends ``T`` new steps and then draws ``K`` samples: sample ``k`` forces the new
 steps ``[floor(k T / K), floor((k + 1) T / K))`` into a uniform batch
-(docs/design-notes.md#samplers-combined).
-
-Examples:
-    >>> import torch
-    >>> from tensordict import TensorDict
-    >>> from torchrl.data import LazyTensorStorage, TensorDictReplayBuffer
-    >>> from torchrl_bier.samplers import CombinedSampler
-    >>> from torchrl_bier.writers import FlatteningWriter
-    >>> rb = TensorDictReplayBuffer(storage=LazyTensorStorage(1000),
-    ...     sampler=CombinedSampler(), writer=FlatteningWriter(), batch_size=32)
-    >>> _ = rb.extend(TensorDict({"x": torch.arange(200).view(2, 100)}, [2, 100]))
-    >>> rb.sampler.set_period(50)  # 50 updates follow: two steps (four rows) forced into each
-    >>> x = rb.sample()["x"]
-    >>> sorted(set(x.tolist()) & {0, 1, 100, 101}), x.shape
-    ([0, 1, 100, 101], torch.Size([32]))
-"""
+(docs/design-notes.md#samplers-combined)."""
 
 from __future__ import annotations
 

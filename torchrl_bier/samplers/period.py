@@ -1,17 +1,5 @@
 """The period-``K`` bookkeeping that ERE's ``k / K`` and CER's forced steps read
-(docs/design-notes.md#samplers-period).
-
-Examples:
-    >>> from torchrl_bier.samplers.period import SamplePeriod
-    >>> p = SamplePeriod()
-    >>> p.start(steps=50)  # first period: K = T
-    >>> p.period, p.k
-    (50, 0)
-    >>> p.announce(4); p.sampled(); p.sampled()
-    >>> p.start(steps=50)  # K: the samples of the previous period
-    >>> p.period
-    2
-"""
+(docs/design-notes.md#samplers-period)."""
 
 from __future__ import annotations
 

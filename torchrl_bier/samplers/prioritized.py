@@ -1,19 +1,5 @@
-"""PER's sampler with a state that loads without running code.
-
-:class:`TensorStatePrioritizedSampler` is TorchRL's
-:class:`~torchrl.data.PrioritizedSampler` (the PER baseline of
-:func:`~torchrl_bier.replay_buffers.make_replay_buffer`) with a ``state_dict`` made of
-tensors and numbers only, so that a checkpoint holding it is read with
-``torch.load(weights_only=True)``.
-
-Examples:
-    >>> import torch
-    >>> from torchrl_bier.samplers.prioritized import TensorStatePrioritizedSampler
-    >>> s = TensorStatePrioritizedSampler(8, alpha=0.6, beta=0.4)
-    >>> s.update_priority(torch.tensor([2]), torch.tensor([5.0]))
-    >>> float(s.state_dict()["sum_tree_leaves"][2]) > 1.0
-    True
-"""
+"""PER's sampler with a state that loads without running code
+(``torch.load(weights_only=True)``; docs/design-notes.md#samplers-prioritized)."""
 
 from __future__ import annotations
 
@@ -28,14 +14,8 @@ __all__ = ["TensorStatePrioritizedSampler"]
 class TensorStatePrioritizedSampler(PrioritizedSampler):
     """TorchRL's :class:`~torchrl.data.PrioritizedSampler`, its ``state_dict`` tensors and numbers.
 
-    The stock ``state_dict`` holds the C++ segment trees themselves, which
-    ``torch.load(weights_only=True)`` (how
-    :func:`~torchrl_bier.training.checkpoint.load_checkpoint` reads checkpoints)
-    refuses. This one stores the trees' leaves as two tensors (the sum and min trees, in
-    the trees' dtype) and rebuilds the trees from them on load, so the sampler draws the
-    same indices and weights after a round trip. Sampling and priority updates are
-    TorchRL's. A stock state dict (with the tree objects) is still accepted by
-    ``load_state_dict``.
+    Its state holds the sum and min trees' leaves as two tensors, rebuilt into trees on
+    load; ``load_state_dict`` also accepts a stock state dict.
 
     Examples:
         >>> import torch

@@ -1,26 +1,7 @@
 """BIER's two memories in one TorchRL storage: B1 in physical rows ``[0, cap1)``, B2 in
 ``[cap1, cap1 + cap2)``, both rings, admitted by the rules of
 :mod:`torchrl_bier.storages.admission` (docs/design-notes.md#storages-bier). Extend it
-from one process only (:mod:`torchrl_bier.sharing` forwards the others' writes).
-
-Examples:
-    >>> import torch
-    >>> from tensordict import TensorDict
-    >>> from torchrl.data import TensorDictReplayBuffer
-    >>> from torchrl_bier.storages import BIERStorage
-    >>> from torchrl_bier.writers import BIERWriter
-    >>> storage = BIERStorage(sequential_capacity=100, optimistic_capacity=10, reward_window=5)
-    >>> rb = TensorDictReplayBuffer(storage=storage, writer=BIERWriter())
-    >>> reward = torch.tensor([[1.0], [0.0], [2.0], [0.0], [5.0], [0.0]])
-    >>> data = TensorDict(
-    ...     {"obs": torch.arange(6.0).unsqueeze(-1), ("next", "reward"): reward}, [6])
-    >>> rb.extend(data)
-    tensor([ 0, -1,  1, -1,  2, -1])
-    >>> len(storage.sequential), len(storage.optimistic)
-    (3, 3)
-    >>> storage.optimistic[:]["obs"].squeeze(-1)
-    tensor([0., 2., 4.])
-"""
+from one process only (:mod:`torchrl_bier.sharing` forwards the others' writes)."""
 
 from __future__ import annotations
 

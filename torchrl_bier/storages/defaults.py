@@ -1,11 +1,5 @@
-"""The numbers behind BIER and CER, in one place.
-
-Every default used by :mod:`torchrl_bier.storages`, :mod:`torchrl_bier.samplers`,
-:mod:`torchrl_bier.writers` and :mod:`torchrl_bier.replay_buffers` is read from
-:data:`BIER_SETTINGS` (BIER's storage and sampler settings, :class:`BIERSettings`) or
-:data:`BIER_DEFAULTS` (capacities, batch size, the baselines). The source of each number
-is given beside it (Chaffre et al., IEEE Access 2023, section IV, "paper"; Wang & Ross
-2019, "ERE"; "reading": the package's reading, docs/paper.md#1-bier-two-memories).
+"""The numbers behind BIER and CER, in one place: :data:`BIER_SETTINGS` and
+:data:`BIER_DEFAULTS`, each number's source beside it (docs/design-notes.md#storages-defaults).
 
 Examples:
     >>> from torchrl_bier.storages.defaults import BIER_DEFAULTS, BIER_SETTINGS

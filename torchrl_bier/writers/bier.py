@@ -1,9 +1,5 @@
-"""The writer of :class:`~torchrl_bier.storages.BIERStorage`.
-
-TorchRL's writer owns index assignment; for BIER the storage's admission rules
-decide which rows each memory keeps, so :class:`BIERWriter` hands the batch to
-:meth:`BIERStorage.write_transitions` and returns its index (one per input row,
-``-1`` for a row stored nowhere), then notifies the attached buffers.
+"""The writer of :class:`~torchrl_bier.storages.BIERStorage`: the storage's admission
+rules place the rows (docs/design-notes.md#storages-bier).
 
 Examples:
     >>> import torch

@@ -1,18 +1,5 @@
 """A round-robin writer that stores a ``[*envs, T]`` batch as single transitions, step
-``t`` of all environments before step ``t + 1`` (docs/design-notes.md#writers-flat).
-
-Examples:
-    >>> import torch
-    >>> from tensordict import TensorDict
-    >>> from torchrl.data import LazyTensorStorage, TensorDictReplayBuffer
-    >>> from torchrl_bier.writers import FlatteningWriter
-    >>> rb = TensorDictReplayBuffer(storage=LazyTensorStorage(10), writer=FlatteningWriter())
-    >>> rb.extend(TensorDict({"x": torch.arange(6).view(2, 3)}, [2, 3]))
-    tensor([[0, 2, 4],
-            [1, 3, 5]])
-    >>> rb.storage[:]["x"]
-    tensor([0, 3, 1, 4, 2, 5])
-"""
+``t`` of all environments before step ``t + 1`` (docs/design-notes.md#writers-flat)."""
 
 from __future__ import annotations
 
@@ -36,11 +23,12 @@ class FlatteningWriter(TensorDictRoundRobinWriter):
         >>> from tensordict import TensorDict
         >>> from torchrl.data import LazyTensorStorage, TensorDictReplayBuffer
         >>> from torchrl_bier.writers import FlatteningWriter
-        >>> rb = TensorDictReplayBuffer(storage=LazyTensorStorage(100),
-        ...     writer=FlatteningWriter(), batch_size=4)
-        >>> _ = rb.extend(TensorDict({"obs": torch.randn(3, 5, 2)}, [3, 5]))
-        >>> len(rb), rb.sample()["obs"].shape
-        (15, torch.Size([4, 2]))
+        >>> rb = TensorDictReplayBuffer(storage=LazyTensorStorage(10), writer=FlatteningWriter())
+        >>> rb.extend(TensorDict({"x": torch.arange(6).view(2, 3)}, [2, 3]))
+        tensor([[0, 2, 4],
+                [1, 3, 5]])
+        >>> rb.storage[:]["x"]
+        tensor([0, 3, 1, 4, 2, 5])
     """
 
     def extend(self, data: TensorDictBase) -> torch.Tensor:
