@@ -60,8 +60,7 @@ class BIERSampler(Sampler):
             (``recency=``, ``sequence_length=``, ...) applied on top of ``settings``.
 
     Raises:
-        TypeError, ValueError: a setting of the wrong type or out of range (the message
-            names it).
+        TypeError, ValueError: a setting of the wrong type or out of range (named).
 
     Sampling uses the generator set by ``rb.set_rng`` when there is one.
 
@@ -93,11 +92,8 @@ class BIERSampler(Sampler):
 
     # ---------------------------------------------------------------- progress
     def set_period(self, num_samples: int) -> None:
-        """Announces that ``num_samples`` samples follow the last ``extend`` (ERE's ``K``).
-
-        Without the call, ``K`` is the count of samples between the two previous extends
-        (the number of new time steps in the first period).
-        """
+        """Announces that ``num_samples`` samples follow the last ``extend`` (ERE's ``K``;
+        docs/design-notes.md#samplers-period)."""
         self._period.announce(num_samples)
 
     def set_progress(self, fraction: float | None) -> None:

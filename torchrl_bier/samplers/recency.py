@@ -84,8 +84,7 @@ def sample_ages_slices(
 
 
 class _Ring(NamedTuple):
-    """B1's links as NumPy arrays (NumPy's per-call cost is lower on these small gathers)
-    and the ring they live in."""
+    """B1's links as NumPy arrays (cheaper small gathers than torch) and their ring."""
 
     nums: np.ndarray
     prev: np.ndarray
@@ -98,8 +97,7 @@ class _Ring(NamedTuple):
 def _walk_runs(
     ages: np.ndarray, run_base: int, ring: _Ring
 ) -> tuple[np.ndarray, np.ndarray]:
-    """``(slots, run_ids)`` of the runs ending at the rows of ``ages``, oldest first in a
-    run, numbered from ``run_base``."""
+    """``(slots, run_ids)`` of the runs ending at ``ages``, oldest first, from ``run_base``."""
     count, length, newest, capacity = (
         ages.shape[0],
         ring.length,

@@ -194,14 +194,12 @@ class BIERStorage(LazyTensorStorage):
         reward_key (NestedKey): the reward B2 reads. Defaults to ``("next", "reward")``.
         memories (str): ``"both"`` (default), ``"sequential"`` or ``"optimistic"``.
         device (torch.device): storage device. Defaults to ``"cpu"``.
-        compilable (bool): TorchRL's: the length and cursor are tensors, not
-            ``multiprocessing`` values. Defaults to ``False``.
+        compilable (bool): TorchRL's (tensor length and cursor). Defaults to ``False``.
         **overrides: :class:`~torchrl_bier.storages.defaults.StorageSettings` fields
             (``stride=``, ``reward_window=``, ...) applied on top of ``settings``.
 
     Raises:
-        TypeError, ValueError: a setting or argument of the wrong type or out of range
-            (the message names it).
+        TypeError, ValueError: a setting or argument of the wrong type or out of range.
 
     Examples:
         >>> import torch
@@ -432,8 +430,7 @@ class BIERStorage(LazyTensorStorage):
     def _stream_keys(
         self, data: TensorDictBase, done: torch.Tensor, shape: torch.Size
     ) -> tuple[torch.Tensor, torch.Tensor, dict]:
-        """``(keys, ends, state)`` of ``[E, T]`` streams split after ``done`` and at
-        ``"is_init"``, without changing any state."""
+        """``(keys, ends, state)`` of the streams split after ``done`` and at ``"is_init"``."""
         num_envs = shape[0]
         starts = _row_flags(data, IS_INIT_KEY, shape).clone()
         env_keys, prev_done = self._state.env_keys, self._state.env_prev_done
@@ -557,8 +554,7 @@ class BIERStorage(LazyTensorStorage):
     def _assign(
         self, memory: int, mask_tm: torch.Tensor, tm_to_flat: torch.Tensor | None
     ):
-        """``(sources, slots, segments)`` of one memory: input and physical row of each stored
-        row, and the runs ``(first_row, begin, end)`` that ``sources[begin:end]`` fill."""
+        """``(sources, slots, segments)``: input row, physical row, contiguous runs filled."""
         cap = self._capacities[memory]
         pos = np.flatnonzero(mask_tm.numpy())
         k = pos.shape[0]
@@ -679,8 +675,7 @@ class BIERStorage(LazyTensorStorage):
     def _plans(
         self, data: TensorDictBase, num_envs: int, steps: int, tm_to_flat, batch_shape
     ) -> dict:
-        """Both memories' plans: every check and decision, no state changed (a rejected
-        batch leaves the storage unchanged)."""
+        """Both memories' plans: every check and decision first, no state changed."""
         rewards = self._rewards_time_major(
             data, num_envs, steps, required=bool(self._capacities[OPTIMISTIC])
         )
