@@ -48,10 +48,10 @@ class _Ahead:
 
 
 class PrefetchedSampling:
-    """Mixin: ``prefetch=n`` batches drawn ahead, dropped at every write (module docstring).
+    """Mixin: ``prefetch=n`` batches drawn ahead, dropped at every write.
 
     Put it before :class:`~torchrl.data.TensorDictReplayBuffer` in the bases and call
-    :meth:`_setup_prefetch` in ``__init__``.
+    :meth:`_setup_prefetch` in ``__init__`` (docs/design-notes.md#prefetch).
     """
 
     _prefetch_ahead = 0

@@ -227,7 +227,7 @@ class ProcessOwnedBuffer:
     Put it before :class:`~torchrl.data.TensorDictReplayBuffer` in the bases. After
     ``rb.share()`` (which TorchRL's multi-process collectors call), ``extend`` and
     ``add`` from any other process holding a copy of ``rb`` are applied by the owner
-    (module docstring); ``rb.share(False)`` stops accepting them.
+    (docs/design-notes.md#sharing); ``rb.share(False)`` stops accepting them.
     """
 
     _owner: _WriteServer | None = None
@@ -300,7 +300,7 @@ class ProcessOwnedBuffer:
 
     def _check_forwarded(self, data) -> None:
         """Raises for a batch another process may not forward: a BIER storage with B1
-        needs the collectors' trajectory ids (module docstring)."""
+        needs the collectors' trajectory ids (docs/design-notes.md#sharing)."""
         from torchrl_bier.storages.bier import BIERStorage
 
         storage = getattr(self, "_storage", None)
@@ -390,7 +390,7 @@ class ProcessOwnedBuffer:
 
 
 def _require_traj_ids(buffer_name: str, data) -> None:
-    """A forwarded BIER batch must carry the collectors' trajectory ids (module docstring)."""
+    """A forwarded BIER batch must carry the collectors' trajectory ids."""
     keys = data.keys(include_nested=True) if hasattr(data, "keys") else ()
     if _TRAJ_ID_KEY not in keys:
         raise ValueError(

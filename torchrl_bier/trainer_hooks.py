@@ -1,29 +1,6 @@
 """What a training loop tells its replay buffer: three hooks (:class:`TrainerHooks`),
 implemented by BIER's and CER's buffers, and one adapter for any other TorchRL buffer
-(:class:`TorchRLBufferHooks`); docs/design-notes.md#trainer-hooks.
-
-Examples:
-    >>> import torch
-    >>> from tensordict import TensorDict
-    >>> from torchrl_bier.replay_buffers import make_replay_buffer
-    >>> from torchrl_bier.trainer_hooks import trainer_hooks
-    >>> for kind in ("bier", "cer", "per"):
-    ...     rb = make_replay_buffer(kind, capacity=1000, batch_size=8)
-    ...     hooks = trainer_hooks(rb)
-    ...     data = TensorDict({"obs": torch.randn(2, 50, 3),
-    ...         ("next", "reward"): torch.randn(2, 50, 1)}, [2, 50])
-    ...     _ = rb.extend(data)
-    ...     hooks.on_collected(steps=data.numel(), updates=4)
-    ...     for _ in range(4):
-    ...         batch = rb.sample()
-    ...         batch["td_error"] = batch["obs"].abs().sum(-1)  # the loss's, for PER
-    ...         hooks.on_learned(batch)
-    ...     hooks.on_episodes_dropped()
-    ...     print(kind, type(hooks).__name__)
-    bier BIERReplayBuffer
-    cer CERReplayBuffer
-    per TorchRLBufferHooks
-"""
+(:class:`TorchRLBufferHooks`); docs/design-notes.md#trainer-hooks."""
 
 from __future__ import annotations
 
@@ -37,7 +14,7 @@ __all__ = ["TrainerHooks", "TorchRLBufferHooks", "trainer_hooks"]
 
 @runtime_checkable
 class TrainerHooks(Protocol):
-    """The three things a training loop tells its buffer (module docstring)."""
+    """The three things a training loop tells its buffer (docs/design-notes.md#trainer-hooks)."""
 
     def on_collected(self, *, steps: int, updates: int) -> None:
         """``steps`` new steps were extended; ``updates`` samples follow (0: none)."""
@@ -89,10 +66,26 @@ def trainer_hooks(buffer) -> TrainerHooks:
         The hooks a training loop calls.
 
     Examples:
+        >>> import torch
+        >>> from tensordict import TensorDict
         >>> from torchrl_bier.replay_buffers import make_replay_buffer
         >>> from torchrl_bier.trainer_hooks import trainer_hooks
-        >>> type(trainer_hooks(make_replay_buffer("uniform", capacity=10))).__name__
-        'TorchRLBufferHooks'
+        >>> for kind in ("bier", "cer", "per"):
+        ...     rb = make_replay_buffer(kind, capacity=1000, batch_size=8)
+        ...     hooks = trainer_hooks(rb)
+        ...     data = TensorDict({"obs": torch.randn(2, 50, 3),
+        ...         ("next", "reward"): torch.randn(2, 50, 1)}, [2, 50])
+        ...     _ = rb.extend(data)
+        ...     hooks.on_collected(steps=data.numel(), updates=4)
+        ...     for _ in range(4):
+        ...         batch = rb.sample()
+        ...         batch["td_error"] = batch["obs"].abs().sum(-1)  # the loss's, for PER
+        ...         hooks.on_learned(batch)
+        ...     hooks.on_episodes_dropped()
+        ...     print(kind, type(hooks).__name__)
+        bier BIERReplayBuffer
+        cer CERReplayBuffer
+        per TorchRLBufferHooks
     """
     if isinstance(buffer, TrainerHooks):
         return buffer
