@@ -1,43 +1,6 @@
-"""What a training loop tells its replay buffer: three hooks, one adapter.
-
-A loop that collects ``T`` steps, extends the buffer, then runs ``K`` updates tells the
-buffer three things (:class:`TrainerHooks`):
-
-* :meth:`~TrainerHooks.on_collected`: a collector batch of ``steps`` steps was
-  extended and ``updates`` updates (samples) follow it (CER spreads the new steps over
-  them; ERE's ``k / K`` counts them);
-* :meth:`~TrainerHooks.on_episodes_dropped`: the episodes in flight were dropped (a
-  resume restarts the environments; BIER's B1 ends its open trajectories);
-* :meth:`~TrainerHooks.on_learned`: an update learned from ``batch`` (PER writes its
-  new priorities).
-
-:class:`~torchrl_bier.replay_buffers.BIERReplayBuffer` and
-:class:`~torchrl_bier.replay_buffers.CERReplayBuffer` implement them;
-:func:`trainer_hooks` returns a buffer's hooks, and for any other TorchRL buffer
-(``"uniform"``, ``"per"``) :class:`TorchRLBufferHooks` (docs/design-notes.md#trainer-hooks).
-
-Examples:
-    >>> import torch
-    >>> from tensordict import TensorDict
-    >>> from torchrl_bier.replay_buffers import make_replay_buffer
-    >>> from torchrl_bier.trainer_hooks import trainer_hooks
-    >>> for kind in ("bier", "cer", "per"):
-    ...     rb = make_replay_buffer(kind, capacity=1000, batch_size=8)
-    ...     hooks = trainer_hooks(rb)
-    ...     data = TensorDict({"obs": torch.randn(2, 50, 3),
-    ...         ("next", "reward"): torch.randn(2, 50, 1)}, [2, 50])
-    ...     _ = rb.extend(data)
-    ...     hooks.on_collected(steps=data.numel(), updates=4)
-    ...     for _ in range(4):
-    ...         batch = rb.sample()
-    ...         batch["td_error"] = batch["obs"].abs().sum(-1)  # the loss's, for PER
-    ...         hooks.on_learned(batch)
-    ...     hooks.on_episodes_dropped()
-    ...     print(kind, type(hooks).__name__)
-    bier BIERReplayBuffer
-    cer CERReplayBuffer
-    per TorchRLBufferHooks
-"""
+"""What a training loop tells its replay buffer: three hooks (:class:`TrainerHooks`),
+implemented by BIER's and CER's buffers, and one adapter for any other TorchRL buffer
+(:class:`TorchRLBufferHooks`); docs/design-notes.md#trainer-hooks."""
 
 from __future__ import annotations
 
@@ -51,7 +14,7 @@ __all__ = ["TrainerHooks", "TorchRLBufferHooks", "trainer_hooks"]
 
 @runtime_checkable
 class TrainerHooks(Protocol):
-    """The three things a training loop tells its buffer (module docstring)."""
+    """The three things a training loop tells its buffer (docs/design-notes.md#trainer-hooks)."""
 
     def on_collected(self, *, steps: int, updates: int) -> None:
         """``steps`` new steps were extended; ``updates`` samples follow (0: none)."""
@@ -103,10 +66,26 @@ def trainer_hooks(buffer) -> TrainerHooks:
         The hooks a training loop calls.
 
     Examples:
+        >>> import torch
+        >>> from tensordict import TensorDict
         >>> from torchrl_bier.replay_buffers import make_replay_buffer
         >>> from torchrl_bier.trainer_hooks import trainer_hooks
-        >>> type(trainer_hooks(make_replay_buffer("uniform", capacity=10))).__name__
-        'TorchRLBufferHooks'
+        >>> for kind in ("bier", "cer", "per"):
+        ...     rb = make_replay_buffer(kind, capacity=1000, batch_size=8)
+        ...     hooks = trainer_hooks(rb)
+        ...     data = TensorDict({"obs": torch.randn(2, 50, 3),
+        ...         ("next", "reward"): torch.randn(2, 50, 1)}, [2, 50])
+        ...     _ = rb.extend(data)
+        ...     hooks.on_collected(steps=data.numel(), updates=4)
+        ...     for _ in range(4):
+        ...         batch = rb.sample()
+        ...         batch["td_error"] = batch["obs"].abs().sum(-1)  # the loss's, for PER
+        ...         hooks.on_learned(batch)
+        ...     hooks.on_episodes_dropped()
+        ...     print(kind, type(hooks).__name__)
+        bier BIERReplayBuffer
+        cer CERReplayBuffer
+        per TorchRLBufferHooks
     """
     if isinstance(buffer, TrainerHooks):
         return buffer

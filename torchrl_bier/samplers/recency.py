@@ -1,19 +1,5 @@
-"""Recency rules of BIER's sequential memory, as pure functions.
-
-Every rule draws *ages*: age 0 is the newest row of the memory, age ``n - 1``
-the oldest. Each draw costs O(number of samples), never O(n).
-
-* :func:`ere_window`: Emphasizing Recent Experience (Wang & Ross 2019): uniform
-  (:func:`sample_ages_uniform`) over the ``c_k`` most recent rows,
-  ``c_k = max(n * eta ** (progress * horizon), c_min)`` where ``progress = k / K``
-  is the position of the update among the ``K`` updates of the current period.
-* :func:`sample_ages_exponential`: ``P(age = a)`` proportional to
-  ``2 ** (-a / half_life)`` on ``[0, n)``, by inverse CDF (a truncated geometric law).
-* :func:`sample_ages_slices`: contiguous runs of ``slice_len`` successive rows whose
-  start is uniform over the most recent ``window`` rows.
-* :func:`sample_ages_uniform`: uniform over ``[0, n)`` (ablation).
-* :func:`sample_trajectory_runs`: runs of successive stored rows of ONE trajectory, each
-  ending at a row drawn by one of the age laws above (the paper's B1 sequences).
+"""Recency rules of BIER's sequential memory, as pure functions drawing *ages* (0: the
+newest row, ``n - 1``: the oldest) at O(samples) cost (docs/design-notes.md#samplers-recency).
 
 Examples:
     >>> import torch
@@ -31,6 +17,7 @@ Examples:
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import numpy as np
 import torch
@@ -63,17 +50,12 @@ def sample_ages_uniform(
 def sample_ages_exponential(
     num: int, n: int, *, half_life: float, generator: torch.Generator | None = None
 ) -> torch.Tensor:
-    """``num`` ages with ``P(a) ∝ 2 ** (-a / half_life)`` on ``[0, n)`` (inverse CDF).
-
-    ``floor`` of an exponential variable truncated at ``n`` is exactly the
-    truncated geometric law above.
-    """
+    """``num`` ages with ``P(a) ∝ 2 ** (-a / half_life)`` on ``[0, n)`` (inverse CDF)."""
     scale = half_life / math.log(2.0)
     u = torch.rand(num, generator=generator, dtype=torch.float64)
     mass = -math.expm1(-n / scale)  # P(continuous age < n)
-    ages = (
-        u.mul_(-mass).log1p_().mul_(-scale).to(torch.long)
-    )  # floor: the values are >= 0
+    # floor: the values are >= 0
+    ages = u.mul_(-mass).log1p_().mul_(-scale).to(torch.long)
     return ages.clamp_(max=n - 1)
 
 
@@ -91,18 +73,74 @@ def sample_ages_slices(
     window: int,
     generator: torch.Generator | None = None,
 ) -> torch.Tensor:
-    """``num`` ages made of contiguous runs, oldest to newest within each run.
-
-    Run starts (their oldest row) are uniform over the ages ``[L - 1, min(window, n))``
-    with ``L = min(slice_len, n)``, so every run lies inside the recent window; the
-    last run is cut to make ``num`` ages.
-    """
+    """``num`` ages made of runs of ``slice_len`` contiguous rows (oldest first, the last
+    run cut) inside the ``window`` newest rows."""
     span = max(min(window, n), 1)
     length = min(slice_len, span)
     runs = -(-num // length)
     starts = torch.randint(length - 1, span, (runs, 1), generator=generator)
     ages = starts - torch.arange(length).unsqueeze(0)
     return ages.reshape(-1)[:num]
+
+
+class _Ring(NamedTuple):
+    """B1's links as NumPy arrays (cheaper small gathers than torch) and their ring."""
+
+    nums: np.ndarray
+    prev: np.ndarray
+    newest: int
+    n: int
+    capacity: int
+    length: int
+
+
+def _walk_runs(
+    ages: np.ndarray, run_base: int, ring: _Ring
+) -> tuple[np.ndarray, np.ndarray]:
+    """``(slots, run_ids)`` of the runs ending at ``ages``, oldest first, from ``run_base``."""
+    count, length, newest, capacity = (
+        ages.shape[0],
+        ring.length,
+        ring.newest,
+        ring.capacity,
+    )
+    # walk the links first (one gather per step; a -1 link gathers the last slot, which
+    # the checks below reject), then check every step at once
+    walk = np.empty((length, count), dtype=np.int64)
+    walk[0] = (newest - ages) % capacity
+    for step in range(1, length):
+        walk[step] = ring.prev[walk[step - 1]]
+    # a -1 link gives an age >= n or <= the last one's
+    age = (newest - walk) % capacity
+    ok = (walk >= 0) & (age < ring.n) & (ring.nums[walk] == ring.nums[walk[0]])
+    # an overwritten slot holds a younger row
+    ok[1:] &= age[1:] > age[:-1]
+    ok[0] = True
+    # [count, length], oldest first
+    mask = np.logical_and.accumulate(ok, axis=0)[::-1].T
+    slots = walk[::-1].T
+    run_ids = np.broadcast_to((np.arange(count) + run_base)[:, None], slots.shape)
+    return slots[mask], run_ids[mask]
+
+
+def _joined(parts: list[np.ndarray]) -> torch.Tensor:
+    joined = parts[0] if len(parts) == 1 else np.concatenate(parts)
+    return torch.from_numpy(np.ascontiguousarray(joined, dtype=np.int64))
+
+
+def _draw_runs(num: int, sample_ages, ring: _Ring) -> tuple[torch.Tensor, torch.Tensor]:
+    """Runs until ``num`` slots are drawn, the last one cut."""
+    slots_out, runs_out = [], []
+    got, run_base = 0, 0
+    while got < num:
+        count = -(-(num - got) // ring.length)
+        slots, run_ids = _walk_runs(sample_ages(count).numpy(), run_base, ring)
+        take = min(num - got, slots.shape[0])
+        slots_out.append(slots[:take])
+        runs_out.append(run_ids[:take])
+        got += take
+        run_base += count
+    return _joined(slots_out), _joined(runs_out)
 
 
 def sample_trajectory_runs(
@@ -119,11 +157,9 @@ def sample_trajectory_runs(
 ) -> tuple[torch.Tensor, torch.Tensor]:
     """``num`` slots made of runs of successive stored rows of one trajectory each.
 
-    A run is drawn from its newest row (``sample_ages`` gives its age; 0 is the ring's
-    newest row) and holds that row and up to ``length - 1`` stored rows before it in
-    the same trajectory, followed through ``previous``. A run stops early at its
-    trajectory's first stored row, an unwritten row or one since overwritten; further
-    runs fill the batch and the last is cut: ``num`` slots, oldest first in a run.
+    A run ends at a row of the age ``sample_ages`` gives and holds up to ``length - 1``
+    earlier rows of its trajectory, followed through ``previous``; further runs fill the
+    batch, the last one cut (docs/design-notes.md#samplers-recency).
 
     Args:
         num: slots to draw. length: the longest run.
@@ -135,7 +171,11 @@ def sample_trajectory_runs(
         generator: unused (the ages carry the randomness); kept for symmetry.
 
     Returns:
-        ``(slots, runs)``: ``[num]`` slots and run ids (0, 1, ... in drawing order).
+        ``(slots, runs)``: ``[num]`` slots (oldest first in a run) and run ids (0, 1,
+        ... in drawing order).
+
+    Raises:
+        ValueError: ``length < 1``.
 
     Examples:
         >>> import torch
@@ -150,40 +190,5 @@ def sample_trajectory_runs(
     del generator
     if length < 1:
         raise ValueError(f"length must be an integer >= 1, got {length!r}.")
-    # the walk is a few small gathers per step: NumPy's per-call cost is lower than
-    # torch's
-    nums, prev = numbers.numpy(), previous.numpy()
-    newest = cursor - 1
-    slots_out, runs_out = [], []
-    got, run_base = 0, 0
-    while got < num:
-        count = -(-(num - got) // length)
-        ages = sample_ages(count).numpy()
-        # walk the links first (one gather per step; a -1 link gathers the last slot,
-        # which the checks below reject), then check every step at once
-        walk = np.empty((length, count), dtype=np.int64)
-        walk[0] = (newest - ages) % capacity
-        for step in range(1, length):
-            walk[step] = prev[walk[step - 1]]
-        age = (
-            newest - walk
-        ) % capacity  # a -1 link gives an age >= n or <= the last one's
-        ok = (walk >= 0) & (age < n) & (nums[walk] == nums[walk[0]])
-        ok[1:] &= age[1:] > age[:-1]  # an overwritten slot holds a younger row
-        ok[0] = True
-        mask = np.logical_and.accumulate(ok, axis=0)[
-            ::-1
-        ].T  # [count, length], oldest first
-        slots = walk[::-1].T
-        run_ids = np.broadcast_to((np.arange(count) + run_base)[:, None], slots.shape)
-        slots, run_ids = slots[mask], run_ids[mask]
-        take = min(num - got, slots.shape[0])
-        slots_out.append(slots[:take])
-        runs_out.append(run_ids[:take])
-        got += take
-        run_base += count
-    slots = slots_out[0] if len(slots_out) == 1 else np.concatenate(slots_out)
-    runs = runs_out[0] if len(runs_out) == 1 else np.concatenate(runs_out)
-    return torch.from_numpy(
-        np.ascontiguousarray(slots, dtype=np.int64)
-    ), torch.from_numpy(np.ascontiguousarray(runs, dtype=np.int64))
+    ring = _Ring(numbers.numpy(), previous.numpy(), cursor - 1, n, capacity, length)
+    return _draw_runs(num, sample_ages, ring)

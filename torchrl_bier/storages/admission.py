@@ -1,17 +1,6 @@
-"""BIER's two admission rules as pure functions of tensors.
-
-* The **stride rule** of B1: keep one transition out of every ``stride`` of each
-  trajectory, its first one included, and link every kept row to the previous kept row
-  of its trajectory (B1 replays runs of them). A trajectory is a key: a collector's
-  ``("collector", "traj_ids")`` or :func:`stream_trajectory_keys`.
-  :func:`stride_keep_with_links` applies the rule and numbers the trajectories.
-* The **optimistic rule** of B2: admit a transition when its reward is ``>=`` the mean
-  of the stream's previous ``window`` rewards (all counted, admitted or not; no history:
-  admitted). :func:`outgoing_rewards` and :func:`running_mean_admission` evaluate it
-  with one cumulative sum, independent of how the stream is cut into batches.
-
-The functions take and return CPU tensors and plain numbers; the state between batches
-is :class:`AdmissionState` (docs/design-notes.md#storages-admission).
+"""BIER's two admission rules, B1's stride rule and B2's optimistic rule, as pure
+functions of CPU tensors; the state between batches is :class:`AdmissionState`
+(docs/design-notes.md#storages-admission).
 
 Examples:
     >>> import torch
@@ -30,7 +19,7 @@ from __future__ import annotations
 
 import dataclasses
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 import torch
@@ -85,9 +74,7 @@ _SCALAR_LOADERS = {"int": int, "float": float}
 class AdmissionState:
     """What BIER's two admission rules carry from one batch to the next, declared once.
 
-    The state of :class:`~torchrl_bier.storages.BIERStorage` besides its rows; every
-    field is saved by :meth:`state_dict`, read by :meth:`from_state_dict` and copied by
-    :meth:`clone`. Index 0 of ``cursors`` / ``lens`` is B1, index 1 is B2.
+    Index 0 of ``cursors`` / ``lens`` is B1, index 1 is B2.
 
     Attributes:
         cursors, lens: the slot each memory's next stored row takes; rows it holds.
@@ -171,13 +158,8 @@ def _equal(a: Any, b: Any) -> bool:
 def stream_trajectory_keys(
     starts: torch.Tensor, env_keys: torch.Tensor, next_key: int
 ) -> tuple[torch.Tensor, torch.Tensor, int]:
-    """Trajectory keys of ``[num_envs, T]`` streams split at trajectory starts.
-
-    Each environment is a stream; a row flagged in ``starts`` opens a new trajectory,
-    and the rows before the first start of the batch continue the environment's open
-    trajectory ``env_keys[e]``. New trajectories get the keys ``next_key, next_key - 1,
-    ...`` (negative numbers, so they never collide with a collector's ``traj_ids``), in
-    time-major order.
+    """Trajectory keys of ``[num_envs, T]`` streams split at trajectory starts; new
+    trajectories get the keys ``next_key, next_key - 1, ...`` in time-major order.
 
     Args:
         starts: ``[E, T]`` bool, ``True`` where a row is the first of a trajectory.
@@ -209,53 +191,25 @@ def stream_trajectory_keys(
     )
 
 
-def stride_keep_with_links(
-    keys: torch.Tensor,
-    ends: torch.Tensor,
-    table: dict[str, torch.Tensor],
-    *,
-    stride: int,
-    next_number: int,
-    cursor: int,
-    capacity: int,
-    store: torch.Tensor | None = None,
-) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, dict[str, torch.Tensor], int]:
-    """B1's stride rule, with the trajectory number and the predecessor of every kept row.
+class _Groups(NamedTuple):
+    """The rows of a batch grouped by trajectory key (stable sort ``perm``)."""
 
-    B1 keeps a trajectory's rows at positions ``0, stride, 2 stride, ...`` from its
-    first row and numbers each trajectory (first appearance order, never reused;
-    docs/design-notes.md#storages-admission). Kept rows take the slots ``(cursor + j) %
-    capacity`` in time order (the newest ``capacity`` are stored) and link to the slot
-    of their trajectory's previous stored row (``-1``: none).
+    perm: np.ndarray
+    arange: np.ndarray
+    first: np.ndarray
+    last: np.ndarray
+    group_start: np.ndarray
+    pos: np.ndarray
+    group: np.ndarray
+    uniq: np.ndarray
 
-    Args:
-        keys: ``[n]`` int64 trajectory key of each row, rows in time order.
-        ends: ``[n]`` bool, ``True`` when the row is the last of its trajectory.
-        table: open trajectories before the batch, sorted by ``"key"``: ``[m]`` int64
-            ``"key"``, ``"number"``, ``"count"`` (rows seen, modulo ``stride``),
-            ``"last_slot"`` (slot of its newest stored row, ``-1``: none).
-        stride, next_number: keep one row in ``stride``; the next unused number.
-        cursor, capacity: the ring slot of the batch's first kept row; the ring's size.
-        store: optional ``[n]`` bool; ``False`` rows count for the stride phase only.
 
-    Returns:
-        ``(keep, numbers, links, table, next_number)``: the ``[n]`` keep mask; the
-        ``[k]`` numbers and predecessor slots of the kept rows; the updated table
-        (ended trajectories leave it); the next unused number.
-
-    Examples:
-        >>> import torch
-        >>> from torchrl_bier.storages.admission import empty_trajectory_table
-        >>> keep, numbers, links, table, nxt = stride_keep_with_links(
-        ...     torch.tensor([7, 8, 7, 8, 7]), torch.zeros(5, dtype=torch.bool),
-        ...     empty_trajectory_table(), stride=2, next_number=0, cursor=0, capacity=10)
-        >>> keep.tolist(), numbers.tolist(), links.tolist(), table["last_slot"].tolist(), nxt
-        ([True, True, False, False, True], [0, 1, 0], [-1, -1, 0], [2, 1], 2)
-    """
-    tid = keys.numpy()
+def _group_by_key(tid: np.ndarray) -> _Groups:
+    """Groups the rows by key (stable), with each sorted row's group and position in it."""
     n = tid.shape[0]
     if n < 2 or bool((tid[1:] >= tid[:-1]).all()):
-        perm = np.arange(n)  # a single stream: rows already grouped by trajectory
+        # a single stream: rows already grouped by trajectory
+        perm = np.arange(n)
     else:
         perm = np.argsort(tid, kind="stable")
     sorted_ids = tid[perm]
@@ -267,100 +221,204 @@ def stride_keep_with_links(
     group_start = np.maximum.accumulate(np.where(first, arange, 0))
     pos = arange - group_start
     group = np.cumsum(first) - 1
-    uniq = sorted_ids[first]
-    g = uniq.shape[0]
+    return _Groups(
+        perm, arange, first, last, group_start, pos, group, sorted_ids[first]
+    )
+
+
+class _Prior(NamedTuple):
+    """Each group's row of the table before the batch (``found``: it has one)."""
+
+    loc: np.ndarray
+    found: np.ndarray
+    count: np.ndarray
+    number: np.ndarray
+    slot: np.ndarray
+
+
+def _table_lookup(table: dict[str, torch.Tensor], uniq: np.ndarray) -> _Prior:
+    """The open trajectories of ``table`` that the keys ``uniq`` continue."""
     kid = table["key"].numpy()
-    m = kid.shape[0]
-    if m:
-        loc = np.minimum(np.searchsorted(kid, uniq), m - 1)
-        found = kid[loc] == uniq
-        prior_count = np.where(found, table["count"].numpy()[loc], 0)
-        prior_number = np.where(found, table["number"].numpy()[loc], -1)
-        prior_slot = np.where(found, table["last_slot"].numpy()[loc], -1)
-    else:
-        loc = np.zeros(g, dtype=np.int64)
-        found = np.zeros(g, dtype=bool)
-        prior_count = np.zeros(g, dtype=np.int64)
-        prior_number = np.full(g, -1, dtype=np.int64)
-        prior_slot = np.full(g, -1, dtype=np.int64)
-    # new trajectories are numbered in the order of their first row
-    new = ~found
-    first_time = perm[first]
+    m, g = kid.shape[0], uniq.shape[0]
+    if not m:
+        return _Prior(
+            np.zeros(g, dtype=np.int64),
+            np.zeros(g, dtype=bool),
+            np.zeros(g, dtype=np.int64),
+            np.full(g, -1, dtype=np.int64),
+            np.full(g, -1, dtype=np.int64),
+        )
+    loc = np.minimum(np.searchsorted(kid, uniq), m - 1)
+    found = kid[loc] == uniq
+    return _Prior(
+        loc,
+        found,
+        np.where(found, table["count"].numpy()[loc], 0),
+        np.where(found, table["number"].numpy()[loc], -1),
+        np.where(found, table["last_slot"].numpy()[loc], -1),
+    )
+
+
+def _number_groups(
+    groups: _Groups, prior: _Prior, next_number: int
+) -> tuple[np.ndarray, int]:
+    """Each group's trajectory number: the table's, else a new one (first-row order)."""
+    new = ~prior.found
+    first_time = groups.perm[groups.first]
     new_order = np.argsort(first_time[new], kind="stable")
-    numbers_g = prior_number.copy()
+    numbers_g = prior.number.copy()
     new_idx = np.flatnonzero(new)[new_order]
     numbers_g[new_idx] = next_number + np.arange(new_idx.shape[0])
-    next_number += int(new_idx.shape[0])
+    return numbers_g, next_number + int(new_idx.shape[0])
 
-    keep_sorted = (prior_count[group] + pos) % stride == 0
-    if store is not None:
-        keep_sorted &= store.numpy()[perm]
-    keep = np.empty(n, dtype=bool)
-    keep[perm] = keep_sorted
-    # slots of the kept rows (time order); the oldest ones do not survive when k >
-    # capacity
+
+def _row_slots(keep: np.ndarray, cursor: int, capacity: int) -> np.ndarray:
+    """Ring slot of every row (``-1``: not kept, or older than the newest ``capacity``)."""
     k = int(keep.sum())
     slot_of_kept = (cursor + np.arange(k)) % capacity
     slot_of_kept[: max(0, k - capacity)] = -1
-    row_slot = np.full(n, -1, dtype=np.int64)
+    row_slot = np.full(keep.shape[0], -1, dtype=np.int64)
     row_slot[keep] = slot_of_kept
-    # predecessor: the previous kept row of the same trajectory, in the batch or in the
-    # table
-    kept_pos = np.where(keep_sorted, arange, -1)
-    last_kept = np.maximum.accumulate(kept_pos)  # newest kept sorted position <= i
+    return row_slot
+
+
+def _stride_keep(
+    groups: _Groups, prior: _Prior, stride: int, store: torch.Tensor | None
+) -> tuple[np.ndarray, np.ndarray]:
+    """The keep mask, sorted by group and in time order: positions ``0, stride, ...``."""
+    keep_sorted = (prior.count[groups.group] + groups.pos) % stride == 0
+    if store is not None:
+        keep_sorted &= store.numpy()[groups.perm]
+    keep = np.empty(keep_sorted.shape[0], dtype=bool)
+    keep[groups.perm] = keep_sorted
+    return keep_sorted, keep
+
+
+def _kept_links(
+    groups: _Groups,
+    keep_sorted: np.ndarray,
+    keep: np.ndarray,
+    row_slot: np.ndarray,
+    prior: _Prior,
+    numbers_g: np.ndarray,
+) -> tuple[torch.Tensor, torch.Tensor, np.ndarray]:
+    """The kept rows' numbers and predecessor slots; per sorted row the newest kept one."""
+    perm, n = groups.perm, groups.perm.shape[0]
+    last_kept = np.maximum.accumulate(np.where(keep_sorted, groups.arange, -1))
     before = np.concatenate(([-1], last_kept[:-1]))
-    in_batch = before >= group_start
+    in_batch = before >= groups.group_start
     prev_slot_sorted = np.where(
-        in_batch, row_slot[perm[np.maximum(before, 0)]], prior_slot[group]
+        in_batch, row_slot[perm[np.maximum(before, 0)]], prior.slot[groups.group]
     )
     links = np.empty(n, dtype=np.int64)
     links[perm] = prev_slot_sorted
-    links = links[keep]
     numbers_row = np.empty(n, dtype=np.int64)
-    numbers_row[perm] = numbers_g[group]
-    numbers = numbers_row[keep]
-    # the table after the batch
-    sizes = pos[last] + 1
-    new_counts = (prior_count + sizes) % stride
-    newest_kept = last_kept[
-        last
-    ]  # per group: newest kept sorted position (may be another group's)
-    has_kept = newest_kept >= group_start[last]
-    new_slots = np.where(
-        has_kept, row_slot[perm[np.maximum(newest_kept, 0)]], prior_slot
+    numbers_row[perm] = numbers_g[groups.group]
+    return (
+        torch.from_numpy(np.ascontiguousarray(numbers_row[keep])),
+        torch.from_numpy(np.ascontiguousarray(links[keep])),
+        last_kept,
     )
-    end = ends.numpy()[perm][last]
-    stay = ~end
+
+
+def _group_columns(
+    groups: _Groups,
+    prior: _Prior,
+    numbers_g: np.ndarray,
+    row_slot: np.ndarray,
+    last_kept: np.ndarray,
+    stride: int,
+) -> dict[str, np.ndarray]:
+    """The table's columns for every group of the batch, after the batch."""
+    last = groups.last
+    # per group: the newest kept sorted position (may be another group's: then none)
+    newest_kept = last_kept[last]
+    has_kept = newest_kept >= groups.group_start[last]
+    return {
+        "key": groups.uniq,
+        "number": numbers_g,
+        "count": (prior.count + groups.pos[last] + 1) % stride,
+        "last_slot": np.where(
+            has_kept, row_slot[groups.perm[np.maximum(newest_kept, 0)]], prior.slot
+        ),
+    }
+
+
+def _table_after(
+    table: dict[str, torch.Tensor],
+    groups: _Groups,
+    prior: _Prior,
+    columns: dict[str, np.ndarray],
+    ends: np.ndarray,
+) -> dict[str, torch.Tensor]:
+    """The table after the batch: its untouched rows and the groups that did not end."""
+    stay = ~ends[groups.perm][groups.last]
+    m = table["key"].shape[0]
     if m:
         old = np.ones(m, dtype=bool)
-        old[loc[found]] = False
-        parts = {
-            "key": (kid[old], uniq[stay]),
-            "number": (table["number"].numpy()[old], numbers_g[stay]),
-            "count": (table["count"].numpy()[old], new_counts[stay]),
-            "last_slot": (table["last_slot"].numpy()[old], new_slots[stay]),
+        old[prior.loc[prior.found]] = False
+        merged = {
+            name: np.concatenate((table[name].numpy()[old], column[stay]))
+            for name, column in columns.items()
         }
-        merged = {name: np.concatenate(pair) for name, pair in parts.items()}
         order = np.argsort(merged["key"], kind="stable")
         merged = {name: value[order] for name, value in merged.items()}
     else:
-        merged = {
-            "key": uniq[stay],
-            "number": numbers_g[stay],
-            "count": new_counts[stay],
-            "last_slot": new_slots[stay],
-        }
-    new_table = {
+        merged = {name: column[stay] for name, column in columns.items()}
+    return {
         name: torch.from_numpy(np.ascontiguousarray(value, dtype=np.int64))
         for name, value in merged.items()
     }
-    return (
-        torch.from_numpy(keep),
-        torch.from_numpy(np.ascontiguousarray(numbers)),
-        torch.from_numpy(np.ascontiguousarray(links)),
-        new_table,
-        next_number,
+
+
+def stride_keep_with_links(
+    keys: torch.Tensor,
+    ends: torch.Tensor,
+    table: dict[str, torch.Tensor],
+    *,
+    stride: int,
+    next_number: int,
+    cursor: int,
+    capacity: int,
+    store: torch.Tensor | None = None,
+) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, dict[str, torch.Tensor], int]:
+    """B1's stride rule, with the trajectory number and the predecessor of every kept row
+    (docs/design-notes.md#storages-admission).
+
+    Args:
+        keys, ends: ``[n]`` int64 trajectory key of each row (rows in time order) and
+            ``[n]`` bool, ``True`` when the row is the last of its trajectory.
+        table: open trajectories before the batch, sorted by ``"key"``: ``[m]`` int64
+            ``"key"``, ``"number"``, ``"count"`` (rows seen, modulo ``stride``),
+            ``"last_slot"`` (slot of its newest stored row, ``-1``: none).
+        stride, next_number: keep one row in ``stride``; the next unused number.
+        cursor, capacity: kept rows take the ring slots ``(cursor + j) % capacity``.
+        store: optional ``[n]`` bool; ``False`` rows count for the stride phase only.
+
+    Returns:
+        ``(keep, numbers, links, table, next_number)``: the ``[n]`` keep mask; the
+        ``[k]`` numbers and predecessor slots (``-1``: none) of the kept rows; the
+        updated table (ended trajectories leave it); the next unused number.
+
+    Examples:
+        >>> import torch
+        >>> keep, numbers, links, table, nxt = stride_keep_with_links(
+        ...     torch.tensor([7, 8, 7, 8, 7]), torch.zeros(5, dtype=torch.bool),
+        ...     empty_trajectory_table(), stride=2, next_number=0, cursor=0, capacity=10)
+        >>> keep.tolist(), numbers.tolist(), links.tolist(), table["last_slot"].tolist(), nxt
+        ([True, True, False, False, True], [0, 1, 0], [-1, -1, 0], [2, 1], 2)
+    """
+    groups = _group_by_key(keys.numpy())
+    prior = _table_lookup(table, groups.uniq)
+    numbers_g, next_number = _number_groups(groups, prior, next_number)
+    keep_sorted, keep = _stride_keep(groups, prior, stride, store)
+    row_slot = _row_slots(keep, cursor, capacity)
+    numbers, links, last_kept = _kept_links(
+        groups, keep_sorted, keep, row_slot, prior, numbers_g
     )
+    columns = _group_columns(groups, prior, numbers_g, row_slot, last_kept, stride)
+    table = _table_after(table, groups, prior, columns, ends.numpy())
+    return torch.from_numpy(keep), numbers, links, table, next_number
 
 
 def outgoing_rewards(
@@ -401,12 +459,8 @@ def running_mean_admission(
     window: int,
     rtol: float = 1e-9,
 ) -> tuple[torch.Tensor, float]:
-    """Optimistic rule: ``reward >= mean of the previous window rewards``.
-
-    The window sum is carried across batches by adding each entering reward and
-    subtracting each leaving one, in time order (one sequential cumulative sum),
-    so the decisions are the same however the stream is cut. Ties within
-    ``rtol`` (relative, floating-point rounding of the running sum) count as ``>=``.
+    """Optimistic rule: ``reward >= mean of the previous window rewards``, the same
+    however the stream is cut into batches.
 
     Args:
         rewards: ``[n]`` float64 rewards in time order.
@@ -414,7 +468,7 @@ def running_mean_admission(
         window_sum: sum of the rewards in the window before this batch.
         seen: rewards seen before this batch.
         window: length of the running window.
-        rtol: relative tolerance of the comparison.
+        rtol: relative tolerance of the comparison (ties within it count as ``>=``).
 
     Returns:
         ``(admit, window_sum)``: ``[n]`` bool admission mask and the window sum
@@ -425,9 +479,8 @@ def running_mean_admission(
     sums = np.empty(n + 1, dtype=np.float64)
     sums[0] = window_sum
     np.subtract(r, out, out=sums[1:])
-    np.cumsum(
-        sums, out=sums
-    )  # sequential: the same additions however the stream is cut
+    # sequential: the same additions however the stream is cut
+    np.cumsum(sums, out=sums)
     before = sums[:-1]
     if seen >= window:  # steady state: every mean is over a full window
         admit = r * float(window) >= before - rtol * np.abs(before)

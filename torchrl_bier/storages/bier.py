@@ -1,41 +1,7 @@
-"""BIER's two memories in one TorchRL storage.
-
-:class:`BIERStorage` is a :class:`~torchrl.data.LazyTensorStorage` of capacity
-``sequential_capacity + optimistic_capacity``: the sequential-partial memory B1 in
-physical rows ``[0, cap1)`` (a ring), the optimistic memory B2 in
-``[cap1, cap1 + cap2)`` (a FIFO ring), so a mixed mini-batch is one gather. Each memory
-is a read-only view, ``storage.sequential`` and ``storage.optimistic``
-(:class:`BIERMemory`).
-
-:meth:`BIERStorage.write_transitions` (called by
-:class:`~torchrl_bier.writers.BIERWriter`) applies B1's stride rule and B2's
-running-mean rule (:mod:`torchrl_bier.storages.admission`) and returns every input
-row's index (``-1``: stored nowhere). Time order: row order for a flat ``[N]`` batch;
-for ``[num_envs, T]``, step ``t`` of all environments before step ``t + 1``.
-Trajectories are ``("collector", "traj_ids")`` when present, else each environment's
-stream split after ``("next", "done")`` and at ``"is_init"``. The admission state lives
-in the storage (docs/design-notes.md#storages-bier): extend the buffer from one process
-only (``BIERReplayBuffer`` forwards the writes of other processes, e.g. multi-process
-collectors' workers, to the one that shared it: :mod:`torchrl_bier.sharing`).
-
-Examples:
-    >>> import torch
-    >>> from tensordict import TensorDict
-    >>> from torchrl.data import TensorDictReplayBuffer
-    >>> from torchrl_bier.storages import BIERStorage
-    >>> from torchrl_bier.writers import BIERWriter
-    >>> storage = BIERStorage(sequential_capacity=100, optimistic_capacity=10, reward_window=5)
-    >>> rb = TensorDictReplayBuffer(storage=storage, writer=BIERWriter())
-    >>> reward = torch.tensor([[1.0], [0.0], [2.0], [0.0], [5.0], [0.0]])
-    >>> data = TensorDict(
-    ...     {"obs": torch.arange(6.0).unsqueeze(-1), ("next", "reward"): reward}, [6])
-    >>> rb.extend(data)
-    tensor([ 0, -1,  1, -1,  2, -1])
-    >>> len(storage.sequential), len(storage.optimistic)
-    (3, 3)
-    >>> storage.optimistic[:]["obs"].squeeze(-1)
-    tensor([0., 2., 4.])
-"""
+"""BIER's two memories in one TorchRL storage: B1 in physical rows ``[0, cap1)``, B2 in
+``[cap1, cap1 + cap2)``, both rings, admitted by the rules of
+:mod:`torchrl_bier.storages.admission` (docs/design-notes.md#storages-bier). Extend it
+from one process only (:mod:`torchrl_bier.sharing` forwards the others' writes)."""
 
 from __future__ import annotations
 
@@ -102,13 +68,26 @@ def _row_flags(data: TensorDictBase, key, shape: torch.Size) -> torch.Tensor:
     return value.reshape(shape).to(device="cpu", dtype=torch.bool)
 
 
+def _collector_keys(traj_ids: torch.Tensor, shape: torch.Size) -> torch.Tensor:
+    """A collector's ``("collector", "traj_ids")`` as ``shape`` int64 trajectory keys."""
+    if traj_ids.numel() != shape.numel():
+        raise ValueError(
+            f"BIERStorage expects one {TRAJ_ID_KEY!r} per row, got shape "
+            f"{tuple(traj_ids.shape)}."
+        )
+    keys = traj_ids.reshape(shape).to("cpu", torch.long)
+    if bool((keys < 0).any()):
+        raise ValueError(
+            f"BIERStorage expects {TRAJ_ID_KEY!r} >= 0 (TorchRL collectors' ids)."
+        )
+    return keys
+
+
 class BIERMemory(Storage):
     """A read-only view of one BIER memory (B1 or B2) as a TorchRL storage.
 
-    Indices are relative to the memory (``0 <= i < len(memory)``), in physical
-    slot order; ``memory[:]`` reads all stored rows as a TensorDict and
-    :meth:`read_in_order` reads them oldest first. Writing goes through the
-    replay buffer.
+    Indices are relative to the memory (``0 <= i < len(memory)``), in physical slot
+    order; :meth:`read_in_order` reads the rows oldest first.
 
     Examples:
         >>> import torch
@@ -215,14 +194,12 @@ class BIERStorage(LazyTensorStorage):
         reward_key (NestedKey): the reward B2 reads. Defaults to ``("next", "reward")``.
         memories (str): ``"both"`` (default), ``"sequential"`` or ``"optimistic"``.
         device (torch.device): storage device. Defaults to ``"cpu"``.
-        compilable (bool): TorchRL's: the length and cursor are tensors, not
-            ``multiprocessing`` values. Defaults to ``False``.
+        compilable (bool): TorchRL's (tensor length and cursor). Defaults to ``False``.
         **overrides: :class:`~torchrl_bier.storages.defaults.StorageSettings` fields
             (``stride=``, ``reward_window=``, ...) applied on top of ``settings``.
 
     Raises:
-        TypeError, ValueError: a setting or argument of the wrong type or out of range
-            (the message names it).
+        TypeError, ValueError: a setting or argument of the wrong type or out of range.
 
     Examples:
         >>> import torch
@@ -319,12 +296,8 @@ class BIERStorage(LazyTensorStorage):
     def end_trajectories(self) -> None:
         """Ends every open trajectory: the next rows of every environment start new ones.
 
-        Call it when the environments restart their episodes without the data saying so,
-        e.g. after a resume, whose new collector restarts its ``("collector",
-        "traj_ids")`` at 0: without the call, a new trajectory whose id equals an old
-        open one would continue the old one's stride phase and B1 sequences. The stored
-        rows are unchanged (their trajectory numbers are the storage's own and are never
-        reused).
+        Call it when the environments restart their episodes without the data saying so
+        (after a resume); the stored rows are unchanged (docs/design-notes.md#storages-bier).
 
         Examples:
             >>> import torch
@@ -433,53 +406,14 @@ class BIERStorage(LazyTensorStorage):
         steps: int,
         store: torch.Tensor | None,
     ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, dict]:
-        """B1's stride rule and trajectory links, without changing any state.
-
-        Returns ``(keep, numbers, links, state)``: the keep mask in time-major order
-        ``[T * E]``, the trajectory number and predecessor slot of each kept row, and
-        the admission state to commit once the whole batch is accepted.
-        """
+        """``(keep, numbers, links, state)`` of B1's stride rule, no state changed."""
         shape = torch.Size([num_envs, steps])
         done = _row_flags(data, DONE_KEY, shape)
         traj_ids = data.get(TRAJ_ID_KEY, None)
-        state = {}
         if traj_ids is not None:
-            if traj_ids.numel() != shape.numel():
-                raise ValueError(
-                    f"BIERStorage expects one {TRAJ_ID_KEY!r} per row, got shape "
-                    f"{tuple(traj_ids.shape)}."
-                )
-            keys = traj_ids.reshape(shape).to("cpu", torch.long)
-            if bool((keys < 0).any()):
-                raise ValueError(
-                    f"BIERStorage expects {TRAJ_ID_KEY!r} >= 0 (TorchRL collectors' ids)."
-                )
-            ends = done
+            keys, ends, state = _collector_keys(traj_ids, shape), done, {}
         else:
-            starts = _row_flags(data, IS_INIT_KEY, shape).clone()
-            env_keys, prev_done = self._state.env_keys, self._state.env_prev_done
-            if env_keys is None:
-                env_keys = torch.full((num_envs,), -1, dtype=torch.long)
-                prev_done = torch.ones(num_envs, dtype=torch.bool)
-            elif env_keys.numel() != num_envs:
-                raise ValueError(
-                    f"BIERStorage counts the stride per environment: got {num_envs} environments "
-                    f"after {env_keys.numel()} in earlier batches. Keep the [num_envs, T] "
-                    f"layout or provide {TRAJ_ID_KEY!r} (TorchRL collectors do)."
-                )
-            starts[:, 0] |= prev_done
-            starts[:, 1:] |= done[:, :-1]
-            keys, last_keys, next_key = stream_trajectory_keys(
-                starts, env_keys, self._state.next_key
-            )
-            ends = done.clone()
-            ends[:, :-1] |= starts[
-                :, 1:
-            ]  # a trajectory also ends where the next one starts
-            state.update(
-                env_keys=last_keys, env_prev_done=done[:, -1].clone(), next_key=next_key
-            )
-
+            keys, ends, state = self._stream_keys(data, done, shape)
         keep, numbers, links, table, next_number = stride_keep_with_links(
             time_major(keys, steps).contiguous(),
             time_major(ends, steps).contiguous(),
@@ -492,6 +426,35 @@ class BIERStorage(LazyTensorStorage):
         )
         state.update(traj_table=table, next_number=next_number)
         return keep, numbers, links, state
+
+    def _stream_keys(
+        self, data: TensorDictBase, done: torch.Tensor, shape: torch.Size
+    ) -> tuple[torch.Tensor, torch.Tensor, dict]:
+        """``(keys, ends, state)`` of the streams split after ``done`` and at ``"is_init"``."""
+        num_envs = shape[0]
+        starts = _row_flags(data, IS_INIT_KEY, shape).clone()
+        env_keys, prev_done = self._state.env_keys, self._state.env_prev_done
+        if env_keys is None:
+            env_keys = torch.full((num_envs,), -1, dtype=torch.long)
+            prev_done = torch.ones(num_envs, dtype=torch.bool)
+        elif env_keys.numel() != num_envs:
+            raise ValueError(
+                f"BIERStorage counts the stride per environment: got {num_envs} environments "
+                f"after {env_keys.numel()} in earlier batches. Keep the [num_envs, T] "
+                f"layout or provide {TRAJ_ID_KEY!r} (TorchRL collectors do)."
+            )
+        starts[:, 0] |= prev_done
+        starts[:, 1:] |= done[:, :-1]
+        keys, last_keys, next_key = stream_trajectory_keys(
+            starts, env_keys, self._state.next_key
+        )
+        # a trajectory also ends where the next one starts
+        ends = done.clone()
+        ends[:, :-1] |= starts[:, 1:]
+        state = dict(
+            env_keys=last_keys, env_prev_done=done[:, -1].clone(), next_key=next_key
+        )
+        return keys, ends, state
 
     def _rewards_time_major(
         self, data: TensorDictBase, num_envs: int, steps: int, required: bool
@@ -564,12 +527,8 @@ class BIERStorage(LazyTensorStorage):
             state.b1_prev[slots] = links[links.numel() - kept :]
 
     def trajectory_links(self) -> tuple[torch.Tensor, torch.Tensor]:
-        """``(numbers, previous)`` of B1's slots: each stored row's trajectory number (assigned by
-        the storage, never reused) and the slot of the previous stored row of the same
-        trajectory (``-1``: the trajectory's first stored row). Slots not yet written
-        hold ``-1``. A link whose target slot has since been overwritten is stale: the
-        target then holds a younger row (see
-        :func:`~torchrl_bier.samplers.recency.sample_trajectory_runs`).
+        """``(numbers, previous)``, ``[cap1]`` int64: each B1 slot's trajectory number and the
+        slot of its trajectory's previous stored row (``-1``: none, or not yet written).
 
         Examples:
             >>> import torch
@@ -595,13 +554,7 @@ class BIERStorage(LazyTensorStorage):
     def _assign(
         self, memory: int, mask_tm: torch.Tensor, tm_to_flat: torch.Tensor | None
     ):
-        """Slots for the rows of ``mask_tm`` in one memory.
-
-        Returns ``(sources, slots, segments)``: the flat input row and the physical
-        row of each stored row, and the contiguous runs ``(first_row, begin, end)``
-        of physical rows that ``sources[begin:end]`` fill (two runs when the ring
-        wraps).
-        """
+        """``(sources, slots, segments)``: input row, physical row, contiguous runs filled."""
         cap = self._capacities[memory]
         pos = np.flatnonzero(mask_tm.numpy())
         k = pos.shape[0]
@@ -662,12 +615,7 @@ class BIERStorage(LazyTensorStorage):
         return pairs
 
     def _write(self, flat: TensorDictBase, writes, sources, slots) -> None:
-        """Copies the kept input rows into their physical rows (one pass per leaf and run).
-
-        The rows' ``"index"`` is not stored (a sample gets it from the sampler, as
-        TorchRL's buffers do), which keeps a stored row no larger than the stock
-        buffer's.
-        """
+        """Copies the kept input rows into their physical rows (one pass per leaf and run)."""
         pairs = self._leaf_pairs(flat) if self.initialized else None
         if pairs is None:
             rows = (
@@ -689,6 +637,72 @@ class BIERStorage(LazyTensorStorage):
                         )
             self._bump_mutation_revision()
         self._set_last_cursor(slots)
+
+    def _finite_rewards(
+        self, rewards: torch.Tensor, tm_to_flat, batch_shape: torch.Size
+    ) -> torch.Tensor | None:
+        """The mask of finite rewards (``None``: all are); raises for ``"raise"``."""
+        finite_tm = torch.isfinite(rewards)
+        if bool(finite_tm.all()):
+            return None
+        if self.settings.nonfinite_rewards == "raise":
+            bad = np.flatnonzero(~finite_tm.numpy())
+            rows = bad if tm_to_flat is None else tm_to_flat[bad]
+            where = [
+                tuple(int(i) for i in np.unravel_index(r, tuple(batch_shape) or (1,)))
+                for r in rows[:5]
+            ]
+            raise ValueError(
+                f"BIERStorage: non-finite reward at {self.reward_key!r} in "
+                f"{len(rows)} row(s) of the "
+                f"batch (first: {where}); nothing was stored. Pass "
+                "nonfinite_rewards='drop' to drop "
+                f"such rows from both memories and from B2's running mean."
+            )
+        return finite_tm
+
+    def _optimistic_admit(
+        self, rewards: torch.Tensor, finite: torch.Tensor | None
+    ) -> tuple[torch.Tensor, dict]:
+        """B2's plan; rows of non-finite reward are not admitted nor counted in the mean."""
+        if finite is None:
+            return self._optimistic_plan(rewards)
+        admit_finite, b2_state = self._optimistic_plan(rewards[finite].contiguous())
+        admit = torch.zeros(rewards.shape[0], dtype=torch.bool)
+        admit[finite] = admit_finite
+        return admit, b2_state
+
+    def _plans(
+        self, data: TensorDictBase, num_envs: int, steps: int, tm_to_flat, batch_shape
+    ) -> dict:
+        """Both memories' plans: every check and decision first, no state changed."""
+        rewards = self._rewards_time_major(
+            data, num_envs, steps, required=bool(self._capacities[OPTIMISTIC])
+        )
+        finite = None
+        if rewards is not None:
+            finite = self._finite_rewards(rewards, tm_to_flat, batch_shape)
+        plans = {}
+        if self._capacities[OPTIMISTIC]:
+            plans[OPTIMISTIC] = self._optimistic_admit(rewards, finite)
+        if self._capacities[SEQUENTIAL]:
+            plans[SEQUENTIAL] = self._sequential_plan(data, num_envs, steps, finite)
+        return plans
+
+    def _commit(self, plans: dict, tm_to_flat) -> list:
+        """Commits the plans' state and assigns the slots: one ``_assign`` tuple per memory."""
+        writes = []
+        if OPTIMISTIC in plans:
+            admit, b2_state = plans[OPTIMISTIC]
+            self._commit_optimistic(b2_state)
+            writes.append(self._assign(OPTIMISTIC, admit, tm_to_flat))
+        if SEQUENTIAL in plans:
+            keep, numbers, links, b1_state = plans[SEQUENTIAL]
+            self._state = dataclasses.replace(self._state, **b1_state)
+            write = self._assign(SEQUENTIAL, keep, tm_to_flat)
+            self._set_links(write[1], numbers, links)
+            writes.append(write)
+        return writes
 
     def write_transitions(self, data: TensorDictBase) -> torch.Tensor:
         """Applies both admission rules to a batch and writes the kept rows.
@@ -712,63 +726,14 @@ class BIERStorage(LazyTensorStorage):
         tm_to_flat = (
             None if num_envs == 1 else time_major(torch.arange(n), steps).numpy()
         )
-        # every check and decision first: a rejected batch leaves the storage unchanged
-        rewards = self._rewards_time_major(
-            data, num_envs, steps, required=bool(self._capacities[OPTIMISTIC])
+        writes = self._commit(
+            self._plans(data, num_envs, steps, tm_to_flat, batch_shape), tm_to_flat
         )
-        finite = None
-        if rewards is not None:
-            finite_tm = torch.isfinite(rewards)
-            if not bool(finite_tm.all()):
-                finite = finite_tm
-                if self.settings.nonfinite_rewards == "raise":
-                    bad = np.flatnonzero(~finite_tm.numpy())
-                    rows = bad if tm_to_flat is None else tm_to_flat[bad]
-                    where = [
-                        tuple(
-                            int(i)
-                            for i in np.unravel_index(r, tuple(batch_shape) or (1,))
-                        )
-                        for r in rows[:5]
-                    ]
-                    raise ValueError(
-                        f"BIERStorage: non-finite reward at {self.reward_key!r} in "
-                        f"{len(rows)} row(s) of the "
-                        f"batch (first: {where}); nothing was stored. Pass "
-                        "nonfinite_rewards='drop' to drop "
-                        f"such rows from both memories and from B2's running mean."
-                    )
-        plans = {}
-        if self._capacities[OPTIMISTIC]:
-            if finite is None:
-                admit, b2_state = self._optimistic_plan(rewards)
-            else:  # dropped rows: not admitted, and not part of the running mean
-                admit_finite, b2_state = self._optimistic_plan(
-                    rewards[finite].contiguous()
-                )
-                admit = torch.zeros(n, dtype=torch.bool)
-                admit[finite] = admit_finite
-            plans[OPTIMISTIC] = (admit, b2_state)
-        if self._capacities[SEQUENTIAL]:
-            plans[SEQUENTIAL] = self._sequential_plan(data, num_envs, steps, finite)
-        # commit
-        writes = []
-        if OPTIMISTIC in plans:
-            admit, b2_state = plans[OPTIMISTIC]
-            self._commit_optimistic(b2_state)
-            writes.append(self._assign(OPTIMISTIC, admit, tm_to_flat))
-        if SEQUENTIAL in plans:
-            keep, numbers, links, b1_state = plans[SEQUENTIAL]
-            self._state = dataclasses.replace(self._state, **b1_state)
-            write = self._assign(SEQUENTIAL, keep, tm_to_flat)
-            self._set_links(write[1], numbers, links)
-            writes.append(write)
         sources = torch.cat([w[0] for w in writes]) if len(writes) > 1 else writes[0][0]
         slots = torch.cat([w[1] for w in writes]) if len(writes) > 1 else writes[0][1]
         index = torch.full((n,), -1, dtype=torch.long)
-        index[sources] = (
-            slots  # B1 written last: a row in both memories reports its B1 row
-        )
+        # B1 written last: a row in both memories reports its B1 row
+        index[sources] = slots
         if sources.numel():
             self._write(flat, writes, sources, slots)
         self._len = len(self)
