@@ -349,8 +349,10 @@ def test_bad_input():
         (2.0, TypeError),
         (True, TypeError),
     ):
-        with pytest.raises(error, match="capacity"):
-            make_replay_buffer("uniform", capacity=bad)
+        for kind in ("uniform", "per", "cer", "bier", "b2"):
+            # named as passed: not the storage's sequential_capacity
+            with pytest.raises(error, match="^capacity must be an integer"):
+                make_replay_buffer(kind, capacity=bad)
         with pytest.raises(error, match="batch_size"):
             make_replay_buffer("bier", batch_size=bad)
         with pytest.raises(error, match="capacity"):

@@ -483,7 +483,6 @@ def _stock_buffer(
     kind: str, capacity: int, common: dict[str, Any], kwargs: dict[str, Any]
 ) -> TensorDictReplayBuffer:
     """``"uniform"`` or ``"per"``: TorchRL's buffer over the package's FlatteningWriter."""
-    capacity = check_int("capacity", capacity, minimum=1)
     _refuse_extra(kind, kwargs)
     own = {"alpha", "beta"} if kind == "per" else set()
     alpha = kwargs.pop("alpha", BIER_DEFAULTS.per_alpha)
@@ -556,6 +555,8 @@ def make_replay_buffer(
     """
     if kind not in REPLAY_BUFFER_KINDS:
         raise ValueError(f"kind must be one of {REPLAY_BUFFER_KINDS}, got {kind!r}.")
+    # named as the caller passed it (the BIER kinds' storage calls it sequential_capacity)
+    capacity = check_int("capacity", capacity, minimum=1)
     common = dict(batch_size=batch_size, generator=generator, device=device)
     if kind in _BIER_MEMORIES:
         memories = _BIER_MEMORIES[kind]
