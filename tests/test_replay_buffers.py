@@ -351,7 +351,7 @@ def test_bad_input():
     ):
         for kind in ("uniform", "per", "cer", "bier", "b2"):
             # named as passed: not the storage's sequential_capacity
-            with pytest.raises(error, match="^capacity must be an integer"):
+            with pytest.raises(error, match="^capacity must be an int"):
                 make_replay_buffer(kind, capacity=bad)
         with pytest.raises(error, match="batch_size"):
             make_replay_buffer("bier", batch_size=bad)
