@@ -1,18 +1,9 @@
 """The fixed-pole PID baseline: one set of 18 poles tuned offline on the training distribution.
 
-The poles ship as data together with the metadata of the run that produced them
-(objective, optimiser, budget, seeds, scores, the comparison with constant-pole
-controllers, date, command, and the poles they replaced); the run is
-``experiments/tune_fixed_pid.py``. Two records, one per tuning objective
-(:data:`FIXED_PID_FILES`):
-
-- ``"full_horizon"`` (default): the Table-1 metric, the mean normalised return over full
-  500-step episodes (success does not end them);
-- ``"training_return"``: the undiscounted training return (rewards with the 1000 success
-  bonus, episodes ending at success, as in training).
-
-Feed them to :func:`~torchrl_bier.envs.evaluate_controller` or as a constant action of
-:func:`~torchrl_bier.envs.make_uuv_env`.
+The poles ship as data with the metadata of the run that produced them
+(``experiments/tune_fixed_pid.py``), one record per tuning objective
+(:data:`FIXED_PID_FILES`): ``"full_horizon"`` (default, the Table-1 metric) and
+``"training_return"`` (docs/design-notes.md#envs-baseline).
 """
 
 from __future__ import annotations
@@ -64,9 +55,7 @@ def fixed_pid_metadata(objective: str = "full_horizon") -> dict:
     path = resources.files("torchrl_bier") / "data" / name
     try:
         text = path.read_text()
-    except (
-        FileNotFoundError
-    ) as err:  # pragma: no cover - only when the package data is missing
+    except FileNotFoundError as err:  # pragma: no cover - package data missing
         raise FileNotFoundError(
             f"{name} is missing from torchrl_bier/data; run "
             f"experiments/tune_fixed_pid.py --objective {objective} to produce it"

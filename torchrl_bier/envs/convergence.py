@@ -1,12 +1,7 @@
 """Closed-loop reference episodes for the RK4 sub-step convergence study.
 
-The number of RK4 sub-steps per control step
-(:data:`~torchrl_bier.envs.rexrov2.DEFAULT_SUBSTEPS`) is chosen by integrating whole
-episodes with several sub-step counts and comparing them. The study must run under a
-controller: without one, yaw is directionally unstable (the Munk moment) and the error
-of any integrator grows exponentially. Used by
-``tests/envs/test_rexrov2_env.py::test_default_substeps_converge`` and
-``benchmarks/bench_dynamics.py --convergence``.
+Episodes integrated with several sub-step counts, under a controller (open loop, yaw is
+directionally unstable); see docs/design-notes.md#envs-rexrov2.
 
 Examples:
     >>> traj = closed_loop_episode(1, "train", n=2, steps=3)

@@ -1,13 +1,8 @@
 """Ocean current models as pure functions (UUV Simulator's ``UnderwaterCurrentPlugin``).
 
-The current is given, as in the ``SetCurrentVelocity`` service the paper uses, by a
-speed ``v_c`` (m/s), a horizontal angle ``h_c`` and a vertical angle ``j_c`` (rad). The
-plugin builds the ENU vector ``v_c (cos h cos j, sin h cos j, sin j)``; in NED this is
-``v_c (sin h cos j, cos h cos j, -sin j)``. The current is uniform and irrotational.
-
-The optional variation is the plugin's Gauss-Markov process ``x <- (1 - dt mu) x + n
-(U - 0.5)`` clipped to ``[lower, upper]`` (it decays towards 0, not towards the mean);
-the default world uses ``mu = 0`` and ``n = 0``: a constant current.
+A uniform, irrotational current of speed ``v_c`` (m/s), horizontal angle ``h_c`` and
+vertical angle ``j_c`` (rad), as the ``SetCurrentVelocity`` service gives it, and the
+plugin's optional Gauss-Markov variation (docs/design-notes.md#envs-current).
 """
 
 from __future__ import annotations

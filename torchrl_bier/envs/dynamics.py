@@ -1,21 +1,9 @@
 """Fossen's 6-DOF model of the RexROV2 as pure functions (NED world, FRD body, Euler angles).
 
-State: ``eta = [x, y, z, phi, theta, psi]`` (NED position, ZYX Euler angles) and
-``nu = [u, v, w, p, q, r]`` (body velocity over ground, FRD). With a constant, uniform,
-irrotational current ``v_c`` (NED) the body current is ``nu_c = [R^T v_c ; 0]`` and the
-relative velocity ``nu_r = nu - nu_c`` obeys (Fossen 2011, eq. 10.1 with Property 8.1)::
-
-    M nu_r_dot + C(nu_r) nu_r + D(nu_r) nu_r + g(eta) = tau
-    eta_dot = J(eta) nu,   nu_dot = nu_r_dot + [-omega x R^T v_c ; 0]
-
-with ``M = M_RB + M_A``, ``C = C_RB + C_A`` built from M by Fossen's ``m2c`` and
-``D(nu_r) = D_L + diag(D_Q |nu_r|)``. A current that changes (Gauss-Markov or a jump) is
-handled by the caller, which holds it constant over a control step.
-
-Every function is batched over leading dimensions and works in float32 and float64. The
-matrix helpers (:func:`rotation_matrix`, :func:`jacobian`, :func:`coriolis_matrix`,
-:func:`damping_matrix`) are the textbook forms; :func:`state_derivative` uses the
-equivalent vector forms (cross products), which are cheaper.
+``eta = [x, y, z, phi, theta, psi]`` (NED position, ZYX Euler angles), ``nu = [u, v, w,
+p, q, r]`` (body velocity over ground, FRD), a constant, uniform, irrotational current
+``v_c`` (NED) held over a step; batched over leading dimensions, float32 and float64. The
+equations and the fused kernel: docs/design-notes.md#envs-dynamics.
 """
 
 from __future__ import annotations
@@ -70,9 +58,7 @@ def jacobian(eta: torch.Tensor) -> torch.Tensor:
 def coriolis_matrix(mass_matrix: torch.Tensor, nu: torch.Tensor) -> torch.Tensor:
     """Coriolis-centripetal matrix of a symmetric mass matrix (Fossen's ``m2c``) [..., 6, 6].
 
-    With ``a = M11 v + M12 w`` and ``b = M21 v + M22 w``:
-    ``C(nu) = [[0, -S(a)], [-S(a), -S(b)]]``, skew-symmetric. Applied to M_RB it gives
-    C_RB, to M_A it gives C_A, to M = M_RB + M_A it gives C = C_RB + C_A.
+    ``C(nu) = [[0, -S(a)], [-S(a), -S(b)]]`` with ``[a; b] = M nu``, skew-symmetric.
 
     Examples:
         >>> m = torch.diag(torch.tensor([2.0, 3.0, 4.0, 1.0, 1.0, 1.0]))
@@ -141,8 +127,8 @@ def restoring_forces(
 ) -> torch.Tensor:
     """Gravity and buoyancy ``g(eta)`` in FRD (Fossen eq. 4.6), submerged vehicle [..., 6].
 
-    ``g = -[f_g + f_b ; r_g x f_g + r_b x f_b]`` with ``f_g = R^T [0, 0, W]``,
-    ``f_b = -R^T [0, 0, B]``; only the roll and pitch angles of ``eta`` matter.
+    ``g = -[f_g + f_b ; r_g x f_g + r_b x f_b]``, ``f_g = R^T [0, 0, W]``, ``f_b = -R^T
+    [0, 0, B]``.
 
     Examples:
         >>> g = restoring_forces(torch.zeros(6), 10.0, 12.0, torch.zeros(3),
@@ -168,8 +154,7 @@ def kinetic_energy(nu: torch.Tensor, mass_matrix: torch.Tensor) -> torch.Tensor:
 
 
 def _rotation_coefficients(dtype: torch.dtype, device: torch.device) -> torch.Tensor:
-    """Constant [9, 27] matrix C with ``vec(R) = C m``, m the 27 monomials of (1, c,
-    s)^3 of (phi, theta, psi)."""
+    """Constant [9, 27] ``C`` with ``vec(R) = C m``, ``m`` the monomials of (1, c, s)^3."""
     key = (dtype, device)
     if key not in _ROT_COEF_CACHE:
         c = torch.zeros(3, 3, 3, 9, dtype=torch.float64)
@@ -199,11 +184,9 @@ _ROT_COEF_CACHE: dict = {}
 
 
 def _mm(m: torch.Tensor, x: torch.Tensor) -> torch.Tensor:
-    """``m @ x`` for a small matrix m [j, k] and component-major columns x [k, B]
-    (fusable when compiled)."""
-    if (
-        torch.compiler.is_compiling()
-    ):  # unrolled: pure element-wise code that fuses into one loop
+    """``m @ x`` for a small ``m`` [j, k] and columns x [k, B] (fusable when compiled)."""
+    if torch.compiler.is_compiling():
+        # unrolled: pure element-wise code that fuses into one loop
         out = m[:, :1] * x[0]
         for j in range(1, x.shape[0]):
             out = out + m[:, j : j + 1] * x[j]
@@ -259,27 +242,26 @@ def _consts(
     )
 
 
+def _rotation_columns(s: torch.Tensor, c: torch.Tensor, k: _Consts) -> torch.Tensor:
+    """``R`` [3, 3, B] from the sines and cosines [3, B] of the Euler angles."""
+    # each [(1, cos, sin), B]; their products are the 27 monomials [3, 3, 3, B]
+    b_phi, b_theta, b_psi = torch.stack([k.ones, c, s], 1).unbind(0)
+    mono = b_phi.view(3, 1, 1, -1) * b_theta.view(1, 3, 1, -1) * b_psi.view(1, 1, 3, -1)
+    return _mm(k.coef_t, mono.view(27, -1)).view(3, 3, -1)
+
+
 def _xdot(
     x: torch.Tensor, wrench: torch.Tensor, current_ned: torch.Tensor, k: _Consts
 ) -> torch.Tensor:
     """Fused right-hand side, component-major: ``x = [eta; nu]`` [12, B], wrench [6, B],
-    current [3, B].
-
-    Component-major (structure of arrays) keeps every element-wise operation on
-    contiguous rows of B values, the fast path of the CPU kernels; matrices act from the
-    left. Written for few tensor operations (the cost at small B).
-    """
+    current [3, B] (docs/design-notes.md#envs-dynamics)."""
     euler = x[3:6]
-    s, c = euler.sin(), euler.cos()  # [3, B]
-    b_phi, b_theta, b_psi = torch.stack([k.ones, c, s], 1).unbind(
-        0
-    )  # each [(1, cos, sin), B]
-    mono = (
-        b_phi.view(3, 1, 1, -1) * b_theta.view(1, 3, 1, -1) * b_psi.view(1, 1, 3, -1)
-    )  # [3, 3, 3, B]
-    r = _mm(k.coef_t, mono.view(27, -1)).view(3, 3, -1)  # r[i, j] = R_ij, R = Rz Ry Rx
+    # s, c [3, B]; r[i, j] = R_ij [3, 3, B], R = Rz Ry Rx
+    s, c = euler.sin(), euler.cos()
+    r = _rotation_columns(s, c, k)
     v, w = x[6:9], x[9:12]
-    vc_b = _rot_apply(r, current_ned, transpose=True)  # R^T v_c
+    # R^T v_c
+    vc_b = _rot_apply(r, current_ned, transpose=True)
     v_r = v - vc_b
     nu_r = torch.cat([v_r, w], 0)
     h = _mm(k.mass_matrix, nu_r)
@@ -294,8 +276,10 @@ def _xdot(
         [cr0 - k.weight_minus_buoyancy * up, cr1 + cr2 - cr3], 0
     ) + nu_r * (k.linear_damping + k.quadratic_damping * nu_r.abs())
     nu_dot = _mm(k.mass_matrix_inv, wrench - forces)
-    nu_dot[:3] += cr4  # d/dt (R^T v_c) = v_c^b x w
-    pos_dot = _rot_apply(r, v, transpose=False)  # R v
+    # d/dt (R^T v_c) = v_c^b x w
+    nu_dot[:3] += cr4
+    # R v
+    pos_dot = _rot_apply(r, v, transpose=False)
     sphi, sth, _ = s.unbind(0)
     cphi, cth, _ = c.unbind(0)
     pp, q, rr = w.unbind(0)
@@ -331,8 +315,8 @@ def state_derivative(
 
     Examples:
         >>> p = RexROV2Params()
-        >>> eta_dot, nu_dot = state_derivative(torch.zeros(1, 6), torch.zeros(1, 6),
-        ...                                    torch.zeros(1, 6), torch.zeros(1, 3), p)
+        >>> z = torch.zeros(1, 6)
+        >>> eta_dot, nu_dot = state_derivative(z, z, z, torch.zeros(1, 3), p)
         >>> nu_dot[0, 2].item() < 0  # positively buoyant: it rises (NED z decreases)
         True
     """
@@ -356,6 +340,51 @@ def state_derivative(
 WrenchLike = torch.Tensor | Callable[[float], torch.Tensor]
 
 
+def _check_step(dt: float, substeps: int) -> None:
+    if not dt > 0:
+        raise ValueError(f"dt must be > 0, got {dt}")
+    if int(substeps) != substeps or substeps < 1:
+        raise ValueError(f"substeps must be an integer >= 1, got {substeps}")
+
+
+def _wrench_columns(
+    wrench: WrenchLike, shape: torch.Size
+) -> Callable[[float], torch.Tensor]:
+    """``t -> wrench(t)`` as component-major columns [6, B] (computed once if held)."""
+    if callable(wrench):
+
+        def f(t: float) -> torch.Tensor:
+            return _columns(wrench(t).expand(*shape, 6), 6)
+
+        return f
+    held = _columns(wrench.expand(*shape, 6), 6)
+
+    def f(t: float) -> torch.Tensor:
+        return held
+
+    return f
+
+
+def _rk4_columns(
+    x: torch.Tensor,
+    f: Callable[[float], torch.Tensor],
+    cur: torch.Tensor,
+    coef: _Consts,
+    h: float,
+    substeps: int,
+) -> torch.Tensor:
+    """``substeps`` classical RK4 steps of size ``h`` on the columns ``x`` [12, B]."""
+    for i in range(int(substeps)):
+        t0 = i * h
+        w0, wm, w1 = f(t0), f(t0 + 0.5 * h), f(t0 + h)
+        k1 = _xdot(x, w0, cur, coef)
+        k2 = _xdot(x + (0.5 * h) * k1, wm, cur, coef)
+        k3 = _xdot(x + (0.5 * h) * k2, wm, cur, coef)
+        k4 = _xdot(x + h * k3, w1, cur, coef)
+        x = x + (h / 6.0) * (k1 + 2.0 * (k2 + k3) + k4)
+    return x
+
+
 def rk4_step(
     eta: torch.Tensor,
     nu: torch.Tensor,
@@ -374,26 +403,23 @@ def rk4_step(
             transient).
         current_ned: [..., 3] current (NED), held over ``dt``.
         params: :class:`RexROV2Params` or :class:`RexROV2Tensors`.
-        dt: step (s), > 0.
-        substeps: number of RK4 steps in ``dt``, >= 1.
+        dt: step (s), > 0. substeps: number of RK4 steps in ``dt``, >= 1.
 
     Returns:
         ``(eta, nu)`` after ``dt`` (angles not wrapped).
 
+    Raises:
+        ValueError: ``dt <= 0`` or ``substeps`` not an integer >= 1.
+
     Examples:
-        >>> p = RexROV2Params()
-        >>> eta, nu = rk4_step(torch.zeros(6), torch.zeros(6), torch.tensor([1000.0, 0,
-        ...     0, 0, 0, 0]),
-        ...                    torch.zeros(3), p, 0.05)
+        >>> wrench = torch.tensor([1000.0, 0, 0, 0, 0, 0])
+        >>> eta, nu = rk4_step(torch.zeros(6), torch.zeros(6), wrench, torch.zeros(3),
+        ...     RexROV2Params(), 0.05)
         >>> nu[0].item() > 0
         True
     """
-    if not dt > 0:
-        raise ValueError(f"dt must be > 0, got {dt}")
-    if int(substeps) != substeps or substeps < 1:
-        raise ValueError(f"substeps must be an integer >= 1, got {substeps}")
+    _check_step(dt, substeps)
     p = _as_tensors(params, eta)
-    h = dt / substeps
     shape = torch.broadcast_shapes(
         eta.shape[:-1], nu.shape[:-1], current_ned.shape[:-1]
     )
@@ -402,25 +428,8 @@ def rk4_step(
     )
     cur = _columns(current_ned.expand(*shape, 3), 3)
     coef = _consts(p, x.shape[-1], eta.dtype, eta.device)
-    if callable(wrench):
-
-        def f(t: float) -> torch.Tensor:
-            return _columns(wrench(t).expand(*shape, 6), 6)
-    else:
-        held = _columns(wrench.expand(*shape, 6), 6)
-
-        def f(t: float) -> torch.Tensor:
-            return held
-
-    for i in range(int(substeps)):
-        t0 = i * h
-        w0, wm, w1 = f(t0), f(t0 + 0.5 * h), f(t0 + h)
-        k1 = _xdot(x, w0, cur, coef)
-        k2 = _xdot(x + (0.5 * h) * k1, wm, cur, coef)
-        k3 = _xdot(x + (0.5 * h) * k2, wm, cur, coef)
-        k4 = _xdot(x + h * k3, w1, cur, coef)
-        x = x + (h / 6.0) * (k1 + 2.0 * (k2 + k3) + k4)
-    x = x.transpose(0, 1)
+    f = _wrench_columns(wrench, shape)
+    x = _rk4_columns(x, f, cur, coef, dt / substeps, substeps).transpose(0, 1)
     eta, nu = (
         x[:, :6].reshape(*shape, 6).contiguous(),
         x[:, 6:].reshape(*shape, 6).contiguous(),

@@ -1,14 +1,8 @@
 """``make_uuv_env``: the whole UUV stack of the paper in one call.
 
-``TransformedEnv(RexROV2Env(...), Compose(PolePlacementPID(...),
-UUVObservation(...)))``:
-
-- action ``"action"`` ``[N, 18]``: pole time constants, ``Bounded`` in ``[0.025,
-  3.338]`` s;
-- observation ``"observation"`` ``[N, 126]``: ``s_t = [o_t; o_{t-1}; o_{t-1} - o_t]``;
-- reward, done, terminated (success), truncated (500 steps) and the base env's info keys
-  (``"errors"``, ``"e_l2"``, ``"applied_wrench"``, ``"success"``, ...) pass through
-  under ``"next"``.
+``TransformedEnv(RexROV2Env(...), Compose(PolePlacementPID(...), UUVObservation(...)))``:
+action ``"action"`` ``[N, 18]`` (poles, s), observation ``"observation"`` ``[N, 126]``;
+reward, done flags and the base env's info keys pass through under ``"next"``.
 """
 
 from __future__ import annotations
@@ -18,11 +12,9 @@ from collections.abc import Sequence
 import torch
 from torchrl.envs import Compose, TransformedEnv
 
-from torchrl_bier.checks import check_choice, check_int
 from torchrl_bier.envs.baseline import fixed_pid_poles
 from torchrl_bier.envs.observation import UUVObservation
 from torchrl_bier.envs.pid import (
-    ACTION_MODES,
     DEFAULT_PID_CONFIG,
     DEFAULT_RESIDUAL_SCALE,
     RESIDUAL_ACTION_DIMS,
@@ -30,7 +22,7 @@ from torchrl_bier.envs.pid import (
     PolePlacementPID,
 )
 from torchrl_bier.envs.rexrov2 import RexROV2Env
-from torchrl_bier.envs.scenarios import Scenario, get_scenario
+from torchrl_bier.envs.scenarios import Scenario
 
 __all__ = ["make_uuv_env"]
 
@@ -54,19 +46,18 @@ def make_uuv_env(
     """Build the batched RexROV2 environment with the pole-placement PID and the paper's state.
 
     Args:
-        scenario: ``"train"``, ``"baseline"`` (= train), ``"s1"`` .. ``"s6"`` or a
-            :class:`~torchrl_bier.envs.Scenario`.
+        scenario: a name of :data:`~torchrl_bier.envs.scenarios.SCENARIOS` (``"train"``,
+            ``"baseline"``, ``"s1"`` .. ``"s6"``, ...) or a :class:`~torchrl_bier.envs.Scenario`.
         num_envs: number of vehicles simulated together (``batch_size=[num_envs]``).
         device, dtype: of every tensor (``torch.float32`` or ``torch.float64``).
         seed: seed of the environment's generator (None: not seeded).
-        pid_config: pole bounds, derivative filter and anti-windup of the PID.
-        normalize_observation: see :class:`~torchrl_bier.envs.UUVObservation`.
-        default_action: ``a_{t-1}`` at a reset (default: mid-range poles; the base poles
-            in the residual modes).
+        pid_config, action_mode, residual_scale, base_poles: see
+            :class:`~torchrl_bier.envs.PolePlacementPID` (``base_poles`` default: the
+            tuned fixed PID's).
+        normalize_observation, default_action: see :class:`~torchrl_bier.envs.UUVObservation`
+            (``default_action`` default: mid-range poles; the base poles in the residual
+            modes).
         compile: ``torch.compile`` the base env's step kernel.
-        action_mode, residual_scale, base_poles: see
-            :class:`~torchrl_bier.envs.PolePlacementPID` (``base_poles`` default: the tuned
-            fixed PID's).
         **env_kwargs: forwarded to :class:`~torchrl_bier.envs.RexROV2Env`.
 
     Raises:
@@ -77,18 +68,8 @@ def make_uuv_env(
         >>> env = make_uuv_env("s2", num_envs=4, seed=0)
         >>> env.full_action_spec["action"].shape, env.full_observation_spec["observation"].shape
         (torch.Size([4, 18]), torch.Size([4, 126]))
-        >>> env.rollout(3, break_when_any_done=False)["next", "e_l2"].shape
-        torch.Size([4, 3, 1])
     """
-    get_scenario(scenario)  # validates the name early, with the allowed values
-    check_choice("action_mode", action_mode, ACTION_MODES)
-    check_int("num_envs", num_envs, minimum=1)
-    if dtype not in (torch.float32, torch.float64):
-        raise ValueError(f"dtype must be torch.float32 or torch.float64, got {dtype}")
-    if not isinstance(pid_config, PIDConfig):
-        raise TypeError(
-            f"pid_config must be a PIDConfig, got {type(pid_config).__name__}"
-        )
+    _check_pid_config(pid_config)
     base = RexROV2Env(
         num_envs=num_envs,
         scenario=scenario,
@@ -98,28 +79,55 @@ def make_uuv_env(
         compile_step=compile,
         **env_kwargs,
     )
-    params = base.params
-    if action_mode in RESIDUAL_ACTION_DIMS:
-        base_poles = (
-            fixed_pid_poles(torch.float64) if base_poles is None else base_poles
+    if action_mode in RESIDUAL_ACTION_DIMS and base_poles is None:
+        base_poles = fixed_pid_poles(torch.float64)
+    pid = _pid(base, pid_config, action_mode, base_poles, residual_scale)
+    obs = _observation(
+        base, pid_config, action_mode, base_poles, default_action, normalize_observation
+    )
+    return TransformedEnv(base, Compose(pid, obs))
+
+
+def _check_pid_config(pid_config) -> None:
+    if not isinstance(pid_config, PIDConfig):
+        raise TypeError(
+            f"pid_config must be a PIDConfig, got {type(pid_config).__name__}"
         )
-        default_action = base_poles if default_action is None else default_action
-    pid = PolePlacementPID(
-        inertia=params.effective_inertia,
-        wrench_limit=params.max_axis_wrench,
+
+
+def _pid(
+    base: RexROV2Env, config: PIDConfig, action_mode: str, base_poles, residual_scale
+) -> PolePlacementPID:
+    """The PID transform of ``base``'s vehicle and control step."""
+    return PolePlacementPID(
+        inertia=base.params.effective_inertia,
+        wrench_limit=base.params.max_axis_wrench,
         dt=base.dt,
-        config=pid_config,
+        config=config,
         action_mode=action_mode,
         base_poles=base_poles,
         residual_scale=residual_scale,
     )
-    obs = UUVObservation(
+
+
+def _observation(
+    base: RexROV2Env,
+    config: PIDConfig,
+    action_mode,
+    base_poles,
+    default_action,
+    normalize,
+) -> UUVObservation:
+    """The observation transform; ``a_{t-1}`` at a reset defaults to the base poles in
+    the residual modes."""
+    if action_mode in RESIDUAL_ACTION_DIMS and default_action is None:
+        default_action = base_poles
+    return UUVObservation(
         dt=base.dt,
         success_steps=int(base.task.success_steps),
-        pole_low=pid_config.tau_min,
-        pole_high=pid_config.tau_max,
+        pole_low=config.tau_min,
+        pole_high=config.tau_max,
         default_action=default_action,
-        normalize=normalize_observation,
-        wrench_limit=params.max_axis_wrench,
+        normalize=normalize,
+        wrench_limit=base.params.max_axis_wrench,
     )
-    return TransformedEnv(base, Compose(pid, obs))

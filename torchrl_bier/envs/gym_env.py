@@ -1,16 +1,9 @@
 """A single-vehicle Gymnasium view of the full UUV stack (for users of other RL libraries).
 
 Same observation (``s_t``, 126 values), action (18 poles), reward, termination and
-truncation as :func:`~torchrl_bier.envs.make_uuv_env` with ``num_envs=1``. Build it with
-``gymnasium.make("torchrl_bier:torchrl_bier/RexROV2-v0", scenario="train")`` (the
-``module:`` prefix imports the package, which registers the id; after ``import
-torchrl_bier`` the bare id works too: see :mod:`~torchrl_bier.envs.gym_registration`).
-
-``render_mode="rgb_array"``: :meth:`RexROV2GymEnv.render` returns a ``uint8`` frame
-``[480, 640, 3]`` of the episode so far, the body velocity ``u, v, w`` against the set
-point ``v_x`` and the attitude ``phi, theta, psi`` against level, drawn with
-matplotlib's Agg canvas (matplotlib: ``pip install "torchrl-bier[plots]"``), so that
-``gymnasium.wrappers.RecordVideo`` (which needs ``moviepy``) records episodes.
+truncation as :func:`~torchrl_bier.envs.make_uuv_env` with ``num_envs=1``; build it with
+``gymnasium.make("torchrl_bier:torchrl_bier/RexROV2-v0", scenario="train")``.
+``render_mode="rgb_array"`` draws the episode so far (docs/design-notes.md#envs-gym).
 """
 
 from __future__ import annotations

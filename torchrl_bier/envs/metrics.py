@@ -1,21 +1,10 @@
 """Evaluation of a controller on a scenario: the paper's section-VII metrics, batched.
 
-Per episode, over its steps ``t = 1..T`` (the states after each action):
-
-- ``rmse = sqrt(mean_t e_L2(t)^2)`` (reading (a) of "mean RMSE per step",
-  :func:`episode_rmse`);
-- ``rmse_step = mean_t e_L2(t) / sqrt(6)`` (reading (b), :func:`mean_step_rmse`; the one
-  the paper's magnitudes suggest);
-- ``norm_return = mean_t exp(-(C2 e_L2(t))^2)`` (``r_t / C1``, bonus excluded), in [0,
-  1];
-- ``success``: every ``|e_i| <= chi`` for ``success_steps`` consecutive steps at some
-  step; ``time_to_success``: the first such step (from 1; ``-1`` if never; 0.05 s
-  steps).
-
-By default every episode runs the full 500-step horizon
-(``terminate_on_success=False``). :func:`evaluate_controller` runs every episode in one
-batched environment; the steps after an episode's end are masked out. Readings:
-docs/design-notes.md#envs-metrics.
+Per episode, over its steps ``t = 1..T`` (the states after each action): two readings of
+the RMSE (:func:`episode_rmse`, :func:`mean_step_rmse`), the normalised return
+(:func:`normalised_return`, in [0, 1]), success and :func:`time_to_success` (0.05 s
+steps). Every episode runs the full 500-step horizon by default, all in one batched env;
+the readings: docs/design-notes.md#envs-metrics.
 """
 
 from __future__ import annotations
@@ -90,12 +79,8 @@ def mean_step_rmse(
     num_components: int = NUM_ERRORS,
     dim: int = -1,
 ) -> torch.Tensor:
-    """Episode RMSE, reading (b): mean over steps of the per-step RMSE over the error
-    components (pure).
-
-    The RMSE of step t over the ``num_components`` errors is ``sqrt(sum_i e_i(t)^2 / 6)
-    = e_L2(t) / sqrt(6)``; this returns its mean over the episode's steps, ``mean_t
-    e_L2(t) / sqrt(6)``.
+    """Episode RMSE, reading (b): ``mean_t e_L2(t) / sqrt(num_components)``, the mean over
+    steps of the per-step RMSE over the error components (pure).
 
     Args:
         e_l2: per-step ``e_L2``, time along ``dim``.
@@ -181,10 +166,8 @@ def _pole_policy(
         raise ValueError(
             f"controller poles must have shape [18] or [num_envs, 18], got {tuple(poles.shape)}"
         )
-    lo, hi = (
-        float(spec.space.low.min()),
-        float(spec.space.high.max()),
-    )  # poles, or residual actions in [-1, 1]
+    # poles, or residual actions in [-1, 1]
+    lo, hi = float(spec.space.low.min()), float(spec.space.high.max())
     if not bool(((poles >= lo) & (poles <= hi)).all()):
         raise ValueError(
             f"controller poles must lie in [{lo}, {hi}] (the env's action bounds), got "
@@ -241,41 +224,22 @@ def run_episodes(
     if max_steps < 1:
         raise ValueError(f"max_steps must be >= 1, got {max_steps}")
     check_bool("terminate_on_success", terminate_on_success)
+    return _run_episodes(env, controller, max_steps, terminate_on_success)
+
+
+def _run_episodes(
+    env: EnvBase, controller: Controller, max_steps: int, terminate_on_success: bool
+) -> dict:
+    """:func:`run_episodes` on checked arguments."""
     policy = (
         _pole_policy(controller, env)
         if isinstance(controller, torch.Tensor)
         else controller
     )
-    (n,) = env.batch_size
-    device = env.device
-    horizon = int(env.base_env.max_episode_steps)
     with torch.no_grad(), set_exploration_type(ExplorationType.DETERMINISTIC):
-        td = env.reset()
-        dtype = td.get("e_l2").dtype
-        e_hist = torch.zeros(n, max_steps, dtype=dtype, device=device)
-        r_hist = torch.zeros(n, max_steps, dtype=dtype, device=device)
-        s_hist = torch.zeros(n, max_steps, dtype=torch.bool, device=device)
-        m_hist = torch.zeros(n, max_steps, dtype=torch.bool, device=device)
-        active = torch.ones(n, dtype=torch.bool, device=device)
-        for t in range(max_steps):
-            td = policy(td)
-            td = env.step(td)
-            nxt = td.get("next")
-            e_hist[:, t] = nxt.get("e_l2").reshape(n)
-            r_hist[:, t] = nxt.get("reward").reshape(n)
-            s_hist[:, t] = nxt.get("success").reshape(n)
-            m_hist[:, t] = active
-            # the horizon ends an episode, whatever the env's own termination; success
-            # too on request
-            ended = nxt.get("truncated").reshape(n) | (
-                nxt.get("step_count").reshape(n) >= horizon
-            )
-            if terminate_on_success:
-                ended = ended | nxt.get("done").reshape(n) | s_hist[:, t]
-            active = active & ~ended
-            if not bool(active.any()):
-                break
-            td = env.step_mdp(td)
+        e_hist, r_hist, s_hist, m_hist = _rollout(
+            env, policy, max_steps, terminate_on_success
+        )
     return {
         "rmse": episode_rmse(e_hist, m_hist),
         "rmse_step": mean_step_rmse(e_hist, m_hist),
@@ -285,6 +249,40 @@ def run_episodes(
         "time_to_success": time_to_success(s_hist, m_hist),
         "length": m_hist.sum(-1),
     }
+
+
+def _rollout(env: EnvBase, policy, max_steps: int, terminate_on_success: bool):
+    """One episode per env: ``[N, max_steps]`` e_L2, reward, success and episode mask."""
+    (n,) = env.batch_size
+    device = env.device
+    horizon = int(env.base_env.max_episode_steps)
+    td = env.reset()
+    dtype = td.get("e_l2").dtype
+    e_hist = torch.zeros(n, max_steps, dtype=dtype, device=device)
+    r_hist = torch.zeros(n, max_steps, dtype=dtype, device=device)
+    s_hist = torch.zeros(n, max_steps, dtype=torch.bool, device=device)
+    m_hist = torch.zeros(n, max_steps, dtype=torch.bool, device=device)
+    active = torch.ones(n, dtype=torch.bool, device=device)
+    for t in range(max_steps):
+        td = policy(td)
+        td = env.step(td)
+        nxt = td.get("next")
+        e_hist[:, t] = nxt.get("e_l2").reshape(n)
+        r_hist[:, t] = nxt.get("reward").reshape(n)
+        s_hist[:, t] = nxt.get("success").reshape(n)
+        m_hist[:, t] = active
+        # the horizon ends an episode, whatever the env's own termination; success
+        # too on request
+        ended = nxt.get("truncated").reshape(n) | (
+            nxt.get("step_count").reshape(n) >= horizon
+        )
+        if terminate_on_success:
+            ended = ended | nxt.get("done").reshape(n) | s_hist[:, t]
+        active = active & ~ended
+        if not bool(active.any()):
+            break
+        td = env.step_mdp(td)
+    return e_hist, r_hist, s_hist, m_hist
 
 
 def scenario_seed(seed: int, scenario: str) -> int:
@@ -313,31 +311,24 @@ def evaluate_controller(
     env_factory: Callable[..., EnvBase] | None = None,
     **env_kwargs,
 ) -> dict:
-    """Score a controller on a scenario: both RMSEs, normalised return, success, over K episodes.
+    """Score a controller on a scenario over K episodes: both RMSEs, normalised return, success.
 
     Args:
-        controller: 18 fixed poles (tensor), or a callable TensorDict -> TensorDict
-            writing ``"action"`` (e.g. a deterministic TorchRL actor reading
-            ``"observation"``).
-        scenario: ``"train"``, ``"baseline"`` or ``"s1"`` .. ``"s6"``.
-        num_episodes: K.
-        seed: same seed and scenario -> same episodes (scenarios differ even with the
-            same distribution).
-        device, dtype: of the environment.
-        num_envs: environments run together (default: all K in one batch).
+        controller: as :func:`run_episodes`: 18 poles, or a callable writing ``"action"``
+            (e.g. a deterministic TorchRL actor reading ``"observation"``).
+        scenario: a name of :data:`~torchrl_bier.envs.scenarios.SCENARIOS`.
+        num_episodes: K >= 1. num_envs: run together (default: all K). device, dtype: of the env.
+        seed: same seed and scenario -> same episodes (:func:`scenario_seed`).
         terminate_on_success: ``False`` (default, the Table-1 metric): full 500-step
             horizon; ``True``: episodes end at success, as in training.
-        env_factory: builds the env (default :func:`~torchrl_bier.envs.make_uuv_env`),
-            e.g. :func:`~torchrl_bier.envs.simulator_pid.make_simulator_pid_env`; it is
-            called with the scenario and the keywords above.
-        **env_kwargs: forwarded to ``env_factory``.
+        env_factory: builds the env from the scenario and the keywords above (default
+            :func:`~torchrl_bier.envs.make_uuv_env`). **env_kwargs: forwarded to it.
 
     Returns:
-        dict of floats ``rmse_mean, rmse_std, rmse_step_mean, rmse_step_std,
-        norm_return_mean, norm_return_std, return_mean, return_std, success_rate,
-        time_to_success_mean, time_to_success_std`` (steps; NaN if no success; std over
-        episodes, ddof 0), ``terminate_on_success``, ``num_episodes``, ``seed`` and the
-        ``[K]`` tensors of :func:`run_episodes`.
+        dict: floats ``{m}_mean`` and ``{m}_std`` (over episodes, ddof 0) for ``m`` in
+        ``rmse, rmse_step, norm_return, return, time_to_success`` (steps; NaN if no
+        success), ``success_rate``; ``terminate_on_success``, ``num_episodes``, ``seed``
+        and the ``[K]`` tensors of :func:`run_episodes`.
 
     Examples:
         >>> from torchrl_bier.envs import fixed_pid_poles
@@ -345,31 +336,42 @@ def evaluate_controller(
         >>> out["length"].tolist(), 0.0 <= out["norm_return_mean"] <= 1.0  # full horizon
         ([500, 500, 500, 500], True)
     """
-    check_int("num_episodes", num_episodes, minimum=1)
-    if num_envs is not None:
-        check_int("num_envs", num_envs, minimum=1)
-    check_bool("terminate_on_success", terminate_on_success)
-    batch = num_episodes if num_envs is None else min(num_envs, num_episodes)
-    name = get_scenario(scenario).name
-    env_seed = scenario_seed(seed, name)
+    batch = _check_evaluation(num_episodes, num_envs, terminate_on_success)
     env = (make_uuv_env if env_factory is None else env_factory)(
         scenario,
         num_envs=batch,
         device=device,
-        seed=env_seed,
+        seed=scenario_seed(seed, get_scenario(scenario).name),
         dtype=dtype,
         terminate_on_success=terminate_on_success,
         **env_kwargs,
     )
-    chunks = []
-    for _ in range(math.ceil(num_episodes / batch)):
-        chunks.append(
-            run_episodes(env, controller, terminate_on_success=terminate_on_success)
-        )
+    per_episode = _episodes(env, controller, num_episodes, batch, terminate_on_success)
+    return _result(per_episode, terminate_on_success, num_episodes, seed)
+
+
+def _check_evaluation(num_episodes, num_envs, terminate_on_success) -> int:
+    """The checked arguments' batch size: ``num_envs`` (at most K) or K."""
+    check_int("num_episodes", num_episodes, minimum=1)
+    if num_envs is not None:
+        check_int("num_envs", num_envs, minimum=1)
+    check_bool("terminate_on_success", terminate_on_success)
+    return num_episodes if num_envs is None else min(num_envs, num_episodes)
+
+
+def _episodes(env, controller, num_episodes, batch, terminate_on_success) -> dict:
+    """K episodes in chunks of ``batch``: the ``[K]`` tensors of :func:`run_episodes`."""
+    horizon = int(env.base_env.max_episode_steps)
+    chunks = [
+        _run_episodes(env, controller, horizon, terminate_on_success)
+        for _ in range(math.ceil(num_episodes / batch))
+    ]
     env.close()
-    per_episode = {
-        k: torch.cat([c[k] for c in chunks])[:num_episodes] for k in chunks[0]
-    }
+    return {k: torch.cat([c[k] for c in chunks])[:num_episodes] for k in chunks[0]}
+
+
+def _result(per_episode: dict, terminate_on_success, num_episodes, seed) -> dict:
+    """:func:`evaluate_controller`'s dict: the summary, the settings, the episodes."""
     std = (
         (lambda x: float(x.double().std(unbiased=False)))
         if num_episodes > 1

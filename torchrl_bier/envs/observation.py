@@ -1,28 +1,11 @@
 """The paper's observation ``o_t`` (42) and state ``s_t = [o_t; o_{t-1}; o_{t-1} - o_t]`` (126).
 
-``o_t`` (paper eq. 20), in this order (see :data:`OBSERVATION_LAYOUT`):
-
-=====  ====  ================================================================
-slice  size  content
-=====  ====  ================================================================
-0:18   18    ``a_{t-1}``: the 18 poles applied at the previous step (s)
-18:21  3     Euler angles ``phi, theta, psi`` (rad, wrapped)
-21:24  3     linear body velocity ``u, v, w`` (m/s)
-24:27  3     angular body velocity ``p, q, r`` (rad/s)
-27:33  6     ``u_t``: the wrench the thrusters delivered over the last step
-             (N, N m)
-33:39  6     errors ``[u - v_x, v, w, phi, theta, psi]``
-39     1     ``e_L2`` = norm of the errors
-40     1     ``d_rate = (e_L2(t) - e_L2(t-1)) / dt`` (1/s; 0 at a reset)
-41     1     ``delta_chi`` = consecutive in-threshold steps / ``success_steps``,
-             clipped to [0, 1]
-=====  ====  ================================================================
-
-Values are raw (as the paper lists them) by default. ``normalize=True`` maps the poles
-affinely to [-1, 1] and divides the wrench by the per-axis limits, so that every entry
-is O(1); it is off by default. At a reset ``a_{t-1}`` is ``default_action`` (the
-mid-range of the pole bounds unless given) and ``o_{t-1} = o_t`` (so the difference
-block is zero).
+``o_t`` (paper eq. 20), in the order of :data:`OBSERVATION_LAYOUT`: ``a_{t-1}`` (the 18
+poles applied at the previous step, s), Euler angles (rad, wrapped), linear and angular
+body velocity, the wrench delivered over the last step (N, N m), the 6 errors, ``e_L2``,
+``d_rate = (e_L2(t) - e_L2(t-1)) / dt`` (1/s; 0 at a reset) and ``delta_chi`` (consecutive
+in-threshold steps / ``success_steps``, in [0, 1]). Raw values by default
+(``normalize``: docs/design-notes.md#envs-observation).
 """
 
 from __future__ import annotations
@@ -85,19 +68,14 @@ def observation_vector(
     """Assemble ``o_t`` ``[..., 42]`` (pure; layout in :data:`OBSERVATION_LAYOUT`).
 
     Args:
-        prev_action: ``[..., 18]`` poles of the previous step (possibly normalised by
-            the caller).
-        eta: ``[..., 6]`` NED position and Euler angles.
-        nu: ``[..., 6]`` body velocities ``u, v, w, p, q, r``.
-        applied_wrench: ``[..., 6]`` delivered wrench (possibly normalised by the
-            caller).
-        errors: ``[..., 6]``.
-        e_l2: ``[..., 1]``.
-        prev_e_l2: ``[..., 1]`` the previous step's ``e_L2`` (equal to ``e_l2`` at a
-            reset).
+        prev_action: ``[..., 18]`` poles of the previous step; applied_wrench: ``[...,
+            6]`` delivered wrench (both possibly normalised by the caller).
+        eta: ``[..., 6]`` NED position and Euler angles. nu: ``[..., 6]`` body
+            velocities ``u, v, w, p, q, r``. errors: ``[..., 6]``. e_l2: ``[..., 1]``.
+        prev_e_l2: ``[..., 1]`` the previous step's ``e_L2`` (``e_l2`` at a reset).
         in_threshold_steps: ``[..., 1]`` consecutive in-threshold steps.
-        dt: control step (s), for ``d_rate``.
-        success_steps: steps that make ``delta_chi = 1``.
+        dt: control step (s), for ``d_rate``. success_steps: steps that make
+            ``delta_chi = 1``.
 
     Examples:
         >>> import torch
@@ -112,19 +90,8 @@ def observation_vector(
     dtype = errors.dtype
     d_rate = (e_l2 - prev_e_l2) / dt
     delta_chi = (in_threshold_steps.to(dtype) / success_steps).clamp(0.0, 1.0)
-    return torch.cat(
-        [
-            prev_action,
-            eta[..., 3:6],
-            nu,
-            applied_wrench,
-            errors,
-            e_l2,
-            d_rate,
-            delta_chi,
-        ],
-        dim=-1,
-    )
+    parts = [prev_action, eta[..., 3:6], nu, applied_wrench, errors, e_l2, d_rate]
+    return torch.cat([*parts, delta_chi], dim=-1)
 
 
 def state_vector(o_t: torch.Tensor, o_prev: torch.Tensor) -> torch.Tensor:
@@ -181,6 +148,41 @@ def uuv_state_step(
     return state_vector(o_t, o_prev)
 
 
+def _check_default_action(default_action, pole_low: float, pole_high: float):
+    """The pole bounds and ``default_action`` (float64 [18]; mid-range if None), checked."""
+    if not 0 < pole_low < pole_high:
+        raise ValueError(
+            f"pole bounds must satisfy 0 < pole_low < pole_high, got {pole_low}, {pole_high}"
+        )
+    if default_action is None:
+        default_action = torch.full((NUM_POLES,), 0.5 * (pole_low + pole_high))
+    default_action = _as_float64(default_action).flatten()
+    if default_action.numel() != NUM_POLES or not bool(
+        ((default_action >= pole_low) & (default_action <= pole_high)).all()
+    ):
+        raise ValueError(
+            f"default_action must be 18 values in [{pole_low}, {pole_high}], "
+            f"got {default_action.tolist()}"
+        )
+    return default_action
+
+
+def _wrench_scale(normalize: bool, wrench_limit) -> torch.Tensor:
+    """The divisor of the wrench entries (float64 [6]): ``wrench_limit`` or ones."""
+    if not normalize:
+        return torch.ones(6, dtype=torch.float64)
+    if wrench_limit is None:
+        raise ValueError(
+            "wrench_limit (6 positive values) is required when normalize=True"
+        )
+    wrench_scale = _as_float64(wrench_limit).flatten()
+    if wrench_scale.numel() != 6 or not bool((wrench_scale > 0).all()):
+        raise ValueError(
+            f"wrench_limit must be 6 positive values, got {wrench_scale.tolist()}"
+        )
+    return wrench_scale
+
+
 class UUVObservation(Transform):
     """TorchRL transform writing the paper's state ``s_t`` (126) under ``"observation"``.
 
@@ -228,32 +230,8 @@ class UUVObservation(Transform):
         if not dt > 0:
             raise ValueError(f"dt must be > 0, got {dt}")
         check_int("success_steps", success_steps, minimum=1)
-        if not 0 < pole_low < pole_high:
-            raise ValueError(
-                f"pole bounds must satisfy 0 < pole_low < pole_high, got {pole_low}, {pole_high}"
-            )
-        if default_action is None:
-            default_action = torch.full((NUM_POLES,), 0.5 * (pole_low + pole_high))
-        default_action = _as_float64(default_action).flatten()
-        if default_action.numel() != NUM_POLES or not bool(
-            ((default_action >= pole_low) & (default_action <= pole_high)).all()
-        ):
-            raise ValueError(
-                f"default_action must be 18 values in [{pole_low}, {pole_high}], "
-                f"got {default_action.tolist()}"
-            )
-        if normalize:
-            if wrench_limit is None:
-                raise ValueError(
-                    "wrench_limit (6 positive values) is required when normalize=True"
-                )
-            wrench_scale = _as_float64(wrench_limit).flatten()
-            if wrench_scale.numel() != 6 or not bool((wrench_scale > 0).all()):
-                raise ValueError(
-                    f"wrench_limit must be 6 positive values, got {wrench_scale.tolist()}"
-                )
-        else:
-            wrench_scale = torch.ones(6, dtype=torch.float64)
+        default_action = _check_default_action(default_action, pole_low, pole_high)
+        wrench_scale = _wrench_scale(normalize, wrench_limit)
         self.dt = float(dt)
         self.success_steps = success_steps
         self.pole_low = float(pole_low)

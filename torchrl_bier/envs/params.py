@@ -1,26 +1,11 @@
 """RexROV2 parameters: every number of the simulator, with its source, converted to NED/FRD once.
 
-Sources (paths inside the public ``uuvsimulator/rexrov2`` and
-``uuvsimulator/uuv_simulator`` repositories; the collected numbers, their frames and the
-derived values are in docs/rexrov2.md):
-
-* ``rexrov2_description/urdf/rexrov2_base.xacro``: mass, inertia (FLU), centre of
-  buoyancy (FLU), volume.
-* ``rexrov2_description/urdf/rexrov2.gazebo.xacro``: added mass and damping
-  (Fossen/SNAME FRD axes).
-* ``rexrov2_description/urdf/rexrov2_actuators.xacro``: thruster poses (FLU, rpy in
-  degrees).
-* ``rexrov2_description/urdf/rexrov2_snippets.xacro`` and ``uuv_gazebo_plugins``
-  (``Dynamics.cc``, ``ThrusterConversionFcn.cc``): rotor time constant and rotor
-  constant.
-* ``rexrov2_control/config/thruster_manager.yaml``: thrust limit.
-* ``rexrov2_default.xacro``: water density; the Gazebo world: gravity.
-
-The dataclass stores the *source* values (so each field can be checked against its file)
-and exposes the simulator quantities in NED (world) / FRD (body) axes as cached,
-read-only numpy arrays (float64). :meth:`RexROV2Params.tensors` packs them once into
-:class:`RexROV2Tensors`, the bundle the pure functions of
-:mod:`torchrl_bier.envs.dynamics` consume.
+:class:`RexROV2Params` stores the *source* values of the public ``uuvsimulator/rexrov2``
+and ``uuvsimulator/uuv_simulator`` files (each field checkable against its file; the
+files, frames and derived values: docs/rexrov2.md) and exposes the simulator quantities
+in NED (world) / FRD (body) axes as cached read-only float64 arrays;
+:meth:`RexROV2Params.tensors` packs them into :class:`RexROV2Tensors` for
+:mod:`torchrl_bier.envs.dynamics`.
 """
 
 from __future__ import annotations
@@ -183,60 +168,21 @@ class RexROV2Params:
     max_thrust: float = 1540.0
 
     def __post_init__(self) -> None:
-        def _check(name, ok, allowed):
-            if not ok:
-                raise ValueError(
-                    f"RexROV2Params.{name}={getattr(self, name)!r} is invalid: expected {allowed}."
-                )
-
-        _check("mass", self.mass > 0, "mass > 0")
-        _check("volume", self.volume >= 0, "volume >= 0")
-        _check("rho", self.rho >= 0, "rho >= 0")
-        _check("gravity", self.gravity >= 0, "gravity >= 0")
-        _check(
-            "inertia_flu",
-            len(self.inertia_flu) == 6,
-            "6 values (ixx, iyy, izz, ixy, ixz, iyz)",
-        )
-        _check("added_mass_frd", len(self.added_mass_frd) == 36, "36 row-major values")
-        for name in ("linear_damping", "quadratic_damping"):
-            vals = getattr(self, name)
-            _check(name, len(vals) == 6 and all(v >= 0 for v in vals), "6 values >= 0")
-        _check("r_g_flu", len(self.r_g_flu) == 3, "3 values")
-        _check("r_b_flu", len(self.r_b_flu) == 3, "3 values")
-        n = len(self.thruster_positions_flu)
-        _check(
-            "thruster_positions_flu",
-            n >= 6 and all(len(x) == 3 for x in self.thruster_positions_flu),
-            ">= 6 positions of 3 values (the allocation needs rank 6)",
-        )
-        _check(
-            "thruster_rpy_deg",
-            len(self.thruster_rpy_deg) == n
-            and all(len(x) == 3 for x in self.thruster_rpy_deg),
-            "one (roll, pitch, yaw) triple per thruster",
-        )
-        _check("rotor_constant", self.rotor_constant > 0, "rotor_constant > 0")
-        _check(
-            "thruster_time_constant",
-            self.thruster_time_constant > 0,
-            "thruster_time_constant > 0",
-        )
-        _check("max_thrust", self.max_thrust > 0, "max_thrust > 0")
-        m = self.mass_matrix
-        _check(
+        _check_source_fields(self)
+        _require(
+            self,
             "added_mass_frd",
-            bool(np.all(np.linalg.eigvalsh(m) > 0)),
+            bool(np.all(np.linalg.eigvalsh(self.mass_matrix) > 0)),
             "M_RB + M_A positive definite",
         )
-        _check(
+        _require(
+            self,
             "thruster_positions_flu",
             np.linalg.matrix_rank(self.thruster_allocation_matrix) == 6,
             "thruster poses whose allocation matrix has rank 6",
         )
 
-    # ----------------------------------------------------------------------------- FRD
-    # views
+    # ------------------------------------------------------------------ FRD views
     @functools.cached_property
     def inertia(self) -> np.ndarray:
         """Inertia matrix about the body origin in FRD, ``I_frd = P I_flu P`` [3, 3]."""
@@ -316,8 +262,7 @@ class RexROV2Params:
         pinv = np.linalg.pinv(self.thruster_allocation_matrix)
         return _ro(self.max_thrust / np.abs(pinv).max(axis=0))
 
-    # -----------------------------------------------------------------------------
-    # tensors
+    # -------------------------------------------------------------------- tensors
     def tensors(
         self, *, dtype: torch.dtype = torch.float32, device: torch.device | str = "cpu"
     ) -> RexROV2Tensors:
@@ -358,3 +303,51 @@ def _ro(a: np.ndarray) -> np.ndarray:
 
 def _skew_np(a) -> np.ndarray:
     return np.array([[0.0, -a[2], a[1]], [a[2], 0.0, -a[0]], [-a[1], a[0], 0.0]])
+
+
+def _require(params: RexROV2Params, name: str, ok: bool, allowed: str) -> None:
+    if not ok:
+        raise ValueError(
+            f"RexROV2Params.{name}={getattr(params, name)!r} is invalid: expected {allowed}."
+        )
+
+
+def _check_source_fields(p: RexROV2Params) -> None:
+    """The signs and sizes of the source fields (the derived checks follow)."""
+    _require(p, "mass", p.mass > 0, "mass > 0")
+    _require(p, "volume", p.volume >= 0, "volume >= 0")
+    _require(p, "rho", p.rho >= 0, "rho >= 0")
+    _require(p, "gravity", p.gravity >= 0, "gravity >= 0")
+    _require(
+        p,
+        "inertia_flu",
+        len(p.inertia_flu) == 6,
+        "6 values (ixx, iyy, izz, ixy, ixz, iyz)",
+    )
+    _require(p, "added_mass_frd", len(p.added_mass_frd) == 36, "36 row-major values")
+    for name in ("linear_damping", "quadratic_damping"):
+        vals = getattr(p, name)
+        _require(p, name, len(vals) == 6 and all(v >= 0 for v in vals), "6 values >= 0")
+    _require(p, "r_g_flu", len(p.r_g_flu) == 3, "3 values")
+    _require(p, "r_b_flu", len(p.r_b_flu) == 3, "3 values")
+    n = len(p.thruster_positions_flu)
+    _require(
+        p,
+        "thruster_positions_flu",
+        n >= 6 and all(len(x) == 3 for x in p.thruster_positions_flu),
+        ">= 6 positions of 3 values (the allocation needs rank 6)",
+    )
+    _require(
+        p,
+        "thruster_rpy_deg",
+        len(p.thruster_rpy_deg) == n and all(len(x) == 3 for x in p.thruster_rpy_deg),
+        "one (roll, pitch, yaw) triple per thruster",
+    )
+    _require(p, "rotor_constant", p.rotor_constant > 0, "rotor_constant > 0")
+    _require(
+        p,
+        "thruster_time_constant",
+        p.thruster_time_constant > 0,
+        "thruster_time_constant > 0",
+    )
+    _require(p, "max_thrust", p.max_thrust > 0, "max_thrust > 0")

@@ -1,13 +1,9 @@
 """PID pole placement: 18 poles -> PID gains per DoF -> body wrench.
 
-The policy chooses three real poles ``lambda_i = -1/tau_i`` per DoF (Chaffre et al.
-2023, section III-B); the gains are the coefficients of ``(lambda + 1/tau_1)(lambda +
-1/tau_2)(lambda + 1/tau_3) = lambda^3 + k_d lambda^2 + k_p lambda + k_i``, times the
-DoF's effective inertia ``diag(M_RB + M_A)``. The law ``tau_cmd = -(k_p e + k_i z + k_d
-d)`` acts on the error ``e`` of ``[u, v, w, phi, theta, psi]`` (``z`` its integral, ``d``
-its filtered derivative), clamped per axis to
-:attr:`~torchrl_bier.envs.RexROV2Params.max_axis_wrench`. Discretisation, anti-windup
-and the closed loop: docs/design-notes.md#envs-pid.
+Three real poles ``lambda_i = -1/tau_i`` per DoF (Chaffre et al. 2023, section III-B) give
+the gains of ``tau_cmd = -(k_p e + k_i z + k_d d)`` on the errors of ``[u, v, w, phi,
+theta, psi]``, clamped per axis to :attr:`~torchrl_bier.envs.RexROV2Params.max_axis_wrench`.
+The gains, discretisation, anti-windup and closed loop: docs/design-notes.md#envs-pid.
 """
 
 from __future__ import annotations
@@ -50,10 +46,7 @@ PID_STATE_KEYS = ("pid_integral", "pid_derivative", "pid_prev_error")
 NUM_DOF = 6
 POLES_PER_DOF = 3
 NUM_POLES = NUM_DOF * POLES_PER_DOF
-#: ``action_mode`` values of :class:`PolePlacementPID`: the policy chooses the poles
-#: themselves (the paper), scales each pole of a base pole set (``"residual"``, 18
-#: actions) or the three poles of each DoF together (``"residual_dof"``, 6 actions); see
-#: :func:`residual_poles`.
+#: ``action_mode`` values of :class:`PolePlacementPID` (see :func:`residual_poles`).
 ACTION_MODES = ("absolute", "residual", "residual_dof")
 #: The residual modes and the size of their action.
 RESIDUAL_ACTION_DIMS = {"residual": NUM_POLES, "residual_dof": NUM_DOF}
@@ -71,16 +64,13 @@ class PIDConfig:
             paper eq. 7).
         derivative_filter_time: time constant ``T_f`` of the derivative low-pass filter,
             s (0 disables the filter).
-        anti_windup: conditional integration and integrator clamp (see the module
-            docstring).
+        anti_windup: conditional integration and integrator clamp.
         angle_dofs: indices of the DoFs whose error is an angle (wrapped differences).
 
     Examples:
         >>> cfg = PIDConfig()
         >>> cfg.tau_min, round(cfg.tau_max, 3), cfg.derivative_filter_time
         (0.025, 3.338, 0.1)
-        >>> PIDConfig(derivative_filter_time=0.0).anti_windup  # no derivative filter
-        True
     """
 
     tau_min: float = 0.025
@@ -161,16 +151,14 @@ def pole_placement_gains(
     Examples:
         >>> import torch
         >>> kp, ki, kd = pole_placement_gains(torch.ones(18), torch.full((6,), 2.0))
-        >>> kp.tolist(), ki.tolist(), kd.tolist()
-        ([6.0, 6.0, 6.0, 6.0, 6.0, 6.0], [2.0, 2.0, 2.0, 2.0, 2.0, 2.0], [6.0, 6.0, 6.0,
-        6.0, 6.0, 6.0])
+        >>> kp[0].item(), ki[0].item(), kd[0].item()
+        (6.0, 2.0, 6.0)
     """
     if poles.shape[-1] != NUM_POLES:
         raise ValueError(
             f"poles must have a last dimension of 18, got shape {tuple(poles.shape)}"
         )
-    # sum_{i<j} s_i s_j = (prod_k s_k) (sum_k tau_k) with s = 1/tau: no cancellation,
-    # few ops
+    # sum_{i<j} s_i s_j = (prod_k s_k) (sum_k tau_k) with s = 1/tau: no cancellation
     tau = poles.unflatten(-1, (NUM_DOF, POLES_PER_DOF))
     k_i = inertia / tau.prod(-1)
     k_p = k_i * tau.sum(-1)
@@ -197,13 +185,10 @@ def pid_control(
 
     Args:
         errors: ``e_k = x - x_ref``, ``[..., 6]`` (angle errors already wrapped).
-        integral: integrator state ``z_{k-1}``, ``[..., 6]``.
-        derivative: filtered derivative ``d_{k-1}``, ``[..., 6]``.
-        prev_error: ``e_{k-1}``, ``[..., 6]``.
-        k_p, k_i, k_d: gains ``[..., 6]``.
-        dt: control step (s).
-        filter_alpha: ``exp(-dt / T_f)`` (0 = no filter).
-        wrench_limit: ``[6]`` per-axis output limit.
+        integral, derivative, prev_error: the state ``z_{k-1}``, ``d_{k-1}`` (filtered
+            derivative) and ``e_{k-1}``, each ``[..., 6]``.
+        k_p, k_i, k_d: gains ``[..., 6]``. wrench_limit: ``[6]`` per-axis output limit.
+        dt: control step (s). filter_alpha: ``exp(-dt / T_f)`` (0 = no filter).
         angle_mask: ``[6]`` 1.0 for angle DoFs (differences wrapped), 0.0 otherwise.
         anti_windup: conditional integration + integrator clamp.
 
@@ -212,12 +197,9 @@ def pid_control(
         next ``prev_error``.
 
     Examples:
-        >>> import torch
-        >>> e = torch.tensor([[0.1, 0.0, 0.0, 0.0, 0.0, 0.0]])
-        >>> z = torch.zeros(1, 6)
-        >>> w, z1, d1 = pid_control(e, z, z, e, torch.ones(1, 6), torch.ones(1, 6),
-        ...     torch.ones(1, 6), dt=0.05, filter_alpha=0.0, wrench_limit=torch.full((6,), 1e3),
-        ...     angle_mask=torch.zeros(6))
+        >>> e, z, one = torch.tensor([[0.1, 0, 0, 0, 0, 0]]), torch.zeros(1, 6), torch.ones(1, 6)
+        >>> w, z1, d1 = pid_control(e, z, z, e, one, one, one, dt=0.05, filter_alpha=0.0,
+        ...     wrench_limit=torch.full((6,), 1e3), angle_mask=torch.zeros(6))
         >>> round(float(w[0, 0]), 6)  # -(k_p e + k_i z) with z = 0.05 * 0.1
         -0.105
     """
@@ -229,17 +211,24 @@ def pid_control(
     new_integral = integral + step
     raw = -(k_p * errors + k_i * new_integral + k_d * derivative)
     if anti_windup:
-        # conditional integration: freeze the integrator where the output is saturated
-        # and integrating pushes it further (raw and errors of opposite signs).
-        freeze = (raw.abs() > wrench_limit) & (raw * errors < 0)
-        new_integral = torch.where(freeze, integral, new_integral)
-        raw = torch.where(freeze, raw + k_i * step, raw)
-        z_max = wrench_limit / k_i
-        clamped = new_integral.clamp(-z_max, z_max)
-        raw = raw + k_i * (new_integral - clamped)
-        new_integral = clamped
+        raw, new_integral = _anti_windup(
+            raw, errors, integral, new_integral, step, k_i, wrench_limit
+        )
     wrench = raw.clamp(-wrench_limit, wrench_limit)
     return wrench, new_integral, derivative
+
+
+def _anti_windup(raw, errors, integral, new_integral, step, k_i, wrench_limit):
+    """Conditional integration and integrator clamp: ``(raw output, integral)``."""
+    # conditional integration: freeze the integrator where the output is saturated
+    # and integrating pushes it further (raw and errors of opposite signs).
+    freeze = (raw.abs() > wrench_limit) & (raw * errors < 0)
+    new_integral = torch.where(freeze, integral, new_integral)
+    raw = torch.where(freeze, raw + k_i * step, raw)
+    z_max = wrench_limit / k_i
+    clamped = new_integral.clamp(-z_max, z_max)
+    raw = raw + k_i * (new_integral - clamped)
+    return raw, clamped
 
 
 def pole_placement_pid_step(
@@ -301,16 +290,12 @@ def residual_poles(
     tau_min: float,
     tau_max: float,
 ) -> torch.Tensor:
-    """Poles of the residual mode: ``clamp(base_poles * exp(scale * clamp(a, -1, 1)),
-    tau_min, tau_max)``.
-
-    ``a = 0`` gives ``base_poles`` (clamped to the bounds) exactly; ``a = +-1``
-    multiplies each pole by ``exp(+-scale)``. A ``[..., 6]`` action (``"residual_dof"``)
-    scales the three poles of each DoF by one factor (the poles are DoF-major).
+    """Poles of the residual modes: ``clamp(base_poles * exp(scale * clamp(a, -1, 1)),
+    tau_min, tau_max)`` (``a = 0``: ``base_poles`` exactly).
 
     Args:
-        action: ``[..., 18]`` or ``[..., 6]`` in [-1, 1] (finite values outside are clamped
-            to it).
+        action: ``[..., 18]``, or ``[..., 6]`` (``"residual_dof"``: one factor for the
+            three poles of each DoF), in [-1, 1] (finite values outside are clamped).
         base_poles: ``[18]`` time constants (s), e.g. the tuned fixed PID's.
         scale: ``kappa`` > 0. tau_min, tau_max: pole bounds (s).
 
@@ -321,10 +306,6 @@ def residual_poles(
         ...     tau_min=0.025, tau_max=3.338)
         >>> bool(torch.equal(p, base.expand(1, 18)))
         True
-        >>> a = torch.tensor([[1.0, -1.0] + [0.0] * 16])
-        >>> [round(x, 4) for x in residual_poles(a, base, scale=math.log(3),
-        ...     tau_min=0.025, tau_max=3.338)[0, :2].tolist()]
-        [1.5, 0.1667]
         >>> per_dof = residual_poles(torch.tensor([[1.0, 0, 0, 0, 0, 0]]), base,
         ...     scale=math.log(3), tau_min=0.025, tau_max=3.338)
         >>> [round(x, 4) for x in per_dof[0, :4].tolist()]
@@ -406,15 +387,64 @@ def buffer_like(module: torch.nn.Module, name: str, like: torch.Tensor) -> torch
     return buf
 
 
+def _check_limits(inertia, wrench_limit, dt, config) -> tuple:
+    """The PID's ``inertia``, ``wrench_limit`` (as float64 [6]), ``dt`` and ``config``, checked."""
+    inertia = _as_float64(inertia).flatten()
+    wrench_limit = _as_float64(wrench_limit).flatten()
+    if inertia.numel() != NUM_DOF or not bool((inertia > 0).all()):
+        raise ValueError(f"inertia must be 6 positive values, got {inertia.tolist()}")
+    if wrench_limit.numel() != NUM_DOF or not bool((wrench_limit > 0).all()):
+        raise ValueError(
+            f"wrench_limit must be 6 positive values, got {wrench_limit.tolist()}"
+        )
+    if not dt > 0:
+        raise ValueError(f"dt must be > 0, got {dt}")
+    if not isinstance(config, PIDConfig):
+        raise TypeError(f"config must be a PIDConfig, got {type(config).__name__}")
+    return inertia, wrench_limit
+
+
+def _check_residual(action_mode, base_poles, residual_scale, config):
+    """The residual modes' ``base_poles`` (float64 [18]; None in ``"absolute"``), checked."""
+    if action_mode not in RESIDUAL_ACTION_DIMS:
+        if base_poles is not None:
+            raise ValueError("base_poles is used by the residual action modes only")
+        return None
+    if base_poles is None:
+        raise ValueError(
+            f"action_mode={action_mode!r} needs base_poles (18 time constants, e.g. "
+            "fixed_pid_poles())"
+        )
+    base_poles = _as_float64(base_poles).flatten()
+    if base_poles.numel() != NUM_POLES or not bool(
+        ((base_poles >= config.tau_min) & (base_poles <= config.tau_max)).all()
+    ):
+        raise ValueError(
+            f"base_poles must be 18 values in [{config.tau_min:g}, {config.tau_max:g}], "
+            f"got {base_poles.tolist()}"
+        )
+    check_number("residual_scale", residual_scale, low=0.0, low_open=True)
+    return base_poles
+
+
+def _allowed_actions(action_mode: str, config: PIDConfig) -> str:
+    """What a valid action is, for the error message of a NaN or inf action."""
+    if action_mode == "absolute":
+        return (
+            f"pole time constants in [{config.tau_min:g}, {config.tau_max:g}] s "
+            f"(finite values outside are clamped to it)"
+        )
+    return "residual actions in [-1, 1] (finite values outside are clamped to it)"
+
+
 class PolePlacementPID(Transform):
     """TorchRL transform: the policy's 18 poles in, the PID's body wrench out.
 
-    The transformed environment's ``"action"`` is ``[N, 18]`` (``Bounded`` in
-    ``[tau_min, tau_max]``, s); the base environment receives ``"action"`` ``[N, 6]``,
-    the body wrench (FRD; N, N m). The PID reads the errors from ``error_key``, keeps
-    its state under :data:`PID_STATE_KEYS` and leaves the applied poles under
-    :data:`POLES_KEY`. Out-of-range actions are clamped; a NaN or inf action raises
-    ``ValueError`` before any state changes (docs/design-notes.md#envs-pid).
+    ``"action"`` ``[N, 18]`` (``Bounded`` in ``[tau_min, tau_max]``, s) becomes the base
+    env's ``"action"`` ``[N, 6]``, the body wrench (FRD; N, N m). The state lives under
+    :data:`PID_STATE_KEYS`, the applied poles under :data:`POLES_KEY`. Out-of-range actions
+    are clamped; a NaN or inf action raises ``ValueError`` before any state changes
+    (docs/design-notes.md#envs-pid).
 
     Args:
         inertia: effective inertia per DoF ``diag(M_RB + M_A)``, 6 values (kg, kg m^2).
@@ -424,11 +454,13 @@ class PolePlacementPID(Transform):
         error_key, action_key: keys of the errors ``[N, 6]`` and of the action.
         compile: run :func:`pole_placement_pid_step` through ``torch.compile``.
         action_mode: one of :data:`ACTION_MODES`: ``"absolute"`` (the paper's poles),
-            ``"residual"`` (``a`` in ``[-1, 1]^18``, poles ``clamp(base_poles *
-            exp(residual_scale * a))``) or ``"residual_dof"`` (``a`` in ``[-1, 1]^6``, one
-            factor for the three poles of each DoF).
+            ``"residual"`` (``a`` in ``[-1, 1]^18``) or ``"residual_dof"`` (``a`` in
+            ``[-1, 1]^6``): :func:`residual_poles`.
         base_poles, residual_scale: the residual modes only: the 18 time constants of
             ``a = 0`` (required) and ``kappa`` > 0 (default ``ln 3``).
+
+    Raises:
+        ValueError, TypeError: an invalid size, bound, ``dt``, ``config`` or mode.
 
     Examples:
         >>> import torch
@@ -456,41 +488,9 @@ class PolePlacementPID(Transform):
         super().__init__(
             in_keys=[], out_keys=[], in_keys_inv=[action_key], out_keys_inv=[action_key]
         )
-        inertia = _as_float64(inertia).flatten()
-        wrench_limit = _as_float64(wrench_limit).flatten()
-        if inertia.numel() != NUM_DOF or not bool((inertia > 0).all()):
-            raise ValueError(
-                f"inertia must be 6 positive values, got {inertia.tolist()}"
-            )
-        if wrench_limit.numel() != NUM_DOF or not bool((wrench_limit > 0).all()):
-            raise ValueError(
-                f"wrench_limit must be 6 positive values, got {wrench_limit.tolist()}"
-            )
-        if not dt > 0:
-            raise ValueError(f"dt must be > 0, got {dt}")
-        if not isinstance(config, PIDConfig):
-            raise TypeError(f"config must be a PIDConfig, got {type(config).__name__}")
-        if action_mode not in ACTION_MODES:
-            raise ValueError(
-                f"action_mode must be one of {ACTION_MODES}, got {action_mode!r}"
-            )
-        if action_mode in RESIDUAL_ACTION_DIMS:
-            if base_poles is None:
-                raise ValueError(
-                    f"action_mode={action_mode!r} needs base_poles (18 time constants, e.g. "
-                    "fixed_pid_poles())"
-                )
-            base_poles = _as_float64(base_poles).flatten()
-            if base_poles.numel() != NUM_POLES or not bool(
-                ((base_poles >= config.tau_min) & (base_poles <= config.tau_max)).all()
-            ):
-                raise ValueError(
-                    f"base_poles must be 18 values in [{config.tau_min:g}, {config.tau_max:g}], "
-                    f"got {base_poles.tolist()}"
-                )
-            check_number("residual_scale", residual_scale, low=0.0, low_open=True)
-        elif base_poles is not None:
-            raise ValueError("base_poles is used by the residual action modes only")
+        inertia, wrench_limit = _check_limits(inertia, wrench_limit, dt, config)
+        self.action_dim = action_dim(action_mode)
+        base_poles = _check_residual(action_mode, base_poles, residual_scale, config)
         self.action_mode = action_mode
         self.residual_scale = float(residual_scale)
         self.config = config
@@ -503,13 +503,7 @@ class PolePlacementPID(Transform):
         angle_mask[list(config.angle_dofs)] = 1.0
         self.compile = bool(compile)
         self.validate_action = True
-        self._allowed_poles = (
-            f"pole time constants in [{config.tau_min:g}, {config.tau_max:g}] s "
-            f"(finite values outside are clamped to it)"
-            if action_mode == "absolute"
-            else "residual actions in [-1, 1] (finite values outside are clamped to it)"
-        )
-        self.action_dim = action_dim(action_mode)
+        self._allowed_poles = _allowed_actions(action_mode, config)
         self._kernel = (
             torch.compile(pole_placement_pid_step, dynamic=False)
             if compile
@@ -518,7 +512,7 @@ class PolePlacementPID(Transform):
         self.register_buffer("inertia", inertia)
         self.register_buffer("wrench_limit", wrench_limit)
         self.register_buffer("angle_mask", angle_mask)
-        if action_mode in RESIDUAL_ACTION_DIMS:
+        if base_poles is not None:
             self.register_buffer("base_poles", base_poles)
 
     # ----------------------------------------------------------------- specs

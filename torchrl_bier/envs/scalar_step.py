@@ -1,16 +1,9 @@
 """The environment step for a few vehicles in float64 Python arithmetic (fast at small N).
 
 :func:`task_step_scalar` is :func:`~torchrl_bier.envs.rexrov2.task_step` written out as
-scalar arithmetic on Python floats, one vehicle at a time: the same model and order of
-operations as the tensor kernels (:mod:`~torchrl_bier.envs.thrusters`, the fused
-right-hand side of :mod:`~torchrl_bier.envs.dynamics`, :mod:`~torchrl_bier.envs.task`),
-in float64 whatever the environment's dtype (float32 states are rounded once per step
-when stored). Its cost grows linearly with the number of vehicles, so
-:class:`~torchrl_bier.envs.rexrov2.RexROV2Env` uses it only for a few
-(``kernel="auto"``, :data:`SCALAR_MAX_ENVS`; speed figures in
-docs/benchmarks.md#figures-formerly-in-the-packages-docstrings).
-``tests/envs/test_scalar_step.py`` checks it against the tensor kernel to 1e-9 in
-float64 and to float32's precision in float32.
+scalar arithmetic on Python floats, one vehicle at a time, in the same order of
+operations, in float64 whatever the env's dtype (docs/design-notes.md#envs-rexrov2,
+kernels). ``tests/envs/test_scalar_step.py`` checks it against the tensor kernel.
 """
 
 from __future__ import annotations
@@ -22,7 +15,7 @@ import torch
 
 from torchrl_bier.envs.params import RexROV2Params
 from torchrl_bier.envs.state import StepResult, VehicleState
-from torchrl_bier.envs.task import SUCCESS_MODES, UUVTaskConfig
+from torchrl_bier.envs.task import UUVTaskConfig
 
 __all__ = ["SCALAR_MAX_ENVS", "ScalarConstants", "scalar_constants", "task_step_scalar"]
 
@@ -85,28 +78,18 @@ def _mv6(m, x0, x1, x2, x3, x4, x5):
 
 
 def _xdot(x, wrench, cur, k: ScalarConstants):
-    """Fossen's right-hand side for one vehicle: ``x = eta + nu`` (12 floats) -> 12 floats.
-
-    The same algebra as :func:`torchrl_bier.envs.dynamics._xdot` (relative velocity,
-    cross-product forms of C(nu_r) nu_r and g(eta), D(nu_r) nu_r, the current's
-    body-frame rate).
-    """
+    """Fossen's right-hand side of one vehicle, ``x = eta + nu`` (12 floats) -> 12 floats."""
     phi, theta, psi = x[3], x[4], x[5]
     sphi, cphi = math.sin(phi), math.cos(phi)
     sth, cth = math.sin(theta), math.cos(theta)
     spsi, cpsi = math.sin(psi), math.cos(psi)
     # R = Rz(psi) Ry(theta) Rx(phi), body -> NED
-    r00, r01, r02 = (
-        cth * cpsi,
-        -cphi * spsi + sphi * sth * cpsi,
-        sphi * spsi + cphi * sth * cpsi,
-    )
-    r10, r11, r12 = (
-        cth * spsi,
-        cphi * cpsi + sphi * sth * spsi,
-        -sphi * cpsi + cphi * sth * spsi,
-    )
-    r20, r21, r22 = -sth, sphi * cth, cphi * cth
+    r00, r10, r20 = cth * cpsi, cth * spsi, -sth
+    r01 = -cphi * spsi + sphi * sth * cpsi
+    r02 = sphi * spsi + cphi * sth * cpsi
+    r11 = cphi * cpsi + sphi * sth * spsi
+    r12 = -sphi * cpsi + cphi * sth * spsi
+    r21, r22 = sphi * cth, cphi * cth
     u, v, w, p, q, r = x[6], x[7], x[8], x[9], x[10], x[11]
     c0, c1, c2 = cur
     # body current R^T v_c and relative linear velocity
@@ -236,7 +219,8 @@ def _reward(e_l2: float, paid: bool, steps: int, task: UUVTaskConfig) -> float:
     """:func:`~torchrl_bier.envs.task.tracking_reward` for one vehicle."""
     reward_scale = task.reward_scale
     z = task.error_scale * e_l2
-    reward = reward_scale * math.exp(-(z * z))  # z * z: inf, never OverflowError
+    # z * z, not z**2: an overflow gives inf (exp -> 0), never OverflowError
+    reward = reward_scale * math.exp(-(z * z))
     bonus = task.success_bonus
     if task.success_mode == "terminal_value":
         left = task.max_episode_steps - steps
@@ -348,10 +332,6 @@ def task_step_scalar(
         >>> torch.allclose(fast.state.nu, ref.state.nu, rtol=0, atol=1e-12), fast.reward.dtype
         (True, torch.float64)
     """
-    if task.success_mode not in SUCCESS_MODES:
-        raise ValueError(
-            f"success_mode must be one of {SUCCESS_MODES}, got {task.success_mode!r}"
-        )
     rows = zip(
         state.eta.tolist(),
         state.nu.tolist(),

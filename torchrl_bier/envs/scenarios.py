@@ -272,6 +272,45 @@ class ScenarioSample(NamedTuple):
     jump_current: torch.Tensor
 
 
+def _sample_current(speed, horizontal, vertical, num: int, kw: dict) -> torch.Tensor:
+    """``[num, 3]`` draws of (v_c, h_c, j_c), in this order."""
+    return torch.stack(
+        [
+            sample_intervals(speed, (num,), **kw),
+            sample_intervals(horizontal, (num,), **kw),
+            sample_intervals(vertical, (num,), **kw),
+        ],
+        -1,
+    )
+
+
+def _sample_jump(
+    scenario: Scenario, current: torch.Tensor, num: int, kw: dict
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """``(jump_step [num, 1], jump_current [num, 3])`` of a scenario with a jump."""
+    generator, device = kw["generator"], kw["device"]
+    first, last = scenario.jump_step
+    jump_step = torch.randint(
+        int(first), int(last) + 1, (num, 1), generator=generator, device=device
+    )
+    jump_current = _sample_current(
+        scenario.jump_speed,
+        scenario.jump_horizontal_angle,
+        scenario.jump_vertical_angle,
+        num,
+        kw,
+    )
+    # drawn last, and only when < 1: the other scenarios' draws are unchanged
+    if scenario.jump_probability < 1.0:
+        u = torch.rand(
+            (num, 1), generator=generator, dtype=torch.float64, device=device
+        )
+        still = u >= scenario.jump_probability
+        jump_step = jump_step.masked_fill(still, -1)
+        jump_current = torch.where(still, current, jump_current)
+    return jump_step, jump_current
+
+
 def sample_scenario(
     scenario: Scenario,
     num: int,
@@ -292,38 +331,15 @@ def sample_scenario(
     kw = dict(generator=generator, dtype=dtype, device=device)
     setpoint = sample_intervals(scenario.setpoint, (num, 1), **kw)
     orientation = sample_intervals(scenario.orientation, (num, 3), **kw)
-    current = torch.stack(
-        [
-            sample_intervals(scenario.current_speed, (num,), **kw),
-            sample_intervals(scenario.current_horizontal_angle, (num,), **kw),
-            sample_intervals(scenario.current_vertical_angle, (num,), **kw),
-        ],
-        -1,
+    current = _sample_current(
+        scenario.current_speed,
+        scenario.current_horizontal_angle,
+        scenario.current_vertical_angle,
+        num,
+        kw,
     )
     if scenario.has_jump:
-        first, last = scenario.jump_step
-        jump_step = torch.randint(
-            int(first), int(last) + 1, (num, 1), generator=generator, device=device
-        )
-        jump_current = torch.stack(
-            [
-                sample_intervals(scenario.jump_speed, (num,), **kw),
-                sample_intervals(scenario.jump_horizontal_angle, (num,), **kw),
-                sample_intervals(scenario.jump_vertical_angle, (num,), **kw),
-            ],
-            -1,
-        )
-        if (
-            scenario.jump_probability < 1.0
-        ):  # drawn last: other scenarios' draws unchanged
-            still = (
-                torch.rand(
-                    (num, 1), generator=generator, dtype=torch.float64, device=device
-                )
-                >= scenario.jump_probability
-            )
-            jump_step = jump_step.masked_fill(still, -1)
-            jump_current = torch.where(still, current, jump_current)
+        jump_step, jump_current = _sample_jump(scenario, current, num, kw)
     else:
         jump_step = torch.full((num, 1), -1, dtype=torch.int64, device=device)
         jump_current = current.clone()

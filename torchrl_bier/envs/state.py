@@ -1,24 +1,14 @@
 """The state of a batch of RexROV2 vehicles: one named structure, from the env to the kernels.
 
-:class:`VehicleState` holds every tensor that
-:class:`~torchrl_bier.envs.rexrov2.RexROV2Env` carries from one step to the next: the
-vehicle's pose and velocity, its rotors, the ocean current (and the scenario's jump of
-it), the task's counters and the last step's outputs. The step kernels
-(:func:`~torchrl_bier.envs.rexrov2.task_step` and
-:func:`~torchrl_bier.envs.scalar_step.task_step_scalar`) take one and return the next in
-a :class:`StepResult`; the environment saves it in its ``state_dict`` under the keys of
-:func:`checkpoint_key`.
-
-A ``NamedTuple`` of tensors: free to build and unpack (a step replaces it whole), and
-``torch.compile`` traces it as a plain tuple.
+:class:`VehicleState` holds every tensor the environment carries from one step to the
+next; the step kernels take one and return the next in a :class:`StepResult`; the
+``state_dict`` keys are :func:`checkpoint_key`'s (docs/design-notes.md#envs-state).
 
 Examples:
     >>> import torch
     >>> s = VehicleState.zeros(2, num_thrusters=6, dtype=torch.float64)
     >>> s.eta.shape, s.step_count.dtype, s.jump_step.tolist()
     (torch.Size([2, 6]), torch.int64, [[-1], [-1]])
-    >>> s._replace(setpoint=s.setpoint + 0.3).setpoint.tolist()
-    [[0.3], [0.3]]
     >>> checkpoint_key("in_threshold_steps")
     'state_in_thr'
 """

@@ -1,26 +1,11 @@
 """The paper's velocity-tracking task: its constants in one place and its pure functions.
 
 Chaffre et al. (2023), section V: set point ``x_ref = [v_x, 0, 0, 0, 0, 0]`` on
-``[u, v, w, phi, theta, psi]``; reward ``C1 exp(-(C2 e_L2)^2)``; when every ``|e_i| <=
-chi`` for ``success_steps`` consecutive steps the step pays ``success_bonus`` (instead
-of the tracking reward: "otherwise the reward r(s_t) is generated";
-``success_reward="add"`` pays both); episodes are truncated after ``max_episode_steps``
-control steps of ``control_dt`` seconds.
-
-What success does to the episode is :attr:`UUVTaskConfig.success_mode`
-(:data:`SUCCESS_MODES`):
-
-- ``"terminate"``: the literal text; the success step pays the bonus and ends the
-  episode (why this reading rewards hovering outside the threshold:
-  docs/design-notes.md#envs-task);
-- ``"continue"``: nothing ends at success; the bonus is paid on the first step at which
-  a run of in-threshold steps reaches ``success_steps``, at most once per episode;
-- ``"terminal_value"``: the success step ends the episode and pays the bonus plus the
-  best the rest of the horizon could still pay, ``C1 x (max_episode_steps - step)``; with
-  :attr:`UUVTaskConfig.terminal_discount` ``gamma < 1``, the discounted value of perfect
-  tracking for the steps left, ``C1 sum_{k=1..n} gamma^k`` (:func:`perfect_tracking_value`).
-
-:func:`episode_rewards` is the naive per-step reference of the three rules.
+``[u, v, w, phi, theta, psi]``; reward ``C1 exp(-(C2 e_L2)^2)``; ``success_steps``
+consecutive steps with every ``|e_i| <= chi`` pay ``success_bonus``; episodes are truncated
+after ``max_episode_steps`` control steps of ``control_dt`` seconds. What success does to
+the episode (:data:`SUCCESS_MODES`), and why three readings:
+docs/design-notes.md#envs-task. :func:`episode_rewards` is the naive per-step reference.
 """
 
 from __future__ import annotations
@@ -55,28 +40,20 @@ class UUVTaskConfig:
     """Constants of the UUV tracking task (section V of the paper).
 
     Keyword Args:
-        reward_scale: C1 (40).
-        error_scale: C2 (10).
+        reward_scale: C1 (40). error_scale: C2 (10).
         success_bonus: reward of the success step (1000).
-        success_reward: what the success step pays. ``"replace"`` (default, the paper:
-            "a reward r_success is granted; otherwise the reward r(s_t) is generated"):
-            ``success_bonus`` alone. ``"add"``: ``C1 exp(-(C2 e_L2)^2) +
-            success_bonus``.
-        success_mode: what success does to the episode, one of :data:`SUCCESS_MODES`:
-            ``"terminate"`` (default, the literal text: the bonus, then the episode
-            ends), ``"continue"`` (full-horizon episodes, the bonus at most once per
-            episode) or ``"terminal_value"`` (the episode ends, paying the bonus plus
-            ``reward_scale x steps left``). See the module docstring.
-        terminal_discount: ``"terminal_value"`` only: ``gamma`` of the value of the steps
-            left, in (0, 1]. ``1`` (default): their undiscounted sum ``C1 x n``; ``gamma <
-            1`` (e.g. the agent's 0.99): ``C1 sum_{k=1..n} gamma^k``, what a critic with
-            that discount would assign to perfect tracking until the horizon (at most
-            ``C1 gamma / (1 - gamma)``: a target of lower variance than ``C1 x n``).
+        success_reward: ``"replace"`` (default, the paper): the success step pays
+            ``success_bonus`` alone; ``"add"``: ``C1 exp(-(C2 e_L2)^2) + success_bonus``.
+        success_mode: one of :data:`SUCCESS_MODES`: ``"terminate"`` (default: the bonus,
+            then the episode ends), ``"continue"`` (full horizon, the bonus at most once
+            per episode) or ``"terminal_value"`` (the episode ends, paying the bonus plus
+            the value of the steps left, :func:`perfect_tracking_value`).
+        terminal_discount: ``"terminal_value"`` only: ``gamma`` in (0, 1] of that value
+            (1, default: ``C1 x n``; ``< 1``: ``C1 sum_{k=1..n} gamma^k``).
         success_threshold: chi, bound on every ``|e_i|`` (0.05; absolute, in m/s and rad).
         success_steps: consecutive in-threshold steps for success (100).
         max_episode_steps: truncation horizon (500 steps = 25 s).
-        control_dt: control step (0.05 s).
-        initial_depth: start depth, NED z (40 m).
+        control_dt: control step (0.05 s). initial_depth: start depth, NED z (40 m).
 
     Examples:
         >>> from torchrl_bier.envs import UUVTaskConfig
@@ -142,8 +119,7 @@ def tracking_errors(
     """``e = [u - v_x, v, w, phi, theta, psi]`` with angles wrapped to (-pi, pi] -> [..., 6].
 
     Args:
-        eta: [..., 6] (NED position, Euler angles). nu: [..., 6] body velocity.
-            setpoint: [..., 1].
+        eta: [..., 6] (NED position, Euler angles). nu: [..., 6]. setpoint: [..., 1].
 
     Examples:
         >>> tracking_errors(torch.zeros(6), torch.tensor([0.5, 0, 0, 0, 0, 0]), torch.tensor([0.3]))
@@ -180,10 +156,8 @@ def tracking_reward(
 ) -> torch.Tensor:
     """The reward of a step: ``success_bonus`` where ``paid``, ``C1 exp(-(C2 e_L2)^2)`` elsewhere.
 
-    With ``config.success_reward == "add"`` a paying step gets ``C1 exp(-(C2 e_L2)^2) +
-    success_bonus``. ``steps_left`` (the ``"terminal_value"`` mode): the bonus grows by
-    ``C1 x steps_left`` (:func:`reward_from_error`, which this calls with ``config``'s
-    numbers).
+    ``success_reward="add"``: a paying step gets both. ``steps_left`` (``"terminal_value"``):
+    the bonus grows by :func:`perfect_tracking_value` of it (:func:`reward_from_error`).
 
     Examples:
         >>> e, success = torch.tensor([0.0, 0.1]), torch.tensor([False, True])
@@ -209,10 +183,7 @@ def perfect_tracking_value(
     steps_left: torch.Tensor, *, reward_scale: float, discount: float = 1.0
 ) -> torch.Tensor:
     """``reward_scale x sum_{k=1..n} discount^k`` for ``n = steps_left``: what perfect tracking
-    (``e = 0`` at every step) would still pay after the current step.
-
-    ``discount = 1`` is the undiscounted ``reward_scale x n``; otherwise the closed form
-    ``reward_scale x discount (1 - discount^n) / (1 - discount)``.
+    (``e = 0`` at every step) would still pay after the current step (closed form).
 
     Examples:
         >>> perfect_tracking_value(torch.tensor([0, 10]), reward_scale=40.0)
@@ -242,19 +213,14 @@ def reward_from_error(
 ) -> torch.Tensor:
     """:func:`tracking_reward` with the constants given as numbers (what compiled kernels take).
 
-    ``paid`` marks the steps that pay the bonus. ``add_success_bonus=False`` is
-    ``success_reward="replace"`` (such a step pays the bonus alone), ``True`` is
-    ``"add"``. ``steps_left`` (``"terminal_value"``): the bonus becomes ``success_bonus
-    + reward_scale x steps_left``, the most the rest of the horizon could have paid
-    (discounted by ``terminal_discount`` < 1: :func:`perfect_tracking_value`).
+    ``paid`` marks the steps that pay the bonus; ``add_success_bonus`` is
+    ``success_reward="add"``; ``steps_left``: the bonus grows by
+    :func:`perfect_tracking_value` (``terminal_discount``).
 
     Examples:
         >>> kw = dict(reward_scale=40.0, error_scale=10.0, success_bonus=1000.0)
         >>> reward_from_error(torch.tensor([0.0, 0.0]), torch.tensor([True, False]), **kw)
         tensor([1000.,   40.])
-        >>> reward_from_error(torch.tensor([0.0]), torch.tensor([True]),
-        ...     add_success_bonus=True, **kw)
-        tensor([1040.])
         >>> reward_from_error(torch.tensor([0.0]), torch.tensor([True]),
         ...     steps_left=torch.tensor([10]), **kw)
         tensor([1400.])
@@ -284,10 +250,9 @@ def success_outcome(
     """What success does at a step: ``(success, paid, terminated, truncated,
     bonus_paid)``, all bool.
 
-    ``in_threshold_steps`` and ``step_count`` are the counters after the step;
-    ``bonus_paid`` tells whether the episode paid its bonus before this step
-    (``"continue"`` pays it at most once per episode: leaving and re-entering the
-    threshold does not pay it again). The returned ``bonus_paid`` includes this step.
+    ``in_threshold_steps``, ``step_count``: the counters after the step; ``bonus_paid``:
+    whether the episode paid its bonus before (``"continue"`` pays it once per episode);
+    the returned one includes this step. Raises ``ValueError`` for an unknown mode.
 
     Examples:
         >>> t = torch.tensor
@@ -295,9 +260,6 @@ def success_outcome(
         >>> [x.item() for x in success_outcome(t(100), t(140), t(False),
         ...     success_mode="continue", **kw)]
         [True, True, False, False, True]
-        >>> [x.item() for x in success_outcome(t(100), t(300), t(True),
-        ...     success_mode="continue", **kw)]
-        [True, False, False, False, True]
         >>> [x.item() for x in success_outcome(t(100), t(140), t(False),
         ...     success_mode="terminal_value", **kw)]
         [True, True, True, False, True]
@@ -322,14 +284,15 @@ def episode_rewards(
     """The rewards an episode pays under ``config``'s rule, step by step (the naive reference).
 
     Args:
-        errors: ``[..., T, 6]`` tracking errors after steps ``1 .. T`` (``T <=
-            max_episode_steps``).
+        errors: ``[..., T, 6]`` errors after steps ``1 .. T`` (``T <= max_episode_steps``).
         config: the task (reward constants, ``success_mode``, ``success_reward``).
 
     Returns:
-        ``(rewards, length)``: ``rewards [..., T]`` as paid, 0 after the episode has
-        ended (at a terminating success step or at ``max_episode_steps``); ``length
-        [...]`` int64, the episode's steps within ``T``.
+        ``(rewards [..., T], length [...])``: the rewards as paid, 0 after the episode has
+        ended (at a terminating success or at the horizon); its steps within ``T`` (int64).
+
+    Raises:
+        ValueError: ``T > max_episode_steps``.
 
     Examples:
         >>> cfg = UUVTaskConfig(success_steps=2, max_episode_steps=4)
@@ -355,26 +318,30 @@ def episode_rewards(
     alive = torch.ones(batch, dtype=torch.bool)
     length = torch.zeros(batch, dtype=torch.int64)
     for t in range(horizon):
-        inside = (errors[..., t, :].abs() <= config.success_threshold).all(-1)
-        thr = torch.where(inside, thr + 1, torch.zeros_like(thr))
-        _, paid, terminated, truncated, paid_now = success_outcome(
-            thr,
-            torch.full_like(thr, t + 1),
-            paid_before,
-            success_steps=config.success_steps,
-            max_episode_steps=config.max_episode_steps,
-            success_mode=config.success_mode,
-        )
-        steps_left = torch.full_like(thr, config.max_episode_steps - (t + 1))
-        terminal_value = config.success_mode == "terminal_value"
-        r = tracking_reward(
-            e_l2[..., t],
-            paid,
-            config,
-            steps_left=steps_left if terminal_value else None,
+        r, thr, paid_before, ended = _reference_step(
+            errors[..., t, :], e_l2[..., t], t + 1, thr, paid_before, config
         )
         rewards[..., t] = torch.where(alive, r, torch.zeros_like(r))
         length = length + alive.long()
-        paid_before = paid_now
-        alive = alive & ~(terminated | truncated)
+        alive = alive & ~ended
     return rewards, length
+
+
+def _reference_step(errors, e_l2, step, thr, paid_before, config: UUVTaskConfig):
+    """One step of :func:`episode_rewards`: ``(reward, thr, bonus_paid, ended)``."""
+    inside = (errors.abs() <= config.success_threshold).all(-1)
+    thr = torch.where(inside, thr + 1, torch.zeros_like(thr))
+    _, paid, terminated, truncated, paid_now = success_outcome(
+        thr,
+        torch.full_like(thr, step),
+        paid_before,
+        success_steps=config.success_steps,
+        max_episode_steps=config.max_episode_steps,
+        success_mode=config.success_mode,
+    )
+    steps_left = torch.full_like(thr, config.max_episode_steps - step)
+    terminal_value = config.success_mode == "terminal_value"
+    r = tracking_reward(
+        e_l2, paid, config, steps_left=steps_left if terminal_value else None
+    )
+    return r, thr, paid_now, terminated | truncated

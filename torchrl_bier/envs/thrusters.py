@@ -1,10 +1,5 @@
 """Thrusters as pure functions: allocation matrix from poses, pinv allocation,
-saturation, rotor lag.
-
-The UUV Simulator chain (``thruster_manager`` + ``uuv_gazebo_plugins``):
-commanded wrench -> ``f = pinv(TAM) tau`` -> clip each thruster to +-f_max ->
-rotor speed command ``omega_cmd = sign(f) sqrt(|f| / k)`` -> first-order rotor lag
-(time constant T) -> delivered thrust ``k |omega| omega`` -> delivered wrench ``TAM f``.
+saturation, rotor lag (the UUV Simulator's chain: docs/design-notes.md#envs-thrusters).
 
 All functions are batched over leading dimensions and dtype-agnostic.
 """
@@ -31,10 +26,8 @@ __all__ = [
 def thruster_allocation_matrix(
     positions: torch.Tensor, rpy: torch.Tensor
 ) -> torch.Tensor:
-    """Thruster allocation matrix from thruster poses.
-
-    Column j is ``[d_j ; r_j x d_j]`` with ``d_j = R(rpy_j) e_x`` (thrust along the
-    thruster's local +x), expressed in the frame the poses are given in.
+    """Thruster allocation matrix from thruster poses: column j is ``[d_j ; r_j x d_j]``,
+    ``d_j = R(rpy_j) e_x`` (thrust along the thruster's local +x), in the poses' frame.
 
     Args:
         positions: thruster positions [n, 3] (m).
@@ -113,10 +106,8 @@ def rotor_lag(
     dt: float | torch.Tensor,
     time_constant: float | torch.Tensor,
 ) -> torch.Tensor:
-    """Exact solution of the first-order lag ``T d(omega)/dt = omega_cmd - omega`` over ``dt``.
-
-    ``omega(dt) = omega_cmd + (omega - omega_cmd) exp(-dt / T)`` for a command held over
-    ``dt``.
+    """Exact solution of the first-order lag ``T d(omega)/dt = omega_cmd - omega`` over ``dt``:
+    ``omega_cmd + (omega - omega_cmd) exp(-dt / T)`` (command held).
 
     Examples:
         >>> rotor_lag(torch.tensor([0.0]), torch.tensor([1.0]), 0.05, 0.05)
@@ -148,11 +139,8 @@ def mean_thrust(
     time_constant: float | torch.Tensor,
     rotor_constant: float | torch.Tensor,
 ) -> torch.Tensor:
-    """Exact time average over ``[0, dt]`` of ``k |omega(t)| omega(t)`` along the rotor lag.
-
-    With ``omega(t) = c + D x``, ``x = exp(-t / T)``, the integral of ``omega^2`` between
-    ``x0`` and ``x1`` is ``T [c^2 ln(x0 / x1) + 2 c D (x0 - x1) + D^2 (x0^2 - x1^2) / 2]``;
-    a sign change inside the step (``x* = -c / D``) splits it in two signed pieces.
+    """Exact time average over ``[0, dt]`` of ``k |omega(t)| omega(t)`` along the rotor lag
+    (the derivation: docs/design-notes.md#envs-thrusters).
 
     Args:
         omega: rotor speeds at the start of the step [..., n].
@@ -177,13 +165,11 @@ def mean_thrust(
     w1 = c + d * a
     crosses = (omega * w1) < 0
     cd2, d2h, c2 = 2.0 * c * d, 0.5 * d * d, c * c
-    # Phi(x) = -T [c^2 ln x + 2 c D x + D^2 x^2 / 2], the integral from x0 to x1 is
-    # Phi(x1) - Phi(x0)
+    # Phi(x) = -T [c^2 ln x + 2 c D x + D^2 x^2 / 2]: the integral is Phi(x1) - Phi(x0)
     phi_1 = -tau * (cd2 + d2h)
     phi_a = c2 * dt - (tau * a) * (cd2 + d2h * a)
-    xs = (-c / d).clamp(
-        min=a, max=1.0
-    )  # only used where the sign changes (then d != 0)
+    # only used where the sign changes (then d != 0)
+    xs = (-c / d).clamp(min=a, max=1.0)
     phi_s = -tau * (c2 * torch.log(xs) + xs * (cd2 + d2h * xs))
     total = torch.where(
         crosses,
