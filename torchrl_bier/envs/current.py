@@ -18,19 +18,17 @@ def current_velocity_ned(
     """Current velocity in NED from the service's (speed, horizontal angle, vertical angle).
 
     Args:
-        speed, horizontal_angle, vertical_angle: broadcastable tensors [...] (m/s, rad,
-            rad).
+        speed, horizontal_angle, vertical_angle: broadcastable [...] (m/s, rad, rad).
 
     Returns:
         [..., 3] current velocity in NED (m/s).
 
     Examples:
         >>> import math
-        >>> [x + 0.0 for x in current_velocity_ned(torch.tensor(1.0), torch.tensor(0.0),
-        ...     torch.tensor(0.0)).tolist()]
+        >>> t = torch.tensor
+        >>> [x + 0.0 for x in current_velocity_ned(t(1.0), t(0.0), t(0.0)).tolist()]
         [0.0, 1.0, 0.0]
-        >>> up = current_velocity_ned(
-        ...     torch.tensor(2.0), torch.tensor(0.0), torch.tensor(math.pi / 2))
+        >>> up = current_velocity_ned(t(2.0), t(0.0), t(math.pi / 2))
         >>> [round(x, 6) + 0.0 for x in up.tolist()]
         [0.0, 0.0, -2.0]
     """
@@ -63,8 +61,8 @@ def gauss_markov_step(
         mu: decay rate (1/s). noise: amplitude. dt: step (s). lower, upper: clip bounds.
 
     Examples:
-        >>> gauss_markov_step(torch.tensor([1.0]), torch.tensor([0.5]), mu=0.0, noise=1.0, dt=0.05,
-        ...                   lower=0.0, upper=2.0)
+        >>> gauss_markov_step(torch.tensor([1.0]), torch.tensor([0.5]), mu=0.0, noise=1.0,
+        ...     dt=0.05, lower=0.0, upper=2.0)
         tensor([1.])
     """
     x = (1.0 - dt * mu) * value + noise * (uniform - 0.5)

@@ -99,8 +99,8 @@ def damping_matrix(
     """``D(nu_r) = D_L + diag(D_Q |nu_r|)`` (diagonal model of the RexROV2) [..., 6, 6].
 
     Examples:
-        >>> damping_matrix(torch.tensor([1.0, -2, 0, 0, 0, 0]), torch.ones(6),
-        ...     torch.ones(6)).diagonal()
+        >>> one = torch.ones(6)
+        >>> damping_matrix(torch.tensor([1.0, -2, 0, 0, 0, 0]), one, one).diagonal()
         tensor([2., 3., 1., 1., 1., 1.])
     """
     return torch.diag_embed(linear + quadratic * nu_r.abs())
@@ -127,8 +127,7 @@ def restoring_forces(
 ) -> torch.Tensor:
     """Gravity and buoyancy ``g(eta)`` in FRD (Fossen eq. 4.6), submerged vehicle [..., 6].
 
-    ``g = -[f_g + f_b ; r_g x f_g + r_b x f_b]``, ``f_g = R^T [0, 0, W]``, ``f_b = -R^T
-    [0, 0, B]``.
+    ``g = -[f_g + f_b ; r_g x f_g + r_b x f_b]``, ``f_g = R^T [0, 0, W]``, ``f_b = -R^T [0, 0, B]``.
 
     Examples:
         >>> g = restoring_forces(torch.zeros(6), 10.0, 12.0, torch.zeros(3),
@@ -303,12 +302,10 @@ def state_derivative(
     """Right-hand side of Fossen's model with a constant irrotational current.
 
     Args:
-        eta: [..., 6] NED position and Euler angles.
-        nu: [..., 6] body velocity over ground (FRD).
+        eta: [..., 6] NED position and Euler angles. nu: [..., 6] body velocity (FRD).
         wrench: [..., 6] body wrench tau (FRD, N and N m) delivered by the thrusters.
         current_ned: [..., 3] current velocity in NED (m/s), constant in time and space.
-        params: :class:`RexROV2Params` or a :class:`RexROV2Tensors` bundle of the same
-            dtype.
+        params: :class:`RexROV2Params` or :class:`RexROV2Tensors` of the same dtype.
 
     Returns:
         ``(eta_dot, nu_dot)``, both [..., 6].
@@ -399,8 +396,7 @@ def rk4_step(
     Args:
         eta, nu: state [..., 6].
         wrench: the body wrench [..., 6] held over ``dt``, or a callable ``wrench(t)``
-            giving the wrench at time ``t`` in ``[0, dt]`` (e.g. a thruster rotor-lag
-            transient).
+            giving it at time ``t`` in ``[0, dt]`` (e.g. a rotor-lag transient).
         current_ned: [..., 3] current (NED), held over ``dt``.
         params: :class:`RexROV2Params` or :class:`RexROV2Tensors`.
         dt: step (s), > 0. substeps: number of RK4 steps in ``dt``, >= 1.

@@ -50,8 +50,7 @@ def rotation_matrix(euler: torch.Tensor) -> torch.Tensor:
 
     Examples:
         >>> r = rotation_matrix(torch.tensor([0.0, 0.0, math.pi / 2]))
-        >>> torch.allclose(r @ torch.tensor([1.0, 0.0, 0.0]), torch.tensor([0.0, 1.0,
-        ...     0.0]), atol=1e-6)
+        >>> torch.allclose(r @ torch.tensor([1.0, 0, 0]), torch.tensor([0.0, 1, 0]), atol=1e-6)
         True
     """
     s, c = euler.sin(), euler.cos()
@@ -84,7 +83,7 @@ def rotation_matrix(euler: torch.Tensor) -> torch.Tensor:
 def euler_rate_matrix(euler: torch.Tensor) -> torch.Tensor:
     """``T(phi, theta)`` with ``[phi, theta, psi]_dot = T [p, q, r]``; [..., 3] -> [..., 3, 3].
 
-    Singular at theta = +-pi/2 (the Euler-angle gimbal lock).
+    Singular at theta = +-pi/2 (gimbal lock).
 
     Examples:
         >>> torch.equal(euler_rate_matrix(torch.zeros(3)), torch.eye(3))
@@ -106,9 +105,7 @@ def euler_rate_matrix(euler: torch.Tensor) -> torch.Tensor:
 def vecmat(x: torch.Tensor, m: torch.Tensor) -> torch.Tensor:
     """``x @ m`` for a batch of row vectors x [..., k] and a small matrix m [k, j].
 
-    Eager: one matmul. Under ``torch.compile``: a broadcast product and sum, which the
-    compiler fuses with the surrounding element-wise code instead of calling a separate
-    matmul kernel.
+    Eager: one matmul; compiled: a broadcast product and sum that fuses with its neighbours.
 
     Examples:
         >>> vecmat(torch.ones(2, 3), torch.eye(3)).tolist()

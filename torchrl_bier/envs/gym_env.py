@@ -31,19 +31,16 @@ FRAME_SHAPE = (480, 640)
 class RexROV2GymEnv(gymnasium.Env):
     """Gymnasium environment: one RexROV2 with the pole-placement PID, the paper's task.
 
-    Args:
-        scenario: ``"train"``, ``"baseline"`` or ``"s1"`` .. ``"s6"``.
-        dtype: simulation dtype (``torch.float32`` or ``torch.float64``); observations
-            are returned as ``float32`` numpy arrays in either case.
-        render_mode: None (no rendering) or ``"rgb_array"`` (:meth:`render` returns the
-            frame; needs matplotlib).
-        **env_kwargs: forwarded to :func:`~torchrl_bier.envs.make_uuv_env`.
+    ``step``'s ``info``: ``errors`` (6), ``e_l2``, ``applied_wrench`` (6), ``success``.
+    Finite actions outside ``action_space`` are clipped to it; a NaN or inf entry raises
+    ``ValueError`` and leaves the vehicle as it was.
 
-    ``step`` returns ``info`` with ``errors`` (6), ``e_l2``, ``applied_wrench`` (6) and
-    ``success``. Finite actions outside ``action_space`` are clipped to it (the
-    observation's ``a_{t-1}`` records the clipped poles); a NaN or inf entry raises a
-    ``ValueError`` naming the entries, and the vehicle is left as it was (the next valid
-    step continues as if the bad call had not been made).
+    Args:
+        scenario: a scenario name (:data:`~torchrl_bier.envs.scenarios.SCENARIOS`).
+        dtype: simulation dtype (``torch.float32`` or ``torch.float64``); observations
+            are ``float32`` numpy arrays either way.
+        render_mode: None or ``"rgb_array"`` (:meth:`render` returns the frame; matplotlib).
+        **env_kwargs: forwarded to :func:`~torchrl_bier.envs.make_uuv_env`.
 
     Examples:
         >>> import gymnasium, torchrl_bier.envs

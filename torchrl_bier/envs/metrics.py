@@ -55,13 +55,10 @@ def episode_rmse(
     """Episode RMSE, reading (a): ``sqrt(mean over the episode's steps of e_L2^2)`` (pure).
 
     Args:
-        e_l2: per-step ``e_L2``, time along ``dim`` (e.g. ``[num_episodes, T]``; squeeze
-            a trailing singleton first).
-        mask: same shape, True on the steps that belong to the episode (None: all).
-        dim: the time dimension.
+        e_l2: per-step ``e_L2``, time along ``dim`` (e.g. ``[num_episodes, T]``).
+        mask: same shape, True on the episode's steps (None: all). dim: the time dimension.
 
     Examples:
-        >>> import torch
         >>> e = torch.tensor([[3.0, 4.0, 100.0]])
         >>> m = torch.tensor([[True, True, False]])
         >>> round(float(episode_rmse(e, m)), 4)  # sqrt((9 + 16) / 2)
@@ -83,13 +80,10 @@ def mean_step_rmse(
     steps of the per-step RMSE over the error components (pure).
 
     Args:
-        e_l2: per-step ``e_L2``, time along ``dim``.
-        mask: same shape, True on the steps that belong to the episode (None: all).
+        e_l2, mask, dim: as :func:`episode_rmse`.
         num_components: the number of error components behind ``e_L2`` (6).
-        dim: the time dimension.
 
     Examples:
-        >>> import torch
         >>> e = torch.tensor([[6.0**0.5, 3 * 6.0**0.5, 100.0]])
         >>> m = torch.tensor([[True, True, False]])
         >>> round(float(mean_step_rmse(e, m)), 4)  # (1 + 3) / 2
@@ -108,17 +102,12 @@ def normalised_return(
     c2: float = UUVTaskConfig.error_scale,
     dim: int = -1,
 ) -> torch.Tensor:
-    """Normalised episode return ``mean_t exp(-(C2 e_L2)^2)`` = mean of ``r_t / C1``,
-    bonus excluded.
+    """Normalised episode return ``mean_t exp(-(C2 e_L2)^2)`` = mean of ``r_t / C1``, no bonus.
 
     Args:
-        e_l2: per-step ``e_L2``, time along ``dim``.
-        mask: same shape, True on the episode's steps (None: all).
-        c2: the reward's ``C2``.
-        dim: the time dimension.
+        e_l2, mask, dim: as :func:`episode_rmse`. c2: the reward's ``C2``.
 
     Examples:
-        >>> import torch
         >>> normalised_return(torch.zeros(2, 5)).tolist()
         [1.0, 1.0]
     """
@@ -135,11 +124,9 @@ def time_to_success(
 
     Args:
         success: per-step success condition (bool), time along ``dim``.
-        mask: same shape, True on the episode's steps (None: all).
-        dim: the time dimension.
+        mask, dim: as :func:`episode_rmse`.
 
     Examples:
-        >>> import torch
         >>> s = torch.tensor([[False, False, True, True], [False] * 4, [False, False, False, True]])
         >>> m = torch.tensor([[True] * 4, [True] * 4, [True, True, True, False]])
         >>> time_to_success(s, m).tolist()
@@ -194,11 +181,9 @@ def run_episodes(
     """Run one episode in every environment of a batched env (pure w.r.t. the env's RNG state).
 
     Args:
-        env: a :func:`~torchrl_bier.envs.make_uuv_env` environment with
-            ``batch_size=[N]``.
-        controller: poles ``[18]`` or ``[N, 18]`` (fixed PID), or a callable that writes
-            ``"action"`` into a TensorDict (run under ``torch.no_grad`` and
-            deterministic exploration).
+        env: a :func:`~torchrl_bier.envs.make_uuv_env` environment, ``batch_size=[N]``.
+        controller: poles ``[18]`` or ``[N, 18]`` (fixed PID), or a callable writing
+            ``"action"`` into a TensorDict (run under no_grad, deterministic exploration).
         max_steps: horizon (default: the base env's ``max_episode_steps``).
         terminate_on_success: ``False`` (default): episodes end only at the horizon;
             ``True``: also at their success step (docs/design-notes.md#envs-metrics).
@@ -212,8 +197,6 @@ def run_episodes(
         ValueError: ``max_steps < 1``.
 
     Examples:
-        >>> import torch
-        >>> from torchrl_bier.envs import make_uuv_env
         >>> env = make_uuv_env("train", num_envs=2, seed=0)
         >>> out = run_episodes(env, torch.full((18,), 1.0), max_steps=5)
         >>> out["length"].tolist(), out["time_to_success"].tolist()
@@ -286,10 +269,8 @@ def _rollout(env: EnvBase, policy, max_steps: int, terminate_on_success: bool):
 
 
 def scenario_seed(seed: int, scenario: str) -> int:
-    """The environment seed of :func:`evaluate_controller`'s episodes of ``scenario`` for ``seed``.
-
-    Scenarios with the same distribution (``"baseline"`` and ``"s2"``) get different
-    episodes.
+    """The environment seed of :func:`evaluate_controller`'s episodes of ``scenario`` for ``seed``
+    (scenarios with the same distribution, ``"baseline"`` and ``"s2"``, get different ones).
 
     Examples:
         >>> scenario_seed(0, "train") == scenario_seed(0, "train") != scenario_seed(0, "s2")

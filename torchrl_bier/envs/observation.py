@@ -78,7 +78,6 @@ def observation_vector(
             ``delta_chi = 1``.
 
     Examples:
-        >>> import torch
         >>> o = observation_vector(prev_action=torch.ones(18), eta=torch.zeros(6),
         ...     nu=torch.zeros(6),
         ...     applied_wrench=torch.zeros(6), errors=torch.zeros(6), e_l2=torch.ones(1),
@@ -98,7 +97,6 @@ def state_vector(o_t: torch.Tensor, o_prev: torch.Tensor) -> torch.Tensor:
     """``s_t = [o_t; o_{t-1}; o_{t-1} - o_t]`` ``[..., 126]`` (pure).
 
     Examples:
-        >>> import torch
         >>> state_vector(torch.ones(2), torch.zeros(2)).tolist()
         [1.0, 1.0, 0.0, 0.0, -1.0, -1.0]
     """
@@ -118,14 +116,10 @@ def uuv_state_step(
     dt: float,
     success_steps: int,
 ) -> torch.Tensor:
-    """``s_{t+1}`` from ``s_t`` and the step's outputs (pure; the kernel of
-    :class:`UUVObservation`).
-
-    ``o_t`` is the first 42 entries of ``prev_state``; ``d_rate`` uses its ``e_L2``
-    entry.
+    """``s_{t+1}`` from ``s_t`` (``o_t``: its first 42 entries) and the step's outputs (pure;
+    the kernel of :class:`UUVObservation`).
 
     Examples:
-        >>> import torch
         >>> s = uuv_state_step(torch.zeros(126), torch.ones(18), torch.zeros(6), torch.zeros(6),
         ...     torch.zeros(6), torch.zeros(6), torch.full((1,), 0.1), torch.zeros(1), dt=0.05,
         ...     success_steps=100)
@@ -186,23 +180,17 @@ def _wrench_scale(normalize: bool, wrench_limit) -> torch.Tensor:
 class UUVObservation(Transform):
     """TorchRL transform writing the paper's state ``s_t`` (126) under ``"observation"``.
 
-    Reads from the base environment's output (``"eta"``, ``"nu"``, ``"applied_wrench"``,
-    ``"errors"``, ``"e_l2"``, ``"in_threshold_steps"``), the poles applied at the step
-    from ``poles_key`` (left by :class:`~torchrl_bier.envs.PolePlacementPID`), and
-    ``o_{t-1}`` from the first 42 entries of the previous ``"observation"``. The base
-    environment's keys pass through.
+    Reads the base env's ``"eta"``, ``"nu"``, ``"applied_wrench"``, ``"errors"``,
+    ``"e_l2"``, ``"in_threshold_steps"``, the applied poles (``poles_key``) and ``o_{t-1}``
+    (the previous ``"observation"``); the base env's keys pass through.
 
     Args:
-        dt: control step (s), for ``d_rate``.
-        success_steps: consecutive in-threshold steps that make ``delta_chi = 1``.
-        pole_low, pole_high: pole bounds (for ``normalize`` and the default
-            ``default_action``).
-        default_action: ``a_{t-1}`` at a reset, 18 values; the mid-range if None.
-        normalize: map poles to [-1, 1] and divide the wrench by ``wrench_limit`` (off
-            by default: raw values as in the paper).
-        wrench_limit: 6 per-axis limits, required when ``normalize=True``.
-        poles_key: where the applied poles are read.
-        out_key: the output key.
+        dt: control step (s), > 0. success_steps: steps that make ``delta_chi = 1``.
+        pole_low, pole_high: pole bounds (s), ``0 < low < high``.
+        default_action: ``a_{t-1}`` at a reset, 18 values in the bounds (None: mid-range).
+        normalize: map poles to [-1, 1] and divide the wrench by ``wrench_limit`` (6
+            positive values, then required); off by default (the paper's raw values).
+        poles_key, out_key: where the applied poles are read and ``s_t`` written.
         compile: run the step kernel (:func:`uuv_state_step`) through ``torch.compile``.
 
     Examples:

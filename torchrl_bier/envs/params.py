@@ -102,9 +102,8 @@ class RexROV2Tensors(NamedTuple):
 class RexROV2Params:
     """Every physical parameter of the RexROV2, as published, with NED/FRD views.
 
-    Fields hold the source values in the source frame (the field name says which; the
-    module docstring names the source files); the properties return the simulator
-    quantities in FRD (body) axes, computed once per instance.
+    Fields hold the source values in the source frame (the field name says which); the
+    properties return the simulator quantities in FRD axes, computed once per instance.
 
     Keyword Args:
         mass: rigid-body mass m (kg).
@@ -255,9 +254,8 @@ class RexROV2Params:
     def max_axis_wrench(self) -> np.ndarray:
         """Largest pure wrench per FRD axis under pinv allocation and per-thruster saturation [6].
 
-        For axis i the allocation is linear, f = pinv(TAM) e_i s, so the limit is
-        ``max_thrust / max_j |pinv(TAM)[j, i]|`` (about Fx 2694 N, Fy 1600 N, Fz 3060 N,
-        Mx 1864, My 2649, Mz 2989 N m).
+        ``max_thrust / max_j |pinv(TAM)[j, i]|`` for axis i (about Fx 2694 N, Fy 1600 N,
+        Fz 3060 N, Mx 1864, My 2649, Mz 2989 N m).
         """
         pinv = np.linalg.pinv(self.thruster_allocation_matrix)
         return _ro(self.max_thrust / np.abs(pinv).max(axis=0))

@@ -60,10 +60,8 @@ class PIDConfig:
 
     Attributes:
         tau_min: smallest pole time constant, s (paper eq. 7).
-        tau_max: largest pole time constant, s; ``10 / ln 20`` (10 s settling at 5 %,
-            paper eq. 7).
-        derivative_filter_time: time constant ``T_f`` of the derivative low-pass filter,
-            s (0 disables the filter).
+        tau_max: largest pole time constant, s; ``10 / ln 20`` (10 s settling at 5 %).
+        derivative_filter_time: ``T_f`` of the derivative low-pass filter, s (0: none).
         anti_windup: conditional integration and integrator clamp.
         angle_dofs: indices of the DoFs whose error is an angle (wrapped differences).
 
@@ -113,11 +111,10 @@ def monic_coefficients(
         tau: time constants ``[..., 3]`` (s), all > 0.
 
     Returns:
-        ``(k_d, k_p, k_i)``, each ``[...]``: ``sum 1/tau_i``, ``sum_{i<j} 1/(tau_i
-        tau_j)``, ``prod 1/tau_i``.
+        ``(k_d, k_p, k_i)`` ``[...]``: ``sum 1/tau_i``, ``sum_{i<j} 1/(tau_i tau_j)``,
+        ``prod 1/tau_i``.
 
     Examples:
-        >>> import torch
         >>> kd, kp, ki = monic_coefficients(torch.tensor([1.0, 0.5, 0.25]))
         >>> [round(float(x), 6) for x in (kd, kp, ki)]
         [7.0, 14.0, 8.0]
@@ -141,15 +138,14 @@ def pole_placement_gains(
     """PID gains from 18 pole time constants, scaled by the effective inertia.
 
     Args:
-        poles: ``[..., 18]`` time constants, DoF-major: entries ``3 d, 3 d + 1, 3 d +
-            2`` belong to DoF ``d`` in the order ``[u, v, w, phi, theta, psi]``.
+        poles: ``[..., 18]`` time constants, DoF-major: ``3 d .. 3 d + 2`` are DoF ``d``
+            of ``[u, v, w, phi, theta, psi]``.
         inertia: ``[6]`` effective inertia per DoF (kg, kg m^2), ``diag(M_RB + M_A)``.
 
     Returns:
         ``(k_p, k_i, k_d)``, each ``[..., 6]``.
 
     Examples:
-        >>> import torch
         >>> kp, ki, kd = pole_placement_gains(torch.ones(18), torch.full((6,), 2.0))
         >>> kp[0].item(), ki[0].item(), kd[0].item()
         (6.0, 2.0, 6.0)
@@ -255,11 +251,10 @@ def pole_placement_pid_step(
         ``(wrench, integral, derivative, poles)`` (the clamped poles).
 
     Examples:
-        >>> import torch
         >>> z = torch.zeros(1, 6)
-        >>> w, *_ = pole_placement_pid_step(torch.ones(1, 18), z, z, z, z, torch.ones(6),
-        ...     torch.ones(6), torch.zeros(6), dt=0.05, filter_alpha=0.0,
-        ...     tau_min=0.025, tau_max=3.338)
+        >>> one = torch.ones(6)
+        >>> w, *_ = pole_placement_pid_step(torch.ones(1, 18), z, z, z, z, one, one, 0 * one,
+        ...     dt=0.05, filter_alpha=0.0, tau_min=0.025, tau_max=3.338)
         >>> w.tolist()
         [[0.0, 0.0, 0.0, 0.0, 0.0, 0.0]]
     """
@@ -300,14 +295,10 @@ def residual_poles(
         scale: ``kappa`` > 0. tau_min, tau_max: pole bounds (s).
 
     Examples:
-        >>> import torch
-        >>> base = torch.full((18,), 0.5)
-        >>> p = residual_poles(torch.zeros(1, 18), base, scale=math.log(3),
-        ...     tau_min=0.025, tau_max=3.338)
-        >>> bool(torch.equal(p, base.expand(1, 18)))
+        >>> base, kw = torch.full((18,), 0.5), dict(scale=math.log(3), tau_min=0.025, tau_max=3.338)
+        >>> bool(torch.equal(residual_poles(torch.zeros(1, 18), base, **kw), base.expand(1, 18)))
         True
-        >>> per_dof = residual_poles(torch.tensor([[1.0, 0, 0, 0, 0, 0]]), base,
-        ...     scale=math.log(3), tau_min=0.025, tau_max=3.338)
+        >>> per_dof = residual_poles(torch.tensor([[1.0, 0, 0, 0, 0, 0]]), base, **kw)
         >>> [round(x, 4) for x in per_dof[0, :4].tolist()]
         [1.5, 1.5, 1.5, 0.5]
     """
@@ -463,7 +454,6 @@ class PolePlacementPID(Transform):
         ValueError, TypeError: an invalid size, bound, ``dt``, ``config`` or mode.
 
     Examples:
-        >>> import torch
         >>> from torchrl_bier.envs import make_uuv_env
         >>> env = make_uuv_env("train", num_envs=2, seed=0)
         >>> td = env.reset().set("action", torch.full((2, 18), 1.0))

@@ -1,11 +1,8 @@
 """RexROV2Env: thousands of RexROV2 vehicles in one batched TorchRL environment.
 
-The environment is a thin TorchRL shell around pure functions: :func:`plant_step`
-(thrusters + RK4 of :mod:`torchrl_bier.envs.dynamics`) and :func:`task_step` (current
-jump, tracking errors, reward, success and truncation of :mod:`torchrl_bier.envs.task`).
-The vehicle state lives in the environment's
-:class:`~torchrl_bier.envs.state.VehicleState`; every step writes it out under
-``"next"`` (see :class:`RexROV2Env`).
+A thin TorchRL shell around pure functions: :func:`plant_step` (thrusters + RK4) and
+:func:`task_step` (current jump, errors, reward, success, truncation) on the env's
+:class:`~torchrl_bier.envs.state.VehicleState`.
 """
 
 from __future__ import annotations
@@ -71,9 +68,8 @@ def plant_step(
 ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:
     """One control step of the vehicle with its thrusters (pure function).
 
-    The commanded wrench is allocated by ``pinv(TAM)``, clipped per thruster and turned into
-    rotor-speed commands; the vehicle is integrated (RK4) under the exact time average of
-    the wrench the lagging rotors deliver (docs/design-notes.md#envs-rexrov2).
+    Allocation, clipping, rotor lag, then RK4 under the exact mean of the delivered
+    wrench (docs/design-notes.md#envs-rexrov2).
 
     Args:
         eta, nu: vehicle state [..., 6]. omega: rotor speeds [..., n_thrusters].
@@ -90,8 +86,8 @@ def plant_step(
         >>> z = torch.zeros(1, 6, dtype=torch.float64)
         >>> cmd = torch.tensor([[500.0, 0, 0, 0, 0, 0]], dtype=torch.float64)
         >>> p = RexROV2Params().tensors(dtype=torch.float64)
-        >>> out = plant_step(z, z, z, cmd, torch.zeros(1, 3, dtype=torch.float64), p,
-        ...                  dt=0.05, substeps=1, time_constant=0.05)
+        >>> out = plant_step(z, z, z, cmd, z[:, :3], p, dt=0.05, substeps=1,
+        ...     time_constant=0.05)
         >>> 0 < out[3][0, 0].item() < 500  # the rotors are still spinning up
         True
     """

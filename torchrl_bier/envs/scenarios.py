@@ -64,16 +64,13 @@ class Scenario:
         orientation: intervals of each initial Euler angle (rad).
         current_speed, current_horizontal_angle, current_vertical_angle: intervals of
             (v_c, h_c, j_c) (m/s, rad, rad).
-        jump_step: ``None`` or inclusive (first, last) control step at which the current
-            jumps (the jump acts from that step on).
+        jump_step: ``None`` or the inclusive (first, last) control steps of the jump of the
+            current (it acts from that step on).
         jump_speed, jump_horizontal_angle, jump_vertical_angle: intervals of the new
-            current (required when ``jump_step`` is set).
-        jump_probability: the probability that an episode's current jumps (drawn per
-            episode; 1: every episode of a scenario with ``jump_step``).
-        gauss_markov_mu: decay rate of the optional Gauss-Markov variation of (v_c, h_c,
-            j_c) (1/s).
-        gauss_markov_noise: its noise amplitudes for (v_c, h_c, j_c); zeros = constant
-            current.
+            current (required with ``jump_step``).
+        jump_probability: the probability, per episode, that the current jumps (1: always).
+        gauss_markov_mu, gauss_markov_noise: decay rate (1/s) and noise amplitudes of the
+            optional Gauss-Markov variation of (v_c, h_c, j_c) (zeros: constant current).
 
     Examples:
         >>> SCENARIOS["s6"].jump_step

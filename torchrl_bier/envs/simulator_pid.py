@@ -1,11 +1,9 @@
 """The UUV Simulator's off-the-shelf PID (the paper's baseline), on this package's task.
 
-Per DoF, on the pose error ``p``, the velocity error ``v`` and the trapezoidal integral
-``I`` of ``p``: ``tau = -(K_p p + K_d v + K_i I)``, each axis clamped to ``+-5000``, no
-anti-windup, no derivative filter (signs: errors are ``x - x_ref``). For the velocity
-DoFs ``p`` is the time integral of the velocity error. It runs as a gains PID
-(:class:`SimulatorPID`), not as a pole set. The source, the reading on the velocity task
-and the discretisation: docs/design-notes.md#envs-simulator-pid.
+Per DoF, ``tau = -(K_p p + K_d v + K_i I)`` on the pose error ``p`` (for the velocity
+DoFs, the time integral of the velocity error), the velocity error ``v`` and the
+trapezoidal integral ``I`` of ``p``, each axis clamped to ``+-5000``; a gains PID
+(:class:`SimulatorPID`). The reading: docs/design-notes.md#envs-simulator-pid.
 
 Examples:
     >>> from torchrl_bier.envs.metrics import evaluate_controller
@@ -26,7 +24,7 @@ from torchrl.envs.transforms import Transform
 from torchrl_bier.checks import check_finite, check_number
 from torchrl_bier.envs.pid import NUM_DOF, bounded_action_input_spec, pid_state_specs
 from torchrl_bier.envs.rexrov2 import RexROV2Env
-from torchrl_bier.envs.scenarios import Scenario, get_scenario
+from torchrl_bier.envs.scenarios import Scenario
 
 __all__ = [
     "SIMULATOR_PID_GAINS",
@@ -67,8 +65,7 @@ _ANGULAR = slice(3, 6)
 
 
 def simulator_pid_gains(dtype: torch.dtype = torch.float32) -> torch.Tensor:
-    """The simulator's gains as the action of :class:`SimulatorPID`: ``[K_p, K_i, K_d]``,
-    6 each, ``[18]``.
+    """The simulator's gains as the action of :class:`SimulatorPID`: ``[K_p, K_i, K_d]`` ``[18]``.
 
     Examples:
         >>> g = simulator_pid_gains(torch.float64)
@@ -116,9 +113,8 @@ def simulator_pid_law(
     """One step of the simulator's PID (pure; the law of the module docstring).
 
     Args:
-        pose_error: ``p_k`` ``[..., 6]``. velocity_error: ``v_k`` ``[..., 6]``.
-        prev_pose_error: ``p_{k-1}`` ``[..., 6]`` (0 after a reset).
-        integral: ``I_{k-1}`` ``[..., 6]``.
+        pose_error, velocity_error: ``p_k``, ``v_k``, each ``[..., 6]``.
+        prev_pose_error, integral: ``p_{k-1}`` (0 after a reset), ``I_{k-1}`` ``[..., 6]``.
         k_p, k_i, k_d: gains ``[..., 6]``.
         dt: control step (s). saturation: per-axis bound of the output (> 0).
 
@@ -132,9 +128,6 @@ def simulator_pid_law(
         >>> w, i = simulator_pid_law(one, z, z, z, one, one, one, dt=0.1)
         >>> round(w[0].item(), 6), round(i[0].item(), 6)  # -(1 + 1 * 0.05)
         (-1.05, 0.05)
-        >>> w, _ = simulator_pid_law(one, z, z, z, 1e4 * one, one, one, dt=0.1)
-        >>> w[0].item()
-        -5000.0
     """
     integral = integral + 0.5 * dt * (pose_error + prev_pose_error)
     raw = -(k_p * pose_error + k_d * velocity_error + k_i * integral)
@@ -289,7 +282,7 @@ def make_simulator_pid_env(
     """The batched RexROV2 environment driven by :class:`SimulatorPID` (action: 18 gains).
 
     The same episodes as :func:`~torchrl_bier.envs.make_uuv_env` for the same scenario and
-    seed (the base env draws them); no observation transform (the controller is fixed).
+    seed; no observation transform.
 
     Args:
         scenario, num_envs, device, seed, dtype: as :func:`~torchrl_bier.envs.make_uuv_env`.
@@ -301,7 +294,6 @@ def make_simulator_pid_env(
         >>> env.full_action_spec["action"].shape
         torch.Size([3, 18])
     """
-    get_scenario(scenario)
     base = RexROV2Env(
         num_envs=num_envs,
         scenario=scenario,

@@ -5,7 +5,6 @@ next; the step kernels take one and return the next in a :class:`StepResult`; th
 ``state_dict`` keys are :func:`checkpoint_key`'s (docs/design-notes.md#envs-state).
 
 Examples:
-    >>> import torch
     >>> s = VehicleState.zeros(2, num_thrusters=6, dtype=torch.float64)
     >>> s.eta.shape, s.step_count.dtype, s.jump_step.tolist()
     (torch.Size([2, 6]), torch.int64, [[-1], [-1]])

@@ -38,8 +38,8 @@ def thruster_allocation_matrix(
 
     Examples:
         >>> import math
-        >>> tam = thruster_allocation_matrix(torch.tensor([[1.0, 0.0, 0.0]]),
-        ...                                  torch.tensor([[0.0, 0.0, math.pi / 2]]))
+        >>> tam = thruster_allocation_matrix(torch.tensor([[1.0, 0, 0]]), torch.tensor([[0,
+        ...     0, math.pi / 2]]))
         >>> torch.allclose(tam[:, 0], torch.tensor([0.0, 1.0, 0.0, 0.0, 0.0, 1.0]), atol=1e-6)
         True
     """
@@ -59,8 +59,7 @@ def allocate(
     """Per-thruster thrust for a commanded wrench: ``clip(pinv(TAM) tau, -f_max, f_max)``.
 
     Args:
-        wrench: commanded body wrench [..., 6].
-        tam_pinv: pseudo-inverse of the TAM [n, 6].
+        wrench: commanded body wrench [..., 6]. tam_pinv: ``pinv(TAM)`` [n, 6].
         max_thrust: per-thruster limit (N).
 
     Returns:
@@ -122,8 +121,7 @@ def rotor_lag(
 def delivered_wrench(
     omega: torch.Tensor, tam: torch.Tensor, rotor_constant: float | torch.Tensor
 ) -> torch.Tensor:
-    """Body wrench delivered by rotor speeds ``omega`` [..., n]: ``TAM (k |omega|
-    omega)`` -> [..., 6].
+    """Body wrench delivered by rotor speeds ``omega`` [..., n]: ``TAM (k |omega| omega)`` [..., 6].
 
     Examples:
         >>> delivered_wrench(torch.tensor([1.0]), torch.ones(6, 1), 2.0)
@@ -143,9 +141,8 @@ def mean_thrust(
     (the derivation: docs/design-notes.md#envs-thrusters).
 
     Args:
-        omega: rotor speeds at the start of the step [..., n].
-        omega_cmd: rotor-speed command held over the step [..., n].
-        dt: step (s). time_constant: lag T (s). rotor_constant: k.
+        omega, omega_cmd: rotor speeds at the start of the step and their command held
+            over it [..., n]. dt: step (s). time_constant: lag T (s). rotor_constant: k.
 
     Returns:
         mean thrust per thruster over the step [..., n].
