@@ -46,30 +46,25 @@ def make_uuv_env(
     """Build the batched RexROV2 environment with the pole-placement PID and the paper's state.
 
     Args:
-        scenario: a name of :data:`~torchrl_bier.envs.scenarios.SCENARIOS` (``"train"``,
-            ``"baseline"``, ``"s1"`` .. ``"s6"``, ...) or a :class:`~torchrl_bier.envs.Scenario`.
+        scenario: a name of :data:`~torchrl_bier.envs.scenarios.SCENARIOS` or a ``Scenario``.
         num_envs: number of vehicles simulated together (``batch_size=[num_envs]``).
-        device, dtype: of every tensor (``torch.float32`` or ``torch.float64``).
-        seed: seed of the environment's generator (None: not seeded).
+        device, dtype: of every tensor (``torch.float32`` or ``torch.float64``). seed: of
+            the environment's generator (None: not seeded).
         pid_config, action_mode, residual_scale, base_poles: see
-            :class:`~torchrl_bier.envs.PolePlacementPID` (``base_poles`` default: the
-            tuned fixed PID's).
-        normalize_observation, default_action: see :class:`~torchrl_bier.envs.UUVObservation`
-            (``default_action`` default: mid-range poles; the base poles in the residual
-            modes).
-        compile: ``torch.compile`` the base env's step kernel.
-        **env_kwargs: forwarded to :class:`~torchrl_bier.envs.RexROV2Env`.
+            :class:`~torchrl_bier.envs.PolePlacementPID` (default ``base_poles``: the tuned PID's).
+        normalize_observation, default_action: ``normalize``, ``default_action`` of
+            :class:`~torchrl_bier.envs.UUVObservation` (default: mid-range; residual: base poles).
+        compile: ``torch.compile`` the base env's step kernel. **env_kwargs: forwarded
+            to :class:`~torchrl_bier.envs.RexROV2Env`.
 
     Raises:
         ValueError, TypeError: an invalid scenario, action mode, size, dtype or config.
 
     Examples:
-        >>> from torchrl_bier.envs import make_uuv_env
         >>> env = make_uuv_env("s2", num_envs=4, seed=0)
         >>> env.full_action_spec["action"].shape, env.full_observation_spec["observation"].shape
         (torch.Size([4, 18]), torch.Size([4, 126]))
     """
-    _check_pid_config(pid_config)
     base = RexROV2Env(
         num_envs=num_envs,
         scenario=scenario,
@@ -79,8 +74,7 @@ def make_uuv_env(
         compile_step=compile,
         **env_kwargs,
     )
-    if action_mode in RESIDUAL_ACTION_DIMS and base_poles is None:
-        base_poles = fixed_pid_poles(torch.float64)
+    base_poles = _default_base_poles(action_mode, base_poles)
     pid = _pid(base, pid_config, action_mode, base_poles, residual_scale)
     obs = _observation(
         base, pid_config, action_mode, base_poles, default_action, normalize_observation
@@ -88,17 +82,19 @@ def make_uuv_env(
     return TransformedEnv(base, Compose(pid, obs))
 
 
-def _check_pid_config(pid_config) -> None:
-    if not isinstance(pid_config, PIDConfig):
-        raise TypeError(
-            f"pid_config must be a PIDConfig, got {type(pid_config).__name__}"
-        )
+def _default_base_poles(action_mode: str, base_poles):
+    """The tuned fixed PID's poles where a residual mode has none."""
+    if action_mode in RESIDUAL_ACTION_DIMS and base_poles is None:
+        return fixed_pid_poles(torch.float64)
+    return base_poles
 
 
 def _pid(
     base: RexROV2Env, config: PIDConfig, action_mode: str, base_poles, residual_scale
 ) -> PolePlacementPID:
     """The PID transform of ``base``'s vehicle and control step."""
+    if not isinstance(config, PIDConfig):
+        raise TypeError(f"pid_config must be a PIDConfig, got {type(config).__name__}")
     return PolePlacementPID(
         inertia=base.params.effective_inertia,
         wrench_limit=base.params.max_axis_wrench,

@@ -252,9 +252,8 @@ class RexROV2Env(EnvBase):
     """Batched RexROV2 velocity-tracking environment (Chaffre et al. 2023); action = wrench.
 
     ``batch_size = [num_envs]``. A step holds the commanded body wrench (FRD; N, N m)
-    over ``dt``, allocates it to the 6 thrusters and integrates Fossen's model under
-    the wrench they deliver (:func:`plant_step`). A reset draws each vehicle's
-    orientation, set point and current from the scenario, at 40 m depth and at rest.
+    over ``dt`` (:func:`plant_step`); a reset draws each vehicle's orientation, set point
+    and current from the scenario, at 40 m depth and at rest.
 
     Keys (root after reset, under ``"next"`` after a step), all ``[N, k]``: ``"eta"``
     [6] (NED position, m; angles, rad, in (-pi, pi]), ``"nu"`` [6] (body velocity),

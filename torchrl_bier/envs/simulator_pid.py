@@ -88,8 +88,8 @@ def position_error_step(
         dt: control step (s).
 
     Examples:
-        >>> P = position_error_step(torch.zeros(6), torch.full((6,), 0.2),
-        ...     torch.full((6,), 0.4), dt=0.5)
+        >>> z = torch.zeros(6)
+        >>> P = position_error_step(z, z + 0.2, z + 0.4, dt=0.5)
         >>> [round(x, 6) for x in P.tolist()]
         [0.15, 0.15, 0.15, 0.0, 0.0, 0.0]
     """
@@ -110,7 +110,7 @@ def simulator_pid_law(
     dt: float,
     saturation: float = SIMULATOR_PID_SATURATION,
 ) -> tuple[torch.Tensor, torch.Tensor]:
-    """One step of the simulator's PID (pure; the law of the module docstring).
+    """One step of the simulator's PID (pure).
 
     Args:
         pose_error, velocity_error: ``p_k``, ``v_k``, each ``[..., 6]``.
@@ -137,8 +137,8 @@ def simulator_pid_law(
 def pose_and_velocity_errors(
     errors: torch.Tensor, nu: torch.Tensor, position: torch.Tensor
 ) -> tuple[torch.Tensor, torch.Tensor]:
-    """The mapping of the module docstring: ``(p, v)`` ``[..., 6]`` from the task errors,
-    the body velocity ``nu`` and the velocity DoFs' position error.
+    """``(p, v)`` ``[..., 6]`` from the task errors, ``nu`` and the velocity DoFs' position
+    error (docs/design-notes.md#envs-simulator-pid).
 
     Examples:
         >>> e = torch.tensor([0.1, 0.2, 0.3, 0.4, 0.5, 0.6])
@@ -157,11 +157,9 @@ def pose_and_velocity_errors(
 class SimulatorPID(Transform):
     """TorchRL transform: 18 PID gains in, the simulator PID's body wrench out.
 
-    The transformed environment's ``"action"`` is ``[N, 18]``: ``[K_p, K_i, K_d]`` per
-    DoF (:func:`simulator_pid_gains` gives the RexROV2 ones; ``Bounded`` in ``[0,
-    1e7]``); the base :class:`~torchrl_bier.envs.RexROV2Env` receives the wrench ``[N,
-    6]``. The controller reads ``"errors"``, ``"nu"`` and keeps its state under
-    :data:`SIMULATOR_PID_STATE_KEYS` (zero after a reset, partial resets honoured).
+    ``"action"`` ``[N, 18]``, ``[K_p, K_i, K_d]`` per DoF (``Bounded`` in ``[0, 1e7]``;
+    :func:`simulator_pid_gains`), becomes the base env's wrench ``[N, 6]``. It reads
+    ``"errors"``, ``"nu"``; its state (:data:`SIMULATOR_PID_STATE_KEYS`) is zero at a reset.
 
     Keyword Args:
         dt: control step (s), > 0.

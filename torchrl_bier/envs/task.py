@@ -137,9 +137,8 @@ def update_in_threshold_steps(
 
     Examples:
         >>> update_in_threshold_steps(torch.tensor([[0.01, 0.0], [0.1, 0.0]]),
-        ...     torch.tensor([[3], [3]]), 0.05)
-        tensor([[4],
-                [0]])
+        ...     torch.tensor([[3], [3]]), 0.05).tolist()
+        [[4], [0]]
     """
     inside = (errors.abs() <= threshold).all(-1, keepdim=True)
     return torch.where(
@@ -247,8 +246,7 @@ def success_outcome(
     max_episode_steps: int,
     success_mode: str,
 ):
-    """What success does at a step: ``(success, paid, terminated, truncated,
-    bonus_paid)``, all bool.
+    """What success does at a step: ``(success, paid, terminated, truncated, bonus_paid)`` (bool).
 
     ``in_threshold_steps``, ``step_count``: the counters after the step; ``bonus_paid``:
     whether the episode paid its bonus before (``"continue"`` pays it once per episode);
@@ -299,12 +297,9 @@ def episode_rewards(
         >>> still = torch.zeros(4, 6)
         >>> episode_rewards(still, cfg)[0].tolist()  # success at step 2 ends the episode
         [40.0, 1000.0, 0.0, 0.0]
-        >>> import dataclasses
-        >>> episode_rewards(still, dataclasses.replace(cfg, success_mode="continue"))[0].tolist()
-        [40.0, 1000.0, 40.0, 40.0]
-        >>> episode_rewards(still, dataclasses.replace(cfg,
-        ...     success_mode="terminal_value"))[0].tolist()
-        [40.0, 1080.0, 0.0, 0.0]
+        >>> [episode_rewards(still, dataclasses.replace(cfg, success_mode=m))[0].tolist()
+        ...  for m in ("continue", "terminal_value")]
+        [[40.0, 1000.0, 40.0, 40.0], [40.0, 1080.0, 0.0, 0.0]]
     """
     *batch, horizon, _ = errors.shape
     if horizon > config.max_episode_steps:
