@@ -275,13 +275,12 @@ class RexROV2Env(EnvBase):
         seed: seed of the env's own ``torch.Generator`` (random if ``None``).
         terminate_on_success: ``False``: every episode runs to ``max_episode_steps``.
         compile_step: wrap :func:`task_step` in ``torch.compile`` (off by default).
-        kernel: ``"tensor"`` (:func:`task_step`), ``"scalar"`` (float64 Python,
-            CPU only) or ``"auto"`` (default: scalar on the CPU for at most
+        kernel: ``"tensor"`` (:func:`task_step`), ``"scalar"`` (float64 Python, CPU only)
+            or ``"auto"`` (default: scalar on the CPU for at most
             :data:`~torchrl_bier.envs.scalar_step.SCALAR_MAX_ENVS` vehicles).
 
     Examples:
         >>> from torchrl.envs.utils import check_env_specs
-        >>> from torchrl_bier.envs.rexrov2 import RexROV2Env
         >>> env = RexROV2Env(num_envs=4, scenario="s2", seed=0)
         >>> check_env_specs(env)
         >>> env.rollout(3)["next", "errors"].shape
