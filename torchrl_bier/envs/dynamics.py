@@ -2,8 +2,8 @@
 
 ``eta = [x, y, z, phi, theta, psi]`` (NED position, ZYX Euler angles), ``nu = [u, v, w,
 p, q, r]`` (body velocity over ground, FRD), a constant, uniform, irrotational current
-``v_c`` (NED) held over a step; batched over leading dimensions, float32 and float64. The
-equations and the fused kernel: docs/design-notes.md#envs-dynamics.
+``v_c`` (NED) held over a step; batched over leading dimensions, float32 and float64.
+The equations and the fused kernel: docs/design-notes.md#envs-dynamics.
 """
 
 from __future__ import annotations
@@ -127,7 +127,8 @@ def restoring_forces(
 ) -> torch.Tensor:
     """Gravity and buoyancy ``g(eta)`` in FRD (Fossen eq. 4.6), submerged vehicle [..., 6].
 
-    ``g = -[f_g + f_b ; r_g x f_g + r_b x f_b]``, ``f_g = R^T [0, 0, W]``, ``f_b = -R^T [0, 0, B]``.
+    ``g = -[f_g + f_b ; r_g x f_g + r_b x f_b]``, ``f_g = R^T [0, 0, W]``, ``f_b = -R^T
+    [0, 0, B]``.
 
     Examples:
         >>> g = restoring_forces(torch.zeros(6), 10.0, 12.0, torch.zeros(3),

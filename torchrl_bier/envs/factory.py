@@ -1,8 +1,9 @@
 """``make_uuv_env``: the whole UUV stack of the paper in one call.
 
-``TransformedEnv(RexROV2Env(...), Compose(PolePlacementPID(...), UUVObservation(...)))``:
-action ``"action"`` ``[N, 18]`` (poles, s), observation ``"observation"`` ``[N, 126]``;
-reward, done flags and the base env's info keys pass through under ``"next"``.
+``TransformedEnv(RexROV2Env(...), Compose(PolePlacementPID(...),
+UUVObservation(...)))``: action ``"action"`` ``[N, 18]`` (poles, s), observation
+``"observation"`` ``[N, 126]``; reward, done flags and the base env's info keys pass
+through under ``"next"``.
 """
 
 from __future__ import annotations
@@ -46,14 +47,17 @@ def make_uuv_env(
     """Build the batched RexROV2 environment with the pole-placement PID and the paper's state.
 
     Args:
-        scenario: a name of :data:`~torchrl_bier.envs.scenarios.SCENARIOS` or a ``Scenario``.
+        scenario: a name of :data:`~torchrl_bier.envs.scenarios.SCENARIOS` or a
+            ``Scenario``.
         num_envs: number of vehicles simulated together (``batch_size=[num_envs]``).
-        device, dtype: of every tensor (``torch.float32`` or ``torch.float64``). seed: of
-            the environment's generator (None: not seeded).
+        device, dtype: of every tensor (``torch.float32`` or ``torch.float64``). seed:
+            of the environment's generator (None: not seeded).
         pid_config, action_mode, residual_scale, base_poles: see
-            :class:`~torchrl_bier.envs.PolePlacementPID` (default ``base_poles``: the tuned PID's).
+            :class:`~torchrl_bier.envs.PolePlacementPID` (default ``base_poles``: the
+            tuned PID's).
         normalize_observation, default_action: ``normalize``, ``default_action`` of
-            :class:`~torchrl_bier.envs.UUVObservation` (default: mid-range; residual: base poles).
+            :class:`~torchrl_bier.envs.UUVObservation` (default: mid-range; residual:
+            base poles).
         compile: ``torch.compile`` the base env's step kernel. **env_kwargs: forwarded
             to :class:`~torchrl_bier.envs.RexROV2Env`.
 

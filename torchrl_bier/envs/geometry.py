@@ -105,7 +105,8 @@ def euler_rate_matrix(euler: torch.Tensor) -> torch.Tensor:
 def vecmat(x: torch.Tensor, m: torch.Tensor) -> torch.Tensor:
     """``x @ m`` for a batch of row vectors x [..., k] and a small matrix m [k, j].
 
-    Eager: one matmul; compiled: a broadcast product and sum that fuses with its neighbours.
+    Eager: one matmul; compiled: a broadcast product and sum that fuses with its
+    neighbours.
 
     Examples:
         >>> vecmat(torch.ones(2, 3), torch.eye(3)).tolist()

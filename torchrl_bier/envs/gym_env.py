@@ -39,7 +39,8 @@ class RexROV2GymEnv(gymnasium.Env):
         scenario: a scenario name (:data:`~torchrl_bier.envs.scenarios.SCENARIOS`).
         dtype: simulation dtype (``torch.float32`` or ``torch.float64``); observations
             are ``float32`` numpy arrays either way.
-        render_mode: None or ``"rgb_array"`` (:meth:`render` returns the frame; matplotlib).
+        render_mode: None or ``"rgb_array"`` (:meth:`render` returns the frame;
+            matplotlib).
         **env_kwargs: forwarded to :func:`~torchrl_bier.envs.make_uuv_env`.
 
     Examples:

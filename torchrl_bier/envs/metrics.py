@@ -56,7 +56,8 @@ def episode_rmse(
 
     Args:
         e_l2: per-step ``e_L2``, time along ``dim`` (e.g. ``[num_episodes, T]``).
-        mask: same shape, True on the episode's steps (None: all). dim: the time dimension.
+        mask: same shape, True on the episode's steps (None: all). dim: the time
+            dimension.
 
     Examples:
         >>> e = torch.tensor([[3.0, 4.0, 100.0]])
@@ -183,7 +184,8 @@ def run_episodes(
     Args:
         env: a :func:`~torchrl_bier.envs.make_uuv_env` environment, ``batch_size=[N]``.
         controller: poles ``[18]`` or ``[N, 18]`` (fixed PID), or a callable writing
-            ``"action"`` into a TensorDict (run under no_grad, deterministic exploration).
+            ``"action"`` into a TensorDict (run under no_grad, deterministic
+            exploration).
         max_steps: horizon (default: the base env's ``max_episode_steps``).
         terminate_on_success: ``False`` (default): episodes end only at the horizon;
             ``True``: also at their success step (docs/design-notes.md#envs-metrics).
@@ -270,7 +272,8 @@ def _rollout(env: EnvBase, policy, max_steps: int, terminate_on_success: bool):
 
 def scenario_seed(seed: int, scenario: str) -> int:
     """The environment seed of :func:`evaluate_controller`'s episodes of ``scenario`` for ``seed``
-    (scenarios with the same distribution, ``"baseline"`` and ``"s2"``, get different ones).
+    (scenarios with the same distribution, ``"baseline"`` and ``"s2"``, get different
+    ones).
 
     Examples:
         >>> scenario_seed(0, "train") == scenario_seed(0, "train") != scenario_seed(0, "s2")
@@ -295,10 +298,10 @@ def evaluate_controller(
     """Score a controller on a scenario over K episodes: both RMSEs, normalised return, success.
 
     Args:
-        controller: as :func:`run_episodes`: 18 poles, or a callable writing ``"action"``
-            (e.g. a deterministic TorchRL actor reading ``"observation"``).
+        controller: as :func:`run_episodes` (18 poles, or a callable writing ``"action"``).
         scenario: a name of :data:`~torchrl_bier.envs.scenarios.SCENARIOS`.
-        num_episodes: K >= 1. num_envs: run together (default: all K). device, dtype: of the env.
+        num_episodes: K >= 1. num_envs: run together (default: all K). device, dtype: of
+            the env.
         seed: same seed and scenario -> same episodes (:func:`scenario_seed`).
         terminate_on_success: ``False`` (default, the Table-1 metric): full 500-step
             horizon; ``True``: episodes end at success, as in training.

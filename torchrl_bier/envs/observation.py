@@ -3,8 +3,8 @@
 ``o_t`` (paper eq. 20), in the order of :data:`OBSERVATION_LAYOUT`: ``a_{t-1}`` (the 18
 poles applied at the previous step, s), Euler angles (rad, wrapped), linear and angular
 body velocity, the wrench delivered over the last step (N, N m), the 6 errors, ``e_L2``,
-``d_rate = (e_L2(t) - e_L2(t-1)) / dt`` (1/s; 0 at a reset) and ``delta_chi`` (consecutive
-in-threshold steps / ``success_steps``, in [0, 1]). Raw values by default
+``d_rate = (e_L2(t) - e_L2(t-1)) / dt`` (1/s; 0 at a reset) and ``delta_chi``
+(consecutive in-threshold steps / ``success_steps``, in [0, 1]). Raw values by default
 (``normalize``: docs/design-notes.md#envs-observation).
 """
 
@@ -181,13 +181,14 @@ class UUVObservation(Transform):
     """TorchRL transform writing the paper's state ``s_t`` (126) under ``"observation"``.
 
     Reads the base env's ``"eta"``, ``"nu"``, ``"applied_wrench"``, ``"errors"``,
-    ``"e_l2"``, ``"in_threshold_steps"``, the applied poles (``poles_key``) and ``o_{t-1}``
-    (the previous ``"observation"``); the base env's keys pass through.
+    ``"e_l2"``, ``"in_threshold_steps"``, the applied poles (``poles_key``) and
+    ``o_{t-1}`` (the previous ``"observation"``); the base env's keys pass through.
 
     Args:
         dt: control step (s), > 0. success_steps: steps that make ``delta_chi = 1``.
         pole_low, pole_high: pole bounds (s), ``0 < low < high``.
-        default_action: ``a_{t-1}`` at a reset, 18 values in the bounds (None: mid-range).
+        default_action: ``a_{t-1}`` at a reset, 18 values in the bounds (None:
+            mid-range).
         normalize: map poles to [-1, 1] and divide the wrench by ``wrench_limit`` (6
             positive values, then required); off by default (the paper's raw values).
         poles_key, out_key: where the applied poles are read and ``s_t`` written.

@@ -72,8 +72,8 @@ class RexROV2Tensors(NamedTuple):
     """The parameters as tensors of one dtype/device, precomputed for the dynamics (all FRD/NED).
 
     Fields:
-        mass_matrix, mass_matrix_inv: ``M = M_RB + M_A`` (symmetric, positive definite) and
-            ``M^-1`` [6, 6].
+        mass_matrix, mass_matrix_inv: ``M = M_RB + M_A`` (symmetric, positive definite)
+            and ``M^-1`` [6, 6].
         linear_damping, quadratic_damping: diagonals of ``D_L`` and ``D_Q`` [6].
         weight_minus_buoyancy: ``W - B`` (scalar tensor, N).
         restoring_moment_arm: ``W r_g - B r_b`` [3] (N m).
@@ -114,8 +114,8 @@ class RexROV2Params:
         volume, rho, gravity: displaced volume (m^3), water density (kg/m^3), g (m/s^2).
         r_g_flu, r_b_flu: centres of gravity and buoyancy in FLU (m).
         thruster_positions_flu: 6 thruster positions (m), FLU.
-        thruster_rpy_deg: 6 orientations (roll, pitch, yaw, degrees; R = Rz Ry Rx), thrust
-            along the thruster's local +x.
+        thruster_rpy_deg: 6 orientations (roll, pitch, yaw, degrees; R = Rz Ry Rx),
+            thrust along the thruster's local +x.
         rotor_constant: k in ``thrust = k |omega| omega``.
         thruster_time_constant: first-order rotor lag time constant (s).
         max_thrust: per-thruster thrust limit (N).

@@ -79,8 +79,8 @@ def plant_step(
             control step. time_constant: rotor lag T (s).
 
     Returns:
-        ``(eta, nu, omega, applied_wrench)`` after ``dt`` (angles not wrapped); the wrench
-        is the one delivered over the step.
+        ``(eta, nu, omega, applied_wrench)`` after ``dt`` (angles not wrapped); the
+        wrench is the one delivered over the step.
 
     Examples:
         >>> z = torch.zeros(1, 6, dtype=torch.float64)
@@ -111,8 +111,8 @@ def task_step(
 ) -> StepResult:
     """One step of the tracking task for a batch of vehicles (pure function).
 
-    The current jumps at ``state.jump_step``, then :func:`plant_step`, then errors, reward,
-    success, truncation (docs/design-notes.md#envs-rexrov2).
+    The current jumps at ``state.jump_step``, then :func:`plant_step`, then errors,
+    reward, success, truncation (docs/design-notes.md#envs-rexrov2).
 
     Args:
         state: the vehicles before the step. action: ``[N, 6]`` body wrench (N, N m).
@@ -252,8 +252,8 @@ class RexROV2Env(EnvBase):
     """Batched RexROV2 velocity-tracking environment (Chaffre et al. 2023); action = wrench.
 
     ``batch_size = [num_envs]``. A step holds the commanded body wrench (FRD; N, N m)
-    over ``dt`` (:func:`plant_step`); a reset draws each vehicle's orientation, set point
-    and current from the scenario, at 40 m depth and at rest.
+    over ``dt`` (:func:`plant_step`); a reset draws each vehicle's orientation, set
+    point and current from the scenario, at 40 m depth and at rest.
 
     Keys (root after reset, under ``"next"`` after a step), all ``[N, k]``: ``"eta"``
     [6] (NED position, m; angles, rad, in (-pi, pi]), ``"nu"`` [6] (body velocity),
@@ -275,8 +275,8 @@ class RexROV2Env(EnvBase):
         seed: seed of the env's own ``torch.Generator`` (random if ``None``).
         terminate_on_success: ``False``: every episode runs to ``max_episode_steps``.
         compile_step: wrap :func:`task_step` in ``torch.compile`` (off by default).
-        kernel: ``"tensor"`` (:func:`task_step`), ``"scalar"`` (float64 Python, CPU only)
-            or ``"auto"`` (default: scalar on the CPU for at most
+        kernel: ``"tensor"`` (:func:`task_step`), ``"scalar"`` (float64 Python, CPU
+            only) or ``"auto"`` (default: scalar on the CPU for at most
             :data:`~torchrl_bier.envs.scalar_step.SCALAR_MAX_ENVS` vehicles).
 
     Examples:

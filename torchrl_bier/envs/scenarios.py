@@ -64,13 +64,15 @@ class Scenario:
         orientation: intervals of each initial Euler angle (rad).
         current_speed, current_horizontal_angle, current_vertical_angle: intervals of
             (v_c, h_c, j_c) (m/s, rad, rad).
-        jump_step: ``None`` or the inclusive (first, last) control steps of the jump of the
-            current (it acts from that step on).
+        jump_step: ``None`` or the inclusive (first, last) control steps of the jump of
+            the current (it acts from that step on).
         jump_speed, jump_horizontal_angle, jump_vertical_angle: intervals of the new
             current (required with ``jump_step``).
-        jump_probability: the probability, per episode, that the current jumps (1: always).
-        gauss_markov_mu, gauss_markov_noise: decay rate (1/s) and noise amplitudes of the
-            optional Gauss-Markov variation of (v_c, h_c, j_c) (zeros: constant current).
+        jump_probability: the probability, per episode, that the current jumps (1:
+            always).
+        gauss_markov_mu, gauss_markov_noise: decay rate (1/s) and noise amplitudes of
+            the optional Gauss-Markov variation of (v_c, h_c, j_c) (zeros: constant
+            current).
 
     Examples:
         >>> SCENARIOS["s6"].jump_step

@@ -114,7 +114,8 @@ def simulator_pid_law(
 
     Args:
         pose_error, velocity_error: ``p_k``, ``v_k``, each ``[..., 6]``.
-        prev_pose_error, integral: ``p_{k-1}`` (0 after a reset), ``I_{k-1}`` ``[..., 6]``.
+        prev_pose_error, integral: ``p_{k-1}`` (0 after a reset), ``I_{k-1}`` ``[...,
+            6]``.
         k_p, k_i, k_d: gains ``[..., 6]``.
         dt: control step (s). saturation: per-axis bound of the output (> 0).
 
@@ -159,7 +160,8 @@ class SimulatorPID(Transform):
 
     ``"action"`` ``[N, 18]``, ``[K_p, K_i, K_d]`` per DoF (``Bounded`` in ``[0, 1e7]``;
     :func:`simulator_pid_gains`), becomes the base env's wrench ``[N, 6]``. It reads
-    ``"errors"``, ``"nu"``; its state (:data:`SIMULATOR_PID_STATE_KEYS`) is zero at a reset.
+    ``"errors"``, ``"nu"``; its state (:data:`SIMULATOR_PID_STATE_KEYS`) is zero at a
+    reset.
 
     Keyword Args:
         dt: control step (s), > 0.
@@ -279,11 +281,12 @@ def make_simulator_pid_env(
 ) -> TransformedEnv:
     """The batched RexROV2 environment driven by :class:`SimulatorPID` (action: 18 gains).
 
-    The same episodes as :func:`~torchrl_bier.envs.make_uuv_env` for the same scenario and
-    seed; no observation transform.
+    The same episodes as :func:`~torchrl_bier.envs.make_uuv_env` for the same scenario
+    and seed; no observation transform.
 
     Args:
-        scenario, num_envs, device, seed, dtype: as :func:`~torchrl_bier.envs.make_uuv_env`.
+        scenario, num_envs, device, seed, dtype: as
+            :func:`~torchrl_bier.envs.make_uuv_env`.
         saturation: per-axis bound of the commanded wrench (default 5000).
         **env_kwargs: forwarded to :class:`~torchrl_bier.envs.RexROV2Env`.
 

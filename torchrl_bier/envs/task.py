@@ -1,11 +1,11 @@
 """The paper's velocity-tracking task: its constants in one place and its pure functions.
 
-Chaffre et al. (2023), section V: set point ``x_ref = [v_x, 0, 0, 0, 0, 0]`` on
-``[u, v, w, phi, theta, psi]``; reward ``C1 exp(-(C2 e_L2)^2)``; ``success_steps``
-consecutive steps with every ``|e_i| <= chi`` pay ``success_bonus``; episodes are truncated
-after ``max_episode_steps`` control steps of ``control_dt`` seconds. What success does to
-the episode (:data:`SUCCESS_MODES`), and why three readings:
-docs/design-notes.md#envs-task. :func:`episode_rewards` is the naive per-step reference.
+Chaffre et al. (2023), section V: set point ``x_ref = [v_x, 0, 0, 0, 0, 0]`` on ``[u, v,
+w, phi, theta, psi]``; reward ``C1 exp(-(C2 e_L2)^2)``; ``success_steps`` consecutive
+steps with every ``|e_i| <= chi`` pay ``success_bonus``; episodes are truncated after
+``max_episode_steps`` control steps of ``control_dt`` seconds. What success does to the
+episode (:data:`SUCCESS_MODES`), and why three readings: docs/design-notes.md#envs-task.
+:func:`episode_rewards` is the naive per-step reference.
 """
 
 from __future__ import annotations
@@ -43,14 +43,16 @@ class UUVTaskConfig:
         reward_scale: C1 (40). error_scale: C2 (10).
         success_bonus: reward of the success step (1000).
         success_reward: ``"replace"`` (default, the paper): the success step pays
-            ``success_bonus`` alone; ``"add"``: ``C1 exp(-(C2 e_L2)^2) + success_bonus``.
+            ``success_bonus`` alone; ``"add"``: ``C1 exp(-(C2 e_L2)^2) +
+            success_bonus``.
         success_mode: one of :data:`SUCCESS_MODES`: ``"terminate"`` (default: the bonus,
             then the episode ends), ``"continue"`` (full horizon, the bonus at most once
-            per episode) or ``"terminal_value"`` (the episode ends, paying the bonus plus
-            the value of the steps left, :func:`perfect_tracking_value`).
+            per episode) or ``"terminal_value"`` (the episode ends, paying the bonus
+            plus the value of the steps left, :func:`perfect_tracking_value`).
         terminal_discount: ``"terminal_value"`` only: ``gamma`` in (0, 1] of that value
             (1, default: ``C1 x n``; ``< 1``: ``C1 sum_{k=1..n} gamma^k``).
-        success_threshold: chi, bound on every ``|e_i|`` (0.05; absolute, in m/s and rad).
+        success_threshold: chi, bound on every ``|e_i|`` (0.05; absolute, in m/s and
+            rad).
         success_steps: consecutive in-threshold steps for success (100).
         max_episode_steps: truncation horizon (500 steps = 25 s).
         control_dt: control step (0.05 s). initial_depth: start depth, NED z (40 m).
@@ -155,8 +157,9 @@ def tracking_reward(
 ) -> torch.Tensor:
     """The reward of a step: ``success_bonus`` where ``paid``, ``C1 exp(-(C2 e_L2)^2)`` elsewhere.
 
-    ``success_reward="add"``: a paying step gets both. ``steps_left`` (``"terminal_value"``):
-    the bonus grows by :func:`perfect_tracking_value` of it (:func:`reward_from_error`).
+    ``success_reward="add"``: a paying step gets both. ``steps_left``
+    (``"terminal_value"``): the bonus grows by :func:`perfect_tracking_value` of it
+    (:func:`reward_from_error`).
 
     Examples:
         >>> e, success = torch.tensor([0.0, 0.1]), torch.tensor([False, True])
@@ -282,12 +285,14 @@ def episode_rewards(
     """The rewards an episode pays under ``config``'s rule, step by step (the naive reference).
 
     Args:
-        errors: ``[..., T, 6]`` errors after steps ``1 .. T`` (``T <= max_episode_steps``).
+        errors: ``[..., T, 6]`` errors after steps ``1 .. T`` (``T <=
+            max_episode_steps``).
         config: the task (reward constants, ``success_mode``, ``success_reward``).
 
     Returns:
-        ``(rewards [..., T], length [...])``: the rewards as paid, 0 after the episode has
-        ended (at a terminating success or at the horizon); its steps within ``T`` (int64).
+        ``(rewards [..., T], length [...])``: the rewards as paid, 0 after the episode
+        has ended (at a terminating success or at the horizon); its steps within ``T``
+        (int64).
 
     Raises:
         ValueError: ``T > max_episode_steps``.
