@@ -78,11 +78,10 @@ def observation_vector(
             ``delta_chi = 1``.
 
     Examples:
-        >>> o = observation_vector(prev_action=torch.ones(18), eta=torch.zeros(6),
-        ...     nu=torch.zeros(6),
-        ...     applied_wrench=torch.zeros(6), errors=torch.zeros(6), e_l2=torch.ones(1),
-        ...     prev_e_l2=torch.full((1,), 0.5), in_threshold_steps=torch.full((1,), 50.0),
-        ...     dt=0.05, success_steps=100)
+        >>> z = torch.zeros(6)
+        >>> o = observation_vector(prev_action=torch.ones(18), eta=z, nu=z, applied_wrench=z,
+        ...     errors=z, e_l2=torch.ones(1), prev_e_l2=torch.full((1,), 0.5),
+        ...     in_threshold_steps=torch.full((1,), 50.0), dt=0.05, success_steps=100)
         >>> o.shape, float(o[40]), float(o[41])
         (torch.Size([42]), 10.0, 0.5)
     """
@@ -120,9 +119,9 @@ def uuv_state_step(
     the kernel of :class:`UUVObservation`).
 
     Examples:
-        >>> s = uuv_state_step(torch.zeros(126), torch.ones(18), torch.zeros(6), torch.zeros(6),
-        ...     torch.zeros(6), torch.zeros(6), torch.full((1,), 0.1), torch.zeros(1), dt=0.05,
-        ...     success_steps=100)
+        >>> z = torch.zeros(6)
+        >>> s = uuv_state_step(torch.zeros(126), torch.ones(18), z, z, z, z,
+        ...     torch.full((1,), 0.1), torch.zeros(1), dt=0.05, success_steps=100)
         >>> s.shape, round(float(s[40]), 4)
         (torch.Size([126]), 2.0)
     """
