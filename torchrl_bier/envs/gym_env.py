@@ -1,16 +1,9 @@
 """A single-vehicle Gymnasium view of the full UUV stack (for users of other RL libraries).
 
 Same observation (``s_t``, 126 values), action (18 poles), reward, termination and
-truncation as :func:`~torchrl_bier.envs.make_uuv_env` with ``num_envs=1``. Build it with
-``gymnasium.make("torchrl_bier:torchrl_bier/RexROV2-v0", scenario="train")`` (the
-``module:`` prefix imports the package, which registers the id; after ``import
-torchrl_bier`` the bare id works too: see :mod:`~torchrl_bier.envs.gym_registration`).
-
-``render_mode="rgb_array"``: :meth:`RexROV2GymEnv.render` returns a ``uint8`` frame
-``[480, 640, 3]`` of the episode so far, the body velocity ``u, v, w`` against the set
-point ``v_x`` and the attitude ``phi, theta, psi`` against level, drawn with
-matplotlib's Agg canvas (matplotlib: ``pip install "torchrl-bier[plots]"``), so that
-``gymnasium.wrappers.RecordVideo`` (which needs ``moviepy``) records episodes.
+truncation as :func:`~torchrl_bier.envs.make_uuv_env` with ``num_envs=1``; build it with
+``gymnasium.make("torchrl_bier:torchrl_bier/RexROV2-v0", scenario="train")``.
+``render_mode="rgb_array"`` draws the episode so far (docs/design-notes.md#envs-gym).
 """
 
 from __future__ import annotations
@@ -38,19 +31,17 @@ FRAME_SHAPE = (480, 640)
 class RexROV2GymEnv(gymnasium.Env):
     """Gymnasium environment: one RexROV2 with the pole-placement PID, the paper's task.
 
-    Args:
-        scenario: ``"train"``, ``"baseline"`` or ``"s1"`` .. ``"s6"``.
-        dtype: simulation dtype (``torch.float32`` or ``torch.float64``); observations
-            are returned as ``float32`` numpy arrays in either case.
-        render_mode: None (no rendering) or ``"rgb_array"`` (:meth:`render` returns the
-            frame; needs matplotlib).
-        **env_kwargs: forwarded to :func:`~torchrl_bier.envs.make_uuv_env`.
+    ``step``'s ``info``: ``errors`` (6), ``e_l2``, ``applied_wrench`` (6), ``success``.
+    Finite actions outside ``action_space`` are clipped to it; a NaN or inf entry raises
+    ``ValueError`` and leaves the vehicle as it was.
 
-    ``step`` returns ``info`` with ``errors`` (6), ``e_l2``, ``applied_wrench`` (6) and
-    ``success``. Finite actions outside ``action_space`` are clipped to it (the
-    observation's ``a_{t-1}`` records the clipped poles); a NaN or inf entry raises a
-    ``ValueError`` naming the entries, and the vehicle is left as it was (the next valid
-    step continues as if the bad call had not been made).
+    Args:
+        scenario: a scenario name (:data:`~torchrl_bier.envs.scenarios.SCENARIOS`).
+        dtype: simulation dtype (``torch.float32`` or ``torch.float64``); observations
+            are ``float32`` numpy arrays either way.
+        render_mode: None or ``"rgb_array"`` (:meth:`render` returns the frame;
+            matplotlib).
+        **env_kwargs: forwarded to :func:`~torchrl_bier.envs.make_uuv_env`.
 
     Examples:
         >>> import gymnasium, torchrl_bier.envs

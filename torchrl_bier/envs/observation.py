@@ -1,28 +1,11 @@
 """The paper's observation ``o_t`` (42) and state ``s_t = [o_t; o_{t-1}; o_{t-1} - o_t]`` (126).
 
-``o_t`` (paper eq. 20), in this order (see :data:`OBSERVATION_LAYOUT`):
-
-=====  ====  ================================================================
-slice  size  content
-=====  ====  ================================================================
-0:18   18    ``a_{t-1}``: the 18 poles applied at the previous step (s)
-18:21  3     Euler angles ``phi, theta, psi`` (rad, wrapped)
-21:24  3     linear body velocity ``u, v, w`` (m/s)
-24:27  3     angular body velocity ``p, q, r`` (rad/s)
-27:33  6     ``u_t``: the wrench the thrusters delivered over the last step
-             (N, N m)
-33:39  6     errors ``[u - v_x, v, w, phi, theta, psi]``
-39     1     ``e_L2`` = norm of the errors
-40     1     ``d_rate = (e_L2(t) - e_L2(t-1)) / dt`` (1/s; 0 at a reset)
-41     1     ``delta_chi`` = consecutive in-threshold steps / ``success_steps``,
-             clipped to [0, 1]
-=====  ====  ================================================================
-
-Values are raw (as the paper lists them) by default. ``normalize=True`` maps the poles
-affinely to [-1, 1] and divides the wrench by the per-axis limits, so that every entry
-is O(1); it is off by default. At a reset ``a_{t-1}`` is ``default_action`` (the
-mid-range of the pole bounds unless given) and ``o_{t-1} = o_t`` (so the difference
-block is zero).
+``o_t`` (paper eq. 20), in the order of :data:`OBSERVATION_LAYOUT`: ``a_{t-1}`` (the 18
+poles applied at the previous step, s), Euler angles (rad, wrapped), linear and angular
+body velocity, the wrench delivered over the last step (N, N m), the 6 errors, ``e_L2``,
+``d_rate = (e_L2(t) - e_L2(t-1)) / dt`` (1/s; 0 at a reset) and ``delta_chi``
+(consecutive in-threshold steps / ``success_steps``, in [0, 1]). Raw values by default
+(``normalize``: docs/design-notes.md#envs-observation).
 """
 
 from __future__ import annotations
@@ -85,53 +68,34 @@ def observation_vector(
     """Assemble ``o_t`` ``[..., 42]`` (pure; layout in :data:`OBSERVATION_LAYOUT`).
 
     Args:
-        prev_action: ``[..., 18]`` poles of the previous step (possibly normalised by
-            the caller).
-        eta: ``[..., 6]`` NED position and Euler angles.
-        nu: ``[..., 6]`` body velocities ``u, v, w, p, q, r``.
-        applied_wrench: ``[..., 6]`` delivered wrench (possibly normalised by the
-            caller).
-        errors: ``[..., 6]``.
-        e_l2: ``[..., 1]``.
-        prev_e_l2: ``[..., 1]`` the previous step's ``e_L2`` (equal to ``e_l2`` at a
-            reset).
+        prev_action: ``[..., 18]`` poles of the previous step; applied_wrench: ``[...,
+            6]`` delivered wrench (both possibly normalised by the caller).
+        eta: ``[..., 6]`` NED position and Euler angles. nu: ``[..., 6]`` body
+            velocities ``u, v, w, p, q, r``. errors: ``[..., 6]``. e_l2: ``[..., 1]``.
+        prev_e_l2: ``[..., 1]`` the previous step's ``e_L2`` (``e_l2`` at a reset).
         in_threshold_steps: ``[..., 1]`` consecutive in-threshold steps.
-        dt: control step (s), for ``d_rate``.
-        success_steps: steps that make ``delta_chi = 1``.
+        dt: control step (s), for ``d_rate``. success_steps: steps that make
+            ``delta_chi = 1``.
 
     Examples:
-        >>> import torch
-        >>> o = observation_vector(prev_action=torch.ones(18), eta=torch.zeros(6),
-        ...     nu=torch.zeros(6),
-        ...     applied_wrench=torch.zeros(6), errors=torch.zeros(6), e_l2=torch.ones(1),
-        ...     prev_e_l2=torch.full((1,), 0.5), in_threshold_steps=torch.full((1,), 50.0),
-        ...     dt=0.05, success_steps=100)
+        >>> z = torch.zeros(6)
+        >>> o = observation_vector(prev_action=torch.ones(18), eta=z, nu=z, applied_wrench=z,
+        ...     errors=z, e_l2=torch.ones(1), prev_e_l2=torch.full((1,), 0.5),
+        ...     in_threshold_steps=torch.full((1,), 50.0), dt=0.05, success_steps=100)
         >>> o.shape, float(o[40]), float(o[41])
         (torch.Size([42]), 10.0, 0.5)
     """
     dtype = errors.dtype
     d_rate = (e_l2 - prev_e_l2) / dt
     delta_chi = (in_threshold_steps.to(dtype) / success_steps).clamp(0.0, 1.0)
-    return torch.cat(
-        [
-            prev_action,
-            eta[..., 3:6],
-            nu,
-            applied_wrench,
-            errors,
-            e_l2,
-            d_rate,
-            delta_chi,
-        ],
-        dim=-1,
-    )
+    parts = [prev_action, eta[..., 3:6], nu, applied_wrench, errors, e_l2, d_rate]
+    return torch.cat([*parts, delta_chi], dim=-1)
 
 
 def state_vector(o_t: torch.Tensor, o_prev: torch.Tensor) -> torch.Tensor:
     """``s_t = [o_t; o_{t-1}; o_{t-1} - o_t]`` ``[..., 126]`` (pure).
 
     Examples:
-        >>> import torch
         >>> state_vector(torch.ones(2), torch.zeros(2)).tolist()
         [1.0, 1.0, 0.0, 0.0, -1.0, -1.0]
     """
@@ -151,17 +115,13 @@ def uuv_state_step(
     dt: float,
     success_steps: int,
 ) -> torch.Tensor:
-    """``s_{t+1}`` from ``s_t`` and the step's outputs (pure; the kernel of
-    :class:`UUVObservation`).
-
-    ``o_t`` is the first 42 entries of ``prev_state``; ``d_rate`` uses its ``e_L2``
-    entry.
+    """``s_{t+1}`` from ``s_t`` (``o_t``: its first 42 entries) and the step's outputs (pure;
+    the kernel of :class:`UUVObservation`).
 
     Examples:
-        >>> import torch
-        >>> s = uuv_state_step(torch.zeros(126), torch.ones(18), torch.zeros(6), torch.zeros(6),
-        ...     torch.zeros(6), torch.zeros(6), torch.full((1,), 0.1), torch.zeros(1), dt=0.05,
-        ...     success_steps=100)
+        >>> z = torch.zeros(6)
+        >>> s = uuv_state_step(torch.zeros(126), torch.ones(18), z, z, z, z,
+        ...     torch.full((1,), 0.1), torch.zeros(1), dt=0.05, success_steps=100)
         >>> s.shape, round(float(s[40]), 4)
         (torch.Size([126]), 2.0)
     """
@@ -181,26 +141,56 @@ def uuv_state_step(
     return state_vector(o_t, o_prev)
 
 
+def _check_default_action(default_action, pole_low: float, pole_high: float):
+    """The pole bounds and ``default_action`` (float64 [18]; mid-range if None), checked."""
+    if not 0 < pole_low < pole_high:
+        raise ValueError(
+            f"pole bounds must satisfy 0 < pole_low < pole_high, got {pole_low}, {pole_high}"
+        )
+    if default_action is None:
+        default_action = torch.full((NUM_POLES,), 0.5 * (pole_low + pole_high))
+    default_action = _as_float64(default_action).flatten()
+    if default_action.numel() != NUM_POLES or not bool(
+        ((default_action >= pole_low) & (default_action <= pole_high)).all()
+    ):
+        raise ValueError(
+            f"default_action must be 18 values in [{pole_low}, {pole_high}], "
+            f"got {default_action.tolist()}"
+        )
+    return default_action
+
+
+def _wrench_scale(normalize: bool, wrench_limit) -> torch.Tensor:
+    """The divisor of the wrench entries (float64 [6]): ``wrench_limit`` or ones."""
+    if not normalize:
+        return torch.ones(6, dtype=torch.float64)
+    if wrench_limit is None:
+        raise ValueError(
+            "wrench_limit (6 positive values) is required when normalize=True"
+        )
+    wrench_scale = _as_float64(wrench_limit).flatten()
+    if wrench_scale.numel() != 6 or not bool((wrench_scale > 0).all()):
+        raise ValueError(
+            f"wrench_limit must be 6 positive values, got {wrench_scale.tolist()}"
+        )
+    return wrench_scale
+
+
 class UUVObservation(Transform):
     """TorchRL transform writing the paper's state ``s_t`` (126) under ``"observation"``.
 
-    Reads from the base environment's output (``"eta"``, ``"nu"``, ``"applied_wrench"``,
-    ``"errors"``, ``"e_l2"``, ``"in_threshold_steps"``), the poles applied at the step
-    from ``poles_key`` (left by :class:`~torchrl_bier.envs.PolePlacementPID`), and
-    ``o_{t-1}`` from the first 42 entries of the previous ``"observation"``. The base
-    environment's keys pass through.
+    Reads the base env's ``"eta"``, ``"nu"``, ``"applied_wrench"``, ``"errors"``,
+    ``"e_l2"``, ``"in_threshold_steps"``, the applied poles (``poles_key``) and
+    ``o_{t-1}`` (the previous ``"observation"``); the base env's keys pass through.
 
     Args:
-        dt: control step (s), for ``d_rate``.
-        success_steps: consecutive in-threshold steps that make ``delta_chi = 1``.
-        pole_low, pole_high: pole bounds (for ``normalize`` and the default
-            ``default_action``).
-        default_action: ``a_{t-1}`` at a reset, 18 values; the mid-range if None.
-        normalize: map poles to [-1, 1] and divide the wrench by ``wrench_limit`` (off
-            by default: raw values as in the paper).
-        wrench_limit: 6 per-axis limits, required when ``normalize=True``.
-        poles_key: where the applied poles are read.
-        out_key: the output key.
+        dt: control step (s), > 0. success_steps: steps that make ``delta_chi = 1``.
+        pole_low, pole_high: pole bounds (s), ``0 < low < high``.
+        default_action: ``a_{t-1}`` at a reset, 18 values in the bounds (None:
+            mid-range).
+        normalize: map poles to [-1, 1] and divide the wrench by ``wrench_limit`` (6
+            positive values, then required); off by default (the paper's raw values).
+        poles_key, out_key: where the applied poles are read and ``s_t`` written.
         compile: run the step kernel (:func:`uuv_state_step`) through ``torch.compile``.
 
     Examples:
@@ -228,32 +218,8 @@ class UUVObservation(Transform):
         if not dt > 0:
             raise ValueError(f"dt must be > 0, got {dt}")
         check_int("success_steps", success_steps, minimum=1)
-        if not 0 < pole_low < pole_high:
-            raise ValueError(
-                f"pole bounds must satisfy 0 < pole_low < pole_high, got {pole_low}, {pole_high}"
-            )
-        if default_action is None:
-            default_action = torch.full((NUM_POLES,), 0.5 * (pole_low + pole_high))
-        default_action = _as_float64(default_action).flatten()
-        if default_action.numel() != NUM_POLES or not bool(
-            ((default_action >= pole_low) & (default_action <= pole_high)).all()
-        ):
-            raise ValueError(
-                f"default_action must be 18 values in [{pole_low}, {pole_high}], "
-                f"got {default_action.tolist()}"
-            )
-        if normalize:
-            if wrench_limit is None:
-                raise ValueError(
-                    "wrench_limit (6 positive values) is required when normalize=True"
-                )
-            wrench_scale = _as_float64(wrench_limit).flatten()
-            if wrench_scale.numel() != 6 or not bool((wrench_scale > 0).all()):
-                raise ValueError(
-                    f"wrench_limit must be 6 positive values, got {wrench_scale.tolist()}"
-                )
-        else:
-            wrench_scale = torch.ones(6, dtype=torch.float64)
+        default_action = _check_default_action(default_action, pole_low, pole_high)
+        wrench_scale = _wrench_scale(normalize, wrench_limit)
         self.dt = float(dt)
         self.success_steps = success_steps
         self.pole_low = float(pole_low)

@@ -1,11 +1,8 @@
 """RexROV2Env: thousands of RexROV2 vehicles in one batched TorchRL environment.
 
-The environment is a thin TorchRL shell around pure functions: :func:`plant_step`
-(thrusters + RK4 of :mod:`torchrl_bier.envs.dynamics`) and :func:`task_step` (current
-jump, tracking errors, reward, success and truncation of :mod:`torchrl_bier.envs.task`).
-The vehicle state lives in the environment's
-:class:`~torchrl_bier.envs.state.VehicleState`; every step writes it out under
-``"next"`` (see :class:`RexROV2Env`).
+A thin TorchRL shell around pure functions: :func:`plant_step` (thrusters + RK4) and
+:func:`task_step` (current jump, errors, reward, success, truncation) on the env's
+:class:`~torchrl_bier.envs.state.VehicleState`.
 """
 
 from __future__ import annotations
@@ -71,9 +68,8 @@ def plant_step(
 ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:
     """One control step of the vehicle with its thrusters (pure function).
 
-    The commanded wrench is allocated by ``pinv(TAM)``, clipped per thruster and turned into
-    rotor-speed commands; the vehicle is integrated (RK4) under the exact time average of
-    the wrench the lagging rotors deliver (docs/design-notes.md#envs-rexrov2).
+    Allocation, clipping, rotor lag, then RK4 under the exact mean of the delivered
+    wrench (docs/design-notes.md#envs-rexrov2).
 
     Args:
         eta, nu: vehicle state [..., 6]. omega: rotor speeds [..., n_thrusters].
@@ -83,15 +79,15 @@ def plant_step(
             control step. time_constant: rotor lag T (s).
 
     Returns:
-        ``(eta, nu, omega, applied_wrench)`` after ``dt`` (angles not wrapped); the wrench
-        is the one delivered over the step.
+        ``(eta, nu, omega, applied_wrench)`` after ``dt`` (angles not wrapped); the
+        wrench is the one delivered over the step.
 
     Examples:
         >>> z = torch.zeros(1, 6, dtype=torch.float64)
         >>> cmd = torch.tensor([[500.0, 0, 0, 0, 0, 0]], dtype=torch.float64)
         >>> p = RexROV2Params().tensors(dtype=torch.float64)
-        >>> out = plant_step(z, z, z, cmd, torch.zeros(1, 3, dtype=torch.float64), p,
-        ...                  dt=0.05, substeps=1, time_constant=0.05)
+        >>> out = plant_step(z, z, z, cmd, z[:, :3], p, dt=0.05, substeps=1,
+        ...     time_constant=0.05)
         >>> 0 < out[3][0, 0].item() < 500  # the rotors are still spinning up
         True
     """
@@ -115,8 +111,8 @@ def task_step(
 ) -> StepResult:
     """One step of the tracking task for a batch of vehicles (pure function).
 
-    The current jumps at ``state.jump_step``, then :func:`plant_step`, then errors, reward,
-    success, truncation (docs/design-notes.md#envs-rexrov2).
+    The current jumps at ``state.jump_step``, then :func:`plant_step`, then errors,
+    reward, success, truncation (docs/design-notes.md#envs-rexrov2).
 
     Args:
         state: the vehicles before the step. action: ``[N, 6]`` body wrench (N, N m).
@@ -256,9 +252,8 @@ class RexROV2Env(EnvBase):
     """Batched RexROV2 velocity-tracking environment (Chaffre et al. 2023); action = wrench.
 
     ``batch_size = [num_envs]``. A step holds the commanded body wrench (FRD; N, N m)
-    over ``dt``, allocates it to the 6 thrusters and integrates Fossen's model under
-    the wrench they deliver (:func:`plant_step`). A reset draws each vehicle's
-    orientation, set point and current from the scenario, at 40 m depth and at rest.
+    over ``dt`` (:func:`plant_step`); a reset draws each vehicle's orientation, set
+    point and current from the scenario, at 40 m depth and at rest.
 
     Keys (root after reset, under ``"next"`` after a step), all ``[N, k]``: ``"eta"``
     [6] (NED position, m; angles, rad, in (-pi, pi]), ``"nu"`` [6] (body velocity),
@@ -280,13 +275,12 @@ class RexROV2Env(EnvBase):
         seed: seed of the env's own ``torch.Generator`` (random if ``None``).
         terminate_on_success: ``False``: every episode runs to ``max_episode_steps``.
         compile_step: wrap :func:`task_step` in ``torch.compile`` (off by default).
-        kernel: ``"tensor"`` (:func:`task_step`), ``"scalar"`` (float64 Python,
-            CPU only) or ``"auto"`` (default: scalar on the CPU for at most
+        kernel: ``"tensor"`` (:func:`task_step`), ``"scalar"`` (float64 Python, CPU
+            only) or ``"auto"`` (default: scalar on the CPU for at most
             :data:`~torchrl_bier.envs.scalar_step.SCALAR_MAX_ENVS` vehicles).
 
     Examples:
         >>> from torchrl.envs.utils import check_env_specs
-        >>> from torchrl_bier.envs.rexrov2 import RexROV2Env
         >>> env = RexROV2Env(num_envs=4, scenario="s2", seed=0)
         >>> check_env_specs(env)
         >>> env.rollout(3)["next", "errors"].shape
