@@ -555,14 +555,11 @@ def make_replay_buffer(
     """
     if kind not in REPLAY_BUFFER_KINDS:
         raise ValueError(f"kind must be one of {REPLAY_BUFFER_KINDS}, got {kind!r}.")
-    # named as the caller passed it (the BIER kinds' storage calls it sequential_capacity)
-    capacity = check_int("capacity", capacity, minimum=1)
+    capacity = check_int("capacity", capacity, minimum=1)  # the caller's name for it
     common = dict(batch_size=batch_size, generator=generator, device=device)
     if kind in _BIER_MEMORIES:
-        memories = _BIER_MEMORIES[kind]
-        return BIERReplayBuffer(
-            sequential_capacity=capacity, memories=memories, **common, **kwargs
-        )
+        common.update(sequential_capacity=capacity, memories=_BIER_MEMORIES[kind])
+        return BIERReplayBuffer(**common, **kwargs)
     if kind == "cer":
         _refuse_extra(kind, kwargs)
         return CERReplayBuffer(capacity=capacity, **common, **kwargs)
