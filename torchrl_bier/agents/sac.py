@@ -57,7 +57,8 @@ class SACAgentConfig:
         gamma, tau: discount; Polyak coefficient of the targets.
         alpha_init, fixed_alpha, target_entropy: initial (or fixed) temperature; keep it
             fixed or learn it towards ``target_entropy`` (``"auto"``: -dim).
-        loss_function: critic regression loss. num_qvalue_nets: Q ensemble size.
+        loss_function: critic regression loss.
+        num_qvalue_nets: Q ensemble size.
         scale_mapping, scale_lb: the actor's std mapping and lower bound.
         fast_loss: :class:`~torchrl_bier.agents.fast_sac_loss.FastSACLoss` instead of
             TorchRL's ``SACLoss`` (same losses and gradients).

@@ -58,7 +58,10 @@ def gauss_markov_step(
     Args:
         value: current value x [...].
         uniform: U[0, 1) samples, same shape (drawn by the caller from its generator).
-        mu: decay rate (1/s). noise: amplitude. dt: step (s). lower, upper: clip bounds.
+        mu: decay rate (1/s).
+        noise: amplitude.
+        dt: step (s).
+        lower, upper: clip bounds.
 
     Examples:
         >>> gauss_markov_step(torch.tensor([1.0]), torch.tensor([0.5]), mu=0.0, noise=1.0,

@@ -303,7 +303,8 @@ def state_derivative(
     """Right-hand side of Fossen's model with a constant irrotational current.
 
     Args:
-        eta: [..., 6] NED position and Euler angles. nu: [..., 6] body velocity (FRD).
+        eta: [..., 6] NED position and Euler angles.
+        nu: [..., 6] body velocity (FRD).
         wrench: [..., 6] body wrench tau (FRD, N and N m) delivered by the thrusters.
         current_ned: [..., 3] current velocity in NED (m/s), constant in time and space.
         params: :class:`RexROV2Params` or :class:`RexROV2Tensors` of the same dtype.
@@ -400,7 +401,8 @@ def rk4_step(
             giving it at time ``t`` in ``[0, dt]`` (e.g. a rotor-lag transient).
         current_ned: [..., 3] current (NED), held over ``dt``.
         params: :class:`RexROV2Params` or :class:`RexROV2Tensors`.
-        dt: step (s), > 0. substeps: number of RK4 steps in ``dt``, >= 1.
+        dt: step (s), > 0.
+        substeps: number of RK4 steps in ``dt``, >= 1.
 
     Returns:
         ``(eta, nu)`` after ``dt`` (angles not wrapped).

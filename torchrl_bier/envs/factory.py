@@ -58,8 +58,8 @@ def make_uuv_env(
         normalize_observation, default_action: ``normalize``, ``default_action`` of
             :class:`~torchrl_bier.envs.UUVObservation` (default: mid-range; residual:
             base poles).
-        compile: ``torch.compile`` the base env's step kernel. **env_kwargs: forwarded
-            to :class:`~torchrl_bier.envs.RexROV2Env`.
+        compile: ``torch.compile`` the base env's step kernel.
+        **env_kwargs: forwarded to :class:`~torchrl_bier.envs.RexROV2Env`.
 
     Raises:
         ValueError, TypeError: an invalid scenario, action mode, size, dtype or config.

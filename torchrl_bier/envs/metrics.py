@@ -56,8 +56,8 @@ def episode_rmse(
 
     Args:
         e_l2: per-step ``e_L2``, time along ``dim`` (e.g. ``[num_episodes, T]``).
-        mask: same shape, True on the episode's steps (None: all). dim: the time
-            dimension.
+        mask: same shape, True on the episode's steps (None: all).
+        dim: the time dimension.
 
     Examples:
         >>> e = torch.tensor([[3.0, 4.0, 100.0]])
@@ -106,7 +106,8 @@ def normalised_return(
     """Normalised episode return ``mean_t exp(-(C2 e_L2)^2)`` = mean of ``r_t / C1``, no bonus.
 
     Args:
-        e_l2, mask, dim: as :func:`episode_rmse`. c2: the reward's ``C2``.
+        e_l2, mask, dim: as :func:`episode_rmse`.
+        c2: the reward's ``C2``.
 
     Examples:
         >>> normalised_return(torch.zeros(2, 5)).tolist()
@@ -300,13 +301,15 @@ def evaluate_controller(
     Args:
         controller: as :func:`run_episodes` (18 poles, or a callable writing ``"action"``).
         scenario: a name of :data:`~torchrl_bier.envs.scenarios.SCENARIOS`.
-        num_episodes: K >= 1. num_envs: run together (default: all K). device, dtype: of
-            the env.
+        num_episodes: K >= 1.
+        num_envs: run together (default: all K).
+        device, dtype: of the env.
         seed: same seed and scenario -> same episodes (:func:`scenario_seed`).
         terminate_on_success: ``False`` (default, the Table-1 metric): full 500-step
             horizon; ``True``: episodes end at success, as in training.
         env_factory: builds the env from the scenario and the keywords above (default
-            :func:`~torchrl_bier.envs.make_uuv_env`). **env_kwargs: forwarded to it.
+            :func:`~torchrl_bier.envs.make_uuv_env`).
+        **env_kwargs: forwarded to it.
 
     Returns:
         dict: floats ``{m}_mean`` and ``{m}_std`` (over episodes, ddof 0) for ``m`` in

@@ -68,14 +68,17 @@ def observation_vector(
     """Assemble ``o_t`` ``[..., 42]`` (pure; layout in :data:`OBSERVATION_LAYOUT`).
 
     Args:
-        prev_action: ``[..., 18]`` poles of the previous step; applied_wrench: ``[...,
-            6]`` delivered wrench (both possibly normalised by the caller).
-        eta: ``[..., 6]`` NED position and Euler angles. nu: ``[..., 6]`` body
-            velocities ``u, v, w, p, q, r``. errors: ``[..., 6]``. e_l2: ``[..., 1]``.
+        prev_action: ``[..., 18]`` poles of the previous step (possibly normalised by
+            the caller).
+        applied_wrench: ``[..., 6]`` delivered wrench (possibly normalised by the caller).
+        eta: ``[..., 6]`` NED position and Euler angles.
+        nu: ``[..., 6]`` body velocities ``u, v, w, p, q, r``.
+        errors: ``[..., 6]``.
+        e_l2: ``[..., 1]``.
         prev_e_l2: ``[..., 1]`` the previous step's ``e_L2`` (``e_l2`` at a reset).
         in_threshold_steps: ``[..., 1]`` consecutive in-threshold steps.
-        dt: control step (s), for ``d_rate``. success_steps: steps that make
-            ``delta_chi = 1``.
+        dt: control step (s), for ``d_rate``.
+        success_steps: steps that make ``delta_chi = 1``.
 
     Examples:
         >>> z = torch.zeros(6)
@@ -184,7 +187,8 @@ class UUVObservation(Transform):
     ``o_{t-1}`` (the previous ``"observation"``); the base env's keys pass through.
 
     Args:
-        dt: control step (s), > 0. success_steps: steps that make ``delta_chi = 1``.
+        dt: control step (s), > 0.
+        success_steps: steps that make ``delta_chi = 1``.
         pole_low, pole_high: pole bounds (s), ``0 < low < high``.
         default_action: ``a_{t-1}`` at a reset, 18 values in the bounds (None:
             mid-range).

@@ -184,8 +184,10 @@ def pid_control(
         errors: ``e_k = x - x_ref``, ``[..., 6]`` (angle errors already wrapped).
         integral, derivative, prev_error: the state ``z_{k-1}``, ``d_{k-1}`` (filtered
             derivative) and ``e_{k-1}``, each ``[..., 6]``.
-        k_p, k_i, k_d: gains ``[..., 6]``. wrench_limit: ``[6]`` per-axis output limit.
-        dt: control step (s). filter_alpha: ``exp(-dt / T_f)`` (0 = no filter).
+        k_p, k_i, k_d: gains ``[..., 6]``.
+        wrench_limit: ``[6]`` per-axis output limit.
+        dt: control step (s).
+        filter_alpha: ``exp(-dt / T_f)`` (0 = no filter).
         angle_mask: ``[6]`` 1.0 for angle DoFs (differences wrapped), 0.0 otherwise.
         anti_windup: conditional integration + integrator clamp.
 
@@ -293,7 +295,8 @@ def residual_poles(
         action: ``[..., 18]``, or ``[..., 6]`` (``"residual_dof"``: one factor for the
             three poles of each DoF), in [-1, 1] (finite values outside are clamped).
         base_poles: ``[18]`` time constants (s), e.g. the tuned fixed PID's.
-        scale: ``kappa`` > 0. tau_min, tau_max: pole bounds (s).
+        scale: ``kappa`` > 0.
+        tau_min, tau_max: pole bounds (s).
 
     Examples:
         >>> base, kw = torch.full((18,), 0.5), dict(scale=math.log(3), tau_min=0.025, tau_max=3.338)
@@ -442,7 +445,8 @@ class PolePlacementPID(Transform):
         inertia: effective inertia per DoF ``diag(M_RB + M_A)``, 6 values (kg, kg m^2).
         wrench_limit: per-axis output limits, 6 values (N, N m), e.g.
             :attr:`~torchrl_bier.envs.RexROV2Params.max_axis_wrench`.
-        dt: control step (s). config: :class:`PIDConfig` (bounds, filter, anti-windup).
+        dt: control step (s).
+        config: :class:`PIDConfig` (bounds, filter, anti-windup).
         error_key, action_key: keys of the errors ``[N, 6]`` and of the action.
         compile: run :func:`pole_placement_pid_step` through ``torch.compile``.
         action_mode: one of :data:`ACTION_MODES`: ``"absolute"`` (the paper's poles),

@@ -72,11 +72,14 @@ def plant_step(
     wrench (docs/design-notes.md#envs-rexrov2).
 
     Args:
-        eta, nu: vehicle state [..., 6]. omega: rotor speeds [..., n_thrusters].
+        eta, nu: vehicle state [..., 6].
+        omega: rotor speeds [..., n_thrusters].
         wrench_cmd: commanded body wrench [..., 6] (FRD; N, N m).
         current_ned: [..., 3] current (NED, m/s), held over the step.
-        params: :class:`RexROV2Tensors`. dt: control step (s). substeps: RK4 steps per
-            control step. time_constant: rotor lag T (s).
+        params: :class:`RexROV2Tensors`.
+        dt: control step (s).
+        substeps: RK4 steps per control step.
+        time_constant: rotor lag T (s).
 
     Returns:
         ``(eta, nu, omega, applied_wrench)`` after ``dt`` (angles not wrapped); the
@@ -115,9 +118,11 @@ def task_step(
     reward, success, truncation (docs/design-notes.md#envs-rexrov2).
 
     Args:
-        state: the vehicles before the step. action: ``[N, 6]`` body wrench (N, N m).
+        state: the vehicles before the step.
+        action: ``[N, 6]`` body wrench (N, N m).
         params: :class:`RexROV2Tensors` in the state's dtype and device.
-        task: the task's constants. substeps: RK4 steps per control step.
+        task: the task's constants.
+        substeps: RK4 steps per control step.
         time_constant: rotor lag T (s).
 
     Returns:
@@ -269,7 +274,8 @@ class RexROV2Env(EnvBase):
         num_envs: number of vehicles N (>= 1).
         scenario: a name of :data:`~torchrl_bier.envs.scenarios.SCENARIOS` or a
             ``Scenario``. params: :class:`RexROV2Params`. task: :class:`UUVTaskConfig`.
-        dt: control step (s), > 0. substeps: RK4 steps per control step, >= 1.
+        dt: control step (s), > 0.
+        substeps: RK4 steps per control step, >= 1.
         max_episode_steps, success_steps, success_threshold: override ``task``'s.
         device, dtype: ``torch.float32`` (default) or ``torch.float64``.
         seed: seed of the env's own ``torch.Generator`` (random if ``None``).

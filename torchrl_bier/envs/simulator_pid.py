@@ -117,7 +117,8 @@ def simulator_pid_law(
         prev_pose_error, integral: ``p_{k-1}`` (0 after a reset), ``I_{k-1}`` ``[...,
             6]``.
         k_p, k_i, k_d: gains ``[..., 6]``.
-        dt: control step (s). saturation: per-axis bound of the output (> 0).
+        dt: control step (s).
+        saturation: per-axis bound of the output (> 0).
 
     Returns:
         ``(wrench, integral)``: ``clamp(-(K_p p + K_d v + K_i I_k), +-saturation)`` and

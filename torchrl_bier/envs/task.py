@@ -40,7 +40,8 @@ class UUVTaskConfig:
     """Constants of the UUV tracking task (section V of the paper).
 
     Keyword Args:
-        reward_scale: C1 (40). error_scale: C2 (10).
+        reward_scale: C1 (40).
+        error_scale: C2 (10).
         success_bonus: reward of the success step (1000).
         success_reward: ``"replace"`` (default, the paper): the success step pays
             ``success_bonus`` alone; ``"add"``: ``C1 exp(-(C2 e_L2)^2) +
@@ -55,7 +56,8 @@ class UUVTaskConfig:
             rad).
         success_steps: consecutive in-threshold steps for success (100).
         max_episode_steps: truncation horizon (500 steps = 25 s).
-        control_dt: control step (0.05 s). initial_depth: start depth, NED z (40 m).
+        control_dt: control step (0.05 s).
+        initial_depth: start depth, NED z (40 m).
 
     Examples:
         >>> from torchrl_bier.envs import UUVTaskConfig
@@ -121,7 +123,9 @@ def tracking_errors(
     """``e = [u - v_x, v, w, phi, theta, psi]`` with angles wrapped to (-pi, pi] -> [..., 6].
 
     Args:
-        eta: [..., 6] (NED position, Euler angles). nu: [..., 6]. setpoint: [..., 1].
+        eta: [..., 6] (NED position, Euler angles).
+        nu: [..., 6].
+        setpoint: [..., 1].
 
     Examples:
         >>> tracking_errors(torch.zeros(6), torch.tensor([0.5, 0, 0, 0, 0, 0]), torch.tensor([0.3]))

@@ -59,7 +59,8 @@ def allocate(
     """Per-thruster thrust for a commanded wrench: ``clip(pinv(TAM) tau, -f_max, f_max)``.
 
     Args:
-        wrench: commanded body wrench [..., 6]. tam_pinv: ``pinv(TAM)`` [n, 6].
+        wrench: commanded body wrench [..., 6].
+        tam_pinv: ``pinv(TAM)`` [n, 6].
         max_thrust: per-thruster limit (N).
 
     Returns:
@@ -142,7 +143,10 @@ def mean_thrust(
 
     Args:
         omega, omega_cmd: rotor speeds at the start of the step and their command held
-            over it [..., n]. dt: step (s). time_constant: lag T (s). rotor_constant: k.
+            over it [..., n].
+        dt: step (s).
+        time_constant: lag T (s).
+        rotor_constant: k.
 
     Returns:
         mean thrust per thruster over the step [..., n].

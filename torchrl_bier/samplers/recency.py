@@ -162,7 +162,8 @@ def sample_trajectory_runs(
     batch, the last one cut (docs/design-notes.md#samplers-recency).
 
     Args:
-        num: slots to draw. length: the longest run.
+        num: slots to draw.
+        length: the longest run.
         n, cursor, capacity: rows stored in the ring (ages ``[0, n)``), the slot the
             next row takes (the newest is ``cursor - 1``), the ring's size.
         numbers, previous: ``[capacity]`` int64, each slot's trajectory number and the
