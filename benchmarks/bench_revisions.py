@@ -19,6 +19,7 @@ per-round ratios. Workloads, at the UUV task's shapes (observation 126, action 1
 Usage::
 
     OMP_NUM_THREADS=1 python -m benchmarks.bench_revisions --base d87693b --rounds 5
+    OMP_NUM_THREADS=1 python -m benchmarks.bench_revisions --base d87693b --only bier
 """
 
 from __future__ import annotations
@@ -133,29 +134,39 @@ def _sac_time(calls: int) -> float:
     return _median_us(lambda: agent.update(batch), calls, warmup=5)
 
 
-def worker(calls: int) -> dict:
-    """One process's medians (microseconds) of every workload, for the tree on the path."""
+GROUPS = ("bier", "cer", "env", "sac")
+
+
+def worker(calls: int, groups: tuple[str, ...] = GROUPS) -> dict:
+    """One process's medians (microseconds) of the workloads of ``groups``, for the tree on
+    the path."""
     import torch
 
     import torchrl_bier
     from torchrl_bier.replay_buffers import BIERReplayBuffer, CERReplayBuffer
 
     torch.set_num_threads(1)
-    bier = BIERReplayBuffer(sequential_capacity=FILL, batch_size=BATCH)
-    cer = CERReplayBuffer(capacity=FILL, batch_size=BATCH)
     out = {"package": torchrl_bier.__file__}
-    out.update(_buffer_times("bier", bier, lambda: len(bier.storage.sequential), calls))
-    out.update(_buffer_times("cer", cer, lambda: len(cer.storage), calls))
-    out["env step N=1"] = _env_time(1, 5 * calls)
-    out["env step N=1024"] = _env_time(1024, max(5, calls // 4))
-    out["sac update"] = _sac_time(max(5, calls // 4))
+    if "bier" in groups:
+        bier = BIERReplayBuffer(sequential_capacity=FILL, batch_size=BATCH)
+        out.update(
+            _buffer_times("bier", bier, lambda: len(bier.storage.sequential), calls)
+        )
+    if "cer" in groups:
+        cer = CERReplayBuffer(capacity=FILL, batch_size=BATCH)
+        out.update(_buffer_times("cer", cer, lambda: len(cer.storage), calls))
+    if "env" in groups:
+        out["env step N=1"] = _env_time(1, 5 * calls)
+        out["env step N=1024"] = _env_time(1024, max(5, calls // 4))
+    if "sac" in groups:
+        out["sac update"] = _sac_time(max(5, calls // 4))
     return out
 
 
-def _run_worker(tree: Path, calls: int) -> dict:
+def _run_worker(tree: Path, calls: int, groups: tuple[str, ...]) -> dict:
     env = dict(os.environ, PYTHONPATH=str(tree), OMP_NUM_THREADS="1")
     cmd = [sys.executable, str(Path(__file__).resolve()), "--worker"]
-    cmd += ["--calls", str(calls)]
+    cmd += ["--calls", str(calls), "--only", *groups]
     done = subprocess.run(
         cmd, env=env, cwd=tree, capture_output=True, text=True, check=True
     )
@@ -165,13 +176,15 @@ def _run_worker(tree: Path, calls: int) -> dict:
     return result
 
 
-def compare(trees: dict[str, Path], rounds: int, calls: int) -> list[dict]:
+def compare(
+    trees: dict[str, Path], rounds: int, calls: int, groups: tuple[str, ...] = GROUPS
+) -> list[dict]:
     """Alternating worker processes of both trees; per workload the medians and ratios."""
     results: dict[str, list[dict]] = {name: [] for name in trees}
     order = list(trees)
     for r in range(rounds):
         for name in order if r % 2 == 0 else order[::-1]:
-            results[name].append(_run_worker(trees[name], calls))
+            results[name].append(_run_worker(trees[name], calls, groups))
             print(f"round {r + 1}/{rounds}: {name} done", file=sys.stderr, flush=True)
     rows = []
     for key in [k for k in results["base"][0] if k != "package"]:
@@ -222,10 +235,13 @@ def main(argv=None) -> None:
     )
     parser.add_argument("--rounds", type=int, default=5, help="processes per revision")
     parser.add_argument("--calls", type=int, default=100, help="calls per workload")
+    parser.add_argument(
+        "--only", nargs="+", choices=GROUPS, default=list(GROUPS), help="workloads"
+    )
     parser.add_argument("--worker", action="store_true", help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
     if args.worker:
-        print(json.dumps(worker(args.calls)))
+        print(json.dumps(worker(args.calls, tuple(args.only))))
         return
     if args.rounds < 1 or args.calls < 1:
         parser.error("--rounds and --calls must be >= 1")
@@ -235,7 +251,7 @@ def main(argv=None) -> None:
             ROOT if args.head is None else _checkout(args.head, Path(tmp) / "head")
         )
         try:
-            rows = compare(trees, args.rounds, args.calls)
+            rows = compare(trees, args.rounds, args.calls, tuple(args.only))
         finally:
             for tree in trees.values():
                 if tree != ROOT:
