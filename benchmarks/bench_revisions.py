@@ -1,12 +1,15 @@
 """The same workloads timed on two revisions of the package: did a refactor change the speed?
 
 Each revision is checked out into a temporary git worktree (``--head`` defaults to this working
-tree) and the workloads run in a fresh process with that tree first on ``PYTHONPATH`` (the
-process prints which ``torchrl_bier`` it imported). Processes alternate between the revisions
-for ``--rounds`` rounds (the order flips every round, so both see the same load); each process
-reports the median time of every workload, and the table gives, per workload, the median over
-rounds of each revision and ``head / base`` (below 1: head is faster) with the range of the
-per-round ratios. Workloads, at the UUV task's shapes (observation 126, action 18), one thread:
+tree). Both are imported into ONE process, one after the other (``torchrl_bier`` is removed
+from ``sys.modules`` between the two imports; every object keeps the functions of the package
+it was built from), and every workload is built once per revision. The timing then alternates
+between the two in blocks (``--blocks`` per workload, the order flipped every block, each block
+the median of ``--calls`` calls), so that both revisions see the same machine, cache and load:
+on a noisy 2-core VM the per-block ratio is far steadier than timings taken in separate
+processes. The table gives, per workload, the median block time of each revision, the median of
+the per-block ratios ``head / base`` (below 1: head is faster) and their interquartile range.
+Workloads, at the UUV task's shapes (observation 126, action 18), one thread:
 
 * ``bier extend`` / ``bier sample``: ``BIERReplayBuffer`` (defaults) filled to 1e5 sequential
   rows, then ``extend`` of 1,000 collector rows (two 500-step trajectories) and ``sample(256)``;
@@ -18,41 +21,33 @@ per-round ratios. Workloads, at the UUV task's shapes (observation 126, action 1
 
 Usage::
 
-    OMP_NUM_THREADS=1 python -m benchmarks.bench_revisions --base d87693b --rounds 5
+    OMP_NUM_THREADS=1 python -m benchmarks.bench_revisions --base d87693b
     OMP_NUM_THREADS=1 python -m benchmarks.bench_revisions --base d87693b --only bier
 """
 
 from __future__ import annotations
 
 import argparse
-import json
-import os
+import importlib
 import statistics
 import subprocess
 import sys
 import tempfile
 import time
+from collections.abc import Callable
 from pathlib import Path
+
+import torch
+from tensordict import TensorDict
+from torchrl.data import Bounded
 
 ROOT = Path(__file__).resolve().parents[1]
 OBS, ACT, ROWS, BATCH, EPISODE, FILL = 126, 18, 1000, 256, 500, 100_000
+GROUPS = ("bier", "cer", "env", "sac")
 
 
-def _median_us(fn, calls: int, warmup: int = 3) -> float:
-    for _ in range(warmup):
-        fn()
-    times = []
-    for _ in range(calls):
-        t0 = time.perf_counter()
-        fn()
-        times.append((time.perf_counter() - t0) * 1e6)
-    return statistics.median(times)
-
-
-def _collector_rows(seed: int):
-    import torch
-    from tensordict import TensorDict
-
+def collector_rows(seed: int) -> TensorDict:
+    """1,000 flat rows shaped like a TorchRL collector's output for the UUV task."""
     g = torch.Generator().manual_seed(seed)
     done = torch.zeros(ROWS, 1, dtype=torch.bool)
     done[EPISODE - 1 :: EPISODE] = True
@@ -75,24 +70,20 @@ def _collector_rows(seed: int):
     )
 
 
-def _buffer_times(name: str, rb, stored, calls: int) -> dict:
-    batches = [_collector_rows(seed) for seed in range(4)]
+def _buffer_workloads(name: str, rb, stored: Callable[[], int]) -> dict:
+    batches = [collector_rows(seed) for seed in range(4)]
     i = 0
     while stored() < FILL:
         rb.extend(batches[i % 4])
         i += 1
     return {
-        f"{name} extend": _median_us(lambda: rb.extend(batches[0]), calls),
-        f"{name} sample": _median_us(lambda: rb.sample(BATCH), calls),
+        f"{name} extend": lambda: rb.extend(batches[0]),
+        f"{name} sample": lambda: rb.sample(BATCH),
     }
 
 
-def _env_time(n: int, calls: int) -> float:
-    import torch
-
-    from torchrl_bier.envs import make_uuv_env
-
-    env = make_uuv_env("train", num_envs=n, seed=0)
+def _env_workload(package, n: int) -> Callable[[], None]:
+    env = package.envs.make_uuv_env("train", num_envs=n, seed=0)
     state = {"td": env.reset()}
     poles = torch.full((n, 18), 1.0)
 
@@ -101,16 +92,10 @@ def _env_time(n: int, calls: int) -> float:
         td.set("action", poles)
         state["td"] = env.step_mdp(env.step(td))
 
-    return _median_us(step, calls, warmup=10)
+    return step
 
 
-def _sac_time(calls: int) -> float:
-    import torch
-    from tensordict import TensorDict
-    from torchrl.data import Bounded
-
-    from torchrl_bier.agents.sac import SACAgentConfig, make_sac_agent
-
+def _sac_workload(package) -> Callable[[], None]:
     g = torch.Generator().manual_seed(0)
     batch = TensorDict(
         {
@@ -125,81 +110,92 @@ def _sac_time(calls: int) -> float:
         },
         [BATCH],
     )
-    agent = make_sac_agent(
+    sac = package.agents.sac
+    agent = sac.make_sac_agent(
         observation_spec_or_dim=OBS,
         action_spec=Bounded(low=0.025, high=3.338, shape=(ACT,)),
-        config=SACAgentConfig.paper_v1(),
+        config=sac.SACAgentConfig.paper_v1(),
         seed=0,
     )
-    return _median_us(lambda: agent.update(batch), calls, warmup=5)
+    return lambda: agent.update(batch)
 
 
-GROUPS = ("bier", "cer", "env", "sac")
+def import_tree(tree: Path):
+    """``torchrl_bier`` (with its buffers, envs and SAC modules) imported from ``tree``."""
+    for name in [m for m in sys.modules if m.split(".")[0] == "torchrl_bier"]:
+        del sys.modules[name]
+    sys.path.insert(0, str(tree))
+    try:
+        package = importlib.import_module("torchrl_bier")
+        for sub in ("replay_buffers", "envs", "agents.sac"):
+            importlib.import_module(f"torchrl_bier.{sub}")
+    finally:
+        sys.path.remove(str(tree))
+    if not Path(package.__file__).resolve().is_relative_to(tree.resolve()):
+        raise RuntimeError(f"{tree}: imported {package.__file__} instead")
+    return package
 
 
-def worker(calls: int, groups: tuple[str, ...] = GROUPS) -> dict:
-    """One process's medians (microseconds) of the workloads of ``groups``, for the tree on
-    the path."""
-    import torch
-
-    import torchrl_bier
-    from torchrl_bier.replay_buffers import BIERReplayBuffer, CERReplayBuffer
-
-    torch.set_num_threads(1)
-    out = {"package": torchrl_bier.__file__}
+def workloads(tree: Path, groups: tuple[str, ...]) -> dict[str, Callable[[], None]]:
+    """The workloads of ``groups``, built with the package of ``tree``."""
+    package = import_tree(tree)
+    buffers = package.replay_buffers
+    out: dict[str, Callable[[], None]] = {}
     if "bier" in groups:
-        bier = BIERReplayBuffer(sequential_capacity=FILL, batch_size=BATCH)
+        bier = buffers.BIERReplayBuffer(sequential_capacity=FILL, batch_size=BATCH)
         out.update(
-            _buffer_times("bier", bier, lambda: len(bier.storage.sequential), calls)
+            _buffer_workloads("bier", bier, lambda: len(bier.storage.sequential))
         )
     if "cer" in groups:
-        cer = CERReplayBuffer(capacity=FILL, batch_size=BATCH)
-        out.update(_buffer_times("cer", cer, lambda: len(cer.storage), calls))
+        cer = buffers.CERReplayBuffer(capacity=FILL, batch_size=BATCH)
+        out.update(_buffer_workloads("cer", cer, lambda: len(cer.storage)))
     if "env" in groups:
-        out["env step N=1"] = _env_time(1, 5 * calls)
-        out["env step N=1024"] = _env_time(1024, max(5, calls // 4))
+        out["env step N=1"] = _env_workload(package, 1)
+        out["env step N=1024"] = _env_workload(package, 1024)
     if "sac" in groups:
-        out["sac update"] = _sac_time(max(5, calls // 4))
+        out["sac update"] = _sac_workload(package)
     return out
 
 
-def _run_worker(tree: Path, calls: int, groups: tuple[str, ...]) -> dict:
-    env = dict(os.environ, PYTHONPATH=str(tree), OMP_NUM_THREADS="1")
-    cmd = [sys.executable, str(Path(__file__).resolve()), "--worker"]
-    cmd += ["--calls", str(calls), "--only", *groups]
-    done = subprocess.run(
-        cmd, env=env, cwd=tree, capture_output=True, text=True, check=True
-    )
-    result = json.loads(done.stdout.strip().splitlines()[-1])
-    if not result["package"].startswith(str(tree)):
-        raise RuntimeError(f"{tree}: imported {result['package']} instead")
-    return result
+def _block(fn: Callable[[], None], calls: int) -> float:
+    times = []
+    for _ in range(calls):
+        t0 = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - t0)
+    return statistics.median(times) * 1e6
 
 
 def compare(
-    trees: dict[str, Path], rounds: int, calls: int, groups: tuple[str, ...] = GROUPS
+    built: dict[str, dict[str, Callable[[], None]]], *, blocks: int, calls: int
 ) -> list[dict]:
-    """Alternating worker processes of both trees; per workload the medians and ratios."""
-    results: dict[str, list[dict]] = {name: [] for name in trees}
-    order = list(trees)
-    for r in range(rounds):
-        for name in order if r % 2 == 0 else order[::-1]:
-            results[name].append(_run_worker(trees[name], calls, groups))
-            print(f"round {r + 1}/{rounds}: {name} done", file=sys.stderr, flush=True)
+    """Alternating timing blocks of base and head per workload; medians and ratios."""
     rows = []
-    for key in [k for k in results["base"][0] if k != "package"]:
-        base = [x[key] for x in results["base"]]
-        head = [x[key] for x in results["head"]]
-        ratios = [h / b for h, b in zip(head, base, strict=True)]
+    for key in built["base"]:
+        fns = {name: built[name][key] for name in ("base", "head")}
+        for fn in fns.values():  # warm-up
+            _block(fn, 3)
+        times: dict[str, list[float]] = {"base": [], "head": []}
+        n = calls * (5 if key == "env step N=1" else 1)
+        for b in range(blocks):
+            for name in ("base", "head") if b % 2 == 0 else ("head", "base"):
+                times[name].append(_block(fns[name], n))
+        ratios = sorted(
+            h / b for h, b in zip(times["head"], times["base"], strict=True)
+        )
+        q = statistics.quantiles(ratios, n=4) if len(ratios) > 1 else ratios * 3
         rows.append(
             {
                 "workload": key,
-                "base_us": statistics.median(base),
-                "head_us": statistics.median(head),
-                "ratio": statistics.median(head) / statistics.median(base),
-                "ratio_min": min(ratios),
-                "ratio_max": max(ratios),
+                "base_us": statistics.median(times["base"]),
+                "head_us": statistics.median(times["head"]),
+                "ratio": statistics.median(ratios),
+                "q1": q[0],
+                "q3": q[-1],
             }
+        )
+        print(
+            f"{key}: head / base {rows[-1]['ratio']:.3f}", file=sys.stderr, flush=True
         )
     return rows
 
@@ -207,66 +203,57 @@ def compare(
 def markdown(rows: list[dict], base: str, head: str) -> str:
     lines = [
         f"| workload | base `{base}` (us) | head `{head}` (us) | head / base "
-        "| per-round range |",
+        "(median of blocks) | interquartile range |",
         "|---|---:|---:|---:|---|",
     ]
     for r in rows:
         lines.append(
             f"| {r['workload']} | {r['base_us']:.0f} | {r['head_us']:.0f} | "
-            f"{r['ratio']:.2f} | {r['ratio_min']:.2f}-{r['ratio_max']:.2f} |"
+            f"{r['ratio']:.3f} | {r['q1']:.2f}-{r['q3']:.2f} |"
         )
     return "\n".join(lines)
 
 
-def _checkout(rev: str, where: Path) -> Path:
+def _git_worktree(*args: str) -> None:
     subprocess.run(
-        ["git", "-C", str(ROOT), "worktree", "add", "--detach", str(where), rev],
-        check=True,
-        capture_output=True,
+        ["git", "-C", str(ROOT), "worktree", *args], check=True, capture_output=True
     )
-    return where
 
 
 def main(argv=None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    parser.add_argument("--base", required=False, default="HEAD", help="git revision")
+    parser.add_argument("--base", default="HEAD", help="git revision (default HEAD)")
     parser.add_argument(
         "--head", default=None, help="git revision (default: this working tree)"
     )
-    parser.add_argument("--rounds", type=int, default=5, help="processes per revision")
-    parser.add_argument("--calls", type=int, default=100, help="calls per workload")
+    parser.add_argument("--blocks", type=int, default=20, help="blocks per revision")
+    parser.add_argument("--calls", type=int, default=20, help="calls per block")
     parser.add_argument(
         "--only", nargs="+", choices=GROUPS, default=list(GROUPS), help="workloads"
     )
-    parser.add_argument("--worker", action="store_true", help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
-    if args.worker:
-        print(json.dumps(worker(args.calls, tuple(args.only))))
-        return
-    if args.rounds < 1 or args.calls < 1:
-        parser.error("--rounds and --calls must be >= 1")
+    if args.blocks < 1 or args.calls < 1:
+        parser.error("--blocks and --calls must be >= 1")
+    torch.set_num_threads(1)
     with tempfile.TemporaryDirectory() as tmp:
-        trees = {"base": _checkout(args.base, Path(tmp) / "base")}
-        trees["head"] = (
-            ROOT if args.head is None else _checkout(args.head, Path(tmp) / "head")
-        )
+        trees = {"base": Path(tmp) / "base", "head": ROOT}
+        if args.head is not None:
+            trees["head"] = Path(tmp) / "head"
+        checked_out = [name for name in trees if trees[name] != ROOT]
         try:
-            rows = compare(trees, args.rounds, args.calls, tuple(args.only))
+            for name in checked_out:
+                rev = args.base if name == "base" else args.head
+                _git_worktree("add", "--detach", str(trees[name]), rev)
+            groups = tuple(args.only)
+            built = {name: workloads(tree, groups) for name, tree in trees.items()}
+            rows = compare(built, blocks=args.blocks, calls=args.calls)
         finally:
-            for tree in trees.values():
-                if tree != ROOT:
-                    subprocess.run(
-                        [
-                            "git",
-                            "-C",
-                            str(ROOT),
-                            "worktree",
-                            "remove",
-                            "--force",
-                            str(tree),
-                        ],
-                        check=False,
-                    )
+            for name in checked_out:
+                _git_worktree("remove", "--force", str(trees[name]))
+    print(
+        f"torch {torch.__version__}, one thread, {args.blocks} blocks of {args.calls} "
+        "calls per revision and workload"
+    )
     print(markdown(rows, args.base, args.head or "working tree"))
 
 
