@@ -72,9 +72,10 @@ class RexROV2Tensors(NamedTuple):
     """The parameters as tensors of one dtype/device, precomputed for the dynamics (all FRD/NED).
 
     Fields:
-        mass_matrix, mass_matrix_inv: ``M = M_RB + M_A`` (symmetric, positive definite)
-            and ``M^-1`` [6, 6].
-        linear_damping, quadratic_damping: diagonals of ``D_L`` and ``D_Q`` [6].
+        mass_matrix: ``M = M_RB + M_A`` [6, 6] (symmetric, positive definite).
+        mass_matrix_inv: ``M^-1`` [6, 6].
+        linear_damping: diagonal of ``D_L`` [6].
+        quadratic_damping: diagonal of ``D_Q`` [6].
         weight_minus_buoyancy: ``W - B`` (scalar tensor, N).
         restoring_moment_arm: ``W r_g - B r_b`` [3] (N m).
         tam: thruster allocation matrix [6, n_thrusters] (FRD rows).
