@@ -38,8 +38,8 @@ def thruster_allocation_matrix(
 
     Examples:
         >>> import math
-        >>> tam = thruster_allocation_matrix(torch.tensor([[1.0, 0, 0]]), torch.tensor([[0,
-        ...     0, math.pi / 2]]))
+        >>> tam = thruster_allocation_matrix(
+        ...     torch.tensor([[1.0, 0, 0]]), torch.tensor([[0, 0, math.pi / 2]]))
         >>> torch.allclose(tam[:, 0], torch.tensor([0.0, 1.0, 0.0, 0.0, 0.0, 1.0]), atol=1e-6)
         True
     """
