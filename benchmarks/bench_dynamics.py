@@ -103,9 +103,8 @@ def bench_step(sizes, steps, repeats, compile_step):
             envc.reset()
             a, b = ref_env._step(td), envc._step(td)
             for k in ("eta", "nu", "errors", "applied_wrench", "reward"):
-                torch.testing.assert_close(
-                    a[k], b[k], rtol=1e-4, atol=1e-3
-                )  # float32 reassociation
+                # float32 reassociation
+                torch.testing.assert_close(a[k], b[k], rtol=1e-4, atol=1e-3)
             fns["_step (compiled)"] = functools.partial(envc._step, td)
             fns["step (compiled)"] = functools.partial(_step_copy, envc, td)
         rows = _interleaved_medians(fns, steps, repeats)

@@ -321,9 +321,8 @@ def run(version: str, repeats: int, iters: int, warmup: int, compiled: bool = Fa
     med = {name: statistics.median(v) for name, v in times.items()}
     cpu_med = {name: statistics.median(v) for name, v in cpu.items()}
     cpu_min = {name: min(v) for name, v in cpu.items()}
-    gf = max(
-        gflops
-    )  # the least disturbed measurement of the machine's matmul throughput
+    # the least disturbed measurement of the machine's matmul throughput
+    gf = max(gflops)
     floor_ms = flops["plain"] / (gf * 1e9) * 1e3
     rows = []
     for name in names:

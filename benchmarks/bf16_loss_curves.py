@@ -109,9 +109,8 @@ def loss_curves(
     for i in range(updates):
         batch = data[torch.randint(0, data.shape[0], (batch_size,), generator=g)]
         for precision, agent in agents.items():
-            torch.manual_seed(
-                seed * 1_000_003 + i
-            )  # the same noise draws for both precisions
+            # the same noise draws for both precisions
+            torch.manual_seed(seed * 1_000_003 + i)
             info = agent.update(batch.clone())
             for key in LOSSES:
                 curves[precision][key].append(info.get(key, 0.0))

@@ -61,9 +61,8 @@ def _measure(executor, frames: int) -> tuple[float, list[float]]:
         eval_scenarios=("baseline",),
         echo=lambda _: None,
     )
-    pid = runner.result_dir(
-        "fixed-pid"
-    )  # the fixed PID's evaluation: not measured here
+    # the fixed PID's evaluation: not measured here
+    pid = runner.result_dir("fixed-pid")
     os.makedirs(pid)
     with open(os.path.join(pid, "run_meta.json"), "w") as f:
         f.write('{"complete": true}\n')

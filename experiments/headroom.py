@@ -172,9 +172,8 @@ class ScheduleController:
                 )
         if not bool((p > 0).all()):
             raise ValueError(f"param must be > 0, got {p.tolist()}")
-        p = (
-            p.reshape(-1, 1) if p.ndim == 1 else p.reshape(1)
-        )  # [M, 1] or [1]: broadcasts against [N, 1]
+        # [M, 1] or [1]: broadcasts against [N, 1]
+        p = p.reshape(-1, 1) if p.ndim == 1 else p.reshape(1)
         if repeat > 1:
             a = a.repeat_interleave(repeat, 0) if a.ndim == 2 else a
             b = b.repeat_interleave(repeat, 0) if b.ndim == 2 else b
@@ -287,9 +286,8 @@ def mean_ci(x: np.ndarray, *, seed: int = 0) -> dict:
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         lo, hi = bootstrap_ci(x, n_resamples=9999, seed=seed)
-    if not (
-        math.isfinite(lo) and math.isfinite(hi)
-    ):  # BCa can fail on nearly degenerate data
+    # BCa can fail on nearly degenerate data
+    if not (math.isfinite(lo) and math.isfinite(hi)):
         lo, hi = bootstrap_ci(x, n_resamples=9999, seed=seed, method="percentile")
     return {"mean": m, "ci95": [lo, hi]}
 
@@ -718,9 +716,8 @@ def final_scoring(args, results: dict, pid_t: torch.Tensor, pid: np.ndarray):
             "train": summarise(out, None if name == "fixed_pid" else outs[0]),
         }
         if name != "fixed_pid":
-            rec["train"]["mean_weight_of_set_a"] = (
-                c.mean_weight_a()
-            )  # over steps and episodes
+            # over steps and episodes
+            rec["train"]["mean_weight_of_set_a"] = c.mean_weight_a()
             rec["tuning"] = results[name]["tuning"]
         controllers[name] = rec
     return names, controllers

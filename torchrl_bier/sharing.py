@@ -133,10 +133,8 @@ class _WriteServer:
             try:
                 op, pid, payload = pickle.loads(conn.recv_bytes())
                 payload = _unpack(payload)
-            except (
-                EOFError,
-                OSError,
-            ):  # the writer exited or closed: nothing half-applied
+            except (EOFError, OSError):
+                # the writer exited or closed: nothing half-applied
                 self.disconnected.append(pid)
                 break
             buffer = self._buffer()

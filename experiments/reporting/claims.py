@@ -128,9 +128,8 @@ def _uuv_bier_cer_rows(
             _scores(cells, scores, preset, "cer", key),
         )
         if x and y:
-            d = difference_ci(
-                y, x, reps=reps, seed=seed
-            )  # CER - BIER: > 0 when the claim holds
+            # CER - BIER: > 0 when the claim holds
+            d = difference_ci(y, x, reps=reps, seed=seed)
             poi = probability_of_improvement(
                 [-a for a in x], [-b for b in y], reps=poi_reps, seed=seed
             )

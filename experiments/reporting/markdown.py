@@ -60,9 +60,8 @@ def cells_markdown(
             e = est.get(f"{key}|{p}|{v}")
             if e is None:
                 continue
-            if (
-                e["n"] < 2
-            ):  # one seed: no interval to show (a zero-width one would mislead)
+            # one seed: no interval to show (a zero-width one would mislead)
+            if e["n"] < 2:
                 mean_cell, iqm_cell = (
                     f"{fmt(e['mean'])} [— 1 seed]",
                     f"{fmt(e['iqm'])} [— 1 seed]",

@@ -146,11 +146,12 @@ def _score_snippets(
     snippets = {
         "cells": cells_markdown(cells, scores, reps=reps, seed=seed, window=window)
     }
+    # early: the Hopper claim "B2 alone is best early"
     keys = (
         ("final_eval", "auc_eval", "final_train", "auc_train")
         if uuv
         else ("final_eval", "late_eval", "auc_eval", "early_eval")
-    )  # early: the Hopper claim "B2 alone is best early"
+    )
     comp = comparisons(
         cells,
         scores,

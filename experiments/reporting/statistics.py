@@ -102,13 +102,13 @@ def interval_estimates(
             groups.setdefault(len(v), []).append(k)
     out = {}
     for n, keys in groups.items():
+        # [seeds, keys]
         matrix = np.stack(
             [np.asarray(scores[k], dtype=np.float64) for k in keys], axis=1
-        )  # [seeds, keys]
+        )
 
-        def aggregate(
-            s,
-        ):  # per task: mean, then IQM (rliable's aggregate_iqm is trim_mean(0.25))
+        # per task: mean, then IQM (rliable's aggregate_iqm is trim_mean(0.25))
+        def aggregate(s):
             return np.concatenate(
                 [s.mean(axis=0), stats.trim_mean(s, proportiontocut=0.25, axis=0)]
             )

@@ -90,10 +90,8 @@ class AttemptLog:
         try:
             with open(self._open_path) as f:
                 stale = json.load(f)
-        except (
-            OSError,
-            ValueError,
-        ):  # none open (it is written atomically: never torn)
+        except (OSError, ValueError):
+            # none open (it is written atomically: never torn)
             return
         if stale.get("hostname") == socket.gethostname() and alive(
             stale.get("pid"), stale.get("command", [])
