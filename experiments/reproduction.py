@@ -55,8 +55,9 @@ stopped; `--finish-by HH:MM --unmeasured-cost 26` starts only runs that end in t
 **Status (2026-12-20).** Added: the section "UUV: a learned controller that adds to the PID it
 starts from" (the learning pilot, `uuv-prior-main`, the oracle and the robust PID, training on
 `train-current`, the shipped policy against both PIDs). Not finished, for time (a 64,000-step run
-took 30-40 min of one core on this machine, three times the ~10 min measured before): seeds 3-4 of
-`uuv-prior-main` and CER's seed 2, the learning pilot's second seeds, the second seed of
+took 30-40 min of one core on this machine, three times the ~10 min measured before): BIER's seed 4
+and CER's seeds 3-4 of `uuv-prior-main` (BIER's seed 3 and CER's seed 2 were added later on
+2026-12-20), the learning pilot's second seeds, the second seed of
 `uuv-current-pilot`, the oracle of S1, S2, S3 and S5; `python -m experiments.study` resumes each
 where it stopped.
 """
@@ -435,18 +436,21 @@ UUV_OBJECTIVE = (
 LEARNING_VERDICT = (
     "**Holds against the paper's baseline; against the tuned PID it holds on the nominal "
     "scenarios and not under strong currents.** `uuv-prior-main` (2026-12-19/20, 2-core Intel "
-    "Xeon VM, one torch thread, 30-40 min a run; BIER 3 seeds, CER 2 of the 5 planned; "
+    "Xeon VM, one torch thread, 30-40 min a run; BIER 4 seeds, CER 3 of the 5 planned; "
     "`terminal_value`, residual poles at kappa = ln 1.5, actor prior 0.01; Table 1 in "
     "*uuv-prior-main* below, with the tuned PID, the UUV Simulator's PID and the paper's "
     "numbers as its three references). Against the **simulator's PID** (the paper's baseline) "
     "PID+BIER is ahead on every scenario by 0.07-0.13, on S4 and S5 too, where the paper has it "
     "below (the paper's S4-S6 scores, 0.40-0.51, are far below every controller here). Against "
     "the **tuned PID** every BIER seed's final policy is above it on baseline, S1, S2 and S3 "
-    "(+0.0007 to +0.0030 per seed; mean +0.0012 to +0.0018), which no learned controller did "
-    "before this round, and below it under strong currents (mean -0.0025 on S4, -0.010 on S5, "
-    "-0.017 on S6). The policy of each run's best periodic evaluation is a little better on "
-    "S4-S6 (-0.002 / -0.006 / -0.013). BIER is ahead of CER at the end of training on every "
-    "scenario (+0.004 to +0.010; 3 against 2 seeds). The shipped policy (below) is above the "
+    "(+0.0007 to +0.0030 per seed; mean +0.0011 to +0.0017), which no learned controller did "
+    "before this round, and below it under strong currents (mean -0.0019 on S4, -0.009 on S5, "
+    "-0.015 on S6). The policy of each run's best periodic evaluation is a little better on "
+    "S4-S6 (-0.0015 / -0.006 / -0.012). BIER is ahead of CER at the end of training on every "
+    "scenario (+0.006 to +0.010; 4 against 3 seeds; final periodic evaluation +0.004 [+0.001, "
+    "+0.008], *comparisons* below), not on the best-evaluation policies, where CER catches up "
+    "(-0.005 to +0.001, CER nominally ahead on S3, S5 and S6). The shipped policy (below) is "
+    "above the "
     "tuned PID on baseline, S1, S2 and S3 with paired CIs above 0, 0.003 below on S4, 0.011 on "
     "S5 and 0.023 on S6. The paper's adaptive-control claim (the learned gains adapt to the "
     "current) is not shown: where the current is strong, a fixed PID tuned for robustness does "
@@ -485,7 +489,8 @@ UUV_LEARNING = (
     "at 64,000 steps a wider distribution adds variance the critic does not resolve. The "
     "Table 1 of this cell is in *uuv-current-pilot* below.\n\n"
     "*The shipped policy* (`uuv-bier`: the best-evaluation policy of `uuv-prior-main`'s seed "
-    "1, chosen among the BIER runs with a checkpoint here on 500 `train` episodes of seed 777, "
+    "1, chosen among BIER seeds 0-2 (the runs with a checkpoint here then) on 500 `train` "
+    "episodes of seed 777, "
     "`python -m experiments.ship_policy --study uuv-prior-main --which best`), against both "
     "PIDs on 500 paired episodes per scenario of a seed used nowhere else (`python -m "
     "experiments.shipped_vs_pid`):\n\n"
