@@ -38,36 +38,17 @@ from collections.abc import Callable
 from pathlib import Path
 
 import torch
-from tensordict import TensorDict
 from torchrl.data import Bounded
 
+# the shapes and batches of the single-revision benchmarks (their own torchrl_bier import is
+# not used here: every workload is built with the package of its revision)
+from benchmarks.bench_buffers import BATCH, collector_rows
+from benchmarks.bench_sac_update import ACT, HIGH, LOW, OBS
+from benchmarks.bench_sac_update import make_batch as sac_batch
+
 ROOT = Path(__file__).resolve().parents[1]
-OBS, ACT, ROWS, BATCH, EPISODE, FILL = 126, 18, 1000, 256, 500, 100_000
+FILL = 100_000
 GROUPS = ("bier", "cer", "env", "sac")
-
-
-def collector_rows(seed: int) -> TensorDict:
-    """1,000 flat rows shaped like a TorchRL collector's output for the UUV task."""
-    g = torch.Generator().manual_seed(seed)
-    done = torch.zeros(ROWS, 1, dtype=torch.bool)
-    done[EPISODE - 1 :: EPISODE] = True
-    false = torch.zeros(ROWS, 1, dtype=torch.bool)
-    return TensorDict(
-        {
-            "observation": torch.randn(ROWS, OBS, generator=g),
-            "action": torch.rand(ROWS, ACT, generator=g),
-            "done": false,
-            "terminated": false,
-            "truncated": false,
-            ("collector", "traj_ids"): torch.arange(ROWS) // EPISODE + seed * 10,
-            ("next", "observation"): torch.randn(ROWS, OBS, generator=g),
-            ("next", "reward"): 40 * torch.rand(ROWS, 1, generator=g),
-            ("next", "done"): done,
-            ("next", "terminated"): false.clone(),
-            ("next", "truncated"): done.clone(),
-        },
-        [ROWS],
-    )
 
 
 def _buffer_workloads(name: str, rb, stored: Callable[[], int]) -> dict:
@@ -96,24 +77,11 @@ def _env_workload(package, n: int) -> Callable[[], None]:
 
 
 def _sac_workload(package) -> Callable[[], None]:
-    g = torch.Generator().manual_seed(0)
-    batch = TensorDict(
-        {
-            "observation": torch.randn(BATCH, OBS, generator=g),
-            "action": 0.025 + 3.3 * torch.rand(BATCH, ACT, generator=g),
-            "next": {
-                "observation": torch.randn(BATCH, OBS, generator=g),
-                "reward": 40 * torch.rand(BATCH, 1, generator=g),
-                "done": torch.zeros(BATCH, 1, dtype=torch.bool),
-                "terminated": torch.zeros(BATCH, 1, dtype=torch.bool),
-            },
-        },
-        [BATCH],
-    )
+    batch = sac_batch(seed=0)
     sac = package.agents.sac
     agent = sac.make_sac_agent(
         observation_spec_or_dim=OBS,
-        action_spec=Bounded(low=0.025, high=3.338, shape=(ACT,)),
+        action_spec=Bounded(low=LOW, high=HIGH, shape=(ACT,)),
         config=sac.SACAgentConfig.paper_v1(),
         seed=0,
     )
