@@ -67,7 +67,7 @@ from experiments.tuning import (
     latin_hypercube,
     tune_stage,
 )
-from torchrl_bier.envs import PIDConfig, make_uuv_env, run_episodes
+from torchrl_bier.envs import PIDConfig, fixed_pid_poles, make_uuv_env, run_episodes
 from torchrl_bier.envs.scenarios import SCENARIOS
 
 DATA = Path(__file__).resolve().parents[1] / "torchrl_bier" / "data"
@@ -80,12 +80,39 @@ OBJECTIVES = tuple(DEFAULT_OUT)
 CONSTANTS = (0.025, 0.05, 0.1, 0.2, 0.3, 0.5, 1.0, 2.0, 3.338)
 
 
-def expand(x: np.ndarray, structure: str) -> np.ndarray:
-    """Search vector(s) of log time constants ``[..., d]`` -> poles ``[..., 18]`` (DoF-major)."""
-    tau = np.exp(x)
+def expand(x: np.ndarray, structure: str, base: np.ndarray | None = None) -> np.ndarray:
+    """Search vector(s) ``[..., d]`` -> poles ``[..., 18]`` (DoF-major).
+
+    Without ``base``, ``x`` is log time constants (``"triple"``: one per DoF, used for its
+    three poles). With ``base`` (the box search, ``--box-kappa``), ``x`` is log factors on
+    the 18 base poles (``"triple"``: one factor per DoF, as the ``residual_dof`` action
+    mode), so that ``x = 0`` is ``base`` and ``|x| <= kappa`` is the policy's action box
+    ``tau_pid * exp(kappa * a)``, ``|a| <= 1``; the poles are clipped to the PID's bounds
+    as the residual modes clip them.
+    """
     if structure == "triple":
-        return np.repeat(tau, 3, axis=-1)
-    return tau
+        x = np.repeat(x, 3, axis=-1)
+    if base is None:
+        return np.exp(x)
+    return np.clip(base * np.exp(x), PIDConfig.tau_min, PIDConfig.tau_max)
+
+
+def box_base(args) -> np.ndarray | None:
+    """The box search's base poles (``--box-base``, default the shipped training-tuned
+    PID's), or None without ``--box-kappa``."""
+    if args.box_kappa is None:
+        return None
+    if args.box_base is not None:
+        return np.array(args.box_base, dtype=np.float64)
+    return np.array(fixed_pid_poles().tolist(), dtype=np.float64)
+
+
+def search_bounds(args, structure: str) -> tuple:
+    """The search box of a stage: ``(lo, hi)`` per dimension (log tau, or log factors
+    ``+-kappa`` in the box search)."""
+    if args.box_kappa is not None:
+        return -args.box_kappa, args.box_kappa
+    return math.log(PIDConfig.tau_min), math.log(PIDConfig.tau_max)
 
 
 def objective_value(out: dict, objective: str) -> torch.Tensor:
@@ -276,6 +303,20 @@ def build_parser() -> argparse.ArgumentParser:
         help="18 comma-separated poles (s) to put into both stages' initial populations",
     )
     parser.add_argument(
+        "--box-kappa",
+        type=float,
+        default=None,
+        help="search inside the policy's action box: poles base * exp(r), |r| <= "
+        "kappa (stage 1: one r per DoF; stage 2: 18); needs --out",
+    )
+    parser.add_argument(
+        "--box-base",
+        type=lambda t: [float(x) for x in t.split(",")],
+        default=None,
+        help="with --box-kappa: the box's 18 base poles (s) (default: the shipped "
+        "training-tuned PID's)",
+    )
+    parser.add_argument(
         "--compare-only",
         action="store_true",
         help="print the shipped records against the constant-pole controllers, then exit",
@@ -289,9 +330,11 @@ def build_parser() -> argparse.ArgumentParser:
 def _stage_init(args, structure: str, members: int, init_best: np.ndarray | None):
     """A stage's initial population: stage 1 latin hypercube (with the constants and the
     known poles when asked), stage 2 around stage 1's best (the known poles second)."""
-    lo, hi = math.log(PIDConfig.tau_min), math.log(PIDConfig.tau_max)
+    lo, hi = search_bounds(args, structure)
     dim = 6 if structure == "triple" else 18
     known = None if args.init_poles is None else np.log(np.array(args.init_poles))
+    if args.box_kappa is not None:  # the box's base itself (r = 0) is the known member
+        known = np.zeros(18)
     if init_best is not None:  # around the previous stage's best, log-normal spread
         init = around(
             init_best, args.init_spread, lo, hi, members=members, seed=args.seed
@@ -312,12 +355,13 @@ def _stage_init(args, structure: str, members: int, init_best: np.ndarray | None
 
 def _tuning_stage(args, structure, popsize, maxiter, budget_s, init_best, *, log):
     """One DE stage over the pole time constants; the result and the population's poles."""
-    lo, hi = math.log(PIDConfig.tau_min), math.log(PIDConfig.tau_max)
+    lo, hi = search_bounds(args, structure)
+    base = box_base(args)
     terminating = args.objective == "training_return"
 
     def episode_scores(env, full: np.ndarray):
         action = torch.as_tensor(
-            expand(full, structure), dtype=torch.float32
+            expand(full, structure, base), dtype=torch.float32
         ).repeat_interleave(args.episodes, dim=0)
         out = run_episodes(env, action, terminate_on_success=terminating)
         return objective_value(out, args.objective)
@@ -340,7 +384,7 @@ def _tuning_stage(args, structure, popsize, maxiter, budget_s, init_best, *, log
         init=lambda members: _stage_init(args, structure, members, init_best),
         log=log,
     )
-    return result, record, expand(result.population, structure)
+    return result, record, expand(result.population, structure, base)
 
 
 def tune_stages(args, start: float) -> tuple[list, list[dict], list[dict]]:
@@ -353,7 +397,11 @@ def tune_stages(args, start: float) -> tuple[list, list[dict], list[dict]]:
     stages = [stage1]
     candidates = [(e, p) for e, p in zip(r1.population_energies, pop1, strict=True)]
     if args.refine_maxiter > 0:
-        best18 = np.log(expand(r1.x, "triple"))
+        best18 = (
+            np.repeat(r1.x, 3)
+            if args.box_kappa is not None
+            else np.log(expand(r1.x, "triple"))
+        )
         r2, stage2, pop2 = _tuning_stage(
             args,
             "full",
@@ -466,6 +514,14 @@ def tuning_record(args, argv, chosen, stages, history, previous, clock) -> dict:
         "objective_description": OBJECTIVE_TEXT[args.objective],
         "optimiser": _optimiser_text(args),
         "init_poles": args.init_poles,
+        "box": None
+        if args.box_kappa is None
+        else {
+            "kappa": args.box_kappa,
+            "base": [round(float(x), 6) for x in box_base(args)],
+            "search": "poles = clip(base * exp(r), tau_min, tau_max), |r| <= kappa; "
+            "stage 1 one r per DoF, stage 2 all 18",
+        },
         "structure": "stage 1: one triple pole per DoF (6 dims); stage 2: all 18 "
         "poles, initialised around stage 1",
         "budget": {
@@ -508,6 +564,33 @@ def tuning_record(args, argv, chosen, stages, history, previous, clock) -> dict:
     }
 
 
+def _check_box(parser, args) -> None:
+    """The box search's arguments, before any tuning."""
+    if args.box_base is not None and args.box_kappa is None:
+        parser.error("--box-base needs --box-kappa")
+    if args.box_kappa is None:
+        return
+    if not (math.isfinite(args.box_kappa) and args.box_kappa > 0):
+        parser.error(f"--box-kappa must be a finite number > 0, got {args.box_kappa}")
+    if args.init_poles is not None or args.init_constants:
+        parser.error(
+            "--box-kappa searches around --box-base; --init-poles and "
+            "--init-constants are not used"
+        )
+    if args.out is None:
+        parser.error(
+            "--box-kappa needs --out (the shipped JSON is the unboxed tuning's)"
+        )
+    base = args.box_base
+    if base is not None and (
+        len(base) != 18
+        or not all(PIDConfig.tau_min <= x <= PIDConfig.tau_max for x in base)
+    ):
+        parser.error(
+            f"--box-base must be 18 poles in [{PIDConfig.tau_min}, {PIDConfig.tau_max}]"
+        )
+
+
 def main(argv=None) -> dict | None:
     parser = build_parser()
     args = parser.parse_args(argv)
@@ -522,6 +605,7 @@ def main(argv=None) -> dict | None:
     if args.compare_only:
         compare_only(args)
         return None
+    _check_box(parser, args)
     if args.scenario != "train" and args.out is None:
         parser.error(
             "--scenario other than 'train' needs --out (the shipped JSON is train's)"
