@@ -49,9 +49,9 @@ LN15, LN3 = math.log(1.5), math.log(3.0)
 CELLS = {
     "s6-ln1.5": ("s6", LN15, "tuned"),
     "train-current-ln1.5": ("train-current", LN15, "tuned"),
+    "train-current-ln1.5-midpoint": ("train-current", LN15, "midpoint"),
     "s6-ln3": ("s6", LN3, "tuned"),
     "train-current-ln3": ("train-current", LN3, "tuned"),
-    "train-current-ln1.5-midpoint": ("train-current", LN15, "midpoint"),
 }
 
 
