@@ -5,7 +5,11 @@ registers the Gymnasium environment ``"torchrl_bier/RexROV2-v0"``
 (:mod:`~torchrl_bier.envs.gym_registration`).
 """
 
-from torchrl_bier.envs.baseline import fixed_pid_metadata, fixed_pid_poles
+from torchrl_bier.envs.baseline import (
+    fixed_pid_metadata,
+    fixed_pid_poles,
+    residual_base_poles,
+)
 from torchrl_bier.envs.factory import make_uuv_env
 from torchrl_bier.envs.gym_registration import GYM_ENV_ID, register_envs
 from torchrl_bier.envs.metrics import (
@@ -46,6 +50,7 @@ __all__ = [
     "evaluate_controller",
     "fixed_pid_metadata",
     "fixed_pid_poles",
+    "residual_base_poles",
     "get_scenario",
     "make_uuv_env",
     "mean_step_rmse",

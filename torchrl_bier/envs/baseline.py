@@ -18,8 +18,11 @@ from torchrl_bier.envs.pid import NUM_POLES, PIDConfig
 __all__ = [
     "FIXED_PID_FILES",
     "FIXED_PID_POLES_FILE",
+    "RESIDUAL_BASES",
+    "TRAIN_CURRENT_PID_FILE",
     "fixed_pid_metadata",
     "fixed_pid_poles",
+    "residual_base_poles",
 ]
 
 #: File name of each tuning objective's record inside the ``torchrl_bier.data`` package
@@ -30,6 +33,35 @@ FIXED_PID_FILES = {
 }
 #: File name of the default (full-horizon) record.
 FIXED_PID_POLES_FILE = FIXED_PID_FILES["full_horizon"]
+#: File name of the fixed PID tuned (full-horizon objective) on the ``train-current``
+#: scenario (``python -m experiments.current_pid``), the stronger PID under strong currents.
+TRAIN_CURRENT_PID_FILE = "fixed_pid_poles_train_current.json"
+#: ``residual_base`` values: the poles of ``a = 0`` in the residual action modes
+#: (:func:`residual_base_poles`; docs/design-notes.md#envs-residual-base).
+RESIDUAL_BASES = ("tuned", "train-current", "midpoint")
+
+
+def _read_record(name: str) -> dict:
+    path = resources.files("torchrl_bier") / "data" / name
+    try:
+        text = path.read_text()
+    except FileNotFoundError as err:  # pragma: no cover - package data missing
+        raise FileNotFoundError(
+            f"{name} is missing from torchrl_bier/data; experiments/tune_fixed_pid.py "
+            "(or experiments/current_pid.py) produces it"
+        ) from err
+    return json.loads(text)
+
+
+def _checked_poles(name: str, values, dtype: torch.dtype) -> torch.Tensor:
+    poles = torch.tensor(values, dtype=torch.float64)
+    if poles.shape != (NUM_POLES,):
+        raise ValueError(f"{name} must hold 18 poles, got shape {tuple(poles.shape)}")
+    if not bool(((poles >= PIDConfig.tau_min) & (poles <= PIDConfig.tau_max)).all()):
+        raise ValueError(
+            f"{name} poles must lie in [{PIDConfig.tau_min}, {PIDConfig.tau_max}]"
+        )
+    return poles.to(dtype)
 
 
 def fixed_pid_metadata(objective: str = "full_horizon") -> dict:
@@ -51,16 +83,7 @@ def fixed_pid_metadata(objective: str = "full_horizon") -> dict:
         raise ValueError(
             f"objective must be one of {sorted(FIXED_PID_FILES)}, got {objective!r}"
         )
-    name = FIXED_PID_FILES[objective]
-    path = resources.files("torchrl_bier") / "data" / name
-    try:
-        text = path.read_text()
-    except FileNotFoundError as err:  # pragma: no cover - package data missing
-        raise FileNotFoundError(
-            f"{name} is missing from torchrl_bier/data; run "
-            f"experiments/tune_fixed_pid.py --objective {objective} to produce it"
-        ) from err
-    return json.loads(text)
+    return _read_record(FIXED_PID_FILES[objective])
 
 
 def fixed_pid_poles(
@@ -81,11 +104,37 @@ def fixed_pid_poles(
         torch.Size([18])
     """
     name = FIXED_PID_FILES.get(objective, objective)
-    poles = torch.tensor(fixed_pid_metadata(objective)["poles"], dtype=torch.float64)
-    if poles.shape != (NUM_POLES,):
-        raise ValueError(f"{name} must hold 18 poles, got shape {tuple(poles.shape)}")
-    if not bool(((poles >= PIDConfig.tau_min) & (poles <= PIDConfig.tau_max)).all()):
-        raise ValueError(
-            f"{name} poles must lie in [{PIDConfig.tau_min}, {PIDConfig.tau_max}]"
-        )
-    return poles.to(dtype)
+    return _checked_poles(name, fixed_pid_metadata(objective)["poles"], dtype)
+
+
+def residual_base_poles(
+    base: str = "tuned", dtype: torch.dtype = torch.float64
+) -> torch.Tensor:
+    """The 18 poles of ``a = 0`` in the residual action modes, by name.
+
+    Args:
+        base: one of :data:`RESIDUAL_BASES`: ``"tuned"`` (the training-tuned fixed PID,
+            :func:`fixed_pid_poles`; the default), ``"train-current"`` (the fixed PID
+            tuned on ``train-current``, :data:`TRAIN_CURRENT_PID_FILE`) or
+            ``"midpoint"`` (their geometric mean, pole by pole: the centre of a box
+            that holds both).
+        dtype: dtype of the returned tensor.
+
+    Examples:
+        >>> tuned, current = residual_base_poles(), residual_base_poles("train-current")
+        >>> mid = residual_base_poles("midpoint")
+        >>> bool(torch.allclose(mid.log(), (tuned.log() + current.log()) / 2))
+        True
+    """
+    if base not in RESIDUAL_BASES:
+        raise ValueError(f"residual_base must be one of {RESIDUAL_BASES}, got {base!r}")
+    if base == "tuned":
+        return fixed_pid_poles(dtype)
+    current = _checked_poles(
+        TRAIN_CURRENT_PID_FILE,
+        _read_record(TRAIN_CURRENT_PID_FILE)["poles"],
+        torch.float64,
+    )
+    if base == "train-current":
+        return current.to(dtype)
+    return torch.sqrt(fixed_pid_poles(torch.float64) * current).to(dtype)

@@ -28,6 +28,7 @@ __all__ = [
     "RESIDUAL_ACTION_DIMS",
     "action_dim",
     "residual_poles",
+    "residual_scales",
     "PolePlacementPID",
     "monic_coefficients",
     "pid_control",
@@ -295,7 +296,7 @@ def residual_poles(
         action: ``[..., 18]``, or ``[..., 6]`` (``"residual_dof"``: one factor for the
             three poles of each DoF), in [-1, 1] (finite values outside are clamped).
         base_poles: ``[18]`` time constants (s), e.g. the tuned fixed PID's.
-        scale: ``kappa`` > 0.
+        scale: ``kappa`` > 0, a number or a tensor broadcasting with the 18 poles.
         tau_min, tau_max: pole bounds (s).
 
     Examples:
@@ -418,8 +419,35 @@ def _check_residual(action_mode, base_poles, residual_scale, config):
             f"base_poles must be 18 values in [{config.tau_min:g}, {config.tau_max:g}], "
             f"got {base_poles.tolist()}"
         )
-    check_number("residual_scale", residual_scale, low=0.0, low_open=True)
     return base_poles
+
+
+def residual_scales(residual_scale) -> float | torch.Tensor:
+    """``kappa`` checked: a number > 0, or per DoF (6 values, each for its three poles) or
+    per pole (18 values) as a float64 ``[18]`` tensor.
+
+    Examples:
+        >>> residual_scales(0.5)
+        0.5
+        >>> residual_scales([0.1, 0.2, 0.3, 0.4, 0.5, 0.6])[:4].tolist()
+        [0.1, 0.1, 0.1, 0.2]
+    """
+    if isinstance(residual_scale, (int, float)) and not isinstance(
+        residual_scale, bool
+    ):
+        check_number("residual_scale", residual_scale, low=0.0, low_open=True)
+        return float(residual_scale)
+    scale = _as_float64(residual_scale).flatten()
+    if scale.numel() not in (NUM_DOF, NUM_POLES) or not bool(
+        (torch.isfinite(scale) & (scale > 0)).all()
+    ):
+        raise ValueError(
+            "residual_scale must be a number > 0, or 6 (one per DoF) or 18 (one per pole) "
+            f"finite numbers > 0, got {scale.tolist()}"
+        )
+    if scale.numel() == NUM_DOF:
+        scale = scale.repeat_interleave(POLES_PER_DOF)
+    return scale
 
 
 def _allowed_actions(action_mode: str, config: PIDConfig) -> str:
@@ -453,7 +481,8 @@ class PolePlacementPID(Transform):
             ``"residual"`` (``a`` in ``[-1, 1]^18``) or ``"residual_dof"`` (``a`` in
             ``[-1, 1]^6``): :func:`residual_poles`.
         base_poles, residual_scale: the residual modes only: the 18 time constants of
-            ``a = 0`` (required) and ``kappa`` > 0 (default ``ln 3``).
+            ``a = 0`` (required) and ``kappa`` > 0 (default ``ln 3``): one number, or 6
+            (per DoF) or 18 (per pole) numbers (:func:`residual_scales`).
 
     Raises:
         ValueError, TypeError: an invalid size, bound, ``dt``, ``config`` or mode.
@@ -486,8 +515,13 @@ class PolePlacementPID(Transform):
         inertia, wrench_limit = _check_limits(inertia, wrench_limit, dt, config)
         self.action_dim = action_dim(action_mode)
         base_poles = _check_residual(action_mode, base_poles, residual_scale, config)
+        scale = (
+            residual_scales(residual_scale)
+            if base_poles is not None
+            else float(residual_scale)
+        )
         self.action_mode = action_mode
-        self.residual_scale = float(residual_scale)
+        self.residual_scale = scale
         self.config = config
         self.dt = float(dt)
         self.error_key = error_key
@@ -509,6 +543,8 @@ class PolePlacementPID(Transform):
         self.register_buffer("angle_mask", angle_mask)
         if base_poles is not None:
             self.register_buffer("base_poles", base_poles)
+        if isinstance(scale, torch.Tensor):  # per-DoF / per-pole kappa
+            self.register_buffer("residual_scale_poles", scale)
 
     # ----------------------------------------------------------------- specs
     def transform_observation_spec(self, observation_spec: Composite) -> Composite:
@@ -553,7 +589,11 @@ class PolePlacementPID(Transform):
             poles = residual_poles(
                 poles.to(errors.dtype),
                 buffer_like(self, "base_poles", errors),
-                scale=self.residual_scale,
+                scale=(
+                    self.residual_scale
+                    if not isinstance(self.residual_scale, torch.Tensor)
+                    else buffer_like(self, "residual_scale_poles", errors)
+                ),
                 tau_min=self.config.tau_min,
                 tau_max=self.config.tau_max,
             )

@@ -36,6 +36,7 @@ from omegaconf.errors import ConfigKeyError, OmegaConfBaseException
 from torchrl_bier.agents.parameter_noise import ParameterNoiseConfig
 from torchrl_bier.agents.sac import SACAgentConfig
 from torchrl_bier.checks import check_choice, check_int, check_number
+from torchrl_bier.envs.baseline import RESIDUAL_BASES
 from torchrl_bier.envs.pid import ACTION_MODES, DEFAULT_RESIDUAL_SCALE
 from torchrl_bier.envs.scenarios import SCENARIOS
 from torchrl_bier.envs.task import UUVTaskConfig
@@ -171,6 +172,12 @@ class TrainConfig:
         action_mode, residual_scale: UUV: ``"absolute"`` (the paper's 18 poles) or
             ``"residual"`` (``tau = clamp(tau_pid exp(kappa a))``, ``kappa`` > 0, default
             ``ln 3``); see :func:`~torchrl_bier.envs.make_uuv_env`.
+        residual_scale_dof: UUV, residual modes: one ``kappa`` per DoF ``[u, v, w,
+            phi, theta, psi]`` (6 numbers > 0) instead of ``residual_scale`` (empty: off).
+        residual_base: UUV, residual modes: the poles of ``a = 0``, one of
+            :data:`~torchrl_bier.envs.baseline.RESIDUAL_BASES` (``"tuned"``: the
+            training-tuned PID; ``"train-current"``; ``"midpoint"``: between the two;
+            docs/design-notes.md#envs-residual-base).
         compile_env: UUV: ``torch.compile`` the training env's physics step.
     """
 
@@ -196,6 +203,8 @@ class TrainConfig:
     compile_env: bool = False
     action_mode: str = "absolute"
     residual_scale: float = DEFAULT_RESIDUAL_SCALE
+    residual_scale_dof: list[float] = field(default_factory=list)
+    residual_base: str = "tuned"
     uuv_task: UUVTaskConfig = field(default_factory=UUVTaskConfig)
     agent: SACAgentConfig = field(default_factory=SACAgentConfig)
     buffer: BufferConfig = field(default_factory=BufferConfig)
@@ -247,6 +256,7 @@ class TrainConfig:
             check_int(name, getattr(self, name), minimum=0)
         check_choice("action_mode", self.action_mode, ACTION_MODES)
         check_number("residual_scale", self.residual_scale, low=0.0, low_open=True)
+        self._validate_residual_box()
         if not isinstance(self.uuv_task, UUVTaskConfig):
             raise ValueError(
                 f"uuv_task must be a UUVTaskConfig, got {type(self.uuv_task).__name__}."
@@ -268,6 +278,20 @@ class TrainConfig:
         self.buffer.validate()
         self.exploration.validate()
         self.agent.validate()
+
+    def _validate_residual_box(self) -> None:
+        check_choice("residual_base", self.residual_base, RESIDUAL_BASES)
+        dof = list(self.residual_scale_dof)
+        if dof and (len(dof) != 6 or not all(math.isfinite(k) and k > 0 for k in dof)):
+            raise ValueError(
+                "residual_scale_dof must be empty or 6 finite numbers > 0 (one kappa per "
+                f"DoF u, v, w, phi, theta, psi), got {dof}."
+            )
+        if (dof or self.residual_base != "tuned") and self.action_mode == "absolute":
+            raise ValueError(
+                "residual_scale_dof and residual_base are used by the residual action "
+                "modes only; set action_mode=residual (or residual_dof)."
+            )
 
     def to_dict(self) -> dict[str, Any]:
         return dataclasses.asdict(self)

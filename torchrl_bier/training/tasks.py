@@ -33,11 +33,19 @@ def uuv_env_kwargs(config: TrainConfig) -> dict:
         >>> sorted(uuv_env_kwargs(get_preset("uuv-quick")))
         ['action_mode', 'normalize_observation', 'residual_scale']
     """
-    return {
+    kwargs = {
         "normalize_observation": config.normalize_observation,
         "action_mode": config.action_mode,
         "residual_scale": config.residual_scale,
     }
+    # the residual box's options, only where set (the defaults build today's env)
+    if config.residual_scale_dof:
+        kwargs["residual_scale"] = list(config.residual_scale_dof)
+    if config.residual_base != "tuned":
+        from torchrl_bier.envs import residual_base_poles
+
+        kwargs["base_poles"] = residual_base_poles(config.residual_base)
+    return kwargs
 
 
 def make_task_env(
