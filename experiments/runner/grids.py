@@ -155,6 +155,29 @@ VARIANTS["k15-prior-0.01-train-current"] = (
     *VARIANTS[PRIOR_MAIN_VARIANT],
     "scenario=train-current",
 )
+#: Issue 33's levers ("Adaptive control"), one each on top of ``uuv-prior-main``'s setting (the
+#: cell ``k15-prior-0.01``), BIER, trained on the paper's ``train`` distribution unless named.
+#: ``64``: 64 vehicles a batch at a lower update ratio, the same 30,000 updates on 4x the
+#: experience (lever e); its evaluations every 32,000 steps keep the 8 of the other cells.
+MANY_VEHICLES = (
+    "num_envs=64",
+    "frames_per_batch=1024",
+    "utd_ratio=0.125",
+    "total_frames=256000",
+    "eval_every_frames=32000",
+)
+ADAPTIVE_PILOT_VARIANTS: dict[str, tuple[str, ...]] = {
+    # lever (a): the box centred between the training-tuned and the train-current PIDs
+    "prior-midpoint": ("residual_base=midpoint",),
+    # (a) with (d) and (e): that box, trained on train-current with 64 vehicles
+    "prior-midpoint-current-64": (
+        "residual_base=midpoint",
+        "scenario=train-current",
+        *MANY_VEHICLES,
+    ),
+}
+for _name, _changes in ADAPTIVE_PILOT_VARIANTS.items():
+    VARIANTS[_name] = (*VARIANTS[PRIOR_MAIN_VARIANT], *_changes)
 #: The pilot's runs are the B1 ablation's length (64,000 steps, evaluation every 8,000).
 OBJECTIVE_PILOT_TOTAL_FRAMES = 64_000
 #: The reading the pilot found to learn best (its highest mean Table-1 baseline score over seeds),
@@ -397,6 +420,15 @@ STUDIES: dict[str, Study] = {
                 [0, 1],
                 OBJECTIVE_LENGTH,
             ),
+        ),
+        _study(
+            "uuv-adaptive-pilot",
+            "Issue 33's levers, one each on top of uuv-prior-main's setting: the residual "
+            "box centred between the training-tuned and the train-current PIDs "
+            "(residual_base=midpoint), and that box trained on train-current with 64 "
+            "vehicles a batch; BIER, 2 seeds, 64,000 steps' worth of updates (control: "
+            "uuv-prior-main's BIER seeds 0-1).",
+            grid(UUV_PRESET, list(ADAPTIVE_PILOT_VARIANTS), [0, 1], OBJECTIVE_LENGTH),
         ),
         _study(
             "uuv-main",

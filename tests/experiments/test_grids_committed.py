@@ -23,6 +23,8 @@ ADDED_LATER = {
     "agent.action_prior": 0.0,
     "agent.compile": False,
     "agent.compile_mode": "default",
+    "residual_scale_dof": (),
+    "residual_base": "tuned",
 }
 #: Fields that do not act in some runs: B1's sequence length under a recency rule that draws
 #: single rows.
