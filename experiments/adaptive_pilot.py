@@ -1,0 +1,118 @@
+"""The adaptive-control pilot's table: each lever of ``uuv-adaptive-pilot`` against the envelope.
+
+An adaptive controller must be at least the best fixed PID of every scenario. The envelope of a
+scenario is the better of the training-tuned PID and the PID tuned on ``train-current`` on Table
+1's episodes (500 per scenario, seed 2023; ``docs/results/current-pid/table.csv``); every run's
+Table 1 is scored on those same episodes, so ``Table 1 - envelope`` is a paired difference of
+means. Per run (``experiments/runner/grids.py``, ``ADAPTIVE_PILOT_VARIANTS``; the control is
+``uuv-prior-main``'s BIER seeds 0-1, the same setting without the lever): the periodic evaluation
+first / best / last, the critic's RMS TD error at the end (and per ``C1``), mean |a| (where the
+checkpoint is on this machine), and Table 1 minus the envelope for the final and the
+best-evaluation policies. Writes ``docs/results/uuv-adaptive-pilot/pilot.md``::
+
+    OMP_NUM_THREADS=1 .venv/bin/python -m experiments.adaptive_pilot
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+from pathlib import Path
+
+from experiments import learning_pilot
+
+ROOT = Path(__file__).resolve().parents[1]
+RESULTS = ROOT / "docs" / "results"
+STUDY, CONTROL = "uuv-adaptive-pilot", "uuv-prior-main"
+CONTROL_RUNS = ["uuv-bier-seed0", "uuv-bier-seed1"]
+SCENARIOS = learning_pilot.SCENARIOS
+
+
+def envelope() -> dict[str, tuple[float, str]]:
+    """Per scenario: the best fixed PID's Table-1 score and which PID it is."""
+    with open(RESULTS / "current-pid" / "table.csv") as f:
+        rows = list(csv.DictReader(f))
+    out = {}
+    for r in rows:
+        tuned, current = float(r["tuned_pid"]), float(r["oracle_pid"])
+        out[r["scenario"]] = (
+            (current, "train-current") if current > tuned else (tuned, "tuned")
+        )
+    return out
+
+
+def with_envelope(rows: list[dict], pid: dict[str, float]) -> list[dict]:
+    """``rows`` of :func:`learning_pilot.rows_of` with ``minus_envelope`` (last and best)."""
+    env = envelope()
+    for r in rows:
+        for key, out in (
+            ("minus_pid", "minus_envelope"),
+            ("best_minus_pid", "best_minus_envelope"),
+        ):
+            r[out] = {
+                s: d + pid[s] - env[s][0]
+                for s, d in r[key].items()
+                if s in pid and s in env
+            }
+    return rows
+
+
+def markdown(rows: list[dict], key: str) -> str:
+    lines = [
+        "| run | eval first / best / last | RMS TD error (/ C1) | mean abs(a) | "
+        + " | ".join(SCENARIOS)
+        + " | min |",
+        "|---|---|---:|---:|" + "---:|" * (len(SCENARIOS) + 1),
+    ]
+    for r in rows:
+        act = f"{r['mean_abs_action']:.3f}" if "mean_abs_action" in r else "—"
+        vals = [r[key].get(s, math.nan) for s in SCENARIOS]
+        cells = " | ".join("—" if v != v else f"{v:+.4f}" for v in vals)
+        known = [v for v in vals if v == v]
+        lines.append(
+            f"| {r['run']} | {r['eval_first']:.3f} / {r['eval_best']:.3f} / "
+            f"{r['eval_last']:.3f} | {r['td_rms_last']:.1f} ({r['td_rms_per_c1']:.2f}) | "
+            f"{act} | {cells} | {min(known):+.4f} |"
+            if known
+            else f"| {r['run']} | — | — | — | {cells} | — |"
+        )
+    return "\n".join(lines) + "\n"
+
+
+def main() -> None:
+    import torch
+
+    torch.set_num_threads(1)
+    pid_control = learning_pilot._table1(RESULTS / CONTROL / "fixed-pid")
+    control = with_envelope(learning_pilot.rows_of(CONTROL, CONTROL_RUNS), pid_control)
+    pid_pilot = learning_pilot._table1(RESULTS / STUDY / "fixed-pid")
+    pilot = (
+        with_envelope(learning_pilot.rows_of(STUDY), pid_pilot)
+        if (RESULTS / STUDY).is_dir()
+        else []
+    )
+    env = envelope()
+    best_of = ", ".join(f"{s}: {env[s][1]} {env[s][0]:.4f}" for s in SCENARIOS)
+    text = (
+        "# The adaptive-control pilot (uuv-adaptive-pilot) against the best fixed PID\n\n"
+        "Written by `python -m experiments.adaptive_pilot` from the committed results. "
+        "Table 1 (500 episodes per scenario, seed 2023) minus the envelope, the better "
+        f"fixed PID of each scenario on the same episodes ({best_of}); `min`: the worst "
+        "scenario. The first two rows are the control (`uuv-prior-main` BIER seeds 0-1, "
+        "the setting every lever changes one thing of).\n\n"
+        "Final policy (the paper's column):\n\n"
+        + markdown(control + pilot, "minus_envelope")
+        + "\nPolicy of the best periodic evaluation:\n\n"
+        + markdown(
+            [r for r in control + pilot if r["best_minus_envelope"]],
+            "best_minus_envelope",
+        )
+    )
+    out = RESULTS / STUDY / "pilot.md"
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(text)
+    print(text)
+
+
+if __name__ == "__main__":
+    main()
