@@ -39,7 +39,7 @@ from torchrl_bier.agents.tanh_normal import (
     squash_constants,
     tanh_normal_rsample_and_log_prob,
 )
-from torchrl_bier.checks import check_bool
+from torchrl_bier.checks import check_bool, check_number
 
 PRECISIONS = {"fp32": None, "bf16": torch.bfloat16}
 """``precision`` values of :class:`FastSACLoss` and the low-precision matmul dtype each selects."""
@@ -131,6 +131,15 @@ class FastSACLoss(FullBatchSACLoss):
         action_prior (float): ``lambda >= 0`` of the actor-loss pull toward the
             centre of the action space (``0``: the stock actor loss; formula in the
             design note).
+        caps_temporal, caps_spatial (float): weights ``>= 0`` of CAPS's temporal and
+            spatial smoothness terms on the actor's mean (Mysore et al. 2021; ``0``:
+            off).
+        caps_sigma (float): ``> 0``, the std of the spatial term's observation noise.
+
+    The Q (and v1 V) networks may read more entries than the actor's observation: their
+    ``in_keys`` are ``(observation, *extra, action)``, the input the concatenation in
+    that order (an asymmetric critic's privileged entries;
+    docs/design-notes.md#agents-privileged-critic).
 
     Raises:
         ValueError: a ``precision`` or ``action_prior`` not allowed, or one that needs
@@ -157,7 +166,14 @@ class FastSACLoss(FullBatchSACLoss):
     """
 
     def __init__(
-        self, *args, precision: str = "fp32", action_prior: float = 0.0, **kwargs
+        self,
+        *args,
+        precision: str = "fp32",
+        action_prior: float = 0.0,
+        caps_temporal: float = 0.0,
+        caps_spatial: float = 0.0,
+        caps_sigma: float = 0.05,
+        **kwargs,
     ) -> None:
         if precision not in PRECISIONS:
             raise ValueError(
@@ -167,14 +183,23 @@ class FastSACLoss(FullBatchSACLoss):
             raise ValueError(
                 f"action_prior must be a number >= 0, got {action_prior!r}"
             )
+        for name, value in (
+            ("caps_temporal", caps_temporal),
+            ("caps_spatial", caps_spatial),
+        ):
+            check_number(name, value, low=0.0)
+        check_number("caps_sigma", caps_sigma, low=0.0, low_open=True)
         super().__init__(*args, **kwargs)
         self.action_prior = float(action_prior)
+        self.caps_temporal = float(caps_temporal)
+        self.caps_spatial = float(caps_spatial)
+        self.caps_sigma = float(caps_sigma)
         self.precision = precision
         self._lowp = PRECISIONS[precision]
         self._fast_reason = self._plan_fast_path()
-        if self.action_prior and self._fast_reason is not None:
+        if self._actor_terms() and self._fast_reason is not None:
             raise ValueError(
-                f"action_prior={self.action_prior} needs FastSACLoss's fast path, "
+                f"{self._actor_terms()} needs FastSACLoss's fast path, "
                 f"unavailable here: {self._fast_reason}"
             )
         if self._lowp is not None:
@@ -258,8 +283,8 @@ class FastSACLoss(FullBatchSACLoss):
         if self._version != 1:
             return None
         v = _mlp_of(self.value_network)
-        if v is None or len(self.value_network.in_keys) != 1:
-            return "value network is not a TensorDictModule(MLP) of one input"
+        if v is None:
+            return "value network is not a TensorDictModule(MLP)"
         self._v_plan = v[0]
         own_v = {id(p) for p in self.value_network.module.parameters()}
         if {id(p) for p in self.value_network_params.values(True, True)} != own_v:
@@ -278,14 +303,15 @@ class FastSACLoss(FullBatchSACLoss):
         self.__dict__["_dist_module"] = mods[1]
         self._tanh_bounds = self._tanh_normal_bounds(mods[1])
         if (
-            self._actor_in_key not in self._q_in_keys
+            len(self._q_in_keys) < 2
+            or self._q_in_keys[0] != self._actor_in_key
             or self._q_in_keys[-1] != self.tensor_keys.action
         ):
-            return "Q in_keys must be (observation..., action) with the actor's observation"
-        if len(self._q_in_keys) != 2:
-            return "Q network must read exactly (observation, action)"
-        if self._version == 1 and self.value_network.in_keys[0] != self._actor_in_key:
-            return "value network must read the actor's observation"
+            return "Q in_keys must be (the actor's observation, *extra, action)"
+        # what the critics read: the actor's observation, then any privileged entries
+        self._critic_keys = self._q_in_keys[:-1]
+        if self._version == 1 and list(self.value_network.in_keys) != self._critic_keys:
+            return "value network must read what the Q networks read, less the action"
         return None
 
     @staticmethod
@@ -460,11 +486,12 @@ class FastSACLoss(FullBatchSACLoss):
     @dispatch
     def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
         if not self._fast_path_ok(tensordict):
-            if self.action_prior:
+            if self._actor_terms():
                 raise ValueError(
-                    f"FastSACLoss(action_prior={self.action_prior}): this batch "
+                    f"FastSACLoss({self._actor_terms()}): this batch "
                     "(prioritised weights, a loss mask, n-step data or another value "
-                    "estimator) would take TorchRL's stock forward, which has no prior term"
+                    "estimator) would take TorchRL's stock forward, which has no prior "
+                    "or CAPS term"
                 )
             if self._lowp is not None and not self.__dict__.get("_warned_fallback"):
                 self.__dict__["_warned_fallback"] = True
@@ -480,6 +507,29 @@ class FastSACLoss(FullBatchSACLoss):
             return self._forward_v1(tensordict)
         return self._forward_v2(tensordict)
 
+    def _actor_terms(self) -> str:
+        """The actor-loss terms the stock loss lacks that are on, as ``name=value``
+        (``""``: none)."""
+        names = ("action_prior", "caps_temporal", "caps_spatial")
+        return ", ".join(f"{n}={getattr(self, n)}" for n in names if getattr(self, n))
+
+    def _caps_term(self, obs: Tensor, next_obs: Tensor, loc: Tensor, params):
+        """CAPS on the actor's mean ``mu = tanh(loc)``: ``caps_temporal x mean_j
+        ||mu(s_j) - mu(s'_j)||_2 + caps_spatial x mean_j ||mu(s_j) - mu(s_j +
+        caps_sigma eps_j)||_2``, ``eps ~ N(0, I)`` drawn last; ``0.0`` when off."""
+        term = 0.0
+        if not (self.caps_temporal or self.caps_spatial):
+            return term
+        mu = torch.tanh(loc)
+        if self.caps_temporal:
+            next_mu = torch.tanh(self._actor_forward(next_obs, params)[0])
+            term = self.caps_temporal * (mu - next_mu).norm(dim=-1).mean()
+        if self.caps_spatial:
+            noisy = obs + self.caps_sigma * torch.randn_like(obs)
+            noisy_mu = torch.tanh(self._actor_forward(noisy, params)[0])
+            term = term + self.caps_spatial * (mu - noisy_mu).norm(dim=-1).mean()
+        return term
+
     def _prior_term(self, loc: Tensor, q: Tensor) -> Tensor | float:
         """``action_prior x mean|q| (detached) x mean(tanh(loc)^2)``; ``0.0`` when off."""
         if not self.action_prior:
@@ -488,6 +538,9 @@ class FastSACLoss(FullBatchSACLoss):
         return self.action_prior * scale * torch.tanh(loc).pow(2).mean()
 
     def _common_inputs(self, tensordict):
+        """``(obs, action, next_obs, reward, terminated, critic_obs,
+        next_critic_obs)``; the critic's are the actor's where it reads nothing
+        more."""
         keys = self.tensor_keys
         obs = tensordict.get(self._actor_in_key)
         action = tensordict.get(keys.action)
@@ -496,7 +549,12 @@ class FastSACLoss(FullBatchSACLoss):
         reward = nxt.get(keys.reward)
         done = nxt.get(keys.done)
         terminated = nxt.get(keys.terminated, default=done)
-        return obs, action, next_obs, reward, terminated
+        critic_obs, next_critic_obs = obs, next_obs
+        if len(self._critic_keys) > 1:
+            extra = self._critic_keys[1:]
+            critic_obs = torch.cat([obs, *(tensordict.get(k) for k in extra)], -1)
+            next_critic_obs = torch.cat([next_obs, *(nxt.get(k) for k in extra)], -1)
+        return obs, action, next_obs, reward, terminated, critic_obs, next_critic_obs
 
     def _finish(
         self, tensordict, loss_actor, loss_qvalue, loss_value, log_prob, td_error, alpha
@@ -515,16 +573,18 @@ class FastSACLoss(FullBatchSACLoss):
         return TensorDict._new_unsafe(out, torch.Size([]))
 
     def _forward_v1(self, tensordict: TensorDictBase) -> TensorDictBase:
-        obs, action, next_obs, reward, terminated = self._common_inputs(tensordict)
-        target_value = self._v1_target(next_obs, reward, terminated)
-        q_online, q_detached = self._q_views(obs.shape[-1])
+        obs, action, next_obs, reward, terminated, c_obs, c_next = self._common_inputs(
+            tensordict
+        )
+        target_value = self._v1_target(c_next, reward, terminated)
+        q_online, q_detached = self._q_views(c_obs.shape[-1])
         q_loss = self._v1_q_full_batch if self.full_batch_critics else self._v1_q_chunks
         loss_qvalue, td_error, projections = q_loss(
-            q_online, q_detached, obs, action, target_value
+            q_online, q_detached, c_obs, action, target_value
         )
         alpha = self._alpha
         loss_value, loss_actor, logp_pi = self._v1_value_and_actor(
-            obs, q_detached, projections, alpha
+            (obs, next_obs, c_obs), q_detached, projections, alpha
         )
         return self._finish(
             tensordict,
@@ -592,16 +652,19 @@ class FastSACLoss(FullBatchSACLoss):
         td_error = (pred - target_chunks).pow(2).flatten(0, 1)
         return loss_qvalue, td_error, projections
 
-    def _v1_value_and_actor(self, obs: Tensor, q_detached, projections, alpha):
-        """The v1 value and actor losses (one actor forward); returns ``(loss_value,
-        loss_actor, log_prob)``."""
+    def _v1_value_and_actor(self, observations, q_detached, projections, alpha):
+        """The v1 value and actor losses (one actor forward) of ``observations``, the
+        actor's, its next and the critic's; returns ``(loss_value, loss_actor,
+        log_prob)``."""
+        actor_obs, next_obs, obs = observations
         if self._lowp is None:
             pred_v = self.value_network.module(obs.detach()).squeeze(-1)
         else:
             pred_v = self._value_forward(
                 self.value_network_params, obs.detach()
             ).squeeze(-1)
-        loc, scale = self._actor_forward(obs, self._actor_params())
+        actor_params = self._actor_params()
+        loc, scale = self._actor_forward(actor_obs, actor_params)
         a_value, logp_value = self._rsample(loc.detach(), scale.detach())
         a_pi, logp_pi = self._rsample(loc, scale)
         # stock: target (= detached) Q params and a detached sample: no graph either
@@ -626,20 +689,26 @@ class FastSACLoss(FullBatchSACLoss):
         ).mean()
         q_min = q_actor_term.min(0)[0]
         loss_actor = (alpha * logp_pi - q_min).mean() + self._prior_term(loc, q_min)
+        if self.caps_temporal or self.caps_spatial:
+            loss_actor = loss_actor + self._caps_term(
+                actor_obs, next_obs, loc, actor_params
+            )
         return loss_value, loss_actor, logp_pi
 
     def _forward_v2(self, tensordict: TensorDictBase) -> TensorDictBase:
-        obs, action, next_obs, reward, terminated = self._common_inputs(tensordict)
+        obs, action, next_obs, reward, terminated, c_obs, c_next = self._common_inputs(
+            tensordict
+        )
         alpha = self._alpha
         # cast once: with gradient for the actor term, detached for the target
         actor_params = self._actor_params()
         target_value = self._v2_target(
-            next_obs, reward, terminated, actor_params, alpha
+            (next_obs, c_next), reward, terminated, actor_params, alpha
         )
         # Q loss: every Q network on the whole batch; the observation projections are
         # reused (detached)
-        q_online, q_detached = self._q_views(obs.shape[-1])
-        projections = self._obs_projection(q_online, obs)
+        q_online, q_detached = self._q_views(c_obs.shape[-1])
+        projections = self._obs_projection(q_online, c_obs)
         pred = self._q_from_projection(q_online, projections, action)
         td_error = (pred - target_value).abs()
         loss_qvalue = (
@@ -660,6 +729,8 @@ class FastSACLoss(FullBatchSACLoss):
         q_pi = self._q_from_projection(q_detached, biased, a_pi, with_bias=True)
         q_min = q_pi.min(0)[0]
         loss_actor = (alpha * logp_pi - q_min).mean() + self._prior_term(loc, q_min)
+        if self.caps_temporal or self.caps_spatial:
+            loss_actor = loss_actor + self._caps_term(obs, next_obs, loc, actor_params)
         return self._finish(
             tensordict,
             loss_actor,
@@ -671,7 +742,9 @@ class FastSACLoss(FullBatchSACLoss):
         )
 
     def _v2_target(self, next_obs, reward, terminated, actor_params, alpha) -> Tensor:
-        """The v2 target (stock: ``_compute_target_v2``, sampled first, no gradient)."""
+        """The v2 target (stock: ``_compute_target_v2``, sampled first, no gradient);
+        ``next_obs`` the actor's and the critic's next observations."""
+        next_obs, next_critic_obs = next_obs
         with torch.no_grad():
             detached = (
                 None
@@ -680,7 +753,9 @@ class FastSACLoss(FullBatchSACLoss):
             )
             next_loc, next_scale = self._actor_forward(next_obs, detached)
             next_action, next_logp = self._rsample(next_loc, next_scale)
-            q_next = self._q(self.target_qvalue_network_params, next_obs, next_action)
+            q_next = self._q(
+                self.target_qvalue_network_params, next_critic_obs, next_action
+            )
             next_state_value = (q_next - alpha * next_logp).min(0)[0].unsqueeze(-1)
             return td0_return_estimate(
                 gamma=self.value_estimator.gamma,

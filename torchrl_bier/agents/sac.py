@@ -69,6 +69,15 @@ class SACAgentConfig:
         compile, compile_mode: ``torch.compile`` the update's losses with this ``mode``.
         action_prior: weight ``lambda >= 0`` of the actor-loss penalty toward the centre
             of the action space (``0``: none; needs ``fast_loss``).
+        privileged_critic: the Q (and v1 V) networks also read ``privileged_key``
+            (an asymmetric critic, Pinto et al. 2018); the actor reads the observation
+            only.
+        privileged_key: the entry the privileged critic reads (the UUV env's
+            ``"privileged"``: body-frame current and set point).
+        caps_temporal, caps_spatial, caps_sigma: CAPS smoothness on the actor's mean
+            (Mysore et al. 2021): the weights ``>= 0`` of ``||mu(s) - mu(s')||`` and
+            ``||mu(s) - mu(s + sigma eps)||`` (``0``: off; needs ``fast_loss``) and
+            ``sigma > 0``.
 
     Raises:
         TypeError, ValueError: a field of the wrong type, or out of range (named).
@@ -103,6 +112,11 @@ class SACAgentConfig:
     compile: bool = False
     compile_mode: str = "default"
     action_prior: float = 0.0
+    privileged_critic: bool = False
+    privileged_key: str = "privileged"
+    caps_temporal: float = 0.0
+    caps_spatial: float = 0.0
+    caps_sigma: float = 0.05
 
     def __post_init__(self) -> None:
         self.num_cells = tuple(self.num_cells)
@@ -162,7 +176,13 @@ class SACAgentConfig:
     def _check_fields(self) -> None:
         """Each field on its own."""
         check_choice("version", self.version, VERSIONS)
-        for name in ("fast_loss", "full_batch_critics", "shuffle_batch", "compile"):
+        for name in (
+            "fast_loss",
+            "full_batch_critics",
+            "shuffle_batch",
+            "compile",
+            "privileged_critic",
+        ):
             check_bool(name, getattr(self, name))
         check_int("num_qvalue_nets", self.num_qvalue_nets, minimum=1)
         check_int("batch_size", self.batch_size, minimum=1)
@@ -180,6 +200,13 @@ class SACAgentConfig:
         check_number("gamma", self.gamma, low=0.0, high=1.0)
         check_number("tau", self.tau, low=0.0, high=1.0, low_open=True)
         check_number("action_prior", self.action_prior, low=0.0)
+        check_number("caps_temporal", self.caps_temporal, low=0.0)
+        check_number("caps_spatial", self.caps_spatial, low=0.0)
+        check_number("caps_sigma", self.caps_sigma, low=0.0, low_open=True)
+        if not isinstance(self.privileged_key, str) or not self.privileged_key:
+            raise TypeError(
+                f"privileged_key must be a non-empty str, got {self.privileged_key!r}"
+            )
 
     def _check_num_cells(self) -> None:
         if any(isinstance(w, bool) or not isinstance(w, int) for w in self.num_cells):
@@ -191,11 +218,12 @@ class SACAgentConfig:
 
     def _check_combinations(self) -> None:
         """The fields that constrain one another (after each is valid on its own)."""
-        if self.action_prior > 0 and not self.fast_loss:
-            raise ValueError(
-                f"action_prior={self.action_prior} needs fast_loss=True (the penalty is a term "
-                "of FastSACLoss's actor loss), got fast_loss=False"
-            )
+        for name in ("action_prior", "caps_temporal", "caps_spatial"):
+            if getattr(self, name) > 0 and not self.fast_loss:
+                raise ValueError(
+                    f"{name}={getattr(self, name)} needs fast_loss=True (the term is "
+                    "one of FastSACLoss's actor loss), got fast_loss=False"
+                )
         if self.precision != "fp32" and not self.fast_loss:
             raise ValueError(
                 f"precision={self.precision!r} needs fast_loss=True (the stock TorchRL loss has no "
@@ -389,8 +417,12 @@ def make_qvalue(
     action_dim: int,
     config: SACAgentConfig,
     observation_key="observation",
+    privileged_dim: int = 0,
 ) -> ValueOperator:
     """One Q network ``Q(s, a)`` writing ``"state_action_value"``.
+
+    ``privileged_dim > 0``: ``Q(s, p, a)`` reads ``config.privileged_key`` (that many
+    values) between the observation and the action.
 
     Examples:
         >>> from tensordict import TensorDict
@@ -400,20 +432,34 @@ def make_qvalue(
         torch.Size([4, 1])
     """
     mlp = PaperMLP(
-        observation_dim + action_dim,
+        observation_dim + privileged_dim + action_dim,
         1,
         num_cells=config.num_cells,
         layer_norm=config.layer_norm,
         activation=config.activation,
         init=config.init,
     )
-    return ValueOperator(mlp, in_keys=[observation_key, "action"])
+    return ValueOperator(
+        mlp, in_keys=[*_critic_keys(observation_key, config, privileged_dim), "action"]
+    )
+
+
+def _critic_keys(observation_key, config: SACAgentConfig, privileged_dim: int) -> list:
+    """What a critic reads besides the action: the observation (and the privileged
+    entry)."""
+    check_int("privileged_dim", privileged_dim, minimum=0)
+    return [observation_key] + ([config.privileged_key] if privileged_dim else [])
 
 
 def make_value(
-    *, observation_dim: int, config: SACAgentConfig, observation_key="observation"
+    *,
+    observation_dim: int,
+    config: SACAgentConfig,
+    observation_key="observation",
+    privileged_dim: int = 0,
 ) -> ValueOperator:
-    """The state-value network ``V(s)`` of SAC v1, writing ``"state_value"``.
+    """The state-value network ``V(s)`` of SAC v1, writing ``"state_value"``
+    (``V(s, p)`` with ``privileged_dim > 0``, as :func:`make_qvalue`).
 
     Examples:
         >>> from tensordict import TensorDict
@@ -422,14 +468,16 @@ def make_value(
         torch.Size([4, 1])
     """
     mlp = PaperMLP(
-        observation_dim,
+        observation_dim + privileged_dim,
         1,
         num_cells=config.num_cells,
         layer_norm=config.layer_norm,
         activation=config.activation,
         init=config.init,
     )
-    return ValueOperator(mlp, in_keys=[observation_key])
+    return ValueOperator(
+        mlp, in_keys=_critic_keys(observation_key, config, privileged_dim)
+    )
 
 
 def make_sac_loss(
@@ -478,6 +526,9 @@ def _loss_class(config: SACAgentConfig) -> tuple[type[SACLoss], dict]:
             "full_batch_critics": config.full_batch_critics,
             "precision": config.precision,
             "action_prior": config.action_prior,
+            "caps_temporal": config.caps_temporal,
+            "caps_spatial": config.caps_spatial,
+            "caps_sigma": config.caps_sigma,
         }
         return FastSACLoss, extra
     if config.full_batch_critics:
@@ -510,6 +561,10 @@ def _build_loss(actor, qvalue_networks, value_network, config, action_spec) -> S
     else:
         loss = cls(actor, list(qvalue_networks), None, delay_qvalue=True, **kwargs)
     loss.make_value_estimator(gamma=config.gamma)
+    if config.privileged_critic:
+        # the targets read the next privileged entry too (TorchRL's in_keys hold the
+        # next entries of the actor's keys only)
+        loss.in_keys = list({*loss.in_keys, ("next", config.privileged_key)})
     return loss
 
 
@@ -764,7 +819,9 @@ def make_sac_agent(
 
     Keyword Args:
         observation_spec_or_dim: the observation width, or a spec (``Composite`` holding
-            ``observation_key``, or the leaf) whose last dimension is the width.
+            ``observation_key``, or the leaf) whose last dimension is the width. With
+            ``config.privileged_critic`` a ``Composite`` that also holds
+            ``config.privileged_key`` (the critics' extra input).
         action_spec: a TorchRL ``Bounded`` spec (``[d]`` or batched ``[N, d]``).
         config: hyper-parameters (default: the paper's SAC v1).
         device: where the networks live.
@@ -787,15 +844,32 @@ def make_sac_agent(
     config.validate()
     warn_if_slow_precision(config.precision, device)
     obs_dim = _observation_dim(observation_spec_or_dim, observation_key)
+    privileged_dim = _privileged_dim(observation_spec_or_dim, config)
     actor, qvalues, value = _make_networks(
-        obs_dim, action_spec, config, observation_key, device
+        obs_dim, action_spec, config, observation_key, device, privileged_dim
     )
     loss = _build_loss(actor, qvalues, value, config, actor.spec)
     return SACAgent(actor=actor, loss_module=loss, config=config, seed=seed)
 
 
-def _make_networks(obs_dim, action_spec, config, observation_key, device):
-    """The actor, the Q ensemble and (v1) the V network, on ``device``."""
+def _privileged_dim(spec, config: SACAgentConfig) -> int:
+    """The width of the privileged critic's extra input (0 without one)."""
+    if not config.privileged_critic:
+        return 0
+    key = config.privileged_key
+    if not isinstance(spec, Composite) or key not in spec.keys(True):
+        raise ValueError(
+            "observation_spec_or_dim: privileged_critic=True needs a Composite spec "
+            f"holding {key!r} (a UUV env built with privileged_state=True), got {spec!r}"
+        )
+    return _observation_dim(spec, key)
+
+
+def _make_networks(
+    obs_dim, action_spec, config, observation_key, device, privileged_dim=0
+):
+    """The actor (on the observation only), the Q ensemble and (v1) the V network (on
+    the observation and ``privileged_dim`` privileged values), on ``device``."""
     low, _ = action_bounds(action_spec)
     action_dim = low.numel()
     actor = make_actor(
@@ -810,12 +884,16 @@ def _make_networks(obs_dim, action_spec, config, observation_key, device):
             action_dim=action_dim,
             config=config,
             observation_key=observation_key,
+            privileged_dim=privileged_dim,
         )
         for _ in range(config.num_qvalue_nets)
     ]
     value = (
         make_value(
-            observation_dim=obs_dim, config=config, observation_key=observation_key
+            observation_dim=obs_dim,
+            config=config,
+            observation_key=observation_key,
+            privileged_dim=privileged_dim,
         )
         if config.version == "v1"
         else None

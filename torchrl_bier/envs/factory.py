@@ -3,7 +3,9 @@
 ``TransformedEnv(RexROV2Env(...), Compose(PolePlacementPID(...),
 UUVObservation(...)))``: action ``"action"`` ``[N, 18]`` (poles, s), observation
 ``"observation"`` ``[N, 126]``; reward, done flags and the base env's info keys pass
-through under ``"next"``.
+through under ``"next"``. Options (off by default): a longer history and the PID's
+integral state in the observation, and a ``"privileged"`` entry for an asymmetric
+critic (:class:`~torchrl_bier.envs.privileged.PrivilegedState`).
 """
 
 from __future__ import annotations
@@ -18,10 +20,14 @@ from torchrl_bier.envs.observation import UUVObservation
 from torchrl_bier.envs.pid import (
     DEFAULT_PID_CONFIG,
     DEFAULT_RESIDUAL_SCALE,
+    NUM_DOF,
     RESIDUAL_ACTION_DIMS,
     PIDConfig,
     PolePlacementPID,
+    _as_float64,
+    pole_placement_gains,
 )
+from torchrl_bier.envs.privileged import PrivilegedState
 from torchrl_bier.envs.rexrov2 import RexROV2Env
 from torchrl_bier.envs.scenarios import Scenario
 
@@ -42,6 +48,9 @@ def make_uuv_env(
     action_mode: str = "absolute",
     residual_scale: float = DEFAULT_RESIDUAL_SCALE,
     base_poles: Sequence[float] | torch.Tensor | None = None,
+    observation_frames: int = 2,
+    observation_integral: bool = False,
+    privileged_state: bool = False,
     **env_kwargs,
 ) -> TransformedEnv:
     """Build the batched RexROV2 environment with the pole-placement PID and the paper's state.
@@ -58,6 +67,12 @@ def make_uuv_env(
         normalize_observation, default_action: ``normalize``, ``default_action`` of
             :class:`~torchrl_bier.envs.UUVObservation` (default: mid-range; residual:
             base poles).
+        observation_frames, observation_integral: ``frames`` of the observation (2:
+            the paper's), and whether it ends with the PID's integral state scaled by
+            ``k_i / wrench_limit`` of ``default_action``'s poles (the base poles in a
+            residual mode): the integral wrench of that PID as a fraction of the limit.
+        privileged_state: also write ``"privileged"`` (the body-frame current and the
+            set point; :class:`~torchrl_bier.envs.privileged.PrivilegedState`).
         compile: ``torch.compile`` the base env's step kernel.
         **env_kwargs: forwarded to :class:`~torchrl_bier.envs.RexROV2Env`.
 
@@ -81,9 +96,17 @@ def make_uuv_env(
     base_poles = _default_base_poles(action_mode, base_poles)
     pid = _pid(base, pid_config, action_mode, base_poles, residual_scale)
     obs = _observation(
-        base, pid_config, action_mode, base_poles, default_action, normalize_observation
+        base,
+        pid_config,
+        action_mode,
+        base_poles,
+        default_action,
+        normalize_observation,
+        frames=observation_frames,
+        integral=observation_integral,
     )
-    return TransformedEnv(base, Compose(pid, obs))
+    transforms = [pid, obs] + ([PrivilegedState()] if privileged_state else [])
+    return TransformedEnv(base, Compose(*transforms))
 
 
 def _default_base_poles(action_mode: str, base_poles):
@@ -117,12 +140,19 @@ def _observation(
     base_poles,
     default_action,
     normalize,
+    *,
+    frames: int = 2,
+    integral: bool = False,
 ) -> UUVObservation:
     """The observation transform; ``a_{t-1}`` at a reset defaults to the base poles in
     the residual modes."""
     if action_mode in RESIDUAL_ACTION_DIMS and default_action is None:
         default_action = base_poles
     return UUVObservation(
+        frames=frames,
+        integral_scale=_integral_scale(base, config, default_action)
+        if integral
+        else None,
         dt=base.dt,
         success_steps=int(base.task.success_steps),
         pole_low=config.tau_min,
@@ -131,3 +161,18 @@ def _observation(
         normalize=normalize,
         wrench_limit=base.params.max_axis_wrench,
     )
+
+
+def _integral_scale(
+    base: RexROV2Env, config: PIDConfig, default_action
+) -> torch.Tensor:
+    """``k_i / wrench_limit`` per DoF (float64 [6]) of the poles ``default_action``
+    (mid-range where None)."""
+    if default_action is None:
+        poles = torch.full((3 * NUM_DOF,), 0.5 * (config.tau_min + config.tau_max))
+    else:
+        poles = _as_float64(default_action).flatten()
+    inertia = _as_float64(base.params.effective_inertia)
+    _, k_i, _ = pole_placement_gains(poles, inertia)
+    limit = _as_float64(base.params.max_axis_wrench)
+    return k_i / limit

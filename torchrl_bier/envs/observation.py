@@ -5,7 +5,10 @@ poles applied at the previous step, s), Euler angles (rad, wrapped), linear and 
 body velocity, the wrench delivered over the last step (N, N m), the 6 errors, ``e_L2``,
 ``d_rate = (e_L2(t) - e_L2(t-1)) / dt`` (1/s; 0 at a reset) and ``delta_chi``
 (consecutive in-threshold steps / ``success_steps``, in [0, 1]). Raw values by default
-(``normalize``: docs/design-notes.md#envs-observation).
+(``normalize``: docs/design-notes.md#envs-observation). Two options widen the state
+(off by default, :func:`extended_state_size`): ``frames > 2`` appends the earlier
+``o_{t-2}, ..., o_{t-frames+1}``, ``integral_scale`` appends the PID's integral state
+``z_t`` per DoF times the scale (docs/design-notes.md#envs-observation-options).
 """
 
 from __future__ import annotations
@@ -20,6 +23,7 @@ from torchrl.envs.transforms import Transform
 from torchrl_bier.checks import check_int
 from torchrl_bier.envs.pid import (
     NUM_POLES,
+    PID_STATE_KEYS,
     POLES_KEY,
     PIDConfig,
     _as_float64,
@@ -31,6 +35,7 @@ __all__ = [
     "OBSERVATION_SIZE",
     "STATE_SIZE",
     "UUVObservation",
+    "extended_state_size",
     "observation_vector",
     "state_vector",
     "uuv_state_step",
@@ -144,6 +149,26 @@ def uuv_state_step(
     return state_vector(o_t, o_prev)
 
 
+def extended_state_size(frames: int = 2, integral: bool = False) -> int:
+    """The width of :class:`UUVObservation`'s state: 126, plus 42 per frame beyond two,
+    plus 6 with the integral state.
+
+    Examples:
+        >>> extended_state_size(), extended_state_size(20), extended_state_size(2, True)
+        (126, 882, 132)
+    """
+    check_int("frames", frames, minimum=2)
+    return STATE_SIZE + OBSERVATION_SIZE * (frames - 2) + (6 if integral else 0)
+
+
+def _history(prev_state: torch.Tensor, frames: int) -> torch.Tensor:
+    """``[o_{t-1}, ..., o_{t-frames+2}]`` of ``prev_state`` (``s_t``): the earlier frames
+    of ``s_{t+1}``."""
+    o_prev = prev_state[..., OBSERVATION_SIZE : 2 * OBSERVATION_SIZE]
+    older = prev_state[..., STATE_SIZE : STATE_SIZE + OBSERVATION_SIZE * (frames - 3)]
+    return torch.cat([o_prev, older], dim=-1)
+
+
 def _check_default_action(default_action, pole_low: float, pole_high: float):
     """The pole bounds and ``default_action`` (float64 [18]; mid-range if None), checked."""
     if not 0 < pole_low < pole_high:
@@ -196,6 +221,12 @@ class UUVObservation(Transform):
             positive values, then required); off by default (the paper's raw values).
         poles_key, out_key: where the applied poles are read and ``s_t`` written.
         compile: run the step kernel (:func:`uuv_state_step`) through ``torch.compile``.
+        frames: observation frames in the state, ``>= 2`` (2: the paper's ``o_t``,
+            ``o_{t-1}``); each one more appends an earlier ``o`` (repeats of ``o_0``
+            after a reset).
+        integral_scale: None (the paper's), or 6 positive values: append the PID's
+            integral state ``"pid_integral"`` times them (``k_i / wrench_limit`` of the
+            base poles in :func:`~torchrl_bier.envs.make_uuv_env`).
 
     Examples:
         >>> from torchrl_bier.envs import make_uuv_env
@@ -217,8 +248,12 @@ class UUVObservation(Transform):
         poles_key: str = POLES_KEY,
         out_key: str = "observation",
         compile: bool = False,
+        frames: int = 2,
+        integral_scale: Sequence[float] | torch.Tensor | None = None,
     ):
         super().__init__(in_keys=[], out_keys=[out_key])
+        self.state_size = extended_state_size(frames, integral_scale is not None)
+        self.frames = frames
         if not dt > 0:
             raise ValueError(f"dt must be > 0, got {dt}")
         check_int("success_steps", success_steps, minimum=1)
@@ -237,6 +272,15 @@ class UUVObservation(Transform):
         )
         self.register_buffer("default_action", default_action)
         self.register_buffer("inv_wrench_scale", wrench_scale.reciprocal())
+        self.integral = integral_scale is not None
+        if self.integral:
+            integral_scale = _as_float64(integral_scale).flatten()
+            if integral_scale.numel() != 6 or not bool((integral_scale > 0).all()):
+                raise ValueError(
+                    "integral_scale must be None or 6 positive values, got "
+                    f"{integral_scale.tolist()}"
+                )
+            self.register_buffer("integral_scale", integral_scale)
 
     # ----------------------------------------------------------------- specs
     def transform_observation_spec(self, observation_spec: Composite) -> Composite:
@@ -245,7 +289,7 @@ class UUVObservation(Transform):
             error_spec.dtype if error_spec is not None else torch.get_default_dtype()
         )
         observation_spec[self.out_key] = Unbounded(
-            shape=(*observation_spec.shape, STATE_SIZE),
+            shape=(*observation_spec.shape, self.state_size),
             dtype=dtype,
             device=observation_spec.device,
         )
@@ -279,6 +323,28 @@ class UUVObservation(Transform):
             success_steps=self.success_steps,
         )
 
+    def _extras(
+        self, data: TensorDictBase, state: torch.Tensor, prev: torch.Tensor | None
+    ) -> torch.Tensor:
+        """``state`` (the paper's ``s``) with the earlier frames (from ``prev``, the
+        previous state; repeats of ``o`` when None) and the scaled integral appended."""
+        parts = [state]
+        if self.frames > 2:
+            if prev is None:
+                o_t = state[..., :OBSERVATION_SIZE]
+                parts.append(o_t.repeat(*(1,) * (o_t.ndim - 1), self.frames - 2))
+            else:
+                parts.append(_history(prev, self.frames))
+        if self.integral:
+            integral = data.get(PID_STATE_KEYS[0])
+            scale = buffer_like(self, "integral_scale", state)
+            parts.append(integral.to(state.dtype) * scale)
+        return torch.cat(parts, dim=-1) if len(parts) > 1 else state
+
+    def _fresh_state(self, data: TensorDictBase, poles: torch.Tensor) -> torch.Tensor:
+        o_t = self._o_t(data, poles, None)
+        return self._extras(data, state_vector(o_t, o_t), None)
+
     def _step(
         self, tensordict: TensorDictBase, next_tensordict: TensorDictBase
     ) -> TensorDictBase:
@@ -287,8 +353,7 @@ class UUVObservation(Transform):
             poles = tensordict.get("action")
         prev_state = tensordict.get(self.out_key, None)
         if prev_state is None:
-            o_t = self._o_t(next_tensordict, poles, None)
-            next_tensordict.set(self.out_key, state_vector(o_t, o_t))
+            next_tensordict.set(self.out_key, self._fresh_state(next_tensordict, poles))
             return next_tensordict
         errors = next_tensordict.get("errors")
         wrench = next_tensordict.get("applied_wrench")
@@ -306,6 +371,8 @@ class UUVObservation(Transform):
             dt=self.dt,
             success_steps=self.success_steps,
         )
+        if self.frames > 2 or self.integral:
+            state = self._extras(next_tensordict, state, prev_state)
         next_tensordict.set(self.out_key, state)
         return next_tensordict
 
@@ -315,8 +382,7 @@ class UUVObservation(Transform):
         errors = tensordict_reset.get("errors")
         default = buffer_like(self, "default_action", errors)
         poles = default.expand(*errors.shape[:-1], NUM_POLES)
-        o_t = self._o_t(tensordict_reset, poles, None)
-        tensordict_reset.set(self.out_key, state_vector(o_t, o_t))
+        tensordict_reset.set(self.out_key, self._fresh_state(tensordict_reset, poles))
         return tensordict_reset
 
     def forward(self, tensordict: TensorDictBase) -> TensorDictBase:

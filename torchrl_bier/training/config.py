@@ -172,6 +172,15 @@ class TrainConfig:
             ``"residual"`` (``tau = clamp(tau_pid exp(kappa a))``, ``kappa`` > 0, default
             ``ln 3``); see :func:`~torchrl_bier.envs.make_uuv_env`.
         compile_env: UUV: ``torch.compile`` the training env's physics step.
+        observation_frames: UUV: observation frames in the state, ``>= 2`` (2: the
+            paper's ``o_t``, ``o_{t-1}``; 20: 1 s). Each one more appends an earlier
+            ``o`` (42 values; docs/design-notes.md#envs-observation-options).
+        observation_integral: UUV: append the PID's integral state (6 values, as the
+            base PID's integral wrench over the wrench limit) to the state.
+
+    The agent's ``agent.privileged_critic`` (UUV: the critics also read the body-frame
+    current and the set point) and ``agent.caps_*`` (CAPS smoothness) are
+    :class:`~torchrl_bier.agents.sac.SACAgentConfig`'s.
     """
 
     task: str = "uuv"
@@ -196,6 +205,8 @@ class TrainConfig:
     compile_env: bool = False
     action_mode: str = "absolute"
     residual_scale: float = DEFAULT_RESIDUAL_SCALE
+    observation_frames: int = 2
+    observation_integral: bool = False
     uuv_task: UUVTaskConfig = field(default_factory=UUVTaskConfig)
     agent: SACAgentConfig = field(default_factory=SACAgentConfig)
     buffer: BufferConfig = field(default_factory=BufferConfig)
@@ -247,6 +258,7 @@ class TrainConfig:
             check_int(name, getattr(self, name), minimum=0)
         check_choice("action_mode", self.action_mode, ACTION_MODES)
         check_number("residual_scale", self.residual_scale, low=0.0, low_open=True)
+        self._validate_uuv_options()
         if not isinstance(self.uuv_task, UUVTaskConfig):
             raise ValueError(
                 f"uuv_task must be a UUVTaskConfig, got {type(self.uuv_task).__name__}."
@@ -259,15 +271,38 @@ class TrainConfig:
                 f"agent.batch_size ({self.agent.batch_size}) must not exceed buffer.capacity "
                 f"({self.buffer.capacity})."
             )
-        if self.buffer.kind == "per" and self.agent.action_prior > 0:
-            raise ValueError(
-                f"agent.action_prior={self.agent.action_prior} cannot go with buffer.kind="
-                "'per': prioritised weights take TorchRL's stock SAC loss, which has no "
-                "prior term; set agent.action_prior=0 (the UUV presets use 0.01)."
-            )
+        for name in ("action_prior", "caps_temporal", "caps_spatial"):
+            if self.buffer.kind == "per" and getattr(self.agent, name) > 0:
+                raise ValueError(
+                    f"agent.{name}={getattr(self.agent, name)} cannot go with buffer."
+                    "kind='per': prioritised weights take TorchRL's stock SAC loss, "
+                    f"which has no such term; set agent.{name}=0 (the UUV presets use "
+                    "agent.action_prior=0.01)."
+                )
         self.buffer.validate()
         self.exploration.validate()
         self.agent.validate()
+
+    def _validate_uuv_options(self) -> None:
+        """The UUV-only options: in range, and off for a MuJoCo task."""
+        check_int("observation_frames", self.observation_frames, minimum=2)
+        if not isinstance(self.observation_integral, bool):
+            raise TypeError(
+                f"observation_integral must be a bool, got {self.observation_integral!r}."
+            )
+        if self.is_uuv:
+            return
+        for name, off in (
+            ("observation_frames", 2),
+            ("observation_integral", False),
+            ("agent.privileged_critic", False),
+        ):
+            value = getattr(self.agent if "." in name else self, name.split(".")[-1])
+            if value != off:
+                raise ValueError(
+                    f"{name}={value} is a UUV option; task={self.task!r} needs "
+                    f"{name}={off}."
+                )
 
     def to_dict(self) -> dict[str, Any]:
         return dataclasses.asdict(self)

@@ -31,12 +31,15 @@ def uuv_env_kwargs(config: TrainConfig) -> dict:
     Examples:
         >>> from torchrl_bier.training.config import get_preset
         >>> sorted(uuv_env_kwargs(get_preset("uuv-quick")))
-        ['action_mode', 'normalize_observation', 'residual_scale']
+        ['action_mode', 'normalize_observation', 'observation_frames',
+        'observation_integral', 'residual_scale']
     """
     return {
         "normalize_observation": config.normalize_observation,
         "action_mode": config.action_mode,
         "residual_scale": config.residual_scale,
+        "observation_frames": config.observation_frames,
+        "observation_integral": config.observation_integral,
     }
 
 
@@ -54,6 +57,9 @@ def make_task_env(
         num_envs: overrides ``config.num_envs`` (evaluation uses other sizes).
         seed: seeds the environment (``config.seed`` when ``None``).
         scenario: UUV scenario (``config.scenario`` when ``None``); ignored for MuJoCo.
+
+    A UUV env of a run with ``agent.privileged_critic`` also writes ``"privileged"``
+    (what its critics read).
     """
     num_envs = config.num_envs if num_envs is None else num_envs
     seed = config.seed if seed is None else seed
@@ -67,6 +73,7 @@ def make_task_env(
             seed=seed,
             compile=config.compile_env and num_envs == config.num_envs,
             task=config.uuv_task,
+            privileged_state=config.agent.privileged_critic,
             **uuv_env_kwargs(config),
         )
     if num_envs == 1:
@@ -90,7 +97,7 @@ def make_task_agent(config: TrainConfig) -> SACAgent:
     env = make_task_env(config, num_envs=1, seed=0)
     try:
         return make_sac_agent(
-            observation_spec_or_dim=observation_dim(env),
+            observation_spec_or_dim=env.observation_spec,
             action_spec=env.action_spec,
             config=config.agent,
             device=config.device,

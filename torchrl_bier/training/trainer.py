@@ -56,7 +56,7 @@ from torchrl_bier.training.checkpoint import (
 from torchrl_bier.training.config import TrainConfig
 from torchrl_bier.training.episodes import EpisodeTracker
 from torchrl_bier.training.resume import check_resumable, code_version, record_resume
-from torchrl_bier.training.tasks import make_task_env, observation_dim
+from torchrl_bier.training.tasks import make_task_env
 
 #: The periodic evaluation's seed is the run's seed plus this.
 EVAL_SEED_OFFSET = 10_000
@@ -113,7 +113,7 @@ class Trainer:
         cfg = self.config
         self.env = make_task_env(cfg, seed=cfg.seed)
         self.agent = make_sac_agent(
-            observation_spec_or_dim=observation_dim(self.env),
+            observation_spec_or_dim=self.env.observation_spec,
             action_spec=self.env.action_spec,
             config=cfg.agent,
             device=cfg.device,
