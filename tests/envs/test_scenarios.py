@@ -38,6 +38,8 @@ EXPECTED = {  # name: (set point, (speed, horizontal, vertical))
     "s5": (((0.5, 1.0),), S4_CURRENT),
     "s6": (((0.5, 1.0),), S4_CURRENT),
     "train-current": (((0.1, 1.0),), (((0.1, 1.0),), WIDE, WIDE)),
+    # its own fields are train-current's; half its episodes come from "train"
+    "train-mixture": (((0.1, 1.0),), (((0.1, 1.0),), WIDE, WIDE)),
 }
 
 
@@ -61,7 +63,7 @@ def test_table_of_the_paper():
             current,
         )
         assert _same(s.orientation, ((-Q, Q),))
-        assert s.has_jump == (name in ("s6", "train-current"))
+        assert s.has_jump == (name in ("s6", "train-current", "train-mixture"))
         assert not s.has_gauss_markov
     s6 = SCENARIOS["s6"]
     assert s6.jump_step == (100, 400)
@@ -88,8 +90,10 @@ def test_samples_lie_in_the_ranges(name):
         assert inside(s.current[:, k], ivs)
     if sc.has_jump:
         jumps = s.jump_step >= 0
+        # a mixture's alternative ("train") never jumps
+        expected = sc.jump_probability * (1.0 - sc.alternative_probability)
         assert jumps.double().mean().item() == pytest.approx(
-            sc.jump_probability, abs=0.015
+            expected, abs=0.015
         )  # 20,000 draws: 3.3 binomial sd at p = 0.5
         torch.testing.assert_close(
             s.jump_current[~jumps[:, 0]], s.current[~jumps[:, 0]]
@@ -255,3 +259,47 @@ def test_gauss_markov_scenario_varies_the_current_within_bounds():
     assert (s[-1] - c0).abs().max() > 1e-3
     # direction unchanged (no noise on the angles)
     torch.testing.assert_close(td["current_ned"] / s[-1].unsqueeze(-1), dir0)
+
+
+def test_the_mixture_draws_each_episode_from_one_of_its_two_scenarios():
+    mix = SCENARIOS["train-mixture"]
+    assert mix.alternative is SCENARIOS["train"] and mix.alternative_probability == 0.5
+    n, seed = 4000, 3
+    out = sample_scenario(mix, n, generator=torch.Generator().manual_seed(seed))
+    # an independent replay of the draws: train-current's, train's, then the choice
+    g = torch.Generator().manual_seed(seed)
+    own = sample_scenario(SCENARIOS["train-current"], n, generator=g)
+    alt = sample_scenario(SCENARIOS["train"], n, generator=g)
+    pick = torch.rand((n, 1), generator=g, dtype=torch.float64) < 0.5
+    for field, a, o, m in zip(out._fields, alt, own, out, strict=True):
+        assert torch.equal(m, torch.where(pick, a, o)), field
+    assert 0.45 < float(pick.double().mean()) < 0.55
+    # the "train" episodes never jump and keep train's set points
+    assert bool((out.jump_step[pick] == -1).all())
+    assert float(out.setpoint[pick.squeeze(-1)].max()) <= 0.5
+    assert float(out.setpoint[~pick.squeeze(-1)].max()) > 0.5
+
+
+def test_the_existing_scenarios_draws_are_unchanged_by_the_mixture_option():
+    for name in ("train", "train-current", "s6"):
+        g = torch.Generator().manual_seed(0)
+        a = sample_scenario(SCENARIOS[name], 64, generator=g)
+        after = torch.rand(1, generator=g)
+        g = torch.Generator().manual_seed(0)
+        b = sample_scenario(
+            dataclasses.replace(SCENARIOS[name], alternative_probability=0.3),
+            64,
+            generator=g,
+        )
+        assert all(torch.equal(x, y) for x, y in zip(a, b, strict=True))
+        assert torch.equal(after, torch.rand(1, generator=g))  # no extra draw
+
+
+def test_the_mixture_options_are_checked():
+    with pytest.raises(ValueError, match="alternative_probability"):
+        Scenario(alternative_probability=1.5)
+    nested = Scenario(alternative=Scenario(), alternative_probability=0.5)
+    with pytest.raises(ValueError, match="alternative"):
+        Scenario(alternative=nested)
+    with pytest.raises(ValueError, match="Gauss-Markov"):
+        Scenario(alternative=Scenario(gauss_markov_mu=0.1))

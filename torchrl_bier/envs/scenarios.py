@@ -3,7 +3,9 @@
 Every range is a union of closed intervals ``((lo, hi), ...)``; a sample picks an
 interval with probability proportional to its length (uniformly if all have length 0),
 then a uniform value inside it. The scenarios' table, ``train-current`` (ours) and the
-initial orientation: docs/design-notes.md#envs-scenarios.
+initial orientation: docs/design-notes.md#envs-scenarios. ``train-mixture`` draws each
+episode from ``train-current`` or, with probability 0.5, from ``train`` (a scenario's
+``alternative``).
 """
 
 from __future__ import annotations
@@ -73,6 +75,10 @@ class Scenario:
         gauss_markov_mu, gauss_markov_noise: decay rate (1/s) and noise amplitudes of
             the optional Gauss-Markov variation of (v_c, h_c, j_c) (zeros: constant
             current).
+        alternative, alternative_probability: ``None``, or a scenario (without
+            Gauss-Markov variation nor an alternative of its own) that each episode
+            is drawn from with this probability instead (a mixture; ``train-mixture``).
+            Neither may be set with a Gauss-Markov variation.
 
     Examples:
         >>> SCENARIOS["s6"].jump_step
@@ -94,6 +100,8 @@ class Scenario:
     jump_probability: float = 1.0
     gauss_markov_mu: float = 0.0
     gauss_markov_noise: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    alternative: Scenario | None = None
+    alternative_probability: float = 0.0
 
     def __post_init__(self) -> None:
         for name in (
@@ -136,6 +144,27 @@ class Scenario:
             raise ValueError(
                 f"Scenario.gauss_markov_noise={self.gauss_markov_noise!r} is invalid: "
                 "expected 3 values >= 0."
+            )
+        self._check_alternative()
+
+    def _check_alternative(self) -> None:
+        p, alt = self.alternative_probability, self.alternative
+        if not (isinstance(p, (int, float)) and 0.0 <= p <= 1.0):
+            raise ValueError(
+                f"Scenario.alternative_probability={p!r} is invalid: expected a number "
+                "in [0, 1]."
+            )
+        if alt is None:
+            return
+        if not isinstance(alt, Scenario) or alt.alternative is not None:
+            raise ValueError(
+                f"Scenario.alternative={alt!r} is invalid: expected None or a Scenario "
+                "without an alternative of its own."
+            )
+        if self.has_gauss_markov or alt.has_gauss_markov:
+            raise ValueError(
+                "Scenario.alternative cannot go with a Gauss-Markov current (in the "
+                "scenario or its alternative)."
             )
 
     @property
@@ -188,9 +217,15 @@ SCENARIOS: dict[str, Scenario] = {
         jump_probability=0.5,
     ),
 }
+SCENARIOS["train-mixture"] = dataclasses.replace(
+    SCENARIOS["train-current"],
+    name="train-mixture",
+    alternative=_TRAIN,
+    alternative_probability=0.5,
+)
 
 #: The training distributions (the paper's and ours); every other scenario is Table 1's.
-TRAINING_SCENARIOS = ("train", "train-current")
+TRAINING_SCENARIOS = ("train", "train-current", "train-mixture")
 
 #: The scenarios of the paper's Table 1 (every scenario but the training distribution),
 #: in the table's order: what ``torchrl-bier evaluate`` and the study evaluate by
@@ -327,7 +362,25 @@ def sample_scenario(
         >>> bool(((s.jump_step >= 100) & (s.jump_step <= 400)).all())
         True
     """
-    kw = dict(generator=generator, dtype=dtype, device=device)
+    own = _sample_own(scenario, num, generator=generator, dtype=dtype, device=device)
+    if scenario.alternative is None:
+        return own
+    # the alternative's draws, then the choice, after the scenario's own: no other
+    # scenario's draws change
+    alt = _sample_own(
+        scenario.alternative, num, generator=generator, dtype=dtype, device=device
+    )
+    u = torch.rand((num, 1), generator=generator, dtype=torch.float64, device=device)
+    pick = u < scenario.alternative_probability
+    return ScenarioSample(
+        *(torch.where(pick, a, o) for a, o in zip(alt, own, strict=True))
+    )
+
+
+def _sample_own(scenario: Scenario, num: int, **kw) -> ScenarioSample:
+    """:func:`sample_scenario` from the scenario's own fields (its alternative
+    aside)."""
+    device = kw["device"]
     setpoint = sample_intervals(scenario.setpoint, (num, 1), **kw)
     orientation = sample_intervals(scenario.orientation, (num, 3), **kw)
     current = _sample_current(
