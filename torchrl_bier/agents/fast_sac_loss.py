@@ -491,7 +491,7 @@ class FastSACLoss(FullBatchSACLoss):
                     f"FastSACLoss({self._actor_terms()}): this batch "
                     "(prioritised weights, a loss mask, n-step data or another value "
                     "estimator) would take TorchRL's stock forward, which has no prior "
-                    "or CAPS term"
+                    "term and no CAPS term"
                 )
             if self._lowp is not None and not self.__dict__.get("_warned_fallback"):
                 self.__dict__["_warned_fallback"] = True
