@@ -55,6 +55,14 @@ def _mlp_of(module) -> tuple[object, tuple[str, ...]] | None:
     return plan, ("module",)
 
 
+def _checked_caps(temporal, spatial, sigma) -> tuple[float, float, float]:
+    """The CAPS weights (``>= 0``) and noise std (``> 0``) as floats, checked."""
+    check_number("caps_temporal", temporal, low=0.0)
+    check_number("caps_spatial", spatial, low=0.0)
+    check_number("caps_sigma", sigma, low=0.0, low_open=True)
+    return float(temporal), float(spatial), float(sigma)
+
+
 class FullBatchSACLoss(SACLoss):
     """TorchRL's ``SACLoss`` (same constructor) with an optional full-batch v1 Q regression.
 
@@ -183,17 +191,10 @@ class FastSACLoss(FullBatchSACLoss):
             raise ValueError(
                 f"action_prior must be a number >= 0, got {action_prior!r}"
             )
-        for name, value in (
-            ("caps_temporal", caps_temporal),
-            ("caps_spatial", caps_spatial),
-        ):
-            check_number(name, value, low=0.0)
-        check_number("caps_sigma", caps_sigma, low=0.0, low_open=True)
+        caps = _checked_caps(caps_temporal, caps_spatial, caps_sigma)
         super().__init__(*args, **kwargs)
         self.action_prior = float(action_prior)
-        self.caps_temporal = float(caps_temporal)
-        self.caps_spatial = float(caps_spatial)
-        self.caps_sigma = float(caps_sigma)
+        self.caps_temporal, self.caps_spatial, self.caps_sigma = caps
         self.precision = precision
         self._lowp = PRECISIONS[precision]
         self._fast_reason = self._plan_fast_path()

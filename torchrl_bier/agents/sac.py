@@ -71,13 +71,13 @@ class SACAgentConfig:
             of the action space (``0``: none; needs ``fast_loss``).
         privileged_critic: the Q (and v1 V) networks also read ``privileged_key``
             (an asymmetric critic, Pinto et al. 2018); the actor reads the observation
-            only.
+            only (docs/design-notes.md#agents-privileged-critic).
         privileged_key: the entry the privileged critic reads (the UUV env's
             ``"privileged"``: body-frame current and set point).
         caps_temporal, caps_spatial, caps_sigma: CAPS smoothness on the actor's mean
             (Mysore et al. 2021): the weights ``>= 0`` of ``||mu(s) - mu(s')||`` and
             ``||mu(s) - mu(s + sigma eps)||`` (``0``: off; needs ``fast_loss``) and
-            ``sigma > 0``.
+            ``sigma > 0`` (docs/design-notes.md#agents-caps).
 
     Raises:
         TypeError, ValueError: a field of the wrong type, or out of range (named).
