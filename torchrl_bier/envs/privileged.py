@@ -37,7 +37,7 @@ def privileged_vector(
         >>> import math
         >>> eta = torch.tensor([0.0, 0, 0, 0, 0, math.pi / 2])  # heading east
         >>> v = privileged_vector(eta, torch.tensor([0.0, 1, 0]), torch.tensor([0.5]))
-        >>> [round(float(x), 6) for x in v]  # an eastward current is dead ahead
+        >>> [round(float(x), 6) + 0.0 for x in v]  # an eastward current is dead ahead
         [1.0, 0.0, 0.0, 0.5]
     """
     rot = rotation_matrix(eta[..., 3:6])
