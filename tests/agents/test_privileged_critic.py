@@ -148,3 +148,13 @@ def test_a_privileged_critic_needs_the_entry_in_the_spec():
         )
     with pytest.raises(TypeError, match="privileged_critic"):
         SACAgentConfig(privileged_critic=1)
+
+
+def test_a_checkpoint_of_the_other_critic_is_refused_by_name():
+    plain = make_sac_agent(
+        observation_spec_or_dim=_spec(),
+        action_spec=uuv_spec(),
+        config=SACAgentConfig(num_cells=(32, 32)),
+    )
+    with pytest.raises(ValueError, match="privileged_critic"):
+        _agent("v1").load_state_dict(plain.state_dict())

@@ -783,6 +783,7 @@ class SACAgent(nn.Module):
                 "activation",
                 "num_qvalue_nets",
                 "fixed_alpha",
+                "privileged_critic",
             }
             if structural.intersection(diff):
                 raise ValueError(
