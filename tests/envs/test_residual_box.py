@@ -102,11 +102,9 @@ def test_the_config_builds_the_box_and_zero_action_is_the_base():
 
 
 def test_the_default_config_builds_todays_env():
-    assert sorted(uuv_env_kwargs(get_preset("uuv-quick"))) == [
-        "action_mode",
-        "normalize_observation",
-        "residual_scale",
-    ]
+    kwargs = uuv_env_kwargs(get_preset("uuv-quick"))
+    assert "base_poles" not in kwargs  # make_uuv_env's default: the tuned PID's
+    assert isinstance(kwargs["residual_scale"], float)
 
 
 @pytest.mark.parametrize(

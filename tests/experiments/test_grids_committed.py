@@ -25,6 +25,13 @@ ADDED_LATER = {
     "agent.compile_mode": "default",
     "residual_scale_dof": (),
     "residual_base": "tuned",
+    "observation_frames": 2,
+    "observation_integral": False,
+    "agent.privileged_critic": False,
+    "agent.privileged_key": "privileged",
+    "agent.caps_temporal": 0.0,
+    "agent.caps_spatial": 0.0,
+    "agent.caps_sigma": None,
 }
 #: Fields that do not act in some runs: B1's sequence length under a recency rule that draws
 #: single rows.
