@@ -175,6 +175,17 @@ ADAPTIVE_PILOT_VARIANTS: dict[str, tuple[str, ...]] = {
         "scenario=train-current",
         *MANY_VEHICLES,
     ),
+    # lever (b): the PID's integral state in the observation (a steady current shows there)
+    "prior-integral": ("observation_integral=true",),
+    # lever (c): critics that also see the current's velocity (asymmetric actor-critic)
+    "prior-privileged": ("agent.privileged_critic=true",),
+    # lever (d): each episode from train or train-current (train-mixture)
+    "prior-mixture": ("scenario=train-mixture",),
+    # lever (b): 20 frames (1 s) of history instead of 3 (150 ms)
+    "prior-frames-20": ("observation_frames=20",),
+    # the learner's smoothness term: CAPS on the actor's mean (weights a first guess: the
+    # actor loss is in Q units, |Q| ~ 10^3)
+    "prior-caps": ("agent.caps_temporal=10.0", "agent.caps_spatial=10.0"),
 }
 for _name, _changes in ADAPTIVE_PILOT_VARIANTS.items():
     VARIANTS[_name] = (*VARIANTS[PRIOR_MAIN_VARIANT], *_changes)
@@ -425,9 +436,10 @@ STUDIES: dict[str, Study] = {
             "uuv-adaptive-pilot",
             "Issue 33's levers, one each on top of uuv-prior-main's setting: the residual "
             "box centred between the training-tuned and the train-current PIDs "
-            "(residual_base=midpoint), and that box trained on train-current with 64 "
-            "vehicles a batch; BIER, 2 seeds, 64,000 steps' worth of updates (control: "
-            "uuv-prior-main's BIER seeds 0-1).",
+            "(residual_base=midpoint), that box trained on train-current with 64 vehicles "
+            "a batch, the PID's integral in the observation, a privileged critic, the "
+            "train-mixture distribution, 20 frames of history, CAPS; BIER, 2 seeds, "
+            "64,000 steps' worth of updates (control: uuv-prior-main's BIER seeds 0-1).",
             grid(UUV_PRESET, list(ADAPTIVE_PILOT_VARIANTS), [0, 1], OBJECTIVE_LENGTH),
         ),
         _study(
