@@ -84,3 +84,41 @@ def test_a_long_label_is_cut_not_wrapped():
 def test_width_is_checked():
     with pytest.raises(ValueError, match="width must be an integer >= 60"):
         table_terminal(_rows(), width=10)
+
+
+def _quality_rows():
+    rows = _rows()
+    for i, r in enumerate(rows):
+        r.update(
+            effort_force_mean=200.0 + i,
+            effort_moment_mean=150.4,
+            thruster_power_mean=0.3271,
+            wrench_rate_force_max=600.6 if r["controller"] == "PID" else 40.0,
+            wrench_rate_moment_max=math.nan if i == 0 else 12.0,
+            frequency_score_mean=0.5449,
+        )
+    return rows
+
+
+def test_control_quality_block_follows_when_every_row_has_it():
+    rows = _quality_rows()
+    lines = table_terminal(rows).splitlines()
+    assert max(len(line) for line in lines) <= TERMINAL_WIDTH
+    n = len(CONTROLLERS) * len(SCENARIOS)
+    assert lines[n + 1] == "" and lines[n + 2].startswith("control quality")
+    block = lines[n + 3 :]
+    assert block[0].split()[:2] == ["scenario", "controller"]
+    assert "|dW| F (N)" in block[0] and "freq." in block[0]
+    assert len(block) == 1 + n
+    # the first row of the block is the first row: baseline, SAC+BIER
+    assert block[1].split()[-6:] == ["200", "150", "0.327", "40", "-", "0.54"]
+    pid = [line for line in block if line.split()[1:3] == ["PID", str(line.split()[2])]]
+    pid = [line for line in pid if line.split()[2].isdigit()]  # not "PID (tuned ..."
+    assert len(pid) == len(SCENARIOS) and all(" 601 " in line for line in pid)
+    md = table_markdown(rows).splitlines()
+    assert r"PID max \|dW\| F (N)" in md[0] and "SAC+BIER freq. score" in md[0]
+    assert md[2].count("|") == md[0].replace("\\|", "").count("|")  # pipes escaped
+    # one row without the columns (an older run): neither table shows them
+    del rows[3]["frequency_score_mean"]
+    assert "control quality" not in table_terminal(rows)
+    assert "freq. score" not in table_markdown(rows)

@@ -4,7 +4,10 @@ The UUV metrics are those of :func:`torchrl_bier.envs.metrics.evaluate_controlle
 mean RMSE per episode under readings (a) ``sqrt(mean_t e_L2^2)`` and (b)
 ``mean_t e_L2 / sqrt(6)``, normalised return +- std, success rate and mean time to
 success (steps of 0.05 s) over K episodes, all episodes of a scenario batched in one
-env. Episodes run their full 500 steps by default (the Table-1 metric);
+env, and the control effort and smoothness of the delivered wrench
+(:data:`~torchrl_bier.envs.metrics.CONTROL_QUALITY_METRICS`,
+docs/design-notes.md#metrics-control-quality). Episodes run their full 500 steps by
+default (the Table-1 metric);
 ``terminate_on_success=True`` ends them at success and labels the rows so (readings:
 docs/design-notes.md#envs-metrics).
 
@@ -35,6 +38,8 @@ from tensordict import TensorDictBase
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 
 from torchrl_bier.checks import check_int
+from torchrl_bier.envs.control_quality import STEADY_STATE_WINDOW
+from torchrl_bier.envs.metrics import CONTROL_QUALITY_METRICS
 from torchrl_bier.envs.scenarios import TABLE_SCENARIOS, get_scenario
 from torchrl_bier.training.config import TrainConfig
 from torchrl_bier.training.tasks import uuv_env_kwargs
@@ -86,7 +91,8 @@ def evaluate_policy(
         UUV: the keys of :data:`UUV_METRICS` (the Table-1 metric of
         :func:`evaluate_table`, full 500-step episodes with the paper's task constants
         whatever ``config.uuv_task`` says; ``time_to_success_mean`` in steps, NaN without
-        a success). Other tasks: ``return_mean``, ``return_std``.
+        a success) and of :data:`~torchrl_bier.envs.metrics.CONTROL_QUALITY_METRICS`.
+        Other tasks: ``return_mean``, ``return_std``.
     """
     if config.is_uuv:
         from torchrl_bier.envs.metrics import evaluate_controller
@@ -99,7 +105,7 @@ def evaluate_policy(
             device=config.device,
             **uuv_env_kwargs(config),
         )
-        return {k: float(res[k]) for k in UUV_METRICS}
+        return {k: float(res[k]) for k in (*UUV_METRICS, *CONTROL_QUALITY_METRICS)}
     return _evaluate_gym(actor, config, num_episodes=num_episodes, seed=seed)
 
 
@@ -149,7 +155,8 @@ def evaluate_table(
         One dict per (controller, scenario): ``controller, scenario, horizon, episodes,
         rmse_mean, rmse_std`` (reading (a)), ``rmse_step_mean, rmse_step_std`` (reading
         (b)), ``norm_return_mean, norm_return_std, success_rate, time_to_success_mean``
-        (steps; NaN if no episode succeeds).
+        (steps; NaN if no episode succeeds) and the control quality,
+        :data:`~torchrl_bier.envs.metrics.CONTROL_QUALITY_METRICS`.
     """
     pairs = [(name, sc) for name in controllers for sc in scenarios]
     iterator = pairs
@@ -179,7 +186,7 @@ def _table_row(name: str, controller, scenario: str, options: dict) -> dict[str,
         "scenario": scenario,
         "horizon": HORIZON_LABELS[bool(res["terminate_on_success"])],
         "episodes": int(res["num_episodes"]),
-        **{k: float(res[k]) for k in UUV_METRICS},
+        **{k: float(res[k]) for k in (*UUV_METRICS, *CONTROL_QUALITY_METRICS)},
     }
 
 
@@ -192,23 +199,61 @@ def _label(row: dict[str, Any]) -> str:
     )
 
 
+#: The optional control-quality columns of the tables: ``(key, markdown heading,
+#: terminal heading, format)``; a table shows them when every row has the keys (rows of
+#: older runs do not).
+QUALITY_COLUMNS = (
+    ("effort_force_mean", "effort F (N)", "effort F (N)", "{:.0f}"),
+    ("effort_moment_mean", "effort M (N m)", "effort M (N m)", "{:.0f}"),
+    ("thruster_power_mean", "thruster power", "power", "{:.3f}"),
+    ("wrench_rate_force_max", r"max \|dW\| F (N)", "|dW| F (N)", "{:.0f}"),
+    ("wrench_rate_moment_max", r"max \|dW\| M (N m)", "|dW| M (N m)", "{:.0f}"),
+    ("frequency_score_mean", "freq. score", "freq.", "{:.2f}"),
+)
+
+
+def has_quality(rows: list[dict[str, Any]]) -> bool:
+    """Whether every row has the control-quality columns (:data:`QUALITY_COLUMNS`)."""
+    return bool(rows) and all(k in r for r in rows for k, *_ in QUALITY_COLUMNS)
+
+
+def quality_cells(row: dict[str, Any]) -> list[str]:
+    """A row's control-quality cells in :data:`QUALITY_COLUMNS`' order (``-`` for NaN).
+
+    Examples:
+        >>> quality_cells({"effort_force_mean": 212.4, "effort_moment_mean": 150.0,
+        ...     "thruster_power_mean": 0.3271, "wrench_rate_force_max": 231.3,
+        ...     "wrench_rate_moment_max": float("nan"), "frequency_score_mean": 0.544})
+        ['212', '150', '0.327', '231', '-', '0.54']
+    """
+    out = []
+    for key, _, _, fmt in QUALITY_COLUMNS:
+        value = float(row[key])
+        out.append("-" if value != value else fmt.format(value))
+    return out
+
+
 def table_markdown(rows: list[dict[str, Any]]) -> str:
     """``rows`` as the paper's Table 1 in Markdown: one row per scenario.
 
     Per controller: RMSE (a) and (b), normalised return +- std, success rate and mean time
-    to success (steps; ``-`` without a successful episode). A controller evaluated with
-    episodes ending at success is labelled ``"<name> [ends at success]"``.
+    to success (steps; ``-`` without a successful episode), then, when every row has
+    them, the control quality (:data:`QUALITY_COLUMNS`: mean ``|W|`` over the force and
+    the moment DoFs, the thruster-power proxy, the largest steady-state mean ``|dW|`` per
+    step of a force and of a moment DoF, the frequency score). A controller evaluated
+    with episodes ending at success is labelled ``"<name> [ends at success]"``.
     """
     names = list(dict.fromkeys(_label(r) for r in rows))
     scenarios = list(dict.fromkeys(r["scenario"] for r in rows))
     cell = {(_label(r), r["scenario"]): r for r in rows}
+    quality = has_quality(rows)
     columns = (
         "RMSE (a)",
         "RMSE (b)",
         "norm. return",
         "success",
         "time to success (steps)",
-    )
+    ) + (tuple(c[1] for c in QUALITY_COLUMNS) if quality else ())
     head = (
         "| scenario | " + " | ".join(f"{n} {c}" for n in names for c in columns) + " |"
     )
@@ -228,7 +273,7 @@ def table_markdown(rows: list[dict[str, Any]]) -> str:
                     f"{r['norm_return_mean']:.3f} +- {r['norm_return_std']:.3f}",
                     f"{r['success_rate']:.3f}",
                     "-" if tts != tts else f"{tts:.0f}",
-                ]
+                ] + (quality_cells(r) if quality else [])
         lines.append(f"| {sc} | " + " | ".join(cells) + " |")
     return "\n".join(lines)
 
@@ -290,7 +335,11 @@ def table_terminal(rows: list[dict[str, Any]], *, width: int = TERMINAL_WIDTH) -
 
     Columns: scenario, controller, normalised return +- std, RMSE (b), success rate and
     mean time to success (steps of 0.05 s; ``-`` without a success). Labels too long for
-    ``width`` are cut with ``...``; :func:`table_markdown` is the full table.
+    ``width`` are cut with ``...``; :func:`table_markdown` is the full table. When every
+    row has the control-quality columns (:data:`QUALITY_COLUMNS`), a second block of the
+    same lines follows: mean ``|W|`` over the force DoFs (N) and the moment DoFs (N m),
+    the thruster-power proxy, the largest steady-state mean ``|dW|`` per step of a force
+    DoF (N) and of a moment DoF (N m), and the frequency score.
 
     Args:
         rows: :func:`evaluate_table`'s rows.
@@ -305,15 +354,26 @@ def table_terminal(rows: list[dict[str, Any]], *, width: int = TERMINAL_WIDTH) -
         s1        PID         0.800 +- 0.050     0.100    1.000        212 steps
     """
     check_int("width", width, minimum=60)
-    head = _TERMINAL_HEAD
     order = {sc: i for i, sc in enumerate(dict.fromkeys(r["scenario"] for r in rows))}
     # scenario-major, stable
-    body = [
-        _terminal_cells(r) for r in sorted(rows, key=lambda r: order[r["scenario"]])
-    ]
+    rows = sorted(rows, key=lambda r: order[r["scenario"]])
+    body = [_terminal_cells(r) for r in rows]
+    right = (False, False, False, True, True, True)
+    text = _aligned(_TERMINAL_HEAD, body, right, width)
+    if not has_quality(rows):
+        return text
+    head = ("scenario", "controller", *(c[2] for c in QUALITY_COLUMNS))
+    body = [(r["scenario"], _label(r), *quality_cells(r)) for r in rows]
+    right = (False, False) + (True,) * len(QUALITY_COLUMNS)
+    start, stop = STEADY_STATE_WINDOW
+    title = f"control quality (|dW|: steady state, steps {start}..{stop}):"
+    return "\n".join([text, "", title, _aligned(head, body, right, width)])
+
+
+def _aligned(head, body, right, width: int) -> str:
+    """``head`` and ``body`` as aligned lines within ``width``."""
     gap = 2
     widths = _terminal_widths(head, body, width, gap)
-    right = (False, False, False, True, True, True)
 
     def line(cells) -> str:
         out = [
