@@ -12,6 +12,16 @@ Optimiser: scipy's differential evolution (``vectorized=True``), maximising an o
   success as in training (``terminate_on_success=True``). Written to
   ``torchrl_bier/data/fixed_pid_poles_training_return.json``.
 
+``--smooth`` (with ``full_horizon``) tunes the smooth fixed PID: the normalised return under a
+steady-state smoothness bound, as a penalty (:func:`smoothness_penalty`): a candidate's objective
+is its mean normalised return minus ``lambda * sum_d max(0, r_d / b_d - 1)``, with ``r_d`` its
+mean ``|dW_d|`` per step over steps ``--smooth-window`` (200..500) of its episodes and ``b_d``
+the bound (``--smooth-bound-force`` 50 N for ``X, Y, Z``, ``--smooth-bound-moment`` 50 N m for
+``K, M, N``), ``lambda = --smooth-penalty`` (1.0: a DoF at twice its bound costs the whole
+return, so the bound acts as a constraint; a candidate within it pays nothing). Written to
+``torchrl_bier/data/fixed_pid_poles_smooth.json`` (objective ``"smooth"``; the shipped records
+are left alone). The reading: docs/design-notes.md#pid-steady-state-chatter.
+
 Search:
 
 - Search space: log time constants, in two stages. Stage 1 searches one time constant per DoF,
@@ -40,6 +50,9 @@ are CPU seconds of this process, so the result does not depend on the machine's 
     OMP_NUM_THREADS=1 nice -n 10 .venv/bin/python -m experiments.tune_fixed_pid
     OMP_NUM_THREADS=1 nice -n 10 .venv/bin/python -m experiments.tune_fixed_pid \\
         --objective training_return
+    # the smooth fixed PID (torchrl_bier/data/fixed_pid_poles_smooth.json):
+    OMP_NUM_THREADS=1 nice -n 10 .venv/bin/python -m experiments.tune_fixed_pid --smooth \\
+        --init-constants --init-poles <18 poles of the shipped record, comma-separated>
     # the comparison table of the shipped records against the constants, without tuning:
     OMP_NUM_THREADS=1 .venv/bin/python -m experiments.tune_fixed_pid --compare-only
 
@@ -68,6 +81,8 @@ from experiments.tuning import (
     tune_stage,
 )
 from torchrl_bier.envs import PIDConfig, make_uuv_env, run_episodes
+from torchrl_bier.envs.control_quality import FORCE_DOFS, STEADY_STATE_WINDOW
+from torchrl_bier.envs.metrics import DOF_NAMES
 from torchrl_bier.envs.scenarios import SCENARIOS
 
 DATA = Path(__file__).resolve().parents[1] / "torchrl_bier" / "data"
@@ -76,6 +91,8 @@ DEFAULT_OUT = {
     "training_return": DATA / "fixed_pid_poles_training_return.json",
 }
 OBJECTIVES = tuple(DEFAULT_OUT)
+#: The smooth fixed PID's record (``--smooth``).
+SMOOTH_OUT = DATA / "fixed_pid_poles_smooth.json"
 #: Constant-pole controllers the tuned PID must beat (all 18 poles = c, seconds).
 CONSTANTS = (0.025, 0.05, 0.1, 0.2, 0.3, 0.5, 1.0, 2.0, 3.338)
 
@@ -93,14 +110,57 @@ def objective_value(out: dict, objective: str) -> torch.Tensor:
     return out["norm_return"] if objective == "full_horizon" else out["return"]
 
 
+def smooth_bounds(force: float, moment: float) -> torch.Tensor:
+    """The per-DoF bounds ``[6]`` on the steady-state mean ``|dW|`` (N, N m)."""
+    if not (force > 0 and moment > 0):
+        raise ValueError(f"the smoothness bounds must be > 0, got {force}, {moment}")
+    return torch.tensor(
+        [force if d in FORCE_DOFS else moment for d in range(6)], dtype=torch.float64
+    )
+
+
+def smoothness_penalty(
+    rate: torch.Tensor, bounds: torch.Tensor, penalty: float
+) -> torch.Tensor:
+    """``penalty * sum_d max(0, rate_d / bound_d - 1)`` per row of ``rate`` ``[..., 6]``
+    (the mean ``|dW|`` per step of each DoF; 0 within the bounds).
+
+    Examples:
+        >>> b = smooth_bounds(50.0, 50.0)
+        >>> smoothness_penalty(torch.tensor([[40.0, 100, 0, 75, 0, 0]]), b, 1.0).tolist()
+        [1.5]
+    """
+    return penalty * (rate.double() / bounds - 1.0).clamp_min(0.0).sum(-1)
+
+
+def member_scores(out: dict, args, members: int) -> torch.Tensor:
+    """Per-episode scores of ``members`` candidates (member-major) for DE: the objective,
+    minus (with ``--smooth``) each member's penalty on its mean steady-state ``|dW|``,
+    so that the member's mean score is its return minus the penalty of its mean."""
+    score = objective_value(out, args.objective).double()
+    if not args.smooth:
+        return score
+    rate = out["wrench_rate"].double().reshape(members, -1, 6).mean(1)
+    bounds = smooth_bounds(args.smooth_bound_force, args.smooth_bound_moment)
+    pen = smoothness_penalty(rate, bounds, args.smooth_penalty)
+    return score - pen.repeat_interleave(score.shape[0] // members)
+
+
 def score_controllers(
-    poles: list[torch.Tensor], *, episodes: int, seed: int, scenario: str = "train"
+    poles: list[torch.Tensor],
+    *,
+    episodes: int,
+    seed: int,
+    scenario: str = "train",
+    smooth=None,
 ) -> list[dict]:
     """Every controller on the same ``episodes`` training episodes (re-seeded: common
     random numbers).
 
-    Each is run twice: over the full horizon (the Table-1 metrics) and with episodes ending at
-    success (the training return, and the normalised return of that reading).
+    Each is run twice: over the full horizon (the Table-1 metrics, and the steady-state mean
+    ``|dW|`` of each DoF) and with episodes ending at success (the training return, and the
+    normalised return of that reading). ``smooth``: the ``--smooth`` arguments, to add
+    ``smooth_objective`` (the normalised return minus the penalty).
     """
     full_env = make_uuv_env(
         scenario, num_envs=episodes, seed=seed, terminate_on_success=False
@@ -115,6 +175,7 @@ def score_controllers(
         term_env.set_seed(seed)
         t = run_episodes(term_env, p, terminate_on_success=True)
         tts = f["time_to_success"][f["success"]].double()
+        rate = f["wrench_rate"].double().mean(0)
         rows.append(
             {
                 "norm_return_mean": float(f["norm_return"].double().mean()),
@@ -126,8 +187,13 @@ def score_controllers(
                 "training_return_mean": float(t["return"].double().mean()),
                 "training_return_std": float(t["return"].double().std(unbiased=False)),
                 "terminating_norm_return_mean": float(t["norm_return"].double().mean()),
+                **{f"wrench_rate_{d}_mean": float(r) for d, r in zip(DOF_NAMES, rate)},
             }
         )
+        if smooth is not None:
+            bounds = smooth_bounds(smooth.smooth_bound_force, smooth.smooth_bound_moment)
+            pen = float(smoothness_penalty(rate, bounds, smooth.smooth_penalty))
+            rows[-1]["smooth_objective"] = rows[-1]["norm_return_mean"] - pen
     return rows
 
 
@@ -136,37 +202,47 @@ def comparison_markdown(names: list[str], rows: list[dict]) -> str:
     lines = [
         "| controller | norm. return (full 500 steps) | RMSE (a) | RMSE (b) | success "
         "| time to success "
-        "(steps) | training return (ends at success) | norm. return (ends at success) |",
-        "|---|---:|---:|---:|---:|---:|---:|---:|",
+        "(steps) | training return (ends at success) | norm. return (ends at success) "
+        "| max steady-state \\|dW\\| F (N) / M (N m) |",
+        "|---|---:|---:|---:|---:|---:|---:|---:|---:|",
     ]
     for name, r in zip(names, rows, strict=True):
         tts = r["time_to_success_mean"]
+        rate = [r[f"wrench_rate_{d}_mean"] for d in DOF_NAMES]
         lines.append(
             f"| {name} | {r['norm_return_mean']:.4f} +- {r['norm_return_std']:.4f} | "
             f"{r['rmse_mean']:.3f} | "
             f"{r['rmse_step_mean']:.4f} | {r['success_rate']:.3f} | "
             f"{'-' if tts != tts else f'{tts:.0f}'} | "
             f"{r['training_return_mean']:.0f} +- {r['training_return_std']:.0f} | "
-            f"{r['terminating_norm_return_mean']:.4f} |"
+            f"{r['terminating_norm_return_mean']:.4f} | "
+            f"{max(rate[:3]):.0f} / {max(rate[3:]):.0f} |"
         )
     return "\n".join(lines)
 
 
 def constant_comparison(
-    poles: dict[str, torch.Tensor], *, episodes: int, seed: int, scenario: str = "train"
+    poles: dict[str, torch.Tensor],
+    *,
+    episodes: int,
+    seed: int,
+    scenario: str = "train",
+    smooth=None,
 ) -> tuple[list[dict], str]:
     """``poles`` (named) and the constants on the same episodes; the rows (named) and
     the markdown."""
     names = list(poles) + [f"constant {c:g}" for c in CONSTANTS]
     candidates = list(poles.values()) + [torch.full((18,), c) for c in CONSTANTS]
     rows = score_controllers(
-        candidates, episodes=episodes, seed=seed, scenario=scenario
+        candidates, episodes=episodes, seed=seed, scenario=scenario, smooth=smooth
     )
     table = comparison_markdown(names, rows)
     return [{"controller": n, **r} for n, r in zip(names, rows, strict=True)], table
 
 
-def _objective_key(objective: str) -> str:
+def _objective_key(objective: str, smooth: bool = False) -> str:
+    if smooth:
+        return "smooth_objective"
     return "norm_return_mean" if objective == "full_horizon" else "training_return_mean"
 
 
@@ -215,6 +291,20 @@ def _previous_record(path: Path) -> dict | None:
         return rec["previous"]
     keep = ("poles", "objective", "date", "command", "score")
     return {k: rec[k] for k in keep if k in rec}
+
+
+def _window(text: str) -> tuple[int, int]:
+    try:
+        start, stop = (int(x) for x in text.split(","))
+    except ValueError as err:
+        raise argparse.ArgumentTypeError(
+            f"must be start,stop (two integers), got {text!r}"
+        ) from err
+    if not 1 <= start < stop <= 500:
+        raise argparse.ArgumentTypeError(
+            f"must satisfy 1 <= start < stop <= 500, got {text!r}"
+        )
+    return start, stop
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -276,6 +366,31 @@ def build_parser() -> argparse.ArgumentParser:
         help="18 comma-separated poles (s) to put into both stages' initial populations",
     )
     parser.add_argument(
+        "--smooth",
+        action="store_true",
+        help="tune the smooth fixed PID: the normalised return minus the penalty on the "
+        "steady-state mean |dW| above the bounds (default --out: "
+        "torchrl_bier/data/fixed_pid_poles_smooth.json)",
+    )
+    parser.add_argument(
+        "--smooth-bound-force", type=float, default=50.0, help="N, per force DoF"
+    )
+    parser.add_argument(
+        "--smooth-bound-moment", type=float, default=50.0, help="N m, per moment DoF"
+    )
+    parser.add_argument(
+        "--smooth-penalty",
+        type=float,
+        default=1.0,
+        help="lambda: the penalty per unit of relative excess over a bound",
+    )
+    parser.add_argument(
+        "--smooth-window",
+        type=_window,
+        default=STEADY_STATE_WINDOW,
+        help="steps start,stop (from 1, both included) of the steady state",
+    )
+    parser.add_argument(
         "--compare-only",
         action="store_true",
         help="print the shipped records against the constant-pole controllers, then exit",
@@ -319,8 +434,13 @@ def _tuning_stage(args, structure, popsize, maxiter, budget_s, init_best, *, log
         action = torch.as_tensor(
             expand(full, structure), dtype=torch.float32
         ).repeat_interleave(args.episodes, dim=0)
-        out = run_episodes(env, action, terminate_on_success=terminating)
-        return objective_value(out, args.objective)
+        out = run_episodes(
+            env,
+            action,
+            terminate_on_success=terminating,
+            smoothness_window=args.smooth_window,
+        )
+        return member_scores(out, args, full.shape[0])
 
     result, record = tune_stage(
         lambda num_envs: make_uuv_env(
@@ -375,12 +495,14 @@ def choose_and_compare(args, candidates, previous: dict | None) -> dict:
     # re-score the best distinct members on the same fresh episodes (common random numbers)
     chosen = finalists(candidates, args.finalists)
     final_seed = args.seed + 1
-    key = _objective_key(args.objective)
+    key = _objective_key(args.objective, args.smooth)
+    smooth = args if args.smooth else None
     final_rows = score_controllers(
         [torch.as_tensor(f, dtype=torch.float32) for f in chosen],
         episodes=args.final_episodes,
         seed=final_seed,
         scenario=args.scenario,
+        smooth=smooth,
     )
     best = int(np.argmax([r[key] for r in final_rows]))
     best_poles = [round(float(x), 6) for x in chosen[best]]
@@ -392,7 +514,11 @@ def choose_and_compare(args, candidates, previous: dict | None) -> dict:
     if args.init_poles is not None:
         named["init poles"] = torch.tensor(args.init_poles)
     comparison, table = constant_comparison(
-        named, episodes=args.final_episodes, seed=final_seed, scenario=args.scenario
+        named,
+        episodes=args.final_episodes,
+        seed=final_seed,
+        scenario=args.scenario,
+        smooth=smooth,
     )
     consts = [r for r in comparison if r["controller"].startswith("constant")]
     best_const = max(consts, key=lambda r: r[key])
@@ -433,6 +559,10 @@ OBJECTIVE_TEXT = {
     "success bonus 1000 paid instead of "
     "the tracking reward on the success step) over training episodes ending at success, "
     "common random numbers per population slot",
+    "smooth": "mean normalised return over full-horizon training episodes minus the "
+    "smoothness penalty lambda * sum_d max(0, r_d / b_d - 1) on the candidate's mean "
+    "|dW_d| per step over the steady-state window (docs/design-notes.md"
+    "#pid-steady-state-chatter), common random numbers per population slot",
 }
 
 
@@ -454,6 +584,23 @@ def _optimiser_text(args) -> str:
     )
 
 
+def _constraint_record(args, tuned_row: dict) -> dict | None:
+    """The ``--smooth`` settings and whether the chosen poles meet the bounds on the
+    final episodes."""
+    if not args.smooth:
+        return None
+    bounds = smooth_bounds(args.smooth_bound_force, args.smooth_bound_moment)
+    rate = [tuned_row[f"wrench_rate_{d}_mean"] for d in DOF_NAMES]
+    return {
+        "meets_bound": all(r <= float(b) for r, b in zip(rate, bounds, strict=True)),
+        "window_steps": list(args.smooth_window),
+        "bound_force_n": args.smooth_bound_force,
+        "bound_moment_nm": args.smooth_bound_moment,
+        "penalty_lambda": args.smooth_penalty,
+        "penalty": "lambda * sum_d max(0, r_d / b_d - 1), r_d the mean |dW_d| per step",
+    }
+
+
 def tuning_record(args, argv, chosen, stages, history, previous, clock) -> dict:
     """The output JSON: the poles and the run's metadata."""
     start, cpu_start, de_time, de_cpu = clock
@@ -461,9 +608,12 @@ def tuning_record(args, argv, chosen, stages, history, previous, clock) -> dict:
     return {
         "poles": chosen["poles"],
         "layout": "DoF-major: [u, v, w, phi, theta, psi] x 3 pole time constants (s)",
-        "objective": args.objective,
+        "objective": "smooth" if args.smooth else args.objective,
         "scenario": args.scenario,
-        "objective_description": OBJECTIVE_TEXT[args.objective],
+        "objective_description": OBJECTIVE_TEXT[
+            "smooth" if args.smooth else args.objective
+        ],
+        "smoothness_constraint": _constraint_record(args, tuned_row),
         "optimiser": _optimiser_text(args),
         "init_poles": args.init_poles,
         "structure": "stage 1: one triple pole per DoF (6 dims); stage 2: all 18 "
@@ -522,11 +672,16 @@ def main(argv=None) -> dict | None:
     if args.compare_only:
         compare_only(args)
         return None
+    if args.smooth and args.objective != "full_horizon":
+        parser.error("--smooth tunes on the full-horizon return: drop --objective")
+    if args.smooth_penalty < 0 or min(args.smooth_bound_force, args.smooth_bound_moment) <= 0:
+        parser.error("--smooth-penalty must be >= 0 and the --smooth-bound-* > 0")
     if args.scenario != "train" and args.out is None:
         parser.error(
             "--scenario other than 'train' needs --out (the shipped JSON is train's)"
         )
-    out_path = args.out if args.out is not None else DEFAULT_OUT[args.objective]
+    default_out = SMOOTH_OUT if args.smooth else DEFAULT_OUT[args.objective]
+    out_path = args.out if args.out is not None else default_out
     previous = _previous_record(out_path)
     start = time.time()
     cpu_start = time.process_time()
