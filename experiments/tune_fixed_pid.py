@@ -187,11 +187,16 @@ def score_controllers(
                 "training_return_mean": float(t["return"].double().mean()),
                 "training_return_std": float(t["return"].double().std(unbiased=False)),
                 "terminating_norm_return_mean": float(t["norm_return"].double().mean()),
-                **{f"wrench_rate_{d}_mean": float(r) for d, r in zip(DOF_NAMES, rate)},
+                **{
+                    f"wrench_rate_{d}_mean": float(r)
+                    for d, r in zip(DOF_NAMES, rate, strict=True)
+                },
             }
         )
         if smooth is not None:
-            bounds = smooth_bounds(smooth.smooth_bound_force, smooth.smooth_bound_moment)
+            bounds = smooth_bounds(
+                smooth.smooth_bound_force, smooth.smooth_bound_moment
+            )
             pen = float(smoothness_penalty(rate, bounds, smooth.smooth_penalty))
             rows[-1]["smooth_objective"] = rows[-1]["norm_return_mean"] - pen
     return rows
@@ -674,7 +679,10 @@ def main(argv=None) -> dict | None:
         return None
     if args.smooth and args.objective != "full_horizon":
         parser.error("--smooth tunes on the full-horizon return: drop --objective")
-    if args.smooth_penalty < 0 or min(args.smooth_bound_force, args.smooth_bound_moment) <= 0:
+    if (
+        args.smooth_penalty < 0
+        or min(args.smooth_bound_force, args.smooth_bound_moment) <= 0
+    ):
         parser.error("--smooth-penalty must be >= 0 and the --smooth-bound-* > 0")
     if args.scenario != "train" and args.out is None:
         parser.error(

@@ -55,6 +55,7 @@ BAD = {
         "best",
     ],
     ("evaluate", "simulator_pid"): ["evaluate", "--simulator-pid=1"],
+    ("evaluate", "smooth_pid"): ["evaluate", "--smooth-pid=1"],
     ("evaluate", "scenarios"): ["evaluate", "--fixed-pid", "--scenarios", "s9"],
     ("evaluate", "episodes"): ["evaluate", "--policy", "uuv-bier", "--episodes", "0"],
     ("evaluate", "seed"): ["evaluate", "--fixed-pid", "--seed", "-1"],
@@ -72,6 +73,7 @@ BAD = {
     ("plot", "policy"): ["plot", "--episode", "--policy", "no-such-policy"],
     ("plot", "fixed_pid"): ["plot", "--episode", "--fixed-pid=0"],
     ("plot", "simulator_pid"): ["plot", "--episode", "--simulator-pid=0"],
+    ("plot", "smooth_pid"): ["plot", "--episode", "--smooth-pid=0"],
     ("plot", "scenario"): ["plot", "--episode", "--fixed-pid", "--scenario", "s7"],
     ("plot", "seed"): ["plot", "--episode", "--fixed-pid", "--seed", "x"],
     ("plot", "episodes"): ["plot", "--episode", "--fixed-pid", "--episodes", "0"],
@@ -163,9 +165,12 @@ def test_evaluate_prints_the_compact_table_and_writes_the_full_one(tmp_path, cap
     argv = ["evaluate", "--fixed-pid", "--scenarios", "s1,s3", "--episodes", "2"]
     assert cli.main([*argv, "--out", str(tmp_path)]) == 0
     out = capsys.readouterr().out.splitlines()
-    table = [line for line in out if line.startswith(("scenario", "s1", "s3"))]
+    blank = out.index("")  # then the control-quality block
+    table = [line for line in out[:blank] if line.startswith(("scenario", "s1", "s3"))]
     assert table[0].split()[:2] == ["scenario", "controller"]
     assert [line.split()[:2] for line in table[1:]] == [["s1", "PID"], ["s3", "PID"]]
-    assert max(len(line) for line in table) <= TERMINAL_WIDTH
+    tables = [line for line in out if not line.startswith("full table")]
+    assert max(len(line) for line in tables) <= TERMINAL_WIDTH
+    assert out[blank + 1].startswith("control quality")
     full = (tmp_path / "table1.md").read_text()
     assert "PID RMSE (a)" in full and (tmp_path / "table1.csv").is_file()

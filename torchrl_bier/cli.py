@@ -63,6 +63,8 @@ def _controllers(args, *, command: str, objectives=("full_horizon",)) -> dict:
                 else "PID (tuned on the training return)"
             )
             controllers[label] = fixed_pid_poles(objective=objective)
+    if getattr(args, "smooth_pid", False):
+        controllers[SMOOTH_PID_LABEL] = _smooth_pid(command)
     if args.simulator_pid:
         from torchrl_bier.envs.simulator_pid import (
             SIMULATOR_PID_LABEL,
@@ -72,10 +74,26 @@ def _controllers(args, *, command: str, objectives=("full_horizon",)) -> dict:
         controllers[SIMULATOR_PID_LABEL] = simulator_pid_controller()
     if not controllers:
         raise ConfigError(
-            f"{command}: give at least one --checkpoint, --policy, --fixed-pid or "
-            "--simulator-pid."
+            f"{command}: give at least one --checkpoint, --policy, --fixed-pid, "
+            "--smooth-pid or --simulator-pid."
         )
     return controllers
+
+
+#: The table label of the smooth fixed PID (``--smooth-pid``).
+SMOOTH_PID_LABEL = "smooth PID"
+
+
+def _smooth_pid(command: str):
+    """The smooth fixed PID's poles; a ``ConfigError`` naming the tuning command when its
+    record (torchrl_bier/data/fixed_pid_poles_smooth.json) is not there."""
+    from torchrl_bier.envs.baseline import fixed_pid_poles
+    from torchrl_bier.training.config import ConfigError
+
+    try:
+        return fixed_pid_poles(objective="smooth")
+    except FileNotFoundError as err:
+        raise ConfigError(f"{command}: --smooth-pid: {err}") from err
 
 
 def _learned_controllers(args, *, command: str) -> dict:
@@ -240,8 +258,9 @@ def _cmd_plot(args) -> int:
 
 def _demo_controllers(trainer, untrained, cfg) -> dict:
     """The demo's controllers: the short run's policy after and before training, the shipped
-    policy of a longer study run (when installed), the tuned fixed PID, the simulator's PID."""
-    from torchrl_bier.envs.baseline import fixed_pid_poles
+    policy of a longer study run (when installed), the tuned fixed PID, the smooth one (when
+    tuned), the simulator's PID."""
+    from torchrl_bier.envs.baseline import fixed_pid_poles, has_fixed_pid
     from torchrl_bier.envs.simulator_pid import (
         SIMULATOR_PID_LABEL,
         simulator_pid_controller,
@@ -259,6 +278,8 @@ def _demo_controllers(trainer, untrained, cfg) -> dict:
             actor, shipped_cfg
         )
     controllers["PID"] = fixed_pid_poles()
+    if has_fixed_pid("smooth"):  # once tuned (experiments/tune_fixed_pid.py --smooth)
+        controllers[SMOOTH_PID_LABEL] = fixed_pid_poles(objective="smooth")
     controllers[SIMULATOR_PID_LABEL] = simulator_pid_controller()
     return controllers
 
@@ -533,6 +554,12 @@ def _add_controller_options(parser, *, mode: str = "") -> None:
     )
     parser.add_argument(
         "--fixed-pid", action="store_true", help=f"{mode}the tuned fixed-pole PID"
+    )
+    parser.add_argument(
+        "--smooth-pid",
+        action="store_true",
+        help=f"{mode}the smooth fixed PID (tuned under the steady-state |dW| bound; "
+        "needs torchrl_bier/data/fixed_pid_poles_smooth.json)",
     )
     parser.add_argument(
         "--simulator-pid",

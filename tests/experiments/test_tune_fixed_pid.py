@@ -70,9 +70,14 @@ def test_a_tiny_smooth_tuning_writes_a_separate_record(tmp_path, capsys):
     assert saved["poles"] == record["poles"] and len(saved["poles"]) == 18
     assert saved["objective"] == "smooth"
     constraint = saved["smoothness_constraint"]
-    assert constraint["bound_force_n"] == 50.0 and constraint["window_steps"] == [200, 500]
+    assert constraint["bound_force_n"] == 50.0 and constraint["window_steps"] == [
+        200,
+        500,
+    ]
     score = saved["score"]
-    rate = [score[f"wrench_rate_{d}_mean"] for d in ("u", "v", "w", "phi", "theta", "psi")]
+    rate = [
+        score[f"wrench_rate_{d}_mean"] for d in ("u", "v", "w", "phi", "theta", "psi")
+    ]
     assert constraint["meets_bound"] == all(r <= 50.0 for r in rate)
     pen = _naive_penalty(rate, [50.0] * 6, 1.0)
     assert score["smooth_objective"] == pytest.approx(score["norm_return_mean"] - pen)

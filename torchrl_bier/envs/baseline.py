@@ -3,7 +3,9 @@
 The poles ship as data with the metadata of the run that produced them
 (``experiments/tune_fixed_pid.py``), one record per tuning objective
 (:data:`FIXED_PID_FILES`): ``"full_horizon"`` (default, the Table-1 metric) and
-``"training_return"`` (docs/design-notes.md#envs-baseline).
+``"training_return"`` (docs/design-notes.md#envs-baseline); and, once tuned, the smooth
+fixed PID (:data:`OPTIONAL_FIXED_PID_FILES`: ``"smooth"``, the normalised return under a
+steady-state smoothness bound; docs/design-notes.md#pid-steady-state-chatter).
 """
 
 from __future__ import annotations
@@ -18,7 +20,9 @@ from torchrl_bier.envs.pid import NUM_POLES, PIDConfig
 __all__ = [
     "FIXED_PID_FILES",
     "FIXED_PID_POLES_FILE",
+    "OPTIONAL_FIXED_PID_FILES",
     "fixed_pid_metadata",
+    "has_fixed_pid",
     "fixed_pid_poles",
 ]
 
@@ -30,6 +34,27 @@ FIXED_PID_FILES = {
 }
 #: File name of the default (full-horizon) record.
 FIXED_PID_POLES_FILE = FIXED_PID_FILES["full_horizon"]
+#: Records that exist once their tuning has run (``experiments/tune_fixed_pid.py
+#: --smooth``), read like the shipped ones.
+OPTIONAL_FIXED_PID_FILES = {"smooth": "fixed_pid_poles_smooth.json"}
+_TUNING_COMMAND = {"smooth": "--smooth"}
+
+
+def _record_path(objective: str):
+    files = {**FIXED_PID_FILES, **OPTIONAL_FIXED_PID_FILES}
+    if objective not in files:
+        raise ValueError(f"objective must be one of {sorted(files)}, got {objective!r}")
+    return files[objective], resources.files("torchrl_bier") / "data" / files[objective]
+
+
+def has_fixed_pid(objective: str) -> bool:
+    """Whether the record of ``objective`` is installed (the optional ones once tuned).
+
+    Examples:
+        >>> has_fixed_pid("full_horizon")
+        True
+    """
+    return _record_path(objective)[1].is_file()
 
 
 def fixed_pid_metadata(objective: str = "full_horizon") -> dict:
@@ -37,7 +62,13 @@ def fixed_pid_metadata(objective: str = "full_horizon") -> dict:
 
     Args:
         objective: ``"full_horizon"`` (default) or ``"training_return"``
-            (:data:`FIXED_PID_FILES`).
+            (:data:`FIXED_PID_FILES`), or ``"smooth"`` once tuned
+            (:data:`OPTIONAL_FIXED_PID_FILES`).
+
+    Raises:
+        ValueError: an unknown ``objective``.
+        FileNotFoundError: its record is not installed (the message names the command
+            that produces it).
 
     Examples:
         >>> meta = fixed_pid_metadata()
@@ -47,18 +78,14 @@ def fixed_pid_metadata(objective: str = "full_horizon") -> dict:
         >>> fixed_pid_metadata("training_return")["objective"]
         'training_return'
     """
-    if objective not in FIXED_PID_FILES:
-        raise ValueError(
-            f"objective must be one of {sorted(FIXED_PID_FILES)}, got {objective!r}"
-        )
-    name = FIXED_PID_FILES[objective]
-    path = resources.files("torchrl_bier") / "data" / name
+    name, path = _record_path(objective)
     try:
         text = path.read_text()
-    except FileNotFoundError as err:  # pragma: no cover - package data missing
+    except FileNotFoundError as err:
+        flag = _TUNING_COMMAND.get(objective, f"--objective {objective}")
         raise FileNotFoundError(
-            f"{name} is missing from torchrl_bier/data; run "
-            f"experiments/tune_fixed_pid.py --objective {objective} to produce it"
+            f"{name} is missing from torchrl_bier/data: run `python -m "
+            f"experiments.tune_fixed_pid {flag}` to produce it"
         ) from err
     return json.loads(text)
 
@@ -80,7 +107,7 @@ def fixed_pid_poles(
         >>> fixed_pid_poles(objective="training_return").shape
         torch.Size([18])
     """
-    name = FIXED_PID_FILES.get(objective, objective)
+    name = _record_path(objective)[0]
     poles = torch.tensor(fixed_pid_metadata(objective)["poles"], dtype=torch.float64)
     if poles.shape != (NUM_POLES,):
         raise ValueError(f"{name} must hold 18 poles, got shape {tuple(poles.shape)}")
