@@ -5,7 +5,11 @@ tuned fixed PID (and to the UUV Simulator's PID, the paper's baseline): this sco
 policy and both PIDs on the same ``--episodes`` episodes per Table-1 scenario, with a seed used
 nowhere else in the project (``--seed``, default 4242: not Table 1's 2023, not the selection's,
 the periodic evaluations' or the tunings'), and gives the mean of the per-episode differences with
-a 95 % BCa bootstrap CI (``scipy.stats.bootstrap``, 10,000 resamples). Writes
+a 95 % BCa bootstrap CI (``scipy.stats.bootstrap``, 10,000 resamples). The smooth fixed PID
+(``fixed_pid_poles(objective="smooth")``) gets its columns too once its record is tuned
+(``experiments.tune_fixed_pid --smooth``). Beside each return: the largest steady-state mean
+``|dW|`` per step of a force DoF (N) and of a moment DoF (N m), steps 200..500
+(docs/design-notes.md#metrics-control-quality). Writes
 ``docs/results/shipped-policy/<name>.md`` and ``.csv``::
 
     OMP_NUM_THREADS=1 .venv/bin/python -m experiments.shipped_vs_pid --policy uuv-bier
@@ -23,6 +27,7 @@ import torch
 from experiments.oracle_pid import paired_ci
 from experiments.runner.provenance import machine_info
 from torchrl_bier.envs import fixed_pid_poles
+from torchrl_bier.envs.baseline import has_fixed_pid
 from torchrl_bier.envs.metrics import evaluate_controller
 from torchrl_bier.envs.scenarios import TABLE_SCENARIOS
 from torchrl_bier.envs.simulator_pid import simulator_pid_controller
@@ -33,33 +38,89 @@ ROOT = Path(__file__).resolve().parents[1]
 OUT = ROOT / "docs" / "results" / "shipped-policy"
 
 
-def _returns(controller, scenario: str, episodes: int, seed: int) -> torch.Tensor:
+def _scores(controller, scenario: str, episodes: int, seed: int) -> dict:
+    """The per-episode normalised returns and the largest steady-state mean |dW|."""
     ctrl, kwargs = controller if isinstance(controller, tuple) else (controller, {})
     res = evaluate_controller(
         ctrl, scenario=scenario, num_episodes=episodes, seed=seed, **kwargs
     )
-    return res["norm_return"].double()
+    return {
+        "returns": res["norm_return"].double(),
+        "dw_force": res["wrench_rate_force_max"],
+        "dw_moment": res["wrench_rate_moment_max"],
+    }
+
+
+def references() -> dict:
+    """``{key: controller}`` of the references: the tuned PID, the smooth PID (once tuned),
+    the simulator's PID."""
+    refs = {"pid": fixed_pid_poles()}
+    if has_fixed_pid("smooth"):
+        refs["smooth_pid"] = fixed_pid_poles(objective="smooth")
+    refs["simulator_pid"] = simulator_pid_controller()
+    return refs
 
 
 def compare(name: str, *, episodes: int, seed: int) -> list[dict]:
-    """Per scenario: the three scores and the policy's paired differences to both PIDs."""
+    """Per scenario: the scores and the policy's paired differences to every reference."""
     actor, cfg, _ = load_shipped_policy(name)
     policy = policy_controller(actor, cfg)
     rows = []
     for scenario in TABLE_SCENARIOS:
-        ours = _returns(policy, scenario, episodes, seed)
-        row = {"scenario": scenario, "policy": float(ours.mean())}
-        for key, ref in (
-            ("pid", fixed_pid_poles()),
-            ("simulator_pid", simulator_pid_controller()),
-        ):
-            theirs = _returns(ref, scenario, episodes, seed)
-            diff = (ours - theirs).numpy()
+        ours = _scores(policy, scenario, episodes, seed)
+        row = {
+            "scenario": scenario,
+            "policy": float(ours["returns"].mean()),
+            "policy_dw_force": ours["dw_force"],
+            "policy_dw_moment": ours["dw_moment"],
+        }
+        for key, ref in references().items():
+            theirs = _scores(ref, scenario, episodes, seed)
+            diff = (ours["returns"] - theirs["returns"]).numpy()
             low, high = paired_ci(diff)
-            row |= {key: float(theirs.mean()), f"minus_{key}": float(diff.mean())}
+            row |= {
+                key: float(theirs["returns"].mean()),
+                f"minus_{key}": float(diff.mean()),
+            }
             row |= {f"minus_{key}_low": low, f"minus_{key}_high": high}
+            row |= {f"{key}_dw_force": theirs["dw_force"]}
+            row |= {f"{key}_dw_moment": theirs["dw_moment"]}
         rows.append(row)
     return rows
+
+
+#: The references' column labels in the markdown table.
+LABELS = {
+    "pid": "tuned PID",
+    "smooth_pid": "smooth PID",
+    "simulator_pid": "simulator PID",
+}
+
+
+def _dw(row: dict, key: str) -> str:
+    return f"{row[f'{key}_dw_force']:.0f} / {row[f'{key}_dw_moment']:.0f}"
+
+
+def table_lines(name: str, rows: list[dict]) -> list[str]:
+    """The markdown table: per scenario the policy, then each reference and the paired
+    difference, each with its largest steady-state |dW| (force / moment)."""
+    keys = [k for k in LABELS if k in rows[0]]
+    head = f"| scenario | {name} | {name} max \\|dW\\| F / M |"
+    for k in keys:
+        head += (
+            f" {LABELS[k]} | {LABELS[k]} max \\|dW\\| F / M | {name} - {LABELS[k]} "
+            "[95 % CI] |"
+        )
+    lines = [head, "|---|" + "---:|" * (2 + 3 * len(keys))]
+    for r in rows:
+        line = f"| {r['scenario']} | {r['policy']:.4f} | {_dw(r, 'policy')} |"
+        for k in keys:
+            line += (
+                f" {r[k]:.4f} | {_dw(r, k)} | {r[f'minus_{k}']:+.4f} "
+                f"[{r[f'minus_{k}_low']:+.4f}, {r[f'minus_{k}_high']:+.4f}] |"
+            )
+        lines.append(line)
+    return lines
 
 
 def write(name: str, rows: list[dict], *, episodes: int, seed: int) -> str:
@@ -68,25 +129,16 @@ def write(name: str, rows: list[dict], *, episodes: int, seed: int) -> str:
         writer = csv.DictWriter(f, fieldnames=list(rows[0]))
         writer.writeheader()
         writer.writerows(rows)
-    lines = [
-        f"| scenario | {name} | tuned PID | {name} - tuned PID [95 % CI] | simulator PID "
-        f"| {name} - simulator PID [95 % CI] |",
-        "|---|---:|---:|---:|---:|---:|",
-    ]
-    for r in rows:
-        lines.append(
-            f"| {r['scenario']} | {r['policy']:.4f} | {r['pid']:.4f} | {r['minus_pid']:+.4f} "
-            f"[{r['minus_pid_low']:+.4f}, {r['minus_pid_high']:+.4f}] | "
-            f"{r['simulator_pid']:.4f} | {r['minus_simulator_pid']:+.4f} "
-            f"[{r['minus_simulator_pid_low']:+.4f}, {r['minus_simulator_pid_high']:+.4f}] |"
-        )
+    lines = table_lines(name, rows)
     table = "\n".join(lines)
     cpu = machine_info()["cpu_model"]
     (OUT / f"{name}.md").write_text(
-        f"# The shipped policy `{name}` against the tuned PID and the simulator's PID\n\n"
+        f"# The shipped policy `{name}` against the fixed PIDs and the simulator's PID\n\n"
         f"Normalised return over the full 500 steps, {episodes} episodes per scenario (seed "
-        f"{seed}, used nowhere else), the same episodes for the three controllers; CI: 95 % BCa "
-        "bootstrap of the paired per-episode difference. "
+        f"{seed}, used nowhere else), the same episodes for every controller; CI: 95 % BCa "
+        "bootstrap of the paired per-episode difference; max |dW| F / M: the largest "
+        "steady-state mean |dW| per step (steps 200..500) of a force DoF (N) and of a "
+        "moment DoF (N m). "
         f"`python -m experiments.shipped_vs_pid --policy {name}`, "
         f"{datetime.date.today().isoformat()}, {cpu}, torch {torch.__version__}.\n\n"
         f"{table}\n"
