@@ -218,6 +218,17 @@ TABLE1_COLUMNS = (
     ("rmse_step_mean", "RMSE (b)"),
     ("success_rate", "success"),
 )
+#: Table 1's optional control-quality columns (docs/design-notes.md#metrics-control-quality):
+#: a block each where the runs' or the PID's ``table1.csv`` has them (older runs do not).
+TABLE1_QUALITY_COLUMNS = (
+    ("wrench_rate_force_max", "steady-state mean |dW| per step, largest force DoF (N)"),
+    (
+        "wrench_rate_moment_max",
+        "steady-state mean |dW| per step, largest moment DoF (N m)",
+    ),
+    ("effort_force_mean", "effort: mean |W| over the force DoFs (N)"),
+    ("effort_moment_mean", "effort: mean |W| over the moment DoFs (N m)"),
+)
 
 
 def table1_cells(
@@ -231,7 +242,7 @@ def table1_cells(
         per: dict[str, dict[str, list[float]]] = {}
         for r in runs:
             for row in r.table1():
-                for col, _ in TABLE1_COLUMNS:
+                for col, _ in TABLE1_COLUMNS + TABLE1_QUALITY_COLUMNS:
                     if isinstance(row.get(col), float):
                         per.setdefault(row["scenario"], {}).setdefault(col, []).append(
                             row[col]
@@ -265,7 +276,8 @@ def table1_markdown(
     """Table 1 (final policies): normalised return and both RMSE readings per scenario,
     mean over seeds [95% CI], the fixed PID on the same episodes (and the UUV Simulator's PID
     when ``simulator_rows`` has it), the paper's numbers, the best controller here and in the
-    paper; then BIER - CER per scenario (claim 2) and BIER - uniform where uniform ran."""
+    paper; the control-quality blocks (:data:`TABLE1_QUALITY_COLUMNS`) where the tables have
+    them; then BIER - CER per scenario (claim 2) and BIER - uniform where uniform ran."""
     variants = [v for v in ("bier", "cer", "uniform") if v in est] + [
         v for v in est if v not in ("bier", "cer", "uniform")
     ]
@@ -277,6 +289,9 @@ def table1_markdown(
     blocks = [
         _table1_block(est, variants, scenarios, pid, sim, col, name)
         for col, name in TABLE1_COLUMNS
+        + tuple(
+            c for c in TABLE1_QUALITY_COLUMNS if _has_column(est, pid, scenarios, c[0])
+        )
     ]
     for other in ("cer", "uniform"):
         # claim 2 (BIER >= CER); uniform: does prioritised replay help at all
@@ -308,6 +323,13 @@ def table1_markdown(
         f"+- the std over episodes, not a CI)."
     )
     return "\n\n".join(blocks)
+
+
+def _has_column(est, pid, scenarios, col: str) -> bool:
+    """Whether a variant or the PID has ``col`` on one of ``scenarios``."""
+    return any(col in cols for v in est.values() for cols in v.values()) or any(
+        isinstance(pid.get(sc, {}).get(col), float) for sc in scenarios
+    )
 
 
 #: The column of the paper's Table-1 triple each of our columns is compared to.

@@ -569,3 +569,38 @@ def test_table1_shows_the_simulator_pid_and_the_best_policies_where_they_exist(t
     summary = open(written["summary"]).read()
     assert "## Table 1 (final policies)" in summary
     assert "## Table 1 (best periodic-evaluation policies)" in summary
+
+
+def test_table1_shows_the_control_quality_blocks_only_where_the_tables_have_them(tree):
+    # old results (no control-quality columns): no block
+    written = rep.study_report(tree, "uuv-main", reps=200, poi_reps=50, curve_reps=50)
+    assert "|dW|" not in open(written["table1"]).read()
+    # BIER seeds' tables and the PID's with the largest steady-state |dW| of a force DoF
+    for seed in range(3):
+        path = os.path.join(tree, "uuv-main", f"uuv-bier-seed{seed}", "table1.csv")
+        with open(path, "w") as f:
+            f.write(
+                "controller,scenario,horizon,episodes,norm_return_mean,wrench_rate_force_max\n"
+            )
+            f.writelines(
+                f"SAC+BIER,{sc},full,500,0.9,{100.0 + 10 * seed}\n" for sc in SCEN
+            )
+    path = os.path.join(tree, "uuv-main", "fixed-pid", "table1.csv")
+    with open(path, "w") as f:
+        f.write(
+            "controller,scenario,horizon,episodes,norm_return_mean,wrench_rate_force_max\n"
+        )
+        f.writelines(f"PID,{sc},full,500,0.81,306.0\n" for sc in SCEN)
+    table = open(
+        rep.study_report(tree, "uuv-main", reps=200, poi_reps=50, curve_reps=50)[
+            "table1"
+        ]
+    ).read()
+    block = table.split("largest force DoF (N)**")[1].split("\n\n")[1]
+    baseline = next(
+        line for line in block.splitlines() if line.startswith("| baseline |")
+    )
+    cells = [c.strip() for c in baseline.strip("|").split("|")]
+    assert cells[1].startswith("110.0") and cells[-1] == "306.0"  # mean over 3 seeds
+    assert cells[2] == "—"  # CER's tables have no such column
+    assert "moment DoF (N m)**" not in table  # no table has it
