@@ -263,6 +263,10 @@ def compare_only(args) -> None:
                 poles["previous tuned (ends at success)"] = torch.tensor(
                     rec["previous"]["poles"]
                 )
+    if SMOOTH_OUT.is_file():
+        poles["tuned (smooth)"] = torch.tensor(
+            json.loads(SMOOTH_OUT.read_text())["poles"]
+        )
     rows, table = constant_comparison(
         poles, episodes=args.final_episodes, seed=args.seed + 1
     )
@@ -310,6 +314,35 @@ def _window(text: str) -> tuple[int, int]:
             f"must satisfy 1 <= start < stop <= 500, got {text!r}"
         )
     return start, stop
+
+
+def _add_smooth_options(parser) -> None:
+    """``--smooth`` and its bounds, penalty and window."""
+    parser.add_argument(
+        "--smooth",
+        action="store_true",
+        help="tune the smooth fixed PID: the normalised return minus the penalty on the "
+        "steady-state mean |dW| above the bounds (default --out: "
+        "torchrl_bier/data/fixed_pid_poles_smooth.json)",
+    )
+    parser.add_argument(
+        "--smooth-bound-force", type=float, default=50.0, help="N, per force DoF"
+    )
+    parser.add_argument(
+        "--smooth-bound-moment", type=float, default=50.0, help="N m, per moment DoF"
+    )
+    parser.add_argument(
+        "--smooth-penalty",
+        type=float,
+        default=1.0,
+        help="lambda: the penalty per unit of relative excess over a bound",
+    )
+    parser.add_argument(
+        "--smooth-window",
+        type=_window,
+        default=STEADY_STATE_WINDOW,
+        help="steps start,stop (from 1, both included) of the steady state",
+    )
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -370,31 +403,7 @@ def build_parser() -> argparse.ArgumentParser:
         default=None,
         help="18 comma-separated poles (s) to put into both stages' initial populations",
     )
-    parser.add_argument(
-        "--smooth",
-        action="store_true",
-        help="tune the smooth fixed PID: the normalised return minus the penalty on the "
-        "steady-state mean |dW| above the bounds (default --out: "
-        "torchrl_bier/data/fixed_pid_poles_smooth.json)",
-    )
-    parser.add_argument(
-        "--smooth-bound-force", type=float, default=50.0, help="N, per force DoF"
-    )
-    parser.add_argument(
-        "--smooth-bound-moment", type=float, default=50.0, help="N m, per moment DoF"
-    )
-    parser.add_argument(
-        "--smooth-penalty",
-        type=float,
-        default=1.0,
-        help="lambda: the penalty per unit of relative excess over a bound",
-    )
-    parser.add_argument(
-        "--smooth-window",
-        type=_window,
-        default=STEADY_STATE_WINDOW,
-        help="steps start,stop (from 1, both included) of the steady state",
-    )
+    _add_smooth_options(parser)
     parser.add_argument(
         "--compare-only",
         action="store_true",
