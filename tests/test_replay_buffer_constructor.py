@@ -182,8 +182,11 @@ def test_unknown_keywords_list_bier_settings_and_torchrl_keywords():
         CERReplayBuffer(prefetch=-1)
     with pytest.raises(ValueError, match="batch_size=None"):
         BIERReplayBuffer(prefetch=2, batch_size=None)
-    with pytest.raises(ValueError, match="extra arguments"):
+    # a keyword the kind does not take is a TypeError, as Python raises for one
+    with pytest.raises(TypeError, match="extra arguments"):
         make_replay_buffer("per", stride=2)
+    with pytest.raises(TypeError, match=r"make_replay_buffer\('cer'\).*extra arguments"):
+        make_replay_buffer("cer", stride=2)
 
 
 def test_bier_settings_overrides_still_work():

@@ -363,7 +363,7 @@ def test_bad_input():
         BIERReplayBuffer(reward_window=0)
     with pytest.raises(ValueError, match="alpha"):
         make_replay_buffer("per", alpha=-1.0)
-    with pytest.raises(ValueError, match="extra"):
+    with pytest.raises(TypeError, match="extra"):
         make_replay_buffer("cer", stride=2)
     for kind in REPLAY_BUFFER_KINDS:
         with pytest.raises(RuntimeError):

@@ -179,6 +179,9 @@ def record(out_file: str) -> None:
         ("uniform", dict(dim_extend=2)),
         ("per", dict(alpha=-1.0)),
         ("per", dict(consume_after_n_samples=1)),
+        ("per", dict(stride=2)),
+        ("cer", dict(stride=2)),
+        ("BIER", dict(checkpointer=3)),
     ]
     from torchrl.data.replay_buffers.checkpointers import FlatStorageCheckpointer
     from torchrl.data.replay_buffers.sample_units import Sequence
@@ -196,7 +199,8 @@ def record(out_file: str) -> None:
                 make_replay_buffer(name, **kwargs)
             out[f"refused/{i}"] = "accepted"
         except Exception as err:  # the message is what is compared
-            out[f"refused/{i}"] = (type(err).__name__, str(err))
+            out[f"refused/{i}/type"] = type(err).__name__
+            out[f"refused/{i}/message"] = str(err)
 
     _record_pid(torch, out)
     with open(out_file, "wb") as file:

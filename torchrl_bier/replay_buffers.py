@@ -26,7 +26,7 @@ Examples:
 from __future__ import annotations
 
 import dataclasses
-from typing import Any
+from typing import Any, ClassVar
 
 import torch
 from torchrl.data import (
@@ -98,141 +98,137 @@ TORCHRL_KEYWORDS: dict[str, str] = {
 }
 _BUILT = {key for key, how in TORCHRL_KEYWORDS.items() if how == "built"}
 
-# why each buffer's semantics rule out a keyword's value (the messages below)
-_LAYOUT = {
-    "BIERReplayBuffer": (
-        "BIER's storage holds two memories, B1 every stride-th step of each trajectory, "
-        "the environments of a batch interleaved"
-    ),
-    "CERReplayBuffer": (
-        "CER's storage holds a [num_envs, T] batch time-major, the environments interleaved"
-    ),
-}
-_PIECES = {
-    "BIERReplayBuffer": {
-        "storage": "BIERStorage",
-        "sampler": "BIERSampler",
-        "writer": "BIERWriter",
-    },
-    "CERReplayBuffer": {
-        "storage": "LazyTensorStorage",
-        "sampler": "CombinedSampler",
-        "writer": "FlatteningWriter",
-    },
-}
 
+@dataclasses.dataclass(frozen=True)
+class _Layout:
+    """How a buffer lays its rows out, and so which TorchRL keywords its semantics rule
+    out: the text of its refusals (docs/design-notes.md#replay-buffers).
 
-def _checked_checkpointer(name: str, checkpointer):
-    if checkpointer is None:
-        return None
-    if not isinstance(checkpointer, StorageCheckpointerBase) and callable(checkpointer):
-        # TorchRL documents factories; its setter stores them
-        checkpointer = checkpointer()
-    if not isinstance(checkpointer, StorageCheckpointerBase):
-        raise TypeError(
-            f"{name}: checkpointer must be a TorchRL StorageCheckpointerBase (or a callable "
-            f"returning one), got {type(checkpointer).__name__}."
-        )
-    if isinstance(checkpointer, FlatStorageCheckpointer):
-        raise ValueError(
-            f"{name} got checkpointer={type(checkpointer).__name__}(): TorchRL's "
-            "FlatStorageCheckpointer and its subclasses (NestedStorageCheckpointer, "
-            "H5StorageCheckpointer) save a row's ('next', ...) entries as the next row's, "
-            f"which holds only for rows stored one trajectory after the other; "
-            f"{_LAYOUT.get(name, _LAYOUT['CERReplayBuffer'])}, so the loaded rows would "
-            "differ. Pass None (TorchRL's TensorStorageCheckpointer, which saves the rows "
-            "as they are) or another checkpointer."
-        )
-    return checkpointer
-
-
-def _refuse_unknown(name: str, kwargs: dict[str, Any], accepts: str) -> None:
-    unknown = sorted(set(kwargs) - set(TORCHRL_KEYWORDS))
-    if unknown:
-        raise TypeError(
-            f"{name} got unexpected keyword argument(s) {unknown}; it takes {accepts} and "
-            f"TorchRL's replay-buffer keywords {sorted(set(TORCHRL_KEYWORDS) - _BUILT)}."
-        )
-    built = sorted(set(kwargs) & _BUILT)
-    if built:
-        pieces = _PIECES.get(name)
-        what = (
-            ", ".join(f"{key}={pieces[key]}" for key in built)
-            if pieces
-            else ", ".join(built)
-        )
-        raise TypeError(
-            f"{name} builds its own {' and '.join(built)} ({what}), so it takes no "
-            f"{built[0]}= argument. To combine other pieces, build "
-            "torchrl.data.TensorDictReplayBuffer(storage=..., sampler=..., writer=...) from "
-            "torchrl_bier's storages, samplers and writers."
-        )
-
-
-def _refuse_layout_keywords(name: str, kwargs: dict[str, Any]) -> None:
-    """Refuses ``dim_extend > 0`` and sample units that read storage neighbours."""
-    if kwargs.get("dim_extend") not in (None, 0):
-        raise ValueError(
-            f"{name} got dim_extend={kwargs['dim_extend']!r}: it stores single transitions "
-            "in a flat storage and reads the time steps along the last dimension of a "
-            "[num_envs, T] batch (dim_extend=0); dim_extend > 0 would transpose the batch "
-            "and swap its time steps and environments."
-        )
-    sample_unit = kwargs.get("sample_unit")
-    if sample_unit is not None and type(sample_unit) is not Transition:
-        raise ValueError(
-            f"{name} got sample_unit={type(sample_unit).__name__}(...): TorchRL's sample "
-            "units expand each drawn row into the rows next to it in the storage, "
-            f"taken for one trajectory, and {_LAYOUT.get(name, _LAYOUT['CERReplayBuffer'])}. "
-            "Pass None or Transition() (one row per draw)"
-            + (
-                "; BIER draws runs of one trajectory itself (recency='sequences')."
-                if name == "BIERReplayBuffer"
-                else "."
-            )
-        )
-
-
-def _refuse_consuming(name: str, kwargs: dict[str, Any]) -> None:
-    if kwargs.get("consume_after_n_samples") is not None:
-        raise ValueError(
-            f"{name} got consume_after_n_samples={kwargs['consume_after_n_samples']!r}: "
-            "TorchRL consumes sampled rows only through its RandomSampler or "
-            "ConsumingSampler, and a row removed after n draws would leave the buffer's "
-            "own rules "
-            + (
-                "(B1's and B2's admission decides which rows stay, and for how long)."
-                if name == "BIERReplayBuffer"
-                else "(CER forces every new step into the batches after an extend)."
-                if name == "CERReplayBuffer"
-                else "(FlatteningWriter places every batch time-major, whatever was consumed)."
-            )
-        )
-
-
-def _torchrl_kwargs(
-    name: str,
-    kwargs: dict[str, Any],
-    *,
-    batch_size,
-    generator,
-    accepts: str,
-) -> dict[str, Any]:
-    """Checks the TorchRL keywords of a constructor; returns what TensorDictReplayBuffer gets.
-
-    ``accepts`` names the constructor's own keywords for the unknown-keyword message.
+    ``holds`` says how the storage keeps the rows, ``pieces`` names the storage, sampler
+    and writer the buffer builds (``None``: the pieces vary), ``runs`` ends the
+    ``sample_unit`` message and ``keeps`` says which rule decides the rows that stay.
     """
-    _refuse_unknown(name, kwargs, accepts)
-    out = dict(kwargs)
-    if batch_size is not None:
-        batch_size = check_int("batch_size", batch_size, minimum=1)
-    _refuse_layout_keywords(name, kwargs)
-    _refuse_consuming(name, kwargs)
-    out["batch_size"] = batch_size
-    out["generator"] = generator
-    if "checkpointer" in out:
-        out["checkpointer"] = _checked_checkpointer(name, out["checkpointer"])
-    return out
+
+    holds: str
+    pieces: dict[str, str] | None
+    runs: str
+    keeps: str
+
+    def torchrl_kwargs(
+        self,
+        name: str,
+        kwargs: dict[str, Any],
+        *,
+        batch_size,
+        generator,
+        accepts: str,
+    ) -> dict[str, Any]:
+        """Checks the TorchRL keywords of a constructor; returns what
+        TensorDictReplayBuffer gets.
+
+        ``name`` is the constructor's name in the messages, ``accepts`` its own keywords
+        for the unknown-keyword message.
+        """
+        self._refuse_unknown(name, kwargs, accepts)
+        out = dict(kwargs)
+        if batch_size is not None:
+            batch_size = check_int("batch_size", batch_size, minimum=1)
+        self._refuse_layout_keywords(name, kwargs)
+        self._refuse_consuming(name, kwargs)
+        out["batch_size"] = batch_size
+        out["generator"] = generator
+        if "checkpointer" in out:
+            out["checkpointer"] = self._checked_checkpointer(name, out["checkpointer"])
+        return out
+
+    def _refuse_unknown(self, name: str, kwargs: dict[str, Any], accepts: str) -> None:
+        unknown = sorted(set(kwargs) - set(TORCHRL_KEYWORDS))
+        if unknown:
+            raise TypeError(
+                f"{name} got unexpected keyword argument(s) {unknown}; it takes {accepts} "
+                f"and TorchRL's replay-buffer keywords "
+                f"{sorted(set(TORCHRL_KEYWORDS) - _BUILT)}."
+            )
+        built = sorted(set(kwargs) & _BUILT)
+        if built:
+            pieces = self.pieces
+            what = (
+                ", ".join(f"{key}={pieces[key]}" for key in built)
+                if pieces
+                else ", ".join(built)
+            )
+            raise TypeError(
+                f"{name} builds its own {' and '.join(built)} ({what}), so it takes no "
+                f"{built[0]}= argument. To combine other pieces, build "
+                "torchrl.data.TensorDictReplayBuffer(storage=..., sampler=..., writer=...) "
+                "from torchrl_bier's storages, samplers and writers."
+            )
+
+    def _refuse_layout_keywords(self, name: str, kwargs: dict[str, Any]) -> None:
+        """Refuses ``dim_extend > 0`` and sample units that read storage neighbours."""
+        if kwargs.get("dim_extend") not in (None, 0):
+            raise ValueError(
+                f"{name} got dim_extend={kwargs['dim_extend']!r}: it stores single "
+                "transitions in a flat storage and reads the time steps along the last "
+                "dimension of a [num_envs, T] batch (dim_extend=0); dim_extend > 0 would "
+                "transpose the batch and swap its time steps and environments."
+            )
+        sample_unit = kwargs.get("sample_unit")
+        if sample_unit is not None and type(sample_unit) is not Transition:
+            raise ValueError(
+                f"{name} got sample_unit={type(sample_unit).__name__}(...): TorchRL's "
+                "sample units expand each drawn row into the rows next to it in the "
+                f"storage, taken for one trajectory, and {self.holds}. Pass None or "
+                f"Transition() (one row per draw){self.runs}"
+            )
+
+    def _refuse_consuming(self, name: str, kwargs: dict[str, Any]) -> None:
+        if kwargs.get("consume_after_n_samples") is not None:
+            raise ValueError(
+                f"{name} got consume_after_n_samples="
+                f"{kwargs['consume_after_n_samples']!r}: TorchRL consumes sampled rows "
+                "only through its RandomSampler or ConsumingSampler, and a row removed "
+                f"after n draws would leave the buffer's own rules {self.keeps}"
+            )
+
+    def _checked_checkpointer(self, name: str, checkpointer):
+        if checkpointer is None:
+            return None
+        if not isinstance(checkpointer, StorageCheckpointerBase) and callable(
+            checkpointer
+        ):
+            # TorchRL documents factories; its setter stores them
+            checkpointer = checkpointer()
+        if not isinstance(checkpointer, StorageCheckpointerBase):
+            raise TypeError(
+                f"{name}: checkpointer must be a TorchRL StorageCheckpointerBase (or a "
+                f"callable returning one), got {type(checkpointer).__name__}."
+            )
+        if isinstance(checkpointer, FlatStorageCheckpointer):
+            raise ValueError(
+                f"{name} got checkpointer={type(checkpointer).__name__}(): TorchRL's "
+                "FlatStorageCheckpointer and its subclasses (NestedStorageCheckpointer, "
+                "H5StorageCheckpointer) save a row's ('next', ...) entries as the next "
+                "row's, which holds only for rows stored one trajectory after the other; "
+                f"{self.holds}, so the loaded rows would differ. Pass None (TorchRL's "
+                "TensorStorageCheckpointer, which saves the rows as they are) or another "
+                "checkpointer."
+            )
+        return checkpointer
+
+
+#: CER's storage order, which the uniform and PER buffers share (FlatteningWriter).
+_TIME_MAJOR = (
+    "CER's storage holds a [num_envs, T] batch time-major, the environments interleaved"
+)
+#: The layout of ``make_replay_buffer("uniform")`` and ``("per")``: TorchRL's buffer.
+_STOCK_LAYOUT = _Layout(
+    holds=_TIME_MAJOR,
+    pieces=None,
+    runs=".",
+    keeps=f"({FlatteningWriter.__name__} places every batch time-major, whatever was "
+    "consumed).",
+)
 
 
 def _bier_settings(
@@ -255,27 +251,6 @@ def _prefetch_needs_batch_size(name: str, prefetch, batch_size) -> None:
         )
 
 
-def _buffer_repr(rb) -> str:
-    """A buffer's repr: its pieces (once initialized), then its sampling settings."""
-    if rb.initialized:
-        fields = [
-            f"storage={rb.storage}",
-            f"sampler={rb.sampler}",
-            f"writer={rb.writer}",
-        ]
-        if len(rb.transform):
-            fields.append(f"transform={rb.transform}")
-    else:  # delayed_init: the pieces are built at the first use
-        fields = ["storage=None", "sampler=None", "writer=None"]
-    fields += [
-        f"batch_size={rb.batch_size}",
-        f"prefetch={rb.prefetch}",
-        f"shared={rb.shared}",
-    ]
-    body = ",\n".join("    " + field.replace("\n", "\n    ") for field in fields)
-    return f"{type(rb).__name__}(\n{body})"
-
-
 class _PeriodHooks:
     """:class:`~torchrl_bier.trainer_hooks.TrainerHooks` of a buffer whose sampler
     takes the period ``K`` (``sampler.set_period``)."""
@@ -291,9 +266,86 @@ class _PeriodHooks:
         return None
 
 
-class BIERReplayBuffer(
+class _BuiltBuffer(
     _PeriodHooks, ProcessOwnedBuffer, PrefetchedSampling, TensorDictReplayBuffer
 ):
+    """The base of BIER's and CER's buffers: a ``TensorDictReplayBuffer`` that builds its
+    own storage, sampler and writer, shares (:mod:`torchrl_bier.sharing`) and prefetches
+    (:mod:`torchrl_bier.prefetch`).
+
+    A subclass sets :attr:`_layout` and :attr:`_accepts`, checks its own arguments in
+    :meth:`_own_arguments` and builds its pieces in :meth:`_build_pieces`; its
+    ``__init__`` hands everything to this one, which checks in one order: TorchRL's
+    keywords, the subclass's own arguments, ``prefetch``, then builds.
+    """
+
+    #: How the storage lays the rows out (the text of the refused keywords).
+    _layout: ClassVar[_Layout]
+    #: The constructor's own keywords, for the unknown-keyword message.
+    _accepts: ClassVar[str]
+
+    def __init__(
+        self,
+        *,
+        batch_size: int | None,
+        generator: torch.Generator | None,
+        device: torch.device | str,
+        prefetch: int | None,
+        kwargs: dict[str, Any],
+        own: dict[str, Any],
+    ) -> None:
+        name = type(self).__name__
+        torchrl_kwargs = self._layout.torchrl_kwargs(
+            name,
+            kwargs,
+            batch_size=batch_size,
+            generator=generator,
+            accepts=self._accepts,
+        )
+        own = self._own_arguments(**own)
+        self._setup_prefetch(prefetch)
+        _prefetch_needs_batch_size(name, prefetch, batch_size)
+        compilable = bool(torchrl_kwargs.get("compilable"))
+        storage, sampler, writer = self._build_pieces(
+            device=device, compilable=compilable, **own
+        )
+        super().__init__(
+            storage=storage, sampler=sampler, writer=writer, **torchrl_kwargs
+        )
+
+    def _own_arguments(self, **own: Any) -> dict[str, Any]:
+        """Checks the subclass's own arguments; returns those of :meth:`_build_pieces`."""
+        return own
+
+    def _build_pieces(self, *, device, compilable: bool, **own: Any) -> tuple:
+        """The ``(storage, sampler, writer)`` of the buffer."""
+        raise NotImplementedError
+
+    def __repr__(self) -> str:
+        """The pieces (once initialized), then the sampling settings."""
+        if self.initialized:
+            fields = [
+                f"storage={self.storage}",
+                f"sampler={self.sampler}",
+                f"writer={self.writer}",
+            ]
+            if len(self.transform):
+                fields.append(f"transform={self.transform}")
+        else:  # delayed_init: the pieces are built at the first use
+            fields = ["storage=None", "sampler=None", "writer=None"]
+        fields += [
+            f"batch_size={self.batch_size}",
+            f"prefetch={self.prefetch}",
+            f"shared={self.shared}",
+        ]
+        body = ",\n".join("    " + field.replace("\n", "\n    ") for field in fields)
+        return f"{type(self).__name__}(\n{body})"
+
+
+_SETTINGS_FIELDS = BIERSettings.__dataclass_fields__
+
+
+class BIERReplayBuffer(_BuiltBuffer):
     """A BIER replay buffer with the paper's defaults (a ``TensorDictReplayBuffer``).
 
     Its pieces are :class:`~torchrl_bier.storages.BIERStorage`,
@@ -332,6 +384,22 @@ class BIERReplayBuffer(
         ([32, 32], 'sequences')
     """
 
+    _layout = _Layout(
+        holds="BIER's storage holds two memories, B1 every stride-th step of each "
+        "trajectory, the environments of a batch interleaved",
+        pieces={
+            "storage": BIERStorage.__name__,
+            "sampler": BIERSampler.__name__,
+            "writer": BIERWriter.__name__,
+        },
+        runs="; BIER draws runs of one trajectory itself (recency='sequences').",
+        keeps="(B1's and B2's admission decides which rows stay, and for how long).",
+    )
+    _accepts = (
+        "sequential_capacity, memories, settings, reward_key, device, prefetch, "
+        f"BIER's settings {sorted(_SETTINGS_FIELDS)}"
+    )
+
     def __init__(
         self,
         *,
@@ -345,49 +413,47 @@ class BIERReplayBuffer(
         prefetch: int | None = None,
         **kwargs: Any,
     ) -> None:
-        fields = BIERSettings.__dataclass_fields__
-        overrides = {key: kwargs.pop(key) for key in list(kwargs) if key in fields}
-        torchrl_kwargs = _torchrl_kwargs(
-            "BIERReplayBuffer",
-            kwargs,
+        overrides = {k: kwargs.pop(k) for k in list(kwargs) if k in _SETTINGS_FIELDS}
+        own = dict(
+            sequential_capacity=sequential_capacity,
+            memories=memories,
+            reward_key=reward_key,
+            settings=settings,
+            overrides=overrides,
+        )
+        super().__init__(
             batch_size=batch_size,
             generator=generator,
-            accepts=(
-                "sequential_capacity, memories, settings, reward_key, device, prefetch, "
-                f"BIER's settings {sorted(fields)}"
-            ),
+            device=device,
+            prefetch=prefetch,
+            kwargs=kwargs,
+            own=own,
         )
-        settings = _bier_settings(settings, overrides)
-        self._setup_prefetch(prefetch)
-        _prefetch_needs_batch_size("BIERReplayBuffer", prefetch, batch_size)
-        compilable = bool(torchrl_kwargs.get("compilable"))
+
+    def _own_arguments(self, *, settings, overrides, **own: Any) -> dict[str, Any]:
+        self.settings = _bier_settings(settings, overrides)
+        return own
+
+    def _build_pieces(
+        self, *, device, compilable, sequential_capacity, memories, reward_key
+    ) -> tuple:
         storage = BIERStorage(
             sequential_capacity=sequential_capacity,
             memories=memories,
             reward_key=reward_key,
             device=device,
             compilable=compilable,
-            settings=settings.storage,
+            settings=self.settings.storage,
         )
-        super().__init__(
-            storage=storage,
-            sampler=BIERSampler(settings=settings.sampler),
-            writer=BIERWriter(compilable=compilable),
-            **torchrl_kwargs,
-        )
-        self.settings = settings
+        sampler = BIERSampler(settings=self.settings.sampler)
+        return storage, sampler, BIERWriter(compilable=compilable)
 
     def on_episodes_dropped(self) -> None:
         # the new collector's trajectory ids start again at 0: B1's open ones end
         self.storage.end_trajectories()
 
-    def __repr__(self) -> str:
-        return _buffer_repr(self)
 
-
-class CERReplayBuffer(
-    _PeriodHooks, ProcessOwnedBuffer, PrefetchedSampling, TensorDictReplayBuffer
-):
+class CERReplayBuffer(_BuiltBuffer):
     """A Combined Experience Replay buffer (Zhang & Sutton 2017), the paper's baseline.
 
     A :class:`~torchrl.data.LazyTensorStorage` with a
@@ -422,6 +488,21 @@ class CERReplayBuffer(
         [True, True, True]
     """
 
+    _layout = _Layout(
+        holds=_TIME_MAJOR,
+        pieces={
+            "storage": LazyTensorStorage.__name__,
+            "sampler": CombinedSampler.__name__,
+            "writer": FlatteningWriter.__name__,
+        },
+        runs=".",
+        keeps="(CER forces every new step into the batches after an extend).",
+    )
+    _accepts = (
+        "capacity, device, prefetch "
+        f"(BIER's settings belong to {BIERReplayBuffer.__name__})"
+    )
+
     def __init__(
         self,
         *,
@@ -433,25 +514,18 @@ class CERReplayBuffer(
         **kwargs: Any,
     ) -> None:
         capacity = check_int("capacity", capacity, minimum=1)
-        torchrl_kwargs = _torchrl_kwargs(
-            "CERReplayBuffer",
-            kwargs,
+        super().__init__(
             batch_size=batch_size,
             generator=generator,
-            accepts="capacity, device, prefetch (BIER's settings belong to BIERReplayBuffer)",
-        )
-        self._setup_prefetch(prefetch)
-        _prefetch_needs_batch_size("CERReplayBuffer", prefetch, batch_size)
-        compilable = bool(torchrl_kwargs.get("compilable"))
-        super().__init__(
-            storage=LazyTensorStorage(capacity, device=device, compilable=compilable),
-            sampler=CombinedSampler(),
-            writer=FlatteningWriter(compilable=compilable),
-            **torchrl_kwargs,
+            device=device,
+            prefetch=prefetch,
+            kwargs=kwargs,
+            own=dict(capacity=capacity),
         )
 
-    def __repr__(self) -> str:
-        return _buffer_repr(self)
+    def _build_pieces(self, *, device, compilable, capacity) -> tuple:
+        storage = LazyTensorStorage(capacity, device=device, compilable=compilable)
+        return storage, CombinedSampler(), FlatteningWriter(compilable=compilable)
 
 
 def settings_keywords(kind: str, settings: BIERSettings) -> dict[str, Any]:
@@ -467,13 +541,17 @@ def settings_keywords(kind: str, settings: BIERSettings) -> dict[str, Any]:
     return {"settings": settings} if kind in _BIER_MEMORIES else {}
 
 
+#: The keywords of their own that the stock kinds take (besides TorchRL's).
+_STOCK_OWN = {"uniform": (), "per": ("alpha", "beta")}
+
+
 def _refuse_extra(kind: str, kwargs: dict[str, Any]) -> None:
     """Refuses BIER's settings (and any other keyword) for the kinds that take none."""
-    own = {"alpha", "beta"} if kind == "per" else set()
-    extra = sorted(set(kwargs) - set(TORCHRL_KEYWORDS) - own)
+    own = _STOCK_OWN.get(kind, ())
+    extra = sorted(set(kwargs) - set(TORCHRL_KEYWORDS) - set(own))
     if extra:
         takes = "TorchRL's replay-buffer keywords" + (" and alpha, beta" if own else "")
-        raise ValueError(
+        raise TypeError(
             f"make_replay_buffer({kind!r}) takes {takes}, got extra arguments {extra} "
             "(BIER's settings belong to the BIER kinds)."
         )
@@ -484,17 +562,16 @@ def _stock_buffer(
 ) -> TensorDictReplayBuffer:
     """``"uniform"`` or ``"per"``: TorchRL's buffer over the package's FlatteningWriter."""
     _refuse_extra(kind, kwargs)
-    own = {"alpha", "beta"} if kind == "per" else set()
     alpha = kwargs.pop("alpha", BIER_DEFAULTS.per_alpha)
     beta = kwargs.pop("beta", BIER_DEFAULTS.per_beta)
     # TorchRL's own prefetch: no recency promise to keep
     prefetch = kwargs.pop("prefetch", None)
-    torchrl_kwargs = _torchrl_kwargs(
+    torchrl_kwargs = _STOCK_LAYOUT.torchrl_kwargs(
         f"make_replay_buffer({kind!r})",
         kwargs,
         batch_size=common["batch_size"],
         generator=common["generator"],
-        accepts="capacity, device" + (", alpha, beta" if own else ""),
+        accepts=", ".join(("capacity", "device", *_STOCK_OWN[kind])),
     )
     if kind == "uniform":
         sampler = RandomSampler()
@@ -544,8 +621,9 @@ def make_replay_buffer(
             for ``"per"``.
 
     Raises:
-        ValueError: an unknown ``kind``, or BIER's settings (or other extra ``kwargs``)
-            for a kind that takes none; the constructors' errors otherwise.
+        ValueError: an unknown ``kind``; the constructors' errors otherwise.
+        TypeError: BIER's settings (or other extra ``kwargs``) for a kind that takes
+            none.
 
     Examples:
         >>> from torchrl_bier.replay_buffers import make_replay_buffer
