@@ -14,10 +14,12 @@ copy rebuilt from the pickled state that ``spawn`` sends, in a forked child.
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import multiprocessing
 import os
 import pickle
+import time
 
 import pytest
 import torch
@@ -26,6 +28,7 @@ from torchrl.collectors import Collector, MultiAsyncCollector, MultiSyncCollecto
 
 from tests.collector_envs import TaggedEnv
 from tests.storages.naive_bier import NaiveBIER
+from torchrl_bier import sharing
 from torchrl_bier.replay_buffers import BIERReplayBuffer, CERReplayBuffer
 from torchrl_bier.sharing import ForwardedWriteError, _pack, _unpack
 
@@ -295,7 +298,7 @@ def test_pickled_copy_forwards_and_refuses_loudly():
     assert [rows for _, rows in rb.forwarded_writes] == [4]
     # a copy unpickled on another machine raises at once
     state = rb.__getstate__()
-    state["_owner_host"] = "elsewhere"
+    state["_owner"] = dataclasses.replace(state["_owner"], host="elsewhere")
     with pytest.raises(RuntimeError, match="host 'elsewhere'"):
         BIERReplayBuffer.__new__(BIERReplayBuffer).__setstate__(state)
     rb.share(False)
@@ -308,7 +311,7 @@ def test_closed_owner_refuses_writes():
     rb.share(False)
     copy = CERReplayBuffer.__new__(CERReplayBuffer)
     copy.__setstate__(state)
-    copy._owner_pid = -1  # as seen from another process
+    copy._owner = dataclasses.replace(copy._owner, pid=-1)  # seen from another process
     with pytest.raises(ForwardedWriteError, match="no longer accepts writes"):
         copy.extend(TensorDict({"x": torch.arange(3)}, [3]))
 
@@ -329,3 +332,41 @@ def test_packed_batches_round_trip():
     # a dtype NumPy lacks travels as the TensorDict itself
     data["half"] = torch.zeros(3, dtype=torch.bfloat16)
     assert _pack(data) is data
+
+
+def _write_batches(rb, sizes):
+    for n in sizes:
+        rb.extend(TensorDict({"x": torch.arange(n)}, [n]))
+
+
+def test_the_owner_keeps_nothing_without_bound(monkeypatch):
+    """The owner keeps the last FORWARDED_WRITES_KEPT forwarded batches, and forgets the
+    connection of a writer that exited."""
+    monkeypatch.setattr(sharing, "FORWARDED_WRITES_KEPT", 2)
+    rb = CERReplayBuffer(capacity=100, batch_size=2).share()
+    ctx = multiprocessing.get_context("fork")
+    for sizes in ((3, 4, 5), (6,)):
+        proc = ctx.Process(target=_write_batches, args=(rb, sizes))
+        proc.start()
+        proc.join(timeout=60)
+        assert proc.exitcode == 0
+    # all four batches were stored; the record holds the last two, in order
+    assert len(rb) == rb.write_count == 18
+    assert [rows for _, rows in rb.forwarded_writes] == [5, 6]
+    server = rb._server
+    for _ in range(200):  # the serving threads see the writers' EOF
+        with server._lock:
+            if not server._connections:
+                break
+        time.sleep(0.01)
+    assert server._connections == []
+    rb.share(False)
+
+
+def test_an_unknown_request_is_an_error_reply():
+    rb = CERReplayBuffer(capacity=10, batch_size=2).share()
+    status, text = rb._server._apply("pop", os.getpid(), None)
+    assert status == "error" and "unknown request 'pop'" in text
+    assert rb._server._apply("len", os.getpid(), None) == ("ok", 0)
+    assert rb.forwarded_writes == []  # a read is not a write
+    rb.share(False)

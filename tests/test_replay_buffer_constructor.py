@@ -185,7 +185,9 @@ def test_unknown_keywords_list_bier_settings_and_torchrl_keywords():
     # a keyword the kind does not take is a TypeError, as Python raises for one
     with pytest.raises(TypeError, match="extra arguments"):
         make_replay_buffer("per", stride=2)
-    with pytest.raises(TypeError, match=r"make_replay_buffer\('cer'\).*extra arguments"):
+    with pytest.raises(
+        TypeError, match=r"make_replay_buffer\('cer'\).*extra arguments"
+    ):
         make_replay_buffer("cer", stride=2)
 
 

@@ -79,13 +79,12 @@ def record(out_file: str) -> None:
     import torch
     from tensordict import TensorDict
 
+    import torchrl_bier
     from torchrl_bier.replay_buffers import (
         BIERReplayBuffer,
         CERReplayBuffer,
         make_replay_buffer,
     )
-
-    import torchrl_bier
 
     print("recording", os.path.dirname(torchrl_bier.__file__), flush=True)
     # storage rows not written yet are torch.empty: filled (NaN, int max) for the comparison
@@ -263,7 +262,7 @@ def _compare(a, b, where: str, diffs: list) -> None:
     elif isinstance(a, (list, tuple)) and isinstance(b, (list, tuple)):
         if len(a) != len(b) or type(a) is not type(b):
             diffs.append(f"{where}: length or type")
-        for i, (x, y) in enumerate(zip(a, b)):
+        for i, (x, y) in enumerate(zip(a, b, strict=False)):
             _compare(x, y, f"{where}[{i}]", diffs)
     elif a != b:
         diffs.append(f"{where}: {a!r} != {b!r}")
@@ -275,7 +274,9 @@ def main(tree_a: str, tree_b: str) -> int:
     results = []
     for tree in (tree_a, tree_b):
         out_file = tempfile.mktemp(suffix=".pkl")
-        env = dict(os.environ, PYTHONPATH=os.path.abspath(tree), PYTHONWARNINGS="ignore")
+        env = dict(
+            os.environ, PYTHONPATH=os.path.abspath(tree), PYTHONWARNINGS="ignore"
+        )
         env["RL_LOGGING_LEVEL"] = "WARNING"
         subprocess.run(
             [sys.executable, __file__, "--record", out_file],

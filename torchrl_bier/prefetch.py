@@ -47,6 +47,24 @@ class _Ahead:
         self.before: tuple | None = None
 
 
+def _drops_ahead_first(name: str):
+    """The method ``name`` of :class:`PrefetchedSampling`: drops the batches drawn ahead,
+    then runs the next class's ``name``, both under the lock (so no batch is drawn
+    between the two)."""
+
+    def method(self, *args, **kwargs):
+        with self._ahead_lock:
+            self._drop_ahead()
+            return getattr(super(PrefetchedSampling, self), name)(*args, **kwargs)
+
+    method.__name__ = name
+    method.__qualname__ = f"PrefetchedSampling.{name}"
+    method.__doc__ = (
+        f"``{name}`` of the buffer, after dropping the batches drawn ahead."
+    )
+    return method
+
+
 class PrefetchedSampling:
     """Mixin: ``prefetch=n`` batches drawn ahead, dropped at every write.
 
@@ -60,8 +78,13 @@ class PrefetchedSampling:
         self._prefetch_ahead = (
             0 if prefetch is None else check_int("prefetch", prefetch, minimum=0)
         )
+        # the queue of batches drawn ahead, oldest first; only touched under the lock
         self._ahead: collections.deque[_Ahead] = collections.deque()
+        # reentrant: a method holding it (extend, ...) calls _drop_ahead, which takes it
+        # again. The drawing thread never takes it: the caller's thread only waits for
+        # that thread's futures, so the two never touch the sampler at the same time
         self._ahead_lock = threading.RLock()
+        # started at the first sample (a buffer that never samples holds no thread)
         self._ahead_executor: ThreadPoolExecutor | None = None
 
     @property
@@ -80,6 +103,8 @@ class PrefetchedSampling:
         )
 
     def _draw_ahead(self, item: _Ahead):
+        # in the drawing thread: the state before the draw, so that a drop can go back
+        # to it (the queue's first started batch holds the state before all of them)
         item.before = self._sampling_state()
         return super()._sample(item.batch_size)
 
@@ -88,14 +113,20 @@ class PrefetchedSampling:
             return super()._sample(batch_size)
         with self._ahead_lock:
             if self._ahead and self._ahead[0].batch_size == batch_size:
+                # the next batch in order: waits until the thread has drawn it
                 result = self._ahead.popleft().future.result()
             else:
+                # another size: the batches ahead are not the next ones; drop them and
+                # draw here, from the state they were drawn from
                 self._drop_ahead()
                 result = super()._sample(batch_size)
             if self._ahead_executor is None:
+                # one worker: the batches are drawn in the order they are queued, as
+                # the same buffer without prefetch would draw them
                 self._ahead_executor = ThreadPoolExecutor(
                     max_workers=1, thread_name_prefix="torchrl_bier-prefetch"
                 )
+            # queued under the lock: no write can come between the draw and the queue
             while len(self._ahead) < self._prefetch_ahead:
                 item = _Ahead(batch_size)
                 item.future = self._ahead_executor.submit(self._draw_ahead, item)
@@ -107,9 +138,12 @@ class PrefetchedSampling:
         with self._ahead_lock:
             items = list(self._ahead)
             self._ahead.clear()
+            # a batch not started yet is cancelled and never touches the state
             started = [item for item in items if not item.future.cancel()]
             if not started:
                 return
+            # the started ones changed the sampler and generator: wait until they are
+            # done before putting the state back, or a draw would run over the restore
             wait([item.future for item in started])
             # one thread draws them in queue order: the first started one came first
             before = started[0].before
@@ -120,44 +154,20 @@ class PrefetchedSampling:
                     generator.set_state(generator_state)
 
     # --------------------------------------------------- writes and state: drop
-    def extend(self, *args, **kwargs):
-        with self._ahead_lock:
-            self._drop_ahead()
-            return super().extend(*args, **kwargs)
-
-    def add(self, *args, **kwargs):
-        with self._ahead_lock:
-            self._drop_ahead()
-            return super().add(*args, **kwargs)
-
-    def empty(self, *args, **kwargs):
-        with self._ahead_lock:
-            self._drop_ahead()
-            return super().empty(*args, **kwargs)
-
-    def state_dict(self, *args, **kwargs):
-        with self._ahead_lock:
-            self._drop_ahead()
-            return super().state_dict(*args, **kwargs)
-
-    def load_state_dict(self, *args, **kwargs):
-        with self._ahead_lock:
-            self._drop_ahead()
-            return super().load_state_dict(*args, **kwargs)
-
-    def dumps(self, *args, **kwargs):
-        with self._ahead_lock:
-            self._drop_ahead()
-            return super().dumps(*args, **kwargs)
-
-    def loads(self, *args, **kwargs):
-        with self._ahead_lock:
-            self._drop_ahead()
-            return super().loads(*args, **kwargs)
+    # each of these changes the rows or the sampling state, or reads the state: the
+    # batches drawn ahead were drawn from the state before it, so they go first
+    extend = _drops_ahead_first("extend")
+    add = _drops_ahead_first("add")
+    empty = _drops_ahead_first("empty")
+    state_dict = _drops_ahead_first("state_dict")
+    load_state_dict = _drops_ahead_first("load_state_dict")
+    dumps = _drops_ahead_first("dumps")
+    loads = _drops_ahead_first("loads")
 
     def shutdown(self, *args, **kwargs):
         with self._ahead_lock:
             self._drop_ahead()
+            # the thread is idle now (nothing queued): joining it cannot block
             if self._ahead_executor is not None:
                 self._ahead_executor.shutdown(wait=True)
                 self._ahead_executor = None
@@ -165,6 +175,7 @@ class PrefetchedSampling:
 
     # ---------------------------------------------------------------- pickling
     def __getstate__(self) -> dict[str, Any]:
+        # a copy holds no batch drawn ahead: its state is the one before them
         with self._ahead_lock:
             self._drop_ahead()
             state = super().__getstate__()
@@ -174,4 +185,5 @@ class PrefetchedSampling:
 
     def __setstate__(self, state: dict[str, Any]) -> None:
         super().__setstate__(state)
+        # a lock and a thread of its own (they do not cross a process)
         self._setup_prefetch(self._prefetch_ahead)

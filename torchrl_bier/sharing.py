@@ -23,12 +23,15 @@ Examples:
 
 from __future__ import annotations
 
+import collections
+import dataclasses
 import os
 import pickle
 import socket
 import threading
 import traceback
 import weakref
+from collections.abc import Callable
 from multiprocessing.connection import Client, Listener
 from typing import Any
 
@@ -37,7 +40,8 @@ from tensordict import TensorDict, TensorDictBase
 
 __all__ = ["ProcessOwnedBuffer", "ForwardedWriteError"]
 
-_TRAJ_ID_KEY = ("collector", "traj_ids")
+#: How many forwarded batches :attr:`ProcessOwnedBuffer.forwarded_writes` keeps (the last).
+FORWARDED_WRITES_KEPT = 10_000
 
 
 class ForwardedWriteError(RuntimeError):
@@ -87,22 +91,58 @@ def _unpack(payload: Any) -> Any:
     return payload.unpack() if isinstance(payload, _PackedTensorDict) else payload
 
 
+@dataclasses.dataclass(frozen=True)
+class _Request:
+    """What the owner does for one kind of request: ``apply(buffer, payload)`` gives the
+    reply, ``rows(payload)`` the rows a write stores (``None``: a read)."""
+
+    apply: Callable[[Any, Any], Any]
+    rows: Callable[[Any], int] | None = None
+
+
+#: The requests a writer may send, by name (the protocol: ``(name, pid, payload)`` in,
+#: ``("ok", result)`` or ``("error", text)`` out).
+_REQUESTS: dict[str, _Request] = {
+    "extend": _Request(lambda rb, data: rb.extend(data), lambda data: data.numel()),
+    "add": _Request(lambda rb, data: rb.add(data), lambda data: 1),
+    "write_count": _Request(lambda rb, _: rb.write_count),
+    "len": _Request(lambda rb, _: len(rb)),
+}
+
+
+@dataclasses.dataclass(frozen=True)
+class _Owner:
+    """The owner of a shared buffer, as its copies know it (pickled with the buffer):
+    where its socket listens, the key that opens it, its process and its machine."""
+
+    address: Any
+    authkey: bytes
+    pid: int
+    host: str
+
+
 class _WriteServer:
     """The owner's side: accepts connections and applies the batches they send."""
 
     def __init__(self, buffer: ProcessOwnedBuffer) -> None:
-        self.authkey = os.urandom(32)
-        self._listener = Listener(authkey=self.authkey)
-        self.address = self._listener.address
-        self.host = socket.gethostname()
-        self.pid = os.getpid()
+        authkey = os.urandom(32)
+        self._listener = Listener(authkey=authkey)
+        self.owner = _Owner(
+            self._listener.address, authkey, os.getpid(), socket.gethostname()
+        )
+        self.pid = self.owner.pid
+        # weak: the server must not keep a buffer alive that its user dropped
         self._buffer = weakref.ref(buffer)
         self._closed = False
+        # the open connections, so that close() can end them; guarded by _lock, which
+        # the accept thread, the serving threads and close() take
         self._connections: list = []
         self._lock = threading.Lock()
-        #: ``(client pid, rows)`` of every forwarded batch applied, in order.
-        self.applied: list[tuple[int, int]] = []
-        self.disconnected: list[int] = []
+        #: ``(client pid, rows)`` of the last forwarded batches applied, in order.
+        self.applied: collections.deque[tuple[int, int]] = collections.deque(
+            maxlen=FORWARDED_WRITES_KEPT
+        )
+        # a daemon thread: a blocked accept() must not keep the process from exiting
         threading.Thread(
             target=self._accept, name="torchrl_bier-owner-accept", daemon=True
         ).start()
@@ -120,6 +160,8 @@ class _WriteServer:
                 return
             with self._lock:
                 self._connections.append(conn)
+            # one thread per writer: a writer blocked in its send does not hold up the
+            # others (the buffer's own lock orders their writes)
             threading.Thread(
                 target=self._serve,
                 args=(conn,),
@@ -128,57 +170,57 @@ class _WriteServer:
             ).start()
 
     def _serve(self, conn) -> None:
-        pid = -1
         while True:
             try:
                 op, pid, payload = pickle.loads(conn.recv_bytes())
                 payload = _unpack(payload)
             except (EOFError, OSError):
-                # the writer exited or closed: nothing half-applied
-                self.disconnected.append(pid)
+                # the writer exited or closed: nothing half-applied (a batch is applied
+                # only once it has arrived whole)
                 break
-            buffer = self._buffer()
-            try:
-                if buffer is None:
-                    raise RuntimeError("the shared replay buffer no longer exists")
-                if op == "extend":
-                    result = buffer.extend(payload)
-                elif op == "add":
-                    result = buffer.add(payload)
-                elif op == "write_count":
-                    result = buffer.write_count
-                elif op == "len":
-                    result = len(buffer)
-                else:
-                    raise ValueError(f"unknown request {op!r}")
-                if op in ("extend", "add"):
-                    rows = payload.numel() if op == "extend" else 1
-                    self.applied.append((pid, int(rows)))
-                reply = ("ok", result)
-            except Exception as err:
-                reply = (
-                    "error",
-                    f"{type(err).__name__}: {err}\n{traceback.format_exc()}",
-                )
+            reply = self._apply(op, pid, payload)
             try:
                 conn.send_bytes(_dumps(reply))
-            except (EOFError, OSError):
-                self.disconnected.append(pid)
+            except (EOFError, OSError):  # the writer is gone; the batch is stored
                 break
+        # the writer is gone: forget its connection (a long run may see many writers)
+        with self._lock:
+            if conn in self._connections:
+                self._connections.remove(conn)
         conn.close()
+
+    def _apply(self, op: str, pid: int, payload: Any) -> tuple[str, Any]:
+        """The reply to one request: ``("ok", result)``, or ``("error", text)``."""
+        buffer = self._buffer()
+        try:
+            if buffer is None:
+                raise RuntimeError("the shared replay buffer no longer exists")
+            request = _REQUESTS.get(op)
+            if request is None:
+                raise ValueError(f"unknown request {op!r}")
+            # the buffer's own methods: its lock (TorchRL's, and prefetch's) serializes
+            # this thread's write with the owner's samples and the other writers'
+            result = request.apply(buffer, payload)
+            if request.rows is not None:
+                self.applied.append((pid, int(request.rows(payload))))
+            return ("ok", result)
+        except Exception as err:  # sent back: the writer raises it
+            return ("error", f"{type(err).__name__}: {err}\n{traceback.format_exc()}")
 
     def close(self) -> None:
         if os.getpid() != self.pid:  # a forked copy: the socket is the owner's
             return
+        # set first: the accept thread, woken below, must see it and return
         self._closed = True
         try:  # wakes the accept thread up (closing the socket alone may not)
-            Client(self.address, authkey=self.authkey).close()
+            Client(self.owner.address, authkey=self.owner.authkey).close()
         except Exception:
             pass
         try:
             self._listener.close()
         except OSError:
             pass
+        # closing a connection ends its serving thread's recv with EOFError
         with self._lock:
             for conn in self._connections:
                 conn.close()
@@ -188,17 +230,19 @@ class _WriteServer:
 class _WriteClient:
     """A non-owner's connection to the owner (one per process)."""
 
-    def __init__(self, address, authkey: bytes, owner_pid: int) -> None:
+    def __init__(self, owner: _Owner) -> None:
         self.pid = os.getpid()
-        self.owner_pid = owner_pid
+        self.owner_pid = owner.pid
         try:
-            self._conn = Client(address, authkey=authkey)
+            self._conn = Client(owner.address, authkey=owner.authkey)
         except OSError as err:
             raise ForwardedWriteError(
                 f"This process (pid {self.pid}) holds a copy of a shared replay buffer whose "
-                f"owner (pid {owner_pid}, the process that called rb.share()) no longer "
+                f"owner (pid {owner.pid}, the process that called rb.share()) no longer "
                 f"accepts writes ({err}); call rb.share() again in the process that samples."
             ) from err
+        # one request at a time on the connection: the threads of one writer process
+        # would otherwise interleave their messages and read each other's replies
         self._lock = threading.Lock()
 
     def request(self, op: str, payload: Any = None) -> Any:
@@ -219,20 +263,37 @@ class _WriteClient:
         return result
 
 
+def _owner_only(name: str):
+    """The method ``name`` of :class:`ProcessOwnedBuffer`: raises outside the owner,
+    else runs the next class's ``name``."""
+
+    def method(self, *args, **kwargs):
+        if not self.is_owner:
+            self._refuse(name)
+        return getattr(super(ProcessOwnedBuffer, self), name)(*args, **kwargs)
+
+    method.__name__ = name
+    method.__qualname__ = f"ProcessOwnedBuffer.{name}"
+    method.__doc__ = f"``{name}`` of the buffer; in the owner's process only."
+    return method
+
+
 class ProcessOwnedBuffer:
     """Mixin: a shared replay buffer whose state lives in the process that shared it.
 
     Put it before :class:`~torchrl.data.TensorDictReplayBuffer` in the bases. After
     ``rb.share()`` (which TorchRL's multi-process collectors call), ``extend`` and
     ``add`` from any other process holding a copy of ``rb`` are applied by the owner
-    (docs/design-notes.md#sharing); ``rb.share(False)`` stops accepting them.
+    (docs/design-notes.md#sharing); ``rb.share(False)`` stops accepting them. A storage
+    with a ``check_forwarded(data, name=...)`` method refuses, in the writer, a batch
+    the owner could not store as one process would.
     """
 
-    _owner: _WriteServer | None = None
-    _owner_address = None
-    _owner_authkey: bytes | None = None
-    _owner_pid: int | None = None
-    _owner_host: str | None = None
+    #: The owner, as every copy knows it (``None``: not shared).
+    _owner: _Owner | None = None
+    #: The owner's socket, in the owner only (not pickled).
+    _server: _WriteServer | None = None
+    #: This process's connection to the owner, opened at its first write.
     _client: _WriteClient | None = None
 
     # ---------------------------------------------------------------- sharing
@@ -245,65 +306,56 @@ class ProcessOwnedBuffer:
         super().share(shared)
         if not shared:
             self._close_owner()
-        elif self._owner is None or self._owner.pid != os.getpid():
+        elif self._server is None or self._server.pid != os.getpid():
+            # first share, or a forked copy sharing again: a server of this process
             self._close_owner()
             server = _WriteServer(self)
-            self._owner = server
-            self._owner_address = server.address
-            self._owner_authkey = server.authkey
-            self._owner_pid = server.pid
-            self._owner_host = server.host
+            self._server = server
+            self._owner = server.owner
+            # the socket closes with the buffer, at the latest
             weakref.finalize(self, server.close)
         return self
 
     def _close_owner(self) -> None:
-        owner = self.__dict__.get("_owner")
-        if owner is not None and owner.pid == os.getpid():
-            owner.close()
-        for name in (
-            "_owner",
-            "_owner_address",
-            "_owner_authkey",
-            "_owner_pid",
-            "_owner_host",
-        ):
-            self.__dict__.pop(name, None)
+        server = self.__dict__.get("_server")
+        if server is not None and server.pid == os.getpid():
+            server.close()
+        self.__dict__.pop("_server", None)
+        self.__dict__.pop("_owner", None)
 
     @property
     def is_owner(self) -> bool:
         """Whether writes in this process are applied here (``True`` unless the buffer was
         shared by another process)."""
-        return self._owner_pid is None or self._owner_pid == os.getpid()
+        return self._owner is None or self._owner.pid == os.getpid()
 
     @property
     def forwarded_writes(self) -> list[tuple[int, int]]:
-        """``(writer pid, rows)`` of every batch another process forwarded, in the order the
-        owner applied them (empty when not shared; owner only)."""
-        return list(self._owner.applied) if self._owner is not None else []
+        """``(writer pid, rows)`` of the batches other processes forwarded (the last
+        :data:`FORWARDED_WRITES_KEPT`), in the order the owner applied them (empty when
+        not shared; owner only)."""
+        return list(self._server.applied) if self._server is not None else []
 
     def _forward(self, op: str, payload: Any = None) -> Any:
         client = self._client
+        # a connection of this process (a forked child inherits its parent's)
         if client is None or client.pid != os.getpid():
-            client = self._client = _WriteClient(
-                self._owner_address, self._owner_authkey, self._owner_pid
-            )
+            client = self._client = _WriteClient(self._owner)
         return client.request(op, payload)
 
     def _refuse(self, what: str):
         raise RuntimeError(
-            f"rb.{what} in pid {os.getpid()}: this buffer is owned by pid {self._owner_pid} "
+            f"rb.{what} in pid {os.getpid()}: this buffer is owned by pid {self._owner.pid} "
             f"(the process that called rb.share(), e.g. by passing it to a multi-process "
             f"collector); other processes can only extend/add it. Call rb.{what} in the owner."
         )
 
     def _check_forwarded(self, data) -> None:
-        """Raises for a batch another process may not forward: a BIER storage with B1
-        needs the collectors' trajectory ids (docs/design-notes.md#sharing)."""
-        from torchrl_bier.storages.bier import BIERStorage
-
-        storage = getattr(self, "_storage", None)
-        if isinstance(storage, BIERStorage) and storage.sequential_capacity:
-            _require_traj_ids(type(self).__name__, data)
+        """Raises, in the writer, for a batch the storage refuses from another process
+        (BIER's B1 needs the collectors' trajectory ids; docs/design-notes.md#sharing)."""
+        check = getattr(getattr(self, "_storage", None), "check_forwarded", None)
+        if check is not None:
+            check(data, name=type(self).__name__)
 
     # ----------------------------------------------------------------- writes
     def extend(self, tensordicts, *args, **kwargs):
@@ -335,65 +387,28 @@ class ProcessOwnedBuffer:
         return int(self._forward("len"))
 
     # ------------------------------------------------------- owner-only reads
-    def sample(self, *args, **kwargs):
-        if not self.is_owner:
-            self._refuse("sample")
-        return super().sample(*args, **kwargs)
-
-    def empty(self, *args, **kwargs):
-        if not self.is_owner:
-            self._refuse("empty")
-        return super().empty(*args, **kwargs)
-
-    def state_dict(self, *args, **kwargs):
-        if not self.is_owner:
-            self._refuse("state_dict")
-        return super().state_dict(*args, **kwargs)
-
-    def load_state_dict(self, *args, **kwargs):
-        if not self.is_owner:
-            self._refuse("load_state_dict")
-        return super().load_state_dict(*args, **kwargs)
-
-    def dumps(self, *args, **kwargs):
-        if not self.is_owner:
-            self._refuse("dumps")
-        return super().dumps(*args, **kwargs)
-
-    def loads(self, *args, **kwargs):
-        if not self.is_owner:
-            self._refuse("loads")
-        return super().loads(*args, **kwargs)
+    sample = _owner_only("sample")
+    empty = _owner_only("empty")
+    state_dict = _owner_only("state_dict")
+    load_state_dict = _owner_only("load_state_dict")
+    dumps = _owner_only("dumps")
+    loads = _owner_only("loads")
 
     # ---------------------------------------------------------------- pickling
     def __getstate__(self) -> dict[str, Any]:
+        # the socket and the connection belong to this process; the owner record travels
         state = super().__getstate__()
-        state.pop("_owner", None)
+        state.pop("_server", None)
         state.pop("_client", None)
         return state
 
     def __setstate__(self, state: dict[str, Any]) -> None:
-        host = state.get("_owner_host")
-        if state.get("_owner_pid") is not None and host not in (
-            None,
-            socket.gethostname(),
-        ):
+        owner = state.get("_owner")
+        if owner is not None and owner.host != socket.gethostname():
             raise RuntimeError(
-                f"{type(self).__name__} was shared (rb.share()) on host {host!r} and cannot "
-                f"be written from {socket.gethostname()!r}: its owner accepts writes from "
-                "processes of its own machine only. Use one buffer per machine or TorchRL's "
-                "RayReplayBuffer."
+                f"{type(self).__name__} was shared (rb.share()) on host {owner.host!r} and "
+                f"cannot be written from {socket.gethostname()!r}: its owner accepts writes "
+                "from processes of its own machine only. Use one buffer per machine or "
+                "TorchRL's RayReplayBuffer."
             )
         super().__setstate__(state)
-
-
-def _require_traj_ids(buffer_name: str, data) -> None:
-    """A forwarded BIER batch must carry the collectors' trajectory ids."""
-    keys = data.keys(include_nested=True) if hasattr(data, "keys") else ()
-    if _TRAJ_ID_KEY not in keys:
-        raise ValueError(
-            f"{buffer_name}: a batch written from another process (pid {os.getpid()}) must "
-            f"carry {_TRAJ_ID_KEY!r} (TorchRL collectors add it): B1 counts its stride per "
-            "trajectory, and without the ids the environment streams of different processes "
-            "could not be told apart. Nothing was stored."
-        )

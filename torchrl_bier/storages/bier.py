@@ -6,6 +6,7 @@ from one process only (:mod:`torchrl_bier.sharing` forwards the others' writes).
 from __future__ import annotations
 
 import dataclasses
+import os
 from pathlib import Path
 from typing import Any
 
@@ -318,6 +319,34 @@ class BIERStorage(LazyTensorStorage):
         state.traj_table = empty_trajectory_table()
         if state.env_prev_done is not None:
             state.env_prev_done = torch.ones_like(state.env_prev_done)
+
+    def check_forwarded(self, data, *, name: str = "BIERStorage") -> None:
+        """Raises ``ValueError`` unless ``data``, a batch another process writes through
+        the owner of a shared buffer (:mod:`torchrl_bier.sharing`), carries the
+        collectors' trajectory ids: B1 counts its stride per trajectory, and without the
+        ids the environment streams of different processes could not be told apart
+        (docs/design-notes.md#sharing). ``name`` names the buffer in the message.
+
+        Examples:
+            >>> import torch
+            >>> from tensordict import TensorDict
+            >>> storage = BIERStorage(sequential_capacity=10)
+            >>> storage.check_forwarded(TensorDict({("collector", "traj_ids"):
+            ...     torch.zeros(3, dtype=torch.long)}, [3]))  # accepted: no error
+            >>> storage.check_forwarded(TensorDict({}, [3]), name="rb")
+            Traceback (most recent call last):
+            ValueError: rb: a batch written from another process (pid ...) must carry ...
+        """
+        if not self.sequential_capacity:  # B2 alone keys no trajectory
+            return
+        keys = data.keys(include_nested=True) if hasattr(data, "keys") else ()
+        if TRAJ_ID_KEY not in keys:
+            raise ValueError(
+                f"{name}: a batch written from another process (pid {os.getpid()}) must "
+                f"carry {TRAJ_ID_KEY!r} (TorchRL collectors add it): B1 counts its stride "
+                "per trajectory, and without the ids the environment streams of different "
+                "processes could not be told apart. Nothing was stored."
+            )
 
     def state_dict(self) -> dict[str, Any]:
         state = super().state_dict()
