@@ -33,6 +33,7 @@ __all__ = [
     "pid_control",
     "pole_placement_gains",
     "pole_placement_pid_step",
+    "reset_pid_state",
     "POLES_KEY",
     "PID_STATE_KEYS",
 ]
@@ -372,6 +373,39 @@ def bounded_action_input_spec(
     return input_spec
 
 
+def reset_pid_state(
+    tensordict: TensorDictBase | None,
+    tensordict_reset: TensorDictBase,
+    fresh: dict[str, torch.Tensor],
+    *,
+    batch_dims: int,
+) -> TensorDictBase:
+    """A PID transform's ``_reset``: sets each state key of ``fresh`` in
+    ``tensordict_reset``, its fresh value in the environments ``tensordict["_reset"]``
+    marks and the old one in the others (a full reset without ``"_reset"``).
+
+    ``batch_dims`` is the number of batch dimensions of the state (its last one is the
+    DoF dimension).
+
+    Examples:
+        >>> import torch
+        >>> from tensordict import TensorDict
+        >>> old = TensorDict({"i": torch.ones(3, 6), "_reset": torch.tensor(
+        ...     [[True], [False], [True]])}, [3])
+        >>> new = reset_pid_state(old, TensorDict({}, [3]), {"i": torch.zeros(3, 6)},
+        ...     batch_dims=1)
+        >>> new["i"][:, 0].tolist()
+        [0.0, 1.0, 0.0]
+    """
+    reset = tensordict.get("_reset", None) if tensordict is not None else None
+    for key, value in fresh.items():
+        old = tensordict.get(key, None) if tensordict is not None else None
+        if reset is not None and old is not None and not bool(reset.all()):
+            value = torch.where(reset.reshape(*reset.shape[:batch_dims], 1), value, old)
+        tensordict_reset.set(key, value)
+    return tensordict_reset
+
+
 def buffer_like(module: torch.nn.Module, name: str, like: torch.Tensor) -> torch.Tensor:
     """The module's buffer ``name`` in ``like``'s dtype and device, converted (and kept)
     on first use."""
@@ -597,16 +631,10 @@ class PolePlacementPID(Transform):
     ) -> TensorDictBase:
         errors = tensordict_reset.get(self.error_key)
         zeros = torch.zeros_like(errors)
-        fresh = (zeros, zeros, errors)
-        reset = tensordict.get("_reset", None) if tensordict is not None else None
-        for key, value in zip(PID_STATE_KEYS, fresh, strict=True):
-            old = tensordict.get(key, None) if tensordict is not None else None
-            if reset is not None and old is not None and not bool(reset.all()):
-                value = torch.where(
-                    reset.reshape(*reset.shape[: errors.ndim - 1], 1), value, old
-                )
-            tensordict_reset.set(key, value)
-        return tensordict_reset
+        fresh = dict(zip(PID_STATE_KEYS, (zeros, zeros, errors), strict=True))
+        return reset_pid_state(
+            tensordict, tensordict_reset, fresh, batch_dims=errors.ndim - 1
+        )
 
     def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
         """Maps poles to the wrench on a TensorDict holding the errors and the PID state."""

@@ -22,7 +22,12 @@ from torchrl.envs import TransformedEnv
 from torchrl.envs.transforms import Transform
 
 from torchrl_bier.checks import check_finite, check_number
-from torchrl_bier.envs.pid import NUM_DOF, bounded_action_input_spec, pid_state_specs
+from torchrl_bier.envs.pid import (
+    NUM_DOF,
+    bounded_action_input_spec,
+    pid_state_specs,
+    reset_pid_state,
+)
 from torchrl_bier.envs.rexrov2 import RexROV2Env
 from torchrl_bier.envs.scenarios import Scenario
 
@@ -253,17 +258,10 @@ class SimulatorPID(Transform):
         self, tensordict: TensorDictBase, tensordict_reset: TensorDictBase
     ) -> TensorDictBase:
         errors = tensordict_reset.get("errors")
-        zeros = torch.zeros_like(errors)
-        reset = tensordict.get("_reset", None) if tensordict is not None else None
-        for key in SIMULATOR_PID_STATE_KEYS:
-            value = zeros
-            old = tensordict.get(key, None) if tensordict is not None else None
-            if reset is not None and old is not None and not bool(reset.all()):
-                value = torch.where(
-                    reset.reshape(*reset.shape[: errors.ndim - 1], 1), zeros, old
-                )
-            tensordict_reset.set(key, value)
-        return tensordict_reset
+        fresh = dict.fromkeys(SIMULATOR_PID_STATE_KEYS, torch.zeros_like(errors))
+        return reset_pid_state(
+            tensordict, tensordict_reset, fresh, batch_dims=errors.ndim - 1
+        )
 
     def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
         """Maps gains to the wrench on a TensorDict holding the errors, ``nu`` and the state."""
@@ -273,37 +271,27 @@ class SimulatorPID(Transform):
 def make_simulator_pid_env(
     scenario: str | Scenario = "train",
     *,
-    num_envs: int = 1,
-    device: str | torch.device = "cpu",
-    seed: int | None = None,
-    dtype: torch.dtype = torch.float32,
     saturation: float = SIMULATOR_PID_SATURATION,
     **env_kwargs,
 ) -> TransformedEnv:
     """The batched RexROV2 environment driven by :class:`SimulatorPID` (action: 18 gains).
 
     The same episodes as :func:`~torchrl_bier.envs.make_uuv_env` for the same scenario
-    and seed; no observation transform.
+    and keywords; no observation transform.
 
     Args:
-        scenario, num_envs, device, seed, dtype: as
-            :func:`~torchrl_bier.envs.make_uuv_env`.
+        scenario: as :func:`~torchrl_bier.envs.make_uuv_env`.
         saturation: per-axis bound of the commanded wrench (default 5000).
-        **env_kwargs: forwarded to :class:`~torchrl_bier.envs.RexROV2Env`.
+        **env_kwargs: :class:`~torchrl_bier.envs.RexROV2Env`'s keywords (``num_envs``,
+            ``device``, ``seed``, ``dtype``, ...: those of ``make_uuv_env``, with the
+            same defaults).
 
     Examples:
         >>> env = make_simulator_pid_env("baseline", num_envs=3, seed=0)
         >>> env.full_action_spec["action"].shape
         torch.Size([3, 18])
     """
-    base = RexROV2Env(
-        num_envs=num_envs,
-        scenario=scenario,
-        device=device,
-        dtype=dtype,
-        seed=seed,
-        **env_kwargs,
-    )
+    base = RexROV2Env(scenario=scenario, **env_kwargs)
     return TransformedEnv(base, SimulatorPID(dt=base.dt, saturation=saturation))
 
 

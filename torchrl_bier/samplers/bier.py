@@ -22,8 +22,6 @@ Examples:
 
 from __future__ import annotations
 
-import json
-from pathlib import Path
 from typing import Any
 
 import torch
@@ -45,11 +43,12 @@ from torchrl_bier.storages.defaults import (  # noqa: F401 (RECENCY_RULES: re-ex
     SamplerSettings,
     settings_from,
 )
+from torchrl_bier.storages.state_file import JsonStateFile
 
 __all__ = ["BIERSampler", "RECENCY_RULES"]
 
 
-class BIERSampler(Sampler):
+class BIERSampler(JsonStateFile, Sampler):
     """Samples n transitions from each BIER memory.
 
     Keyword Args:
@@ -73,6 +72,7 @@ class BIERSampler(Sampler):
     """
 
     requires_shared_state = True
+    state_file = "bier_sampler.json"  # of dumps / loads
 
     def __init__(
         self, *, settings: SamplerSettings | None = None, **overrides: Any
@@ -233,16 +233,6 @@ class BIERSampler(Sampler):
 
     def _empty(self) -> None:
         self._period.reset()
-
-    def dumps(self, path) -> None:
-        path = Path(path)
-        path.mkdir(exist_ok=True)
-        with open(path / "bier_sampler.json", "w") as file:
-            json.dump(self.state_dict(), file)
-
-    def loads(self, path) -> None:
-        with open(Path(path) / "bier_sampler.json") as file:
-            self.load_state_dict(json.load(file))
 
     def __repr__(self) -> str:
         rule = {

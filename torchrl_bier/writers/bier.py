@@ -15,18 +15,18 @@ Examples:
 
 from __future__ import annotations
 
-import json
-from pathlib import Path
 from typing import Any
 
 import torch
 from tensordict import TensorDictBase
 from torchrl.data.replay_buffers.writers import Writer
 
+from torchrl_bier.storages.state_file import JsonStateFile
+
 __all__ = ["BIERWriter"]
 
 
-class BIERWriter(Writer):
+class BIERWriter(JsonStateFile, Writer):
     """Writes transitions into a :class:`~torchrl_bier.storages.BIERStorage`.
 
     The writer only counts the transitions it received (``rb.write_count``, which
@@ -41,6 +41,8 @@ class BIERWriter(Writer):
         >>> rb.writer.state_dict()
         {'_write_count': 0}
     """
+
+    state_file = "metadata.json"  # of dumps / loads (TorchRL's writers' name)
 
     def __init__(self, compilable: bool = False) -> None:
         super().__init__(compilable=compilable)
@@ -72,16 +74,6 @@ class BIERWriter(Writer):
     def _empty(self, empty_write_count: bool = True) -> None:
         if empty_write_count:
             self._write_count = 0
-
-    def dumps(self, path) -> None:
-        path = Path(path)
-        path.mkdir(exist_ok=True)
-        with open(path / "metadata.json", "w") as file:
-            json.dump(self.state_dict(), file)
-
-    def loads(self, path) -> None:
-        with open(Path(path) / "metadata.json") as file:
-            self.load_state_dict(json.load(file))
 
     def state_dict(self) -> dict[str, Any]:
         return {"_write_count": self._write_count}
