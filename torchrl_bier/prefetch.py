@@ -24,11 +24,13 @@ Examples:
 from __future__ import annotations
 
 import collections
+import contextlib
 import threading
 from concurrent.futures import Future, ThreadPoolExecutor, wait
 from typing import Any
 
 from torchrl_bier.checks import check_int
+from torchrl_bier.method_guards import guard_methods
 
 __all__ = ["PrefetchedSampling"]
 
@@ -47,24 +49,26 @@ class _Ahead:
         self.before: tuple | None = None
 
 
-def _drops_ahead_first(name: str):
-    """The method ``name`` of :class:`PrefetchedSampling`: drops the batches drawn ahead,
-    then runs the next class's ``name``, both under the lock (so no batch is drawn
-    between the two)."""
-
-    def method(self, *args, **kwargs):
-        with self._ahead_lock:
-            self._drop_ahead()
-            return getattr(super(PrefetchedSampling, self), name)(*args, **kwargs)
-
-    method.__name__ = name
-    method.__qualname__ = f"PrefetchedSampling.{name}"
-    method.__doc__ = (
-        f"``{name}`` of the buffer, after dropping the batches drawn ahead."
-    )
-    return method
+@contextlib.contextmanager
+def _ahead_dropped(buffer: PrefetchedSampling, name: str):
+    """Holds the lock with no batch drawn ahead: the method it guards changes the rows
+    or the sampling state, or reads the state, and the batches drawn ahead were drawn
+    from the state before it. Under the lock, no batch is drawn until it returns."""
+    with buffer._ahead_lock:
+        buffer._drop_ahead()
+        yield
 
 
+@guard_methods(
+    "extend",
+    "add",
+    "empty",
+    "state_dict",
+    "load_state_dict",
+    "dumps",
+    "loads",
+    guard=_ahead_dropped,
+)
 class PrefetchedSampling:
     """Mixin: ``prefetch=n`` batches drawn ahead, dropped at every write.
 
@@ -153,17 +157,7 @@ class PrefetchedSampling:
                 if generator is not None:
                     generator.set_state(generator_state)
 
-    # --------------------------------------------------- writes and state: drop
-    # each of these changes the rows or the sampling state, or reads the state: the
-    # batches drawn ahead were drawn from the state before it, so they go first
-    extend = _drops_ahead_first("extend")
-    add = _drops_ahead_first("add")
-    empty = _drops_ahead_first("empty")
-    state_dict = _drops_ahead_first("state_dict")
-    load_state_dict = _drops_ahead_first("load_state_dict")
-    dumps = _drops_ahead_first("dumps")
-    loads = _drops_ahead_first("loads")
-
+    # ------------------------- shutdown (extend, add, ...: guard_methods, above)
     def shutdown(self, *args, **kwargs):
         with self._ahead_lock:
             self._drop_ahead()

@@ -104,13 +104,13 @@ class _Layout:
     """How a buffer lays its rows out, and so which TorchRL keywords its semantics rule
     out: the text of its refusals (docs/design-notes.md#replay-buffers).
 
-    ``holds`` says how the storage keeps the rows, ``pieces`` names the storage, sampler
-    and writer the buffer builds (``None``: the pieces vary), ``runs`` ends the
+    ``holds`` says how the storage keeps the rows, ``pieces`` are the classes of the
+    storage, sampler and writer the buffer builds (``None``: they vary), ``runs`` ends the
     ``sample_unit`` message and ``keeps`` says which rule decides the rows that stay.
     """
 
     holds: str
-    pieces: dict[str, str] | None
+    pieces: tuple[type, type, type] | None
     runs: str
     keeps: str
 
@@ -151,12 +151,13 @@ class _Layout:
             )
         built = sorted(set(kwargs) & _BUILT)
         if built:
-            pieces = self.pieces
-            what = (
-                ", ".join(f"{key}={pieces[key]}" for key in built)
-                if pieces
-                else ", ".join(built)
-            )
+            if self.pieces:
+                names = dict(
+                    zip(("storage", "sampler", "writer"), self.pieces, strict=True)
+                )
+                what = ", ".join(f"{key}={names[key].__name__}" for key in built)
+            else:
+                what = ", ".join(built)
             raise TypeError(
                 f"{name} builds its own {' and '.join(built)} ({what}), so it takes no "
                 f"{built[0]}= argument. To combine other pieces, build "
@@ -387,11 +388,7 @@ class BIERReplayBuffer(_BuiltBuffer):
     _layout = _Layout(
         holds="BIER's storage holds two memories, B1 every stride-th step of each "
         "trajectory, the environments of a batch interleaved",
-        pieces={
-            "storage": BIERStorage.__name__,
-            "sampler": BIERSampler.__name__,
-            "writer": BIERWriter.__name__,
-        },
+        pieces=(BIERStorage, BIERSampler, BIERWriter),
         runs="; BIER draws runs of one trajectory itself (recency='sequences').",
         keeps="(B1's and B2's admission decides which rows stay, and for how long).",
     )
@@ -490,11 +487,7 @@ class CERReplayBuffer(_BuiltBuffer):
 
     _layout = _Layout(
         holds=_TIME_MAJOR,
-        pieces={
-            "storage": LazyTensorStorage.__name__,
-            "sampler": CombinedSampler.__name__,
-            "writer": FlatteningWriter.__name__,
-        },
+        pieces=(LazyTensorStorage, CombinedSampler, FlatteningWriter),
         runs=".",
         keeps="(CER forces every new step into the batches after an extend).",
     )

@@ -24,6 +24,7 @@ Examples:
 from __future__ import annotations
 
 import collections
+import contextlib
 import dataclasses
 import os
 import pickle
@@ -37,6 +38,8 @@ from typing import Any
 
 import torch
 from tensordict import TensorDict, TensorDictBase
+
+from torchrl_bier.method_guards import guard_methods
 
 __all__ = ["ProcessOwnedBuffer", "ForwardedWriteError"]
 
@@ -263,21 +266,24 @@ class _WriteClient:
         return result
 
 
-def _owner_only(name: str):
-    """The method ``name`` of :class:`ProcessOwnedBuffer`: raises outside the owner,
-    else runs the next class's ``name``."""
-
-    def method(self, *args, **kwargs):
-        if not self.is_owner:
-            self._refuse(name)
-        return getattr(super(ProcessOwnedBuffer, self), name)(*args, **kwargs)
-
-    method.__name__ = name
-    method.__qualname__ = f"ProcessOwnedBuffer.{name}"
-    method.__doc__ = f"``{name}`` of the buffer; in the owner's process only."
-    return method
+@contextlib.contextmanager
+def _in_owner(buffer: ProcessOwnedBuffer, name: str):
+    """Refuses outside the owner's process: the state the guarded method reads or
+    replaces lives in the owner."""
+    if not buffer.is_owner:
+        buffer._refuse(name)
+    yield
 
 
+@guard_methods(
+    "sample",
+    "empty",
+    "state_dict",
+    "load_state_dict",
+    "dumps",
+    "loads",
+    guard=_in_owner,
+)
 class ProcessOwnedBuffer:
     """Mixin: a shared replay buffer whose state lives in the process that shared it.
 
@@ -385,14 +391,6 @@ class ProcessOwnedBuffer:
         if self.is_owner:
             return super().__len__()
         return int(self._forward("len"))
-
-    # ------------------------------------------------------- owner-only reads
-    sample = _owner_only("sample")
-    empty = _owner_only("empty")
-    state_dict = _owner_only("state_dict")
-    load_state_dict = _owner_only("load_state_dict")
-    dumps = _owner_only("dumps")
-    loads = _owner_only("loads")
 
     # ---------------------------------------------------------------- pickling
     def __getstate__(self) -> dict[str, Any]:
