@@ -58,7 +58,7 @@ def torchrl_keywords() -> set[str]:
 
 def test_every_torchrl_keyword_is_handled():
     """Fails when TorchRL adds (or drops) a constructor keyword: decide how the buffers
-    treat it, in TORCHRL_KEYWORDS and in replay_buffers._torchrl_kwargs."""
+    treat it, in TORCHRL_KEYWORDS and in replay_buffers._Layout.torchrl_kwargs."""
     assert torchrl_keywords() == set(TORCHRL_KEYWORDS)
     assert set(TORCHRL_KEYWORDS.values()) == {"built", "own", "checked", "passed"}
     assert not set(TORCHRL_KEYWORDS) & set(BIERSettings.__dataclass_fields__)
