@@ -58,7 +58,7 @@ def torchrl_keywords() -> set[str]:
 
 def test_every_torchrl_keyword_is_handled():
     """Fails when TorchRL adds (or drops) a constructor keyword: decide how the buffers
-    treat it, in TORCHRL_KEYWORDS and in replay_buffers._torchrl_kwargs."""
+    treat it, in TORCHRL_KEYWORDS and in replay_buffers._Layout.torchrl_kwargs."""
     assert torchrl_keywords() == set(TORCHRL_KEYWORDS)
     assert set(TORCHRL_KEYWORDS.values()) == {"built", "own", "checked", "passed"}
     assert not set(TORCHRL_KEYWORDS) & set(BIERSettings.__dataclass_fields__)
@@ -182,8 +182,13 @@ def test_unknown_keywords_list_bier_settings_and_torchrl_keywords():
         CERReplayBuffer(prefetch=-1)
     with pytest.raises(ValueError, match="batch_size=None"):
         BIERReplayBuffer(prefetch=2, batch_size=None)
-    with pytest.raises(ValueError, match="extra arguments"):
+    # a keyword the kind does not take is a TypeError, as Python raises for one
+    with pytest.raises(TypeError, match="extra arguments"):
         make_replay_buffer("per", stride=2)
+    with pytest.raises(
+        TypeError, match=r"make_replay_buffer\('cer'\).*extra arguments"
+    ):
+        make_replay_buffer("cer", stride=2)
 
 
 def test_bier_settings_overrides_still_work():

@@ -24,11 +24,13 @@ Examples:
 from __future__ import annotations
 
 import collections
+import contextlib
 import threading
 from concurrent.futures import Future, ThreadPoolExecutor, wait
 from typing import Any
 
 from torchrl_bier.checks import check_int
+from torchrl_bier.method_guards import guard_methods
 
 __all__ = ["PrefetchedSampling"]
 
@@ -47,6 +49,26 @@ class _Ahead:
         self.before: tuple | None = None
 
 
+@contextlib.contextmanager
+def _ahead_dropped(buffer: PrefetchedSampling, name: str):
+    """Holds the lock with no batch drawn ahead: the method it guards changes the rows
+    or the sampling state, or reads the state, and the batches drawn ahead were drawn
+    from the state before it. Under the lock, no batch is drawn until it returns."""
+    with buffer._ahead_lock:
+        buffer._drop_ahead()
+        yield
+
+
+@guard_methods(
+    "extend",
+    "add",
+    "empty",
+    "state_dict",
+    "load_state_dict",
+    "dumps",
+    "loads",
+    guard=_ahead_dropped,
+)
 class PrefetchedSampling:
     """Mixin: ``prefetch=n`` batches drawn ahead, dropped at every write.
 
@@ -60,8 +82,13 @@ class PrefetchedSampling:
         self._prefetch_ahead = (
             0 if prefetch is None else check_int("prefetch", prefetch, minimum=0)
         )
+        # the queue of batches drawn ahead, oldest first; only touched under the lock
         self._ahead: collections.deque[_Ahead] = collections.deque()
+        # reentrant: a method holding it (extend, ...) calls _drop_ahead, which takes it
+        # again. The drawing thread never takes it: the caller's thread only waits for
+        # that thread's futures, so the two never touch the sampler at the same time
         self._ahead_lock = threading.RLock()
+        # started at the first sample (a buffer that never samples holds no thread)
         self._ahead_executor: ThreadPoolExecutor | None = None
 
     @property
@@ -80,6 +107,8 @@ class PrefetchedSampling:
         )
 
     def _draw_ahead(self, item: _Ahead):
+        # in the drawing thread: the state before the draw, so that a drop can go back
+        # to it (the queue's first started batch holds the state before all of them)
         item.before = self._sampling_state()
         return super()._sample(item.batch_size)
 
@@ -88,14 +117,20 @@ class PrefetchedSampling:
             return super()._sample(batch_size)
         with self._ahead_lock:
             if self._ahead and self._ahead[0].batch_size == batch_size:
+                # the next batch in order: waits until the thread has drawn it
                 result = self._ahead.popleft().future.result()
             else:
+                # another size: the batches ahead are not the next ones; drop them and
+                # draw here, from the state they were drawn from
                 self._drop_ahead()
                 result = super()._sample(batch_size)
             if self._ahead_executor is None:
+                # one worker: the batches are drawn in the order they are queued, as
+                # the same buffer without prefetch would draw them
                 self._ahead_executor = ThreadPoolExecutor(
                     max_workers=1, thread_name_prefix="torchrl_bier-prefetch"
                 )
+            # queued under the lock: no write can come between the draw and the queue
             while len(self._ahead) < self._prefetch_ahead:
                 item = _Ahead(batch_size)
                 item.future = self._ahead_executor.submit(self._draw_ahead, item)
@@ -107,9 +142,12 @@ class PrefetchedSampling:
         with self._ahead_lock:
             items = list(self._ahead)
             self._ahead.clear()
+            # a batch not started yet is cancelled and never touches the state
             started = [item for item in items if not item.future.cancel()]
             if not started:
                 return
+            # the started ones changed the sampler and generator: wait until they are
+            # done before putting the state back, or a draw would run over the restore
             wait([item.future for item in started])
             # one thread draws them in queue order: the first started one came first
             before = started[0].before
@@ -119,45 +157,11 @@ class PrefetchedSampling:
                 if generator is not None:
                     generator.set_state(generator_state)
 
-    # --------------------------------------------------- writes and state: drop
-    def extend(self, *args, **kwargs):
-        with self._ahead_lock:
-            self._drop_ahead()
-            return super().extend(*args, **kwargs)
-
-    def add(self, *args, **kwargs):
-        with self._ahead_lock:
-            self._drop_ahead()
-            return super().add(*args, **kwargs)
-
-    def empty(self, *args, **kwargs):
-        with self._ahead_lock:
-            self._drop_ahead()
-            return super().empty(*args, **kwargs)
-
-    def state_dict(self, *args, **kwargs):
-        with self._ahead_lock:
-            self._drop_ahead()
-            return super().state_dict(*args, **kwargs)
-
-    def load_state_dict(self, *args, **kwargs):
-        with self._ahead_lock:
-            self._drop_ahead()
-            return super().load_state_dict(*args, **kwargs)
-
-    def dumps(self, *args, **kwargs):
-        with self._ahead_lock:
-            self._drop_ahead()
-            return super().dumps(*args, **kwargs)
-
-    def loads(self, *args, **kwargs):
-        with self._ahead_lock:
-            self._drop_ahead()
-            return super().loads(*args, **kwargs)
-
+    # ------------------------- shutdown (extend, add, ...: guard_methods, above)
     def shutdown(self, *args, **kwargs):
         with self._ahead_lock:
             self._drop_ahead()
+            # the thread is idle now (nothing queued): joining it cannot block
             if self._ahead_executor is not None:
                 self._ahead_executor.shutdown(wait=True)
                 self._ahead_executor = None
@@ -165,6 +169,7 @@ class PrefetchedSampling:
 
     # ---------------------------------------------------------------- pickling
     def __getstate__(self) -> dict[str, Any]:
+        # a copy holds no batch drawn ahead: its state is the one before them
         with self._ahead_lock:
             self._drop_ahead()
             state = super().__getstate__()
@@ -174,4 +179,5 @@ class PrefetchedSampling:
 
     def __setstate__(self, state: dict[str, Any]) -> None:
         super().__setstate__(state)
+        # a lock and a thread of its own (they do not cross a process)
         self._setup_prefetch(self._prefetch_ahead)
