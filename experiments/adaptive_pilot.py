@@ -19,6 +19,8 @@ import csv
 import math
 from pathlib import Path
 
+import torch
+
 from experiments import learning_pilot
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -39,6 +41,47 @@ def envelope() -> dict[str, tuple[float, str]]:
             (current, "train-current") if current > tuned else (tuned, "tuned")
         )
     return out
+
+
+def base_pid_rows(pid: dict[str, float]) -> list[dict]:
+    """The fixed PIDs at the boxes' centres (``a = 0`` of a residual base) on Table 1's
+    episodes, as rows of the table (computed once, then read from ``base_pids.csv``)."""
+    path = RESULTS / STUDY / "base_pids.csv"
+    if not path.is_file():
+        from torchrl_bier.envs import evaluate_controller, residual_base_poles
+
+        with open(path, "w", newline="") as f:
+            writer = csv.writer(f)
+            writer.writerow(["base", "scenario", "norm_return_mean"])
+            for base in ("midpoint",):
+                for s in SCENARIOS:
+                    out = evaluate_controller(
+                        residual_base_poles(base, torch.float32),
+                        scenario=s,
+                        num_episodes=500,
+                        seed=2023,
+                    )
+                    writer.writerow([base, s, out["norm_return_mean"]])
+    rows: dict[str, dict] = {}
+    with open(path) as f:
+        for r in csv.DictReader(f):
+            row = rows.setdefault(
+                r["base"],
+                {
+                    "run": f"fixed PID at residual_base={r['base']} (a = 0)",
+                    "eval_first": math.nan,
+                    "eval_best": math.nan,
+                    "eval_last": math.nan,
+                    "td_rms_last": math.nan,
+                    "td_rms_per_c1": math.nan,
+                    "minus_pid": {},
+                    "best_minus_pid": {},
+                },
+            )
+            row["minus_pid"][r["scenario"]] = (
+                float(r["norm_return_mean"]) - pid[r["scenario"]]
+            )
+    return list(rows.values())
 
 
 def with_envelope(rows: list[dict], pid: dict[str, float]) -> list[dict]:
@@ -69,19 +112,19 @@ def markdown(rows: list[dict], key: str) -> str:
         vals = [r[key].get(s, math.nan) for s in SCENARIOS]
         cells = " | ".join("—" if v != v else f"{v:+.4f}" for v in vals)
         known = [v for v in vals if v == v]
-        lines.append(
-            f"| {r['run']} | {r['eval_first']:.3f} / {r['eval_best']:.3f} / "
-            f"{r['eval_last']:.3f} | {r['td_rms_last']:.1f} ({r['td_rms_per_c1']:.2f}) | "
-            f"{act} | {cells} | {min(known):+.4f} |"
-            if known
-            else f"| {r['run']} | — | — | — | {cells} | — |"
+        trained = r["eval_first"] == r["eval_first"]  # NaN: a fixed PID's row
+        ev = (
+            f"{r['eval_first']:.3f} / {r['eval_best']:.3f} / {r['eval_last']:.3f}"
+            if trained
+            else "—"
         )
+        td = f"{r['td_rms_last']:.1f} ({r['td_rms_per_c1']:.2f})" if trained else "—"
+        worst = f"{min(known):+.4f}" if known else "—"
+        lines.append(f"| {r['run']} | {ev} | {td} | {act} | {cells} | {worst} |")
     return "\n".join(lines) + "\n"
 
 
 def main() -> None:
-    import torch
-
     torch.set_num_threads(1)
     pid_control = learning_pilot._table1(RESULTS / CONTROL / "fixed-pid")
     control = with_envelope(learning_pilot.rows_of(CONTROL, CONTROL_RUNS), pid_control)
@@ -91,6 +134,7 @@ def main() -> None:
         if (RESULTS / STUDY).is_dir()
         else []
     )
+    bases = with_envelope(base_pid_rows(pid_pilot), pid_pilot)
     env = envelope()
     best_of = ", ".join(f"{s}: {env[s][1]} {env[s][0]:.4f}" for s in SCENARIOS)
     text = (
@@ -99,9 +143,10 @@ def main() -> None:
         "Table 1 (500 episodes per scenario, seed 2023) minus the envelope, the better "
         f"fixed PID of each scenario on the same episodes ({best_of}); `min`: the worst "
         "scenario. The first two rows are the control (`uuv-prior-main` BIER seeds 0-1, "
-        "the setting every lever changes one thing of).\n\n"
+        "the setting every lever changes one thing of); the last row is the fixed PID "
+        "at the midpoint box's centre (the `prior-midpoint` policy's a = 0).\n\n"
         "Final policy (the paper's column):\n\n"
-        + markdown(control + pilot, "minus_envelope")
+        + markdown(control + pilot + bases, "minus_envelope")
         + "\nPolicy of the best periodic evaluation:\n\n"
         + markdown(
             [r for r in control + pilot if r["best_minus_envelope"]],
