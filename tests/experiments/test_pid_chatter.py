@@ -14,7 +14,9 @@ from torchrl_bier.envs.pid import pole_placement_gains
 def _growth(poles, *, dt=0.05, rotor_lag=0.05, filter_time=0.1, steps=600):
     """The per-step growth of the loop written as plain scalar recurrences."""
     inertia = float(RexROV2Params().effective_inertia[0])
-    gains = pole_placement_gains(torch.as_tensor(poles, dtype=torch.float64), torch.ones(6))
+    gains = pole_placement_gains(
+        torch.as_tensor(poles, dtype=torch.float64), torch.ones(6)
+    )
     k_p, k_i, k_d = (inertia * float(g[0]) for g in gains)
     a = math.exp(-dt / filter_time)
     b = math.exp(-dt / rotor_lag)
