@@ -22,6 +22,7 @@ import math
 
 import numpy as np
 import torch
+from torchrl.envs.transforms import Transform
 
 from torchrl_bier.envs import PIDConfig, RexROV2Params, fixed_pid_poles, make_uuv_env
 from torchrl_bier.envs.control_quality import frequency_score
@@ -64,6 +65,19 @@ def variants() -> dict[str, dict]:
     }
 
 
+class CommandRecorder(Transform):
+    """Keeps the wrench the PID commands (the base env's ``"action"``) at every step;
+    placed first in the env's transforms, its inverse runs after the PID's."""
+
+    def __init__(self) -> None:
+        super().__init__(in_keys=[], out_keys=[])
+        self.commands: list[torch.Tensor] = []
+
+    def _inv_call(self, tensordict):
+        self.commands.append(tensordict.get("action").clone())
+        return tensordict
+
+
 def run_variant(settings: dict, *, scenario: str, episodes: int, seed: int) -> dict:
     """One variant on ``episodes`` full-horizon episodes: the figures of the module doc."""
     scale = settings.get("steps_scale", 1)
@@ -76,14 +90,9 @@ def run_variant(settings: dict, *, scenario: str, episodes: int, seed: int) -> d
         max_episode_steps=int(500 * scale),
         **kwargs,
     )
-    commands = []
-    base_step = env.base_env._step
-
-    def recording_step(td):  # the wrench the PID commands, before the thrusters
-        commands.append(td.get("action").clone())
-        return base_step(td)
-
-    env.base_env._step = recording_step
+    recorder = CommandRecorder()
+    env.insert_transform(0, recorder)  # inverse order: it sees the PID's wrench
+    commands = recorder.commands
     poles = settings.get("poles", fixed_pid_poles(torch.float64)).float()
     td = env.reset()
     action = poles.expand(episodes, 18).contiguous()
