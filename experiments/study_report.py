@@ -21,7 +21,15 @@ Markdown snippets and PNGs under ``docs/results/<study>/report/``:
   episodes, next to the paper's numbers (:data:`PAPER_TABLE1`);
 - ``claims.md``: each claim of the paper this study tests, the numbers, and the mechanical
   verdict of :func:`verdict` (the CI of the effect against zero or one);
+- ``time_to_pid.md`` (UUV): per seed, the steps and training episodes until the periodic
+  evaluation first exceeds the tuned PID, censored seeds kept, Kaplan-Meier medians;
 - ``summary.md``: all of the above in one file.
+
+and, across the MuJoCo studies, the report ``cross-task`` (``docs/results/cross-task/report/``,
+:mod:`experiments.reporting.crosstask`): per task BIER / CER with its CI against the paper's
+factor, the IQM and the probability of improvement across the tasks, the steps to reach 0.8 x
+CER's final return (censored seeds kept); written after the studies (or with ``--study
+cross-task``).
 
 :func:`reproduction_sections` returns the tables of ``docs/REPRODUCTION.md`` claim by claim and
 :func:`assemble_reproduction` writes that file from them and prose written by hand.
@@ -33,6 +41,7 @@ Usage::
 
     .venv/bin/python -m experiments.study_report      # every study under docs/results
     .venv/bin/python -m experiments.study_report --study uuv-main hopper --reps 20000
+    .venv/bin/python -m experiments.study_report --study cross-task   # the cross-task report only
 
 The code is the package ``experiments/reporting/`` (one module per concept; this script is its
 command line and re-exports its public names).
@@ -46,6 +55,12 @@ import sys
 from collections.abc import Sequence
 
 from experiments.reporting.claims import claims_markdown
+from experiments.reporting.crosstask import (
+    CROSS_TASK,
+    MUJOCO_TASKS,
+    REACH_FRACTION,
+    cross_task_report,
+)
 from experiments.reporting.document import (
     CLAIMS,
     Claim,
@@ -94,6 +109,7 @@ from experiments.reporting.results import (
 )
 from experiments.reporting.scores import DROP_MARGIN, run_scores
 from experiments.reporting.statistics import (
+    across_tasks,
     curve_band,
     difference_ci,
     first_crossing,
@@ -104,20 +120,25 @@ from experiments.reporting.statistics import (
     ratio_ci,
     verdict,
 )
+from experiments.reporting.survival import Reach, first_reach, km_median
 
 __all__ = [
     "CLAIMS",
+    "CROSS_TASK",
     "Claim",
     "DEFAULT_RESULTS",
     "DISPLAY",
     "DROP_MARGIN",
     "HOPPER_UNIFORM_ORIENTATION",
+    "MUJOCO_TASKS",
     "PAPER_BEST",
     "PAPER_CROSSING",
     "PAPER_RATIO",
     "PAPER_TABLE1",
     "PID_LABEL",
+    "REACH_FRACTION",
     "REFERENCE_VARIANT",
+    "Reach",
     "REPORT_DIR",
     "RunResult",
     "SAC_AT_STEPS",
@@ -125,11 +146,13 @@ __all__ = [
     "SCORE_LABELS",
     "TABLE1_COLUMNS",
     "WINDOW",
+    "across_tasks",
     "assemble_reproduction",
     "cells_markdown",
     "claims_markdown",
     "comparisons",
     "comparisons_markdown",
+    "cross_task_report",
     "crossings_markdown",
     "curve_band",
     "difference_ci",
@@ -137,8 +160,10 @@ __all__ = [
     "find_studies",
     "first_crossing",
     "first_crossing_steps",
+    "first_reach",
     "group_cells",
     "interval_estimates",
+    "km_median",
     "load_pid",
     "load_study",
     "moving_average",
@@ -163,7 +188,10 @@ __all__ = [
 def main(argv: Sequence[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     p.add_argument(
-        "--study", nargs="+", help="studies (default: every study with results)"
+        "--study",
+        nargs="+",
+        help=f"studies, or {CROSS_TASK!r} for the cross-task report (default: every study "
+        f"with results, then {CROSS_TASK!r})",
     )
     p.add_argument("--results", default=DEFAULT_RESULTS)
     p.add_argument(
@@ -199,7 +227,18 @@ def main(argv: Sequence[str] | None = None) -> int:
     if not studies:
         print(f"no finished run under {args.results}")
         return 1
+    if args.study is None:
+        studies = [*studies, CROSS_TASK]
     for s in studies:
+        if s == CROSS_TASK:
+            written = cross_task_report(
+                args.results,
+                reps=args.reps,
+                poi_reps=args.poi_reps,
+                window=args.window,
+            )
+            print(f"{s}: " + ", ".join(sorted(map(os.path.relpath, written.values()))))
+            continue
         written = study_report(
             args.results,
             s,

@@ -9,10 +9,13 @@ One concept per module, in five layers; a module imports only from the layers be
    :mod:`.paper` (the paper's numbers and the public SAC references, transcribed, not
    measured), :mod:`.formatting` (how a number, a name and a table are written);
 2. statistics: :mod:`.statistics` (pure functions of per-seed scores: rliable, scipy, arch
-   bootstraps), :mod:`.scores` (the per-seed scores of one run);
+   bootstraps), :mod:`.survival` (time to reach a level, censored runs kept: Kaplan-Meier
+   medians), :mod:`.scores` (the per-seed scores of one run);
 3. claims: :mod:`.claims` (the paper's claims with their numbers and readings);
-4. markdown: :mod:`.markdown` (the tables), :mod:`.figures` (the learning curves, PNG);
-5. document: :mod:`.report` (one study's report folder), :mod:`.document`
+4. markdown: :mod:`.markdown` (the tables), :mod:`.reaching` (the tables of time to reach a
+   level, censored seeds kept), :mod:`.figures` (the learning curves, PNG);
+5. document: :mod:`.report` (one study's report folder), :mod:`.crosstask` (BIER against
+   CER across the MuJoCo tasks: the report ``cross-task``), :mod:`.document`
    (``docs/REPRODUCTION.md``).
 """
 
@@ -20,8 +23,8 @@ One concept per module, in five layers; a module imports only from the layers be
 #: (and of its own layer that are listed before it).
 LAYERS = (
     ("records", ("records", "results", "paper", "formatting")),
-    ("statistics", ("statistics", "scores")),
+    ("statistics", ("statistics", "survival", "scores")),
     ("claims", ("claims",)),
-    ("markdown", ("markdown", "figures")),
-    ("document", ("report", "document")),
+    ("markdown", ("markdown", "reaching", "figures")),
+    ("document", ("report", "crosstask", "document")),
 )

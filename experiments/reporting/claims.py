@@ -14,6 +14,7 @@ from .statistics import (
     ratio_ci,
     verdict,
 )
+from .survival import fmt_time, km_median
 
 
 def _scores(cells, scores, preset, variant, key):
@@ -30,6 +31,7 @@ def _uuv_claim_rows(
     return (
         _uuv_beats_pid_rows(preset, cells, scores, refs, reps=reps, seed=seed)
         + _uuv_crossing_rows(preset, cells, scores, refs, reps=reps, seed=seed)
+        + _uuv_eval_reach_rows(preset, cells, scores, reps=reps, seed=seed)
         + _uuv_bier_cer_rows(
             preset, cells, scores, reps=reps, seed=seed, poi_reps=poi_reps
         )
@@ -114,6 +116,47 @@ def _uuv_crossing_rows(preset, cells, scores, refs, *, reps, seed) -> list[list[
     return rows
 
 
+def _uuv_eval_reach_rows(preset, cells, scores, *, reps, seed) -> list[list[str]]:
+    """BIER twice as fast on the periodic evaluation: the training episodes until each seed's
+    evaluation first exceeds the tuned PID on baseline, censored seeds kept (Kaplan-Meier)."""
+    reach = {}
+    for v in ("bier", "cer"):
+        got = [scores[r.label].get("eval_reach_episodes") for r in cells[(preset, v)]]
+        if not got or any(g is None for g in got):
+            return []
+        reach[v] = got
+    claim = (
+        "BIER's periodic evaluation reaches the tuned PID about twice as fast as CER's "
+        "(the paper: 500 / 1200 episodes)"
+    )
+    med = {
+        v: km_median([g.time for g in got], [g.reached for g in got])
+        for v, got in reach.items()
+    }
+    measured = "; ".join(
+        f"{display(v)} {sum(g.reached for g in got)} of {len(got)} seeds, Kaplan-Meier "
+        f"median {fmt_time(med[v][0])} episodes [{fmt_time(med[v][1])}, "
+        f"{fmt_time(med[v][2])}]"
+        for v, got in reach.items()
+    )
+    if all(g.reached for got in reach.values() for g in got):
+        r = ratio_ci(
+            [g.time for g in reach["cer"]],
+            [g.time for g in reach["bier"]],
+            reps=reps,
+            seed=seed,
+        )
+        measured += f"; CER / BIER episodes {fmt_ci(*r)}"
+        read = "BIER faster " + verdict(r[1], r[2], null=1.0)
+    elif med["bier"][2] < med["cer"][1]:
+        read = "BIER faster holds (the medians' CIs do not overlap)"
+    elif med["cer"][2] < med["bier"][1]:
+        read = "BIER faster does not hold (CER faster: the medians' CIs do not overlap)"
+    else:
+        read = "not determinable (the medians' CIs overlap)"
+    return [[claim, measured, read]]
+
+
 def _uuv_bier_cer_rows(
     preset, cells, scores, *, reps, seed, poi_reps
 ) -> list[list[str]]:
@@ -156,59 +199,61 @@ def _uuv_bier_cer_rows(
     return rows
 
 
+_RATIO_LABELS = {"late_eval": "mean of the last 3 evaluations"}
+
+
+def _bier_cer_row(preset, cells, scores, key, *, reps, seed) -> list[str]:
+    """One BIER-against-CER row of a MuJoCo task: the ratio of means against the paper's factor
+    where the paper gives one (:data:`PAPER_RATIO`), else the difference against "no
+    difference" (the pendulums)."""
+    x = _scores(cells, scores, preset, "bier", key)
+    y = _scores(cells, scores, preset, "cer", key)
+    if preset in PAPER_RATIO:
+        what = _RATIO_LABELS.get(key, SCORE_LABELS[key])
+        r = ratio_ci(x, y, reps=reps, seed=seed)
+        where = (
+            "no CI to hold the paper's factor against"
+            if r[1] != r[1]
+            else "the paper's factor "
+            f"{'inside' if r[1] <= PAPER_RATIO[preset] <= r[2] else 'outside'} the CI"
+        )
+        return [
+            f"{preset}: at the end of training BIER is about {PAPER_RATIO[preset]:g}x CER",
+            f"BIER / CER, {what}, {fmt_ci(*r)}; {where}",
+            "BIER > CER " + verdict(r[1], r[2], null=1.0),
+        ]
+    d = difference_ci(x, y, reps=reps, seed=seed)
+    read = (
+        "not determinable (too few seeds)"
+        if d[1] != d[1]
+        else "no difference detected (CI includes 0)"
+        if d[1] <= 0 <= d[2]
+        else "a difference (CI excludes 0)"
+    )
+    return [
+        f"{preset}: no difference between BIER and CER ({SCORE_LABELS[key]})",
+        f"BIER - CER {fmt_ci(*d)}",
+        read,
+    ]
+
+
 def _mujoco_claim_rows(preset, cells, scores, *, reps, seed) -> list[list[str]]:
     rows = []
     x, y = (
         _scores(cells, scores, preset, "bier", "final_eval"),
         _scores(cells, scores, preset, "cer", "final_eval"),
     )
-    if x and y and preset in PAPER_RATIO:
-        # the last evaluation, and the mean of the last three (one point of 10 episodes is noisy)
-        for key, what in (
-            ("final_eval", "final evaluation"),
-            ("late_eval", "mean of the last 3 evaluations"),
-        ):
-            r = ratio_ci(
-                _scores(cells, scores, preset, "bier", key),
-                _scores(cells, scores, preset, "cer", key),
-                reps=reps,
-                seed=seed,
+    if x and y:
+        rows += [
+            _bier_cer_row(preset, cells, scores, key, reps=reps, seed=seed)
+            for key in (
+                # the last evaluation, and the mean of the last three (one point of 10
+                # episodes is noisy); without a paper's factor (the pendulums), the AUC
+                ("final_eval", "late_eval")
+                if preset in PAPER_RATIO
+                else ("final_eval", "auc_eval")
             )
-            where = (
-                "no CI to hold the paper's factor against"
-                if r[1] != r[1]
-                else "the paper's factor "
-                f"{'inside' if r[1] <= PAPER_RATIO[preset] <= r[2] else 'outside'} the CI"
-            )
-            rows.append(
-                [
-                    f"{preset}: at the end of training BIER is about {PAPER_RATIO[preset]:g}x CER",
-                    f"BIER / CER, {what}, {fmt_ci(*r)}; {where}",
-                    "BIER > CER " + verdict(r[1], r[2], null=1.0),
-                ]
-            )
-    elif x and y:
-        for key in ("final_eval", "auc_eval"):
-            d = difference_ci(
-                _scores(cells, scores, preset, "bier", key),
-                _scores(cells, scores, preset, "cer", key),
-                reps=reps,
-                seed=seed,
-            )
-            read = (
-                "not determinable (too few seeds)"
-                if d[1] != d[1]
-                else "no difference detected (CI includes 0)"
-                if d[1] <= 0 <= d[2]
-                else "a difference (CI excludes 0)"
-            )
-            rows.append(
-                [
-                    f"{preset}: no difference between BIER and CER ({SCORE_LABELS[key]})",
-                    f"BIER - CER {fmt_ci(*d)}",
-                    read,
-                ]
-            )
+        ]
     if preset == "hopper" and all((preset, v) in cells for v in ("bier", "b1", "b2")):
         for other, key in (
             ("b1", "final_eval"),

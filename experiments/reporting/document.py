@@ -6,6 +6,7 @@ import dataclasses
 import os
 from collections.abc import Mapping
 
+from .crosstask import CROSS_TASK, MUJOCO_TASKS, cross_task_report
 from .paper import WINDOW
 from .report import study_report
 from .results import DEFAULT_RESULTS, REPORT_DIR, load_study
@@ -32,7 +33,14 @@ CLAIMS = (
         "shows drops far below the PID "
         "(section V-D).",
         ("uuv-main", "uuv-uniform", "uuv-objective-main"),
-        ("claims", "crossings", "cells", "comparisons", "curves_uuv-study"),
+        (
+            "claims",
+            "crossings",
+            "time_to_pid",
+            "cells",
+            "comparisons",
+            "curves_uuv-study",
+        ),
         "python -m experiments.study --study uuv-main uuv-uniform uuv-objective-main "
         "--jobs 2 --git-commit",
     ),
@@ -65,7 +73,7 @@ CLAIMS = (
         "to it on S4 and S5 (Table 1, section VII); the policy adapts the PID's gains to the "
         "conditions (sections I and VII).",
         ("uuv-prior-main", "uuv-current-pilot"),
-        ("table1", "table1_best", "comparisons", "curves_uuv-study"),
+        ("time_to_pid", "table1", "table1_best", "comparisons", "curves_uuv-study"),
         "python -m experiments.study --study uuv-learning-pilot uuv-prior-main "
         "uuv-current-pilot --jobs 2 --git-commit && python -m experiments.oracle_pid && "
         "python -m experiments.current_pid && python -m experiments.learning_pilot && "
@@ -103,8 +111,15 @@ CLAIMS = (
         "At the end of training BIER is about 3x CER on Hopper; B1 + B2 beats B1 "
         "alone and B2 alone; B2 alone is "
         "best early but worst overall (section VI).",
-        ("hopper",),
-        ("claims", "cells", "comparisons", "references", "curves_hopper"),
+        (CROSS_TASK, "hopper"),
+        (
+            "task_hopper",
+            "claims",
+            "cells",
+            "comparisons",
+            "references",
+            "curves_hopper",
+        ),
         "python -m experiments.study --study hopper --jobs 2 --git-commit",
     ),
     Claim(
@@ -112,11 +127,35 @@ CLAIMS = (
         "Walker2d and HalfCheetah: BIER about 2x and 4x CER",
         "At the end of training BIER is about 2x CER on Walker2d and 4x on "
         "HalfCheetah (section VI).",
-        ("walker-cheetah",),
-        ("claims", "cells", "references", "curves_walker2d", "curves_halfcheetah"),
+        (CROSS_TASK, "walker-cheetah"),
+        (
+            "task_walker2d",
+            "task_halfcheetah",
+            "claims",
+            "cells",
+            "references",
+            "curves_walker2d",
+            "curves_halfcheetah",
+        ),
         "python -m experiments.study --study walker-cheetah --jobs 2 --git-commit",
     ),
+    Claim(
+        "mujoco-cross-task",
+        "Across the five MuJoCo tasks: BIER against CER",
+        "No difference on the pendulums; at the end of training BIER is about 3x CER on "
+        "Hopper, 2x on Walker2d and 4x on HalfCheetah (section VI): BIER generalises beyond the "
+        "UUV task.",
+        (CROSS_TASK,),
+        ("tasks", "aggregate", "efficiency"),
+        "python -m experiments.study --study "
+        + " ".join(dict.fromkeys(MUJOCO_TASKS.values()))
+        + " --jobs 2 --git-commit",
+    ),
 )
+
+#: Reports over several studies, by name: ``{name: writer(results_root, reps=, poi_reps=,
+#: window=) -> {snippet: path}}``; a claim lists them among its studies.
+AGGREGATE_REPORTS = {CROSS_TASK: cross_task_report}
 
 
 def reproduction_sections(
@@ -138,7 +177,13 @@ def reproduction_sections(
         parts = []
         for study in claim.studies:
             if study not in done:
-                if not load_study(results_root, study):
+                if study in AGGREGATE_REPORTS and regenerate:
+                    done[study] = AGGREGATE_REPORTS[study](
+                        results_root, reps=reps, poi_reps=poi_reps, window=window
+                    )
+                elif study not in AGGREGATE_REPORTS and not load_study(
+                    results_root, study
+                ):
                     done[study] = {}
                 elif regenerate:
                     done[study] = study_report(
@@ -157,7 +202,10 @@ def reproduction_sections(
             files = done[study]
             if not files:
                 parts.append(
-                    f"*Study `{study}`: no finished run under `{results_root}` yet.*"
+                    f"*Report `{study}`: not written yet (`python -m "
+                    f"experiments.study_report --study {study}`).*"
+                    if study in AGGREGATE_REPORTS
+                    else f"*Study `{study}`: no finished run under `{results_root}` yet.*"
                 )
                 continue
             for name in claim.snippets:

@@ -29,10 +29,12 @@ def plot_curves(
     refs: Mapping[str, float | None] | None = None,
     reps: int = 2_000,
     seed: int = 0,
+    claim: str | None = None,
 ) -> str:
     """Two panels: training episodes (moving mean over ``window``, mean over seeds, 95%
     CI band) and the periodic deterministic evaluation against steps (mean over seeds,
-    95% CI band); the fixed PID dashed where given."""
+    95% CI band); the fixed PID dashed where given; ``claim`` (the paper's claim on the
+    task and the runs' length) written in the evaluation panel."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -91,6 +93,17 @@ def plot_curves(
     ax2.set_title(
         f"{preset}: periodic evaluation (mean, 95% CI over seeds)", fontsize=9
     )
+    if claim:
+        ax2.text(
+            0.02,
+            0.98,
+            claim,
+            transform=ax2.transAxes,
+            fontsize=8,
+            va="top",
+            wrap=True,
+            bbox={"boxstyle": "round", "facecolor": "white", "alpha": 0.8},
+        )
     for ax in (ax1, ax2):
         ax.grid(alpha=0.3)
         if ax.get_legend_handles_labels()[0]:

@@ -126,3 +126,35 @@ HOPPER_UNIFORM_ORIENTATION = {
     80_000: 808,
     100_000: 981,
 }
+
+
+#: The MuJoCo tasks where the paper finds no difference between BIER and CER (section VI).
+PAPER_NO_DIFFERENCE = ("inverted-pendulum", "inverted-double-pendulum")
+#: The paper's MuJoCo training length, as this project reads it: the paper does not give it
+#: (docs/paper.md#8-the-mujoco-ablation; the presets' 1M steps, the SAC paper's, are a
+#: reading), so every comparison with its factors says how long the runs here were.
+PAPER_MUJOCO_LENGTH = (
+    "the paper trained longer than these runs (it gives no step count; "
+    "the presets' reading is 1M steps)"
+)
+
+
+def paper_claim(preset: str) -> str | None:
+    """The paper's claim on a task, as the figures write it; None when it makes none.
+
+    Examples:
+        >>> paper_claim("walker2d")
+        'paper: BIER about 2x CER at the end of training'
+        >>> paper_claim("inverted-pendulum"), paper_claim("ant")
+        ('paper: no difference between BIER and CER', None)
+    """
+    if preset in PAPER_RATIO:
+        return f"paper: BIER about {PAPER_RATIO[preset]:g}x CER at the end of training"
+    if preset in PAPER_NO_DIFFERENCE:
+        return "paper: no difference between BIER and CER"
+    if preset.startswith("uuv"):
+        return (
+            f"paper: BIER first beats the PID after ~{PAPER_CROSSING['bier']} episodes, "
+            f"CER after ~{PAPER_CROSSING['cer']}"
+        )
+    return None

@@ -18,7 +18,8 @@ from .markdown import (
     table1_cells,
     table1_markdown,
 )
-from .paper import WINDOW
+from .paper import PAPER_MUJOCO_LENGTH, WINDOW, paper_claim
+from .reaching import time_to_pid_markdown
 from .results import (
     REPORT_DIR,
     RunResult,
@@ -95,6 +96,9 @@ def study_report(
     )
     if uuv:
         snippets["crossings"] = crossings_markdown(cells, scores, refs, window=window)
+        reach = time_to_pid_markdown(cells, scores)
+        if reach:
+            snippets["time_to_pid"] = reach
         t_studies = _table1_studies(results_root, study, table1_studies)
         snippets.update(
             _table1_snippets(
@@ -134,9 +138,30 @@ def _plot_presets(cells, out_dir, *, window, refs, reps, seed) -> dict[str, str]
             refs=refs,
             reps=reps,
             seed=seed,
+            claim=_figure_claim(cells, preset),
         )
         written[f"curves_{preset}"] = png
     return written
+
+
+def _figure_claim(cells, preset: str) -> str | None:
+    """The paper's claim on ``preset`` and the length of this study's runs of it, for its
+    figure (MuJoCo: the paper trained longer)."""
+    claim = paper_claim(preset)
+    if claim is None:
+        return None
+    frames = sorted(
+        {
+            int(r.summary.get("frames") or 0)
+            for (p, _), runs in cells.items()
+            if p == preset
+            for r in runs
+        }
+    )
+    length = "/".join(f"{f:,}" for f in frames if f)
+    if preset.startswith("uuv"):
+        return f"{claim}; these runs: {length} steps" if length else claim
+    return f"{claim};\nthese runs: {length} steps;\n{PAPER_MUJOCO_LENGTH}"
 
 
 def _score_snippets(
@@ -212,6 +237,7 @@ SUMMARY_ORDER = (
     "table1",
     "table1_best",
     "crossings",
+    "time_to_pid",
     "cells",
     "comparisons",
     "references",
@@ -233,6 +259,7 @@ def summary_markdown(
         "cells": "Scores per cell",
         "comparisons": f"{display(reference)} against the others",
         "crossings": "When the learned controllers first beat the fixed PID",
+        "time_to_pid": "When the periodic evaluation first reaches the tuned PID",
         "table1": "Table 1 (final policies)",
         "table1_best": "Table 1 (best periodic-evaluation policies)",
         "references": "Public SAC references",

@@ -10,6 +10,7 @@ import numpy as np
 from .paper import WINDOW
 from .results import RunResult
 from .statistics import first_crossing, first_crossing_steps
+from .survival import Reach, first_reach
 
 #: Episodes of a UUV training run whose normalised return is this far below the fixed PID count
 #: as a "drop far below the PID" (the paper's wording has no number; this is the reading here).
@@ -35,7 +36,10 @@ def run_scores(
       the PID's training reading, else None), ``eval_crossing`` (steps at which the evaluation
       first exceeds the PID on baseline, else None), ``spread`` (std of the training episodes'
       normalised return over the second half of the run), ``drops`` (share of the second half's
-      episodes more than :data:`DROP_MARGIN` below the PID).
+      episodes more than :data:`DROP_MARGIN` below the PID), ``eval_reach`` and
+      ``eval_reach_episodes`` (:class:`~.survival.Reach`: the steps, and the training episodes
+      finished by then, until the evaluation first exceeds the PID on baseline; censored at the
+      run's end when it never does; None without the episode lengths' log).
     """
     _, train = run.scalar(run.train_metric)
     steps, ev = run.scalar(run.eval_metric)
@@ -71,7 +75,23 @@ def run_scores(
             if eref is not None
             else None
         )
+        reach = first_reach(steps, ev, threshold=eref) if eref is not None else None
+        out["eval_reach"] = reach
+        out["eval_reach_episodes"] = _episodes_at(run, reach)
     return out
+
+
+def _episodes_at(run: RunResult, reach: Reach | None) -> Reach | None:
+    """The training episodes a run had finished at ``reach.time`` steps: those whose cumulative
+    length (``episode/length``, all vehicles' episodes in the order they ended) fits in it (the
+    episodes still running then are not counted); censored at all of the run's episodes."""
+    lengths = run.scalar("episode/length")[1]
+    if reach is None or not len(lengths):
+        return None
+    if not reach.reached:
+        return Reach(float(len(lengths)), False)
+    done = np.searchsorted(np.cumsum(lengths), reach.time, side="right")
+    return Reach(float(done), True)
 
 
 def _early(steps, values, learning_starts: int) -> float:

@@ -142,15 +142,27 @@ def probability_of_improvement(
 ) -> tuple[float, float, float]:
     """P(X > Y) over seeds (ties count one half; rliable) and its stratified-bootstrap CI.
 
+    ``x`` and ``y`` are the scores of one task (1-D), or ``[runs, tasks]`` matrices with the
+    same tasks as columns (the runs may differ in number): the average over tasks of each
+    task's P(X > Y), as rliable defines it across tasks.
+
     Examples:
         >>> probability_of_improvement([1.0, 2.0, 3.0], [1.0, 2.0, 3.0], reps=100)[0]
+        0.5
+        >>> probability_of_improvement([[2.0, 0.0]], [[1.0, 1.0]], reps=10)[0]  # 1 and 0
         0.5
     """
     from rliable import library as rly
     from rliable import metrics
 
-    a = np.asarray(x, dtype=np.float64).reshape(-1, 1)
-    b = np.asarray(y, dtype=np.float64).reshape(-1, 1)
+    a, b = np.asarray(x, dtype=np.float64), np.asarray(y, dtype=np.float64)
+    a = a.reshape(-1, 1) if a.ndim == 1 else a
+    b = b.reshape(-1, 1) if b.ndim == 1 else b
+    if a.ndim != 2 or b.ndim != 2 or a.shape[1] != b.shape[1]:
+        raise ValueError(
+            "x and y must be 1-D or [runs, tasks] with the same tasks, got shapes "
+            f"{a.shape} and {b.shape}."
+        )
     with _numpy_seed(seed):
         point, interval = rly.get_interval_estimates(
             {"p": (a, b)},
@@ -163,6 +175,48 @@ def probability_of_improvement(
         float(np.ravel(interval["p"])[0]),
         float(np.ravel(interval["p"])[1]),
     )
+
+
+def across_tasks(
+    scores: Mapping[str, np.ndarray],
+    *,
+    reps: int = 10_000,
+    seed: int = 0,
+    ci: float = 0.95,
+) -> dict[str, tuple[float, float, float]]:
+    """Per key, the IQM over runs and tasks of a ``[runs, tasks]`` score matrix, with its
+    stratified-bootstrap CI (rliable: the runs of each task are resampled on their own, so every
+    task keeps its weight; the tasks are the columns, in one order for every key).
+
+    Examples:
+        >>> m = np.array([[1.0, 2.0], [2.0, 3.0], [3.0, 4.0], [4.0, 5.0]])
+        >>> across_tasks({"a": m}, reps=200)["a"][0]  # the mean of the middle half: 2,3 and 3,4
+        3.0
+    """
+    from rliable import library as rly
+    from rliable import metrics
+
+    matrices = {k: np.asarray(v, dtype=np.float64) for k, v in scores.items()}
+    for k, m in matrices.items():
+        if m.ndim != 2 or 0 in m.shape:
+            raise ValueError(
+                f"scores[{k!r}] must be a non-empty [runs, tasks] matrix, got shape {m.shape}."
+            )
+    with _numpy_seed(seed):
+        point, interval = rly.get_interval_estimates(
+            matrices,
+            lambda m: np.array([metrics.aggregate_iqm(m)]),
+            reps=reps,
+            confidence_interval_size=ci,
+        )
+    return {
+        k: (
+            float(point[k][0]),
+            float(np.ravel(interval[k])[0]),
+            float(np.ravel(interval[k])[1]),
+        )
+        for k in matrices
+    }
 
 
 def _two_sample_ci(
