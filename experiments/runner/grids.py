@@ -4,6 +4,8 @@ Change a length here, in one place; a finished run is not re-run (its result fol
 The UUV scenario names come from :data:`torchrl_bier.envs.scenarios.SCENARIOS`.
 
 Examples:
+    >>> [r.label for r in STUDIES["hopper"].runs[-4:]]
+    ['hopper-bier-seed3', 'hopper-cer-seed3', 'hopper-bier-seed4', 'hopper-cer-seed4']
     >>> study = STUDIES["uuv-main"]
     >>> len(study.runs), study.runs[0].label, study.is_uuv
     (10, 'uuv-bier-seed0', True)
@@ -55,6 +57,9 @@ PENDULUM_TOTAL_FRAMES = {
     "inverted-double-pendulum": 50_000,
 }  # ~10 min a run
 WALKER_CHEETAH_TOTAL_FRAMES = 100_000  # ~22 min a run
+#: The seeds that take Hopper's BIER and CER and Walker2d / HalfCheetah from 3 to 5 seeds, run
+#: after the first three of every cell (so the labels and commands of those do not change).
+MUJOCO_EXTRA_SEEDS = (3, 4)
 #: Every MuJoCo run: a checkpoint every 10k updates (~2 min of a run lost at most when killed).
 MUJOCO_COMMON = ("checkpoint_every_updates=10000",)
 PENDULUM_EVAL_EVERY = 5_000
@@ -454,11 +459,19 @@ STUDIES: dict[str, Study] = {
         ),
         _study(
             "hopper",
-            "The paper's Hopper ablation: BIER, CER, B1 alone, B2 alone; 3 seeds.",
+            "The paper's Hopper ablation: BIER, CER, B1 alone, B2 alone, 3 seeds; BIER and "
+            "CER 5 seeds (the cross-task comparison).",
             grid(
                 "hopper",
                 ["bier", "cer", "b1", "b2"],
                 range(3),
+                (f"total_frames={HOPPER_TOTAL_FRAMES}", *MUJOCO_COMMON),
+            ),
+            # seeds 3-4 of BIER and CER only, after the first three seeds of every cell
+            grid(
+                "hopper",
+                ["bier", "cer"],
+                MUJOCO_EXTRA_SEEDS,
                 (f"total_frames={HOPPER_TOTAL_FRAMES}", *MUJOCO_COMMON),
             ),
         ),
@@ -491,14 +504,16 @@ STUDIES: dict[str, Study] = {
         ),
         _study(
             "walker-cheetah",
-            "Walker2d-v5 and HalfCheetah-v5: BIER vs CER, 3 seeds.",
+            "Walker2d-v5 and HalfCheetah-v5: BIER vs CER, 5 seeds.",
+            # seeds 0-2 of both tasks first (the order they ran in), then seeds 3-4
             *(
                 grid(
                     p,
                     ["bier", "cer"],
-                    range(3),
+                    seeds,
                     (f"total_frames={WALKER_CHEETAH_TOTAL_FRAMES}", *MUJOCO_COMMON),
                 )
+                for seeds in (range(3), MUJOCO_EXTRA_SEEDS)
                 for p in ("walker2d", "halfcheetah")
             ),
         ),

@@ -1,6 +1,7 @@
-"""The grids still describe the committed runs: every UUV run under ``docs/results/`` has the
-configuration its study's command gives today (a changed preset default must be pinned in the
-grids that ran before it, as ``NO_ACTION_PRIOR`` and ``RESIDUAL_SCALE_LN3`` are)."""
+"""The grids still describe the committed runs: every run under ``docs/results/`` (UUV and
+MuJoCo) has the configuration its study's command gives today (a changed preset default must be
+pinned in the grids that ran before it, as ``NO_ACTION_PRIOR`` and ``RESIDUAL_SCALE_LN3`` are),
+and the seeds added to a grid come after the runs it had."""
 
 import json
 import os
@@ -53,7 +54,7 @@ def _committed():
     for name, study in STUDIES.items():
         for run in study.runs:
             path = os.path.join(REPO, "docs", "results", name, run.label, "config.json")
-            if run.is_uuv and os.path.isfile(path):
+            if os.path.isfile(path):  # UUV and MuJoCo runs alike
                 yield pytest.param(run, path, id=f"{name}/{run.label}")
 
 
@@ -61,7 +62,45 @@ RUNS = list(_committed())
 
 
 def test_there_are_committed_runs_to_check():
-    assert len(RUNS) >= 70
+    assert len(RUNS) >= 100
+    assert sum(not run.is_uuv for run, _ in (p.values for p in RUNS)) >= 30
+
+
+def _cells(study):
+    cells = {}
+    for run in STUDIES[study].runs:
+        cells.setdefault((run.preset, run.variant), []).append(run.seed)
+    return cells
+
+
+def test_the_cross_task_grids_have_five_seeds_of_bier_and_cer():
+    # Hopper: BIER and CER 5 seeds, B1 alone and B2 alone the 3 they ran with
+    assert _cells("hopper") == {
+        ("hopper", "bier"): [0, 1, 2, 3, 4],
+        ("hopper", "cer"): [0, 1, 2, 3, 4],
+        ("hopper", "b1"): [0, 1, 2],
+        ("hopper", "b2"): [0, 1, 2],
+    }
+    assert _cells("walker-cheetah") == {
+        (p, v): [0, 1, 2, 3, 4]
+        for p in ("walker2d", "halfcheetah")
+        for v in ("bier", "cer")
+    }
+    assert _cells("uuv-prior-main") == {
+        ("uuv-study", v): [0, 1, 2, 3, 4] for v in ("bier", "cer")
+    }
+
+
+@pytest.mark.parametrize("study", ["hopper", "walker-cheetah"])
+def test_the_added_seeds_come_after_the_first_three_of_every_cell(study):
+    # a study stopped half-way leaves whole seeds, and the runs of seeds 0-2 keep their places
+    runs = STUDIES[study].runs
+    seeds = [run.seed for run in runs]
+    first = seeds.index(3)
+    assert set(seeds[:first]) == {0, 1, 2} and set(seeds[first:]) == {3, 4}
+    for preset in {run.preset for run in runs}:  # seed-major within each task
+        of_task = [run.seed for run in runs if run.preset == preset]
+        assert of_task == sorted(of_task), preset
 
 
 @pytest.mark.parametrize("run,path", RUNS)
