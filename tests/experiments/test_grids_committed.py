@@ -66,31 +66,6 @@ def test_there_are_committed_runs_to_check():
     assert sum(not run.is_uuv for run, _ in (p.values for p in RUNS)) >= 30
 
 
-def _cells(study):
-    cells = {}
-    for run in STUDIES[study].runs:
-        cells.setdefault((run.preset, run.variant), []).append(run.seed)
-    return cells
-
-
-def test_the_cross_task_grids_have_five_seeds_of_bier_and_cer():
-    # Hopper: BIER and CER 5 seeds, B1 alone and B2 alone the 3 they ran with
-    assert _cells("hopper") == {
-        ("hopper", "bier"): [0, 1, 2, 3, 4],
-        ("hopper", "cer"): [0, 1, 2, 3, 4],
-        ("hopper", "b1"): [0, 1, 2],
-        ("hopper", "b2"): [0, 1, 2],
-    }
-    assert _cells("walker-cheetah") == {
-        (p, v): [0, 1, 2, 3, 4]
-        for p in ("walker2d", "halfcheetah")
-        for v in ("bier", "cer")
-    }
-    assert _cells("uuv-prior-main") == {
-        ("uuv-study", v): [0, 1, 2, 3, 4] for v in ("bier", "cer")
-    }
-
-
 @pytest.mark.parametrize("study", ["hopper", "walker-cheetah"])
 def test_the_added_seeds_come_after_the_first_three_of_every_cell(study):
     # a study stopped half-way leaves whole seeds, and the runs of seeds 0-2 keep their places

@@ -62,8 +62,10 @@ def test_the_grids_are_the_issue_s():
         ("uuv-study", "cer"): [0, 1, 2, 3, 4],
     }
     assert _cells(S["uuv-uniform"]) == {("uuv-study", "uniform"): [0, 1, 2]}
+    # BIER and CER 5 seeds (the cross-task comparison), B1 alone and B2 alone 3
     assert _cells(S["hopper"]) == {
-        ("hopper", v): [0, 1, 2] for v in ("bier", "cer", "b1", "b2")
+        ("hopper", v): [0, 1, 2, 3, 4] if v in ("bier", "cer") else [0, 1, 2]
+        for v in ("bier", "cer", "b1", "b2")
     }
     assert _cells(S["pendulums"]) == {
         (p, v): [0, 1, 2]
@@ -71,7 +73,12 @@ def test_the_grids_are_the_issue_s():
         for v in ("bier", "cer")
     }
     assert _cells(S["walker-cheetah"]) == {
-        (p, v): [0, 1, 2] for p in ("walker2d", "halfcheetah") for v in ("bier", "cer")
+        (p, v): [0, 1, 2, 3, 4]
+        for p in ("walker2d", "halfcheetah")
+        for v in ("bier", "cer")
+    }
+    assert _cells(S["uuv-prior-main"]) == {
+        ("uuv-study", v): [0, 1, 2, 3, 4] for v in ("bier", "cer")
     }
 
 
