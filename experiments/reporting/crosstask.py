@@ -40,7 +40,7 @@ from collections.abc import Mapping
 import numpy as np
 
 from .formatting import display, fmt, fmt_ci, md_table
-from .paper import PAPER_MUJOCO_LENGTH, PAPER_RATIO, WINDOW
+from .paper import PAPER_RATIO, WINDOW, paper_length
 from .reaching import reach_markdown
 from .results import DEFAULT_RESULTS, REPORT_DIR, group_cells, load_study
 from .scores import run_scores
@@ -201,7 +201,9 @@ def tasks_markdown(rows: Mapping[str, dict]) -> str:
         "paper's factor holds when the ratio's CI lies above 1 and contains it, does not hold "
         "when the CI excludes it, and is not determinable when the CI contains both 1 and it; "
         "on the pendulums (no difference claimed) it holds when the CI contains 1. "
-        f"These runs are the steps listed; {PAPER_MUJOCO_LENGTH}."
+        "The runs are the steps listed, shorter than the paper's, which gives no step count "
+        "(docs/paper.md; the presets read 100,000 steps for InvertedPendulum, 200,000 for "
+        "InvertedDoublePendulum, 1M for the others)."
     )
 
 
@@ -221,7 +223,7 @@ def task_sentence(p: str, r: Mapping) -> str:
     text = (
         f"**{name} (the paper: {_paper(p)}): {r['reading']}.** "
         f"{r['n']['bier']} BIER and {r['n']['cer']} CER "
-        f"seeds of {r['steps']} steps (`{r['study']}`; {PAPER_MUJOCO_LENGTH}). Final "
+        f"seeds of {r['steps']} steps (`{r['study']}`; {paper_length(p)}). Final "
         f"evaluation, mean over seeds [95% CI]: {', '.join(parts)}"
     )
     if r["ratio"]:

@@ -130,13 +130,29 @@ HOPPER_UNIFORM_ORIENTATION = {
 
 #: The MuJoCo tasks where the paper finds no difference between BIER and CER (section VI).
 PAPER_NO_DIFFERENCE = ("inverted-pendulum", "inverted-double-pendulum")
-#: The paper's MuJoCo training length, as this project reads it: the paper does not give it
-#: (docs/paper.md#8-the-mujoco-ablation; the presets' 1M steps, the SAC paper's, are a
-#: reading), so every comparison with its factors says how long the runs here were.
-PAPER_MUJOCO_LENGTH = (
-    "the paper trained longer than these runs (it gives no step count; "
-    "the presets' reading is 1M steps)"
-)
+#: The MuJoCo training lengths the presets read into the paper, which gives none
+#: (docs/paper.md#8-the-mujoco-ablation: "step counts, seeds: not given"); the runs here are
+#: shorter, so every comparison with the paper's factors says how long they were.
+PAPER_LENGTH_READING = {
+    "inverted-pendulum": 100_000,
+    "inverted-double-pendulum": 200_000,
+    "hopper": 1_000_000,
+    "walker2d": 1_000_000,
+    "halfcheetah": 1_000_000,
+}
+
+
+def paper_length(preset: str) -> str:
+    """How long the paper trained on a MuJoCo task, as the report words it.
+
+    Examples:
+        >>> paper_length("hopper")
+        'the paper trained longer: it gives no step count, the presets read 1,000,000 steps'
+    """
+    n = PAPER_LENGTH_READING.get(preset)
+    return "the paper trained longer: it gives no step count" + (
+        f", the presets read {n:,} steps" if n else ""
+    )
 
 
 def paper_claim(preset: str) -> str | None:

@@ -91,5 +91,6 @@ def time_to_pid_markdown(cells: Mapping, scores: Mapping[str, dict]) -> str:
         "medians are Kaplan-Meier estimates over all seeds (`scipy.stats.ecdf`; CI from the "
         "log-log band; *not reached*: the estimate never falls to one half). The evaluations are "
         "a grid of points: a time is the first point above the level, not the step it was "
-        "crossed at."
+        "crossed at; under residual poles the untrained policy is the PID itself, so a first "
+        "point above it is a start at the PID's level, not learning past it."
     )

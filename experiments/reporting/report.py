@@ -18,7 +18,7 @@ from .markdown import (
     table1_cells,
     table1_markdown,
 )
-from .paper import PAPER_MUJOCO_LENGTH, WINDOW, paper_claim
+from .paper import WINDOW, paper_claim, paper_length
 from .reaching import time_to_pid_markdown
 from .results import (
     REPORT_DIR,
@@ -161,7 +161,7 @@ def _figure_claim(cells, preset: str) -> str | None:
     length = "/".join(f"{f:,}" for f in frames if f)
     if preset.startswith("uuv"):
         return f"{claim}; these runs: {length} steps" if length else claim
-    return f"{claim};\nthese runs: {length} steps;\n{PAPER_MUJOCO_LENGTH}"
+    return f"{claim};\nthese runs: {length} steps;\n{paper_length(preset)}"
 
 
 def _score_snippets(
