@@ -127,19 +127,29 @@ PROSE = {
         "at 100k), hence the mean of the last three next to it."
     ),
     "mujoco-walker-cheetah": (
-        "**Not determinable here yet: not run.** The issue runs these two only if the "
-        "budget allows; it "
-        "has not yet (the UUV grids, the pendulums, Hopper and the B1 ablations came "
-        "first). What a run costs is measured: "
-        "pilots on 2026-12-17 (AMD EPYC VM, one free core each) ran 68-70 (Walker2d-v5) and 72-74 "
-        "(HalfCheetah-v5) updates/s, so a 100,000-step run (10k random warm-up, "
-        "90,000 updates, ten "
-        "evaluations) takes ~22-26 min and the grid (BIER, CER x 3 seeds x 2 tasks, "
-        "12 runs) ~4.5-5 "
-        "core-hours, about 2.5 h of wall time with both cores; public SAC at 100k steps for scale "
-        "(Tianshou, 10 seeds, v3 tasks): Walker2d 1305 +- 795, HalfCheetah 6515 +- "
-        "514. The command "
-        "below runs it and resumes where it stopped."
+        "The answer per task (first below) is generated from the runs committed under "
+        "`docs/results/walker-cheetah/` (`python -m experiments.study_report --study "
+        "walker-cheetah cross-task`): the number of seeds, the final evaluations and BIER / CER "
+        "with its 95 % CI against the paper's factor. **The runs are 100,000 steps** (10k "
+        "random warm-up, 90,000 updates, an evaluation of 10 deterministic episodes every "
+        "10,000 steps), as the Hopper grid's, so the tasks stay comparable; the paper trained "
+        "longer (it gives no step count; the presets read 1M steps), so its factors are held "
+        "against runs a tenth of the presets' length. What a run costs was measured before the "
+        "grid: pilots on 2026-12-17 (AMD EPYC VM, one free core each) ran 68-70 (Walker2d-v5) "
+        "and 72-74 (HalfCheetah-v5) updates/s, ~22-26 min a run; each run's own wall time is in "
+        "`provenance.md` of the study's report. Public SAC at 100k steps for scale (Tianshou, "
+        "10 seeds, v3 tasks): Walker2d 1305 +- 795, HalfCheetah 6515 +- 514 (*references* "
+        "below)."
+    ),
+    "mujoco-cross-task": (
+        "Generated from the committed runs of `pendulums`, `hopper` and `walker-cheetah` "
+        "(`python -m experiments.study_report --study cross-task`): per task BIER / CER with "
+        "its 95 % CI and the reading against the paper; across the tasks the IQM of the final "
+        "evaluations normalised by CER's mean on each task and the probability of improvement "
+        "(rliable, stratified bootstrap); and the steps each buffer needs to reach 0.8 x CER's "
+        "final return, the seeds that never do kept as censored (Kaplan-Meier medians). A task "
+        "without runs is listed as missing. The runs are shorter than the paper's (30,000 / "
+        "50,000 steps on the pendulums, 100,000 on the others)."
     ),
 }
 

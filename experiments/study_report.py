@@ -239,6 +239,10 @@ def main(argv: Sequence[str] | None = None) -> int:
             )
             print(f"{s}: " + ", ".join(sorted(map(os.path.relpath, written.values()))))
             continue
+        if not load_study(args.results, s):
+            # a study named before its first run lands (the reproduce lines name them)
+            print(f"{s}: no finished run under {args.results}, no report")
+            continue
         written = study_report(
             args.results,
             s,
