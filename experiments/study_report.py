@@ -185,6 +185,29 @@ __all__ = [
 ]
 
 
+def _report(args: argparse.Namespace, study: str) -> None:
+    """One study's report (or the cross-task one), and the files it wrote."""
+    if study == CROSS_TASK:
+        written = cross_task_report(
+            args.results, reps=args.reps, poi_reps=args.poi_reps, window=args.window
+        )
+    elif not load_study(args.results, study):
+        # a study named before its first run lands (the reproduce lines name them)
+        print(f"{study}: no finished run under {args.results}, no report")
+        return
+    else:
+        written = study_report(
+            args.results,
+            study,
+            reps=args.reps,
+            poi_reps=args.poi_reps,
+            curve_reps=args.curve_reps,
+            window=args.window,
+            pid_reference=args.pid_reference,
+        )
+    print(f"{study}: " + ", ".join(sorted(map(os.path.relpath, written.values()))))
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     p.add_argument(
@@ -230,31 +253,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     if args.study is None:
         studies = [*studies, CROSS_TASK]
     for s in studies:
-        if s == CROSS_TASK:
-            written = cross_task_report(
-                args.results,
-                reps=args.reps,
-                poi_reps=args.poi_reps,
-                window=args.window,
-            )
-            print(f"{s}: " + ", ".join(sorted(map(os.path.relpath, written.values()))))
-            continue
-        if not load_study(args.results, s):
-            # a study named before its first run lands (the reproduce lines name them)
-            print(f"{s}: no finished run under {args.results}, no report")
-            continue
-        written = study_report(
-            args.results,
-            s,
-            reps=args.reps,
-            poi_reps=args.poi_reps,
-            curve_reps=args.curve_reps,
-            window=args.window,
-            pid_reference=args.pid_reference,
-        )
-        print(
-            f"{s}: " + ", ".join(sorted(os.path.relpath(v) for v in written.values()))
-        )
+        _report(args, s)
     return 0
 
 

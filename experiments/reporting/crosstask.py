@@ -231,35 +231,52 @@ def task_sentence(p: str, r: Mapping) -> str:
     return text + "."
 
 
+#: The scores the aggregate is computed on.
+AGGREGATE_KEYS = {
+    "final_eval": "final evaluation",
+    "late_eval": "mean of the last 3 evaluations",
+}
+
+
+def _normalised(used, scores, key: str) -> dict[str, np.ndarray]:
+    """Per buffer the ``[runs, tasks]`` matrix of ``key`` divided by CER's mean on each task:
+    the lowest seeds that every task has (rliable's matrices are rectangular)."""
+    n = {v: min(len(arms[v]) for arms in used.values()) for v in ARMS}
+    mats = {}
+    for v in ARMS:
+        cols = []
+        for arms in used.values():
+            norm = np.mean([scores[r.label][key] for r in arms["cer"]])
+            cols.append([scores[r.label][key] / norm for r in arms[v][: n[v]]])
+        mats[v] = np.asarray(cols).T
+    return mats
+
+
 def aggregate_markdown(tasks, scores, *, reps: int, poi_reps: int, seed: int) -> str:
     """IQM of CER-normalised scores and P(BIER > CER) across the tasks with both buffers."""
-    keys = {
-        "final_eval": "final evaluation",
-        "late_eval": "mean of the last 3 evaluations",
+    missing = [TASK_NAMES[p] for p, arms in tasks.items() if not all(arms.values())]
+    # a ratio to CER's mean needs a positive mean
+    used = {
+        p: arms
+        for p, arms in tasks.items()
+        if all(arms.values())
+        and all(
+            np.mean([scores[r.label][k] for r in arms["cer"]]) > 0
+            for k in AGGREGATE_KEYS
+        )
     }
-    used = {}
-    for p, arms in tasks.items():
-        if not all(arms[v] for v in ARMS):
-            continue
-        if all(
-            np.mean([scores[r.label][k] for r in arms["cer"]]) > 0 for k in keys
-        ):  # a ratio to CER's mean needs a positive mean
-            used[p] = arms
-    missing = [TASK_NAMES[p] for p in tasks if p not in used]
+    left_out = [
+        TASK_NAMES[p]
+        for p, arms in tasks.items()
+        if all(arms.values()) and p not in used
+    ]
     if not used:
         return "No task has finished runs of both BIER and CER: no aggregate" + (
             f" (missing: {', '.join(missing)})." if missing else "."
         )
-    n = {v: min(len(arms[v]) for arms in used.values()) for v in ARMS}
     rows = []
-    for key, what in keys.items():
-        mats = {}
-        for v in ARMS:
-            cols = []
-            for arms in used.values():
-                norm = np.mean([scores[r.label][key] for r in arms["cer"]])
-                cols.append([scores[r.label][key] / norm for r in arms[v][: n[v]]])
-            mats[v] = np.asarray(cols).T  # [runs, tasks]
+    for key, what in AGGREGATE_KEYS.items():
+        mats = _normalised(used, scores, key)
         iqm = across_tasks(mats, reps=reps, seed=seed)
         poi = probability_of_improvement(
             mats["bier"], mats["cer"], reps=poi_reps, seed=seed
@@ -273,6 +290,7 @@ def aggregate_markdown(tasks, scores, *, reps: int, poi_reps: int, seed: int) ->
                 "BIER better " + verdict(poi[1], poi[2], null=0.5),
             ]
         )
+    n = {v: len(m) for v, m in mats.items()}
     table = md_table(
         [
             "score",
@@ -283,11 +301,21 @@ def aggregate_markdown(tasks, scores, *, reps: int, poi_reps: int, seed: int) ->
         ],
         rows,
     )
-    return table + (
-        f"\n\nTasks: {', '.join(TASK_NAMES[p] for p in used)} "
+    return table + "\n\n" + _aggregate_note(list(used), n, missing, left_out)
+
+
+def _aggregate_note(used, n, missing, left_out) -> str:
+    """What the aggregate table is computed on, and how to read it."""
+    return (
+        f"Tasks: {', '.join(TASK_NAMES[p] for p in used)} "
         f"({n['bier']} BIER and {n['cer']} CER seeds each: the lowest seeds every task has, "
         "as rliable's score matrices are rectangular)"
         + (f"; missing: {', '.join(missing)}" if missing else "")
+        + (
+            f"; left out (CER's mean not above 0): {', '.join(left_out)}"
+            if left_out
+            else ""
+        )
         + ". Scores normalised per task by CER's mean on it (CER's IQM is near 1 by "
         "construction; BIER's is its typical multiple of CER); IQM: the mean of the middle "
         "half of all normalised runs; P(BIER > CER): the probability that a BIER run beats a "

@@ -158,6 +158,28 @@ CLAIMS = (
 AGGREGATE_REPORTS = {CROSS_TASK: cross_task_report}
 
 
+def _report_files(
+    results_root: str, study: str, *, regenerate: bool, **stats
+) -> dict[str, str]:
+    """``{snippet: path}`` of a study's report (or of an :data:`AGGREGATE_REPORTS` one):
+    written anew when ``regenerate``, else those already under ``<study>/report/``; empty for a
+    study without runs."""
+    if study not in AGGREGATE_REPORTS and not load_study(results_root, study):
+        return {}
+    if regenerate:
+        write = AGGREGATE_REPORTS.get(study)
+        if write is not None:
+            return write(results_root, **stats)
+        return study_report(results_root, study, **stats)
+    folder = os.path.join(results_root, study, REPORT_DIR)
+    if not os.path.isdir(folder):
+        return {}
+    return {
+        os.path.splitext(n)[0]: os.path.join(folder, n)
+        for n in sorted(os.listdir(folder))
+    }
+
+
 def reproduction_sections(
     results_root: str = DEFAULT_RESULTS,
     *,
@@ -177,28 +199,14 @@ def reproduction_sections(
         parts = []
         for study in claim.studies:
             if study not in done:
-                if study in AGGREGATE_REPORTS and regenerate:
-                    done[study] = AGGREGATE_REPORTS[study](
-                        results_root, reps=reps, poi_reps=poi_reps, window=window
-                    )
-                elif study not in AGGREGATE_REPORTS and not load_study(
-                    results_root, study
-                ):
-                    done[study] = {}
-                elif regenerate:
-                    done[study] = study_report(
-                        results_root, study, reps=reps, poi_reps=poi_reps, window=window
-                    )
-                else:
-                    folder = os.path.join(results_root, study, REPORT_DIR)
-                    done[study] = (
-                        {
-                            os.path.splitext(n)[0]: os.path.join(folder, n)
-                            for n in sorted(os.listdir(folder))
-                        }
-                        if os.path.isdir(folder)
-                        else {}
-                    )
+                done[study] = _report_files(
+                    results_root,
+                    study,
+                    regenerate=regenerate,
+                    reps=reps,
+                    poi_reps=poi_reps,
+                    window=window,
+                )
             files = done[study]
             if not files:
                 parts.append(

@@ -20,6 +20,20 @@ def _thin(n: int, most: int = 500) -> np.ndarray:
     )
 
 
+def _write_claim(ax, claim: str) -> None:
+    """The paper's claim, boxed in the panel's top left corner."""
+    ax.text(
+        0.02,
+        0.98,
+        claim,
+        transform=ax.transAxes,
+        fontsize=8,
+        va="top",
+        wrap=True,
+        bbox={"boxstyle": "round", "facecolor": "white", "alpha": 0.8},
+    )
+
+
 def plot_curves(
     cells: Mapping[tuple[str, str], list[RunResult]],
     out_path: str,
@@ -94,16 +108,7 @@ def plot_curves(
         f"{preset}: periodic evaluation (mean, 95% CI over seeds)", fontsize=9
     )
     if claim:
-        ax2.text(
-            0.02,
-            0.98,
-            claim,
-            transform=ax2.transAxes,
-            fontsize=8,
-            va="top",
-            wrap=True,
-            bbox={"boxstyle": "round", "facecolor": "white", "alpha": 0.8},
-        )
+        _write_claim(ax2, claim)
     for ax in (ax1, ax2):
         ax.grid(alpha=0.3)
         if ax.get_legend_handles_labels()[0]:
