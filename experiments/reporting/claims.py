@@ -219,7 +219,7 @@ def _bier_cer_row(preset, cells, scores, key, *, reps, seed) -> list[str]:
         )
         return [
             f"{preset}: at the end of training BIER is about {PAPER_RATIO[preset]:g}x CER",
-            f"BIER / CER, {what}, {fmt_ci(*r)}; {where}",
+            f"BIER / CER, {what}, {fmt_ci(*r)} (n = {len(x)} / {len(y)}); {where}",
             "BIER > CER " + verdict(r[1], r[2], null=1.0),
         ]
     d = difference_ci(x, y, reps=reps, seed=seed)
@@ -232,7 +232,7 @@ def _bier_cer_row(preset, cells, scores, key, *, reps, seed) -> list[str]:
     )
     return [
         f"{preset}: no difference between BIER and CER ({SCORE_LABELS[key]})",
-        f"BIER - CER {fmt_ci(*d)}",
+        f"BIER - CER {fmt_ci(*d)} (n = {len(x)} / {len(y)})",
         read,
     ]
 

@@ -396,3 +396,25 @@ def test_reproduction_has_the_cross_task_section_with_and_without_runs(tmp_path)
         in section
     )
     assert "--study cross-task walker-cheetah" in section
+
+
+def test_the_walker_cheetah_claims_give_the_ratio_its_seeds_and_the_curves_the_claim(
+    tmp_path,
+):
+    root = str(tmp_path)
+    _mujoco_tree(root)
+    written = rep.study_report(
+        root, "walker-cheetah", reps=300, poi_reps=50, curve_reps=50
+    )
+    claims = open(written["claims"]).read()
+    row = next(line for line in claims.splitlines() if "final evaluation, " in line)
+    assert row.startswith("| walker2d: at the end of training BIER is about 2x CER |")
+    assert "BIER / CER, final evaluation, 2.196 [" in row and "(n = 5 / 5)" in row
+    from experiments.reporting.report import _figure_claim
+
+    cells = rep.group_cells(rep.load_study(root, "walker-cheetah"))
+    assert _figure_claim(cells, "walker2d") == (
+        "paper: BIER about 2x CER at the end of training;\nthese runs: 100,000 steps;\n"
+        "the paper trained longer: it gives no step count, the presets read 1,000,000 steps"
+    )
+    assert os.path.getsize(written["curves_walker2d"]) > 10_000
