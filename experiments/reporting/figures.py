@@ -20,6 +20,20 @@ def _thin(n: int, most: int = 500) -> np.ndarray:
     )
 
 
+def _write_claim(ax, claim: str) -> None:
+    """The paper's claim, boxed in the panel's top left corner."""
+    ax.text(
+        0.02,
+        0.98,
+        claim,
+        transform=ax.transAxes,
+        fontsize=8,
+        va="top",
+        wrap=True,
+        bbox={"boxstyle": "round", "facecolor": "white", "alpha": 0.8},
+    )
+
+
 def plot_curves(
     cells: Mapping[tuple[str, str], list[RunResult]],
     out_path: str,
@@ -29,10 +43,12 @@ def plot_curves(
     refs: Mapping[str, float | None] | None = None,
     reps: int = 2_000,
     seed: int = 0,
+    claim: str | None = None,
 ) -> str:
     """Two panels: training episodes (moving mean over ``window``, mean over seeds, 95%
     CI band) and the periodic deterministic evaluation against steps (mean over seeds,
-    95% CI band); the fixed PID dashed where given."""
+    95% CI band); the fixed PID dashed where given; ``claim`` (the paper's claim on the
+    task and the runs' length) written in the evaluation panel."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -91,6 +107,8 @@ def plot_curves(
     ax2.set_title(
         f"{preset}: periodic evaluation (mean, 95% CI over seeds)", fontsize=9
     )
+    if claim:
+        _write_claim(ax2, claim)
     for ax in (ax1, ax2):
         ax.grid(alpha=0.3)
         if ax.get_legend_handles_labels()[0]:

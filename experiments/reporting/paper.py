@@ -126,3 +126,51 @@ HOPPER_UNIFORM_ORIENTATION = {
     80_000: 808,
     100_000: 981,
 }
+
+
+#: The MuJoCo tasks where the paper finds no difference between BIER and CER (section VI).
+PAPER_NO_DIFFERENCE = ("inverted-pendulum", "inverted-double-pendulum")
+#: The MuJoCo training lengths the presets read into the paper, which gives none
+#: (docs/paper.md#8-the-mujoco-ablation: "step counts, seeds: not given"); the runs here are
+#: shorter, so every comparison with the paper's factors says how long they were.
+PAPER_LENGTH_READING = {
+    "inverted-pendulum": 100_000,
+    "inverted-double-pendulum": 200_000,
+    "hopper": 1_000_000,
+    "walker2d": 1_000_000,
+    "halfcheetah": 1_000_000,
+}
+
+
+def paper_length(preset: str) -> str:
+    """How long the paper trained on a MuJoCo task, as the report words it.
+
+    Examples:
+        >>> paper_length("hopper")
+        'the paper trained longer: it gives no step count, the presets read 1,000,000 steps'
+    """
+    n = PAPER_LENGTH_READING.get(preset)
+    return "the paper trained longer: it gives no step count" + (
+        f", the presets read {n:,} steps" if n else ""
+    )
+
+
+def paper_claim(preset: str) -> str | None:
+    """The paper's claim on a task, as the figures write it; None when it makes none.
+
+    Examples:
+        >>> paper_claim("walker2d")
+        'paper: BIER about 2x CER at the end of training'
+        >>> paper_claim("inverted-pendulum"), paper_claim("ant")
+        ('paper: no difference between BIER and CER', None)
+    """
+    if preset in PAPER_RATIO:
+        return f"paper: BIER about {PAPER_RATIO[preset]:g}x CER at the end of training"
+    if preset in PAPER_NO_DIFFERENCE:
+        return "paper: no difference between BIER and CER"
+    if preset.startswith("uuv"):
+        return (
+            f"paper: BIER first beats the PID after ~{PAPER_CROSSING['bier']} episodes, "
+            f"CER after ~{PAPER_CROSSING['cer']}"
+        )
+    return None
