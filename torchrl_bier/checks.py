@@ -89,7 +89,7 @@ def check_bool(name: str, value: Any) -> bool:
 def check_finite(value: torch.Tensor, *, name: str, allowed: str) -> None:
     """Raises ``ValueError`` if ``value`` holds NaN or inf, naming where; else ``None``.
 
-    One sum and one host read per call (docs/benchmarks/env.md).
+    One sum and one host read per call (:guide:`docs/benchmarks/env.md`).
 
     Args:
         value: the tensor to check, ``[k]`` or a batch ``[..., k]``.

@@ -3,7 +3,7 @@
 :class:`PrefetchedSampling` (a mixin of BIER's and CER's buffers, which take
 ``prefetch=n`` themselves) draws ``n`` batches ahead in one thread and drops them at
 every write and every read or replacement of the state, so the batches returned are
-those of the same buffer without prefetch (docs/design-notes.md#prefetch).
+those of the same buffer without prefetch (:guide:`docs/design-notes.md#prefetch`).
 
 Examples:
     >>> import torch
@@ -73,7 +73,7 @@ class PrefetchedSampling:
     """Mixin: ``prefetch=n`` batches drawn ahead, dropped at every write.
 
     Put it before :class:`~torchrl.data.TensorDictReplayBuffer` in the bases and call
-    :meth:`_setup_prefetch` in ``__init__`` (docs/design-notes.md#prefetch).
+    :meth:`_setup_prefetch` in ``__init__`` (:guide:`docs/design-notes.md#prefetch`).
     """
 
     _prefetch_ahead = 0

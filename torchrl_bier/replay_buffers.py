@@ -71,7 +71,7 @@ REPLAY_BUFFER_KINDS = (*_BIER_MEMORIES, "cer", "uniform", "per")
 #: How the buffers treat each keyword of TorchRL's ``ReplayBuffer`` and
 #: ``TensorDictReplayBuffer`` constructors: ``"built"`` (refused, ``TypeError``), ``"own"``
 #: (handled by the class), ``"checked"`` (refused with a ``ValueError`` where the buffer's
-#: semantics rule it out), ``"passed"`` (docs/design-notes.md#replay-buffers).
+#: semantics rule it out), ``"passed"`` (:guide:`docs/design-notes.md#replay-buffers`).
 TORCHRL_KEYWORDS: dict[str, str] = {
     "storage": "built",
     "sampler": "built",
@@ -102,7 +102,7 @@ _BUILT = {key for key, how in TORCHRL_KEYWORDS.items() if how == "built"}
 @dataclasses.dataclass(frozen=True)
 class _Layout:
     """How a buffer lays its rows out, and so which TorchRL keywords its semantics rule
-    out: the text of its refusals (docs/design-notes.md#replay-buffers).
+    out: the text of its refusals (:guide:`docs/design-notes.md#replay-buffers`).
 
     ``holds`` says how the storage keeps the rows, ``pieces`` are the classes of the
     storage, sampler and writer the buffer builds (``None``: they vary), ``runs`` ends the
@@ -600,7 +600,8 @@ def make_replay_buffer(
         kind (str): ``"bier"`` (B1 + B2), ``"b1"`` (B1 only), ``"b2"`` (B2 only),
             ``"cer"``, ``"uniform"`` (TorchRL's ``LazyTensorStorage`` +
             ``RandomSampler``) or ``"per"`` (TorchRL's ``PrioritizedSampler``, alpha
-            0.6, beta 0.4, priority key ``"td_error"``; docs/design-notes.md#replay-buffers).
+            0.6, beta 0.4, priority key ``"td_error"``;
+            :guide:`docs/design-notes.md#replay-buffers`).
 
     Keyword Args:
         capacity (int): B1's capacity for the BIER kinds (B2's is

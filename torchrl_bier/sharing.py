@@ -4,7 +4,7 @@
 and sampling state in the process that called ``rb.share()``; in any other process
 ``rb.extend`` / ``rb.add`` send the batch to it and return once it is stored,
 ``rb.write_count`` and ``len(rb)`` ask it, and ``sample``, ``empty``, ``state_dict``,
-``load_state_dict``, ``dumps`` and ``loads`` raise (docs/design-notes.md#sharing).
+``load_state_dict``, ``dumps`` and ``loads`` raise (:guide:`docs/design-notes.md#sharing`).
 
 Examples:
     >>> import multiprocessing
@@ -290,7 +290,7 @@ class ProcessOwnedBuffer:
     Put it before :class:`~torchrl.data.TensorDictReplayBuffer` in the bases. After
     ``rb.share()`` (which TorchRL's multi-process collectors call), ``extend`` and
     ``add`` from any other process holding a copy of ``rb`` are applied by the owner
-    (docs/design-notes.md#sharing); ``rb.share(False)`` stops accepting them. A storage
+    (:guide:`docs/design-notes.md#sharing`); ``rb.share(False)`` stops accepting them. A storage
     with a ``check_forwarded(data, name=...)`` method refuses, in the writer, a batch
     the owner could not store as one process would.
     """
@@ -358,7 +358,7 @@ class ProcessOwnedBuffer:
 
     def _check_forwarded(self, data) -> None:
         """Raises, in the writer, for a batch the storage refuses from another process
-        (BIER's B1 needs the collectors' trajectory ids; docs/design-notes.md#sharing)."""
+        (BIER's B1 needs the collectors' trajectory ids; :guide:`docs/design-notes.md#sharing`)."""
         check = getattr(getattr(self, "_storage", None), "check_forwarded", None)
         if check is not None:
             check(data, name=type(self).__name__)

@@ -1,6 +1,6 @@
 """What a training loop tells its replay buffer: three hooks (:class:`TrainerHooks`),
 implemented by BIER's and CER's buffers, and one adapter for any other TorchRL buffer
-(:class:`TorchRLBufferHooks`); docs/design-notes.md#trainer-hooks."""
+(:class:`TorchRLBufferHooks`); :guide:`docs/design-notes.md#trainer-hooks`."""
 
 from __future__ import annotations
 
@@ -14,7 +14,8 @@ __all__ = ["TrainerHooks", "TorchRLBufferHooks", "trainer_hooks"]
 
 @runtime_checkable
 class TrainerHooks(Protocol):
-    """The three things a training loop tells its buffer (docs/design-notes.md#trainer-hooks)."""
+    """The three things a training loop tells its buffer
+    (:guide:`docs/design-notes.md#trainer-hooks`)."""
 
     def on_collected(self, *, steps: int, updates: int) -> None:
         """``steps`` new steps were extended; ``updates`` samples follow (0: none)."""

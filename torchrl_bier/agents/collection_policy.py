@@ -3,7 +3,7 @@
 :class:`TanhNormalCollectionPolicy` runs the actor's network and draws the same action
 with :mod:`torchrl_bier.agents.tanh_normal` (no distribution object), writes only
 ``"action"`` and shares the actor's parameters
-(docs/design-notes.md#agents-collection-policy).
+(:guide:`docs/design-notes.md#agents-collection-policy`).
 
 Examples:
     >>> import torch

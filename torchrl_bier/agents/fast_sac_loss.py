@@ -3,7 +3,7 @@
 Any configuration or batch outside its fast path falls back to the stock
 ``SACLoss.forward``. :class:`FullBatchSACLoss` (its base) adds ``full_batch_critics``
 (the paper's Eq. (13)). Details and the tests that pin the equivalence:
-docs/design-notes.md#agents-fast-sac-loss.
+:guide:`docs/design-notes.md#agents-fast-sac-loss`.
 """
 
 from __future__ import annotations
@@ -71,7 +71,7 @@ class FullBatchSACLoss(SACLoss):
             (Q_i regresses on the i-th chunk of the batch; ``td_error`` squared).
             ``True``: every Q network on all B rows, ``loss_qvalue`` the mean over
             networks and rows of ``d(Q_k(s_j, a_j), y_j)``, ``td_error_j = max_k
-            |Q_k - y_j|`` (docs/design-notes.md#agents-fast-sac-loss). No effect on v2.
+            |Q_k - y_j|`` (:guide:`docs/design-notes.md#agents-fast-sac-loss`). No effect on v2.
 
     Raises:
         ValueError: ``full_batch_critics`` is not a bool.
@@ -147,7 +147,7 @@ class FastSACLoss(FullBatchSACLoss):
     The Q (and v1 V) networks may read more entries than the actor's observation: their
     ``in_keys`` are ``(observation, *extra, action)``, the input the concatenation in
     that order (an asymmetric critic's privileged entries;
-    docs/design-notes.md#agents-privileged-critic).
+    :guide:`docs/design-notes.md#agents-privileged-critic`).
 
     Raises:
         ValueError: a ``precision`` or ``action_prior`` not allowed, or one that needs
@@ -426,7 +426,7 @@ class FastSACLoss(FullBatchSACLoss):
         self, obs_dim: int
     ) -> tuple[list[dict[str, Tensor]], list[dict[str, Tensor]]]:
         """Per-network views of the stacked Q parameters, with and without autograd
-        (fresh each call; low precision: docs/design-notes.md#agents-fast-sac-loss)."""
+        (fresh each call; low precision: :guide:`docs/design-notes.md#agents-fast-sac-loss`)."""
         params = self.qvalue_network_params.get("module")
         if self._lowp is None:
             online = unbind_params(self._q_plan, params)

@@ -4,7 +4,7 @@
 :func:`stacked_mlp_forward` evaluates ``K`` stacked copies (TorchRL's Q-ensemble
 layout); :func:`low_precision_params` and :func:`mlp_forward` run the wide layers in
 bfloat16.
-See docs/design-notes.md#agents-networks.
+See :guide:`docs/design-notes.md#agents-networks`.
 """
 
 from __future__ import annotations
@@ -238,7 +238,7 @@ def unbind_params(plan, params) -> list[dict[str, torch.Tensor]]:
 
 LOW_PRECISION_MIN_FEATURES = 64
 """A Linear layer runs in low precision only when both its widths reach this
-(docs/design-notes.md#agents-networks)."""
+(:guide:`docs/design-notes.md#agents-networks`)."""
 
 
 def low_precision_params(

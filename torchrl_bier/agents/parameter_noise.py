@@ -4,7 +4,7 @@ Chaffre et al. (2023, section V-B, Eq. 19): per episode, Gaussian noise of std s
 the policy's parameters, with ``sigma <- alpha sigma`` if ``d(pi, pi~) < delta`` else
 ``sigma / alpha``, ``d = sqrt((1/N) sum_i E_s[(pi~(s)_i - pi(s)_i)^2])``.
 The readings (what is perturbed, where and how d is measured, when to resample) are in
-docs/design-notes.md#agents-parameter-noise.
+:guide:`docs/design-notes.md#agents-parameter-noise`.
 """
 
 from __future__ import annotations

@@ -2,7 +2,7 @@
 
 Native bf16: a CUDA GPU with bf16 support, or a CPU with AMX tiles; elsewhere
 :func:`make_sac_agent <torchrl_bier.agents.sac.make_sac_agent>` warns
-(:class:`SlowPrecisionWarning`; docs/design-notes.md#agents-sac).
+(:class:`SlowPrecisionWarning`; :guide:`docs/design-notes.md#agents-sac`).
 
 Examples:
     >>> from torchrl_bier.agents.precision import bf16_matmul_is_fast

@@ -3,7 +3,7 @@
 The defaults are the paper's SAC v1 (Chaffre et al. 2023, section III-B);
 :meth:`SACAgentConfig.original_sac_v2` is the MuJoCo preset (SAC v2). The readings
 (weight decay, fast loss, batch shuffle, full-batch critics, bf16) are in
-docs/design-notes.md#agents-sac.
+:guide:`docs/design-notes.md#agents-sac`.
 """
 
 from __future__ import annotations
@@ -71,18 +71,18 @@ class SACAgentConfig:
             of the action space (``0``: none; needs ``fast_loss``).
         privileged_critic: the Q (and v1 V) networks also read ``privileged_key``
             (an asymmetric critic, Pinto et al. 2018); the actor reads the observation
-            only (docs/design-notes.md#agents-privileged-critic).
+            only (:guide:`docs/design-notes.md#agents-privileged-critic`).
         privileged_key: the entry the privileged critic reads (the UUV env's
             ``"privileged"``: body-frame current and set point).
         caps_temporal, caps_spatial, caps_sigma: CAPS smoothness on the actor's mean
             (Mysore et al. 2021): the weights ``>= 0`` of ``||mu(s) - mu(s')||`` and
             ``||mu(s) - mu(s + sigma eps)||`` (``0``: off; needs ``fast_loss``) and
-            ``sigma > 0`` (docs/design-notes.md#agents-caps).
+            ``sigma > 0`` (:guide:`docs/design-notes.md#agents-caps`).
 
     Raises:
         TypeError, ValueError: a field of the wrong type, or out of range (named).
 
-    See docs/design-notes.md#agents-sac (the action prior's formula there).
+    See :guide:`docs/design-notes.md#agents-sac` (the action prior's formula there).
     """
 
     version: str = "v1"
@@ -137,7 +137,7 @@ class SACAgentConfig:
         """The original SAC paper's (Haarnoja et al. 2018b) SAC v2, for MuJoCo.
 
         2 x 256 ReLU, no LayerNorm, Glorot-uniform init, automatic temperature, Q
-        targets, no weight decay (docs/design-notes.md#agents-sac).
+        targets, no weight decay (:guide:`docs/design-notes.md#agents-sac`).
 
         Examples:
             >>> cfg = SACAgentConfig.original_sac_v2()
@@ -492,7 +492,7 @@ def make_sac_loss(
 
     ``fast_loss=False`` with ``full_batch_critics`` gives
     :class:`~torchrl_bier.agents.fast_sac_loss.FullBatchSACLoss`. Each Q network keeps
-    its own initialisation (docs/design-notes.md#agents-sac).
+    its own initialisation (:guide:`docs/design-notes.md#agents-sac`).
 
     Raises:
         ValueError: ``value_network`` missing for v1, or not ``num_qvalue_nets`` Q
@@ -660,7 +660,7 @@ class SACAgent(nn.Module):
         Keyword Args:
             shuffle: permute the rows first (default ``config.shuffle_batch``); the
                 ``"td_error"`` is written back into ``batch`` in its own row order
-                (docs/design-notes.md#agents-sac).
+                (:guide:`docs/design-notes.md#agents-sac`).
 
         Raises:
             ValueError: SAC v1 with the split critics and ``B`` not a multiple of

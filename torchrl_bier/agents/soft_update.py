@@ -1,5 +1,5 @@
 """``FastSoftUpdate``: TorchRL's ``SoftUpdate`` with the Polyak step done by one
-``torch._foreach_lerp_`` (same arithmetic; docs/design-notes.md#agents-soft-update).
+``torch._foreach_lerp_`` (same arithmetic; :guide:`docs/design-notes.md#agents-soft-update`).
 """
 
 from __future__ import annotations

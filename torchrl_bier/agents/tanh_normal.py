@@ -3,7 +3,7 @@
 
 ``a = c + h * safe_tanh(x)``, ``x ~ N(loc, scale)``, ``c = (high + low) / 2``,
 ``h = (high - low) / 2``; for the same RNG state the sample, its log-density and their
-gradients equal ``TanhNormal``'s (docs/design-notes.md#agents-tanh-normal).
+gradients equal ``TanhNormal``'s (:guide:`docs/design-notes.md#agents-tanh-normal`).
 """
 
 from __future__ import annotations

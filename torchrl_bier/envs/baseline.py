@@ -3,9 +3,9 @@
 The poles ship as data with the metadata of the run that produced them
 (``experiments/tune_fixed_pid.py``), one record per tuning objective
 (:data:`FIXED_PID_FILES`): ``"full_horizon"`` (default, the Table-1 metric) and
-``"training_return"`` (docs/design-notes.md#envs-baseline); and, once tuned, the smooth
+``"training_return"`` (:guide:`docs/design-notes.md#envs-baseline`); and, once tuned, the smooth
 fixed PID (:data:`OPTIONAL_FIXED_PID_FILES`: ``"smooth"``, the normalised return under a
-steady-state smoothness bound; docs/design-notes.md#pid-steady-state-chatter).
+steady-state smoothness bound; :guide:`docs/design-notes.md#pid-steady-state-chatter`).
 """
 
 from __future__ import annotations
@@ -47,7 +47,7 @@ _TUNING_COMMAND = {"smooth": "--smooth"}
 TRAIN_CURRENT_PID_FILE = "fixed_pid_poles_train_current.json"
 _OTHER_FIXED_PID_FILES = {"train_current": TRAIN_CURRENT_PID_FILE}
 #: ``residual_base`` values: the poles of ``a = 0`` in the residual action modes
-#: (:func:`residual_base_poles`; docs/design-notes.md#envs-residual-base).
+#: (:func:`residual_base_poles`; :guide:`docs/design-notes.md#envs-residual-base`).
 RESIDUAL_BASES = ("tuned", "train-current", "midpoint")
 
 

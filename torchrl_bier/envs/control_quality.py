@@ -14,7 +14,7 @@ DoF ``[..., 6]`` (or per trace ``[...]``):
 
 The steady state is the window of steps ``start..stop`` (from 1, both included; default
 :data:`STEADY_STATE_WINDOW`, the 300 step-to-step changes from step 200 to step 500); the
-definitions and their reasons: docs/design-notes.md#metrics-control-quality.
+definitions and their reasons: :guide:`docs/design-notes.md#metrics-control-quality`.
 """
 
 from __future__ import annotations

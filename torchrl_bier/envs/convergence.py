@@ -1,7 +1,7 @@
 """Closed-loop reference episodes for the RK4 sub-step convergence study.
 
 Episodes integrated with several sub-step counts, under a controller (open loop, yaw is
-directionally unstable); see docs/design-notes.md#envs-rexrov2.
+directionally unstable); see :guide:`docs/design-notes.md#envs-rexrov2`.
 
 Examples:
     >>> traj = closed_loop_episode(1, "train", n=2, steps=3)

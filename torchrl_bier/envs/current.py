@@ -2,7 +2,7 @@
 
 A uniform, irrotational current of speed ``v_c`` (m/s), horizontal angle ``h_c`` and
 vertical angle ``j_c`` (rad), as the ``SetCurrentVelocity`` service gives it, and the
-plugin's optional Gauss-Markov variation (docs/design-notes.md#envs-current).
+plugin's optional Gauss-Markov variation (:guide:`docs/design-notes.md#envs-current`).
 """
 
 from __future__ import annotations

@@ -3,7 +3,7 @@
 ``eta = [x, y, z, phi, theta, psi]`` (NED position, ZYX Euler angles), ``nu = [u, v, w,
 p, q, r]`` (body velocity over ground, FRD), a constant, uniform, irrotational current
 ``v_c`` (NED) held over a step; batched over leading dimensions, float32 and float64.
-The equations and the fused kernel: docs/design-notes.md#envs-dynamics.
+The equations and the fused kernel: :guide:`docs/design-notes.md#envs-dynamics`.
 """
 
 from __future__ import annotations
@@ -254,7 +254,7 @@ def _xdot(
     x: torch.Tensor, wrench: torch.Tensor, current_ned: torch.Tensor, k: _Consts
 ) -> torch.Tensor:
     """Fused right-hand side, component-major: ``x = [eta; nu]`` [12, B], wrench [6, B],
-    current [3, B] (docs/design-notes.md#envs-dynamics)."""
+    current [3, B] (:guide:`docs/design-notes.md#envs-dynamics`)."""
     euler = x[3:6]
     # s, c [3, B]; r[i, j] = R_ij [3, 3, B], R = Rz Ry Rx
     s, c = euler.sin(), euler.cos()

@@ -3,7 +3,7 @@
 Same observation (``s_t``, 126 values), action (18 poles), reward, termination and
 truncation as :func:`~torchrl_bier.envs.make_uuv_env` with ``num_envs=1``; build it with
 ``gymnasium.make("torchrl_bier:torchrl_bier/RexROV2-v0", scenario="train")``.
-``render_mode="rgb_array"`` draws the episode so far (docs/design-notes.md#envs-gym).
+``render_mode="rgb_array"`` draws the episode so far (:guide:`docs/design-notes.md#envs-gym`).
 """
 
 from __future__ import annotations

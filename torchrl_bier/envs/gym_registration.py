@@ -1,7 +1,7 @@
 """Gymnasium registration of ``"torchrl_bier/RexROV2-v0"``, run when this module is imported.
 
 Gymnasium 1.x loads no plugins, so from a fresh interpreter use the ``"module:id"`` form
-(docs/design-notes.md#envs-gym)::
+(:guide:`docs/design-notes.md#envs-gym`)::
 
     import gymnasium
     env = gymnasium.make("torchrl_bier:torchrl_bier/RexROV2-v0", scenario="s4")

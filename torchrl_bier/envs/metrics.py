@@ -4,9 +4,9 @@ Per episode, over its steps ``t = 1..T`` (the states after each action): two rea
 the RMSE (:func:`episode_rmse`, :func:`mean_step_rmse`), the normalised return
 (:func:`normalised_return`, in [0, 1]), success and :func:`time_to_success` (0.05 s
 steps). Every episode runs the full 500-step horizon by default, all in one batched env;
-the readings: docs/design-notes.md#envs-metrics. Beside them, the control effort and
+the readings: :guide:`docs/design-notes.md#envs-metrics`. Beside them, the control effort and
 smoothness of the delivered wrench (:mod:`~torchrl_bier.envs.control_quality`;
-docs/design-notes.md#metrics-control-quality).
+:guide:`docs/design-notes.md#metrics-control-quality`).
 """
 
 from __future__ import annotations
@@ -218,7 +218,7 @@ def run_episodes(
             exploration).
         max_steps: horizon (default: the base env's ``max_episode_steps``).
         terminate_on_success: ``False`` (default): episodes end only at the horizon;
-            ``True``: also at their success step (docs/design-notes.md#envs-metrics).
+            ``True``: also at their success step (:guide:`docs/design-notes.md#envs-metrics`).
         smoothness_window: steps ``(start, stop)`` (from 1, both included) of the
             steady state the smoothness is measured on (default steps 200..500).
 

@@ -5,10 +5,10 @@ poles applied at the previous step, s), Euler angles (rad, wrapped), linear and 
 body velocity, the wrench delivered over the last step (N, N m), the 6 errors, ``e_L2``,
 ``d_rate = (e_L2(t) - e_L2(t-1)) / dt`` (1/s; 0 at a reset) and ``delta_chi``
 (consecutive in-threshold steps / ``success_steps``, in [0, 1]). Raw values by default
-(``normalize``: docs/design-notes.md#envs-observation). Two options widen the state
+(``normalize``: :guide:`docs/design-notes.md#envs-observation`). Two options widen the state
 (off by default, :func:`extended_state_size`): ``frames > 2`` appends the earlier
 ``o_{t-2}, ..., o_{t-frames+1}``, ``integral_scale`` appends the PID's integral state
-``z_t`` per DoF times the scale (docs/design-notes.md#envs-observation-options).
+``z_t`` per DoF times the scale (:guide:`docs/design-notes.md#envs-observation-options`).
 """
 
 from __future__ import annotations

@@ -2,7 +2,7 @@
 
 :class:`RexROV2Params` stores the *source* values of the public ``uuvsimulator/rexrov2``
 and ``uuvsimulator/uuv_simulator`` files (each field checkable against its file; the
-files, frames and derived values: docs/rexrov2.md) and exposes the simulator quantities
+files, frames and derived values: :guide:`docs/rexrov2.md`) and exposes the simulator quantities
 in NED (world) / FRD (body) axes as cached read-only float64 arrays;
 :meth:`RexROV2Params.tensors` packs them into :class:`RexROV2Tensors` for
 :mod:`torchrl_bier.envs.dynamics`.

@@ -4,7 +4,7 @@ Three real poles ``lambda_i = -1/tau_i`` per DoF (Chaffre et al. 2023, section I
 give the gains of ``tau_cmd = -(k_p e + k_i z + k_d d)`` on the errors of ``[u, v, w,
 phi, theta, psi]``, clamped per axis to
 :attr:`~torchrl_bier.envs.RexROV2Params.max_axis_wrench`. The gains, discretisation,
-anti-windup and closed loop: docs/design-notes.md#envs-pid.
+anti-windup and closed loop: :guide:`docs/design-notes.md#envs-pid`.
 """
 
 from __future__ import annotations
@@ -501,7 +501,7 @@ class PolePlacementPID(Transform):
     env's ``"action"`` ``[N, 6]``, the body wrench (FRD; N, N m). The state lives under
     :data:`PID_STATE_KEYS`, the applied poles under :data:`POLES_KEY`. Out-of-range
     actions are clamped; a NaN or inf action raises ``ValueError`` before any state
-    changes (docs/design-notes.md#envs-pid).
+    changes (:guide:`docs/design-notes.md#envs-pid`).
 
     Args:
         inertia: effective inertia per DoF ``diag(M_RB + M_A)``, 6 values (kg, kg m^2).

@@ -3,7 +3,7 @@
 :class:`PrivilegedState` writes ``"privileged"`` ``[N, 4]``: the water current's
 velocity in the body frame (``R(phi, theta, psi)^T v_c``, m/s, FRD) and the surge set
 point (m/s). Only the critic reads it (``agent.privileged_critic``); the actor, and so a
-deployed policy, never does (docs/design-notes.md#agents-privileged-critic).
+deployed policy, never does (:guide:`docs/design-notes.md#agents-privileged-critic`).
 """
 
 from __future__ import annotations

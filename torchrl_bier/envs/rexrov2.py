@@ -50,7 +50,7 @@ __all__ = [
 KERNELS = ("auto", "tensor", "scalar")
 
 #: RK4 sub-steps per 0.05 s control step: a closed-loop episode stays within 1e-6
-#: (relative) of a 100x finer integration (docs/design-notes.md#envs-rexrov2).
+#: (relative) of a 100x finer integration (:guide:`docs/design-notes.md#envs-rexrov2`).
 DEFAULT_SUBSTEPS = 2
 
 
@@ -69,7 +69,7 @@ def plant_step(
     """One control step of the vehicle with its thrusters (pure function).
 
     Allocation, clipping, rotor lag, then RK4 under the exact mean of the delivered
-    wrench (docs/design-notes.md#envs-rexrov2).
+    wrench (:guide:`docs/design-notes.md#envs-rexrov2`).
 
     Args:
         eta, nu: vehicle state [..., 6].
@@ -115,7 +115,7 @@ def task_step(
     """One step of the tracking task for a batch of vehicles (pure function).
 
     The current jumps at ``state.jump_step``, then :func:`plant_step`, then errors,
-    reward, success, truncation (docs/design-notes.md#envs-rexrov2).
+    reward, success, truncation (:guide:`docs/design-notes.md#envs-rexrov2`).
 
     Args:
         state: the vehicles before the step.
@@ -268,7 +268,7 @@ class RexROV2Env(EnvBase):
     ``"reward"`` [1], ``"done"`` / ``"terminated"`` (success: :attr:`success_mode`) /
     ``"truncated"`` [1] bool. Outputs are the env's state tensors: read-only.
     ``state_dict()`` restores the batch and the generator
-    (docs/design-notes.md#envs-rexrov2).
+    (:guide:`docs/design-notes.md#envs-rexrov2`).
 
     Keyword Args:
         num_envs: number of vehicles N (>= 1).

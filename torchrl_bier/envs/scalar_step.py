@@ -2,7 +2,7 @@
 
 :func:`task_step_scalar` is :func:`~torchrl_bier.envs.rexrov2.task_step` written out as
 scalar arithmetic on Python floats, one vehicle at a time, in the same order of
-operations, in float64 whatever the env's dtype (docs/design-notes.md#envs-rexrov2,
+operations, in float64 whatever the env's dtype (:guide:`docs/design-notes.md#envs-rexrov2`,
 kernels). ``tests/envs/test_scalar_step.py`` checks it against the tensor kernel.
 """
 
@@ -21,7 +21,7 @@ __all__ = ["SCALAR_MAX_ENVS", "ScalarConstants", "scalar_constants", "task_step_
 
 #: Largest batch for which ``RexROV2Env(kernel="auto")`` takes the scalar step (its
 #: cost is linear in N; see
-#: docs/benchmarks.md#figures-formerly-in-the-packages-docstrings).
+#: :guide:`docs/benchmarks.md#figures-formerly-in-the-packages-docstrings`).
 SCALAR_MAX_ENVS = 8
 
 _TWO_PI = 2.0 * math.pi

@@ -3,7 +3,7 @@
 Every range is a union of closed intervals ``((lo, hi), ...)``; a sample picks an
 interval with probability proportional to its length (uniformly if all have length 0),
 then a uniform value inside it. The scenarios' table, ``train-current`` (ours) and the
-initial orientation: docs/design-notes.md#envs-scenarios. ``train-mixture`` draws each
+initial orientation: :guide:`docs/design-notes.md#envs-scenarios`. ``train-mixture`` draws each
 episode from ``train-current`` or, with probability 0.5, from ``train`` (a scenario's
 ``alternative``).
 """

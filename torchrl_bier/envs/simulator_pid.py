@@ -3,7 +3,7 @@
 Per DoF, ``tau = -(K_p p + K_d v + K_i I)`` on the pose error ``p`` (for the velocity
 DoFs, the time integral of the velocity error), the velocity error ``v`` and the
 trapezoidal integral ``I`` of ``p``, each axis clamped to ``+-5000``; a gains PID
-(:class:`SimulatorPID`). The reading: docs/design-notes.md#envs-simulator-pid.
+(:class:`SimulatorPID`). The reading: :guide:`docs/design-notes.md#envs-simulator-pid`.
 
 Examples:
     >>> from torchrl_bier.envs.metrics import evaluate_controller
@@ -145,7 +145,7 @@ def pose_and_velocity_errors(
     errors: torch.Tensor, nu: torch.Tensor, position: torch.Tensor
 ) -> tuple[torch.Tensor, torch.Tensor]:
     """``(p, v)`` ``[..., 6]`` from the task errors, ``nu`` and the velocity DoFs' position
-    error (docs/design-notes.md#envs-simulator-pid).
+    error (:guide:`docs/design-notes.md#envs-simulator-pid`).
 
     Examples:
         >>> e = torch.tensor([0.1, 0.2, 0.3, 0.4, 0.5, 0.6])

@@ -2,7 +2,7 @@
 
 :class:`VehicleState` holds every tensor the environment carries from one step to the
 next; the step kernels take one and return the next in a :class:`StepResult`; the
-``state_dict`` keys are :func:`checkpoint_key`'s (docs/design-notes.md#envs-state).
+``state_dict`` keys are :func:`checkpoint_key`'s (:guide:`docs/design-notes.md#envs-state`).
 
 Examples:
     >>> s = VehicleState.zeros(2, num_thrusters=6, dtype=torch.float64)

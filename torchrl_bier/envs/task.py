@@ -4,7 +4,7 @@ Chaffre et al. (2023), section V: set point ``x_ref = [v_x, 0, 0, 0, 0, 0]`` on 
 w, phi, theta, psi]``; reward ``C1 exp(-(C2 e_L2)^2)``; ``success_steps`` consecutive
 steps with every ``|e_i| <= chi`` pay ``success_bonus``; episodes are truncated after
 ``max_episode_steps`` control steps of ``control_dt`` seconds. What success does to the
-episode (:data:`SUCCESS_MODES`), and why three readings: docs/design-notes.md#envs-task.
+episode (:data:`SUCCESS_MODES`), and why three readings: :guide:`docs/design-notes.md#envs-task`.
 :func:`episode_rewards` is the naive per-step reference.
 """
 

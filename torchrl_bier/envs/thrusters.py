@@ -1,5 +1,5 @@
 """Thrusters as pure functions: allocation matrix from poses, pinv allocation,
-saturation, rotor lag (the UUV Simulator's chain: docs/design-notes.md#envs-thrusters).
+saturation, rotor lag (the UUV Simulator's chain: :guide:`docs/design-notes.md#envs-thrusters`).
 
 All functions are batched over leading dimensions and dtype-agnostic.
 """
@@ -139,7 +139,7 @@ def mean_thrust(
     rotor_constant: float | torch.Tensor,
 ) -> torch.Tensor:
     """Exact time average over ``[0, dt]`` of ``k |omega(t)| omega(t)`` along the rotor lag
-    (the derivation: docs/design-notes.md#envs-thrusters).
+    (the derivation: :guide:`docs/design-notes.md#envs-thrusters`).
 
     Args:
         omega, omega_cmd: rotor speeds at the start of the step and their command held

@@ -1,6 +1,6 @@
 """BIER's mini-batch: ``round(optimistic_fraction * batch_size)`` rows from B2 (uniform),
 the rest from B1 by a recency rule, each row's memory in ``"memory"`` (0 = B1, 1 = B2);
-docs/design-notes.md#samplers-bier.
+:guide:`docs/design-notes.md#samplers-bier`.
 
 Examples:
     >>> import torch
@@ -93,7 +93,7 @@ class BIERSampler(JsonStateFile, Sampler):
     # ---------------------------------------------------------------- progress
     def set_period(self, num_samples: int) -> None:
         """Announces that ``num_samples`` samples follow the last ``extend`` (ERE's ``K``;
-        docs/design-notes.md#samplers-period)."""
+        :guide:`docs/design-notes.md#samplers-period`)."""
         self._period.announce(num_samples)
 
     def set_progress(self, fraction: float | None) -> None:

@@ -1,7 +1,7 @@
 """Combined Experience Replay (Zhang & Sutton 2017), the paper's baseline, for a trainer
 that extends ``T`` new steps and then draws ``K`` samples: sample ``k`` forces the new
 steps ``[floor(k T / K), floor((k + 1) T / K))`` into a uniform batch
-(docs/design-notes.md#samplers-combined)."""
+(:guide:`docs/design-notes.md#samplers-combined`)."""
 
 from __future__ import annotations
 

@@ -1,5 +1,5 @@
 """The period-``K`` bookkeeping that ERE's ``k / K`` and CER's forced steps read
-(docs/design-notes.md#samplers-period)."""
+(:guide:`docs/design-notes.md#samplers-period`)."""
 
 from __future__ import annotations
 

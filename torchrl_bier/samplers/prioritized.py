@@ -1,5 +1,5 @@
 """PER's sampler with a state that loads without running code
-(``torch.load(weights_only=True)``; docs/design-notes.md#samplers-prioritized)."""
+(``torch.load(weights_only=True)``; :guide:`docs/design-notes.md#samplers-prioritized`)."""
 
 from __future__ import annotations
 

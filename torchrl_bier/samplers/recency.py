@@ -1,5 +1,6 @@
 """Recency rules of BIER's sequential memory, as pure functions drawing *ages* (0: the
-newest row, ``n - 1``: the oldest) at O(samples) cost (docs/design-notes.md#samplers-recency).
+newest row, ``n - 1``: the oldest) at O(samples) cost
+(:guide:`docs/design-notes.md#samplers-recency`).
 
 Examples:
     >>> import torch
@@ -159,7 +160,7 @@ def sample_trajectory_runs(
 
     A run ends at a row of the age ``sample_ages`` gives and holds up to ``length - 1``
     earlier rows of its trajectory, followed through ``previous``; further runs fill the
-    batch, the last one cut (docs/design-notes.md#samplers-recency).
+    batch, the last one cut (:guide:`docs/design-notes.md#samplers-recency`).
 
     Args:
         num: slots to draw.

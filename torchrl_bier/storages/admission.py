@@ -1,6 +1,6 @@
 """BIER's two admission rules, B1's stride rule and B2's optimistic rule, as pure
 functions of CPU tensors; the state between batches is :class:`AdmissionState`
-(docs/design-notes.md#storages-admission).
+(:guide:`docs/design-notes.md#storages-admission`).
 
 Examples:
     >>> import torch
@@ -383,7 +383,7 @@ def stride_keep_with_links(
     store: torch.Tensor | None = None,
 ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, dict[str, torch.Tensor], int]:
     """B1's stride rule, with the trajectory number and the predecessor of every kept row
-    (docs/design-notes.md#storages-admission).
+    (:guide:`docs/design-notes.md#storages-admission`).
 
     Args:
         keys, ends: ``[n]`` int64 trajectory key of each row (rows in time order) and

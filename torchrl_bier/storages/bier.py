@@ -1,6 +1,6 @@
 """BIER's two memories in one TorchRL storage: B1 in physical rows ``[0, cap1)``, B2 in
 ``[cap1, cap1 + cap2)``, both rings, admitted by the rules of
-:mod:`torchrl_bier.storages.admission` (docs/design-notes.md#storages-bier). Extend it
+:mod:`torchrl_bier.storages.admission` (:guide:`docs/design-notes.md#storages-bier`). Extend it
 from one process only (:mod:`torchrl_bier.sharing` forwards the others' writes)."""
 
 from __future__ import annotations
@@ -298,7 +298,8 @@ class BIERStorage(LazyTensorStorage):
         """Ends every open trajectory: the next rows of every environment start new ones.
 
         Call it when the environments restart their episodes without the data saying so
-        (after a resume); the stored rows are unchanged (docs/design-notes.md#storages-bier).
+        (after a resume); the stored rows are unchanged
+        (:guide:`docs/design-notes.md#storages-bier`).
 
         Examples:
             >>> import torch
@@ -325,7 +326,7 @@ class BIERStorage(LazyTensorStorage):
         the owner of a shared buffer (:mod:`torchrl_bier.sharing`), carries the
         collectors' trajectory ids: B1 counts its stride per trajectory, and without the
         ids the environment streams of different processes could not be told apart
-        (docs/design-notes.md#sharing). ``name`` names the buffer in the message.
+        (:guide:`docs/design-notes.md#sharing`). ``name`` names the buffer in the message.
 
         Examples:
             >>> import torch

@@ -1,5 +1,6 @@
 """The numbers behind BIER and CER, in one place: :data:`BIER_SETTINGS` and
-:data:`BIER_DEFAULTS`, each number's source beside it (docs/design-notes.md#storages-defaults).
+:data:`BIER_DEFAULTS`, each number's source beside it
+(:guide:`docs/design-notes.md#storages-defaults`).
 
 Examples:
     >>> from torchrl_bier.storages.defaults import BIER_DEFAULTS, BIER_SETTINGS
@@ -65,7 +66,7 @@ class StorageSettings:
         reward_tie_rtol: relative distance to the running mean that counts as equal
             (admitted), in ``[0, 1e-3)``.
         nonfinite_rewards: ``"raise"`` (``ValueError``, nothing stored) or ``"drop"``
-            for NaN / inf rewards (docs/design-notes.md#storages-bier).
+            for NaN / inf rewards (:guide:`docs/design-notes.md#storages-bier`).
 
     Examples:
         >>> from torchrl_bier.storages.defaults import StorageSettings
@@ -113,7 +114,7 @@ class SamplerSettings:
         optimistic_fraction: share of a mini-batch drawn from B2, in ``[0, 1]``
             (reading: half).
         recency: B1's rule, one of :data:`RECENCY_RULES` (``"sequences"``: the paper's
-            "incomplete sequences"; docs/design-notes.md#samplers-bier).
+            "incomplete sequences"; :guide:`docs/design-notes.md#samplers-bier`).
         sequence_length: longest run of the ``"sequences"`` rule (reading: 16).
         sequence_weighting: a run's newest row by age, ``"exponential"``
             (``exponential_half_life``) or ``"window"`` (uniform over the
@@ -183,7 +184,7 @@ class BIERSettings(SamplerSettings, StorageSettings):
     (:class:`SamplerSettings`), fields described there.
 
     Each field is a ``buffer.<field>`` of the training configuration (sources of the
-    readings: docs/design-notes.md#storages-defaults).
+    readings: :guide:`docs/design-notes.md#storages-defaults`).
 
     Examples:
         >>> from torchrl_bier.storages.defaults import BIER_SETTINGS

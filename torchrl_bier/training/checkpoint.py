@@ -3,7 +3,7 @@
 A checkpoint is one ``torch.save`` file ``{"format": "torchrl-bier-checkpoint",
 "version": 1, "state": state}``, written to a temporary file and renamed over the
 previous one; loading never runs code (``weights_only=True``), so a state holds only
-tensors and plain containers (docs/design-notes.md#training-checkpoint).
+tensors and plain containers (:guide:`docs/design-notes.md#training-checkpoint`).
 
 Examples:
     >>> import tempfile, os

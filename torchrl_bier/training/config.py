@@ -160,13 +160,13 @@ class TrainConfig:
         utd_ratio: gradient updates per collected step.
         eval_every_frames, eval_episodes: evaluation period (0: none) and its episodes.
         keep_best: keep the policy of the best periodic evaluation in the run folder
-            (``best_policy.pt``; docs/design-notes.md#training-trainer).
+            (``best_policy.pt``; :guide:`docs/design-notes.md#training-trainer`).
         checkpoint_every_updates: checkpoint period in updates (0: only at the end).
         log_dir: the run is written to ``log_dir/run_name``.
         tensorboard, progress: also log to TensorBoard; show a tqdm bar.
         normalize_observation: UUV: scale poles and wrench in the observation
             (:class:`torchrl_bier.envs.UUVObservation`;
-            docs/design-notes.md#training-config). ``False``: raw values.
+            :guide:`docs/design-notes.md#training-config`). ``False``: raw values.
         uuv_task: UUV: reward and success rule
             (:class:`~torchrl_bier.envs.task.UUVTaskConfig`), ``task.<field>=...``.
         action_mode, residual_scale: UUV: ``"absolute"`` (the paper's 18 poles) or
@@ -177,11 +177,11 @@ class TrainConfig:
         residual_base: UUV, residual modes: the poles of ``a = 0``, one of
             :data:`~torchrl_bier.envs.baseline.RESIDUAL_BASES` (``"tuned"``: the
             training-tuned PID; ``"train-current"``; ``"midpoint"``: between the two;
-            docs/design-notes.md#envs-residual-base).
+            :guide:`docs/design-notes.md#envs-residual-base`).
         compile_env: UUV: ``torch.compile`` the training env's physics step.
         observation_frames: UUV: observation frames in the state, ``>= 2`` (2: the
             paper's ``o_t``, ``o_{t-1}``; 20: 1 s). Each one more appends an earlier
-            ``o`` (42 values; docs/design-notes.md#envs-observation-options).
+            ``o`` (42 values; :guide:`docs/design-notes.md#envs-observation-options`).
         observation_integral: UUV: append the PID's integral state (6 values, as the
             base PID's integral wrench over the wrench limit) to the state.
 
@@ -376,11 +376,11 @@ def _uuv_paper() -> TrainConfig:
 
 
 #: The UUV presets' actor prior toward ``a = 0`` (the tuned PID): ``agent.action_prior``, from
-#: the learning pilot and ``uuv-prior-main`` (docs/REPRODUCTION.md).
+#: the learning pilot and ``uuv-prior-main`` (:guide:`docs/REPRODUCTION.md`).
 UUV_ACTION_PRIOR = 0.01
 #: ``kappa`` of the UUV presets' residual poles: ln 1.5 (an action of +-1 scales a pole by 1.5
 #: or 1/1.5), from the uuv-objective-scale and uuv-objective-k15 studies (ln 3 moved the poles
-#: by ~1.8x where the headroom needs small changes; docs/REPRODUCTION.md).
+#: by ~1.8x where the headroom needs small changes; :guide:`docs/REPRODUCTION.md`).
 UUV_RESIDUAL_SCALE = math.log(1.5)
 
 
@@ -393,7 +393,7 @@ def _uuv_quick() -> TrainConfig:
     ``task.success_mode="terminal_value"``, ``action_mode="residual"`` with ``kappa = ln
     1.5`` (:data:`UUV_RESIDUAL_SCALE`) and an actor prior toward the PID
     (:data:`UUV_ACTION_PRIOR`) are not (why:
-    docs/design-notes.md#training-config). ``uuv-paper`` keeps all of the paper's
+    :guide:`docs/design-notes.md#training-config`). ``uuv-paper`` keeps all of the paper's
     settings.
     """
     return TrainConfig(
@@ -423,7 +423,7 @@ def _uuv_study() -> TrainConfig:
 
     The paper's B1 (1,000,000, stride 2, trajectory sequences), B2 (10,000, window
     50,000) and CER capacity; evaluation every 16,000 steps (see
-    docs/design-notes.md#training-config).
+    :guide:`docs/design-notes.md#training-config`).
     """
     return dataclasses.replace(
         _uuv_quick(),

@@ -3,7 +3,7 @@
 Episodes of a batched environment span several collector batches and end at different
 steps. :class:`EpisodeTracker` keeps running sums per environment and emits one record
 per finished episode: return, length and, for the UUV task, the paper's RMSE and
-normalised return (docs/paper.md#the-metrics):
+normalised return (:guide:`docs/paper.md#the-metrics`):
 
 - RMSE of an episode = sqrt(mean over its steps of e_L2^2);
 - normalised return = mean over its steps of exp(-(C2 e_L2)^2) = r_t / C1 without the

@@ -6,10 +6,10 @@ mean RMSE per episode under readings (a) ``sqrt(mean_t e_L2^2)`` and (b)
 success (steps of 0.05 s) over K episodes, all episodes of a scenario batched in one
 env, and the control effort and smoothness of the delivered wrench
 (:data:`~torchrl_bier.envs.metrics.CONTROL_QUALITY_METRICS`,
-docs/design-notes.md#metrics-control-quality). Episodes run their full 500 steps by
+:guide:`docs/design-notes.md#metrics-control-quality`). Episodes run their full 500 steps by
 default (the Table-1 metric);
 ``terminate_on_success=True`` ends them at success and labels the rows so (readings:
-docs/design-notes.md#envs-metrics).
+:guide:`docs/design-notes.md#envs-metrics`).
 
 Examples:
     >>> from torchrl_bier.envs.baseline import fixed_pid_poles

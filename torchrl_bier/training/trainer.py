@@ -438,7 +438,7 @@ class Trainer:
         """Adapts and resamples the parameter noise once every ``num_envs`` finished episodes.
 
         Checked at collector-batch boundaries; d(pi, pi~) is measured on the batch's
-        observations (docs/design-notes.md#training-trainer).
+        observations (:guide:`docs/design-notes.md#training-trainer`).
         """
         if self.noise is None or self.frames < self.config.init_random_frames:
             return

@@ -1,5 +1,5 @@
 """The writer of :class:`~torchrl_bier.storages.BIERStorage`: the storage's admission
-rules place the rows (docs/design-notes.md#storages-bier).
+rules place the rows (:guide:`docs/design-notes.md#storages-bier`).
 
 Examples:
     >>> import torch

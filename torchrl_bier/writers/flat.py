@@ -1,5 +1,5 @@
 """A round-robin writer that stores a ``[*envs, T]`` batch as single transitions, step
-``t`` of all environments before step ``t + 1`` (docs/design-notes.md#writers-flat)."""
+``t`` of all environments before step ``t + 1`` (:guide:`docs/design-notes.md#writers-flat`)."""
 
 from __future__ import annotations
 
