@@ -29,17 +29,15 @@ test-compat:
 compat-lock:
 	PYTHON=$(PYTHON) bash tools/test_compat.sh lock
 
-# the API reference from the docstrings (Sphinx, docs/api/), HTML under build/docs/api;
-# warnings are errors, so a docstring that does not render fails
+# the documentation site (Sphinx, docs/): the guides (MyST), the README as getting started and
+# the reference from the docstrings, HTML under build/docs/html; warnings are errors, so a
+# docstring that does not render or a link to a missing page or anchor fails (Sphinx and MyST
+# come with the dev extra, which includes docs)
 SPHINXOPTS ?= -W --keep-going
-$(VENV)/.docs-installed: $(STAMP)
-	$(PY) -m pip install --quiet -c requirements/lock.txt -e ".[docs]"
-	touch $@
-
-docs: $(VENV)/.docs-installed
+docs: $(STAMP)
 	rm -rf docs/api/generated
-	$(PY) -m sphinx -b html -q $(SPHINXOPTS) docs/api build/docs/api
-	@echo "API reference: build/docs/api/index.html"
+	$(PY) -m sphinx -b html -q $(SPHINXOPTS) docs build/docs/html
+	@echo "Documentation: build/docs/html/index.html"
 
 lint: $(STAMP)
 	$(VENV)/bin/ruff check .

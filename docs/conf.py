@@ -116,3 +116,17 @@ html_sidebars = {
 }
 html_show_sourcelink = False
 html_copy_source = False
+
+
+def _drop_unreadable_viewcode_modules(app):
+    """viewcode lists in its module index the modules whose source it could not read (the
+    ``namedtuple_<name>`` module of a ``NamedTuple``'s generated ``__new__``), with links to
+    pages it does not write: forget them before it writes the pages."""
+    modules = getattr(app.env, "_viewcode_modules", {})
+    for name in [name for name, entry in modules.items() if not entry]:
+        del modules[name]
+    return []
+
+
+def setup(app):
+    app.connect("html-collect-pages", _drop_unreadable_viewcode_modules, priority=400)
