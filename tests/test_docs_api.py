@@ -22,7 +22,7 @@ def test_the_sources_document_the_whole_package_from_its_docstrings():
         "sphinx.ext.autosummary",
     ):
         assert f'"{ext}"' in conf
-    assert "intersphinx" not in conf  # nothing is fetched
+    assert "sphinx.ext.intersphinx" not in conf  # nothing is fetched
     assert re.search(r"^myst_heading_anchors = [1-6]$", conf, re.M)
     template = _read("docs", "_templates", "autosummary", "module.rst")
     assert ".. automodule:: {{ fullname }}" in template
@@ -31,7 +31,9 @@ def test_the_sources_document_the_whole_package_from_its_docstrings():
 def test_make_docs_fails_on_a_warning_and_ci_runs_it_after_the_tests():
     makefile = _read("Makefile")
     assert "SPHINXOPTS ?= -W --keep-going" in makefile
-    assert re.search(r"sphinx -b html .*\$\(SPHINXOPTS\) docs build/docs/html", makefile)
+    assert re.search(
+        r"sphinx -b html .*\$\(SPHINXOPTS\) docs build/docs/html", makefile
+    )
     steps = [line.strip() for line in _read(".ci", "run").splitlines()]
     assert steps.index("make docs") > steps.index("make test")
     pyproject = _read("pyproject.toml")

@@ -27,6 +27,10 @@ import pytest
 
 import torchrl_bier
 
+# one build, in one xdist worker (make test runs --dist loadgroup): the build writes
+# docs/api/generated
+pytestmark = pytest.mark.xdist_group("docs_site")
+
 ROOT = Path(__file__).resolve().parents[1]
 DOCS = ROOT / "docs"
 
@@ -180,7 +184,8 @@ def test_every_page_shows_the_version_and_the_licence(site, pages):
         str(path.relative_to(site))
         for path, page in pages.items()
         if not re.search(
-            re.escape(footer) + r"\s*·\s*MIT licence", " ".join("".join(page.text).split())
+            re.escape(footer) + r"\s*·\s*MIT licence",
+            " ".join("".join(page.text).split()),
         )
     ]
     assert not missing, f"pages without the version and licence footer: {missing[:10]}"
@@ -219,6 +224,8 @@ def test_every_module_of_the_package_is_in_the_reference_once():
 
 def test_every_module_has_its_reference_page(site):
     missing = [
-        m for m in _modules() if not (site / "api" / "generated" / f"{m}.html").is_file()
+        m
+        for m in _modules()
+        if not (site / "api" / "generated" / f"{m}.html").is_file()
     ]
     assert not missing, missing
