@@ -21,11 +21,12 @@ from torchrl_bier.training.evaluation import TERMINAL_WIDTH
             "buffer.kind must be one of",
         ),
         (["evaluate"], "give at least one"),
-        (["plot"], "give --run (learning curves) or --episode"),
-        (["plot", "--episode"], "give at least one --checkpoint"),
-        (["plot", "--episode", "--fixed-pid", "--index", "1"], "--index must be"),
-        (["plot", "--episode", "--fixed-pid", "--window", "5"], "cannot go with"),
-        (["plot", "--run", ".", "--scenario", "s3"], "--scenario cannot go with --run"),
+        (["plot", "episode"], "give at least one --checkpoint"),
+        (["plot", "episode", "--fixed-pid", "--index", "1"], "--index must be"),
+        (
+            ["evaluate", "--policy", "uuv-bier", "--policy", "uuv-bier"],
+            "two controllers are labelled 'shipped uuv-bier'",
+        ),
     ],
 )
 def test_user_errors_exit_2_with_the_message(argv, words, capsys):
@@ -60,23 +61,24 @@ BAD = {
     ("evaluate", "seed"): ["evaluate", "--fixed-pid", "--seed", "-1"],
     ("evaluate", "terminate_on_success"): ["evaluate", "--terminate-on-success=no"],
     ("evaluate", "out"): ["evaluate", "--fixed-pid", "--out", "pyproject.toml"],
-    ("plot", "run"): ["plot", "--run", "/nonexistent/run"],
-    ("plot", "metric"): ["plot", "--run", ".", "--metric", "a//b"],
-    ("plot", "eval_metric"): ["plot", "--run", ".", "--eval-metric", "x y"],
-    ("plot", "window"): ["plot", "--run", ".", "--window", "0"],
-    ("plot", "reference"): ["plot", "--run", ".", "--reference", "PID=high"],
-    ("plot", "episode"): ["plot", "--episode=1"],
-    ("plot", "checkpoint"): ["plot", "--episode", "--checkpoint", "/nonexistent"],
-    ("plot", "which"): ["plot", "--episode", "--which", "middle"],
-    ("plot", "label"): ["plot", "--episode", "--label", ""],
-    ("plot", "policy"): ["plot", "--episode", "--policy", "no-such-policy"],
-    ("plot", "fixed_pid"): ["plot", "--episode", "--fixed-pid=0"],
-    ("plot", "simulator_pid"): ["plot", "--episode", "--simulator-pid=0"],
-    ("plot", "scenario"): ["plot", "--episode", "--fixed-pid", "--scenario", "s7"],
-    ("plot", "seed"): ["plot", "--episode", "--fixed-pid", "--seed", "x"],
-    ("plot", "episodes"): ["plot", "--episode", "--fixed-pid", "--episodes", "0"],
-    ("plot", "index"): ["plot", "--episode", "--fixed-pid", "--index", "-2"],
-    ("plot", "out"): ["plot", "--episode", "--fixed-pid", "--out", "episode.jpg"],
+    ("plot", "plot_command"): ["plot"],
+    ("plot curves", "run"): ["plot", "curves", "--run", "/nonexistent/run"],
+    ("plot curves", "metric"): ["plot", "curves", "--run", ".", "--metric", "a//b"],
+    ("plot curves", "eval_metric"): ["plot", "curves", "--eval-metric", "x y"],
+    ("plot curves", "window"): ["plot", "curves", "--run", ".", "--window", "0"],
+    ("plot curves", "reference"): ["plot", "curves", "--reference", "PID=high"],
+    ("plot curves", "out"): ["plot", "curves", "--run", ".", "--out", "c.jpg"],
+    ("plot episode", "checkpoint"): ["plot", "episode", "--checkpoint", "/nonexistent"],
+    ("plot episode", "which"): ["plot", "episode", "--which", "middle"],
+    ("plot episode", "label"): ["plot", "episode", "--label", ""],
+    ("plot episode", "policy"): ["plot", "episode", "--policy", "no-such-policy"],
+    ("plot episode", "fixed_pid"): ["plot", "episode", "--fixed-pid=0"],
+    ("plot episode", "simulator_pid"): ["plot", "episode", "--simulator-pid=0"],
+    ("plot episode", "scenario"): ["plot", "episode", "--scenario", "s7"],
+    ("plot episode", "seed"): ["plot", "episode", "--fixed-pid", "--seed", "x"],
+    ("plot episode", "episodes"): ["plot", "episode", "--episodes", "0"],
+    ("plot episode", "index"): ["plot", "episode", "--index", "-2"],
+    ("plot episode", "out"): ["plot", "episode", "--out", "episode.jpg"],
     ("demo", "log_dir"): ["demo", "--log-dir", "pyproject.toml"],
     ("demo", "scenarios"): ["demo", "--scenarios", ","],
     ("demo", "episodes"): ["demo", "--episodes", "1.5"],
@@ -85,20 +87,20 @@ BAD = {
 
 
 def _arguments():
-    """``(command, action)`` for every argument of the parser and of its sub-commands."""
-    parser = cli.build_parser()
+    """``(command, action)`` for every argument of the parser and of its sub-commands,
+    at every depth (``command`` "plot curves" for ``plot curves``' own options)."""
     out = []
-    for action in parser._actions:
-        if isinstance(action, argparse._HelpAction):
-            continue
-        out.append((None, action))
-        if isinstance(action, argparse._SubParsersAction):
-            for command, sub in action.choices.items():
-                out += [
-                    (command, a)
-                    for a in sub._actions
-                    if not isinstance(a, argparse._HelpAction)
-                ]
+
+    def walk(command, parser):
+        for action in parser._actions:
+            if isinstance(action, argparse._HelpAction):
+                continue
+            out.append((command, action))
+            if isinstance(action, argparse._SubParsersAction):
+                for name, sub in action.choices.items():
+                    walk(name if command is None else f"{command} {name}", sub)
+
+    walk(None, cli.build_parser())
     return out
 
 
@@ -169,3 +171,44 @@ def test_evaluate_prints_the_compact_table_and_writes_the_full_one(tmp_path, cap
     assert max(len(line) for line in table) <= TERMINAL_WIDTH
     full = (tmp_path / "table1.md").read_text()
     assert "PID RMSE (a)" in full and (tmp_path / "table1.csv").is_file()
+
+
+def _help_texts(parser):
+    """The ``--help`` output of ``parser`` and of every sub-command under it."""
+    texts = [parser.format_help()]
+    for action in parser._actions:
+        if isinstance(action, argparse._SubParsersAction):
+            texts += [t for sub in action.choices.values() for t in _help_texts(sub)]
+    return texts
+
+
+def test_help_texts_are_plain_text_without_rest_markup():
+    texts = _help_texts(cli.build_parser())
+    assert len(texts) == 7  # torchrl-bier, train, evaluate, plot, curves, episode, demo
+    for text in texts:
+        assert "``" not in text and ":class:" not in text and ":func:" not in text
+
+
+def test_plot_curves_parses_each_run_once_and_pools_a_label(tmp_path, monkeypatch):
+    seen = {}
+
+    def plot_runs(runs, out, **kwargs):
+        seen.update(runs)
+        return out
+
+    monkeypatch.setattr("torchrl_bier.training.plots.plot_runs", plot_runs)
+    a, b, c = (tmp_path / n for n in ("a", "b", "c"))
+    for folder in (a, b, c):
+        folder.mkdir()
+    argv = [
+        "plot",
+        "curves",
+        "--run",
+        f"X={a},{b}",
+        "--run",
+        f"X={c}",
+        "--run",
+        f"{c}/",
+    ]
+    assert cli.main([*argv, "--out", str(tmp_path / "p.png")]) == 0
+    assert seen == {"X": [str(a), str(b), str(c)], "c": [f"{c}/"]}

@@ -1,5 +1,5 @@
 """One evaluation episode, step by step (``episode_traces``), and its picture (``plot_episode``,
-``torchrl-bier plot --episode``)."""
+``torchrl-bier plot episode``)."""
 
 import struct
 
@@ -73,7 +73,7 @@ def test_plot_episode_draws_every_controller_also_without_poles(tmp_path):
 
 def test_cli_plot_episode_writes_the_png(tmp_path, capsys):
     out = tmp_path / "episode.png"
-    argv = ["plot", "--episode", "--fixed-pid", "--scenario", "s1", "--out", str(out)]
+    argv = ["plot", "episode", "--fixed-pid", "--scenario", "s1", "--out", str(out)]
     assert cli.main(argv) == 0
     assert f"plot written to {out}" in capsys.readouterr().out
     assert _png_size(out) == (1600, 1500)

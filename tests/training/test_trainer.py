@@ -233,6 +233,7 @@ def test_cli_train_evaluate_plot_smoke(tmp_path, capsys):
         main(
             [
                 "plot",
+                "curves",
                 "--run",
                 f"BIER={tmp_path / 'cli'}",
                 "--window",

@@ -1,0 +1,129 @@
+"""The controllers an evaluation or an episode plot compares, by label.
+
+:func:`named_controllers` assembles them from what a user names: training runs (their
+checkpoints), shipped policies, the tuned fixed PID(s) and the UUV Simulator's PID. The
+labels are the rows of the evaluation table and the curves of the episode plot, so two
+controllers of one label are refused rather than one silently replacing the other.
+
+Examples:
+    >>> controllers = named_controllers(fixed_pid_objectives=("full_horizon",), simulator_pid=True)
+    >>> list(controllers)
+    ['PID', 'simulator PID']
+    >>> try:
+    ...     named_controllers(policies=("uuv-bier", "uuv-bier"))
+    ... except ConfigError as err:
+    ...     print(err)
+    evaluate: two controllers are labelled 'shipped uuv-bier'; ...
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable
+from typing import Any
+
+from torchrl_bier.training.config import ConfigError
+
+#: The label of the tuned fixed PID of each tuning objective.
+FIXED_PID_LABELS = {
+    "full_horizon": "PID",
+    "training_return": "PID (tuned on the training return)",
+}
+
+
+def named_controllers(
+    *,
+    checkpoints: Iterable[str] = (),
+    which: str = "last",
+    label: str | None = None,
+    policies: Iterable[str] = (),
+    fixed_pid_objectives: Iterable[str] = (),
+    simulator_pid: bool = False,
+    command: str = "evaluate",
+) -> dict[str, Any]:
+    """``{label: controller}`` in the order of their kinds: ``checkpoints``, ``policies``,
+    the fixed PIDs, the simulator's PID.
+
+    Args:
+        checkpoints: UUV training run folders or their checkpoint files; each is labelled
+            ``label`` or ``SAC+<BUFFER KIND>``.
+        which: ``"last"`` (the end of training) or ``"best"`` (``best_policy.pt``).
+        label: the checkpoints' label (``None``: by buffer kind).
+        policies: shipped policy names, labelled ``shipped <name>``.
+        fixed_pid_objectives: the tuning objectives of the fixed PIDs to add (keys of
+            :data:`FIXED_PID_LABELS`).
+        simulator_pid: add the UUV Simulator's PID.
+        command: what the messages name (``evaluate``, ``plot episode``).
+
+    Raises:
+        ConfigError: no controller at all, a checkpoint or policy that cannot be loaded,
+            a checkpoint of a non-UUV run, or two controllers of one label.
+    """
+    controllers: dict[str, Any] = {}
+
+    def add(name: str, controller: Any) -> None:
+        if name in controllers:
+            raise ConfigError(
+                f"{command}: two controllers are labelled {name!r}; each label names one "
+                "row (evaluate such runs one call each, or give them different --label)."
+            )
+        controllers[name] = controller
+
+    for name, controller in _learned_controllers(
+        checkpoints, which=which, label=label, policies=policies, command=command
+    ):
+        add(name, controller)
+    for objective in fixed_pid_objectives:
+        from torchrl_bier.envs.baseline import fixed_pid_poles
+
+        add(FIXED_PID_LABELS[objective], fixed_pid_poles(objective=objective))
+    if simulator_pid:
+        from torchrl_bier.envs.simulator_pid import (
+            SIMULATOR_PID_LABEL,
+            simulator_pid_controller,
+        )
+
+        add(SIMULATOR_PID_LABEL, simulator_pid_controller())
+    if not controllers:
+        raise ConfigError(
+            f"{command}: give at least one --checkpoint, --policy, --fixed-pid or "
+            "--simulator-pid."
+        )
+    return controllers
+
+
+def _learned_controllers(
+    checkpoints: Iterable[str],
+    *,
+    which: str,
+    label: str | None,
+    policies: Iterable[str],
+    command: str,
+) -> list[tuple[str, Any]]:
+    """``(label, controller)`` of the checkpoints' runs, then of the shipped policies."""
+    from torchrl_bier.training.checkpoint import (
+        CheckpointError,
+        load_policy,
+        policy_path,
+    )
+    from torchrl_bier.training.evaluation import policy_controller
+    from torchrl_bier.training.policies import load_shipped_policy
+
+    out = []
+    for path in checkpoints:
+        try:
+            actor, cfg = load_policy(policy_path(path, which=which))
+        except (FileNotFoundError, CheckpointError) as err:
+            raise ConfigError(f"{command}: {err}") from err
+        if not cfg.is_uuv:
+            raise ConfigError(
+                f"{command}: {path} is a {cfg.task} run; only UUV runs have controllers."
+            )
+        name = label or f"SAC+{cfg.buffer.kind.upper()}"
+        out.append((name, policy_controller(actor, cfg)))
+    for name in policies:
+        try:
+            actor, cfg, _ = load_shipped_policy(name)
+        except FileNotFoundError as err:
+            raise ConfigError(f"{command}: {err}") from err
+        out.append((f"shipped {name}", policy_controller(actor, cfg)))
+    return out
