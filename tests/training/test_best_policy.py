@@ -7,6 +7,7 @@ import os
 import pytest
 import torch
 
+from tests.training.helpers import kill_after, train_until_killed
 from torchrl_bier.envs.metrics import scenario_seed
 from torchrl_bier.training import Trainer, apply_overrides, get_preset
 from torchrl_bier.training.checkpoint import (
@@ -122,8 +123,8 @@ def test_resume_keeps_the_best_so_far(tmp_path, full_run):
     # the checkpoint (as if the run had died between the two writes): resume restores
     # the checkpoint's best, then carries on
     cfg = _config(tmp_path, "resumed")
-    first = Trainer(cfg, on_iteration=_Recorder(), stop_after_iterations=2)
-    first.train()
+    first = Trainer(cfg, on_iteration=kill_after(2, then=_Recorder()))
+    train_until_killed(first)
     path = first.best_policy_path
     recorded = load_checkpoint(first.checkpoint_path)["best"]
     assert recorded["frames"] == best_full["frames"]

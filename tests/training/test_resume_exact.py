@@ -12,6 +12,7 @@ import pytest
 import torch
 from tensordict import TensorDict
 
+from tests.training.helpers import kill_after, train_until_killed
 from torchrl_bier.replay_buffers import make_replay_buffer
 from torchrl_bier.samplers.bier import RECENCY_RULES
 from torchrl_bier.training import Trainer, apply_overrides, get_preset
@@ -70,10 +71,9 @@ def test_resume_restores_the_whole_learner_state(tmp_path, preset, kind):
             *extra,
         ],
     )
-    first = Trainer(
-        cfg, stop_after_iterations=4
-    )  # saved after the updates of batch 4, then "killed"
-    first.train()
+    # saved after the updates of batch 4, then killed
+    first = Trainer(cfg, on_iteration=kill_after(4))
+    train_until_killed(first)
     resumed = Trainer(cfg, resume=True)
     if (
         kind == "bier"

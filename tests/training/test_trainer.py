@@ -5,6 +5,7 @@ import os
 import pytest
 import torch
 
+from tests.training.helpers import kill_after, train_until_killed
 from torchrl_bier.training import Trainer, apply_overrides, get_preset
 from torchrl_bier.training.config import BUFFER_KINDS, ConfigError
 
@@ -167,7 +168,7 @@ def test_killed_run_resumes_to_the_same_counters_and_samples(tmp_path):
     # Killed run: 20 updates per batch after the warm-up batch; checkpoints at 40 and 60 updates
     # (batches 3 and 4); killed after batch 5, so the work of batch 5 is lost.
     cfg = _uuv(tmp_path / "killed", *base, "run_name=r")
-    Trainer(cfg, stop_after_iterations=5).train()
+    train_until_killed(Trainer(cfg, on_iteration=kill_after(5)))
     resumed = Trainer(cfg, resume=True)
     assert (resumed.updates, resumed.iterations) == (60, 4)
     frames, iterations, samples = record[resumed.updates]
@@ -334,3 +335,30 @@ def test_tensorboard_logging(tmp_path):
         f for _, _, files in os.walk(tmp_path / "tb" / "tensorboard") for f in files
     ]
     assert any(f.startswith("events.out.tfevents") for f in events)
+
+
+def test_the_episode_tracker_reads_the_runs_error_scale(tmp_path):
+    """``task.error_scale`` (C2) overridden: the tracked normalised return is the run's
+    ``mean_t exp(-(C2 e_t)^2)``. Without a success bonus every step pays
+    ``C1 exp(-(C2 e_t)^2)`` (the env's reward, computed apart from the tracker), so it is
+    the episode's return over ``C1 x length``; the default C2 (10) would be far off."""
+    cfg = _uuv(
+        tmp_path,
+        "task.error_scale=3",
+        "task.success_bonus=0",
+        "task.success_reward=add",
+        "task.success_mode=continue",
+        "task.max_episode_steps=40",
+        "total_frames=320",
+        "init_random_frames=320",
+    )
+    trainer = Trainer(cfg)
+    assert trainer.tracker.error_scale == 3.0
+    trainer.train()
+    episodes = trainer.last_episodes
+    assert len(episodes) == 8  # 4 vehicles x 80 steps, 40 a episode
+    c1 = cfg.uuv_task.reward_scale
+    for ep in episodes:
+        expected = ep["return"] / (c1 * ep["length"])
+        assert ep["norm_return"] == pytest.approx(expected, rel=1e-5)
+        assert 0.0 < ep["rmse"]

@@ -8,6 +8,7 @@ import os
 import pytest
 import torch
 
+from tests.training.helpers import kill_after, train_until_killed
 from torchrl_bier.samplers.combined import forced_steps
 from torchrl_bier.training import Trainer, apply_overrides, get_preset
 from torchrl_bier.training.resume import ResumeConfigError
@@ -201,9 +202,8 @@ def test_b1_trajectories_restart_after_a_resume(tmp_path):
         "checkpoint_every_updates=1",
     ]
     cfg = _uuv(tmp_path, *base, "total_frames=600")
-    Trainer(
-        cfg, stop_after_iterations=3
-    ).train()  # killed mid-episode (30 steps a batch, odd phase)
+    # killed mid-episode (30 steps a batch, odd phase)
+    train_until_killed(Trainer(cfg, on_iteration=kill_after(3)))
     resumed = Trainer(cfg, resume=True)
     storage = resumed.buffer.storage
     assert (

@@ -1,18 +1,29 @@
-"""Environment construction for the trainer: the UUV stack or a gymnasium MuJoCo task.
+"""What a run's task tells the trainer: its environment (the UUV stack or a gymnasium
+MuJoCo task), what the episode tracker reads, how the untrained actor starts and which
+evaluation metric ranks the policies.
+
+:func:`make_task` gives a :class:`UUVTask` or a :class:`GymTask`; the trainer asks it
+rather than branching on the task itself.
 
 Examples:
-    >>> from torchrl_bier.training.config import get_preset
+    >>> from torchrl_bier.training.config import apply_overrides, get_preset
     >>> cfg = get_preset("uuv-quick")
     >>> env = make_task_env(cfg, num_envs=2, seed=0)
     >>> env.observation_spec["observation"].shape
     torch.Size([2, 126])
+    >>> task = make_task(apply_overrides(cfg, ["task.error_scale=5"]))
+    >>> task.best_metric, task.tracker_keywords()
+    ('norm_return_mean', {'error_key': 'e_l2', 'success_key': 'success', 'error_scale': 5.0})
+    >>> make_task(get_preset("hopper")).best_metric
+    'return_mean'
 """
 
 from __future__ import annotations
 
 from torchrl.envs import DoubleToFloat, EnvBase, GymEnv, SerialEnv, TransformedEnv
 
-from torchrl_bier.agents.sac import SACAgent, make_sac_agent
+from torchrl_bier.agents.sac import SACAgent, make_sac_agent, zero_action_mean_
+from torchrl_bier.envs.pid import RESIDUAL_ACTION_DIMS
 from torchrl_bier.training.config import TrainConfig
 
 
@@ -97,3 +108,61 @@ def make_task_agent(config: TrainConfig) -> SACAgent:
         )
     finally:
         env.close()
+
+
+class Task:
+    """What the trainer asks of a run's task (the base of :class:`UUVTask` and
+    :class:`GymTask`).
+
+    Args:
+        config: the run's configuration.
+    """
+
+    #: The key of the periodic evaluation's metrics that ranks the policies.
+    best_metric: str
+
+    def __init__(self, config: TrainConfig) -> None:
+        self.config = config
+
+    def tracker_keywords(self) -> dict:
+        """The :class:`~torchrl_bier.training.episodes.EpisodeTracker` keywords: what its
+        episodes read besides the return."""
+        raise NotImplementedError
+
+    def prepare_actor(self, actor) -> None:
+        """Sets the untrained actor's start (by default: as built)."""
+
+
+class GymTask(Task):
+    """A gymnasium MuJoCo task (``config.task``, e.g. ``"Hopper-v5"``): no tracking error
+    nor success; its policies are ranked by their mean evaluation return."""
+
+    best_metric = "return_mean"
+
+    def tracker_keywords(self) -> dict:
+        return {"error_key": None, "success_key": None}
+
+
+class UUVTask(Task):
+    """The RexROV2 tracking task: the tracker reads the error norm ``e_l2`` (the
+    normalised return with the run's C2, ``config.uuv_task.error_scale``) and the success
+    flag; policies are ranked by the Table-1 normalised return; a residual action starts
+    at zero, so that the untrained deterministic policy is the fixed PID."""
+
+    best_metric = "norm_return_mean"
+
+    def tracker_keywords(self) -> dict:
+        return {
+            "error_key": "e_l2",
+            "success_key": "success",
+            "error_scale": float(self.config.uuv_task.error_scale),
+        }
+
+    def prepare_actor(self, actor) -> None:
+        if self.config.action_mode in RESIDUAL_ACTION_DIMS:
+            zero_action_mean_(actor)
+
+
+def make_task(config: TrainConfig) -> Task:
+    """The task object of ``config``: a :class:`UUVTask` or a :class:`GymTask`."""
+    return UUVTask(config) if config.is_uuv else GymTask(config)

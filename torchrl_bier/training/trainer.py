@@ -10,8 +10,10 @@ atomic checkpoints. A run writes to ``<log_dir>/<run_name>/``: ``checkpoint.pt``
 The periodic evaluation runs ``eval_episodes`` deterministic episodes of the training
 distribution (``"baseline"``) with the seed ``seed +`` :data:`EVAL_SEED_OFFSET`: not
 Table 1's episodes (seed 2023) nor the shipped-policy selection's (seed 777, ``"train"``).
-Its score is :data:`BEST_METRIC` (UUV: the Table-1 normalised return); a strictly better
-score replaces the best policy.
+Its score is the task's :attr:`~torchrl_bier.training.tasks.Task.best_metric` (UUV: the
+Table-1 normalised return); a strictly better score replaces the best policy. What differs
+between the UUV task and a MuJoCo one comes from the task object
+(:func:`~torchrl_bier.training.tasks.make_task`).
 
 Examples:
     >>> from torchrl_bier.training import Trainer, get_preset, apply_overrides
@@ -40,8 +42,7 @@ from torchrl.record.loggers import CSVLogger
 
 from torchrl_bier.agents.collection_policy import TanhNormalCollectionPolicy
 from torchrl_bier.agents.parameter_noise import AdaptiveParameterNoise
-from torchrl_bier.agents.sac import make_sac_agent, zero_action_mean_
-from torchrl_bier.envs.pid import RESIDUAL_ACTION_DIMS
+from torchrl_bier.agents.sac import make_sac_agent
 from torchrl_bier.replay_buffers import make_replay_buffer, settings_keywords
 from torchrl_bier.trainer_hooks import trainer_hooks
 from torchrl_bier.training.checkpoint import (
@@ -56,12 +57,17 @@ from torchrl_bier.training.checkpoint import (
 from torchrl_bier.training.config import TrainConfig
 from torchrl_bier.training.episodes import EpisodeTracker
 from torchrl_bier.training.resume import check_resumable, code_version, record_resume
-from torchrl_bier.training.tasks import make_task_env, observation_dim
+from torchrl_bier.training.tasks import make_task, make_task_env, observation_dim
 
 #: The periodic evaluation's seed is the run's seed plus this.
 EVAL_SEED_OFFSET = 10_000
-#: The periodic-evaluation metric that picks the best policy, per task kind.
-BEST_METRIC = {"uuv": "norm_return_mean", "gym": "return_mean"}
+#: The buffer's sampling generator's seed is the run's seed plus this.
+BUFFER_SEED_OFFSET = 1
+#: The parameter noise's seed is the run's seed plus this.
+NOISE_SEED_OFFSET = 2
+#: A collector's environments are seeded with the run's seed plus this (a prime) times
+#: the collector batches done before it: a resumed run's new collector meets new episodes.
+COLLECTOR_SEED_STRIDE = 7919
 
 
 class Trainer:
@@ -73,9 +79,9 @@ class Trainer:
     Args:
         config: the run's configuration (validated here).
         resume: continue from ``<run dir>/checkpoint.pt`` when it exists.
-        stop_after_iterations: stop (as if killed) after this many collector batches of
-            this call, without the final checkpoint (tests simulate interrupted runs).
-        on_iteration: optional callback ``f(trainer, batch_index)`` after every batch.
+        on_iteration: optional callback ``f(trainer, batch_index)`` after every batch of
+            this call (an exception it raises ends the run as a kill would: without the
+            final checkpoint).
 
     Raises:
         ConfigError: ``config`` fails :meth:`TrainConfig.validate`; on resume,
@@ -88,12 +94,12 @@ class Trainer:
         config: TrainConfig,
         *,
         resume: bool = False,
-        stop_after_iterations: int | None = None,
         on_iteration: Callable[[Trainer, int], None] | None = None,
     ) -> None:
         self.config = config.validate()
         self.resume = resume
-        self.stop_after_iterations = stop_after_iterations
+        #: What differs between tasks (:mod:`torchrl_bier.training.tasks`).
+        self.task = make_task(self.config)
         self.on_iteration = on_iteration
         self.run_dir = os.path.join(config.log_dir, config.resolved_run_name())
         self.checkpoint_path = os.path.join(self.run_dir, CHECKPOINT_NAME)
@@ -118,13 +124,11 @@ class Trainer:
             config=cfg.agent,
             device=cfg.device,
         )
-        if cfg.is_uuv and cfg.action_mode in RESIDUAL_ACTION_DIMS:
-            # a = 0: the untrained deterministic policy is the fixed PID
-            zero_action_mean_(self.agent.actor)
+        self.task.prepare_actor(self.agent.actor)
 
     def _build_buffer(self) -> None:
         cfg = self.config
-        self.buffer_rng = torch.Generator().manual_seed(cfg.seed + 1)
+        self.buffer_rng = torch.Generator().manual_seed(cfg.seed + BUFFER_SEED_OFFSET)
         self.buffer = make_replay_buffer(
             cfg.buffer.kind,
             capacity=cfg.buffer.capacity,
@@ -144,13 +148,10 @@ class Trainer:
                 sigma_init=cfg.exploration.sigma_init,
                 delta=cfg.exploration.delta,
                 alpha=cfg.exploration.alpha,
-                seed=cfg.seed + 2,
+                seed=cfg.seed + NOISE_SEED_OFFSET,
             )
         self.tracker = EpisodeTracker(
-            num_envs=cfg.num_envs,
-            error_key="e_l2" if cfg.is_uuv else None,
-            success_key="success" if cfg.is_uuv else None,
-            **({"error_scale": _uuv_error_scale()} if cfg.is_uuv else {}),
+            num_envs=cfg.num_envs, **self.task.tracker_keywords()
         )
 
     def _init_counters(self) -> None:
@@ -158,7 +159,6 @@ class Trainer:
         self.updates = 0
         self.iterations = 0
         self.update_credit = 0.0
-        self._last_update_count = 0
         self.episodes_since_resample = 0
         self.last_episodes: list[dict[str, float]] = []
         self.last_eval: dict[str, float] = {}
@@ -271,7 +271,7 @@ class Trainer:
 
     def best_metric(self) -> str:
         """The key of :meth:`evaluate`'s metrics that ranks the evaluations."""
-        return BEST_METRIC["uuv" if self.config.is_uuv else "gym"]
+        return self.task.best_metric
 
     def _keep_best(self, metrics: dict[str, float]) -> None:
         """Keeps the current policy when its evaluation beats the best so far (strictly)."""
@@ -319,7 +319,7 @@ class Trainer:
             self.noise.policy if self.noise is not None else self.agent.actor
         )
         # On resume the collector is new: seed its environments anew, deterministically.
-        self.env.set_seed(cfg.seed + 7919 * self.iterations)
+        self.env.set_seed(cfg.seed + COLLECTOR_SEED_STRIDE * self.iterations)
         return Collector(
             self.env,
             policy,
@@ -365,11 +365,6 @@ class Trainer:
                 t_prev = time.perf_counter()
                 if self._episodes_done():
                     break
-                if (
-                    self.stop_after_iterations is not None
-                    and this_call >= self.stop_after_iterations
-                ):
-                    return self.summary(interrupted=True)
         finally:
             collector.shutdown()
             if bar is not None:
@@ -405,11 +400,11 @@ class Trainer:
         episodes = self.tracker.update(data)
         self._log_episodes(episodes)
         self._explore(data, len(episodes))
-        t_collect = time.perf_counter()
+        t_updates_start = time.perf_counter()
         updates_before = self.updates
-        losses = self._do_updates(n)
-        t_update = time.perf_counter()
-        self._log_iteration(losses, n, collect_time, t_update - t_collect)
+        num_updates, losses = self._do_updates(n)
+        update_time = time.perf_counter() - t_updates_start
+        self._log_iteration(losses, n, num_updates, collect_time, update_time)
         return n, updates_before, losses
 
     def _evaluate_and_checkpoint(self, n: int, updates_before: int) -> None:
@@ -461,12 +456,12 @@ class Trainer:
         self.update_credit -= num
         return num
 
-    def _do_updates(self, new_frames: int) -> dict[str, float]:
-        """Runs the updates ``new_frames`` new frames earn; returns their mean losses."""
+    def _do_updates(self, new_frames: int) -> tuple[int, dict[str, float]]:
+        """Runs the updates ``new_frames`` new frames earn; returns their number and mean
+        losses."""
         num = self._earned_updates(new_frames)
         # the buffer learns how many samples follow (CER spreads the new steps over them)
         self.buffer_hooks.on_collected(steps=new_frames, updates=num)
-        self._last_update_count = 0
         sums: dict[str, float] = {}
         for _ in range(num):
             # the buffer stores on the CPU; the agent learns on cfg.device
@@ -476,8 +471,7 @@ class Trainer:
             for k, v in info.items():
                 sums[k] = sums.get(k, 0.0) + float(v)
         self.updates += num
-        self._last_update_count = num
-        return {k: v / num for k, v in sums.items()} if num else {}
+        return num, ({k: v / num for k, v in sums.items()} if num else {})
 
     # -------------------------------------------------------------- reporting
     def _log_episodes(self, episodes: list[dict[str, float]]) -> None:
@@ -490,16 +484,17 @@ class Trainer:
             self.last_episodes = (self.last_episodes + episodes)[-100:]
 
     def _log_iteration(
-        self, losses: dict[str, float], n: int, collect_time: float, update_time: float
+        self,
+        losses: dict[str, float],
+        n: int,
+        num_updates: int,
+        collect_time: float,
+        update_time: float,
     ) -> None:
         for k, v in losses.items():
             self._log(f"train/{k}", v, self.frames)
-        if self._last_update_count and update_time > 0:
-            self._log(
-                "train/updates_per_s",
-                self._last_update_count / update_time,
-                self.frames,
-            )
+        if num_updates and update_time > 0:
+            self._log("train/updates_per_s", num_updates / update_time, self.frames)
         if collect_time > 0:
             self._log("train/env_steps_per_s", n / collect_time, self.frames)
         self._log("train/buffer_size", len(self.buffer), self.frames)
@@ -563,12 +558,6 @@ class Trainer:
 def _crossed(before: int, after: int, period: int) -> bool:
     """True when a multiple of ``period`` lies in ``(before, after]`` (``period`` 0: never)."""
     return period > 0 and after // period > before // period
-
-
-def _uuv_error_scale() -> float:
-    from torchrl_bier.envs.scenarios import UUVTaskConfig
-
-    return float(UUVTaskConfig().error_scale)
 
 
 def _truncate_csv_logs(folder: str, frames: int, episodes: int) -> None:
