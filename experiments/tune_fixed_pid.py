@@ -70,7 +70,8 @@ from experiments.tuning import (
 from torchrl_bier.envs import PIDConfig, make_uuv_env, run_episodes
 from torchrl_bier.envs.scenarios import SCENARIOS
 
-DATA = Path(__file__).resolve().parents[1] / "torchrl_bier" / "data"
+REPO = Path(__file__).resolve().parents[1]
+DATA = REPO / "torchrl_bier" / "data"
 DEFAULT_OUT = {
     "full_horizon": DATA / "fixed_pid_poles.json",
     "training_return": DATA / "fixed_pid_poles_training_return.json",
@@ -494,7 +495,7 @@ def tuning_record(args, argv, chosen, stages, history, previous, clock) -> dict:
         ),
         "command": "OMP_NUM_THREADS=1 nice -n 10 .venv/bin/python -m "
         "experiments.tune_fixed_pid "
-        + " ".join(sys.argv[1:] if argv is None else argv),
+        + " ".join(recorded_argv(sys.argv[1:] if argv is None else argv)),
         "wall_time_s": {
             "de": round(de_time, 1),
             "total": round(time.time() - start, 1),
@@ -506,6 +507,30 @@ def tuning_record(args, argv, chosen, stages, history, previous, clock) -> dict:
         "torch": torch.__version__,
         "history": history,
     }
+
+
+def recorded_argv(argv) -> list[str]:
+    """``argv`` as the record keeps it, free of this machine's paths: an absolute path
+    (``--out``) inside the repository relative to it, one outside by its file name.
+
+    Examples:
+        >>> recorded_argv(["--out", str(REPO / "docs" / "x.json"), "--seed=1"])
+        ['--out', 'docs/x.json', '--seed=1']
+        >>> recorded_argv(["--out=/elsewhere/final.json"])
+        ['--out=final.json']
+    """
+
+    def portable(value: str) -> str:
+        if not value.startswith("/"):
+            return value
+        path = Path(value)
+        return str(path.relative_to(REPO)) if path.is_relative_to(REPO) else path.name
+
+    out = []
+    for arg in argv:
+        option, eq, value = arg.partition("=")
+        out.append(option + eq + portable(value) if eq else portable(arg))
+    return out
 
 
 def main(argv=None) -> dict | None:

@@ -20,10 +20,25 @@ from collections.abc import Sequence
 
 from .grids import UUV_EVAL_EPISODES, UUV_EVAL_SCENARIOS, UUV_EVAL_SEED, Run
 
+#: How a command names the Python interpreter: so it is recorded (``run_meta.json``, the
+#: logs), free of this machine's paths; :func:`executable` runs it as the interpreter that
+#: runs the study.
+PYTHON = "python"
+
 
 def default_base() -> list[str]:
-    """The ``torchrl-bier`` console script of the running interpreter."""
-    return [sys.executable, "-m", "torchrl_bier.cli"]
+    """The ``torchrl-bier`` console script, as ``python -m torchrl_bier.cli``."""
+    return [PYTHON, "-m", "torchrl_bier.cli"]
+
+
+def executable(cmd: Sequence[str]) -> list[str]:
+    """``cmd`` as it runs: :data:`PYTHON` replaced by the running interpreter.
+
+    Examples:
+        >>> executable(["nice", "-n", "10", PYTHON, "-m", "m"])[3] == sys.executable
+        True
+    """
+    return [sys.executable if part == PYTHON else part for part in cmd]
 
 
 def train_command(

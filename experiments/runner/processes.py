@@ -22,6 +22,7 @@ import subprocess
 import threading
 from collections.abc import Callable, Mapping, Sequence
 
+from .commands import executable
 from .provenance import now
 
 #: One thread per training: the runs of a study share the machine's cores.
@@ -62,7 +63,9 @@ class ProcessGroup:
         heartbeat_s: float = 30.0,
         on_tick: Callable[[int], None] | None = None,
     ) -> int:
-        """Runs ``cmd`` in ``cwd`` with its output appended to ``log_path``; returns its exit
+        """Runs ``cmd`` in ``cwd`` (``python``: this interpreter, as
+        :func:`~experiments.runner.commands.executable`) with its output appended to
+        ``log_path`` (the command as given, first); returns its exit
         status (``-SIGTERM`` without starting it once :meth:`terminate_all` was called).
         ``on_tick(pid)`` is called at the start and every ``heartbeat_s`` while it runs;
         ``env`` is added to this process's environment and :data:`THREAD_ENV`."""
@@ -86,7 +89,7 @@ class ProcessGroup:
             if self._stopping:  # being stopped: start nothing new
                 return None
             proc = subprocess.Popen(
-                list(cmd),
+                executable(cmd),
                 cwd=cwd,
                 env=env,
                 stdout=log,
