@@ -4,7 +4,7 @@ TorchInductor caches compiled kernels on disk (``TORCHINDUCTOR_CACHE_DIR``, by d
 ``/tmp``), so only the first process on a machine pays the full compilation. Run it twice with
 the same cache folder: the first run is cold, the second warm::
 
-    export TORCHINDUCTOR_CACHE_DIR=/tmp/inductor_bench OMP_NUM_THREADS=1
+    export TORCHINDUCTOR_CACHE_DIR=inductor_bench OMP_NUM_THREADS=1
     python -m benchmarks.bench_compile_start --what env     # make_uuv_env(compile=True)
     python -m benchmarks.bench_compile_start --what agent   # SACAgentConfig(compile=True), v1
 """

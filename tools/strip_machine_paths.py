@@ -146,7 +146,7 @@ def main(argv: list[str] | None = None) -> int:
     changed = rewrite(root, check=args.check)
     for name in changed:
         print(name)
-    verb = "hold" if args.check else "rewritten:"
+    verb = "hold" if args.check else "rewritten, they held"
     print(f"{len(changed)} tracked files {verb} machine paths", file=sys.stderr)
     return 1 if args.check and changed else 0
 
