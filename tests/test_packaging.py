@@ -40,7 +40,7 @@ def wheel_names(tmp_path_factory):
     src = tmp_path_factory.mktemp(
         "source"
     )  # a copy of the tracked files: building here would leave build/
-    for name in ("pyproject.toml", "README.md", *tracked_package_files()):
+    for name in ("pyproject.toml", "README.md", "LICENSE", *tracked_package_files()):
         (src / name).parent.mkdir(parents=True, exist_ok=True)
         shutil.copy2(os.path.join(REPO, name), src / name)
     proc = subprocess.run(
@@ -51,7 +51,7 @@ def wheel_names(tmp_path_factory):
             "wheel",
             "--no-deps",
             "--no-build-isolation",
-            "-q",
+            "-v",  # the build backend's output, warnings included
             "-w",
             str(out),
             str(src),
@@ -72,11 +72,11 @@ def wheel_names(tmp_path_factory):
             for n in z.namelist()
             if n.endswith(".dist-info/entry_points.txt")
         )
-        return set(z.namelist()), entry_points
+        return set(z.namelist()), entry_points, proc.stdout + proc.stderr
 
 
 def test_the_wheel_holds_every_tracked_file_of_the_package(wheel_names):
-    names, _ = wheel_names
+    names, _, _ = wheel_names
     expected = set(tracked_package_files())
     assert {
         "torchrl_bier/__init__.py",
@@ -93,7 +93,7 @@ def test_the_wheel_holds_every_tracked_file_of_the_package(wheel_names):
 def test_the_wheel_holds_nothing_but_the_package_and_declares_its_entry_points(
     wheel_names,
 ):
-    names, entry_points = wheel_names
+    names, entry_points, _ = wheel_names
     top = {n.split("/")[0] for n in names}
     assert top - {"torchrl_bier"} == {n for n in top if n.endswith(".dist-info")}, (
         top
@@ -102,6 +102,26 @@ def test_the_wheel_holds_nothing_but_the_package_and_declares_its_entry_points(
     # no gymnasium.envs entry point: Gymnasium 1.x loads none (the package registers its
     # id on import; torchrl_bier/envs/gym_registration.py)
     assert "[gymnasium.envs]" not in entry_points
+
+
+def test_the_license_is_an_spdx_expression_and_the_build_warns_of_nothing(
+    wheel_names,
+):
+    names, _, log = wheel_names
+    project = _pyproject()["project"]
+    assert project["license"] == "MIT" and project["license-files"] == ["LICENSE"]
+    assert not any("License ::" in c for c in project.get("classifiers", []))
+    assert "Permission is hereby granted" in open(os.path.join(REPO, "LICENSE")).read()
+    assert any(n.endswith(".dist-info/licenses/LICENSE") for n in names)
+    # setuptools' deprecation of the TOML-table license (and any other) is gone
+    assert "deprecated" not in log.lower(), log
+    requires = _pyproject()["build-system"]["requires"]
+    assert any(
+        Requirement(r).name == "setuptools"
+        and Requirement(r).specifier.contains("77")
+        and not Requirement(r).specifier.contains("76.9")
+        for r in requires
+    )
 
 
 # ----------------------------------------------------------------- dependency contract
