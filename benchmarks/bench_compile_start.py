@@ -11,6 +11,13 @@ the same cache folder: the first run is cold, the second warm::
 
 from __future__ import annotations
 
+import sys
+
+if not __package__:  # run as a file: the imports below need the package
+    sys.exit(
+        "run it as a module, from the repository root: python -m benchmarks.bench_compile_start"
+    )
+
 import argparse
 import time
 

@@ -27,11 +27,17 @@ Usage::
 
 from __future__ import annotations
 
+import sys
+
+if not __package__:  # run as a file: the imports below need the package
+    sys.exit(
+        "run it as a module, from the repository root: python -m benchmarks.bench_revisions"
+    )
+
 import argparse
 import importlib
 import statistics
 import subprocess
-import sys
 import tempfile
 import time
 from collections.abc import Callable

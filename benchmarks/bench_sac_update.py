@@ -45,6 +45,13 @@ Run: ``OMP_NUM_THREADS=1 .venv/bin/python -m benchmarks.bench_sac_update [--repe
 
 from __future__ import annotations
 
+import sys
+
+if not __package__:  # run as a file: the imports below need the package
+    sys.exit(
+        "run it as a module, from the repository root: python -m benchmarks.bench_sac_update"
+    )
+
 import argparse
 import datetime
 import os

@@ -13,6 +13,13 @@ interleaved, and the medians are reported with the ratio to the plain loop of th
 
 from __future__ import annotations
 
+import sys
+
+if not __package__:  # run as a file: the imports below need the package
+    sys.exit(
+        "run it as a module, from the repository root: python -m benchmarks.bench_train_hopper"
+    )
+
 import argparse
 import os
 import platform

@@ -14,6 +14,13 @@ Run: ``OMP_NUM_THREADS=1 .venv/bin/python -m benchmarks.compiled_equivalence [--
 
 from __future__ import annotations
 
+import sys
+
+if not __package__:  # run as a file: the imports below need the package
+    sys.exit(
+        "run it as a module, from the repository root: python -m benchmarks.compiled_equivalence"
+    )
+
 import argparse
 import datetime
 import platform

@@ -14,6 +14,13 @@ Run: ``OMP_NUM_THREADS=1 .venv/bin/python -m benchmarks.probe_compiled_bf16 [--r
 
 from __future__ import annotations
 
+import sys
+
+if not __package__:  # run as a file: the imports below need the package
+    sys.exit(
+        "run it as a module, from the repository root: python -m benchmarks.probe_compiled_bf16"
+    )
+
 import argparse
 import statistics
 import time

@@ -15,6 +15,13 @@ per-episode difference (``oracle_pid.score``). Resumable: the tuning is skipped 
 
 from __future__ import annotations
 
+import sys
+
+if not __package__:  # run as a file: the imports below need the package
+    sys.exit(
+        "run it as a module, from the repository root: python -m experiments.current_pid"
+    )
+
 import argparse
 import json
 from pathlib import Path

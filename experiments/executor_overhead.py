@@ -12,9 +12,15 @@ Usage::
 
 from __future__ import annotations
 
+import sys
+
+if not __package__:  # run as a file: the imports below need the package
+    sys.exit(
+        "run it as a module, from the repository root: python -m experiments.executor_overhead"
+    )
+
 import argparse
 import os
-import sys
 import tempfile
 import time
 

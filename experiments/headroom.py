@@ -47,6 +47,13 @@ command, machine) and ``<out-dir>/headroom.md`` (the table), atomically.
 
 from __future__ import annotations
 
+import sys
+
+if not __package__:  # run as a file: the imports below need the package
+    sys.exit(
+        "run it as a module, from the repository root: python -m experiments.headroom"
+    )
+
 import argparse
 import datetime
 import json
@@ -54,7 +61,6 @@ import math
 import os
 import platform
 import subprocess
-import sys
 import tempfile
 import time
 import warnings

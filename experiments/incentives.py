@@ -24,12 +24,18 @@ Run::
 
 from __future__ import annotations
 
+import sys
+
+if not __package__:  # run as a file: the imports below need the package
+    sys.exit(
+        "run it as a module, from the repository root: python -m experiments.incentives"
+    )
+
 import argparse
 import dataclasses
 import datetime
 import json
 import os
-import sys
 import tempfile
 import time
 

@@ -14,6 +14,13 @@ fixed PID's on the same episodes. Writes ``docs/results/uuv-learning-pilot/pilot
 
 from __future__ import annotations
 
+import sys
+
+if not __package__:  # run as a file: the imports below need the package
+    sys.exit(
+        "run it as a module, from the repository root: python -m experiments.learning_pilot"
+    )
+
 import csv
 import json
 import math

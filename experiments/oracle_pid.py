@@ -23,6 +23,13 @@ again. Run two processes for the two cores, then the table::
 
 from __future__ import annotations
 
+import sys
+
+if not __package__:  # run as a file: the imports below need the package
+    sys.exit(
+        "run it as a module, from the repository root: python -m experiments.oracle_pid"
+    )
+
 import argparse
 import csv
 import datetime

@@ -11,6 +11,13 @@ committed results.
 
 from __future__ import annotations
 
+import sys
+
+if not __package__:  # run as a file: the imports below need the package
+    sys.exit(
+        "run it as a module, from the repository root: python -m experiments.reproduction"
+    )
+
 import argparse
 import os
 

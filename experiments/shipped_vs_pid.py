@@ -13,6 +13,13 @@ a 95 % BCa bootstrap CI (``scipy.stats.bootstrap``, 10,000 resamples). Writes
 
 from __future__ import annotations
 
+import sys
+
+if not __package__:  # run as a file: the imports below need the package
+    sys.exit(
+        "run it as a module, from the repository root: python -m experiments.shipped_vs_pid"
+    )
+
 import argparse
 import csv
 import datetime

@@ -61,10 +61,16 @@ Examples:
 
 from __future__ import annotations
 
+import sys
+
+if not __package__:  # run as a file: the imports below need the package
+    sys.exit(
+        "run it as a module, from the repository root: python -m experiments.study"
+    )
+
 import argparse
 import datetime
 import signal
-import sys
 import threading
 import time
 from collections.abc import Sequence

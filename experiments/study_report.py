@@ -40,9 +40,15 @@ command line and re-exports its public names).
 
 from __future__ import annotations
 
+import sys
+
+if not __package__:  # run as a file: the imports below need the package
+    sys.exit(
+        "run it as a module, from the repository root: python -m experiments.study_report"
+    )
+
 import argparse
 import os
-import sys
 from collections.abc import Sequence
 
 from experiments.reporting.claims import claims_markdown

@@ -49,11 +49,17 @@ scores, the constant-pole comparison, date, command, wall time, and the poles it
 
 from __future__ import annotations
 
+import sys
+
+if not __package__:  # run as a file: the imports below need the package
+    sys.exit(
+        "run it as a module, from the repository root: python -m experiments.tune_fixed_pid"
+    )
+
 import argparse
 import datetime
 import json
 import math
-import sys
 import time
 from pathlib import Path
 
