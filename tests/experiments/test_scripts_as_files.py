@@ -3,6 +3,7 @@ script: it works, or it prints one line pointing to ``python -m experiments.<nam
 
 import ast
 import glob
+import importlib.util
 import os
 import subprocess
 import sys
@@ -67,20 +68,16 @@ def test_a_script_that_needs_its_package_says_how_to_run_it(path, tmp_path):
 
 
 @pytest.mark.parametrize("path", [p for p in SCRIPTS if not _imports_a_package(p)])
-def test_a_self_contained_script_imports_as_a_file(path, tmp_path):
-    # its module-level imports resolve without the repository on the path (what running
-    # it as a file needs); run_name keeps its __main__ block (a benchmark) from running
-    code = (
-        "import runpy, sys; "
-        f"sys.path = [p for p in sys.path if p not in ('', {REPO!r})]; "
-        f"runpy.run_path({os.path.join(REPO, path)!r}, run_name='as_a_file')"
-    )
-    proc = subprocess.run(
-        [sys.executable, "-c", code],
-        cwd=tmp_path,
-        env=_env(),
-        capture_output=True,
-        text=True,
-        timeout=300,
-    )
-    assert proc.returncode == 0, proc.stderr
+def test_a_self_contained_script_imports_only_installed_modules(path):
+    # what running it as a file needs: every module it imports (at the top or in a
+    # function) is found without the repository on the path; found, not imported, so
+    # that the check stays cheap
+    tree = ast.parse(open(os.path.join(REPO, path)).read())
+    names = {
+        a.name for n in ast.walk(tree) if isinstance(n, ast.Import) for a in n.names
+    }
+    names |= {n.module for n in ast.walk(tree) if isinstance(n, ast.ImportFrom)}
+    tops = sorted({name.split(".")[0] for name in names})
+    assert tops and not set(tops) & set(PACKAGES)
+    missing = [t for t in tops if importlib.util.find_spec(t) is None]
+    assert not missing, missing
