@@ -241,6 +241,11 @@ def _add_plot(sub) -> None:
     kinds = plot.add_subparsers(
         dest="plot_command", metavar="{curves,episode}", required=True
     )
+    _add_plot_curves(kinds)
+    _add_plot_episode(kinds)
+
+
+def _add_plot_curves(kinds) -> None:
     c = kinds.add_parser(
         "curves", help="learning curves (moving mean, std shaded) of training runs"
     )
@@ -269,6 +274,9 @@ def _add_plot(sub) -> None:
         "--out", type=arg.png, default="learning_curves.png", help="PNG to write"
     )
     c.set_defaults(func=_cmd_plot_curves)
+
+
+def _add_plot_episode(kinds) -> None:
     e = kinds.add_parser(
         "episode",
         help="one evaluation episode of each controller on the same initial state and "

@@ -59,36 +59,41 @@ def named_controllers(
             a checkpoint of a non-UUV run, or two controllers of one label.
     """
     controllers: dict[str, Any] = {}
-
-    def add(name: str, controller: Any) -> None:
+    learned = _learned_controllers(
+        checkpoints, which=which, label=label, policies=policies, command=command
+    )
+    for name, controller in [*learned, *_pids(fixed_pid_objectives, simulator_pid)]:
         if name in controllers:
             raise ConfigError(
                 f"{command}: two controllers are labelled {name!r}; each label names one "
                 "row (evaluate such runs one call each, or give them different --label)."
             )
         controllers[name] = controller
-
-    for name, controller in _learned_controllers(
-        checkpoints, which=which, label=label, policies=policies, command=command
-    ):
-        add(name, controller)
-    for objective in fixed_pid_objectives:
-        from torchrl_bier.envs.baseline import fixed_pid_poles
-
-        add(FIXED_PID_LABELS[objective], fixed_pid_poles(objective=objective))
-    if simulator_pid:
-        from torchrl_bier.envs.simulator_pid import (
-            SIMULATOR_PID_LABEL,
-            simulator_pid_controller,
-        )
-
-        add(SIMULATOR_PID_LABEL, simulator_pid_controller())
     if not controllers:
         raise ConfigError(
             f"{command}: give at least one --checkpoint, --policy, --fixed-pid or "
             "--simulator-pid."
         )
     return controllers
+
+
+def _pids(
+    fixed_pid_objectives: Iterable[str], simulator_pid: bool
+) -> list[tuple[str, Any]]:
+    """``(label, controller)`` of the tuned fixed PIDs, then of the simulator's PID."""
+    from torchrl_bier.envs.baseline import fixed_pid_poles
+    from torchrl_bier.envs.simulator_pid import (
+        SIMULATOR_PID_LABEL,
+        simulator_pid_controller,
+    )
+
+    out = [
+        (FIXED_PID_LABELS[objective], fixed_pid_poles(objective=objective))
+        for objective in fixed_pid_objectives
+    ]
+    if simulator_pid:
+        out.append((SIMULATOR_PID_LABEL, simulator_pid_controller()))
+    return out
 
 
 def _learned_controllers(

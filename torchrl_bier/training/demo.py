@@ -56,23 +56,11 @@ def run_demo(
         ``table`` (Markdown), ``csv``, ``learning_curve`` and ``episode``.
     """
     from torchrl_bier.training.config import apply_overrides, get_preset
-    from torchrl_bier.training.evaluation import (
-        evaluate_table,
-        table_terminal,
-        write_table,
-    )
-    from torchrl_bier.training.trainer import Trainer
+    from torchrl_bier.training.evaluation import evaluate_table, write_table
 
     t0 = time.perf_counter()
     cfg = apply_overrides(get_preset(DEMO_PRESET), [f"log_dir={log_dir}", *overrides])
-    print(
-        f"[1/3] training SAC + BIER on the UUV task ({cfg.total_frames} steps, "
-        f"{cfg.num_envs} vehicles in one batched env)"
-    )
-    trainer = Trainer(cfg)
-    # the same policy before any update
-    untrained = copy.deepcopy(trainer.agent.actor)
-    summary = trainer.train()
+    trainer, untrained, summary = _train(cfg)
     print(
         f"[2/3] evaluating the learned controller, the same policy before training, the shipped "
         f"policy of a longer study run ({DEMO_SHIPPED_POLICY}, when installed), the "
@@ -84,18 +72,8 @@ def run_demo(
         controllers, scenarios=scenarios, num_episodes=episodes, seed=DEMO_EVAL_SEED
     )
     csv_path, md_path = write_table(rows, summary["run_dir"], name="evaluation")
-    print(
-        f"[3/3] learning curve, and one {scenarios[-1]} episode of the learned controller "
-        "and the fixed PID"
-    )
     png, episode_png = _demo_figures(cfg, summary, controllers, scenarios[-1], episodes)
-    print()
-    print(table_terminal(rows))
-    print()
-    print(
-        f"full table: {md_path} (CSV: {csv_path}); learning curve: {png}; one episode: "
-        f"{episode_png}"
-    )
+    _print_results(rows, md_path, csv_path, png, episode_png)
     print(f"demo finished in {time.perf_counter() - t0:.0f} s")
     return {
         "rows": rows,
@@ -105,6 +83,34 @@ def run_demo(
         "learning_curve": png,
         "episode": episode_png,
     }
+
+
+def _train(cfg):
+    """Step 1: the short run; returns its trainer, its policy before any update and its
+    summary."""
+    from torchrl_bier.training.trainer import Trainer
+
+    print(
+        f"[1/3] training SAC + BIER on the UUV task ({cfg.total_frames} steps, "
+        f"{cfg.num_envs} vehicles in one batched env)"
+    )
+    trainer = Trainer(cfg)
+    # the same policy before any update
+    untrained = copy.deepcopy(trainer.agent.actor)
+    return trainer, untrained, trainer.train()
+
+
+def _print_results(rows, md_path, csv_path, png, episode_png) -> None:
+    """The compact table and where the full one and the figures are."""
+    from torchrl_bier.training.evaluation import table_terminal
+
+    print()
+    print(table_terminal(rows))
+    print()
+    print(
+        f"full table: {md_path} (CSV: {csv_path}); learning curve: {png}; one episode: "
+        f"{episode_png}"
+    )
 
 
 def _demo_controllers(trainer, untrained, cfg) -> dict:
@@ -139,6 +145,10 @@ def _demo_figures(cfg, summary, controllers, scenario: str, episodes: int):
     from torchrl_bier.training.evaluation import episode_traces, fixed_pid_references
     from torchrl_bier.training.plots import plot_episode, plot_runs
 
+    print(
+        f"[3/3] learning curve, and one {scenario} episode of the learned controller "
+        "and the fixed PID"
+    )
     pid_ref = fixed_pid_references(cfg, num_episodes=episodes)
     ends = (
         "ending at success"
