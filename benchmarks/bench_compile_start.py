@@ -4,12 +4,19 @@ TorchInductor caches compiled kernels on disk (``TORCHINDUCTOR_CACHE_DIR``, by d
 ``/tmp``), so only the first process on a machine pays the full compilation. Run it twice with
 the same cache folder: the first run is cold, the second warm::
 
-    export TORCHINDUCTOR_CACHE_DIR=/tmp/inductor_bench OMP_NUM_THREADS=1
+    export TORCHINDUCTOR_CACHE_DIR=inductor_bench OMP_NUM_THREADS=1
     python -m benchmarks.bench_compile_start --what env     # make_uuv_env(compile=True)
     python -m benchmarks.bench_compile_start --what agent   # SACAgentConfig(compile=True), v1
 """
 
 from __future__ import annotations
+
+import sys
+
+if not __package__:  # run as a file: the imports below need the package
+    sys.exit(
+        "run it as a module, from the repository root: python -m benchmarks.bench_compile_start"
+    )
 
 import argparse
 import time

@@ -9,6 +9,7 @@ from torchrl_bier import cli
 from torchrl_bier.envs import baseline
 from torchrl_bier.envs.metrics import CONTROL_QUALITY_METRICS
 from torchrl_bier.training.config import ConfigError
+from torchrl_bier.training.controllers import SMOOTH_PID_LABEL
 
 
 def test_evaluate_writes_the_control_quality_columns(tmp_path, capsys):
@@ -54,7 +55,7 @@ def test_smooth_pid_reads_its_record_when_it_is_there(monkeypatch):
     assert baseline.has_fixed_pid("smooth")
     args = cli.build_parser().parse_args(["evaluate", "--smooth-pid", "--fixed-pid"])
     controllers = cli._controllers(args, command="evaluate")
-    assert list(controllers) == ["PID", cli.SMOOTH_PID_LABEL]
+    assert list(controllers) == ["PID", SMOOTH_PID_LABEL]
     torch.testing.assert_close(
-        controllers[cli.SMOOTH_PID_LABEL], baseline.fixed_pid_poles()
+        controllers[SMOOTH_PID_LABEL], baseline.fixed_pid_poles()
     )
