@@ -15,6 +15,13 @@ best-evaluation policies. Writes ``docs/results/uuv-adaptive-pilot/pilot.md``::
 
 from __future__ import annotations
 
+import sys
+
+if not __package__:  # run as a file: the imports below need the package
+    sys.exit(
+        "run it as a module, from the repository root: python -m experiments.adaptive_pilot"
+    )
+
 import csv
 import math
 from pathlib import Path

@@ -24,6 +24,13 @@ scenarios). Output: ``docs/results/box-oracle/`` (one JSON per cell, ``table.md`
 
 from __future__ import annotations
 
+import sys
+
+if not __package__:  # run as a file: the imports below need the package
+    sys.exit(
+        "run it as a module, from the repository root: python -m experiments.box_oracle"
+    )
+
 import argparse
 import csv
 import datetime

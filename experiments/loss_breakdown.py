@@ -27,6 +27,13 @@ u, v, w; rad for phi, theta, psi; positive: the controller is worse). Writes
 
 from __future__ import annotations
 
+import sys
+
+if not __package__:  # run as a file: the imports below need the package
+    sys.exit(
+        "run it as a module, from the repository root: python -m experiments.loss_breakdown"
+    )
+
 import argparse
 import csv
 import datetime

@@ -13,6 +13,13 @@ re-shipped policy without a regenerated figure fails the tests::
 
 from __future__ import annotations
 
+import sys
+
+if not __package__:  # run as a file: the imports below need the package
+    sys.exit(
+        "run it as a module, from the repository root: python -m experiments.readme_figure"
+    )
+
 import argparse
 import datetime
 import hashlib

@@ -1,0 +1,112 @@
+"""The smooth fixed PIDs on every Table-1 scenario: return and steady-state |dW| against the bound.
+
+A smooth controller must meet the steady-state bound (mean |dW| per step <= 50 N per force DoF and
+<= 50 N m per moment DoF over steps 200-500) on every scenario, not only where it was tuned. This
+scores, on Table 1's episodes (500 per scenario, seed 2023), the training-tuned PID, the smooth
+PID shipped as ``torchrl_bier/data/fixed_pid_poles_smooth.json`` (tuned on ``train``) and the
+smooth PID tuned on ``train-mixture`` (``docs/results/smooth-pid/poles-train-mixture.json``, when
+it exists): normalised return, the largest force / moment |dW| and whether the bound holds.
+Writes ``docs/results/smooth-pid/table.md`` and ``.csv``::
+
+    OMP_NUM_THREADS=1 .venv/bin/python -m experiments.smooth_pid
+
+(the two tunings: ``python -m experiments.tune_fixed_pid --smooth --init-constants --init-poles
+<the tuned poles>`` and the same with ``--scenario train-mixture --init-poles <the smooth poles>
+--out docs/results/smooth-pid/poles-train-mixture.json``; about 3 CPU-minutes here.)
+"""
+
+from __future__ import annotations
+
+import sys
+
+if not __package__:  # run as a file: the imports below need the package
+    sys.exit(
+        "run it as a module, from the repository root: python -m experiments.smooth_pid"
+    )
+
+import csv
+import datetime
+import json
+from pathlib import Path
+
+import torch
+
+from experiments.runner.provenance import machine_info
+from torchrl_bier.envs import evaluate_controller, fixed_pid_poles
+from torchrl_bier.envs.scenarios import TABLE_SCENARIOS
+
+ROOT = Path(__file__).resolve().parents[1]
+OUT = ROOT / "docs" / "results" / "smooth-pid"
+MIXTURE = OUT / "poles-train-mixture.json"
+BOUND_FORCE, BOUND_MOMENT = 50.0, 50.0
+
+
+def controllers() -> dict[str, torch.Tensor]:
+    out = {
+        "tuned PID": fixed_pid_poles(),
+        "smooth PID (train)": fixed_pid_poles(objective="smooth"),
+    }
+    if MIXTURE.is_file():
+        out["smooth PID (train-mixture)"] = torch.tensor(
+            json.loads(MIXTURE.read_text())["poles"]
+        )
+    return out
+
+
+def rows() -> list[dict]:
+    out = []
+    for scenario in TABLE_SCENARIOS:
+        for name, poles in controllers().items():
+            r = evaluate_controller(
+                poles, scenario=scenario, num_episodes=500, seed=2023
+            )
+            force, moment = r["wrench_rate_force_max"], r["wrench_rate_moment_max"]
+            out.append(
+                {
+                    "scenario": scenario,
+                    "controller": name,
+                    "norm_return": r["norm_return_mean"],
+                    "wrench_rate_force_max": force,
+                    "wrench_rate_moment_max": moment,
+                    "meets_bound": force <= BOUND_FORCE and moment <= BOUND_MOMENT,
+                }
+            )
+    return out
+
+
+def write(table: list[dict]) -> str:
+    OUT.mkdir(parents=True, exist_ok=True)
+    with open(OUT / "table.csv", "w", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=list(table[0]))
+        writer.writeheader()
+        writer.writerows(table)
+    lines = [
+        "| scenario | controller | norm. return | max abs(dW) F (N) | max abs(dW) M (N m) "
+        "| meets the bound |",
+        "|---|---|---:|---:|---:|---|",
+    ]
+    for r in table:
+        lines.append(
+            f"| {r['scenario']} | {r['controller']} | {r['norm_return']:.4f} | "
+            f"{r['wrench_rate_force_max']:.0f} | {r['wrench_rate_moment_max']:.0f} | "
+            f"{'yes' if r['meets_bound'] else 'no'} |"
+        )
+    text = "\n".join(lines)
+    (OUT / "table.md").write_text(
+        "# The smooth fixed PIDs against the steady-state bound\n\n"
+        "`python -m experiments.smooth_pid`: Table 1's episodes (500 per scenario, seed "
+        "2023); `max abs(dW)`: the largest, over the force (moment) DoFs, of the mean |dW| "
+        f"per step over steps 200-500; the bound is {BOUND_FORCE:g} N and "
+        f"{BOUND_MOMENT:g} N m.\n\n{text}\n\nWritten {datetime.date.today().isoformat()} "
+        f"on {machine_info()['cpu_model']}, torch {torch.__version__}.\n"
+    )
+    return text
+
+
+def main(argv=None) -> None:
+    torch.set_num_threads(1)
+    print(write(rows()))
+
+
+if __name__ == "__main__":
+    main()
