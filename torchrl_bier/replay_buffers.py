@@ -616,8 +616,7 @@ def make_replay_buffer(
 
     Raises:
         ValueError: an unknown ``kind``; the constructors' errors otherwise.
-        TypeError: BIER's settings (or other extra ``kwargs``) for a kind that takes
-            none.
+        TypeError: BIER's settings (or other ``kwargs``) for a kind that takes none.
 
     Examples:
         >>> from torchrl_bier.replay_buffers import make_replay_buffer

@@ -604,6 +604,12 @@ class PolePlacementPID(Transform):
 
     # ------------------------------------------------------------ transforms
 
+    def _scale_like(self, like: torch.Tensor) -> float | torch.Tensor:
+        """``kappa``: the number, or the per-pole buffer on ``like``'s device and dtype."""
+        if isinstance(self.residual_scale, torch.Tensor):
+            return buffer_like(self, "residual_scale_poles", like)
+        return self.residual_scale
+
     def _inv_call(self, tensordict: TensorDictBase) -> TensorDictBase:
         poles = tensordict.get(self.action_key, None)
         if poles is None:
@@ -623,11 +629,7 @@ class PolePlacementPID(Transform):
             poles = residual_poles(
                 poles.to(errors.dtype),
                 buffer_like(self, "base_poles", errors),
-                scale=(
-                    self.residual_scale
-                    if not isinstance(self.residual_scale, torch.Tensor)
-                    else buffer_like(self, "residual_scale_poles", errors)
-                ),
+                scale=self._scale_like(errors),
                 tau_min=self.config.tau_min,
                 tau_max=self.config.tau_max,
             )

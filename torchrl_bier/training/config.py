@@ -281,6 +281,13 @@ class TrainConfig:
                 f"agent.batch_size ({self.agent.batch_size}) must not exceed buffer.capacity "
                 f"({self.buffer.capacity})."
             )
+        self._validate_per()
+        self.buffer.validate()
+        self.exploration.validate()
+        self.agent.validate()
+
+    def _validate_per(self) -> None:
+        """The loss terms that prioritised replay's stock SAC loss does not have."""
         for name in ("action_prior", "caps_temporal", "caps_spatial"):
             if self.buffer.kind == "per" and getattr(self.agent, name) > 0:
                 raise ValueError(
@@ -289,9 +296,6 @@ class TrainConfig:
                     f"which has no such term; set agent.{name}=0 (the UUV presets use "
                     "agent.action_prior=0.01)."
                 )
-        self.buffer.validate()
-        self.exploration.validate()
-        self.agent.validate()
 
     def _validate_residual_box(self) -> None:
         check_choice("residual_base", self.residual_base, RESIDUAL_BASES)
