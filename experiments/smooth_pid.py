@@ -3,16 +3,17 @@
 A smooth controller must meet the steady-state bound (mean |dW| per step <= 50 N per force DoF and
 <= 50 N m per moment DoF over steps 200-500) on every scenario, not only where it was tuned. This
 scores, on Table 1's episodes (500 per scenario, seed 2023), the training-tuned PID, the smooth
-PID shipped as ``torchrl_bier/data/fixed_pid_poles_smooth.json`` (tuned on ``train``) and the
-smooth PID tuned on ``train-mixture`` (``docs/results/smooth-pid/poles-train-mixture.json``, when
-it exists): normalised return, the largest force / moment |dW| and whether the bound holds.
-Writes ``docs/results/smooth-pid/table.md`` and ``.csv``::
+PID tuned on ``train`` (``docs/results/smooth-pid/poles-train.json``) and the one tuned on
+``train-mixture``, shipped as ``torchrl_bier/data/fixed_pid_poles_smooth.json`` (a copy of
+``docs/results/smooth-pid/poles-train-mixture.json``): normalised return, the largest force /
+moment |dW| and whether the bound holds. Writes ``docs/results/smooth-pid/table.md`` and ``.csv``::
 
     OMP_NUM_THREADS=1 .venv/bin/python -m experiments.smooth_pid
 
 (the two tunings: ``python -m experiments.tune_fixed_pid --smooth --init-constants --init-poles
-<the tuned poles>`` and the same with ``--scenario train-mixture --init-poles <the smooth poles>
---out docs/results/smooth-pid/poles-train-mixture.json``; about 3 CPU-minutes here.)
+<the tuned poles> --out docs/results/smooth-pid/poles-train.json`` and the same with
+``--scenario train-mixture --init-poles <those smooth poles> --out
+docs/results/smooth-pid/poles-train-mixture.json``; the scoring takes about 3 CPU-minutes.)
 """
 
 from __future__ import annotations
@@ -37,20 +38,16 @@ from torchrl_bier.envs.scenarios import TABLE_SCENARIOS
 
 ROOT = Path(__file__).resolve().parents[1]
 OUT = ROOT / "docs" / "results" / "smooth-pid"
-MIXTURE = OUT / "poles-train-mixture.json"
+ON_TRAIN = OUT / "poles-train.json"
 BOUND_FORCE, BOUND_MOMENT = 50.0, 50.0
 
 
 def controllers() -> dict[str, torch.Tensor]:
-    out = {
+    return {
         "tuned PID": fixed_pid_poles(),
-        "smooth PID (train)": fixed_pid_poles(objective="smooth"),
+        "smooth PID (train)": torch.tensor(json.loads(ON_TRAIN.read_text())["poles"]),
+        "smooth PID (train-mixture; shipped)": fixed_pid_poles(objective="smooth"),
     }
-    if MIXTURE.is_file():
-        out["smooth PID (train-mixture)"] = torch.tensor(
-            json.loads(MIXTURE.read_text())["poles"]
-        )
-    return out
 
 
 def rows() -> list[dict]:
