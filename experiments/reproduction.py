@@ -59,7 +59,10 @@ Walker2d and HalfCheetah, which the issue asks for "if the budget allows" (about
 their section gives the measured per-run cost and the command (the runner resumes where it
 stopped; `--finish-by HH:MM --unmeasured-cost 26` starts only runs that end in time).
 
-**Status (2026-12-20).** Added: the section "UUV: a learned controller that adds to the PID it
+**Status (2026-12-25).** Added: the oracle of every scenario, the oracle inside the action box,
+the first seeds of the adaptive-control pilot (`uuv-adaptive-pilot`), the cross-task answer
+(`cross-task`; Walker2d and HalfCheetah still without a finished run). **Status (2026-12-20).**
+Added: the section "UUV: a learned controller that adds to the PID it
 starts from" (the learning pilot, `uuv-prior-main`, the oracle and the robust PID, training on
 `train-current`, the shipped policy against both PIDs). Not finished, for time (a 64,000-step run
 took 30-40 min of one core on this machine, three times the ~10 min measured before): BIER's seed 4
@@ -488,9 +491,9 @@ UUV_LEARNING = (
     "{PILOT}\n\n"
     "*Where adaptation could pay: the oracle and a robust PID.* A fixed PID tuned on a "
     "scenario's own episodes (`python -m experiments.oracle_pid`, the tuned PID's "
-    "differential-evolution scheme and budget; scored on Table 1's episodes) gains +0.021 "
-    "[+0.019, +0.023] on S6 and +0.003 on S4 over the training-tuned PID (S1, S2, S3, S5 not "
-    "tuned, for time). But a single fixed PID tuned on `train-current`, a training distribution "
+    "differential-evolution scheme and budget; scored on Table 1's episodes) gains +0.0022 / "
+    "+0.0005 / +0.0030 / +0.0033 / +0.0045 / +0.0205 [+0.0185, +0.0224] on S1 / S2 / S3 / S4 "
+    "/ S5 / S6 over the training-tuned PID (all six tuned since 2026-12-25). But a single fixed PID tuned on `train-current`, a training distribution "
     "that contains S3-S6's conditions (set point [0.1, 1.0], currents to 1 m/s from any side, a "
     "jump in half the episodes; `python -m experiments.current_pid`), captures most of it "
     "without adapting: +0.018 [+0.015, +0.020] on S6, +0.002 on S3 and S4, at a cost of "
@@ -499,6 +502,20 @@ UUV_LEARNING = (
     "training distribution) and report this one beside it: S6's headroom is robustness to "
     "strong currents, which a fixed PID can have, more than adaptation.\n\n"
     "{ORACLE}\n\n{CURRENT_PID}\n\n"
+    "*Adaptive control (issue 33, 2026-12-25, AMD EPYC VM, loaded).* The action box does "
+    "not block the gain: tuned inside the policy's box (poles within ln 1.5 of the "
+    "training-tuned PID's; `python -m experiments.box_oracle`), S6's oracle gains +0.0210 on "
+    "S6, as much as unboxed. A box centred between the two fixed PIDs "
+    "(`residual_base=midpoint`) holds fixed PIDs that beat the envelope (the better fixed "
+    "PID of each scenario) on S3-S6 by +0.0006 to +0.0033 and lose to it on baseline-S2 by "
+    "0.0012-0.0021: no single gain set is best everywhere. The first pilot of the levers "
+    "(`uuv-adaptive-pilot`, one seed each so far, `python -m experiments.adaptive_pilot`): "
+    "the midpoint box ends at +0.0003 to +0.0010 against the envelope on baseline, S1, S2, "
+    "S3 and S5, -0.0003 on S4, -0.0039 on S6 (the control: -0.031 / -0.040 on S6), most of "
+    "it from its a = 0 (that fixed PID alone: -0.0046 on S6); the PID's integral in the "
+    "observation is worse than the control under strong currents. The goal (at least the "
+    "envelope everywhere) is not met yet.\n\n"
+    "{BOX_ORACLE}\n\n{ADAPTIVE_PILOT}\n\n"
     "*Training on `train-current`* (`uuv-current-pilot`: the prior cell trained on it, seed 0; "
     "its seed 1 was stopped for time): the policy does not learn the robust PID's gains. Its "
     "final policy is -0.001 to +0.001 against the tuned PID on baseline-S3 and -0.008 / -0.010 "
@@ -527,6 +544,8 @@ def uuv_learning() -> str:
         .replace("{PILOT}", body("uuv-learning-pilot", "pilot.md"))
         .replace("{ORACLE}", body("oracle-pid", "table.md"))
         .replace("{CURRENT_PID}", body("current-pid", "table.md"))
+        .replace("{BOX_ORACLE}", body("box-oracle", "table.md"))
+        .replace("{ADAPTIVE_PILOT}", body("uuv-adaptive-pilot", "pilot.md"))
         .replace("{SHIPPED}", body("shipped-policy", "uuv-bier.md"))
     )
 
