@@ -91,6 +91,21 @@ def base_pid_rows(pid: dict[str, float]) -> list[dict]:
     return list(rows.values())
 
 
+def smoothness(folder: Path) -> dict[str, float]:
+    """Per scenario: the largest steady-state mean |dW| over the force DoFs (N) of the
+    run's Table 1 (empty for runs evaluated before the control-quality columns)."""
+    path = folder / "table1.csv"
+    if not path.is_file():
+        return {}
+    with open(path) as f:
+        rows = list(csv.DictReader(f))
+    return {
+        r["scenario"]: float(r["wrench_rate_force_max"])
+        for r in rows
+        if r.get("wrench_rate_force_max") and r["controller"] == rows[0]["controller"]
+    }
+
+
 def with_envelope(rows: list[dict], pid: dict[str, float]) -> list[dict]:
     """``rows`` of :func:`learning_pilot.rows_of` with ``minus_envelope`` (last and best)."""
     env = envelope()
@@ -111,8 +126,8 @@ def markdown(rows: list[dict], key: str) -> str:
     lines = [
         "| run | eval first / best / last | RMS TD error (/ C1) | mean abs(a) | "
         + " | ".join(SCENARIOS)
-        + " | min |",
-        "|---|---|---:|---:|" + "---:|" * (len(SCENARIOS) + 1),
+        + " | min | max abs(dW) F, baseline / s6 (N) |",
+        "|---|---|---:|---:|" + "---:|" * (len(SCENARIOS) + 2),
     ]
     for r in rows:
         act = f"{r['mean_abs_action']:.3f}" if "mean_abs_action" in r else "—"
@@ -127,7 +142,15 @@ def markdown(rows: list[dict], key: str) -> str:
         )
         td = f"{r['td_rms_last']:.1f} ({r['td_rms_per_c1']:.2f})" if trained else "—"
         worst = f"{min(known):+.4f}" if known else "—"
-        lines.append(f"| {r['run']} | {ev} | {td} | {act} | {cells} | {worst} |")
+        dw = r.get("smoothness", {})
+        rate = (
+            f"{dw['baseline']:.0f} / {dw['s6']:.0f}"
+            if "baseline" in dw and "s6" in dw
+            else "—"
+        )
+        lines.append(
+            f"| {r['run']} | {ev} | {td} | {act} | {cells} | {worst} | {rate} |"
+        )
     return "\n".join(lines) + "\n"
 
 
@@ -141,6 +164,8 @@ def main() -> None:
         if (RESULTS / STUDY).is_dir()
         else []
     )
+    for r in pilot:
+        r["smoothness"] = smoothness(RESULTS / STUDY / r["run"])
     bases = with_envelope(base_pid_rows(pid_pilot), pid_pilot)
     env = envelope()
     best_of = ", ".join(f"{s}: {env[s][1]} {env[s][0]:.4f}" for s in SCENARIOS)
