@@ -37,6 +37,7 @@ def test_the_fuzz_covers_every_scenario():
     assert set(VEHICLES) == {
         "train",
         "train-current",
+        "train-mixture",
         "baseline",
         "s1",
         "s2",

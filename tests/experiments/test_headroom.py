@@ -37,7 +37,11 @@ def test_equal_sets_reproduce_the_fixed_pid(schedule, param):
     out = run_episodes(env, headroom.ScheduleController(schedule, pid, pid, param))
     assert set(out) == set(ref)
     for key in ref:
-        assert torch.equal(out[key], ref[key]), key
+        # bitwise equal; NaN where both have it (the steady-state window of the
+        # control-quality metrics starts after these 25 steps)
+        torch.testing.assert_close(
+            out[key], ref[key], rtol=0, atol=0, equal_nan=True, msg=key
+        )
 
 
 def test_the_search_vector_of_the_pid_decodes_to_the_pid():
