@@ -231,6 +231,9 @@ def task_sentence(p: str, r: Mapping) -> str:
     return text + "."
 
 
+#: The fewest seeds per buffer a task needs to enter the aggregate: with fewer, every task is
+#: cut to them (rliable's matrices are rectangular) and a bootstrap over one seed is a point.
+MIN_AGGREGATE_SEEDS = 3
 #: The scores the aggregate is computed on.
 AGGREGATE_KEYS = {
     "final_eval": "final evaluation",
@@ -270,6 +273,16 @@ def aggregate_markdown(tasks, scores, *, reps: int, poi_reps: int, seed: int) ->
         for p, arms in tasks.items()
         if all(arms.values()) and p not in used
     ]
+    few = [
+        TASK_NAMES[p]
+        for p, arms in used.items()
+        if min(len(arms[v]) for v in ARMS) < MIN_AGGREGATE_SEEDS
+    ]
+    used = {
+        p: arms
+        for p, arms in used.items()
+        if min(len(arms[v]) for v in ARMS) >= MIN_AGGREGATE_SEEDS
+    }
     if not used:
         return "No task has finished runs of both BIER and CER: no aggregate" + (
             f" (missing: {', '.join(missing)})." if missing else "."
@@ -301,7 +314,7 @@ def aggregate_markdown(tasks, scores, *, reps: int, poi_reps: int, seed: int) ->
         ],
         rows,
     )
-    return table + "\n\n" + _aggregate_note(list(used), n, missing, left_out)
+    return table + "\n\n" + _aggregate_note(list(used), n, missing + few, left_out)
 
 
 def _aggregate_note(used, n, missing, left_out) -> str:
@@ -310,7 +323,11 @@ def _aggregate_note(used, n, missing, left_out) -> str:
         f"Tasks: {', '.join(TASK_NAMES[p] for p in used)} "
         f"({n['bier']} BIER and {n['cer']} CER seeds each: the lowest seeds every task has, "
         "as rliable's score matrices are rectangular)"
-        + (f"; missing: {', '.join(missing)}" if missing else "")
+        + (
+            f"; missing, or under {MIN_AGGREGATE_SEEDS} seeds a buffer: {', '.join(missing)}"
+            if missing
+            else ""
+        )
         + (
             f"; left out (CER's mean not above 0): {', '.join(left_out)}"
             if left_out

@@ -326,7 +326,10 @@ def test_the_cross_task_report_answers_each_task_and_reports_the_missing(tmp_pat
     assert "no finished run" in open(written["task_halfcheetah"]).read()
     aggregate = open(written["aggregate"]).read()
     assert "Tasks: Hopper, Walker2d (3 BIER and 3 CER seeds each" in aggregate
-    assert "missing: InvertedPendulum, InvertedDoublePendulum, HalfCheetah" in aggregate
+    assert (
+        "missing, or under 3 seeds a buffer: InvertedPendulum, InvertedDoublePendulum, "
+        "HalfCheetah" in aggregate
+    )
     efficiency = open(written["efficiency"]).read()
     # Walker2d's level: 0.8 x 920 = 736; CER seed 0 (500 throughout) never reaches it
     assert "| Walker2d (level 736.0) | CER | 4 of 5 |" in efficiency
