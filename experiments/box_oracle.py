@@ -43,7 +43,7 @@ import torch
 from experiments import tune_fixed_pid
 from experiments.runner.provenance import machine_info
 from experiments.tuning import bootstrap_ci
-from torchrl_bier.envs import fixed_pid_poles
+from torchrl_bier.envs import fixed_pid_poles, residual_base_poles
 from torchrl_bier.envs.metrics import evaluate_controller
 from torchrl_bier.envs.scenarios import TABLE_SCENARIOS
 
@@ -63,16 +63,13 @@ CELLS = {
 
 
 def current_pid_poles() -> torch.Tensor:
-    """The fixed PID tuned on ``train-current`` (``experiments.current_pid``)."""
-    return torch.tensor(json.loads(CURRENT_PID.read_text())["poles"])
+    """The fixed PID tuned on ``train-current`` (the package's copy of ``CURRENT_PID``)."""
+    return residual_base_poles("train-current", torch.float32)
 
 
 def base_poles(kind: str) -> torch.Tensor:
-    """A box's base: the training-tuned poles, or the geometric midpoint of the two PIDs."""
-    tuned = fixed_pid_poles().double()
-    if kind == "tuned":
-        return tuned.float()
-    return torch.sqrt(tuned * current_pid_poles().double()).float()
+    """A box's base: ``"tuned"`` or ``"midpoint"`` (:func:`residual_base_poles`)."""
+    return residual_base_poles(kind, torch.float32)
 
 
 def tune(name: str) -> dict:

@@ -275,7 +275,8 @@ class _BuiltBuffer(
     (:mod:`torchrl_bier.prefetch`).
 
     A subclass sets :attr:`_layout` and :attr:`_accepts`, checks its own arguments in
-    :meth:`_own_arguments` and builds its pieces in :meth:`_build_pieces`; its
+    :meth:`_own_arguments` and builds its ``(storage, sampler, writer)`` in
+    ``_build_pieces(*, device, compilable, **own)``; its
     ``__init__`` hands everything to this one, which checks in one order: TorchRL's
     keywords, the subclass's own arguments, ``prefetch``, then builds.
     """
@@ -317,10 +318,6 @@ class _BuiltBuffer(
     def _own_arguments(self, **own: Any) -> dict[str, Any]:
         """Checks the subclass's own arguments; returns those of :meth:`_build_pieces`."""
         return own
-
-    def _build_pieces(self, *, device, compilable: bool, **own: Any) -> tuple:
-        """The ``(storage, sampler, writer)`` of the buffer."""
-        raise NotImplementedError
 
     def __repr__(self) -> str:
         """The pieces (once initialized), then the sampling settings."""

@@ -20,6 +20,8 @@ Examples:
 
 from __future__ import annotations
 
+import abc
+
 from torchrl.envs import DoubleToFloat, EnvBase, GymEnv, SerialEnv, TransformedEnv
 
 from torchrl_bier.agents.sac import SACAgent, make_sac_agent, zero_action_mean_
@@ -125,7 +127,7 @@ def make_task_agent(config: TrainConfig) -> SACAgent:
         env.close()
 
 
-class Task:
+class Task(abc.ABC):
     """What the trainer asks of a run's task (the base of :class:`UUVTask` and
     :class:`GymTask`).
 
@@ -139,13 +141,14 @@ class Task:
     def __init__(self, config: TrainConfig) -> None:
         self.config = config
 
+    @abc.abstractmethod
     def tracker_keywords(self) -> dict:
         """The :class:`~torchrl_bier.training.episodes.EpisodeTracker` keywords: what its
         episodes read besides the return."""
-        raise NotImplementedError
 
     def prepare_actor(self, actor) -> None:
         """Sets the untrained actor's start (by default: as built)."""
+        return None  # the default start: the actor as built
 
 
 class GymTask(Task):
