@@ -191,6 +191,14 @@ ADAPTIVE_PILOT_VARIANTS: dict[str, tuple[str, ...]] = {
     # the learner's smoothness term: CAPS on the actor's mean (weights a first guess: the
     # actor loss is in Q units, |Q| ~ 10^3)
     "prior-caps": ("agent.caps_temporal=10.0", "agent.caps_spatial=10.0"),
+    # the combination (levers a + d through the base): the box around the oracle inside the
+    # midpoint box tuned on train-current (residual_base=box-current: +0.0006..+0.0033 on
+    # S3-S6 against the envelope at a = 0, -0.0012..-0.0021 on baseline-S2), trained on the
+    # paper's train, where the learner adds on nominal conditions (prior-midpoint: about
+    # +0.001 over its a = 0 on baseline-S2, about 0 on S3-S6)
+    "prior-box-current": ("residual_base=box-current",),
+    # the same with 64 vehicles a batch (lever e)
+    "prior-box-current-64": ("residual_base=box-current", *MANY_VEHICLES),
 }
 for _name, _changes in ADAPTIVE_PILOT_VARIANTS.items():
     VARIANTS[_name] = (*VARIANTS[PRIOR_MAIN_VARIANT], *_changes)

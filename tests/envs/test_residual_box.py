@@ -77,7 +77,28 @@ def test_the_bases_are_the_shipped_pids_and_their_geometric_midpoint():
     assert bool(((mid.log() - tuned.log()).abs() <= half + 1e-12).all())
     with pytest.raises(ValueError, match="residual_base must be one of"):
         residual_base_poles("oracle")
-    assert RESIDUAL_BASES == ("tuned", "train-current", "midpoint")
+    assert RESIDUAL_BASES == ("tuned", "train-current", "midpoint", "box-current")
+
+
+def test_the_box_current_base_is_the_box_oracle_record_and_lies_in_the_midpoint_box():
+    import json
+    from pathlib import Path
+
+    box = residual_base_poles("box-current")
+    record = json.loads(
+        (Path(__file__).parents[2] / "docs/results/box-oracle/"
+         "train-current-ln1.5-midpoint.json").read_text()
+    )
+    torch.testing.assert_close(box, torch.tensor(record["poles"], dtype=torch.float64))
+    # the record's box is the midpoint box, and its poles lie inside it
+    mid = residual_base_poles("midpoint")
+    torch.testing.assert_close(
+        torch.tensor(record["box"]["base"], dtype=torch.float64), mid, atol=1e-6, rtol=0
+    )
+    assert bool(((box.log() - mid.log()).abs() <= math.log(1.5) + 1e-6).all())
+    # and it is neither of the two PIDs nor their midpoint
+    for other in ("tuned", "train-current", "midpoint"):
+        assert (box.log() - residual_base_poles(other).log()).abs().max() > 0.05
 
 
 def test_the_config_builds_the_box_and_zero_action_is_the_base():

@@ -45,10 +45,17 @@ _TUNING_COMMAND = {"smooth": "--smooth"}
 #: scenario (``python -m experiments.current_pid``), the stronger PID under strong currents;
 #: its record is ``"train_current"``.
 TRAIN_CURRENT_PID_FILE = "fixed_pid_poles_train_current.json"
-_OTHER_FIXED_PID_FILES = {"train_current": TRAIN_CURRENT_PID_FILE}
+#: File name of the oracle inside the midpoint box: the fixed PID tuned on ``train-current``
+#: with its poles held to ``midpoint * exp(+-ln 1.5)`` (``python -m experiments.box_oracle``,
+#: cell ``train-current-ln1.5-midpoint``); its record is ``"box_current"``.
+BOX_CURRENT_PID_FILE = "fixed_pid_poles_box_current.json"
+_OTHER_FIXED_PID_FILES = {
+    "train_current": TRAIN_CURRENT_PID_FILE,
+    "box_current": BOX_CURRENT_PID_FILE,
+}
 #: ``residual_base`` values: the poles of ``a = 0`` in the residual action modes
 #: (:func:`residual_base_poles`; :guide:`docs/design-notes.md#envs-residual-base`).
-RESIDUAL_BASES = ("tuned", "train-current", "midpoint")
+RESIDUAL_BASES = ("tuned", "train-current", "midpoint", "box-current")
 
 
 def _record_path(objective: str):
@@ -139,7 +146,9 @@ def residual_base_poles(
             :func:`fixed_pid_poles`; the default), ``"train-current"`` (the fixed PID
             tuned on ``train-current``, :data:`TRAIN_CURRENT_PID_FILE`) or
             ``"midpoint"`` (their geometric mean, pole by pole: the centre of a box
-            that holds both).
+            that holds both) or ``"box-current"`` (the PID tuned on ``train-current``
+            inside the midpoint box, :data:`BOX_CURRENT_PID_FILE`: it beats both PIDs on
+            S3-S6 and loses 0.001-0.002 to the training-tuned one on baseline-S2).
         dtype: dtype of the returned tensor.
 
     Examples:
@@ -147,11 +156,16 @@ def residual_base_poles(
         >>> mid = residual_base_poles("midpoint")
         >>> bool(torch.allclose(mid.log(), (tuned.log() + current.log()) / 2))
         True
+        >>> box = residual_base_poles("box-current")
+        >>> bool(((box.log() - mid.log()).abs() <= 0.405466).all())  # ln 1.5
+        True
     """
     if base not in RESIDUAL_BASES:
         raise ValueError(f"residual_base must be one of {RESIDUAL_BASES}, got {base!r}")
     if base == "tuned":
         return fixed_pid_poles(dtype)
+    if base == "box-current":
+        return fixed_pid_poles(dtype, objective="box_current")
     current = fixed_pid_poles(torch.float64, objective="train_current")
     if base == "train-current":
         return current.to(dtype)

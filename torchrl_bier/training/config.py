@@ -177,6 +177,7 @@ class TrainConfig:
         residual_base: UUV, residual modes: the poles of ``a = 0``, one of
             :data:`~torchrl_bier.envs.baseline.RESIDUAL_BASES` (``"tuned"``: the
             training-tuned PID; ``"train-current"``; ``"midpoint"``: between the two;
+            ``"box-current"``: the PID tuned on train-current inside the midpoint box;
             :guide:`docs/design-notes.md#envs-residual-base`).
         compile_env: UUV: ``torch.compile`` the training env's physics step.
         observation_frames: UUV: observation frames in the state, ``>= 2`` (2: the
