@@ -1,4 +1,4 @@
-"""The shipped policy against the tuned PID and the simulator's PID, paired, on every scenario.
+"""The shipped policy against the fixed PIDs (and their per-scenario best) and the simulator's PID, paired.
 
 The goal a shipped controller is held to is stated per scenario as a paired difference to the
 tuned fixed PID (and to the UUV Simulator's PID, the paper's baseline): this scores the shipped
@@ -59,21 +59,41 @@ def _scores(controller, scenario: str, episodes: int, seed: int) -> dict:
 
 
 def references() -> dict:
-    """``{key: controller}`` of the references: the tuned PID, the smooth PID (once tuned),
-    the simulator's PID."""
+    """``{key: controller}`` of the references: the tuned PID, the PID tuned on
+    ``train-current``, the smooth PID (once tuned), the simulator's PID."""
     refs = {"pid": fixed_pid_poles()}
+    refs["train_current_pid"] = fixed_pid_poles(objective="train_current")
     if has_fixed_pid("smooth"):
         refs["smooth_pid"] = fixed_pid_poles(objective="smooth")
     refs["simulator_pid"] = simulator_pid_controller()
     return refs
 
 
-def compare(name: str, *, episodes: int, seed: int) -> list[dict]:
-    """Per scenario: the scores and the policy's paired differences to every reference."""
-    actor, cfg, _ = load_shipped_policy(name)
-    policy = policy_controller(actor, cfg)
+#: The fixed PIDs whose better one, per scenario and on the same episodes, is the envelope
+#: ("the best fixed PID of each scenario", issue 33's goal).
+ENVELOPE_OF = {"pid": "tuned", "train_current_pid": "train-current"}
+
+
+def _paired(row: dict, key: str, ours: dict, theirs: dict) -> None:
+    diff = (ours["returns"] - theirs["returns"]).numpy()
+    low, high = paired_ci(diff)
+    row |= {key: float(theirs["returns"].mean()), f"minus_{key}": float(diff.mean())}
+    row |= {f"minus_{key}_low": low, f"minus_{key}_high": high}
+    row |= {f"{key}_dw_force": theirs["dw_force"]}
+    row |= {f"{key}_dw_moment": theirs["dw_moment"]}
+
+
+def compare(
+    name: str, *, episodes: int, seed: int, policy=None, scenarios=TABLE_SCENARIOS
+) -> list[dict]:
+    """Per scenario: the scores and the policy's paired differences to every reference and
+    to the envelope (the better of :data:`ENVELOPE_OF` on these episodes; ``envelope_of``
+    names it). ``policy``: a controller to score instead of the shipped ``name``."""
+    if policy is None:
+        actor, cfg, _ = load_shipped_policy(name)
+        policy = policy_controller(actor, cfg)
     rows = []
-    for scenario in TABLE_SCENARIOS:
+    for scenario in scenarios:
         ours = _scores(policy, scenario, episodes, seed)
         row = {
             "scenario": scenario,
@@ -81,24 +101,54 @@ def compare(name: str, *, episodes: int, seed: int) -> list[dict]:
             "policy_dw_force": ours["dw_force"],
             "policy_dw_moment": ours["dw_moment"],
         }
+        scored = {}
         for key, ref in references().items():
-            theirs = _scores(ref, scenario, episodes, seed)
-            diff = (ours["returns"] - theirs["returns"]).numpy()
-            low, high = paired_ci(diff)
-            row |= {
-                key: float(theirs["returns"].mean()),
-                f"minus_{key}": float(diff.mean()),
-            }
-            row |= {f"minus_{key}_low": low, f"minus_{key}_high": high}
-            row |= {f"{key}_dw_force": theirs["dw_force"]}
-            row |= {f"{key}_dw_moment": theirs["dw_moment"]}
+            scored[key] = theirs = _scores(ref, scenario, episodes, seed)
+            _paired(row, key, ours, theirs)
+        best = max(ENVELOPE_OF, key=lambda k: float(scored[k]["returns"].mean()))
+        _paired(row, "envelope", ours, scored[best])
+        row["envelope_of"] = ENVELOPE_OF[best]
         rows.append(row)
     return rows
+
+
+#: Issue 33's goal against the envelope: every scenario's CI lower bound at least this ...
+GOAL_LOWER = -0.001
+#: ... and these scenarios' CI lower bound above 0.
+GOAL_ABOVE_ZERO = ("baseline", "s6")
+
+
+def goal_verdict(rows: list[dict]) -> str:
+    """One line: whether the policy meets the goal against the envelope, and the gaps.
+
+    Examples:
+        >>> row = lambda s, lo: {"scenario": s, "minus_envelope_low": lo}
+        >>> goal_verdict([row("baseline", 0.001), row("s1", -0.0005), row("s6", 0.002)])
+        'goal met: CI lower bound >= -0.001 on all 3 scenarios, > 0 on baseline, s6'
+        >>> goal_verdict([row("baseline", 0.001), row("s6", -0.004)])
+        'goal not met: s6 CI lower bound -0.0040 (needs > 0)'
+    """
+    gaps = []
+    for r in rows:
+        low = r["minus_envelope_low"]
+        if r["scenario"] in GOAL_ABOVE_ZERO and low <= 0:
+            gaps.append(f"{r['scenario']} CI lower bound {low:+.4f} (needs > 0)")
+        elif low < GOAL_LOWER:
+            gaps.append(f"{r['scenario']} CI lower bound {low:+.4f} (needs >= {GOAL_LOWER})")
+    if gaps:
+        return "goal not met: " + "; ".join(gaps)
+    above = ", ".join(s for s in GOAL_ABOVE_ZERO if s in {r["scenario"] for r in rows})
+    return (
+        f"goal met: CI lower bound >= {GOAL_LOWER} on all {len(rows)} scenarios, "
+        f"> 0 on {above}"
+    )
 
 
 #: The references' column labels in the markdown table.
 LABELS = {
     "pid": "tuned PID",
+    "train_current_pid": "train-current PID",
+    "envelope": "best fixed PID",
     "smooth_pid": "smooth PID",
     "simulator_pid": "simulator PID",
 }
@@ -110,8 +160,10 @@ def _dw(row: dict, key: str) -> str:
 
 def table_lines(name: str, rows: list[dict]) -> list[str]:
     """The markdown table: per scenario the policy, then each reference and the paired
-    difference, each with its largest steady-state |dW| (force / moment)."""
-    keys = [k for k in LABELS if k in rows[0]]
+    difference, each with its largest steady-state |dW| (force / moment); the envelope
+    (best fixed PID, named) last."""
+    keys = [k for k in LABELS if k in rows[0] and k != "envelope"]
+    keys += ["envelope"] if "envelope" in rows[0] else []
     head = f"| scenario | {name} | {name} max \\|dW\\| F / M |"
     for k in keys:
         head += (
@@ -122,8 +174,9 @@ def table_lines(name: str, rows: list[dict]) -> list[str]:
     for r in rows:
         line = f"| {r['scenario']} | {r['policy']:.4f} | {_dw(r, 'policy')} |"
         for k in keys:
+            which = f" ({r['envelope_of']})" if k == "envelope" else ""
             line += (
-                f" {r[k]:.4f} | {_dw(r, k)} | {r[f'minus_{k}']:+.4f} "
+                f" {r[k]:.4f}{which} | {_dw(r, k)} | {r[f'minus_{k}']:+.4f} "
                 f"[{r[f'minus_{k}_low']:+.4f}, {r[f'minus_{k}_high']:+.4f}] |"
             )
         lines.append(line)
@@ -148,7 +201,9 @@ def write(name: str, rows: list[dict], *, episodes: int, seed: int) -> str:
         "moment DoF (N m). "
         f"`python -m experiments.shipped_vs_pid --policy {name}`, "
         f"{datetime.date.today().isoformat()}, {cpu}, torch {torch.__version__}.\n\n"
-        f"{table}\n"
+        f"{table}\n\nAgainst the best fixed PID of each scenario (the better of the "
+        "training-tuned PID and the PID tuned on `train-current` on these episodes; issue "
+        f"33's goal): {goal_verdict(rows)}.\n"
     )
     return table
 
@@ -164,6 +219,7 @@ def main(argv=None) -> None:
     torch.set_num_threads(1)
     rows = compare(args.policy, episodes=args.episodes, seed=args.seed)
     print(write(args.policy, rows, episodes=args.episodes, seed=args.seed))
+    print(goal_verdict(rows))
 
 
 if __name__ == "__main__":

@@ -28,11 +28,51 @@ def test_table_has_the_references_of_the_rows_and_the_dw_columns():
 
 def test_the_smooth_pid_is_a_reference_only_once_tuned(monkeypatch):
     monkeypatch.setattr(shipped_vs_pid, "has_fixed_pid", lambda objective: False)
-    assert list(shipped_vs_pid.references()) == ["pid", "simulator_pid"]
+    refs = shipped_vs_pid.references()
+    assert list(refs) == ["pid", "train_current_pid", "simulator_pid"]
     monkeypatch.setattr(shipped_vs_pid, "has_fixed_pid", lambda objective: True)
     monkeypatch.setattr(
         shipped_vs_pid, "fixed_pid_poles", lambda objective="full_horizon": objective
     )
     refs = shipped_vs_pid.references()
-    assert list(refs) == ["pid", "smooth_pid", "simulator_pid"]
+    assert list(refs) == ["pid", "train_current_pid", "smooth_pid", "simulator_pid"]
+    assert refs["train_current_pid"] == "train_current"
     assert refs["smooth_pid"] == "smooth"
+
+
+def test_the_envelope_is_the_better_fixed_pid_per_scenario_on_the_same_episodes(monkeypatch):
+    import torch
+
+    # per scenario and controller a fixed vector of returns: the tuned PID wins s1, the
+    # train-current PID wins s6
+    returns = {
+        ("policy", "s1"): [0.93, 0.95], ("pid", "s1"): [0.92, 0.94],
+        ("train_current_pid", "s1"): [0.90, 0.91], ("policy", "s6"): [0.80, 0.84],
+        ("pid", "s6"): [0.70, 0.72], ("train_current_pid", "s6"): [0.82, 0.84],
+    }
+
+    def fake_scores(controller, scenario, episodes, seed):
+        r = torch.tensor(returns[(controller, scenario)], dtype=torch.float64)
+        return {"returns": r, "dw_force": 1.0, "dw_moment": 2.0}
+
+    monkeypatch.setattr(shipped_vs_pid, "_scores", fake_scores)
+    monkeypatch.setattr(
+        shipped_vs_pid,
+        "references",
+        lambda: {"pid": "pid", "train_current_pid": "train_current_pid"},
+    )
+    monkeypatch.setattr(shipped_vs_pid, "paired_ci", lambda d: (float(d.min()), float(d.max())))
+    rows = shipped_vs_pid.compare(
+        "x", episodes=2, seed=0, policy="policy", scenarios=("s1", "s6")
+    )
+    s1, s6 = rows
+    assert s1["envelope_of"] == "tuned" and s6["envelope_of"] == "train-current"
+    assert abs(s1["minus_envelope"] - 0.01) < 1e-12
+    assert abs(s6["minus_envelope"] - (-0.01)) < 1e-12
+    assert s6["minus_envelope_low"] == s6["minus_train_current_pid_low"]
+    lines = shipped_vs_pid.table_lines("x", rows)
+    # the envelope's columns come last
+    assert lines[0].index("best fixed PID") > lines[0].index("train-current PID")
+    assert "(train-current)" in lines[3]
+    verdict = shipped_vs_pid.goal_verdict(rows)
+    assert verdict.startswith("goal not met") and "s6" in verdict and "s1" not in verdict
