@@ -191,17 +191,16 @@ ADAPTIVE_PILOT_VARIANTS: dict[str, tuple[str, ...]] = {
     # the learner's smoothness term: CAPS on the actor's mean (weights a first guess: the
     # actor loss is in Q units, |Q| ~ 10^3)
     "prior-caps": ("agent.caps_temporal=10.0", "agent.caps_spatial=10.0"),
-    # the combination (levers a + d through the base): the box around the oracle inside the
-    # midpoint box tuned on train-current (residual_base=box-current: +0.0006..+0.0033 on
-    # S3-S6 against the envelope at a = 0, -0.0012..-0.0021 on baseline-S2), trained on the
-    # paper's train, where the learner adds on nominal conditions (prior-midpoint: about
-    # +0.001 over its a = 0 on baseline-S2, about 0 on S3-S6)
-    "prior-box-current": ("residual_base=box-current",),
-    # the same with 64 vehicles a batch (lever e)
-    "prior-box-current-64": ("residual_base=box-current", *MANY_VEHICLES),
 }
 for _name, _changes in ADAPTIVE_PILOT_VARIANTS.items():
     VARIANTS[_name] = (*VARIANTS[PRIOR_MAIN_VARIANT], *_changes)
+#: Issue 33's combination, compared BIER vs CER over 5 seeds (``uuv-adaptive-main``): the
+#: box around the oracle inside the midpoint box tuned on train-current
+#: (``residual_base=box-current``: +0.0006..+0.0033 against the envelope on S3-S6 at a = 0,
+#: -0.0012..-0.0021 on baseline-S2), trained on the paper's ``train``, where the learner adds
+#: on nominal conditions (the pilot's ``prior-midpoint``: about +0.001 over its a = 0 on
+#: baseline-S2, about 0 on S3-S6).
+ADAPTIVE_MAIN_CHANGES = ("residual_base=box-current",)
 #: The pilot's runs are the B1 ablation's length (64,000 steps, evaluation every 8,000).
 OBJECTIVE_PILOT_TOTAL_FRAMES = 64_000
 #: The reading the pilot found to learn best (its highest mean Table-1 baseline score over seeds),
@@ -454,6 +453,23 @@ STUDIES: dict[str, Study] = {
             "train-mixture distribution, 20 frames of history, CAPS; BIER, 2 seeds, "
             "64,000 steps' worth of updates (control: uuv-prior-main's BIER seeds 0-1).",
             grid(UUV_PRESET, list(ADAPTIVE_PILOT_VARIANTS), [0, 1], OBJECTIVE_LENGTH),
+        ),
+        _study(
+            "uuv-adaptive-main",
+            "BIER vs CER (5 seeds each) with issue 33's combination: uuv-prior-main's "
+            "setting with the residual box around the oracle inside the midpoint box tuned "
+            "on train-current (residual_base=box-current), trained on train, 64,000 steps.",
+            grid(
+                UUV_PRESET,
+                ["bier", "cer"],
+                range(5),
+                (
+                    *OBJECTIVE_LENGTH,
+                    *VARIANTS["terminal-value-residual-k-ln1.5"][1:],
+                    *LEARNING_PILOT_VARIANTS[PRIOR_MAIN_VARIANT],
+                    *ADAPTIVE_MAIN_CHANGES,
+                ),
+            ),
         ),
         _study(
             "uuv-main",
