@@ -8,7 +8,8 @@ means. Per run (``experiments/runner/grids.py``, ``ADAPTIVE_PILOT_VARIANTS``; th
 ``uuv-prior-main``'s BIER seeds 0-1, the same setting without the lever): the periodic evaluation
 first / best / last, the critic's RMS TD error at the end (and per ``C1``), mean |a| (where the
 checkpoint is on this machine), and Table 1 minus the envelope for the final and the
-best-evaluation policies. Writes ``docs/results/uuv-adaptive-pilot/pilot.md``::
+best-evaluation policies; the same for the combination's runs (``uuv-adaptive-main``, once its
+fixed PID is evaluated). Writes ``docs/results/uuv-adaptive-pilot/pilot.md``::
 
     OMP_NUM_THREADS=1 .venv/bin/python -m experiments.adaptive_pilot
 """
@@ -33,6 +34,10 @@ from experiments import learning_pilot
 ROOT = Path(__file__).resolve().parents[1]
 RESULTS = ROOT / "docs" / "results"
 STUDY, CONTROL = "uuv-adaptive-pilot", "uuv-prior-main"
+#: The combination's BIER vs CER study (``residual_base=box-current``): its runs are rows too.
+MAIN = "uuv-adaptive-main"
+#: The residual bases whose fixed PID (``a = 0``) is a row.
+BASES = ("midpoint", "box-current")
 CONTROL_RUNS = ["uuv-bier-seed0", "uuv-bier-seed1"]
 SCENARIOS = learning_pilot.SCENARIOS
 
@@ -54,13 +59,19 @@ def base_pid_rows(pid: dict[str, float]) -> list[dict]:
     """The fixed PIDs at the boxes' centres (``a = 0`` of a residual base) on Table 1's
     episodes, as rows of the table (computed once, then read from ``base_pids.csv``)."""
     path = RESULTS / STUDY / "base_pids.csv"
-    if not path.is_file():
+    done = set()
+    if path.is_file():
+        with open(path) as f:
+            done = {r["base"] for r in csv.DictReader(f)}
+    missing = [b for b in BASES if b not in done]
+    if missing:
         from torchrl_bier.envs import evaluate_controller, residual_base_poles
 
-        with open(path, "w", newline="") as f:
+        with open(path, "a", newline="") as f:
             writer = csv.writer(f)
-            writer.writerow(["base", "scenario", "norm_return_mean"])
-            for base in ("midpoint",):
+            if not done:
+                writer.writerow(["base", "scenario", "norm_return_mean"])
+            for base in missing:
                 for s in SCENARIOS:
                     out = evaluate_controller(
                         residual_base_poles(base, torch.float32),
@@ -166,6 +177,17 @@ def main() -> None:
     )
     for r in pilot:
         r["smoothness"] = smoothness(RESULTS / STUDY / r["run"])
+    main_rows = (
+        with_envelope(
+            learning_pilot.rows_of(MAIN), learning_pilot._table1(RESULTS / MAIN / "fixed-pid")
+        )
+        if (RESULTS / MAIN / "fixed-pid").is_dir()
+        else []
+    )
+    for r in main_rows:
+        r["smoothness"] = smoothness(RESULTS / MAIN / r["run"])
+        r["run"] = f"{MAIN}/{r['run']}"
+    pilot += main_rows
     bases = with_envelope(base_pid_rows(pid_pilot), pid_pilot)
     env = envelope()
     best_of = ", ".join(f"{s}: {env[s][1]} {env[s][0]:.4f}" for s in SCENARIOS)
@@ -175,8 +197,10 @@ def main() -> None:
         "Table 1 (500 episodes per scenario, seed 2023) minus the envelope, the better "
         f"fixed PID of each scenario on the same episodes ({best_of}); `min`: the worst "
         "scenario. The first two rows are the control (`uuv-prior-main` BIER seeds 0-1, "
-        "the setting every lever changes one thing of); the last row is the fixed PID "
-        "at the midpoint box's centre (the `prior-midpoint` policy's a = 0).\n\n"
+        "the setting every lever changes one thing of); the `uuv-adaptive-main/` rows are "
+        "the combination (`residual_base=box-current`, BIER and CER); the last rows are "
+        "the fixed PIDs at the boxes' centres (the `prior-midpoint` policy's and the "
+        "combination's a = 0).\n\n"
         "Final policy (the paper's column):\n\n"
         + markdown(control + pilot + bases, "minus_envelope")
         + "\nPolicy of the best periodic evaluation:\n\n"

@@ -191,6 +191,13 @@ ADAPTIVE_PILOT_VARIANTS: dict[str, tuple[str, ...]] = {
     # the learner's smoothness term: CAPS on the actor's mean (weights a first guess: the
     # actor loss is in Q units, |Q| ~ 10^3)
     "prior-caps": ("agent.caps_temporal=10.0", "agent.caps_spatial=10.0"),
+    # the smooth learner (uuv-bier-smooth's candidate): the box around the smooth fixed PID
+    # (it meets the steady-state bound on baseline-S5) with CAPS on the actor's mean
+    "prior-smooth-caps": (
+        "residual_base=smooth",
+        "agent.caps_temporal=10.0",
+        "agent.caps_spatial=10.0",
+    ),
 }
 for _name, _changes in ADAPTIVE_PILOT_VARIANTS.items():
     VARIANTS[_name] = (*VARIANTS[PRIOR_MAIN_VARIANT], *_changes)
@@ -450,7 +457,8 @@ STUDIES: dict[str, Study] = {
             "box centred between the training-tuned and the train-current PIDs "
             "(residual_base=midpoint), that box trained on train-current with 64 vehicles "
             "a batch, the PID's integral in the observation, a privileged critic, the "
-            "train-mixture distribution, 20 frames of history, CAPS; BIER, 2 seeds, "
+            "train-mixture distribution, 20 frames of history, CAPS, the box around the "
+            "smooth PID with CAPS (the smooth learner); BIER, 2 seeds, "
             "64,000 steps' worth of updates (control: uuv-prior-main's BIER seeds 0-1).",
             grid(UUV_PRESET, list(ADAPTIVE_PILOT_VARIANTS), [0, 1], OBJECTIVE_LENGTH),
         ),

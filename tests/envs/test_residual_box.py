@@ -77,7 +77,10 @@ def test_the_bases_are_the_shipped_pids_and_their_geometric_midpoint():
     assert bool(((mid.log() - tuned.log()).abs() <= half + 1e-12).all())
     with pytest.raises(ValueError, match="residual_base must be one of"):
         residual_base_poles("oracle")
-    assert RESIDUAL_BASES == ("tuned", "train-current", "midpoint", "box-current")
+    assert RESIDUAL_BASES == ("tuned", "train-current", "midpoint", "box-current", "smooth")
+    torch.testing.assert_close(
+        residual_base_poles("smooth"), fixed_pid_poles(torch.float64, objective="smooth")
+    )
 
 
 def test_the_box_current_base_is_the_box_oracle_record_and_lies_in_the_midpoint_box():

@@ -55,7 +55,7 @@ _OTHER_FIXED_PID_FILES = {
 }
 #: ``residual_base`` values: the poles of ``a = 0`` in the residual action modes
 #: (:func:`residual_base_poles`; :guide:`docs/design-notes.md#envs-residual-base`).
-RESIDUAL_BASES = ("tuned", "train-current", "midpoint", "box-current")
+RESIDUAL_BASES = ("tuned", "train-current", "midpoint", "box-current", "smooth")
 
 
 def _record_path(objective: str):
@@ -148,7 +148,9 @@ def residual_base_poles(
             ``"midpoint"`` (their geometric mean, pole by pole: the centre of a box
             that holds both) or ``"box-current"`` (the PID tuned on ``train-current``
             inside the midpoint box, :data:`BOX_CURRENT_PID_FILE`: it beats both PIDs on
-            S3-S6 and loses 0.001-0.002 to the training-tuned one on baseline-S2).
+            S3-S6 and loses 0.001-0.002 to the training-tuned one on baseline-S2) or
+            ``"smooth"`` (the smooth fixed PID, ``fixed_pid_poles(objective="smooth")``:
+            the base of a learner held to the steady-state smoothness bound).
         dtype: dtype of the returned tensor.
 
     Examples:
@@ -164,8 +166,8 @@ def residual_base_poles(
         raise ValueError(f"residual_base must be one of {RESIDUAL_BASES}, got {base!r}")
     if base == "tuned":
         return fixed_pid_poles(dtype)
-    if base == "box-current":
-        return fixed_pid_poles(dtype, objective="box_current")
+    if base in ("box-current", "smooth"):
+        return fixed_pid_poles(dtype, objective=base.replace("-", "_"))
     current = fixed_pid_poles(torch.float64, objective="train_current")
     if base == "train-current":
         return current.to(dtype)
