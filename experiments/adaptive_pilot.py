@@ -179,7 +179,8 @@ def main() -> None:
         r["smoothness"] = smoothness(RESULTS / STUDY / r["run"])
     main_rows = (
         with_envelope(
-            learning_pilot.rows_of(MAIN), learning_pilot._table1(RESULTS / MAIN / "fixed-pid")
+            learning_pilot.rows_of(MAIN),
+            learning_pilot._table1(RESULTS / MAIN / "fixed-pid"),
         )
         if (RESULTS / MAIN / "fixed-pid").is_dir()
         else []

@@ -13,9 +13,13 @@ episodes and competes as its run; it stays (unchanged weights, updated selection
 is still the best. Earlier candidates whose checkpoints are gone keep their recorded scores in the
 provenance (``selection.earlier_candidates``).
 
-    .venv/bin/python -m experiments.ship_policy --study uuv-main            # the
-    study's best BIER run .venv/bin/python -m experiments.ship_policy --study
-    uuv-b1-ablation     # a provisional policy
+With ``--only`` the candidates are the runs whose label matches a pattern; with
+``--smooth-bound F M`` only candidates whose selection episodes meet the steady-state bound
+(largest mean |dW| per step of a force DoF <= F N, of a moment DoF <= M N m) compete::
+
+    python -m experiments.ship_policy --study uuv-main   # the study's best BIER run
+    python -m experiments.ship_policy --study uuv-adaptive-pilot --name uuv-bier-smooth \
+        --only 'uuv-prior-smooth-caps-*' --which best --smooth-bound 50 50
 """
 
 from __future__ import annotations
@@ -23,6 +27,7 @@ from __future__ import annotations
 import argparse
 import csv
 import datetime
+import fnmatch
 import json
 import os
 import sys
@@ -42,9 +47,14 @@ ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
 
 def candidates(
-    study: str, runs_root: str, results_root: str, which: str = "last"
+    study: str,
+    runs_root: str,
+    results_root: str,
+    which: str = "last",
+    only: list[str] | None = None,
 ) -> list[str]:
-    """Labels of the study's finished BIER runs that still have their ``which`` policy."""
+    """Labels of the study's finished BIER runs that still have their ``which`` policy
+    (and match one of the ``only`` glob patterns, when given)."""
     out = []
     folder = os.path.join(results_root, study)
     for label in sorted(os.listdir(folder)) if os.path.isdir(folder) else []:
@@ -55,6 +65,8 @@ def candidates(
             continue
         with open(cfg_path) as f:
             cfg = json.load(f)
+        if only and not any(fnmatch.fnmatchcase(label, pat) for pat in only):
+            continue
         if (
             cfg.get("task") == "uuv"
             and cfg.get("buffer", {}).get("kind") == "bier"
@@ -89,6 +101,21 @@ def build_parser() -> argparse.ArgumentParser:
         default="last",
         help="each run's final policy (last) or the one of its best periodic evaluation",
     )
+    p.add_argument(
+        "--only",
+        nargs="+",
+        metavar="GLOB",
+        help="candidates: only the runs whose label matches one of these patterns",
+    )
+    p.add_argument(
+        "--smooth-bound",
+        nargs=2,
+        type=float,
+        metavar=("FORCE_N", "MOMENT_NM"),
+        help="candidates must meet the steady-state bound on the selection episodes: the "
+        "largest mean |dW| per step of a force DoF <= FORCE_N and of a moment DoF <= "
+        "MOMENT_NM (the smooth controllers' bound: 50 50)",
+    )
     p.add_argument("--runs", default=os.path.join(ROOT, "runs", "studies"))
     p.add_argument("--results", default=os.path.join(ROOT, "docs", "results"))
     return p
@@ -109,7 +136,8 @@ def score_candidates(args, labels: list[str]) -> dict[str, dict]:
         scores[label] = res
         print(
             f"{label}: train norm. return {res['norm_return_mean']:.4f} +- "
-            f"{res['norm_return_std']:.4f}"
+            f"{res['norm_return_std']:.4f}, max |dW| F / M "
+            f"{res['wrench_rate_force_max']:.0f} / {res['wrench_rate_moment_max']:.0f}"
         )
     return scores
 
@@ -149,6 +177,26 @@ def score_incumbent(args, scores: dict[str, dict]) -> tuple[dict | None, dict]:
     return incumbent, earlier
 
 
+def within_bound(scores: dict[str, dict], bound: list[float] | None) -> list[str]:
+    """The candidates whose selection episodes meet ``bound`` ``(force N, moment N m)`` on
+    the largest steady-state mean |dW| (all of them without a bound).
+
+    Examples:
+        >>> s = {"a": {"wrench_rate_force_max": 40.0, "wrench_rate_moment_max": 3.0},
+        ...      "b": {"wrench_rate_force_max": 60.0, "wrench_rate_moment_max": 3.0}}
+        >>> within_bound(s, None), within_bound(s, [50.0, 50.0])
+        (['a', 'b'], ['a'])
+    """
+    if bound is None:
+        return list(scores)
+    force, moment = bound
+    return [
+        k
+        for k, v in scores.items()
+        if v["wrench_rate_force_max"] <= force and v["wrench_rate_moment_max"] <= moment
+    ]
+
+
 def provenance_record(args, argv, best: str, scores: dict, earlier: dict) -> dict:
     """The shipped policy's provenance: the selection, the run's summary and Table 1."""
     table = []
@@ -167,6 +215,20 @@ def provenance_record(args, argv, best: str, scores: dict, earlier: dict) -> dic
             "episodes": args.episodes,
             "seed": args.seed,
             "candidates": {k: v["norm_return_mean"] for k, v in scores.items()},
+            **(
+                {
+                    "smooth_bound": {
+                        "force_n": args.smooth_bound[0],
+                        "moment_nm": args.smooth_bound[1],
+                    },
+                    "candidates_max_dw": {
+                        k: [v["wrench_rate_force_max"], v["wrench_rate_moment_max"]]
+                        for k, v in scores.items()
+                    },
+                }
+                if getattr(args, "smooth_bound", None)
+                else {}
+            ),
             **({"earlier_candidates": earlier} if earlier else {}),
         },
         "summary": summary,
@@ -182,7 +244,7 @@ def provenance_record(args, argv, best: str, scores: dict, earlier: dict) -> dic
 def main(argv=None) -> int:
     args = build_parser().parse_args(argv)
     torch.set_num_threads(1)
-    labels = candidates(args.study, args.runs, args.results, args.which)
+    labels = candidates(args.study, args.runs, args.results, args.which, args.only)
     if not labels:
         print(
             f"ship_policy: no finished BIER run with a checkpoint in study {args.study!r}",
@@ -191,7 +253,15 @@ def main(argv=None) -> int:
         return 2
     scores = score_candidates(args, labels)
     incumbent, earlier = score_incumbent(args, scores)
-    best = max(scores, key=lambda k: scores[k]["norm_return_mean"])
+    admissible = within_bound(scores, args.smooth_bound)
+    if not admissible:
+        print(
+            "ship_policy: no candidate meets the smoothness bound "
+            f"{args.smooth_bound} on the selection episodes; nothing shipped",
+            file=sys.stderr,
+        )
+        return 3
+    best = max(admissible, key=lambda k: scores[k]["norm_return_mean"])
     provenance = provenance_record(args, argv, best, scores, earlier)
     if incumbent is not None and best == incumbent["run"]:
         # still the best: same weights, same run record, the new selection

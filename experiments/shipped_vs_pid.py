@@ -1,4 +1,4 @@
-"""The shipped policy against the fixed PIDs (and their per-scenario best) and the simulator's PID, paired.
+"""The shipped policy against the fixed PIDs, their per-scenario best and the simulator's PID.
 
 The goal a shipped controller is held to is stated per scenario as a paired difference to the
 tuned fixed PID (and to the UUV Simulator's PID, the paper's baseline): this scores the shipped
@@ -134,7 +134,9 @@ def goal_verdict(rows: list[dict]) -> str:
         if r["scenario"] in GOAL_ABOVE_ZERO and low <= 0:
             gaps.append(f"{r['scenario']} CI lower bound {low:+.4f} (needs > 0)")
         elif low < GOAL_LOWER:
-            gaps.append(f"{r['scenario']} CI lower bound {low:+.4f} (needs >= {GOAL_LOWER})")
+            gaps.append(
+                f"{r['scenario']} CI lower bound {low:+.4f} (needs >= {GOAL_LOWER})"
+            )
     if gaps:
         return "goal not met: " + "; ".join(gaps)
     above = ", ".join(s for s in GOAL_ABOVE_ZERO if s in {r["scenario"] for r in rows})

@@ -77,9 +77,16 @@ def test_the_bases_are_the_shipped_pids_and_their_geometric_midpoint():
     assert bool(((mid.log() - tuned.log()).abs() <= half + 1e-12).all())
     with pytest.raises(ValueError, match="residual_base must be one of"):
         residual_base_poles("oracle")
-    assert RESIDUAL_BASES == ("tuned", "train-current", "midpoint", "box-current", "smooth")
+    assert RESIDUAL_BASES == (
+        "tuned",
+        "train-current",
+        "midpoint",
+        "box-current",
+        "smooth",
+    )
     torch.testing.assert_close(
-        residual_base_poles("smooth"), fixed_pid_poles(torch.float64, objective="smooth")
+        residual_base_poles("smooth"),
+        fixed_pid_poles(torch.float64, objective="smooth"),
     )
 
 
@@ -89,8 +96,10 @@ def test_the_box_current_base_is_the_box_oracle_record_and_lies_in_the_midpoint_
 
     box = residual_base_poles("box-current")
     record = json.loads(
-        (Path(__file__).parents[2] / "docs/results/box-oracle/"
-         "train-current-ln1.5-midpoint.json").read_text()
+        (
+            Path(__file__).parents[2] / "docs/results/box-oracle/"
+            "train-current-ln1.5-midpoint.json"
+        ).read_text()
     )
     torch.testing.assert_close(box, torch.tensor(record["poles"], dtype=torch.float64))
     # the record's box is the midpoint box, and its poles lie inside it

@@ -40,15 +40,20 @@ def test_the_smooth_pid_is_a_reference_only_once_tuned(monkeypatch):
     assert refs["smooth_pid"] == "smooth"
 
 
-def test_the_envelope_is_the_better_fixed_pid_per_scenario_on_the_same_episodes(monkeypatch):
+def test_the_envelope_is_the_better_fixed_pid_per_scenario_on_the_same_episodes(
+    monkeypatch,
+):
     import torch
 
     # per scenario and controller a fixed vector of returns: the tuned PID wins s1, the
     # train-current PID wins s6
     returns = {
-        ("policy", "s1"): [0.93, 0.95], ("pid", "s1"): [0.92, 0.94],
-        ("train_current_pid", "s1"): [0.90, 0.91], ("policy", "s6"): [0.80, 0.84],
-        ("pid", "s6"): [0.70, 0.72], ("train_current_pid", "s6"): [0.82, 0.84],
+        ("policy", "s1"): [0.93, 0.95],
+        ("pid", "s1"): [0.92, 0.94],
+        ("train_current_pid", "s1"): [0.90, 0.91],
+        ("policy", "s6"): [0.80, 0.84],
+        ("pid", "s6"): [0.70, 0.72],
+        ("train_current_pid", "s6"): [0.82, 0.84],
     }
 
     def fake_scores(controller, scenario, episodes, seed):
@@ -61,7 +66,9 @@ def test_the_envelope_is_the_better_fixed_pid_per_scenario_on_the_same_episodes(
         "references",
         lambda: {"pid": "pid", "train_current_pid": "train_current_pid"},
     )
-    monkeypatch.setattr(shipped_vs_pid, "paired_ci", lambda d: (float(d.min()), float(d.max())))
+    monkeypatch.setattr(
+        shipped_vs_pid, "paired_ci", lambda d: (float(d.min()), float(d.max()))
+    )
     rows = shipped_vs_pid.compare(
         "x", episodes=2, seed=0, policy="policy", scenarios=("s1", "s6")
     )
@@ -75,4 +82,6 @@ def test_the_envelope_is_the_better_fixed_pid_per_scenario_on_the_same_episodes(
     assert lines[0].index("best fixed PID") > lines[0].index("train-current PID")
     assert "(train-current)" in lines[3]
     verdict = shipped_vs_pid.goal_verdict(rows)
-    assert verdict.startswith("goal not met") and "s6" in verdict and "s1" not in verdict
+    assert (
+        verdict.startswith("goal not met") and "s6" in verdict and "s1" not in verdict
+    )
