@@ -80,6 +80,15 @@ def test_the_grids_are_the_issue_s():
     assert _cells(S["uuv-prior-main"]) == {
         ("uuv-study", v): [0, 1, 2, 3, 4] for v in ("bier", "cer")
     }
+    # issue 33's combination: uuv-prior-main's setting and the box-current base, 5 + 5
+    assert _cells(S["uuv-adaptive-main"]) == {
+        ("uuv-study", v): [0, 1, 2, 3, 4] for v in ("bier", "cer")
+    }
+    prior = {r.label: r.overrides for r in S["uuv-prior-main"].runs}
+    for run in S["uuv-adaptive-main"].runs:
+        assert sorted(run.overrides) == sorted(
+            (*prior[run.label], "residual_base=box-current")
+        )
 
 
 @pytest.mark.parametrize("name", sorted(study.STUDIES))
