@@ -458,9 +458,12 @@ STUDIES: dict[str, Study] = {
             "(residual_base=midpoint), that box trained on train-current with 64 vehicles "
             "a batch, the PID's integral in the observation, a privileged critic, the "
             "train-mixture distribution, 20 frames of history, CAPS, the box around the "
-            "smooth PID with CAPS (the smooth learner); BIER, 2 seeds, "
+            "smooth PID with CAPS (the smooth learner, 4 seeds); BIER, 2 seeds, "
             "64,000 steps' worth of updates (control: uuv-prior-main's BIER seeds 0-1).",
             grid(UUV_PRESET, list(ADAPTIVE_PILOT_VARIANTS), [0, 1], OBJECTIVE_LENGTH),
+            # the smooth learner's seeds 2-3 (its seed 1 met the bound on six scenarios of
+            # seven and seed 0 on none: more seeds to select uuv-bier-smooth among)
+            grid(UUV_PRESET, ["prior-smooth-caps"], [2, 3], OBJECTIVE_LENGTH),
         ),
         _study(
             "uuv-adaptive-main",
