@@ -72,13 +72,17 @@ CLAIMS = (
         "PID+BIER beats the UUV Simulator's off-the-shelf PID on S1, S2, S3 and S6 and loses "
         "to it on S4 and S5 (Table 1, section VII); the policy adapts the PID's gains to the "
         "conditions (sections I and VII).",
-        ("uuv-prior-main", "uuv-current-pilot"),
+        ("uuv-prior-main", "uuv-adaptive-main", "uuv-current-pilot"),
         ("time_to_pid", "table1", "table1_best", "comparisons", "curves_uuv-study"),
         "python -m experiments.study --study uuv-learning-pilot uuv-prior-main "
-        "uuv-current-pilot --jobs 2 --git-commit && python -m experiments.oracle_pid && "
-        "python -m experiments.current_pid && python -m experiments.learning_pilot && "
-        "python -m experiments.ship_policy --study uuv-prior-main --which best && "
-        "python -m experiments.shipped_vs_pid",
+        "uuv-current-pilot uuv-adaptive-pilot uuv-adaptive-main --jobs 2 --git-commit && "
+        "python -m experiments.oracle_pid && python -m experiments.current_pid && "
+        "python -m experiments.box_oracle && python -m experiments.learning_pilot && "
+        "python -m experiments.adaptive_pilot && "
+        "python -m experiments.ship_policy --study uuv-adaptive-main --which best && "
+        "python -m experiments.shipped_vs_pid && python -m experiments.ship_policy "
+        "--study uuv-adaptive-pilot --name uuv-bier-smooth --only 'uuv-prior-smooth-caps-*' "
+        "--smooth-bound 50 50 && python -m experiments.shipped_vs_pid --policy uuv-bier-smooth",
     ),
     Claim(
         "b1-default",
