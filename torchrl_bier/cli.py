@@ -49,7 +49,8 @@ def _cmd_train(args) -> int:
 
 def _controllers(args, *, command: str, objectives=("full_horizon",)) -> dict:
     """The controllers the ``--checkpoint``, ``--which``, ``--label``, ``--policy``,
-    ``--fixed-pid`` and ``--simulator-pid`` options name."""
+    ``--fixed-pid``, ``--train-current-pid``, ``--smooth-pid`` and ``--simulator-pid``
+    options name."""
     from torchrl_bier.training.controllers import named_controllers
 
     return named_controllers(
@@ -61,6 +62,7 @@ def _controllers(args, *, command: str, objectives=("full_horizon",)) -> dict:
         smooth_pid=args.smooth_pid,
         simulator_pid=args.simulator_pid,
         command=command,
+        train_current_pid=args.train_current_pid,
     )
 
 
@@ -188,6 +190,12 @@ def _add_controller_options(parser) -> None:
         action="store_true",
         help="the smooth fixed PID (tuned under the steady-state |dW| bound; needs "
         "torchrl_bier/data/fixed_pid_poles_smooth.json)",
+    )
+    parser.add_argument(
+        "--train-current-pid",
+        action="store_true",
+        help="the fixed PID tuned on train-current (the stronger fixed PID under strong "
+        "currents; with --fixed-pid, the better of the two per scenario is the envelope)",
     )
     parser.add_argument(
         "--simulator-pid",

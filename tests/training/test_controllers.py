@@ -9,7 +9,12 @@ import torch
 from torchrl_bier.envs.baseline import fixed_pid_poles
 from torchrl_bier.envs.simulator_pid import SIMULATOR_PID_LABEL
 from torchrl_bier.training.config import ConfigError
-from torchrl_bier.training.controllers import FIXED_PID_LABELS, named_controllers
+from torchrl_bier.training.controllers import (
+    FIXED_PID_LABELS,
+    SMOOTH_PID_LABEL,
+    TRAIN_CURRENT_PID_LABEL,
+    named_controllers,
+)
 
 
 def test_the_labels_come_in_the_order_of_their_kinds():
@@ -26,6 +31,27 @@ def test_the_labels_come_in_the_order_of_their_kinds():
     ]
     for objective, label in FIXED_PID_LABELS.items():
         assert torch.equal(controllers[label], fixed_pid_poles(objective=objective))
+
+
+def test_the_train_current_pid_comes_after_the_tuned_ones_and_is_its_record():
+    controllers = named_controllers(
+        fixed_pid_objectives=("full_horizon",),
+        train_current_pid=True,
+        smooth_pid=True,
+        simulator_pid=True,
+    )
+    assert list(controllers) == [
+        "PID",
+        TRAIN_CURRENT_PID_LABEL,
+        SMOOTH_PID_LABEL,
+        SIMULATOR_PID_LABEL,
+    ]
+    assert torch.equal(
+        controllers[TRAIN_CURRENT_PID_LABEL],
+        fixed_pid_poles(objective="train_current"),
+    )
+    assert not torch.equal(controllers[TRAIN_CURRENT_PID_LABEL], controllers["PID"])
+    assert list(named_controllers(train_current_pid=True)) == [TRAIN_CURRENT_PID_LABEL]
 
 
 @pytest.mark.parametrize(

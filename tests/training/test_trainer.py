@@ -278,7 +278,9 @@ def test_cli_demo_smoke(tmp_path, capsys):
     rows = [line.split()[:2] for line in out.splitlines()]
     assert ["s1", "untrained"] in rows and ["s3", "PID"] in rows  # the compact table
     run = tmp_path / "uuv-bier-seed0"
-    assert "| s1 |" in (run / "evaluation.md").read_text()  # the full one
+    table = (run / "evaluation.md").read_text()
+    assert "| s1 |" in table  # the full one
+    assert "| PID (tuned on train-current) norm. return |" in table  # the second PID
     assert (run / "evaluation.csv").is_file() and (run / "learning_curve.png").is_file()
     assert (run / "episode.png").read_bytes()[:4] == b"\x89PNG"
 

@@ -30,6 +30,9 @@ FIXED_PID_LABELS = {
 }
 #: The table label of the smooth fixed PID (``--smooth-pid``).
 SMOOTH_PID_LABEL = "smooth PID"
+#: The table label of the fixed PID tuned on ``train-current`` (``--train-current-pid``): the
+#: stronger fixed PID under strong currents (S3-S6), the training-tuned one on baseline-S2.
+TRAIN_CURRENT_PID_LABEL = "PID (tuned on train-current)"
 
 
 def named_controllers(
@@ -42,6 +45,7 @@ def named_controllers(
     smooth_pid: bool = False,
     simulator_pid: bool = False,
     command: str = "evaluate",
+    train_current_pid: bool = False,
 ) -> dict[str, Any]:
     """``{label: controller}`` in the order of their kinds: ``checkpoints``, ``policies``,
     the fixed PIDs, the simulator's PID.
@@ -56,6 +60,9 @@ def named_controllers(
             :data:`FIXED_PID_LABELS`).
         smooth_pid: add the smooth fixed PID (its record
             ``torchrl_bier/data/fixed_pid_poles_smooth.json`` must exist).
+        train_current_pid: add the fixed PID tuned on ``train-current``
+            (:data:`TRAIN_CURRENT_PID_LABEL`; with the tuned PID, the better of the two on
+            each scenario is the envelope an adaptive controller is held to).
         simulator_pid: add the UUV Simulator's PID.
         command: what the messages name (``evaluate``, ``plot episode``).
 
@@ -67,7 +74,9 @@ def named_controllers(
     learned = _learned_controllers(
         checkpoints, which=which, label=label, policies=policies, command=command
     )
-    pids = _pids(fixed_pid_objectives, smooth_pid, simulator_pid, command)
+    pids = _pids(
+        fixed_pid_objectives, smooth_pid, simulator_pid, command, train_current_pid
+    )
     for name, controller in [*learned, *pids]:
         if name in controllers:
             raise ConfigError(
@@ -78,16 +87,20 @@ def named_controllers(
     if not controllers:
         raise ConfigError(
             f"{command}: give at least one --checkpoint, --policy, --fixed-pid, "
-            "--smooth-pid or --simulator-pid."
+            "--train-current-pid, --smooth-pid or --simulator-pid."
         )
     return controllers
 
 
 def _pids(
-    fixed_pid_objectives: Iterable[str], smooth_pid: bool, simulator_pid: bool, command
+    fixed_pid_objectives: Iterable[str],
+    smooth_pid: bool,
+    simulator_pid: bool,
+    command,
+    train_current_pid: bool = False,
 ) -> list[tuple[str, Any]]:
-    """``(label, controller)`` of the tuned fixed PIDs, the smooth one, then of the
-    simulator's PID."""
+    """``(label, controller)`` of the tuned fixed PIDs, the one tuned on ``train-current``,
+    the smooth one, then of the simulator's PID."""
     from torchrl_bier.envs.baseline import fixed_pid_poles
     from torchrl_bier.envs.simulator_pid import (
         SIMULATOR_PID_LABEL,
@@ -98,6 +111,10 @@ def _pids(
         (FIXED_PID_LABELS[objective], fixed_pid_poles(objective=objective))
         for objective in fixed_pid_objectives
     ]
+    if train_current_pid:
+        out.append(
+            (TRAIN_CURRENT_PID_LABEL, fixed_pid_poles(objective="train_current"))
+        )
     if smooth_pid:
         try:
             out.append((SMOOTH_PID_LABEL, fixed_pid_poles(objective="smooth")))

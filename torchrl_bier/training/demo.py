@@ -30,6 +30,8 @@ from typing import Any
 
 #: The shipped policy the demo evaluates next to its own short run.
 DEMO_SHIPPED_POLICY = "uuv-bier"
+#: The shipped policy held to the steady-state smoothness bound, shown too when installed.
+DEMO_SMOOTH_POLICY = "uuv-bier-smooth"
 #: The demo's evaluation seed: every controller faces the same episodes of it.
 DEMO_EVAL_SEED = 12345
 #: The preset the demo trains from.
@@ -63,9 +65,9 @@ def run_demo(
     trainer, untrained, summary = _train(cfg)
     print(
         f"[2/3] evaluating the learned controller, the same policy before training, the shipped "
-        f"policy of a longer study run ({DEMO_SHIPPED_POLICY}, when installed), the "
-        f"fixed PID and the UUV Simulator's PID on {', '.join(scenarios)} ({episodes} "
-        f"episodes each, the same episodes for every controller)"
+        f"policies of longer study runs ({DEMO_SHIPPED_POLICY}, {DEMO_SMOOTH_POLICY}, when "
+        f"installed), the fixed PIDs and the UUV Simulator's PID on {', '.join(scenarios)} "
+        f"({episodes} episodes each, the same episodes for every controller)"
     )
     controllers = _demo_controllers(trainer, untrained, cfg)
     rows = evaluate_table(
@@ -115,14 +117,18 @@ def _print_results(rows, md_path, csv_path, png, episode_png) -> None:
 
 def _demo_controllers(trainer, untrained, cfg) -> dict:
     """The demo's controllers: the short run's policy after and before training, the shipped
-    policy of a longer study run (when installed), the tuned fixed PID, the smooth one (when
-    tuned), the simulator's PID."""
+    policies of longer study runs (``uuv-bier`` and ``uuv-bier-smooth``, when installed), the
+    tuned fixed PID, the one tuned on ``train-current``, the smooth one (when tuned), the
+    simulator's PID."""
     from torchrl_bier.envs.baseline import fixed_pid_poles, has_fixed_pid
     from torchrl_bier.envs.simulator_pid import (
         SIMULATOR_PID_LABEL,
         simulator_pid_controller,
     )
-    from torchrl_bier.training.controllers import SMOOTH_PID_LABEL
+    from torchrl_bier.training.controllers import (
+        SMOOTH_PID_LABEL,
+        TRAIN_CURRENT_PID_LABEL,
+    )
     from torchrl_bier.training.evaluation import policy_controller
     from torchrl_bier.training.policies import load_shipped_policy, shipped_policies
 
@@ -130,12 +136,12 @@ def _demo_controllers(trainer, untrained, cfg) -> dict:
         "SAC+BIER": policy_controller(trainer.agent.actor, cfg),
         "untrained": policy_controller(untrained, cfg),
     }
-    if DEMO_SHIPPED_POLICY in shipped_policies():
-        actor, shipped_cfg, _ = load_shipped_policy(DEMO_SHIPPED_POLICY)
-        controllers[f"shipped {DEMO_SHIPPED_POLICY}"] = policy_controller(
-            actor, shipped_cfg
-        )
+    for name in (DEMO_SHIPPED_POLICY, DEMO_SMOOTH_POLICY):
+        if name in shipped_policies():
+            actor, shipped_cfg, _ = load_shipped_policy(name)
+            controllers[f"shipped {name}"] = policy_controller(actor, shipped_cfg)
     controllers["PID"] = fixed_pid_poles()
+    controllers[TRAIN_CURRENT_PID_LABEL] = fixed_pid_poles(objective="train_current")
     if has_fixed_pid("smooth"):  # once tuned (experiments/tune_fixed_pid.py --smooth)
         controllers[SMOOTH_PID_LABEL] = fixed_pid_poles(objective="smooth")
     controllers[SIMULATOR_PID_LABEL] = simulator_pid_controller()
