@@ -25,6 +25,7 @@ if not __package__:  # run as a file: the imports below need the package
 
 import csv
 import math
+import re
 from pathlib import Path
 
 import torch
@@ -165,6 +166,68 @@ def markdown(rows: list[dict], key: str) -> str:
     return "\n".join(lines) + "\n"
 
 
+def cell_of(run: str) -> str:
+    """A run's cell: its label without the seed.
+
+    Examples:
+        >>> cell_of("uuv-adaptive-main/uuv-bier-seed3"), cell_of("uuv-prior-caps-seed0")
+        ('uuv-adaptive-main/uuv-bier', 'uuv-prior-caps')
+    """
+    return re.sub(r"-seed\d+$", "", run)
+
+
+def cell_means(rows: list[dict], key: str, *, min_seeds: int = 2) -> list[dict]:
+    """Per cell with at least ``min_seeds`` runs: per scenario the mean of ``key`` over the
+    seeds and its 95 % percentile-bootstrap CI over seeds (``scipy.stats.bootstrap``, 2,000
+    resamples, seed 0; with a few seeds the CI cannot be wider than their range)."""
+    import numpy as np
+    from scipy.stats import bootstrap
+
+    cells: dict[str, list[dict]] = {}
+    for r in rows:
+        if r[key]:
+            cells.setdefault(cell_of(r["run"]), []).append(r)
+    out = []
+    for cell, runs in cells.items():
+        if len(runs) < min_seeds:
+            continue
+        stats = {}
+        for s in SCENARIOS:
+            vals = np.array([r[key][s] for r in runs if s in r[key]])
+            if len(vals) < min_seeds:
+                continue
+            if np.ptp(vals) == 0:
+                low = high = float(vals[0])
+            else:
+                ci = bootstrap(
+                    (vals,),
+                    np.mean,
+                    n_resamples=2000,
+                    method="percentile",
+                    random_state=np.random.default_rng(0),
+                ).confidence_interval
+                low, high = float(ci.low), float(ci.high)
+            stats[s] = (float(vals.mean()), low, high)
+        out.append({"cell": cell, "seeds": len(runs), "stats": stats})
+    return out
+
+
+def means_markdown(cells: list[dict]) -> str:
+    lines = [
+        "| cell | seeds | " + " | ".join(SCENARIOS) + " | min |",
+        "|---|---:|" + "---:|" * (len(SCENARIOS) + 1),
+    ]
+    for c in cells:
+        vals = [c["stats"].get(s) for s in SCENARIOS]
+        cells_text = " | ".join(
+            "—" if v is None else f"{v[0]:+.4f} [{v[1]:+.4f}, {v[2]:+.4f}]"
+            for v in vals
+        )
+        worst = min(v[0] for v in vals if v is not None)
+        lines.append(f"| {c['cell']} | {c['seeds']} | {cells_text} | {worst:+.4f} |")
+    return "\n".join(lines) + "\n"
+
+
 def main() -> None:
     torch.set_num_threads(1)
     pid_control = learning_pilot._table1(RESULTS / CONTROL / "fixed-pid")
@@ -209,6 +272,11 @@ def main() -> None:
             [r for r in control + pilot if r["best_minus_envelope"]],
             "best_minus_envelope",
         )
+        + "\nPer cell with two seeds or more: the mean over seeds of Table 1 minus the "
+        "envelope, with its 95 % percentile-bootstrap CI over seeds. Final policy:\n\n"
+        + means_markdown(cell_means(control + pilot, "minus_envelope"))
+        + "\nPolicy of the best periodic evaluation:\n\n"
+        + means_markdown(cell_means(control + pilot, "best_minus_envelope"))
     )
     out = RESULTS / STUDY / "pilot.md"
     out.parent.mkdir(parents=True, exist_ok=True)
