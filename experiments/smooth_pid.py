@@ -14,6 +14,8 @@ moment |dW| and whether the bound holds. Writes ``docs/results/smooth-pid/table.
 <the tuned poles> --out docs/results/smooth-pid/poles-train.json`` and the same with
 ``--scenario train-mixture --init-poles <those smooth poles> --out
 docs/results/smooth-pid/poles-train-mixture.json``; the scoring takes about 3 CPU-minutes.)
+``--late-window`` writes ``late-window.md`` instead: S5 and S6 over the steady-state window and
+over steps 450-500 (after S6's current jump has settled), about 30 CPU-seconds.
 """
 
 from __future__ import annotations
@@ -100,8 +102,77 @@ def write(table: list[dict]) -> str:
     return text
 
 
+#: The late window: steps 450-500, after S6's current jump (steps 100-400) has had at least
+#: 50 steps (2.5 s) to settle in every episode.
+LATE_WINDOW = (450, 500)
+
+
+def late_window_rows() -> list[dict]:
+    """S5 (S6 without the jump) and S6, the tuned and the shipped smooth PID: the largest
+    force / moment |dW| over the steady-state window and over :data:`LATE_WINDOW` (is S6's
+    excess the jump's transient?)."""
+    out = []
+    for scenario in ("s5", "s6"):
+        for name in ("tuned PID", "smooth PID (train-mixture; shipped)"):
+            poles = controllers()[name]
+            for window in ((200, 500), LATE_WINDOW):
+                r = evaluate_controller(
+                    poles,
+                    scenario=scenario,
+                    num_episodes=500,
+                    seed=2023,
+                    smoothness_window=window,
+                )
+                out.append(
+                    {
+                        "scenario": scenario,
+                        "controller": name,
+                        "window": f"{window[0]}-{window[1]}",
+                        "dw_force_max": r["wrench_rate_force_max"],
+                        "dw_moment_max": r["wrench_rate_moment_max"],
+                    }
+                )
+    return out
+
+
+def write_late_window(table: list[dict]) -> str:
+    lines = [
+        "| scenario | controller | window (steps) | max abs(dW) F (N) | max abs(dW) M (N m) |",
+        "|---|---|---|---:|---:|",
+    ]
+    for r in table:
+        lines.append(
+            f"| {r['scenario']} | {r['controller']} | {r['window']} | "
+            f"{r['dw_force_max']:.0f} | {r['dw_moment_max']:.0f} |"
+        )
+    text = "\n".join(lines)
+    cpu = machine_info()["cpu_model"]
+    (OUT / "late-window.md").write_text(
+        "# Is S6's steady-state |dW| the current jump's transient?\n\n"
+        "`python -m experiments.smooth_pid --late-window`: Table 1's episodes (500 per "
+        "scenario, seed 2023); S6's current jumps between steps 100 and 400, so steps "
+        f"{LATE_WINDOW[0]}-{LATE_WINDOW[1]} are at least 2.5 s after it in every episode; S5 "
+        "is S6 without the jump.\n\n"
+        f"{text}\n\nWritten {datetime.date.today().isoformat()} on {cpu}, torch "
+        f"{torch.__version__}.\n"
+    )
+    return text
+
+
 def main(argv=None) -> None:
+    import argparse
+
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument(
+        "--late-window",
+        action="store_true",
+        help="only the S5/S6 table over the steady-state and the late window",
+    )
+    args = parser.parse_args(argv)
     torch.set_num_threads(1)
+    if args.late_window:
+        print(write_late_window(late_window_rows()))
+        return
     print(write(rows()))
 
 
