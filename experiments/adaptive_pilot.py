@@ -232,6 +232,8 @@ def main() -> None:
     torch.set_num_threads(1)
     pid_control = learning_pilot._table1(RESULTS / CONTROL / "fixed-pid")
     control = with_envelope(learning_pilot.rows_of(CONTROL, CONTROL_RUNS), pid_control)
+    for r in control:
+        r["run"] = f"{CONTROL}/{r['run']}"
     pid_pilot = learning_pilot._table1(RESULTS / STUDY / "fixed-pid")
     pilot = (
         with_envelope(learning_pilot.rows_of(STUDY), pid_pilot)
@@ -260,7 +262,7 @@ def main() -> None:
         "Written by `python -m experiments.adaptive_pilot` from the committed results. "
         "Table 1 (500 episodes per scenario, seed 2023) minus the envelope, the better "
         f"fixed PID of each scenario on the same episodes ({best_of}); `min`: the worst "
-        "scenario. The first two rows are the control (`uuv-prior-main` BIER seeds 0-1, "
+        "scenario. The first two rows are the control (`uuv-prior-main/` BIER seeds 0-1, "
         "the setting every lever changes one thing of); the `uuv-adaptive-main/` rows are "
         "the combination (`residual_base=box-current`, BIER and CER); the last rows are "
         "the fixed PIDs at the boxes' centres (the `prior-midpoint` policy's and the "

@@ -454,8 +454,13 @@ UUV_OBJECTIVE = (
 
 
 LEARNING_VERDICT = (
-    "**Holds against the paper's baseline; against the tuned PID it holds on the nominal "
-    "scenarios and not under strong currents.** `uuv-prior-main` (2026-12-19/20, 2-core Intel "
+    "**Holds against the paper's baseline; against the best fixed PID of each scenario the "
+    "shipped policy holds on all seven scenarios (issue 33's combination, `uuv-adaptive-main`: "
+    "+0.0012 to +0.0042 over 500 paired episodes, every CI above 0), while the mean of its "
+    "recipe's five seeds' final policies is above it on baseline, S2 and S3, -0.0003 on S1 "
+    "and -0.0008 to -0.0031 on S4-S6.** "
+    "The adaptive part is the *combination* and *shipped policies* paragraphs below. The "
+    "round before it: `uuv-prior-main` (2026-12-19/20, 2-core Intel "
     "Xeon VM, one torch thread, 30-40 min a run; BIER 4 seeds, CER 3 of the 5 planned; "
     "`terminal_value`, residual poles at kappa = ln 1.5, actor prior 0.01; Table 1 in "
     "*uuv-prior-main* below, with the tuned PID, the UUV Simulator's PID and the paper's "
@@ -533,7 +538,13 @@ UUV_LEARNING = (
     "table below; the study's own report is *uuv-adaptive-main* below.\n\n"
     "*The smooth learner* (`prior-smooth-caps`, 4 seeds: the box around the smooth fixed "
     "PID, CAPS on the actor's mean, `agent.caps_temporal=10 agent.caps_spatial=10`): "
-    "{SMOOTH_PROSE}\n\n"
+    "seeds 1 and 3 end within the 50 N / 50 N m bound on baseline-S5 and above the smooth "
+    "fixed PID on all seven scenarios of Table 1 (+0.0034 to +0.0108 and +0.0007 to +0.0091); "
+    "seeds 0 and 2 exceed the bound from S3 on (up to 381 N) and lose to the smooth PID on "
+    "S6. No controller here meets the bound on S6 (the smooth PID 161 N, seeds 1 and 3 87 "
+    "and 109 N), and it is not the current jump's transient: over steps 450-500, after every "
+    "jump has settled, the smooth PID's S6 |dW| is 195 N (S5, the same without the jump: "
+    "29 N; `python -m experiments.smooth_pid --late-window`).\n\n"
     "{BOX_ORACLE}\n\n{ADAPTIVE_PILOT}\n\n"
     "*Training on `train-current`* (`uuv-current-pilot`: the prior cell trained on it, seed 0; "
     "its seed 1 was stopped for time): the policy does not learn the robust PID's gains. Its "
@@ -541,13 +552,22 @@ UUV_LEARNING = (
     "/ -0.015 on S4 / S5 / S6, worse than the same cell trained on the paper's distribution; "
     "at 64,000 steps a wider distribution adds variance the critic does not resolve. The "
     "Table 1 of this cell is in *uuv-current-pilot* below.\n\n"
-    "*The shipped policy* (`uuv-bier`: the best-evaluation policy of `uuv-prior-main`'s seed "
-    "1, chosen among BIER seeds 0-2 (the runs with a checkpoint here then) on 500 `train` "
-    "episodes of seed 777, "
-    "`python -m experiments.ship_policy --study uuv-prior-main --which best`), against both "
-    "PIDs on 500 paired episodes per scenario of a seed used nowhere else (`python -m "
-    "experiments.shipped_vs_pid`):\n\n"
-    "{SHIPPED}"
+    "*The shipped policies.* `uuv-bier` is the best-evaluation policy of "
+    "`uuv-adaptive-main`'s BIER seed 1, chosen among the five BIER seeds on 500 `train` "
+    "episodes of seed 777 (`python -m experiments.ship_policy --study uuv-adaptive-main "
+    "--which best`; it replaces `uuv-prior-main`'s seed 1). Against the fixed PIDs on 500 "
+    "paired episodes per scenario of a seed used nowhere else (`python -m "
+    "experiments.shipped_vs_pid`) it is above the best fixed PID of every scenario, every CI "
+    "above 0: issue 33's goal is met by this policy (not yet by every seed of its recipe, "
+    "above):\n\n"
+    "{SHIPPED}\n\n"
+    "`uuv-bier-smooth` is the final policy of the smooth learner's seed 1, chosen among "
+    "the four seeds within the bound on the selection episodes (`python -m "
+    "experiments.ship_policy --study uuv-adaptive-pilot --name uuv-bier-smooth --only "
+    "'uuv-prior-smooth-caps-*' --smooth-bound 50 50`). It is within the bound on baseline-S5 "
+    "and above the smooth fixed PID on all seven scenarios (every CI above 0); on S6 it "
+    "reaches 84 N (the smooth PID 176 N):\n\n"
+    "{SHIPPED_SMOOTH}"
 )
 
 
@@ -566,6 +586,7 @@ def uuv_learning() -> str:
         .replace("{BOX_ORACLE}", body("box-oracle", "table.md"))
         .replace("{ADAPTIVE_PILOT}", body("uuv-adaptive-pilot", "pilot.md"))
         .replace("{SHIPPED}", body("shipped-policy", "uuv-bier.md"))
+        .replace("{SHIPPED_SMOOTH}", body("shipped-policy", "uuv-bier-smooth.md"))
     )
 
 
