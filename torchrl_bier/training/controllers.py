@@ -70,25 +70,31 @@ def named_controllers(
         ConfigError: no controller at all, a checkpoint or policy that cannot be loaded,
             a checkpoint of a non-UUV run, or two controllers of one label.
     """
-    controllers: dict[str, Any] = {}
     learned = _learned_controllers(
         checkpoints, which=which, label=label, policies=policies, command=command
     )
     pids = _pids(
         fixed_pid_objectives, smooth_pid, simulator_pid, command, train_current_pid
     )
-    for name, controller in [*learned, *pids]:
+    controllers = _by_label([*learned, *pids], command)
+    if not controllers:
+        raise ConfigError(
+            f"{command}: give at least one --checkpoint, --policy, --fixed-pid, "
+            "--train-current-pid, --smooth-pid or --simulator-pid."
+        )
+    return controllers
+
+
+def _by_label(pairs: list[tuple[str, Any]], command: str) -> dict[str, Any]:
+    """``{label: controller}`` of ``(label, controller)`` pairs; a repeated label is refused."""
+    controllers: dict[str, Any] = {}
+    for name, controller in pairs:
         if name in controllers:
             raise ConfigError(
                 f"{command}: two controllers are labelled {name!r}; each label names one "
                 "row (evaluate such runs one call each, or give them different --label)."
             )
         controllers[name] = controller
-    if not controllers:
-        raise ConfigError(
-            f"{command}: give at least one --checkpoint, --policy, --fixed-pid, "
-            "--train-current-pid, --smooth-pid or --simulator-pid."
-        )
     return controllers
 
 
