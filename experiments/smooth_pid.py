@@ -27,6 +27,7 @@ if not __package__:  # run as a file: the imports below need the package
         "run it as a module, from the repository root: python -m experiments.smooth_pid"
     )
 
+import argparse
 import csv
 import datetime
 import json
@@ -112,9 +113,10 @@ def late_window_rows() -> list[dict]:
     force / moment |dW| over the steady-state window and over :data:`LATE_WINDOW` (is S6's
     excess the jump's transient?)."""
     out = []
+    every = controllers()
     for scenario in ("s5", "s6"):
         for name in ("tuned PID", "smooth PID (train-mixture; shipped)"):
-            poles = controllers()[name]
+            poles = every[name]
             for window in ((200, 500), LATE_WINDOW):
                 r = evaluate_controller(
                     poles,
@@ -160,8 +162,6 @@ def write_late_window(table: list[dict]) -> str:
 
 
 def main(argv=None) -> None:
-    import argparse
-
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument(
         "--late-window",
