@@ -18,7 +18,12 @@ is its mean normalised return minus ``lambda * sum_d max(0, r_d / b_d - 1)``, wi
 mean ``|dW_d|`` per step over steps ``--smooth-window`` (200..500) of its episodes and ``b_d``
 the bound (``--smooth-bound-force`` 50 N for ``X, Y, Z``, ``--smooth-bound-moment`` 50 N m for
 ``K, M, N``), ``lambda = --smooth-penalty`` (1.0: a DoF at twice its bound costs the whole
-return, so the bound acts as a constraint; a candidate within it pays nothing). Written to
+return, so the bound acts as a constraint; a candidate within it pays nothing).
+``--smooth-worst F`` (default 1) takes ``r_d`` over the worst fraction ``F`` of the
+candidate's episodes instead of all of them (:func:`worst_mean`, a CVaR): the chatter is
+a limit cycle that some episodes enter and most do not, so a bound on the mean of a
+training distribution does not carry to a scenario where many episodes enter it (S6);
+a bound on the worst 20 % holds on every sub-population of at least that share. Written to
 ``torchrl_bier/data/fixed_pid_poles_smooth.json`` (objective ``"smooth"``; the shipped records
 are left alone). The reading: docs/design-notes.md#pid-steady-state-chatter.
 
@@ -167,14 +172,34 @@ def smoothness_penalty(
     return penalty * (rate.double() / bounds - 1.0).clamp_min(0.0).sum(-1)
 
 
+def worst_mean(rate: torch.Tensor, fraction: float) -> torch.Tensor:
+    """Per DoF, the mean of ``rate`` ``[..., E, 6]`` over its worst ``ceil(fraction * E)``
+    episodes (the largest rates): ``[..., 6]``. ``fraction = 1`` is the plain mean; below 1
+    it is the upper-tail mean (a CVaR), so that a bound on it also bounds the mean of
+    every sub-population that holds at least ``fraction`` of the episodes.
+
+    Examples:
+        >>> r = torch.tensor([[1.0, 0, 0, 0, 0, 0], [3, 0, 0, 0, 0, 0], [8, 0, 0, 0, 0, 0]])
+        >>> worst_mean(r, 1.0)[0].item(), worst_mean(r, 0.5)[0].item()
+        (4.0, 5.5)
+    """
+    if not 0.0 < fraction <= 1.0:
+        raise ValueError(f"fraction must be in (0, 1], got {fraction}")
+    k = max(1, math.ceil(fraction * rate.shape[-2] - 1e-9))
+    return rate.double().topk(k, dim=-2).values.mean(-2)
+
+
 def member_scores(out: dict, args, members: int) -> torch.Tensor:
     """Per-episode scores of ``members`` candidates (member-major) for DE: the objective,
-    minus (with ``--smooth``) each member's penalty on its mean steady-state ``|dW|``,
-    so that the member's mean score is its return minus the penalty of its mean."""
+    minus (with ``--smooth``) each member's penalty on its steady-state ``|dW|``: the mean
+    over its episodes (``--smooth-worst 1``) or over its worst ``--smooth-worst`` fraction
+    of them, so that the member's mean score is its return minus that penalty."""
     score = objective_value(out, args.objective).double()
     if not args.smooth:
         return score
-    rate = out["wrench_rate"].double().reshape(members, -1, 6).mean(1)
+    rate = worst_mean(
+        out["wrench_rate"].double().reshape(members, -1, 6), args.smooth_worst
+    )
     bounds = smooth_bounds(args.smooth_bound_force, args.smooth_bound_moment)
     pen = smoothness_penalty(rate, bounds, args.smooth_penalty)
     return score - pen.repeat_interleave(score.shape[0] // members)
@@ -231,7 +256,14 @@ def score_controllers(
             bounds = smooth_bounds(
                 smooth.smooth_bound_force, smooth.smooth_bound_moment
             )
-            pen = float(smoothness_penalty(rate, bounds, smooth.smooth_penalty))
+            worst = worst_mean(f["wrench_rate"], smooth.smooth_worst)
+            rows[-1].update(
+                {
+                    f"wrench_rate_{d}_worst": float(r)
+                    for d, r in zip(DOF_NAMES, worst, strict=True)
+                }
+            )
+            pen = float(smoothness_penalty(worst, bounds, smooth.smooth_penalty))
             rows[-1]["smooth_objective"] = rows[-1]["norm_return_mean"] - pen
     return rows
 
@@ -370,6 +402,15 @@ def _add_smooth_options(parser) -> None:
         type=float,
         default=1.0,
         help="lambda: the penalty per unit of relative excess over a bound",
+    )
+    parser.add_argument(
+        "--smooth-worst",
+        type=float,
+        default=1.0,
+        metavar="FRACTION",
+        help="the bound holds on the mean |dW| over the worst FRACTION of a candidate's "
+        "episodes, per DoF (1: over all of them; 0.2: the worst 20 %%, a CVaR that also "
+        "bounds every sub-population of at least that share)",
     )
     parser.add_argument(
         "--smooth-window",
@@ -630,7 +671,8 @@ OBJECTIVE_TEXT = {
     "common random numbers per population slot",
     "smooth": "mean normalised return over full-horizon training episodes minus the "
     "smoothness penalty lambda * sum_d max(0, r_d / b_d - 1) on the candidate's mean "
-    "|dW_d| per step over the steady-state window (docs/design-notes.md"
+    "|dW_d| per step over the steady-state window, averaged over its episodes or over its "
+    "worst --smooth-worst fraction of them (docs/design-notes.md"
     "#pid-steady-state-chatter), common random numbers per population slot",
 }
 
@@ -659,14 +701,16 @@ def _constraint_record(args, tuned_row: dict) -> dict | None:
     if not args.smooth:
         return None
     bounds = smooth_bounds(args.smooth_bound_force, args.smooth_bound_moment)
-    rate = [tuned_row[f"wrench_rate_{d}_mean"] for d in DOF_NAMES]
+    rate = [tuned_row[f"wrench_rate_{d}_worst"] for d in DOF_NAMES]
     return {
         "meets_bound": all(r <= float(b) for r, b in zip(rate, bounds, strict=True)),
         "window_steps": list(args.smooth_window),
         "bound_force_n": args.smooth_bound_force,
         "bound_moment_nm": args.smooth_bound_moment,
         "penalty_lambda": args.smooth_penalty,
-        "penalty": "lambda * sum_d max(0, r_d / b_d - 1), r_d the mean |dW_d| per step",
+        "worst_fraction": args.smooth_worst,
+        "penalty": "lambda * sum_d max(0, r_d / b_d - 1), r_d the mean |dW_d| per step "
+        "over the worst worst_fraction of the episodes (1: all)",
     }
 
 
@@ -808,6 +852,8 @@ def main(argv=None) -> dict | None:
         or min(args.smooth_bound_force, args.smooth_bound_moment) <= 0
     ):
         parser.error("--smooth-penalty must be >= 0 and the --smooth-bound-* > 0")
+    if not 0.0 < args.smooth_worst <= 1.0:
+        parser.error(f"--smooth-worst must be in (0, 1], got {args.smooth_worst}")
     if args.scenario != "train" and args.out is None:
         parser.error(
             "--scenario other than 'train' needs --out (the shipped JSON is train's)"

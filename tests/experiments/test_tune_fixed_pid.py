@@ -11,6 +11,7 @@ from experiments.tune_fixed_pid import (
     member_scores,
     smooth_bounds,
     smoothness_penalty,
+    worst_mean,
 )
 
 
@@ -46,6 +47,39 @@ def test_member_scores_subtract_the_penalty_of_each_member_s_mean_rate():
     assert member_scores(out, plain, 2).tolist() == pytest.approx([0.9] * 6)
 
 
+def test_worst_mean_against_a_naive_sort_per_dof():
+    g = torch.Generator().manual_seed(1)
+    rate = 100 * torch.rand(3, 10, 6, generator=g, dtype=torch.float64)
+    for fraction, k in ((1.0, 10), (0.2, 2), (0.25, 3), (0.01, 1)):
+        got = worst_mean(rate, fraction)
+        assert got.shape == (3, 6)
+        for m in range(3):
+            for d in range(6):
+                column = sorted(rate[m, :, d].tolist(), reverse=True)
+                assert float(got[m, d]) == pytest.approx(sum(column[:k]) / k)
+    assert torch.allclose(worst_mean(rate, 1.0), rate.mean(-2))
+    for bad in (0.0, 1.5, -0.1):
+        with pytest.raises(ValueError, match="fraction must be in"):
+            worst_mean(rate, bad)
+
+
+def test_smooth_worst_penalises_the_worst_episodes_not_the_mean():
+    # member 0 is within 50 N on the mean (40 N) but its worst third is at 90 N
+    rate = torch.zeros(6, 6, dtype=torch.float64)
+    rate[:3, 0] = torch.tensor([10.0, 20.0, 90.0])
+    out = {"norm_return": torch.full((6,), 0.9), "wrench_rate": rate}
+    mean_args = tune_fixed_pid.build_parser().parse_args(["--smooth"])
+    tail_args = tune_fixed_pid.build_parser().parse_args(
+        ["--smooth", "--smooth-worst", "0.3"]
+    )
+    on_mean = member_scores(out, mean_args, 2).reshape(2, 3).mean(-1)
+    on_tail = member_scores(out, tail_args, 2).reshape(2, 3).mean(-1)
+    assert on_mean.tolist() == pytest.approx([0.9, 0.9])
+    assert on_tail.tolist() == pytest.approx([0.9 - (90.0 / 50.0 - 1.0), 0.9])
+    with pytest.raises(SystemExit):
+        tune_fixed_pid.main(["--smooth", "--smooth-worst", "0"])
+
+
 def test_smooth_needs_the_full_horizon_objective():
     with pytest.raises(SystemExit):
         tune_fixed_pid.main(["--smooth", "--objective", "training_return"])
@@ -78,6 +112,14 @@ def test_a_tiny_smooth_tuning_writes_a_separate_record(tmp_path, capsys):
     rate = [
         score[f"wrench_rate_{d}_mean"] for d in ("u", "v", "w", "phi", "theta", "psi")
     ]
+    # --smooth-worst 1 (the default): the worst-episodes mean is the plain mean
+    assert constraint["worst_fraction"] == 1.0
+    assert rate == pytest.approx(
+        [
+            score[f"wrench_rate_{d}_worst"]
+            for d in ("u", "v", "w", "phi", "theta", "psi")
+        ]
+    )
     assert constraint["meets_bound"] == all(r <= 50.0 for r in rate)
     pen = _naive_penalty(rate, [50.0] * 6, 1.0)
     assert score["smooth_objective"] == pytest.approx(score["norm_return_mean"] - pen)
