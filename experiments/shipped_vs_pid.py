@@ -6,7 +6,8 @@ policy and both PIDs on the same ``--episodes`` episodes per Table-1 scenario, w
 nowhere else in the project (``--seed``, default 4242: not Table 1's 2023, not the selection's,
 the periodic evaluations' or the tunings'), and gives the mean of the per-episode differences with
 a 95 % BCa bootstrap CI (``scipy.stats.bootstrap``, 10,000 resamples). The smooth fixed PID
-(``fixed_pid_poles(objective="smooth")``) gets its columns too once its record is tuned
+(``fixed_pid_poles(objective=SMOOTH_PID_OBJECTIVE)``, the bound held on the worst 20 % of
+its tuning episodes) gets its columns too once its record is tuned
 (``experiments.tune_fixed_pid --smooth``). Beside each return: the largest steady-state mean
 ``|dW|`` per step of a force DoF (N) and of a moment DoF (N m), steps 200..500
 (docs/design-notes.md#metrics-control-quality). Writes
@@ -34,7 +35,7 @@ import torch
 from experiments.oracle_pid import paired_ci
 from experiments.runner.provenance import machine_info
 from torchrl_bier.envs import fixed_pid_poles
-from torchrl_bier.envs.baseline import has_fixed_pid
+from torchrl_bier.envs.baseline import SMOOTH_PID_OBJECTIVE, has_fixed_pid
 from torchrl_bier.envs.metrics import evaluate_controller
 from torchrl_bier.envs.scenarios import TABLE_SCENARIOS
 from torchrl_bier.envs.simulator_pid import simulator_pid_controller
@@ -63,8 +64,8 @@ def references() -> dict:
     ``train-current``, the smooth PID (once tuned), the simulator's PID."""
     refs = {"pid": fixed_pid_poles()}
     refs["train_current_pid"] = fixed_pid_poles(objective="train_current")
-    if has_fixed_pid("smooth"):
-        refs["smooth_pid"] = fixed_pid_poles(objective="smooth")
+    if has_fixed_pid(SMOOTH_PID_OBJECTIVE):
+        refs["smooth_pid"] = fixed_pid_poles(objective=SMOOTH_PID_OBJECTIVE)
     refs["simulator_pid"] = simulator_pid_controller()
     return refs
 

@@ -37,20 +37,46 @@ import torch
 
 from experiments.runner.provenance import machine_info
 from torchrl_bier.envs import evaluate_controller, fixed_pid_poles
+from torchrl_bier.envs.baseline import SMOOTH_PID_OBJECTIVE
 from torchrl_bier.envs.scenarios import TABLE_SCENARIOS
 
 ROOT = Path(__file__).resolve().parents[1]
 OUT = ROOT / "docs" / "results" / "smooth-pid"
 ON_TRAIN = OUT / "poles-train.json"
+ON_MIXTURE_WORST = OUT / "poles-train-mixture-worst20.json"
 BOUND_FORCE, BOUND_MOMENT = 50.0, 50.0
+
+
+#: The label of the tables' smooth PID (:data:`SMOOTH_PID_OBJECTIVE`).
+ROBUST_LABEL = "smooth PID (worst 20 %, train-current; the tables')"
+MEAN_BOUND_LABEL = "smooth PID (train-mixture)"
 
 
 def controllers() -> dict[str, torch.Tensor]:
     return {
         "tuned PID": fixed_pid_poles(),
         "smooth PID (train)": torch.tensor(json.loads(ON_TRAIN.read_text())["poles"]),
-        "smooth PID (train-mixture; shipped)": fixed_pid_poles(objective="smooth"),
+        MEAN_BOUND_LABEL: fixed_pid_poles(objective="smooth"),
+        "smooth PID (worst 20 %, train-mixture)": torch.tensor(
+            json.loads(ON_MIXTURE_WORST.read_text())["poles"]
+        ),
+        ROBUST_LABEL: fixed_pid_poles(objective=SMOOTH_PID_OBJECTIVE),
     }
+
+
+def share_over_bound(wrench_rate: torch.Tensor) -> float:
+    """The share of episodes (rows of the ``[K, 6]`` steady-state mean ``|dW|``) with a
+    force DoF above :data:`BOUND_FORCE` or a moment DoF above :data:`BOUND_MOMENT`: the
+    episodes that entered the loop's limit cycle.
+
+    Examples:
+        >>> share_over_bound(torch.tensor([[60.0, 0, 0, 0, 0, 0], [1, 1, 1, 1, 1, 1]]))
+        0.5
+    """
+    over = (wrench_rate[:, :3] > BOUND_FORCE).any(-1) | (
+        wrench_rate[:, 3:] > BOUND_MOMENT
+    ).any(-1)
+    return float(over.double().mean())
 
 
 def rows() -> list[dict]:
@@ -69,6 +95,7 @@ def rows() -> list[dict]:
                     "wrench_rate_force_max": force,
                     "wrench_rate_moment_max": moment,
                     "meets_bound": force <= BOUND_FORCE and moment <= BOUND_MOMENT,
+                    "episodes_over_bound": share_over_bound(r["wrench_rate"]),
                 }
             )
     return out
@@ -82,14 +109,15 @@ def write(table: list[dict]) -> str:
         writer.writerows(table)
     lines = [
         "| scenario | controller | norm. return | max abs(dW) F (N) | max abs(dW) M (N m) "
-        "| meets the bound |",
-        "|---|---|---:|---:|---:|---|",
+        "| meets the bound | episodes over it |",
+        "|---|---|---:|---:|---:|---|---:|",
     ]
     for r in table:
         lines.append(
             f"| {r['scenario']} | {r['controller']} | {r['norm_return']:.4f} | "
             f"{r['wrench_rate_force_max']:.0f} | {r['wrench_rate_moment_max']:.0f} | "
-            f"{'yes' if r['meets_bound'] else 'no'} |"
+            f"{'yes' if r['meets_bound'] else 'no'} | "
+            f"{100 * r['episodes_over_bound']:.0f} % |"
         )
     text = "\n".join(lines)
     (OUT / "table.md").write_text(
@@ -97,7 +125,9 @@ def write(table: list[dict]) -> str:
         "`python -m experiments.smooth_pid`: Table 1's episodes (500 per scenario, seed "
         "2023); `max abs(dW)`: the largest, over the force (moment) DoFs, of the mean |dW| "
         f"per step over steps 200-500; the bound is {BOUND_FORCE:g} N and "
-        f"{BOUND_MOMENT:g} N m.\n\n{text}\n\nWritten {datetime.date.today().isoformat()} "
+        f"{BOUND_MOMENT:g} N m; `episodes over it`: the share of episodes with a DoF "
+        "above it (the chatter is a limit cycle that some episodes enter).\n\n"
+        f"{text}\n\nWritten {datetime.date.today().isoformat()} "
         f"on {machine_info()['cpu_model']}, torch {torch.__version__}.\n"
     )
     return text
@@ -115,7 +145,7 @@ def late_window_rows() -> list[dict]:
     out = []
     every = controllers()
     for scenario in ("s5", "s6"):
-        for name in ("tuned PID", "smooth PID (train-mixture; shipped)"):
+        for name in ("tuned PID", MEAN_BOUND_LABEL, ROBUST_LABEL):
             poles = every[name]
             for window in ((200, 500), LATE_WINDOW):
                 r = evaluate_controller(

@@ -33,11 +33,13 @@ def test_evaluate_writes_the_control_quality_columns(tmp_path, capsys):
 
 def test_smooth_pid_without_its_record_is_a_clear_error(monkeypatch, capsys):
     monkeypatch.setattr(
-        baseline, "OPTIONAL_FIXED_PID_FILES", {"smooth": "no_such_record.json"}
+        baseline,
+        "OPTIONAL_FIXED_PID_FILES",
+        {baseline.SMOOTH_PID_OBJECTIVE: "no_such_record.json"},
     )
-    assert not baseline.has_fixed_pid("smooth")
+    assert not baseline.has_fixed_pid(baseline.SMOOTH_PID_OBJECTIVE)
     with pytest.raises(FileNotFoundError, match="tune_fixed_pid --smooth"):
-        baseline.fixed_pid_poles(objective="smooth")
+        baseline.fixed_pid_poles(objective=baseline.SMOOTH_PID_OBJECTIVE)
     args = cli.build_parser().parse_args(["evaluate", "--smooth-pid"])
     with pytest.raises(
         ConfigError, match="--smooth-pid: no_such_record.json is missing"
@@ -50,9 +52,11 @@ def test_smooth_pid_without_its_record_is_a_clear_error(monkeypatch, capsys):
 def test_smooth_pid_reads_its_record_when_it_is_there(monkeypatch):
     # stand-in record: the shipped full-horizon one under the smooth name
     monkeypatch.setattr(
-        baseline, "OPTIONAL_FIXED_PID_FILES", {"smooth": "fixed_pid_poles.json"}
+        baseline,
+        "OPTIONAL_FIXED_PID_FILES",
+        {baseline.SMOOTH_PID_OBJECTIVE: "fixed_pid_poles.json"},
     )
-    assert baseline.has_fixed_pid("smooth")
+    assert baseline.has_fixed_pid(baseline.SMOOTH_PID_OBJECTIVE)
     args = cli.build_parser().parse_args(["evaluate", "--smooth-pid", "--fixed-pid"])
     controllers = cli._controllers(args, command="evaluate")
     assert list(controllers) == ["PID", SMOOTH_PID_LABEL]

@@ -198,6 +198,13 @@ ADAPTIVE_PILOT_VARIANTS: dict[str, tuple[str, ...]] = {
         "agent.caps_temporal=10.0",
         "agent.caps_spatial=10.0",
     ),
+    # the same around the robust smooth PID (its bound held on the worst 20 % of its
+    # train-current tuning episodes: within the bound on all seven scenarios, S6 included)
+    "prior-smooth-robust-caps": (
+        "residual_base=smooth-robust",
+        "agent.caps_temporal=10.0",
+        "agent.caps_spatial=10.0",
+    ),
 }
 for _name, _changes in ADAPTIVE_PILOT_VARIANTS.items():
     VARIANTS[_name] = (*VARIANTS[PRIOR_MAIN_VARIANT], *_changes)
@@ -458,7 +465,8 @@ STUDIES: dict[str, Study] = {
             "(residual_base=midpoint), that box trained on train-current with 64 vehicles "
             "a batch, the PID's integral in the observation, a privileged critic, the "
             "train-mixture distribution, 20 frames of history, CAPS, the box around the "
-            "smooth PID with CAPS (the smooth learner, 4 seeds); BIER, 2 seeds, "
+            "smooth PID with CAPS (the smooth learner, 4 seeds), the same around the "
+            "robust smooth PID; BIER, 2 seeds, "
             "64,000 steps' worth of updates (control: uuv-prior-main's BIER seeds 0-1).",
             grid(UUV_PRESET, list(ADAPTIVE_PILOT_VARIANTS), [0, 1], OBJECTIVE_LENGTH),
             # the smooth learner's seeds 2-3 (its seed 1 met the bound on six scenarios of

@@ -7,7 +7,7 @@ import pytest
 import torch
 
 from torchrl_bier.envs import fixed_pid_poles, make_uuv_env, residual_base_poles
-from torchrl_bier.envs.baseline import RESIDUAL_BASES
+from torchrl_bier.envs.baseline import RESIDUAL_BASES, SMOOTH_PID_OBJECTIVE
 from torchrl_bier.envs.observation import OBSERVATION_LAYOUT
 from torchrl_bier.envs.pid import PIDConfig, residual_scales
 from torchrl_bier.training.config import ConfigError, apply_overrides, get_preset
@@ -83,10 +83,20 @@ def test_the_bases_are_the_shipped_pids_and_their_geometric_midpoint():
         "midpoint",
         "box-current",
         "smooth",
+        "smooth-robust",
     )
     torch.testing.assert_close(
         residual_base_poles("smooth"),
         fixed_pid_poles(torch.float64, objective="smooth"),
+    )
+    torch.testing.assert_close(
+        residual_base_poles("smooth-robust"),
+        fixed_pid_poles(torch.float64, objective="smooth_robust"),
+    )
+    # the tables' smooth PID is the robust record, and it differs from the mean-bound one
+    assert SMOOTH_PID_OBJECTIVE == "smooth_robust"
+    assert not torch.equal(
+        fixed_pid_poles(objective="smooth"), fixed_pid_poles(objective="smooth_robust")
     )
 
 

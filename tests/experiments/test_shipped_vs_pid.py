@@ -37,7 +37,7 @@ def test_the_smooth_pid_is_a_reference_only_once_tuned(monkeypatch):
     refs = shipped_vs_pid.references()
     assert list(refs) == ["pid", "train_current_pid", "smooth_pid", "simulator_pid"]
     assert refs["train_current_pid"] == "train_current"
-    assert refs["smooth_pid"] == "smooth"
+    assert refs["smooth_pid"] == "smooth_robust"  # the tables' smooth PID
 
 
 def test_the_envelope_is_the_better_fixed_pid_per_scenario_on_the_same_episodes(

@@ -4,8 +4,10 @@ The poles ship as data with the metadata of the run that produced them
 (``experiments/tune_fixed_pid.py``), one record per tuning objective
 (:data:`FIXED_PID_FILES`): ``"full_horizon"`` (default, the Table-1 metric) and
 ``"training_return"`` (:guide:`docs/design-notes.md#envs-baseline`); and, once tuned, the smooth
-fixed PID (:data:`OPTIONAL_FIXED_PID_FILES`: ``"smooth"``, the normalised return under a
-steady-state smoothness bound; :guide:`docs/design-notes.md#pid-steady-state-chatter`).
+fixed PIDs (:data:`OPTIONAL_FIXED_PID_FILES`: the normalised return under a steady-state
+smoothness bound; :guide:`docs/design-notes.md#pid-steady-state-chatter`): ``"smooth"``, the
+bound on the mean over the training episodes, and ``"smooth_robust"``, the bound on the mean
+over the worst 20 % of them, the smooth PID of the tables (:data:`SMOOTH_PID_OBJECTIVE`).
 """
 
 from __future__ import annotations
@@ -22,6 +24,7 @@ __all__ = [
     "FIXED_PID_POLES_FILE",
     "OPTIONAL_FIXED_PID_FILES",
     "RESIDUAL_BASES",
+    "SMOOTH_PID_OBJECTIVE",
     "TRAIN_CURRENT_PID_FILE",
     "fixed_pid_metadata",
     "has_fixed_pid",
@@ -39,8 +42,20 @@ FIXED_PID_FILES = {
 FIXED_PID_POLES_FILE = FIXED_PID_FILES["full_horizon"]
 #: Records that exist once their tuning has run (``experiments/tune_fixed_pid.py
 #: --smooth``), read like the shipped ones.
-OPTIONAL_FIXED_PID_FILES = {"smooth": "fixed_pid_poles_smooth.json"}
-_TUNING_COMMAND = {"smooth": "--smooth"}
+OPTIONAL_FIXED_PID_FILES = {
+    "smooth": "fixed_pid_poles_smooth.json",
+    "smooth_robust": "fixed_pid_poles_smooth_robust.json",
+}
+_TUNING_COMMAND = {
+    "smooth": "--smooth",
+    "smooth_robust": "--smooth --smooth-worst 0.2 --scenario train-current --out "
+    "torchrl_bier/data/fixed_pid_poles_smooth_robust.json",
+}
+#: The record of the smooth fixed PID that the tables, the demo and ``--smooth-pid`` show:
+#: the bound held on the worst 20 % of the tuning episodes, so that it holds on every
+#: Table-1 scenario (the mean-bound ``"smooth"`` record breaks it on S6, where most episodes
+#: enter the loop's limit cycle after the current's jump).
+SMOOTH_PID_OBJECTIVE = "smooth_robust"
 #: File name of the fixed PID tuned (full-horizon objective) on the ``train-current``
 #: scenario (``python -m experiments.current_pid``), the stronger PID under strong currents;
 #: its record is ``"train_current"``.
@@ -55,7 +70,14 @@ _OTHER_FIXED_PID_FILES = {
 }
 #: ``residual_base`` values: the poles of ``a = 0`` in the residual action modes
 #: (:func:`residual_base_poles`; :guide:`docs/design-notes.md#envs-residual-base`).
-RESIDUAL_BASES = ("tuned", "train-current", "midpoint", "box-current", "smooth")
+RESIDUAL_BASES = (
+    "tuned",
+    "train-current",
+    "midpoint",
+    "box-current",
+    "smooth",
+    "smooth-robust",
+)
 
 
 def _record_path(objective: str):
@@ -80,7 +102,7 @@ def fixed_pid_metadata(objective: str = "full_horizon") -> dict:
 
     Args:
         objective: ``"full_horizon"`` (default) or ``"training_return"``
-            (:data:`FIXED_PID_FILES`), or ``"smooth"`` once tuned
+            (:data:`FIXED_PID_FILES`), or ``"smooth"`` / ``"smooth_robust"`` once tuned
             (:data:`OPTIONAL_FIXED_PID_FILES`).
 
     Raises:
@@ -149,8 +171,10 @@ def residual_base_poles(
             that holds both) or ``"box-current"`` (the PID tuned on ``train-current``
             inside the midpoint box, :data:`BOX_CURRENT_PID_FILE`: it beats both PIDs on
             S3-S6 and loses 0.001-0.002 to the training-tuned one on baseline-S2) or
-            ``"smooth"`` (the smooth fixed PID, ``fixed_pid_poles(objective="smooth")``:
-            the base of a learner held to the steady-state smoothness bound).
+            ``"smooth"`` (the mean-bound smooth fixed PID,
+            ``fixed_pid_poles(objective="smooth")``) or ``"smooth-robust"`` (the smooth
+            PID of the tables, :data:`SMOOTH_PID_OBJECTIVE`): the bases of a learner held
+            to the steady-state smoothness bound.
         dtype: dtype of the returned tensor.
 
     Examples:
@@ -166,7 +190,7 @@ def residual_base_poles(
         raise ValueError(f"residual_base must be one of {RESIDUAL_BASES}, got {base!r}")
     if base == "tuned":
         return fixed_pid_poles(dtype)
-    if base in ("box-current", "smooth"):
+    if base in ("box-current", "smooth", "smooth-robust"):
         return fixed_pid_poles(dtype, objective=base.replace("-", "_"))
     current = fixed_pid_poles(torch.float64, objective="train_current")
     if base == "train-current":

@@ -178,7 +178,8 @@ class TrainConfig:
             :data:`~torchrl_bier.envs.baseline.RESIDUAL_BASES` (``"tuned"``: the
             training-tuned PID; ``"train-current"``; ``"midpoint"``: between the two;
             ``"box-current"``: the PID tuned on train-current inside the midpoint box;
-            ``"smooth"``: the smooth fixed PID;
+            ``"smooth"``: the mean-bound smooth fixed PID; ``"smooth-robust"``: the
+            smooth fixed PID of the tables, its bound held on the worst 20 % of episodes;
             :guide:`docs/design-notes.md#envs-residual-base`).
         compile_env: UUV: ``torch.compile`` the training env's physics step.
         observation_frames: UUV: observation frames in the state, ``>= 2`` (2: the

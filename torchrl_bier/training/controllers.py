@@ -59,7 +59,8 @@ def named_controllers(
         fixed_pid_objectives: the tuning objectives of the fixed PIDs to add (keys of
             :data:`FIXED_PID_LABELS`).
         smooth_pid: add the smooth fixed PID (its record
-            ``torchrl_bier/data/fixed_pid_poles_smooth.json`` must exist).
+            ``torchrl_bier/data/fixed_pid_poles_smooth_robust.json``,
+            :data:`~torchrl_bier.envs.baseline.SMOOTH_PID_OBJECTIVE`, must exist).
         train_current_pid: add the fixed PID tuned on ``train-current``
             (:data:`TRAIN_CURRENT_PID_LABEL`; with the tuned PID, the better of the two on
             each scenario is the envelope an adaptive controller is held to).
@@ -107,7 +108,7 @@ def _pids(
 ) -> list[tuple[str, Any]]:
     """``(label, controller)`` of the tuned fixed PIDs, the one tuned on ``train-current``,
     the smooth one, then of the simulator's PID."""
-    from torchrl_bier.envs.baseline import fixed_pid_poles
+    from torchrl_bier.envs.baseline import SMOOTH_PID_OBJECTIVE, fixed_pid_poles
     from torchrl_bier.envs.simulator_pid import (
         SIMULATOR_PID_LABEL,
         simulator_pid_controller,
@@ -123,7 +124,9 @@ def _pids(
         )
     if smooth_pid:
         try:
-            out.append((SMOOTH_PID_LABEL, fixed_pid_poles(objective="smooth")))
+            out.append(
+                (SMOOTH_PID_LABEL, fixed_pid_poles(objective=SMOOTH_PID_OBJECTIVE))
+            )
         except FileNotFoundError as err:
             raise ConfigError(f"{command}: --smooth-pid: {err}") from err
     if simulator_pid:

@@ -120,7 +120,11 @@ def _demo_controllers(trainer, untrained, cfg) -> dict:
     policies of longer study runs (``uuv-bier`` and ``uuv-bier-smooth``, when installed), the
     tuned fixed PID, the one tuned on ``train-current``, the smooth one (when tuned), the
     simulator's PID."""
-    from torchrl_bier.envs.baseline import fixed_pid_poles, has_fixed_pid
+    from torchrl_bier.envs.baseline import (
+        SMOOTH_PID_OBJECTIVE,
+        fixed_pid_poles,
+        has_fixed_pid,
+    )
     from torchrl_bier.envs.simulator_pid import (
         SIMULATOR_PID_LABEL,
         simulator_pid_controller,
@@ -142,8 +146,8 @@ def _demo_controllers(trainer, untrained, cfg) -> dict:
             controllers[f"shipped {name}"] = policy_controller(actor, shipped_cfg)
     controllers["PID"] = fixed_pid_poles()
     controllers[TRAIN_CURRENT_PID_LABEL] = fixed_pid_poles(objective="train_current")
-    if has_fixed_pid("smooth"):  # once tuned (experiments/tune_fixed_pid.py --smooth)
-        controllers[SMOOTH_PID_LABEL] = fixed_pid_poles(objective="smooth")
+    if has_fixed_pid(SMOOTH_PID_OBJECTIVE):  # once tuned (tune_fixed_pid.py --smooth)
+        controllers[SMOOTH_PID_LABEL] = fixed_pid_poles(objective=SMOOTH_PID_OBJECTIVE)
     controllers[SIMULATOR_PID_LABEL] = simulator_pid_controller()
     return controllers
 
