@@ -2,20 +2,23 @@
 
 A smooth controller must meet the steady-state bound (mean |dW| per step <= 50 N per force DoF and
 <= 50 N m per moment DoF over steps 200-500) on every scenario, not only where it was tuned. This
-scores, on Table 1's episodes (500 per scenario, seed 2023), the training-tuned PID, the smooth
-PID tuned on ``train`` (``docs/results/smooth-pid/poles-train.json``) and the one tuned on
-``train-mixture``, shipped as ``torchrl_bier/data/fixed_pid_poles_smooth.json`` (a copy of
-``docs/results/smooth-pid/poles-train-mixture.json``): normalised return, the largest force /
-moment |dW| and whether the bound holds. Writes ``docs/results/smooth-pid/table.md`` and ``.csv``::
+scores, on Table 1's episodes (500 per scenario, seed 2023), the training-tuned PID and the smooth
+PIDs: tuned on ``train`` (``docs/results/smooth-pid/poles-train.json``), on ``train-mixture``
+(``torchrl_bier/data/fixed_pid_poles_smooth.json``, a copy of
+``docs/results/smooth-pid/poles-train-mixture.json``: the bound on the mean over the episodes),
+on ``train-mixture`` with the bound on the worst 20 % of the episodes
+(``poles-train-mixture-worst20.json``) and the same on ``train-current``, the tables' smooth PID
+(``torchrl_bier/data/fixed_pid_poles_smooth_robust.json``, a copy of
+``poles-train-current-worst20.json``): normalised return, the largest force / moment |dW|,
+whether the bound holds and the share of episodes above it. Writes
+``docs/results/smooth-pid/table.md`` and ``.csv``::
 
     OMP_NUM_THREADS=1 .venv/bin/python -m experiments.smooth_pid
 
-(the two tunings: ``python -m experiments.tune_fixed_pid --smooth --init-constants --init-poles
-<the tuned poles> --out docs/results/smooth-pid/poles-train.json`` and the same with
-``--scenario train-mixture --init-poles <those smooth poles> --out
-docs/results/smooth-pid/poles-train-mixture.json``; the scoring takes about 3 CPU-minutes.)
-``--late-window`` writes ``late-window.md`` instead: S5 and S6 over the steady-state window and
-over steps 450-500 (after S6's current jump has settled), about 30 CPU-seconds.
+(the tunings: docs/design-notes.md#pid-steady-state-chatter; the scoring takes about 5
+CPU-minutes.) ``--late-window`` writes ``late-window.md`` instead: S5 and S6 over the
+steady-state window and over steps 450-500 (after S6's current jump has settled), about a
+CPU-minute.
 """
 
 from __future__ import annotations
