@@ -269,3 +269,34 @@ def test_scalar_step_fuzz_random_in_bounds_poles_stay_finite(scenario):
             env.base_env.state.omega,
         ):
             assert torch.isfinite(value).all(), t
+
+
+def test_the_wrench_rate_cost_is_the_same_in_both_kernels_and_a_naive_sum():
+    """``wrench_rate_penalty``: the reward loses ``c x mean_d max(0, |dW_d| / b - 1)``
+    (nothing on an episode's first step), in the tensor kernel and the scalar step alike."""
+    inputs = _random_inputs(32, seed=11)
+    g = torch.Generator().manual_seed(12)
+    previous = torch.randn(32, 6, generator=g, dtype=F64) * 800.0
+    inputs["applied_wrench"] = previous
+    inputs["step_count"][:8] = 0  # first steps: no previous wrench
+    plain, _ = _both(inputs)
+    ref, fast = _both(inputs, wrench_rate_penalty=3.0, wrench_rate_bound=40.0)
+    torch.testing.assert_close(fast.reward, ref.reward, rtol=1e-10, atol=1e-9)
+    applied = ref.state.applied_wrench
+    for i in range(32):
+        if int(inputs["step_count"][i]) == 0:
+            want = 0.0
+        else:
+            excess = [
+                max(0.0, abs(float(applied[i, d] - previous[i, d])) / 40.0 - 1.0)
+                for d in range(6)
+            ]
+            want = 3.0 * sum(excess) / 6
+        got = float(plain.reward[i] - ref.reward[i])
+        assert got == pytest.approx(want, rel=1e-9, abs=1e-9)
+    moved = inputs["step_count"] > 0
+    assert moved.sum() >= 12  # many rows pay, and they pay something
+    assert bool(((plain.reward - ref.reward)[moved] > 0).all())
+    for name, value in (("wrench_rate_penalty", -1.0), ("wrench_rate_bound", 0.0)):
+        with pytest.raises(ValueError, match=name):
+            UUVTaskConfig(**{name: value})

@@ -33,6 +33,8 @@ ADDED_LATER = {
     "agent.caps_temporal": 0.0,
     "agent.caps_spatial": 0.0,
     "agent.caps_sigma": None,
+    "uuv_task.wrench_rate_penalty": 0.0,
+    "uuv_task.wrench_rate_bound": 50.0,
 }
 #: Fields that do not act in some runs: B1's sequence length under a recency rule that draws
 #: single rows.

@@ -33,6 +33,7 @@ from torchrl_bier.envs.task import (
     tracking_errors,
     tracking_reward,
     update_in_threshold_steps,
+    wrench_rate_cost,
 )
 from torchrl_bier.envs.thrusters import allocate, mean_thrust, thrust_to_rotor_speed
 
@@ -151,14 +152,18 @@ def task_step(
         time_constant=time_constant,
     )
     eta = torch.cat([eta[..., :3], wrap_angle(eta[..., 3:])], -1)
+    rate_cost = wrench_rate_cost(applied, state.applied_wrench, state.step_count, task)
     moved = state._replace(
         eta=eta, nu=nu, omega=omega, current_ned=current_ned, applied_wrench=applied
     )
-    return _task_outcome(moved, task)
+    return _task_outcome(moved, task, rate_cost)
 
 
-def _task_outcome(state: VehicleState, task: UUVTaskConfig) -> StepResult:
-    """:func:`task_step` after the plant: errors, success, reward of the moved vehicles."""
+def _task_outcome(
+    state: VehicleState, task: UUVTaskConfig, rate_cost: torch.Tensor
+) -> StepResult:
+    """:func:`task_step` after the plant: errors, success, reward of the moved vehicles
+    (``rate_cost``: :func:`~torchrl_bier.envs.task.wrench_rate_cost`, subtracted)."""
     step_count = state.step_count + 1
     errors = tracking_errors(state.eta, state.nu, state.setpoint)
     e_l2 = torch.linalg.vector_norm(errors, dim=-1, keepdim=True)
@@ -175,7 +180,7 @@ def _task_outcome(state: VehicleState, task: UUVTaskConfig) -> StepResult:
     )
     terminal_value = task.success_mode == "terminal_value"
     steps_left = task.max_episode_steps - step_count if terminal_value else None
-    reward = tracking_reward(e_l2, paid, task, steps_left=steps_left)
+    reward = tracking_reward(e_l2, paid, task, steps_left=steps_left) - rate_cost
     after = state._replace(
         step_count=step_count,
         in_threshold_steps=in_threshold_steps,

@@ -236,15 +236,30 @@ def _reward(e_l2: float, paid: bool, steps: int, task: UUVTaskConfig) -> float:
     return reward
 
 
+def _rate_cost(applied: list, prev: list, steps: int, task: UUVTaskConfig) -> float:
+    """:func:`~torchrl_bier.envs.task.wrench_rate_cost` for one vehicle (``steps``: the
+    steps taken before this one)."""
+    c, b = task.wrench_rate_penalty, task.wrench_rate_bound
+    if c == 0 or steps == 0:
+        return 0.0
+    excess = [
+        max(0.0, abs(a - p) / b - 1.0) for a, p in zip(applied, prev, strict=True)
+    ]
+    return c * sum(excess) / len(excess)
+
+
 def _vehicle_step(row: tuple, k: ScalarConstants, task, substeps: int, tc: float):
     """One vehicle's step from its state row; returns its 15 output rows (the order of
     :func:`_stack_result`)."""
-    e, v, om, cur, jcur, (jstep,), (sp,), (steps,), (thr,), wcmd, (was_paid,) = row
+    e, v, om, cur, jcur, (jstep,), (sp,), (steps,), (thr,), wcmd, (was_paid,), prev = (
+        row
+    )
     if steps == jstep:
         cur = jcur
     dt = task.control_dt
     decay = math.exp(-dt / tc)
     omega_cmd, applied = _thrusters(om, wcmd, k, dt, tc, decay)
+    rate_cost = _rate_cost(applied, prev, steps, task)
     x = _rk4(e + v, applied, cur, k, dt, substeps)
     new_omega = [c + (o - c) * decay for o, c in zip(om, omega_cmd, strict=True)]
     new_eta = x[:3] + [_wrap(a) for a in x[3:6]]
@@ -255,7 +270,7 @@ def _vehicle_step(row: tuple, k: ScalarConstants, task, substeps: int, tc: float
     thr, success, paid, terminated, truncated = _success(
         thr, steps, was_paid, errors, task
     )
-    reward = _reward(e_l2, paid, steps, task)
+    reward = _reward(e_l2, paid, steps, task) - rate_cost
     return (
         new_eta,
         new_nu,
@@ -344,6 +359,7 @@ def task_step_scalar(
         state.in_threshold_steps.tolist(),
         action.tolist(),
         state.bonus_paid.tolist(),
+        state.applied_wrench.tolist(),
         strict=True,
     )
     per_vehicle = [

@@ -3,7 +3,9 @@
 Chaffre et al. (2023), section V: set point ``x_ref = [v_x, 0, 0, 0, 0, 0]`` on ``[u, v,
 w, phi, theta, psi]``; reward ``C1 exp(-(C2 e_L2)^2)``; ``success_steps`` consecutive
 steps with every ``|e_i| <= chi`` pay ``success_bonus``; episodes are truncated after
-``max_episode_steps`` control steps of ``control_dt`` seconds. What success does to the
+``max_episode_steps`` control steps of ``control_dt`` seconds; an optional cost on the
+delivered wrench's step-to-step change (:func:`wrench_rate_cost`, ours, off by default).
+What success does to the
 episode (:data:`SUCCESS_MODES`), and why three readings: :guide:`docs/design-notes.md#envs-task`.
 :func:`episode_rewards` is the naive per-step reference.
 """
@@ -27,6 +29,7 @@ __all__ = [
     "tracking_reward",
     "reward_from_error",
     "update_in_threshold_steps",
+    "wrench_rate_cost",
 ]
 
 #: Allowed values of :attr:`UUVTaskConfig.success_reward`.
@@ -58,6 +61,12 @@ class UUVTaskConfig:
         max_episode_steps: truncation horizon (500 steps = 25 s).
         control_dt: control step (0.05 s).
         initial_depth: start depth, NED z (40 m).
+        wrench_rate_penalty: ``c >= 0`` (0, default: off; ours): each step's reward
+            loses ``c x mean_d max(0, |W_t,d - W_t-1,d| / b - 1)``, the delivered
+            wrench's change beyond ``b`` per step (:func:`wrench_rate_cost`), so that a
+            learner feels the chatter the steady-state smoothness bound forbids.
+        wrench_rate_bound: ``b > 0``, N per force DoF and N m per moment DoF (50, the
+            smoothness bound).
 
     Examples:
         >>> from torchrl_bier.envs import UUVTaskConfig
@@ -79,6 +88,8 @@ class UUVTaskConfig:
     max_episode_steps: int = 500
     control_dt: float = 0.05
     initial_depth: float = 40.0
+    wrench_rate_penalty: float = 0.0
+    wrench_rate_bound: float = 50.0
 
     def __post_init__(self) -> None:
         checks = {
@@ -109,12 +120,46 @@ class UUVTaskConfig:
                 "an integer >= 1",
             ),
             "control_dt": (self.control_dt > 0, "> 0"),
+            "wrench_rate_penalty": (self.wrench_rate_penalty >= 0, ">= 0"),
+            "wrench_rate_bound": (self.wrench_rate_bound > 0, "> 0"),
         }
         for name, (ok, allowed) in checks.items():
             if not ok:
                 raise ValueError(
                     f"UUVTaskConfig.{name}={getattr(self, name)!r} is invalid: expected {allowed}."
                 )
+
+
+def wrench_rate_cost(
+    applied: torch.Tensor,
+    previous: torch.Tensor,
+    step_count: torch.Tensor,
+    config: UUVTaskConfig,
+) -> torch.Tensor:
+    """The reward's cost on the wrench's change: ``c x mean_d max(0, |W - W_prev|_d / b - 1)``
+    ``[..., 1]`` (``c = wrench_rate_penalty``, ``b = wrench_rate_bound``); 0 on an
+    episode's first step (``step_count == 0`` before it: no previous wrench) and when
+    ``c = 0``.
+
+    Args:
+        applied: ``[..., 6]`` the wrench delivered over this step.
+        previous: ``[..., 6]`` the one of the step before.
+        step_count: ``[..., 1]`` steps taken before this one.
+        config: the task's constants.
+
+    Examples:
+        >>> cfg = UUVTaskConfig(wrench_rate_penalty=6.0)
+        >>> w0, w1 = torch.zeros(2, 6), torch.tensor([[150.0, 0, 0, 0, 0, 0]] * 2)
+        >>> wrench_rate_cost(w1, w0, torch.tensor([[3], [0]]), cfg).tolist()
+        [[2.0], [0.0]]
+    """
+    if config.wrench_rate_penalty == 0:
+        return torch.zeros_like(applied[..., :1])
+    excess = ((applied - previous).abs() / config.wrench_rate_bound - 1.0).clamp_min(
+        0.0
+    )
+    cost = config.wrench_rate_penalty * excess.mean(-1, keepdim=True)
+    return torch.where(step_count > 0, cost, torch.zeros_like(cost))
 
 
 def tracking_errors(
