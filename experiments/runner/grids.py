@@ -205,6 +205,16 @@ ADAPTIVE_PILOT_VARIANTS: dict[str, tuple[str, ...]] = {
         "agent.caps_temporal=10.0",
         "agent.caps_spatial=10.0",
     ),
+    # and the reward's cost on the wrench's change beyond 50 N / 50 N m per step: the
+    # robust PID sits at the edge of the limit cycle (its poles x 1/1.1 chatter at 177 N m
+    # on baseline), so the learner has to feel where the edge is (c = 5: a DoF at twice
+    # the bound costs 5/6 of a reward unit of C1 = 40 per step)
+    "prior-smooth-robust-caps-rate": (
+        "residual_base=smooth-robust",
+        "agent.caps_temporal=10.0",
+        "agent.caps_spatial=10.0",
+        "task.wrench_rate_penalty=5.0",
+    ),
 }
 for _name, _changes in ADAPTIVE_PILOT_VARIANTS.items():
     VARIANTS[_name] = (*VARIANTS[PRIOR_MAIN_VARIANT], *_changes)
@@ -466,7 +476,7 @@ STUDIES: dict[str, Study] = {
             "a batch, the PID's integral in the observation, a privileged critic, the "
             "train-mixture distribution, 20 frames of history, CAPS, the box around the "
             "smooth PID with CAPS (the smooth learner, 4 seeds), the same around the "
-            "robust smooth PID; BIER, 2 seeds, "
+            "robust smooth PID, and with the reward's wrench-rate cost; BIER, 2 seeds, "
             "64,000 steps' worth of updates (control: uuv-prior-main's BIER seeds 0-1).",
             grid(UUV_PRESET, list(ADAPTIVE_PILOT_VARIANTS), [0, 1], OBJECTIVE_LENGTH),
             # the smooth learner's seeds 2-3 (its seed 1 met the bound on six scenarios of
