@@ -65,7 +65,7 @@ def candidates(
             continue
         with open(cfg_path) as f:
             cfg = json.load(f)
-        if only and not any(fnmatch.fnmatchcase(label, pat) for pat in only):
+        if not matches_only(label, only):
             continue
         if (
             cfg.get("task") == "uuv"
@@ -155,7 +155,11 @@ def score_incumbent(args, scores: dict[str, dict]) -> tuple[dict | None, dict]:
         args.episodes,
         args.seed,
     )
-    if meta.get("study") == args.study and meta.get("run") not in scores:
+    if (
+        meta.get("study") == args.study
+        and meta.get("run") not in scores
+        and matches_only(meta.get("run", ""), args.only)
+    ):
         incumbent = meta
         res = evaluate_policy(
             actor, cfg, num_episodes=args.episodes, seed=args.seed, scenario="train"
@@ -175,6 +179,19 @@ def score_incumbent(args, scores: dict[str, dict]) -> tuple[dict | None, dict]:
             if k not in scores
         }
     return incumbent, earlier
+
+
+def matches_only(label: str, only: list[str] | None) -> bool:
+    """Whether ``label`` matches one of the ``--only`` patterns (always without them): the
+    shipped policy competes only when its run would be a candidate.
+
+    Examples:
+        >>> matches_only("uuv-prior-smooth-caps-seed1", ["uuv-prior-smooth-robust-caps-*"])
+        False
+        >>> matches_only("uuv-bier-seed1", None)
+        True
+    """
+    return not only or any(fnmatch.fnmatchcase(label, pat) for pat in only)
 
 
 def within_bound(scores: dict[str, dict], bound: list[float] | None) -> list[str]:
