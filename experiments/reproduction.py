@@ -60,14 +60,15 @@ their section gives the measured per-run cost and the command (the runner resume
 stopped; `--finish-by HH:MM --unmeasured-cost 26` starts only runs that end in time).
 
 **Status (2026-12-25).** Added: the oracle of every scenario, the oracle inside the action box,
-the first seeds of the adaptive-control pilot (`uuv-adaptive-pilot`), the cross-task answer
-(`cross-task`; Walker2d and HalfCheetah still without a finished run). **Status (2026-12-20).**
+the adaptive-control pilot (`uuv-adaptive-pilot`) and its 5 + 5 comparison
+(`uuv-adaptive-main`), the robust smooth PID and the smooth learner, `uuv-prior-main`'s last
+three seeds (now 5 + 5), the cross-task answer (`cross-task`; Walker2d 2 + 2 seeds, HalfCheetah
+without a finished run). **Status (2026-12-20).**
 Added: the section "UUV: a learned controller that adds to the PID it
 starts from" (the learning pilot, `uuv-prior-main`, the oracle and the robust PID, training on
 `train-current`, the shipped policy against both PIDs). Not finished, for time (a 64,000-step run
-took 30-40 min of one core on this machine, three times the ~10 min measured before): BIER's seed 4
-and CER's seeds 3-4 of `uuv-prior-main` (BIER's seed 3 and CER's seed 2 were added later on
-2026-12-20), the learning pilot's second seeds, the second seed of
+took 30-40 min of one core on this machine, three times the ~10 min measured before): the
+learning pilot's second seeds, the second seed of
 `uuv-current-pilot`, the oracle of S1, S2, S3 and S5; `python -m experiments.study` resumes each
 where it stopped.
 """
@@ -461,20 +462,24 @@ LEARNING_VERDICT = (
     "and -0.0008 to -0.0031 on S4-S6.** "
     "The adaptive part is the *combination* and *shipped policies* paragraphs below. The "
     "round before it: `uuv-prior-main` (2026-12-19/20, 2-core Intel "
-    "Xeon VM, one torch thread, 30-40 min a run; BIER 4 seeds, CER 3 of the 5 planned; "
+    "Xeon VM, one torch thread, 30-40 min a run; BIER 5 seeds, CER 5, the last three "
+    "runs added 2026-12-25 on the AMD EPYC VM; "
     "`terminal_value`, residual poles at kappa = ln 1.5, actor prior 0.01; Table 1 in "
     "*uuv-prior-main* below, with the tuned PID, the UUV Simulator's PID and the paper's "
     "numbers as its three references). Against the **simulator's PID** (the paper's baseline) "
     "PID+BIER is ahead on every scenario by 0.07-0.13, on S4 and S5 too, where the paper has it "
     "below (the paper's S4-S6 scores, 0.40-0.51, are far below every controller here). Against "
-    "the **tuned PID** every BIER seed's final policy is above it on baseline, S1, S2 and S3 "
-    "(+0.0007 to +0.0030 per seed; mean +0.0011 to +0.0017), which no learned controller did "
-    "before this round, and below it under strong currents (mean -0.0019 on S4, -0.009 on S5, "
-    "-0.015 on S6). The policy of each run's best periodic evaluation is a little better on "
-    "S4-S6 (-0.0015 / -0.006 / -0.012). BIER is ahead of CER at the end of training on every "
-    "scenario (+0.006 to +0.010; 4 against 3 seeds; final periodic evaluation +0.004 [+0.001, "
-    "+0.008], *comparisons* below), not on the best-evaluation policies, where CER catches up "
-    "(-0.005 to +0.001, CER nominally ahead on S3, S5 and S6). The shipped policy (below) is "
+    "the **tuned PID** four BIER seeds' final policies of five are above it on baseline, S1, "
+    "S2 and S3 (+0.0007 to +0.0030 per seed), seed 4's below (-0.0014 to -0.0042); the mean is "
+    "+0.0005 to +0.0006 there, and below the PID under strong currents (mean -0.0035 on S4, "
+    "-0.011 on S5, -0.016 on S6). The policy of each run's best periodic evaluation is a little "
+    "better on S4-S6. BIER is ahead of CER at the end of training on every scenario (+0.005 to "
+    "+0.008, 5 against 5 seeds; final periodic evaluation +0.004 [+0.001, +0.008], "
+    "*comparisons* below), not on the best-evaluation policies, where CER catches up (-0.004 to "
+    '+0.001, CER nominally ahead on S3, S5 and S6). "Twice as fast" is not determinable: '
+    "3 seeds of 5 of each buffer are above the tuned PID from the first periodic evaluation "
+    "(58 episodes), the other two never (Kaplan-Meier medians 58 episodes for both, *time to "
+    "the PID* below). The shipped policy (below) is "
     "above the "
     "tuned PID on baseline, S1, S2 and S3 with paired CIs above 0, 0.003 below on S4, 0.011 on "
     "S5 and 0.023 on S6. The paper's adaptive-control claim (the learned gains adapt to the "
