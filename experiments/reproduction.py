@@ -558,7 +558,7 @@ UUV_LEARNING = (
     "the episodes into it. *The robust smooth PID* holds the bound on the mean of its worst "
     "20 % of tuning episodes, tuned on `train-current` (`python -m "
     "experiments.tune_fixed_pid --smooth --smooth-worst 0.2 --scenario train-current`; "
-    "docs/design-notes.md#pid-steady-state-chatter): within the bound on all seven "
+    "[design note](design-notes.md#pid-steady-state-chatter)): within the bound on all seven "
     "scenarios (at most 20 N / 29 N m, on S6) at 0.003-0.020 below the tuned PID's return "
     "(`python -m experiments.smooth_pid`); it is the smooth PID of every table now. Around "
     "it (`prior-smooth-robust-caps`, 2 seeds, `residual_base=smooth-robust`), seed 1's "
