@@ -62,7 +62,7 @@ stopped; `--finish-by HH:MM --unmeasured-cost 26` starts only runs that end in t
 **Status (2026-12-25).** Added: the oracle of every scenario, the oracle inside the action box,
 the adaptive-control pilot (`uuv-adaptive-pilot`) and its 5 + 5 comparison
 (`uuv-adaptive-main`), the robust smooth PID and the smooth learner, `uuv-prior-main`'s last
-three seeds (now 5 + 5), the cross-task answer (`cross-task`; Walker2d 2 + 2 seeds, HalfCheetah
+three seeds (now 5 + 5), the cross-task answer (`cross-task`; Walker2d 3 + 3 seeds, HalfCheetah
 without a finished run). **Status (2026-12-20).**
 Added: the section "UUV: a learned controller that adds to the PID it
 starts from" (the learning pilot, `uuv-prior-main`, the oracle and the robust PID, training on
