@@ -152,7 +152,11 @@ def task_step(
         time_constant=time_constant,
     )
     eta = torch.cat([eta[..., :3], wrap_angle(eta[..., 3:])], -1)
-    rate_cost = wrench_rate_cost(applied, state.applied_wrench, state.step_count, task)
+    rate_cost = (  # off by default: no work on the step when c = 0
+        wrench_rate_cost(applied, state.applied_wrench, state.step_count, task)
+        if task.wrench_rate_penalty
+        else None
+    )
     moved = state._replace(
         eta=eta, nu=nu, omega=omega, current_ned=current_ned, applied_wrench=applied
     )
@@ -160,10 +164,11 @@ def task_step(
 
 
 def _task_outcome(
-    state: VehicleState, task: UUVTaskConfig, rate_cost: torch.Tensor
+    state: VehicleState, task: UUVTaskConfig, rate_cost: torch.Tensor | None
 ) -> StepResult:
     """:func:`task_step` after the plant: errors, success, reward of the moved vehicles
-    (``rate_cost``: :func:`~torchrl_bier.envs.task.wrench_rate_cost`, subtracted)."""
+    (``rate_cost``: :func:`~torchrl_bier.envs.task.wrench_rate_cost`, subtracted; None:
+    off)."""
     step_count = state.step_count + 1
     errors = tracking_errors(state.eta, state.nu, state.setpoint)
     e_l2 = torch.linalg.vector_norm(errors, dim=-1, keepdim=True)
@@ -180,7 +185,9 @@ def _task_outcome(
     )
     terminal_value = task.success_mode == "terminal_value"
     steps_left = task.max_episode_steps - step_count if terminal_value else None
-    reward = tracking_reward(e_l2, paid, task, steps_left=steps_left) - rate_cost
+    reward = tracking_reward(e_l2, paid, task, steps_left=steps_left)
+    if rate_cost is not None:
+        reward = reward - rate_cost
     after = state._replace(
         step_count=step_count,
         in_threshold_steps=in_threshold_steps,
