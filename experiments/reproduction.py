@@ -62,8 +62,10 @@ stopped; `--finish-by HH:MM --unmeasured-cost 26` starts only runs that end in t
 **Status (2026-12-25).** Added: the oracle of every scenario, the oracle inside the action box,
 the adaptive-control pilot (`uuv-adaptive-pilot`) and its 5 + 5 comparison
 (`uuv-adaptive-main`), the robust smooth PID and the smooth learner, `uuv-prior-main`'s last
-three seeds (now 5 + 5), the cross-task answer (`cross-task`; Walker2d 3 + 3 seeds, HalfCheetah
-without a finished run). **Status (2026-12-20).**
+three seeds (now 5 + 5), the cross-task answer (`cross-task`: Hopper 5 + 5 seeds, Walker2d and
+HalfCheetah 3 + 3 each, all 100,000 steps). Not run, for time (~23-35 min a run on one core):
+seeds 3-4 of Walker2d and HalfCheetah (8 runs; `python -m experiments.study --study
+walker-cheetah --jobs 2 --git-commit` runs and resumes them). **Status (2026-12-20).**
 Added: the section "UUV: a learned controller that adds to the PID it
 starts from" (the learning pilot, `uuv-prior-main`, the oracle and the robust PID, training on
 `train-current`, the shipped policy against both PIDs). Not finished, for time (a 64,000-step run
@@ -104,7 +106,12 @@ PROSE = {
         "but neither 3x nor significantly; "
         "B1 + B2 beats B2 alone clearly and B1 alone not at all; B2 alone is worst "
         "from the start, not best "
-        "early.** 3 seeds per cell, 100,000 steps each (10k random warm-up, 90,000 "
+        "early.** (This paragraph is the ablation of 2026-12-18, 3 seeds per cell; BIER and "
+        "CER have 5 + 5 seeds since 2026-12-25: BIER / CER 1.516 [0.733, 3.217] on the final "
+        "evaluation, still not determinable, and 1.648 [1.084, 2.986] on the mean of the last "
+        "three evaluations, above 1 but below the paper's 3x; the generated block below and "
+        "the `hopper` report's claims give them.) "
+        "3 seeds per cell, 100,000 steps each (10k random warm-up, 90,000 "
         "updates: 10 % of the "
         "paper's 1M), 2026-12-18, AMD EPYC VM, 22.9-28.6 min a run. Final "
         "deterministic evaluation (10 "

@@ -20,6 +20,18 @@ def _thin(n: int, most: int = 500) -> np.ndarray:
     )
 
 
+def fitted_window(window: int, episodes: int) -> int:
+    """The moving-mean window a panel uses: ``window``, cut to a quarter of the shortest run's
+    ``episodes`` (at least 1), so that runs of few long episodes (HalfCheetah: 100 episodes
+    of 1,000 steps in 100,000 steps) still draw a curve rather than one point.
+
+    Examples:
+        >>> fitted_window(100, 5_000), fitted_window(100, 100), fitted_window(100, 2)
+        (100, 25, 1)
+    """
+    return max(1, min(window, episodes // 4))
+
+
 def _write_claim(ax, claim: str) -> None:
     """The paper's claim, boxed in the panel's top left corner."""
     ax.text(
@@ -46,9 +58,11 @@ def plot_curves(
     claim: str | None = None,
 ) -> str:
     """Two panels: training episodes (moving mean over ``window``, mean over seeds, 95%
-    CI band) and the periodic deterministic evaluation against steps (mean over seeds,
-    95% CI band); the fixed PID dashed where given; ``claim`` (the paper's claim on the
-    task and the runs' length) written in the evaluation panel."""
+    CI band; the window is cut to a quarter of the shortest run's episodes, see
+    :func:`fitted_window`, and the title gives the one used) and the periodic deterministic
+    evaluation against steps (mean over seeds, 95% CI band); the fixed PID dashed where given;
+    ``claim`` (the paper's claim on the task and the runs' length) written in the evaluation
+    panel."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -56,11 +70,19 @@ def plot_curves(
 
     fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(12, 4.2))
     notes = []
+    train = {
+        variant: [r.scalar(r.train_metric)[1] for r in runs]
+        for (p, variant), runs in cells.items()
+        if p == preset
+    }
+    shortest = min((len(t) for ts in train.values() for t in ts), default=0)
+    if shortest >= 4:
+        window = fitted_window(window, shortest)
     for (p, variant), runs in cells.items():
         if p != preset:
             continue
         label = f"{display(variant)} ({len(runs)} seed{'' if len(runs) == 1 else 's'})"
-        curves = [moving_average(r.scalar(r.train_metric)[1], window) for r in runs]
+        curves = [moving_average(t, window) for t in train[variant]]
         length = min(len(c) for c in curves)
         if length:
             idx = _thin(length)

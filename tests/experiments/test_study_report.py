@@ -604,3 +604,18 @@ def test_table1_shows_the_control_quality_blocks_only_where_the_tables_have_them
     assert cells[1].startswith("110.0") and cells[-1] == "306.0"  # mean over 3 seeds
     assert cells[2] == "—"  # CER's tables have no such column
     assert "moment DoF (N m)**" not in table  # no table has it
+
+
+@pytest.mark.parametrize("window", [1, 10, 100])
+@pytest.mark.parametrize("episodes", [4, 7, 99, 100, 399, 400, 401, 5_000])
+def test_the_training_panel_window_leaves_a_curve_of_at_least_three_quarters(
+    window, episodes
+):
+    from experiments.reporting.figures import fitted_window
+
+    used = fitted_window(window, episodes)
+    assert 1 <= used <= window
+    # a moving mean over `used` of `episodes` values has episodes - used + 1 points
+    assert episodes - used + 1 >= 0.75 * episodes
+    # and the window is only cut when it has to be
+    assert used == window or 4 * window > episodes
