@@ -62,9 +62,9 @@ stopped; `--finish-by HH:MM --unmeasured-cost 26` starts only runs that end in t
 **Status (2026-12-25).** Added: the oracle of every scenario, the oracle inside the action box,
 the adaptive-control pilot (`uuv-adaptive-pilot`) and its 5 + 5 comparison
 (`uuv-adaptive-main`), the robust smooth PID and the smooth learner, `uuv-prior-main`'s last
-three seeds (now 5 + 5), the cross-task answer (`cross-task`: Hopper 5 + 5 seeds, Walker2d and
-HalfCheetah 3 + 3 each, all 100,000 steps). Not run, for time (~23-35 min a run on one core):
-seeds 3-4 of Walker2d and HalfCheetah (8 runs; `python -m experiments.study --study
+three seeds (now 5 + 5), the cross-task answer (`cross-task`: Hopper 5 + 5 seeds, HalfCheetah
+4 + 4, Walker2d 3 + 3, all 100,000 steps). Not run, for time (~23-35 min a run on one core):
+Walker2d's seeds 3-4 and HalfCheetah's seed 4 (6 runs; `python -m experiments.study --study
 walker-cheetah --jobs 2 --git-commit` runs and resumes them). **Status (2026-12-20).**
 Added: the section "UUV: a learned controller that adds to the PID it
 starts from" (the learning pilot, `uuv-prior-main`, the oracle and the robust PID, training on
