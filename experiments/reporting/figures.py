@@ -23,13 +23,14 @@ def _thin(n: int, most: int = 500) -> np.ndarray:
 def fitted_window(window: int, episodes: int) -> int:
     """The moving-mean window a panel uses: ``window``, cut to a quarter of the shortest run's
     ``episodes`` (at least 1), so that runs of few long episodes (HalfCheetah: 100 episodes
-    of 1,000 steps in 100,000 steps) still draw a curve rather than one point.
+    of 1,000 steps in 100,000 steps) still draw a curve rather than one point. Under 4
+    episodes there is nothing to average: ``window`` is kept and the panel notes the runs.
 
     Examples:
         >>> fitted_window(100, 5_000), fitted_window(100, 100), fitted_window(100, 2)
-        (100, 25, 1)
+        (100, 25, 100)
     """
-    return max(1, min(window, episodes // 4))
+    return window if episodes < 4 else max(1, min(window, episodes // 4))
 
 
 def _write_claim(ax, claim: str) -> None:
@@ -75,9 +76,9 @@ def plot_curves(
         for (p, variant), runs in cells.items()
         if p == preset
     }
-    shortest = min((len(t) for ts in train.values() for t in ts), default=0)
-    if shortest >= 4:
-        window = fitted_window(window, shortest)
+    window = fitted_window(
+        window, min((len(t) for ts in train.values() for t in ts), default=0)
+    )
     for (p, variant), runs in cells.items():
         if p != preset:
             continue
